@@ -1,0 +1,171 @@
+!! sph2d_api: the only file f2py reads. Top-level routines with explicit-shape
+!! float64/int arrays and kinds written out as c_double/c_int; each forwards
+!! to one core module. No module state anywhere, so every routine is threadsafe.
+
+!> Kernel value and radial derivative at m distances (kernel_id 1 cubic, 2 Wendland C2).
+subroutine kernel_values(kernel_id, m, r, radius, w, dwdr)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_kernels, only: kernel_w, kernel_dwdr
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: kernel_id, m
+  real(c_double), intent(in) :: r(m), radius
+  real(c_double), intent(out) :: w(m), dwdr(m)
+  w = kernel_w(kernel_id, r, radius)
+  dwdr = kernel_dwdr(kernel_id, r, radius)
+end subroutine kernel_values
+
+!> Number of neighbours (self included) within radius, by the cell-linked list.
+subroutine neighbour_counts(n, x, y, radius, per_x0, per_lx, per_y0, per_ly, counts, ierr)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_neighbours, only: cell_grid, grid_build, grid_block
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: n
+  real(c_double), intent(in) :: x(n), y(n), radius, per_x0, per_lx, per_y0, per_ly
+  integer(c_int), intent(out) :: counts(n), ierr
+  type(cell_grid) :: grid
+  integer(c_int) :: i, j, b, nb, cells(9)
+  real(c_double) :: sx(9), sy(9), dx, dy
+  counts = 0
+  call grid_build(n, x, y, radius, per_x0, per_lx, per_y0, per_ly, grid, ierr)
+  if (ierr /= 0) return
+  do i = 1, n
+    call grid_block(grid, grid%cell(i), nb, cells, sx, sy)
+    do b = 1, nb
+      do j = grid%start(cells(b)), grid%start(cells(b) + 1) - 1
+        dx = x(grid%order(i)) - (x(grid%order(j)) + sx(b))
+        dy = y(grid%order(i)) - (y(grid%order(j)) + sy(b))
+        if (dx * dx + dy * dy < radius * radius) counts(grid%order(i)) = counts(grid%order(i)) + 1
+      end do
+    end do
+  end do
+end subroutine neighbour_counts
+
+!> Vertical depth H_i = sum_j V_j W(r_ij, R_i) at the particles (m).
+subroutine depth_sum(n, x, y, vol, rad, kernel_id, per_x0, per_lx, per_y0, per_ly, depth, ierr)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_neighbours, only: cell_grid, grid_build
+  use sph2d_depth, only: depth_sorted
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: n, kernel_id
+  real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), per_x0, per_lx, per_y0, per_ly
+  real(c_double), intent(out) :: depth(n)
+  integer(c_int), intent(out) :: ierr
+  type(cell_grid) :: grid
+  real(c_double), allocatable :: hs(:)
+  depth = 0.0_c_double
+  if (n == 0) then
+    ierr = 0
+    return
+  end if
+  call grid_build(n, x, y, maxval(rad), per_x0, per_lx, per_y0, per_ly, grid, ierr)
+  if (ierr /= 0) return
+  allocate(hs(n))
+  call depth_sorted(n, x(grid%order), y(grid%order), vol(grid%order), rad(grid%order), kernel_id, grid, hs)
+  depth(grid%order) = hs
+end subroutine depth_sum
+
+!> Vertical depth on a regular grid of gnx*gny points (flattened a + (c-1)*gnx), m.
+subroutine depth_on_grid(n, x, y, vol, rad, kernel_id, gx0, gy0, gdx, gdy, gnx, gny, hgrid)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_depth, only: depth_grid
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: n, kernel_id, gnx, gny
+  real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx0, gy0, gdx, gdy
+  real(c_double), intent(out) :: hgrid(gnx * gny)
+  call depth_grid(n, x, y, vol, rad, kernel_id, gx0, gy0, gdx, gdy, gnx, gny, hgrid)
+end subroutine depth_on_grid
+
+!> Nodal first and second derivatives of a DEM (flattened i + (j-1)*nx).
+subroutine dem_derivatives(nx, ny, dx, dy, z, zx, zy, zxx, zxy, zyy)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_terrain, only: terrain_derivatives
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: nx, ny
+  real(c_double), intent(in) :: dx, dy, z(nx * ny)
+  real(c_double), intent(out) :: zx(nx * ny), zy(nx * ny), zxx(nx * ny), zxy(nx * ny), zyy(nx * ny)
+  call terrain_derivatives(nx, ny, dx, dy, z, zx, zy, zxx, zxy, zyy)
+end subroutine dem_derivatives
+
+!> Bilinear DEM samples at m points; outside(p) = 1 where the point is off the DEM.
+subroutine dem_sample(nx, ny, x0, y0, dx, dy, z, zx, zy, zxx, zxy, zyy, m, xp, yp, &
+                      b, bx, by, bxx, bxy, byy, outside)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_terrain, only: terrain_sample
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: nx, ny, m
+  real(c_double), intent(in) :: x0, y0, dx, dy
+  real(c_double), intent(in) :: z(nx * ny), zx(nx * ny), zy(nx * ny), zxx(nx * ny), zxy(nx * ny), zyy(nx * ny)
+  real(c_double), intent(in) :: xp(m), yp(m)
+  real(c_double), intent(out) :: b(m), bx(m), by(m), bxx(m), bxy(m), byy(m)
+  integer(c_int), intent(out) :: outside(m)
+  integer(c_int) :: p
+  logical :: inside
+  do p = 1, m
+    call terrain_sample(nx, ny, x0, y0, dx, dy, z, zx, zy, zxx, zxy, zyy, xp(p), yp(p), &
+                        b(p), bx(p), by(p), bxx(p), bxy(p), byy(p), inside)
+    outside(p) = merge(0_c_int, 1_c_int, inside)
+  end do
+end subroutine dem_sample
+
+!> Exact basal stress (Pa) of a Herschel-Bulkley/Bingham layer at speed s (m/s), thickness h (m).
+subroutine basal_stress(m, s, h, tau_y, k, n_hb, tau)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_rheology, only: bingham_basal_stress
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: m
+  real(c_double), intent(in) :: s(m), h(m), tau_y(m), k(m), n_hb(m)
+  real(c_double), intent(out) :: tau(m)
+  integer(c_int) :: p
+  do p = 1, m
+    tau(p) = bingham_basal_stress(s(p), h(p), tau_y(p), k(p), n_hb(p))
+  end do
+end subroutine basal_stress
+
+!> Backward-Euler friction update of the along-bed speed (see sph2d_rheology).
+subroutine friction_step(m, s_star, h, gain, tau_y, k, n_hb, tau_c, c_t, s_new, tau_b)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_rheology, only: friction_update
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: m
+  real(c_double), intent(in) :: s_star(m), h(m), gain(m), tau_y(m), k(m), n_hb(m), tau_c(m), c_t(m)
+  real(c_double), intent(out) :: s_new(m), tau_b(m)
+  integer(c_int) :: p
+  do p = 1, m
+    call friction_update(s_star(p), h(p), gain(p), tau_y(p), k(p), n_hb(p), tau_c(p), c_t(p), s_new(p), tau_b(p))
+  end do
+end subroutine friction_step
+
+!> One explicit step of the depth-integrated SPH model (see sph2d_step).
+subroutine sph_step(n, x, y, u, v, vol, rad, rad0, tau_y, visc, hb_n, tan_phi, xi_inv, ax_extra, ay_extra, &
+                    nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
+                    nw, walls, kernel_id, smoothing_k, rad_lo, rad_hi, gravity, density, dt, av_alpha, av_beta, &
+                    per_x0, per_lx, per_y0, per_ly, depth, tau_b, dt_limit, status)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_step, only: advance_step
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: n, nx, ny, nw, kernel_id
+  real(c_double), intent(inout) :: x(n), y(n), u(n), v(n)
+  real(c_double), intent(inout) :: rad(n)
+  real(c_double), intent(in) :: vol(n), rad0(n), tau_y(n), visc(n), hb_n(n), tan_phi(n), xi_inv(n)
+  real(c_double), intent(in) :: smoothing_k, rad_lo, rad_hi
+  real(c_double), intent(in) :: ax_extra(n), ay_extra(n)
+  real(c_double), intent(in) :: dem_x0, dem_y0, dem_dx, dem_dy
+  real(c_double), intent(in) :: z(nx * ny), zx(nx * ny), zy(nx * ny), zxx(nx * ny), zxy(nx * ny), zyy(nx * ny)
+  real(c_double), intent(in) :: walls(4 * nw)
+  real(c_double), intent(in) :: gravity, density, dt, av_alpha, av_beta, per_x0, per_lx, per_y0, per_ly
+  real(c_double), intent(out) :: depth(n), tau_b(n), dt_limit
+  integer(c_int), intent(out) :: status(3)
+  call advance_step(n, x, y, u, v, vol, rad, rad0, tau_y, visc, hb_n, tan_phi, xi_inv, ax_extra, ay_extra, &
+                    nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
+                    nw, walls, kernel_id, smoothing_k, rad_lo, rad_hi, gravity, density, dt, av_alpha, av_beta, &
+                    per_x0, per_lx, per_y0, per_ly, depth, tau_b, dt_limit, status)
+end subroutine sph_step

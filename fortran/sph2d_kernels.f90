@@ -1,0 +1,59 @@
+!! sph2d_kernels: 2D SPH kernels with compact support radius R (Pastor's h').
+!!   kernel_id 1: cubic spline (M4), W = 40/(7 pi R^2) {1-6q^2+6q^3 (q<1/2); 2(1-q)^3 (q<1)}
+!!   kernel_id 2: Wendland C2,      W = 7/(pi R^2) (1-q)^4 (1+4q)
+!! with q = r/R. Both integrate to one over the disc of radius R.
+!! Units: r and R in m, W in 1/m^2, dW/dr in 1/m^3.
+module sph2d_kernels
+  use sph2d_kinds, only: dp, ip, pi
+  implicit none
+  private
+  public :: kernel_w, kernel_dwdr, kernel_cubic, kernel_wendland
+
+  integer(ip), parameter :: kernel_cubic = 1_ip
+  integer(ip), parameter :: kernel_wendland = 2_ip
+
+contains
+
+  !! Kernel value W(r, R).
+  pure elemental function kernel_w(kernel_id, r, radius) result(w)
+    integer(ip), intent(in) :: kernel_id
+    real(dp), intent(in) :: r, radius
+    real(dp) :: w, q, sigma
+    q = r / radius
+    w = 0.0_dp
+    if (q >= 1.0_dp) return
+    if (kernel_id == kernel_wendland) then
+      sigma = 7.0_dp / (pi * radius * radius)
+      w = sigma * (1.0_dp - q)**4 * (1.0_dp + 4.0_dp * q)
+    else
+      sigma = 40.0_dp / (7.0_dp * pi * radius * radius)
+      if (q < 0.5_dp) then
+        w = sigma * (1.0_dp - 6.0_dp * q * q + 6.0_dp * q * q * q)
+      else
+        w = sigma * 2.0_dp * (1.0_dp - q)**3
+      end if
+    end if
+  end function kernel_w
+
+  !! Radial derivative dW/dr (r, R); zero at r = 0 and beyond the support.
+  pure elemental function kernel_dwdr(kernel_id, r, radius) result(dw)
+    integer(ip), intent(in) :: kernel_id
+    real(dp), intent(in) :: r, radius
+    real(dp) :: dw, q, sigma
+    q = r / radius
+    dw = 0.0_dp
+    if (q >= 1.0_dp) return
+    if (kernel_id == kernel_wendland) then
+      sigma = 7.0_dp / (pi * radius * radius)
+      dw = -sigma * 20.0_dp * q * (1.0_dp - q)**3 / radius
+    else
+      sigma = 40.0_dp / (7.0_dp * pi * radius * radius)
+      if (q < 0.5_dp) then
+        dw = sigma * (-12.0_dp * q + 18.0_dp * q * q) / radius
+      else
+        dw = -sigma * 6.0_dp * (1.0_dp - q)**2 / radius
+      end if
+    end if
+  end function kernel_dwdr
+
+end module sph2d_kernels

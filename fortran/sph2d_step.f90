@@ -1,0 +1,179 @@
+!! sph2d_step: one explicit step of the depth-integrated SPH model on a DEM.
+!!
+!! Formulation (documented in README "Model"): particles move in horizontal
+!! (plan) coordinates X = (x, y) over the bed z = b(X) with horizontal velocity
+!! u; H is the vertical depth by summation, h = H cos(theta) the bed-normal
+!! thickness, cos(theta) = 1/sqrt(1+|grad b|^2). With G = I + grad b grad b^T
+!! (the metric of the bed) a column constrained to the bed obeys
+!!   du/dt = -G^{-1} (g grad b + t) - (u.Hb.u) grad b / (1+|grad b|^2) + a_f + a_extra
+!! where t is the internal force of sph2d_momentum built with the normal
+!! gravity factor N = (g + u.Hb.u)/(1+|grad b|^2) (= g cos^2 theta on a plane),
+!! so that on an incline the drive along the bed is g sin(theta), the pressure
+!! is rho g cos(theta) h^2/2 and the normal stress rho g cos(theta) h
+!! (Savage-Hutter), for any DEM. a_f is the basal friction, opposite to the
+!! along-bed velocity (u, grad b.u), of magnitude tau_b/(rho h).
+!!
+!! Time integration: symplectic Euler. Kick with every explicit force, then
+!! the implicit friction update of sph2d_rheology on the along-bed speed, then
+!! drift, then wall reflection and periodic wrap.
+!!
+!! Smoothing length: fixed (smoothing_k = 0) or variable, R_i = k sqrt(A_i) with
+!! the plan area A_i = V_i/H_i (Vacondio et al. 2012), lagged by one step (the
+!! depth of this step sets R for the next) and clipped to [rad_lo, rad_hi] * rad0.
+!!
+!! status(1): 0 ok; 1 non-finite value (status(2) particle, status(3) quantity
+!! 1 x, 2 y, 3 u, 4 v, 5 depth); 2 particle outside the DEM (status(2));
+!! 3 periodic length shorter than twice the kernel radius.
+module sph2d_step
+  use sph2d_kinds, only: dp, ip
+  use sph2d_neighbours, only: cell_grid, grid_build
+  use sph2d_terrain, only: terrain_sample
+  use sph2d_depth, only: depth_sorted, omega_sorted
+  use sph2d_momentum, only: internal_force_sorted
+  use sph2d_rheology, only: friction_update
+  use sph2d_walls, only: wall_reflect
+  implicit none
+  private
+  public :: advance_step
+
+contains
+
+  subroutine advance_step(n, x, y, u, v, vol, rad, rad0, tau_y, visc, hb_n, tan_phi, xi_inv, ax_extra, ay_extra, &
+                          nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
+                          nw, walls, kernel_id, smoothing_k, rad_lo, rad_hi, gravity, density, dt, av_alpha, av_beta, &
+                          per_x0, per_lx, per_y0, per_ly, depth, tau_b, dt_limit, status)
+    integer(ip), intent(in) :: n, nx, ny, nw, kernel_id
+    real(dp), intent(inout) :: x(n), y(n), u(n), v(n)
+    real(dp), intent(inout) :: rad(n)
+    real(dp), intent(in) :: vol(n), rad0(n), tau_y(n), visc(n), hb_n(n), tan_phi(n), xi_inv(n)
+    real(dp), intent(in) :: smoothing_k, rad_lo, rad_hi
+    real(dp), intent(in) :: ax_extra(n), ay_extra(n)
+    real(dp), intent(in) :: dem_x0, dem_y0, dem_dx, dem_dy
+    real(dp), intent(in) :: z(nx * ny), zx(nx * ny), zy(nx * ny), zxx(nx * ny), zxy(nx * ny), zyy(nx * ny)
+    real(dp), intent(in) :: walls(4 * nw)
+    real(dp), intent(in) :: gravity, density, dt, av_alpha, av_beta, per_x0, per_lx, per_y0, per_ly
+    real(dp), intent(out) :: depth(n), tau_b(n), dt_limit
+    integer(ip), intent(out) :: status(3)
+
+    type(cell_grid) :: grid
+    real(dp), allocatable :: xs(:), ys(:), us(:), vs(:), vols(:), rads(:), hs(:), gn(:), tx(:), ty(:), om(:)
+    logical, allocatable :: clipped(:)
+    real(dp), allocatable :: bx(:), by(:), bxx(:), bxy(:), byy(:)
+    real(dp) :: b, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, ct, x0, y0, speed, dtl, tb
+    integer(ip) :: i, k, ierr
+    real(dp), parameter :: omega_min = 0.1_dp
+    logical :: inside, bad
+
+    status = 0
+    dt_limit = huge(1.0_dp)
+    if (n == 0) return
+    call grid_build(n, x, y, maxval(rad), per_x0, per_lx, per_y0, per_ly, grid, ierr)
+    if (ierr /= 0) then
+      status(1) = 3
+      return
+    end if
+    allocate(xs(n), ys(n), us(n), vs(n), vols(n), rads(n), hs(n), gn(n), tx(n), ty(n), &
+             bx(n), by(n), bxx(n), bxy(n), byy(n), om(n), clipped(n))
+    do i = 1, n
+      k = grid%order(i)
+      xs(i) = x(k); ys(i) = y(k); us(i) = u(k); vs(i) = v(k)
+      vols(i) = vol(k); rads(i) = rad(k)
+    end do
+
+    ! bed geometry and normal gravity factor at the particles
+    bad = .false.
+    do i = 1, n
+      call terrain_sample(nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
+                          xs(i), ys(i), b, bx(i), by(i), bxx(i), bxy(i), byy(i), inside)
+      if (.not. inside .and. .not. bad) then
+        bad = .true.
+        status = [2_ip, grid%order(i), 0_ip]
+      end if
+      g2 = bx(i)**2 + by(i)**2
+      curv = us(i) * (bxx(i) * us(i) + bxy(i) * vs(i)) + vs(i) * (bxy(i) * us(i) + byy(i) * vs(i))
+      gn(i) = max(gravity + curv, 0.0_dp) / (1.0_dp + g2)
+    end do
+    if (bad) return
+
+    call depth_sorted(n, xs, ys, vols, rads, kernel_id, grid, hs)
+    if (smoothing_k > 0.0_dp) then
+      do i = 1, n
+        k = grid%order(i)
+        clipped(i) = rads(i) <= rad_lo * rad0(k) * (1.0_dp + 1.0e-12_dp) .or. &
+                     rads(i) >= rad_hi * rad0(k) * (1.0_dp - 1.0e-12_dp)
+      end do
+      call omega_sorted(n, xs, ys, vols, rads, hs, clipped, kernel_id, grid, omega_min, om)
+    else
+      om = 1.0_dp
+    end if
+    call internal_force_sorted(n, xs, ys, us, vs, vols, rads, hs, om, gn, kernel_id, av_alpha, av_beta, grid, tx, ty)
+
+    ct = density * gravity
+    dtl = huge(1.0_dp)
+    !$omp parallel do schedule(static) private(k, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, x0, y0, &
+    !$omp&   speed, tb) reduction(min:dtl)
+    do i = 1, n
+      k = grid%order(i)
+      g2 = bx(i)**2 + by(i)**2
+      speed = sqrt(us(i)**2 + vs(i)**2 + (bx(i) * us(i) + by(i) * vs(i))**2)
+      dtl = min(dtl, 0.5_dp * rads(i) / (sqrt(gn(i) * hs(i)) + speed))
+      curv = us(i) * (bxx(i) * us(i) + bxy(i) * vs(i)) + vs(i) * (bxy(i) * us(i) + byy(i) * vs(i))
+      ! f = g grad b + t; a = -G^{-1} f - curv grad b/(1+g2) = -f + grad b (grad b.f - curv)/(1+g2)
+      ax = gravity * bx(i) + tx(i)
+      ay = gravity * by(i) + ty(i)
+      gt = (bx(i) * ax + by(i) * ay - curv) / (1.0_dp + g2)
+      us(i) = us(i) + dt * (-(ax - gt * bx(i)) + ax_extra(k))
+      vs(i) = vs(i) + dt * (-(ay - gt * by(i)) + ay_extra(k))
+      ! implicit basal friction on the along-bed speed
+      sstar = sqrt(us(i)**2 + vs(i)**2 + (bx(i) * us(i) + by(i) * vs(i))**2)
+      hn = hs(i) / sqrt(1.0_dp + g2)
+      gain = dt / (density * hn)
+      tc = density * gn(i) * hs(i) * tan_phi(k)
+      call friction_update(sstar, hn, gain, tau_y(k), visc(k), hb_n(k), tc, ct * xi_inv(k), snew, tb)
+      if (sstar > 0.0_dp) then
+        us(i) = us(i) * (snew / sstar)
+        vs(i) = vs(i) * (snew / sstar)
+      end if
+      tau_b(k) = tb
+      depth(k) = hs(i)
+      if (smoothing_k > 0.0_dp) then
+        rad(k) = min(max(smoothing_k * sqrt(vols(i) / hs(i)), rad_lo * rad0(k)), rad_hi * rad0(k))
+      end if
+      ! drift, walls, periodic wrap
+      x0 = xs(i)
+      y0 = ys(i)
+      xs(i) = xs(i) + dt * us(i)
+      ys(i) = ys(i) + dt * vs(i)
+      if (nw > 0) call wall_reflect(nw, walls, x0, y0, xs(i), ys(i), us(i), vs(i))
+      if (per_lx > 0.0_dp) xs(i) = per_x0 + modulo(xs(i) - per_x0, per_lx)
+      if (per_ly > 0.0_dp) ys(i) = per_y0 + modulo(ys(i) - per_y0, per_ly)
+    end do
+    !$omp end parallel do
+    dt_limit = dtl
+
+    do i = 1, n
+      k = grid%order(i)
+      x(k) = xs(i); y(k) = ys(i); u(k) = us(i); v(k) = vs(i)
+    end do
+    do k = 1, n
+      if (.not. finite(x(k))) then
+        status = [1_ip, k, 1_ip]
+      else if (.not. finite(y(k))) then
+        status = [1_ip, k, 2_ip]
+      else if (.not. finite(u(k))) then
+        status = [1_ip, k, 3_ip]
+      else if (.not. finite(v(k))) then
+        status = [1_ip, k, 4_ip]
+      else if (.not. finite(depth(k))) then
+        status = [1_ip, k, 5_ip]
+      end if
+      if (status(1) /= 0) return
+    end do
+  contains
+    pure logical function finite(a)
+      real(dp), intent(in) :: a
+      finite = abs(a) <= huge(a)
+    end function finite
+  end subroutine advance_step
+
+end module sph2d_step

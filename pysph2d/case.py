@@ -1,0 +1,320 @@
+"""A case is plain data: a TOML file mirrored by frozen dataclasses.
+
+Every key carries its SI unit in its name; unknown keys are rejected so that a
+typo never silently falls back to a default. `load_case` validates ranges and
+raises `CaseError(field, message)` naming the field and the allowed values.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+from .errors import CaseError
+
+KERNELS = ("cubic_spline", "wendland_c2")
+TERRAIN_KINDS = ("flume", "plane", "dem_file")
+RELEASE_KINDS = ("box", "disc", "wedge")
+RHEOLOGIES = ("bingham", "frictionless")
+SMOOTHING = ("variable", "fixed")
+MIN_K_VARIABLE = 1.5    # below, an isolated particle's R = k sqrt(V/H) shrinks without bound
+
+
+@dataclass(frozen=True)
+class TerrainSpec:
+    """Terrain: the built-in flume (incline then horizontal), a plane, or a DEM file.
+
+    x is the horizontal downslope direction, y across; elevations in m.
+    """
+    kind: str = "flume"
+    incline_deg: float = 30.0          # flume: incline angle; plane: slope angle
+    incline_length_m: float = 1.0      # flume: length of the incline along the bed
+    runout_length_m: float = 1.0       # flume: length of the horizontal plane
+    length_m: float = 1.0              # plane: horizontal length along x
+    width_m: float = 0.5               # flume / plane: width along y
+    x0_m: float = 0.0                  # plane: x of the upper edge
+    y0_m: float = -0.25                # flume / plane: y of the side edge
+    grid_spacing_m: float = 0.01       # flume / plane: DEM node spacing
+    file: str = ""                     # dem_file: .asc (ESRI ASCII grid) or .npz (x_m, y_m, z_m)
+
+
+@dataclass(frozen=True)
+class ReleaseSpec:
+    """Initial mass on a square plan-view particle lattice of spacing numerics.particle_spacing_m.
+
+    box: rectangle [x_min, x_max] x [y_min, y_max] filled either to a horizontal free
+    surface at elevation free_surface_m (a reservoir) or with a uniform bed-normal
+    thickness_m. disc: centre, radius, thickness_m. wedge: the Cola et al. box, a
+    reservoir behind a vertical gate (see pysph2d.flume). The tip is measured along
+    the bed from front_x_m (default: the downslope edge of the release, the gate).
+    """
+    kind: str = "box"
+    x_min_m: float = 0.0
+    x_max_m: float = 0.0
+    y_min_m: float = 0.0
+    y_max_m: float = 0.0
+    free_surface_m: float = math.nan
+    thickness_m: float = math.nan
+    centre_x_m: float = 0.0
+    centre_y_m: float = 0.0
+    radius_m: float = 0.0
+    gate_height_m: float = 0.07        # wedge: vertical height of the gate
+    along_bed_length_m: float = 0.14   # wedge: length of the box floor along the bed
+    box_width_m: float = 0.15          # wedge: distance between the triangular sides
+    box_walls: bool = True             # wedge: keep the box's back wall and sides as walls
+    back_x_m: float = math.nan         # wedge: x of the back wall (default: upper edge of the terrain)
+    front_x_m: float = math.nan
+
+
+@dataclass(frozen=True)
+class MaterialSpec:
+    """Material: Bingham (yield stress, plastic viscosity) or frictionless."""
+    rheology: str = "bingham"
+    density_kg_m3: float = math.nan
+    yield_stress_pa: float = 0.0
+    viscosity_pa_s: float = math.nan
+
+
+@dataclass(frozen=True)
+class NumericsSpec:
+    """Discretisation: kernel, spacing i, k = h'/i, time step (fixed or adaptive)."""
+    kernel: str = "cubic_spline"
+    particle_spacing_m: float = 0.005
+    smoothing_ratio: float = 2.0              # k = h'/i, kernel support radius R = k i at t = 0
+    smoothing: str = "variable"               # "variable": R = k sqrt(V/H); "fixed": R = k i
+    time_step_s: float = 0.0                  # 0: adaptive, courant * stability limit
+    courant: float = 0.4
+    allow_unstable_time_step: bool = False
+    artificial_viscosity_alpha: float = 0.1
+    artificial_viscosity_beta: float = 0.0
+    end_time_s: float = 3.0
+    gravity_m_s2: float = 9.81
+    periodic_x_m: float = 0.0                 # > 0: periodic along x with this length
+    periodic_y_m: float = 0.0
+    periodic_x0_m: float = 0.0
+    periodic_y0_m: float = 0.0
+    stop_at_rest: bool = True                 # end early once every particle is exactly at rest
+    max_steps: int = 10_000_000
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    """What is recorded: output interval and the observation operator's settings."""
+    interval_s: float = 0.05
+    thickness_threshold_m: float = 0.001
+    grid_spacing_m: float = 0.0               # 0: min(i, R)/2
+
+
+@dataclass(frozen=True)
+class WallSpec:
+    """A vertical, frictionless wall: a segment in plan view."""
+    x1_m: float
+    y1_m: float
+    x2_m: float
+    y2_m: float
+
+
+@dataclass(frozen=True)
+class Case:
+    """A complete, validated case."""
+    name: str = "case"
+    description: str = ""
+    terrain: TerrainSpec = field(default_factory=TerrainSpec)
+    release: ReleaseSpec = field(default_factory=ReleaseSpec)
+    material: MaterialSpec = field(default_factory=MaterialSpec)
+    numerics: NumericsSpec = field(default_factory=NumericsSpec)
+    output: OutputSpec = field(default_factory=OutputSpec)
+    walls: tuple[WallSpec, ...] = ()
+    base_dir: str = "."                       # where relative file names are resolved
+
+    def replace(self, **sections: Mapping[str, Any] | Any) -> "Case":
+        """A copy with some keys of some sections replaced, e.g.
+        case.replace(numerics={"smoothing_ratio": 10}); validated again."""
+        data = to_dict(self)
+        for name, value in sections.items():
+            if isinstance(value, Mapping) and isinstance(data.get(name), dict):
+                data[name] = {**data[name], **value}
+            else:
+                data[name] = value
+        return case_from_dict(data, base_dir=self.base_dir)
+
+
+_SECTIONS = {"terrain": TerrainSpec, "release": ReleaseSpec, "material": MaterialSpec,
+             "numerics": NumericsSpec, "output": OutputSpec}
+
+
+def _build(cls: type, data: Any, where: str) -> Any:
+    """Dataclass from a mapping; unknown keys and wrong types are CaseErrors."""
+    if not isinstance(data, Mapping):
+        raise CaseError(where, "must be a table")
+    known = {f.name: f for f in fields(cls)}
+    for key in data:
+        if key not in known:
+            raise CaseError(f"{where}.{key}", f"unknown key; allowed keys: {', '.join(known)}")
+    kwargs = {}
+    for key, value in data.items():
+        default = known[key].default
+        kwargs[key] = _coerce(value, default, f"{where}.{key}")
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:  # a required field is missing
+        raise CaseError(where, str(exc)) from None
+
+
+def _coerce(value: Any, default: Any, where: str) -> Any:
+    """Check a value against the type of its default."""
+    if isinstance(default, bool):
+        if not isinstance(value, bool):
+            raise CaseError(where, f"must be true or false, got {value!r}")
+        return value
+    if default is dataclasses.MISSING or isinstance(default, (int, float)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise CaseError(where, f"must be a number, got {value!r}")
+        if isinstance(default, int) and not isinstance(default, bool):
+            if not float(value).is_integer():
+                raise CaseError(where, f"must be an integer, got {value!r}")
+            return int(value)
+        return float(value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise CaseError(where, f"must be a string, got {value!r}")
+        return value
+    return value
+
+
+def case_from_dict(data: Mapping[str, Any], base_dir: str | Path = ".") -> Case:
+    """Build and validate a Case from a plain mapping (as read from TOML)."""
+    allowed = {"name", "description", "walls", *_SECTIONS}
+    for key in data:
+        if key not in allowed:
+            raise CaseError(key, f"unknown key; allowed top-level keys: {', '.join(sorted(allowed))}")
+    kwargs: dict[str, Any] = {}
+    for name, cls in _SECTIONS.items():
+        kwargs[name] = _build(cls, data.get(name, {}), name)
+    walls = data.get("walls", [])
+    if not isinstance(walls, list):
+        raise CaseError("walls", "must be an array of tables [[walls]]")
+    kwargs["walls"] = tuple(_build(WallSpec, w, f"walls[{i}]") for i, w in enumerate(walls))
+    for key in ("name", "description"):
+        if key in data:
+            if not isinstance(data[key], str):
+                raise CaseError(key, "must be a string")
+            kwargs[key] = data[key]
+    case = Case(**kwargs, base_dir=str(base_dir))
+    validate(case)
+    return case
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and validate a case TOML file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise CaseError("case", f"cannot read {path}: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError("case", f"{path} is not valid TOML: {exc}") from None
+    return case_from_dict(data, base_dir=path.resolve().parent)
+
+
+def to_dict(case: Case) -> dict[str, Any]:
+    """The case as plain data (NaN-valued optional keys left out), for TOML output."""
+    out: dict[str, Any] = {"name": case.name, "description": case.description}
+    for name in _SECTIONS:
+        section = getattr(case, name)
+        out[name] = {f.name: getattr(section, f.name) for f in fields(section)
+                     if not (isinstance(getattr(section, f.name), float)
+                             and math.isnan(getattr(section, f.name)))}
+    out["walls"] = [dataclasses.asdict(w) for w in case.walls]
+    return out
+
+
+def to_toml(case: Case) -> str:
+    """Canonical TOML text of a resolved case (written beside every output)."""
+    data = to_dict(case)
+    lines = ["# Resolved case written by pysph2d: every key, defaults included.",
+             f"name = {_toml_value(data['name'])}", f"description = {_toml_value(data['description'])}"]
+    for name in _SECTIONS:
+        lines.append(f"\n[{name}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in data[name].items()]
+    for wall in data["walls"]:
+        lines.append("\n[[walls]]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in wall.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    text = str(value).replace("\\", "\\\\").replace('"', '\\"')
+    return f'"{text}"'
+
+
+def _require(cond: bool, where: str, message: str) -> None:
+    if not cond:
+        raise CaseError(where, message)
+
+
+def _positive(value: float, where: str, unit: str) -> None:
+    _require(math.isfinite(value) and value > 0.0, where,
+             f"must be a finite number > 0 {unit}, got {value}")
+
+
+def validate(case: Case) -> None:
+    """Range checks that need no geometry (geometry is checked when particles are made)."""
+    t, r, m, n, o = case.terrain, case.release, case.material, case.numerics, case.output
+    _require(t.kind in TERRAIN_KINDS, "terrain.kind", f"must be one of {TERRAIN_KINDS}, got {t.kind!r}")
+    if t.kind in ("flume", "plane"):
+        _require(-80.0 < t.incline_deg < 80.0, "terrain.incline_deg", f"must lie in (-80, 80) deg, got {t.incline_deg}")
+        for key in ("incline_length_m", "runout_length_m", "length_m", "width_m", "grid_spacing_m"):
+            _positive(getattr(t, key), f"terrain.{key}", "m")
+    else:
+        _require(bool(t.file), "terrain.file", "a DEM file (.asc or .npz) is required for kind = 'dem_file'")
+    _require(r.kind in RELEASE_KINDS, "release.kind", f"must be one of {RELEASE_KINDS}, got {r.kind!r}")
+    if r.kind == "box":
+        _require(r.x_max_m > r.x_min_m, "release.x_max_m", "must be greater than release.x_min_m")
+        _require(r.y_max_m > r.y_min_m, "release.y_max_m", "must be greater than release.y_min_m")
+        _require(math.isnan(r.free_surface_m) != math.isnan(r.thickness_m), "release",
+                 "give exactly one of free_surface_m (reservoir) or thickness_m (uniform layer)")
+        if not math.isnan(r.thickness_m):
+            _positive(r.thickness_m, "release.thickness_m", "m")
+    elif r.kind == "disc":
+        _positive(r.radius_m, "release.radius_m", "m")
+        _positive(r.thickness_m, "release.thickness_m", "m")
+    else:
+        for key in ("gate_height_m", "along_bed_length_m", "box_width_m"):
+            _positive(getattr(r, key), f"release.{key}", "m")
+    _require(m.rheology in RHEOLOGIES, "material.rheology", f"must be one of {RHEOLOGIES}, got {m.rheology!r}")
+    _positive(m.density_kg_m3, "material.density_kg_m3", "kg/m3")
+    if m.rheology == "bingham":
+        _positive(m.viscosity_pa_s, "material.viscosity_pa_s", "Pa s")
+        _require(math.isfinite(m.yield_stress_pa) and m.yield_stress_pa >= 0.0, "material.yield_stress_pa",
+                 f"must be a finite number >= 0 Pa, got {m.yield_stress_pa}")
+    _require(n.kernel in KERNELS, "numerics.kernel", f"must be one of {KERNELS}, got {n.kernel!r}")
+    _positive(n.particle_spacing_m, "numerics.particle_spacing_m", "m")
+    _positive(n.smoothing_ratio, "numerics.smoothing_ratio", "(k = h'/i)")
+    _require(n.smoothing in SMOOTHING, "numerics.smoothing", f"must be one of {SMOOTHING}, got {n.smoothing!r}")
+    _require(n.smoothing == "fixed" or n.smoothing_ratio >= MIN_K_VARIABLE, "numerics.smoothing_ratio",
+             f"must be >= {MIN_K_VARIABLE} with numerics.smoothing = 'variable' (got {n.smoothing_ratio}): "
+             "with k <= 1 a particle sees no neighbour; use smoothing = 'fixed'")
+    _require(math.isfinite(n.time_step_s) and n.time_step_s >= 0.0, "numerics.time_step_s",
+             f"must be >= 0 s (0 = adaptive), got {n.time_step_s}")
+    _require(0.0 < n.courant <= 1.0, "numerics.courant", f"must lie in (0, 1], got {n.courant}")
+    _require(n.artificial_viscosity_alpha >= 0.0, "numerics.artificial_viscosity_alpha", "must be >= 0")
+    _require(n.artificial_viscosity_beta >= 0.0, "numerics.artificial_viscosity_beta", "must be >= 0")
+    _positive(n.end_time_s, "numerics.end_time_s", "s")
+    _positive(n.gravity_m_s2, "numerics.gravity_m_s2", "m/s2")
+    _require(n.periodic_x_m >= 0.0, "numerics.periodic_x_m", "must be >= 0 m (0 = not periodic)")
+    _require(n.periodic_y_m >= 0.0, "numerics.periodic_y_m", "must be >= 0 m (0 = not periodic)")
+    _require(n.max_steps > 0, "numerics.max_steps", "must be > 0")
+    _positive(o.interval_s, "output.interval_s", "s")
+    _positive(o.thickness_threshold_m, "output.thickness_threshold_m", "m")
+    _require(o.grid_spacing_m >= 0.0, "output.grid_spacing_m", "must be >= 0 m (0 = automatic)")
+    _require(o.interval_s <= n.end_time_s, "output.interval_s", "must not exceed numerics.end_time_s")

@@ -1,0 +1,87 @@
+"""Command line: `pysph2d run CASE.toml --out DIR`, `pysph2d verify`, `pysph2d report`.
+
+Bad input exits with status 2 and one line naming the field; a run that fails
+(unstable, particle off the terrain) exits with status 3 and says when and where.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
+
+from .errors import CaseError, SimulationError
+
+EXIT_BAD_INPUT = 2
+EXIT_RUN_FAILED = 3
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    """Run a case and write series.csv, particles.npz and case.toml into --out."""
+    from .case import load_case
+    from .output import write_result
+    from .progress import progress_bar
+    from .solver import simulate
+
+    case = load_case(args.case)
+    result = simulate(case, progress=progress_bar(case.name))
+    out = write_result(result, args.out)
+    print(f"{case.name}: {result.info['n_particles']} particles, {result.info['steps']} steps, "
+          f"final tip {result.final_tip_m:.4f} m, width {result.final_width_m:.4f} m -> {out}")
+    return 0
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    """Run verification rungs (all, or --rung NAME) and print their metrics."""
+    from verification import registry
+
+    results = registry.run_rungs(args.rung, quick=args.quick, out_dir=Path(args.out))
+    for res in results:
+        print(res.summary_line())
+    return 0 if all(r.passed for r in results) else 1
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    """Write the verification report (index.html, summary.json, figures) into --out."""
+    from verification import report
+
+    report.build_report(Path(args.out), quick=args.quick)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser (one subcommand per job)."""
+    parser = argparse.ArgumentParser(prog="pysph2d", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help=_cmd_run.__doc__)
+    run.add_argument("case", help="case TOML file")
+    run.add_argument("--out", required=True, help="output directory")
+    run.set_defaults(func=_cmd_run)
+    ver = sub.add_parser("verify", help=_cmd_verify.__doc__)
+    ver.add_argument("--rung", action="append", help="rung name (repeatable); default: all")
+    ver.add_argument("--quick", action="store_true", help="small resolution (as in the tests)")
+    ver.add_argument("--out", default="verify-out", help="directory for figures")
+    ver.set_defaults(func=_cmd_verify)
+    rep = sub.add_parser("report", help=_cmd_report.__doc__)
+    rep.add_argument("--out", default="report", help="report directory")
+    rep.add_argument("--quick", action="store_true", help="small resolution, for a fast look")
+    rep.set_defaults(func=_cmd_report)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except CaseError as exc:
+        print(f"pysph2d: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except SimulationError as exc:
+        print(f"pysph2d: run failed: {exc}", file=sys.stderr)
+        return EXIT_RUN_FAILED
+
+
+if __name__ == "__main__":
+    sys.exit(main())

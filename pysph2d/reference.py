@@ -1,0 +1,186 @@
+"""A plain NumPy twin of one time step, used only as a reference for the Fortran core.
+
+Same kernels, same formulas, neighbours from scipy.spatial.cKDTree instead of
+the cell-linked list; slow and obvious on purpose. See fortran/sph2d_step.f90
+for the equations.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .solver import Simulation
+
+OMEGA_MIN = 0.1       # as sph2d_step: lower bound of the grad-h factor
+
+
+def kernel(kernel_id: int, r: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """W and dW/dr of the cubic spline (1) or Wendland C2 (2) with support radius R."""
+    q = r / radius
+    w = np.zeros_like(q)
+    dw = np.zeros_like(q)
+    if kernel_id == 2:
+        sig = 7.0 / (np.pi * radius ** 2)
+        m = q < 1
+        w[m] = (sig * (1 - q) ** 4 * (1 + 4 * q))[m]
+        dw[m] = (-sig * 20 * q * (1 - q) ** 3 / radius)[m]
+        return w, dw
+    sig = 40.0 / (7.0 * np.pi * radius ** 2)
+    a, b = q < 0.5, (q >= 0.5) & (q < 1)
+    w[a] = (sig * (1 - 6 * q ** 2 + 6 * q ** 3))[a]
+    w[b] = (sig * 2 * (1 - q) ** 3)[b]
+    dw[a] = (sig * (-12 * q + 18 * q ** 2) / radius)[a]
+    dw[b] = (-sig * 6 * (1 - q) ** 2 / radius)[b]
+    return w, dw
+
+
+def pairs(x: np.ndarray, y: np.ndarray, rmax: float, lx: float, ly: float, x0: float, y0: float):
+    """All ordered pairs (i, j), i != j, closer than rmax, with minimum-image separations."""
+    # cKDTree wants coordinates in [0, box); a non-periodic axis gets a box too large to wrap
+    big = 4.0 * (np.ptp(x) + np.ptp(y) + rmax) + 1.0
+    box = [lx if lx > 0 else big, ly if ly > 0 else big]
+    px = np.mod(x - x0 if lx > 0 else x - x.min(), box[0])
+    py = np.mod(y - y0 if ly > 0 else y - y.min(), box[1])
+    pts = np.column_stack([px, py])
+    tree = cKDTree(pts, boxsize=box)
+    ij = tree.query_pairs(rmax, output_type="ndarray")
+    i = np.concatenate([ij[:, 0], ij[:, 1]])
+    j = np.concatenate([ij[:, 1], ij[:, 0]])
+    dx, dy = x[i] - x[j], y[i] - y[j]
+    if lx > 0:
+        dx -= lx * np.round(dx / lx)
+    if ly > 0:
+        dy -= ly * np.round(dy / ly)
+    return i, j, dx, dy
+
+
+def bed(sim: Simulation, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
+    """Bilinear samples of the DEM nodal fields (same rule as sph2d_terrain)."""
+    t = sim.terrain
+    fx = np.clip((x - t.x0) / t.dx, 0, t.nx - 1)
+    fy = np.clip((y - t.y0) / t.dy, 0, t.ny - 1)
+    i = np.minimum(fx.astype(int), t.nx - 2)
+    j = np.minimum(fy.astype(int), t.ny - 2)
+    fx, fy = fx - i, fy - j
+    out = {}
+    for name, arr in zip(("b", "bx", "by", "bxx", "bxy", "byy"), t.flat()):
+        a = arr.reshape(t.ny, t.nx)
+        out[name] = ((1 - fx) * (1 - fy) * a[j, i] + fx * (1 - fy) * a[j, i + 1]
+                     + (1 - fx) * fy * a[j + 1, i] + fx * fy * a[j + 1, i + 1])
+    return out
+
+
+def yield_speed(tau, h, tau_y, k, n):
+    """Depth-averaged speed and ds/dtau of a Herschel-Bulkley layer (sph2d_rheology)."""
+    tau = np.maximum(tau, 1e-300)
+    z = np.minimum(tau_y / tau, 1.0)
+    om = 1 - z
+    a = n / (n + 1) * (tau / k) ** (1 / n) * h
+    p = 1 - n * om / (2 * n + 1)
+    s = a * om ** (1 + 1 / n) * p
+    dz = -z / tau
+    ds = (a / (n * tau) * om ** (1 + 1 / n) * p + a * (1 + 1 / n) * om ** (1 / n) * (-dz) * p
+          + a * om ** (1 + 1 / n) * (n / (2 * n + 1)) * dz)
+    still = tau <= tau_y
+    return np.where(still, 0.0, s), np.where(still, 0.0, ds)
+
+
+def friction(sstar, h, gain, tau_y, k, n, tau_c, c_t):
+    """Backward-Euler friction update by vectorised bisection to round-off."""
+    stop = gain * (np.maximum(tau_y, 0) + tau_c) >= sstar
+    s_new = np.zeros_like(sstar)
+    tau_b = np.where(stop, sstar / np.where(gain > 0, gain, 1.0), 0.0)
+    plain = ~stop & (k <= 0)
+    q = sstar - gain * tau_c
+    a = gain * c_t
+    s_plain = 2 * q / (1 + np.sqrt(1 + 4 * a * q))
+    s_new[plain] = s_plain[plain]
+    tau_b[plain] = (tau_c + c_t * s_plain ** 2)[plain]
+    visc = ~stop & (k > 0)
+    if visc.any():
+        sl = {key: arr[visc] for key, arr in dict(sstar=sstar, h=h, gain=gain, tau_y=np.maximum(tau_y, 0),
+                                                  k=k, n=n, tau_c=tau_c, c_t=c_t).items()}
+        lo = sl["tau_y"].copy()
+        hi = np.where(sl["gain"] > 0, sl["sstar"] / np.where(sl["gain"] > 0, sl["gain"], 1), np.inf)
+        hi = np.minimum(hi, 1.5 * lo + 3 * sl["k"] * sl["sstar"] / sl["h"] + 1e-300)
+
+        def resid(t):
+            s, _ = yield_speed(t, sl["h"], sl["tau_y"], sl["k"], sl["n"])
+            return s + sl["gain"] * (t + sl["tau_c"] + sl["c_t"] * s * s) - sl["sstar"]
+
+        while np.any(resid(hi) < 0):
+            neg = resid(hi) < 0
+            lo = np.where(neg, hi, lo)
+            hi = np.where(neg, 2 * hi, hi)
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            pos = resid(mid) > 0
+            hi = np.where(pos, mid, hi)
+            lo = np.where(pos, lo, mid)
+            if np.all(hi - lo <= 1e-15 * hi):
+                break
+        tv = 0.5 * (lo + hi)
+        s, _ = yield_speed(tv, sl["h"], sl["tau_y"], sl["k"], sl["n"])
+        s = np.clip(s, 0, sl["sstar"])
+        s_new[visc] = s
+        tau_b[visc] = tv + sl["tau_c"] + sl["c_t"] * s * s
+    return s_new, tau_b
+
+
+def step(sim: Simulation, dt: float) -> None:
+    """Advance sim in place by one step, exactly as _core.sph_step does (without walls)."""
+    nm, rho = sim.case.numerics, sim.case.material.density_kg_m3
+    g, kid = nm.gravity_m_s2, {"cubic_spline": 1, "wendland_c2": 2}[nm.kernel]
+    x, y, u, v, vol, rad = sim.x, sim.y, sim.u, sim.v, sim.volume, sim.radius
+    i, j, dx, dy = pairs(x, y, float(rad.max()), nm.periodic_x_m, nm.periodic_y_m,
+                         nm.periodic_x0_m, nm.periodic_y0_m)
+    r = np.hypot(dx, dy)
+    b = bed(sim, x, y)
+    g2 = b["bx"] ** 2 + b["by"] ** 2
+    curv = u * (b["bxx"] * u + b["bxy"] * v) + v * (b["bxy"] * u + b["byy"] * v)
+    gn = np.maximum(g + curv, 0) / (1 + g2)
+    w_self, _ = kernel(kid, np.zeros_like(rad), rad)
+    wi, dwi = kernel(kid, r, rad[i])
+    _, dwj = kernel(kid, r, rad[j])
+    depth = vol * w_self + np.bincount(i, weights=vol[j] * wi, minlength=x.size)
+    om = np.ones_like(depth)
+    if sim.smoothing_k > 0:                 # grad-h correction (sph2d_depth.omega_sorted)
+        from .solver import RADIUS_BOUNDS
+        lo, hi = RADIUS_BOUNDS
+        clipped = (rad <= lo * sim.radius0 * (1 + 1e-12)) | (rad >= hi * sim.radius0 * (1 - 1e-12))
+        om = np.maximum(-0.5 * np.bincount(i, weights=vol[j] * r * dwi, minlength=x.size) / depth, OMEGA_MIN)
+        om[clipped] = 1.0
+    f = 0.5 * vol[j] * (gn[i] * dwi / om[i] + gn[j] * dwj / om[j])
+    vdx = (u[i] - u[j]) * dx + (v[i] - v[j]) * dy
+    lij = 0.25 * (rad[i] + rad[j])
+    mu = lij * vdx / (r ** 2 + 0.01 * lij ** 2)
+    cij = 0.5 * (np.sqrt(gn[i] * depth[i]) + np.sqrt(gn[j] * depth[j]))
+    pij = (-nm.artificial_viscosity_alpha * cij * mu + nm.artificial_viscosity_beta * mu ** 2) / (
+        0.5 * (depth[i] + depth[j]))
+    f = f + np.where(vdx < 0, vol[j] * pij * 0.5 * (dwi + dwj), 0.0)
+    tx = np.bincount(i, weights=f * dx / r, minlength=x.size)
+    ty = np.bincount(i, weights=f * dy / r, minlength=x.size)
+    ax, ay = g * b["bx"] + tx, g * b["by"] + ty
+    gt = (b["bx"] * ax + b["by"] * ay - curv) / (1 + g2)
+    us = u + dt * (-(ax - gt * b["bx"]) + sim.ax_extra)
+    vs = v + dt * (-(ay - gt * b["by"]) + sim.ay_extra)
+    sstar = np.sqrt(us ** 2 + vs ** 2 + (b["bx"] * us + b["by"] * vs) ** 2)
+    hn = depth / np.sqrt(1 + g2)
+    gain = dt / (rho * hn)
+    tc = rho * gn * depth * sim.rheo["tan_phi"]
+    snew, tau_b = friction(sstar, hn, gain, sim.rheo["tau_y"], sim.rheo["visc"], sim.rheo["hb_n"], tc,
+                           rho * g * sim.rheo["xi_inv"])
+    scale = np.where(sstar > 0, snew / np.where(sstar > 0, sstar, 1), 1.0)
+    sim.u, sim.v = us * scale, vs * scale
+    sim.x, sim.y = x + dt * sim.u, y + dt * sim.v
+    if nm.periodic_x_m > 0:
+        sim.x = nm.periodic_x0_m + np.mod(sim.x - nm.periodic_x0_m, nm.periodic_x_m)
+    if nm.periodic_y_m > 0:
+        sim.y = nm.periodic_y0_m + np.mod(sim.y - nm.periodic_y0_m, nm.periodic_y_m)
+    if sim.smoothing_k > 0:
+        from .solver import RADIUS_BOUNDS
+        lo, hi = RADIUS_BOUNDS
+        sim.radius = np.clip(sim.smoothing_k * np.sqrt(vol / depth), lo * sim.radius0, hi * sim.radius0)
+    sim.depth, sim.tau_b = depth, tau_b
+    sim.t_s += dt
+    sim.steps += 1

@@ -1,0 +1,285 @@
+"""The time loop: Python drives, the Fortran core (`_core.sph_step`) steps.
+
+`prepare(case)` builds terrain, particles and per-particle arrays and checks the
+time step against the stability limit before anything runs; `simulate(case)`
+runs to the end (or until every particle is exactly at rest) and returns a
+`Result`. Effects (plug-in physics) get two hooks: `setup(sim)` once and
+`before_step(sim, t_s, dt_s)` every step, where they may change the per-particle
+rheology arrays and the extra accelerations (`sim.ax_extra`, `sim.ay_extra`).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Protocol
+
+import numpy as np
+
+from . import _core
+from .case import Case
+from .errors import CaseError, SimulationError
+from .observables import KERNEL_IDS, stop_time, thickness_field, tip_and_width
+from .release import Release, make_release
+from .terrain import Terrain, make_terrain
+
+QUANTITIES = {1: "x position", 2: "y position", 3: "x velocity", 4: "y velocity", 5: "depth"}
+RHEOLOGY_ARRAYS = ("tau_y", "visc", "hb_n", "tan_phi", "xi_inv")
+RADIUS_BOUNDS = (0.5, 4.0)   # variable smoothing: R stays within these multiples of its initial value
+
+
+class Effect(Protocol):
+    """What the solver asks of a plug-in physical effect (both hooks optional)."""
+
+    def setup(self, sim: "Simulation") -> None: ...
+
+    def before_step(self, sim: "Simulation", t_s: float, dt_s: float) -> None: ...
+
+
+@dataclass
+class Simulation:
+    """Mutable run state: particle arrays (plan coordinates, SI) and model arrays."""
+    case: Case
+    terrain: Terrain
+    release: Release
+    x: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    volume: np.ndarray
+    radius: np.ndarray                     # kernel support radius R_i, m (evolves if smoothing is variable)
+    radius0: np.ndarray                    # initial R_i = k i
+    base: dict[str, np.ndarray]            # rheology arrays from the material
+    rheo: dict[str, np.ndarray]            # the arrays the next step uses (effects may change them)
+    ax_extra: np.ndarray
+    ay_extra: np.ndarray
+    walls: np.ndarray                      # (4 * n_walls,) x1, y1, x2, y2, ...
+    depth: np.ndarray                      # vertical depth used in the last step
+    tau_b: np.ndarray                      # basal stress of the last step, Pa
+    dt_limit_s: float = math.inf           # stability limit at the start of the last step
+    speed_bound_m_s: float = math.inf      # no physical run gets near this (see energy_speed_bound)
+    t_s: float = 0.0
+    steps: int = 0
+
+    @property
+    def n(self) -> int:
+        return self.x.size
+
+    @property
+    def smoothing_k(self) -> float:
+        """k for the variable smoothing length, 0 when it is fixed."""
+        nm = self.case.numerics
+        return nm.smoothing_ratio if nm.smoothing == "variable" else 0.0
+
+    def step(self, dt: float) -> None:
+        """One step of the Fortran core; raises SimulationError when it fails."""
+        nm, ns = self.case.numerics, self
+        z = self.terrain.flat()
+        depth, tau_b, dt_lim, status = _core.sph_step(
+            ns.x, ns.y, ns.u, ns.v, ns.volume, ns.radius, ns.radius0,
+            ns.rheo["tau_y"], ns.rheo["visc"], ns.rheo["hb_n"], ns.rheo["tan_phi"], ns.rheo["xi_inv"],
+            ns.ax_extra, ns.ay_extra, self.terrain.nx, self.terrain.ny, self.terrain.x0, self.terrain.y0, self.terrain.dx, self.terrain.dy,
+            *z, ns.walls, KERNEL_IDS[nm.kernel], self.smoothing_k, *RADIUS_BOUNDS, nm.gravity_m_s2, self.case.material.density_kg_m3, dt,
+            nm.artificial_viscosity_alpha, nm.artificial_viscosity_beta,
+            nm.periodic_x0_m, nm.periodic_x_m, nm.periodic_y0_m, nm.periodic_y_m)
+        self._check(status, dt)
+        self.depth, self.tau_b, self.dt_limit_s = depth, tau_b, float(dt_lim)
+        self.t_s += dt
+        self.steps += 1
+        self._check_speed(dt)
+
+    def _check_speed(self, dt: float) -> None:
+        """Stop a run whose speeds exceed any the available potential energy could give."""
+        sq = self.u * self.u + self.v * self.v
+        p = int(np.argmax(sq))
+        if sq[p] > self.speed_bound_m_s ** 2:
+            raise SimulationError(
+                f"run went unstable at t = {self.t_s:.5g} s (step {self.steps}, dt = {dt:.4g} s): particle {p} "
+                f"moves at {math.sqrt(sq[p]):.4g} m/s near x = {self.x[p]:.4g} m, y = {self.y[p]:.4g} m, above "
+                f"the energy bound {self.speed_bound_m_s:.4g} m/s; the stability limit was "
+                f"{self.dt_limit_s:.4g} s", self.t_s, p, "speed")
+
+    def _check(self, status: np.ndarray, dt: float) -> None:
+        code, p = int(status[0]), int(status[1]) - 1
+        t = self.t_s + dt
+        if code == 1:
+            q = QUANTITIES.get(int(status[2]), "state")
+            raise SimulationError(
+                f"run went unstable at t = {t:.5g} s (step {self.steps + 1}, dt = {dt:.4g} s): particle {p} "
+                f"has a non-finite {q}, near x = {self.x[p]:.4g} m, y = {self.y[p]:.4g} m; the stability "
+                f"limit at the previous step was {self.dt_limit_s:.4g} s", t, p, q)
+        if code == 2:
+            raise SimulationError(
+                f"particle {p} left the terrain at t = {self.t_s:.5g} s at x = {self.x[p]:.4g} m, "
+                f"y = {self.y[p]:.4g} m (DEM x in [{self.terrain.x0:.4g}, {self.terrain.x1:.4g}] m, "
+                f"y in [{self.terrain.y0:.4g}, {self.terrain.y1:.4g}] m); enlarge the terrain", self.t_s, p,
+                "position")
+        if code == 3:
+            raise SimulationError("a periodic length is shorter than twice the kernel radius "
+                                  f"({2 * float(self.radius.max()):.4g} m)", self.t_s)
+
+    def speed_along_bed(self) -> np.ndarray:
+        """|velocity| along the bed, m/s (plan velocity lifted onto the bed)."""
+        s = self.terrain.sample(self.x, self.y)
+        return np.sqrt(self.u ** 2 + self.v ** 2 + (s["bx"] * self.u + s["by"] * self.v) ** 2)
+
+    def reset_rheology(self) -> None:
+        """Working rheology arrays back to the material's values (before effects act)."""
+        for key in RHEOLOGY_ARRAYS:
+            np.copyto(self.rheo[key], self.base[key])
+        self.ax_extra.fill(0.0)
+        self.ay_extra.fill(0.0)
+
+
+@dataclass
+class Result:
+    """A finished run: the series (one row per output time) and particle snapshots."""
+    case: Case
+    series: dict[str, np.ndarray]
+    snapshots: dict[str, np.ndarray]       # time_s (T,), and (T, N) per-particle arrays
+    info: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def final_tip_m(self) -> float:
+        return float(self.series["tip_m"][-1])
+
+    @property
+    def final_width_m(self) -> float:
+        return float(self.series["width_m"][-1])
+
+    @property
+    def stop_time_s(self) -> float:
+        return stop_time(self.series["time_s"], self.series["tip_m"])
+
+
+def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
+    """Terrain, particles and model arrays of a case; checks the time step (CaseError)."""
+    terrain = make_terrain(case.terrain, case.base_dir)
+    release = make_release(case, terrain)
+    n = release.x.size
+    nm, mat = case.numerics, case.material
+    radius = np.full(n, nm.smoothing_ratio * nm.particle_spacing_m)
+    for axis, length in (("x", nm.periodic_x_m), ("y", nm.periodic_y_m)):
+        if 0.0 < length < 2.0 * radius[0]:
+            raise CaseError(f"numerics.periodic_{axis}_m", f"must be at least twice the kernel radius "
+                                                           f"k*i = {radius[0]:.4g} m, got {length}")
+    base = _rheology_arrays(case, n)
+    walls = [w for w in case.walls] + list(release.walls)
+    wall_arr = np.array([[w.x1_m, w.y1_m, w.x2_m, w.y2_m] for w in walls], float).ravel()
+    sim = Simulation(case, terrain, release, release.x.copy(), release.y.copy(), np.zeros(n), np.zeros(n),
+                     release.volume.copy(), radius, radius.copy(), base, {k: a.copy() for k, a in base.items()},
+                     np.zeros(n), np.zeros(n), wall_arr, np.zeros(n), np.zeros(n))
+    for effect in effects:
+        if hasattr(effect, "setup"):
+            effect.setup(sim)
+    sim.step(0.0)                      # a zero step: depth and stability limit of the initial state
+    sim.steps = 0
+    sim.speed_bound_m_s = energy_speed_bound(terrain, float(sim.depth.max()), nm.gravity_m_s2)
+    sim.radius[:] = sim.radius0        # the zero step must not move R: the run starts from R = k i
+    _check_time_step(case, sim.dt_limit_s)
+    return sim
+
+
+def energy_speed_bound(terrain: Terrain, depth_max_m: float, g: float) -> float:
+    """Twice the speed a column could reach by falling through the whole relief of the DEM
+    plus its own depth, plus twice the dam-break front speed 2 sqrt(g H): a loose bound
+    that only a numerical blow-up crosses."""
+    relief = float(terrain.z.max() - terrain.z.min())
+    return 2.0 * (math.sqrt(2.0 * g * (relief + depth_max_m)) + 2.0 * math.sqrt(g * depth_max_m))
+
+
+def _rheology_arrays(case: Case, n: int) -> dict[str, np.ndarray]:
+    mat = case.material
+    if mat.rheology == "bingham":
+        tau_y, visc = mat.yield_stress_pa, mat.viscosity_pa_s
+    else:
+        tau_y, visc = 0.0, 0.0
+    return {"tau_y": np.full(n, tau_y), "visc": np.full(n, visc), "hb_n": np.ones(n),
+            "tan_phi": np.zeros(n), "xi_inv": np.zeros(n)}
+
+
+def stability_limit_s(case: Case) -> float:
+    """The code's own stable time step for the initial state: min_i (R_i/2) / (c_i + |v_i|)."""
+    return prepare(case.replace(numerics={"allow_unstable_time_step": True})).dt_limit_s
+
+
+def _check_time_step(case: Case, limit: float) -> None:
+    dt = case.numerics.time_step_s
+    if dt > limit and not case.numerics.allow_unstable_time_step:
+        raise CaseError("numerics.time_step_s",
+                        f"{dt:.4g} s exceeds the stability limit {limit:.4g} s of this case "
+                        f"(min over particles of (k i/2)/sqrt(g cos^2(theta) H)); use a time step "
+                        f"<= {limit:.4g} s, 0 for adaptive, or set numerics.allow_unstable_time_step = true")
+
+
+def simulate(case: Case, effects: Iterable[Effect] = (),
+             progress: Callable[[float, float], None] | None = None) -> Result:
+    """Run a case to numerics.end_time_s and return the observables and snapshots."""
+    effects = list(effects)
+    sim = prepare(case, effects)
+    nm, out = case.numerics, case.output
+    n_out = int(math.floor(nm.end_time_s / out.interval_s + 1e-9))
+    out_times = out.interval_s * np.arange(n_out + 1)
+    rows: list[dict[str, float]] = []
+    snaps: list[dict[str, np.ndarray]] = []
+    limit0 = sim.dt_limit_s
+    started = time.perf_counter()
+    at_rest_since = math.nan
+    _record(sim, rows, snaps)
+    for t_next in out_times[1:]:
+        if math.isnan(at_rest_since):
+            at_rest_since = _advance_to(sim, float(t_next), effects)
+        if not math.isnan(at_rest_since):
+            sim.t_s = float(t_next)    # exact fixed point: every velocity is zero and stays zero
+        _record(sim, rows, snaps)
+        if progress is not None:
+            progress(float(t_next), nm.end_time_s)
+    series = {k: np.array([r[k] for r in rows]) for k in rows[0]}
+    snapshots = {k: np.array([s[k] for s in snaps]) for k in snaps[0]}
+    info = {"steps": sim.steps, "wall_time_s": time.perf_counter() - started, "n_particles": sim.n,
+            "at_rest_since_s": at_rest_since, "dt_limit_initial_s": limit0}
+    return Result(case, series, snapshots, info)
+
+
+def _advance_to(sim: Simulation, t_end: float, effects: list[Effect]) -> float:
+    """Step until t_end; returns the time since which all particles are at rest (or NaN)."""
+    nm = sim.case.numerics
+    while sim.t_s < t_end - 1e-12:
+        if sim.steps >= nm.max_steps:
+            raise SimulationError(f"numerics.max_steps = {nm.max_steps} reached at t = {sim.t_s:.5g} s",
+                                  sim.t_s)
+        dt = nm.time_step_s if nm.time_step_s > 0 else nm.courant * sim.dt_limit_s
+        dt = min(dt, t_end - sim.t_s)
+        if effects:
+            sim.reset_rheology()
+            for effect in effects:
+                if hasattr(effect, "before_step"):
+                    effect.before_step(sim, sim.t_s, dt)
+        sim.step(dt)
+        if nm.stop_at_rest and not effects and not np.any(sim.u) and not np.any(sim.v):
+            return sim.t_s
+    return math.nan
+
+
+def _record(sim: Simulation, rows: list, snaps: list) -> None:
+    """Observables and a snapshot at the current time."""
+    case = sim.case
+    kernel = case.numerics.kernel
+    spacing = case.output.grid_spacing_m or 0.5 * min(case.numerics.particle_spacing_m, float(sim.radius.min()))
+    field_ = thickness_field(sim.x, sim.y, sim.volume, sim.radius, kernel, sim.terrain, spacing)
+    tip, width = tip_and_width(field_, sim.terrain, sim.release.front_x_m, sim.release.centre_y_m,
+                               case.output.thickness_threshold_m)
+    depth, ierr = _core.depth_sum(sim.x, sim.y, sim.volume, sim.radius, KERNEL_IDS[kernel],
+                                  case.numerics.periodic_x0_m, case.numerics.periodic_x_m,
+                                  case.numerics.periodic_y0_m, case.numerics.periodic_y_m)
+    bed = sim.terrain.sample(sim.x, sim.y)
+    cos = 1.0 / np.sqrt(1.0 + bed["bx"] ** 2 + bed["by"] ** 2)
+    speed = sim.speed_along_bed()
+    rho = case.material.density_kg_m3
+    rows.append({"time_s": sim.t_s, "tip_m": tip, "width_m": width, "max_speed_m_s": float(speed.max()),
+                 "volume_m3": float(sim.volume.sum()),
+                 "kinetic_energy_J": float(0.5 * rho * np.sum(sim.volume * speed ** 2))})
+    snaps.append({"time_s": sim.t_s, "x_m": sim.x.copy(), "y_m": sim.y.copy(), "z_m": bed["b"],
+                  "h_m": depth * cos, "u_m_s": sim.u.copy(), "v_m_s": sim.v.copy(),
+                  "volume_m3": sim.volume.copy(), "tau_b_pa": sim.tau_b.copy(),
+                  "radius_m": sim.radius.copy()})

@@ -1,0 +1,188 @@
+"""Terrain: a DEM on a regular grid, with slope, curvature and distance along the bed.
+
+The Fortran core samples elevation and its nodal derivatives bilinearly
+(sph2d_terrain); this class owns the arrays, builds the built-in geometries and
+reads DEM files (ESRI ASCII grid .asc, or .npz with x_m, y_m, z_m).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from .case import TerrainSpec
+from .errors import CaseError
+
+
+@dataclass(frozen=True)
+class Terrain:
+    """Elevation z (ny, nx) on nodes x0 + i dx, y0 + j dy, with nodal derivatives."""
+    x0: float
+    y0: float
+    dx: float
+    dy: float
+    z: np.ndarray                      # (ny, nx), m
+    slope_break_x_m: float = math.nan  # flume: x of the slope break
+    derivs: tuple[np.ndarray, ...] = field(default=(), repr=False)
+
+    @property
+    def nx(self) -> int:
+        return self.z.shape[1]
+
+    @property
+    def ny(self) -> int:
+        return self.z.shape[0]
+
+    @property
+    def x1(self) -> float:
+        return self.x0 + (self.nx - 1) * self.dx
+
+    @property
+    def y1(self) -> float:
+        return self.y0 + (self.ny - 1) * self.dy
+
+    def flat(self) -> tuple[np.ndarray, ...]:
+        """z, zx, zy, zxx, zxy, zyy flattened i + nx j, as the core wants them."""
+        return (np.ascontiguousarray(self.z.ravel()),) + self.derivs
+
+    def sample(self, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
+        """Elevation, gradient and Hessian at points; 'outside' flags points off the DEM."""
+        x = np.ascontiguousarray(x, dtype=float).ravel()
+        y = np.ascontiguousarray(y, dtype=float).ravel()
+        b, bx, by, bxx, bxy, byy, out = _core.dem_sample(
+            self.nx, self.ny, self.x0, self.y0, self.dx, self.dy, *self.flat(), x, y)
+        return {"b": b, "bx": bx, "by": by, "bxx": bxx, "bxy": bxy, "byy": byy,
+                "outside": out.astype(bool)}
+
+    def cos_theta(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Cosine of the bed inclination, 1/sqrt(1 + |grad b|^2)."""
+        s = self.sample(x, y)
+        return 1.0 / np.sqrt(1.0 + s["bx"] ** 2 + s["by"] ** 2)
+
+    def along_bed_m(self, x: np.ndarray, y_line: float) -> np.ndarray:
+        """Distance along the bed, measured in +x from the DEM's first column along y = y_line."""
+        xs = np.linspace(self.x0, self.x1, 4 * (self.nx - 1) + 1)
+        s = self.sample(xs, np.full_like(xs, y_line))
+        ds = np.sqrt(1.0 + s["bx"] ** 2)
+        arc = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(xs))])
+        return np.interp(x, xs, arc)
+
+    def x_at_along_bed(self, x_start: float, distance_m: float, y_line: float) -> float:
+        """x of the point a given distance along the bed from x_start (inverse of along_bed_m)."""
+        xs = np.linspace(self.x0, self.x1, 4 * (self.nx - 1) + 1)
+        arc = self.along_bed_m(xs, y_line)
+        target = float(np.interp(x_start, xs, arc)) + distance_m
+        return float(np.interp(target, arc, xs))
+
+
+def make_terrain(spec: TerrainSpec, base_dir: str | Path = ".") -> Terrain:
+    """Build the DEM a TerrainSpec describes."""
+    if spec.kind == "flume":
+        return _with_derivs(*_flume(spec))
+    if spec.kind == "plane":
+        return _with_derivs(*_plane(spec))
+    return _with_derivs(*_read_dem(Path(base_dir) / spec.file), math.nan)
+
+
+def from_arrays(x_m: np.ndarray, y_m: np.ndarray, z_m: np.ndarray) -> Terrain:
+    """Terrain from node coordinates (uniformly spaced) and elevations z[j, i]."""
+    x0, y0, dx, dy, z = _check_grid(np.asarray(x_m, float), np.asarray(y_m, float),
+                                    np.asarray(z_m, float), "terrain")
+    return _with_derivs(x0, y0, dx, dy, z, math.nan)
+
+
+def _with_derivs(x0: float, y0: float, dx: float, dy: float, z: np.ndarray, xb: float) -> Terrain:
+    zf = np.ascontiguousarray(z.ravel(), dtype=float)
+    derivs = _core.dem_derivatives(z.shape[1], z.shape[0], dx, dy, zf)
+    return Terrain(x0, y0, dx, dy, np.ascontiguousarray(z, dtype=float), xb,
+                   tuple(np.ascontiguousarray(d) for d in derivs))
+
+
+def _flume(spec: TerrainSpec) -> tuple:
+    """The Cola et al. apparatus: incline (length along the bed) then a horizontal plane.
+
+    x = 0 at the upper edge; the x spacing is adjusted (by < 1 %) so that the slope
+    break falls on a node and the kink is represented exactly.
+    """
+    theta = math.radians(spec.incline_deg)
+    xb = spec.incline_length_m * math.cos(theta)
+    nb = max(1, round(xb / spec.grid_spacing_m))
+    dx = xb / nb
+    nx = nb + math.ceil(spec.runout_length_m / dx) + 1
+    ny = max(2, round(spec.width_m / spec.grid_spacing_m) + 1)
+    dy = spec.width_m / (ny - 1)
+    x = np.arange(nx) * dx
+    zrow = np.where(x < xb, (xb - x) * math.tan(theta), 0.0)
+    return 0.0, spec.y0_m, dx, dy, np.tile(zrow, (ny, 1)), xb
+
+
+def _plane(spec: TerrainSpec) -> tuple:
+    """An inclined plane descending in +x: b = -(x - x0) tan(theta)."""
+    theta = math.radians(spec.incline_deg)
+    nx = max(2, round(spec.length_m / spec.grid_spacing_m) + 1)
+    ny = max(2, round(spec.width_m / spec.grid_spacing_m) + 1)
+    dx = spec.length_m / (nx - 1)
+    dy = spec.width_m / (ny - 1)
+    x = np.arange(nx) * dx
+    return spec.x0_m, spec.y0_m, dx, dy, np.tile(-x * math.tan(theta), (ny, 1)), math.nan
+
+
+def _read_dem(path: Path) -> tuple:
+    """Read an ESRI ASCII grid (.asc) or an .npz with x_m, y_m, z_m[j, i]."""
+    if not path.is_file():
+        raise CaseError("terrain.file", f"no such DEM file: {path}")
+    if path.suffix == ".npz":
+        with np.load(path) as data:
+            for key in ("x_m", "y_m", "z_m"):
+                if key not in data:
+                    raise CaseError("terrain.file", f"{path.name} lacks the array {key!r} (needs x_m, y_m, z_m)")
+            return _check_grid(data["x_m"], data["y_m"], data["z_m"], "terrain.file")
+    if path.suffix == ".asc":
+        return _read_asc(path)
+    raise CaseError("terrain.file", f"unsupported DEM format {path.suffix!r}; use .asc or .npz")
+
+
+def _read_asc(path: Path) -> tuple:
+    header: dict[str, float] = {}
+    lines = path.read_text().split("\n")
+    k = 0
+    while k < len(lines) and lines[k].strip() and lines[k].split()[0].lower() in (
+            "ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "cellsize", "nodata_value"):
+        key, val = lines[k].split()[:2]
+        header[key.lower()] = float(val)
+        k += 1
+    for key in ("ncols", "nrows", "cellsize"):
+        if key not in header:
+            raise CaseError("terrain.file", f"{path.name}: ESRI ASCII header lacks {key}")
+    try:
+        values = np.array(" ".join(lines[k:]).split(), dtype=float)
+    except ValueError:
+        raise CaseError("terrain.file", f"{path.name}: non-numeric elevation values") from None
+    nx, ny, d = int(header["ncols"]), int(header["nrows"]), header["cellsize"]
+    if values.size != nx * ny:
+        raise CaseError("terrain.file", f"{path.name}: {values.size} values for {ny} x {nx} nodes")
+    z = values.reshape(ny, nx)[::-1]          # ESRI rows run north to south
+    if "nodata_value" in header:
+        z = np.where(z == header["nodata_value"], np.nan, z)
+    x0 = header.get("xllcenter", header.get("xllcorner", 0.0) + 0.5 * d)
+    y0 = header.get("yllcenter", header.get("yllcorner", 0.0) + 0.5 * d)
+    return _check_grid(x0 + d * np.arange(nx), y0 + d * np.arange(ny), z, "terrain.file")
+
+
+def _check_grid(x: np.ndarray, y: np.ndarray, z: np.ndarray, where: str) -> tuple:
+    if x.ndim != 1 or y.ndim != 1 or z.shape != (y.size, x.size):
+        raise CaseError(where, f"z_m must have shape (len(y_m), len(x_m)) = ({y.size}, {x.size}), got {z.shape}")
+    if x.size < 2 or y.size < 2:
+        raise CaseError(where, "the DEM needs at least 2 x 2 nodes")
+    bad = np.argwhere(~np.isfinite(z))
+    if bad.size:
+        j, i = bad[0]
+        raise CaseError(where, f"elevation is NaN/no-data at node (x={x[i]:.4g} m, y={y[j]:.4g} m); "
+                               f"{len(bad)} such nodes; every node must have a finite elevation")
+    dx, dy = np.diff(x), np.diff(y)
+    if np.any(dx <= 0) or np.any(dy <= 0) or np.ptp(dx) > 1e-9 * dx[0] or np.ptp(dy) > 1e-9 * dy[0]:
+        raise CaseError(where, "node coordinates must be increasing and uniformly spaced")
+    return float(x[0]), float(y[0]), float(dx[0]), float(dy[0]), np.ascontiguousarray(z, float)

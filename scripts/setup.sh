@@ -1,0 +1,23 @@
+#!/bin/sh
+# Set-up for a fresh Debian machine with Python 3.11: gfortran, a virtual
+# environment in .venv, the dependencies, and an editable build of pysph2d
+# (meson-python rebuilds the Fortran on import when a source changes).
+set -eu
+PYTHON=${PYTHON:-python3}
+if ! command -v gfortran >/dev/null 2>&1; then
+  if [ "$(id -u)" = "0" ]; then
+    echo "setup: gfortran missing; installing it with apt-get"
+    apt-get install -y gfortran >/dev/null 2>&1 || { apt-get update >/dev/null && apt-get install -y gfortran >/dev/null; }
+  else
+    echo "setup: gfortran is missing; install it with: sudo apt-get install gfortran" >&2
+    exit 1
+  fi
+fi
+if [ ! -x .venv/bin/python ]; then
+  "$PYTHON" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --upgrade pip
+.venv/bin/python -m pip install -q "numpy>=2.0" "scipy>=1.11" "matplotlib>=3.7" \
+  "meson-python>=0.15" meson ninja "pytest>=7" "pytest-benchmark>=4"
+.venv/bin/python -m pip install -q --no-build-isolation -e .
+echo "setup: pysph2d installed in .venv"

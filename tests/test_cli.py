@@ -1,0 +1,118 @@
+"""The command line: a shipped case runs; each bad input exits 2 naming the field, writing nothing."""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pysph2d import cli
+from pysph2d.case import to_toml, case_from_dict
+
+from tests.helpers import incline_layer
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _toml(data: dict) -> str:
+    """TOML text of a (possibly invalid) case mapping, written without validation."""
+    lines = []
+    for key in ("name", "description"):
+        if key in data:
+            lines.append(f'{key} = "{data[key]}"')
+    for section, values in data.items():
+        if isinstance(values, dict):
+            lines.append(f"[{section}]")
+            for k, v in values.items():
+                lines.append(f"{k} = " + (f'"{v}"' if isinstance(v, str) else
+                                          ("true" if v is True else "false" if v is False else repr(v))))
+    return "\n".join(lines) + "\n"
+
+
+def _run_cli(tmp_path: Path, data: dict, capsys) -> tuple[int, str, Path]:
+    case = tmp_path / "case.toml"
+    case.write_text(_toml(data))
+    out = tmp_path / "out"
+    code = cli.main(["run", str(case), "--out", str(out)])
+    return code, capsys.readouterr().err, out
+
+
+BAD = [
+    ("material", "density_kg_m3", None, "material.density_kg_m3"),
+    ("material", "density_kg_m3", -5.0, "material.density_kg_m3"),
+    ("material", "viscosity_pa_s", 0.0, "material.viscosity_pa_s"),
+    ("material", "yield_stress_pa", -1.0, "material.yield_stress_pa"),
+    ("numerics", "smoothing_ratio", 0.0, "numerics.smoothing_ratio"),
+    ("numerics", "smoothing_ratio", -2.0, "numerics.smoothing_ratio"),
+    ("numerics", "time_step_s", 0.5, "numerics.time_step_s"),
+    ("release", "x_max_m", 0.9, "release"),
+    ("numerics", "colour", 3.0, "numerics.colour"),
+]
+
+
+@pytest.mark.parametrize("section,key,value,field", BAD)
+def test_bad_input_exits_2_names_the_field_and_writes_nothing(tmp_path, capsys, section, key, value, field):
+    data = incline_layer()
+    data["numerics"].update({"periodic_x_m": 0.0, "periodic_y_m": 0.0})
+    if value is None:
+        del data[section][key]
+    else:
+        data[section][key] = value
+    code, err, out = _run_cli(tmp_path, data, capsys)
+    assert code == 2
+    assert field in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_unstable_time_step_is_accepted_only_when_asked(tmp_path, capsys):
+    data = incline_layer()
+    data["numerics"].update({"time_step_s": 0.5})
+    code, err, _ = _run_cli(tmp_path, data, capsys)
+    assert code == 2 and "stability limit" in err
+    data["numerics"]["allow_unstable_time_step"] = True
+    data["numerics"]["end_time_s"] = 0.5
+    data["output"]["interval_s"] = 0.5
+    code, err, out = _run_cli(tmp_path, data, capsys)
+    assert code in (0, 3)              # it runs; if it blows up it says so (tested in test_solver)
+
+
+def test_nan_in_dem_is_rejected(tmp_path, capsys):
+    x, y = np.linspace(0, 1, 11), np.linspace(-0.5, 0.5, 11)
+    z = np.zeros((11, 11))
+    z[3, 4] = np.nan
+    np.savez(tmp_path / "dem.npz", x_m=x, y_m=y, z_m=z)
+    data = incline_layer()
+    data["terrain"] = {"kind": "dem_file", "file": "dem.npz"}
+    data["numerics"].update({"periodic_x_m": 0.0, "periodic_y_m": 0.0})
+    code, err, out = _run_cli(tmp_path, data, capsys)
+    assert code == 2 and "terrain.file" in err and "NaN" in err and not out.exists()
+
+
+def test_unknown_section_key_is_rejected(tmp_path, capsys):
+    data = incline_layer()
+    data["materiel"] = {"density_kg_m3": 1.0}
+    code, err, out = _run_cli(tmp_path, data, capsys)
+    assert code == 2 and "materiel" in err and not out.exists()
+
+
+def test_shipped_example_runs_and_writes_outputs(tmp_path):
+    out = tmp_path / "run"
+    case = case_from_dict({**__import__("tomllib").loads((ROOT / "examples/cola_A_W67.toml").read_text()),
+                           "numerics": {"particle_spacing_m": 0.01, "smoothing_ratio": 2.0, "time_step_s": 0.006,
+                                        "end_time_s": 0.3}, "output": {"interval_s": 0.1}})
+    path = tmp_path / "small.toml"
+    path.write_text(to_toml(case))
+    proc = subprocess.run([sys.executable, "-m", "pysph2d", "run", str(path), "--out", str(out)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    header = (out / "series.csv").read_text().splitlines()[0]
+    assert header == "time_s,tip_m,width_m,max_speed_m_s,volume_m3,kinetic_energy_J"
+    rows = np.loadtxt(out / "series.csv", delimiter=",", skiprows=1)
+    assert rows.shape == (4, 6) and np.all(np.diff(rows[:, 1]) > 0)   # the tip advances
+    snaps = np.load(out / "particles.npz")
+    for key in ("time_s", "x_m", "y_m", "z_m", "h_m", "u_m_s", "v_m_s", "volume_m3"):
+        assert key in snaps
+    assert snaps["x_m"].shape == (4, snaps["volume_m3"].shape[1])
+    again = case_from_dict(__import__("tomllib").loads((out / "case.toml").read_text()))
+    assert again.numerics == case.numerics

@@ -1,0 +1,41 @@
+"""Cell-linked neighbour search against a k-d tree, with and without periodic axes."""
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from pysph2d import _core
+
+
+@pytest.mark.parametrize("periodic", [False, True])
+def test_counts_match_kdtree(periodic):
+    rng = np.random.default_rng(3)
+    n, lx, ly, radius = 2000, 1.0, 0.3, 0.045
+    x, y = rng.uniform(0, lx, n), rng.uniform(0, ly, n)
+    plx, ply = (lx, ly) if periodic else (0.0, 0.0)
+    counts, ierr = _core.neighbour_counts(x, y, radius, 0.0, plx, 0.0, ply)
+    assert ierr == 0
+    tree = cKDTree(np.column_stack([x, y]), boxsize=[lx, ly] if periodic else None)
+    expected = np.array([len(v) for v in tree.query_ball_point(np.column_stack([x, y]), radius * (1 - 1e-12))])
+    assert np.array_equal(counts, expected)
+
+
+def test_short_periodic_axis_with_two_cells():
+    rng = np.random.default_rng(4)
+    x, y = rng.uniform(0, 1, 500), rng.uniform(0, 0.1, 500)
+    counts, ierr = _core.neighbour_counts(x, y, 0.05, 0.0, 0.0, 0.0, 0.1)
+    pts = np.column_stack([x, y])
+    tree = cKDTree(pts, boxsize=[1e6, 0.1])
+    expected = np.array([len(v) for v in tree.query_ball_point(pts, 0.05 * (1 - 1e-12))])
+    assert ierr == 0 and np.array_equal(counts, expected)
+
+
+def test_periodic_length_below_twice_radius_is_refused():
+    _, ierr = _core.neighbour_counts(np.zeros(3), np.zeros(3), 0.1, 0.0, 0.15, 0.0, 0.0)
+    assert ierr == 1
+
+
+def test_sparse_wide_set_keeps_cell_count_bounded():
+    # two clusters 1 km apart: the grid grows its cells instead of allocating ~1e10 cells
+    x = np.concatenate([np.zeros(10), np.full(10, 1000.0)]) + np.arange(20) * 1e-3
+    counts, ierr = _core.neighbour_counts(x, np.zeros(20), 0.0015, 0.0, 0.0, 0.0, 0.0)
+    assert ierr == 0 and counts.min() >= 2

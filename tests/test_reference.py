@@ -1,0 +1,58 @@
+"""The Fortran step and its NumPy twin agree to 1e-10 after 50 steps."""
+import numpy as np
+import pytest
+
+from pysph2d import prepare, reference
+from pysph2d.case import case_from_dict
+
+from tests.helpers import incline_layer
+
+
+def _twin_pair(data):
+    case = case_from_dict(data)
+    a, b = prepare(case), prepare(case)
+    rng = np.random.default_rng(7)
+    # disturb the lattice and the velocities so every term (pressure, AV, curvature) acts
+    for sim in (a, b):
+        sim.x += rng.uniform(-1e-3, 1e-3, sim.n) if sim is a else 0.0
+    b.x[:] = a.x
+    rng = np.random.default_rng(8)
+    du = rng.normal(0.0, 0.05, a.n)
+    a.u[:] = du
+    b.u[:] = du
+    return a, b
+
+
+@pytest.mark.parametrize("smoothing,kernel", [("variable", "cubic_spline"), ("fixed", "wendland_c2")])
+def test_fortran_and_numpy_agree_after_50_steps(smoothing, kernel):
+    data = incline_layer(numerics={"smoothing": smoothing, "kernel": kernel, "artificial_viscosity_alpha": 0.5,
+                                   "artificial_viscosity_beta": 0.2})
+    data["release"]["thickness_m"] = 0.02         # above h_c: the layer moves and yields
+    a, b = _twin_pair(data)
+    for _ in range(50):
+        a.step(2e-3)
+        reference.step(b, 2e-3)
+    for name in ("x", "y", "u", "v", "depth", "radius", "tau_b"):
+        fa, fb = getattr(a, name), getattr(b, name)
+        scale = max(np.max(np.abs(fb)), 1e-30)
+        assert np.max(np.abs(fa - fb)) <= 1e-10 * max(scale, 1.0), name
+    assert np.max(np.abs(a.u)) > 0.1                # the comparison is not of a state at rest
+
+
+def test_twin_on_curved_open_terrain():
+    """Non-periodic, a DEM with curvature (the flume's slope break), Coulomb and drag terms on."""
+    data = incline_layer()
+    data["terrain"] = {"kind": "flume", "incline_deg": 30.0, "incline_length_m": 0.3, "runout_length_m": 0.3,
+                       "width_m": 0.2, "y0_m": -0.1, "grid_spacing_m": 0.01}
+    data["release"] = {"kind": "box", "x_min_m": 0.2, "x_max_m": 0.3, "y_min_m": -0.04, "y_max_m": 0.04,
+                       "thickness_m": 0.02}
+    data["numerics"] = {"particle_spacing_m": 0.005, "smoothing_ratio": 2.0, "end_time_s": 0.1}
+    a, b = _twin_pair(data)
+    for sim in (a, b):
+        sim.rheo["tan_phi"][:] = np.tan(np.radians(5.0))
+        sim.rheo["xi_inv"][:] = 1.0 / 500.0
+    for _ in range(50):
+        a.step(1e-3)
+        reference.step(b, 1e-3)
+    for name in ("x", "y", "u", "v", "depth"):
+        assert np.allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-10), name

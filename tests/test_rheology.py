@@ -1,0 +1,92 @@
+"""Basal stress laws: the exact Bingham cubic, its limits, and the implicit friction update."""
+import numpy as np
+import pytest
+
+from pysph2d import _core
+from pysph2d.reference import friction
+
+
+def bingham(s, h, tau_y, mu):
+    one = np.ones_like(s)
+    return _core.basal_stress(s, h * one, tau_y * one, mu * one, one)
+
+
+def test_stress_is_the_root_of_the_uniform_flow_cubic():
+    s = np.logspace(-6, 1, 200)
+    h, tau_y, mu = 0.01, 136.0, 0.05
+    tau = bingham(s, h, tau_y, mu)
+    residual = 2 * tau ** 3 - 3 * (tau_y + 2 * mu * s / h) * tau ** 2 + tau_y ** 3
+    assert np.max(np.abs(residual) / tau ** 3) < 1e-11
+    # the physical root lies in the bracket tau_y + 2 mu s/h <= tau <= 3/2 tau_y + 3 mu s/h
+    assert np.all(tau >= tau_y + 2 * mu * s / h - 1e-9) and np.all(tau <= 1.5 * tau_y + 3 * mu * s / h + 1e-9)
+
+
+def test_limits_newtonian_and_plug():
+    s = np.array([1e-9, 1e4])
+    tau = bingham(s, 0.01, 136.0, 0.05)
+    assert tau[0] == pytest.approx(136.0 + np.sqrt(2 * 0.05 * 1e-9 * 136.0 / 0.01), rel=1e-6)  # small-a asymptote
+    # large a: tau -> 3/2 tau_y + 3 mu s/h (theory.md §2.4), approached from below
+    assert tau[1] == pytest.approx(1.5 * 136.0 + 3 * 0.05 * 1e4 / 0.01, rel=1e-4)
+    assert tau[1] < 1.5 * 136.0 + 3 * 0.05 * 1e4 / 0.01
+    newt = bingham(np.array([0.3]), 0.02, 0.0, 0.1)
+    assert newt[0] == pytest.approx(3 * 0.1 * 0.3 / 0.02, rel=1e-12)
+
+
+def test_speed_from_stress_matches_the_depth_averaged_profile():
+    # U = h tau_b (1 - z)^2 (2 + z) / (6 mu), z = tau_y / tau_b  (theory.md §2.1)
+    h, tau_y, mu = 0.03, 100.0, 0.5
+    for tau_b in (120.0, 200.0, 800.0):
+        z = tau_y / tau_b
+        u = h * tau_b * (1 - z) ** 2 * (2 + z) / (6 * mu)
+        assert bingham(np.array([u]), h, tau_y, mu)[0] == pytest.approx(tau_b, rel=1e-12)
+
+
+def test_herschel_bulkley_index_one_is_bingham():
+    s = np.array([0.2, 1.0])
+    one = np.ones(2)
+    hb = _core.basal_stress(s, 0.01 * one, 50 * one, 0.05 * one, 1.0 * one)
+    assert np.allclose(hb, bingham(s, 0.01, 50.0, 0.05), rtol=1e-12)
+
+
+def test_shear_thinning_gives_lower_stress_than_newtonian_at_same_consistency():
+    s = np.array([1.0])
+    one = np.ones(1)
+    t05 = _core.basal_stress(s, 0.01 * one, 0 * one, 0.05 * one, 0.5 * one)
+    t10 = _core.basal_stress(s, 0.01 * one, 0 * one, 0.05 * one, 1.0 * one)
+    # HB with tau_y = 0: U = n/(n+1)(tau/K)^(1/n) h [1 - n/(2n+1)] -> tau = K (U (2n+1)/(n h))^n
+    assert t05[0] == pytest.approx(0.05 * (1.0 * 2 / (0.5 * 0.01)) ** 0.5, rel=1e-10)
+    assert t10[0] == pytest.approx(3 * 0.05 * 1.0 / 0.01, rel=1e-12)
+
+
+def _update(s_star, h, gain, tau_y=136.0, mu=0.05, n=1.0, tau_c=0.0, c_t=0.0):
+    m = len(s_star)
+    one = np.ones(m)
+    return _core.friction_step(np.asarray(s_star, float), h * one, gain * one, tau_y * one, mu * one,
+                               n * one, tau_c * one, c_t * one)
+
+
+def test_friction_stops_but_never_reverses():
+    s_star = np.linspace(0, 2, 101)
+    s_new, tau_b = _update(s_star, 0.01, 0.006 / (1600 * 0.01))
+    assert np.all(s_new >= 0) and np.all(s_new <= s_star)
+    gain = 0.006 / (1600 * 0.01)
+    stopped = s_star <= gain * 136.0
+    assert np.all(s_new[stopped] == 0.0) and np.all(s_new[~stopped] > 0.0)
+
+
+def test_friction_update_solves_backward_euler():
+    s_star = np.array([0.5, 1.5, 3.0])
+    h, gain = 0.01, 0.006 / (1600 * 0.01)
+    s_new, tau_b = _update(s_star, h, gain, tau_c=10.0, c_t=1600 * 9.81 / 500)
+    visc = bingham(s_new, h, 136.0, 0.05)
+    assert np.allclose(s_new + gain * (visc + 10.0 + 1600 * 9.81 / 500 * s_new ** 2), s_star, rtol=1e-12)
+    assert np.allclose(tau_b, visc + 10.0 + 1600 * 9.81 / 500 * s_new ** 2, rtol=1e-12)
+
+
+def test_numpy_twin_friction_agrees():
+    s_star = np.linspace(0.01, 3, 40)
+    one = np.ones_like(s_star)
+    args = (0.01 * one, 0.001 * one, 136.0 * one, 0.05 * one, one, 5.0 * one, 20.0 * one)
+    s1, t1 = _core.friction_step(s_star, *args)
+    s2, t2 = friction(s_star, *args)
+    assert np.allclose(s1, s2, rtol=1e-12, atol=1e-14) and np.allclose(t1, t2, rtol=1e-12)

@@ -1,0 +1,105 @@
+"""The depth-integrated update: steep-slope gravity, yield arrest, conservation, failure reports."""
+import math
+
+import numpy as np
+import pytest
+
+from pysph2d import CaseError, SimulationError, prepare, simulate
+from pysph2d.case import case_from_dict
+
+from tests.helpers import incline_layer
+
+G, RHO, THETA = 9.81, 1600.0, math.radians(30.0)
+
+
+def test_frictionless_layer_accelerates_at_g_sin_theta_along_the_bed():
+    r = simulate(case_from_dict(incline_layer(material={"rheology": "frictionless"})))
+    t, speed = r.series["time_s"], r.series["max_speed_m_s"]
+    assert np.allclose(speed, G * math.sin(THETA) * t, rtol=1e-10, atol=1e-12)
+
+
+def test_layer_thinner_than_arrest_thickness_stays_exactly_at_rest():
+    tau_y = 100.0
+    h_c = tau_y / (RHO * G * math.sin(THETA))
+    sim = prepare(case_from_dict(incline_layer(release={"thickness_m": 0.95 * h_c})))
+    for _ in range(200):
+        sim.step(0.005)
+    assert np.all(sim.u == 0.0) and np.all(sim.v == 0.0)
+
+
+def test_layer_slightly_thicker_than_arrest_thickness_moves():
+    tau_y = 100.0
+    h_c = tau_y / (RHO * G * math.sin(THETA))
+    sim = prepare(case_from_dict(incline_layer(release={"thickness_m": 1.05 * h_c})))
+    for _ in range(20):
+        sim.step(0.005)
+    assert np.all(sim.u > 0.0)
+
+
+def test_uniform_bingham_layer_approaches_the_exact_terminal_speed():
+    h, tau_y, mu = 0.03, 100.0, 2.0     # relaxation time ~ rho h^2/(3 mu) = 0.24 s
+    r = simulate(case_from_dict(incline_layer(material={"viscosity_pa_s": mu}, numerics={"end_time_s": 3.0}),))
+    tau_b = RHO * G * h * math.sin(THETA)
+    z = tau_y / tau_b
+    exact = h * tau_b * (1 - z) ** 2 * (2 + z) / (6 * mu)
+    assert r.series["max_speed_m_s"][-1] == pytest.approx(exact, rel=1e-3)
+
+
+def test_volume_and_momentum_conserved_on_flat_frictionless_bed():
+    data = incline_layer(terrain={"incline_deg": 0.0}, material={"rheology": "frictionless"},
+                         release={"kind": "disc", "centre_x_m": 0.2, "centre_y_m": 0.1, "radius_m": 0.05,
+                                  "thickness_m": 0.03},
+                         numerics={"periodic_x_m": 0.0, "periodic_y_m": 0.0, "end_time_s": 0.05})
+    sim = prepare(case_from_dict(data))
+    rng = np.random.default_rng(1)
+    sim.u[:] = rng.normal(0, 0.1, sim.n)
+    sim.v[:] = rng.normal(0, 0.1, sim.n)
+    p0 = np.array([np.sum(sim.volume * sim.u), np.sum(sim.volume * sim.v)])
+    vol0 = sim.volume.sum()
+    for _ in range(50):
+        sim.step(1e-3)
+    p1 = np.array([np.sum(sim.volume * sim.u), np.sum(sim.volume * sim.v)])
+    assert np.max(np.abs(p1 - p0)) < 1e-14 * 50 and sim.volume.sum() == vol0
+
+
+def test_non_finite_state_stops_with_time_particle_and_quantity(layer_case):
+    sim = prepare(layer_case)
+    sim.step(1e-3)
+    sim.u[17] = np.nan
+    with pytest.raises(SimulationError) as err:
+        sim.step(1e-3)
+    assert err.value.quantity in ("x position", "y position", "x velocity", "y velocity", "depth")
+    assert err.value.particle is not None and "non-finite" in str(err.value)
+    assert err.value.time_s == pytest.approx(2e-3)
+
+
+def test_blow_up_above_the_stability_limit_stops_and_says_when_and_where():
+    data = incline_layer(terrain={"incline_deg": 0.0}, material={"rheology": "frictionless"},
+                         numerics={"time_step_s": 0.2, "allow_unstable_time_step": True, "end_time_s": 100.0,
+                                   "artificial_viscosity_alpha": 0.0, "smoothing": "fixed"},
+                         output={"interval_s": 1.0})
+    data["release"]["thickness_m"] = 0.03
+    case = case_from_dict(data)
+    sim = prepare(case)
+    sim.u[:] = np.random.default_rng(2).normal(0, 1e-3, sim.n)
+    with pytest.raises(SimulationError) as err:
+        for _ in range(5000):
+            sim.step(0.2)
+    assert err.value.quantity is not None and err.value.particle is not None
+    assert "unstable at t =" in str(err.value) and err.value.time_s > 0
+    assert sim.dt_limit_s < 0.2
+
+
+def test_small_k_runs_with_fixed_smoothing_and_is_refused_with_variable():
+    data = incline_layer(numerics={"smoothing_ratio": 0.5, "smoothing": "fixed"})
+    sim = prepare(case_from_dict(data))
+    # support smaller than the spacing: each particle sees itself only, h = V W(0) = 7.28 h0 (cubic)
+    h0 = 0.03 / math.cos(THETA)
+    assert np.allclose(sim.depth, h0 * 40 / (7 * math.pi) / 0.25, rtol=1e-12)
+    with pytest.raises(CaseError, match="numerics.smoothing_ratio"):
+        case_from_dict(incline_layer(numerics={"smoothing_ratio": 0.5}))
+
+
+def test_release_outside_terrain_is_a_case_error():
+    with pytest.raises(CaseError, match="release"):
+        prepare(case_from_dict(incline_layer(release={"x_max_m": 0.7})))

@@ -1,0 +1,41 @@
+"""Terrain: the flume geometry, slopes, distance along the bed, DEM files."""
+import math
+
+import numpy as np
+import pytest
+
+from pysph2d.case import TerrainSpec
+from pysph2d.errors import CaseError
+from pysph2d.terrain import make_terrain
+
+
+def test_flume_slope_break_on_a_node_and_slopes():
+    t = make_terrain(TerrainSpec(kind="flume"))
+    xb = math.cos(math.radians(30))
+    assert t.slope_break_x_m == pytest.approx(xb)
+    assert np.min(np.abs(t.x0 + t.dx * np.arange(t.nx) - xb)) < 1e-12
+    s = t.sample(np.array([0.3, 1.5]), np.array([0.0, 0.0]))
+    assert s["bx"][0] == pytest.approx(-math.tan(math.radians(30)), rel=1e-12) and s["bx"][1] == 0.0
+    assert s["b"][0] == pytest.approx((xb - 0.3) * math.tan(math.radians(30)), rel=1e-12)
+
+
+def test_distance_along_the_bed():
+    t = make_terrain(TerrainSpec(kind="flume"))
+    xb = math.cos(math.radians(30))
+    d = t.along_bed_m(np.array([0.0, xb, xb + 0.5]), 0.0)
+    assert d[1] - d[0] == pytest.approx(1.0, abs=2e-3)          # the incline is 1 m along the bed
+    assert d[2] - d[1] == pytest.approx(0.5, abs=2e-3)
+    assert t.x_at_along_bed(0.0, 0.14, 0.0) == pytest.approx(0.14 * math.cos(math.radians(30)), abs=1e-4)
+
+
+def test_esri_ascii_grid(tmp_path):
+    z = np.arange(12.0).reshape(3, 4)
+    text = "ncols 4\nnrows 3\nxllcorner 0\nyllcorner 0\ncellsize 0.5\nNODATA_value -9999\n"
+    text += "\n".join(" ".join(str(v) for v in row) for row in z) + "\n"
+    (tmp_path / "d.asc").write_text(text)
+    t = make_terrain(TerrainSpec(kind="dem_file", file="d.asc"), tmp_path)
+    assert t.z[0, 0] == 8.0 and t.z[2, 0] == 0.0                 # rows run north to south
+    assert t.x0 == 0.25 and t.dx == 0.5
+    (tmp_path / "bad.asc").write_text(text.replace(" 5.0 ", " -9999 "))
+    with pytest.raises(CaseError, match="NaN"):
+        make_terrain(TerrainSpec(kind="dem_file", file="bad.asc"), tmp_path)

@@ -1,0 +1,3 @@
+py.install_sources(
+  '__init__.py', 'analytical.py', 'common.py', 'registry.py', 'report.py', 'ritter.py',
+  subdir: 'verification')

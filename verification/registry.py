@@ -1,0 +1,29 @@
+"""The ladder: rung names in the order the report shows them, each a module in verification/.
+
+A rung module defines NAME, TESTS (one line) and run(quick: bool, out_dir: Path) -> RungResult.
+"""
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from types import ModuleType
+
+from .common import RungResult
+
+RUNGS: tuple[str, ...] = (
+    "ritter",
+)
+
+
+def rung_module(name: str) -> ModuleType:
+    """The module of a rung, with a clear error for an unknown name."""
+    if name not in RUNGS:
+        from pysph2d.errors import CaseError
+        raise CaseError("--rung", f"unknown rung {name!r}; known rungs: {', '.join(RUNGS)}")
+    return importlib.import_module(f"verification.{name}")
+
+
+def run_rungs(names: list[str] | None, quick: bool, out_dir: Path) -> list[RungResult]:
+    """Run the named rungs (default: all) and return their results."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return [rung_module(n).run(quick=quick, out_dir=out_dir) for n in (names or RUNGS)]
