@@ -143,13 +143,26 @@ subroutine friction_step(m, s_star, h, gain, tau_y, k, n_hb, tau_c, c_t, s_new, 
   end do
 end subroutine friction_step
 
-!> One explicit step of the depth-integrated SPH model (see sph2d_step).
+!> Threads an OpenMP loop of the core would use now (1 when built without OpenMP).
+subroutine openmp_threads(nt)
+  use, intrinsic :: iso_c_binding, only: c_int
+  !$ use omp_lib, only: omp_get_max_threads
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(out) :: nt
+  nt = 1
+  !$ nt = omp_get_max_threads()
+end subroutine openmp_threads
+
+!> One explicit step of the depth-integrated SPH model (see sph2d_step); threads > 0 sets the
+!> OpenMP thread count for this call (0: OMP_NUM_THREADS or all cores).
 subroutine sph_step(n, x, y, u, v, vol, rad, rad0, tau_y, visc, hb_n, tan_phi, xi_inv, ax_extra, ay_extra, &
                     nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
                     nw, walls, kernel_id, smoothing_k, rad_lo, rad_hi, gravity, density, dt, av_alpha, av_beta, &
-                    per_x0, per_lx, per_y0, per_ly, depth, tau_b, dt_limit, status)
+                    per_x0, per_lx, per_y0, per_ly, threads, depth, tau_b, dt_limit, speed2_max, status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use sph2d_step, only: advance_step
+  !$ use omp_lib, only: omp_get_max_threads, omp_set_num_threads
   implicit none
   !f2py threadsafe
   integer(c_int), intent(in) :: n, nx, ny, nw, kernel_id
@@ -162,10 +175,18 @@ subroutine sph_step(n, x, y, u, v, vol, rad, rad0, tau_y, visc, hb_n, tan_phi, x
   real(c_double), intent(in) :: z(nx * ny), zx(nx * ny), zy(nx * ny), zxx(nx * ny), zxy(nx * ny), zyy(nx * ny)
   real(c_double), intent(in) :: walls(4 * nw)
   real(c_double), intent(in) :: gravity, density, dt, av_alpha, av_beta, per_x0, per_lx, per_y0, per_ly
-  real(c_double), intent(out) :: depth(n), tau_b(n), dt_limit
+  integer(c_int), intent(in) :: threads
+  real(c_double), intent(out) :: depth(n), tau_b(n), dt_limit, speed2_max
   integer(c_int), intent(out) :: status(3)
+  integer(c_int) :: saved
+  saved = 1
+  ! threads > 0: this many OpenMP threads for this call only (the setting is the
+  ! calling thread's own and is restored on return); 0: the OpenMP default.
+  !$ saved = omp_get_max_threads()
+  !$ if (threads > 0) call omp_set_num_threads(threads)
   call advance_step(n, x, y, u, v, vol, rad, rad0, tau_y, visc, hb_n, tan_phi, xi_inv, ax_extra, ay_extra, &
                     nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
                     nw, walls, kernel_id, smoothing_k, rad_lo, rad_hi, gravity, density, dt, av_alpha, av_beta, &
-                    per_x0, per_lx, per_y0, per_ly, depth, tau_b, dt_limit, status)
+                    per_x0, per_lx, per_y0, per_ly, depth, tau_b, dt_limit, speed2_max, status)
+  !$ if (threads > 0) call omp_set_num_threads(saved)
 end subroutine sph_step

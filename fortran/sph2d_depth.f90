@@ -6,11 +6,11 @@
 !! through the same smoothing.
 module sph2d_depth
   use sph2d_kinds, only: dp, ip
-  use sph2d_kernels, only: kernel_w, kernel_dwdr
-  use sph2d_neighbours, only: cell_grid, grid_block
+  use sph2d_kernels, only: kernel_w, kernel_dwdr, kernel_shape, kernel_norm
+  use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, max_ranges
   implicit none
   private
-  public :: depth_sorted, depth_grid, omega_sorted
+  public :: depth_sorted, depth_grid, omega_sorted, depth_omega_sorted
 
 contains
 
@@ -75,6 +75,59 @@ contains
     end do
     !$omp end parallel do
   end subroutine omega_sorted
+
+  !! Depth and grad-h factor in one sweep over the neighbours (the same sums as
+  !! depth_sorted and omega_sorted; the self term adds 0 to the Omega sum).
+  !! Loops run cell by cell, so a cell's block is found once for all its
+  !! particles; each particle's sums are taken by one thread in a fixed order,
+  !! so the result does not depend on the number of threads.
+  !! variable = .false.: om = 1 (fixed smoothing length).
+  subroutine depth_omega_sorted(n, xs, ys, vol, rad, clipped, variable, kernel_id, grid, omega_min, hs, om)
+    integer(ip), intent(in) :: n, kernel_id
+    real(dp), intent(in) :: xs(n), ys(n), vol(n), rad(n), omega_min
+    logical, intent(in) :: clipped(n), variable
+    type(cell_grid), intent(in) :: grid
+    real(dp), intent(out) :: hs(n), om(n)
+    integer(ip) :: c, i, j, b, nr, jlo(max_ranges), jhi(max_ranges)
+    real(dp) :: sx(max_ranges), sy(max_ranges), xi, yi, dx, dy, r2, r, ri, ri2, inv_ri, w, dw, acc_h, acc_o, cnorm
+    cnorm = kernel_norm(kernel_id)
+    !$omp parallel do schedule(dynamic, 16) private(i, j, b, nr, jlo, jhi, sx, sy, xi, yi, dx, dy, r2, r, &
+    !$omp&   ri, ri2, inv_ri, w, dw, acc_h, acc_o)
+    do c = 1, size(grid%start) - 1
+      if (grid%start(c + 1) == grid%start(c)) cycle
+      call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
+      do i = grid%start(c), grid%start(c + 1) - 1
+        ri = rad(i)
+        ri2 = ri * ri
+        inv_ri = 1.0_dp / ri
+        acc_h = 0.0_dp
+        acc_o = 0.0_dp
+        do b = 1, nr
+          xi = xs(i) - sx(b)
+          yi = ys(i) - sy(b)
+          do j = jlo(b), jhi(b)
+            dx = xi - xs(j)
+            dy = yi - ys(j)
+            r2 = dx * dx + dy * dy
+            if (r2 < ri2) then
+              r = sqrt(r2)
+              call kernel_shape(kernel_id, r * inv_ri, w, dw)
+              acc_h = acc_h + vol(j) * w
+              acc_o = acc_o + vol(j) * r * dw
+            end if
+          end do
+        end do
+        ! H = c/R^2 sum V f(q);  sum V r dW/dr = c/R^3 sum V r f'(q)
+        hs(i) = cnorm * inv_ri * inv_ri * acc_h
+        if (variable .and. .not. clipped(i)) then
+          om(i) = max(-0.5_dp * (cnorm * inv_ri**3 * acc_o) / hs(i), omega_min)
+        else
+          om(i) = 1.0_dp
+        end if
+      end do
+    end do
+    !$omp end parallel do
+  end subroutine depth_omega_sorted
 
   !! Depth on the grid points (gx0 + (a-1) gdx, gy0 + (c-1) gdy), flattened
   !! a + (c-1) gnx, by scattering each particle onto the points within R_j.

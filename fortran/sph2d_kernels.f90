@@ -7,7 +7,7 @@ module sph2d_kernels
   use sph2d_kinds, only: dp, ip, pi
   implicit none
   private
-  public :: kernel_w, kernel_dwdr, kernel_cubic, kernel_wendland
+  public :: kernel_w, kernel_dwdr, kernel_shape, kernel_norm, kernel_cubic, kernel_wendland
 
   integer(ip), parameter :: kernel_cubic = 1_ip
   integer(ip), parameter :: kernel_wendland = 2_ip
@@ -55,5 +55,40 @@ contains
       end if
     end if
   end function kernel_dwdr
+
+  !! Normalisation c of W = c/R^2 f(q): 40/(7 pi) cubic spline, 7/pi Wendland C2.
+  pure function kernel_norm(kernel_id) result(c)
+    integer(ip), intent(in) :: kernel_id
+    real(dp) :: c
+    if (kernel_id == kernel_wendland) then
+      c = 7.0_dp / pi
+    else
+      c = 40.0_dp / (7.0_dp * pi)
+    end if
+  end function kernel_norm
+
+  !! Dimensionless shape f(q) and f'(q), q = r/R (zero for q >= 1), so that
+  !! W = c/R^2 f(q) and dW/dr = c/R^3 f'(q) with c = kernel_norm: the pair loops
+  !! keep 1/R and c/R^2, c/R^3 per particle and divide nothing per pair.
+  pure elemental subroutine kernel_shape(kernel_id, q, f, df)
+    integer(ip), intent(in) :: kernel_id
+    real(dp), intent(in) :: q
+    real(dp), intent(out) :: f, df
+    real(dp) :: om
+    f = 0.0_dp
+    df = 0.0_dp
+    if (q >= 1.0_dp) return
+    om = 1.0_dp - q
+    if (kernel_id == kernel_wendland) then
+      f = om**4 * (1.0_dp + 4.0_dp * q)
+      df = -20.0_dp * q * om**3
+    else if (q < 0.5_dp) then
+      f = 1.0_dp - 6.0_dp * q * q + 6.0_dp * q * q * q
+      df = -12.0_dp * q + 18.0_dp * q * q
+    else
+      f = 2.0_dp * om**3
+      df = -6.0_dp * om**2
+    end if
+  end subroutine kernel_shape
 
 end module sph2d_kernels

@@ -10,54 +10,80 @@
 !! The acceleration is -t_i before the projection onto the bed (sph2d_step). m/s^2.
 module sph2d_momentum
   use sph2d_kinds, only: dp, ip
-  use sph2d_kernels, only: kernel_dwdr
-  use sph2d_neighbours, only: cell_grid, grid_block
+  use sph2d_kernels, only: kernel_shape, kernel_norm
+  use sph2d_neighbours, only: cell_grid, grid_ranges, max_ranges
   implicit none
   private
   public :: internal_force_sorted
 
 contains
 
-  subroutine internal_force_sorted(n, xs, ys, us, vs, vol, rad, hs, om, gn, kernel_id, &
+  !! gno = N/Omega and cs = sqrt(max(N, 0) H) per particle (sorted order);
+  !! dW/dr = c/R^3 f'(r/R) with 1/R and c/R^3 kept per particle (kernel_shape).
+  !! Loops run cell by cell (the block found once per cell); each particle's
+  !! sum is taken by one thread in a fixed order: thread-count independent.
+  subroutine internal_force_sorted(n, xs, ys, us, vs, vol, rad, hs, gno, cs, kernel_id, &
                                    av_alpha, av_beta, grid, tx, ty)
     integer(ip), intent(in) :: n, kernel_id
-    real(dp), intent(in) :: xs(n), ys(n), us(n), vs(n), vol(n), rad(n), hs(n), om(n), gn(n)
+    real(dp), intent(in) :: xs(n), ys(n), us(n), vs(n), vol(n), rad(n), hs(n), gno(n), cs(n)
     real(dp), intent(in) :: av_alpha, av_beta
     type(cell_grid), intent(in) :: grid
     real(dp), intent(out) :: tx(n), ty(n)
-    integer(ip) :: i, j, b, nb, cells(9)
-    real(dp) :: sx(9), sy(9), dx, dy, r2, r, rij, dwi, dwj, f, vdotx, lij, muij, cij, pij, ax, ay
-    !$omp parallel do schedule(static) private(j, b, nb, cells, sx, sy, dx, dy, r2, r, rij, dwi, dwj, &
-    !$omp&   f, vdotx, lij, muij, cij, pij, ax, ay)
+    integer(ip) :: c, i, j, b, nr, jlo(max_ranges), jhi(max_ranges)
+    real(dp) :: sx(max_ranges), sy(max_ranges), xi, yi, dx, dy, r2, r, ri, rij, dwi, dwj, f, vdotx, lij, muij, &
+                cij, pij, ax, ay, fq, dfq, inv_r, cnorm
+    real(dp), allocatable :: inv_rad(:), c3(:)
+    logical :: av_on
+    av_on = av_alpha > 0.0_dp .or. av_beta > 0.0_dp
+    cnorm = kernel_norm(kernel_id)
+    allocate(inv_rad(n), c3(n))
+    !$omp parallel do schedule(static)
     do i = 1, n
-      ax = 0.0_dp
-      ay = 0.0_dp
-      call grid_block(grid, grid%cell(i), nb, cells, sx, sy)
-      do b = 1, nb
-        do j = grid%start(cells(b)), grid%start(cells(b) + 1) - 1
-          dx = xs(i) - (xs(j) + sx(b))
-          dy = ys(i) - (ys(j) + sy(b))
-          r2 = dx * dx + dy * dy
-          rij = max(rad(i), rad(j))
-          if (r2 >= rij * rij .or. r2 <= 0.0_dp) cycle
-          r = sqrt(r2)
-          dwi = kernel_dwdr(kernel_id, r, rad(i))
-          dwj = kernel_dwdr(kernel_id, r, rad(j))
-          f = 0.5_dp * vol(j) * (gn(i) * dwi / om(i) + gn(j) * dwj / om(j))
-          vdotx = (us(i) - us(j)) * dx + (vs(i) - vs(j)) * dy
-          if (vdotx < 0.0_dp .and. (av_alpha > 0.0_dp .or. av_beta > 0.0_dp)) then
-            lij = 0.25_dp * (rad(i) + rad(j))
-            muij = lij * vdotx / (r2 + 0.01_dp * lij * lij)
-            cij = 0.5_dp * (sqrt(max(gn(i), 0.0_dp) * hs(i)) + sqrt(max(gn(j), 0.0_dp) * hs(j)))
-            pij = (-av_alpha * cij * muij + av_beta * muij * muij) / (0.5_dp * (hs(i) + hs(j)))
-            f = f + vol(j) * pij * 0.5_dp * (dwi + dwj)
-          end if
-          ax = ax + f * dx / r
-          ay = ay + f * dy / r
+      inv_rad(i) = 1.0_dp / rad(i)
+      c3(i) = cnorm * inv_rad(i)**3
+    end do
+    !$omp end parallel do
+    !$omp parallel do schedule(dynamic, 16) private(i, j, b, nr, jlo, jhi, sx, sy, xi, yi, dx, dy, r2, r, ri, &
+    !$omp&   rij, dwi, dwj, f, vdotx, lij, muij, cij, pij, ax, ay, fq, dfq, inv_r)
+    do c = 1, size(grid%start) - 1
+      if (grid%start(c + 1) == grid%start(c)) cycle
+      call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
+      do i = grid%start(c), grid%start(c + 1) - 1
+        ri = rad(i)
+        ax = 0.0_dp
+        ay = 0.0_dp
+        do b = 1, nr
+          xi = xs(i) - sx(b)
+          yi = ys(i) - sy(b)
+          do j = jlo(b), jhi(b)
+            dx = xi - xs(j)
+            dy = yi - ys(j)
+            r2 = dx * dx + dy * dy
+            rij = max(ri, rad(j))
+            if (r2 >= rij * rij .or. r2 <= 0.0_dp) cycle
+            r = sqrt(r2)
+            inv_r = 1.0_dp / r
+            call kernel_shape(kernel_id, r * inv_rad(i), fq, dfq)
+            dwi = c3(i) * dfq
+            call kernel_shape(kernel_id, r * inv_rad(j), fq, dfq)
+            dwj = c3(j) * dfq
+            f = 0.5_dp * vol(j) * (gno(i) * dwi + gno(j) * dwj)
+            vdotx = (us(i) - us(j)) * dx + (vs(i) - vs(j)) * dy
+            if (vdotx < 0.0_dp .and. av_on) then
+              lij = 0.25_dp * (ri + rad(j))
+              muij = lij * vdotx / (r2 + 0.01_dp * lij * lij)
+              cij = 0.5_dp * (cs(i) + cs(j))
+              pij = (-av_alpha * cij * muij + av_beta * muij * muij) / (0.5_dp * (hs(i) + hs(j)))
+              f = f + vol(j) * pij * 0.5_dp * (dwi + dwj)
+            end if
+            f = f * inv_r
+            ax = ax + f * dx
+            ay = ay + f * dy
+          end do
         end do
+        tx(i) = ax
+        ty(i) = ay
       end do
-      tx(i) = ax
-      ty(i) = ay
     end do
     !$omp end parallel do
   end subroutine internal_force_sorted

@@ -9,7 +9,7 @@ module sph2d_neighbours
   use sph2d_kinds, only: dp, ip
   implicit none
   private
-  public :: cell_grid, grid_build, grid_block
+  public :: cell_grid, grid_build, grid_block, grid_ranges, max_ranges
 
   type :: cell_grid
     real(dp) :: x0 = 0.0_dp, y0 = 0.0_dp   !! origin of cell (1,1), m
@@ -20,6 +20,9 @@ module sph2d_neighbours
     integer(ip), allocatable :: order(:)   !! sorted slot -> original particle index
     integer(ip), allocatable :: cell(:)    !! cell id of each sorted slot
   end type cell_grid
+
+  !! at most this many contiguous slot ranges cover a 3x3 block (grid_ranges)
+  integer(ip), parameter :: max_ranges = 9
 
 contains
 
@@ -148,5 +151,37 @@ contains
     end do
   end subroutine grid_block
 
+  !! The 3x3 block around cell c as contiguous ranges of sorted slots
+  !! jlo(r)..jhi(r), each with its image shift (sx, sy): cells are numbered
+  !! row by row and particles sorted by cell, so the (up to) three cells of a
+  !! block row that share a shift are one range. Same pairs as grid_block, in
+  !! the same order, with 3 inner loops instead of 9 on a non-periodic grid.
+  pure subroutine grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
+    type(cell_grid), intent(in) :: grid
+    integer(ip), intent(in) :: c
+    integer(ip), intent(out) :: nr
+    integer(ip), intent(out) :: jlo(max_ranges), jhi(max_ranges)
+    real(dp), intent(out) :: sx(max_ranges), sy(max_ranges)
+    integer(ip) :: nb, b, cells(9), last
+    real(dp) :: bsx(9), bsy(9)
+    call grid_block(grid, c, nb, cells, bsx, bsy)
+    nr = 0
+    last = -1
+    do b = 1, nb
+      if (nr > 0) then
+        if (cells(b) == last + 1 .and. bsx(b) == sx(nr) .and. bsy(b) == sy(nr)) then
+          jhi(nr) = grid%start(cells(b) + 1) - 1
+          last = cells(b)
+          cycle
+        end if
+      end if
+      nr = nr + 1
+      jlo(nr) = grid%start(cells(b))
+      jhi(nr) = grid%start(cells(b) + 1) - 1
+      sx(nr) = bsx(b)
+      sy(nr) = bsy(b)
+      last = cells(b)
+    end do
+  end subroutine grid_ranges
 
 end module sph2d_neighbours

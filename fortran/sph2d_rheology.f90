@@ -110,7 +110,7 @@ contains
     tau = hi
     do it = 1, max_iter
       call yield_speed(tau, h, ty, k, n_hb, s, ds)
-      f = residual(tau)
+      f = s + gain * (tau + tau_c + c_t * s * s) - s_star     ! residual(tau), reusing s
       if (f > 0.0_dp) then
         hi = tau
       else

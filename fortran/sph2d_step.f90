@@ -24,11 +24,17 @@
 !! status(1): 0 ok; 1 non-finite value (status(2) particle, status(3) quantity
 !! 1 x, 2 y, 3 u, 4 v, 5 depth); 2 particle outside the DEM (status(2));
 !! 3 periodic length shorter than twice the kernel radius.
+!! speed2_max: the largest u^2 + v^2 after the step (for the caller's speed bound).
+!!
+!! Speed: one cell-list build, one sweep for depth and Omega together, one for
+!! the forces, and one fused loop for kick, friction, drift, scatter and the
+!! finite check; every loop is an OpenMP loop whose per-particle sums do not
+!! depend on the thread count.
 module sph2d_step
   use sph2d_kinds, only: dp, ip
   use sph2d_neighbours, only: cell_grid, grid_build
   use sph2d_terrain, only: terrain_sample
-  use sph2d_depth, only: depth_sorted, omega_sorted
+  use sph2d_depth, only: depth_omega_sorted
   use sph2d_momentum, only: internal_force_sorted
   use sph2d_rheology, only: friction_update
   use sph2d_walls, only: wall_reflect
@@ -41,7 +47,7 @@ contains
   subroutine advance_step(n, x, y, u, v, vol, rad, rad0, tau_y, visc, hb_n, tan_phi, xi_inv, ax_extra, ay_extra, &
                           nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
                           nw, walls, kernel_id, smoothing_k, rad_lo, rad_hi, gravity, density, dt, av_alpha, av_beta, &
-                          per_x0, per_lx, per_y0, per_ly, depth, tau_b, dt_limit, status)
+                          per_x0, per_lx, per_y0, per_ly, depth, tau_b, dt_limit, speed2_max, status)
     integer(ip), intent(in) :: n, nx, ny, nw, kernel_id
     real(dp), intent(inout) :: x(n), y(n), u(n), v(n)
     real(dp), intent(inout) :: rad(n)
@@ -52,20 +58,21 @@ contains
     real(dp), intent(in) :: z(nx * ny), zx(nx * ny), zy(nx * ny), zxx(nx * ny), zxy(nx * ny), zyy(nx * ny)
     real(dp), intent(in) :: walls(4 * nw)
     real(dp), intent(in) :: gravity, density, dt, av_alpha, av_beta, per_x0, per_lx, per_y0, per_ly
-    real(dp), intent(out) :: depth(n), tau_b(n), dt_limit
+    real(dp), intent(out) :: depth(n), tau_b(n), dt_limit, speed2_max
     integer(ip), intent(out) :: status(3)
 
     type(cell_grid) :: grid
-    real(dp), allocatable :: xs(:), ys(:), us(:), vs(:), vols(:), rads(:), hs(:), gn(:), tx(:), ty(:), om(:)
+    real(dp), allocatable :: xs(:), ys(:), us(:), vs(:), vols(:), rads(:), hs(:), gn(:), tx(:), ty(:), om(:), cs(:)
     logical, allocatable :: clipped(:)
     real(dp), allocatable :: bx(:), by(:), bxx(:), bxy(:), byy(:)
-    real(dp) :: b, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, ct, x0, y0, speed, dtl, tb
-    integer(ip) :: i, k, ierr
+    real(dp) :: b, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, ct, x0, y0, speed, dtl, tb, sp2
+    integer(ip) :: i, k, ierr, ibad, kbad
     real(dp), parameter :: omega_min = 0.1_dp
-    logical :: inside, bad
+    logical :: inside, variable
 
     status = 0
     dt_limit = huge(1.0_dp)
+    speed2_max = 0.0_dp
     if (n == 0) return
     call grid_build(n, x, y, maxval(rad), per_x0, per_lx, per_y0, per_ly, grid, ierr)
     if (ierr /= 0) then
@@ -73,50 +80,51 @@ contains
       return
     end if
     allocate(xs(n), ys(n), us(n), vs(n), vols(n), rads(n), hs(n), gn(n), tx(n), ty(n), &
-             bx(n), by(n), bxx(n), bxy(n), byy(n), om(n), clipped(n))
+             bx(n), by(n), bxx(n), bxy(n), byy(n), om(n), cs(n), clipped(n))
+    variable = smoothing_k > 0.0_dp
+
+    ! gather into cell order; bed geometry and normal gravity factor at the particles
+    ibad = huge(1_ip)
+    !$omp parallel do schedule(static) private(k, b, g2, curv, inside) reduction(min:ibad)
     do i = 1, n
       k = grid%order(i)
       xs(i) = x(k); ys(i) = y(k); us(i) = u(k); vs(i) = v(k)
       vols(i) = vol(k); rads(i) = rad(k)
-    end do
-
-    ! bed geometry and normal gravity factor at the particles
-    bad = .false.
-    do i = 1, n
+      clipped(i) = rads(i) <= rad_lo * rad0(k) * (1.0_dp + 1.0e-12_dp) .or. &
+                   rads(i) >= rad_hi * rad0(k) * (1.0_dp - 1.0e-12_dp)
       call terrain_sample(nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
                           xs(i), ys(i), b, bx(i), by(i), bxx(i), bxy(i), byy(i), inside)
-      if (.not. inside .and. .not. bad) then
-        bad = .true.
-        status = [2_ip, grid%order(i), 0_ip]
-      end if
+      if (.not. inside) ibad = min(ibad, i)
       g2 = bx(i)**2 + by(i)**2
       curv = us(i) * (bxx(i) * us(i) + bxy(i) * vs(i)) + vs(i) * (bxy(i) * us(i) + byy(i) * vs(i))
       gn(i) = max(gravity + curv, 0.0_dp) / (1.0_dp + g2)
     end do
-    if (bad) return
-
-    call depth_sorted(n, xs, ys, vols, rads, kernel_id, grid, hs)
-    if (smoothing_k > 0.0_dp) then
-      do i = 1, n
-        k = grid%order(i)
-        clipped(i) = rads(i) <= rad_lo * rad0(k) * (1.0_dp + 1.0e-12_dp) .or. &
-                     rads(i) >= rad_hi * rad0(k) * (1.0_dp - 1.0e-12_dp)
-      end do
-      call omega_sorted(n, xs, ys, vols, rads, hs, clipped, kernel_id, grid, omega_min, om)
-    else
-      om = 1.0_dp
+    !$omp end parallel do
+    if (ibad < huge(1_ip)) then
+      status = [2_ip, grid%order(ibad), 0_ip]
+      return
     end if
-    call internal_force_sorted(n, xs, ys, us, vs, vols, rads, hs, om, gn, kernel_id, av_alpha, av_beta, grid, tx, ty)
+
+    call depth_omega_sorted(n, xs, ys, vols, rads, clipped, variable, kernel_id, grid, omega_min, hs, om)
+    !$omp parallel do schedule(static)
+    do i = 1, n
+      om(i) = gn(i) / om(i)
+      cs(i) = sqrt(max(gn(i), 0.0_dp) * hs(i))
+    end do
+    !$omp end parallel do
+    call internal_force_sorted(n, xs, ys, us, vs, vols, rads, hs, om, cs, kernel_id, av_alpha, av_beta, grid, tx, ty)
 
     ct = density * gravity
     dtl = huge(1.0_dp)
+    sp2 = 0.0_dp
+    kbad = huge(1_ip)
     !$omp parallel do schedule(static) private(k, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, x0, y0, &
-    !$omp&   speed, tb) reduction(min:dtl)
+    !$omp&   speed, tb) reduction(min:dtl, kbad) reduction(max:sp2)
     do i = 1, n
       k = grid%order(i)
       g2 = bx(i)**2 + by(i)**2
       speed = sqrt(us(i)**2 + vs(i)**2 + (bx(i) * us(i) + by(i) * vs(i))**2)
-      dtl = min(dtl, 0.5_dp * rads(i) / (sqrt(gn(i) * hs(i)) + speed))
+      dtl = min(dtl, 0.5_dp * rads(i) / (cs(i) + speed))
       curv = us(i) * (bxx(i) * us(i) + bxy(i) * vs(i)) + vs(i) * (bxy(i) * us(i) + byy(i) * vs(i))
       ! f = g grad b + t; a = -G^{-1} f - curv grad b/(1+g2) = -f + grad b (grad b.f - curv)/(1+g2)
       ax = gravity * bx(i) + tx(i)
@@ -136,7 +144,7 @@ contains
       end if
       tau_b(k) = tb
       depth(k) = hs(i)
-      if (smoothing_k > 0.0_dp) then
+      if (variable) then
         rad(k) = min(max(smoothing_k * sqrt(vols(i) / hs(i)), rad_lo * rad0(k)), rad_hi * rad0(k))
       end if
       ! drift, walls, periodic wrap
@@ -147,15 +155,18 @@ contains
       if (nw > 0) call wall_reflect(nw, walls, x0, y0, xs(i), ys(i), us(i), vs(i))
       if (per_lx > 0.0_dp) xs(i) = per_x0 + modulo(xs(i) - per_x0, per_lx)
       if (per_ly > 0.0_dp) ys(i) = per_y0 + modulo(ys(i) - per_y0, per_ly)
+      ! scatter back; remember the first (original index) non-finite particle
+      x(k) = xs(i); y(k) = ys(i); u(k) = us(i); v(k) = vs(i)
+      if (.not. (finite(xs(i)) .and. finite(ys(i)) .and. finite(us(i)) .and. finite(vs(i)) .and. finite(hs(i)))) &
+        kbad = min(kbad, k)
+      sp2 = max(sp2, us(i)**2 + vs(i)**2)
     end do
     !$omp end parallel do
     dt_limit = dtl
+    speed2_max = sp2
 
-    do i = 1, n
-      k = grid%order(i)
-      x(k) = xs(i); y(k) = ys(i); u(k) = us(i); v(k) = vs(i)
-    end do
-    do k = 1, n
+    if (kbad < huge(1_ip)) then
+      k = kbad
       if (.not. finite(x(k))) then
         status = [1_ip, k, 1_ip]
       else if (.not. finite(y(k))) then
@@ -164,11 +175,10 @@ contains
         status = [1_ip, k, 3_ip]
       else if (.not. finite(v(k))) then
         status = [1_ip, k, 4_ip]
-      else if (.not. finite(depth(k))) then
+      else
         status = [1_ip, k, 5_ip]
       end if
-      if (status(1) /= 0) return
-    end do
+    end if
   contains
     pure logical function finite(a)
       real(dp), intent(in) :: a

@@ -10,6 +10,7 @@ rheology arrays and the extra accelerations (`sim.ax_extra`, `sim.ay_extra`).
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Iterable, Protocol
@@ -26,6 +27,19 @@ from .terrain import Terrain, make_terrain
 QUANTITIES = {1: "x position", 2: "y position", 3: "x velocity", 4: "y velocity", 5: "depth"}
 RHEOLOGY_ARRAYS = ("tau_y", "visc", "hb_n", "tan_phi", "xi_inv")
 RADIUS_BOUNDS = (0.5, 4.0)   # variable smoothing: R stays within these multiples of its initial value
+
+
+def default_threads() -> int:
+    """Thread count for the core from PYSPH2D_THREADS (0 or unset: OpenMP's own default, which
+    follows OMP_NUM_THREADS, else all cores). Results do not depend on it (tests/test_threads.py)."""
+    text = os.environ.get("PYSPH2D_THREADS", "").strip()
+    try:
+        value = int(text) if text else 0
+    except ValueError:
+        raise CaseError("PYSPH2D_THREADS", f"must be a whole number of threads >= 0, got {text!r}") from None
+    if value < 0:
+        raise CaseError("PYSPH2D_THREADS", f"must be a whole number of threads >= 0, got {value}")
+    return value
 
 
 class Effect(Protocol):
@@ -60,6 +74,7 @@ class Simulation:
     speed_bound_m_s: float = math.inf      # no physical run gets near this (see energy_speed_bound)
     t_s: float = 0.0
     steps: int = 0
+    threads: int = field(default_factory=lambda: default_threads())   # OpenMP threads of the core, 0: default
 
     @property
     def n(self) -> int:
@@ -73,20 +88,21 @@ class Simulation:
 
     def step(self, dt: float) -> None:
         """One step of the Fortran core; raises SimulationError when it fails."""
-        nm, ns = self.case.numerics, self
-        z = self.terrain.flat()
-        depth, tau_b, dt_lim, status = _core.sph_step(
+        nm, ns, ter = self.case.numerics, self, self.terrain
+        depth, tau_b, dt_lim, speed2_max, status = _core.sph_step(
             ns.x, ns.y, ns.u, ns.v, ns.volume, ns.radius, ns.radius0,
             ns.rheo["tau_y"], ns.rheo["visc"], ns.rheo["hb_n"], ns.rheo["tan_phi"], ns.rheo["xi_inv"],
-            ns.ax_extra, ns.ay_extra, self.terrain.nx, self.terrain.ny, self.terrain.x0, self.terrain.y0, self.terrain.dx, self.terrain.dy,
-            *z, ns.walls, KERNEL_IDS[nm.kernel], self.smoothing_k, *RADIUS_BOUNDS, nm.gravity_m_s2, self.case.material.density_kg_m3, dt,
-            nm.artificial_viscosity_alpha, nm.artificial_viscosity_beta,
-            nm.periodic_x0_m, nm.periodic_x_m, nm.periodic_y0_m, nm.periodic_y_m)
-        self._check(status, dt)
+            ns.ax_extra, ns.ay_extra, ter.nx, ter.ny, ter.x0, ter.y0, ter.dx, ter.dy,
+            *ter.flat(), ns.walls, KERNEL_IDS[nm.kernel], self.smoothing_k, *RADIUS_BOUNDS, nm.gravity_m_s2,
+            self.case.material.density_kg_m3, dt, nm.artificial_viscosity_alpha, nm.artificial_viscosity_beta,
+            nm.periodic_x0_m, nm.periodic_x_m, nm.periodic_y0_m, nm.periodic_y_m, self.threads)
+        if status[0]:
+            self._check(status, dt)
         self.depth, self.tau_b, self.dt_limit_s = depth, tau_b, float(dt_lim)
         self.t_s += dt
         self.steps += 1
-        self._check_speed(dt)
+        if speed2_max > self.speed_bound_m_s ** 2:     # the core returns max(u^2 + v^2)
+            self._check_speed(dt)
 
     def _check_speed(self, dt: float) -> None:
         """Stop a run whose speeds exceed any the available potential energy could give."""
