@@ -1,0 +1,131 @@
+"""Benchmark bookkeeping: each benchmark records its time per step; at the end of
+the session the results go to report/bench.json (a list of entries: name,
+n_particles, us_per_particle_step, ratio_vs_numpy where measured, ...) and a short
+table to report/bench.md and the terminal.
+
+Regression check against the stored baseline (tests/benchmarks/baseline.json):
+absolute times depend on the machine and its load, so every entry is expressed
+in "NumPy units", its cost per particle-step divided by that of the NumPy twin's
+step at 10^4 particles, k = 2, measured in the same run. ratio_vs_baseline is
+that figure over the stored one (> 1: slower than the baseline); beyond
+REGRESSION_LIMIT the session fails. `make bench BENCH_ARGS=--bench-save-baseline`
+(pytest --bench-save-baseline) stores the current run as the new baseline.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+BASELINE = Path(__file__).resolve().parent / "baseline.json"
+REPORT_DIR = ROOT / "report"
+REFERENCE = ("step_numpy", 10_000, 2.0, 1)      # (name, n, k, threads) of the yardstick entry
+REGRESSION_LIMIT = 1.5                          # fail when an entry is 1.5x slower (in NumPy units)
+
+_ENTRIES: list[dict[str, Any]] = []
+
+
+def _key(e: dict[str, Any]) -> str:
+    return f"{e['name']}|n={e['n_particles']}|k={e.get('k', 0):g}|threads={e.get('threads', 1)}"
+
+
+@pytest.fixture
+def bench_record():
+    """record(name, n_particles, seconds_per_step, **extra): store one benchmark result."""
+    def record(name: str, n_particles: int, seconds_per_step: float, **extra: Any) -> dict[str, Any]:
+        entry = {"name": name, "n_particles": int(n_particles),
+                 "us_per_particle_step": 1e6 * seconds_per_step / n_particles, **extra}
+        _ENTRIES.append(entry)
+        return entry
+    return record
+
+
+def best_seconds(benchmark) -> float:
+    """Fastest round of a pedantic benchmark (the least disturbed by other load), s."""
+    return float(benchmark.stats.stats.min)
+
+
+def _derive(entries: list[dict[str, Any]]) -> None:
+    """ratio_vs_numpy, NumPy units and ratio_vs_baseline, in place."""
+    by = {(e["name"], e["n_particles"], e.get("k", 0.0), e.get("threads", 1)): e for e in entries}
+    for e in entries:
+        if e["name"] == "step_fortran":
+            twin = by.get(("step_numpy", e["n_particles"], e.get("k", 0.0), 1))
+            if twin:
+                e["ratio_vs_numpy"] = twin["us_per_particle_step"] / e["us_per_particle_step"]
+    ref = by.get(REFERENCE)
+    if ref is None:
+        return
+    base = json.loads(BASELINE.read_text())["entries"] if BASELINE.exists() else {}
+    for e in entries:
+        e["numpy_units"] = e["us_per_particle_step"] / ref["us_per_particle_step"]
+        if _key(e) in base:
+            e["ratio_vs_baseline"] = e["numpy_units"] / base[_key(e)]
+
+
+def _provenance() -> dict[str, Any]:
+    def run(cmd: list[str]) -> str:
+        try:
+            return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT).stdout.strip()
+        except OSError:
+            return "unavailable"
+    return {"git_commit": run(["git", "rev-parse", "HEAD"]),
+            "git_dirty": bool(run(["git", "status", "--porcelain", "--untracked-files=no"])),
+            "compiler": (run(["gfortran", "--version"]).splitlines() or ["unknown"])[0],
+            "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
+
+
+def _fmt(v: Any, spec: str = ".3g") -> str:
+    return "" if v is None else format(v, spec)
+
+
+def table(entries: list[dict[str, Any]]) -> str:
+    """The Markdown table of make bench."""
+    lines = ["| benchmark | N | k | threads | µs / particle / step | ratio vs NumPy twin | NumPy units | "
+             "ratio vs baseline | note |", "|---|---|---|---|---|---|---|---|---|"]
+    for e in entries:
+        lines.append(f"| {e['name']} | {e['n_particles']} | {_fmt(e.get('k'), 'g')} | {e.get('threads', 1)} | "
+                     f"{e['us_per_particle_step']:.4g} | {_fmt(e.get('ratio_vs_numpy'))} | "
+                     f"{_fmt(e.get('numpy_units'))} | {_fmt(e.get('ratio_vs_baseline'))} | {e.get('note', '')} |")
+    return "\n".join(lines)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    if not _ENTRIES:
+        return
+    _derive(_ENTRIES)
+    REPORT_DIR.mkdir(exist_ok=True)
+    prov = _provenance()
+    (REPORT_DIR / "bench.json").write_text(json.dumps(_ENTRIES, indent=1) + "\n")
+    text = table(_ENTRIES)
+    (REPORT_DIR / "bench.md").write_text(
+        f"# make bench\n\n{text}\n\nProvenance: {json.dumps(prov)}\n")
+    slow = [e for e in _ENTRIES if e.get("ratio_vs_baseline", 0.0) > REGRESSION_LIMIT]
+    session.config._bench_summary = (text, slow)
+    if session.config.getoption("--bench-save-baseline"):
+        BASELINE.write_text(json.dumps({
+            "what": "regression baseline of make bench (not a verification result): cost per particle-step of "
+                    "each benchmark in NumPy units (divided by the NumPy twin's step, 1e4 particles, k = 2, "
+                    "same run)",
+            "provenance": prov,
+            "entries": {_key(e): e["numpy_units"] for e in _ENTRIES if "numpy_units" in e}}, indent=1) + "\n")
+    elif slow:
+        session.exitstatus = 1
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    summary = getattr(config, "_bench_summary", None)
+    if summary is None:
+        return
+    text, slow = summary
+    terminalreporter.write_line("")
+    terminalreporter.write_line(text)
+    terminalreporter.write_line(f"written: {REPORT_DIR / 'bench.json'}, {REPORT_DIR / 'bench.md'}")
+    for e in slow:
+        terminalreporter.write_line(f"REGRESSION: {_key(e)} is {e['ratio_vs_baseline']:.2f}x the baseline "
+                                    f"(limit {REGRESSION_LIMIT}x, in NumPy units)")
