@@ -60,6 +60,7 @@ class Simulation:
     speed_bound_m_s: float = math.inf      # no physical run gets near this (see energy_speed_bound)
     t_s: float = 0.0
     steps: int = 0
+    max_dt_over_limit: float = 0.0         # largest dt / stability limit met so far
 
     @property
     def n(self) -> int:
@@ -237,7 +238,8 @@ def simulate(case: Case, effects: Iterable[Effect] = (),
     series = {k: np.array([r[k] for r in rows]) for k in rows[0]}
     snapshots = {k: np.array([s[k] for s in snaps]) for k in snaps[0]}
     info = {"steps": sim.steps, "wall_time_s": time.perf_counter() - started, "n_particles": sim.n,
-            "at_rest_since_s": at_rest_since, "dt_limit_initial_s": limit0}
+            "at_rest_since_s": at_rest_since, "dt_limit_initial_s": limit0,
+            "max_dt_over_limit": sim.max_dt_over_limit}
     return Result(case, series, snapshots, info)
 
 
@@ -250,6 +252,7 @@ def _advance_to(sim: Simulation, t_end: float, effects: list[Effect]) -> float:
                                   sim.t_s)
         dt = nm.time_step_s if nm.time_step_s > 0 else nm.courant * sim.dt_limit_s
         dt = min(dt, t_end - sim.t_s)
+        _check_fixed_step(sim, dt)
         if effects:
             sim.reset_rheology()
             for effect in effects:
@@ -259,6 +262,22 @@ def _advance_to(sim: Simulation, t_end: float, effects: list[Effect]) -> float:
         if nm.stop_at_rest and not effects and not np.any(sim.u) and not np.any(sim.v):
             return sim.t_s
     return math.nan
+
+
+def _check_fixed_step(sim: Simulation, dt: float) -> None:
+    """A fixed time step that the flow has made unstable stops the run (unless allowed)."""
+    ratio = dt / sim.dt_limit_s
+    sim.max_dt_over_limit = max(sim.max_dt_over_limit, ratio)
+    nm = sim.case.numerics
+    if ratio > 1.0 and nm.time_step_s > 0 and not nm.allow_unstable_time_step:
+        speed = sim.speed_along_bed()
+        p = int(np.argmax(speed))
+        raise SimulationError(
+            f"numerics.time_step_s = {nm.time_step_s:.4g} s exceeds the stability limit "
+            f"{sim.dt_limit_s:.4g} s at t = {sim.t_s:.5g} s (step {sim.steps}): the limit "
+            f"min (R/2)/(c + |v|) fell as the flow sped up (fastest particle {p} at {speed[p]:.3g} m/s, "
+            f"x = {sim.x[p]:.4g} m, y = {sim.y[p]:.4g} m); use a smaller or adaptive time step, or set "
+            f"numerics.allow_unstable_time_step = true to run it anyway", sim.t_s, p, "time step")
 
 
 def _record(sim: Simulation, rows: list, snaps: list) -> None:

@@ -77,6 +77,15 @@ def test_unstable_time_step_is_accepted_only_when_asked(tmp_path, capsys):
     assert code in (0, 3)              # it runs; if it blows up it says so (tested in test_solver)
 
 
+def test_fixed_step_that_the_flow_makes_unstable_stops_the_run(tmp_path, capsys):
+    data = incline_layer(material={"rheology": "frictionless"})
+    data["numerics"].update({"time_step_s": 0.008, "end_time_s": 1.0})
+    data["output"]["interval_s"] = 0.5
+    code, err, out = _run_cli(tmp_path, data, capsys)
+    # the layer accelerates at g sin(theta); the limit (R/2)/(c + |v|) falls below 8 ms
+    assert code == 3 and "exceeds the stability limit" in err and "t = " in err and not out.exists()
+
+
 def test_nan_in_dem_is_rejected(tmp_path, capsys):
     x, y = np.linspace(0, 1, 11), np.linspace(-0.5, 0.5, 11)
     z = np.zeros((11, 11))
@@ -99,8 +108,8 @@ def test_unknown_section_key_is_rejected(tmp_path, capsys):
 def test_shipped_example_runs_and_writes_outputs(tmp_path):
     out = tmp_path / "run"
     case = case_from_dict({**__import__("tomllib").loads((ROOT / "examples/cola_A_W67.toml").read_text()),
-                           "numerics": {"particle_spacing_m": 0.01, "smoothing_ratio": 2.0, "time_step_s": 0.006,
-                                        "end_time_s": 0.3}, "output": {"interval_s": 0.1}})
+                           "numerics": {"particle_spacing_m": 0.01, "smoothing_ratio": 2.0, "end_time_s": 0.3},
+                           "output": {"interval_s": 0.1}})
     path = tmp_path / "small.toml"
     path.write_text(to_toml(case))
     proc = subprocess.run([sys.executable, "-m", "pysph2d", "run", str(path), "--out", str(out)],
