@@ -1,3 +1,4 @@
 py.install_sources(
   '__init__.py', 'analytical.py', 'common.py', 'registry.py', 'report.py', 'ritter.py',
+  'bingham_uniform.py',
   subdir: 'verification')

@@ -12,6 +12,7 @@ from .common import RungResult
 
 RUNGS: tuple[str, ...] = (
     "ritter",
+    "bingham_uniform",
 )
 
 
