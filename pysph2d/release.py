@@ -50,14 +50,24 @@ def make_release(case: Case, terrain: Terrain) -> Release:
     return rel
 
 
-def lattice(x_min: float, x_max: float, y_min: float, y_max: float, d: float) -> tuple[np.ndarray, np.ndarray]:
-    """Cell centres of a square lattice of spacing d filling the rectangle (counts rounded)."""
+def lattice(x_min: float, x_max: float, y_min: float, y_max: float, d: float,
+            tile: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Cell centres of a lattice of spacing d filling the rectangle (counts rounded).
+
+    tile=True stretches the spacing (by at most d/2 over the side) so that the cells
+    tile the rectangle exactly: no cell sticks out of it and none of it is left empty.
+    """
     nx = max(1, round((x_max - x_min) / d))
     ny = max(1, round((y_max - y_min) / d))
-    xs = x_min + (np.arange(nx) + 0.5) * d
-    ys = y_min + (np.arange(ny) + 0.5) * d
+    xs = x_min + (np.arange(nx) + 0.5) * cell_size(x_max - x_min, d, tile)
+    ys = y_min + (np.arange(ny) + 0.5) * cell_size(y_max - y_min, d, tile)
     gx, gy = np.meshgrid(xs, ys)
     return gx.ravel(), gy.ravel()
+
+
+def cell_size(length_m: float, d: float, tile: bool) -> float:
+    """Lattice spacing along a side: d, or (tile) the side divided into round(length/d) cells."""
+    return length_m / max(1, round(length_m / d)) if tile else d
 
 
 def _depth(spec: ReleaseSpec, terrain: Terrain, x: np.ndarray, y: np.ndarray, surface: float) -> np.ndarray:
@@ -68,14 +78,14 @@ def _depth(spec: ReleaseSpec, terrain: Terrain, x: np.ndarray, y: np.ndarray, su
     return spec.thickness_m * np.sqrt(1.0 + s["bx"] ** 2 + s["by"] ** 2)
 
 
-def _keep(x: np.ndarray, y: np.ndarray, depth: np.ndarray, d: float) -> tuple[np.ndarray, ...]:
+def _keep(x: np.ndarray, y: np.ndarray, depth: np.ndarray, cell_area_m2: float) -> tuple[np.ndarray, ...]:
     ok = depth > 0.0
-    return x[ok], y[ok], depth[ok] * d * d
+    return x[ok], y[ok], depth[ok] * cell_area_m2
 
 
 def _box(spec: ReleaseSpec, terrain: Terrain, d: float) -> Release:
     x, y = lattice(spec.x_min_m, spec.x_max_m, spec.y_min_m, spec.y_max_m, d)
-    x, y, vol = _keep(x, y, _depth(spec, terrain, x, y, spec.free_surface_m), d)
+    x, y, vol = _keep(x, y, _depth(spec, terrain, x, y, spec.free_surface_m), d * d)
     front = spec.x_max_m if math.isnan(spec.front_x_m) else spec.front_x_m
     return Release(x, y, vol, front, 0.5 * (spec.y_min_m + spec.y_max_m))
 
@@ -85,7 +95,7 @@ def _disc(spec: ReleaseSpec, terrain: Terrain, d: float) -> Release:
     x, y = lattice(spec.centre_x_m - r, spec.centre_x_m + r, spec.centre_y_m - r, spec.centre_y_m + r, d)
     inside = (x - spec.centre_x_m) ** 2 + (y - spec.centre_y_m) ** 2 <= r * r
     x, y = x[inside], y[inside]
-    x, y, vol = _keep(x, y, _depth(spec, terrain, x, y, math.nan), d)
+    x, y, vol = _keep(x, y, _depth(spec, terrain, x, y, math.nan), d * d)
     front = spec.centre_x_m + r if math.isnan(spec.front_x_m) else spec.front_x_m
     return Release(x, y, vol, front, spec.centre_y_m)
 
@@ -99,8 +109,12 @@ def _wedge(spec: ReleaseSpec, terrain: Terrain, d: float) -> Release:
     gate = terrain.x_at_along_bed(back, spec.along_bed_length_m, yc)
     surface = float(terrain.sample(np.array([gate]), np.array([yc]))["b"][0]) + spec.gate_height_m
     half = 0.5 * spec.box_width_m
-    x, y = lattice(back, gate, yc - half, yc + half, d)
-    x, y, vol = _keep(x, y, _depth(spec, terrain, x, y, surface), d)
+    # The cells tile the box exactly (spacing stretched by < d/2 over a side): no particle
+    # outside the gate or the sides, and the midpoint sum of the (linear on a plane) depth
+    # is the box's exact volume, 1/2 gate_height (gate - back) box_width (636.5 cm3 for Cola).
+    x, y = lattice(back, gate, yc - half, yc + half, d, tile=True)
+    cell = cell_size(gate - back, d, True) * cell_size(spec.box_width_m, d, True)
+    x, y, vol = _keep(x, y, _depth(spec, terrain, x, y, surface), cell)
     walls: tuple[WallSpec, ...] = ()
     if spec.box_walls:
         walls = (WallSpec(back, yc - half, back, yc + half),
