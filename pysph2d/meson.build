@@ -3,3 +3,8 @@ py.install_sources(
   'observables.py', 'output.py', 'progress.py', 'reference.py', 'release.py',
   'solver.py', 'terrain.py',
   subdir: 'pysph2d')
+
+# Model against measurements (issue 5): loader, effects, compare/diagnose, synthetic sets, shipped data.
+py.install_sources('measurements.py', 'effects.py',
+  subdir: 'pysph2d')
+install_subdir('data', install_dir: py.get_install_dir() / 'pysph2d')

@@ -1,0 +1,260 @@
+"""Measurement sets: what a user brings to compare the model with (TOML + CSV files beside it).
+
+    name = "my-test"
+    description = "where the data come from"
+    case = "other_case.toml"          # optional; default: the paper's flume and release box
+    time_origin_uncertainty_s = 0.05  # optional; the manual gate: +-1 frame at 20 fps
+    [material]                        # what the rheometer gave, SI units
+    density = 1605.0                  # kg/m3
+    yield_stress = 35.0               # Pa
+    viscosity = 0.04                  # Pa s
+    [uncertainty]                     # optional, relative (default 0.10 = +-10 %)
+    yield_stress = 0.2
+    [[observable]]
+    kind = "tip"                      # tip | width: time_s,value_m,sigma_m ; deposit: distance_m,value_m,sigma_m
+    file = "tip.csv"
+
+The material values are measurements too: the base fit may move them only within their
+uncertainty (a free yield stress would absorb a missing effect, theory.md section 5).
+Every problem is a CaseError naming the field and what is allowed; nothing is half-loaded.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .case import Case, load_case
+from .errors import CaseError
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+DEFAULT_CASE = DATA_DIR / "cola_flume.toml"
+PAPER_SET = DATA_DIR / "cola_A_W67" / "measurements.toml"
+SYNTHETIC_DIR = DATA_DIR / "synthetic"
+
+KINDS = {"tip": "time_s", "width": "time_s", "deposit": "distance_m"}   # kind -> abscissa column
+MATERIAL_KEYS = {"density": "density_kg_m3", "yield_stress": "yield_stress_pa", "viscosity": "viscosity_pa_s"}
+DEFAULT_UNCERTAINTY = 0.10
+DEFAULT_T0_UNCERTAINTY_S = 0.05          # one frame at 20 fps
+TOP_KEYS = ("name", "description", "case", "time_origin_uncertainty_s", "material", "uncertainty", "observable")
+
+
+@dataclass(frozen=True)
+class Observable:
+    """One measured curve: value_m (and its sigma_m) against time_s or distance_m (column `axis`)."""
+    kind: str
+    file: str
+    axis: np.ndarray
+    value_m: np.ndarray
+    sigma_m: np.ndarray
+
+    @property
+    def axis_name(self) -> str:
+        return KINDS[self.kind]
+
+    @property
+    def n(self) -> int:
+        return int(self.axis.size)
+
+
+@dataclass(frozen=True)
+class MeasurementSet:
+    """A validated measurement set: material (with relative uncertainties), observables, case."""
+    name: str
+    description: str
+    material: dict[str, float]               # density, yield_stress, viscosity (SI)
+    uncertainty: dict[str, float]            # relative, same keys
+    observables: tuple[Observable, ...]
+    case: Case                               # flume + release, material set from `material`
+    time_origin_uncertainty_s: float = DEFAULT_T0_UNCERTAINTY_S
+    path: str = ""
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def observable(self, kind: str) -> Observable | None:
+        """The observable of that kind, or None."""
+        return next((o for o in self.observables if o.kind == kind), None)
+
+    @property
+    def n_points(self) -> int:
+        return sum(o.n for o in self.observables)
+
+    @property
+    def max_time_s(self) -> float:
+        times = [float(o.axis[-1]) for o in self.observables if o.axis_name == "time_s"]
+        return max(times) if times else 0.0
+
+
+def load_measurements(path: str | Path) -> MeasurementSet:
+    """Read and validate a measurement-set TOML file and the CSV files it names."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise CaseError("measurements", f"cannot read {path}: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError("measurements", f"{path} is not valid TOML: {exc}") from None
+    return measurements_from_dict(data, path.resolve().parent, str(path))
+
+
+def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = "") -> MeasurementSet:
+    """Build a MeasurementSet from plain data; CSV files are resolved against base_dir."""
+    for key in data:
+        if key not in TOP_KEYS:
+            raise CaseError(key, f"unknown key; allowed keys: {', '.join(TOP_KEYS)}")
+    name = _string(data, "name", Path(path).stem or "measurements")
+    description = _string(data, "description", "")
+    material = _material(data.get("material"))
+    uncertainty = _uncertainty(data.get("uncertainty", {}))
+    t0_unc = _number(data.get("time_origin_uncertainty_s", DEFAULT_T0_UNCERTAINTY_S), "time_origin_uncertainty_s")
+    if t0_unc < 0:
+        raise CaseError("time_origin_uncertainty_s", f"must be >= 0 s, got {t0_unc}")
+    observables = _observables(data.get("observable"), base_dir)
+    case = _case(data.get("case"), base_dir, material, name)
+    return MeasurementSet(name, description, material, uncertainty, observables, case, t0_unc, path)
+
+
+def _string(data: Mapping[str, Any], key: str, default: str) -> str:
+    value = data.get(key, default)
+    if not isinstance(value, str):
+        raise CaseError(key, f"must be a string, got {value!r}")
+    return value
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise CaseError(where, f"must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _material(table: Any) -> dict[str, float]:
+    """The [material] table: density, yield_stress, viscosity, all required and > 0 (yield >= 0)."""
+    if not isinstance(table, Mapping):
+        raise CaseError("material", "a [material] table with density (kg/m3), yield_stress (Pa) and "
+                                    "viscosity (Pa s) is required")
+    for key in table:
+        if key not in MATERIAL_KEYS:
+            raise CaseError(f"material.{key}", f"unknown key; allowed keys: {', '.join(MATERIAL_KEYS)}")
+    out = {}
+    for key in MATERIAL_KEYS:
+        if key not in table:
+            raise CaseError(f"material.{key}", "is required (SI units: density kg/m3, yield_stress Pa, viscosity Pa s)")
+        value = _number(table[key], f"material.{key}")
+        if value < 0 or (value == 0 and key != "yield_stress"):
+            raise CaseError(f"material.{key}", f"must be > 0{' (>= 0 for yield_stress)' if key == 'yield_stress' else ''},"
+                                               f" got {value}")
+        out[key] = value
+    return out
+
+
+def _uncertainty(table: Any) -> dict[str, float]:
+    """Relative uncertainties of the material values, each in [0, 1) (default 0.10)."""
+    if not isinstance(table, Mapping):
+        raise CaseError("uncertainty", "must be a table of relative uncertainties, e.g. yield_stress = 0.1")
+    out = {key: DEFAULT_UNCERTAINTY for key in MATERIAL_KEYS}
+    for key, value in table.items():
+        if key not in MATERIAL_KEYS:
+            raise CaseError(f"uncertainty.{key}", f"unknown key; allowed keys: {', '.join(MATERIAL_KEYS)}")
+        value = _number(value, f"uncertainty.{key}")
+        if not 0.0 <= value < 1.0:
+            raise CaseError(f"uncertainty.{key}", f"must be a relative uncertainty in [0, 1), got {value}")
+        out[key] = value
+    return out
+
+
+def _observables(items: Any, base_dir: Path) -> tuple[Observable, ...]:
+    """The [[observable]] entries, each with its CSV file read and checked."""
+    if not isinstance(items, list) or not items:
+        raise CaseError("observable", f"at least one [[observable]] with kind (one of {', '.join(KINDS)}) "
+                                      "and file is required")
+    seen: set[str] = set()
+    out = []
+    for k, item in enumerate(items):
+        where = f"observable[{k}]"
+        if not isinstance(item, Mapping):
+            raise CaseError(where, "must be a table with kind and file")
+        for key in item:
+            if key not in ("kind", "file"):
+                raise CaseError(f"{where}.{key}", "unknown key; allowed keys: kind, file")
+        kind = item.get("kind")
+        if kind not in KINDS:
+            raise CaseError(f"{where}.kind", f"must be one of {', '.join(KINDS)}, got {kind!r}")
+        if kind in seen:
+            raise CaseError(f"{where}.kind", f"{kind!r} is given twice; one file per kind")
+        seen.add(kind)
+        file = item.get("file")
+        if not isinstance(file, str) or not file:
+            raise CaseError(f"{where}.file", "must name a CSV file (relative to the measurement set)")
+        out.append(_read_csv(kind, base_dir / file, f"{where}.file"))
+    return tuple(out)
+
+
+def _read_csv(kind: str, path: Path, where: str) -> Observable:
+    """Read columns <axis>,value_m,sigma_m; strictly increasing axis, finite values, sigma > 0."""
+    columns = (KINDS[kind], "value_m", "sigma_m")
+    try:
+        with path.open(newline="") as fh:
+            rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
+    except OSError as exc:
+        raise CaseError(where, f"cannot read {path}: {exc.strerror}") from None
+    if not rows:
+        raise CaseError(where, f"{path.name} is empty; expected the header {','.join(columns)}")
+    header = [c.strip() for c in rows[0]]
+    missing = [c for c in columns if c not in header]
+    extra = [c for c in header if c not in columns]
+    if missing or extra:
+        raise CaseError(where, f"{path.name} must have exactly the columns {','.join(columns)} "
+                               f"(missing: {', '.join(missing) or 'none'}; unknown: {', '.join(extra) or 'none'})")
+    if len(rows) < 2:
+        raise CaseError(where, f"{path.name} has a header but no data rows")
+    table = np.empty((len(rows) - 1, 3))
+    for r, row in enumerate(rows[1:], start=2):
+        if len(row) != len(header):
+            raise CaseError(where, f"{path.name} line {r}: {len(row)} values, expected {len(header)}")
+        for c, col in enumerate(columns):
+            text = row[header.index(col)].strip()
+            try:
+                value = float(text)
+            except ValueError:
+                raise CaseError(where, f"{path.name} line {r}, column {col}: not a number ({text!r})") from None
+            if not math.isfinite(value):
+                raise CaseError(where, f"{path.name} line {r}, column {col}: must be finite, got {text!r}")
+            table[r - 2, c] = value
+    axis, value, sigma = table.T
+    bad = np.flatnonzero(np.diff(axis) <= 0)
+    if bad.size:
+        raise CaseError(where, f"{path.name} line {bad[0] + 3}: {columns[0]} must increase strictly "
+                               f"({axis[bad[0]]:g} then {axis[bad[0] + 1]:g})")
+    if kind != "deposit" and axis[0] < 0:
+        raise CaseError(where, f"{path.name} line 2: time_s must be >= 0, got {axis[0]:g}")
+    low = np.flatnonzero(sigma <= 0)
+    if low.size:
+        raise CaseError(where, f"{path.name} line {low[0] + 2}: sigma_m must be > 0, got {sigma[low[0]]:g}")
+    return Observable(kind, str(path), axis.copy(), value.copy(), sigma.copy())
+
+
+def _case(value: Any, base_dir: Path, material: dict[str, float], name: str) -> Case:
+    """The case the set refers to (default: the paper's flume), with the set's material."""
+    if value is None:
+        path = DEFAULT_CASE
+    elif isinstance(value, str) and value:
+        path = base_dir / value
+        if not path.is_file():
+            raise CaseError("case", f"case file {path} does not exist")
+    else:
+        raise CaseError("case", f"must be the name of a case TOML file, got {value!r}")
+    case = load_case(path)
+    return case.replace(name=name, material={"rheology": "bingham", **{MATERIAL_KEYS[k]: v for k, v in material.items()}})
+
+
+def shipped_sets() -> dict[str, Path]:
+    """The measurement sets shipped with the package: the paper's A-W=67 % and the synthetic ones."""
+    sets = {"cola_A_W67": PAPER_SET}
+    if SYNTHETIC_DIR.is_dir():
+        for p in sorted(SYNTHETIC_DIR.glob("*/measurements.toml")):
+            sets[p.parent.name] = p
+    return sets
