@@ -1,4 +1,5 @@
 py.install_sources(
   '__init__.py', 'analytical.py', 'common.py', 'registry.py', 'report.py', 'ritter.py',
+  'cola.py',
   'bingham_uniform.py',
   subdir: 'verification')
