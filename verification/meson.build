@@ -1,5 +1,5 @@
 py.install_sources(
   '__init__.py', 'analytical.py', 'common.py', 'registry.py', 'report.py', 'ritter.py',
   'cola.py',
-  'bingham_uniform.py',
+  'bingham_uniform.py', 'cfl.py',
   subdir: 'verification')

@@ -13,6 +13,7 @@ from .common import RungResult
 RUNGS: tuple[str, ...] = (
     "ritter",
     "bingham_uniform",
+    "cfl",
 )
 
 
