@@ -14,6 +14,8 @@ RUNGS: tuple[str, ...] = (
     "ritter",
     "bingham_uniform",
     "cfl",
+    "lake_at_rest",
+    "conservation",
 )
 
 

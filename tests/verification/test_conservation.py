@@ -1,0 +1,15 @@
+"""Rung conservation at quick resolution: volume, momentum, energy, radial symmetry."""
+from pathlib import Path
+
+from verification import conservation
+
+
+def test_conservation_quick(tmp_path: Path):
+    res = conservation.run(quick=True, out_dir=tmp_path)
+    m = res.metrics
+    assert m["volume_rel_change"] < 1e-13 and m["grid_volume_rel_error"] < 1e-3
+    assert m["momentum_rel_drift"] < 1e-12
+    assert m["energy_max_rel_gain"] < 1e-3 and m["energy_final_over_initial"] < 1.0
+    assert m["front_radius_spread_over_spacing"] <= 2.0
+    assert m["front_radius_mean_m"] > conservation.R0_M      # the disc spread
+    assert res.passed and (tmp_path / res.figures[0]).is_file()

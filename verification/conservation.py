@@ -1,0 +1,177 @@
+"""Rung `conservation`: volume, momentum, energy and radial symmetry of a radial dam break.
+
+What it tests. A disc of water (radius 10 cm, depth 5 cm) collapses on a flat,
+frictionless, unbounded bed (cubic spline, k = 2.4, variable smoothing, default AV).
+* Volume: the particles carry fixed volumes, so sum V_i must be constant to round-off;
+  the integral of the SPH depth field over a grid (the observation operator) must
+  equal it to the quadrature error of the grid.
+* Momentum: on a flat frictionless bed the pair forces (pressure and AV) are
+  antisymmetric, so sum V_i u_i is conserved to round-off; checked in a second run
+  where the disc starts with random velocities (0.1 m/s) so that the momentum and
+  every pair force are nonzero.
+* Energy: kinetic plus potential energy sum rho V (|u|^2/2 + g H/2) may only fall
+  (AV dissipates), up to the symplectic integrator's bounded O(dt) error.
+* Radial symmetry: the front radius (1 mm contour of the SPH thickness field, the
+  observables' threshold) in 72 directions at t = 0.15 s; its spread (max - min).
+
+Tolerances and why. Volume: |dV|/V <= 1e-13 (round-off of summing a few thousand
+numbers); grid integral vs sum V <= 1e-3 (midpoint rule on a grid of i/2 over a
+C2 kernel). Momentum: |P(t) - P(0)| <= 1e-12 sum V|u| (round-off over the steps).
+Energy: max over t of E(t)/E(0) - 1 <= 1e-3. Symmetry: spread <= 2 i: the disc is
+cut from a square lattice, so its edge already deviates from a circle by up to
+i/sqrt(2) between axes and diagonals, and the square lattice imprints a four-fold
+mode; more than two spacings would be a real anisotropy of the scheme.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from pysph2d import simulate
+from pysph2d.case import Case, case_from_dict
+from pysph2d.observables import depth_on_grid
+
+from .common import RungResult
+
+NAME = "conservation"
+TESTS = "volume, momentum, energy and radial symmetry: radial dam break on a flat frictionless bed"
+G = 9.81
+RHO = 1000.0
+R0_M, H0_M = 0.1, 0.05
+K = 2.4
+T_END_S = 0.15
+DIRECTIONS = 72
+THRESHOLD_M = 0.001
+
+
+def disc_case(spacing_m: float, end_time_s: float = T_END_S) -> Case:
+    """The disc dam break centred at the origin of a flat frictionless plane."""
+    half = R0_M + 2 * math.sqrt(G * H0_M) * end_time_s + 0.15
+    return case_from_dict({
+        "name": f"radial_dam_break_{spacing_m * 1000:g}mm",
+        "terrain": {"kind": "plane", "incline_deg": 0.0, "length_m": 2 * half, "width_m": 2 * half,
+                    "x0_m": -half, "y0_m": -half, "grid_spacing_m": 0.01},
+        "release": {"kind": "disc", "centre_x_m": 0.0, "centre_y_m": 0.0, "radius_m": R0_M, "thickness_m": H0_M},
+        "material": {"rheology": "frictionless", "density_kg_m3": RHO},
+        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": K, "end_time_s": end_time_s,
+                     "gravity_m_s2": G, "stop_at_rest": False},
+        "output": {"interval_s": end_time_s / 15, "thickness_threshold_m": THRESHOLD_M},
+    })
+
+
+class RandomVelocities:
+    """Effect: start every particle with a random velocity (the momentum run)."""
+
+    def __init__(self, scale_m_s: float, seed: int = 3) -> None:
+        self.scale, self.seed = scale_m_s, seed
+
+    def setup(self, sim: Any) -> None:
+        """Give the particles random velocities before the first step."""
+        rng = np.random.default_rng(self.seed)
+        sim.u[:] = rng.normal(0.0, self.scale, sim.n)
+        sim.v[:] = rng.normal(0.0, self.scale, sim.n)
+
+
+def energy(s: dict[str, np.ndarray], k: int) -> float:
+    """Kinetic plus potential energy rho V (|u|^2 + g H)/2 at snapshot k (flat bed: H = h)."""
+    v = s["volume_m3"][k]
+    return float(0.5 * RHO * np.sum(v * (s["u_m_s"][k] ** 2 + s["v_m_s"][k] ** 2 + G * s["h_m"][k])))
+
+
+def front_radii(s: dict[str, np.ndarray], k: int, spacing_m: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """Front radius in DIRECTIONS directions from the 1 mm contour of the SPH thickness on a grid,
+    and the grid integral of the depth (for the volume check)."""
+    x, y, vol, rad = s["x_m"][k], s["y_m"][k], s["volume_m3"][k], s["radius_m"][k]
+    d = 0.5 * spacing_m
+    extent = float(np.max(np.hypot(x, y)) + rad.max()) + d
+    g = np.arange(-extent, extent + d, d)
+    h = depth_on_grid(x, y, vol, rad, "cubic_spline", g, g)
+    angles = np.linspace(0, 2 * np.pi, DIRECTIONS, endpoint=False)
+    r = np.arange(0, extent, 0.25 * d)
+    radii = np.empty(DIRECTIONS)
+    for a, ang in enumerate(angles):
+        px, py = r * np.cos(ang), r * np.sin(ang)
+        hv = _bilinear(g, h, px, py)
+        wet = np.flatnonzero(hv > THRESHOLD_M)
+        radii[a] = r[wet[-1]] if wet.size else 0.0
+    return angles, radii, float(h.sum() * d * d)
+
+
+def _bilinear(g: np.ndarray, h: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+    d = g[1] - g[0]
+    fx, fy = (px - g[0]) / d, (py - g[0]) / d
+    i = np.clip(np.floor(fx).astype(int), 0, g.size - 2)
+    j = np.clip(np.floor(fy).astype(int), 0, g.size - 2)
+    tx, ty = fx - i, fy - j
+    return ((1 - tx) * (1 - ty) * h[j, i] + tx * (1 - ty) * h[j, i + 1] + (1 - tx) * ty * h[j + 1, i]
+            + tx * ty * h[j + 1, i + 1])
+
+
+def momentum_run(spacing_m: float, end_time_s: float) -> dict[str, float]:
+    """Random initial velocities: the momentum drift relative to sum V|u|, over all output times."""
+    res = simulate(disc_case(spacing_m, end_time_s), effects=[RandomVelocities(0.1)])
+    s = res.snapshots
+    vol = s["volume_m3"]
+    p = np.stack([np.sum(vol * s["u_m_s"], axis=1), np.sum(vol * s["v_m_s"], axis=1)])
+    scale = float(np.sum(vol[0] * np.hypot(s["u_m_s"][0], s["v_m_s"][0])))
+    return {"drift": float(np.max(np.hypot(*(p - p[:, :1]))) / scale), "steps": float(res.info["steps"])}
+
+
+def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
+    """The radial dam break (volume, energy, symmetry) and the momentum run; one figure."""
+    spacing = 0.01 if quick else 0.005
+    res = simulate(disc_case(spacing))
+    s = res.snapshots
+    vol_sum = np.sum(s["volume_m3"], axis=1)
+    e = np.array([energy(s, k) for k in range(s["time_s"].size)])
+    angles, radii, grid_vol = front_radii(s, -1, spacing)
+    _, radii0, grid_vol0 = front_radii(s, 0, spacing)
+    mom = momentum_run(spacing, 0.05 if quick else T_END_S)
+    spread = float(radii.max() - radii.min())
+    metrics = {"volume_rel_change": float(np.max(np.abs(vol_sum - vol_sum[0])) / vol_sum[0]),
+               "grid_volume_rel_error": max(abs(grid_vol / vol_sum[-1] - 1), abs(grid_vol0 / vol_sum[0] - 1)),
+               "momentum_rel_drift": mom["drift"], "momentum_run_steps": mom["steps"],
+               "energy_max_rel_gain": float(np.max(e / e[0]) - 1), "energy_final_over_initial": float(e[-1] / e[0]),
+               "front_radius_mean_m": float(radii.mean()), "front_radius_spread_m": spread,
+               "front_radius_spread_over_spacing": spread / spacing,
+               "front_radius_rel_spread": spread / float(radii.mean()),
+               "initial_radius_spread_over_spacing": float(np.ptp(radii0)) / spacing}
+    tolerances = {"volume_rel_change": {"max": 1e-13}, "grid_volume_rel_error": {"max": 1e-3},
+                  "momentum_rel_drift": {"max": 1e-12}, "energy_max_rel_gain": {"max": 1e-3},
+                  "front_radius_spread_over_spacing": {"max": 2.0}}
+    fig = _figure(angles, radii, radii0, s, e, out_dir)
+    notes = (f"<p>Disc R0 = {R0_M * 100:g} cm, h0 = {H0_M * 100:g} cm, i = {spacing * 1000:g} mm "
+             f"({s['x_m'].shape[1]} particles), cubic spline, k = {K}, variable smoothing, AV alpha = 0.1, "
+             f"adaptive step, t = {T_END_S} s. Volume change {metrics['volume_rel_change']:.2g}; grid integral of "
+             f"the SPH depth against sum V: {metrics['grid_volume_rel_error']:.2g}. Momentum run (random "
+             f"velocities of 0.1 m/s, {mom['steps']:.0f} steps): drift {mom['drift']:.2g} of sum V|u|. Energy: "
+             f"largest gain {metrics['energy_max_rel_gain']:.2g}, final/initial "
+             f"{metrics['energy_final_over_initial']:.4f} (AV and the front dissipate). Front radius (1 mm contour) "
+             f"{metrics['front_radius_mean_m'] * 100:.2f} cm, spread over {DIRECTIONS} directions "
+             f"{spread * 1000:.2f} mm = {spread / spacing:.2f} i (initial disc: "
+             f"{metrics['initial_radius_spread_over_spacing']:.2f} i).</p>")
+    return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "front_radius_rel_spread", "")
+
+
+def _figure(angles: np.ndarray, radii: np.ndarray, radii0: np.ndarray, s: dict, e: np.ndarray,
+            out_dir: Path) -> str:
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    axes[0].plot(np.degrees(angles), radii * 100, "o-", ms=3, label=f"t = {T_END_S} s")
+    axes[0].plot(np.degrees(angles), radii0 * 100, "s-", ms=2, label="t = 0")
+    axes[0].set_xlabel("direction (deg)")
+    axes[0].set_ylabel("front radius (cm)")
+    axes[0].legend()
+    axes[0].set_title("Radial dam break: front radius by direction")
+    axes[1].plot(s["time_s"], e / e[0], "o-")
+    axes[1].set_xlabel("t (s)")
+    axes[1].set_ylabel("E(t) / E(0)")
+    axes[1].set_title("Total energy")
+    fig.tight_layout()
+    name = "conservation.png"
+    fig.savefig(out_dir / name, dpi=110)
+    plt.close(fig)
+    return name
