@@ -1,0 +1,56 @@
+"""Paper Fig. 10: tip displacement against time for k = 0.5, 2 and 10 (A-W = 67 %).
+
+Two panels: the kernel radius fixed at R = k i (the paper's h' = k i read literally) and
+the code's default variable R = k sqrt(V/H). k = 0.5 exists only with a fixed R. A run
+that blew up or left the flume ends with a cross at that time. Drawn from the paper: the
+experimental maximum 77.2 cm and its SPH k = 2 value 84 cm, both stopping at about 2 s.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from . import cola
+from .paper_runs import Run
+
+FILE = "paper_fig10_k_effect.png"
+
+
+def plot(runs: Sequence[Run], out_dir: Path) -> str:
+    """Write the figure; runs are split into panels by their smoothing; returns the file name."""
+    ref = cola.paper()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    for ax, smoothing in zip(axes, ("fixed", "variable")):
+        for run in (r for r in runs if r.smoothing == smoothing):
+            _curve(ax, run)
+        ax.plot([2.0], [ref["sph_A_W67"]["max_tip_displacement_k2_m"] * 100], "k*", ms=10,
+                label="paper SPH k = 2: 84 cm, stop ~2 s")
+        ax.axhline(ref["experiment_A_W67"]["max_tip_displacement_m"] * 100, color="k", ls="--", lw=1,
+                   label="experiment: 77.2 cm")
+        ax.set_title(f"kernel radius {'fixed, R = k i' if smoothing == 'fixed' else 'variable, R = k sqrt(V/H)'}",
+                     fontsize=9)
+        ax.set_xlabel("time (s)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("tip displacement from the gate (cm)")
+    axes[0].set_yscale("symlog", linthresh=100)
+    fig.tight_layout()
+    fig.savefig(out_dir / FILE, dpi=110)
+    plt.close(fig)
+    return FILE
+
+
+def _curve(ax: plt.Axes, run: Run) -> None:
+    if run.ok:
+        s = run.result.series
+        ax.plot(s["time_s"], s["tip_m"] * 100, label=run.label)
+        return
+    if run.partial is not None and run.partial[1].size:
+        t, tip = run.partial
+        line, = ax.plot(t, tip * 100, label=f"{run.label} (until it fails at {run.failure_time_s:.2f} s)")
+        ax.plot([t[-1]], [tip[-1] * 100], "x", ms=8, color=line.get_color())
+        return
+    ax.plot([run.failure_time_s], [0.0], "x", ms=8, label=f"{run.label}: failed at {run.failure_time_s:.2f} s")
