@@ -12,6 +12,10 @@ from .common import RungResult
 
 RUNGS: tuple[str, ...] = (
     "ritter",
+    "bingham_uniform",
+    "cfl",
+    "lake_at_rest",
+    "conservation",
 )
 
 
