@@ -13,8 +13,13 @@ report: $(STAMP)
 test: $(STAMP)
 	$(PY) -m pytest -q
 
+# Speed benchmarks (tests/benchmarks, marker `benchmark`, out of `make test`): prints the
+# table and writes report/bench.json and report/bench.md. A few minutes; a quiet machine helps.
+# make bench BENCH_ARGS=--bench-save-baseline stores the run as the new regression baseline.
+BENCH_ARGS ?=
 bench: $(STAMP)
-	$(PY) -m pytest tests/benchmarks -m benchmark --benchmark-enable -q
+	$(PY) -m pytest tests/benchmarks -m benchmark --benchmark-enable -q \
+	  --benchmark-columns=min,median,rounds $(BENCH_ARGS)
 
 setup: $(STAMP)
 

@@ -1,0 +1,53 @@
+"""OpenMP: one and two threads give the same step, bit for bit.
+
+Every per-particle sum in the core is taken by one thread in a fixed order (the
+loops are split over cells, not over pairs) and the only reductions are min/max,
+so the thread count cannot change a result; this checks it on a run where every
+term acts (variable smoothing, artificial viscosity, Bingham friction, walls).
+"""
+import os
+
+import numpy as np
+import pytest
+
+from pysph2d import _core, prepare
+from pysph2d.case import case_from_dict
+from pysph2d.solver import default_threads
+
+from tests.helpers import incline_layer
+
+
+def _run(threads: int) -> dict[str, np.ndarray]:
+    data = incline_layer(numerics={"artificial_viscosity_alpha": 0.5, "artificial_viscosity_beta": 0.2})
+    data["release"]["thickness_m"] = 0.02
+    sim = prepare(case_from_dict(data))
+    sim.u[:] = np.random.default_rng(5).normal(0.0, 0.05, sim.n)
+    sim.threads = threads
+    for _ in range(30):
+        sim.step(2e-3)
+    return {k: getattr(sim, k).copy() for k in ("x", "y", "u", "v", "depth", "radius", "tau_b")}
+
+
+def test_two_threads_give_the_serial_result_exactly():
+    one, two = _run(1), _run(2)
+    assert np.max(np.abs(one["u"])) > 0.1
+    for name in one:
+        assert np.array_equal(one[name], two[name]), name
+
+
+def test_core_is_built_with_openmp():
+    """The build links OpenMP (meson option openmp=auto finds it with gfortran): with no
+    OMP_NUM_THREADS set, the core's loops use every core."""
+    if os.environ.get("OMP_NUM_THREADS") or (os.cpu_count() or 1) < 2:
+        pytest.skip("OMP_NUM_THREADS set or a single core: the default thread count says nothing")
+    assert _core.openmp_threads() == os.cpu_count()
+
+
+def test_thread_count_from_environment(monkeypatch):
+    monkeypatch.setenv("PYSPH2D_THREADS", "2")
+    assert default_threads() == 2
+    monkeypatch.setenv("PYSPH2D_THREADS", "")
+    assert default_threads() == 0
+    monkeypatch.setenv("PYSPH2D_THREADS", "two")
+    with pytest.raises(ValueError, match="PYSPH2D_THREADS"):
+        default_threads()
