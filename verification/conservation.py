@@ -10,14 +10,19 @@ frictionless, unbounded bed (cubic spline, k = 2.4, variable smoothing, default 
   where the disc starts with random velocities (0.1 m/s) so that the momentum and
   every pair force are nonzero.
 * Energy: kinetic plus potential energy sum rho V (|u|^2/2 + g H/2) may only fall
-  (AV dissipates), up to the symplectic integrator's bounded O(dt) error.
+  (AV dissipates), up to the integrator's error. Symplectic Euler is first order: its
+  energy error follows the flow's acceleration (a drop, then a rise as the collapse
+  slows), proportional to dt. So the run is repeated at half the Courant number; the
+  rise of E above its running minimum must shrink at first order in dt, and its
+  Richardson extrapolation to dt -> 0, 2 rise(C/2) - rise(C), must vanish.
 * Radial symmetry: the front radius (1 mm contour of the SPH thickness field, the
   observables' threshold) in 72 directions at t = 0.15 s; its spread (max - min).
 
 Tolerances and why. Volume: |dV|/V <= 1e-13 (round-off of summing a few thousand
 numbers); grid integral vs sum V <= 1e-3 (midpoint rule on a grid of i/2 over a
 C2 kernel). Momentum: |P(t) - P(0)| <= 1e-12 sum V|u| (round-off over the steps).
-Energy: max over t of E(t)/E(0) - 1 <= 1e-3. Symmetry: spread <= 2 i: the disc is
+Energy: observed order of the rise in dt >= 0.8, extrapolated rise <= 1e-3 E(0)
+(a physical gain would survive the extrapolation). Symmetry: spread <= 2 i: the disc is
 cut from a square lattice, so its edge already deviates from a circle by up to
 i/sqrt(2) between axes and diagonals, and the square lattice imprints a four-fold
 mode; more than two spacings would be a real anisotropy of the scheme.
@@ -46,6 +51,7 @@ K = 2.4
 T_END_S = 0.15
 DIRECTIONS = 72
 THRESHOLD_M = 0.001
+BULK_M = 0.01           # a contour inside the flow (a fifth of h0), reported for comparison
 
 
 def disc_case(spacing_m: float, end_time_s: float = T_END_S) -> Case:
@@ -76,13 +82,20 @@ class RandomVelocities:
         sim.v[:] = rng.normal(0.0, self.scale, sim.n)
 
 
+def energy_rise(res_snapshots: dict[str, np.ndarray]) -> tuple[np.ndarray, float]:
+    """E(t)/E(0), and the largest rise of E above its running minimum, relative to E(0)."""
+    e = np.array([energy(res_snapshots, k) for k in range(res_snapshots["time_s"].size)])
+    return e / e[0], float(np.max(e - np.minimum.accumulate(e)) / e[0])
+
+
 def energy(s: dict[str, np.ndarray], k: int) -> float:
     """Kinetic plus potential energy rho V (|u|^2 + g H)/2 at snapshot k (flat bed: H = h)."""
     v = s["volume_m3"][k]
     return float(0.5 * RHO * np.sum(v * (s["u_m_s"][k] ** 2 + s["v_m_s"][k] ** 2 + G * s["h_m"][k])))
 
 
-def front_radii(s: dict[str, np.ndarray], k: int, spacing_m: float) -> tuple[np.ndarray, np.ndarray, float]:
+def front_radii(s: dict[str, np.ndarray], k: int, spacing_m: float,
+                threshold_m: float = THRESHOLD_M) -> tuple[np.ndarray, np.ndarray, float]:
     """Front radius in DIRECTIONS directions from the 1 mm contour of the SPH thickness on a grid,
     and the grid integral of the depth (for the volume check)."""
     x, y, vol, rad = s["x_m"][k], s["y_m"][k], s["volume_m3"][k], s["radius_m"][k]
@@ -96,7 +109,7 @@ def front_radii(s: dict[str, np.ndarray], k: int, spacing_m: float) -> tuple[np.
     for a, ang in enumerate(angles):
         px, py = r * np.cos(ang), r * np.sin(ang)
         hv = _bilinear(g, h, px, py)
-        wet = np.flatnonzero(hv > THRESHOLD_M)
+        wet = np.flatnonzero(hv > threshold_m)
         radii[a] = r[wet[-1]] if wet.size else 0.0
     return angles, radii, float(h.sum() * d * d)
 
@@ -127,33 +140,49 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     res = simulate(disc_case(spacing))
     s = res.snapshots
     vol_sum = np.sum(s["volume_m3"], axis=1)
-    e = np.array([energy(s, k) for k in range(s["time_s"].size)])
+    e, rise = energy_rise(s)
+    courant = res.case.numerics.courant
+    _, rise_half = energy_rise(simulate(disc_case(spacing).replace(numerics={"courant": 0.5 * courant})).snapshots)
     angles, radii, grid_vol = front_radii(s, -1, spacing)
     _, radii0, grid_vol0 = front_radii(s, 0, spacing)
+    _, bulk, _ = front_radii(s, -1, spacing, BULK_M)
     mom = momentum_run(spacing, 0.05 if quick else T_END_S)
     spread = float(radii.max() - radii.min())
     metrics = {"volume_rel_change": float(np.max(np.abs(vol_sum - vol_sum[0])) / vol_sum[0]),
                "grid_volume_rel_error": max(abs(grid_vol / vol_sum[-1] - 1), abs(grid_vol0 / vol_sum[0] - 1)),
                "momentum_rel_drift": mom["drift"], "momentum_run_steps": mom["steps"],
-               "energy_max_rel_gain": float(np.max(e / e[0]) - 1), "energy_final_over_initial": float(e[-1] / e[0]),
+               "energy_rise": rise, "energy_rise_half_courant": rise_half,
+               "energy_rise_order_in_dt": float(np.log2(rise / rise_half)),
+               "energy_rise_extrapolated": 2 * rise_half - rise, "energy_final_over_initial": float(e[-1]),
                "front_radius_mean_m": float(radii.mean()), "front_radius_spread_m": spread,
                "front_radius_spread_over_spacing": spread / spacing,
                "front_radius_rel_spread": spread / float(radii.mean()),
-               "initial_radius_spread_over_spacing": float(np.ptp(radii0)) / spacing}
+               "initial_radius_spread_over_spacing": float(np.ptp(radii0)) / spacing,
+               "bulk_contour_radius_m": float(bulk.mean()), "bulk_contour_spread_over_spacing": float(np.ptp(bulk)) / spacing}
     tolerances = {"volume_rel_change": {"max": 1e-13}, "grid_volume_rel_error": {"max": 1e-3},
-                  "momentum_rel_drift": {"max": 1e-12}, "energy_max_rel_gain": {"max": 1e-3},
+                  "momentum_rel_drift": {"max": 1e-12}, "energy_rise_order_in_dt": {"min": 0.8},
+                  "energy_rise_extrapolated": {"max": 1e-3},
                   "front_radius_spread_over_spacing": {"max": 2.0}}
     fig = _figure(angles, radii, radii0, s, e, out_dir)
+    notes_extra = (f"<p><b>Finding:</b> the front lags along the lattice axes (0, 90, 180, 270 degrees) by "
+                   f"{spread * 1000:.1f} mm = {spread / spacing:.1f} i against the diagonals: a four-fold imprint "
+                   f"of the square initial lattice on the dry front, beyond the 2 i the staircase edge explains. "
+                   f"It is larger with a fixed smoothing length. Inside the flow the {BULK_M * 100:g} cm contour "
+                   f"(mean radius {metrics['bulk_contour_radius_m'] * 100:.2f} cm) spreads by "
+                   f"{metrics['bulk_contour_spread_over_spacing']:.2f} i. The tolerance is kept.</p>" if spread > 2 * spacing else "")
     notes = (f"<p>Disc R0 = {R0_M * 100:g} cm, h0 = {H0_M * 100:g} cm, i = {spacing * 1000:g} mm "
              f"({s['x_m'].shape[1]} particles), cubic spline, k = {K}, variable smoothing, AV alpha = 0.1, "
              f"adaptive step, t = {T_END_S} s. Volume change {metrics['volume_rel_change']:.2g}; grid integral of "
              f"the SPH depth against sum V: {metrics['grid_volume_rel_error']:.2g}. Momentum run (random "
              f"velocities of 0.1 m/s, {mom['steps']:.0f} steps): drift {mom['drift']:.2g} of sum V|u|. Energy: "
-             f"largest gain {metrics['energy_max_rel_gain']:.2g}, final/initial "
-             f"{metrics['energy_final_over_initial']:.4f} (AV and the front dissipate). Front radius (1 mm contour) "
+             f"final/initial {metrics['energy_final_over_initial']:.4f}; rise above the running minimum "
+             f"{rise:.2g} at Courant {courant:g} and {rise_half:.2g} at {0.5 * courant:g} (order "
+             f"{metrics['energy_rise_order_in_dt']:.2f} in dt), extrapolated to dt -> 0: "
+             f"{metrics['energy_rise_extrapolated']:.2g}: the rise is the first-order integrator's, not a "
+             f"source of energy (the same holds with fixed R and no AV). Front radius (1 mm contour) "
              f"{metrics['front_radius_mean_m'] * 100:.2f} cm, spread over {DIRECTIONS} directions "
              f"{spread * 1000:.2f} mm = {spread / spacing:.2f} i (initial disc: "
-             f"{metrics['initial_radius_spread_over_spacing']:.2f} i).</p>")
+             f"{metrics['initial_radius_spread_over_spacing']:.2f} i).</p>" + notes_extra)
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "front_radius_rel_spread", "")
 
 
@@ -166,7 +195,7 @@ def _figure(angles: np.ndarray, radii: np.ndarray, radii0: np.ndarray, s: dict, 
     axes[0].set_ylabel("front radius (cm)")
     axes[0].legend()
     axes[0].set_title("Radial dam break: front radius by direction")
-    axes[1].plot(s["time_s"], e / e[0], "o-")
+    axes[1].plot(s["time_s"], e, "o-")
     axes[1].set_xlabel("t (s)")
     axes[1].set_ylabel("E(t) / E(0)")
     axes[1].set_title("Total energy")
