@@ -36,7 +36,6 @@ def plot(runs: Sequence[Run], out_dir: Path) -> str:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     axes[0].set_ylabel("tip displacement from the gate (cm)")
-    axes[0].set_yscale("symlog", linthresh=100)
     fig.tight_layout()
     fig.savefig(out_dir / FILE, dpi=110)
     plt.close(fig)

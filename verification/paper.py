@@ -33,7 +33,6 @@ def run_set(quick: bool) -> dict[str, Any]:
     dt = cola.PAPER_TIME_STEP_S
     out: dict[str, Any] = {
         "k0.5_fixed_dt": execute("k=0.5 fixed R, dt=0.006", "A-W67", 0.5, "fixed", i, dt, watch=True),
-        "k0.5_fixed_adapt": execute("k=0.5 fixed R, adaptive dt", "A-W67", 0.5, "fixed", i, 0.0, watch=True),
         "k2_fixed_dt": execute("k=2 fixed R, dt=0.006", "A-W67", 2.0, "fixed", i, dt),
         "k10_fixed_dt": execute("k=10 fixed R, dt=0.006", "A-W67", 10.0, "fixed", i, dt),
         "k2_var_dt": execute("k=2 variable R, dt=0.006", "A-W67", 2.0, "variable", i, dt),
@@ -44,7 +43,8 @@ def run_set(quick: bool) -> dict[str, Any]:
         "w57_k2_fixed_dt": execute("A-W57 k=2 fixed R, dt=0.006", "A-W57", 2.0, "fixed", i, dt),
         "w57_k0.5_fixed_dt": execute("A-W57 k=0.5 fixed R, dt=0.006", "A-W57", 0.5, "fixed", i, dt, watch=True),
     }
-    if not quick:
+    if not quick:   # the stable steps of the runs above the limit (slow: R/2 over a fast column is small)
+        out["k0.5_fixed_adapt"] = execute("k=0.5 fixed R, adaptive dt", "A-W67", 0.5, "fixed", i, 0.0, watch=True)
         out["k2_fixed_adapt"] = execute("k=2 fixed R, adaptive dt", "A-W67", 2.0, "fixed", i, 0.0)
     out["converge"] = converge("A-W67", 2.0, QUICK_SPACINGS_M if quick else FULL_SPACINGS_M)
     out["gs"] = [execute(f"k=2 variable R, adaptive, G_s={gs:g}", "A-W67", 2.0, "variable", i, 0.0,
@@ -123,7 +123,7 @@ def comparison_table(runs: dict[str, Any]) -> str:
     """quantity / paper experiment / paper SPH / this code (k = 0.5, 2, 10, converged) / difference."""
     ref = cola.paper()
     exp, sph = ref["experiment_A_W67"], ref["sph_A_W67"]
-    cols = [runs["k0.5_fixed_adapt"], runs["k2_fixed_dt"], runs["k2_var_dt"], runs["k10_fixed_dt"],
+    cols = [runs.get("k0.5_fixed_adapt", runs["k0.5_fixed_dt"]), runs["k2_fixed_dt"], runs["k2_var_dt"], runs["k10_fixed_dt"],
             runs["k10_var_dt"], runs["converge"][-1]]
     head = "".join(f"<th>{html.escape(r.label)}</th>" for r in cols)
     conv = runs["converge"][-1]
@@ -168,7 +168,7 @@ def runs_table(runs: list[Run]) -> str:
                     f"<td>{r.spacing_m * 1000:g}</td><td>{sm['time_step_s']}</td><td>{sm['n_particles'] or ''}</td>"
                     f"<td>{_tip_text(r)}</td><td>{_cm(sm['final_width_m'])}</td><td>{_s(sm['stop_time_s'])}</td>"
                     f"<td>{ratio_text}</td><td>{vol_text}</td>"
-                    f"<td>{html.escape(r.failure[:160])}</td></tr>")
+                    f"<td>{html.escape(r.failure[:320])}</td></tr>")
     return ("<table><tr><th>run</th><th>sample</th><th>k</th><th>R</th><th>i (mm)</th><th>dt (s)</th><th>N</th>"
             "<th>final tip (cm)</th><th>width (cm)</th><th>stop (s)</th><th>max dt/limit</th><th>volume (cm³)</th>"
             "<th>failure</th></tr>" + "".join(rows) + "</table>")
@@ -179,8 +179,8 @@ def build(out_dir: Path, quick: bool) -> Section:
     runs = run_set(quick)
     flat = _runs_flat(runs)
     chk = checks(runs, quick)
-    k_runs = [runs[k] for k in ("k0.5_fixed_dt", "k0.5_fixed_adapt", "k2_fixed_dt", "k10_fixed_dt",
-                                "k2_var_dt", "k2_var_adapt", "k10_var_dt")]
+    k_runs = [runs[k] for k in ("k0.5_fixed_dt", "k0.5_fixed_adapt", "k2_fixed_dt", "k2_fixed_adapt",
+                                "k10_fixed_dt", "k2_var_dt", "k2_var_adapt", "k10_var_dt") if k in runs]
     figs = [fig3_rheology.plot(out_dir), fig9_mesh.plot(out_dir),
             fig6_tip_width.plot([runs["k2_var_dt"], runs["k2_fixed_dt"], runs["converge"][-1]], out_dir),
             fig10_k_effect.plot(k_runs, out_dir),
@@ -233,7 +233,7 @@ def _mass_balance(runs: dict[str, Any], chk: dict[str, Any]) -> str:
 
 
 def _k_trend(runs: dict[str, Any], chk: dict[str, Any]) -> str:
-    f05, f2, f10 = runs["k0.5_fixed_adapt"], runs["k2_fixed_dt"], runs["k10_fixed_dt"]
+    f05, f2, f10 = runs.get("k0.5_fixed_adapt", runs["k0.5_fixed_dt"]), runs["k2_fixed_dt"], runs["k10_fixed_dt"]
     v2, v10 = runs["k2_var_dt"], runs["k10_var_dt"]
     return ("<h3>The k-trend, and why it is numerical</h3>"
             f"<p>Fixed R = k i (the paper’s definition): k = 0.5 → {_tip_text(f05)}, k = 2 → {_tip_text(f2)} cm, "
@@ -249,13 +249,24 @@ def _k_trend(runs: dict[str, Any], chk: dict[str, Any]) -> str:
             f"mass really is; the thick columns from near the gate (H<sub>0</sub> up to 7 cm) then stay above "
             f"h<sub>c</sub> and slide on; {100 * chk.get('k2_fixed_volume_share_beyond_half_incline', math.nan):.0f} % "
             f"of the volume ends beyond the middle of the incline, the thickest such particle at "
-            f"{_cm(chk.get('k2_fixed_h_max_isolated_m'), 2)} cm. (iii) k = 10: R = 5 cm, a third of the box width, "
+            f"{_cm(chk.get('k2_fixed_h_max_isolated_m'), 2)} cm. The time step is not the cause: "
+            f"{_fixed_adapt_text(runs)} (iii) k = 10: R = 5 cm, a third of the box width, "
             f"underestimates the rim depth: at t = 0 the gate-corner particle’s thickness is "
             f"{chk.get('k10_var_dt_gate_corner_depth_ratio_t0', math.nan):.2f} of the true box thickness "
             f"(k = 2: {chk.get('k2_var_dt_gate_corner_depth_ratio_t0', math.nan):.2f}), so the rim feels a larger "
             f"yield deceleration and stops earlier. With a variable R the support follows the spreading, no "
             f"particle decouples, and run-out is set by τ<sub>c</sub> (the physics), not by k. Calibrating k on "
             f"run-out, as the paper does, tunes a numerical error.</p>")
+
+
+def _fixed_adapt_text(runs: dict[str, Any]) -> str:
+    """The fixed-R k = 2 run at the stable adaptive step, against the paper's step."""
+    run = runs.get("k2_fixed_adapt")
+    if run is None:
+        return "(the stable-step fixed-R run is made at full resolution only)."
+    return (f"at the stable adaptive step the fixed-R k = 2 run ends at {_tip_text(run)} cm, against "
+            f"{_tip_text(runs['k2_fixed_dt'])} cm at dt = 0.006 s (max dt/limit "
+            f"{runs['k2_fixed_dt'].summary()['max_dt_over_limit'] or math.nan:.1f}).")
 
 
 def _convergence(runs: dict[str, Any]) -> str:
