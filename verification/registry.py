@@ -16,6 +16,8 @@ RUNGS: tuple[str, ...] = (
     "cfl",
     "lake_at_rest",
     "conservation",
+    "stoker",
+    "mangeney_slope",
 )
 
 

@@ -1,0 +1,159 @@
+"""Rung `stoker`: Stoker's wet-bed dam break (h1/h0 = 0.1) on a horizontal frictionless bed.
+
+What it tests. The reservoir h0 = 6 cm in x < 0 meets still water h1 = 6 mm in x > 0
+(a strip periodic across, so the flow is one-dimensional). The exact solution
+(theory.md §3 R3; verification/analytical.py stoker) is Ritter's fan, a plateau
+h_m = 0.3962 h0 moving at u_m, and a shock into the still water at speed s. This
+exercises the pressure term through a shock, and the artificial viscosity (the
+code's default alpha = 0.1) that captures it. The wet bed is made with the release
+box over both sides and an effect that sets the downstream particles' volumes to
+h1 i^2 before the first step, so both sides sit on the same lattice.
+
+Measured at t = 0.1, 0.2, 0.3 s: the L1 relative depth error in the window
+-1.5 c0 t <= x <= s t + 3 R (sampled on the centre line with the kernel sum, as in
+the Ritter rung); the plateau depth (mean SPH depth over the middle half of the
+exact plateau) against h_m; and the shock position, where the SPH depth first drops
+below (h_m + h1)/2 downstream of the plateau, against s t. Three spacings on the
+refined path of the Ritter rung (k = 2.4 growing as i^(-1/3)) give the order.
+
+Tolerances and why. Plateau depth within 2 % of h_m (the plateau is a constant
+state: only the shock's AV wake and particle noise perturb it); shock position within
+one kernel radius R of s t at the finest spacing (AV spreads a shock over a few
+smoothing lengths l = R/2 and the mid-height crossing sits near its centre); L1 depth
+error <= 5 % at the finest spacing (as Ritter), and observed order >= 0.5 (L1 across
+a shock is at most first order, theory.md §3 rule 4).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from pysph2d import simulate
+from pysph2d.case import Case, case_from_dict
+from pysph2d.observables import depth_on_grid
+
+from .analytical import stoker, stoker_state
+from .common import RungResult, observed_order
+from .ritter import refined_k, strip_particles
+
+NAME = "stoker"
+TESTS = "shock capturing and AV: dam break onto still water, h1/h0 = 0.1 (1D strip)"
+G = 9.81
+H0_M, RATIO = 0.06, 0.1
+TIMES_S = (0.1, 0.2, 0.3)
+RESERVOIR_M, TAILWATER_M = 0.7, 0.5
+FULL_SPACINGS_M = (0.004, 0.002, 0.001)
+QUICK_SPACINGS_M = (0.008, 0.004)
+
+
+class Tailwater:
+    """Effect: the particles in x > 0 carry the still water h1 (volume h1 i^2) instead of h0."""
+
+    def __init__(self, spacing_m: float) -> None:
+        self.spacing = spacing_m
+
+    def setup(self, sim: Any) -> None:
+        """Set the downstream volumes before the first step."""
+        down = sim.x > 0.0
+        sim.volume[down] = RATIO * H0_M * self.spacing ** 2
+
+
+def case(spacing_m: float, k: float) -> Case:
+    """The strip from -RESERVOIR_M to TAILWATER_M at depth h0 (the effect lowers x > 0 to h1)."""
+    width = strip_particles(k) * spacing_m
+    return case_from_dict({
+        "name": f"stoker_{spacing_m * 1000:g}mm",
+        "terrain": {"kind": "plane", "incline_deg": 0.0, "x0_m": -RESERVOIR_M - 0.3,
+                    "length_m": RESERVOIR_M + TAILWATER_M + 0.6, "y0_m": -spacing_m,
+                    "width_m": width + 2 * spacing_m, "grid_spacing_m": 0.01},
+        "release": {"kind": "box", "x_min_m": -RESERVOIR_M, "x_max_m": TAILWATER_M, "y_min_m": 0.0,
+                    "y_max_m": width, "free_surface_m": H0_M, "front_x_m": 0.0},
+        "material": {"rheology": "frictionless", "density_kg_m3": 1000.0},
+        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": k, "end_time_s": TIMES_S[-1],
+                     "periodic_y_m": width, "periodic_y0_m": 0.0, "gravity_m_s2": G, "courant": 0.4},
+        "output": {"interval_s": TIMES_S[0]},
+    })
+
+
+def centreline_depth(snaps: dict[str, np.ndarray], s: int, gx: np.ndarray, width_m: float) -> np.ndarray:
+    """SPH depth along the centre line of the periodic strip (periodic images across included)."""
+    x, y, vol, rad = snaps["x_m"][s], snaps["y_m"][s], snaps["volume_m3"][s], snaps["radius_m"][s]
+    return depth_on_grid(np.tile(x, 3), np.concatenate([y - width_m, y, y + width_m]), np.tile(vol, 3),
+                         np.tile(rad, 3), "cubic_spline", gx, np.array([0.5 * width_m]))[0]
+
+
+def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float) -> dict[str, Any]:
+    """L1 error, plateau depth and shock position at each of TIMES_S, with the profiles."""
+    h1 = RATIO * H0_M
+    hm, um, sp = stoker_state(H0_M, h1, G)
+    c0, cm = np.sqrt(G * H0_M), np.sqrt(G * hm)
+    width = strip_particles(k) * spacing_m
+    out: dict[str, list] = {"l1": [], "plateau": [], "shock": [], "shock_over_R": [], "profiles": []}
+    for t in TIMES_S:
+        s = int(np.argmin(np.abs(snaps["time_s"] - t)))
+        radius = float(np.median(snaps["radius_m"][s]))
+        gx = np.arange(-1.5 * c0 * t, sp * t + 3 * radius, spacing_m / 2)
+        h = centreline_depth(snaps, s, gx, width)
+        he, _ = stoker(gx, t, H0_M, h1, G)
+        out["l1"].append(float(np.sum(np.abs(h - he)) / np.sum(he)))
+        a, b = (um - cm) * t, sp * t
+        mid = (gx > a + 0.25 * (b - a)) & (gx < b - 0.25 * (b - a))
+        out["plateau"].append(float(np.mean(h[mid]) / hm - 1))
+        beyond = np.flatnonzero((gx > a + 0.5 * (b - a)) & (h < 0.5 * (hm + h1)))
+        x_shock = float(gx[beyond[0]]) if beyond.size else float("nan")
+        out["shock"].append(x_shock - b)
+        out["shock_over_R"].append((x_shock - b) / radius)
+        out["profiles"].append((gx, h, he))
+    return out
+
+
+def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
+    """Three spacings on the refined path; L1, plateau, shock; one figure."""
+    spacings = QUICK_SPACINGS_M if quick else FULL_SPACINGS_M
+    ks = refined_k(spacings)
+    results = [measure(simulate(case(d, k), effects=[Tailwater(d)]).snapshots, d, k) for d, k in zip(spacings, ks)]
+    l1 = [float(np.mean(r["l1"])) for r in results]
+    fin = results[-1]
+    hm, um, sp = stoker_state(H0_M, RATIO * H0_M, G)
+    metrics: dict[str, float] = {
+        "L1_depth_finest": l1[-1], "order_depth": observed_order(l1, list(spacings)),
+        "plateau_max_rel_error_finest": float(np.max(np.abs(fin["plateau"]))),
+        "shock_max_error_over_R_finest": float(np.max(np.abs(fin["shock_over_R"]))),
+        "shock_error_m_finest_t0.3": fin["shock"][-1], "h_m_over_h0_exact": hm / H0_M, "shock_speed_exact_m_s": sp}
+    for d, k, r, e in zip(spacings, ks, results, l1):
+        tag = f"{d * 1000:g}mm_k{k:.2f}"
+        metrics[f"L1_depth_{tag}"] = e
+        metrics[f"plateau_rel_error_t0.3_{tag}"] = r["plateau"][-1]
+        metrics[f"shock_error_over_R_t0.3_{tag}"] = r["shock_over_R"][-1]
+    tolerances = {"L1_depth_finest": {"max": 0.05}, "order_depth": {"min": 0.5},
+                  "plateau_max_rel_error_finest": {"max": 0.02}, "shock_max_error_over_R_finest": {"max": 1.0}}
+    fig = _figure(fin, spacings[-1], out_dir)
+    notes = (f"<p>h0 = {H0_M * 100:g} cm, h1 = {RATIO * H0_M * 1000:g} mm; exact h_m/h0 = {hm / H0_M:.4f}, "
+             f"u_m = {um:.4f} m/s, shock speed s = {sp:.4f} m/s. Cubic spline, variable smoothing, adaptive step "
+             f"(Courant 0.4), AV alpha = 0.1 (default); spacings {', '.join(f'{d * 1000:g}' for d in spacings)} mm "
+             f"with k = {', '.join(f'{k:.2f}' for k in ks)} (the Ritter rung's refined path). Finest spacing, "
+             f"t = {', '.join(str(t) for t in TIMES_S)} s: plateau depth error "
+             f"{', '.join(f'{100 * p:+.2f} %' for p in fin['plateau'])}; shock position error "
+             f"{', '.join(f'{1000 * x:+.2f} mm' for x in fin['shock'])} "
+             f"({', '.join(f'{x:+.2f}' for x in fin['shock_over_R'])} R); L1 depth error by spacing "
+             f"{', '.join(f'{100 * e:.2f} %' for e in l1)}, order {metrics['order_depth']:.2f}.</p>")
+    return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "L1_depth_finest", "order_depth")
+
+
+def _figure(res: dict[str, Any], spacing: float, out_dir: Path) -> str:
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for t, (gx, h, he) in zip(TIMES_S, res["profiles"]):
+        line, = ax.plot(gx, h * 100, lw=1.5, label=f"SPH t = {t} s")
+        ax.plot(gx, he * 100, "--", color=line.get_color(), lw=1)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("depth h (cm)")
+    ax.legend(title=f"dashed: exact; i = {spacing * 1000:g} mm", fontsize=8)
+    ax.set_title("Stoker wet-bed dam break, h1/h0 = 0.1")
+    fig.tight_layout()
+    name = "stoker.png"
+    fig.savefig(out_dir / name, dpi=110)
+    plt.close(fig)
+    return name
