@@ -1,4 +1,5 @@
-"""Command line: `pysph2d run CASE.toml --out DIR`, `pysph2d verify`, `pysph2d report`.
+"""Command line: `pysph2d run CASE.toml --out DIR`, `pysph2d verify`, `pysph2d report`,
+`pysph2d compare MEAS.toml`, `pysph2d diagnose MEAS.toml`.
 
 Bad input exits with status 2 and one line naming the field; a run that fails
 (unstable, particle off the terrain) exits with status 3 and says when and where.
@@ -66,6 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default="report", help="report directory")
     rep.add_argument("--quick", action="store_true", help="small resolution, for a fast look")
     rep.set_defaults(func=_cmd_report)
+    from .measure_cli import add_subcommands   # compare, diagnose (model against measurements)
+    add_subcommands(sub)
     return parser
 
 

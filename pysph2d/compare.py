@@ -1,0 +1,291 @@
+"""Model against a measurement set: predictions at the measured points, metrics, where it fails.
+
+The model's tip and width come from `simulate` (the observation operator of observables.py); the
+deposit is the bed-normal thickness of the final state along the centre line, through the same
+thickness field. Times are shifted by the nuisance t0 (the manual gate): model time = t - t0.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from .case import Case
+from .effects import Effect
+from .measurements import MeasurementSet, Observable
+from .observables import stop_time, thickness_field
+from .release import make_release
+from .solver import Result, simulate
+from .terrain import make_terrain
+
+PHASES = ("acceleration", "deceleration", "at rest")
+ZONES = ("incline", "slope break", "horizontal plane")
+BREAK_HALF_WIDTH_M = 0.05        # the "slope break" zone: +-5 cm along the bed around it
+DEPOSIT_GRID_M = 0.0025
+
+
+@dataclass
+class ModelRun:
+    """One model run reduced to what a comparison needs."""
+    time_s: np.ndarray
+    tip_m: np.ndarray
+    width_m: np.ndarray
+    max_speed_m_s: np.ndarray
+    deposit_s_m: np.ndarray          # distance along the bed from the gate, m
+    deposit_h_m: np.ndarray          # final bed-normal thickness on the centre line, m
+    break_s_m: float                 # the slope break, m along the bed from the gate
+    failed: str = ""                 # the SimulationError message if the run failed
+
+    @property
+    def stop_time_s(self) -> float:
+        return stop_time(self.time_s, self.tip_m)
+
+
+def model_case(mset: MeasurementSet, particle_spacing_m: float | None = None, **numerics: Any) -> Case:
+    """The set's case, run long enough for its observables (and at a chosen spacing if given)."""
+    end = max(mset.max_time_s + 2.0 * mset.time_origin_uncertainty_s + 0.1, 1.0)
+    if mset.observable("deposit") is not None:
+        end = max(end, 2.5)
+    num = {"end_time_s": end, **numerics}
+    if particle_spacing_m is not None:
+        num["particle_spacing_m"] = particle_spacing_m
+    return mset.case.replace(numerics=num, output={"interval_s": 0.05})
+
+
+def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
+    """Simulate and reduce; a failed run is returned with `failed` set (so a fit can reject it)."""
+    from .errors import SimulationError
+    try:
+        result = simulate(case, effects=list(effects))
+    except SimulationError as exc:
+        nan = np.array([math.nan])
+        return ModelRun(nan, nan, nan, nan, nan, nan, math.nan, failed=str(exc))
+    return reduce_result(result)
+
+
+def reduce_result(result: Result) -> ModelRun:
+    """Series and the final centre-line deposit of a Result."""
+    case, snap = result.case, result.snapshots
+    terrain = make_terrain(case.terrain, case.base_dir)
+    release = make_release(case, terrain)
+    fld = thickness_field(snap["x_m"][-1], snap["y_m"][-1], snap["volume_m3"][-1], snap["radius_m"][-1],
+                          case.numerics.kernel, terrain, DEPOSIT_GRID_M)
+    row = int(np.argmin(np.abs(fld.y - release.centre_y_m)))
+    s = terrain.along_bed_m(fld.x, release.centre_y_m) - terrain.along_bed_m(np.array([release.front_x_m]),
+                                                                            release.centre_y_m)[0]
+    xb = terrain.slope_break_x_m
+    sb = (float(terrain.along_bed_m(np.array([xb, release.front_x_m]), release.centre_y_m) @ [1, -1])
+          if math.isfinite(xb) else math.inf)
+    ser = result.series
+    return ModelRun(ser["time_s"], ser["tip_m"], ser["width_m"], ser["max_speed_m_s"], s, fld.h[row].copy(), sb)
+
+
+def predict(run: ModelRun, obs: Observable, t0_s: float = 0.0) -> np.ndarray:
+    """Model values at the observation points (time series shifted by t0: model time = t - t0)."""
+    if run.failed:
+        return np.full(obs.n, math.nan)
+    if obs.kind == "deposit":
+        return np.interp(obs.axis, run.deposit_s_m, run.deposit_h_m, left=0.0, right=0.0)
+    series = run.tip_m if obs.kind == "tip" else run.width_m
+    return np.interp(obs.axis - t0_s, run.time_s, series)
+
+
+def total_sigma(obs: Observable, sigma_num: dict[str, float] | None) -> np.ndarray:
+    """Measurement sigma and the model's numerical uncertainty added in quadrature."""
+    extra = (sigma_num or {}).get(obs.kind, 0.0)
+    return np.sqrt(obs.sigma_m ** 2 + extra ** 2)
+
+
+def chi2(run: ModelRun, mset: MeasurementSet, t0_s: float, sigma_num: dict[str, float] | None = None) -> float:
+    """Sum of squared normalised residuals over every observable (inf for a failed run)."""
+    if run.failed:
+        return math.inf
+    total = 0.0
+    for obs in mset.observables:
+        r = (obs.value_m - predict(run, obs, t0_s)) / total_sigma(obs, sigma_num)
+        total += float(r @ r)
+    return total if math.isfinite(total) else math.inf
+
+
+def best_t0(run: ModelRun, mset: MeasurementSet, sigma_num: dict[str, float] | None = None) -> tuple[float, float]:
+    """The nuisance time origin within +-its uncertainty that minimises chi2: (t0_s, chi2)."""
+    dt = mset.time_origin_uncertainty_s
+    if dt <= 0 or run.failed:
+        return 0.0, chi2(run, mset, 0.0, sigma_num)
+    grid = np.linspace(-dt, dt, 9)
+    vals = [chi2(run, mset, t, sigma_num) for t in grid]
+    k = int(np.argmin(vals))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
+    if hi > lo:
+        res = minimize_scalar(lambda t: chi2(run, mset, t, sigma_num), bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-4})
+        if res.fun < vals[k]:
+            return float(res.x), float(res.fun)
+    return float(grid[k]), float(vals[k])
+
+
+@dataclass
+class ObservableMetrics:
+    """Metrics of one observable: RMSE, chi2/n, final-value error, stop-time error, residual splits."""
+    kind: str
+    n: int
+    rmse_m: float
+    chi2_per_n: float
+    final_error_m: float
+    stop_time_error_s: float
+    by_phase: dict[str, float] = field(default_factory=dict)     # mean residual (model - measured), m
+    by_zone: dict[str, float] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return {k: _clean(v) for k, v in self.__dict__.items()}
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    return v
+
+
+def phase_of(run: ModelRun, t_model_s: np.ndarray) -> np.ndarray:
+    """Phase of the modelled flow at model times: 0 acceleration (before peak speed), 1 deceleration, 2 at rest."""
+    k = int(np.argmax(run.max_speed_m_s))
+    t_peak = run.time_s[k]
+    t_stop = run.stop_time_s
+    t_stop = run.time_s[-1] + 1.0 if math.isnan(t_stop) else t_stop
+    return np.where(t_model_s < t_peak, 0, np.where(t_model_s < t_stop, 1, 2))
+
+
+def zone_of(s_m: np.ndarray, break_s_m: float) -> np.ndarray:
+    """Zone along the bed of distances s from the gate: 0 incline, 1 slope break (+-5 cm), 2 plane."""
+    return np.where(s_m < break_s_m - BREAK_HALF_WIDTH_M, 0, np.where(s_m <= break_s_m + BREAK_HALF_WIDTH_M, 1, 2))
+
+
+def observable_metrics(run: ModelRun, mset: MeasurementSet, obs: Observable, t0_s: float,
+                       sigma_num: dict[str, float] | None = None) -> ObservableMetrics:
+    """RMSE, chi2/n, final and stop-time errors and the residual split by phase and zone."""
+    pred = predict(run, obs, t0_s)
+    res = pred - obs.value_m
+    sig = total_sigma(obs, sigma_num)
+    rmse = float(np.sqrt(np.mean(res ** 2)))
+    c2n = float(np.mean((res / sig) ** 2))
+    stop_err = math.nan
+    if obs.kind == "tip":
+        measured_stop = stop_time(obs.axis, obs.value_m, tolerance_m=max(0.001, float(np.median(obs.sigma_m))))
+        stop_err = run.stop_time_s + t0_s - measured_stop
+    if obs.kind == "deposit":
+        zones = zone_of(obs.axis, run.break_s_m)
+        phases = np.full(obs.n, 2)
+    else:
+        phases = phase_of(run, obs.axis - t0_s)
+        tip_obs = mset.observable("tip")
+        front = (np.interp(obs.axis, tip_obs.axis, tip_obs.value_m) if tip_obs is not None
+                 else predict(run, Observable("tip", "", obs.axis, obs.value_m, obs.sigma_m), t0_s))
+        zones = zone_of(front, run.break_s_m)
+    by_phase = {name: float(np.mean(res[phases == k])) for k, name in enumerate(PHASES) if np.any(phases == k)}
+    by_zone = {name: float(np.mean(res[zones == k])) for k, name in enumerate(ZONES) if np.any(zones == k)}
+    return ObservableMetrics(obs.kind, obs.n, rmse, c2n, float(res[-1]), stop_err, by_phase, by_zone)
+
+
+def where_it_fails(metrics: list[ObservableMetrics]) -> str:
+    """One sentence: the largest phase/zone bias of each observable, and the final-value error."""
+    parts = []
+    for m in metrics:
+        noun = {"tip": "tip", "width": "width", "deposit": "deposit thickness"}[m.kind]
+        splits = {**{f"during {k}": v for k, v in m.by_phase.items() if k != "at rest"},
+                  **({"at rest": m.by_phase["at rest"]} if "at rest" in m.by_phase else {}),
+                  **{f"on the {k}" if k != "slope break" else "at the slope break": v for k, v in m.by_zone.items()}}
+        if not splits:
+            continue
+        where, bias = max(splits.items(), key=lambda kv: abs(kv[1]))
+        word = {"tip": ("ahead", "behind"), "width": ("wider", "narrower"),
+                "deposit": ("thicker", "thinner")}[m.kind][0 if bias > 0 else 1]
+        final = f"final {noun} {'within' if abs(m.final_error_m) < 0.01 else 'off by'} {_cm(abs(m.final_error_m))}"
+        if m.kind == "tip" and math.isfinite(m.stop_time_error_s):
+            final += f", stops {abs(m.stop_time_error_s):.2g} s {'later' if m.stop_time_error_s > 0 else 'earlier'}"
+        parts.append(f"the model's {noun} is {_cm(abs(bias))} {word} {where} ({final})")
+    if not parts:
+        return "no observable to compare."
+    text = "; ".join(parts)
+    return text[0].upper() + text[1:] + "."
+
+
+def _cm(v_m: float) -> str:
+    return f"{100 * v_m:.2g} cm" if v_m >= 0.001 else f"{1000 * v_m:.2g} mm"
+
+
+@dataclass
+class Comparison:
+    """A model run against a measurement set: metrics per observable and the sentence."""
+    mset: MeasurementSet
+    run: ModelRun
+    t0_s: float
+    chi2: float
+    metrics: list[ObservableMetrics]
+    sentence: str
+    effects: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"set": self.mset.name, "effects": self.effects, "t0_s": self.t0_s, "chi2": _clean(self.chi2),
+                "n": self.mset.n_points, "metrics": {m.kind: m.to_json() for m in self.metrics},
+                "where_it_fails": self.sentence, "failed": self.run.failed or None}
+
+
+def compare_run(mset: MeasurementSet, run: ModelRun, sigma_num: dict[str, float] | None = None,
+                effects: Iterable[Effect] = (), fit_t0: bool = True) -> Comparison:
+    """Metrics of an existing run (t0 fitted within its uncertainty unless fit_t0 is False)."""
+    t0, c2 = best_t0(run, mset, sigma_num) if fit_t0 else (0.0, chi2(run, mset, 0.0, sigma_num))
+    mets = [] if run.failed else [observable_metrics(run, mset, o, t0, sigma_num) for o in mset.observables]
+    sentence = f"The model run failed: {run.failed}" if run.failed else where_it_fails(mets)
+    return Comparison(mset, run, t0, c2, mets, sentence, [e.describe() for e in effects])
+
+
+def compare(mset: MeasurementSet, effects: Iterable[Effect] = (), case: Case | None = None) -> Comparison:
+    """Run the model for the set's material (and effects) and compare."""
+    effects = list(effects)
+    case = case or model_case(mset)
+    return compare_run(mset, run_model(case, effects), effects=effects)
+
+
+def plot_comparison(comps: list[tuple[str, Comparison]], out_dir: Path, stem: str,
+                    sigma_num: dict[str, float] | None = None) -> list[Path]:
+    """One PNG per observable: measured (with sigma) against each modelled curve, residuals below."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    out_dir.mkdir(parents=True, exist_ok=True)
+    mset = comps[0][1].mset
+    files = []
+    for obs in mset.observables:
+        fig, (ax, axr) = plt.subplots(2, 1, figsize=(6.4, 5.2), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
+        ax.errorbar(obs.axis, obs.value_m, yerr=obs.sigma_m, fmt="o", ms=3, color="k", label="measured")
+        for label, comp in comps:
+            if comp.run.failed:
+                continue
+            if obs.kind == "deposit":
+                xs, ys = comp.run.deposit_s_m, comp.run.deposit_h_m
+            else:
+                xs = comp.run.time_s + comp.t0_s
+                ys = comp.run.tip_m if obs.kind == "tip" else comp.run.width_m
+            line, = ax.plot(xs, ys, label=f"{label} (chi2/n {comp.chi2 / max(mset.n_points, 1):.3g})")
+            res = predict(comp.run, obs, comp.t0_s) - obs.value_m
+            axr.plot(obs.axis, res, "o-", ms=3, color=line.get_color())
+        sig = total_sigma(obs, sigma_num)
+        axr.fill_between(obs.axis, -sig, sig, color="0.85", label="±sigma")
+        axr.axhline(0.0, color="k", lw=0.8)
+        ax.set_ylabel(f"{obs.kind} (m)")
+        axr.set_ylabel("model − measured (m)")
+        axr.set_xlabel("distance along the bed from the gate (m)" if obs.kind == "deposit" else "time (s)")
+        ax.legend(fontsize=7)
+        ax.set_title(f"{mset.name}: {obs.kind}")
+        fig.tight_layout()
+        path = out_dir / f"{stem}_{obs.kind}.png"
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        files.append(path)
+    return files

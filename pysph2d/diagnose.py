@@ -1,0 +1,391 @@
+"""Diagnose the missing effect: base fit, then each candidate fitted, ranked with a BIC penalty.
+
+1. Numerical uncertainty of the model: the fitting discretisation against a finer one with another
+   kernel (i/2, Wendland C2, k = 3), at the nominal material and at each candidate's probe value:
+   the pooled RMS difference per observable is added to the measurement sigma in quadrature (a
+   diagonal approximation-error model, theory.md 5.1), so a reduction is judged against
+   measurement noise AND the model's own discretisation error.
+2. Base fit: yield stress and viscosity multipliers, each within the set's uncertainty
+   (default +-10 %), and the time origin t0 within +-1 frame (profiled, no rerun needed).
+3. Each candidate: its parameter(s) fitted together with the base ones (bounded Powell, scipy),
+   started from the best of a few probe values (quadratically spaced from its off value).
+4. Ranking by BIC = chi2 + p ln n. A candidate is *significant* if its chi2 drop exceeds the 1 %
+   boundary-corrected likelihood-ratio threshold (1/2 chi2_0 + 1/2 chi2_q mixture, Self & Liang
+   1987) and lowers the BIC; it *explains* the data if its chi2 after the fit is within the
+   99 % chi2 quantile of the remaining degrees of freedom (noise level).
+   Verdict: if the base model is already at noise level, none; else the best candidate if it
+   explains the data; else none, saying that the base model fails and no candidate explains it.
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+from scipy.optimize import minimize, minimize_scalar
+from scipy.stats import chi2 as chi2_dist
+
+from .case import Case
+from .compare import ModelRun, best_t0, compare_run, model_case, predict, run_model
+from .effects import BUILT_IN, REGISTRY, Effect, load_plugin, make_effect
+from .errors import CaseError
+from .measurements import MeasurementSet, load_measurements
+
+ALPHA = 0.01
+N_BASE = 3                       # yield-stress and viscosity multipliers, t0
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """How hard to fit: model resolution and evaluation budgets."""
+    particle_spacing_m: float = 0.01
+    base_evals: int = 24
+    candidate_evals: int = 24
+    probes: int = 4
+    workers: int = 2
+
+
+@dataclass
+class Fit:
+    """A fitted model: base multipliers, effect parameters, t0, chi2 and the run."""
+    effect: str | None
+    params: dict[str, float]
+    tau_factor: float
+    mu_factor: float
+    t0_s: float
+    chi2: float
+    evaluations: int
+    run: ModelRun | None = None
+
+    def criterion(self, n: int) -> float:
+        """BIC = chi2 + p ln n (p: base parameters plus the effect's)."""
+        return self.chi2 + (N_BASE + len(self.params)) * math.log(max(n, 2))
+
+    def to_json(self, n: int) -> dict[str, Any]:
+        return {"effect": self.effect, "params": self.params, "yield_stress_factor": self.tau_factor,
+                "viscosity_factor": self.mu_factor, "t0_s": self.t0_s, "misfit": _num(self.chi2),
+                "chi2_per_n": _num(self.chi2 / max(n, 1)), "criterion": _num(self.criterion(n)),
+                "evaluations": self.evaluations}
+
+
+def _num(v: float) -> float | None:
+    return v if math.isfinite(v) else None
+
+
+def single_thread() -> None:
+    """Run the Fortran core's OpenMP loops on one thread (fits run many small cases; threads on a
+    busy 2-core machine made each run ~5x slower). No-op if libgomp is not loaded."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    try:
+        ctypes.CDLL("libgomp.so.1").omp_set_num_threads(1)
+    except OSError:
+        pass
+
+
+class Objective:
+    """chi2 of the model against a set as a function of (tau factor, mu factor, effect params)."""
+
+    def __init__(self, mset: MeasurementSet, case: Case, sigma_num: dict[str, float], effect: str | None,
+                 plugins: Sequence[str] = ()) -> None:
+        self.mset, self.case, self.sigma_num, self.effect = mset, case, sigma_num, effect
+        self.params = REGISTRY[effect].params if effect else ()
+        self.unc = (mset.uncertainty["yield_stress"], mset.uncertainty["viscosity"])
+        self.evaluations = 0
+        self.best: Fit | None = None
+
+    def bounds(self) -> list[tuple[float, float]]:
+        return [(1 - self.unc[0], 1 + self.unc[0]), (1 - self.unc[1], 1 + self.unc[1])] + \
+               [(p.lower, p.upper) for p in self.params]
+
+    def run(self, x: Sequence[float]) -> tuple[ModelRun, float, float]:
+        """Run the model at x; returns (run, t0, chi2)."""
+        mat = self.mset.material
+        case = self.case.replace(material={"yield_stress_pa": mat["yield_stress"] * x[0],
+                                           "viscosity_pa_s": mat["viscosity"] * x[1]})
+        effects = [make_effect(self.effect, **{p.name: float(v) for p, v in zip(self.params, x[2:])})] \
+            if self.effect else []
+        run = run_model(case, effects)
+        t0, c2 = best_t0(run, self.mset, self.sigma_num)
+        self.evaluations += 1
+        if self.best is None or c2 < self.best.chi2:
+            self.best = Fit(self.effect, {p.name: float(v) for p, v in zip(self.params, x[2:])}, float(x[0]),
+                            float(x[1]), t0, c2, self.evaluations, run)
+        return run, t0, c2
+
+    def __call__(self, x: Sequence[float]) -> float:
+        b = self.bounds()
+        x = [min(max(float(v), lo), hi) for v, (lo, hi) in zip(x, b)]
+        return self.run(x)[2]
+
+    def fit(self, start: Sequence[float], max_evals: int, key: int = 0, bracket: tuple[float, float] | None = None) -> Fit:
+        """Bounded fit from start within about max_evals further runs: first a bounded 1-D search
+        (scipy minimize_scalar) on the most sensitive coordinate `key` within `bracket`, then
+        Nelder-Mead on all coordinates (scaled to the unit box, clipped to the bounds)."""
+        b = self.bounds()
+        lo, hi = np.array([v[0] for v in b]), np.array([v[1] for v in b])
+        span = np.where(hi > lo, hi - lo, 1.0)
+        x = np.asarray(start, float)
+        first = self.evaluations
+        n_line = max(min(max_evals // 3, 8), 0)
+        if n_line > 1:
+            a, c = bracket or b[key]
+            line = lambda v: self([*x[:key], v, *x[key + 1:]])          # noqa: E731
+            minimize_scalar(line, bounds=(a, c), method="bounded", options={"maxiter": n_line, "xatol": 1e-3 * span[key]})
+        assert self.best is not None
+        x = np.array([self.best.tau_factor, self.best.mu_factor, *self.best.params.values()])
+        budget = max_evals - (self.evaluations - first)
+        if budget > len(b):
+            u0 = (x - lo) / span
+            simplex = [u0] + [np.clip(u0 + np.eye(len(b))[k] * (0.15 if u0[k] < 0.85 else -0.15), 0.0, 1.0)
+                              for k in range(len(b))]
+            minimize(lambda u: self(lo + np.clip(u, 0.0, 1.0) * span), u0, method="Nelder-Mead",
+                     bounds=[(0.0, 1.0)] * len(b),
+                     options={"maxfev": budget, "initial_simplex": np.array(simplex), "xatol": 0.01, "fatol": 0.5})
+        self.best.evaluations = self.evaluations
+        return self.best
+
+
+def _difference_task(args: tuple) -> dict[str, np.ndarray]:
+    """Worker: model minus reference (finer, other kernel) at one parameter point, per observable."""
+    single_thread()
+    path, plugins, effect_values, spacing = args
+    for p in plugins:
+        load_plugin(p)
+    mset = load_measurements(path)
+    case = model_case(mset, spacing)
+    effects = [make_effect(name, **vals) for name, vals in effect_values]
+    coarse = run_model(case, effects)
+    fine = run_model(case.replace(numerics=REFERENCE_NUMERICS(case)), effects)
+    if coarse.failed or fine.failed:
+        return {}
+    return {obs.kind: predict(coarse, obs) - predict(fine, obs) for obs in mset.observables}
+
+
+def REFERENCE_NUMERICS(case: Case) -> dict[str, Any]:     # noqa: N802 (a constant-like rule)
+    """The reference discretisation for the numerical uncertainty: i/2, Wendland C2, k = 3."""
+    return {"particle_spacing_m": case.numerics.particle_spacing_m / 2, "kernel": "wendland_c2",
+            "smoothing_ratio": 3.0}
+
+
+def numerical_sigma(path: str | Path, names: Sequence[str], settings: FitSettings, plugins: Sequence[str],
+                    pool: Any = None) -> tuple[dict[str, float], dict[str, Any]]:
+    """The model's own numerical uncertainty per observable: the RMS difference between the fitting
+    discretisation and a finer one with another kernel (i/2, Wendland, k = 3), pooled over the nominal
+    material and each candidate at its probe value (the error depends on the flow, so one point is
+    not enough)."""
+    points: list[tuple] = [()]
+    for name in names:
+        cls = REGISTRY[name]
+        vals = {p.name: (p.probe if math.isfinite(p.probe) else 0.5 * (p.lower + p.upper)) for p in cls.params}
+        points.append(((name, vals),))
+    tasks = [(str(path), tuple(str(p) for p in plugins), pt, settings.particle_spacing_m) for pt in points]
+    diffs = list(pool.map(_difference_task, tasks)) if pool is not None else [_difference_task(t) for t in tasks]
+    sig: dict[str, float] = {}
+    for kind in {k for d in diffs for k in d}:
+        stack = np.concatenate([d[kind] for d in diffs if kind in d])
+        sig[kind] = float(np.sqrt(np.mean(stack ** 2)))
+    info = {"reference": "i/2 = {:g} m, wendland_c2, k = 3".format(settings.particle_spacing_m / 2),
+            "points": len(points), "per_point_rms_m": [{k: float(np.sqrt(np.mean(v ** 2))) for k, v in d.items()}
+                                                        for d in diffs]}
+    return sig, info
+
+
+def fit_base(mset: MeasurementSet, case: Case, sigma_num: dict[str, float], settings: FitSettings) -> Fit:
+    """Base fit: material within its uncertainty, t0 within +-1 frame."""
+    obj = Objective(mset, case, sigma_num, None)
+    obj([1.0, 1.0])
+    return obj.fit([1.0, 1.0], settings.base_evals - 1, key=0)
+
+
+def fit_candidate(mset: MeasurementSet, case: Case, sigma_num: dict[str, float], effect: str,
+                  base: Fit, settings: FitSettings) -> Fit:
+    """Fit one candidate (its parameters and the base ones), from the best probe value."""
+    obj = Objective(mset, case, sigma_num, effect)
+    p0 = [base.tau_factor, base.mu_factor]
+    # the null (effect off) is the base fit itself: the candidate can only do better
+    obj.best = Fit(effect, {p.name: p.off for p in obj.params}, base.tau_factor, base.mu_factor, base.t0_s,
+                   base.chi2, 0)
+    if len(obj.params) != 1:
+        return obj.fit(p0 + [p.off for p in obj.params], settings.candidate_evals, key=2)
+    p = obj.params[0]
+    far = p.upper if p.off == p.lower else p.lower
+    grid = [p.off] + [float(p.off + (far - p.off) * (k / settings.probes) ** 2) for k in range(1, settings.probes + 1)]
+    values = [obj(p0 + [g]) for g in grid[1:]]
+    k = 1 + int(np.argmin(values))
+    a, c = sorted((grid[k - 1], grid[min(k + 1, len(grid) - 1)]))
+    return obj.fit(p0 + [grid[k]], max(settings.candidate_evals - obj.evaluations, 0), key=2, bracket=(a, c))
+
+def _candidate_task(args: tuple) -> dict[str, Any]:
+    """Worker: fit one candidate (runs in its own process, single-threaded)."""
+    single_thread()
+    path, plugins, effect, base_x, sigma_num, settings = args
+    for p in plugins:
+        load_plugin(p)
+    mset = load_measurements(path)
+    case = model_case(mset, settings.particle_spacing_m)
+    base = Fit(None, {}, *base_x, 0)
+    fit = fit_candidate(mset, case, sigma_num, effect, base, settings)
+    fit.run = None
+    return fit.__dict__
+
+
+@dataclass
+class Diagnosis:
+    """The outcome: base fit, candidates (best first), the decision and its reasons."""
+    mset: MeasurementSet
+    base: Fit
+    candidates: list[Fit]
+    sigma_num: dict[str, float]
+    verdict: str | None
+    reason: str
+    thresholds: dict[str, float]
+    base_metrics: dict[str, Any] = field(default_factory=dict)
+    after_metrics: dict[str, Any] = field(default_factory=dict)
+    wall_time_s: float = 0.0
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        n = self.mset.n_points
+        best = next((c for c in self.candidates if c.effect == self.verdict), None)
+        return {
+            "set": self.mset.name, "n_points": n,
+            "base": {**self.base.to_json(n), "metrics": self.base_metrics},
+            "candidates": [{**c.to_json(n), "delta_chi2": _num(self.base.chi2 - c.chi2),
+                            "delta_bic": _num(self.base.criterion(n) - c.criterion(n)),
+                            "significant": self._significant(c), "explains": self._explains(c)}
+                           for c in self.candidates],
+            "verdict": {"missing_effect": self.verdict, "misfit_before": _num(self.base.chi2),
+                        "misfit_after": _num(best.chi2) if best else _num(self.base.chi2),
+                        "reason": self.reason, "metrics_after": self.after_metrics},
+            "numerical_sigma_m": self.sigma_num, "thresholds": self.thresholds,
+            "wall_time_s": round(self.wall_time_s, 1), "info": self.info,
+        }
+
+    def _significant(self, c: Fit) -> bool:
+        n = self.mset.n_points
+        return bool(self.base.chi2 - c.chi2 > self.thresholds[f"lrt_q{len(c.params)}"]
+                    and c.criterion(n) < self.base.criterion(n))
+
+    def _explains(self, c: Fit) -> bool:
+        return bool(self._significant(c) and c.chi2 <= self.thresholds[f"noise_q{len(c.params)}"])
+
+
+def thresholds(n: int, qs: Sequence[int]) -> dict[str, float]:
+    """Noise-level chi2 (99 % quantile) for the base and each q, and the LRT thresholds."""
+    out = {"noise_base": float(chi2_dist.ppf(1 - ALPHA, max(n - N_BASE, 1)))}
+    for q in sorted(set(qs)):
+        out[f"noise_q{q}"] = float(chi2_dist.ppf(1 - ALPHA, max(n - N_BASE - q, 1)))
+        out[f"lrt_q{q}"] = float(chi2_dist.ppf(1 - 2 * ALPHA, q))     # 1/2 chi2_0 + 1/2 chi2_q mixture
+    return out
+
+
+def decide(base: Fit, candidates: list[Fit], n: int, th: dict[str, float]) -> tuple[str | None, str]:
+    """The verdict and a sentence saying why."""
+    if base.chi2 <= th["noise_base"]:
+        return None, (f"the base model fits at the noise level (chi2 = {base.chi2:.1f} <= {th['noise_base']:.1f} "
+                      f"for n = {n}): no missing effect is needed")
+    if not candidates:
+        return None, "the base model fails and no candidate was tried"
+    best = candidates[0]
+    q = len(best.params)
+    drop = base.chi2 - best.chi2
+    if drop <= th[f"lrt_q{q}"] or best.criterion(n) >= base.criterion(n):
+        return None, (f"the base model fails (chi2 = {base.chi2:.1f} > {th['noise_base']:.1f}) and no candidate "
+                      f"reduces the misfit significantly (best {best.effect}: drop {drop:.1f})")
+    if best.chi2 > th[f"noise_q{q}"]:
+        return None, (f"the base model fails (chi2 = {base.chi2:.1f}); the best candidate {best.effect} lowers it to "
+                      f"{best.chi2:.1f}, still above the noise level {th[f'noise_q{q}']:.1f}: no candidate in the "
+                      f"library explains the misfit")
+    return best.effect, (f"adding {best.effect} lowers chi2 from {base.chi2:.1f} to {best.chi2:.1f} (noise level "
+                         f"{th[f'noise_q{q}']:.1f}, n = {n}); BIC falls by {base.criterion(n) - best.criterion(n):.1f}")
+
+
+def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: FitSettings = FitSettings(),
+             plugins: Sequence[str] = ()) -> Diagnosis:
+    """The full diagnosis of one measurement set (see the module docstring)."""
+    started = time.perf_counter()
+    if settings.workers < 1 or settings.base_evals < 1 or settings.candidate_evals < 1:
+        raise CaseError("--workers", "workers and evaluation budgets must be >= 1")
+    single_thread()
+    for p in plugins:
+        load_plugin(p)
+    names = list(effects) if effects else list(BUILT_IN)
+    for name in names:
+        if name not in REGISTRY:
+            raise CaseError("--effects", f"unknown effect {name!r}; known: {', '.join(sorted(REGISTRY))}")
+    mset = load_measurements(path)
+    case = model_case(mset, settings.particle_spacing_m)
+    plugins = tuple(str(p) for p in plugins)
+    pool = (ProcessPoolExecutor(settings.workers, mp_context=get_context("spawn"))
+            if settings.workers > 1 else None)
+    try:
+        sigma_num, num_info = numerical_sigma(path, names, settings, plugins, pool)
+        base = fit_base(mset, case, sigma_num, settings)
+        tasks = [(str(path), plugins, name, (base.tau_factor, base.mu_factor, base.t0_s, base.chi2), sigma_num,
+                  settings) for name in names]
+        results = pool.map(_candidate_task, tasks) if pool is not None else map(_candidate_task, tasks)
+        fits = [Fit(**d) for d in results]
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    n = mset.n_points
+    fits.sort(key=lambda f: f.criterion(n))
+    th = thresholds(n, [len(f.params) for f in fits] or [1])
+    verdict, reason = decide(base, fits, n, th)
+    diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
+    diag.base_metrics = _metrics(mset, base, sigma_num)
+    if fits:
+        chosen = fits[0]
+        obj = Objective(mset, case, sigma_num, chosen.effect)
+        chosen.run, _, _ = obj.run([chosen.tau_factor, chosen.mu_factor, *chosen.params.values()])
+        diag.after_metrics = _metrics(mset, chosen, sigma_num)
+    diag.wall_time_s = time.perf_counter() - started
+    diag.info = {"numerical_uncertainty": num_info, "settings": settings.__dict__}
+    return diag
+
+
+def _metrics(mset: MeasurementSet, fit: Fit, sigma_num: dict[str, float]) -> dict[str, Any]:
+    if fit.run is None:
+        return {}
+    comp = compare_run(mset, fit.run, sigma_num)
+    return {"per_observable": {m.kind: m.to_json() for m in comp.metrics}, "where_it_fails": comp.sentence}
+
+
+def ladder_comparisons(diag: Diagnosis) -> list[tuple[str, Any]]:
+    """The error ladder: the base fit, then the best candidate added (accepted or not)."""
+    out = [("base fit", compare_run(diag.mset, diag.base.run, diag.sigma_num))] if diag.base.run else []
+    if diag.candidates and diag.candidates[0].run is not None:
+        best = diag.candidates[0]
+        label = f"+ {best.effect}" + ("" if best.effect == diag.verdict else " (not accepted)")
+        out.append((label, compare_run(diag.mset, best.run, diag.sigma_num)))
+    return out
+
+
+def write_json(diag: Diagnosis, path: str | Path) -> Path:
+    """The diagnosis as JSON (base, candidates best first, verdict)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(diag.to_json(), indent=2) + "\n")
+    return path
+
+
+def summary_lines(diag: Diagnosis) -> list[str]:
+    """A short text table for the terminal."""
+    n = diag.mset.n_points
+    lines = [f"{diag.mset.name}: n = {n} points, numerical sigma " +
+             ", ".join(f"{k} {1000 * v:.2g} mm" for k, v in diag.sigma_num.items()),
+             f"  base: chi2 = {diag.base.chi2:.2f} (yield x{diag.base.tau_factor:.3f}, viscosity "
+             f"x{diag.base.mu_factor:.3f}, t0 = {diag.base.t0_s:+.3f} s)"]
+    for c in diag.candidates:
+        par = ", ".join(f"{k} = {v:.4g}" for k, v in c.params.items())
+        lines.append(f"  {c.effect:18s} chi2 = {c.chi2:9.2f}  BIC = {c.criterion(n):9.2f}  ({par})")
+    lines.append(f"  verdict: {diag.verdict or 'none'}: {diag.reason} [{diag.wall_time_s:.0f} s]")
+    return lines

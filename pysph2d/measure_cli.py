@@ -1,0 +1,100 @@
+"""`pysph2d compare` and `pysph2d diagnose`: the model against a measurement set.
+
+    pysph2d compare MEAS.toml [--effect NAME=VALUE ...] [--plugin FILE] [--out DIR]
+    pysph2d diagnose MEAS.toml [--effects all|NAME,...] [--plugin FILE] [--json OUT.json] [--out DIR]
+
+Everything is validated and computed before anything is written (bad input: CaseError, exit 2).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    """Run the model for a measurement set's material and write figures, metrics and where it fails."""
+    from .compare import compare, model_case, plot_comparison
+    from .diagnose import single_thread
+    from .effects import load_plugin, parse_effect_args
+    from .measurements import load_measurements
+
+    for plugin in args.plugin or []:
+        load_plugin(plugin)
+    effects = parse_effect_args(args.effect)
+    mset = load_measurements(args.measurements)
+    case = model_case(mset, args.particle_spacing)
+    single_thread()
+    comps = [("model", compare(mset, [], case))]
+    if effects:
+        comps.append(("model + " + ", ".join(e.describe() for e in effects), compare(mset, effects, case)))
+    out = Path(args.out or f"compare-{mset.name}")
+    figures = plot_comparison(comps, out, mset.name)
+    report = {"measurements": str(args.measurements), "particle_spacing_m": case.numerics.particle_spacing_m,
+              "runs": [{"label": label, **c.to_json()} for label, c in comps],
+              "figures": [f.name for f in figures]}
+    (out / "metrics.json").write_text(json.dumps(report, indent=2) + "\n")
+    for label, c in comps:
+        n = mset.n_points
+        print(f"{mset.name} [{label}]: chi2/n = {c.chi2 / n:.3g} (n = {n}, t0 = {c.t0_s:+.3f} s)")
+        for m in c.metrics:
+            print(f"  {m.kind:8s} RMSE {m.rmse_m:.4f} m, chi2/n {m.chi2_per_n:.3g}, final error {m.final_error_m:+.4f} m"
+                  + (f", stop-time error {m.stop_time_error_s:+.2f} s" if m.kind == "tip" else ""))
+        print(f"  {c.sentence}")
+    print(f"-> {out}")
+    return 0
+
+
+def _cmd_diagnose(args: argparse.Namespace) -> int:
+    """Fit the base model and each candidate effect; name the missing effect or say none is found."""
+    from .compare import plot_comparison
+    from .diagnose import FitSettings, diagnose, ladder_comparisons, summary_lines, write_json
+    from .effects import BUILT_IN, REGISTRY, load_plugin
+    from .errors import CaseError
+    from .measurements import load_measurements
+
+    plugin_names = [cls.name for p in (args.plugin or []) for cls in load_plugin(p)]
+    load_measurements(args.measurements)                  # validate before the long part
+    if args.effects in (None, "all"):
+        names = list(BUILT_IN) + [n for n in plugin_names if n not in BUILT_IN]
+    else:
+        names = [n.strip() for n in args.effects.split(",") if n.strip()]
+        for n in names:
+            if n not in REGISTRY:
+                raise CaseError("--effects", f"unknown effect {n!r}; known: {', '.join(sorted(REGISTRY))} (or all)")
+    settings = FitSettings(particle_spacing_m=args.particle_spacing, workers=args.workers,
+                           **({"base_evals": 10, "candidate_evals": 12, "probes": 3} if args.quick else {}))
+    diag = diagnose(args.measurements, names, settings, plugins=args.plugin or ())
+    for line in summary_lines(diag):
+        print(line)
+    if args.json:
+        print(f"-> {write_json(diag, args.json)}")
+    if args.out:
+        out = Path(args.out)
+        plot_comparison(ladder_comparisons(diag), out, diag.mset.name, diag.sigma_num)
+        write_json(diag, out / "diagnosis.json")
+        print(f"-> {out}")
+    return 0
+
+
+def add_subcommands(sub: argparse._SubParsersAction) -> None:
+    """Register `compare` and `diagnose` on the main parser's subparsers."""
+    cmp_ = sub.add_parser("compare", help=_cmd_compare.__doc__)
+    cmp_.add_argument("measurements", help="measurement set TOML file")
+    cmp_.add_argument("--effect", action="append", metavar="NAME=VALUE",
+                      help="add an effect (NAME=VALUE sets its first parameter, NAME.PARAM=VALUE any); repeatable")
+    cmp_.add_argument("--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses")
+    cmp_.add_argument("--particle-spacing", type=float, default=None,
+                      help="particle spacing i, m (default: the set's case)")
+    cmp_.add_argument("--out", help="output directory (default compare-<set name>)")
+    cmp_.set_defaults(func=_cmd_compare)
+    dia = sub.add_parser("diagnose", help=_cmd_diagnose.__doc__)
+    dia.add_argument("measurements", help="measurement set TOML file")
+    dia.add_argument("--effects", default="all", help="all (default) or a comma-separated list of effect names")
+    dia.add_argument("--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses")
+    dia.add_argument("--json", help="write the diagnosis JSON here")
+    dia.add_argument("--out", help="directory for the error-ladder figures and diagnosis.json")
+    dia.add_argument("--particle-spacing", type=float, default=0.01, help="model spacing for the fits, m (0.01)")
+    dia.add_argument("--workers", type=int, default=2, help="processes fitting candidates in parallel (2)")
+    dia.add_argument("--quick", action="store_true", help="smaller fit budgets (as in the tests)")
+    dia.set_defaults(func=_cmd_diagnose)

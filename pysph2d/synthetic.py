@@ -1,0 +1,142 @@
+"""Synthetic measurement sets with a hidden effect, to show that the diagnosis works.
+
+    python -m pysph2d.synthetic --out pysph2d/data/synthetic     # regenerates the shipped sets
+
+Truth runs differ from the diagnosis model (inverse crime, theory.md 5.5): particle spacing
+i = 0.005 m (the diagnosis uses 0.01 m), Wendland C2 kernel (the diagnosis: cubic spline), k = 3
+(the diagnosis: k = 2). The truth material is off the stated one (yield stress +6 %, viscosity
+-5 %, within the +-10 % the set states), the time origin is shifted by +0.03 s (within +-1 frame),
+and the data carry white Gaussian noise (tip and width sigma 3 mm, deposit 1 mm) and are read to
+1 mm. One set per built-in effect, a control with none, and one whose effect is outside the
+library: a thixotropic yield stress that grows with the time a particle has been at rest.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .case import Case
+from .effects import Effect, Param, make_effect
+from .measurements import DEFAULT_CASE
+from .case import load_case
+from .compare import DEPOSIT_GRID_M, ModelRun, reduce_result
+from .solver import simulate
+
+STATED = {"density": 1605.0, "yield_stress": 25.0, "viscosity": 0.05}
+TRUE_FACTORS = {"yield_stress": 1.06, "viscosity": 0.95}
+T0_TRUE_S = 0.03
+SIGMA_M = {"tip": 0.003, "width": 0.003, "deposit": 0.001}
+TIMES_S = np.round(np.arange(0.0, 2.0 + 1e-9, 0.05), 3)        # 20 fps
+DEPOSIT_S_M = np.round(np.arange(0.02, 1.16 + 1e-9, 0.02), 3)
+TRUTH_NUMERICS = {"particle_spacing_m": 0.005, "kernel": "wendland_c2", "smoothing_ratio": 3.0, "end_time_s": 2.6}
+SEED = 20261213
+
+
+class ThixotropicAgeing(Effect):
+    """Outside the library: tau_y,i = tau_y (1 + rest_time_i / growth_time_s) for a particle at rest,
+    back to tau_y as soon as it moves; the mass that stops stiffens and holds what comes behind."""
+    name = "thixotropic_ageing"
+    doc = "yield stress growing linearly with the time a particle has been at rest"
+    params = (Param("growth_time_s", "s", 0.01, 100.0, 100.0, "time for the yield stress to double at rest"),)
+
+    def setup(self, sim: Any) -> None:
+        self._rest_s = np.zeros(sim.n)
+
+    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
+        at_rest = (sim.u == 0.0) & (sim.v == 0.0)
+        self._rest_s = np.where(at_rest, self._rest_s + dt_s, 0.0)
+        sim.rheo["tau_y"] *= 1.0 + self._rest_s / self["growth_time_s"]
+
+
+# name -> (hidden effect, what the set is for)
+HIDDEN: dict[str, tuple[Callable[[], list[Effect]], str]] = {
+    "hidden_coulomb_friction": (lambda: [make_effect("coulomb_friction", phi_deg=6.0)], "basal friction 6 deg"),
+    "hidden_gate_release": (lambda: [make_effect("gate_release", opening_time_s=0.3)], "gate lifted over 0.3 s"),
+    "hidden_turbulent_drag": (lambda: [make_effect("turbulent_drag", inv_xi_s2_m=0.003)], "Voellmy xi = 333 m/s2"),
+    "hidden_bed_slip": (lambda: [make_effect("bed_slip", ratio=0.3)], "yield stress x 0.3 on the smooth plane"),
+    "hidden_herschel_bulkley": (lambda: [make_effect("herschel_bulkley", n=0.5)], "Herschel-Bulkley n = 0.5"),
+    "hidden_deposition": (lambda: [make_effect("deposition", rate_per_m=0.6)], "deposition E = 0.6 1/m"),
+    "control_none": (lambda: [], "no hidden effect (control)"),
+    "outside_thixotropy": (lambda: [ThixotropicAgeing(growth_time_s=0.05)],
+                           "outside the library: yield stress doubling every 0.05 s at rest"),
+}
+
+
+def truth_case() -> Case:
+    """The truth run's case: the paper's flume at the truth resolution and material."""
+    base = load_case(DEFAULT_CASE)
+    return base.replace(
+        material={"density_kg_m3": STATED["density"],
+                  "yield_stress_pa": STATED["yield_stress"] * TRUE_FACTORS["yield_stress"],
+                  "viscosity_pa_s": STATED["viscosity"] * TRUE_FACTORS["viscosity"]},
+        numerics=TRUTH_NUMERICS, output={"interval_s": 0.05, "grid_spacing_m": DEPOSIT_GRID_M})
+
+
+def observe(run: ModelRun, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """The lab's observation: shifted clock, noise, 1 mm reading."""
+    t_model = TIMES_S - T0_TRUE_S
+    clean = {"tip": np.interp(t_model, run.time_s, run.tip_m),
+             "width": np.interp(t_model, run.time_s, run.width_m),
+             "deposit": np.interp(DEPOSIT_S_M, run.deposit_s_m, run.deposit_h_m, left=0.0, right=0.0)}
+    return {k: np.round(v + rng.normal(0.0, SIGMA_M[k], v.size), 3) for k, v in clean.items()}
+
+
+def write_set(out: Path, name: str, description: str, data: dict[str, np.ndarray], truth: dict[str, Any]) -> None:
+    """measurements.toml + tip.csv, width.csv, deposit.csv + truth.json (what the diagnosis is not told)."""
+    out.mkdir(parents=True, exist_ok=True)
+    for kind, values in data.items():
+        axis, col = (DEPOSIT_S_M, "distance_m") if kind == "deposit" else (TIMES_S, "time_s")
+        rows = [f"{col},value_m,sigma_m"] + [f"{a:.3f},{v:.3f},{SIGMA_M[kind]:g}" for a, v in zip(axis, values)]
+        (out / f"{kind}.csv").write_text("\n".join(rows) + "\n")
+    toml = [f'name = "{name}"',
+            f'description = "Synthetic set generated by pysph2d.synthetic (hidden: see truth.json; {len(TIMES_S)} '
+            f'frames at 20 fps, deposit every 2 cm)."',
+            "[material]", f"density = {STATED['density']}", f"yield_stress = {STATED['yield_stress']}",
+            f"viscosity = {STATED['viscosity']}"]
+    for kind in data:
+        toml += ["[[observable]]", f'kind = "{kind}"', f'file = "{kind}.csv"']
+    (out / "measurements.toml").write_text("\n".join(toml) + "\n")
+    (out / "truth.json").write_text(json.dumps({"hidden": description, **truth}, indent=1) + "\n")
+
+
+def generate(out_dir: Path, names: list[str] | None = None) -> list[Path]:
+    """Run the truth model for each set and write it; returns the set directories."""
+    case = truth_case()
+    written = []
+    for k, (name, (make, description)) in enumerate(HIDDEN.items()):
+        if names and name not in names:
+            continue
+        effects = make()
+        run = reduce_result(simulate(case, effects=effects))
+        data = observe(run, np.random.default_rng(SEED + k))
+        truth = {"effects": [e.describe() for e in effects],
+                 "hidden_effect": effects[0].name if effects else None,
+                 "in_library": bool(effects) and not isinstance(effects[0], ThixotropicAgeing),
+                 "material_factors": TRUE_FACTORS, "t0_s": T0_TRUE_S, "numerics": TRUTH_NUMERICS,
+                 "noise_sigma_m": SIGMA_M, "seed": SEED + k,
+                 "final_tip_m": float(run.tip_m[-1]), "final_width_m": float(run.width_m[-1])}
+        write_set(out_dir / name, name, description, data, truth)
+        print(f"{name}: final tip {run.tip_m[-1]:.3f} m, width {run.width_m[-1]:.3f} m")
+        written.append(out_dir / name)
+    return written
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: regenerate the synthetic sets."""
+    from .diagnose import single_thread
+    parser = argparse.ArgumentParser(prog="python -m pysph2d.synthetic", description=__doc__.split("\n")[0])
+    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "data" / "synthetic"))
+    parser.add_argument("--only", action="append", help="set name (repeatable)")
+    args = parser.parse_args(argv)
+    single_thread()
+    generate(Path(args.out), args.only)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,99 @@
+"""The measurement-set loader: the shipped sets load; every kind of bad input is a CaseError naming the field."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pysph2d.errors import CaseError
+from pysph2d.measurements import (DEFAULT_UNCERTAINTY, PAPER_SET, load_measurements, measurements_from_dict,
+                                  shipped_sets)
+
+TIP = "time_s,value_m,sigma_m\n0.0,0.0,0.005\n0.5,0.3,0.005\n1.0,0.5,0.005\n"
+
+
+def _write_set(tmp: Path, tip: str = TIP, extra: str = "", material: str | None = None) -> Path:
+    (tmp / "tip.csv").write_text(tip)
+    mat = material if material is not None else "[material]\ndensity = 1600.0\nyield_stress = 30.0\nviscosity = 0.05\n"
+    path = tmp / "m.toml"
+    path.write_text(f'name = "t"\n{extra}{mat}[[observable]]\nkind = "tip"\nfile = "tip.csv"\n')
+    return path
+
+
+def test_paper_set_quotes_the_paper():
+    mset = load_measurements(PAPER_SET)
+    tip, width = mset.observable("tip"), mset.observable("width")
+    assert tip.value_m[-1] == pytest.approx(0.772)          # "experimental value of 77.2 cm"
+    assert width.value_m[0] == pytest.approx(0.15) and width.value_m[-1] == pytest.approx(0.245)
+    assert mset.material["yield_stress"] == pytest.approx(136.0)
+    assert mset.uncertainty["yield_stress"] == DEFAULT_UNCERTAINTY
+    assert mset.case.release.kind == "wedge" and mset.case.material.yield_stress_pa == pytest.approx(136.0)
+
+
+def test_shipped_synthetic_sets_load():
+    sets = shipped_sets()
+    assert "control_none" in sets and "outside_thixotropy" in sets
+    for name, path in sets.items():
+        mset = load_measurements(path)
+        assert mset.n_points > 0, name
+
+
+def test_minimal_set_and_overrides(tmp_path):
+    path = _write_set(tmp_path, extra='time_origin_uncertainty_s = 0.1\n[uncertainty]\nyield_stress = 0.25\n')
+    mset = load_measurements(path)
+    assert mset.uncertainty == {"density": 0.1, "yield_stress": 0.25, "viscosity": 0.1}
+    assert mset.time_origin_uncertainty_s == 0.1
+    np.testing.assert_allclose(mset.observable("tip").axis, [0.0, 0.5, 1.0])
+    assert mset.case.material.viscosity_pa_s == 0.05
+
+
+def test_case_key_points_to_another_case(tmp_path):
+    case = Path(__file__).resolve().parents[1] / "pysph2d" / "data" / "cola_flume.toml"
+    (tmp_path / "c.toml").write_text(case.read_text().replace("incline_deg = 30.0", "incline_deg = 25.0"))
+    mset = load_measurements(_write_set(tmp_path, extra='case = "c.toml"\n'))
+    assert mset.case.terrain.incline_deg == 25.0
+    with pytest.raises(CaseError, match="^case: "):
+        load_measurements(_write_set(tmp_path, extra='case = "nope.toml"\n'))
+
+
+@pytest.mark.parametrize("tip, message", [
+    ("time_s,value_m\n0,0\n", "missing: sigma_m"),
+    ("time_s,value_m,sigma_m,colour\n0,0,1,2\n", "unknown: colour"),
+    ("time_s,value_m,sigma_m\n0,abc,0.01\n", "line 2, column value_m: not a number"),
+    ("time_s,value_m,sigma_m\n0,nan,0.01\n", "must be finite"),
+    ("time_s,value_m,sigma_m\n0,0,0.01\n0.5,0.1,0.01\n0.5,0.2,0.01\n", "line 4: time_s must increase"),
+    ("time_s,value_m,sigma_m\n0,0,0.01\n0.5,0.1,0\n", "line 3: sigma_m must be > 0"),
+    ("time_s,value_m,sigma_m\n", "no data rows"),
+    ("", "is empty"),
+])
+def test_bad_csv_names_the_file_field(tmp_path, tip, message):
+    with pytest.raises(CaseError, match=r"^observable\[0\]\.file: ") as err:
+        load_measurements(_write_set(tmp_path, tip=tip))
+    assert message in str(err.value)
+
+
+@pytest.mark.parametrize("data, field", [
+    ({"material": {"density": 1600.0, "yield_stress": 30.0}}, "material.viscosity"),
+    ({"material": {"density": 1600.0, "yield_stress": -1.0, "viscosity": 0.1}}, "material.yield_stress"),
+    ({"material": {"density": 1600.0, "yield_stress": 30.0, "viscosity": 0.1, "colour": 1}}, "material.colour"),
+    ({"uncertainty": {"yield_stress": 1.5}}, "uncertainty.yield_stress"),
+    ({"uncertainty": {"spin": 0.1}}, "uncertainty.spin"),
+    ({"observable": [{"kind": "speed", "file": "tip.csv"}]}, r"observable\[0\]\.kind"),
+    ({"observable": [{"kind": "tip", "file": "missing.csv"}]}, r"observable\[0\]\.file"),
+    ({"observable": [{"kind": "tip", "file": "tip.csv", "unit": "cm"}]}, r"observable\[0\]\.unit"),
+    ({"observable": []}, "observable"),
+    ({"colour": "red"}, "colour"),
+    ({"time_origin_uncertainty_s": -0.1}, "time_origin_uncertainty_s"),
+])
+def test_bad_keys_name_the_field(tmp_path, data, field):
+    (tmp_path / "tip.csv").write_text(TIP)
+    base = {"name": "t", "material": {"density": 1600.0, "yield_stress": 30.0, "viscosity": 0.05},
+            "observable": [{"kind": "tip", "file": "tip.csv"}]}
+    with pytest.raises(CaseError, match=rf"^{field}: "):
+        measurements_from_dict({**base, **data}, tmp_path)
+
+
+def test_missing_toml_is_a_case_error(tmp_path):
+    with pytest.raises(CaseError, match="^measurements: cannot read"):
+        load_measurements(tmp_path / "nothing.toml")
