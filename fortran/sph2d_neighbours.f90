@@ -5,6 +5,11 @@
 !! Periodic directions wrap cells and return the image shift (m) to add to
 !! the neighbour's coordinate. The grid is a local object owned by the caller:
 !! no module state.
+!! Variable radii (grid_build with rad): on a non-periodic grid the cells may be
+!! smaller than the largest radius (down to 1/max_reach of it) and each cell c
+!! carries its own reach(c), the number of cell rings to search: enough for any
+!! pair closer than max(R_i, R_j) (R_j of any particle within max_reach cells),
+!! so a few particles with a large radius no longer enlarge every search.
 module sph2d_neighbours
   use sph2d_kinds, only: dp, ip
   implicit none
@@ -19,10 +24,13 @@ module sph2d_neighbours
     integer(ip), allocatable :: start(:)   !! first sorted slot of each cell, size ncx*ncy+1
     integer(ip), allocatable :: order(:)   !! sorted slot -> original particle index
     integer(ip), allocatable :: cell(:)    !! cell id of each sorted slot
+    integer(ip), allocatable :: reach(:)   !! rings of cells to search around each cell (1: 3x3 block)
   end type cell_grid
 
   !! at most this many contiguous slot ranges cover a 3x3 block (grid_ranges)
   integer(ip), parameter :: max_ranges = 9
+  !! largest reach in cells (cells are at least rmax / max_reach); 2*max_reach+1 <= max_ranges
+  integer(ip), parameter :: max_reach = 4
 
 contains
 
@@ -30,14 +38,19 @@ contains
   !! per_lx/per_ly > 0 make x/y periodic on [per_x0, per_x0+per_lx) etc.;
   !! points must already lie in that interval. ierr = 1 if a periodic length
   !! is shorter than 2*rmax (minimum image would be ambiguous).
-  subroutine grid_build(n, x, y, rmax, per_x0, per_lx, per_y0, per_ly, grid, ierr)
+  !! rad (optional, the particles' radii, max = rmax): size the cells by the
+  !! mean radius (no smaller than rmax/max_reach) and set a reach per cell;
+  !! without it, or on a periodic grid, cells are rmax wide and reach = 1.
+  subroutine grid_build(n, x, y, rmax, per_x0, per_lx, per_y0, per_ly, grid, ierr, rad)
     integer(ip), intent(in) :: n
     real(dp), intent(in) :: x(n), y(n), rmax, per_x0, per_lx, per_y0, per_ly
     type(cell_grid), intent(out) :: grid
     integer(ip), intent(out) :: ierr
+    real(dp), intent(in), optional :: rad(n)
     integer(ip) :: i, c, ix, iy, ncell
     integer(ip), allocatable :: cell_of(:), fill(:)
-    real(dp) :: xmax, ymax, grow
+    real(dp) :: xmax, ymax, grow, csize
+    logical :: varied
 
     ierr = 0
     if ((per_lx > 0.0_dp .and. per_lx < 2.0_dp * rmax) .or. &
@@ -47,10 +60,14 @@ contains
     end if
     grid%lx = max(per_lx, 0.0_dp)
     grid%ly = max(per_ly, 0.0_dp)
+    varied = .false.
+    if (present(rad)) varied = grid%lx <= 0.0_dp .and. grid%ly <= 0.0_dp .and. n > 0
+    csize = rmax
+    if (varied) csize = min(rmax, max(sum(rad) / real(n, dp), rmax / real(max_reach, dp)))
     grow = 1.0_dp
     do
-      call axis_cells(n, x, rmax * grow, per_x0, grid%lx, grid%x0, grid%cx, grid%ncx, xmax)
-      call axis_cells(n, y, rmax * grow, per_y0, grid%ly, grid%y0, grid%cy, grid%ncy, ymax)
+      call axis_cells(n, x, csize * grow, per_x0, grid%lx, grid%x0, grid%cx, grid%ncx, xmax)
+      call axis_cells(n, y, csize * grow, per_y0, grid%ly, grid%y0, grid%cy, grid%ncy, ymax)
       ! cap the cell count for sparse, wide point sets (cells may only grow)
       if (real(grid%ncx, dp) * real(grid%ncy, dp) <= 4.0_dp * real(n, dp) + 64.0_dp) exit
       grow = grow * 1.5_dp
@@ -77,7 +94,49 @@ contains
       grid%cell(grid%start(c) + fill(c)) = c
       fill(c) = fill(c) + 1
     end do
+    allocate(grid%reach(ncell))
+    grid%reach = 1
+    if (varied) call set_reach(grid, rad, rmax)
   end subroutine grid_build
+
+  !! reach(c) = ceiling(M(c)/cell), M(c) the largest radius within max_reach
+  !! cells of c (a max filter of the per-cell largest radius, x then y), at
+  !! least 1. A pair (i in c, j) with r < max(R_i, R_j) is at most
+  !! ceiling(max(R_i, R_j)/cell) <= reach(c) cells apart along each axis.
+  subroutine set_reach(grid, rad, rmax)
+    type(cell_grid), intent(inout) :: grid
+    real(dp), intent(in) :: rad(:), rmax
+    real(dp), allocatable :: cmax(:), tmp(:)
+    integer(ip) :: i, c, ix, iy, lo, hi, kmax, nxc, nyc
+    real(dp) :: cell
+    nxc = grid%ncx
+    nyc = grid%ncy
+    cell = min(grid%cx, grid%cy)
+    kmax = min(max_reach, max(1_ip, int(ceiling(rmax / cell), ip)))
+    allocate(cmax(nxc * nyc), tmp(nxc * nyc))
+    cmax = 0.0_dp
+    do i = 1, size(grid%order)
+      c = grid%cell(i)
+      cmax(c) = max(cmax(c), rad(grid%order(i)))
+    end do
+    do iy = 1, nyc
+      do ix = 1, nxc
+        lo = max(1_ip, ix - kmax)
+        hi = min(nxc, ix + kmax)
+        tmp(ix + (iy - 1) * nxc) = maxval(cmax(lo + (iy - 1) * nxc:hi + (iy - 1) * nxc))
+      end do
+    end do
+    do iy = 1, nyc
+      lo = max(1_ip, iy - kmax)
+      hi = min(nyc, iy + kmax)
+      do ix = 1, nxc
+        cmax(ix + (iy - 1) * nxc) = maxval(tmp(ix + (lo - 1) * nxc:ix + (hi - 1) * nxc:nxc))
+      end do
+    end do
+    do c = 1, nxc * nyc
+      grid%reach(c) = min(kmax, max(1_ip, int(ceiling(cmax(c) / cell), ip)))
+    end do
+  end subroutine set_reach
 
   !! Cells along one axis: origin, size and count.
   pure subroutine axis_cells(n, x, csize, per_x0, per_l, x0, cx, ncx, xmax)
@@ -155,15 +214,31 @@ contains
   !! jlo(r)..jhi(r), each with its image shift (sx, sy): cells are numbered
   !! row by row and particles sorted by cell, so the (up to) three cells of a
   !! block row that share a shift are one range. Same pairs as grid_block, in
-  !! the same order, with 3 inner loops instead of 9 on a non-periodic grid.
+  !! the same order. On a non-periodic grid the block has reach(c) rings of
+  !! cells (2 reach(c) + 1 rows, one range each).
   pure subroutine grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
     type(cell_grid), intent(in) :: grid
     integer(ip), intent(in) :: c
     integer(ip), intent(out) :: nr
     integer(ip), intent(out) :: jlo(max_ranges), jhi(max_ranges)
     real(dp), intent(out) :: sx(max_ranges), sy(max_ranges)
-    integer(ip) :: nb, b, cells(9), last
+    integer(ip) :: nb, b, cells(9), last, ix, iy, jy, m
     real(dp) :: bsx(9), bsy(9)
+    if (grid%lx <= 0.0_dp .and. grid%ly <= 0.0_dp) then
+      ! non-periodic: one range per row of the (2m+1)^2 block, clipped to the grid
+      m = grid%reach(c)
+      ix = mod(c - 1, grid%ncx) + 1
+      iy = (c - 1) / grid%ncx + 1
+      nr = 0
+      do jy = max(1_ip, iy - m), min(grid%ncy, iy + m)
+        nr = nr + 1
+        jlo(nr) = grid%start(max(1_ip, ix - m) + (jy - 1) * grid%ncx)
+        jhi(nr) = grid%start(min(grid%ncx, ix + m) + (jy - 1) * grid%ncx + 1) - 1
+        sx(nr) = 0.0_dp
+        sy(nr) = 0.0_dp
+      end do
+      return
+    end if
     call grid_block(grid, c, nb, cells, bsx, bsy)
     nr = 0
     last = -1

@@ -90,7 +90,7 @@ contains
   !! gain = 0 inverts s(tau) = s_star alone.
   pure function solve_stress(s_star, h, tau_y, k, n_hb, gain, tau_c, c_t) result(tau)
     real(dp), intent(in) :: s_star, h, tau_y, k, n_hb, gain, tau_c, c_t
-    real(dp) :: tau, lo, hi, f, df, s, ds, step, ty
+    real(dp) :: tau, lo, hi, f, df, s, ds, step, ty, t0
     integer(ip) :: it
     ty = max(tau_y, 0.0_dp)
     if (s_star <= 0.0_dp) then
@@ -107,6 +107,12 @@ contains
       hi = 2.0_dp * hi
     end do
     if (gain > 0.0_dp) hi = min(hi, max(s_star / gain, lo))
+    if (abs(n_hb - 1.0_dp) < 1.0e-12_dp .and. k > 0.0_dp .and. h > 0.0_dp) then
+      ! Bingham: s(tau) >= h/(3k) (tau - 3/2 tau_y), so the root t0 of that line plus the
+      ! gain term has F(t0) >= 0: a tighter upper bracket, close to the root once tau >> tau_y
+      t0 = (s_star + 1.5_dp * (h / (3.0_dp * k)) * ty - gain * tau_c) / (h / (3.0_dp * k) + gain)
+      if (t0 > lo .and. t0 < hi) hi = t0
+    end if
     tau = hi
     do it = 1, max_iter
       call yield_speed(tau, h, ty, k, n_hb, s, ds)

@@ -74,7 +74,7 @@ contains
     dt_limit = huge(1.0_dp)
     speed2_max = 0.0_dp
     if (n == 0) return
-    call grid_build(n, x, y, maxval(rad), per_x0, per_lx, per_y0, per_ly, grid, ierr)
+    call grid_build(n, x, y, maxval(rad), per_x0, per_lx, per_y0, per_ly, grid, ierr, rad)
     if (ierr /= 0) then
       status(1) = 3
       return
