@@ -24,7 +24,7 @@ from .common import RungResult, write_json
 
 # Report sections beyond the ladder, in page order: modules in verification/ with
 # build(out_dir: Path, quick: bool) -> Section.
-SECTIONS: tuple[str, ...] = ("paper",)
+SECTIONS: tuple[str, ...] = ("paper", "measurements")
 
 
 @dataclass
