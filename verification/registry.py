@@ -18,6 +18,9 @@ RUNGS: tuple[str, ...] = (
     "conservation",
     "stoker",
     "mangeney_slope",
+    "coussot_deposit",
+    "thacker",
+    "huppert",
 )
 
 
