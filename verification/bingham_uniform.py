@@ -207,7 +207,8 @@ def _notes(m: dict[str, float], spacing: float, flowing: list[dict[str, Any]]) -
             f"<p>Profiles: the model's basal stress tau_b gives the shear stress tau(z) = tau_b (1 - z/h) of the "
             f"depth-averaged closure, hence the plug thickness h_p = h tau_y/tau_b and u(z) "
             f"(verification/analytical.py bingham_profile); the largest difference from the exact profile is "
-            f"{m['max_profile_rel_error']:.2g} of the plug speed, and h_p matches h_c to {m['max_plug_rel_error']:.2g}.</p>")
+            f"{m['max_profile_rel_error']:.2g} of the plug speed, and h_p matches h_c to "
+            f"{m['max_plug_rel_error']:.2g}.</p>")
 
 
 def _profile_figure(flowing: list[dict[str, Any]], out_dir: Path) -> str:

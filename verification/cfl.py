@@ -162,7 +162,8 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     fixed, default = lattice_case(), lattice_case(K, "variable", 0.1)
     rows_a, rows_b = sweep(fixed, courants, duration), sweep(default, courants, duration)
     stable_a, unstable_a = boundary(rows_a)
-    crit = threshold(fixed, stable_a, unstable_a, duration, 3 if quick else 6) if math.isfinite(unstable_a) else math.nan
+    crit = (threshold(fixed, stable_a, unstable_a, duration, 3 if quick else 6)
+            if math.isfinite(unstable_a) else math.nan)
     stable_b, unstable_b = boundary(rows_b)
     at_default = perturbation_growth(default, None, 0.4, duration)["growth"]
     metrics: dict[str, float] = {
@@ -231,7 +232,8 @@ def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref
         f"wave, so 0.006 s 'runs' although it is four times the formal limit. At k = 2 the paper's step is "
         f"the limit itself at rest, and the lattice run grows even at a tenth of the limit "
         f"(growth {m['k2_growth_at_C0.1']:.3g} at C = 0.1): theory.md §4 finds omega^2 &lt; 0 modes of the "
-        f"square lattice at R/i = 2 (a pairing instability no dt cures). The flow's speed |v| lowers the limit during a run "
+        f"square lattice at R/i = 2 (a pairing instability no dt cures). The flow's speed |v| lowers the "
+        f"limit during a run "
         f"(the code then stops a fixed-step run). At k = 10 it is well inside.</p>"
         f"<p>(D) Asking for dt = 0.006 s at k = 0.5 (limit {m['smoothing_limit_k0.5_s'] * 1000:.3g} ms): "
         f"<code>{ref['message']}</code>; with numerics.allow_unstable_time_step = true the case is accepted "

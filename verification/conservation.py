@@ -158,7 +158,8 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
                "front_radius_spread_over_spacing": spread / spacing,
                "front_radius_rel_spread": spread / float(radii.mean()),
                "initial_radius_spread_over_spacing": float(np.ptp(radii0)) / spacing,
-               "bulk_contour_radius_m": float(bulk.mean()), "bulk_contour_spread_over_spacing": float(np.ptp(bulk)) / spacing}
+               "bulk_contour_radius_m": float(bulk.mean()),
+               "bulk_contour_spread_over_spacing": float(np.ptp(bulk)) / spacing}
     tolerances = {"volume_rel_change": {"max": 1e-13}, "grid_volume_rel_error": {"max": 1e-3},
                   "momentum_rel_drift": {"max": 1e-12}, "energy_rise_order_in_dt": {"min": 0.8},
                   "energy_rise_extrapolated": {"max": 1e-3},
@@ -169,7 +170,8 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
                    f"of the square initial lattice on the dry front, beyond the 2 i the staircase edge explains. "
                    f"It is larger with a fixed smoothing length. Inside the flow the {BULK_M * 100:g} cm contour "
                    f"(mean radius {metrics['bulk_contour_radius_m'] * 100:.2f} cm) spreads by "
-                   f"{metrics['bulk_contour_spread_over_spacing']:.2f} i. The tolerance is kept.</p>" if spread > 2 * spacing else "")
+                   f"{metrics['bulk_contour_spread_over_spacing']:.2f} i. The tolerance is kept.</p>"
+                   if spread > 2 * spacing else "")
     notes = (f"<p>Disc R0 = {R0_M * 100:g} cm, h0 = {H0_M * 100:g} cm, i = {spacing * 1000:g} mm "
              f"({s['x_m'].shape[1]} particles), cubic spline, k = {K}, variable smoothing, AV alpha = 0.1, "
              f"adaptive step, t = {T_END_S} s. Volume change {metrics['volume_rel_change']:.2g}; grid integral of "

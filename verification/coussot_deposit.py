@@ -107,7 +107,8 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
                                  "crest_rel_error_finest": abs(fin["crest_rel_error"]),
                                  "final_max_speed_m_s": fin["final_max_speed_m_s"],
                                  "exact_half_length_m": exact_half_length(),
-                                 "L1_thickness_fast_mu2": fast["l1"], "crest_rel_error_fast_mu2": fast["crest_rel_error"]}
+                                 "L1_thickness_fast_mu2": fast["l1"],
+                                 "crest_rel_error_fast_mu2": fast["crest_rel_error"]}
     for d, k, r in zip(spacings, ks, runs):
         metrics[f"L1_thickness_{d * 1000:g}mm_k{k:.2f}"] = r["l1"]
     tolerances = {"L1_thickness_finest": {"max": 0.05}, "front_error_over_R_finest": {"max": 1.0},
@@ -133,8 +134,9 @@ def _convergence_note(l1: list[float], fin: dict[str, Any]) -> str:
         return ""
     return (f"<p><b>Not converging:</b> the finer spacing is further from the exact deposit "
             f"({100 * l1[0]:.2f} % then {100 * l1[-1]:.2f} %); its crest is {100 * fin['crest_rel_error']:+.2f} % and "
-            f"the margins still creep at {fin['final_max_speed_m_s']:.2g} m/s at {END_S:g} s, consistent with a finer slump "
-            f"that has not finished spreading (the approach to arrest is slow). The L1 tolerance holds at both spacings; no order is claimed.</p>")
+            f"the margins still creep at {fin['final_max_speed_m_s']:.2g} m/s at {END_S:g} s, consistent with "
+            f"a finer slump that has not finished spreading (the approach to arrest is slow). The L1 "
+            f"tolerance holds at both spacings; no order is claimed.</p>")
 
 
 def _figure(runs: list[dict], fast: dict, spacings: tuple[float, ...], out_dir: Path) -> str:

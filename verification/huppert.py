@@ -87,10 +87,12 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     prefactor = float(xf[-1] / (huppert_front(np.array([t[-1]]), q, MU, RHO, G)[0] / huppert_eta_n()))
     metrics = {"front_exponent": slope, "front_exponent_error": abs(slope - 0.2),
                "prefactor": prefactor, "prefactor_rel_error": abs(prefactor / huppert_eta_n() - 1),
-               "front_final_m": float(xf[-1]), "front_exact_final_m": float(huppert_front(np.array([t[-1]]), q, MU, RHO, G)[0])}
+               "front_final_m": float(xf[-1]),
+               "front_exact_final_m": float(huppert_front(np.array([t[-1]]), q, MU, RHO, G)[0])}
     tolerances = {"front_exponent_error": {"max": 0.02}, "prefactor_rel_error": {"max": 0.05}}
     fig = _figure(t, xf, q, out_dir)
-    notes = (f"<p>rho = {RHO:g} kg/m³, mu = {MU:g} Pa s, tau_y = 0; rectangle 2 × {HALF_M * 100:g} cm × {H0_M * 100:g} cm "
+    notes = (f"<p>rho = {RHO:g} kg/m³, mu = {MU:g} Pa s, tau_y = 0; rectangle 2 × {HALF_M * 100:g} cm × "
+             f"{H0_M * 100:g} cm "
              f"(q = {q:.2g} m² per side); i = {spacing * 1000:g} mm, cubic spline, k = {K}, variable smoothing, "
              f"adaptive step, {end:g} s. Fitted exponent over t = {T_FIT_S[0]:g}..{end:g} s: {slope:.4f} (exact 0.2); "
              f"prefactor at {t[-1]:g} s: {prefactor:.4f} (exact {huppert_eta_n():.4f}); front "
