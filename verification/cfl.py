@@ -158,11 +158,11 @@ def paper_numbers() -> dict[str, float]:
 def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     """Sweeps (A) and (B), threshold bisection, the paper's dt, the refusal; one figure."""
     courants = QUICK_COURANTS if quick else COURANTS
-    duration = 0.25 if quick else 0.72        # 100 code-limit time steps at C = 1 (the limit is 7.2 ms)
+    duration = 0.15 if quick else 0.72        # 100 code-limit time steps at C = 1 (the limit is 7.2 ms)
     fixed, default = lattice_case(), lattice_case(K, "variable", 0.1)
     rows_a, rows_b = sweep(fixed, courants, duration), sweep(default, courants, duration)
     stable_a, unstable_a = boundary(rows_a)
-    crit = (threshold(fixed, stable_a, unstable_a, duration, 3 if quick else 6)
+    crit = (threshold(fixed, stable_a, unstable_a, duration, 2 if quick else 6)
             if math.isfinite(unstable_a) else math.nan)
     stable_b, unstable_b = boundary(rows_b)
     at_default = perturbation_growth(default, None, 0.4, duration)["growth"]
@@ -180,10 +180,10 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     paper_runs = {}
     for k in PAPER_K:
         case = lattice_case(k, "fixed", 0.1, n=16)
-        paper_runs[k] = perturbation_growth(case, PAPER_DT_S, 0.0, 0.3 if quick else 1.2)
+        paper_runs[k] = perturbation_growth(case, PAPER_DT_S, 0.0, 0.15 if quick else 1.2)
         metrics[f"paper_dt_growth_k{k:g}"] = paper_runs[k]["growth"]
         metrics[f"paper_dt_over_code_limit_k{k:g}"] = paper_runs[k]["ratio"]
-    small = perturbation_growth(lattice_case(2.0, "fixed", 0.1, n=16), None, 0.1, 0.3 if quick else 1.2)
+    small = perturbation_growth(lattice_case(2.0, "fixed", 0.1, n=16), None, 0.1, 0.15 if quick else 1.2)
     metrics["k2_growth_at_C0.1"] = small["growth"]      # the k = 2 lattice at a tenth of the limit
     ref = refusal()
     metrics["unstable_dt_refused"] = ref["refused"]
