@@ -12,13 +12,13 @@ from .common import RungResult
 
 RUNGS: tuple[str, ...] = (
     "ritter",
+    "stoker",
     "bingham_uniform",
     "cfl",
+    "coussot_deposit",
+    "mangeney_slope",
     "lake_at_rest",
     "conservation",
-    "stoker",
-    "mangeney_slope",
-    "coussot_deposit",
     "thacker",
     "huppert",
 )
