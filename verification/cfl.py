@@ -12,7 +12,9 @@ stable run, whose amplitude stays within 10x.
 (A) fixed smoothing length, no artificial viscosity: the linear analysis of
     theory.md §4 (symplectic Euler, cubic spline, R/i = 2.4) predicts the threshold
     C_l = 1.31 in units of l/c = (R/2)/c, i.e. C = 1.31 in units of the code's limit.
-(B) the default configuration (variable smoothing, alpha = 0.1), same sweep.
+(B) the default configuration (variable smoothing, alpha = 0.1), same sweep; plus a
+    diagnostic run (no AV, C = 0.5) with and without an effect that makes the variable
+    radius consistent with the current positions before each step.
 (C) the paper's dt = 0.006 s with dx = 0.01 m and h_max = 7 cm against its eq. 12,
     dt <= dx/sqrt(g h_max), and against the smoothing-length limit (k i/2)/sqrt(g h_max)
     for k = 0.5, 2, 10 at i = 5 mm, plus the same lattice run at dt = 0.006 s for each k.
@@ -36,6 +38,8 @@ import numpy as np
 
 from pysph2d import CaseError, SimulationError, prepare
 from pysph2d.case import Case, case_from_dict
+from pysph2d.observables import KERNEL_IDS
+from pysph2d.solver import RADIUS_BOUNDS, Simulation
 
 from .common import RungResult
 
@@ -72,8 +76,27 @@ def lattice_case(k: float = K, smoothing: str = "fixed", alpha: float = 0.0, n: 
     })
 
 
+class ConsistentRadius:
+    """Diagnostic effect (not the model): before each step, make the variable radius consistent
+    with the current positions by fixed-point sweeps R_i = k sqrt(V_i/H_i(R)), instead of the
+    code's one-step-lagged update; used only to locate the cause of (B)."""
+
+    def __init__(self, sweeps: int = 5) -> None:
+        self.sweeps = sweeps
+
+    def before_step(self, sim: Simulation, t_s: float, dt_s: float) -> None:
+        """Iterate the radius to the depth of the current positions."""
+        from pysph2d import _core
+        nm = sim.case.numerics
+        for _ in range(self.sweeps):
+            depth, _ = _core.depth_sum(sim.x, sim.y, sim.volume, sim.radius, KERNEL_IDS[nm.kernel],
+                                       nm.periodic_x0_m, nm.periodic_x_m, nm.periodic_y0_m, nm.periodic_y_m)
+            sim.radius[:] = np.clip(nm.smoothing_ratio * np.sqrt(sim.volume / depth),
+                                    RADIUS_BOUNDS[0] * sim.radius0, RADIUS_BOUNDS[1] * sim.radius0)
+
+
 def perturbation_growth(case: Case, dt_s: float | None, courant: float, duration_s: float,
-                        seed: int = 0) -> dict[str, Any]:
+                        seed: int = 0, effect: ConsistentRadius | None = None) -> dict[str, Any]:
     """Run the perturbed lattice at dt = dt_s (or courant x the code's limit) for duration_s;
     the largest growth of the rms displacement, and whether the run failed (SimulationError)."""
     sim = prepare(case)
@@ -93,6 +116,8 @@ def perturbation_growth(case: Case, dt_s: float | None, courant: float, duration
     a0, top, failed, steps = amplitude(), 0.0, "", max(1, int(round(duration_s / dt)))
     try:
         for _ in range(steps):
+            if effect is not None:
+                effect.before_step(sim, sim.t_s, dt)
             sim.step(dt)
             top = max(top, amplitude())
             if top > 1e6 * a0:       # far past the threshold: no need to wait for a NaN
@@ -166,12 +191,16 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
             if math.isfinite(unstable_a) else math.nan)
     stable_b, unstable_b = boundary(rows_b)
     at_default = perturbation_growth(default, None, 0.4, duration)["growth"]
+    no_av = lattice_case(K, "variable", 0.0)
+    lagged = perturbation_growth(no_av, None, 0.5, duration)["growth"]
+    consistent = perturbation_growth(no_av, None, 0.5, duration, effect=ConsistentRadius())["growth"]
     metrics: dict[str, float] = {
         "A_unstable_runs_at_C_le_1": float(sum(r["growth"] > UNSTABLE_GROWTH for r in rows_a if r["courant"] <= 1)),
         "A_stable_runs_at_C_ge_1.5": float(sum(r["growth"] <= UNSTABLE_GROWTH for r in rows_a if r["courant"] >= 1.5)),
         "A_threshold_courant": crit, "A_threshold_over_theory": crit / THEORY_C,
         "B_largest_stable_courant": stable_b, "B_first_unstable_courant": unstable_b,
-        "B_growth_at_default_courant_0.4": at_default}
+        "B_growth_at_default_courant_0.4": at_default,
+        "B_diag_growth_C0.5_no_AV_lagged_R": lagged, "B_diag_growth_C0.5_no_AV_consistent_R": consistent}
     for r in rows_a:
         metrics[f"A_growth_C{r['courant']:g}"] = r["growth"]
     for r in rows_b:
@@ -220,7 +249,10 @@ def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref
         f"scheme is weakly unstable below the code's limit: without AV the perturbation of a still lattice "
         f"grows over 1.44 s by 3.5, 40, 500 and 6000 at C = 0.05, 0.1, 0.15 and 0.2, a growth rate "
         f"proportional to dt, the signature of a non-symplectic (forward-Euler-like) part: the radius R_i is "
-        f"updated explicitly from the depth of the step before. AV 0.1 damps it only at small C. Adaptive "
+        f"updated explicitly from the depth of the step before. AV 0.1 damps it only at small C. Diagnosis: without AV at "
+        f"C = 0.5 the growth is {m['B_diag_growth_C0.5_no_AV_lagged_R']:.3g} with the code's radius update and "
+        f"{m['B_diag_growth_C0.5_no_AV_consistent_R']:.3g} when an effect makes R_i consistent with the current "
+        f"positions before each step (five sweeps of R = k sqrt(V/H(R)); a diagnostic, not the model). Adaptive "
         f"runs of flows (Ritter, Stoker) stay finite, but a still layer slowly loses its lattice. Reported to "
         f"the lead; the tolerance is not relaxed.</p>"
         f"<p>(C) The paper: dt = {PAPER_DT_S} s, dx = {PAPER_DX_M} m, h_max = {H_M} m. Its eq. 12 gives "
