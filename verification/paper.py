@@ -9,6 +9,7 @@ reproduction notes; summary.json gets `paper` (one entry per run) and `paper_che
 """
 from __future__ import annotations
 
+import dataclasses
 import html
 import math
 from pathlib import Path
@@ -182,7 +183,9 @@ def build(out_dir: Path, quick: bool) -> Section:
     k_runs = [runs[k] for k in ("k0.5_fixed_dt", "k0.5_fixed_adapt", "k2_fixed_dt", "k2_fixed_adapt",
                                 "k10_fixed_dt", "k2_var_dt", "k2_var_adapt", "k10_var_dt") if k in runs]
     figs = [fig3_rheology.plot(out_dir), fig9_mesh.plot(out_dir),
-            fig6_tip_width.plot([runs["k2_var_dt"], runs["k2_fixed_dt"], runs["converge"][-1]], out_dir),
+            fig6_tip_width.plot([runs["k2_var_dt"], runs["k2_fixed_dt"],
+                                 dataclasses.replace(runs["converge"][-1],
+                                                     label=f"converged: {runs['converge'][-1].label}")], out_dir),
             fig10_k_effect.plot(k_runs, out_dir),
             fig11_outlines.plot([runs["w57_k2_var_dt"], runs["k2_var_dt"], runs["w57_k2_fixed_dt"],
                                  runs["k2_fixed_dt"]], out_dir)]

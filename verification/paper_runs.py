@@ -147,12 +147,14 @@ def deposit_stats(result: Result, arrest_thickness_m: float) -> dict[str, float]
             "max_speed_at_end_m_s": float(np.hypot(f["u_m_s"], f["v_m_s"]).max())}
 
 
-def converge(sample: str, k: float, spacings_m: tuple[float, ...], tolerance_m: float = 0.01) -> list[Run]:
-    """Refine the particle spacing (adaptive step) until the run-out changes by less than tolerance."""
+def converge(sample: str, k: float, spacings_m: tuple[float, ...], tolerance_m: float = 0.01,
+             min_levels: int = 3) -> list[Run]:
+    """Refine the particle spacing (adaptive step) until the run-out changes by less than tolerance
+    (at least min_levels spacings, so that one small change is not taken for convergence)."""
     runs: list[Run] = []
     for d in spacings_m:
         runs.append(execute(f"{sample} k={k:g} i={d * 1000:g} mm", sample, k, "variable", d, 0.0))
-        if len(runs) >= 2 and all(r.ok for r in runs[-2:]):
+        if len(runs) >= min(min_levels, len(spacings_m)) and all(r.ok for r in runs[-2:]):
             if abs(runs[-1].result.final_tip_m - runs[-2].result.final_tip_m) < tolerance_m:
                 break
     return runs
