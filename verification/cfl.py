@@ -53,6 +53,8 @@ PERTURBATION = 1e-6         # of the spacing
 UNSTABLE_GROWTH = 10.0
 COURANTS = (0.25, 0.5, 0.75, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 2.0, 3.0, 4.0)
 QUICK_COURANTS = (0.25, 0.5, 1.0, 1.5, 4.0)
+SMALL_COURANTS = (0.05, 0.1, 0.2)
+SMALL_C_DURATION_S = 1.44
 THEORY_C = 1.31             # theory.md §4 table: cubic, R/i = 2.4, C_l with l = R/2
 PAPER_DT_S, PAPER_DX_M, PAPER_K = 0.006, 0.01, (0.5, 2.0, 10.0)
 
@@ -194,6 +196,8 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     no_av = lattice_case(K, "variable", 0.0)
     lagged = perturbation_growth(no_av, None, 0.5, duration)["growth"]
     consistent = perturbation_growth(no_av, None, 0.5, duration, effect=ConsistentRadius())["growth"]
+    small = {} if quick else {c: perturbation_growth(no_av, None, c, SMALL_C_DURATION_S)["growth"]
+                              for c in SMALL_COURANTS}
     metrics: dict[str, float] = {
         "A_unstable_runs_at_C_le_1": float(sum(r["growth"] > UNSTABLE_GROWTH for r in rows_a if r["courant"] <= 1)),
         "A_stable_runs_at_C_ge_1.5": float(sum(r["growth"] <= UNSTABLE_GROWTH for r in rows_a if r["courant"] >= 1.5)),
@@ -201,6 +205,8 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
         "B_largest_stable_courant": stable_b, "B_first_unstable_courant": unstable_b,
         "B_growth_at_default_courant_0.4": at_default,
         "B_diag_growth_C0.5_no_AV_lagged_R": lagged, "B_diag_growth_C0.5_no_AV_consistent_R": consistent}
+    for c, g in small.items():
+        metrics[f"B_no_AV_growth_C{c:g}"] = g
     for r in rows_a:
         metrics[f"A_growth_C{r['courant']:g}"] = r["growth"]
     for r in rows_b:
@@ -212,8 +218,8 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
         paper_runs[k] = perturbation_growth(case, PAPER_DT_S, 0.0, 0.15 if quick else 1.2)
         metrics[f"paper_dt_growth_k{k:g}"] = paper_runs[k]["growth"]
         metrics[f"paper_dt_over_code_limit_k{k:g}"] = paper_runs[k]["ratio"]
-    small = perturbation_growth(lattice_case(2.0, "fixed", 0.1, n=16), None, 0.1, 0.15 if quick else 1.2)
-    metrics["k2_growth_at_C0.1"] = small["growth"]      # the k = 2 lattice at a tenth of the limit
+    k2 = perturbation_growth(lattice_case(2.0, "fixed", 0.1, n=16), None, 0.1, 0.15 if quick else 1.2)
+    metrics["k2_growth_at_C0.1"] = k2["growth"]      # the k = 2 lattice at a tenth of the limit
     ref = refusal()
     metrics["unstable_dt_refused"] = ref["refused"]
     metrics["unstable_dt_allowed_with_flag"] = ref["allowed_runs"]
@@ -227,6 +233,9 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
 
 
 def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref: dict[str, Any]) -> str:
+    small_c = ", ".join(f"{m[f'B_no_AV_growth_C{c:g}']:.3g}" for c in SMALL_COURANTS
+                        if f"B_no_AV_growth_C{c:g}" in m) or "(not run at quick resolution)"
+
     def table(rows: list) -> str:
         return "".join(f"<td>{r['courant']:g}: {r['growth']:.3g}</td>" for r in rows)
     k_rows = "".join(
@@ -247,8 +256,8 @@ def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref
         f"{m['B_first_unstable_courant']:g}; growth at the default Courant 0.4: "
         f"{m['B_growth_at_default_courant_0.4']:.3g}. <b>Finding:</b> with the variable smoothing length the "
         f"scheme is weakly unstable below the code's limit: without AV the perturbation of a still lattice "
-        f"grows over 1.44 s by 3.5, 40, 500 and 6000 at C = 0.05, 0.1, 0.15 and 0.2, a growth rate "
-        f"proportional to dt, the signature of a non-symplectic (forward-Euler-like) part: the radius R_i is "
+        f"grows over {SMALL_C_DURATION_S:g} s by {small_c} at C = {', '.join(f'{c:g}' for c in SMALL_COURANTS)}, "
+        f"a growth rate proportional to dt, the signature of a non-symplectic (forward-Euler-like) part: the radius R_i is "
         f"updated explicitly from the depth of the step before. AV 0.1 damps it only at small C. "
         f"Diagnosis: without AV at "
         f"C = 0.5 the growth is {m['B_diag_growth_C0.5_no_AV_lagged_R']:.3g} with the code's radius update and "
@@ -267,7 +276,10 @@ def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref
         f"(growth {m['k2_growth_at_C0.1']:.3g} at C = 0.1): theory.md §4 finds omega^2 &lt; 0 modes of the "
         f"square lattice at R/i = 2 (a pairing instability no dt cures). The flow's speed |v| lowers the "
         f"limit during a run "
-        f"(the code then stops a fixed-step run). At k = 10 it is well inside.</p>"
+        f"(the code then stops a fixed-step run). At k = 10 the step is a fifth of the limit; the lattice "
+        f"run's growth there ({m['paper_dt_growth_k10']:.3g}) is of the order theory.md §4 allows for the weak "
+        f"omega^2 &lt; 0 rearrangement modes at large R/i (|omega^2| &lt; 0.01 g h0/i^2), whose growth does not "
+        f"depend on dt (not separately checked here).</p>"
         f"<p>(D) Asking for dt = 0.006 s at k = 0.5 (limit {m['smoothing_limit_k0.5_s'] * 1000:.3g} ms): "
         f"<code>{ref['message']}</code>; with numerics.allow_unstable_time_step = true the case is accepted "
         f"and runs. During a run, a fixed step that the flow makes unstable stops with a SimulationError "
