@@ -12,7 +12,9 @@ stable run, whose amplitude stays within 10x.
 (A) fixed smoothing length, no artificial viscosity: the linear analysis of
     theory.md §4 (symplectic Euler, cubic spline, R/i = 2.4) predicts the threshold
     C_l = 1.31 in units of l/c = (R/2)/c, i.e. C = 1.31 in units of the code's limit.
-(B) the default configuration (variable smoothing, alpha = 0.1), same sweep.
+(B) the default configuration (variable smoothing, alpha = 0.1), same sweep; plus a
+    diagnostic run (no AV, C = 0.5) with and without an effect that makes the variable
+    radius consistent with the current positions before each step.
 (C) the paper's dt = 0.006 s with dx = 0.01 m and h_max = 7 cm against its eq. 12,
     dt <= dx/sqrt(g h_max), and against the smoothing-length limit (k i/2)/sqrt(g h_max)
     for k = 0.5, 2, 10 at i = 5 mm, plus the same lattice run at dt = 0.006 s for each k.
@@ -36,6 +38,8 @@ import numpy as np
 
 from pysph2d import CaseError, SimulationError, prepare
 from pysph2d.case import Case, case_from_dict
+from pysph2d.observables import KERNEL_IDS
+from pysph2d.solver import RADIUS_BOUNDS, Simulation
 
 from .common import RungResult
 
@@ -49,6 +53,8 @@ PERTURBATION = 1e-6         # of the spacing
 UNSTABLE_GROWTH = 10.0
 COURANTS = (0.25, 0.5, 0.75, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 2.0, 3.0, 4.0)
 QUICK_COURANTS = (0.25, 0.5, 1.0, 1.5, 4.0)
+SMALL_COURANTS = (0.05, 0.1, 0.2)
+SMALL_C_DURATION_S = 1.44
 THEORY_C = 1.31             # theory.md §4 table: cubic, R/i = 2.4, C_l with l = R/2
 PAPER_DT_S, PAPER_DX_M, PAPER_K = 0.006, 0.01, (0.5, 2.0, 10.0)
 
@@ -72,8 +78,27 @@ def lattice_case(k: float = K, smoothing: str = "fixed", alpha: float = 0.0, n: 
     })
 
 
+class ConsistentRadius:
+    """Diagnostic effect (not the model): before each step, make the variable radius consistent
+    with the current positions by fixed-point sweeps R_i = k sqrt(V_i/H_i(R)), instead of the
+    code's one-step-lagged update; used only to locate the cause of (B)."""
+
+    def __init__(self, sweeps: int = 5) -> None:
+        self.sweeps = sweeps
+
+    def before_step(self, sim: Simulation, t_s: float, dt_s: float) -> None:
+        """Iterate the radius to the depth of the current positions."""
+        from pysph2d import _core
+        nm = sim.case.numerics
+        for _ in range(self.sweeps):
+            depth, _ = _core.depth_sum(sim.x, sim.y, sim.volume, sim.radius, KERNEL_IDS[nm.kernel],
+                                       nm.periodic_x0_m, nm.periodic_x_m, nm.periodic_y0_m, nm.periodic_y_m)
+            sim.radius[:] = np.clip(nm.smoothing_ratio * np.sqrt(sim.volume / depth),
+                                    RADIUS_BOUNDS[0] * sim.radius0, RADIUS_BOUNDS[1] * sim.radius0)
+
+
 def perturbation_growth(case: Case, dt_s: float | None, courant: float, duration_s: float,
-                        seed: int = 0) -> dict[str, Any]:
+                        seed: int = 0, effect: ConsistentRadius | None = None) -> dict[str, Any]:
     """Run the perturbed lattice at dt = dt_s (or courant x the code's limit) for duration_s;
     the largest growth of the rms displacement, and whether the run failed (SimulationError)."""
     sim = prepare(case)
@@ -93,6 +118,8 @@ def perturbation_growth(case: Case, dt_s: float | None, courant: float, duration
     a0, top, failed, steps = amplitude(), 0.0, "", max(1, int(round(duration_s / dt)))
     try:
         for _ in range(steps):
+            if effect is not None:
+                effect.before_step(sim, sim.t_s, dt)
             sim.step(dt)
             top = max(top, amplitude())
             if top > 1e6 * a0:       # far past the threshold: no need to wait for a NaN
@@ -158,19 +185,28 @@ def paper_numbers() -> dict[str, float]:
 def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     """Sweeps (A) and (B), threshold bisection, the paper's dt, the refusal; one figure."""
     courants = QUICK_COURANTS if quick else COURANTS
-    duration = 0.25 if quick else 0.72        # 100 code-limit time steps at C = 1 (the limit is 7.2 ms)
+    duration = 0.15 if quick else 0.72        # 100 code-limit time steps at C = 1 (the limit is 7.2 ms)
     fixed, default = lattice_case(), lattice_case(K, "variable", 0.1)
     rows_a, rows_b = sweep(fixed, courants, duration), sweep(default, courants, duration)
     stable_a, unstable_a = boundary(rows_a)
-    crit = threshold(fixed, stable_a, unstable_a, duration, 3 if quick else 6) if math.isfinite(unstable_a) else math.nan
+    crit = (threshold(fixed, stable_a, unstable_a, duration, 2 if quick else 6)
+            if math.isfinite(unstable_a) else math.nan)
     stable_b, unstable_b = boundary(rows_b)
     at_default = perturbation_growth(default, None, 0.4, duration)["growth"]
+    no_av = lattice_case(K, "variable", 0.0)
+    lagged = perturbation_growth(no_av, None, 0.5, duration)["growth"]
+    consistent = perturbation_growth(no_av, None, 0.5, duration, effect=ConsistentRadius())["growth"]
+    small = {} if quick else {c: perturbation_growth(no_av, None, c, SMALL_C_DURATION_S)["growth"]
+                              for c in SMALL_COURANTS}
     metrics: dict[str, float] = {
         "A_unstable_runs_at_C_le_1": float(sum(r["growth"] > UNSTABLE_GROWTH for r in rows_a if r["courant"] <= 1)),
         "A_stable_runs_at_C_ge_1.5": float(sum(r["growth"] <= UNSTABLE_GROWTH for r in rows_a if r["courant"] >= 1.5)),
         "A_threshold_courant": crit, "A_threshold_over_theory": crit / THEORY_C,
         "B_largest_stable_courant": stable_b, "B_first_unstable_courant": unstable_b,
-        "B_growth_at_default_courant_0.4": at_default}
+        "B_growth_at_default_courant_0.4": at_default,
+        "B_diag_growth_C0.5_no_AV_lagged_R": lagged, "B_diag_growth_C0.5_no_AV_consistent_R": consistent}
+    for c, g in small.items():
+        metrics[f"B_no_AV_growth_C{c:g}"] = g
     for r in rows_a:
         metrics[f"A_growth_C{r['courant']:g}"] = r["growth"]
     for r in rows_b:
@@ -179,11 +215,11 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     paper_runs = {}
     for k in PAPER_K:
         case = lattice_case(k, "fixed", 0.1, n=16)
-        paper_runs[k] = perturbation_growth(case, PAPER_DT_S, 0.0, 0.3 if quick else 1.2)
+        paper_runs[k] = perturbation_growth(case, PAPER_DT_S, 0.0, 0.15 if quick else 1.2)
         metrics[f"paper_dt_growth_k{k:g}"] = paper_runs[k]["growth"]
         metrics[f"paper_dt_over_code_limit_k{k:g}"] = paper_runs[k]["ratio"]
-    small = perturbation_growth(lattice_case(2.0, "fixed", 0.1, n=16), None, 0.1, 0.3 if quick else 1.2)
-    metrics["k2_growth_at_C0.1"] = small["growth"]      # the k = 2 lattice at a tenth of the limit
+    k2 = perturbation_growth(lattice_case(2.0, "fixed", 0.1, n=16), None, 0.1, 0.15 if quick else 1.2)
+    metrics["k2_growth_at_C0.1"] = k2["growth"]      # the k = 2 lattice at a tenth of the limit
     ref = refusal()
     metrics["unstable_dt_refused"] = ref["refused"]
     metrics["unstable_dt_allowed_with_flag"] = ref["allowed_runs"]
@@ -197,6 +233,9 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
 
 
 def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref: dict[str, Any]) -> str:
+    small_c = ", ".join(f"{m[f'B_no_AV_growth_C{c:g}']:.3g}" for c in SMALL_COURANTS
+                        if f"B_no_AV_growth_C{c:g}" in m) or "(not run at quick resolution)"
+
     def table(rows: list) -> str:
         return "".join(f"<td>{r['courant']:g}: {r['growth']:.3g}</td>" for r in rows)
     k_rows = "".join(
@@ -217,9 +256,13 @@ def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref
         f"{m['B_first_unstable_courant']:g}; growth at the default Courant 0.4: "
         f"{m['B_growth_at_default_courant_0.4']:.3g}. <b>Finding:</b> with the variable smoothing length the "
         f"scheme is weakly unstable below the code's limit: without AV the perturbation of a still lattice "
-        f"grows over 1.44 s by 3.5, 40, 500 and 6000 at C = 0.05, 0.1, 0.15 and 0.2, a growth rate "
-        f"proportional to dt, the signature of a non-symplectic (forward-Euler-like) part: the radius R_i is "
-        f"updated explicitly from the depth of the step before. AV 0.1 damps it only at small C. Adaptive "
+        f"grows over {SMALL_C_DURATION_S:g} s by {small_c} at C = {', '.join(f'{c:g}' for c in SMALL_COURANTS)}, "
+        f"a growth rate proportional to dt, the signature of a non-symplectic (forward-Euler-like) part: the radius R_i is "
+        f"updated explicitly from the depth of the step before. AV 0.1 damps it only at small C. "
+        f"Diagnosis: without AV at "
+        f"C = 0.5 the growth is {m['B_diag_growth_C0.5_no_AV_lagged_R']:.3g} with the code's radius update and "
+        f"{m['B_diag_growth_C0.5_no_AV_consistent_R']:.3g} when an effect makes R_i consistent with the current "
+        f"positions before each step (five sweeps of R = k sqrt(V/H(R)); a diagnostic, not the model). Adaptive "
         f"runs of flows (Ritter, Stoker) stay finite, but a still layer slowly loses its lattice. Reported to "
         f"the lead; the tolerance is not relaxed.</p>"
         f"<p>(C) The paper: dt = {PAPER_DT_S} s, dx = {PAPER_DX_M} m, h_max = {H_M} m. Its eq. 12 gives "
@@ -231,8 +274,12 @@ def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref
         f"wave, so 0.006 s 'runs' although it is four times the formal limit. At k = 2 the paper's step is "
         f"the limit itself at rest, and the lattice run grows even at a tenth of the limit "
         f"(growth {m['k2_growth_at_C0.1']:.3g} at C = 0.1): theory.md §4 finds omega^2 &lt; 0 modes of the "
-        f"square lattice at R/i = 2 (a pairing instability no dt cures). The flow's speed |v| lowers the limit during a run "
-        f"(the code then stops a fixed-step run). At k = 10 it is well inside.</p>"
+        f"square lattice at R/i = 2 (a pairing instability no dt cures). The flow's speed |v| lowers the "
+        f"limit during a run "
+        f"(the code then stops a fixed-step run). At k = 10 the step is a fifth of the limit; the lattice "
+        f"run's growth there ({m['paper_dt_growth_k10']:.3g}) is of the order theory.md §4 allows for the weak "
+        f"omega^2 &lt; 0 rearrangement modes at large R/i (|omega^2| &lt; 0.01 g h0/i^2), whose growth does not "
+        f"depend on dt (not separately checked here).</p>"
         f"<p>(D) Asking for dt = 0.006 s at k = 0.5 (limit {m['smoothing_limit_k0.5_s'] * 1000:.3g} ms): "
         f"<code>{ref['message']}</code>; with numerics.allow_unstable_time_step = true the case is accepted "
         f"and runs. During a run, a fixed step that the flow makes unstable stops with a SimulationError "

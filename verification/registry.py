@@ -12,12 +12,15 @@ from .common import RungResult
 
 RUNGS: tuple[str, ...] = (
     "ritter",
+    "stoker",
     "bingham_uniform",
     "cfl",
+    "coussot_deposit",
+    "mangeney_slope",
     "lake_at_rest",
     "conservation",
-    "stoker",
-    "mangeney_slope",
+    "thacker",
+    "huppert",
 )
 
 
