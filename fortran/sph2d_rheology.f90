@@ -125,6 +125,13 @@ contains
       df = ds * (1.0_dp + 2.0_dp * gain * c_t * s) + gain
       if (df > 0.0_dp) then
         step = f / df
+        ! converged: test before the bracket safeguard, which would otherwise take a
+        ! round-off-sized Newton step that lands on the bracket end for a bisection
+        ! restart (measured: 30 extra iterations near the root)
+        if (abs(step) <= rel_tol * tau) then
+          tau = min(max(tau - step, lo), hi)
+          exit
+        end if
         tau = tau - step
       else
         step = hi - lo
