@@ -17,7 +17,8 @@ fortran_args = ff.get_supported_arguments('-O3', '-funroll-loops', '-fno-finite-
 # Link-time optimisation lets the kernels (sph2d_kernels) inline into the pair loops of
 # the other modules: one concept per module costs no call per neighbour pair.
 lto_args = ff.get_supported_arguments('-flto=auto', '-fno-semantic-interposition')
-fortran_args += lto_args
+inline_args = ff.get_supported_arguments('--param=max-inline-insns-auto=200')
+fortran_args += lto_args + inline_args
 if debug
   fortran_args += ff.get_supported_arguments('-fcheck=all', '-fbacktrace', '-Wall')
 endif
@@ -44,7 +45,7 @@ core_wrap = custom_target('_core_wrappers',
             '--build-dir', '@OUTDIR@'])
 py.extension_module('_core', [core_src, core_wrap, incdir_f2py / 'fortranobject.c'],
   dependencies: [np_dep, f2py_dep, omp_dep], fortran_args: fortran_args, c_args: c_args,
-  link_args: lto_args + ff.get_supported_arguments('-O3'),
+  link_args: lto_args + inline_args + ff.get_supported_arguments('-O3'),
   install: true, subdir: 'pysph2d')
 
 # meson-python installs only what is listed here.
