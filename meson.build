@@ -18,6 +18,11 @@ fortran_args = ff.get_supported_arguments('-O3', '-funroll-loops', '-fno-finite-
 # the other modules: one concept per module costs no call per neighbour pair.
 lto_args = ff.get_supported_arguments('-flto=auto', '-fno-semantic-interposition')
 inline_args = ff.get_supported_arguments('--param=max-inline-insns-auto=200')
+# -march=native (meson option native, default on): FMA/AVX2 where the CPU has them, about
+# 20 % fewer instructions per step; results move at round-off only. Off for a portable build.
+if get_option('native')
+  inline_args += ff.get_supported_arguments('-march=native')
+endif
 fortran_args += lto_args + inline_args
 if debug
   fortran_args += ff.get_supported_arguments('-fcheck=all', '-fbacktrace', '-Wall')
