@@ -37,9 +37,9 @@ def _key(e: dict[str, Any]) -> str:
 @pytest.fixture
 def bench_record():
     """record(name, n_particles, seconds_per_step, **extra): store one benchmark result."""
-    def record(name: str, n_particles: int, seconds_per_step: float, **extra: Any) -> dict[str, Any]:
-        entry = {"name": name, "n_particles": int(n_particles),
-                 "us_per_particle_step": 1e6 * seconds_per_step / n_particles, **extra}
+    def record(name: str, n_particles: int, seconds_per_step: float | None, **extra: Any) -> dict[str, Any]:
+        us = None if seconds_per_step is None else 1e6 * seconds_per_step / n_particles
+        entry = {"name": name, "n_particles": int(n_particles), "us_per_particle_step": us, **extra}
         _ENTRIES.append(entry)
         return entry
     return record
@@ -63,6 +63,8 @@ def _derive(entries: list[dict[str, Any]]) -> None:
         return
     base = json.loads(BASELINE.read_text())["entries"] if BASELINE.exists() else {}
     for e in entries:
+        if e["us_per_particle_step"] is None:
+            continue
         e["numpy_units"] = e["us_per_particle_step"] / ref["us_per_particle_step"]
         if _key(e) in base:
             e["ratio_vs_baseline"] = e["numpy_units"] / base[_key(e)]
@@ -90,7 +92,7 @@ def table(entries: list[dict[str, Any]]) -> str:
              "ratio vs baseline | note |", "|---|---|---|---|---|---|---|---|---|"]
     for e in entries:
         lines.append(f"| {e['name']} | {e['n_particles']} | {_fmt(e.get('k'), 'g')} | {e.get('threads', 1)} | "
-                     f"{e['us_per_particle_step']:.4g} | {_fmt(e.get('ratio_vs_numpy'))} | "
+                     f"{_fmt(e['us_per_particle_step'], '.4g')} | {_fmt(e.get('ratio_vs_numpy'))} | "
                      f"{_fmt(e.get('numpy_units'))} | {_fmt(e.get('ratio_vs_baseline'))} | {e.get('note', '')} |")
     return "\n".join(lines)
 

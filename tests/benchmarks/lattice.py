@@ -2,7 +2,8 @@
 
 N particles (a side of round(sqrt(N)) lattice points, spacing d) on a 30 deg
 plane, periodic in x and y so every particle has a full neighbourhood; the
-kernel radius is k d (k = 2: 12 neighbours, k = 3: 28). The layer yields and
+kernel radius is k d (k = 2: 12 lattice neighbours within r <= R, k = 3: 28; those
+exactly on the rim r = R have W = 0). The layer yields and
 slides, so every term of the step (pressure, artificial viscosity, Bingham
 friction) does real work.
 """

@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -29,55 +30,81 @@ def _rounds(n: int, budget: float = 2e6) -> int:
 
 @pytest.mark.parametrize("n", SIZES)
 def test_neighbour_build(benchmark, bench_record, n):
-    """Cell-list build and neighbour count at radius 2 x spacing (one call, one thread)."""
+    """Cell-list build and neighbour count at radius 2 x spacing (one call, one thread). On the
+    lattice 12 points lie within r <= 2 d, the 4 at r = 2 d exactly on the rim (W = 0 there):
+    the strict r < 2 d count is 9 with self, 10 on average with the x jiggle."""
     sim = lattice_sim(n, 2.0)
     per = sim.case.numerics
     args = (sim.x, sim.y, 2.0 * SPACING_M, 0.0, per.periodic_x_m, 0.0, per.periodic_y_m)
     counts, ierr = _core.neighbour_counts(*args)
-    assert ierr == 0 and abs(np.mean(counts) - 13.0) < 1.0        # 12 neighbours + self
+    assert ierr == 0 and 9.0 <= np.mean(counts) <= 13.0
     benchmark.pedantic(_core.neighbour_counts, args=args, rounds=_rounds(n), warmup_rounds=1)
     bench_record("neighbour_build", sim.n, best_seconds(benchmark), k=2.0, threads=1)
 
 
+class Interleaved:
+    """A second timed function run in pedantic's (untimed) setup, every `every`-th round, so both
+    see the same machine load; keeps the fastest of its rounds."""
+
+    def __init__(self, fn, every: int) -> None:
+        self.fn, self.every, self.calls, self.best = fn, max(1, every), 0, float("inf")
+
+    def __call__(self) -> None:
+        if self.calls % self.every == 0:
+            t0 = time.perf_counter()
+            self.fn()
+            self.best = min(self.best, time.perf_counter() - t0)
+        self.calls += 1
+
+
 @pytest.mark.parametrize("k", (2.0, 3.0))
 @pytest.mark.parametrize("n", SIZES)
-def test_step_fortran(benchmark, bench_record, n, k):
-    """One step of the Fortran core on one thread."""
-    sim = lattice_sim(n, k, threads=1)
-    benchmark.pedantic(sim.step, args=(DT_S,), rounds=_rounds(n), warmup_rounds=1)
+def test_step_fortran_and_numpy_twin(benchmark, bench_record, n, k):
+    """One step of the Fortran core on one thread (benchmarked), and the same step in the NumPy
+    twin (pysph2d.reference) timed between its rounds, for the ratio under the same load.
+    At 10^6 particles and k = 3 the twin (about a minute a step) is left out."""
+    sim, twin = lattice_sim(n, k, threads=1), lattice_sim(n, k, threads=1)
+    rounds = _rounds(n)
+    with_twin = not (n >= 1_000_000 and k > 2.0)
+    twin_rounds = min(rounds, _rounds(n, 2e5) if n < 1_000_000 else 2)
+    other = Interleaved(lambda: reference.step(twin, DT_S), rounds // twin_rounds) if with_twin else None
+    benchmark.pedantic(sim.step, args=(DT_S,), setup=other, rounds=rounds, warmup_rounds=1)
     assert np.all(np.isfinite(sim.u)) and np.max(np.abs(sim.u)) > 0.0
     bench_record("step_fortran", sim.n, best_seconds(benchmark), k=k, threads=1)
+    if other is not None:
+        bench_record("step_numpy", twin.n, other.best, k=k, threads=1)
 
 
-@pytest.mark.parametrize("k", (2.0, 3.0))
-@pytest.mark.parametrize("n", SIZES[:3] + (1_000_000,))
-def test_step_numpy(benchmark, bench_record, n, k):
-    """The same step in the NumPy twin (pysph2d.reference), for the ratio in the same run."""
-    if n >= 1_000_000 and k > 2.0:
-        pytest.skip("NumPy twin at 1e6 particles measured for k = 2 only (about a minute a step at k = 3)")
-    sim = lattice_sim(n, k, threads=1)
-    benchmark.pedantic(reference.step, args=(sim, DT_S), rounds=_rounds(n, 2e5), warmup_rounds=0)
-    bench_record("step_numpy", sim.n, best_seconds(benchmark), k=k, threads=1)
-
-
-@pytest.mark.parametrize("threads", (1, 2))
 @pytest.mark.parametrize("n", (100_000, 1_000_000))
-def test_step_threads(benchmark, bench_record, n, threads):
-    """One step with 1 and 2 OpenMP threads (the 2-core speed-up)."""
-    sim = lattice_sim(n, 2.0, threads=threads)
-    benchmark.pedantic(sim.step, args=(DT_S,), rounds=_rounds(n), warmup_rounds=1)
-    bench_record("step_threads", sim.n, best_seconds(benchmark), k=2.0, threads=threads)
+def test_step_two_threads(benchmark, bench_record, n):
+    """One step with 2 OpenMP threads (benchmarked) and with 1 thread between its rounds: the
+    2-core speed-up under the same load."""
+    sim2, sim1 = lattice_sim(n, 2.0, threads=2), lattice_sim(n, 2.0, threads=1)
+    other = Interleaved(lambda: sim1.step(DT_S), 1)
+    benchmark.pedantic(sim2.step, args=(DT_S,), setup=other, rounds=_rounds(n), warmup_rounds=1)
+    one = bench_record("step_threads", sim1.n, other.best, k=2.0, threads=1)
+    two = bench_record("step_threads", sim2.n, best_seconds(benchmark), k=2.0, threads=2)
+    two["speedup_vs_1_thread"] = one["us_per_particle_step"] / two["us_per_particle_step"]
+    two["note"] = f"2-thread speed-up {two['speedup_vs_1_thread']:.2f}"
+
+
+FLUME_VARIANTS = {
+    "example": {},                                                        # as shipped: adaptive dt
+    "paper_dt": {"time_step_s": 0.006, "allow_unstable_time_step": True},  # the paper's fixed 0.006 s
+}
 
 
 @pytest.mark.parametrize("threads", (1, 2))
-def test_flume_run(benchmark, bench_record, threads, monkeypatch):
-    """The paper's flume run (examples/cola_A_W67.toml: k = 2, dt = 0.006 s, 3 s), whole simulate()."""
+@pytest.mark.parametrize("variant", sorted(FLUME_VARIANTS))
+def test_flume_run(benchmark, bench_record, variant, threads, monkeypatch):
+    """The paper's flume run (examples/cola_A_W67.toml, k = 2, 3 s): the whole simulate(), with the
+    example's adaptive step and with the paper's dt = 0.006 s."""
     monkeypatch.setenv("PYSPH2D_THREADS", str(threads))
-    case = load_case(ROOT / "examples" / "cola_A_W67.toml")
+    case = load_case(ROOT / "examples" / "cola_A_W67.toml").replace(numerics=FLUME_VARIANTS[variant])
     result = benchmark.pedantic(simulate, args=(case,), rounds=3, warmup_rounds=1)
     wall = best_seconds(benchmark)
     steps, n = result.info["steps"], result.info["n_particles"]
-    bench_record("flume_run", n, wall / steps, k=2.0, threads=threads, wall_time_s=wall, steps=steps,
+    bench_record(f"flume_run_{variant}", n, wall / steps, k=2.0, threads=threads, wall_time_s=wall, steps=steps,
                  note=f"whole run {wall:.3g} s wall, {steps} steps")
 
 
@@ -95,7 +122,7 @@ print(sim.n, before, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 def _peak_kib(n: int) -> tuple[int, int]:
     out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE, str(n)], capture_output=True, text=True,
-                         cwd=ROOT, check=True).stdout.split()
+                         cwd=ROOT, check=True).stdout.strip().splitlines()[-1].split()
     return int(out[0]), int(out[2]) - int(out[1])
 
 
@@ -105,7 +132,7 @@ def test_memory_per_particle(bench_record):
     n2, kib2 = _peak_kib(1_000_000)
     per = 1024.0 * (kib2 - kib1) / (n2 - n1)
     assert per > 0
-    bench_record("memory", n2, 0.0, k=2.0, threads=1, bytes_per_particle=per,
+    bench_record("memory", n2, None, k=2.0, threads=1, bytes_per_particle=per,
                  note=f"{per:.0f} B per particle (peak RSS, whole Python run)")
 
 
@@ -131,7 +158,7 @@ def test_machine_bandwidth_and_flops(bench_record):
     env = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
            "PATH": "/usr/bin:/bin"}
     out = subprocess.run([sys.executable, "-c", _MACHINE_PROBE], capture_output=True, text=True, env=env,
-                         check=True).stdout
+                         check=True).stdout.strip().splitlines()[-1]
     m = json.loads(out)
-    bench_record("machine", 1, 0.0, threads=1, **m,
+    bench_record("machine", 1, None, threads=1, **m,
                  note=f"memory {m['stream_add_GB_s']:.1f} GB/s, DGEMM {m['dgemm_GFlop_s']:.1f} GFlop/s (1 thread)")
