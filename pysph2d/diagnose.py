@@ -35,7 +35,7 @@ from scipy.stats import chi2 as chi2_dist
 
 from .case import Case
 from .compare import ModelRun, best_t0, compare_run, model_case, predict, run_model
-from .effects import BUILT_IN, REGISTRY, Effect, load_plugin, make_effect
+from .effects import DEFAULT_CANDIDATES, REGISTRY, Effect, load_plugin, make_effect
 from .errors import CaseError
 from .measurements import MeasurementSet, load_measurements
 
@@ -51,6 +51,7 @@ class FitSettings:
     candidate_evals: int = 24
     probes: int = 4
     workers: int = 2
+    numerical_points: str = "all"     # "all": nominal + each candidate's probe; "nominal": nominal only
 
 
 @dataclass
@@ -182,7 +183,7 @@ def numerical_sigma(path: str | Path, names: Sequence[str], settings: FitSetting
     material and each candidate at its probe value (the error depends on the flow, so one point is
     not enough)."""
     points: list[tuple] = [()]
-    for name in names:
+    for name in (names if settings.numerical_points == "all" else ()):
         cls = REGISTRY[name]
         vals = {p.name: (p.probe if math.isfinite(p.probe) else 0.5 * (p.lower + p.upper)) for p in cls.params}
         points.append(((name, vals),))
@@ -317,14 +318,14 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
     single_thread()
     for p in plugins:
         load_plugin(p)
-    names = list(effects) if effects else list(BUILT_IN)
+    names = list(effects) if effects else list(DEFAULT_CANDIDATES)
     for name in names:
         if name not in REGISTRY:
             raise CaseError("--effects", f"unknown effect {name!r}; known: {', '.join(sorted(REGISTRY))}")
     mset = load_measurements(path)
     case = model_case(mset, settings.particle_spacing_m)
     plugins = tuple(str(p) for p in plugins)
-    pool = (ProcessPoolExecutor(settings.workers, mp_context=get_context("spawn"))
+    pool = (ProcessPoolExecutor(settings.workers, mp_context=get_context("fork"))
             if settings.workers > 1 else None)
     try:
         sigma_num, num_info = numerical_sigma(path, names, settings, plugins, pool)
@@ -347,8 +348,10 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
         obj = Objective(mset, case, sigma_num, chosen.effect)
         chosen.run, _, _ = obj.run([chosen.tau_factor, chosen.mu_factor, *chosen.params.values()])
         diag.after_metrics = _metrics(mset, chosen, sigma_num)
-    diag.wall_time_s = time.perf_counter() - started
     diag.info = {"numerical_uncertainty": num_info, "settings": settings.__dict__}
+    if verdict is None and base.chi2 > th["noise_base"]:
+        diag.info["what_it_would_take"] = free_yield_fit(mset, case, sigma_num, base)
+    diag.wall_time_s = time.perf_counter() - started
     return diag
 
 
@@ -357,6 +360,25 @@ def _metrics(mset: MeasurementSet, fit: Fit, sigma_num: dict[str, float]) -> dic
         return {}
     comp = compare_run(mset, fit.run, sigma_num)
     return {"per_observable": {m.kind: m.to_json() for m in comp.metrics}, "where_it_fails": comp.sentence}
+
+
+FREE_YIELD_BOUNDS = (0.05, 1.95)
+
+
+def free_yield_fit(mset: MeasurementSet, case: Case, sigma_num: dict[str, float], base: Fit,
+                   max_evals: int = 12) -> dict[str, Any]:
+    """What it would take: the yield stress fitted freely (factor in FREE_YIELD_BOUNDS, viscosity
+    kept at its base fit), outside the measured uncertainty; reported, never used for the verdict."""
+    obj = Objective(mset, case, sigma_num, None)
+    obj.unc = (1.0 - FREE_YIELD_BOUNDS[0], obj.unc[1])
+    lo, hi = FREE_YIELD_BOUNDS
+    minimize_scalar(lambda f: obj([f, base.mu_factor]), bounds=(lo, hi), method="bounded",
+                    options={"maxiter": max_evals, "xatol": 0.005})
+    best = obj.best
+    assert best is not None
+    return {"yield_stress_factor": best.tau_factor, "yield_stress_pa": best.tau_factor * mset.material["yield_stress"],
+            "misfit": _num(best.chi2), "at_noise_level": bool(best.chi2 <= thresholds(mset.n_points, [1])["noise_q1"]),
+            "evaluations": best.evaluations}
 
 
 def ladder_comparisons(diag: Diagnosis) -> list[tuple[str, Any]]:
@@ -388,4 +410,9 @@ def summary_lines(diag: Diagnosis) -> list[str]:
         par = ", ".join(f"{k} = {v:.4g}" for k, v in c.params.items())
         lines.append(f"  {c.effect:18s} chi2 = {c.chi2:9.2f}  BIC = {c.criterion(n):9.2f}  ({par})")
     lines.append(f"  verdict: {diag.verdict or 'none'}: {diag.reason} [{diag.wall_time_s:.0f} s]")
+    free = diag.info.get("what_it_would_take")
+    if free:
+        lines.append(f"  what it would take: a free yield stress of {free['yield_stress_pa']:.3g} Pa "
+                     f"(x{free['yield_stress_factor']:.3g} the measured value, outside its uncertainty) gives "
+                     f"chi2 = {free['misfit']:.1f}{' (at the noise level)' if free['at_noise_level'] else ''}")
     return lines

@@ -206,7 +206,8 @@ class HerschelBulkley(Effect):
     """Shear thinning tau = tau_y + K gamma^n through both FANN points (511, 1022 1/s) of the Bingham fit.
 
     K = (tau_1022 - tau_511)/(1022^n - 511^n), tau_y = tau_511 - K 511^n (theory.md 2.5), so n is the
-    only new parameter and n = 1 is the Bingham material itself.
+    only new parameter and n = 1 is the Bingham material itself. n below hb_min_index (where tau_y
+    reaches 0; 0.22 for the paper's W = 0.67 mud) is held there: no HB curve through both points exists.
     """
     name = "herschel_bulkley"
     doc = "Herschel-Bulkley index n, yield stress and K re-fitted through the two FANN points"
@@ -219,10 +220,22 @@ class HerschelBulkley(Effect):
         tau_y, mu = sim.rheo["tau_y"], sim.rheo["visc"]
         lo, hi = FANN_RATES_S
         t_lo, t_hi = tau_y + mu * lo, tau_y + mu * hi
+        n = np.maximum(n, hb_min_index(t_lo, t_hi))
         k = (t_hi - t_lo) / (hi ** n - lo ** n)
         sim.rheo["tau_y"][:] = np.maximum(t_lo - k * lo ** n, 0.0)
         sim.rheo["visc"][:] = k
         sim.rheo["hb_n"][:] = n
+
+
+def hb_min_index(tau_lo_pa: np.ndarray, tau_hi_pa: np.ndarray) -> np.ndarray:
+    """The smallest n for which the HB curve through both FANN points has a yield stress >= 0.
+
+    tau_y(n) = tau_511 - (tau_1022 - tau_511) / (2^n - 1) >= 0  <=>  n >= log2(1 + (tau_1022 - tau_511)/tau_511);
+    below it the curve through both points does not exist, so n is held there.
+    """
+    lo, hi = FANN_RATES_S
+    ratio = hi / lo
+    return np.log1p((tau_hi_pa - tau_lo_pa) / np.maximum(tau_lo_pa, 1e-300)) / math.log(ratio) + 1e-9
 
 
 @register
@@ -260,8 +273,9 @@ class GateRelease(Effect):
 class Deposition(Effect):
     """Deposition of a thin coating film: dV/dt = -E |v| V (Hungr's law with E_s = -E < 0, theory.md 6.6).
 
-    The deposited film leaves the flow at rest (it is thinner than the 1 mm detection threshold and
-    is not tracked); the rest of the column keeps its velocity.
+    Incomplete, hence not in DEFAULT_CANDIDATES: the deposited volume leaves the model (it is not
+    left on the bed as a trail), so the deposit observable misses the film a real deposit shows;
+    fit it only to tip/width data, or name it explicitly (--effects deposition).
     """
     name = "deposition"
     doc = "volume lost to a basal film at rate E per metre travelled (Hungr E_s = -E)"
@@ -274,3 +288,4 @@ class Deposition(Effect):
 
 
 BUILT_IN = tuple(REGISTRY)
+DEFAULT_CANDIDATES = tuple(n for n in BUILT_IN if n != "deposition")   # what `--effects all` fits

@@ -49,21 +49,22 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     """Fit the base model and each candidate effect; name the missing effect or say none is found."""
     from .compare import plot_comparison
     from .diagnose import FitSettings, diagnose, ladder_comparisons, summary_lines, write_json
-    from .effects import BUILT_IN, REGISTRY, load_plugin
+    from .effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin
     from .errors import CaseError
     from .measurements import load_measurements
 
     plugin_names = [cls.name for p in (args.plugin or []) for cls in load_plugin(p)]
     load_measurements(args.measurements)                  # validate before the long part
     if args.effects in (None, "all"):
-        names = list(BUILT_IN) + [n for n in plugin_names if n not in BUILT_IN]
+        names = list(DEFAULT_CANDIDATES) + [n for n in plugin_names if n not in DEFAULT_CANDIDATES]
     else:
         names = [n.strip() for n in args.effects.split(",") if n.strip()]
         for n in names:
             if n not in REGISTRY:
                 raise CaseError("--effects", f"unknown effect {n!r}; known: {', '.join(sorted(REGISTRY))} (or all)")
     settings = FitSettings(particle_spacing_m=args.particle_spacing, workers=args.workers,
-                           **({"base_evals": 10, "candidate_evals": 12, "probes": 3} if args.quick else {}))
+                           **({"base_evals": 10, "candidate_evals": 12, "probes": 3, "numerical_points": "nominal"}
+                              if args.quick else {}))
     diag = diagnose(args.measurements, names, settings, plugins=args.plugin or ())
     for line in summary_lines(diag):
         print(line)

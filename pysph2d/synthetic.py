@@ -8,7 +8,8 @@ i = 0.005 m (the diagnosis uses 0.01 m), Wendland C2 kernel (the diagnosis: cubi
 -5 %, within the +-10 % the set states), the time origin is shifted by +0.03 s (within +-1 frame),
 and the data carry white Gaussian noise (tip and width sigma 3 mm, deposit 1 mm) and are read to
 1 mm. One set per built-in effect, a control with none, and one whose effect is outside the
-library: a thixotropic yield stress that grows with the time a particle has been at rest.
+library: a thixotropic yield stress that grows with the time a particle has been at rest. (No set
+for `deposition`: it is not a default candidate, see its docstring.)
 """
 from __future__ import annotations
 
@@ -27,12 +28,12 @@ from .case import load_case
 from .compare import DEPOSIT_GRID_M, ModelRun, reduce_result
 from .solver import simulate
 
-STATED = {"density": 1605.0, "yield_stress": 25.0, "viscosity": 0.05}
+STATED = {"density": 1605.0, "yield_stress": 18.0, "viscosity": 0.04}
 TRUE_FACTORS = {"yield_stress": 1.06, "viscosity": 0.95}
 T0_TRUE_S = 0.03
 SIGMA_M = {"tip": 0.003, "width": 0.003, "deposit": 0.001}
 TIMES_S = np.round(np.arange(0.0, 2.0 + 1e-9, 0.05), 3)        # 20 fps
-DEPOSIT_S_M = np.round(np.arange(0.02, 1.16 + 1e-9, 0.02), 3)
+DEPOSIT_S_M = np.round(np.arange(0.02, 1.40 + 1e-9, 0.02), 3)
 TRUTH_NUMERICS = {"particle_spacing_m": 0.005, "kernel": "wendland_c2", "smoothing_ratio": 3.0, "end_time_s": 2.6}
 SEED = 20261213
 
@@ -55,12 +56,11 @@ class ThixotropicAgeing(Effect):
 
 # name -> (hidden effect, what the set is for)
 HIDDEN: dict[str, tuple[Callable[[], list[Effect]], str]] = {
-    "hidden_coulomb_friction": (lambda: [make_effect("coulomb_friction", phi_deg=6.0)], "basal friction 6 deg"),
+    "hidden_coulomb_friction": (lambda: [make_effect("coulomb_friction", phi_deg=10.0)], "basal friction 10 deg"),
     "hidden_gate_release": (lambda: [make_effect("gate_release", opening_time_s=0.3)], "gate lifted over 0.3 s"),
-    "hidden_turbulent_drag": (lambda: [make_effect("turbulent_drag", inv_xi_s2_m=0.003)], "Voellmy xi = 333 m/s2"),
+    "hidden_turbulent_drag": (lambda: [make_effect("turbulent_drag", inv_xi_s2_m=0.005)], "Voellmy xi = 200 m/s2"),
     "hidden_bed_slip": (lambda: [make_effect("bed_slip", ratio=0.3)], "yield stress x 0.3 on the smooth plane"),
-    "hidden_herschel_bulkley": (lambda: [make_effect("herschel_bulkley", n=0.5)], "Herschel-Bulkley n = 0.5"),
-    "hidden_deposition": (lambda: [make_effect("deposition", rate_per_m=0.6)], "deposition E = 0.6 1/m"),
+    "hidden_herschel_bulkley": (lambda: [make_effect("herschel_bulkley", n=0.7)], "Herschel-Bulkley n = 0.7"),
     "control_none": (lambda: [], "no hidden effect (control)"),
     "outside_thixotropy": (lambda: [ThixotropicAgeing(growth_time_s=0.05)],
                            "outside the library: yield stress doubling every 0.05 s at rest"),

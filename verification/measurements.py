@@ -19,7 +19,7 @@ from pysph2d.measurements import shipped_sets
 from .report import Section
 
 QUICK_SETS = ("cola_A_W67", "control_none", "hidden_coulomb_friction", "outside_thixotropy")
-QUICK_SETTINGS = FitSettings(base_evals=10, candidate_evals=12, probes=3)
+QUICK_SETTINGS = FitSettings(base_evals=10, candidate_evals=12, probes=3, numerical_points="nominal")
 
 
 def _truth(path: Path) -> dict[str, Any] | None:
