@@ -14,8 +14,12 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from pysph2d.case import Case, case_from_dict
 from pysph2d.materials import GS_ASSUMED, Mud, mud
+from pysph2d.observables import depth_on_grid
+from pysph2d.release import lattice
 
 DATA_FILE = Path(__file__).resolve().parent / "data" / "cola_paper.toml"
 G_M_S2 = 9.81
@@ -125,3 +129,21 @@ def flume_case(sample: str = "A-W67", k: float = 2.0, smoothing: str = "variable
                      "allow_unstable_time_step": allow_unstable, "end_time_s": end_time_s},
         "output": {"interval_s": interval_s},
     })
+
+
+def lone_depth_ratio(k: float, kernel: str = "cubic_spline") -> float:
+    """Depth a particle with no neighbour gets, V W(0), over its column's true depth V/i^2, for a
+    kernel radius R = k i (the code's own kernel sum): 1.8189/k^2 for the cubic spline."""
+    spacing = 1.0
+    grid = np.array([0.0, 1.0])
+    depth = depth_on_grid(np.zeros(1), np.zeros(1), np.ones(1) * spacing ** 2, np.full(1, k * spacing),
+                          kernel, grid, grid)
+    return float(depth[0, 0])
+
+
+def square_lattice_volume_m3(wedge: Wedge, spacing_m: float) -> float:
+    """Volume a square lattice of spacing i (counts rounded, cells not stretched to the box) holds
+    in the wedge: the discretisation the box release used before its cells tiled the box."""
+    x, _ = lattice(0.0, wedge.free_surface_m, -0.5 * wedge.box_width_m, 0.5 * wedge.box_width_m, spacing_m)
+    depth = wedge.gate_height_m - (wedge.free_surface_m - x) * math.tan(math.radians(wedge.bed_angle_deg))
+    return float(np.sum(np.clip(depth, 0.0, None)) * spacing_m ** 2)

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from pysph2d.materials import GS_ASSUMED, mud, viscosity_pa_s, yield_stress_pa
+from pysph2d.terrain import make_terrain
 
 from . import cola, fig3_rheology, fig6_tip_width, fig9_mesh, fig10_k_effect, fig11_outlines
 from .bingham_uniform import arrest_ratio
@@ -244,16 +245,20 @@ def _k_trend(runs: dict[str, Any], chk: dict[str, Any]) -> str:
             f"Variable R: k = 2 → {_tip_text(v2)} cm, k = 10 → {_tip_text(v10)} cm: almost no k effect, both "
             f"at the h<sub>c</sub> bound. The mechanism is a depth error, not physics (theory.md §1.8). "
             f"(i) k = 0.5: R = i/2 is smaller than the spacing, every particle sees only itself, its depth is "
-            f"V W(0) = 7.3 times the true depth, so the yield deceleration τ<sub>c</sub>/(ρh) is 7.3 times too "
-            f"small and every column slides alone off the end of the flume. (ii) k = 2 with fixed R = 1 cm: once "
+            f"V W(0) = {cola.lone_depth_ratio(0.5):.2f} times the true depth, so the yield deceleration "
+            f"τ<sub>c</sub>/(ρh) is {cola.lone_depth_ratio(0.5):.2f} times too "
+            f"small and every column slides alone off the end of the flume. (ii) k = 2 with fixed R = "
+            f"{2 * f2.spacing_m * 100:g} cm: once "
             f"the tongue stretches, the particles drift further apart than R; at the end "
             f"{100 * chk.get('k2_fixed_isolated_share_end', math.nan):.0f} % of them have no neighbour within R. "
-            f"A lone particle keeps the depth V W(0) = 0.45 H<sub>0</sub> of its initial column however thin the "
+            f"A lone particle keeps the depth V W(0) = {cola.lone_depth_ratio(2.0):.3f} H<sub>0</sub> of its initial "
+            f"column however thin the "
             f"mass really is; the thick columns from near the gate (H<sub>0</sub> up to 7 cm) then stay above "
             f"h<sub>c</sub> and slide on; {100 * chk.get('k2_fixed_volume_share_beyond_half_incline', math.nan):.0f} % "
             f"of the volume ends beyond the middle of the incline, the thickest such particle at "
             f"{_cm(chk.get('k2_fixed_h_max_isolated_m'), 2)} cm. The time step is not the cause: "
-            f"{_fixed_adapt_text(runs)} (iii) k = 10: R = 5 cm, a third of the box width, "
+            f"{_fixed_adapt_text(runs)} (iii) k = 10: R = {10 * runs['k10_var_dt'].spacing_m * 100:g} cm against "
+            f"a 15 cm wide box, "
             f"underestimates the rim depth: at t = 0 the gate-corner particle’s thickness is "
             f"{chk.get('k10_var_dt_gate_corner_depth_ratio_t0', math.nan):.2f} of the true box thickness "
             f"(k = 2: {chk.get('k2_var_dt_gate_corner_depth_ratio_t0', math.nan):.2f}), so the rim feels a larger "
@@ -320,6 +325,8 @@ def _notes(runs: dict[str, Any], chk: dict[str, Any]) -> str:
     m57, m67 = mud(0.57), mud(0.67)
     dt_f05 = runs["k0.5_fixed_dt"]
     v2 = runs["k2_var_dt"].summary()
+    dem = make_terrain(runs["k2_var_dt"].case.terrain)
+    limit0 = (f"{runs['k2_var_dt'].result.info['dt_limit_initial_s']:.4f} s" if runs["k2_var_dt"].ok else "n/a")
     items = [
         "Eq. (3) writes c<sub>v</sub> = V<sub>S</sub>/V<sub>T</sub>·100 = 1/(1 + G<sub>s</sub>W). The right-hand "
         "side is a fraction; in eqs (1)–(2) c<sub>v</sub> must be a fraction too (in percent, e<sup>17.5·35.6</sup> "
@@ -337,28 +344,35 @@ def _notes(runs: dict[str, Any], chk: dict[str, Any]) -> str:
         f"the horizontal free surface {w_bed.free_surface_m * 100:.2f} cm (the paper’s ‘12’) and the volume "
         f"{w_bed.volume_m3 * 1e6:.1f} cm³ — exactly the stated 636.5 cm³. Taking 12 cm literally gives "
         f"{w_legs.volume_m3 * 1e6:.1f} cm³ and a {w_legs.bed_angle_deg:.2f}° hypotenuse. The first reading is used; "
-        "the lattice of cells tiles the box exactly (the earlier square lattice held 623.5 cm³ at i = 5 mm and "
-        "put particles beyond the gate at other spacings).",
+        f"the lattice of cells tiles the box exactly (a square lattice with rounded counts holds "
+        f"{cola.square_lattice_volume_m3(w_bed, 0.005) * 1e6:.1f} cm³ at i = 5 mm and "
+        f"{cola.square_lattice_volume_m3(w_bed, 0.0035) * 1e6:.1f} cm³ at 3.5 mm, where its cells stick out of the "
+        f"gate).",
         f"‘A grid with 10,547 nodes spaced of 0.1 m’: a 0.1 m grid over 0.5 × 2 m has only "
         f"{cola.grid_nodes(0.5, 2.0, 0.1)} nodes. 10,547 = {' = '.join(f'{a} × {b}' for a, b in cola.factor_pairs(10547))} "
         f"(its only factorisation), which is a 0.01 m grid over 0.52 × 1.98 m "
         f"({cola.grid_nodes(0.52, 1.98, 0.01)} nodes), i.e. the flume measured along the bed with ~1 cm margins. "
-        f"Used: a 0.01 m grid in plan (x spacing adjusted by 0.5 % so the slope break is a node), 189 × 51 nodes.",
+        f"Used: a 0.01 m grid in plan, x spacing {dem.dx * 100:.3f} cm so that the slope break is a node, "
+        f"{dem.nx} × {dem.ny} = {dem.nx * dem.ny} nodes.",
         f"‘2,601 particles with an initial spacing i = 0.005 m’: the box’s plan area at i = 5 mm holds "
-        f"{cola.lattice_count(w_bed.free_surface_m, 0.15, 0.005)} particles (24 × 30; "
+        f"{cola.lattice_count(w_bed.free_surface_m, 0.15, 0.005)} particles ("
+        f"{round(w_bed.free_surface_m / 0.005)} × {round(0.15 / 0.005)}; "
         f"{cola.lattice_count(0.14, 0.15, 0.005)} on an along-bed lattice). 2601 = 51², e.g. a 51 × 51 node patch "
-        f"of 25 × 25 cm at 5 mm, or 51 × 51 nodes over the box (2.8 mm × 3 mm). No reading fits both numbers and "
+        f"of 25 × 25 cm at 5 mm, or 51 × 51 nodes over the box ({140 / 50:g} mm × {150 / 50:g} mm along the bed). "
+        f"No reading fits both numbers and "
         f"the box; i = 5 mm is used.",
         f"Eq. (12), Δt ≤ Δx/√(g h<sub>max</sub>) with h<sub>max</sub> = 7 cm: Δx = 0.1 m (the DEM) gives "
         f"{cola.eq12_time_step_s(0.1, 0.07):.3f} s, Δx = 0.01 m {cola.eq12_time_step_s(0.01, 0.07):.4f} s, Δx = i = "
         f"5 mm {cola.eq12_time_step_s(0.005, 0.07):.4f} s — the paper’s 0.006 s matches the last. For SPH the "
-        "limit scales with the kernel radius, not Δx (theory.md §4): the code’s limit is 0.0072 s at t = 0 for "
-        f"k = 2, but the flow exceeds it once it speeds up (max dt/limit = "
-        f"{'n/a' if v2['max_dt_over_limit'] is None else format(v2['max_dt_over_limit'], '.3f')} at k = 2, variable R). "
-        "That excess is mild: the run at dt = 0.006 s and the adaptive run differ by "
+        f"limit scales with the kernel radius, not Δx (theory.md §4): the code’s limit is {limit0} at t = 0 for "
+        f"k = 2, and the limit falls as the flow speeds up: max dt/limit = "
+        f"{'n/a' if v2['max_dt_over_limit'] is None else format(v2['max_dt_over_limit'], '.3f')} at k = 2, variable R "
+        f"(above 1 means the paper's step exceeded the limit). "
+        "The run at dt = 0.006 s and the adaptive run differ by "
         f"{_diff_cm(runs['k2_var_dt'], runs['k2_var_adapt'])} cm. "
         f"At k = 0.5 dt = 0.006 s {'fails: ' + html.escape(dt_f05.failure[:200]) if not dt_f05.ok else 'runs'}; "
-        "the adaptive step is used instead (and the columns leave the 1 m horizontal plane).",
+        "at the adaptive (stable) step the columns do not blow up but leave the 1 m horizontal plane (full "
+        "resolution).",
         "h<sub>max</sub> = 7 cm is the vertical depth at the gate; the bed-normal thickness there is "
         f"{w_bed.gate_normal_thickness_m * 100:.2f} cm.",
         f"Mass balance: h<sub>c</sub> = {chk['h_c_m'] * 100:.2f} cm bounds the deposit to ~"
@@ -369,12 +383,13 @@ def _notes(runs: dict[str, Any], chk: dict[str, Any]) -> str:
         "significantly its displacement rate’ (the \" reads as seconds, inconsistent with both; perhaps frames or "
         "hundredths). The table shows both.",
         "‘The flow reached the end of the inclined plane and continued on the horizontal plane’ (highest sample "
-        "A test, Fig. 6) cannot be A-W=67 %: the slope break is 86 cm below the gate and its tip stopped at "
+        f"A test, Fig. 6) cannot be A-W=67 %: the slope break is "
+        f"{(ref['flume']['plane_length_m'] - w_bed.along_bed_m) * 100:.0f} cm below the gate and its tip stopped at "
         "77.2 cm. It must be a wetter test (W up to 70 %), not given.",
         "Tip displacement origin and threshold are not defined. Used: along the bed from the gate, where the "
         "bed-normal thickness exceeds 1 mm (pysph2d.observables).",
-        "The paper does not say whether h' evolves. Both readings are run (fixed and variable R); they differ "
-        "by a factor of six in run-out at k = 2.",
+        "The paper does not say whether h' evolves. Both readings are run (fixed and variable R); at k = 2 "
+        f"their run-outs are {_tip_text(runs['k2_fixed_dt'])} and {_tip_text(runs['k2_var_dt'])} cm.",
         "Roughness (‘medium-fine sand glued’) and the smooth horizontal plane enter no equation of the paper; "
         "the model uses the same Bingham law on both planes.",
         "The box walls (back and triangular sides, Teflon-lubricated) stay in place after the gate is lifted and "
