@@ -126,3 +126,12 @@ def test_flume_conserves_volume(coarse_runs):
             vol = run.result.series["volume_m3"]
             assert np.all(np.abs(vol / exact - 1.0) < 1e-12)
             assert run.result.snapshots["volume_m3"][-1].sum() == pytest.approx(exact, rel=1e-12)
+
+
+def test_lone_particle_depth_and_the_old_lattice_volume():
+    # theory.md §1.8: k = 0.5, a lone particle's depth is 7.28 times the true one (cubic spline W(0) = 1.8189/R^2)
+    assert cola.lone_depth_ratio(0.5) == pytest.approx(7.28, abs=0.01)
+    assert cola.lone_depth_ratio(2.0) == pytest.approx(1.8189 / 4, rel=1e-3)
+    # issue 4: the square lattice of the first release held ~623.5 cm3 of the 636.5 cm3 at i = 5 mm
+    wedge = cola.wedge_from_bed(0.07, 0.14, 0.15)
+    assert cola.square_lattice_volume_m3(wedge, 0.005) * 1e6 == pytest.approx(623.5, abs=0.1)
