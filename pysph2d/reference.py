@@ -127,10 +127,25 @@ def friction(sstar, h, gain, tau_y, k, n, tau_c, c_t):
     return s_new, tau_b
 
 
+def _consistent_radius(sim: Simulation, kid: int) -> np.ndarray:
+    """R_i = k sqrt(V_i/H_i) with H from the current positions and radii (clipped)."""
+    from .solver import RADIUS_BOUNDS
+    nm, rad = sim.case.numerics, sim.radius
+    i, j, dx, dy = pairs(sim.x, sim.y, float(rad.max()), nm.periodic_x_m, nm.periodic_y_m,
+                         nm.periodic_x0_m, nm.periodic_y0_m)
+    w_self, _ = kernel(kid, np.zeros_like(rad), rad)
+    wi, _ = kernel(kid, np.hypot(dx, dy), rad[i])
+    depth = sim.volume * w_self + np.bincount(i, weights=sim.volume[j] * wi, minlength=sim.x.size)
+    lo, hi = RADIUS_BOUNDS
+    return np.clip(sim.smoothing_k * np.sqrt(sim.volume / depth), lo * sim.radius0, hi * sim.radius0)
+
+
 def step(sim: Simulation, dt: float) -> None:
     """Advance sim in place by one step, exactly as _core.sph_step does (without walls)."""
     nm, rho = sim.case.numerics, sim.case.material.density_kg_m3
     g, kid = nm.gravity_m_s2, {"cubic_spline": 1, "wendland_c2": 2}[nm.kernel]
+    if sim.smoothing_k > 0:                 # as Simulation.update_radius
+        sim.radius = _consistent_radius(sim, kid)
     x, y, u, v, vol, rad = sim.x, sim.y, sim.u, sim.v, sim.volume, sim.radius
     i, j, dx, dy = pairs(x, y, float(rad.max()), nm.periodic_x_m, nm.periodic_y_m,
                          nm.periodic_x0_m, nm.periodic_y0_m)

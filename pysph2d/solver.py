@@ -90,6 +90,8 @@ class Simulation:
     def step(self, dt: float) -> None:
         """One step of the Fortran core; raises SimulationError when it fails."""
         nm, ns, ter = self.case.numerics, self, self.terrain
+        if self.smoothing_k > 0:
+            self.update_radius()
         depth, tau_b, dt_lim, speed2_max, status = _core.sph_step(
             ns.x, ns.y, ns.u, ns.v, ns.volume, ns.radius, ns.radius0,
             ns.rheo["tau_y"], ns.rheo["visc"], ns.rheo["hb_n"], ns.rheo["tan_phi"], ns.rheo["xi_inv"],
@@ -104,6 +106,20 @@ class Simulation:
         self.steps += 1
         if speed2_max > self.speed_bound_m_s ** 2:     # the core returns max(u^2 + v^2)
             self._check_speed(dt)
+
+    def update_radius(self) -> None:
+        """Variable smoothing: R_i = k sqrt(V_i/H_i) from the depth at the current positions.
+
+        The core also updates R after its step, but from the depth at the positions before
+        the drift; used alone, that one-step lag makes the scheme weakly unstable (a still
+        lattice loses its order at any dt: the `cfl` rung, part B). One sweep here makes R
+        consistent with the positions the forces are computed at."""
+        nm = self.case.numerics
+        depth, _ = _core.depth_sum(self.x, self.y, self.volume, self.radius, KERNEL_IDS[nm.kernel],
+                                   nm.periodic_x0_m, nm.periodic_x_m, nm.periodic_y0_m, nm.periodic_y_m)
+        lo, hi = RADIUS_BOUNDS
+        np.clip(self.smoothing_k * np.sqrt(self.volume / depth), lo * self.radius0, hi * self.radius0,
+                out=self.radius)
 
     def _check_speed(self, dt: float) -> None:
         """Stop a run whose speeds exceed any the available potential energy could give."""
