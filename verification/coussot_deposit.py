@@ -50,7 +50,7 @@ HALF_M, H0_M = 0.05, 0.05
 END_S = 6.0
 THRESHOLD_M = 0.001
 FULL_SPACINGS_M = (0.004, 0.002)
-QUICK_SPACINGS_M = (0.008, 0.004)
+QUICK_SPACINGS_M = (0.01, 0.005)
 
 
 def case(spacing_m: float, k: float, mu: float = MU_SLOW) -> Case:

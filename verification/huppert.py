@@ -78,8 +78,8 @@ def fronts(spacing_m: float, end_time_s: float) -> tuple[np.ndarray, np.ndarray]
 
 def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     """One spacing, front exponent and prefactor over the late window; one figure."""
-    spacing = 0.004 if quick else 0.002
-    end = 20.0 if quick else T_FIT_S[1]
+    spacing = 0.005 if quick else 0.002
+    end = 16.0 if quick else T_FIT_S[1]
     t, xf = fronts(spacing, end)
     window = (t >= T_FIT_S[0] - 1e-9) & (t <= end + 1e-9)
     slope = float(np.polyfit(np.log(t[window]), np.log(xf[window]), 1)[0])

@@ -9,7 +9,7 @@ code's default alpha = 0.1) that captures it. The wet bed is made with the relea
 box over both sides and an effect that sets the downstream particles' volumes to
 h1 i^2 before the first step, so both sides sit on the same lattice.
 
-Measured at t = 0.1, 0.2, 0.3 s: the L1 relative depth error in the window
+Measured at t = 0.1, 0.2, 0.3 s (quick: 0.1, 0.2 s): the L1 relative depth error in the window
 -1.5 c0 t <= x <= s t + 3 R (sampled on the centre line with the kernel sum, as in
 the Ritter rung); the plateau depth (mean SPH depth over the middle half of the
 exact plateau) against h_m; and the shock position, where the SPH depth first drops
@@ -44,7 +44,7 @@ TESTS = "shock capturing and AV: dam break onto still water, h1/h0 = 0.1 (1D str
 G = 9.81
 H0_M, RATIO = 0.06, 0.1
 TIMES_S = (0.1, 0.2, 0.3)
-RESERVOIR_M, TAILWATER_M = 0.7, 0.5
+QUICK_TIMES_S = (0.1, 0.2)
 FULL_SPACINGS_M = (0.004, 0.002, 0.001)
 QUICK_SPACINGS_M = (0.008, 0.004)
 
@@ -61,18 +61,28 @@ class Tailwater:
         sim.volume[down] = RATIO * H0_M * self.spacing ** 2
 
 
-def case(spacing_m: float, k: float) -> Case:
-    """The strip from -RESERVOIR_M to TAILWATER_M at depth h0 (the effect lowers x > 0 to h1)."""
+def extents_m(end_time_s: float) -> tuple[float, float]:
+    """Reservoir and tailwater lengths for a run to end_time_s: the reservoir's rear edge sends a
+    disturbance in at c0, which must stay behind the window -1.5 c0 t; the tailwater's end one back
+    at sqrt(g h1), which must stay ahead of the shock plus 3 R."""
+    hm, um, s = stoker_state(H0_M, RATIO * H0_M, G)
+    c0 = np.sqrt(G * H0_M)
+    return float(2.5 * c0 * end_time_s + 0.1), float((s + np.sqrt(G * RATIO * H0_M)) * end_time_s + 0.08)
+
+
+def case(spacing_m: float, k: float, end_time_s: float = TIMES_S[-1]) -> Case:
+    """The strip from -reservoir to tailwater at depth h0 (the effect lowers x > 0 to h1)."""
     width = strip_particles(k) * spacing_m
+    reservoir, tailwater = extents_m(end_time_s)
     return case_from_dict({
         "name": f"stoker_{spacing_m * 1000:g}mm",
-        "terrain": {"kind": "plane", "incline_deg": 0.0, "x0_m": -RESERVOIR_M - 0.3,
-                    "length_m": RESERVOIR_M + TAILWATER_M + 0.6, "y0_m": -spacing_m,
+        "terrain": {"kind": "plane", "incline_deg": 0.0, "x0_m": -reservoir - 0.3,
+                    "length_m": reservoir + tailwater + 0.6, "y0_m": -spacing_m,
                     "width_m": width + 2 * spacing_m, "grid_spacing_m": 0.01},
-        "release": {"kind": "box", "x_min_m": -RESERVOIR_M, "x_max_m": TAILWATER_M, "y_min_m": 0.0,
+        "release": {"kind": "box", "x_min_m": -reservoir, "x_max_m": tailwater, "y_min_m": 0.0,
                     "y_max_m": width, "free_surface_m": H0_M, "front_x_m": 0.0},
         "material": {"rheology": "frictionless", "density_kg_m3": 1000.0},
-        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": k, "end_time_s": TIMES_S[-1],
+        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": k, "end_time_s": end_time_s,
                      "periodic_y_m": width, "periodic_y0_m": 0.0, "gravity_m_s2": G, "courant": 0.4},
         "output": {"interval_s": TIMES_S[0]},
     })
@@ -85,14 +95,15 @@ def centreline_depth(snaps: dict[str, np.ndarray], s: int, gx: np.ndarray, width
                          np.tile(rad, 3), "cubic_spline", gx, np.array([0.5 * width_m]))[0]
 
 
-def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float) -> dict[str, Any]:
-    """L1 error, plateau depth and shock position at each of TIMES_S, with the profiles."""
+def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float,
+            times_s: tuple[float, ...] = TIMES_S) -> dict[str, Any]:
+    """L1 error, plateau depth and shock position at each of times_s, with the profiles."""
     h1 = RATIO * H0_M
     hm, um, sp = stoker_state(H0_M, h1, G)
     c0, cm = np.sqrt(G * H0_M), np.sqrt(G * hm)
     width = strip_particles(k) * spacing_m
     out: dict[str, list] = {"l1": [], "plateau": [], "shock": [], "shock_over_R": [], "profiles": []}
-    for t in TIMES_S:
+    for t in times_s:
         s = int(np.argmin(np.abs(snaps["time_s"] - t)))
         radius = float(np.median(snaps["radius_m"][s]))
         gx = np.arange(-1.5 * c0 * t, sp * t + 3 * radius, spacing_m / 2)
@@ -113,8 +124,10 @@ def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float) -> dict[st
 def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     """Three spacings on the refined path; L1, plateau, shock; one figure."""
     spacings = QUICK_SPACINGS_M if quick else FULL_SPACINGS_M
+    times = QUICK_TIMES_S if quick else TIMES_S
     ks = refined_k(spacings)
-    results = [measure(simulate(case(d, k), effects=[Tailwater(d)]).snapshots, d, k) for d, k in zip(spacings, ks)]
+    results = [measure(simulate(case(d, k, times[-1]), effects=[Tailwater(d)]).snapshots, d, k, times)
+               for d, k in zip(spacings, ks)]
     l1 = [float(np.mean(r["l1"])) for r in results]
     fin = results[-1]
     hm, um, sp = stoker_state(H0_M, RATIO * H0_M, G)
@@ -122,20 +135,20 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
         "L1_depth_finest": l1[-1], "order_depth": observed_order(l1, list(spacings)),
         "plateau_max_rel_error_finest": float(np.max(np.abs(fin["plateau"]))),
         "shock_max_error_over_R_finest": float(np.max(np.abs(fin["shock_over_R"]))),
-        "shock_error_m_finest_t0.3": fin["shock"][-1], "h_m_over_h0_exact": hm / H0_M, "shock_speed_exact_m_s": sp}
+        "shock_error_m_finest_last": fin["shock"][-1], "h_m_over_h0_exact": hm / H0_M, "shock_speed_exact_m_s": sp}
     for d, k, r, e in zip(spacings, ks, results, l1):
         tag = f"{d * 1000:g}mm_k{k:.2f}"
         metrics[f"L1_depth_{tag}"] = e
-        metrics[f"plateau_rel_error_t0.3_{tag}"] = r["plateau"][-1]
-        metrics[f"shock_error_over_R_t0.3_{tag}"] = r["shock_over_R"][-1]
+        metrics[f"plateau_rel_error_last_{tag}"] = r["plateau"][-1]
+        metrics[f"shock_error_over_R_last_{tag}"] = r["shock_over_R"][-1]
     tolerances = {"L1_depth_finest": {"max": 0.05}, "order_depth": {"min": 0.5},
                   "plateau_max_rel_error_finest": {"max": 0.02}, "shock_max_error_over_R_finest": {"max": 1.0}}
-    fig = _figure(fin, spacings[-1], out_dir)
+    fig = _figure(fin, spacings[-1], times, out_dir)
     notes = (f"<p>h0 = {H0_M * 100:g} cm, h1 = {RATIO * H0_M * 1000:g} mm; exact h_m/h0 = {hm / H0_M:.4f}, "
              f"u_m = {um:.4f} m/s, shock speed s = {sp:.4f} m/s. Cubic spline, variable smoothing, adaptive step "
              f"(Courant 0.4), AV alpha = 0.1 (default); spacings {', '.join(f'{d * 1000:g}' for d in spacings)} mm "
              f"with k = {', '.join(f'{k:.2f}' for k in ks)} (the Ritter rung's refined path). Finest spacing, "
-             f"t = {', '.join(str(t) for t in TIMES_S)} s: plateau depth error "
+             f"t = {', '.join(str(t) for t in times)} s: plateau depth error "
              f"{', '.join(f'{100 * p:+.2f} %' for p in fin['plateau'])}; shock position error "
              f"{', '.join(f'{1000 * x:+.2f} mm' for x in fin['shock'])} "
              f"({', '.join(f'{x:+.2f}' for x in fin['shock_over_R'])} R); L1 depth error by spacing "
@@ -143,9 +156,9 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "L1_depth_finest", "order_depth")
 
 
-def _figure(res: dict[str, Any], spacing: float, out_dir: Path) -> str:
+def _figure(res: dict[str, Any], spacing: float, times: tuple[float, ...], out_dir: Path) -> str:
     fig, ax = plt.subplots(figsize=(7, 4))
-    for t, (gx, h, he) in zip(TIMES_S, res["profiles"]):
+    for t, (gx, h, he) in zip(times, res["profiles"]):
         line, = ax.plot(gx, h * 100, lw=1.5, label=f"SPH t = {t} s")
         ax.plot(gx, he * 100, "--", color=line.get_color(), lw=1)
     ax.set_xlabel("x (m)")
