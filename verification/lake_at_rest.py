@@ -163,14 +163,22 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
              f"continuum value: residual / (g max|grad b|) = {resids}, observed order "
              f"{metrics['order_balance_residual']:.2f} (tolerance: &lt;= 1 % at the finest spacing, order &gt;= 1.5; "
              f"the kernel sum's error is second order in R at fixed k on a lattice).</p>"
-             f"<p>Spurious speed over {END_S:g} s (tolerance 1 % of c0 at every spacing): {speeds}. "
-             f"With a fixed smoothing length at the finest spacing: {fixed['max']:.3g}. "
-             f"<b>Finding:</b> with the default variable smoothing the still lake is unstable at the finest "
-             f"spacing, its speed growing about fivefold every 0.1 s after 0.6 s; with a fixed R it stays at the "
-             f"level of the model imbalance. This is the same instability the cfl rung measures on a flat lattice "
-             f"(growth rate proportional to dt: the radius update is explicit and lagged). Reported to the lead.</p>")
+             f"<p>Spurious speed over {END_S:g} s (tolerance 1 % of c0 at the coarsest and the finest spacing): {speeds}. "
+             f"With a fixed smoothing length at the finest spacing: {fixed['max']:.3g}.</p>"
+             + _instability_note(runs, fixed))
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "balance_residual_finest",
                       "order_balance_residual")
+
+
+def _instability_note(runs: list[dict], fixed: dict) -> str:
+    """Whether the finest still lake stayed at the level of the model imbalance, or ran away."""
+    if runs[-1]["max"] <= 0.01:
+        return ("<p>History: before commit 129ebf8 (variable radius made consistent with the current positions "
+                "before each step) the finest lake ran away (0.44 c0 after 1 s, growing about fivefold every "
+                "0.1 s); it now stays at the level of the model imbalance, like the fixed-R run.</p>")
+    return (f"<p><b>Finding:</b> with the default variable smoothing the still lake runs away at the finest "
+            f"spacing ({runs[-1]['max']:.3g} c0) while a fixed R stays at {fixed['max']:.3g}: the same instability "
+            f"the cfl rung measures on a flat lattice. Reported to the lead.</p>")
 
 
 def _figure(runs: list[dict], fixed: dict, spacings: tuple[float, ...], out_dir: Path) -> str:

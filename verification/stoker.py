@@ -74,10 +74,11 @@ def case(spacing_m: float, k: float, end_time_s: float = TIMES_S[-1]) -> Case:
     """The strip from -reservoir to tailwater at depth h0 (the effect lowers x > 0 to h1)."""
     width = strip_particles(k) * spacing_m
     reservoir, tailwater = extents_m(end_time_s)
+    rear_margin = 2 * np.sqrt(G * H0_M) * end_time_s + 0.1    # the reservoir's rear dry front runs back at 2 c0
     return case_from_dict({
         "name": f"stoker_{spacing_m * 1000:g}mm",
-        "terrain": {"kind": "plane", "incline_deg": 0.0, "x0_m": -reservoir - 0.3,
-                    "length_m": reservoir + tailwater + 0.6, "y0_m": -spacing_m,
+        "terrain": {"kind": "plane", "incline_deg": 0.0, "x0_m": -reservoir - rear_margin,
+                    "length_m": reservoir + tailwater + rear_margin + 0.3, "y0_m": -spacing_m,
                     "width_m": width + 2 * spacing_m, "grid_spacing_m": 0.01},
         "release": {"kind": "box", "x_min_m": -reservoir, "x_max_m": tailwater, "y_min_m": 0.0,
                     "y_max_m": width, "free_surface_m": H0_M, "front_x_m": 0.0},
