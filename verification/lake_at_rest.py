@@ -163,7 +163,8 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
              f"continuum value: residual / (g max|grad b|) = {resids}, observed order "
              f"{metrics['order_balance_residual']:.2f} (tolerance: &lt;= 1 % at the finest spacing, order &gt;= 1.5; "
              f"the kernel sum's error is second order in R at fixed k on a lattice).</p>"
-             f"<p>Spurious speed over {END_S:g} s (tolerance 1 % of c0 at the coarsest and the finest spacing): {speeds}. "
+             f"<p>Spurious speed over {END_S:g} s (tolerance 1 % of c0 at the coarsest and the "
+             f"finest spacing): {speeds}. "
              f"With a fixed smoothing length at the finest spacing: {fixed['max']:.3g}.</p>"
              + _instability_note(runs, fixed))
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "balance_residual_finest",
