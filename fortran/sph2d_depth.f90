@@ -90,12 +90,9 @@ contains
     real(dp), intent(out) :: hs(n), om(n)
     integer(ip) :: c, i, j, b, nr, jlo(max_ranges), jhi(max_ranges)
     real(dp) :: sx(max_ranges), sy(max_ranges), xi, yi, dx, dy, r2, r, ri, ri2, inv_ri, w, dw, acc_h, acc_o, cnorm
-    integer(ip), parameter :: chunk = 64
-    integer(ip) :: hj(chunk), nh, h, j0, j1
-    real(dp) :: hr2(chunk)
     cnorm = kernel_norm(kernel_id)
     !$omp parallel do schedule(dynamic, 16) private(i, j, b, nr, jlo, jhi, sx, sy, xi, yi, dx, dy, r2, r, &
-    !$omp&   ri, ri2, inv_ri, w, dw, acc_h, acc_o, hj, hr2, nh, h, j0, j1)
+    !$omp&   ri, ri2, inv_ri, w, dw, acc_h, acc_o)
     do c = 1, size(grid%start) - 1
       if (grid%start(c + 1) == grid%start(c)) cycle
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
@@ -108,25 +105,16 @@ contains
         do b = 1, nr
           xi = xs(i) - sx(b)
           yi = ys(i) - sy(b)
-          do j0 = jlo(b), jhi(b), chunk
-            ! candidates -> neighbours within R_i, in order, without a branch per candidate
-            j1 = min(j0 + chunk - 1, jhi(b))
-            nh = 0
-            do j = j0, j1
-              dx = xi - xs(j)
-              dy = yi - ys(j)
-              r2 = dx * dx + dy * dy
-              hj(nh + 1) = j
-              hr2(nh + 1) = r2
-              nh = nh + merge(1_ip, 0_ip, r2 < ri2)
-            end do
-            do h = 1, nh
-              j = hj(h)
-              r = sqrt(hr2(h))
+          do j = jlo(b), jhi(b)
+            dx = xi - xs(j)
+            dy = yi - ys(j)
+            r2 = dx * dx + dy * dy
+            if (r2 < ri2) then
+              r = sqrt(r2)
               call kernel_shape(kernel_id, r * inv_ri, w, dw)
               acc_h = acc_h + vol(j) * w
               acc_o = acc_o + vol(j) * r * dw
-            end do
+            end if
           end do
         end do
         ! H = c/R^2 sum V f(q);  sum V r dW/dr = c/R^3 sum V r f'(q)

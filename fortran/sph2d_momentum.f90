@@ -32,9 +32,6 @@ contains
     integer(ip) :: c, i, j, b, nr, jlo(max_ranges), jhi(max_ranges)
     real(dp) :: sx(max_ranges), sy(max_ranges), xi, yi, dx, dy, r2, r, ri, rij, dwi, dwj, f, vdotx, lij, muij, &
                 cij, pij, ax, ay, fq, dfq, inv_r, cnorm
-    integer(ip), parameter :: chunk = 64
-    integer(ip) :: hj(chunk), nh, h, j0, j1
-    real(dp) :: hdx(chunk), hdy(chunk), hr2(chunk)
     real(dp), allocatable :: inv_rad(:), c3(:)
     logical :: av_on
     av_on = av_alpha > 0.0_dp .or. av_beta > 0.0_dp
@@ -47,7 +44,7 @@ contains
     end do
     !$omp end parallel do
     !$omp parallel do schedule(dynamic, 16) private(i, j, b, nr, jlo, jhi, sx, sy, xi, yi, dx, dy, r2, r, ri, &
-    !$omp&   rij, dwi, dwj, f, vdotx, lij, muij, cij, pij, ax, ay, fq, dfq, inv_r, hj, hdx, hdy, hr2, nh, h, j0, j1)
+    !$omp&   rij, dwi, dwj, f, vdotx, lij, muij, cij, pij, ax, ay, fq, dfq, inv_r)
     do c = 1, size(grid%start) - 1
       if (grid%start(c + 1) == grid%start(c)) cycle
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
@@ -58,46 +55,30 @@ contains
         do b = 1, nr
           xi = xs(i) - sx(b)
           yi = ys(i) - sy(b)
-          do j0 = jlo(b), jhi(b), chunk
-            ! candidates -> the pairs within max(R_i, R_j), in order, without a branch
-            ! per candidate (a hit rate near 1/3 defeats branch prediction)
-            j1 = min(j0 + chunk - 1, jhi(b))
-            nh = 0
-            do j = j0, j1
-              dx = xi - xs(j)
-              dy = yi - ys(j)
-              r2 = dx * dx + dy * dy
-              rij = max(ri, rad(j))
-              hj(nh + 1) = j
-              hdx(nh + 1) = dx
-              hdy(nh + 1) = dy
-              hr2(nh + 1) = r2
-              nh = nh + merge(0_ip, 1_ip, r2 >= rij * rij .or. r2 <= 0.0_dp)
-            end do
-            do h = 1, nh
-              j = hj(h)
-              dx = hdx(h)
-              dy = hdy(h)
-              r2 = hr2(h)
-              r = sqrt(r2)
-              inv_r = 1.0_dp / r
-              call kernel_shape(kernel_id, r * inv_rad(i), fq, dfq)
-              dwi = c3(i) * dfq
-              call kernel_shape(kernel_id, r * inv_rad(j), fq, dfq)
-              dwj = c3(j) * dfq
-              f = 0.5_dp * vol(j) * (gno(i) * dwi + gno(j) * dwj)
-              vdotx = (us(i) - us(j)) * dx + (vs(i) - vs(j)) * dy
-              if (vdotx < 0.0_dp .and. av_on) then
-                lij = 0.25_dp * (ri + rad(j))
-                muij = lij * vdotx / (r2 + 0.01_dp * lij * lij)
-                cij = 0.5_dp * (cs(i) + cs(j))
-                pij = (-av_alpha * cij * muij + av_beta * muij * muij) / (0.5_dp * (hs(i) + hs(j)))
-                f = f + vol(j) * pij * 0.5_dp * (dwi + dwj)
-              end if
-              f = f * inv_r
-              ax = ax + f * dx
-              ay = ay + f * dy
-            end do
+          do j = jlo(b), jhi(b)
+            dx = xi - xs(j)
+            dy = yi - ys(j)
+            r2 = dx * dx + dy * dy
+            rij = max(ri, rad(j))
+            if (r2 >= rij * rij .or. r2 <= 0.0_dp) cycle
+            r = sqrt(r2)
+            inv_r = 1.0_dp / r
+            call kernel_shape(kernel_id, r * inv_rad(i), fq, dfq)
+            dwi = c3(i) * dfq
+            call kernel_shape(kernel_id, r * inv_rad(j), fq, dfq)
+            dwj = c3(j) * dfq
+            f = 0.5_dp * vol(j) * (gno(i) * dwi + gno(j) * dwj)
+            vdotx = (us(i) - us(j)) * dx + (vs(i) - vs(j)) * dy
+            if (vdotx < 0.0_dp .and. av_on) then
+              lij = 0.25_dp * (ri + rad(j))
+              muij = lij * vdotx / (r2 + 0.01_dp * lij * lij)
+              cij = 0.5_dp * (cs(i) + cs(j))
+              pij = (-av_alpha * cij * muij + av_beta * muij * muij) / (0.5_dp * (hs(i) + hs(j)))
+              f = f + vol(j) * pij * 0.5_dp * (dwi + dwj)
+            end if
+            f = f * inv_r
+            ax = ax + f * dx
+            ay = ay + f * dy
           end do
         end do
         tx(i) = ax
