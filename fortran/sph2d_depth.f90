@@ -5,7 +5,7 @@
 !! for tip, width and profiles, so model and exact solutions are compared
 !! through the same smoothing.
 module sph2d_depth
-  use sph2d_kinds, only: dp, ip
+  use sph2d_kinds, only: dp, ip, omp_min_n
   use sph2d_kernels, only: kernel_w, kernel_dwdr, kernel_shape, kernel_norm
   use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, max_ranges
   implicit none
@@ -22,7 +22,7 @@ contains
     real(dp), intent(out) :: hs(n)
     integer(ip) :: i, j, b, nb, cells(9)
     real(dp) :: sx(9), sy(9), dx, dy, r2, ri, acc
-    !$omp parallel do schedule(static) private(j, b, nb, cells, sx, sy, dx, dy, r2, ri, acc)
+    !$omp parallel do if(n >= omp_min_n) schedule(static) private(j, b, nb, cells, sx, sy, dx, dy, r2, ri, acc)
     do i = 1, n
       ri = rad(i)
       acc = 0.0_dp
@@ -51,7 +51,7 @@ contains
     real(dp), intent(out) :: om(n)
     integer(ip) :: i, j, b, nb, cells(9)
     real(dp) :: sx(9), sy(9), dx, dy, r2, r, ri, acc
-    !$omp parallel do schedule(static) private(j, b, nb, cells, sx, sy, dx, dy, r2, r, ri, acc)
+    !$omp parallel do if(n >= omp_min_n) schedule(static) private(j, b, nb, cells, sx, sy, dx, dy, r2, r, ri, acc)
     do i = 1, n
       if (clipped(i)) then
         om(i) = 1.0_dp
@@ -91,7 +91,7 @@ contains
     integer(ip) :: c, i, j, b, nr, jlo(max_ranges), jhi(max_ranges)
     real(dp) :: sx(max_ranges), sy(max_ranges), xi, yi, dx, dy, r2, r, ri, ri2, inv_ri, w, dw, acc_h, acc_o, cnorm
     cnorm = kernel_norm(kernel_id)
-    !$omp parallel do schedule(dynamic, 16) private(i, j, b, nr, jlo, jhi, sx, sy, xi, yi, dx, dy, r2, r, &
+    !$omp parallel do if(n >= omp_min_n) schedule(dynamic, 16) private(i, j, b, nr, jlo, jhi, sx, sy, xi, yi, dx, dy, r2, r, &
     !$omp&   ri, ri2, inv_ri, w, dw, acc_h, acc_o)
     do c = 1, size(grid%start) - 1
       if (grid%start(c + 1) == grid%start(c)) cycle

@@ -9,7 +9,7 @@
 !!   t_i += sum_j V_j Pi_ij grad_i Wbar_ij,  l = R/2, c = sqrt(N H).
 !! The acceleration is -t_i before the projection onto the bed (sph2d_step). m/s^2.
 module sph2d_momentum
-  use sph2d_kinds, only: dp, ip
+  use sph2d_kinds, only: dp, ip, omp_min_n
   use sph2d_kernels, only: kernel_shape, kernel_norm
   use sph2d_neighbours, only: cell_grid, grid_ranges, max_ranges
   implicit none
@@ -37,13 +37,13 @@ contains
     av_on = av_alpha > 0.0_dp .or. av_beta > 0.0_dp
     cnorm = kernel_norm(kernel_id)
     allocate(inv_rad(n), c3(n))
-    !$omp parallel do schedule(static)
+    !$omp parallel do if(n >= omp_min_n) schedule(static)
     do i = 1, n
       inv_rad(i) = 1.0_dp / rad(i)
       c3(i) = cnorm * inv_rad(i)**3
     end do
     !$omp end parallel do
-    !$omp parallel do schedule(dynamic, 16) private(i, j, b, nr, jlo, jhi, sx, sy, xi, yi, dx, dy, r2, r, ri, &
+    !$omp parallel do if(n >= omp_min_n) schedule(dynamic, 16) private(i, j, b, nr, jlo, jhi, sx, sy, xi, yi, dx, dy, r2, r, ri, &
     !$omp&   rij, dwi, dwj, f, vdotx, lij, muij, cij, pij, ax, ay, fq, dfq, inv_r)
     do c = 1, size(grid%start) - 1
       if (grid%start(c + 1) == grid%start(c)) cycle

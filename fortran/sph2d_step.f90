@@ -31,7 +31,7 @@
 !! finite check; every loop is an OpenMP loop whose per-particle sums do not
 !! depend on the thread count.
 module sph2d_step
-  use sph2d_kinds, only: dp, ip
+  use sph2d_kinds, only: dp, ip, omp_min_n
   use sph2d_neighbours, only: cell_grid, grid_build
   use sph2d_terrain, only: terrain_sample
   use sph2d_depth, only: depth_omega_sorted
@@ -85,7 +85,7 @@ contains
 
     ! gather into cell order; bed geometry and normal gravity factor at the particles
     ibad = huge(1_ip)
-    !$omp parallel do schedule(static) private(k, b, g2, curv, inside) reduction(min:ibad)
+    !$omp parallel do if(n >= omp_min_n) schedule(static) private(k, b, g2, curv, inside) reduction(min:ibad)
     do i = 1, n
       k = grid%order(i)
       xs(i) = x(k); ys(i) = y(k); us(i) = u(k); vs(i) = v(k)
@@ -106,7 +106,7 @@ contains
     end if
 
     call depth_omega_sorted(n, xs, ys, vols, rads, clipped, variable, kernel_id, grid, omega_min, hs, om)
-    !$omp parallel do schedule(static)
+    !$omp parallel do if(n >= omp_min_n) schedule(static)
     do i = 1, n
       om(i) = gn(i) / om(i)
       cs(i) = sqrt(max(gn(i), 0.0_dp) * hs(i))
@@ -118,7 +118,7 @@ contains
     dtl = huge(1.0_dp)
     sp2 = 0.0_dp
     kbad = huge(1_ip)
-    !$omp parallel do schedule(static) private(k, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, x0, y0, &
+    !$omp parallel do if(n >= omp_min_n) schedule(static) private(k, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, x0, y0, &
     !$omp&   speed, tb) reduction(min:dtl, kbad) reduction(max:sp2)
     do i = 1, n
       k = grid%order(i)

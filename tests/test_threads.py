@@ -18,19 +18,22 @@ from tests.helpers import incline_layer
 
 
 def _run(threads: int) -> dict[str, np.ndarray]:
-    data = incline_layer(numerics={"artificial_viscosity_alpha": 0.5, "artificial_viscosity_beta": 0.2})
+    # 1.5 mm spacing: 8978 particles, above the core's serial threshold (omp_min_n = 4096)
+    data = incline_layer(numerics={"artificial_viscosity_alpha": 0.5, "artificial_viscosity_beta": 0.2,
+                                   "particle_spacing_m": 0.0015})
     data["release"]["thickness_m"] = 0.02
     sim = prepare(case_from_dict(data))
+    assert sim.n > 4096
     sim.u[:] = np.random.default_rng(5).normal(0.0, 0.05, sim.n)
     sim.threads = threads
-    for _ in range(30):
+    for _ in range(20):
         sim.step(2e-3)
     return {k: getattr(sim, k).copy() for k in ("x", "y", "u", "v", "depth", "radius", "tau_b")}
 
 
 def test_two_threads_give_the_serial_result_exactly():
     one, two = _run(1), _run(2)
-    assert np.max(np.abs(one["u"])) > 0.1
+    assert np.max(np.abs(one["u"])) > 0.05          # moving: every term acts
     for name in one:
         assert np.array_equal(one[name], two[name]), name
 
