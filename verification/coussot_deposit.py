@@ -11,8 +11,9 @@ stops exactly when g |grad H| <= tau_y/(rho h). The deposit is the yield-limit s
 only if the slump is slow: with inertia the mass overshoots to a flatter, statically
 admissible but under-stressed deposit. So the viscosity is large (mu = 8 Pa s, a
 Reynolds number rho U h/mu ~ 0.3) and a run at mu = 2 Pa s is reported to show the
-overshoot. The final state is taken at 6 s: the approach to arrest is slow (a creep of
-~1e-4 m/s at the margins, as Matson & Hogg 2007 describe), the shape no longer changes.
+overshoot. The final state is taken at 12 s (6 s for the quick run): the approach to arrest
+is slow (a creep of ~1e-4 m/s at the margins, as Matson & Hogg 2007 describe); at 2 mm the
+L1 error is 2.8 % at 6 s and 1.7 % at 12 s (measured while choosing the end time).
 
 Measured: the L1 relative thickness error of the final SPH profile (centre line, kernel
 sum) against the exact deposit, at two spacings on the Ritter rung's refined path; the
@@ -47,13 +48,13 @@ G = 9.81
 RHO, TAU_Y = 1600.0, 50.0
 MU_SLOW, MU_FAST = 8.0, 2.0
 HALF_M, H0_M = 0.05, 0.05
-END_S = 6.0
+END_S, QUICK_END_S = 12.0, 6.0
 THRESHOLD_M = 0.001
 FULL_SPACINGS_M = (0.004, 0.002)
 QUICK_SPACINGS_M = (0.01, 0.005)
 
 
-def case(spacing_m: float, k: float, mu: float = MU_SLOW) -> Case:
+def case(spacing_m: float, k: float, mu: float = MU_SLOW, end_s: float = END_S) -> Case:
     """The rectangle on the horizontal strip."""
     width = strip_particles(k) * spacing_m
     return case_from_dict({
@@ -63,7 +64,7 @@ def case(spacing_m: float, k: float, mu: float = MU_SLOW) -> Case:
         "release": {"kind": "box", "x_min_m": -HALF_M, "x_max_m": HALF_M, "y_min_m": 0.0, "y_max_m": width,
                     "thickness_m": H0_M, "front_x_m": 0.0},
         "material": {"rheology": "bingham", "density_kg_m3": RHO, "yield_stress_pa": TAU_Y, "viscosity_pa_s": mu},
-        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": k, "end_time_s": END_S,
+        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": k, "end_time_s": end_s,
                      "periodic_y_m": width, "periodic_y0_m": 0.0, "gravity_m_s2": G},
         "output": {"interval_s": 0.5, "thickness_threshold_m": THRESHOLD_M},
     })
@@ -74,9 +75,9 @@ def exact_half_length() -> float:
     return coussot_half_length(2 * HALF_M * H0_M, TAU_Y, RHO, G)
 
 
-def deposit(spacing_m: float, k: float, mu: float = MU_SLOW) -> dict[str, Any]:
+def deposit(spacing_m: float, k: float, mu: float = MU_SLOW, end_s: float = END_S) -> dict[str, Any]:
     """Final profile, its L1 error, the 1 mm-contour half-length and the crest, against exact."""
-    res = simulate(case(spacing_m, k, mu))
+    res = simulate(case(spacing_m, k, mu, end_s))
     snaps = res.snapshots
     width = strip_particles(k) * spacing_m
     L = exact_half_length()
@@ -97,8 +98,9 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     """Two spacings at the slow viscosity, one fast run for contrast; one figure."""
     spacings = QUICK_SPACINGS_M if quick else FULL_SPACINGS_M
     ks = refined_k(spacings)
-    runs = [deposit(d, k) for d, k in zip(spacings, ks)]
-    fast = deposit(spacings[0], ks[0], MU_FAST)
+    end = QUICK_END_S if quick else END_S
+    runs = [deposit(d, k, MU_SLOW, end) for d, k in zip(spacings, ks)]
+    fast = deposit(spacings[0], ks[0], MU_FAST, end)
     fin = runs[-1]
     l1 = [r["l1"] for r in runs]
     metrics: dict[str, float] = {"L1_thickness_finest": l1[-1], "order_thickness": observed_order(l1, list(spacings)),
@@ -121,20 +123,20 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
              f"k = {', '.join(f'{k:.2f}' for k in ks)}. L1 error {', '.join(f'{100 * e:.2f} %' for e in l1)} "
              f"(order {metrics['order_thickness']:.2f} from two spacings); 1 mm contour "
              f"{1000 * fin['front_error_m']:+.2f} mm from the exact one ({fin['front_error_over_R']:+.2f} R); crest "
-             f"{100 * fin['crest_rel_error']:+.2f} %. Largest speed left at {END_S:g} s: "
+             f"{100 * fin['crest_rel_error']:+.2f} %. Largest speed left at {end:g} s: "
              f"{fin['final_max_speed_m_s']:.2g} m/s. With mu = {MU_FAST:g} Pa s the slump overshoots: L1 "
              f"{100 * fast['l1']:.1f} %, crest {100 * fast['crest_rel_error']:+.1f} % (a flatter, under-stressed, "
-             f"statically admissible deposit): the exact shape is the slow limit.</p>" + _convergence_note(l1, fin))
+             f"statically admissible deposit): the exact shape is the slow limit.</p>" + _convergence_note(l1, fin, end))
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "L1_thickness_finest", "order_thickness")
 
 
-def _convergence_note(l1: list[float], fin: dict[str, Any]) -> str:
+def _convergence_note(l1: list[float], fin: dict[str, Any], end: float) -> str:
     """Say so when the finer spacing is not closer to the exact deposit."""
     if l1[-1] <= l1[0]:
         return ""
     return (f"<p><b>Not converging:</b> the finer spacing is further from the exact deposit "
             f"({100 * l1[0]:.2f} % then {100 * l1[-1]:.2f} %); its crest is {100 * fin['crest_rel_error']:+.2f} % and "
-            f"the margins still creep at {fin['final_max_speed_m_s']:.2g} m/s at {END_S:g} s, consistent with "
+            f"the margins still creep at {fin['final_max_speed_m_s']:.2g} m/s at {end:g} s, consistent with "
             f"a finer slump that has not finished spreading (the approach to arrest is slow). The L1 "
             f"tolerance holds at both spacings; no order is claimed.</p>")
 
