@@ -126,7 +126,8 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
              f"{100 * fin['crest_rel_error']:+.2f} %. Largest speed left at {end:g} s: "
              f"{fin['final_max_speed_m_s']:.2g} m/s. With mu = {MU_FAST:g} Pa s the slump overshoots: L1 "
              f"{100 * fast['l1']:.1f} %, crest {100 * fast['crest_rel_error']:+.1f} % (a flatter, under-stressed, "
-             f"statically admissible deposit): the exact shape is the slow limit.</p>" + _convergence_note(l1, fin, end))
+             f"statically admissible deposit): the exact shape is the slow limit.</p>"
+             + _convergence_note(l1, fin, end))
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "L1_thickness_finest", "order_thickness")
 
 
