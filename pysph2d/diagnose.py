@@ -13,8 +13,10 @@
    boundary-corrected likelihood-ratio threshold (1/2 chi2_0 + 1/2 chi2_q mixture, Self & Liang
    1987) and lowers the BIC; it *explains* the data if its chi2 after the fit is within the
    99 % chi2 quantile of the remaining degrees of freedom (noise level).
-   Verdict: if the base model is already at noise level, none; else the best candidate if it
-   explains the data; else none, saying that the base model fails and no candidate explains it.
+   The drop is counted with n_eff = n (1 - rho)/(1 + rho) from the lag-1 correlation of the base
+   residuals (a smooth misfit has fewer independent points). Verdict: the best candidate if it is
+   significant and explains the data; else none, saying whether the base model fits at the noise
+   level or fails with no candidate explaining it.
 """
 from __future__ import annotations
 
@@ -261,7 +263,7 @@ class Diagnosis:
             "base": {**self.base.to_json(n), "metrics": self.base_metrics},
             "candidates": [{**c.to_json(n), "delta_chi2": _num(self.base.chi2 - c.chi2),
                             "delta_bic": _num(self.base.criterion(n) - c.criterion(n)),
-                            "significant": self._significant(c), "explains": self._explains(c)}
+                            **evidence(self.base, c, n, self.thresholds)}
                            for c in self.candidates],
             "verdict": {"missing_effect": self.verdict, "misfit_before": _num(self.base.chi2),
                         "misfit_after": _num(best.chi2) if best else _num(self.base.chi2),
@@ -269,14 +271,6 @@ class Diagnosis:
             "numerical_sigma_m": self.sigma_num, "thresholds": self.thresholds,
             "wall_time_s": round(self.wall_time_s, 1), "info": self.info,
         }
-
-    def _significant(self, c: Fit) -> bool:
-        n = self.mset.n_points
-        return bool(self.base.chi2 - c.chi2 > self.thresholds[f"lrt_q{len(c.params)}"]
-                    and c.criterion(n) < self.base.criterion(n))
-
-    def _explains(self, c: Fit) -> bool:
-        return bool(self._significant(c) and c.chi2 <= self.thresholds[f"noise_q{len(c.params)}"])
 
 
 def thresholds(n: int, qs: Sequence[int]) -> dict[str, float]:
@@ -288,25 +282,56 @@ def thresholds(n: int, qs: Sequence[int]) -> dict[str, float]:
     return out
 
 
+def correlation_factor(mset: MeasurementSet, run: ModelRun, t0_s: float, sigma_num: dict[str, float]) -> float:
+    """n_eff / n from the lag-1 autocorrelation of the base fit's normalised residuals per observable,
+    n_eff = sum_o n_o (1 - rho_o) / (1 + rho_o) (theory.md 5.2): a smooth (correlated) misfit, such
+    as the model's own discretisation error, carries fewer independent points than it has samples."""
+    from .compare import total_sigma
+    if run is None or run.failed:
+        return 1.0
+    n_eff = 0.0
+    for obs in mset.observables:
+        r = (predict(run, obs, t0_s) - obs.value_m) / total_sigma(obs, sigma_num)
+        r = r - r.mean()
+        rho = float(np.clip((r[1:] @ r[:-1]) / max(r @ r, 1e-300), 0.0, 0.95)) if r.size > 2 else 0.0
+        n_eff += obs.n * (1 - rho) / (1 + rho)
+    return n_eff / mset.n_points
+
+
+def evidence(base: Fit, cand: Fit, n: int, th: dict[str, float]) -> dict[str, Any]:
+    """Whether a candidate's misfit drop is real: the drop scaled by n_eff/n beats the 1 % boundary-corrected
+    LRT threshold and the BIC with ln(n_eff) falls; and whether the misfit after is at the noise level."""
+    q = len(cand.params)
+    f = th.get("correlation_factor", 1.0)
+    n_eff = max(f * n, 2.0)
+    drop_eff = f * (base.chi2 - cand.chi2)
+    dbic_eff = drop_eff - q * math.log(n_eff)
+    significant = bool(drop_eff > th[f"lrt_q{q}"] and dbic_eff > 0)
+    return {"delta_chi2_effective": _num(drop_eff), "delta_bic_effective": _num(dbic_eff),
+            "significant": significant, "explains": bool(significant and cand.chi2 <= th[f"noise_q{q}"])}
+
+
 def decide(base: Fit, candidates: list[Fit], n: int, th: dict[str, float]) -> tuple[str | None, str]:
     """The verdict and a sentence saying why."""
-    if base.chi2 <= th["noise_base"]:
-        return None, (f"the base model fits at the noise level (chi2 = {base.chi2:.1f} <= {th['noise_base']:.1f} "
-                      f"for n = {n}): no missing effect is needed")
+    at_noise = base.chi2 <= th["noise_base"]
+    state = (f"the base model fits at the noise level (chi2 = {base.chi2:.1f} <= {th['noise_base']:.1f}, n = {n})"
+             if at_noise else f"the base model fails (chi2 = {base.chi2:.1f} > {th['noise_base']:.1f}, n = {n})")
     if not candidates:
-        return None, "the base model fails and no candidate was tried"
+        return None, state + "; no candidate was tried"
     best = candidates[0]
+    ev = evidence(base, best, n, th)
     q = len(best.params)
-    drop = base.chi2 - best.chi2
-    if drop <= th[f"lrt_q{q}"] or best.criterion(n) >= base.criterion(n):
-        return None, (f"the base model fails (chi2 = {base.chi2:.1f} > {th['noise_base']:.1f}) and no candidate "
-                      f"reduces the misfit significantly (best {best.effect}: drop {drop:.1f})")
-    if best.chi2 > th[f"noise_q{q}"]:
-        return None, (f"the base model fails (chi2 = {base.chi2:.1f}); the best candidate {best.effect} lowers it to "
-                      f"{best.chi2:.1f}, still above the noise level {th[f'noise_q{q}']:.1f}: no candidate in the "
-                      f"library explains the misfit")
-    return best.effect, (f"adding {best.effect} lowers chi2 from {base.chi2:.1f} to {best.chi2:.1f} (noise level "
-                         f"{th[f'noise_q{q}']:.1f}, n = {n}); BIC falls by {base.criterion(n) - best.criterion(n):.1f}")
+    if ev["explains"]:
+        return best.effect, (f"adding {best.effect} lowers chi2 from {base.chi2:.1f} to {best.chi2:.1f} (noise level "
+                             f"{th[f'noise_q{q}']:.1f}); the drop counts as {ev['delta_chi2_effective']:.1f} with "
+                             f"n_eff/n = {th.get('correlation_factor', 1.0):.2f} (threshold {th[f'lrt_q{q}']:.1f}), "
+                             f"BIC falls by {ev['delta_bic_effective']:.1f}")
+    if ev["significant"]:
+        return None, (f"{state}; the best candidate {best.effect} lowers it to {best.chi2:.1f}, still above the noise "
+                      f"level {th[f'noise_q{q}']:.1f}: no candidate in the library explains the misfit")
+    return None, (f"{state}; no candidate reduces the misfit significantly (best {best.effect}: effective drop "
+                  f"{ev['delta_chi2_effective']:.1f}, threshold {th[f'lrt_q{q}']:.1f}, with n_eff/n = "
+                  f"{th.get('correlation_factor', 1.0):.2f})" + ("" if at_noise else ": no candidate explains it"))
 
 
 def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: FitSettings = FitSettings(),
@@ -340,6 +365,7 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
     n = mset.n_points
     fits.sort(key=lambda f: f.criterion(n))
     th = thresholds(n, [len(f.params) for f in fits] or [1])
+    th["correlation_factor"] = correlation_factor(mset, base.run, base.t0_s, sigma_num)
     verdict, reason = decide(base, fits, n, th)
     diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
     diag.base_metrics = _metrics(mset, base, sigma_num)

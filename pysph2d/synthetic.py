@@ -8,7 +8,9 @@ i = 0.005 m (the diagnosis uses 0.01 m), Wendland C2 kernel (the diagnosis: cubi
 -5 %, within the +-10 % the set states), the time origin is shifted by +0.03 s (within +-1 frame),
 and the data carry white Gaussian noise (tip and width sigma 3 mm, deposit 1 mm) and are read to
 1 mm. One set per built-in effect, a control with none, and one whose effect is outside the
-library: a thixotropic yield stress that grows with the time a particle has been at rest. (No set
+library: entrainment of a loose bed layer, and a thixotropic yield stress that grows with the
+time since the gate opened (a known aliasing case: Coulomb friction mimics it within the model's
+numerical uncertainty). (No set
 for `deposition`: it is not a default candidate, see its docstring.)
 """
 from __future__ import annotations
@@ -22,7 +24,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .case import Case
-from .effects import Effect, Param, make_effect
+from .effects import DEFAULT_CANDIDATES, Effect, Param, make_effect
 from .measurements import DEFAULT_CASE
 from .case import load_case
 from .compare import DEPOSIT_GRID_M, ModelRun, reduce_result
@@ -39,19 +41,30 @@ SEED = 20261213
 
 
 class ThixotropicAgeing(Effect):
-    """Outside the library: tau_y,i = tau_y (1 + rest_time_i / growth_time_s) for a particle at rest,
-    back to tau_y as soon as it moves; the mass that stops stiffens and holds what comes behind."""
+    """Outside the library: structural build-up of the mud after the gate opens. The yield stress grows
+    with time, tau_y(t) = tau_y (1 + t / growth_time_s), everywhere: the fast early flow hardly feels it,
+    the slow late flow stiffens and stops early, on a deposit thicker than the measured yield stress allows."""
     name = "thixotropic_ageing"
-    doc = "yield stress growing linearly with the time a particle has been at rest"
-    params = (Param("growth_time_s", "s", 0.01, 100.0, 100.0, "time for the yield stress to double at rest"),)
-
-    def setup(self, sim: Any) -> None:
-        self._rest_s = np.zeros(sim.n)
+    doc = "yield stress growing linearly with the time since the gate opened"
+    params = (Param("growth_time_s", "s", 0.01, 100.0, 100.0, "time for the yield stress to double"),)
 
     def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
-        at_rest = (sim.u == 0.0) & (sim.v == 0.0)
-        self._rest_s = np.where(at_rest, self._rest_s + dt_s, 0.0)
-        sim.rheo["tau_y"] *= 1.0 + self._rest_s / self["growth_time_s"]
+        sim.rheo["tau_y"] *= 1.0 + t_s / self["growth_time_s"]
+
+
+class Entrainment(Effect):
+    """Outside the library: entrainment of bed material at rest (Hungr's law with E_s > 0): the volume
+    grows as dV/dt = E |v| V and the entrained mass, picked up at rest, slows the column,
+    dv/dt = -E |v| v. It lengthens the run-out AND thickens the deposit, which no library effect does."""
+    name = "entrainment"
+    doc = "entrainment of a loose bed layer at rate E per metre travelled"
+    params = (Param("rate_per_m", "1/m", 0.0, 3.0, 0.0, "E_s, volume gained per metre travelled"),)
+
+    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
+        speed = sim.speed_along_bed()
+        sim.volume *= np.exp(self["rate_per_m"] * speed * dt_s)
+        sim.ax_extra -= self["rate_per_m"] * speed * sim.u
+        sim.ay_extra -= self["rate_per_m"] * speed * sim.v
 
 
 # name -> (hidden effect, what the set is for)
@@ -62,8 +75,10 @@ HIDDEN: dict[str, tuple[Callable[[], list[Effect]], str]] = {
     "hidden_bed_slip": (lambda: [make_effect("bed_slip", ratio=0.3)], "yield stress x 0.3 on the smooth plane"),
     "hidden_herschel_bulkley": (lambda: [make_effect("herschel_bulkley", n=0.7)], "Herschel-Bulkley n = 0.7"),
     "control_none": (lambda: [], "no hidden effect (control)"),
-    "outside_thixotropy": (lambda: [ThixotropicAgeing(growth_time_s=0.05)],
-                           "outside the library: yield stress doubling every 0.05 s at rest"),
+    "outside_entrainment": (lambda: [Entrainment(rate_per_m=0.8)],
+                            "outside the library: entrainment of a loose bed layer, E = 0.8 1/m"),
+    "outside_thixotropy": (lambda: [ThixotropicAgeing(growth_time_s=0.5)],
+                           "outside the library: yield stress growing with time, doubled after 0.5 s"),
 }
 
 
@@ -116,7 +131,7 @@ def generate(out_dir: Path, names: list[str] | None = None) -> list[Path]:
         data = observe(run, np.random.default_rng(SEED + k))
         truth = {"effects": [e.describe() for e in effects],
                  "hidden_effect": effects[0].name if effects else None,
-                 "in_library": bool(effects) and not isinstance(effects[0], ThixotropicAgeing),
+                 "in_library": bool(effects) and effects[0].name in DEFAULT_CANDIDATES,
                  "material_factors": TRUE_FACTORS, "t0_s": T0_TRUE_S, "numerics": TRUTH_NUMERICS,
                  "noise_sigma_m": SIGMA_M, "seed": SEED + k,
                  "final_tip_m": float(run.tip_m[-1]), "final_width_m": float(run.width_m[-1])}
