@@ -9,10 +9,10 @@
    (default +-10 %), and the time origin t0 within +-1 frame (profiled, no rerun needed).
 3. Each candidate: its parameter(s) fitted together with the base ones (bounded Powell, scipy),
    started from the best of a few probe values (quadratically spaced from its off value).
-4. Ranking by BIC = chi2 + p ln n. A candidate is *significant* if its chi2 drop exceeds the 1 %
-   boundary-corrected likelihood-ratio threshold (1/2 chi2_0 + 1/2 chi2_q mixture, Self & Liang
-   1987) and lowers the BIC; it *explains* the data if its chi2 after the fit is within the
-   99 % chi2 quantile of the remaining degrees of freedom (noise level).
+4. Ranking by BIC = chi2 + p ln n. A candidate is *significant* if its chi2 drop exceeds the 99 %
+   quantile of chi2_q (theory.md 5.4 (i): 6.6 for q = 1; more conservative than the boundary-corrected
+   1/2 chi2_0 + 1/2 chi2_q mixture, 5.4) and lowers the BIC; it *explains* the data if its chi2 after
+   the fit is within the 99 % chi2 quantile of the remaining degrees of freedom (noise level).
    The drop is counted with n_eff = n (1 - rho)/(1 + rho) from the lag-1 correlation of the base
    residuals (a smooth misfit has fewer independent points). Verdict: the best candidate if it is
    significant and explains the data; else none, saying whether the base model fits at the noise
@@ -254,6 +254,7 @@ class Diagnosis:
     after_metrics: dict[str, Any] = field(default_factory=dict)
     wall_time_s: float = 0.0
     info: dict[str, Any] = field(default_factory=dict)
+    free_run: ModelRun | None = None          # the free-yield-stress run ("what it would take"), if made
 
     def to_json(self) -> dict[str, Any]:
         n = self.mset.n_points
@@ -278,7 +279,7 @@ def thresholds(n: int, qs: Sequence[int]) -> dict[str, float]:
     out = {"noise_base": float(chi2_dist.ppf(1 - ALPHA, max(n - N_BASE, 1)))}
     for q in sorted(set(qs)):
         out[f"noise_q{q}"] = float(chi2_dist.ppf(1 - ALPHA, max(n - N_BASE - q, 1)))
-        out[f"lrt_q{q}"] = float(chi2_dist.ppf(1 - 2 * ALPHA, q))     # 1/2 chi2_0 + 1/2 chi2_q mixture
+        out[f"lrt_q{q}"] = float(chi2_dist.ppf(1 - ALPHA, q))         # theory.md 5.4 (i): 6.6 for q = 1
     return out
 
 
@@ -299,7 +300,7 @@ def correlation_factor(mset: MeasurementSet, run: ModelRun, t0_s: float, sigma_n
 
 
 def evidence(base: Fit, cand: Fit, n: int, th: dict[str, float]) -> dict[str, Any]:
-    """Whether a candidate's misfit drop is real: the drop scaled by n_eff/n beats the 1 % boundary-corrected
+    """Whether a candidate's misfit drop is real: the drop scaled by n_eff/n beats the 99 % chi2_q
     LRT threshold and the BIC with ln(n_eff) falls; and whether the misfit after is at the noise level."""
     q = len(cand.params)
     f = th.get("correlation_factor", 1.0)
@@ -376,7 +377,9 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
         diag.after_metrics = _metrics(mset, chosen, sigma_num)
     diag.info = {"numerical_uncertainty": num_info, "settings": settings.__dict__}
     if verdict is None and base.chi2 > th["noise_base"]:
-        diag.info["what_it_would_take"] = free_yield_fit(mset, case, sigma_num, base)
+        free = free_yield_fit(mset, case, sigma_num, base)
+        diag.free_run = free.pop("run")
+        diag.info["what_it_would_take"] = free
     diag.wall_time_s = time.perf_counter() - started
     return diag
 
@@ -402,7 +405,7 @@ def free_yield_fit(mset: MeasurementSet, case: Case, sigma_num: dict[str, float]
                     options={"maxiter": max_evals, "xatol": 0.005})
     best = obj.best
     assert best is not None
-    return {"yield_stress_factor": best.tau_factor, "yield_stress_pa": best.tau_factor * mset.material["yield_stress"],
+    return {"run": best.run, "yield_stress_factor": best.tau_factor, "yield_stress_pa": best.tau_factor * mset.material["yield_stress"],
             "misfit": _num(best.chi2), "at_noise_level": bool(best.chi2 <= thresholds(mset.n_points, [1])["noise_q1"]),
             "evaluations": best.evaluations}
 
@@ -414,6 +417,10 @@ def ladder_comparisons(diag: Diagnosis) -> list[tuple[str, Any]]:
         best = diag.candidates[0]
         label = f"+ {best.effect}" + ("" if best.effect == diag.verdict else " (not accepted)")
         out.append((label, compare_run(diag.mset, best.run, diag.sigma_num)))
+    free = diag.info.get("what_it_would_take")
+    if diag.free_run is not None and free:
+        out.append((f"free yield stress {free['yield_stress_pa']:.3g} Pa (outside its uncertainty)",
+                    compare_run(diag.mset, diag.free_run, diag.sigma_num)))
     return out
 
 

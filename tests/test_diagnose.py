@@ -96,7 +96,7 @@ def test_decide_rules():
     assert decide(fine_base, [Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 60.0, 1)], n, th)[0] == "a"
     tiny = Fit("c", {"p": 1.0}, 1.0, 1.0, 0.0, 400.0 - 3.0, 1)
     assert decide(base, [tiny], n, th)[0] is None                   # a drop below the LRT threshold
-    assert math.isclose(th["lrt_q1"], 5.4119, rel_tol=1e-3)
+    assert math.isclose(th["lrt_q1"], 6.635, rel_tol=1e-3)           # theory.md 5.4 (i)
     th["correlation_factor"] = 0.02                                  # a strongly correlated misfit ...
     assert decide(base, [Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 150.0, 1)], n, th)[0] is None   # ... weighs less
 
