@@ -49,6 +49,7 @@ def test_result_matches_regression_baseline(name, request):
         data["what"] = ("regression baselines: this code's own earlier results for the cases of "
                         "tests/regression/cases.py (not verification against exact solutions)")
         data["rtol"] = RTOL
+        data.setdefault("history", []).append(f"regenerated {time.strftime('%Y-%m-%d')} at {_provenance()['git_commit'][:10]}")
         data.setdefault("cases", {})[name] = {"values": values, "provenance": _provenance()}
         BASELINES.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
         return
