@@ -49,7 +49,9 @@ def test_result_matches_regression_baseline(name, request):
         data["what"] = ("regression baselines: this code's own earlier results for the cases of "
                         "tests/regression/cases.py (not verification against exact solutions)")
         data["rtol"] = RTOL
-        data.setdefault("history", []).append(f"regenerated {time.strftime('%Y-%m-%d')} at {_provenance()['git_commit'][:10]}")
+        line = f"regenerated {time.strftime('%Y-%m-%d')} at {_provenance()['git_commit'][:10]}"
+        if line not in data.setdefault("history", []):
+            data["history"].append(line)
         data.setdefault("cases", {})[name] = {"values": values, "provenance": _provenance()}
         BASELINES.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
         return
