@@ -101,6 +101,16 @@ def observe(run: ModelRun, rng: np.random.Generator) -> dict[str, np.ndarray]:
     return {k: np.round(v + rng.normal(0.0, SIGMA_M[k], v.size), 3) for k, v in clean.items()}
 
 
+def _git_commit() -> str:
+    """The commit the truth was generated with (the solver may change later: regenerate then)."""
+    import subprocess
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False,
+                              cwd=Path(__file__).resolve().parent).stdout.strip() or "unknown"
+    except OSError:
+        return "unknown"
+
+
 def write_set(out: Path, name: str, description: str, data: dict[str, np.ndarray], truth: dict[str, Any]) -> None:
     """measurements.toml + tip.csv, width.csv, deposit.csv + truth.json (what the diagnosis is not told)."""
     out.mkdir(parents=True, exist_ok=True)
@@ -133,7 +143,7 @@ def generate(out_dir: Path, names: list[str] | None = None) -> list[Path]:
                  "hidden_effect": effects[0].name if effects else None,
                  "in_library": bool(effects) and effects[0].name in DEFAULT_CANDIDATES,
                  "material_factors": TRUE_FACTORS, "t0_s": T0_TRUE_S, "numerics": TRUTH_NUMERICS,
-                 "noise_sigma_m": SIGMA_M, "seed": SEED + k,
+                 "noise_sigma_m": SIGMA_M, "seed": SEED + k, "git_commit": _git_commit(),
                  "final_tip_m": float(run.tip_m[-1]), "final_width_m": float(run.width_m[-1])}
         write_set(out_dir / name, name, description, data, truth)
         print(f"{name}: final tip {run.tip_m[-1]:.3f} m, width {run.width_m[-1]:.3f} m")

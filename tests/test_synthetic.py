@@ -1,0 +1,37 @@
+"""The synthetic sets shipped in pysph2d/data/synthetic are what pysph2d.synthetic makes (provenance)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from pysph2d.diagnose import single_thread
+from pysph2d.measurements import SYNTHETIC_DIR, load_measurements
+from pysph2d.synthetic import HIDDEN, TRUTH_NUMERICS, generate
+
+
+def test_truth_differs_from_the_fitting_model():
+    """No inverse crime: the truth's resolution, kernel and k all differ from the diagnosis model's."""
+    assert TRUTH_NUMERICS["particle_spacing_m"] != 0.01
+    assert TRUTH_NUMERICS["kernel"] != "cubic_spline" and TRUTH_NUMERICS["smoothing_ratio"] != 2.0
+
+
+def test_every_shipped_set_is_listed_and_has_its_truth():
+    assert {p.name for p in SYNTHETIC_DIR.iterdir() if p.is_dir()} == set(HIDDEN)
+    for name in HIDDEN:
+        truth = json.loads((SYNTHETIC_DIR / name / "truth.json").read_text())
+        assert truth["numerics"] == TRUTH_NUMERICS
+
+
+def test_the_generator_writes_a_set_like_the_shipped_one(tmp_path):
+    """Same observables, axes and sigma; values equal up to noise and solver changes since generation
+    (the shipped truth.json records its commit; a solver change of a few cm means: regenerate)."""
+    single_thread()
+    generate(tmp_path, ["control_none"])
+    new = load_measurements(tmp_path / "control_none" / "measurements.toml")
+    old = load_measurements(SYNTHETIC_DIR / "control_none" / "measurements.toml")
+    assert [o.kind for o in new.observables] == [o.kind for o in old.observables]
+    for a, b in zip(new.observables, old.observables):
+        np.testing.assert_array_equal(a.axis, b.axis)
+        np.testing.assert_array_equal(a.sigma_m, b.sigma_m)
+        assert np.sqrt(np.mean((a.value_m - b.value_m) ** 2)) < 0.05
