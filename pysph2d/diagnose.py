@@ -96,8 +96,7 @@ def single_thread() -> None:
 class Objective:
     """chi2 of the model against a set as a function of (tau factor, mu factor, effect params)."""
 
-    def __init__(self, mset: MeasurementSet, case: Case, sigma_num: dict[str, float], effect: str | None,
-                 plugins: Sequence[str] = ()) -> None:
+    def __init__(self, mset: MeasurementSet, case: Case, sigma_num: dict[str, float], effect: str | None) -> None:
         self.mset, self.case, self.sigma_num, self.effect = mset, case, sigma_num, effect
         self.params = REGISTRY[effect].params if effect else ()
         self.unc = (mset.uncertainty["yield_stress"], mset.uncertainty["viscosity"])
@@ -166,13 +165,13 @@ def _difference_task(args: tuple) -> dict[str, np.ndarray]:
     case = model_case(mset, spacing)
     effects = [make_effect(name, **vals) for name, vals in effect_values]
     coarse = run_model(case, effects)
-    fine = run_model(case.replace(numerics=REFERENCE_NUMERICS(case)), effects)
+    fine = run_model(case.replace(numerics=reference_numerics(case)), effects)
     if coarse.failed or fine.failed:
         return {}
     return {obs.kind: predict(coarse, obs) - predict(fine, obs) for obs in mset.observables}
 
 
-def REFERENCE_NUMERICS(case: Case) -> dict[str, Any]:     # noqa: N802 (a constant-like rule)
+def reference_numerics(case: Case) -> dict[str, Any]:
     """The reference discretisation for the numerical uncertainty: i/2, Wendland C2, k = 3."""
     return {"particle_spacing_m": case.numerics.particle_spacing_m / 2, "kernel": "wendland_c2",
             "smoothing_ratio": 3.0}

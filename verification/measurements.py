@@ -85,6 +85,14 @@ def build(out_dir: Path, quick: bool) -> Section:
         "the diagnosis is not told the hidden effect. Note: the numerical-uncertainty reference uses the same "
         "discretisation as the synthetic truth (the approximation-error model's fine model), so it is calibrated "
         "on the truth's kernel; on real data it is simply the best model available.</p>",
+        "<p>What limits the diagnosis here is the model's own numerical uncertainty, not the 3 mm noise: at "
+        "i = 0.01 m the tip moves by about 3-4 cm and the width (the 1 mm contour of a kernel-smoothed field) by "
+        "about 7 cm under the resolution and kernel change, so the width carries little weight and effects are "
+        "told apart mostly by the deposit profile and the shape of tip(t). <code>deposition</code> is registered "
+        "but not a default candidate (its deposited film leaves the model instead of lying on the bed, so its "
+        "deposit signature is wrong). <code>outside_thixotropy</code> (a yield stress growing with time) is a "
+        "known aliasing case: Coulomb friction reproduces it within the numerical uncertainty, so the diagnosis "
+        "names Coulomb friction there; it is shown, not hidden.</p>",
         f"<p><b>{n_ok} of {len(synthetic)}</b> synthetic sets get the right verdict "
         f"(the hidden effect if it is in the library, none for the control and for the effect outside it)"
         f"{' (quick budgets)' if quick else ''}.</p>",
