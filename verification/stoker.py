@@ -47,6 +47,7 @@ TIMES_S = (0.1, 0.2, 0.3)
 QUICK_TIMES_S = (0.1, 0.2)
 FULL_SPACINGS_M = (0.004, 0.002, 0.001)
 QUICK_SPACINGS_M = (0.008, 0.004)
+STRONG_AV = 0.5          # a reported comparison run at the middle spacing (full resolution only)
 
 
 class Tailwater:
@@ -70,7 +71,7 @@ def extents_m(end_time_s: float) -> tuple[float, float]:
     return float(2.5 * c0 * end_time_s + 0.1), float((s + np.sqrt(G * RATIO * H0_M)) * end_time_s + 0.08)
 
 
-def case(spacing_m: float, k: float, end_time_s: float = TIMES_S[-1]) -> Case:
+def case(spacing_m: float, k: float, end_time_s: float = TIMES_S[-1], alpha: float = 0.1) -> Case:
     """The strip from -reservoir to tailwater at depth h0 (the effect lowers x > 0 to h1)."""
     width = strip_particles(k) * spacing_m
     reservoir, tailwater = extents_m(end_time_s)
@@ -84,7 +85,8 @@ def case(spacing_m: float, k: float, end_time_s: float = TIMES_S[-1]) -> Case:
                     "y_max_m": width, "free_surface_m": H0_M, "front_x_m": 0.0},
         "material": {"rheology": "frictionless", "density_kg_m3": 1000.0},
         "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": k, "end_time_s": end_time_s,
-                     "periodic_y_m": width, "periodic_y0_m": 0.0, "gravity_m_s2": G, "courant": 0.4},
+                     "periodic_y_m": width, "periodic_y0_m": 0.0, "gravity_m_s2": G, "courant": 0.4,
+                     "artificial_viscosity_alpha": alpha},
         "output": {"interval_s": TIMES_S[0]},
     })
 
@@ -103,7 +105,8 @@ def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float,
     hm, um, sp = stoker_state(H0_M, h1, G)
     c0, cm = np.sqrt(G * H0_M), np.sqrt(G * hm)
     width = strip_particles(k) * spacing_m
-    out: dict[str, list] = {"l1": [], "plateau": [], "shock": [], "shock_over_R": [], "profiles": []}
+    out: dict[str, list] = {"l1": [], "plateau": [], "shock": [], "shock_over_R": [], "overshoot": [],
+                            "profiles": []}
     for t in times_s:
         s = int(np.argmin(np.abs(snaps["time_s"] - t)))
         radius = float(np.median(snaps["radius_m"][s]))
@@ -114,6 +117,8 @@ def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float,
         a, b = (um - cm) * t, sp * t
         mid = (gx > a + 0.25 * (b - a)) & (gx < b - 0.25 * (b - a))
         out["plateau"].append(float(np.mean(h[mid]) / hm - 1))
+        behind = (gx > a) & (gx < b + radius)
+        out["overshoot"].append(float(np.max(h[behind]) / hm - 1))
         beyond = np.flatnonzero((gx > a + 0.5 * (b - a)) & (h < 0.5 * (hm + h1)))
         x_shock = float(gx[beyond[0]]) if beyond.size else float("nan")
         out["shock"].append(x_shock - b)
@@ -130,18 +135,28 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     results = [measure(simulate(case(d, k, times[-1]), effects=[Tailwater(d)]).snapshots, d, k, times)
                for d, k in zip(spacings, ks)]
     l1 = [float(np.mean(r["l1"])) for r in results]
+    strong = None if quick else measure(simulate(case(spacings[1], ks[1], times[-1], STRONG_AV),
+                                                 effects=[Tailwater(spacings[1])]).snapshots,
+                                        spacings[1], ks[1], times)
     fin = results[-1]
     hm, um, sp = stoker_state(H0_M, RATIO * H0_M, G)
     metrics: dict[str, float] = {
         "L1_depth_finest": l1[-1], "order_depth": observed_order(l1, list(spacings)),
         "plateau_max_rel_error_finest": float(np.max(np.abs(fin["plateau"]))),
         "shock_max_error_over_R_finest": float(np.max(np.abs(fin["shock_over_R"]))),
+        "post_shock_overshoot_max_finest": float(np.max(fin["overshoot"])),
         "shock_error_m_finest_last": fin["shock"][-1], "h_m_over_h0_exact": hm / H0_M, "shock_speed_exact_m_s": sp}
     for d, k, r, e in zip(spacings, ks, results, l1):
         tag = f"{d * 1000:g}mm_k{k:.2f}"
         metrics[f"L1_depth_{tag}"] = e
         metrics[f"plateau_rel_error_last_{tag}"] = r["plateau"][-1]
         metrics[f"shock_error_over_R_last_{tag}"] = r["shock_over_R"][-1]
+    if strong is not None:
+        tag = f"alpha{STRONG_AV:g}_{spacings[1] * 1000:g}mm"
+        metrics.update({f"L1_depth_{tag}": float(np.mean(strong["l1"])),
+                        f"plateau_max_rel_error_{tag}": float(np.max(np.abs(strong["plateau"]))),
+                        f"shock_max_error_over_R_{tag}": float(np.max(np.abs(strong["shock_over_R"]))),
+                        f"post_shock_overshoot_max_{tag}": float(np.max(strong["overshoot"]))})
     tolerances = {"L1_depth_finest": {"max": 0.05}, "order_depth": {"min": 0.5},
                   "plateau_max_rel_error_finest": {"max": 0.02}, "shock_max_error_over_R_finest": {"max": 1.0}}
     fig = _figure(fin, spacings[-1], times, out_dir)
@@ -153,8 +168,38 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
              f"{', '.join(f'{100 * p:+.2f} %' for p in fin['plateau'])}; shock position error "
              f"{', '.join(f'{1000 * x:+.2f} mm' for x in fin['shock'])} "
              f"({', '.join(f'{x:+.2f}' for x in fin['shock_over_R'])} R); L1 depth error by spacing "
-             f"{', '.join(f'{100 * e:.2f} %' for e in l1)}, order {metrics['order_depth']:.2f}.</p>")
+             f"{', '.join(f'{100 * e:.2f} %' for e in l1)}, order {metrics['order_depth']:.2f}. "
+             f"Largest depth behind the shock: {100 * metrics['post_shock_overshoot_max_finest']:+.1f} % of h_m "
+             f"(post-shock oscillation).</p>" + _failure_note(metrics, fin, times, strong is not None)
+             + _strong_av_note(metrics, spacings))
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "L1_depth_finest", "order_depth")
+
+
+def _failure_note(m: dict[str, float], fin: dict[str, Any], times: tuple[float, ...], strong: bool) -> str:
+    """Why the plateau or shock tolerance fails, when it does."""
+    bad = [t for t, p, x in zip(times, fin["plateau"], fin["shock_over_R"]) if abs(p) > 0.02 or abs(x) > 1.0]
+    if not bad:
+        return ""
+    return (f"<p><b>Fails</b> at t = {', '.join(str(t) for t in bad)} s: with the default alpha = 0.1 the shock "
+            f"is under-damped; the depth oscillates behind it (up to "
+            f"{100 * m['post_shock_overshoot_max_finest']:+.1f} % of h_m) and spikes in the still water just ahead "
+            f"early on, which perturbs the plateau mean and the mid-height crossing at those times, although L1 "
+            f"converges. The tolerances are kept{'; see the comparison with a stronger AV below' if strong else ''}."
+            f"</p>")
+
+
+def _strong_av_note(m: dict[str, float], spacings: tuple[float, ...]) -> str:
+    """The reported comparison with a stronger artificial viscosity (full resolution only)."""
+    tag = f"alpha{STRONG_AV:g}_{spacings[1] * 1000:g}mm"
+    if f"L1_depth_{tag}" not in m:
+        return ""
+    base = f"{spacings[1] * 1000:g}mm_k"
+    l1_base = next(v for k, v in m.items() if k.startswith(f"L1_depth_{base}"))
+    return (f"<p>Comparison (reported, no tolerance): at i = {spacings[1] * 1000:g} mm with alpha = {STRONG_AV:g} "
+            f"instead of 0.1: L1 {100 * m[f'L1_depth_{tag}']:.2f} % (alpha 0.1: {100 * l1_base:.2f} %), plateau "
+            f"error up to {100 * m[f'plateau_max_rel_error_{tag}']:.2f} %, shock error up to "
+            f"{m[f'shock_max_error_over_R_{tag}']:.2f} R, largest depth behind the shock "
+            f"{100 * m[f'post_shock_overshoot_max_{tag}']:+.1f} % of h_m.</p>")
 
 
 def _figure(res: dict[str, Any], spacing: float, times: tuple[float, ...], out_dir: Path) -> str:
