@@ -208,7 +208,8 @@ def where_it_fails(metrics: list[ObservableMetrics]) -> str:
         final = f"final {noun} {'within' if abs(m.final_error_m) < 0.01 else 'off by'} {_cm(abs(m.final_error_m))}"
         if m.kind == "tip" and math.isfinite(m.stop_time_error_s):
             final += f", stops {abs(m.stop_time_error_s):.2g} s {'later' if m.stop_time_error_s > 0 else 'earlier'}"
-        parts.append(f"the model's {noun} is {_cm(abs(bias))} {word} {where} ({final})")
+        tail = f" (RMSE {_cm(m.rmse_m)})" if m.kind == "deposit" else f" ({final})"
+        parts.append(f"the model's {noun} is {_cm(abs(bias))} {word} {where}{tail}")
     if not parts:
         return "no observable to compare."
     text = "; ".join(parts)
@@ -272,7 +273,7 @@ def plot_comparison(comps: list[tuple[str, Comparison]], out_dir: Path, stem: st
             else:
                 xs = comp.run.time_s + comp.t0_s
                 ys = comp.run.tip_m if obs.kind == "tip" else comp.run.width_m
-            line, = ax.plot(xs, ys, label=f"{label} (chi2/n {comp.chi2 / max(mset.n_points, 1):.3g})")
+            line, = ax.plot(xs, ys, label=f"{label} (all observables: chi2/n {comp.chi2 / max(mset.n_points, 1):.3g})")
             res = predict(comp.run, obs, comp.t0_s) - obs.value_m
             axr.plot(obs.axis, res, "o-", ms=3, color=line.get_color())
         sig = total_sigma(obs, sigma_num)
