@@ -25,7 +25,10 @@ ROOT = Path(__file__).resolve().parents[2]
 BASELINE = Path(__file__).resolve().parent / "baseline.json"
 REPORT_DIR = ROOT / "report"
 REFERENCE = ("step_numpy", 10_000, 2.0, 1)      # (name, n, k, threads) of the yardstick entry
-REGRESSION_LIMIT = 1.5                          # fail when an entry is 1.5x slower (in NumPy units)
+# Fail when an entry is 2x slower in NumPy units. Entries measured beside the NumPy twin (the
+# step) are stable to ~10 %; the others are timed minutes apart, and on a shared 2-core machine
+# other load moved such timings by up to 2x between runs (seen while writing this).
+REGRESSION_LIMIT = 2.0
 
 _ENTRIES: list[dict[str, Any]] = []
 
