@@ -109,14 +109,18 @@ def test_flume_run(benchmark, bench_record, variant, threads, monkeypatch):
 
 
 _MEMORY_PROBE = """
-import resource, sys
+import sys
 from tests.benchmarks.lattice import lattice_sim
+def hwm_kib():   # peak RSS of this process (VmHWM; getrusage's maxrss would inherit pytest's peak)
+    for line in open("/proc/self/status"):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
 n = int(sys.argv[1])
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+before = hwm_kib()
 sim = lattice_sim(n, 2.0)
 for _ in range(2):
     sim.step(1e-4)
-print(sim.n, before, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+print(sim.n, before, hwm_kib())
 """
 
 
