@@ -92,7 +92,11 @@ def build(out_dir: Path, quick: bool) -> Section:
         "but not a default candidate (its deposited film leaves the model instead of lying on the bed, so its "
         "deposit signature is wrong). <code>outside_thixotropy</code> (a yield stress growing with time) is a "
         "known aliasing case: Coulomb friction reproduces it within the numerical uncertainty, so the diagnosis "
-        "names Coulomb friction there; it is shown, not hidden.</p>",
+        "names Coulomb friction there; it is shown, not hidden. Likewise <code>bed_slip</code> and "
+        "<code>herschel_bulkley</code> (both make the flow more mobile, late) are aliased with each other, with "
+        "the base yield stress and with the rough gate-release objective at this resolution: in the full run at "
+        "the time of writing the bed-slip set was attributed to gate_release and the Herschel-Bulkley set got no "
+        "verdict (the table below is recomputed on every build).</p>",
         f"<p><b>{n_ok} of {len(synthetic)}</b> synthetic sets get the right verdict "
         f"(the hidden effect if it is in the library, none for the control and for the effect outside it)"
         f"{' (quick budgets)' if quick else ''}.</p>",
