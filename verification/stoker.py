@@ -106,7 +106,7 @@ def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float,
     c0, cm = np.sqrt(G * H0_M), np.sqrt(G * hm)
     width = strip_particles(k) * spacing_m
     out: dict[str, list] = {"l1": [], "plateau": [], "shock": [], "shock_over_R": [], "overshoot": [],
-                            "profiles": []}
+                            "overshoot_at": [], "profiles": []}
     for t in times_s:
         s = int(np.argmin(np.abs(snaps["time_s"] - t)))
         radius = float(np.median(snaps["radius_m"][s]))
@@ -119,6 +119,7 @@ def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float,
         out["plateau"].append(float(np.mean(h[mid]) / hm - 1))
         behind = (gx > a) & (gx < b + radius)
         out["overshoot"].append(float(np.max(h[behind]) / hm - 1))
+        out["overshoot_at"].append(float(gx[behind][np.argmax(h[behind])] / (um * t)))   # 1: at the contact
         beyond = np.flatnonzero((gx > a + 0.5 * (b - a)) & (h < 0.5 * (hm + h1)))
         x_shock = float(gx[beyond[0]]) if beyond.size else float("nan")
         out["shock"].append(x_shock - b)
@@ -145,6 +146,7 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
         "plateau_max_rel_error_finest": float(np.max(np.abs(fin["plateau"]))),
         "shock_max_error_over_R_finest": float(np.max(np.abs(fin["shock_over_R"]))),
         "post_shock_overshoot_max_finest": float(np.max(fin["overshoot"])),
+        "overshoot_position_over_contact_last": fin["overshoot_at"][-1],
         "shock_error_m_finest_last": fin["shock"][-1], "h_m_over_h0_exact": hm / H0_M, "shock_speed_exact_m_s": sp}
     for d, k, r, e in zip(spacings, ks, results, l1):
         tag = f"{d * 1000:g}mm_k{k:.2f}"
@@ -180,12 +182,15 @@ def _failure_note(m: dict[str, float], fin: dict[str, Any], times: tuple[float, 
     bad = [t for t, p, x in zip(times, fin["plateau"], fin["shock_over_R"]) if abs(p) > 0.02 or abs(x) > 1.0]
     if not bad:
         return ""
-    return (f"<p><b>Fails</b> at t = {', '.join(str(t) for t in bad)} s: with the default alpha = 0.1 the shock "
-            f"is under-damped; the depth oscillates behind it (up to "
-            f"{100 * m['post_shock_overshoot_max_finest']:+.1f} % of h_m) and spikes in the still water just ahead "
-            f"early on, which perturbs the plateau mean and the mid-height crossing at those times, although L1 "
-            f"converges. The tolerances are kept{'; see the comparison with a stronger AV below' if strong else ''}."
-            f"</p>")
+    at = m["overshoot_position_over_contact_last"]
+    where = (f"at x = {at:.2f} u_m t, i.e. at the contact between the reservoir's particles and the tailwater's "
+             f"(volumes 10:1): the kernel sum is known to err at such a jump of particle volume"
+             if abs(at - 1) < 0.15 else f"at x = {at:.2f} u_m t")
+    return (f"<p><b>Fails</b> at t = {', '.join(str(t) for t in bad)} s. The largest depth behind the shock "
+            f"({100 * m['post_shock_overshoot_max_finest']:+.1f} % of h_m) sits {where}; this spike lies inside "
+            f"the plateau window and, early on, next to the shock, so it moves the plateau mean and the "
+            f"mid-height crossing, although L1 converges. The tolerances are kept"
+            f"{'; see the comparison with a stronger AV below' if strong else ''}.</p>")
 
 
 def _strong_av_note(m: dict[str, float], spacings: tuple[float, ...]) -> str:
