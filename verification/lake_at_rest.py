@@ -1,22 +1,26 @@
-"""Rung `lake_at_rest`: a still layer over a bumpy DEM must stay still.
+"""Rung `lake_at_rest`: a still layer over a bumpy DEM.
 
 What it tests. The balance of the terrain-gradient term g grad b against the SPH
-pressure term: a lake with a horizontal free surface eta over a bumpy bed has
-grad(H + b) = 0 exactly, so any motion is spurious. The bed is a doubly periodic
-sum of smooth bumps (amplitude 1.5 cm, wavelengths L and L/2, L = 0.2 m) on a periodic
-domain, written as an .npz DEM (terrain kind dem_file, 1 mm nodes) into the output
-directory; the free surface is 5 cm above the mean bed (depth 2.3 to 7.7 cm, fully
-wet). Frictionless, cubic spline, fixed k = 2.4, variable smoothing, adaptive step,
-run for 1 s (more than three crossings of the domain by the wave speed). Three
-particle spacings give the convergence of the spurious speed.
+pressure term. The bed is a doubly periodic sum of smooth bumps (amplitude 2 mm,
+wavelengths L and L/2, L = 0.2 m, largest slope 0.085) on a periodic domain, written as
+an .npz DEM (terrain kind dem_file, 1 mm nodes) into the output directory; the free
+surface is horizontal, 5 cm above the mean bed (fully wet). Frictionless, cubic
+spline, k = 2.4, variable smoothing, adaptive step, 1 s (more than three crossings of
+the domain by the wave speed), three particle spacings.
 
-Tolerance and why. The largest spurious speed over the run, relative to the wave
-speed c0 = sqrt(g H_mean), must be <= 1 % at the finest spacing: the SPH depth of a
-lattice over a varying column differs from the exact depth by the kernel's second
-moment, O((R/L)^2 grad^2 H), so the free surface is not exactly flat and a small
-sloshing is expected; 1 % of c0 (7 mm/s here) is below the flume's velocity resolution
-(1 mm pixels at 20 fps, 2 cm/s). And it must shrink under refinement: observed order
->= 1 (second order is the interpolation estimate at fixed k).
+The model is not exactly lake-at-rest balanced, by design: its pressure is the
+Savage-Hutter normal stress rho N H^2/2, N = g cos^2(theta), so a horizontal surface over
+a sloping, curved bed feels -G^-1 (g grad b + N grad H + H grad N/2), nonzero at
+O(g |grad b|^3 + g H |grad b| |grad grad b|). So the discrete check is that the code's
+acceleration of the still lake (one 1 microsecond step) converges to this continuum
+value of the model (computed in model_balance from the DEM's own sampled slope and
+curvature), and the dynamic check is that the resulting sloshing stays small.
+
+Tolerances and why. Balance residual max|a_SPH - a_model| / (g max|grad b|) <= 1 % at
+the finest spacing, observed order >= 1.5 (the kernel sum's error is second order in R
+at fixed k on a lattice). Largest speed over the run <= 1 % of c0 = sqrt(g H_mean) at the
+coarsest and the finest spacing: 1 % of c0 (7 mm/s here) is below the flume's velocity
+resolution (1 mm pixels at 20 fps, 2 cm/s).
 """
 from __future__ import annotations
 
