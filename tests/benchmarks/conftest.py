@@ -14,12 +14,12 @@ REGRESSION_LIMIT the session fails. `make bench BENCH_ARGS=--bench-save-baseline
 from __future__ import annotations
 
 import json
-import subprocess
-import time
 from pathlib import Path
 from typing import Any
 
 import pytest
+
+from tests.regression.provenance import provenance
 
 ROOT = Path(__file__).resolve().parents[2]
 BASELINE = Path(__file__).resolve().parent / "baseline.json"
@@ -73,18 +73,6 @@ def _derive(entries: list[dict[str, Any]]) -> None:
             e["ratio_vs_baseline"] = e["numpy_units"] / base[_key(e)]
 
 
-def _provenance() -> dict[str, Any]:
-    def run(cmd: list[str]) -> str:
-        try:
-            return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT).stdout.strip()
-        except OSError:
-            return "unavailable"
-    return {"git_commit": run(["git", "rev-parse", "HEAD"]),
-            "git_dirty": bool(run(["git", "status", "--porcelain", "--untracked-files=no"])),
-            "compiler": (run(["gfortran", "--version"]).splitlines() or ["unknown"])[0],
-            "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
-
-
 def _fmt(v: Any, spec: str = ".3g") -> str:
     return "" if v is None else format(v, spec)
 
@@ -105,7 +93,7 @@ def pytest_sessionfinish(session, exitstatus):
         return
     _derive(_ENTRIES)
     REPORT_DIR.mkdir(exist_ok=True)
-    prov = _provenance()
+    prov = provenance()
     (REPORT_DIR / "bench.json").write_text(json.dumps(_ENTRIES, indent=1) + "\n")
     text = table(_ENTRIES)
     (REPORT_DIR / "bench.md").write_text(

@@ -12,29 +12,16 @@ After a deliberate change, regenerate on purpose: `pytest tests/regression
 from __future__ import annotations
 
 import json
-import subprocess
 import time
 from pathlib import Path
 
-import numpy
 import pytest
 
-from tests.regression.cases import CASES, ROOT
+from tests.regression.cases import CASES
+from tests.regression.provenance import provenance
 
 BASELINES = Path(__file__).resolve().parent / "baselines.json"
 RTOL = 1e-8
-
-
-def _provenance() -> dict[str, str]:
-    def run(cmd: list[str]) -> str:
-        try:
-            return subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT).stdout.strip()
-        except OSError:
-            return "unavailable"
-    return {"git_commit": run(["git", "rev-parse", "HEAD"]),
-            "git_dirty": str(bool(run(["git", "status", "--porcelain", "--untracked-files=no"]))),
-            "compiler": (run(["gfortran", "--version"]).splitlines() or ["unknown"])[0],
-            "numpy": numpy.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
 
 
 def _stored() -> dict:
@@ -49,10 +36,10 @@ def test_result_matches_regression_baseline(name, request):
         data["what"] = ("regression baselines: this code's own earlier results for the cases of "
                         "tests/regression/cases.py (not verification against exact solutions)")
         data["rtol"] = RTOL
-        line = f"regenerated {time.strftime('%Y-%m-%d')} at {_provenance()['git_commit'][:10]}"
+        line = f"regenerated {time.strftime('%Y-%m-%d')} at {provenance()['git_commit'][:10]}"
         if line not in data.setdefault("history", []):
             data["history"].append(line)
-        data.setdefault("cases", {})[name] = {"values": values, "provenance": _provenance()}
+        data.setdefault("cases", {})[name] = {"values": values, "provenance": provenance()}
         BASELINES.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
         return
     assert name in data["cases"], f"no baseline for {name}: run pytest tests/regression --regen-baselines"
