@@ -37,7 +37,7 @@ from scipy.stats import chi2 as chi2_dist
 
 from .case import Case
 from .compare import ModelRun, best_t0, compare_run, model_case, predict, run_model
-from .effects import DEFAULT_CANDIDATES, REGISTRY, Effect, load_plugin, make_effect
+from .effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin, make_effect
 from .errors import CaseError
 from .measurements import MeasurementSet, load_measurements
 

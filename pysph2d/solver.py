@@ -190,7 +190,7 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
     terrain = make_terrain(case.terrain, case.base_dir)
     release = make_release(case, terrain)
     n = release.x.size
-    nm, mat = case.numerics, case.material
+    nm = case.numerics
     radius = np.full(n, nm.smoothing_ratio * nm.particle_spacing_m)
     for axis, length in (("x", nm.periodic_x_m), ("y", nm.periodic_y_m)):
         if 0.0 < length < 2.0 * radius[0]:

@@ -4,8 +4,6 @@ from __future__ import annotations
 import copy
 from typing import Any
 
-from pysph2d.case import case_from_dict
-
 
 def incline_layer(**overrides: Any) -> dict[str, Any]:
     """A small periodic uniform Bingham layer on a 30 deg plane (plain data, to modify)."""

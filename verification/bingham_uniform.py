@@ -44,7 +44,7 @@ from pysph2d.case import Case, case_from_dict
 
 from .analytical import (bingham_arrest_thickness, bingham_plug_thickness, bingham_profile,
                          bingham_terminal_velocity)
-from .common import RungResult
+from .common import RungResult, save_figure
 
 NAME = "bingham_uniform"
 TESTS = "steep-slope drive, bed-normal thickness and exact Bingham law: uniform flow on a 30° incline"
@@ -228,11 +228,7 @@ def _profile_figure(flowing: list[dict[str, Any]], out_dir: Path) -> str:
     axes[0].set_ylabel("z normal to the bed (cm)")
     axes[0].legend(fontsize=7)
     fig.suptitle("Uniform Bingham flow on 30°: velocity profile reconstructed from the model's basal stress")
-    fig.tight_layout()
-    name = "bingham_uniform_profiles.png"
-    fig.savefig(out_dir / name, dpi=110)
-    plt.close(fig)
-    return name
+    return save_figure(fig, out_dir, "bingham_uniform_profiles.png")
 
 
 def _approach_figure(flowing: list[dict[str, Any]], out_dir: Path) -> str:
@@ -244,8 +240,4 @@ def _approach_figure(flowing: list[dict[str, Any]], out_dir: Path) -> str:
     ax.set_ylabel("U_SPH / U_exact")
     ax.legend()
     ax.set_title("Approach to the terminal speed")
-    fig.tight_layout()
-    name = "bingham_uniform_approach.png"
-    fig.savefig(out_dir / name, dpi=110)
-    plt.close(fig)
-    return name
+    return save_figure(fig, out_dir, "bingham_uniform_approach.png")

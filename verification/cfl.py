@@ -41,7 +41,7 @@ from pysph2d.case import Case, case_from_dict
 from pysph2d.observables import KERNEL_IDS
 from pysph2d.solver import RADIUS_BOUNDS, Simulation
 
-from .common import RungResult
+from .common import RungResult, save_figure
 
 NAME = "cfl"
 TESTS = "time-step stability: measured boundary against the code's limit; the paper's dt = 0.006 s"
@@ -311,8 +311,4 @@ def _figure(rows_a: list, rows_b: list, out_dir: Path) -> str:
     ax.set_ylabel("perturbation growth (capped at 1e7)")
     ax.legend(fontsize=8)
     ax.set_title("Stability boundary of a still periodic layer")
-    fig.tight_layout()
-    name = "cfl_boundary.png"
-    fig.savefig(out_dir / name, dpi=110)
-    plt.close(fig)
-    return name
+    return save_figure(fig, out_dir, "cfl_boundary.png")

@@ -60,5 +60,14 @@ def observed_order(errors: list[float], spacings: list[float]) -> float:
     return float(np.polyfit(h, e, 1)[0])
 
 
+def save_figure(fig: Any, out_dir: Path, name: str) -> str:
+    """Lay out, write out_dir/name as PNG, close the figure; returns the file name for RungResult.figures."""
+    import matplotlib.pyplot as plt
+    fig.tight_layout()
+    fig.savefig(out_dir / name, dpi=110)
+    plt.close(fig)
+    return name
+
+
 def write_json(path: Path, data: Any) -> None:
     path.write_text(json.dumps(data, indent=2, allow_nan=False))

@@ -40,7 +40,7 @@ from pysph2d import simulate
 from pysph2d.case import Case, case_from_dict
 from pysph2d.observables import depth_on_grid
 
-from .common import RungResult
+from .common import RungResult, save_figure
 
 NAME = "conservation"
 TESTS = "volume, momentum, energy and radial symmetry: radial dam break on a flat frictionless bed"
@@ -201,8 +201,4 @@ def _figure(angles: np.ndarray, radii: np.ndarray, radii0: np.ndarray, s: dict, 
     axes[1].set_xlabel("t (s)")
     axes[1].set_ylabel("E(t) / E(0)")
     axes[1].set_title("Total energy")
-    fig.tight_layout()
-    name = "conservation.png"
-    fig.savefig(out_dir / name, dpi=110)
-    plt.close(fig)
-    return name
+    return save_figure(fig, out_dir, "conservation.png")

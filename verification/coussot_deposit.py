@@ -38,7 +38,7 @@ from pysph2d import simulate
 from pysph2d.case import Case, case_from_dict
 
 from .analytical import coussot_flat, coussot_half_length
-from .common import RungResult, observed_order
+from .common import RungResult, observed_order, save_figure
 from .ritter import refined_k, strip_particles
 from .stoker import centreline_depth
 
@@ -153,8 +153,4 @@ def _figure(runs: list[dict], fast: dict, spacings: tuple[float, ...], out_dir: 
     ax.set_xlim(-0.22, 0.22)
     ax.legend(fontsize=8)
     ax.set_title("Bingham slump on a horizontal plane: deposit")
-    fig.tight_layout()
-    name = "coussot_deposit.png"
-    fig.savefig(out_dir / name, dpi=110)
-    plt.close(fig)
-    return name
+    return save_figure(fig, out_dir, "coussot_deposit.png")

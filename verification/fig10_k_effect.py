@@ -11,9 +11,9 @@ from pathlib import Path
 from typing import Sequence
 
 import matplotlib.pyplot as plt
-import numpy as np
 
 from . import cola
+from .common import save_figure
 from .paper_runs import Run
 
 FILE = "paper_fig10_k_effect.png"
@@ -36,10 +36,7 @@ def plot(runs: Sequence[Run], out_dir: Path) -> str:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     axes[0].set_ylabel("tip displacement from the gate (cm)")
-    fig.tight_layout()
-    fig.savefig(out_dir / FILE, dpi=110)
-    plt.close(fig)
-    return FILE
+    return save_figure(fig, out_dir, FILE)
 
 
 def _curve(ax: plt.Axes, run: Run) -> None:

@@ -11,6 +11,7 @@ import numpy as np
 from pysph2d.observables import thickness_field
 from pysph2d.terrain import make_terrain
 
+from .common import save_figure
 from .paper_runs import Run
 
 FILE = "paper_fig11_outlines.png"
@@ -26,10 +27,7 @@ def plot(runs: Sequence[Run], out_dir: Path) -> str:
         _panel(ax, run)
         ax.set_xlim(0.0, x_max)
     axes[-1, 0].set_xlabel("x (m, horizontal, downslope)")
-    fig.tight_layout()
-    fig.savefig(out_dir / FILE, dpi=110)
-    plt.close(fig)
-    return FILE
+    return save_figure(fig, out_dir, FILE)
 
 
 def _panel(ax: plt.Axes, run: Run) -> None:

@@ -14,6 +14,7 @@ import numpy as np
 from pysph2d.materials import mud, viscosity_pa_s, yield_stress_pa
 
 from . import cola
+from .common import save_figure
 
 FILE = "paper_fig3_rheology.png"
 
@@ -39,7 +40,4 @@ def plot(out_dir: Path) -> str:
         ax.set_title(title)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out_dir / FILE, dpi=110)
-    plt.close(fig)
-    return FILE
+    return save_figure(fig, out_dir, FILE)

@@ -12,6 +12,7 @@ from typing import Sequence
 import matplotlib.pyplot as plt
 
 from . import cola
+from .common import save_figure
 from .paper_runs import Run
 
 FILE = "paper_fig6_tip_width.png"
@@ -39,7 +40,4 @@ def plot(runs: Sequence[Run], out_dir: Path) -> str:
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
     fig.suptitle("A-W = 67 %: this code against the values the paper's text gives", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(out_dir / FILE, dpi=110)
-    plt.close(fig)
-    return FILE
+    return save_figure(fig, out_dir, FILE)

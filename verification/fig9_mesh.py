@@ -15,6 +15,7 @@ from pysph2d.release import make_release
 from pysph2d.terrain import make_terrain
 
 from . import cola
+from .common import save_figure
 
 FILE = "paper_fig9_mesh.png"
 
@@ -59,7 +60,4 @@ def plot(out_dir: Path, spacing_m: float = cola.PAPER_SPACING_M) -> str:
     bx.set_aspect("equal")
     bx.set_xlabel("x (m)")
     bx.set_ylabel("z (m)")
-    fig.tight_layout()
-    fig.savefig(out_dir / FILE, dpi=110)
-    plt.close(fig)
-    return FILE
+    return save_figure(fig, out_dir, FILE)

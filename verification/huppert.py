@@ -23,7 +23,6 @@ origin shifts the fitted exponent by ~0.01), so twice that.
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -33,7 +32,7 @@ from pysph2d import simulate
 from pysph2d.case import Case, case_from_dict
 
 from .analytical import huppert_eta_n, huppert_front
-from .common import RungResult
+from .common import RungResult, save_figure
 from .ritter import strip_particles
 from .stoker import centreline_depth
 
@@ -110,8 +109,4 @@ def _figure(t: np.ndarray, xf: np.ndarray, q: float, out_dir: Path) -> str:
     ax.set_ylabel("front x_N (cm)")
     ax.legend(fontsize=8)
     ax.set_title("Planar viscous gravity current")
-    fig.tight_layout()
-    name = "huppert.png"
-    fig.savefig(out_dir / name, dpi=110)
-    plt.close(fig)
-    return name
+    return save_figure(fig, out_dir, "huppert.png")

@@ -35,7 +35,7 @@ from pysph2d import prepare, simulate
 from pysph2d.case import Case, case_from_dict
 from pysph2d.solver import Simulation
 
-from .common import RungResult, observed_order
+from .common import RungResult, observed_order, save_figure
 
 NAME = "lake_at_rest"
 TESTS = "well-balancing: a lake at rest over a bumpy DEM (spurious speeds)"
@@ -197,8 +197,4 @@ def _figure(runs: list[dict], fixed: dict, spacings: tuple[float, ...], out_dir:
     ax.set_ylabel("max speed / sqrt(g H)")
     ax.legend(fontsize=8)
     ax.set_title("Lake at rest over a bumpy DEM: spurious speed")
-    fig.tight_layout()
-    name = "lake_at_rest.png"
-    fig.savefig(out_dir / name, dpi=110)
-    plt.close(fig)
-    return name
+    return save_figure(fig, out_dir, "lake_at_rest.png")

@@ -42,7 +42,7 @@ from pysph2d import simulate
 from pysph2d.case import Case, case_from_dict
 
 from .analytical import mangeney
-from .common import RungResult, observed_order
+from .common import RungResult, observed_order, save_figure
 from .ritter import refined_k, strip_particles
 from .stoker import centreline_depth
 
@@ -165,8 +165,4 @@ def _figure(res: dict[str, Any], spacing: float, out_dir: Path) -> str:
     ax.set_ylabel("bed-normal thickness h (cm)")
     ax.legend(title=f"dashed: exact; i = {spacing * 1000:g} mm", fontsize=8)
     ax.set_title(f"Dam break on {THETA_DEG:g}° with Coulomb friction {DELTA_DEG:g}° (Mangeney et al. 2000)")
-    fig.tight_layout()
-    name = "mangeney_slope.png"
-    fig.savefig(out_dir / name, dpi=110)
-    plt.close(fig)
-    return name
+    return save_figure(fig, out_dir, "mangeney_slope.png")

@@ -149,9 +149,11 @@ def comparison_table(runs: dict[str, Any]) -> str:
         scale, unit = (1.0, "s") if key == "stop" else (100.0, "cm")
         return f"{scale * (mine - paper_value):+.1f} {unit} (converged − experiment)"
 
-    rows = [("maximum tip displacement (cm)", "77.2", "84 (k = 2)", "max_tip", exp["max_tip_displacement_m"]),
-            ("final tip displacement (cm)", "77.2 (max)", "84 (k = 2)", "final_tip", exp["max_tip_displacement_m"]),
-            ("stop time (s)", "about 1 (Exp. Results); about 2 (Num. Tests)", "about 2 (k = 2)", "stop", 1.5),
+    sph_tip = f"{100 * sph['max_tip_displacement_k2_m']:g} (k = {sph['best_k']:g})"
+    rows = [("maximum tip displacement (cm)", "77.2", sph_tip, "max_tip", exp["max_tip_displacement_m"]),
+            ("final tip displacement (cm)", "77.2 (max)", sph_tip, "final_tip", exp["max_tip_displacement_m"]),
+            ("stop time (s)", "about 1 (Exp. Results); about 2 (Num. Tests)",
+             f"about {sph['stop_time_k2_s']:g} (k = {sph['best_k']:g})", "stop", 1.5),
             ("final tongue width (cm)", "24–25 (from 15)", "not stated", "width", 0.245)]
     body = "".join(f"<tr><td>{q}</td><td>{e}</td><td>{p}</td>" + "".join(f"<td>{val(r, key)}</td>" for r in cols)
                    + f"<td>{diff(key, pv)}</td></tr>" for q, e, p, key, pv in rows)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import html
 import importlib
-import json
 import math
 import platform
 import shutil
@@ -84,7 +83,7 @@ def render(rungs: list[RungResult], sections: list[Section], prov: dict[str, Any
         status = '<td class="pass">PASS</td>' if r.passed else '<td class="fail">FAIL</td>'
         rows.append(f"<tr><td><a href='#{esc(r.name)}'>{esc(r.name)}</a></td><td>{esc(r.tests)}</td>"
                     f"<td>{esc(r.error_metric)} = {_fmt(err)}</td><td>{_fmt(order)}</td><td>{tols}</td>{status}</tr>")
-    body = [f"<h1>pysph2d verification report</h1>",
+    body = ["<h1>pysph2d verification report</h1>",
             f"<p>{sum(r.passed for r in rungs)} of {len(rungs)} rungs pass"
             f"{' (quick resolution)' if prov.get('quick') else ''}. Every number below is computed by the "
             f"code in this repository at the commit given at the bottom, or quoted from the paper with its place.</p>",

@@ -30,7 +30,7 @@ from pysph2d.case import case_from_dict
 from pysph2d.observables import depth_on_grid
 
 from .analytical import ritter
-from .common import RungResult, observed_order
+from .common import RungResult, observed_order, save_figure
 
 NAME = "ritter"
 TESTS = "pressure term and dry front: dam break on a dry horizontal bed (1D strip)"
@@ -157,8 +157,4 @@ def _figure(err: dict, spacing: float, out_dir: Path) -> str:
     axes[1].set_ylabel("velocity u (m/s)")
     axes[1].set_xlabel("x (m)")
     fig.suptitle("Ritter dry-bed dam break")
-    fig.tight_layout()
-    name = "ritter.png"
-    fig.savefig(out_dir / name, dpi=110)
-    plt.close(fig)
-    return name
+    return save_figure(fig, out_dir, "ritter.png")

@@ -36,7 +36,7 @@ from pysph2d.case import Case, case_from_dict
 from pysph2d.observables import depth_on_grid
 
 from .analytical import stoker, stoker_state
-from .common import RungResult, observed_order
+from .common import RungResult, observed_order, save_figure
 from .ritter import refined_k, strip_particles
 
 NAME = "stoker"
@@ -216,8 +216,4 @@ def _figure(res: dict[str, Any], spacing: float, times: tuple[float, ...], out_d
     ax.set_ylabel("depth h (cm)")
     ax.legend(title=f"dashed: exact; i = {spacing * 1000:g} mm", fontsize=8)
     ax.set_title("Stoker wet-bed dam break, h1/h0 = 0.1")
-    fig.tight_layout()
-    name = "stoker.png"
-    fig.savefig(out_dir / name, dpi=110)
-    plt.close(fig)
-    return name
+    return save_figure(fig, out_dir, "stoker.png")

@@ -37,7 +37,7 @@ from pysph2d.case import Case, case_from_dict
 from pysph2d.observables import depth_on_grid
 
 from .analytical import thacker
-from .common import RungResult, observed_order
+from .common import RungResult, observed_order, save_figure
 
 NAME = "thacker"
 TESTS = "curved bed, wet/dry margin and phase: Thacker's planar surface in a paraboloid (one period)"
@@ -166,8 +166,4 @@ def _figure(r: dict[str, Any], spacing: float, out_dir: Path) -> str:
     axes[1].set_ylabel("depth (cm)")
     axes[1].legend(fontsize=8)
     axes[1].set_title(f"Depth after one period, i = {spacing * 100:g} cm")
-    fig.tight_layout()
-    name = "thacker.png"
-    fig.savefig(out_dir / name, dpi=110)
-    plt.close(fig)
-    return name
+    return save_figure(fig, out_dir, "thacker.png")
