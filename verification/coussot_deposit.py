@@ -35,12 +35,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from pysph2d import simulate
-from pysph2d.case import Case, case_from_dict
+from pysph2d.case import Case
 
 from .analytical import coussot_flat, coussot_half_length
 from .common import RungResult, observed_order, save_figure
-from .ritter import refined_k, strip_particles
-from .stoker import centreline_depth
+from .ritter import refined_k
+from .strip import centreline_depth, strip_case, strip_width_m
 
 NAME = "coussot_deposit"
 TESTS = "yield arrest: the final shape of a Bingham slump on a horizontal plane (1D strip)"
@@ -56,18 +56,11 @@ QUICK_SPACINGS_M = (0.01, 0.005)
 
 def case(spacing_m: float, k: float, mu: float = MU_SLOW, end_s: float = END_S) -> Case:
     """The rectangle on the horizontal strip."""
-    width = strip_particles(k) * spacing_m
-    return case_from_dict({
-        "name": f"coussot_{spacing_m * 1000:g}mm_mu{mu:g}",
-        "terrain": {"kind": "plane", "incline_deg": 0.0, "x0_m": -0.3, "length_m": 0.6, "y0_m": -spacing_m,
-                    "width_m": width + 2 * spacing_m, "grid_spacing_m": 0.01},
-        "release": {"kind": "box", "x_min_m": -HALF_M, "x_max_m": HALF_M, "y_min_m": 0.0, "y_max_m": width,
-                    "thickness_m": H0_M, "front_x_m": 0.0},
-        "material": {"rheology": "bingham", "density_kg_m3": RHO, "yield_stress_pa": TAU_Y, "viscosity_pa_s": mu},
-        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": k, "end_time_s": end_s,
-                     "periodic_y_m": width, "periodic_y0_m": 0.0, "gravity_m_s2": G},
-        "output": {"interval_s": 0.5, "thickness_threshold_m": THRESHOLD_M},
-    })
+    return strip_case(f"coussot_{spacing_m * 1000:g}mm_mu{mu:g}", spacing_m, k, (-0.3, 0.6), (-HALF_M, HALF_M),
+                      {"thickness_m": H0_M, "front_x_m": 0.0},
+                      {"rheology": "bingham", "density_kg_m3": RHO, "yield_stress_pa": TAU_Y, "viscosity_pa_s": mu},
+                      {"end_time_s": end_s, "gravity_m_s2": G},
+                      {"interval_s": 0.5, "thickness_threshold_m": THRESHOLD_M})
 
 
 def exact_half_length() -> float:
@@ -79,7 +72,7 @@ def deposit(spacing_m: float, k: float, mu: float = MU_SLOW, end_s: float = END_
     """Final profile, its L1 error, the 1 mm-contour half-length and the crest, against exact."""
     res = simulate(case(spacing_m, k, mu, end_s))
     snaps = res.snapshots
-    width = strip_particles(k) * spacing_m
+    width = strip_width_m(spacing_m, k)
     L = exact_half_length()
     gx = np.arange(-2 * L, 2 * L, spacing_m / 2)
     h = centreline_depth(snaps, -1, gx, width)

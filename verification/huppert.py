@@ -29,12 +29,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from pysph2d import simulate
-from pysph2d.case import Case, case_from_dict
+from pysph2d.case import Case
 
 from .analytical import huppert_eta_n, huppert_front
 from .common import RungResult, save_figure
-from .ritter import strip_particles
-from .stoker import centreline_depth
+from .strip import centreline_depth, strip_case, strip_width_m
 
 NAME = "huppert"
 TESTS = "viscous closure: planar Newtonian gravity current, front ~ t^(1/5) (1D strip)"
@@ -48,25 +47,18 @@ THRESHOLD_M = 0.001
 
 def case(spacing_m: float, end_time_s: float) -> Case:
     """The symmetric rectangle on the horizontal strip, Bingham with zero yield stress."""
-    width = strip_particles(K) * spacing_m
-    return case_from_dict({
-        "name": f"huppert_{spacing_m * 1000:g}mm",
-        "terrain": {"kind": "plane", "incline_deg": 0.0, "x0_m": -0.4, "length_m": 0.8, "y0_m": -spacing_m,
-                    "width_m": width + 2 * spacing_m, "grid_spacing_m": 0.01},
-        "release": {"kind": "box", "x_min_m": -HALF_M, "x_max_m": HALF_M, "y_min_m": 0.0, "y_max_m": width,
-                    "thickness_m": H0_M, "front_x_m": 0.0},
-        "material": {"rheology": "bingham", "density_kg_m3": RHO, "yield_stress_pa": 0.0, "viscosity_pa_s": MU},
-        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": K, "end_time_s": end_time_s,
-                     "gravity_m_s2": G, "periodic_y_m": width, "periodic_y0_m": 0.0, "stop_at_rest": False},
-        "output": {"interval_s": 2.0, "thickness_threshold_m": THRESHOLD_M},
-    })
+    return strip_case(f"huppert_{spacing_m * 1000:g}mm", spacing_m, K, (-0.4, 0.8), (-HALF_M, HALF_M),
+                      {"thickness_m": H0_M, "front_x_m": 0.0},
+                      {"rheology": "bingham", "density_kg_m3": RHO, "yield_stress_pa": 0.0, "viscosity_pa_s": MU},
+                      {"end_time_s": end_time_s, "gravity_m_s2": G, "stop_at_rest": False},
+                      {"interval_s": 2.0, "thickness_threshold_m": THRESHOLD_M})
 
 
 def fronts(spacing_m: float, end_time_s: float) -> tuple[np.ndarray, np.ndarray]:
     """Output times and the half-extent of the 1 mm contour on the centre line."""
     res = simulate(case(spacing_m, end_time_s))
     s = res.snapshots
-    width = strip_particles(K) * spacing_m
+    width = strip_width_m(spacing_m, K)
     gx = np.arange(-0.4, 0.4, spacing_m / 4)
     half = []
     for k in range(s["time_s"].size):

@@ -39,12 +39,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from pysph2d import simulate
-from pysph2d.case import Case, case_from_dict
+from pysph2d.case import Case
 
 from .analytical import mangeney
 from .common import RungResult, observed_order, save_figure
-from .ritter import refined_k, strip_particles
-from .stoker import centreline_depth
+from .ritter import refined_k
+from .strip import centreline_depth, strip_case, strip_width_m
 
 NAME = "mangeney_slope"
 TESTS = "gravity along the slope with Coulomb friction: dam break on a 30° incline (1D strip)"
@@ -77,19 +77,11 @@ def angles() -> tuple[float, float]:
 def case(spacing_m: float, k: float) -> Case:
     """The reservoir of bed-normal thickness h0 behind the dam at x = 0, on the plane."""
     th, _ = angles()
-    width = strip_particles(k) * spacing_m
     rear = X_DAM_M - RESERVOIR_M * math.cos(th)
-    return case_from_dict({
-        "name": f"mangeney_{spacing_m * 1000:g}mm",
-        "terrain": {"kind": "plane", "incline_deg": THETA_DEG, "x0_m": rear - 0.2, "length_m": 1.4,
-                    "y0_m": -spacing_m, "width_m": width + 2 * spacing_m, "grid_spacing_m": 0.01},
-        "release": {"kind": "box", "x_min_m": rear, "x_max_m": X_DAM_M, "y_min_m": 0.0, "y_max_m": width,
-                    "thickness_m": H0_M},
-        "material": {"rheology": "frictionless", "density_kg_m3": 1000.0},
-        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": k, "end_time_s": TIMES_S[-1],
-                     "periodic_y_m": width, "periodic_y0_m": 0.0, "gravity_m_s2": G, "courant": 0.4},
-        "output": {"interval_s": TIMES_S[0]},
-    })
+    return strip_case(f"mangeney_{spacing_m * 1000:g}mm", spacing_m, k, (rear - 0.2, 1.4), (rear, X_DAM_M),
+                      {"thickness_m": H0_M}, {"rheology": "frictionless", "density_kg_m3": 1000.0},
+                      {"end_time_s": TIMES_S[-1], "gravity_m_s2": G, "courant": 0.4}, {"interval_s": TIMES_S[0]},
+                      incline_deg=THETA_DEG)
 
 
 def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float) -> dict[str, Any]:
@@ -98,7 +90,7 @@ def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float) -> dict[st
     cos = math.cos(th)
     m = G * (math.sin(th) - cos * math.tan(de))
     c0 = math.sqrt(G * H0_M * cos)
-    width = strip_particles(k) * spacing_m
+    width = strip_width_m(spacing_m, k)
     out: dict[str, list] = {"eh": [], "eu": [], "reservoir": [], "profiles": []}
     for t in TIMES_S:
         snap = int(np.argmin(np.abs(snaps["time_s"] - t)))

@@ -26,11 +26,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from pysph2d import simulate
-from pysph2d.case import case_from_dict
-from pysph2d.observables import depth_on_grid
 
 from .analytical import ritter
 from .common import RungResult, observed_order, save_figure
+from .strip import centreline_depth, strip_case, strip_width_m
 
 NAME = "ritter"
 TESTS = "pressure term and dry front: dam break on a dry horizontal bed (1D strip)"
@@ -43,25 +42,12 @@ FULL_SPACINGS_M = (0.004, 0.002, 0.001)
 QUICK_SPACINGS_M = (0.01, 0.005, 0.0025)
 
 
-def strip_particles(k: float) -> int:
-    """Particles across the periodic strip: 2 R_max (R may grow 4-fold) must fit in the width."""
-    return int(np.ceil(8 * k)) + 2
-
-
 def case(spacing_m: float, k: float = K, end_time_s: float = TIMES_S[-1]):
     """The dam-break case at one particle spacing and smoothing ratio."""
-    width = strip_particles(k) * spacing_m
-    return case_from_dict({
-        "name": f"ritter_{spacing_m * 1000:g}mm",
-        "terrain": {"kind": "plane", "incline_deg": 0.0, "x0_m": -RESERVOIR_M - 0.6, "length_m": RESERVOIR_M + 1.6,
-                    "y0_m": -spacing_m, "width_m": width + 2 * spacing_m, "grid_spacing_m": 0.01},
-        "release": {"kind": "box", "x_min_m": -RESERVOIR_M, "x_max_m": 0.0, "y_min_m": 0.0, "y_max_m": width,
-                    "free_surface_m": H0_M},
-        "material": {"rheology": "frictionless", "density_kg_m3": 1000.0},
-        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": k, "end_time_s": end_time_s,
-                     "periodic_y_m": width, "periodic_y0_m": 0.0, "gravity_m_s2": G, "courant": 0.4},
-        "output": {"interval_s": TIMES_S[0]},
-    })
+    return strip_case(f"ritter_{spacing_m * 1000:g}mm", spacing_m, k, (-RESERVOIR_M - 0.6, RESERVOIR_M + 1.6),
+                      (-RESERVOIR_M, 0.0), {"free_surface_m": H0_M},
+                      {"rheology": "frictionless", "density_kg_m3": 1000.0},
+                      {"end_time_s": end_time_s, "gravity_m_s2": G, "courant": 0.4}, {"interval_s": TIMES_S[0]})
 
 
 def errors_at(result, spacing_m: float, k: float = K) -> dict[str, np.ndarray]:
@@ -71,12 +57,9 @@ def errors_at(result, spacing_m: float, k: float = K) -> dict[str, np.ndarray]:
     out: dict = {"eh": [], "eu": [], "profiles": []}
     for t in TIMES_S:
         s = int(np.argmin(np.abs(snaps["time_s"] - t)))
-        x, y, vol = snaps["x_m"][s], snaps["y_m"][s], snaps["volume_m3"][s]
-        rad = snaps["radius_m"][s]
+        x = snaps["x_m"][s]
         gx = np.arange(-2 * c0 * t, 3 * c0 * t, spacing_m / 2)
-        w = strip_particles(k) * spacing_m   # periodic images across the strip
-        h = depth_on_grid(np.tile(x, 3), np.concatenate([y - w, y, y + w]), np.tile(vol, 3), np.tile(rad, 3),
-                          "cubic_spline", gx, np.array([0.5 * w]))[0]
+        h = centreline_depth(snaps, s, gx, strip_width_m(spacing_m, k))
         he, _ = ritter(gx, t, H0_M, G)
         out["eh"].append(np.sum(np.abs(h - he)) / np.sum(he))
         win = (x >= -c0 * t) & (x <= 2 * c0 * t)

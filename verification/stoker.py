@@ -32,12 +32,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from pysph2d import simulate
-from pysph2d.case import Case, case_from_dict
-from pysph2d.observables import depth_on_grid
+from pysph2d.case import Case
 
 from .analytical import stoker, stoker_state
 from .common import RungResult, observed_order, save_figure
-from .ritter import refined_k, strip_particles
+from .ritter import refined_k
+from .strip import centreline_depth, strip_case, strip_width_m
 
 NAME = "stoker"
 TESTS = "shock capturing and AV: dam break onto still water, h1/h0 = 0.1 (1D strip)"
@@ -73,29 +73,13 @@ def extents_m(end_time_s: float) -> tuple[float, float]:
 
 def case(spacing_m: float, k: float, end_time_s: float = TIMES_S[-1], alpha: float = 0.1) -> Case:
     """The strip from -reservoir to tailwater at depth h0 (the effect lowers x > 0 to h1)."""
-    width = strip_particles(k) * spacing_m
     reservoir, tailwater = extents_m(end_time_s)
     rear_margin = 2 * np.sqrt(G * H0_M) * end_time_s + 0.1    # the reservoir's rear dry front runs back at 2 c0
-    return case_from_dict({
-        "name": f"stoker_{spacing_m * 1000:g}mm",
-        "terrain": {"kind": "plane", "incline_deg": 0.0, "x0_m": -reservoir - rear_margin,
-                    "length_m": reservoir + tailwater + rear_margin + 0.3, "y0_m": -spacing_m,
-                    "width_m": width + 2 * spacing_m, "grid_spacing_m": 0.01},
-        "release": {"kind": "box", "x_min_m": -reservoir, "x_max_m": tailwater, "y_min_m": 0.0,
-                    "y_max_m": width, "free_surface_m": H0_M, "front_x_m": 0.0},
-        "material": {"rheology": "frictionless", "density_kg_m3": 1000.0},
-        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": k, "end_time_s": end_time_s,
-                     "periodic_y_m": width, "periodic_y0_m": 0.0, "gravity_m_s2": G, "courant": 0.4,
-                     "artificial_viscosity_alpha": alpha},
-        "output": {"interval_s": TIMES_S[0]},
-    })
-
-
-def centreline_depth(snaps: dict[str, np.ndarray], s: int, gx: np.ndarray, width_m: float) -> np.ndarray:
-    """SPH depth along the centre line of the periodic strip (periodic images across included)."""
-    x, y, vol, rad = snaps["x_m"][s], snaps["y_m"][s], snaps["volume_m3"][s], snaps["radius_m"][s]
-    return depth_on_grid(np.tile(x, 3), np.concatenate([y - width_m, y, y + width_m]), np.tile(vol, 3),
-                         np.tile(rad, 3), "cubic_spline", gx, np.array([0.5 * width_m]))[0]
+    return strip_case(f"stoker_{spacing_m * 1000:g}mm", spacing_m, k,
+                      (-reservoir - rear_margin, reservoir + tailwater + rear_margin + 0.3), (-reservoir, tailwater),
+                      {"free_surface_m": H0_M, "front_x_m": 0.0}, {"rheology": "frictionless", "density_kg_m3": 1000.0},
+                      {"end_time_s": end_time_s, "gravity_m_s2": G, "courant": 0.4,
+                       "artificial_viscosity_alpha": alpha}, {"interval_s": TIMES_S[0]})
 
 
 def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float,
@@ -104,7 +88,7 @@ def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float,
     h1 = RATIO * H0_M
     hm, um, sp = stoker_state(H0_M, h1, G)
     c0, cm = np.sqrt(G * H0_M), np.sqrt(G * hm)
-    width = strip_particles(k) * spacing_m
+    width = strip_width_m(spacing_m, k)
     out: dict[str, list] = {"l1": [], "plateau": [], "shock": [], "shock_over_R": [], "overshoot": [],
                             "overshoot_at": [], "profiles": []}
     for t in times_s:
