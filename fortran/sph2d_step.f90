@@ -13,9 +13,10 @@
 !! (Savage-Hutter), for any DEM. a_f is the basal friction, opposite to the
 !! along-bed velocity (u, grad b.u), of magnitude tau_b/(rho h).
 !!
-!! Time integration: symplectic Euler. Kick with every explicit force, then
-!! the implicit friction update of sph2d_rheology on the along-bed speed, then
-!! drift, then wall reflection and periodic wrap.
+!! Time integration: symplectic Euler. Kick with every explicit force, then the
+!! wall reaction (sph2d_walls: no velocity into a wall), then the implicit
+!! friction update of sph2d_rheology on the along-bed speed, then drift, the
+!! wall safety net and periodic wrap.
 !!
 !! Smoothing length: fixed (smoothing_k = 0) or variable, R_i = k sqrt(A_i) with
 !! the plan area A_i = V_i/H_i (Vacondio et al. 2012), lagged by one step (the
@@ -37,7 +38,7 @@ module sph2d_step
   use sph2d_depth, only: depth_omega_sorted
   use sph2d_momentum, only: internal_force_sorted
   use sph2d_rheology, only: friction_update
-  use sph2d_walls, only: wall_reflect
+  use sph2d_walls, only: wall_contact, wall_reflect
   implicit none
   private
   public :: advance_step
@@ -132,6 +133,8 @@ contains
       gt = (bx(i) * ax + by(i) * ay - curv) / (1.0_dp + g2)
       us(i) = us(i) + dt * (-(ax - gt * bx(i)) + ax_extra(k))
       vs(i) = vs(i) + dt * (-(ay - gt * by(i)) + ay_extra(k))
+      ! wall reaction before the friction, so that a column held by a wall can stop
+      if (nw > 0) call wall_contact(nw, walls, xs(i), ys(i), dt, us(i), vs(i))
       ! implicit basal friction on the along-bed speed
       sstar = sqrt(us(i)**2 + vs(i)**2 + (bx(i) * us(i) + by(i) * vs(i))**2)
       hn = hs(i) / sqrt(1.0_dp + g2)
