@@ -67,6 +67,43 @@ def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
     return reduce_result(result)
 
 
+LATTICE_FACTORS = (1.0, 1.05, 0.95, 1.1, 0.9)     # particle-spacing factors of the ensemble members
+
+
+def run_ensemble(case: Case, effects: Iterable[Effect] = (), members: int = 1) -> ModelRun:
+    """The mean of `members` runs whose initial lattices differ (spacing i x LATTICE_FACTORS).
+
+    The lattice-dependent part of the discretisation error behaves like noise: on the synthetic
+    sets at i = 1 cm, moving i by 5 % moves the tip by 2.5-3.4 cm RMS. Averaging M lattices lowers
+    that part by about sqrt(M); what is left is the smooth error the approximation-error model
+    of pysph2d.diagnose corrects. A failed member fails the ensemble."""
+    if not 1 <= members <= len(LATTICE_FACTORS):
+        raise ValueError(f"members must lie in [1, {len(LATTICE_FACTORS)}], got {members}")
+    effects = list(effects)
+    i = case.numerics.particle_spacing_m
+    runs = [run_model(case if f == 1.0 else case.replace(numerics={"particle_spacing_m": i * f}), effects)
+            for f in LATTICE_FACTORS[:members]]
+    failed = next((r for r in runs if r.failed), None)
+    if failed is not None or members == 1:
+        return failed or runs[0]
+    mean = lambda name: np.mean([getattr(r, name) for r in runs], axis=0)      # noqa: E731
+    s = deposit_grid(*(r.deposit_s_m for r in runs))
+    h = np.mean([deposit_on(r, s) for r in runs], axis=0)
+    return ModelRun(runs[0].time_s, mean("tip_m"), mean("width_m"), mean("max_speed_m_s"), s, h, runs[0].break_s_m)
+
+
+def deposit_grid(*grids: np.ndarray) -> np.ndarray:
+    """A DEPOSIT_GRID_M grid along the bed covering all the given grids (their runs' extents differ)."""
+    lo = min(float(g[0]) for g in grids)
+    hi = max(float(g[-1]) for g in grids)
+    return lo + DEPOSIT_GRID_M * np.arange(int(round((hi - lo) / DEPOSIT_GRID_M)) + 1)
+
+
+def deposit_on(run: ModelRun, s_m: np.ndarray) -> np.ndarray:
+    """The run's centre-line deposit at distances s_m (zero beyond its thickness field)."""
+    return np.interp(s_m, run.deposit_s_m, run.deposit_h_m, left=0.0, right=0.0)
+
+
 def reduce_result(result: Result) -> ModelRun:
     """Series and the final centre-line deposit of a Result."""
     case, snap = result.case, result.snapshots
@@ -94,13 +131,13 @@ def predict(run: ModelRun, obs: Observable, t0_s: float = 0.0) -> np.ndarray:
     return np.interp(obs.axis - t0_s, run.time_s, series)
 
 
-def total_sigma(obs: Observable, sigma_num: dict[str, float] | None) -> np.ndarray:
-    """Measurement sigma and the model's numerical uncertainty added in quadrature."""
+def total_sigma(obs: Observable, sigma_num: dict[str, Any] | None) -> np.ndarray:
+    """Measurement sigma and the model's numerical uncertainty (a number or one per point) in quadrature."""
     extra = (sigma_num or {}).get(obs.kind, 0.0)
     return np.sqrt(obs.sigma_m ** 2 + extra ** 2)
 
 
-def chi2(run: ModelRun, mset: MeasurementSet, t0_s: float, sigma_num: dict[str, float] | None = None) -> float:
+def chi2(run: ModelRun, mset: MeasurementSet, t0_s: float, sigma_num: dict[str, Any] | None = None) -> float:
     """Sum of squared normalised residuals over every observable (inf for a failed run)."""
     if run.failed:
         return math.inf
@@ -111,7 +148,7 @@ def chi2(run: ModelRun, mset: MeasurementSet, t0_s: float, sigma_num: dict[str, 
     return total if math.isfinite(total) else math.inf
 
 
-def best_t0(run: ModelRun, mset: MeasurementSet, sigma_num: dict[str, float] | None = None) -> tuple[float, float]:
+def best_t0(run: ModelRun, mset: MeasurementSet, sigma_num: dict[str, Any] | None = None) -> tuple[float, float]:
     """The nuisance time origin within +-its uncertainty that minimises chi2: (t0_s, chi2)."""
     dt = mset.time_origin_uncertainty_s
     if dt <= 0 or run.failed:
@@ -167,7 +204,7 @@ def zone_of(s_m: np.ndarray, break_s_m: float) -> np.ndarray:
 
 
 def observable_metrics(run: ModelRun, mset: MeasurementSet, obs: Observable, t0_s: float,
-                       sigma_num: dict[str, float] | None = None) -> ObservableMetrics:
+                       sigma_num: dict[str, Any] | None = None) -> ObservableMetrics:
     """RMSE, chi2/n, final and stop-time errors and the residual split by phase and zone."""
     pred = predict(run, obs, t0_s)
     res = pred - obs.value_m
@@ -237,7 +274,7 @@ class Comparison:
                 "where_it_fails": self.sentence, "failed": self.run.failed or None}
 
 
-def compare_run(mset: MeasurementSet, run: ModelRun, sigma_num: dict[str, float] | None = None,
+def compare_run(mset: MeasurementSet, run: ModelRun, sigma_num: dict[str, Any] | None = None,
                 effects: Iterable[Effect] = (), fit_t0: bool = True) -> Comparison:
     """Metrics of an existing run (t0 fitted within its uncertainty unless fit_t0 is False)."""
     t0, c2 = best_t0(run, mset, sigma_num) if fit_t0 else (0.0, chi2(run, mset, 0.0, sigma_num))
@@ -254,7 +291,7 @@ def compare(mset: MeasurementSet, effects: Iterable[Effect] = (), case: Case | N
 
 
 def plot_comparison(comps: list[tuple[str, Comparison]], out_dir: Path, stem: str,
-                    sigma_num: dict[str, float] | None = None) -> list[Path]:
+                    sigma_num: dict[str, Any] | None = None) -> list[Path]:
     """One PNG per observable: measured (with sigma) against each modelled curve, residuals below."""
     import matplotlib
     matplotlib.use("Agg")

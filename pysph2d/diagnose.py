@@ -1,10 +1,12 @@
 """Diagnose the missing effect: base fit, then each candidate fitted, ranked with a BIC penalty.
 
-1. Numerical uncertainty of the model: the fitting discretisation against a finer one with another
-   kernel (i/2, Wendland C2, k = 3), at the nominal material and at each candidate's probe value:
-   the pooled RMS difference per observable is added to the measurement sigma in quadrature (a
-   diagonal approximation-error model, theory.md 5.1), so a reduction is judged against
-   measurement noise AND the model's own discretisation error.
+1. The model's own error, as an approximation-error model (theory.md 5.1): each evaluation is the
+   mean of `ensemble` runs on different initial lattices (their lattice noise averages out), and
+   the difference from a finer reference with another kernel (i/2, Wendland C2, k = 3), taken at
+   the nominal material and at each candidate's probe value, is (a) subtracted as its mean from
+   every run and (b) counted as its spread over the points plus the reference's own lattice noise,
+   added to the measurement sigma in quadrature. A reduction is so judged against measurement
+   noise AND what is left of the model's discretisation error.
 2. Base fit: yield stress and viscosity multipliers, each within the set's uncertainty
    (default +-10 %), and the time origin t0 within +-1 frame (profiled, no rerun needed).
 3. Each candidate: its parameter(s) fitted together with the base ones (bounded Powell, scipy),
@@ -36,12 +38,13 @@ from scipy.optimize import minimize, minimize_scalar
 from scipy.stats import chi2 as chi2_dist
 
 from .case import Case
-from .compare import ModelRun, best_t0, compare_run, model_case, predict, run_model
+from .compare import ModelRun, best_t0, compare_run, deposit_grid, deposit_on, model_case, predict, run_ensemble, run_model
 from .effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin, make_effect
 from .errors import CaseError
 from .measurements import MeasurementSet, load_measurements
 
 ALPHA = 0.01
+SigmaMap = dict[str, np.ndarray]            # observable kind -> numerical sigma per observation point, m
 N_BASE = 3                       # yield-stress and viscosity multipliers, t0
 
 
@@ -54,6 +57,7 @@ class FitSettings:
     probes: int = 4
     workers: int = 2
     numerical_points: str = "all"     # "all": nominal + each candidate's probe; "nominal": nominal only
+    ensemble: int = 3                 # lattices averaged per model evaluation (run_ensemble)
 
 
 @dataclass
@@ -96,8 +100,10 @@ def single_thread() -> None:
 class Objective:
     """chi2 of the model against a set as a function of (tau factor, mu factor, effect params)."""
 
-    def __init__(self, mset: MeasurementSet, case: Case, sigma_num: dict[str, float], effect: str | None) -> None:
-        self.mset, self.case, self.sigma_num, self.effect = mset, case, sigma_num, effect
+    def __init__(self, mset: MeasurementSet, case: Case, num: NumericalError, effect: str | None,
+                 members: int = 1) -> None:
+        self.mset, self.case, self.num, self.effect, self.members = mset, case, num, effect, members
+        self.sigma_num = num.sigma_m
         self.params = REGISTRY[effect].params if effect else ()
         self.unc = (mset.uncertainty["yield_stress"], mset.uncertainty["viscosity"])
         self.evaluations = 0
@@ -114,7 +120,8 @@ class Objective:
                                            "viscosity_pa_s": mat["viscosity"] * x[1]})
         effects = [make_effect(self.effect, **{p.name: float(v) for p, v in zip(self.params, x[2:])})] \
             if self.effect else []
-        run = run_model(case, effects)
+        run = self.num.correct(run_ensemble(case, effects, self.members), self.effect,
+                               {p.name: float(v) for p, v in zip(self.params, x[2:])})
         t0, c2 = best_t0(run, self.mset, self.sigma_num)
         self.evaluations += 1
         if self.best is None or c2 < self.best.chi2:
@@ -155,62 +162,174 @@ class Objective:
         return self.best
 
 
-def _difference_task(args: tuple) -> dict[str, np.ndarray]:
-    """Worker: model minus reference (finer, other kernel) at one parameter point, per observable."""
+def _difference_task(args: tuple) -> dict[str, Any]:
+    """Worker: the model (ensemble) minus the reference at one parameter point on the model's grids,
+    and, if asked, the reference minus a second reference on another lattice (its own lattice noise)."""
     single_thread()
-    path, plugins, effect_values, spacing = args
+    path, plugins, effect_values, spacing, members, ref_noise = args
     for p in plugins:
         load_plugin(p)
     mset = load_measurements(path)
     case = model_case(mset, spacing)
     effects = [make_effect(name, **vals) for name, vals in effect_values]
-    coarse = run_model(case, effects)
-    fine = run_model(case.replace(numerics=reference_numerics(case)), effects)
+    coarse = run_ensemble(case, effects, members)
+    ref_case = case.replace(numerics=reference_numerics(case))
+    fine = run_model(ref_case, effects)
     if coarse.failed or fine.failed:
         return {}
-    return {obs.kind: predict(coarse, obs) - predict(fine, obs) for obs in mset.observables}
+    out: dict[str, Any] = {"diff": _difference(coarse, fine)}
+    if ref_noise:
+        other = run_model(ref_case.replace(numerics={"particle_spacing_m": REF_NOISE_FACTOR * ref_case.numerics.particle_spacing_m}),
+                          effects)
+        if not other.failed:
+            out["ref_noise"] = {obs.kind: predict(fine, obs) - predict(other, obs) for obs in mset.observables}
+    return out
+
+
+REF_NOISE_FACTOR = 1.1            # the second reference lattice: spacing x 1.1
+
+
+def _combine(a: ModelRun, b: ModelRun, ca: float, cb: float) -> ModelRun:
+    """ca a + cb b as a ModelRun on a's time grid and a deposit grid covering both."""
+    s = deposit_grid(a.deposit_s_m, b.deposit_s_m)
+    lin = lambda x, y: ca * x + cb * np.interp(a.time_s, b.time_s, y)      # noqa: E731
+    return ModelRun(a.time_s, lin(a.tip_m, b.tip_m), lin(a.width_m, b.width_m), a.max_speed_m_s, s,
+                    ca * deposit_on(a, s) + cb * deposit_on(b, s), a.break_s_m)
+
+
+def _difference(a: ModelRun, b: ModelRun) -> ModelRun:
+    """a - b (for the approximation-error model and predict)."""
+    return _combine(a, b, 1.0, -1.0)
 
 
 def reference_numerics(case: Case) -> dict[str, Any]:
-    """The reference discretisation for the numerical uncertainty: i/2, Wendland C2, k = 3."""
+    """The reference discretisation of the approximation-error model: i/2, Wendland C2, k = 3."""
     return {"particle_spacing_m": case.numerics.particle_spacing_m / 2, "kernel": "wendland_c2",
             "smoothing_ratio": 3.0}
 
 
-def numerical_sigma(path: str | Path, names: Sequence[str], settings: FitSettings, plugins: Sequence[str],
-                    pool: Any = None) -> tuple[dict[str, float], dict[str, Any]]:
-    """The model's own numerical uncertainty per observable: the RMS difference between the fitting
-    discretisation and a finer one with another kernel (i/2, Wendland, k = 3), pooled over the nominal
-    material and each candidate at its probe value (the error depends on the flow, so one point is
-    not enough)."""
+SIGMA_WINDOW = 5                  # samples in the moving average of the local numerical variance
+SIGMA_FLOOR = 0.5                 # local sigma >= this fraction of its RMS over the observable
+
+
+def local_sigma(var_m2: np.ndarray) -> np.ndarray:
+    """A per-sample numerical sigma from per-sample variance estimates (few points each, so noisy):
+    a moving average over SIGMA_WINDOW samples, floored at SIGMA_FLOOR x the pooled RMS. The
+    discretisation error is not uniform (on the flume it is largest while the front moves), and a
+    pooled sigma would over-weight exactly the samples where the model is least certain."""
+    if var_m2.size == 0:
+        return var_m2
+    k = min(SIGMA_WINDOW, var_m2.size)
+    smooth = np.convolve(np.pad(var_m2, (k // 2, k - 1 - k // 2), mode="edge"), np.ones(k) / k, mode="valid")
+    pooled = float(np.mean(var_m2))
+    return np.sqrt(np.maximum(smooth, SIGMA_FLOOR ** 2 * pooled))
+
+
+@dataclass
+class NumericalError:
+    """The approximation-error model (Kaipio & Somersalo 2007; theory.md 5.1), conditional on the flow.
+
+    `nominal` is model minus reference at the nominal material, `probes[effect]` the same with that
+    effect at its probe value. A run is corrected by the error at its own point: the nominal error
+    for the base model, and for a candidate the nominal error blended linearly towards the probe's
+    as its parameter goes from off to the probe value (held beyond it): the error depends on the
+    flow (a shear-thinning run's kernel bias on the 1 mm width contour is 2 cm larger than the
+    nominal's). sigma_m per observable is what the correction cannot remove, added to the measurement
+    sigma in quadrature: the spread of the error over the points and the reference's own lattice
+    noise, per observation point (local_sigma)."""
+    sigma_m: dict[str, np.ndarray]          # per observation point
+    nominal: ModelRun | None = None
+    probes: dict[str, tuple[ModelRun, dict[str, tuple[float, float]]]] = field(default_factory=dict)
+
+    def error_at(self, effect: str | None, values: dict[str, float]) -> ModelRun | None:
+        """The modelled discretisation error at a parameter point."""
+        e0 = self.nominal
+        if e0 is None or effect not in self.probes:
+            return e0
+        probe, axes = self.probes[effect]
+        w = max((min(max((values.get(p, off) - off) / (at - off), 0.0), 1.0)
+                 for p, (off, at) in axes.items() if at != off), default=0.0)
+        return e0 if w == 0.0 else _combine(e0, probe, 1.0 - w, w)
+
+    def correct(self, run: ModelRun, effect: str | None = None, values: dict[str, float] | None = None) -> ModelRun:
+        """The run with its modelled discretisation error removed (deposit kept >= 0)."""
+        e = self.error_at(effect, values or {})
+        if e is None or run.failed:
+            return run
+        out = _combine(run, e, 1.0, -1.0)
+        out.deposit_h_m = np.maximum(out.deposit_h_m, 0.0)
+        out.max_speed_m_s = run.max_speed_m_s
+        return out
+
+
+def numerical_error(path: str | Path, names: Sequence[str], settings: FitSettings, plugins: Sequence[str],
+                    pool: Any = None) -> tuple[NumericalError, dict[str, Any]]:
+    """The approximation-error model of the fitting discretisation (an ensemble of
+    settings.ensemble lattices at i) against the reference (i/2, Wendland C2, k = 3), over the
+    nominal material and each candidate at its probe value (the error depends on the flow, so
+    one point is not enough); the reference's lattice noise from a second reference lattice at
+    the nominal point."""
     points: list[tuple] = [()]
     for name in (names if settings.numerical_points == "all" else ()):
         cls = REGISTRY[name]
         vals = {p.name: (p.probe if math.isfinite(p.probe) else 0.5 * (p.lower + p.upper)) for p in cls.params}
         points.append(((name, vals),))
-    tasks = [(str(path), tuple(str(p) for p in plugins), pt, settings.particle_spacing_m) for pt in points]
-    diffs = list(pool.map(_difference_task, tasks)) if pool is not None else [_difference_task(t) for t in tasks]
-    sig: dict[str, float] = {}
-    for kind in {k for d in diffs for k in d}:
-        stack = np.concatenate([d[kind] for d in diffs if kind in d])
-        sig[kind] = float(np.sqrt(np.mean(stack ** 2)))
+    tasks = [(str(path), tuple(str(p) for p in plugins), pt, settings.particle_spacing_m, settings.ensemble, k == 0)
+             for k, pt in enumerate(points)]
+    outs = list(pool.map(_difference_task, tasks)) if pool is not None else [_difference_task(t) for t in tasks]
+    diffs = [o["diff"] for o in outs if o]
+    if not diffs:
+        raise CaseError("numerical uncertainty", "every model or reference run failed; check the set's material")
+    mset = load_measurements(path)
+    probes = {}
+    for pt, o in zip(points[1:], outs[1:]):
+        if o:
+            name, vals = pt[0]
+            axes = {p.name: (p.off, vals[p.name]) for p in REGISTRY[name].params}
+            probes[name] = (o["diff"], axes)
+    nominal = outs[0]["diff"] if outs[0] else None
+    noise = outs[0].get("ref_noise", {}) if outs[0] else {}
+    sigma, parts = {}, {}
+    for obs in mset.observables:
+        at_obs = np.array([predict(d, obs) for d in diffs])
+        spread2 = np.var(at_obs, axis=0, ddof=1) if len(diffs) > 1 else np.zeros(obs.n)
+        ref2 = noise[obs.kind] ** 2 / 2.0 if obs.kind in noise else np.zeros(obs.n)
+        sigma[obs.kind] = local_sigma(spread2 + ref2)
+        parts[obs.kind] = {"nominal_correction_rms_m": (float(np.sqrt(np.mean(predict(nominal, obs) ** 2)))
+                                                        if nominal is not None else None),
+                           "spread_m": math.sqrt(float(np.mean(spread2))),
+                           "reference_noise_m": math.sqrt(float(np.mean(ref2))),
+                           "sigma_rms_m": math.sqrt(float(np.mean(sigma[obs.kind] ** 2))),
+                           "sigma_min_max_m": [float(sigma[obs.kind].min()), float(sigma[obs.kind].max())],
+                           "uncorrected_rms_m": float(np.sqrt(np.mean(at_obs ** 2)))}
     info = {"reference": "i/2 = {:g} m, wendland_c2, k = 3".format(settings.particle_spacing_m / 2),
-            "points": len(points), "per_point_rms_m": [{k: float(np.sqrt(np.mean(v ** 2))) for k, v in d.items()}
-                                                        for d in diffs]}
-    return sig, info
+            "model": f"mean of {settings.ensemble} lattices at i = {settings.particle_spacing_m:g} m",
+            "points": len(diffs), "per_observable": parts}
+    return NumericalError(sigma, nominal, probes), info
 
 
-def fit_base(mset: MeasurementSet, case: Case, sigma_num: dict[str, float], settings: FitSettings) -> Fit:
-    """Base fit: material within its uncertainty, t0 within +-1 frame."""
-    obj = Objective(mset, case, sigma_num, None)
-    obj([1.0, 1.0])
-    return obj.fit([1.0, 1.0], settings.base_evals - 1, key=0)
+def fit_base(mset: MeasurementSet, case: Case, num: NumericalError, settings: FitSettings) -> Fit:
+    """Base fit: material within its uncertainty, t0 within +-1 frame. A grid over the yield-stress
+    factor first (the misfit is rough at the scale of the lattice noise, so a local search from 1
+    alone stalls), then the local fit from the best grid point."""
+    obj = Objective(mset, case, num, None, settings.ensemble)
+    u = obj.unc[0]
+    grid = [1.0 - u, 1.0 - u / 2, 1.0, 1.0 + u / 2, 1.0 + u]
+    values = [obj([g, 1.0]) for g in grid]
+    k = int(np.argmin(values))
+    bracket = (grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)])
+    return obj.fit([grid[k], 1.0], max(settings.base_evals - len(grid), 0), key=0, bracket=bracket)
 
 
-def fit_candidate(mset: MeasurementSet, case: Case, sigma_num: dict[str, float], effect: str,
+TAU_SPREAD = 0.7                  # candidate grids also try the yield factor at 1 +- TAU_SPREAD x its uncertainty
+
+
+def fit_candidate(mset: MeasurementSet, case: Case, num: NumericalError, effect: str,
                   base: Fit, settings: FitSettings) -> Fit:
-    """Fit one candidate (its parameters and the base ones), from the best probe value."""
-    obj = Objective(mset, case, sigma_num, effect)
+    """Fit one candidate (its parameters and the base ones): a grid over its parameter (quadratically
+    spaced from the off value) and three yield-stress factors (the effect and the yield stress are
+    aliased, so the best effect value depends on it), then the local fit from the best grid point."""
+    obj = Objective(mset, case, num, effect, settings.ensemble)
     p0 = [base.tau_factor, base.mu_factor]
     # the null (effect off) is the base fit itself: the candidate can only do better
     obj.best = Fit(effect, {p.name: p.off for p in obj.params}, base.tau_factor, base.mu_factor, base.t0_s,
@@ -220,21 +339,25 @@ def fit_candidate(mset: MeasurementSet, case: Case, sigma_num: dict[str, float],
     p = obj.params[0]
     far = p.upper if p.off == p.lower else p.lower
     grid = [p.off] + [float(p.off + (far - p.off) * (k / settings.probes) ** 2) for k in range(1, settings.probes + 1)]
-    values = [obj(p0 + [g]) for g in grid[1:]]
-    k = 1 + int(np.argmin(values))
+    u = obj.unc[0]
+    taus = sorted({base.tau_factor, 1.0 - TAU_SPREAD * u, 1.0 + TAU_SPREAD * u})
+    values = {(tau, k): obj([tau, base.mu_factor, grid[k]]) for tau in taus for k in range(1, len(grid))}
+    tau, k = min(values, key=values.get)
     a, c = sorted((grid[k - 1], grid[min(k + 1, len(grid) - 1)]))
-    return obj.fit(p0 + [grid[k]], max(settings.candidate_evals - obj.evaluations, 0), key=2, bracket=(a, c))
+    return obj.fit([tau, base.mu_factor, grid[k]], max(settings.candidate_evals - obj.evaluations, 0), key=2,
+                   bracket=(a, c))
+
 
 def _candidate_task(args: tuple) -> dict[str, Any]:
     """Worker: fit one candidate (runs in its own process, single-threaded)."""
     single_thread()
-    path, plugins, effect, base_x, sigma_num, settings = args
+    path, plugins, effect, base_x, num, settings = args
     for p in plugins:
         load_plugin(p)
     mset = load_measurements(path)
     case = model_case(mset, settings.particle_spacing_m)
     base = Fit(None, {}, *base_x, 0)
-    fit = fit_candidate(mset, case, sigma_num, effect, base, settings)
+    fit = fit_candidate(mset, case, num, effect, base, settings)
     fit.run = None
     return fit.__dict__
 
@@ -245,7 +368,7 @@ class Diagnosis:
     mset: MeasurementSet
     base: Fit
     candidates: list[Fit]
-    sigma_num: dict[str, float]
+    sigma_num: SigmaMap
     verdict: str | None
     reason: str
     thresholds: dict[str, float]
@@ -254,6 +377,10 @@ class Diagnosis:
     wall_time_s: float = 0.0
     info: dict[str, Any] = field(default_factory=dict)
     free_run: ModelRun | None = None          # the free-yield-stress run ("what it would take"), if made
+
+    def sigma_rms(self) -> dict[str, float]:
+        """The numerical sigma per observable as one number (RMS over its points), for display."""
+        return {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in self.sigma_num.items()}
 
     def to_json(self) -> dict[str, Any]:
         n = self.mset.n_points
@@ -268,7 +395,9 @@ class Diagnosis:
             "verdict": {"missing_effect": self.verdict, "misfit_before": _num(self.base.chi2),
                         "misfit_after": _num(best.chi2) if best else _num(self.base.chi2),
                         "reason": self.reason, "metrics_after": self.after_metrics},
-            "numerical_sigma_m": self.sigma_num, "thresholds": self.thresholds,
+            "numerical_sigma_m": self.sigma_rms(),
+            "numerical_sigma_per_point_m": {k: [float(x) for x in v] for k, v in self.sigma_num.items()},
+            "thresholds": self.thresholds,
             "wall_time_s": round(self.wall_time_s, 1), "info": self.info,
         }
 
@@ -282,7 +411,7 @@ def thresholds(n: int, qs: Sequence[int]) -> dict[str, float]:
     return out
 
 
-def correlation_factor(mset: MeasurementSet, run: ModelRun, t0_s: float, sigma_num: dict[str, float]) -> float:
+def correlation_factor(mset: MeasurementSet, run: ModelRun, t0_s: float, sigma_num: SigmaMap) -> float:
     """n_eff / n from the lag-1 autocorrelation of the base fit's normalised residuals per observable,
     n_eff = sum_o n_o (1 - rho_o) / (1 + rho_o) (theory.md 5.2): a smooth (correlated) misfit, such
     as the model's own discretisation error, carries fewer independent points than it has samples."""
@@ -298,16 +427,36 @@ def correlation_factor(mset: MeasurementSet, run: ModelRun, t0_s: float, sigma_n
     return n_eff / mset.n_points
 
 
+NOISE_STEPS = (-0.004, -0.002, 0.002, 0.004)   # relative yield-stress steps probing the misfit's roughness
+NOISE_Z = 2.33 * math.sqrt(2.0)                  # 99 % one-sided, for the difference of two noisy minima
+
+
+def objective_noise(mset: MeasurementSet, case: Case, num: NumericalError, base: Fit, members: int) -> float:
+    """The roughness of the misfit at the base fit: the standard deviation of chi2 over yield-stress
+    steps of 0.2-0.4 % (below the fit's resolution). SPH particle paths depend chaotically on the
+    parameters, so chi2 jitters at this scale (by about 10 on the synthetic sets at i = 1 cm), and a fit
+    that evaluates it often finds a lucky minimum; a candidate's drop must beat that luck too."""
+    obj = Objective(mset, case, num, None, members)
+    values = [obj([base.tau_factor * (1.0 + d), base.mu_factor]) for d in NOISE_STEPS]
+    finite = [v for v in values if math.isfinite(v)]
+    return float(np.std(finite, ddof=1)) if len(finite) > 1 else 0.0
+
+
 def evidence(base: Fit, cand: Fit, n: int, th: dict[str, float]) -> dict[str, Any]:
     """Whether a candidate's misfit drop is real: the drop scaled by n_eff/n beats the 99 % chi2_q
-    LRT threshold and the BIC with ln(n_eff) falls; and whether the misfit after is at the noise level."""
+    LRT threshold and the BIC with ln(n_eff) falls, the drop itself beats the misfit's roughness
+    (NOISE_Z x objective_noise: both fits are minima of a jittering function); and whether the misfit
+    after is at the noise level."""
     q = len(cand.params)
     f = th.get("correlation_factor", 1.0)
     n_eff = max(f * n, 2.0)
-    drop_eff = f * (base.chi2 - cand.chi2)
+    drop = base.chi2 - cand.chi2
+    drop_eff = f * drop
     dbic_eff = drop_eff - q * math.log(n_eff)
-    significant = bool(drop_eff > th[f"lrt_q{q}"] and dbic_eff > 0)
+    rough = NOISE_Z * th.get("objective_noise", 0.0)
+    significant = bool(drop_eff > th[f"lrt_q{q}"] and dbic_eff > 0 and drop > rough)
     return {"delta_chi2_effective": _num(drop_eff), "delta_bic_effective": _num(dbic_eff),
+            "roughness_allowance": rough, "beats_roughness": bool(drop > rough),
             "significant": significant, "explains": bool(significant and cand.chi2 <= th[f"noise_q{q}"])}
 
 
@@ -325,13 +474,16 @@ def decide(base: Fit, candidates: list[Fit], n: int, th: dict[str, float]) -> tu
         return best.effect, (f"adding {best.effect} lowers chi2 from {base.chi2:.1f} to {best.chi2:.1f} (noise level "
                              f"{th[f'noise_q{q}']:.1f}); the drop counts as {ev['delta_chi2_effective']:.1f} with "
                              f"n_eff/n = {th.get('correlation_factor', 1.0):.2f} (threshold {th[f'lrt_q{q}']:.1f}), "
-                             f"BIC falls by {ev['delta_bic_effective']:.1f}")
+                             f"BIC falls by {ev['delta_bic_effective']:.1f} and the drop beats the misfit's "
+                             f"roughness allowance {ev['roughness_allowance']:.1f}")
     if ev["significant"]:
         return None, (f"{state}; the best candidate {best.effect} lowers it to {best.chi2:.1f}, still above the noise "
                       f"level {th[f'noise_q{q}']:.1f}: no candidate in the library explains the misfit")
-    return None, (f"{state}; no candidate reduces the misfit significantly (best {best.effect}: effective drop "
-                  f"{ev['delta_chi2_effective']:.1f}, threshold {th[f'lrt_q{q}']:.1f}, with n_eff/n = "
-                  f"{th.get('correlation_factor', 1.0):.2f})" + ("" if at_noise else ": no candidate explains it"))
+    return None, (f"{state}; no candidate reduces the misfit significantly (best {best.effect}: drop "
+                  f"{base.chi2 - best.chi2:.1f}, effective {ev['delta_chi2_effective']:.1f} with n_eff/n = "
+                  f"{th.get('correlation_factor', 1.0):.2f}, thresholds {th[f'lrt_q{q}']:.1f} effective and "
+                  f"{ev['roughness_allowance']:.1f} for the misfit's roughness)"
+                  + ("" if at_noise else ": no candidate explains it"))
 
 
 def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: FitSettings = FitSettings(),
@@ -353,9 +505,10 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
     pool = (ProcessPoolExecutor(settings.workers, mp_context=get_context("fork"))
             if settings.workers > 1 else None)
     try:
-        sigma_num, num_info = numerical_sigma(path, names, settings, plugins, pool)
-        base = fit_base(mset, case, sigma_num, settings)
-        tasks = [(str(path), plugins, name, (base.tau_factor, base.mu_factor, base.t0_s, base.chi2), sigma_num,
+        num, num_info = numerical_error(path, names, settings, plugins, pool)
+        sigma_num = num.sigma_m
+        base = fit_base(mset, case, num, settings)
+        tasks = [(str(path), plugins, name, (base.tau_factor, base.mu_factor, base.t0_s, base.chi2), num,
                   settings) for name in names]
         results = pool.map(_candidate_task, tasks) if pool is not None else map(_candidate_task, tasks)
         fits = [Fit(**d) for d in results]
@@ -366,24 +519,25 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
     fits.sort(key=lambda f: f.criterion(n))
     th = thresholds(n, [len(f.params) for f in fits] or [1])
     th["correlation_factor"] = correlation_factor(mset, base.run, base.t0_s, sigma_num)
+    th["objective_noise"] = objective_noise(mset, case, num, base, settings.ensemble)
     verdict, reason = decide(base, fits, n, th)
     diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
     diag.base_metrics = _metrics(mset, base, sigma_num)
     if fits:
         chosen = fits[0]
-        obj = Objective(mset, case, sigma_num, chosen.effect)
+        obj = Objective(mset, case, num, chosen.effect, settings.ensemble)
         chosen.run, _, _ = obj.run([chosen.tau_factor, chosen.mu_factor, *chosen.params.values()])
         diag.after_metrics = _metrics(mset, chosen, sigma_num)
     diag.info = {"numerical_uncertainty": num_info, "settings": settings.__dict__}
     if verdict is None and base.chi2 > th["noise_base"]:
-        free = free_yield_fit(mset, case, sigma_num, base)
+        free = free_yield_fit(mset, case, num, base, settings.ensemble)
         diag.free_run = free.pop("run")
         diag.info["what_it_would_take"] = free
     diag.wall_time_s = time.perf_counter() - started
     return diag
 
 
-def _metrics(mset: MeasurementSet, fit: Fit, sigma_num: dict[str, float]) -> dict[str, Any]:
+def _metrics(mset: MeasurementSet, fit: Fit, sigma_num: SigmaMap) -> dict[str, Any]:
     if fit.run is None:
         return {}
     comp = compare_run(mset, fit.run, sigma_num)
@@ -393,11 +547,11 @@ def _metrics(mset: MeasurementSet, fit: Fit, sigma_num: dict[str, float]) -> dic
 FREE_YIELD_BOUNDS = (0.05, 1.95)
 
 
-def free_yield_fit(mset: MeasurementSet, case: Case, sigma_num: dict[str, float], base: Fit,
+def free_yield_fit(mset: MeasurementSet, case: Case, num: NumericalError, base: Fit, members: int = 1,
                    max_evals: int = 12) -> dict[str, Any]:
     """What it would take: the yield stress fitted freely (factor in FREE_YIELD_BOUNDS, viscosity
     kept at its base fit), outside the measured uncertainty; reported, never used for the verdict."""
-    obj = Objective(mset, case, sigma_num, None)
+    obj = Objective(mset, case, num, None, members)
     obj.unc = (1.0 - FREE_YIELD_BOUNDS[0], obj.unc[1])
     lo, hi = FREE_YIELD_BOUNDS
     minimize_scalar(lambda f: obj([f, base.mu_factor]), bounds=(lo, hi), method="bounded",
@@ -435,7 +589,7 @@ def summary_lines(diag: Diagnosis) -> list[str]:
     """A short text table for the terminal."""
     n = diag.mset.n_points
     lines = [f"{diag.mset.name}: n = {n} points, numerical sigma " +
-             ", ".join(f"{k} {1000 * v:.2g} mm" for k, v in diag.sigma_num.items()),
+             ", ".join(f"{k} {1000 * v:.2g} mm" for k, v in diag.sigma_rms().items()) + " (RMS)",
              f"  base: chi2 = {diag.base.chi2:.2f} (yield x{diag.base.tau_factor:.3f}, viscosity "
              f"x{diag.base.mu_factor:.3f}, t0 = {diag.base.t0_s:+.3f} s)"]
     for c in diag.candidates:

@@ -3,8 +3,9 @@
     python -m pysph2d.synthetic --out pysph2d/data/synthetic     # regenerates the shipped sets
 
 Truth runs differ from the diagnosis model (inverse crime, theory.md 5.5): particle spacing
-i = 0.005 m (the diagnosis uses 0.01 m), Wendland C2 kernel (the diagnosis: cubic spline), k = 3
-(the diagnosis: k = 2). The truth material is off the stated one (yield stress +6 %, viscosity
+i = 0.0035 m (the diagnosis fits at 0.01 m), Wendland C2 kernel (the diagnosis: cubic spline), k = 3
+(the diagnosis: k = 2); and from the diagnosis's approximation-error reference (i = 0.005 m) in
+resolution, so that the mean correction is not learnt from the truth's own discretisation. The truth material is off the stated one (yield stress +6 %, viscosity
 -5 %, within the +-10 % the set states), the time origin is shifted by +0.03 s (within +-1 frame),
 and the data carry white Gaussian noise (tip and width sigma 3 mm, deposit 1 mm) and are read to
 1 mm. One set per built-in effect, a control with none, and one whose effect is outside the
@@ -35,7 +36,7 @@ T0_TRUE_S = 0.03
 SIGMA_M = {"tip": 0.003, "width": 0.003, "deposit": 0.001}
 TIMES_S = np.round(np.arange(0.0, 2.0 + 1e-9, 0.05), 3)        # 20 fps
 DEPOSIT_S_M = np.round(np.arange(0.02, 1.40 + 1e-9, 0.02), 3)
-TRUTH_NUMERICS = {"particle_spacing_m": 0.005, "kernel": "wendland_c2", "smoothing_ratio": 3.0, "end_time_s": 2.6}
+TRUTH_NUMERICS = {"particle_spacing_m": 0.0035, "kernel": "wendland_c2", "smoothing_ratio": 3.0, "end_time_s": 2.6}
 SEED = 20261213
 
 

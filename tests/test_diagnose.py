@@ -13,7 +13,11 @@ import pytest
 
 from pysph2d.cli import main
 from pysph2d.compare import compare, model_case
-from pysph2d.diagnose import FitSettings, decide, diagnose, Fit, single_thread, thresholds
+import numpy as np
+
+from pysph2d.compare import ModelRun, deposit_on
+from pysph2d.diagnose import (SIGMA_FLOOR, FitSettings, Fit, NumericalError, decide, diagnose, local_sigma,
+                              single_thread, thresholds)
 from pysph2d.compare import predict
 from pysph2d.effects import DEFAULT_CANDIDATES
 from pysph2d.measurements import PAPER_SET, SYNTHETIC_DIR, load_measurements
@@ -97,6 +101,9 @@ def test_decide_rules():
     tiny = Fit("c", {"p": 1.0}, 1.0, 1.0, 0.0, 400.0 - 3.0, 1)
     assert decide(base, [tiny], n, th)[0] is None                   # a drop below the LRT threshold
     assert math.isclose(th["lrt_q1"], 6.635, rel_tol=1e-3)           # theory.md 5.4 (i)
+    th["objective_noise"] = 100.0                                    # a misfit that jitters by 100 ...
+    assert decide(base, [good], n, th)[0] is None                    # ... makes a 310 drop luck
+    th["objective_noise"] = 0.0
     th["correlation_factor"] = 0.02                                  # a strongly correlated misfit ...
     assert decide(base, [Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 150.0, 1)], n, th)[0] is None   # ... weighs less
 
@@ -133,3 +140,31 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, field):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"pysph2d: error: {field}")
     assert not (tmp_path / "o").exists()
+
+
+def test_local_sigma_smooths_and_floors():
+    var = np.zeros(20)
+    var[10] = 5.0 * 1e-4
+    sig = local_sigma(var)
+    assert sig.shape == var.shape
+    pooled = np.sqrt(np.mean(var))
+    assert np.all(sig >= SIGMA_FLOOR * pooled - 1e-15)                 # floored
+    assert sig[10] == pytest.approx(np.sqrt(1e-4))                      # a 5-sample moving average
+    assert sig[8] == pytest.approx(sig[12]) and sig[0] == pytest.approx(SIGMA_FLOOR * pooled)
+
+
+def test_numerical_error_correction_removes_the_mean():
+    t = np.linspace(0.0, 1.0, 5)
+    mean = ModelRun(t, 0.1 * t, np.full(5, 0.02), t, np.array([0.0, 0.5]), np.array([0.001, 0.001]), 0.5)
+    run = ModelRun(t, 0.5 * t, np.full(5, 0.3), t, np.array([0.0, 0.25, 0.5]), np.array([0.003, 0.0005, 0.0]), 0.5)
+    fixed = NumericalError({}, mean).correct(run)
+    probe = ModelRun(t, 0.3 * t, np.full(5, 0.04), t, np.array([0.0, 0.5]), np.array([0.001, 0.001]), 0.5)
+    num = NumericalError({}, mean, {"fx": (probe, {"p": (0.0, 2.0)})})
+    np.testing.assert_allclose(num.correct(run, "fx", {"p": 1.0}).tip_m, 0.3 * t)      # half-way: 0.2 t
+    np.testing.assert_allclose(num.correct(run, "fx", {"p": 5.0}).tip_m, 0.2 * t)      # held at the probe
+    np.testing.assert_allclose(num.correct(run, "fx", {"p": 0.0}).tip_m, 0.4 * t)      # off: the nominal
+    np.testing.assert_allclose(num.correct(run, "other", {"p": 1.0}).tip_m, 0.4 * t)
+    np.testing.assert_allclose(fixed.tip_m, 0.4 * t)
+    np.testing.assert_allclose(fixed.width_m, 0.28)
+    np.testing.assert_allclose(deposit_on(fixed, np.array([0.0, 0.25, 0.5])), [0.002, 0.0, 0.0])   # kept >= 0
+    assert NumericalError({}).correct(run) is run

@@ -52,7 +52,7 @@ def _row(name: str, diag: Diagnosis, truth: dict[str, Any] | None) -> tuple[str,
                "verdict": diag.verdict, "correct": correct, "misfit_before": js["verdict"]["misfit_before"],
                "misfit_after": js["verdict"]["misfit_after"], "n_points": n,
                "best_candidate": best.effect if best else None, "reason": diag.reason,
-               "numerical_sigma_m": diag.sigma_num, "wall_time_s": round(diag.wall_time_s, 1),
+               "numerical_sigma_m": diag.sigma_rms(), "wall_time_s": round(diag.wall_time_s, 1),
                "what_it_would_take": diag.info.get("what_it_would_take")}
     return row, summary
 

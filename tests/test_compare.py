@@ -1,0 +1,47 @@
+"""pysph2d.compare: the lattice ensemble and the deposit grids it averages on."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pysph2d.compare import LATTICE_FACTORS, ModelRun, deposit_grid, deposit_on, model_case, run_ensemble, run_model
+from pysph2d.diagnose import single_thread
+from pysph2d.measurements import PAPER_SET, load_measurements
+
+
+@pytest.fixture(scope="module")
+def case():
+    single_thread()
+    mset = load_measurements(PAPER_SET)
+    return model_case(mset, 0.02).replace(numerics={"end_time_s": 0.6})
+
+
+def test_one_member_is_the_plain_run(case):
+    a, b = run_ensemble(case, [], 1), run_model(case)
+    np.testing.assert_array_equal(a.tip_m, b.tip_m)
+    np.testing.assert_array_equal(a.deposit_h_m, b.deposit_h_m)
+
+
+def test_two_members_are_the_mean_of_two_lattices(case):
+    ens = run_ensemble(case, [], 2)
+    one = run_model(case)
+    two = run_model(case.replace(numerics={"particle_spacing_m": 0.02 * LATTICE_FACTORS[1]}))
+    assert not np.array_equal(one.tip_m, two.tip_m)                  # the lattices do differ
+    np.testing.assert_allclose(ens.tip_m, 0.5 * (one.tip_m + two.tip_m), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(ens.width_m, 0.5 * (one.width_m + two.width_m), rtol=0, atol=1e-15)
+    s = ens.deposit_s_m
+    np.testing.assert_allclose(ens.deposit_h_m, 0.5 * (deposit_on(one, s) + deposit_on(two, s)), atol=1e-15)
+
+
+def test_member_count_is_checked(case):
+    with pytest.raises(ValueError, match="members"):
+        run_ensemble(case, [], len(LATTICE_FACTORS) + 1)
+
+
+def test_deposit_grid_covers_every_run():
+    g = deposit_grid(np.array([0.1, 0.2]), np.array([-0.05, 0.15]))
+    assert g[0] == pytest.approx(-0.05) and g[-1] == pytest.approx(0.2)
+    assert np.allclose(np.diff(g), g[1] - g[0])
+    run = ModelRun(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.array([0.0, 1.0]),
+                   np.array([2.0, 4.0]), 0.5)
+    np.testing.assert_allclose(deposit_on(run, np.array([-1.0, 0.5, 2.0])), [0.0, 3.0, 0.0])
