@@ -60,6 +60,9 @@ class FitSettings:
     ensemble: int = 3                 # lattices averaged per model evaluation (run_ensemble)
 
 
+QUICK_SETTINGS = FitSettings(base_evals=10, candidate_evals=12, probes=3)   # `--quick`, the tests, the quick report
+
+
 @dataclass
 class Fit:
     """A fitted model: base multipliers, effect parameters, t0, chi2 and the run."""
@@ -108,6 +111,7 @@ class Objective:
         self.unc = (mset.uncertainty["yield_stress"], mset.uncertainty["viscosity"])
         self.evaluations = 0
         self.best: Fit | None = None
+        self.best_null: Fit | None = None       # the best evaluation with the effect off (a base-model run)
 
     def bounds(self) -> list[tuple[float, float]]:
         return [(1 - self.unc[0], 1 + self.unc[0]), (1 - self.unc[1], 1 + self.unc[1])] + \
@@ -127,6 +131,9 @@ class Objective:
         if self.best is None or c2 < self.best.chi2:
             self.best = Fit(self.effect, {p.name: float(v) for p, v in zip(self.params, x[2:])}, float(x[0]),
                             float(x[1]), t0, c2, self.evaluations, run)
+        if all(float(v) == p.off for p, v in zip(self.params, x[2:])) and \
+                (self.best_null is None or c2 < self.best_null.chi2):
+            self.best_null = Fit(None, {}, float(x[0]), float(x[1]), t0, c2, self.evaluations)
         return run, t0, c2
 
     def __call__(self, x: Sequence[float]) -> float:
@@ -239,17 +246,26 @@ class NumericalError:
     noise, per observation point (local_sigma)."""
     sigma_m: dict[str, np.ndarray]          # per observation point
     nominal: ModelRun | None = None
-    probes: dict[str, tuple[ModelRun, dict[str, tuple[float, float]]]] = field(default_factory=dict)
+    # effect -> (errors at its probe points, their positions t along the axis, {param: (off, probe)});
+    # t = (value - off) / (probe - off): 1 at the probe, PROBE_STEPS further out
+    probes: dict[str, tuple[list[ModelRun], list[float], dict[str, tuple[float, float]]]] = field(default_factory=dict)
 
     def error_at(self, effect: str | None, values: dict[str, float]) -> ModelRun | None:
-        """The modelled discretisation error at a parameter point."""
+        """The modelled discretisation error at a parameter point: piecewise linear in t between the
+        nominal (t = 0) and the probe points, held beyond the last."""
         e0 = self.nominal
         if e0 is None or effect not in self.probes:
             return e0
-        probe, axes = self.probes[effect]
-        w = max((min(max((values.get(p, off) - off) / (at - off), 0.0), 1.0)
-                 for p, (off, at) in axes.items() if at != off), default=0.0)
-        return e0 if w == 0.0 else _combine(e0, probe, 1.0 - w, w)
+        errors, ts, axes = self.probes[effect]
+        t = max(((values.get(p, off) - off) / (at - off) for p, (off, at) in axes.items() if at != off), default=0.0)
+        nodes, errs = [0.0, *ts], [e0, *errors]
+        if t <= 0.0:
+            return e0
+        if t >= nodes[-1]:
+            return errs[-1]
+        k = int(np.searchsorted(nodes, t, side="right")) - 1
+        w = (t - nodes[k]) / (nodes[k + 1] - nodes[k])
+        return _combine(errs[k], errs[k + 1], 1.0 - w, w)
 
     def correct(self, run: ModelRun, effect: str | None = None, values: dict[str, float] | None = None) -> ModelRun:
         """The run with its modelled discretisation error removed (deposit kept >= 0)."""
@@ -262,6 +278,27 @@ class NumericalError:
         return out
 
 
+PROBE_STEPS = (1.0, 2.0)          # probe points per candidate: t x (probe - off) from its off value
+
+
+def probe_points(name: str) -> list[tuple[float, dict[str, float]]]:
+    """(t, parameter values) of a candidate's probe points, clipped to its bounds (distinct t only)."""
+    cls = REGISTRY[name]
+    out: list[tuple[float, dict[str, float]]] = []
+    for step in PROBE_STEPS:
+        vals, ts = {}, []
+        for p in cls.params:
+            at = p.probe if math.isfinite(p.probe) else 0.5 * (p.lower + p.upper)
+            v = min(max(p.off + step * (at - p.off), p.lower), p.upper)
+            vals[p.name] = v
+            if at != p.off:
+                ts.append((v - p.off) / (at - p.off))
+        t = max(ts, default=0.0)
+        if t > (out[-1][0] if out else 0.0) + 1e-9:
+            out.append((t, vals))
+    return out
+
+
 def numerical_error(path: str | Path, names: Sequence[str], settings: FitSettings, plugins: Sequence[str],
                     pool: Any = None) -> tuple[NumericalError, dict[str, Any]]:
     """The approximation-error model of the fitting discretisation (an ensemble of
@@ -270,10 +307,11 @@ def numerical_error(path: str | Path, names: Sequence[str], settings: FitSetting
     one point is not enough); the reference's lattice noise from a second reference lattice at
     the nominal point."""
     points: list[tuple] = [()]
+    where: list[tuple[str, float] | None] = [None]
     for name in (names if settings.numerical_points == "all" else ()):
-        cls = REGISTRY[name]
-        vals = {p.name: (p.probe if math.isfinite(p.probe) else 0.5 * (p.lower + p.upper)) for p in cls.params}
-        points.append(((name, vals),))
+        for t, vals in probe_points(name):
+            points.append(((name, vals),))
+            where.append((name, t))
     tasks = [(str(path), tuple(str(p) for p in plugins), pt, settings.particle_spacing_m, settings.ensemble, k == 0)
              for k, pt in enumerate(points)]
     outs = list(pool.map(_difference_task, tasks)) if pool is not None else [_difference_task(t) for t in tasks]
@@ -281,12 +319,15 @@ def numerical_error(path: str | Path, names: Sequence[str], settings: FitSetting
     if not diffs:
         raise CaseError("numerical uncertainty", "every model or reference run failed; check the set's material")
     mset = load_measurements(path)
-    probes = {}
-    for pt, o in zip(points[1:], outs[1:]):
-        if o:
-            name, vals = pt[0]
-            axes = {p.name: (p.off, vals[p.name]) for p in REGISTRY[name].params}
-            probes[name] = (o["diff"], axes)
+    probes: dict[str, tuple[list[ModelRun], list[float], dict[str, tuple[float, float]]]] = {}
+    for at, o in zip(where[1:], outs[1:]):
+        if o and at is not None:
+            name, t = at
+            errors, ts, _ = probes.setdefault(name, ([], [], {p.name: (p.off, p.probe if math.isfinite(p.probe) else
+                                                                        0.5 * (p.lower + p.upper))
+                                                              for p in REGISTRY[name].params}))
+            errors.append(o["diff"])
+            ts.append(t)
     nominal = outs[0]["diff"] if outs[0] else None
     noise = outs[0].get("ref_noise", {}) if outs[0] else {}
     sigma, parts = {}, {}
@@ -325,27 +366,43 @@ TAU_SPREAD = 0.7                  # candidate grids also try the yield factor at
 
 
 def fit_candidate(mset: MeasurementSet, case: Case, num: NumericalError, effect: str,
-                  base: Fit, settings: FitSettings) -> Fit:
+                  base: Fit, settings: FitSettings) -> tuple[Fit, Fit | None]:
     """Fit one candidate (its parameters and the base ones): a grid over its parameter (quadratically
     spaced from the off value) and three yield-stress factors (the effect and the yield stress are
-    aliased, so the best effect value depends on it), then the local fit from the best grid point."""
+    aliased, so the best effect value depends on it), then the local fit from the best grid point.
+    Also returns the best evaluation with the effect off, a base-model run the base fit may not have found."""
     obj = Objective(mset, case, num, effect, settings.ensemble)
     p0 = [base.tau_factor, base.mu_factor]
     # the null (effect off) is the base fit itself: the candidate can only do better
     obj.best = Fit(effect, {p.name: p.off for p in obj.params}, base.tau_factor, base.mu_factor, base.t0_s,
                    base.chi2, 0)
     if len(obj.params) != 1:
-        return obj.fit(p0 + [p.off for p in obj.params], settings.candidate_evals, key=2)
+        return obj.fit(p0 + [p.off for p in obj.params], settings.candidate_evals, key=2), obj.best_null
     p = obj.params[0]
     far = p.upper if p.off == p.lower else p.lower
     grid = [p.off] + [float(p.off + (far - p.off) * (k / settings.probes) ** 2) for k in range(1, settings.probes + 1)]
+    # from the nominal material, not the base fit: without the effect the base fit pushes the material
+    # to its bounds to mimic it, which is a poor start once the effect is there
     u = obj.unc[0]
-    taus = sorted({base.tau_factor, 1.0 - TAU_SPREAD * u, 1.0 + TAU_SPREAD * u})
-    values = {(tau, k): obj([tau, base.mu_factor, grid[k]]) for tau in taus for k in range(1, len(grid))}
+    taus = (1.0 - TAU_SPREAD * u, 1.0, 1.0 + TAU_SPREAD * u)
+    values = {(tau, k): obj([tau, 1.0, grid[k]]) for tau in taus for k in range(1, len(grid))}
     tau, k = min(values, key=values.get)
     a, c = sorted((grid[k - 1], grid[min(k + 1, len(grid) - 1)]))
-    return obj.fit([tau, base.mu_factor, grid[k]], max(settings.candidate_evals - obj.evaluations, 0), key=2,
-                   bracket=(a, c))
+    fit = obj.fit([tau, 1.0, grid[k]], max(settings.candidate_evals - obj.evaluations, 0), key=2, bracket=(a, c))
+    return fit, obj.best_null
+
+
+def improved_base(mset: MeasurementSet, case: Case, num: NumericalError, base: Fit, nulls: list[Fit],
+                  settings: FitSettings) -> Fit:
+    """The base fit, replaced by the best effect-off evaluation of any candidate fit if that is better:
+    the misfit is rough, and every such evaluation is a base-model run, so the base is the minimum over
+    all of them (else a candidate would be credited with the base fit's own shortfall)."""
+    best = min(nulls, key=lambda f: f.chi2, default=None)
+    if best is None or best.chi2 >= base.chi2:
+        return base
+    obj = Objective(mset, case, num, None, settings.ensemble)
+    run, t0, c2 = obj.run([best.tau_factor, best.mu_factor])
+    return Fit(None, {}, best.tau_factor, best.mu_factor, t0, c2, base.evaluations + len(nulls), run)
 
 
 def _candidate_task(args: tuple) -> dict[str, Any]:
@@ -357,9 +414,9 @@ def _candidate_task(args: tuple) -> dict[str, Any]:
     mset = load_measurements(path)
     case = model_case(mset, settings.particle_spacing_m)
     base = Fit(None, {}, *base_x, 0)
-    fit = fit_candidate(mset, case, num, effect, base, settings)
+    fit, null = fit_candidate(mset, case, num, effect, base, settings)
     fit.run = None
-    return fit.__dict__
+    return {"fit": fit.__dict__, "null": null.__dict__ if null is not None else None}
 
 
 @dataclass
@@ -428,7 +485,19 @@ def correlation_factor(mset: MeasurementSet, run: ModelRun, t0_s: float, sigma_n
 
 
 NOISE_STEPS = (-0.004, -0.002, 0.002, 0.004)   # relative yield-stress steps probing the misfit's roughness
-NOISE_Z = 2.33 * math.sqrt(2.0)                  # 99 % one-sided, for the difference of two noisy minima
+NOISE_Z = 2.33                                   # 99 % one-sided
+
+
+def roughness_allowance(sigma: float, n_base: int, n_cand: int) -> float:
+    """How much lower a candidate's chi2 can come out by luck alone, at 99 %, when the base fit is the
+    minimum of a function jittering with standard deviation sigma over n_base evaluations and the
+    candidate the minimum over those and its own n_cand (Gaussian extreme values: the minimum of N
+    lies sigma sqrt(2 ln N) below the mean, with Gumbel spread sigma pi / sqrt(6) / sqrt(2 ln N))."""
+    nb, nc = max(n_base, 2), max(n_base + n_cand, 2)
+    luck = math.sqrt(2.0 * math.log(nc)) - math.sqrt(2.0 * math.log(nb))
+    spread = math.pi / math.sqrt(6.0) * math.hypot(1.0 / math.sqrt(2.0 * math.log(nb)),
+                                                    1.0 / math.sqrt(2.0 * math.log(nc)))
+    return sigma * (luck + NOISE_Z * spread)
 
 
 def objective_noise(mset: MeasurementSet, case: Case, num: NumericalError, base: Fit, members: int) -> float:
@@ -445,7 +514,7 @@ def objective_noise(mset: MeasurementSet, case: Case, num: NumericalError, base:
 def evidence(base: Fit, cand: Fit, n: int, th: dict[str, float]) -> dict[str, Any]:
     """Whether a candidate's misfit drop is real: the drop scaled by n_eff/n beats the 99 % chi2_q
     LRT threshold and the BIC with ln(n_eff) falls, the drop itself beats the misfit's roughness
-    (NOISE_Z x objective_noise: both fits are minima of a jittering function); and whether the misfit
+    (roughness_allowance: both fits are minima of a jittering function); and whether the misfit
     after is at the noise level."""
     q = len(cand.params)
     f = th.get("correlation_factor", 1.0)
@@ -453,7 +522,7 @@ def evidence(base: Fit, cand: Fit, n: int, th: dict[str, float]) -> dict[str, An
     drop = base.chi2 - cand.chi2
     drop_eff = f * drop
     dbic_eff = drop_eff - q * math.log(n_eff)
-    rough = NOISE_Z * th.get("objective_noise", 0.0)
+    rough = roughness_allowance(th.get("objective_noise", 0.0), base.evaluations, cand.evaluations)
     significant = bool(drop_eff > th[f"lrt_q{q}"] and dbic_eff > 0 and drop > rough)
     return {"delta_chi2_effective": _num(drop_eff), "delta_bic_effective": _num(dbic_eff),
             "roughness_allowance": rough, "beats_roughness": bool(drop > rough),
@@ -510,11 +579,12 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
         base = fit_base(mset, case, num, settings)
         tasks = [(str(path), plugins, name, (base.tau_factor, base.mu_factor, base.t0_s, base.chi2), num,
                   settings) for name in names]
-        results = pool.map(_candidate_task, tasks) if pool is not None else map(_candidate_task, tasks)
-        fits = [Fit(**d) for d in results]
+        results = list(pool.map(_candidate_task, tasks) if pool is not None else map(_candidate_task, tasks))
     finally:
         if pool is not None:
             pool.shutdown()
+    fits = [Fit(**d["fit"]) for d in results]
+    base = improved_base(mset, case, num, base, [Fit(**d["null"]) for d in results if d["null"]], settings)
     n = mset.n_points
     fits.sort(key=lambda f: f.criterion(n))
     th = thresholds(n, [len(f.params) for f in fits] or [1])

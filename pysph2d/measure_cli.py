@@ -8,6 +8,7 @@ Everything is validated and computed before anything is written (bad input: Case
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from pathlib import Path
 
@@ -48,7 +49,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 def _cmd_diagnose(args: argparse.Namespace) -> int:
     """Fit the base model and each candidate effect; name the missing effect or say none is found."""
     from .compare import plot_comparison
-    from .diagnose import FitSettings, diagnose, ladder_comparisons, summary_lines, write_json
+    from .diagnose import QUICK_SETTINGS, FitSettings, diagnose, ladder_comparisons, summary_lines, write_json
     from .effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin
     from .errors import CaseError
     from .measurements import load_measurements
@@ -62,9 +63,8 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         for n in names:
             if n not in REGISTRY:
                 raise CaseError("--effects", f"unknown effect {n!r}; known: {', '.join(sorted(REGISTRY))} (or all)")
-    settings = FitSettings(particle_spacing_m=args.particle_spacing, workers=args.workers,
-                           **({"base_evals": 10, "candidate_evals": 12, "probes": 3, "numerical_points": "nominal"}
-                              if args.quick else {}))
+    settings = dataclasses.replace(QUICK_SETTINGS if args.quick else FitSettings(),
+                                   particle_spacing_m=args.particle_spacing, workers=args.workers)
     diag = diagnose(args.measurements, names, settings, plugins=args.plugin or ())
     for line in summary_lines(diag):
         print(line)

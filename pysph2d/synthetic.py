@@ -79,6 +79,8 @@ HIDDEN: dict[str, tuple[Callable[[], list[Effect]], str]] = {
                             "outside the library: entrainment of a loose bed layer, E = 0.8 1/m"),
     "outside_thixotropy": (lambda: [ThixotropicAgeing(growth_time_s=0.5)],
                            "outside the library: yield stress growing with time, doubled after 0.5 s"),
+    # added after n = 0.7 was found below the detectable size at i = 1 cm: where detection starts
+    "hidden_herschel_bulkley_n05": (lambda: [make_effect("herschel_bulkley", n=0.5)], "Herschel-Bulkley n = 0.5"),
 }
 
 

@@ -9,20 +9,17 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from pysph2d.cli import main
-from pysph2d.compare import compare, model_case
-import numpy as np
-
-from pysph2d.compare import ModelRun, deposit_on
-from pysph2d.diagnose import (SIGMA_FLOOR, FitSettings, Fit, NumericalError, decide, diagnose, local_sigma,
-                              single_thread, thresholds)
-from pysph2d.compare import predict
+from pysph2d.compare import ModelRun, compare, deposit_on, model_case, predict
+from pysph2d.diagnose import (QUICK_SETTINGS, SIGMA_FLOOR, Fit, NumericalError, decide, diagnose, local_sigma,
+                              probe_points, roughness_allowance, single_thread, thresholds)
 from pysph2d.effects import DEFAULT_CANDIDATES
 from pysph2d.measurements import PAPER_SET, SYNTHETIC_DIR, load_measurements
 
-QUICK = FitSettings(base_evals=10, candidate_evals=12, probes=3, numerical_points="nominal")
+QUICK = QUICK_SETTINGS
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -142,6 +139,13 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, field):
     assert not (tmp_path / "o").exists()
 
 
+def test_probe_points_double_and_clip():
+    assert [t for t, _ in probe_points("coulomb_friction")] == [1.0, 2.0]
+    assert [v["phi_deg"] for _, v in probe_points("coulomb_friction")] == [5.0, 10.0]
+    (t1, v1), (t2, v2) = probe_points("bed_slip")                  # off 1, probe 0.5: 0 clipped to 0.05
+    assert (t1, v1["ratio"]) == (1.0, 0.5) and v2["ratio"] == 0.05 and t2 == pytest.approx(1.9)
+
+
 def test_local_sigma_smooths_and_floors():
     var = np.zeros(20)
     var[10] = 5.0 * 1e-4
@@ -159,12 +163,23 @@ def test_numerical_error_correction_removes_the_mean():
     run = ModelRun(t, 0.5 * t, np.full(5, 0.3), t, np.array([0.0, 0.25, 0.5]), np.array([0.003, 0.0005, 0.0]), 0.5)
     fixed = NumericalError({}, mean).correct(run)
     probe = ModelRun(t, 0.3 * t, np.full(5, 0.04), t, np.array([0.0, 0.5]), np.array([0.001, 0.001]), 0.5)
-    num = NumericalError({}, mean, {"fx": (probe, {"p": (0.0, 2.0)})})
+    far = ModelRun(t, 0.5 * t, np.full(5, 0.04), t, np.array([0.0, 0.5]), np.array([0.001, 0.001]), 0.5)
+    num = NumericalError({}, mean, {"fx": ([probe, far], [1.0, 2.0], {"p": (0.0, 2.0)})})
     np.testing.assert_allclose(num.correct(run, "fx", {"p": 1.0}).tip_m, 0.3 * t)      # half-way: 0.2 t
-    np.testing.assert_allclose(num.correct(run, "fx", {"p": 5.0}).tip_m, 0.2 * t)      # held at the probe
+    np.testing.assert_allclose(num.correct(run, "fx", {"p": 2.0}).tip_m, 0.2 * t)      # at the probe
+    np.testing.assert_allclose(num.correct(run, "fx", {"p": 3.0}).tip_m, 0.1 * t)      # between the probes
+    np.testing.assert_allclose(num.correct(run, "fx", {"p": 9.0}).tip_m, 0.0 * t)      # held at the last
     np.testing.assert_allclose(num.correct(run, "fx", {"p": 0.0}).tip_m, 0.4 * t)      # off: the nominal
     np.testing.assert_allclose(num.correct(run, "other", {"p": 1.0}).tip_m, 0.4 * t)
     np.testing.assert_allclose(fixed.tip_m, 0.4 * t)
     np.testing.assert_allclose(fixed.width_m, 0.28)
     np.testing.assert_allclose(deposit_on(fixed, np.array([0.0, 0.25, 0.5])), [0.002, 0.0, 0.0])   # kept >= 0
     assert NumericalError({}).correct(run) is run
+
+
+def test_roughness_allowance_grows_with_the_jitter_and_the_extra_evaluations():
+    assert roughness_allowance(0.0, 24, 24) == 0.0
+    a = roughness_allowance(10.0, 24, 24)
+    assert roughness_allowance(20.0, 24, 24) == pytest.approx(2 * a)
+    assert roughness_allowance(10.0, 24, 200) > a                   # more tries, more luck
+    assert 15.0 < a < 25.0                                           # about 1.9 sigma for 24 + 24 tries
