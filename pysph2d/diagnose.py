@@ -58,9 +58,11 @@ class FitSettings:
     workers: int = 2
     numerical_points: str = "all"     # "all": nominal + each candidate's probe; "nominal": nominal only
     ensemble: int = 3                 # lattices averaged per model evaluation (run_ensemble)
+    refine_top: int = 2               # the best candidates get a second, finer local fit (theory.md 5.3 step 4)
+    refine_evals: int = 16
 
 
-QUICK_SETTINGS = FitSettings(base_evals=10, candidate_evals=12, probes=3)   # `--quick`, the tests, the quick report
+QUICK_SETTINGS = FitSettings(base_evals=10, candidate_evals=12, probes=3, refine_top=1, refine_evals=8)   # `--quick`, the tests, the quick report
 
 
 @dataclass
@@ -156,11 +158,19 @@ class Objective:
             line = lambda v: self([*x[:key], v, *x[key + 1:]])          # noqa: E731
             minimize_scalar(line, bounds=(a, c), method="bounded", options={"maxiter": n_line, "xatol": 1e-3 * span[key]})
         assert self.best is not None
+        return self.nelder_mead(max_evals - (self.evaluations - first), 0.15)
+
+    def nelder_mead(self, budget: int, step: float) -> Fit:
+        """Nelder-Mead from the best point so far, on all coordinates scaled to the unit box (initial
+        simplex edges `step`), within `budget` further runs; returns the best fit."""
+        assert self.best is not None
+        b = self.bounds()
+        lo, hi = np.array([v[0] for v in b]), np.array([v[1] for v in b])
+        span = np.where(hi > lo, hi - lo, 1.0)
         x = np.array([self.best.tau_factor, self.best.mu_factor, *self.best.params.values()])
-        budget = max_evals - (self.evaluations - first)
         if budget > len(b):
             u0 = (x - lo) / span
-            simplex = [u0] + [np.clip(u0 + np.eye(len(b))[k] * (0.15 if u0[k] < 0.85 else -0.15), 0.0, 1.0)
+            simplex = [u0] + [np.clip(u0 + np.eye(len(b))[k] * (step if u0[k] < 1.0 - step else -step), 0.0, 1.0)
                               for k in range(len(b))]
             minimize(lambda u: self(lo + np.clip(u, 0.0, 1.0) * span), u0, method="Nelder-Mead",
                      bounds=[(0.0, 1.0)] * len(b),
@@ -402,7 +412,27 @@ def improved_base(mset: MeasurementSet, case: Case, num: NumericalError, base: F
         return base
     obj = Objective(mset, case, num, None, settings.ensemble)
     run, t0, c2 = obj.run([best.tau_factor, best.mu_factor])
-    return Fit(None, {}, best.tau_factor, best.mu_factor, t0, c2, base.evaluations + len(nulls), run)
+    return Fit(None, {}, best.tau_factor, best.mu_factor, t0, c2, base.evaluations + settings.refine_evals + len(nulls), run)
+
+
+REFINE_STEP = 0.06                # the refinement's initial simplex edge, in the unit box
+
+
+def _refine_task(args: tuple) -> dict[str, Any]:
+    """Worker: refine one candidate fit with a smaller Nelder-Mead simplex from its best point."""
+    single_thread()
+    path, plugins, fit_dict, num, settings = args
+    for p in plugins:
+        load_plugin(p)
+    mset = load_measurements(path)
+    case = model_case(mset, settings.particle_spacing_m)
+    start = Fit(**fit_dict)
+    obj = Objective(mset, case, num, start.effect, settings.ensemble)
+    obj.best = start
+    fit = obj.nelder_mead(settings.refine_evals, REFINE_STEP)
+    fit.evaluations = start.evaluations + obj.evaluations
+    fit.run = None
+    return {"fit": fit.__dict__, "null": obj.best_null.__dict__ if obj.best_null is not None else None}
 
 
 def _candidate_task(args: tuple) -> dict[str, Any]:
@@ -459,11 +489,20 @@ class Diagnosis:
         }
 
 
-def thresholds(n: int, qs: Sequence[int]) -> dict[str, float]:
-    """Noise-level chi2 (99 % quantile) for the base and each q, and the LRT thresholds."""
-    out = {"noise_base": float(chi2_dist.ppf(1 - ALPHA, max(n - N_BASE, 1)))}
+def noise_level(nu: int, correlation: float = 1.0) -> float:
+    """The 99 % noise level of chi2 with nu degrees of freedom, for residuals whose correlation leaves
+    n_eff = correlation x n independent points: the chi2_nu quantile's excess over nu scaled by the
+    standard-deviation factor 1/sqrt(correlation) (Var chi2 = 2 nu n / n_eff; theory.md 5.4 (ii) states
+    the same with nu_eff). correlation = 1 gives the chi2 quantile itself."""
+    nu = max(nu, 1)
+    return nu + (float(chi2_dist.ppf(1 - ALPHA, nu)) - nu) / math.sqrt(min(max(correlation, 1e-3), 1.0))
+
+
+def thresholds(n: int, qs: Sequence[int], correlation: float = 1.0) -> dict[str, float]:
+    """Noise-level chi2 for the base and each q (noise_level), and the LRT thresholds."""
+    out = {"noise_base": noise_level(n - N_BASE, correlation), "correlation_factor": correlation}
     for q in sorted(set(qs)):
-        out[f"noise_q{q}"] = float(chi2_dist.ppf(1 - ALPHA, max(n - N_BASE - q, 1)))
+        out[f"noise_q{q}"] = noise_level(n - N_BASE - q, correlation)
         out[f"lrt_q{q}"] = float(chi2_dist.ppf(1 - ALPHA, q))         # theory.md 5.4 (i): 6.6 for q = 1
     return out
 
@@ -580,15 +619,23 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
         tasks = [(str(path), plugins, name, (base.tau_factor, base.mu_factor, base.t0_s, base.chi2), num,
                   settings) for name in names]
         results = list(pool.map(_candidate_task, tasks) if pool is not None else map(_candidate_task, tasks))
+        n = mset.n_points
+        order = sorted(range(len(results)), key=lambda k: Fit(**results[k]["fit"]).criterion(n))
+        top = [k for k in order[:settings.refine_top] if results[k]["fit"]["chi2"] < base.chi2]
+        # the base gets the same refinement, so that a drop is not the base fit's shorter search
+        rtasks = [(str(path), plugins, {**base.__dict__, "run": None}, num, settings)] + \
+                 [(str(path), plugins, results[k]["fit"], num, settings) for k in top]
+        refined = list(pool.map(_refine_task, rtasks) if pool is not None else map(_refine_task, rtasks))
     finally:
         if pool is not None:
             pool.shutdown()
+    nulls = [Fit(**d["null"]) for d in results + refined if d["null"]]
+    for k, r in zip(top, refined[1:]):
+        results[k] = r
     fits = [Fit(**d["fit"]) for d in results]
-    base = improved_base(mset, case, num, base, [Fit(**d["null"]) for d in results if d["null"]], settings)
-    n = mset.n_points
+    base = improved_base(mset, case, num, base, nulls, settings)
     fits.sort(key=lambda f: f.criterion(n))
-    th = thresholds(n, [len(f.params) for f in fits] or [1])
-    th["correlation_factor"] = correlation_factor(mset, base.run, base.t0_s, sigma_num)
+    th = thresholds(n, [len(f.params) for f in fits] or [1], correlation_factor(mset, base.run, base.t0_s, sigma_num))
     th["objective_noise"] = objective_noise(mset, case, num, base, settings.ensemble)
     verdict, reason = decide(base, fits, n, th)
     diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
@@ -600,7 +647,7 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
         diag.after_metrics = _metrics(mset, chosen, sigma_num)
     diag.info = {"numerical_uncertainty": num_info, "settings": settings.__dict__}
     if verdict is None and base.chi2 > th["noise_base"]:
-        free = free_yield_fit(mset, case, num, base, settings.ensemble)
+        free = free_yield_fit(mset, case, num, base, th["noise_q1"], settings.ensemble)
         diag.free_run = free.pop("run")
         diag.info["what_it_would_take"] = free
     diag.wall_time_s = time.perf_counter() - started
@@ -617,8 +664,8 @@ def _metrics(mset: MeasurementSet, fit: Fit, sigma_num: SigmaMap) -> dict[str, A
 FREE_YIELD_BOUNDS = (0.05, 1.95)
 
 
-def free_yield_fit(mset: MeasurementSet, case: Case, num: NumericalError, base: Fit, members: int = 1,
-                   max_evals: int = 12) -> dict[str, Any]:
+def free_yield_fit(mset: MeasurementSet, case: Case, num: NumericalError, base: Fit, noise_chi2: float,
+                   members: int = 1, max_evals: int = 12) -> dict[str, Any]:
     """What it would take: the yield stress fitted freely (factor in FREE_YIELD_BOUNDS, viscosity
     kept at its base fit), outside the measured uncertainty; reported, never used for the verdict."""
     obj = Objective(mset, case, num, None, members)
@@ -629,7 +676,7 @@ def free_yield_fit(mset: MeasurementSet, case: Case, num: NumericalError, base: 
     best = obj.best
     assert best is not None
     return {"run": best.run, "yield_stress_factor": best.tau_factor, "yield_stress_pa": best.tau_factor * mset.material["yield_stress"],
-            "misfit": _num(best.chi2), "at_noise_level": bool(best.chi2 <= thresholds(mset.n_points, [1])["noise_q1"]),
+            "misfit": _num(best.chi2), "at_noise_level": bool(best.chi2 <= noise_chi2),
             "evaluations": best.evaluations}
 
 

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.stats import chi2 as chi2_dist
 
 from pysph2d.cli import main
 from pysph2d.compare import ModelRun, compare, deposit_on, model_case, predict
@@ -98,6 +99,9 @@ def test_decide_rules():
     tiny = Fit("c", {"p": 1.0}, 1.0, 1.0, 0.0, 400.0 - 3.0, 1)
     assert decide(base, [tiny], n, th)[0] is None                   # a drop below the LRT threshold
     assert math.isclose(th["lrt_q1"], 6.635, rel_tol=1e-3)           # theory.md 5.4 (i)
+    assert math.isclose(th["noise_q1"], chi2_dist.ppf(0.99, n - 4), rel_tol=1e-12)   # uncorrelated: the quantile
+    wide = thresholds(n, [1], 0.25)["noise_q1"]                       # n_eff = n/4: twice the excess
+    assert math.isclose(wide - (n - 4), 2.0 * (th["noise_q1"] - (n - 4)), rel_tol=1e-12)
     th["objective_noise"] = 100.0                                    # a misfit that jitters by 100 ...
     assert decide(base, [good], n, th)[0] is None                    # ... makes a 310 drop luck
     th["objective_noise"] = 0.0

@@ -165,3 +165,16 @@ def test_machine_bandwidth_and_flops(bench_record):
     m = json.loads(out)
     bench_record("machine", 1, None, threads=1, **m,
                  note=f"memory {m['stream_add_GB_s']:.1f} GB/s, DGEMM {m['dgemm_GFlop_s']:.1f} GFlop/s (1 thread)")
+
+
+def test_diagnosis_of_one_set(benchmark, bench_record):
+    """`pysph2d diagnose` with its default settings (2 workers) on the shipped control set, once:
+    issue 5's target is about a minute on 2 cores. Also checks the answer (no effect named)."""
+    from pysph2d.diagnose import FitSettings, diagnose
+    from pysph2d.measurements import SYNTHETIC_DIR
+    path = SYNTHETIC_DIR / "control_none" / "measurements.toml"
+    diag = benchmark.pedantic(diagnose, args=(path,), kwargs={"settings": FitSettings()}, rounds=1, iterations=1)
+    assert diag.verdict is None
+    runs = sum(c.evaluations for c in diag.candidates) + diag.base.evaluations
+    bench_record("diagnose_set", 1, None, wall_time_s=round(best_seconds(benchmark), 1),
+                 note=f"control_none, {runs} fit evaluations x {FitSettings().ensemble} lattices; target ~60 s")
