@@ -14,28 +14,43 @@ module sph2d_depth
 
 contains
 
-  !! Depth at sorted particles (arrays in the grid's sorted order).
+  !! Depth at sorted particles (arrays in the grid's sorted order): the depth
+  !! sum of depth_omega_sorted alone, the same pairs in the same order (cell by
+  !! cell over grid_ranges, so it honours the per-cell reach of an open grid),
+  !! thread-count independent. The step's first sweep of a variable radius.
   subroutine depth_sorted(n, xs, ys, vol, rad, kernel_id, grid, hs)
     integer(ip), intent(in) :: n, kernel_id
     real(dp), intent(in) :: xs(n), ys(n), vol(n), rad(n)
     type(cell_grid), intent(in) :: grid
     real(dp), intent(out) :: hs(n)
-    integer(ip) :: i, j, b, nb, cells(9)
-    real(dp) :: sx(9), sy(9), dx, dy, r2, ri, acc
-    !$omp parallel do if(n >= omp_min_n) schedule(static) private(j, b, nb, cells, sx, sy, dx, dy, r2, ri, acc)
-    do i = 1, n
-      ri = rad(i)
-      acc = 0.0_dp
-      call grid_block(grid, grid%cell(i), nb, cells, sx, sy)
-      do b = 1, nb
-        do j = grid%start(cells(b)), grid%start(cells(b) + 1) - 1
-          dx = xs(i) - (xs(j) + sx(b))
-          dy = ys(i) - (ys(j) + sy(b))
-          r2 = dx * dx + dy * dy
-          if (r2 < ri * ri) acc = acc + vol(j) * kernel_w(kernel_id, sqrt(r2), ri)
+    integer(ip) :: c, i, j, b, nr, jlo(max_ranges), jhi(max_ranges)
+    real(dp) :: sx(max_ranges), sy(max_ranges), xi, yi, dx, dy, r2, ri, ri2, inv_ri, w, dw, acc_h, cnorm
+    cnorm = kernel_norm(kernel_id)
+    !$omp parallel do if(n >= omp_min_n) schedule(dynamic, 16) private(i, j, b, nr, jlo, jhi, sx, sy, xi, yi, dx, dy, r2, &
+    !$omp&   ri, ri2, inv_ri, w, dw, acc_h)
+    do c = 1, size(grid%start) - 1
+      if (grid%start(c + 1) == grid%start(c)) cycle
+      call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
+      do i = grid%start(c), grid%start(c + 1) - 1
+        ri = rad(i)
+        ri2 = ri * ri
+        inv_ri = 1.0_dp / ri
+        acc_h = 0.0_dp
+        do b = 1, nr
+          xi = xs(i) - sx(b)
+          yi = ys(i) - sy(b)
+          do j = jlo(b), jhi(b)
+            dx = xi - xs(j)
+            dy = yi - ys(j)
+            r2 = dx * dx + dy * dy
+            if (r2 < ri2) then
+              call kernel_shape(kernel_id, sqrt(r2) * inv_ri, w, dw)
+              acc_h = acc_h + vol(j) * w
+            end if
+          end do
         end do
+        hs(i) = cnorm * inv_ri * inv_ri * acc_h
       end do
-      hs(i) = acc
     end do
     !$omp end parallel do
   end subroutine depth_sorted

@@ -10,11 +10,13 @@
 !! carries its own reach(c), the number of cell rings to search: enough for any
 !! pair closer than max(R_i, R_j) (R_j of any particle within max_reach cells),
 !! so a few particles with a large radius no longer enlarge every search.
+!! grid_refit keeps the cells and the sort of a built grid for new radii (the
+!! variable smoothing length updated within a step) when its cells still cover them.
 module sph2d_neighbours
   use sph2d_kinds, only: dp, ip
   implicit none
   private
-  public :: cell_grid, grid_build, grid_block, grid_ranges, max_ranges
+  public :: cell_grid, grid_build, grid_refit, grid_block, grid_ranges, max_ranges
 
   type :: cell_grid
     real(dp) :: x0 = 0.0_dp, y0 = 0.0_dp   !! origin of cell (1,1), m
@@ -98,6 +100,28 @@ contains
     grid%reach = 1
     if (varied) call set_reach(grid, rad, rmax)
   end subroutine grid_build
+
+  !! New radii rad (original particle order, max = rmax) on a built grid, same
+  !! points: fits = .true. and the reach of every cell reset for rad (open grid)
+  !! when the cells cover rmax (at least rmax wide on a grid with a periodic axis,
+  !! whose search is the 3x3 block, and whose periodic lengths must be >= 2 rmax;
+  !! at least rmax/max_reach wide on an open grid); else fits = .false. and the
+  !! grid is unchanged (the caller rebuilds it with grid_build).
+  subroutine grid_refit(grid, rad, rmax, fits)
+    type(cell_grid), intent(inout) :: grid
+    real(dp), intent(in) :: rad(:), rmax
+    logical, intent(out) :: fits
+    real(dp) :: cell
+    cell = min(grid%cx, grid%cy)
+    if (grid%lx > 0.0_dp .or. grid%ly > 0.0_dp) then
+      fits = rmax <= cell
+      if (grid%lx > 0.0_dp) fits = fits .and. grid%lx >= 2.0_dp * rmax
+      if (grid%ly > 0.0_dp) fits = fits .and. grid%ly >= 2.0_dp * rmax
+    else
+      fits = rmax <= real(max_reach, dp) * cell
+      if (fits .and. size(grid%order) > 0) call set_reach(grid, rad, rmax)
+    end if
+  end subroutine grid_refit
 
   !! reach(c) = ceiling(M(c)/cell), M(c) the largest radius within max_reach
   !! cells of c (a max filter of the per-cell largest radius, x then y), at

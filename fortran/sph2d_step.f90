@@ -19,23 +19,35 @@
 !! wall safety net and periodic wrap.
 !!
 !! Smoothing length: fixed (smoothing_k = 0) or variable, R_i = k sqrt(A_i) with
-!! the plan area A_i = V_i/H_i (Vacondio et al. 2012), lagged by one step (the
-!! depth of this step sets R for the next) and clipped to [rad_lo, rad_hi] * rad0.
+!! the plan area A_i = V_i/H_i (Vacondio et al. 2012), clipped to
+!! [rad_lo, rad_hi] * rad0. R is made consistent with the current positions at
+!! the start of the step: one depth-only sweep H_i(R_in) over the same cell-sorted
+!! arrays, with the radii R_in the caller passes, gives R = k sqrt(V/H(R_in))
+!! (clipped), and the depth, Omega and forces of the step are computed with that
+!! R. (R lagged by one step, the depth of a step setting R for the next, alone is
+!! weakly unstable: a still lattice loses its order at any dt, verification rung
+!! `cfl`, part B.) On return rad holds k sqrt(V/H) from the step's depth (at the
+!! positions before the drift), the R_in of the next step and the radius the
+!! caller's observables use. The grid is built for R_in and kept for R when its
+!! cells cover R (grid_refit: only the per-cell reach is reset), else rebuilt
+!! for R; either way every pair within a radius is found, so the results do
+!! not depend on it beyond the summation order.
 !!
 !! status(1): 0 ok; 1 non-finite value (status(2) particle, status(3) quantity
 !! 1 x, 2 y, 3 u, 4 v, 5 depth); 2 particle outside the DEM (status(2));
 !! 3 periodic length shorter than twice the kernel radius.
 !! speed2_max: the largest u^2 + v^2 after the step (for the caller's speed bound).
 !!
-!! Speed: one cell-list build, one sweep for depth and Omega together, one for
+!! Speed: one cell-list build (two if a variable R outgrows its cells), one
+!! depth-only sweep for a variable R, one sweep for depth and Omega together, one for
 !! the forces, and one fused loop for kick, friction, drift, scatter and the
 !! finite check; every loop is an OpenMP loop whose per-particle sums do not
 !! depend on the thread count.
 module sph2d_step
   use sph2d_kinds, only: dp, ip, omp_min_n
-  use sph2d_neighbours, only: cell_grid, grid_build
+  use sph2d_neighbours, only: cell_grid, grid_build, grid_refit
   use sph2d_terrain, only: terrain_sample
-  use sph2d_depth, only: depth_omega_sorted
+  use sph2d_depth, only: depth_sorted, depth_omega_sorted
   use sph2d_momentum, only: internal_force_sorted
   use sph2d_rheology, only: friction_update
   use sph2d_walls, only: wall_contact, wall_reflect
@@ -66,10 +78,10 @@ contains
     real(dp), allocatable :: xs(:), ys(:), us(:), vs(:), vols(:), rads(:), hs(:), gn(:), tx(:), ty(:), om(:), cs(:)
     logical, allocatable :: clipped(:)
     real(dp), allocatable :: bx(:), by(:), bxx(:), bxy(:), byy(:)
-    real(dp) :: b, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, ct, x0, y0, speed, dtl, tb, sp2
+    real(dp) :: b, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, ct, x0, y0, speed, dtl, tb, sp2, rmax
     integer(ip) :: i, k, ierr, ibad, kbad
     real(dp), parameter :: omega_min = 0.1_dp
-    logical :: inside, variable
+    logical :: inside, variable, fits
 
     status = 0
     dt_limit = huge(1.0_dp)
@@ -84,7 +96,35 @@ contains
              bx(n), by(n), bxx(n), bxy(n), byy(n), om(n), cs(n), clipped(n))
     variable = smoothing_k > 0.0_dp
 
-    ! gather into cell order; bed geometry and normal gravity factor at the particles
+    if (variable) then
+      ! R consistent with the current positions: depth with the radii passed in, R = k sqrt(V/H)
+      !$omp parallel do if(n >= omp_min_n) schedule(static) private(k)
+      do i = 1, n
+        k = grid%order(i)
+        xs(i) = x(k); ys(i) = y(k); vols(i) = vol(k); rads(i) = rad(k)
+      end do
+      !$omp end parallel do
+      call depth_sorted(n, xs, ys, vols, rads, kernel_id, grid, hs)
+      rmax = 0.0_dp
+      !$omp parallel do if(n >= omp_min_n) schedule(static) private(k) reduction(max:rmax)
+      do i = 1, n
+        k = grid%order(i)
+        rad(k) = min(max(smoothing_k * sqrt(vols(i) / hs(i)), rad_lo * rad0(k)), rad_hi * rad0(k))
+        rmax = max(rmax, rad(k))
+      end do
+      !$omp end parallel do
+      ! the cells must cover the new radii: keep them (new per-cell reach) or sort again
+      call grid_refit(grid, rad, rmax, fits)
+      if (.not. fits) then
+        call grid_build(n, x, y, rmax, per_x0, per_lx, per_y0, per_ly, grid, ierr, rad)
+        if (ierr /= 0) then
+          status(1) = 3
+          return
+        end if
+      end if
+    end if
+
+    ! gather into cell order (with the updated R); bed geometry and normal gravity factor at the particles
     ibad = huge(1_ip)
     !$omp parallel do if(n >= omp_min_n) schedule(static) private(k, b, g2, curv, inside) reduction(min:ibad)
     do i = 1, n
@@ -147,7 +187,7 @@ contains
       end if
       tau_b(k) = tb
       depth(k) = hs(i)
-      if (variable) then
+      if (variable) then   ! from the step's depth: R_in of the next step
         rad(k) = min(max(smoothing_k * sqrt(vols(i) / hs(i)), rad_lo * rad0(k)), rad_hi * rad0(k))
       end if
       ! drift, walls, periodic wrap

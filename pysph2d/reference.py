@@ -128,7 +128,8 @@ def friction(sstar, h, gain, tau_y, k, n, tau_c, c_t):
 
 
 def _consistent_radius(sim: Simulation, kid: int) -> np.ndarray:
-    """R_i = k sqrt(V_i/H_i) with H from the current positions and radii (clipped)."""
+    """R_i = k sqrt(V_i/H_i) with H from the current positions and radii (clipped): the
+    depth-only sweep that sph2d_step.advance_step makes before its depth/Omega sweep."""
     from .solver import RADIUS_BOUNDS
     nm, rad = sim.case.numerics, sim.radius
     i, j, dx, dy = pairs(sim.x, sim.y, float(rad.max()), nm.periodic_x_m, nm.periodic_y_m,
@@ -144,7 +145,7 @@ def step(sim: Simulation, dt: float) -> None:
     """Advance sim in place by one step, exactly as _core.sph_step does (without walls)."""
     nm, rho = sim.case.numerics, sim.case.material.density_kg_m3
     g, kid = nm.gravity_m_s2, {"cubic_spline": 1, "wendland_c2": 2}[nm.kernel]
-    if sim.smoothing_k > 0:                 # as Simulation.update_radius
+    if sim.smoothing_k > 0:                 # as the core: R consistent with the current positions
         sim.radius = _consistent_radius(sim, kid)
     x, y, u, v, vol, rad = sim.x, sim.y, sim.u, sim.v, sim.volume, sim.radius
     i, j, dx, dy = pairs(x, y, float(rad.max()), nm.periodic_x_m, nm.periodic_y_m,
@@ -192,7 +193,7 @@ def step(sim: Simulation, dt: float) -> None:
         sim.x = nm.periodic_x0_m + np.mod(sim.x - nm.periodic_x0_m, nm.periodic_x_m)
     if nm.periodic_y_m > 0:
         sim.y = nm.periodic_y0_m + np.mod(sim.y - nm.periodic_y0_m, nm.periodic_y_m)
-    if sim.smoothing_k > 0:
+    if sim.smoothing_k > 0:                 # from the step's depth: where the next step starts
         from .solver import RADIUS_BOUNDS
         lo, hi = RADIUS_BOUNDS
         sim.radius = np.clip(sim.smoothing_k * np.sqrt(vol / depth), lo * sim.radius0, hi * sim.radius0)

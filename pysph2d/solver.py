@@ -61,7 +61,8 @@ class Simulation:
     u: np.ndarray
     v: np.ndarray
     volume: np.ndarray
-    radius: np.ndarray                     # kernel support radius R_i, m (evolves if smoothing is variable)
+    radius: np.ndarray                     # kernel support radius R_i, m (evolves if smoothing is variable;
+                                           # between steps: k sqrt(V/H) from the last step's depth)
     radius0: np.ndarray                    # initial R_i = k i
     base: dict[str, np.ndarray]            # rheology arrays from the material
     rheo: dict[str, np.ndarray]            # the arrays the next step uses (effects may change them)
@@ -88,10 +89,16 @@ class Simulation:
         return nm.smoothing_ratio if nm.smoothing == "variable" else 0.0
 
     def step(self, dt: float) -> None:
-        """One step of the Fortran core; raises SimulationError when it fails."""
+        """One step of the Fortran core; raises SimulationError when it fails.
+
+        Variable smoothing: the core first makes R consistent with the current positions,
+        R_i = k sqrt(V_i/H_i) with H_i summed with the radii in `self.radius` (clipped to
+        RADIUS_BOUNDS x radius0), one depth-only sweep over the step's own cell list, and
+        computes the step with that R; on return `self.radius` holds k sqrt(V/H) from the
+        step's depth (before the drift), where the next step starts. R lagged by one step
+        alone would be weakly unstable (a still lattice loses its order at any dt: the `cfl`
+        rung, part B)."""
         nm, ns, ter = self.case.numerics, self, self.terrain
-        if self.smoothing_k > 0:
-            self.update_radius()
         depth, tau_b, dt_lim, speed2_max, status = _core.sph_step(
             ns.x, ns.y, ns.u, ns.v, ns.volume, ns.radius, ns.radius0,
             ns.rheo["tau_y"], ns.rheo["visc"], ns.rheo["hb_n"], ns.rheo["tan_phi"], ns.rheo["xi_inv"],
@@ -106,20 +113,6 @@ class Simulation:
         self.steps += 1
         if speed2_max > self.speed_bound_m_s ** 2:     # the core returns max(u^2 + v^2)
             self._check_speed(dt)
-
-    def update_radius(self) -> None:
-        """Variable smoothing: R_i = k sqrt(V_i/H_i) from the depth at the current positions.
-
-        The core also updates R after its step, but from the depth at the positions before
-        the drift; used alone, that one-step lag makes the scheme weakly unstable (a still
-        lattice loses its order at any dt: the `cfl` rung, part B). One sweep here makes R
-        consistent with the positions the forces are computed at."""
-        nm = self.case.numerics
-        depth, _ = _core.depth_sum(self.x, self.y, self.volume, self.radius, KERNEL_IDS[nm.kernel],
-                                   nm.periodic_x0_m, nm.periodic_x_m, nm.periodic_y0_m, nm.periodic_y_m)
-        lo, hi = RADIUS_BOUNDS
-        np.clip(self.smoothing_k * np.sqrt(self.volume / depth), lo * self.radius0, hi * self.radius0,
-                out=self.radius)
 
     def _check_speed(self, dt: float) -> None:
         """Stop a run whose speeds exceed any the available potential energy could give."""

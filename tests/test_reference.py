@@ -56,3 +56,32 @@ def test_twin_on_curved_open_terrain():
         reference.step(b, 1e-3)
     for name in ("x", "y", "u", "v", "depth"):
         assert np.allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-10), name
+
+
+@pytest.mark.parametrize("open_terrain", [False, True])
+@pytest.mark.parametrize("start", [0.5, 0.8, 1.6])
+def test_in_step_radius_update_from_inconsistent_radii(open_terrain, start):
+    """The step makes a variable R consistent with the current positions before its sweeps, on
+    the cells it built for the radii passed in: radii far from consistent (start x R0) make the
+    new R outgrow those cells (the grid is sorted again) or change the per-cell reach of an open
+    grid; either way one step matches the twin."""
+    data = incline_layer(numerics={"artificial_viscosity_alpha": 0.5, "artificial_viscosity_beta": 0.2})
+    data["release"]["thickness_m"] = 0.02
+    if open_terrain:
+        data["terrain"] = {"kind": "flume", "incline_deg": 30.0, "incline_length_m": 0.3,
+                           "runout_length_m": 0.3, "width_m": 0.2, "y0_m": -0.1, "grid_spacing_m": 0.01}
+        data["release"] = {"kind": "box", "x_min_m": 0.2, "x_max_m": 0.3, "y_min_m": -0.04, "y_max_m": 0.04,
+                           "thickness_m": 0.02}
+        data["numerics"] = {"particle_spacing_m": 0.005, "smoothing_ratio": 2.0, "end_time_s": 0.1}
+    a, b = _twin_pair(data)
+    rng = np.random.default_rng(9)
+    scale = start * rng.uniform(0.9, 1.1, a.n)       # uneven radii: the reach varies from cell to cell
+    for sim in (a, b):
+        sim.radius[:] = scale * sim.radius0
+    expected = reference._consistent_radius(b, 1 if b.case.numerics.kernel == "cubic_spline" else 2)
+    assert np.max(np.abs(expected / a.radius - 1.0)) > 0.15       # the update moves R a lot
+    a.step(1e-3)
+    reference.step(b, 1e-3)
+    for name in ("x", "y", "u", "v", "depth", "radius", "tau_b"):
+        fa, fb = getattr(a, name), getattr(b, name)
+        assert np.max(np.abs(fa - fb)) <= 1e-10 * max(np.max(np.abs(fb)), 1.0), name

@@ -80,8 +80,9 @@ def lattice_case(k: float = K, smoothing: str = "fixed", alpha: float = 0.0, n: 
 
 class ConsistentRadius:
     """Diagnostic effect (not the model): before each step, make the variable radius consistent
-    with the current positions by fixed-point sweeps R_i = k sqrt(V_i/H_i(R)), instead of the
-    code's one-step-lagged update; used only to locate the cause of (B)."""
+    with the current positions by fixed-point sweeps R_i = k sqrt(V_i/H_i(R)), on top of the one
+    sweep the code's step makes (it was found, with the code's earlier one-step-lagged update, to
+    locate the cause of (B)); used only as a diagnostic."""
 
     def __init__(self, sweeps: int = 5) -> None:
         self.sweeps = sweeps
@@ -294,8 +295,8 @@ def _history_note(m: dict[str, float]) -> str:
             "over 0.72 s, and without AV 3.5, 40, 500 and 6000-fold over 1.44 s at C = 0.05, 0.1, 0.15, 0.2, a "
             "growth rate proportional to dt, the signature of a non-symplectic part (measured by this rung at "
             "commit 3917b87); and that making R consistent with "
-            "the current positions removed it; the code now does that before every step "
-            f"(pysph2d.solver.Simulation.update_radius). {now}</p>")
+            "the current positions removed it; the code now does that at the start of every step "
+            f"(a depth-only sweep in the core's step, fortran/sph2d_step.f90). {now}</p>")
 
 
 def _figure(rows_a: list, rows_b: list, out_dir: Path) -> str:
