@@ -7,10 +7,10 @@
 module sph2d_depth
   use sph2d_kinds, only: dp, ip, omp_min_n
   use sph2d_kernels, only: kernel_w, kernel_dwdr, kernel_shape, kernel_norm
-  use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, max_ranges
+  use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, grid_cover, max_ranges
   implicit none
   private
-  public :: depth_sorted, depth_grid, omega_sorted, depth_omega_sorted
+  public :: depth_sorted, depth_grid, omega_sorted, depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
 
 contains
 
@@ -143,6 +143,145 @@ contains
     end do
     !$omp end parallel do
   end subroutine depth_omega_sorted
+
+  !! A variable radius at a bound does not follow the depth (Omega = 1 there).
+  pure elemental logical function radius_clipped(r, r0, lo, hi)
+    real(dp), intent(in) :: r, r0, lo, hi
+    radius_clipped = r <= lo * r0 * (1.0_dp + 1.0e-12_dp) .or. r >= hi * r0 * (1.0_dp - 1.0e-12_dp)
+  end function radius_clipped
+
+  !! Variable radius made consistent with the positions, then depth and Omega
+  !! with it, in one pass over the cells: per particle, the depth with the radius
+  !! passed in (the sum of depth_sorted), R = k sqrt(V/H) clipped to [lo, hi] R0
+  !! (returned in rad), then the depth and Omega of depth_omega_sorted with that R
+  !! over the pairs of the first pass, kept in a buffer (radius_cell; same pairs,
+  !! same order, same arithmetic as the two sweeps one after the other).
+  !! covered = .false. when a new R exceeds grid_cover of its cell: hs and om of
+  !! that particle are then not computed and the caller sweeps again on a grid
+  !! for the new R. Each particle's sums are taken by one thread in a fixed order.
+  subroutine radius_depth_omega_sorted(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, grid, &
+                                       omega_min, hs, om, covered)
+    integer(ip), intent(in) :: n, kernel_id
+    real(dp), intent(in) :: xs(n), ys(n), vol(n), rad0(n), smoothing_k, rad_lo, rad_hi, omega_min
+    real(dp), intent(inout) :: rad(n)
+    type(cell_grid), intent(in) :: grid
+    real(dp), intent(out) :: hs(n), om(n)
+    logical, intent(out) :: covered
+    integer(ip) :: c, nr, m, jlo(max_ranges), jhi(max_ranges)
+    real(dp) :: sx(max_ranges), sy(max_ranges)
+    real(dp), allocatable :: buf(:)
+    logical :: ok
+    covered = .true.
+    !$omp parallel if(n >= omp_min_n) private(c, nr, m, jlo, jhi, sx, sy, buf, ok) reduction(.and.:covered)
+    allocate(buf(3 * 256))
+    !$omp do schedule(dynamic, 16)
+    do c = 1, size(grid%start) - 1
+      if (grid%start(c + 1) == grid%start(c)) cycle
+      call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
+      m = sum(jhi(1:nr) - jlo(1:nr) + 1)
+      if (3 * m > size(buf)) then
+        deallocate(buf)
+        allocate(buf(6 * m))
+      end if
+      call radius_cell(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
+                       grid%start(c), grid%start(c + 1) - 1, nr, jlo, jhi, sx, sy, grid_cover(grid, c), &
+                       m, buf(1:m), buf(m + 1:2 * m), buf(2 * m + 1:3 * m), hs, om, ok)
+      covered = covered .and. ok
+    end do
+    !$omp end do
+    deallocate(buf)
+    !$omp end parallel
+  end subroutine radius_depth_omega_sorted
+
+  !! radius_depth_omega_sorted for the particles ilo..ihi of one cell, whose block
+  !! (nr slot ranges, m slots) holds every pair closer than cover. The first pass
+  !! keeps the pairs closer than min(cover, keep_ratio R_in) (pr2, pr, pv: r^2, r
+  !! and V_j); a new R beyond that (a large change of R) takes its pairs from the
+  !! block again: the same pairs in the same order, so the result is the same.
+  subroutine radius_cell(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
+                         ilo, ihi, nr, jlo, jhi, sx, sy, cover, m, pr2, pr, pv, hs, om, ok)
+    integer(ip), intent(in) :: n, kernel_id, ilo, ihi, nr, jlo(nr), jhi(nr), m
+    real(dp), intent(in) :: xs(n), ys(n), vol(n), rad0(n), smoothing_k, rad_lo, rad_hi, omega_min, sx(nr), sy(nr), cover
+    real(dp), intent(inout) :: rad(n), hs(n), om(n)
+    real(dp), intent(out) :: pr2(m), pr(m), pv(m)
+    logical, intent(out) :: ok
+    real(dp), parameter :: keep_ratio = 1.25_dp
+    integer(ip) :: i, j, b, q, np
+    real(dp) :: xi, yi, dx, dy, r2, r, ri, ri2, inv_ri, w, dw, acc_h, acc_o, cnorm, keep, keep2
+    cnorm = kernel_norm(kernel_id)
+    ok = .true.
+    do i = ilo, ihi
+      ! depth with the radius passed in (rad(i) only: the sums read no neighbour's radius)
+      ri = rad(i)
+      ri2 = ri * ri
+      inv_ri = 1.0_dp / ri
+      keep = min(cover, keep_ratio * ri)
+      keep2 = keep * keep
+      acc_h = 0.0_dp
+      np = 0
+      do b = 1, nr
+        xi = xs(i) - sx(b)
+        yi = ys(i) - sy(b)
+        do j = jlo(b), jhi(b)
+          dx = xi - xs(j)
+          dy = yi - ys(j)
+          r2 = dx * dx + dy * dy
+          if (r2 < keep2) then
+            r = sqrt(r2)
+            np = np + 1
+            pr2(np) = r2
+            pr(np) = r
+            pv(np) = vol(j)
+            if (r2 < ri2) then
+              call kernel_shape(kernel_id, r * inv_ri, w, dw)
+              acc_h = acc_h + vol(j) * w
+            end if
+          end if
+        end do
+      end do
+      ri = min(max(smoothing_k * sqrt(vol(i) / (cnorm * inv_ri * inv_ri * acc_h)), rad_lo * rad0(i)), rad_hi * rad0(i))
+      rad(i) = ri
+      ! depth and Omega with the new radius: over the kept pairs, else over the block
+      ri2 = ri * ri
+      inv_ri = 1.0_dp / ri
+      acc_h = 0.0_dp
+      acc_o = 0.0_dp
+      if (ri <= keep) then
+        do q = 1, np
+          if (pr2(q) < ri2) then
+            call kernel_shape(kernel_id, pr(q) * inv_ri, w, dw)
+            acc_h = acc_h + pv(q) * w
+            acc_o = acc_o + pv(q) * pr(q) * dw
+          end if
+        end do
+      else if (ri <= cover) then
+        do b = 1, nr
+          xi = xs(i) - sx(b)
+          yi = ys(i) - sy(b)
+          do j = jlo(b), jhi(b)
+            dx = xi - xs(j)
+            dy = yi - ys(j)
+            r2 = dx * dx + dy * dy
+            if (r2 < ri2) then
+              r = sqrt(r2)
+              call kernel_shape(kernel_id, r * inv_ri, w, dw)
+              acc_h = acc_h + vol(j) * w
+              acc_o = acc_o + vol(j) * r * dw
+            end if
+          end do
+        end do
+      else
+        ok = .false.         ! pairs beyond the block: the caller sweeps again
+        acc_h = 1.0_dp
+      end if
+      hs(i) = cnorm * inv_ri * inv_ri * acc_h
+      if (radius_clipped(ri, rad0(i), rad_lo, rad_hi)) then
+        om(i) = 1.0_dp
+      else
+        om(i) = max(-0.5_dp * (cnorm * inv_ri**3 * acc_o) / hs(i), omega_min)
+      end if
+    end do
+  end subroutine radius_cell
 
   !! Depth on the grid points (gx0 + (a-1) gdx, gy0 + (c-1) gdy), flattened
   !! a + (c-1) gnx, by scattering each particle onto the points within R_j.

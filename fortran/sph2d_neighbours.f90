@@ -16,7 +16,7 @@ module sph2d_neighbours
   use sph2d_kinds, only: dp, ip
   implicit none
   private
-  public :: cell_grid, grid_build, grid_refit, grid_block, grid_ranges, max_ranges
+  public :: cell_grid, grid_build, grid_refit, grid_block, grid_ranges, grid_cover, max_ranges
 
   type :: cell_grid
     real(dp) :: x0 = 0.0_dp, y0 = 0.0_dp   !! origin of cell (1,1), m
@@ -122,6 +122,17 @@ contains
       if (fits .and. size(grid%order) > 0) call set_reach(grid, rad, rmax)
     end if
   end subroutine grid_refit
+
+  !! Every point closer than grid_cover(grid, c) to a point of cell c lies in
+  !! the block of grid_ranges(grid, c): the cell size on a grid with a periodic
+  !! axis (3x3 block), reach(c) cells on an open one.
+  pure function grid_cover(grid, c) result(cover)
+    type(cell_grid), intent(in) :: grid
+    integer(ip), intent(in) :: c
+    real(dp) :: cover
+    cover = min(grid%cx, grid%cy)
+    if (grid%lx <= 0.0_dp .and. grid%ly <= 0.0_dp) cover = real(grid%reach(c), dp) * cover
+  end function grid_cover
 
   !! reach(c) = ceiling(M(c)/cell), M(c) the largest radius within max_reach
   !! cells of c (a max filter of the per-cell largest radius, x then y), at

@@ -21,17 +21,21 @@
 !! Smoothing length: fixed (smoothing_k = 0) or variable, R_i = k sqrt(A_i) with
 !! the plan area A_i = V_i/H_i (Vacondio et al. 2012), clipped to
 !! [rad_lo, rad_hi] * rad0. R is made consistent with the current positions at
-!! the start of the step: one depth-only sweep H_i(R_in) over the same cell-sorted
-!! arrays, with the radii R_in the caller passes, gives R = k sqrt(V/H(R_in))
-!! (clipped), and the depth, Omega and forces of the step are computed with that
-!! R. (R lagged by one step, the depth of a step setting R for the next, alone is
-!! weakly unstable: a still lattice loses its order at any dt, verification rung
-!! `cfl`, part B.) On return rad holds k sqrt(V/H) from the step's depth (at the
-!! positions before the drift), the R_in of the next step and the radius the
-!! caller's observables use. The grid is built for R_in and kept for R when its
-!! cells cover R (grid_refit: only the per-cell reach is reset), else rebuilt
-!! for R; either way every pair within a radius is found, so the results do
-!! not depend on it beyond the summation order.
+!! the start of the step: the depth H_i(R_in) with the radii R_in the caller
+!! passes gives R = k sqrt(V/H(R_in)) (clipped), and the depth, Omega and forces
+!! of the step are computed with that R. Both depth sums run in one pass over the
+!! cells, per particle one after the other (sph2d_depth radius_depth_omega_sorted:
+!! the same sums as a depth-only sweep followed by depth_omega_sorted). (R lagged
+!! by one step, the depth of a step setting R for the next, alone is weakly
+!! unstable: a still lattice loses its order at any dt, verification rung `cfl`,
+!! part B.) On return rad holds k sqrt(V/H) from the step's depth (at the
+!! positions before the drift): the R_in of the next step and the radius of the
+!! caller's observables. The grid is built for R_in; it is kept for the forces
+!! when its cells cover the new R (grid_refit: only the per-cell reach is reset),
+!! else built again for R, and depth and Omega are swept again (depth_omega_sorted)
+!! when a new R exceeded the block of its cell or the grid was built again. Every
+!! pair within a radius is found either way, so none of this changes a result
+!! beyond the summation order.
 !!
 !! status(1): 0 ok; 1 non-finite value (status(2) particle, status(3) quantity
 !! 1 x, 2 y, 3 u, 4 v, 5 depth); 2 particle outside the DEM (status(2));
@@ -39,7 +43,8 @@
 !! speed2_max: the largest u^2 + v^2 after the step (for the caller's speed bound).
 !!
 !! Speed: one cell-list build (two if a variable R outgrows its cells), one
-!! depth-only sweep for a variable R, one sweep for depth and Omega together, one for
+!! sweep for depth and Omega (with a variable R, in the same pass: the depth with
+!! R_in and the new R, the second sum over the pairs kept from the first), one for
 !! the forces, and one fused loop for kick, friction, drift, scatter and the
 !! finite check; every loop is an OpenMP loop whose per-particle sums do not
 !! depend on the thread count.
@@ -47,7 +52,7 @@ module sph2d_step
   use sph2d_kinds, only: dp, ip, omp_min_n
   use sph2d_neighbours, only: cell_grid, grid_build, grid_refit
   use sph2d_terrain, only: terrain_sample
-  use sph2d_depth, only: depth_sorted, depth_omega_sorted
+  use sph2d_depth, only: depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
   use sph2d_momentum, only: internal_force_sorted
   use sph2d_rheology, only: friction_update
   use sph2d_walls, only: wall_contact, wall_reflect
@@ -75,13 +80,13 @@ contains
     integer(ip), intent(out) :: status(3)
 
     type(cell_grid) :: grid
-    real(dp), allocatable :: xs(:), ys(:), us(:), vs(:), vols(:), rads(:), hs(:), gn(:), tx(:), ty(:), om(:), cs(:)
+    real(dp), allocatable :: xs(:), ys(:), us(:), vs(:), vols(:), rads(:), r0s(:), hs(:), gn(:), tx(:), ty(:), om(:), cs(:)
     logical, allocatable :: clipped(:)
     real(dp), allocatable :: bx(:), by(:), bxx(:), bxy(:), byy(:)
     real(dp) :: b, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, ct, x0, y0, speed, dtl, tb, sp2, rmax
     integer(ip) :: i, k, ierr, ibad, kbad
     real(dp), parameter :: omega_min = 0.1_dp
-    logical :: inside, variable, fits
+    logical :: inside, variable, fits, covered, sweep
 
     status = 0
     dt_limit = huge(1.0_dp)
@@ -92,28 +97,31 @@ contains
       status(1) = 3
       return
     end if
-    allocate(xs(n), ys(n), us(n), vs(n), vols(n), rads(n), hs(n), gn(n), tx(n), ty(n), &
+    allocate(xs(n), ys(n), us(n), vs(n), vols(n), rads(n), r0s(n), hs(n), gn(n), tx(n), ty(n), &
              bx(n), by(n), bxx(n), bxy(n), byy(n), om(n), cs(n), clipped(n))
     variable = smoothing_k > 0.0_dp
 
+    sweep = .true.
     if (variable) then
-      ! R consistent with the current positions: depth with the radii passed in, R = k sqrt(V/H)
+      ! R consistent with the current positions (depth with the radii passed in, R = k sqrt(V/H)),
+      ! then depth and Omega with that R, in one pass over the cells
       !$omp parallel do if(n >= omp_min_n) schedule(static) private(k)
       do i = 1, n
         k = grid%order(i)
-        xs(i) = x(k); ys(i) = y(k); vols(i) = vol(k); rads(i) = rad(k)
+        xs(i) = x(k); ys(i) = y(k); vols(i) = vol(k); rads(i) = rad(k); r0s(i) = rad0(k)
       end do
       !$omp end parallel do
-      call depth_sorted(n, xs, ys, vols, rads, kernel_id, grid, hs)
+      call radius_depth_omega_sorted(n, xs, ys, vols, rads, r0s, smoothing_k, rad_lo, rad_hi, kernel_id, grid, &
+                                     omega_min, hs, om, covered)
       rmax = 0.0_dp
-      !$omp parallel do if(n >= omp_min_n) schedule(static) private(k) reduction(max:rmax)
+      !$omp parallel do if(n >= omp_min_n) schedule(static) reduction(max:rmax)
       do i = 1, n
-        k = grid%order(i)
-        rad(k) = min(max(smoothing_k * sqrt(vols(i) / hs(i)), rad_lo * rad0(k)), rad_hi * rad0(k))
-        rmax = max(rmax, rad(k))
+        rad(grid%order(i)) = rads(i)
+        rmax = max(rmax, rads(i))
       end do
       !$omp end parallel do
-      ! the cells must cover the new radii: keep them (new per-cell reach) or sort again
+      ! the cells must cover the new radii for the forces: keep them (new per-cell reach) or sort
+      ! again; depth and Omega are swept again unless every new R was within its cell's block
       call grid_refit(grid, rad, rmax, fits)
       if (.not. fits) then
         call grid_build(n, x, y, rmax, per_x0, per_lx, per_y0, per_ly, grid, ierr, rad)
@@ -122,6 +130,7 @@ contains
           return
         end if
       end if
+      sweep = .not. (fits .and. covered)
     end if
 
     ! gather into cell order (with the updated R); bed geometry and normal gravity factor at the particles
@@ -131,8 +140,7 @@ contains
       k = grid%order(i)
       xs(i) = x(k); ys(i) = y(k); us(i) = u(k); vs(i) = v(k)
       vols(i) = vol(k); rads(i) = rad(k)
-      clipped(i) = rads(i) <= rad_lo * rad0(k) * (1.0_dp + 1.0e-12_dp) .or. &
-                   rads(i) >= rad_hi * rad0(k) * (1.0_dp - 1.0e-12_dp)
+      clipped(i) = radius_clipped(rads(i), rad0(k), rad_lo, rad_hi)
       call terrain_sample(nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
                           xs(i), ys(i), b, bx(i), by(i), bxx(i), bxy(i), byy(i), inside)
       if (.not. inside) ibad = min(ibad, i)
@@ -146,7 +154,7 @@ contains
       return
     end if
 
-    call depth_omega_sorted(n, xs, ys, vols, rads, clipped, variable, kernel_id, grid, omega_min, hs, om)
+    if (sweep) call depth_omega_sorted(n, xs, ys, vols, rads, clipped, variable, kernel_id, grid, omega_min, hs, om)
     !$omp parallel do if(n >= omp_min_n) schedule(static)
     do i = 1, n
       om(i) = gn(i) / om(i)

@@ -129,7 +129,7 @@ def friction(sstar, h, gain, tau_y, k, n, tau_c, c_t):
 
 def _consistent_radius(sim: Simulation, kid: int) -> np.ndarray:
     """R_i = k sqrt(V_i/H_i) with H from the current positions and radii (clipped): the
-    depth-only sweep that sph2d_step.advance_step makes before its depth/Omega sweep."""
+    depth with the incoming radii that sph2d_step.advance_step sums before depth and Omega."""
     from .solver import RADIUS_BOUNDS
     nm, rad = sim.case.numerics, sim.radius
     i, j, dx, dy = pairs(sim.x, sim.y, float(rad.max()), nm.periodic_x_m, nm.periodic_y_m,

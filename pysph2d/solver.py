@@ -93,11 +93,11 @@ class Simulation:
 
         Variable smoothing: the core first makes R consistent with the current positions,
         R_i = k sqrt(V_i/H_i) with H_i summed with the radii in `self.radius` (clipped to
-        RADIUS_BOUNDS x radius0), one depth-only sweep over the step's own cell list, and
-        computes the step with that R; on return `self.radius` holds k sqrt(V/H) from the
-        step's depth (before the drift), where the next step starts. R lagged by one step
-        alone would be weakly unstable (a still lattice loses its order at any dt: the `cfl`
-        rung, part B)."""
+        RADIUS_BOUNDS x radius0; over the step's own cell list, in the same pass as the
+        depth and Omega), and computes the step with that R; on return `self.radius` holds
+        k sqrt(V/H) from the step's depth (before the drift), where the next step starts.
+        R lagged by one step alone would be weakly unstable (a still lattice loses its order
+        at any dt: the `cfl` rung, part B)."""
         nm, ns, ter = self.case.numerics, self, self.terrain
         depth, tau_b, dt_lim, speed2_max, status = _core.sph_step(
             ns.x, ns.y, ns.u, ns.v, ns.volume, ns.radius, ns.radius0,
