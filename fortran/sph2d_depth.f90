@@ -10,7 +10,7 @@ module sph2d_depth
   use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, grid_cover, max_ranges
   implicit none
   private
-  public :: depth_sorted, depth_grid, omega_sorted, depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
+  public :: depth_sorted, depth_grid, depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
 
 contains
 
@@ -55,44 +55,11 @@ contains
     !$omp end parallel do
   end subroutine depth_sorted
 
+  !! Depth and grad-h factor in one sweep over the neighbours (the same sums as
+  !! depth_sorted and the Omega sum; the self term adds 0 to the Omega sum).
   !! Grad-h correction of a variable smoothing length R = k sqrt(V/H):
   !!   Omega_i = -1/(2 H_i) sum_j V_j r_ij dW/dr(r_ij, R_i)   (theory.md §1.2, converged form),
   !! bounded below by omega_min; 1 where R_i is clipped (then R does not follow H).
-  subroutine omega_sorted(n, xs, ys, vol, rad, hs, clipped, kernel_id, grid, omega_min, om)
-    integer(ip), intent(in) :: n, kernel_id
-    real(dp), intent(in) :: xs(n), ys(n), vol(n), rad(n), hs(n), omega_min
-    logical, intent(in) :: clipped(n)
-    type(cell_grid), intent(in) :: grid
-    real(dp), intent(out) :: om(n)
-    integer(ip) :: i, j, b, nb, cells(9)
-    real(dp) :: sx(9), sy(9), dx, dy, r2, r, ri, acc
-    !$omp parallel do if(n >= omp_min_n) schedule(static) private(j, b, nb, cells, sx, sy, dx, dy, r2, r, ri, acc)
-    do i = 1, n
-      if (clipped(i)) then
-        om(i) = 1.0_dp
-        cycle
-      end if
-      ri = rad(i)
-      acc = 0.0_dp
-      call grid_block(grid, grid%cell(i), nb, cells, sx, sy)
-      do b = 1, nb
-        do j = grid%start(cells(b)), grid%start(cells(b) + 1) - 1
-          dx = xs(i) - (xs(j) + sx(b))
-          dy = ys(i) - (ys(j) + sy(b))
-          r2 = dx * dx + dy * dy
-          if (r2 < ri * ri .and. r2 > 0.0_dp) then
-            r = sqrt(r2)
-            acc = acc + vol(j) * r * kernel_dwdr(kernel_id, r, ri)
-          end if
-        end do
-      end do
-      om(i) = max(-0.5_dp * acc / hs(i), omega_min)
-    end do
-    !$omp end parallel do
-  end subroutine omega_sorted
-
-  !! Depth and grad-h factor in one sweep over the neighbours (the same sums as
-  !! depth_sorted and omega_sorted; the self term adds 0 to the Omega sum).
   !! Loops run cell by cell, so a cell's block is found once for all its
   !! particles; each particle's sums are taken by one thread in a fixed order,
   !! so the result does not depend on the number of threads.

@@ -92,8 +92,9 @@ def build(out_dir: Path, quick: bool) -> Section:
         "values, t0 = +0.03 s, and the data carry 3 mm (tip, width) and 1 mm (deposit) noise, read to 1 mm; the "
         "diagnosis is not told the hidden effect. <code>deposition</code> is registered but not a default "
         "candidate (its deposited film leaves the model instead of lying on the bed, so its deposit signature is "
-        "wrong). <code>hidden_herschel_bulkley_n05</code> was added after the n = 0.7 set, generated first, came "
-        "out below what the model can resolve at i = 1 cm; both are shown.</p>",
+        "wrong). <code>hidden_herschel_bulkley_n05</code> was added after the n = 0.7 set, generated first, was "
+        "not identified at i = 1 cm (its misfit drop is within the fit's roughness of the bed-slip one); both "
+        "are shown, with whatever verdict this build computes.</p>",
         f"<p><b>{n_ok} of {len(synthetic)}</b> synthetic sets get the right verdict "
         f"(the hidden effect if it is in the library, none for the control and for the effect outside it)"
         f"{' (quick budgets)' if quick else ''}.</p>",
