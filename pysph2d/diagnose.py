@@ -523,7 +523,7 @@ def correlation_factor(mset: MeasurementSet, run: ModelRun, t0_s: float, sigma_n
     return n_eff / mset.n_points
 
 
-NOISE_STEPS = (-0.004, -0.002, 0.002, 0.004)   # relative yield-stress steps probing the misfit's roughness
+NOISE_STEPS = (-0.003, -0.002, -0.001, 0.001, 0.002, 0.003)   # relative yield-stress steps probing the roughness
 NOISE_Z = 2.33                                   # 99 % one-sided
 
 
@@ -540,14 +540,17 @@ def roughness_allowance(sigma: float, n_base: int, n_cand: int) -> float:
 
 
 def objective_noise(mset: MeasurementSet, case: Case, num: NumericalError, base: Fit, members: int) -> float:
-    """The roughness of the misfit at the base fit: the standard deviation of chi2 over yield-stress
-    steps of 0.2-0.4 % (below the fit's resolution). SPH particle paths depend chaotically on the
-    parameters, so chi2 jitters at this scale (by about 10 on the synthetic sets at i = 1 cm), and a fit
-    that evaluates it often finds a lucky minimum; a candidate's drop must beat that luck too."""
+    """The roughness of the misfit at the base fit: a robust standard deviation (1.4826 x the median
+    absolute deviation) of chi2 over yield-stress steps of 0.1-0.3 % (below the fit's resolution). SPH
+    particle paths depend chaotically on the parameters, so chi2 jitters at this scale (by about 10 on
+    the synthetic sets at i = 1 cm, with occasional jumps of 50 that one of six steps may hit), and a
+    fit that evaluates it often finds a lucky minimum; a candidate's drop must beat that luck too."""
     obj = Objective(mset, case, num, None, members)
-    values = [obj([base.tau_factor * (1.0 + d), base.mu_factor]) for d in NOISE_STEPS]
-    finite = [v for v in values if math.isfinite(v)]
-    return float(np.std(finite, ddof=1)) if len(finite) > 1 else 0.0
+    values = np.array([obj([base.tau_factor * (1.0 + d), base.mu_factor]) for d in NOISE_STEPS])
+    finite = values[np.isfinite(values)]
+    if finite.size < 2:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(finite - np.median(finite))))
 
 
 def evidence(base: Fit, cand: Fit, n: int, th: dict[str, float]) -> dict[str, Any]:
