@@ -3,22 +3,25 @@
 1. The model's own error, as an approximation-error model (theory.md 5.1): each evaluation is the
    mean of `ensemble` runs on different initial lattices (their lattice noise averages out), and
    the difference from a finer reference with another kernel (i/2, Wendland C2, k = 3), taken at
-   the nominal material and at each candidate's probe value, is (a) subtracted as its mean from
-   every run and (b) counted as its spread over the points plus the reference's own lattice noise,
-   added to the measurement sigma in quadrature. A reduction is so judged against measurement
-   noise AND what is left of the model's discretisation error.
+   the nominal material and at two probe values of each candidate, is (a) subtracted from every
+   run, interpolated along the candidate's parameter (NumericalError), and (b) counted as its
+   spread over the points plus the reference's own lattice noise, per observation point, added to
+   the measurement sigma in quadrature. A reduction is so judged against measurement noise AND
+   what is left of the model's discretisation error.
 2. Base fit: yield stress and viscosity multipliers, each within the set's uncertainty
-   (default +-10 %), and the time origin t0 within +-1 frame (profiled, no rerun needed).
-3. Each candidate: its parameter(s) fitted together with the base ones (bounded Powell, scipy),
-   started from the best of a few probe values (quadratically spaced from its off value).
-4. Ranking by BIC = chi2 + p ln n. A candidate is *significant* if its chi2 drop exceeds the 99 %
-   quantile of chi2_q (theory.md 5.4 (i): 6.6 for q = 1; more conservative than the boundary-corrected
-   1/2 chi2_0 + 1/2 chi2_q mixture, 5.4) and lowers the BIC; it *explains* the data if its chi2 after
-   the fit is within the 99 % chi2 quantile of the remaining degrees of freedom (noise level).
-   The drop is counted with n_eff = n (1 - rho)/(1 + rho) from the lag-1 correlation of the base
-   residuals (a smooth misfit has fewer independent points). Verdict: the best candidate if it is
-   significant and explains the data; else none, saying whether the base model fits at the noise
-   level or fails with no candidate explaining it.
+   (default +-10 %), and the time origin t0 within +-1 frame (profiled, no rerun needed); a grid
+   over the yield factor, then a local search.
+3. Each candidate: its parameter(s) fitted together with the base ones, from a grid over its
+   parameter and three yield factors at the nominal material, then a bounded 1-D search and
+   Nelder-Mead (scipy). The base and the two best candidates are then refined (theory.md 5.3
+   step 4), and the base becomes the best effect-off run of any fit.
+4. Ranking by BIC = chi2 + p ln n. A candidate is *significant* if its chi2 drop, counted with
+   n_eff = n (1 - rho)/(1 + rho) from the lag-1 correlation of the base residuals, exceeds the 99 %
+   quantile of chi2_q (theory.md 5.4 (i): 6.6 for q = 1), lowers the BIC, and beats the luck a fit
+   has on the misfit's measured roughness (roughness_allowance); it *explains* the data if its chi2
+   after the fit is at the noise level (noise_level: the 99 % quantile, widened for the same
+   correlation). Verdict: the best candidate if it is significant and explains the data; else none,
+   saying whether the base model fits at the noise level or fails with no candidate explaining it.
 """
 from __future__ import annotations
 
