@@ -46,7 +46,7 @@ end subroutine neighbour_counts
 subroutine depth_sum(n, x, y, vol, rad, kernel_id, per_x0, per_lx, per_y0, per_ly, depth, ierr)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use sph2d_neighbours, only: cell_grid, grid_build
-  use sph2d_depth, only: depth_sorted
+  use sph2d_depth, only: depth_omega_sorted
   implicit none
   !f2py threadsafe
   integer(c_int), intent(in) :: n, kernel_id
@@ -54,7 +54,8 @@ subroutine depth_sum(n, x, y, vol, rad, kernel_id, per_x0, per_lx, per_y0, per_l
   real(c_double), intent(out) :: depth(n)
   integer(c_int), intent(out) :: ierr
   type(cell_grid) :: grid
-  real(c_double), allocatable :: hs(:)
+  real(c_double), allocatable :: hs(:), om(:)
+  logical, allocatable :: clipped(:)
   depth = 0.0_c_double
   if (n == 0) then
     ierr = 0
@@ -62,9 +63,11 @@ subroutine depth_sum(n, x, y, vol, rad, kernel_id, per_x0, per_lx, per_y0, per_l
   end if
   call grid_build(n, x, y, maxval(rad), per_x0, per_lx, per_y0, per_ly, grid, ierr, rad)
   if (ierr /= 0) return
-  allocate(hs(n))
-  ! the step's depth-only sweep (sph2d_step's first sweep of a variable radius)
-  call depth_sorted(n, x(grid%order), y(grid%order), vol(grid%order), rad(grid%order), kernel_id, grid, hs)
+  allocate(hs(n), om(n), clipped(n))
+  clipped = .false.
+  ! the step's depth sum (with a fixed radius: no Omega), the same pairs in the same order
+  call depth_omega_sorted(n, x(grid%order), y(grid%order), vol(grid%order), rad(grid%order), clipped, .false., &
+                          kernel_id, grid, 0.1_c_double, hs, om)
   depth(grid%order) = hs
 end subroutine depth_sum
 

@@ -10,53 +10,12 @@ module sph2d_depth
   use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, grid_cover, max_ranges
   implicit none
   private
-  public :: depth_sorted, depth_grid, depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
+  public :: depth_grid, depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
 
 contains
 
-  !! Depth at sorted particles (arrays in the grid's sorted order): the depth
-  !! sum of depth_omega_sorted alone, the same pairs in the same order (cell by
-  !! cell over grid_ranges, so it honours the per-cell reach of an open grid),
-  !! thread-count independent. The step's first sweep of a variable radius.
-  subroutine depth_sorted(n, xs, ys, vol, rad, kernel_id, grid, hs)
-    integer(ip), intent(in) :: n, kernel_id
-    real(dp), intent(in) :: xs(n), ys(n), vol(n), rad(n)
-    type(cell_grid), intent(in) :: grid
-    real(dp), intent(out) :: hs(n)
-    integer(ip) :: c, i, j, b, nr, jlo(max_ranges), jhi(max_ranges)
-    real(dp) :: sx(max_ranges), sy(max_ranges), xi, yi, dx, dy, r2, ri, ri2, inv_ri, w, dw, acc_h, cnorm
-    cnorm = kernel_norm(kernel_id)
-    !$omp parallel do if(n >= omp_min_n) schedule(dynamic, 16) private(i, j, b, nr, jlo, jhi, sx, sy, xi, yi, dx, dy, r2, &
-    !$omp&   ri, ri2, inv_ri, w, dw, acc_h)
-    do c = 1, size(grid%start) - 1
-      if (grid%start(c + 1) == grid%start(c)) cycle
-      call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
-      do i = grid%start(c), grid%start(c + 1) - 1
-        ri = rad(i)
-        ri2 = ri * ri
-        inv_ri = 1.0_dp / ri
-        acc_h = 0.0_dp
-        do b = 1, nr
-          xi = xs(i) - sx(b)
-          yi = ys(i) - sy(b)
-          do j = jlo(b), jhi(b)
-            dx = xi - xs(j)
-            dy = yi - ys(j)
-            r2 = dx * dx + dy * dy
-            if (r2 < ri2) then
-              call kernel_shape(kernel_id, sqrt(r2) * inv_ri, w, dw)
-              acc_h = acc_h + vol(j) * w
-            end if
-          end do
-        end do
-        hs(i) = cnorm * inv_ri * inv_ri * acc_h
-      end do
-    end do
-    !$omp end parallel do
-  end subroutine depth_sorted
-
   !! Depth and grad-h factor in one sweep over the neighbours (the same sums as
-  !! depth_sorted and the Omega sum; the self term adds 0 to the Omega sum).
+  !! the depth and the Omega sum; the self term adds 0 to the Omega sum).
   !! Grad-h correction of a variable smoothing length R = k sqrt(V/H):
   !!   Omega_i = -1/(2 H_i) sum_j V_j r_ij dW/dr(r_ij, R_i)   (theory.md §1.2, converged form),
   !! bounded below by omega_min; 1 where R_i is clipped (then R does not follow H).
@@ -119,7 +78,7 @@ contains
 
   !! Variable radius made consistent with the positions, then depth and Omega
   !! with it, in one pass over the cells: per particle, the depth with the radius
-  !! passed in (the sum of depth_sorted), R = k sqrt(V/H) clipped to [lo, hi] R0
+  !! passed in (the depth sum of depth_omega_sorted), R = k sqrt(V/H) clipped to [lo, hi] R0
   !! (returned in rad), then the depth and Omega of depth_omega_sorted with that R
   !! over the pairs of the first pass, kept in a buffer (radius_cell; same pairs,
   !! same order, same arithmetic as the two sweeps one after the other).
