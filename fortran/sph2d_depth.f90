@@ -29,46 +29,65 @@ contains
     logical, intent(in) :: clipped(n), variable
     type(cell_grid), intent(in) :: grid
     real(dp), intent(out) :: hs(n), om(n)
-    integer(ip) :: c, i, j, b, nr, jlo(max_ranges), jhi(max_ranges)
-    real(dp) :: sx(max_ranges), sy(max_ranges), xi, yi, dx, dy, r2, r, ri, ri2, inv_ri, w, dw, acc_h, acc_o, cnorm
+    integer(ip) :: c, i, nr, jlo(max_ranges), jhi(max_ranges)
+    real(dp) :: sx(max_ranges), sy(max_ranges), ri, acc_h, acc_o, cnorm
     cnorm = kernel_norm(kernel_id)
-    !$omp parallel do if(n >= omp_min_n) schedule(dynamic, 16) private(i, j, b, nr, jlo, jhi, sx, sy, xi, yi, dx, dy, r2, r, &
-    !$omp&   ri, ri2, inv_ri, w, dw, acc_h, acc_o)
+    !$omp parallel do if(n >= omp_min_n) schedule(dynamic, 16) private(i, nr, jlo, jhi, sx, sy, ri, acc_h, acc_o)
     do c = 1, size(grid%start) - 1
       if (grid%start(c + 1) == grid%start(c)) cycle
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
       do i = grid%start(c), grid%start(c + 1) - 1
         ri = rad(i)
-        ri2 = ri * ri
-        inv_ri = 1.0_dp / ri
-        acc_h = 0.0_dp
-        acc_o = 0.0_dp
-        do b = 1, nr
-          xi = xs(i) - sx(b)
-          yi = ys(i) - sy(b)
-          do j = jlo(b), jhi(b)
-            dx = xi - xs(j)
-            dy = yi - ys(j)
-            r2 = dx * dx + dy * dy
-            if (r2 < ri2) then
-              r = sqrt(r2)
-              call kernel_shape(kernel_id, r * inv_ri, w, dw)
-              acc_h = acc_h + vol(j) * w
-              acc_o = acc_o + vol(j) * r * dw
-            end if
-          end do
-        end do
-        ! H = c/R^2 sum V f(q);  sum V r dW/dr = c/R^3 sum V r f'(q)
-        hs(i) = cnorm * inv_ri * inv_ri * acc_h
-        if (variable .and. .not. clipped(i)) then
-          om(i) = max(-0.5_dp * (cnorm * inv_ri**3 * acc_o) / hs(i), omega_min)
-        else
-          om(i) = 1.0_dp
-        end if
+        call block_sums(n, xs, ys, vol, i, ri, kernel_id, nr, jlo, jhi, sx, sy, acc_h, acc_o)
+        call depth_omega(cnorm, 1.0_dp / ri, acc_h, acc_o, variable .and. .not. clipped(i), omega_min, hs(i), om(i))
       end do
     end do
     !$omp end parallel do
   end subroutine depth_omega_sorted
+
+  !! The depth and Omega sums of particle i over its cell's block (nr slot ranges):
+  !! acc_h = sum V_j f(q), acc_o = sum V_j r f'(q) over the pairs closer than ri,
+  !! in slot order (so every caller gets the same sums bit for bit).
+  pure subroutine block_sums(n, xs, ys, vol, i, ri, kernel_id, nr, jlo, jhi, sx, sy, acc_h, acc_o)
+    integer(ip), intent(in) :: n, i, kernel_id, nr, jlo(nr), jhi(nr)
+    real(dp), intent(in) :: xs(n), ys(n), vol(n), ri, sx(nr), sy(nr)
+    real(dp), intent(out) :: acc_h, acc_o
+    integer(ip) :: b, j
+    real(dp) :: xi, yi, dx, dy, r2, r, ri2, inv_ri, w, dw
+    ri2 = ri * ri
+    inv_ri = 1.0_dp / ri
+    acc_h = 0.0_dp
+    acc_o = 0.0_dp
+    do b = 1, nr
+      xi = xs(i) - sx(b)
+      yi = ys(i) - sy(b)
+      do j = jlo(b), jhi(b)
+        dx = xi - xs(j)
+        dy = yi - ys(j)
+        r2 = dx * dx + dy * dy
+        if (r2 < ri2) then
+          r = sqrt(r2)
+          call kernel_shape(kernel_id, r * inv_ri, w, dw)
+          acc_h = acc_h + vol(j) * w
+          acc_o = acc_o + vol(j) * r * dw
+        end if
+      end do
+    end do
+  end subroutine block_sums
+
+  !! Depth and grad-h factor from the sums: H = c/R^2 sum V f(q) and
+  !! Omega = max(-1/(2H) c/R^3 sum V r f'(q), omega_min) where R follows H (free), else 1.
+  pure subroutine depth_omega(cnorm, inv_ri, acc_h, acc_o, free, omega_min, h, om)
+    real(dp), intent(in) :: cnorm, inv_ri, acc_h, acc_o, omega_min
+    logical, intent(in) :: free
+    real(dp), intent(out) :: h, om
+    h = cnorm * inv_ri * inv_ri * acc_h
+    if (free) then
+      om = max(-0.5_dp * (cnorm * inv_ri**3 * acc_o) / h, omega_min)
+    else
+      om = 1.0_dp
+    end if
+  end subroutine depth_omega
 
   !! A variable radius at a bound does not follow the depth (Omega = 1 there).
   pure elemental logical function radius_clipped(r, r0, lo, hi)
@@ -181,31 +200,13 @@ contains
           end if
         end do
       else if (ri <= cover) then
-        do b = 1, nr
-          xi = xs(i) - sx(b)
-          yi = ys(i) - sy(b)
-          do j = jlo(b), jhi(b)
-            dx = xi - xs(j)
-            dy = yi - ys(j)
-            r2 = dx * dx + dy * dy
-            if (r2 < ri2) then
-              r = sqrt(r2)
-              call kernel_shape(kernel_id, r * inv_ri, w, dw)
-              acc_h = acc_h + vol(j) * w
-              acc_o = acc_o + vol(j) * r * dw
-            end if
-          end do
-        end do
+        call block_sums(n, xs, ys, vol, i, ri, kernel_id, nr, jlo, jhi, sx, sy, acc_h, acc_o)
       else
         ok = .false.         ! pairs beyond the block: the caller sweeps again
         acc_h = 1.0_dp
       end if
-      hs(i) = cnorm * inv_ri * inv_ri * acc_h
-      if (radius_clipped(ri, rad0(i), rad_lo, rad_hi)) then
-        om(i) = 1.0_dp
-      else
-        om(i) = max(-0.5_dp * (cnorm * inv_ri**3 * acc_o) / hs(i), omega_min)
-      end if
+      call depth_omega(cnorm, inv_ri, acc_h, acc_o, .not. radius_clipped(ri, rad0(i), rad_lo, rad_hi), omega_min, &
+                       hs(i), om(i))
     end do
   end subroutine radius_cell
 
