@@ -42,7 +42,7 @@ from scipy.stats import chi2 as chi2_dist
 
 from .case import Case
 from .compare import ModelRun, best_t0, compare_run, deposit_grid, deposit_on, model_case, predict, run_ensemble, run_model
-from .effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin, make_effect
+from .effects import DEFAULT_CANDIDATES, REGISTRY, Param, load_plugin, make_effect
 from .errors import CaseError
 from .measurements import MeasurementSet, load_measurements
 
@@ -127,16 +127,14 @@ class Objective:
         mat = self.mset.material
         case = self.case.replace(material={"yield_stress_pa": mat["yield_stress"] * x[0],
                                            "viscosity_pa_s": mat["viscosity"] * x[1]})
-        effects = [make_effect(self.effect, **{p.name: float(v) for p, v in zip(self.params, x[2:])})] \
-            if self.effect else []
-        run = self.num.correct(run_ensemble(case, effects, self.members), self.effect,
-                               {p.name: float(v) for p, v in zip(self.params, x[2:])})
+        values = {p.name: float(v) for p, v in zip(self.params, x[2:])}
+        effects = [make_effect(self.effect, **values)] if self.effect else []
+        run = self.num.correct(run_ensemble(case, effects, self.members), self.effect, values)
         t0, c2 = best_t0(run, self.mset, self.sigma_num)
         self.evaluations += 1
         if self.best is None or c2 < self.best.chi2:
-            self.best = Fit(self.effect, {p.name: float(v) for p, v in zip(self.params, x[2:])}, float(x[0]),
-                            float(x[1]), t0, c2, self.evaluations, run)
-        if all(float(v) == p.off for p, v in zip(self.params, x[2:])) and \
+            self.best = Fit(self.effect, values, float(x[0]), float(x[1]), t0, c2, self.evaluations, run)
+        if all(values[p.name] == p.off for p in self.params) and \
                 (self.best_null is None or c2 < self.best_null.chi2):
             self.best_null = Fit(None, {}, float(x[0]), float(x[1]), t0, c2, self.evaluations)
         return run, t0, c2
@@ -287,11 +285,15 @@ class NumericalError:
             return run
         out = _combine(run, e, 1.0, -1.0)
         out.deposit_h_m = np.maximum(out.deposit_h_m, 0.0)
-        out.max_speed_m_s = run.max_speed_m_s
         return out
 
 
 PROBE_STEPS = (1.0, 2.0)          # probe points per candidate: t x (probe - off) from its off value
+
+
+def probe_value(p: Param) -> float:
+    """A parameter's typical "on" value: its probe, else the middle of its range."""
+    return p.probe if math.isfinite(p.probe) else 0.5 * (p.lower + p.upper)
 
 
 def probe_points(name: str) -> list[tuple[float, dict[str, float]]]:
@@ -301,7 +303,7 @@ def probe_points(name: str) -> list[tuple[float, dict[str, float]]]:
     for step in PROBE_STEPS:
         vals, ts = {}, []
         for p in cls.params:
-            at = p.probe if math.isfinite(p.probe) else 0.5 * (p.lower + p.upper)
+            at = probe_value(p)
             v = min(max(p.off + step * (at - p.off), p.lower), p.upper)
             vals[p.name] = v
             if at != p.off:
@@ -312,8 +314,8 @@ def probe_points(name: str) -> list[tuple[float, dict[str, float]]]:
     return out
 
 
-def numerical_error(path: str | Path, names: Sequence[str], settings: FitSettings, plugins: Sequence[str],
-                    pool: Any = None) -> tuple[NumericalError, dict[str, Any]]:
+def numerical_error(path: str | Path, mset: MeasurementSet, names: Sequence[str], settings: FitSettings,
+                    plugins: Sequence[str], pool: Any = None) -> tuple[NumericalError, dict[str, Any]]:
     """The approximation-error model of the fitting discretisation (an ensemble of
     settings.ensemble lattices at i) against the reference (i/2, Wendland C2, k = 3), over the
     nominal material and each candidate at its probe value (the error depends on the flow, so
@@ -331,13 +333,11 @@ def numerical_error(path: str | Path, names: Sequence[str], settings: FitSetting
     diffs = [o["diff"] for o in outs if o]
     if not diffs:
         raise CaseError("numerical uncertainty", "every model or reference run failed; check the set's material")
-    mset = load_measurements(path)
     probes: dict[str, tuple[list[ModelRun], list[float], dict[str, tuple[float, float]]]] = {}
     for at, o in zip(where[1:], outs[1:]):
         if o and at is not None:
             name, t = at
-            errors, ts, _ = probes.setdefault(name, ([], [], {p.name: (p.off, p.probe if math.isfinite(p.probe) else
-                                                                        0.5 * (p.lower + p.upper))
+            errors, ts, _ = probes.setdefault(name, ([], [], {p.name: (p.off, probe_value(p))
                                                               for p in REGISTRY[name].params}))
             errors.append(o["diff"])
             ts.append(t)
@@ -353,8 +353,6 @@ def numerical_error(path: str | Path, names: Sequence[str], settings: FitSetting
                                                         if nominal is not None else None),
                            "spread_m": math.sqrt(float(np.mean(spread2))),
                            "reference_noise_m": math.sqrt(float(np.mean(ref2))),
-                           "sigma_rms_m": math.sqrt(float(np.mean(sigma[obs.kind] ** 2))),
-                           "sigma_min_max_m": [float(sigma[obs.kind].min()), float(sigma[obs.kind].max())],
                            "uncorrected_rms_m": float(np.sqrt(np.mean(at_obs ** 2)))}
     info = {"reference": "i/2 = {:g} m, wendland_c2, k = 3".format(settings.particle_spacing_m / 2),
             "model": f"mean of {settings.ensemble} lattices at i = {settings.particle_spacing_m:g} m",
@@ -619,7 +617,7 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
     pool = (ProcessPoolExecutor(settings.workers, mp_context=get_context("fork"))
             if settings.workers > 1 else None)
     try:
-        num, num_info = numerical_error(path, names, settings, plugins, pool)
+        num, num_info = numerical_error(path, mset, names, settings, plugins, pool)
         sigma_num = num.sigma_m
         base = fit_base(mset, case, num, settings)
         tasks = [(str(path), plugins, name, (base.tau_factor, base.mu_factor, base.t0_s, base.chi2), num,

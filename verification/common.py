@@ -60,6 +60,18 @@ def observed_order(errors: list[float], spacings: list[float]) -> float:
     return float(np.polyfit(h, e, 1)[0])
 
 
+def plot_profiles(ax: Any, times_s: Any, profiles: Any, spacing_m: float) -> list[Any]:
+    """SPH profiles (solid, x100: cm) against the exact ones (dashed, same colour) at each time, with
+    the legend; profiles yields (x, h_sph, h_exact, ...). Returns the line colours, for further panels."""
+    colours = []
+    for t, (x, h, he, *_) in zip(times_s, profiles):
+        line, = ax.plot(x, h * 100, lw=1.5, label=f"SPH t = {t} s")
+        ax.plot(x, he * 100, "--", color=line.get_color(), lw=1)
+        colours.append(line.get_color())
+    ax.legend(title=f"dashed: exact; i = {spacing_m * 1000:g} mm", fontsize=8)
+    return colours
+
+
 def save_figure(fig: Any, out_dir: Path, name: str) -> str:
     """Lay out, write out_dir/name as PNG, close the figure; returns the file name for RungResult.figures."""
     import matplotlib.pyplot as plt

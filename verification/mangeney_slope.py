@@ -42,7 +42,7 @@ from pysph2d import simulate
 from pysph2d.case import Case
 
 from .analytical import mangeney
-from .common import RungResult, observed_order, save_figure
+from .common import RungResult, observed_order, plot_profiles, save_figure
 from .ritter import refined_k
 from .strip import centreline_depth, strip_case, strip_width_m
 
@@ -150,11 +150,8 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
 
 def _figure(res: dict[str, Any], spacing: float, out_dir: Path) -> str:
     fig, ax = plt.subplots(figsize=(7, 4))
-    for t, (gs, h, he) in zip(TIMES_S, res["profiles"]):
-        line, = ax.plot(gs, h * 100, lw=1.5, label=f"SPH t = {t} s")
-        ax.plot(gs, he * 100, "--", color=line.get_color(), lw=1)
+    plot_profiles(ax, TIMES_S, res["profiles"], spacing)
     ax.set_xlabel("distance along the bed from the dam (m)")
     ax.set_ylabel("bed-normal thickness h (cm)")
-    ax.legend(title=f"dashed: exact; i = {spacing * 1000:g} mm", fontsize=8)
     ax.set_title(f"Dam break on {THETA_DEG:g}° with Coulomb friction {DELTA_DEG:g}° (Mangeney et al. 2000)")
     return save_figure(fig, out_dir, "mangeney_slope.png")

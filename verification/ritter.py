@@ -28,7 +28,7 @@ import numpy as np
 from pysph2d import simulate
 
 from .analytical import ritter
-from .common import RungResult, observed_order, save_figure
+from .common import RungResult, observed_order, plot_profiles, save_figure
 from .strip import centreline_depth, strip_case, strip_width_m
 
 NAME = "ritter"
@@ -129,14 +129,12 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
 
 def _figure(err: dict, spacing: float, out_dir: Path) -> str:
     fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for t, (gx, h, he, xp, u, ue) in zip(TIMES_S, err["profiles"]):
-        line, = axes[0].plot(gx, h * 100, lw=1.5, label=f"SPH t = {t} s")
-        axes[0].plot(gx, he * 100, "--", color=line.get_color(), lw=1)
+    colours = plot_profiles(axes[0], TIMES_S, err["profiles"], spacing)
+    for colour, (_, _, _, xp, u, ue) in zip(colours, err["profiles"]):
         order = np.argsort(xp)
-        axes[1].plot(xp[order], u[order], ".", ms=2, color=line.get_color())
-        axes[1].plot(xp[order], ue[order], "--", color=line.get_color(), lw=1)
+        axes[1].plot(xp[order], u[order], ".", ms=2, color=colour)
+        axes[1].plot(xp[order], ue[order], "--", color=colour, lw=1)
     axes[0].set_ylabel("depth h (cm)")
-    axes[0].legend(title=f"dashed: exact; i = {spacing * 1000:g} mm", fontsize=8)
     axes[1].set_ylabel("velocity u (m/s)")
     axes[1].set_xlabel("x (m)")
     fig.suptitle("Ritter dry-bed dam break")

@@ -35,7 +35,7 @@ from pysph2d import simulate
 from pysph2d.case import Case
 
 from .analytical import stoker, stoker_state
-from .common import RungResult, observed_order, save_figure
+from .common import RungResult, observed_order, plot_profiles, save_figure
 from .ritter import refined_k
 from .strip import centreline_depth, strip_case, strip_width_m
 
@@ -193,11 +193,8 @@ def _strong_av_note(m: dict[str, float], spacings: tuple[float, ...]) -> str:
 
 def _figure(res: dict[str, Any], spacing: float, times: tuple[float, ...], out_dir: Path) -> str:
     fig, ax = plt.subplots(figsize=(7, 4))
-    for t, (gx, h, he) in zip(times, res["profiles"]):
-        line, = ax.plot(gx, h * 100, lw=1.5, label=f"SPH t = {t} s")
-        ax.plot(gx, he * 100, "--", color=line.get_color(), lw=1)
+    plot_profiles(ax, times, res["profiles"], spacing)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("depth h (cm)")
-    ax.legend(title=f"dashed: exact; i = {spacing * 1000:g} mm", fontsize=8)
     ax.set_title("Stoker wet-bed dam break, h1/h0 = 0.1")
     return save_figure(fig, out_dir, "stoker.png")
