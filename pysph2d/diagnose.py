@@ -31,7 +31,7 @@ import math
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Sequence
@@ -112,7 +112,7 @@ class Objective:
                  members: int = 1) -> None:
         self.mset, self.case, self.num, self.effect, self.members = mset, case, num, effect, members
         self.sigma_num = num.sigma_m
-        self.params = REGISTRY[effect].params if effect else ()
+        self.params = search_params(effect, mset) if effect else ()
         self.unc = (mset.uncertainty["yield_stress"], mset.uncertainty["viscosity"])
         self.evaluations = 0
         self.best: Fit | None = None
@@ -296,13 +296,37 @@ def probe_value(p: Param) -> float:
     return p.probe if math.isfinite(p.probe) else 0.5 * (p.lower + p.upper)
 
 
-def probe_points(name: str) -> list[tuple[float, dict[str, float]]]:
-    """(t, parameter values) of a candidate's probe points, clipped to its bounds (distinct t only)."""
+def search_params(name: str, mset: MeasurementSet) -> tuple[Param, ...]:
+    """A candidate's parameters as the diagnosis searches them: bounds narrowed to the effect's
+    effective range for the set's material within its uncertainty (Effect.effective_bounds), and
+    the probe moved into that range by the same fraction of the way from off to the far bound.
+    Herschel-Bulkley is held at tau_y = 0 below n ~ 0.6 for an 18 Pa mud, so a probe at 0.6
+    would measure the error of a yield-free flow and interpolate it onto n = 0.7-0.9."""
     cls = REGISTRY[name]
+    mat, unc = mset.material, mset.uncertainty
+    ranges = {"yield_stress_pa": (mat["yield_stress"] * (1 - unc["yield_stress"]), mat["yield_stress"] * (1 + unc["yield_stress"])),
+              "viscosity_pa_s": (mat["viscosity"] * (1 - unc["viscosity"]), mat["viscosity"] * (1 + unc["viscosity"]))}
+    bounds = cls.effective_bounds(ranges)
+    out = []
+    for p in cls.params:
+        lo, hi = bounds.get(p.name, (p.lower, p.upper))
+        lo, hi = max(lo, p.lower), min(hi, p.upper)
+        if not lo <= p.off <= hi:
+            raise CaseError(f"effect {name}.{p.name}", f"effective range [{lo:g}, {hi:g}] excludes the off value {p.off:g}")
+        far, new_far = (p.upper, hi) if p.off == p.lower else (p.lower, lo)
+        probe = probe_value(p)
+        if far != p.off and new_far != far:
+            probe = p.off + (probe - p.off) * (new_far - p.off) / (far - p.off)
+        out.append(replace(p, lower=lo, upper=hi, probe=probe))
+    return tuple(out)
+
+
+def probe_points(params: Sequence[Param]) -> list[tuple[float, dict[str, float]]]:
+    """(t, parameter values) of a candidate's probe points, clipped to its bounds (distinct t only)."""
     out: list[tuple[float, dict[str, float]]] = []
     for step in PROBE_STEPS:
         vals, ts = {}, []
-        for p in cls.params:
+        for p in params:
             at = probe_value(p)
             v = min(max(p.off + step * (at - p.off), p.lower), p.upper)
             vals[p.name] = v
@@ -323,8 +347,9 @@ def numerical_error(path: str | Path, mset: MeasurementSet, names: Sequence[str]
     the nominal point."""
     points: list[tuple] = [()]
     where: list[tuple[str, float] | None] = [None]
+    searched = {name: search_params(name, mset) for name in names}
     for name in (names if settings.numerical_points == "all" else ()):
-        for t, vals in probe_points(name):
+        for t, vals in probe_points(searched[name]):
             points.append(((name, vals),))
             where.append((name, t))
     tasks = [(str(path), tuple(str(p) for p in plugins), pt, settings.particle_spacing_m, settings.ensemble, k == 0)
@@ -338,7 +363,7 @@ def numerical_error(path: str | Path, mset: MeasurementSet, names: Sequence[str]
         if o and at is not None:
             name, t = at
             errors, ts, _ = probes.setdefault(name, ([], [], {p.name: (p.off, probe_value(p))
-                                                              for p in REGISTRY[name].params}))
+                                                              for p in searched[name]}))
             errors.append(o["diff"])
             ts.append(t)
     nominal = outs[0]["diff"] if outs[0] else None

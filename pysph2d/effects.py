@@ -21,7 +21,7 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
@@ -64,6 +64,14 @@ class Effect:
 
     def __getitem__(self, key: str) -> float:
         return self.values[key]
+
+    @classmethod
+    def effective_bounds(cls, material: Mapping[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+        """Each parameter's range in which it still changes the flow, for a material whose
+        `yield_stress_pa` and `viscosity_pa_s` lie in the given (low, high) ranges. Default: the
+        parameter bounds. An effect overrides it when part of its range is degenerate for some
+        materials, so that a fit does not spend its runs, or place its probes, where nothing changes."""
+        return {p.name: (p.lower, p.upper) for p in cls.params}
 
     @property
     def is_off(self) -> bool:
@@ -212,6 +220,16 @@ class HerschelBulkley(Effect):
     name = "herschel_bulkley"
     doc = "Herschel-Bulkley index n, yield stress and K re-fitted through the two FANN points"
     params = (Param("n", "", 0.3, 1.0, 1.0, "flow index (1 = Bingham)", probe=0.6),)
+
+    @classmethod
+    def effective_bounds(cls, material: Mapping[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+        """n from the smallest hb_min_index over the material's range (largest yield stress with the
+        smallest viscosity) up to 1: below it every n gives the same tau_y = 0 curve (n is held)."""
+        p = cls.params[0]
+        tau, mu = material["yield_stress_pa"][1], material["viscosity_pa_s"][0]
+        lo, hi = FANN_RATES_S
+        n_min = float(hb_min_index(np.array([tau + mu * lo]), np.array([tau + mu * hi]))[0])
+        return {p.name: (min(max(p.lower, n_min), p.upper), p.upper)}
 
     def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
         n = self["n"]
