@@ -83,6 +83,35 @@ subroutine depth_on_grid(n, x, y, vol, rad, kernel_id, gx0, gy0, gdx, gdy, gnx, 
   call depth_grid(n, x, y, vol, rad, kernel_id, gx0, gy0, gdx, gdy, gnx, gny, hgrid)
 end subroutine depth_on_grid
 
+!> Bed-normal thickness on the grid gx x gy (uniform steps gdx, gdy): the depth sum times
+!> cos(theta) of the DEM wherever there is mass and the grid point lies on the DEM.
+subroutine thickness_on_grid(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
+                             nx, ny, x0, y0, dx, dy, zx, zy, hgrid)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_depth, only: depth_grid
+  use sph2d_terrain, only: terrain_cos
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, nx, ny
+  real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
+  real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny)
+  real(c_double), intent(out) :: hgrid(gnx * gny)
+  integer(c_int) :: a, c, k
+  real(c_double) :: x1, y1
+  call depth_grid(n, x, y, vol, rad, kernel_id, gx(1), gy(1), gdx, gdy, gnx, gny, hgrid)
+  x1 = x0 + real(nx - 1, c_double) * dx
+  y1 = y0 + real(ny - 1, c_double) * dy
+  do c = 1, gny
+    if (gy(c) < y0 .or. gy(c) > y1) cycle
+    do a = 1, gnx
+      k = a + (c - 1) * gnx
+      if (hgrid(k) > 0.0_c_double .and. gx(a) >= x0 .and. gx(a) <= x1) then
+        hgrid(k) = hgrid(k) * terrain_cos(nx, ny, x0, y0, dx, dy, zx, zy, gx(a), gy(c))
+      end if
+    end do
+  end do
+end subroutine thickness_on_grid
+
 !> Nodal first and second derivatives of a DEM (flattened i + (j-1)*nx).
 subroutine dem_derivatives(nx, ny, dx, dy, z, zx, zy, zxx, zxy, zyy)
   use, intrinsic :: iso_c_binding, only: c_double, c_int

@@ -9,7 +9,7 @@ module sph2d_terrain
   use sph2d_kinds, only: dp, ip
   implicit none
   private
-  public :: terrain_derivatives, terrain_sample
+  public :: terrain_derivatives, terrain_sample, terrain_cos
 
 contains
 
@@ -51,18 +51,16 @@ contains
     end function diff
   end subroutine terrain_derivatives
 
-  !! Bilinear samples of b and its derivatives at one point; inside = .false.
-  !! when the point lies outside the DEM (the samples are then clamped).
-  pure subroutine terrain_sample(nx, ny, x0, y0, dx, dy, z, zx, zy, zxx, zxy, zyy, &
-                                 xp, yp, b, bx, by, bxx, bxy, byy, inside)
+  !! The bilinear stencil of a point: node indices k and weights w (00, 10, 01, 11);
+  !! inside = .false. when the point lies outside the DEM (it is then clamped).
+  pure subroutine terrain_stencil(nx, ny, x0, y0, dx, dy, xp, yp, k, w, inside)
     integer(ip), intent(in) :: nx, ny
-    real(dp), intent(in) :: x0, y0, dx, dy
-    real(dp), intent(in) :: z(nx * ny), zx(nx * ny), zy(nx * ny), zxx(nx * ny), zxy(nx * ny), zyy(nx * ny)
-    real(dp), intent(in) :: xp, yp
-    real(dp), intent(out) :: b, bx, by, bxx, bxy, byy
+    real(dp), intent(in) :: x0, y0, dx, dy, xp, yp
+    integer(ip), intent(out) :: k(4)
+    real(dp), intent(out) :: w(4)
     logical, intent(out) :: inside
-    real(dp) :: fx, fy, w00, w10, w01, w11, tol
-    integer(ip) :: i, j, k00, k10, k01, k11
+    real(dp) :: fx, fy, tol
+    integer(ip) :: i, j
     fx = (xp - x0) / dx
     fy = (yp - y0) / dy
     tol = 1.0e-9_dp
@@ -73,20 +71,56 @@ contains
     j = min(int(fy), max(ny - 2, 0_ip)) + 1
     fx = fx - real(i - 1, dp)
     fy = fy - real(j - 1, dp)
-    k00 = i + (j - 1) * nx
-    k10 = min(i + 1, nx) + (j - 1) * nx
-    k01 = i + (min(j + 1, ny) - 1) * nx
-    k11 = min(i + 1, nx) + (min(j + 1, ny) - 1) * nx
-    w00 = (1.0_dp - fx) * (1.0_dp - fy)
-    w10 = fx * (1.0_dp - fy)
-    w01 = (1.0_dp - fx) * fy
-    w11 = fx * fy
-    b = w00 * z(k00) + w10 * z(k10) + w01 * z(k01) + w11 * z(k11)
-    bx = w00 * zx(k00) + w10 * zx(k10) + w01 * zx(k01) + w11 * zx(k11)
-    by = w00 * zy(k00) + w10 * zy(k10) + w01 * zy(k01) + w11 * zy(k11)
-    bxx = w00 * zxx(k00) + w10 * zxx(k10) + w01 * zxx(k01) + w11 * zxx(k11)
-    bxy = w00 * zxy(k00) + w10 * zxy(k10) + w01 * zxy(k01) + w11 * zxy(k11)
-    byy = w00 * zyy(k00) + w10 * zyy(k10) + w01 * zyy(k01) + w11 * zyy(k11)
+    k(1) = i + (j - 1) * nx
+    k(2) = min(i + 1, nx) + (j - 1) * nx
+    k(3) = i + (min(j + 1, ny) - 1) * nx
+    k(4) = min(i + 1, nx) + (min(j + 1, ny) - 1) * nx
+    w(1) = (1.0_dp - fx) * (1.0_dp - fy)
+    w(2) = fx * (1.0_dp - fy)
+    w(3) = (1.0_dp - fx) * fy
+    w(4) = fx * fy
+  end subroutine terrain_stencil
+
+  !! A nodal field interpolated with a stencil (in the fixed order 00, 10, 01, 11).
+  pure real(dp) function stencil_value(f, k, w)
+    real(dp), intent(in) :: f(:), w(4)
+    integer(ip), intent(in) :: k(4)
+    stencil_value = w(1) * f(k(1)) + w(2) * f(k(2)) + w(3) * f(k(3)) + w(4) * f(k(4))
+  end function stencil_value
+
+  !! Bilinear samples of b and its derivatives at one point; inside = .false.
+  !! when the point lies outside the DEM (the samples are then clamped).
+  pure subroutine terrain_sample(nx, ny, x0, y0, dx, dy, z, zx, zy, zxx, zxy, zyy, &
+                                 xp, yp, b, bx, by, bxx, bxy, byy, inside)
+    integer(ip), intent(in) :: nx, ny
+    real(dp), intent(in) :: x0, y0, dx, dy
+    real(dp), intent(in) :: z(nx * ny), zx(nx * ny), zy(nx * ny), zxx(nx * ny), zxy(nx * ny), zyy(nx * ny)
+    real(dp), intent(in) :: xp, yp
+    real(dp), intent(out) :: b, bx, by, bxx, bxy, byy
+    logical, intent(out) :: inside
+    integer(ip) :: k(4)
+    real(dp) :: w(4)
+    call terrain_stencil(nx, ny, x0, y0, dx, dy, xp, yp, k, w, inside)
+    b = stencil_value(z, k, w)
+    bx = stencil_value(zx, k, w)
+    by = stencil_value(zy, k, w)
+    bxx = stencil_value(zxx, k, w)
+    bxy = stencil_value(zxy, k, w)
+    byy = stencil_value(zyy, k, w)
   end subroutine terrain_sample
+
+  !! cos of the bed inclination at one point, 1/sqrt(1 + |grad b|^2), from the
+  !! bilinear gradient (the same numbers terrain_sample gives).
+  pure real(dp) function terrain_cos(nx, ny, x0, y0, dx, dy, zx, zy, xp, yp)
+    integer(ip), intent(in) :: nx, ny
+    real(dp), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny), xp, yp
+    integer(ip) :: k(4)
+    real(dp) :: w(4), bx, by
+    logical :: inside
+    call terrain_stencil(nx, ny, x0, y0, dx, dy, xp, yp, k, w, inside)
+    bx = stencil_value(zx, k, w)
+    by = stencil_value(zy, k, w)
+    terrain_cos = 1.0_dp / sqrt(1.0_dp + bx * bx + by * by)
+  end function terrain_cos
 
 end module sph2d_terrain

@@ -11,10 +11,11 @@
 2. Base fit: yield stress and viscosity multipliers, each within the set's uncertainty
    (default +-10 %), and the time origin t0 within +-1 frame (profiled, no rerun needed); a grid
    over the yield factor, then a local search.
-3. Each candidate: its parameter(s) fitted together with the base ones, from a grid over its
-   parameter and three yield factors at the nominal material, then a bounded 1-D search and
-   Nelder-Mead (scipy). The base and the two best candidates are then refined (theory.md 5.3
-   step 4), and the base becomes the best effect-off run of any fit.
+3. Each candidate: its parameter(s) fitted together with the base ones, over the parameter's
+   effective range for this material (search_params), from a grid over it and three yield factors
+   at the nominal material, then a bounded 1-D search and Nelder-Mead (scipy); the candidates run
+   beside the base fit, one process each. The base and the two best candidates are then refined
+   (theory.md 5.3 step 4), and the base becomes the best effect-off run of any fit.
 4. Ranking by BIC = chi2 + p ln n. A candidate is *significant* if its chi2 drop, counted with
    n_eff = n (1 - rho)/(1 + rho) from the lag-1 correlation of the base residuals, exceeds the 99 %
    quantile of chi2_q (theory.md 5.4 (i): 6.6 for q = 1), lowers the BIC, and beats the luck a fit
@@ -136,7 +137,7 @@ class Objective:
             self.best = Fit(self.effect, values, float(x[0]), float(x[1]), t0, c2, self.evaluations, run)
         if all(values[p.name] == p.off for p in self.params) and \
                 (self.best_null is None or c2 < self.best_null.chi2):
-            self.best_null = Fit(None, {}, float(x[0]), float(x[1]), t0, c2, self.evaluations)
+            self.best_null = Fit(None, {}, float(x[0]), float(x[1]), t0, c2, self.evaluations, run)
         return run, t0, c2
 
     def __call__(self, x: Sequence[float]) -> float:
@@ -180,15 +181,27 @@ class Objective:
         return self.best
 
 
-def _difference_task(args: tuple) -> dict[str, Any]:
-    """Worker: the model (ensemble) minus the reference at one parameter point on the model's grids,
-    and, if asked, the reference minus a second reference on another lattice (its own lattice noise)."""
+def _worker_set(path: str, plugins: Sequence[str], spacing_m: float) -> tuple[MeasurementSet, Case]:
+    """A worker process's set-up: one thread, the user's plug-ins, the set and the model case."""
     single_thread()
-    path, plugins, effect_values, spacing, members, ref_noise = args
     for p in plugins:
         load_plugin(p)
     mset = load_measurements(path)
-    case = model_case(mset, spacing)
+    return mset, model_case(mset, spacing_m)
+
+
+def _run_tasks(pool: Any, calls: Sequence[tuple[Any, tuple]]) -> list[Any]:
+    """Run (function, args) calls on the pool, longest first as given, or in this process."""
+    if pool is None:
+        return [fn(args) for fn, args in calls]
+    return [f.result() for f in [pool.submit(fn, args) for fn, args in calls]]
+
+
+def _difference_task(args: tuple) -> dict[str, Any]:
+    """Worker: the model (ensemble) minus the reference at one parameter point on the model's grids,
+    and, if asked, the reference minus a second reference on another lattice (its own lattice noise)."""
+    path, plugins, effect_values, spacing, members, ref_noise = args
+    mset, case = _worker_set(path, plugins, spacing)
     effects = [make_effect(name, **vals) for name, vals in effect_values]
     coarse = run_ensemble(case, effects, members)
     ref_case = case.replace(numerics=reference_numerics(case))
@@ -402,18 +415,16 @@ TAU_SPREAD = 0.7                  # candidate grids also try the yield factor at
 
 
 def fit_candidate(mset: MeasurementSet, case: Case, num: NumericalError, effect: str,
-                  base: Fit, settings: FitSettings) -> tuple[Fit, Fit | None]:
+                  settings: FitSettings) -> tuple[Fit, Fit | None]:
     """Fit one candidate (its parameters and the base ones): a grid over its parameter (quadratically
     spaced from the off value) and three yield-stress factors (the effect and the yield stress are
     aliased, so the best effect value depends on it), then the local fit from the best grid point.
-    Also returns the best evaluation with the effect off, a base-model run the base fit may not have found."""
+    Also returns the best evaluation with the effect off, a base-model run the base fit may not have found.
+    It runs beside the base fit, not after it (the candidate does not need it), and nested_fit() later
+    gives it the base fit's point if that is better: the effect switched off is one of its models."""
     obj = Objective(mset, case, num, effect, settings.ensemble)
-    p0 = [base.tau_factor, base.mu_factor]
-    # the null (effect off) is the base fit itself: the candidate can only do better
-    obj.best = Fit(effect, {p.name: p.off for p in obj.params}, base.tau_factor, base.mu_factor, base.t0_s,
-                   base.chi2, 0)
     if len(obj.params) != 1:
-        return obj.fit(p0 + [p.off for p in obj.params], settings.candidate_evals, key=2), obj.best_null
+        return obj.fit([1.0, 1.0] + [p.off for p in obj.params], settings.candidate_evals, key=2), obj.best_null
     p = obj.params[0]
     far = p.upper if p.off == p.lower else p.lower
     grid = [p.off] + [float(p.off + (far - p.off) * (k / settings.probes) ** 2) for k in range(1, settings.probes + 1)]
@@ -428,51 +439,55 @@ def fit_candidate(mset: MeasurementSet, case: Case, num: NumericalError, effect:
     return fit, obj.best_null
 
 
-def improved_base(mset: MeasurementSet, case: Case, num: NumericalError, base: Fit, nulls: list[Fit],
-                  settings: FitSettings) -> Fit:
+def improved_base(base: Fit, nulls: list[Fit], settings: FitSettings) -> Fit:
     """The base fit, replaced by the best effect-off evaluation of any candidate fit if that is better:
     the misfit is rough, and every such evaluation is a base-model run, so the base is the minimum over
     all of them (else a candidate would be credited with the base fit's own shortfall)."""
     best = min(nulls, key=lambda f: f.chi2, default=None)
     if best is None or best.chi2 >= base.chi2:
         return base
-    obj = Objective(mset, case, num, None, settings.ensemble)
-    run, t0, c2 = obj.run([best.tau_factor, best.mu_factor])
-    return Fit(None, {}, best.tau_factor, best.mu_factor, t0, c2, base.evaluations + settings.refine_evals + len(nulls), run)
+    return Fit(None, {}, best.tau_factor, best.mu_factor, best.t0_s, best.chi2,
+               base.evaluations + settings.refine_evals + len(nulls), best.run)
+
+
+def nested_fit(fit: Fit, base: Fit) -> Fit:
+    """The candidate fit, or the base fit's point with the effect off if that is better (a candidate's
+    models include the base model, so its minimum is never above the base's)."""
+    if fit.chi2 <= base.chi2:
+        return fit
+    return Fit(fit.effect, {p.name: p.off for p in REGISTRY[fit.effect].params}, base.tau_factor,
+               base.mu_factor, base.t0_s, base.chi2, fit.evaluations, base.run)
 
 
 REFINE_STEP = 0.06                # the refinement's initial simplex edge, in the unit box
 
 
 def _refine_task(args: tuple) -> dict[str, Any]:
-    """Worker: refine one candidate fit with a smaller Nelder-Mead simplex from its best point."""
-    single_thread()
-    path, plugins, fit_dict, num, settings = args
-    for p in plugins:
-        load_plugin(p)
-    mset = load_measurements(path)
-    case = model_case(mset, settings.particle_spacing_m)
-    start = Fit(**fit_dict)
+    """Worker: refine one fit with a smaller Nelder-Mead simplex from its best point."""
+    path, plugins, start, num, settings = args
+    mset, case = _worker_set(path, plugins, settings.particle_spacing_m)
     obj = Objective(mset, case, num, start.effect, settings.ensemble)
     obj.best = start
     fit = obj.nelder_mead(settings.refine_evals, REFINE_STEP)
     fit.evaluations = start.evaluations + obj.evaluations
-    fit.run = None
-    return {"fit": fit.__dict__, "null": obj.best_null.__dict__ if obj.best_null is not None else None}
+    return {"fit": fit, "null": obj.best_null}
 
 
-def _candidate_task(args: tuple) -> dict[str, Any]:
-    """Worker: fit one candidate (runs in its own process, single-threaded)."""
-    single_thread()
-    path, plugins, effect, base_x, num, settings = args
-    for p in plugins:
-        load_plugin(p)
-    mset = load_measurements(path)
-    case = model_case(mset, settings.particle_spacing_m)
-    base = Fit(None, {}, *base_x, 0)
-    fit, null = fit_candidate(mset, case, num, effect, base, settings)
-    fit.run = None
-    return {"fit": fit.__dict__, "null": null.__dict__ if null is not None else None}
+def _fit_task(args: tuple) -> dict[str, Any]:
+    """Worker: the base fit (effect None) or one candidate's fit (its own process, one thread)."""
+    path, plugins, effect, num, settings = args
+    mset, case = _worker_set(path, plugins, settings.particle_spacing_m)
+    if effect is None:
+        return {"fit": fit_base(mset, case, num, settings), "null": None}
+    fit, null = fit_candidate(mset, case, num, effect, settings)
+    return {"fit": fit, "null": null}
+
+
+def _noise_task(args: tuple) -> float:
+    """Worker: objective_noise at a base fit."""
+    path, plugins, base, num, settings = args
+    mset, case = _worker_set(path, plugins, settings.particle_spacing_m)
+    return objective_noise(mset, case, num, base, settings.ensemble)
 
 
 @dataclass
@@ -549,7 +564,8 @@ def correlation_factor(mset: MeasurementSet, run: ModelRun, t0_s: float, sigma_n
     return n_eff / mset.n_points
 
 
-NOISE_STEPS = (-0.003, -0.002, -0.001, 0.001, 0.002, 0.003)   # relative yield-stress steps probing the roughness
+# relative yield-stress steps probing the roughness: 12, which fit in the refinement round's idle worker
+NOISE_STEPS = tuple(s * k * 0.0005 for k in range(1, 7) for s in (-1, 1))
 NOISE_Z = 2.33                                   # 99 % one-sided
 
 
@@ -567,9 +583,9 @@ def roughness_allowance(sigma: float, n_base: int, n_cand: int) -> float:
 
 def objective_noise(mset: MeasurementSet, case: Case, num: NumericalError, base: Fit, members: int) -> float:
     """The roughness of the misfit at the base fit: a robust standard deviation (1.4826 x the median
-    absolute deviation) of chi2 over yield-stress steps of 0.1-0.3 % (below the fit's resolution). SPH
+    absolute deviation) of chi2 over yield-stress steps of 0.05-0.3 % (below the fit's resolution). SPH
     particle paths depend chaotically on the parameters, so chi2 jitters at this scale (by about 10 on
-    the synthetic sets at i = 1 cm, with occasional jumps of 50 that one of six steps may hit), and a
+    the synthetic sets at i = 1 cm, with occasional jumps of 50 that a few of the steps may hit), and a
     fit that evaluates it often finds a lucky minimum; a candidate's drop must beat that luck too."""
     obj = Objective(mset, case, num, None, members)
     values = np.array([obj([base.tau_factor * (1.0 + d), base.mu_factor]) for d in NOISE_STEPS])
@@ -643,43 +659,46 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
             if settings.workers > 1 else None)
     try:
         num, num_info = numerical_error(path, mset, names, settings, plugins, pool)
+        phases = {"numerical_error": time.perf_counter() - started}
         sigma_num = num.sigma_m
-        base = fit_base(mset, case, num, settings)
-        tasks = [(str(path), plugins, name, (base.tau_factor, base.mu_factor, base.t0_s, base.chi2), num,
-                  settings) for name in names]
-        results = list(pool.map(_candidate_task, tasks) if pool is not None else map(_candidate_task, tasks))
+        # the base fit and the candidates' fits side by side (the candidates start from the nominal material)
+        results = _run_tasks(pool, [(_fit_task, (str(path), plugins, name, num, settings)) for name in [None, *names]])
+        base = results[0]["fit"]
+        results = results[1:]
         n = mset.n_points
-        order = sorted(range(len(results)), key=lambda k: Fit(**results[k]["fit"]).criterion(n))
-        top = [k for k in order[:settings.refine_top] if results[k]["fit"]["chi2"] < base.chi2]
-        # the base gets the same refinement, so that a drop is not the base fit's shorter search
-        rtasks = [(str(path), plugins, {**base.__dict__, "run": None}, num, settings)] + \
-                 [(str(path), plugins, results[k]["fit"], num, settings) for k in top]
-        refined = list(pool.map(_refine_task, rtasks) if pool is not None else map(_refine_task, rtasks))
+        order = sorted(range(len(results)), key=lambda k: results[k]["fit"].criterion(n))
+        top = [k for k in order[:settings.refine_top] if results[k]["fit"].chi2 < base.chi2]
+        phases["fits"] = time.perf_counter() - started - sum(phases.values())
+        # the base gets the same refinement, so that a drop is not the base fit's shorter search;
+        # the misfit's roughness is measured beside it, at the base fit before refinement
+        refined = _run_tasks(pool, [(_refine_task, (str(path), plugins, base, num, settings))] +
+                             [(_refine_task, (str(path), plugins, results[k]["fit"], num, settings)) for k in top] +
+                             [(_noise_task, (str(path), plugins, base, num, settings))])
+        noise = refined.pop()
+        phases["refinement"] = time.perf_counter() - started - sum(phases.values())
     finally:
         if pool is not None:
             pool.shutdown()
-    nulls = [Fit(**d["null"]) for d in results + refined if d["null"]]
+    nulls = [d["null"] for d in results + refined if d["null"] is not None]
     for k, r in zip(top, refined[1:]):
         results[k] = r
-    fits = [Fit(**d["fit"]) for d in results]
-    base = improved_base(mset, case, num, base, nulls, settings)
-    fits.sort(key=lambda f: f.criterion(n))
+    base = improved_base(refined[0]["fit"], nulls, settings)
+    fits = sorted((nested_fit(d["fit"], base) for d in results), key=lambda f: f.criterion(n))
     th = thresholds(n, [len(f.params) for f in fits] or [1], correlation_factor(mset, base.run, base.t0_s, sigma_num))
-    th["objective_noise"] = objective_noise(mset, case, num, base, settings.ensemble)
+    th["objective_noise"] = noise
     verdict, reason = decide(base, fits, n, th)
     diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
     diag.base_metrics = _metrics(mset, base, sigma_num)
     if fits:
-        chosen = fits[0]
-        obj = Objective(mset, case, num, chosen.effect, settings.ensemble)
-        chosen.run, _, _ = obj.run([chosen.tau_factor, chosen.mu_factor, *chosen.params.values()])
-        diag.after_metrics = _metrics(mset, chosen, sigma_num)
-    diag.info = {"numerical_uncertainty": num_info, "settings": settings.__dict__}
+        diag.after_metrics = _metrics(mset, fits[0], sigma_num)
+    diag.info = {"numerical_uncertainty": num_info, "settings": settings.__dict__, "phase_wall_s": phases}
     if verdict is None and base.chi2 > th["noise_base"]:
         free = free_yield_fit(mset, case, num, base, th["noise_q1"], settings.ensemble)
         diag.free_run = free.pop("run")
         diag.info["what_it_would_take"] = free
     diag.wall_time_s = time.perf_counter() - started
+    phases["decision"] = diag.wall_time_s - sum(phases.values())
+    diag.info["phase_wall_s"] = {k: round(v, 1) for k, v in phases.items()}
     return diag
 
 

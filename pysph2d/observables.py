@@ -27,11 +27,15 @@ class ThicknessField:
     h: np.ndarray
 
 
+def _steps(gx: np.ndarray, gy: np.ndarray) -> tuple[float, float]:
+    """The grid's uniform steps (1 along an axis with a single point)."""
+    return (float(gx[1] - gx[0]) if gx.size > 1 else 1.0, float(gy[1] - gy[0]) if gy.size > 1 else 1.0)
+
+
 def depth_on_grid(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str,
                   gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
     """Vertical depth sum_j V_j W(|X - x_j|, R_j) on the uniform grid gx x gy, shape (len(gy), len(gx))."""
-    gdx = float(gx[1] - gx[0]) if gx.size > 1 else 1.0
-    gdy = float(gy[1] - gy[0]) if gy.size > 1 else 1.0
+    gdx, gdy = _steps(gx, gy)
     hg = _core.depth_on_grid(x, y, volume, radius, KERNEL_IDS[kernel], float(gx[0]), float(gy[0]),
                              gdx, gdy, gx.size, gy.size)
     return hg.reshape(gy.size, gx.size)
@@ -39,16 +43,16 @@ def depth_on_grid(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.n
 
 def thickness_field(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str,
                     terrain: Terrain, spacing_m: float) -> ThicknessField:
-    """Bed-normal thickness on a grid covering the particles and their kernel support."""
+    """Bed-normal thickness on a grid covering the particles and their kernel support: the depth
+    sum times cos(theta) of the bed, in one core call (every output of every run makes one)."""
     rmax = float(np.max(radius))
     gx = np.arange(x.min() - rmax, x.max() + rmax + spacing_m, spacing_m)
     gy = np.arange(y.min() - rmax, y.max() + rmax + spacing_m, spacing_m)
-    big_h = depth_on_grid(x, y, volume, radius, kernel, gx, gy)
-    mx, my = np.meshgrid(gx, gy)
-    inside = (mx >= terrain.x0) & (mx <= terrain.x1) & (my >= terrain.y0) & (my <= terrain.y1)
-    cos = np.ones_like(big_h)
-    cos[inside] = terrain.cos_theta(mx[inside], my[inside])
-    return ThicknessField(gx, gy, big_h * cos)
+    gdx, gdy = _steps(gx, gy)
+    zx, zy = terrain.derivs[:2]
+    h = _core.thickness_on_grid(x, y, volume, radius, KERNEL_IDS[kernel], gx, gy, gdx, gdy,
+                                terrain.nx, terrain.ny, terrain.x0, terrain.y0, terrain.dx, terrain.dy, zx, zy)
+    return ThicknessField(gx, gy, h.reshape(gy.size, gx.size))
 
 
 def tip_and_width(field: ThicknessField, terrain: Terrain, front_x_m: float, centre_y_m: float,

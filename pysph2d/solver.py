@@ -144,9 +144,10 @@ class Simulation:
             raise SimulationError("a periodic length is shorter than twice the kernel radius "
                                   f"({2 * float(self.radius.max()):.4g} m)", self.t_s)
 
-    def speed_along_bed(self) -> np.ndarray:
-        """|velocity| along the bed, m/s (plan velocity lifted onto the bed)."""
-        s = self.terrain.sample(self.x, self.y)
+    def speed_along_bed(self, bed: dict[str, np.ndarray] | None = None) -> np.ndarray:
+        """|velocity| along the bed, m/s (plan velocity lifted onto the bed); `bed` is the terrain
+        sample at the particles if the caller has it already."""
+        s = bed if bed is not None else self.terrain.sample(self.x, self.y)
         return np.sqrt(self.u ** 2 + self.v ** 2 + (s["bx"] * self.u + s["by"] * self.v) ** 2)
 
     def reset_rheology(self) -> None:
@@ -318,7 +319,7 @@ def _record(sim: Simulation, rows: list, snaps: list) -> None:
                                   case.numerics.periodic_y0_m, case.numerics.periodic_y_m)
     bed = sim.terrain.sample(sim.x, sim.y)
     cos = 1.0 / np.sqrt(1.0 + bed["bx"] ** 2 + bed["by"] ** 2)
-    speed = sim.speed_along_bed()
+    speed = sim.speed_along_bed(bed)
     rho = case.material.density_kg_m3
     rows.append({"time_s": sim.t_s, "tip_m": tip, "width_m": width, "max_speed_m_s": float(speed.max()),
                  "volume_m3": float(sim.volume.sum()),

@@ -27,6 +27,7 @@ class Terrain:
     z: np.ndarray                      # (ny, nx), m
     slope_break_x_m: float = math.nan  # flume: x of the slope break
     derivs: tuple[np.ndarray, ...] = field(default=(), repr=False)
+    _arcs: dict[float, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @property
     def nx(self) -> int:
@@ -63,11 +64,15 @@ class Terrain:
         return 1.0 / np.sqrt(1.0 + s["bx"] ** 2 + s["by"] ** 2)
 
     def along_bed_m(self, x: np.ndarray, y_line: float) -> np.ndarray:
-        """Distance along the bed, measured in +x from the DEM's first column along y = y_line."""
-        xs = np.linspace(self.x0, self.x1, 4 * (self.nx - 1) + 1)
-        s = self.sample(xs, np.full_like(xs, y_line))
-        ds = np.sqrt(1.0 + s["bx"] ** 2)
-        arc = np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(xs))])
+        """Distance along the bed, measured in +x from the DEM's first column along y = y_line
+        (the arc-length table of a line is built once: every output of a run asks for it)."""
+        key = float(y_line)
+        if key not in self._arcs:
+            xs = np.linspace(self.x0, self.x1, 4 * (self.nx - 1) + 1)
+            s = self.sample(xs, np.full_like(xs, key))
+            ds = np.sqrt(1.0 + s["bx"] ** 2)
+            self._arcs[key] = (xs, np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(xs))]))
+        xs, arc = self._arcs[key]
         return np.interp(x, xs, arc)
 
     def x_at_along_bed(self, x_start: float, distance_m: float, y_line: float) -> float:
