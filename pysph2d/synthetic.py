@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -131,8 +131,13 @@ def write_set(out: Path, name: str, description: str, data: dict[str, np.ndarray
     (out / "truth.json").write_text(json.dumps({"hidden": description, **truth}, indent=1) + "\n")
 
 
-def generate(out_dir: Path, names: list[str] | None = None) -> list[Path]:
-    """Run the truth model for each set and write it; returns the set directories."""
+TRIAL_SEED_STRIDE = 1000           # trial t > 0 of set k draws its noise with seed SEED + 1000 t + k
+
+
+def generate(out_dir: Path, names: list[str] | None = None, trials: Sequence[int] = (0,)) -> list[Path]:
+    """Run the truth model for each set and write it once per trial; returns the set directories.
+    Trial 0 is the shipped set (seed SEED + k, directory `name`); trial t > 0 is the same truth
+    run observed with fresh noise (seed SEED + 1000 t + k, directory `name_trial{t}`)."""
     case = truth_case()
     written = []
     for k, (name, (make, description)) in enumerate(HIDDEN.items()):
@@ -140,16 +145,19 @@ def generate(out_dir: Path, names: list[str] | None = None) -> list[Path]:
             continue
         effects = make()
         run = reduce_result(simulate(case, effects=effects))
-        data = observe(run, np.random.default_rng(SEED + k))
-        truth = {"effects": [e.describe() for e in effects],
-                 "hidden_effect": effects[0].name if effects else None,
-                 "in_library": bool(effects) and effects[0].name in DEFAULT_CANDIDATES,
-                 "material_factors": TRUE_FACTORS, "t0_s": T0_TRUE_S, "numerics": TRUTH_NUMERICS,
-                 "noise_sigma_m": SIGMA_M, "seed": SEED + k, "git_commit": _git_commit(),
-                 "final_tip_m": float(run.tip_m[-1]), "final_width_m": float(run.width_m[-1])}
-        write_set(out_dir / name, name, description, data, truth)
+        for t in trials:
+            seed = SEED + TRIAL_SEED_STRIDE * t + k
+            data = observe(run, np.random.default_rng(seed))
+            truth = {"effects": [e.describe() for e in effects],
+                     "hidden_effect": effects[0].name if effects else None,
+                     "in_library": bool(effects) and effects[0].name in DEFAULT_CANDIDATES,
+                     "material_factors": TRUE_FACTORS, "t0_s": T0_TRUE_S, "numerics": TRUTH_NUMERICS,
+                     "noise_sigma_m": SIGMA_M, "seed": seed, "trial": t, "git_commit": _git_commit(),
+                     "final_tip_m": float(run.tip_m[-1]), "final_width_m": float(run.width_m[-1])}
+            set_name = name if t == 0 else f"{name}_trial{t}"
+            write_set(out_dir / set_name, set_name, description, data, truth)
+            written.append(out_dir / set_name)
         print(f"{name}: final tip {run.tip_m[-1]:.3f} m, width {run.width_m[-1]:.3f} m")
-        written.append(out_dir / name)
     return written
 
 

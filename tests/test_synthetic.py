@@ -43,3 +43,16 @@ def test_the_generator_writes_a_set_like_the_shipped_one(tmp_path):
         np.testing.assert_array_equal(a.axis, b.axis)
         np.testing.assert_array_equal(a.sigma_m, b.sigma_m)
         assert np.sqrt(np.mean((a.value_m - b.value_m) ** 2)) < 0.05
+
+
+def test_a_trial_is_the_same_truth_with_fresh_noise(tmp_path):
+    """verification.trials' copies: same truth run, a seed the shipped set does not use, other noise."""
+    single_thread()
+    generate(tmp_path, ["control_none"], trials=(0, 2))
+    t0, t2 = (json.loads((tmp_path / d / "truth.json").read_text()) for d in ("control_none", "control_none_trial2"))
+    shipped = json.loads((SYNTHETIC_DIR / "control_none" / "truth.json").read_text())
+    assert t0["seed"] == shipped["seed"] != t2["seed"]
+    assert t0["final_tip_m"] == t2["final_tip_m"] and t2["trial"] == 2
+    a = load_measurements(tmp_path / "control_none" / "measurements.toml").observable("tip").value_m
+    b = load_measurements(tmp_path / "control_none_trial2" / "measurements.toml").observable("tip").value_m
+    assert not np.array_equal(a, b) and np.sqrt(np.mean((a - b) ** 2)) < 0.01     # noise of 3 mm each
