@@ -18,7 +18,8 @@
    (theory.md 5.3 step 4), and the base becomes the best effect-off run of any fit.
 4. Ranking by BIC = chi2 + p ln n. A candidate is *significant* if its chi2 drop, counted with
    n_eff = n (1 - rho)/(1 + rho) from the lag-1 correlation of the base residuals, exceeds the 99 %
-   quantile of chi2_q (theory.md 5.4 (i): 6.6 for q = 1), lowers the BIC, and beats the luck a fit
+   quantile of chi2_q for the best of the m candidates tried (theory.md 5.4 (i): 6.6 for q = 1 and one
+   candidate; 9.5 for five: Sidak), lowers the BIC, and beats the luck a fit
    has on the misfit's measured roughness (roughness_allowance); it *explains* the data if its chi2
    after the fit is at the noise level (noise_level: the 99 % quantile, widened for the same
    correlation). Verdict: the best candidate if it is significant and explains the data; else none,
@@ -540,11 +541,18 @@ def noise_level(nu: int, correlation: float = 1.0) -> float:
 
 
 def thresholds(n: int, qs: Sequence[int], correlation: float = 1.0) -> dict[str, float]:
-    """Noise-level chi2 for the base and each q (noise_level), and the LRT thresholds."""
-    out = {"noise_base": noise_level(n - N_BASE, correlation), "correlation_factor": correlation}
+    """Noise-level chi2 for the base and each q (noise_level), and the LRT thresholds for the best of
+    the len(qs) candidates tried: under the null each candidate's drop is ~chi2_q, and the verdict
+    looks at the largest, so each is tested at the Sidak level 1 - (1 - ALPHA)^(1/m) (for one
+    candidate the 99 % quantile, theory.md 5.4 (i): 6.6 for q = 1; for five, 9.5). Repeat trials on
+    the control (verification.trials) named an effect in 2 of 3 fresh noise draws at 6.6."""
+    m = max(len(qs), 1)
+    level = 1.0 - (1.0 - ALPHA) ** (1.0 / m)
+    out = {"noise_base": noise_level(n - N_BASE, correlation), "correlation_factor": correlation,
+           "candidates_tried": m}
     for q in sorted(set(qs)):
         out[f"noise_q{q}"] = noise_level(n - N_BASE - q, correlation)
-        out[f"lrt_q{q}"] = float(chi2_dist.ppf(1 - ALPHA, q))         # theory.md 5.4 (i): 6.6 for q = 1
+        out[f"lrt_q{q}"] = float(chi2_dist.ppf(1.0 - level, q))
     return out
 
 

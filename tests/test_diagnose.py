@@ -100,6 +100,8 @@ def test_decide_rules():
     assert decide(base, [tiny], n, th)[0] is None                   # a drop below the LRT threshold
     assert math.isclose(th["lrt_q1"], 6.635, rel_tol=1e-3)           # theory.md 5.4 (i)
     assert math.isclose(th["noise_q1"], chi2_dist.ppf(0.99, n - 4), rel_tol=1e-12)   # uncorrelated: the quantile
+    five = thresholds(n, [1] * 5)["lrt_q1"]                            # the best of five chi2_1 drops ...
+    assert math.isclose(1.0 - chi2_dist.cdf(five, 1) ** 5, 0.01, rel_tol=1e-9)   # ... exceeds it 1 % of the time
     wide = thresholds(n, [1], 0.25)["noise_q1"]                       # n_eff = n/4: twice the excess
     assert math.isclose(wide - (n - 4), 2.0 * (th["noise_q1"] - (n - 4)), rel_tol=1e-12)
     th["objective_noise"] = 100.0                                    # a misfit that jitters by 100 ...
