@@ -523,7 +523,9 @@ class Diagnosis:
                            for c in self.candidates],
             "verdict": {"missing_effect": self.verdict, "misfit_before": _num(self.base.chi2),
                         "misfit_after": _num(best.chi2) if best else _num(self.base.chi2),
-                        "reason": self.reason, "metrics_after": self.after_metrics},
+                        "reason": self.reason, "metrics_after": self.after_metrics,
+                        "indistinguishable_from": ([c.effect for c in rivals(self.base, self.candidates, n, self.thresholds)]
+                                                   if self.verdict else [])},
             "numerical_sigma_m": self.sigma_rms(),
             "numerical_sigma_per_point_m": {k: [float(x) for x in v] for k, v in self.sigma_num.items()},
             "thresholds": self.thresholds,
@@ -589,6 +591,25 @@ def roughness_allowance(sigma: float, n_base: int, n_cand: int) -> float:
     return sigma * (luck + NOISE_Z * spread)
 
 
+def tie_allowance(sigma: float, n_a: int, n_b: int) -> float:
+    """How far apart, at 99 %, two fits' minima of misfits that jitter with standard deviation sigma can
+    land by luck alone, over n_a and n_b evaluations: the difference of their expected extreme-value
+    luck plus NOISE_Z times the spread of that difference (Gaussian extreme values, as roughness_allowance)."""
+    la, lb = (math.sqrt(2.0 * math.log(max(k, 2))) for k in (n_a, n_b))
+    return sigma * (abs(la - lb) + NOISE_Z * math.pi / math.sqrt(6.0) * math.hypot(1.0 / la, 1.0 / lb))
+
+
+def rivals(base: Fit, candidates: list[Fit], n: int, th: dict[str, float]) -> list[Fit]:
+    """The other candidates that also explain the data and whose criterion lies within tie_allowance
+    of the best one's: the data do not separate them from it (the verdict still names the best, and
+    says so)."""
+    if not candidates:
+        return []
+    best, sigma = candidates[0], th.get("objective_noise", 0.0)
+    return [c for c in candidates[1:] if evidence(base, c, n, th)["explains"]
+            and c.criterion(n) - best.criterion(n) <= tie_allowance(sigma, best.evaluations, c.evaluations)]
+
+
 def objective_noise(mset: MeasurementSet, case: Case, num: NumericalError, base: Fit, members: int) -> float:
     """The roughness of the misfit at the base fit: a robust standard deviation (1.4826 x the median
     absolute deviation) of chi2 over yield-stress steps of 0.05-0.3 % (below the fit's resolution). SPH
@@ -632,11 +653,15 @@ def decide(base: Fit, candidates: list[Fit], n: int, th: dict[str, float]) -> tu
     ev = evidence(base, best, n, th)
     q = len(best.params)
     if ev["explains"]:
+        close = rivals(base, candidates, n, th)
+        tie = "".join(f"; {c.effect} fits almost as well (chi2 {c.chi2:.1f}, within the roughness's tie allowance "
+                      f"{tie_allowance(th.get('objective_noise', 0.0), best.evaluations, c.evaluations):.1f}): "
+                      f"these data barely separate the two" for c in close)
         return best.effect, (f"adding {best.effect} lowers chi2 from {base.chi2:.1f} to {best.chi2:.1f} (noise level "
                              f"{th[f'noise_q{q}']:.1f}); the drop counts as {ev['delta_chi2_effective']:.1f} with "
                              f"n_eff/n = {th.get('correlation_factor', 1.0):.2f} (threshold {th[f'lrt_q{q}']:.1f}), "
                              f"BIC falls by {ev['delta_bic_effective']:.1f} and the drop beats the misfit's "
-                             f"roughness allowance {ev['roughness_allowance']:.1f}")
+                             f"roughness allowance {ev['roughness_allowance']:.1f}" + tie)
     if ev["significant"]:
         return None, (f"{state}; the best candidate {best.effect} lowers it to {best.chi2:.1f}, still above the noise "
                       f"level {th[f'noise_q{q}']:.1f}: no candidate in the library explains the misfit")

@@ -16,7 +16,8 @@ from scipy.stats import chi2 as chi2_dist
 from pysph2d.cli import main
 from pysph2d.compare import ModelRun, compare, deposit_on, model_case, predict
 from pysph2d.diagnose import (QUICK_SETTINGS, SIGMA_FLOOR, Fit, NumericalError, decide, diagnose, local_sigma,
-                              probe_points, roughness_allowance, search_params, single_thread, thresholds)
+                              probe_points, rivals, roughness_allowance, search_params, single_thread, thresholds,
+                              tie_allowance)
 from pysph2d.effects import DEFAULT_CANDIDATES, REGISTRY
 from pysph2d.measurements import PAPER_SET, SYNTHETIC_DIR, load_measurements
 
@@ -109,6 +110,21 @@ def test_decide_rules():
     th["objective_noise"] = 0.0
     th["correlation_factor"] = 0.02                                  # a strongly correlated misfit ...
     assert decide(base, [Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 150.0, 1)], n, th)[0] is None   # ... weighs less
+
+
+def test_a_near_tie_is_named_but_flagged():
+    """Two candidates that both explain the data, within the roughness's tie allowance of each other:
+    the verdict names the better one and says the data barely separate them."""
+    n = 100
+    th = {**thresholds(n, [1, 1]), "objective_noise": 5.0}
+    base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 30)
+    a, b, c = (Fit(e, {"p": 1.0}, 1.0, 1.0, 0.0, chi2, 30) for e, chi2 in (("a", 90.0), ("b", 95.0), ("c", 120.0)))
+    allowance = tie_allowance(5.0, 30, 30)
+    assert 5.0 < allowance < 30.0                                     # about 8 for these numbers
+    assert [f.effect for f in rivals(base, [a, b, c], n, th)] == ["b"]
+    verdict, reason = decide(base, [a, b, c], n, th)
+    assert verdict == "a" and "b fits almost as well" in reason and "c fits" not in reason
+    assert rivals(base, [a, b], n, {**th, "objective_noise": 0.0}) == []   # no jitter: 5 apart is apart
 
 
 def test_compare_paper_set_shows_the_gap(tmp_path):

@@ -17,7 +17,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from pysph2d.diagnose import QUICK_SETTINGS, FitSettings, diagnose, evidence, single_thread
+from pysph2d.diagnose import QUICK_SETTINGS, FitSettings, diagnose, evidence, rivals, single_thread
 from pysph2d.errors import CaseError
 from pysph2d.synthetic import HIDDEN, generate
 
@@ -35,12 +35,16 @@ def run_trials(names: list[str], trials: int, settings: FitSettings, work: Path)
         diag = diagnose(path / "measurements.toml", settings=settings)
         n = diag.mset.n_points
         best = diag.candidates[0] if diag.candidates else None
+        second = diag.candidates[1] if len(diag.candidates) > 1 else None
         ev = evidence(diag.base, best, n, diag.thresholds) if best else {}
         want = expected_verdict(truth)
         rows.append({"set": path.name, "hidden": truth["hidden"], "seed": truth["seed"], "expected": want,
                      "verdict": diag.verdict, "right": diag.verdict == want,
                      "best_candidate": best.effect if best else None,
                      "misfit_before": diag.base.chi2, "misfit_after": best.chi2 if best else None,
+                     "runner_up": second.effect if second else None, "runner_up_misfit": second.chi2 if second else None,
+                     "flagged_tie": [c.effect for c in rivals(diag.base, diag.candidates, n, diag.thresholds)]
+                     if diag.verdict else [],
                      "drop_effective": ev.get("delta_chi2_effective"), "roughness_allowance": ev.get("roughness_allowance"),
                      "noise_level": diag.thresholds.get("noise_q1"), "wall_time_s": round(diag.wall_time_s, 1)})
         print(f"{path.name}: verdict {diag.verdict or 'none'} (expected {want or 'none'}) [{diag.wall_time_s:.0f} s]",
@@ -52,12 +56,14 @@ def table(rows: list[dict[str, Any]]) -> str:
     """The trials as a Markdown table with the count of right verdicts."""
     ok = sum(r["right"] for r in rows)
     out = [f"{ok} of {len(rows)} trial verdicts right.", "",
-           "| set | seed | expected | verdict | best | chi2 before | chi2 after | effective drop | roughness | time (s) |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
+           "| set | seed | expected | verdict | best | chi2 before | chi2 after | runner-up (chi2) | tie flagged "
+           "| effective drop | roughness | time (s) |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         f = lambda v: "" if v is None else f"{v:.1f}"          # noqa: E731
         out.append(f"| {r['set']} | {r['seed']} | {r['expected'] or 'none'} | {r['verdict'] or 'none'} | "
                    f"{r['best_candidate']} | {f(r['misfit_before'])} | {f(r['misfit_after'])} | "
+                   f"{r.get('runner_up') or ''} ({f(r.get('runner_up_misfit'))}) | {', '.join(r.get('flagged_tie') or []) or '-'} | "
                    f"{f(r['drop_effective'])} | {f(r['roughness_allowance'])} | {r['wall_time_s']} |")
     return "\n".join(out) + "\n"
 
