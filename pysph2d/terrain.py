@@ -63,22 +63,25 @@ class Terrain:
         s = self.sample(x, y)
         return 1.0 / np.sqrt(1.0 + s["bx"] ** 2 + s["by"] ** 2)
 
-    def along_bed_m(self, x: np.ndarray, y_line: float) -> np.ndarray:
-        """Distance along the bed, measured in +x from the DEM's first column along y = y_line
-        (the arc-length table of a line is built once: every output of a run asks for it)."""
+    def arc_table(self, y_line: float) -> tuple[np.ndarray, np.ndarray]:
+        """(x, distance along the bed from the DEM's first column) at 4 points per cell along
+        y = y_line; built once per line, since every output of a run asks for it."""
         key = float(y_line)
         if key not in self._arcs:
             xs = np.linspace(self.x0, self.x1, 4 * (self.nx - 1) + 1)
             s = self.sample(xs, np.full_like(xs, key))
             ds = np.sqrt(1.0 + s["bx"] ** 2)
             self._arcs[key] = (xs, np.concatenate([[0.0], np.cumsum(0.5 * (ds[1:] + ds[:-1]) * np.diff(xs))]))
-        xs, arc = self._arcs[key]
+        return self._arcs[key]
+
+    def along_bed_m(self, x: np.ndarray, y_line: float) -> np.ndarray:
+        """Distance along the bed, measured in +x from the DEM's first column along y = y_line."""
+        xs, arc = self.arc_table(y_line)
         return np.interp(x, xs, arc)
 
     def x_at_along_bed(self, x_start: float, distance_m: float, y_line: float) -> float:
         """x of the point a given distance along the bed from x_start (inverse of along_bed_m)."""
-        xs = np.linspace(self.x0, self.x1, 4 * (self.nx - 1) + 1)
-        arc = self.along_bed_m(xs, y_line)
+        xs, arc = self.arc_table(y_line)
         target = float(np.interp(x_start, xs, arc)) + distance_m
         return float(np.interp(target, arc, xs))
 

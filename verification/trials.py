@@ -17,7 +17,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from pysph2d.diagnose import QUICK_SETTINGS, FitSettings, diagnose, evidence, rivals, single_thread
+from pysph2d.diagnose import QUICK_SETTINGS, FitSettings, diagnose, single_thread
 from pysph2d.errors import CaseError
 from pysph2d.synthetic import HIDDEN, generate
 
@@ -33,20 +33,18 @@ def run_trials(names: list[str], trials: int, settings: FitSettings, work: Path)
     for path in generate(work, names, trials=range(1, trials + 1)):
         truth = json.loads((path / "truth.json").read_text())
         diag = diagnose(path / "measurements.toml", settings=settings)
-        n = diag.mset.n_points
-        best = diag.candidates[0] if diag.candidates else None
-        second = diag.candidates[1] if len(diag.candidates) > 1 else None
-        ev = evidence(diag.base, best, n, diag.thresholds) if best else {}
+        out = diag.to_json()                        # the numbers exactly as `diagnose --json` gives them
+        cands, verdict = out["candidates"], out["verdict"]
+        best, second = (cands + [{}, {}])[:2]
         want = expected_verdict(truth)
         rows.append({"set": path.name, "hidden": truth["hidden"], "seed": truth["seed"], "expected": want,
                      "verdict": diag.verdict, "right": diag.verdict == want,
-                     "best_candidate": best.effect if best else None,
-                     "misfit_before": diag.base.chi2, "misfit_after": best.chi2 if best else None,
-                     "runner_up": second.effect if second else None, "runner_up_misfit": second.chi2 if second else None,
-                     "flagged_tie": [c.effect for c in rivals(diag.base, diag.candidates, n, diag.thresholds)]
-                     if diag.verdict else [],
-                     "drop_effective": ev.get("delta_chi2_effective"), "roughness_allowance": ev.get("roughness_allowance"),
-                     "noise_level": diag.thresholds.get("noise_q1"), "wall_time_s": round(diag.wall_time_s, 1)})
+                     "best_candidate": best.get("effect"), "misfit_before": verdict["misfit_before"],
+                     "misfit_after": best.get("misfit"), "runner_up": second.get("effect"),
+                     "runner_up_misfit": second.get("misfit"), "flagged_tie": verdict["indistinguishable_from"],
+                     "drop_effective": best.get("delta_chi2_effective"),
+                     "roughness_allowance": best.get("roughness_allowance"),
+                     "noise_level": out["thresholds"].get("noise_q1"), "wall_time_s": out["wall_time_s"]})
         print(f"{path.name}: verdict {diag.verdict or 'none'} (expected {want or 'none'}) [{diag.wall_time_s:.0f} s]",
               flush=True)
     return rows
