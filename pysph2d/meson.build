@@ -6,5 +6,6 @@ py.install_sources(
 
 # Model against measurements (issue 5): loader, effects, compare/diagnose, synthetic sets, shipped data.
 py.install_sources('measurements.py', 'effects.py', 'compare.py', 'diagnose.py', 'synthetic.py', 'measure_cli.py',
+  'convergence.py',
   subdir: 'pysph2d')
 install_subdir('data', install_dir: py.get_install_dir() / 'pysph2d')

@@ -27,6 +27,7 @@ class RungResult:
     notes: str = ""                              # HTML paragraph(s): setup, why the tolerances, findings
     error_metric: str = ""                       # the headline error shown in the summary table
     order_metric: str = ""                       # the headline observed order, if any
+    summary: dict[str, Any] = field(default_factory=dict)   # keys the rung adds to summary.json
 
     def check(self, key: str) -> bool:
         """Whether one metric meets its tolerance (NaN never does)."""

@@ -21,6 +21,7 @@ RUNGS: tuple[str, ...] = (
     "conservation",
     "thacker",
     "huppert",
+    "flume_convergence",
 )
 
 

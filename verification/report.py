@@ -53,6 +53,8 @@ def build_report(out_dir: Path, quick: bool = False) -> dict[str, Any]:
         sections.append(sec)
     prov = provenance(quick, time.perf_counter() - started)
     summary: dict[str, Any] = {"rungs": [r.to_json() for r in rungs]}
+    for r in rungs:
+        summary.update(r.summary)
     for sec in sections:
         summary.update(sec.summary)
     summary["provenance"] = prov

@@ -1,0 +1,169 @@
+"""Rung `flume_convergence`: the Cola flume run converges to a continuum limit under refinement.
+
+What it tests. The flume and release box of the measurement sets (pysph2d/data/cola_flume.toml) with
+three materials spanning the shipped sets and the paper (tau_y = 18, 30 and 136 Pa), run with the
+numerics of that default case (the diagnosis's model) at particle spacings halving down to
+1.25 mm (quick: 10, 5 and 2.5 mm, one lattice each). Each level is the mean of three initial lattices
+(SPH particle paths are chaotic). Richardson extrapolation of the final tip, the final width and the
+centre-line deposit (pysph2d.convergence): the observed order from the three finest levels, the limit
+and its grid-convergence index (GCI, Roache's factor 1.25).
+
+Why the width converged slowly, and what changed. With k = R/i = 2 the final width on the 30 Pa
+material was 36.1 / 33.5 / 31.6 / 29.5 cm at i = 10 / 5 / 2.5 / 1.25 mm (three lattices each):
+differences of 2.6, 1.9 and 2.1 cm, an observed order of about 0.3, so no limit could be trusted.
+The candidates: (a) the 1 mm threshold on the kernel-smoothed field: the contour lies about half a rim
+radius outside the outermost particle, and the rim radius grows to 3-4 R0 as the layer thins; but the
+width of the particle cloud itself (33.4 / 31.0 / 30.2 cm) converges just as slowly, so the operator
+adds an O(i) offset and is not the cause; (b) the variable radius's upper clip (4 R0, hit at the rim
+at rest): lifting it to 8 or 16 R0 changed the width by 0.2 cm; (c) artificial viscosity: off, 0.1 cm;
+(d) too few neighbours: the cubic spline at k = 2 has 12 lattice neighbours and unstable pairing modes
+of the square lattice (theory.md section 4: omega^2 < 0 at R/i = 2, none at 2.4), and in the thinning,
+disordered layer the grad-h factor Omega falls to a median 0.82 (rim 0.6) at i = 1 cm, which scales
+the pressure force up by 1/Omega: the layer spreads too far sideways. At k = 3 the same runs give
+33.8 / 31.1 / 28.3 / 26.8 cm (order about 0.8 at the fine end). So the default case of the measurement
+sets, the model the diagnosis fits, uses k = 3; the paper's k = 2 runs stay in the paper section.
+
+Tolerances and why (stated before the full run). Per material: the observed order of the final width
+and of the deposit >= 0.5 (theory.md section 3 expects about 1 for fronts; below 0.5 the limit is not
+trusted); the GCI of the final tip and width <= 3 cm (the diagnosis carries the GCI in its sigma, so it
+must stay below the 5-20 cm signatures of the effects it looks for). The tip's order is reported only:
+the tip is the farthest particle above 1 mm, so its level differences are dominated by lattice noise.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from pysph2d.case import Case, load_case
+from pysph2d.convergence import Limit, extrapolate, level_runs, richardson
+from pysph2d.measurements import DEFAULT_CASE
+
+from .common import RungResult, save_figure
+
+NAME = "flume_convergence"
+TESTS = "the Cola flume converges to a Richardson limit: tip, width, deposit for three materials"
+MATERIALS: dict[str, dict[str, float]] = {
+    "soft_18Pa": {"density_kg_m3": 1605.0, "yield_stress_pa": 18.0, "viscosity_pa_s": 0.04},
+    "control_30Pa": {"density_kg_m3": 1620.0, "yield_stress_pa": 30.0, "viscosity_pa_s": 0.05},
+    "paper_136Pa": {"density_kg_m3": 1605.2, "yield_stress_pa": 136.1, "viscosity_pa_s": 0.0515},
+}
+FULL_SPACINGS_M = (0.01, 0.005, 0.0025, 0.00125)
+QUICK_SPACINGS_M = (0.01, 0.005, 0.0025)
+FULL_MEMBERS, QUICK_MEMBERS = 3, 1
+END_S = 2.5
+ORDER_MIN = 0.5
+GCI_MAX_M = 0.03
+
+
+def flume_case(material: dict[str, float], end_s: float = END_S) -> Case:
+    """The measurement sets' flume and box (and numerics) with a material."""
+    return load_case(DEFAULT_CASE).replace(material=material, numerics={"end_time_s": end_s}, output={"interval_s": 0.05})
+
+
+def study(material: dict[str, float], spacings_m: tuple[float, ...], members: int) -> Limit:
+    """The levels and their Richardson limit for one material."""
+    case = flume_case(material)
+    return extrapolate(level_runs(case, spacings_m, members=members), spacings_m)
+
+
+def final_values(lim: Limit) -> dict[str, Any]:
+    """Final tip and width per level (finest first), their extrapolation, and the deposit's."""
+    out: dict[str, Any] = {}
+    ratio = lim.spacings_m[1] / lim.spacings_m[0]
+    for kind, attr in (("tip", "tip_m"), ("width", "width_m")):
+        vals = [np.array([getattr(r, attr)[-1]]) for r in lim.runs]
+        ex = richardson(vals, ratio)
+        out[kind] = {"levels_m": [float(v[0]) for v in vals], "limit_m": float(ex.limit[0]),
+                     "gci_m": float(ex.gci[0]), "observed_order": ex.observed_order, "order": ex.order}
+    out["deposit"] = {"observed_order": lim.observed_order["deposit"], "order": lim.order["deposit"],
+                      "gci_rms_m": float(np.sqrt(np.mean(lim.sigma_m["deposit"] ** 2))),
+                      "peak_limit_m": float(lim.run.deposit_h_m.max())}
+    return out
+
+
+def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
+    """Three materials, four (quick: three) spacings; the metrics, tolerances and two figures."""
+    spacings = QUICK_SPACINGS_M if quick else FULL_SPACINGS_M
+    members = QUICK_MEMBERS if quick else FULL_MEMBERS
+    limits = {name: study(mat, spacings, members) for name, mat in MATERIALS.items()}
+    finals = {name: final_values(lim) for name, lim in limits.items()}
+    metrics: dict[str, float] = {}
+    tolerances: dict[str, dict[str, float]] = {}
+    convergence: list[dict[str, Any]] = []
+    for name, f in finals.items():
+        for kind in ("tip", "width"):
+            metrics[f"{name}_{kind}_order"] = f[kind]["observed_order"]
+            metrics[f"{name}_{kind}_limit_m"] = f[kind]["limit_m"]
+            metrics[f"{name}_{kind}_gci_m"] = f[kind]["gci_m"]
+            for d, v in zip(limits[name].spacings_m, f[kind]["levels_m"]):
+                metrics[f"{name}_{kind}_{d * 1000:g}mm_m"] = v
+            tolerances[f"{name}_{kind}_gci_m"] = {"max": GCI_MAX_M}
+            convergence.append({"material": name, "observable": f"final_{kind}_m", "order": f[kind]["observed_order"],
+                                "limit": f[kind]["limit_m"], "limit_sigma": f[kind]["gci_m"]})
+        metrics[f"{name}_deposit_order"] = f["deposit"]["observed_order"]
+        metrics[f"{name}_deposit_gci_rms_m"] = f["deposit"]["gci_rms_m"]
+        tolerances[f"{name}_width_order"] = {"min": ORDER_MIN}
+        tolerances[f"{name}_deposit_order"] = {"min": ORDER_MIN}
+        convergence.append({"material": name, "observable": "deposit_centre_line_m", "order": f["deposit"]["observed_order"],
+                            "limit": f["deposit"]["peak_limit_m"], "limit_sigma": f["deposit"]["gci_rms_m"]})
+    figs = [_levels_figure(limits, out_dir), _finals_figure(finals, spacings, out_dir)]
+    notes = _notes(finals, spacings, members)
+    res = RungResult(NAME, TESTS, metrics, tolerances, figs, notes, "control_30Pa_width_gci_m", "control_30Pa_width_order")
+    res.summary = {"convergence": convergence}
+    return res
+
+
+def _notes(finals: dict[str, Any], spacings: tuple[float, ...], members: int) -> str:
+    """The set-up and a table of the finals per level with the limits."""
+    head = "".join(f"<th>{d * 1000:g} mm</th>" for d in sorted(spacings))
+    rows = []
+    for name, f in finals.items():
+        for kind in ("tip", "width"):
+            cells = "".join(f"<td>{100 * v:.1f}</td>" for v in f[kind]["levels_m"])
+            rows.append(f"<tr><td>{name}</td><td>final {kind} (cm)</td>{cells}<td>{f[kind]['observed_order']:.2f}</td>"
+                        f"<td>{100 * f[kind]['limit_m']:.1f} ± {100 * f[kind]['gci_m']:.1f}</td></tr>")
+    mats = "; ".join(f"{n}: ρ = {m['density_kg_m3']:g} kg/m³, τ_y = {m['yield_stress_pa']:g} Pa, μ = {m['viscosity_pa_s']:g} Pa s"
+                     for n, m in MATERIALS.items())
+    nm = flume_case(next(iter(MATERIALS.values()))).numerics
+    num = f"{nm.kernel}, k = {nm.smoothing_ratio:g}, {nm.smoothing} smoothing, courant {nm.courant:g}"
+    return (f"<p>{__doc__.split(chr(10) + chr(10))[2]}</p><p>Materials: {mats}. Numerics: {num}; {members} lattice(s) "
+            f"per level; {END_S:g} s.</p><table><tr><th>material</th><th>observable</th>{head}<th>observed order</th>"
+            f"<th>limit ± GCI</th></tr>{''.join(rows)}</table>")
+
+
+def _levels_figure(limits: dict[str, Limit], out_dir: Path) -> str:
+    """tip(t) and width(t) per level and the limit with its GCI band, one column per material."""
+    fig, axes = plt.subplots(2, len(limits), figsize=(4.2 * len(limits), 6.4), sharex=True)
+    for col, (name, lim) in enumerate(limits.items()):
+        for row, (kind, attr) in enumerate((("tip", "tip_m"), ("width", "width_m"))):
+            ax = axes[row, col]
+            for d, r in zip(lim.spacings_m, lim.runs):
+                ax.plot(r.time_s, 100 * getattr(r, attr), lw=1, label=f"i = {d * 1000:g} mm")
+            t, f, s = lim.run.time_s, getattr(lim.run, attr), lim.sigma_m[kind]
+            ax.plot(t, 100 * f, "k--", lw=1.5, label="Richardson limit")
+            ax.fill_between(t, 100 * (f - s), 100 * (f + s), color="0.8", label="± GCI")
+            ax.set_ylabel(f"{kind} (cm)")
+            ax.set_title(f"{name}: {kind}", fontsize=9)
+            if row == 1:
+                ax.set_xlabel("time (s)")
+        axes[0, col].legend(fontsize=7, loc="lower right")
+    return save_figure(fig, out_dir, "flume_convergence_levels.png")
+
+
+def _finals_figure(finals: dict[str, Any], spacings: tuple[float, ...], out_dir: Path) -> str:
+    """|final - limit| against spacing on log-log axes, with a first-order slope for reference."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    d = np.array(sorted(spacings)) * 1000
+    for name, f in finals.items():
+        for kind, mark in (("tip", "o"), ("width", "s")):
+            err = np.abs(np.array(f[kind]["levels_m"]) - f[kind]["limit_m"]) * 100
+            ax.loglog(d, np.maximum(err, 1e-3), mark + "-", label=f"{name} {kind}")
+    ax.loglog(d, 2.0 * d / d[0], "k:", label="first order")
+    ax.set_xlabel("particle spacing i (mm)")
+    ax.set_ylabel("|final value - limit| (cm)")
+    ax.legend(fontsize=7)
+    ax.set_title("Distance of each level from its Richardson limit")
+    return save_figure(fig, out_dir, "flume_convergence_finals.png")
