@@ -44,6 +44,7 @@ from scipy.stats import chi2 as chi2_dist
 
 from .case import Case
 from .compare import ModelRun, best_t0, compare_run, deposit_grid, deposit_on, model_case, predict, run_ensemble, run_model
+from .convergence import Limit, extrapolate
 from .effects import DEFAULT_CANDIDATES, REGISTRY, Param, load_plugin, make_effect
 from .errors import CaseError
 from .measurements import MeasurementSet, load_measurements
@@ -62,12 +63,13 @@ class FitSettings:
     probes: int = 4
     workers: int = 2
     numerical_points: str = "all"     # "all": nominal + each candidate's probe; "nominal": nominal only
+    continuum_levels: int = 3         # levels i/2, i/4, ... of the Richardson limit at the nominal material
     ensemble: int = 3                 # lattices averaged per model evaluation (run_ensemble)
     refine_top: int = 2               # the best candidates get a second, finer local fit (theory.md 5.3 step 4)
     refine_evals: int = 16
 
 
-QUICK_SETTINGS = FitSettings(base_evals=10, candidate_evals=12, probes=3, refine_top=1, refine_evals=8)   # `--quick`, the tests, the quick report
+QUICK_SETTINGS = FitSettings(base_evals=10, candidate_evals=12, probes=3, refine_top=1, refine_evals=8, continuum_levels=2)   # `--quick`, the tests, the quick report
 
 
 @dataclass
@@ -199,26 +201,33 @@ def _run_tasks(pool: Any, calls: Sequence[tuple[Any, tuple]]) -> list[Any]:
 
 
 def _difference_task(args: tuple) -> dict[str, Any]:
-    """Worker: the model (ensemble) minus the reference at one parameter point on the model's grids,
-    and, if asked, the reference minus a second reference on another lattice (its own lattice noise)."""
-    path, plugins, effect_values, spacing, members, ref_noise = args
+    """Worker: at one parameter point, the model (ensemble at i) minus the same ensemble at i/2, on the
+    model's grids: the two-level estimate of how the error changes with the flow."""
+    path, plugins, effect_values, spacing, members = args
     mset, case = _worker_set(path, plugins, spacing)
     effects = [make_effect(name, **vals) for name, vals in effect_values]
     coarse = run_ensemble(case, effects, members)
-    ref_case = case.replace(numerics=reference_numerics(case))
-    fine = run_model(ref_case, effects)
+    fine = run_ensemble(case.replace(numerics={"particle_spacing_m": spacing / LEVEL_RATIO}), effects, members)
     if coarse.failed or fine.failed:
         return {}
-    out: dict[str, Any] = {"diff": _difference(coarse, fine)}
-    if ref_noise:
-        other = run_model(ref_case.replace(numerics={"particle_spacing_m": REF_NOISE_FACTOR * ref_case.numerics.particle_spacing_m}),
-                          effects)
-        if not other.failed:
-            out["ref_noise"] = {obs.kind: predict(fine, obs) - predict(other, obs) for obs in mset.observables}
-    return out
+    return {"diff": _difference(coarse, fine), "model": coarse}
 
 
-REF_NOISE_FACTOR = 1.1            # the second reference lattice: spacing x 1.1
+def _limit_task(args: tuple) -> Limit | None:
+    """Worker: the Richardson limit at the nominal material from the levels i/2, i/4, ... (finest ones
+    with one lattice: their lattice noise is smaller, and they cost the most)."""
+    path, plugins, spacing, members, levels = args
+    mset, case = _worker_set(path, plugins, spacing)
+    spacings = [spacing / LEVEL_RATIO ** k for k in range(1, levels + 1)]
+    runs = [run_ensemble(case.replace(numerics={"particle_spacing_m": d}), [], members if k < 2 else 1)
+            for k, d in enumerate(spacings)]
+    if any(r.failed for r in runs):
+        return None
+    return extrapolate(runs, spacings, None if levels >= 3 else TWO_LEVEL_ORDER)
+
+
+LEVEL_RATIO = 2.0                 # spacing ratio between the levels of the approximation-error model
+TWO_LEVEL_ORDER = 1.0             # the order assumed when only two levels are run (quick): fronts, theory.md 3
 
 
 def _combine(a: ModelRun, b: ModelRun, ca: float, cb: float) -> ModelRun:
@@ -232,12 +241,6 @@ def _combine(a: ModelRun, b: ModelRun, ca: float, cb: float) -> ModelRun:
 def _difference(a: ModelRun, b: ModelRun) -> ModelRun:
     """a - b (for the approximation-error model and predict)."""
     return _combine(a, b, 1.0, -1.0)
-
-
-def reference_numerics(case: Case) -> dict[str, Any]:
-    """The reference discretisation of the approximation-error model: i/2, Wendland C2, k = 3."""
-    return {"particle_spacing_m": case.numerics.particle_spacing_m / 2, "kernel": "wendland_c2",
-            "smoothing_ratio": 3.0}
 
 
 SIGMA_WINDOW = 5                  # samples in the moving average of the local numerical variance
@@ -354,11 +357,14 @@ def probe_points(params: Sequence[Param]) -> list[tuple[float, dict[str, float]]
 
 def numerical_error(path: str | Path, mset: MeasurementSet, names: Sequence[str], settings: FitSettings,
                     plugins: Sequence[str], pool: Any = None) -> tuple[NumericalError, dict[str, Any]]:
-    """The approximation-error model of the fitting discretisation (an ensemble of
-    settings.ensemble lattices at i) against the reference (i/2, Wendland C2, k = 3), over the
-    nominal material and each candidate at its probe value (the error depends on the flow, so
-    one point is not enough); the reference's lattice noise from a second reference lattice at
-    the nominal point."""
+    """The approximation-error model of the fitting discretisation (an ensemble of settings.ensemble
+    lattices at i) against the continuum (theory.md 5.1: the measurements come from nature, not from a
+    finer run of the same code). At the nominal material the error is the model minus the Richardson
+    limit of the levels i/2, i/4, ... (pysph2d.convergence, order observed per observable); at each
+    candidate's probe points the change of the error with the flow is the two-level estimate
+    F (f_i - f_i/2), F = r^p/(r^p - 1), relative to the same estimate at the nominal material. What
+    the correction cannot remove goes into sigma: the limit's GCI and the spread of the error over the
+    points (local_sigma, per observation point)."""
     points: list[tuple] = [()]
     where: list[tuple[str, float] | None] = [None]
     searched = {name: search_params(name, mset) for name in names}
@@ -366,37 +372,47 @@ def numerical_error(path: str | Path, mset: MeasurementSet, names: Sequence[str]
         for t, vals in probe_points(searched[name]):
             points.append(((name, vals),))
             where.append((name, t))
-    tasks = [(str(path), tuple(str(p) for p in plugins), pt, settings.particle_spacing_m, settings.ensemble, k == 0)
-             for k, pt in enumerate(points)]
-    outs = list(pool.map(_difference_task, tasks)) if pool is not None else [_difference_task(t) for t in tasks]
-    diffs = [o["diff"] for o in outs if o]
-    if not diffs:
-        raise CaseError("numerical uncertainty", "every model or reference run failed; check the set's material")
+    plug = tuple(str(p) for p in plugins)
+    spacing = settings.particle_spacing_m
+    calls: list[tuple[Any, tuple]] = [(_limit_task, (str(path), plug, spacing, settings.ensemble, settings.continuum_levels))]
+    calls += [(_difference_task, (str(path), plug, pt, spacing, settings.ensemble)) for pt in points]
+    lim, *outs = _run_tasks(pool, calls)
+    if lim is None or not outs[0]:
+        raise CaseError("numerical uncertainty", "a model run at the nominal material or at a finer level failed; "
+                                                 "check the set's material")
+    factor = {k: LEVEL_RATIO ** p / (LEVEL_RATIO ** p - 1.0) for k, p in lim.order.items()}
+    base_diff = outs[0]["diff"]
+    nominal = _difference(outs[0]["model"], lim.run)
+    errors = [nominal] + [_combine(nominal, _scaled(_difference(o["diff"], base_diff), factor), 1.0, 1.0)
+                          for o in outs[1:] if o]
     probes: dict[str, tuple[list[ModelRun], list[float], dict[str, tuple[float, float]]]] = {}
-    for at, o in zip(where[1:], outs[1:]):
-        if o and at is not None:
-            name, t = at
-            errors, ts, _ = probes.setdefault(name, ([], [], {p.name: (p.off, probe_value(p))
-                                                              for p in searched[name]}))
-            errors.append(o["diff"])
-            ts.append(t)
-    nominal = outs[0]["diff"] if outs[0] else None
-    noise = outs[0].get("ref_noise", {}) if outs[0] else {}
+    ok = [(at, o) for at, o in zip(where[1:], outs[1:]) if o and at is not None]
+    for (at, _), err in zip(ok, errors[1:]):
+        name, t = at
+        errs, ts, _ = probes.setdefault(name, ([], [], {p.name: (p.off, probe_value(p)) for p in searched[name]}))
+        errs.append(err)
+        ts.append(t)
     sigma, parts = {}, {}
     for obs in mset.observables:
-        at_obs = np.array([predict(d, obs) for d in diffs])
-        spread2 = np.var(at_obs, axis=0, ddof=1) if len(diffs) > 1 else np.zeros(obs.n)
-        ref2 = noise[obs.kind] ** 2 / 2.0 if obs.kind in noise else np.zeros(obs.n)
-        sigma[obs.kind] = local_sigma(spread2 + ref2)
-        parts[obs.kind] = {"nominal_correction_rms_m": (float(np.sqrt(np.mean(predict(nominal, obs) ** 2)))
-                                                        if nominal is not None else None),
+        at_obs = np.array([predict(d, obs) for d in errors])
+        spread2 = np.var(at_obs, axis=0, ddof=1) if len(errors) > 1 else np.zeros(obs.n)
+        gci2 = lim.sigma_on(obs.kind, obs.axis) ** 2
+        sigma[obs.kind] = local_sigma(spread2 + gci2)
+        parts[obs.kind] = {"nominal_correction_rms_m": float(np.sqrt(np.mean(predict(nominal, obs) ** 2))),
                            "spread_m": math.sqrt(float(np.mean(spread2))),
-                           "reference_noise_m": math.sqrt(float(np.mean(ref2))),
-                           "uncorrected_rms_m": float(np.sqrt(np.mean(at_obs ** 2)))}
-    info = {"reference": "i/2 = {:g} m, wendland_c2, k = 3".format(settings.particle_spacing_m / 2),
-            "model": f"mean of {settings.ensemble} lattices at i = {settings.particle_spacing_m:g} m",
-            "points": len(diffs), "per_observable": parts}
+                           "limit_gci_m": math.sqrt(float(np.mean(gci2))),
+                           "observed_order": _num(lim.observed_order[obs.kind]), "order_used": lim.order[obs.kind]}
+    info = {"reference": "Richardson limit of i/2 ... i/{:g}: {}".format(
+                LEVEL_RATIO ** settings.continuum_levels, ", ".join(f"{d:g}" for d in lim.spacings_m)) + " m",
+            "model": f"mean of {settings.ensemble} lattices at i = {spacing:g} m",
+            "points": len(errors), "per_observable": parts, "limit": lim}
     return NumericalError(sigma, nominal, probes), info
+
+
+def _scaled(run: ModelRun, factor: dict[str, float]) -> ModelRun:
+    """A difference run with each observable scaled by its factor (tip, width, deposit)."""
+    return ModelRun(run.time_s, factor["tip"] * run.tip_m, factor["width"] * run.width_m, run.max_speed_m_s,
+                    run.deposit_s_m, factor["deposit"] * run.deposit_h_m, run.break_s_m)
 
 
 def fit_base(mset: MeasurementSet, case: Case, num: NumericalError, settings: FitSettings) -> Fit:
@@ -506,6 +522,7 @@ class Diagnosis:
     wall_time_s: float = 0.0
     info: dict[str, Any] = field(default_factory=dict)
     free_run: ModelRun | None = None          # the free-yield-stress run ("what it would take"), if made
+    limit: Limit | None = None                # the Richardson limit at the nominal material (the continuum estimate)
 
     def sigma_rms(self) -> dict[str, float]:
         """The numerical sigma per observable as one number (RMS over its points), for display."""
@@ -692,6 +709,7 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
             if settings.workers > 1 else None)
     try:
         num, num_info = numerical_error(path, mset, names, settings, plugins, pool)
+        limit: Limit = num_info.pop("limit")
         phases = {"numerical_error": time.perf_counter() - started}
         sigma_num = num.sigma_m
         # the base fit and the candidates' fits side by side (the candidates start from the nominal material)
@@ -725,14 +743,48 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
     if fits:
         diag.after_metrics = _metrics(mset, fits[0], sigma_num)
     diag.info = {"numerical_uncertainty": num_info, "settings": settings.__dict__, "phase_wall_s": phases}
+    diag.limit = limit
     if verdict is None and base.chi2 > th["noise_base"]:
         free = free_yield_fit(mset, case, num, base, th["noise_q1"], settings.ensemble)
         diag.free_run = free.pop("run")
         diag.info["what_it_would_take"] = free
+        dominance = numerical_dominance(mset, base, sigma_num, limit)
+        diag.info["model_error"] = dominance
+        if dominance["dominates"]:
+            diag.reason += "; " + dominance["sentence"]
     diag.wall_time_s = time.perf_counter() - started
     phases["decision"] = diag.wall_time_s - sum(phases.values())
     diag.info["phase_wall_s"] = {k: round(v, 1) for k, v in phases.items()}
     return diag
+
+
+DOMINANCE_SHARE = 0.5             # numerical sigma at least this share of the misfit: the model's own error dominates
+
+
+def numerical_dominance(mset: MeasurementSet, base: Fit, sigma_num: SigmaMap, limit: Limit) -> dict[str, Any]:
+    """Whether the model's own numerical uncertainty is comparable with the base fit's misfit (per
+    observable, RMS over its points), and the particle spacing at which the limit's GCI, falling as
+    i^p from its finest level, would drop to half the measurement sigma: the resolution that settles it."""
+    rows: dict[str, Any] = {}
+    for obs in mset.observables:
+        resid = predict(base.run, obs, base.t0_s) - obs.value_m if base.run is not None else np.full(obs.n, math.nan)
+        misfit = float(np.sqrt(np.mean(resid ** 2)))
+        num = float(np.sqrt(np.mean(sigma_num.get(obs.kind, np.zeros(obs.n)) ** 2)))
+        meas = float(np.sqrt(np.mean(obs.sigma_m ** 2)))
+        gci = float(np.sqrt(np.mean(limit.sigma_on(obs.kind, obs.axis) ** 2)))
+        p = limit.order[obs.kind]
+        need = limit.spacings_m[0] * min((0.5 * meas / gci) ** (1.0 / p), 1.0) if gci > 0 else limit.spacings_m[0]
+        rows[obs.kind] = {"misfit_rms_m": misfit, "numerical_sigma_rms_m": num, "measurement_sigma_rms_m": meas,
+                          "limit_gci_rms_m": gci, "share": num / misfit if misfit > 0 else math.inf,
+                          "spacing_needed_m": need}
+    worst = max(rows, key=lambda k: rows[k]["share"])
+    dominates = rows[worst]["share"] >= DOMINANCE_SHARE
+    need = min(r["spacing_needed_m"] for r in rows.values())
+    sentence = (f"the model's own numerical uncertainty is comparable with the misfit ({worst}: {1000 * rows[worst]['numerical_sigma_rms_m']:.1f} mm "
+                f"against a misfit of {1000 * rows[worst]['misfit_rms_m']:.1f} mm RMS), so the failure may be the model's "
+                f"discretisation, not missing physics; a continuum limit with levels down to i = {1000 * need:.2g} mm "
+                f"(now {1000 * limit.spacings_m[0]:g} mm) would bring its uncertainty below half the measurement sigma and settle it")
+    return {"dominates": bool(dominates), "per_observable": rows, "spacing_needed_m": need, "sentence": sentence}
 
 
 def _metrics(mset: MeasurementSet, fit: Fit, sigma_num: SigmaMap) -> dict[str, Any]:
