@@ -67,6 +67,7 @@ BoolArray = NDArray[np.bool_]
 DRY_M = 1.0e-9           # vertical depth below which a cell is dry (its faces with dry neighbours are at rest)
 MARGIN_CELLS = 3         # active window = bounding box of cells with mass + this margin
 COURANT = 0.5
+LIMITER = "vanleer"       # face-depth reconstruction: "upwind" (first order), "minmod" or "vanleer"
 
 
 # ----------------------------------------------------------------------------------------------- grid
@@ -279,7 +280,7 @@ def _py(a: Array) -> Array:
     return np.pad(a, ((1, 1), (0, 0)))
 
 
-def time_step(grid: Grid, phys: Physics, H: Array, u: Array, v: Array, bed_c: Bed) -> float:
+def time_step(grid: Grid, phys: Physics, H: Array, u: Array, v: Array, qx: Array, qy: Array, bed_c: Bed) -> float:
     """CFL step (courant 0.5 on c + |u| per direction), capped so that no cell loses more than 0.9 of its mass."""
     uc = 0.5 * (u[:, :-1] + u[:, 1:])
     n_c = np.maximum((phys.gravity_m_s2 + bed_c.bxx * uc ** 2) * bed_c.c, 0.0)
@@ -287,10 +288,29 @@ def time_step(grid: Grid, phys: Physics, H: Array, u: Array, v: Array, bed_c: Be
     umax = float(np.max(np.abs(u))) if u.size else 0.0
     vmax = float(np.max(np.abs(v))) if v.size else 0.0
     dt = COURANT * min(grid.dx / (umax + cmax + 1e-300), grid.dy / (vmax + cmax + 1e-300))
-    out = ((np.maximum(u[:, 1:], 0.0) - np.minimum(u[:, :-1], 0.0)) / grid.dx
-           + (np.maximum(v[1:], 0.0) - np.minimum(v[:-1], 0.0)) / grid.dy)
-    rate = float(np.max(out)) if out.size else 0.0
-    return min(dt, 0.9 / rate) if rate > 0.0 else dt
+    out = ((np.maximum(qx[:, 1:], 0.0) - np.minimum(qx[:, :-1], 0.0)) / grid.dx
+           + (np.maximum(qy[1:], 0.0) - np.minimum(qy[:-1], 0.0)) / grid.dy)
+    drain = out > 0.0
+    if drain.any():
+        dt = min(dt, 0.9 * float(np.min(H[drain] / out[drain])))
+    return dt
+
+
+def limiter(a: Array, b: Array) -> Array:
+    """Slope limiter of the face-depth reconstruction (LIMITER: minmod or van Leer); 0 at extrema."""
+    if LIMITER == "upwind":
+        return np.zeros_like(a)
+    same = a * b > 0.0
+    if LIMITER == "minmod":
+        return np.where(same, np.sign(a) * np.minimum(np.abs(a), np.abs(b)), 0.0)
+    return np.where(same, 2.0 * a * b / np.where(same, a + b, 1.0), 0.0)
+
+
+def face_depth_x(H: Array, u: Array) -> Array:
+    """Upwind depth at x-faces, with a limited linear reconstruction from the upwind side (TVD, <= 2 H_up)."""
+    hp = np.pad(H, ((0, 0), (2, 2)))
+    hl, hr, hll, hrr = hp[:, 1:-2], hp[:, 2:-1], hp[:, :-3], hp[:, 3:]
+    return np.where(u > 0.0, hl + 0.5 * limiter(hr - hl, hl - hll), hr + 0.5 * limiter(hl - hr, hr - hrr))
 
 
 def _advect_u(u: Array, qx: Array, qy: Array, hbar: Array, dt: float, dx: float, dy: float) -> Array:
@@ -375,12 +395,11 @@ class Stepper:
         H, u, v = st.H[sj, si], st.u[sj, su], st.v[sv, si]
         bc = Bed(*(a[si] for a in (g.bed_c.bx, g.bed_c.bxx, g.bed_c.c, g.bed_c.cos)))
         bu = Bed(*(a[su] for a in (g.bed_u.bx, g.bed_u.bxx, g.bed_u.c, g.bed_u.cos)))
-        dt = min(time_step(g, ph, H, u, v, bc), dt_max)
+        # 1. continuity, (limited) upwind H x face velocity
+        qx = face_depth_x(H, u) * u
+        qy = face_depth_x(H.T, v.T).T * v
+        dt = min(time_step(g, ph, H, u, v, qx, qy, bc), dt_max)
         grav = ph.gravity_m_s2
-        # 1. continuity, upwind H x face velocity
-        hx, hy = _px(H), _py(H)
-        qx = np.where(u > 0.0, hx[:, :-1], hx[:, 1:]) * u
-        qy = np.where(v > 0.0, hy[:-1], hy[1:]) * v
         Hn = H - dt * ((qx[:, 1:] - qx[:, :-1]) / g.dx + (qy[1:] - qy[:-1]) / g.dy)
         uc, vc = 0.5 * (u[:, :-1] + u[:, 1:]), 0.5 * (v[:-1] + v[1:])
         xc = g.xc[si]
@@ -435,6 +454,18 @@ def at_rest(st: State, win: Window) -> bool:
     return not (np.any(st.u[win.j0:win.j1, win.i0:win.i1 + 1]) or np.any(st.v[win.j0:win.j1 + 1, win.i0:win.i1]))
 
 
+def advance(stepper: Stepper, st: State, t_end_s: float, win: Window | None = None) -> tuple[Window, int]:
+    """Step to t_end_s exactly, moving the active window with the mass; (window, step count)."""
+    win = active_window(stepper.grid, st.H) if win is None else win
+    steps = 0
+    while st.t_s < t_end_s - 1e-12:
+        stepper.step(st, win, t_end_s - st.t_s)
+        steps += 1
+        win = _regrow(stepper.grid, st, win)
+    st.t_s = t_end_s
+    return win, steps
+
+
 def integrate(stepper: Stepper, st: State, end_s: float, interval_s: float,
               record: Callable[[State, Window], None], quiet_after_s: float = 0.0) -> int:
     """Advance to end_s, calling record at t = 0 and every interval_s; stop early once at rest
@@ -444,12 +475,8 @@ def integrate(stepper: Stepper, st: State, end_s: float, interval_s: float,
     record(st, win)
     steps = 0
     for k in range(1, n_out + 1):
-        t_out = k * interval_s
-        while st.t_s < t_out - 1e-12:
-            stepper.step(st, win, t_out - st.t_s)
-            steps += 1
-            win = _regrow(stepper.grid, st, win)
-        st.t_s = t_out
+        win, n = advance(stepper, st, k * interval_s, win)
+        steps += n
         record(st, win)
         if st.t_s > quiet_after_s and at_rest(st, win):
             for _ in range(k + 1, n_out + 1):

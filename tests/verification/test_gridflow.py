@@ -1,0 +1,101 @@
+"""gridflow, the independent finite-volume solver: its friction, conservation, rest, Ritter and slab."""
+import math
+
+import numpy as np
+import pytest
+
+from pysph2d import _core
+from pysph2d.case import TerrainSpec, load_case
+from pysph2d.measurements import DEFAULT_CASE
+from pysph2d.terrain import make_terrain
+from verification import analytical
+from verification.gridflow import Physics, State, Stepper, advance, make_grid, run_grid_full, wedge_setup
+from verification.gridflow_rheology import friction_update
+
+
+def test_friction_update_matches_the_fortran_core():
+    rng = np.random.default_rng(7)
+    m = 4000
+    args = [rng.uniform(0, 3, m), 10 ** rng.uniform(-4, -1, m), 10 ** rng.uniform(-6, -2, m),
+            rng.choice([0.0, 30.0, 136.0], m), rng.choice([0.0, 0.05, 1.0], m), rng.choice([1.0, 0.7, 0.4], m),
+            rng.choice([0.0, 20.0], m), rng.choice([0.0, 80.0], m)]
+    mine = friction_update(*args)
+    ref = _core.friction_step(*args)
+    for a, b in zip(mine, ref):
+        assert np.all((a == 0) == (b == 0))
+        nz = b != 0
+        assert np.max(np.abs(a[nz] - b[nz]) / np.abs(b[nz])) < 1e-10
+
+
+def _cola(tau_y=30.0, mu=0.05, rho=1620.0, end=0.4):
+    return load_case(DEFAULT_CASE).replace(material={"density_kg_m3": rho, "yield_stress_pa": tau_y,
+                                                      "viscosity_pa_s": mu}, numerics={"end_time_s": end})
+
+
+def test_release_volume_is_the_box_volume():
+    case = _cola()
+    for cell in (0.007, 0.005, 0.0033):
+        s = wedge_setup(case, cell)
+        vol = s.state.H.sum() * s.grid.dx * s.grid.dy
+        assert vol == pytest.approx(636.5e-6, rel=1e-4)
+        assert abs(vol / s.box_volume_m3 - 1.0) < 1e-10
+
+
+def test_mass_is_conserved_and_depth_stays_positive():
+    gr = run_grid_full(_cola(end=0.4), (), 0.01)
+    g = gr.setup.grid
+    vol = gr.final.H.sum() * g.dx * g.dy
+    assert abs(vol / gr.setup.box_volume_m3 - 1.0) < 1e-12
+    assert gr.final.H.min() >= 0.0
+    assert gr.run.tip_m[-1] > 0.3            # it did flow
+
+
+def _uniform_layer(h_m, tau_y, mu, theta_deg=30.0, nx=60, length=1.2):
+    """A layer of bed-normal thickness h filling a closed channel on a plane (no front, no pressure gradient)."""
+    ter = make_terrain(TerrainSpec(kind="plane", incline_deg=theta_deg, length_m=length, width_m=0.1,
+                                   y0_m=-0.05, grid_spacing_m=0.01))
+    dx = (length - 0.02) / nx
+    grid = make_grid(ter, 0.01, -0.04, dx, 0.08, nx, 1, 0.0)
+    H = np.full((1, nx), h_m / math.cos(math.radians(theta_deg)))
+    return grid, State(H, np.zeros((1, nx + 1)), np.zeros((2, nx)))
+
+
+def test_layer_below_the_arrest_thickness_stays_exactly_at_rest():
+    rho, tau_y = 1600.0, 30.0
+    hc = analytical.bingham_arrest_thickness(tau_y, rho, math.radians(30.0))
+    grid, st = _uniform_layer(0.95 * hc, tau_y, 0.05)
+    h0 = st.H.copy()
+    advance(Stepper(grid, Physics(rho, 9.81, tau_y, 0.05)), st, 0.5)
+    assert not st.u.any() and not st.v.any() and np.array_equal(st.H, h0)
+    grid, st = _uniform_layer(1.05 * hc, tau_y, 0.05)
+    advance(Stepper(grid, Physics(rho, 9.81, tau_y, 0.05)), st, 0.05)
+    assert st.u[0, grid.nx // 2] > 1e-4
+
+
+def test_uniform_bingham_slab_reaches_the_exact_steady_speed():
+    rho, tau_y, mu, h = 1600.0, 30.0, 1.0, 0.01
+    grid, st = _uniform_layer(h, tau_y, mu, nx=120)
+    advance(Stepper(grid, Physics(rho, 9.81, tau_y, mu)), st, 1.0)
+    k = grid.nx // 2
+    speed = st.u[0, k] / grid.bed_u.cos[k]                     # along the bed
+    exact = analytical.bingham_terminal_velocity(h, tau_y, mu, rho, math.radians(30.0))
+    assert st.H[0, k] * grid.bed_c.cos[k] == pytest.approx(h, rel=1e-12)   # the centre is still uniform
+    assert speed == pytest.approx(exact, rel=1e-6)
+
+
+def _ritter_l1(nx, t=0.3, h0=0.1):
+    ter = make_terrain(TerrainSpec(kind="plane", incline_deg=0.0, length_m=2.0, x0_m=-1.0, width_m=0.1,
+                                   y0_m=-0.05, grid_spacing_m=0.01))
+    grid = make_grid(ter, -1.0, -0.04, 2.0 / nx, 0.08, nx, 1, 0.0)
+    H = np.where(grid.xc < 0.0, h0, 0.0)[None, :]
+    st = State(H.copy(), np.zeros((1, nx + 1)), np.zeros((2, nx)))
+    advance(Stepper(grid, Physics(1000.0, 9.81)), st, t)
+    exact, _ = analytical.ritter(grid.xc, t, h0)
+    return float(np.sum(np.abs(st.H[0] - exact)) * grid.dx)
+
+
+def test_ritter_dam_break_converges():
+    errs = [_ritter_l1(n) for n in (100, 200, 400)]
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert errs[-1] < 1e-2 * 0.1            # L1 of depth below 1 % of the reservoir (h0 x 1 m)
+    assert np.all(orders >= 0.8), (errs, orders)
