@@ -48,9 +48,10 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,7 +63,7 @@ from pysph2d.terrain import Terrain, make_terrain
 
 from .gridflow_rheology import friction_update
 
-Array = NDArray[np.float64]
+Array = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
 DRY_M = 1.0e-9           # vertical depth below which a cell is dry (its faces with dry neighbours are at rest)
 MARGIN_CELLS = 3         # active window = bounding box of cells with mass + this margin
@@ -322,8 +323,8 @@ def _advect_u(u: Array, qx: Array, qy: Array, hbar: Array, dt: float, dx: float,
     qcor = 0.5 * (qyp[:, :-1] + qyp[:, 1:])             # y-fluxes at u-face corners: (J+1, I+1)
     in_b, in_t = np.maximum(qcor[:-1], 0.0), np.maximum(-qcor[1:], 0.0)
     upy = _py(u)
-    return _relax(u, (in_l / dx, up[:, :-2]), (in_r / dx, up[:, 2:]), (in_b / dy, upy[:-2]),
-                  (in_t / dy, upy[2:]), hbar, dt)
+    return _relax(u, [(in_l / dx, up[:, :-2]), (in_r / dx, up[:, 2:]), (in_b / dy, upy[:-2]),
+                      (in_t / dy, upy[2:])], hbar, dt)
 
 
 def _advect_v(v: Array, qx: Array, qy: Array, hbar: Array, dt: float, dx: float, dy: float) -> Array:
@@ -335,18 +336,15 @@ def _advect_v(v: Array, qx: Array, qy: Array, hbar: Array, dt: float, dx: float,
     qcor = 0.5 * (qxp[:-1] + qxp[1:])                   # x-fluxes at v-face corners: (J+1, I+1)
     in_l, in_r = np.maximum(qcor[:, :-1], 0.0), np.maximum(-qcor[:, 1:], 0.0)
     vpx = _px(v)
-    return _relax(v, (in_b / dy, vp[:-2]), (in_t / dy, vp[2:]), (in_l / dx, vpx[:, :-2]),
-                  (in_r / dx, vpx[:, 2:]), hbar, dt)
+    return _relax(v, [(in_b / dy, vp[:-2]), (in_t / dy, vp[2:]), (in_l / dx, vpx[:, :-2]),
+                      (in_r / dx, vpx[:, 2:])], hbar, dt)
 
 
-def _relax(w: Array, *rest: tuple[Array, Array] | Array | float) -> Array:
+def _relax(w: Array, inflows: Sequence[tuple[Array, Array]], hbar: Array, dt: float) -> Array:
     """w + min(1, dt sum(F)/H) (sum(F w_up)/sum(F) - w) over the inflows (F, w_up) of each control volume."""
-    *inflows, hbar, dt = rest
-    assert isinstance(hbar, np.ndarray) and isinstance(dt, float)
     den = np.zeros_like(w)
     num = np.zeros_like(w)
     for f, wu in inflows:              # the four sides of the control volume
-        assert isinstance(f, np.ndarray) and isinstance(wu, np.ndarray)
         den += f
         num += f * wu
     flow = (den > 0.0) & (hbar > 0.0)
@@ -470,7 +468,7 @@ def integrate(stepper: Stepper, st: State, end_s: float, interval_s: float,
               record: Callable[[State, Window], None], quiet_after_s: float = 0.0) -> int:
     """Advance to end_s, calling record at t = 0 and every interval_s; stop early once at rest
     (after quiet_after_s: nothing can start it again), repeating the last record. Returns the step count."""
-    n_out = int(round(end_s / interval_s))
+    n_out = round(end_s / interval_s)
     win = active_window(stepper.grid, st.H)
     record(st, win)
     steps = 0
@@ -537,9 +535,9 @@ def wedge_setup(case: Case, cell_m: float) -> Setup:
     nbx = max(1, round((gate - back) / cell_m))
     nby = max(1, round(spec.box_width_m / cell_m))
     dx, dy = (gate - back) / nbx, spec.box_width_m / nby
-    nx = int(math.floor((terrain.x1 - back) / dx * (1 - 1e-12)))
-    n_lo = int(math.floor((yc - half - terrain.y0) / dy * (1 - 1e-12)))
-    n_hi = int(math.floor((terrain.y1 - yc - half) / dy * (1 - 1e-12)))
+    nx = math.floor((terrain.x1 - back) / dx * (1 - 1e-12))
+    n_lo = math.floor((yc - half - terrain.y0) / dy * (1 - 1e-12))
+    n_hi = math.floor((terrain.y1 - yc - half) / dy * (1 - 1e-12))
     ny = n_lo + nby + n_hi
     grid = make_grid(terrain, back, yc - half - n_lo * dy, dx, dy, nx, ny, yc)
     if spec.box_walls:
@@ -563,16 +561,17 @@ def physics_of(case: Case) -> Physics:
     return Physics(m.density_kg_m3, case.numerics.gravity_m_s2, m.yield_stress_pa, m.viscosity_pa_s)
 
 
-def crossings_last(h: Array, thr: float) -> tuple[Array, Array]:
+def crossings_last(h: Array, thr: float) -> tuple[Array, BoolArray]:
     """Per row (axis 1): index of the last value > thr and the fraction (in cells) to the crossing after it."""
     wet = h > thr
-    has = wet.any(axis=1)
+    has: BoolArray = np.asarray(wet.any(axis=1), dtype=bool)
     last = h.shape[1] - 1 - np.argmax(wet[:, ::-1], axis=1)
     hp = np.pad(h, ((0, 0), (0, 1)))
     rows = np.arange(h.shape[0])
     h0, h1 = hp[rows, last], hp[rows, last + 1]
     frac = (h0 - thr) / np.where(h0 > h1, h0 - h1, 1.0)
-    return np.where(has, last + frac, np.nan), has
+    pos: Array = np.where(has, last + frac, np.nan)
+    return pos, has
 
 
 @dataclass
@@ -701,8 +700,8 @@ def summary(gr: GridRun) -> str:
     return "\n".join([
         f"grid {g.nx} x {g.ny} cells of {g.dx * 1e3:.3f} x {g.dy * 1e3:.3f} mm; {gr.steps} steps in {gr.seconds:.1f} s",
         f"volume {vol * 1e6:.4f} cm3 (box {gr.setup.box_volume_m3 * 1e6:.4f} cm3)",
-        f"final tip {r.tip_m[-1]:.4f} m, final width {r.width_m[-1]:.4f} m, stop time {r.stop_time_s:.2f} s, "
-        f"peak speed {np.max(r.max_speed_m_s):.3f} m/s",
+        (f"final tip {r.tip_m[-1]:.4f} m, final width {r.width_m[-1]:.4f} m, stop time {r.stop_time_s:.2f} s, "
+         f"peak speed {np.max(r.max_speed_m_s):.3f} m/s"),
         f"deposit: max {r.deposit_h_m[k] * 1e3:.2f} mm at s = {r.deposit_s_m[k]:.3f} m; "
         f"h at s = 0.2/0.4/0.6/0.8 m: "
         + " / ".join(f"{np.interp(s, r.deposit_s_m, r.deposit_h_m) * 1e3:.2f}" for s in (0.2, 0.4, 0.6, 0.8)) + " mm",

@@ -17,10 +17,12 @@ is increasing, and its root is found on arrays by Newton steps kept inside a shr
 """
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
-Array = NDArray[np.float64]
+Array = NDArray[np.floating[Any]]
 REL_TOL = 1.0e-14
 MAX_ITER = 200
 
