@@ -668,6 +668,27 @@ def run_grid(case: Case, effects: Sequence[Effect] = (), cell_m: float = 0.005) 
     return run_grid_full(case, effects, cell_m).run
 
 
+# ---------------------------------------------------------------------------------- synthetic sets
+
+
+def synthetic_set(out: Path, name: str, effects: Sequence[Effect], description: str, cell_m: float = 0.0025,
+                  seed: int = 0) -> ModelRun:
+    """A measurement set made by gridflow (not by pysph2d): the truth case of pysph2d.synthetic (material
+    off the stated one, shifted clock, noise, 1 mm reading) run on the grid, written by synthetic.write_set."""
+    from pysph2d.synthetic import SEED, SIGMA_M, T0_TRUE_S, TRUE_FACTORS, observe, truth_case, write_set
+    case = truth_case()
+    run = run_grid(case, effects, cell_m)
+    seed = seed or SEED + 500
+    data = observe(run, np.random.default_rng(seed))
+    truth = {"effects": [e.describe() for e in effects], "hidden_effect": effects[0].name if effects else None,
+             "in_library": bool(effects) and effects[0].name in REGISTRY, "material_factors": TRUE_FACTORS,
+             "t0_s": T0_TRUE_S, "numerics": {"solver": "verification.gridflow", "cell_m": cell_m},
+             "noise_sigma_m": SIGMA_M, "seed": seed, "final_tip_m": float(run.tip_m[-1]),
+             "final_width_m": float(run.width_m[-1])}
+    write_set(out / name, name, description, data, truth)
+    return run
+
+
 # ------------------------------------------------------------------------------------------------ CLI
 
 
@@ -718,7 +739,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--viscosity-pa-s", type=float)
     ap.add_argument("--density-kg-m3", type=float)
     ap.add_argument("--end-time-s", type=float)
+    ap.add_argument("--synthetic-out", type=Path, help="write a synthetic set (pysph2d.synthetic's truth case) here")
+    ap.add_argument("--set-name", default="grid_set")
     a = ap.parse_args(argv)
+    if a.synthetic_out:
+        effects = parse_effects(a.effect)
+        run = synthetic_set(a.synthetic_out, a.set_name, effects, ", ".join(e.describe() for e in effects) or "none",
+                            a.cell_mm * 1e-3)
+        print(f"{a.synthetic_out / a.set_name}: final tip {run.tip_m[-1]:.3f} m, width {run.width_m[-1]:.3f} m")
+        return 0
     case = load_case(a.case)
     mat = {k: v for k, v in (("yield_stress_pa", a.yield_stress_pa), ("viscosity_pa_s", a.viscosity_pa_s),
                              ("density_kg_m3", a.density_kg_m3)) if v is not None}
