@@ -760,5 +760,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 0
 
 
+
+CONVERGENCE_NOTES = """
+Cola flume, 3 s, no effect, courant 0.5, van Leer face depth, threshold 1 mm (measured on branch fv;
+wall times on one shared core). Volume error after 3 s: 1.8e-15 relative on every grid.
+
+material rho 1620, tau_y 30 Pa, mu 0.05 Pa s
+  cell     final tip   final width   stop    steps   wall
+  10 mm    0.8297 m    0.2733 m      1.25 s   307     1.4 s
+  5 mm     0.8153 m    0.2622 m      1.40 s   587     4.7 s
+  2.5 mm   0.8316 m    0.2595 m      1.30 s  1165    24.8 s
+  width: differences 1.11, 0.27 cm -> observed order 2.0, Richardson limit 0.2586 m.
+  tip: differences +1.44, -1.64 cm, not monotone (the front arrests cell by cell): no order; the tip
+       is 0.82 +- 0.01 m on all three grids.
+  deposit (centre line): L1 difference between successive grids 0.241, 0.138 mm m (order 0.81);
+       h at s = 0.1/0.3/0.5 m: 3.00/3.13/3.33, 2.94/3.18/3.42, 3.00/3.17/3.45 mm (h_c = 3.8 mm).
+material rho 1605, tau_y 136.1 Pa, mu 0.0515 Pa s
+  10 mm    0.2031 m    0.1994 m      0.45 s   282     0.5 s
+  5 mm     0.2053 m    0.2017 m      0.50 s   561     1.5 s
+  2.5 mm   0.2044 m    0.1967 m      0.50 s  1070     5.8 s
+  tip and width change by < 0.5 cm between grids, not monotone: converged to about +-3 mm (no order).
+  deposit: L1 difference 0.069, 0.030 mm m (order 1.19); peak 15.4, 15.8, 15.8 mm.
+For reference (not tuned to): pysph2d with the 30 Pa material, width 37.5/33.5/31.5 cm and tip
+0.824/0.781/0.804 m at i = 10/5/2.5 mm; another team's finite-volume code 29/27 cm and 0.83/0.835 m at
+10/5 mm. gridflow agrees with that code on the tip and is 1.5-2 cm narrower; pysph2d's width is 6 cm
+wider at 2.5 mm and still falling by 2-4 cm per halving.
+"""
+
 if __name__ == "__main__":
     raise SystemExit(main())
