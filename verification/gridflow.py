@@ -291,7 +291,7 @@ def time_step(grid: Grid, phys: Physics, H: Array, u: Array, v: Array, qx: Array
     dt = COURANT * min(grid.dx / (umax + cmax + 1e-300), grid.dy / (vmax + cmax + 1e-300))
     out = ((np.maximum(qx[:, 1:], 0.0) - np.minimum(qx[:, :-1], 0.0)) / grid.dx
            + (np.maximum(qy[1:], 0.0) - np.minimum(qy[:-1], 0.0)) / grid.dy)
-    drain = out > 0.0
+    drain = out > 1e-300 * H         # (a cell emptying at a denormal rate sets no limit)
     if drain.any():
         dt = min(dt, 0.9 * float(np.min(H[drain] / out[drain])))
     return dt
@@ -770,17 +770,25 @@ material rho 1620, tau_y 30 Pa, mu 0.05 Pa s
   10 mm    0.8297 m    0.2733 m      1.25 s   307     1.4 s
   5 mm     0.8153 m    0.2622 m      1.40 s   587     4.7 s
   2.5 mm   0.8316 m    0.2595 m      1.30 s  1165    24.8 s
-  width: differences 1.11, 0.27 cm -> observed order 2.0, Richardson limit 0.2586 m.
-  tip: differences +1.44, -1.64 cm, not monotone (the front arrests cell by cell): no order; the tip
-       is 0.82 +- 0.01 m on all three grids.
-  deposit (centre line): L1 difference between successive grids 0.241, 0.138 mm m (order 0.81);
-       h at s = 0.1/0.3/0.5 m: 3.00/3.13/3.33, 2.94/3.18/3.42, 3.00/3.17/3.45 mm (h_c = 3.8 mm).
+  1.25 mm  0.8456 m    0.2569 m      1.25 s  2344   312.9 s
+  width: differences 1.11, 0.27, 0.26 cm: order 2.0 on 10/5/2.5 (Richardson limit 0.2586 m) but 0.09
+       on 5/2.5/1.25: not in the asymptotic range; the width is 0.26 +- 0.005 m.
+  tip: differences +1.44, -1.64, -1.40 cm: not monotone on 10/5/2.5; on 5/2.5/1.25 order 0.23 (a
+       Richardson limit 0.93 m is meaningless at that order). The tip still grows by ~1.5 cm per
+       halving at 2.5 -> 1.25 mm: the thin front on the plane (h near the arrest thickness) is
+       resolution-sensitive. Honest statement: tip 0.815-0.846 m, not converged to better than ~3 cm.
+  deposit (centre line): L1 difference between successive grids 0.241, 0.138, 0.117 mm m (orders
+       0.81, 0.24; the front region dominates); on the smooth incline part s in (0.05, 0.6) m the mean
+       |difference| is 0.087, 0.055, 0.036 mm (orders 0.66, 0.62). h at s = 0.1/0.3/0.5 m:
+       3.00/3.13/3.33, 2.94/3.18/3.42, 3.00/3.17/3.45, 3.03/3.17/3.42 mm (h_c = 3.8 mm).
 material rho 1605, tau_y 136.1 Pa, mu 0.0515 Pa s
   10 mm    0.2031 m    0.1994 m      0.45 s   282     0.5 s
   5 mm     0.2053 m    0.2017 m      0.50 s   561     1.5 s
   2.5 mm   0.2044 m    0.1967 m      0.50 s  1070     5.8 s
-  tip and width change by < 0.5 cm between grids, not monotone: converged to about +-3 mm (no order).
-  deposit: L1 difference 0.069, 0.030 mm m (order 1.19); peak 15.4, 15.8, 15.8 mm.
+  1.25 mm  0.2039 m    0.1974 m      0.50 s  2147    51.6 s
+  tip: differences -0.22, +0.09, +0.05 cm; order 0.92 on 5/2.5/1.25, Richardson limit 0.2033 m.
+  width: differences -0.24, +0.50, -0.07 cm, not monotone: 0.197-0.202 m (converged to ~3 mm).
+  deposit: L1 difference 0.069, 0.030, 0.014 mm m (orders 1.19, 1.14); peak 15.40/15.77/15.79/15.80 mm.
 For reference (not tuned to): pysph2d with the 30 Pa material, width 37.5/33.5/31.5 cm and tip
 0.824/0.781/0.804 m at i = 10/5/2.5 mm; another team's finite-volume code 29/27 cm and 0.83/0.835 m at
 10/5 mm. gridflow agrees with that code on the tip and is 1.5-2 cm narrower; pysph2d's width is 6 cm
