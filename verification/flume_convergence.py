@@ -31,6 +31,7 @@ the tip is the farthest particle above 1 mm, so its level differences are domina
 """
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -63,10 +64,16 @@ def flume_case(material: dict[str, float], end_s: float = END_S) -> Case:
     return load_case(DEFAULT_CASE).replace(material=material, numerics={"end_time_s": end_s}, output={"interval_s": 0.05})
 
 
-def study(material: dict[str, float], spacings_m: tuple[float, ...], members: int) -> Limit:
-    """The levels and their Richardson limit for one material."""
-    case = flume_case(material)
+@functools.lru_cache(maxsize=8)
+def study(material: str, spacings_m: tuple[float, ...], members: int) -> Limit:
+    """The levels and their Richardson limit for one of MATERIALS (cached: code_to_code reuses it)."""
+    case = flume_case(MATERIALS[material])
     return extrapolate(level_runs(case, spacings_m, members=members), spacings_m)
+
+
+def settings(quick: bool) -> tuple[tuple[float, ...], int]:
+    """The spacings and lattices per level of a full or quick run."""
+    return (QUICK_SPACINGS_M, QUICK_MEMBERS) if quick else (FULL_SPACINGS_M, FULL_MEMBERS)
 
 
 def final_values(lim: Limit) -> dict[str, Any]:
@@ -86,9 +93,8 @@ def final_values(lim: Limit) -> dict[str, Any]:
 
 def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     """Three materials, four (quick: three) spacings; the metrics, tolerances and two figures."""
-    spacings = QUICK_SPACINGS_M if quick else FULL_SPACINGS_M
-    members = QUICK_MEMBERS if quick else FULL_MEMBERS
-    limits = {name: study(mat, spacings, members) for name, mat in MATERIALS.items()}
+    spacings, members = settings(quick)
+    limits = {name: study(name, spacings, members) for name in MATERIALS}
     finals = {name: final_values(lim) for name, lim in limits.items()}
     metrics: dict[str, float] = {}
     tolerances: dict[str, dict[str, float]] = {}

@@ -22,6 +22,7 @@ RUNGS: tuple[str, ...] = (
     "thacker",
     "huppert",
     "flume_convergence",
+    "code_to_code",
 )
 
 
