@@ -1,0 +1,112 @@
+"""The smallest effect the diagnosis can see on the flume: trials at shrinking effect sizes.
+
+For each built-in effect, grid-method sets (verification.grid_sets: gridflow at 2.5 mm on the 18 Pa
+truth material, the lab's observation with 3 mm noise on tip and width and 1 mm on the deposit) are
+made at a ladder of sizes, from the size of the shipped sets down towards the effect's off value, and
+diagnosed blind with the default settings. The smallest detectable size is the smallest on the
+ladder at which the effect is named and also at every larger size (a size that is missed above a
+detected one counts as not detected below it).
+
+    python -m verification.detectability --out verification/data/detectability.json     # ~1 hour on 2 cores
+
+The report's measurements section shows the stored table with its provenance (commit, date, settings):
+it is computed by this module, not in `make report` (one diagnosis per size and effect).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from pysph2d.diagnose import FitSettings, diagnose, single_thread
+from pysph2d.effects import make_effect
+from pysph2d.synthetic import STATED, observe, truth_case
+
+from .grid_sets import CELL_M, GRID_SEED
+from .gridflow import run_grid
+
+# effect -> (parameter, sizes from large to small); the largest is the shipped sets' size
+LADDER: dict[str, tuple[str, tuple[float, ...]]] = {
+    "coulomb_friction": ("phi_deg", (10.0, 5.0, 2.5)),
+    "gate_release": ("opening_time_s", (0.3, 0.15, 0.075)),
+    "turbulent_drag": ("inv_xi_s2_m", (0.005, 0.0025, 0.00125)),
+    "bed_slip": ("ratio", (0.3, 0.6, 0.8)),
+    "herschel_bulkley": ("n", (0.7, 0.8, 0.9)),
+}
+STORED = Path(__file__).resolve().parent / "data" / "detectability.json"
+
+
+def trial(effect: str, param: str, value: float, seed: int, work: Path, settings: FitSettings) -> dict[str, Any]:
+    """One grid-made set with the effect at `value`, diagnosed; the row of the table."""
+    from pysph2d.synthetic import write_set
+    eff = make_effect(effect, **{param: value})
+    run = run_grid(truth_case(STATED), [eff], CELL_M)
+    name = f"{effect}_{value:g}"
+    data = observe(run, np.random.default_rng(seed))
+    write_set(work / name, name, eff.describe(), data, {"hidden_effect": effect, "in_library": True, "seed": seed},
+              STATED, "verification.detectability")
+    diag = diagnose(work / name / "measurements.toml", settings=settings)
+    best = diag.candidates[0] if diag.candidates else None
+    return {"effect": effect, "param": param, "value": value, "seed": seed, "verdict": diag.verdict,
+            "detected": diag.verdict == effect, "best_candidate": best.effect if best else None,
+            "misfit_before": diag.base.chi2, "misfit_after": best.chi2 if best else None,
+            "noise_level": diag.thresholds.get("noise_q1"), "reason": diag.reason, "wall_time_s": round(diag.wall_time_s, 1)}
+
+
+def smallest_detected(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Per effect: the smallest ladder size detected together with every larger one (None if the largest is missed)."""
+    out: dict[str, Any] = {}
+    for effect, (param, sizes) in LADDER.items():
+        seen = {r["value"]: r["detected"] for r in rows if r["effect"] == effect}
+        smallest = None
+        for v in sizes:
+            if v not in seen or not seen[v]:
+                break
+            smallest = v
+        out[effect] = {"param": param, "smallest_detected": smallest, "sizes_tried": [v for v in sizes if v in seen]}
+    return out
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False,
+                              cwd=Path(__file__).resolve().parent).stdout.strip() or "unknown"
+    except OSError:
+        return "unknown"
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: run the ladder (all effects or --effects a,b) and store the table as JSON."""
+    parser = argparse.ArgumentParser(prog="python -m verification.detectability", description=__doc__.split("\n")[0])
+    parser.add_argument("--out", default=str(STORED))
+    parser.add_argument("--effects", default=",".join(LADDER))
+    args = parser.parse_args(argv)
+    single_thread()
+    settings = FitSettings()
+    rows = []
+    started = time.perf_counter()
+    names = [e for e in args.effects.split(",") if e]
+    with tempfile.TemporaryDirectory() as tmp:
+        for k, effect in enumerate(names):
+            param, sizes = LADDER[effect]
+            for j, value in enumerate(sizes):
+                row = trial(effect, param, value, GRID_SEED + 7000 + 10 * k + j, Path(tmp), settings)
+                rows.append(row)
+                print(f"{effect} {param} = {value:g}: verdict {row['verdict'] or 'none'} [{row['wall_time_s']:.0f} s]", flush=True)
+    result = {"rows": rows, "smallest": smallest_detected(rows), "git_commit": _commit(),
+              "date": time.strftime("%Y-%m-%d"), "settings": settings.__dict__, "truth": f"gridflow at {CELL_M * 1000:g} mm",
+              "wall_time_s": round(time.perf_counter() - started, 1)}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
+    print(json.dumps(result["smallest"], indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
