@@ -77,7 +77,7 @@ def build(out_dir: Path, quick: bool) -> Section:
         "(yield stress and viscosity within the set's ±10 %, time origin within ±1 frame) is fitted, then each "
         "candidate effect with it. Every model evaluation is the mean of three runs on initial lattices of "
         "spacing i, 1.05 i and 0.95 i (i = 1 cm, cubic spline, k = 2), and is corrected by an approximation-error "
-        "model (theory.md 5.1): the difference from a reference discretisation (i/2, Wendland C2, k = 3) at the "
+        "model (docs/theory.md 5.1): the difference from a reference discretisation (i/2, Wendland C2, k = 3) at the "
         "nominal material and at two probe values of each candidate, interpolated along the candidate's "
         "parameter, is subtracted; what the correction cannot remove (the spread of that difference over the "
         "points and the reference's own lattice noise, per observation point) is added to the measurement σ in "

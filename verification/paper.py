@@ -237,7 +237,7 @@ def _mass_balance(runs: dict[str, Any], chk: dict[str, Any]) -> str:
             f"{_cm(chk.get('converged_deposit_h_mean_m'), 2)} cm, share of the volume thicker than h<sub>c</sub> "
             f"{chk.get('converged_deposit_volume_share_above_hc', math.nan):.3f}. A Bingham mud with the FANN "
             f"rheometer’s τ<sub>c</sub> cannot run out 77.2 cm on this flume: the measured run-out asks for an "
-            f"effective basal yield stress several times lower (theory.md §0; the measurement comparison, issue 5, "
+            f"effective basal yield stress several times lower (docs/theory.md §0; the measurement comparison, issue 5, "
             f"is where that is worked out). The paper’s 84 cm at k = 2 is not evidence against the bound: it is "
             f"reproduced here only with a fixed kernel radius, by numerical decoupling (next paragraph).</p>")
 
@@ -249,7 +249,7 @@ def _k_trend(runs: dict[str, Any], chk: dict[str, Any]) -> str:
             f"<p>Fixed R = k i (the paper’s definition): k = 0.5 → {_tip_text(f05)}, k = 2 → {_tip_text(f2)} cm, "
             f"k = 10 → {_tip_text(f10)} cm: run-out falls steeply as k rises, as in the paper’s Fig. 10. "
             f"Variable R: k = 2 → {_tip_text(v2)} cm, k = 10 → {_tip_text(v10)} cm: almost no k effect, both "
-            f"at the h<sub>c</sub> bound. The mechanism is a depth error, not physics (theory.md §1.8). "
+            f"at the h<sub>c</sub> bound. The mechanism is a depth error, not physics (docs/theory.md §1.8). "
             f"(i) k = 0.5: R = i/2 is smaller than the spacing, every particle sees only itself, its depth is "
             f"V W(0) = {cola.lone_depth_ratio(0.5):.2f} times the true depth, so the yield deceleration "
             f"τ<sub>c</sub>/(ρh) is {cola.lone_depth_ratio(0.5):.2f} times too "
@@ -374,7 +374,7 @@ def _notes(runs: dict[str, Any], chk: dict[str, Any]) -> str:
         f"Eq. (12), Δt ≤ Δx/√(g h<sub>max</sub>) with h<sub>max</sub> = 7 cm: Δx = 0.1 m (the DEM) gives "
         f"{cola.eq12_time_step_s(0.1, 0.07):.3f} s, Δx = 0.01 m {cola.eq12_time_step_s(0.01, 0.07):.4f} s, Δx = i = "
         f"5 mm {cola.eq12_time_step_s(0.005, 0.07):.4f} s — the paper’s 0.006 s matches the last. For SPH the "
-        f"limit scales with the kernel radius, not Δx (theory.md §4): the code’s limit is {limit0} at t = 0 for "
+        f"limit scales with the kernel radius, not Δx (docs/theory.md §4): the code’s limit is {limit0} at t = 0 for "
         f"k = 2, and the limit falls as the flow speeds up: max dt/limit = "
         f"{'n/a' if v2['max_dt_over_limit'] is None else format(v2['max_dt_over_limit'], '.3f')} at k = 2, variable R "
         f"(above 1 means the paper's step exceeded the limit). "

@@ -122,7 +122,7 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
              f"dam and the dry-front lag do not shrink, the known SPH floor. Errors are the mean over "
              f"t = {', '.join(str(t) for t in TIMES_S)} s. The SPH front lags the exact dry front "
              f"(2 c0 t): with equal-volume particles the leading particle carries a finite volume "
-             f"(theory.md §3, R2). The problem is self-similar in c0 t / i, so a finer spacing "
+             f"(docs/theory.md §3, R2). The problem is self-similar in c0 t / i, so a finer spacing "
              f"is equivalent to a later time.</p>")
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "L1_depth_finest", "order_depth")
 
