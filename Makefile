@@ -15,9 +15,12 @@ test: $(STAMP)
 
 # Speed benchmarks (tests/benchmarks, marker `benchmark`, out of `make test`): prints the
 # table and writes report/bench.json and report/bench.md. A few minutes; a quiet machine helps.
-# make bench BENCH_ARGS=--bench-save-baseline stores the run as the new regression baseline.
+# The instruction counts (callgrind, valgrind installed by scripts/bench_setup.sh) are the
+# deterministic regression check: +10 % over tests/benchmarks/callgrind_baseline.json fails.
+# make bench BENCH_ARGS=--bench-save-baseline stores the run as the new regression baselines.
 BENCH_ARGS ?=
 bench: $(STAMP)
+	sh scripts/bench_setup.sh
 	$(PY) -m pytest tests/benchmarks -m benchmark --benchmark-enable -q \
 	  --benchmark-columns=min,median,rounds $(BENCH_ARGS)
 

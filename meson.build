@@ -20,7 +20,11 @@ lto_args = ff.get_supported_arguments('-flto=auto', '-fno-semantic-interposition
 inline_args = ff.get_supported_arguments('--param=max-inline-insns-auto=200')
 # -march=native (meson option native, default on): FMA/AVX2 where the CPU has them, about
 # 20 % fewer instructions per step; results move at round-off only. Off for a portable build.
-if get_option('native')
+# march (meson option, e.g. x86-64-v3) overrides native: the callgrind build of the regression check
+# (tests/benchmarks/callgrind.py) uses a fixed ISA that valgrind can run and every x86-64 machine shares.
+if get_option('march') != ''
+  inline_args += ff.get_supported_arguments('-march=' + get_option('march'))
+elif get_option('native')
   inline_args += ff.get_supported_arguments('-march=native')
 endif
 fortran_args += lto_args + inline_args

@@ -8,7 +8,8 @@ absolute times depend on the machine and its load, so every entry is expressed
 in "NumPy units", its cost per particle-step divided by that of the NumPy twin's
 step at 10^4 particles, k = 2, measured in the same run. ratio_vs_baseline is
 that figure over the stored one (> 1: slower than the baseline); beyond
-REGRESSION_LIMIT the session fails. `make bench BENCH_ARGS=--bench-save-baseline`
+REGRESSION_LIMIT the session fails, for the product's entries only (never the yardsticks').
+The instruction counts (test_callgrind.py) are the deterministic check. `make bench BENCH_ARGS=--bench-save-baseline`
 (pytest --bench-save-baseline) stores the current run as the new baseline.
 """
 from __future__ import annotations
@@ -29,6 +30,10 @@ REFERENCE = ("step_numpy", 10_000, 2.0, 1)      # (name, n, k, threads) of the y
 # step) are stable to ~10 %; the others are timed minutes apart, and on a shared 2-core machine
 # other load moved such timings by up to 2x between runs (seen while writing this).
 REGRESSION_LIMIT = 2.0
+# Yardsticks (the NumPy twin, the shared plain-NumPy step): timed for the ratios, never failed on; the
+# issue saw `REGRESSION: step_numpy ... 2.06x` from machine noise alone. The deterministic check is
+# the instruction count (tests/benchmarks/test_callgrind.py).
+YARDSTICKS = ("step_numpy", "step_shared_numpy")
 
 _ENTRIES: list[dict[str, Any]] = []
 
@@ -61,6 +66,11 @@ def _derive(entries: list[dict[str, Any]]) -> None:
             twin = by.get(("step_numpy", e["n_particles"], e.get("k", 0.0), 1))
             if twin:
                 e["ratio_vs_numpy"] = twin["us_per_particle_step"] / e["us_per_particle_step"]
+            shared = by.get(("step_shared_numpy", e["n_particles"], 2.0, 1))
+            if shared and e.get("k") == 2.0 and e.get("threads", 1) == 1 and e["n_particles"] >= 100_000 - 200:
+                # against the Fortran step timed in turns with the shared script (same load)
+                beside = shared.get("fortran_us_beside", e["us_per_particle_step"])
+                e["ratio_vs_shared_numpy"] = shared["us_per_particle_step"] / beside
     ref = by.get(REFERENCE)
     if ref is None:
         return
@@ -79,13 +89,21 @@ def _fmt(v: Any, spec: str = ".3g") -> str:
 
 def table(entries: list[dict[str, Any]]) -> str:
     """The Markdown table of make bench."""
-    lines = ["| benchmark | N | k | threads | µs / particle / step | ratio vs NumPy twin | NumPy units | "
-             "ratio vs baseline | note |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = [("| benchmark | N | k | threads | µs / particle / step | ratio vs NumPy twin | ratio vs shared NumPy | "
+              "instructions / particle | NumPy units | ratio vs baseline | note |"),
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
     for e in entries:
+        base = e.get("callgrind_ratio_vs_baseline", e.get("ratio_vs_baseline"))
         lines.append(f"| {e['name']} | {e['n_particles']} | {_fmt(e.get('k'), 'g')} | {e.get('threads', 1)} | "
                      f"{_fmt(e['us_per_particle_step'], '.4g')} | {_fmt(e.get('ratio_vs_numpy'))} | "
-                     f"{_fmt(e.get('numpy_units'))} | {_fmt(e.get('ratio_vs_baseline'))} | {e.get('note', '')} |")
+                     f"{_fmt(e.get('ratio_vs_shared_numpy'))} | {_fmt(e.get('instructions_per_particle'), '.0f')} | "
+                     f"{_fmt(e.get('numpy_units'))} | {_fmt(base)} | {e.get('note', '')} |")
     return "\n".join(lines)
+
+
+def regressions(entries: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The product's entries slower than REGRESSION_LIMIT x their baseline (yardsticks never count)."""
+    return [e for e in entries if e["name"] not in YARDSTICKS and e.get("ratio_vs_baseline", 0.0) > REGRESSION_LIMIT]
 
 
 def pytest_sessionfinish(session, exitstatus):
@@ -98,16 +116,18 @@ def pytest_sessionfinish(session, exitstatus):
     text = table(_ENTRIES)
     (REPORT_DIR / "bench.md").write_text(
         f"# make bench\n\n{text}\n\nProvenance: {json.dumps(prov)}\n")
-    slow = [e for e in _ENTRIES if e.get("ratio_vs_baseline", 0.0) > REGRESSION_LIMIT]
+    slow = regressions(_ENTRIES)
     session.config._bench_summary = (text, slow)
-    if session.config.getoption("--bench-save-baseline"):
+    if session.config.getoption("--bench-save-baseline") and any("numpy_units" in e for e in _ENTRIES):
         BASELINE.write_text(json.dumps({
             "what": "regression baseline of make bench (not a verification result): cost per particle-step of "
                     "each benchmark in NumPy units (divided by the NumPy twin's step, 1e4 particles, k = 2, "
                     "same run)",
             "provenance": prov,
-            "entries": {_key(e): e["numpy_units"] for e in _ENTRIES if "numpy_units" in e}}, indent=1) + "\n")
-    elif slow:
+            # merged into the stored entries, so a partial run (-k) updates only what it measured
+            "entries": {**(json.loads(BASELINE.read_text())["entries"] if BASELINE.exists() else {}),
+                        **{_key(e): e["numpy_units"] for e in _ENTRIES if "numpy_units" in e}}}, indent=1) + "\n")
+    elif slow and not session.config.getoption("--bench-save-baseline"):
         session.exitstatus = 1
 
 

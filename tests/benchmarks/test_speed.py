@@ -6,6 +6,7 @@ in the table (report/bench.md), never asserted on times here.
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import time
@@ -178,3 +179,39 @@ def test_diagnosis_of_one_set(benchmark, bench_record):
     runs = sum(c.evaluations for c in diag.candidates) + diag.base.evaluations
     bench_record("diagnose_set", 1, None, wall_time_s=round(best_seconds(benchmark), 1),
                  note=f"control_none, {runs} fit evaluations x {FitSettings().ensemble} lattices; target ~60 s")
+
+
+# The plain NumPy + cKDTree step a user writes in an afternoon (issue 12's yardstick). It lives beside
+# the repository on the benchmark machine only: a user's clone has no ../shared and skips this.
+SHARED_NUMPY = ROOT.parent / "shared" / "bench" / "numpy_swe_step.py"
+SHARED_SIDE = 316                  # N = 99 856, the same lattice as the 10^5 step benchmark
+
+
+def _shared_numpy_us(side: int, steps: int) -> float:
+    """Fastest step of the shared NumPy script (its own `min=` figure), µs per particle."""
+    out = subprocess.run([sys.executable, str(SHARED_NUMPY), "--n-side", str(side), "--steps", str(steps)],
+                         capture_output=True, text=True, check=True, env={"OMP_NUM_THREADS": "1",
+                                                                        "OPENBLAS_NUM_THREADS": "1",
+                                                                        "PATH": "/usr/bin:/bin"}).stdout
+    match = re.search(r"N=(\d+) .* min=([0-9.eE+-]+)", out)
+    assert match, out
+    assert int(match.group(1)) == side * side
+    return float(match.group(2))
+
+
+def test_step_against_shared_numpy(benchmark, bench_record):
+    """The shared NumPy step (--n-side 316) and the Fortran step on the 10^5 lattice, k = 2, one
+    thread, in turns (shared, Fortran, shared): the ratio of their fastest steps under the same load.
+    Reported as ratio_vs_shared_numpy on the step_fortran entry at 10^5, k = 2."""
+    if not SHARED_NUMPY.exists():
+        pytest.skip(f"{SHARED_NUMPY} not found (only on the benchmark machine)")
+    sim = lattice_sim(SHARED_SIDE * SHARED_SIDE, 2.0, threads=1)
+    first = _shared_numpy_us(SHARED_SIDE, 5)
+    benchmark.pedantic(sim.step, args=(DT_S,), rounds=_rounds(sim.n), warmup_rounds=1)
+    shared = min(first, _shared_numpy_us(SHARED_SIDE, 5))
+    fortran_us = 1e6 * best_seconds(benchmark) / sim.n
+    bench_record("step_shared_numpy", SHARED_SIDE * SHARED_SIDE, 1e-6 * shared * SHARED_SIDE * SHARED_SIDE,
+                 k=2.0, threads=1, fortran_us_beside=fortran_us,
+                 note=f"../shared/bench/numpy_swe_step.py --n-side 316 (fixed h, no bed, no friction); "
+                      f"{shared / fortran_us:.1f}x slower than the Fortran step timed beside it "
+                      f"({fortran_us:.3g} µs)")
