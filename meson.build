@@ -13,7 +13,9 @@ f2py_dep = declare_dependency(include_directories: include_directories(incdir_f2
 
 ff = meson.get_compiler('fortran')
 debug = get_option('buildtype').startswith('debug')
-fortran_args = ff.get_supported_arguments('-O3', '-funroll-loops', '-fno-finite-math-only')
+# -fno-trapping-math: no FP traps are enabled, so gfortran may evaluate both arms of a merge and
+# if-convert the branch-free pair loops into SIMD code; it changes no rounding (unlike -ffast-math).
+fortran_args = ff.get_supported_arguments('-O3', '-funroll-loops', '-fno-finite-math-only', '-fno-trapping-math')
 # Link-time optimisation lets the kernels (sph2d_kernels) inline into the pair loops of
 # the other modules: one concept per module costs no call per neighbour pair.
 lto_args = ff.get_supported_arguments('-flto=auto', '-fno-semantic-interposition')

@@ -7,7 +7,7 @@ module sph2d_kernels
   use sph2d_kinds, only: dp, ip, pi
   implicit none
   private
-  public :: kernel_w, kernel_dwdr, kernel_shape, kernel_norm, kernel_cubic, kernel_wendland
+  public :: kernel_w, kernel_dwdr, kernel_shape, kernel_shape_clamped, kernel_norm, kernel_cubic, kernel_wendland
 
   integer(ip), parameter :: kernel_cubic = 1_ip
   integer(ip), parameter :: kernel_wendland = 2_ip
@@ -90,5 +90,28 @@ contains
       df = -6.0_dp * om**2
     end if
   end subroutine kernel_shape
+
+  !! kernel_shape without branches on q (for loops the compiler vectorises): q is clamped to 1,
+  !! where both shapes and their slopes vanish; for q < 1 the same values as kernel_shape.
+  pure elemental subroutine kernel_shape_clamped(kernel_id, q, f, df)
+    integer(ip), intent(in) :: kernel_id
+    real(dp), intent(in) :: q
+    real(dp), intent(out) :: f, df
+    real(dp) :: qc, om, f_in, f_out, df_in, df_out
+    qc = min(q, 1.0_dp)
+    om = 1.0_dp - qc
+    if (kernel_id == kernel_wendland) then
+      f = om**4 * (1.0_dp + 4.0_dp * qc)
+      df = -20.0_dp * qc * om**3
+    else
+      ! both pieces evaluated, then selected (a select of values, not of expressions, if-converts)
+      f_in = 1.0_dp - 6.0_dp * qc * qc + 6.0_dp * qc * qc * qc
+      f_out = 2.0_dp * om**3
+      df_in = -12.0_dp * qc + 18.0_dp * qc * qc
+      df_out = -6.0_dp * om**2
+      f = merge(f_in, f_out, qc < 0.5_dp)
+      df = merge(df_in, df_out, qc < 0.5_dp)
+    end if
+  end subroutine kernel_shape_clamped
 
 end module sph2d_kernels

@@ -10,7 +10,7 @@
 !! The acceleration is -t_i before the projection onto the bed (sph2d_step). m/s^2.
 module sph2d_momentum
   use sph2d_kinds, only: dp, ip, omp_min_n
-  use sph2d_kernels, only: kernel_shape, kernel_norm
+  use sph2d_kernels, only: kernel_shape_clamped, kernel_norm, kernel_cubic, kernel_wendland
   use sph2d_neighbours, only: cell_grid, grid_ranges, max_ranges
   implicit none
   private
@@ -22,6 +22,10 @@ contains
   !! dW/dr = c/R^3 f'(r/R) with 1/R and c/R^3 kept per particle (kernel_shape).
   !! Loops run cell by cell (the block found once per cell); each particle's
   !! sum is taken by one thread in a fixed order: thread-count independent.
+  !! Per particle, three loops the compiler vectorises or keeps branch-free: the separations
+  !! of every candidate of the block (and whether it is a pair, r < max(R_i, R_j)), the pairs
+  !! packed without a branch, then the pair terms over the packed list (kernels without branches,
+  !! pair_force); the sum runs over the pairs in slot order, as before.
   subroutine internal_force_sorted(n, xs, ys, us, vs, vol, rad, hs, gno, cs, kernel_id, &
                                    av_alpha, av_beta, grid, tx, ty)
     integer(ip), intent(in) :: n, kernel_id
@@ -29,10 +33,9 @@ contains
     real(dp), intent(in) :: av_alpha, av_beta
     type(cell_grid), intent(in) :: grid
     real(dp), intent(out) :: tx(n), ty(n)
-    integer(ip) :: c, i, j, b, nr, jlo(max_ranges), jhi(max_ranges)
-    real(dp) :: sx(max_ranges), sy(max_ranges), xi, yi, dx, dy, r2, r, ri, rij, dwi, dwj, f, vdotx, lij, muij, &
-                cij, pij, ax, ay, fq, dfq, inv_r, cnorm
-    real(dp), allocatable :: inv_rad(:), c3(:)
+    integer(ip) :: c, i, b, q, m, mb, np, nr, jlo(max_ranges), jhi(max_ranges)
+    real(dp) :: sx(max_ranges), sy(max_ranges), ax, ay, cnorm
+    real(dp), allocatable :: inv_rad(:), c3(:), fx(:), fy(:)
     logical :: av_on
     av_on = av_alpha > 0.0_dp .or. av_beta > 0.0_dp
     cnorm = kernel_norm(kernel_id)
@@ -43,49 +46,100 @@ contains
       c3(i) = cnorm * inv_rad(i)**3
     end do
     !$omp end parallel do
-    !$omp parallel do if(n >= omp_min_n) schedule(dynamic, 16) private(i, j, b, nr, jlo, jhi, sx, sy, xi, yi, dx, dy, r2, r, ri, &
-    !$omp&   rij, dwi, dwj, f, vdotx, lij, muij, cij, pij, ax, ay, fq, dfq, inv_r)
+    !$omp parallel if(n >= omp_min_n) private(c, i, b, q, m, mb, np, nr, jlo, jhi, sx, sy, ax, ay, &
+    !$omp&   fx, fy)
+    mb = 0
+    !$omp do schedule(dynamic, 16)
     do c = 1, size(grid%start) - 1
       if (grid%start(c + 1) == grid%start(c)) cycle
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
+      m = sum(jhi(1:nr) - jlo(1:nr) + 1)
+      if (m > mb) then
+        if (mb > 0) deallocate(fx, fy)
+        mb = max(2 * m, 64)
+        allocate(fx(mb), fy(mb))
+      end if
       do i = grid%start(c), grid%start(c + 1) - 1
-        ri = rad(i)
+        ! every candidate of the block, contiguous slots, branch-free (zero off the pairs)
+        m = 0
+        do b = 1, nr
+          if (kernel_id == kernel_wendland) then
+            call range_force(n, i, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, us, vs, vol, rad, hs, &
+                             gno, cs, inv_rad, c3, kernel_wendland, av_on, av_alpha, av_beta, fx(m + 1:), fy(m + 1:))
+          else
+            call range_force(n, i, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, us, vs, vol, rad, hs, &
+                             gno, cs, inv_rad, c3, kernel_cubic, av_on, av_alpha, av_beta, fx(m + 1:), fy(m + 1:))
+          end if
+          m = m + jhi(b) - jlo(b) + 1
+        end do
+        np = m
         ax = 0.0_dp
         ay = 0.0_dp
-        do b = 1, nr
-          xi = xs(i) - sx(b)
-          yi = ys(i) - sy(b)
-          do j = jlo(b), jhi(b)
-            dx = xi - xs(j)
-            dy = yi - ys(j)
-            r2 = dx * dx + dy * dy
-            rij = max(ri, rad(j))
-            if (r2 >= rij * rij .or. r2 <= 0.0_dp) cycle
-            r = sqrt(r2)
-            inv_r = 1.0_dp / r
-            call kernel_shape(kernel_id, r * inv_rad(i), fq, dfq)
-            dwi = c3(i) * dfq
-            call kernel_shape(kernel_id, r * inv_rad(j), fq, dfq)
-            dwj = c3(j) * dfq
-            f = 0.5_dp * vol(j) * (gno(i) * dwi + gno(j) * dwj)
-            vdotx = (us(i) - us(j)) * dx + (vs(i) - vs(j)) * dy
-            if (vdotx < 0.0_dp .and. av_on) then
-              lij = 0.25_dp * (ri + rad(j))
-              muij = lij * vdotx / (r2 + 0.01_dp * lij * lij)
-              cij = 0.5_dp * (cs(i) + cs(j))
-              pij = (-av_alpha * cij * muij + av_beta * muij * muij) / (0.5_dp * (hs(i) + hs(j)))
-              f = f + vol(j) * pij * 0.5_dp * (dwi + dwj)
-            end if
-            f = f * inv_r
-            ax = ax + f * dx
-            ay = ay + f * dy
-          end do
+        do q = 1, np
+          ax = ax + fx(q)
+          ay = ay + fy(q)
         end do
         tx(i) = ax
         ty(i) = ay
       end do
     end do
-    !$omp end parallel do
+    !$omp end do
+    if (mb > 0) deallocate(fx, fy)
+    !$omp end parallel
   end subroutine internal_force_sorted
+
+  !! The force terms (fx, fy)(q) of particle i from the candidates jlo..jhi of one slot range
+  !! (xi, yi: its position minus the range's image shift), zero where r >= max(R_i, R_j) or
+  !! r = 0: pressure and, on approaching pairs, artificial viscosity. Branch-free over
+  !! contiguous slots, so the loop vectorises with plain (not gathered) loads.
+  pure subroutine range_force(n, i, jlo, jhi, xi, yi, xs, ys, us, vs, vol, rad, hs, gno, cs, inv_rad, c3, &
+                              kernel_id, av_on, av_alpha, av_beta, fx, fy)
+    integer(ip), intent(in) :: n, i, jlo, jhi, kernel_id
+    real(dp), intent(in) :: xi, yi, xs(n), ys(n)
+    real(dp), intent(in) :: us(n), vs(n), vol(n), rad(n), hs(n), gno(n), cs(n), inv_rad(n), c3(n)
+    logical, intent(in) :: av_on
+    real(dp), intent(in) :: av_alpha, av_beta
+    real(dp), intent(inout) :: fx(jhi - jlo + 1), fy(jhi - jlo + 1)
+    integer(ip) :: j
+    real(dp) :: dx, dy, r2, r, inv_r, fq, dfq, dwi, dwj, f, vdotx, lij, muij, cij, pij, gi, c3i, iri, ri, &
+                usi, vsi, csi, hsi, avs, av, rij
+    logical :: pair
+    gi = gno(i)
+    c3i = c3(i)
+    iri = inv_rad(i)
+    ri = rad(i)
+    usi = us(i)
+    vsi = vs(i)
+    csi = cs(i)
+    hsi = hs(i)
+    avs = merge(0.0_dp, -huge(1.0_dp), av_on)     ! no viscosity: no vdotx is below -huge
+    ! ranges are short (a row of 3 cells, about 12 slots at k = 2): unrolling the SIMD loop would
+    ! leave them all to the scalar remainder
+    !GCC$ unroll 1
+    do j = jlo, jhi
+      dx = xi - xs(j)
+      dy = yi - ys(j)
+      r2 = dx * dx + dy * dy
+      rij = max(ri, rad(j))
+      pair = (r2 < rij * rij) .neqv. (r2 <= 0.0_dp)
+      r = sqrt(merge(r2, 1.0_dp, pair))           ! off the pairs any positive r: the terms are zeroed
+      inv_r = 1.0_dp / r
+      call kernel_shape_clamped(kernel_id, r * iri, fq, dfq)
+      dwi = c3i * dfq
+      call kernel_shape_clamped(kernel_id, r * inv_rad(j), fq, dfq)
+      dwj = c3(j) * dfq
+      f = 0.5_dp * vol(j) * (gi * dwi + gno(j) * dwj)
+      vdotx = (usi - us(j)) * dx + (vsi - vs(j)) * dy
+      lij = 0.25_dp * (ri + rad(j))
+      muij = lij * vdotx / (r2 + 0.01_dp * lij * lij)
+      cij = 0.5_dp * (csi + cs(j))
+      pij = (-av_alpha * cij * muij + av_beta * muij * muij) / (0.5_dp * (hsi + hs(j)))
+      av = vol(j) * pij * 0.5_dp * (dwi + dwj)
+      f = f + merge(av, 0.0_dp, vdotx < avs)
+      f = merge(f * inv_r, 0.0_dp, pair)
+      fx(j - jlo + 1) = f * dx
+      fy(j - jlo + 1) = f * dy
+    end do
+  end subroutine range_force
 
 end module sph2d_momentum
