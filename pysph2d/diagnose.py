@@ -364,7 +364,7 @@ def numerical_error(path: str | Path, mset: MeasurementSet, names: Sequence[str]
     candidate's probe points the change of the error with the flow is the two-level estimate
     F (f_i - f_i/2), F = r^p/(r^p - 1), relative to the same estimate at the nominal material. What
     the correction cannot remove goes into sigma: the limit's GCI and the spread of the error over the
-    points (local_sigma, per observation point)."""
+    points (local_sigma, per observation point). The two-level factor uses TWO_LEVEL_ORDER."""
     points: list[tuple] = [()]
     where: list[tuple[str, float] | None] = [None]
     searched = {name: search_params(name, mset) for name in names}
@@ -380,7 +380,10 @@ def numerical_error(path: str | Path, mset: MeasurementSet, names: Sequence[str]
     if lim is None or not outs[0]:
         raise CaseError("numerical uncertainty", "a model run at the nominal material or at a finer level failed; "
                                                  "check the set's material")
-    factor = {k: LEVEL_RATIO ** p / (LEVEL_RATIO ** p - 1.0) for k, p in lim.order.items()}
+    # the change of the error with the flow from two levels, at the theory's first order for fronts: the
+    # observed order at the nominal point is poorly determined where it is clipped (the tip), and its
+    # factor r^p/(r^p - 1) (3.4 at p = 0.5) would amplify the two-level differences' lattice noise
+    factor = dict.fromkeys(lim.order, LEVEL_RATIO ** TWO_LEVEL_ORDER / (LEVEL_RATIO ** TWO_LEVEL_ORDER - 1.0))
     base_diff = outs[0]["diff"]
     nominal = _difference(outs[0]["model"], lim.run)
     errors = [nominal] + [_combine(nominal, _scaled(_difference(o["diff"], base_diff), factor), 1.0, 1.0)

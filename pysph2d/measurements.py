@@ -36,6 +36,7 @@ DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_CASE = DATA_DIR / "cola_flume.toml"
 PAPER_SET = DATA_DIR / "cola_A_W67" / "measurements.toml"
 SYNTHETIC_DIR = DATA_DIR / "synthetic"
+SYNTHETIC_GRID_DIR = DATA_DIR / "synthetic_grid"     # made by another method (verification.grid_sets)
 
 KINDS = {"tip": "time_s", "width": "time_s", "deposit": "distance_m"}   # kind -> abscissa column
 MATERIAL_KEYS = {"density": "density_kg_m3", "yield_stress": "yield_stress_pa", "viscosity": "viscosity_pa_s"}
@@ -252,9 +253,11 @@ def _case(value: Any, base_dir: Path, material: dict[str, float], name: str) -> 
 
 
 def shipped_sets() -> dict[str, Path]:
-    """The measurement sets shipped with the package: the paper's A-W=67 % and the synthetic ones."""
+    """The measurement sets shipped with the package: the paper's A-W=67 %, the synthetic ones made by
+    pysph2d and those made by the grid method (an independent discretisation of the same equations)."""
     sets = {"cola_A_W67": PAPER_SET}
-    if SYNTHETIC_DIR.is_dir():
-        for p in sorted(SYNTHETIC_DIR.glob("*/measurements.toml")):
-            sets[p.parent.name] = p
+    for folder in (SYNTHETIC_DIR, SYNTHETIC_GRID_DIR):
+        if folder.is_dir():
+            for p in sorted(folder.glob("*/measurements.toml")):
+                sets[p.parent.name] = p
     return sets

@@ -3,9 +3,13 @@
     python -m pysph2d.synthetic --out pysph2d/data/synthetic     # regenerates the shipped sets
 
 Truth runs differ from the diagnosis model (inverse crime, theory.md 5.5): particle spacing
-i = 0.0035 m (the diagnosis fits at 0.01 m), Wendland C2 kernel (the diagnosis: cubic spline), k = 3
-(the diagnosis: k = 2); and from the diagnosis's approximation-error reference (i = 0.005 m) in
-resolution, so that the mean correction is not learnt from the truth's own discretisation. The truth material is off the stated one (yield stress +6 %, viscosity
+i = 1.75 mm (the diagnosis fits at 1 cm), Wendland C2 kernel (the diagnosis: cubic spline); and from
+the levels of the diagnosis's continuum limit (cubic, 5, 2.5 and 1.25 mm), so that the correction is
+not learnt from the truth's own discretisation. Until 2026-12-16 the truth ran at 3.5 mm; against the
+grid method (verification.gridflow) its final width was 4.6 cm too wide, more than several hidden
+effects change it, and a diagnosis that corrects towards the continuum rightly saw that error as a
+misfit. At 1.75 mm the truth is closer to the continuum (rung flume_convergence). Sets made by an
+independent method are in verification.grid_sets. The truth material is off the stated one (yield stress +6 %, viscosity
 -5 %, within the +-10 % the set states), the time origin is shifted by +0.03 s (within +-1 frame),
 and the data carry white Gaussian noise (tip and width sigma 3 mm, deposit 1 mm) and are read to
 1 mm. One set per built-in effect, a control with none, and one whose effect is outside the
@@ -36,7 +40,7 @@ T0_TRUE_S = 0.03
 SIGMA_M = {"tip": 0.003, "width": 0.003, "deposit": 0.001}
 TIMES_S = np.round(np.arange(0.0, 2.0 + 1e-9, 0.05), 3)        # 20 fps
 DEPOSIT_S_M = np.round(np.arange(0.02, 1.40 + 1e-9, 0.02), 3)
-TRUTH_NUMERICS = {"particle_spacing_m": 0.0035, "kernel": "wendland_c2", "smoothing_ratio": 3.0, "end_time_s": 2.6}
+TRUTH_NUMERICS = {"particle_spacing_m": 0.00175, "kernel": "wendland_c2", "smoothing_ratio": 3.0, "end_time_s": 2.6}
 SEED = 20261213
 
 

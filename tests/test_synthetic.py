@@ -6,22 +6,23 @@ import json
 import numpy as np
 
 from pysph2d.case import load_case
-from pysph2d.diagnose import reference_numerics, single_thread
-from pysph2d.measurements import DEFAULT_CASE
-from pysph2d.measurements import SYNTHETIC_DIR, load_measurements
+from pysph2d.diagnose import LEVEL_RATIO, FitSettings, single_thread
+from pysph2d.measurements import DEFAULT_CASE, SYNTHETIC_DIR, load_measurements
 from pysph2d.synthetic import HIDDEN, TRUTH_NUMERICS, generate
 
 
 def test_truth_differs_from_the_fitting_model():
-    """No inverse crime: the truth's resolution, kernel and k all differ from the diagnosis model's."""
-    assert TRUTH_NUMERICS["particle_spacing_m"] != 0.01
-    assert TRUTH_NUMERICS["kernel"] != "cubic_spline" and TRUTH_NUMERICS["smoothing_ratio"] != 2.0
+    """No inverse crime: the truth's resolution and kernel differ from the diagnosis model's (the default case)."""
+    model = load_case(DEFAULT_CASE).numerics
+    assert TRUTH_NUMERICS["particle_spacing_m"] != FitSettings().particle_spacing_m
+    assert TRUTH_NUMERICS["kernel"] != model.kernel
 
 
-def test_truth_differs_from_the_approximation_error_reference():
-    """The mean correction is learnt from the reference; the truth must not be the reference itself."""
-    ref = reference_numerics(load_case(DEFAULT_CASE).replace(numerics={"particle_spacing_m": 0.01}))
-    assert TRUTH_NUMERICS["particle_spacing_m"] != ref["particle_spacing_m"]
+def test_truth_differs_from_the_approximation_error_levels():
+    """The correction is learnt from the levels i/2, i/4, ... (model kernel); the truth is none of them."""
+    st = FitSettings()
+    levels = [st.particle_spacing_m / LEVEL_RATIO ** k for k in range(1, st.continuum_levels + 1)]
+    assert all(abs(TRUTH_NUMERICS["particle_spacing_m"] - d) > 1e-6 for d in levels)
 
 
 def test_every_shipped_set_is_listed_and_has_its_truth():
