@@ -1,13 +1,14 @@
 """Diagnose the missing effect: base fit, then each candidate fitted, ranked with a BIC penalty.
 
-1. The model's own error, as an approximation-error model (theory.md 5.1): each evaluation is the
-   mean of `ensemble` runs on different initial lattices (their lattice noise averages out), and
-   the difference from a finer reference with another kernel (i/2, Wendland C2, k = 3), taken at
-   the nominal material and at two probe values of each candidate, is (a) subtracted from every
-   run, interpolated along the candidate's parameter (NumericalError), and (b) counted as its
-   spread over the points plus the reference's own lattice noise, per observation point, added to
-   the measurement sigma in quadrature. A reduction is so judged against measurement noise AND
-   what is left of the model's discretisation error.
+1. The model's own error, as an approximation-error model (theory.md 5.1) towards the continuum, not
+   towards a finer run of the same code: each evaluation is the mean of `ensemble` runs on different
+   initial lattices (their lattice noise averages out); at the nominal material the error is the model
+   minus the Richardson limit of runs at i/2, i/4, i/8 (pysph2d.convergence, observed order, checked
+   against an independent finite-volume method by the rungs flume_convergence and code_to_code); at two
+   probe values of each candidate its change with the flow is the two-level estimate 2 (f_i - f_i/2).
+   The error is (a) subtracted from every run, interpolated along the candidate's parameter
+   (NumericalError), and (b) what the correction cannot remove, the limit's GCI and the spread of the
+   error over the points, per observation point, is added to the measurement sigma in quadrature.
 2. Base fit: yield stress and viscosity multipliers, each within the set's uncertainty
    (default +-10 %), and the time origin t0 within +-1 frame (profiled, no rerun needed); a grid
    over the yield factor, then a local search.
@@ -23,7 +24,9 @@
    has on the misfit's measured roughness (roughness_allowance); it *explains* the data if its chi2
    after the fit is at the noise level (noise_level: the 99 % quantile, widened for the same
    correlation). Verdict: the best candidate if it is significant and explains the data; else none,
-   saying whether the base model fits at the noise level or fails with no candidate explaining it.
+   saying whether the base model fits at the noise level or fails with no candidate explaining it,
+   and, when it fails, whether the model's own numerical uncertainty is comparable with the misfit
+   (numerical_dominance: then the spacing that would settle it is named).
 """
 from __future__ import annotations
 

@@ -226,3 +226,25 @@ def test_roughness_allowance_grows_with_the_jitter_and_the_extra_evaluations():
     assert roughness_allowance(20.0, 24, 24) == pytest.approx(2 * a)
     assert roughness_allowance(10.0, 24, 200) > a                   # more tries, more luck
     assert 15.0 < a < 25.0                                           # about 1.9 sigma for 24 + 24 tries
+
+
+def test_numerical_dominance_names_the_spacing_that_would_settle_it():
+    """A base misfit of the size of the numerical sigma is flagged as the model's own error; the spacing
+    is where the limit's GCI, falling as i^p from its finest level, reaches half the measurement sigma."""
+    from pysph2d.convergence import Limit
+    from pysph2d.diagnose import Fit, numerical_dominance
+    from pysph2d.measurements import MeasurementSet, Observable
+    t = np.linspace(0.0, 1.0, 11)
+    obs = Observable("tip", "tip.csv", t, 0.5 * t, np.full(t.size, 0.003))
+    mset = MeasurementSet("m", "", {"density": 1600.0, "yield_stress": 20.0, "viscosity": 0.05},
+                          {"density": 0.1, "yield_stress": 0.1, "viscosity": 0.1}, (obs,), None)  # type: ignore[arg-type]
+    s = np.linspace(0.0, 0.1, 5)
+    run = ModelRun(t, 0.5 * t + 0.02, 0 * t, 0 * t, s, 0 * s, 0.86)          # misfit 20 mm everywhere
+    lim = Limit(run, {"tip": np.full(t.size, 0.012), "width": 0 * t, "deposit": 0 * s}, {"tip": 1.0, "width": 1.0, "deposit": 1.0},
+                {"tip": 1.0, "width": 1.0, "deposit": 1.0}, (0.00125, 0.0025), (run, run))
+    base = Fit(None, {}, 1.0, 1.0, 0.0, 500.0, 10, run)
+    out = numerical_dominance(mset, base, {"tip": np.full(t.size, 0.015)}, lim)
+    assert out["dominates"] and "i = " in out["sentence"]
+    assert out["spacing_needed_m"] == pytest.approx(0.00125 * 0.0015 / 0.012)
+    quiet = numerical_dominance(mset, base, {"tip": np.full(t.size, 0.002)}, lim)
+    assert not quiet["dominates"]

@@ -2,9 +2,9 @@
 observed again with fresh noise seeds, diagnosed blind; a table of right and wrong verdicts.
 
 One noise draw per set says little about how often the verdict holds. This regenerates the truth
-runs (pysph2d.synthetic, i = 3.5 mm, Wendland, k = 3), observes each `--trials` times with seeds
-that the shipped sets do not use, runs `diagnose` on every copy and writes trials.json and trials.md.
-About a minute per diagnosis on 2 cores (all sets, 3 trials: about half an hour).
+runs (pysph2d.synthetic for the SPH-made sets, verification.grid_sets for the grid-made ones),
+observes each `--trials` times with seeds that the shipped sets do not use, runs `diagnose` on every
+copy and writes trials.json and trials.md. Two to three minutes per diagnosis on 2 cores.
 
     python -m verification.trials --sets control_none,hidden_herschel_bulkley --trials 3 --out report/trials
 """
@@ -21,6 +21,11 @@ from pysph2d.diagnose import QUICK_SETTINGS, FitSettings, diagnose, single_threa
 from pysph2d.errors import CaseError
 from pysph2d.synthetic import HIDDEN, generate
 
+from . import grid_sets
+
+# set name -> the generator that makes it and its trial copies: pysph2d's own, or the grid method's
+GENERATORS = {**dict.fromkeys(HIDDEN, generate), **dict.fromkeys(grid_sets.GRID_SETS, grid_sets.generate)}
+
 
 def expected_verdict(truth: dict[str, Any]) -> str | None:
     """What a right diagnosis names: the hidden effect if it is in the library, else nothing."""
@@ -30,7 +35,9 @@ def expected_verdict(truth: dict[str, Any]) -> str | None:
 def run_trials(names: list[str], trials: int, settings: FitSettings, work: Path) -> list[dict[str, Any]]:
     """Generate the trial sets in `work` and diagnose each; one row per (set, trial)."""
     rows = []
-    for path in generate(work, names, trials=range(1, trials + 1)):
+    paths = [p for gen in dict.fromkeys(GENERATORS[n] for n in names)
+             for p in gen(work, [n for n in names if GENERATORS[n] is gen], trials=range(1, trials + 1))]
+    for path in paths:
         truth = json.loads((path / "truth.json").read_text())
         diag = diagnose(path / "measurements.toml", settings=settings)
         out = diag.to_json()                        # the numbers exactly as `diagnose --json` gives them
@@ -75,10 +82,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="report/trials", help="directory for trials.json and trials.md")
     args = parser.parse_args(argv)
     try:
-        names = list(HIDDEN) if args.sets == "all" else [s.strip() for s in args.sets.split(",") if s.strip()]
-        unknown = [s for s in names if s not in HIDDEN]
+        names = list(GENERATORS) if args.sets == "all" else [s.strip() for s in args.sets.split(",") if s.strip()]
+        unknown = [s for s in names if s not in GENERATORS]
         if unknown or not names:
-            raise CaseError("--sets", f"unknown set(s) {', '.join(unknown) or '(none)'}; known: {', '.join(HIDDEN)}")
+            raise CaseError("--sets", f"unknown set(s) {', '.join(unknown) or '(none)'}; known: {', '.join(GENERATORS)}")
         if not 1 <= args.trials <= 20:
             raise CaseError("--trials", f"must be an integer in [1, 20], got {args.trials}")
     except CaseError as exc:

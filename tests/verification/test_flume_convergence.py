@@ -1,0 +1,39 @@
+"""Rungs flume_convergence and code_to_code at quick resolution (SPH 10/5/2.5 mm one lattice each,
+grid 20/10/5 mm): the metrics the report shows, and what already holds at this resolution."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from verification import code_to_code, flume_convergence
+
+
+@pytest.fixture(scope="module")
+def rungs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("flume")
+    return flume_convergence.run(quick=True, out_dir=out), code_to_code.run(quick=True, out_dir=out), out
+
+
+def test_flume_convergence_reports_every_material(rungs):
+    fc, _, out = rungs
+    for name in flume_convergence.MATERIALS:
+        for kind in ("tip", "width"):
+            assert f"{name}_{kind}_limit_m" in fc.metrics and f"{name}_{kind}_gci_m" in fc.tolerances
+    assert {c["material"] for c in fc.summary["convergence"]} == set(flume_convergence.MATERIALS)
+    assert all((out / f).is_file() for f in fc.figures)
+
+
+def test_the_paper_mud_width_converges_from_above(rungs):
+    """The 136 Pa mud barely leaves the box: its width falls under refinement at order >= 0.5."""
+    m = rungs[0].metrics
+    w = [m[f"paper_136Pa_width_{d:g}mm_m"] for d in (10, 5, 2.5)]
+    assert w[0] > w[1] > w[2]
+    assert m["paper_136Pa_width_order"] >= 0.5
+
+
+def test_code_to_code_widths_agree_within_the_combined_gci(rungs):
+    cc = rungs[1]
+    for name in flume_convergence.MATERIALS:
+        assert cc.check(f"{name}_width_abs_difference_m"), name
+    assert {r["material"] for r in cc.summary["code_to_code"]} == set(flume_convergence.MATERIALS)
