@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -80,11 +80,19 @@ def run_ensemble(case: Case, effects: Iterable[Effect] = (), members: int = 1) -
     if not 1 <= members <= len(LATTICE_FACTORS):
         raise ValueError(f"members must lie in [1, {len(LATTICE_FACTORS)}], got {members}")
     effects = list(effects)
-    i = case.numerics.particle_spacing_m
-    runs = [run_model(case if f == 1.0 else case.replace(numerics={"particle_spacing_m": i * f}), effects)
-            for f in LATTICE_FACTORS[:members]]
+    return mean_run([run_model(lattice_case(case, k), effects) for k in range(members)])
+
+
+def lattice_case(case: Case, member: int) -> Case:
+    """The case of ensemble member `member`: the particle spacing times LATTICE_FACTORS[member]."""
+    f = LATTICE_FACTORS[member]
+    return case if f == 1.0 else case.replace(numerics={"particle_spacing_m": case.numerics.particle_spacing_m * f})
+
+
+def mean_run(runs: Sequence[ModelRun]) -> ModelRun:
+    """The mean of runs on the first run's time grid and a deposit grid covering all (a failed run fails it)."""
     failed = next((r for r in runs if r.failed), None)
-    if failed is not None or members == 1:
+    if failed is not None or len(runs) == 1:
         return failed or runs[0]
     mean = lambda name: np.mean([getattr(r, name) for r in runs], axis=0)      # noqa: E731
     s = deposit_grid(*(r.deposit_s_m for r in runs))

@@ -46,7 +46,8 @@ from scipy.optimize import minimize, minimize_scalar
 from scipy.stats import chi2 as chi2_dist
 
 from .case import Case
-from .compare import ModelRun, best_t0, compare_run, deposit_grid, deposit_on, model_case, predict, run_ensemble, run_model
+from .compare import (ModelRun, best_t0, compare_run, deposit_grid, deposit_on, lattice_case, mean_run, model_case, predict,
+                      run_ensemble, run_model)
 from .convergence import Limit, extrapolate
 from .effects import DEFAULT_CANDIDATES, REGISTRY, Param, load_plugin, make_effect
 from .errors import CaseError
@@ -204,7 +205,7 @@ def _run_tasks(pool: Any, calls: Sequence[tuple[Any, tuple]]) -> list[Any]:
 
 
 def _difference_task(args: tuple) -> dict[str, Any]:
-    """Worker: at one parameter point, the model (ensemble at i) minus the same ensemble at i/2, on the
+    """Worker: at one probe point, the model (ensemble at i) minus the same ensemble at i/2, on the
     model's grids: the two-level estimate of how the error changes with the flow."""
     path, plugins, effect_values, spacing, members = args
     mset, case = _worker_set(path, plugins, spacing)
@@ -216,17 +217,33 @@ def _difference_task(args: tuple) -> dict[str, Any]:
     return {"diff": _difference(coarse, fine), "model": coarse}
 
 
-def _limit_task(args: tuple) -> Limit | None:
-    """Worker: the Richardson limit at the nominal material from the levels i/2, i/4, ... (finest ones
-    with one lattice: their lattice noise is smaller, and they cost the most)."""
-    path, plugins, spacing, members, levels = args
+def _member_task(args: tuple) -> ModelRun:
+    """Worker: one lattice member of one level of the continuum limit at the nominal material."""
+    path, plugins, spacing, member = args
     mset, case = _worker_set(path, plugins, spacing)
-    spacings = [spacing / LEVEL_RATIO ** k for k in range(1, levels + 1)]
-    runs = [run_ensemble(case.replace(numerics={"particle_spacing_m": d}), [], members if k < 2 else 1)
-            for k, d in enumerate(spacings)]
-    if any(r.failed for r in runs):
-        return None
-    return extrapolate(runs, spacings, None if levels >= 3 else TWO_LEVEL_ORDER)
+    return run_model(lattice_case(case, member))
+
+
+def level_calls(path: str, plugins: tuple[str, ...], settings: FitSettings) -> tuple[list[tuple[Any, tuple]], list[float]]:
+    """The member runs at the nominal material of the levels i/2^L, ..., i/2, i (finest first, so the
+    longest start first) as separate pool tasks, and the levels' spacings."""
+    spacings = [settings.particle_spacing_m / LEVEL_RATIO ** k for k in range(settings.continuum_levels, -1, -1)]
+    calls = [(_member_task, (path, plugins, d, m)) for d in spacings for m in range(settings.ensemble)]
+    return calls, spacings
+
+
+def level_members(runs: Sequence[ModelRun], n_levels: int, members: int) -> list[list[ModelRun]]:
+    """The member runs of level_calls grouped by level (finest first)."""
+    return [list(runs[k * members:(k + 1) * members]) for k in range(n_levels)]
+
+
+def lattice_sigma(members: Sequence[ModelRun], obs: Any) -> np.ndarray:
+    """The lattice noise of one member at the observation points: the standard deviation over the
+    members (smoothed by local_sigma; zero with one member)."""
+    if len(members) < 2:
+        return np.zeros(obs.n)
+    vals = np.array([predict(r, obs) for r in members])
+    return local_sigma(np.var(vals, axis=0, ddof=1))
 
 
 LEVEL_RATIO = 2.0                 # spacing ratio between the levels of the approximation-error model
@@ -365,9 +382,10 @@ def numerical_error(path: str | Path, mset: MeasurementSet, names: Sequence[str]
     finer run of the same code). At the nominal material the error is the model minus the Richardson
     limit of the levels i/2, i/4, ... (pysph2d.convergence, order observed per observable); at each
     candidate's probe points the change of the error with the flow is the two-level estimate
-    F (f_i - f_i/2), F = r^p/(r^p - 1), relative to the same estimate at the nominal material. What
-    the correction cannot remove goes into sigma: the limit's GCI and the spread of the error over the
-    points (local_sigma, per observation point). The two-level factor uses TWO_LEVEL_ORDER."""
+    F (f_i - f_i/2), F = r/(r - 1) (first order, TWO_LEVEL_ORDER), relative to the same estimate at the
+    nominal material. What the correction cannot remove goes into sigma, per observation point: the
+    limit's GCI, and the lattice noise of the corrected run (measured from the member spread at i and
+    i/2). The spread of the error between the points is not counted: the interpolation models it."""
     points: list[tuple] = [()]
     where: list[tuple[str, float] | None] = [None]
     searched = {name: search_params(name, mset) for name in names}
@@ -376,42 +394,48 @@ def numerical_error(path: str | Path, mset: MeasurementSet, names: Sequence[str]
             points.append(((name, vals),))
             where.append((name, t))
     plug = tuple(str(p) for p in plugins)
-    spacing = settings.particle_spacing_m
-    calls: list[tuple[Any, tuple]] = [(_limit_task, (str(path), plug, spacing, settings.ensemble, settings.continuum_levels))]
-    calls += [(_difference_task, (str(path), plug, pt, spacing, settings.ensemble)) for pt in points]
-    lim, *outs = _run_tasks(pool, calls)
-    if lim is None or not outs[0]:
+    spacing, m = settings.particle_spacing_m, settings.ensemble
+    calls, spacings = level_calls(str(path), plug, settings)
+    n_members = len(calls)
+    calls += [(_difference_task, (str(path), plug, pt, spacing, m)) for pt in points[1:]]
+    results = _run_tasks(pool, calls)
+    groups = level_members(results[:n_members], len(spacings), m)
+    levels = [mean_run(g) for g in groups]
+    outs = results[n_members:]
+    if any(r.failed for r in levels):
         raise CaseError("numerical uncertainty", "a model run at the nominal material or at a finer level failed; "
                                                  "check the set's material")
+    lim = extrapolate(levels[:-1], spacings[:-1], None if len(spacings) > 3 else TWO_LEVEL_ORDER)
+    model, half = levels[-1], levels[-2]
     # the change of the error with the flow from two levels, at the theory's first order for fronts: the
     # observed order at the nominal point is poorly determined where it is clipped (the tip), and its
     # factor r^p/(r^p - 1) (3.4 at p = 0.5) would amplify the two-level differences' lattice noise
-    factor = dict.fromkeys(lim.order, LEVEL_RATIO ** TWO_LEVEL_ORDER / (LEVEL_RATIO ** TWO_LEVEL_ORDER - 1.0))
-    base_diff = outs[0]["diff"]
-    nominal = _difference(outs[0]["model"], lim.run)
-    errors = [nominal] + [_combine(nominal, _scaled(_difference(o["diff"], base_diff), factor), 1.0, 1.0)
-                          for o in outs[1:] if o]
+    f = LEVEL_RATIO ** TWO_LEVEL_ORDER / (LEVEL_RATIO ** TWO_LEVEL_ORDER - 1.0)
+    factor = dict.fromkeys(lim.order, f)
+    base_diff = _difference(model, half)
+    nominal = _difference(model, lim.run)
     probes: dict[str, tuple[list[ModelRun], list[float], dict[str, tuple[float, float]]]] = {}
-    ok = [(at, o) for at, o in zip(where[1:], outs[1:]) if o and at is not None]
-    for (at, _), err in zip(ok, errors[1:]):
-        name, t = at
-        errs, ts, _ = probes.setdefault(name, ([], [], {p.name: (p.off, probe_value(p)) for p in searched[name]}))
-        errs.append(err)
-        ts.append(t)
+    for at, o in zip(where[1:], outs):
+        if o and at is not None:
+            name, t = at
+            errs, ts, _ = probes.setdefault(name, ([], [], {p.name: (p.off, probe_value(p)) for p in searched[name]}))
+            errs.append(_combine(nominal, _scaled(_difference(o["diff"], base_diff), factor), 1.0, 1.0))
+            ts.append(t)
     sigma, parts = {}, {}
     for obs in mset.observables:
-        at_obs = np.array([predict(d, obs) for d in errors])
-        spread2 = np.var(at_obs, axis=0, ddof=1) if len(errors) > 1 else np.zeros(obs.n)
         gci2 = lim.sigma_on(obs.kind, obs.axis) ** 2
-        sigma[obs.kind] = local_sigma(spread2 + gci2)
+        s_i, s_half = lattice_sigma(groups[-1], obs), lattice_sigma(groups[-2], obs)
+        # the fitted run's and the nominal correction's lattice noise (each a mean of m lattices), and a
+        # probe's two-level change of the error (f times the difference of two such means)
+        noise2 = (2.0 * s_i ** 2 + f ** 2 * (s_i ** 2 + s_half ** 2)) / m
+        sigma[obs.kind] = np.sqrt(gci2 + noise2)
         parts[obs.kind] = {"nominal_correction_rms_m": float(np.sqrt(np.mean(predict(nominal, obs) ** 2))),
-                           "spread_m": math.sqrt(float(np.mean(spread2))),
                            "limit_gci_m": math.sqrt(float(np.mean(gci2))),
+                           "lattice_noise_m": math.sqrt(float(np.mean(noise2))),
                            "observed_order": _num(lim.observed_order[obs.kind]), "order_used": lim.order[obs.kind]}
-    info = {"reference": "Richardson limit of i/2 ... i/{:g}: {}".format(
-                LEVEL_RATIO ** settings.continuum_levels, ", ".join(f"{d:g}" for d in lim.spacings_m)) + " m",
-            "model": f"mean of {settings.ensemble} lattices at i = {spacing:g} m",
-            "points": len(errors), "per_observable": parts, "limit": lim}
+    info = {"reference": "Richardson limit of " + ", ".join(f"{d:g}" for d in lim.spacings_m) + " m",
+            "model": f"mean of {m} lattices at i = {spacing:g} m",
+            "points": 1 + sum(len(v[0]) for v in probes.values()), "per_observable": parts, "limit": lim}
     return NumericalError(sigma, nominal, probes), info
 
 
