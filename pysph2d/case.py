@@ -21,6 +21,11 @@ RELEASE_KINDS = ("box", "disc", "wedge")
 RHEOLOGIES = ("bingham", "frictionless")
 SMOOTHING = ("variable", "fixed")
 MIN_K_VARIABLE = 1.5    # below, an isolated particle's R = k sqrt(V/H) shrinks without bound
+# Largest magnitude a number may have, by the unit ending its key: far beyond any mudflow, far
+# below where products of two of them overflow (1e308 and inf are refused before any work).
+MAGNITUDES = (("_pa_s", 1e9), ("_kg_m3", 1e5), ("_m_s2", 1e4), ("_pa", 1e9), ("_mb", 1e12),
+              ("_m", 1e7), ("_s", 1e7), ("_deg", 360.0))
+MAX_PLAIN = 1e6         # unit-less numbers (k, Courant, artificial viscosity)
 
 
 @dataclass(frozen=True)
@@ -98,6 +103,7 @@ class NumericsSpec:
     periodic_y0_m: float = 0.0
     stop_at_rest: bool = True                 # end early once every particle is exactly at rest
     max_steps: int = 10_000_000
+    memory_limit_mb: float = 0.0              # refuse cases estimated above this; 0: half this machine's memory
 
 
 @dataclass(frozen=True)
@@ -211,10 +217,8 @@ def case_from_dict(data: Mapping[str, Any], base_dir: str | Path = ".") -> Case:
 def load_case(path: str | Path) -> Case:
     """Read and validate a case TOML file."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise CaseError("case", f"cannot read {path}: {exc.strerror}") from None
+    from .guard import read_text
+    text = read_text(path, "case", "the case file")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -235,8 +239,11 @@ def to_dict(case: Case) -> dict[str, Any]:
 
 
 def to_toml(case: Case) -> str:
-    """Canonical TOML text of a resolved case (written beside every output)."""
+    """Canonical TOML text of a resolved case (written beside every output); a DEM file is
+    written with its absolute path, so that the resolved case reruns from any folder."""
     data = to_dict(case)
+    if case.terrain.file:
+        data["terrain"]["file"] = str((Path(case.base_dir) / case.terrain.file).resolve())
     lines = ["# Resolved case written by pysph2d: every key, defaults included.",
              f"name = {_toml_value(data['name'])}", f"description = {_toml_value(data['description'])}"]
     for name in _SECTIONS:
@@ -253,8 +260,17 @@ def _toml_value(value: Any) -> str:
         return "true" if value else "false"
     if isinstance(value, (int, float)):
         return repr(value)
-    text = str(value).replace("\\", "\\\\").replace('"', '\\"')
-    return f'"{text}"'
+    return '"' + "".join(_toml_char(c) for c in str(value)) + '"'
+
+
+_TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\t": "\\t", "\r": "\\r", "\b": "\\b", "\f": "\\f"}
+
+
+def _toml_char(c: str) -> str:
+    """One character of a TOML basic string (control characters escaped)."""
+    if c in _TOML_ESCAPES:
+        return _TOML_ESCAPES[c]
+    return f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F else c
 
 
 def _require(cond: bool, where: str, message: str) -> None:
@@ -267,8 +283,37 @@ def _positive(value: float, where: str, unit: str) -> None:
              f"must be a finite number > 0 {unit}, got {value}")
 
 
+def _magnitude(key: str) -> float:
+    """The largest magnitude allowed for a key, from the unit its name ends with."""
+    return next((v for suffix, v in MAGNITUDES if key.endswith(suffix)), MAX_PLAIN)
+
+
+def _check_number(value: float, where: str, optional: bool) -> None:
+    """Finite (NaN allowed where it means 'not given') and within the key's magnitude."""
+    if optional and math.isnan(value):
+        return
+    limit = _magnitude(where)
+    _require(math.isfinite(value) and abs(value) <= limit, where,
+             f"must be a finite number of magnitude <= {limit:g}, got {value}")
+
+
+def validate_numbers(case: Case) -> None:
+    """Every number of every section and wall finite and of sane magnitude (1e308, inf, NaN refused)."""
+    for name in _SECTIONS:
+        section = getattr(case, name)
+        for f in fields(section):
+            value = getattr(section, f.name)
+            if isinstance(value, float):
+                _check_number(value, f"{name}.{f.name}", isinstance(f.default, float) and math.isnan(f.default))
+    for i, wall in enumerate(case.walls):
+        for f in fields(wall):
+            _check_number(getattr(wall, f.name), f"walls[{i}].{f.name}", False)
+        _require((wall.x1_m, wall.y1_m) != (wall.x2_m, wall.y2_m), f"walls[{i}]", "the two end points coincide")
+
+
 def validate(case: Case) -> None:
     """Range checks that need no geometry (geometry is checked when particles are made)."""
+    validate_numbers(case)
     t, r, m, n, o = case.terrain, case.release, case.material, case.numerics, case.output
     _require(t.kind in TERRAIN_KINDS, "terrain.kind", f"must be one of {TERRAIN_KINDS}, got {t.kind!r}")
     if t.kind in ("flume", "plane"):
@@ -313,7 +358,8 @@ def validate(case: Case) -> None:
     _positive(n.gravity_m_s2, "numerics.gravity_m_s2", "m/s2")
     _require(n.periodic_x_m >= 0.0, "numerics.periodic_x_m", "must be >= 0 m (0 = not periodic)")
     _require(n.periodic_y_m >= 0.0, "numerics.periodic_y_m", "must be >= 0 m (0 = not periodic)")
-    _require(n.max_steps > 0, "numerics.max_steps", "must be > 0")
+    _require(0 < n.max_steps <= 10 ** 12, "numerics.max_steps", f"must lie in [1, 1e12], got {n.max_steps}")
+    _require(n.memory_limit_mb >= 0.0, "numerics.memory_limit_mb", "must be >= 0 MB (0 = half this machine's memory)")
     _positive(o.interval_s, "output.interval_s", "s")
     _positive(o.thickness_threshold_m, "output.thickness_threshold_m", "m")
     _require(o.grid_spacing_m >= 0.0, "output.grid_spacing_m", "must be >= 0 m (0 = automatic)")

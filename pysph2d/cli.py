@@ -2,7 +2,8 @@
 `pysph2d compare MEAS.toml`, `pysph2d diagnose MEAS.toml`.
 
 Bad input exits with status 2 and one line naming the field; a run that fails
-(unstable, particle off the terrain) exits with status 3 and says when and where.
+(unstable, particle off the terrain) exits with status 3 and says when and where, an
+interrupt with 130; every failure goes through pysph2d.guard (no traceback unless --debug).
 """
 from __future__ import annotations
 
@@ -11,10 +12,10 @@ import sys
 from pathlib import Path
 from typing import Callable, Sequence
 
-from .errors import CaseError, SimulationError
+from .errors import SimulationError
+from .guard import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_RUN_FAILED, check_out_dir, run_guarded
 
-EXIT_BAD_INPUT = 2
-EXIT_RUN_FAILED = 3
+__all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_RUN_FAILED", "build_parser", "main"]
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -24,12 +25,30 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .progress import progress_bar
     from .solver import simulate
 
+    from .preflight import check_resources, input_files
+
     case = load_case(args.case)
-    result = simulate(case, progress=progress_bar(case.name))
+    check_out_dir(args.out, "--out", input_files(args.case, case), args.overwrite)
+    check_resources(case)
+    try:
+        result = simulate(case, progress=progress_bar(case.name))
+    except (SimulationError, KeyboardInterrupt) as exc:
+        _keep_partial(exc, args.out)
+        raise
     out = write_result(result, args.out)
     print(f"{case.name}: {result.info['n_particles']} particles, {result.info['steps']} steps, "
           f"final tip {result.final_tip_m:.4f} m, width {result.final_width_m:.4f} m -> {out}")
     return 0
+
+
+def _keep_partial(exc: BaseException, out_dir: str) -> None:
+    """Write what a failed or interrupted run computed, marked by a FAILED file with the reason."""
+    from .output import write_result
+
+    partial = getattr(exc, "partial", None)
+    if partial is not None:
+        reason = str(exc) if isinstance(exc, SimulationError) else f"interrupted ({exc})"
+        write_result(partial, out_dir, failed=reason)
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
@@ -53,10 +72,12 @@ def _cmd_report(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (one subcommand per job)."""
     parser = argparse.ArgumentParser(prog="pysph2d", description=__doc__.split("\n")[0])
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error (or PYSPH2D_DEBUG=1)")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help=_cmd_run.__doc__)
     run.add_argument("case", help="case TOML file")
-    run.add_argument("--out", required=True, help="output directory")
+    run.add_argument("--out", required=True, help="output directory (new or empty)")
+    run.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
     run.set_defaults(func=_cmd_run)
     ver = sub.add_parser("verify", help=_cmd_verify.__doc__)
     ver.add_argument("--rung", action="append", help="rung name (repeatable); default: all")
@@ -76,14 +97,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     args = build_parser().parse_args(argv)
     func: Callable[[argparse.Namespace], int] = args.func
-    try:
-        return func(args)
-    except CaseError as exc:
-        print(f"pysph2d: error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except SimulationError as exc:
-        print(f"pysph2d: run failed: {exc}", file=sys.stderr)
-        return EXIT_RUN_FAILED
+    return run_guarded(lambda: func(args), args.debug)
 
 
 if __name__ == "__main__":

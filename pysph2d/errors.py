@@ -19,3 +19,8 @@ class SimulationError(RuntimeError):
         self.particle = particle
         self.quantity = quantity
         super().__init__(message)
+
+
+def fmt_m(value: float) -> str:
+    """A coordinate in m with mm precision (fixed decimals: UTM values stay readable)."""
+    return f"{value:.3f}"

@@ -1,4 +1,10 @@
-"""Writing a Result: series.csv, particles.npz and the resolved case, all or nothing."""
+"""Writing a Result: series.csv, particles.npz and the resolved case, all or nothing.
+
+The files are written into a staging folder beside the output and moved in with signals
+deferred, so an interrupt leaves either the previous set or the new one, never half a file nor
+a stray `.pysph2d-XXXX/` folder. A failed or interrupted run writes what it computed up to the
+failure and a `FAILED` file with the reason; a successful run removes a stale `FAILED`.
+"""
 from __future__ import annotations
 
 import os
@@ -9,25 +15,53 @@ from pathlib import Path
 import numpy as np
 
 from .case import to_toml
+from .errors import CaseError
+from .guard import critical
 from .solver import Result
 
 SERIES_COLUMNS = ("time_s", "tip_m", "width_m", "max_speed_m_s", "volume_m3", "kinetic_energy_J")
+FAILED_FILE = "FAILED"
 
 
-def write_result(result: Result, out_dir: str | Path) -> Path:
-    """Write DIR/series.csv, DIR/particles.npz and DIR/case.toml (staged, then moved in)."""
-    out = Path(out_dir)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=".pysph2d-", dir=out.parent))
-    try:
-        table = np.column_stack([result.series[c] for c in SERIES_COLUMNS])
-        np.savetxt(stage / "series.csv", table, delimiter=",", header=",".join(SERIES_COLUMNS),
-                   comments="", fmt="%.10g")
-        np.savez_compressed(stage / "particles.npz", **result.snapshots)
-        (stage / "case.toml").write_text(to_toml(result.case))
+def _stage_files(result: Result, stage: Path, failed: str) -> None:
+    """Write every output file into the staging folder."""
+    table = np.column_stack([result.series[c] for c in SERIES_COLUMNS])
+    np.savetxt(stage / "series.csv", table, delimiter=",", header=",".join(SERIES_COLUMNS),
+               comments="", fmt="%.10g")
+    np.savez_compressed(stage / "particles.npz", **result.snapshots)
+    (stage / "case.toml").write_text(to_toml(result.case), encoding="utf-8")
+    if failed:
+        last = float(result.series["time_s"][-1]) if len(result.series["time_s"]) else 0.0
+        (stage / FAILED_FILE).write_text(f"{' '.join(failed.split())}\n"
+                                         f"series.csv and particles.npz hold the outputs up to t = {last:.6g} s\n",
+                                         encoding="utf-8")
+
+
+def _move_in(stage: Path, out: Path, failed: str) -> None:
+    """Move the staged files into out (signals deferred) and drop a stale FAILED marker."""
+    with critical():
         out.mkdir(parents=True, exist_ok=True)
         for f in stage.iterdir():
             os.replace(f, out / f.name)
+        if not failed and (out / FAILED_FILE).exists():
+            (out / FAILED_FILE).unlink()
+
+
+def write_result(result: Result, out_dir: str | Path, failed: str = "") -> Path:
+    """Write DIR/series.csv, DIR/particles.npz and DIR/case.toml (staged, then moved in);
+    `failed` (the reason) adds DIR/FAILED. Write errors are CaseErrors on --out."""
+    out = Path(out_dir)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=".pysph2d-", dir=out.parent))
+    except OSError as exc:
+        raise CaseError("--out", f"cannot write {out}: {exc.strerror or exc}") from None
+    try:
+        _stage_files(result, stage, failed)
+        _move_in(stage, out, failed)
+    except OSError as exc:
+        raise CaseError("--out", f"cannot write {out}: {exc.strerror or exc}") from None
     finally:
-        shutil.rmtree(stage, ignore_errors=True)
+        with critical():
+            shutil.rmtree(stage, ignore_errors=True)
     return out

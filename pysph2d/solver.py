@@ -19,7 +19,7 @@ import numpy as np
 
 from . import _core
 from .case import Case
-from .errors import CaseError, SimulationError
+from .errors import CaseError, SimulationError, fmt_m
 from .observables import KERNEL_IDS, stop_time, thickness_field, tip_and_width
 from .release import Release, make_release
 from .terrain import Terrain, make_terrain
@@ -27,6 +27,8 @@ from .terrain import Terrain, make_terrain
 QUANTITIES = {1: "x position", 2: "y position", 3: "x velocity", 4: "y velocity", 5: "depth"}
 RHEOLOGY_ARRAYS = ("tau_y", "visc", "hb_n", "tan_phi", "xi_inv")
 RADIUS_BOUNDS = (0.5, 4.0)   # variable smoothing: R stays within these multiples of its initial value
+NON_NEGATIVE = ("tau_y", "visc", "tan_phi", "xi_inv")   # rheology arrays a hook must leave >= 0 (hb_n > 0)
+STATE_ARRAYS = ("x", "y", "u", "v", "radius", "ax_extra", "ay_extra")
 
 
 def default_threads() -> int:
@@ -121,7 +123,7 @@ class Simulation:
         if sq[p] > self.speed_bound_m_s ** 2:
             raise SimulationError(
                 f"run went unstable at t = {self.t_s:.5g} s (step {self.steps}, dt = {dt:.4g} s): particle {p} "
-                f"moves at {math.sqrt(sq[p]):.4g} m/s near x = {self.x[p]:.4g} m, y = {self.y[p]:.4g} m, above "
+                f"moves at {math.sqrt(sq[p]):.4g} m/s near x = {fmt_m(self.x[p])} m, y = {fmt_m(self.y[p])} m, above "
                 f"the energy bound {self.speed_bound_m_s:.4g} m/s; the stability limit was "
                 f"{self.dt_limit_s:.4g} s", self.t_s, p, "speed")
 
@@ -132,13 +134,13 @@ class Simulation:
             q = QUANTITIES.get(int(status[2]), "state")
             raise SimulationError(
                 f"run went unstable at t = {t:.5g} s (step {self.steps + 1}, dt = {dt:.4g} s): particle {p} "
-                f"has a non-finite {q}, near x = {self.x[p]:.4g} m, y = {self.y[p]:.4g} m; the stability "
+                f"has a non-finite {q}, near x = {fmt_m(self.x[p])} m, y = {fmt_m(self.y[p])} m; the stability "
                 f"limit at the previous step was {self.dt_limit_s:.4g} s", t, p, q)
         if code == 2:
             raise SimulationError(
-                f"particle {p} left the terrain at t = {self.t_s:.5g} s at x = {self.x[p]:.4g} m, "
-                f"y = {self.y[p]:.4g} m (DEM x in [{self.terrain.x0:.4g}, {self.terrain.x1:.4g}] m, "
-                f"y in [{self.terrain.y0:.4g}, {self.terrain.y1:.4g}] m); enlarge the terrain", self.t_s, p,
+                f"particle {p} left the terrain at t = {self.t_s:.5g} s at x = {fmt_m(self.x[p])} m, "
+                f"y = {fmt_m(self.y[p])} m (DEM x in [{fmt_m(self.terrain.x0)}, {fmt_m(self.terrain.x1)}] m, "
+                f"y in [{fmt_m(self.terrain.y0)}, {fmt_m(self.terrain.y1)}] m); enlarge the terrain", self.t_s, p,
                 "position")
         if code == 3:
             raise SimulationError("a periodic length is shorter than twice the kernel radius "
@@ -198,9 +200,11 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
                      np.zeros(n), np.zeros(n), wall_arr, np.zeros(n), np.zeros(n))
     for effect in effects:
         if hasattr(effect, "setup"):
-            effect.setup(sim)
+            call_hook(sim, effect, "setup")
     sim.step(0.0)                      # a zero step: depth and stability limit of the initial state
     sim.steps = 0
+    # at rest with dt = 0 the core's holding stress is 0/0; like the NumPy reference, report 0 there
+    sim.tau_b = np.where(np.isnan(sim.tau_b), 0.0, sim.tau_b)
     sim.speed_bound_m_s = energy_speed_bound(terrain, float(sim.depth.max()), nm.gravity_m_s2)
     sim.radius[:] = sim.radius0        # the zero step must not move R: the run starts from R = k i
     _check_time_step(case, sim.dt_limit_s)
@@ -244,16 +248,35 @@ def simulate(case: Case, effects: Iterable[Effect] = (),
     """Run a case to numerics.end_time_s and return the observables and snapshots."""
     effects = list(effects)
     sim = prepare(case, effects)
-    nm, out = case.numerics, case.output
-    n_out = int(math.floor(nm.end_time_s / out.interval_s + 1e-9))
-    out_times = out.interval_s * np.arange(n_out + 1)
     rows: list[dict[str, float]] = []
     snaps: list[dict[str, np.ndarray]] = []
-    limit0 = sim.dt_limit_s
+    info: dict[str, Any] = {"dt_limit_initial_s": sim.dt_limit_s, "at_rest_since_s": math.nan}
     started = time.perf_counter()
+    try:
+        _record(sim, rows, snaps)
+        info["at_rest_since_s"] = _run_outputs(sim, effects, rows, snaps, progress)
+    except (SimulationError, KeyboardInterrupt) as exc:
+        if rows:                       # what was computed up to the failure, for the caller to keep
+            exc.partial = _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
+        raise
+    return _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
+
+
+def output_times(end_time_s: float, interval_s: float) -> np.ndarray:
+    """0, interval, 2 interval, ... and end_time_s itself when it is not a multiple of the interval."""
+    n_out = int(math.floor(end_time_s / interval_s + 1e-9))
+    times = interval_s * np.arange(n_out + 1)
+    if end_time_s - times[-1] > 1e-9 * end_time_s:
+        times = np.append(times, end_time_s)
+    return times
+
+
+def _run_outputs(sim: Simulation, effects: list[Effect], rows: list, snaps: list,
+                 progress: Callable[[float, float], None] | None) -> float:
+    """Advance through the output times, recording each; returns the time since which all is at rest."""
+    nm = sim.case.numerics
     at_rest_since = math.nan
-    _record(sim, rows, snaps)
-    for t_next in out_times[1:]:
+    for t_next in output_times(nm.end_time_s, sim.case.output.interval_s)[1:]:
         if math.isnan(at_rest_since):
             at_rest_since = _advance_to(sim, float(t_next), effects)
         if not math.isnan(at_rest_since):
@@ -261,12 +284,17 @@ def simulate(case: Case, effects: Iterable[Effect] = (),
         _record(sim, rows, snaps)
         if progress is not None:
             progress(float(t_next), nm.end_time_s)
+    return at_rest_since
+
+
+def _result(sim: Simulation, rows: list, snaps: list, info: dict[str, Any]) -> Result:
+    """A Result from the rows and snapshots recorded so far."""
     series = {k: np.array([r[k] for r in rows]) for k in rows[0]}
     snapshots = {k: np.array([s[k] for s in snaps]) for k in snaps[0]}
-    info = {"steps": sim.steps, "wall_time_s": time.perf_counter() - started, "n_particles": sim.n,
-            "at_rest_since_s": at_rest_since, "dt_limit_initial_s": limit0,
+    info = {"steps": sim.steps, "wall_time_s": info["wall_time_s"], "n_particles": sim.n,
+            "at_rest_since_s": info["at_rest_since_s"], "dt_limit_initial_s": info["dt_limit_initial_s"],
             "max_dt_over_limit": sim.max_dt_over_limit}
-    return Result(case, series, snapshots, info)
+    return Result(sim.case, series, snapshots, info)
 
 
 def _advance_to(sim: Simulation, t_end: float, effects: list[Effect]) -> float:
@@ -283,11 +311,56 @@ def _advance_to(sim: Simulation, t_end: float, effects: list[Effect]) -> float:
             sim.reset_rheology()
             for effect in effects:
                 if hasattr(effect, "before_step"):
-                    effect.before_step(sim, sim.t_s, dt)
+                    call_hook(sim, effect, "before_step", sim.t_s, dt)
         sim.step(dt)
         if nm.stop_at_rest and not effects and not np.any(sim.u) and not np.any(sim.v):
             return sim.t_s
     return math.nan
+
+
+def hook_name(effect: Any) -> str:
+    """How a plug-in is named in messages: its `name`, else its class name."""
+    name = getattr(effect, "name", "")
+    return name if isinstance(name, str) and name else type(effect).__name__
+
+
+def call_hook(sim: Simulation, effect: Any, hook: str, *args: float) -> None:
+    """Call a plug-in hook; its exceptions and the state it leaves are CaseErrors naming it."""
+    try:
+        getattr(effect, hook)(sim, *args)
+    except (CaseError, SimulationError, KeyboardInterrupt):
+        raise
+    except BaseException as exc:       # a user's code: SystemExit included
+        raise CaseError(f"plug-in {hook_name(effect)}", f"{hook} raised {type(exc).__name__}: {exc}") from None
+    check_hook_state(sim, effect, hook)
+
+
+def _bad_array(arr: Any, n: int, sign: str) -> str:
+    """Why an array a hook left is unusable ('' when fine); sign: '', '>= 0' or '> 0'."""
+    if not isinstance(arr, np.ndarray) or arr.shape != (n,):
+        return f"must be a NumPy array of shape ({n},), got {getattr(arr, 'shape', type(arr).__name__)}"
+    if not np.issubdtype(arr.dtype, np.floating):
+        return f"must hold floats, got dtype {arr.dtype}"
+    if not math.isfinite(float(arr.sum())):
+        return "holds NaN or infinite values"
+    low = float(arr.min()) if sign else 0.0
+    if (sign == ">= 0" and low < 0.0) or (sign == "> 0" and low <= 0.0):
+        return f"must be {sign} everywhere (min {low:g})"
+    return ""
+
+
+def check_hook_state(sim: Simulation, effect: Any, hook: str) -> None:
+    """The arrays a hook may change: right size, finite, non-negative (positive) where they must be."""
+    n = sim.release.x.size
+    checks: list[tuple[str, Any, str]] = [
+        (f"rheo[{k!r}]", sim.rheo.get(k), ">= 0" if k in NON_NEGATIVE else "> 0") for k in RHEOLOGY_ARRAYS]
+    checks += [(k, getattr(sim, k), "") for k in STATE_ARRAYS] + [("volume", sim.volume, "> 0")]
+    for label, arr, sign in checks:
+        why = _bad_array(arr, n, sign)
+        if why:
+            raise CaseError(f"plug-in {hook_name(effect)}", f"after {hook}, sim.{label} {why}")
+    if any(a.dtype != np.float64 for a in (sim.x, sim.y, sim.u, sim.v, sim.radius)):
+        raise CaseError(f"plug-in {hook_name(effect)}", f"after {hook}, sim.x, y, u, v and radius must be float64")
 
 
 def _check_fixed_step(sim: Simulation, dt: float) -> None:
@@ -302,7 +375,7 @@ def _check_fixed_step(sim: Simulation, dt: float) -> None:
             f"numerics.time_step_s = {nm.time_step_s:.4g} s exceeds the stability limit "
             f"{sim.dt_limit_s:.4g} s at t = {sim.t_s:.5g} s (step {sim.steps}): the limit "
             f"min (R/2)/(c + |v|) fell as the flow sped up (fastest particle {p} at {speed[p]:.3g} m/s, "
-            f"x = {sim.x[p]:.4g} m, y = {sim.y[p]:.4g} m); use a smaller or adaptive time step, or set "
+            f"x = {fmt_m(sim.x[p])} m, y = {fmt_m(sim.y[p])} m); use a smaller or adaptive time step, or set "
             f"numerics.allow_unstable_time_step = true to run it anyway", sim.t_s, p, "time step")
 
 

@@ -83,7 +83,10 @@ def test_fixed_step_that_the_flow_makes_unstable_stops_the_run(tmp_path, capsys)
     data["output"]["interval_s"] = 0.5
     code, err, out = _run_cli(tmp_path, data, capsys)
     # the layer accelerates at g sin(theta); the limit (R/2)/(c + |v|) falls below 8 ms
-    assert code == 3 and "exceeds the stability limit" in err and "t = " in err and not out.exists()
+    assert code == 3 and "exceeds the stability limit" in err and "t = " in err
+    # what was computed up to the failure is kept, marked by FAILED (issue 13)
+    assert "exceeds the stability limit" in (out / "FAILED").read_text()
+    assert np.loadtxt(out / "series.csv", delimiter=",", skiprows=1, ndmin=2).shape[0] >= 1
 
 
 def test_nan_in_dem_is_rejected(tmp_path, capsys):

@@ -1,0 +1,206 @@
+"""The one error path of the command line: exit codes, signals, safe reading and writable outputs.
+
+Exit status: 0 done, 2 bad input (CaseError: one line naming the field), 3 a run that failed
+(SimulationError), 130 interrupted (SIGINT; 143 for SIGTERM), 70 an internal error (a bug: please
+report it with the traceback `--debug` or PYSPH2D_DEBUG=1 shows). Readers decode through
+`read_text` and outputs are probed with `check_out_dir` / `check_out_file` before any work starts.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import tempfile
+import traceback
+from pathlib import Path
+from types import FrameType
+from typing import Callable, Iterable, Iterator
+
+from .errors import CaseError, SimulationError
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2
+EXIT_RUN_FAILED = 3
+EXIT_INTERNAL = 70
+EXIT_INTERRUPTED = 130
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM turned into an exception, so that `finally` blocks clean up."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        super().__init__(signal.Signals(signum).name)
+
+
+_pending: list[int] = []
+_deferring = [0]
+
+
+def _on_signal(signum: int, frame: FrameType | None) -> None:
+    """Raise Interrupted now, or after the critical section that is running."""
+    if _deferring[0]:
+        _pending.append(signum)
+        return
+    raise Interrupted(signum)
+
+
+@contextlib.contextmanager
+def critical() -> Iterator[None]:
+    """Defer SIGINT/SIGTERM while files are moved into place (never half a set of outputs)."""
+    _deferring[0] += 1
+    try:
+        yield
+    finally:
+        _deferring[0] -= 1
+    if not _deferring[0] and _pending:
+        raise Interrupted(_pending.pop())
+
+
+@contextlib.contextmanager
+def _signals() -> Iterator[None]:
+    """Install the SIGINT/SIGTERM handlers for one command (main thread only), then restore them."""
+    try:
+        old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    except ValueError:          # not the main thread: leave the handlers alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        _pending.clear()
+
+
+def debug_wanted(flag: bool = False) -> bool:
+    """--debug, or PYSPH2D_DEBUG set to a non-empty value other than 0."""
+    return flag or os.environ.get("PYSPH2D_DEBUG", "").strip() not in ("", "0")
+
+
+def _say(prefix: str, exc: BaseException, debug: bool) -> None:
+    """One line on stderr (and the traceback above it when debugging)."""
+    if debug:
+        traceback.print_exception(exc, file=sys.stderr)
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    print(f"pysph2d: {prefix}{text}", file=sys.stderr)
+
+
+def run_guarded(func: Callable[[], int], debug: bool = False) -> int:
+    """Run a command and map every failure to its exit status and one line on stderr."""
+    debug = debug_wanted(debug)
+    try:
+        with _signals():
+            return func()
+    except CaseError as exc:
+        _say("error: ", exc, debug)
+        return EXIT_BAD_INPUT
+    except SimulationError as exc:
+        _say("run failed: ", exc, debug)
+        return EXIT_RUN_FAILED
+    except KeyboardInterrupt as exc:
+        signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+        print(f"pysph2d: interrupted ({signal.Signals(signum).name})", file=sys.stderr)
+        if debug:
+            traceback.print_exception(exc, file=sys.stderr)
+        return 128 + int(signum)
+    except MemoryError as exc:
+        _say("run failed: out of memory ", exc, debug)
+        return EXIT_RUN_FAILED
+    except Exception as exc:    # a bug: one line, the traceback on request
+        _say(f"internal error (run with --debug for the traceback): {type(exc).__name__}: ", exc, debug)
+        return EXIT_INTERNAL
+
+
+def read_text(path: str | Path, field: str, what: str = "file") -> str:
+    """A UTF-8 text file (a BOM is dropped); unreadable or undecodable files are CaseErrors."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise CaseError(field, f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise CaseError(field, f"{path} is not UTF-8 text (byte 0x{data[exc.start]:02x} on line {line}); "
+                               "save it as UTF-8") from None
+
+
+def _nearest_existing(path: Path) -> Path:
+    """The path itself or its closest existing ancestor; CaseError-free."""
+    p = path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _probe_dir(directory: Path, field: str, path: Path) -> None:
+    """Create and remove a scratch folder in `directory` (the only honest writability test)."""
+    try:
+        probe = tempfile.mkdtemp(prefix=".pysph2d-probe-", dir=directory)
+        os.rmdir(probe)
+    except OSError as exc:
+        raise CaseError(field, f"cannot write {path}: {directory} is not writable ({exc.strerror or exc})") from None
+
+
+def _check_ancestors(path: Path, field: str) -> Path:
+    """The nearest existing ancestor of path, checked to be a writable folder."""
+    base = _nearest_existing(path)
+    if not base.is_dir():
+        raise CaseError(field, f"cannot write {path}: {base} is a file, not a folder")
+    _probe_dir(base, field, path)
+    return base
+
+
+def check_out_dir(path: str | Path, field: str = "--out", inputs: Iterable[str | Path] = (),
+                  overwrite: bool = False) -> Path:
+    """An output folder that can be written, holds no input and (unless overwrite) is new or empty."""
+    out = Path(path).absolute()
+    if out.exists() and not out.is_dir():
+        raise CaseError(field, f"{path} is a file; give a folder for the outputs")
+    for item in inputs:
+        p = Path(item).absolute()
+        if p.resolve().parent == out.resolve() or p.resolve() == out.resolve():
+            raise CaseError(field, f"{path} holds the input {p.name}; writing there would overwrite or mix "
+                                   "with the inputs: choose another folder")
+    if out.is_dir():
+        if any(out.iterdir()) and not overwrite:
+            raise CaseError(field, f"{path} exists and is not empty; choose a new folder or pass --overwrite")
+        _probe_dir(out, field, out)
+    else:
+        _check_ancestors(out, field)
+    return out
+
+
+def check_out_file(path: str | Path, field: str) -> Path:
+    """An output file that can be (re)written: not a folder, in a writable folder."""
+    out = Path(path).absolute()
+    if out.is_dir():
+        raise CaseError(field, f"{path} is a folder; give a file name")
+    if out.exists() and not os.access(out, os.W_OK):
+        raise CaseError(field, f"cannot write {path}: permission denied")
+    _check_ancestors(out.parent, field)
+    return out
+
+
+def write_text_atomic(path: str | Path, text: str, field: str) -> Path:
+    """Write a text file through a temporary beside it and a rename (never half a file)."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    except OSError as exc:
+        raise CaseError(field, f"cannot write {path}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        with critical():
+            os.replace(tmp, path)
+    except OSError as exc:
+        raise CaseError(field, f"cannot write {path}: {exc.strerror or exc}") from None
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+    return path
