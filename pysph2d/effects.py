@@ -152,8 +152,11 @@ def load_plugin(path: str | Path) -> list[type[Effect]]:
     sys.modules[mod_name] = module
     try:
         spec.loader.exec_module(module)
-    except Exception as exc:  # a user's file: report its error in one line
-        raise CaseError("--plugin", f"importing {path} failed: {type(exc).__name__}: {exc}") from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as exc:  # a user's file (sys.exit included): report its error in one line
+        sys.modules.pop(mod_name, None)
+        raise CaseError(f"--plugin {path.name}", f"importing {path} failed: {type(exc).__name__}: {exc}") from None
     found = [obj for obj in vars(module).values()
              if inspect.isclass(obj) and issubclass(obj, Effect) and obj is not Effect
              and obj.__module__ == mod_name]

@@ -3,14 +3,19 @@
     pysph2d compare MEAS.toml [--effect NAME=VALUE ...] [--plugin FILE] [--out DIR]
     pysph2d diagnose MEAS.toml [--effects all|NAME,...] [--plugin FILE] [--json OUT.json] [--out DIR]
 
-Everything is validated and computed before anything is written (bad input: CaseError, exit 2).
+Everything is validated and computed before anything is written (bad input: CaseError, exit 2); the
+output places are checked writable first, and a model run that fails is exit 3 (SimulationError).
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import json
+import math
 from pathlib import Path
+from typing import Any, Callable, TypeVar
+
+T = TypeVar("T")
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
@@ -18,23 +23,27 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare, model_case, plot_comparison
     from .diagnose import single_thread
     from .effects import load_plugin, parse_effect_args
+    from .guard import check_out_dir, write_text_atomic
     from .measurements import load_measurements
+    from .preflight import check_resources
 
     for plugin in args.plugin or []:
         load_plugin(plugin)
     effects = parse_effect_args(args.effect)
     mset = load_measurements(args.measurements)
     case = model_case(mset, args.particle_spacing)
+    out = check_out_dir(args.out or f"compare-{mset.name}", "--out", _set_files(mset), overwrite=True)
+    check_resources(case)
     single_thread()
     comps = [("model", compare(mset, [], case))]
     if effects:
         comps.append(("model + " + ", ".join(e.describe() for e in effects), compare(mset, effects, case)))
-    out = Path(args.out or f"compare-{mset.name}")
-    figures = plot_comparison(comps, out, mset.name)
+    _fail_if_failed(comps)
+    figures = _guard_write(lambda: plot_comparison(comps, out, mset.name), out)
     report = {"measurements": str(args.measurements), "particle_spacing_m": case.numerics.particle_spacing_m,
               "runs": [{"label": label, **c.to_json()} for label, c in comps],
               "figures": [f.name for f in figures]}
-    (out / "metrics.json").write_text(json.dumps(report, indent=2) + "\n")
+    write_text_atomic(out / "metrics.json", json.dumps(report, indent=2) + "\n", "--out")
     for label, c in comps:
         n = mset.n_points
         print(f"{mset.name} [{label}]: chi2/n = {c.chi2 / n:.3g} (n = {n}, t0 = {c.t0_s:+.3f} s)")
@@ -46,6 +55,28 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _set_files(mset: Any) -> list[Path]:
+    """The files a measurement set reads (outputs must not land among them)."""
+    return [Path(mset.path)] + [Path(o.file) for o in mset.observables]
+
+
+def _fail_if_failed(comps: list[tuple[str, Any]]) -> None:
+    """A model run that failed (left the DEM, went unstable) is a failed command: exit 3, nothing written."""
+    from .errors import SimulationError
+    for label, comp in comps:
+        if comp.run.failed:
+            raise SimulationError(f"the {label} run failed: {comp.run.failed}", math.nan)
+
+
+def _guard_write(write: Callable[[], T], out: Path) -> T:
+    """Run a writer; an OSError (disk full, permissions changed) is a CaseError on --out."""
+    from .errors import CaseError
+    try:
+        return write()
+    except OSError as exc:
+        raise CaseError("--out", f"cannot write into {out}: {exc.strerror or exc}") from None
+
+
 def _cmd_diagnose(args: argparse.Namespace) -> int:
     """Fit the base model and each candidate effect; name the missing effect or say none is found."""
     from .compare import plot_comparison
@@ -54,8 +85,14 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     from .errors import CaseError
     from .measurements import load_measurements
 
+    from .guard import check_out_dir, check_out_file
+
     plugin_names = [cls.name for p in (args.plugin or []) for cls in load_plugin(p)]
-    load_measurements(args.measurements)                  # validate before the long part
+    mset = load_measurements(args.measurements)           # validate before the long part
+    if args.json:
+        check_out_file(args.json, "--json")
+    if args.out:
+        check_out_dir(args.out, "--out", _set_files(mset), overwrite=True)
     if args.effects in (None, "all"):
         names = list(DEFAULT_CANDIDATES) + [n for n in plugin_names if n not in DEFAULT_CANDIDATES]
     else:
@@ -69,11 +106,11 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     for line in summary_lines(diag):
         print(line)
     if args.json:
-        print(f"-> {write_json(diag, args.json)}")
+        print(f"-> {_guard_write(lambda: write_json(diag, args.json), Path(args.json))}")
     if args.out:
         out = Path(args.out)
-        plot_comparison(ladder_comparisons(diag), out, diag.mset.name, diag.sigma_num)
-        write_json(diag, out / "diagnosis.json")
+        _guard_write(lambda: plot_comparison(ladder_comparisons(diag), out, diag.mset.name, diag.sigma_num), out)
+        _guard_write(lambda: write_json(diag, out / "diagnosis.json"), out)
         print(f"-> {out}")
     return 0
 

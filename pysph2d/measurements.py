@@ -21,6 +21,7 @@ Every problem is a CaseError naming the field and what is allowed; nothing is ha
 from __future__ import annotations
 
 import csv
+import io
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -41,6 +42,9 @@ KINDS = {"tip": "time_s", "width": "time_s", "deposit": "distance_m"}   # kind -
 MATERIAL_KEYS = {"density": "density_kg_m3", "yield_stress": "yield_stress_pa", "viscosity": "viscosity_pa_s"}
 DEFAULT_UNCERTAINTY = 0.10
 DEFAULT_T0_UNCERTAINTY_S = 0.05          # one frame at 20 fps
+MAX_TIME_S = 3600.0                      # an hour: far beyond any flume test, still a bounded model run
+MAX_T0_UNCERTAINTY_S = 60.0
+MAX_LENGTH_M = 1e7
 TOP_KEYS = ("name", "description", "case", "time_origin_uncertainty_s", "material", "uncertainty", "observable")
 
 
@@ -91,11 +95,11 @@ class MeasurementSet:
 
 def load_measurements(path: str | Path) -> MeasurementSet:
     """Read and validate a measurement-set TOML file and the CSV files it names."""
+    from .guard import read_text
     path = Path(path)
+    text = read_text(path, "measurements", "the measurement set")
     try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise CaseError("measurements", f"cannot read {path}: {exc.strerror}") from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError("measurements", f"{path} is not valid TOML: {exc}") from None
     return measurements_from_dict(data, path.resolve().parent, str(path))
@@ -111,8 +115,8 @@ def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = 
     material = _material(data.get("material"))
     uncertainty = _uncertainty(data.get("uncertainty", {}))
     t0_unc = _number(data.get("time_origin_uncertainty_s", DEFAULT_T0_UNCERTAINTY_S), "time_origin_uncertainty_s")
-    if t0_unc < 0:
-        raise CaseError("time_origin_uncertainty_s", f"must be >= 0 s, got {t0_unc}")
+    if not 0 <= t0_unc <= MAX_T0_UNCERTAINTY_S:
+        raise CaseError("time_origin_uncertainty_s", f"must lie in [0, {MAX_T0_UNCERTAINTY_S:g}] s, got {t0_unc:g}")
     observables = _observables(data.get("observable"), base_dir)
     case = _case(data.get("case"), base_dir, material, name)
     return MeasurementSet(name, description, material, uncertainty, observables, case, t0_unc, path)
@@ -193,14 +197,26 @@ def _observables(items: Any, base_dir: Path) -> tuple[Observable, ...]:
     return tuple(out)
 
 
+def _csv_rows(path: Path, where: str) -> tuple[list[list[str]], list[int]]:
+    """The non-blank rows of a CSV file (UTF-8, BOM and CRLF allowed) and their line numbers."""
+    from .guard import read_text
+    text = read_text(path, where, "the CSV file")
+    rows, numbers = [], []
+    try:
+        reader = csv.reader(io.StringIO(text, newline=""))
+        for row in reader:
+            if row and any(c.strip() for c in row):
+                rows.append(row)
+                numbers.append(reader.line_num)
+    except csv.Error as exc:
+        raise CaseError(where, f"{path.name} is not a valid CSV file: {exc}") from None
+    return rows, numbers
+
+
 def _read_csv(kind: str, path: Path, where: str) -> Observable:
     """Read columns <axis>,value_m,sigma_m; strictly increasing axis, finite values, sigma > 0."""
     columns = (KINDS[kind], "value_m", "sigma_m")
-    try:
-        with path.open(newline="") as fh:
-            rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
-    except OSError as exc:
-        raise CaseError(where, f"cannot read {path}: {exc.strerror}") from None
+    rows, line_of = _csv_rows(path, where)
     if not rows:
         raise CaseError(where, f"{path.name} is empty; expected the header {','.join(columns)}")
     header = [c.strip() for c in rows[0]]
@@ -212,7 +228,8 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
     if len(rows) < 2:
         raise CaseError(where, f"{path.name} has a header but no data rows")
     table = np.empty((len(rows) - 1, 3))
-    for r, row in enumerate(rows[1:], start=2):
+    for k, row in enumerate(rows[1:], start=1):
+        r = line_of[k]
         if len(row) != len(header):
             raise CaseError(where, f"{path.name} line {r}: {len(row)} values, expected {len(header)}")
         for c, col in enumerate(columns):
@@ -221,19 +238,22 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
                 value = float(text)
             except ValueError:
                 raise CaseError(where, f"{path.name} line {r}, column {col}: not a number ({text!r})") from None
-            if not math.isfinite(value):
-                raise CaseError(where, f"{path.name} line {r}, column {col}: must be finite, got {text!r}")
-            table[r - 2, c] = value
+            limit = MAX_TIME_S if col == "time_s" else MAX_LENGTH_M
+            if not (math.isfinite(value) and abs(value) <= limit):
+                raise CaseError(where, f"{path.name} line {r}, column {col}: must be finite and of magnitude "
+                                       f"<= {limit:g}, got {text!r}")
+            table[k - 1, c] = value
     axis, value, sigma = table.T
+    lines = line_of[1:]
     bad = np.flatnonzero(np.diff(axis) <= 0)
     if bad.size:
-        raise CaseError(where, f"{path.name} line {bad[0] + 3}: {columns[0]} must increase strictly "
+        raise CaseError(where, f"{path.name} line {lines[bad[0] + 1]}: {columns[0]} must increase strictly "
                                f"({axis[bad[0]]:g} then {axis[bad[0] + 1]:g})")
     if kind != "deposit" and axis[0] < 0:
-        raise CaseError(where, f"{path.name} line 2: time_s must be >= 0, got {axis[0]:g}")
+        raise CaseError(where, f"{path.name} line {lines[0]}: time_s must be >= 0, got {axis[0]:g}")
     low = np.flatnonzero(sigma <= 0)
     if low.size:
-        raise CaseError(where, f"{path.name} line {low[0] + 2}: sigma_m must be > 0, got {sigma[low[0]]:g}")
+        raise CaseError(where, f"{path.name} line {lines[low[0]]}: sigma_m must be > 0, got {sigma[low[0]]:g}")
     return Observable(kind, str(path), axis.copy(), value.copy(), sigma.copy())
 
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .case import Case, ReleaseSpec, WallSpec
-from .errors import CaseError
+from .errors import CaseError, fmt_m
 from .terrain import Terrain
 
 
@@ -44,9 +44,9 @@ def make_release(case: Case, terrain: Terrain) -> Release:
     off = terrain.sample(rel.x, rel.y)["outside"]
     if off.any():
         k = int(np.argmax(off))
-        raise CaseError("release", f"lies outside the terrain: particle at (x={rel.x[k]:.4g} m, y={rel.y[k]:.4g} m) "
-                                   f"is off the DEM x in [{terrain.x0:.4g}, {terrain.x1:.4g}] m, "
-                                   f"y in [{terrain.y0:.4g}, {terrain.y1:.4g}] m")
+        raise CaseError("release", f"lies outside the terrain: particle at (x={fmt_m(rel.x[k])} m, y={fmt_m(rel.y[k])} m) "
+                                   f"is off the DEM x in [{fmt_m(terrain.x0)}, {fmt_m(terrain.x1)}] m, "
+                                   f"y in [{fmt_m(terrain.y0)}, {fmt_m(terrain.y1)}] m")
     return rel
 
 

@@ -7,6 +7,7 @@ reads DEM files (ESRI ASCII grid .asc, or .npz with x_m, y_m, z_m).
 from __future__ import annotations
 
 import math
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,7 +15,9 @@ import numpy as np
 
 from . import _core
 from .case import TerrainSpec
-from .errors import CaseError
+from .errors import CaseError, fmt_m
+
+ASC_KEYS = ("ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "cellsize", "nodata_value")
 
 
 @dataclass(frozen=True)
@@ -143,35 +146,79 @@ def _read_dem(path: Path) -> tuple:
     if not path.is_file():
         raise CaseError("terrain.file", f"no such DEM file: {path}")
     if path.suffix == ".npz":
-        with np.load(path) as data:
-            for key in ("x_m", "y_m", "z_m"):
-                if key not in data:
-                    raise CaseError("terrain.file", f"{path.name} lacks the array {key!r} (needs x_m, y_m, z_m)")
-            return _check_grid(data["x_m"], data["y_m"], data["z_m"], "terrain.file")
+        return _check_grid(*_read_npz(path), "terrain.file")
     if path.suffix == ".asc":
         return _read_asc(path)
     raise CaseError("terrain.file", f"unsupported DEM format {path.suffix!r}; use .asc or .npz")
 
 
-def _read_asc(path: Path) -> tuple:
+def _read_npz(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x_m, y_m, z_m of an .npz as float arrays; empty, garbage, object or string files are CaseErrors."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if not hasattr(data, "files"):
+                raise CaseError("terrain.file", f"{path.name} is a single array, not an .npz archive with x_m, y_m, z_m")
+            arrays = []
+            for key in ("x_m", "y_m", "z_m"):
+                if key not in data.files:
+                    raise CaseError("terrain.file", f"{path.name} lacks the array {key!r} (needs x_m, y_m, z_m)")
+                arr = data[key]
+                if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+                    raise CaseError("terrain.file", f"{path.name}: {key} must hold numbers, got dtype {arr.dtype}")
+                arrays.append(arr.astype(float))
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise CaseError("terrain.file", f"{path.name} is not a readable .npz archive of numbers "
+                                        f"({type(exc).__name__}: {' '.join(str(exc).split())[:120]})") from None
+    return arrays[0], arrays[1], arrays[2]
+
+
+def _asc_header(path: Path, lines: list[str]) -> tuple[dict[str, float], int]:
+    """The header of an ESRI ASCII grid and the index of its first data line."""
     header: dict[str, float] = {}
-    lines = path.read_text().split("\n")
     k = 0
-    while k < len(lines) and lines[k].strip() and lines[k].split()[0].lower() in (
-            "ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "cellsize", "nodata_value"):
-        key, val = lines[k].split()[:2]
-        header[key.lower()] = float(val)
+    while k < len(lines) and lines[k].strip() and lines[k].split()[0].lower() in ASC_KEYS:
+        parts = lines[k].split()
+        key = parts[0].lower()
+        try:
+            header[key] = float(parts[1])
+        except (IndexError, ValueError):
+            raise CaseError("terrain.file", f"{path.name} line {k + 1}: {key} needs a number, "
+                                            f"got {' '.join(parts[1:])!r}") from None
+        if not math.isfinite(header[key]):
+            raise CaseError("terrain.file", f"{path.name} line {k + 1}: {key} must be finite, got {parts[1]}")
         k += 1
     for key in ("ncols", "nrows", "cellsize"):
         if key not in header:
             raise CaseError("terrain.file", f"{path.name}: ESRI ASCII header lacks {key}")
+    for key in ("ncols", "nrows"):
+        if not (header[key].is_integer() and 2 <= header[key] <= 2 ** 31 - 1):
+            raise CaseError("terrain.file", f"{path.name}: {key} must be a whole number >= 2, got {header[key]:g}")
+    if not header["cellsize"] > 0:
+        raise CaseError("terrain.file", f"{path.name}: cellsize must be > 0 m, got {header['cellsize']:g}")
+    return header, k
+
+
+def _check_rows(path: Path, lines: list[str], nx: int, ny: int) -> None:
+    """Refuse data laid out as ncols rows of nrows values: ncols and nrows swapped."""
+    counts = [len(line.split()) for line in lines if line.strip()]
+    if nx != ny and len(counts) == nx and all(c == ny for c in counts):
+        raise CaseError("terrain.file", f"{path.name}: the data have {nx} rows of {ny} values but the header says "
+                                        f"ncols = {nx}, nrows = {ny}: ncols and nrows look swapped")
+
+
+def _read_asc(path: Path) -> tuple:
+    """Read an ESRI ASCII grid: header, then nrows rows of ncols values from north to south."""
+    from .guard import read_text
+    lines = read_text(path, "terrain.file", "the DEM").splitlines()
+    header, k = _asc_header(path, lines)
+    nx, ny, d = int(header["ncols"]), int(header["nrows"]), header["cellsize"]
     try:
         values = np.array(" ".join(lines[k:]).split(), dtype=float)
     except ValueError:
         raise CaseError("terrain.file", f"{path.name}: non-numeric elevation values") from None
-    nx, ny, d = int(header["ncols"]), int(header["nrows"]), header["cellsize"]
     if values.size != nx * ny:
         raise CaseError("terrain.file", f"{path.name}: {values.size} values for {ny} x {nx} nodes")
+    _check_rows(path, lines[k:], nx, ny)
     z = values.reshape(ny, nx)[::-1]          # ESRI rows run north to south
     if "nodata_value" in header:
         z = np.where(z == header["nodata_value"], np.nan, z)
@@ -188,8 +235,11 @@ def _check_grid(x: np.ndarray, y: np.ndarray, z: np.ndarray, where: str) -> tupl
     bad = np.argwhere(~np.isfinite(z))
     if bad.size:
         j, i = bad[0]
-        raise CaseError(where, f"elevation is NaN/no-data at node (x={x[i]:.4g} m, y={y[j]:.4g} m); "
+        raise CaseError(where, f"elevation is NaN/no-data at node (x={fmt_m(x[i])} m, y={fmt_m(y[j])} m); "
                                f"{len(bad)} such nodes; every node must have a finite elevation")
+    for name, arr in (("x_m", x), ("y_m", y)):
+        if not np.all(np.isfinite(arr)):
+            raise CaseError(where, f"node coordinates {name} must be finite (found NaN or inf)")
     dx, dy = np.diff(x), np.diff(y)
     if np.any(dx <= 0) or np.any(dy <= 0) or np.ptp(dx) > 1e-9 * dx[0] or np.ptp(dy) > 1e-9 * dy[0]:
         raise CaseError(where, "node coordinates must be increasing and uniformly spaced")
