@@ -9,9 +9,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from .errors import CaseError
 
@@ -136,7 +137,7 @@ class Case:
     walls: tuple[WallSpec, ...] = ()
     base_dir: str = "."                       # where relative file names are resolved
 
-    def replace(self, **sections: Mapping[str, Any] | Any) -> "Case":
+    def replace(self, **sections: Mapping[str, Any] | Any) -> Case:
         """A copy with some keys of some sections replaced, e.g.
         case.replace(numerics={"smoothing_ratio": 10}); validated again."""
         data = to_dict(self)

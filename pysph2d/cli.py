@@ -9,11 +9,17 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 from .errors import SimulationError
-from .guard import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_RUN_FAILED, check_out_dir, run_guarded
+from .guard import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    EXIT_RUN_FAILED,
+    check_out_dir,
+    run_guarded,
+)
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_RUN_FAILED", "build_parser", "main"]
 
@@ -22,10 +28,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     """Run a case and write series.csv, particles.npz and case.toml into --out."""
     from .case import load_case
     from .output import write_result
+    from .preflight import check_resources, input_files
     from .progress import progress_bar
     from .solver import simulate
-
-    from .preflight import check_resources, input_files
 
     case = load_case(args.case)
     check_out_dir(args.out, "--out", input_files(args.case, case), args.overwrite)
@@ -88,7 +93,9 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", default="report", help="report directory")
     rep.add_argument("--quick", action="store_true", help="small resolution, for a fast look")
     rep.set_defaults(func=_cmd_report)
-    from .measure_cli import add_subcommands   # compare, diagnose (model against measurements)
+    from .measure_cli import (
+        add_subcommands,  # compare, diagnose (model against measurements)
+    )
     add_subcommands(sub)
     return parser
 

@@ -19,9 +19,10 @@ import importlib.util
 import inspect
 import math
 import sys
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar, Mapping
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -154,7 +155,7 @@ def load_plugin(path: str | Path) -> list[type[Effect]]:
         spec.loader.exec_module(module)
     except KeyboardInterrupt:
         raise
-    except BaseException as exc:  # a user's file (sys.exit included): report its error in one line
+    except BaseException as exc:  # noqa: BLE001 -- a user's file (sys.exit included): one line
         sys.modules.pop(mod_name, None)
         raise CaseError(f"--plugin {path.name}", f"importing {path} failed: {type(exc).__name__}: {exc}") from None
     found = [obj for obj in vars(module).values()

@@ -13,9 +13,9 @@ import signal
 import sys
 import tempfile
 import traceback
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from types import FrameType
-from typing import Callable, Iterable, Iterator
 
 from .errors import CaseError, SimulationError
 
@@ -108,7 +108,7 @@ def run_guarded(func: Callable[[], int], debug: bool = False) -> int:
     except MemoryError as exc:
         _say("run failed: out of memory ", exc, debug)
         return EXIT_RUN_FAILED
-    except Exception as exc:    # a bug: one line, the traceback on request
+    except Exception as exc:  # noqa: BLE001 -- a bug: one line, the traceback on request
         _say(f"internal error (run with --debug for the traceback): {type(exc).__name__}: ", exc, debug)
         return EXIT_INTERNAL
 

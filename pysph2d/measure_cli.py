@@ -12,8 +12,9 @@ import argparse
 import dataclasses
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable, TypeVar
+from typing import Any, TypeVar
 
 T = TypeVar("T")
 
@@ -80,12 +81,18 @@ def _guard_write(write: Callable[[], T], out: Path) -> T:
 def _cmd_diagnose(args: argparse.Namespace) -> int:
     """Fit the base model and each candidate effect; name the missing effect or say none is found."""
     from .compare import plot_comparison
-    from .diagnose import QUICK_SETTINGS, FitSettings, diagnose, ladder_comparisons, summary_lines, write_json
+    from .diagnose import (
+        QUICK_SETTINGS,
+        FitSettings,
+        diagnose,
+        ladder_comparisons,
+        summary_lines,
+        write_json,
+    )
     from .effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin
     from .errors import CaseError
-    from .measurements import load_measurements
-
     from .guard import check_out_dir, check_out_file
+    from .measurements import load_measurements
 
     plugin_names = [cls.name for p in (args.plugin or []) for cls in load_plugin(p)]
     mset = load_measurements(args.measurements)           # validate before the long part

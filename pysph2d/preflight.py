@@ -10,7 +10,6 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable
 
 from .case import Case
 from .errors import CaseError
@@ -91,23 +90,29 @@ def _gb(n_bytes: float) -> str:
     return f"{n_bytes / 1e9:.3g} GB"
 
 
+def _grid_key(case: Case) -> str:
+    """The key that sets the output grid (the particle spacing when it is automatic)."""
+    return "output.grid_spacing_m" if case.output.grid_spacing_m else "numerics.particle_spacing_m"
+
+
 def check_resources(case: Case) -> Estimate:
     """Refuse a case whose particles, grids or outputs cannot be held (CaseError naming the key)."""
     est = estimate(case)
-    for count, key in ((est.particles, "numerics.particle_spacing_m"), (est.terrain_nodes, "terrain.grid_spacing_m"),
-                       (est.grid_cells, "output.grid_spacing_m"), (est.outputs, "output.interval_s")):
+    parts = ((est.particles, "particles", "numerics.particle_spacing_m", est.particles * BYTES_PER_PARTICLE),
+             (est.terrain_nodes, "terrain nodes", "terrain.grid_spacing_m", est.terrain_nodes * BYTES_PER_NODE),
+             (est.grid_cells, "output-grid cells", _grid_key(case), est.grid_cells * BYTES_PER_GRID_CELL),
+             (est.outputs, "output times", "output.interval_s",
+              est.particles * BYTES_PER_SNAPSHOT_VALUE * est.outputs))
+    for count, noun, key, _ in parts:
         if count > MAX_COUNT:
-            raise CaseError(key, f"asks for {count:.3g} particles/nodes/cells/outputs, above the {MAX_COUNT:.3g} "
-                                 "the core can count; coarsen it")
+            raise CaseError(key, f"asks for {count:.3g} {noun}, above the {MAX_COUNT:.3g} the core can count; "
+                                 "coarsen it")
     limit, how = memory_limit_bytes(case)
     if est.bytes > limit:
-        biggest = max((est.particles * BYTES_PER_PARTICLE, "numerics.particle_spacing_m"),
-                      (est.particles * BYTES_PER_SNAPSHOT_VALUE * est.outputs, "output.interval_s"),
-                      (est.terrain_nodes * BYTES_PER_NODE, "terrain.grid_spacing_m"),
-                      (est.grid_cells * BYTES_PER_GRID_CELL, "output.grid_spacing_m"))[1]
-        raise CaseError(biggest, f"the case needs about {_gb(est.bytes)} ({est.particles:.3g} particles, "
-                                 f"{est.terrain_nodes:.3g} terrain nodes, {est.grid_cells:.3g} output-grid cells, "
-                                 f"{est.outputs:.3g} outputs), above the limit {_gb(limit)} ({how})")
+        key = max(parts, key=lambda p: p[3])[2]
+        raise CaseError(key, f"the case needs about {_gb(est.bytes)} ({est.particles:.3g} particles, "
+                             f"{est.terrain_nodes:.3g} terrain nodes, {est.grid_cells:.3g} output-grid cells, "
+                             f"{est.outputs:.3g} output times), above the limit {_gb(limit)} ({how})")
     return est
 
 

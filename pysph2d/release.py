@@ -72,6 +72,8 @@ def cell_size(length_m: float, d: float, tile: bool) -> float:
 
 def _depth(spec: ReleaseSpec, terrain: Terrain, x: np.ndarray, y: np.ndarray, surface: float) -> np.ndarray:
     """Vertical depth H at the lattice points: to a free surface, or from a uniform thickness."""
+    if x.size == 0:                    # a disc smaller than the spacing: no lattice point inside
+        return np.zeros(0)
     s = terrain.sample(x, y)
     if not math.isnan(surface):
         return surface - s["b"]

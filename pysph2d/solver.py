@@ -12,8 +12,9 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -47,9 +48,9 @@ def default_threads() -> int:
 class Effect(Protocol):
     """What the solver asks of a plug-in physical effect (both hooks optional)."""
 
-    def setup(self, sim: "Simulation") -> None: ...
+    def setup(self, sim: Simulation) -> None: ...
 
-    def before_step(self, sim: "Simulation", t_s: float, dt_s: float) -> None: ...
+    def before_step(self, sim: Simulation, t_s: float, dt_s: float) -> None: ...
 
 
 @dataclass
@@ -248,6 +249,7 @@ def simulate(case: Case, effects: Iterable[Effect] = (),
     """Run a case to numerics.end_time_s and return the observables and snapshots."""
     effects = list(effects)
     sim = prepare(case, effects)
+    _check_threshold(sim)
     rows: list[dict[str, float]] = []
     snaps: list[dict[str, np.ndarray]] = []
     info: dict[str, Any] = {"dt_limit_initial_s": sim.dt_limit_s, "at_rest_since_s": math.nan}
@@ -262,9 +264,18 @@ def simulate(case: Case, effects: Iterable[Effect] = (),
     return _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
 
 
+def _check_threshold(sim: Simulation) -> None:
+    """A detection threshold above the release's largest depth would give a NaN tip from t = 0."""
+    limit = float(sim.depth.max())
+    threshold = sim.case.output.thickness_threshold_m
+    if not threshold < limit:
+        raise CaseError("output.thickness_threshold_m", f"must be below the release's largest depth "
+                                                        f"{limit:.4g} m, got {threshold:g}")
+
+
 def output_times(end_time_s: float, interval_s: float) -> np.ndarray:
     """0, interval, 2 interval, ... and end_time_s itself when it is not a multiple of the interval."""
-    n_out = int(math.floor(end_time_s / interval_s + 1e-9))
+    n_out = math.floor(end_time_s / interval_s + 1e-9)
     times = interval_s * np.arange(n_out + 1)
     if end_time_s - times[-1] > 1e-9 * end_time_s:
         times = np.append(times, end_time_s)
@@ -330,7 +341,7 @@ def call_hook(sim: Simulation, effect: Any, hook: str, *args: float) -> None:
         getattr(effect, hook)(sim, *args)
     except (CaseError, SimulationError, KeyboardInterrupt):
         raise
-    except BaseException as exc:       # a user's code: SystemExit included
+    except BaseException as exc:  # noqa: BLE001 -- a user's code, SystemExit included
         raise CaseError(f"plug-in {hook_name(effect)}", f"{hook} raised {type(exc).__name__}: {exc}") from None
     check_hook_state(sim, effect, hook)
 
@@ -387,7 +398,7 @@ def _record(sim: Simulation, rows: list, snaps: list) -> None:
     field_ = thickness_field(sim.x, sim.y, sim.volume, sim.radius, kernel, sim.terrain, spacing)
     tip, width = tip_and_width(field_, sim.terrain, sim.release.front_x_m, sim.release.centre_y_m,
                                case.output.thickness_threshold_m)
-    depth, ierr = _core.depth_sum(sim.x, sim.y, sim.volume, sim.radius, KERNEL_IDS[kernel],
+    depth, _ierr = _core.depth_sum(sim.x, sim.y, sim.volume, sim.radius, KERNEL_IDS[kernel],
                                   case.numerics.periodic_x0_m, case.numerics.periodic_x_m,
                                   case.numerics.periodic_y0_m, case.numerics.periodic_y_m)
     bed = sim.terrain.sample(sim.x, sim.y)

@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from pysph2d import cli
-from pysph2d.case import to_toml, case_from_dict
-
+from pysph2d.case import case_from_dict, to_toml
 from tests.helpers import incline_layer
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -73,7 +72,7 @@ def test_unstable_time_step_is_accepted_only_when_asked(tmp_path, capsys):
     data["numerics"]["allow_unstable_time_step"] = True
     data["numerics"]["end_time_s"] = 0.5
     data["output"]["interval_s"] = 0.5
-    code, err, out = _run_cli(tmp_path, data, capsys)
+    code, err, _ = _run_cli(tmp_path, data, capsys)
     assert code in (0, 3)              # it runs; if it blows up it says so (tested in test_solver)
 
 
@@ -116,7 +115,7 @@ def test_shipped_example_runs_and_writes_outputs(tmp_path):
     path = tmp_path / "small.toml"
     path.write_text(to_toml(case))
     proc = subprocess.run([sys.executable, "-m", "pysph2d", "run", str(path), "--out", str(out)],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, check=False)
     assert proc.returncode == 0, proc.stderr
     header = (out / "series.csv").read_text().splitlines()[0]
     assert header == "time_s,tip_m,width_m,max_speed_m_s,volume_m3,kinetic_energy_J"
