@@ -12,7 +12,7 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from .errors import SimulationError
+from .errors import CaseError, SimulationError
 from .guard import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
@@ -51,9 +51,13 @@ def _keep_partial(exc: BaseException, out_dir: str) -> None:
     from .output import write_result
 
     partial = getattr(exc, "partial", None)
-    if partial is not None:
-        reason = str(exc) if isinstance(exc, SimulationError) else f"interrupted ({exc})"
+    if partial is None:
+        return
+    reason = str(exc) if isinstance(exc, SimulationError) else f"interrupted ({exc})"
+    try:
         write_result(partial, out_dir, failed=reason)
+    except CaseError as write_error:   # the run's own failure is what the user must see
+        print(f"pysph2d: could not keep the partial outputs: {write_error}", file=sys.stderr)
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:

@@ -253,7 +253,7 @@ def test_memory_limit_key_raises_the_limit(tmp_path, capsys):
     data = _with(_layer(), "output", "interval_s", 1e-6)
     data["numerics"]["memory_limit_mb"] = 1e-3
     code, err, _ = _run_raw(tmp_path, capsys, data)
-    assert code == 2 and "numerics.memory_limit_mb" in err
+    assert code == 2 and "above the limit 1e-06 GB (numerics.memory_limit_mb)" in err
 
 
 @pytest.mark.parametrize("section, key, value", [
