@@ -145,14 +145,26 @@ def total_sigma(obs: Observable, sigma_num: dict[str, Any] | None) -> np.ndarray
     return np.sqrt(obs.sigma_m ** 2 + extra ** 2)
 
 
+SYSTEMATIC = ":systematic"      # sigma_num key suffix: a fully correlated error profile of an observable
+
+
 def chi2(run: ModelRun, mset: MeasurementSet, t0_s: float, sigma_num: dict[str, Any] | None = None) -> float:
-    """Sum of squared normalised residuals over every observable (inf for a failed run)."""
+    """r' S^-1 r summed over the observables (inf for a failed run), S = diag(measurement sigma^2 +
+    numerical sigma^2) + g g' where sigma_num[kind + SYSTEMATIC] = g is an error profile known only up to
+    its amplitude (the continuum limit's GCI): a misfit shaped like g costs little, any other the full
+    price (Sherman-Morrison: r'D^-1 r - (r'D^-1 g)^2 / (1 + g'D^-1 g))."""
     if run.failed:
         return math.inf
     total = 0.0
     for obs in mset.observables:
-        r = (obs.value_m - predict(run, obs, t0_s)) / total_sigma(obs, sigma_num)
-        total += float(r @ r)
+        r = obs.value_m - predict(run, obs, t0_s)
+        d = total_sigma(obs, sigma_num) ** 2
+        c = float(r @ (r / d))
+        g = (sigma_num or {}).get(obs.kind + SYSTEMATIC)
+        if g is not None:
+            gd = np.asarray(g) / d
+            c -= float(r @ gd) ** 2 / (1.0 + float(np.asarray(g) @ gd))
+        total += c
     return total if math.isfinite(total) else math.inf
 
 

@@ -46,7 +46,7 @@ from scipy.optimize import minimize, minimize_scalar
 from scipy.stats import chi2 as chi2_dist
 
 from .case import Case
-from .compare import (ModelRun, best_t0, compare_run, deposit_grid, deposit_on, lattice_case, mean_run, model_case, predict,
+from .compare import (SYSTEMATIC, ModelRun, best_t0, chi2, compare_run, deposit_grid, deposit_on, lattice_case, mean_run, model_case, predict,
                       run_ensemble, run_model)
 from .convergence import Limit, extrapolate
 from .effects import DEFAULT_CANDIDATES, REGISTRY, Param, load_plugin, make_effect
@@ -384,8 +384,9 @@ def numerical_error(path: str | Path, mset: MeasurementSet, names: Sequence[str]
     candidate's probe points the change of the error with the flow is the two-level estimate
     F (f_i - f_i/2), F = r/(r - 1) (first order, TWO_LEVEL_ORDER), relative to the same estimate at the
     nominal material. What the correction cannot remove goes into sigma, per observation point: the
-    limit's GCI, and the lattice noise of the corrected run (measured from the member spread at i and
-    i/2). The spread of the error between the points is not counted: the interpolation models it."""
+    limit's GCI as a fully correlated profile of unknown amplitude (compare.SYSTEMATIC), and the lattice
+    noise of the corrected run (measured from the member spread at i and i/2) as independent noise. The
+    spread of the error between the points is not counted: the interpolation models it."""
     points: list[tuple] = [()]
     where: list[tuple[str, float] | None] = [None]
     searched = {name: search_params(name, mset) for name in names}
@@ -428,7 +429,10 @@ def numerical_error(path: str | Path, mset: MeasurementSet, names: Sequence[str]
         # the fitted run's and the nominal correction's lattice noise (each a mean of m lattices), and a
         # probe's two-level change of the error (f times the difference of two such means)
         noise2 = (2.0 * s_i ** 2 + f ** 2 * (s_i ** 2 + s_half ** 2)) / m
-        sigma[obs.kind] = np.sqrt(gci2 + noise2)
+        # the GCI is one error profile of unknown amplitude, not independent noise per sample: it enters the
+        # covariance as a rank-one term (compare.chi2), the lattice noise as independent per-sample noise
+        sigma[obs.kind] = np.sqrt(noise2)
+        sigma[obs.kind + SYSTEMATIC] = np.sqrt(gci2)
         parts[obs.kind] = {"nominal_correction_rms_m": float(np.sqrt(np.mean(predict(nominal, obs) ** 2))),
                            "limit_gci_m": math.sqrt(float(np.mean(gci2))),
                            "lattice_noise_m": math.sqrt(float(np.mean(noise2))),
@@ -778,7 +782,7 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
         free = free_yield_fit(mset, case, num, base, th["noise_q1"], settings.ensemble)
         diag.free_run = free.pop("run")
         diag.info["what_it_would_take"] = free
-        dominance = numerical_dominance(mset, base, sigma_num, limit)
+        dominance = numerical_dominance(mset, base, sigma_num, limit, th["noise_base"])
         diag.info["model_error"] = dominance
         if dominance["dominates"]:
             diag.reason += "; " + dominance["sentence"]
@@ -788,33 +792,40 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
     return diag
 
 
-DOMINANCE_SHARE = 0.5             # numerical sigma at least this share of the misfit: the model's own error dominates
+DOMINANCE_FACTOR = 2.0            # the model's own error dominates if this many times its sigma brings the base to the noise level
 
 
-def numerical_dominance(mset: MeasurementSet, base: Fit, sigma_num: SigmaMap, limit: Limit) -> dict[str, Any]:
-    """Whether the model's own numerical uncertainty is comparable with the base fit's misfit (per
-    observable, RMS over its points), and the particle spacing at which the limit's GCI, falling as
-    i^p from its finest level, would drop to half the measurement sigma: the resolution that settles it."""
+def numerical_dominance(mset: MeasurementSet, base: Fit, sigma_num: SigmaMap, limit: Limit,
+                        noise_chi2: float) -> dict[str, Any]:
+    """Whether the model's own numerical uncertainty could account for a failing base fit: the base
+    misfit with that uncertainty DOMINANCE_FACTOR times larger (noise and GCI) falls to the noise level.
+    Per observable (RMS over its points) the misfit, the numerical and measurement sigma, and the
+    spacing at which the limit's GCI, falling as i^p from its finest level, would drop to half the
+    measurement sigma: the resolution that settles it."""
     rows: dict[str, Any] = {}
     for obs in mset.observables:
         resid = predict(base.run, obs, base.t0_s) - obs.value_m if base.run is not None else np.full(obs.n, math.nan)
-        misfit = float(np.sqrt(np.mean(resid ** 2)))
-        num = float(np.sqrt(np.mean(sigma_num.get(obs.kind, np.zeros(obs.n)) ** 2)))
         meas = float(np.sqrt(np.mean(obs.sigma_m ** 2)))
         gci = float(np.sqrt(np.mean(limit.sigma_on(obs.kind, obs.axis) ** 2)))
         p = limit.order[obs.kind]
         need = limit.spacings_m[0] * min((0.5 * meas / gci) ** (1.0 / p), 1.0) if gci > 0 else limit.spacings_m[0]
-        rows[obs.kind] = {"misfit_rms_m": misfit, "numerical_sigma_rms_m": num, "measurement_sigma_rms_m": meas,
-                          "limit_gci_rms_m": gci, "share": num / misfit if misfit > 0 else math.inf,
-                          "spacing_needed_m": need}
-    worst = max(rows, key=lambda k: rows[k]["share"])
-    dominates = rows[worst]["share"] >= DOMINANCE_SHARE
+        num = np.hypot(sigma_num.get(obs.kind, np.zeros(obs.n)), sigma_num.get(obs.kind + SYSTEMATIC, np.zeros(obs.n)))
+        rows[obs.kind] = {"misfit_rms_m": float(np.sqrt(np.mean(resid ** 2))),
+                          "numerical_sigma_rms_m": float(np.sqrt(np.mean(num ** 2))),
+                          "measurement_sigma_rms_m": meas, "limit_gci_rms_m": gci, "spacing_needed_m": need}
+    inflated = {k: DOMINANCE_FACTOR * v for k, v in sigma_num.items()}
+    c2 = chi2(base.run, mset, base.t0_s, inflated) if base.run is not None else math.inf
+    dominates = bool(c2 <= noise_chi2)
     need = min(r["spacing_needed_m"] for r in rows.values())
-    sentence = (f"the model's own numerical uncertainty is comparable with the misfit ({worst}: {1000 * rows[worst]['numerical_sigma_rms_m']:.1f} mm "
-                f"against a misfit of {1000 * rows[worst]['misfit_rms_m']:.1f} mm RMS), so the failure may be the model's "
-                f"discretisation, not missing physics; a continuum limit with levels down to i = {1000 * need:.2g} mm "
-                f"(now {1000 * limit.spacings_m[0]:g} mm) would bring its uncertainty below half the measurement sigma and settle it")
-    return {"dominates": bool(dominates), "per_observable": rows, "spacing_needed_m": need, "sentence": sentence}
+    worst = max(rows, key=lambda k: rows[k]["numerical_sigma_rms_m"] / max(rows[k]["misfit_rms_m"], 1e-12))
+    sentence = (f"with the model's own numerical uncertainty taken {DOMINANCE_FACTOR:g} times larger the base misfit "
+                f"falls to chi2 = {c2:.1f}, at the noise level ({worst}: numerical sigma "
+                f"{1000 * rows[worst]['numerical_sigma_rms_m']:.1f} mm against a misfit of "
+                f"{1000 * rows[worst]['misfit_rms_m']:.1f} mm RMS), so the failure may be the model's discretisation, "
+                f"not missing physics; a continuum limit with levels down to i = {1000 * need:.2g} mm (now "
+                f"{1000 * limit.spacings_m[0]:g} mm) would bring its uncertainty below half the measurement sigma and settle it")
+    return {"dominates": dominates, "chi2_with_inflated_sigma": _num(c2), "per_observable": rows,
+            "spacing_needed_m": need, "sentence": sentence}
 
 
 def _metrics(mset: MeasurementSet, fit: Fit, sigma_num: SigmaMap) -> dict[str, Any]:

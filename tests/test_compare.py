@@ -45,3 +45,22 @@ def test_deposit_grid_covers_every_run():
     run = ModelRun(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.array([0.0, 1.0]),
                    np.array([2.0, 4.0]), 0.5)
     np.testing.assert_allclose(deposit_on(run, np.array([-1.0, 0.5, 2.0])), [0.0, 3.0, 0.0])
+
+
+def test_chi2_with_a_systematic_profile_is_the_full_covariance_form():
+    """chi2 with sigma_num[kind + ':systematic'] = g equals r' (D + g g')^-1 r computed by dense algebra,
+    and a misfit shaped like g costs far less than the same size of misfit with another shape."""
+    from pysph2d.compare import SYSTEMATIC, chi2
+    from pysph2d.measurements import MeasurementSet, Observable
+    t = np.linspace(0.0, 1.0, 9)
+    g = 0.01 * (0.5 + t)
+    s = np.full(t.size, 0.003)
+    mk = lambda v: MeasurementSet("m", "", {}, {}, (Observable("tip", "f", t, v, s),), None)  # type: ignore[arg-type]  # noqa: E731
+    run = ModelRun(t, 0 * t, 0 * t, 0 * t, np.array([0.0, 1.0]), np.zeros(2), 0.86)
+    for value in (2.0 * g, 0.02 * np.cos(7 * t)):
+        got = chi2(run, mk(value), 0.0, {"tip": np.full(t.size, 0.002), "tip" + SYSTEMATIC: g})
+        cov = np.diag(s ** 2 + 0.002 ** 2) + np.outer(g, g)
+        assert got == pytest.approx(float(value @ np.linalg.solve(cov, value)), rel=1e-10)
+    shaped = chi2(run, mk(2.0 * g), 0.0, {"tip" + SYSTEMATIC: g})
+    other = chi2(run, mk(np.linalg.norm(2.0 * g) / 3.0 * np.cos(7 * t)), 0.0, {"tip" + SYSTEMATIC: g})
+    assert shaped < 0.1 * other

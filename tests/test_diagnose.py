@@ -229,7 +229,7 @@ def test_roughness_allowance_grows_with_the_jitter_and_the_extra_evaluations():
 
 
 def test_numerical_dominance_names_the_spacing_that_would_settle_it():
-    """A base misfit of the size of the numerical sigma is flagged as the model's own error; the spacing
+    """A base misfit that twice the numerical sigma would cover is flagged as the model's own error; the spacing
     is where the limit's GCI, falling as i^p from its finest level, reaches half the measurement sigma."""
     from pysph2d.convergence import Limit
     from pysph2d.diagnose import Fit, numerical_dominance
@@ -243,8 +243,10 @@ def test_numerical_dominance_names_the_spacing_that_would_settle_it():
     lim = Limit(run, {"tip": np.full(t.size, 0.012), "width": 0 * t, "deposit": 0 * s}, {"tip": 1.0, "width": 1.0, "deposit": 1.0},
                 {"tip": 1.0, "width": 1.0, "deposit": 1.0}, (0.00125, 0.0025), (run, run))
     base = Fit(None, {}, 1.0, 1.0, 0.0, 500.0, 10, run)
-    out = numerical_dominance(mset, base, {"tip": np.full(t.size, 0.015)}, lim)
-    assert out["dominates"] and "i = " in out["sentence"]
+    # misfit 20 mm, measurement sigma 3 mm: chi2 = 11 x (20/3)^2 = 489 with no numerical sigma
+    noise = 11 + 3 * math.sqrt(22)                                       # a noise level for 11 points
+    out = numerical_dominance(mset, base, {"tip": np.full(t.size, 0.012)}, lim, noise)
+    assert out["dominates"] and "i = " in out["sentence"]                 # 2 x 12 mm covers a 20 mm misfit
     assert out["spacing_needed_m"] == pytest.approx(0.00125 * 0.0015 / 0.012)
-    quiet = numerical_dominance(mset, base, {"tip": np.full(t.size, 0.002)}, lim)
+    quiet = numerical_dominance(mset, base, {"tip": np.full(t.size, 0.002)}, lim, noise)
     assert not quiet["dominates"]
