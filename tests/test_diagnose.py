@@ -18,10 +18,13 @@ from pysph2d.compare import ModelRun, compare, deposit_on, model_case, predict
 from pysph2d.diagnose import (QUICK_SETTINGS, SIGMA_FLOOR, Fit, NumericalError, decide, diagnose, local_sigma,
                               probe_points, rivals, roughness_allowance, search_params, single_thread, thresholds,
                               tie_allowance)
-from pysph2d.effects import DEFAULT_CANDIDATES, REGISTRY
+from pysph2d.effects import REGISTRY
 from pysph2d.measurements import PAPER_SET, SYNTHETIC_DIR, load_measurements
 
 QUICK = QUICK_SETTINGS
+# the end-to-end tests fit three of the candidates (one aliased with the hidden friction, one shear-thinning):
+# the whole library at quick budgets costs minutes per set; the report diagnoses with all of them
+TEST_EFFECTS = ("coulomb_friction", "turbulent_drag", "herschel_bulkley")
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -41,7 +44,8 @@ def _truth(name: str) -> dict:
 def hidden_friction(tmp_path_factory):
     """`pysph2d diagnose` through the CLI on the set hiding Coulomb friction: the JSON it writes."""
     out = tmp_path_factory.mktemp("diag") / "d.json"
-    assert main(["diagnose", _set("hidden_coulomb_friction"), "--quick", "--json", str(out)]) == 0
+    assert main(["diagnose", _set("hidden_coulomb_friction"), "--quick", "--effects", ",".join(TEST_EFFECTS),
+                 "--json", str(out)]) == 0
     return json.loads(out.read_text())
 
 
@@ -62,21 +66,21 @@ def test_json_layout(hidden_friction):
     assert set(hidden_friction["base"]) >= {"misfit", "metrics"}
     assert set(hidden_friction["base"]["metrics"]["per_observable"]) == {"tip", "width", "deposit"}
     crit = [c["criterion"] for c in hidden_friction["candidates"]]
-    assert crit == sorted(crit) and len(crit) == len(DEFAULT_CANDIDATES)
+    assert crit == sorted(crit) and len(crit) == len(TEST_EFFECTS)
     for c in hidden_friction["candidates"]:
         assert set(c) >= {"effect", "params", "misfit", "criterion"}
     assert set(hidden_friction["verdict"]) >= {"missing_effect", "misfit_before", "misfit_after"}
 
 
 def test_control_gives_no_verdict():
-    diag = diagnose(_set("control_none"), settings=QUICK)
+    diag = diagnose(_set("control_none"), TEST_EFFECTS, settings=QUICK)
     assert _truth("control_none")["hidden_effect"] is None
     assert diag.verdict is None
     assert "no candidate reduces the misfit significantly" in diag.reason
 
 
 def test_outside_library_effect_is_not_forced_onto_a_name():
-    diag = diagnose(_set("outside_entrainment"), settings=QUICK)
+    diag = diagnose(_set("outside_entrainment"), TEST_EFFECTS, settings=QUICK)
     assert not _truth("outside_entrainment")["in_library"]
     assert diag.base.chi2 > diag.thresholds["noise_base"]          # the base model fails
     assert diag.verdict is None                                      # and no candidate is named
