@@ -46,6 +46,7 @@ core_src = files(
   'fortran/sph2d_depth.f90',
   'fortran/sph2d_momentum.f90',
   'fortran/sph2d_walls.f90',
+  'fortran/sph2d_ghosts.f90',
   'fortran/sph2d_step.f90',
   'fortran/sph2d_api.f90',
 )

@@ -54,7 +54,7 @@ subroutine depth_sum(n, x, y, vol, rad, kernel_id, per_x0, per_lx, per_y0, per_l
   real(c_double), intent(out) :: depth(n)
   integer(c_int), intent(out) :: ierr
   type(cell_grid) :: grid
-  real(c_double), allocatable :: hs(:), om(:)
+  real(c_double), allocatable :: hs(:), om(:), sx(:), sy(:), sc(:)
   logical, allocatable :: clipped(:)
   depth = 0.0_c_double
   if (n == 0) then
@@ -63,11 +63,14 @@ subroutine depth_sum(n, x, y, vol, rad, kernel_id, per_x0, per_lx, per_y0, per_l
   end if
   call grid_build(n, x, y, maxval(rad), per_x0, per_lx, per_y0, per_ly, grid, ierr, rad)
   if (ierr /= 0) return
-  allocate(hs(n), om(n), clipped(n))
+  allocate(hs(n), om(n), clipped(n), sx(n), sy(n), sc(n))
   clipped = .false.
-  ! the step's depth sum (with a fixed radius: no Omega), the same pairs in the same order
+  sx = 0.0_c_double
+  sy = 0.0_c_double
+  sc = -1.0_c_double
+  ! the step's depth sum (with a fixed radius: no Omega, no walls), the same pairs in the same order
   call depth_omega_sorted(n, x(grid%order), y(grid%order), vol(grid%order), rad(grid%order), clipped, .false., &
-                          kernel_id, grid, 0.1_c_double, hs, om)
+                          kernel_id, grid, 0.1_c_double, n, sx, sy, sc, hs, om)
   depth(grid%order) = hs
 end subroutine depth_sum
 

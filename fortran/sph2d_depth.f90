@@ -23,9 +23,13 @@ contains
   !! particles; each particle's sums are taken by one thread in a fixed order,
   !! so the result does not depend on the number of threads.
   !! variable = .false.: om = 1 (fixed smoothing length).
-  subroutine depth_omega_sorted(n, xs, ys, vol, rad, clipped, variable, kernel_id, grid, omega_min, hs, om)
-    integer(ip), intent(in) :: n, kernel_id
-    real(dp), intent(in) :: xs(n), ys(n), vol(n), rad(n), omega_min
+  !! Ghosts (sph2d_ghosts): the slots whose particle index grid%order(i) exceeds nreal are
+  !! neighbours only (their hs, om are not computed); a neighbour j is seen from i only where
+  !! gsx(j) x_i + gsy(j) y_i >= gsc(j) (always for a real particle: 0, 0, -1).
+  subroutine depth_omega_sorted(n, xs, ys, vol, rad, clipped, variable, kernel_id, grid, omega_min, &
+                                nreal, gsx, gsy, gsc, hs, om)
+    integer(ip), intent(in) :: n, kernel_id, nreal
+    real(dp), intent(in) :: xs(n), ys(n), vol(n), rad(n), omega_min, gsx(n), gsy(n), gsc(n)
     logical, intent(in) :: clipped(n), variable
     type(cell_grid), intent(in) :: grid
     real(dp), intent(out) :: hs(n), om(n)
@@ -37,8 +41,9 @@ contains
       if (grid%start(c + 1) == grid%start(c)) cycle
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
       do i = grid%start(c), grid%start(c + 1) - 1
+        if (grid%order(i) > nreal) cycle
         ri = rad(i)
-        call block_sums(n, xs, ys, vol, i, ri, kernel_id, nr, jlo, jhi, sx, sy, acc_h, acc_o)
+        call block_sums(n, xs, ys, vol, gsx, gsy, gsc, i, ri, kernel_id, nr, jlo, jhi, sx, sy, acc_h, acc_o)
         call depth_omega(cnorm, 1.0_dp / ri, acc_h, acc_o, variable .and. .not. clipped(i), omega_min, hs(i), om(i))
       end do
     end do
@@ -47,10 +52,11 @@ contains
 
   !! The depth and Omega sums of particle i over its cell's block (nr slot ranges):
   !! acc_h = sum V_j f(q), acc_o = sum V_j r f'(q) over the pairs closer than ri,
-  !! in slot order (so every caller gets the same sums bit for bit).
-  pure subroutine block_sums(n, xs, ys, vol, i, ri, kernel_id, nr, jlo, jhi, sx, sy, acc_h, acc_o)
+  !! in slot order (so every caller gets the same sums bit for bit); a pair counts only where
+  !! j is seen from i (gsx(j) x_i + gsy(j) y_i >= gsc(j): ghosts from their parent's side).
+  pure subroutine block_sums(n, xs, ys, vol, gsx, gsy, gsc, i, ri, kernel_id, nr, jlo, jhi, sx, sy, acc_h, acc_o)
     integer(ip), intent(in) :: n, i, kernel_id, nr, jlo(nr), jhi(nr)
-    real(dp), intent(in) :: xs(n), ys(n), vol(n), ri, sx(nr), sy(nr)
+    real(dp), intent(in) :: xs(n), ys(n), vol(n), gsx(n), gsy(n), gsc(n), ri, sx(nr), sy(nr)
     real(dp), intent(out) :: acc_h, acc_o
     integer(ip) :: b, j
     real(dp) :: xi, yi, dx, dy, r2, r, ri2, inv_ri, w, dw
@@ -65,7 +71,7 @@ contains
         dx = xi - xs(j)
         dy = yi - ys(j)
         r2 = dx * dx + dy * dy
-        if (r2 < ri2) then
+        if (r2 < ri2 .and. gsx(j) * xi + gsy(j) * yi >= gsc(j)) then
           r = sqrt(r2)
           call kernel_shape(kernel_id, r * inv_ri, w, dw)
           acc_h = acc_h + vol(j) * w
@@ -104,10 +110,12 @@ contains
   !! covered = .false. when a new R exceeds grid_cover of its cell: hs and om of
   !! that particle are then not computed and the caller sweeps again on a grid
   !! for the new R. Each particle's sums are taken by one thread in a fixed order.
+  !! Ghosts (nreal, gsx, gsy, gsc) as in depth_omega_sorted: their rad, hs, om are left as they are.
   subroutine radius_depth_omega_sorted(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, grid, &
-                                       omega_min, hs, om, covered)
-    integer(ip), intent(in) :: n, kernel_id
+                                       omega_min, nreal, gsx, gsy, gsc, hs, om, covered)
+    integer(ip), intent(in) :: n, kernel_id, nreal
     real(dp), intent(in) :: xs(n), ys(n), vol(n), rad0(n), smoothing_k, rad_lo, rad_hi, omega_min
+    real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
     real(dp), intent(inout) :: rad(n)
     type(cell_grid), intent(in) :: grid
     real(dp), intent(out) :: hs(n), om(n)
@@ -129,6 +137,7 @@ contains
         allocate(buf(6 * m))
       end if
       call radius_cell(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
+                       nreal, grid%order, gsx, gsy, gsc, &
                        grid%start(c), grid%start(c + 1) - 1, nr, jlo, jhi, sx, sy, grid_cover(grid, c), &
                        m, buf(1:m), buf(m + 1:2 * m), buf(2 * m + 1:3 * m), hs, om, ok)
       covered = covered .and. ok
@@ -143,10 +152,12 @@ contains
   !! keeps the pairs closer than min(cover, keep_ratio R_in) (pr2, pr, pv: r^2, r
   !! and V_j); a new R beyond that (a large change of R) takes its pairs from the
   !! block again: the same pairs in the same order, so the result is the same.
+  !! Slots with order(i) > nreal (ghosts) are skipped; pairs count where seen (gsx, gsy, gsc).
   subroutine radius_cell(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
-                         ilo, ihi, nr, jlo, jhi, sx, sy, cover, m, pr2, pr, pv, hs, om, ok)
-    integer(ip), intent(in) :: n, kernel_id, ilo, ihi, nr, jlo(nr), jhi(nr), m
+                         nreal, order, gsx, gsy, gsc, ilo, ihi, nr, jlo, jhi, sx, sy, cover, m, pr2, pr, pv, hs, om, ok)
+    integer(ip), intent(in) :: n, kernel_id, nreal, order(n), ilo, ihi, nr, jlo(nr), jhi(nr), m
     real(dp), intent(in) :: xs(n), ys(n), vol(n), rad0(n), smoothing_k, rad_lo, rad_hi, omega_min, sx(nr), sy(nr), cover
+    real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
     real(dp), intent(inout) :: rad(n), hs(n), om(n)
     real(dp), intent(out) :: pr2(m), pr(m), pv(m)
     logical, intent(out) :: ok
@@ -156,6 +167,7 @@ contains
     cnorm = kernel_norm(kernel_id)
     ok = .true.
     do i = ilo, ihi
+      if (order(i) > nreal) cycle
       ! depth with the radius passed in (rad(i) only: the sums read no neighbour's radius)
       ri = rad(i)
       ri2 = ri * ri
@@ -171,7 +183,7 @@ contains
           dx = xi - xs(j)
           dy = yi - ys(j)
           r2 = dx * dx + dy * dy
-          if (r2 < keep2) then
+          if (r2 < keep2 .and. gsx(j) * xi + gsy(j) * yi >= gsc(j)) then
             r = sqrt(r2)
             np = np + 1
             pr2(np) = r2
@@ -200,7 +212,7 @@ contains
           end if
         end do
       else if (ri <= cover) then
-        call block_sums(n, xs, ys, vol, i, ri, kernel_id, nr, jlo, jhi, sx, sy, acc_h, acc_o)
+        call block_sums(n, xs, ys, vol, gsx, gsy, gsc, i, ri, kernel_id, nr, jlo, jhi, sx, sy, acc_h, acc_o)
       else
         ok = .false.         ! pairs beyond the block: the caller sweeps again
         acc_h = 1.0_dp

@@ -26,10 +26,14 @@ contains
   !! of every candidate of the block (and whether it is a pair, r < max(R_i, R_j)), the pairs
   !! packed without a branch, then the pair terms over the packed list (kernels without branches,
   !! pair_force); the sum runs over the pairs in slot order, as before.
+  !! Ghosts (sph2d_ghosts): slots with grid%order(i) > nreal are neighbours only (tx = ty = 0
+  !! there); a neighbour j acts on i only where gsx(j) x_i + gsy(j) y_i >= gsc(j) (0, 0, -1:
+  !! a real particle, always).
   subroutine internal_force_sorted(n, xs, ys, us, vs, vol, rad, hs, gno, cs, kernel_id, &
-                                   av_alpha, av_beta, grid, tx, ty)
-    integer(ip), intent(in) :: n, kernel_id
+                                   av_alpha, av_beta, grid, nreal, gsx, gsy, gsc, tx, ty)
+    integer(ip), intent(in) :: n, kernel_id, nreal
     real(dp), intent(in) :: xs(n), ys(n), us(n), vs(n), vol(n), rad(n), hs(n), gno(n), cs(n)
+    real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
     real(dp), intent(in) :: av_alpha, av_beta
     type(cell_grid), intent(in) :: grid
     real(dp), intent(out) :: tx(n), ty(n)
@@ -60,15 +64,22 @@ contains
         allocate(fx(mb), fy(mb))
       end if
       do i = grid%start(c), grid%start(c + 1) - 1
+        if (grid%order(i) > nreal) then
+          tx(i) = 0.0_dp
+          ty(i) = 0.0_dp
+          cycle
+        end if
         ! every candidate of the block, contiguous slots, branch-free (zero off the pairs)
         m = 0
         do b = 1, nr
           if (kernel_id == kernel_wendland) then
             call range_force(n, i, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, us, vs, vol, rad, hs, &
-                             gno, cs, inv_rad, c3, kernel_wendland, av_on, av_alpha, av_beta, fx(m + 1:), fy(m + 1:))
+                             gno, cs, inv_rad, c3, gsx, gsy, gsc, kernel_wendland, av_on, av_alpha, av_beta, &
+                             fx(m + 1:), fy(m + 1:))
           else
             call range_force(n, i, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, us, vs, vol, rad, hs, &
-                             gno, cs, inv_rad, c3, kernel_cubic, av_on, av_alpha, av_beta, fx(m + 1:), fy(m + 1:))
+                             gno, cs, inv_rad, c3, gsx, gsy, gsc, kernel_cubic, av_on, av_alpha, av_beta, &
+                             fx(m + 1:), fy(m + 1:))
           end if
           m = m + jhi(b) - jlo(b) + 1
         end do
@@ -89,14 +100,16 @@ contains
   end subroutine internal_force_sorted
 
   !! The force terms (fx, fy)(q) of particle i from the candidates jlo..jhi of one slot range
-  !! (xi, yi: its position minus the range's image shift), zero where r >= max(R_i, R_j) or
-  !! r = 0: pressure and, on approaching pairs, artificial viscosity. Branch-free over
-  !! contiguous slots, so the loop vectorises with plain (not gathered) loads.
+  !! (xi, yi: its position minus the range's image shift), zero where r >= max(R_i, R_j),
+  !! r = 0 or j is not seen from i (a ghost from behind its wall): pressure and, on approaching
+  !! pairs, artificial viscosity. Branch-free over contiguous slots, so the loop vectorises
+  !! with plain (not gathered) loads.
   pure subroutine range_force(n, i, jlo, jhi, xi, yi, xs, ys, us, vs, vol, rad, hs, gno, cs, inv_rad, c3, &
-                              kernel_id, av_on, av_alpha, av_beta, fx, fy)
+                              gsx, gsy, gsc, kernel_id, av_on, av_alpha, av_beta, fx, fy)
     integer(ip), intent(in) :: n, i, jlo, jhi, kernel_id
     real(dp), intent(in) :: xi, yi, xs(n), ys(n)
     real(dp), intent(in) :: us(n), vs(n), vol(n), rad(n), hs(n), gno(n), cs(n), inv_rad(n), c3(n)
+    real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
     logical, intent(in) :: av_on
     real(dp), intent(in) :: av_alpha, av_beta
     real(dp), intent(inout) :: fx(jhi - jlo + 1), fy(jhi - jlo + 1)
@@ -121,7 +134,7 @@ contains
       dy = yi - ys(j)
       r2 = dx * dx + dy * dy
       rij = max(ri, rad(j))
-      pair = (r2 < rij * rij) .neqv. (r2 <= 0.0_dp)
+      pair = ((r2 < rij * rij) .neqv. (r2 <= 0.0_dp)) .and. (gsx(j) * xi + gsy(j) * yi >= gsc(j))
       r = sqrt(merge(r2, 1.0_dp, pair))           ! off the pairs any positive r: the terms are zeroed
       inv_r = 1.0_dp / r
       call kernel_shape_clamped(kernel_id, r * iri, fq, dfq)

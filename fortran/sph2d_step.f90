@@ -13,6 +13,15 @@
 !! (Savage-Hutter), for any DEM. a_f is the basal friction, opposite to the
 !! along-bed velocity (u, grad b.u), of magnitude tau_b/(rho h).
 !!
+!! Walls in the sums: mirror particles (sph2d_ghosts) across every wall within the
+!! largest kernel radius, appended after the n particles (ghost k > n has parent
+!! par(k)) and sorted into the same cell list; they carry the parent's volume,
+!! radius, bed data, depth and Omega (copied from the parent's slot after each sum)
+!! and the mirrored velocity, and are neighbours only: no sum, no update of their own.
+!! They are built from the positions at the start of the step for the radii passed
+!! in; a variable R that outgrows that reach makes them again for the new largest R
+!! (then the cells are built again and depth and Omega swept again).
+!!
 !! Time integration: symplectic Euler. Kick with every explicit force, then the
 !! wall reaction (sph2d_walls: no velocity into a wall), then the implicit
 !! friction update of sph2d_rheology on the along-bed speed, then drift, the
@@ -56,6 +65,7 @@ module sph2d_step
   use sph2d_momentum, only: internal_force_sorted
   use sph2d_rheology, only: friction_update
   use sph2d_walls, only: wall_contact, wall_reflect
+  use sph2d_ghosts, only: wall_ghosts
   implicit none
   private
   public :: advance_step
@@ -82,9 +92,12 @@ contains
     type(cell_grid) :: grid
     real(dp), allocatable :: xs(:), ys(:), us(:), vs(:), vols(:), rads(:), r0s(:), hs(:), gn(:), tx(:), ty(:), om(:), cs(:)
     logical, allocatable :: clipped(:)
-    real(dp), allocatable :: bx(:), by(:), bxx(:), bxy(:), byy(:)
-    real(dp) :: b, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, ct, x0, y0, speed, dtl, tb, sp2, rmax
-    integer(ip) :: i, k, ierr, ibad, kbad
+    real(dp), allocatable :: bx(:), by(:), bxx(:), bxy(:), byy(:), gsx(:), gsy(:), gsc(:)
+    ! particles then ghosts (original order): position, velocity, radius, visibility half-plane, parent
+    real(dp), allocatable :: xe(:), ye(:), ue(:), ve(:), re(:), ex(:), ey(:), ec(:)
+    integer(ip), allocatable :: par(:), slot(:)
+    real(dp) :: b, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, ct, x0, y0, speed, dtl, tb, sp2, rmax, rcut
+    integer(ip) :: i, k, ierr, ibad, kbad, ng, nt
     real(dp), parameter :: omega_min = 0.1_dp
     logical :: inside, variable, fits, covered, sweep
 
@@ -92,55 +105,73 @@ contains
     dt_limit = huge(1.0_dp)
     speed2_max = 0.0_dp
     if (n == 0) return
-    call grid_build(n, x, y, maxval(rad), per_x0, per_lx, per_y0, per_ly, grid, ierr, rad)
+    rcut = maxval(rad)
+    call make_ghosts(rcut)
+    call grid_build(nt, xe, ye, maxval(re), per_x0, per_lx, per_y0, per_ly, grid, ierr, re)
     if (ierr /= 0) then
       status(1) = 3
       return
     end if
-    allocate(xs(n), ys(n), us(n), vs(n), vols(n), rads(n), r0s(n), hs(n), gn(n), tx(n), ty(n), &
-             bx(n), by(n), bxx(n), bxy(n), byy(n), om(n), cs(n), clipped(n))
+    call alloc_sorted()
     variable = smoothing_k > 0.0_dp
 
     sweep = .true.
     if (variable) then
       ! R consistent with the current positions (depth with the radii passed in, R = k sqrt(V/H)),
       ! then depth and Omega with that R, in one pass over the cells
-      !$omp parallel do if(n >= omp_min_n) schedule(static) private(k)
-      do i = 1, n
+      !$omp parallel do if(nt >= omp_min_n) schedule(static) private(k)
+      do i = 1, nt
         k = grid%order(i)
-        xs(i) = x(k); ys(i) = y(k); vols(i) = vol(k); rads(i) = rad(k); r0s(i) = rad0(k)
+        xs(i) = xe(k); ys(i) = ye(k); vols(i) = vol(par(k)); rads(i) = re(k); r0s(i) = rad0(par(k))
+        gsx(i) = ex(k); gsy(i) = ey(k); gsc(i) = ec(k)
       end do
       !$omp end parallel do
-      call radius_depth_omega_sorted(n, xs, ys, vols, rads, r0s, smoothing_k, rad_lo, rad_hi, kernel_id, grid, &
-                                     omega_min, hs, om, covered)
+      call radius_depth_omega_sorted(nt, xs, ys, vols, rads, r0s, smoothing_k, rad_lo, rad_hi, kernel_id, grid, &
+                                     omega_min, n, gsx, gsy, gsc, hs, om, covered)
       rmax = 0.0_dp
-      !$omp parallel do if(n >= omp_min_n) schedule(static) reduction(max:rmax)
-      do i = 1, n
-        rad(grid%order(i)) = rads(i)
+      !$omp parallel do if(nt >= omp_min_n) schedule(static) private(k) reduction(max:rmax)
+      do i = 1, nt
+        k = grid%order(i)
+        if (k > n) cycle
+        rad(k) = rads(i)
         rmax = max(rmax, rads(i))
       end do
       !$omp end parallel do
-      ! the cells must cover the new radii for the forces: keep them (new per-cell reach) or sort
-      ! again; depth and Omega are swept again unless every new R was within its cell's block
-      call grid_refit(grid, rad, rmax, fits)
+      if (rmax > rcut) then
+        ! the new radii reach beyond the ghosts: make them for the new largest R (the ghosts of
+        ! the first pass were enough for its depth sums, which use R_in), sort again, sweep again
+        call make_ghosts(rmax)
+        fits = .false.
+      else
+        re(n + 1:nt) = rad(par(n + 1:nt))
+        re(1:n) = rad
+        ! the cells must cover the new radii for the forces: keep them (new per-cell reach) or sort
+        ! again; depth and Omega are swept again unless every new R was within its cell's block
+        call grid_refit(grid, re, rmax, fits)
+      end if
       if (.not. fits) then
-        call grid_build(n, x, y, rmax, per_x0, per_lx, per_y0, per_ly, grid, ierr, rad)
+        call grid_build(nt, xe, ye, rmax, per_x0, per_lx, per_y0, per_ly, grid, ierr, re)
         if (ierr /= 0) then
           status(1) = 3
           return
         end if
+        call alloc_sorted()
       end if
       sweep = .not. (fits .and. covered)
     end if
 
     ! gather into cell order (with the updated R); bed geometry and normal gravity factor at the particles
+    ! (ghosts: mirrored position and velocity, the rest from the parent's slot below)
     ibad = huge(1_ip)
-    !$omp parallel do if(n >= omp_min_n) schedule(static) private(k, b, g2, curv, inside) reduction(min:ibad)
-    do i = 1, n
+    !$omp parallel do if(nt >= omp_min_n) schedule(static) private(k, b, g2, curv, inside) reduction(min:ibad)
+    do i = 1, nt
       k = grid%order(i)
-      xs(i) = x(k); ys(i) = y(k); us(i) = u(k); vs(i) = v(k)
-      vols(i) = vol(k); rads(i) = rad(k)
-      clipped(i) = radius_clipped(rads(i), rad0(k), rad_lo, rad_hi)
+      slot(k) = i
+      xs(i) = xe(k); ys(i) = ye(k); us(i) = ue(k); vs(i) = ve(k)
+      vols(i) = vol(par(k)); rads(i) = re(k)
+      gsx(i) = ex(k); gsy(i) = ey(k); gsc(i) = ec(k)
+      clipped(i) = radius_clipped(rads(i), rad0(par(k)), rad_lo, rad_hi)
+      if (k > n) cycle
       call terrain_sample(nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
                           xs(i), ys(i), b, bx(i), by(i), bxx(i), bxy(i), byy(i), inside)
       if (.not. inside) ibad = min(ibad, i)
@@ -154,23 +185,36 @@ contains
       return
     end if
 
-    if (sweep) call depth_omega_sorted(n, xs, ys, vols, rads, clipped, variable, kernel_id, grid, omega_min, hs, om)
-    !$omp parallel do if(n >= omp_min_n) schedule(static)
-    do i = 1, n
+    if (sweep) call depth_omega_sorted(nt, xs, ys, vols, rads, clipped, variable, kernel_id, grid, omega_min, &
+                                       n, gsx, gsy, gsc, hs, om)
+    ! a ghost takes its parent's bed data, normal gravity factor, depth and Omega
+    !$omp parallel do if(nt >= omp_min_n) schedule(static) private(k)
+    do i = 1, nt
+      k = grid%order(i)
+      if (k <= n) cycle
+      k = slot(par(k))
+      bx(i) = bx(k); by(i) = by(k); bxx(i) = bxx(k); bxy(i) = bxy(k); byy(i) = byy(k)
+      gn(i) = gn(k); hs(i) = hs(k); om(i) = om(k)
+    end do
+    !$omp end parallel do
+    !$omp parallel do if(nt >= omp_min_n) schedule(static)
+    do i = 1, nt
       om(i) = gn(i) / om(i)
       cs(i) = sqrt(max(gn(i), 0.0_dp) * hs(i))
     end do
     !$omp end parallel do
-    call internal_force_sorted(n, xs, ys, us, vs, vols, rads, hs, om, cs, kernel_id, av_alpha, av_beta, grid, tx, ty)
+    call internal_force_sorted(nt, xs, ys, us, vs, vols, rads, hs, om, cs, kernel_id, av_alpha, av_beta, grid, &
+                               n, gsx, gsy, gsc, tx, ty)
 
     ct = density * gravity
     dtl = huge(1.0_dp)
     sp2 = 0.0_dp
     kbad = huge(1_ip)
-    !$omp parallel do if(n >= omp_min_n) schedule(static) private(k, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, x0, y0, &
+    !$omp parallel do if(nt >= omp_min_n) schedule(static) private(k, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, x0, y0, &
     !$omp&   speed, tb) reduction(min:dtl, kbad) reduction(max:sp2)
-    do i = 1, n
+    do i = 1, nt
       k = grid%order(i)
+      if (k > n) cycle
       g2 = bx(i)**2 + by(i)**2
       speed = sqrt(us(i)**2 + vs(i)**2 + (bx(i) * us(i) + by(i) * vs(i))**2)
       dtl = min(dtl, 0.5_dp * rads(i) / (cs(i) + speed))
@@ -231,6 +275,52 @@ contains
       end if
     end if
   contains
+    !> The particles then their ghosts for a kernel reach (original order, nt = n + ng):
+    !> xe, ye, ue, ve, re, the visibility half-plane ex, ey, ec and the parent par.
+    !> A ghost is put into the periodic interval with its half-plane.
+    subroutine make_ghosts(reach)
+      real(dp), intent(in) :: reach
+      integer(ip) :: g, kk
+      real(dp) :: sh
+      if (allocated(xe)) deallocate(xe, ye, ue, ve, re, ex, ey, ec, par, slot)
+      ng = 0
+      if (nw > 0) then
+        allocate(xe(n), ye(n), ue(n), ve(n), ex(n), ey(n), ec(n), par(n))
+        call wall_ghosts(n, x, y, u, v, nw, walls, reach, 0_ip, ng, xe(n + 1:), ye(n + 1:), ue(n + 1:), &
+                         ve(n + 1:), par(n + 1:), ex(n + 1:), ey(n + 1:), ec(n + 1:))
+        deallocate(xe, ye, ue, ve, ex, ey, ec, par)
+      end if
+      nt = n + ng
+      allocate(xe(nt), ye(nt), ue(nt), ve(nt), re(nt), ex(nt), ey(nt), ec(nt), par(nt), slot(nt))
+      xe(1:n) = x; ye(1:n) = y; ue(1:n) = u; ve(1:n) = v; re(1:n) = rad
+      ex(1:n) = 0.0_dp; ey(1:n) = 0.0_dp; ec(1:n) = -1.0_dp
+      par(1:n) = [(kk, kk = 1, n)]
+      if (ng == 0) return
+      call wall_ghosts(n, x, y, u, v, nw, walls, reach, ng, kk, xe(n + 1:), ye(n + 1:), ue(n + 1:), &
+                       ve(n + 1:), par(n + 1:), ex(n + 1:), ey(n + 1:), ec(n + 1:))
+      do g = n + 1, nt
+        re(g) = rad(par(g))
+        if (per_lx > 0.0_dp) then
+          sh = per_x0 + modulo(xe(g) - per_x0, per_lx) - xe(g)
+          xe(g) = xe(g) + sh
+          ec(g) = ec(g) + ex(g) * sh
+        end if
+        if (per_ly > 0.0_dp) then
+          sh = per_y0 + modulo(ye(g) - per_y0, per_ly) - ye(g)
+          ye(g) = ye(g) + sh
+          ec(g) = ec(g) + ey(g) * sh
+        end if
+      end do
+    end subroutine make_ghosts
+
+    !> The per-slot arrays for nt slots.
+    subroutine alloc_sorted()
+      if (allocated(xs)) deallocate(xs, ys, us, vs, vols, rads, r0s, hs, gn, tx, ty, bx, by, bxx, bxy, byy, om, cs, &
+                                    clipped, gsx, gsy, gsc)
+      allocate(xs(nt), ys(nt), us(nt), vs(nt), vols(nt), rads(nt), r0s(nt), hs(nt), gn(nt), tx(nt), ty(nt), &
+               bx(nt), by(nt), bxx(nt), bxy(nt), byy(nt), om(nt), cs(nt), clipped(nt), gsx(nt), gsy(nt), gsc(nt))
+    end subroutine alloc_sorted
+
     pure logical function finite(a)
       real(dp), intent(in) :: a
       finite = abs(a) <= huge(a)

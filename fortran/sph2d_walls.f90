@@ -12,7 +12,7 @@ module sph2d_walls
   use sph2d_kinds, only: dp, ip
   implicit none
   private
-  public :: wall_contact, wall_reflect
+  public :: wall_contact, wall_reflect, wall_frame
 
 contains
 
