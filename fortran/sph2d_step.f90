@@ -137,7 +137,7 @@ contains
         rmax = max(rmax, rads(i))
       end do
       !$omp end parallel do
-      if (rmax > rcut) then
+      if (nw > 0 .and. rmax > rcut) then
         ! the new radii reach beyond the ghosts: make them for the new largest R (the ghosts of
         ! the first pass were enough for its depth sums, which use R_in), sort again, sweep again
         call make_ghosts(rmax)

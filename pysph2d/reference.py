@@ -2,7 +2,8 @@
 
 Same kernels, same formulas, neighbours from scipy.spatial.cKDTree instead of
 the cell-linked list; slow and obvious on purpose. See fortran/sph2d_step.f90
-for the equations.
+for the equations, fortran/sph2d_ghosts.f90 for the mirror particles at walls
+and fortran/sph2d_walls.f90 for the wall reaction.
 """
 from __future__ import annotations
 
@@ -52,6 +53,131 @@ def pairs(x: np.ndarray, y: np.ndarray, rmax: float, lx: float, ly: float, x0: f
     if ly > 0:
         dy -= ly * np.round(dy / ly)
     return i, j, dx, dy
+
+
+def wall_frames(walls: np.ndarray) -> list[tuple[float, float, float, float, float, float, float]]:
+    """(ax, ay, bx, by, nx, ny, length) of every wall segment (sph2d_walls.wall_frame)."""
+    out = []
+    for ax, ay, bx, by in np.asarray(walls, float).reshape(-1, 4):
+        ln = float(np.hypot(bx - ax, by - ay))
+        out.append((ax, ay, bx, by, -(by - ay) / ln if ln > 0 else 0.0, (bx - ax) / ln if ln > 0 else 0.0, ln))
+    return out
+
+
+def ghosts(walls: np.ndarray, x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray,
+           rcut: float) -> dict[str, np.ndarray]:
+    """Mirror particles across the walls for a kernel reach rcut (as sph2d_ghosts.wall_ghosts):
+    position, velocity, parent and the half-plane sx x + sy y >= sc they are seen from."""
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("x", "y", "u", "v", "parent", "sx", "sy", "sc")}
+
+    def add(keep: np.ndarray, gx, gy, gu, gv, sx, sy, sc) -> None:
+        for key, val in zip(parts, (gx, gy, gu, gv, np.arange(x.size), sx, sy, sc)):
+            parts[key].append(np.broadcast_to(val, x.shape)[keep])
+
+    frames = wall_frames(walls)
+    feet = []
+    for ax, ay, bx, by, nx, ny, ln in frames:
+        t = ((x - ax) * (bx - ax) + (y - ay) * (by - ay)) / (ln * ln) if ln > 0 else np.full(x.shape, -1.0)
+        feet.append((t >= 0) & (t <= 1))
+        if ln <= 0:
+            continue
+        d = (x - ax) * nx + (y - ay) * ny
+        s = np.where(d < 0, -1.0, 1.0)
+        un = u * nx + v * ny
+        add((np.abs(d) < rcut) & feet[-1], x - 2 * d * nx, y - 2 * d * ny, u - 2 * un * nx, v - 2 * un * ny,
+            s * nx, s * ny, s * (ax * nx + ay * ny))
+    for a, fa in enumerate(frames):
+        for b in range(a + 1, len(frames)):
+            fb = frames[b]
+            if fa[6] <= 0 or fb[6] <= 0 or abs(fa[4] * fb[4] + fa[5] * fb[5]) >= 1e-9:
+                continue
+            tol = 1e-9 * max(fa[6], fb[6])
+            ends_a, ends_b = [(fa[0], fa[1]), (fa[2], fa[3])], [(fb[0], fb[1]), (fb[2], fb[3])]
+            c = next((p for p in ends_a if any(np.hypot(p[0] - q[0], p[1] - q[1]) <= tol for q in ends_b)), None)
+            if c is None:
+                continue
+            sa = np.where((x - fa[0]) * fa[4] + (y - fa[1]) * fa[5] < 0, -1.0, 1.0)
+            sb = np.where((x - fb[0]) * fb[4] + (y - fb[1]) * fb[5] < 0, -1.0, 1.0)
+            mx, my = sa * fa[4] + sb * fb[4], sa * fa[5] + sb * fb[5]
+            ml = np.hypot(mx, my)
+            keep = ((x - c[0]) ** 2 + (y - c[1]) ** 2 < rcut * rcut) & feet[a] & feet[b]
+            add(keep, 2 * c[0] - x, 2 * c[1] - y, -u, -v, mx / ml, my / ml, (mx * c[0] + my * c[1]) / ml)
+    out = {k: np.concatenate(v) if v else np.zeros(0) for k, v in parts.items()}
+    out["parent"] = out["parent"].astype(int)
+    return out
+
+
+class _Extended:
+    """The particles then their ghosts: what the kernel sums run over."""
+
+    def __init__(self, sim: Simulation, rcut: float) -> None:
+        nm = sim.case.numerics
+        n = sim.n
+        g = ghosts(sim.walls, sim.x, sim.y, sim.u, sim.v, rcut)
+        for axis, x0, lx in (("x", nm.periodic_x0_m, nm.periodic_x_m), ("y", nm.periodic_y0_m, nm.periodic_y_m)):
+            if lx > 0:                          # a ghost in the periodic interval, with its half-plane
+                shift = x0 + np.mod(g[axis] - x0, lx) - g[axis]
+                g[axis] = g[axis] + shift
+                g["sc"] = g["sc"] + g["s" + axis] * shift
+        self.n = n
+        self.parent = np.concatenate([np.arange(n), g["parent"]])
+        self.x = np.concatenate([sim.x, g["x"]])
+        self.y = np.concatenate([sim.y, g["y"]])
+        self.u = np.concatenate([sim.u, g["u"]])
+        self.v = np.concatenate([sim.v, g["v"]])
+        self.sx = np.concatenate([np.zeros(n), g["sx"]])
+        self.sy = np.concatenate([np.zeros(n), g["sy"]])
+        self.sc = np.concatenate([-np.ones(n), g["sc"]])
+
+    def pairs(self, sim: Simulation, rmax: float) -> tuple[np.ndarray, ...]:
+        """The pairs (i real, j real or ghost seen from i) closer than rmax."""
+        nm = sim.case.numerics
+        i, j, dx, dy = pairs(self.x, self.y, rmax, nm.periodic_x_m, nm.periodic_y_m,
+                             nm.periodic_x0_m, nm.periodic_y0_m)
+        seen = (i < self.n) & (self.sx[j] * (self.x[j] + dx) + self.sy[j] * (self.y[j] + dy) >= self.sc[j])
+        return i[seen], j[seen], dx[seen], dy[seen]
+
+
+def ghost_reach(sim: Simulation) -> float:
+    """A kernel reach no radius of the step exceeds (the largest R a variable R may take)."""
+    from .solver import RADIUS_BOUNDS
+    return float(RADIUS_BOUNDS[1] * sim.radius0.max()) if sim.smoothing_k > 0 else float(sim.radius.max())
+
+
+def crosses(frame: tuple[float, ...], x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
+            y1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Whether the paths (x0, y0) -> (x1, y1) cross the wall, and the signed end distance d1."""
+    ax, ay, bx, by, nx, ny, ln = frame
+    d0 = (x0 - ax) * nx + (y0 - ay) * ny
+    d1 = (x1 - ax) * nx + (y1 - ay) * ny
+    ok = ~((d0 * d1 > 0) | (d0 == d1)) & (ln > 0)
+    t = np.where(ok, d0 / np.where(ok, d0 - d1, 1.0), 0.0)
+    ix, iy = x0 + t * (x1 - x0), y0 + t * (y1 - y0)
+    tw = ((ix - ax) * (bx - ax) + (iy - ay) * (by - ay)) / (ln * ln if ln > 0 else 1.0)
+    return ok & (tw >= 0) & (tw <= 1), d1
+
+
+def wall_contact(walls: np.ndarray, x: np.ndarray, y: np.ndarray, dt: float, u: np.ndarray,
+                 v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The velocity without its component into every wall the drift over dt would cross."""
+    for f in wall_frames(walls):
+        hit, _ = crosses(f, x, y, x + dt * u, y + dt * v)
+        un = np.where(hit, u * f[4] + v * f[5], 0.0)
+        u, v = u - un * f[4], v - un * f[5]
+    return u, v
+
+
+def wall_reflect(walls: np.ndarray, x0: np.ndarray, y0: np.ndarray, x: np.ndarray, y: np.ndarray,
+                 u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
+    """A particle that crossed a wall in the drift mirrored back, without its normal velocity."""
+    for f in wall_frames(walls):
+        hit, d1 = crosses(f, x0, y0, x, y)
+        on = hit & ((x0 - f[0]) * f[4] + (y0 - f[1]) * f[5] == 0)
+        x = np.where(on, x0, np.where(hit, x - 2 * d1 * f[4], x))
+        y = np.where(on, y0, np.where(hit, y - 2 * d1 * f[5], y))
+        un = np.where(hit, u * f[4] + v * f[5], 0.0)
+        u, v = u - un * f[4], v - un * f[5]
+    return x, y, u, v
 
 
 def bed(sim: Simulation, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
@@ -131,9 +257,10 @@ def _consistent_radius(sim: Simulation, kid: int) -> np.ndarray:
     """R_i = k sqrt(V_i/H_i) with H from the current positions and radii (clipped): the
     depth with the incoming radii that sph2d_step.advance_step sums before depth and Omega."""
     from .solver import RADIUS_BOUNDS
-    nm, rad = sim.case.numerics, sim.radius
-    i, j, dx, dy = pairs(sim.x, sim.y, float(rad.max()), nm.periodic_x_m, nm.periodic_y_m,
-                         nm.periodic_x0_m, nm.periodic_y0_m)
+    rad = sim.radius
+    ext = _Extended(sim, ghost_reach(sim))
+    i, j, dx, dy = ext.pairs(sim, float(rad.max()))
+    j = ext.parent[j]
     w_self, _ = kernel(kid, np.zeros_like(rad), rad)
     wi, _ = kernel(kid, np.hypot(dx, dy), rad[i])
     depth = sim.volume * w_self + np.bincount(i, weights=sim.volume[j] * wi, minlength=sim.x.size)
@@ -142,14 +269,16 @@ def _consistent_radius(sim: Simulation, kid: int) -> np.ndarray:
 
 
 def step(sim: Simulation, dt: float) -> None:
-    """Advance sim in place by one step, exactly as _core.sph_step does (without walls)."""
+    """Advance sim in place by one step, exactly as _core.sph_step does."""
     nm, rho = sim.case.numerics, sim.case.material.density_kg_m3
     g, kid = nm.gravity_m_s2, {"cubic_spline": 1, "wendland_c2": 2}[nm.kernel]
     if sim.smoothing_k > 0:                 # as the core: R consistent with the current positions
         sim.radius = _consistent_radius(sim, kid)
     x, y, u, v, vol, rad = sim.x, sim.y, sim.u, sim.v, sim.volume, sim.radius
-    i, j, dx, dy = pairs(x, y, float(rad.max()), nm.periodic_x_m, nm.periodic_y_m,
-                         nm.periodic_x0_m, nm.periodic_y0_m)
+    ext = _Extended(sim, ghost_reach(sim))
+    i, ja, dx, dy = ext.pairs(sim, float(rad.max()))
+    j = ext.parent[ja]                      # a ghost's volume, radius, depth, Omega: its parent's
+    uj, vj = ext.u[ja], ext.v[ja]           # ... and the mirrored velocity
     r = np.hypot(dx, dy)
     b = bed(sim, x, y)
     g2 = b["bx"] ** 2 + b["by"] ** 2
@@ -167,19 +296,22 @@ def step(sim: Simulation, dt: float) -> None:
         om = np.maximum(-0.5 * np.bincount(i, weights=vol[j] * r * dwi, minlength=x.size) / depth, OMEGA_MIN)
         om[clipped] = 1.0
     f = 0.5 * vol[j] * (gn[i] * dwi / om[i] + gn[j] * dwj / om[j])
-    vdx = (u[i] - u[j]) * dx + (v[i] - v[j]) * dy
+    vdx = (u[i] - uj) * dx + (v[i] - vj) * dy
     lij = 0.25 * (rad[i] + rad[j])
     mu = lij * vdx / (r ** 2 + 0.01 * lij ** 2)
     cij = 0.5 * (np.sqrt(gn[i] * depth[i]) + np.sqrt(gn[j] * depth[j]))
     pij = (-nm.artificial_viscosity_alpha * cij * mu + nm.artificial_viscosity_beta * mu ** 2) / (
         0.5 * (depth[i] + depth[j]))
     f = f + np.where(vdx < 0, vol[j] * pij * 0.5 * (dwi + dwj), 0.0)
-    tx = np.bincount(i, weights=f * dx / r, minlength=x.size)
-    ty = np.bincount(i, weights=f * dy / r, minlength=x.size)
+    f = np.where(r > 0, f / np.where(r > 0, r, 1.0), 0.0)     # a particle on a wall and its own ghost
+    tx = np.bincount(i, weights=f * dx, minlength=x.size)
+    ty = np.bincount(i, weights=f * dy, minlength=x.size)
     ax, ay = g * b["bx"] + tx, g * b["by"] + ty
     gt = (b["bx"] * ax + b["by"] * ay - curv) / (1 + g2)
     us = u + dt * (-(ax - gt * b["bx"]) + sim.ax_extra)
     vs = v + dt * (-(ay - gt * b["by"]) + sim.ay_extra)
+    if sim.walls.size:                      # the wall reaction before the friction
+        us, vs = wall_contact(sim.walls, x, y, dt, us, vs)
     sstar = np.sqrt(us ** 2 + vs ** 2 + (b["bx"] * us + b["by"] * vs) ** 2)
     hn = depth / np.sqrt(1 + g2)
     gain = dt / (rho * hn)
@@ -189,6 +321,8 @@ def step(sim: Simulation, dt: float) -> None:
     scale = np.where(sstar > 0, snew / np.where(sstar > 0, sstar, 1), 1.0)
     sim.u, sim.v = us * scale, vs * scale
     sim.x, sim.y = x + dt * sim.u, y + dt * sim.v
+    if sim.walls.size:
+        sim.x, sim.y, sim.u, sim.v = wall_reflect(sim.walls, x, y, sim.x, sim.y, sim.u, sim.v)
     if nm.periodic_x_m > 0:
         sim.x = nm.periodic_x0_m + np.mod(sim.x - nm.periodic_x0_m, nm.periodic_x_m)
     if nm.periodic_y_m > 0:
