@@ -70,7 +70,9 @@ def ghosts(walls: np.ndarray, x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np
     position, velocity, parent and the half-plane sx x + sy y >= sc they are seen from."""
     parts: dict[str, list[np.ndarray]] = {k: [] for k in ("x", "y", "u", "v", "parent", "sx", "sy", "sc")}
 
-    def add(keep: np.ndarray, gx, gy, gu, gv, sx, sy, sc) -> None:
+    def add(keep: np.ndarray, *values: np.ndarray | float) -> None:
+        """Append the ghosts of the particles `keep` (values: x, y, u, v, sx, sy, sc)."""
+        gx, gy, gu, gv, sx, sy, sc = values
         for key, val in zip(parts, (gx, gy, gu, gv, np.arange(x.size), sx, sy, sc)):
             parts[key].append(np.broadcast_to(val, x.shape)[keep])
 

@@ -1,11 +1,17 @@
-"""The Fortran step and its NumPy twin agree to 1e-10 after 50 steps."""
+"""The Fortran step and its NumPy twin agree to 1e-10 after 50 steps (with and without walls)."""
+from pathlib import Path
+from typing import Any
+
 import numpy as np
 import pytest
 
-from pysph2d import prepare, reference
-from pysph2d.case import case_from_dict
+from pysph2d import load_case, prepare, reference
+from pysph2d.case import case_from_dict, to_dict
+from pysph2d.solver import Simulation
 
 from tests.helpers import incline_layer
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _twin_pair(data):
@@ -85,3 +91,64 @@ def test_in_step_radius_update_from_inconsistent_radii(open_terrain, start):
     for name in ("x", "y", "u", "v", "depth", "radius", "tau_b"):
         fa, fb = getattr(a, name), getattr(b, name)
         assert np.max(np.abs(fa - fb)) <= 1e-10 * max(np.max(np.abs(fb)), 1.0), name
+
+
+def _twin_walls(case_data: dict[str, Any], steps: int, dt: float) -> tuple[Simulation, Simulation]:
+    """The Fortran step and its NumPy twin from the same disturbed state, `steps` steps on."""
+    a, b = prepare(case_from_dict(case_data)), prepare(case_from_dict(case_data))
+    rng = np.random.default_rng(7)
+    a.x += rng.uniform(-1e-3, 1e-3, a.n)
+    b.x[:] = a.x
+    a.u[:] = rng.normal(0.0, 0.05, a.n)
+    a.v[:] = rng.normal(0.0, 0.05, a.n)
+    b.u[:], b.v[:] = a.u, a.v
+    for _ in range(steps):
+        a.step(dt)
+        reference.step(b, dt)
+    return a, b
+
+
+def _assert_twins(a: Simulation, b: Simulation) -> None:
+    for name in ("x", "y", "u", "v", "depth", "radius", "tau_b"):
+        fa, fb = getattr(a, name), getattr(b, name)
+        assert np.max(np.abs(fa - fb)) <= 1e-10 * max(np.max(np.abs(fb)), 1.0), name
+
+
+@pytest.mark.parametrize("smoothing,kernel", [("variable", "cubic_spline"), ("fixed", "wendland_c2")])
+def test_twin_with_walls_in_a_periodic_channel(smoothing, kernel):
+    """Walls along a channel periodic in x (ghosts wrapped into the periodic interval)."""
+    data = incline_layer(numerics={"smoothing": smoothing, "kernel": kernel, "artificial_viscosity_alpha": 0.5,
+                                   "artificial_viscosity_beta": 0.2})
+    data["release"]["thickness_m"] = 0.02
+    for key in ("periodic_y_m", "periodic_y0_m"):
+        data["numerics"].pop(key)
+    data["walls"] = [{"x1_m": 0.0, "y1_m": 0.05, "x2_m": 0.4, "y2_m": 0.05},
+                     {"x1_m": 0.0, "y1_m": 0.15, "x2_m": 0.4, "y2_m": 0.15}]
+    a, b = _twin_walls(data, 50, 2e-3)
+    _assert_twins(a, b)
+    assert np.max(np.abs(a.u)) > 0.1
+
+
+@pytest.mark.parametrize("k", [2.0, 3.0])
+def test_twin_in_the_cola_box(k):
+    """The release box's back wall, sides (free ends at the gate) and two corners, flow leaving it."""
+    data = to_dict(load_case(ROOT / "examples" / "cola_A_W67.toml"))
+    data["numerics"].update({"particle_spacing_m": 0.01, "smoothing_ratio": k, "artificial_viscosity_alpha": 0.5,
+                             "artificial_viscosity_beta": 0.2})
+    a, b = _twin_walls(data, 60, 2e-3)
+    _assert_twins(a, b)
+    assert np.max(np.abs(a.u)) > 0.5
+
+
+@pytest.mark.parametrize("start", [0.5, 1.6])
+def test_twin_when_the_radius_outgrows_the_ghosts(start):
+    """Radii far from consistent: the new R exceeds the reach the ghosts were made for (start 0.5:
+    they are made again) or falls well below it; one step matches the twin either way."""
+    data = to_dict(load_case(ROOT / "examples" / "cola_A_W67.toml"))
+    data["numerics"].update({"particle_spacing_m": 0.01})
+    a, b = _twin_walls(data, 0, 1e-3)
+    for sim in (a, b):
+        sim.radius[:] = start * sim.radius0
+    a.step(1e-3)
+    reference.step(b, 1e-3)
+    _assert_twins(a, b)
