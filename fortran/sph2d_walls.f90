@@ -8,6 +8,8 @@
 !! wall_reflect, after the drift, is the safety net for what wall_contact cannot
 !! prevent (two non-orthogonal walls at a corner): the particle is mirrored back
 !! across the wall line and its normal velocity is removed (inelastic).
+!! The kernel sums see the walls through mirror particles (sph2d_ghosts, which
+!! uses wall_frame); this module is the kinematic constraint only.
 module sph2d_walls
   use sph2d_kinds, only: dp, ip
   implicit none
