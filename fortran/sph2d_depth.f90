@@ -43,7 +43,8 @@ contains
       do i = grid%start(c), grid%start(c + 1) - 1
         if (grid%order(i) > nreal) cycle
         ri = rad(i)
-        call block_sums(n, xs, ys, vol, gsx, gsy, gsc, i, ri, kernel_id, nr, jlo, jhi, sx, sy, acc_h, acc_o)
+        call block_sums(n, xs, ys, vol, nreal < n, gsx, gsy, gsc, i, ri, kernel_id, nr, jlo, jhi, sx, sy, &
+                        acc_h, acc_o)
         call depth_omega(cnorm, 1.0_dp / ri, acc_h, acc_o, variable .and. .not. clipped(i), omega_min, hs(i), om(i))
       end do
     end do
@@ -54,9 +55,12 @@ contains
   !! acc_h = sum V_j f(q), acc_o = sum V_j r f'(q) over the pairs closer than ri,
   !! in slot order (so every caller gets the same sums bit for bit); a pair counts only where
   !! j is seen from i (gsx(j) x_i + gsy(j) y_i >= gsc(j): ghosts from their parent's side).
-  pure subroutine block_sums(n, xs, ys, vol, gsx, gsy, gsc, i, ri, kernel_id, nr, jlo, jhi, sx, sy, acc_h, acc_o)
+  !! sided = .false. (no ghosts): every neighbour is seen, the test is not made.
+  pure subroutine block_sums(n, xs, ys, vol, sided, gsx, gsy, gsc, i, ri, kernel_id, nr, jlo, jhi, sx, sy, &
+                             acc_h, acc_o)
     integer(ip), intent(in) :: n, i, kernel_id, nr, jlo(nr), jhi(nr)
     real(dp), intent(in) :: xs(n), ys(n), vol(n), gsx(n), gsy(n), gsc(n), ri, sx(nr), sy(nr)
+    logical, intent(in) :: sided
     real(dp), intent(out) :: acc_h, acc_o
     integer(ip) :: b, j
     real(dp) :: xi, yi, dx, dy, r2, r, ri2, inv_ri, w, dw
@@ -67,17 +71,32 @@ contains
     do b = 1, nr
       xi = xs(i) - sx(b)
       yi = ys(i) - sy(b)
-      do j = jlo(b), jhi(b)
-        dx = xi - xs(j)
-        dy = yi - ys(j)
-        r2 = dx * dx + dy * dy
-        if (r2 < ri2 .and. gsx(j) * xi + gsy(j) * yi >= gsc(j)) then
-          r = sqrt(r2)
-          call kernel_shape(kernel_id, r * inv_ri, w, dw)
-          acc_h = acc_h + vol(j) * w
-          acc_o = acc_o + vol(j) * r * dw
-        end if
-      end do
+      ! two copies of the loop: without ghosts no visibility test is made (it would cost a quarter)
+      if (sided) then
+        do j = jlo(b), jhi(b)
+          dx = xi - xs(j)
+          dy = yi - ys(j)
+          r2 = dx * dx + dy * dy
+          if (r2 < ri2 .and. gsx(j) * xi + gsy(j) * yi >= gsc(j)) then
+            r = sqrt(r2)
+            call kernel_shape(kernel_id, r * inv_ri, w, dw)
+            acc_h = acc_h + vol(j) * w
+            acc_o = acc_o + vol(j) * r * dw
+          end if
+        end do
+      else
+        do j = jlo(b), jhi(b)
+          dx = xi - xs(j)
+          dy = yi - ys(j)
+          r2 = dx * dx + dy * dy
+          if (r2 < ri2) then
+            r = sqrt(r2)
+            call kernel_shape(kernel_id, r * inv_ri, w, dw)
+            acc_h = acc_h + vol(j) * w
+            acc_o = acc_o + vol(j) * r * dw
+          end if
+        end do
+      end if
     end do
   end subroutine block_sums
 
@@ -212,7 +231,8 @@ contains
           end if
         end do
       else if (ri <= cover) then
-        call block_sums(n, xs, ys, vol, gsx, gsy, gsc, i, ri, kernel_id, nr, jlo, jhi, sx, sy, acc_h, acc_o)
+        call block_sums(n, xs, ys, vol, nreal < n, gsx, gsy, gsc, i, ri, kernel_id, nr, jlo, jhi, sx, sy, &
+                        acc_h, acc_o)
       else
         ok = .false.         ! pairs beyond the block: the caller sweeps again
         acc_h = 1.0_dp

@@ -40,8 +40,9 @@ contains
     integer(ip) :: c, i, b, q, m, mb, np, nr, jlo(max_ranges), jhi(max_ranges)
     real(dp) :: sx(max_ranges), sy(max_ranges), ax, ay, cnorm
     real(dp), allocatable :: inv_rad(:), c3(:), fx(:), fy(:)
-    logical :: av_on
+    logical :: av_on, sided
     av_on = av_alpha > 0.0_dp .or. av_beta > 0.0_dp
+    sided = nreal < n                 ! ghosts present: test which neighbours are seen
     cnorm = kernel_norm(kernel_id)
     allocate(inv_rad(n), c3(n))
     !$omp parallel do if(n >= omp_min_n) schedule(static)
@@ -74,11 +75,11 @@ contains
         do b = 1, nr
           if (kernel_id == kernel_wendland) then
             call range_force(n, i, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, us, vs, vol, rad, hs, &
-                             gno, cs, inv_rad, c3, gsx, gsy, gsc, kernel_wendland, av_on, av_alpha, av_beta, &
+                             gno, cs, inv_rad, c3, sided, gsx, gsy, gsc, kernel_wendland, av_on, av_alpha, av_beta, &
                              fx(m + 1:), fy(m + 1:))
           else
             call range_force(n, i, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, us, vs, vol, rad, hs, &
-                             gno, cs, inv_rad, c3, gsx, gsy, gsc, kernel_cubic, av_on, av_alpha, av_beta, &
+                             gno, cs, inv_rad, c3, sided, gsx, gsy, gsc, kernel_cubic, av_on, av_alpha, av_beta, &
                              fx(m + 1:), fy(m + 1:))
           end if
           m = m + jhi(b) - jlo(b) + 1
@@ -101,15 +102,16 @@ contains
 
   !! The force terms (fx, fy)(q) of particle i from the candidates jlo..jhi of one slot range
   !! (xi, yi: its position minus the range's image shift), zero where r >= max(R_i, R_j),
-  !! r = 0 or j is not seen from i (a ghost from behind its wall): pressure and, on approaching
+  !! r = 0 or (sided) j is not seen from i (a ghost from behind its wall): pressure and, on approaching
   !! pairs, artificial viscosity. Branch-free over contiguous slots, so the loop vectorises
   !! with plain (not gathered) loads.
   pure subroutine range_force(n, i, jlo, jhi, xi, yi, xs, ys, us, vs, vol, rad, hs, gno, cs, inv_rad, c3, &
-                              gsx, gsy, gsc, kernel_id, av_on, av_alpha, av_beta, fx, fy)
+                              sided, gsx, gsy, gsc, kernel_id, av_on, av_alpha, av_beta, fx, fy)
     integer(ip), intent(in) :: n, i, jlo, jhi, kernel_id
     real(dp), intent(in) :: xi, yi, xs(n), ys(n)
     real(dp), intent(in) :: us(n), vs(n), vol(n), rad(n), hs(n), gno(n), cs(n), inv_rad(n), c3(n)
     real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
+    logical, intent(in) :: sided
     logical, intent(in) :: av_on
     real(dp), intent(in) :: av_alpha, av_beta
     real(dp), intent(inout) :: fx(jhi - jlo + 1), fy(jhi - jlo + 1)
@@ -134,7 +136,7 @@ contains
       dy = yi - ys(j)
       r2 = dx * dx + dy * dy
       rij = max(ri, rad(j))
-      pair = ((r2 < rij * rij) .neqv. (r2 <= 0.0_dp)) .and. (gsx(j) * xi + gsy(j) * yi >= gsc(j))
+      pair = (r2 < rij * rij) .neqv. (r2 <= 0.0_dp)
       r = sqrt(merge(r2, 1.0_dp, pair))           ! off the pairs any positive r: the terms are zeroed
       inv_r = 1.0_dp / r
       call kernel_shape_clamped(kernel_id, r * iri, fq, dfq)
@@ -153,6 +155,15 @@ contains
       fx(j - jlo + 1) = f * dx
       fy(j - jlo + 1) = f * dy
     end do
+    ! ghosts not seen from i act as no pair (a separate loop: the one above stays as without walls)
+    if (sided) then
+      do j = jlo, jhi
+        if (gsx(j) * xi + gsy(j) * yi < gsc(j)) then
+          fx(j - jlo + 1) = 0.0_dp
+          fy(j - jlo + 1) = 0.0_dp
+        end if
+      end do
+    end if
   end subroutine range_force
 
 end module sph2d_momentum
