@@ -33,7 +33,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     effects = parse_effect_args(args.effect)
     mset = load_measurements(args.measurements)
     case = model_case(mset, args.particle_spacing)
-    out = check_out_dir(args.out or f"compare-{mset.name}", "--out", _set_files(mset), overwrite=True)
+    out = check_out_dir(args.out or f"compare-{mset.name}", "--out", _set_files(mset), overwrite=args.overwrite)
     check_resources(case)
     single_thread()
     comps = [("model", compare(mset, [], case))]
@@ -99,7 +99,7 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     if args.json:
         check_out_file(args.json, "--json")
     if args.out:
-        check_out_dir(args.out, "--out", _set_files(mset), overwrite=True)
+        check_out_dir(args.out, "--out", _set_files(mset), overwrite=args.overwrite)
     if args.effects in (None, "all"):
         names = list(DEFAULT_CANDIDATES) + [n for n in plugin_names if n not in DEFAULT_CANDIDATES]
     else:
@@ -131,14 +131,16 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses")
     cmp_.add_argument("--particle-spacing", type=float, default=None,
                       help="particle spacing i, m (default: the set's case)")
-    cmp_.add_argument("--out", help="output directory (default compare-<set name>)")
+    cmp_.add_argument("--out", help="output directory (default compare-<set name>; new or empty)")
+    cmp_.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
     cmp_.set_defaults(func=_cmd_compare)
     dia = sub.add_parser("diagnose", help=_cmd_diagnose.__doc__)
     dia.add_argument("measurements", help="measurement set TOML file")
     dia.add_argument("--effects", default="all", help="all (default) or a comma-separated list of effect names")
     dia.add_argument("--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses")
     dia.add_argument("--json", help="write the diagnosis JSON here")
-    dia.add_argument("--out", help="directory for the error-ladder figures and diagnosis.json")
+    dia.add_argument("--out", help="directory for the error-ladder figures and diagnosis.json (new or empty)")
+    dia.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
     dia.add_argument("--particle-spacing", type=float, default=0.01, help="model spacing for the fits, m (0.01)")
     dia.add_argument("--workers", type=int, default=2, help="processes fitting candidates in parallel (2)")
     dia.add_argument("--quick", action="store_true", help="smaller fit budgets (as in the tests)")

@@ -463,3 +463,15 @@ def test_summary_json_of_compare_is_complete(tmp_path, capsys):
     assert code == 0, err
     assert json.loads((tmp_path / "c" / "metrics.json").read_text())["runs"]
     assert not list((tmp_path / "c").glob(".metrics.json.*"))
+
+
+def test_compare_and_diagnose_refuse_a_non_empty_out_without_overwrite(tmp_path, capsys):
+    """As `run`: an existing non-empty --out is refused before any model run unless --overwrite."""
+    from pysph2d.measurements import PAPER_SET
+    out = tmp_path / "used"
+    out.mkdir()
+    (out / "old.txt").write_text("keep me")
+    for cmd in ("compare", "diagnose"):
+        code, err = _cli(capsys, cmd, str(PAPER_SET), "--out", str(out))
+        assert code == 2 and "--overwrite" in err and "Traceback" not in err
+    assert (out / "old.txt").read_text() == "keep me" and len(list(out.iterdir())) == 1
