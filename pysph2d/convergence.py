@@ -5,8 +5,9 @@ larger than most effects worth diagnosing, and it shrinks only at about first or
 section 3: kernel-smoothed fronts and rims). Measurements come from the continuum, not from a finer
 run of the same code, so the approximation-error model corrects towards the Richardson limit
 f_inf = f_1 + (f_1 - f_2)/(r^p - 1) of runs at spacings i_1 < i_2 = r i_1 < ... with the observed
-order p, and carries Roache's grid-convergence index GCI = 1.25 |f_1 - f_2|/(r^p - 1) as its
-uncertainty (Roache 1998, three or more grids).
+order p (clipped to [0.5, 1]), and carries Roache's grid-convergence index GCI = 1.25 |f_1 - f_2|/(r^p - 1)
+as its uncertainty (Roache 1998, three or more grids), with |f_1 - f_2| replaced by |f_2 - f_3|/r^p when
+that is larger (levels that happen to agree at the finest pair do not make the limit better known).
 
 Every run of a level is the mean of `members` initial lattices (compare.run_ensemble): SPH particle
 paths are chaotic, and the lattice noise would otherwise make the level-to-level differences, and
@@ -24,7 +25,10 @@ from .case import Case
 from .compare import ModelRun, deposit_grid, deposit_on, run_ensemble
 from .effects import Effect
 
-ORDER_BOUNDS = (0.5, 2.0)      # observed orders are clipped here: below 0.5 the limit is not trusted
+# observed orders are clipped here: below 0.5 the limit is not trusted; above the formal order 1 of fronts
+# and kinks (theory.md 3) an apparent faster convergence is luck of the levels, and Roache's rule is not to
+# extrapolate with an order above the formal one
+ORDER_BOUNDS = (0.5, 1.0)
 SAFETY_FACTOR = 1.25           # Roache's factor of safety for three or more grids
 SERIES = ("tip_m", "width_m")
 
@@ -89,7 +93,10 @@ def richardson(levels: Sequence[np.ndarray], ratio: float, order: float | None =
         raise ValueError("two levels: the order must be given")
     used = usable_order(observed) if order is None else float(order)
     denom = ratio ** used - 1.0
-    return Extrapolation(f[0] + d1 / denom, SAFETY_FACTOR * np.abs(d1) / denom, observed, used, converging)
+    # the finest difference, or what the coarser one implies at the order used if that is larger: a finest
+    # difference far below it (levels that happen to agree) does not make the limit better known
+    spread = np.abs(d1) if len(f) < 3 else np.maximum(np.abs(d1), np.abs(f[1] - f[2]) / ratio ** used)
+    return Extrapolation(f[0] + d1 / denom, SAFETY_FACTOR * spread / denom, observed, used, converging)
 
 
 def level_runs(case: Case, spacings_m: Iterable[float], effects: Iterable[Effect] = (),

@@ -18,11 +18,20 @@ def levels(limit: np.ndarray, c: float, p: float, spacings: list[float]) -> list
 
 def test_exact_power_law_gives_the_limit_and_the_order():
     lim = np.array([0.8, 0.3, 0.01])
-    for p in (0.7, 1.0, 1.6):
+    for p in (0.7, 1.0):
         ex = richardson(levels(lim, 2.0, p, [0.01, 0.005, 0.0025]), 2.0)
         assert ex.observed_order == pytest.approx(p, rel=1e-9)
         np.testing.assert_allclose(ex.limit, lim, rtol=1e-9)
         assert ex.converging
+
+
+def test_order_above_the_formal_one_is_not_used():
+    """Levels converging at 1.6 look better than fronts can be: extrapolated at order 1, GCI from the
+    coarser difference scaled to order 1 (which is larger than the finest one)."""
+    f = levels(np.array([0.5]), 2.0, 1.6, [0.01, 0.005, 0.0025])
+    ex = richardson(f, 2.0)
+    assert ex.observed_order == pytest.approx(1.6, rel=1e-9) and ex.order == 1.0
+    assert ex.gci[0] == pytest.approx(SAFETY_FACTOR * abs(f[1][0] - f[2][0]) / 2.0, rel=1e-9)
 
 
 def test_gci_is_roache_factor_times_the_estimated_error():
