@@ -145,14 +145,14 @@ def total_sigma(obs: Observable, sigma_num: dict[str, Any] | None) -> np.ndarray
     return np.sqrt(obs.sigma_m ** 2 + extra ** 2)
 
 
-SYSTEMATIC = ":systematic"      # sigma_num key suffix: a fully correlated error profile of an observable
+SYSTEMATIC = ":systematic"      # sigma_num key suffix: fully correlated error profiles of an observable, (k, n)
 
 
 def chi2(run: ModelRun, mset: MeasurementSet, t0_s: float, sigma_num: dict[str, Any] | None = None) -> float:
-    """r' S^-1 r summed over the observables (inf for a failed run), S = diag(measurement sigma^2 +
-    numerical sigma^2) + g g' where sigma_num[kind + SYSTEMATIC] = g is an error profile known only up to
-    its amplitude (the continuum limit's GCI): a misfit shaped like g costs little, any other the full
-    price (Sherman-Morrison: r'D^-1 r - (r'D^-1 g)^2 / (1 + g'D^-1 g))."""
+    """r' S^-1 r summed over the observables (inf for a failed run), S = D + G'G with D = diag(measurement
+    sigma^2 + numerical sigma^2) and the rows of G = sigma_num[kind + SYSTEMATIC] error profiles known only
+    up to their amplitudes (the continuum limit's): a misfit shaped like a combination of them costs
+    little, any other the full price (Woodbury: r'D^-1 r - b'(I + G D^-1 G')^-1 b, b = G D^-1 r)."""
     if run.failed:
         return math.inf
     total = 0.0
@@ -162,8 +162,10 @@ def chi2(run: ModelRun, mset: MeasurementSet, t0_s: float, sigma_num: dict[str, 
         c = float(r @ (r / d))
         g = (sigma_num or {}).get(obs.kind + SYSTEMATIC)
         if g is not None:
-            gd = np.asarray(g) / d
-            c -= float(r @ gd) ** 2 / (1.0 + float(np.asarray(g) @ gd))
+            G = np.atleast_2d(np.asarray(g, float))
+            gd = G / d
+            b = gd @ r
+            c -= float(b @ np.linalg.solve(np.eye(G.shape[0]) + gd @ G.T, b))
         total += c
     return total if math.isfinite(total) else math.inf
 

@@ -41,6 +41,7 @@ class Limit:
     sigma_m: dict[str, np.ndarray]          # "tip", "width" (per time sample), "deposit" (per deposit sample)
     order: dict[str, float]                 # the order used per observable (observed, clipped to ORDER_BOUNDS)
     observed_order: dict[str, float]        # the observed order per observable, raw (NaN with two levels)
+    profiles_m: dict[str, np.ndarray]       # per observable (k, samples): signed error profiles (Extrapolation)
     spacings_m: tuple[float, ...]           # finest first
     runs: tuple[ModelRun, ...]              # the levels, finest first
 
@@ -48,6 +49,11 @@ class Limit:
         """The limit's uncertainty at observation points (times for tip/width, distances for deposit)."""
         grid = self.run.deposit_s_m if kind == "deposit" else self.run.time_s
         return np.interp(axis, grid, self.sigma_m[kind])
+
+    def profiles_on(self, kind: str, axis: np.ndarray) -> np.ndarray:
+        """The signed error profiles at observation points, shape (k, len(axis))."""
+        grid = self.run.deposit_s_m if kind == "deposit" else self.run.time_s
+        return np.array([np.interp(axis, grid, g) for g in self.profiles_m[kind]])
 
 
 def observed_order(coarse_diff: np.ndarray, fine_diff: np.ndarray, ratio: float) -> float:
@@ -68,12 +74,15 @@ def usable_order(p: float) -> float:
 @dataclass(frozen=True)
 class Extrapolation:
     """Richardson extrapolation of one observable: limit and GCI per sample, the observed order (raw)
-    and the order used, and whether the level differences shrink."""
+    and the order used, whether the level differences shrink, and the signed error profiles (k, samples)
+    the limit's error is a combination of: the safety factor times the Richardson correction from the
+    finest pair and, with three levels, the same from the next pair scaled to the finest."""
     limit: np.ndarray
     gci: np.ndarray
     observed_order: float
     order: float
     converging: bool
+    profiles: np.ndarray
 
 
 def richardson(levels: Sequence[np.ndarray], ratio: float, order: float | None = None) -> Extrapolation:
@@ -96,7 +105,9 @@ def richardson(levels: Sequence[np.ndarray], ratio: float, order: float | None =
     # the finest difference, or what the coarser one implies at the order used if that is larger: a finest
     # difference far below it (levels that happen to agree) does not make the limit better known
     spread = np.abs(d1) if len(f) < 3 else np.maximum(np.abs(d1), np.abs(f[1] - f[2]) / ratio ** used)
-    return Extrapolation(f[0] + d1 / denom, SAFETY_FACTOR * spread / denom, observed, used, converging)
+    profiles = [d1] if len(f) < 3 else [d1, (f[1] - f[2]) / ratio ** used]
+    return Extrapolation(f[0] + d1 / denom, SAFETY_FACTOR * spread / denom, observed, used, converging,
+                         SAFETY_FACTOR * np.array(profiles) / denom)
 
 
 def level_runs(case: Case, spacings_m: Iterable[float], effects: Iterable[Effect] = (),
@@ -127,4 +138,4 @@ def extrapolate(runs: Sequence[ModelRun], spacings_m: Sequence[float], order: fl
     run = ModelRun(t, ex["tip"].limit, ex["width"].limit, levels[0].max_speed_m_s, s,
                    np.maximum(ex["deposit"].limit, 0.0), levels[0].break_s_m)
     return Limit(run, {k: e.gci for k, e in ex.items()}, {k: e.order for k, e in ex.items()},
-                 {k: e.observed_order for k, e in ex.items()}, spacings, levels)
+                 {k: e.observed_order for k, e in ex.items()}, {k: e.profiles for k, e in ex.items()}, spacings, levels)

@@ -432,7 +432,7 @@ def numerical_error(path: str | Path, mset: MeasurementSet, names: Sequence[str]
         # the GCI is one error profile of unknown amplitude, not independent noise per sample: it enters the
         # covariance as a rank-one term (compare.chi2), the lattice noise as independent per-sample noise
         sigma[obs.kind] = np.sqrt(noise2)
-        sigma[obs.kind + SYSTEMATIC] = np.sqrt(gci2)
+        sigma[obs.kind + SYSTEMATIC] = lim.profiles_on(obs.kind, obs.axis)
         parts[obs.kind] = {"nominal_correction_rms_m": float(np.sqrt(np.mean(predict(nominal, obs) ** 2))),
                            "limit_gci_m": math.sqrt(float(np.mean(gci2))),
                            "lattice_noise_m": math.sqrt(float(np.mean(noise2))),
@@ -559,8 +559,9 @@ class Diagnosis:
     limit: Limit | None = None                # the Richardson limit at the nominal material (the continuum estimate)
 
     def sigma_rms(self) -> dict[str, float]:
-        """The numerical sigma per observable as one number (RMS over its points), for display."""
-        return {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in self.sigma_num.items()}
+        """The numerical sigma per observable as one number (RMS over its points; for the correlated
+        profiles, of their root-sum-square), for display."""
+        return {k: float(np.sqrt(np.mean(np.sum(np.square(np.atleast_2d(v)), axis=0)))) for k, v in self.sigma_num.items()}
 
     def to_json(self) -> dict[str, Any]:
         n = self.mset.n_points
@@ -578,7 +579,7 @@ class Diagnosis:
                         "indistinguishable_from": ([c.effect for c in rivals(self.base, self.candidates, n, self.thresholds)]
                                                    if self.verdict else [])},
             "numerical_sigma_m": self.sigma_rms(),
-            "numerical_sigma_per_point_m": {k: [float(x) for x in v] for k, v in self.sigma_num.items()},
+            "numerical_sigma_per_point_m": {k: np.asarray(v, float).tolist() for k, v in self.sigma_num.items()},
             "thresholds": self.thresholds,
             "wall_time_s": round(self.wall_time_s, 1), "info": self.info,
         }
@@ -792,6 +793,7 @@ def diagnose(path: str | Path, effects: Sequence[str] | None = None, settings: F
     return diag
 
 
+AFFORDABLE_REFINEMENT = 16.0      # levels finer than the finest / this are not worth proposing
 DOMINANCE_FACTOR = 2.0            # the model's own error dominates if this many times its sigma brings the base to the noise level
 
 
@@ -809,7 +811,8 @@ def numerical_dominance(mset: MeasurementSet, base: Fit, sigma_num: SigmaMap, li
         gci = float(np.sqrt(np.mean(limit.sigma_on(obs.kind, obs.axis) ** 2)))
         p = limit.order[obs.kind]
         need = limit.spacings_m[0] * min((0.5 * meas / gci) ** (1.0 / p), 1.0) if gci > 0 else limit.spacings_m[0]
-        num = np.hypot(sigma_num.get(obs.kind, np.zeros(obs.n)), sigma_num.get(obs.kind + SYSTEMATIC, np.zeros(obs.n)))
+        prof = np.atleast_2d(sigma_num.get(obs.kind + SYSTEMATIC, np.zeros(obs.n)))
+        num = np.sqrt(sigma_num.get(obs.kind, np.zeros(obs.n)) ** 2 + np.sum(prof ** 2, axis=0))
         rows[obs.kind] = {"misfit_rms_m": float(np.sqrt(np.mean(resid ** 2))),
                           "numerical_sigma_rms_m": float(np.sqrt(np.mean(num ** 2))),
                           "measurement_sigma_rms_m": meas, "limit_gci_rms_m": gci, "spacing_needed_m": need}
@@ -822,8 +825,13 @@ def numerical_dominance(mset: MeasurementSet, base: Fit, sigma_num: SigmaMap, li
                 f"falls to chi2 = {c2:.1f}, at the noise level ({worst}: numerical sigma "
                 f"{1000 * rows[worst]['numerical_sigma_rms_m']:.1f} mm against a misfit of "
                 f"{1000 * rows[worst]['misfit_rms_m']:.1f} mm RMS), so the failure may be the model's discretisation, "
-                f"not missing physics; a continuum limit with levels down to i = {1000 * need:.2g} mm (now "
-                f"{1000 * limit.spacings_m[0]:g} mm) would bring its uncertainty below half the measurement sigma and settle it")
+                f"not missing physics; " + (
+                    f"a continuum limit with levels down to i = {1000 * need:.2g} mm (now {1000 * limit.spacings_m[0]:g} mm) "
+                    f"would bring its uncertainty below half the measurement sigma and settle it"
+                    if need >= limit.spacings_m[0] / AFFORDABLE_REFINEMENT else
+                    f"at the observed order that would take levels down to i = {1000 * need:.2g} mm, far below what "
+                    f"SPH can afford (now {1000 * limit.spacings_m[0]:g} mm): a better-converging discretisation "
+                    f"of this observable is needed to settle it"))
     return {"dominates": dominates, "chi2_with_inflated_sigma": _num(c2), "per_observable": rows,
             "spacing_needed_m": need, "sentence": sentence}
 

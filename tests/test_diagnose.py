@@ -245,7 +245,8 @@ def test_numerical_dominance_names_the_spacing_that_would_settle_it():
     s = np.linspace(0.0, 0.1, 5)
     run = ModelRun(t, 0.5 * t + 0.02, 0 * t, 0 * t, s, 0 * s, 0.86)          # misfit 20 mm everywhere
     lim = Limit(run, {"tip": np.full(t.size, 0.012), "width": 0 * t, "deposit": 0 * s}, {"tip": 1.0, "width": 1.0, "deposit": 1.0},
-                {"tip": 1.0, "width": 1.0, "deposit": 1.0}, (0.00125, 0.0025), (run, run))
+                {"tip": 1.0, "width": 1.0, "deposit": 1.0}, {"tip": np.full((1, t.size), 0.012)},
+                (0.00125, 0.0025), (run, run))
     base = Fit(None, {}, 1.0, 1.0, 0.0, 500.0, 10, run)
     # misfit 20 mm, measurement sigma 3 mm: chi2 = 11 x (20/3)^2 = 489 with no numerical sigma
     noise = 11 + 3 * math.sqrt(22)                                       # a noise level for 11 points
