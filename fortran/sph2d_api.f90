@@ -88,29 +88,51 @@ end subroutine depth_on_grid
 subroutine thickness_on_grid(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
                              nx, ny, x0, y0, dx, dy, zx, zy, hgrid)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
-  use sph2d_depth, only: depth_grid
-  use sph2d_terrain, only: terrain_cos
+  use sph2d_depth, only: depth_grid, box_to_thickness
   implicit none
   !f2py threadsafe
   integer(c_int), intent(in) :: n, kernel_id, gnx, gny, nx, ny
   real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
   real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny)
   real(c_double), intent(out) :: hgrid(gnx * gny)
-  integer(c_int) :: a, c, k
-  real(c_double) :: x1, y1
   call depth_grid(n, x, y, vol, rad, kernel_id, gx(1), gy(1), gdx, gdy, gnx, gny, hgrid)
-  x1 = x0 + real(nx - 1, c_double) * dx
-  y1 = y0 + real(ny - 1, c_double) * dy
-  do c = 1, gny
-    if (gy(c) < y0 .or. gy(c) > y1) cycle
-    do a = 1, gnx
-      k = a + (c - 1) * gnx
-      if (hgrid(k) > 0.0_c_double .and. gx(a) >= x0 .and. gx(a) <= x1) then
-        hgrid(k) = hgrid(k) * terrain_cos(nx, ny, x0, y0, dx, dy, zx, zy, gx(a), gy(c))
-      end if
-    end do
-  end do
+  call box_to_thickness(gnx, gny, gx, gy, 1, gnx, 1, gny, nx, ny, x0, y0, dx, dy, zx, zy, hgrid)
 end subroutine thickness_on_grid
+
+!> Rows c1..c2 (1-based) of thickness_on_grid's field, equal to them bit for bit (the same sums
+!> in the same order), flattened a + (c - c1) gnx: a profile without the whole field.
+subroutine thickness_on_rows(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, c1, c2, &
+                             nx, ny, x0, y0, dx, dy, zx, zy, hrows)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_depth, only: depth_box, box_to_thickness
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, c1, c2, nx, ny
+  real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
+  real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny)
+  real(c_double), intent(out) :: hrows(gnx * (c2 - c1 + 1))
+  integer(c_int) :: j
+  call depth_box(n, x, y, vol, rad, kernel_id, gx(1), gy(1), gdx, gdy, gnx, gny, 1, gnx, c1, c2, &
+                 n, [(j, j = 1, n)], hrows)
+  call box_to_thickness(gnx, gny, gx, gy, 1, gnx, c1, c2, nx, ny, x0, y0, dx, dy, zx, zy, hrows)
+end subroutine thickness_on_rows
+
+!> The wet region {thickness > thr} of thickness_on_grid's field: its last column a_last and
+!> first and last rows c_first, c_last (1-based; 0 when nothing is wet), found without filling
+!> the whole field (see sph2d_depth wet_extent) and equal to scanning it.
+subroutine thickness_wet_extent(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
+                                nx, ny, x0, y0, dx, dy, zx, zy, thr, a_last, c_first, c_last)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_depth, only: wet_extent
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, nx, ny
+  real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
+  real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny), thr
+  integer(c_int), intent(out) :: a_last, c_first, c_last
+  call wet_extent(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
+                  nx, ny, x0, y0, dx, dy, zx, zy, thr, a_last, c_first, c_last)
+end subroutine thickness_wet_extent
 
 !> Nodal first and second derivatives of a DEM (flattened i + (j-1)*nx).
 subroutine dem_derivatives(nx, ny, dx, dy, z, zx, zy, zxx, zxy, zyy)

@@ -8,9 +8,10 @@ module sph2d_depth
   use sph2d_kinds, only: dp, ip, omp_min_n
   use sph2d_kernels, only: kernel_w, kernel_dwdr, kernel_shape, kernel_norm
   use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, grid_cover, max_ranges
+  use sph2d_terrain, only: terrain_cos
   implicit none
   private
-  public :: depth_grid, depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
+  public :: depth_grid, depth_box, box_to_thickness, wet_extent, depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
 
 contains
 
@@ -216,25 +217,214 @@ contains
     integer(ip), intent(in) :: n, kernel_id, gnx, gny
     real(dp), intent(in) :: x(n), y(n), vol(n), rad(n), gx0, gy0, gdx, gdy
     real(dp), intent(out) :: hgrid(gnx * gny)
-    integer(ip) :: j, a, c, alo, ahi, clo, chi
+    integer(ip) :: j
+    integer(ip), allocatable :: every(:)
+    allocate(every(n))
+    every = [(j, j = 1, n)]
+    call depth_box(n, x, y, vol, rad, kernel_id, gx0, gy0, gdx, gdy, gnx, gny, 1_ip, gnx, 1_ip, gny, &
+                   n, every, hgrid)
+  end subroutine depth_grid
+
+  !! Grid index range [lo, hi] (clipped to [1, m]) of the points within R of the coordinate p
+  !! on the axis g0 + (a-1) gd: the box a particle scatters onto, along one axis.
+  pure subroutine axis_reach(p, r, g0, gd, m, lo, hi)
+    real(dp), intent(in) :: p, r, g0, gd
+    integer(ip), intent(in) :: m
+    integer(ip), intent(out) :: lo, hi
+    lo = max(1_ip, int(ceiling((p - r - g0) / gd), ip) + 1)
+    hi = min(m, int(floor((p + r - g0) / gd), ip) + 1)
+  end subroutine axis_reach
+
+  !! The depth sum of depth_grid on the box [a1, a2] x [c1, c2] of the grid (hbox flattened
+  !! (a - a1 + 1) + (c - c1) (a2 - a1 + 1)) from the particles list(1:m), ascending. Every
+  !! point gets the same terms in the same order as over the whole grid from all particles
+  !! (the list must hold every particle whose box meets this one), so the values are equal bit
+  !! for bit: the observation operator's field can be evaluated where it is needed only.
+  subroutine depth_box(n, x, y, vol, rad, kernel_id, gx0, gy0, gdx, gdy, gnx, gny, a1, a2, c1, c2, &
+                       m, list, hbox)
+    integer(ip), intent(in) :: n, kernel_id, gnx, gny, a1, a2, c1, c2, m, list(m)
+    real(dp), intent(in) :: x(n), y(n), vol(n), rad(n), gx0, gy0, gdx, gdy
+    real(dp), intent(out) :: hbox((a2 - a1 + 1) * (c2 - c1 + 1))
+    integer(ip) :: p, j, a, c, alo, ahi, clo, chi, w
     real(dp) :: dx, dy, r2
-    hgrid = 0.0_dp
-    do j = 1, n
-      alo = max(1_ip, int(ceiling((x(j) - rad(j) - gx0) / gdx), ip) + 1)
-      ahi = min(gnx, int(floor((x(j) + rad(j) - gx0) / gdx), ip) + 1)
-      clo = max(1_ip, int(ceiling((y(j) - rad(j) - gy0) / gdy), ip) + 1)
-      chi = min(gny, int(floor((y(j) + rad(j) - gy0) / gdy), ip) + 1)
-      do c = clo, chi
+    hbox = 0.0_dp
+    w = a2 - a1 + 1
+    do p = 1, m
+      j = list(p)
+      call axis_reach(x(j), rad(j), gx0, gdx, gnx, alo, ahi)
+      call axis_reach(y(j), rad(j), gy0, gdy, gny, clo, chi)
+      do c = max(clo, c1), min(chi, c2)
         dy = gy0 + real(c - 1, dp) * gdy - y(j)
-        do a = alo, ahi
+        do a = max(alo, a1), min(ahi, a2)
           dx = gx0 + real(a - 1, dp) * gdx - x(j)
           r2 = dx * dx + dy * dy
           if (r2 < rad(j) * rad(j)) then
-            hgrid(a + (c - 1) * gnx) = hgrid(a + (c - 1) * gnx) + vol(j) * kernel_w(kernel_id, sqrt(r2), rad(j))
+            hbox(a - a1 + 1 + (c - c1) * w) = hbox(a - a1 + 1 + (c - c1) * w) + vol(j) * kernel_w(kernel_id, sqrt(r2), rad(j))
           end if
         end do
       end do
     end do
-  end subroutine depth_grid
+  end subroutine depth_box
+
+  !! Bed-normal thickness from the vertical depth on the box [a1, a2] x [c1, c2] of the grid
+  !! gx x gy, in place: times cos(theta) of the DEM where there is mass and the point lies on
+  !! the DEM (the rule of thickness_on_grid, point by point).
+  subroutine box_to_thickness(gnx, gny, gx, gy, a1, a2, c1, c2, nx, ny, x0, y0, dx, dy, zx, zy, hbox)
+    integer(ip), intent(in) :: gnx, gny, a1, a2, c1, c2, nx, ny
+    real(dp), intent(in) :: gx(gnx), gy(gny), x0, y0, dx, dy, zx(nx * ny), zy(nx * ny)
+    real(dp), intent(inout) :: hbox((a2 - a1 + 1) * (c2 - c1 + 1))
+    integer(ip) :: a, c, k
+    real(dp) :: x1, y1
+    x1 = x0 + real(nx - 1, dp) * dx
+    y1 = y0 + real(ny - 1, dp) * dy
+    do c = c1, c2
+      if (gy(c) < y0 .or. gy(c) > y1) cycle
+      do a = a1, a2
+        k = a - a1 + 1 + (c - c1) * (a2 - a1 + 1)
+        if (hbox(k) > 0.0_dp .and. gx(a) >= x0 .and. gx(a) <= x1) then
+          hbox(k) = hbox(k) * terrain_cos(nx, ny, x0, y0, dx, dy, zx, zy, gx(a), gy(c))
+        end if
+      end do
+    end do
+  end subroutine box_to_thickness
+
+  !! The wet region {thickness > thr} of the thickness field on the grid gx x gy (the one
+  !! thickness_on_grid fills): its last column a_last and its first and last rows c_first,
+  !! c_last (all 0 when nothing is wet), which is all the tip and the width read. Equal to
+  !! scanning the whole field, without filling it: the grid is cut into tiles of tile x tile
+  !! points; an upper bound of the depth on each tile (each particle's kernel at the tile's
+  !! nearest point, which the thickness cannot exceed since cos <= 1) marks the tiles that
+  !! cannot be wet; the others are evaluated exactly (depth_box, so bit for bit the field's
+  !! values) from the outside in, only until the extreme wet column and rows are found.
+  subroutine wet_extent(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
+                        nx, ny, x0, y0, dx, dy, zx, zy, thr, a_last, c_first, c_last)
+    integer(ip), intent(in) :: n, kernel_id, gnx, gny, nx, ny
+    real(dp), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
+    real(dp), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny), thr
+    integer(ip), intent(out) :: a_last, c_first, c_last
+    integer(ip), parameter :: tile = 8
+    real(dp), parameter :: slack = 1.0e-6_dp     ! bound vs the summed field: round-off is ~1e-12 of it
+    real(dp), allocatable :: bound(:)
+    integer(ip), allocatable :: start(:), fill(:), list(:), wet(:, :)
+    logical, allocatable :: done(:)
+    integer(ip) :: ntx, nty, j, alo, ahi, clo, chi, tx, ty, t
+    real(dp) :: ddx, ddy
+    ntx = (gnx + tile - 1) / tile
+    nty = (gny + tile - 1) / tile
+    allocate(bound(ntx * nty), start(ntx * nty + 1), fill(ntx * nty), done(ntx * nty), wet(3, ntx * nty))
+    bound = 0.0_dp
+    start = 0
+    done = .false.
+    do j = 1, n                       ! bounds, and how many particles each tile's list holds
+      call axis_reach(x(j), rad(j), gx(1), gdx, gnx, alo, ahi)
+      call axis_reach(y(j), rad(j), gy(1), gdy, gny, clo, chi)
+      if (alo > ahi .or. clo > chi) cycle
+      do ty = (clo - 1) / tile + 1, (chi - 1) / tile + 1
+        ddy = nearest(gy(1), gdy, y(j), max(clo, (ty - 1) * tile + 1), min(chi, ty * tile))
+        do tx = (alo - 1) / tile + 1, (ahi - 1) / tile + 1
+          t = tx + (ty - 1) * ntx
+          start(t + 1) = start(t + 1) + 1
+          ddx = nearest(gx(1), gdx, x(j), max(alo, (tx - 1) * tile + 1), min(ahi, tx * tile))
+          if (ddx * ddx + ddy * ddy < rad(j) * rad(j)) &
+            bound(t) = bound(t) + vol(j) * kernel_w(kernel_id, sqrt(ddx * ddx + ddy * ddy), rad(j))
+        end do
+      end do
+    end do
+    start(1) = 1
+    do t = 1, ntx * nty
+      start(t + 1) = start(t + 1) + start(t)
+    end do
+    allocate(list(start(ntx * nty + 1) - 1))
+    fill = start(1:ntx * nty)
+    do j = 1, n                       ! the lists, each in ascending particle order
+      call axis_reach(x(j), rad(j), gx(1), gdx, gnx, alo, ahi)
+      call axis_reach(y(j), rad(j), gy(1), gdy, gny, clo, chi)
+      if (alo > ahi .or. clo > chi) cycle
+      do ty = (clo - 1) / tile + 1, (chi - 1) / tile + 1
+        do tx = (alo - 1) / tile + 1, (ahi - 1) / tile + 1
+          t = tx + (ty - 1) * ntx
+          list(fill(t)) = j
+          fill(t) = fill(t) + 1
+        end do
+      end do
+    end do
+    a_last = 0
+    do tx = ntx, 1, -1                ! the last wet column: tile columns from the right
+      do ty = 1, nty
+        call visit(tx, ty)
+        a_last = max(a_last, wet(1, tx + (ty - 1) * ntx))
+      end do
+      if (a_last > 0) exit
+    end do
+    c_first = 0
+    c_last = 0
+    if (a_last == 0) return
+    c_first = gny + 1
+    do ty = 1, nty                    ! the first wet row: tile rows from below
+      do tx = 1, ntx
+        call visit(tx, ty)
+        if (wet(1, tx + (ty - 1) * ntx) > 0) c_first = min(c_first, wet(2, tx + (ty - 1) * ntx))
+      end do
+      if (c_first <= gny) exit
+    end do
+    do ty = nty, 1, -1                ! the last wet row: tile rows from above
+      do tx = 1, ntx
+        call visit(tx, ty)
+        c_last = max(c_last, wet(3, tx + (ty - 1) * ntx))
+      end do
+      if (c_last > 0) exit
+    end do
+
+  contains
+
+    !! Evaluate tile (tx, ty) once, unless its bound says it cannot be wet: wet(:, t) = its last
+    !! wet column and its first and last wet rows (0 when it has none).
+    subroutine visit(tx, ty)
+      integer(ip), intent(in) :: tx, ty
+      integer(ip) :: t, a1, a2, c1, c2, a, c
+      real(dp) :: h(tile * tile)
+      t = tx + (ty - 1) * ntx
+      if (done(t)) return
+      done(t) = .true.
+      wet(:, t) = 0
+      if (bound(t) * (1.0_dp + slack) + slack * thr < thr) return
+      a1 = (tx - 1) * tile + 1
+      a2 = min(gnx, tx * tile)
+      c1 = (ty - 1) * tile + 1
+      c2 = min(gny, ty * tile)
+      call depth_box(n, x, y, vol, rad, kernel_id, gx(1), gy(1), gdx, gdy, gnx, gny, a1, a2, c1, c2, &
+                     start(t + 1) - start(t), list(start(t):start(t + 1) - 1), h)
+      call box_to_thickness(gnx, gny, gx, gy, a1, a2, c1, c2, nx, ny, x0, y0, dx, dy, zx, zy, h)
+      wet(2, t) = gny + 1
+      do c = c1, c2
+        do a = a1, a2
+          if (h(a - a1 + 1 + (c - c1) * (a2 - a1 + 1)) > thr) then
+            wet(1, t) = max(wet(1, t), a)
+            wet(2, t) = min(wet(2, t), c)
+            wet(3, t) = max(wet(3, t), c)
+          end if
+        end do
+      end do
+      if (wet(1, t) == 0) wet(2, t) = 0
+    end subroutine visit
+
+  end subroutine wet_extent
+
+  !! |distance| from p to the nearest of the grid coordinates g0 + (a-1) gd, a = lo..hi
+  !! (0 when p lies between them): coordinates computed as the scatter computes them.
+  pure real(dp) function nearest(g0, gd, p, lo, hi)
+    real(dp), intent(in) :: g0, gd, p
+    integer(ip), intent(in) :: lo, hi
+    real(dp) :: dlo, dhi
+    dlo = g0 + real(lo - 1, dp) * gd - p
+    dhi = g0 + real(hi - 1, dp) * gd - p
+    if (dlo >= 0.0_dp) then
+      nearest = dlo
+    else if (dhi <= 0.0_dp) then
+      nearest = -dhi
+    else
+      nearest = 0.0_dp
+    end if
+  end function nearest
 
 end module sph2d_depth

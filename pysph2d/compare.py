@@ -7,9 +7,10 @@ thickness field. Times are shifted by the nuisance t0 (the manual gate): model t
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.optimize import minimize_scalar
@@ -17,7 +18,7 @@ from scipy.optimize import minimize_scalar
 from .case import Case
 from .effects import Effect
 from .measurements import MeasurementSet, Observable
-from .observables import stop_time, thickness_field
+from .observables import stop_time, thickness_row
 from .release import make_release
 from .solver import Result, simulate
 from .terrain import make_terrain
@@ -57,10 +58,11 @@ def model_case(mset: MeasurementSet, particle_spacing_m: float | None = None, **
 
 
 def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
-    """Simulate and reduce; a failed run is returned with `failed` set (so a fit can reject it)."""
+    """Simulate and reduce; a failed run is returned with `failed` set (so a fit can reject it).
+    Only the final snapshot is kept: the reduction reads no other."""
     from .errors import SimulationError
     try:
-        result = simulate(case, effects=list(effects))
+        result = simulate(case, effects=list(effects), snapshots="last")
     except SimulationError as exc:
         nan = np.array([math.nan])
         return ModelRun(nan, nan, nan, nan, nan, nan, math.nan, failed=str(exc))
@@ -94,7 +96,7 @@ def mean_run(runs: Sequence[ModelRun]) -> ModelRun:
     failed = next((r for r in runs if r.failed), None)
     if failed is not None or len(runs) == 1:
         return failed or runs[0]
-    mean = lambda name: np.mean([getattr(r, name) for r in runs], axis=0)      # noqa: E731
+    mean = lambda name: np.mean([getattr(r, name) for r in runs], axis=0)
     s = deposit_grid(*(r.deposit_s_m for r in runs))
     h = np.mean([deposit_on(r, s) for r in runs], axis=0)
     return ModelRun(runs[0].time_s, mean("tip_m"), mean("width_m"), mean("max_speed_m_s"), s, h, runs[0].break_s_m)
@@ -104,7 +106,7 @@ def deposit_grid(*grids: np.ndarray) -> np.ndarray:
     """A DEPOSIT_GRID_M grid along the bed covering all the given grids (their runs' extents differ)."""
     lo = min(float(g[0]) for g in grids)
     hi = max(float(g[-1]) for g in grids)
-    return lo + DEPOSIT_GRID_M * np.arange(int(round((hi - lo) / DEPOSIT_GRID_M)) + 1)
+    return lo + DEPOSIT_GRID_M * np.arange(round((hi - lo) / DEPOSIT_GRID_M) + 1)
 
 
 def deposit_on(run: ModelRun, s_m: np.ndarray) -> np.ndarray:
@@ -113,20 +115,20 @@ def deposit_on(run: ModelRun, s_m: np.ndarray) -> np.ndarray:
 
 
 def reduce_result(result: Result) -> ModelRun:
-    """Series and the final centre-line deposit of a Result."""
+    """Series and the final centre-line deposit of a Result (the final snapshot's thickness field
+    on a DEPOSIT_GRID_M grid, the row nearest the centre line: thickness_row computes that row only)."""
     case, snap = result.case, result.snapshots
     terrain = make_terrain(case.terrain, case.base_dir)
     release = make_release(case, terrain)
-    fld = thickness_field(snap["x_m"][-1], snap["y_m"][-1], snap["volume_m3"][-1], snap["radius_m"][-1],
-                          case.numerics.kernel, terrain, DEPOSIT_GRID_M)
-    row = int(np.argmin(np.abs(fld.y - release.centre_y_m)))
-    s = terrain.along_bed_m(fld.x, release.centre_y_m) - terrain.along_bed_m(np.array([release.front_x_m]),
-                                                                            release.centre_y_m)[0]
+    gx, h = thickness_row(snap["x_m"][-1], snap["y_m"][-1], snap["volume_m3"][-1], snap["radius_m"][-1],
+                          case.numerics.kernel, terrain, DEPOSIT_GRID_M, release.centre_y_m)
+    s = terrain.along_bed_m(gx, release.centre_y_m) - terrain.along_bed_m(np.array([release.front_x_m]),
+                                                                          release.centre_y_m)[0]
     xb = terrain.slope_break_x_m
     sb = (float(terrain.along_bed_m(np.array([xb, release.front_x_m]), release.centre_y_m) @ [1, -1])
           if math.isfinite(xb) else math.inf)
     ser = result.series
-    return ModelRun(ser["time_s"], ser["tip_m"], ser["width_m"], ser["max_speed_m_s"], s, fld.h[row].copy(), sb)
+    return ModelRun(ser["time_s"], ser["tip_m"], ser["width_m"], ser["max_speed_m_s"], s, h, sb)
 
 
 def predict(run: ModelRun, obs: Observable, t0_s: float = 0.0) -> np.ndarray:

@@ -41,18 +41,43 @@ def depth_on_grid(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.n
     return hg.reshape(gy.size, gx.size)
 
 
-def thickness_field(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str,
-                    terrain: Terrain, spacing_m: float) -> ThicknessField:
-    """Bed-normal thickness on a grid covering the particles and their kernel support: the depth
-    sum times cos(theta) of the bed, in one core call (every output of every run makes one)."""
+def thickness_grid(x: np.ndarray, y: np.ndarray, radius: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The grid points (gx, gy) of the thickness field: the particles and their kernel support,
+    at spacing_m. One definition, so every evaluation of the field (whole, rows, wet extent) is on
+    the same points."""
     rmax = float(np.max(radius))
     gx = np.arange(x.min() - rmax, x.max() + rmax + spacing_m, spacing_m)
     gy = np.arange(y.min() - rmax, y.max() + rmax + spacing_m, spacing_m)
-    gdx, gdy = _steps(gx, gy)
+    return gx, gy
+
+
+def _terrain_args(terrain: Terrain) -> tuple:
+    """The DEM arguments the core's thickness routines take (grid and nodal slopes)."""
     zx, zy = terrain.derivs[:2]
-    h = _core.thickness_on_grid(x, y, volume, radius, KERNEL_IDS[kernel], gx, gy, gdx, gdy,
-                                terrain.nx, terrain.ny, terrain.x0, terrain.y0, terrain.dx, terrain.dy, zx, zy)
+    return terrain.nx, terrain.ny, terrain.x0, terrain.y0, terrain.dx, terrain.dy, zx, zy
+
+
+def thickness_field(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str,
+                    terrain: Terrain, spacing_m: float) -> ThicknessField:
+    """Bed-normal thickness on a grid covering the particles and their kernel support: the depth
+    sum times cos(theta) of the bed, in one core call."""
+    gx, gy = thickness_grid(x, y, radius, spacing_m)
+    gdx, gdy = _steps(gx, gy)
+    h = _core.thickness_on_grid(x, y, volume, radius, KERNEL_IDS[kernel], gx, gy, gdx, gdy, *_terrain_args(terrain))
     return ThicknessField(gx, gy, h.reshape(gy.size, gx.size))
+
+
+def thickness_row(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str,
+                  terrain: Terrain, spacing_m: float, y_line_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(gx, h): the row of thickness_field's grid nearest y = y_line_m, equal to that row of the
+    whole field bit for bit (the same sums in the same order) at the cost of one row: a deposit
+    profile along a line needs no more."""
+    gx, gy = thickness_grid(x, y, radius, spacing_m)
+    gdx, gdy = _steps(gx, gy)
+    row = int(np.argmin(np.abs(gy - y_line_m))) + 1
+    h = _core.thickness_on_rows(x, y, volume, radius, KERNEL_IDS[kernel], gx, gy, gdx, gdy, row, row,
+                                *_terrain_args(terrain))
+    return gx, h
 
 
 def tip_and_width(field: ThicknessField, terrain: Terrain, front_x_m: float, centre_y_m: float,
@@ -63,10 +88,32 @@ def tip_and_width(field: ThicknessField, terrain: Terrain, front_x_m: float, cen
         return float("nan"), 0.0
     cols = np.flatnonzero(wet.any(axis=0))
     rows = np.flatnonzero(wet.any(axis=1))
-    x_far = float(field.x[cols[-1]])
-    s = terrain.along_bed_m(np.array([x_far, front_x_m]), centre_y_m)
-    width = float(field.y[rows[-1]] - field.y[rows[0]])
-    return float(s[0] - s[1]), width
+    return _tip_width(field.x, field.y, int(cols[-1]), int(rows[0]), int(rows[-1]), terrain, front_x_m, centre_y_m)
+
+
+def tip_and_width_of(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str,
+                     terrain: Terrain, spacing_m: float, front_x_m: float, centre_y_m: float,
+                     threshold_m: float) -> tuple[float, float]:
+    """tip_and_width(thickness_field(...), ...) without the whole field, equal to it bit for bit.
+
+    The tip and the width read only the wet region's last column and first and last rows; the core
+    (thickness_wet_extent) evaluates the field exactly only on the tiles of the grid near them that
+    could be wet, a fraction of the grid (every output of every run asks for these two numbers,
+    and the whole field was half the cost of a diagnosis's small runs)."""
+    gx, gy = thickness_grid(x, y, radius, spacing_m)
+    gdx, gdy = _steps(gx, gy)
+    a_last, c_first, c_last = _core.thickness_wet_extent(x, y, volume, radius, KERNEL_IDS[kernel], gx, gy, gdx, gdy,
+                                                         *_terrain_args(terrain), threshold_m)
+    if a_last == 0:
+        return float("nan"), 0.0
+    return _tip_width(gx, gy, a_last - 1, c_first - 1, c_last - 1, terrain, front_x_m, centre_y_m)
+
+
+def _tip_width(gx: np.ndarray, gy: np.ndarray, col_last: int, row_first: int, row_last: int, terrain: Terrain,
+               front_x_m: float, centre_y_m: float) -> tuple[float, float]:
+    """Tip and width from the wet region's last column and first and last rows (0-based)."""
+    s = terrain.along_bed_m(np.array([float(gx[col_last]), front_x_m]), centre_y_m)
+    return float(s[0] - s[1]), float(gy[row_last] - gy[row_first])
 
 
 def stop_time(times_s: np.ndarray, tip_m: np.ndarray, tolerance_m: float = 0.001) -> float:

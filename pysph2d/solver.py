@@ -21,7 +21,7 @@ import numpy as np
 from . import _core
 from .case import Case
 from .errors import CaseError, SimulationError, fmt_m
-from .observables import KERNEL_IDS, stop_time, thickness_field, tip_and_width
+from .observables import KERNEL_IDS, stop_time, tip_and_width_of
 from .release import Release, make_release
 from .terrain import Terrain, make_terrain
 
@@ -244,19 +244,29 @@ def _check_time_step(case: Case, limit: float) -> None:
                         f"<= {limit:.4g} s, 0 for adaptive, or set numerics.allow_unstable_time_step = true")
 
 
+SNAPSHOT_MODES = ("all", "last")
+
+
 def simulate(case: Case, effects: Iterable[Effect] = (),
-             progress: Callable[[float, float], None] | None = None) -> Result:
-    """Run a case to numerics.end_time_s and return the observables and snapshots."""
+             progress: Callable[[float, float], None] | None = None, snapshots: str = "all") -> Result:
+    """Run a case to numerics.end_time_s and return the observables and snapshots.
+
+    snapshots="all" keeps a particle snapshot at every output time; "last" only at the final one
+    (a failed run then has none): the series are the same, and a caller that reads only the
+    final state (compare.run_model) skips a depth sum and ten array copies per output."""
+    if snapshots not in SNAPSHOT_MODES:
+        raise ValueError(f"snapshots must be one of {SNAPSHOT_MODES}, got {snapshots!r}")
     effects = list(effects)
     sim = prepare(case, effects)
     _check_threshold(sim)
     rows: list[dict[str, float]] = []
     snaps: list[dict[str, np.ndarray]] = []
     info: dict[str, Any] = {"dt_limit_initial_s": sim.dt_limit_s, "at_rest_since_s": math.nan}
+    times = output_times(case.numerics.end_time_s, case.output.interval_s)
     started = time.perf_counter()
     try:
-        _record(sim, rows, snaps)
-        info["at_rest_since_s"] = _run_outputs(sim, effects, rows, snaps, progress)
+        _record(sim, rows, snaps, snapshots == "all" or times.size == 1)
+        info["at_rest_since_s"] = _run_outputs(sim, effects, rows, snaps, progress, times, snapshots == "all")
     except (SimulationError, KeyboardInterrupt) as exc:
         if rows:                       # what was computed up to the failure, for the caller to keep
             exc.partial = _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
@@ -283,16 +293,17 @@ def output_times(end_time_s: float, interval_s: float) -> np.ndarray:
 
 
 def _run_outputs(sim: Simulation, effects: list[Effect], rows: list, snaps: list,
-                 progress: Callable[[float, float], None] | None) -> float:
-    """Advance through the output times, recording each; returns the time since which all is at rest."""
+                 progress: Callable[[float, float], None] | None, times: np.ndarray, every_snapshot: bool) -> float:
+    """Advance through the output times after the first, recording each (a snapshot at each if
+    every_snapshot, else at the last only); returns the time since which all is at rest."""
     nm = sim.case.numerics
     at_rest_since = math.nan
-    for t_next in output_times(nm.end_time_s, sim.case.output.interval_s)[1:]:
+    for k, t_next in enumerate(times[1:], start=2):
         if math.isnan(at_rest_since):
             at_rest_since = _advance_to(sim, float(t_next), effects)
         if not math.isnan(at_rest_since):
             sim.t_s = float(t_next)    # exact fixed point: every velocity is zero and stays zero
-        _record(sim, rows, snaps)
+        _record(sim, rows, snaps, every_snapshot or k == times.size)
         if progress is not None:
             progress(float(t_next), nm.end_time_s)
     return at_rest_since
@@ -301,7 +312,7 @@ def _run_outputs(sim: Simulation, effects: list[Effect], rows: list, snaps: list
 def _result(sim: Simulation, rows: list, snaps: list, info: dict[str, Any]) -> Result:
     """A Result from the rows and snapshots recorded so far."""
     series = {k: np.array([r[k] for r in rows]) for k in rows[0]}
-    snapshots = {k: np.array([s[k] for s in snaps]) for k in snaps[0]}
+    snapshots = {k: np.array([s[k] for s in snaps]) for k in snaps[0]} if snaps else {}
     info = {"steps": sim.steps, "wall_time_s": info["wall_time_s"], "n_particles": sim.n,
             "at_rest_since_s": info["at_rest_since_s"], "dt_limit_initial_s": info["dt_limit_initial_s"],
             "max_dt_over_limit": sim.max_dt_over_limit}
@@ -390,24 +401,29 @@ def _check_fixed_step(sim: Simulation, dt: float) -> None:
             f"numerics.allow_unstable_time_step = true to run it anyway", sim.t_s, p, "time step")
 
 
-def _record(sim: Simulation, rows: list, snaps: list) -> None:
-    """Observables and a snapshot at the current time."""
+def _record(sim: Simulation, rows: list, snaps: list, snapshot: bool = True) -> None:
+    """Observables (a row of the series) and, if snapshot, a snapshot at the current time.
+
+    The tip and width come from the thickness field's wet extent (observables.tip_and_width_of,
+    equal to scanning the whole field). The snapshot's h_m is a depth sum at the current
+    positions: the step's own depth is taken before its drift, so it cannot stand in for it."""
     case = sim.case
     kernel = case.numerics.kernel
     spacing = case.output.grid_spacing_m or 0.5 * min(case.numerics.particle_spacing_m, float(sim.radius.min()))
-    field_ = thickness_field(sim.x, sim.y, sim.volume, sim.radius, kernel, sim.terrain, spacing)
-    tip, width = tip_and_width(field_, sim.terrain, sim.release.front_x_m, sim.release.centre_y_m,
-                               case.output.thickness_threshold_m)
-    depth, _ierr = _core.depth_sum(sim.x, sim.y, sim.volume, sim.radius, KERNEL_IDS[kernel],
-                                  case.numerics.periodic_x0_m, case.numerics.periodic_x_m,
-                                  case.numerics.periodic_y0_m, case.numerics.periodic_y_m)
+    tip, width = tip_and_width_of(sim.x, sim.y, sim.volume, sim.radius, kernel, sim.terrain, spacing,
+                                  sim.release.front_x_m, sim.release.centre_y_m, case.output.thickness_threshold_m)
     bed = sim.terrain.sample(sim.x, sim.y)
-    cos = 1.0 / np.sqrt(1.0 + bed["bx"] ** 2 + bed["by"] ** 2)
     speed = sim.speed_along_bed(bed)
     rho = case.material.density_kg_m3
     rows.append({"time_s": sim.t_s, "tip_m": tip, "width_m": width, "max_speed_m_s": float(speed.max()),
                  "volume_m3": float(sim.volume.sum()),
                  "kinetic_energy_J": float(0.5 * rho * np.sum(sim.volume * speed ** 2))})
+    if not snapshot:
+        return
+    depth, _ierr = _core.depth_sum(sim.x, sim.y, sim.volume, sim.radius, KERNEL_IDS[kernel],
+                                  case.numerics.periodic_x0_m, case.numerics.periodic_x_m,
+                                  case.numerics.periodic_y0_m, case.numerics.periodic_y_m)
+    cos = 1.0 / np.sqrt(1.0 + bed["bx"] ** 2 + bed["by"] ** 2)
     snaps.append({"time_s": sim.t_s, "x_m": sim.x.copy(), "y_m": sim.y.copy(), "z_m": bed["b"],
                   "h_m": depth * cos, "u_m_s": sim.u.copy(), "v_m_s": sim.v.copy(),
                   "volume_m3": sim.volume.copy(), "tau_b_pa": sim.tau_b.copy(),

@@ -89,7 +89,47 @@ class Terrain:
         return float(np.interp(target, arc, xs))
 
 
+TERRAIN_CACHE_SIZE = 16            # terrains kept by make_terrain (a diagnosis uses one or two)
+_terrains: dict[tuple, Terrain] = {}
+
+
 def make_terrain(spec: TerrainSpec, base_dir: str | Path = ".") -> Terrain:
+    """The DEM a TerrainSpec describes, built once per process for each spec (and DEM file).
+
+    A diagnosis runs hundreds of cases on one terrain, and prepare and reduce_result each asked
+    for it: the nodal derivatives and the arc tables are now computed once. The same Terrain is
+    returned to every caller, so its arrays are read-only; a DEM file is read again when its
+    size or modification time changes."""
+    key = _terrain_key(spec, base_dir)
+    terrain = _terrains.get(key)
+    if terrain is None:
+        terrain = _read_only(_build_terrain(spec, base_dir))
+        if len(_terrains) >= TERRAIN_CACHE_SIZE:
+            _terrains.pop(next(iter(_terrains)))
+        _terrains[key] = terrain
+    return terrain
+
+
+def _terrain_key(spec: TerrainSpec, base_dir: str | Path) -> tuple:
+    """What a built terrain depends on: the spec, and for a DEM file its path, size and mtime."""
+    if spec.kind in ("flume", "plane"):
+        return (spec,)
+    path = (Path(base_dir) / spec.file).resolve()
+    try:
+        st = path.stat()
+    except OSError:
+        return (spec, str(path), None)
+    return (spec, str(path), st.st_size, st.st_mtime_ns)
+
+
+def _read_only(terrain: Terrain) -> Terrain:
+    """The terrain with its arrays made read-only (a shared, cached Terrain must not change)."""
+    for arr in (terrain.z, *terrain.derivs):
+        arr.setflags(write=False)
+    return terrain
+
+
+def _build_terrain(spec: TerrainSpec, base_dir: str | Path) -> Terrain:
     """Build the DEM a TerrainSpec describes."""
     if spec.kind == "flume":
         return _with_derivs(*_flume(spec))

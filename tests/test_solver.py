@@ -103,3 +103,16 @@ def test_small_k_runs_with_fixed_smoothing_and_is_refused_with_variable():
 def test_release_outside_terrain_is_a_case_error():
     with pytest.raises(CaseError, match="release"):
         prepare(case_from_dict(incline_layer(release={"x_max_m": 0.7})))
+
+
+def test_last_snapshot_only_keeps_the_series_and_the_final_state():
+    # simulate(snapshots="last") (what compare.run_model uses): the same series bit for bit, and the
+    # one snapshot is the final one of the full run
+    case = case_from_dict(incline_layer(numerics={"end_time_s": 0.3}))
+    full, last = simulate(case), simulate(case, snapshots="last")
+    assert full.series.keys() == last.series.keys()
+    assert all(np.array_equal(full.series[k], last.series[k]) for k in full.series)
+    assert full.snapshots.keys() == last.snapshots.keys() and last.snapshots["time_s"].shape == (1,)
+    assert all(np.array_equal(full.snapshots[k][-1], last.snapshots[k][0]) for k in full.snapshots)
+    with pytest.raises(ValueError, match="snapshots"):
+        simulate(case, snapshots="some")

@@ -39,3 +39,23 @@ def test_esri_ascii_grid(tmp_path):
     (tmp_path / "bad.asc").write_text(text.replace(" 5.0 ", " -9999 "))
     with pytest.raises(CaseError, match="NaN"):
         make_terrain(TerrainSpec(kind="dem_file", file="bad.asc"), tmp_path)
+
+
+def test_terrain_is_built_once_per_spec_and_read_only(tmp_path):
+    # make_terrain caches per spec (a diagnosis builds the same DEM for every run): the same
+    # object comes back, its arrays cannot be changed, and a DEM file edited on disk is read again
+    spec = TerrainSpec(kind="flume", runout_length_m=0.7)
+    t = make_terrain(spec)
+    assert make_terrain(TerrainSpec(kind="flume", runout_length_m=0.7)) is t
+    assert make_terrain(TerrainSpec(kind="flume", runout_length_m=0.8)) is not t
+    with pytest.raises(ValueError):
+        t.z[0, 0] = 1.0
+    with pytest.raises(ValueError):
+        t.derivs[0][0] = 1.0
+    text = "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 1\n0 1\n2 3\n"
+    (tmp_path / "d.asc").write_text(text)
+    first = make_terrain(TerrainSpec(kind="dem_file", file="d.asc"), tmp_path)
+    assert make_terrain(TerrainSpec(kind="dem_file", file="d.asc"), tmp_path) is first
+    (tmp_path / "d.asc").write_text(text.replace("0 1\n", "5 1 \n"))
+    again = make_terrain(TerrainSpec(kind="dem_file", file="d.asc"), tmp_path)
+    assert again.z[1, 0] == 5.0 and first.z[1, 0] == 0.0
