@@ -3,7 +3,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from pysph2d.observables import depth_on_grid, thickness_field, thickness_row, tip_and_width, tip_and_width_of
+from pysph2d.observables import (
+    depth_on_grid,
+    thickness_field,
+    thickness_row,
+    tip_and_width,
+    tip_and_width_of,
+)
 from pysph2d.terrain import from_arrays
 
 

@@ -6,7 +6,6 @@ import pytest
 
 from pysph2d import CaseError, SimulationError, prepare, simulate
 from pysph2d.case import case_from_dict
-
 from tests.helpers import incline_layer
 
 G, RHO, THETA = 9.81, 1600.0, math.radians(30.0)
