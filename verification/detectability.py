@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -26,7 +25,7 @@ import numpy as np
 
 from pysph2d.diagnose import FitSettings, diagnose, single_thread
 from pysph2d.effects import make_effect
-from pysph2d.synthetic import STATED, observe, truth_case
+from pysph2d.synthetic import STATED, _git_commit, observe, truth_case
 
 from .grid_sets import CELL_M, GRID_SEED
 from .gridflow import run_grid
@@ -73,14 +72,6 @@ def smallest_detected(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False,
-                              cwd=Path(__file__).resolve().parent).stdout.strip() or "unknown"
-    except OSError:
-        return "unknown"
-
-
 def main(argv: list[str] | None = None) -> int:
     """Command line: run the ladder (all effects or --effects a,b) and store the table as JSON."""
     parser = argparse.ArgumentParser(prog="python -m verification.detectability", description=__doc__.split("\n")[0])
@@ -99,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
                 row = trial(effect, param, value, GRID_SEED + 7000 + 10 * k + j, Path(tmp), settings)
                 rows.append(row)
                 print(f"{effect} {param} = {value:g}: verdict {row['verdict'] or 'none'} [{row['wall_time_s']:.0f} s]", flush=True)
-    result = {"rows": rows, "smallest": smallest_detected(rows), "git_commit": _commit(),
+    result = {"rows": rows, "smallest": smallest_detected(rows), "git_commit": _git_commit(),
               "date": time.strftime("%Y-%m-%d"), "settings": settings.__dict__, "truth": f"gridflow at {CELL_M * 1000:g} mm",
               "wall_time_s": round(time.perf_counter() - started, 1)}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
