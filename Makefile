@@ -26,7 +26,7 @@ bench: $(STAMP)
 
 setup: $(STAMP)
 
-$(STAMP): pyproject.toml meson.build scripts/setup.sh
+$(STAMP): pyproject.toml meson.build scripts/setup.sh scripts/need.sh
 	PYTHON=$(PYTHON) sh scripts/setup.sh
 	touch $(STAMP)
 

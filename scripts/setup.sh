@@ -4,15 +4,8 @@
 # (meson-python rebuilds the Fortran on import when a source changes).
 set -eu
 PYTHON=${PYTHON:-python3}
-if ! command -v gfortran >/dev/null 2>&1; then
-  if [ "$(id -u)" = "0" ]; then
-    echo "setup: gfortran missing; installing it with apt-get"
-    apt-get install -y gfortran >/dev/null 2>&1 || { apt-get update >/dev/null && apt-get install -y gfortran >/dev/null; }
-  else
-    echo "setup: gfortran is missing; install it with: sudo apt-get install gfortran" >&2
-    exit 1
-  fi
-fi
+. "$(dirname "$0")/need.sh"
+need gfortran gfortran setup
 if [ ! -x .venv/bin/python ]; then
   "$PYTHON" -m venv .venv
 fi
