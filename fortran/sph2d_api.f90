@@ -47,6 +47,7 @@ subroutine depth_sum(n, x, y, vol, rad, kernel_id, per_x0, per_lx, per_y0, per_l
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use sph2d_neighbours, only: cell_grid, grid_build
   use sph2d_depth, only: depth_omega_sorted
+  use sph2d_kinds, only: omega_min
   implicit none
   !f2py threadsafe
   integer(c_int), intent(in) :: n, kernel_id
@@ -70,7 +71,7 @@ subroutine depth_sum(n, x, y, vol, rad, kernel_id, per_x0, per_lx, per_y0, per_l
   sc = -1.0_c_double
   ! the step's depth sum (with a fixed radius: no Omega, no walls), the same pairs in the same order
   call depth_omega_sorted(n, x(grid%order), y(grid%order), vol(grid%order), rad(grid%order), clipped, .false., &
-                          kernel_id, grid, 0.1_c_double, n, sx, sy, sc, hs, om)
+                          kernel_id, grid, omega_min, n, sx, sy, sc, hs, om)
   depth(grid%order) = hs
 end subroutine depth_sum
 
@@ -211,6 +212,33 @@ subroutine openmp_threads(nt)
   nt = 1
   !$ nt = omp_get_max_threads()
 end subroutine openmp_threads
+
+!> The core's constants, for Python to read rather than repeat (pysph2d.core): the lower bound
+!> of the grad-h factor Omega, the kernel ids, and the particle count below which loops are serial.
+subroutine core_constants(omega_min_out, kernel_cubic_out, kernel_wendland_out, omp_min_n_out)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_kinds, only: omega_min, omp_min_n
+  use sph2d_kernels, only: kernel_cubic, kernel_wendland
+  implicit none
+  !f2py threadsafe
+  real(c_double), intent(out) :: omega_min_out
+  integer(c_int), intent(out) :: kernel_cubic_out, kernel_wendland_out, omp_min_n_out
+  omega_min_out = omega_min
+  kernel_cubic_out = kernel_cubic
+  kernel_wendland_out = kernel_wendland
+  omp_min_n_out = omp_min_n
+end subroutine core_constants
+
+!> Set the OpenMP thread count of the calling thread's later parallel regions (nt >= 1; no-op
+!> when built without OpenMP): pysph2d.core's thread control, through the core's own runtime.
+subroutine set_openmp_threads(nt)
+  use, intrinsic :: iso_c_binding, only: c_int
+  !$ use omp_lib, only: omp_set_num_threads
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: nt
+  !$ if (nt >= 1) call omp_set_num_threads(nt)
+end subroutine set_openmp_threads
 
 !> One explicit step of the depth-integrated SPH model (see sph2d_step); threads > 0 sets the
 !> OpenMP thread count for this call (0: OMP_NUM_THREADS or all cores).

@@ -5,11 +5,14 @@ module sph2d_kinds
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   implicit none
   private
-  public :: dp, ip, pi, omp_min_n
+  public :: dp, ip, pi, omp_min_n, omega_min
   integer, parameter :: dp = c_double
   integer, parameter :: ip = c_int
   !! OpenMP loops run on one thread below this many particles: there a step takes well under a
   !! millisecond and thread barriers would cost more than they save (on a loaded machine far more).
   integer(ip), parameter :: omp_min_n = 4096
+  !! Lower bound of the grad-h factor Omega (sph2d_depth): the one value the step and the api's
+  !! depth sum use, and that Python reads (pysph2d.core.OMEGA_MIN through core_constants).
+  real(dp), parameter :: omega_min = 0.1_dp
   real(dp), parameter :: pi = 3.14159265358979323846264338327950288_dp
 end module sph2d_kinds

@@ -58,7 +58,7 @@
 !! finite check; every loop is an OpenMP loop whose per-particle sums do not
 !! depend on the thread count.
 module sph2d_step
-  use sph2d_kinds, only: dp, ip, omp_min_n
+  use sph2d_kinds, only: dp, ip, omp_min_n, omega_min
   use sph2d_neighbours, only: cell_grid, grid_build, grid_refit
   use sph2d_terrain, only: terrain_sample
   use sph2d_depth, only: depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
@@ -98,7 +98,6 @@ contains
     integer(ip), allocatable :: par(:), slot(:)
     real(dp) :: b, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, ct, x0, y0, speed, dtl, tb, sp2, rmax, rcut
     integer(ip) :: i, k, ierr, ibad, kbad, ng, nt
-    real(dp), parameter :: omega_min = 0.1_dp
     logical :: inside, variable, fits, covered, sweep
 
     status = 0

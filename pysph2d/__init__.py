@@ -5,14 +5,7 @@
     >>> result = pysph2d.simulate(case)
     >>> result.final_tip_m
 """
-import os as _os
-
-# OpenMP threads that spin while waiting make the core 25-40 times slower on a shared,
-# loaded machine (measured by the cfl rung's author: 6.0 s against 0.056 s for one run);
-# sleeping waiters cost nothing measurable when the machine is idle. Set before the core
-# (and so libgomp) loads; a user's own OMP_WAIT_POLICY wins.
-_os.environ.setdefault("OMP_WAIT_POLICY", "passive")
-
+# Thread control (the OpenMP wait policy, set before the core loads) is in pysph2d.core.
 from .case import Case, case_from_dict, load_case, to_toml
 from .errors import CaseError, SimulationError
 from .solver import Result, Simulation, prepare, simulate, stability_limit_s

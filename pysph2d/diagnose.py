@@ -30,10 +30,8 @@
 """
 from __future__ import annotations
 
-import ctypes
 import json
 import math
-import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -49,6 +47,7 @@ from .case import Case
 from .compare import (SYSTEMATIC, ModelRun, best_t0, chi2, compare_run, deposit_grid, deposit_on, lattice_case, mean_run, model_case, predict,
                       run_ensemble, run_model)
 from .convergence import Limit, extrapolate
+from .core import single_thread
 from .effects import DEFAULT_CANDIDATES, REGISTRY, Param, load_plugin, make_effect
 from .errors import CaseError
 from .measurements import MeasurementSet, load_measurements
@@ -101,16 +100,6 @@ class Fit:
 
 def _num(v: float) -> float | None:
     return v if math.isfinite(v) else None
-
-
-def single_thread() -> None:
-    """Run the Fortran core's OpenMP loops on one thread (fits run many small cases; threads on a
-    busy 2-core machine made each run ~5x slower). No-op if libgomp is not loaded."""
-    os.environ["OMP_NUM_THREADS"] = "1"
-    try:
-        ctypes.CDLL("libgomp.so.1").omp_set_num_threads(1)
-    except OSError:
-        pass
 
 
 class Objective:

@@ -22,7 +22,7 @@ T = TypeVar("T")
 def _cmd_compare(args: argparse.Namespace) -> int:
     """Run the model for a measurement set's material and write figures, metrics and where it fails."""
     from .compare import compare, model_case, plot_comparison
-    from .diagnose import single_thread
+    from .core import single_thread
     from .effects import load_plugin, parse_effect_args
     from .guard import check_out_dir, write_text_atomic
     from .measurements import load_measurements

@@ -1,7 +1,7 @@
 py.install_sources(
   '__init__.py', '__main__.py', 'case.py', 'cli.py', 'errors.py', 'materials.py',
   'observables.py', 'output.py', 'progress.py', 'reference.py', 'release.py',
-  'solver.py', 'terrain.py', 'guard.py', 'preflight.py',
+  'solver.py', 'terrain.py', 'guard.py', 'preflight.py', 'core.py',
   subdir: 'pysph2d')
 
 # Model against measurements (issue 5): loader, effects, compare/diagnose, synthetic sets, shipped data.

@@ -13,10 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _core
+from . import core
+from .core import GridAxes
 from .terrain import Terrain
-
-KERNEL_IDS = {"cubic_spline": 1, "wendland_c2": 2}
 
 
 @dataclass(frozen=True)
@@ -27,18 +26,10 @@ class ThicknessField:
     h: np.ndarray
 
 
-def _steps(gx: np.ndarray, gy: np.ndarray) -> tuple[float, float]:
-    """The grid's uniform steps (1 along an axis with a single point)."""
-    return (float(gx[1] - gx[0]) if gx.size > 1 else 1.0, float(gy[1] - gy[0]) if gy.size > 1 else 1.0)
-
-
 def depth_on_grid(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str,
                   gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
     """Vertical depth sum_j V_j W(|X - x_j|, R_j) on the uniform grid gx x gy, shape (len(gy), len(gx))."""
-    gdx, gdy = _steps(gx, gy)
-    hg = _core.depth_on_grid(x, y, volume, radius, KERNEL_IDS[kernel], float(gx[0]), float(gy[0]),
-                             gdx, gdy, gx.size, gy.size)
-    return hg.reshape(gy.size, gx.size)
+    return core.depth_on_grid(x=x, y=y, volume=volume, radius=radius, kernel=kernel, grid=GridAxes(gx, gy))
 
 
 def thickness_grid(x: np.ndarray, y: np.ndarray, radius: np.ndarray, spacing_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -51,20 +42,14 @@ def thickness_grid(x: np.ndarray, y: np.ndarray, radius: np.ndarray, spacing_m: 
     return gx, gy
 
 
-def _terrain_args(terrain: Terrain) -> tuple:
-    """The DEM arguments the core's thickness routines take (grid and nodal slopes)."""
-    zx, zy = terrain.derivs[:2]
-    return terrain.nx, terrain.ny, terrain.x0, terrain.y0, terrain.dx, terrain.dy, zx, zy
-
-
 def thickness_field(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str,
                     terrain: Terrain, spacing_m: float) -> ThicknessField:
     """Bed-normal thickness on a grid covering the particles and their kernel support: the depth
     sum times cos(theta) of the bed, in one core call."""
     gx, gy = thickness_grid(x, y, radius, spacing_m)
-    gdx, gdy = _steps(gx, gy)
-    h = _core.thickness_on_grid(x, y, volume, radius, KERNEL_IDS[kernel], gx, gy, gdx, gdy, *_terrain_args(terrain))
-    return ThicknessField(gx, gy, h.reshape(gy.size, gx.size))
+    h = core.thickness_on_grid(x=x, y=y, volume=volume, radius=radius, kernel=kernel, grid=GridAxes(gx, gy),
+                               dem=terrain.dem)
+    return ThicknessField(gx, gy, h)
 
 
 def thickness_row(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str,
@@ -73,10 +58,9 @@ def thickness_row(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.n
     whole field bit for bit (the same sums in the same order) at the cost of one row: a deposit
     profile along a line needs no more."""
     gx, gy = thickness_grid(x, y, radius, spacing_m)
-    gdx, gdy = _steps(gx, gy)
     row = int(np.argmin(np.abs(gy - y_line_m))) + 1
-    h = _core.thickness_on_rows(x, y, volume, radius, KERNEL_IDS[kernel], gx, gy, gdx, gdy, row, row,
-                                *_terrain_args(terrain))
+    h = core.thickness_on_rows(x=x, y=y, volume=volume, radius=radius, kernel=kernel, grid=GridAxes(gx, gy),
+                               dem=terrain.dem, first_row=row, last_row=row)
     return gx, h
 
 
@@ -101,9 +85,9 @@ def tip_and_width_of(x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: n
     could be wet, a fraction of the grid (every output of every run asks for these two numbers,
     and the whole field was half the cost of a diagnosis's small runs)."""
     gx, gy = thickness_grid(x, y, radius, spacing_m)
-    gdx, gdy = _steps(gx, gy)
-    a_last, c_first, c_last = _core.thickness_wet_extent(x, y, volume, radius, KERNEL_IDS[kernel], gx, gy, gdx, gdy,
-                                                         *_terrain_args(terrain), threshold_m)
+    a_last, c_first, c_last = core.thickness_wet_extent(x=x, y=y, volume=volume, radius=radius, kernel=kernel,
+                                                        grid=GridAxes(gx, gy), dem=terrain.dem,
+                                                        threshold_m=threshold_m)
     if a_last == 0:
         return float("nan"), 0.0
     return _tip_width(gx, gy, a_last - 1, c_first - 1, c_last - 1, terrain, front_x_m, centre_y_m)

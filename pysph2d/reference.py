@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .core import KERNEL_IDS, OMEGA_MIN, RADIUS_BOUNDS
 from .solver import Simulation
 
-OMEGA_MIN = 0.1       # as sph2d_step: lower bound of the grad-h factor
 
 
 def kernel(kernel_id: int, r: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -20,7 +20,7 @@ def kernel(kernel_id: int, r: np.ndarray, radius: np.ndarray) -> tuple[np.ndarra
     q = r / radius
     w = np.zeros_like(q)
     dw = np.zeros_like(q)
-    if kernel_id == 2:
+    if kernel_id == KERNEL_IDS["wendland_c2"]:
         sig = 7.0 / (np.pi * radius ** 2)
         m = q < 1
         w[m] = (sig * (1 - q) ** 4 * (1 + 4 * q))[m]
@@ -142,7 +142,6 @@ class _Extended:
 
 def ghost_reach(sim: Simulation) -> float:
     """A kernel reach no radius of the step exceeds (the largest R a variable R may take)."""
-    from .solver import RADIUS_BOUNDS
     return float(RADIUS_BOUNDS[1] * sim.radius0.max()) if sim.smoothing_k > 0 else float(sim.radius.max())
 
 
@@ -258,7 +257,6 @@ def friction(sstar, h, gain, tau_y, k, n, tau_c, c_t):
 def _consistent_radius(sim: Simulation, kid: int) -> np.ndarray:
     """R_i = k sqrt(V_i/H_i) with H from the current positions and radii (clipped): the
     depth with the incoming radii that sph2d_step.advance_step sums before depth and Omega."""
-    from .solver import RADIUS_BOUNDS
     rad = sim.radius
     ext = _Extended(sim, ghost_reach(sim))
     i, j, dx, dy = ext.pairs(sim, float(rad.max()))
@@ -271,9 +269,9 @@ def _consistent_radius(sim: Simulation, kid: int) -> np.ndarray:
 
 
 def step(sim: Simulation, dt: float) -> None:
-    """Advance sim in place by one step, exactly as _core.sph_step does."""
+    """Advance sim in place by one step, exactly as the core's sph_step does."""
     nm, rho = sim.case.numerics, sim.case.material.density_kg_m3
-    g, kid = nm.gravity_m_s2, {"cubic_spline": 1, "wendland_c2": 2}[nm.kernel]
+    g, kid = nm.gravity_m_s2, KERNEL_IDS[nm.kernel]
     if sim.smoothing_k > 0:                 # as the core: R consistent with the current positions
         sim.radius = _consistent_radius(sim, kid)
     x, y, u, v, vol, rad = sim.x, sim.y, sim.u, sim.v, sim.volume, sim.radius
@@ -292,7 +290,6 @@ def step(sim: Simulation, dt: float) -> None:
     depth = vol * w_self + np.bincount(i, weights=vol[j] * wi, minlength=x.size)
     om = np.ones_like(depth)
     if sim.smoothing_k > 0:                 # grad-h correction (sph2d_depth.omega_sorted)
-        from .solver import RADIUS_BOUNDS
         lo, hi = RADIUS_BOUNDS
         clipped = (rad <= lo * sim.radius0 * (1 + 1e-12)) | (rad >= hi * sim.radius0 * (1 - 1e-12))
         om = np.maximum(-0.5 * np.bincount(i, weights=vol[j] * r * dwi, minlength=x.size) / depth, OMEGA_MIN)
@@ -330,7 +327,6 @@ def step(sim: Simulation, dt: float) -> None:
     if nm.periodic_y_m > 0:
         sim.y = nm.periodic_y0_m + np.mod(sim.y - nm.periodic_y0_m, nm.periodic_y_m)
     if sim.smoothing_k > 0:                 # from the step's depth: where the next step starts
-        from .solver import RADIUS_BOUNDS
         lo, hi = RADIUS_BOUNDS
         sim.radius = np.clip(sim.smoothing_k * np.sqrt(vol / depth), lo * sim.radius0, hi * sim.radius0)
     sim.depth, sim.tau_b = depth, tau_b

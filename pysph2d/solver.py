@@ -1,4 +1,4 @@
-"""The time loop: Python drives, the Fortran core (`_core.sph_step`) steps.
+"""The time loop: Python drives, the Fortran core (`core.sph_step`) steps.
 
 `prepare(case)` builds terrain, particles and per-particle arrays and checks the
 time step against the stability limit before anything runs; `simulate(case)`
@@ -10,7 +10,6 @@ rheology arrays and the extra accelerations (`sim.ax_extra`, `sim.ay_extra`).
 from __future__ import annotations
 
 import math
-import os
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -18,31 +17,18 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from . import _core
+from . import core
 from .case import Case
+from .core import RADIUS_BOUNDS, default_threads
 from .errors import CaseError, SimulationError, fmt_m
-from .observables import KERNEL_IDS, stop_time, tip_and_width_of
+from .observables import stop_time, tip_and_width_of
 from .release import Release, make_release
 from .terrain import Terrain, make_terrain
 
 QUANTITIES = {1: "x position", 2: "y position", 3: "x velocity", 4: "y velocity", 5: "depth"}
 RHEOLOGY_ARRAYS = ("tau_y", "visc", "hb_n", "tan_phi", "xi_inv")
-RADIUS_BOUNDS = (0.5, 4.0)   # variable smoothing: R stays within these multiples of its initial value
 NON_NEGATIVE = ("tau_y", "visc", "tan_phi", "xi_inv")   # rheology arrays a hook must leave >= 0 (hb_n > 0)
 STATE_ARRAYS = ("x", "y", "u", "v", "radius", "ax_extra", "ay_extra")
-
-
-def default_threads() -> int:
-    """Thread count for the core from PYSPH2D_THREADS (0 or unset: OpenMP's own default, which
-    follows OMP_NUM_THREADS, else all cores). Results do not depend on it (tests/test_threads.py)."""
-    text = os.environ.get("PYSPH2D_THREADS", "").strip()
-    try:
-        value = int(text) if text else 0
-    except ValueError:
-        raise CaseError("PYSPH2D_THREADS", f"must be a whole number of threads >= 0, got {text!r}") from None
-    if value < 0:
-        raise CaseError("PYSPH2D_THREADS", f"must be a whole number of threads >= 0, got {value}")
-    return value
 
 
 class Effect(Protocol):
@@ -102,16 +88,16 @@ class Simulation:
         R lagged by one step alone would be weakly unstable (a still lattice loses its order
         at any dt: the `cfl` rung, part B)."""
         nm, ns, ter = self.case.numerics, self, self.terrain
-        depth, tau_b, dt_lim, speed2_max, status = _core.sph_step(
-            ns.x, ns.y, ns.u, ns.v, ns.volume, ns.radius, ns.radius0,
-            ns.rheo["tau_y"], ns.rheo["visc"], ns.rheo["hb_n"], ns.rheo["tan_phi"], ns.rheo["xi_inv"],
-            ns.ax_extra, ns.ay_extra, ter.nx, ter.ny, ter.x0, ter.y0, ter.dx, ter.dy,
-            *ter.flat(), ns.walls, KERNEL_IDS[nm.kernel], self.smoothing_k, *RADIUS_BOUNDS, nm.gravity_m_s2,
-            self.case.material.density_kg_m3, dt, nm.artificial_viscosity_alpha, nm.artificial_viscosity_beta,
-            nm.periodic_x0_m, nm.periodic_x_m, nm.periodic_y0_m, nm.periodic_y_m, self.threads)
+        res = core.sph_step(
+            x=ns.x, y=ns.y, u=ns.u, v=ns.v, volume=ns.volume, radius=ns.radius, radius0=ns.radius0,
+            rheology=ns.rheo, ax_extra=ns.ax_extra, ay_extra=ns.ay_extra, dem=ter.dem, walls=ns.walls,
+            kernel=nm.kernel, smoothing_k=self.smoothing_k, gravity_m_s2=nm.gravity_m_s2,
+            density_kg_m3=self.case.material.density_kg_m3, dt_s=dt, av_alpha=nm.artificial_viscosity_alpha,
+            av_beta=nm.artificial_viscosity_beta, periodic=periodic_of(self.case), threads=self.threads)
+        depth, tau_b, dt_lim, speed2_max, status = res
         if status[0]:
             self._check(status, dt)
-        self.depth, self.tau_b, self.dt_limit_s = depth, tau_b, float(dt_lim)
+        self.depth, self.tau_b, self.dt_limit_s = depth, tau_b, dt_lim
         self.t_s += dt
         self.steps += 1
         if speed2_max > self.speed_bound_m_s ** 2:     # the core returns max(u^2 + v^2)
@@ -210,6 +196,12 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
     sim.radius[:] = sim.radius0        # the zero step must not move R: the run starts from R = k i
     _check_time_step(case, sim.dt_limit_s)
     return sim
+
+
+def periodic_of(case: Case) -> core.Periodic:
+    """The case's periodic box as the core takes it (lengths 0: not periodic)."""
+    nm = case.numerics
+    return core.Periodic(nm.periodic_x0_m, nm.periodic_x_m, nm.periodic_y0_m, nm.periodic_y_m)
 
 
 def energy_speed_bound(terrain: Terrain, depth_max_m: float, g: float) -> float:
@@ -420,9 +412,11 @@ def _record(sim: Simulation, rows: list, snaps: list, snapshot: bool = True) -> 
                  "kinetic_energy_J": float(0.5 * rho * np.sum(sim.volume * speed ** 2))})
     if not snapshot:
         return
-    depth, _ierr = _core.depth_sum(sim.x, sim.y, sim.volume, sim.radius, KERNEL_IDS[kernel],
-                                  case.numerics.periodic_x0_m, case.numerics.periodic_x_m,
-                                  case.numerics.periodic_y0_m, case.numerics.periodic_y_m)
+    try:
+        depth = core.depth_sum(x=sim.x, y=sim.y, volume=sim.volume, radius=sim.radius, kernel=kernel,
+                               periodic=periodic_of(case))
+    except ValueError as exc:          # the step checks the box first, so this is a bug, said plainly
+        raise SimulationError(f"snapshot at t = {sim.t_s:.5g} s: {exc}", sim.t_s) from None
     cos = 1.0 / np.sqrt(1.0 + bed["bx"] ** 2 + bed["by"] ** 2)
     snaps.append({"time_s": sim.t_s, "x_m": sim.x.copy(), "y_m": sim.y.copy(), "z_m": bed["b"],
                   "h_m": depth * cos, "u_m_s": sim.u.copy(), "v_m_s": sim.v.copy(),

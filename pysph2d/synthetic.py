@@ -168,7 +168,7 @@ def generate(out_dir: Path, names: list[str] | None = None, trials: Sequence[int
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: regenerate the synthetic sets."""
-    from .diagnose import single_thread
+    from .core import single_thread
     parser = argparse.ArgumentParser(prog="python -m pysph2d.synthetic", description=__doc__.split("\n")[0])
     parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "data" / "synthetic"))
     parser.add_argument("--only", action="append", help="set name (repeatable)")

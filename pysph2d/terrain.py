@@ -9,11 +9,12 @@ from __future__ import annotations
 import math
 import zipfile
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from . import _core
+from . import core
 from .case import TerrainSpec
 from .errors import CaseError, fmt_m
 
@@ -52,14 +53,17 @@ class Terrain:
         """z, zx, zy, zxx, zxy, zyy flattened i + nx j, as the core wants them."""
         return (np.ascontiguousarray(self.z.ravel()),) + self.derivs
 
+    @cached_property
+    def dem(self) -> core.Dem:
+        """The DEM as the core's routines take it (built once: every step and output passes it)."""
+        z, zx, zy, zxx, zxy, zyy = self.flat()
+        return core.Dem(self.nx, self.ny, self.x0, self.y0, self.dx, self.dy, z, zx, zy, zxx, zxy, zyy)
+
     def sample(self, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
         """Elevation, gradient and Hessian at points; 'outside' flags points off the DEM."""
         x = np.ascontiguousarray(x, dtype=float).ravel()
         y = np.ascontiguousarray(y, dtype=float).ravel()
-        b, bx, by, bxx, bxy, byy, out = _core.dem_sample(
-            self.nx, self.ny, self.x0, self.y0, self.dx, self.dy, *self.flat(), x, y)
-        return {"b": b, "bx": bx, "by": by, "bxx": bxx, "bxy": bxy, "byy": byy,
-                "outside": out.astype(bool)}
+        return core.dem_sample(dem=self.dem, x=x, y=y)._asdict()
 
     def cos_theta(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Cosine of the bed inclination, 1/sqrt(1 + |grad b|^2)."""
@@ -147,7 +151,7 @@ def from_arrays(x_m: np.ndarray, y_m: np.ndarray, z_m: np.ndarray) -> Terrain:
 
 def _with_derivs(x0: float, y0: float, dx: float, dy: float, z: np.ndarray, xb: float) -> Terrain:
     zf = np.ascontiguousarray(z.ravel(), dtype=float)
-    derivs = _core.dem_derivatives(z.shape[1], z.shape[0], dx, dy, zf)
+    derivs = core.dem_derivatives(nx=z.shape[1], ny=z.shape[0], dx=dx, dy=dy, z=zf)
     return Terrain(x0, y0, dx, dy, np.ascontiguousarray(z, dtype=float), xb,
                    tuple(np.ascontiguousarray(d) for d in derivs))
 

@@ -1,9 +1,30 @@
 """Shared fixtures."""
+import os
+
 import pytest
 
+from pysph2d import core
 from pysph2d.case import case_from_dict
 
 from tests.helpers import incline_layer
+
+
+@pytest.fixture(autouse=True)
+def _thread_state_restored():
+    """Whatever a test does to the core's thread count (diagnose() and the CLI commands call
+    core.single_thread, process-wide on purpose), the next test starts from the same state:
+    tests/test_threads.py needs the default thread count, which a leak had made it skip."""
+    count, env = core.openmp_threads(), os.environ.get("OMP_NUM_THREADS")
+    yield
+    core.restore_threads(count, env)
+
+
+@pytest.fixture(scope="module")
+def one_thread():
+    """One OpenMP thread for a module of many small runs (threads only cost time there), given
+    back at the module's end."""
+    with core.threads_limited(1):
+        yield
 
 
 @pytest.fixture

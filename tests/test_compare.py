@@ -5,13 +5,11 @@ import numpy as np
 import pytest
 
 from pysph2d.compare import LATTICE_FACTORS, ModelRun, deposit_grid, deposit_on, model_case, run_ensemble, run_model
-from pysph2d.diagnose import single_thread
 from pysph2d.measurements import PAPER_SET, load_measurements
 
 
 @pytest.fixture(scope="module")
-def case():
-    single_thread()
+def case(one_thread):
     mset = load_measurements(PAPER_SET)
     return model_case(mset, 0.02).replace(numerics={"end_time_s": 0.6})
 

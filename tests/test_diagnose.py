@@ -16,7 +16,7 @@ from scipy.stats import chi2 as chi2_dist
 from pysph2d.cli import main
 from pysph2d.compare import ModelRun, compare, deposit_on, model_case, predict
 from pysph2d.diagnose import (QUICK_SETTINGS, SIGMA_FLOOR, Fit, NumericalError, decide, diagnose, local_sigma,
-                              probe_points, rivals, roughness_allowance, search_params, single_thread, thresholds,
+                              probe_points, rivals, roughness_allowance, search_params, thresholds,
                               tie_allowance)
 from pysph2d.effects import REGISTRY
 from pysph2d.measurements import PAPER_SET, SYNTHETIC_DIR, load_measurements
@@ -28,8 +28,8 @@ TEST_EFFECTS = ("coulomb_friction", "turbulent_drag", "herschel_bulkley")
 
 
 @pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    single_thread()
+def _one_thread(one_thread):
+    """Many tiny runs: OpenMP threads only cost time here (conftest.one_thread)."""
 
 
 def _set(name: str) -> str:

@@ -14,7 +14,6 @@ from pysph2d.errors import CaseError
 from pysph2d.measurements import DEFAULT_CASE
 from pysph2d.case import load_case
 from pysph2d.solver import simulate
-from pysph2d.diagnose import single_thread
 
 ROOT = Path(__file__).resolve().parents[1]
 PLUGIN = ROOT / "examples" / "plugins" / "cross_slope_tilt.py"
@@ -22,9 +21,8 @@ REQUIRED = ("coulomb_friction", "gate_release", "turbulent_drag", "bed_slip", "h
 
 
 @pytest.fixture(scope="module", autouse=True)
-def _one_thread():
-    """Many tiny runs: OpenMP threads only cost time here (see pysph2d.diagnose.single_thread)."""
-    single_thread()
+def _one_thread(one_thread):
+    """Many tiny runs: OpenMP threads only cost time here (conftest.one_thread)."""
 
 
 @pytest.fixture(scope="module")

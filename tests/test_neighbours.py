@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from pysph2d import _core
+from pysph2d import core
+from pysph2d.core import Periodic
 
 
 @pytest.mark.parametrize("periodic", [False, True])
@@ -12,7 +13,7 @@ def test_counts_match_kdtree(periodic):
     n, lx, ly, radius = 2000, 1.0, 0.3, 0.045
     x, y = rng.uniform(0, lx, n), rng.uniform(0, ly, n)
     plx, ply = (lx, ly) if periodic else (0.0, 0.0)
-    counts, ierr = _core.neighbour_counts(x, y, radius, 0.0, plx, 0.0, ply)
+    counts, ierr = core.neighbour_counts(x=x, y=y, radius=radius, periodic=Periodic(lx=plx, ly=ply))
     assert ierr == 0
     tree = cKDTree(np.column_stack([x, y]), boxsize=[lx, ly] if periodic else None)
     expected = np.array([len(v) for v in tree.query_ball_point(np.column_stack([x, y]), radius * (1 - 1e-12))])
@@ -22,7 +23,7 @@ def test_counts_match_kdtree(periodic):
 def test_short_periodic_axis_with_two_cells():
     rng = np.random.default_rng(4)
     x, y = rng.uniform(0, 1, 500), rng.uniform(0, 0.1, 500)
-    counts, ierr = _core.neighbour_counts(x, y, 0.05, 0.0, 0.0, 0.0, 0.1)
+    counts, ierr = core.neighbour_counts(x=x, y=y, radius=0.05, periodic=Periodic(ly=0.1))
     pts = np.column_stack([x, y])
     tree = cKDTree(pts, boxsize=[1e6, 0.1])
     expected = np.array([len(v) for v in tree.query_ball_point(pts, 0.05 * (1 - 1e-12))])
@@ -30,12 +31,12 @@ def test_short_periodic_axis_with_two_cells():
 
 
 def test_periodic_length_below_twice_radius_is_refused():
-    _, ierr = _core.neighbour_counts(np.zeros(3), np.zeros(3), 0.1, 0.0, 0.15, 0.0, 0.0)
+    _, ierr = core.neighbour_counts(x=np.zeros(3), y=np.zeros(3), radius=0.1, periodic=Periodic(lx=0.15))
     assert ierr == 1
 
 
 def test_sparse_wide_set_keeps_cell_count_bounded():
     # two clusters 1 km apart: the grid grows its cells instead of allocating ~1e10 cells
     x = np.concatenate([np.zeros(10), np.full(10, 1000.0)]) + np.arange(20) * 1e-3
-    counts, ierr = _core.neighbour_counts(x, np.zeros(20), 0.0015, 0.0, 0.0, 0.0, 0.0)
+    counts, ierr = core.neighbour_counts(x=x, y=np.zeros(20), radius=0.0015, periodic=Periodic())
     assert ierr == 0 and counts.min() >= 2

@@ -2,13 +2,13 @@
 import numpy as np
 import pytest
 
-from pysph2d import _core
+from pysph2d import core
 from pysph2d.reference import friction
 
 
 def bingham(s, h, tau_y, mu):
     one = np.ones_like(s)
-    return _core.basal_stress(s, h * one, tau_y * one, mu * one, one)
+    return core.basal_stress(speed=s, h=h * one, tau_y=tau_y * one, consistency=mu * one, hb_n=one)
 
 
 def test_stress_is_the_root_of_the_uniform_flow_cubic():
@@ -44,15 +44,15 @@ def test_speed_from_stress_matches_the_depth_averaged_profile():
 def test_herschel_bulkley_index_one_is_bingham():
     s = np.array([0.2, 1.0])
     one = np.ones(2)
-    hb = _core.basal_stress(s, 0.01 * one, 50 * one, 0.05 * one, 1.0 * one)
+    hb = core.basal_stress(speed=s, h=0.01 * one, tau_y=50 * one, consistency=0.05 * one, hb_n=1.0 * one)
     assert np.allclose(hb, bingham(s, 0.01, 50.0, 0.05), rtol=1e-12)
 
 
 def test_shear_thinning_gives_lower_stress_than_newtonian_at_same_consistency():
     s = np.array([1.0])
     one = np.ones(1)
-    t05 = _core.basal_stress(s, 0.01 * one, 0 * one, 0.05 * one, 0.5 * one)
-    t10 = _core.basal_stress(s, 0.01 * one, 0 * one, 0.05 * one, 1.0 * one)
+    t05 = core.basal_stress(speed=s, h=0.01 * one, tau_y=0 * one, consistency=0.05 * one, hb_n=0.5 * one)
+    t10 = core.basal_stress(speed=s, h=0.01 * one, tau_y=0 * one, consistency=0.05 * one, hb_n=1.0 * one)
     # HB with tau_y = 0: U = n/(n+1)(tau/K)^(1/n) h [1 - n/(2n+1)] -> tau = K (U (2n+1)/(n h))^n
     assert t05[0] == pytest.approx(0.05 * (1.0 * 2 / (0.5 * 0.01)) ** 0.5, rel=1e-10)
     assert t10[0] == pytest.approx(3 * 0.05 * 1.0 / 0.01, rel=1e-12)
@@ -61,8 +61,8 @@ def test_shear_thinning_gives_lower_stress_than_newtonian_at_same_consistency():
 def _update(s_star, h, gain, tau_y=136.0, mu=0.05, n=1.0, tau_c=0.0, c_t=0.0):
     m = len(s_star)
     one = np.ones(m)
-    return _core.friction_step(np.asarray(s_star, float), h * one, gain * one, tau_y * one, mu * one,
-                               n * one, tau_c * one, c_t * one)
+    return core.friction_step(speed_star=np.asarray(s_star, float), h=h * one, gain=gain * one, tau_y=tau_y * one,
+                              consistency=mu * one, hb_n=n * one, tau_c=tau_c * one, c_t=c_t * one)
 
 
 def test_friction_stops_but_never_reverses():
@@ -87,6 +87,7 @@ def test_numpy_twin_friction_agrees():
     s_star = np.linspace(0.01, 3, 40)
     one = np.ones_like(s_star)
     args = (0.01 * one, 0.001 * one, 136.0 * one, 0.05 * one, one, 5.0 * one, 20.0 * one)
-    s1, t1 = _core.friction_step(s_star, *args)
+    s1, t1 = core.friction_step(speed_star=s_star, h=args[0], gain=args[1], tau_y=args[2], consistency=args[3],
+                                hb_n=args[4], tau_c=args[5], c_t=args[6])
     s2, t2 = friction(s_star, *args)
     assert np.allclose(s1, s2, rtol=1e-12, atol=1e-14) and np.allclose(t1, t2, rtol=1e-12)

@@ -6,7 +6,7 @@ import json
 import numpy as np
 
 from pysph2d.case import load_case
-from pysph2d.diagnose import LEVEL_RATIO, FitSettings, single_thread
+from pysph2d.diagnose import LEVEL_RATIO, FitSettings
 from pysph2d.measurements import DEFAULT_CASE, SYNTHETIC_DIR, load_measurements
 from pysph2d.synthetic import HIDDEN, TRUTH_NUMERICS, generate
 
@@ -32,10 +32,9 @@ def test_every_shipped_set_is_listed_and_has_its_truth():
         assert truth["numerics"] == TRUTH_NUMERICS
 
 
-def test_the_generator_writes_a_set_like_the_shipped_one(tmp_path):
+def test_the_generator_writes_a_set_like_the_shipped_one(tmp_path, one_thread):
     """Same observables, axes and sigma; values equal up to noise and solver changes since generation
     (the shipped truth.json records its commit; a solver change of a few cm means: regenerate)."""
-    single_thread()
     generate(tmp_path, ["control_none"])
     new = load_measurements(tmp_path / "control_none" / "measurements.toml")
     old = load_measurements(SYNTHETIC_DIR / "control_none" / "measurements.toml")
@@ -46,9 +45,8 @@ def test_the_generator_writes_a_set_like_the_shipped_one(tmp_path):
         assert np.sqrt(np.mean((a.value_m - b.value_m) ** 2)) < 0.05
 
 
-def test_a_trial_is_the_same_truth_with_fresh_noise(tmp_path):
+def test_a_trial_is_the_same_truth_with_fresh_noise(tmp_path, one_thread):
     """verification.trials' copies: same truth run, a seed the shipped set does not use, other noise."""
-    single_thread()
     generate(tmp_path, ["control_none"], trials=(0, 2))
     t0, t2 = (json.loads((tmp_path / d / "truth.json").read_text()) for d in ("control_none", "control_none_trial2"))
     shipped = json.loads((SYNTHETIC_DIR / "control_none" / "truth.json").read_text())

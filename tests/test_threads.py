@@ -10,9 +10,9 @@ import os
 import numpy as np
 import pytest
 
-from pysph2d import _core, prepare
+from pysph2d import core, prepare
 from pysph2d.case import case_from_dict
-from pysph2d.solver import default_threads
+from pysph2d.core import default_threads
 
 from tests.helpers import incline_layer
 
@@ -49,7 +49,7 @@ def test_core_is_built_with_openmp():
     OMP_NUM_THREADS set, the core's loops use every core."""
     if os.environ.get("OMP_NUM_THREADS") or (os.cpu_count() or 1) < 2:
         pytest.skip("OMP_NUM_THREADS set or a single core: the default thread count says nothing")
-    assert _core.openmp_threads() == os.cpu_count()
+    assert core.openmp_threads() == os.cpu_count()
 
 
 def test_thread_count_from_environment(monkeypatch):

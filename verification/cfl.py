@@ -38,8 +38,9 @@ import numpy as np
 
 from pysph2d import CaseError, SimulationError, prepare
 from pysph2d.case import Case, case_from_dict
-from pysph2d.observables import KERNEL_IDS
-from pysph2d.solver import RADIUS_BOUNDS, Simulation
+from pysph2d import core
+from pysph2d.core import RADIUS_BOUNDS
+from pysph2d.solver import Simulation, periodic_of
 
 from .common import RungResult, save_figure
 
@@ -89,11 +90,10 @@ class ConsistentRadius:
 
     def before_step(self, sim: Simulation, t_s: float, dt_s: float) -> None:
         """Iterate the radius to the depth of the current positions."""
-        from pysph2d import _core
         nm = sim.case.numerics
         for _ in range(self.sweeps):
-            depth, _ = _core.depth_sum(sim.x, sim.y, sim.volume, sim.radius, KERNEL_IDS[nm.kernel],
-                                       nm.periodic_x0_m, nm.periodic_x_m, nm.periodic_y0_m, nm.periodic_y_m)
+            depth = core.depth_sum(x=sim.x, y=sim.y, volume=sim.volume, radius=sim.radius, kernel=nm.kernel,
+                                   periodic=periodic_of(sim.case))
             sim.radius[:] = np.clip(nm.smoothing_ratio * np.sqrt(sim.volume / depth),
                                     RADIUS_BOUNDS[0] * sim.radius0, RADIUS_BOUNDS[1] * sim.radius0)
 

@@ -23,7 +23,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from pysph2d.diagnose import FitSettings, diagnose, single_thread
+from pysph2d.core import single_thread
+from pysph2d.diagnose import FitSettings, diagnose
 from pysph2d.effects import make_effect
 from pysph2d.synthetic import STATED, _git_commit, observe, truth_case
 

@@ -17,7 +17,8 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from pysph2d.diagnose import QUICK_SETTINGS, FitSettings, diagnose, single_thread
+from pysph2d.core import single_thread
+from pysph2d.diagnose import QUICK_SETTINGS, FitSettings, diagnose
 from pysph2d.errors import CaseError
 from pysph2d.synthetic import HIDDEN, generate
 

@@ -27,7 +27,8 @@ def _use_core(path: str) -> None:
 if os.environ.get("PYSPH2D_CORE"):
     _use_core(os.environ["PYSPH2D_CORE"])
 
-from pysph2d import _core
+from pysph2d import core
+from pysph2d.core import Periodic
 from tests.benchmarks.lattice import DT_S, SPACING_M, lattice_sim
 
 WARMUP = 3
@@ -45,10 +46,11 @@ def main(argv: list[str]) -> None:
         if what == "step":
             sim.step(DT_S)
         elif what == "neighbours":
-            _core.neighbour_counts(sim.x, sim.y, k * SPACING_M, 0.0, per.periodic_x_m, 0.0, per.periodic_y_m)
+            core.neighbour_counts(x=sim.x, y=sim.y, radius=k * SPACING_M,
+                                  periodic=Periodic(lx=per.periodic_x_m, ly=per.periodic_y_m))
         else:
             raise SystemExit(f"unknown probe {what!r}")
-    print(f"probe {what} n={sim.n} k={k:g} repeat={repeat} core={_core.__file__}")
+    print(f"probe {what} n={sim.n} k={k:g} repeat={repeat} core={core._core.__file__}")
 
 
 if __name__ == "__main__":

@@ -14,7 +14,8 @@ import time
 import numpy as np
 import pytest
 
-from pysph2d import _core, load_case, reference, simulate
+from pysph2d import core, load_case, reference, simulate
+from pysph2d.core import Periodic
 
 from tests.benchmarks.conftest import ROOT, best_seconds
 from tests.benchmarks.lattice import DT_S, SPACING_M, lattice_sim
@@ -35,10 +36,11 @@ def test_neighbour_build(benchmark, bench_record, n):
     the strict r < 2 d count is 9 with self, 10 on average with the x jiggle."""
     sim = lattice_sim(n, 2.0)
     per = sim.case.numerics
-    args = (sim.x, sim.y, 2.0 * SPACING_M, 0.0, per.periodic_x_m, 0.0, per.periodic_y_m)
-    counts, ierr = _core.neighbour_counts(*args)
+    kwargs = {"x": sim.x, "y": sim.y, "radius": 2.0 * SPACING_M,
+              "periodic": Periodic(lx=per.periodic_x_m, ly=per.periodic_y_m)}
+    counts, ierr = core.neighbour_counts(**kwargs)
     assert ierr == 0 and 9.0 <= np.mean(counts) <= 13.0
-    benchmark.pedantic(_core.neighbour_counts, args=args, rounds=_rounds(n), warmup_rounds=1)
+    benchmark.pedantic(core.neighbour_counts, kwargs=kwargs, rounds=_rounds(n), warmup_rounds=1)
     bench_record("neighbour_build", sim.n, best_seconds(benchmark), k=2.0, threads=1)
 
 
@@ -124,6 +126,17 @@ print(sim.n, before, hwm_kib())
 """
 
 
+MEMORY_MAX_B_PER_PARTICLE = 1024.0
+
+
+def _state_bytes_per_particle() -> float:
+    """Bytes per particle of the arrays a prepared run holds (Simulation's per-particle arrays)."""
+    sim = lattice_sim(1000, 2.0)
+    arrays = [a for a in vars(sim).values() if isinstance(a, np.ndarray) and a.shape == (sim.n,)]
+    arrays += [*sim.base.values(), *sim.rheo.values()]
+    return sum(a.nbytes for a in arrays) / sim.n
+
+
 def _peak_kib(n: int) -> tuple[int, int]:
     out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE, str(n)], capture_output=True, text=True,
                          cwd=ROOT, check=True).stdout.strip().splitlines()[-1].split()
@@ -135,7 +148,9 @@ def test_memory_per_particle(bench_record):
     n1, kib1 = _peak_kib(100_000)
     n2, kib2 = _peak_kib(1_000_000)
     per = 1024.0 * (kib2 - kib1) / (n2 - n1)
-    assert per > 0
+    # at least the run's own per-particle arrays, at most 3x the 343 B measured (docs/speed.md):
+    # a copy of the state kept per step, or a leak, crosses the upper bound
+    assert _state_bytes_per_particle() <= per <= MEMORY_MAX_B_PER_PARTICLE
     bench_record("memory", n2, None, k=2.0, threads=1, bytes_per_particle=per,
                  note=f"{per:.0f} B per particle (peak RSS, whole Python run)")
 

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from pysph2d import _core
+from pysph2d import core
 from pysph2d.case import TerrainSpec, load_case
 from pysph2d.measurements import DEFAULT_CASE
 from pysph2d.terrain import make_terrain
@@ -20,7 +20,8 @@ def test_friction_update_matches_the_fortran_core():
             rng.choice([0.0, 30.0, 136.0], m), rng.choice([0.0, 0.05, 1.0], m), rng.choice([1.0, 0.7, 0.4], m),
             rng.choice([0.0, 20.0], m), rng.choice([0.0, 80.0], m)]
     mine = friction_update(*args)
-    ref = _core.friction_step(*args)
+    names = ("speed_star", "h", "gain", "tau_y", "consistency", "hb_n", "tau_c", "c_t")
+    ref = core.friction_step(**dict(zip(names, args)))
     for a, b in zip(mine, ref):
         assert np.all((a == 0) == (b == 0))
         nz = b != 0

@@ -1,0 +1,405 @@
+"""The one door to the Fortran core (`pysph2d._core`, built by f2py from fortran/sph2d_api.f90).
+
+Nothing else in the package imports `_core` (tests/test_layers.py checks it). This module holds:
+
+- typed wrappers of the core's routines: keyword arguments, named results, so that two
+  same-typed arguments cannot be swapped silently by a caller;
+- the core's constants, read from the Fortran itself where it owns them (OMEGA_MIN, the kernel
+  ids, the serial threshold) and defined here where Python passes them in (RADIUS_BOUNDS);
+- thread control: the OpenMP wait policy (set before the core loads), the thread count a run
+  asks for (PYSPH2D_THREADS), and the process-wide one-thread switch of the fits.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from .errors import CaseError
+
+# OpenMP threads that spin while waiting make the core 25-40 times slower on a shared,
+# loaded machine (measured by the cfl rung's author: 6.0 s against 0.056 s for one run);
+# sleeping waiters cost nothing measurable when the machine is idle. Set before the core
+# (and so libgomp) loads, which is why it is here, above the import; a user's own
+# OMP_WAIT_POLICY wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+
+from . import _core  # noqa: E402 -- after the wait policy, on purpose
+
+# ---------------------------------------------------------------------------------------------
+# Constants
+
+
+def _read_constants() -> tuple[float, dict[str, int], int]:
+    """The constants the Fortran owns (sph2d_kinds, sph2d_kernels), read once at import."""
+    omega_min, cubic, wendland, omp_min_n = _core.core_constants()
+    return float(omega_min), {"cubic_spline": int(cubic), "wendland_c2": int(wendland)}, int(omp_min_n)
+
+
+OMEGA_MIN, KERNEL_IDS, OMP_MIN_N = _read_constants()
+"""OMEGA_MIN: lower bound of the grad-h factor Omega (sph2d_kinds omega_min); KERNEL_IDS: the
+kernel names of a case and the ids the core takes; OMP_MIN_N: below this many particles the
+core's loops run on one thread."""
+
+RADIUS_BOUNDS = (0.5, 4.0)
+"""Variable smoothing: R stays within these multiples of its initial value (passed to the step)."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Thread control
+
+
+def default_threads() -> int:
+    """Thread count for the core from PYSPH2D_THREADS (0 or unset: OpenMP's own default, which
+    follows OMP_NUM_THREADS, else all cores). Results do not depend on it (tests/test_threads.py)."""
+    text = os.environ.get("PYSPH2D_THREADS", "").strip()
+    try:
+        value = int(text) if text else 0
+    except ValueError:
+        raise CaseError("PYSPH2D_THREADS", f"must be a whole number of threads >= 0, got {text!r}") from None
+    if value < 0:
+        raise CaseError("PYSPH2D_THREADS", f"must be a whole number of threads >= 0, got {value}")
+    return value
+
+
+def openmp_threads() -> int:
+    """Threads an OpenMP loop of the core would use now on this thread (1 without OpenMP)."""
+    return int(_core.openmp_threads())
+
+
+def set_openmp_threads(threads: int) -> None:
+    """Set the core's OpenMP thread count for this thread's later calls (threads >= 1)."""
+    if threads < 1:
+        raise ValueError(f"threads must be >= 1, got {threads}")
+    _core.set_openmp_threads(threads)
+
+
+def single_thread() -> None:
+    """Run the core's OpenMP loops on one thread from now on, in this process and in the processes
+    it starts (OMP_NUM_THREADS=1 is inherited): fits run many small cases, and threads on a busy
+    2-core machine made each run ~5x slower. Process-wide on purpose (workers, CLI commands); a
+    caller that must give the setting back uses `threads_limited`."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    set_openmp_threads(1)
+
+
+@contextlib.contextmanager
+def threads_limited(threads: int) -> Iterator[None]:
+    """Within the block the core uses `threads` threads; the count and OMP_NUM_THREADS are
+    restored on exit (tests, and any caller that must not change the process's setting)."""
+    saved_count, saved_env = openmp_threads(), os.environ.get("OMP_NUM_THREADS")
+    os.environ["OMP_NUM_THREADS"] = str(threads)
+    set_openmp_threads(threads)
+    try:
+        yield
+    finally:
+        restore_threads(saved_count, saved_env)
+
+
+def restore_threads(count: int, omp_num_threads: str | None) -> None:
+    """Put back a thread count and an OMP_NUM_THREADS value (None: unset) saved earlier."""
+    if omp_num_threads is None:
+        os.environ.pop("OMP_NUM_THREADS", None)
+    else:
+        os.environ["OMP_NUM_THREADS"] = omp_num_threads
+    set_openmp_threads(count)
+
+
+# ---------------------------------------------------------------------------------------------
+# Argument groups
+
+
+@dataclass(frozen=True)
+class Dem:
+    """A DEM as the core takes it: nodes x0 + i dx, y0 + j dy (nx by ny), elevation and nodal
+    derivatives flattened i + nx j (terrain.Terrain.dem builds it)."""
+
+    nx: int
+    ny: int
+    x0: float
+    y0: float
+    dx: float
+    dy: float
+    z: np.ndarray
+    zx: np.ndarray
+    zy: np.ndarray
+    zxx: np.ndarray
+    zxy: np.ndarray
+    zyy: np.ndarray
+
+
+@dataclass(frozen=True)
+class Periodic:
+    """Periodic box: x in [x0, x0 + lx), y in [y0, y0 + ly); a length 0 means not periodic."""
+
+    x0: float = 0.0
+    lx: float = 0.0
+    y0: float = 0.0
+    ly: float = 0.0
+
+
+@dataclass(frozen=True)
+class GridAxes:
+    """A uniform grid's points gx, gy and steps (1 along an axis with a single point)."""
+
+    gx: np.ndarray
+    gy: np.ndarray
+
+    @property
+    def dx(self) -> float:
+        return float(self.gx[1] - self.gx[0]) if self.gx.size > 1 else 1.0
+
+    @property
+    def dy(self) -> float:
+        return float(self.gy[1] - self.gy[0]) if self.gy.size > 1 else 1.0
+
+
+class StepResult(NamedTuple):
+    """What one step returns beside the arrays it updates in place."""
+
+    depth: np.ndarray  # vertical depth H used in the step, m
+    tau_b: np.ndarray  # basal stress, Pa
+    dt_limit_s: float  # stability limit at the start of the step
+    speed2_max: float  # max(u^2 + v^2) after the step
+    status: np.ndarray  # (code, particle 1-based, quantity): code 0 fine, 1 non-finite, 2 off the DEM, 3 periodic
+
+
+class DemSample(NamedTuple):
+    """Bilinear DEM samples at points: elevation, gradient, Hessian, off-the-DEM flags."""
+
+    b: np.ndarray
+    bx: np.ndarray
+    by: np.ndarray
+    bxx: np.ndarray
+    bxy: np.ndarray
+    byy: np.ndarray
+    outside: np.ndarray  # bool
+
+
+class DemDerivatives(NamedTuple):
+    """Nodal first and second derivatives of a DEM (flattened i + nx j)."""
+
+    zx: np.ndarray
+    zy: np.ndarray
+    zxx: np.ndarray
+    zxy: np.ndarray
+    zyy: np.ndarray
+
+
+class WetExtent(NamedTuple):
+    """The wet region's last column and first and last rows, 1-based (0 when nothing is wet)."""
+
+    col_last: int
+    row_first: int
+    row_last: int
+
+
+class FrictionResult(NamedTuple):
+    """The friction update: the new along-bed speed and the basal stress."""
+
+    speed: np.ndarray
+    tau_b: np.ndarray
+
+
+class Kernel(NamedTuple):
+    """Kernel values and radial derivatives."""
+
+    w: np.ndarray
+    dwdr: np.ndarray
+
+
+class Counts(NamedTuple):
+    """Neighbour counts (self included) and the core's error flag (0: fine)."""
+
+    counts: np.ndarray
+    ierr: int
+
+
+# ---------------------------------------------------------------------------------------------
+# The step
+
+
+def sph_step(
+    *,
+    x: np.ndarray,
+    y: np.ndarray,
+    u: np.ndarray,
+    v: np.ndarray,
+    volume: np.ndarray,
+    radius: np.ndarray,
+    radius0: np.ndarray,
+    rheology: dict[str, np.ndarray],
+    ax_extra: np.ndarray,
+    ay_extra: np.ndarray,
+    dem: Dem,
+    walls: np.ndarray,
+    kernel: str,
+    smoothing_k: float,
+    gravity_m_s2: float,
+    density_kg_m3: float,
+    dt_s: float,
+    av_alpha: float,
+    av_beta: float,
+    periodic: Periodic,
+    threads: int,
+) -> StepResult:
+    """One explicit step (sph2d_step): x, y, u, v and radius are updated in place.
+
+    rheology holds the per-particle arrays tau_y, visc, hb_n, tan_phi, xi_inv; walls is
+    (4 * n_walls,) x1, y1, x2, y2, ...; threads > 0 sets the OpenMP thread count for this call."""
+    depth, tau_b, dt_lim, speed2_max, status = _core.sph_step(
+        x, y, u, v, volume, radius, radius0,
+        rheology["tau_y"], rheology["visc"], rheology["hb_n"], rheology["tan_phi"], rheology["xi_inv"],
+        ax_extra, ay_extra, dem.nx, dem.ny, dem.x0, dem.y0, dem.dx, dem.dy,
+        dem.z, dem.zx, dem.zy, dem.zxx, dem.zxy, dem.zyy, walls, KERNEL_IDS[kernel], smoothing_k,
+        *RADIUS_BOUNDS, gravity_m_s2, density_kg_m3, dt_s, av_alpha, av_beta,
+        periodic.x0, periodic.lx, periodic.y0, periodic.ly, threads,
+    )  # fmt: skip
+    return StepResult(depth, tau_b, float(dt_lim), float(speed2_max), status)
+
+
+# ---------------------------------------------------------------------------------------------
+# Kernel sums
+
+
+def depth_sum(
+    *, x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str, periodic: Periodic
+) -> np.ndarray:
+    """Vertical depth H_i = sum_j V_j W(r_ij, R_i) at the particles, m (the step's depth sum with a
+    fixed radius); raises ValueError when the core refuses the box (a periodic length shorter
+    than twice the largest radius), since the depth would then be zeros."""
+    depth, ierr = _core.depth_sum(
+        x, y, volume, radius, KERNEL_IDS[kernel], periodic.x0, periodic.lx, periodic.y0, periodic.ly
+    )
+    if ierr != 0:
+        raise ValueError(
+            f"depth_sum: a periodic length ({periodic.lx:g}, {periodic.ly:g} m) is shorter than twice the "
+            f"largest kernel radius ({2.0 * float(np.max(radius)):.4g} m), core error {int(ierr)}"
+        )
+    return depth
+
+
+def depth_on_grid(
+    *, x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str, grid: GridAxes
+) -> np.ndarray:
+    """Vertical depth on the uniform grid, shape (len(gy), len(gx))."""
+    gx, gy = grid.gx, grid.gy
+    hg = _core.depth_on_grid(
+        x, y, volume, radius, KERNEL_IDS[kernel], float(gx[0]), float(gy[0]), grid.dx, grid.dy, gx.size, gy.size
+    )
+    return hg.reshape(gy.size, gx.size)
+
+
+def thickness_on_grid(
+    *, x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str, grid: GridAxes, dem: Dem
+) -> np.ndarray:
+    """Bed-normal thickness on the grid (depth sum times cos(theta)), shape (len(gy), len(gx))."""
+    h = _core.thickness_on_grid(
+        x, y, volume, radius, KERNEL_IDS[kernel], grid.gx, grid.gy, grid.dx, grid.dy, *_slopes(dem)
+    )
+    return h.reshape(grid.gy.size, grid.gx.size)
+
+
+def thickness_on_rows(
+    *,
+    x: np.ndarray,
+    y: np.ndarray,
+    volume: np.ndarray,
+    radius: np.ndarray,
+    kernel: str,
+    grid: GridAxes,
+    dem: Dem,
+    first_row: int,
+    last_row: int,
+) -> np.ndarray:
+    """Rows first_row..last_row (1-based) of thickness_on_grid's field, equal to them bit for bit,
+    flattened a + (c - first_row) len(gx)."""
+    return _core.thickness_on_rows(
+        x, y, volume, radius, KERNEL_IDS[kernel], grid.gx, grid.gy, grid.dx, grid.dy, first_row, last_row,
+        *_slopes(dem),
+    )  # fmt: skip
+
+
+def thickness_wet_extent(
+    *,
+    x: np.ndarray,
+    y: np.ndarray,
+    volume: np.ndarray,
+    radius: np.ndarray,
+    kernel: str,
+    grid: GridAxes,
+    dem: Dem,
+    threshold_m: float,
+) -> WetExtent:
+    """The region of thickness_on_grid's field thicker than threshold_m, without the whole field."""
+    a_last, c_first, c_last = _core.thickness_wet_extent(
+        x, y, volume, radius, KERNEL_IDS[kernel], grid.gx, grid.gy, grid.dx, grid.dy, *_slopes(dem), threshold_m
+    )
+    return WetExtent(int(a_last), int(c_first), int(c_last))
+
+
+def _slopes(dem: Dem) -> tuple[int, int, float, float, float, float, np.ndarray, np.ndarray]:
+    """The DEM arguments the core's thickness routines take (grid and nodal slopes)."""
+    return dem.nx, dem.ny, dem.x0, dem.y0, dem.dx, dem.dy, dem.zx, dem.zy
+
+
+def neighbour_counts(*, x: np.ndarray, y: np.ndarray, radius: float, periodic: Periodic) -> Counts:
+    """Neighbours (self included) within radius of each particle, by the cell-linked list."""
+    counts, ierr = _core.neighbour_counts(x, y, radius, periodic.x0, periodic.lx, periodic.y0, periodic.ly)
+    return Counts(counts, int(ierr))
+
+
+def kernel_values(*, kernel_id: int, r: np.ndarray, radius: float) -> Kernel:
+    """W and dW/dr of kernel `kernel_id` (KERNEL_IDS) at distances r, support radius `radius`."""
+    w, dwdr = _core.kernel_values(kernel_id, r, radius)
+    return Kernel(w, dwdr)
+
+
+# ---------------------------------------------------------------------------------------------
+# Terrain
+
+
+def dem_derivatives(*, nx: int, ny: int, dx: float, dy: float, z: np.ndarray) -> DemDerivatives:
+    """Nodal first and second derivatives of a DEM z flattened i + nx j."""
+    return DemDerivatives(*_core.dem_derivatives(nx, ny, dx, dy, z))
+
+
+def dem_sample(*, dem: Dem, x: np.ndarray, y: np.ndarray) -> DemSample:
+    """Bilinear samples of the DEM at points (x, y) (contiguous float64)."""
+    b, bx, by, bxx, bxy, byy, out = _core.dem_sample(
+        dem.nx, dem.ny, dem.x0, dem.y0, dem.dx, dem.dy, dem.z, dem.zx, dem.zy, dem.zxx, dem.zxy, dem.zyy, x, y
+    )
+    return DemSample(b, bx, by, bxx, bxy, byy, out.astype(bool))
+
+
+# ---------------------------------------------------------------------------------------------
+# Rheology
+
+
+def basal_stress(
+    *, speed: np.ndarray, h: np.ndarray, tau_y: np.ndarray, consistency: np.ndarray, hb_n: np.ndarray
+) -> np.ndarray:
+    """Exact basal stress (Pa) of a Herschel-Bulkley layer (Bingham: hb_n = 1) at along-bed speed
+    `speed` (m/s) and thickness h (m); consistency is K (Pa s^n)."""
+    return _core.basal_stress(speed, h, tau_y, consistency, hb_n)
+
+
+def friction_step(
+    *,
+    speed_star: np.ndarray,
+    h: np.ndarray,
+    gain: np.ndarray,
+    tau_y: np.ndarray,
+    consistency: np.ndarray,
+    hb_n: np.ndarray,
+    tau_c: np.ndarray,
+    c_t: np.ndarray,
+) -> FrictionResult:
+    """Backward-Euler friction update of the along-bed speed (sph2d_rheology friction_update)."""
+    s_new, tau_b = _core.friction_step(speed_star, h, gain, tau_y, consistency, hb_n, tau_c, c_t)
+    return FrictionResult(s_new, tau_b)
