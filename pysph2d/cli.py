@@ -62,7 +62,7 @@ def _keep_partial(exc: BaseException, out_dir: str) -> None:
 
 def _cmd_verify(args: argparse.Namespace) -> int:
     """Run verification rungs (all, or --rung NAME) and print their metrics."""
-    from verification import registry
+    from .verification import registry
 
     results = registry.run_rungs(args.rung, quick=args.quick, out_dir=Path(args.out))
     for res in results:
@@ -72,7 +72,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 def _cmd_report(args: argparse.Namespace) -> int:
     """Write the verification report (index.html, summary.json, figures) into --out."""
-    from verification import report
+    from .verification import report
 
     report.build_report(Path(args.out), quick=args.quick)
     return 0

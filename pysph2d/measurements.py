@@ -38,7 +38,7 @@ DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_CASE = DATA_DIR / "cola_flume.toml"
 PAPER_SET = DATA_DIR / "cola_A_W67" / "measurements.toml"
 SYNTHETIC_DIR = DATA_DIR / "synthetic"
-SYNTHETIC_GRID_DIR = DATA_DIR / "synthetic_grid"     # made by another method (verification.grid_sets)
+SYNTHETIC_GRID_DIR = DATA_DIR / "synthetic_grid"     # made by another method (pysph2d.verification.grid_sets)
 
 KINDS = {"tip": "time_s", "width": "time_s", "deposit": "distance_m"}   # kind -> abscissa column
 MATERIAL_KEYS = {"density": "density_kg_m3", "yield_stress": "yield_stress_pa", "viscosity": "viscosity_pa_s"}

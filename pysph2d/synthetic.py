@@ -6,10 +6,10 @@ Truth runs differ from the diagnosis model (inverse crime, theory.md 5.5): parti
 i = 1.75 mm (the diagnosis fits at 1 cm), Wendland C2 kernel (the diagnosis: cubic spline); and from
 the levels of the diagnosis's continuum limit (cubic, 5, 2.5 and 1.25 mm), so that the correction is
 not learnt from the truth's own discretisation. Until 2026-12-16 the truth ran at 3.5 mm; against the
-grid method (verification.gridflow) its final width was 4.6 cm too wide, more than several hidden
+grid method (pysph2d.verification.gridflow) its final width was 4.6 cm too wide, more than several hidden
 effects change it, and a diagnosis that corrects towards the continuum rightly saw that error as a
 misfit. At 1.75 mm the truth is closer to the continuum (rung flume_convergence). Sets made by an
-independent method are in verification.grid_sets. The truth material is off the stated one (yield stress +6 %, viscosity
+independent method are in pysph2d.verification.grid_sets. The truth material is off the stated one (yield stress +6 %, viscosity
 -5 %, within the +-10 % the set states), the time origin is shifted by +0.03 s (within +-1 frame),
 and the data carry white Gaussian noise (tip and width sigma 3 mm, deposit 1 mm) and are read to
 1 mm. One set per built-in effect, a control with none, and one whose effect is outside the

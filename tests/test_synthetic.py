@@ -46,7 +46,7 @@ def test_the_generator_writes_a_set_like_the_shipped_one(tmp_path, one_thread):
 
 
 def test_a_trial_is_the_same_truth_with_fresh_noise(tmp_path, one_thread):
-    """verification.trials' copies: same truth run, a seed the shipped set does not use, other noise."""
+    """pysph2d.verification.trials' copies: same truth run, a seed the shipped set does not use, other noise."""
     generate(tmp_path, ["control_none"], trials=(0, 2))
     t0, t2 = (json.loads((tmp_path / d / "truth.json").read_text()) for d in ("control_none", "control_none_trial2"))
     shipped = json.loads((SYNTHETIC_DIR / "control_none" / "truth.json").read_text())

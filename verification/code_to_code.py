@@ -3,7 +3,7 @@
 What it tests. The same equations (plan-coordinate Savage-Hutter form on the same flume bed, exact
 Bingham basal law with the implicit yield step, the box walls that stay after the gate lifts) solved
 by two unrelated discretisations: pysph2d's SPH (the levels and Richardson limit of rung
-flume_convergence, reused) and the staggered-grid finite-volume method of verification.gridflow (a
+flume_convergence, reused) and the staggered-grid finite-volume method of pysph2d.verification.gridflow (a
 face at rest carries no mass, so a deposit held by the yield stress does not creep; own NumPy basal
 law), on cells of 10, 5 and 2.5 mm (quick: 20, 10, 5 mm) with its own Richardson limit. Compared:
 final tip, final width (1 mm contour) and the centre-line deposit, for the three materials.

@@ -1,13 +1,13 @@
 """The smallest effect the diagnosis can see on the flume: trials at shrinking effect sizes.
 
-For each built-in effect, grid-method sets (verification.grid_sets: gridflow at 2.5 mm on the 18 Pa
+For each built-in effect, grid-method sets (pysph2d.verification.grid_sets: gridflow at 2.5 mm on the 18 Pa
 truth material, the lab's observation with 3 mm noise on tip and width and 1 mm on the deposit) are
 made at a ladder of sizes, from the size of the shipped sets down towards the effect's off value, and
 diagnosed blind with the default settings. The smallest detectable size is the smallest on the
 ladder at which the effect is named and also at every larger size (a size that is missed above a
 detected one counts as not detected below it).
 
-    python -m verification.detectability --out verification/data/detectability.json     # ~1 hour on 2 cores
+    python -m pysph2d.verification.detectability --out verification/data/detectability.json     # ~1 hour on 2 cores
 
 The report's measurements section shows the stored table with its provenance (commit, date, settings):
 it is computed by this module, not in `make report` (one diagnosis per size and effect).
@@ -50,7 +50,7 @@ def trial(effect: str, param: str, value: float, seed: int, work: Path, settings
     name = f"{effect}_{value:g}"
     data = observe(run, np.random.default_rng(seed))
     write_set(work / name, name, eff.describe(), data, {"hidden_effect": effect, "in_library": True, "seed": seed},
-              STATED, "verification.detectability")
+              STATED, "pysph2d.verification.detectability")
     diag = diagnose(work / name / "measurements.toml", settings=settings)
     best = diag.candidates[0] if diag.candidates else None
     return {"effect": effect, "param": param, "value": value, "seed": seed, "verdict": diag.verdict,
@@ -75,7 +75,7 @@ def smallest_detected(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: run the ladder (all effects or --effects a,b) and store the table as JSON."""
-    parser = argparse.ArgumentParser(prog="python -m verification.detectability", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m pysph2d.verification.detectability", description=__doc__.split("\n")[0])
     parser.add_argument("--out", default=str(STORED))
     parser.add_argument("--effects", default=",".join(LADDER))
     args = parser.parse_args(argv)

@@ -1,6 +1,6 @@
-"""Synthetic measurement sets made by the grid method (verification.gridflow), not by pysph2d.
+"""Synthetic measurement sets made by the grid method (pysph2d.verification.gridflow), not by pysph2d.
 
-    python -m verification.grid_sets --out pysph2d/data/synthetic_grid      # regenerates the shipped sets
+    python -m pysph2d.verification.grid_sets --out pysph2d/data/synthetic_grid      # regenerates the shipped sets
 
 The diagnosis must hold on data that another discretisation of the same equations made: a finite-
 volume run on a 2.5 mm grid, observed as the lab would (pysph2d.synthetic.observe: the clock shifted by
@@ -75,11 +75,11 @@ def write_sets(out_dir: Path, runs: dict[str, tuple[ModelRun, list[Effect]]], tr
             truth = {"effects": [e.describe() for e in effects], "hidden_effect": hidden,
                      "in_library": hidden in DEFAULT_CANDIDATES, "material_factors": TRUE_FACTORS,
                      "stated_material": stated, "t0_s": T0_TRUE_S,
-                     "numerics": {"solver": "verification.gridflow", "cell_m": CELL_M}, "noise_sigma_m": SIGMA_M,
+                     "numerics": {"solver": "pysph2d.verification.gridflow", "cell_m": CELL_M}, "noise_sigma_m": SIGMA_M,
                      "seed": seed, "trial": t, "final_tip_m": float(run.tip_m[-1]),
                      "final_width_m": float(run.width_m[-1])}
             set_name = name if t == 0 else f"{name}_trial{t}"
-            write_set(out_dir / set_name, set_name, description, data, truth, stated, "verification.grid_sets")
+            write_set(out_dir / set_name, set_name, description, data, truth, stated, "pysph2d.verification.grid_sets")
             written.append(out_dir / set_name)
     return written
 
@@ -91,7 +91,7 @@ def generate(out_dir: Path, names: Sequence[str] | None = None, trials: Sequence
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: regenerate the grid-made sets."""
-    parser = argparse.ArgumentParser(prog="python -m verification.grid_sets", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m pysph2d.verification.grid_sets", description=__doc__.split("\n")[0])
     parser.add_argument("--out", default=str(SET_DIR))
     parser.add_argument("--only", action="append", help="set name (repeatable)")
     args = parser.parse_args(argv)

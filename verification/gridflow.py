@@ -40,7 +40,7 @@ tip = the farthest threshold crossing in +x (linear interpolation between cell c
 error is O(dx^2) on a smooth profile) as distance along the bed from the gate; width = the y-extent of the
 crossings; deposit = final h on the centre line against distance along the bed from the gate.
 
-Grid convergence on the Cola flume (3 s, no effect; run with `python -m verification.gridflow`):
+Grid convergence on the Cola flume (3 s, no effect; run with `python -m pysph2d.verification.gridflow`):
 see CONVERGENCE_NOTES at the end of this module.
 """
 from __future__ import annotations
@@ -682,7 +682,7 @@ def synthetic_set(out: Path, name: str, effects: Sequence[Effect], description: 
     data = observe(run, np.random.default_rng(seed))
     truth = {"effects": [e.describe() for e in effects], "hidden_effect": effects[0].name if effects else None,
              "in_library": bool(effects) and effects[0].name in REGISTRY, "material_factors": TRUE_FACTORS,
-             "t0_s": T0_TRUE_S, "numerics": {"solver": "verification.gridflow", "cell_m": cell_m},
+             "t0_s": T0_TRUE_S, "numerics": {"solver": "pysph2d.verification.gridflow", "cell_m": cell_m},
              "noise_sigma_m": SIGMA_M, "seed": seed, "final_tip_m": float(run.tip_m[-1]),
              "final_width_m": float(run.width_m[-1])}
     write_set(out / name, name, description, data, truth)
@@ -730,8 +730,8 @@ def summary(gr: GridRun) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """python -m verification.gridflow CASE.toml --cell-mm 5 [--effect name=value]."""
-    ap = argparse.ArgumentParser(prog="python -m verification.gridflow", description=__doc__.split("\n")[0])
+    """python -m pysph2d.verification.gridflow CASE.toml --cell-mm 5 [--effect name=value]."""
+    ap = argparse.ArgumentParser(prog="python -m pysph2d.verification.gridflow", description=__doc__.split("\n")[0])
     ap.add_argument("case", type=Path)
     ap.add_argument("--cell-mm", type=float, default=5.0)
     ap.add_argument("--effect", action="append", help="NAME=VALUE or NAME.PARAM=VALUE (repeatable)")

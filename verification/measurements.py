@@ -92,8 +92,8 @@ def build(out_dir: Path, quick: bool) -> Section:
         "<p>Two families of synthetic sets. <code>pysph2d/data/synthetic</code> was made by pysph2d itself "
         "(<code>pysph2d.synthetic</code>: i = 1.75 mm, Wendland C2, k = 3; another resolution and kernel than the "
         "fits and than the levels of the limit). <code>pysph2d/data/synthetic_grid</code> was made by another "
-        "method of the same equations (<code>verification.grid_sets</code>: the staggered-grid finite-volume "
-        "solver verification.gridflow on a 2.5 mm grid), with two controls of different materials, the five "
+        "method of the same equations (<code>pysph2d.verification.grid_sets</code>: the staggered-grid finite-volume "
+        "solver pysph2d.verification.gridflow on a 2.5 mm grid), with two controls of different materials, the five "
         "library effects and three effects outside the library, one of which (a thickness-dependent yield stress) "
         "only the grid method applies. In both the material is 6 % / −5 % off the stated values, t0 = +0.03 s, "
         "and the data carry 3 mm (tip, width) and 1 mm (deposit) noise, read to 1 mm; the diagnosis is not told "
@@ -123,11 +123,11 @@ def build(out_dir: Path, quick: bool) -> Section:
 
 
 def detectability_html() -> str:
-    """The stored minimum-detectable-effect table (verification.detectability) with its provenance."""
+    """The stored minimum-detectable-effect table (pysph2d.verification.detectability) with its provenance."""
     from .detectability import LADDER, STORED
     if not STORED.is_file():
         return ("<h3>The smallest effect it can see</h3><p>Not computed yet: run "
-                "<code>python -m verification.detectability</code> (about an hour).</p>")
+                "<code>python -m pysph2d.verification.detectability</code> (about an hour).</p>")
     data = json.loads(STORED.read_text())
     rows = []
     for effect, (param, sizes) in LADDER.items():
@@ -139,7 +139,7 @@ def detectability_html() -> str:
                     f"<td>{'none on the ladder' if small is None else f'{small:g}'}</td></tr>")
     return ("<h3>The smallest effect it can see</h3><p>Grid-made sets (gridflow at 2.5 mm, 18 Pa mud, the same noise) "
             "with each effect at a ladder of sizes, diagnosed blind; a size counts as detected when the effect is named "
-            f"there and at every larger size. Stored by <code>python -m verification.detectability</code> on "
+            f"there and at every larger size. Stored by <code>python -m pysph2d.verification.detectability</code> on "
             f"{html.escape(data['date'])} at commit <code>{html.escape(data['git_commit'][:10])}</code> "
             f"({data['wall_time_s']:.0f} s); not recomputed by the report.</p><table><tr><th>effect</th><th>parameter</th>"
             "<th colspan=3>sizes tried (large to small): verdict</th><th>smallest detected</th></tr>" + "".join(rows) + "</table>")

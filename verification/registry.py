@@ -31,7 +31,7 @@ def rung_module(name: str) -> ModuleType:
     if name not in RUNGS:
         from pysph2d.errors import CaseError
         raise CaseError("--rung", f"unknown rung {name!r}; known rungs: {', '.join(RUNGS)}")
-    return importlib.import_module(f"verification.{name}")
+    return importlib.import_module(f"{__package__}.{name}")
 
 
 def run_rungs(names: list[str] | None, quick: bool, out_dir: Path) -> list[RungResult]:

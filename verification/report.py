@@ -48,7 +48,7 @@ def build_report(out_dir: Path, quick: bool = False) -> dict[str, Any]:
     sections = []
     for mod in SECTIONS:
         t0 = time.perf_counter()
-        sec = importlib.import_module(f"verification.{mod}").build(out_dir, quick)
+        sec = importlib.import_module(f"{__package__}.{mod}").build(out_dir, quick)
         print(f"section {mod}: {time.perf_counter() - t0:.1f} s", flush=True)
         sections.append(sec)
     prov = provenance(quick, time.perf_counter() - started)

@@ -2,11 +2,11 @@
 observed again with fresh noise seeds, diagnosed blind; a table of right and wrong verdicts.
 
 One noise draw per set says little about how often the verdict holds. This regenerates the truth
-runs (pysph2d.synthetic for the SPH-made sets, verification.grid_sets for the grid-made ones),
+runs (pysph2d.synthetic for the SPH-made sets, pysph2d.verification.grid_sets for the grid-made ones),
 observes each `--trials` times with seeds that the shipped sets do not use, runs `diagnose` on every
 copy and writes trials.json and trials.md. Two to three minutes per diagnosis on 2 cores.
 
-    python -m verification.trials --sets control_none,hidden_herschel_bulkley --trials 3 --out report/trials
+    python -m pysph2d.verification.trials --sets control_none,hidden_herschel_bulkley --trials 3 --out report/trials
 """
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ def table(rows: list[dict[str, Any]]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line (see the module docstring)."""
-    parser = argparse.ArgumentParser(prog="python -m verification.trials", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m pysph2d.verification.trials", description=__doc__.split("\n")[0])
     parser.add_argument("--sets", default="all", help="comma-separated set names, or all (default)")
     parser.add_argument("--trials", type=int, default=3, help="noise draws per set, 1-20 (default 3)")
     parser.add_argument("--quick", action="store_true", help="the quick fit budgets (as the tests use)")

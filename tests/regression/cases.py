@@ -15,7 +15,7 @@ from pysph2d import load_case, simulate
 from pysph2d.case import case_from_dict
 
 from tests.helpers import incline_layer
-from verification import ritter
+from pysph2d.verification import ritter
 
 ROOT = Path(__file__).resolve().parents[2]
 

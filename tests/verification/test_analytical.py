@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from verification.analytical import ritter
+from pysph2d.verification.analytical import ritter
 
 
 def test_ritter_known_values():
@@ -29,7 +29,7 @@ def test_ritter_conserves_volume_and_satisfies_mass_balance():
     assert np.max(np.abs(resid[fan])) < 1e-4
 
 
-from verification.analytical import (bingham_arrest_thickness, bingham_plug_thickness, bingham_profile,
+from pysph2d.verification.analytical import (bingham_arrest_thickness, bingham_plug_thickness, bingham_profile,
                                      bingham_terminal_velocity, coussot_flat, coussot_half_length,
                                      huppert_eta_n, huppert_front, mangeney, stoker, stoker_state, thacker)
 

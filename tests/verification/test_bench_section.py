@@ -2,7 +2,7 @@
 import json
 from pathlib import Path
 
-from verification import bench
+from pysph2d.verification import bench
 
 
 def test_section_shows_the_benchmark_table(tmp_path: Path):

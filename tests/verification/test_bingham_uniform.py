@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from verification import bingham_uniform
+from pysph2d.verification import bingham_uniform
 
 
 def test_bingham_uniform_quick(tmp_path: Path):

@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from verification import cfl
+from pysph2d.verification import cfl
 
 
 def test_cfl_quick(tmp_path: Path):

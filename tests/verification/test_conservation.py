@@ -1,7 +1,7 @@
 """Rung conservation at quick resolution: volume, momentum, energy, radial symmetry."""
 from pathlib import Path
 
-from verification import conservation
+from pysph2d.verification import conservation
 
 
 def test_conservation_quick(tmp_path: Path):

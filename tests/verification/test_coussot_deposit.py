@@ -1,7 +1,7 @@
 """Rung coussot_deposit at quick resolution: the metrics the report shows, asserted."""
 from pathlib import Path
 
-from verification import coussot_deposit
+from pysph2d.verification import coussot_deposit
 
 
 def test_coussot_deposit_quick(tmp_path: Path):

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from verification import code_to_code, flume_convergence
+from pysph2d.verification import code_to_code, flume_convergence
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""verification.grid_sets and verification.detectability: the shipped grid-made sets, and the
+"""pysph2d.verification.grid_sets and pysph2d.verification.detectability: the shipped grid-made sets, and the
 bookkeeping of the smallest detected size (the runs themselves take minutes; not here)."""
 from __future__ import annotations
 
@@ -6,15 +6,15 @@ import json
 
 from pysph2d.effects import DEFAULT_CANDIDATES
 from pysph2d.measurements import SYNTHETIC_GRID_DIR, load_measurements, shipped_sets
-from verification.detectability import LADDER, smallest_detected
-from verification.grid_sets import GRID_SETS
+from pysph2d.verification.detectability import LADDER, smallest_detected
+from pysph2d.verification.grid_sets import GRID_SETS
 
 
 def test_every_grid_set_is_shipped_with_its_truth():
     assert {p.name for p in SYNTHETIC_GRID_DIR.iterdir() if p.is_dir()} == set(GRID_SETS)
     for name in GRID_SETS:
         truth = json.loads((SYNTHETIC_GRID_DIR / name / "truth.json").read_text())
-        assert truth["numerics"]["solver"] == "verification.gridflow"
+        assert truth["numerics"]["solver"] == "pysph2d.verification.gridflow"
         assert truth["in_library"] == (truth["hidden_effect"] in DEFAULT_CANDIDATES)
         assert name in shipped_sets()
         mset = load_measurements(SYNTHETIC_GRID_DIR / name / "measurements.toml")

@@ -8,9 +8,9 @@ from pysph2d import core
 from pysph2d.case import TerrainSpec, load_case
 from pysph2d.measurements import DEFAULT_CASE
 from pysph2d.terrain import make_terrain
-from verification import analytical
-from verification.gridflow import Physics, State, Stepper, advance, make_grid, run_grid_full, wedge_setup
-from verification.gridflow_rheology import friction_update
+from pysph2d.verification import analytical
+from pysph2d.verification.gridflow import Physics, State, Stepper, advance, make_grid, run_grid_full, wedge_setup
+from pysph2d.verification.gridflow_rheology import friction_update
 
 
 def test_friction_update_matches_the_fortran_core():

@@ -1,7 +1,7 @@
 """Rung huppert at quick resolution: the metrics the report shows, asserted."""
 from pathlib import Path
 
-from verification import huppert
+from pysph2d.verification import huppert
 
 
 def test_huppert_quick(tmp_path: Path):

@@ -1,7 +1,7 @@
 """Rung lake_at_rest at quick resolution: the still lake's balance converges to the model's."""
 from pathlib import Path
 
-from verification import lake_at_rest
+from pysph2d.verification import lake_at_rest
 
 
 def test_lake_at_rest_quick(tmp_path: Path):

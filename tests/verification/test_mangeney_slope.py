@@ -1,7 +1,7 @@
 """Rung mangeney_slope at quick resolution: the metrics the report shows, asserted."""
 from pathlib import Path
 
-from verification import mangeney_slope
+from pysph2d.verification import mangeney_slope
 
 
 def test_mangeney_slope_quick(tmp_path: Path):

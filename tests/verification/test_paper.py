@@ -13,8 +13,8 @@ from pysph2d.materials import mud
 from pysph2d.release import make_release
 from pysph2d.terrain import make_terrain
 
-from verification import cola
-from verification.paper_runs import deposit_stats, execute
+from pysph2d.verification import cola
+from pysph2d.verification.paper_runs import deposit_stats, execute
 
 ROOT = Path(__file__).resolve().parents[2]
 COARSE_M = 0.01

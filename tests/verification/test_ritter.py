@@ -1,7 +1,7 @@
 """Rung ritter at quick resolution: the metrics the report shows, asserted."""
 from pathlib import Path
 
-from verification import ritter
+from pysph2d.verification import ritter
 
 
 def test_ritter_quick_converges(tmp_path: Path):

@@ -1,7 +1,7 @@
 """Rung stoker at quick resolution: the metrics the report shows, asserted."""
 from pathlib import Path
 
-from verification import stoker
+from pysph2d.verification import stoker
 
 
 def test_stoker_quick(tmp_path: Path):

@@ -1,7 +1,7 @@
 """Rung thacker at quick resolution: the metrics the report shows, asserted."""
 from pathlib import Path
 
-from verification import thacker
+from pysph2d.verification import thacker
 
 
 def test_thacker_quick(tmp_path: Path):

@@ -1,8 +1,8 @@
-"""verification.trials: the expected verdict, the table, and bad input (the runs themselves take
+"""pysph2d.verification.trials: the expected verdict, the table, and bad input (the runs themselves take
 minutes per set, so they are exercised by running the module, not here)."""
 from __future__ import annotations
 
-from verification.trials import expected_verdict, main, table
+from pysph2d.verification.trials import expected_verdict, main, table
 
 
 def test_expected_verdict_names_only_library_effects():
