@@ -5,13 +5,31 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.pysph2d-installed
 
-.PHONY: report test bench setup clean
+.PHONY: report test test-all lint format bench setup clean
 
+# The main job first runs the long tests (marker `slow`, out of `make test`), then writes report/.
 report: $(STAMP)
+	$(PY) -m pytest -q -m slow
 	$(PY) -m pysph2d report --out report
 
+# Everything but the long tests and the benchmarks (pyproject's addopts): under three minutes here.
 test: $(STAMP)
 	$(PY) -m pytest -q
+
+# Every test but the benchmarks, the long ones included.
+test-all: $(STAMP)
+	$(PY) -m pytest -q -m "not benchmark"
+
+# Lint, formatting and types, as .ci/run checks them (configuration in pyproject.toml).
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy pysph2d
+
+# What the formatting commit is made of: import order, then ruff format (re-run it after a merge).
+format: $(STAMP)
+	$(VENV)/bin/ruff check --select I --fix .
+	$(VENV)/bin/ruff format .
 
 # Speed benchmarks (tests/benchmarks, marker `benchmark`, out of `make test`): prints the
 # table and writes report/bench.json and report/bench.md. A few minutes; a quiet machine helps.

@@ -29,7 +29,7 @@ from .errors import CaseError
 # OMP_WAIT_POLICY wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
-from . import _core  # noqa: E402 -- after the wait policy, on purpose
+from . import _core  # after the wait policy, on purpose
 
 # ---------------------------------------------------------------------------------------------
 # Constants

@@ -245,7 +245,7 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
                 raise CaseError(where, f"{path.name} line {r}, column {col}: must be finite and of magnitude "
                                        f"<= {limit:g}, got {text!r}")
             table[k - 1, c] = value
-    axis, value, sigma = table.T
+    axis, values, sigma = table.T
     lines = line_of[1:]
     bad = np.flatnonzero(np.diff(axis) <= 0)
     if bad.size:
@@ -256,7 +256,7 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
     low = np.flatnonzero(sigma <= 0)
     if low.size:
         raise CaseError(where, f"{path.name} line {lines[low[0]]}: sigma_m must be > 0, got {sigma[low[0]]:g}")
-    return Observable(kind, str(path), axis.copy(), value.copy(), sigma.copy())
+    return Observable(kind, str(path), axis.copy(), values.copy(), sigma.copy())
 
 
 def _case(value: Any, base_dir: Path, material: dict[str, float], name: str) -> Case:

@@ -28,7 +28,7 @@ def _stage_files(result: Result, stage: Path, failed: str) -> None:
     table = np.column_stack([result.series[c] for c in SERIES_COLUMNS])
     np.savetxt(stage / "series.csv", table, delimiter=",", header=",".join(SERIES_COLUMNS),
                comments="", fmt="%.10g")
-    np.savez_compressed(stage / "particles.npz", **result.snapshots)
+    np.savez_compressed(stage / "particles.npz", allow_pickle=False, **result.snapshots)
     (stage / "case.toml").write_text(to_toml(result.case), encoding="utf-8")
     if failed:
         last = float(result.series["time_s"][-1]) if len(result.series["time_s"]) else 0.0

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Callable
+from collections.abc import Callable
 
 
 def progress_bar(label: str, width: int = 30) -> Callable[[float, float], None] | None:

@@ -14,7 +14,6 @@ from .core import KERNEL_IDS, OMEGA_MIN, RADIUS_BOUNDS
 from .solver import Simulation
 
 
-
 def kernel(kernel_id: int, r: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """W and dW/dr of the cubic spline (1) or Wendland C2 (2) with support radius R."""
     q = r / radius

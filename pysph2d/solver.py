@@ -19,7 +19,7 @@ import numpy as np
 
 from . import core
 from .case import Case
-from .core import RADIUS_BOUNDS, default_threads
+from .core import default_threads
 from .errors import CaseError, SimulationError, fmt_m
 from .observables import stop_time, tip_and_width_of
 from .release import Release, make_release
@@ -261,7 +261,9 @@ def simulate(case: Case, effects: Iterable[Effect] = (),
         info["at_rest_since_s"] = _run_outputs(sim, effects, rows, snaps, progress, times, snapshots == "all")
     except (SimulationError, KeyboardInterrupt) as exc:
         if rows:                       # what was computed up to the failure, for the caller to keep
-            exc.partial = _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
+            # read by cli._keep_partial; KeyboardInterrupt carries it too, hence no declared attribute
+            exc.partial = _result(  # type: ignore[union-attr]
+                sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
         raise
     return _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
 

@@ -9,7 +9,8 @@ not learnt from the truth's own discretisation. Until 2026-12-16 the truth ran a
 grid method (pysph2d.verification.gridflow) its final width was 4.6 cm too wide, more than several hidden
 effects change it, and a diagnosis that corrects towards the continuum rightly saw that error as a
 misfit. At 1.75 mm the truth is closer to the continuum (rung flume_convergence). Sets made by an
-independent method are in pysph2d.verification.grid_sets. The truth material is off the stated one (yield stress +6 %, viscosity
+independent method are in pysph2d.verification.grid_sets. The truth material is off the stated one
+(yield stress +6 %, viscosity
 -5 %, within the +-10 % the set states), the time origin is shifted by +0.03 s (within +-1 frame),
 and the data carry white Gaussian noise (tip and width sigma 3 mm, deposit 1 mm) and are read to
 1 mm. One set per built-in effect, a control with none, and one whose effect is outside the
@@ -22,16 +23,16 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
-from .case import Case
+from .case import Case, load_case
+from .compare import DEPOSIT_GRID_M, ModelRun, reduce_result
 from .effects import DEFAULT_CANDIDATES, Effect, Param, make_effect
 from .measurements import DEFAULT_CASE
-from .case import load_case
-from .compare import DEPOSIT_GRID_M, ModelRun, reduce_result
 from .solver import simulate
 
 STATED = {"density": 1605.0, "yield_stress": 18.0, "viscosity": 0.04}

@@ -185,7 +185,7 @@ def _plane(spec: TerrainSpec) -> tuple:
     return spec.x0_m, spec.y0_m, dx, dy, np.tile(-x * math.tan(theta), (ny, 1)), math.nan
 
 
-def _read_dem(path: Path) -> tuple:
+def _read_dem(path: Path) -> tuple[float, float, float, float, np.ndarray]:
     """Read an ESRI ASCII grid (.asc) or an .npz with x_m, y_m, z_m[j, i]."""
     if not path.is_file():
         raise CaseError("terrain.file", f"no such DEM file: {path}")
@@ -250,7 +250,7 @@ def _check_rows(path: Path, lines: list[str], nx: int, ny: int) -> None:
                                         f"ncols = {nx}, nrows = {ny}: ncols and nrows look swapped")
 
 
-def _read_asc(path: Path) -> tuple:
+def _read_asc(path: Path) -> tuple[float, float, float, float, np.ndarray]:
     """Read an ESRI ASCII grid: header, then nrows rows of ncols values from north to south."""
     from .guard import read_text
     lines = read_text(path, "terrain.file", "the DEM").splitlines()
@@ -271,7 +271,7 @@ def _read_asc(path: Path) -> tuple:
     return _check_grid(x0 + d * np.arange(nx), y0 + d * np.arange(ny), z, "terrain.file")
 
 
-def _check_grid(x: np.ndarray, y: np.ndarray, z: np.ndarray, where: str) -> tuple:
+def _check_grid(x: np.ndarray, y: np.ndarray, z: np.ndarray, where: str) -> tuple[float, float, float, float, np.ndarray]:
     if x.ndim != 1 or y.ndim != 1 or z.shape != (y.size, x.size):
         raise CaseError(where, f"z_m must have shape (len(y_m), len(x_m)) = ({y.size}, {x.size}), got {z.shape}")
     if x.size < 2 or y.size < 2:

@@ -5,7 +5,6 @@ import pytest
 
 from pysph2d import core
 from pysph2d.case import case_from_dict
-
 from tests.helpers import incline_layer
 
 

@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from pysph2d.errors import CaseError
-from pysph2d.measurements import (DEFAULT_UNCERTAINTY, PAPER_SET, load_measurements, measurements_from_dict,
-                                  shipped_sets)
+from pysph2d.measurements import DEFAULT_UNCERTAINTY, PAPER_SET, load_measurements, measurements_from_dict, shipped_sets
 
 TIP = "time_s,value_m,sigma_m\n0.0,0.0,0.005\n0.5,0.3,0.005\n1.0,0.5,0.005\n"
 

@@ -8,7 +8,6 @@ import pytest
 from pysph2d import load_case, prepare, reference
 from pysph2d.case import case_from_dict, to_dict
 from pysph2d.solver import Simulation
-
 from tests.helpers import incline_layer
 
 ROOT = Path(__file__).resolve().parents[1]

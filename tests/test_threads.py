@@ -13,7 +13,6 @@ import pytest
 from pysph2d import core, prepare
 from pysph2d.case import case_from_dict
 from pysph2d.core import default_threads
-
 from tests.helpers import incline_layer
 
 

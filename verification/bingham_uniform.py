@@ -42,8 +42,7 @@ import numpy as np
 from pysph2d import prepare, simulate
 from pysph2d.case import Case, case_from_dict
 
-from .analytical import (bingham_arrest_thickness, bingham_plug_thickness, bingham_profile,
-                         bingham_terminal_velocity)
+from .analytical import bingham_arrest_thickness, bingham_plug_thickness, bingham_profile, bingham_terminal_velocity
 from .common import RungResult, save_figure
 
 NAME = "bingham_uniform"

@@ -36,9 +36,8 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
-from pysph2d import CaseError, SimulationError, prepare
+from pysph2d import CaseError, SimulationError, core, prepare
 from pysph2d.case import Case, case_from_dict
-from pysph2d import core
 from pysph2d.core import RADIUS_BOUNDS
 from pysph2d.solver import Simulation, periodic_of
 

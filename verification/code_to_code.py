@@ -108,9 +108,12 @@ def _notes(comps: dict[str, Any], spacings: tuple[float, ...], cells: tuple[floa
                         f"<td>{100 * d['grid_m']:.1f} ± {100 * d['grid_gci_m']:.1f}</td><td>{100 * d['difference_m']:+.1f}</td>"
                         f"<td>{100 * d['allowed_m']:.1f}</td><td>{'agree' if ok else '<b>differ</b>'}</td></tr>")
         dep = c["deposit"]
-        rows.append(f"<tr><td>{name}</td><td>deposit (RMS, mm)</td><td colspan=2></td><td>{1000 * dep['difference_rms_m']:.2f}</td>"
-                    f"<td>{1000 * dep['allowed_m']:.2f}</td><td>{'agree' if dep['difference_rms_m'] <= dep['allowed_m'] else '<b>differ</b>'}</td></tr>")
-    return (f"<p>{__doc__.split(chr(10) + chr(10))[1]}</p><p>SPH levels {', '.join(f'{d * 1000:g}' for d in sorted(spacings))} mm; "
+        rows.append(f"<tr><td>{name}</td><td>deposit (RMS, mm)</td><td colspan=2></td>"
+                    f"<td>{1000 * dep['difference_rms_m']:.2f}</td>"
+                    f"<td>{1000 * dep['allowed_m']:.2f}</td>"
+                    f"<td>{'agree' if dep['difference_rms_m'] <= dep['allowed_m'] else '<b>differ</b>'}</td></tr>")
+    return (f"<p>{__doc__.split(chr(10) + chr(10))[1]}</p>"
+            f"<p>SPH levels {', '.join(f'{d * 1000:g}' for d in sorted(spacings))} mm; "
             f"grid cells {', '.join(f'{d * 1000:g}' for d in sorted(cells))} mm. Limits ± GCI in cm.</p>"
             f"<table><tr><th>material</th><th>observable</th><th>SPH limit</th><th>grid limit</th><th>SPH - grid</th>"
             f"<th>allowed</th><th></th></tr>{''.join(rows)}</table>")

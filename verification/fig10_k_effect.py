@@ -7,8 +7,8 @@ experimental maximum 77.2 cm and its SPH k = 2 value 84 cm, both stopping at abo
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import matplotlib.pyplot as plt
 

@@ -2,8 +2,8 @@
 instants, for A-W = 57 % and 67 %, in plan view."""
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import matplotlib.pyplot as plt
 import numpy as np

@@ -6,8 +6,8 @@ growing "from 15 to 24-25 cm".
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import matplotlib.pyplot as plt
 

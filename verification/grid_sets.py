@@ -14,15 +14,26 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Callable, Sequence
 
 import numpy as np
 
 from pysph2d.compare import ModelRun
 from pysph2d.effects import DEFAULT_CANDIDATES, Effect, make_effect
-from pysph2d.synthetic import (SEED, SIGMA_M, STATED, T0_TRUE_S, TRIAL_SEED_STRIDE, TRUE_FACTORS, Entrainment,
-                               ThixotropicAgeing, observe, truth_case, write_set)
+from pysph2d.synthetic import (
+    SEED,
+    SIGMA_M,
+    STATED,
+    T0_TRUE_S,
+    TRIAL_SEED_STRIDE,
+    TRUE_FACTORS,
+    Entrainment,
+    ThixotropicAgeing,
+    observe,
+    truth_case,
+    write_set,
+)
 
 from .gridflow import ThicknessYield, run_grid
 

@@ -719,7 +719,8 @@ def summary(gr: GridRun) -> str:
     vol = float(gr.final.H.sum() * g.dx * g.dy)
     k = int(np.argmax(r.deposit_h_m))
     return "\n".join([
-        f"grid {g.nx} x {g.ny} cells of {g.dx * 1e3:.3f} x {g.dy * 1e3:.3f} mm; {gr.steps} steps in {gr.seconds:.1f} s",
+        f"grid {g.nx} x {g.ny} cells of {g.dx * 1e3:.3f} x {g.dy * 1e3:.3f} mm; "
+          f"{gr.steps} steps in {gr.seconds:.1f} s",
         f"volume {vol * 1e6:.4f} cm3 (box {gr.setup.box_volume_m3 * 1e6:.4f} cm3)",
         (f"final tip {r.tip_m[-1]:.4f} m, final width {r.width_m[-1]:.4f} m, stop time {r.stop_time_s:.2f} s, "
          f"peak speed {np.max(r.max_speed_m_s):.3f} m/s"),

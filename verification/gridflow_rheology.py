@@ -88,20 +88,20 @@ def solve_stress(s_star: Array, h: Array, gain: Array, tau_y: Array, k: Array, n
     for _ in range(MAX_ITER):
         if idx.size == 0:
             break
-        t, l, u = tau[idx], lo[idx], hi[idx]
+        t, lower, u = tau[idx], lo[idx], hi[idx]
         f, df, _s = _residual(t, s_star[idx], h[idx], gain[idx], ty[idx], k[idx], n[idx], tau_c[idx], c_t[idx])
         u = np.where(f > 0.0, t, u)
-        l = np.where(f > 0.0, l, t)
+        lower = np.where(f > 0.0, lower, t)
         good = df > 0.0
-        newton = np.where(good, f / np.where(good, df, 1.0), u - l)
+        newton = np.where(good, f / np.where(good, df, 1.0), u - lower)
         conv = good & (np.abs(newton) <= REL_TOL * t)
-        t_new = np.where(good, t - newton, l - 1.0)
-        out = (t_new <= l) | (t_new >= u)
-        t_new = np.where(out, 0.5 * (l + u), t_new)
-        step = np.where(out, u - l, newton)
-        t_new = np.where(conv, np.clip(t - newton, l, u), t_new)
-        done = conv | (np.abs(step) <= REL_TOL * t_new) | (u - l <= REL_TOL * u)
-        tau[idx], lo[idx], hi[idx] = t_new, l, u
+        t_new = np.where(good, t - newton, lower - 1.0)
+        out = (t_new <= lower) | (t_new >= u)
+        t_new = np.where(out, 0.5 * (lower + u), t_new)
+        step = np.where(out, u - lower, newton)
+        t_new = np.where(conv, np.clip(t - newton, lower, u), t_new)
+        done = conv | (np.abs(step) <= REL_TOL * t_new) | (u - lower <= REL_TOL * u)
+        tau[idx], lo[idx], hi[idx] = t_new, lower, u
         idx = idx[~done]
     return tau
 

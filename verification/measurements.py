@@ -109,7 +109,8 @@ def build(out_dir: Path, quick: bool) -> Section:
         free = summ.get("what_it_would_take")
         extra = (f" What it would take: a free yield stress of {free['yield_stress_pa']:.3g} Pa "
                  f"({free['yield_stress_factor']:.2g} × the measured value, outside its uncertainty) gives "
-                 f"χ² = {free['misfit']:.1f}{' (at the noise level)' if free['at_noise_level'] else ' (still above the noise level)'}."
+                 f"χ² = {free['misfit']:.1f}"
+            f"{' (at the noise level)' if free['at_noise_level'] else ' (still above the noise level)'}."
                  if free else "")
         body.append(f"<h3>{html.escape(name)}</h3><p>{html.escape(summ['reason'])}.{html.escape(extra)}</p>")
         body += [f"<figure><img src='{html.escape(f.name)}' alt='{html.escape(f.name)}'></figure>" for f in files]

@@ -359,7 +359,8 @@ def _notes(runs: dict[str, Any], chk: dict[str, Any]) -> str:
         f"{cola.square_lattice_volume_m3(w_bed, 0.0035) * 1e6:.1f} cm³ at 3.5 mm, where its cells stick out of the "
         f"gate).",
         f"‘A grid with 10,547 nodes spaced of 0.1 m’: a 0.1 m grid over 0.5 × 2 m has only "
-        f"{cola.grid_nodes(0.5, 2.0, 0.1)} nodes. 10,547 = {' = '.join(f'{a} × {b}' for a, b in cola.factor_pairs(10547))} "
+        f"{cola.grid_nodes(0.5, 2.0, 0.1)} nodes. "
+        f"10,547 = {' = '.join(f'{a} × {b}' for a, b in cola.factor_pairs(10547))} "
         f"(its only factorisation), which is a 0.01 m grid over 0.52 × 1.98 m "
         f"({cola.grid_nodes(0.52, 1.98, 0.01)} nodes), i.e. the flume measured along the bed with ~1 cm margins. "
         f"Used: a 0.01 m grid in plan, x spacing {dem.dx * 100:.3f} cm so that the slope break is a node, "

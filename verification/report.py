@@ -131,7 +131,8 @@ def provenance(quick: bool, wall_time_s: float) -> dict[str, Any]:
         "git_commit": _run(["git", "rev-parse", "HEAD"]) or "unknown",
         "git_dirty": bool(dirty),
         "compiler": (_run([gfortran, "--version"]).splitlines() or ["unknown"])[0] if gfortran else "gfortran not found",
-        "fortran_flags": "-O3 -funroll-loops -fno-finite-math-only, OpenMP when available (meson.build), buildtype=release",
+        "fortran_flags": "-O3 -funroll-loops -fno-finite-math-only, OpenMP when available (meson.build), "
+                         "buildtype=release",
         "python": sys.version.split()[0], "numpy": numpy.__version__, "scipy": scipy.__version__,
         "matplotlib": matplotlib.__version__, "platform": platform.platform(),
         "quick": quick, "wall_time_s": round(wall_time_s, 1),

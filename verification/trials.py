@@ -69,7 +69,8 @@ def table(rows: list[dict[str, Any]]) -> str:
         f = lambda v: "" if v is None else f"{v:.1f}"          # noqa: E731
         out.append(f"| {r['set']} | {r['seed']} | {r['expected'] or 'none'} | {r['verdict'] or 'none'} | "
                    f"{r['best_candidate']} | {f(r['misfit_before'])} | {f(r['misfit_after'])} | "
-                   f"{r.get('runner_up') or ''} ({f(r.get('runner_up_misfit'))}) | {', '.join(r.get('flagged_tie') or []) or '-'} | "
+                   f"{r.get('runner_up') or ''} ({f(r.get('runner_up_misfit'))}) | "
+                   f"{', '.join(r.get('flagged_tie') or []) or '-'} | "
                    f"{f(r['drop_effective'])} | {f(r['roughness_allowance'])} | {r['wall_time_s']} |")
     return "\n".join(out) + "\n"
 

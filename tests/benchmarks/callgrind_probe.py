@@ -27,9 +27,10 @@ def _use_core(path: str) -> None:
 if os.environ.get("PYSPH2D_CORE"):
     _use_core(os.environ["PYSPH2D_CORE"])
 
-from pysph2d import core
-from pysph2d.core import Periodic
-from tests.benchmarks.lattice import DT_S, SPACING_M, lattice_sim
+# after _use_core, on purpose: pysph2d must load the extension chosen above
+from pysph2d import core  # noqa: E402
+from pysph2d.core import Periodic  # noqa: E402
+from tests.benchmarks.lattice import DT_S, SPACING_M, lattice_sim  # noqa: E402
 
 WARMUP = 3
 

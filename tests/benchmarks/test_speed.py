@@ -16,7 +16,6 @@ import pytest
 
 from pysph2d import core, load_case, reference, simulate
 from pysph2d.core import Periodic
-
 from tests.benchmarks.conftest import ROOT, best_seconds
 from tests.benchmarks.lattice import DT_S, SPACING_M, lattice_sim
 

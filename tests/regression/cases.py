@@ -13,9 +13,8 @@ import numpy as np
 
 from pysph2d import load_case, simulate
 from pysph2d.case import case_from_dict
-
-from tests.helpers import incline_layer
 from pysph2d.verification import ritter
+from tests.helpers import incline_layer
 
 ROOT = Path(__file__).resolve().parents[2]
 

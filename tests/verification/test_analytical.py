@@ -2,7 +2,21 @@
 import numpy as np
 import pytest
 
-from pysph2d.verification.analytical import ritter
+from pysph2d.verification.analytical import (
+    bingham_arrest_thickness,
+    bingham_plug_thickness,
+    bingham_profile,
+    bingham_terminal_velocity,
+    coussot_flat,
+    coussot_half_length,
+    huppert_eta_n,
+    huppert_front,
+    mangeney,
+    ritter,
+    stoker,
+    stoker_state,
+    thacker,
+)
 
 
 def test_ritter_known_values():
@@ -28,10 +42,6 @@ def test_ritter_conserves_volume_and_satisfies_mass_balance():
     fan = (x > -0.2) & (x < 0.4)
     assert np.max(np.abs(resid[fan])) < 1e-4
 
-
-from pysph2d.verification.analytical import (bingham_arrest_thickness, bingham_plug_thickness, bingham_profile,
-                                     bingham_terminal_velocity, coussot_flat, coussot_half_length,
-                                     huppert_eta_n, huppert_front, mangeney, stoker, stoker_state, thacker)
 
 
 def test_stoker_state_known_value_and_rankine_hugoniot():

@@ -12,7 +12,6 @@ from pysph2d import load_case
 from pysph2d.materials import mud
 from pysph2d.release import make_release
 from pysph2d.terrain import make_terrain
-
 from pysph2d.verification import cola
 from pysph2d.verification.paper_runs import deposit_stats, execute
 
