@@ -15,9 +15,21 @@ from scipy.stats import chi2 as chi2_dist
 
 from pysph2d.cli import main
 from pysph2d.compare import ModelRun, compare, deposit_on, model_case, predict
-from pysph2d.diagnose import (QUICK_SETTINGS, SIGMA_FLOOR, Fit, NumericalError, decide, diagnose, local_sigma,
-                              probe_points, rivals, roughness_allowance, search_params, thresholds,
-                              tie_allowance)
+from pysph2d.diagnose import (
+    QUICK_SETTINGS,
+    SIGMA_FLOOR,
+    Fit,
+    NumericalError,
+    decide,
+    diagnose,
+    local_sigma,
+    probe_points,
+    rivals,
+    roughness_allowance,
+    search_params,
+    thresholds,
+    tie_allowance,
+)
 from pysph2d.effects import REGISTRY
 from pysph2d.measurements import PAPER_SET, SYNTHETIC_DIR, load_measurements
 
@@ -49,12 +61,14 @@ def hidden_friction(tmp_path_factory):
     return json.loads(out.read_text())
 
 
+@pytest.mark.slow   # a whole diagnosis (tens of seconds)
 def test_hidden_effect_ranks_first_and_is_named(hidden_friction):
     assert _truth("hidden_coulomb_friction")["hidden_effect"] == "coulomb_friction"
     assert hidden_friction["candidates"][0]["effect"] == "coulomb_friction"
     assert hidden_friction["verdict"]["missing_effect"] == "coulomb_friction"
 
 
+@pytest.mark.slow   # a whole diagnosis (tens of seconds)
 def test_misfit_after_is_at_the_noise_level(hidden_friction):
     v, th = hidden_friction["verdict"], hidden_friction["thresholds"]
     assert v["misfit_before"] > th["noise_base"]                  # the base model fails ...
@@ -62,6 +76,7 @@ def test_misfit_after_is_at_the_noise_level(hidden_friction):
     assert v["misfit_after"] < 0.5 * v["misfit_before"]
 
 
+@pytest.mark.slow   # a whole diagnosis (tens of seconds)
 def test_json_layout(hidden_friction):
     assert set(hidden_friction["base"]) >= {"misfit", "metrics"}
     assert set(hidden_friction["base"]["metrics"]["per_observable"]) == {"tip", "width", "deposit"}
@@ -72,6 +87,7 @@ def test_json_layout(hidden_friction):
     assert set(hidden_friction["verdict"]) >= {"missing_effect", "misfit_before", "misfit_after"}
 
 
+@pytest.mark.slow   # a whole diagnosis (tens of seconds)
 def test_control_gives_no_verdict():
     diag = diagnose(_set("control_none"), TEST_EFFECTS, settings=QUICK)
     assert _truth("control_none")["hidden_effect"] is None
@@ -79,6 +95,7 @@ def test_control_gives_no_verdict():
     assert "no candidate reduces the misfit significantly" in diag.reason
 
 
+@pytest.mark.slow   # a whole diagnosis (tens of seconds)
 def test_outside_library_effect_is_not_forced_onto_a_name():
     diag = diagnose(_set("outside_entrainment"), TEST_EFFECTS, settings=QUICK)
     assert not _truth("outside_entrainment")["in_library"]

@@ -8,11 +8,20 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pysph2d.effects import (BUILT_IN, FANN_RATES_S, REGISTRY, Effect, Param, load_plugin, make_effect,
-                             parse_effect_args, register)
+from pysph2d.case import load_case
+from pysph2d.effects import (
+    BUILT_IN,
+    FANN_RATES_S,
+    REGISTRY,
+    Effect,
+    Param,
+    load_plugin,
+    make_effect,
+    parse_effect_args,
+    register,
+)
 from pysph2d.errors import CaseError
 from pysph2d.measurements import DEFAULT_CASE
-from pysph2d.case import load_case
 from pysph2d.solver import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,7 +47,10 @@ def test_required_names_are_registered():
         assert name in BUILT_IN
     for name in BUILT_IN:
         cls = REGISTRY[name]
-        assert cls.params and all(p.lower <= p.off <= p.upper and p.unit is not None for p in cls.params)
+        assert cls.params and all(p.lower <= p.off <= p.upper for p in cls.params)
+        for p in cls.params:       # units in key names: phi_deg is in deg, rate_per_m in 1/m, ratio has none
+            assert isinstance(p.unit, str), (name, p.name)
+            assert p.unit == "" or p.name.endswith("_" + p.unit.replace("1/", "per_").replace("/", "_")), (name, p.name)
 
 
 @pytest.mark.parametrize("name", BUILT_IN)

@@ -2,11 +2,11 @@
 grid 20/10/5 mm): the metrics the report shows, and what already holds at this resolution."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 
 from pysph2d.verification import code_to_code, flume_convergence
+
+pytestmark = pytest.mark.slow   # three materials at three spacings and the grid method: ~30 s
 
 
 @pytest.fixture(scope="module")
