@@ -1,6 +1,6 @@
 py.install_sources(
   '__init__.py', '__main__.py', 'case.py', 'cli.py', 'errors.py', 'materials.py',
-  'observables.py', 'output.py', 'progress.py', 'reference.py', 'release.py',
+  'observables.py', 'output.py', 'progress.py', 'reference.py', 'release.py', 'flume.py',
   'solver.py', 'terrain.py', 'guard.py', 'preflight.py', 'core.py',
   subdir: 'pysph2d')
 

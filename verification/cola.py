@@ -16,8 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from pysph2d import flume
 from pysph2d.case import Case, case_from_dict
-from pysph2d.materials import GS_ASSUMED, Mud, mud
+from pysph2d.materials import GS_ASSUMED, Mud
 from pysph2d.observables import depth_on_grid
 from pysph2d.release import lattice
 
@@ -26,7 +27,7 @@ G_M_S2 = 9.81
 PAPER_TIME_STEP_S = 0.006
 PAPER_SPACING_M = 0.005            # i, "initial spacing i = 0.005 m"
 PAPER_KS = (0.5, 2.0, 10.0)
-WATER_CONTENTS = {"A-W57": 0.57, "A-W67": 0.67}
+WATER_CONTENTS = flume.WATER_CONTENTS
 GS_RANGE = (2.65, 2.70, 2.75)
 
 
@@ -110,20 +111,17 @@ def flume_case(sample: str = "A-W67", k: float = 2.0, smoothing: str = "variable
                specific_gravity: float = GS_ASSUMED, allow_unstable: bool = False,
                end_time_s: float = 3.0, runout_length_m: float = 1.0,
                interval_s: float = 0.05) -> Case:
-    """The Cola flume case for sample A at the water content of `sample`, material from eqs 1-3.
+    """The Cola flume case (pysph2d.flume) for sample A at the water content of `sample`, material
+    from eqs 1-3 unrounded.
 
     time_step_s = 0 means adaptive (courant 0.4 of the code's stability limit).
     """
-    m = mud(WATER_CONTENTS[sample], specific_gravity)
     return case_from_dict({
         "name": f"cola_{sample.replace('-', '_')}_k{k:g}_{smoothing}",
         "description": f"Cola et al. flume, {sample}, k = {k:g} ({smoothing} smoothing), i = {spacing_m:g} m",
-        "terrain": {"kind": "flume", "incline_deg": 30.0, "incline_length_m": 1.0,
-                    "runout_length_m": runout_length_m, "width_m": 0.5, "y0_m": -0.25, "grid_spacing_m": 0.01},
-        "release": {"kind": "wedge", "gate_height_m": 0.07, "along_bed_length_m": 0.14, "box_width_m": 0.15,
-                    "centre_y_m": 0.0, "box_walls": True},
-        "material": {"rheology": "bingham", "density_kg_m3": m.density_kg_m3,
-                     "yield_stress_pa": m.yield_stress_pa, "viscosity_pa_s": m.viscosity_pa_s},
+        "terrain": {**flume.TERRAIN, "runout_length_m": runout_length_m},
+        "release": dict(flume.RELEASE),
+        "material": flume.material(sample, specific_gravity),
         "numerics": {"kernel": "cubic_spline", "particle_spacing_m": spacing_m, "smoothing_ratio": k,
                      "smoothing": smoothing, "time_step_s": time_step_s,
                      "allow_unstable_time_step": allow_unstable, "end_time_s": end_time_s},

@@ -38,6 +38,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
+from pysph2d import flume
 from pysph2d.case import Case, load_case
 from pysph2d.convergence import Limit, extrapolate, level_runs, richardson
 from pysph2d.measurements import DEFAULT_CASE
@@ -49,7 +50,7 @@ TESTS = "the Cola flume converges to a Richardson limit: tip, width, deposit for
 MATERIALS: dict[str, dict[str, float]] = {
     "soft_18Pa": {"density_kg_m3": 1605.0, "yield_stress_pa": 18.0, "viscosity_pa_s": 0.04},
     "control_30Pa": {"density_kg_m3": 1620.0, "yield_stress_pa": 30.0, "viscosity_pa_s": 0.05},
-    "paper_136Pa": {"density_kg_m3": 1605.2, "yield_stress_pa": 136.1, "viscosity_pa_s": 0.0515},
+    "paper_136Pa": {k: v for k, v in flume.shipped_material("A-W67").items() if k != "rheology"},
 }
 FULL_SPACINGS_M = (0.01, 0.005, 0.0025, 0.00125)
 QUICK_SPACINGS_M = (0.01, 0.005, 0.0025)
