@@ -4,6 +4,7 @@ The model's tip and width come from `simulate` (the observation operator of obse
 deposit is the bed-normal thickness of the final state along the centre line, through the same
 thickness field. Times are shifted by the nuisance t0 (the manual gate): model time = t - t0.
 """
+
 from __future__ import annotations
 
 import math
@@ -25,25 +26,60 @@ from .terrain import make_terrain
 
 PHASES = ("acceleration", "deceleration", "at rest")
 ZONES = ("incline", "slope break", "horizontal plane")
-BREAK_HALF_WIDTH_M = 0.05        # the "slope break" zone: +-5 cm along the bed around it
+BREAK_HALF_WIDTH_M = 0.05  # the "slope break" zone: +-5 cm along the bed around it
 DEPOSIT_GRID_M = 0.0025
 
 
 @dataclass
 class ModelRun:
     """One model run reduced to what a comparison needs."""
+
     time_s: np.ndarray
     tip_m: np.ndarray
     width_m: np.ndarray
     max_speed_m_s: np.ndarray
-    deposit_s_m: np.ndarray          # distance along the bed from the gate, m
-    deposit_h_m: np.ndarray          # final bed-normal thickness on the centre line, m
-    break_s_m: float                 # the slope break, m along the bed from the gate
-    failed: str = ""                 # the SimulationError message if the run failed
+    deposit_s_m: np.ndarray  # distance along the bed from the gate, m
+    deposit_h_m: np.ndarray  # final bed-normal thickness on the centre line, m
+    break_s_m: float  # the slope break, m along the bed from the gate
+    failed: str = ""  # the SimulationError message if the run failed
 
     @property
     def stop_time_s(self) -> float:
         return stop_time(self.time_s, self.tip_m)
+
+    def combined(self, other: ModelRun, ca: float, cb: float) -> ModelRun:
+        """ca self + cb other, on self's time grid and a deposit grid covering both (the arithmetic of
+        the approximation-error model: differences, blends and corrections of runs)."""
+        s = deposit_grid(self.deposit_s_m, other.deposit_s_m)
+
+        def lin(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            return ca * a + cb * np.interp(self.time_s, other.time_s, b)
+
+        return ModelRun(
+            self.time_s,
+            lin(self.tip_m, other.tip_m),
+            lin(self.width_m, other.width_m),
+            self.max_speed_m_s,
+            s,
+            ca * deposit_on(self, s) + cb * deposit_on(other, s),
+            self.break_s_m,
+        )
+
+    def minus(self, other: ModelRun) -> ModelRun:
+        """self - other (an error or a level difference)."""
+        return self.combined(other, 1.0, -1.0)
+
+    def scaled(self, factor: dict[str, float]) -> ModelRun:
+        """A difference run with each observable scaled by its factor (keys tip, width, deposit)."""
+        return ModelRun(
+            self.time_s,
+            factor["tip"] * self.tip_m,
+            factor["width"] * self.width_m,
+            self.max_speed_m_s,
+            self.deposit_s_m,
+            factor["deposit"] * self.deposit_h_m,
+            self.break_s_m,
+        )
 
 
 def model_case(mset: MeasurementSet, particle_spacing_m: float | None = None, **numerics: Any) -> Case:
@@ -61,6 +97,7 @@ def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
     """Simulate and reduce; a failed run is returned with `failed` set (so a fit can reject it).
     Only the final snapshot is kept: the reduction reads no other."""
     from .errors import SimulationError
+
     try:
         result = simulate(case, effects=list(effects), snapshots="last")
     except SimulationError as exc:
@@ -69,7 +106,7 @@ def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
     return reduce_result(result)
 
 
-LATTICE_FACTORS = (1.0, 1.05, 0.95, 1.1, 0.9)     # particle-spacing factors of the ensemble members
+LATTICE_FACTORS = (1.0, 1.05, 0.95, 1.1, 0.9)  # particle-spacing factors of the ensemble members
 
 
 def run_ensemble(case: Case, effects: Iterable[Effect] = (), members: int = 1) -> ModelRun:
@@ -96,7 +133,10 @@ def mean_run(runs: Sequence[ModelRun]) -> ModelRun:
     failed = next((r for r in runs if r.failed), None)
     if failed is not None or len(runs) == 1:
         return failed or runs[0]
-    mean = lambda name: np.mean([getattr(r, name) for r in runs], axis=0)
+
+    def mean(name: str) -> np.ndarray:
+        return np.mean([getattr(r, name) for r in runs], axis=0)
+
     s = deposit_grid(*(r.deposit_s_m for r in runs))
     h = np.mean([deposit_on(r, s) for r in runs], axis=0)
     return ModelRun(runs[0].time_s, mean("tip_m"), mean("width_m"), mean("max_speed_m_s"), s, h, runs[0].break_s_m)
@@ -120,13 +160,26 @@ def reduce_result(result: Result) -> ModelRun:
     case, snap = result.case, result.snapshots
     terrain = make_terrain(case.terrain, case.base_dir)
     release = make_release(case, terrain)
-    gx, h = thickness_row(snap["x_m"][-1], snap["y_m"][-1], snap["volume_m3"][-1], snap["radius_m"][-1],
-                          case.numerics.kernel, terrain, DEPOSIT_GRID_M, release.centre_y_m)
-    s = terrain.along_bed_m(gx, release.centre_y_m) - terrain.along_bed_m(np.array([release.front_x_m]),
-                                                                          release.centre_y_m)[0]
+    gx, h = thickness_row(
+        snap["x_m"][-1],
+        snap["y_m"][-1],
+        snap["volume_m3"][-1],
+        snap["radius_m"][-1],
+        case.numerics.kernel,
+        terrain,
+        DEPOSIT_GRID_M,
+        release.centre_y_m,
+    )
+    s = (
+        terrain.along_bed_m(gx, release.centre_y_m)
+        - terrain.along_bed_m(np.array([release.front_x_m]), release.centre_y_m)[0]
+    )
     xb = terrain.slope_break_x_m
-    sb = (float(terrain.along_bed_m(np.array([xb, release.front_x_m]), release.centre_y_m) @ [1, -1])
-          if math.isfinite(xb) else math.inf)
+    sb = (
+        float(terrain.along_bed_m(np.array([xb, release.front_x_m]), release.centre_y_m) @ [1, -1])
+        if math.isfinite(xb)
+        else math.inf
+    )
     ser = result.series
     return ModelRun(ser["time_s"], ser["tip_m"], ser["width_m"], ser["max_speed_m_s"], s, h, sb)
 
@@ -144,10 +197,10 @@ def predict(run: ModelRun, obs: Observable, t0_s: float = 0.0) -> np.ndarray:
 def total_sigma(obs: Observable, sigma_num: dict[str, Any] | None) -> np.ndarray:
     """Measurement sigma and the model's numerical uncertainty (a number or one per point) in quadrature."""
     extra = (sigma_num or {}).get(obs.kind, 0.0)
-    return np.sqrt(obs.sigma_m ** 2 + extra ** 2)
+    return np.sqrt(obs.sigma_m**2 + extra**2)
 
 
-SYSTEMATIC = ":systematic"      # sigma_num key suffix: fully correlated error profiles of an observable, (k, n)
+SYSTEMATIC = ":systematic"  # sigma_num key suffix: fully correlated error profiles of an observable, (k, n)
 
 
 def chi2(run: ModelRun, mset: MeasurementSet, t0_s: float, sigma_num: dict[str, Any] | None = None) -> float:
@@ -182,8 +235,9 @@ def best_t0(run: ModelRun, mset: MeasurementSet, sigma_num: dict[str, Any] | Non
     k = int(np.argmin(vals))
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]
     if hi > lo:
-        res = minimize_scalar(lambda t: chi2(run, mset, t, sigma_num), bounds=(lo, hi), method="bounded",
-                              options={"xatol": 1e-4})
+        res = minimize_scalar(
+            lambda t: chi2(run, mset, t, sigma_num), bounds=(lo, hi), method="bounded", options={"xatol": 1e-4}
+        )
         if res.fun < vals[k]:
             return float(res.x), float(res.fun)
     return float(grid[k]), float(vals[k])
@@ -192,13 +246,14 @@ def best_t0(run: ModelRun, mset: MeasurementSet, sigma_num: dict[str, Any] | Non
 @dataclass
 class ObservableMetrics:
     """Metrics of one observable: RMSE, chi2/n, final-value error, stop-time error, residual splits."""
+
     kind: str
     n: int
     rmse_m: float
     chi2_per_n: float
     final_error_m: float
     stop_time_error_s: float
-    by_phase: dict[str, float] = field(default_factory=dict)     # mean residual (model - measured), m
+    by_phase: dict[str, float] = field(default_factory=dict)  # mean residual (model - measured), m
     by_zone: dict[str, float] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
@@ -227,13 +282,14 @@ def zone_of(s_m: np.ndarray, break_s_m: float) -> np.ndarray:
     return np.where(s_m < break_s_m - BREAK_HALF_WIDTH_M, 0, np.where(s_m <= break_s_m + BREAK_HALF_WIDTH_M, 1, 2))
 
 
-def observable_metrics(run: ModelRun, mset: MeasurementSet, obs: Observable, t0_s: float,
-                       sigma_num: dict[str, Any] | None = None) -> ObservableMetrics:
+def observable_metrics(
+    run: ModelRun, mset: MeasurementSet, obs: Observable, t0_s: float, sigma_num: dict[str, Any] | None = None
+) -> ObservableMetrics:
     """RMSE, chi2/n, final and stop-time errors and the residual split by phase and zone."""
     pred = predict(run, obs, t0_s)
     res = pred - obs.value_m
     sig = total_sigma(obs, sigma_num)
-    rmse = float(np.sqrt(np.mean(res ** 2)))
+    rmse = float(np.sqrt(np.mean(res**2)))
     c2n = float(np.mean((res / sig) ** 2))
     stop_err = math.nan
     if obs.kind == "tip":
@@ -245,8 +301,11 @@ def observable_metrics(run: ModelRun, mset: MeasurementSet, obs: Observable, t0_
     else:
         phases = phase_of(run, obs.axis - t0_s)
         tip_obs = mset.observable("tip")
-        front = (np.interp(obs.axis, tip_obs.axis, tip_obs.value_m) if tip_obs is not None
-                 else predict(run, Observable("tip", "", obs.axis, obs.value_m, obs.sigma_m), t0_s))
+        front = (
+            np.interp(obs.axis, tip_obs.axis, tip_obs.value_m)
+            if tip_obs is not None
+            else predict(run, Observable("tip", "", obs.axis, obs.value_m, obs.sigma_m), t0_s)
+        )
         zones = zone_of(front, run.break_s_m)
     by_phase = {name: float(np.mean(res[phases == k])) for k, name in enumerate(PHASES) if np.any(phases == k)}
     by_zone = {name: float(np.mean(res[zones == k])) for k, name in enumerate(ZONES) if np.any(zones == k)}
@@ -258,14 +317,17 @@ def where_it_fails(metrics: list[ObservableMetrics]) -> str:
     parts = []
     for m in metrics:
         noun = {"tip": "tip", "width": "width", "deposit": "deposit thickness"}[m.kind]
-        splits = {**{f"during {k}": v for k, v in m.by_phase.items() if k != "at rest"},
-                  **({"at rest": m.by_phase["at rest"]} if "at rest" in m.by_phase else {}),
-                  **{f"on the {k}" if k != "slope break" else "at the slope break": v for k, v in m.by_zone.items()}}
+        splits = {
+            **{f"during {k}": v for k, v in m.by_phase.items() if k != "at rest"},
+            **({"at rest": m.by_phase["at rest"]} if "at rest" in m.by_phase else {}),
+            **{f"on the {k}" if k != "slope break" else "at the slope break": v for k, v in m.by_zone.items()},
+        }
         if not splits:
             continue
         where, bias = max(splits.items(), key=lambda kv: abs(kv[1]))
-        word = {"tip": ("ahead", "behind"), "width": ("wider", "narrower"),
-                "deposit": ("thicker", "thinner")}[m.kind][0 if bias > 0 else 1]
+        word = {"tip": ("ahead", "behind"), "width": ("wider", "narrower"), "deposit": ("thicker", "thinner")}[m.kind][
+            0 if bias > 0 else 1
+        ]
         final = f"final {noun} {'within' if abs(m.final_error_m) < 0.01 else 'off by'} {_cm(abs(m.final_error_m))}"
         if m.kind == "tip" and math.isfinite(m.stop_time_error_s):
             final += f", stops {abs(m.stop_time_error_s):.2g} s {'later' if m.stop_time_error_s > 0 else 'earlier'}"
@@ -284,6 +346,7 @@ def _cm(v_m: float) -> str:
 @dataclass
 class Comparison:
     """A model run against a measurement set: metrics per observable and the sentence."""
+
     mset: MeasurementSet
     run: ModelRun
     t0_s: float
@@ -293,13 +356,25 @@ class Comparison:
     effects: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
-        return {"set": self.mset.name, "effects": self.effects, "t0_s": self.t0_s, "chi2": _clean(self.chi2),
-                "n": self.mset.n_points, "metrics": {m.kind: m.to_json() for m in self.metrics},
-                "where_it_fails": self.sentence, "failed": self.run.failed or None}
+        return {
+            "set": self.mset.name,
+            "effects": self.effects,
+            "t0_s": self.t0_s,
+            "chi2": _clean(self.chi2),
+            "n": self.mset.n_points,
+            "metrics": {m.kind: m.to_json() for m in self.metrics},
+            "where_it_fails": self.sentence,
+            "failed": self.run.failed or None,
+        }
 
 
-def compare_run(mset: MeasurementSet, run: ModelRun, sigma_num: dict[str, Any] | None = None,
-                effects: Iterable[Effect] = (), fit_t0: bool = True) -> Comparison:
+def compare_run(
+    mset: MeasurementSet,
+    run: ModelRun,
+    sigma_num: dict[str, Any] | None = None,
+    effects: Iterable[Effect] = (),
+    fit_t0: bool = True,
+) -> Comparison:
     """Metrics of an existing run (t0 fitted within its uncertainty unless fit_t0 is False)."""
     t0, c2 = best_t0(run, mset, sigma_num) if fit_t0 else (0.0, chi2(run, mset, 0.0, sigma_num))
     mets = [] if run.failed else [observable_metrics(run, mset, o, t0, sigma_num) for o in mset.observables]
@@ -314,12 +389,15 @@ def compare(mset: MeasurementSet, effects: Iterable[Effect] = (), case: Case | N
     return compare_run(mset, run_model(case, effects), effects=effects)
 
 
-def plot_comparison(comps: list[tuple[str, Comparison]], out_dir: Path, stem: str,
-                    sigma_num: dict[str, Any] | None = None) -> list[Path]:
+def plot_comparison(
+    comps: list[tuple[str, Comparison]], out_dir: Path, stem: str, sigma_num: dict[str, Any] | None = None
+) -> list[Path]:
     """One PNG per observable: measured (with sigma) against each modelled curve, residuals below."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     out_dir.mkdir(parents=True, exist_ok=True)
     mset = comps[0][1].mset
     files = []
@@ -334,7 +412,9 @@ def plot_comparison(comps: list[tuple[str, Comparison]], out_dir: Path, stem: st
             else:
                 xs = comp.run.time_s + comp.t0_s
                 ys = comp.run.tip_m if obs.kind == "tip" else comp.run.width_m
-            line, = ax.plot(xs, ys, label=f"{label} (all observables: chi2/n {comp.chi2 / max(mset.n_points, 1):.3g})")
+            (line,) = ax.plot(
+                xs, ys, label=f"{label} (all observables: chi2/n {comp.chi2 / max(mset.n_points, 1):.3g})"
+            )
             res = predict(comp.run, obs, comp.t0_s) - obs.value_m
             axr.plot(obs.axis, res, "o-", ms=3, color=line.get_color())
         sig = total_sigma(obs, sigma_num)

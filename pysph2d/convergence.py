@@ -13,11 +13,12 @@ Every run of a level is the mean of `members` initial lattices (compare.run_ense
 paths are chaotic, and the lattice noise would otherwise make the level-to-level differences, and
 with them p, a matter of luck.
 """
+
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -29,7 +30,7 @@ from .effects import Effect
 # and kinks (theory.md 3) an apparent faster convergence is luck of the levels, and Roache's rule is not to
 # extrapolate with an order above the formal one
 ORDER_BOUNDS = (0.5, 1.0)
-SAFETY_FACTOR = 1.25           # Roache's factor of safety for three or more grids
+SAFETY_FACTOR = 1.25  # Roache's factor of safety for three or more grids
 SERIES = ("tip_m", "width_m")
 
 
@@ -37,13 +38,14 @@ SERIES = ("tip_m", "width_m")
 class Limit:
     """The Richardson limit of a sequence of runs: the extrapolated run, its uncertainty per sample
     (GCI, on the run's own time and deposit grids), the observed order per observable and the levels."""
+
     run: ModelRun
-    sigma_m: dict[str, np.ndarray]          # "tip", "width" (per time sample), "deposit" (per deposit sample)
-    order: dict[str, float]                 # the order used per observable (observed, clipped to ORDER_BOUNDS)
-    observed_order: dict[str, float]        # the observed order per observable, raw (NaN with two levels)
-    profiles_m: dict[str, np.ndarray]       # per observable (k, samples): signed error profiles (Extrapolation)
-    spacings_m: tuple[float, ...]           # finest first
-    runs: tuple[ModelRun, ...]              # the levels, finest first
+    sigma_m: dict[str, np.ndarray]  # "tip", "width" (per time sample), "deposit" (per deposit sample)
+    order: dict[str, float]  # the order used per observable (observed, clipped to ORDER_BOUNDS)
+    observed_order: dict[str, float]  # the observed order per observable, raw (NaN with two levels)
+    profiles_m: dict[str, np.ndarray]  # per observable (k, samples): signed error profiles (Extrapolation)
+    spacings_m: tuple[float, ...]  # finest first
+    runs: tuple[ModelRun, ...]  # the levels, finest first
 
     def sigma_on(self, kind: str, axis: np.ndarray) -> np.ndarray:
         """The limit's uncertainty at observation points (times for tip/width, distances for deposit)."""
@@ -59,7 +61,7 @@ class Limit:
 def observed_order(coarse_diff: np.ndarray, fine_diff: np.ndarray, ratio: float) -> float:
     """p = log(||f_3 - f_2|| / ||f_2 - f_1||) / log r from the RMS of the level differences (not clipped:
     NaN when a difference vanishes; negative when the finer difference is the larger one)."""
-    a, b = float(np.sqrt(np.mean(coarse_diff ** 2))), float(np.sqrt(np.mean(fine_diff ** 2)))
+    a, b = float(np.sqrt(np.mean(coarse_diff**2))), float(np.sqrt(np.mean(fine_diff**2)))
     if a <= 0.0 or b <= 0.0:
         return math.nan
     return math.log(a / b) / math.log(ratio)
@@ -77,6 +79,7 @@ class Extrapolation:
     and the order used, whether the level differences shrink, and the signed error profiles (k, samples)
     the limit's error is a combination of: the safety factor times the Richardson correction from the
     finest pair and, with three levels, the same from the next pair scaled to the finest."""
+
     limit: np.ndarray
     gci: np.ndarray
     observed_order: float
@@ -101,17 +104,24 @@ def richardson(levels: Sequence[np.ndarray], ratio: float, order: float | None =
     if order is None and len(f) < 3:
         raise ValueError("two levels: the order must be given")
     used = usable_order(observed) if order is None else float(order)
-    denom = ratio ** used - 1.0
+    denom = ratio**used - 1.0
     # the finest difference, or what the coarser one implies at the order used if that is larger: a finest
     # difference far below it (levels that happen to agree) does not make the limit better known
-    spread = np.abs(d1) if len(f) < 3 else np.maximum(np.abs(d1), np.abs(f[1] - f[2]) / ratio ** used)
-    profiles = [d1] if len(f) < 3 else [d1, (f[1] - f[2]) / ratio ** used]
-    return Extrapolation(f[0] + d1 / denom, SAFETY_FACTOR * spread / denom, observed, used, converging,
-                         SAFETY_FACTOR * np.array(profiles) / denom)
+    spread = np.abs(d1) if len(f) < 3 else np.maximum(np.abs(d1), np.abs(f[1] - f[2]) / ratio**used)
+    profiles = [d1] if len(f) < 3 else [d1, (f[1] - f[2]) / ratio**used]
+    return Extrapolation(
+        f[0] + d1 / denom,
+        SAFETY_FACTOR * spread / denom,
+        observed,
+        used,
+        converging,
+        SAFETY_FACTOR * np.array(profiles) / denom,
+    )
 
 
-def level_runs(case: Case, spacings_m: Iterable[float], effects: Iterable[Effect] = (),
-               members: int = 3) -> list[ModelRun]:
+def level_runs(
+    case: Case, spacings_m: Iterable[float], effects: Iterable[Effect] = (), members: int = 3
+) -> list[ModelRun]:
     """One (ensemble-mean) run per spacing, in the order given."""
     effects = list(effects)
     return [run_ensemble(case.replace(numerics={"particle_spacing_m": float(i)}), effects, members) for i in spacings_m]
@@ -131,11 +141,27 @@ def extrapolate(runs: Sequence[ModelRun], spacings_m: Sequence[float], order: fl
     ratio = float(ratios[0])
     t = levels[0].time_s
     s = deposit_grid(*(r.deposit_s_m for r in levels))
-    values = {"tip": [np.interp(t, r.time_s, r.tip_m) for r in levels],
-              "width": [np.interp(t, r.time_s, r.width_m) for r in levels],
-              "deposit": [deposit_on(r, s) for r in levels]}
+    values = {
+        "tip": [np.interp(t, r.time_s, r.tip_m) for r in levels],
+        "width": [np.interp(t, r.time_s, r.width_m) for r in levels],
+        "deposit": [deposit_on(r, s) for r in levels],
+    }
     ex = {kind: richardson(vals, ratio, order) for kind, vals in values.items()}
-    run = ModelRun(t, ex["tip"].limit, ex["width"].limit, levels[0].max_speed_m_s, s,
-                   np.maximum(ex["deposit"].limit, 0.0), levels[0].break_s_m)
-    return Limit(run, {k: e.gci for k, e in ex.items()}, {k: e.order for k, e in ex.items()},
-                 {k: e.observed_order for k, e in ex.items()}, {k: e.profiles for k, e in ex.items()}, spacings, levels)
+    run = ModelRun(
+        t,
+        ex["tip"].limit,
+        ex["width"].limit,
+        levels[0].max_speed_m_s,
+        s,
+        np.maximum(ex["deposit"].limit, 0.0),
+        levels[0].break_s_m,
+    )
+    return Limit(
+        run,
+        {k: e.gci for k, e in ex.items()},
+        {k: e.order for k, e in ex.items()},
+        {k: e.observed_order for k, e in ex.items()},
+        {k: e.profiles for k, e in ex.items()},
+        spacings,
+        levels,
+    )

@@ -5,7 +5,12 @@ py.install_sources(
   subdir: 'pysph2d')
 
 # Model against measurements (issue 5): loader, effects, compare/diagnose, synthetic sets, shipped data.
-py.install_sources('measurements.py', 'effects.py', 'compare.py', 'diagnose.py', 'synthetic.py', 'measure_cli.py',
+py.install_sources('measurements.py', 'effects.py', 'compare.py', 'synthetic.py', 'measure_cli.py',
   'convergence.py',
   subdir: 'pysph2d')
 install_subdir('data', install_dir: py.get_install_dir() / 'pysph2d')
+
+# The diagnosis, one concept per module (issue 16).
+py.install_sources('diagnose/__init__.py', 'diagnose/settings.py', 'diagnose/pool.py', 'diagnose/numerical.py',
+  'diagnose/fitting.py', 'diagnose/evidence.py', 'diagnose/report.py', 'diagnose/runner.py',
+  subdir: 'pysph2d/diagnose')

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,21 +16,9 @@ from scipy.stats import chi2 as chi2_dist
 
 from pysph2d.cli import main
 from pysph2d.compare import ModelRun, compare, deposit_on, model_case, predict
-from pysph2d.diagnose import (
-    QUICK_SETTINGS,
-    SIGMA_FLOOR,
-    Fit,
-    NumericalError,
-    decide,
-    diagnose,
-    local_sigma,
-    probe_points,
-    rivals,
-    roughness_allowance,
-    search_params,
-    thresholds,
-    tie_allowance,
-)
+from pysph2d.diagnose import QUICK_SETTINGS, Fit, NumericalError, decide, diagnose, probe_points, search_params, thresholds
+from pysph2d.diagnose.evidence import rivals, roughness_allowance, tie_allowance
+from pysph2d.diagnose.numerical import SIGMA_FLOOR, local_sigma
 from pysph2d.effects import REGISTRY
 from pysph2d.measurements import PAPER_SET, SYNTHETIC_DIR, load_measurements
 
@@ -72,7 +61,7 @@ def test_hidden_effect_ranks_first_and_is_named(hidden_friction):
 def test_misfit_after_is_at_the_noise_level(hidden_friction):
     v, th = hidden_friction["verdict"], hidden_friction["thresholds"]
     assert v["misfit_before"] > th["noise_base"]                  # the base model fails ...
-    assert v["misfit_after"] <= th["noise_q1"]                     # ... the effect brings it to noise level
+    assert v["misfit_after"] <= th.noise[1]                     # ... the effect brings it to noise level
     assert v["misfit_after"] < 0.5 * v["misfit_before"]
 
 
@@ -99,7 +88,7 @@ def test_control_gives_no_verdict():
 def test_outside_library_effect_is_not_forced_onto_a_name():
     diag = diagnose(_set("outside_entrainment"), TEST_EFFECTS, settings=QUICK)
     assert not _truth("outside_entrainment")["in_library"]
-    assert diag.base.chi2 > diag.thresholds["noise_base"]          # the base model fails
+    assert diag.base.chi2 > diag.thresholds.noise_base          # the base model fails
     assert diag.verdict is None                                      # and no candidate is named
     assert "no candidate" in diag.reason
 
@@ -108,7 +97,7 @@ def test_decide_rules():
     """The decision in isolation: noise level, significance and BIC, on made-up fits."""
     n = 100
     th = thresholds(n, [1])
-    th["correlation_factor"] = 1.0
+    assert th.correlation_factor == 1.0
     base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 1)
     good = Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 90.0, 1)
     partial = Fit("b", {"p": 1.0}, 1.0, 1.0, 0.0, 300.0, 1)
@@ -120,16 +109,15 @@ def test_decide_rules():
     assert decide(fine_base, [Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 60.0, 1)], n, th)[0] == "a"
     tiny = Fit("c", {"p": 1.0}, 1.0, 1.0, 0.0, 400.0 - 3.0, 1)
     assert decide(base, [tiny], n, th)[0] is None                   # a drop below the LRT threshold
-    assert math.isclose(th["lrt_q1"], 6.635, rel_tol=1e-3)           # theory.md 5.4 (i)
-    assert math.isclose(th["noise_q1"], chi2_dist.ppf(0.99, n - 4), rel_tol=1e-12)   # uncorrelated: the quantile
-    five = thresholds(n, [1] * 5)["lrt_q1"]                            # the best of five chi2_1 drops ...
+    assert math.isclose(th.lrt[1], 6.635, rel_tol=1e-3)           # theory.md 5.4 (i)
+    assert math.isclose(th.noise[1], chi2_dist.ppf(0.99, n - 4), rel_tol=1e-12)   # uncorrelated: the quantile
+    five = thresholds(n, [1] * 5).lrt[1]                            # the best of five chi2_1 drops ...
     assert math.isclose(1.0 - chi2_dist.cdf(five, 1) ** 5, 0.01, rel_tol=1e-9)   # ... exceeds it 1 % of the time
-    wide = thresholds(n, [1], 0.25)["noise_q1"]                       # n_eff = n/4: twice the excess
-    assert math.isclose(wide - (n - 4), 2.0 * (th["noise_q1"] - (n - 4)), rel_tol=1e-12)
-    th["objective_noise"] = 100.0                                    # a misfit that jitters by 100 ...
-    assert decide(base, [good], n, th)[0] is None                    # ... makes a 310 drop luck
-    th["objective_noise"] = 0.0
-    th["correlation_factor"] = 0.02                                  # a strongly correlated misfit ...
+    wide = thresholds(n, [1], 0.25).noise[1]                       # n_eff = n/4: twice the excess
+    assert math.isclose(wide - (n - 4), 2.0 * (th.noise[1] - (n - 4)), rel_tol=1e-12)
+    jitter = th.with_objective_noise(100.0)                          # a misfit that jitters by 100 ...
+    assert decide(base, [good], n, jitter)[0] is None                # ... makes a 310 drop luck
+    th = replace(th, correlation_factor=0.02)                        # a strongly correlated misfit ...
     assert decide(base, [Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 150.0, 1)], n, th)[0] is None   # ... weighs less
 
 
@@ -137,7 +125,7 @@ def test_a_near_tie_is_named_but_flagged():
     """Two candidates that both explain the data, within the roughness's tie allowance of each other:
     the verdict names the better one and says the data barely separate them."""
     n = 100
-    th = {**thresholds(n, [1, 1]), "objective_noise": 5.0}
+    th = thresholds(n, [1, 1]).with_objective_noise(5.0)
     base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 30)
     a, b, c = (Fit(e, {"p": 1.0}, 1.0, 1.0, 0.0, chi2, 30) for e, chi2 in (("a", 90.0), ("b", 95.0), ("c", 120.0)))
     allowance = tie_allowance(5.0, 30, 30)
@@ -145,7 +133,7 @@ def test_a_near_tie_is_named_but_flagged():
     assert [f.effect for f in rivals(base, [a, b, c], n, th)] == ["b"]
     verdict, reason = decide(base, [a, b, c], n, th)
     assert verdict == "a" and "b fits almost as well" in reason and "c fits" not in reason
-    assert rivals(base, [a, b], n, {**th, "objective_noise": 0.0}) == []   # no jitter: 5 apart is apart
+    assert rivals(base, [a, b], n, th.with_objective_noise(0.0)) == []   # no jitter: 5 apart is apart
 
 
 def test_compare_paper_set_shows_the_gap(tmp_path):

@@ -62,8 +62,11 @@ def layer_of(module: str) -> str | None:
     return None
 
 
+PACKAGES = ("pysph2d", VERIFICATION_PACKAGE, "pysph2d.diagnose")
+
+
 def _is_package(name: str) -> bool:
-    return name in ("pysph2d", VERIFICATION_PACKAGE)
+    return name in PACKAGES
 
 
 def imported_modules(source: str, name: str) -> list[tuple[int, str]]:
@@ -91,7 +94,7 @@ def _names_module(base: str, attr: str) -> bool:
     """Whether `from base import attr` imports a submodule (pysph2d.core, pysph2d.verification.cola)."""
     if base == "pysph2d":
         return attr in MODULE_LAYERS or attr in ("_core", "verification")
-    return base == VERIFICATION_PACKAGE
+    return base in PACKAGES[1:]
 
 
 def violations(source: str, name: str) -> list[str]:
@@ -111,13 +114,14 @@ def violations(source: str, name: str) -> list[str]:
 
 def _sources() -> list[Path]:
     return sorted(
-        [*(ROOT / "pysph2d").glob("*.py"), *(ROOT / "verification").glob("*.py"), *(ROOT / "tests").rglob("*.py"),
+        [*(ROOT / "pysph2d").rglob("*.py"), *(ROOT / "verification").glob("*.py"), *(ROOT / "tests").rglob("*.py"),
          *(ROOT / "examples").rglob("*.py")]
     )
 
 
 def test_every_package_module_has_a_layer():
-    unknown = [p.name for p in (ROOT / "pysph2d").glob("*.py") if p.stem not in MODULE_LAYERS]
+    top = [*(ROOT / "pysph2d").glob("*.py"), *(p.parent for p in (ROOT / "pysph2d").glob("*/__init__.py"))]
+    unknown = [p.name for p in top if p.stem not in MODULE_LAYERS]
     assert not unknown, f"give these modules a layer in tests/test_layers.py MODULE_LAYERS: {unknown}"
 
 
@@ -137,6 +141,7 @@ def test_imports_point_down_the_layers(path):
         ("pysph2d.terrain", "def f():\n    from pysph2d import cli\n"),               # lazy, model -> cli
         ("pysph2d.core", "from .case import Case\n"),                                 # core -> model
         ("pysph2d.compare", "from .verification.cola import flume_case\n"),           # inference -> verification
+        ("pysph2d.diagnose.report", "from ..cli import main\n"),                       # a subpackage -> cli
         ("pysph2d.verification.cola", "from ..measure_cli import main\n"),            # verification -> cli
         ("pysph2d.verification.cola", "from pysph2d import measure_cli\n"),
         ("pysph2d.observables", "from . import _core\n"),                             # _core outside core
@@ -155,7 +160,8 @@ def test_a_wrong_way_import_is_flagged(name, source):
         ("pysph2d.cli", "from .verification import registry\nfrom .diagnose import diagnose\n"),
         ("pysph2d.verification.cola", "from .common import RungResult\nfrom pysph2d.case import Case\n"),
         ("pysph2d.core", "from . import _core\nfrom .errors import CaseError\n"),
-        ("pysph2d.diagnose", "from .core import single_thread\nfrom .solver import simulate\n"),
+        ("pysph2d.diagnose.runner", "from ..core import single_thread\nfrom .fitting import fit_base\n"),
+        ("pysph2d.diagnose", "from .runner import diagnose\nfrom ..solver import simulate\n"),
     ],
 )
 def test_a_right_way_import_is_not_flagged(name, source):

@@ -57,7 +57,7 @@ def trial(effect: str, param: str, value: float, seed: int, work: Path, settings
     return {"effect": effect, "param": param, "value": value, "seed": seed, "verdict": diag.verdict,
             "detected": diag.verdict == effect, "best_candidate": best.effect if best else None,
             "misfit_before": diag.base.chi2, "misfit_after": best.chi2 if best else None,
-            "noise_level": diag.thresholds.get("noise_q1"), "reason": diag.reason, "wall_time_s": round(diag.wall_time_s, 1)}
+            "noise_level": diag.thresholds.noise.get(1), "reason": diag.reason, "wall_time_s": round(diag.wall_time_s, 1)}
 
 
 def smallest_detected(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:

@@ -1,0 +1,256 @@
+"""The statistics and the decision: noise levels, likelihood-ratio thresholds (a frozen Thresholds),
+the misfit's roughness, whether a candidate explains the data, and whether the model's own error
+dominates the misfit."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+from scipy.stats import chi2 as chi2_dist
+
+from ..compare import SYSTEMATIC, ModelRun, chi2, predict, total_sigma
+from ..convergence import Limit
+from ..measurements import MeasurementSet
+from .fitting import N_BASE, Fit
+from .settings import SigmaMap, num_or_none
+
+ALPHA = 0.01
+
+
+def noise_level(nu: int, correlation: float = 1.0) -> float:
+    """The 99 % noise level of chi2 with nu degrees of freedom, for residuals whose correlation leaves
+    n_eff = correlation x n independent points: the chi2_nu quantile's excess over nu scaled by the
+    standard-deviation factor 1/sqrt(correlation) (Var chi2 = 2 nu n / n_eff; theory.md 5.4 (ii) states
+    the same with nu_eff). correlation = 1 gives the chi2 quantile itself."""
+    nu = max(nu, 1)
+    return nu + (float(chi2_dist.ppf(1 - ALPHA, nu)) - nu) / math.sqrt(min(max(correlation, 1e-3), 1.0))
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """The decision's thresholds for a set of n points: the noise-level chi2 of the base fit and of a
+    candidate with q parameters, the LRT threshold of a drop with q parameters, the residuals'
+    correlation factor n_eff/n, and the misfit's roughness (objective_noise) once measured."""
+
+    noise_base: float
+    noise: Mapping[int, float]  # q -> noise-level chi2 with q more parameters
+    lrt: Mapping[int, float]  # q -> 99 % (Sidak) LRT threshold of the drop
+    correlation_factor: float = 1.0
+    candidates_tried: int = 1
+    objective_noise: float = 0.0
+
+    def with_objective_noise(self, sigma: float) -> Thresholds:
+        return replace(self, objective_noise=sigma)
+
+    def to_json(self) -> dict[str, float]:
+        """The flat form of the diagnosis JSON (noise_q1, lrt_q1, ...)."""
+        out: dict[str, float] = {
+            "noise_base": self.noise_base,
+            "correlation_factor": self.correlation_factor,
+            "candidates_tried": self.candidates_tried,
+            "objective_noise": self.objective_noise,
+        }
+        for q in sorted(self.noise):
+            out[f"noise_q{q}"] = self.noise[q]
+            out[f"lrt_q{q}"] = self.lrt[q]
+        return out
+
+
+def thresholds(n: int, qs: Sequence[int], correlation: float = 1.0) -> Thresholds:
+    """Noise-level chi2 for the base and each q (noise_level), and the LRT thresholds for the best of
+    the len(qs) candidates tried: under the null each candidate's drop is ~chi2_q, and the verdict
+    looks at the largest, so each is tested at the Sidak level 1 - (1 - ALPHA)^(1/m) (for one
+    candidate the 99 % quantile, theory.md 5.4 (i): 6.6 for q = 1; for five, 9.5). Repeat trials on
+    the control (verification.trials) named an effect in 2 of 3 fresh noise draws at 6.6."""
+    m = max(len(qs), 1)
+    level = 1.0 - (1.0 - ALPHA) ** (1.0 / m)
+    q_set = sorted(set(qs))
+    return Thresholds(
+        noise_base=noise_level(n - N_BASE, correlation),
+        noise={q: noise_level(n - N_BASE - q, correlation) for q in q_set},
+        lrt={q: float(chi2_dist.ppf(1.0 - level, q)) for q in q_set},
+        correlation_factor=correlation,
+        candidates_tried=m,
+    )
+
+
+def correlation_factor(mset: MeasurementSet, run: ModelRun | None, t0_s: float, sigma_num: SigmaMap) -> float:
+    """n_eff / n from the lag-1 autocorrelation of the base fit's normalised residuals per observable,
+    n_eff = sum_o n_o (1 - rho_o) / (1 + rho_o) (theory.md 5.2): a smooth (correlated) misfit, such
+    as the model's own discretisation error, carries fewer independent points than it has samples."""
+    if run is None or run.failed:
+        return 1.0
+    n_eff = 0.0
+    for obs in mset.observables:
+        r = (predict(run, obs, t0_s) - obs.value_m) / total_sigma(obs, sigma_num)
+        r = r - r.mean()
+        rho = float(np.clip((r[1:] @ r[:-1]) / max(r @ r, 1e-300), 0.0, 0.95)) if r.size > 2 else 0.0
+        n_eff += obs.n * (1 - rho) / (1 + rho)
+    return n_eff / mset.n_points
+
+
+NOISE_Z = 2.33  # 99 % one-sided
+
+
+def roughness_allowance(sigma: float, n_base: int, n_cand: int) -> float:
+    """How much lower a candidate's chi2 can come out by luck alone, at 99 %, when the base fit is the
+    minimum of a function jittering with standard deviation sigma over n_base evaluations and the
+    candidate the minimum over those and its own n_cand (Gaussian extreme values: the minimum of N
+    lies sigma sqrt(2 ln N) below the mean, with Gumbel spread sigma pi / sqrt(6) / sqrt(2 ln N))."""
+    nb, nc = max(n_base, 2), max(n_base + n_cand, 2)
+    luck = math.sqrt(2.0 * math.log(nc)) - math.sqrt(2.0 * math.log(nb))
+    spread = (
+        math.pi / math.sqrt(6.0) * math.hypot(1.0 / math.sqrt(2.0 * math.log(nb)), 1.0 / math.sqrt(2.0 * math.log(nc)))
+    )
+    return sigma * (luck + NOISE_Z * spread)
+
+
+def tie_allowance(sigma: float, n_a: int, n_b: int) -> float:
+    """How far apart, at 99 %, two fits' minima of misfits that jitter with standard deviation sigma can
+    land by luck alone, over n_a and n_b evaluations: the difference of their expected extreme-value
+    luck plus NOISE_Z times the spread of that difference (Gaussian extreme values, as roughness_allowance)."""
+    la, lb = (math.sqrt(2.0 * math.log(max(k, 2))) for k in (n_a, n_b))
+    return sigma * (abs(la - lb) + NOISE_Z * math.pi / math.sqrt(6.0) * math.hypot(1.0 / la, 1.0 / lb))
+
+
+def rivals(base: Fit, candidates: list[Fit], n: int, th: Thresholds) -> list[Fit]:
+    """The other candidates that also explain the data and whose criterion lies within tie_allowance
+    of the best one's: the data do not separate them from it (the verdict still names the best, and
+    says so)."""
+    if not candidates:
+        return []
+    best, sigma = candidates[0], th.objective_noise
+    return [
+        c
+        for c in candidates[1:]
+        if evidence(base, c, n, th)["explains"]
+        and c.criterion(n) - best.criterion(n) <= tie_allowance(sigma, best.evaluations, c.evaluations)
+    ]
+
+
+def evidence(base: Fit, cand: Fit, n: int, th: Thresholds) -> dict[str, Any]:
+    """Whether a candidate's misfit drop is real: the drop scaled by n_eff/n beats the 99 % chi2_q
+    LRT threshold and the BIC with ln(n_eff) falls, the drop itself beats the misfit's roughness
+    (roughness_allowance: both fits are minima of a jittering function); and whether the misfit
+    after is at the noise level."""
+    q = len(cand.params)
+    f = th.correlation_factor
+    n_eff = max(f * n, 2.0)
+    drop = base.chi2 - cand.chi2
+    drop_eff = f * drop
+    dbic_eff = drop_eff - q * math.log(n_eff)
+    rough = roughness_allowance(th.objective_noise, base.evaluations, cand.evaluations)
+    significant = bool(drop_eff > th.lrt[q] and dbic_eff > 0 and drop > rough)
+    return {
+        "delta_chi2_effective": num_or_none(drop_eff),
+        "delta_bic_effective": num_or_none(dbic_eff),
+        "roughness_allowance": rough,
+        "beats_roughness": bool(drop > rough),
+        "significant": significant,
+        "explains": bool(significant and cand.chi2 <= th.noise[q]),
+    }
+
+
+def decide(base: Fit, candidates: list[Fit], n: int, th: Thresholds) -> tuple[str | None, str]:
+    """The verdict and a sentence saying why."""
+    at_noise = base.chi2 <= th.noise_base
+    state = (
+        f"the base model fits at the noise level (chi2 = {base.chi2:.1f} <= {th.noise_base:.1f}, n = {n})"
+        if at_noise
+        else f"the base model fails (chi2 = {base.chi2:.1f} > {th.noise_base:.1f}, n = {n})"
+    )
+    if not candidates:
+        return None, state + "; no candidate was tried"
+    best = candidates[0]
+    ev = evidence(base, best, n, th)
+    q = len(best.params)
+    if ev["explains"]:
+        close = rivals(base, candidates, n, th)
+        tie = "".join(
+            f"; {c.effect} fits almost as well (chi2 {c.chi2:.1f}, within the roughness's tie allowance "
+            f"{tie_allowance(th.objective_noise, best.evaluations, c.evaluations):.1f}): "
+            f"these data barely separate the two"
+            for c in close
+        )
+        return best.effect, (
+            f"adding {best.effect} lowers chi2 from {base.chi2:.1f} to {best.chi2:.1f} (noise level "
+            f"{th.noise[q]:.1f}); the drop counts as {ev['delta_chi2_effective']:.1f} with "
+            f"n_eff/n = {th.correlation_factor:.2f} (threshold {th.lrt[q]:.1f}), "
+            f"BIC falls by {ev['delta_bic_effective']:.1f} and the drop beats the misfit's "
+            f"roughness allowance {ev['roughness_allowance']:.1f}" + tie
+        )
+    if ev["significant"]:
+        return None, (
+            f"{state}; the best candidate {best.effect} lowers it to {best.chi2:.1f}, still above the noise "
+            f"level {th.noise[q]:.1f}: no candidate in the library explains the misfit"
+        )
+    return None, (
+        f"{state}; no candidate reduces the misfit significantly (best {best.effect}: drop "
+        f"{base.chi2 - best.chi2:.1f}, effective {ev['delta_chi2_effective']:.1f} with n_eff/n = "
+        f"{th.correlation_factor:.2f}, thresholds {th.lrt[q]:.1f} effective and "
+        f"{ev['roughness_allowance']:.1f} for the misfit's roughness)"
+        + ("" if at_noise else ": no candidate explains it")
+    )
+
+
+AFFORDABLE_REFINEMENT = 16.0  # levels finer than the finest / this are not worth proposing
+DOMINANCE_FACTOR = (
+    2.0  # the model's own error dominates if this many times its sigma brings the base to the noise level
+)
+
+
+def numerical_dominance(
+    mset: MeasurementSet, base: Fit, sigma_num: SigmaMap, limit: Limit, noise_chi2: float
+) -> dict[str, Any]:
+    """Whether the model's own numerical uncertainty could account for a failing base fit: the base
+    misfit with that uncertainty DOMINANCE_FACTOR times larger (noise and GCI) falls to the noise level.
+    Per observable (RMS over its points) the misfit, the numerical and measurement sigma, and the
+    spacing at which the limit's GCI, falling as i^p from its finest level, would drop to half the
+    measurement sigma: the resolution that settles it."""
+    rows: dict[str, Any] = {}
+    for obs in mset.observables:
+        resid = predict(base.run, obs, base.t0_s) - obs.value_m if base.run is not None else np.full(obs.n, math.nan)
+        meas = float(np.sqrt(np.mean(obs.sigma_m**2)))
+        gci = float(np.sqrt(np.mean(limit.sigma_on(obs.kind, obs.axis) ** 2)))
+        p = limit.order[obs.kind]
+        need = limit.spacings_m[0] * min((0.5 * meas / gci) ** (1.0 / p), 1.0) if gci > 0 else limit.spacings_m[0]
+        prof = np.atleast_2d(sigma_num.get(obs.kind + SYSTEMATIC, np.zeros(obs.n)))
+        num = np.sqrt(sigma_num.get(obs.kind, np.zeros(obs.n)) ** 2 + np.sum(prof**2, axis=0))
+        rows[obs.kind] = {
+            "misfit_rms_m": float(np.sqrt(np.mean(resid**2))),
+            "numerical_sigma_rms_m": float(np.sqrt(np.mean(num**2))),
+            "measurement_sigma_rms_m": meas,
+            "limit_gci_rms_m": gci,
+            "spacing_needed_m": need,
+        }
+    inflated = {k: DOMINANCE_FACTOR * v for k, v in sigma_num.items()}
+    c2 = chi2(base.run, mset, base.t0_s, inflated) if base.run is not None else math.inf
+    dominates = bool(c2 <= noise_chi2)
+    need = min(r["spacing_needed_m"] for r in rows.values())
+    worst = max(rows, key=lambda k: rows[k]["numerical_sigma_rms_m"] / max(rows[k]["misfit_rms_m"], 1e-12))
+    sentence = (
+        f"with the model's own numerical uncertainty taken {DOMINANCE_FACTOR:g} times larger the base misfit "
+        f"falls to chi2 = {c2:.1f}, at the noise level ({worst}: numerical sigma "
+        f"{1000 * rows[worst]['numerical_sigma_rms_m']:.1f} mm against a misfit of "
+        f"{1000 * rows[worst]['misfit_rms_m']:.1f} mm RMS), so the failure may be the model's discretisation, "
+        f"not missing physics; "
+        + (
+            f"a continuum limit with levels down to i = {1000 * need:.2g} mm (now {1000 * limit.spacings_m[0]:g} mm) "
+            f"would bring its uncertainty below half the measurement sigma and settle it"
+            if need >= limit.spacings_m[0] / AFFORDABLE_REFINEMENT
+            else f"at the observed order that would take levels down to i = {1000 * need:.2g} mm, far below what "
+            f"SPH can afford (now {1000 * limit.spacings_m[0]:g} mm): a better-converging discretisation "
+            f"of this observable is needed to settle it"
+        )
+    )
+    return {
+        "dominates": dominates,
+        "chi2_with_inflated_sigma": num_or_none(c2),
+        "per_observable": rows,
+        "spacing_needed_m": need,
+        "sentence": sentence,
+    }

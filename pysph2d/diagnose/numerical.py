@@ -1,0 +1,268 @@
+"""The model's own error as an approximation-error model towards the continuum (theory.md 5.1): the
+Richardson limit at the nominal material, the change of the error with each candidate, and what the
+correction cannot remove (the sigma added to the measurements')."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..compare import SYSTEMATIC, ModelRun, lattice_case, mean_run, predict, run_ensemble, run_model
+from ..convergence import extrapolate
+from ..effects import REGISTRY, Param, make_effect
+from ..errors import CaseError
+from ..measurements import MeasurementSet
+from .pool import run_tasks, worker_set
+from .settings import LEVEL_RATIO, TWO_LEVEL_ORDER, FitSettings, num_or_none
+
+
+def _difference_task(args: tuple) -> dict[str, Any]:
+    """Worker: at one probe point, the model (ensemble at i) minus the same ensemble at i/2, on the
+    model's grids: the two-level estimate of how the error changes with the flow."""
+    path, plugins, effect_values, spacing, members = args
+    mset, case = worker_set(path, plugins, spacing)
+    effects = [make_effect(name, **vals) for name, vals in effect_values]
+    coarse = run_ensemble(case, effects, members)
+    fine = run_ensemble(case.replace(numerics={"particle_spacing_m": spacing / LEVEL_RATIO}), effects, members)
+    if coarse.failed or fine.failed:
+        return {}
+    return {"diff": coarse.minus(fine), "model": coarse}
+
+
+def _member_task(args: tuple) -> ModelRun:
+    """Worker: one lattice member of one level of the continuum limit at the nominal material."""
+    path, plugins, spacing, member = args
+    mset, case = worker_set(path, plugins, spacing)
+    return run_model(lattice_case(case, member))
+
+
+def level_calls(
+    path: str, plugins: tuple[str, ...], settings: FitSettings
+) -> tuple[list[tuple[Any, tuple]], list[float]]:
+    """The member runs at the nominal material of the levels i/2^L, ..., i/2, i (finest first, so the
+    longest start first) as separate pool tasks, and the levels' spacings."""
+    spacings = [settings.particle_spacing_m / LEVEL_RATIO**k for k in range(settings.continuum_levels, -1, -1)]
+    calls = [(_member_task, (path, plugins, d, m)) for d in spacings for m in range(settings.ensemble)]
+    return calls, spacings
+
+
+def level_members(runs: Sequence[ModelRun], n_levels: int, members: int) -> list[list[ModelRun]]:
+    """The member runs of level_calls grouped by level (finest first)."""
+    return [list(runs[k * members : (k + 1) * members]) for k in range(n_levels)]
+
+
+def lattice_sigma(members: Sequence[ModelRun], obs: Any) -> np.ndarray:
+    """The lattice noise of one member at the observation points: the standard deviation over the
+    members (smoothed by local_sigma; zero with one member)."""
+    if len(members) < 2:
+        return np.zeros(obs.n)
+    vals = np.array([predict(r, obs) for r in members])
+    return local_sigma(np.var(vals, axis=0, ddof=1))
+
+
+SIGMA_WINDOW = 5  # samples in the moving average of the local numerical variance
+SIGMA_FLOOR = 0.5  # local sigma >= this fraction of its RMS over the observable
+
+
+def local_sigma(var_m2: np.ndarray) -> np.ndarray:
+    """A per-sample numerical sigma from per-sample variance estimates (few points each, so noisy):
+    a moving average over SIGMA_WINDOW samples, floored at SIGMA_FLOOR x the pooled RMS. The
+    discretisation error is not uniform (on the flume it is largest while the front moves), and a
+    pooled sigma would over-weight exactly the samples where the model is least certain."""
+    if var_m2.size == 0:
+        return var_m2
+    k = min(SIGMA_WINDOW, var_m2.size)
+    smooth = np.convolve(np.pad(var_m2, (k // 2, k - 1 - k // 2), mode="edge"), np.ones(k) / k, mode="valid")
+    pooled = float(np.mean(var_m2))
+    return np.sqrt(np.maximum(smooth, SIGMA_FLOOR**2 * pooled))
+
+
+@dataclass
+class NumericalError:
+    """The approximation-error model (Kaipio & Somersalo 2007; theory.md 5.1), conditional on the flow.
+
+    `nominal` is model minus reference at the nominal material, `probes[effect]` the same with that
+    effect at its probe value. A run is corrected by the error at its own point: the nominal error
+    for the base model, and for a candidate the nominal error blended linearly towards the probe's
+    as its parameter goes from off to the probe value (held beyond it): the error depends on the
+    flow (a shear-thinning run's kernel bias on the 1 mm width contour is 2 cm larger than the
+    nominal's). sigma_m per observable is what the correction cannot remove, added to the measurement
+    sigma in quadrature: the spread of the error over the points and the reference's own lattice
+    noise, per observation point (local_sigma)."""
+
+    sigma_m: dict[str, np.ndarray]  # per observation point
+    nominal: ModelRun | None = None
+    # effect -> (errors at its probe points, their positions t along the axis, {param: (off, probe)});
+    # t = (value - off) / (probe - off): 1 at the probe, PROBE_STEPS further out
+    probes: dict[str, tuple[list[ModelRun], list[float], dict[str, tuple[float, float]]]] = field(default_factory=dict)
+
+    def error_at(self, effect: str | None, values: dict[str, float]) -> ModelRun | None:
+        """The modelled discretisation error at a parameter point: piecewise linear in t between the
+        nominal (t = 0) and the probe points, held beyond the last."""
+        e0 = self.nominal
+        if e0 is None or effect not in self.probes:
+            return e0
+        errors, ts, axes = self.probes[effect]
+        t = max(((values.get(p, off) - off) / (at - off) for p, (off, at) in axes.items() if at != off), default=0.0)
+        nodes, errs = [0.0, *ts], [e0, *errors]
+        if t <= 0.0:
+            return e0
+        if t >= nodes[-1]:
+            return errs[-1]
+        k = int(np.searchsorted(nodes, t, side="right")) - 1
+        w = (t - nodes[k]) / (nodes[k + 1] - nodes[k])
+        return errs[k].combined(errs[k + 1], 1.0 - w, w)
+
+    def correct(self, run: ModelRun, effect: str | None = None, values: dict[str, float] | None = None) -> ModelRun:
+        """The run with its modelled discretisation error removed (deposit kept >= 0)."""
+        e = self.error_at(effect, values or {})
+        if e is None or run.failed:
+            return run
+        out = run.combined(e, 1.0, -1.0)
+        out.deposit_h_m = np.maximum(out.deposit_h_m, 0.0)
+        return out
+
+
+PROBE_STEPS = (1.0, 2.0)  # probe points per candidate: t x (probe - off) from its off value
+
+
+def probe_value(p: Param) -> float:
+    """A parameter's typical "on" value: its probe, else the middle of its range."""
+    return p.probe if math.isfinite(p.probe) else 0.5 * (p.lower + p.upper)
+
+
+def search_params(name: str, mset: MeasurementSet) -> tuple[Param, ...]:
+    """A candidate's parameters as the diagnosis searches them: bounds narrowed to the effect's
+    effective range for the set's material within its uncertainty (Effect.effective_bounds), and
+    the probe moved into that range by the same fraction of the way from off to the far bound.
+    Herschel-Bulkley is held at tau_y = 0 below n ~ 0.6 for an 18 Pa mud, so a probe at 0.6
+    would measure the error of a yield-free flow and interpolate it onto n = 0.7-0.9."""
+    cls = REGISTRY[name]
+    mat, unc = mset.material, mset.uncertainty
+    ranges = {
+        "yield_stress_pa": (
+            mat["yield_stress"] * (1 - unc["yield_stress"]),
+            mat["yield_stress"] * (1 + unc["yield_stress"]),
+        ),
+        "viscosity_pa_s": (mat["viscosity"] * (1 - unc["viscosity"]), mat["viscosity"] * (1 + unc["viscosity"])),
+    }
+    bounds = cls.effective_bounds(ranges)
+    out = []
+    for p in cls.params:
+        lo, hi = bounds.get(p.name, (p.lower, p.upper))
+        lo, hi = max(lo, p.lower), min(hi, p.upper)
+        if not lo <= p.off <= hi:
+            raise CaseError(
+                f"effect {name}.{p.name}", f"effective range [{lo:g}, {hi:g}] excludes the off value {p.off:g}"
+            )
+        far, new_far = (p.upper, hi) if p.off == p.lower else (p.lower, lo)
+        probe = probe_value(p)
+        if far != p.off and new_far != far:
+            probe = p.off + (probe - p.off) * (new_far - p.off) / (far - p.off)
+        out.append(replace(p, lower=lo, upper=hi, probe=probe))
+    return tuple(out)
+
+
+def probe_points(params: Sequence[Param]) -> list[tuple[float, dict[str, float]]]:
+    """(t, parameter values) of a candidate's probe points, clipped to its bounds (distinct t only)."""
+    out: list[tuple[float, dict[str, float]]] = []
+    for step in PROBE_STEPS:
+        vals, ts = {}, []
+        for p in params:
+            at = probe_value(p)
+            v = min(max(p.off + step * (at - p.off), p.lower), p.upper)
+            vals[p.name] = v
+            if at != p.off:
+                ts.append((v - p.off) / (at - p.off))
+        t = max(ts, default=0.0)
+        if t > (out[-1][0] if out else 0.0) + 1e-9:
+            out.append((t, vals))
+    return out
+
+
+def numerical_error(
+    path: str | Path,
+    mset: MeasurementSet,
+    names: Sequence[str],
+    settings: FitSettings,
+    plugins: Sequence[str],
+    pool: Any = None,
+) -> tuple[NumericalError, dict[str, Any]]:
+    """The approximation-error model of the fitting discretisation (an ensemble of settings.ensemble
+    lattices at i) against the continuum (theory.md 5.1: the measurements come from nature, not from a
+    finer run of the same code). At the nominal material the error is the model minus the Richardson
+    limit of the levels i/2, i/4, ... (pysph2d.convergence, order observed per observable); at each
+    candidate's probe points the change of the error with the flow is the two-level estimate
+    F (f_i - f_i/2), F = r/(r - 1) (first order, TWO_LEVEL_ORDER), relative to the same estimate at the
+    nominal material. What the correction cannot remove goes into sigma, per observation point: the
+    limit's GCI as a fully correlated profile of unknown amplitude (compare.SYSTEMATIC), and the lattice
+    noise of the corrected run (measured from the member spread at i and i/2) as independent noise. The
+    spread of the error between the points is not counted: the interpolation models it."""
+    points: list[tuple] = [()]
+    where: list[tuple[str, float] | None] = [None]
+    searched = {name: search_params(name, mset) for name in names}
+    for name in names if settings.numerical_points == "all" else ():
+        for t, vals in probe_points(searched[name]):
+            points.append(((name, vals),))
+            where.append((name, t))
+    plug = tuple(str(p) for p in plugins)
+    spacing, m = settings.particle_spacing_m, settings.ensemble
+    calls, spacings = level_calls(str(path), plug, settings)
+    n_members = len(calls)
+    calls += [(_difference_task, (str(path), plug, pt, spacing, m)) for pt in points[1:]]
+    results = run_tasks(pool, calls)
+    groups = level_members(results[:n_members], len(spacings), m)
+    levels = [mean_run(g) for g in groups]
+    outs = results[n_members:]
+    if any(r.failed for r in levels):
+        raise CaseError(
+            "numerical uncertainty",
+            "a model run at the nominal material or at a finer level failed; check the set's material",
+        )
+    lim = extrapolate(levels[:-1], spacings[:-1], None if len(spacings) > 3 else TWO_LEVEL_ORDER)
+    model, half = levels[-1], levels[-2]
+    # the change of the error with the flow from two levels, at the theory's first order for fronts: the
+    # observed order at the nominal point is poorly determined where it is clipped (the tip), and its
+    # factor r^p/(r^p - 1) (3.4 at p = 0.5) would amplify the two-level differences' lattice noise
+    f = LEVEL_RATIO**TWO_LEVEL_ORDER / (LEVEL_RATIO**TWO_LEVEL_ORDER - 1.0)
+    factor = dict.fromkeys(lim.order, f)
+    base_diff = model.minus(half)
+    nominal = model.minus(lim.run)
+    probes: dict[str, tuple[list[ModelRun], list[float], dict[str, tuple[float, float]]]] = {}
+    for at, o in zip(where[1:], outs):
+        if o and at is not None:
+            name, t = at
+            errs, ts, _ = probes.setdefault(name, ([], [], {p.name: (p.off, probe_value(p)) for p in searched[name]}))
+            errs.append(nominal.combined(o["diff"].minus(base_diff).scaled(factor), 1.0, 1.0))
+            ts.append(t)
+    sigma, parts = {}, {}
+    for obs in mset.observables:
+        gci2 = lim.sigma_on(obs.kind, obs.axis) ** 2
+        s_i, s_half = lattice_sigma(groups[-1], obs), lattice_sigma(groups[-2], obs)
+        # the fitted run's and the nominal correction's lattice noise (each a mean of m lattices), and a
+        # probe's two-level change of the error (f times the difference of two such means)
+        noise2 = (2.0 * s_i**2 + f**2 * (s_i**2 + s_half**2)) / m
+        # the GCI is one error profile of unknown amplitude, not independent noise per sample: it enters the
+        # covariance as a rank-one term (compare.chi2), the lattice noise as independent per-sample noise
+        sigma[obs.kind] = np.sqrt(noise2)
+        sigma[obs.kind + SYSTEMATIC] = lim.profiles_on(obs.kind, obs.axis)
+        parts[obs.kind] = {
+            "nominal_correction_rms_m": float(np.sqrt(np.mean(predict(nominal, obs) ** 2))),
+            "limit_gci_m": math.sqrt(float(np.mean(gci2))),
+            "lattice_noise_m": math.sqrt(float(np.mean(noise2))),
+            "observed_order": num_or_none(lim.observed_order[obs.kind]),
+            "order_used": lim.order[obs.kind],
+        }
+    info = {
+        "reference": "Richardson limit of " + ", ".join(f"{d:g}" for d in lim.spacings_m) + " m",
+        "model": f"mean of {m} lattices at i = {spacing:g} m",
+        "points": 1 + sum(len(v[0]) for v in probes.values()),
+        "per_observable": parts,
+        "limit": lim,
+    }
+    return NumericalError(sigma, nominal, probes), info

@@ -1,0 +1,137 @@
+"""The diagnosis of one set: the numerical error, the fits side by side on the pool, the refinement,
+the decision; pool tasks are module-level functions of picklable arguments."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+from ..compare import model_case
+from ..convergence import Limit
+from ..core import single_thread
+from ..effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin
+from ..errors import CaseError
+from ..measurements import load_measurements
+from .evidence import correlation_factor, decide, numerical_dominance, thresholds
+from .fitting import (
+    REFINE_STEP,
+    Objective,
+    fit_base,
+    fit_candidate,
+    free_yield_fit,
+    improved_base,
+    nested_fit,
+    objective_noise,
+)
+from .numerical import numerical_error
+from .pool import run_tasks, worker_set
+from .report import Diagnosis, metrics
+from .settings import DEFAULT_SETTINGS, FitSettings
+
+
+def _refine_task(args: tuple) -> dict[str, Any]:
+    """Worker: refine one fit with a smaller Nelder-Mead simplex from its best point."""
+    path, plugins, start, num, settings = args
+    mset, case = worker_set(path, plugins, settings.particle_spacing_m)
+    obj = Objective(mset, case, num, start.effect, settings.ensemble)
+    obj.best = start
+    fit = obj.nelder_mead(settings.refine_evals, REFINE_STEP)
+    fit.evaluations = start.evaluations + obj.evaluations
+    return {"fit": fit, "null": obj.best_null}
+
+
+def _fit_task(args: tuple) -> dict[str, Any]:
+    """Worker: the base fit (effect None) or one candidate's fit (its own process, one thread)."""
+    path, plugins, effect, num, settings = args
+    mset, case = worker_set(path, plugins, settings.particle_spacing_m)
+    if effect is None:
+        return {"fit": fit_base(mset, case, num, settings), "null": None}
+    fit, null = fit_candidate(mset, case, num, effect, settings)
+    return {"fit": fit, "null": null}
+
+
+def _noise_task(args: tuple) -> float:
+    """Worker: objective_noise at a base fit."""
+    path, plugins, base, num, settings = args
+    mset, case = worker_set(path, plugins, settings.particle_spacing_m)
+    return objective_noise(mset, case, num, base, settings.ensemble)
+
+
+def diagnose(
+    path: str | Path,
+    effects: Sequence[str] | None = None,
+    settings: FitSettings = DEFAULT_SETTINGS,
+    plugins: Sequence[str] = (),
+) -> Diagnosis:
+    """The full diagnosis of one measurement set (see the module docstring)."""
+    started = time.perf_counter()
+    if settings.workers < 1 or settings.base_evals < 1 or settings.candidate_evals < 1:
+        raise CaseError("--workers", "workers and evaluation budgets must be >= 1")
+    single_thread()
+    for p in plugins:
+        load_plugin(p)
+    names = list(effects) if effects else list(DEFAULT_CANDIDATES)
+    for name in names:
+        if name not in REGISTRY:
+            raise CaseError("--effects", f"unknown effect {name!r}; known: {', '.join(sorted(REGISTRY))}")
+    mset = load_measurements(path)
+    case = model_case(mset, settings.particle_spacing_m)
+    plugins = tuple(str(p) for p in plugins)
+    pool = ProcessPoolExecutor(settings.workers, mp_context=get_context("fork")) if settings.workers > 1 else None
+    try:
+        num, num_info = numerical_error(path, mset, names, settings, plugins, pool)
+        limit: Limit = num_info.pop("limit")
+        phases = {"numerical_error": time.perf_counter() - started}
+        sigma_num = num.sigma_m
+        # the base fit and the candidates' fits side by side (the candidates start from the nominal material)
+        results = run_tasks(pool, [(_fit_task, (str(path), plugins, name, num, settings)) for name in [None, *names]])
+        base = results[0]["fit"]
+        results = results[1:]
+        n = mset.n_points
+        order = sorted(range(len(results)), key=lambda k: results[k]["fit"].criterion(n))
+        top = [k for k in order[: settings.refine_top] if results[k]["fit"].chi2 < base.chi2]
+        phases["fits"] = time.perf_counter() - started - sum(phases.values())
+        # the base gets the same refinement, so that a drop is not the base fit's shorter search;
+        # the misfit's roughness is measured beside it, at the base fit before refinement
+        refined = run_tasks(
+            pool,
+            [(_refine_task, (str(path), plugins, base, num, settings))]
+            + [(_refine_task, (str(path), plugins, results[k]["fit"], num, settings)) for k in top]
+            + [(_noise_task, (str(path), plugins, base, num, settings))],
+        )
+        noise = refined.pop()
+        phases["refinement"] = time.perf_counter() - started - sum(phases.values())
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    nulls = [d["null"] for d in results + refined if d["null"] is not None]
+    for k, r in zip(top, refined[1:]):
+        results[k] = r
+    base = improved_base(refined[0]["fit"], nulls, settings)
+    fits = sorted((nested_fit(d["fit"], base) for d in results), key=lambda f: f.criterion(n))
+    th = thresholds(
+        n, [len(f.params) for f in fits] or [1], correlation_factor(mset, base.run, base.t0_s, sigma_num)
+    ).with_objective_noise(noise)
+    verdict, reason = decide(base, fits, n, th)
+    diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
+    diag.base_metrics = metrics(mset, base, sigma_num)
+    if fits:
+        diag.after_metrics = metrics(mset, fits[0], sigma_num)
+    diag.info = {"numerical_uncertainty": num_info, "settings": settings.__dict__, "phase_wall_s": phases}
+    diag.limit = limit
+    if verdict is None and base.chi2 > th.noise_base:
+        free = free_yield_fit(mset, case, num, base, th.noise.get(1, th.noise_base), settings.ensemble)
+        diag.free_run = free.pop("run")
+        diag.info["what_it_would_take"] = free
+        dominance = numerical_dominance(mset, base, sigma_num, limit, th.noise_base)
+        diag.info["model_error"] = dominance
+        if dominance["dominates"]:
+            diag.reason += "; " + dominance["sentence"]
+    diag.wall_time_s = time.perf_counter() - started
+    phases["decision"] = diag.wall_time_s - sum(phases.values())
+    diag.info["phase_wall_s"] = {k: round(v, 1) for k, v in phases.items()}
+    return diag

@@ -1,0 +1,43 @@
+"""How hard a diagnosis fits: the model resolution, the evaluation budgets and the level ratio of the
+approximation-error model."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+SigmaMap = dict[str, np.ndarray]  # observable kind -> numerical sigma per observation point, m
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """How hard to fit: model resolution and evaluation budgets."""
+
+    particle_spacing_m: float = 0.01
+    base_evals: int = 24
+    candidate_evals: int = 24
+    probes: int = 4
+    workers: int = 2
+    numerical_points: str = "all"  # "all": nominal + each candidate's probe; "nominal": nominal only
+    continuum_levels: int = 3  # levels i/2, i/4, ... of the Richardson limit at the nominal material
+    ensemble: int = 3  # lattices averaged per model evaluation (run_ensemble)
+    refine_top: int = 2  # the best candidates get a second, finer local fit (theory.md 5.3 step 4)
+    refine_evals: int = 16
+
+
+DEFAULT_SETTINGS = FitSettings()
+# `--quick`, the tests, the quick report
+QUICK_SETTINGS = FitSettings(
+    base_evals=10, candidate_evals=12, probes=3, refine_top=1, refine_evals=8, continuum_levels=2
+)
+
+
+LEVEL_RATIO = 2.0  # spacing ratio between the levels of the approximation-error model
+TWO_LEVEL_ORDER = 1.0  # the order assumed when only two levels are run (quick): fronts, theory.md 3
+
+
+def num_or_none(v: float) -> float | None:
+    """v, or None when it is not finite (JSON has no inf or NaN)."""
+    return v if math.isfinite(v) else None
