@@ -3,6 +3,17 @@
 Every key carries its SI unit in its name; unknown keys are rejected so that a
 typo never silently falls back to a default. `load_case` validates ranges and
 raises `CaseError(field, message)` naming the field and the allowed values.
+
+Effects (pysph2d.effects) are part of the case, one `[[effects]]` table each, applied in
+the order given (the composition rule of pysph2d.effects makes the order irrelevant):
+
+    [[effects]]
+    name = "coulomb_friction"        # a built-in, or one defined by the plug-in file below
+    phi_deg = 5.0                    # its parameters (Param names carry the unit); others: off
+    [[effects]]
+    name = "voellmy_bingham"
+    plugin = "voellmy_bingham.py"    # the Python file defining it, relative to this case file
+    mu = 0.2
 """
 from __future__ import annotations
 
@@ -125,6 +136,16 @@ class WallSpec:
 
 
 @dataclass(frozen=True)
+class EffectSpec:
+    """One [[effects]] table: the effect's name, its parameter values (the others keep their "off"
+    values) and the plug-in file that defines it ("" for a built-in or an already loaded one;
+    relative to the case file, absolute in a resolved case). Checked by pysph2d.effects."""
+    name: str
+    values: tuple[tuple[str, float], ...] = ()
+    plugin: str = ""
+
+
+@dataclass(frozen=True)
 class Case:
     """A complete, validated case."""
     name: str = "case"
@@ -135,6 +156,7 @@ class Case:
     numerics: NumericsSpec = field(default_factory=NumericsSpec)
     output: OutputSpec = field(default_factory=OutputSpec)
     walls: tuple[WallSpec, ...] = ()
+    effects: tuple[EffectSpec, ...] = ()
     base_dir: str = "."                       # where relative file names are resolved
 
     def replace(self, **sections: Mapping[str, Any] | Any) -> Case:
@@ -194,7 +216,7 @@ def _coerce(value: Any, default: Any, where: str) -> Any:
 
 def case_from_dict(data: Mapping[str, Any], base_dir: str | Path = ".") -> Case:
     """Build and validate a Case from a plain mapping (as read from TOML)."""
-    allowed = {"name", "description", "walls", *_SECTIONS}
+    allowed = {"name", "description", "walls", "effects", *_SECTIONS}
     for key in data:
         if key not in allowed:
             raise CaseError(key, f"unknown key; allowed top-level keys: {', '.join(sorted(allowed))}")
@@ -205,6 +227,7 @@ def case_from_dict(data: Mapping[str, Any], base_dir: str | Path = ".") -> Case:
     if not isinstance(walls, list):
         raise CaseError("walls", "must be an array of tables [[walls]]")
     kwargs["walls"] = tuple(_build(WallSpec, w, f"walls[{i}]") for i, w in enumerate(walls))
+    kwargs["effects"] = _effect_specs(data.get("effects", []))
     for key in ("name", "description"):
         if key in data:
             if not isinstance(data[key], str):
@@ -213,6 +236,29 @@ def case_from_dict(data: Mapping[str, Any], base_dir: str | Path = ".") -> Case:
     case = Case(**kwargs, base_dir=str(base_dir))
     validate(case)
     return case
+
+
+def _effect_specs(items: Any) -> tuple[EffectSpec, ...]:
+    """The [[effects]] tables as EffectSpecs (their names and values are checked by validate)."""
+    if not isinstance(items, list):
+        raise CaseError("effects", "must be an array of tables [[effects]], each with a name")
+    out = []
+    for i, item in enumerate(items):
+        where = f"effects[{i}]"
+        if isinstance(item, EffectSpec):
+            out.append(item)
+            continue
+        if not isinstance(item, Mapping):
+            raise CaseError(where, "must be a table with name = \"EFFECT\" and its parameters")
+        name, plugin = item.get("name"), item.get("plugin", "")
+        if not isinstance(name, str) or not name:
+            raise CaseError(f"{where}.name", f"must name an effect (a string), got {name!r}")
+        if not isinstance(plugin, str):
+            raise CaseError(f"{where}.plugin", f"must be the name of a Python file, got {plugin!r}")
+        values = tuple((str(k), float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
+                       for k, v in item.items() if k not in ("name", "plugin"))
+        out.append(EffectSpec(name, values, plugin))
+    return tuple(out)
 
 
 def load_case(path: str | Path) -> Case:
@@ -236,15 +282,27 @@ def to_dict(case: Case) -> dict[str, Any]:
                      if not (isinstance(getattr(section, f.name), float)
                              and math.isnan(getattr(section, f.name)))}
     out["walls"] = [dataclasses.asdict(w) for w in case.walls]
+    out["effects"] = [{"name": e.name, **({"plugin": e.plugin} if e.plugin else {}), **dict(e.values)}
+                      for e in case.effects]
     return out
 
 
 def to_toml(case: Case) -> str:
-    """Canonical TOML text of a resolved case (written beside every output); a DEM file is
-    written with its absolute path, so that the resolved case reruns from any folder."""
+    """Canonical TOML text of a resolved case (written beside every output); a DEM file and an
+    effect's plug-in file (also one loaded by --plugin) are written with their absolute paths, and
+    every parameter of every effect with its value, so that the resolved case reruns from any folder."""
+    from .effects import PLUGIN_FILES, REGISTRY
     data = to_dict(case)
     if case.terrain.file:
         data["terrain"]["file"] = str((Path(case.base_dir) / case.terrain.file).resolve())
+    for spec, table in zip(case.effects, data["effects"]):
+        plugin = Path(case.base_dir) / spec.plugin if spec.plugin else PLUGIN_FILES.get(spec.name)
+        if plugin is not None:
+            table["plugin"] = str(Path(plugin).resolve())
+        cls = REGISTRY.get(spec.name)
+        if cls is not None:
+            table.update({k: v for k, v in cls.checked_values(dict(spec.values), "effects").items()
+                          if k not in table})
     lines = ["# Resolved case written by pysph2d: every key, defaults included.",
              f"name = {_toml_value(data['name'])}", f"description = {_toml_value(data['description'])}"]
     for name in _SECTIONS:
@@ -253,6 +311,9 @@ def to_toml(case: Case) -> str:
     for wall in data["walls"]:
         lines.append("\n[[walls]]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in wall.items()]
+    for table in data["effects"]:
+        lines.append("\n[[effects]]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in table.items()]
     return "\n".join(lines) + "\n"
 
 
@@ -365,3 +426,12 @@ def validate(case: Case) -> None:
     _positive(o.thickness_threshold_m, "output.thickness_threshold_m", "m")
     _require(o.grid_spacing_m >= 0.0, "output.grid_spacing_m", "must be >= 0 m (0 = automatic)")
     _require(o.interval_s <= n.end_time_s, "output.interval_s", "must not exceed numerics.end_time_s")
+    validate_effects(case)
+
+
+def validate_effects(case: Case) -> None:
+    """Each [[effects]] table names a known effect (loading its plug-in file) with known parameters
+    inside their bounds; CaseErrors on effects[i].name / effects[i].PARAM / effects[i].plugin."""
+    from .effects import effect_class
+    for i, spec in enumerate(case.effects):
+        effect_class(spec, case.base_dir, f"effects[{i}]").checked_values(dict(spec.values), f"effects[{i}]")

@@ -1,17 +1,30 @@
 """Physical effects as plug-ins: named parameters with units, bounds and an "off" value.
 
-An effect is a subclass of `Effect` with a class attribute `params` (a tuple of `Param`) and
-one or both solver hooks: `setup(sim)` once, `before_step(sim, t_s, dt_s)` every step. Before
-each step the solver resets `sim.rheo` (tau_y, visc, hb_n, tan_phi, xi_inv) to the material and
-zeroes `sim.ax_extra`, `sim.ay_extra`; an effect then changes those arrays. The built-in effects
-only set rheology arrays, so the Fortran step applies them inside its loop with the exact
-implicit yield/friction solve; a user's effect may instead compute sim.ax_extra in NumPy.
+An effect is a subclass of `Effect` with a class attribute `params` (a tuple of `Param`) and any
+of three hooks, each given the run's `ParticleState` (the named per-particle arrays a hook may touch):
+`setup(sim)` once after the particles are made, `before_step(sim, t_s, dt_s)` before every step and
+`after_step(sim, t_s, dt_s)` after it. A case names its effects in `[[effects]]` tables
+(pysph2d.case.EffectSpec); from Python:
 
     from pysph2d.effects import make_effect
     simulate(case, effects=[make_effect("coulomb_friction", phi_deg=5.0)])
 
-`load_plugin(path)` imports a user's file and registers the Effect subclasses it defines
-(see docs/plugins.md). Magnitudes and signatures of the built-ins: theory.md section 6.
+Composition (why: the result of several effects must not depend on the order they are listed in,
+where the physics has none). Before every step the solver resets the contribution arrays; every
+effect's `before_step` then adds (+=) to the additive terms or multiplies (*=) the factors, and at
+most one effect per step sets the flow law (`set_flow_law`, e.g. Herschel-Bulkley); then
+
+    tau_y   = tau_y_law * tau_y_factor + tau_y_added       (Pa)
+    visc    = consistency_law * consistency_factor         (Pa s^n)
+    hb_n    = flow_index_law
+    tan_phi, xi_inv, ax_extra, ay_extra = the sums of the effects' terms
+
+where the law is the material's (`sim.tau_y`, `sim.consistency`, `sim.flow_index`, read-only) unless
+an effect set it. Sums and products commute, so the order of the effects does not matter; a second
+effect setting the flow law is a CaseError naming both. The Fortran step applies the result inside
+its exact implicit yield/friction solve (docs/theory.md section 2.6). `load_plugin(path)` imports a
+user's file and registers the Effect subclasses it defines (docs/plugins.md). Magnitudes and
+signatures of the built-ins: docs/theory.md section 6.
 """
 from __future__ import annotations
 
@@ -19,16 +32,22 @@ import importlib.util
 import inspect
 import math
 import sys
-from collections.abc import Mapping
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from .errors import CaseError
 
+if TYPE_CHECKING:
+    from .case import Case, EffectSpec
+    from .release import Release
+    from .terrain import Terrain
+
 FANN_RATES_S = (511.0, 1022.0)      # the FANN viscometer's two shear rates (theory.md section 2.5)
+RESERVED_KEYS = ("name", "plugin")  # keys of an [[effects]] table that are not parameters
 
 
 @dataclass(frozen=True)
@@ -43,25 +62,178 @@ class Param:
     probe: float = math.nan    # a typical "on" value (for screening); default: mid-range
 
 
+@dataclass
+class ParticleState:
+    """The per-particle arrays an effect's hooks see: NumPy float64 arrays of length n, SI units.
+
+    The arrays are shared with the solver: changing values in place (`+=`, `*=`, `a[mask] = ...`)
+    changes the run, while a field cannot be rebound to another object (`sim.u = ...` raises), so
+    a hook cannot swap an array for one of another size or type. Which arrays a hook may change, and how several effects
+    combine, is the composition rule of the module docstring:
+
+    state (read; `volume` may be scaled in place, `x`, `y`, `u`, `v` changed only in `setup`)
+        x, y: plan position, m;  u, v: plan velocity, m/s;  volume: m3;
+        depth: vertical depth H of the last step, m;  tau_b: basal stress of the last step, Pa
+    the material's flow law (read-only)
+        tau_y: yield stress, Pa;  consistency: plastic viscosity mu, Pa s (the consistency K,
+        Pa s^n, of a Herschel-Bulkley law);  flow_index: n (1 = Bingham)
+    contributions (reset before every step; combine by multiplying factors and adding terms)
+        tau_y_factor (1) and tau_y_added (0 Pa): the yield stress is law * factor + added;
+        consistency_factor (1);  tan_phi (0): Coulomb friction, basal stress rho N H tan(phi);
+        xi_inv (0 s2/m): Voellmy drag, basal stress rho g v^2 xi_inv;
+        ax_extra, ay_extra (0 m/s2): extra plan accelerations (driving forces)
+
+    Every stress term enters the implicit friction solve (a particle stops within a step and never
+    reverses), so resistance belongs in a rheology term, driving forces in ax_extra / ay_extra.
+    `set_flow_law` replaces the material's law for this step (one effect per step).
+    """
+    case: Case
+    terrain: Terrain
+    release: Release
+    x: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    volume: np.ndarray
+    depth: np.ndarray
+    tau_b: np.ndarray
+    tau_y: np.ndarray
+    consistency: np.ndarray
+    flow_index: np.ndarray
+    tau_y_factor: np.ndarray
+    tau_y_added: np.ndarray
+    consistency_factor: np.ndarray
+    tan_phi: np.ndarray
+    xi_inv: np.ndarray
+    ax_extra: np.ndarray
+    ay_extra: np.ndarray
+    _law: dict[str, np.ndarray] = field(repr=False, default_factory=dict)   # set by set_flow_law
+    _owner: dict[str, tuple[int, str]] = field(repr=False, default_factory=dict)   # (id, name): who runs, who set it
+
+    def __setattr__(self, name: str, value: object) -> None:
+        """Fields are set once; later only to the same object (what `sim.u += a` does)."""
+        if name in self.__dict__ and self.__dict__[name] is not value:
+            raise AttributeError(f"sim.{name} cannot be rebound; change its values in place "
+                                 f"(sim.{name} += a, sim.{name}[mask] = b)")
+        object.__setattr__(self, name, value)
+
+    @classmethod
+    def create(cls, case: Case, terrain: Terrain, release: Release, x: np.ndarray, y: np.ndarray,
+               u: np.ndarray, v: np.ndarray, volume: np.ndarray, ax_extra: np.ndarray, ay_extra: np.ndarray,
+               material: Mapping[str, np.ndarray]) -> ParticleState:
+        """The state of a run: the solver's own x, y, u, v, volume, ax_extra, ay_extra (shared) and
+        read-only copies of the material arrays `material` (tau_y, visc, hb_n)."""
+        n = x.size
+
+        def frozen(a: np.ndarray) -> np.ndarray:
+            out = np.array(a, dtype=float)
+            out.flags.writeable = False
+            return out
+
+        return cls(case, terrain, release, x, y, u, v, volume, np.zeros(n), np.zeros(n),
+                   frozen(material["tau_y"]), frozen(material["visc"]), frozen(material["hb_n"]),
+                   np.ones(n), np.zeros(n), np.ones(n), np.zeros(n), np.zeros(n), ax_extra, ay_extra)
+
+    @property
+    def n(self) -> int:
+        """Number of particles."""
+        return int(self.x.size)
+
+    def speed_along_bed(self) -> np.ndarray:
+        """|velocity| along the bed, m/s (the plan velocity lifted onto the bed)."""
+        s = self.terrain.sample(self.x, self.y)
+        return np.sqrt(self.u ** 2 + self.v ** 2 + (s["bx"] * self.u + s["by"] * self.v) ** 2)
+
+    def set_flow_law(self, tau_y: np.ndarray | float, consistency: np.ndarray | float,
+                     flow_index: np.ndarray | float) -> None:
+        """Replace the material's flow law for this step: yield stress (Pa, >= 0), consistency
+        (Pa s^n, >= 0) and flow index (> 0). Set-once: a second effect setting it is a CaseError."""
+        me = self._owner.get("current", (0, "?"))
+        other = self._owner.get("flow_law")
+        if other is not None and other[0] != me[0]:
+            raise CaseError(f"effects {other[1]} and {me[1]}", "both set the flow law (set_flow_law); at most "
+                                                               "one effect of a run may (the rule of docs/plugins.md)")
+        law = {"tau_y": tau_y, "visc": consistency, "hb_n": flow_index}
+        for key, value in law.items():
+            arr = np.broadcast_to(np.asarray(value, dtype=float), (self.n,))
+            low = float(arr.min()) if arr.size else 0.0
+            if not math.isfinite(float(arr.sum())) or low < 0.0 or (key == "hb_n" and low <= 0.0):
+                raise ValueError(f"set_flow_law: {key} must be finite and {'> 0' if key == 'hb_n' else '>= 0'}")
+            self._law[key] = np.array(arr)
+        self._owner["flow_law"] = me
+
+    def reset(self, depth: np.ndarray, tau_b: np.ndarray) -> None:
+        """Before a round of hooks: contributions to their neutral values, no flow law set, and the
+        last step's depth and basal stress copied in."""
+        np.copyto(self.depth, depth)
+        np.copyto(self.tau_b, tau_b)
+        for a in (self.tau_y_factor, self.consistency_factor):
+            a.fill(1.0)
+        for a in (self.tau_y_added, self.tan_phi, self.xi_inv, self.ax_extra, self.ay_extra):
+            a.fill(0.0)
+        self._law.clear()
+        self._owner.clear()
+
+    def compose(self, rheo: Mapping[str, np.ndarray]) -> None:
+        """Write the rheology arrays of the next step (tau_y, visc, hb_n, tan_phi, xi_inv) into `rheo`
+        by the composition rule (module docstring); ax_extra, ay_extra are the solver's own arrays."""
+        np.multiply(self._law.get("tau_y", self.tau_y), self.tau_y_factor, out=rheo["tau_y"])
+        rheo["tau_y"] += self.tau_y_added
+        np.multiply(self._law.get("visc", self.consistency), self.consistency_factor, out=rheo["visc"])
+        np.copyto(rheo["hb_n"], self._law.get("hb_n", self.flow_index))
+        np.copyto(rheo["tan_phi"], self.tan_phi)
+        np.copyto(rheo["xi_inv"], self.xi_inv)
+
+    def check(self, who: str, hook: str) -> None:
+        """The arrays a hook may change: finite, and non-negative (positive) where they must be."""
+        for label, sign in (("x", ""), ("y", ""), ("u", ""), ("v", ""), ("volume", "> 0"),
+                            ("tau_y_factor", ">= 0"), ("tau_y_added", ">= 0"), ("consistency_factor", ">= 0"),
+                            ("tan_phi", ">= 0"), ("xi_inv", ">= 0"), ("ax_extra", ""), ("ay_extra", "")):
+            arr: np.ndarray = getattr(self, label)
+            why = ""
+            if not math.isfinite(float(arr.sum())):
+                why = "holds NaN or infinite values"
+            elif sign and arr.size:
+                low = float(arr.min())
+                if (sign == ">= 0" and low < 0.0) or (sign == "> 0" and low <= 0.0):
+                    why = f"must be {sign} everywhere (min {low:g})"
+            if why:
+                raise CaseError(f"plug-in {who}", f"after {hook}, sim.{label} {why}")
+
+
 class Effect:
-    """Base class of a physical effect; subclasses set `name`, `doc`, `params` and hooks."""
+    """Base class of a physical effect; subclasses set `name`, `doc`, `params` and override hooks.
+
+    `steady = True` declares that the hooks depend on the particle state only, not on the time (so a
+    state in which every particle is at rest stays at rest, and numerics.stop_at_rest may end the run
+    there); the default False keeps such a run stepping to its end time."""
     name: ClassVar[str] = ""
     doc: ClassVar[str] = ""
     params: ClassVar[tuple[Param, ...]] = ()
+    steady: ClassVar[bool] = False
 
     def __init__(self, **values: float) -> None:
-        known = {p.name: p for p in self.params}
+        self.values: dict[str, float] = self.checked_values(values, f"effect {self.name}")
+
+    @classmethod
+    def checked_values(cls, values: Mapping[str, object], where: str) -> dict[str, float]:
+        """Every parameter's value (its `off` value when not given), checked: unknown names, values
+        that are not numbers and values outside [lower, upper] are CaseErrors on `where.param`."""
+        known = {p.name: p for p in cls.params}
         for key in values:
             if key not in known:
-                raise CaseError(f"effect {self.name}.{key}",
-                                f"unknown parameter; allowed: {', '.join(known) or 'none'}")
-        self.values: dict[str, float] = {}
-        for p in self.params:
-            v = float(values.get(p.name, p.off))
+                raise CaseError(f"{where}.{key}", f"unknown parameter; allowed: {', '.join(known) or 'none'}")
+        out: dict[str, float] = {}
+        for p in cls.params:
+            raw = values.get(p.name, p.off)
+            if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+                raise CaseError(f"{where}.{p.name}", f"must be a number in [{p.lower:g}, {p.upper:g}] {p.unit}, "
+                                                     f"got {raw!r}".rstrip())
+            v = float(raw)
             if not (math.isfinite(v) and p.lower <= v <= p.upper):
-                raise CaseError(f"effect {self.name}.{p.name}",
-                                f"must lie in [{p.lower:g}, {p.upper:g}] {p.unit}, got {v:g}")
-            self.values[p.name] = v
+                raise CaseError(f"{where}.{p.name}", f"must lie in [{p.lower:g}, {p.upper:g}] {p.unit}, got {v:g}")
+            out[p.name] = v
+        return out
 
     def __getitem__(self, key: str) -> float:
         return self.values[key]
@@ -79,11 +251,16 @@ class Effect:
         """True when every parameter has its "off" value (the effect changes nothing)."""
         return all(self.values[p.name] == p.off for p in self.params)
 
-    def setup(self, sim: Any) -> None:
-        """Called once, after the particles are made (override if needed)."""
+    def setup(self, sim: ParticleState) -> None:
+        """Called once, after the particles are made: check the case, cache what does not change
+        (contributions made here are reset before the first step; state changes stay)."""
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
-        """Called before every step, after the rheology arrays were reset (override)."""
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        """Called before every step (t_s: time at its start), after the contributions were reset."""
+
+    def after_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        """Called after every step (t_s: time at its end), with the step's depth and basal stress
+        in sim.depth, sim.tau_b: bookkeeping, or state changes (volume) the next step sees."""
 
     def describe(self) -> str:
         """'name(p=v unit, ...)' for reports."""
@@ -94,7 +271,69 @@ class Effect:
         return self.describe()
 
 
+def hook_name(effect: Effect) -> str:
+    """How an effect is named in messages: its `name`, else its class name."""
+    name = getattr(effect, "name", "")
+    return name if isinstance(name, str) and name else type(effect).__name__
+
+
+def _overrides(effect: Effect, hook: str) -> bool:
+    """Whether the effect's class defines the hook itself (the base class's do nothing: skip them)."""
+    own = getattr(type(effect), hook, None)
+    return own is not None and own is not getattr(Effect, hook)
+
+
+def call_hook(state: ParticleState, effect: Effect, hook: str, t_s: float = 0.0, dt_s: float = 0.0) -> None:
+    """Call one hook of one effect; what it raises and the state it leaves are CaseErrors naming it
+    (a user's code must not leave the run in a state the core cannot use)."""
+    if not _overrides(effect, hook):
+        return
+    who = hook_name(effect)
+    state._owner["current"] = (id(effect), who)
+    try:
+        if hook == "setup":
+            effect.setup(state)
+        else:
+            getattr(effect, hook)(state, t_s, dt_s)
+    except (CaseError, KeyboardInterrupt):
+        raise
+    except BaseException as exc:  # noqa: BLE001 -- a user's code, SystemExit included
+        hint = ""
+        if isinstance(exc, ValueError) and "read-only" in str(exc):
+            hint = (" (sim.tau_y, consistency and flow_index are the material's: scale with tau_y_factor, "
+                    "add with tau_y_added, or call sim.set_flow_law)")
+        raise CaseError(f"plug-in {who}", f"{hook} raised {type(exc).__name__}: {exc}{hint}") from None
+    state.check(who, hook)
+
+
+def run_setup(state: ParticleState, effects: Sequence[Effect]) -> None:
+    """Every effect's setup, in order."""
+    for effect in effects:
+        call_hook(state, effect, "setup")
+
+
+def run_before_step(state: ParticleState, effects: Sequence[Effect], rheo: Mapping[str, np.ndarray],
+                    depth: np.ndarray, tau_b: np.ndarray, t_s: float, dt_s: float) -> None:
+    """Reset the contributions, call every effect's before_step and compose the next step's
+    rheology arrays into `rheo` (the composition rule of the module docstring)."""
+    state.reset(depth, tau_b)
+    for effect in effects:
+        call_hook(state, effect, "before_step", t_s, dt_s)
+    state.compose(rheo)
+
+
+def run_after_step(state: ParticleState, effects: Sequence[Effect], depth: np.ndarray, tau_b: np.ndarray,
+                   t_s: float, dt_s: float) -> None:
+    """Every effect's after_step, with the step's depth and basal stress in the state."""
+    np.copyto(state.depth, depth)
+    np.copyto(state.tau_b, tau_b)
+    for effect in effects:
+        call_hook(state, effect, "after_step", t_s, dt_s)
+
+
 REGISTRY: dict[str, type[Effect]] = {}
+PLUGIN_FILES: dict[str, Path] = {}          # effect name -> the plug-in file that defined it (resolved)
+_LOADED: dict[tuple[Path, int], list[type[Effect]]] = {}   # (file, mtime_ns) -> its classes
 
 
 def register(cls: type[Effect]) -> type[Effect]:
@@ -108,6 +347,9 @@ def register(cls: type[Effect]) -> type[Effect]:
     for p in cls.params:
         if not (p.lower <= p.off <= p.upper):
             raise CaseError(f"effect {cls.name}.{p.name}", f"off value {p.off} outside [{p.lower}, {p.upper}]")
+        if p.name in RESERVED_KEYS or not p.name.isidentifier():
+            raise CaseError(f"effect {cls.name}.{p.name}", f"a parameter must be an identifier other than "
+                                                           f"{' or '.join(RESERVED_KEYS)} (keys of [[effects]])")
     old = REGISTRY.get(cls.name)
     if old is not None and old.__qualname__ != cls.__qualname__:
         raise CaseError(f"effect {cls.name}", f"name already used by {old.__module__}.{old.__qualname__}")
@@ -140,15 +382,23 @@ def parse_effect_args(items: list[str] | None) -> list[Effect]:
     return [make_effect(name, **vals) for name, vals in values.items()]
 
 
-def load_plugin(path: str | Path) -> list[type[Effect]]:
-    """Import a user's Python file and register every Effect subclass it defines."""
+def load_plugin(path: str | Path, where: str = "--plugin") -> list[type[Effect]]:
+    """Import a user's Python file and register every Effect subclass it defines.
+
+    A file already loaded (same resolved path, unchanged since) is not imported again, so that a
+    case naming a plug-in can be validated many times (Case.replace) without re-running it."""
     path = Path(path)
     if not path.is_file():
-        raise CaseError("--plugin", f"file {path} does not exist")
+        raise CaseError(where, f"file {path} does not exist")
+    key = (path.resolve(), path.stat().st_mtime_ns)
+    if key in _LOADED:
+        for cls in _LOADED[key]:
+            register(cls)
+        return list(_LOADED[key])
     mod_name = f"pysph2d_plugin_{path.stem}"
     spec = importlib.util.spec_from_file_location(mod_name, path)
     if spec is None or spec.loader is None:
-        raise CaseError("--plugin", f"cannot import {path} (a .py file is expected)")
+        raise CaseError(where, f"cannot import {path} (a .py file is expected)")
     module = importlib.util.module_from_spec(spec)
     sys.modules[mod_name] = module
     try:
@@ -157,18 +407,43 @@ def load_plugin(path: str | Path) -> list[type[Effect]]:
         raise
     except BaseException as exc:  # noqa: BLE001 -- a user's file (sys.exit included): one line
         sys.modules.pop(mod_name, None)
-        raise CaseError(f"--plugin {path.name}", f"importing {path} failed: {type(exc).__name__}: {exc}") from None
+        raise CaseError(f"{where} {path.name}", f"importing {path} failed: {type(exc).__name__}: {exc}") from None
     found = [obj for obj in vars(module).values()
              if inspect.isclass(obj) and issubclass(obj, Effect) and obj is not Effect
              and obj.__module__ == mod_name]
     if not found:
-        raise CaseError("--plugin", f"{path} defines no subclass of pysph2d.effects.Effect")
+        raise CaseError(where, f"{path} defines no subclass of pysph2d.effects.Effect")
     for cls in found:
         register(cls)
+        PLUGIN_FILES[cls.name] = key[0]
+    _LOADED[key] = found
     return found
 
 
-def _density(sim: Any) -> float:
+def effect_class(spec: EffectSpec, base_dir: str | Path, where: str) -> type[Effect]:
+    """The registered class an [[effects]] table names, after loading its plug-in file (relative
+    to base_dir, the case file's folder) if it names one; an unknown name is a CaseError on where.name."""
+    if spec.plugin:
+        load_plugin(Path(base_dir) / spec.plugin, f"{where}.plugin")
+    if spec.name not in REGISTRY:
+        hint = "" if spec.plugin else "; a plug-in's effect needs plugin = \"FILE.py\" (relative to the case file)"
+        raise CaseError(f"{where}.name", f"unknown effect {spec.name!r}; known: {', '.join(sorted(REGISTRY))}{hint}")
+    return REGISTRY[spec.name]
+
+
+def effects_of(case: Case) -> list[Effect]:
+    """The effects a case's [[effects]] tables ask for, in order (checked again: a plug-in's bounds
+    are its own business, and it may have changed since the case was loaded)."""
+    out: list[Effect] = []
+    for i, spec in enumerate(case.effects):
+        cls = effect_class(spec, case.base_dir, f"effects[{i}]")
+        values = dict(spec.values)
+        cls.checked_values(values, f"effects[{i}]")
+        out.append(cls(**values))
+    return out
+
+
+def _density(sim: ParticleState) -> float:
     return float(sim.case.material.density_kg_m3)
 
 
@@ -178,9 +453,11 @@ class CoulombFriction(Effect):
     name = "coulomb_friction"
     doc = "basal friction angle added to the Bingham yield stress (normal stress rho N H)"
     params = (Param("phi_deg", "deg", 0.0, 25.0, 0.0, "effective basal friction angle", probe=5.0),)
+    steady = True
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
-        sim.rheo["tan_phi"][:] += math.tan(math.radians(self["phi_deg"]))
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        """Add tan(phi) to the Coulomb term."""
+        sim.tan_phi[:] += math.tan(math.radians(self["phi_deg"]))
 
 
 @register
@@ -190,9 +467,11 @@ class TurbulentDrag(Effect):
     doc = "Voellmy turbulent drag rho g v^2 / xi, parametrised by 1/xi so that 0 switches it off"
     params = (Param("inv_xi_s2_m", "s2/m", 0.0, 0.01, 0.0, "1/xi, the inverse Voellmy coefficient",
                     probe=0.002),)
+    steady = True
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
-        sim.rheo["xi_inv"][:] += self["inv_xi_s2_m"]
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        """Add 1/xi to the drag term."""
+        sim.xi_inv[:] += self["inv_xi_s2_m"]
 
 
 @register
@@ -201,16 +480,19 @@ class BedSlip(Effect):
     name = "bed_slip"
     doc = "yield stress times `ratio` on the smooth metal plane (x beyond the slope break): wall slip"
     params = (Param("ratio", "", 0.05, 1.0, 1.0, "basal yield stress on the plane / in the bulk", probe=0.5),)
+    steady = True
 
-    def setup(self, sim: Any) -> None:
+    def setup(self, sim: ParticleState) -> None:
+        """The slope break of the flume (a CaseError on any other terrain)."""
         xb = float(sim.terrain.slope_break_x_m)
         if not math.isfinite(xb):
             raise CaseError("effect bed_slip", "needs a flume terrain (a slope break); this terrain has none")
         self._x_break = xb
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        """Multiply the yield-stress factor of the particles on the plane by the ratio."""
         on_plane = sim.x > self._x_break
-        sim.rheo["tau_y"][on_plane] *= self["ratio"]
+        sim.tau_y_factor[on_plane] *= self["ratio"]
 
 
 @register
@@ -220,10 +502,13 @@ class HerschelBulkley(Effect):
     K = (tau_1022 - tau_511)/(1022^n - 511^n), tau_y = tau_511 - K 511^n (theory.md 2.5), so n is the
     only new parameter and n = 1 is the Bingham material itself. n below hb_min_index (where tau_y
     reaches 0; 0.22 for the paper's W = 0.67 mud) is held there: no HB curve through both points exists.
+    The curve is fitted to the material's law (never to stresses other effects add), and it sets the
+    flow law: it cannot be combined with another effect that does.
     """
     name = "herschel_bulkley"
     doc = "Herschel-Bulkley index n, yield stress and K re-fitted through the two FANN points"
     params = (Param("n", "", 0.3, 1.0, 1.0, "flow index (1 = Bingham)", probe=0.6),)
+    steady = True
 
     @classmethod
     def effective_bounds(cls, material: Mapping[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
@@ -235,18 +520,21 @@ class HerschelBulkley(Effect):
         n_min = float(hb_min_index(np.array([tau + mu * lo]), np.array([tau + mu * hi]))[0])
         return {p.name: (min(max(p.lower, n_min), p.upper), p.upper)}
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
-        n = self["n"]
-        if n == 1.0:
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        """Set the HB law through the material's two FANN points (nothing at n = 1)."""
+        if self["n"] == 1.0:
             return
-        tau_y, mu = sim.rheo["tau_y"], sim.rheo["visc"]
-        lo, hi = FANN_RATES_S
-        t_lo, t_hi = tau_y + mu * lo, tau_y + mu * hi
-        n = np.maximum(n, hb_min_index(t_lo, t_hi))
-        k = (t_hi - t_lo) / (hi ** n - lo ** n)
-        sim.rheo["tau_y"][:] = np.maximum(t_lo - k * lo ** n, 0.0)
-        sim.rheo["visc"][:] = k
-        sim.rheo["hb_n"][:] = n
+        sim.set_flow_law(*hb_through_fann(sim.tau_y, sim.consistency, self["n"]))
+
+
+def hb_through_fann(tau_y_pa: np.ndarray, visc_pa_s: np.ndarray, n: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(tau_y, K, n) of the Herschel-Bulkley curve through the Bingham law's stresses at both FANN
+    rates, n held at hb_min_index where the curve would need a negative yield stress."""
+    lo, hi = FANN_RATES_S
+    t_lo, t_hi = tau_y_pa + visc_pa_s * lo, tau_y_pa + visc_pa_s * hi
+    index = np.maximum(n, hb_min_index(t_lo, t_hi))
+    k = (t_hi - t_lo) / (hi ** index - lo ** index)
+    return np.maximum(t_lo - k * lo ** index, 0.0), k, index
 
 
 def hb_min_index(tau_lo_pa: np.ndarray, tau_hi_pa: np.ndarray) -> np.ndarray:
@@ -257,7 +545,7 @@ def hb_min_index(tau_lo_pa: np.ndarray, tau_hi_pa: np.ndarray) -> np.ndarray:
     """
     lo, hi = FANN_RATES_S
     ratio = hi / lo
-    return np.log1p((tau_hi_pa - tau_lo_pa) / np.maximum(tau_lo_pa, 1e-300)) / math.log(ratio) + 1e-9
+    return np.asarray(np.log1p((tau_hi_pa - tau_lo_pa) / np.maximum(tau_lo_pa, 1e-300)) / math.log(ratio) + 1e-9)
 
 
 @register
@@ -273,7 +561,8 @@ class GateRelease(Effect):
     doc = "finite gate-opening time: a closing thrust on the mass still in the box, falling to zero at t_g"
     params = (Param("opening_time_s", "s", 0.0, 0.6, 0.0, "time to lift the gate fully", probe=0.2),)
 
-    def setup(self, sim: Any) -> None:
+    def setup(self, sim: ParticleState) -> None:
+        """The gate's position and the closing stress at t = 0 (a CaseError without the release box)."""
         rel = sim.case.release
         if rel.kind != "wedge":
             raise CaseError("effect gate_release", "needs the release box (release.kind = 'wedge')")
@@ -282,13 +571,14 @@ class GateRelease(Effect):
         g = sim.case.numerics.gravity_m_s2
         self._stress0_pa = 0.5 * _density(sim) * g * cos * rel.gate_height_m ** 2 / rel.along_bed_length_m
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        """Add the closing stress to the yield stress of the particles behind the gate."""
         tg = self["opening_time_s"]
         if tg <= 0.0 or t_s >= tg:
             return
         closed = 1.0 - t_s / tg
         behind = sim.x < self._x_gate
-        sim.rheo["tau_y"][behind] += self._stress0_pa * closed ** 2
+        sim.tau_y_added[behind] += self._stress0_pa * closed ** 2
 
 
 @register
@@ -302,8 +592,10 @@ class Deposition(Effect):
     name = "deposition"
     doc = "volume lost to a basal film at rate E per metre travelled (Hungr E_s = -E)"
     params = (Param("rate_per_m", "1/m", 0.0, 2.0, 0.0, "E = -E_s, fraction of volume left per metre", probe=0.4),)
+    steady = True
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        """Scale the volumes by exp(-E |v| dt) (a product: commutes with other volume factors)."""
         e = self["rate_per_m"]
         if e > 0.0:
             sim.volume *= np.exp(-e * sim.speed_along_bed() * dt_s)

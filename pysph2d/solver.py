@@ -3,9 +3,10 @@
 `prepare(case)` builds terrain, particles and per-particle arrays and checks the
 time step against the stability limit before anything runs; `simulate(case)`
 runs to the end (or until every particle is exactly at rest) and returns a
-`Result`. Effects (plug-in physics) get two hooks: `setup(sim)` once and
-`before_step(sim, t_s, dt_s)` every step, where they may change the per-particle
-rheology arrays and the extra accelerations (`sim.ax_extra`, `sim.ay_extra`).
+`Result`. Effects (plug-in physics, pysph2d.effects: those of the case's [[effects]]
+tables, then those passed in) get three hooks, `setup` once, `before_step` and
+`after_step` every step, each given the run's `ParticleState`; the solver composes
+what they contribute into the rheology arrays of the step (pysph2d.effects).
 """
 from __future__ import annotations
 
@@ -14,12 +15,20 @@ import os
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from . import _core
 from .case import Case
+from .effects import (
+    Effect,
+    ParticleState,
+    effects_of,
+    run_after_step,
+    run_before_step,
+    run_setup,
+)
 from .errors import CaseError, SimulationError, fmt_m
 from .observables import KERNEL_IDS, stop_time, tip_and_width_of
 from .release import Release, make_release
@@ -28,8 +37,6 @@ from .terrain import Terrain, make_terrain
 QUANTITIES = {1: "x position", 2: "y position", 3: "x velocity", 4: "y velocity", 5: "depth"}
 RHEOLOGY_ARRAYS = ("tau_y", "visc", "hb_n", "tan_phi", "xi_inv")
 RADIUS_BOUNDS = (0.5, 4.0)   # variable smoothing: R stays within these multiples of its initial value
-NON_NEGATIVE = ("tau_y", "visc", "tan_phi", "xi_inv")   # rheology arrays a hook must leave >= 0 (hb_n > 0)
-STATE_ARRAYS = ("x", "y", "u", "v", "radius", "ax_extra", "ay_extra")
 
 
 def default_threads() -> int:
@@ -43,14 +50,6 @@ def default_threads() -> int:
     if value < 0:
         raise CaseError("PYSPH2D_THREADS", f"must be a whole number of threads >= 0, got {value}")
     return value
-
-
-class Effect(Protocol):
-    """What the solver asks of a plug-in physical effect (both hooks optional)."""
-
-    def setup(self, sim: Simulation) -> None: ...
-
-    def before_step(self, sim: Simulation, t_s: float, dt_s: float) -> None: ...
 
 
 @dataclass
@@ -68,7 +67,7 @@ class Simulation:
                                            # between steps: k sqrt(V/H) from the last step's depth)
     radius0: np.ndarray                    # initial R_i = k i
     base: dict[str, np.ndarray]            # rheology arrays from the material
-    rheo: dict[str, np.ndarray]            # the arrays the next step uses (effects may change them)
+    rheo: dict[str, np.ndarray]            # the arrays the next step uses (composed from the effects)
     ax_extra: np.ndarray
     ay_extra: np.ndarray
     walls: np.ndarray                      # (4 * n_walls,) x1, y1, x2, y2, ...
@@ -80,6 +79,8 @@ class Simulation:
     steps: int = 0
     max_dt_over_limit: float = 0.0         # largest dt / stability limit met so far
     threads: int = field(default_factory=lambda: default_threads())   # OpenMP threads of the core, 0: default
+    effects: list[Effect] = field(default_factory=list)   # the case's [[effects]], then those passed in
+    hooks: ParticleState | None = None     # what the effects' hooks see (None without effects)
 
     @property
     def n(self) -> int:
@@ -153,13 +154,6 @@ class Simulation:
         s = bed if bed is not None else self.terrain.sample(self.x, self.y)
         return np.sqrt(self.u ** 2 + self.v ** 2 + (s["bx"] * self.u + s["by"] * self.v) ** 2)
 
-    def reset_rheology(self) -> None:
-        """Working rheology arrays back to the material's values (before effects act)."""
-        for key in RHEOLOGY_ARRAYS:
-            np.copyto(self.rheo[key], self.base[key])
-        self.ax_extra.fill(0.0)
-        self.ay_extra.fill(0.0)
-
 
 @dataclass
 class Result:
@@ -183,7 +177,8 @@ class Result:
 
 
 def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
-    """Terrain, particles and model arrays of a case; checks the time step (CaseError)."""
+    """Terrain, particles and model arrays of a case, with the effects of its [[effects]] tables
+    followed by `effects` set up (sim.effects); checks the time step (CaseError)."""
     terrain = make_terrain(case.terrain, case.base_dir)
     release = make_release(case, terrain)
     n = release.x.size
@@ -199,9 +194,11 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
     sim = Simulation(case, terrain, release, release.x.copy(), release.y.copy(), np.zeros(n), np.zeros(n),
                      release.volume.copy(), radius, radius.copy(), base, {k: a.copy() for k, a in base.items()},
                      np.zeros(n), np.zeros(n), wall_arr, np.zeros(n), np.zeros(n))
-    for effect in effects:
-        if hasattr(effect, "setup"):
-            call_hook(sim, effect, "setup")
+    sim.effects = [*effects_of(case), *effects]
+    if sim.effects:
+        sim.hooks = ParticleState.create(case, terrain, release, sim.x, sim.y, sim.u, sim.v, sim.volume,
+                                         sim.ax_extra, sim.ay_extra, base)
+        run_setup(sim.hooks, sim.effects)
     sim.step(0.0)                      # a zero step: depth and stability limit of the initial state
     sim.steps = 0
     # at rest with dt = 0 the core's holding stress is 0/0; like the NumPy reference, report 0 there
@@ -256,7 +253,6 @@ def simulate(case: Case, effects: Iterable[Effect] = (),
     final state (compare.run_model) skips a depth sum and ten array copies per output."""
     if snapshots not in SNAPSHOT_MODES:
         raise ValueError(f"snapshots must be one of {SNAPSHOT_MODES}, got {snapshots!r}")
-    effects = list(effects)
     sim = prepare(case, effects)
     _check_threshold(sim)
     rows: list[dict[str, float]] = []
@@ -266,7 +262,7 @@ def simulate(case: Case, effects: Iterable[Effect] = (),
     started = time.perf_counter()
     try:
         _record(sim, rows, snaps, snapshots == "all" or times.size == 1)
-        info["at_rest_since_s"] = _run_outputs(sim, effects, rows, snaps, progress, times, snapshots == "all")
+        info["at_rest_since_s"] = _run_outputs(sim, rows, snaps, progress, times, snapshots == "all")
     except (SimulationError, KeyboardInterrupt) as exc:
         if rows:                       # what was computed up to the failure, for the caller to keep
             exc.partial = _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
@@ -292,7 +288,7 @@ def output_times(end_time_s: float, interval_s: float) -> np.ndarray:
     return times
 
 
-def _run_outputs(sim: Simulation, effects: list[Effect], rows: list, snaps: list,
+def _run_outputs(sim: Simulation, rows: list, snaps: list,
                  progress: Callable[[float, float], None] | None, times: np.ndarray, every_snapshot: bool) -> float:
     """Advance through the output times after the first, recording each (a snapshot at each if
     every_snapshot, else at the last only); returns the time since which all is at rest."""
@@ -300,7 +296,7 @@ def _run_outputs(sim: Simulation, effects: list[Effect], rows: list, snaps: list
     at_rest_since = math.nan
     for k, t_next in enumerate(times[1:], start=2):
         if math.isnan(at_rest_since):
-            at_rest_since = _advance_to(sim, float(t_next), effects)
+            at_rest_since = _advance_to(sim, float(t_next))
         if not math.isnan(at_rest_since):
             sim.t_s = float(t_next)    # exact fixed point: every velocity is zero and stays zero
         _record(sim, rows, snaps, every_snapshot or k == times.size)
@@ -319,9 +315,10 @@ def _result(sim: Simulation, rows: list, snaps: list, info: dict[str, Any]) -> R
     return Result(sim.case, series, snapshots, info)
 
 
-def _advance_to(sim: Simulation, t_end: float, effects: list[Effect]) -> float:
+def _advance_to(sim: Simulation, t_end: float) -> float:
     """Step until t_end; returns the time since which all particles are at rest (or NaN)."""
     nm = sim.case.numerics
+    hooks, effects = sim.hooks, sim.effects
     while sim.t_s < t_end - 1e-12:
         if sim.steps >= nm.max_steps:
             raise SimulationError(f"numerics.max_steps = {nm.max_steps} reached at t = {sim.t_s:.5g} s",
@@ -329,60 +326,14 @@ def _advance_to(sim: Simulation, t_end: float, effects: list[Effect]) -> float:
         dt = nm.time_step_s if nm.time_step_s > 0 else nm.courant * sim.dt_limit_s
         dt = min(dt, t_end - sim.t_s)
         _check_fixed_step(sim, dt)
-        if effects:
-            sim.reset_rheology()
-            for effect in effects:
-                if hasattr(effect, "before_step"):
-                    call_hook(sim, effect, "before_step", sim.t_s, dt)
+        if hooks is not None:
+            run_before_step(hooks, effects, sim.rheo, sim.depth, sim.tau_b, sim.t_s, dt)
         sim.step(dt)
+        if hooks is not None:
+            run_after_step(hooks, effects, sim.depth, sim.tau_b, sim.t_s, dt)
         if nm.stop_at_rest and not effects and not np.any(sim.u) and not np.any(sim.v):
             return sim.t_s
     return math.nan
-
-
-def hook_name(effect: Any) -> str:
-    """How a plug-in is named in messages: its `name`, else its class name."""
-    name = getattr(effect, "name", "")
-    return name if isinstance(name, str) and name else type(effect).__name__
-
-
-def call_hook(sim: Simulation, effect: Any, hook: str, *args: float) -> None:
-    """Call a plug-in hook; its exceptions and the state it leaves are CaseErrors naming it."""
-    try:
-        getattr(effect, hook)(sim, *args)
-    except (CaseError, SimulationError, KeyboardInterrupt):
-        raise
-    except BaseException as exc:  # noqa: BLE001 -- a user's code, SystemExit included
-        raise CaseError(f"plug-in {hook_name(effect)}", f"{hook} raised {type(exc).__name__}: {exc}") from None
-    check_hook_state(sim, effect, hook)
-
-
-def _bad_array(arr: Any, n: int, sign: str) -> str:
-    """Why an array a hook left is unusable ('' when fine); sign: '', '>= 0' or '> 0'."""
-    if not isinstance(arr, np.ndarray) or arr.shape != (n,):
-        return f"must be a NumPy array of shape ({n},), got {getattr(arr, 'shape', type(arr).__name__)}"
-    if not np.issubdtype(arr.dtype, np.floating):
-        return f"must hold floats, got dtype {arr.dtype}"
-    if not math.isfinite(float(arr.sum())):
-        return "holds NaN or infinite values"
-    low = float(arr.min()) if sign else 0.0
-    if (sign == ">= 0" and low < 0.0) or (sign == "> 0" and low <= 0.0):
-        return f"must be {sign} everywhere (min {low:g})"
-    return ""
-
-
-def check_hook_state(sim: Simulation, effect: Any, hook: str) -> None:
-    """The arrays a hook may change: right size, finite, non-negative (positive) where they must be."""
-    n = sim.release.x.size
-    checks: list[tuple[str, Any, str]] = [
-        (f"rheo[{k!r}]", sim.rheo.get(k), ">= 0" if k in NON_NEGATIVE else "> 0") for k in RHEOLOGY_ARRAYS]
-    checks += [(k, getattr(sim, k), "") for k in STATE_ARRAYS] + [("volume", sim.volume, "> 0")]
-    for label, arr, sign in checks:
-        why = _bad_array(arr, n, sign)
-        if why:
-            raise CaseError(f"plug-in {hook_name(effect)}", f"after {hook}, sim.{label} {why}")
-    if any(a.dtype != np.float64 for a in (sim.x, sim.y, sim.u, sim.v, sim.radius)):
-        raise CaseError(f"plug-in {hook_name(effect)}", f"after {hook}, sim.x, y, u, v and radius must be float64")
 
 
 def _check_fixed_step(sim: Simulation, dt: float) -> None:

@@ -28,7 +28,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from .case import Case
-from .effects import DEFAULT_CANDIDATES, Effect, Param, make_effect
+from .effects import DEFAULT_CANDIDATES, Effect, Param, ParticleState, make_effect
 from .measurements import DEFAULT_CASE
 from .case import load_case
 from .compare import DEPOSIT_GRID_M, ModelRun, reduce_result
@@ -52,8 +52,9 @@ class ThixotropicAgeing(Effect):
     doc = "yield stress growing linearly with the time since the gate opened"
     params = (Param("growth_time_s", "s", 0.01, 100.0, 100.0, "time for the yield stress to double"),)
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
-        sim.rheo["tau_y"] *= 1.0 + t_s / self["growth_time_s"]
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        """Multiply the yield-stress factor by the ageing."""
+        sim.tau_y_factor[:] *= 1.0 + t_s / self["growth_time_s"]
 
 
 class Entrainment(Effect):
@@ -64,7 +65,8 @@ class Entrainment(Effect):
     doc = "entrainment of a loose bed layer at rate E per metre travelled"
     params = (Param("rate_per_m", "1/m", 0.0, 3.0, 0.0, "E_s, volume gained per metre travelled"),)
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        """Scale the volumes by the entrainment and add its momentum sink."""
         speed = sim.speed_along_bed()
         sim.volume *= np.exp(self["rate_per_m"] * speed * dt_s)
         sim.ax_extra -= self["rate_per_m"] * speed * sim.u

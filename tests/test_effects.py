@@ -1,6 +1,7 @@
 """Effects: the registry's contract, each built-in's physics, the plug-in loader and the CLI syntax."""
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 from types import SimpleNamespace
@@ -8,8 +9,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pysph2d.effects import (BUILT_IN, FANN_RATES_S, REGISTRY, Effect, Param, load_plugin, make_effect,
-                             parse_effect_args, register)
+from pysph2d.effects import (BUILT_IN, FANN_RATES_S, REGISTRY, Effect, Param, ParticleState, hb_through_fann,
+                             load_plugin, make_effect, parse_effect_args, register, run_before_step, run_setup)
 from pysph2d.errors import CaseError
 from pysph2d.measurements import DEFAULT_CASE
 from pysph2d.case import load_case
@@ -40,7 +41,7 @@ def test_required_names_are_registered():
         assert name in BUILT_IN
     for name in BUILT_IN:
         cls = REGISTRY[name]
-        assert cls.params and all(p.lower <= p.off <= p.upper and p.unit is not None for p in cls.params)
+        assert cls.params and all(p.lower <= p.off <= p.upper and isinstance(p.unit, str) for p in cls.params)
 
 
 @pytest.mark.parametrize("name", BUILT_IN)
@@ -64,37 +65,87 @@ def test_effect_moves_the_tip_the_expected_way(small_flume, name, value, sign, t
     assert sign * (on.series["tip_m"][k] - base.series["tip_m"][k]) > 0.01
 
 
-def _fake_sim(n: int = 4, x: np.ndarray | None = None) -> SimpleNamespace:
-    rheo = {"tau_y": np.full(n, 100.0), "visc": np.full(n, 0.05), "hb_n": np.ones(n), "tan_phi": np.zeros(n),
-            "xi_inv": np.zeros(n)}
-    terrain = SimpleNamespace(slope_break_x_m=0.5)
-    return SimpleNamespace(rheo=rheo, x=np.linspace(0, 1, n) if x is None else x, terrain=terrain, n=n)
+def _state(n: int = 4, x: np.ndarray | None = None) -> ParticleState:
+    """A ParticleState of n particles of a 100 Pa, 0.05 Pa s mud, on a terrain with a slope break at 0.5 m."""
+    x = np.linspace(0, 1, n) if x is None else x
+    z = np.zeros(n)
+    material = {"tau_y": np.full(n, 100.0), "visc": np.full(n, 0.05), "hb_n": np.ones(n)}
+    return ParticleState.create(SimpleNamespace(), SimpleNamespace(slope_break_x_m=0.5), SimpleNamespace(),
+                                x, z.copy(), z.copy(), z.copy(), np.ones(n), z.copy(), z.copy(), material)
+
+
+def _composed(state: ParticleState, effects: list[Effect]) -> dict[str, np.ndarray]:
+    """The rheology arrays of one step with these effects (hooks called as the solver calls them)."""
+    rheo = {k: np.zeros(state.n) for k in ("tau_y", "visc", "hb_n", "tan_phi", "xi_inv")}
+    run_setup(state, effects)
+    run_before_step(state, effects, rheo, np.zeros(state.n), np.zeros(state.n), 0.1, 1e-3)
+    return rheo
 
 
 def test_herschel_bulkley_keeps_both_fann_points():
-    sim = _fake_sim()
-    eff = make_effect("herschel_bulkley", n=0.5)
-    eff.before_step(sim, 0.0, 1e-3)
+    r = _composed(_state(), [make_effect("herschel_bulkley", n=0.5)])
     for rate in FANN_RATES_S:
-        hb = sim.rheo["tau_y"] + sim.rheo["visc"] * rate ** 0.5
+        hb = r["tau_y"] + r["visc"] * rate ** 0.5
         assert hb == pytest.approx(100.0 + 0.05 * rate, rel=1e-12)
-    assert np.all(sim.rheo["hb_n"] == 0.5) and np.all(sim.rheo["tau_y"] < 100.0)
+    assert np.all(r["hb_n"] == 0.5) and np.all(r["tau_y"] < 100.0)
 
 
 def test_bed_slip_only_on_the_plane():
-    sim = _fake_sim(x=np.array([0.2, 0.4, 0.6, 0.8]))
-    eff = make_effect("bed_slip", ratio=0.3)
-    eff.setup(sim)
-    eff.before_step(sim, 0.0, 1e-3)
-    np.testing.assert_allclose(sim.rheo["tau_y"], [100.0, 100.0, 30.0, 30.0])
+    r = _composed(_state(x=np.array([0.2, 0.4, 0.6, 0.8])), [make_effect("bed_slip", ratio=0.3)])
+    np.testing.assert_allclose(r["tau_y"], [100.0, 100.0, 30.0, 30.0])
 
 
 def test_coulomb_and_drag_set_their_arrays():
-    sim = _fake_sim()
-    make_effect("coulomb_friction", phi_deg=10.0).before_step(sim, 0.0, 1e-3)
-    make_effect("turbulent_drag", inv_xi_s2_m=0.002).before_step(sim, 0.0, 1e-3)
-    assert np.allclose(sim.rheo["tan_phi"], math.tan(math.radians(10.0)))
-    assert np.allclose(sim.rheo["xi_inv"], 0.002)
+    r = _composed(_state(), [make_effect("coulomb_friction", phi_deg=10.0), make_effect("turbulent_drag", inv_xi_s2_m=0.002)])
+    assert np.allclose(r["tan_phi"], math.tan(math.radians(10.0)))
+    assert np.allclose(r["xi_inv"], 0.002)
+
+
+class _AddedStress(Effect):
+    """A test effect: an extra basal yield stress of 7 Pa on the particles with x < 0.5 m."""
+    name = "added_stress"
+
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        sim.tau_y_added[sim.x < 0.5] += 7.0
+
+
+def test_composition_is_independent_of_the_order():
+    """The rule of docs/plugins.md: law (here Herschel-Bulkley from the material) x factors + added
+    terms; sums of friction and drag terms. Every order of six effects gives the same arrays, and
+    they are the rule's own arithmetic (the yield stress of HB, x 0.3 and x ageing on the plane, + 7 Pa)."""
+    from pysph2d.synthetic import ThixotropicAgeing
+    x = np.array([0.2, 0.4, 0.6, 0.8])
+    makers = [lambda: make_effect("herschel_bulkley", n=0.6), lambda: make_effect("bed_slip", ratio=0.3),
+              lambda: make_effect("coulomb_friction", phi_deg=4.0), lambda: make_effect("turbulent_drag", inv_xi_s2_m=0.003),
+              lambda: ThixotropicAgeing(growth_time_s=2.0), lambda: _AddedStress()]
+    results = [_composed(_state(x=x), [makers[k]() for k in order]) for order in itertools.permutations(range(6))]
+    for r in results[1:]:
+        for key in r:
+            np.testing.assert_allclose(r[key], results[0][key], rtol=1e-15, atol=0, err_msg=key)
+    tau_hb, k_hb, n_hb = hb_through_fann(np.full(4, 100.0), np.full(4, 0.05), 0.6)
+    np.testing.assert_allclose(results[0]["tau_y"], tau_hb * [1.05, 1.05, 0.315, 0.315] + [7.0, 7.0, 0.0, 0.0], rtol=1e-15)
+    np.testing.assert_allclose(results[0]["visc"], k_hb, rtol=1e-15)
+    np.testing.assert_allclose(results[0]["hb_n"], n_hb, rtol=0)
+    np.testing.assert_allclose(results[0]["tan_phi"], math.tan(math.radians(4.0)), rtol=1e-15)
+
+
+def test_two_effects_setting_the_flow_law_is_a_case_error():
+    with pytest.raises(CaseError, match=r"^effects herschel_bulkley and herschel_bulkley: both set the flow law"):
+        _composed(_state(), [make_effect("herschel_bulkley", n=0.6), make_effect("herschel_bulkley", n=0.8)])
+    _composed(_state(), [make_effect("herschel_bulkley", n=0.6), make_effect("herschel_bulkley", n=1.0)])  # n = 1: off
+
+
+def test_order_of_effects_does_not_change_a_run(small_flume):
+    """End to end, on a mobile mud that reaches the plane: Herschel-Bulkley with bed slip, and with a
+    slow gate, in both orders. (Before the rule, HB re-fitted whatever tau_y it was handed: the final
+    tip differed by 1.0 cm (slip) and 3.0 cm (gate) between the two orders.)"""
+    case = small_flume.replace(numerics={"end_time_s": 2.0}, material={"yield_stress_pa": 5.0})
+    hb = {"n": 0.6}
+    for other, values in (("bed_slip", {"ratio": 0.5}), ("gate_release", {"opening_time_s": 0.2})):
+        a = simulate(case, effects=[make_effect("herschel_bulkley", **hb), make_effect(other, **values)])
+        b = simulate(case, effects=[make_effect(other, **values), make_effect("herschel_bulkley", **hb)])
+        np.testing.assert_array_equal(a.series["tip_m"], b.series["tip_m"])
+        np.testing.assert_array_equal(a.snapshots["x_m"][-1], b.snapshots["x_m"][-1])
 
 
 def test_out_of_bounds_and_unknown_parameters_are_case_errors():

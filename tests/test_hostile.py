@@ -17,6 +17,7 @@ import pytest
 
 from pysph2d import cli
 from pysph2d.case import case_from_dict, load_case, to_toml
+from pysph2d.effects import Effect, ParticleState
 from pysph2d.errors import CaseError
 from pysph2d.solver import simulate
 from tests.helpers import incline_layer
@@ -85,44 +86,52 @@ def test_last_output_lands_at_end_time():
     np.testing.assert_allclose(res.series["time_s"], [0.0, 0.3, 0.5])
 
 
-class _NanYield:
+class _NanYield(Effect):
     name = "nan_yield"
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
-        sim.rheo["tau_y"][:] = np.nan
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        sim.tau_y_added[:] = np.nan
 
 
-class _NegativeVisc:
+class _NegativeVisc(Effect):
     name = "neg_visc"
 
-    def setup(self, sim: Any) -> None:
-        sim.rheo["visc"][:] = -1.0
+    def after_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        sim.consistency_factor[:] = -1.0
 
 
-class _WrongSize:
+class _WrongSize(Effect):
     name = "wrong_size"
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
         sim.ax_extra = np.zeros(sim.n + 3)
 
 
-class _Raises:
+class _WritesMaterial(Effect):
+    name = "writes_material"
+
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        sim.tau_y[:] = 0.0
+
+
+class _Raises(Effect):
     name = "raiser"
 
-    def setup(self, sim: Any) -> None:
+    def setup(self, sim: ParticleState) -> None:
         raise ZeroDivisionError("boom")
 
 
-class _Exits:
+class _Exits(Effect):
     name = "exiter"
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
         sys.exit(0)
 
 
-@pytest.mark.parametrize("effect, words", [(_NanYield(), "rheo['tau_y'] holds NaN"),
-                                           (_NegativeVisc(), "rheo['visc'] must be >= 0"),
-                                           (_WrongSize(), "ax_extra must be a NumPy array of shape"),
+@pytest.mark.parametrize("effect, words", [(_NanYield(), "sim.tau_y_added holds NaN"),
+                                           (_NegativeVisc(), "after after_step, sim.consistency_factor must be >= 0"),
+                                           (_WrongSize(), "AttributeError: sim.ax_extra cannot be rebound"),
+                                           (_WritesMaterial(), "read-only (sim.tau_y, consistency and flow_index"),
                                            (_Raises(), "setup raised ZeroDivisionError: boom"),
                                            (_Exits(), "before_step raised SystemExit")])
 def test_plugin_bad_state_or_raise_is_a_case_error_naming_it(effect, words):

@@ -31,13 +31,13 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
 
 from pysph2d import simulate
 from pysph2d.case import Case, case_from_dict
+from pysph2d.effects import Effect, ParticleState
 from pysph2d.observables import depth_on_grid
 
 from .common import RungResult, save_figure
@@ -69,13 +69,14 @@ def disc_case(spacing_m: float, end_time_s: float = T_END_S) -> Case:
     })
 
 
-class RandomVelocities:
+class RandomVelocities(Effect):
     """Effect: start every particle with a random velocity (the momentum run)."""
 
     def __init__(self, scale_m_s: float, seed: int = 3) -> None:
+        super().__init__()
         self.scale, self.seed = scale_m_s, seed
 
-    def setup(self, sim: Any) -> None:
+    def setup(self, sim: ParticleState) -> None:
         """Give the particles random velocities before the first step."""
         rng = np.random.default_rng(self.seed)
         sim.u[:] = rng.normal(0.0, self.scale, sim.n)

@@ -40,6 +40,7 @@ import numpy as np
 
 from pysph2d import simulate
 from pysph2d.case import Case
+from pysph2d.effects import Effect, ParticleState
 
 from .analytical import mangeney
 from .common import RungResult, observed_order, plot_profiles, save_figure
@@ -58,15 +59,16 @@ QUICK_SPACINGS_M = (0.008, 0.004)
 X_DAM_M = 0.0
 
 
-class Coulomb:
+class Coulomb(Effect):
     """Effect: basal Coulomb friction tan(delta) on every particle."""
 
     def __init__(self, delta_deg: float) -> None:
+        super().__init__()
         self.tan_phi = math.tan(math.radians(delta_deg))
 
-    def before_step(self, sim: Any, t_s: float, dt_s: float) -> None:
-        """Set the friction coefficient the next step uses."""
-        sim.rheo["tan_phi"][:] = self.tan_phi
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        """Add the friction coefficient the next step uses (to the reset term: 0)."""
+        sim.tan_phi[:] += self.tan_phi
 
 
 def angles() -> tuple[float, float]:

@@ -33,6 +33,7 @@ import numpy as np
 
 from pysph2d import simulate
 from pysph2d.case import Case
+from pysph2d.effects import Effect, ParticleState
 
 from .analytical import stoker, stoker_state
 from .common import RungResult, observed_order, plot_profiles, save_figure
@@ -50,13 +51,14 @@ QUICK_SPACINGS_M = (0.008, 0.004)
 STRONG_AV = 0.5          # a reported comparison run at the middle spacing (full resolution only)
 
 
-class Tailwater:
+class Tailwater(Effect):
     """Effect: the particles in x > 0 carry the still water h1 (volume h1 i^2) instead of h0."""
 
     def __init__(self, spacing_m: float) -> None:
+        super().__init__()
         self.spacing = spacing_m
 
-    def setup(self, sim: Any) -> None:
+    def setup(self, sim: ParticleState) -> None:
         """Set the downstream volumes before the first step."""
         down = sim.x > 0.0
         sim.volume[down] = RATIO * H0_M * self.spacing ** 2

@@ -34,6 +34,7 @@ import numpy as np
 
 from pysph2d import simulate
 from pysph2d.case import Case, case_from_dict
+from pysph2d.effects import Effect, ParticleState
 from pysph2d.observables import depth_on_grid
 
 from .analytical import thacker
@@ -67,13 +68,14 @@ def write_dem(out_dir: Path, node_m: float = 0.01) -> str:
     return name
 
 
-class ThackerStart:
+class ThackerStart(Effect):
     """Effect: particle volumes (eta - b) i^2 and the uniform velocity of Thacker's t = 0 state."""
 
     def __init__(self, spacing_m: float) -> None:
+        super().__init__()
         self.spacing = spacing_m
 
-    def setup(self, sim: Any) -> None:
+    def setup(self, sim: ParticleState) -> None:
         """Set the exact initial state on the disc release's lattice."""
         h, u, v = thacker(sim.x, sim.y, 0.0, H0_M, A_M, ETA0_M, G)
         sim.volume[:] = np.maximum(h, 1e-6 * H0_M) * self.spacing ** 2

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from pysph2d.effects import Effect, Param
+from pysph2d.effects import Effect, Param, ParticleState
 
 
 class CrossSlopeTilt(Effect):
@@ -20,11 +20,12 @@ class CrossSlopeTilt(Effect):
     name = "cross_slope_tilt"
     doc = "flume tilted sideways by beta degrees (levelling error)"
     params = (Param("beta_deg", "deg", -5.0, 5.0, 0.0, "tilt about the flume's long axis", probe=1.0),)
+    steady = True                   # depends on the state only: a deposit at rest stays at rest
 
-    def setup(self, sim) -> None:
+    def setup(self, sim: ParticleState) -> None:
         """Once per run: the acceleration is the same everywhere, so compute it here."""
         self._ay_m_s2 = -sim.case.numerics.gravity_m_s2 * math.sin(math.radians(self["beta_deg"]))
 
-    def before_step(self, sim, t_s: float, dt_s: float) -> None:
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
         """Every step (after the solver zeroed the extra accelerations): add the tilt."""
         sim.ay_extra += self._ay_m_s2
