@@ -227,7 +227,7 @@ def case_from_dict(data: Mapping[str, Any], base_dir: str | Path = ".") -> Case:
     if not isinstance(walls, list):
         raise CaseError("walls", "must be an array of tables [[walls]]")
     kwargs["walls"] = tuple(_build(WallSpec, w, f"walls[{i}]") for i, w in enumerate(walls))
-    kwargs["effects"] = _effect_specs(data.get("effects", []))
+    kwargs["effects"] = effect_specs(data.get("effects", []))
     for key in ("name", "description"):
         if key in data:
             if not isinstance(data[key], str):
@@ -238,8 +238,9 @@ def case_from_dict(data: Mapping[str, Any], base_dir: str | Path = ".") -> Case:
     return case
 
 
-def _effect_specs(items: Any) -> tuple[EffectSpec, ...]:
-    """The [[effects]] tables as EffectSpecs (their names and values are checked by validate)."""
+def effect_specs(items: Any) -> tuple[EffectSpec, ...]:
+    """The [[effects]] tables (or EffectSpecs) as EffectSpecs; the structure is checked here, the
+    names and values by validate_effects (after the plug-in files are loaded)."""
     if not isinstance(items, list):
         raise CaseError("effects", "must be an array of tables [[effects]], each with a name")
     out = []

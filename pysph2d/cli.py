@@ -25,13 +25,16 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_RUN_FAILED", "build_parse
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    """Run a case and write series.csv, particles.npz and case.toml into --out."""
+    """Run a case (with its [[effects]]) and write series.csv, particles.npz and case.toml into --out."""
     from .case import load_case
+    from .effects import effects_of, load_plugin
     from .output import write_result
     from .preflight import check_resources, input_files
     from .progress import progress_bar
     from .solver import simulate
 
+    for plugin in args.plugin or []:
+        load_plugin(plugin)
     case = load_case(args.case)
     check_out_dir(args.out, "--out", input_files(args.case, case), args.overwrite)
     check_resources(case)
@@ -41,8 +44,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         _keep_partial(exc, args.out)
         raise
     out = write_result(result, args.out)
+    with_effects = ", ".join(e.describe() for e in effects_of(case))
     print(f"{case.name}: {result.info['n_particles']} particles, {result.info['steps']} steps, "
-          f"final tip {result.final_tip_m:.4f} m, width {result.final_width_m:.4f} m -> {out}")
+          + (f"effects {with_effects}, " if with_effects else "")
+          + f"final tip {result.final_tip_m:.4f} m, width {result.final_width_m:.4f} m -> {out}")
     return 0
 
 
@@ -87,6 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("case", help="case TOML file")
     run.add_argument("--out", required=True, help="output directory (new or empty)")
     run.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
+    run.add_argument("--plugin", action="append", metavar="FILE",
+                     help="Python file defining Effect subclasses the case's [[effects]] name (repeatable)")
     run.set_defaults(func=_cmd_run)
     ver = sub.add_parser("verify", help=_cmd_verify.__doc__)
     ver.add_argument("--rung", action="append", help="rung name (repeatable); default: all")

@@ -13,6 +13,9 @@
     [[observable]]
     kind = "tip"                      # tip | width: time_s,value_m,sigma_m ; deposit: distance_m,value_m,sigma_m
     file = "tip.csv"
+    [[effects]]                       # optional: effects known to act in this test, part of the model
+    name = "gate_release"             # (as in a case file, after those of `case`; plugin = "FILE.py"
+    opening_time_s = 0.2              #  is relative to this file)
 
 The material values are measurements too: the base fit may move them only within their
 uncertainty (a free yield stress would absorb a missing effect, theory.md section 5).
@@ -21,6 +24,7 @@ Every problem is a CaseError naming the field and what is allowed; nothing is ha
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import math
 import tomllib
@@ -31,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from .case import Case, load_case
+from .case import Case, EffectSpec, effect_specs, load_case
 from .errors import CaseError
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -47,7 +51,8 @@ DEFAULT_T0_UNCERTAINTY_S = 0.05          # one frame at 20 fps
 MAX_TIME_S = 3600.0                      # an hour: far beyond any flume test, still a bounded model run
 MAX_T0_UNCERTAINTY_S = 60.0
 MAX_LENGTH_M = 1e7
-TOP_KEYS = ("name", "description", "case", "time_origin_uncertainty_s", "material", "uncertainty", "observable")
+TOP_KEYS = ("name", "description", "case", "time_origin_uncertainty_s", "material", "uncertainty", "observable",
+            "effects")
 
 
 @dataclass(frozen=True)
@@ -120,7 +125,7 @@ def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = 
     if not 0 <= t0_unc <= MAX_T0_UNCERTAINTY_S:
         raise CaseError("time_origin_uncertainty_s", f"must lie in [0, {MAX_T0_UNCERTAINTY_S:g}] s, got {t0_unc:g}")
     observables = _observables(data.get("observable"), base_dir)
-    case = _case(data.get("case"), base_dir, material, name)
+    case = _case(data.get("case"), base_dir, material, name, data.get("effects", []))
     return MeasurementSet(name, description, material, uncertainty, observables, case, t0_unc, path)
 
 
@@ -259,8 +264,20 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
     return Observable(kind, str(path), axis.copy(), value.copy(), sigma.copy())
 
 
-def _case(value: Any, base_dir: Path, material: dict[str, float], name: str) -> Case:
-    """The case the set refers to (default: the paper's flume), with the set's material."""
+def _known_effects(items: Any, base_dir: Path) -> list[EffectSpec]:
+    """The set's [[effects]] tables, checked (CaseErrors on effects[i]...) and with their plug-in
+    files made absolute, so that they resolve wherever the case they join lives."""
+    from .effects import effect_class
+    specs = effect_specs(items)
+    for i, spec in enumerate(specs):
+        effect_class(spec, base_dir, f"effects[{i}]").checked_values(dict(spec.values), f"effects[{i}]")
+    return [dataclasses.replace(s, plugin=str((base_dir / s.plugin).resolve())) if s.plugin else s for s in specs]
+
+
+def _case(value: Any, base_dir: Path, material: dict[str, float], name: str, effects: Any = ()) -> Case:
+    """The case the set refers to (default: the paper's flume), with the set's material and its
+    known effects after the case's own."""
+    known = _known_effects(list(effects) if isinstance(effects, (list, tuple)) else effects, base_dir)
     if value is None:
         path = DEFAULT_CASE
     elif isinstance(value, str) and value:
@@ -270,7 +287,8 @@ def _case(value: Any, base_dir: Path, material: dict[str, float], name: str) -> 
     else:
         raise CaseError("case", f"must be the name of a case TOML file, got {value!r}")
     case = load_case(path)
-    return case.replace(name=name, material={"rheology": "bingham", **{MATERIAL_KEYS[k]: v for k, v in material.items()}})
+    return case.replace(name=name, material={"rheology": "bingham", **{MATERIAL_KEYS[k]: v for k, v in material.items()}},
+                        effects=[*case.effects, *known])
 
 
 def shipped_sets() -> dict[str, Path]:

@@ -117,10 +117,11 @@ def check_resources(case: Case) -> Estimate:
 
 
 def input_files(case_path: str | Path, case: Case) -> list[Path]:
-    """The files a run reads: the case file and its DEM file."""
+    """The files a run reads: the case file, its DEM file and its effects' plug-in files."""
     files = [Path(case_path)]
     if case.terrain.kind == "dem_file":
         files.append(Path(case.base_dir) / case.terrain.file)
+    files += [Path(case.base_dir) / e.plugin for e in case.effects if e.plugin]
     return files
 
 
