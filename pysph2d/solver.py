@@ -319,6 +319,7 @@ def _advance_to(sim: Simulation, t_end: float) -> float:
     """Step until t_end; returns the time since which all particles are at rest (or NaN)."""
     nm = sim.case.numerics
     hooks, effects = sim.hooks, sim.effects
+    steady = all(e.steady for e in effects)    # at rest, effects of the state alone keep it at rest
     while sim.t_s < t_end - 1e-12:
         if sim.steps >= nm.max_steps:
             raise SimulationError(f"numerics.max_steps = {nm.max_steps} reached at t = {sim.t_s:.5g} s",
@@ -331,7 +332,7 @@ def _advance_to(sim: Simulation, t_end: float) -> float:
         sim.step(dt)
         if hooks is not None:
             run_after_step(hooks, effects, sim.depth, sim.tau_b, sim.t_s, dt)
-        if nm.stop_at_rest and not effects and not np.any(sim.u) and not np.any(sim.v):
+        if nm.stop_at_rest and steady and not np.any(sim.u) and not np.any(sim.v):
             return sim.t_s
     return math.nan
 

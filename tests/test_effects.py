@@ -198,3 +198,22 @@ def test_plugin_errors(tmp_path):
     broken.write_text("raise RuntimeError('oops')\n")
     with pytest.raises(CaseError, match="importing .* failed: RuntimeError: oops"):
         load_plugin(broken)
+
+
+def test_stop_at_rest_ends_runs_whose_effects_are_steady():
+    """A layer below its arrest thickness (1 cm against 1.27 cm) is at rest from the first step: with
+    steady effects (state-only) the run ends there with the same series as stepping on; with an
+    effect that may depend on time it steps to the end (the old rule for every effect)."""
+    from pysph2d.case import case_from_dict
+    from tests.helpers import incline_layer
+    case = case_from_dict(incline_layer(release={"thickness_m": 0.01}, numerics={"end_time_s": 0.5}))
+    steady = [make_effect("coulomb_friction", phi_deg=5.0), make_effect("turbulent_drag", inv_xi_s2_m=0.002)]
+    assert all(e.steady for e in steady) and not _AddedStress.steady
+    early = simulate(case, effects=steady)
+    full = simulate(case.replace(numerics={"stop_at_rest": False}), effects=steady)
+    assert early.info["at_rest_since_s"] < 0.05 and early.info["steps"] < full.info["steps"]
+    for key in ("max_speed_m_s", "volume_m3"):
+        np.testing.assert_array_equal(early.series[key], full.series[key])
+    for key in ("tip_m", "width_m"):    # at rest only the variable radius still relaxes (as without effects)
+        np.testing.assert_allclose(early.series[key], full.series[key], rtol=0, atol=1e-6)
+    assert math.isnan(simulate(case, effects=[_AddedStress()]).info["at_rest_since_s"])
