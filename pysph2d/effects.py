@@ -227,11 +227,13 @@ class Effect:
         for p in cls.params:
             raw = values.get(p.name, p.off)
             if isinstance(raw, bool) or not isinstance(raw, (int, float)):
-                raise CaseError(f"{where}.{p.name}", f"must be a number in [{p.lower:g}, {p.upper:g}] {p.unit}, "
-                                                     f"got {raw!r}".rstrip())
+                unit = f" {p.unit}" if p.unit else ""
+                raise CaseError(f"{where}.{p.name}", f"must be a number in [{p.lower:g}, {p.upper:g}]{unit}, "
+                                                     f"got {raw!r}")
             v = float(raw)
             if not (math.isfinite(v) and p.lower <= v <= p.upper):
-                raise CaseError(f"{where}.{p.name}", f"must lie in [{p.lower:g}, {p.upper:g}] {p.unit}, got {v:g}")
+                unit = f" {p.unit}" if p.unit else ""
+                raise CaseError(f"{where}.{p.name}", f"must lie in [{p.lower:g}, {p.upper:g}]{unit}, got {v:g}")
             out[p.name] = v
         return out
 

@@ -15,7 +15,7 @@ import pytest
 
 from pysph2d import cli
 from pysph2d.case import case_from_dict, load_case, to_toml
-from pysph2d.effects import PLUGIN_FILES, make_effect
+from pysph2d.effects import DEFAULT_CANDIDATES, PLUGIN_FILES, make_effect
 from pysph2d.errors import CaseError
 from pysph2d.measurements import load_measurements
 from pysph2d.solver import simulate
@@ -153,6 +153,10 @@ def test_docs_show_exactly_the_voellmy_bingham_file():
     doc = (ROOT / "docs" / "plugins.md").read_text()
     block = re.search(r"<!-- examples/plugins/voellmy_bingham\.py -->\n```python\n(.*?)```", doc, re.DOTALL)
     assert block is not None and block.group(1) == VOELLMY_BINGHAM.read_text()
+    listed = re.search(r"`--effects all` then fits your effect alongside the default candidates \((.*?);", doc, re.DOTALL)
+    assert listed is not None
+    assert sorted(re.findall(r"`(\w+)`", listed.group(1))) == sorted(DEFAULT_CANDIDATES)
+    assert "deposition" not in DEFAULT_CANDIDATES      # the doc says: built in, fitted only when named
 
 
 def _vb_run(tmp_path: Path, material: dict, end_time_s: float, **values: float) -> float:
