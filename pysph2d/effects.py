@@ -72,7 +72,7 @@ class ParticleState:
     combine, is the composition rule of the module docstring:
 
     state (read; `volume` may be scaled in place, `x`, `y`, `u`, `v` changed only in `setup`)
-        x, y: plan position, m;  u, v: plan velocity, m/s;  volume: m3;
+        x, y: plan position, m;  u, v: plan velocity, m/s;  volume: m3;  radius: kernel support R, m;
         depth: vertical depth H of the last step, m;  tau_b: basal stress of the last step, Pa
     the material's flow law (read-only)
         tau_y: yield stress, Pa;  consistency: plastic viscosity mu, Pa s (the consistency K,
@@ -95,6 +95,7 @@ class ParticleState:
     u: np.ndarray
     v: np.ndarray
     volume: np.ndarray
+    radius: np.ndarray
     depth: np.ndarray
     tau_b: np.ndarray
     tau_y: np.ndarray
@@ -119,10 +120,10 @@ class ParticleState:
 
     @classmethod
     def create(cls, case: Case, terrain: Terrain, release: Release, x: np.ndarray, y: np.ndarray,
-               u: np.ndarray, v: np.ndarray, volume: np.ndarray, ax_extra: np.ndarray, ay_extra: np.ndarray,
-               material: Mapping[str, np.ndarray]) -> ParticleState:
-        """The state of a run: the solver's own x, y, u, v, volume, ax_extra, ay_extra (shared) and
-        read-only copies of the material arrays `material` (tau_y, visc, hb_n)."""
+               u: np.ndarray, v: np.ndarray, volume: np.ndarray, radius: np.ndarray, ax_extra: np.ndarray,
+               ay_extra: np.ndarray, material: Mapping[str, np.ndarray]) -> ParticleState:
+        """The state of a run: the solver's own x, y, u, v, volume, radius, ax_extra, ay_extra (shared)
+        and read-only copies of the material arrays `material` (tau_y, visc, hb_n)."""
         n = x.size
 
         def frozen(a: np.ndarray) -> np.ndarray:
@@ -130,7 +131,7 @@ class ParticleState:
             out.flags.writeable = False
             return out
 
-        return cls(case, terrain, release, x, y, u, v, volume, np.zeros(n), np.zeros(n),
+        return cls(case, terrain, release, x, y, u, v, volume, radius, np.zeros(n), np.zeros(n),
                    frozen(material["tau_y"]), frozen(material["visc"]), frozen(material["hb_n"]),
                    np.ones(n), np.zeros(n), np.ones(n), np.zeros(n), np.zeros(n), ax_extra, ay_extra)
 
@@ -186,7 +187,7 @@ class ParticleState:
 
     def check(self, who: str, hook: str) -> None:
         """The arrays a hook may change: finite, and non-negative (positive) where they must be."""
-        for label, sign in (("x", ""), ("y", ""), ("u", ""), ("v", ""), ("volume", "> 0"),
+        for label, sign in (("x", ""), ("y", ""), ("u", ""), ("v", ""), ("volume", "> 0"), ("radius", "> 0"),
                             ("tau_y_factor", ">= 0"), ("tau_y_added", ">= 0"), ("consistency_factor", ">= 0"),
                             ("tan_phi", ">= 0"), ("xi_inv", ">= 0"), ("ax_extra", ""), ("ay_extra", "")):
             arr: np.ndarray = getattr(self, label)
@@ -396,6 +397,7 @@ def load_plugin(path: str | Path, where: str = "--plugin") -> list[type[Effect]]
     if key in _LOADED:
         for cls in _LOADED[key]:
             register(cls)
+            PLUGIN_FILES[cls.name] = key[0]
         return list(_LOADED[key])
     mod_name = f"pysph2d_plugin_{path.stem}"
     spec = importlib.util.spec_from_file_location(mod_name, path)

@@ -197,7 +197,7 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
     sim.effects = [*effects_of(case), *effects]
     if sim.effects:
         sim.hooks = ParticleState.create(case, terrain, release, sim.x, sim.y, sim.u, sim.v, sim.volume,
-                                         sim.ax_extra, sim.ay_extra, base)
+                                         sim.radius, sim.ax_extra, sim.ay_extra, base)
         run_setup(sim.hooks, sim.effects)
     sim.step(0.0)                      # a zero step: depth and stability limit of the initial state
     sim.steps = 0
@@ -319,7 +319,7 @@ def _advance_to(sim: Simulation, t_end: float) -> float:
     """Step until t_end; returns the time since which all particles are at rest (or NaN)."""
     nm = sim.case.numerics
     hooks, effects = sim.hooks, sim.effects
-    steady = all(e.steady for e in effects)    # at rest, effects of the state alone keep it at rest
+    steady = all(getattr(e, "steady", False) for e in effects)   # at rest, state-only effects keep it so
     while sim.t_s < t_end - 1e-12:
         if sim.steps >= nm.max_steps:
             raise SimulationError(f"numerics.max_steps = {nm.max_steps} reached at t = {sim.t_s:.5g} s",

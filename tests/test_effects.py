@@ -71,7 +71,7 @@ def _state(n: int = 4, x: np.ndarray | None = None) -> ParticleState:
     z = np.zeros(n)
     material = {"tau_y": np.full(n, 100.0), "visc": np.full(n, 0.05), "hb_n": np.ones(n)}
     return ParticleState.create(SimpleNamespace(), SimpleNamespace(slope_break_x_m=0.5), SimpleNamespace(),
-                                x, z.copy(), z.copy(), z.copy(), np.ones(n), z.copy(), z.copy(), material)
+                                x, z.copy(), z.copy(), z.copy(), np.ones(n), np.ones(n), z.copy(), z.copy(), material)
 
 
 def _composed(state: ParticleState, effects: list[Effect]) -> dict[str, np.ndarray]:

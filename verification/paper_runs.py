@@ -17,8 +17,9 @@ from scipy.spatial import cKDTree
 
 from pysph2d import SimulationError, simulate
 from pysph2d.case import Case
+from pysph2d.effects import Effect, ParticleState
 from pysph2d.observables import thickness_field, tip_and_width
-from pysph2d.solver import Result, Simulation
+from pysph2d.solver import Result
 
 from . import cola
 
@@ -71,16 +72,18 @@ def _num(v: float) -> float | None:
     return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
 
 
-class TipRecorder:
+class TipRecorder(Effect):
     """A plug-in that only watches: the tip at each output time, so that a run which fails
     (blows up, leaves the flume) still has its tip curve up to the failure."""
 
     def __init__(self, interval_s: float) -> None:
+        super().__init__()
         self.interval_s = interval_s
         self.times_s: list[float] = []
         self.tips_m: list[float] = []
 
-    def before_step(self, sim: Simulation, t_s: float, dt_s: float) -> None:
+    def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
+        """Record the tip when an output interval has passed."""
         if self.times_s and t_s < self.times_s[-1] + self.interval_s - 1e-9:
             return
         case = sim.case
