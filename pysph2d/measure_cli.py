@@ -49,7 +49,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         n = mset.n_points
         print(f"{mset.name} [{label}]: chi2/n = {c.chi2 / n:.3g} (n = {n}, t0 = {c.t0_s:+.3f} s)")
         for m in c.metrics:
-            print(f"  {m.kind:8s} RMSE {m.rmse_m:.4f} m, chi2/n {m.chi2_per_n:.3g}, final error {m.final_error_m:+.4f} m"
+            print(f"  {m.kind:8s} RMSE {m.rmse_m:.4f} m, chi2/n {m.chi2_per_n:.3g}, "
+                  f"final error {m.final_error_m:+.4f} m"
                   + (f", stop-time error {m.stop_time_error_s:+.2f} s" if m.kind == "tip" else ""))
         print(f"  {c.sentence}")
     print(f"-> {out}")
@@ -124,7 +125,9 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
     """Register `compare` and `diagnose` on the main parser's subparsers."""
-    cmp_ = sub.add_parser("compare", help=_cmd_compare.__doc__)
+    cmp_ = sub.add_parser("compare", help=_cmd_compare.__doc__,
+                          description=f"{_cmd_compare.__doc__} Bad input is refused before the model runs; "
+                                      "a model run that fails is exit status 3, with nothing written.")
     cmp_.add_argument("measurements", help="measurement set TOML file")
     cmp_.add_argument("--effect", action="append", metavar="NAME=VALUE",
                       help="add an effect (NAME=VALUE sets its first parameter, NAME.PARAM=VALUE any); repeatable")
@@ -134,7 +137,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument("--out", help="output directory (default compare-<set name>; new or empty)")
     cmp_.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
     cmp_.set_defaults(func=_cmd_compare)
-    dia = sub.add_parser("diagnose", help=_cmd_diagnose.__doc__)
+    dia = sub.add_parser("diagnose", help=_cmd_diagnose.__doc__,
+                         description=f"{_cmd_diagnose.__doc__} The output places are checked writable before "
+                                     "the fits start (a diagnosis takes minutes).")
     dia.add_argument("measurements", help="measurement set TOML file")
     dia.add_argument("--effects", default="all", help="all (default) or a comma-separated list of effect names")
     dia.add_argument("--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses")

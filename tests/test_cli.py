@@ -127,3 +127,35 @@ def test_shipped_example_runs_and_writes_outputs(tmp_path):
     assert snaps["x_m"].shape == (4, snaps["volume_m3"].shape[1])
     again = case_from_dict(__import__("tomllib").loads((out / "case.toml").read_text()))
     assert again.numerics == case.numerics
+
+
+def test_version_prints_the_package_version_and_the_commit_in_a_checkout(capsys):
+    import pysph2d
+    with pytest.raises(SystemExit) as stop:
+        cli.build_parser().parse_args(["--version"])
+    out = capsys.readouterr().out
+    assert stop.value.code == 0 and out.startswith(f"pysph2d {pysph2d.__version__}")
+    if (ROOT / ".git").exists() and cli._git_commit(ROOT):
+        assert "(git " in out
+
+
+def _help(*argv: str, capsys) -> str:
+    with pytest.raises(SystemExit):
+        cli.build_parser().parse_args([*argv, "--help"])
+    return capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", [[], ["run"], ["verify"], ["report"], ["compare"], ["diagnose"]])
+def test_every_help_text_is_complete_sentences(command, capsys):
+    """Issue 17: `pysph2d --help` showed the docstring cut after its first line ("... `pysph2d report`,")."""
+    text = _help(*command, capsys=capsys)
+    lines = [line for line in text.split("\n\n")[1].splitlines()]      # the description paragraph
+    assert lines and lines[-1].rstrip().endswith((".", ")")), text
+    assert not text.rstrip().endswith(",")
+
+
+def test_verify_help_lists_every_rung_and_what_quick_means(capsys):
+    from pysph2d.verification.registry import RUNGS
+    text = " ".join(_help("verify", capsys=capsys).split())
+    assert all(name in text for name in RUNGS)
+    assert "--quick: each rung runs at its own coarse spacings" in text and "tolerances" in text

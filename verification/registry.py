@@ -7,8 +7,10 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 from types import ModuleType
+from typing import TYPE_CHECKING
 
-from .common import RungResult
+if TYPE_CHECKING:   # the CLI's help reads RUNGS: no matplotlib import for that
+    from .common import RungResult
 
 RUNGS: tuple[str, ...] = (
     "ritter",
