@@ -484,3 +484,43 @@ def test_compare_and_diagnose_refuse_a_non_empty_out_without_overwrite(tmp_path,
         code, err = _cli(capsys, cmd, str(PAPER_SET), "--out", str(out))
         assert code == 2 and "--overwrite" in err and "Traceback" not in err
     assert (out / "old.txt").read_text() == "keep me" and len(list(out.iterdir())) == 1
+
+
+def _no_rung_or_report(monkeypatch) -> None:
+    """Make running a rung or building the report fail loudly: the refusal must come before it."""
+    from pysph2d.verification import registry, report
+    monkeypatch.setattr(registry, "run_rungs", lambda *a, **k: pytest.fail("ran rungs before refusing"))
+    monkeypatch.setattr(report, "build_report", lambda *a, **k: pytest.fail("built the report before refusing"))
+
+
+@pytest.mark.parametrize("cmd", ["verify", "report"])
+@pytest.mark.parametrize("where", ["file", "below_file", "proc"])
+def test_verify_and_report_refuse_an_unwritable_out_before_any_work(tmp_path, capsys, monkeypatch, cmd, where):
+    """Issue 17/13: a file, a path below a file or under /proc as --out was an internal error (exit 70)."""
+    (tmp_path / "afile").write_text("x")
+    out = {"file": tmp_path / "afile", "below_file": tmp_path / "afile" / "x", "proc": Path("/proc/pysph2d-nope")}
+    _no_rung_or_report(monkeypatch)
+    before = sorted(tmp_path.rglob("*"))
+    code, err = _cli(capsys, cmd, "--out", str(out[where]), *(["--rung", "ritter"] if cmd == "verify" else []))
+    assert code == 2 and err.startswith("pysph2d: error: --out") and _one_line(err)
+    assert "allowed: a" in err and "folder" in err
+    assert sorted(tmp_path.rglob("*")) == before and (tmp_path / "afile").read_text() == "x"
+
+
+def test_verify_and_report_accept_an_existing_output_folder(tmp_path, capsys, monkeypatch):
+    """`make report` reruns into its own report/ (which holds bench.json): not refused as non-empty."""
+    from pysph2d.verification import registry, report
+    (tmp_path / "bench.json").write_text("[]")
+    seen: list[Path] = []
+    monkeypatch.setattr(registry, "run_rungs", lambda names, quick, out_dir: seen.append(out_dir) or [])
+    monkeypatch.setattr(report, "build_report", lambda out_dir, quick: seen.append(out_dir) or {})
+    assert _cli(capsys, "verify", "--out", str(tmp_path))[0] == 0
+    assert _cli(capsys, "report", "--out", str(tmp_path))[0] == 0
+    assert seen == [tmp_path, tmp_path]
+
+
+def test_verify_refuses_an_unknown_rung_before_running_any(tmp_path, capsys, monkeypatch):
+    _no_rung_or_report(monkeypatch)
+    code, err = _cli(capsys, "verify", "--rung", "ritter", "--rung", "nope", "--out", str(tmp_path / "v"))
+    assert code == 2 and err.startswith("pysph2d: error: --rung") and "stoker" in err and _one_line(err)
+    assert not (tmp_path / "v").exists()
