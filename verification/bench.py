@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import html
 import json
+import time
 from pathlib import Path
 from typing import Any
 
@@ -20,11 +21,23 @@ COLUMNS = (("name", "benchmark"), ("n_particles", "N"), ("k", "k"), ("threads", 
            ("ratio_vs_baseline", "vs stored baseline"), ("note", "note"))
 
 
+def candidates(out_dir: Path) -> list[Path]:
+    """Where bench.json is looked for: beside the report, then the repository's report/ (make bench)."""
+    paths = [out_dir / "bench.json", REPO_REPORT / "bench.json"]
+    return [p for i, p in enumerate(paths) if p.absolute() not in (q.absolute() for q in paths[:i])]
+
+
 def load_entries(out_dir: Path) -> tuple[list[dict[str, Any]], Path | None]:
-    """The bench.json beside the report, else the repository's report/bench.json."""
-    for path in (out_dir / "bench.json", REPO_REPORT / "bench.json"):
-        if path.is_file():
-            return json.loads(path.read_text()), path
+    """The first readable bench.json of `candidates`; a file that is not a list of entries is skipped."""
+    for path in candidates(out_dir):
+        if not path.is_file():
+            continue
+        try:
+            entries = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue
+        if isinstance(entries, list) and all(isinstance(e, dict) for e in entries):
+            return entries, path
     return [], None
 
 
@@ -45,14 +58,19 @@ def table_html(entries: list[dict[str, Any]]) -> str:
 
 
 def build(out_dir: Path, quick: bool = False) -> Section:
-    """The speed section from the last make bench (or a pointer to it)."""
+    """The speed section from the last make bench (or how to make it)."""
     entries, path = load_entries(out_dir)
     if not entries:
-        return Section("Speed", "<p>No benchmark results yet: run <code>make bench</code> (it writes "
-                                "report/bench.json and report/bench.md; this report does not run it).</p>",
-                       {"bench": None})
-    intro = (f"<p>From <code>{html.escape(str(path))}</code>, written by <code>make bench</code> (not re-run by "
-             f"this report). Times are the fastest of several rounds; ratios are measured in the same run. "
+        looked = " and ".join(f"<code>{html.escape(str(p))}</code>" for p in candidates(out_dir))
+        return Section("Speed", "<p>No benchmark results: neither " + looked + " exists (or holds a list of "
+                                "entries). Run <code>make bench</code> in the repository (a few minutes; a quiet "
+                                "machine helps): it writes report/bench.json and report/bench.md, and the next "
+                                "report shows them here. The report never runs the benchmarks itself.</p>",
+                       {"bench": None}, anchor="bench")
+    written = time.strftime("%Y-%m-%d %H:%M", time.localtime(path.stat().st_mtime)) if path else "?"
+    intro = (f"<p>From <code>{html.escape(str(path))}</code> (written {written}), made by <code>make bench</code> "
+             f"(not re-run by this report; run it again to refresh). Times are the fastest of several rounds; "
+             f"ratios are measured in the same run. "
              f"“vs stored baseline” compares the cost in units of the NumPy twin's step (10⁴ particles, k = 2) "
              f"with tests/benchmarks/baseline.json (&gt; 1: slower).</p>")
-    return Section("Speed", intro + table_html(entries), {"bench": entries})
+    return Section("Speed", intro + table_html(entries), {"bench": entries}, anchor="bench")
