@@ -423,9 +423,11 @@ def plot_comparison(
         ax.set_ylabel(f"{obs.kind} (m)")
         axr.set_ylabel("model − measured (m)")
         axr.set_xlabel("distance along the bed from the gate (m)" if obs.kind == "deposit" else "time (s)")
-        ax.legend(fontsize=7)
+        handles, labels = ax.get_legend_handles_labels()      # below the panels: off the curves
+        fig.set_figheight(5.2 + 0.16 * len(labels))
+        fig.legend(handles, labels, loc="lower center", fontsize=7, frameon=False)
         ax.set_title(f"{mset.name}: {obs.kind}")
-        fig.tight_layout()
+        fig.tight_layout(rect=(0.0, (0.1 + 0.16 * len(labels)) / fig.get_figheight(), 1.0, 1.0))
         path = out_dir / f"{stem}_{obs.kind}.png"
         fig.savefig(path, dpi=90)
         plt.close(fig)

@@ -73,10 +73,12 @@ def plot_profiles(ax: Any, times_s: Any, profiles: Any, spacing_m: float) -> lis
     return colours
 
 
-def save_figure(fig: Any, out_dir: Path, name: str) -> str:
-    """Lay out, write out_dir/name as PNG, close the figure; returns the file name for RungResult.figures."""
+def save_figure(fig: Any, out_dir: Path, name: str,
+                rect: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)) -> str:
+    """Lay out (the axes inside rect, figure coordinates: room for a legend outside them), write
+    out_dir/name as PNG, close the figure; returns the file name for RungResult.figures."""
     import matplotlib.pyplot as plt
-    fig.tight_layout()
+    fig.tight_layout(rect=rect)
     fig.savefig(out_dir / name, dpi=110)
     plt.close(fig)
     return name

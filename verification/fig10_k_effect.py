@@ -22,7 +22,7 @@ FILE = "paper_fig10_k_effect.png"
 def plot(runs: Sequence[Run], out_dir: Path) -> str:
     """Write the figure; runs are split into panels by their smoothing; returns the file name."""
     ref = cola.paper()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 5.6), sharey=True)
     for ax, smoothing in zip(axes, ("fixed", "variable")):
         for run in (r for r in runs if r.smoothing == smoothing):
             _curve(ax, run)
@@ -34,7 +34,7 @@ def plot(runs: Sequence[Run], out_dir: Path) -> str:
                      fontsize=9)
         ax.set_xlabel("time (s)")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)  # off the data
     axes[0].set_ylabel("tip displacement from the gate (cm)")
     return save_figure(fig, out_dir, FILE)
 

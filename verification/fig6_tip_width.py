@@ -21,7 +21,7 @@ FILE = "paper_fig6_tip_width.png"
 def plot(runs: Sequence[Run], out_dir: Path) -> str:
     """Write the figure for the given (successful) runs; returns its file name."""
     exp = cola.paper()["experiment_A_W67"]
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 5.2))
     for run in runs:
         if not run.ok:
             continue
@@ -38,6 +38,6 @@ def plot(runs: Sequence[Run], out_dir: Path) -> str:
     for a in (ax, bx):
         a.set_xlabel("time (s)")
         a.grid(alpha=0.3)
-        a.legend(fontsize=7)
+        a.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, frameon=False)  # off the data
     fig.suptitle("A-W = 67 %: this code against the values the paper's text gives", fontsize=10)
     return save_figure(fig, out_dir, FILE)
