@@ -12,10 +12,12 @@ import json
 from pathlib import Path
 from typing import Any
 
+from pysph2d import progress
 from pysph2d.compare import plot_comparison
 from pysph2d.diagnose import QUICK_SETTINGS, Diagnosis, FitSettings, diagnose, ladder_comparisons
 from pysph2d.measurements import shipped_sets
 
+from .captions import figure_html
 from .report import Section
 
 QUICK_SETS = ("cola_A_W67", "control_none", "grid_control_18Pa", "grid_coulomb_friction")
@@ -56,15 +58,27 @@ def _row(name: str, diag: Diagnosis, truth: dict[str, Any] | None) -> tuple[str,
     return row, summary
 
 
+def _set_names(quick: bool) -> list[str]:
+    """The measurement sets the section diagnoses."""
+    sets = shipped_sets()
+    return [n for n in QUICK_SETS if n in sets] if quick else list(sets)
+
+
+def planned_steps(quick: bool) -> tuple[int, bool]:
+    """One progress step per diagnosed set."""
+    return len(_set_names(quick)), False
+
+
 def build(out_dir: Path, quick: bool) -> Section:
     """Diagnose each shipped set; the table, the ladder figures and summary["measurements"]."""
     sets = shipped_sets()
-    names = [n for n in QUICK_SETS if n in sets] if quick else list(sets)
+    names = _set_names(quick)
     settings = QUICK_SETTINGS if quick else FitSettings()
     rows, summary, figs = [], {}, []
     for name in names:
         path = sets[name]
         diag = diagnose(path, settings=settings)
+        progress.step(f"set {name}: verdict {diag.verdict or 'none'}, {progress.elapsed_text(diag.wall_time_s)}")
         row, summ = _row(name, diag, _truth(path))
         rows.append(row)
         summary[name] = summ
@@ -113,7 +127,7 @@ def build(out_dir: Path, quick: bool) -> Section:
             f"{' (at the noise level)' if free['at_noise_level'] else ' (still above the noise level)'}."
                  if free else "")
         body.append(f"<h3>{html.escape(name)}</h3><p>{html.escape(summ['reason'])}.{html.escape(extra)}</p>")
-        body += [f"<figure><img src='{html.escape(f.name)}' alt='{html.escape(f.name)}'></figure>" for f in files]
+        body += [figure_html(f.name) for f in files]
     body.append(detectability_html())
     independent = [{"set": n, "truth": s["hidden"], "expected": s["expected_verdict"], "verdict": s["verdict"],
                     "right": s["correct"]} for n, s in summary.items() if n.startswith("grid_")]

@@ -22,6 +22,7 @@ from pysph2d.terrain import make_terrain
 
 from . import cola, fig3_rheology, fig6_tip_width, fig9_mesh, fig10_k_effect, fig11_outlines
 from .bingham_uniform import arrest_ratio
+from .captions import figure_html
 from .paper_runs import Run, converge, deposit_stats, execute, isolated_share
 from .report import Section
 
@@ -29,6 +30,14 @@ FULL_SPACINGS_M = (0.005, 0.0035, 0.0025, 0.00175)
 QUICK_SPACINGS_M = (0.01, 0.007)
 FIXED_REFINE_M = (0.01, 0.005, 0.0035)        # fixed R refined at the paper's step (2.5 mm blows up there)
 FIXED_REFINE_QUICK_M = (0.02, 0.01)
+
+
+def planned_steps(quick: bool) -> tuple[int, bool]:
+    """The runs run_set makes (its progress steps), an upper bound: the refinement may stop early."""
+    fixed = 10 + (0 if quick else 2)
+    refine = len(QUICK_SPACINGS_M if quick else FULL_SPACINGS_M)
+    return (fixed + refine + len(FIXED_REFINE_QUICK_M if quick else FIXED_REFINE_M)
+            + sum(gs != GS_ASSUMED for gs in cola.GS_RANGE), True)
 
 
 def run_set(quick: bool) -> dict[str, Any]:
@@ -199,7 +208,7 @@ def build(out_dir: Path, quick: bool) -> Section:
     body = (_intro(quick) + "<h3>Paper against this code (A-W = 67 %)</h3>" + comparison_table(runs)
             + _mass_balance(runs, chk) + _k_trend(runs, chk) + _convergence(runs) + _sensitivity(runs)
             + "<h3>All runs</h3>" + runs_table(flat) + _notes(runs, chk)
-            + "".join(f"<figure><img src='{f}' alt='{f}'></figure>" for f in figs))
+            + "".join(figure_html(f) for f in figs))
     summary = {"paper": [r.summary() for r in flat],
                "paper_checks": {k: (float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None)
                                 for k, v in chk.items()}}

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from pysph2d import SimulationError, simulate
+from pysph2d import SimulationError, progress, simulate
 from pysph2d.case import Case
 from pysph2d.effects import Effect, ParticleState
 from pysph2d.observables import thickness_field, tip_and_width
@@ -116,6 +116,10 @@ def execute(label: str, sample: str = "A-W67", k: float = 2.0, smoothing: str = 
         if recorder is not None:
             run.partial = (np.array(recorder.times_s), np.array(recorder.tips_m))
     run.wall_time_s = time.perf_counter() - t0
+    progress.step(f"run {label} ({sample}): "
+                  + (f"tip {100 * run.result.final_tip_m:.1f} cm" if run.result is not None
+                     else f"failed at t = {run.failure_time_s:.2f} s")
+                  + f", {progress.elapsed_text(run.wall_time_s)}")
     return run
 
 

@@ -36,7 +36,13 @@ def rung_module(name: str) -> ModuleType:
     return importlib.import_module(f"{__package__}.{name}")
 
 
+def run_rung(name: str, quick: bool, out_dir: Path) -> RungResult:
+    """Run one rung (its figures into out_dir) and return its result."""
+    res: RungResult = rung_module(name).run(quick=quick, out_dir=out_dir)
+    return res
+
+
 def run_rungs(names: list[str] | None, quick: bool, out_dir: Path) -> list[RungResult]:
     """Run the named rungs (default: all) and return their results."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    return [rung_module(n).run(quick=quick, out_dir=out_dir) for n in (names or RUNGS)]
+    return [run_rung(n, quick, out_dir) for n in (names or RUNGS)]

@@ -10,6 +10,7 @@ import html
 import importlib
 import math
 import platform
+import re
 import shutil
 import subprocess
 import sys
@@ -18,7 +19,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pysph2d import progress
+
 from . import registry
+from .captions import figure_html
 from .common import RungResult, write_json
 
 # Report sections beyond the ladder, in page order: modules in verification/ with
@@ -32,24 +36,55 @@ class Section:
     title: str
     html: str
     summary: dict[str, Any] = field(default_factory=dict)
+    anchor: str = ""              # the id the table of contents links to (default: the module's name)
+
+
+def _log(text: str) -> None:
+    """A progress line of the report (stderr, plain, also when it is not a terminal)."""
+    print(text, file=sys.stderr, flush=True)
+
+
+def _section_steps(module: Any, quick: bool) -> tuple[int | None, bool]:
+    """(steps, upper bound?) a section announces, from its optional planned_steps(quick)."""
+    planned = getattr(module, "planned_steps", None)
+    return planned(quick) if planned else (None, False)
 
 
 def build_report(out_dir: Path, quick: bool = False) -> dict[str, Any]:
-    """Run every rung and section; write index.html and summary.json into out_dir."""
+    """Run every rung and section; write index.html and summary.json into out_dir.
+
+    Prints a progress line (stderr) as each rung and section starts and ends, and for each step of a
+    long section: which part, k of n, the time it took and the time since the report started."""
     out_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
+    n_parts = len(registry.RUNGS) + len(SECTIONS)
+
+    def since() -> str:
+        return progress.elapsed_text(time.perf_counter() - started)
+
     rungs: list[RungResult] = []
-    for name in registry.RUNGS:
+    for k, name in enumerate(registry.RUNGS, 1):
+        _log(f"[{k}/{n_parts}] rung {name}: started ({since()} since the report started)")
         t0 = time.perf_counter()
-        res = registry.rung_module(name).run(quick=quick, out_dir=out_dir)
+        res = registry.run_rung(name, quick=quick, out_dir=out_dir)
         res.metrics.setdefault("wall_time_s", time.perf_counter() - t0)
         print(res.summary_line(), flush=True)
+        _log(f"[{k}/{n_parts}] rung {name}: {'PASS' if res.passed else 'FAIL'} in "
+             f"{progress.elapsed_text(time.perf_counter() - t0)} ({since()} since the report started)")
         rungs.append(res)
     sections = []
-    for mod in SECTIONS:
+    for k, mod in enumerate(SECTIONS, len(registry.RUNGS) + 1):
+        module = importlib.import_module(f"{__package__}.{mod}")
+        steps, upper = _section_steps(module, quick)
+        _log(f"[{k}/{n_parts}] section {mod}: started"
+             + (f", {'up to ' if upper else ''}{steps} steps" if steps else "")
+             + f" ({since()} since the report started)")
         t0 = time.perf_counter()
-        sec = importlib.import_module(f"{__package__}.{mod}").build(out_dir, quick)
-        print(f"section {mod}: {time.perf_counter() - t0:.1f} s", flush=True)
+        with progress.stage(f"section {mod}", steps, upper):
+            sec = module.build(out_dir, quick)
+        sec.anchor = sec.anchor or mod
+        _log(f"[{k}/{n_parts}] section {mod}: done in {progress.elapsed_text(time.perf_counter() - t0)} "
+             f"({since()} since the report started)")
         sections.append(sec)
     prov = provenance(quick, time.perf_counter() - started)
     summary: dict[str, Any] = {"rungs": [r.to_json() for r in rungs]}
@@ -74,40 +109,122 @@ def _tol_text(tol: dict[str, float]) -> str:
     return " and ".join((f"≤ {v:g}" if k == "max" else f"≥ {v:g}") for k, v in tol.items())
 
 
-def render(rungs: list[RungResult], sections: list[Section], prov: dict[str, Any]) -> str:
-    """The HTML page."""
+def failing_metrics(r: RungResult) -> list[str]:
+    """The metrics of a rung that miss their tolerance, in the rung's order."""
+    return [k for k in r.tolerances if not r.check(k)]
+
+
+def headline_cell(r: RungResult) -> str:
+    """The summary row's "error" cell: on a FAIL the failing metrics with their tolerances (the
+    headline error may well pass), otherwise the rung's headline error metric."""
     esc = html.escape
+    failing = failing_metrics(r)
+    if failing:
+        return "<br>".join(f"<b>{esc(k)} = {_fmt(r.metrics.get(k))}</b> (needs {_tol_text(r.tolerances[k])})"
+                           for k in failing)
+    if not r.error_metric:
+        return ""
+    return f"{esc(r.error_metric)} = {_fmt(r.metrics.get(r.error_metric))}"
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", html.unescape(re.sub(r"<[^>]+>", "", text)).lower()).strip("-") or "part"
+
+
+def _with_subsection_ids(anchor: str, body: str) -> tuple[str, list[tuple[str, str]]]:
+    """The section's <h3> headings given ids (anchor-slug) and listed as (id, heading HTML)."""
+    found: list[tuple[str, str]] = []
+
+    def name(m: re.Match[str]) -> str:
+        sid = f"{anchor}-{_slug(m[1])}"
+        while sid in (i for i, _ in found):
+            sid += "-2"
+        found.append((sid, m[1]))
+        return f"<h3 id='{sid}'>{m[1]}</h3>"
+
+    return re.sub(r"<h3>(.*?)</h3>", name, body), found
+
+
+def resolution_text(rung_name: str, quick: bool) -> str:
+    """The spacings a rung runs at (from its module's FULL_/QUICK_ constants), or "" when it has none."""
+    try:
+        module = registry.rung_module(rung_name)
+    except Exception:  # noqa: BLE001 -- a made-up rung (tests) has no module
+        return ""
+    prefix = "QUICK" if quick else "FULL"
+    for kind, noun in (("SPACINGS_M", "i"), ("CELLS_M", "grid cells")):
+        values = getattr(module, f"{prefix}_{kind}", None)
+        if values:
+            return f"{noun} = {', '.join(f'{1000 * v:g}' for v in values)} mm"
+    return ""
+
+
+def _summary_sentence(rungs: list[RungResult], quick: bool) -> str:
+    n_pass = sum(r.passed for r in rungs)
+    failing = [r.name for r in rungs if not r.passed]
+    what = (f"{n_pass} of {len(rungs)} rungs pass"
+            + (f"; failing: {', '.join(html.escape(n) for n in failing)}" if failing else "") + ". ")
+    if quick:
+        what += ("<b>Quick resolution</b> (<code>--quick</code>): each rung ran at its own coarse spacings (the "
+                 "‘resolution’ column; those the tests use), not the full ones, and is judged by the tolerances "
+                 "its own code applies at that resolution (the ‘tolerance’ column). The paper and measurement "
+                 "sections also ran at coarser spacings and smaller fit budgets. ")
+    else:
+        what += "Full resolution: each rung at its full spacings (the ‘resolution’ column). "
+    return what
+
+
+def render(rungs: list[RungResult], sections: list[Section], prov: dict[str, Any]) -> str:
+    """The HTML page: title, table of contents, summary, one part per rung and section, provenance."""
+    esc = html.escape
+    quick = bool(prov.get("quick"))
     rows = []
     for r in rungs:
-        err = r.metrics.get(r.error_metric) if r.error_metric else None
         order = r.metrics.get(r.order_metric) if r.order_metric else None
         tols = "; ".join(f"{esc(k)} {_tol_text(t)}" for k, t in r.tolerances.items())
         status = '<td class="pass">PASS</td>' if r.passed else '<td class="fail">FAIL</td>'
         rows.append(f"<tr><td><a href='#{esc(r.name)}'>{esc(r.name)}</a></td><td>{esc(r.tests)}</td>"
-                    f"<td>{esc(r.error_metric)} = {_fmt(err)}</td><td>{_fmt(order)}</td><td>{tols}</td>{status}</tr>")
+                    f"<td>{esc(resolution_text(r.name, quick))}</td>"
+                    f"<td>{headline_cell(r)}</td><td>{_fmt(order)}</td><td>{tols}</td>{status}</tr>")
+    toc_rungs = "".join(f"<li><a href='#{esc(r.name)}'>{esc(r.name)}</a>: {'PASS' if r.passed else 'FAIL'}</li>"
+                        for r in rungs)
+    section_parts, toc_sections = [], []
+    for sec in sections:
+        anchor = sec.anchor or _slug(sec.title)
+        body_html, subs = _with_subsection_ids(anchor, sec.html)
+        sub_list = ("<ol>" + "".join(f"<li><a href='#{sid}'>{head}</a></li>" for sid, head in subs) + "</ol>"
+                    if subs else "")
+        toc_sections.append(f"<li><a href='#{esc(anchor)}'>{esc(sec.title)}</a>{sub_list}</li>")
+        section_parts.append(f"<h2 id='{esc(anchor)}'>{esc(sec.title)}</h2>{body_html}")
+    toc = ("<nav id='contents'><h2>Contents</h2><ol><li><a href='#summary'>Summary</a></li>"
+           f"<li><a href='#ladder'>The verification ladder</a><ol>{toc_rungs}</ol></li>"
+           + "".join(toc_sections) + "<li><a href='#provenance'>Provenance</a></li></ol></nav>")
     body = ["<h1>pysph2d verification report</h1>",
-            f"<p>{sum(r.passed for r in rungs)} of {len(rungs)} rungs pass"
-            f"{' (quick resolution)' if prov.get('quick') else ''}. Every number below is computed by the "
+            f"<p>{_summary_sentence(rungs, quick)}Every number below is computed by the "
             f"code in this repository at the commit given at the bottom, or quoted from the paper with its place.</p>",
-            "<h2>Summary</h2><table><tr><th>rung</th><th>what it tests</th><th>error</th><th>order</th>"
-            "<th>tolerance</th><th>result</th></tr>" + "".join(rows) + "</table>"]
+            toc,
+            "<h2 id='summary'>Summary</h2><table><tr><th>rung</th><th>what it tests</th><th>resolution</th>"
+            "<th>error (on a FAIL: the failing metrics)</th><th>order</th><th>tolerance</th><th>result</th></tr>"
+            + "".join(rows) + "</table>",
+            "<h2 id='ladder'>The verification ladder</h2><p>One part per rung, in the summary's order: what it "
+            "tests, its set-up and findings, every metric with its tolerance, and its figures.</p>"]
     for r in rungs:
         metric_rows = "".join(
             f"<tr><td>{esc(k)}</td><td>{_fmt(v)}</td><td>{_tol_text(r.tolerances[k]) if k in r.tolerances else ''}</td>"
             f"<td>{'' if k not in r.tolerances else ('pass' if r.check(k) else '<b>FAIL</b>')}</td></tr>"
             for k, v in r.metrics.items())
-        figs = "".join(f"<figure><img src='{esc(f)}' alt='{esc(f)}'></figure>" for f in r.figures)
-        body.append(f"<h2 id='{esc(r.name)}'>Rung {esc(r.name)}: {'PASS' if r.passed else 'FAIL'}</h2>"
+        figs = "".join(figure_html(f) for f in r.figures)
+        body.append(f"<h3 id='{esc(r.name)}'>Rung {esc(r.name)}: {'PASS' if r.passed else 'FAIL'}</h3>"
                     f"<p><i>{esc(r.tests)}</i></p>{r.notes}<table><tr><th>metric</th><th>value</th>"
                     f"<th>tolerance</th><th></th></tr>{metric_rows}</table>{figs}")
-    for sec in sections:
-        body.append(f"<h2>{esc(sec.title)}</h2>{sec.html}")
+    body += section_parts
     prov_rows = "".join(f"<tr><td>{esc(k)}</td><td><code>{esc(str(v))}</code></td></tr>" for k, v in prov.items())
-    body.append(f"<h2>Provenance</h2><table>{prov_rows}</table>")
+    body.append(f"<h2 id='provenance'>Provenance</h2><table>{prov_rows}</table>")
     style = ("body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em;line-height:1.4}"
              "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #ccc;padding:3px 8px;"
              "text-align:left;vertical-align:top}.pass{background:#d8f5d8}.fail{background:#f8d0d0;font-weight:bold}"
-             "img{max-width:100%}code{font-size:90%}")
+             "img{max-width:100%}code{font-size:90%}figure{margin:1em 0}"
+             "figcaption{font-size:90%;color:#333;max-width:900px}nav ol{margin:0.2em 0}")
     return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>pysph2d report</title>"
             f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
 
@@ -130,7 +247,8 @@ def provenance(quick: bool, wall_time_s: float) -> dict[str, Any]:
     return {
         "git_commit": _run(["git", "rev-parse", "HEAD"]) or "unknown",
         "git_dirty": bool(dirty),
-        "compiler": (_run([gfortran, "--version"]).splitlines() or ["unknown"])[0] if gfortran else "gfortran not found",
+        "compiler": ((_run([gfortran, "--version"]).splitlines() or ["unknown"])[0] if gfortran
+                     else "gfortran not found"),
         "fortran_flags": "-O3 -funroll-loops -fno-finite-math-only, OpenMP when available (meson.build), "
                          "buildtype=release",
         "python": sys.version.split()[0], "numpy": numpy.__version__, "scipy": scipy.__version__,

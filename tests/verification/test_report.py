@@ -1,0 +1,183 @@
+"""The report page (issue 17): a table of contents whose links all resolve, a caption for every figure,
+the failing metric in a FAIL row of the summary, the resolution in the summary, progress lines while
+it runs, and Fig. 11's panels titled with their own runs. Built from made-up results: no rung runs."""
+from __future__ import annotations
+
+import ast
+import json
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+from pysph2d import progress
+from pysph2d.verification import bench, captions, cola, fig11_outlines, registry, report
+from pysph2d.verification.common import RungResult
+from pysph2d.verification.paper_runs import Run
+
+VERIFICATION = Path(report.__file__).resolve().parent
+
+
+def _rung(name: str, failing: bool) -> RungResult:
+    """A made-up rung whose headline error passes; with failing=True another metric misses its tolerance."""
+    return RungResult(name, f"what {name} tests", {"L1_error": 0.01, "front_spread": 3.6 if failing else 1.0},
+                      {"L1_error": {"max": 0.05}, "front_spread": {"max": 2.0}}, figures=["ritter.png"],
+                      error_metric="L1_error")
+
+
+def _sections() -> list[report.Section]:
+    return [report.Section("Paper reproduction", "<h3>Paper against this code</h3><p>x</p><h3>All runs</h3>"
+                           + captions.figure_html("paper_fig11_outlines.png"), anchor="paper"),
+            report.Section("Speed", "<p>table</p>", anchor="bench")]
+
+
+class _Page(HTMLParser):
+    """ids, internal links, images (with alt) and figure captions of a page."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.ids: list[str] = []
+        self.links: list[str] = []
+        self.imgs: list[dict[str, str | None]] = []
+        self.captions = 0
+        self.h2_ids: list[str] = []
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        a = dict(attrs)
+        if a.get("id"):
+            self.ids.append(str(a["id"]))
+            if tag == "h2":
+                self.h2_ids.append(str(a["id"]))
+        if tag == "a" and (a.get("href") or "").startswith("#"):
+            self.links.append(str(a["href"])[1:])
+        if tag == "img":
+            self.imgs.append(a)
+        if tag == "figcaption":
+            self.captions += 1
+
+
+def _parse(page: str) -> _Page:
+    p = _Page()
+    p.feed(page)
+    return p
+
+
+def _page(quick: bool = False) -> str:
+    return report.render([_rung("alpha", False), _rung("beta", True)], _sections(), {"quick": quick})
+
+
+def test_toc_links_resolve_and_every_section_is_in_it():
+    page = _parse(_page())
+    assert page.links and set(page.links) <= set(page.ids)
+    assert len(page.ids) == len(set(page.ids))                              # no id twice
+    toc = _page().split("<nav id='contents'>")[1].split("</nav>")[0]
+    for h2 in page.h2_ids:
+        if h2 != "contents":
+            assert f"href='#{h2}'" in toc, h2                               # every section, not only the rungs
+    for target in ("alpha", "beta", "paper-all-runs", "summary", "provenance", "bench"):
+        assert f"href='#{target}'" in toc
+
+
+def test_every_image_has_a_caption_and_a_sentence_as_alt_text():
+    page = _parse(_page())
+    assert page.imgs and page.captions == len(page.imgs)
+    for img in page.imgs:
+        alt = img.get("alt") or ""
+        assert len(alt.split()) > 8 and not alt.endswith(".png") and "Look for" in alt, alt
+
+
+def test_every_figure_a_verification_module_writes_has_a_caption():
+    """A new figure without a caption fails here (file names from save_figure(...) and FILE = ...)."""
+    names: set[str] = set()
+    for path in VERIFICATION.glob("*.py"):
+        if path.name == "captions.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value.endswith(".png"):
+                names.add(node.value)
+    names -= {n for n in names if "{" in n or "/" in n}
+    assert len(names) >= 19
+    missing = [n for n in sorted(names) if not captions.caption(n)]
+    assert not missing
+
+
+def test_measurement_figures_get_a_caption_from_their_name():
+    text = captions.caption("measurements_grid_outside_thixotropy_tip.png")
+    assert "grid_outside_thixotropy" in text and "tip displacement" in text
+
+
+def _summary_row(page: str, name: str) -> str:
+    summary = page.split("<h2 id='summary'>")[1].split("</table>")[0]
+    return next(row for row in summary.split("<tr>") if f"href='#{name}'" in row)
+
+
+def test_a_fail_row_shows_the_failing_metric_not_a_passing_one():
+    page = _page()
+    row = _summary_row(page, "beta")
+    assert "front_spread = 3.6" in row and "≤ 2" in row and "FAIL" in row
+    assert "L1_error = " not in row.split("</td>")[3]                     # the error cell: not the passing one
+    assert "L1_error = 0.01" in _summary_row(page, "alpha")               # a PASS row keeps the headline error
+    assert report.failing_metrics(_rung("beta", True)) == ["front_spread"]
+
+
+def test_the_summary_says_which_resolution_was_run():
+    assert "Full resolution" in _page(False) and "Quick resolution" not in _page(False)
+    quick = _page(True)
+    assert "Quick resolution" in quick and "tolerances its own code applies at that resolution" in quick
+    assert report.resolution_text("ritter", True).startswith("i = 10, 5, 2.5 mm")
+    assert report.resolution_text("code_to_code", False).startswith("grid cells = 10, 5, 2.5 mm")
+
+
+def test_build_report_prints_progress_and_writes_a_page_whose_links_resolve(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(registry, "RUNGS", ("alpha", "beta"))
+    monkeypatch.setattr(registry, "run_rung", lambda name, quick, out_dir: _rung(name, name == "beta"))
+    monkeypatch.setattr(report, "SECTIONS", ("bench",))
+    (tmp_path / "bench.json").write_text(json.dumps([{"name": "step_fortran", "us_per_particle_step": 0.25}]))
+    summary = report.build_report(tmp_path)
+    err = capsys.readouterr().err
+    assert "[1/3] rung alpha: started" in err and "[2/3] rung beta: FAIL in" in err
+    assert "[3/3] section bench: done in" in err and "since the report started" in err
+    page = (tmp_path / "index.html").read_text()
+    parsed = _parse(page)
+    assert set(parsed.links) <= set(parsed.ids) and "bench" in parsed.links
+    assert "step_fortran" in page and summary["bench"][0]["name"] == "step_fortran"
+
+
+def test_stage_lines_count_k_of_n_and_are_silent_outside_a_stage(capsys):
+    progress.step("outside any stage")
+    with progress.stage("section paper", 3, upper_bound=True):
+        progress.step("run k=2: tip 22.1 cm, 3 s")
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "section paper: 1 of up to 3: run k=2: tip 22.1 cm, 3 s (0 s into" in err
+
+
+def test_bench_section_reads_bench_json_when_present_and_says_how_to_make_it_otherwise(tmp_path, monkeypatch):
+    monkeypatch.setattr(bench, "REPO_REPORT", tmp_path / "repo_report")
+    (tmp_path / "repo_report").mkdir()
+    (tmp_path / "repo_report" / "bench.json").write_text(json.dumps([{"name": "neighbours", "n_particles": 7}]))
+    sec = bench.build(tmp_path / "elsewhere")                 # a report written away from the repository
+    assert "neighbours" in sec.html and "written" in sec.html and sec.summary["bench"][0]["n_particles"] == 7
+    (tmp_path / "repo_report" / "bench.json").write_text("{not json")
+    sec = bench.build(tmp_path / "elsewhere")
+    assert sec.summary["bench"] is None and "make bench" in sec.html and "repo_report" in sec.html
+
+
+def _run(sample: str, smoothing: str) -> Run:
+    return Run("k=2 variable R, dt=0.006", sample, 2.0, smoothing, 0.005, 0.006,
+               cola.flume_case(sample, 2.0, smoothing, 0.02))
+
+
+def test_fig11_titles_name_each_panels_own_run_and_the_grid_is_sample_by_radius():
+    runs = [_run("A-W57", "variable"), _run("A-W67", "variable"), _run("A-W57", "fixed"), _run("A-W67", "fixed")]
+    titles = [fig11_outlines.title(r) for r in runs]
+    assert [t.split(":")[0] for t in titles] == ["A-W57", "A-W67", "A-W57", "A-W67"]
+    assert "fixed R" in titles[2] and "dt = 0.006 s" in titles[0]
+    assert fig11_outlines.layout(runs) == (["A-W57", "A-W67"], ["variable", "fixed"])
+
+
+@pytest.mark.parametrize("name", ["ritter.png", "paper_fig11_outlines.png"])
+def test_figure_html_uses_the_caption_as_alt_text(name):
+    html_ = captions.figure_html(name)
+    alt = re.search(r"alt='([^']*)'", html_)
+    assert alt and alt[1] == re.search(r"<figcaption>(.*)</figcaption>", html_)[1]   # type: ignore[index]
