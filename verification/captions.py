@@ -87,8 +87,9 @@ CAPTIONS: dict[str, str] = {
     "paper_fig11_outlines.png": "Paper Fig. 11: the tongue's outline (1 mm thickness contour) in plan at several "
                                 "times, one row per sample (A-W = 57 % and 67 %), one column per kernel radius "
                                 "(variable, fixed); the dashed line is the slope break between the incline and "
-                                "the horizontal plane. Look for how far each tongue runs beyond the slope break, "
-                                "its lateral spreading, and isolated particles ahead of the front (fixed radius).",
+                                "the horizontal plane. Look for where each tongue stops relative to the slope "
+                                "break, its lateral spreading, and isolated particle columns ahead of the front "
+                                "(fixed radius).",
 }
 
 _MEASUREMENT = re.compile(r"measurements_(?P<set>.+)_(?P<kind>tip|width|deposit)\.png")

@@ -147,14 +147,18 @@ def detectability_html() -> str:
     rows = []
     for effect, (param, sizes) in LADDER.items():
         tried = {r["value"]: r for r in data["rows"] if r["effect"] == effect}
-        cells = "".join(f"<td>{v:g}: {'seen' if tried[v]['detected'] else html.escape(tried[v]['verdict'] or 'none')}</td>"
+        cells = "".join(f"<td>{v:g}: "
+                        f"{'seen' if tried[v]['detected'] else html.escape(tried[v]['verdict'] or 'none')}</td>"
                         if v in tried else "<td>–</td>" for v in sizes)
         small = data["smallest"].get(effect, {}).get("smallest_detected")
         rows.append(f"<tr><td>{html.escape(effect)}</td><td>{html.escape(param)}</td>{cells}"
                     f"<td>{'none on the ladder' if small is None else f'{small:g}'}</td></tr>")
     return ("<h3>The smallest effect it can see</h3><p>Grid-made sets (gridflow at 2.5 mm, 18 Pa mud, the same noise) "
-            "with each effect at a ladder of sizes, diagnosed blind; a size counts as detected when the effect is named "
+            "with each effect at a ladder of sizes, diagnosed blind; a size counts as detected when the effect is "
+            "named "
             f"there and at every larger size. Stored by <code>python -m pysph2d.verification.detectability</code> on "
             f"{html.escape(data['date'])} at commit <code>{html.escape(data['git_commit'][:10])}</code> "
-            f"({data['wall_time_s']:.0f} s); not recomputed by the report.</p><table><tr><th>effect</th><th>parameter</th>"
-            "<th colspan=3>sizes tried (large to small): verdict</th><th>smallest detected</th></tr>" + "".join(rows) + "</table>")
+            f"({data['wall_time_s']:.0f} s); not recomputed by the report.</p>"
+            "<table><tr><th>effect</th><th>parameter</th>"
+            "<th colspan=3>sizes tried (large to small): verdict</th><th>smallest detected</th></tr>"
+            + "".join(rows) + "</table>")

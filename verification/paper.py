@@ -112,7 +112,8 @@ def checks(runs: dict[str, Any], quick: bool) -> dict[str, Any]:
         out["k2_fixed_isolated_share_end"] = isolated_share(fixed.result)
         f = fixed.result.snapshots
         far = f["x_m"][-1] > cola.paper()["flume"]["plane_length_m"] * math.cos(math.radians(30.0)) * 0.5
-        out["k2_fixed_volume_share_beyond_half_incline"] = float(f["volume_m3"][-1][far].sum() / f["volume_m3"][-1].sum())
+        vol = f["volume_m3"][-1]
+        out["k2_fixed_volume_share_beyond_half_incline"] = float(vol[far].sum() / vol.sum())
         out["k2_fixed_h_max_isolated_m"] = float(f["h_m"][-1][far].max()) if far.any() else math.nan
     for key in ("k2_var_dt", "k10_var_dt"):
         run = runs[key]
@@ -138,7 +139,8 @@ def comparison_table(runs: dict[str, Any]) -> str:
     """quantity / paper experiment / paper SPH / this code (k = 0.5, 2, 10, converged) / difference."""
     ref = cola.paper()
     exp, sph = ref["experiment_A_W67"], ref["sph_A_W67"]
-    cols = [runs.get("k0.5_fixed_adapt", runs["k0.5_fixed_dt"]), runs["k2_fixed_dt"], runs["k2_var_dt"], runs["k10_fixed_dt"],
+    cols = [runs.get("k0.5_fixed_adapt", runs["k0.5_fixed_dt"]), runs["k2_fixed_dt"], runs["k2_var_dt"],
+            runs["k10_fixed_dt"],
             runs["k10_var_dt"], runs["converge"][-1]]
     head = "".join(f"<th>{html.escape(r.label)}</th>" for r in cols)
     conv = runs["converge"][-1]
@@ -237,7 +239,8 @@ def _mass_balance(runs: dict[str, Any], chk: dict[str, Any]) -> str:
             f"{mud(0.67).yield_stress_pa:.1f} Pa, ρ = {mud(0.67).density_kg_m3:.0f} kg/m³, so a uniform layer on "
             f"the 30° incline cannot move thinner than h<sub>c</sub> = τ<sub>c</sub>/(ρ g sin30°) = "
             f"{chk['h_c_m'] * 100:.2f} cm. The code’s discrete arrest thickness for this mud (the "
-            f"<code>bingham_uniform</code> rung’s bisection) is {chk['arrest_ratio_bingham_uniform']:.4f} h<sub>c</sub>. "
+            f"<code>bingham_uniform</code> rung’s bisection) is {chk['arrest_ratio_bingham_uniform']:.4f} "
+            f"h<sub>c</sub>. "
             f"636.5 cm³ at h<sub>c</sub> covers {chk['area_at_h_c_m2'] * 1e4:.0f} cm², i.e. "
             f"{chk['deposit_length_at_h_c_over_24cm_m'] * 100:.1f} cm of a 24 cm wide tongue. The converged run "
             f"(variable R) confirms the bound: it stops with its tip {_tip_text(conv)} cm from the gate, with the "
@@ -246,7 +249,8 @@ def _mass_balance(runs: dict[str, Any], chk: dict[str, Any]) -> str:
             f"{_cm(chk.get('converged_deposit_h_mean_m'), 2)} cm, share of the volume thicker than h<sub>c</sub> "
             f"{chk.get('converged_deposit_volume_share_above_hc', math.nan):.3f}. A Bingham mud with the FANN "
             f"rheometer’s τ<sub>c</sub> cannot run out 77.2 cm on this flume: the measured run-out asks for an "
-            f"effective basal yield stress several times lower (docs/theory.md §0; the measurement comparison, issue 5, "
+            f"effective basal yield stress several times lower (docs/theory.md §0; the measurement comparison, "
+            f"issue 5, "
             f"is where that is worked out). The paper’s 84 cm at k = 2 is not evidence against the bound: it is "
             f"reproduced here only with a fixed kernel radius, by numerical decoupling (next paragraph).</p>")
 

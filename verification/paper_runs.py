@@ -116,7 +116,7 @@ def execute(label: str, sample: str = "A-W67", k: float = 2.0, smoothing: str = 
         if recorder is not None:
             run.partial = (np.array(recorder.times_s), np.array(recorder.tips_m))
     run.wall_time_s = time.perf_counter() - t0
-    progress.step(f"run {label} ({sample}): "
+    progress.step(f"run {label if sample in label else f'{sample} {label}'}: "
                   + (f"tip {100 * run.result.final_tip_m:.1f} cm" if run.result is not None
                      else f"failed at t = {run.failure_time_s:.2f} s")
                   + f", {progress.elapsed_text(run.wall_time_s)}")

@@ -184,7 +184,7 @@ def render(rungs: list[RungResult], sections: list[Section], prov: dict[str, Any
         tols = "; ".join(f"{esc(k)} {_tol_text(t)}" for k, t in r.tolerances.items())
         status = '<td class="pass">PASS</td>' if r.passed else '<td class="fail">FAIL</td>'
         rows.append(f"<tr><td><a href='#{esc(r.name)}'>{esc(r.name)}</a></td><td>{esc(r.tests)}</td>"
-                    f"<td>{esc(resolution_text(r.name, quick))}</td>"
+                    f"<td>{esc(resolution_text(r.name, quick) or 'one set-up, in its notes')}</td>"
                     f"<td>{headline_cell(r)}</td><td>{_fmt(order)}</td><td>{tols}</td>{status}</tr>")
     toc_rungs = "".join(f"<li><a href='#{esc(r.name)}'>{esc(r.name)}</a>: {'PASS' if r.passed else 'FAIL'}</li>"
                         for r in rungs)
