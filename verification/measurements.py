@@ -12,10 +12,12 @@ import json
 from pathlib import Path
 from typing import Any
 
+from pysph2d import progress
 from pysph2d.compare import plot_comparison
 from pysph2d.diagnose import QUICK_SETTINGS, Diagnosis, FitSettings, diagnose, ladder_comparisons
 from pysph2d.measurements import shipped_sets
 
+from .captions import figure_html
 from .report import Section
 
 QUICK_SETS = ("cola_A_W67", "control_none", "grid_control_18Pa", "grid_coulomb_friction")
@@ -56,15 +58,27 @@ def _row(name: str, diag: Diagnosis, truth: dict[str, Any] | None) -> tuple[str,
     return row, summary
 
 
+def _set_names(quick: bool) -> list[str]:
+    """The measurement sets the section diagnoses."""
+    sets = shipped_sets()
+    return [n for n in QUICK_SETS if n in sets] if quick else list(sets)
+
+
+def planned_steps(quick: bool) -> tuple[int, bool]:
+    """One progress step per diagnosed set."""
+    return len(_set_names(quick)), False
+
+
 def build(out_dir: Path, quick: bool) -> Section:
     """Diagnose each shipped set; the table, the ladder figures and summary["measurements"]."""
     sets = shipped_sets()
-    names = [n for n in QUICK_SETS if n in sets] if quick else list(sets)
+    names = _set_names(quick)
     settings = QUICK_SETTINGS if quick else FitSettings()
     rows, summary, figs = [], {}, []
     for name in names:
         path = sets[name]
         diag = diagnose(path, settings=settings)
+        progress.step(f"set {name}: verdict {diag.verdict or 'none'}, {progress.elapsed_text(diag.wall_time_s)}")
         row, summ = _row(name, diag, _truth(path))
         rows.append(row)
         summary[name] = summ
@@ -113,7 +127,7 @@ def build(out_dir: Path, quick: bool) -> Section:
             f"{' (at the noise level)' if free['at_noise_level'] else ' (still above the noise level)'}."
                  if free else "")
         body.append(f"<h3>{html.escape(name)}</h3><p>{html.escape(summ['reason'])}.{html.escape(extra)}</p>")
-        body += [f"<figure><img src='{html.escape(f.name)}' alt='{html.escape(f.name)}'></figure>" for f in files]
+        body += [figure_html(f.name) for f in files]
     body.append(detectability_html())
     independent = [{"set": n, "truth": s["hidden"], "expected": s["expected_verdict"], "verdict": s["verdict"],
                     "right": s["correct"]} for n, s in summary.items() if n.startswith("grid_")]
@@ -133,14 +147,18 @@ def detectability_html() -> str:
     rows = []
     for effect, (param, sizes) in LADDER.items():
         tried = {r["value"]: r for r in data["rows"] if r["effect"] == effect}
-        cells = "".join(f"<td>{v:g}: {'seen' if tried[v]['detected'] else html.escape(tried[v]['verdict'] or 'none')}</td>"
+        cells = "".join(f"<td>{v:g}: "
+                        f"{'seen' if tried[v]['detected'] else html.escape(tried[v]['verdict'] or 'none')}</td>"
                         if v in tried else "<td>–</td>" for v in sizes)
         small = data["smallest"].get(effect, {}).get("smallest_detected")
         rows.append(f"<tr><td>{html.escape(effect)}</td><td>{html.escape(param)}</td>{cells}"
                     f"<td>{'none on the ladder' if small is None else f'{small:g}'}</td></tr>")
     return ("<h3>The smallest effect it can see</h3><p>Grid-made sets (gridflow at 2.5 mm, 18 Pa mud, the same noise) "
-            "with each effect at a ladder of sizes, diagnosed blind; a size counts as detected when the effect is named "
+            "with each effect at a ladder of sizes, diagnosed blind; a size counts as detected when the effect is "
+            "named "
             f"there and at every larger size. Stored by <code>python -m pysph2d.verification.detectability</code> on "
             f"{html.escape(data['date'])} at commit <code>{html.escape(data['git_commit'][:10])}</code> "
-            f"({data['wall_time_s']:.0f} s); not recomputed by the report.</p><table><tr><th>effect</th><th>parameter</th>"
-            "<th colspan=3>sizes tried (large to small): verdict</th><th>smallest detected</th></tr>" + "".join(rows) + "</table>")
+            f"({data['wall_time_s']:.0f} s); not recomputed by the report.</p>"
+            "<table><tr><th>effect</th><th>parameter</th>"
+            "<th colspan=3>sizes tried (large to small): verdict</th><th>smallest detected</th></tr>"
+            + "".join(rows) + "</table>")

@@ -22,6 +22,7 @@ from pysph2d.terrain import make_terrain
 
 from . import cola, fig3_rheology, fig6_tip_width, fig9_mesh, fig10_k_effect, fig11_outlines
 from .bingham_uniform import arrest_ratio
+from .captions import figure_html
 from .paper_runs import Run, converge, deposit_stats, execute, isolated_share
 from .report import Section
 
@@ -29,6 +30,14 @@ FULL_SPACINGS_M = (0.005, 0.0035, 0.0025, 0.00175)
 QUICK_SPACINGS_M = (0.01, 0.007)
 FIXED_REFINE_M = (0.01, 0.005, 0.0035)        # fixed R refined at the paper's step (2.5 mm blows up there)
 FIXED_REFINE_QUICK_M = (0.02, 0.01)
+
+
+def planned_steps(quick: bool) -> tuple[int, bool]:
+    """The runs run_set makes (its progress steps), an upper bound: the refinement may stop early."""
+    fixed = 10 + (0 if quick else 2)
+    refine = len(QUICK_SPACINGS_M if quick else FULL_SPACINGS_M)
+    return (fixed + refine + len(FIXED_REFINE_QUICK_M if quick else FIXED_REFINE_M)
+            + sum(gs != GS_ASSUMED for gs in cola.GS_RANGE), True)
 
 
 def run_set(quick: bool) -> dict[str, Any]:
@@ -103,7 +112,8 @@ def checks(runs: dict[str, Any], quick: bool) -> dict[str, Any]:
         out["k2_fixed_isolated_share_end"] = isolated_share(fixed.result)
         f = fixed.result.snapshots
         far = f["x_m"][-1] > cola.paper()["flume"]["plane_length_m"] * math.cos(math.radians(30.0)) * 0.5
-        out["k2_fixed_volume_share_beyond_half_incline"] = float(f["volume_m3"][-1][far].sum() / f["volume_m3"][-1].sum())
+        vol = f["volume_m3"][-1]
+        out["k2_fixed_volume_share_beyond_half_incline"] = float(vol[far].sum() / vol.sum())
         out["k2_fixed_h_max_isolated_m"] = float(f["h_m"][-1][far].max()) if far.any() else math.nan
     for key in ("k2_var_dt", "k10_var_dt"):
         run = runs[key]
@@ -129,7 +139,8 @@ def comparison_table(runs: dict[str, Any]) -> str:
     """quantity / paper experiment / paper SPH / this code (k = 0.5, 2, 10, converged) / difference."""
     ref = cola.paper()
     exp, sph = ref["experiment_A_W67"], ref["sph_A_W67"]
-    cols = [runs.get("k0.5_fixed_adapt", runs["k0.5_fixed_dt"]), runs["k2_fixed_dt"], runs["k2_var_dt"], runs["k10_fixed_dt"],
+    cols = [runs.get("k0.5_fixed_adapt", runs["k0.5_fixed_dt"]), runs["k2_fixed_dt"], runs["k2_var_dt"],
+            runs["k10_fixed_dt"],
             runs["k10_var_dt"], runs["converge"][-1]]
     head = "".join(f"<th>{html.escape(r.label)}</th>" for r in cols)
     conv = runs["converge"][-1]
@@ -199,7 +210,7 @@ def build(out_dir: Path, quick: bool) -> Section:
     body = (_intro(quick) + "<h3>Paper against this code (A-W = 67 %)</h3>" + comparison_table(runs)
             + _mass_balance(runs, chk) + _k_trend(runs, chk) + _convergence(runs) + _sensitivity(runs)
             + "<h3>All runs</h3>" + runs_table(flat) + _notes(runs, chk)
-            + "".join(f"<figure><img src='{f}' alt='{f}'></figure>" for f in figs))
+            + "".join(figure_html(f) for f in figs))
     summary = {"paper": [r.summary() for r in flat],
                "paper_checks": {k: (float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None)
                                 for k, v in chk.items()}}
@@ -228,7 +239,8 @@ def _mass_balance(runs: dict[str, Any], chk: dict[str, Any]) -> str:
             f"{mud(0.67).yield_stress_pa:.1f} Pa, ρ = {mud(0.67).density_kg_m3:.0f} kg/m³, so a uniform layer on "
             f"the 30° incline cannot move thinner than h<sub>c</sub> = τ<sub>c</sub>/(ρ g sin30°) = "
             f"{chk['h_c_m'] * 100:.2f} cm. The code’s discrete arrest thickness for this mud (the "
-            f"<code>bingham_uniform</code> rung’s bisection) is {chk['arrest_ratio_bingham_uniform']:.4f} h<sub>c</sub>. "
+            f"<code>bingham_uniform</code> rung’s bisection) is {chk['arrest_ratio_bingham_uniform']:.4f} "
+            f"h<sub>c</sub>. "
             f"636.5 cm³ at h<sub>c</sub> covers {chk['area_at_h_c_m2'] * 1e4:.0f} cm², i.e. "
             f"{chk['deposit_length_at_h_c_over_24cm_m'] * 100:.1f} cm of a 24 cm wide tongue. The converged run "
             f"(variable R) confirms the bound: it stops with its tip {_tip_text(conv)} cm from the gate, with the "
@@ -237,7 +249,8 @@ def _mass_balance(runs: dict[str, Any], chk: dict[str, Any]) -> str:
             f"{_cm(chk.get('converged_deposit_h_mean_m'), 2)} cm, share of the volume thicker than h<sub>c</sub> "
             f"{chk.get('converged_deposit_volume_share_above_hc', math.nan):.3f}. A Bingham mud with the FANN "
             f"rheometer’s τ<sub>c</sub> cannot run out 77.2 cm on this flume: the measured run-out asks for an "
-            f"effective basal yield stress several times lower (docs/theory.md §0; the measurement comparison, issue 5, "
+            f"effective basal yield stress several times lower (docs/theory.md §0; the measurement comparison, "
+            f"issue 5, "
             f"is where that is worked out). The paper’s 84 cm at k = 2 is not evidence against the bound: it is "
             f"reproduced here only with a fixed kernel radius, by numerical decoupling (next paragraph).</p>")
 
