@@ -15,31 +15,16 @@ subroutine kernel_values(kernel_id, m, r, radius, w, dwdr)
   dwdr = kernel_dwdr(kernel_id, r, radius)
 end subroutine kernel_values
 
-!> Number of neighbours (self included) within radius, by the cell-linked list.
+!> Number of neighbours (self included) within radius, by the cell-linked list (sph2d_neighbours).
 subroutine neighbour_counts(n, x, y, radius, per_x0, per_lx, per_y0, per_ly, counts, ierr)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
-  use sph2d_neighbours, only: cell_grid, grid_build, grid_block
+  use sph2d_neighbours, only: neighbour_count
   implicit none
   !f2py threadsafe
   integer(c_int), intent(in) :: n
   real(c_double), intent(in) :: x(n), y(n), radius, per_x0, per_lx, per_y0, per_ly
   integer(c_int), intent(out) :: counts(n), ierr
-  type(cell_grid) :: grid
-  integer(c_int) :: i, j, b, nb, cells(9)
-  real(c_double) :: sx(9), sy(9), dx, dy
-  counts = 0
-  call grid_build(n, x, y, radius, per_x0, per_lx, per_y0, per_ly, grid, ierr)
-  if (ierr /= 0) return
-  do i = 1, n
-    call grid_block(grid, grid%cell(i), nb, cells, sx, sy)
-    do b = 1, nb
-      do j = grid%start(cells(b)), grid%start(cells(b) + 1) - 1
-        dx = x(grid%order(i)) - (x(grid%order(j)) + sx(b))
-        dy = y(grid%order(i)) - (y(grid%order(j)) + sy(b))
-        if (dx * dx + dy * dy < radius * radius) counts(grid%order(i)) = counts(grid%order(i)) + 1
-      end do
-    end do
-  end do
+  call neighbour_count(n, x, y, radius, per_x0, per_lx, per_y0, per_ly, counts, ierr)
 end subroutine neighbour_counts
 
 !> Vertical depth H_i = sum_j V_j W(r_ij, R_i) at the particles (m).

@@ -16,7 +16,7 @@ module sph2d_neighbours
   use sph2d_kinds, only: dp, ip
   implicit none
   private
-  public :: cell_grid, grid_build, grid_refit, grid_block, grid_ranges, grid_cover, max_ranges
+  public :: cell_grid, grid_build, grid_refit, grid_block, grid_ranges, grid_cover, max_ranges, neighbour_count
 
   type :: cell_grid
     real(dp) :: x0 = 0.0_dp, y0 = 0.0_dp   !! origin of cell (1,1), m
@@ -293,5 +293,29 @@ contains
       last = cells(b)
     end do
   end subroutine grid_ranges
+
+  !! Number of neighbours (self included) closer than radius of each of n points, by the cell
+  !! list (periodic as grid_build; ierr as grid_build's, counts 0 then).
+  subroutine neighbour_count(n, x, y, radius, per_x0, per_lx, per_y0, per_ly, counts, ierr)
+    integer(ip), intent(in) :: n
+    real(dp), intent(in) :: x(n), y(n), radius, per_x0, per_lx, per_y0, per_ly
+    integer(ip), intent(out) :: counts(n), ierr
+    type(cell_grid) :: grid
+    integer(ip) :: i, j, b, nb, cells(9)
+    real(dp) :: sx(9), sy(9), dx, dy
+    counts = 0
+    call grid_build(n, x, y, radius, per_x0, per_lx, per_y0, per_ly, grid, ierr)
+    if (ierr /= 0) return
+    do i = 1, n
+      call grid_block(grid, grid%cell(i), nb, cells, sx, sy)
+      do b = 1, nb
+        do j = grid%start(cells(b)), grid%start(cells(b) + 1) - 1
+          dx = x(grid%order(i)) - (x(grid%order(j)) + sx(b))
+          dy = y(grid%order(i)) - (y(grid%order(j)) + sy(b))
+          if (dx * dx + dy * dy < radius * radius) counts(grid%order(i)) = counts(grid%order(i)) + 1
+        end do
+      end do
+    end do
+  end subroutine neighbour_count
 
 end module sph2d_neighbours
