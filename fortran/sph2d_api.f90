@@ -157,33 +157,34 @@ subroutine dem_sample(nx, ny, x0, y0, dx, dy, z, zx, zy, zxx, zxy, zyy, m, xp, y
   end do
 end subroutine dem_sample
 
-!> Exact basal stress (Pa) of a Herschel-Bulkley/Bingham layer at speed s (m/s), thickness h (m).
-subroutine basal_stress(m, s, h, tau_y, k, n_hb, tau)
+!> Exact basal stress (Pa) of a Herschel-Bulkley/Bingham layer at speed s (m/s), thickness h (m);
+!> kc the consistency K (Pa s^n), n_hb the flow index.
+subroutine basal_stress(m, s, h, tau_y, kc, n_hb, tau)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
-  use sph2d_rheology, only: bingham_basal_stress
+  use sph2d_rheology, only: hb_basal_stress
   implicit none
   !f2py threadsafe
   integer(c_int), intent(in) :: m
-  real(c_double), intent(in) :: s(m), h(m), tau_y(m), k(m), n_hb(m)
+  real(c_double), intent(in) :: s(m), h(m), tau_y(m), kc(m), n_hb(m)
   real(c_double), intent(out) :: tau(m)
   integer(c_int) :: p
   do p = 1, m
-    tau(p) = bingham_basal_stress(s(p), h(p), tau_y(p), k(p), n_hb(p))
+    tau(p) = hb_basal_stress(s(p), h(p), tau_y(p), kc(p), n_hb(p))
   end do
 end subroutine basal_stress
 
 !> Backward-Euler friction update of the along-bed speed (see sph2d_rheology).
-subroutine friction_step(m, s_star, h, gain, tau_y, k, n_hb, tau_c, c_t, s_new, tau_b)
+subroutine friction_step(m, s_star, h, gain, tau_y, kc, n_hb, tau_c, c_t, s_new, tau_b)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
   use sph2d_rheology, only: friction_update
   implicit none
   !f2py threadsafe
   integer(c_int), intent(in) :: m
-  real(c_double), intent(in) :: s_star(m), h(m), gain(m), tau_y(m), k(m), n_hb(m), tau_c(m), c_t(m)
+  real(c_double), intent(in) :: s_star(m), h(m), gain(m), tau_y(m), kc(m), n_hb(m), tau_c(m), c_t(m)
   real(c_double), intent(out) :: s_new(m), tau_b(m)
   integer(c_int) :: p
   do p = 1, m
-    call friction_update(s_star(p), h(p), gain(p), tau_y(p), k(p), n_hb(p), tau_c(p), c_t(p), s_new(p), tau_b(p))
+    call friction_update(s_star(p), h(p), gain(p), tau_y(p), kc(p), n_hb(p), tau_c(p), c_t(p), s_new(p), tau_b(p))
   end do
 end subroutine friction_step
 

@@ -16,7 +16,7 @@ module sph2d_rheology
   use sph2d_kinds, only: dp, ip
   implicit none
   private
-  public :: yield_speed, bingham_basal_stress, friction_update
+  public :: yield_speed, hb_basal_stress, friction_update
 
   integer(ip), parameter :: max_iter = 200
   real(dp), parameter :: rel_tol = 1.0e-14_dp
@@ -25,45 +25,45 @@ contains
 
   !! Depth-averaged speed s (m/s) and ds/dtau of a viscoplastic layer under
   !! basal stress tau >= tau_y (zero below yield).
-  pure subroutine yield_speed(tau, h, tau_y, k, n_hb, s, ds)
-    real(dp), intent(in) :: tau, h, tau_y, k, n_hb
+  pure subroutine yield_speed(tau, h, tau_y, kc, n_hb, s, ds)
+    real(dp), intent(in) :: tau, h, tau_y, kc, n_hb
     real(dp), intent(out) :: s, ds
-    real(dp) :: z, om, a, p, dz
+    real(dp) :: z, one_minus_z, a, p, dz
     if (tau <= tau_y .or. tau <= 0.0_dp) then
       s = 0.0_dp
       ds = 0.0_dp
       return
     end if
     if (abs(n_hb - 1.0_dp) < 1.0e-12_dp) then
-      s = h / (6.0_dp * k) * (2.0_dp * tau - 3.0_dp * tau_y + tau_y**3 / (tau * tau))
-      ds = h / (6.0_dp * k) * (2.0_dp - 2.0_dp * tau_y**3 / tau**3)
+      s = h / (6.0_dp * kc) * (2.0_dp * tau - 3.0_dp * tau_y + tau_y**3 / (tau * tau))
+      ds = h / (6.0_dp * kc) * (2.0_dp - 2.0_dp * tau_y**3 / tau**3)
     else
       z = tau_y / tau
-      om = 1.0_dp - z
-      a = n_hb / (n_hb + 1.0_dp) * (tau / k)**(1.0_dp / n_hb) * h
-      p = 1.0_dp - n_hb * om / (2.0_dp * n_hb + 1.0_dp)
-      s = a * om**(1.0_dp + 1.0_dp / n_hb) * p
+      one_minus_z = 1.0_dp - z
+      a = n_hb / (n_hb + 1.0_dp) * (tau / kc)**(1.0_dp / n_hb) * h
+      p = 1.0_dp - n_hb * one_minus_z / (2.0_dp * n_hb + 1.0_dp)
+      s = a * one_minus_z**(1.0_dp + 1.0_dp / n_hb) * p
       ! d/dtau: a' = a/(n tau); dz/dtau = -z/tau
       dz = -z / tau
-      ds = a / (n_hb * tau) * om**(1.0_dp + 1.0_dp / n_hb) * p &
-         + a * (1.0_dp + 1.0_dp / n_hb) * om**(1.0_dp / n_hb) * (-dz) * p &
-         + a * om**(1.0_dp + 1.0_dp / n_hb) * (n_hb / (2.0_dp * n_hb + 1.0_dp)) * dz
+      ds = a / (n_hb * tau) * one_minus_z**(1.0_dp + 1.0_dp / n_hb) * p &
+         + a * (1.0_dp + 1.0_dp / n_hb) * one_minus_z**(1.0_dp / n_hb) * (-dz) * p &
+         + a * one_minus_z**(1.0_dp + 1.0_dp / n_hb) * (n_hb / (2.0_dp * n_hb + 1.0_dp)) * dz
     end if
   end subroutine yield_speed
 
   !! Exact basal stress tau_b (Pa) of a layer moving at depth-averaged speed s:
   !! the inverse of yield_speed, by safeguarded Newton (bracketed bisection).
-  pure function bingham_basal_stress(s, h, tau_y, k, n_hb) result(tau)
-    real(dp), intent(in) :: s, h, tau_y, k, n_hb
+  pure function hb_basal_stress(s, h, tau_y, kc, n_hb) result(tau)
+    real(dp), intent(in) :: s, h, tau_y, kc, n_hb
     real(dp) :: tau
-    tau = solve_stress(s, h, tau_y, k, n_hb, 0.0_dp, 0.0_dp, 0.0_dp)
-  end function bingham_basal_stress
+    tau = solve_stress(s, h, tau_y, kc, n_hb, 0.0_dp, 0.0_dp, 0.0_dp)
+  end function hb_basal_stress
 
   !! Backward-Euler friction update of the along-bed speed (see module banner).
   !! gain = dt/(rho h). On exit s_new in [0, s_star] and tau_b the basal stress
   !! (at rest: the stress that holds the layer, at most tau_y + tau_c).
-  pure subroutine friction_update(s_star, h, gain, tau_y, k, n_hb, tau_c, c_t, s_new, tau_b)
-    real(dp), intent(in) :: s_star, h, gain, tau_y, k, n_hb, tau_c, c_t
+  pure subroutine friction_update(s_star, h, gain, tau_y, kc, n_hb, tau_c, c_t, s_new, tau_b)
+    real(dp), intent(in) :: s_star, h, gain, tau_y, kc, n_hb, tau_c, c_t
     real(dp), intent(out) :: s_new, tau_b
     real(dp) :: q, a, tv, ds
     if (gain * (max(tau_y, 0.0_dp) + tau_c) >= s_star) then
@@ -71,7 +71,7 @@ contains
       tau_b = s_star / gain
       return
     end if
-    if (k <= 0.0_dp) then
+    if (kc <= 0.0_dp) then
       ! no viscoplastic law: s + gain (tau_c + c_t s^2) = s_star, solved stably
       q = s_star - gain * tau_c
       a = gain * c_t
@@ -79,8 +79,8 @@ contains
       tau_b = tau_c + c_t * s_new * s_new
       return
     end if
-    tv = solve_stress(s_star, h, tau_y, k, n_hb, gain, tau_c, c_t)
-    call yield_speed(tv, h, tau_y, k, n_hb, s_new, ds)
+    tv = solve_stress(s_star, h, tau_y, kc, n_hb, gain, tau_c, c_t)
+    call yield_speed(tv, h, tau_y, kc, n_hb, s_new, ds)
     s_new = min(max(s_new, 0.0_dp), s_star)
     tau_b = tv + tau_c + c_t * s_new * s_new
   end subroutine friction_update
@@ -88,8 +88,8 @@ contains
   !! Root tau >= tau_y of the increasing function
   !!   F(tau) = s(tau) + gain (tau + tau_c + c_t s(tau)^2) - s_star;
   !! gain = 0 inverts s(tau) = s_star alone.
-  pure function solve_stress(s_star, h, tau_y, k, n_hb, gain, tau_c, c_t) result(tau)
-    real(dp), intent(in) :: s_star, h, tau_y, k, n_hb, gain, tau_c, c_t
+  pure function solve_stress(s_star, h, tau_y, kc, n_hb, gain, tau_c, c_t) result(tau)
+    real(dp), intent(in) :: s_star, h, tau_y, kc, n_hb, gain, tau_c, c_t
     real(dp) :: tau, lo, hi, f, df, s, ds, step, ty, t0
     integer(ip) :: it
     ty = max(tau_y, 0.0_dp)
@@ -98,8 +98,8 @@ contains
       return
     end if
     lo = ty
-    ! upper bracket: s(tau) >= s_star there (Bingham bound 3/2 tau_y + 3 k s/h, then doubled)
-    hi = 1.5_dp * ty + 3.0_dp * k * s_star / h + tiny(1.0_dp)
+    ! upper bracket: s(tau) >= s_star there (Bingham bound 3/2 tau_y + 3 kc s/h, then doubled)
+    hi = 1.5_dp * ty + 3.0_dp * kc * s_star / h + tiny(1.0_dp)
     do it = 1, max_iter
       f = residual(hi)
       if (f >= 0.0_dp) exit
@@ -107,15 +107,15 @@ contains
       hi = 2.0_dp * hi
     end do
     if (gain > 0.0_dp) hi = min(hi, max(s_star / gain, lo))
-    if (abs(n_hb - 1.0_dp) < 1.0e-12_dp .and. k > 0.0_dp .and. h > 0.0_dp) then
+    if (abs(n_hb - 1.0_dp) < 1.0e-12_dp .and. kc > 0.0_dp .and. h > 0.0_dp) then
       ! Bingham: s(tau) >= h/(3k) (tau - 3/2 tau_y), so the root t0 of that line plus the
       ! gain term has F(t0) >= 0: a tighter upper bracket, close to the root once tau >> tau_y
-      t0 = (s_star + 1.5_dp * (h / (3.0_dp * k)) * ty - gain * tau_c) / (h / (3.0_dp * k) + gain)
+      t0 = (s_star + 1.5_dp * (h / (3.0_dp * kc)) * ty - gain * tau_c) / (h / (3.0_dp * kc) + gain)
       if (t0 > lo .and. t0 < hi) hi = t0
     end if
     tau = hi
     do it = 1, max_iter
-      call yield_speed(tau, h, ty, k, n_hb, s, ds)
+      call yield_speed(tau, h, ty, kc, n_hb, s, ds)
       f = s + gain * (tau + tau_c + c_t * s * s) - s_star     ! residual(tau), reusing s
       if (f > 0.0_dp) then
         hi = tau
@@ -147,7 +147,7 @@ contains
     pure real(dp) function residual(t)
       real(dp), intent(in) :: t
       real(dp) :: ss, dss
-      call yield_speed(t, h, ty, k, n_hb, ss, dss)
+      call yield_speed(t, h, ty, kc, n_hb, ss, dss)
       residual = ss + gain * (t + tau_c + c_t * ss * ss) - s_star
     end function residual
   end function solve_stress

@@ -196,42 +196,42 @@ def bed(sim: Simulation, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
-def yield_speed(tau, h, tau_y, k, n):
+def yield_speed(tau, h, tau_y, kc, n):
     """Depth-averaged speed and ds/dtau of a Herschel-Bulkley layer (sph2d_rheology)."""
     tau = np.maximum(tau, 1e-300)
     z = np.minimum(tau_y / tau, 1.0)
-    om = 1 - z
-    a = n / (n + 1) * (tau / k) ** (1 / n) * h
-    p = 1 - n * om / (2 * n + 1)
-    s = a * om ** (1 + 1 / n) * p
+    one_minus_z = 1 - z
+    a = n / (n + 1) * (tau / kc) ** (1 / n) * h
+    p = 1 - n * one_minus_z / (2 * n + 1)
+    s = a * one_minus_z ** (1 + 1 / n) * p
     dz = -z / tau
-    ds = (a / (n * tau) * om ** (1 + 1 / n) * p + a * (1 + 1 / n) * om ** (1 / n) * (-dz) * p
-          + a * om ** (1 + 1 / n) * (n / (2 * n + 1)) * dz)
+    ds = (a / (n * tau) * one_minus_z ** (1 + 1 / n) * p + a * (1 + 1 / n) * one_minus_z ** (1 / n) * (-dz) * p
+          + a * one_minus_z ** (1 + 1 / n) * (n / (2 * n + 1)) * dz)
     still = tau <= tau_y
     return np.where(still, 0.0, s), np.where(still, 0.0, ds)
 
 
-def friction(sstar, h, gain, tau_y, k, n, tau_c, c_t):
+def friction(sstar, h, gain, tau_y, kc, n, tau_c, c_t):
     """Backward-Euler friction update by vectorised bisection to round-off."""
     stop = gain * (np.maximum(tau_y, 0) + tau_c) >= sstar
     s_new = np.zeros_like(sstar)
     tau_b = np.where(stop, sstar / np.where(gain > 0, gain, 1.0), 0.0)
-    plain = ~stop & (k <= 0)
+    plain = ~stop & (kc <= 0)
     q = sstar - gain * tau_c
     a = gain * c_t
     s_plain = 2 * q / (1 + np.sqrt(1 + 4 * a * q))
     s_new[plain] = s_plain[plain]
     tau_b[plain] = (tau_c + c_t * s_plain ** 2)[plain]
-    visc = ~stop & (k > 0)
-    if visc.any():
-        sl = {key: arr[visc] for key, arr in dict(sstar=sstar, h=h, gain=gain, tau_y=np.maximum(tau_y, 0),
-                                                  k=k, n=n, tau_c=tau_c, c_t=c_t).items()}
+    viscous = ~stop & (kc > 0)
+    if viscous.any():
+        sl = {key: arr[viscous] for key, arr in dict(sstar=sstar, h=h, gain=gain, tau_y=np.maximum(tau_y, 0),
+                                                  kc=kc, n=n, tau_c=tau_c, c_t=c_t).items()}
         lo = sl["tau_y"].copy()
         hi = np.where(sl["gain"] > 0, sl["sstar"] / np.where(sl["gain"] > 0, sl["gain"], 1), np.inf)
-        hi = np.minimum(hi, 1.5 * lo + 3 * sl["k"] * sl["sstar"] / sl["h"] + 1e-300)
+        hi = np.minimum(hi, 1.5 * lo + 3 * sl["kc"] * sl["sstar"] / sl["h"] + 1e-300)
 
         def resid(t):
-            s, _ = yield_speed(t, sl["h"], sl["tau_y"], sl["k"], sl["n"])
+            s, _ = yield_speed(t, sl["h"], sl["tau_y"], sl["kc"], sl["n"])
             return s + sl["gain"] * (t + sl["tau_c"] + sl["c_t"] * s * s) - sl["sstar"]
 
         while np.any(resid(hi) < 0):
@@ -246,10 +246,10 @@ def friction(sstar, h, gain, tau_y, k, n, tau_c, c_t):
             if np.all(hi - lo <= 1e-15 * hi):
                 break
         tv = 0.5 * (lo + hi)
-        s, _ = yield_speed(tv, sl["h"], sl["tau_y"], sl["k"], sl["n"])
+        s, _ = yield_speed(tv, sl["h"], sl["tau_y"], sl["kc"], sl["n"])
         s = np.clip(s, 0, sl["sstar"])
-        s_new[visc] = s
-        tau_b[visc] = tv + sl["tau_c"] + sl["c_t"] * s * s
+        s_new[viscous] = s
+        tau_b[viscous] = tv + sl["tau_c"] + sl["c_t"] * s * s
     return s_new, tau_b
 
 
