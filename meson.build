@@ -39,6 +39,7 @@ omp_dep = dependency('openmp', required: get_option('openmp'))
 # One module per file, named after the module; f2py reads only sph2d_api.f90.
 core_src = files(
   'fortran/sph2d_kinds.f90',
+  'fortran/sph2d_layout.f90',
   'fortran/sph2d_kernels.f90',
   'fortran/sph2d_neighbours.f90',
   'fortran/sph2d_terrain.f90',

@@ -40,7 +40,7 @@ subroutine depth_sum(n, x, y, vol, rad, kernel_id, per_x0, per_lx, per_y0, per_l
   real(c_double), intent(out) :: depth(n)
   integer(c_int), intent(out) :: ierr
   type(cell_grid) :: grid
-  real(c_double), allocatable :: hs(:), om(:), sx(:), sy(:), sc(:)
+  real(c_double), allocatable :: hv(:), omega(:), sx(:), sy(:), sc(:)
   logical, allocatable :: clipped(:)
   depth = 0.0_c_double
   if (n == 0) then
@@ -49,15 +49,15 @@ subroutine depth_sum(n, x, y, vol, rad, kernel_id, per_x0, per_lx, per_y0, per_l
   end if
   call grid_build(n, x, y, maxval(rad), per_x0, per_lx, per_y0, per_ly, grid, ierr, rad)
   if (ierr /= 0) return
-  allocate(hs(n), om(n), clipped(n), sx(n), sy(n), sc(n))
+  allocate(hv(n), omega(n), clipped(n), sx(n), sy(n), sc(n))
   clipped = .false.
   sx = 0.0_c_double
   sy = 0.0_c_double
   sc = -1.0_c_double
   ! the step's depth sum (with a fixed radius: no Omega, no walls), the same pairs in the same order
   call depth_omega_sorted(n, x(grid%order), y(grid%order), vol(grid%order), rad(grid%order), clipped, .false., &
-                          kernel_id, grid, omega_min, n, sx, sy, sc, hs, om)
-  depth(grid%order) = hs
+                          kernel_id, grid, omega_min, n, sx, sy, sc, hv, omega)
+  depth(grid%order) = hv
 end subroutine depth_sum
 
 !> Vertical depth on a regular grid of gnx*gny points (flattened a + (c-1)*gnx), m.
@@ -74,53 +74,60 @@ end subroutine depth_on_grid
 
 !> Bed-normal thickness on the grid gx x gy (uniform steps gdx, gdy): the depth sum times
 !> cos(theta) of the DEM wherever there is mass and the grid point lies on the DEM.
+!> The DEM as sph_step takes it: dem(nx, ny, ndem) and dem_head (sph2d_layout).
 subroutine thickness_on_grid(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
-                             nx, ny, x0, y0, dx, dy, zx, zy, hgrid)
+                             nx, ny, ncd, dem, nh, dem_head, hgrid)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_layout, only: idem_zx, idem_zy, ihead_x0, ihead_y0, ihead_dx, ihead_dy
   use sph2d_depth, only: depth_grid, box_to_thickness
   implicit none
   !f2py threadsafe
-  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, nx, ny
+  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, nx, ny, ncd, nh
   real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
-  real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny)
+  real(c_double), intent(in) :: dem(nx, ny, ncd), dem_head(nh)
   real(c_double), intent(out) :: hgrid(gnx * gny)
   call depth_grid(n, x, y, vol, rad, kernel_id, gx(1), gy(1), gdx, gdy, gnx, gny, hgrid)
-  call box_to_thickness(gnx, gny, gx, gy, 1, gnx, 1, gny, nx, ny, x0, y0, dx, dy, zx, zy, hgrid)
+  call box_to_thickness(gnx, gny, gx, gy, 1, gnx, 1, gny, nx, ny, dem_head(ihead_x0), dem_head(ihead_y0), &
+                        dem_head(ihead_dx), dem_head(ihead_dy), dem(:, :, idem_zx), dem(:, :, idem_zy), hgrid)
 end subroutine thickness_on_grid
 
 !> Rows c1..c2 (1-based) of thickness_on_grid's field, equal to them bit for bit (the same sums
 !> in the same order), flattened a + (c - c1) gnx: a profile without the whole field.
 subroutine thickness_on_rows(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, c1, c2, &
-                             nx, ny, x0, y0, dx, dy, zx, zy, hrows)
+                             nx, ny, ncd, dem, nh, dem_head, hrows)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_layout, only: idem_zx, idem_zy, ihead_x0, ihead_y0, ihead_dx, ihead_dy
   use sph2d_depth, only: depth_box, box_to_thickness
   implicit none
   !f2py threadsafe
-  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, c1, c2, nx, ny
+  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, c1, c2, nx, ny, ncd, nh
   real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
-  real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny)
+  real(c_double), intent(in) :: dem(nx, ny, ncd), dem_head(nh)
   real(c_double), intent(out) :: hrows(gnx * (c2 - c1 + 1))
   integer(c_int) :: j
   call depth_box(n, x, y, vol, rad, kernel_id, gx(1), gy(1), gdx, gdy, gnx, gny, 1, gnx, c1, c2, &
                  n, [(j, j = 1, n)], hrows)
-  call box_to_thickness(gnx, gny, gx, gy, 1, gnx, c1, c2, nx, ny, x0, y0, dx, dy, zx, zy, hrows)
+  call box_to_thickness(gnx, gny, gx, gy, 1, gnx, c1, c2, nx, ny, dem_head(ihead_x0), dem_head(ihead_y0), &
+                        dem_head(ihead_dx), dem_head(ihead_dy), dem(:, :, idem_zx), dem(:, :, idem_zy), hrows)
 end subroutine thickness_on_rows
 
 !> The wet region {thickness > thr} of thickness_on_grid's field: its last column a_last and
 !> first and last rows c_first, c_last (1-based; 0 when nothing is wet), found without filling
 !> the whole field (see sph2d_depth wet_extent) and equal to scanning it.
 subroutine thickness_wet_extent(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
-                                nx, ny, x0, y0, dx, dy, zx, zy, thr, a_last, c_first, c_last)
+                                nx, ny, ncd, dem, nh, dem_head, thr, a_last, c_first, c_last)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_layout, only: idem_zx, idem_zy, ihead_x0, ihead_y0, ihead_dx, ihead_dy
   use sph2d_depth, only: wet_extent
   implicit none
   !f2py threadsafe
-  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, nx, ny
+  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, nx, ny, ncd, nh
   real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
-  real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny), thr
+  real(c_double), intent(in) :: dem(nx, ny, ncd), dem_head(nh), thr
   integer(c_int), intent(out) :: a_last, c_first, c_last
   call wet_extent(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
-                  nx, ny, x0, y0, dx, dy, zx, zy, thr, a_last, c_first, c_last)
+                  nx, ny, dem_head(ihead_x0), dem_head(ihead_y0), dem_head(ihead_dx), dem_head(ihead_dy), &
+                  dem(:, :, idem_zx), dem(:, :, idem_zy), thr, a_last, c_first, c_last)
 end subroutine thickness_wet_extent
 
 !> Nodal first and second derivatives of a DEM (flattened i + (j-1)*nx).
@@ -135,26 +142,19 @@ subroutine dem_derivatives(nx, ny, dx, dy, z, zx, zy, zxx, zxy, zyy)
   call terrain_derivatives(nx, ny, dx, dy, z, zx, zy, zxx, zxy, zyy)
 end subroutine dem_derivatives
 
-!> Bilinear DEM samples at m points; outside(p) = 1 where the point is off the DEM.
-subroutine dem_sample(nx, ny, x0, y0, dx, dy, z, zx, zy, zxx, zxy, zyy, m, xp, yp, &
-                      b, bx, by, bxx, bxy, byy, outside)
+!> Bilinear DEM samples at m points of dem(nx, ny, ndem) with dem_head (sph2d_layout);
+!> outside(p) = 1 where the point is off the DEM.
+subroutine dem_sample(nx, ny, ncd, dem, nh, dem_head, m, xp, yp, b, bx, by, bxx, bxy, byy, outside)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
-  use sph2d_terrain, only: terrain_sample
+  use sph2d_terrain, only: terrain_sample_points
   implicit none
   !f2py threadsafe
-  integer(c_int), intent(in) :: nx, ny, m
-  real(c_double), intent(in) :: x0, y0, dx, dy
-  real(c_double), intent(in) :: z(nx * ny), zx(nx * ny), zy(nx * ny), zxx(nx * ny), zxy(nx * ny), zyy(nx * ny)
+  integer(c_int), intent(in) :: nx, ny, ncd, nh, m
+  real(c_double), intent(in) :: dem(nx, ny, ncd), dem_head(nh)
   real(c_double), intent(in) :: xp(m), yp(m)
   real(c_double), intent(out) :: b(m), bx(m), by(m), bxx(m), bxy(m), byy(m)
   integer(c_int), intent(out) :: outside(m)
-  integer(c_int) :: p
-  logical :: inside
-  do p = 1, m
-    call terrain_sample(nx, ny, x0, y0, dx, dy, z, zx, zy, zxx, zxy, zyy, xp(p), yp(p), &
-                        b(p), bx(p), by(p), bxx(p), bxy(p), byy(p), inside)
-    outside(p) = merge(0_c_int, 1_c_int, inside)
-  end do
+  call terrain_sample_points(nx, ny, dem_head, dem, m, xp, yp, b, bx, by, bxx, bxy, byy, outside)
 end subroutine dem_sample
 
 !> Exact basal stress (Pa) of a Herschel-Bulkley/Bingham layer at speed s (m/s), thickness h (m);
@@ -215,6 +215,25 @@ subroutine core_constants(omega_min_out, kernel_cubic_out, kernel_wendland_out, 
   omp_min_n_out = omp_min_n
 end subroutine core_constants
 
+!> The packed arrays' layout (sph2d_layout), for Python to read rather than repeat
+!> (pysph2d.core Q, AUX, PAR, DEM_FIELD, DEM_HEAD): widths(1:5) the widths nq, naux, npar, ndem,
+!> nhead, and per array its column names in index order, separated by spaces.
+subroutine core_layout(widths, q_cols, aux_cols, par_cols, dem_cols, head_cols)
+  use, intrinsic :: iso_c_binding, only: c_int
+  use sph2d_layout, only: nq, naux, npar, ndem, nhead, q_names, aux_names, par_names, dem_names, &
+                          head_names, joined
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(out) :: widths(5)
+  character(len=320), intent(out) :: q_cols, aux_cols, par_cols, dem_cols, head_cols
+  widths = [nq, naux, npar, ndem, nhead]
+  q_cols = joined(q_names())
+  aux_cols = joined(aux_names())
+  par_cols = joined(par_names())
+  dem_cols = joined(dem_names())
+  head_cols = joined(head_names())
+end subroutine core_layout
+
 !> Set the OpenMP thread count of the calling thread's later parallel regions (nt >= 1; no-op
 !> when built without OpenMP): pysph2d.core's thread control, through the core's own runtime.
 subroutine set_openmp_threads(nt)
@@ -226,39 +245,43 @@ subroutine set_openmp_threads(nt)
   !$ if (nt >= 1) call omp_set_num_threads(nt)
 end subroutine set_openmp_threads
 
-!> One explicit step of the depth-integrated SPH model (see sph2d_step); threads > 0 sets the
-!> OpenMP thread count for this call (0: OMP_NUM_THREADS or all cores).
-subroutine sph_step(n, x, y, u, v, vol, rad, rad0, tau_y, visc, hb_n, tan_phi, xi_inv, ax_extra, ay_extra, &
-                    nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
-                    nw, walls, kernel_id, smoothing_k, rad_lo, rad_hi, gravity, density, dt, av_alpha, av_beta, &
-                    per_x0, per_lx, per_y0, per_ly, threads, depth, tau_b, dt_limit, speed2_max, status)
+!> One explicit step of the depth-integrated SPH model (sph2d_step advance_step), on packed
+!> arrays whose columns sph2d_layout names (core_layout): q(n, nq) the state x, y, u, v, radius
+!> (updated in place), aux(n, naux) the per-particle inputs, par(npar) the real numerics,
+!> dem(nx, ny, ndem) the DEM's nodal fields and dem_head(nhead) its origin and spacing;
+!> walls(4 nw) x1, y1, x2, y2 of each segment. threads > 0 sets the OpenMP thread count for this
+!> call (0: OMP_NUM_THREADS or all cores). An array of another width: status = (4, which, width).
+subroutine sph_step(n, ncq, q, nca, aux, npr, par, nx, ny, ncd, dem, nh, dem_head, nw, walls, kernel_id, threads, &
+                    depth, tau_b, dt_limit, speed2_max, status)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_layout, only: nq, naux, npar, ndem, nhead
   use sph2d_step, only: advance_step
   !$ use omp_lib, only: omp_get_max_threads, omp_set_num_threads
   implicit none
   !f2py threadsafe
-  integer(c_int), intent(in) :: n, nx, ny, nw, kernel_id
-  real(c_double), intent(inout) :: x(n), y(n), u(n), v(n)
-  real(c_double), intent(inout) :: rad(n)
-  real(c_double), intent(in) :: vol(n), rad0(n), tau_y(n), visc(n), hb_n(n), tan_phi(n), xi_inv(n)
-  real(c_double), intent(in) :: smoothing_k, rad_lo, rad_hi
-  real(c_double), intent(in) :: ax_extra(n), ay_extra(n)
-  real(c_double), intent(in) :: dem_x0, dem_y0, dem_dx, dem_dy
-  real(c_double), intent(in) :: z(nx * ny), zx(nx * ny), zy(nx * ny), zxx(nx * ny), zxy(nx * ny), zyy(nx * ny)
-  real(c_double), intent(in) :: walls(4 * nw)
-  real(c_double), intent(in) :: gravity, density, dt, av_alpha, av_beta, per_x0, per_lx, per_y0, per_ly
-  integer(c_int), intent(in) :: threads
+  integer(c_int), intent(in) :: n, ncq, nca, npr, nx, ny, ncd, nh, nw, kernel_id, threads
+  real(c_double), intent(inout) :: q(n, ncq)
+  real(c_double), intent(in) :: aux(n, nca), par(npr), dem(nx, ny, ncd), dem_head(nh), walls(4 * nw)
   real(c_double), intent(out) :: depth(n), tau_b(n), dt_limit, speed2_max
   integer(c_int), intent(out) :: status(3)
   integer(c_int) :: saved
+  depth = 0.0_c_double
+  tau_b = 0.0_c_double
+  dt_limit = 0.0_c_double
+  speed2_max = 0.0_c_double
+  status = 0
+  if (ncq /= nq) status = [4_c_int, 1_c_int, ncq]
+  if (nca /= naux) status = [4_c_int, 2_c_int, nca]
+  if (npr /= npar) status = [4_c_int, 3_c_int, npr]
+  if (ncd /= ndem) status = [4_c_int, 4_c_int, ncd]
+  if (nh /= nhead) status = [4_c_int, 5_c_int, nh]
+  if (status(1) /= 0) return
   saved = 1
   ! threads > 0: this many OpenMP threads for this call only (the setting is the
   ! calling thread's own and is restored on return); 0: the OpenMP default.
   !$ saved = omp_get_max_threads()
   !$ if (threads > 0) call omp_set_num_threads(threads)
-  call advance_step(n, x, y, u, v, vol, rad, rad0, tau_y, visc, hb_n, tan_phi, xi_inv, ax_extra, ay_extra, &
-                    nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
-                    nw, walls, kernel_id, smoothing_k, rad_lo, rad_hi, gravity, density, dt, av_alpha, av_beta, &
-                    per_x0, per_lx, per_y0, per_ly, depth, tau_b, dt_limit, speed2_max, status)
+  call advance_step(n, q, aux, par, nx, ny, dem_head, dem, nw, walls, kernel_id, &
+                    depth, tau_b, dt_limit, speed2_max, status)
   !$ if (threads > 0) call omp_set_num_threads(saved)
 end subroutine sph_step

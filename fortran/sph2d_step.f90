@@ -14,8 +14,8 @@
 !! along-bed velocity (u, grad b.u), of magnitude tau_b/(rho h).
 !!
 !! Walls in the sums: mirror particles (sph2d_ghosts) across every wall within the
-!! largest kernel radius, appended after the n particles (ghost k > n has parent
-!! par(k)) and sorted into the same cell list; they carry the parent's volume,
+!! largest kernel radius, appended after the n particles (ghost p > n has parent
+!! par_of(p)) and sorted into the same cell list; they carry the parent's volume,
 !! radius, bed data, depth and Omega (copied from the parent's slot after each sum)
 !! and the mirrored velocity, and are neighbours only: no sum, no update of their own.
 !! They are built from the positions at the start of the step for the radii passed
@@ -48,7 +48,8 @@
 !!
 !! status(1): 0 ok; 1 non-finite value (status(2) particle, status(3) quantity
 !! 1 x, 2 y, 3 u, 4 v, 5 depth); 2 particle outside the DEM (status(2));
-!! 3 periodic length shorter than twice the kernel radius.
+!! 3 periodic length shorter than twice the kernel radius; 4 (from sph2d_api sph_step) a packed
+!! array whose width is not sph2d_layout's (status(2): 1 q, 2 aux, 3 par, 4 dem, 5 dem_head).
 !! speed2_max: the largest u^2 + v^2 after the step (for the caller's speed bound).
 !!
 !! Speed: one cell-list build (two if a variable R outgrows its cells), one
@@ -59,8 +60,13 @@
 !! depend on the thread count.
 module sph2d_step
   use sph2d_kinds, only: dp, ip, omp_min_n, omega_min
+  use sph2d_layout, only: nq, iq_x, iq_y, iq_u, iq_v, iq_radius, naux, ia_volume, ia_radius0, ia_tau_y, &
+                          ia_consistency, ia_hb_n, ia_tan_phi, ia_xi_inv, ia_ax_extra, ia_ay_extra, &
+                          npar, ipar_gravity, ipar_density, ipar_dt, ipar_av_alpha, ipar_av_beta, &
+                          ipar_smoothing_k, ipar_rad_lo, ipar_rad_hi, ipar_per_x0, ipar_per_lx, ipar_per_y0, &
+                          ipar_per_ly, ndem, nhead
   use sph2d_neighbours, only: cell_grid, grid_build, grid_refit
-  use sph2d_terrain, only: terrain_sample
+  use sph2d_terrain, only: dem_grid, dem_bind, terrain_sample
   use sph2d_depth, only: depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
   use sph2d_momentum, only: internal_force_sorted
   use sph2d_rheology, only: friction_update
@@ -72,39 +78,54 @@ module sph2d_step
 
 contains
 
-  subroutine advance_step(n, x, y, u, v, vol, rad, rad0, tau_y, visc, hb_n, tan_phi, xi_inv, ax_extra, ay_extra, &
-                          nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
-                          nw, walls, kernel_id, smoothing_k, rad_lo, rad_hi, gravity, density, dt, av_alpha, av_beta, &
-                          per_x0, per_lx, per_y0, per_ly, depth, tau_b, dt_limit, speed2_max, status)
+  !> One step. q(n, nq) the state (updated), aux(n, naux) the per-particle inputs, par(npar) the
+  !> numerics, dem(nx*ny, ndem) and dem_head(nhead) the DEM: columns and entries as sph2d_layout
+  !> names them. walls(4 nw): x1, y1, x2, y2 of each segment.
+  subroutine advance_step(n, q, aux, par, nx, ny, dem_head, dem, nw, walls, kernel_id, &
+                          depth, tau_b, dt_limit, speed2_max, status)
     integer(ip), intent(in) :: n, nx, ny, nw, kernel_id
-    real(dp), intent(inout) :: x(n), y(n), u(n), v(n)
-    real(dp), intent(inout) :: rad(n)
-    real(dp), intent(in) :: vol(n), rad0(n), tau_y(n), visc(n), hb_n(n), tan_phi(n), xi_inv(n)
-    real(dp), intent(in) :: smoothing_k, rad_lo, rad_hi
-    real(dp), intent(in) :: ax_extra(n), ay_extra(n)
-    real(dp), intent(in) :: dem_x0, dem_y0, dem_dx, dem_dy
-    real(dp), intent(in) :: z(nx * ny), zx(nx * ny), zy(nx * ny), zxx(nx * ny), zxy(nx * ny), zyy(nx * ny)
+    real(dp), intent(inout) :: q(n, nq)
+    real(dp), intent(in) :: aux(n, naux), par(npar), dem_head(nhead)
+    real(dp), intent(in), target :: dem(nx * ny, ndem)
     real(dp), intent(in) :: walls(4 * nw)
-    real(dp), intent(in) :: gravity, density, dt, av_alpha, av_beta, per_x0, per_lx, per_y0, per_ly
     real(dp), intent(out) :: depth(n), tau_b(n), dt_limit, speed2_max
     integer(ip), intent(out) :: status(3)
 
+    type(dem_grid) :: bed
     type(cell_grid) :: grid
-    real(dp), allocatable :: xs(:), ys(:), us(:), vs(:), vols(:), rads(:), r0s(:), hs(:), gn(:), tx(:), ty(:), om(:), cs(:)
+    ! per slot (cell order): position, velocity, volume, radius, initial radius, depth H, normal gravity
+    ! factor N, internal force, Omega, N/Omega, sound speed
+    real(dp), allocatable :: xs(:), ys(:), us(:), vs(:), vols(:), rads(:), r0s(:), hv(:), gn(:), tx(:), ty(:), &
+                             omega(:), n_over_omega(:), cs(:)
     logical, allocatable :: clipped(:)
     real(dp), allocatable :: bx(:), by(:), bxx(:), bxy(:), byy(:), gsx(:), gsy(:), gsc(:)
     ! particles then ghosts (original order): position, velocity, radius, visibility half-plane, parent
     real(dp), allocatable :: xe(:), ye(:), ue(:), ve(:), re(:), ex(:), ey(:), ec(:)
-    integer(ip), allocatable :: par(:), slot(:)
+    integer(ip), allocatable :: par_of(:), slot(:)
     real(dp) :: b, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, ct, x0, y0, speed, dtl, tb, sp2, rmax, rcut
-    integer(ip) :: i, k, ierr, ibad, kbad, ng, nt
+    real(dp) :: gravity, density, dt, av_alpha, av_beta, smoothing_k, rad_lo, rad_hi, per_x0, per_lx, per_y0, per_ly
+    integer(ip) :: i, p, ierr, ibad, pbad, ng, nt
     logical :: inside, variable, fits, covered, sweep
 
     status = 0
     dt_limit = huge(1.0_dp)
     speed2_max = 0.0_dp
     if (n == 0) return
-    rcut = maxval(rad)
+    gravity = par(ipar_gravity)
+    density = par(ipar_density)
+    dt = par(ipar_dt)
+    av_alpha = par(ipar_av_alpha)
+    av_beta = par(ipar_av_beta)
+    smoothing_k = par(ipar_smoothing_k)
+    rad_lo = par(ipar_rad_lo)
+    rad_hi = par(ipar_rad_hi)
+    per_x0 = par(ipar_per_x0)
+    per_lx = par(ipar_per_lx)
+    per_y0 = par(ipar_per_y0)
+    per_ly = par(ipar_per_ly)
+    call dem_bind(nx, ny, dem_head, dem, bed)
+
+    rcut = maxval(q(:, iq_radius))
     call make_ghosts(rcut)
     call grid_build(nt, xe, ye, maxval(re), per_x0, per_lx, per_y0, per_ly, grid, ierr, re)
     if (ierr /= 0) then
@@ -118,21 +139,22 @@ contains
     if (variable) then
       ! R consistent with the current positions (depth with the radii passed in, R = k sqrt(V/H)),
       ! then depth and Omega with that R, in one pass over the cells
-      !$omp parallel do if(nt >= omp_min_n) schedule(static) private(k)
+      !$omp parallel do if(nt >= omp_min_n) schedule(static) private(p)
       do i = 1, nt
-        k = grid%order(i)
-        xs(i) = xe(k); ys(i) = ye(k); vols(i) = vol(par(k)); rads(i) = re(k); r0s(i) = rad0(par(k))
-        gsx(i) = ex(k); gsy(i) = ey(k); gsc(i) = ec(k)
+        p = grid%order(i)
+        xs(i) = xe(p); ys(i) = ye(p); vols(i) = aux(par_of(p), ia_volume); rads(i) = re(p)
+        r0s(i) = aux(par_of(p), ia_radius0)
+        gsx(i) = ex(p); gsy(i) = ey(p); gsc(i) = ec(p)
       end do
       !$omp end parallel do
       call radius_depth_omega_sorted(nt, xs, ys, vols, rads, r0s, smoothing_k, rad_lo, rad_hi, kernel_id, grid, &
-                                     omega_min, n, gsx, gsy, gsc, hs, om, covered)
+                                     omega_min, n, gsx, gsy, gsc, hv, omega, covered)
       rmax = 0.0_dp
-      !$omp parallel do if(nt >= omp_min_n) schedule(static) private(k) reduction(max:rmax)
+      !$omp parallel do if(nt >= omp_min_n) schedule(static) private(p) reduction(max:rmax)
       do i = 1, nt
-        k = grid%order(i)
-        if (k > n) cycle
-        rad(k) = rads(i)
+        p = grid%order(i)
+        if (p > n) cycle
+        q(p, iq_radius) = rads(i)
         rmax = max(rmax, rads(i))
       end do
       !$omp end parallel do
@@ -142,8 +164,8 @@ contains
         call make_ghosts(rmax)
         fits = .false.
       else
-        re(n + 1:nt) = rad(par(n + 1:nt))
-        re(1:n) = rad
+        re(n + 1:nt) = q(par_of(n + 1:nt), iq_radius)
+        re(1:n) = q(:, iq_radius)
         ! the cells must cover the new radii for the forces: keep them (new per-cell reach) or sort
         ! again; depth and Omega are swept again unless every new R was within its cell's block
         call grid_refit(grid, re, rmax, fits)
@@ -162,17 +184,16 @@ contains
     ! gather into cell order (with the updated R); bed geometry and normal gravity factor at the particles
     ! (ghosts: mirrored position and velocity, the rest from the parent's slot below)
     ibad = huge(1_ip)
-    !$omp parallel do if(nt >= omp_min_n) schedule(static) private(k, b, g2, curv, inside) reduction(min:ibad)
+    !$omp parallel do if(nt >= omp_min_n) schedule(static) private(p, b, g2, curv, inside) reduction(min:ibad)
     do i = 1, nt
-      k = grid%order(i)
-      slot(k) = i
-      xs(i) = xe(k); ys(i) = ye(k); us(i) = ue(k); vs(i) = ve(k)
-      vols(i) = vol(par(k)); rads(i) = re(k)
-      gsx(i) = ex(k); gsy(i) = ey(k); gsc(i) = ec(k)
-      clipped(i) = radius_clipped(rads(i), rad0(par(k)), rad_lo, rad_hi)
-      if (k > n) cycle
-      call terrain_sample(nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
-                          xs(i), ys(i), b, bx(i), by(i), bxx(i), bxy(i), byy(i), inside)
+      p = grid%order(i)
+      slot(p) = i
+      xs(i) = xe(p); ys(i) = ye(p); us(i) = ue(p); vs(i) = ve(p)
+      vols(i) = aux(par_of(p), ia_volume); rads(i) = re(p)
+      gsx(i) = ex(p); gsy(i) = ey(p); gsc(i) = ec(p)
+      clipped(i) = radius_clipped(rads(i), aux(par_of(p), ia_radius0), rad_lo, rad_hi)
+      if (p > n) cycle
+      call terrain_sample(bed, xs(i), ys(i), b, bx(i), by(i), bxx(i), bxy(i), byy(i), inside)
       if (.not. inside) ibad = min(ibad, i)
       g2 = bx(i)**2 + by(i)**2
       curv = us(i) * (bxx(i) * us(i) + bxy(i) * vs(i)) + vs(i) * (bxy(i) * us(i) + byy(i) * vs(i))
@@ -185,35 +206,35 @@ contains
     end if
 
     if (sweep) call depth_omega_sorted(nt, xs, ys, vols, rads, clipped, variable, kernel_id, grid, omega_min, &
-                                       n, gsx, gsy, gsc, hs, om)
+                                       n, gsx, gsy, gsc, hv, omega)
     ! a ghost takes its parent's bed data, normal gravity factor, depth and Omega
-    !$omp parallel do if(nt >= omp_min_n) schedule(static) private(k)
+    !$omp parallel do if(nt >= omp_min_n) schedule(static) private(p)
     do i = 1, nt
-      k = grid%order(i)
-      if (k <= n) cycle
-      k = slot(par(k))
-      bx(i) = bx(k); by(i) = by(k); bxx(i) = bxx(k); bxy(i) = bxy(k); byy(i) = byy(k)
-      gn(i) = gn(k); hs(i) = hs(k); om(i) = om(k)
+      p = grid%order(i)
+      if (p <= n) cycle
+      p = slot(par_of(p))
+      bx(i) = bx(p); by(i) = by(p); bxx(i) = bxx(p); bxy(i) = bxy(p); byy(i) = byy(p)
+      gn(i) = gn(p); hv(i) = hv(p); omega(i) = omega(p)
     end do
     !$omp end parallel do
     !$omp parallel do if(nt >= omp_min_n) schedule(static)
     do i = 1, nt
-      om(i) = gn(i) / om(i)
-      cs(i) = sqrt(max(gn(i), 0.0_dp) * hs(i))
+      n_over_omega(i) = gn(i) / omega(i)
+      cs(i) = sqrt(max(gn(i), 0.0_dp) * hv(i))
     end do
     !$omp end parallel do
-    call internal_force_sorted(nt, xs, ys, us, vs, vols, rads, hs, om, cs, kernel_id, av_alpha, av_beta, grid, &
-                               n, gsx, gsy, gsc, tx, ty)
+    call internal_force_sorted(nt, xs, ys, us, vs, vols, rads, hv, n_over_omega, cs, kernel_id, av_alpha, av_beta, &
+                               grid, n, gsx, gsy, gsc, tx, ty)
 
     ct = density * gravity
     dtl = huge(1.0_dp)
     sp2 = 0.0_dp
-    kbad = huge(1_ip)
-    !$omp parallel do if(nt >= omp_min_n) schedule(static) private(k, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, x0, y0, &
-    !$omp&   speed, tb) reduction(min:dtl, kbad) reduction(max:sp2)
+    pbad = huge(1_ip)
+    !$omp parallel do if(nt >= omp_min_n) schedule(static) private(p, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, x0, y0, &
+    !$omp&   speed, tb) reduction(min:dtl, pbad) reduction(max:sp2)
     do i = 1, nt
-      k = grid%order(i)
-      if (k > n) cycle
+      p = grid%order(i)
+      if (p > n) cycle
       g2 = bx(i)**2 + by(i)**2
       speed = sqrt(us(i)**2 + vs(i)**2 + (bx(i) * us(i) + by(i) * vs(i))**2)
       dtl = min(dtl, 0.5_dp * rads(i) / (cs(i) + speed))
@@ -222,24 +243,26 @@ contains
       ax = gravity * bx(i) + tx(i)
       ay = gravity * by(i) + ty(i)
       gt = (bx(i) * ax + by(i) * ay - curv) / (1.0_dp + g2)
-      us(i) = us(i) + dt * (-(ax - gt * bx(i)) + ax_extra(k))
-      vs(i) = vs(i) + dt * (-(ay - gt * by(i)) + ay_extra(k))
+      us(i) = us(i) + dt * (-(ax - gt * bx(i)) + aux(p, ia_ax_extra))
+      vs(i) = vs(i) + dt * (-(ay - gt * by(i)) + aux(p, ia_ay_extra))
       ! wall reaction before the friction, so that a column held by a wall can stop
       if (nw > 0) call wall_contact(nw, walls, xs(i), ys(i), dt, us(i), vs(i))
       ! implicit basal friction on the along-bed speed
       sstar = sqrt(us(i)**2 + vs(i)**2 + (bx(i) * us(i) + by(i) * vs(i))**2)
-      hn = hs(i) / sqrt(1.0_dp + g2)
+      hn = hv(i) / sqrt(1.0_dp + g2)
       gain = dt / (density * hn)
-      tc = density * gn(i) * hs(i) * tan_phi(k)
-      call friction_update(sstar, hn, gain, tau_y(k), visc(k), hb_n(k), tc, ct * xi_inv(k), snew, tb)
+      tc = density * gn(i) * hv(i) * aux(p, ia_tan_phi)
+      call friction_update(sstar, hn, gain, aux(p, ia_tau_y), aux(p, ia_consistency), aux(p, ia_hb_n), tc, &
+                           ct * aux(p, ia_xi_inv), snew, tb)
       if (sstar > 0.0_dp) then
         us(i) = us(i) * (snew / sstar)
         vs(i) = vs(i) * (snew / sstar)
       end if
-      tau_b(k) = tb
-      depth(k) = hs(i)
+      tau_b(p) = tb
+      depth(p) = hv(i)
       if (variable) then   ! from the step's depth: R_in of the next step
-        rad(k) = min(max(smoothing_k * sqrt(vols(i) / hs(i)), rad_lo * rad0(k)), rad_hi * rad0(k))
+        q(p, iq_radius) = min(max(smoothing_k * sqrt(vols(i) / hv(i)), rad_lo * aux(p, ia_radius0)), &
+                              rad_hi * aux(p, ia_radius0))
       end if
       ! drift, walls, periodic wrap
       x0 = xs(i)
@@ -250,55 +273,58 @@ contains
       if (per_lx > 0.0_dp) xs(i) = per_x0 + modulo(xs(i) - per_x0, per_lx)
       if (per_ly > 0.0_dp) ys(i) = per_y0 + modulo(ys(i) - per_y0, per_ly)
       ! scatter back; remember the first (original index) non-finite particle
-      x(k) = xs(i); y(k) = ys(i); u(k) = us(i); v(k) = vs(i)
-      if (.not. (finite(xs(i)) .and. finite(ys(i)) .and. finite(us(i)) .and. finite(vs(i)) .and. finite(hs(i)))) &
-        kbad = min(kbad, k)
+      q(p, iq_x) = xs(i); q(p, iq_y) = ys(i); q(p, iq_u) = us(i); q(p, iq_v) = vs(i)
+      if (.not. (finite(xs(i)) .and. finite(ys(i)) .and. finite(us(i)) .and. finite(vs(i)) .and. finite(hv(i)))) &
+        pbad = min(pbad, p)
       sp2 = max(sp2, us(i)**2 + vs(i)**2)
     end do
     !$omp end parallel do
     dt_limit = dtl
     speed2_max = sp2
 
-    if (kbad < huge(1_ip)) then
-      k = kbad
-      if (.not. finite(x(k))) then
-        status = [1_ip, k, 1_ip]
-      else if (.not. finite(y(k))) then
-        status = [1_ip, k, 2_ip]
-      else if (.not. finite(u(k))) then
-        status = [1_ip, k, 3_ip]
-      else if (.not. finite(v(k))) then
-        status = [1_ip, k, 4_ip]
+    if (pbad < huge(1_ip)) then
+      p = pbad
+      if (.not. finite(q(p, iq_x))) then
+        status = [1_ip, p, 1_ip]
+      else if (.not. finite(q(p, iq_y))) then
+        status = [1_ip, p, 2_ip]
+      else if (.not. finite(q(p, iq_u))) then
+        status = [1_ip, p, 3_ip]
+      else if (.not. finite(q(p, iq_v))) then
+        status = [1_ip, p, 4_ip]
       else
-        status = [1_ip, k, 5_ip]
+        status = [1_ip, p, 5_ip]
       end if
     end if
   contains
     !> The particles then their ghosts for a kernel reach (original order, nt = n + ng):
-    !> xe, ye, ue, ve, re, the visibility half-plane ex, ey, ec and the parent par.
+    !> xe, ye, ue, ve, re, the visibility half-plane ex, ey, ec and the parent par_of.
     !> A ghost is put into the periodic interval with its half-plane.
     subroutine make_ghosts(reach)
       real(dp), intent(in) :: reach
-      integer(ip) :: g, kk
+      integer(ip) :: g, pp
       real(dp) :: sh
-      if (allocated(xe)) deallocate(xe, ye, ue, ve, re, ex, ey, ec, par, slot)
+      if (allocated(xe)) deallocate(xe, ye, ue, ve, re, ex, ey, ec, par_of, slot)
       ng = 0
       if (nw > 0) then
-        allocate(xe(n), ye(n), ue(n), ve(n), ex(n), ey(n), ec(n), par(n))
-        call wall_ghosts(n, x, y, u, v, nw, walls, reach, 0_ip, ng, xe(n + 1:), ye(n + 1:), ue(n + 1:), &
-                         ve(n + 1:), par(n + 1:), ex(n + 1:), ey(n + 1:), ec(n + 1:))
-        deallocate(xe, ye, ue, ve, ex, ey, ec, par)
+        allocate(xe(n), ye(n), ue(n), ve(n), ex(n), ey(n), ec(n), par_of(n))
+        call wall_ghosts(n, q(:, iq_x), q(:, iq_y), q(:, iq_u), q(:, iq_v), nw, walls, reach, 0_ip, ng, &
+                         xe(n + 1:), ye(n + 1:), ue(n + 1:), ve(n + 1:), par_of(n + 1:), ex(n + 1:), ey(n + 1:), &
+                         ec(n + 1:))
+        deallocate(xe, ye, ue, ve, ex, ey, ec, par_of)
       end if
       nt = n + ng
-      allocate(xe(nt), ye(nt), ue(nt), ve(nt), re(nt), ex(nt), ey(nt), ec(nt), par(nt), slot(nt))
-      xe(1:n) = x; ye(1:n) = y; ue(1:n) = u; ve(1:n) = v; re(1:n) = rad
+      allocate(xe(nt), ye(nt), ue(nt), ve(nt), re(nt), ex(nt), ey(nt), ec(nt), par_of(nt), slot(nt))
+      xe(1:n) = q(:, iq_x); ye(1:n) = q(:, iq_y); ue(1:n) = q(:, iq_u); ve(1:n) = q(:, iq_v)
+      re(1:n) = q(:, iq_radius)
       ex(1:n) = 0.0_dp; ey(1:n) = 0.0_dp; ec(1:n) = -1.0_dp
-      par(1:n) = [(kk, kk = 1, n)]
+      par_of(1:n) = [(pp, pp = 1, n)]
       if (ng == 0) return
-      call wall_ghosts(n, x, y, u, v, nw, walls, reach, ng, kk, xe(n + 1:), ye(n + 1:), ue(n + 1:), &
-                       ve(n + 1:), par(n + 1:), ex(n + 1:), ey(n + 1:), ec(n + 1:))
+      call wall_ghosts(n, q(:, iq_x), q(:, iq_y), q(:, iq_u), q(:, iq_v), nw, walls, reach, ng, pp, &
+                       xe(n + 1:), ye(n + 1:), ue(n + 1:), ve(n + 1:), par_of(n + 1:), ex(n + 1:), ey(n + 1:), &
+                       ec(n + 1:))
       do g = n + 1, nt
-        re(g) = rad(par(g))
+        re(g) = q(par_of(g), iq_radius)
         if (per_lx > 0.0_dp) then
           sh = per_x0 + modulo(xe(g) - per_x0, per_lx) - xe(g)
           xe(g) = xe(g) + sh
@@ -314,10 +340,11 @@ contains
 
     !> The per-slot arrays for nt slots.
     subroutine alloc_sorted()
-      if (allocated(xs)) deallocate(xs, ys, us, vs, vols, rads, r0s, hs, gn, tx, ty, bx, by, bxx, bxy, byy, om, cs, &
-                                    clipped, gsx, gsy, gsc)
-      allocate(xs(nt), ys(nt), us(nt), vs(nt), vols(nt), rads(nt), r0s(nt), hs(nt), gn(nt), tx(nt), ty(nt), &
-               bx(nt), by(nt), bxx(nt), bxy(nt), byy(nt), om(nt), cs(nt), clipped(nt), gsx(nt), gsy(nt), gsc(nt))
+      if (allocated(xs)) deallocate(xs, ys, us, vs, vols, rads, r0s, hv, gn, tx, ty, bx, by, bxx, bxy, byy, omega, &
+                                    n_over_omega, cs, clipped, gsx, gsy, gsc)
+      allocate(xs(nt), ys(nt), us(nt), vs(nt), vols(nt), rads(nt), r0s(nt), hv(nt), gn(nt), tx(nt), ty(nt), &
+               bx(nt), by(nt), bxx(nt), bxy(nt), byy(nt), omega(nt), n_over_omega(nt), cs(nt), clipped(nt), &
+               gsx(nt), gsy(nt), gsc(nt))
     end subroutine alloc_sorted
 
     pure logical function finite(a)

@@ -5,13 +5,42 @@
 !! (one-sided first, zero second derivatives on the boundary rows); every
 !! field is then interpolated bilinearly, so slope and curvature vary
 !! continuously inside a cell. Unit upward normal n = (-bx, -by, 1)/sqrt(1+|grad b|^2).
+!! Inside the core a DEM is a dem_grid: the header and a view of the caller's packed fields
+!! (nx*ny, ndem) with the columns of sph2d_layout, bound without a copy (dem_bind).
 module sph2d_terrain
   use sph2d_kinds, only: dp, ip
+  use sph2d_layout, only: ndem, nhead, idem_z, idem_zx, idem_zy, idem_zxx, idem_zxy, idem_zyy, &
+                          ihead_x0, ihead_y0, ihead_dx, ihead_dy
   implicit none
   private
-  public :: terrain_derivatives, terrain_sample, terrain_cos
+  public :: dem_grid, dem_bind, terrain_derivatives, terrain_sample, terrain_sample_points, terrain_cos
+
+  !> A DEM: nx by ny nodes at (x0 + (i-1) dx, y0 + (j-1) dy) and their fields f(i + (j-1) nx, idem_*)
+  !> (elevation and its nodal derivatives). f points at the array given to dem_bind, so it is
+  !> valid while that array is; the core builds one per call.
+  type :: dem_grid
+    integer(ip) :: nx = 1, ny = 1
+    real(dp) :: x0 = 0.0_dp, y0 = 0.0_dp, dx = 1.0_dp, dy = 1.0_dp
+    real(dp), pointer, contiguous :: f(:, :) => null()
+  end type dem_grid
 
 contains
+
+  !> The dem_grid of packed fields (nx*ny, ndem) and a header (x0, y0, dx, dy) (sph2d_layout).
+  !> The caller's fields must have the target attribute for dem to outlive this call.
+  subroutine dem_bind(nx, ny, head, fields, dem)
+    integer(ip), intent(in) :: nx, ny
+    real(dp), intent(in) :: head(nhead)
+    real(dp), intent(in), target :: fields(nx * ny, ndem)
+    type(dem_grid), intent(out) :: dem
+    dem%nx = nx
+    dem%ny = ny
+    dem%x0 = head(ihead_x0)
+    dem%y0 = head(ihead_y0)
+    dem%dx = head(ihead_dx)
+    dem%dy = head(ihead_dy)
+    dem%f => fields
+  end subroutine dem_bind
 
   !! Nodal derivatives of the DEM by central differences.
   pure subroutine terrain_derivatives(nx, ny, dx, dy, z, zx, zy, zxx, zxy, zyy)
@@ -90,24 +119,40 @@ contains
 
   !! Bilinear samples of b and its derivatives at one point; inside = .false.
   !! when the point lies outside the DEM (the samples are then clamped).
-  pure subroutine terrain_sample(nx, ny, x0, y0, dx, dy, z, zx, zy, zxx, zxy, zyy, &
-                                 xp, yp, b, bx, by, bxx, bxy, byy, inside)
-    integer(ip), intent(in) :: nx, ny
-    real(dp), intent(in) :: x0, y0, dx, dy
-    real(dp), intent(in) :: z(nx * ny), zx(nx * ny), zy(nx * ny), zxx(nx * ny), zxy(nx * ny), zyy(nx * ny)
+  pure subroutine terrain_sample(dem, xp, yp, b, bx, by, bxx, bxy, byy, inside)
+    type(dem_grid), intent(in) :: dem
     real(dp), intent(in) :: xp, yp
     real(dp), intent(out) :: b, bx, by, bxx, bxy, byy
     logical, intent(out) :: inside
     integer(ip) :: k(4)
     real(dp) :: w(4)
-    call terrain_stencil(nx, ny, x0, y0, dx, dy, xp, yp, k, w, inside)
-    b = stencil_value(z, k, w)
-    bx = stencil_value(zx, k, w)
-    by = stencil_value(zy, k, w)
-    bxx = stencil_value(zxx, k, w)
-    bxy = stencil_value(zxy, k, w)
-    byy = stencil_value(zyy, k, w)
+    call terrain_stencil(dem%nx, dem%ny, dem%x0, dem%y0, dem%dx, dem%dy, xp, yp, k, w, inside)
+    b = stencil_value(dem%f(:, idem_z), k, w)
+    bx = stencil_value(dem%f(:, idem_zx), k, w)
+    by = stencil_value(dem%f(:, idem_zy), k, w)
+    bxx = stencil_value(dem%f(:, idem_zxx), k, w)
+    bxy = stencil_value(dem%f(:, idem_zxy), k, w)
+    byy = stencil_value(dem%f(:, idem_zyy), k, w)
   end subroutine terrain_sample
+
+  !! terrain_sample at m points of packed fields (nx*ny, ndem) with a header (sph2d_layout);
+  !! outside(p) = 1 where point p is off the DEM.
+  subroutine terrain_sample_points(nx, ny, head, fields, m, xp, yp, b, bx, by, bxx, bxy, byy, outside)
+    integer(ip), intent(in) :: nx, ny, m
+    real(dp), intent(in) :: head(nhead)
+    real(dp), intent(in), target :: fields(nx * ny, ndem)
+    real(dp), intent(in) :: xp(m), yp(m)
+    real(dp), intent(out) :: b(m), bx(m), by(m), bxx(m), bxy(m), byy(m)
+    integer(ip), intent(out) :: outside(m)
+    type(dem_grid) :: dem
+    integer(ip) :: p
+    logical :: inside
+    call dem_bind(nx, ny, head, fields, dem)
+    do p = 1, m
+      call terrain_sample(dem, xp(p), yp(p), b(p), bx(p), by(p), bxx(p), bxy(p), byy(p), inside)
+      outside(p) = merge(0_ip, 1_ip, inside)
+    end do
+  end subroutine terrain_sample_points
 
   !! cos of the bed inclination at one point, 1/sqrt(1 + |grad b|^2), from the
   !! bilinear gradient (the same numbers terrain_sample gives).

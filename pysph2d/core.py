@@ -5,7 +5,8 @@ Nothing else in the package imports `_core` (tests/test_layers.py checks it). Th
 - typed wrappers of the core's routines: keyword arguments, named results, so that two
   same-typed arguments cannot be swapped silently by a caller;
 - the core's constants, read from the Fortran itself where it owns them (OMEGA_MIN, the kernel
-  ids, the serial threshold) and defined here where Python passes them in (RADIUS_BOUNDS);
+  ids, the serial threshold, the packed arrays' columns Q, AUX, PAR, DEM_FIELD, DEM_HEAD) and
+  defined here where Python passes them in (RADIUS_BOUNDS);
 - thread control: the OpenMP wait policy (set before the core loads), the thread count a run
   asks for (PYSPH2D_THREADS), and the process-wide one-thread switch of the fits.
 """
@@ -15,8 +16,8 @@ from __future__ import annotations
 import contextlib
 import os
 from collections.abc import Iterator
-from dataclasses import dataclass
-from typing import NamedTuple
+from dataclasses import dataclass, fields
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 
@@ -48,6 +49,116 @@ core's loops run on one thread."""
 
 RADIUS_BOUNDS = (0.5, 4.0)
 """Variable smoothing: R stays within these multiples of its initial value (passed to the step)."""
+
+
+# The packed arrays of the step (fortran/sph2d_layout.f90, as Clawpack packs q and aux): each
+# column's 0-based index, read from the core's own names at import. A column the Fortran adds,
+# drops or renames fails here (the dataclass takes exactly the Fortran's names), so the two
+# views cannot drift; tests/test_core.py compares them.
+
+
+@dataclass(frozen=True)
+class StateColumns:
+    """q (n, NQ), what a step advances: plan position m, plan velocity m/s, kernel radius R m."""
+
+    x: int
+    y: int
+    u: int
+    v: int
+    radius: int
+
+
+@dataclass(frozen=True)
+class AuxColumns:
+    """aux (n, NAUX), the per-particle inputs a step reads: volume m3, initial radius R0 m, the
+    composed rheology (yield stress Pa, consistency K Pa s^n, flow index, Coulomb tan(phi), Voellmy
+    1/xi s2/m) and the extra plan accelerations m/s2."""
+
+    volume: int
+    radius0: int
+    tau_y: int
+    consistency: int
+    hb_n: int
+    tan_phi: int
+    xi_inv: int
+    ax_extra: int
+    ay_extra: int
+
+
+@dataclass(frozen=True)
+class ParEntries:
+    """par (NPAR,), the step's real numerics."""
+
+    gravity: int
+    density: int
+    dt: int
+    av_alpha: int
+    av_beta: int
+    smoothing_k: int
+    rad_lo: int
+    rad_hi: int
+    per_x0: int
+    per_lx: int
+    per_y0: int
+    per_ly: int
+
+
+@dataclass(frozen=True)
+class DemFields:
+    """dem (nx, ny, NDEM), the DEM's nodal fields: elevation and its derivatives."""
+
+    z: int
+    zx: int
+    zy: int
+    zxx: int
+    zxy: int
+    zyy: int
+
+
+@dataclass(frozen=True)
+class DemHead:
+    """dem_head (NHEAD,): node (i, j) at (x0 + i dx, y0 + j dy)."""
+
+    x0: int
+    y0: int
+    dx: int
+    dy: int
+
+
+_Columns = TypeVar("_Columns")
+
+
+def _columns(cls: type[_Columns], width: int, text: Any) -> _Columns:
+    """The 0-based column of each of the Fortran's names (in index order); the names must be
+    exactly the dataclass's fields and as many as the Fortran's width."""
+    names = (text.decode() if isinstance(text, bytes) else str(text)).split()
+    if len(names) != width or len(set(names)) != width:
+        raise ImportError(f"pysph2d._core: layout {cls.__name__} names {names} do not match width {width}")
+    try:
+        return cls(**{name: i for i, name in enumerate(names)})
+    except TypeError as exc:
+        raise ImportError(f"pysph2d._core: layout {cls.__name__} differs from core.py's: {exc}") from None
+
+
+def _read_layout() -> tuple[StateColumns, AuxColumns, ParEntries, DemFields, DemHead]:
+    widths, q, aux, par, dem, head = _core.core_layout()
+    w = [int(a) for a in widths]
+    return (_columns(StateColumns, w[0], q), _columns(AuxColumns, w[1], aux), _columns(ParEntries, w[2], par),
+            _columns(DemFields, w[3], dem), _columns(DemHead, w[4], head))
+
+
+Q, AUX, PAR, DEM_FIELD, DEM_HEAD = _read_layout()
+NQ, NAUX, NPAR, NDEM, NHEAD = (len(fields(c)) for c in (Q, AUX, PAR, DEM_FIELD, DEM_HEAD))
+
+
+def new_state(n: int) -> np.ndarray:
+    """A zero q (n, NQ) in Fortran order: every column (q[:, Q.x], ...) a contiguous view."""
+    return np.zeros((n, NQ), order="F")
+
+
+def new_aux(n: int) -> np.ndarray:
+    """A zero aux (n, NAUX) in Fortran order: every column a contiguous view."""
+    return np.zeros((n, NAUX), order="F")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -116,21 +227,71 @@ def restore_threads(count: int, omp_num_threads: str | None) -> None:
 
 @dataclass(frozen=True)
 class Dem:
-    """A DEM as the core takes it: nodes x0 + i dx, y0 + j dy (nx by ny), elevation and nodal
-    derivatives flattened i + nx j (terrain.Terrain.dem builds it)."""
+    """A DEM as the core takes it: fields (nx, ny, NDEM) in Fortran order, the nodal elevation and
+    derivatives at node (i, j) in fields[i, j, DEM_FIELD.z] etc., and head (NHEAD,) the origin and
+    node spacing (x0 + i dx, y0 + j dy). `Dem.of` builds it; z, zx, ... are views flattened i + nx j."""
 
-    nx: int
-    ny: int
-    x0: float
-    y0: float
-    dx: float
-    dy: float
-    z: np.ndarray
-    zx: np.ndarray
-    zy: np.ndarray
-    zxx: np.ndarray
-    zxy: np.ndarray
-    zyy: np.ndarray
+    fields: np.ndarray
+    head: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.fields.ndim != 3 or self.fields.shape[2] != NDEM or not self.fields.flags.f_contiguous:
+            raise ValueError(f"Dem.fields must be (nx, ny, {NDEM}) float64 in Fortran order, got {self.fields.shape}")
+        if self.head.shape != (NHEAD,):
+            raise ValueError(f"Dem.head must have shape ({NHEAD},), got {self.head.shape}")
+
+    @classmethod
+    def of(cls, nx: int, ny: int, x0: float, y0: float, dx: float, dy: float, **nodal: np.ndarray) -> Dem:
+        """From the grid and the six nodal fields (keywords z, zx, zy, zxx, zxy, zyy; flattened i + nx j)."""
+        packed = np.empty((nx, ny, NDEM), order="F")
+        for name in (f.name for f in fields(DemFields)):
+            packed[:, :, getattr(DEM_FIELD, name)] = np.asarray(nodal[name], dtype=float).reshape(ny, nx).T
+        head = np.empty(NHEAD)
+        for name, value in (("x0", x0), ("y0", y0), ("dx", dx), ("dy", dy)):
+            head[getattr(DEM_HEAD, name)] = value
+        packed.flags.writeable = False
+        head.flags.writeable = False
+        return cls(packed, head)
+
+    @property
+    def nx(self) -> int:
+        return int(self.fields.shape[0])
+
+    @property
+    def ny(self) -> int:
+        return int(self.fields.shape[1])
+
+    @property
+    def x0(self) -> float:
+        return float(self.head[DEM_HEAD.x0])
+
+    @property
+    def y0(self) -> float:
+        return float(self.head[DEM_HEAD.y0])
+
+    @property
+    def dx(self) -> float:
+        return float(self.head[DEM_HEAD.dx])
+
+    @property
+    def dy(self) -> float:
+        return float(self.head[DEM_HEAD.dy])
+
+    def field(self, name: str) -> np.ndarray:
+        """The nodal field `name` (a DemFields name) flattened i + nx j (a view)."""
+        return self.fields[:, :, getattr(DEM_FIELD, name)].ravel(order="F")
+
+    @property
+    def z(self) -> np.ndarray:
+        return self.field("z")
+
+    @property
+    def zx(self) -> np.ndarray:
+        return self.field("zx")
+
+    @property
+    def zy(self) -> np.ndarray:
+        return self.field("zy")
 
 
 @dataclass(frozen=True)
@@ -157,6 +318,30 @@ class GridAxes:
     @property
     def dy(self) -> float:
         return float(self.gy[1] - self.gy[0]) if self.gy.size > 1 else 1.0
+
+
+@dataclass(frozen=True)
+class StepParams:
+    """The step's numerics but the time step (par, less dt): SI units; smoothing_k 0 for a fixed R."""
+
+    kernel: str
+    smoothing_k: float
+    gravity_m_s2: float
+    density_kg_m3: float
+    av_alpha: float
+    av_beta: float
+    periodic: Periodic
+
+    def par(self, dt_s: float) -> np.ndarray:
+        """par (NPAR,) for a step of dt_s (RADIUS_BOUNDS for rad_lo, rad_hi)."""
+        values = {"gravity": self.gravity_m_s2, "density": self.density_kg_m3, "dt": dt_s,
+                  "av_alpha": self.av_alpha, "av_beta": self.av_beta, "smoothing_k": self.smoothing_k,
+                  "rad_lo": RADIUS_BOUNDS[0], "rad_hi": RADIUS_BOUNDS[1], "per_x0": self.periodic.x0,
+                  "per_lx": self.periodic.lx, "per_y0": self.periodic.y0, "per_ly": self.periodic.ly}
+        out = np.empty(NPAR)
+        for name, value in values.items():
+            out[getattr(PAR, name)] = value
+        return out
 
 
 class StepResult(NamedTuple):
@@ -225,41 +410,22 @@ class Counts(NamedTuple):
 
 
 def sph_step(
-    *,
-    x: np.ndarray,
-    y: np.ndarray,
-    u: np.ndarray,
-    v: np.ndarray,
-    volume: np.ndarray,
-    radius: np.ndarray,
-    radius0: np.ndarray,
-    rheology: dict[str, np.ndarray],
-    ax_extra: np.ndarray,
-    ay_extra: np.ndarray,
-    dem: Dem,
-    walls: np.ndarray,
-    kernel: str,
-    smoothing_k: float,
-    gravity_m_s2: float,
-    density_kg_m3: float,
-    dt_s: float,
-    av_alpha: float,
-    av_beta: float,
-    periodic: Periodic,
-    threads: int,
+    *, state: np.ndarray, aux: np.ndarray, dem: Dem, walls: np.ndarray, params: StepParams, dt_s: float, threads: int
 ) -> StepResult:
-    """One explicit step (sph2d_step): x, y, u, v and radius are updated in place.
-
-    rheology holds the per-particle arrays tau_y, visc, hb_n, tan_phi, xi_inv; walls is
-    (4 * n_walls,) x1, y1, x2, y2, ...; threads > 0 sets the OpenMP thread count for this call."""
+    """One explicit step (sph2d_step): state (n, NQ), columns Q, is updated in place; aux (n, NAUX),
+    columns AUX, holds the per-particle inputs. Both in Fortran order (new_state, new_aux): a copy
+    would lose the update, and a per-step copy of aux would cost time. walls is (4 * n_walls,)
+    x1, y1, x2, y2, ...; threads > 0 sets the OpenMP thread count for this call."""
+    for name, arr, width in (("state", state, NQ), ("aux", aux, NAUX)):
+        if arr.ndim != 2 or arr.shape[1] != width or not arr.flags.f_contiguous or arr.dtype != np.float64:
+            raise ValueError(f"sph_step: {name} must be (n, {width}) float64 in Fortran order, got "
+                             f"{arr.shape} {arr.dtype}{'' if arr.flags.f_contiguous else ' (not Fortran order)'}")
     depth, tau_b, dt_lim, speed2_max, status = _core.sph_step(
-        x, y, u, v, volume, radius, radius0,
-        rheology["tau_y"], rheology["visc"], rheology["hb_n"], rheology["tan_phi"], rheology["xi_inv"],
-        ax_extra, ay_extra, dem.nx, dem.ny, dem.x0, dem.y0, dem.dx, dem.dy,
-        dem.z, dem.zx, dem.zy, dem.zxx, dem.zxy, dem.zyy, walls, KERNEL_IDS[kernel], smoothing_k,
-        *RADIUS_BOUNDS, gravity_m_s2, density_kg_m3, dt_s, av_alpha, av_beta,
-        periodic.x0, periodic.lx, periodic.y0, periodic.ly, threads,
-    )  # fmt: skip
+        state, aux, params.par(dt_s), dem.fields, dem.head, walls, KERNEL_IDS[params.kernel], threads
+    )
+    if status[0] == 4:
+        raise ValueError(f"sph_step: packed array {int(status[1])} (1 q, 2 aux, 3 par, 4 dem, 5 dem_head) has "
+                         f"width {int(status[2])}, not the core's (fortran/sph2d_layout.f90)")
     return StepResult(depth, tau_b, float(dt_lim), float(speed2_max), status)
 
 
@@ -343,9 +509,9 @@ def thickness_wet_extent(
     return WetExtent(int(a_last), int(c_first), int(c_last))
 
 
-def _slopes(dem: Dem) -> tuple[int, int, float, float, float, float, np.ndarray, np.ndarray]:
-    """The DEM arguments the core's thickness routines take (grid and nodal slopes)."""
-    return dem.nx, dem.ny, dem.x0, dem.y0, dem.dx, dem.dy, dem.zx, dem.zy
+def _slopes(dem: Dem) -> tuple[np.ndarray, np.ndarray]:
+    """The DEM arguments the core's thickness routines take (the packed fields and the header)."""
+    return dem.fields, dem.head
 
 
 def neighbour_counts(*, x: np.ndarray, y: np.ndarray, radius: float, periodic: Periodic) -> Counts:
@@ -371,9 +537,7 @@ def dem_derivatives(*, nx: int, ny: int, dx: float, dy: float, z: np.ndarray) ->
 
 def dem_sample(*, dem: Dem, x: np.ndarray, y: np.ndarray) -> DemSample:
     """Bilinear samples of the DEM at points (x, y) (contiguous float64)."""
-    b, bx, by, bxx, bxy, byy, out = _core.dem_sample(
-        dem.nx, dem.ny, dem.x0, dem.y0, dem.dx, dem.dy, dem.z, dem.zx, dem.zy, dem.zxx, dem.zxy, dem.zyy, x, y
-    )
+    b, bx, by, bxx, bxy, byy, out = _core.dem_sample(dem.fields, dem.head, x, y)
     return DemSample(b, bx, by, bxx, bxy, byy, out.astype(bool))
 
 

@@ -15,7 +15,7 @@ effect's `before_step` then adds (+=) to the additive terms or multiplies (*=) t
 most one effect per step sets the flow law (`set_flow_law`, e.g. Herschel-Bulkley); then
 
     tau_y   = tau_y_law * tau_y_factor + tau_y_added       (Pa)
-    visc    = consistency_law * consistency_factor         (Pa s^n)
+    consistency = consistency_law * consistency_factor     (Pa s^n)
     hb_n    = flow_index_law
     tan_phi, xi_inv, ax_extra, ay_extra = the sums of the effects' terms
 
@@ -123,7 +123,7 @@ class ParticleState:
                u: np.ndarray, v: np.ndarray, volume: np.ndarray, radius: np.ndarray, ax_extra: np.ndarray,
                ay_extra: np.ndarray, material: Mapping[str, np.ndarray]) -> ParticleState:
         """The state of a run: the solver's own x, y, u, v, volume, radius, ax_extra, ay_extra (shared)
-        and read-only copies of the material arrays `material` (tau_y, visc, hb_n)."""
+        and read-only copies of the material arrays `material` (tau_y, consistency, hb_n)."""
         n = x.size
 
         def frozen(a: np.ndarray) -> np.ndarray:
@@ -132,7 +132,7 @@ class ParticleState:
             return out
 
         return cls(case, terrain, release, x, y, u, v, volume, radius, np.zeros(n), np.zeros(n),
-                   frozen(material["tau_y"]), frozen(material["visc"]), frozen(material["hb_n"]),
+                   frozen(material["tau_y"]), frozen(material["consistency"]), frozen(material["hb_n"]),
                    np.ones(n), np.zeros(n), np.ones(n), np.zeros(n), np.zeros(n), ax_extra, ay_extra)
 
     @property
@@ -154,7 +154,7 @@ class ParticleState:
         if other is not None and other[0] != me[0]:
             raise CaseError(f"effects {other[1]} and {me[1]}", "both set the flow law (set_flow_law); at most "
                                                                "one effect of a run may (the rule of docs/plugins.md)")
-        law = {"tau_y": tau_y, "visc": consistency, "hb_n": flow_index}
+        law = {"tau_y": tau_y, "consistency": consistency, "hb_n": flow_index}
         for key, value in law.items():
             arr = np.broadcast_to(np.asarray(value, dtype=float), (self.n,))
             low = float(arr.min()) if arr.size else 0.0
@@ -176,11 +176,13 @@ class ParticleState:
         self._owner.clear()
 
     def compose(self, rheo: Mapping[str, np.ndarray]) -> None:
-        """Write the rheology arrays of the next step (tau_y, visc, hb_n, tan_phi, xi_inv) into `rheo`
-        by the composition rule (module docstring); ax_extra, ay_extra are the solver's own arrays."""
+        """Write the rheology arrays of the next step (tau_y, consistency, hb_n, tan_phi, xi_inv) into
+        `rheo` by the composition rule (module docstring); ax_extra, ay_extra are the solver's own arrays
+        (the solver's rheo and ax_extra, ay_extra are columns of the step's packed aux, pysph2d.core.AUX)."""
         np.multiply(self._law.get("tau_y", self.tau_y), self.tau_y_factor, out=rheo["tau_y"])
         rheo["tau_y"] += self.tau_y_added
-        np.multiply(self._law.get("visc", self.consistency), self.consistency_factor, out=rheo["visc"])
+        np.multiply(self._law.get("consistency", self.consistency), self.consistency_factor,
+                    out=rheo["consistency"])
         np.copyto(rheo["hb_n"], self._law.get("hb_n", self.flow_index))
         np.copyto(rheo["tan_phi"], self.tan_phi)
         np.copyto(rheo["xi_inv"], self.xi_inv)

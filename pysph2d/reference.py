@@ -273,7 +273,8 @@ def step(sim: Simulation, dt: float) -> None:
     g, kid = nm.gravity_m_s2, KERNEL_IDS[nm.kernel]
     if sim.smoothing_k > 0:                 # as the core: R consistent with the current positions
         sim.radius = _consistent_radius(sim, kid)
-    x, y, u, v, vol, rad = sim.x, sim.y, sim.u, sim.v, sim.volume, sim.radius
+    # copies: sim's arrays are columns of its packed state, which the assignments below update
+    x, y, u, v, vol, rad = (a.copy() for a in (sim.x, sim.y, sim.u, sim.v, sim.volume, sim.radius))
     ext = _Extended(sim, ghost_reach(sim))
     i, ja, dx, dy = ext.pairs(sim, float(rad.max()))
     j = ext.parent[ja]                      # a ghost's volume, radius, depth, Omega: its parent's
@@ -287,13 +288,13 @@ def step(sim: Simulation, dt: float) -> None:
     wi, dwi = kernel(kid, r, rad[i])
     _, dwj = kernel(kid, r, rad[j])
     depth = vol * w_self + np.bincount(i, weights=vol[j] * wi, minlength=x.size)
-    om = np.ones_like(depth)
+    omega = np.ones_like(depth)
     if sim.smoothing_k > 0:                 # grad-h correction (sph2d_depth.omega_sorted)
         lo, hi = RADIUS_BOUNDS
         clipped = (rad <= lo * sim.radius0 * (1 + 1e-12)) | (rad >= hi * sim.radius0 * (1 - 1e-12))
-        om = np.maximum(-0.5 * np.bincount(i, weights=vol[j] * r * dwi, minlength=x.size) / depth, OMEGA_MIN)
-        om[clipped] = 1.0
-    f = 0.5 * vol[j] * (gn[i] * dwi / om[i] + gn[j] * dwj / om[j])
+        omega = np.maximum(-0.5 * np.bincount(i, weights=vol[j] * r * dwi, minlength=x.size) / depth, OMEGA_MIN)
+        omega[clipped] = 1.0
+    f = 0.5 * vol[j] * (gn[i] * dwi / omega[i] + gn[j] * dwj / omega[j])
     vdx = (u[i] - uj) * dx + (v[i] - vj) * dy
     lij = 0.25 * (rad[i] + rad[j])
     mu = lij * vdx / (r ** 2 + 0.01 * lij ** 2)
@@ -314,7 +315,7 @@ def step(sim: Simulation, dt: float) -> None:
     hn = depth / np.sqrt(1 + g2)
     gain = dt / (rho * hn)
     tc = rho * gn * depth * sim.rheo["tan_phi"]
-    snew, tau_b = friction(sstar, hn, gain, sim.rheo["tau_y"], sim.rheo["visc"], sim.rheo["hb_n"], tc,
+    snew, tau_b = friction(sstar, hn, gain, sim.rheo["tau_y"], sim.rheo["consistency"], sim.rheo["hb_n"], tc,
                            rho * g * sim.rheo["xi_inv"])
     scale = np.where(sstar > 0, snew / np.where(sstar > 0, sstar, 1), 1.0)
     sim.u, sim.v = us * scale, vs * scale

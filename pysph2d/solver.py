@@ -14,6 +14,7 @@ import math
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -35,27 +36,36 @@ from .release import Release, make_release
 from .terrain import Terrain, make_terrain
 
 QUANTITIES = {1: "x position", 2: "y position", 3: "x velocity", 4: "y velocity", 5: "depth"}
-RHEOLOGY_ARRAYS = ("tau_y", "visc", "hb_n", "tan_phi", "xi_inv")
+RHEOLOGY_ARRAYS = ("tau_y", "consistency", "hb_n", "tan_phi", "xi_inv")   # aux columns the effects compose
+
+
+class _Column:
+    """A column of one of Simulation's packed arrays (q or aux) as a contiguous 1-D view; assigning
+    to it copies the values in (sim.x = a is sim.x[:] = a), so the array the core steps stays the one."""
+
+    def __init__(self, packed: str, index: int) -> None:
+        self.packed, self.index = packed, index
+
+    def __get__(self, sim: object, owner: type | None = None) -> np.ndarray:
+        return getattr(sim, self.packed)[:, self.index]
+
+    def __set__(self, sim: object, value: np.ndarray | float) -> None:
+        getattr(sim, self.packed)[:, self.index] = value
 
 
 @dataclass
 class Simulation:
-    """Mutable run state: particle arrays (plan coordinates, SI) and model arrays."""
+    """Mutable run state: the packed particle arrays the core steps (plan coordinates, SI) and model arrays.
+
+    q (n, core.NQ) and aux (n, core.NAUX), Fortran order, columns core.Q and core.AUX; x, y, u, v,
+    radius and volume, radius0, ax_extra, ay_extra are views of their columns, rheo the views of the
+    rheology columns by name."""
     case: Case
     terrain: Terrain
     release: Release
-    x: np.ndarray
-    y: np.ndarray
-    u: np.ndarray
-    v: np.ndarray
-    volume: np.ndarray
-    radius: np.ndarray                     # kernel support radius R_i, m (evolves if smoothing is variable;
-                                           # between steps: k sqrt(V/H) from the last step's depth)
-    radius0: np.ndarray                    # initial R_i = k i
+    q: np.ndarray                          # x, y, u, v, radius: what a step advances
+    aux: np.ndarray                        # volume, radius0, the composed rheology, ax_extra, ay_extra
     base: dict[str, np.ndarray]            # rheology arrays from the material
-    rheo: dict[str, np.ndarray]            # the arrays the next step uses (composed from the effects)
-    ax_extra: np.ndarray
-    ay_extra: np.ndarray
     walls: np.ndarray                      # (4 * n_walls,) x1, y1, x2, y2, ...
     depth: np.ndarray                      # vertical depth used in the last step
     tau_b: np.ndarray                      # basal stress of the last step, Pa
@@ -68,9 +78,35 @@ class Simulation:
     effects: list[Effect] = field(default_factory=list)   # the case's [[effects]], then those passed in
     hooks: ParticleState | None = None     # what the effects' hooks see (None without effects)
 
+    x = _Column("q", core.Q.x)
+    y = _Column("q", core.Q.y)
+    u = _Column("q", core.Q.u)
+    v = _Column("q", core.Q.v)
+    radius = _Column("q", core.Q.radius)   # kernel support radius R_i, m (evolves if smoothing is variable;
+                                           # between steps: k sqrt(V/H) from the last step's depth)
+    volume = _Column("aux", core.AUX.volume)
+    radius0 = _Column("aux", core.AUX.radius0)   # initial R_i = k i
+    ax_extra = _Column("aux", core.AUX.ax_extra)
+    ay_extra = _Column("aux", core.AUX.ay_extra)
+
+    @cached_property
+    def rheo(self) -> dict[str, np.ndarray]:
+        """The rheology columns of aux by name (RHEOLOGY_ARRAYS): what the next step uses, composed
+        from the effects (pysph2d.effects)."""
+        return {name: self.aux[:, getattr(core.AUX, name)] for name in RHEOLOGY_ARRAYS}
+
+    @cached_property
+    def params(self) -> core.StepParams:
+        """The step's numerics from the case (all but the time step)."""
+        nm = self.case.numerics
+        return core.StepParams(kernel=nm.kernel, smoothing_k=self.smoothing_k, gravity_m_s2=nm.gravity_m_s2,
+                               density_kg_m3=self.case.material.density_kg_m3,
+                               av_alpha=nm.artificial_viscosity_alpha, av_beta=nm.artificial_viscosity_beta,
+                               periodic=periodic_of(self.case))
+
     @property
     def n(self) -> int:
-        return self.x.size
+        return int(self.q.shape[0])
 
     @property
     def smoothing_k(self) -> float:
@@ -88,14 +124,9 @@ class Simulation:
         k sqrt(V/H) from the step's depth (before the drift), where the next step starts.
         R lagged by one step alone would be weakly unstable (a still lattice loses its order
         at any dt: the `cfl` rung, part B)."""
-        nm, ns, ter = self.case.numerics, self, self.terrain
-        res = core.sph_step(
-            x=ns.x, y=ns.y, u=ns.u, v=ns.v, volume=ns.volume, radius=ns.radius, radius0=ns.radius0,
-            rheology=ns.rheo, ax_extra=ns.ax_extra, ay_extra=ns.ay_extra, dem=ter.dem, walls=ns.walls,
-            kernel=nm.kernel, smoothing_k=self.smoothing_k, gravity_m_s2=nm.gravity_m_s2,
-            density_kg_m3=self.case.material.density_kg_m3, dt_s=dt, av_alpha=nm.artificial_viscosity_alpha,
-            av_beta=nm.artificial_viscosity_beta, periodic=periodic_of(self.case), threads=self.threads)
-        depth, tau_b, dt_lim, speed2_max, status = res
+        depth, tau_b, dt_lim, speed2_max, status = core.sph_step(
+            state=self.q, aux=self.aux, dem=self.terrain.dem, walls=self.walls, params=self.params, dt_s=dt,
+            threads=self.threads)
         if status[0]:
             self._check(status, dt)
         self.depth, self.tau_b, self.dt_limit_s = depth, tau_b, dt_lim
@@ -177,9 +208,12 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
     base = _rheology_arrays(case, n)
     walls = [w for w in case.walls] + list(release.walls)
     wall_arr = np.array([[w.x1_m, w.y1_m, w.x2_m, w.y2_m] for w in walls], float).ravel()
-    sim = Simulation(case, terrain, release, release.x.copy(), release.y.copy(), np.zeros(n), np.zeros(n),
-                     release.volume.copy(), radius, radius.copy(), base, {k: a.copy() for k, a in base.items()},
-                     np.zeros(n), np.zeros(n), wall_arr, np.zeros(n), np.zeros(n))
+    sim = Simulation(case, terrain, release, core.new_state(n), core.new_aux(n), base, wall_arr, np.zeros(n),
+                     np.zeros(n))
+    sim.x, sim.y, sim.radius = release.x, release.y, radius
+    sim.volume, sim.radius0 = release.volume, radius
+    for name, values in base.items():
+        sim.rheo[name][:] = values
     sim.effects = [*effects_of(case), *effects]
     if sim.effects:
         sim.hooks = ParticleState.create(case, terrain, release, sim.x, sim.y, sim.u, sim.v, sim.volume,
@@ -215,7 +249,7 @@ def _rheology_arrays(case: Case, n: int) -> dict[str, np.ndarray]:
         tau_y, visc = mat.yield_stress_pa, mat.viscosity_pa_s
     else:
         tau_y, visc = 0.0, 0.0
-    return {"tau_y": np.full(n, tau_y), "visc": np.full(n, visc), "hb_n": np.ones(n),
+    return {"tau_y": np.full(n, tau_y), "consistency": np.full(n, visc), "hb_n": np.ones(n),
             "tan_phi": np.zeros(n), "xi_inv": np.zeros(n)}
 
 

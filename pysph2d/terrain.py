@@ -57,7 +57,8 @@ class Terrain:
     def dem(self) -> core.Dem:
         """The DEM as the core's routines take it (built once: every step and output passes it)."""
         z, zx, zy, zxx, zxy, zyy = self.flat()
-        return core.Dem(self.nx, self.ny, self.x0, self.y0, self.dx, self.dy, z, zx, zy, zxx, zxy, zyy)
+        return core.Dem.of(self.nx, self.ny, self.x0, self.y0, self.dx, self.dy,
+                           z=z, zx=zx, zy=zy, zxx=zxx, zxy=zxy, zyy=zyy)
 
     def sample(self, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
         """Elevation, gradient and Hessian at points; 'outside' flags points off the DEM."""

@@ -1,5 +1,5 @@
-"""pysph2d.core: the core's error flag is not dropped, its constants come from the Fortran, and
-the thread count a block sets is given back."""
+"""pysph2d.core: the core's error flag is not dropped, its constants and the packed arrays' columns
+come from the Fortran, and the thread count a block sets is given back."""
 
 import os
 
@@ -31,3 +31,54 @@ def test_threads_limited_gives_the_count_back(monkeypatch):
         assert core.openmp_threads() == 1
     assert core.openmp_threads() == before
     assert "OMP_NUM_THREADS" not in os.environ
+
+
+def test_packed_layout_is_the_fortran_one():
+    """Python's columns (core.Q, AUX, PAR, DEM_FIELD, DEM_HEAD) are the core's sph2d_layout,
+    read again now, with every column named once and the widths the Fortran's."""
+    assert (core.Q, core.AUX, core.PAR, core.DEM_FIELD, core.DEM_HEAD) == core._read_layout()
+    for cols, width in ((core.Q, core.NQ), (core.AUX, core.NAUX), (core.PAR, core.NPAR),
+                        (core.DEM_FIELD, core.NDEM), (core.DEM_HEAD, core.NHEAD)):
+        assert sorted(vars(cols).values()) == list(range(width))
+
+
+def _one_particle_step(u: float, tan_phi: float, ax: float, ay: float, dt: float) -> tuple[np.ndarray, core.StepResult]:
+    """One particle at rest-free motion on a flat DEM, every column set by name."""
+    nx = ny = 5
+    zero = np.zeros(nx * ny)
+    dem = core.Dem.of(nx, ny, -1.0, -1.0, 0.5, 0.5, z=zero, zx=zero, zy=zero, zxx=zero, zxy=zero, zyy=zero)
+    q, aux = core.new_state(1), core.new_aux(1)
+    q[0, core.Q.x], q[0, core.Q.y], q[0, core.Q.u], q[0, core.Q.radius] = 0.1, -0.2, u, 0.05
+    aux[0, core.AUX.volume], aux[0, core.AUX.radius0] = 1e-4, 0.05
+    aux[0, core.AUX.hb_n], aux[0, core.AUX.tan_phi] = 1.0, tan_phi
+    aux[0, core.AUX.ax_extra], aux[0, core.AUX.ay_extra] = ax, ay
+    params = core.StepParams(kernel="wendland_c2", smoothing_k=0.0, gravity_m_s2=9.81, density_kg_m3=1500.0,
+                             av_alpha=0.0, av_beta=0.0, periodic=Periodic())
+    res = core.sph_step(state=q, aux=aux, dem=dem, walls=np.zeros(0), params=params, dt_s=dt, threads=1)
+    return q, res
+
+
+def test_a_step_reads_each_column_where_python_puts_it():
+    """A lone particle on a flat bed: no internal force, so the step is kick (ax_extra, ay_extra),
+    Coulomb friction g tan(phi) dt off the speed, drift; each number checks one column."""
+    dt = 0.01
+    q, res = _one_particle_step(u=2.0, tan_phi=0.0, ax=3.0, ay=-1.0, dt=dt)
+    assert res.status[0] == 0
+    u, v = 2.0 + 3.0 * dt, -1.0 * dt
+    np.testing.assert_allclose(q[0], [0.1 + dt * u, -0.2 + dt * v, u, v, 0.05], rtol=1e-14, atol=1e-15)
+    w0 = core.kernel_values(kernel_id=core.KERNEL_IDS["wendland_c2"], r=np.zeros(1), radius=0.05).w[0]
+    np.testing.assert_allclose(res.depth, 1e-4 * w0, rtol=1e-14)
+    q, res = _one_particle_step(u=2.0, tan_phi=0.2, ax=0.0, ay=0.0, dt=dt)
+    np.testing.assert_allclose(q[0, core.Q.u], 2.0 - 9.81 * 0.2 * dt, rtol=1e-12)
+    np.testing.assert_allclose(res.tau_b, 1500.0 * 9.81 * res.depth * 0.2, rtol=1e-12)
+
+
+def test_sph_step_refuses_arrays_of_another_layout():
+    q = core.new_state(1)
+    dem = core.Dem.of(2, 2, 0.0, 0.0, 1.0, 1.0, **{f: np.zeros(4) for f in ("z", "zx", "zy", "zxx", "zxy", "zyy")})
+    params = core.StepParams("cubic_spline", 0.0, 9.81, 1000.0, 0.0, 0.0, Periodic())
+    kw = {"dem": dem, "walls": np.zeros(0), "params": params, "dt_s": 0.0, "threads": 1}
+    with pytest.raises(ValueError, match="aux must be"):
+        core.sph_step(state=q, aux=np.zeros((1, core.NAUX - 1), order="F"), **kw)
+    with pytest.raises(ValueError, match="Fortran order"):     # a C-order q: f2py would step a copy
+        core.sph_step(state=np.zeros((2, core.NQ)), aux=core.new_aux(2), **kw)

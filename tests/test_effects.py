@@ -70,14 +70,14 @@ def _state(n: int = 4, x: np.ndarray | None = None) -> ParticleState:
     """A ParticleState of n particles of a 100 Pa, 0.05 Pa s mud, on a terrain with a slope break at 0.5 m."""
     x = np.linspace(0, 1, n) if x is None else x
     z = np.zeros(n)
-    material = {"tau_y": np.full(n, 100.0), "visc": np.full(n, 0.05), "hb_n": np.ones(n)}
+    material = {"tau_y": np.full(n, 100.0), "consistency": np.full(n, 0.05), "hb_n": np.ones(n)}
     return ParticleState.create(SimpleNamespace(), SimpleNamespace(slope_break_x_m=0.5), SimpleNamespace(),
                                 x, z.copy(), z.copy(), z.copy(), np.ones(n), np.ones(n), z.copy(), z.copy(), material)
 
 
 def _composed(state: ParticleState, effects: list[Effect]) -> dict[str, np.ndarray]:
     """The rheology arrays of one step with these effects (hooks called as the solver calls them)."""
-    rheo = {k: np.zeros(state.n) for k in ("tau_y", "visc", "hb_n", "tan_phi", "xi_inv")}
+    rheo = {k: np.zeros(state.n) for k in ("tau_y", "consistency", "hb_n", "tan_phi", "xi_inv")}
     run_setup(state, effects)
     run_before_step(state, effects, rheo, np.zeros(state.n), np.zeros(state.n), 0.1, 1e-3)
     return rheo
@@ -86,7 +86,7 @@ def _composed(state: ParticleState, effects: list[Effect]) -> dict[str, np.ndarr
 def test_herschel_bulkley_keeps_both_fann_points():
     r = _composed(_state(), [make_effect("herschel_bulkley", n=0.5)])
     for rate in FANN_RATES_S:
-        hb = r["tau_y"] + r["visc"] * rate ** 0.5
+        hb = r["tau_y"] + r["consistency"] * rate ** 0.5
         assert hb == pytest.approx(100.0 + 0.05 * rate, rel=1e-12)
     assert np.all(r["hb_n"] == 0.5) and np.all(r["tau_y"] < 100.0)
 
@@ -125,7 +125,7 @@ def test_composition_is_independent_of_the_order():
             np.testing.assert_allclose(r[key], results[0][key], rtol=1e-15, atol=0, err_msg=key)
     tau_hb, k_hb, n_hb = hb_through_fann(np.full(4, 100.0), np.full(4, 0.05), 0.6)
     np.testing.assert_allclose(results[0]["tau_y"], tau_hb * [1.05, 1.05, 0.315, 0.315] + [7.0, 7.0, 0.0, 0.0], rtol=1e-15)
-    np.testing.assert_allclose(results[0]["visc"], k_hb, rtol=1e-15)
+    np.testing.assert_allclose(results[0]["consistency"], k_hb, rtol=1e-15)
     np.testing.assert_allclose(results[0]["hb_n"], n_hb, rtol=0)
     np.testing.assert_allclose(results[0]["tan_phi"], math.tan(math.radians(4.0)), rtol=1e-15)
 

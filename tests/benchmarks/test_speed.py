@@ -131,8 +131,9 @@ MEMORY_MAX_B_PER_PARTICLE = 1024.0
 def _state_bytes_per_particle() -> float:
     """Bytes per particle of the arrays a prepared run holds (Simulation's per-particle arrays)."""
     sim = lattice_sim(1000, 2.0)
-    arrays = [a for a in vars(sim).values() if isinstance(a, np.ndarray) and a.shape == (sim.n,)]
-    arrays += [*sim.base.values(), *sim.rheo.values()]
+    # q and aux (the packed state and inputs) and the other (n,) arrays; rheo holds views of aux
+    arrays = [a for a in vars(sim).values() if isinstance(a, np.ndarray) and a.shape[:1] == (sim.n,)]
+    arrays += [*sim.base.values()]
     return sum(a.nbytes for a in arrays) / sim.n
 
 
