@@ -23,17 +23,17 @@ contains
   !! Loops run cell by cell, so a cell's block is found once for all its
   !! particles; each particle's sums are taken by one thread in a fixed order,
   !! so the result does not depend on the number of threads.
-  !! variable = .false.: om = 1 (fixed smoothing length).
+  !! variable = .false.: omega = 1 (fixed smoothing length).
   !! Ghosts (sph2d_ghosts): the slots whose particle index grid%order(i) exceeds nreal are
-  !! neighbours only (their hs, om are not computed); a neighbour j is seen from i only where
+  !! neighbours only (their hv, omega are not computed); a neighbour j is seen from i only where
   !! gsx(j) x_i + gsy(j) y_i >= gsc(j) (always for a real particle: 0, 0, -1).
   subroutine depth_omega_sorted(n, xs, ys, vol, rad, clipped, variable, kernel_id, grid, omega_min, &
-                                nreal, gsx, gsy, gsc, hs, om)
+                                nreal, gsx, gsy, gsc, hv, omega)
     integer(ip), intent(in) :: n, kernel_id, nreal
     real(dp), intent(in) :: xs(n), ys(n), vol(n), rad(n), omega_min, gsx(n), gsy(n), gsc(n)
     logical, intent(in) :: clipped(n), variable
     type(cell_grid), intent(in) :: grid
-    real(dp), intent(out) :: hs(n), om(n)
+    real(dp), intent(out) :: hv(n), omega(n)
     integer(ip) :: c, i, nr, jlo(max_ranges), jhi(max_ranges)
     real(dp) :: sx(max_ranges), sy(max_ranges), ri, acc_h, acc_o, cnorm
     cnorm = kernel_norm(kernel_id)
@@ -46,7 +46,7 @@ contains
         ri = rad(i)
         call block_sums(n, xs, ys, vol, nreal < n, gsx, gsy, gsc, i, ri, kernel_id, nr, jlo, jhi, sx, sy, &
                         acc_h, acc_o)
-        call depth_omega(cnorm, 1.0_dp / ri, acc_h, acc_o, variable .and. .not. clipped(i), omega_min, hs(i), om(i))
+        call depth_omega(cnorm, 1.0_dp / ri, acc_h, acc_o, variable .and. .not. clipped(i), omega_min, hv(i), omega(i))
       end do
     end do
     !$omp end parallel do
@@ -103,15 +103,15 @@ contains
 
   !! Depth and grad-h factor from the sums: H = c/R^2 sum V f(q) and
   !! Omega = max(-1/(2H) c/R^3 sum V r f'(q), omega_min) where R follows H (free), else 1.
-  pure subroutine depth_omega(cnorm, inv_ri, acc_h, acc_o, free, omega_min, h, om)
+  pure subroutine depth_omega(cnorm, inv_ri, acc_h, acc_o, free, omega_min, h, omega)
     real(dp), intent(in) :: cnorm, inv_ri, acc_h, acc_o, omega_min
     logical, intent(in) :: free
-    real(dp), intent(out) :: h, om
+    real(dp), intent(out) :: h, omega
     h = cnorm * inv_ri * inv_ri * acc_h
     if (free) then
-      om = max(-0.5_dp * (cnorm * inv_ri**3 * acc_o) / h, omega_min)
+      omega = max(-0.5_dp * (cnorm * inv_ri**3 * acc_o) / h, omega_min)
     else
-      om = 1.0_dp
+      omega = 1.0_dp
     end if
   end subroutine depth_omega
 
@@ -127,18 +127,18 @@ contains
   !! (returned in rad), then the depth and Omega of depth_omega_sorted with that R
   !! over the pairs of the first pass, kept in a buffer (radius_cell; same pairs,
   !! same order, same arithmetic as the two sweeps one after the other).
-  !! covered = .false. when a new R exceeds grid_cover of its cell: hs and om of
+  !! covered = .false. when a new R exceeds grid_cover of its cell: hv and omega of
   !! that particle are then not computed and the caller sweeps again on a grid
   !! for the new R. Each particle's sums are taken by one thread in a fixed order.
-  !! Ghosts (nreal, gsx, gsy, gsc) as in depth_omega_sorted: their rad, hs, om are left as they are.
+  !! Ghosts (nreal, gsx, gsy, gsc) as in depth_omega_sorted: their rad, hv, omega are left as they are.
   subroutine radius_depth_omega_sorted(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, grid, &
-                                       omega_min, nreal, gsx, gsy, gsc, hs, om, covered)
+                                       omega_min, nreal, gsx, gsy, gsc, hv, omega, covered)
     integer(ip), intent(in) :: n, kernel_id, nreal
     real(dp), intent(in) :: xs(n), ys(n), vol(n), rad0(n), smoothing_k, rad_lo, rad_hi, omega_min
     real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
     real(dp), intent(inout) :: rad(n)
     type(cell_grid), intent(in) :: grid
-    real(dp), intent(out) :: hs(n), om(n)
+    real(dp), intent(out) :: hv(n), omega(n)
     logical, intent(out) :: covered
     integer(ip) :: c, nr, m, jlo(max_ranges), jhi(max_ranges)
     real(dp) :: sx(max_ranges), sy(max_ranges)
@@ -159,7 +159,7 @@ contains
       call radius_cell(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
                        nreal, grid%order, gsx, gsy, gsc, &
                        grid%start(c), grid%start(c + 1) - 1, nr, jlo, jhi, sx, sy, grid_cover(grid, c), &
-                       m, buf(1:m), buf(m + 1:2 * m), buf(2 * m + 1:3 * m), hs, om, ok)
+                       m, buf(1:m), buf(m + 1:2 * m), buf(2 * m + 1:3 * m), hv, omega, ok)
       covered = covered .and. ok
     end do
     !$omp end do
@@ -174,11 +174,11 @@ contains
   !! block again: the same pairs in the same order, so the result is the same.
   !! Slots with order(i) > nreal (ghosts) are skipped; pairs count where seen (gsx, gsy, gsc).
   subroutine radius_cell(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
-                         nreal, order, gsx, gsy, gsc, ilo, ihi, nr, jlo, jhi, sx, sy, cover, m, pr2, pr, pv, hs, om, ok)
+                         nreal, order, gsx, gsy, gsc, ilo, ihi, nr, jlo, jhi, sx, sy, cover, m, pr2, pr, pv, hv, omega, ok)
     integer(ip), intent(in) :: n, kernel_id, nreal, order(n), ilo, ihi, nr, jlo(nr), jhi(nr), m
     real(dp), intent(in) :: xs(n), ys(n), vol(n), rad0(n), smoothing_k, rad_lo, rad_hi, omega_min, sx(nr), sy(nr), cover
     real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
-    real(dp), intent(inout) :: rad(n), hs(n), om(n)
+    real(dp), intent(inout) :: rad(n), hv(n), omega(n)
     real(dp), intent(out) :: pr2(m), pr(m), pv(m)
     logical, intent(out) :: ok
     real(dp), parameter :: keep_ratio = 1.25_dp
@@ -239,7 +239,7 @@ contains
         acc_h = 1.0_dp
       end if
       call depth_omega(cnorm, inv_ri, acc_h, acc_o, .not. radius_clipped(ri, rad0(i), rad_lo, rad_hi), omega_min, &
-                       hs(i), om(i))
+                       hv(i), omega(i))
     end do
   end subroutine radius_cell
 

@@ -29,10 +29,10 @@ contains
   !! Ghosts (sph2d_ghosts): slots with grid%order(i) > nreal are neighbours only (tx = ty = 0
   !! there); a neighbour j acts on i only where gsx(j) x_i + gsy(j) y_i >= gsc(j) (0, 0, -1:
   !! a real particle, always).
-  subroutine internal_force_sorted(n, xs, ys, us, vs, vol, rad, hs, gno, cs, kernel_id, &
+  subroutine internal_force_sorted(n, xs, ys, us, vs, vol, rad, hv, gno, cs, kernel_id, &
                                    av_alpha, av_beta, grid, nreal, gsx, gsy, gsc, tx, ty)
     integer(ip), intent(in) :: n, kernel_id, nreal
-    real(dp), intent(in) :: xs(n), ys(n), us(n), vs(n), vol(n), rad(n), hs(n), gno(n), cs(n)
+    real(dp), intent(in) :: xs(n), ys(n), us(n), vs(n), vol(n), rad(n), hv(n), gno(n), cs(n)
     real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
     real(dp), intent(in) :: av_alpha, av_beta
     type(cell_grid), intent(in) :: grid
@@ -74,11 +74,11 @@ contains
         m = 0
         do b = 1, nr
           if (kernel_id == kernel_wendland) then
-            call range_force(n, i, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, us, vs, vol, rad, hs, &
+            call range_force(n, i, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, us, vs, vol, rad, hv, &
                              gno, cs, inv_rad, c3, sided, gsx, gsy, gsc, kernel_wendland, av_on, av_alpha, av_beta, &
                              fx(m + 1:), fy(m + 1:))
           else
-            call range_force(n, i, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, us, vs, vol, rad, hs, &
+            call range_force(n, i, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, us, vs, vol, rad, hv, &
                              gno, cs, inv_rad, c3, sided, gsx, gsy, gsc, kernel_cubic, av_on, av_alpha, av_beta, &
                              fx(m + 1:), fy(m + 1:))
           end if
