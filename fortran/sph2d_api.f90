@@ -74,60 +74,53 @@ end subroutine depth_on_grid
 
 !> Bed-normal thickness on the grid gx x gy (uniform steps gdx, gdy): the depth sum times
 !> cos(theta) of the DEM wherever there is mass and the grid point lies on the DEM.
-!> The DEM as sph_step takes it: dem(nx, ny, ndem) and dem_head (sph2d_layout).
 subroutine thickness_on_grid(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
-                             nx, ny, ncd, dem, nh, dem_head, hgrid)
+                             nx, ny, x0, y0, dx, dy, zx, zy, hgrid)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
-  use sph2d_layout, only: idem_zx, idem_zy, ihead_x0, ihead_y0, ihead_dx, ihead_dy
   use sph2d_depth, only: depth_grid, box_to_thickness
   implicit none
   !f2py threadsafe
-  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, nx, ny, ncd, nh
+  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, nx, ny
   real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
-  real(c_double), intent(in) :: dem(nx, ny, ncd), dem_head(nh)
+  real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny)
   real(c_double), intent(out) :: hgrid(gnx * gny)
   call depth_grid(n, x, y, vol, rad, kernel_id, gx(1), gy(1), gdx, gdy, gnx, gny, hgrid)
-  call box_to_thickness(gnx, gny, gx, gy, 1, gnx, 1, gny, nx, ny, dem_head(ihead_x0), dem_head(ihead_y0), &
-                        dem_head(ihead_dx), dem_head(ihead_dy), dem(:, :, idem_zx), dem(:, :, idem_zy), hgrid)
+  call box_to_thickness(gnx, gny, gx, gy, 1, gnx, 1, gny, nx, ny, x0, y0, dx, dy, zx, zy, hgrid)
 end subroutine thickness_on_grid
 
 !> Rows c1..c2 (1-based) of thickness_on_grid's field, equal to them bit for bit (the same sums
 !> in the same order), flattened a + (c - c1) gnx: a profile without the whole field.
 subroutine thickness_on_rows(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, c1, c2, &
-                             nx, ny, ncd, dem, nh, dem_head, hrows)
+                             nx, ny, x0, y0, dx, dy, zx, zy, hrows)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
-  use sph2d_layout, only: idem_zx, idem_zy, ihead_x0, ihead_y0, ihead_dx, ihead_dy
   use sph2d_depth, only: depth_box, box_to_thickness
   implicit none
   !f2py threadsafe
-  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, c1, c2, nx, ny, ncd, nh
+  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, c1, c2, nx, ny
   real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
-  real(c_double), intent(in) :: dem(nx, ny, ncd), dem_head(nh)
+  real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny)
   real(c_double), intent(out) :: hrows(gnx * (c2 - c1 + 1))
   integer(c_int) :: j
   call depth_box(n, x, y, vol, rad, kernel_id, gx(1), gy(1), gdx, gdy, gnx, gny, 1, gnx, c1, c2, &
                  n, [(j, j = 1, n)], hrows)
-  call box_to_thickness(gnx, gny, gx, gy, 1, gnx, c1, c2, nx, ny, dem_head(ihead_x0), dem_head(ihead_y0), &
-                        dem_head(ihead_dx), dem_head(ihead_dy), dem(:, :, idem_zx), dem(:, :, idem_zy), hrows)
+  call box_to_thickness(gnx, gny, gx, gy, 1, gnx, c1, c2, nx, ny, x0, y0, dx, dy, zx, zy, hrows)
 end subroutine thickness_on_rows
 
 !> The wet region {thickness > thr} of thickness_on_grid's field: its last column a_last and
 !> first and last rows c_first, c_last (1-based; 0 when nothing is wet), found without filling
 !> the whole field (see sph2d_depth wet_extent) and equal to scanning it.
 subroutine thickness_wet_extent(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
-                                nx, ny, ncd, dem, nh, dem_head, thr, a_last, c_first, c_last)
+                                nx, ny, x0, y0, dx, dy, zx, zy, thr, a_last, c_first, c_last)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
-  use sph2d_layout, only: idem_zx, idem_zy, ihead_x0, ihead_y0, ihead_dx, ihead_dy
   use sph2d_depth, only: wet_extent
   implicit none
   !f2py threadsafe
-  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, nx, ny, ncd, nh
+  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, nx, ny
   real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
-  real(c_double), intent(in) :: dem(nx, ny, ncd), dem_head(nh), thr
+  real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny), thr
   integer(c_int), intent(out) :: a_last, c_first, c_last
   call wet_extent(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
-                  nx, ny, dem_head(ihead_x0), dem_head(ihead_y0), dem_head(ihead_dx), dem_head(ihead_dy), &
-                  dem(:, :, idem_zx), dem(:, :, idem_zy), thr, a_last, c_first, c_last)
+                  nx, ny, x0, y0, dx, dy, zx, zy, thr, a_last, c_first, c_last)
 end subroutine thickness_wet_extent
 
 !> Nodal first and second derivatives of a DEM (flattened i + (j-1)*nx).

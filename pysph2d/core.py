@@ -509,9 +509,11 @@ def thickness_wet_extent(
     return WetExtent(int(a_last), int(c_first), int(c_last))
 
 
-def _slopes(dem: Dem) -> tuple[np.ndarray, np.ndarray]:
-    """The DEM arguments the core's thickness routines take (the packed fields and the header)."""
-    return dem.fields, dem.head
+def _slopes(dem: Dem) -> tuple[int, int, float, float, float, float, np.ndarray, np.ndarray]:
+    """The DEM arguments the core's thickness routines take (grid and nodal slopes, contiguous views
+    of the packed fields). Not the packed form: passing it changed gfortran's code for the field
+    enough to break thickness_on_rows' bit-for-bit equality with thickness_on_grid (1 ulp)."""
+    return dem.nx, dem.ny, dem.x0, dem.y0, dem.dx, dem.dy, dem.zx, dem.zy
 
 
 def neighbour_counts(*, x: np.ndarray, y: np.ndarray, radius: float, periodic: Periodic) -> Counts:
