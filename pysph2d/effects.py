@@ -71,7 +71,8 @@ class ParticleState:
     a hook cannot swap an array for one of another size or type. Which arrays a hook may change, and how several effects
     combine, is the composition rule of the module docstring:
 
-    state (read; `volume` may be scaled in place, `x`, `y`, `u`, `v` changed only in `setup`)
+    state (read; `volume` may be scaled in place, `x`, `y`, `u`, `v` and `radius` changed only in `setup`:
+        the run starts from the radius setup leaves, k i by default, clipped to 0.5..4 k i)
         x, y: plan position, m;  u, v: plan velocity, m/s;  volume: m3;  radius: kernel support R, m;
         depth: vertical depth H of the last step, m;  tau_b: basal stress of the last step, Pa
     the material's flow law (read-only)

@@ -185,12 +185,13 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
         sim.hooks = ParticleState.create(case, terrain, release, sim.x, sim.y, sim.u, sim.v, sim.volume,
                                          sim.radius, sim.ax_extra, sim.ay_extra, base)
         run_setup(sim.hooks, sim.effects)
+    start_radius = sim.radius.copy()   # k i, or what an effect's setup set (a release of unequal spacing)
     sim.step(0.0)                      # a zero step: depth and stability limit of the initial state
     sim.steps = 0
     # at rest with dt = 0 the core's holding stress is 0/0; like the NumPy reference, report 0 there
     sim.tau_b = np.where(np.isnan(sim.tau_b), 0.0, sim.tau_b)
     sim.speed_bound_m_s = energy_speed_bound(terrain, float(sim.depth.max()), nm.gravity_m_s2)
-    sim.radius[:] = sim.radius0        # the zero step must not move R: the run starts from R = k i
+    sim.radius[:] = start_radius       # the zero step must not move R: the run starts from R = k i (or setup's)
     _check_time_step(case, sim.dt_limit_s)
     return sim
 
