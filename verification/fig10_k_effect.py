@@ -2,7 +2,8 @@
 
 Two panels: the kernel radius fixed at R = k i (the paper's h' = k i read literally) and
 the code's default variable R = k sqrt(V/H). k = 0.5 exists only with a fixed R. A run
-that blew up or left the flume ends with a cross at that time. Drawn from the paper: the
+that blew up or left the flume ends with a cross at that time; the k = 0.5 runs on their long run-out
+plane (paper.K05_RUNOUT_M) leave the frame, their legend gives where and when they stop. Drawn from the paper: the
 experimental maximum 77.2 cm and its SPH k = 2 value 84 cm, both stopping at about 2 s.
 """
 from __future__ import annotations
@@ -17,6 +18,7 @@ from .common import save_figure
 from .paper_runs import Run
 
 FILE = "paper_fig10_k_effect.png"
+FRAME_S, FRAME_CM = 3.2, 250.0   # the flume's frame: the k = 0.5 runs on their long plane leave it (legend says)
 
 
 def plot(runs: Sequence[Run], out_dir: Path) -> str:
@@ -34,6 +36,8 @@ def plot(runs: Sequence[Run], out_dir: Path) -> str:
                      fontsize=9)
         ax.set_xlabel("time (s)")
         ax.grid(alpha=0.3)
+        ax.set_xlim(0.0, FRAME_S)
+        ax.set_ylim(0.0, FRAME_CM)
         ax.legend(fontsize=7)
     axes[0].set_ylabel("tip displacement from the gate (cm)")
     return save_figure(fig, out_dir, FILE)
@@ -42,7 +46,10 @@ def plot(runs: Sequence[Run], out_dir: Path) -> str:
 def _curve(ax: plt.Axes, run: Run) -> None:
     if run.ok:
         s = run.result.series
-        ax.plot(s["time_s"], s["tip_m"] * 100, label=run.label)
+        tip = run.result.final_tip_m
+        off = (f" (off the frame: rests at {tip:.1f} m, {run.result.stop_time_s:.1f} s)"
+               if tip * 100 > FRAME_CM or s["time_s"][-1] > FRAME_S else "")
+        ax.plot(s["time_s"], s["tip_m"] * 100, label=run.label + off)
         return
     if run.partial is not None and run.partial[1].size:
         t, tip = run.partial

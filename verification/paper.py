@@ -29,6 +29,15 @@ FULL_SPACINGS_M = (0.005, 0.0035, 0.0025, 0.00175)
 QUICK_SPACINGS_M = (0.01, 0.007)
 FIXED_REFINE_M = (0.01, 0.005, 0.0035)        # fixed R refined at the paper's step (2.5 mm blows up there)
 FIXED_REFINE_QUICK_M = (0.02, 0.01)
+# The k = 0.5 run-outs (fixed R = i/2, adaptive step). Every particle sees only itself, so its depth is
+# V W(0) = 7.3 times the true one and the yield deceleration tau_c/(rho h) 7.3 times too small: on the
+# flume's 1 m plane every column slides off the end (at 0.96 s for A-W = 67 %). They come to rest
+# on a run-out plane long enough (A-W = 57 %: tip 12.8 m at 9.2 s; A-W = 67 % farther), so these two
+# runs get a 40 m plane and up to 30 s, ending when all is at rest (stop_at_rest). Why a long plane and
+# not removing the particles that leave the DEM: a removed particle has no run-out; the tip would then
+# be the end of the plane, a number about the flume, not about the model.
+K05_RUNOUT_M = 40.0
+K05_END_S = 30.0
 
 
 def run_set(quick: bool) -> dict[str, Any]:
@@ -47,8 +56,14 @@ def run_set(quick: bool) -> dict[str, Any]:
         "w57_k2_fixed_dt": execute("A-W57 k=2 fixed R, dt=0.006", "A-W57", 2.0, "fixed", i, dt),
         "w57_k0.5_fixed_dt": execute("A-W57 k=0.5 fixed R, dt=0.006", "A-W57", 0.5, "fixed", i, dt, watch=True),
     }
-    if not quick:   # the stable steps of the runs above the limit (slow: R/2 over a fast column is small)
-        out["k0.5_fixed_adapt"] = execute("k=0.5 fixed R, adaptive dt", "A-W67", 0.5, "fixed", i, 0.0, watch=True)
+    for key, sample in (("k0.5_fixed_adapt", "A-W67"), ("w57_k0.5_fixed_adapt", "A-W57")):
+        out[key] = execute(f"{'A-W57 ' if sample == 'A-W57' else ''}k=0.5 fixed R, adaptive dt, "
+                           f"{K05_RUNOUT_M:g} m run-out plane", sample, 0.5, "fixed", i, 0.0,
+                           runout_length_m=K05_RUNOUT_M, end_time_s=K05_END_S)
+        out[key].extra.update({"runout_length_m": K05_RUNOUT_M, "paper_final_tip_m": None,
+                               "paper_value": "not stated in the text (Fig. 10 only); the paper's trend: "
+                                              "the run-out falls as k rises, 84 cm at k = 2"})
+    if not quick:   # the stable step of a run above the limit (slow: R/2 over a fast column is small)
         out["k2_fixed_adapt"] = execute("k=2 fixed R, adaptive dt", "A-W67", 2.0, "fixed", i, 0.0)
     out["converge"] = converge("A-W67", 2.0, QUICK_SPACINGS_M if quick else FULL_SPACINGS_M)
     out["fixed_refine"] = [execute(f"k=2 fixed R, dt=0.006, i={d * 1000:g} mm", "A-W67", 2.0, "fixed", d, dt)
@@ -161,7 +176,9 @@ def comparison_table(runs: dict[str, Any]) -> str:
             f"<th>difference</th></tr>{body}</table>"
             f"<p>Paper values: {html.escape(exp['quote_stop_2'])} (Numerical Tests); "
             f"{html.escape(exp['quote_width'])} (Experimental Results). The stop time difference is taken "
-            f"against the middle of the paper's two statements (1.5 s).</p>")
+            f"against the middle of the paper's two statements (1.5 s). The k = 0.5 column: on a "
+            f"{K05_RUNOUT_M:g} m run-out plane (the flume's is 1 m, off whose end every k = 0.5 column slides); "
+            f"{_k05_text(runs)}.</p>")
 
 
 def runs_table(runs: list[Run]) -> str:
@@ -253,7 +270,8 @@ def _k_trend(runs: dict[str, Any], chk: dict[str, Any]) -> str:
             f"(i) k = 0.5: R = i/2 is smaller than the spacing, every particle sees only itself, its depth is "
             f"V W(0) = {cola.lone_depth_ratio(0.5):.2f} times the true depth, so the yield deceleration "
             f"τ<sub>c</sub>/(ρh) is {cola.lone_depth_ratio(0.5):.2f} times too "
-            f"small and every column slides alone off the end of the flume. (ii) k = 2 with fixed R = "
+            f"small and every column slides alone off the end of the flume’s 1 m plane; on a "
+            f"{K05_RUNOUT_M:g} m plane {_k05_text(runs)}. (ii) k = 2 with fixed R = "
             f"{2 * f2.spacing_m * 100:g} cm: once "
             f"the tongue stretches, the particles drift further apart than R; at the end "
             f"{100 * chk.get('k2_fixed_isolated_share_end', math.nan):.0f} % of them have no neighbour within R. "
@@ -299,6 +317,23 @@ def _convergence(runs: dict[str, Any]) -> str:
             "variable-R value.</p>")
 
 
+def _k05_text(runs: dict[str, Any]) -> str:
+    """The k = 0.5 run-outs beside the paper's (which states none for k = 0.5)."""
+    bits = []
+    for key, name in (("k0.5_fixed_adapt", "A-W = 67 %"), ("w57_k0.5_fixed_adapt", "A-W = 57 %")):
+        run = runs.get(key)
+        if run is None:
+            continue
+        if run.result is not None:
+            bits.append(f"{name} comes to rest with its tip {_cm(run.result.final_tip_m)} cm from the gate "
+                        f"at {_s(run.result.stop_time_s)} s")
+        else:
+            bits.append(f"{name} {html.escape(run.failure[:160])}")
+    return ("; ".join(bits) + ". The paper states no k = 0.5 run-out in its text (Fig. 10 only), only that the "
+            "run-out falls as k rises (84 cm at k = 2): these agree in the direction of the trend and exceed "
+            "the paper’s k = 2 and experimental values many times over, the lone-particle depth error at work")
+
+
 def _sensitivity(runs: dict[str, Any]) -> str:
     rows = []
     for run in [runs["k2_var_adapt"], *runs["gs"]]:
@@ -310,7 +345,8 @@ def _sensitivity(runs: dict[str, Any]) -> str:
     w57 = "".join(f"<tr><td>{html.escape(runs[k].label)}</td><td>{_tip_text(runs[k])}</td>"
                   f"<td>{_cm(runs[k].result.final_width_m) if runs[k].ok else ''}</td>"
                   f"<td>{_s(runs[k].result.stop_time_s) if runs[k].ok else ''}</td></tr>"
-                  for k in ("w57_k0.5_fixed_dt", "w57_k2_fixed_dt", "w57_k2_var_dt", "w57_k10_var_dt"))
+                  for k in ("w57_k0.5_fixed_dt", "w57_k0.5_fixed_adapt", "w57_k2_fixed_dt", "w57_k2_var_dt",
+                            "w57_k10_var_dt"))
     hc57 = cola.arrest_thickness_m(mud(0.57))
     return ("<h3>Sensitivity to G<sub>s</sub> (A-W = 67 %, k = 2, variable R, adaptive)</h3>"
             "<table><tr><th>G<sub>s</sub></th><th>τ<sub>c</sub> (Pa)</th><th>μ<sub>b</sub> (Pa s)</th>"
