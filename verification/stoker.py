@@ -22,6 +22,15 @@ one kernel radius R of s t at the finest spacing (AV spreads a shock over a few
 smoothing lengths l = R/2 and the mid-height crossing sits near its centre); L1 depth
 error <= 5 % at the finest spacing (as Ritter), and observed order >= 0.5 (L1 across
 a shock is at most first order, theory.md §3 rule 4).
+
+Releases tried against the contact spike (issue 17; not adopted, the rung keeps the one above),
+measured at i = 2 mm, k = 3.02, t = 0.1/0.2/0.3 s. (a) Equal volume: the tailwater on its own
+lattice of spacing sqrt(h0/h1) i (R = k sqrt(V/H) consistent from the start): plateau +3.4/+3.0/+0.9 %,
+shock -1.5/-2.0/-2.8 R, L1 4.4/3.3/2.6 %; worse, since behind the shock the coarse tailwater is
+compressed 4:1 along x only (cells 0.8 i x 3.2 i) and rings. (b) Columns graded geometrically (1.1 per
+column) to i sqrt(h1/h0) and i sqrt(h0/h1) on either side of x = 0, equal volume at the contact:
+plateau +1.6/-2.7/-1.7 %, shock -1.7/-0.5/-1.1 R, L1 5.1/2.8/1.9 %; at quick resolution (8, 4 mm)
+L1 order -0.24. Neither passed at 2 mm; the 1 mm run of (b) was not finished in the session.
 """
 from __future__ import annotations
 
