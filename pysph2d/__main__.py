@@ -1,4 +1,5 @@
 """`python -m pysph2d` is the `pysph2d` command."""
+
 import sys
 
 from .cli import main

@@ -15,6 +15,7 @@ the order given (the composition rule of pysph2d.effects makes the order irrelev
     plugin = "voellmy_bingham.py"    # the Python file defining it, relative to this case file
     mu = 0.2
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -32,12 +33,20 @@ TERRAIN_KINDS = ("flume", "plane", "dem_file")
 RELEASE_KINDS = ("box", "disc", "wedge")
 RHEOLOGIES = ("bingham", "frictionless")
 SMOOTHING = ("variable", "fixed")
-MIN_K_VARIABLE = 1.5    # below, an isolated particle's R = k sqrt(V/H) shrinks without bound
+MIN_K_VARIABLE = 1.5  # below, an isolated particle's R = k sqrt(V/H) shrinks without bound
 # Largest magnitude a number may have, by the unit ending its key: far beyond any mudflow, far
 # below where products of two of them overflow (1e308 and inf are refused before any work).
-MAGNITUDES = (("_pa_s", 1e9), ("_kg_m3", 1e5), ("_m_s2", 1e4), ("_pa", 1e9), ("_mb", 1e12),
-              ("_m", 1e7), ("_s", 1e7), ("_deg", 360.0))
-MAX_PLAIN = 1e6         # unit-less numbers (k, Courant, artificial viscosity)
+MAGNITUDES = (
+    ("_pa_s", 1e9),
+    ("_kg_m3", 1e5),
+    ("_m_s2", 1e4),
+    ("_pa", 1e9),
+    ("_mb", 1e12),
+    ("_m", 1e7),
+    ("_s", 1e7),
+    ("_deg", 360.0),
+)
+MAX_PLAIN = 1e6  # unit-less numbers (k, Courant, artificial viscosity)
 
 
 @dataclass(frozen=True)
@@ -46,16 +55,17 @@ class TerrainSpec:
 
     x is the horizontal downslope direction, y across; elevations in m.
     """
+
     kind: str = "flume"
-    incline_deg: float = 30.0          # flume: incline angle; plane: slope angle
-    incline_length_m: float = 1.0      # flume: length of the incline along the bed
-    runout_length_m: float = 1.0       # flume: length of the horizontal plane
-    length_m: float = 1.0              # plane: horizontal length along x
-    width_m: float = 0.5               # flume / plane: width along y
-    x0_m: float = 0.0                  # plane: x of the upper edge
-    y0_m: float = -0.25                # flume / plane: y of the side edge
-    grid_spacing_m: float = 0.01       # flume / plane: DEM node spacing
-    file: str = ""                     # dem_file: .asc (ESRI ASCII grid) or .npz (x_m, y_m, z_m)
+    incline_deg: float = 30.0  # flume: incline angle; plane: slope angle
+    incline_length_m: float = 1.0  # flume: length of the incline along the bed
+    runout_length_m: float = 1.0  # flume: length of the horizontal plane
+    length_m: float = 1.0  # plane: horizontal length along x
+    width_m: float = 0.5  # flume / plane: width along y
+    x0_m: float = 0.0  # plane: x of the upper edge
+    y0_m: float = -0.25  # flume / plane: y of the side edge
+    grid_spacing_m: float = 0.01  # flume / plane: DEM node spacing
+    file: str = ""  # dem_file: .asc (ESRI ASCII grid) or .npz (x_m, y_m, z_m)
 
 
 @dataclass(frozen=True)
@@ -68,6 +78,7 @@ class ReleaseSpec:
     reservoir behind a vertical gate (see pysph2d.flume). The tip is measured along
     the bed from front_x_m (default: the downslope edge of the release, the gate).
     """
+
     kind: str = "box"
     x_min_m: float = 0.0
     x_max_m: float = 0.0
@@ -78,17 +89,18 @@ class ReleaseSpec:
     centre_x_m: float = 0.0
     centre_y_m: float = 0.0
     radius_m: float = 0.0
-    gate_height_m: float = 0.07        # wedge: vertical height of the gate
-    along_bed_length_m: float = 0.14   # wedge: length of the box floor along the bed
-    box_width_m: float = 0.15          # wedge: distance between the triangular sides
-    box_walls: bool = True             # wedge: keep the box's back wall and sides as walls
-    back_x_m: float = math.nan         # wedge: x of the back wall (default: upper edge of the terrain)
+    gate_height_m: float = 0.07  # wedge: vertical height of the gate
+    along_bed_length_m: float = 0.14  # wedge: length of the box floor along the bed
+    box_width_m: float = 0.15  # wedge: distance between the triangular sides
+    box_walls: bool = True  # wedge: keep the box's back wall and sides as walls
+    back_x_m: float = math.nan  # wedge: x of the back wall (default: upper edge of the terrain)
     front_x_m: float = math.nan
 
 
 @dataclass(frozen=True)
 class MaterialSpec:
     """Material: Bingham (yield stress, plastic viscosity) or frictionless."""
+
     rheology: str = "bingham"
     density_kg_m3: float = math.nan
     yield_stress_pa: float = 0.0
@@ -98,18 +110,19 @@ class MaterialSpec:
 @dataclass(frozen=True)
 class NumericsSpec:
     """Discretisation: kernel, spacing i, k = h'/i, time step (fixed or adaptive)."""
+
     kernel: str = "cubic_spline"
     particle_spacing_m: float = 0.005
-    smoothing_ratio: float = 2.0              # k = h'/i, kernel support radius R = k i at t = 0
-    smoothing: str = "variable"               # "variable": R = k sqrt(V/H); "fixed": R = k i
-    time_step_s: float = 0.0                  # 0: adaptive, courant * stability limit
+    smoothing_ratio: float = 2.0  # k = h'/i, kernel support radius R = k i at t = 0
+    smoothing: str = "variable"  # "variable": R = k sqrt(V/H); "fixed": R = k i
+    time_step_s: float = 0.0  # 0: adaptive, courant * stability limit
     courant: float = 0.4
     allow_unstable_time_step: bool = False
     artificial_viscosity_alpha: float = 0.1
     artificial_viscosity_beta: float = 0.0
     end_time_s: float = 3.0
     gravity_m_s2: float = 9.81
-    periodic_x_m: float = 0.0                 # > 0: periodic along x with this length
+    periodic_x_m: float = 0.0  # > 0: periodic along x with this length
     periodic_y_m: float = 0.0
     periodic_x0_m: float = 0.0
     periodic_y0_m: float = 0.0
@@ -117,20 +130,22 @@ class NumericsSpec:
     # may act later, a gate lifted at t > 0, so rest is no fixed point): those runs go to end_time_s
     stop_at_rest: bool = True
     max_steps: int = 10_000_000
-    memory_limit_mb: float = 0.0              # refuse cases estimated above this; 0: half this machine's memory
+    memory_limit_mb: float = 0.0  # refuse cases estimated above this; 0: half this machine's memory
 
 
 @dataclass(frozen=True)
 class OutputSpec:
     """What is recorded: output interval and the observation operator's settings."""
+
     interval_s: float = 0.05
     thickness_threshold_m: float = 0.001
-    grid_spacing_m: float = 0.0               # 0: min(i, R)/2
+    grid_spacing_m: float = 0.0  # 0: min(i, R)/2
 
 
 @dataclass(frozen=True)
 class WallSpec:
     """A vertical, frictionless wall: a segment in plan view."""
+
     x1_m: float
     y1_m: float
     x2_m: float
@@ -142,6 +157,7 @@ class EffectSpec:
     """One [[effects]] table: the effect's name, its parameter values (the others keep their "off"
     values) and the plug-in file that defines it ("" for a built-in or an already loaded one;
     relative to the case file, absolute in a resolved case). Checked by pysph2d.effects."""
+
     name: str
     values: tuple[tuple[str, float], ...] = ()
     plugin: str = ""
@@ -150,6 +166,7 @@ class EffectSpec:
 @dataclass(frozen=True)
 class Case:
     """A complete, validated case."""
+
     name: str = "case"
     description: str = ""
     terrain: TerrainSpec = field(default_factory=TerrainSpec)
@@ -159,7 +176,7 @@ class Case:
     output: OutputSpec = field(default_factory=OutputSpec)
     walls: tuple[WallSpec, ...] = ()
     effects: tuple[EffectSpec, ...] = ()
-    base_dir: str = "."                       # where relative file names are resolved
+    base_dir: str = "."  # where relative file names are resolved
 
     def replace(self, **sections: Mapping[str, Any] | Any) -> Case:
         """A copy with some keys of some sections replaced, e.g.
@@ -173,8 +190,13 @@ class Case:
         return case_from_dict(data, base_dir=self.base_dir)
 
 
-_SECTIONS = {"terrain": TerrainSpec, "release": ReleaseSpec, "material": MaterialSpec,
-             "numerics": NumericsSpec, "output": OutputSpec}
+_SECTIONS = {
+    "terrain": TerrainSpec,
+    "release": ReleaseSpec,
+    "material": MaterialSpec,
+    "numerics": NumericsSpec,
+    "output": OutputSpec,
+}
 
 
 def _build(cls: type, data: Any, where: str) -> Any:
@@ -252,14 +274,17 @@ def effect_specs(items: Any) -> tuple[EffectSpec, ...]:
             out.append(item)
             continue
         if not isinstance(item, Mapping):
-            raise CaseError(where, "must be a table with name = \"EFFECT\" and its parameters")
+            raise CaseError(where, 'must be a table with name = "EFFECT" and its parameters')
         name, plugin = item.get("name"), item.get("plugin", "")
         if not isinstance(name, str) or not name:
             raise CaseError(f"{where}.name", f"must name an effect (a string), got {name!r}")
         if not isinstance(plugin, str):
             raise CaseError(f"{where}.plugin", f"must be the name of a Python file, got {plugin!r}")
-        values = tuple((str(k), float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
-                       for k, v in item.items() if k not in ("name", "plugin"))
+        values = tuple(
+            (str(k), float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
+            for k, v in item.items()
+            if k not in ("name", "plugin")
+        )
         out.append(EffectSpec(name, values, plugin))
     return tuple(out)
 
@@ -268,6 +293,7 @@ def load_case(path: str | Path) -> Case:
     """Read and validate a case TOML file."""
     path = Path(path)
     from .guard import read_text
+
     text = read_text(path, "case", "the case file")
     try:
         data = tomllib.loads(text)
@@ -281,12 +307,15 @@ def to_dict(case: Case) -> dict[str, Any]:
     out: dict[str, Any] = {"name": case.name, "description": case.description}
     for name in _SECTIONS:
         section = getattr(case, name)
-        out[name] = {f.name: getattr(section, f.name) for f in fields(section)
-                     if not (isinstance(getattr(section, f.name), float)
-                             and math.isnan(getattr(section, f.name)))}
+        out[name] = {
+            f.name: getattr(section, f.name)
+            for f in fields(section)
+            if not (isinstance(getattr(section, f.name), float) and math.isnan(getattr(section, f.name)))
+        }
     out["walls"] = [dataclasses.asdict(w) for w in case.walls]
-    out["effects"] = [{"name": e.name, **({"plugin": e.plugin} if e.plugin else {}), **dict(e.values)}
-                      for e in case.effects]
+    out["effects"] = [
+        {"name": e.name, **({"plugin": e.plugin} if e.plugin else {}), **dict(e.values)} for e in case.effects
+    ]
     return out
 
 
@@ -295,6 +324,7 @@ def to_toml(case: Case) -> str:
     effect's plug-in file (also one loaded by --plugin) are written with their absolute paths, and
     every parameter of every effect with its value, so that the resolved case reruns from any folder."""
     from .effects import PLUGIN_FILES, REGISTRY
+
     data = to_dict(case)
     if case.terrain.file:
         data["terrain"]["file"] = str((Path(case.base_dir) / case.terrain.file).resolve())
@@ -304,10 +334,12 @@ def to_toml(case: Case) -> str:
             table["plugin"] = str(Path(plugin).resolve())
         cls = REGISTRY.get(spec.name)
         if cls is not None:
-            table.update({k: v for k, v in cls.checked_values(dict(spec.values), "effects").items()
-                          if k not in table})
-    lines = ["# Resolved case written by pysph2d: every key, defaults included.",
-             f"name = {_toml_value(data['name'])}", f"description = {_toml_value(data['description'])}"]
+            table.update({k: v for k, v in cls.checked_values(dict(spec.values), "effects").items() if k not in table})
+    lines = [
+        "# Resolved case written by pysph2d: every key, defaults included.",
+        f"name = {_toml_value(data['name'])}",
+        f"description = {_toml_value(data['description'])}",
+    ]
     for name in _SECTIONS:
         lines.append(f"\n[{name}]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in data[name].items()]
@@ -344,8 +376,7 @@ def _require(cond: bool, where: str, message: str) -> None:
 
 
 def _positive(value: float, where: str, unit: str) -> None:
-    _require(math.isfinite(value) and value > 0.0, where,
-             f"must be a finite number > 0 {unit}, got {value}")
+    _require(math.isfinite(value) and value > 0.0, where, f"must be a finite number > 0 {unit}, got {value}")
 
 
 def _magnitude(key: str) -> float:
@@ -358,8 +389,11 @@ def _check_number(value: float, where: str, optional: bool) -> None:
     if optional and math.isnan(value):
         return
     limit = _magnitude(where)
-    _require(math.isfinite(value) and abs(value) <= limit, where,
-             f"must be a finite number of magnitude <= {limit:g}, got {value}")
+    _require(
+        math.isfinite(value) and abs(value) <= limit,
+        where,
+        f"must be a finite number of magnitude <= {limit:g}, got {value}",
+    )
 
 
 def validate_numbers(case: Case) -> None:
@@ -391,8 +425,11 @@ def validate(case: Case) -> None:
     if r.kind == "box":
         _require(r.x_max_m > r.x_min_m, "release.x_max_m", "must be greater than release.x_min_m")
         _require(r.y_max_m > r.y_min_m, "release.y_max_m", "must be greater than release.y_min_m")
-        _require(math.isnan(r.free_surface_m) != math.isnan(r.thickness_m), "release",
-                 "give exactly one of free_surface_m (reservoir) or thickness_m (uniform layer)")
+        _require(
+            math.isnan(r.free_surface_m) != math.isnan(r.thickness_m),
+            "release",
+            "give exactly one of free_surface_m (reservoir) or thickness_m (uniform layer)",
+        )
         if not math.isnan(r.thickness_m):
             _positive(r.thickness_m, "release.thickness_m", "m")
     elif r.kind == "disc":
@@ -405,17 +442,26 @@ def validate(case: Case) -> None:
     _positive(m.density_kg_m3, "material.density_kg_m3", "kg/m3")
     if m.rheology == "bingham":
         _positive(m.viscosity_pa_s, "material.viscosity_pa_s", "Pa s")
-        _require(math.isfinite(m.yield_stress_pa) and m.yield_stress_pa >= 0.0, "material.yield_stress_pa",
-                 f"must be a finite number >= 0 Pa, got {m.yield_stress_pa}")
+        _require(
+            math.isfinite(m.yield_stress_pa) and m.yield_stress_pa >= 0.0,
+            "material.yield_stress_pa",
+            f"must be a finite number >= 0 Pa, got {m.yield_stress_pa}",
+        )
     _require(n.kernel in KERNELS, "numerics.kernel", f"must be one of {KERNELS}, got {n.kernel!r}")
     _positive(n.particle_spacing_m, "numerics.particle_spacing_m", "m")
     _positive(n.smoothing_ratio, "numerics.smoothing_ratio", "(k = h'/i)")
     _require(n.smoothing in SMOOTHING, "numerics.smoothing", f"must be one of {SMOOTHING}, got {n.smoothing!r}")
-    _require(n.smoothing == "fixed" or n.smoothing_ratio >= MIN_K_VARIABLE, "numerics.smoothing_ratio",
-             f"must be >= {MIN_K_VARIABLE} with numerics.smoothing = 'variable' (got {n.smoothing_ratio}): "
-             "with k <= 1 a particle sees no neighbour; use smoothing = 'fixed'")
-    _require(math.isfinite(n.time_step_s) and n.time_step_s >= 0.0, "numerics.time_step_s",
-             f"must be >= 0 s (0 = adaptive), got {n.time_step_s}")
+    _require(
+        n.smoothing == "fixed" or n.smoothing_ratio >= MIN_K_VARIABLE,
+        "numerics.smoothing_ratio",
+        f"must be >= {MIN_K_VARIABLE} with numerics.smoothing = 'variable' (got {n.smoothing_ratio}): "
+        "with k <= 1 a particle sees no neighbour; use smoothing = 'fixed'",
+    )
+    _require(
+        math.isfinite(n.time_step_s) and n.time_step_s >= 0.0,
+        "numerics.time_step_s",
+        f"must be >= 0 s (0 = adaptive), got {n.time_step_s}",
+    )
     _require(0.0 < n.courant <= 1.0, "numerics.courant", f"must lie in (0, 1], got {n.courant}")
     _require(n.artificial_viscosity_alpha >= 0.0, "numerics.artificial_viscosity_alpha", "must be >= 0")
     _require(n.artificial_viscosity_beta >= 0.0, "numerics.artificial_viscosity_beta", "must be >= 0")
@@ -423,7 +469,7 @@ def validate(case: Case) -> None:
     _positive(n.gravity_m_s2, "numerics.gravity_m_s2", "m/s2")
     _require(n.periodic_x_m >= 0.0, "numerics.periodic_x_m", "must be >= 0 m (0 = not periodic)")
     _require(n.periodic_y_m >= 0.0, "numerics.periodic_y_m", "must be >= 0 m (0 = not periodic)")
-    _require(0 < n.max_steps <= 10 ** 12, "numerics.max_steps", f"must lie in [1, 1e12], got {n.max_steps}")
+    _require(0 < n.max_steps <= 10**12, "numerics.max_steps", f"must lie in [1, 1e12], got {n.max_steps}")
     _require(n.memory_limit_mb >= 0.0, "numerics.memory_limit_mb", "must be >= 0 MB (0 = half this machine's memory)")
     _positive(o.interval_s, "output.interval_s", "s")
     _positive(o.thickness_threshold_m, "output.thickness_threshold_m", "m")
@@ -436,5 +482,6 @@ def validate_effects(case: Case) -> None:
     """Each [[effects]] table names a known effect (loading its plug-in file) with known parameters
     inside their bounds; CaseErrors on effects[i].name / effects[i].PARAM / effects[i].plugin."""
     from .effects import effect_class
+
     for i, spec in enumerate(case.effects):
         effect_class(spec, case.base_dir, f"effects[{i}]").checked_values(dict(spec.values), f"effects[{i}]")

@@ -6,6 +6,7 @@ Bad input exits with status 2 and one line naming the field; a run that fails
 (unstable, particle off the terrain) exits with status 3 and says when and where, an
 interrupt with 130; every failure goes through pysph2d.guard (no traceback unless --debug).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -46,9 +47,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise
     out = write_result(result, args.out)
     with_effects = ", ".join(e.describe() for e in effects_of(case))
-    print(f"{case.name}: {result.info['n_particles']} particles, {result.info['steps']} steps, "
-          + (f"effects {with_effects}, " if with_effects else "")
-          + f"final tip {result.final_tip_m:.4f} m, width {result.final_width_m:.4f} m -> {out}")
+    print(
+        f"{case.name}: {result.info['n_particles']} particles, {result.info['steps']} steps, "
+        + (f"effects {with_effects}, " if with_effects else "")
+        + f"final tip {result.final_tip_m:.4f} m, width {result.final_width_m:.4f} m -> {out}"
+    )
     return 0
 
 
@@ -62,7 +65,7 @@ def _keep_partial(exc: BaseException, out_dir: str) -> None:
     reason = str(exc) if isinstance(exc, SimulationError) else f"interrupted ({exc})"
     try:
         write_result(partial, out_dir, failed=reason)
-    except CaseError as write_error:   # the run's own failure is what the user must see
+    except CaseError as write_error:  # the run's own failure is what the user must see
         print(f"pysph2d: could not keep the partial outputs: {write_error}", file=sys.stderr)
 
 
@@ -71,7 +74,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     from .verification import registry
 
     for name in args.rung or []:
-        registry.rung_module(name)              # an unknown name is refused before any rung runs
+        registry.rung_module(name)  # an unknown name is refused before any rung runs
     out = check_report_dir(args.out, "--out", "a folder for the figures")
     results = registry.run_rungs(args.rung, quick=args.quick, out_dir=out)
     for res in results:
@@ -88,20 +91,32 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-QUICK_HELP = ("each rung runs at its own coarse spacings (those the tests use) instead of the full ones, "
-              "and is judged by the tolerances its own code applies at that resolution (the output lists "
-              "them beside each metric)")
+QUICK_HELP = (
+    "each rung runs at its own coarse spacings (those the tests use) instead of the full ones, "
+    "and is judged by the tolerances its own code applies at that resolution (the output lists "
+    "them beside each metric)"
+)
 
 
 class _Version(argparse.Action):
     """--version: the package version, and the git commit when run from a checkout (asked only then)."""
 
     def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: object) -> None:
-        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
-                         help="print the version (and the git commit of a checkout) and exit")
+        super().__init__(
+            option_strings,
+            dest,
+            nargs=0,
+            default=argparse.SUPPRESS,
+            help="print the version (and the git commit of a checkout) and exit",
+        )
 
-    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
-                 values: object, option_string: str | None = None) -> None:
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: object,
+        option_string: str | None = None,
+    ) -> None:
         print(version_text())
         parser.exit()
 
@@ -109,6 +124,7 @@ class _Version(argparse.Action):
 def version_text() -> str:
     """`pysph2d 0.1.0`, with ` (git <commit>[, uncommitted changes])` when the package is a git checkout."""
     from . import __version__
+
     commit = _git_commit(Path(__file__).resolve().parent.parent)
     return f"pysph2d {__version__}" + (f" (git {commit})" if commit else "")
 
@@ -116,13 +132,15 @@ def version_text() -> str:
 def _git_commit(root: Path) -> str:
     """The checkout's short commit, or "" when root is no git checkout or git is missing."""
     import subprocess
+
     if not (root / ".git").exists():
         return ""
 
     def git(*cmd: str) -> subprocess.CompletedProcess[str] | None:
         try:
-            return subprocess.run(["git", "-C", str(root), *cmd], capture_output=True, text=True,
-                                  timeout=5, check=False)
+            return subprocess.run(
+                ["git", "-C", str(root), *cmd], capture_output=True, text=True, timeout=5, check=False
+            )
         except (OSError, subprocess.SubprocessError):
             return None
 
@@ -142,11 +160,13 @@ def _first_sentence(func: Callable[..., object]) -> str:
 def _wrap(text: str) -> str:
     """A paragraph of an epilog, wrapped as argparse wraps the rest (the raw formatter keeps it)."""
     import textwrap
+
     return textwrap.fill(text, width=88)
 
 
 def _rung_list() -> str:
     from .verification.registry import RUNGS
+
     return ", ".join(RUNGS)
 
 
@@ -154,65 +174,101 @@ def check_report_dir(path: str, field: str, what: str) -> Path:
     """An output folder of verify/report: new, or an existing folder whose files are replaced (never a
     file, nor a place that cannot be written); checked before any rung runs, and nothing is written."""
     from .errors import CaseError
+
     try:
         return check_out_dir(path, field, overwrite=True)
     except CaseError as exc:
         reason = str(exc).removeprefix(f"{field}: ")
-        raise CaseError(field, f"{reason} (allowed: {what}, new or existing, in a place that can be "
-                               "written; its files are replaced)") from None
+        raise CaseError(
+            field,
+            f"{reason} (allowed: {what}, new or existing, in a place that can be written; its files are replaced)",
+        ) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (one subcommand per job)."""
     raw = argparse.RawDescriptionHelpFormatter
     parser = argparse.ArgumentParser(
-        prog="pysph2d", formatter_class=raw,
+        prog="pysph2d",
+        formatter_class=raw,
         description="pysph2d: depth-integrated SPH for mudflow run-out (a Fortran core run from Python).\n"
-                    "One subcommand per job; `pysph2d COMMAND --help` describes its options.",
+        "One subcommand per job; `pysph2d COMMAND --help` describes its options.",
         epilog="exit status: 0 done, 1 a verification rung failed (verify), 2 bad input (one line naming\n"
-               "the field, nothing written), 3 a run that failed (unstable, particle off the terrain),\n"
-               "130 interrupted, 70 an internal error (a bug: --debug shows the traceback).")
+        "the field, nothing written), 3 a run that failed (unstable, particle off the terrain),\n"
+        "130 interrupted, 70 an internal error (a bug: --debug shows the traceback).",
+    )
     parser.add_argument("--version", action=_Version)
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error (or PYSPH2D_DEBUG=1)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    run = sub.add_parser("run", help=_first_sentence(_cmd_run), description=_first_sentence(_cmd_run)
-                         + " The output folder is checked before the run; a run that fails keeps what it "
-                           "computed, marked by a FAILED file.")
+    run = sub.add_parser(
+        "run",
+        help=_first_sentence(_cmd_run),
+        description=_first_sentence(_cmd_run)
+        + " The output folder is checked before the run; a run that fails keeps what it "
+        "computed, marked by a FAILED file.",
+    )
     run.add_argument("case", help="case TOML file")
     run.add_argument("--out", required=True, help="output directory (new or empty)")
     run.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
-    run.add_argument("--plugin", action="append", metavar="FILE",
-                     help="Python file defining Effect subclasses the case's [[effects]] name (repeatable)")
+    run.add_argument(
+        "--plugin",
+        action="append",
+        metavar="FILE",
+        help="Python file defining Effect subclasses the case's [[effects]] name (repeatable)",
+    )
     run.set_defaults(func=_cmd_run)
-    ver = sub.add_parser("verify", help=_first_sentence(_cmd_verify), formatter_class=raw,
-                         description=_first_sentence(_cmd_verify)
-                         + "\nExit status 0 when every rung run passes its tolerances, 1 when one fails.",
-                         epilog=_wrap("rungs, in the report's order: " + _rung_list() + ".")
-                         + "\n\n" + _wrap("--quick: " + QUICK_HELP + "."))
-    ver.add_argument("--rung", action="append", metavar="NAME",
-                     help="run only this rung (repeatable; the names are listed below); default: all")
+    ver = sub.add_parser(
+        "verify",
+        help=_first_sentence(_cmd_verify),
+        formatter_class=raw,
+        description=_first_sentence(_cmd_verify)
+        + "\nExit status 0 when every rung run passes its tolerances, 1 when one fails.",
+        epilog=_wrap("rungs, in the report's order: " + _rung_list() + ".")
+        + "\n\n"
+        + _wrap("--quick: " + QUICK_HELP + "."),
+    )
+    ver.add_argument(
+        "--rung",
+        action="append",
+        metavar="NAME",
+        help="run only this rung (repeatable; the names are listed below); default: all",
+    )
     ver.add_argument("--quick", action="store_true", help="quick resolution (see below)")
-    ver.add_argument("--out", default="verify-out",
-                     help="folder for the figures (new, or an existing one whose figures are replaced); "
-                          "default verify-out")
+    ver.add_argument(
+        "--out",
+        default="verify-out",
+        help="folder for the figures (new, or an existing one whose figures are replaced); default verify-out",
+    )
     ver.set_defaults(func=_cmd_verify)
-    rep = sub.add_parser("report", help=_first_sentence(_cmd_report), formatter_class=raw,
-                         description=_first_sentence(_cmd_report)
-                         + "\n" + _wrap("Runs every rung, the paper reproduction and the measurement diagnoses "
-                                         "(about an hour on 2 cores at full resolution), printing a progress "
-                                         "line as each part starts and ends; the Speed section shows the last "
-                                         "`make bench` results (report/bench.json) and does not run the "
-                                         "benchmarks."),
-                         epilog=_wrap("--quick: " + QUICK_HELP + "; the paper and measurement sections "
-                                      "use coarser spacings and smaller fit budgets."))
-    rep.add_argument("--out", default="report",
-                     help="report folder (new, or an existing report folder whose files are replaced); "
-                          "default report")
+    rep = sub.add_parser(
+        "report",
+        help=_first_sentence(_cmd_report),
+        formatter_class=raw,
+        description=_first_sentence(_cmd_report)
+        + "\n"
+        + _wrap(
+            "Runs every rung, the paper reproduction and the measurement diagnoses "
+            "(about an hour on 2 cores at full resolution), printing a progress "
+            "line as each part starts and ends; the Speed section shows the last "
+            "`make bench` results (report/bench.json) and does not run the "
+            "benchmarks."
+        ),
+        epilog=_wrap(
+            "--quick: " + QUICK_HELP + "; the paper and measurement sections "
+            "use coarser spacings and smaller fit budgets."
+        ),
+    )
+    rep.add_argument(
+        "--out",
+        default="report",
+        help="report folder (new, or an existing report folder whose files are replaced); default report",
+    )
     rep.add_argument("--quick", action="store_true", help="quick resolution, for a fast look (see below)")
     rep.set_defaults(func=_cmd_report)
     from .measure_cli import (
         add_subcommands,  # compare, diagnose (model against measurements)
     )
+
     add_subcommands(sub)
     return parser
 

@@ -423,7 +423,7 @@ def plot_comparison(
         ax.set_ylabel(f"{obs.kind} (m)")
         axr.set_ylabel("model − measured (m)")
         axr.set_xlabel("distance along the bed from the gate (m)" if obs.kind == "deposit" else "time (s)")
-        handles, labels = ax.get_legend_handles_labels()      # below the panels: off the curves
+        handles, labels = ax.get_legend_handles_labels()  # below the panels: off the curves
         fig.set_figheight(5.2 + 0.16 * len(labels))
         fig.legend(handles, labels, loc="lower center", fontsize=7, frameon=False)
         ax.set_title(f"{mset.name}: {obs.kind}")

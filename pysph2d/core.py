@@ -143,8 +143,13 @@ def _columns(cls: type[_Columns], width: int, text: Any) -> _Columns:
 def _read_layout() -> tuple[StateColumns, AuxColumns, ParEntries, DemFields, DemHead]:
     widths, q, aux, par, dem, head = _core.core_layout()
     w = [int(a) for a in widths]
-    return (_columns(StateColumns, w[0], q), _columns(AuxColumns, w[1], aux), _columns(ParEntries, w[2], par),
-            _columns(DemFields, w[3], dem), _columns(DemHead, w[4], head))
+    return (
+        _columns(StateColumns, w[0], q),
+        _columns(AuxColumns, w[1], aux),
+        _columns(ParEntries, w[2], par),
+        _columns(DemFields, w[3], dem),
+        _columns(DemHead, w[4], head),
+    )
 
 
 Q, AUX, PAR, DEM_FIELD, DEM_HEAD = _read_layout()
@@ -334,10 +339,20 @@ class StepParams:
 
     def par(self, dt_s: float) -> np.ndarray:
         """par (NPAR,) for a step of dt_s (RADIUS_BOUNDS for rad_lo, rad_hi)."""
-        values = {"gravity": self.gravity_m_s2, "density": self.density_kg_m3, "dt": dt_s,
-                  "av_alpha": self.av_alpha, "av_beta": self.av_beta, "smoothing_k": self.smoothing_k,
-                  "rad_lo": RADIUS_BOUNDS[0], "rad_hi": RADIUS_BOUNDS[1], "per_x0": self.periodic.x0,
-                  "per_lx": self.periodic.lx, "per_y0": self.periodic.y0, "per_ly": self.periodic.ly}
+        values = {
+            "gravity": self.gravity_m_s2,
+            "density": self.density_kg_m3,
+            "dt": dt_s,
+            "av_alpha": self.av_alpha,
+            "av_beta": self.av_beta,
+            "smoothing_k": self.smoothing_k,
+            "rad_lo": RADIUS_BOUNDS[0],
+            "rad_hi": RADIUS_BOUNDS[1],
+            "per_x0": self.periodic.x0,
+            "per_lx": self.periodic.lx,
+            "per_y0": self.periodic.y0,
+            "per_ly": self.periodic.ly,
+        }
         out = np.empty(NPAR)
         for name, value in values.items():
             out[getattr(PAR, name)] = value
@@ -418,14 +433,18 @@ def sph_step(
     x1, y1, x2, y2, ...; threads > 0 sets the OpenMP thread count for this call."""
     for name, arr, width in (("state", state, NQ), ("aux", aux, NAUX)):
         if arr.ndim != 2 or arr.shape[1] != width or not arr.flags.f_contiguous or arr.dtype != np.float64:
-            raise ValueError(f"sph_step: {name} must be (n, {width}) float64 in Fortran order, got "
-                             f"{arr.shape} {arr.dtype}{'' if arr.flags.f_contiguous else ' (not Fortran order)'}")
+            raise ValueError(
+                f"sph_step: {name} must be (n, {width}) float64 in Fortran order, got "
+                f"{arr.shape} {arr.dtype}{'' if arr.flags.f_contiguous else ' (not Fortran order)'}"
+            )
     depth, tau_b, dt_lim, speed2_max, status = _core.sph_step(
         state, aux, params.par(dt_s), dem.fields, dem.head, walls, KERNEL_IDS[params.kernel], threads
     )
     if status[0] == 4:
-        raise ValueError(f"sph_step: packed array {int(status[1])} (1 q, 2 aux, 3 par, 4 dem, 5 dem_head) has "
-                         f"width {int(status[2])}, not the core's (fortran/sph2d_layout.f90)")
+        raise ValueError(
+            f"sph_step: packed array {int(status[1])} (1 q, 2 aux, 3 par, 4 dem, 5 dem_head) has "
+            f"width {int(status[2])}, not the core's (fortran/sph2d_layout.f90)"
+        )
     return StepResult(depth, tau_b, float(dt_lim), float(speed2_max), status)
 
 

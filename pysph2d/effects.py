@@ -26,6 +26,7 @@ its exact implicit yield/friction solve (docs/theory.md section 2.6). `load_plug
 user's file and registers the Effect subclasses it defines (docs/plugins.md). Magnitudes and
 signatures of the built-ins: docs/theory.md section 6.
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -46,20 +47,21 @@ if TYPE_CHECKING:
     from .release import Release
     from .terrain import Terrain
 
-FANN_RATES_S = (511.0, 1022.0)      # the FANN viscometer's two shear rates (theory.md section 2.5)
+FANN_RATES_S = (511.0, 1022.0)  # the FANN viscometer's two shear rates (theory.md section 2.5)
 RESERVED_KEYS = ("name", "plugin")  # keys of an [[effects]] table that are not parameters
 
 
 @dataclass(frozen=True)
 class Param:
     """One parameter of an effect: SI unit, bounds [lower, upper] and the value that switches it off."""
+
     name: str
     unit: str
     lower: float
     upper: float
     off: float
     doc: str = ""
-    probe: float = math.nan    # a typical "on" value (for screening); default: mid-range
+    probe: float = math.nan  # a typical "on" value (for screening); default: mid-range
 
 
 @dataclass
@@ -88,6 +90,7 @@ class ParticleState:
     reverses), so resistance belongs in a rheology term, driving forces in ax_extra / ay_extra.
     `set_flow_law` replaces the material's law for this step (one effect per step).
     """
+
     case: Case
     terrain: Terrain
     release: Release
@@ -109,20 +112,33 @@ class ParticleState:
     xi_inv: np.ndarray
     ax_extra: np.ndarray
     ay_extra: np.ndarray
-    _law: dict[str, np.ndarray] = field(repr=False, default_factory=dict)   # set by set_flow_law
-    _owner: dict[str, tuple[int, str]] = field(repr=False, default_factory=dict)   # (id, name): who runs, who set it
+    _law: dict[str, np.ndarray] = field(repr=False, default_factory=dict)  # set by set_flow_law
+    _owner: dict[str, tuple[int, str]] = field(repr=False, default_factory=dict)  # (id, name): who runs, who set it
 
     def __setattr__(self, name: str, value: object) -> None:
         """Fields are set once; later only to the same object (what `sim.u += a` does)."""
         if name in self.__dict__ and self.__dict__[name] is not value:
-            raise AttributeError(f"sim.{name} cannot be rebound; change its values in place "
-                                 f"(sim.{name} += a, sim.{name}[mask] = b)")
+            raise AttributeError(
+                f"sim.{name} cannot be rebound; change its values in place (sim.{name} += a, sim.{name}[mask] = b)"
+            )
         object.__setattr__(self, name, value)
 
     @classmethod
-    def create(cls, case: Case, terrain: Terrain, release: Release, x: np.ndarray, y: np.ndarray,
-               u: np.ndarray, v: np.ndarray, volume: np.ndarray, radius: np.ndarray, ax_extra: np.ndarray,
-               ay_extra: np.ndarray, material: Mapping[str, np.ndarray]) -> ParticleState:
+    def create(
+        cls,
+        case: Case,
+        terrain: Terrain,
+        release: Release,
+        x: np.ndarray,
+        y: np.ndarray,
+        u: np.ndarray,
+        v: np.ndarray,
+        volume: np.ndarray,
+        radius: np.ndarray,
+        ax_extra: np.ndarray,
+        ay_extra: np.ndarray,
+        material: Mapping[str, np.ndarray],
+    ) -> ParticleState:
         """The state of a run: the solver's own x, y, u, v, volume, radius, ax_extra, ay_extra (shared)
         and read-only copies of the material arrays `material` (tau_y, consistency, hb_n)."""
         n = x.size
@@ -132,9 +148,29 @@ class ParticleState:
             out.flags.writeable = False
             return out
 
-        return cls(case, terrain, release, x, y, u, v, volume, radius, np.zeros(n), np.zeros(n),
-                   frozen(material["tau_y"]), frozen(material["consistency"]), frozen(material["hb_n"]),
-                   np.ones(n), np.zeros(n), np.ones(n), np.zeros(n), np.zeros(n), ax_extra, ay_extra)
+        return cls(
+            case,
+            terrain,
+            release,
+            x,
+            y,
+            u,
+            v,
+            volume,
+            radius,
+            np.zeros(n),
+            np.zeros(n),
+            frozen(material["tau_y"]),
+            frozen(material["consistency"]),
+            frozen(material["hb_n"]),
+            np.ones(n),
+            np.zeros(n),
+            np.ones(n),
+            np.zeros(n),
+            np.zeros(n),
+            ax_extra,
+            ay_extra,
+        )
 
     @property
     def n(self) -> int:
@@ -144,17 +180,20 @@ class ParticleState:
     def speed_along_bed(self) -> np.ndarray:
         """|velocity| along the bed, m/s (the plan velocity lifted onto the bed)."""
         s = self.terrain.sample(self.x, self.y)
-        return np.sqrt(self.u ** 2 + self.v ** 2 + (s["bx"] * self.u + s["by"] * self.v) ** 2)
+        return np.sqrt(self.u**2 + self.v**2 + (s["bx"] * self.u + s["by"] * self.v) ** 2)
 
-    def set_flow_law(self, tau_y: np.ndarray | float, consistency: np.ndarray | float,
-                     flow_index: np.ndarray | float) -> None:
+    def set_flow_law(
+        self, tau_y: np.ndarray | float, consistency: np.ndarray | float, flow_index: np.ndarray | float
+    ) -> None:
         """Replace the material's flow law for this step: yield stress (Pa, >= 0), consistency
         (Pa s^n, >= 0) and flow index (> 0). Set-once: a second effect setting it is a CaseError."""
         me = self._owner.get("current", (0, "?"))
         other = self._owner.get("flow_law")
         if other is not None and other[0] != me[0]:
-            raise CaseError(f"effects {other[1]} and {me[1]}", "both set the flow law (set_flow_law); at most "
-                                                               "one effect of a run may (the rule of docs/plugins.md)")
+            raise CaseError(
+                f"effects {other[1]} and {me[1]}",
+                "both set the flow law (set_flow_law); at most one effect of a run may (the rule of docs/plugins.md)",
+            )
         law = {"tau_y": tau_y, "consistency": consistency, "hb_n": flow_index}
         for key, value in law.items():
             arr = np.broadcast_to(np.asarray(value, dtype=float), (self.n,))
@@ -182,17 +221,28 @@ class ParticleState:
         (the solver's rheo and ax_extra, ay_extra are columns of the step's packed aux, pysph2d.core.AUX)."""
         np.multiply(self._law.get("tau_y", self.tau_y), self.tau_y_factor, out=rheo["tau_y"])
         rheo["tau_y"] += self.tau_y_added
-        np.multiply(self._law.get("consistency", self.consistency), self.consistency_factor,
-                    out=rheo["consistency"])
+        np.multiply(self._law.get("consistency", self.consistency), self.consistency_factor, out=rheo["consistency"])
         np.copyto(rheo["hb_n"], self._law.get("hb_n", self.flow_index))
         np.copyto(rheo["tan_phi"], self.tan_phi)
         np.copyto(rheo["xi_inv"], self.xi_inv)
 
     def check(self, who: str, hook: str) -> None:
         """The arrays a hook may change: finite, and non-negative (positive) where they must be."""
-        for label, sign in (("x", ""), ("y", ""), ("u", ""), ("v", ""), ("volume", "> 0"), ("radius", "> 0"),
-                            ("tau_y_factor", ">= 0"), ("tau_y_added", ">= 0"), ("consistency_factor", ">= 0"),
-                            ("tan_phi", ">= 0"), ("xi_inv", ">= 0"), ("ax_extra", ""), ("ay_extra", "")):
+        for label, sign in (
+            ("x", ""),
+            ("y", ""),
+            ("u", ""),
+            ("v", ""),
+            ("volume", "> 0"),
+            ("radius", "> 0"),
+            ("tau_y_factor", ">= 0"),
+            ("tau_y_added", ">= 0"),
+            ("consistency_factor", ">= 0"),
+            ("tan_phi", ">= 0"),
+            ("xi_inv", ">= 0"),
+            ("ax_extra", ""),
+            ("ay_extra", ""),
+        ):
             arr: np.ndarray = getattr(self, label)
             why = ""
             if not math.isfinite(float(arr.sum())):
@@ -211,6 +261,7 @@ class Effect:
     `steady = True` declares that the hooks depend on the particle state only, not on the time (so a
     state in which every particle is at rest stays at rest, and numerics.stop_at_rest may end the run
     there); the default False keeps such a run stepping to its end time."""
+
     name: ClassVar[str] = ""
     doc: ClassVar[str] = ""
     params: ClassVar[tuple[Param, ...]] = ()
@@ -232,8 +283,9 @@ class Effect:
             raw = values.get(p.name, p.off)
             if isinstance(raw, bool) or not isinstance(raw, (int, float)):
                 unit = f" {p.unit}" if p.unit else ""
-                raise CaseError(f"{where}.{p.name}", f"must be a number in [{p.lower:g}, {p.upper:g}]{unit}, "
-                                                     f"got {raw!r}")
+                raise CaseError(
+                    f"{where}.{p.name}", f"must be a number in [{p.lower:g}, {p.upper:g}]{unit}, got {raw!r}"
+                )
             v = float(raw)
             if not (math.isfinite(v) and p.lower <= v <= p.upper):
                 unit = f" {p.unit}" if p.unit else ""
@@ -306,8 +358,10 @@ def call_hook(state: ParticleState, effect: Effect, hook: str, t_s: float = 0.0,
     except BaseException as exc:  # noqa: BLE001 -- a user's code, SystemExit included
         hint = ""
         if isinstance(exc, ValueError) and "read-only" in str(exc):
-            hint = (" (sim.tau_y, consistency and flow_index are the material's: scale with tau_y_factor, "
-                    "add with tau_y_added, or call sim.set_flow_law)")
+            hint = (
+                " (sim.tau_y, consistency and flow_index are the material's: scale with tau_y_factor, "
+                "add with tau_y_added, or call sim.set_flow_law)"
+            )
         raise CaseError(f"plug-in {who}", f"{hook} raised {type(exc).__name__}: {exc}{hint}") from None
     state.check(who, hook)
 
@@ -318,8 +372,15 @@ def run_setup(state: ParticleState, effects: Sequence[Effect]) -> None:
         call_hook(state, effect, "setup")
 
 
-def run_before_step(state: ParticleState, effects: Sequence[Effect], rheo: Mapping[str, np.ndarray],
-                    depth: np.ndarray, tau_b: np.ndarray, t_s: float, dt_s: float) -> None:
+def run_before_step(
+    state: ParticleState,
+    effects: Sequence[Effect],
+    rheo: Mapping[str, np.ndarray],
+    depth: np.ndarray,
+    tau_b: np.ndarray,
+    t_s: float,
+    dt_s: float,
+) -> None:
     """Reset the contributions, call every effect's before_step and compose the next step's
     rheology arrays into `rheo` (the composition rule of the module docstring)."""
     state.reset(depth, tau_b)
@@ -328,8 +389,9 @@ def run_before_step(state: ParticleState, effects: Sequence[Effect], rheo: Mappi
     state.compose(rheo)
 
 
-def run_after_step(state: ParticleState, effects: Sequence[Effect], depth: np.ndarray, tau_b: np.ndarray,
-                   t_s: float, dt_s: float) -> None:
+def run_after_step(
+    state: ParticleState, effects: Sequence[Effect], depth: np.ndarray, tau_b: np.ndarray, t_s: float, dt_s: float
+) -> None:
     """Every effect's after_step, with the step's depth and basal stress in the state."""
     np.copyto(state.depth, depth)
     np.copyto(state.tau_b, tau_b)
@@ -338,8 +400,8 @@ def run_after_step(state: ParticleState, effects: Sequence[Effect], depth: np.nd
 
 
 REGISTRY: dict[str, type[Effect]] = {}
-PLUGIN_FILES: dict[str, Path] = {}          # effect name -> the plug-in file that defined it (resolved)
-_LOADED: dict[tuple[Path, int], list[type[Effect]]] = {}   # (file, mtime_ns) -> its classes
+PLUGIN_FILES: dict[str, Path] = {}  # effect name -> the plug-in file that defined it (resolved)
+_LOADED: dict[tuple[Path, int], list[type[Effect]]] = {}  # (file, mtime_ns) -> its classes
 
 
 def register(cls: type[Effect]) -> type[Effect]:
@@ -354,8 +416,10 @@ def register(cls: type[Effect]) -> type[Effect]:
         if not (p.lower <= p.off <= p.upper):
             raise CaseError(f"effect {cls.name}.{p.name}", f"off value {p.off} outside [{p.lower}, {p.upper}]")
         if p.name in RESERVED_KEYS or not p.name.isidentifier():
-            raise CaseError(f"effect {cls.name}.{p.name}", f"a parameter must be an identifier other than "
-                                                           f"{' or '.join(RESERVED_KEYS)} (keys of [[effects]])")
+            raise CaseError(
+                f"effect {cls.name}.{p.name}",
+                f"a parameter must be an identifier other than {' or '.join(RESERVED_KEYS)} (keys of [[effects]])",
+            )
     old = REGISTRY.get(cls.name)
     if old is not None and old.__qualname__ != cls.__qualname__:
         raise CaseError(f"effect {cls.name}", f"name already used by {old.__module__}.{old.__qualname__}")
@@ -415,9 +479,11 @@ def load_plugin(path: str | Path, where: str = "--plugin") -> list[type[Effect]]
     except BaseException as exc:  # noqa: BLE001 -- a user's file (sys.exit included): one line
         sys.modules.pop(mod_name, None)
         raise CaseError(f"{where} {path.name}", f"importing {path} failed: {type(exc).__name__}: {exc}") from None
-    found = [obj for obj in vars(module).values()
-             if inspect.isclass(obj) and issubclass(obj, Effect) and obj is not Effect
-             and obj.__module__ == mod_name]
+    found = [
+        obj
+        for obj in vars(module).values()
+        if inspect.isclass(obj) and issubclass(obj, Effect) and obj is not Effect and obj.__module__ == mod_name
+    ]
     if not found:
         raise CaseError(where, f"{path} defines no subclass of pysph2d.effects.Effect")
     for cls in found:
@@ -433,7 +499,7 @@ def effect_class(spec: EffectSpec, base_dir: str | Path, where: str) -> type[Eff
     if spec.plugin:
         load_plugin(Path(base_dir) / spec.plugin, f"{where}.plugin")
     if spec.name not in REGISTRY:
-        hint = "" if spec.plugin else "; a plug-in's effect needs plugin = \"FILE.py\" (relative to the case file)"
+        hint = "" if spec.plugin else '; a plug-in\'s effect needs plugin = "FILE.py" (relative to the case file)'
         raise CaseError(f"{where}.name", f"unknown effect {spec.name!r}; known: {', '.join(sorted(REGISTRY))}{hint}")
     return REGISTRY[spec.name]
 
@@ -457,6 +523,7 @@ def _density(sim: ParticleState) -> float:
 @register
 class CoulombFriction(Effect):
     """Basal Coulomb friction tau = rho N H tan(phi) (pore-pressure-reduced angle, theory.md 6.1)."""
+
     name = "coulomb_friction"
     doc = "basal friction angle added to the Bingham yield stress (normal stress rho N H)"
     params = (Param("phi_deg", "deg", 0.0, 25.0, 0.0, "effective basal friction angle", probe=5.0),)
@@ -470,10 +537,10 @@ class CoulombFriction(Effect):
 @register
 class TurbulentDrag(Effect):
     """Voellmy drag tau = rho g |v|^2 / xi; parameter 1/xi (0 = off, 0.01 s^2/m = xi of 100 m/s^2)."""
+
     name = "turbulent_drag"
     doc = "Voellmy turbulent drag rho g v^2 / xi, parametrised by 1/xi so that 0 switches it off"
-    params = (Param("inv_xi_s2_m", "s2/m", 0.0, 0.01, 0.0, "1/xi, the inverse Voellmy coefficient",
-                    probe=0.002),)
+    params = (Param("inv_xi_s2_m", "s2/m", 0.0, 0.01, 0.0, "1/xi, the inverse Voellmy coefficient", probe=0.002),)
     steady = True
 
     def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
@@ -484,6 +551,7 @@ class TurbulentDrag(Effect):
 @register
 class BedSlip(Effect):
     """Reduced basal yield stress on the smooth horizontal plane: tau_y -> ratio tau_y beyond the slope break."""
+
     name = "bed_slip"
     doc = "yield stress times `ratio` on the smooth metal plane (x beyond the slope break): wall slip"
     params = (Param("ratio", "", 0.05, 1.0, 1.0, "basal yield stress on the plane / in the bulk", probe=0.5),)
@@ -512,6 +580,7 @@ class HerschelBulkley(Effect):
     The curve is fitted to the material's law (never to stresses other effects add), and it sets the
     flow law: it cannot be combined with another effect that does.
     """
+
     name = "herschel_bulkley"
     doc = "Herschel-Bulkley index n, yield stress and K re-fitted through the two FANN points"
     params = (Param("n", "", 0.3, 1.0, 1.0, "flow index (1 = Bingham)", probe=0.6),)
@@ -540,8 +609,8 @@ def hb_through_fann(tau_y_pa: np.ndarray, visc_pa_s: np.ndarray, n: float) -> tu
     lo, hi = FANN_RATES_S
     t_lo, t_hi = tau_y_pa + visc_pa_s * lo, tau_y_pa + visc_pa_s * hi
     index = np.maximum(n, hb_min_index(t_lo, t_hi))
-    k = (t_hi - t_lo) / (hi ** index - lo ** index)
-    return np.maximum(t_lo - k * lo ** index, 0.0), k, index
+    k = (t_hi - t_lo) / (hi**index - lo**index)
+    return np.maximum(t_lo - k * lo**index, 0.0), k, index
 
 
 def hb_min_index(tau_lo_pa: np.ndarray, tau_hi_pa: np.ndarray) -> np.ndarray:
@@ -564,6 +633,7 @@ class GateRelease(Effect):
     yield stress over the box floor (length L along the bed) on the particles still behind the gate,
     so the implicit yield solve holds the mass without ever reversing it.
     """
+
     name = "gate_release"
     doc = "finite gate-opening time: a closing thrust on the mass still in the box, falling to zero at t_g"
     params = (Param("opening_time_s", "s", 0.0, 0.6, 0.0, "time to lift the gate fully", probe=0.2),)
@@ -576,7 +646,7 @@ class GateRelease(Effect):
         self._x_gate = float(sim.release.front_x_m)
         cos = float(sim.terrain.cos_theta(np.array([self._x_gate - 1e-3]), np.array([sim.release.centre_y_m]))[0])
         g = sim.case.numerics.gravity_m_s2
-        self._stress0_pa = 0.5 * _density(sim) * g * cos * rel.gate_height_m ** 2 / rel.along_bed_length_m
+        self._stress0_pa = 0.5 * _density(sim) * g * cos * rel.gate_height_m**2 / rel.along_bed_length_m
 
     def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
         """Add the closing stress to the yield stress of the particles behind the gate."""
@@ -585,7 +655,7 @@ class GateRelease(Effect):
             return
         closed = 1.0 - t_s / tg
         behind = sim.x < self._x_gate
-        sim.tau_y_added[behind] += self._stress0_pa * closed ** 2
+        sim.tau_y_added[behind] += self._stress0_pa * closed**2
 
 
 @register
@@ -596,6 +666,7 @@ class Deposition(Effect):
     left on the bed as a trail), so the deposit observable misses the film a real deposit shows;
     fit it only to tip/width data, or name it explicitly (--effects deposition).
     """
+
     name = "deposition"
     doc = "volume lost to a basal film at rate E per metre travelled (Hungr E_s = -E)"
     params = (Param("rate_per_m", "1/m", 0.0, 2.0, 0.0, "E = -E_s, fraction of volume left per metre", probe=0.4),)
@@ -609,4 +680,4 @@ class Deposition(Effect):
 
 
 BUILT_IN = tuple(REGISTRY)
-DEFAULT_CANDIDATES = tuple(n for n in BUILT_IN if n != "deposition")   # what `--effects all` fits
+DEFAULT_CANDIDATES = tuple(n for n in BUILT_IN if n != "deposition")  # what `--effects all` fits

@@ -1,4 +1,5 @@
 """Errors a user can act on: bad input (CaseError) and runs that fail (SimulationError)."""
+
 from __future__ import annotations
 
 
@@ -13,8 +14,7 @@ class CaseError(ValueError):
 class SimulationError(RuntimeError):
     """A run that cannot go on: non-finite state, particle off the terrain, ..."""
 
-    def __init__(self, message: str, time_s: float, particle: int | None = None,
-                 quantity: str | None = None) -> None:
+    def __init__(self, message: str, time_s: float, particle: int | None = None, quantity: str | None = None) -> None:
         self.time_s = time_s
         self.particle = particle
         self.quantity = quantity

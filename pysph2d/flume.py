@@ -64,5 +64,6 @@ def material(sample: str = "A-W67", specific_gravity: float = GS_ASSUMED) -> dic
 def shipped_material(sample: str = "A-W67") -> dict[str, Any]:
     """`material(sample)` rounded as the case files print it (136.1 Pa, 0.0515 Pa s for A-W67)."""
     exact = material(sample)
-    return {key: round(value, SHIPPED_DECIMALS[key]) if key in SHIPPED_DECIMALS else value
-            for key, value in exact.items()}
+    return {
+        key: round(value, SHIPPED_DECIMALS[key]) if key in SHIPPED_DECIMALS else value for key, value in exact.items()
+    }

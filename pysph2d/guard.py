@@ -5,6 +5,7 @@ Exit status: 0 done, 2 bad input (CaseError: one line naming the field), 3 a run
 report it with the traceback `--debug` or PYSPH2D_DEBUG=1 shows). Readers decode through
 `read_text` and outputs are probed with `check_out_dir` / `check_out_file` before any work starts.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -63,7 +64,7 @@ def _signals() -> Iterator[None]:
     """Install the SIGINT/SIGTERM handlers for one command (main thread only), then restore them."""
     try:
         old = {s: signal.signal(s, _on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    except ValueError:          # not the main thread: leave the handlers alone
+    except ValueError:  # not the main thread: leave the handlers alone
         yield
         return
     try:
@@ -123,9 +124,10 @@ def read_text(path: str | Path, field: str, what: str = "file") -> str:
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise CaseError(field, f"{path} is not UTF-8 text (byte 0x{data[exc.start]:02x} on line {line}); "
-                               "save it as UTF-8") from None
+        line = data[: exc.start].count(b"\n") + 1
+        raise CaseError(
+            field, f"{path} is not UTF-8 text (byte 0x{data[exc.start]:02x} on line {line}); save it as UTF-8"
+        ) from None
 
 
 def _nearest_existing(path: Path) -> Path:
@@ -154,8 +156,9 @@ def _check_ancestors(path: Path, field: str) -> Path:
     return base
 
 
-def check_out_dir(path: str | Path, field: str = "--out", inputs: Iterable[str | Path] = (),
-                  overwrite: bool = False) -> Path:
+def check_out_dir(
+    path: str | Path, field: str = "--out", inputs: Iterable[str | Path] = (), overwrite: bool = False
+) -> Path:
     """An output folder that can be written, holds no input and (unless overwrite) is new or empty."""
     out = Path(path).absolute()
     if out.exists() and not out.is_dir():
@@ -163,8 +166,11 @@ def check_out_dir(path: str | Path, field: str = "--out", inputs: Iterable[str |
     for item in inputs:
         p = Path(item).absolute()
         if p.resolve().parent == out.resolve() or p.resolve() == out.resolve():
-            raise CaseError(field, f"{path} holds the input {p.name}; writing there would overwrite or mix "
-                                   "with the inputs: choose another folder")
+            raise CaseError(
+                field,
+                f"{path} holds the input {p.name}; writing there would overwrite or mix "
+                "with the inputs: choose another folder",
+            )
     if out.is_dir():
         if any(out.iterdir()) and not overwrite:
             raise CaseError(field, f"{path} exists and is not empty; choose a new folder or pass --overwrite")

@@ -5,6 +5,7 @@ c_v = 1/(1 + G_s W) as a volume fraction (eq. 3 writes "x 100" but uses the
 fraction in eqs 1-2: with c_v in percent the exponentials overflow),
 rho = rho_w [1 + c_v (G_s - 1)]. G_s is not given in the paper; 2.70 is assumed.
 """
+
 from __future__ import annotations
 
 import math
@@ -17,6 +18,7 @@ GS_ASSUMED = 2.70
 @dataclass(frozen=True)
 class Mud:
     """Bingham parameters of a mud at water content W (fraction)."""
+
     water_content: float
     specific_gravity: float
     solid_fraction: float

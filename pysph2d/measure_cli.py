@@ -6,6 +6,7 @@
 Everything is validated and computed before anything is written (bad input: CaseError, exit 2); the
 output places are checked writable first, and a model run that fails is exit 3 (SimulationError).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -41,17 +42,22 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         comps.append(("model + " + ", ".join(e.describe() for e in effects), compare(mset, effects, case)))
     _fail_if_failed(comps)
     figures = _guard_write(lambda: plot_comparison(comps, out, mset.name), out)
-    report = {"measurements": str(args.measurements), "particle_spacing_m": case.numerics.particle_spacing_m,
-              "runs": [{"label": label, **c.to_json()} for label, c in comps],
-              "figures": [f.name for f in figures]}
+    report = {
+        "measurements": str(args.measurements),
+        "particle_spacing_m": case.numerics.particle_spacing_m,
+        "runs": [{"label": label, **c.to_json()} for label, c in comps],
+        "figures": [f.name for f in figures],
+    }
     write_text_atomic(out / "metrics.json", json.dumps(report, indent=2) + "\n", "--out")
     for label, c in comps:
         n = mset.n_points
         print(f"{mset.name} [{label}]: chi2/n = {c.chi2 / n:.3g} (n = {n}, t0 = {c.t0_s:+.3f} s)")
         for m in c.metrics:
-            print(f"  {m.kind:8s} RMSE {m.rmse_m:.4f} m, chi2/n {m.chi2_per_n:.3g}, "
-                  f"final error {m.final_error_m:+.4f} m"
-                  + (f", stop-time error {m.stop_time_error_s:+.2f} s" if m.kind == "tip" else ""))
+            print(
+                f"  {m.kind:8s} RMSE {m.rmse_m:.4f} m, chi2/n {m.chi2_per_n:.3g}, "
+                f"final error {m.final_error_m:+.4f} m"
+                + (f", stop-time error {m.stop_time_error_s:+.2f} s" if m.kind == "tip" else "")
+            )
         print(f"  {c.sentence}")
     print(f"-> {out}")
     return 0
@@ -65,6 +71,7 @@ def _set_files(mset: Any) -> list[Path]:
 def _fail_if_failed(comps: list[tuple[str, Any]]) -> None:
     """A model run that failed (left the DEM, went unstable) is a failed command: exit 3, nothing written."""
     from .errors import SimulationError
+
     for label, comp in comps:
         if comp.run.failed:
             raise SimulationError(f"the {label} run failed: {comp.run.failed}", math.nan)
@@ -73,6 +80,7 @@ def _fail_if_failed(comps: list[tuple[str, Any]]) -> None:
 def _guard_write(write: Callable[[], T], out: Path) -> T:
     """Run a writer; an OSError (disk full, permissions changed) is a CaseError on --out."""
     from .errors import CaseError
+
     try:
         return write()
     except OSError as exc:
@@ -96,7 +104,7 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     from .measurements import load_measurements
 
     plugin_names = [cls.name for p in (args.plugin or []) for cls in load_plugin(p)]
-    mset = load_measurements(args.measurements)           # validate before the long part
+    mset = load_measurements(args.measurements)  # validate before the long part
     if args.json:
         check_out_file(args.json, "--json")
     if args.out:
@@ -108,8 +116,9 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         for n in names:
             if n not in REGISTRY:
                 raise CaseError("--effects", f"unknown effect {n!r}; known: {', '.join(sorted(REGISTRY))} (or all)")
-    settings = dataclasses.replace(QUICK_SETTINGS if args.quick else FitSettings(),
-                                   particle_spacing_m=args.particle_spacing, workers=args.workers)
+    settings = dataclasses.replace(
+        QUICK_SETTINGS if args.quick else FitSettings(), particle_spacing_m=args.particle_spacing, workers=args.workers
+    )
     diag = diagnose(args.measurements, names, settings, plugins=args.plugin or ())
     for line in summary_lines(diag):
         print(line)
@@ -125,21 +134,32 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
     """Register `compare` and `diagnose` on the main parser's subparsers."""
-    cmp_ = sub.add_parser("compare", help=_cmd_compare.__doc__,
-                          description=f"{_cmd_compare.__doc__} Bad input is refused before the model runs; "
-                                      "a model run that fails is exit status 3, with nothing written.")
+    cmp_ = sub.add_parser(
+        "compare",
+        help=_cmd_compare.__doc__,
+        description=f"{_cmd_compare.__doc__} Bad input is refused before the model runs; "
+        "a model run that fails is exit status 3, with nothing written.",
+    )
     cmp_.add_argument("measurements", help="measurement set TOML file")
-    cmp_.add_argument("--effect", action="append", metavar="NAME=VALUE",
-                      help="add an effect (NAME=VALUE sets its first parameter, NAME.PARAM=VALUE any); repeatable")
+    cmp_.add_argument(
+        "--effect",
+        action="append",
+        metavar="NAME=VALUE",
+        help="add an effect (NAME=VALUE sets its first parameter, NAME.PARAM=VALUE any); repeatable",
+    )
     cmp_.add_argument("--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses")
-    cmp_.add_argument("--particle-spacing", type=float, default=None,
-                      help="particle spacing i, m (default: the set's case)")
+    cmp_.add_argument(
+        "--particle-spacing", type=float, default=None, help="particle spacing i, m (default: the set's case)"
+    )
     cmp_.add_argument("--out", help="output directory (default compare-<set name>; new or empty)")
     cmp_.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
     cmp_.set_defaults(func=_cmd_compare)
-    dia = sub.add_parser("diagnose", help=_cmd_diagnose.__doc__,
-                         description=f"{_cmd_diagnose.__doc__} The output places are checked writable before "
-                                     "the fits start (a diagnosis takes minutes).")
+    dia = sub.add_parser(
+        "diagnose",
+        help=_cmd_diagnose.__doc__,
+        description=f"{_cmd_diagnose.__doc__} The output places are checked writable before "
+        "the fits start (a diagnosis takes minutes).",
+    )
     dia.add_argument("measurements", help="measurement set TOML file")
     dia.add_argument("--effects", default="all", help="all (default) or a comma-separated list of effect names")
     dia.add_argument("--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses")

@@ -21,6 +21,7 @@ The material values are measurements too: the base fit may move them only within
 uncertainty (a free yield stress would absorb a missing effect, theory.md section 5).
 Every problem is a CaseError naming the field and what is allowed; nothing is half-loaded.
 """
+
 from __future__ import annotations
 
 import csv
@@ -42,22 +43,31 @@ DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_CASE = DATA_DIR / "cola_flume.toml"
 PAPER_SET = DATA_DIR / "cola_A_W67" / "measurements.toml"
 SYNTHETIC_DIR = DATA_DIR / "synthetic"
-SYNTHETIC_GRID_DIR = DATA_DIR / "synthetic_grid"     # made by another method (pysph2d.verification.grid_sets)
+SYNTHETIC_GRID_DIR = DATA_DIR / "synthetic_grid"  # made by another method (pysph2d.verification.grid_sets)
 
-KINDS = {"tip": "time_s", "width": "time_s", "deposit": "distance_m"}   # kind -> abscissa column
+KINDS = {"tip": "time_s", "width": "time_s", "deposit": "distance_m"}  # kind -> abscissa column
 MATERIAL_KEYS = {"density": "density_kg_m3", "yield_stress": "yield_stress_pa", "viscosity": "viscosity_pa_s"}
 DEFAULT_UNCERTAINTY = 0.10
-DEFAULT_T0_UNCERTAINTY_S = 0.05          # one frame at 20 fps
-MAX_TIME_S = 3600.0                      # an hour: far beyond any flume test, still a bounded model run
+DEFAULT_T0_UNCERTAINTY_S = 0.05  # one frame at 20 fps
+MAX_TIME_S = 3600.0  # an hour: far beyond any flume test, still a bounded model run
 MAX_T0_UNCERTAINTY_S = 60.0
 MAX_LENGTH_M = 1e7
-TOP_KEYS = ("name", "description", "case", "time_origin_uncertainty_s", "material", "uncertainty", "observable",
-            "effects")
+TOP_KEYS = (
+    "name",
+    "description",
+    "case",
+    "time_origin_uncertainty_s",
+    "material",
+    "uncertainty",
+    "observable",
+    "effects",
+)
 
 
 @dataclass(frozen=True)
 class Observable:
     """One measured curve: value_m (and its sigma_m) against time_s or distance_m (column `axis`)."""
+
     kind: str
     file: str
     axis: np.ndarray
@@ -76,12 +86,13 @@ class Observable:
 @dataclass(frozen=True)
 class MeasurementSet:
     """A validated measurement set: material (with relative uncertainties), observables, case."""
+
     name: str
     description: str
-    material: dict[str, float]               # density, yield_stress, viscosity (SI)
-    uncertainty: dict[str, float]            # relative, same keys
+    material: dict[str, float]  # density, yield_stress, viscosity (SI)
+    uncertainty: dict[str, float]  # relative, same keys
     observables: tuple[Observable, ...]
-    case: Case                               # flume + release, material set from `material`
+    case: Case  # flume + release, material set from `material`
     time_origin_uncertainty_s: float = DEFAULT_T0_UNCERTAINTY_S
     path: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
@@ -103,6 +114,7 @@ class MeasurementSet:
 def load_measurements(path: str | Path) -> MeasurementSet:
     """Read and validate a measurement-set TOML file and the CSV files it names."""
     from .guard import read_text
+
     path = Path(path)
     text = read_text(path, "measurements", "the measurement set")
     try:
@@ -145,8 +157,9 @@ def _number(value: Any, where: str) -> float:
 def _material(table: Any) -> dict[str, float]:
     """The [material] table: density, yield_stress, viscosity, all required and > 0 (yield >= 0)."""
     if not isinstance(table, Mapping):
-        raise CaseError("material", "a [material] table with density (kg/m3), yield_stress (Pa) and "
-                                    "viscosity (Pa s) is required")
+        raise CaseError(
+            "material", "a [material] table with density (kg/m3), yield_stress (Pa) and viscosity (Pa s) is required"
+        )
     for key in table:
         if key not in MATERIAL_KEYS:
             raise CaseError(f"material.{key}", f"unknown key; allowed keys: {', '.join(MATERIAL_KEYS)}")
@@ -156,8 +169,10 @@ def _material(table: Any) -> dict[str, float]:
             raise CaseError(f"material.{key}", "is required (SI units: density kg/m3, yield_stress Pa, viscosity Pa s)")
         value = _number(table[key], f"material.{key}")
         if value < 0 or (value == 0 and key != "yield_stress"):
-            raise CaseError(f"material.{key}", f"must be > 0{' (>= 0 for yield_stress)' if key == 'yield_stress' else ''},"
-                                               f" got {value}")
+            raise CaseError(
+                f"material.{key}",
+                f"must be > 0{' (>= 0 for yield_stress)' if key == 'yield_stress' else ''}, got {value}",
+            )
         out[key] = value
     return out
 
@@ -180,8 +195,9 @@ def _uncertainty(table: Any) -> dict[str, float]:
 def _observables(items: Any, base_dir: Path) -> tuple[Observable, ...]:
     """The [[observable]] entries, each with its CSV file read and checked."""
     if not isinstance(items, list) or not items:
-        raise CaseError("observable", f"at least one [[observable]] with kind (one of {', '.join(KINDS)}) "
-                                      "and file is required")
+        raise CaseError(
+            "observable", f"at least one [[observable]] with kind (one of {', '.join(KINDS)}) and file is required"
+        )
     seen: set[str] = set()
     out = []
     for k, item in enumerate(items):
@@ -207,6 +223,7 @@ def _observables(items: Any, base_dir: Path) -> tuple[Observable, ...]:
 def _csv_rows(path: Path, where: str) -> tuple[list[list[str]], list[int]]:
     """The non-blank rows of a CSV file (UTF-8, BOM and CRLF allowed) and their line numbers."""
     from .guard import read_text
+
     text = read_text(path, where, "the CSV file")
     rows, numbers = [], []
     try:
@@ -230,8 +247,11 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
     missing = [c for c in columns if c not in header]
     extra = [c for c in header if c not in columns]
     if missing or extra:
-        raise CaseError(where, f"{path.name} must have exactly the columns {','.join(columns)} "
-                               f"(missing: {', '.join(missing) or 'none'}; unknown: {', '.join(extra) or 'none'})")
+        raise CaseError(
+            where,
+            f"{path.name} must have exactly the columns {','.join(columns)} "
+            f"(missing: {', '.join(missing) or 'none'}; unknown: {', '.join(extra) or 'none'})",
+        )
     if len(rows) < 2:
         raise CaseError(where, f"{path.name} has a header but no data rows")
     table = np.empty((len(rows) - 1, 3))
@@ -247,15 +267,20 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
                 raise CaseError(where, f"{path.name} line {r}, column {col}: not a number ({text!r})") from None
             limit = MAX_TIME_S if col == "time_s" else MAX_LENGTH_M
             if not (math.isfinite(value) and abs(value) <= limit):
-                raise CaseError(where, f"{path.name} line {r}, column {col}: must be finite and of magnitude "
-                                       f"<= {limit:g}, got {text!r}")
+                raise CaseError(
+                    where,
+                    f"{path.name} line {r}, column {col}: must be finite and of magnitude <= {limit:g}, got {text!r}",
+                )
             table[k - 1, c] = value
     axis, values, sigma = table.T
     lines = line_of[1:]
     bad = np.flatnonzero(np.diff(axis) <= 0)
     if bad.size:
-        raise CaseError(where, f"{path.name} line {lines[bad[0] + 1]}: {columns[0]} must increase strictly "
-                               f"({axis[bad[0]]:g} then {axis[bad[0] + 1]:g})")
+        raise CaseError(
+            where,
+            f"{path.name} line {lines[bad[0] + 1]}: {columns[0]} must increase strictly "
+            f"({axis[bad[0]]:g} then {axis[bad[0] + 1]:g})",
+        )
     if kind != "deposit" and axis[0] < 0:
         raise CaseError(where, f"{path.name} line {lines[0]}: time_s must be >= 0, got {axis[0]:g}")
     low = np.flatnonzero(sigma <= 0)
@@ -268,6 +293,7 @@ def _known_effects(items: Any, base_dir: Path) -> list[EffectSpec]:
     """The set's [[effects]] tables, checked (CaseErrors on effects[i]...) and with their plug-in
     files made absolute, so that they resolve wherever the case they join lives."""
     from .effects import effect_class
+
     specs = effect_specs(items)
     for i, spec in enumerate(specs):
         effect_class(spec, base_dir, f"effects[{i}]").checked_values(dict(spec.values), f"effects[{i}]")
@@ -287,8 +313,11 @@ def _case(value: Any, base_dir: Path, material: dict[str, float], name: str, eff
     else:
         raise CaseError("case", f"must be the name of a case TOML file, got {value!r}")
     case = load_case(path)
-    return case.replace(name=name, material={"rheology": "bingham", **{MATERIAL_KEYS[k]: v for k, v in material.items()}},
-                        effects=[*case.effects, *known])
+    return case.replace(
+        name=name,
+        material={"rheology": "bingham", **{MATERIAL_KEYS[k]: v for k, v in material.items()}},
+        effects=[*case.effects, *known],
+    )
 
 
 def shipped_sets() -> dict[str, Path]:

@@ -5,6 +5,7 @@ deferred, so an interrupt leaves either the previous set or the new one, never h
 a stray `.pysph2d-XXXX/` folder. A failed or interrupted run writes what it computed up to the
 failure and a `FAILED` file with the reason; a successful run removes a stale `FAILED`.
 """
+
 from __future__ import annotations
 
 import os
@@ -26,15 +27,15 @@ FAILED_FILE = "FAILED"
 def _stage_files(result: Result, stage: Path, failed: str) -> None:
     """Write every output file into the staging folder."""
     table = np.column_stack([result.series[c] for c in SERIES_COLUMNS])
-    np.savetxt(stage / "series.csv", table, delimiter=",", header=",".join(SERIES_COLUMNS),
-               comments="", fmt="%.10g")
+    np.savetxt(stage / "series.csv", table, delimiter=",", header=",".join(SERIES_COLUMNS), comments="", fmt="%.10g")
     np.savez_compressed(stage / "particles.npz", allow_pickle=False, **result.snapshots)
     (stage / "case.toml").write_text(to_toml(result.case), encoding="utf-8")
     if failed:
         last = float(result.series["time_s"][-1]) if len(result.series["time_s"]) else 0.0
-        (stage / FAILED_FILE).write_text(f"{' '.join(failed.split())}\n"
-                                         f"series.csv and particles.npz hold the outputs up to t = {last:.6g} s\n",
-                                         encoding="utf-8")
+        (stage / FAILED_FILE).write_text(
+            f"{' '.join(failed.split())}\nseries.csv and particles.npz hold the outputs up to t = {last:.6g} s\n",
+            encoding="utf-8",
+        )
 
 
 def _move_in(stage: Path, out: Path, failed: str) -> None:

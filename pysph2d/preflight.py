@@ -4,6 +4,7 @@ A spacing of 1e-5 m asks for 1e8 particles; an output interval of 1e-9 s for 1e9
 cases are refused at once with one line (CaseError) instead of dying of MemoryError later. The
 limit is numerics.memory_limit_mb, or half of this machine's memory when that key is 0.
 """
+
 from __future__ import annotations
 
 import math
@@ -14,16 +15,17 @@ from pathlib import Path
 from .case import Case
 from .errors import CaseError
 
-BYTES_PER_PARTICLE = 400        # state, model arrays, cell lists and work arrays of the core
-BYTES_PER_SNAPSHOT_VALUE = 80   # 10 float64 arrays per particle and output time
-BYTES_PER_NODE = 80             # elevation and its 6 nodal derivatives, plus copies
-BYTES_PER_GRID_CELL = 40        # thickness field, depth sum, wet mask
-MAX_COUNT = 2.0 ** 31 - 1       # the Fortran core counts with 32-bit integers
+BYTES_PER_PARTICLE = 400  # state, model arrays, cell lists and work arrays of the core
+BYTES_PER_SNAPSHOT_VALUE = 80  # 10 float64 arrays per particle and output time
+BYTES_PER_NODE = 80  # elevation and its 6 nodal derivatives, plus copies
+BYTES_PER_GRID_CELL = 40  # thickness field, depth sum, wet mask
+MAX_COUNT = 2.0**31 - 1  # the Fortran core counts with 32-bit integers
 
 
 @dataclass(frozen=True)
 class Estimate:
     """What a case will hold at once: counts and bytes."""
+
     particles: float
     terrain_nodes: float
     grid_cells: float
@@ -31,8 +33,11 @@ class Estimate:
 
     @property
     def bytes(self) -> float:
-        return (self.particles * (BYTES_PER_PARTICLE + BYTES_PER_SNAPSHOT_VALUE * self.outputs)
-                + self.terrain_nodes * BYTES_PER_NODE + self.grid_cells * BYTES_PER_GRID_CELL)
+        return (
+            self.particles * (BYTES_PER_PARTICLE + BYTES_PER_SNAPSHOT_VALUE * self.outputs)
+            + self.terrain_nodes * BYTES_PER_NODE
+            + self.grid_cells * BYTES_PER_GRID_CELL
+        )
 
 
 def machine_memory_bytes() -> float:
@@ -56,6 +61,7 @@ def _terrain_extent(case: Case) -> tuple[float, float, float]:
     t = case.terrain
     if t.kind == "dem_file":
         from .terrain import make_terrain
+
         ter = make_terrain(t, case.base_dir)
         return ter.x1 - ter.x0, ter.y1 - ter.y0, float(ter.nx * ter.ny)
     if t.kind == "flume":
@@ -98,21 +104,26 @@ def _grid_key(case: Case) -> str:
 def check_resources(case: Case) -> Estimate:
     """Refuse a case whose particles, grids or outputs cannot be held (CaseError naming the key)."""
     est = estimate(case)
-    parts = ((est.particles, "particles", "numerics.particle_spacing_m", est.particles * BYTES_PER_PARTICLE),
-             (est.terrain_nodes, "terrain nodes", "terrain.grid_spacing_m", est.terrain_nodes * BYTES_PER_NODE),
-             (est.grid_cells, "output-grid cells", _grid_key(case), est.grid_cells * BYTES_PER_GRID_CELL),
-             (est.outputs, "output times", "output.interval_s",
-              est.particles * BYTES_PER_SNAPSHOT_VALUE * est.outputs))
+    parts = (
+        (est.particles, "particles", "numerics.particle_spacing_m", est.particles * BYTES_PER_PARTICLE),
+        (est.terrain_nodes, "terrain nodes", "terrain.grid_spacing_m", est.terrain_nodes * BYTES_PER_NODE),
+        (est.grid_cells, "output-grid cells", _grid_key(case), est.grid_cells * BYTES_PER_GRID_CELL),
+        (est.outputs, "output times", "output.interval_s", est.particles * BYTES_PER_SNAPSHOT_VALUE * est.outputs),
+    )
     for count, noun, key, _ in parts:
         if count > MAX_COUNT:
-            raise CaseError(key, f"asks for {count:.3g} {noun}, above the {MAX_COUNT:.3g} the core can count; "
-                                 "coarsen it")
+            raise CaseError(
+                key, f"asks for {count:.3g} {noun}, above the {MAX_COUNT:.3g} the core can count; coarsen it"
+            )
     limit, how = memory_limit_bytes(case)
     if est.bytes > limit:
         key = max(parts, key=lambda p: p[3])[2]
-        raise CaseError(key, f"the case needs about {_gb(est.bytes)} ({est.particles:.3g} particles, "
-                             f"{est.terrain_nodes:.3g} terrain nodes, {est.grid_cells:.3g} output-grid cells, "
-                             f"{est.outputs:.3g} output times), above the limit {_gb(limit)} ({how})")
+        raise CaseError(
+            key,
+            f"the case needs about {_gb(est.bytes)} ({est.particles:.3g} particles, "
+            f"{est.terrain_nodes:.3g} terrain nodes, {est.grid_cells:.3g} output-grid cells, "
+            f"{est.outputs:.3g} output times), above the limit {_gb(limit)} ({how})",
+        )
     return est
 
 
@@ -123,5 +134,3 @@ def input_files(case_path: str | Path, case: Case) -> list[Path]:
         files.append(Path(case.base_dir) / case.terrain.file)
     files += [Path(case.base_dir) / e.plugin for e in case.effects if e.plugin]
     return files
-
-

@@ -1,6 +1,7 @@
 """Progress: a minimal bar for terminals (nothing is printed when stderr is not a TTY), and plain
 progress lines for the long parts of a job (`stage` / `step`: the report's sections), which are
 written whether or not stderr is a terminal, so a log shows where a long run is."""
+
 from __future__ import annotations
 
 import contextlib
@@ -41,10 +42,11 @@ def elapsed_text(seconds: float) -> str:
 @dataclass
 class Stage:
     """A long part of a job (a report section) that announces its steps as plain lines."""
+
     label: str
-    total: int | None                  # steps expected (None: unknown)
-    upper_bound: bool = False          # total is a maximum (a refinement may stop early)
-    stream: TextIO | None = None       # default: sys.stderr at the time of writing
+    total: int | None  # steps expected (None: unknown)
+    upper_bound: bool = False  # total is a maximum (a refinement may stop early)
+    stream: TextIO | None = None  # default: sys.stderr at the time of writing
     start: float = field(default_factory=time.perf_counter)
     done: int = 0
 
@@ -52,16 +54,21 @@ class Stage:
         """Count one step and write one line: label, k of n, what, time in the stage."""
         self.done += 1
         of = "" if self.total is None else f" of {'up to ' if self.upper_bound else ''}{self.total}"
-        print(f"  {self.label}: {self.done}{of}: {what} ({elapsed_text(time.perf_counter() - self.start)} "
-              f"into {self.label})", file=self.stream or sys.stderr, flush=True)
+        print(
+            f"  {self.label}: {self.done}{of}: {what} ({elapsed_text(time.perf_counter() - self.start)} "
+            f"into {self.label})",
+            file=self.stream or sys.stderr,
+            flush=True,
+        )
 
 
 _open_stages: list[Stage] = []
 
 
 @contextlib.contextmanager
-def stage(label: str, total: int | None = None, upper_bound: bool = False,
-          stream: TextIO | None = None) -> Iterator[Stage]:
+def stage(
+    label: str, total: int | None = None, upper_bound: bool = False, stream: TextIO | None = None
+) -> Iterator[Stage]:
     """Open a stage: code deep inside it reports its steps with `step` without being handed it."""
     st = Stage(label, total, upper_bound, stream)
     _open_stages.append(st)

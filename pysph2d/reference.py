@@ -5,6 +5,7 @@ the cell-linked list; slow and obvious on purpose. See fortran/sph2d_step.f90
 for the equations, fortran/sph2d_ghosts.f90 for the mirror particles at walls
 and fortran/sph2d_walls.f90 for the wall reaction.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -20,16 +21,16 @@ def kernel(kernel_id: int, r: np.ndarray, radius: np.ndarray) -> tuple[np.ndarra
     w = np.zeros_like(q)
     dw = np.zeros_like(q)
     if kernel_id == KERNEL_IDS["wendland_c2"]:
-        sig = 7.0 / (np.pi * radius ** 2)
+        sig = 7.0 / (np.pi * radius**2)
         m = q < 1
         w[m] = (sig * (1 - q) ** 4 * (1 + 4 * q))[m]
         dw[m] = (-sig * 20 * q * (1 - q) ** 3 / radius)[m]
         return w, dw
-    sig = 40.0 / (7.0 * np.pi * radius ** 2)
+    sig = 40.0 / (7.0 * np.pi * radius**2)
     a, b = q < 0.5, (q >= 0.5) & (q < 1)
-    w[a] = (sig * (1 - 6 * q ** 2 + 6 * q ** 3))[a]
+    w[a] = (sig * (1 - 6 * q**2 + 6 * q**3))[a]
     w[b] = (sig * 2 * (1 - q) ** 3)[b]
-    dw[a] = (sig * (-12 * q + 18 * q ** 2) / radius)[a]
+    dw[a] = (sig * (-12 * q + 18 * q**2) / radius)[a]
     dw[b] = (-sig * 6 * (1 - q) ** 2 / radius)[b]
     return w, dw
 
@@ -63,8 +64,9 @@ def wall_frames(walls: np.ndarray) -> list[tuple[float, float, float, float, flo
     return out
 
 
-def ghosts(walls: np.ndarray, x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray,
-           rcut: float) -> dict[str, np.ndarray]:
+def ghosts(
+    walls: np.ndarray, x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray, rcut: float
+) -> dict[str, np.ndarray]:
     """Mirror particles across the walls for a kernel reach rcut (as sph2d_ghosts.wall_ghosts):
     position, velocity, parent and the half-plane sx x + sy y >= sc they are seen from."""
     parts: dict[str, list[np.ndarray]] = {k: [] for k in ("x", "y", "u", "v", "parent", "sx", "sy", "sc")}
@@ -85,8 +87,16 @@ def ghosts(walls: np.ndarray, x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np
         d = (x - ax) * nx + (y - ay) * ny
         s = np.where(d < 0, -1.0, 1.0)
         un = u * nx + v * ny
-        add((np.abs(d) < rcut) & feet[-1], x - 2 * d * nx, y - 2 * d * ny, u - 2 * un * nx, v - 2 * un * ny,
-            s * nx, s * ny, s * (ax * nx + ay * ny))
+        add(
+            (np.abs(d) < rcut) & feet[-1],
+            x - 2 * d * nx,
+            y - 2 * d * ny,
+            u - 2 * un * nx,
+            v - 2 * un * ny,
+            s * nx,
+            s * ny,
+            s * (ax * nx + ay * ny),
+        )
     for a, fa in enumerate(frames):
         for b in range(a + 1, len(frames)):
             fb = frames[b]
@@ -116,7 +126,7 @@ class _Extended:
         n = sim.n
         g = ghosts(sim.walls, sim.x, sim.y, sim.u, sim.v, rcut)
         for axis, x0, lx in (("x", nm.periodic_x0_m, nm.periodic_x_m), ("y", nm.periodic_y0_m, nm.periodic_y_m)):
-            if lx > 0:                          # a ghost in the periodic interval, with its half-plane
+            if lx > 0:  # a ghost in the periodic interval, with its half-plane
                 shift = x0 + np.mod(g[axis] - x0, lx) - g[axis]
                 g[axis] = g[axis] + shift
                 g["sc"] = g["sc"] + g["s" + axis] * shift
@@ -133,8 +143,7 @@ class _Extended:
     def pairs(self, sim: Simulation, rmax: float) -> tuple[np.ndarray, ...]:
         """The pairs (i real, j real or ghost seen from i) closer than rmax."""
         nm = sim.case.numerics
-        i, j, dx, dy = pairs(self.x, self.y, rmax, nm.periodic_x_m, nm.periodic_y_m,
-                             nm.periodic_x0_m, nm.periodic_y0_m)
+        i, j, dx, dy = pairs(self.x, self.y, rmax, nm.periodic_x_m, nm.periodic_y_m, nm.periodic_x0_m, nm.periodic_y0_m)
         seen = (i < self.n) & (self.sx[j] * (self.x[j] + dx) + self.sy[j] * (self.y[j] + dy) >= self.sc[j])
         return i[seen], j[seen], dx[seen], dy[seen]
 
@@ -144,8 +153,9 @@ def ghost_reach(sim: Simulation) -> float:
     return float(RADIUS_BOUNDS[1] * sim.radius0.max()) if sim.smoothing_k > 0 else float(sim.radius.max())
 
 
-def crosses(frame: tuple[float, ...], x0: np.ndarray, y0: np.ndarray, x1: np.ndarray,
-            y1: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def crosses(
+    frame: tuple[float, ...], x0: np.ndarray, y0: np.ndarray, x1: np.ndarray, y1: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Whether the paths (x0, y0) -> (x1, y1) cross the wall, and the signed end distance d1."""
     ax, ay, bx, by, nx, ny, ln = frame
     d0 = (x0 - ax) * nx + (y0 - ay) * ny
@@ -157,8 +167,9 @@ def crosses(frame: tuple[float, ...], x0: np.ndarray, y0: np.ndarray, x1: np.nda
     return ok & (tw >= 0) & (tw <= 1), d1
 
 
-def wall_contact(walls: np.ndarray, x: np.ndarray, y: np.ndarray, dt: float, u: np.ndarray,
-                 v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def wall_contact(
+    walls: np.ndarray, x: np.ndarray, y: np.ndarray, dt: float, u: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The velocity without its component into every wall the drift over dt would cross."""
     for f in wall_frames(walls):
         hit, _ = crosses(f, x, y, x + dt * u, y + dt * v)
@@ -167,8 +178,9 @@ def wall_contact(walls: np.ndarray, x: np.ndarray, y: np.ndarray, dt: float, u: 
     return u, v
 
 
-def wall_reflect(walls: np.ndarray, x0: np.ndarray, y0: np.ndarray, x: np.ndarray, y: np.ndarray,
-                 u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, ...]:
+def wall_reflect(
+    walls: np.ndarray, x0: np.ndarray, y0: np.ndarray, x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, ...]:
     """A particle that crossed a wall in the drift mirrored back, without its normal velocity."""
     for f in wall_frames(walls):
         hit, d1 = crosses(f, x0, y0, x, y)
@@ -191,8 +203,12 @@ def bed(sim: Simulation, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
     out = {}
     for name, arr in zip(("b", "bx", "by", "bxx", "bxy", "byy"), t.flat()):
         a = arr.reshape(t.ny, t.nx)
-        out[name] = ((1 - fx) * (1 - fy) * a[j, i] + fx * (1 - fy) * a[j, i + 1]
-                     + (1 - fx) * fy * a[j + 1, i] + fx * fy * a[j + 1, i + 1])
+        out[name] = (
+            (1 - fx) * (1 - fy) * a[j, i]
+            + fx * (1 - fy) * a[j, i + 1]
+            + (1 - fx) * fy * a[j + 1, i]
+            + fx * fy * a[j + 1, i + 1]
+        )
     return out
 
 
@@ -205,8 +221,11 @@ def yield_speed(tau, h, tau_y, kc, n):
     p = 1 - n * one_minus_z / (2 * n + 1)
     s = a * one_minus_z ** (1 + 1 / n) * p
     dz = -z / tau
-    ds = (a / (n * tau) * one_minus_z ** (1 + 1 / n) * p + a * (1 + 1 / n) * one_minus_z ** (1 / n) * (-dz) * p
-          + a * one_minus_z ** (1 + 1 / n) * (n / (2 * n + 1)) * dz)
+    ds = (
+        a / (n * tau) * one_minus_z ** (1 + 1 / n) * p
+        + a * (1 + 1 / n) * one_minus_z ** (1 / n) * (-dz) * p
+        + a * one_minus_z ** (1 + 1 / n) * (n / (2 * n + 1)) * dz
+    )
     still = tau <= tau_y
     return np.where(still, 0.0, s), np.where(still, 0.0, ds)
 
@@ -221,11 +240,15 @@ def friction(sstar, h, gain, tau_y, kc, n, tau_c, c_t):
     a = gain * c_t
     s_plain = 2 * q / (1 + np.sqrt(1 + 4 * a * q))
     s_new[plain] = s_plain[plain]
-    tau_b[plain] = (tau_c + c_t * s_plain ** 2)[plain]
+    tau_b[plain] = (tau_c + c_t * s_plain**2)[plain]
     viscous = ~stop & (kc > 0)
     if viscous.any():
-        sl = {key: arr[viscous] for key, arr in dict(sstar=sstar, h=h, gain=gain, tau_y=np.maximum(tau_y, 0),
-                                                  kc=kc, n=n, tau_c=tau_c, c_t=c_t).items()}
+        sl = {
+            key: arr[viscous]
+            for key, arr in dict(
+                sstar=sstar, h=h, gain=gain, tau_y=np.maximum(tau_y, 0), kc=kc, n=n, tau_c=tau_c, c_t=c_t
+            ).items()
+        }
         lo = sl["tau_y"].copy()
         hi = np.where(sl["gain"] > 0, sl["sstar"] / np.where(sl["gain"] > 0, sl["gain"], 1), np.inf)
         hi = np.minimum(hi, 1.5 * lo + 3 * sl["kc"] * sl["sstar"] / sl["h"] + 1e-300)
@@ -271,14 +294,14 @@ def step(sim: Simulation, dt: float) -> None:
     """Advance sim in place by one step, exactly as the core's sph_step does."""
     nm, rho = sim.case.numerics, sim.case.material.density_kg_m3
     g, kid = nm.gravity_m_s2, KERNEL_IDS[nm.kernel]
-    if sim.smoothing_k > 0:                 # as the core: R consistent with the current positions
+    if sim.smoothing_k > 0:  # as the core: R consistent with the current positions
         sim.radius = _consistent_radius(sim, kid)
     # copies: sim's arrays are columns of its packed state, which the assignments below update
     x, y, u, v, vol, rad = (a.copy() for a in (sim.x, sim.y, sim.u, sim.v, sim.volume, sim.radius))
     ext = _Extended(sim, ghost_reach(sim))
     i, ja, dx, dy = ext.pairs(sim, float(rad.max()))
-    j = ext.parent[ja]                      # a ghost's volume, radius, depth, Omega: its parent's
-    uj, vj = ext.u[ja], ext.v[ja]           # ... and the mirrored velocity
+    j = ext.parent[ja]  # a ghost's volume, radius, depth, Omega: its parent's
+    uj, vj = ext.u[ja], ext.v[ja]  # ... and the mirrored velocity
     r = np.hypot(dx, dy)
     b = bed(sim, x, y)
     g2 = b["bx"] ** 2 + b["by"] ** 2
@@ -289,7 +312,7 @@ def step(sim: Simulation, dt: float) -> None:
     _, dwj = kernel(kid, r, rad[j])
     depth = vol * w_self + np.bincount(i, weights=vol[j] * wi, minlength=x.size)
     omega = np.ones_like(depth)
-    if sim.smoothing_k > 0:                 # grad-h correction (sph2d_depth.omega_sorted)
+    if sim.smoothing_k > 0:  # grad-h correction (sph2d_depth.omega_sorted)
         lo, hi = RADIUS_BOUNDS
         clipped = (rad <= lo * sim.radius0 * (1 + 1e-12)) | (rad >= hi * sim.radius0 * (1 - 1e-12))
         omega = np.maximum(-0.5 * np.bincount(i, weights=vol[j] * r * dwi, minlength=x.size) / depth, OMEGA_MIN)
@@ -297,26 +320,28 @@ def step(sim: Simulation, dt: float) -> None:
     f = 0.5 * vol[j] * (gn[i] * dwi / omega[i] + gn[j] * dwj / omega[j])
     vdx = (u[i] - uj) * dx + (v[i] - vj) * dy
     lij = 0.25 * (rad[i] + rad[j])
-    mu = lij * vdx / (r ** 2 + 0.01 * lij ** 2)
+    mu = lij * vdx / (r**2 + 0.01 * lij**2)
     cij = 0.5 * (np.sqrt(gn[i] * depth[i]) + np.sqrt(gn[j] * depth[j]))
-    pij = (-nm.artificial_viscosity_alpha * cij * mu + nm.artificial_viscosity_beta * mu ** 2) / (
-        0.5 * (depth[i] + depth[j]))
+    pij = (-nm.artificial_viscosity_alpha * cij * mu + nm.artificial_viscosity_beta * mu**2) / (
+        0.5 * (depth[i] + depth[j])
+    )
     f = f + np.where(vdx < 0, vol[j] * pij * 0.5 * (dwi + dwj), 0.0)
-    f = np.where(r > 0, f / np.where(r > 0, r, 1.0), 0.0)     # a particle on a wall and its own ghost
+    f = np.where(r > 0, f / np.where(r > 0, r, 1.0), 0.0)  # a particle on a wall and its own ghost
     tx = np.bincount(i, weights=f * dx, minlength=x.size)
     ty = np.bincount(i, weights=f * dy, minlength=x.size)
     ax, ay = g * b["bx"] + tx, g * b["by"] + ty
     gt = (b["bx"] * ax + b["by"] * ay - curv) / (1 + g2)
     us = u + dt * (-(ax - gt * b["bx"]) + sim.ax_extra)
     vs = v + dt * (-(ay - gt * b["by"]) + sim.ay_extra)
-    if sim.walls.size:                      # the wall reaction before the friction
+    if sim.walls.size:  # the wall reaction before the friction
         us, vs = wall_contact(sim.walls, x, y, dt, us, vs)
-    sstar = np.sqrt(us ** 2 + vs ** 2 + (b["bx"] * us + b["by"] * vs) ** 2)
+    sstar = np.sqrt(us**2 + vs**2 + (b["bx"] * us + b["by"] * vs) ** 2)
     hn = depth / np.sqrt(1 + g2)
     gain = dt / (rho * hn)
     tc = rho * gn * depth * sim.rheo["tan_phi"]
-    snew, tau_b = friction(sstar, hn, gain, sim.rheo["tau_y"], sim.rheo["consistency"], sim.rheo["hb_n"], tc,
-                           rho * g * sim.rheo["xi_inv"])
+    snew, tau_b = friction(
+        sstar, hn, gain, sim.rheo["tau_y"], sim.rheo["consistency"], sim.rheo["hb_n"], tc, rho * g * sim.rheo["xi_inv"]
+    )
     scale = np.where(sstar > 0, snew / np.where(sstar > 0, sstar, 1), 1.0)
     sim.u, sim.v = us * scale, vs * scale
     sim.x, sim.y = x + dt * sim.u, y + dt * sim.v
@@ -326,7 +351,7 @@ def step(sim: Simulation, dt: float) -> None:
         sim.x = nm.periodic_x0_m + np.mod(sim.x - nm.periodic_x0_m, nm.periodic_x_m)
     if nm.periodic_y_m > 0:
         sim.y = nm.periodic_y0_m + np.mod(sim.y - nm.periodic_y0_m, nm.periodic_y_m)
-    if sim.smoothing_k > 0:                 # from the step's depth: where the next step starts
+    if sim.smoothing_k > 0:  # from the step's depth: where the next step starts
         lo, hi = RADIUS_BOUNDS
         sim.radius = np.clip(sim.smoothing_k * np.sqrt(vol / depth), lo * sim.radius0, hi * sim.radius0)
     sim.depth, sim.tau_b = depth, tau_b

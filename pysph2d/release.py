@@ -5,6 +5,7 @@ of vertical depth H above its lattice cell (i = particle spacing). H comes from
 a horizontal free surface (a reservoir behind a gate), or from a uniform
 bed-normal thickness h (H = h / cos(theta)).
 """
+
 from __future__ import annotations
 
 import math
@@ -20,11 +21,12 @@ from .terrain import Terrain
 @dataclass(frozen=True)
 class Release:
     """Particles (plan positions x, y in m; volumes in m^3) and the walls the release adds."""
+
     x: np.ndarray
     y: np.ndarray
     volume: np.ndarray
-    front_x_m: float          # the gate: origin of the tip distance
-    centre_y_m: float         # the line along which distances along the bed are measured
+    front_x_m: float  # the gate: origin of the tip distance
+    centre_y_m: float  # the line along which distances along the bed are measured
     walls: tuple[WallSpec, ...] = ()
 
 
@@ -39,19 +41,26 @@ def make_release(case: Case, terrain: Terrain) -> Release:
     else:
         rel = _wedge(spec, terrain, d)
     if rel.x.size == 0:
-        raise CaseError("release", "contains no particle with positive depth: check its extent, "
-                                   "free_surface_m / thickness_m and numerics.particle_spacing_m")
+        raise CaseError(
+            "release",
+            "contains no particle with positive depth: check its extent, "
+            "free_surface_m / thickness_m and numerics.particle_spacing_m",
+        )
     off = terrain.sample(rel.x, rel.y)["outside"]
     if off.any():
         k = int(np.argmax(off))
-        raise CaseError("release", f"lies outside the terrain: particle at (x={fmt_m(rel.x[k])} m, y={fmt_m(rel.y[k])} m) "
-                                   f"is off the DEM x in [{fmt_m(terrain.x0)}, {fmt_m(terrain.x1)}] m, "
-                                   f"y in [{fmt_m(terrain.y0)}, {fmt_m(terrain.y1)}] m")
+        raise CaseError(
+            "release",
+            f"lies outside the terrain: particle at (x={fmt_m(rel.x[k])} m, y={fmt_m(rel.y[k])} m) "
+            f"is off the DEM x in [{fmt_m(terrain.x0)}, {fmt_m(terrain.x1)}] m, "
+            f"y in [{fmt_m(terrain.y0)}, {fmt_m(terrain.y1)}] m",
+        )
     return rel
 
 
-def lattice(x_min: float, x_max: float, y_min: float, y_max: float, d: float,
-            tile: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def lattice(
+    x_min: float, x_max: float, y_min: float, y_max: float, d: float, tile: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """Cell centres of a lattice of spacing d filling the rectangle (counts rounded).
 
     tile=True stretches the spacing (by at most d/2 over the side) so that the cells
@@ -72,7 +81,7 @@ def cell_size(length_m: float, d: float, tile: bool) -> float:
 
 def _depth(spec: ReleaseSpec, terrain: Terrain, x: np.ndarray, y: np.ndarray, surface: float) -> np.ndarray:
     """Vertical depth H at the lattice points: to a free surface, or from a uniform thickness."""
-    if x.size == 0:                    # a disc smaller than the spacing: no lattice point inside
+    if x.size == 0:  # a disc smaller than the spacing: no lattice point inside
         return np.zeros(0)
     s = terrain.sample(x, y)
     if not math.isnan(surface):
@@ -119,8 +128,10 @@ def _wedge(spec: ReleaseSpec, terrain: Terrain, d: float) -> Release:
     x, y, vol = _keep(x, y, _depth(spec, terrain, x, y, surface), cell)
     walls: tuple[WallSpec, ...] = ()
     if spec.box_walls:
-        walls = (WallSpec(back, yc - half, back, yc + half),
-                 WallSpec(back, yc - half, gate, yc - half),
-                 WallSpec(back, yc + half, gate, yc + half))
+        walls = (
+            WallSpec(back, yc - half, back, yc + half),
+            WallSpec(back, yc - half, gate, yc - half),
+            WallSpec(back, yc + half, gate, yc + half),
+        )
     front = gate if math.isnan(spec.front_x_m) else spec.front_x_m
     return Release(x, y, vol, front, yc, walls)

@@ -8,6 +8,7 @@ tables, then those passed in) get three hooks, `setup` once, `before_step` and
 `after_step` every step, each given the run's `ParticleState`; the solver composes
 what they contribute into the rheology arrays of the step (pysph2d.effects).
 """
+
 from __future__ import annotations
 
 import math
@@ -36,7 +37,7 @@ from .release import Release, make_release
 from .terrain import Terrain, make_terrain
 
 QUANTITIES = {1: "x position", 2: "y position", 3: "x velocity", 4: "y velocity", 5: "depth"}
-RHEOLOGY_ARRAYS = ("tau_y", "consistency", "hb_n", "tan_phi", "xi_inv")   # aux columns the effects compose
+RHEOLOGY_ARRAYS = ("tau_y", "consistency", "hb_n", "tan_phi", "xi_inv")  # aux columns the effects compose
 
 
 class _Column:
@@ -60,32 +61,33 @@ class Simulation:
     q (n, core.NQ) and aux (n, core.NAUX), Fortran order, columns core.Q and core.AUX; x, y, u, v,
     radius and volume, radius0, ax_extra, ay_extra are views of their columns, rheo the views of the
     rheology columns by name."""
+
     case: Case
     terrain: Terrain
     release: Release
-    q: np.ndarray                          # x, y, u, v, radius: what a step advances
-    aux: np.ndarray                        # volume, radius0, the composed rheology, ax_extra, ay_extra
-    base: dict[str, np.ndarray]            # rheology arrays from the material
-    walls: np.ndarray                      # (4 * n_walls,) x1, y1, x2, y2, ...
-    depth: np.ndarray                      # vertical depth used in the last step
-    tau_b: np.ndarray                      # basal stress of the last step, Pa
-    dt_limit_s: float = math.inf           # stability limit at the start of the last step
-    speed_bound_m_s: float = math.inf      # no physical run gets near this (see energy_speed_bound)
+    q: np.ndarray  # x, y, u, v, radius: what a step advances
+    aux: np.ndarray  # volume, radius0, the composed rheology, ax_extra, ay_extra
+    base: dict[str, np.ndarray]  # rheology arrays from the material
+    walls: np.ndarray  # (4 * n_walls,) x1, y1, x2, y2, ...
+    depth: np.ndarray  # vertical depth used in the last step
+    tau_b: np.ndarray  # basal stress of the last step, Pa
+    dt_limit_s: float = math.inf  # stability limit at the start of the last step
+    speed_bound_m_s: float = math.inf  # no physical run gets near this (see energy_speed_bound)
     t_s: float = 0.0
     steps: int = 0
-    max_dt_over_limit: float = 0.0         # largest dt / stability limit met so far
-    threads: int = field(default_factory=lambda: default_threads())   # OpenMP threads of the core, 0: default
-    effects: list[Effect] = field(default_factory=list)   # the case's [[effects]], then those passed in
-    hooks: ParticleState | None = None     # what the effects' hooks see (None without effects)
+    max_dt_over_limit: float = 0.0  # largest dt / stability limit met so far
+    threads: int = field(default_factory=lambda: default_threads())  # OpenMP threads of the core, 0: default
+    effects: list[Effect] = field(default_factory=list)  # the case's [[effects]], then those passed in
+    hooks: ParticleState | None = None  # what the effects' hooks see (None without effects)
 
     x = _Column("q", core.Q.x)
     y = _Column("q", core.Q.y)
     u = _Column("q", core.Q.u)
     v = _Column("q", core.Q.v)
-    radius = _Column("q", core.Q.radius)   # kernel support radius R_i, m (evolves if smoothing is variable;
-                                           # between steps: k sqrt(V/H) from the last step's depth)
+    radius = _Column("q", core.Q.radius)  # kernel support radius R_i, m (evolves if smoothing is variable;
+    # between steps: k sqrt(V/H) from the last step's depth)
     volume = _Column("aux", core.AUX.volume)
-    radius0 = _Column("aux", core.AUX.radius0)   # initial R_i = k i
+    radius0 = _Column("aux", core.AUX.radius0)  # initial R_i = k i
     ax_extra = _Column("aux", core.AUX.ax_extra)
     ay_extra = _Column("aux", core.AUX.ay_extra)
 
@@ -99,10 +101,15 @@ class Simulation:
     def params(self) -> core.StepParams:
         """The step's numerics from the case (all but the time step)."""
         nm = self.case.numerics
-        return core.StepParams(kernel=nm.kernel, smoothing_k=self.smoothing_k, gravity_m_s2=nm.gravity_m_s2,
-                               density_kg_m3=self.case.material.density_kg_m3,
-                               av_alpha=nm.artificial_viscosity_alpha, av_beta=nm.artificial_viscosity_beta,
-                               periodic=periodic_of(self.case))
+        return core.StepParams(
+            kernel=nm.kernel,
+            smoothing_k=self.smoothing_k,
+            gravity_m_s2=nm.gravity_m_s2,
+            density_kg_m3=self.case.material.density_kg_m3,
+            av_alpha=nm.artificial_viscosity_alpha,
+            av_beta=nm.artificial_viscosity_beta,
+            periodic=periodic_of(self.case),
+        )
 
     @property
     def n(self) -> int:
@@ -125,26 +132,36 @@ class Simulation:
         R lagged by one step alone would be weakly unstable (a still lattice loses its order
         at any dt: the `cfl` rung, part B)."""
         depth, tau_b, dt_lim, speed2_max, status = core.sph_step(
-            state=self.q, aux=self.aux, dem=self.terrain.dem, walls=self.walls, params=self.params, dt_s=dt,
-            threads=self.threads)
+            state=self.q,
+            aux=self.aux,
+            dem=self.terrain.dem,
+            walls=self.walls,
+            params=self.params,
+            dt_s=dt,
+            threads=self.threads,
+        )
         if status[0]:
             self._check(status, dt)
         self.depth, self.tau_b, self.dt_limit_s = depth, tau_b, dt_lim
         self.t_s += dt
         self.steps += 1
-        if speed2_max > self.speed_bound_m_s ** 2:     # the core returns max(u^2 + v^2)
+        if speed2_max > self.speed_bound_m_s**2:  # the core returns max(u^2 + v^2)
             self._check_speed(dt)
 
     def _check_speed(self, dt: float) -> None:
         """Stop a run whose speeds exceed any the available potential energy could give."""
         sq = self.u * self.u + self.v * self.v
         p = int(np.argmax(sq))
-        if sq[p] > self.speed_bound_m_s ** 2:
+        if sq[p] > self.speed_bound_m_s**2:
             raise SimulationError(
                 f"run went unstable at t = {self.t_s:.5g} s (step {self.steps}, dt = {dt:.4g} s): particle {p} "
                 f"moves at {math.sqrt(sq[p]):.4g} m/s near x = {fmt_m(self.x[p])} m, y = {fmt_m(self.y[p])} m, above "
                 f"the energy bound {self.speed_bound_m_s:.4g} m/s; the stability limit was "
-                f"{self.dt_limit_s:.4g} s", self.t_s, p, "speed")
+                f"{self.dt_limit_s:.4g} s",
+                self.t_s,
+                p,
+                "speed",
+            )
 
     def _check(self, status: np.ndarray, dt: float) -> None:
         code, p = int(status[0]), int(status[1]) - 1
@@ -154,30 +171,40 @@ class Simulation:
             raise SimulationError(
                 f"run went unstable at t = {t:.5g} s (step {self.steps + 1}, dt = {dt:.4g} s): particle {p} "
                 f"has a non-finite {q}, near x = {fmt_m(self.x[p])} m, y = {fmt_m(self.y[p])} m; the stability "
-                f"limit at the previous step was {self.dt_limit_s:.4g} s", t, p, q)
+                f"limit at the previous step was {self.dt_limit_s:.4g} s",
+                t,
+                p,
+                q,
+            )
         if code == 2:
             raise SimulationError(
                 f"particle {p} left the terrain at t = {self.t_s:.5g} s at x = {fmt_m(self.x[p])} m, "
                 f"y = {fmt_m(self.y[p])} m (DEM x in [{fmt_m(self.terrain.x0)}, {fmt_m(self.terrain.x1)}] m, "
-                f"y in [{fmt_m(self.terrain.y0)}, {fmt_m(self.terrain.y1)}] m); enlarge the terrain", self.t_s, p,
-                "position")
+                f"y in [{fmt_m(self.terrain.y0)}, {fmt_m(self.terrain.y1)}] m); enlarge the terrain",
+                self.t_s,
+                p,
+                "position",
+            )
         if code == 3:
-            raise SimulationError("a periodic length is shorter than twice the kernel radius "
-                                  f"({2 * float(self.radius.max()):.4g} m)", self.t_s)
+            raise SimulationError(
+                f"a periodic length is shorter than twice the kernel radius ({2 * float(self.radius.max()):.4g} m)",
+                self.t_s,
+            )
 
     def speed_along_bed(self, bed: dict[str, np.ndarray] | None = None) -> np.ndarray:
         """|velocity| along the bed, m/s (plan velocity lifted onto the bed); `bed` is the terrain
         sample at the particles if the caller has it already."""
         s = bed if bed is not None else self.terrain.sample(self.x, self.y)
-        return np.sqrt(self.u ** 2 + self.v ** 2 + (s["bx"] * self.u + s["by"] * self.v) ** 2)
+        return np.sqrt(self.u**2 + self.v**2 + (s["bx"] * self.u + s["by"] * self.v) ** 2)
 
 
 @dataclass
 class Result:
     """A finished run: the series (one row per output time) and particle snapshots."""
+
     case: Case
     series: dict[str, np.ndarray]
-    snapshots: dict[str, np.ndarray]       # time_s (T,), and (T, N) per-particle arrays
+    snapshots: dict[str, np.ndarray]  # time_s (T,), and (T, N) per-particle arrays
     info: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -203,29 +230,33 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
     radius = np.full(n, nm.smoothing_ratio * nm.particle_spacing_m)
     for axis, length in (("x", nm.periodic_x_m), ("y", nm.periodic_y_m)):
         if 0.0 < length < 2.0 * radius[0]:
-            raise CaseError(f"numerics.periodic_{axis}_m", f"must be at least twice the kernel radius "
-                                                           f"k*i = {radius[0]:.4g} m, got {length}")
+            raise CaseError(
+                f"numerics.periodic_{axis}_m",
+                f"must be at least twice the kernel radius k*i = {radius[0]:.4g} m, got {length}",
+            )
     base = _rheology_arrays(case, n)
     walls = [w for w in case.walls] + list(release.walls)
     wall_arr = np.array([[w.x1_m, w.y1_m, w.x2_m, w.y2_m] for w in walls], float).ravel()
-    sim = Simulation(case, terrain, release, core.new_state(n), core.new_aux(n), base, wall_arr, np.zeros(n),
-                     np.zeros(n))
+    sim = Simulation(
+        case, terrain, release, core.new_state(n), core.new_aux(n), base, wall_arr, np.zeros(n), np.zeros(n)
+    )
     sim.x, sim.y, sim.radius = release.x, release.y, radius
     sim.volume, sim.radius0 = release.volume, radius
     for name, values in base.items():
         sim.rheo[name][:] = values
     sim.effects = [*effects_of(case), *effects]
     if sim.effects:
-        sim.hooks = ParticleState.create(case, terrain, release, sim.x, sim.y, sim.u, sim.v, sim.volume,
-                                         sim.radius, sim.ax_extra, sim.ay_extra, base)
+        sim.hooks = ParticleState.create(
+            case, terrain, release, sim.x, sim.y, sim.u, sim.v, sim.volume, sim.radius, sim.ax_extra, sim.ay_extra, base
+        )
         run_setup(sim.hooks, sim.effects)
-    start_radius = sim.radius.copy()   # k i, or what an effect's setup set (a release of unequal spacing)
-    sim.step(0.0)                      # a zero step: depth and stability limit of the initial state
+    start_radius = sim.radius.copy()  # k i, or what an effect's setup set (a release of unequal spacing)
+    sim.step(0.0)  # a zero step: depth and stability limit of the initial state
     sim.steps = 0
     # at rest with dt = 0 the core's holding stress is 0/0; like the NumPy reference, report 0 there
     sim.tau_b = np.where(np.isnan(sim.tau_b), 0.0, sim.tau_b)
     sim.speed_bound_m_s = energy_speed_bound(terrain, float(sim.depth.max()), nm.gravity_m_s2)
-    sim.radius[:] = start_radius       # the zero step must not move R: the run starts from R = k i (or setup's)
+    sim.radius[:] = start_radius  # the zero step must not move R: the run starts from R = k i (or setup's)
     _check_time_step(case, sim.dt_limit_s)
     return sim
 
@@ -250,8 +281,13 @@ def _rheology_arrays(case: Case, n: int) -> dict[str, np.ndarray]:
         tau_y, visc = mat.yield_stress_pa, mat.viscosity_pa_s
     else:
         tau_y, visc = 0.0, 0.0
-    return {"tau_y": np.full(n, tau_y), "consistency": np.full(n, visc), "hb_n": np.ones(n),
-            "tan_phi": np.zeros(n), "xi_inv": np.zeros(n)}
+    return {
+        "tau_y": np.full(n, tau_y),
+        "consistency": np.full(n, visc),
+        "hb_n": np.ones(n),
+        "tan_phi": np.zeros(n),
+        "xi_inv": np.zeros(n),
+    }
 
 
 def stability_limit_s(case: Case) -> float:
@@ -262,17 +298,23 @@ def stability_limit_s(case: Case) -> float:
 def _check_time_step(case: Case, limit: float) -> None:
     dt = case.numerics.time_step_s
     if dt > limit and not case.numerics.allow_unstable_time_step:
-        raise CaseError("numerics.time_step_s",
-                        f"{dt:.4g} s exceeds the stability limit {limit:.4g} s of this case "
-                        f"(min over particles of (k i/2)/sqrt(g cos^2(theta) H)); use a time step "
-                        f"<= {limit:.4g} s, 0 for adaptive, or set numerics.allow_unstable_time_step = true")
+        raise CaseError(
+            "numerics.time_step_s",
+            f"{dt:.4g} s exceeds the stability limit {limit:.4g} s of this case "
+            f"(min over particles of (k i/2)/sqrt(g cos^2(theta) H)); use a time step "
+            f"<= {limit:.4g} s, 0 for adaptive, or set numerics.allow_unstable_time_step = true",
+        )
 
 
 SNAPSHOT_MODES = ("all", "last")
 
 
-def simulate(case: Case, effects: Iterable[Effect] = (),
-             progress: Callable[[float, float], None] | None = None, snapshots: str = "all") -> Result:
+def simulate(
+    case: Case,
+    effects: Iterable[Effect] = (),
+    progress: Callable[[float, float], None] | None = None,
+    snapshots: str = "all",
+) -> Result:
     """Run a case to numerics.end_time_s and return the observables and snapshots.
 
     snapshots="all" keeps a particle snapshot at every output time; "last" only at the final one
@@ -291,10 +333,11 @@ def simulate(case: Case, effects: Iterable[Effect] = (),
         _record(sim, rows, snaps, snapshots == "all" or times.size == 1)
         info["at_rest_since_s"] = _run_outputs(sim, rows, snaps, progress, times, snapshots == "all")
     except (SimulationError, KeyboardInterrupt) as exc:
-        if rows:                       # what was computed up to the failure, for the caller to keep
+        if rows:  # what was computed up to the failure, for the caller to keep
             # read by cli._keep_partial; KeyboardInterrupt carries it too, hence no declared attribute
             exc.partial = _result(  # type: ignore[union-attr]
-                sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
+                sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started}
+            )
         raise
     return _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
 
@@ -304,8 +347,10 @@ def _check_threshold(sim: Simulation) -> None:
     limit = float(sim.depth.max())
     threshold = sim.case.output.thickness_threshold_m
     if not threshold < limit:
-        raise CaseError("output.thickness_threshold_m", f"must be below the release's largest depth "
-                                                        f"{limit:.4g} m, got {threshold:g}")
+        raise CaseError(
+            "output.thickness_threshold_m",
+            f"must be below the release's largest depth {limit:.4g} m, got {threshold:g}",
+        )
 
 
 def output_times(end_time_s: float, interval_s: float) -> np.ndarray:
@@ -317,8 +362,14 @@ def output_times(end_time_s: float, interval_s: float) -> np.ndarray:
     return times
 
 
-def _run_outputs(sim: Simulation, rows: list, snaps: list,
-                 progress: Callable[[float, float], None] | None, times: np.ndarray, every_snapshot: bool) -> float:
+def _run_outputs(
+    sim: Simulation,
+    rows: list,
+    snaps: list,
+    progress: Callable[[float, float], None] | None,
+    times: np.ndarray,
+    every_snapshot: bool,
+) -> float:
     """Advance through the output times after the first, recording each (a snapshot at each if
     every_snapshot, else at the last only); returns the time since which all is at rest."""
     nm = sim.case.numerics
@@ -327,7 +378,7 @@ def _run_outputs(sim: Simulation, rows: list, snaps: list,
         if math.isnan(at_rest_since):
             at_rest_since = _advance_to(sim, float(t_next))
         if not math.isnan(at_rest_since):
-            sim.t_s = float(t_next)    # exact fixed point: every velocity is zero and stays zero
+            sim.t_s = float(t_next)  # exact fixed point: every velocity is zero and stays zero
         _record(sim, rows, snaps, every_snapshot or k == times.size)
         if progress is not None:
             progress(float(t_next), nm.end_time_s)
@@ -338,9 +389,14 @@ def _result(sim: Simulation, rows: list, snaps: list, info: dict[str, Any]) -> R
     """A Result from the rows and snapshots recorded so far."""
     series = {k: np.array([r[k] for r in rows]) for k in rows[0]}
     snapshots = {k: np.array([s[k] for s in snaps]) for k in snaps[0]} if snaps else {}
-    info = {"steps": sim.steps, "wall_time_s": info["wall_time_s"], "n_particles": sim.n,
-            "at_rest_since_s": info["at_rest_since_s"], "dt_limit_initial_s": info["dt_limit_initial_s"],
-            "max_dt_over_limit": sim.max_dt_over_limit}
+    info = {
+        "steps": sim.steps,
+        "wall_time_s": info["wall_time_s"],
+        "n_particles": sim.n,
+        "at_rest_since_s": info["at_rest_since_s"],
+        "dt_limit_initial_s": info["dt_limit_initial_s"],
+        "max_dt_over_limit": sim.max_dt_over_limit,
+    }
     return Result(sim.case, series, snapshots, info)
 
 
@@ -348,11 +404,10 @@ def _advance_to(sim: Simulation, t_end: float) -> float:
     """Step until t_end; returns the time since which all particles are at rest (or NaN)."""
     nm = sim.case.numerics
     hooks, effects = sim.hooks, sim.effects
-    steady = all(getattr(e, "steady", False) for e in effects)   # at rest, state-only effects keep it so
+    steady = all(getattr(e, "steady", False) for e in effects)  # at rest, state-only effects keep it so
     while sim.t_s < t_end - 1e-12:
         if sim.steps >= nm.max_steps:
-            raise SimulationError(f"numerics.max_steps = {nm.max_steps} reached at t = {sim.t_s:.5g} s",
-                                  sim.t_s)
+            raise SimulationError(f"numerics.max_steps = {nm.max_steps} reached at t = {sim.t_s:.5g} s", sim.t_s)
         dt = nm.time_step_s if nm.time_step_s > 0 else nm.courant * sim.dt_limit_s
         dt = min(dt, t_end - sim.t_s)
         _check_fixed_step(sim, dt)
@@ -379,7 +434,11 @@ def _check_fixed_step(sim: Simulation, dt: float) -> None:
             f"{sim.dt_limit_s:.4g} s at t = {sim.t_s:.5g} s (step {sim.steps}): the limit "
             f"min (R/2)/(c + |v|) fell as the flow sped up (fastest particle {p} at {speed[p]:.3g} m/s, "
             f"x = {fmt_m(sim.x[p])} m, y = {fmt_m(sim.y[p])} m); use a smaller or adaptive time step, or set "
-            f"numerics.allow_unstable_time_step = true to run it anyway", sim.t_s, p, "time step")
+            f"numerics.allow_unstable_time_step = true to run it anyway",
+            sim.t_s,
+            p,
+            "time step",
+        )
 
 
 def _record(sim: Simulation, rows: list, snaps: list, snapshot: bool = True) -> None:
@@ -391,23 +450,51 @@ def _record(sim: Simulation, rows: list, snaps: list, snapshot: bool = True) -> 
     case = sim.case
     kernel = case.numerics.kernel
     spacing = case.output.grid_spacing_m or 0.5 * min(case.numerics.particle_spacing_m, float(sim.radius.min()))
-    tip, width = tip_and_width_of(sim.x, sim.y, sim.volume, sim.radius, kernel, sim.terrain, spacing,
-                                  sim.release.front_x_m, sim.release.centre_y_m, case.output.thickness_threshold_m)
+    tip, width = tip_and_width_of(
+        sim.x,
+        sim.y,
+        sim.volume,
+        sim.radius,
+        kernel,
+        sim.terrain,
+        spacing,
+        sim.release.front_x_m,
+        sim.release.centre_y_m,
+        case.output.thickness_threshold_m,
+    )
     bed = sim.terrain.sample(sim.x, sim.y)
     speed = sim.speed_along_bed(bed)
     rho = case.material.density_kg_m3
-    rows.append({"time_s": sim.t_s, "tip_m": tip, "width_m": width, "max_speed_m_s": float(speed.max()),
-                 "volume_m3": float(sim.volume.sum()),
-                 "kinetic_energy_J": float(0.5 * rho * np.sum(sim.volume * speed ** 2))})
+    rows.append(
+        {
+            "time_s": sim.t_s,
+            "tip_m": tip,
+            "width_m": width,
+            "max_speed_m_s": float(speed.max()),
+            "volume_m3": float(sim.volume.sum()),
+            "kinetic_energy_J": float(0.5 * rho * np.sum(sim.volume * speed**2)),
+        }
+    )
     if not snapshot:
         return
     try:
-        depth = core.depth_sum(x=sim.x, y=sim.y, volume=sim.volume, radius=sim.radius, kernel=kernel,
-                               periodic=periodic_of(case))
-    except ValueError as exc:          # the step checks the box first, so this is a bug, said plainly
+        depth = core.depth_sum(
+            x=sim.x, y=sim.y, volume=sim.volume, radius=sim.radius, kernel=kernel, periodic=periodic_of(case)
+        )
+    except ValueError as exc:  # the step checks the box first, so this is a bug, said plainly
         raise SimulationError(f"snapshot at t = {sim.t_s:.5g} s: {exc}", sim.t_s) from None
     cos = 1.0 / np.sqrt(1.0 + bed["bx"] ** 2 + bed["by"] ** 2)
-    snaps.append({"time_s": sim.t_s, "x_m": sim.x.copy(), "y_m": sim.y.copy(), "z_m": bed["b"],
-                  "h_m": depth * cos, "u_m_s": sim.u.copy(), "v_m_s": sim.v.copy(),
-                  "volume_m3": sim.volume.copy(), "tau_b_pa": sim.tau_b.copy(),
-                  "radius_m": sim.radius.copy()})
+    snaps.append(
+        {
+            "time_s": sim.t_s,
+            "x_m": sim.x.copy(),
+            "y_m": sim.y.copy(),
+            "z_m": bed["b"],
+            "h_m": depth * cos,
+            "u_m_s": sim.u.copy(),
+            "v_m_s": sim.v.copy(),
+            "volume_m3": sim.volume.copy(),
+            "tau_b_pa": sim.tau_b.copy(),
+            "radius_m": sim.radius.copy(),
+        }
+    )

@@ -19,6 +19,7 @@ time since the gate opened (a known aliasing case: Coulomb friction mimics it wi
 numerical uncertainty). (No set
 for `deposition`: it is not a default candidate, see its docstring.)
 """
+
 from __future__ import annotations
 
 import argparse
@@ -39,7 +40,7 @@ STATED = {"density": 1605.0, "yield_stress": 18.0, "viscosity": 0.04}
 TRUE_FACTORS = {"yield_stress": 1.06, "viscosity": 0.95}
 T0_TRUE_S = 0.03
 SIGMA_M = {"tip": 0.003, "width": 0.003, "deposit": 0.001}
-TIMES_S = np.round(np.arange(0.0, 2.0 + 1e-9, 0.05), 3)        # 20 fps
+TIMES_S = np.round(np.arange(0.0, 2.0 + 1e-9, 0.05), 3)  # 20 fps
 DEPOSIT_S_M = np.round(np.arange(0.02, 1.40 + 1e-9, 0.02), 3)
 TRUTH_NUMERICS = {"particle_spacing_m": 0.00175, "kernel": "wendland_c2", "smoothing_ratio": 3.0, "end_time_s": 2.6}
 SEED = 20261213
@@ -49,6 +50,7 @@ class ThixotropicAgeing(Effect):
     """Outside the library: structural build-up of the mud after the gate opens. The yield stress grows
     with time, tau_y(t) = tau_y (1 + t / growth_time_s), everywhere: the fast early flow hardly feels it,
     the slow late flow stiffens and stops early, on a deposit thicker than the measured yield stress allows."""
+
     name = "thixotropic_ageing"
     doc = "yield stress growing linearly with the time since the gate opened"
     params = (Param("growth_time_s", "s", 0.01, 100.0, 100.0, "time for the yield stress to double"),)
@@ -62,6 +64,7 @@ class Entrainment(Effect):
     """Outside the library: entrainment of bed material at rest (Hungr's law with E_s > 0): the volume
     grows as dV/dt = E |v| V and the entrained mass, picked up at rest, slows the column,
     dv/dt = -E |v| v. It lengthens the run-out AND thickens the deposit, which no library effect does."""
+
     name = "entrainment"
     doc = "entrainment of a loose bed layer at rate E per metre travelled"
     params = (Param("rate_per_m", "1/m", 0.0, 3.0, 0.0, "E_s, volume gained per metre travelled"),)
@@ -82,10 +85,14 @@ HIDDEN: dict[str, tuple[Callable[[], list[Effect]], str]] = {
     "hidden_bed_slip": (lambda: [make_effect("bed_slip", ratio=0.3)], "yield stress x 0.3 on the smooth plane"),
     "hidden_herschel_bulkley": (lambda: [make_effect("herschel_bulkley", n=0.7)], "Herschel-Bulkley n = 0.7"),
     "control_none": (lambda: [], "no hidden effect (control)"),
-    "outside_entrainment": (lambda: [Entrainment(rate_per_m=0.8)],
-                            "outside the library: entrainment of a loose bed layer, E = 0.8 1/m"),
-    "outside_thixotropy": (lambda: [ThixotropicAgeing(growth_time_s=0.5)],
-                           "outside the library: yield stress growing with time, doubled after 0.5 s"),
+    "outside_entrainment": (
+        lambda: [Entrainment(rate_per_m=0.8)],
+        "outside the library: entrainment of a loose bed layer, E = 0.8 1/m",
+    ),
+    "outside_thixotropy": (
+        lambda: [ThixotropicAgeing(growth_time_s=0.5)],
+        "outside the library: yield stress growing with time, doubled after 0.5 s",
+    ),
     # added after n = 0.7 was found below the detectable size at i = 1 cm: where detection starts
     "hidden_herschel_bulkley_n05": (lambda: [make_effect("herschel_bulkley", n=0.5)], "Herschel-Bulkley n = 0.5"),
 }
@@ -95,51 +102,77 @@ def truth_case(stated: dict[str, float] = STATED) -> Case:
     """The truth run's case: the paper's flume at the truth resolution, the material off the stated one."""
     base = load_case(DEFAULT_CASE)
     return base.replace(
-        material={"density_kg_m3": stated["density"],
-                  "yield_stress_pa": stated["yield_stress"] * TRUE_FACTORS["yield_stress"],
-                  "viscosity_pa_s": stated["viscosity"] * TRUE_FACTORS["viscosity"]},
-        numerics=TRUTH_NUMERICS, output={"interval_s": 0.05, "grid_spacing_m": DEPOSIT_GRID_M})
+        material={
+            "density_kg_m3": stated["density"],
+            "yield_stress_pa": stated["yield_stress"] * TRUE_FACTORS["yield_stress"],
+            "viscosity_pa_s": stated["viscosity"] * TRUE_FACTORS["viscosity"],
+        },
+        numerics=TRUTH_NUMERICS,
+        output={"interval_s": 0.05, "grid_spacing_m": DEPOSIT_GRID_M},
+    )
 
 
 def observe(run: ModelRun, rng: np.random.Generator) -> dict[str, np.ndarray]:
     """The lab's observation: shifted clock, noise, 1 mm reading."""
     t_model = TIMES_S - T0_TRUE_S
-    clean = {"tip": np.interp(t_model, run.time_s, run.tip_m),
-             "width": np.interp(t_model, run.time_s, run.width_m),
-             "deposit": np.interp(DEPOSIT_S_M, run.deposit_s_m, run.deposit_h_m, left=0.0, right=0.0)}
+    clean = {
+        "tip": np.interp(t_model, run.time_s, run.tip_m),
+        "width": np.interp(t_model, run.time_s, run.width_m),
+        "deposit": np.interp(DEPOSIT_S_M, run.deposit_s_m, run.deposit_h_m, left=0.0, right=0.0),
+    }
     return {k: np.round(v + rng.normal(0.0, SIGMA_M[k], v.size), 3) for k, v in clean.items()}
 
 
 def _git_commit() -> str:
     """The commit the truth was generated with (the solver may change later: regenerate then)."""
     import subprocess
+
     try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False,
-                              cwd=Path(__file__).resolve().parent).stdout.strip() or "unknown"
+        return (
+            subprocess.run(
+                ["git", "rev-parse", "HEAD"],
+                capture_output=True,
+                text=True,
+                check=False,
+                cwd=Path(__file__).resolve().parent,
+            ).stdout.strip()
+            or "unknown"
+        )
     except OSError:
         return "unknown"
 
 
-def write_set(out: Path, name: str, description: str, data: dict[str, np.ndarray], truth: dict[str, Any],
-              stated: dict[str, float] = STATED, generator: str = "pysph2d.synthetic") -> None:
+def write_set(
+    out: Path,
+    name: str,
+    description: str,
+    data: dict[str, np.ndarray],
+    truth: dict[str, Any],
+    stated: dict[str, float] = STATED,
+    generator: str = "pysph2d.synthetic",
+) -> None:
     """measurements.toml + tip.csv, width.csv, deposit.csv + truth.json (what the diagnosis is not told)."""
     out.mkdir(parents=True, exist_ok=True)
     for kind, values in data.items():
         axis, col = (DEPOSIT_S_M, "distance_m") if kind == "deposit" else (TIMES_S, "time_s")
         rows = [f"{col},value_m,sigma_m"] + [f"{a:.3f},{v:.3f},{SIGMA_M[kind]:g}" for a, v in zip(axis, values)]
         (out / f"{kind}.csv").write_text("\n".join(rows) + "\n")
-    toml = [f'name = "{name}"',
-            f'description = "Synthetic set generated by {generator} (hidden: see truth.json; {len(TIMES_S)} '
-            f'frames at 20 fps, deposit every 2 cm)."',
-            "[material]", f"density = {stated['density']}", f"yield_stress = {stated['yield_stress']}",
-            f"viscosity = {stated['viscosity']}"]
+    toml = [
+        f'name = "{name}"',
+        f'description = "Synthetic set generated by {generator} (hidden: see truth.json; {len(TIMES_S)} '
+        f'frames at 20 fps, deposit every 2 cm)."',
+        "[material]",
+        f"density = {stated['density']}",
+        f"yield_stress = {stated['yield_stress']}",
+        f"viscosity = {stated['viscosity']}",
+    ]
     for kind in data:
         toml += ["[[observable]]", f'kind = "{kind}"', f'file = "{kind}.csv"']
     (out / "measurements.toml").write_text("\n".join(toml) + "\n")
     (out / "truth.json").write_text(json.dumps({"hidden": description, **truth}, indent=1) + "\n")
 
 
-TRIAL_SEED_STRIDE = 1000           # trial t > 0 of set k draws its noise with seed SEED + 1000 t + k
+TRIAL_SEED_STRIDE = 1000  # trial t > 0 of set k draws its noise with seed SEED + 1000 t + k
 
 
 def generate(out_dir: Path, names: list[str] | None = None, trials: Sequence[int] = (0,)) -> list[Path]:
@@ -156,12 +189,20 @@ def generate(out_dir: Path, names: list[str] | None = None, trials: Sequence[int
         for t in trials:
             seed = SEED + TRIAL_SEED_STRIDE * t + k
             data = observe(run, np.random.default_rng(seed))
-            truth = {"effects": [e.describe() for e in effects],
-                     "hidden_effect": effects[0].name if effects else None,
-                     "in_library": bool(effects) and effects[0].name in DEFAULT_CANDIDATES,
-                     "material_factors": TRUE_FACTORS, "t0_s": T0_TRUE_S, "numerics": TRUTH_NUMERICS,
-                     "noise_sigma_m": SIGMA_M, "seed": seed, "trial": t, "git_commit": _git_commit(),
-                     "final_tip_m": float(run.tip_m[-1]), "final_width_m": float(run.width_m[-1])}
+            truth = {
+                "effects": [e.describe() for e in effects],
+                "hidden_effect": effects[0].name if effects else None,
+                "in_library": bool(effects) and effects[0].name in DEFAULT_CANDIDATES,
+                "material_factors": TRUE_FACTORS,
+                "t0_s": T0_TRUE_S,
+                "numerics": TRUTH_NUMERICS,
+                "noise_sigma_m": SIGMA_M,
+                "seed": seed,
+                "trial": t,
+                "git_commit": _git_commit(),
+                "final_tip_m": float(run.tip_m[-1]),
+                "final_width_m": float(run.width_m[-1]),
+            }
             set_name = name if t == 0 else f"{name}_trial{t}"
             write_set(out_dir / set_name, set_name, description, data, truth)
             written.append(out_dir / set_name)
@@ -172,6 +213,7 @@ def generate(out_dir: Path, names: list[str] | None = None, trials: Sequence[int
 def main(argv: list[str] | None = None) -> int:
     """Command line: regenerate the synthetic sets."""
     from .core import single_thread
+
     parser = argparse.ArgumentParser(prog="python -m pysph2d.synthetic", description=__doc__.split("\n")[0])
     parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "data" / "synthetic"))
     parser.add_argument("--only", action="append", help="set name (repeatable)")

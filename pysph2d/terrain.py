@@ -4,6 +4,7 @@ The Fortran core samples elevation and its nodal derivatives bilinearly
 (sph2d_terrain); this class owns the arrays, builds the built-in geometries and
 reads DEM files (ESRI ASCII grid .asc, or .npz with x_m, y_m, z_m).
 """
+
 from __future__ import annotations
 
 import math
@@ -24,14 +25,17 @@ ASC_KEYS = ("ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter"
 @dataclass(frozen=True)
 class Terrain:
     """Elevation z (ny, nx) on nodes x0 + i dx, y0 + j dy, with nodal derivatives."""
+
     x0: float
     y0: float
     dx: float
     dy: float
-    z: np.ndarray                      # (ny, nx), m
+    z: np.ndarray  # (ny, nx), m
     slope_break_x_m: float = math.nan  # flume: x of the slope break
     derivs: tuple[np.ndarray, ...] = field(default=(), repr=False)
-    _arcs: dict[float, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, init=False, repr=False, compare=False)
+    _arcs: dict[float, tuple[np.ndarray, np.ndarray]] = field(
+        default_factory=dict, init=False, repr=False, compare=False
+    )
 
     @property
     def nx(self) -> int:
@@ -57,8 +61,9 @@ class Terrain:
     def dem(self) -> core.Dem:
         """The DEM as the core's routines take it (built once: every step and output passes it)."""
         z, zx, zy, zxx, zxy, zyy = self.flat()
-        return core.Dem.of(self.nx, self.ny, self.x0, self.y0, self.dx, self.dy,
-                           z=z, zx=zx, zy=zy, zxx=zxx, zxy=zxy, zyy=zyy)
+        return core.Dem.of(
+            self.nx, self.ny, self.x0, self.y0, self.dx, self.dy, z=z, zx=zx, zy=zy, zxx=zxx, zxy=zxy, zyy=zyy
+        )
 
     def sample(self, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
         """Elevation, gradient and Hessian at points; 'outside' flags points off the DEM."""
@@ -94,7 +99,7 @@ class Terrain:
         return float(np.interp(target, arc, xs))
 
 
-TERRAIN_CACHE_SIZE = 16            # terrains kept by make_terrain (a diagnosis uses one or two)
+TERRAIN_CACHE_SIZE = 16  # terrains kept by make_terrain (a diagnosis uses one or two)
 _terrains: dict[tuple, Terrain] = {}
 
 
@@ -145,16 +150,16 @@ def _build_terrain(spec: TerrainSpec, base_dir: str | Path) -> Terrain:
 
 def from_arrays(x_m: np.ndarray, y_m: np.ndarray, z_m: np.ndarray) -> Terrain:
     """Terrain from node coordinates (uniformly spaced) and elevations z[j, i]."""
-    x0, y0, dx, dy, z = _check_grid(np.asarray(x_m, float), np.asarray(y_m, float),
-                                    np.asarray(z_m, float), "terrain")
+    x0, y0, dx, dy, z = _check_grid(np.asarray(x_m, float), np.asarray(y_m, float), np.asarray(z_m, float), "terrain")
     return _with_derivs(x0, y0, dx, dy, z, math.nan)
 
 
 def _with_derivs(x0: float, y0: float, dx: float, dy: float, z: np.ndarray, xb: float) -> Terrain:
     zf = np.ascontiguousarray(z.ravel(), dtype=float)
     derivs = core.dem_derivatives(nx=z.shape[1], ny=z.shape[0], dx=dx, dy=dy, z=zf)
-    return Terrain(x0, y0, dx, dy, np.ascontiguousarray(z, dtype=float), xb,
-                   tuple(np.ascontiguousarray(d) for d in derivs))
+    return Terrain(
+        x0, y0, dx, dy, np.ascontiguousarray(z, dtype=float), xb, tuple(np.ascontiguousarray(d) for d in derivs)
+    )
 
 
 def _flume(spec: TerrainSpec) -> tuple:
@@ -202,7 +207,9 @@ def _read_npz(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     try:
         with np.load(path, allow_pickle=False) as data:
             if not hasattr(data, "files"):
-                raise CaseError("terrain.file", f"{path.name} is a single array, not an .npz archive with x_m, y_m, z_m")
+                raise CaseError(
+                    "terrain.file", f"{path.name} is a single array, not an .npz archive with x_m, y_m, z_m"
+                )
             arrays = []
             for key in ("x_m", "y_m", "z_m"):
                 if key not in data.files:
@@ -212,8 +219,11 @@ def _read_npz(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
                     raise CaseError("terrain.file", f"{path.name}: {key} must hold numbers, got dtype {arr.dtype}")
                 arrays.append(arr.astype(float))
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise CaseError("terrain.file", f"{path.name} is not a readable .npz archive of numbers "
-                                        f"({type(exc).__name__}: {' '.join(str(exc).split())[:120]})") from None
+        raise CaseError(
+            "terrain.file",
+            f"{path.name} is not a readable .npz archive of numbers "
+            f"({type(exc).__name__}: {' '.join(str(exc).split())[:120]})",
+        ) from None
     return arrays[0], arrays[1], arrays[2]
 
 
@@ -227,8 +237,9 @@ def _asc_header(path: Path, lines: list[str]) -> tuple[dict[str, float], int]:
         try:
             header[key] = float(parts[1])
         except (IndexError, ValueError):
-            raise CaseError("terrain.file", f"{path.name} line {k + 1}: {key} needs a number, "
-                                            f"got {' '.join(parts[1:])!r}") from None
+            raise CaseError(
+                "terrain.file", f"{path.name} line {k + 1}: {key} needs a number, got {' '.join(parts[1:])!r}"
+            ) from None
         if not math.isfinite(header[key]):
             raise CaseError("terrain.file", f"{path.name} line {k + 1}: {key} must be finite, got {parts[1]}")
         k += 1
@@ -236,7 +247,7 @@ def _asc_header(path: Path, lines: list[str]) -> tuple[dict[str, float], int]:
         if key not in header:
             raise CaseError("terrain.file", f"{path.name}: ESRI ASCII header lacks {key}")
     for key in ("ncols", "nrows"):
-        if not (header[key].is_integer() and 2 <= header[key] <= 2 ** 31 - 1):
+        if not (header[key].is_integer() and 2 <= header[key] <= 2**31 - 1):
             raise CaseError("terrain.file", f"{path.name}: {key} must be a whole number >= 2, got {header[key]:g}")
     if not header["cellsize"] > 0:
         raise CaseError("terrain.file", f"{path.name}: cellsize must be > 0 m, got {header['cellsize']:g}")
@@ -247,13 +258,17 @@ def _check_rows(path: Path, lines: list[str], nx: int, ny: int) -> None:
     """Refuse data laid out as ncols rows of nrows values: ncols and nrows swapped."""
     counts = [len(line.split()) for line in lines if line.strip()]
     if nx != ny and len(counts) == nx and all(c == ny for c in counts):
-        raise CaseError("terrain.file", f"{path.name}: the data have {nx} rows of {ny} values but the header says "
-                                        f"ncols = {nx}, nrows = {ny}: ncols and nrows look swapped")
+        raise CaseError(
+            "terrain.file",
+            f"{path.name}: the data have {nx} rows of {ny} values but the header says "
+            f"ncols = {nx}, nrows = {ny}: ncols and nrows look swapped",
+        )
 
 
 def _read_asc(path: Path) -> tuple[float, float, float, float, np.ndarray]:
     """Read an ESRI ASCII grid: header, then nrows rows of ncols values from north to south."""
     from .guard import read_text
+
     lines = read_text(path, "terrain.file", "the DEM").splitlines()
     header, k = _asc_header(path, lines)
     nx, ny, d = int(header["ncols"]), int(header["nrows"]), header["cellsize"]
@@ -264,7 +279,7 @@ def _read_asc(path: Path) -> tuple[float, float, float, float, np.ndarray]:
     if values.size != nx * ny:
         raise CaseError("terrain.file", f"{path.name}: {values.size} values for {ny} x {nx} nodes")
     _check_rows(path, lines[k:], nx, ny)
-    z = values.reshape(ny, nx)[::-1]          # ESRI rows run north to south
+    z = values.reshape(ny, nx)[::-1]  # ESRI rows run north to south
     if "nodata_value" in header:
         z = np.where(z == header["nodata_value"], np.nan, z)
     x0 = header.get("xllcenter", header.get("xllcorner", 0.0) + 0.5 * d)
@@ -272,7 +287,9 @@ def _read_asc(path: Path) -> tuple[float, float, float, float, np.ndarray]:
     return _check_grid(x0 + d * np.arange(nx), y0 + d * np.arange(ny), z, "terrain.file")
 
 
-def _check_grid(x: np.ndarray, y: np.ndarray, z: np.ndarray, where: str) -> tuple[float, float, float, float, np.ndarray]:
+def _check_grid(
+    x: np.ndarray, y: np.ndarray, z: np.ndarray, where: str
+) -> tuple[float, float, float, float, np.ndarray]:
     if x.ndim != 1 or y.ndim != 1 or z.shape != (y.size, x.size):
         raise CaseError(where, f"z_m must have shape (len(y_m), len(x_m)) = ({y.size}, {x.size}), got {z.shape}")
     if x.size < 2 or y.size < 2:
@@ -280,8 +297,11 @@ def _check_grid(x: np.ndarray, y: np.ndarray, z: np.ndarray, where: str) -> tupl
     bad = np.argwhere(~np.isfinite(z))
     if bad.size:
         j, i = bad[0]
-        raise CaseError(where, f"elevation is NaN/no-data at node (x={fmt_m(x[i])} m, y={fmt_m(y[j])} m); "
-                               f"{len(bad)} such nodes; every node must have a finite elevation")
+        raise CaseError(
+            where,
+            f"elevation is NaN/no-data at node (x={fmt_m(x[i])} m, y={fmt_m(y[j])} m); "
+            f"{len(bad)} such nodes; every node must have a finite elevation",
+        )
     for name, arr in (("x_m", x), ("y_m", y)):
         if not np.all(np.isfinite(arr)):
             raise CaseError(where, f"node coordinates {name} must be finite (found NaN or inf)")

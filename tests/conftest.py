@@ -1,4 +1,5 @@
 """Shared fixtures."""
+
 import os
 
 import pytest
@@ -37,8 +38,16 @@ def layer_case():
 
 
 def pytest_addoption(parser):
-    parser.addoption("--regen-baselines", action="store_true", default=False,
-                     help="rewrite tests/regression/baselines.json from this run (regression baselines, "
-                          "not verification: do it on purpose, after a deliberate change)")
-    parser.addoption("--bench-save-baseline", action="store_true", default=False,
-                     help="make bench: store this run as tests/benchmarks/baseline.json")
+    parser.addoption(
+        "--regen-baselines",
+        action="store_true",
+        default=False,
+        help="rewrite tests/regression/baselines.json from this run (regression baselines, "
+        "not verification: do it on purpose, after a deliberate change)",
+    )
+    parser.addoption(
+        "--bench-save-baseline",
+        action="store_true",
+        default=False,
+        help="make bench: store this run as tests/benchmarks/baseline.json",
+    )

@@ -1,6 +1,7 @@
 """Effects in the case: [[effects]] tables parsed and range-checked, run by `pysph2d run`, recorded in
 the resolved case.toml (rerunnable from it), plug-ins named by a file relative to the case; the
 worked plug-in of docs/plugins.md against the steady uniform flow it must reach on an incline."""
+
 from __future__ import annotations
 
 import math
@@ -36,6 +37,7 @@ def _with_effects(*tables: dict, **overrides) -> dict:
 def _toml_text(data: dict) -> str:
     """A case mapping as TOML (the writer of pysph2d.case, applied to unvalidated data)."""
     from pysph2d.case import _toml_value
+
     lines = [f"name = {_toml_value(data['name'])}"]
     for section, values in data.items():
         if isinstance(values, dict):
@@ -50,24 +52,32 @@ def _toml_text(data: dict) -> str:
 def test_case_effects_run_as_if_passed_to_simulate():
     tables = ({"name": "coulomb_friction", "phi_deg": 5}, {"name": "turbulent_drag", "inv_xi_s2_m": 0.004})
     with_case = simulate(case_from_dict(_with_effects(*tables)))
-    passed = simulate(case_from_dict(incline_layer()), effects=[make_effect("coulomb_friction", phi_deg=5.0),
-                                                              make_effect("turbulent_drag", inv_xi_s2_m=0.004)])
+    passed = simulate(
+        case_from_dict(incline_layer()),
+        effects=[make_effect("coulomb_friction", phi_deg=5.0), make_effect("turbulent_drag", inv_xi_s2_m=0.004)],
+    )
     np.testing.assert_array_equal(with_case.series["max_speed_m_s"], passed.series["max_speed_m_s"])
     assert with_case.series["max_speed_m_s"][-1] < simulate(case_from_dict(incline_layer())).series["max_speed_m_s"][-1]
 
 
-@pytest.mark.parametrize("effects, field, words", [
-    ([{"name": "coulomb_friction", "phi_deg": 40.0}], "effects[0].phi_deg", "must lie in [0, 25] deg, got 40"),
-    ([{"name": "bed_slip"}, {"name": "coulomb_friction", "phy_deg": 4.0}], "effects[1].phy_deg",
-     "unknown parameter; allowed: phi_deg"),
-    ([{"name": "coulomb_friction", "phi_deg": "5"}], "effects[0].phi_deg", "must be a number"),
-    ([{"name": "coulomb_friction", "phi_deg": True}], "effects[0].phi_deg", "must be a number"),
-    ([{"name": "magic"}], "effects[0].name", "unknown effect 'magic'"),
-    ([{"phi_deg": 4.0}], "effects[0].name", "must name an effect"),
-    ([{"name": "x", "plugin": "nowhere.py"}], "effects[0].plugin", "does not exist"),
-    ([{"name": "x", "plugin": 3}], "effects[0].plugin", "must be the name of a Python file"),
-    ("coulomb_friction", "effects", "must be an array of tables"),
-])
+@pytest.mark.parametrize(
+    "effects, field, words",
+    [
+        ([{"name": "coulomb_friction", "phi_deg": 40.0}], "effects[0].phi_deg", "must lie in [0, 25] deg, got 40"),
+        (
+            [{"name": "bed_slip"}, {"name": "coulomb_friction", "phy_deg": 4.0}],
+            "effects[1].phy_deg",
+            "unknown parameter; allowed: phi_deg",
+        ),
+        ([{"name": "coulomb_friction", "phi_deg": "5"}], "effects[0].phi_deg", "must be a number"),
+        ([{"name": "coulomb_friction", "phi_deg": True}], "effects[0].phi_deg", "must be a number"),
+        ([{"name": "magic"}], "effects[0].name", "unknown effect 'magic'"),
+        ([{"phi_deg": 4.0}], "effects[0].name", "must name an effect"),
+        ([{"name": "x", "plugin": "nowhere.py"}], "effects[0].plugin", "does not exist"),
+        ([{"name": "x", "plugin": 3}], "effects[0].plugin", "must be the name of a Python file"),
+        ("coulomb_friction", "effects", "must be an array of tables"),
+    ],
+)
 def test_bad_effect_tables_are_case_errors_naming_the_field(effects, field, words):
     data = incline_layer()
     data["effects"] = effects
@@ -81,7 +91,9 @@ def test_bad_effect_in_case_file_exits_2_and_writes_nothing(tmp_path, capsys):
     case.write_text(_toml_text(_with_effects({"name": "gate_release", "opening_time_s": 9.0})))
     code = cli.main(["run", str(case), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
-    assert code == 2 and err.strip().splitlines()[-1].endswith("effects[0].opening_time_s: must lie in [0, 0.6] s, got 9")
+    assert code == 2 and err.strip().splitlines()[-1].endswith(
+        "effects[0].opening_time_s: must lie in [0, 0.6] s, got 9"
+    )
     assert not (tmp_path / "out").exists()
 
 
@@ -92,14 +104,21 @@ def test_run_records_effects_in_the_resolved_case_and_reruns_from_it(tmp_path, c
     here.mkdir()
     shutil.copy(PLUGINS / "cross_slope_tilt.py", here / "tilt.py")
     case = here / "case.toml"
-    case.write_text(_toml_text(_with_effects({"name": "coulomb_friction", "phi_deg": 3.0},
-                                             {"name": "cross_slope_tilt", "plugin": "tilt.py", "beta_deg": 2.0})))
+    case.write_text(
+        _toml_text(
+            _with_effects(
+                {"name": "coulomb_friction", "phi_deg": 3.0},
+                {"name": "cross_slope_tilt", "plugin": "tilt.py", "beta_deg": 2.0},
+            )
+        )
+    )
     assert cli.main(["run", str(case), "--out", str(tmp_path / "a")]) == 0
     assert "effects coulomb_friction(phi_deg=3 deg), cross_slope_tilt(beta_deg=2 deg)" in capsys.readouterr().out
     resolved = tomllib.loads((tmp_path / "a" / "case.toml").read_text())
-    assert resolved["effects"] == [{"name": "coulomb_friction", "phi_deg": 3.0},
-                                   {"name": "cross_slope_tilt", "plugin": str((here / "tilt.py").resolve()),
-                                    "beta_deg": 2.0}]
+    assert resolved["effects"] == [
+        {"name": "coulomb_friction", "phi_deg": 3.0},
+        {"name": "cross_slope_tilt", "plugin": str((here / "tilt.py").resolve()), "beta_deg": 2.0},
+    ]
     moved = tmp_path / "elsewhere"
     moved.mkdir()
     shutil.copy(tmp_path / "a" / "case.toml", moved / "case.toml")
@@ -107,14 +126,16 @@ def test_run_records_effects_in_the_resolved_case_and_reruns_from_it(tmp_path, c
     assert (tmp_path / "a" / "series.csv").read_text() == (tmp_path / "b" / "series.csv").read_text()
     a, b = np.load(tmp_path / "a" / "particles.npz"), np.load(tmp_path / "b" / "particles.npz")
     np.testing.assert_array_equal(a["y_m"], b["y_m"])
-    assert float(np.mean(a["v_m_s"][-1])) < -0.01          # the tilt acted (towards -y)
+    assert float(np.mean(a["v_m_s"][-1])) < -0.01  # the tilt acted (towards -y)
 
 
 def test_plugin_option_of_run_is_recorded_as_the_plugins_file(tmp_path, capsys):
     case = tmp_path / "case.toml"
     case.write_text(_toml_text(_with_effects({"name": "cross_slope_tilt", "beta_deg": 1.0})))
-    assert cli.main(["run", str(case), "--plugin", str(PLUGINS / "cross_slope_tilt.py"), "--out",
-                     str(tmp_path / "o")]) == 0
+    assert (
+        cli.main(["run", str(case), "--plugin", str(PLUGINS / "cross_slope_tilt.py"), "--out", str(tmp_path / "o")])
+        == 0
+    )
     resolved = tomllib.loads((tmp_path / "o" / "case.toml").read_text())
     assert resolved["effects"][0]["plugin"] == str((PLUGINS / "cross_slope_tilt.py").resolve())
     assert PLUGIN_FILES["cross_slope_tilt"] == (PLUGINS / "cross_slope_tilt.py").resolve()
@@ -138,10 +159,13 @@ def test_measurement_set_effects_join_the_case(tmp_path):
     (tmp_path / "set.toml").write_text(
         'case = "case/case.toml"\n[material]\ndensity = 1600.0\nyield_stress = 100.0\nviscosity = 0.5\n'
         '[[observable]]\nkind = "tip"\nfile = "tip.csv"\n'
-        '[[effects]]\nname = "cross_slope_tilt"\nplugin = "tilt.py"\nbeta_deg = 1.5\n')
+        '[[effects]]\nname = "cross_slope_tilt"\nplugin = "tilt.py"\nbeta_deg = 1.5\n'
+    )
     mset = load_measurements(tmp_path / "set.toml")
-    assert [(e.name, dict(e.values)) for e in mset.case.effects] == [("coulomb_friction", {"phi_deg": 2.0}),
-                                                                     ("cross_slope_tilt", {"beta_deg": 1.5})]
+    assert [(e.name, dict(e.values)) for e in mset.case.effects] == [
+        ("coulomb_friction", {"phi_deg": 2.0}),
+        ("cross_slope_tilt", {"beta_deg": 1.5}),
+    ]
     (tmp_path / "bad.toml").write_text((tmp_path / "set.toml").read_text().replace("1.5", "50.0"))
     with pytest.raises(CaseError, match=r"^effects\[0\]\.beta_deg: must lie in \[-5, 5\] deg"):
         load_measurements(tmp_path / "bad.toml")
@@ -149,14 +173,17 @@ def test_measurement_set_effects_join_the_case(tmp_path):
 
 # ---- the worked plug-in of docs/plugins.md ------------------------------------------------------
 
+
 def test_docs_show_exactly_the_voellmy_bingham_file():
     doc = (ROOT / "docs" / "plugins.md").read_text()
     block = re.search(r"<!-- examples/plugins/voellmy_bingham\.py -->\n```python\n(.*?)```", doc, re.DOTALL)
     assert block is not None and block.group(1) == VOELLMY_BINGHAM.read_text()
-    listed = re.search(r"`--effects all` then fits your effect alongside the default candidates \((.*?);", doc, re.DOTALL)
+    listed = re.search(
+        r"`--effects all` then fits your effect alongside the default candidates \((.*?);", doc, re.DOTALL
+    )
     assert listed is not None
     assert sorted(re.findall(r"`(\w+)`", listed.group(1))) == sorted(DEFAULT_CANDIDATES)
-    assert "deposition" not in DEFAULT_CANDIDATES      # the doc says: built in, fitted only when named
+    assert "deposition" not in DEFAULT_CANDIDATES  # the doc says: built in, fitted only when named
 
 
 def _vb_run(tmp_path: Path, material: dict, end_time_s: float, **values: float) -> float:
@@ -165,13 +192,16 @@ def _vb_run(tmp_path: Path, material: dict, end_time_s: float, **values: float) 
     case = tmp_path / "vb" / "case.toml"
     case.parent.mkdir(exist_ok=True)
     table = {"name": "voellmy_bingham", "plugin": os.path.relpath(VOELLMY_BINGHAM, case.parent), **values}
-    case.write_text(_toml_text(_with_effects(table, material=material, numerics={"end_time_s": end_time_s},
-                                             output={"interval_s": 0.5})))
+    case.write_text(
+        _toml_text(
+            _with_effects(table, material=material, numerics={"end_time_s": end_time_s}, output={"interval_s": 0.5})
+        )
+    )
     out = tmp_path / f"out{len(list(tmp_path.iterdir()))}"
     assert cli.main(["run", str(case), "--out", str(out)]) == 0
     series = np.genfromtxt(out / "series.csv", delimiter=",", names=True)
     speeds = series["max_speed_m_s"]
-    assert abs(speeds[-1] - speeds[-2]) < 1e-3 * speeds[-1]          # steady
+    assert abs(speeds[-1] - speeds[-2]) < 1e-3 * speeds[-1]  # steady
     assert load_case(out / "case.toml").effects[0].name == "voellmy_bingham"
     return float(speeds[-1])
 
@@ -197,11 +227,12 @@ def test_voellmy_bingham_plugin_reaches_the_steady_uniform_speed(tmp_path):
         z = f * tau_y / tau_v
         return h * tau_v * (1 - z) ** 2 * (2 + z) / (6 * f * visc)
 
-    lo, hi = 0.0, voellmy                    # bingham_speed(u) - u falls through zero once in between
+    lo, hi = 0.0, voellmy  # bingham_speed(u) - u falls through zero once in between
     for _ in range(100):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if bingham_speed(mid) > mid else (lo, mid)
-    got = _vb_run(tmp_path, {"yield_stress_pa": tau_y, "viscosity_pa_s": visc}, 4.0,
-                  mu=mu, inv_xi_s2_m=inv_xi, bingham_share=f)
+    got = _vb_run(
+        tmp_path, {"yield_stress_pa": tau_y, "viscosity_pa_s": visc}, 4.0, mu=mu, inv_xi_s2_m=inv_xi, bingham_share=f
+    )
     assert got == pytest.approx(lo, rel=2e-3)
-    assert abs(got - voellmy) > 0.2           # the Bingham share matters: not the pure Voellmy speed
+    assert abs(got - voellmy) > 0.2  # the Bingham share matters: not the pure Voellmy speed

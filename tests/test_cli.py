@@ -1,4 +1,5 @@
 """The command line: a shipped case runs; each bad input exits 2 naming the field, writing nothing."""
+
 import subprocess
 import sys
 from pathlib import Path
@@ -23,8 +24,14 @@ def _toml(data: dict) -> str:
         if isinstance(values, dict):
             lines.append(f"[{section}]")
             for k, v in values.items():
-                lines.append(f"{k} = " + (f'"{v}"' if isinstance(v, str) else
-                                          ("true" if v is True else "false" if v is False else repr(v))))
+                lines.append(
+                    f"{k} = "
+                    + (
+                        f'"{v}"'
+                        if isinstance(v, str)
+                        else ("true" if v is True else "false" if v is False else repr(v))
+                    )
+                )
     return "\n".join(lines) + "\n"
 
 
@@ -73,7 +80,7 @@ def test_unstable_time_step_is_accepted_only_when_asked(tmp_path, capsys):
     data["numerics"]["end_time_s"] = 0.5
     data["output"]["interval_s"] = 0.5
     code, err, _ = _run_cli(tmp_path, data, capsys)
-    assert code in (0, 3)              # it runs; if it blows up it says so (tested in test_solver)
+    assert code in (0, 3)  # it runs; if it blows up it says so (tested in test_solver)
 
 
 def test_fixed_step_that_the_flow_makes_unstable_stops_the_run(tmp_path, capsys):
@@ -109,18 +116,26 @@ def test_unknown_section_key_is_rejected(tmp_path, capsys):
 
 def test_shipped_example_runs_and_writes_outputs(tmp_path):
     out = tmp_path / "run"
-    case = case_from_dict({**__import__("tomllib").loads((ROOT / "examples/cola_A_W67.toml").read_text()),
-                           "numerics": {"particle_spacing_m": 0.01, "smoothing_ratio": 2.0, "end_time_s": 0.3},
-                           "output": {"interval_s": 0.1}})
+    case = case_from_dict(
+        {
+            **__import__("tomllib").loads((ROOT / "examples/cola_A_W67.toml").read_text()),
+            "numerics": {"particle_spacing_m": 0.01, "smoothing_ratio": 2.0, "end_time_s": 0.3},
+            "output": {"interval_s": 0.1},
+        }
+    )
     path = tmp_path / "small.toml"
     path.write_text(to_toml(case))
-    proc = subprocess.run([sys.executable, "-m", "pysph2d", "run", str(path), "--out", str(out)],
-                          capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pysph2d", "run", str(path), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stderr
     header = (out / "series.csv").read_text().splitlines()[0]
     assert header == "time_s,tip_m,width_m,max_speed_m_s,volume_m3,kinetic_energy_J"
     rows = np.loadtxt(out / "series.csv", delimiter=",", skiprows=1)
-    assert rows.shape == (4, 6) and np.all(np.diff(rows[:, 1]) > 0)   # the tip advances
+    assert rows.shape == (4, 6) and np.all(np.diff(rows[:, 1]) > 0)  # the tip advances
     snaps = np.load(out / "particles.npz")
     for key in ("time_s", "x_m", "y_m", "z_m", "h_m", "u_m_s", "v_m_s", "volume_m3"):
         assert key in snaps
@@ -131,6 +146,7 @@ def test_shipped_example_runs_and_writes_outputs(tmp_path):
 
 def test_version_prints_the_package_version_and_the_commit_in_a_checkout(capsys):
     import pysph2d
+
     with pytest.raises(SystemExit) as stop:
         cli.build_parser().parse_args(["--version"])
     out = capsys.readouterr().out
@@ -149,13 +165,14 @@ def _help(*argv: str, capsys) -> str:
 def test_every_help_text_is_complete_sentences(command, capsys):
     """Issue 17: `pysph2d --help` showed the docstring cut after its first line ("... `pysph2d report`,")."""
     text = _help(*command, capsys=capsys)
-    lines = [line for line in text.split("\n\n")[1].splitlines()]      # the description paragraph
+    lines = [line for line in text.split("\n\n")[1].splitlines()]  # the description paragraph
     assert lines and lines[-1].rstrip().endswith((".", ")")), text
     assert not text.rstrip().endswith(",")
 
 
 def test_verify_help_lists_every_rung_and_what_quick_means(capsys):
     from pysph2d.verification.registry import RUNGS
+
     text = " ".join(_help("verify", capsys=capsys).split())
     assert all(name in text for name in RUNGS)
     assert "--quick: each rung runs at its own coarse spacings" in text and "tolerances" in text

@@ -1,4 +1,5 @@
 """pysph2d.compare: the lattice ensemble and the deposit grids it averages on."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -24,7 +25,7 @@ def test_two_members_are_the_mean_of_two_lattices(case):
     ens = run_ensemble(case, [], 2)
     one = run_model(case)
     two = run_model(case.replace(numerics={"particle_spacing_m": 0.02 * LATTICE_FACTORS[1]}))
-    assert not np.array_equal(one.tip_m, two.tip_m)                  # the lattices do differ
+    assert not np.array_equal(one.tip_m, two.tip_m)  # the lattices do differ
     np.testing.assert_allclose(ens.tip_m, 0.5 * (one.tip_m + two.tip_m), rtol=0, atol=1e-15)
     np.testing.assert_allclose(ens.width_m, 0.5 * (one.width_m + two.width_m), rtol=0, atol=1e-15)
     s = ens.deposit_s_m
@@ -40,8 +41,7 @@ def test_deposit_grid_covers_every_run():
     g = deposit_grid(np.array([0.1, 0.2]), np.array([-0.05, 0.15]))
     assert g[0] == pytest.approx(-0.05) and g[-1] == pytest.approx(0.2)
     assert np.allclose(np.diff(g), g[1] - g[0])
-    run = ModelRun(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.array([0.0, 1.0]),
-                   np.array([2.0, 4.0]), 0.5)
+    run = ModelRun(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.array([0.0, 1.0]), np.array([2.0, 4.0]), 0.5)
     np.testing.assert_allclose(deposit_on(run, np.array([-1.0, 0.5, 2.0])), [0.0, 3.0, 0.0])
 
 
@@ -50,6 +50,7 @@ def test_chi2_with_a_systematic_profile_is_the_full_covariance_form():
     and a misfit shaped like g costs far less than the same size of misfit with another shape."""
     from pysph2d.compare import SYSTEMATIC, chi2
     from pysph2d.measurements import MeasurementSet, Observable
+
     t = np.linspace(0.0, 1.0, 9)
     g = 0.01 * (0.5 + t)
     s = np.full(t.size, 0.003)
@@ -57,7 +58,7 @@ def test_chi2_with_a_systematic_profile_is_the_full_covariance_form():
     run = ModelRun(t, 0 * t, 0 * t, 0 * t, np.array([0.0, 1.0]), np.zeros(2), 0.86)
     for value in (2.0 * g, 0.02 * np.cos(7 * t)):
         got = chi2(run, mk(value), 0.0, {"tip": np.full(t.size, 0.002), "tip" + SYSTEMATIC: g})
-        cov = np.diag(s ** 2 + 0.002 ** 2) + np.outer(g, g)
+        cov = np.diag(s**2 + 0.002**2) + np.outer(g, g)
         assert got == pytest.approx(float(value @ np.linalg.solve(cov, value)), rel=1e-10)
     shaped = chi2(run, mk(2.0 * g), 0.0, {"tip" + SYSTEMATIC: g})
     other = chi2(run, mk(np.linalg.norm(2.0 * g) / 3.0 * np.cos(7 * t)), 0.0, {"tip" + SYSTEMATIC: g})

@@ -1,5 +1,6 @@
 """pysph2d.convergence: Richardson extrapolation checked on data with a known limit and order
 (made by a formula, not by the code), and the level bookkeeping of extrapolate()."""
+
 from __future__ import annotations
 
 import math
@@ -13,7 +14,7 @@ from pysph2d.convergence import ORDER_BOUNDS, SAFETY_FACTOR, extrapolate, observ
 
 def levels(limit: np.ndarray, c: float, p: float, spacings: list[float]) -> list[np.ndarray]:
     """f(h) = limit + c h^p, finest first."""
-    return [limit + c * h ** p for h in sorted(spacings)]
+    return [limit + c * h**p for h in sorted(spacings)]
 
 
 def test_exact_power_law_gives_the_limit_and_the_order():
@@ -42,11 +43,11 @@ def test_gci_is_roache_factor_times_the_estimated_error():
 
 
 def test_oscillating_levels_use_the_cautious_lower_order():
-    f = [np.array([1.00]), np.array([1.02]), np.array([1.01])]     # differences grow under refinement
+    f = [np.array([1.00]), np.array([1.02]), np.array([1.01])]  # differences grow under refinement
     ex = richardson(f, 2.0)
     assert ex.observed_order < 0 and not ex.converging
     assert ex.order == ORDER_BOUNDS[0]
-    assert ex.gci[0] == pytest.approx(SAFETY_FACTOR * 0.02 / (2 ** 0.5 - 1), rel=1e-9)
+    assert ex.gci[0] == pytest.approx(SAFETY_FACTOR * 0.02 / (2**0.5 - 1), rel=1e-9)
 
 
 def test_two_levels_need_an_order():
@@ -67,7 +68,7 @@ def _run(tip: float, width: float, dep: float) -> ModelRun:
 
 
 def test_extrapolate_sorts_levels_and_needs_a_constant_ratio():
-    spacings = [0.005, 0.01, 0.0025]                          # any order
+    spacings = [0.005, 0.01, 0.0025]  # any order
     runs = [_run(1 + h, 0.3 + 2 * h, 0.004 + h) for h in spacings]
     lim = extrapolate(runs, spacings)
     assert lim.spacings_m == (0.0025, 0.005, 0.01)

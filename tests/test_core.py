@@ -37,8 +37,13 @@ def test_packed_layout_is_the_fortran_one():
     """Python's columns (core.Q, AUX, PAR, DEM_FIELD, DEM_HEAD) are the core's sph2d_layout,
     read again now, with every column named once and the widths the Fortran's."""
     assert (core.Q, core.AUX, core.PAR, core.DEM_FIELD, core.DEM_HEAD) == core._read_layout()
-    for cols, width in ((core.Q, core.NQ), (core.AUX, core.NAUX), (core.PAR, core.NPAR),
-                        (core.DEM_FIELD, core.NDEM), (core.DEM_HEAD, core.NHEAD)):
+    for cols, width in (
+        (core.Q, core.NQ),
+        (core.AUX, core.NAUX),
+        (core.PAR, core.NPAR),
+        (core.DEM_FIELD, core.NDEM),
+        (core.DEM_HEAD, core.NHEAD),
+    ):
         assert sorted(vars(cols).values()) == list(range(width))
 
 
@@ -52,8 +57,15 @@ def _one_particle_step(u: float, tan_phi: float, ax: float, ay: float, dt: float
     aux[0, core.AUX.volume], aux[0, core.AUX.radius0] = 1e-4, 0.05
     aux[0, core.AUX.hb_n], aux[0, core.AUX.tan_phi] = 1.0, tan_phi
     aux[0, core.AUX.ax_extra], aux[0, core.AUX.ay_extra] = ax, ay
-    params = core.StepParams(kernel="wendland_c2", smoothing_k=0.0, gravity_m_s2=9.81, density_kg_m3=1500.0,
-                             av_alpha=0.0, av_beta=0.0, periodic=Periodic())
+    params = core.StepParams(
+        kernel="wendland_c2",
+        smoothing_k=0.0,
+        gravity_m_s2=9.81,
+        density_kg_m3=1500.0,
+        av_alpha=0.0,
+        av_beta=0.0,
+        periodic=Periodic(),
+    )
     res = core.sph_step(state=q, aux=aux, dem=dem, walls=np.zeros(0), params=params, dt_s=dt, threads=1)
     return q, res
 
@@ -80,5 +92,5 @@ def test_sph_step_refuses_arrays_of_another_layout():
     kw = {"dem": dem, "walls": np.zeros(0), "params": params, "dt_s": 0.0, "threads": 1}
     with pytest.raises(ValueError, match="aux must be"):
         core.sph_step(state=q, aux=np.zeros((1, core.NAUX - 1), order="F"), **kw)
-    with pytest.raises(ValueError, match="Fortran order"):     # a C-order q: f2py would step a copy
+    with pytest.raises(ValueError, match="Fortran order"):  # a C-order q: f2py would step a copy
         core.sph_step(state=np.zeros((2, core.NQ)), aux=core.new_aux(2), **kw)

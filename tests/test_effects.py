@@ -1,4 +1,5 @@
 """Effects: the registry's contract, each built-in's physics, the plug-in loader and the CLI syntax."""
+
 from __future__ import annotations
 
 import itertools
@@ -9,9 +10,22 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from pysph2d.effects import (BUILT_IN, FANN_RATES_S, REGISTRY, Effect, Param, ParticleState, hb_through_fann,
-                             load_plugin, make_effect, parse_effect_args, register, run_before_step, run_setup)
 from pysph2d.case import load_case
+from pysph2d.effects import (
+    BUILT_IN,
+    FANN_RATES_S,
+    REGISTRY,
+    Effect,
+    Param,
+    ParticleState,
+    hb_through_fann,
+    load_plugin,
+    make_effect,
+    parse_effect_args,
+    register,
+    run_before_step,
+    run_setup,
+)
 from pysph2d.errors import CaseError
 from pysph2d.measurements import DEFAULT_CASE
 from pysph2d.solver import simulate
@@ -31,7 +45,8 @@ def small_flume():
     """The paper's flume at i = 2 cm, a mobile mud, 0.8 s: about 50 particles, a fraction of a second."""
     return load_case(DEFAULT_CASE).replace(
         numerics={"particle_spacing_m": 0.02, "end_time_s": 0.8},
-        material={"yield_stress_pa": 25.0, "viscosity_pa_s": 0.05})
+        material={"yield_stress_pa": 25.0, "viscosity_pa_s": 0.05},
+    )
 
 
 def test_required_names_are_registered():
@@ -40,7 +55,7 @@ def test_required_names_are_registered():
     for name in BUILT_IN:
         cls = REGISTRY[name]
         assert cls.params and all(p.lower <= p.off <= p.upper for p in cls.params)
-        for p in cls.params:       # units in key names: phi_deg is in deg, rate_per_m in 1/m, ratio has none
+        for p in cls.params:  # units in key names: phi_deg is in deg, rate_per_m in 1/m, ratio has none
             assert isinstance(p.unit, str), (name, p.name)
             assert p.unit == "" or p.name.endswith("_" + p.unit.replace("1/", "per_").replace("/", "_")), (name, p.name)
 
@@ -50,12 +65,19 @@ def test_off_value_reproduces_the_base_model(small_flume, name):
     base = simulate(small_flume)
     off = simulate(small_flume, effects=[make_effect(name)])
     assert make_effect(name).is_off
-    np.testing.assert_array_equal(base.series["tip_m"], off.series["tip_m"][:base.series["tip_m"].size])
+    np.testing.assert_array_equal(base.series["tip_m"], off.series["tip_m"][: base.series["tip_m"].size])
 
 
-@pytest.mark.parametrize("name, value, sign, time_s", [
-    ("coulomb_friction", 8.0, -1, 0.5), ("turbulent_drag", 0.005, -1, 0.5), ("herschel_bulkley", 0.7, +1, 0.8),
-    ("gate_release", 0.4, -1, 0.3), ("deposition", 1.5, -1, 0.5)])
+@pytest.mark.parametrize(
+    "name, value, sign, time_s",
+    [
+        ("coulomb_friction", 8.0, -1, 0.5),
+        ("turbulent_drag", 0.005, -1, 0.5),
+        ("herschel_bulkley", 0.7, +1, 0.8),
+        ("gate_release", 0.4, -1, 0.3),
+        ("deposition", 1.5, -1, 0.5),
+    ],
+)
 def test_effect_moves_the_tip_the_expected_way(small_flume, name, value, sign, time_s):
     """theory.md section 6: friction, drag, deposition shorten the tip, a slow gate delays it early,
     shear thinning (a lower true yield stress) lengthens it late."""
@@ -71,8 +93,20 @@ def _state(n: int = 4, x: np.ndarray | None = None) -> ParticleState:
     x = np.linspace(0, 1, n) if x is None else x
     z = np.zeros(n)
     material = {"tau_y": np.full(n, 100.0), "consistency": np.full(n, 0.05), "hb_n": np.ones(n)}
-    return ParticleState.create(SimpleNamespace(), SimpleNamespace(slope_break_x_m=0.5), SimpleNamespace(),
-                                x, z.copy(), z.copy(), z.copy(), np.ones(n), np.ones(n), z.copy(), z.copy(), material)
+    return ParticleState.create(
+        SimpleNamespace(),
+        SimpleNamespace(slope_break_x_m=0.5),
+        SimpleNamespace(),
+        x,
+        z.copy(),
+        z.copy(),
+        z.copy(),
+        np.ones(n),
+        np.ones(n),
+        z.copy(),
+        z.copy(),
+        material,
+    )
 
 
 def _composed(state: ParticleState, effects: list[Effect]) -> dict[str, np.ndarray]:
@@ -86,7 +120,7 @@ def _composed(state: ParticleState, effects: list[Effect]) -> dict[str, np.ndarr
 def test_herschel_bulkley_keeps_both_fann_points():
     r = _composed(_state(), [make_effect("herschel_bulkley", n=0.5)])
     for rate in FANN_RATES_S:
-        hb = r["tau_y"] + r["consistency"] * rate ** 0.5
+        hb = r["tau_y"] + r["consistency"] * rate**0.5
         assert hb == pytest.approx(100.0 + 0.05 * rate, rel=1e-12)
     assert np.all(r["hb_n"] == 0.5) and np.all(r["tau_y"] < 100.0)
 
@@ -97,13 +131,16 @@ def test_bed_slip_only_on_the_plane():
 
 
 def test_coulomb_and_drag_set_their_arrays():
-    r = _composed(_state(), [make_effect("coulomb_friction", phi_deg=10.0), make_effect("turbulent_drag", inv_xi_s2_m=0.002)])
+    r = _composed(
+        _state(), [make_effect("coulomb_friction", phi_deg=10.0), make_effect("turbulent_drag", inv_xi_s2_m=0.002)]
+    )
     assert np.allclose(r["tan_phi"], math.tan(math.radians(10.0)))
     assert np.allclose(r["xi_inv"], 0.002)
 
 
 class _AddedStress(Effect):
     """A test effect: an extra basal yield stress of 7 Pa on the particles with x < 0.5 m."""
+
     name = "added_stress"
 
     def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
@@ -115,16 +152,24 @@ def test_composition_is_independent_of_the_order():
     terms; sums of friction and drag terms. Every order of six effects gives the same arrays, and
     they are the rule's own arithmetic (the yield stress of HB, x 0.3 and x ageing on the plane, + 7 Pa)."""
     from pysph2d.synthetic import ThixotropicAgeing
+
     x = np.array([0.2, 0.4, 0.6, 0.8])
-    makers = [lambda: make_effect("herschel_bulkley", n=0.6), lambda: make_effect("bed_slip", ratio=0.3),
-              lambda: make_effect("coulomb_friction", phi_deg=4.0), lambda: make_effect("turbulent_drag", inv_xi_s2_m=0.003),
-              lambda: ThixotropicAgeing(growth_time_s=2.0), lambda: _AddedStress()]
+    makers = [
+        lambda: make_effect("herschel_bulkley", n=0.6),
+        lambda: make_effect("bed_slip", ratio=0.3),
+        lambda: make_effect("coulomb_friction", phi_deg=4.0),
+        lambda: make_effect("turbulent_drag", inv_xi_s2_m=0.003),
+        lambda: ThixotropicAgeing(growth_time_s=2.0),
+        lambda: _AddedStress(),
+    ]
     results = [_composed(_state(x=x), [makers[k]() for k in order]) for order in itertools.permutations(range(6))]
     for r in results[1:]:
         for key in r:
             np.testing.assert_allclose(r[key], results[0][key], rtol=1e-15, atol=0, err_msg=key)
     tau_hb, k_hb, n_hb = hb_through_fann(np.full(4, 100.0), np.full(4, 0.05), 0.6)
-    np.testing.assert_allclose(results[0]["tau_y"], tau_hb * [1.05, 1.05, 0.315, 0.315] + [7.0, 7.0, 0.0, 0.0], rtol=1e-15)
+    np.testing.assert_allclose(
+        results[0]["tau_y"], tau_hb * [1.05, 1.05, 0.315, 0.315] + [7.0, 7.0, 0.0, 0.0], rtol=1e-15
+    )
     np.testing.assert_allclose(results[0]["consistency"], k_hb, rtol=1e-15)
     np.testing.assert_allclose(results[0]["hb_n"], n_hb, rtol=0)
     np.testing.assert_allclose(results[0]["tan_phi"], math.tan(math.radians(4.0)), rtol=1e-15)
@@ -169,12 +214,14 @@ def test_parse_effect_args():
 def test_register_rejects_bad_classes():
     class NoParams(Effect):
         name = "no_params"
+
     with pytest.raises(CaseError, match="at least one Param"):
         register(NoParams)
 
     class BadOff(Effect):
         name = "bad_off"
         params = (Param("a", "m", 0.0, 1.0, 2.0),)
+
     with pytest.raises(CaseError, match="off value"):
         register(BadOff)
 
@@ -207,6 +254,7 @@ def test_stop_at_rest_ends_runs_whose_effects_are_steady():
     effect that may depend on time it steps to the end (the old rule for every effect)."""
     from pysph2d.case import case_from_dict
     from tests.helpers import incline_layer
+
     case = case_from_dict(incline_layer(release={"thickness_m": 0.01}, numerics={"end_time_s": 0.5}))
     steady = [make_effect("coulomb_friction", phi_deg=5.0), make_effect("turbulent_drag", inv_xi_s2_m=0.002)]
     assert all(e.steady for e in steady) and not _AddedStress.steady
@@ -215,6 +263,6 @@ def test_stop_at_rest_ends_runs_whose_effects_are_steady():
     assert early.info["at_rest_since_s"] < 0.05 and early.info["steps"] < full.info["steps"]
     for key in ("max_speed_m_s", "volume_m3"):
         np.testing.assert_array_equal(early.series[key], full.series[key])
-    for key in ("tip_m", "width_m"):    # at rest only the variable radius still relaxes (as without effects)
+    for key in ("tip_m", "width_m"):  # at rest only the variable radius still relaxes (as without effects)
         np.testing.assert_allclose(early.series[key], full.series[key], rtol=0, atol=1e-6)
     assert math.isnan(simulate(case, effects=[_AddedStress()]).info["at_rest_since_s"])

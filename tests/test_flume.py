@@ -28,7 +28,12 @@ COPIES = {  # case file -> the test of sample A it is
 def _defined(sample: str):
     """The definition as a Case (the numerics do not matter here)."""
     return case_from_dict(
-        {"name": "defined", "terrain": flume.TERRAIN, "release": flume.RELEASE, "material": flume.shipped_material(sample)}
+        {
+            "name": "defined",
+            "terrain": flume.TERRAIN,
+            "release": flume.RELEASE,
+            "material": flume.shipped_material(sample),
+        }
     )
 
 

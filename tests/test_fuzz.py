@@ -5,6 +5,7 @@ line when it fails and leaves nothing half-written: no staging folder, outputs t
 FAILED marker only beside a failed run. Runs are kept tiny by a harness budget the mutations never
 touch (numerics.max_steps, numerics.memory_limit_mb), so hundreds of inputs take seconds.
 """
+
 from __future__ import annotations
 
 import contextlib
@@ -26,18 +27,42 @@ from pysph2d.guard import run_guarded
 from pysph2d.measurements import load_measurements
 from tests.helpers import incline_layer
 
-FUZZ = settings(max_examples=120, deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-BUDGET = {"max_steps": 40, "memory_limit_mb": 5.0}     # the harness's, never mutated
-HOSTILE = [0, -1, 1e308, -1e308, math.inf, -math.inf, math.nan, 1e-300, 1e-9, 1e9, 10 ** 30, True, "abc", "",
-           [], [1.0], {"a": 1}, 0.5, 3, -0.0]
+FUZZ = settings(
+    max_examples=120,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+BUDGET = {"max_steps": 40, "memory_limit_mb": 5.0}  # the harness's, never mutated
+HOSTILE = [
+    0,
+    -1,
+    1e308,
+    -1e308,
+    math.inf,
+    -math.inf,
+    math.nan,
+    1e-300,
+    1e-9,
+    1e9,
+    10**30,
+    True,
+    "abc",
+    "",
+    [],
+    [1.0],
+    {"a": 1},
+    0.5,
+    3,
+    -0.0,
+]
 TIP = "time_s,value_m,sigma_m\n0.0,0.0,0.01\n0.2,0.1,0.01\n0.4,0.2,0.01\n"
 
 
 def base_case() -> dict[str, Any]:
     """A valid case of a few dozen particles and two output times."""
-    data = incline_layer(numerics={"particle_spacing_m": 0.02, "end_time_s": 0.02},
-                         output={"interval_s": 0.01})
+    data = incline_layer(numerics={"particle_spacing_m": 0.02, "end_time_s": 0.02}, output={"interval_s": 0.01})
     return data
 
 
@@ -98,7 +123,7 @@ def run_cli(argv: list[str]) -> tuple[int, str]:
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
         try:
             code = cli.main(argv)
-        except SystemExit as exc:          # argparse
+        except SystemExit as exc:  # argparse
             code = int(exc.code or 0)
     return code, err.getvalue()
 
@@ -173,8 +198,9 @@ def mutated_asc(draw: st.DrawFn) -> bytes:
         action = draw(st.sampled_from(["token", "drop", "swap", "dup", "crlf"]))
         if action == "token":
             parts = lines[k].split() or [""]
-            parts[draw(st.integers(0, len(parts) - 1))] = draw(st.sampled_from(
-                ["abc", "nan", "inf", "-9999", "0", "-1", "1e308", "2.5", "11", "21", ""]))
+            parts[draw(st.integers(0, len(parts) - 1))] = draw(
+                st.sampled_from(["abc", "nan", "inf", "-9999", "0", "-1", "1e308", "2.5", "11", "21", ""])
+            )
             lines[k] = " ".join(parts)
         elif action == "drop":
             lines.pop(k)
@@ -204,18 +230,27 @@ def npz_bytes(draw: st.DrawFn) -> bytes:
     if draw(st.integers(0, 4)) == 0:
         return draw(st.binary(max_size=200))
     nx, ny = draw(st.integers(0, 12)), draw(st.integers(0, 8))
-    arrays: dict[str, Any] = {"x_m": 0.05 * np.arange(nx), "y_m": 0.05 * np.arange(ny),
-                              "z_m": np.zeros((ny, nx))}
+    arrays: dict[str, Any] = {"x_m": 0.05 * np.arange(nx), "y_m": 0.05 * np.arange(ny), "z_m": np.zeros((ny, nx))}
     key = draw(st.sampled_from(["x_m", "y_m", "z_m", "none"]))
     if key != "none":
-        arrays[key] = draw(st.sampled_from([np.array([np.nan, 1.0]), np.array(["a", "b"]), np.zeros((2, 2, 2)),
-                                            np.array(7.0), np.full_like(arrays[key], np.inf), np.array([], float)]))
+        arrays[key] = draw(
+            st.sampled_from(
+                [
+                    np.array([np.nan, 1.0]),
+                    np.array(["a", "b"]),
+                    np.zeros((2, 2, 2)),
+                    np.array(7.0),
+                    np.full_like(arrays[key], np.inf),
+                    np.array([], float),
+                ]
+            )
+        )
     if draw(st.booleans()):
         arrays.pop(draw(st.sampled_from(sorted(arrays))))
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     raw = buf.getvalue()
-    return raw[:draw(st.integers(0, len(raw)))] if draw(st.booleans()) else raw
+    return raw[: draw(st.integers(0, len(raw)))] if draw(st.booleans()) else raw
 
 
 @FUZZ
@@ -226,8 +261,10 @@ def test_mutated_npz_dems(raw):
     run_case_text(to_toml_text(data), {"dem.npz": raw})
 
 
-SET_TOML = ('name = "fuzz"\ntime_origin_uncertainty_s = 0.05\n[material]\ndensity = 1600.0\nyield_stress = 30.0\n'
-            'viscosity = 0.05\n[uncertainty]\nyield_stress = 0.2\n[[observable]]\nkind = "tip"\nfile = "tip.csv"\n')
+SET_TOML = (
+    'name = "fuzz"\ntime_origin_uncertainty_s = 0.05\n[material]\ndensity = 1600.0\nyield_stress = 30.0\n'
+    'viscosity = 0.05\n[uncertainty]\nyield_stress = 0.2\n[[observable]]\nkind = "tip"\nfile = "tip.csv"\n'
+)
 
 
 @st.composite
@@ -237,8 +274,11 @@ def mutated_sets(draw: st.DrawFn) -> tuple[bytes, bytes]:
     for _ in range(draw(st.integers(1, 3))):
         lines = draw(st.sampled_from([toml_lines, csv_lines]))
         k = draw(st.integers(0, len(lines) - 1))
-        token = _value(draw(st.sampled_from(HOSTILE))) if lines is toml_lines else draw(st.sampled_from(
-            ["abc", "nan", "inf", "1e308", "-1", "0", "", "1e6", "0.1"]))
+        token = (
+            _value(draw(st.sampled_from(HOSTILE)))
+            if lines is toml_lines
+            else draw(st.sampled_from(["abc", "nan", "inf", "1e308", "-1", "0", "", "1e6", "0.1"]))
+        )
         if lines is toml_lines and "=" in lines[k]:
             lines[k] = lines[k].split("=")[0] + "= " + token
         elif lines is csv_lines and lines[k]:
@@ -276,7 +316,11 @@ def test_a_few_hostile_cases_in_a_subprocess(tmp_path):
         case = tmp_path / "case.toml"
         case.write_text(to_toml_text(data))
         out = tmp_path / f"out{data['numerics']['particle_spacing_m']}"
-        proc = subprocess.run([sys.executable, "-m", "pysph2d", "run", str(case), "--out", str(out)],
-                              capture_output=True, text=True, check=False)
+        proc = subprocess.run(
+            [sys.executable, "-m", "pysph2d", "run", str(case), "--out", str(out)],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
         assert proc.returncode in (0, 2, 3) and "Traceback" not in proc.stderr
         check_outcome(proc.returncode, proc.stderr, out)

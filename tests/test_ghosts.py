@@ -4,6 +4,7 @@ A lake at rest in a box of walls keeps the interior depth up to the walls and co
 stays at rest; a Bingham layer below its yield thickness in the Cola box stays exactly at
 rest; the flume at the paper's i = 5 mm comes to rest (`stop_at_rest` fires) before 4 s.
 """
+
 from __future__ import annotations
 
 import math
@@ -32,21 +33,44 @@ def _box_walls(x0: float, x1: float, y0: float, y1: float, gate: bool = True) ->
 def _lake(rheology: str, smoothing: str, kernel: str) -> Simulation:
     """A 2 cm layer on a flat bed, 20 x 20 particles whose lattice cells tile a box of walls."""
     data: dict[str, Any] = incline_layer()
-    data["terrain"] = {"kind": "plane", "incline_deg": 0.0, "length_m": 0.4, "width_m": 0.4, "x0_m": 0.0,
-                       "y0_m": 0.0, "grid_spacing_m": 0.01}
-    data["release"] = {"kind": "box", "x_min_m": 0.1, "x_max_m": 0.3, "y_min_m": 0.1, "y_max_m": 0.3,
-                       "thickness_m": 0.02}
-    data["numerics"] = {"particle_spacing_m": 0.01, "smoothing_ratio": 2.4, "smoothing": smoothing,
-                        "kernel": kernel, "end_time_s": 1.0}
+    data["terrain"] = {
+        "kind": "plane",
+        "incline_deg": 0.0,
+        "length_m": 0.4,
+        "width_m": 0.4,
+        "x0_m": 0.0,
+        "y0_m": 0.0,
+        "grid_spacing_m": 0.01,
+    }
+    data["release"] = {
+        "kind": "box",
+        "x_min_m": 0.1,
+        "x_max_m": 0.3,
+        "y_min_m": 0.1,
+        "y_max_m": 0.3,
+        "thickness_m": 0.02,
+    }
+    data["numerics"] = {
+        "particle_spacing_m": 0.01,
+        "smoothing_ratio": 2.4,
+        "smoothing": smoothing,
+        "kernel": kernel,
+        "end_time_s": 1.0,
+    }
     if rheology == "frictionless":
         data["material"] = {"rheology": "frictionless", "density_kg_m3": 1000.0}
     data["walls"] = _box_walls(0.1, 0.3, 0.1, 0.3)
     return prepare(case_from_dict(data))
 
 
-@pytest.mark.parametrize("rheology,smoothing,kernel", [("frictionless", "variable", "cubic_spline"),
-                                                       ("bingham", "variable", "cubic_spline"),
-                                                       ("frictionless", "fixed", "wendland_c2")])
+@pytest.mark.parametrize(
+    "rheology,smoothing,kernel",
+    [
+        ("frictionless", "variable", "cubic_spline"),
+        ("bingham", "variable", "cubic_spline"),
+        ("frictionless", "fixed", "wendland_c2"),
+    ],
+)
 def test_lake_at_rest_against_walls(rheology, smoothing, kernel):
     """The depth next to the walls (and in the corners) is the interior depth; nothing moves."""
     sim = _lake(rheology, smoothing, kernel)
@@ -70,8 +94,14 @@ def test_bingham_layer_below_yield_thickness_in_cola_box_stays_at_rest(gate, fra
     data = to_dict(load_case(ROOT / "examples" / "cola_A_W67.toml"))
     m = data["material"]
     h_c = m["yield_stress_pa"] / (m["density_kg_m3"] * 9.81 * math.sin(math.radians(30.0)))
-    data["release"] = {"kind": "box", "x_min_m": 0.0, "x_max_m": 0.12, "y_min_m": -0.075, "y_max_m": 0.075,
-                       "thickness_m": fraction * h_c}
+    data["release"] = {
+        "kind": "box",
+        "x_min_m": 0.0,
+        "x_max_m": 0.12,
+        "y_min_m": -0.075,
+        "y_max_m": 0.075,
+        "thickness_m": fraction * h_c,
+    }
     data["walls"] = _box_walls(0.0, 0.12, -0.075, 0.075, gate)
     data["numerics"].update({"particle_spacing_m": 0.005, "smoothing_ratio": k})
     sim = prepare(case_from_dict(data))
@@ -80,9 +110,11 @@ def test_bingham_layer_below_yield_thickness_in_cola_box_stays_at_rest(gate, fra
         assert not np.any(sim.u) and not np.any(sim.v), sim.t_s
 
 
-@pytest.mark.parametrize("path", [ROOT / "examples" / "cola_A_W67.toml",
-                                  Path(str(files("pysph2d") / "data" / "cola_flume.toml"))],
-                         ids=["cola_A_W67_k2", "cola_flume_k3"])
+@pytest.mark.parametrize(
+    "path",
+    [ROOT / "examples" / "cola_A_W67.toml", Path(str(files("pysph2d") / "data" / "cola_flume.toml"))],
+    ids=["cola_A_W67_k2", "cola_flume_k3"],
+)
 def test_flume_comes_to_rest_before_4_s(path):
     """The issue's done-criterion: the flume at i = 5 mm stops (every particle exactly at rest)."""
     case = load_case(path).replace(numerics={"end_time_s": 4.0, "stop_at_rest": True})

@@ -1,5 +1,6 @@
 """Issue 13, one test per defect: hostile input and faults give exit 2/3/130, one line, no traceback,
 no silent wrong answer and no lost work (pysph2d.guard, pysph2d.preflight)."""
+
 from __future__ import annotations
 
 import json
@@ -73,6 +74,7 @@ def _with(data: dict[str, Any], section: str, key: str, value: Any) -> dict[str,
 def _run_raw(tmp: Path, capsys, data: dict[str, Any], extra: str = "") -> tuple[int, str, Path]:
     """Run a (possibly invalid) case written without validation."""
     from tests.test_cli import _toml
+
     case = _raw_case(tmp, _toml(data) + extra)
     out = tmp / "out"
     code, err = _cli(capsys, "run", str(case), "--out", str(out))
@@ -80,6 +82,7 @@ def _run_raw(tmp: Path, capsys, data: dict[str, Any], extra: str = "") -> tuple[
 
 
 # ---- silent wrong results ---------------------------------------------------------------------
+
 
 def test_last_output_lands_at_end_time():
     res = simulate(case_from_dict(_layer(numerics={"end_time_s": 0.5}, output={"interval_s": 0.3})))
@@ -128,12 +131,17 @@ class _Exits(Effect):
         sys.exit(0)
 
 
-@pytest.mark.parametrize("effect, words", [(_NanYield(), "sim.tau_y_added holds NaN"),
-                                           (_NegativeVisc(), "after after_step, sim.consistency_factor must be >= 0"),
-                                           (_WrongSize(), "AttributeError: sim.ax_extra cannot be rebound"),
-                                           (_WritesMaterial(), "read-only (sim.tau_y, consistency and flow_index"),
-                                           (_Raises(), "setup raised ZeroDivisionError: boom"),
-                                           (_Exits(), "before_step raised SystemExit")])
+@pytest.mark.parametrize(
+    "effect, words",
+    [
+        (_NanYield(), "sim.tau_y_added holds NaN"),
+        (_NegativeVisc(), "after after_step, sim.consistency_factor must be >= 0"),
+        (_WrongSize(), "AttributeError: sim.ax_extra cannot be rebound"),
+        (_WritesMaterial(), "read-only (sim.tau_y, consistency and flow_index"),
+        (_Raises(), "setup raised ZeroDivisionError: boom"),
+        (_Exits(), "before_step raised SystemExit"),
+    ],
+)
 def test_plugin_bad_state_or_raise_is_a_case_error_naming_it(effect, words):
     with pytest.raises(CaseError, match=f"^plug-in {effect.name}: ") as info:
         simulate(case_from_dict(_layer()), effects=[effect])
@@ -167,8 +175,9 @@ def test_asc_with_swapped_ncols_nrows_is_refused(tmp_path, capsys):
 
 
 def test_wall_with_nan_coordinate_is_refused(tmp_path, capsys):
-    code, err, out = _run_raw(tmp_path, capsys, _layer(),
-                              "\n[[walls]]\nx1_m = 0.0\ny1_m = nan\nx2_m = 0.4\ny2_m = 0.0\n")
+    code, err, out = _run_raw(
+        tmp_path, capsys, _layer(), "\n[[walls]]\nx1_m = 0.0\ny1_m = nan\nx2_m = 0.4\ny2_m = 0.0\n"
+    )
     assert code == 2 and "walls[0].y1_m" in err and _one_line(err) and not out.exists()
 
 
@@ -185,8 +194,10 @@ def _leaving_set(tmp: Path) -> Path:
     (tmp / "short.toml").write_text(to_toml(case))
     (tmp / "tip.csv").write_text(TIP)
     path = tmp / "m.toml"
-    path.write_text('name = "short"\ncase = "short.toml"\n[material]\ndensity = 1600.0\nyield_stress = 1.0\n'
-                    'viscosity = 0.01\n[[observable]]\nkind = "tip"\nfile = "tip.csv"\n')
+    path.write_text(
+        'name = "short"\ncase = "short.toml"\n[material]\ndensity = 1600.0\nyield_stress = 1.0\n'
+        'viscosity = 0.01\n[[observable]]\nkind = "tip"\nfile = "tip.csv"\n'
+    )
     return path
 
 
@@ -237,8 +248,9 @@ def test_resolved_dem_case_reruns_from_elsewhere(tmp_path, capsys):
     assert code == 0, err
 
 
-@pytest.mark.parametrize("section, key, value", [("numerics", "periodic_x_m", float("inf")),
-                                                 ("material", "viscosity_pa_s", 1e308)])
+@pytest.mark.parametrize(
+    "section, key, value", [("numerics", "periodic_x_m", float("inf")), ("material", "viscosity_pa_s", 1e308)]
+)
 def test_infinite_or_huge_values_are_refused(tmp_path, capsys, section, key, value):
     code, err, out = _run_raw(tmp_path, capsys, _with(_layer(), section, key, value))
     assert code == 2 and f"{section}.{key}" in err and _one_line(err) and not out.exists()
@@ -246,11 +258,16 @@ def test_infinite_or_huge_values_are_refused(tmp_path, capsys, section, key, val
 
 # ---- tracebacks --------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("section, key, value, field", [
-    ("numerics", "particle_spacing_m", 1e-5, "numerics.particle_spacing_m"),
-    ("terrain", "grid_spacing_m", 1e-6, "terrain.grid_spacing_m"),
-    ("output", "grid_spacing_m", 1e-7, "output.grid_spacing_m"),
-    ("output", "interval_s", 1e-9, "output.interval_s")])
+
+@pytest.mark.parametrize(
+    "section, key, value, field",
+    [
+        ("numerics", "particle_spacing_m", 1e-5, "numerics.particle_spacing_m"),
+        ("terrain", "grid_spacing_m", 1e-6, "terrain.grid_spacing_m"),
+        ("output", "grid_spacing_m", 1e-7, "output.grid_spacing_m"),
+        ("output", "interval_s", 1e-9, "output.interval_s"),
+    ],
+)
 def test_sizes_nobody_can_hold_are_refused_at_once(tmp_path, capsys, section, key, value, field):
     started = time.perf_counter()
     code, err, out = _run_raw(tmp_path, capsys, _with(_layer(), section, key, value))
@@ -265,9 +282,16 @@ def test_memory_limit_key_raises_the_limit(tmp_path, capsys):
     assert code == 2 and "above the limit 1e-06 GB (numerics.memory_limit_mb)" in err
 
 
-@pytest.mark.parametrize("section, key, value", [
-    ("numerics", "particle_spacing_m", 1e308), ("numerics", "smoothing_ratio", 1e308),
-    ("numerics", "end_time_s", 1e308), ("terrain", "width_m", 1e308), ("output", "grid_spacing_m", float("inf"))])
+@pytest.mark.parametrize(
+    "section, key, value",
+    [
+        ("numerics", "particle_spacing_m", 1e308),
+        ("numerics", "smoothing_ratio", 1e308),
+        ("numerics", "end_time_s", 1e308),
+        ("terrain", "width_m", 1e308),
+        ("output", "grid_spacing_m", float("inf")),
+    ],
+)
 def test_1e308_and_inf_are_refused(tmp_path, capsys, section, key, value):
     code, err, out = _run_raw(tmp_path, capsys, _with(_layer(), section, key, value))
     assert code == 2 and f"{section}.{key}" in err and _one_line(err) and not out.exists()
@@ -287,10 +311,14 @@ def test_non_utf8_case_file_is_refused(tmp_path, capsys):
     assert code == 2 and "UTF-8" in err and _one_line(err)
 
 
-@pytest.mark.parametrize("text, words", [
-    ("ncols abc\nnrows 3\ncellsize 0.1\n1 2 3\n", "ncols needs a number"),
-    ("ncols 3\nnrows 3\ncellsize nan\n1 2 3\n1 2 3\n1 2 3\n", "cellsize must be finite"),
-    ("ncols 3\nnrows 3\ncellsize 0.1\n1 2 \xe4\n", "UTF-8")])
+@pytest.mark.parametrize(
+    "text, words",
+    [
+        ("ncols abc\nnrows 3\ncellsize 0.1\n1 2 3\n", "ncols needs a number"),
+        ("ncols 3\nnrows 3\ncellsize nan\n1 2 3\n1 2 3\n1 2 3\n", "cellsize must be finite"),
+        ("ncols 3\nnrows 3\ncellsize 0.1\n1 2 \xe4\n", "UTF-8"),
+    ],
+)
 def test_bad_asc_is_refused_naming_the_problem(tmp_path, capsys, text, words):
     (tmp_path / "dem.asc").write_bytes(text.encode("latin-1"))
     code, err, _ = _run_raw(tmp_path, capsys, _dem_case(tmp_path, "dem.asc"))
@@ -311,9 +339,16 @@ def _npz(path: Path, kind: str) -> None:
         np.savez(path, x_m=np.r_[x[:-1], np.nan], y_m=y, z_m=z)
 
 
-@pytest.mark.parametrize("kind, words", [("empty", "not a readable"), ("garbage", "not a readable"),
-                                         ("object", "not a readable"), ("string", "must hold numbers"),
-                                         ("nan_x", "x_m must be finite")])
+@pytest.mark.parametrize(
+    "kind, words",
+    [
+        ("empty", "not a readable"),
+        ("garbage", "not a readable"),
+        ("object", "not a readable"),
+        ("string", "must hold numbers"),
+        ("nan_x", "x_m must be finite"),
+    ],
+)
 def test_bad_npz_is_refused(tmp_path, capsys, kind, words):
     _npz(tmp_path / "dem.npz", kind)
     code, err, _ = _run_raw(tmp_path, capsys, _dem_case(tmp_path, "dem.npz"))
@@ -323,6 +358,7 @@ def test_bad_npz_is_refused(tmp_path, capsys, kind, words):
 def _no_simulation(monkeypatch) -> None:
     """Make any simulation fail loudly: the refusal must come before it."""
     import pysph2d.solver
+
     monkeypatch.setattr(pysph2d.solver, "prepare", lambda *a, **k: pytest.fail("simulated before refusing"))
 
 
@@ -338,6 +374,7 @@ def test_unwritable_out_is_refused_before_the_run(tmp_path, capsys, monkeypatch,
 
 def test_diagnose_json_unwritable_is_refused_before_the_diagnosis(tmp_path, capsys, monkeypatch):
     import pysph2d.diagnose
+
     monkeypatch.setattr(pysph2d.diagnose, "diagnose", lambda *a, **k: pytest.fail("diagnosed before refusing"))
     (tmp_path / "afile").write_text("x")
     mset = ROOT / "pysph2d" / "data" / "cola_A_W67" / "measurements.toml"
@@ -348,32 +385,45 @@ def test_diagnose_json_unwritable_is_refused_before_the_diagnosis(tmp_path, caps
 def test_measurement_time_1e308_is_refused(tmp_path, capsys):
     (tmp_path / "tip.csv").write_text("time_s,value_m,sigma_m\n0,0,0.01\n1e308,0.5,0.01\n")
     path = tmp_path / "m.toml"
-    path.write_text('name = "t"\n[material]\ndensity = 1600.0\nyield_stress = 30.0\nviscosity = 0.05\n'
-                    '[[observable]]\nkind = "tip"\nfile = "tip.csv"\n')
+    path.write_text(
+        'name = "t"\n[material]\ndensity = 1600.0\nyield_stress = 30.0\nviscosity = 0.05\n'
+        '[[observable]]\nkind = "tip"\nfile = "tip.csv"\n'
+    )
     code, err = _cli(capsys, "compare", str(path), "--out", str(tmp_path / "c"))
     assert code == 2 and "line 3, column time_s" in err and _one_line(err)
 
 
 # ---- other -------------------------------------------------------------------------------------
 
+
 def _tip_set(tmp: Path, raw: bytes, extra: str = "") -> Path:
     (tmp / "tip.csv").write_bytes(raw)
     path = tmp / "m.toml"
-    path.write_text(f'name = "t"\n{extra}[material]\ndensity = 1600.0\nyield_stress = 30.0\nviscosity = 0.05\n'
-                    '[[observable]]\nkind = "tip"\nfile = "tip.csv"\n')
+    path.write_text(
+        f'name = "t"\n{extra}[material]\ndensity = 1600.0\nyield_stress = 30.0\nviscosity = 0.05\n'
+        '[[observable]]\nkind = "tip"\nfile = "tip.csv"\n'
+    )
     return path
 
 
-@pytest.mark.parametrize("raw", [b"\xef\xbb\xbf" + TIP.encode(), TIP.replace("\n", "\r\n").encode(),
-                                 b"\xef\xbb\xbf" + TIP.replace("\n", "\r\n").encode()])
+@pytest.mark.parametrize(
+    "raw",
+    [
+        b"\xef\xbb\xbf" + TIP.encode(),
+        TIP.replace("\n", "\r\n").encode(),
+        b"\xef\xbb\xbf" + TIP.replace("\n", "\r\n").encode(),
+    ],
+)
 def test_csv_with_utf8_bom_or_crlf_works(tmp_path, raw):
     from pysph2d.measurements import load_measurements
+
     mset = load_measurements(_tip_set(tmp_path, raw))
     np.testing.assert_allclose(mset.observable("tip").axis, [0.0, 0.2, 0.4])
 
 
 def test_csv_blank_lines_give_the_right_line_number(tmp_path):
     from pysph2d.measurements import load_measurements
+
     raw = b"time_s,value_m,sigma_m\n\n0.0,0.0,0.01\n\n\n0.2,x,0.01\n"
     with pytest.raises(CaseError, match="tip.csv line 6, column value_m"):
         load_measurements(_tip_set(tmp_path, raw))
@@ -383,14 +433,17 @@ def test_csv_blank_lines_give_the_right_line_number(tmp_path):
 
 def test_non_utf8_csv_is_refused(tmp_path):
     from pysph2d.measurements import load_measurements
+
     with pytest.raises(CaseError, match="not UTF-8"):
         load_measurements(_tip_set(tmp_path, TIP.encode() + b"0.6,\xe4,0.01\n"))
 
 
-@pytest.mark.parametrize("extra, raw", [("time_origin_uncertainty_s = 1e4\n", TIP.encode()),
-                                        ("", (TIP + "1e6,0.3,0.01\n").encode())])
+@pytest.mark.parametrize(
+    "extra, raw", [("time_origin_uncertainty_s = 1e4\n", TIP.encode()), ("", (TIP + "1e6,0.3,0.01\n").encode())]
+)
 def test_huge_time_origin_or_times_are_refused(tmp_path, extra, raw):
     from pysph2d.measurements import load_measurements
+
     with pytest.raises(CaseError, match="time_origin_uncertainty_s|column time_s"):
         load_measurements(_tip_set(tmp_path, raw, extra))
 
@@ -405,8 +458,7 @@ def test_plugin_calling_sys_exit_at_import_is_a_case_error(tmp_path, capsys):
 
 def _leaving_case(tmp: Path, x0: float = 0.0) -> Path:
     """A frictionless layer on a short plane (UTM-like x0) that runs off its end after a few outputs."""
-    data = _open_layer(material={"rheology": "frictionless"},
-                       numerics={"end_time_s": 2.0}, output={"interval_s": 0.05})
+    data = _open_layer(material={"rheology": "frictionless"}, numerics={"end_time_s": 2.0}, output={"interval_s": 0.05})
     data["terrain"]["x0_m"] = x0
     data["release"].update({"x_min_m": x0 + 0.1, "x_max_m": x0 + 0.3})
     return _write_case(tmp, data)
@@ -416,7 +468,7 @@ def test_failed_run_keeps_its_outputs_marked_failed_with_utm_digits(tmp_path, ca
     out = tmp_path / "o"
     code, err = _cli(capsys, "run", str(_leaving_case(tmp_path, 652400.0)), "--out", str(out))
     assert code == 3 and "left the terrain" in err and _one_line(err)
-    assert "652400.400 m" in err or "652400.4" in err        # the DEM's end, to the mm
+    assert "652400.400 m" in err or "652400.4" in err  # the DEM's end, to the mm
     assert "e+05" not in err
     failed = (out / "FAILED").read_text()
     assert "left the terrain" in failed
@@ -437,6 +489,7 @@ def test_debug_shows_the_traceback(tmp_path, capsys, monkeypatch):
 
 def test_internal_error_is_one_line(tmp_path, capsys, monkeypatch):
     import pysph2d.case
+
     monkeypatch.setattr(pysph2d.case, "load_case", lambda p: {}["boom"])
     code, err = _cli(capsys, "run", str(tmp_path / "c.toml"), "--out", str(tmp_path / "o"))
     assert code == 70 and "internal error" in err and "KeyError" in err and _one_line(err)
@@ -452,8 +505,12 @@ def _long_run(tmp: Path) -> Path:
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_interrupt_exits_with_its_status_keeps_outputs_and_no_staging(tmp_path, sig, status):
     out = tmp_path / "o"
-    proc = subprocess.Popen([sys.executable, "-m", "pysph2d", "run", str(_long_run(tmp_path)), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pysph2d", "run", str(_long_run(tmp_path)), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(4.0)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
@@ -466,8 +523,10 @@ def test_interrupt_exits_with_its_status_keeps_outputs_and_no_staging(tmp_path, 
 def test_summary_json_of_compare_is_complete(tmp_path, capsys):
     (tmp_path / "tip.csv").write_text(TIP)
     path = tmp_path / "m.toml"
-    path.write_text('name = "t"\n[material]\ndensity = 1600.0\nyield_stress = 60.0\nviscosity = 0.05\n'
-                    '[[observable]]\nkind = "tip"\nfile = "tip.csv"\n')
+    path.write_text(
+        'name = "t"\n[material]\ndensity = 1600.0\nyield_stress = 60.0\nviscosity = 0.05\n'
+        '[[observable]]\nkind = "tip"\nfile = "tip.csv"\n'
+    )
     code, err = _cli(capsys, "compare", str(path), "--particle-spacing", "0.02", "--out", str(tmp_path / "c"))
     assert code == 0, err
     assert json.loads((tmp_path / "c" / "metrics.json").read_text())["runs"]
@@ -477,6 +536,7 @@ def test_summary_json_of_compare_is_complete(tmp_path, capsys):
 def test_compare_and_diagnose_refuse_a_non_empty_out_without_overwrite(tmp_path, capsys):
     """As `run`: an existing non-empty --out is refused before any model run unless --overwrite."""
     from pysph2d.measurements import PAPER_SET
+
     out = tmp_path / "used"
     out.mkdir()
     (out / "old.txt").write_text("keep me")
@@ -489,6 +549,7 @@ def test_compare_and_diagnose_refuse_a_non_empty_out_without_overwrite(tmp_path,
 def _no_rung_or_report(monkeypatch) -> None:
     """Make running a rung or building the report fail loudly: the refusal must come before it."""
     from pysph2d.verification import registry, report
+
     monkeypatch.setattr(registry, "run_rungs", lambda *a, **k: pytest.fail("ran rungs before refusing"))
     monkeypatch.setattr(report, "build_report", lambda *a, **k: pytest.fail("built the report before refusing"))
 
@@ -510,6 +571,7 @@ def test_verify_and_report_refuse_an_unwritable_out_before_any_work(tmp_path, ca
 def test_verify_and_report_accept_an_existing_output_folder(tmp_path, capsys, monkeypatch):
     """`make report` reruns into its own report/ (which holds bench.json): not refused as non-empty."""
     from pysph2d.verification import registry, report
+
     (tmp_path / "bench.json").write_text("[]")
     seen: list[Path] = []
     monkeypatch.setattr(registry, "run_rungs", lambda names, quick, out_dir: seen.append(out_dir) or [])

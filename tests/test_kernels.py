@@ -1,4 +1,5 @@
 """Kernels: normalisation, compact support, derivative against finite differences."""
+
 import numpy as np
 import pytest
 from scipy.integrate import quad
@@ -10,7 +11,9 @@ from pysph2d.reference import kernel
 @pytest.mark.parametrize("kid", sorted(core.KERNEL_IDS.values()))
 def test_kernel_integrates_to_one_over_its_support(kid):
     radius = 0.013
-    total, _ = quad(lambda r: 2 * np.pi * r * core.kernel_values(kernel_id=kid, r=np.array([r]), radius=radius).w[0], 0, radius)
+    total, _ = quad(
+        lambda r: 2 * np.pi * r * core.kernel_values(kernel_id=kid, r=np.array([r]), radius=radius).w[0], 0, radius
+    )
     assert abs(total - 1.0) < 1e-10
 
 
@@ -32,9 +35,9 @@ def test_derivative_matches_finite_difference(kid):
 
 def test_central_values_are_the_textbook_ones():
     w, _ = core.kernel_values(kernel_id=core.KERNEL_IDS["cubic_spline"], r=np.array([0.0]), radius=1.0)
-    assert w[0] == pytest.approx(40 / (7 * np.pi))           # cubic: W(0) = 1.8189 / R^2
+    assert w[0] == pytest.approx(40 / (7 * np.pi))  # cubic: W(0) = 1.8189 / R^2
     w, _ = core.kernel_values(kernel_id=core.KERNEL_IDS["wendland_c2"], r=np.array([0.0]), radius=1.0)
-    assert w[0] == pytest.approx(7 / np.pi)                  # Wendland C2: 2.2282 / R^2
+    assert w[0] == pytest.approx(7 / np.pi)  # Wendland C2: 2.2282 / R^2
 
 
 @pytest.mark.parametrize("kid", sorted(core.KERNEL_IDS.values()))

@@ -30,8 +30,22 @@ LAYER_NAMES = ("core", "model", "inference", "verification", "cli")
 MODULE_LAYERS: dict[str, str] = {
     **dict.fromkeys(("core", "errors"), "core"),
     **dict.fromkeys(
-        ("__init__", "case", "terrain", "release", "solver", "observables", "effects", "materials", "flume",
-         "output", "guard", "preflight", "progress", "reference"),
+        (
+            "__init__",
+            "case",
+            "terrain",
+            "release",
+            "solver",
+            "observables",
+            "effects",
+            "materials",
+            "flume",
+            "output",
+            "guard",
+            "preflight",
+            "progress",
+            "reference",
+        ),
         "model",
     ),
     **dict.fromkeys(("measurements", "compare", "diagnose", "convergence", "synthetic", "ensembles"), "inference"),
@@ -85,7 +99,7 @@ def imported_modules(source: str, name: str) -> list[tuple[int, str]]:
                 base = ".".join(anchor + ([base] if base else []))
             subs = [alias.name for alias in node.names if _names_module(base, alias.name)]
             found += [(node.lineno, f"{base}.{sub}") for sub in subs]
-            if len(subs) < len(node.names):   # an attribute of base: base itself is imported
+            if len(subs) < len(node.names):  # an attribute of base: base itself is imported
                 found.append((node.lineno, base))
     return found
 
@@ -114,8 +128,12 @@ def violations(source: str, name: str) -> list[str]:
 
 def _sources() -> list[Path]:
     return sorted(
-        [*(ROOT / "pysph2d").rglob("*.py"), *(ROOT / "verification").glob("*.py"), *(ROOT / "tests").rglob("*.py"),
-         *(ROOT / "examples").rglob("*.py")]
+        [
+            *(ROOT / "pysph2d").rglob("*.py"),
+            *(ROOT / "verification").glob("*.py"),
+            *(ROOT / "tests").rglob("*.py"),
+            *(ROOT / "examples").rglob("*.py"),
+        ]
     )
 
 
@@ -137,16 +155,16 @@ def test_imports_point_down_the_layers(path):
 @pytest.mark.parametrize(
     ("name", "source"),
     [
-        ("pysph2d.solver", "from .diagnose import diagnose\n"),                       # model -> inference
-        ("pysph2d.terrain", "def f():\n    from pysph2d import cli\n"),               # lazy, model -> cli
-        ("pysph2d.core", "from .case import Case\n"),                                 # core -> model
-        ("pysph2d.compare", "from .verification.cola import flume_case\n"),           # inference -> verification
-        ("pysph2d.diagnose.report", "from ..cli import main\n"),                       # a subpackage -> cli
-        ("pysph2d.verification.cola", "from ..measure_cli import main\n"),            # verification -> cli
+        ("pysph2d.solver", "from .diagnose import diagnose\n"),  # model -> inference
+        ("pysph2d.terrain", "def f():\n    from pysph2d import cli\n"),  # lazy, model -> cli
+        ("pysph2d.core", "from .case import Case\n"),  # core -> model
+        ("pysph2d.compare", "from .verification.cola import flume_case\n"),  # inference -> verification
+        ("pysph2d.diagnose.report", "from ..cli import main\n"),  # a subpackage -> cli
+        ("pysph2d.verification.cola", "from ..measure_cli import main\n"),  # verification -> cli
         ("pysph2d.verification.cola", "from pysph2d import measure_cli\n"),
-        ("pysph2d.observables", "from . import _core\n"),                             # _core outside core
+        ("pysph2d.observables", "from . import _core\n"),  # _core outside core
         ("tests.test_x", "from pysph2d import _core\n"),
-        ("tests.test_x", "import verification.cola\n"),                               # top-level verification
+        ("tests.test_x", "import verification.cola\n"),  # top-level verification
         ("pysph2d.cli", "from verification import registry\n"),
     ],
 )

@@ -1,4 +1,5 @@
 """Paper eqs (1)-(3): values the paper and theory.md quote."""
+
 import pytest
 
 from pysph2d.materials import mud, solid_fraction, viscosity_pa_s, yield_stress_pa
@@ -7,9 +8,9 @@ from pysph2d.materials import mud, solid_fraction, viscosity_pa_s, yield_stress_
 def test_sample_a_w67():
     m = mud(0.67)
     assert m.solid_fraction == pytest.approx(1 / (1 + 2.70 * 0.67))
-    assert m.yield_stress_pa == pytest.approx(136, abs=1)        # issue 4: tau_c ~ 136 Pa
-    assert m.viscosity_pa_s == pytest.approx(0.05, abs=0.003)    # mu_b ~ 0.05 Pa s
-    assert m.density_kg_m3 == pytest.approx(1605, abs=1)         # rho ~ 1600 kg/m3
+    assert m.yield_stress_pa == pytest.approx(136, abs=1)  # issue 4: tau_c ~ 136 Pa
+    assert m.viscosity_pa_s == pytest.approx(0.05, abs=0.003)  # mu_b ~ 0.05 Pa s
+    assert m.density_kg_m3 == pytest.approx(1605, abs=1)  # rho ~ 1600 kg/m3
 
 
 def test_paper_range_of_fig_3():

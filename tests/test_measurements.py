@@ -1,4 +1,5 @@
 """The measurement-set loader: the shipped sets load; every kind of bad input is a CaseError naming the field."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -23,7 +24,7 @@ def _write_set(tmp: Path, tip: str = TIP, extra: str = "", material: str | None 
 def test_paper_set_quotes_the_paper():
     mset = load_measurements(PAPER_SET)
     tip, width = mset.observable("tip"), mset.observable("width")
-    assert tip.value_m[-1] == pytest.approx(0.772)          # "experimental value of 77.2 cm"
+    assert tip.value_m[-1] == pytest.approx(0.772)  # "experimental value of 77.2 cm"
     assert width.value_m[0] == pytest.approx(0.15) and width.value_m[-1] == pytest.approx(0.245)
     assert mset.material["yield_stress"] == pytest.approx(136.0)
     assert mset.uncertainty["yield_stress"] == DEFAULT_UNCERTAINTY
@@ -39,7 +40,7 @@ def test_shipped_synthetic_sets_load():
 
 
 def test_minimal_set_and_overrides(tmp_path):
-    path = _write_set(tmp_path, extra='time_origin_uncertainty_s = 0.1\n[uncertainty]\nyield_stress = 0.25\n')
+    path = _write_set(tmp_path, extra="time_origin_uncertainty_s = 0.1\n[uncertainty]\nyield_stress = 0.25\n")
     mset = load_measurements(path)
     assert mset.uncertainty == {"density": 0.1, "yield_stress": 0.25, "viscosity": 0.1}
     assert mset.time_origin_uncertainty_s == 0.1
@@ -56,39 +57,48 @@ def test_case_key_points_to_another_case(tmp_path):
         load_measurements(_write_set(tmp_path, extra='case = "nope.toml"\n'))
 
 
-@pytest.mark.parametrize("tip, message", [
-    ("time_s,value_m\n0,0\n", "missing: sigma_m"),
-    ("time_s,value_m,sigma_m,colour\n0,0,1,2\n", "unknown: colour"),
-    ("time_s,value_m,sigma_m\n0,abc,0.01\n", "line 2, column value_m: not a number"),
-    ("time_s,value_m,sigma_m\n0,nan,0.01\n", "must be finite"),
-    ("time_s,value_m,sigma_m\n0,0,0.01\n0.5,0.1,0.01\n0.5,0.2,0.01\n", "line 4: time_s must increase"),
-    ("time_s,value_m,sigma_m\n0,0,0.01\n0.5,0.1,0\n", "line 3: sigma_m must be > 0"),
-    ("time_s,value_m,sigma_m\n", "no data rows"),
-    ("", "is empty"),
-])
+@pytest.mark.parametrize(
+    "tip, message",
+    [
+        ("time_s,value_m\n0,0\n", "missing: sigma_m"),
+        ("time_s,value_m,sigma_m,colour\n0,0,1,2\n", "unknown: colour"),
+        ("time_s,value_m,sigma_m\n0,abc,0.01\n", "line 2, column value_m: not a number"),
+        ("time_s,value_m,sigma_m\n0,nan,0.01\n", "must be finite"),
+        ("time_s,value_m,sigma_m\n0,0,0.01\n0.5,0.1,0.01\n0.5,0.2,0.01\n", "line 4: time_s must increase"),
+        ("time_s,value_m,sigma_m\n0,0,0.01\n0.5,0.1,0\n", "line 3: sigma_m must be > 0"),
+        ("time_s,value_m,sigma_m\n", "no data rows"),
+        ("", "is empty"),
+    ],
+)
 def test_bad_csv_names_the_file_field(tmp_path, tip, message):
     with pytest.raises(CaseError, match=r"^observable\[0\]\.file: ") as err:
         load_measurements(_write_set(tmp_path, tip=tip))
     assert message in str(err.value)
 
 
-@pytest.mark.parametrize("data, field", [
-    ({"material": {"density": 1600.0, "yield_stress": 30.0}}, "material.viscosity"),
-    ({"material": {"density": 1600.0, "yield_stress": -1.0, "viscosity": 0.1}}, "material.yield_stress"),
-    ({"material": {"density": 1600.0, "yield_stress": 30.0, "viscosity": 0.1, "colour": 1}}, "material.colour"),
-    ({"uncertainty": {"yield_stress": 1.5}}, "uncertainty.yield_stress"),
-    ({"uncertainty": {"spin": 0.1}}, "uncertainty.spin"),
-    ({"observable": [{"kind": "speed", "file": "tip.csv"}]}, r"observable\[0\]\.kind"),
-    ({"observable": [{"kind": "tip", "file": "missing.csv"}]}, r"observable\[0\]\.file"),
-    ({"observable": [{"kind": "tip", "file": "tip.csv", "unit": "cm"}]}, r"observable\[0\]\.unit"),
-    ({"observable": []}, "observable"),
-    ({"colour": "red"}, "colour"),
-    ({"time_origin_uncertainty_s": -0.1}, "time_origin_uncertainty_s"),
-])
+@pytest.mark.parametrize(
+    "data, field",
+    [
+        ({"material": {"density": 1600.0, "yield_stress": 30.0}}, "material.viscosity"),
+        ({"material": {"density": 1600.0, "yield_stress": -1.0, "viscosity": 0.1}}, "material.yield_stress"),
+        ({"material": {"density": 1600.0, "yield_stress": 30.0, "viscosity": 0.1, "colour": 1}}, "material.colour"),
+        ({"uncertainty": {"yield_stress": 1.5}}, "uncertainty.yield_stress"),
+        ({"uncertainty": {"spin": 0.1}}, "uncertainty.spin"),
+        ({"observable": [{"kind": "speed", "file": "tip.csv"}]}, r"observable\[0\]\.kind"),
+        ({"observable": [{"kind": "tip", "file": "missing.csv"}]}, r"observable\[0\]\.file"),
+        ({"observable": [{"kind": "tip", "file": "tip.csv", "unit": "cm"}]}, r"observable\[0\]\.unit"),
+        ({"observable": []}, "observable"),
+        ({"colour": "red"}, "colour"),
+        ({"time_origin_uncertainty_s": -0.1}, "time_origin_uncertainty_s"),
+    ],
+)
 def test_bad_keys_name_the_field(tmp_path, data, field):
     (tmp_path / "tip.csv").write_text(TIP)
-    base = {"name": "t", "material": {"density": 1600.0, "yield_stress": 30.0, "viscosity": 0.05},
-            "observable": [{"kind": "tip", "file": "tip.csv"}]}
+    base = {
+        "name": "t",
+        "material": {"density": 1600.0, "yield_stress": 30.0, "viscosity": 0.05},
+        "observable": [{"kind": "tip", "file": "tip.csv"}],
+    }
     with pytest.raises(CaseError, match=rf"^{field}: "):
         measurements_from_dict({**base, **data}, tmp_path)
 

@@ -1,4 +1,5 @@
 """Cell-linked neighbour search against a k-d tree, with and without periodic axes."""
+
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree

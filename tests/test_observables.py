@@ -1,4 +1,5 @@
 """The observation operator: the fused thickness field against its definition, step by step."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -54,8 +55,14 @@ def test_wet_extent_equals_scanning_the_whole_field():
                 for thr in (0.0, 1e-4, 1e-3, float(np.quantile(f.h, 0.9)), float(f.h.max()), 1.0):
                     full = tip_and_width(f, terrain, 0.3, 0.2, thr)
                     fast = tip_and_width_of(x, y, vol, rad, kernel, terrain, spacing, 0.3, 0.2, thr)
-                    assert fast == full or (np.isnan(full[0]) and np.isnan(fast[0]) and fast[1] == full[1]), \
-                        (seed, kernel, spacing, thr, full, fast)
+                    assert fast == full or (np.isnan(full[0]) and np.isnan(fast[0]) and fast[1] == full[1]), (
+                        seed,
+                        kernel,
+                        spacing,
+                        thr,
+                        full,
+                        fast,
+                    )
 
 
 def test_thickness_row_is_the_fields_row_bit_for_bit():

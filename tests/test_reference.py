@@ -1,4 +1,5 @@
 """The Fortran step and its NumPy twin agree to 1e-10 after 50 steps (with and without walls)."""
+
 from pathlib import Path
 from typing import Any
 
@@ -30,9 +31,15 @@ def _twin_pair(data):
 
 @pytest.mark.parametrize("smoothing,kernel", [("variable", "cubic_spline"), ("fixed", "wendland_c2")])
 def test_fortran_and_numpy_agree_after_50_steps(smoothing, kernel):
-    data = incline_layer(numerics={"smoothing": smoothing, "kernel": kernel, "artificial_viscosity_alpha": 0.5,
-                                   "artificial_viscosity_beta": 0.2})
-    data["release"]["thickness_m"] = 0.02         # above h_c: the layer moves and yields
+    data = incline_layer(
+        numerics={
+            "smoothing": smoothing,
+            "kernel": kernel,
+            "artificial_viscosity_alpha": 0.5,
+            "artificial_viscosity_beta": 0.2,
+        }
+    )
+    data["release"]["thickness_m"] = 0.02  # above h_c: the layer moves and yields
     a, b = _twin_pair(data)
     for _ in range(50):
         a.step(2e-3)
@@ -41,16 +48,29 @@ def test_fortran_and_numpy_agree_after_50_steps(smoothing, kernel):
         fa, fb = getattr(a, name), getattr(b, name)
         scale = max(np.max(np.abs(fb)), 1e-30)
         assert np.max(np.abs(fa - fb)) <= 1e-10 * max(scale, 1.0), name
-    assert np.max(np.abs(a.u)) > 0.1                # the comparison is not of a state at rest
+    assert np.max(np.abs(a.u)) > 0.1  # the comparison is not of a state at rest
 
 
 def test_twin_on_curved_open_terrain():
     """Non-periodic, a DEM with curvature (the flume's slope break), Coulomb and drag terms on."""
     data = incline_layer()
-    data["terrain"] = {"kind": "flume", "incline_deg": 30.0, "incline_length_m": 0.3, "runout_length_m": 0.3,
-                       "width_m": 0.2, "y0_m": -0.1, "grid_spacing_m": 0.01}
-    data["release"] = {"kind": "box", "x_min_m": 0.2, "x_max_m": 0.3, "y_min_m": -0.04, "y_max_m": 0.04,
-                       "thickness_m": 0.02}
+    data["terrain"] = {
+        "kind": "flume",
+        "incline_deg": 30.0,
+        "incline_length_m": 0.3,
+        "runout_length_m": 0.3,
+        "width_m": 0.2,
+        "y0_m": -0.1,
+        "grid_spacing_m": 0.01,
+    }
+    data["release"] = {
+        "kind": "box",
+        "x_min_m": 0.2,
+        "x_max_m": 0.3,
+        "y_min_m": -0.04,
+        "y_max_m": 0.04,
+        "thickness_m": 0.02,
+    }
     data["numerics"] = {"particle_spacing_m": 0.005, "smoothing_ratio": 2.0, "end_time_s": 0.1}
     a, b = _twin_pair(data)
     for sim in (a, b):
@@ -73,18 +93,31 @@ def test_in_step_radius_update_from_inconsistent_radii(open_terrain, start):
     data = incline_layer(numerics={"artificial_viscosity_alpha": 0.5, "artificial_viscosity_beta": 0.2})
     data["release"]["thickness_m"] = 0.02
     if open_terrain:
-        data["terrain"] = {"kind": "flume", "incline_deg": 30.0, "incline_length_m": 0.3,
-                           "runout_length_m": 0.3, "width_m": 0.2, "y0_m": -0.1, "grid_spacing_m": 0.01}
-        data["release"] = {"kind": "box", "x_min_m": 0.2, "x_max_m": 0.3, "y_min_m": -0.04, "y_max_m": 0.04,
-                           "thickness_m": 0.02}
+        data["terrain"] = {
+            "kind": "flume",
+            "incline_deg": 30.0,
+            "incline_length_m": 0.3,
+            "runout_length_m": 0.3,
+            "width_m": 0.2,
+            "y0_m": -0.1,
+            "grid_spacing_m": 0.01,
+        }
+        data["release"] = {
+            "kind": "box",
+            "x_min_m": 0.2,
+            "x_max_m": 0.3,
+            "y_min_m": -0.04,
+            "y_max_m": 0.04,
+            "thickness_m": 0.02,
+        }
         data["numerics"] = {"particle_spacing_m": 0.005, "smoothing_ratio": 2.0, "end_time_s": 0.1}
     a, b = _twin_pair(data)
     rng = np.random.default_rng(9)
-    scale = start * rng.uniform(0.9, 1.1, a.n)       # uneven radii: the reach varies from cell to cell
+    scale = start * rng.uniform(0.9, 1.1, a.n)  # uneven radii: the reach varies from cell to cell
     for sim in (a, b):
         sim.radius[:] = scale * sim.radius0
     expected = reference._consistent_radius(b, 1 if b.case.numerics.kernel == "cubic_spline" else 2)
-    assert np.max(np.abs(expected / a.radius - 1.0)) > 0.15       # the update moves R a lot
+    assert np.max(np.abs(expected / a.radius - 1.0)) > 0.15  # the update moves R a lot
     a.step(1e-3)
     reference.step(b, 1e-3)
     for name in ("x", "y", "u", "v", "depth", "radius", "tau_b"):
@@ -116,13 +149,21 @@ def _assert_twins(a: Simulation, b: Simulation) -> None:
 @pytest.mark.parametrize("smoothing,kernel", [("variable", "cubic_spline"), ("fixed", "wendland_c2")])
 def test_twin_with_walls_in_a_periodic_channel(smoothing, kernel):
     """Walls along a channel periodic in x (ghosts wrapped into the periodic interval)."""
-    data = incline_layer(numerics={"smoothing": smoothing, "kernel": kernel, "artificial_viscosity_alpha": 0.5,
-                                   "artificial_viscosity_beta": 0.2})
+    data = incline_layer(
+        numerics={
+            "smoothing": smoothing,
+            "kernel": kernel,
+            "artificial_viscosity_alpha": 0.5,
+            "artificial_viscosity_beta": 0.2,
+        }
+    )
     data["release"]["thickness_m"] = 0.02
     for key in ("periodic_y_m", "periodic_y0_m"):
         data["numerics"].pop(key)
-    data["walls"] = [{"x1_m": 0.0, "y1_m": 0.05, "x2_m": 0.4, "y2_m": 0.05},
-                     {"x1_m": 0.0, "y1_m": 0.15, "x2_m": 0.4, "y2_m": 0.15}]
+    data["walls"] = [
+        {"x1_m": 0.0, "y1_m": 0.05, "x2_m": 0.4, "y2_m": 0.05},
+        {"x1_m": 0.0, "y1_m": 0.15, "x2_m": 0.4, "y2_m": 0.15},
+    ]
     a, b = _twin_walls(data, 50, 2e-3)
     _assert_twins(a, b)
     assert np.max(np.abs(a.u)) > 0.1
@@ -132,8 +173,14 @@ def test_twin_with_walls_in_a_periodic_channel(smoothing, kernel):
 def test_twin_in_the_cola_box(k):
     """The release box's back wall, sides (free ends at the gate) and two corners, flow leaving it."""
     data = to_dict(load_case(ROOT / "examples" / "cola_A_W67.toml"))
-    data["numerics"].update({"particle_spacing_m": 0.01, "smoothing_ratio": k, "artificial_viscosity_alpha": 0.5,
-                             "artificial_viscosity_beta": 0.2})
+    data["numerics"].update(
+        {
+            "particle_spacing_m": 0.01,
+            "smoothing_ratio": k,
+            "artificial_viscosity_alpha": 0.5,
+            "artificial_viscosity_beta": 0.2,
+        }
+    )
     a, b = _twin_walls(data, 60, 2e-3)
     _assert_twins(a, b)
     assert np.max(np.abs(a.u)) > 0.5

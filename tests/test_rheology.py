@@ -1,4 +1,5 @@
 """Basal stress laws: the exact Bingham cubic, its limits, and the implicit friction update."""
+
 import numpy as np
 import pytest
 
@@ -15,8 +16,8 @@ def test_stress_is_the_root_of_the_uniform_flow_cubic():
     s = np.logspace(-6, 1, 200)
     h, tau_y, mu = 0.01, 136.0, 0.05
     tau = bingham(s, h, tau_y, mu)
-    residual = 2 * tau ** 3 - 3 * (tau_y + 2 * mu * s / h) * tau ** 2 + tau_y ** 3
-    assert np.max(np.abs(residual) / tau ** 3) < 1e-11
+    residual = 2 * tau**3 - 3 * (tau_y + 2 * mu * s / h) * tau**2 + tau_y**3
+    assert np.max(np.abs(residual) / tau**3) < 1e-11
     # the physical root lies in the bracket tau_y + 2 mu s/h <= tau <= 3/2 tau_y + 3 mu s/h
     assert np.all(tau >= tau_y + 2 * mu * s / h - 1e-9) and np.all(tau <= 1.5 * tau_y + 3 * mu * s / h + 1e-9)
 
@@ -61,8 +62,16 @@ def test_shear_thinning_gives_lower_stress_than_newtonian_at_same_consistency():
 def _update(s_star, h, gain, tau_y=136.0, mu=0.05, n=1.0, tau_c=0.0, c_t=0.0):
     m = len(s_star)
     one = np.ones(m)
-    return core.friction_step(speed_star=np.asarray(s_star, float), h=h * one, gain=gain * one, tau_y=tau_y * one,
-                              consistency=mu * one, hb_n=n * one, tau_c=tau_c * one, c_t=c_t * one)
+    return core.friction_step(
+        speed_star=np.asarray(s_star, float),
+        h=h * one,
+        gain=gain * one,
+        tau_y=tau_y * one,
+        consistency=mu * one,
+        hb_n=n * one,
+        tau_c=tau_c * one,
+        c_t=c_t * one,
+    )
 
 
 def test_friction_stops_but_never_reverses():
@@ -79,15 +88,23 @@ def test_friction_update_solves_backward_euler():
     h, gain = 0.01, 0.006 / (1600 * 0.01)
     s_new, tau_b = _update(s_star, h, gain, tau_c=10.0, c_t=1600 * 9.81 / 500)
     visc = bingham(s_new, h, 136.0, 0.05)
-    assert np.allclose(s_new + gain * (visc + 10.0 + 1600 * 9.81 / 500 * s_new ** 2), s_star, rtol=1e-12)
-    assert np.allclose(tau_b, visc + 10.0 + 1600 * 9.81 / 500 * s_new ** 2, rtol=1e-12)
+    assert np.allclose(s_new + gain * (visc + 10.0 + 1600 * 9.81 / 500 * s_new**2), s_star, rtol=1e-12)
+    assert np.allclose(tau_b, visc + 10.0 + 1600 * 9.81 / 500 * s_new**2, rtol=1e-12)
 
 
 def test_numpy_twin_friction_agrees():
     s_star = np.linspace(0.01, 3, 40)
     one = np.ones_like(s_star)
     args = (0.01 * one, 0.001 * one, 136.0 * one, 0.05 * one, one, 5.0 * one, 20.0 * one)
-    s1, t1 = core.friction_step(speed_star=s_star, h=args[0], gain=args[1], tau_y=args[2], consistency=args[3],
-                                hb_n=args[4], tau_c=args[5], c_t=args[6])
+    s1, t1 = core.friction_step(
+        speed_star=s_star,
+        h=args[0],
+        gain=args[1],
+        tau_y=args[2],
+        consistency=args[3],
+        hb_n=args[4],
+        tau_c=args[5],
+        c_t=args[6],
+    )
     s2, t2 = friction(s_star, *args)
     assert np.allclose(s1, s2, rtol=1e-12, atol=1e-14) and np.allclose(t1, t2, rtol=1e-12)

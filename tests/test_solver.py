@@ -1,4 +1,5 @@
 """The depth-integrated update: steep-slope gravity, yield arrest, conservation, failure reports."""
+
 import math
 
 import numpy as np
@@ -36,8 +37,12 @@ def test_layer_slightly_thicker_than_arrest_thickness_moves():
 
 
 def test_uniform_bingham_layer_approaches_the_exact_terminal_speed():
-    h, tau_y, mu = 0.03, 100.0, 2.0     # relaxation time ~ rho h^2/(3 mu) = 0.24 s
-    r = simulate(case_from_dict(incline_layer(material={"viscosity_pa_s": mu}, numerics={"end_time_s": 3.0}),))
+    h, tau_y, mu = 0.03, 100.0, 2.0  # relaxation time ~ rho h^2/(3 mu) = 0.24 s
+    r = simulate(
+        case_from_dict(
+            incline_layer(material={"viscosity_pa_s": mu}, numerics={"end_time_s": 3.0}),
+        )
+    )
     tau_b = RHO * G * h * math.sin(THETA)
     z = tau_y / tau_b
     exact = h * tau_b * (1 - z) ** 2 * (2 + z) / (6 * mu)
@@ -45,10 +50,12 @@ def test_uniform_bingham_layer_approaches_the_exact_terminal_speed():
 
 
 def test_volume_and_momentum_conserved_on_flat_frictionless_bed():
-    data = incline_layer(terrain={"incline_deg": 0.0}, material={"rheology": "frictionless"},
-                         release={"kind": "disc", "centre_x_m": 0.2, "centre_y_m": 0.1, "radius_m": 0.05,
-                                  "thickness_m": 0.03},
-                         numerics={"periodic_x_m": 0.0, "periodic_y_m": 0.0, "end_time_s": 0.05})
+    data = incline_layer(
+        terrain={"incline_deg": 0.0},
+        material={"rheology": "frictionless"},
+        release={"kind": "disc", "centre_x_m": 0.2, "centre_y_m": 0.1, "radius_m": 0.05, "thickness_m": 0.03},
+        numerics={"periodic_x_m": 0.0, "periodic_y_m": 0.0, "end_time_s": 0.05},
+    )
     sim = prepare(case_from_dict(data))
     rng = np.random.default_rng(1)
     sim.u[:] = rng.normal(0, 0.1, sim.n)
@@ -73,10 +80,18 @@ def test_non_finite_state_stops_with_time_particle_and_quantity(layer_case):
 
 
 def test_blow_up_above_the_stability_limit_stops_and_says_when_and_where():
-    data = incline_layer(terrain={"incline_deg": 0.0}, material={"rheology": "frictionless"},
-                         numerics={"time_step_s": 0.2, "allow_unstable_time_step": True, "end_time_s": 100.0,
-                                   "artificial_viscosity_alpha": 0.0, "smoothing": "fixed"},
-                         output={"interval_s": 1.0})
+    data = incline_layer(
+        terrain={"incline_deg": 0.0},
+        material={"rheology": "frictionless"},
+        numerics={
+            "time_step_s": 0.2,
+            "allow_unstable_time_step": True,
+            "end_time_s": 100.0,
+            "artificial_viscosity_alpha": 0.0,
+            "smoothing": "fixed",
+        },
+        output={"interval_s": 1.0},
+    )
     data["release"]["thickness_m"] = 0.03
     case = case_from_dict(data)
     sim = prepare(case)

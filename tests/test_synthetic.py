@@ -1,4 +1,5 @@
 """The synthetic sets shipped in pysph2d/data/synthetic are what pysph2d.synthetic makes (provenance)."""
+
 from __future__ import annotations
 
 import json
@@ -21,7 +22,7 @@ def test_truth_differs_from_the_fitting_model():
 def test_truth_differs_from_the_approximation_error_levels():
     """The correction is learnt from the levels i/2, i/4, ... (model kernel); the truth is none of them."""
     st = FitSettings()
-    levels = [st.particle_spacing_m / LEVEL_RATIO ** k for k in range(1, st.continuum_levels + 1)]
+    levels = [st.particle_spacing_m / LEVEL_RATIO**k for k in range(1, st.continuum_levels + 1)]
     assert all(abs(TRUTH_NUMERICS["particle_spacing_m"] - d) > 1e-6 for d in levels)
 
 
@@ -54,4 +55,4 @@ def test_a_trial_is_the_same_truth_with_fresh_noise(tmp_path, one_thread):
     assert t0["final_tip_m"] == t2["final_tip_m"] and t2["trial"] == 2
     a = load_measurements(tmp_path / "control_none" / "measurements.toml").observable("tip").value_m
     b = load_measurements(tmp_path / "control_none_trial2" / "measurements.toml").observable("tip").value_m
-    assert not np.array_equal(a, b) and np.sqrt(np.mean((a - b) ** 2)) < 0.01     # noise of 3 mm each
+    assert not np.array_equal(a, b) and np.sqrt(np.mean((a - b) ** 2)) < 0.01  # noise of 3 mm each

@@ -1,4 +1,5 @@
 """Terrain: the flume geometry, slopes, distance along the bed, DEM files."""
+
 import math
 
 import numpy as np
@@ -23,7 +24,7 @@ def test_distance_along_the_bed():
     t = make_terrain(TerrainSpec(kind="flume"))
     xb = math.cos(math.radians(30))
     d = t.along_bed_m(np.array([0.0, xb, xb + 0.5]), 0.0)
-    assert d[1] - d[0] == pytest.approx(1.0, abs=2e-3)          # the incline is 1 m along the bed
+    assert d[1] - d[0] == pytest.approx(1.0, abs=2e-3)  # the incline is 1 m along the bed
     assert d[2] - d[1] == pytest.approx(0.5, abs=2e-3)
     assert t.x_at_along_bed(0.0, 0.14, 0.0) == pytest.approx(0.14 * math.cos(math.radians(30)), abs=1e-4)
 
@@ -34,7 +35,7 @@ def test_esri_ascii_grid(tmp_path):
     text += "\n".join(" ".join(str(v) for v in row) for row in z) + "\n"
     (tmp_path / "d.asc").write_text(text)
     t = make_terrain(TerrainSpec(kind="dem_file", file="d.asc"), tmp_path)
-    assert t.z[0, 0] == 8.0 and t.z[2, 0] == 0.0                 # rows run north to south
+    assert t.z[0, 0] == 8.0 and t.z[2, 0] == 0.0  # rows run north to south
     assert t.x0 == 0.25 and t.dx == 0.5
     (tmp_path / "bad.asc").write_text(text.replace(" 5.0 ", " -9999 "))
     with pytest.raises(CaseError, match="NaN"):

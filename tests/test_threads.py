@@ -5,6 +5,7 @@ loops are split over cells, not over pairs) and the only reductions are min/max,
 so the thread count cannot change a result; this checks it on a run where every
 term acts (variable smoothing, artificial viscosity, Bingham friction), with and without walls.
 """
+
 import os
 
 import numpy as np
@@ -18,14 +19,17 @@ from tests.helpers import incline_layer
 
 def _run(threads: int, walls: bool = False) -> dict[str, np.ndarray]:
     # 1.5 mm spacing: 8978 particles, above the core's serial threshold (omp_min_n = 4096)
-    data = incline_layer(numerics={"artificial_viscosity_alpha": 0.5, "artificial_viscosity_beta": 0.2,
-                                   "particle_spacing_m": 0.0015})
+    data = incline_layer(
+        numerics={"artificial_viscosity_alpha": 0.5, "artificial_viscosity_beta": 0.2, "particle_spacing_m": 0.0015}
+    )
     data["release"]["thickness_m"] = 0.02
-    if walls:                # a channel periodic in x between two walls: mirror particles in every sum
+    if walls:  # a channel periodic in x between two walls: mirror particles in every sum
         for key in ("periodic_y_m", "periodic_y0_m"):
             data["numerics"].pop(key)
-        data["walls"] = [{"x1_m": 0.0, "y1_m": 0.05, "x2_m": 0.4, "y2_m": 0.05},
-                         {"x1_m": 0.0, "y1_m": 0.15, "x2_m": 0.4, "y2_m": 0.15}]
+        data["walls"] = [
+            {"x1_m": 0.0, "y1_m": 0.05, "x2_m": 0.4, "y2_m": 0.05},
+            {"x1_m": 0.0, "y1_m": 0.15, "x2_m": 0.4, "y2_m": 0.15},
+        ]
     sim = prepare(case_from_dict(data))
     assert sim.n > 4096
     sim.u[:] = np.random.default_rng(5).normal(0.0, 0.05, sim.n)
@@ -38,7 +42,7 @@ def _run(threads: int, walls: bool = False) -> dict[str, np.ndarray]:
 @pytest.mark.parametrize("walls", [False, True])
 def test_two_threads_give_the_serial_result_exactly(walls):
     one, two = _run(1, walls), _run(2, walls)
-    assert np.max(np.abs(one["u"])) > 0.05          # moving: every term acts
+    assert np.max(np.abs(one["u"])) > 0.05  # moving: every term acts
     for name in one:
         assert np.array_equal(one[name], two[name]), name
 

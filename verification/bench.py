@@ -5,6 +5,7 @@ bench.json is a list of entries {name, n_particles, us_per_particle_step,
 ratio_vs_numpy (Fortran step over the NumPy twin, same run), numpy_units,
 ratio_vs_baseline, ...}; see tests/benchmarks/conftest.py.
 """
+
 from __future__ import annotations
 
 import html
@@ -16,9 +17,16 @@ from typing import Any
 from .report import Section
 
 REPO_REPORT = Path(__file__).resolve().parent.parent / "report"
-COLUMNS = (("name", "benchmark"), ("n_particles", "N"), ("k", "k"), ("threads", "threads"),
-           ("us_per_particle_step", "µs / particle / step"), ("ratio_vs_numpy", "× faster than NumPy twin"),
-           ("ratio_vs_baseline", "vs stored baseline"), ("note", "note"))
+COLUMNS = (
+    ("name", "benchmark"),
+    ("n_particles", "N"),
+    ("k", "k"),
+    ("threads", "threads"),
+    ("us_per_particle_step", "µs / particle / step"),
+    ("ratio_vs_numpy", "× faster than NumPy twin"),
+    ("ratio_vs_baseline", "vs stored baseline"),
+    ("note", "note"),
+)
 
 
 def candidates(out_dir: Path) -> list[Path]:
@@ -52,8 +60,7 @@ def _cell(value: Any) -> str:
 def table_html(entries: list[dict[str, Any]]) -> str:
     """One row per benchmark entry."""
     head = "".join(f"<th>{html.escape(title)}</th>" for _, title in COLUMNS)
-    rows = "".join("<tr>" + "".join(f"<td>{_cell(e.get(key))}</td>" for key, _ in COLUMNS) + "</tr>"
-                   for e in entries)
+    rows = "".join("<tr>" + "".join(f"<td>{_cell(e.get(key))}</td>" for key, _ in COLUMNS) + "</tr>" for e in entries)
     return f"<table><tr>{head}</tr>{rows}</table>"
 
 
@@ -62,15 +69,21 @@ def build(out_dir: Path, quick: bool = False) -> Section:
     entries, path = load_entries(out_dir)
     if not entries:
         looked = " and ".join(f"<code>{html.escape(str(p))}</code>" for p in candidates(out_dir))
-        return Section("Speed", "<p>No benchmark results: neither " + looked + " exists (or holds a list of "
-                                "entries). Run <code>make bench</code> in the repository (a few minutes; a quiet "
-                                "machine helps): it writes report/bench.json and report/bench.md, and the next "
-                                "report shows them here. The report never runs the benchmarks itself.</p>",
-                       {"bench": None}, anchor="bench")
+        return Section(
+            "Speed",
+            "<p>No benchmark results: neither " + looked + " exists (or holds a list of "
+            "entries). Run <code>make bench</code> in the repository (a few minutes; a quiet "
+            "machine helps): it writes report/bench.json and report/bench.md, and the next "
+            "report shows them here. The report never runs the benchmarks itself.</p>",
+            {"bench": None},
+            anchor="bench",
+        )
     written = time.strftime("%Y-%m-%d %H:%M", time.localtime(path.stat().st_mtime)) if path else "?"
-    intro = (f"<p>From <code>{html.escape(str(path))}</code> (written {written}), made by <code>make bench</code> "
-             f"(not re-run by this report; run it again to refresh). Times are the fastest of several rounds; "
-             f"ratios are measured in the same run. "
-             f"“vs stored baseline” compares the cost in units of the NumPy twin's step (10⁴ particles, k = 2) "
-             f"with tests/benchmarks/baseline.json (&gt; 1: slower).</p>")
+    intro = (
+        f"<p>From <code>{html.escape(str(path))}</code> (written {written}), made by <code>make bench</code> "
+        f"(not re-run by this report; run it again to refresh). Times are the fastest of several rounds; "
+        f"ratios are measured in the same run. "
+        f"“vs stored baseline” compares the cost in units of the NumPy twin's step (10⁴ particles, k = 2) "
+        f"with tests/benchmarks/baseline.json (&gt; 1: slower).</p>"
+    )
     return Section("Speed", intro + table_html(entries), {"bench": entries}, anchor="bench")

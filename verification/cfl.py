@@ -27,6 +27,7 @@ Courant number 0.4 (what adaptive runs use) must be stable; the boundary is repo
 (D): a fixed dt above the limit at t = 0 must be refused with a CaseError naming
 numerics.time_step_s, and accepted with allow_unstable_time_step = true.
 """
+
 from __future__ import annotations
 
 import math
@@ -46,36 +47,66 @@ from .common import RungResult, save_figure
 NAME = "cfl"
 TESTS = "time-step stability: measured boundary against the code's limit; the paper's dt = 0.006 s"
 G = 9.81
-H_M = 0.07                  # the flume's h_max (theory.md §0)
+H_M = 0.07  # the flume's h_max (theory.md §0)
 SPACING_M = 0.005
 K = 2.4
-PERTURBATION = 1e-6         # of the spacing
+PERTURBATION = 1e-6  # of the spacing
 UNSTABLE_GROWTH = 10.0
 COURANTS = (0.25, 0.5, 0.75, 0.9, 1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 2.0, 3.0, 4.0)
 QUICK_COURANTS = (0.25, 0.5, 1.0, 1.5, 4.0)
 SMALL_COURANTS = (0.05, 0.1, 0.2)
 SMALL_C_DURATION_S = 1.44
-THEORY_C = 1.31             # theory.md §4 table: cubic, R/i = 2.4, C_l with l = R/2
+THEORY_C = 1.31  # theory.md §4 table: cubic, R/i = 2.4, C_l with l = R/2
 PAPER_DT_S, PAPER_DX_M, PAPER_K = 0.006, 0.01, (0.5, 2.0, 10.0)
 
 
-def lattice_case(k: float = K, smoothing: str = "fixed", alpha: float = 0.0, n: int = 16,
-                 time_step_s: float = 0.0, allow: bool = True) -> Case:
+def lattice_case(
+    k: float = K,
+    smoothing: str = "fixed",
+    alpha: float = 0.0,
+    n: int = 16,
+    time_step_s: float = 0.0,
+    allow: bool = True,
+) -> Case:
     """A still uniform layer of depth H_M on a flat frictionless periodic n x n lattice."""
     n = max(n, int(math.ceil(2.2 * k * (4 if smoothing == "variable" else 1))) + 1)
     L = n * SPACING_M
-    return case_from_dict({
-        "name": f"cfl_lattice_k{k:g}",
-        "terrain": {"kind": "plane", "incline_deg": 0.0, "length_m": 2 * L, "width_m": 2 * L, "x0_m": 0.0,
-                    "y0_m": 0.0, "grid_spacing_m": SPACING_M},
-        "release": {"kind": "box", "x_min_m": 0.5 * L, "x_max_m": 1.5 * L, "y_min_m": 0.5 * L, "y_max_m": 1.5 * L,
-                    "thickness_m": H_M},
-        "material": {"rheology": "frictionless", "density_kg_m3": 1000.0},
-        "numerics": {"particle_spacing_m": SPACING_M, "smoothing_ratio": k, "smoothing": smoothing,
-                     "artificial_viscosity_alpha": alpha, "periodic_x_m": L, "periodic_x0_m": 0.5 * L,
-                     "periodic_y_m": L, "periodic_y0_m": 0.5 * L, "allow_unstable_time_step": allow,
-                     "time_step_s": time_step_s, "gravity_m_s2": G},
-    })
+    return case_from_dict(
+        {
+            "name": f"cfl_lattice_k{k:g}",
+            "terrain": {
+                "kind": "plane",
+                "incline_deg": 0.0,
+                "length_m": 2 * L,
+                "width_m": 2 * L,
+                "x0_m": 0.0,
+                "y0_m": 0.0,
+                "grid_spacing_m": SPACING_M,
+            },
+            "release": {
+                "kind": "box",
+                "x_min_m": 0.5 * L,
+                "x_max_m": 1.5 * L,
+                "y_min_m": 0.5 * L,
+                "y_max_m": 1.5 * L,
+                "thickness_m": H_M,
+            },
+            "material": {"rheology": "frictionless", "density_kg_m3": 1000.0},
+            "numerics": {
+                "particle_spacing_m": SPACING_M,
+                "smoothing_ratio": k,
+                "smoothing": smoothing,
+                "artificial_viscosity_alpha": alpha,
+                "periodic_x_m": L,
+                "periodic_x0_m": 0.5 * L,
+                "periodic_y_m": L,
+                "periodic_y0_m": 0.5 * L,
+                "allow_unstable_time_step": allow,
+                "time_step_s": time_step_s,
+                "gravity_m_s2": G,
+            },
+        }
+    )
 
 
 class ConsistentRadius:
@@ -91,14 +122,24 @@ class ConsistentRadius:
         """Iterate the radius to the depth of the current positions."""
         nm = sim.case.numerics
         for _ in range(self.sweeps):
-            depth = core.depth_sum(x=sim.x, y=sim.y, volume=sim.volume, radius=sim.radius, kernel=nm.kernel,
-                                   periodic=periodic_of(sim.case))
-            sim.radius[:] = np.clip(nm.smoothing_ratio * np.sqrt(sim.volume / depth),
-                                    RADIUS_BOUNDS[0] * sim.radius0, RADIUS_BOUNDS[1] * sim.radius0)
+            depth = core.depth_sum(
+                x=sim.x, y=sim.y, volume=sim.volume, radius=sim.radius, kernel=nm.kernel, periodic=periodic_of(sim.case)
+            )
+            sim.radius[:] = np.clip(
+                nm.smoothing_ratio * np.sqrt(sim.volume / depth),
+                RADIUS_BOUNDS[0] * sim.radius0,
+                RADIUS_BOUNDS[1] * sim.radius0,
+            )
 
 
-def perturbation_growth(case: Case, dt_s: float | None, courant: float, duration_s: float,
-                        seed: int = 0, effect: ConsistentRadius | None = None) -> dict[str, Any]:
+def perturbation_growth(
+    case: Case,
+    dt_s: float | None,
+    courant: float,
+    duration_s: float,
+    seed: int = 0,
+    effect: ConsistentRadius | None = None,
+) -> dict[str, Any]:
     """Run the perturbed lattice at dt = dt_s (or courant x the code's limit) for duration_s;
     the largest growth of the rms displacement, and whether the run failed (SimulationError)."""
     sim = prepare(case)
@@ -122,13 +163,12 @@ def perturbation_growth(case: Case, dt_s: float | None, courant: float, duration
                 effect.before_step(sim, sim.t_s, dt)
             sim.step(dt)
             top = max(top, amplitude())
-            if top > 1e6 * a0:       # far past the threshold: no need to wait for a NaN
+            if top > 1e6 * a0:  # far past the threshold: no need to wait for a NaN
                 break
     except SimulationError as err:
         failed = err.quantity or "state"
     growth = math.inf if failed else top / a0
-    return {"limit_s": limit, "dt_s": dt, "ratio": dt / limit, "growth": growth, "failed": failed,
-            "steps": steps}
+    return {"limit_s": limit, "dt_s": dt, "ratio": dt / limit, "growth": growth, "failed": failed, "steps": steps}
 
 
 def sweep(case: Case, courants: tuple[float, ...], duration_s: float) -> list[dict[str, Any]]:
@@ -185,26 +225,32 @@ def paper_numbers() -> dict[str, float]:
 def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     """Sweeps (A) and (B), threshold bisection, the paper's dt, the refusal; one figure."""
     courants = QUICK_COURANTS if quick else COURANTS
-    duration = 0.15 if quick else 0.72        # 100 code-limit time steps at C = 1 (the limit is 7.2 ms)
+    duration = 0.15 if quick else 0.72  # 100 code-limit time steps at C = 1 (the limit is 7.2 ms)
     fixed, default = lattice_case(), lattice_case(K, "variable", 0.1)
     rows_a, rows_b = sweep(fixed, courants, duration), sweep(default, courants, duration)
     stable_a, unstable_a = boundary(rows_a)
-    crit = (threshold(fixed, stable_a, unstable_a, duration, 2 if quick else 6)
-            if math.isfinite(unstable_a) else math.nan)
+    crit = (
+        threshold(fixed, stable_a, unstable_a, duration, 2 if quick else 6) if math.isfinite(unstable_a) else math.nan
+    )
     stable_b, unstable_b = boundary(rows_b)
     at_default = perturbation_growth(default, None, 0.4, duration)["growth"]
     no_av = lattice_case(K, "variable", 0.0)
     lagged = perturbation_growth(no_av, None, 0.5, duration)["growth"]
     consistent = perturbation_growth(no_av, None, 0.5, duration, effect=ConsistentRadius())["growth"]
-    small = {} if quick else {c: perturbation_growth(no_av, None, c, SMALL_C_DURATION_S)["growth"]
-                              for c in SMALL_COURANTS}
+    small = (
+        {} if quick else {c: perturbation_growth(no_av, None, c, SMALL_C_DURATION_S)["growth"] for c in SMALL_COURANTS}
+    )
     metrics: dict[str, float] = {
         "A_unstable_runs_at_C_le_1": float(sum(r["growth"] > UNSTABLE_GROWTH for r in rows_a if r["courant"] <= 1)),
         "A_stable_runs_at_C_ge_1.5": float(sum(r["growth"] <= UNSTABLE_GROWTH for r in rows_a if r["courant"] >= 1.5)),
-        "A_threshold_courant": crit, "A_threshold_over_theory": crit / THEORY_C,
-        "B_largest_stable_courant": stable_b, "B_first_unstable_courant": unstable_b,
+        "A_threshold_courant": crit,
+        "A_threshold_over_theory": crit / THEORY_C,
+        "B_largest_stable_courant": stable_b,
+        "B_first_unstable_courant": unstable_b,
         "B_growth_at_default_courant_0.4": at_default,
-        "B_diag_growth_C0.5_no_AV_lagged_R": lagged, "B_diag_growth_C0.5_no_AV_consistent_R": consistent}
+        "B_diag_growth_C0.5_no_AV_lagged_R": lagged,
+        "B_diag_growth_C0.5_no_AV_consistent_R": consistent,
+    }
     for c, g in small.items():
         metrics[f"B_no_AV_growth_C{c:g}"] = g
     for r in rows_a:
@@ -219,29 +265,38 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
         metrics[f"paper_dt_growth_k{k:g}"] = paper_runs[k]["growth"]
         metrics[f"paper_dt_over_code_limit_k{k:g}"] = paper_runs[k]["ratio"]
     k2 = perturbation_growth(lattice_case(2.0, "fixed", 0.1, n=16), None, 0.1, 0.15 if quick else 1.2)
-    metrics["k2_growth_at_C0.1"] = k2["growth"]      # the k = 2 lattice at a tenth of the limit
+    metrics["k2_growth_at_C0.1"] = k2["growth"]  # the k = 2 lattice at a tenth of the limit
     ref = refusal()
     metrics["unstable_dt_refused"] = ref["refused"]
     metrics["unstable_dt_allowed_with_flag"] = ref["allowed_runs"]
-    tolerances = {"A_unstable_runs_at_C_le_1": {"max": 0.0}, "A_stable_runs_at_C_ge_1.5": {"max": 0.0},
-                  "A_threshold_over_theory": {"min": 0.9, "max": 1.1},
-                  "B_growth_at_default_courant_0.4": {"max": UNSTABLE_GROWTH},
-                  "unstable_dt_refused": {"min": 1.0}, "unstable_dt_allowed_with_flag": {"min": 1.0}}
+    tolerances = {
+        "A_unstable_runs_at_C_le_1": {"max": 0.0},
+        "A_stable_runs_at_C_ge_1.5": {"max": 0.0},
+        "A_threshold_over_theory": {"min": 0.9, "max": 1.1},
+        "B_growth_at_default_courant_0.4": {"max": UNSTABLE_GROWTH},
+        "unstable_dt_refused": {"min": 1.0},
+        "unstable_dt_allowed_with_flag": {"min": 1.0},
+    }
     fig = _figure(rows_a, rows_b, out_dir)
     notes = _notes(metrics, rows_a, rows_b, duration, ref)
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "A_threshold_courant", "")
 
 
 def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref: dict[str, Any]) -> str:
-    small_c = ", ".join(f"{m[f'B_no_AV_growth_C{c:g}']:.3g}" for c in SMALL_COURANTS
-                        if f"B_no_AV_growth_C{c:g}" in m) or "(not run at quick resolution)"
+    small_c = (
+        ", ".join(f"{m[f'B_no_AV_growth_C{c:g}']:.3g}" for c in SMALL_COURANTS if f"B_no_AV_growth_C{c:g}" in m)
+        or "(not run at quick resolution)"
+    )
 
     def table(rows: list) -> str:
         return "".join(f"<td>{r['courant']:g}: {r['growth']:.3g}</td>" for r in rows)
+
     k_rows = "".join(
         f"<tr><td>{k:g}</td><td>{m[f'smoothing_limit_k{k:g}_s'] * 1000:.3g}</td>"
         f"<td>{m[f'paper_dt_over_smoothing_limit_k{k:g}']:.3g}</td><td>{m[f'paper_dt_over_code_limit_k{k:g}']:.3g}</td>"
-        f"<td>{m[f'paper_dt_growth_k{k:g}']:.3g}</td></tr>" for k in PAPER_K)
+        f"<td>{m[f'paper_dt_growth_k{k:g}']:.3g}</td></tr>"
+        for k in PAPER_K
+    )
     return (
         f"<p>Still layer H = {H_M * 100:g} cm, flat frictionless periodic lattice, i = {SPACING_M * 1000:g} mm, "
         f"cubic spline, k = {K}, perturbation {PERTURBATION:g} i, each run {duration:g} s of physical time "
@@ -278,24 +333,30 @@ def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref
         f"<p>(D) Asking for dt = 0.006 s at k = 0.5 (limit {m['smoothing_limit_k0.5_s'] * 1000:.3g} ms): "
         f"<code>{ref['message']}</code>; with numerics.allow_unstable_time_step = true the case is accepted "
         f"and runs. During a run, a fixed step that the flow makes unstable stops with a SimulationError "
-        f"unless the same flag is set.</p>")
+        f"unless the same flag is set.</p>"
+    )
 
 
 def _history_note(m: dict[str, float]) -> str:
     """What this part found in an earlier version of the code, and whether it still holds."""
     fixed = m["B_growth_at_default_courant_0.4"] <= UNSTABLE_GROWTH
-    now = ("Now the default configuration is stable at its Courant number 0.4, and one more consistent "
-           "sweep changes little, so the fix holds." if fixed else
-           "<b>It is still unstable at the default Courant number 0.4</b>: reported to the lead; the tolerance "
-           "is not relaxed.")
-    return ("<p>History: this part found that an earlier version, which updated the variable radius R_i "
-            "only from the depth of the step before (one step lagged), was weakly unstable below the code's "
-            "limit: with the default AV a still lattice grew 192-fold at C = 0.4 and 1763-fold at C = 0.5 "
-            "over 0.72 s, and without AV 3.5, 40, 500 and 6000-fold over 1.44 s at C = 0.05, 0.1, 0.15, 0.2, a "
-            "growth rate proportional to dt, the signature of a non-symplectic part (measured by this rung at "
-            "commit 3917b87); and that making R consistent with "
-            "the current positions removed it; the code now does that at the start of every step "
-            f"(a depth-only sweep in the core's step, fortran/sph2d_step.f90). {now}</p>")
+    now = (
+        "Now the default configuration is stable at its Courant number 0.4, and one more consistent "
+        "sweep changes little, so the fix holds."
+        if fixed
+        else "<b>It is still unstable at the default Courant number 0.4</b>: reported to the lead; the tolerance "
+        "is not relaxed."
+    )
+    return (
+        "<p>History: this part found that an earlier version, which updated the variable radius R_i "
+        "only from the depth of the step before (one step lagged), was weakly unstable below the code's "
+        "limit: with the default AV a still lattice grew 192-fold at C = 0.4 and 1763-fold at C = 0.5 "
+        "over 0.72 s, and without AV 3.5, 40, 500 and 6000-fold over 1.44 s at C = 0.05, 0.1, 0.15, 0.2, a "
+        "growth rate proportional to dt, the signature of a non-symplectic part (measured by this rung at "
+        "commit 3917b87); and that making R consistent with "
+        "the current positions removed it; the code now does that at the start of every step "
+        f"(a depth-only sweep in the core's step, fortran/sph2d_step.f90). {now}</p>"
+    )
 
 
 def _figure(rows_a: list, rows_b: list, out_dir: Path) -> str:

@@ -15,6 +15,7 @@ field, the grid's between cell centres): |tip_SPH - tip_grid| and |width_SPH - w
 sqrt(GCI_SPH^2 + GCI_grid^2) + 5 mm; the centre-line deposit RMS difference <= 2 x the combined RMS
 GCIs + 0.5 mm. Where they differ, the notes say which method's limit the evidence favours.
 """
+
 from __future__ import annotations
 
 import functools
@@ -59,16 +60,27 @@ def compare(sph: Limit, grid: Limit) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for kind, attr in (("tip", "tip_m"), ("width", "width_m")):
         (a, ga), (b, gb) = _final(sph, attr), _final(grid, attr)
-        out[kind] = {"sph_m": a, "sph_gci_m": ga, "grid_m": b, "grid_gci_m": gb, "difference_m": a - b,
-                     "allowed_m": math.hypot(ga, gb) + OPERATOR_M}
+        out[kind] = {
+            "sph_m": a,
+            "sph_gci_m": ga,
+            "grid_m": b,
+            "grid_gci_m": gb,
+            "difference_m": a - b,
+            "allowed_m": math.hypot(ga, gb) + OPERATOR_M,
+        }
     s = deposit_grid(sph.run.deposit_s_m, grid.run.deposit_s_m)
     ha, hb = deposit_on(sph.run, s), deposit_on(grid.run, s)
     ga = np.interp(s, sph.run.deposit_s_m, sph.sigma_m["deposit"])
     gb = np.interp(s, grid.run.deposit_s_m, grid.sigma_m["deposit"])
     wet = (ha > 0) | (hb > 0)
-    rms = lambda v: float(np.sqrt(np.mean(v[wet] ** 2))) if wet.any() else 0.0      # noqa: E731
-    out["deposit"] = {"s_m": s, "sph_m": ha, "grid_m": hb, "difference_rms_m": rms(ha - hb),
-                      "allowed_m": 2.0 * math.hypot(rms(ga), rms(gb)) + DEPOSIT_OPERATOR_M}
+    rms = lambda v: float(np.sqrt(np.mean(v[wet] ** 2))) if wet.any() else 0.0  # noqa: E731
+    out["deposit"] = {
+        "s_m": s,
+        "sph_m": ha,
+        "grid_m": hb,
+        "difference_rms_m": rms(ha - hb),
+        "allowed_m": 2.0 * math.hypot(rms(ga), rms(gb)) + DEPOSIT_OPERATOR_M,
+    }
     return out
 
 
@@ -89,11 +101,30 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
         metrics[f"{name}_deposit_rms_difference_m"] = c["deposit"]["difference_rms_m"]
         tolerances[f"{name}_deposit_rms_difference_m"] = {"max": c["deposit"]["allowed_m"]}
     fig = _figure(comps, out_dir)
-    res = RungResult(NAME, TESTS, metrics, tolerances, [fig], _notes(comps, spacings, cells),
-                     "control_30Pa_width_abs_difference_m", "")
-    res.summary = {"code_to_code": [{"material": n, "observable": k, "sph_limit_m": c[k]["sph_m"],
-                                     "grid_limit_m": c[k]["grid_m"], "difference_m": c[k]["difference_m"],
-                                     "allowed_m": c[k]["allowed_m"]} for n, c in comps.items() for k in ("tip", "width")]}
+    res = RungResult(
+        NAME,
+        TESTS,
+        metrics,
+        tolerances,
+        [fig],
+        _notes(comps, spacings, cells),
+        "control_30Pa_width_abs_difference_m",
+        "",
+    )
+    res.summary = {
+        "code_to_code": [
+            {
+                "material": n,
+                "observable": k,
+                "sph_limit_m": c[k]["sph_m"],
+                "grid_limit_m": c[k]["grid_m"],
+                "difference_m": c[k]["difference_m"],
+                "allowed_m": c[k]["allowed_m"],
+            }
+            for n, c in comps.items()
+            for k in ("tip", "width")
+        ]
+    }
     return res
 
 
@@ -104,19 +135,25 @@ def _notes(comps: dict[str, Any], spacings: tuple[float, ...], cells: tuple[floa
         for kind in ("tip", "width"):
             d = c[kind]
             ok = abs(d["difference_m"]) <= d["allowed_m"]
-            rows.append(f"<tr><td>{name}</td><td>final {kind}</td><td>{100 * d['sph_m']:.1f} ± {100 * d['sph_gci_m']:.1f}</td>"
-                        f"<td>{100 * d['grid_m']:.1f} ± {100 * d['grid_gci_m']:.1f}</td><td>{100 * d['difference_m']:+.1f}</td>"
-                        f"<td>{100 * d['allowed_m']:.1f}</td><td>{'agree' if ok else '<b>differ</b>'}</td></tr>")
+            rows.append(
+                f"<tr><td>{name}</td><td>final {kind}</td><td>{100 * d['sph_m']:.1f} ± {100 * d['sph_gci_m']:.1f}</td>"
+                f"<td>{100 * d['grid_m']:.1f} ± {100 * d['grid_gci_m']:.1f}</td><td>{100 * d['difference_m']:+.1f}</td>"
+                f"<td>{100 * d['allowed_m']:.1f}</td><td>{'agree' if ok else '<b>differ</b>'}</td></tr>"
+            )
         dep = c["deposit"]
-        rows.append(f"<tr><td>{name}</td><td>deposit (RMS, mm)</td><td colspan=2></td>"
-                    f"<td>{1000 * dep['difference_rms_m']:.2f}</td>"
-                    f"<td>{1000 * dep['allowed_m']:.2f}</td>"
-                    f"<td>{'agree' if dep['difference_rms_m'] <= dep['allowed_m'] else '<b>differ</b>'}</td></tr>")
-    return (f"<p>{__doc__.split(chr(10) + chr(10))[1]}</p>"
-            f"<p>SPH levels {', '.join(f'{d * 1000:g}' for d in sorted(spacings))} mm; "
-            f"grid cells {', '.join(f'{d * 1000:g}' for d in sorted(cells))} mm. Limits ± GCI in cm.</p>"
-            f"<table><tr><th>material</th><th>observable</th><th>SPH limit</th><th>grid limit</th><th>SPH - grid</th>"
-            f"<th>allowed</th><th></th></tr>{''.join(rows)}</table>")
+        rows.append(
+            f"<tr><td>{name}</td><td>deposit (RMS, mm)</td><td colspan=2></td>"
+            f"<td>{1000 * dep['difference_rms_m']:.2f}</td>"
+            f"<td>{1000 * dep['allowed_m']:.2f}</td>"
+            f"<td>{'agree' if dep['difference_rms_m'] <= dep['allowed_m'] else '<b>differ</b>'}</td></tr>"
+        )
+    return (
+        f"<p>{__doc__.split(chr(10) + chr(10))[1]}</p>"
+        f"<p>SPH levels {', '.join(f'{d * 1000:g}' for d in sorted(spacings))} mm; "
+        f"grid cells {', '.join(f'{d * 1000:g}' for d in sorted(cells))} mm. Limits ± GCI in cm.</p>"
+        f"<table><tr><th>material</th><th>observable</th><th>SPH limit</th><th>grid limit</th><th>SPH - grid</th>"
+        f"<th>allowed</th><th></th></tr>{''.join(rows)}</table>"
+    )
 
 
 def _figure(comps: dict[str, Any], out_dir: Path) -> str:

@@ -1,4 +1,5 @@
 """What every rung returns, and small helpers shared by rungs and report sections."""
+
 from __future__ import annotations
 
 import json
@@ -19,15 +20,16 @@ class RungResult:
     tolerances maps a metric name to {"max": v} (metric must be <= v) or {"min": v}
     (metric must be >= v); a metric without a tolerance is reported only.
     """
+
     name: str
-    tests: str                                   # what the rung tests, one line
+    tests: str  # what the rung tests, one line
     metrics: dict[str, float]
     tolerances: dict[str, dict[str, float]]
-    figures: list[str] = field(default_factory=list)   # file names in the output directory
-    notes: str = ""                              # HTML paragraph(s): setup, why the tolerances, findings
-    error_metric: str = ""                       # the headline error shown in the summary table
-    order_metric: str = ""                       # the headline observed order, if any
-    summary: dict[str, Any] = field(default_factory=dict)   # keys the rung adds to summary.json
+    figures: list[str] = field(default_factory=list)  # file names in the output directory
+    notes: str = ""  # HTML paragraph(s): setup, why the tolerances, findings
+    error_metric: str = ""  # the headline error shown in the summary table
+    order_metric: str = ""  # the headline observed order, if any
+    summary: dict[str, Any] = field(default_factory=dict)  # keys the rung adds to summary.json
 
     def check(self, key: str) -> bool:
         """Whether one metric meets its tolerance (NaN never does)."""
@@ -45,9 +47,14 @@ class RungResult:
         return f"{self.name:18s} {'PASS' if self.passed else 'FAIL'}  " + ", ".join(bits)
 
     def to_json(self) -> dict[str, Any]:
-        return {"name": self.name, "tests": self.tests, "passed": self.passed,
-                "metrics": {k: _finite_or_none(v) for k, v in self.metrics.items()},
-                "tolerances": self.tolerances, "figures": self.figures}
+        return {
+            "name": self.name,
+            "tests": self.tests,
+            "passed": self.passed,
+            "metrics": {k: _finite_or_none(v) for k, v in self.metrics.items()},
+            "tolerances": self.tolerances,
+            "figures": self.figures,
+        }
 
 
 def _finite_or_none(v: float) -> float | None:
@@ -57,6 +64,7 @@ def _finite_or_none(v: float) -> float | None:
 def observed_order(errors: list[float], spacings: list[float]) -> float:
     """Least-squares slope of log(error) against log(spacing)."""
     import numpy as np
+
     e, h = np.log(np.asarray(errors, float)), np.log(np.asarray(spacings, float))
     return float(np.polyfit(h, e, 1)[0])
 
@@ -66,18 +74,20 @@ def plot_profiles(ax: Any, times_s: Any, profiles: Any, spacing_m: float) -> lis
     the legend; profiles yields (x, h_sph, h_exact, ...). Returns the line colours, for further panels."""
     colours = []
     for t, (x, h, he, *_) in zip(times_s, profiles):
-        line, = ax.plot(x, h * 100, lw=1.5, label=f"SPH t = {t} s")
+        (line,) = ax.plot(x, h * 100, lw=1.5, label=f"SPH t = {t} s")
         ax.plot(x, he * 100, "--", color=line.get_color(), lw=1)
         colours.append(line.get_color())
     ax.legend(title=f"dashed: exact; i = {spacing_m * 1000:g} mm", fontsize=8)
     return colours
 
 
-def save_figure(fig: Any, out_dir: Path, name: str,
-                rect: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)) -> str:
+def save_figure(
+    fig: Any, out_dir: Path, name: str, rect: tuple[float, float, float, float] = (0.0, 0.0, 1.0, 1.0)
+) -> str:
     """Lay out (the axes inside rect, figure coordinates: room for a legend outside them), write
     out_dir/name as PNG, close the figure; returns the file name for RungResult.figures."""
     import matplotlib.pyplot as plt
+
     fig.tight_layout(rect=rect)
     fig.savefig(out_dir / name, dpi=110)
     plt.close(fig)

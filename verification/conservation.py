@@ -42,6 +42,7 @@ not asymptotic in dt (the variable-R part of the error): measured order 0.57 (th
 0.68 of the rise at C) and extrapolated rise 1.9e-3 E(0); quick requires order >= 0.4 (the rise at
 C/2 at most 0.76 of the rise at C) and extrapolated rise <= 1e-2, which a physical gain would fail.
 """
+
 from __future__ import annotations
 
 import math
@@ -66,33 +67,54 @@ K = 2.4
 T_END_S = 0.15
 DIRECTIONS = 72
 THRESHOLD_M = 0.001
-BULK_M = 0.01           # a contour inside the flow (a fifth of h0), reported for comparison
+BULK_M = 0.01  # a contour inside the flow (a fifth of h0), reported for comparison
 
 
 def disc_case(spacing_m: float, end_time_s: float = T_END_S) -> Case:
     """The disc dam break centred at the origin of a flat frictionless plane."""
     half = R0_M + 2 * math.sqrt(G * H0_M) * end_time_s + 0.15
-    return case_from_dict({
-        "name": f"radial_dam_break_{spacing_m * 1000:g}mm",
-        "terrain": {"kind": "plane", "incline_deg": 0.0, "length_m": 2 * half, "width_m": 2 * half,
-                    "x0_m": -half, "y0_m": -half, "grid_spacing_m": 0.01},
-        "release": {"kind": "disc", "centre_x_m": 0.0, "centre_y_m": 0.0, "radius_m": R0_M, "thickness_m": H0_M},
-        "material": {"rheology": "frictionless", "density_kg_m3": RHO},
-        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": K, "end_time_s": end_time_s,
-                     "gravity_m_s2": G, "stop_at_rest": False},
-        "output": {"interval_s": end_time_s / 15, "thickness_threshold_m": THRESHOLD_M},
-    })
+    return case_from_dict(
+        {
+            "name": f"radial_dam_break_{spacing_m * 1000:g}mm",
+            "terrain": {
+                "kind": "plane",
+                "incline_deg": 0.0,
+                "length_m": 2 * half,
+                "width_m": 2 * half,
+                "x0_m": -half,
+                "y0_m": -half,
+                "grid_spacing_m": 0.01,
+            },
+            "release": {"kind": "disc", "centre_x_m": 0.0, "centre_y_m": 0.0, "radius_m": R0_M, "thickness_m": H0_M},
+            "material": {"rheology": "frictionless", "density_kg_m3": RHO},
+            "numerics": {
+                "particle_spacing_m": spacing_m,
+                "smoothing_ratio": K,
+                "end_time_s": end_time_s,
+                "gravity_m_s2": G,
+                "stop_at_rest": False,
+            },
+            "output": {"interval_s": end_time_s / 15, "thickness_threshold_m": THRESHOLD_M},
+        }
+    )
 
 
 TOLERANCES: dict[str, dict[str, float]] = {
-    "volume_rel_change": {"max": 1e-13}, "grid_volume_rel_error": {"max": 1e-3},
-    "momentum_rel_drift": {"max": 1e-12}, "energy_rise_order_in_dt": {"min": 0.8},
-    "energy_rise_extrapolated": {"max": 1e-3}, "front_radius_spread_over_spacing": {"max": 2.0}}
+    "volume_rel_change": {"max": 1e-13},
+    "grid_volume_rel_error": {"max": 1e-3},
+    "momentum_rel_drift": {"max": 1e-12},
+    "energy_rise_order_in_dt": {"min": 0.8},
+    "energy_rise_extrapolated": {"max": 1e-3},
+    "front_radius_spread_over_spacing": {"max": 2.0},
+}
 QUICK_TOLERANCES: dict[str, dict[str, float]] = {
-    **TOLERANCES, "energy_rise_order_in_dt": {"min": 0.4}, "energy_rise_extrapolated": {"max": 1e-2}}
+    **TOLERANCES,
+    "energy_rise_order_in_dt": {"min": 0.4},
+    "energy_rise_extrapolated": {"max": 1e-2},
+}
 GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
 ARRANGEMENTS = ("sunflower", "rings", "square")
-ARRANGEMENT = "rings"   # the rung's; the other two measured for the record (module docstring)
+ARRANGEMENT = "rings"  # the rung's; the other two measured for the record (module docstring)
 
 
 class Arrangement(Effect):
@@ -117,10 +139,10 @@ class Arrangement(Effect):
             return
         n = sim.n
         cx, cy = float(np.mean(sim.x)), float(np.mean(sim.y))
-        px, py = (sunflower(n) if self.kind == "sunflower" else rings(n, self.seed))
+        px, py = sunflower(n) if self.kind == "sunflower" else rings(n, self.seed)
         sim.x[:] = cx + R0_M * px
         sim.y[:] = cy + R0_M * py
-        cell = math.pi * R0_M ** 2 / n
+        cell = math.pi * R0_M**2 / n
         sim.volume[:] = H0_M * cell
         sim.radius[:] = K * math.sqrt(cell)
 
@@ -143,7 +165,7 @@ def rings(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     for j in range(1, m + 1):
         c = int(edges[j] - edges[j - 1])
         th = rng.uniform(0, 2 * math.pi) + 2 * math.pi * np.arange(c) / c
-        r = math.sqrt(0.5 * ((j - 1) ** 2 + j ** 2)) / m
+        r = math.sqrt(0.5 * ((j - 1) ** 2 + j**2)) / m
         xs.append(r * np.cos(th))
         ys.append(r * np.sin(th))
     return np.concatenate(xs), np.concatenate(ys)
@@ -175,8 +197,9 @@ def energy(s: dict[str, np.ndarray], k: int) -> float:
     return float(0.5 * RHO * np.sum(v * (s["u_m_s"][k] ** 2 + s["v_m_s"][k] ** 2 + G * s["h_m"][k])))
 
 
-def front_radii(s: dict[str, np.ndarray], k: int, spacing_m: float,
-                threshold_m: float = THRESHOLD_M) -> tuple[np.ndarray, np.ndarray, float]:
+def front_radii(
+    s: dict[str, np.ndarray], k: int, spacing_m: float, threshold_m: float = THRESHOLD_M
+) -> tuple[np.ndarray, np.ndarray, float]:
     """Front radius in DIRECTIONS directions from the 1 mm contour of the SPH thickness on a grid,
     and the grid integral of the depth (for the volume check)."""
     x, y, vol, rad = s["x_m"][k], s["y_m"][k], s["volume_m3"][k], s["radius_m"][k]
@@ -201,8 +224,12 @@ def _bilinear(g: np.ndarray, h: np.ndarray, px: np.ndarray, py: np.ndarray) -> n
     i = np.clip(np.floor(fx).astype(int), 0, g.size - 2)
     j = np.clip(np.floor(fy).astype(int), 0, g.size - 2)
     tx, ty = fx - i, fy - j
-    return ((1 - tx) * (1 - ty) * h[j, i] + tx * (1 - ty) * h[j, i + 1] + (1 - tx) * ty * h[j + 1, i]
-            + tx * ty * h[j + 1, i + 1])
+    return (
+        (1 - tx) * (1 - ty) * h[j, i]
+        + tx * (1 - ty) * h[j, i + 1]
+        + (1 - tx) * ty * h[j + 1, i]
+        + tx * ty * h[j + 1, i + 1]
+    )
 
 
 def momentum_run(spacing_m: float, end_time_s: float) -> dict[str, float]:
@@ -223,53 +250,66 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     vol_sum = np.sum(s["volume_m3"], axis=1)
     e, rise = energy_rise(s)
     courant = res.case.numerics.courant
-    _, rise_half = energy_rise(simulate(disc_case(spacing).replace(numerics={"courant": 0.5 * courant}),
-                                        effects=[Arrangement(ARRANGEMENT)]).snapshots)
+    _, rise_half = energy_rise(
+        simulate(
+            disc_case(spacing).replace(numerics={"courant": 0.5 * courant}), effects=[Arrangement(ARRANGEMENT)]
+        ).snapshots
+    )
     angles, radii, grid_vol = front_radii(s, -1, spacing)
     _, radii0, grid_vol0 = front_radii(s, 0, spacing)
     _, bulk, _ = front_radii(s, -1, spacing, BULK_M)
     mom = momentum_run(spacing, 0.05 if quick else T_END_S)
     spread = float(radii.max() - radii.min())
-    metrics = {"volume_rel_change": float(np.max(np.abs(vol_sum - vol_sum[0])) / vol_sum[0]),
-               "grid_volume_rel_error": max(abs(grid_vol / vol_sum[-1] - 1), abs(grid_vol0 / vol_sum[0] - 1)),
-               "momentum_rel_drift": mom["drift"], "momentum_run_steps": mom["steps"],
-               "energy_rise": rise, "energy_rise_half_courant": rise_half,
-               "energy_rise_order_in_dt": float(np.log2(rise / rise_half)),
-               "energy_rise_extrapolated": 2 * rise_half - rise, "energy_final_over_initial": float(e[-1]),
-               "front_radius_mean_m": float(radii.mean()), "front_radius_spread_m": spread,
-               "front_radius_spread_over_spacing": spread / spacing,
-               "front_radius_rel_spread": spread / float(radii.mean()),
-               "initial_radius_spread_over_spacing": float(np.ptp(radii0)) / spacing,
-               "bulk_contour_radius_m": float(bulk.mean()),
-               "bulk_contour_spread_over_spacing": float(np.ptp(bulk)) / spacing}
+    metrics = {
+        "volume_rel_change": float(np.max(np.abs(vol_sum - vol_sum[0])) / vol_sum[0]),
+        "grid_volume_rel_error": max(abs(grid_vol / vol_sum[-1] - 1), abs(grid_vol0 / vol_sum[0] - 1)),
+        "momentum_rel_drift": mom["drift"],
+        "momentum_run_steps": mom["steps"],
+        "energy_rise": rise,
+        "energy_rise_half_courant": rise_half,
+        "energy_rise_order_in_dt": float(np.log2(rise / rise_half)),
+        "energy_rise_extrapolated": 2 * rise_half - rise,
+        "energy_final_over_initial": float(e[-1]),
+        "front_radius_mean_m": float(radii.mean()),
+        "front_radius_spread_m": spread,
+        "front_radius_spread_over_spacing": spread / spacing,
+        "front_radius_rel_spread": spread / float(radii.mean()),
+        "initial_radius_spread_over_spacing": float(np.ptp(radii0)) / spacing,
+        "bulk_contour_radius_m": float(bulk.mean()),
+        "bulk_contour_spread_over_spacing": float(np.ptp(bulk)) / spacing,
+    }
     tolerances = QUICK_TOLERANCES if quick else TOLERANCES
     fig = _figure(angles, radii, radii0, s, e, out_dir)
-    notes_extra = (f"<p><b>Finding:</b> the front lags along the lattice axes (0, 90, 180, 270 degrees) by "
-                   f"{spread * 1000:.1f} mm = {spread / spacing:.1f} i against the diagonals: a four-fold imprint "
-                   f"of the square initial lattice on the dry front, beyond the 2 i the staircase edge explains. "
-                   f"It is larger with a fixed smoothing length. Inside the flow the {BULK_M * 100:g} cm contour "
-                   f"(mean radius {metrics['bulk_contour_radius_m'] * 100:.2f} cm) spreads by "
-                   f"{metrics['bulk_contour_spread_over_spacing']:.2f} i. The tolerance is kept.</p>"
-                   if spread > 2 * spacing else "")
-    notes = (f"<p>Disc R0 = {R0_M * 100:g} cm, h0 = {H0_M * 100:g} cm, i = {spacing * 1000:g} mm "
-             f"({s['x_m'].shape[1]} particles of equal volume on concentric rings, not the square lattice: see the "
-             f"module text), cubic spline, k = {K}, variable smoothing, AV alpha = 0.1, "
-             f"adaptive step, t = {T_END_S} s. Volume change {metrics['volume_rel_change']:.2g}; grid integral of "
-             f"the SPH depth against sum V: {metrics['grid_volume_rel_error']:.2g}. Momentum run (random "
-             f"velocities of 0.1 m/s, {mom['steps']:.0f} steps): drift {mom['drift']:.2g} of sum V|u|. Energy: "
-             f"final/initial {metrics['energy_final_over_initial']:.4f}; rise above the running minimum "
-             f"{rise:.2g} at Courant {courant:g} and {rise_half:.2g} at {0.5 * courant:g} (order "
-             f"{metrics['energy_rise_order_in_dt']:.2f} in dt), extrapolated to dt -> 0: "
-             f"{metrics['energy_rise_extrapolated']:.2g}: the rise is the first-order integrator's, not a "
-             f"source of energy (the same holds with fixed R and no AV). Front radius (1 mm contour) "
-             f"{metrics['front_radius_mean_m'] * 100:.2f} cm, spread over {DIRECTIONS} directions "
-             f"{spread * 1000:.2f} mm = {spread / spacing:.2f} i (initial disc: "
-             f"{metrics['initial_radius_spread_over_spacing']:.2f} i).</p>" + notes_extra)
+    notes_extra = (
+        f"<p><b>Finding:</b> the front lags along the lattice axes (0, 90, 180, 270 degrees) by "
+        f"{spread * 1000:.1f} mm = {spread / spacing:.1f} i against the diagonals: a four-fold imprint "
+        f"of the square initial lattice on the dry front, beyond the 2 i the staircase edge explains. "
+        f"It is larger with a fixed smoothing length. Inside the flow the {BULK_M * 100:g} cm contour "
+        f"(mean radius {metrics['bulk_contour_radius_m'] * 100:.2f} cm) spreads by "
+        f"{metrics['bulk_contour_spread_over_spacing']:.2f} i. The tolerance is kept.</p>"
+        if spread > 2 * spacing
+        else ""
+    )
+    notes = (
+        f"<p>Disc R0 = {R0_M * 100:g} cm, h0 = {H0_M * 100:g} cm, i = {spacing * 1000:g} mm "
+        f"({s['x_m'].shape[1]} particles of equal volume on concentric rings, not the square lattice: see the "
+        f"module text), cubic spline, k = {K}, variable smoothing, AV alpha = 0.1, "
+        f"adaptive step, t = {T_END_S} s. Volume change {metrics['volume_rel_change']:.2g}; grid integral of "
+        f"the SPH depth against sum V: {metrics['grid_volume_rel_error']:.2g}. Momentum run (random "
+        f"velocities of 0.1 m/s, {mom['steps']:.0f} steps): drift {mom['drift']:.2g} of sum V|u|. Energy: "
+        f"final/initial {metrics['energy_final_over_initial']:.4f}; rise above the running minimum "
+        f"{rise:.2g} at Courant {courant:g} and {rise_half:.2g} at {0.5 * courant:g} (order "
+        f"{metrics['energy_rise_order_in_dt']:.2f} in dt), extrapolated to dt -> 0: "
+        f"{metrics['energy_rise_extrapolated']:.2g}: the rise is the first-order integrator's, not a "
+        f"source of energy (the same holds with fixed R and no AV). Front radius (1 mm contour) "
+        f"{metrics['front_radius_mean_m'] * 100:.2f} cm, spread over {DIRECTIONS} directions "
+        f"{spread * 1000:.2f} mm = {spread / spacing:.2f} i (initial disc: "
+        f"{metrics['initial_radius_spread_over_spacing']:.2f} i).</p>" + notes_extra
+    )
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "front_radius_rel_spread", "")
 
 
-def _figure(angles: np.ndarray, radii: np.ndarray, radii0: np.ndarray, s: dict, e: np.ndarray,
-            out_dir: Path) -> str:
+def _figure(angles: np.ndarray, radii: np.ndarray, radii0: np.ndarray, s: dict, e: np.ndarray, out_dir: Path) -> str:
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     axes[0].plot(np.degrees(angles), radii * 100, "o-", ms=3, label=f"t = {T_END_S} s")
     axes[0].plot(np.degrees(angles), radii0 * 100, "s-", ms=2, label="t = 0")

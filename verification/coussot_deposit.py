@@ -25,6 +25,7 @@ over R and the crest kink over R; theory.md §3 R8 expects first order in L1); t
 1 mm-contour half-length within one kernel radius R of the exact one; the crest within
 5 % of sqrt(2 tau_y L/(rho g)) (a 1.5 tau_y closure would put it sqrt(1.5) = 22 % high).
 """
+
 from __future__ import annotations
 
 import math
@@ -56,11 +57,17 @@ QUICK_SPACINGS_M = (0.01, 0.005)
 
 def case(spacing_m: float, k: float, mu: float = MU_SLOW, end_s: float = END_S) -> Case:
     """The rectangle on the horizontal strip."""
-    return strip_case(f"coussot_{spacing_m * 1000:g}mm_mu{mu:g}", spacing_m, k, (-0.3, 0.6), (-HALF_M, HALF_M),
-                      {"thickness_m": H0_M, "front_x_m": 0.0},
-                      {"rheology": "bingham", "density_kg_m3": RHO, "yield_stress_pa": TAU_Y, "viscosity_pa_s": mu},
-                      {"end_time_s": end_s, "gravity_m_s2": G},
-                      {"interval_s": 0.5, "thickness_threshold_m": THRESHOLD_M})
+    return strip_case(
+        f"coussot_{spacing_m * 1000:g}mm_mu{mu:g}",
+        spacing_m,
+        k,
+        (-0.3, 0.6),
+        (-HALF_M, HALF_M),
+        {"thickness_m": H0_M, "front_x_m": 0.0},
+        {"rheology": "bingham", "density_kg_m3": RHO, "yield_stress_pa": TAU_Y, "viscosity_pa_s": mu},
+        {"end_time_s": end_s, "gravity_m_s2": G},
+        {"interval_s": 0.5, "thickness_threshold_m": THRESHOLD_M},
+    )
 
 
 def exact_half_length() -> float:
@@ -79,12 +86,18 @@ def deposit(spacing_m: float, k: float, mu: float = MU_SLOW, end_s: float = END_
     he = coussot_flat(gx, L, TAU_Y, RHO, G)
     wet = gx[h > THRESHOLD_M]
     half = 0.5 * float(wet.max() - wet.min()) if wet.size else math.nan
-    half_exact = L - RHO * G * THRESHOLD_M ** 2 / (2 * TAU_Y)
+    half_exact = L - RHO * G * THRESHOLD_M**2 / (2 * TAU_Y)
     radius = float(np.median(snaps["radius_m"][-1]))
-    return {"gx": gx, "h": h, "he": he, "l1": float(np.sum(np.abs(h - he)) / np.sum(he)),
-            "front_error_m": half - half_exact, "front_error_over_R": (half - half_exact) / radius,
-            "crest_rel_error": float(h.max() / he.max() - 1),
-            "final_max_speed_m_s": float(res.series["max_speed_m_s"][-1])}
+    return {
+        "gx": gx,
+        "h": h,
+        "he": he,
+        "l1": float(np.sum(np.abs(h - he)) / np.sum(he)),
+        "front_error_m": half - half_exact,
+        "front_error_over_R": (half - half_exact) / radius,
+        "crest_rel_error": float(h.max() / he.max() - 1),
+        "final_max_speed_m_s": float(res.series["max_speed_m_s"][-1]),
+    }
 
 
 def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
@@ -96,31 +109,38 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     fast = deposit(spacings[0], ks[0], MU_FAST, end)
     fin = runs[-1]
     l1 = [r["l1"] for r in runs]
-    metrics: dict[str, float] = {"L1_thickness_finest": l1[-1], "order_thickness": observed_order(l1, list(spacings)),
-                                 "front_error_over_R_finest": abs(fin["front_error_over_R"]),
-                                 "front_error_m_finest": fin["front_error_m"],
-                                 "crest_rel_error_finest": abs(fin["crest_rel_error"]),
-                                 "final_max_speed_m_s": fin["final_max_speed_m_s"],
-                                 "exact_half_length_m": exact_half_length(),
-                                 "L1_thickness_fast_mu2": fast["l1"],
-                                 "crest_rel_error_fast_mu2": fast["crest_rel_error"]}
+    metrics: dict[str, float] = {
+        "L1_thickness_finest": l1[-1],
+        "order_thickness": observed_order(l1, list(spacings)),
+        "front_error_over_R_finest": abs(fin["front_error_over_R"]),
+        "front_error_m_finest": fin["front_error_m"],
+        "crest_rel_error_finest": abs(fin["crest_rel_error"]),
+        "final_max_speed_m_s": fin["final_max_speed_m_s"],
+        "exact_half_length_m": exact_half_length(),
+        "L1_thickness_fast_mu2": fast["l1"],
+        "crest_rel_error_fast_mu2": fast["crest_rel_error"],
+    }
     for d, k, r in zip(spacings, ks, runs):
         metrics[f"L1_thickness_{d * 1000:g}mm_k{k:.2f}"] = r["l1"]
-    tolerances = {"L1_thickness_finest": {"max": 0.05}, "front_error_over_R_finest": {"max": 1.0},
-                  "crest_rel_error_finest": {"max": 0.05}}
+    tolerances = {
+        "L1_thickness_finest": {"max": 0.05},
+        "front_error_over_R_finest": {"max": 1.0},
+        "crest_rel_error_finest": {"max": 0.05},
+    }
     fig = _figure(runs, fast, spacings, out_dir)
-    notes = (f"<p>rho = {RHO:g} kg/m³, tau_y = {TAU_Y:g} Pa, mu = {MU_SLOW:g} Pa s; released 2 × {HALF_M * 100:g} cm × "
-             f"{H0_M * 100:g} cm, so L = {exact_half_length() * 100:.2f} cm and the crest "
-             f"{coussot_flat(np.array([0.0]), exact_half_length(), TAU_Y, RHO, G)[0] * 100:.2f} cm. Cubic spline, "
-             f"variable smoothing, adaptive step; spacings {', '.join(f'{d * 1000:g}' for d in spacings)} mm with "
-             f"k = {', '.join(f'{k:.2f}' for k in ks)}. L1 error {', '.join(f'{100 * e:.2f} %' for e in l1)} "
-             f"(order {metrics['order_thickness']:.2f} from two spacings); 1 mm contour "
-             f"{1000 * fin['front_error_m']:+.2f} mm from the exact one ({fin['front_error_over_R']:+.2f} R); crest "
-             f"{100 * fin['crest_rel_error']:+.2f} %. Largest speed left at {end:g} s: "
-             f"{fin['final_max_speed_m_s']:.2g} m/s. With mu = {MU_FAST:g} Pa s the slump overshoots: L1 "
-             f"{100 * fast['l1']:.1f} %, crest {100 * fast['crest_rel_error']:+.1f} % (a flatter, under-stressed, "
-             f"statically admissible deposit): the exact shape is the slow limit.</p>"
-             + _convergence_note(l1, fin, end))
+    notes = (
+        f"<p>rho = {RHO:g} kg/m³, tau_y = {TAU_Y:g} Pa, mu = {MU_SLOW:g} Pa s; released 2 × {HALF_M * 100:g} cm × "
+        f"{H0_M * 100:g} cm, so L = {exact_half_length() * 100:.2f} cm and the crest "
+        f"{coussot_flat(np.array([0.0]), exact_half_length(), TAU_Y, RHO, G)[0] * 100:.2f} cm. Cubic spline, "
+        f"variable smoothing, adaptive step; spacings {', '.join(f'{d * 1000:g}' for d in spacings)} mm with "
+        f"k = {', '.join(f'{k:.2f}' for k in ks)}. L1 error {', '.join(f'{100 * e:.2f} %' for e in l1)} "
+        f"(order {metrics['order_thickness']:.2f} from two spacings); 1 mm contour "
+        f"{1000 * fin['front_error_m']:+.2f} mm from the exact one ({fin['front_error_over_R']:+.2f} R); crest "
+        f"{100 * fin['crest_rel_error']:+.2f} %. Largest speed left at {end:g} s: "
+        f"{fin['final_max_speed_m_s']:.2g} m/s. With mu = {MU_FAST:g} Pa s the slump overshoots: L1 "
+        f"{100 * fast['l1']:.1f} %, crest {100 * fast['crest_rel_error']:+.1f} % (a flatter, under-stressed, "
+        f"statically admissible deposit): the exact shape is the slow limit.</p>" + _convergence_note(l1, fin, end)
+    )
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "L1_thickness_finest", "order_thickness")
 
 
@@ -128,11 +148,13 @@ def _convergence_note(l1: list[float], fin: dict[str, Any], end: float) -> str:
     """Say so when the finer spacing is not closer to the exact deposit."""
     if l1[-1] <= l1[0]:
         return ""
-    return (f"<p><b>Not converging:</b> the finer spacing is further from the exact deposit "
-            f"({100 * l1[0]:.2f} % then {100 * l1[-1]:.2f} %); its crest is {100 * fin['crest_rel_error']:+.2f} % and "
-            f"the margins still creep at {fin['final_max_speed_m_s']:.2g} m/s at {end:g} s, consistent with "
-            f"a finer slump that has not finished spreading (the approach to arrest is slow). The L1 "
-            f"tolerance holds at both spacings; no order is claimed.</p>")
+    return (
+        f"<p><b>Not converging:</b> the finer spacing is further from the exact deposit "
+        f"({100 * l1[0]:.2f} % then {100 * l1[-1]:.2f} %); its crest is {100 * fin['crest_rel_error']:+.2f} % and "
+        f"the margins still creep at {fin['final_max_speed_m_s']:.2g} m/s at {end:g} s, consistent with "
+        f"a finer slump that has not finished spreading (the approach to arrest is slow). The L1 "
+        f"tolerance holds at both spacings; no order is claimed.</p>"
+    )
 
 
 def _figure(runs: list[dict], fast: dict, spacings: tuple[float, ...], out_dir: Path) -> str:

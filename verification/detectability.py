@@ -12,6 +12,7 @@ detected one counts as not detected below it).
 The report's measurements section shows the stored table with its provenance (commit, date, settings):
 it is computed by this module, not in `make report` (one diagnosis per size and effect).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -46,18 +47,36 @@ STORED = Path(__file__).resolve().parent / "data" / "detectability.json"
 def trial(effect: str, param: str, value: float, seed: int, work: Path, settings: FitSettings) -> dict[str, Any]:
     """One grid-made set with the effect at `value`, diagnosed; the row of the table."""
     from pysph2d.synthetic import write_set
+
     eff = make_effect(effect, **{param: value})
     run = run_grid(truth_case(STATED), [eff], CELL_M)
     name = f"{effect}_{value:g}"
     data = observe(run, np.random.default_rng(seed))
-    write_set(work / name, name, eff.describe(), data, {"hidden_effect": effect, "in_library": True, "seed": seed},
-              STATED, "pysph2d.verification.detectability")
+    write_set(
+        work / name,
+        name,
+        eff.describe(),
+        data,
+        {"hidden_effect": effect, "in_library": True, "seed": seed},
+        STATED,
+        "pysph2d.verification.detectability",
+    )
     diag = diagnose(work / name / "measurements.toml", settings=settings)
     best = diag.candidates[0] if diag.candidates else None
-    return {"effect": effect, "param": param, "value": value, "seed": seed, "verdict": diag.verdict,
-            "detected": diag.verdict == effect, "best_candidate": best.effect if best else None,
-            "misfit_before": diag.base.chi2, "misfit_after": best.chi2 if best else None,
-            "noise_level": diag.thresholds.noise.get(1), "reason": diag.reason, "wall_time_s": round(diag.wall_time_s, 1)}
+    return {
+        "effect": effect,
+        "param": param,
+        "value": value,
+        "seed": seed,
+        "verdict": diag.verdict,
+        "detected": diag.verdict == effect,
+        "best_candidate": best.effect if best else None,
+        "misfit_before": diag.base.chi2,
+        "misfit_after": best.chi2 if best else None,
+        "noise_level": diag.thresholds.noise.get(1),
+        "reason": diag.reason,
+        "wall_time_s": round(diag.wall_time_s, 1),
+    }
 
 
 def smallest_detected(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -76,7 +95,9 @@ def smallest_detected(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: run the ladder (all effects or --effects a,b) and store the table as JSON."""
-    parser = argparse.ArgumentParser(prog="python -m pysph2d.verification.detectability", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m pysph2d.verification.detectability", description=__doc__.split("\n")[0]
+    )
     parser.add_argument("--out", default=str(STORED))
     parser.add_argument("--effects", default=",".join(LADDER))
     args = parser.parse_args(argv)
@@ -91,10 +112,19 @@ def main(argv: list[str] | None = None) -> int:
             for j, value in enumerate(sizes):
                 row = trial(effect, param, value, GRID_SEED + 7000 + 10 * k + j, Path(tmp), settings)
                 rows.append(row)
-                print(f"{effect} {param} = {value:g}: verdict {row['verdict'] or 'none'} [{row['wall_time_s']:.0f} s]", flush=True)
-    result = {"rows": rows, "smallest": smallest_detected(rows), "git_commit": _git_commit(),
-              "date": time.strftime("%Y-%m-%d"), "settings": settings.__dict__, "truth": f"gridflow at {CELL_M * 1000:g} mm",
-              "wall_time_s": round(time.perf_counter() - started, 1)}
+                print(
+                    f"{effect} {param} = {value:g}: verdict {row['verdict'] or 'none'} [{row['wall_time_s']:.0f} s]",
+                    flush=True,
+                )
+    result = {
+        "rows": rows,
+        "smallest": smallest_detected(rows),
+        "git_commit": _git_commit(),
+        "date": time.strftime("%Y-%m-%d"),
+        "settings": settings.__dict__,
+        "truth": f"gridflow at {CELL_M * 1000:g} mm",
+        "wall_time_s": round(time.perf_counter() - started, 1),
+    }
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
     print(json.dumps(result["smallest"], indent=1))

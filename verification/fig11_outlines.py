@@ -5,6 +5,7 @@ One row per sample, one column per kernel-radius choice (variable, fixed), panel
 flow's extent (equal axes), each titled with its own run; the slope break is drawn dashed and
 named in the legend, which sits below the panels, off the outlines.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -22,7 +23,7 @@ from .paper_runs import Run
 
 FILE = "paper_fig11_outlines.png"
 TIMES_S = (0.0, 0.1, 0.2, 0.4, 1.0)
-Y_HALF_M = 0.25                     # the flume's half-width
+Y_HALF_M = 0.25  # the flume's half-width
 PANEL_WIDTH_IN = 5.4
 
 
@@ -44,10 +45,15 @@ def plot(runs: Sequence[Run], out_dir: Path) -> str:
     rows, cols = layout(runs)
     ok = [r for r in runs if r.ok]
     x_max = max([0.5] + [float(r.result.snapshots["x_m"][-1].max()) + 0.05 for r in ok if r.result is not None])
-    panel_h = PANEL_WIDTH_IN * (2 * Y_HALF_M) / x_max + 0.55          # equal axes plus the title
-    fig, axes = plt.subplots(len(rows), len(cols), figsize=(PANEL_WIDTH_IN * len(cols) + 0.8,
-                                                            panel_h * len(rows) + 1.1),
-                             squeeze=False, sharex=True, sharey=True)
+    panel_h = PANEL_WIDTH_IN * (2 * Y_HALF_M) / x_max + 0.55  # equal axes plus the title
+    fig, axes = plt.subplots(
+        len(rows),
+        len(cols),
+        figsize=(PANEL_WIDTH_IN * len(cols) + 0.8, panel_h * len(rows) + 1.1),
+        squeeze=False,
+        sharex=True,
+        sharey=True,
+    )
     colours = plt.cm.viridis(np.linspace(0, 0.9, len(TIMES_S) + 1))
     slope_break = None
     for ax in axes.flat:
@@ -57,8 +63,15 @@ def plot(runs: Sequence[Run], out_dir: Path) -> str:
         ax.set_visible(True)
         slope_break = _panel(ax, run, colours) if run.ok else slope_break
         if not run.ok:
-            ax.text(0.5, 0.5, f"failed at t = {run.failure_time_s:.2f} s", transform=ax.transAxes,
-                    ha="center", va="center", fontsize=9)
+            ax.text(
+                0.5,
+                0.5,
+                f"failed at t = {run.failure_time_s:.2f} s",
+                transform=ax.transAxes,
+                ha="center",
+                va="center",
+                fontsize=9,
+            )
         ax.set_xlim(0.0, x_max)
         ax.set_ylim(-Y_HALF_M, Y_HALF_M)
         ax.set_aspect("equal")
@@ -88,8 +101,15 @@ def _panel(ax: plt.Axes, run: Run, colours: np.ndarray) -> float:
     times = snap["time_s"]
     picks = [int(np.argmin(np.abs(times - t))) for t in TIMES_S] + [len(times) - 1]
     for idx, colour in zip(picks, colours):
-        f = thickness_field(snap["x_m"][idx], snap["y_m"][idx], snap["volume_m3"][idx], snap["radius_m"][idx],
-                            case.numerics.kernel, terrain, 0.0025)
+        f = thickness_field(
+            snap["x_m"][idx],
+            snap["y_m"][idx],
+            snap["volume_m3"][idx],
+            snap["radius_m"][idx],
+            case.numerics.kernel,
+            terrain,
+            0.0025,
+        )
         if np.nanmax(f.h) > case.output.thickness_threshold_m:
             ax.contour(f.x, f.y, f.h, levels=[case.output.thickness_threshold_m], colors=[colour], linewidths=1)
     ax.axvline(terrain.slope_break_x_m, color="k", ls="--", lw=0.8)

@@ -4,6 +4,7 @@ The paper's figure shows rheometer data (not in the text); this one draws the fi
 the stated c_v range 20-35 %, shades the stated ranges (10-140 Pa, 0.002-0.08 Pa s), and marks
 the two simulated samples for G_s = 2.65, 2.70, 2.75 (G_s is not given in the paper).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -24,8 +25,10 @@ def plot(out_dir: Path) -> str:
     rheo = cola.paper()["rheology"]
     cv = np.linspace(0.18, 0.42, 200)
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    laws = ((yield_stress_pa, "tau_c_range_pa", "yield stress τc (Pa), eq. (1)"),
-            (viscosity_pa_s, "mu_b_range_pa_s", "viscosity μb (Pa s), eq. (2)"))
+    laws = (
+        (yield_stress_pa, "tau_c_range_pa", "yield stress τc (Pa), eq. (1)"),
+        (viscosity_pa_s, "mu_b_range_pa_s", "viscosity μb (Pa s), eq. (2)"),
+    )
     lo_cv, hi_cv = (c / 100 for c in rheo["solid_concentration_range_percent"])
     for ax, (law, key, title) in zip(axes, laws):
         ax.semilogy(cv, [law(c) for c in cv], "k-", label="eq. fit")

@@ -4,6 +4,7 @@ The experimental curves are not in the text; drawn are the values the text state
 maximum tip displacement 77.2 cm, the stop "in about 1 s" / "about 2 s", and the width
 growing "from 15 to 24-25 cm".
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -31,8 +32,9 @@ def plot(runs: Sequence[Run], out_dir: Path) -> str:
     ax.axhline(exp["max_tip_displacement_m"] * 100, color="k", ls="--", lw=1, label="experiment: max 77.2 cm")
     ax.axvspan(*exp["stop_time_s"], color="0.9", label="experiment stops 'in about 1 s' ... '2 s'")
     bx.axhline(exp["width_initial_m"] * 100, color="k", ls=":", lw=1, label="experiment: from 15 cm")
-    bx.axhspan(exp["width_final_m"][0] * 100, exp["width_final_m"][1] * 100, color="0.85",
-               label="experiment: to 24-25 cm")
+    bx.axhspan(
+        exp["width_final_m"][0] * 100, exp["width_final_m"][1] * 100, color="0.85", label="experiment: to 24-25 cm"
+    )
     ax.set_ylabel("tip displacement from the gate (cm, along the bed)")
     bx.set_ylabel("tongue width (cm)")
     for a in (ax, bx):

@@ -4,6 +4,7 @@ Left: plan view of the DEM (every 5th grid line drawn) with the particles and th
 Right: the box's triangular side in the bed-normal section (7 cm gate, 14 cm floor, 12.1 cm
 free surface) with the particles' initial vertical depth.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -39,24 +40,30 @@ def plot(out_dir: Path, spacing_m: float = cola.PAPER_SPACING_M) -> str:
     ax.set_aspect("equal")
     ax.set_xlabel("x (m, horizontal, downslope)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"DEM {terrain.nx} x {terrain.ny} = {terrain.nx * terrain.ny} nodes "
-                 f"(dx = {terrain.dx * 100:.3f} cm, every 5th line)", fontsize=9)
+    ax.set_title(
+        f"DEM {terrain.nx} x {terrain.ny} = {terrain.nx * terrain.ny} nodes "
+        f"(dx = {terrain.dx * 100:.3f} cm, every 5th line)",
+        fontsize=9,
+    )
     ax.legend(fontsize=7, loc="upper right")
-    wedge = cola.wedge_from_bed(case.release.gate_height_m, case.release.along_bed_length_m,
-                                case.release.box_width_m)
+    wedge = cola.wedge_from_bed(case.release.gate_height_m, case.release.along_bed_length_m, case.release.box_width_m)
     gate = rel.front_x_m
     bed = terrain.sample(np.array([0.0, gate]), np.zeros(2))["b"]
     bx.fill([0.0, gate, gate], [bed[0], bed[1], bed[1] + wedge.gate_height_m], color="tab:brown", alpha=0.25)
     mid = np.abs(rel.y - rel.y[np.argmin(np.abs(rel.y))]) < 1e-9
-    depth = rel.volume[mid] / (spacing_m * case.release.box_width_m / max(1, round(case.release.box_width_m / spacing_m)))
+    depth = rel.volume[mid] / (
+        spacing_m * case.release.box_width_m / max(1, round(case.release.box_width_m / spacing_m))
+    )
     bottom = terrain.sample(rel.x[mid], rel.y[mid])["b"]
     bx.vlines(rel.x[mid], bottom, bottom + depth, color="tab:brown", lw=1)
     bx.plot([0, gate], bed, "k-")
     bx.annotate(f"gate {wedge.gate_height_m * 100:g} cm", (gate, bed[1] + 0.035), fontsize=8)
     bx.annotate(f"floor on the bed {wedge.along_bed_m * 100:g} cm", (0.01, bed[1] + 0.012), fontsize=8, rotation=-27)
     bx.annotate(f"free surface {wedge.free_surface_m * 100:.2f} cm", (0.01, bed[1] + 0.073), fontsize=8)
-    bx.set_title(f"box side: {wedge.area_m2 * 1e4:.2f} cm² x {wedge.box_width_m * 100:g} cm = "
-                 f"{wedge.volume_m3 * 1e6:.1f} cm³", fontsize=9)
+    bx.set_title(
+        f"box side: {wedge.area_m2 * 1e4:.2f} cm² x {wedge.box_width_m * 100:g} cm = {wedge.volume_m3 * 1e6:.1f} cm³",
+        fontsize=9,
+    )
     bx.set_aspect("equal")
     bx.set_xlabel("x (m)")
     bx.set_ylabel("z (m)")

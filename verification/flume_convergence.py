@@ -29,6 +29,7 @@ trusted); the GCI of the final tip and width <= 3 cm (the diagnosis carries the 
 must stay below the 5-20 cm signatures of the effects it looks for). The tip's order is reported only:
 the tip is the farthest particle above 1 mm, so its level differences are dominated by lattice noise.
 """
+
 from __future__ import annotations
 
 import functools
@@ -62,7 +63,9 @@ GCI_MAX_M = 0.03
 
 def flume_case(material: dict[str, float], end_s: float = END_S) -> Case:
     """The measurement sets' flume and box (and numerics) with a material."""
-    return load_case(DEFAULT_CASE).replace(material=material, numerics={"end_time_s": end_s}, output={"interval_s": 0.05})
+    return load_case(DEFAULT_CASE).replace(
+        material=material, numerics={"end_time_s": end_s}, output={"interval_s": 0.05}
+    )
 
 
 @functools.lru_cache(maxsize=8)
@@ -84,11 +87,19 @@ def final_values(lim: Limit) -> dict[str, Any]:
     for kind, attr in (("tip", "tip_m"), ("width", "width_m")):
         vals = [np.array([getattr(r, attr)[-1]]) for r in lim.runs]
         ex = richardson(vals, ratio)
-        out[kind] = {"levels_m": [float(v[0]) for v in vals], "limit_m": float(ex.limit[0]),
-                     "gci_m": float(ex.gci[0]), "observed_order": ex.observed_order, "order": ex.order}
-    out["deposit"] = {"observed_order": lim.observed_order["deposit"], "order": lim.order["deposit"],
-                      "gci_rms_m": float(np.sqrt(np.mean(lim.sigma_m["deposit"] ** 2))),
-                      "peak_limit_m": float(lim.run.deposit_h_m.max())}
+        out[kind] = {
+            "levels_m": [float(v[0]) for v in vals],
+            "limit_m": float(ex.limit[0]),
+            "gci_m": float(ex.gci[0]),
+            "observed_order": ex.observed_order,
+            "order": ex.order,
+        }
+    out["deposit"] = {
+        "observed_order": lim.observed_order["deposit"],
+        "order": lim.order["deposit"],
+        "gci_rms_m": float(np.sqrt(np.mean(lim.sigma_m["deposit"] ** 2))),
+        "peak_limit_m": float(lim.run.deposit_h_m.max()),
+    }
     return out
 
 
@@ -108,17 +119,33 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
             for d, v in zip(limits[name].spacings_m, f[kind]["levels_m"]):
                 metrics[f"{name}_{kind}_{d * 1000:g}mm_m"] = v
             tolerances[f"{name}_{kind}_gci_m"] = {"max": GCI_MAX_M}
-            convergence.append({"material": name, "observable": f"final_{kind}_m", "order": f[kind]["observed_order"],
-                                "limit": f[kind]["limit_m"], "limit_sigma": f[kind]["gci_m"]})
+            convergence.append(
+                {
+                    "material": name,
+                    "observable": f"final_{kind}_m",
+                    "order": f[kind]["observed_order"],
+                    "limit": f[kind]["limit_m"],
+                    "limit_sigma": f[kind]["gci_m"],
+                }
+            )
         metrics[f"{name}_deposit_order"] = f["deposit"]["observed_order"]
         metrics[f"{name}_deposit_gci_rms_m"] = f["deposit"]["gci_rms_m"]
         tolerances[f"{name}_width_order"] = {"min": ORDER_MIN}
         tolerances[f"{name}_deposit_order"] = {"min": ORDER_MIN}
-        convergence.append({"material": name, "observable": "deposit_centre_line_m", "order": f["deposit"]["observed_order"],
-                            "limit": f["deposit"]["peak_limit_m"], "limit_sigma": f["deposit"]["gci_rms_m"]})
+        convergence.append(
+            {
+                "material": name,
+                "observable": "deposit_centre_line_m",
+                "order": f["deposit"]["observed_order"],
+                "limit": f["deposit"]["peak_limit_m"],
+                "limit_sigma": f["deposit"]["gci_rms_m"],
+            }
+        )
     figs = [_levels_figure(limits, out_dir), _finals_figure(finals, spacings, out_dir)]
     notes = _notes(finals, spacings, members)
-    res = RungResult(NAME, TESTS, metrics, tolerances, figs, notes, "control_30Pa_width_gci_m", "control_30Pa_width_order")
+    res = RungResult(
+        NAME, TESTS, metrics, tolerances, figs, notes, "control_30Pa_width_gci_m", "control_30Pa_width_order"
+    )
     res.summary = {"convergence": convergence}
     return res
 
@@ -130,15 +157,21 @@ def _notes(finals: dict[str, Any], spacings: tuple[float, ...], members: int) ->
     for name, f in finals.items():
         for kind in ("tip", "width"):
             cells = "".join(f"<td>{100 * v:.1f}</td>" for v in f[kind]["levels_m"])
-            rows.append(f"<tr><td>{name}</td><td>final {kind} (cm)</td>{cells}<td>{f[kind]['observed_order']:.2f}</td>"
-                        f"<td>{100 * f[kind]['limit_m']:.1f} ± {100 * f[kind]['gci_m']:.1f}</td></tr>")
-    mats = "; ".join(f"{n}: ρ = {m['density_kg_m3']:g} kg/m³, τ_y = {m['yield_stress_pa']:g} Pa, μ = {m['viscosity_pa_s']:g} Pa s"
-                     for n, m in MATERIALS.items())
+            rows.append(
+                f"<tr><td>{name}</td><td>final {kind} (cm)</td>{cells}<td>{f[kind]['observed_order']:.2f}</td>"
+                f"<td>{100 * f[kind]['limit_m']:.1f} ± {100 * f[kind]['gci_m']:.1f}</td></tr>"
+            )
+    mats = "; ".join(
+        f"{n}: ρ = {m['density_kg_m3']:g} kg/m³, τ_y = {m['yield_stress_pa']:g} Pa, μ = {m['viscosity_pa_s']:g} Pa s"
+        for n, m in MATERIALS.items()
+    )
     nm = flume_case(next(iter(MATERIALS.values()))).numerics
     num = f"{nm.kernel}, k = {nm.smoothing_ratio:g}, {nm.smoothing} smoothing, courant {nm.courant:g}"
-    return (f"<p>{__doc__.split(chr(10) + chr(10))[2]}</p><p>Materials: {mats}. Numerics: {num}; {members} lattice(s) "
-            f"per level; {END_S:g} s.</p><table><tr><th>material</th><th>observable</th>{head}<th>observed order</th>"
-            f"<th>limit ± GCI</th></tr>{''.join(rows)}</table>")
+    return (
+        f"<p>{__doc__.split(chr(10) + chr(10))[2]}</p><p>Materials: {mats}. Numerics: {num}; {members} lattice(s) "
+        f"per level; {END_S:g} s.</p><table><tr><th>material</th><th>observable</th>{head}<th>observed order</th>"
+        f"<th>limit ± GCI</th></tr>{''.join(rows)}</table>"
+    )
 
 
 def _levels_figure(limits: dict[str, Limit], out_dir: Path) -> str:

@@ -10,6 +10,7 @@ viscosity). One set per built-in effect, two controls with different materials, 
 outside the library (entrainment, thixotropic ageing, and a thickness-dependent yield stress that only
 the grid method applies). Each set's truth.json says what it hides and records the grid run.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,7 +39,7 @@ from pysph2d.synthetic import (
 from .gridflow import ThicknessYield, run_grid
 
 CELL_M = 0.0025
-GRID_SEED = SEED + 500                # seeds the SPH-made sets do not use
+GRID_SEED = SEED + 500  # seeds the SPH-made sets do not use
 SET_DIR = Path(__file__).resolve().parent.parent / "pysph2d" / "data" / "synthetic_grid"
 SECOND_MATERIAL = {"density": 1620.0, "yield_stress": 30.0, "viscosity": 0.05}
 
@@ -48,15 +49,28 @@ GRID_SETS: dict[str, tuple[dict[str, float], Callable[[], list[Effect]], str]] =
     "grid_control_30Pa": (SECOND_MATERIAL, lambda: [], "no hidden effect (control), 30 Pa mud"),
     "grid_coulomb_friction": (STATED, lambda: [make_effect("coulomb_friction", phi_deg=10.0)], "basal friction 10 deg"),
     "grid_gate_release": (STATED, lambda: [make_effect("gate_release", opening_time_s=0.3)], "gate lifted over 0.3 s"),
-    "grid_turbulent_drag": (STATED, lambda: [make_effect("turbulent_drag", inv_xi_s2_m=0.005)], "Voellmy xi = 200 m/s2"),
+    "grid_turbulent_drag": (
+        STATED,
+        lambda: [make_effect("turbulent_drag", inv_xi_s2_m=0.005)],
+        "Voellmy xi = 200 m/s2",
+    ),
     "grid_bed_slip": (STATED, lambda: [make_effect("bed_slip", ratio=0.3)], "yield stress x 0.3 on the smooth plane"),
     "grid_herschel_bulkley": (STATED, lambda: [make_effect("herschel_bulkley", n=0.7)], "Herschel-Bulkley n = 0.7"),
-    "grid_outside_entrainment": (STATED, lambda: [Entrainment(rate_per_m=0.8)],
-                                 "outside the library: entrainment of a loose bed layer, E = 0.8 1/m"),
-    "grid_outside_thixotropy": (STATED, lambda: [ThixotropicAgeing(growth_time_s=0.5)],
-                                "outside the library: yield stress growing with time, doubled after 0.5 s"),
-    "grid_outside_thickness_yield": (STATED, lambda: [ThicknessYield(exponent=0.5)],
-                                     "outside the library: yield stress x (h / 1 cm)^0.5 (thin layers weaker)"),
+    "grid_outside_entrainment": (
+        STATED,
+        lambda: [Entrainment(rate_per_m=0.8)],
+        "outside the library: entrainment of a loose bed layer, E = 0.8 1/m",
+    ),
+    "grid_outside_thixotropy": (
+        STATED,
+        lambda: [ThixotropicAgeing(growth_time_s=0.5)],
+        "outside the library: yield stress growing with time, doubled after 0.5 s",
+    ),
+    "grid_outside_thickness_yield": (
+        STATED,
+        lambda: [ThicknessYield(exponent=0.5)],
+        "outside the library: yield stress x (h / 1 cm)^0.5 (thin layers weaker)",
+    ),
 }
 
 
@@ -72,7 +86,9 @@ def truth_runs(names: Sequence[str] | None = None) -> dict[str, tuple[ModelRun, 
     return out
 
 
-def write_sets(out_dir: Path, runs: dict[str, tuple[ModelRun, list[Effect]]], trials: Sequence[int] = (0,)) -> list[Path]:
+def write_sets(
+    out_dir: Path, runs: dict[str, tuple[ModelRun, list[Effect]]], trials: Sequence[int] = (0,)
+) -> list[Path]:
     """Observe each truth run once per trial (trial 0: the shipped set) and write the sets."""
     written = []
     order = list(GRID_SETS)
@@ -83,12 +99,20 @@ def write_sets(out_dir: Path, runs: dict[str, tuple[ModelRun, list[Effect]]], tr
             seed = GRID_SEED + TRIAL_SEED_STRIDE * t + k
             data = observe(run, np.random.default_rng(seed))
             hidden = effects[0].name if effects else None
-            truth = {"effects": [e.describe() for e in effects], "hidden_effect": hidden,
-                     "in_library": hidden in DEFAULT_CANDIDATES, "material_factors": TRUE_FACTORS,
-                     "stated_material": stated, "t0_s": T0_TRUE_S,
-                     "numerics": {"solver": "pysph2d.verification.gridflow", "cell_m": CELL_M}, "noise_sigma_m": SIGMA_M,
-                     "seed": seed, "trial": t, "final_tip_m": float(run.tip_m[-1]),
-                     "final_width_m": float(run.width_m[-1])}
+            truth = {
+                "effects": [e.describe() for e in effects],
+                "hidden_effect": hidden,
+                "in_library": hidden in DEFAULT_CANDIDATES,
+                "material_factors": TRUE_FACTORS,
+                "stated_material": stated,
+                "t0_s": T0_TRUE_S,
+                "numerics": {"solver": "pysph2d.verification.gridflow", "cell_m": CELL_M},
+                "noise_sigma_m": SIGMA_M,
+                "seed": seed,
+                "trial": t,
+                "final_tip_m": float(run.tip_m[-1]),
+                "final_width_m": float(run.width_m[-1]),
+            }
             set_name = name if t == 0 else f"{name}_trial{t}"
             write_set(out_dir / set_name, set_name, description, data, truth, stated, "pysph2d.verification.grid_sets")
             written.append(out_dir / set_name)
@@ -102,7 +126,9 @@ def generate(out_dir: Path, names: Sequence[str] | None = None, trials: Sequence
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: regenerate the grid-made sets."""
-    parser = argparse.ArgumentParser(prog="python -m pysph2d.verification.grid_sets", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m pysph2d.verification.grid_sets", description=__doc__.split("\n")[0]
+    )
     parser.add_argument("--out", default=str(SET_DIR))
     parser.add_argument("--only", action="append", help="set name (repeatable)")
     args = parser.parse_args(argv)

@@ -43,6 +43,7 @@ crossings; deposit = final h on the centre line against distance along the bed f
 Grid convergence on the Cola flume (3 s, no effect; run with `python -m pysph2d.verification.gridflow`):
 see CONVERGENCE_NOTES at the end of this module.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -65,10 +66,10 @@ from .gridflow_rheology import friction_update
 
 Array = NDArray[np.floating[Any]]
 BoolArray = NDArray[np.bool_]
-DRY_M = 1.0e-9           # vertical depth below which a cell is dry (its faces with dry neighbours are at rest)
-MARGIN_CELLS = 3         # active window = bounding box of cells with mass + this margin
+DRY_M = 1.0e-9  # vertical depth below which a cell is dry (its faces with dry neighbours are at rest)
+MARGIN_CELLS = 3  # active window = bounding box of cells with mass + this margin
 COURANT = 0.5
-LIMITER = "vanleer"       # face-depth reconstruction: "upwind" (first order), "minmod" or "vanleer"
+LIMITER = "vanleer"  # face-depth reconstruction: "upwind" (first order), "minmod" or "vanleer"
 
 
 # ----------------------------------------------------------------------------------------------- grid
@@ -77,6 +78,7 @@ LIMITER = "vanleer"       # face-depth reconstruction: "upwind" (first order), "
 @dataclass(frozen=True)
 class Bed:
     """Bed slope bx, curvature bxx, c = 1/(1 + bx^2) and cos(theta) at a row of x positions."""
+
     bx: Array
     bxx: Array
     c: Array
@@ -95,16 +97,17 @@ def sample_bed(terrain: Terrain, x: Array, y_line: float) -> Bed:
 @dataclass(frozen=True)
 class Grid:
     """A uniform C-grid: cells [x0 + i dx, x0 + (i+1) dx] x [y0 + j dy, ...], open/closed faces, bed."""
+
     x0: float
     y0: float
     dx: float
     dy: float
     nx: int
     ny: int
-    bed_c: Bed                 # at cell centres (and v-faces, which share their x)
-    bed_u: Bed                 # at x-faces
-    u_open: BoolArray          # (ny, nx + 1)
-    v_open: BoolArray          # (ny + 1, nx)
+    bed_c: Bed  # at cell centres (and v-faces, which share their x)
+    bed_u: Bed  # at x-faces
+    u_open: BoolArray  # (ny, nx + 1)
+    v_open: BoolArray  # (ny + 1, nx)
 
     @property
     def xc(self) -> Array:
@@ -119,8 +122,7 @@ class Grid:
         return self.x0 + np.arange(self.nx + 1) * self.dx
 
 
-def make_grid(terrain: Terrain, x0: float, y0: float, dx: float, dy: float, nx: int, ny: int,
-              y_line: float) -> Grid:
+def make_grid(terrain: Terrain, x0: float, y0: float, dx: float, dy: float, nx: int, ny: int, y_line: float) -> Grid:
     """A closed grid (edges impermeable) on a bed b = b(x) sampled along y_line (checked y-independent)."""
     grid_x = x0 + np.arange(nx + 1) * dx
     for yy in (y0 + 0.5 * dy, y0 + (ny - 0.5) * dy):
@@ -132,8 +134,18 @@ def make_grid(terrain: Terrain, x0: float, y0: float, dx: float, dy: float, nx: 
     v_open = np.ones((ny + 1, nx), bool)
     u_open[:, 0] = u_open[:, -1] = False
     v_open[0, :] = v_open[-1, :] = False
-    return Grid(x0, y0, dx, dy, nx, ny, sample_bed(terrain, x0 + (np.arange(nx) + 0.5) * dx, y_line),
-                sample_bed(terrain, grid_x, y_line), u_open, v_open)
+    return Grid(
+        x0,
+        y0,
+        dx,
+        dy,
+        nx,
+        ny,
+        sample_bed(terrain, x0 + (np.arange(nx) + 0.5) * dx, y_line),
+        sample_bed(terrain, grid_x, y_line),
+        u_open,
+        v_open,
+    )
 
 
 # ------------------------------------------------------------------------------------------ rheology
@@ -142,6 +154,7 @@ def make_grid(terrain: Terrain, x0: float, y0: float, dx: float, dy: float, nx: 
 @dataclass(frozen=True)
 class Physics:
     """Material and gravity (SI); visc = 0 means no viscoplastic law (frictionless unless effects add)."""
+
     density_kg_m3: float
     gravity_m_s2: float = 9.81
     yield_stress_pa: float = 0.0
@@ -151,6 +164,7 @@ class Physics:
 @dataclass(frozen=True)
 class EffectContext:
     """What effects need to know about the case: the gate, the slope break, the gate's closing stress."""
+
     gate_x_m: float = math.inf
     break_x_m: float = math.nan
     gate_stress_pa: float = 0.0
@@ -159,6 +173,7 @@ class EffectContext:
 @dataclass(frozen=True)
 class Points:
     """A set of points where the rheology is evaluated: plan x (m), bed-normal thickness h (m), time t (s)."""
+
     x: Array
     h: Array
     t_s: float
@@ -173,6 +188,7 @@ class ThicknessYield(Effect):
 
     m > 0 weakens thin layers (a front and a tail that keep creeping, a thinner deposit edge), m < 0
     stiffens them; no library effect depends on the thickness. Applied by gridflow only."""
+
     name = "thickness_yield"
     doc = "yield stress times (h / 1 cm)^m: thickness-dependent strength"
     params = (Param("exponent", "", -1.0, 1.0, 0.0, "m, exponent of the thickness dependence"),)
@@ -190,8 +206,8 @@ def _hb_refit(r: Rheo, p: Points, v: Mapping[str, float], ctx: EffectContext) ->
     t_lo, t_hi = r["tau_y"] + r["visc"] * lo, r["tau_y"] + r["visc"] * hi
     n_min = np.log1p((t_hi - t_lo) / np.maximum(t_lo, 1e-300)) / math.log(hi / lo) + 1e-9
     n = np.maximum(n0, n_min)
-    k = (t_hi - t_lo) / (hi ** n - lo ** n)
-    r["tau_y"] = np.maximum(t_lo - k * lo ** n, 0.0)
+    k = (t_hi - t_lo) / (hi**n - lo**n)
+    r["tau_y"] = np.maximum(t_lo - k * lo**n, 0.0)
     r["visc"] = k
     r["hb_n"] = n
 
@@ -205,8 +221,10 @@ def _gate(r: Rheo, p: Points, v: Mapping[str, float], ctx: EffectContext) -> Non
 
 def _set(key: str, fn: Callable[[Array, Points, Mapping[str, float], EffectContext], Array]) -> EffectRule:
     """A rule that replaces r[key] by fn(r[key], points, values, context)."""
+
     def rule(r: Rheo, p: Points, v: Mapping[str, float], ctx: EffectContext) -> None:
         r[key] = fn(r[key], p, v, ctx)
+
     return rule
 
 
@@ -221,17 +239,22 @@ EFFECT_RULES: dict[str, EffectRule] = {
     "deposition": _set("deposit_per_m", lambda a, p, v, c: a + v["rate_per_m"]),
     "entrainment": _set("entrain_per_m", lambda a, p, v, c: a + v["rate_per_m"]),
     "thixotropic_ageing": _set("tau_y", lambda a, p, v, c: a * (1.0 + p.t_s / v["growth_time_s"])),
-    "thickness_yield": _set("tau_y", lambda a, p, v, c: a * (np.maximum(p.h, 1e-6) / THICKNESS_REF_M)
-                            ** v["exponent"]),
+    "thickness_yield": _set("tau_y", lambda a, p, v, c: a * (np.maximum(p.h, 1e-6) / THICKNESS_REF_M) ** v["exponent"]),
 }
 
 
 def rheology(phys: Physics, effects: Sequence[Effect], pts: Points, ctx: EffectContext) -> Rheo:
     """Per-point rheology arrays: the material's values changed by each effect in turn."""
     one = np.ones_like(pts.x)
-    r: Rheo = {"tau_y": phys.yield_stress_pa * one, "visc": phys.visc_pa_s * one, "hb_n": one.copy(),
-               "tan_phi": 0.0 * one, "xi_inv": 0.0 * one, "entrain_per_m": 0.0 * one,
-               "deposit_per_m": 0.0 * one}
+    r: Rheo = {
+        "tau_y": phys.yield_stress_pa * one,
+        "visc": phys.visc_pa_s * one,
+        "hb_n": one.copy(),
+        "tan_phi": 0.0 * one,
+        "xi_inv": 0.0 * one,
+        "entrain_per_m": 0.0 * one,
+        "deposit_per_m": 0.0 * one,
+    }
     for e in effects:
         if e.name not in EFFECT_RULES:
             raise ValueError(f"gridflow cannot apply effect {e.name!r}; known: {', '.join(EFFECT_RULES)}")
@@ -245,6 +268,7 @@ def rheology(phys: Physics, effects: Sequence[Effect], pts: Points, ctx: EffectC
 @dataclass
 class State:
     """Vertical depth H (ny, nx), x-face velocity u (ny, nx+1), y-face velocity v (ny+1, nx), time."""
+
     H: Array
     u: Array
     v: Array
@@ -254,6 +278,7 @@ class State:
 @dataclass
 class Window:
     """Active window of cells [j0, j1) x [i0, i1)."""
+
     j0: int
     j1: int
     i0: int
@@ -267,8 +292,9 @@ def active_window(grid: Grid, H: Array) -> Window:
     if rows.size == 0:
         return Window(0, 0, 0, 0)
     m = MARGIN_CELLS
-    return Window(max(rows[0] - m, 0), min(rows[-1] + 1 + m, grid.ny),
-                  max(cols[0] - m, 0), min(cols[-1] + 1 + m, grid.nx))
+    return Window(
+        max(rows[0] - m, 0), min(rows[-1] + 1 + m, grid.ny), max(cols[0] - m, 0), min(cols[-1] + 1 + m, grid.nx)
+    )
 
 
 def _px(a: Array) -> Array:
@@ -284,14 +310,15 @@ def _py(a: Array) -> Array:
 def time_step(grid: Grid, phys: Physics, H: Array, u: Array, v: Array, qx: Array, qy: Array, bed_c: Bed) -> float:
     """CFL step (courant 0.5 on c + |u| per direction), capped so that no cell loses more than 0.9 of its mass."""
     uc = 0.5 * (u[:, :-1] + u[:, 1:])
-    n_c = np.maximum((phys.gravity_m_s2 + bed_c.bxx * uc ** 2) * bed_c.c, 0.0)
+    n_c = np.maximum((phys.gravity_m_s2 + bed_c.bxx * uc**2) * bed_c.c, 0.0)
     cmax = float(np.sqrt(np.max(n_c * H))) if H.size else 0.0
     umax = float(np.max(np.abs(u))) if u.size else 0.0
     vmax = float(np.max(np.abs(v))) if v.size else 0.0
     dt = COURANT * min(grid.dx / (umax + cmax + 1e-300), grid.dy / (vmax + cmax + 1e-300))
-    out = ((np.maximum(qx[:, 1:], 0.0) - np.minimum(qx[:, :-1], 0.0)) / grid.dx
-           + (np.maximum(qy[1:], 0.0) - np.minimum(qy[:-1], 0.0)) / grid.dy)
-    drain = out > 1e-300 * H         # (a cell emptying at a denormal rate sets no limit)
+    out = (np.maximum(qx[:, 1:], 0.0) - np.minimum(qx[:, :-1], 0.0)) / grid.dx + (
+        np.maximum(qy[1:], 0.0) - np.minimum(qy[:-1], 0.0)
+    ) / grid.dy
+    drain = out > 1e-300 * H  # (a cell emptying at a denormal rate sets no limit)
     if drain.any():
         dt = min(dt, 0.9 * float(np.min(H[drain] / out[drain])))
     return dt
@@ -316,35 +343,37 @@ def face_depth_x(H: Array, u: Array) -> Array:
 
 def _advect_u(u: Array, qx: Array, qy: Array, hbar: Array, dt: float, dx: float, dy: float) -> Array:
     """Momentum-conservative upwind advection of the x-face velocity (inflow-weighted relaxation)."""
-    qc = _px(0.5 * (qx[:, :-1] + qx[:, 1:]))            # x-fluxes at cell centres, padded: (J, I+2)
+    qc = _px(0.5 * (qx[:, :-1] + qx[:, 1:]))  # x-fluxes at cell centres, padded: (J, I+2)
     in_l, in_r = np.maximum(qc[:, :-1], 0.0), np.maximum(-qc[:, 1:], 0.0)
     up = _px(u)
     qyp = _px(qy)
-    qcor = 0.5 * (qyp[:, :-1] + qyp[:, 1:])             # y-fluxes at u-face corners: (J+1, I+1)
+    qcor = 0.5 * (qyp[:, :-1] + qyp[:, 1:])  # y-fluxes at u-face corners: (J+1, I+1)
     in_b, in_t = np.maximum(qcor[:-1], 0.0), np.maximum(-qcor[1:], 0.0)
     upy = _py(u)
-    return _relax(u, [(in_l / dx, up[:, :-2]), (in_r / dx, up[:, 2:]), (in_b / dy, upy[:-2]),
-                      (in_t / dy, upy[2:])], hbar, dt)
+    return _relax(
+        u, [(in_l / dx, up[:, :-2]), (in_r / dx, up[:, 2:]), (in_b / dy, upy[:-2]), (in_t / dy, upy[2:])], hbar, dt
+    )
 
 
 def _advect_v(v: Array, qx: Array, qy: Array, hbar: Array, dt: float, dx: float, dy: float) -> Array:
     """Momentum-conservative upwind advection of the y-face velocity (inflow-weighted relaxation)."""
-    qc = _py(0.5 * (qy[:-1] + qy[1:]))                  # y-fluxes at cell centres, padded: (J+2, I)
+    qc = _py(0.5 * (qy[:-1] + qy[1:]))  # y-fluxes at cell centres, padded: (J+2, I)
     in_b, in_t = np.maximum(qc[:-1], 0.0), np.maximum(-qc[1:], 0.0)
     vp = _py(v)
     qxp = _py(qx)
-    qcor = 0.5 * (qxp[:-1] + qxp[1:])                   # x-fluxes at v-face corners: (J+1, I+1)
+    qcor = 0.5 * (qxp[:-1] + qxp[1:])  # x-fluxes at v-face corners: (J+1, I+1)
     in_l, in_r = np.maximum(qcor[:, :-1], 0.0), np.maximum(-qcor[:, 1:], 0.0)
     vpx = _px(v)
-    return _relax(v, [(in_b / dy, vp[:-2]), (in_t / dy, vp[2:]), (in_l / dx, vpx[:, :-2]),
-                      (in_r / dx, vpx[:, 2:])], hbar, dt)
+    return _relax(
+        v, [(in_b / dy, vp[:-2]), (in_t / dy, vp[2:]), (in_l / dx, vpx[:, :-2]), (in_r / dx, vpx[:, 2:])], hbar, dt
+    )
 
 
 def _relax(w: Array, inflows: Sequence[tuple[Array, Array]], hbar: Array, dt: float) -> Array:
     """w + min(1, dt sum(F)/H) (sum(F w_up)/sum(F) - w) over the inflows (F, w_up) of each control volume."""
     den = np.zeros_like(w)
     num = np.zeros_like(w)
-    for f, wu in inflows:              # the four sides of the control volume
+    for f, wu in inflows:  # the four sides of the control volume
         den += f
         num += f * wu
     flow = (den > 0.0) & (hbar > 0.0)
@@ -352,19 +381,28 @@ def _relax(w: Array, inflows: Sequence[tuple[Array, Array]], hbar: Array, dt: fl
     return np.where(flow, w + coef * (num / np.where(flow, den, 1.0) - w), w)
 
 
-def _friction(w: Array, speed: Array, hbar: Array, cos: Array, n_face: Array, r: Rheo, phys: Physics,
-              dt: float) -> Array:
+def _friction(
+    w: Array, speed: Array, hbar: Array, cos: Array, n_face: Array, r: Rheo, phys: Physics, dt: float
+) -> Array:
     """Scale a face velocity by s_new/S* from the implicit friction update at the faces that move."""
     rho = phys.density_kg_m3
     move = (speed > 0.0) & (hbar > 0.0)
     if not move.any():
         return w
     hb = hbar[move]
-    hn = (hb * np.broadcast_to(cos, hbar.shape)[move])
+    hn = hb * np.broadcast_to(cos, hbar.shape)[move]
     s_star = speed[move]
     tau_c = rho * np.broadcast_to(n_face, hbar.shape)[move] * hb * r["tan_phi"][move]
-    s_new, _ = friction_update(s_star, hn, dt / (rho * hn), r["tau_y"][move], r["visc"][move], r["hb_n"][move],
-                               tau_c, rho * phys.gravity_m_s2 * r["xi_inv"][move])
+    s_new, _ = friction_update(
+        s_star,
+        hn,
+        dt / (rho * hn),
+        r["tau_y"][move],
+        r["visc"][move],
+        r["hb_n"][move],
+        tau_c,
+        rho * phys.gravity_m_s2 * r["xi_inv"][move],
+    )
     out = w.copy()
     out[move] = w[move] * (s_new / s_star)
     return out
@@ -373,6 +411,7 @@ def _friction(w: Array, speed: Array, hbar: Array, cos: Array, n_face: Array, r:
 @dataclass
 class Stepper:
     """Advances a State on a Grid with given physics and effects (see the module banner for the scheme)."""
+
     grid: Grid
     phys: Physics
     effects: Sequence[Effect] = ()
@@ -403,7 +442,7 @@ class Stepper:
         xc = g.xc[si]
         r_c = self.face_rheology(xc, Hn * bc.cos, st.t_s)
         if np.any(r_c["entrain_per_m"]) or np.any(r_c["deposit_per_m"]):
-            s_c = np.sqrt(uc ** 2 + vc ** 2 + (bc.bx * uc) ** 2)
+            s_c = np.sqrt(uc**2 + vc**2 + (bc.bx * uc) ** 2)
             Hn = Hn * np.exp((r_c["entrain_per_m"] - r_c["deposit_per_m"]) * s_c * dt)
         # 2. depth at faces, wet faces
         hnx, hny = _px(Hn), _py(Hn)
@@ -414,12 +453,12 @@ class Stepper:
         ua = _advect_u(u, qx, qy, hbx, dt, g.dx, g.dy)
         va = _advect_v(v, qx, qy, hby, dt, g.dx, g.dy)
         # 4. pressure gradient and bed terms
-        n_c = np.maximum((grav + bc.bxx * uc ** 2) * bc.c, 0.0)
-        p = 0.5 * n_c * Hn ** 2
+        n_c = np.maximum((grav + bc.bxx * uc**2) * bc.c, 0.0)
+        p = 0.5 * n_c * Hn**2
         px, py = _px(p), _py(p)
         tx = (px[:, 1:] - px[:, :-1]) / (g.dx * np.where(hbx > 0.0, hbx, 1.0))
         ty = (py[1:] - py[:-1]) / (g.dy * np.where(hby > 0.0, hby, 1.0))
-        au = -bu.c * (grav * bu.bx + tx + bu.bx * bu.bxx * u ** 2)
+        au = -bu.c * (grav * bu.bx + tx + bu.bx * bu.bxx * u**2)
         av = -ty
         xf = g.xf[su]
         r_u = self.face_rheology(xf, hbx * bu.cos, st.t_s)
@@ -427,16 +466,16 @@ class Stepper:
         vbar = _avg4(_px(v))
         ubar = _avg4(_py(u))
         if np.any(r_u["entrain_per_m"]):
-            au = au - r_u["entrain_per_m"] * np.sqrt(u ** 2 + vbar ** 2 + (bu.bx * u) ** 2) * u
-            av = av - r_v["entrain_per_m"] * np.sqrt(ubar ** 2 + v ** 2 + (bc.bx * ubar) ** 2) * v
+            au = au - r_u["entrain_per_m"] * np.sqrt(u**2 + vbar**2 + (bu.bx * u) ** 2) * u
+            av = av - r_v["entrain_per_m"] * np.sqrt(ubar**2 + v**2 + (bc.bx * ubar) ** 2) * v
         us = np.where(wet_u, ua + dt * au, 0.0)
         vs = np.where(wet_v, va + dt * av, 0.0)
         # 5. implicit friction per face (speed with the other component averaged from 4 faces)
         vbs, ubs = _avg4(_px(vs)), _avg4(_py(us))
-        n_u = np.maximum((grav + bu.bxx * u ** 2) * bu.c, 0.0)
-        n_v = np.maximum((grav + bc.bxx * ubar ** 2) * bc.c, 0.0)
-        un = _friction(us, np.sqrt(us ** 2 + vbs ** 2 + (bu.bx * us) ** 2), hbx, bu.cos, n_u, r_u, ph, dt)
-        vn = _friction(vs, np.sqrt(ubs ** 2 + vs ** 2 + (bc.bx * ubs) ** 2), hby, bc.cos, n_v, r_v, ph, dt)
+        n_u = np.maximum((grav + bu.bxx * u**2) * bu.c, 0.0)
+        n_v = np.maximum((grav + bc.bxx * ubar**2) * bc.c, 0.0)
+        un = _friction(us, np.sqrt(us**2 + vbs**2 + (bu.bx * us) ** 2), hbx, bu.cos, n_u, r_u, ph, dt)
+        vn = _friction(vs, np.sqrt(ubs**2 + vs**2 + (bc.bx * ubs) ** 2), hby, bc.cos, n_v, r_v, ph, dt)
         st.H[sj, si], st.u[sj, su], st.v[sv, si] = Hn, un, vn
         st.t_s += dt
         return dt
@@ -449,7 +488,9 @@ def _avg4(a: Array) -> Array:
 
 def at_rest(st: State, win: Window) -> bool:
     """True when every face velocity in the window is exactly zero."""
-    return not (np.any(st.u[win.j0:win.j1, win.i0:win.i1 + 1]) or np.any(st.v[win.j0:win.j1 + 1, win.i0:win.i1]))
+    return not (
+        np.any(st.u[win.j0 : win.j1, win.i0 : win.i1 + 1]) or np.any(st.v[win.j0 : win.j1 + 1, win.i0 : win.i1])
+    )
 
 
 def advance(stepper: Stepper, st: State, t_end_s: float, win: Window | None = None) -> tuple[Window, int]:
@@ -464,8 +505,14 @@ def advance(stepper: Stepper, st: State, t_end_s: float, win: Window | None = No
     return win, steps
 
 
-def integrate(stepper: Stepper, st: State, end_s: float, interval_s: float,
-              record: Callable[[State, Window], None], quiet_after_s: float = 0.0) -> int:
+def integrate(
+    stepper: Stepper,
+    st: State,
+    end_s: float,
+    interval_s: float,
+    record: Callable[[State, Window], None],
+    quiet_after_s: float = 0.0,
+) -> int:
     """Advance to end_s, calling record at t = 0 and every interval_s; stop early once at rest
     (after quiet_after_s: nothing can start it again), repeating the last record. Returns the step count."""
     n_out = round(end_s / interval_s)
@@ -485,14 +532,18 @@ def integrate(stepper: Stepper, st: State, end_s: float, interval_s: float,
 
 def _regrow(grid: Grid, st: State, win: Window) -> Window:
     """The window of the cells with mass, searched inside the current window (mass moves <= 1 cell/step)."""
-    sub = st.H[win.j0:win.j1, win.i0:win.i1]
+    sub = st.H[win.j0 : win.j1, win.i0 : win.i1]
     rows = np.flatnonzero(sub.any(axis=1))
     cols = np.flatnonzero(sub.any(axis=0))
     if rows.size == 0:
         return win
     m = MARGIN_CELLS
-    return Window(max(win.j0 + rows[0] - m, 0), min(win.j0 + rows[-1] + 1 + m, grid.ny),
-                  max(win.i0 + cols[0] - m, 0), min(win.i0 + cols[-1] + 1 + m, grid.nx))
+    return Window(
+        max(win.j0 + rows[0] - m, 0),
+        min(win.j0 + rows[-1] + 1 + m, grid.ny),
+        max(win.i0 + cols[0] - m, 0),
+        min(win.i0 + cols[-1] + 1 + m, grid.nx),
+    )
 
 
 # -------------------------------------------------------------------------------- release and observe
@@ -512,6 +563,7 @@ def cell_average_bed(terrain: Terrain, x_faces: Array, y_line: float) -> Array:
 @dataclass(frozen=True)
 class Setup:
     """A case on the grid: grid, initial state, gate and centre line, box volume, effect context."""
+
     grid: Grid
     state: State
     terrain: Terrain
@@ -544,11 +596,19 @@ def wedge_setup(case: Case, cell_m: float) -> Setup:
         grid.v_open[n_lo, :nbx] = False
         grid.v_open[n_lo + nby, :nbx] = False
     H = np.zeros((ny, nx))
-    col = np.maximum(surface - cell_average_bed(terrain, grid.xf[:nbx + 1], yc), 0.0)
-    H[n_lo:n_lo + nby, :nbx] = col[None, :]
+    col = np.maximum(surface - cell_average_bed(terrain, grid.xf[: nbx + 1], yc), 0.0)
+    H[n_lo : n_lo + nby, :nbx] = col[None, :]
     cos = float(terrain.cos_theta(np.array([gate - 1e-3]), np.array([yc]))[0])
-    ctx = EffectContext(gate, terrain.slope_break_x_m, 0.5 * case.material.density_kg_m3 * case.numerics.gravity_m_s2
-                        * cos * spec.gate_height_m ** 2 / spec.along_bed_length_m)
+    ctx = EffectContext(
+        gate,
+        terrain.slope_break_x_m,
+        0.5
+        * case.material.density_kg_m3
+        * case.numerics.gravity_m_s2
+        * cos
+        * spec.gate_height_m**2
+        / spec.along_bed_length_m,
+    )
     state = State(H, np.zeros((ny, nx + 1)), np.zeros((ny + 1, nx)))
     return Setup(grid, state, terrain, gate, yc, 0.5 * spec.gate_height_m * (gate - back) * spec.box_width_m, ctx)
 
@@ -577,6 +637,7 @@ def crossings_last(h: Array, thr: float) -> tuple[Array, BoolArray]:
 @dataclass
 class Observer:
     """Records tip, width and max speed at output times (the observation operator of the module banner)."""
+
     setup: Setup
     threshold_m: float
     time_s: list[float] = field(default_factory=list)
@@ -592,9 +653,9 @@ class Observer:
         tip, width = self.tip_width(h, win)
         self.tip_m.append(tip)
         self.width_m.append(width)
-        u, v = st.u[sj, win.i0:win.i1 + 1], st.v[win.j0:win.j1 + 1, si]
+        u, v = st.u[sj, win.i0 : win.i1 + 1], st.v[win.j0 : win.j1 + 1, si]
         uc, vc = 0.5 * (u[:, :-1] + u[:, 1:]), 0.5 * (v[:-1] + v[1:])
-        s = np.sqrt(uc ** 2 + vc ** 2 + (g.bed_c.bx[si] * uc) ** 2)
+        s = np.sqrt(uc**2 + vc**2 + (g.bed_c.bx[si] * uc) ** 2)
         self.speed_m_s.append(float(s.max()) if s.size else 0.0)
 
     def tip_width(self, h: Array, win: Window) -> tuple[float, float]:
@@ -632,6 +693,7 @@ def deposit(setup: Setup, st: State) -> tuple[Array, Array]:
 @dataclass
 class GridRun:
     """A grid run: the ModelRun, the final state, volume, steps and wall time."""
+
     run: ModelRun
     setup: Setup
     final: State
@@ -656,10 +718,12 @@ def run_grid_full(case: Case, effects: Sequence[Effect] = (), cell_m: float = 0.
     seconds = time.perf_counter() - t0
     s, h = deposit(setup, st)
     xb = setup.terrain.slope_break_x_m
-    sb = (float(setup.terrain.along_bed_m(np.array([xb, setup.gate_x_m]), setup.centre_y_m) @ [1.0, -1.0])
-          if math.isfinite(xb) else math.inf)
-    run = ModelRun(np.array(obs.time_s), np.array(obs.tip_m), np.array(obs.width_m), np.array(obs.speed_m_s),
-                   s, h, sb)
+    sb = (
+        float(setup.terrain.along_bed_m(np.array([xb, setup.gate_x_m]), setup.centre_y_m) @ [1.0, -1.0])
+        if math.isfinite(xb)
+        else math.inf
+    )
+    run = ModelRun(np.array(obs.time_s), np.array(obs.tip_m), np.array(obs.width_m), np.array(obs.speed_m_s), s, h, sb)
     return GridRun(run, setup, st, steps, seconds)
 
 
@@ -671,20 +735,29 @@ def run_grid(case: Case, effects: Sequence[Effect] = (), cell_m: float = 0.005) 
 # ---------------------------------------------------------------------------------- synthetic sets
 
 
-def synthetic_set(out: Path, name: str, effects: Sequence[Effect], description: str, cell_m: float = 0.0025,
-                  seed: int = 0) -> ModelRun:
+def synthetic_set(
+    out: Path, name: str, effects: Sequence[Effect], description: str, cell_m: float = 0.0025, seed: int = 0
+) -> ModelRun:
     """A measurement set made by gridflow (not by pysph2d): the truth case of pysph2d.synthetic (material
     off the stated one, shifted clock, noise, 1 mm reading) run on the grid, written by synthetic.write_set."""
     from pysph2d.synthetic import SEED, SIGMA_M, T0_TRUE_S, TRUE_FACTORS, observe, truth_case, write_set
+
     case = truth_case()
     run = run_grid(case, effects, cell_m)
     seed = seed or SEED + 500
     data = observe(run, np.random.default_rng(seed))
-    truth = {"effects": [e.describe() for e in effects], "hidden_effect": effects[0].name if effects else None,
-             "in_library": bool(effects) and effects[0].name in REGISTRY, "material_factors": TRUE_FACTORS,
-             "t0_s": T0_TRUE_S, "numerics": {"solver": "pysph2d.verification.gridflow", "cell_m": cell_m},
-             "noise_sigma_m": SIGMA_M, "seed": seed, "final_tip_m": float(run.tip_m[-1]),
-             "final_width_m": float(run.width_m[-1])}
+    truth = {
+        "effects": [e.describe() for e in effects],
+        "hidden_effect": effects[0].name if effects else None,
+        "in_library": bool(effects) and effects[0].name in REGISTRY,
+        "material_factors": TRUE_FACTORS,
+        "t0_s": T0_TRUE_S,
+        "numerics": {"solver": "pysph2d.verification.gridflow", "cell_m": cell_m},
+        "noise_sigma_m": SIGMA_M,
+        "seed": seed,
+        "final_tip_m": float(run.tip_m[-1]),
+        "final_width_m": float(run.width_m[-1]),
+    }
     write_set(out / name, name, description, data, truth)
     return run
 
@@ -695,6 +768,7 @@ def synthetic_set(out: Path, name: str, effects: Sequence[Effect], description: 
 def outside_effects() -> dict[str, type[Effect]]:
     """Effects outside the library that gridflow applies (synthetic.py's two and thickness_yield)."""
     from pysph2d.synthetic import Entrainment, ThixotropicAgeing
+
     return {"entrainment": Entrainment, "thixotropic_ageing": ThixotropicAgeing, "thickness_yield": ThicknessYield}
 
 
@@ -718,16 +792,21 @@ def summary(gr: GridRun) -> str:
     g = gr.setup.grid
     vol = float(gr.final.H.sum() * g.dx * g.dy)
     k = int(np.argmax(r.deposit_h_m))
-    return "\n".join([
-        f"grid {g.nx} x {g.ny} cells of {g.dx * 1e3:.3f} x {g.dy * 1e3:.3f} mm; "
-          f"{gr.steps} steps in {gr.seconds:.1f} s",
-        f"volume {vol * 1e6:.4f} cm3 (box {gr.setup.box_volume_m3 * 1e6:.4f} cm3)",
-        (f"final tip {r.tip_m[-1]:.4f} m, final width {r.width_m[-1]:.4f} m, stop time {r.stop_time_s:.2f} s, "
-         f"peak speed {np.max(r.max_speed_m_s):.3f} m/s"),
-        f"deposit: max {r.deposit_h_m[k] * 1e3:.2f} mm at s = {r.deposit_s_m[k]:.3f} m; "
-        f"h at s = 0.2/0.4/0.6/0.8 m: "
-        + " / ".join(f"{np.interp(s, r.deposit_s_m, r.deposit_h_m) * 1e3:.2f}" for s in (0.2, 0.4, 0.6, 0.8)) + " mm",
-    ])
+    return "\n".join(
+        [
+            f"grid {g.nx} x {g.ny} cells of {g.dx * 1e3:.3f} x {g.dy * 1e3:.3f} mm; "
+            f"{gr.steps} steps in {gr.seconds:.1f} s",
+            f"volume {vol * 1e6:.4f} cm3 (box {gr.setup.box_volume_m3 * 1e6:.4f} cm3)",
+            (
+                f"final tip {r.tip_m[-1]:.4f} m, final width {r.width_m[-1]:.4f} m, stop time {r.stop_time_s:.2f} s, "
+                f"peak speed {np.max(r.max_speed_m_s):.3f} m/s"
+            ),
+            f"deposit: max {r.deposit_h_m[k] * 1e3:.2f} mm at s = {r.deposit_s_m[k]:.3f} m; "
+            f"h at s = 0.2/0.4/0.6/0.8 m: "
+            + " / ".join(f"{np.interp(s, r.deposit_s_m, r.deposit_h_m) * 1e3:.2f}" for s in (0.2, 0.4, 0.6, 0.8))
+            + " mm",
+        ]
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -745,21 +824,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if a.synthetic_out:
         effects = parse_effects(a.effect)
-        run = synthetic_set(a.synthetic_out, a.set_name, effects, ", ".join(e.describe() for e in effects) or "none",
-                            a.cell_mm * 1e-3)
+        run = synthetic_set(
+            a.synthetic_out, a.set_name, effects, ", ".join(e.describe() for e in effects) or "none", a.cell_mm * 1e-3
+        )
         print(f"{a.synthetic_out / a.set_name}: final tip {run.tip_m[-1]:.3f} m, width {run.width_m[-1]:.3f} m")
         return 0
     case = load_case(a.case)
-    mat = {k: v for k, v in (("yield_stress_pa", a.yield_stress_pa), ("viscosity_pa_s", a.viscosity_pa_s),
-                             ("density_kg_m3", a.density_kg_m3)) if v is not None}
+    mat = {
+        k: v
+        for k, v in (
+            ("yield_stress_pa", a.yield_stress_pa),
+            ("viscosity_pa_s", a.viscosity_pa_s),
+            ("density_kg_m3", a.density_kg_m3),
+        )
+        if v is not None
+    }
     num = {"end_time_s": a.end_time_s} if a.end_time_s else {}
     case = case.replace(material=mat, numerics=num)
     effects = parse_effects(a.effect)
-    print(f"{case.name}: rho {case.material.density_kg_m3} kg/m3, tau_y {case.material.yield_stress_pa} Pa, "
-          f"mu {case.material.viscosity_pa_s} Pa s; effects: {', '.join(e.describe() for e in effects) or 'none'}")
+    print(
+        f"{case.name}: rho {case.material.density_kg_m3} kg/m3, tau_y {case.material.yield_stress_pa} Pa, "
+        f"mu {case.material.viscosity_pa_s} Pa s; effects: {', '.join(e.describe() for e in effects) or 'none'}"
+    )
     print(summary(run_grid_full(case, effects, a.cell_mm * 1e-3)))
     return 0
-
 
 
 CONVERGENCE_NOTES = """

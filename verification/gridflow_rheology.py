@@ -15,6 +15,7 @@ is increasing, and its root is found on arrays by Newton steps kept inside a shr
 (bisection when a step leaves it). A column whose drive cannot overcome the yield stress stops
 (s_new = 0) and no column ever reverses. Independence is the point: nothing here calls pysph2d._core.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -33,8 +34,8 @@ def yield_speed(tau: Array, h: Array, tau_y: Array, k: Array, n: Array) -> tuple
     t = np.where(moving, tau, 1.0)
     ty = np.where(moving, tau_y, 0.0)
     bing = np.abs(n - 1.0) < 1.0e-12
-    s = h / (6.0 * k) * (2.0 * t - 3.0 * ty + ty ** 3 / (t * t))
-    ds = h / (6.0 * k) * (2.0 - 2.0 * ty ** 3 / t ** 3)
+    s = h / (6.0 * k) * (2.0 * t - 3.0 * ty + ty**3 / (t * t))
+    ds = h / (6.0 * k) * (2.0 - 2.0 * ty**3 / t**3)
     if not bing.all():
         nn = np.where(bing, 0.5, n)
         z = ty / t
@@ -44,23 +45,26 @@ def yield_speed(tau: Array, h: Array, tau_y: Array, k: Array, n: Array) -> tuple
         e = om ** (1.0 / nn)
         s_hb = a * e * om * p
         dz = -z / t
-        ds_hb = (a / (nn * t) * e * om * p - a * (1.0 + 1.0 / nn) * e * dz * p
-                 + a * e * om * (nn / (2.0 * nn + 1.0)) * dz)
+        ds_hb = (
+            a / (nn * t) * e * om * p - a * (1.0 + 1.0 / nn) * e * dz * p + a * e * om * (nn / (2.0 * nn + 1.0)) * dz
+        )
         s = np.where(bing, s, s_hb)
         ds = np.where(bing, ds, ds_hb)
     return np.where(moving, s, 0.0), np.where(moving, ds, 0.0)
 
 
-def _residual(tau: Array, s_star: Array, h: Array, gain: Array, tau_y: Array, k: Array, n: Array,
-              tau_c: Array, c_t: Array) -> tuple[Array, Array, Array]:
+def _residual(
+    tau: Array, s_star: Array, h: Array, gain: Array, tau_y: Array, k: Array, n: Array, tau_c: Array, c_t: Array
+) -> tuple[Array, Array, Array]:
     """F(tau), F'(tau) and s(tau) of the backward-Euler friction equation."""
     s, ds = yield_speed(tau, h, tau_y, k, n)
     f = s + gain * (tau + tau_c + c_t * s * s) - s_star
     return f, ds * (1.0 + 2.0 * gain * c_t * s) + gain, s
 
 
-def _bracket(s_star: Array, h: Array, gain: Array, ty: Array, k: Array, n: Array, tau_c: Array,
-             c_t: Array) -> tuple[Array, Array]:
+def _bracket(
+    s_star: Array, h: Array, gain: Array, ty: Array, k: Array, n: Array, tau_c: Array, c_t: Array
+) -> tuple[Array, Array]:
     """A bracket [lo, hi] of the root: F(lo) < 0 <= F(hi), tightened by the Bingham linear bound."""
     lo = ty.copy()
     hi = 1.5 * ty + 3.0 * k * s_star / h + np.finfo(float).tiny
@@ -78,8 +82,9 @@ def _bracket(s_star: Array, h: Array, gain: Array, ty: Array, k: Array, n: Array
     return lo, np.where(tight, t0, hi)
 
 
-def solve_stress(s_star: Array, h: Array, gain: Array, tau_y: Array, k: Array, n: Array, tau_c: Array,
-                 c_t: Array) -> Array:
+def solve_stress(
+    s_star: Array, h: Array, gain: Array, tau_y: Array, k: Array, n: Array, tau_c: Array, c_t: Array
+) -> Array:
     """Root tau >= tau_y of F(tau) = 0 on arrays (safeguarded Newton, compacting converged entries)."""
     ty = np.maximum(tau_y, 0.0)
     lo, hi = _bracket(s_star, h, gain, ty, k, n, tau_c, c_t)
@@ -106,11 +111,13 @@ def solve_stress(s_star: Array, h: Array, gain: Array, tau_y: Array, k: Array, n
     return tau
 
 
-def friction_update(s_star: Array, h: Array, gain: Array, tau_y: Array, k: Array, n: Array, tau_c: Array,
-                    c_t: Array) -> tuple[Array, Array]:
+def friction_update(
+    s_star: Array, h: Array, gain: Array, tau_y: Array, k: Array, n: Array, tau_c: Array, c_t: Array
+) -> tuple[Array, Array]:
     """Backward-Euler update of the along-bed speed: (s_new in [0, s_star], basal stress tau_b)."""
     s_star, h, gain, tau_y, k, n, tau_c, c_t = np.broadcast_arrays(
-        *(np.asarray(a, dtype=float) for a in (s_star, h, gain, tau_y, k, n, tau_c, c_t)))
+        *(np.asarray(a, dtype=float) for a in (s_star, h, gain, tau_y, k, n, tau_c, c_t))
+    )
     s_new = np.zeros(s_star.shape)
     tau_b = np.zeros(s_star.shape)
     stop = gain * (np.maximum(tau_y, 0.0) + tau_c) >= s_star

@@ -21,6 +21,7 @@ convergence study; here the front is smeared over one kernel radius (R ~ 5 mm, 3
 x_N) and the current has not forgotten its initial length by t = 10 s (the virtual
 origin shifts the fitted exponent by ~0.01), so twice that.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -47,11 +48,17 @@ THRESHOLD_M = 0.001
 
 def case(spacing_m: float, end_time_s: float) -> Case:
     """The symmetric rectangle on the horizontal strip, Bingham with zero yield stress."""
-    return strip_case(f"huppert_{spacing_m * 1000:g}mm", spacing_m, K, (-0.4, 0.8), (-HALF_M, HALF_M),
-                      {"thickness_m": H0_M, "front_x_m": 0.0},
-                      {"rheology": "bingham", "density_kg_m3": RHO, "yield_stress_pa": 0.0, "viscosity_pa_s": MU},
-                      {"end_time_s": end_time_s, "gravity_m_s2": G, "stop_at_rest": False},
-                      {"interval_s": 2.0, "thickness_threshold_m": THRESHOLD_M})
+    return strip_case(
+        f"huppert_{spacing_m * 1000:g}mm",
+        spacing_m,
+        K,
+        (-0.4, 0.8),
+        (-HALF_M, HALF_M),
+        {"thickness_m": H0_M, "front_x_m": 0.0},
+        {"rheology": "bingham", "density_kg_m3": RHO, "yield_stress_pa": 0.0, "viscosity_pa_s": MU},
+        {"end_time_s": end_time_s, "gravity_m_s2": G, "stop_at_rest": False},
+        {"interval_s": 2.0, "thickness_threshold_m": THRESHOLD_M},
+    )
 
 
 def fronts(spacing_m: float, end_time_s: float) -> tuple[np.ndarray, np.ndarray]:
@@ -76,18 +83,24 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     slope = float(np.polyfit(np.log(t[window]), np.log(xf[window]), 1)[0])
     q = HALF_M * H0_M
     prefactor = float(xf[-1] / (huppert_front(np.array([t[-1]]), q, MU, RHO, G)[0] / huppert_eta_n()))
-    metrics = {"front_exponent": slope, "front_exponent_error": abs(slope - 0.2),
-               "prefactor": prefactor, "prefactor_rel_error": abs(prefactor / huppert_eta_n() - 1),
-               "front_final_m": float(xf[-1]),
-               "front_exact_final_m": float(huppert_front(np.array([t[-1]]), q, MU, RHO, G)[0])}
+    metrics = {
+        "front_exponent": slope,
+        "front_exponent_error": abs(slope - 0.2),
+        "prefactor": prefactor,
+        "prefactor_rel_error": abs(prefactor / huppert_eta_n() - 1),
+        "front_final_m": float(xf[-1]),
+        "front_exact_final_m": float(huppert_front(np.array([t[-1]]), q, MU, RHO, G)[0]),
+    }
     tolerances = {"front_exponent_error": {"max": 0.02}, "prefactor_rel_error": {"max": 0.05}}
     fig = _figure(t, xf, q, out_dir)
-    notes = (f"<p>rho = {RHO:g} kg/m³, mu = {MU:g} Pa s, tau_y = 0; rectangle 2 × {HALF_M * 100:g} cm × "
-             f"{H0_M * 100:g} cm "
-             f"(q = {q:.2g} m² per side); i = {spacing * 1000:g} mm, cubic spline, k = {K}, variable smoothing, "
-             f"adaptive step, {end:g} s. Fitted exponent over t = {T_FIT_S[0]:g}..{end:g} s: {slope:.4f} (exact 0.2); "
-             f"prefactor at {t[-1]:g} s: {prefactor:.4f} (exact {huppert_eta_n():.4f}); front "
-             f"{100 * xf[-1]:.2f} cm against {100 * metrics['front_exact_final_m']:.2f} cm.</p>")
+    notes = (
+        f"<p>rho = {RHO:g} kg/m³, mu = {MU:g} Pa s, tau_y = 0; rectangle 2 × {HALF_M * 100:g} cm × "
+        f"{H0_M * 100:g} cm "
+        f"(q = {q:.2g} m² per side); i = {spacing * 1000:g} mm, cubic spline, k = {K}, variable smoothing, "
+        f"adaptive step, {end:g} s. Fitted exponent over t = {T_FIT_S[0]:g}..{end:g} s: {slope:.4f} (exact 0.2); "
+        f"prefactor at {t[-1]:g} s: {prefactor:.4f} (exact {huppert_eta_n():.4f}); front "
+        f"{100 * xf[-1]:.2f} cm against {100 * metrics['front_exact_final_m']:.2f} cm.</p>"
+    )
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "prefactor_rel_error", "")
 
 

@@ -29,6 +29,7 @@ is a uniform layer whose pressure sum cancels by symmetry, so its speed must equ
 to 1e-6 relative (the implicit Coulomb step is exact for a constant drive), checked at
 t = 0.1 s while the undisturbed stretch is long (the t = 0.3 s value is reported).
 """
+
 from __future__ import annotations
 
 import math
@@ -52,7 +53,7 @@ TESTS = "gravity along the slope with Coulomb friction: dam break on a 30° incl
 G = 9.81
 THETA_DEG, DELTA_DEG = 30.0, 20.0
 H0_M = 0.05
-RESERVOIR_M = 0.6            # along the bed
+RESERVOIR_M = 0.6  # along the bed
 TIMES_S = (0.1, 0.2, 0.3)
 FULL_SPACINGS_M = (0.004, 0.002, 0.001)
 QUICK_SPACINGS_M = (0.008, 0.004)
@@ -80,10 +81,18 @@ def case(spacing_m: float, k: float) -> Case:
     """The reservoir of bed-normal thickness h0 behind the dam at x = 0, on the plane."""
     th, _ = angles()
     rear = X_DAM_M - RESERVOIR_M * math.cos(th)
-    return strip_case(f"mangeney_{spacing_m * 1000:g}mm", spacing_m, k, (rear - 0.2, 1.4), (rear, X_DAM_M),
-                      {"thickness_m": H0_M}, {"rheology": "frictionless", "density_kg_m3": 1000.0},
-                      {"end_time_s": TIMES_S[-1], "gravity_m_s2": G, "courant": 0.4}, {"interval_s": TIMES_S[0]},
-                      incline_deg=THETA_DEG)
+    return strip_case(
+        f"mangeney_{spacing_m * 1000:g}mm",
+        spacing_m,
+        k,
+        (rear - 0.2, 1.4),
+        (rear, X_DAM_M),
+        {"thickness_m": H0_M},
+        {"rheology": "frictionless", "density_kg_m3": 1000.0},
+        {"end_time_s": TIMES_S[-1], "gravity_m_s2": G, "courant": 0.4},
+        {"interval_s": TIMES_S[0]},
+        incline_deg=THETA_DEG,
+    )
 
 
 def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float) -> dict[str, Any]:
@@ -97,8 +106,8 @@ def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float) -> dict[st
     for t in TIMES_S:
         snap = int(np.argmin(np.abs(snaps["time_s"] - t)))
         shift = 0.5 * m * t * t
-        gs = np.arange(shift - 1.5 * c0 * t, shift + 3 * c0 * t, spacing_m / 2)      # along the bed
-        h = centreline_depth(snaps, snap, X_DAM_M + gs * cos, width) * cos           # bed-normal
+        gs = np.arange(shift - 1.5 * c0 * t, shift + 3 * c0 * t, spacing_m / 2)  # along the bed
+        h = centreline_depth(snaps, snap, X_DAM_M + gs * cos, width) * cos  # bed-normal
         he, _ = mangeney(gs, t, H0_M, th, de, G)
         out["eh"].append(float(np.sum(np.abs(h - he)) / np.sum(he)))
         s = (snaps["x_m"][snap] - X_DAM_M) / cos
@@ -106,7 +115,7 @@ def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float) -> dict[st
         fan = (s >= shift - c0 * t) & (s <= shift + 2 * c0 * t)
         _, ue = mangeney(s[fan], t, H0_M, th, de, G)
         out["eu"].append(float(np.sum(np.abs(u[fan] - ue)) / np.sum(np.abs(ue))))
-        lo, hi = -RESERVOIR_M + shift + c0 * t, shift - c0 * t     # undisturbed between the two heads
+        lo, hi = -RESERVOIR_M + shift + c0 * t, shift - c0 * t  # undisturbed between the two heads
         deep = (s > lo + (hi - lo) / 3) & (s < hi - (hi - lo) / 3)
         out["reservoir"].append(float(np.max(np.abs(u[deep] / (m * t) - 1))) if deep.any() else math.nan)
         out["profiles"].append((gs, h, he))
@@ -117,36 +126,46 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     """Three spacings on the refined path; thickness and speed errors; one figure."""
     spacings = QUICK_SPACINGS_M if quick else FULL_SPACINGS_M
     ks = refined_k(spacings)
-    results = [measure(simulate(case(d, k), effects=[Coulomb(DELTA_DEG)]).snapshots, d, k)
-               for d, k in zip(spacings, ks)]
+    results = [
+        measure(simulate(case(d, k), effects=[Coulomb(DELTA_DEG)]).snapshots, d, k) for d, k in zip(spacings, ks)
+    ]
     eh = [float(np.mean(r["eh"])) for r in results]
     eu = [float(np.mean(r["eu"])) for r in results]
-    res_err = float(np.nanmax([r["reservoir"][0] for r in results]))          # t = 0.1 s
-    res_late = float(np.nanmax([r["reservoir"][-1] for r in results]))        # t = 0.3 s
-    metrics: dict[str, float] = {"L1_thickness_finest": eh[-1], "order_thickness": observed_order(eh, list(spacings)),
-                                 "L1_speed_finest": eu[-1], "order_speed": observed_order(eu, list(spacings)),
-                                 "reservoir_speed_max_rel_error": res_err,
-                                 "reservoir_speed_max_rel_error_t0.3": res_late}
+    res_err = float(np.nanmax([r["reservoir"][0] for r in results]))  # t = 0.1 s
+    res_late = float(np.nanmax([r["reservoir"][-1] for r in results]))  # t = 0.3 s
+    metrics: dict[str, float] = {
+        "L1_thickness_finest": eh[-1],
+        "order_thickness": observed_order(eh, list(spacings)),
+        "L1_speed_finest": eu[-1],
+        "order_speed": observed_order(eu, list(spacings)),
+        "reservoir_speed_max_rel_error": res_err,
+        "reservoir_speed_max_rel_error_t0.3": res_late,
+    }
     for d, k, a, b in zip(spacings, ks, eh, eu):
         metrics[f"L1_thickness_{d * 1000:g}mm_k{k:.2f}"] = a
         metrics[f"L1_speed_{d * 1000:g}mm_k{k:.2f}"] = b
-    tolerances = {"L1_thickness_finest": {"max": 0.05}, "order_thickness": {"min": 0.6},
-                  "reservoir_speed_max_rel_error": {"max": 1e-6}}
+    tolerances = {
+        "L1_thickness_finest": {"max": 0.05},
+        "order_thickness": {"min": 0.6},
+        "reservoir_speed_max_rel_error": {"max": 1e-6},
+    }
     fig = _figure(results[-1], spacings[-1], out_dir)
     th, de = angles()
     m = G * (math.sin(th) - math.cos(th) * math.tan(de))
-    notes = (f"<p>theta = {THETA_DEG:g}°, delta = {DELTA_DEG:g}°, m = {m:.4f} m/s², h0 = {H0_M * 100:g} cm, "
-             f"c0 = sqrt(g h0 cos theta) = {math.sqrt(G * H0_M * math.cos(th)):.4f} m/s. Cubic spline, variable "
-             f"smoothing, adaptive step (Courant 0.4), AV alpha = 0.1; spacings (plan) "
-             f"{', '.join(f'{d * 1000:g}' for d in spacings)} mm with k = {', '.join(f'{k:.2f}' for k in ks)}. "
-             f"Mean over t = {', '.join(str(t) for t in TIMES_S)} s: L1 thickness error "
-             f"{', '.join(f'{100 * e:.2f} %' for e in eh)} (order {metrics['order_thickness']:.2f}); fan speed "
-             f"{', '.join(f'{100 * e:.2f} %' for e in eu)} (order {metrics['order_speed']:.2f}). The sliding "
-             f"reservoir moves at m t to {res_err:.2g} at t = 0.1 s: the drive along the bed is g sin(theta) and "
-             f"the Coulomb stress rho g cos(theta) h tan(delta), exactly. By t = 0.3 s the undisturbed stretch has "
-             f"shrunk to about 17 R and the smeared heads of the two rarefactions reach its middle third at the "
-             f"{res_late:.2g} level (reported, not a tolerance: it is the SPH precursor of a rarefaction, not the "
-             f"slope terms).</p>")
+    notes = (
+        f"<p>theta = {THETA_DEG:g}°, delta = {DELTA_DEG:g}°, m = {m:.4f} m/s², h0 = {H0_M * 100:g} cm, "
+        f"c0 = sqrt(g h0 cos theta) = {math.sqrt(G * H0_M * math.cos(th)):.4f} m/s. Cubic spline, variable "
+        f"smoothing, adaptive step (Courant 0.4), AV alpha = 0.1; spacings (plan) "
+        f"{', '.join(f'{d * 1000:g}' for d in spacings)} mm with k = {', '.join(f'{k:.2f}' for k in ks)}. "
+        f"Mean over t = {', '.join(str(t) for t in TIMES_S)} s: L1 thickness error "
+        f"{', '.join(f'{100 * e:.2f} %' for e in eh)} (order {metrics['order_thickness']:.2f}); fan speed "
+        f"{', '.join(f'{100 * e:.2f} %' for e in eu)} (order {metrics['order_speed']:.2f}). The sliding "
+        f"reservoir moves at m t to {res_err:.2g} at t = 0.1 s: the drive along the bed is g sin(theta) and "
+        f"the Coulomb stress rho g cos(theta) h tan(delta), exactly. By t = 0.3 s the undisturbed stretch has "
+        f"shrunk to about 17 R and the smeared heads of the two rarefactions reach its middle third at the "
+        f"{res_late:.2g} level (reported, not a tolerance: it is the SPH precursor of a rarefaction, not the "
+        f"slope terms).</p>"
+    )
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "L1_thickness_finest", "order_thickness")
 
 

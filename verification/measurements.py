@@ -5,6 +5,7 @@ runs `pysph2d.diagnose` and shows the base fit, then the best candidate added: t
 after, the verdict, and whether it names the hidden effect (which the diagnosis is not told).
 Quick mode: the paper set and three synthetic sets with small fit budgets.
 """
+
 from __future__ import annotations
 
 import html
@@ -43,18 +44,31 @@ def _row(name: str, diag: Diagnosis, truth: dict[str, Any] | None) -> tuple[str,
     expected = _expected(truth)
     correct = None if truth is None else (diag.verdict == expected)
     hidden = "real data" if truth is None else html.escape(truth["hidden"])
-    cells = [html.escape(name), hidden, f"{diag.base.chi2 / n:.3g}",
-             html.escape(f"{best.effect} {', '.join(f'{k}={v:.3g}' for k, v in best.params.items())}") if best else "",
-             f"{best.chi2 / n:.3g}" if best else "", html.escape(diag.verdict or "none"),
-             "" if correct is None else ("<td class='pass'>yes</td>" if correct else "<td class='fail'>NO</td>"),
-             f"{diag.wall_time_s:.0f}"]
+    cells = [
+        html.escape(name),
+        hidden,
+        f"{diag.base.chi2 / n:.3g}",
+        html.escape(f"{best.effect} {', '.join(f'{k}={v:.3g}' for k, v in best.params.items())}") if best else "",
+        f"{best.chi2 / n:.3g}" if best else "",
+        html.escape(diag.verdict or "none"),
+        "" if correct is None else ("<td class='pass'>yes</td>" if correct else "<td class='fail'>NO</td>"),
+        f"{diag.wall_time_s:.0f}",
+    ]
     row = "<tr>" + "".join(c if c.startswith("<td") else f"<td>{c}</td>" for c in cells) + "</tr>"
-    summary = {"hidden": None if truth is None else truth.get("hidden_effect"), "expected_verdict": expected,
-               "verdict": diag.verdict, "correct": correct, "misfit_before": js["verdict"]["misfit_before"],
-               "misfit_after": js["verdict"]["misfit_after"], "n_points": n,
-               "best_candidate": best.effect if best else None, "reason": diag.reason,
-               "numerical_sigma_m": diag.sigma_rms(), "wall_time_s": round(diag.wall_time_s, 1),
-               "what_it_would_take": diag.info.get("what_it_would_take")}
+    summary = {
+        "hidden": None if truth is None else truth.get("hidden_effect"),
+        "expected_verdict": expected,
+        "verdict": diag.verdict,
+        "correct": correct,
+        "misfit_before": js["verdict"]["misfit_before"],
+        "misfit_after": js["verdict"]["misfit_after"],
+        "n_points": n,
+        "best_candidate": best.effect if best else None,
+        "reason": diag.reason,
+        "numerical_sigma_m": diag.sigma_rms(),
+        "wall_time_s": round(diag.wall_time_s, 1),
+        "what_it_would_take": diag.info.get("what_it_would_take"),
+    }
     return row, summary
 
 
@@ -121,44 +135,71 @@ def build(out_dir: Path, quick: bool) -> Section:
     ]
     for name, summ, files in figs:
         free = summ.get("what_it_would_take")
-        extra = (f" What it would take: a free yield stress of {free['yield_stress_pa']:.3g} Pa "
-                 f"({free['yield_stress_factor']:.2g} × the measured value, outside its uncertainty) gives "
-                 f"χ² = {free['misfit']:.1f}"
+        extra = (
+            f" What it would take: a free yield stress of {free['yield_stress_pa']:.3g} Pa "
+            f"({free['yield_stress_factor']:.2g} × the measured value, outside its uncertainty) gives "
+            f"χ² = {free['misfit']:.1f}"
             f"{' (at the noise level)' if free['at_noise_level'] else ' (still above the noise level)'}."
-                 if free else "")
+            if free
+            else ""
+        )
         body.append(f"<h3>{html.escape(name)}</h3><p>{html.escape(summ['reason'])}.{html.escape(extra)}</p>")
         body += [figure_html(f.name) for f in files]
     body.append(detectability_html())
-    independent = [{"set": n, "truth": s["hidden"], "expected": s["expected_verdict"], "verdict": s["verdict"],
-                    "right": s["correct"]} for n, s in summary.items() if n.startswith("grid_")]
-    return Section("Model against measurements: the error ladder", "".join(body),
-                   {"measurements": {"quick": quick, "correct": n_ok, "synthetic_sets": len(synthetic),
-                                     "sets": summary},
-                    "independent_sets": independent})
+    independent = [
+        {
+            "set": n,
+            "truth": s["hidden"],
+            "expected": s["expected_verdict"],
+            "verdict": s["verdict"],
+            "right": s["correct"],
+        }
+        for n, s in summary.items()
+        if n.startswith("grid_")
+    ]
+    return Section(
+        "Model against measurements: the error ladder",
+        "".join(body),
+        {
+            "measurements": {"quick": quick, "correct": n_ok, "synthetic_sets": len(synthetic), "sets": summary},
+            "independent_sets": independent,
+        },
+    )
 
 
 def detectability_html() -> str:
     """The stored minimum-detectable-effect table (pysph2d.verification.detectability) with its provenance."""
     from .detectability import LADDER, STORED
+
     if not STORED.is_file():
-        return ("<h3>The smallest effect it can see</h3><p>Not computed yet: run "
-                "<code>python -m pysph2d.verification.detectability</code> (about an hour).</p>")
+        return (
+            "<h3>The smallest effect it can see</h3><p>Not computed yet: run "
+            "<code>python -m pysph2d.verification.detectability</code> (about an hour).</p>"
+        )
     data = json.loads(STORED.read_text())
     rows = []
     for effect, (param, sizes) in LADDER.items():
         tried = {r["value"]: r for r in data["rows"] if r["effect"] == effect}
-        cells = "".join(f"<td>{v:g}: "
-                        f"{'seen' if tried[v]['detected'] else html.escape(tried[v]['verdict'] or 'none')}</td>"
-                        if v in tried else "<td>–</td>" for v in sizes)
+        cells = "".join(
+            f"<td>{v:g}: {'seen' if tried[v]['detected'] else html.escape(tried[v]['verdict'] or 'none')}</td>"
+            if v in tried
+            else "<td>–</td>"
+            for v in sizes
+        )
         small = data["smallest"].get(effect, {}).get("smallest_detected")
-        rows.append(f"<tr><td>{html.escape(effect)}</td><td>{html.escape(param)}</td>{cells}"
-                    f"<td>{'none on the ladder' if small is None else f'{small:g}'}</td></tr>")
-    return ("<h3>The smallest effect it can see</h3><p>Grid-made sets (gridflow at 2.5 mm, 18 Pa mud, the same noise) "
-            "with each effect at a ladder of sizes, diagnosed blind; a size counts as detected when the effect is "
-            "named "
-            f"there and at every larger size. Stored by <code>python -m pysph2d.verification.detectability</code> on "
-            f"{html.escape(data['date'])} at commit <code>{html.escape(data['git_commit'][:10])}</code> "
-            f"({data['wall_time_s']:.0f} s); not recomputed by the report.</p>"
-            "<table><tr><th>effect</th><th>parameter</th>"
-            "<th colspan=3>sizes tried (large to small): verdict</th><th>smallest detected</th></tr>"
-            + "".join(rows) + "</table>")
+        rows.append(
+            f"<tr><td>{html.escape(effect)}</td><td>{html.escape(param)}</td>{cells}"
+            f"<td>{'none on the ladder' if small is None else f'{small:g}'}</td></tr>"
+        )
+    return (
+        "<h3>The smallest effect it can see</h3><p>Grid-made sets (gridflow at 2.5 mm, 18 Pa mud, the same noise) "
+        "with each effect at a ladder of sizes, diagnosed blind; a size counts as detected when the effect is "
+        "named "
+        f"there and at every larger size. Stored by <code>python -m pysph2d.verification.detectability</code> on "
+        f"{html.escape(data['date'])} at commit <code>{html.escape(data['git_commit'][:10])}</code> "
+        f"({data['wall_time_s']:.0f} s); not recomputed by the report.</p>"
+        "<table><tr><th>effect</th><th>parameter</th>"
+        "<th colspan=3>sizes tried (large to small): verdict</th><th>smallest detected</th></tr>"
+        + "".join(rows)
+        + "</table>"
+    )

@@ -7,6 +7,7 @@ study until the run-out changes by < 1 cm, the G_s sensitivity, and A-W = 57 %. 
 figures (Figs 3, 6, 9, 10, 11), the comparison table, the mass-balance check and the
 reproduction notes; summary.json gets `paper` (one entry per run) and `paper_checks`.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -28,7 +29,7 @@ from .report import Section
 
 FULL_SPACINGS_M = (0.005, 0.0035, 0.0025, 0.00175)
 QUICK_SPACINGS_M = (0.01, 0.007)
-FIXED_REFINE_M = (0.01, 0.005, 0.0035)        # fixed R refined at the paper's step (2.5 mm blows up there)
+FIXED_REFINE_M = (0.01, 0.005, 0.0035)  # fixed R refined at the paper's step (2.5 mm blows up there)
 FIXED_REFINE_QUICK_M = (0.02, 0.01)
 # The k = 0.5 run-outs (fixed R = i/2, adaptive step). Every particle sees only itself, so its depth is
 # V W(0) = 7.3 times the true one and the yield deceleration tau_c/(rho h) 7.3 times too small: on the
@@ -45,8 +46,13 @@ def planned_steps(quick: bool) -> tuple[int, bool]:
     """The runs run_set makes (its progress steps), an upper bound: the refinement may stop early."""
     fixed = 10 + (0 if quick else 2)
     refine = len(QUICK_SPACINGS_M if quick else FULL_SPACINGS_M)
-    return (fixed + refine + len(FIXED_REFINE_QUICK_M if quick else FIXED_REFINE_M)
-            + sum(gs != GS_ASSUMED for gs in cola.GS_RANGE), True)
+    return (
+        fixed
+        + refine
+        + len(FIXED_REFINE_QUICK_M if quick else FIXED_REFINE_M)
+        + sum(gs != GS_ASSUMED for gs in cola.GS_RANGE),
+        True,
+    )
 
 
 def run_set(quick: bool) -> dict[str, Any]:
@@ -66,19 +72,36 @@ def run_set(quick: bool) -> dict[str, Any]:
         "w57_k0.5_fixed_dt": execute("A-W57 k=0.5 fixed R, dt=0.006", "A-W57", 0.5, "fixed", i, dt, watch=True),
     }
     for key, sample in (("k0.5_fixed_adapt", "A-W67"), ("w57_k0.5_fixed_adapt", "A-W57")):
-        out[key] = execute(f"{'A-W57 ' if sample == 'A-W57' else ''}k=0.5 fixed R, adaptive dt, "
-                           f"{K05_RUNOUT_M:g} m run-out plane", sample, 0.5, "fixed", i, 0.0,
-                           runout_length_m=K05_RUNOUT_M, end_time_s=K05_END_S)
-        out[key].extra.update({"runout_length_m": K05_RUNOUT_M, "paper_final_tip_m": None,
-                               "paper_value": "not stated in the text (Fig. 10 only); the paper's trend: "
-                                              "the run-out falls as k rises, 84 cm at k = 2"})
-    if not quick:   # the stable step of a run above the limit (slow: R/2 over a fast column is small)
+        out[key] = execute(
+            f"{'A-W57 ' if sample == 'A-W57' else ''}k=0.5 fixed R, adaptive dt, {K05_RUNOUT_M:g} m run-out plane",
+            sample,
+            0.5,
+            "fixed",
+            i,
+            0.0,
+            runout_length_m=K05_RUNOUT_M,
+            end_time_s=K05_END_S,
+        )
+        out[key].extra.update(
+            {
+                "runout_length_m": K05_RUNOUT_M,
+                "paper_final_tip_m": None,
+                "paper_value": "not stated in the text (Fig. 10 only); the paper's trend: "
+                "the run-out falls as k rises, 84 cm at k = 2",
+            }
+        )
+    if not quick:  # the stable step of a run above the limit (slow: R/2 over a fast column is small)
         out["k2_fixed_adapt"] = execute("k=2 fixed R, adaptive dt", "A-W67", 2.0, "fixed", i, 0.0)
     out["converge"] = converge("A-W67", 2.0, QUICK_SPACINGS_M if quick else FULL_SPACINGS_M)
-    out["fixed_refine"] = [execute(f"k=2 fixed R, dt=0.006, i={d * 1000:g} mm", "A-W67", 2.0, "fixed", d, dt)
-                           for d in (FIXED_REFINE_QUICK_M if quick else FIXED_REFINE_M)]
-    out["gs"] = [execute(f"k=2 variable R, adaptive, G_s={gs:g}", "A-W67", 2.0, "variable", i, 0.0,
-                         specific_gravity=gs) for gs in cola.GS_RANGE if gs != GS_ASSUMED]
+    out["fixed_refine"] = [
+        execute(f"k=2 fixed R, dt=0.006, i={d * 1000:g} mm", "A-W67", 2.0, "fixed", d, dt)
+        for d in (FIXED_REFINE_QUICK_M if quick else FIXED_REFINE_M)
+    ]
+    out["gs"] = [
+        execute(f"k=2 variable R, adaptive, G_s={gs:g}", "A-W67", 2.0, "variable", i, 0.0, specific_gravity=gs)
+        for gs in cola.GS_RANGE
+        if gs != GS_ASSUMED
+    ]
     return out
 
 
@@ -114,10 +137,14 @@ def checks(runs: dict[str, Any], quick: bool) -> dict[str, Any]:
         "deposit_length_at_h_c_over_24cm_m": cola.deposit_length_at_arrest_m(wedge.volume_m3, hc, 0.24),
         "area_at_h_c_m2": wedge.volume_m3 / hc,
         "wedge_volume_m3": wedge.volume_m3,
-        "arrest_ratio_bingham_uniform": arrest_ratio(0.02 if quick else 0.01,
-                                                     {"density_kg_m3": m67.density_kg_m3,
-                                                      "yield_stress_pa": m67.yield_stress_pa,
-                                                      "viscosity_pa_s": m67.viscosity_pa_s}),
+        "arrest_ratio_bingham_uniform": arrest_ratio(
+            0.02 if quick else 0.01,
+            {
+                "density_kg_m3": m67.density_kg_m3,
+                "yield_stress_pa": m67.yield_stress_pa,
+                "viscosity_pa_s": m67.viscosity_pa_s,
+            },
+        ),
     }
     best = runs["converge"][-1]
     if best.ok:
@@ -145,7 +172,7 @@ def _rim_ratio(run: Run) -> float:
     rim = np.flatnonzero((np.abs(x - x.max()) < 1e-9) & (np.abs(np.abs(y) - np.abs(y).max()) < 1e-9))
     p = int(rim[0])
     rel, theta = run.case.release, math.radians(30.0)
-    gate = rel.along_bed_length_m * math.cos(theta)               # back wall at x = 0
+    gate = rel.along_bed_length_m * math.cos(theta)  # back wall at x = 0
     exact = (rel.gate_height_m - (gate - x[p]) * math.tan(theta)) * math.cos(theta)
     return float(h[p] / exact)
 
@@ -154,9 +181,14 @@ def comparison_table(runs: dict[str, Any]) -> str:
     """quantity / paper experiment / paper SPH / this code (k = 0.5, 2, 10, converged) / difference."""
     ref = cola.paper()
     exp, sph = ref["experiment_A_W67"], ref["sph_A_W67"]
-    cols = [runs.get("k0.5_fixed_adapt", runs["k0.5_fixed_dt"]), runs["k2_fixed_dt"], runs["k2_var_dt"],
-            runs["k10_fixed_dt"],
-            runs["k10_var_dt"], runs["converge"][-1]]
+    cols = [
+        runs.get("k0.5_fixed_adapt", runs["k0.5_fixed_dt"]),
+        runs["k2_fixed_dt"],
+        runs["k2_var_dt"],
+        runs["k10_fixed_dt"],
+        runs["k10_var_dt"],
+        runs["converge"][-1],
+    ]
     head = "".join(f"<th>{html.escape(r.label)}</th>" for r in cols)
     conv = runs["converge"][-1]
 
@@ -164,32 +196,53 @@ def comparison_table(runs: dict[str, Any]) -> str:
         if not r.ok:
             return html.escape(f"left the flume / failed at t = {r.failure_time_s:.2f} s")
         s = r.result.series
-        return {"max_tip": _cm(float(np.nanmax(s["tip_m"]))), "final_tip": _cm(r.result.final_tip_m),
-                "stop": _s(r.result.stop_time_s), "width": _cm(r.result.final_width_m)}[key]
+        return {
+            "max_tip": _cm(float(np.nanmax(s["tip_m"]))),
+            "final_tip": _cm(r.result.final_tip_m),
+            "stop": _s(r.result.stop_time_s),
+            "width": _cm(r.result.final_width_m),
+        }[key]
 
     def diff(key: str, paper_value: float) -> str:
         if not conv.ok:
             return "n/a"
-        mine = {"max_tip": float(np.nanmax(conv.result.series["tip_m"])), "final_tip": conv.result.final_tip_m,
-                "stop": conv.result.stop_time_s, "width": conv.result.final_width_m}[key]
+        mine = {
+            "max_tip": float(np.nanmax(conv.result.series["tip_m"])),
+            "final_tip": conv.result.final_tip_m,
+            "stop": conv.result.stop_time_s,
+            "width": conv.result.final_width_m,
+        }[key]
         scale, unit = (1.0, "s") if key == "stop" else (100.0, "cm")
         return f"{scale * (mine - paper_value):+.1f} {unit} (converged − experiment)"
 
     sph_tip = f"{100 * sph['max_tip_displacement_k2_m']:g} (k = {sph['best_k']:g})"
-    rows = [("maximum tip displacement (cm)", "77.2", sph_tip, "max_tip", exp["max_tip_displacement_m"]),
-            ("final tip displacement (cm)", "77.2 (max)", sph_tip, "final_tip", exp["max_tip_displacement_m"]),
-            ("stop time (s)", "about 1 (Exp. Results); about 2 (Num. Tests)",
-             f"about {sph['stop_time_k2_s']:g} (k = {sph['best_k']:g})", "stop", 1.5),
-            ("final tongue width (cm)", "24–25 (from 15)", "not stated", "width", 0.245)]
-    body = "".join(f"<tr><td>{q}</td><td>{e}</td><td>{p}</td>" + "".join(f"<td>{val(r, key)}</td>" for r in cols)
-                   + f"<td>{diff(key, pv)}</td></tr>" for q, e, p, key, pv in rows)
-    return (f"<table><tr><th>quantity</th><th>paper: experiment A-W=67 %</th><th>paper: SPH</th>{head}"
-            f"<th>difference</th></tr>{body}</table>"
-            f"<p>Paper values: {html.escape(exp['quote_stop_2'])} (Numerical Tests); "
-            f"{html.escape(exp['quote_width'])} (Experimental Results). The stop time difference is taken "
-            f"against the middle of the paper's two statements (1.5 s). The k = 0.5 column: on a "
-            f"{K05_RUNOUT_M:g} m run-out plane (the flume's is 1 m, off whose end every k = 0.5 column slides); "
-            f"{_k05_text(runs)}.</p>")
+    rows = [
+        ("maximum tip displacement (cm)", "77.2", sph_tip, "max_tip", exp["max_tip_displacement_m"]),
+        ("final tip displacement (cm)", "77.2 (max)", sph_tip, "final_tip", exp["max_tip_displacement_m"]),
+        (
+            "stop time (s)",
+            "about 1 (Exp. Results); about 2 (Num. Tests)",
+            f"about {sph['stop_time_k2_s']:g} (k = {sph['best_k']:g})",
+            "stop",
+            1.5,
+        ),
+        ("final tongue width (cm)", "24–25 (from 15)", "not stated", "width", 0.245),
+    ]
+    body = "".join(
+        f"<tr><td>{q}</td><td>{e}</td><td>{p}</td>"
+        + "".join(f"<td>{val(r, key)}</td>" for r in cols)
+        + f"<td>{diff(key, pv)}</td></tr>"
+        for q, e, p, key, pv in rows
+    )
+    return (
+        f"<table><tr><th>quantity</th><th>paper: experiment A-W=67 %</th><th>paper: SPH</th>{head}"
+        f"<th>difference</th></tr>{body}</table>"
+        f"<p>Paper values: {html.escape(exp['quote_stop_2'])} (Numerical Tests); "
+        f"{html.escape(exp['quote_width'])} (Experimental Results). The stop time difference is taken "
+        f"against the middle of the paper's two statements (1.5 s). The k = 0.5 column: on a "
+        f"{K05_RUNOUT_M:g} m run-out plane (the flume's is 1 m, off whose end every k = 0.5 column slides); "
+        f"{_k05_text(runs)}.</p>"
+    )
 
 
 def runs_table(runs: list[Run]) -> str:
@@ -200,14 +253,18 @@ def runs_table(runs: list[Run]) -> str:
         ratio, vol = sm["max_dt_over_limit"], sm["volume_m3_final"]
         ratio_text = "" if ratio is None else f"{ratio:.2f}"
         vol_text = "" if vol is None else f"{vol * 1e6:.2f}"
-        rows.append(f"<tr><td>{html.escape(r.label)}</td><td>{r.sample}</td><td>{r.k:g}</td><td>{r.smoothing}</td>"
-                    f"<td>{r.spacing_m * 1000:g}</td><td>{sm['time_step_s']}</td><td>{sm['n_particles'] or ''}</td>"
-                    f"<td>{_tip_text(r)}</td><td>{_cm(sm['final_width_m'])}</td><td>{_s(sm['stop_time_s'])}</td>"
-                    f"<td>{ratio_text}</td><td>{vol_text}</td>"
-                    f"<td>{html.escape(r.failure[:320])}</td></tr>")
-    return ("<table><tr><th>run</th><th>sample</th><th>k</th><th>R</th><th>i (mm)</th><th>dt (s)</th><th>N</th>"
-            "<th>final tip (cm)</th><th>width (cm)</th><th>stop (s)</th><th>max dt/limit</th><th>volume (cm³)</th>"
-            "<th>failure</th></tr>" + "".join(rows) + "</table>")
+        rows.append(
+            f"<tr><td>{html.escape(r.label)}</td><td>{r.sample}</td><td>{r.k:g}</td><td>{r.smoothing}</td>"
+            f"<td>{r.spacing_m * 1000:g}</td><td>{sm['time_step_s']}</td><td>{sm['n_particles'] or ''}</td>"
+            f"<td>{_tip_text(r)}</td><td>{_cm(sm['final_width_m'])}</td><td>{_s(sm['stop_time_s'])}</td>"
+            f"<td>{ratio_text}</td><td>{vol_text}</td>"
+            f"<td>{html.escape(r.failure[:320])}</td></tr>"
+        )
+    return (
+        "<table><tr><th>run</th><th>sample</th><th>k</th><th>R</th><th>i (mm)</th><th>dt (s)</th><th>N</th>"
+        "<th>final tip (cm)</th><th>width (cm)</th><th>stop (s)</th><th>max dt/limit</th><th>volume (cm³)</th>"
+        "<th>failure</th></tr>" + "".join(rows) + "</table>"
+    )
 
 
 def build(out_dir: Path, quick: bool) -> Section:
@@ -215,93 +272,132 @@ def build(out_dir: Path, quick: bool) -> Section:
     runs = run_set(quick)
     flat = _runs_flat(runs)
     chk = checks(runs, quick)
-    k_runs = [runs[k] for k in ("k0.5_fixed_dt", "k0.5_fixed_adapt", "k2_fixed_dt", "k2_fixed_adapt",
-                                "k10_fixed_dt", "k2_var_dt", "k2_var_adapt", "k10_var_dt") if k in runs]
-    figs = [fig3_rheology.plot(out_dir), fig9_mesh.plot(out_dir),
-            fig6_tip_width.plot([runs["k2_var_dt"], runs["k2_fixed_dt"],
-                                 dataclasses.replace(runs["converge"][-1],
-                                                     label=f"converged: {runs['converge'][-1].label}")], out_dir),
-            fig10_k_effect.plot(k_runs, out_dir),
-            fig11_outlines.plot([runs["w57_k2_var_dt"], runs["k2_var_dt"], runs["w57_k2_fixed_dt"],
-                                 runs["k2_fixed_dt"]], out_dir)]
-    body = (_intro(quick) + "<h3>Paper against this code (A-W = 67 %)</h3>" + comparison_table(runs)
-            + _mass_balance(runs, chk) + _k_trend(runs, chk) + _convergence(runs) + _sensitivity(runs)
-            + "<h3>All runs</h3>" + runs_table(flat) + _notes(runs, chk)
-            + "".join(figure_html(f) for f in figs))
-    summary = {"paper": [r.summary() for r in flat],
-               "paper_checks": {k: (float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None)
-                                for k, v in chk.items()}}
+    k_runs = [
+        runs[k]
+        for k in (
+            "k0.5_fixed_dt",
+            "k0.5_fixed_adapt",
+            "k2_fixed_dt",
+            "k2_fixed_adapt",
+            "k10_fixed_dt",
+            "k2_var_dt",
+            "k2_var_adapt",
+            "k10_var_dt",
+        )
+        if k in runs
+    ]
+    figs = [
+        fig3_rheology.plot(out_dir),
+        fig9_mesh.plot(out_dir),
+        fig6_tip_width.plot(
+            [
+                runs["k2_var_dt"],
+                runs["k2_fixed_dt"],
+                dataclasses.replace(runs["converge"][-1], label=f"converged: {runs['converge'][-1].label}"),
+            ],
+            out_dir,
+        ),
+        fig10_k_effect.plot(k_runs, out_dir),
+        fig11_outlines.plot(
+            [runs["w57_k2_var_dt"], runs["k2_var_dt"], runs["w57_k2_fixed_dt"], runs["k2_fixed_dt"]], out_dir
+        ),
+    ]
+    body = (
+        _intro(quick)
+        + "<h3>Paper against this code (A-W = 67 %)</h3>"
+        + comparison_table(runs)
+        + _mass_balance(runs, chk)
+        + _k_trend(runs, chk)
+        + _convergence(runs)
+        + _sensitivity(runs)
+        + "<h3>All runs</h3>"
+        + runs_table(flat)
+        + _notes(runs, chk)
+        + "".join(figure_html(f) for f in figs)
+    )
+    summary = {
+        "paper": [r.summary() for r in flat],
+        "paper_checks": {
+            k: (float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None) for k, v in chk.items()
+        },
+    }
     return Section("Paper reproduction: Cola et al. flume, A-W = 57 % and 67 %", body, summary)
 
 
 def _intro(quick: bool) -> str:
     m = mud(0.67)
-    return (f"<p>Set-up (verification/cola.py): flume 30° incline 1 m then 1 m horizontal, 0.5 m wide, DEM on a "
-            f"0.01 m grid; release box = right triangle 14 cm on the bed, 7 cm vertical gate, 12.12 cm horizontal "
-            f"free surface, 15 cm wide, filled exactly (636.5 cm³, cells tile the box); sample A from eqs (1)–(3) "
-            f"with G<sub>s</sub> = {GS_ASSUMED} (assumed): A-W=67 %: c<sub>v</sub> = {m.solid_fraction:.4f}, "
-            f"ρ = {m.density_kg_m3:.1f} kg/m³, τ<sub>c</sub> = {m.yield_stress_pa:.1f} Pa, μ<sub>b</sub> = "
-            f"{m.viscosity_pa_s:.4f} Pa s. Numerics: cubic spline, i = {0.01 if quick else 0.005:g} m"
-            f"{' (quick resolution)' if quick else ' (the paper’s)'}, dt = 0.006 s (the paper’s; run with "
-            f"allow_unstable_time_step where it exceeds the code’s limit, the column ‘max dt/limit’ says by how "
-            f"much) and the code’s adaptive step (0.4 of its limit). ‘fixed R’: kernel radius R = k i for the "
-            f"whole run (the paper’s h' = k i read literally; the only choice at k = 0.5); ‘variable R’: "
-            f"R = k √(V/H), the code’s default.</p>")
+    return (
+        f"<p>Set-up (verification/cola.py): flume 30° incline 1 m then 1 m horizontal, 0.5 m wide, DEM on a "
+        f"0.01 m grid; release box = right triangle 14 cm on the bed, 7 cm vertical gate, 12.12 cm horizontal "
+        f"free surface, 15 cm wide, filled exactly (636.5 cm³, cells tile the box); sample A from eqs (1)–(3) "
+        f"with G<sub>s</sub> = {GS_ASSUMED} (assumed): A-W=67 %: c<sub>v</sub> = {m.solid_fraction:.4f}, "
+        f"ρ = {m.density_kg_m3:.1f} kg/m³, τ<sub>c</sub> = {m.yield_stress_pa:.1f} Pa, μ<sub>b</sub> = "
+        f"{m.viscosity_pa_s:.4f} Pa s. Numerics: cubic spline, i = {0.01 if quick else 0.005:g} m"
+        f"{' (quick resolution)' if quick else ' (the paper’s)'}, dt = 0.006 s (the paper’s; run with "
+        f"allow_unstable_time_step where it exceeds the code’s limit, the column ‘max dt/limit’ says by how "
+        f"much) and the code’s adaptive step (0.4 of its limit). ‘fixed R’: kernel radius R = k i for the "
+        f"whole run (the paper’s h' = k i read literally; the only choice at k = 0.5); ‘variable R’: "
+        f"R = k √(V/H), the code’s default.</p>"
+    )
 
 
 def _mass_balance(runs: dict[str, Any], chk: dict[str, Any]) -> str:
     conv = runs["converge"][-1]
-    return ("<h3>The mass-balance check (the most important finding)</h3>"
-            f"<p>With the paper’s own rheology (eqs 1–3, G<sub>s</sub> = 2.70) A-W = 67 % has τ<sub>c</sub> = "
-            f"{mud(0.67).yield_stress_pa:.1f} Pa, ρ = {mud(0.67).density_kg_m3:.0f} kg/m³, so a uniform layer on "
-            f"the 30° incline cannot move thinner than h<sub>c</sub> = τ<sub>c</sub>/(ρ g sin30°) = "
-            f"{chk['h_c_m'] * 100:.2f} cm. The code’s discrete arrest thickness for this mud (the "
-            f"<code>bingham_uniform</code> rung’s bisection) is {chk['arrest_ratio_bingham_uniform']:.4f} "
-            f"h<sub>c</sub>. "
-            f"636.5 cm³ at h<sub>c</sub> covers {chk['area_at_h_c_m2'] * 1e4:.0f} cm², i.e. "
-            f"{chk['deposit_length_at_h_c_over_24cm_m'] * 100:.1f} cm of a 24 cm wide tongue. The converged run "
-            f"(variable R) confirms the bound: it stops with its tip {_tip_text(conv)} cm from the gate, with the "
-            f"deposit’s particle thickness at most "
-            f"{_cm(chk.get('converged_deposit_h_max_m'), 2)} cm, volume-weighted mean "
-            f"{_cm(chk.get('converged_deposit_h_mean_m'), 2)} cm, share of the volume thicker than h<sub>c</sub> "
-            f"{chk.get('converged_deposit_volume_share_above_hc', math.nan):.3f}. A Bingham mud with the FANN "
-            f"rheometer’s τ<sub>c</sub> cannot run out 77.2 cm on this flume: the measured run-out asks for an "
-            f"effective basal yield stress several times lower (docs/theory.md §0; the measurement comparison, "
-            f"issue 5, "
-            f"is where that is worked out). The paper’s 84 cm at k = 2 is not evidence against the bound: it is "
-            f"reproduced here only with a fixed kernel radius, by numerical decoupling (next paragraph).</p>")
+    return (
+        "<h3>The mass-balance check (the most important finding)</h3>"
+        f"<p>With the paper’s own rheology (eqs 1–3, G<sub>s</sub> = 2.70) A-W = 67 % has τ<sub>c</sub> = "
+        f"{mud(0.67).yield_stress_pa:.1f} Pa, ρ = {mud(0.67).density_kg_m3:.0f} kg/m³, so a uniform layer on "
+        f"the 30° incline cannot move thinner than h<sub>c</sub> = τ<sub>c</sub>/(ρ g sin30°) = "
+        f"{chk['h_c_m'] * 100:.2f} cm. The code’s discrete arrest thickness for this mud (the "
+        f"<code>bingham_uniform</code> rung’s bisection) is {chk['arrest_ratio_bingham_uniform']:.4f} "
+        f"h<sub>c</sub>. "
+        f"636.5 cm³ at h<sub>c</sub> covers {chk['area_at_h_c_m2'] * 1e4:.0f} cm², i.e. "
+        f"{chk['deposit_length_at_h_c_over_24cm_m'] * 100:.1f} cm of a 24 cm wide tongue. The converged run "
+        f"(variable R) confirms the bound: it stops with its tip {_tip_text(conv)} cm from the gate, with the "
+        f"deposit’s particle thickness at most "
+        f"{_cm(chk.get('converged_deposit_h_max_m'), 2)} cm, volume-weighted mean "
+        f"{_cm(chk.get('converged_deposit_h_mean_m'), 2)} cm, share of the volume thicker than h<sub>c</sub> "
+        f"{chk.get('converged_deposit_volume_share_above_hc', math.nan):.3f}. A Bingham mud with the FANN "
+        f"rheometer’s τ<sub>c</sub> cannot run out 77.2 cm on this flume: the measured run-out asks for an "
+        f"effective basal yield stress several times lower (docs/theory.md §0; the measurement comparison, "
+        f"issue 5, "
+        f"is where that is worked out). The paper’s 84 cm at k = 2 is not evidence against the bound: it is "
+        f"reproduced here only with a fixed kernel radius, by numerical decoupling (next paragraph).</p>"
+    )
 
 
 def _k_trend(runs: dict[str, Any], chk: dict[str, Any]) -> str:
     f05, f2, f10 = runs.get("k0.5_fixed_adapt", runs["k0.5_fixed_dt"]), runs["k2_fixed_dt"], runs["k10_fixed_dt"]
     v2, v10 = runs["k2_var_dt"], runs["k10_var_dt"]
-    return ("<h3>The k-trend, and why it is numerical</h3>"
-            f"<p>Fixed R = k i (the paper’s definition): k = 0.5 → {_tip_text(f05)}, k = 2 → {_tip_text(f2)} cm, "
-            f"k = 10 → {_tip_text(f10)} cm: run-out falls steeply as k rises, as in the paper’s Fig. 10. "
-            f"Variable R: k = 2 → {_tip_text(v2)} cm, k = 10 → {_tip_text(v10)} cm: almost no k effect, both "
-            f"at the h<sub>c</sub> bound. The mechanism is a depth error, not physics (docs/theory.md §1.8). "
-            f"(i) k = 0.5: R = i/2 is smaller than the spacing, every particle sees only itself, its depth is "
-            f"V W(0) = {cola.lone_depth_ratio(0.5):.2f} times the true depth, so the yield deceleration "
-            f"τ<sub>c</sub>/(ρh) is {cola.lone_depth_ratio(0.5):.2f} times too "
-            f"small and every column slides alone off the end of the flume’s 1 m plane; on a "
-            f"{K05_RUNOUT_M:g} m plane {_k05_text(runs)}. (ii) k = 2 with fixed R = "
-            f"{2 * f2.spacing_m * 100:g} cm: once "
-            f"the tongue stretches, the particles drift further apart than R; at the end "
-            f"{100 * chk.get('k2_fixed_isolated_share_end', math.nan):.0f} % of them have no neighbour within R. "
-            f"A lone particle keeps the depth V W(0) = {cola.lone_depth_ratio(2.0):.3f} H<sub>0</sub> of its initial "
-            f"column however thin the "
-            f"mass really is; the thick columns from near the gate (H<sub>0</sub> up to 7 cm) then stay above "
-            f"h<sub>c</sub> and slide on; {100 * chk.get('k2_fixed_volume_share_beyond_half_incline', math.nan):.0f} % "
-            f"of the volume ends beyond the middle of the incline, the thickest such particle at "
-            f"{_cm(chk.get('k2_fixed_h_max_isolated_m'), 2)} cm. The time step is not the cause: "
-            f"{_fixed_adapt_text(runs)} (iii) k = 10: R = {10 * runs['k10_var_dt'].spacing_m * 100:g} cm against "
-            f"a 15 cm wide box, "
-            f"underestimates the rim depth: at t = 0 the gate-corner particle’s thickness is "
-            f"{chk.get('k10_var_dt_gate_corner_depth_ratio_t0', math.nan):.2f} of the true box thickness "
-            f"(k = 2: {chk.get('k2_var_dt_gate_corner_depth_ratio_t0', math.nan):.2f}), so the rim feels a larger "
-            f"yield deceleration and stops earlier. With a variable R the support follows the spreading, no "
-            f"particle decouples, and run-out is set by τ<sub>c</sub> (the physics), not by k. Calibrating k on "
-            f"run-out, as the paper does, tunes a numerical error.</p>")
+    return (
+        "<h3>The k-trend, and why it is numerical</h3>"
+        f"<p>Fixed R = k i (the paper’s definition): k = 0.5 → {_tip_text(f05)}, k = 2 → {_tip_text(f2)} cm, "
+        f"k = 10 → {_tip_text(f10)} cm: run-out falls steeply as k rises, as in the paper’s Fig. 10. "
+        f"Variable R: k = 2 → {_tip_text(v2)} cm, k = 10 → {_tip_text(v10)} cm: almost no k effect, both "
+        f"at the h<sub>c</sub> bound. The mechanism is a depth error, not physics (docs/theory.md §1.8). "
+        f"(i) k = 0.5: R = i/2 is smaller than the spacing, every particle sees only itself, its depth is "
+        f"V W(0) = {cola.lone_depth_ratio(0.5):.2f} times the true depth, so the yield deceleration "
+        f"τ<sub>c</sub>/(ρh) is {cola.lone_depth_ratio(0.5):.2f} times too "
+        f"small and every column slides alone off the end of the flume’s 1 m plane; on a "
+        f"{K05_RUNOUT_M:g} m plane {_k05_text(runs)}. (ii) k = 2 with fixed R = "
+        f"{2 * f2.spacing_m * 100:g} cm: once "
+        f"the tongue stretches, the particles drift further apart than R; at the end "
+        f"{100 * chk.get('k2_fixed_isolated_share_end', math.nan):.0f} % of them have no neighbour within R. "
+        f"A lone particle keeps the depth V W(0) = {cola.lone_depth_ratio(2.0):.3f} H<sub>0</sub> of its initial "
+        f"column however thin the "
+        f"mass really is; the thick columns from near the gate (H<sub>0</sub> up to 7 cm) then stay above "
+        f"h<sub>c</sub> and slide on; {100 * chk.get('k2_fixed_volume_share_beyond_half_incline', math.nan):.0f} % "
+        f"of the volume ends beyond the middle of the incline, the thickest such particle at "
+        f"{_cm(chk.get('k2_fixed_h_max_isolated_m'), 2)} cm. The time step is not the cause: "
+        f"{_fixed_adapt_text(runs)} (iii) k = 10: R = {10 * runs['k10_var_dt'].spacing_m * 100:g} cm against "
+        f"a 15 cm wide box, "
+        f"underestimates the rim depth: at t = 0 the gate-corner particle’s thickness is "
+        f"{chk.get('k10_var_dt_gate_corner_depth_ratio_t0', math.nan):.2f} of the true box thickness "
+        f"(k = 2: {chk.get('k2_var_dt_gate_corner_depth_ratio_t0', math.nan):.2f}), so the rim feels a larger "
+        f"yield deceleration and stops earlier. With a variable R the support follows the spreading, no "
+        f"particle decouples, and run-out is set by τ<sub>c</sub> (the physics), not by k. Calibrating k on "
+        f"run-out, as the paper does, tunes a numerical error.</p>"
+    )
 
 
 def _fixed_adapt_text(runs: dict[str, Any]) -> str:
@@ -309,25 +405,32 @@ def _fixed_adapt_text(runs: dict[str, Any]) -> str:
     run = runs.get("k2_fixed_adapt")
     if run is None:
         return "(the stable-step fixed-R run is made at full resolution only)."
-    return (f"at the stable adaptive step the fixed-R k = 2 run ends at {_tip_text(run)} cm, against "
-            f"{_tip_text(runs['k2_fixed_dt'])} cm at dt = 0.006 s (max dt/limit "
-            f"{runs['k2_fixed_dt'].summary()['max_dt_over_limit'] or math.nan:.1f}).")
+    return (
+        f"at the stable adaptive step the fixed-R k = 2 run ends at {_tip_text(run)} cm, against "
+        f"{_tip_text(runs['k2_fixed_dt'])} cm at dt = 0.006 s (max dt/limit "
+        f"{runs['k2_fixed_dt'].summary()['max_dt_over_limit'] or math.nan:.1f})."
+    )
 
 
 def _convergence(runs: dict[str, Any]) -> str:
-    rows = "".join(f"<tr><td>{r.spacing_m * 1000:g}</td><td>{r.result.info['n_particles'] if r.ok else ''}</td>"
-                   f"<td>{_tip_text(r)}</td><td>{_cm(r.result.final_width_m) if r.ok else ''}</td>"
-                   f"<td>{_s(r.result.stop_time_s) if r.ok else ''}</td></tr>" for r in runs["converge"])
+    rows = "".join(
+        f"<tr><td>{r.spacing_m * 1000:g}</td><td>{r.result.info['n_particles'] if r.ok else ''}</td>"
+        f"<td>{_tip_text(r)}</td><td>{_cm(r.result.final_width_m) if r.ok else ''}</td>"
+        f"<td>{_s(r.result.stop_time_s) if r.ok else ''}</td></tr>"
+        for r in runs["converge"]
+    )
     tips = [r.result.final_tip_m for r in runs["converge"] if r.ok]
     change = abs(tips[-1] - tips[-2]) * 100 if len(tips) >= 2 else math.nan
     fixed = ", ".join(f"i = {r.spacing_m * 1000:g} mm → {_tip_text(r)}" for r in runs["fixed_refine"])
-    return ("<h3>Converged run</h3><p>A-W = 67 %, k = 2, variable R, adaptive step; the particle spacing is "
-            "refined (at least three levels) until the final tip moves by less than 1 cm. Last change: "
-            f"{change:.2f} cm.</p><table><tr><th>i (mm)</th><th>N</th><th>final tip (cm)</th><th>width (cm)</th>"
-            f"<th>stop (s)</th></tr>{rows}</table>"
-            f"<p>The fixed-R run at k = 2 (dt = 0.006 s) refined the same way: {fixed} (cm). At fixed k the "
-            "decoupling does not go away with resolution: the fixed-R run-out does not approach the converged "
-            "variable-R value.</p>")
+    return (
+        "<h3>Converged run</h3><p>A-W = 67 %, k = 2, variable R, adaptive step; the particle spacing is "
+        "refined (at least three levels) until the final tip moves by less than 1 cm. Last change: "
+        f"{change:.2f} cm.</p><table><tr><th>i (mm)</th><th>N</th><th>final tip (cm)</th><th>width (cm)</th>"
+        f"<th>stop (s)</th></tr>{rows}</table>"
+        f"<p>The fixed-R run at k = 2 (dt = 0.006 s) refined the same way: {fixed} (cm). At fixed k the "
+        "decoupling does not go away with resolution: the fixed-R run-out does not approach the converged "
+        "variable-R value.</p>"
+    )
 
 
 def _k05_text(runs: dict[str, Any]) -> str:
@@ -338,13 +441,17 @@ def _k05_text(runs: dict[str, Any]) -> str:
         if run is None:
             continue
         if run.result is not None:
-            bits.append(f"{name} comes to rest with its tip {_cm(run.result.final_tip_m)} cm from the gate "
-                        f"at {_s(run.result.stop_time_s)} s")
+            bits.append(
+                f"{name} comes to rest with its tip {_cm(run.result.final_tip_m)} cm from the gate "
+                f"at {_s(run.result.stop_time_s)} s"
+            )
         else:
             bits.append(f"{name} {html.escape(run.failure[:160])}")
-    return ("; ".join(bits) + ". The paper states no k = 0.5 run-out in its text (Fig. 10 only), only that the "
-            "run-out falls as k rises (84 cm at k = 2): these agree in the direction of the trend and exceed "
-            "the paper’s k = 2 and experimental values many times over, the lone-particle depth error at work")
+    return (
+        "; ".join(bits) + ". The paper states no k = 0.5 run-out in its text (Fig. 10 only), only that the "
+        "run-out falls as k rises (84 cm at k = 2): these agree in the direction of the trend and exceed "
+        "the paper’s k = 2 and experimental values many times over, the lone-particle depth error at work"
+    )
 
 
 def _sensitivity(runs: dict[str, Any]) -> str:
@@ -352,21 +459,26 @@ def _sensitivity(runs: dict[str, Any]) -> str:
     for run in [runs["k2_var_adapt"], *runs["gs"]]:
         gs = run.case.material
         cv_gs = _gs_of(run)
-        rows.append(f"<tr><td>{cv_gs:g}</td><td>{gs.yield_stress_pa:.1f}</td><td>{gs.viscosity_pa_s:.4f}</td>"
-                    f"<td>{gs.density_kg_m3:.1f}</td><td>{_tip_text(run)}</td>"
-                    f"<td>{_cm(run.result.final_width_m) if run.ok else ''}</td></tr>")
-    w57 = "".join(f"<tr><td>{html.escape(runs[k].label)}</td><td>{_tip_text(runs[k])}</td>"
-                  f"<td>{_cm(runs[k].result.final_width_m) if runs[k].ok else ''}</td>"
-                  f"<td>{_s(runs[k].result.stop_time_s) if runs[k].ok else ''}</td></tr>"
-                  for k in ("w57_k0.5_fixed_dt", "w57_k0.5_fixed_adapt", "w57_k2_fixed_dt", "w57_k2_var_dt",
-                            "w57_k10_var_dt"))
+        rows.append(
+            f"<tr><td>{cv_gs:g}</td><td>{gs.yield_stress_pa:.1f}</td><td>{gs.viscosity_pa_s:.4f}</td>"
+            f"<td>{gs.density_kg_m3:.1f}</td><td>{_tip_text(run)}</td>"
+            f"<td>{_cm(run.result.final_width_m) if run.ok else ''}</td></tr>"
+        )
+    w57 = "".join(
+        f"<tr><td>{html.escape(runs[k].label)}</td><td>{_tip_text(runs[k])}</td>"
+        f"<td>{_cm(runs[k].result.final_width_m) if runs[k].ok else ''}</td>"
+        f"<td>{_s(runs[k].result.stop_time_s) if runs[k].ok else ''}</td></tr>"
+        for k in ("w57_k0.5_fixed_dt", "w57_k0.5_fixed_adapt", "w57_k2_fixed_dt", "w57_k2_var_dt", "w57_k10_var_dt")
+    )
     hc57 = cola.arrest_thickness_m(mud(0.57))
-    return ("<h3>Sensitivity to G<sub>s</sub> (A-W = 67 %, k = 2, variable R, adaptive)</h3>"
-            "<table><tr><th>G<sub>s</sub></th><th>τ<sub>c</sub> (Pa)</th><th>μ<sub>b</sub> (Pa s)</th>"
-            f"<th>ρ (kg/m³)</th><th>final tip (cm)</th><th>width (cm)</th></tr>{''.join(rows)}</table>"
-            f"<h3>A-W = 57 %</h3><p>τ<sub>c</sub> = {mud(0.57).yield_stress_pa:.0f} Pa, h<sub>c</sub> = "
-            f"{hc57 * 100:.2f} cm. The paper gives no number for this test (only Figs 7 and 11).</p>"
-            f"<table><tr><th>run</th><th>final tip (cm)</th><th>width (cm)</th><th>stop (s)</th></tr>{w57}</table>")
+    return (
+        "<h3>Sensitivity to G<sub>s</sub> (A-W = 67 %, k = 2, variable R, adaptive)</h3>"
+        "<table><tr><th>G<sub>s</sub></th><th>τ<sub>c</sub> (Pa)</th><th>μ<sub>b</sub> (Pa s)</th>"
+        f"<th>ρ (kg/m³)</th><th>final tip (cm)</th><th>width (cm)</th></tr>{''.join(rows)}</table>"
+        f"<h3>A-W = 57 %</h3><p>τ<sub>c</sub> = {mud(0.57).yield_stress_pa:.0f} Pa, h<sub>c</sub> = "
+        f"{hc57 * 100:.2f} cm. The paper gives no number for this test (only Figs 7 and 11).</p>"
+        f"<table><tr><th>run</th><th>final tip (cm)</th><th>width (cm)</th><th>stop (s)</th></tr>{w57}</table>"
+    )
 
 
 def _gs_of(run: Run) -> float:
@@ -385,7 +497,7 @@ def _notes(runs: dict[str, Any], chk: dict[str, Any]) -> str:
     dt_f05 = runs["k0.5_fixed_dt"]
     v2 = runs["k2_var_dt"].summary()
     dem = make_terrain(runs["k2_var_dt"].case.terrain)
-    limit0 = (f"{runs['k2_var_dt'].result.info['dt_limit_initial_s']:.4f} s" if runs["k2_var_dt"].ok else "n/a")
+    limit0 = f"{runs['k2_var_dt'].result.info['dt_limit_initial_s']:.4f} s" if runs["k2_var_dt"].ok else "n/a"
     items = [
         "Eq. (3) writes c<sub>v</sub> = V<sub>S</sub>/V<sub>T</sub>·100 = 1/(1 + G<sub>s</sub>W). The right-hand "
         "side is a fraction; in eqs (1)–(2) c<sub>v</sub> must be a fraction too (in percent, e<sup>17.5·35.6</sup> "
@@ -439,8 +551,8 @@ def _notes(runs: dict[str, Any], chk: dict[str, Any]) -> str:
         f"{chk['deposit_length_at_h_c_over_24cm_m'] * 100:.0f} cm of a 24 cm wide tongue, against the measured "
         "77.2 cm: the paper’s rheology and its experiment are inconsistent for a Bingham model (see above).",
         "Stop time: ‘it came to a halt in about 1 s’ (Experimental Results) against ‘both the curves reach the "
-        "complete stop in about 2 s’ (Numerical Tests); also ‘after only 10–30\" the material reduced "
-        "significantly its displacement rate’ (the \" reads as seconds, inconsistent with both; perhaps frames or "
+        'complete stop in about 2 s’ (Numerical Tests); also ‘after only 10–30" the material reduced '
+        'significantly its displacement rate’ (the " reads as seconds, inconsistent with both; perhaps frames or '
         "hundredths). The table shows both.",
         "‘The flow reached the end of the inclined plane and continued on the horizontal plane’ (highest sample "
         f"A test, Fig. 6) cannot be A-W=67 %: the slope break is "

@@ -2,6 +2,7 @@
 
 A rung module defines NAME, TESTS (one line) and run(quick: bool, out_dir: Path) -> RungResult.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -9,7 +10,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:   # the CLI's help reads RUNGS: no matplotlib import for that
+if TYPE_CHECKING:  # the CLI's help reads RUNGS: no matplotlib import for that
     from .common import RungResult
 
 RUNGS: tuple[str, ...] = (
@@ -32,6 +33,7 @@ def rung_module(name: str) -> ModuleType:
     """The module of a rung, with a clear error for an unknown name."""
     if name not in RUNGS:
         from pysph2d.errors import CaseError
+
         raise CaseError("--rung", f"unknown rung {name!r}; known rungs: {', '.join(RUNGS)}")
     return importlib.import_module(f"{__package__}.{name}")
 

@@ -4,6 +4,7 @@ report/index.html (self-contained, PNG figures beside it) and report/summary.jso
 summary.json: {"rungs": [{name, passed, metrics, tolerances, ...}], <section keys>,
 "provenance": {...}}. A failing rung is shown as failing, never hidden.
 """
+
 from __future__ import annotations
 
 import html
@@ -33,10 +34,11 @@ SECTIONS: tuple[str, ...] = ("paper", "measurements", "bench")
 @dataclass
 class Section:
     """A report section: HTML body, figures, and what it adds to summary.json."""
+
     title: str
     html: str
     summary: dict[str, Any] = field(default_factory=dict)
-    anchor: str = ""              # the id the table of contents links to (default: the module's name)
+    anchor: str = ""  # the id the table of contents links to (default: the module's name)
 
 
 def _log(text: str) -> None:
@@ -69,22 +71,28 @@ def build_report(out_dir: Path, quick: bool = False) -> dict[str, Any]:
         res = registry.run_rung(name, quick=quick, out_dir=out_dir)
         res.metrics.setdefault("wall_time_s", time.perf_counter() - t0)
         print(res.summary_line(), flush=True)
-        _log(f"[{k}/{n_parts}] rung {name}: {'PASS' if res.passed else 'FAIL'} in "
-             f"{progress.elapsed_text(time.perf_counter() - t0)} ({since()} since the report started)")
+        _log(
+            f"[{k}/{n_parts}] rung {name}: {'PASS' if res.passed else 'FAIL'} in "
+            f"{progress.elapsed_text(time.perf_counter() - t0)} ({since()} since the report started)"
+        )
         rungs.append(res)
     sections = []
     for k, mod in enumerate(SECTIONS, len(registry.RUNGS) + 1):
         module = importlib.import_module(f"{__package__}.{mod}")
         steps, upper = _section_steps(module, quick)
-        _log(f"[{k}/{n_parts}] section {mod}: started"
-             + (f", {'up to ' if upper else ''}{steps} steps" if steps else "")
-             + f" ({since()} since the report started)")
+        _log(
+            f"[{k}/{n_parts}] section {mod}: started"
+            + (f", {'up to ' if upper else ''}{steps} steps" if steps else "")
+            + f" ({since()} since the report started)"
+        )
         t0 = time.perf_counter()
         with progress.stage(f"section {mod}", steps, upper):
             sec = module.build(out_dir, quick)
         sec.anchor = sec.anchor or mod
-        _log(f"[{k}/{n_parts}] section {mod}: done in {progress.elapsed_text(time.perf_counter() - t0)} "
-             f"({since()} since the report started)")
+        _log(
+            f"[{k}/{n_parts}] section {mod}: done in {progress.elapsed_text(time.perf_counter() - t0)} "
+            f"({since()} since the report started)"
+        )
         sections.append(sec)
     prov = provenance(quick, time.perf_counter() - started)
     summary: dict[str, Any] = {"rungs": [r.to_json() for r in rungs]}
@@ -120,8 +128,9 @@ def headline_cell(r: RungResult) -> str:
     esc = html.escape
     failing = failing_metrics(r)
     if failing:
-        return "<br>".join(f"<b>{esc(k)} = {_fmt(r.metrics.get(k))}</b> (needs {_tol_text(r.tolerances[k])})"
-                           for k in failing)
+        return "<br>".join(
+            f"<b>{esc(k)} = {_fmt(r.metrics.get(k))}</b> (needs {_tol_text(r.tolerances[k])})" for k in failing
+        )
     if not r.error_metric:
         return ""
     return f"{esc(r.error_metric)} = {_fmt(r.metrics.get(r.error_metric))}"
@@ -162,13 +171,18 @@ def resolution_text(rung_name: str, quick: bool) -> str:
 def _summary_sentence(rungs: list[RungResult], quick: bool) -> str:
     n_pass = sum(r.passed for r in rungs)
     failing = [r.name for r in rungs if not r.passed]
-    what = (f"{n_pass} of {len(rungs)} rungs pass"
-            + (f"; failing: {', '.join(html.escape(n) for n in failing)}" if failing else "") + ". ")
+    what = (
+        f"{n_pass} of {len(rungs)} rungs pass"
+        + (f"; failing: {', '.join(html.escape(n) for n in failing)}" if failing else "")
+        + ". "
+    )
     if quick:
-        what += ("<b>Quick resolution</b> (<code>--quick</code>): each rung ran at its own coarse spacings (the "
-                 "‘resolution’ column; those the tests use), not the full ones, and is judged by the tolerances "
-                 "its own code applies at that resolution (the ‘tolerance’ column). The paper and measurement "
-                 "sections also ran at coarser spacings and smaller fit budgets. ")
+        what += (
+            "<b>Quick resolution</b> (<code>--quick</code>): each rung ran at its own coarse spacings (the "
+            "‘resolution’ column; those the tests use), not the full ones, and is judged by the tolerances "
+            "its own code applies at that resolution (the ‘tolerance’ column). The paper and measurement "
+            "sections also ran at coarser spacings and smaller fit budgets. "
+        )
     else:
         what += "Full resolution: each rung at its full spacings (the ‘resolution’ column). "
     return what
@@ -183,56 +197,74 @@ def render(rungs: list[RungResult], sections: list[Section], prov: dict[str, Any
         order = r.metrics.get(r.order_metric) if r.order_metric else None
         tols = "; ".join(f"{esc(k)} {_tol_text(t)}" for k, t in r.tolerances.items())
         status = '<td class="pass">PASS</td>' if r.passed else '<td class="fail">FAIL</td>'
-        rows.append(f"<tr><td><a href='#{esc(r.name)}'>{esc(r.name)}</a></td><td>{esc(r.tests)}</td>"
-                    f"<td>{esc(resolution_text(r.name, quick) or 'one set-up, in its notes')}</td>"
-                    f"<td>{headline_cell(r)}</td><td>{_fmt(order)}</td><td>{tols}</td>{status}</tr>")
-    toc_rungs = "".join(f"<li><a href='#{esc(r.name)}'>{esc(r.name)}</a>: {'PASS' if r.passed else 'FAIL'}</li>"
-                        for r in rungs)
+        rows.append(
+            f"<tr><td><a href='#{esc(r.name)}'>{esc(r.name)}</a></td><td>{esc(r.tests)}</td>"
+            f"<td>{esc(resolution_text(r.name, quick) or 'one set-up, in its notes')}</td>"
+            f"<td>{headline_cell(r)}</td><td>{_fmt(order)}</td><td>{tols}</td>{status}</tr>"
+        )
+    toc_rungs = "".join(
+        f"<li><a href='#{esc(r.name)}'>{esc(r.name)}</a>: {'PASS' if r.passed else 'FAIL'}</li>" for r in rungs
+    )
     section_parts, toc_sections = [], []
     for sec in sections:
         anchor = sec.anchor or _slug(sec.title)
         body_html, subs = _with_subsection_ids(anchor, sec.html)
-        sub_list = ("<ol>" + "".join(f"<li><a href='#{sid}'>{head}</a></li>" for sid, head in subs) + "</ol>"
-                    if subs else "")
+        sub_list = (
+            "<ol>" + "".join(f"<li><a href='#{sid}'>{head}</a></li>" for sid, head in subs) + "</ol>" if subs else ""
+        )
         toc_sections.append(f"<li><a href='#{esc(anchor)}'>{esc(sec.title)}</a>{sub_list}</li>")
         section_parts.append(f"<h2 id='{esc(anchor)}'>{esc(sec.title)}</h2>{body_html}")
-    toc = ("<nav id='contents'><h2>Contents</h2><ol><li><a href='#summary'>Summary</a></li>"
-           f"<li><a href='#ladder'>The verification ladder</a><ol>{toc_rungs}</ol></li>"
-           + "".join(toc_sections) + "<li><a href='#provenance'>Provenance</a></li></ol></nav>")
-    body = ["<h1>pysph2d verification report</h1>",
-            f"<p>{_summary_sentence(rungs, quick)}Every number below is computed by the "
-            f"code in this repository at the commit given at the bottom, or quoted from the paper with its place.</p>",
-            toc,
-            "<h2 id='summary'>Summary</h2><table><tr><th>rung</th><th>what it tests</th><th>resolution</th>"
-            "<th>error (on a FAIL: the failing metrics)</th><th>order</th><th>tolerance</th><th>result</th></tr>"
-            + "".join(rows) + "</table>",
-            "<h2 id='ladder'>The verification ladder</h2><p>One part per rung, in the summary's order: what it "
-            "tests, its set-up and findings, every metric with its tolerance, and its figures.</p>"]
+    toc = (
+        "<nav id='contents'><h2>Contents</h2><ol><li><a href='#summary'>Summary</a></li>"
+        f"<li><a href='#ladder'>The verification ladder</a><ol>{toc_rungs}</ol></li>"
+        + "".join(toc_sections)
+        + "<li><a href='#provenance'>Provenance</a></li></ol></nav>"
+    )
+    body = [
+        "<h1>pysph2d verification report</h1>",
+        f"<p>{_summary_sentence(rungs, quick)}Every number below is computed by the "
+        f"code in this repository at the commit given at the bottom, or quoted from the paper with its place.</p>",
+        toc,
+        "<h2 id='summary'>Summary</h2><table><tr><th>rung</th><th>what it tests</th><th>resolution</th>"
+        "<th>error (on a FAIL: the failing metrics)</th><th>order</th><th>tolerance</th><th>result</th></tr>"
+        + "".join(rows)
+        + "</table>",
+        "<h2 id='ladder'>The verification ladder</h2><p>One part per rung, in the summary's order: what it "
+        "tests, its set-up and findings, every metric with its tolerance, and its figures.</p>",
+    ]
     for r in rungs:
         metric_rows = "".join(
             f"<tr><td>{esc(k)}</td><td>{_fmt(v)}</td><td>{_tol_text(r.tolerances[k]) if k in r.tolerances else ''}</td>"
             f"<td>{'' if k not in r.tolerances else ('pass' if r.check(k) else '<b>FAIL</b>')}</td></tr>"
-            for k, v in r.metrics.items())
+            for k, v in r.metrics.items()
+        )
         figs = "".join(figure_html(f) for f in r.figures)
-        body.append(f"<h3 id='{esc(r.name)}'>Rung {esc(r.name)}: {'PASS' if r.passed else 'FAIL'}</h3>"
-                    f"<p><i>{esc(r.tests)}</i></p>{r.notes}<table><tr><th>metric</th><th>value</th>"
-                    f"<th>tolerance</th><th></th></tr>{metric_rows}</table>{figs}")
+        body.append(
+            f"<h3 id='{esc(r.name)}'>Rung {esc(r.name)}: {'PASS' if r.passed else 'FAIL'}</h3>"
+            f"<p><i>{esc(r.tests)}</i></p>{r.notes}<table><tr><th>metric</th><th>value</th>"
+            f"<th>tolerance</th><th></th></tr>{metric_rows}</table>{figs}"
+        )
     body += section_parts
     prov_rows = "".join(f"<tr><td>{esc(k)}</td><td><code>{esc(str(v))}</code></td></tr>" for k, v in prov.items())
     body.append(f"<h2 id='provenance'>Provenance</h2><table>{prov_rows}</table>")
-    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em;line-height:1.4}"
-             "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #ccc;padding:3px 8px;"
-             "text-align:left;vertical-align:top}.pass{background:#d8f5d8}.fail{background:#f8d0d0;font-weight:bold}"
-             "img{max-width:100%}code{font-size:90%}figure{margin:1em 0}"
-             "figcaption{font-size:90%;color:#333;max-width:900px}nav ol{margin:0.2em 0}")
-    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>pysph2d report</title>"
-            f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n")
+    style = (
+        "body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em;line-height:1.4}"
+        "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #ccc;padding:3px 8px;"
+        "text-align:left;vertical-align:top}.pass{background:#d8f5d8}.fail{background:#f8d0d0;font-weight:bold}"
+        "img{max-width:100%}code{font-size:90%}figure{margin:1em 0}"
+        "figcaption{font-size:90%;color:#333;max-width:900px}nav ol{margin:0.2em 0}"
+    )
+    return (
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>pysph2d report</title>"
+        f"<style>{style}</style></head><body>{''.join(body)}</body></html>\n"
+    )
 
 
 def _run(cmd: list[str]) -> str:
     try:
-        return subprocess.run(cmd, capture_output=True, text=True, check=False,
-                              cwd=Path(__file__).resolve().parent.parent).stdout.strip()
+        return subprocess.run(
+            cmd, capture_output=True, text=True, check=False, cwd=Path(__file__).resolve().parent.parent
+        ).stdout.strip()
     except OSError:
         return "unavailable"
 
@@ -242,17 +274,23 @@ def provenance(quick: bool, wall_time_s: float) -> dict[str, Any]:
     import matplotlib
     import numpy
     import scipy
+
     dirty = _run(["git", "status", "--porcelain", "--untracked-files=no"])
     gfortran = shutil.which("gfortran")
     return {
         "git_commit": _run(["git", "rev-parse", "HEAD"]) or "unknown",
         "git_dirty": bool(dirty),
-        "compiler": ((_run([gfortran, "--version"]).splitlines() or ["unknown"])[0] if gfortran
-                     else "gfortran not found"),
+        "compiler": (
+            (_run([gfortran, "--version"]).splitlines() or ["unknown"])[0] if gfortran else "gfortran not found"
+        ),
         "fortran_flags": "-O3 -funroll-loops -fno-finite-math-only, OpenMP when available (meson.build), "
-                         "buildtype=release",
-        "python": sys.version.split()[0], "numpy": numpy.__version__, "scipy": scipy.__version__,
-        "matplotlib": matplotlib.__version__, "platform": platform.platform(),
-        "quick": quick, "wall_time_s": round(wall_time_s, 1),
+        "buildtype=release",
+        "python": sys.version.split()[0],
+        "numpy": numpy.__version__,
+        "scipy": scipy.__version__,
+        "matplotlib": matplotlib.__version__,
+        "platform": platform.platform(),
+        "quick": quick,
+        "wall_time_s": round(wall_time_s, 1),
         "generated": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
     }

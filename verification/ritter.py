@@ -18,6 +18,7 @@ Tolerances: the foundation issue's L1 relative depth error <= 5 % at the finest
 resolution and observed order >= 0.6 (SPH-SWE on a rarefaction with a dry front is
 about first order at best: the front is smeared over a kernel radius, theory.md §3).
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -36,18 +37,25 @@ TESTS = "pressure term and dry front: dam break on a dry horizontal bed (1D stri
 H0_M = 0.06
 G = 9.81
 TIMES_S = (0.1, 0.2, 0.3)
-K = 2.4                  # k at the coarsest spacing (theory.md §1.8: cubic spline, ~21 neighbours)
-RESERVOIR_M = 1.0      # long enough that the back-end rarefaction stays out of the window
+K = 2.4  # k at the coarsest spacing (theory.md §1.8: cubic spline, ~21 neighbours)
+RESERVOIR_M = 1.0  # long enough that the back-end rarefaction stays out of the window
 FULL_SPACINGS_M = (0.004, 0.002, 0.001)
 QUICK_SPACINGS_M = (0.01, 0.005, 0.0025)
 
 
 def case(spacing_m: float, k: float = K, end_time_s: float = TIMES_S[-1]):
     """The dam-break case at one particle spacing and smoothing ratio."""
-    return strip_case(f"ritter_{spacing_m * 1000:g}mm", spacing_m, k, (-RESERVOIR_M - 0.6, RESERVOIR_M + 1.6),
-                      (-RESERVOIR_M, 0.0), {"free_surface_m": H0_M},
-                      {"rheology": "frictionless", "density_kg_m3": 1000.0},
-                      {"end_time_s": end_time_s, "gravity_m_s2": G, "courant": 0.4}, {"interval_s": TIMES_S[0]})
+    return strip_case(
+        f"ritter_{spacing_m * 1000:g}mm",
+        spacing_m,
+        k,
+        (-RESERVOIR_M - 0.6, RESERVOIR_M + 1.6),
+        (-RESERVOIR_M, 0.0),
+        {"free_surface_m": H0_M},
+        {"rheology": "frictionless", "density_kg_m3": 1000.0},
+        {"end_time_s": end_time_s, "gravity_m_s2": G, "courant": 0.4},
+        {"interval_s": TIMES_S[0]},
+    )
 
 
 def errors_at(result, spacing_m: float, k: float = K) -> dict[str, np.ndarray]:
@@ -75,8 +83,9 @@ def refined_k(spacings: tuple[float, ...]) -> list[float]:
     return [K * (spacings[0] / d) ** (1.0 / 3.0) for d in spacings]
 
 
-def series(spacings: tuple[float, ...], ks: list[float],
-           known: dict | None = None) -> tuple[list[float], list[float], dict]:
+def series(
+    spacings: tuple[float, ...], ks: list[float], known: dict | None = None
+) -> tuple[list[float], list[float], dict]:
     """Mean L1 depth and velocity errors over TIMES_S for each (spacing, k); `known` caches
     errors by (spacing, k) so a run shared by two refinement paths is made once."""
     known = {} if known is None else known
@@ -96,34 +105,44 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     ks = refined_k(spacings)
     known: dict = {}
     eh, eu, finest = series(spacings, ks, known)
-    metrics = {"L1_depth_finest": eh[-1], "L1_velocity_finest": eu[-1],
-               "order_depth": observed_order(eh, list(spacings)),
-               "order_velocity": observed_order(eu, list(spacings))}
+    metrics = {
+        "L1_depth_finest": eh[-1],
+        "L1_velocity_finest": eu[-1],
+        "order_depth": observed_order(eh, list(spacings)),
+        "order_velocity": observed_order(eu, list(spacings)),
+    }
     for d, k, a, b in zip(spacings, ks, eh, eu):
         metrics[f"L1_depth_{d * 1000:g}mm_k{k:.2f}"] = a
         metrics[f"L1_velocity_{d * 1000:g}mm_k{k:.2f}"] = b
     fixed_text = "(the fixed-k path runs in the full report only)"
-    if not quick:                       # the fixed-k floor: shown in the report, not needed in tests
+    if not quick:  # the fixed-k floor: shown in the report, not needed in tests
         fh, fu, _ = series(spacings, [K] * len(spacings), known)
-        metrics.update({"fixed_k_L1_depth_finest": fh[-1],
-                        "fixed_k_order_depth": observed_order(fh, list(spacings)),
-                        "fixed_k_order_velocity": observed_order(fu, list(spacings))})
+        metrics.update(
+            {
+                "fixed_k_L1_depth_finest": fh[-1],
+                "fixed_k_order_depth": observed_order(fh, list(spacings)),
+                "fixed_k_order_velocity": observed_order(fu, list(spacings)),
+            }
+        )
         for d, c in zip(spacings, fh):
             metrics[f"fixed_k_L1_depth_{d * 1000:g}mm"] = c
-        fixed_text = (f"gives L1 = {', '.join(f'{100 * e:.2f} %' for e in fh)} and order "
-                      f"{metrics['fixed_k_order_depth']:.2f}")
+        fixed_text = (
+            f"gives L1 = {', '.join(f'{100 * e:.2f} %' for e in fh)} and order {metrics['fixed_k_order_depth']:.2f}"
+        )
     tolerances = {"L1_depth_finest": {"max": 0.05}, "order_depth": {"min": 0.6}}
     fig = _figure(finest, spacings[-1], out_dir)
-    notes = (f"<p>h0 = {H0_M} m, cubic spline, variable smoothing length, adaptive time step "
-             f"(Courant 0.4), artificial viscosity alpha = 0.1 (the code's default). Spacings "
-             f"{', '.join(f'{d * 1000:g}' for d in spacings)} mm with k = "
-             f"{', '.join(f'{k:.2f}' for k in ks)} (refined path, carries the tolerances); the fixed "
-             f"k = {K} path {fixed_text}: at fixed k the particle-disorder error near the "
-             f"dam and the dry-front lag do not shrink, the known SPH floor. Errors are the mean over "
-             f"t = {', '.join(str(t) for t in TIMES_S)} s. The SPH front lags the exact dry front "
-             f"(2 c0 t): with equal-volume particles the leading particle carries a finite volume "
-             f"(docs/theory.md §3, R2). The problem is self-similar in c0 t / i, so a finer spacing "
-             f"is equivalent to a later time.</p>")
+    notes = (
+        f"<p>h0 = {H0_M} m, cubic spline, variable smoothing length, adaptive time step "
+        f"(Courant 0.4), artificial viscosity alpha = 0.1 (the code's default). Spacings "
+        f"{', '.join(f'{d * 1000:g}' for d in spacings)} mm with k = "
+        f"{', '.join(f'{k:.2f}' for k in ks)} (refined path, carries the tolerances); the fixed "
+        f"k = {K} path {fixed_text}: at fixed k the particle-disorder error near the "
+        f"dam and the dry-front lag do not shrink, the known SPH floor. Errors are the mean over "
+        f"t = {', '.join(str(t) for t in TIMES_S)} s. The SPH front lags the exact dry front "
+        f"(2 c0 t): with equal-volume particles the leading particle carries a finite volume "
+        f"(docs/theory.md §3, R2). The problem is self-similar in c0 t / i, so a finer spacing "
+        f"is equivalent to a later time.</p>"
+    )
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "L1_depth_finest", "order_depth")
 
 

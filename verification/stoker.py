@@ -32,6 +32,7 @@ column) to i sqrt(h1/h0) and i sqrt(h0/h1) on either side of x = 0, equal volume
 plateau +1.6/-2.7/-1.7 %, shock -1.7/-0.5/-1.1 R, L1 5.1/2.8/1.9 %; at quick resolution (8, 4 mm)
 L1 order -0.24. Neither passed at 2 mm; the 1 mm run of (b) was not finished in the session.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -57,7 +58,7 @@ TIMES_S = (0.1, 0.2, 0.3)
 QUICK_TIMES_S = (0.1, 0.2)
 FULL_SPACINGS_M = (0.004, 0.002, 0.001)
 QUICK_SPACINGS_M = (0.008, 0.004)
-STRONG_AV = 0.5          # a reported comparison run at the middle spacing (full resolution only)
+STRONG_AV = 0.5  # a reported comparison run at the middle spacing (full resolution only)
 
 
 class Tailwater(Effect):
@@ -70,7 +71,7 @@ class Tailwater(Effect):
     def setup(self, sim: ParticleState) -> None:
         """Set the downstream volumes before the first step."""
         down = sim.x > 0.0
-        sim.volume[down] = RATIO * H0_M * self.spacing ** 2
+        sim.volume[down] = RATIO * H0_M * self.spacing**2
 
 
 def extents_m(end_time_s: float) -> tuple[float, float]:
@@ -85,23 +86,37 @@ def extents_m(end_time_s: float) -> tuple[float, float]:
 def case(spacing_m: float, k: float, end_time_s: float = TIMES_S[-1], alpha: float = 0.1) -> Case:
     """The strip from -reservoir to tailwater at depth h0 (the effect lowers x > 0 to h1)."""
     reservoir, tailwater = extents_m(end_time_s)
-    rear_margin = 2 * np.sqrt(G * H0_M) * end_time_s + 0.1    # the reservoir's rear dry front runs back at 2 c0
-    return strip_case(f"stoker_{spacing_m * 1000:g}mm", spacing_m, k,
-                      (-reservoir - rear_margin, reservoir + tailwater + rear_margin + 0.3), (-reservoir, tailwater),
-                      {"free_surface_m": H0_M, "front_x_m": 0.0}, {"rheology": "frictionless", "density_kg_m3": 1000.0},
-                      {"end_time_s": end_time_s, "gravity_m_s2": G, "courant": 0.4,
-                       "artificial_viscosity_alpha": alpha}, {"interval_s": TIMES_S[0]})
+    rear_margin = 2 * np.sqrt(G * H0_M) * end_time_s + 0.1  # the reservoir's rear dry front runs back at 2 c0
+    return strip_case(
+        f"stoker_{spacing_m * 1000:g}mm",
+        spacing_m,
+        k,
+        (-reservoir - rear_margin, reservoir + tailwater + rear_margin + 0.3),
+        (-reservoir, tailwater),
+        {"free_surface_m": H0_M, "front_x_m": 0.0},
+        {"rheology": "frictionless", "density_kg_m3": 1000.0},
+        {"end_time_s": end_time_s, "gravity_m_s2": G, "courant": 0.4, "artificial_viscosity_alpha": alpha},
+        {"interval_s": TIMES_S[0]},
+    )
 
 
-def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float,
-            times_s: tuple[float, ...] = TIMES_S) -> dict[str, Any]:
+def measure(
+    snaps: dict[str, np.ndarray], spacing_m: float, k: float, times_s: tuple[float, ...] = TIMES_S
+) -> dict[str, Any]:
     """L1 error, plateau depth and shock position at each of times_s, with the profiles."""
     h1 = RATIO * H0_M
     hm, um, sp = stoker_state(H0_M, h1, G)
     c0, cm = np.sqrt(G * H0_M), np.sqrt(G * hm)
     width = strip_width_m(spacing_m, k)
-    out: dict[str, list] = {"l1": [], "plateau": [], "shock": [], "shock_over_R": [], "overshoot": [],
-                            "overshoot_at": [], "profiles": []}
+    out: dict[str, list] = {
+        "l1": [],
+        "plateau": [],
+        "shock": [],
+        "shock_over_R": [],
+        "overshoot": [],
+        "overshoot_at": [],
+        "profiles": [],
+    }
     for t in times_s:
         s = int(np.argmin(np.abs(snaps["time_s"] - t)))
         radius = float(np.median(snaps["radius_m"][s]))
@@ -114,7 +129,7 @@ def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float,
         out["plateau"].append(float(np.mean(h[mid]) / hm - 1))
         behind = (gx > a) & (gx < b + radius)
         out["overshoot"].append(float(np.max(h[behind]) / hm - 1))
-        out["overshoot_at"].append(float(gx[behind][np.argmax(h[behind])] / (um * t)))   # 1: at the contact
+        out["overshoot_at"].append(float(gx[behind][np.argmax(h[behind])] / (um * t)))  # 1: at the contact
         beyond = np.flatnonzero((gx > a + 0.5 * (b - a)) & (h < 0.5 * (hm + h1)))
         x_shock = float(gx[beyond[0]]) if beyond.size else float("nan")
         out["shock"].append(x_shock - b)
@@ -128,21 +143,34 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     spacings = QUICK_SPACINGS_M if quick else FULL_SPACINGS_M
     times = QUICK_TIMES_S if quick else TIMES_S
     ks = refined_k(spacings)
-    results = [measure(simulate(case(d, k, times[-1]), effects=[Tailwater(d)]).snapshots, d, k, times)
-               for d, k in zip(spacings, ks)]
+    results = [
+        measure(simulate(case(d, k, times[-1]), effects=[Tailwater(d)]).snapshots, d, k, times)
+        for d, k in zip(spacings, ks)
+    ]
     l1 = [float(np.mean(r["l1"])) for r in results]
-    strong = None if quick else measure(simulate(case(spacings[1], ks[1], times[-1], STRONG_AV),
-                                                 effects=[Tailwater(spacings[1])]).snapshots,
-                                        spacings[1], ks[1], times)
+    strong = (
+        None
+        if quick
+        else measure(
+            simulate(case(spacings[1], ks[1], times[-1], STRONG_AV), effects=[Tailwater(spacings[1])]).snapshots,
+            spacings[1],
+            ks[1],
+            times,
+        )
+    )
     fin = results[-1]
     hm, um, sp = stoker_state(H0_M, RATIO * H0_M, G)
     metrics: dict[str, float] = {
-        "L1_depth_finest": l1[-1], "order_depth": observed_order(l1, list(spacings)),
+        "L1_depth_finest": l1[-1],
+        "order_depth": observed_order(l1, list(spacings)),
         "plateau_max_rel_error_finest": float(np.max(np.abs(fin["plateau"]))),
         "shock_max_error_over_R_finest": float(np.max(np.abs(fin["shock_over_R"]))),
         "post_shock_overshoot_max_finest": float(np.max(fin["overshoot"])),
         "overshoot_position_over_contact_last": fin["overshoot_at"][-1],
-        "shock_error_m_finest_last": fin["shock"][-1], "h_m_over_h0_exact": hm / H0_M, "shock_speed_exact_m_s": sp}
+        "shock_error_m_finest_last": fin["shock"][-1],
+        "h_m_over_h0_exact": hm / H0_M,
+        "shock_speed_exact_m_s": sp,
+    }
     for d, k, r, e in zip(spacings, ks, results, l1):
         tag = f"{d * 1000:g}mm_k{k:.2f}"
         metrics[f"L1_depth_{tag}"] = e
@@ -150,25 +178,36 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
         metrics[f"shock_error_over_R_last_{tag}"] = r["shock_over_R"][-1]
     if strong is not None:
         tag = f"alpha{STRONG_AV:g}_{spacings[1] * 1000:g}mm"
-        metrics.update({f"L1_depth_{tag}": float(np.mean(strong["l1"])),
-                        f"plateau_max_rel_error_{tag}": float(np.max(np.abs(strong["plateau"]))),
-                        f"shock_max_error_over_R_{tag}": float(np.max(np.abs(strong["shock_over_R"]))),
-                        f"post_shock_overshoot_max_{tag}": float(np.max(strong["overshoot"]))})
-    tolerances = {"L1_depth_finest": {"max": 0.05}, "order_depth": {"min": 0.5},
-                  "plateau_max_rel_error_finest": {"max": 0.02}, "shock_max_error_over_R_finest": {"max": 1.0}}
+        metrics.update(
+            {
+                f"L1_depth_{tag}": float(np.mean(strong["l1"])),
+                f"plateau_max_rel_error_{tag}": float(np.max(np.abs(strong["plateau"]))),
+                f"shock_max_error_over_R_{tag}": float(np.max(np.abs(strong["shock_over_R"]))),
+                f"post_shock_overshoot_max_{tag}": float(np.max(strong["overshoot"])),
+            }
+        )
+    tolerances = {
+        "L1_depth_finest": {"max": 0.05},
+        "order_depth": {"min": 0.5},
+        "plateau_max_rel_error_finest": {"max": 0.02},
+        "shock_max_error_over_R_finest": {"max": 1.0},
+    }
     fig = _figure(fin, spacings[-1], times, out_dir)
-    notes = (f"<p>h0 = {H0_M * 100:g} cm, h1 = {RATIO * H0_M * 1000:g} mm; exact h_m/h0 = {hm / H0_M:.4f}, "
-             f"u_m = {um:.4f} m/s, shock speed s = {sp:.4f} m/s. Cubic spline, variable smoothing, adaptive step "
-             f"(Courant 0.4), AV alpha = 0.1 (default); spacings {', '.join(f'{d * 1000:g}' for d in spacings)} mm "
-             f"with k = {', '.join(f'{k:.2f}' for k in ks)} (the Ritter rung's refined path). Finest spacing, "
-             f"t = {', '.join(str(t) for t in times)} s: plateau depth error "
-             f"{', '.join(f'{100 * p:+.2f} %' for p in fin['plateau'])}; shock position error "
-             f"{', '.join(f'{1000 * x:+.2f} mm' for x in fin['shock'])} "
-             f"({', '.join(f'{x:+.2f}' for x in fin['shock_over_R'])} R); L1 depth error by spacing "
-             f"{', '.join(f'{100 * e:.2f} %' for e in l1)}, order {metrics['order_depth']:.2f}. "
-             f"Largest depth behind the shock: {100 * metrics['post_shock_overshoot_max_finest']:+.1f} % of h_m "
-             f"(post-shock oscillation).</p>" + _failure_note(metrics, fin, times, strong is not None)
-             + _strong_av_note(metrics, spacings))
+    notes = (
+        f"<p>h0 = {H0_M * 100:g} cm, h1 = {RATIO * H0_M * 1000:g} mm; exact h_m/h0 = {hm / H0_M:.4f}, "
+        f"u_m = {um:.4f} m/s, shock speed s = {sp:.4f} m/s. Cubic spline, variable smoothing, adaptive step "
+        f"(Courant 0.4), AV alpha = 0.1 (default); spacings {', '.join(f'{d * 1000:g}' for d in spacings)} mm "
+        f"with k = {', '.join(f'{k:.2f}' for k in ks)} (the Ritter rung's refined path). Finest spacing, "
+        f"t = {', '.join(str(t) for t in times)} s: plateau depth error "
+        f"{', '.join(f'{100 * p:+.2f} %' for p in fin['plateau'])}; shock position error "
+        f"{', '.join(f'{1000 * x:+.2f} mm' for x in fin['shock'])} "
+        f"({', '.join(f'{x:+.2f}' for x in fin['shock_over_R'])} R); L1 depth error by spacing "
+        f"{', '.join(f'{100 * e:.2f} %' for e in l1)}, order {metrics['order_depth']:.2f}. "
+        f"Largest depth behind the shock: {100 * metrics['post_shock_overshoot_max_finest']:+.1f} % of h_m "
+        f"(post-shock oscillation).</p>"
+        + _failure_note(metrics, fin, times, strong is not None)
+        + _strong_av_note(metrics, spacings)
+    )
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "L1_depth_finest", "order_depth")
 
 
@@ -178,14 +217,19 @@ def _failure_note(m: dict[str, float], fin: dict[str, Any], times: tuple[float, 
     if not bad:
         return ""
     at = m["overshoot_position_over_contact_last"]
-    where = (f"at x = {at:.2f} u_m t, i.e. at the contact between the reservoir's particles and the tailwater's "
-             f"(volumes 10:1): the kernel sum is known to err at such a jump of particle volume"
-             if abs(at - 1) < 0.15 else f"at x = {at:.2f} u_m t")
-    return (f"<p><b>Fails</b> at t = {', '.join(str(t) for t in bad)} s. The largest depth behind the shock "
-            f"({100 * m['post_shock_overshoot_max_finest']:+.1f} % of h_m) sits {where}; this spike lies inside "
-            f"the plateau window and, early on, next to the shock, so it moves the plateau mean and the "
-            f"mid-height crossing, although L1 converges. The tolerances are kept"
-            f"{'; see the comparison with a stronger AV below' if strong else ''}.</p>")
+    where = (
+        f"at x = {at:.2f} u_m t, i.e. at the contact between the reservoir's particles and the tailwater's "
+        f"(volumes 10:1): the kernel sum is known to err at such a jump of particle volume"
+        if abs(at - 1) < 0.15
+        else f"at x = {at:.2f} u_m t"
+    )
+    return (
+        f"<p><b>Fails</b> at t = {', '.join(str(t) for t in bad)} s. The largest depth behind the shock "
+        f"({100 * m['post_shock_overshoot_max_finest']:+.1f} % of h_m) sits {where}; this spike lies inside "
+        f"the plateau window and, early on, next to the shock, so it moves the plateau mean and the "
+        f"mid-height crossing, although L1 converges. The tolerances are kept"
+        f"{'; see the comparison with a stronger AV below' if strong else ''}.</p>"
+    )
 
 
 def _strong_av_note(m: dict[str, float], spacings: tuple[float, ...]) -> str:
@@ -195,11 +239,13 @@ def _strong_av_note(m: dict[str, float], spacings: tuple[float, ...]) -> str:
         return ""
     base = f"{spacings[1] * 1000:g}mm_k"
     l1_base = next(v for k, v in m.items() if k.startswith(f"L1_depth_{base}"))
-    return (f"<p>Comparison (reported, no tolerance): at i = {spacings[1] * 1000:g} mm with alpha = {STRONG_AV:g} "
-            f"instead of 0.1: L1 {100 * m[f'L1_depth_{tag}']:.2f} % (alpha 0.1: {100 * l1_base:.2f} %), plateau "
-            f"error up to {100 * m[f'plateau_max_rel_error_{tag}']:.2f} %, shock error up to "
-            f"{m[f'shock_max_error_over_R_{tag}']:.2f} R, largest depth behind the shock "
-            f"{100 * m[f'post_shock_overshoot_max_{tag}']:+.1f} % of h_m.</p>")
+    return (
+        f"<p>Comparison (reported, no tolerance): at i = {spacings[1] * 1000:g} mm with alpha = {STRONG_AV:g} "
+        f"instead of 0.1: L1 {100 * m[f'L1_depth_{tag}']:.2f} % (alpha 0.1: {100 * l1_base:.2f} %), plateau "
+        f"error up to {100 * m[f'plateau_max_rel_error_{tag}']:.2f} %, shock error up to "
+        f"{m[f'shock_max_error_over_R_{tag}']:.2f} R, largest depth behind the shock "
+        f"{100 * m[f'post_shock_overshoot_max_{tag}']:+.1f} % of h_m.</p>"
+    )
 
 
 def _figure(res: dict[str, Any], spacing: float, times: tuple[float, ...], out_dir: Path) -> str:

@@ -23,6 +23,7 @@ against Thacker's exact depth <= 10 % (the margin is smeared over R on a lens on
 centroid error turns out far below the ~4 % estimate: the two O(|grad b|^2) changes of
 the model partly cancel for this flow; the tolerance is kept as stated beforehand.)
 """
+
 from __future__ import annotations
 
 import math
@@ -56,7 +57,7 @@ def omega() -> float:
 
 def bowl(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """The paraboloid bed."""
-    return -H0_M * (1.0 - (x * x + y * y) / A_M ** 2)
+    return -H0_M * (1.0 - (x * x + y * y) / A_M**2)
 
 
 def write_dem(out_dir: Path, node_m: float = 0.01) -> str:
@@ -78,23 +79,31 @@ class ThackerStart(Effect):
     def setup(self, sim: ParticleState) -> None:
         """Set the exact initial state on the disc release's lattice."""
         h, u, v = thacker(sim.x, sim.y, 0.0, H0_M, A_M, ETA0_M, G)
-        sim.volume[:] = np.maximum(h, 1e-6 * H0_M) * self.spacing ** 2
+        sim.volume[:] = np.maximum(h, 1e-6 * H0_M) * self.spacing**2
         sim.u[:] = u
-        sim.v[:] = np.where(h > 0, v, ETA0_M * omega())     # the rim points move with the lens
+        sim.v[:] = np.where(h > 0, v, ETA0_M * omega())  # the rim points move with the lens
 
 
 def case(spacing_m: float, dem: str, out_dir: Path) -> Case:
     """The lens in the bowl at one spacing, for one period."""
     period = 2 * math.pi / omega()
-    return case_from_dict({
-        "name": f"thacker_{spacing_m * 1000:g}mm",
-        "terrain": {"kind": "dem_file", "file": dem},
-        "release": {"kind": "disc", "centre_x_m": ETA0_M, "centre_y_m": 0.0, "radius_m": A_M, "thickness_m": 0.01},
-        "material": {"rheology": "frictionless", "density_kg_m3": 1000.0},
-        "numerics": {"particle_spacing_m": spacing_m, "smoothing_ratio": K, "end_time_s": period,
-                     "gravity_m_s2": G, "stop_at_rest": False},
-        "output": {"interval_s": period / 8},
-    }, base_dir=out_dir)
+    return case_from_dict(
+        {
+            "name": f"thacker_{spacing_m * 1000:g}mm",
+            "terrain": {"kind": "dem_file", "file": dem},
+            "release": {"kind": "disc", "centre_x_m": ETA0_M, "centre_y_m": 0.0, "radius_m": A_M, "thickness_m": 0.01},
+            "material": {"rheology": "frictionless", "density_kg_m3": 1000.0},
+            "numerics": {
+                "particle_spacing_m": spacing_m,
+                "smoothing_ratio": K,
+                "end_time_s": period,
+                "gravity_m_s2": G,
+                "stop_at_rest": False,
+            },
+            "output": {"interval_s": period / 8},
+        },
+        base_dir=out_dir,
+    )
 
 
 def measure(spacing_m: float, dem: str, out_dir: Path) -> dict[str, Any]:
@@ -129,26 +138,36 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     runs = [measure(d, dem, out_dir) for d in spacings]
     fin = runs[-1]
     l1 = [float(np.mean(r["l1"][1:])) for r in runs]
-    metrics: dict[str, float] = {"centroid_error_over_eta0_one_period": float(fin["centroid_err"][-1]),
-                                 "centroid_max_error_over_eta0": float(np.max(fin["centroid_err"])),
-                                 "mean_velocity_max_rel_error": float(np.max(fin["vel"])),
-                                 "L1_depth_finest": l1[-1], "order_depth": observed_order(l1, list(spacings)),
-                                 "period_s": 2 * math.pi / omega()}
+    metrics: dict[str, float] = {
+        "centroid_error_over_eta0_one_period": float(fin["centroid_err"][-1]),
+        "centroid_max_error_over_eta0": float(np.max(fin["centroid_err"])),
+        "mean_velocity_max_rel_error": float(np.max(fin["vel"])),
+        "L1_depth_finest": l1[-1],
+        "order_depth": observed_order(l1, list(spacings)),
+        "period_s": 2 * math.pi / omega(),
+    }
     for d, r, e in zip(spacings, runs, l1):
         metrics[f"L1_depth_{d * 1000:g}mm"] = e
         metrics[f"centroid_error_one_period_{d * 1000:g}mm"] = float(r["centroid_err"][-1])
-    tolerances = {"centroid_error_over_eta0_one_period": {"max": 0.1}, "mean_velocity_max_rel_error": {"max": 0.1},
-                  "L1_depth_finest": {"max": 0.1}, "order_depth": {"min": 0.0}}
+    tolerances = {
+        "centroid_error_over_eta0_one_period": {"max": 0.1},
+        "mean_velocity_max_rel_error": {"max": 0.1},
+        "L1_depth_finest": {"max": 0.1},
+        "order_depth": {"min": 0.0},
+    }
     fig = _figure(fin, spacings[-1], out_dir)
-    notes = (f"<p>h0 = {H0_M * 100:g} cm, a = {A_M:g} m, eta0 = {ETA0_M * 100:g} cm, period "
-             f"{metrics['period_s']:.3f} s; spacings {', '.join(f'{d * 100:g}' for d in spacings)} cm, cubic spline, "
-             f"k = {K}, variable smoothing, AV alpha = 0.1, adaptive step. After one period the centroid is "
-             f"{100 * metrics['centroid_error_over_eta0_one_period']:.2f} % of eta0 from Thacker's (largest over the "
-             f"period {100 * metrics['centroid_max_error_over_eta0']:.2f} %); the mean velocity is within "
-             f"{100 * metrics['mean_velocity_max_rel_error']:.2f} % of eta0 omega; L1 depth error (mean over the "
-             f"period) {', '.join(f'{100 * e:.2f} %' for e in l1)}.</p>")
-    return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "centroid_error_over_eta0_one_period",
-                      "order_depth")
+    notes = (
+        f"<p>h0 = {H0_M * 100:g} cm, a = {A_M:g} m, eta0 = {ETA0_M * 100:g} cm, period "
+        f"{metrics['period_s']:.3f} s; spacings {', '.join(f'{d * 100:g}' for d in spacings)} cm, cubic spline, "
+        f"k = {K}, variable smoothing, AV alpha = 0.1, adaptive step. After one period the centroid is "
+        f"{100 * metrics['centroid_error_over_eta0_one_period']:.2f} % of eta0 from Thacker's (largest over the "
+        f"period {100 * metrics['centroid_max_error_over_eta0']:.2f} %); the mean velocity is within "
+        f"{100 * metrics['mean_velocity_max_rel_error']:.2f} % of eta0 omega; L1 depth error (mean over the "
+        f"period) {', '.join(f'{100 * e:.2f} %' for e in l1)}.</p>"
+    )
+    return RungResult(
+        NAME, TESTS, metrics, tolerances, [fig], notes, "centroid_error_over_eta0_one_period", "order_depth"
+    )
 
 
 def _figure(r: dict[str, Any], spacing: float, out_dir: Path) -> str:

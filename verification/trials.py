@@ -8,6 +8,7 @@ copy and writes trials.json and trials.md. Two to three minutes per diagnosis on
 
     python -m pysph2d.verification.trials --sets control_none,hidden_herschel_bulkley --trials 3 --out report/trials
 """
+
 from __future__ import annotations
 
 import argparse
@@ -36,42 +37,64 @@ def expected_verdict(truth: dict[str, Any]) -> str | None:
 def run_trials(names: list[str], trials: int, settings: FitSettings, work: Path) -> list[dict[str, Any]]:
     """Generate the trial sets in `work` and diagnose each; one row per (set, trial)."""
     rows = []
-    paths = [p for gen in dict.fromkeys(GENERATORS[n] for n in names)
-             for p in gen(work, [n for n in names if GENERATORS[n] is gen], trials=range(1, trials + 1))]
+    paths = [
+        p
+        for gen in dict.fromkeys(GENERATORS[n] for n in names)
+        for p in gen(work, [n for n in names if GENERATORS[n] is gen], trials=range(1, trials + 1))
+    ]
     for path in paths:
         truth = json.loads((path / "truth.json").read_text())
         diag = diagnose(path / "measurements.toml", settings=settings)
-        out = diag.to_json()                        # the numbers exactly as `diagnose --json` gives them
+        out = diag.to_json()  # the numbers exactly as `diagnose --json` gives them
         cands, verdict = out["candidates"], out["verdict"]
         best, second = (cands + [{}, {}])[:2]
         want = expected_verdict(truth)
-        rows.append({"set": path.name, "hidden": truth["hidden"], "seed": truth["seed"], "expected": want,
-                     "verdict": diag.verdict, "right": diag.verdict == want,
-                     "best_candidate": best.get("effect"), "misfit_before": verdict["misfit_before"],
-                     "misfit_after": best.get("misfit"), "runner_up": second.get("effect"),
-                     "runner_up_misfit": second.get("misfit"), "flagged_tie": verdict["indistinguishable_from"],
-                     "drop_effective": best.get("delta_chi2_effective"),
-                     "roughness_allowance": best.get("roughness_allowance"),
-                     "noise_level": out["thresholds"].get("noise_q1"), "wall_time_s": out["wall_time_s"]})
-        print(f"{path.name}: verdict {diag.verdict or 'none'} (expected {want or 'none'}) [{diag.wall_time_s:.0f} s]",
-              flush=True)
+        rows.append(
+            {
+                "set": path.name,
+                "hidden": truth["hidden"],
+                "seed": truth["seed"],
+                "expected": want,
+                "verdict": diag.verdict,
+                "right": diag.verdict == want,
+                "best_candidate": best.get("effect"),
+                "misfit_before": verdict["misfit_before"],
+                "misfit_after": best.get("misfit"),
+                "runner_up": second.get("effect"),
+                "runner_up_misfit": second.get("misfit"),
+                "flagged_tie": verdict["indistinguishable_from"],
+                "drop_effective": best.get("delta_chi2_effective"),
+                "roughness_allowance": best.get("roughness_allowance"),
+                "noise_level": out["thresholds"].get("noise_q1"),
+                "wall_time_s": out["wall_time_s"],
+            }
+        )
+        print(
+            f"{path.name}: verdict {diag.verdict or 'none'} (expected {want or 'none'}) [{diag.wall_time_s:.0f} s]",
+            flush=True,
+        )
     return rows
 
 
 def table(rows: list[dict[str, Any]]) -> str:
     """The trials as a Markdown table with the count of right verdicts."""
     ok = sum(r["right"] for r in rows)
-    out = [f"{ok} of {len(rows)} trial verdicts right.", "",
-           "| set | seed | expected | verdict | best | chi2 before | chi2 after | runner-up (chi2) | tie flagged "
-           "| effective drop | roughness | time (s) |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    out = [
+        f"{ok} of {len(rows)} trial verdicts right.",
+        "",
+        "| set | seed | expected | verdict | best | chi2 before | chi2 after | runner-up (chi2) | tie flagged "
+        "| effective drop | roughness | time (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        f = lambda v: "" if v is None else f"{v:.1f}"          # noqa: E731
-        out.append(f"| {r['set']} | {r['seed']} | {r['expected'] or 'none'} | {r['verdict'] or 'none'} | "
-                   f"{r['best_candidate']} | {f(r['misfit_before'])} | {f(r['misfit_after'])} | "
-                   f"{r.get('runner_up') or ''} ({f(r.get('runner_up_misfit'))}) | "
-                   f"{', '.join(r.get('flagged_tie') or []) or '-'} | "
-                   f"{f(r['drop_effective'])} | {f(r['roughness_allowance'])} | {r['wall_time_s']} |")
+        f = lambda v: "" if v is None else f"{v:.1f}"  # noqa: E731
+        out.append(
+            f"| {r['set']} | {r['seed']} | {r['expected'] or 'none'} | {r['verdict'] or 'none'} | "
+            f"{r['best_candidate']} | {f(r['misfit_before'])} | {f(r['misfit_after'])} | "
+            f"{r.get('runner_up') or ''} ({f(r.get('runner_up_misfit'))}) | "
+            f"{', '.join(r.get('flagged_tie') or []) or '-'} | "
+            f"{f(r['drop_effective'])} | {f(r['roughness_allowance'])} | {r['wall_time_s']} |"
+        )
     return "\n".join(out) + "\n"
 
 
@@ -87,7 +110,9 @@ def main(argv: list[str] | None = None) -> int:
         names = list(GENERATORS) if args.sets == "all" else [s.strip() for s in args.sets.split(",") if s.strip()]
         unknown = [s for s in names if s not in GENERATORS]
         if unknown or not names:
-            raise CaseError("--sets", f"unknown set(s) {', '.join(unknown) or '(none)'}; known: {', '.join(GENERATORS)}")
+            raise CaseError(
+                "--sets", f"unknown set(s) {', '.join(unknown) or '(none)'}; known: {', '.join(GENERATORS)}"
+            )
         if not 1 <= args.trials <= 20:
             raise CaseError("--trials", f"must be an integer in [1, 20], got {args.trials}")
     except CaseError as exc:

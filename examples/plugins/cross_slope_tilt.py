@@ -8,6 +8,7 @@ equation. Use it with
     pysph2d compare MEAS.toml --plugin examples/plugins/cross_slope_tilt.py --effect cross_slope_tilt=1.0
     pysph2d diagnose MEAS.toml --plugin examples/plugins/cross_slope_tilt.py --effects all
 """
+
 from __future__ import annotations
 
 import math
@@ -17,10 +18,11 @@ from pysph2d.effects import Effect, Param, ParticleState
 
 class CrossSlopeTilt(Effect):
     """Cross-slope tilt beta: a_y = -g sin(beta) on every particle."""
+
     name = "cross_slope_tilt"
     doc = "flume tilted sideways by beta degrees (levelling error)"
     params = (Param("beta_deg", "deg", -5.0, 5.0, 0.0, "tilt about the flume's long axis", probe=1.0),)
-    steady = True                   # depends on the state only: a deposit at rest stays at rest
+    steady = True  # depends on the state only: a deposit at rest stays at rest
 
     def setup(self, sim: ParticleState) -> None:
         """Once per run: the acceleration is the same everywhere, so compute it here."""

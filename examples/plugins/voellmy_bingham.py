@@ -19,6 +19,7 @@ other file changes. Use it from a case file:
 
 or on the command line: pysph2d compare MEAS.toml --plugin voellmy_bingham.py --effect voellmy_bingham.mu=0.2
 """
+
 from __future__ import annotations
 
 from pysph2d.effects import Effect, Param, ParticleState
@@ -31,11 +32,10 @@ class VoellmyBingham(Effect):
     doc = "Voellmy friction mu and drag 1/xi added to a share f of the mud's Bingham stress"
     params = (
         Param("mu", "", 0.0, 1.0, 0.0, "Voellmy friction coefficient (tan of the friction angle)", probe=0.1),
-        Param("inv_xi_s2_m", "s2/m", 0.0, 0.05, 0.0, "1/xi, the inverse Voellmy turbulence coefficient",
-              probe=0.005),
+        Param("inv_xi_s2_m", "s2/m", 0.0, 0.05, 0.0, "1/xi, the inverse Voellmy turbulence coefficient", probe=0.005),
         Param("bingham_share", "", 0.0, 1.0, 1.0, "f, the share of the Bingham stress kept", probe=0.5),
     )
-    steady = True                      # depends on the particle state only, not on the time
+    steady = True  # depends on the particle state only, not on the time
 
     def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
         """Scale the Bingham law (yield stress and viscosity: its stress is linear in both) by f,

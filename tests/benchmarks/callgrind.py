@@ -8,6 +8,7 @@ callgrind_probe.py runs one call of an entry point under callgrind, counting onl
 counts per particle are compared with tests/benchmarks/callgrind_baseline.json and fail above
 LIMIT (+10 %).
 """
+
 from __future__ import annotations
 
 import json
@@ -25,8 +26,8 @@ ROOT = Path(__file__).resolve().parents[2]
 BUILD = ROOT / "build" / "callgrind"
 BASELINE = Path(__file__).resolve().parent / "callgrind_baseline.json"
 MARCH = "x86-64-v3"
-LIMIT = 1.10                                     # fail above +10 % of the stored count
-ENTRY = {"step": "sph_step_", "neighbours": "neighbour_counts_"}   # the Fortran symbols counted
+LIMIT = 1.10  # fail above +10 % of the stored count
+ENTRY = {"step": "sph_step_", "neighbours": "neighbour_counts_"}  # the Fortran symbols counted
 
 
 def valgrind_missing() -> str | None:
@@ -40,8 +41,12 @@ def ensure_build() -> Path:
     """Configure (once) and compile (incrementally) the x86-64-v3 core in build/callgrind; the module path."""
     meson = str(Path(sys.executable).with_name("meson"))
     if not (BUILD / "build.ninja").exists():
-        subprocess.run([meson, "setup", str(BUILD), f"-Dmarch={MARCH}", "--buildtype=release"], cwd=ROOT,
-                       check=True, capture_output=True)
+        subprocess.run(
+            [meson, "setup", str(BUILD), f"-Dmarch={MARCH}", "--buildtype=release"],
+            cwd=ROOT,
+            check=True,
+            capture_output=True,
+        )
     subprocess.run([meson, "compile", "-C", str(BUILD)], cwd=ROOT, check=True, capture_output=True)
     found = sorted(BUILD.glob("_core*.so"))
     if not found:
@@ -60,9 +65,27 @@ def count(what: str, n: int, k: float, repeat: int = 1) -> tuple[int, int]:
         # OMP_NUM_THREADS=1: with a pool of 2 threads part of the work ran uncounted on the idle one
         env = dict(os.environ, PYSPH2D_CORE=str(module), OMP_NUM_THREADS="1", PYSPH2D_THREADS="1")
         proc = subprocess.run(  # the return code is checked below, with the stderr
-            ["valgrind", "--tool=callgrind", "--collect-atstart=no", f"--toggle-collect={ENTRY[what]}",
-             f"--dump-after={ENTRY[what]}", f"--callgrind-out-file={out}", sys.executable, "-m", "tests.benchmarks.callgrind_probe",
-             what, str(n), f"{k:g}", str(repeat)], cwd=ROOT, env=env, capture_output=True, text=True, check=False)
+            [
+                "valgrind",
+                "--tool=callgrind",
+                "--collect-atstart=no",
+                f"--toggle-collect={ENTRY[what]}",
+                f"--dump-after={ENTRY[what]}",
+                f"--callgrind-out-file={out}",
+                sys.executable,
+                "-m",
+                "tests.benchmarks.callgrind_probe",
+                what,
+                str(n),
+                f"{k:g}",
+                str(repeat),
+            ],
+            cwd=ROOT,
+            env=env,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
         if proc.returncode != 0:
             raise RuntimeError(f"callgrind probe failed ({proc.returncode}):\n{proc.stderr[-3000:]}")
         particles = int(re.search(r"probe \S+ n=(\d+)", proc.stdout).group(1))
@@ -86,6 +109,7 @@ def key(what: str, n: int, k: float) -> str:
 @dataclass
 class Check:
     """One count against its baseline: ratio = measured / stored (instructions per particle)."""
+
     key: str
     per_particle: float
     baseline: float | None

@@ -8,6 +8,7 @@ inside it, so Python, imports and the set-up add nothing.
 `repeat` calls the measured routine that many times (2: the extra work the regression check
 must catch, tests/benchmarks/test_callgrind.py).
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -40,15 +41,16 @@ def main(argv: list[str]) -> None:
     what, n, k = argv[0], int(argv[1]), float(argv[2])
     repeat = int(argv[3]) if len(argv) > 3 else 1
     sim = lattice_sim(n, k, threads=1)
-    for _ in range(WARMUP):      # outside the count: R settled on its cells, the layer moving
+    for _ in range(WARMUP):  # outside the count: R settled on its cells, the layer moving
         sim.step(DT_S)
     per = sim.case.numerics
     for _ in range(repeat):
         if what == "step":
             sim.step(DT_S)
         elif what == "neighbours":
-            core.neighbour_counts(x=sim.x, y=sim.y, radius=k * SPACING_M,
-                                  periodic=Periodic(lx=per.periodic_x_m, ly=per.periodic_y_m))
+            core.neighbour_counts(
+                x=sim.x, y=sim.y, radius=k * SPACING_M, periodic=Periodic(lx=per.periodic_x_m, ly=per.periodic_y_m)
+            )
         else:
             raise SystemExit(f"unknown probe {what!r}")
     print(f"probe {what} n={sim.n} k={k:g} repeat={repeat} core={core._core.__file__}")

@@ -12,6 +12,7 @@ REGRESSION_LIMIT the session fails, for the product's entries only (never the ya
 The instruction counts (test_callgrind.py) are the deterministic check. `make bench BENCH_ARGS=--bench-save-baseline`
 (pytest --bench-save-baseline) stores the current run as the new baseline.
 """
+
 from __future__ import annotations
 
 import json
@@ -25,7 +26,7 @@ from tests.regression.provenance import provenance
 ROOT = Path(__file__).resolve().parents[2]
 BASELINE = Path(__file__).resolve().parent / "baseline.json"
 REPORT_DIR = ROOT / "report"
-REFERENCE = ("step_numpy", 10_000, 2.0, 1)      # (name, n, k, threads) of the yardstick entry
+REFERENCE = ("step_numpy", 10_000, 2.0, 1)  # (name, n, k, threads) of the yardstick entry
 # Fail when an entry is 2x slower in NumPy units. Entries measured beside the NumPy twin (the
 # step) are stable to ~10 %; the others are timed minutes apart, and on a shared 2-core machine
 # other load moved such timings by up to 2x between runs (seen while writing this).
@@ -45,11 +46,13 @@ def _key(e: dict[str, Any]) -> str:
 @pytest.fixture
 def bench_record():
     """record(name, n_particles, seconds_per_step, **extra): store one benchmark result."""
+
     def record(name: str, n_particles: int, seconds_per_step: float | None, **extra: Any) -> dict[str, Any]:
         us = None if seconds_per_step is None else 1e6 * seconds_per_step / n_particles
         entry = {"name": name, "n_particles": int(n_particles), "us_per_particle_step": us, **extra}
         _ENTRIES.append(entry)
         return entry
+
     return record
 
 
@@ -89,15 +92,21 @@ def _fmt(v: Any, spec: str = ".3g") -> str:
 
 def table(entries: list[dict[str, Any]]) -> str:
     """The Markdown table of make bench."""
-    lines = [("| benchmark | N | k | threads | µs / particle / step | ratio vs NumPy twin | ratio vs shared NumPy | "
-              "instructions / particle | NumPy units | ratio vs baseline | note |"),
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        (
+            "| benchmark | N | k | threads | µs / particle / step | ratio vs NumPy twin | ratio vs shared NumPy | "
+            "instructions / particle | NumPy units | ratio vs baseline | note |"
+        ),
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for e in entries:
         base = e.get("callgrind_ratio_vs_baseline", e.get("ratio_vs_baseline"))
-        lines.append(f"| {e['name']} | {e['n_particles']} | {_fmt(e.get('k'), 'g')} | {e.get('threads', 1)} | "
-                     f"{_fmt(e['us_per_particle_step'], '.4g')} | {_fmt(e.get('ratio_vs_numpy'))} | "
-                     f"{_fmt(e.get('ratio_vs_shared_numpy'))} | {_fmt(e.get('instructions_per_particle'), '.0f')} | "
-                     f"{_fmt(e.get('numpy_units'))} | {_fmt(base)} | {e.get('note', '')} |")
+        lines.append(
+            f"| {e['name']} | {e['n_particles']} | {_fmt(e.get('k'), 'g')} | {e.get('threads', 1)} | "
+            f"{_fmt(e['us_per_particle_step'], '.4g')} | {_fmt(e.get('ratio_vs_numpy'))} | "
+            f"{_fmt(e.get('ratio_vs_shared_numpy'))} | {_fmt(e.get('instructions_per_particle'), '.0f')} | "
+            f"{_fmt(e.get('numpy_units'))} | {_fmt(base)} | {e.get('note', '')} |"
+        )
     return "\n".join(lines)
 
 
@@ -114,19 +123,27 @@ def pytest_sessionfinish(session, exitstatus):
     prov = provenance()
     (REPORT_DIR / "bench.json").write_text(json.dumps(_ENTRIES, indent=1) + "\n")
     text = table(_ENTRIES)
-    (REPORT_DIR / "bench.md").write_text(
-        f"# make bench\n\n{text}\n\nProvenance: {json.dumps(prov)}\n")
+    (REPORT_DIR / "bench.md").write_text(f"# make bench\n\n{text}\n\nProvenance: {json.dumps(prov)}\n")
     slow = regressions(_ENTRIES)
     session.config._bench_summary = (text, slow)
     if session.config.getoption("--bench-save-baseline") and any("numpy_units" in e for e in _ENTRIES):
-        BASELINE.write_text(json.dumps({
-            "what": "regression baseline of make bench (not a verification result): cost per particle-step of "
+        BASELINE.write_text(
+            json.dumps(
+                {
+                    "what": "regression baseline of make bench (not a verification result): cost per particle-step of "
                     "each benchmark in NumPy units (divided by the NumPy twin's step, 1e4 particles, k = 2, "
                     "same run)",
-            "provenance": prov,
-            # merged into the stored entries, so a partial run (-k) updates only what it measured
-            "entries": {**(json.loads(BASELINE.read_text())["entries"] if BASELINE.exists() else {}),
-                        **{_key(e): e["numpy_units"] for e in _ENTRIES if "numpy_units" in e}}}, indent=1) + "\n")
+                    "provenance": prov,
+                    # merged into the stored entries, so a partial run (-k) updates only what it measured
+                    "entries": {
+                        **(json.loads(BASELINE.read_text())["entries"] if BASELINE.exists() else {}),
+                        **{_key(e): e["numpy_units"] for e in _ENTRIES if "numpy_units" in e},
+                    },
+                },
+                indent=1,
+            )
+            + "\n"
+        )
     elif slow and not session.config.getoption("--bench-save-baseline"):
         session.exitstatus = 1
 
@@ -140,5 +157,7 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
     terminalreporter.write_line(text)
     terminalreporter.write_line(f"written: {REPORT_DIR / 'bench.json'}, {REPORT_DIR / 'bench.md'}")
     for e in slow:
-        terminalreporter.write_line(f"REGRESSION: {_key(e)} is {e['ratio_vs_baseline']:.2f}x the baseline "
-                                    f"(limit {REGRESSION_LIMIT}x, in NumPy units)")
+        terminalreporter.write_line(
+            f"REGRESSION: {_key(e)} is {e['ratio_vs_baseline']:.2f}x the baseline "
+            f"(limit {REGRESSION_LIMIT}x, in NumPy units)"
+        )

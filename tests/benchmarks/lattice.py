@@ -7,6 +7,7 @@ exactly on the rim r = R have W = 0). The layer yields and
 slides, so every term of the step (pressure, artificial viscosity, Bingham
 friction) does real work.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,14 +28,34 @@ def lattice_case(n: int, k: float = 2.0, d: float = SPACING_M) -> Case:
     length = side * d
     data = {
         "name": f"lattice_{side * side}_k{k:g}",
-        "terrain": {"kind": "plane", "incline_deg": 30.0, "length_m": length + 4 * d, "width_m": length + 4 * d,
-                    "x0_m": -2 * d, "y0_m": -2 * d, "grid_spacing_m": max(d, length / 200)},
-        "release": {"kind": "box", "x_min_m": 0.0, "x_max_m": length, "y_min_m": 0.0, "y_max_m": length,
-                    "thickness_m": 0.02},
-        "material": {"rheology": "bingham", "density_kg_m3": 1600.0, "yield_stress_pa": 10.0,
-                     "viscosity_pa_s": 0.5},
-        "numerics": {"particle_spacing_m": d, "smoothing_ratio": k, "end_time_s": 1.0, "time_step_s": DT_S,
-                     "periodic_x_m": length, "periodic_x0_m": 0.0, "periodic_y_m": length, "periodic_y0_m": 0.0},
+        "terrain": {
+            "kind": "plane",
+            "incline_deg": 30.0,
+            "length_m": length + 4 * d,
+            "width_m": length + 4 * d,
+            "x0_m": -2 * d,
+            "y0_m": -2 * d,
+            "grid_spacing_m": max(d, length / 200),
+        },
+        "release": {
+            "kind": "box",
+            "x_min_m": 0.0,
+            "x_max_m": length,
+            "y_min_m": 0.0,
+            "y_max_m": length,
+            "thickness_m": 0.02,
+        },
+        "material": {"rheology": "bingham", "density_kg_m3": 1600.0, "yield_stress_pa": 10.0, "viscosity_pa_s": 0.5},
+        "numerics": {
+            "particle_spacing_m": d,
+            "smoothing_ratio": k,
+            "end_time_s": 1.0,
+            "time_step_s": DT_S,
+            "periodic_x_m": length,
+            "periodic_x0_m": 0.0,
+            "periodic_y_m": length,
+            "periodic_y0_m": 0.0,
+        },
     }
     return case_from_dict(data)
 

@@ -3,6 +3,7 @@ particles, k = 2 and 3, against tests/benchmarks/callgrind_baseline.json: fails 
 Deterministic, so unlike the wall times it can fail on a regression and never on machine load.
 `make bench BENCH_ARGS=--bench-save-baseline` stores the counts of this run as the new baseline.
 """
+
 from __future__ import annotations
 
 import json
@@ -28,9 +29,12 @@ def valgrind_ready() -> None:
 def _save(key: str, per_particle: float) -> None:
     """Store one count in the baseline file (make bench --bench-save-baseline)."""
     data = callgrind.load_baseline()
-    data["what"] = ("instructions per particle of one call of the core (callgrind, -march=" + callgrind.MARCH +
-                    " build in build/callgrind, one thread); make bench fails above " +
-                    f"{callgrind.LIMIT:.2f} x these")
+    data["what"] = (
+        "instructions per particle of one call of the core (callgrind, -march="
+        + callgrind.MARCH
+        + " build in build/callgrind, one thread); make bench fails above "
+        + f"{callgrind.LIMIT:.2f} x these"
+    )
     data["provenance"] = provenance()
     data.setdefault("entries", {})[key] = per_particle
     callgrind.BASELINE.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
@@ -47,15 +51,24 @@ def test_instruction_count_within_baseline(valgrind_ready, bench_record, request
     if request.config.getoption("--bench-save-baseline"):
         _save(key, per)
     (check,) = callgrind.compare({key: per}, callgrind.load_baseline())
-    bench_record(f"callgrind_{what}", n, None, k=k, threads=1, instructions_per_particle=round(per, 1),
-                 callgrind_ratio_vs_baseline=check.ratio,
-                 note=f"{per:.0f} instructions per particle ({callgrind.MARCH} build; "
-                      f"{'no baseline' if check.ratio is None else f'{check.ratio:.3f} x baseline'}; "
-                      f"{time.perf_counter() - t0:.0f} s under valgrind)")
-    assert not check.failed, (f"instruction count regression: {key} executes {per:.0f} instructions per "
-                              f"particle, {check.ratio:.3f} x the baseline {check.baseline:.0f} "
-                              f"(limit {callgrind.LIMIT}); if intended, store a new baseline with "
-                              "make bench BENCH_ARGS=--bench-save-baseline")
+    bench_record(
+        f"callgrind_{what}",
+        n,
+        None,
+        k=k,
+        threads=1,
+        instructions_per_particle=round(per, 1),
+        callgrind_ratio_vs_baseline=check.ratio,
+        note=f"{per:.0f} instructions per particle ({callgrind.MARCH} build; "
+        f"{'no baseline' if check.ratio is None else f'{check.ratio:.3f} x baseline'}; "
+        f"{time.perf_counter() - t0:.0f} s under valgrind)",
+    )
+    assert not check.failed, (
+        f"instruction count regression: {key} executes {per:.0f} instructions per "
+        f"particle, {check.ratio:.3f} x the baseline {check.baseline:.0f} "
+        f"(limit {callgrind.LIMIT}); if intended, store a new baseline with "
+        "make bench BENCH_ARGS=--bench-save-baseline"
+    )
 
 
 def test_check_fails_when_extra_work_is_injected(valgrind_ready):

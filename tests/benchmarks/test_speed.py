@@ -3,6 +3,7 @@ threads, the paper's flume run, memory per particle, the machine's own bandwidth
 and flop rate. Out of the default run (marker `benchmark`). Targets are reported
 in the table (report/bench.md), never asserted on times here.
 """
+
 from __future__ import annotations
 
 import json
@@ -35,8 +36,12 @@ def test_neighbour_build(benchmark, bench_record, n):
     the strict r < 2 d count is 9 with self, 10 on average with the x jiggle."""
     sim = lattice_sim(n, 2.0)
     per = sim.case.numerics
-    kwargs = {"x": sim.x, "y": sim.y, "radius": 2.0 * SPACING_M,
-              "periodic": Periodic(lx=per.periodic_x_m, ly=per.periodic_y_m)}
+    kwargs = {
+        "x": sim.x,
+        "y": sim.y,
+        "radius": 2.0 * SPACING_M,
+        "periodic": Periodic(lx=per.periodic_x_m, ly=per.periodic_y_m),
+    }
     counts, ierr = core.neighbour_counts(**kwargs)
     assert ierr == 0 and 9.0 <= np.mean(counts) <= 13.0
     benchmark.pedantic(core.neighbour_counts, kwargs=kwargs, rounds=_rounds(n), warmup_rounds=1)
@@ -90,7 +95,7 @@ def test_step_two_threads(benchmark, bench_record, n):
 
 
 FLUME_VARIANTS = {
-    "example": {},                                                        # as shipped: adaptive dt
+    "example": {},  # as shipped: adaptive dt
     "paper_dt": {"time_step_s": 0.006, "allow_unstable_time_step": True},  # the paper's fixed 0.006 s
 }
 
@@ -105,8 +110,16 @@ def test_flume_run(benchmark, bench_record, variant, threads, monkeypatch):
     result = benchmark.pedantic(simulate, args=(case,), rounds=3, warmup_rounds=1)
     wall = best_seconds(benchmark)
     steps, n = result.info["steps"], result.info["n_particles"]
-    bench_record(f"flume_run_{variant}", n, wall / steps, k=2.0, threads=threads, wall_time_s=wall, steps=steps,
-                 note=f"whole run {wall:.3g} s wall, {steps} steps")
+    bench_record(
+        f"flume_run_{variant}",
+        n,
+        wall / steps,
+        k=2.0,
+        threads=threads,
+        wall_time_s=wall,
+        steps=steps,
+        note=f"whole run {wall:.3g} s wall, {steps} steps",
+    )
 
 
 _MEMORY_PROBE = """
@@ -138,8 +151,14 @@ def _state_bytes_per_particle() -> float:
 
 
 def _peak_kib(n: int) -> tuple[int, int]:
-    out = subprocess.run([sys.executable, "-c", _MEMORY_PROBE, str(n)], capture_output=True, text=True,
-                         cwd=ROOT, check=True).stdout.strip().splitlines()[-1].split()
+    out = (
+        subprocess.run(
+            [sys.executable, "-c", _MEMORY_PROBE, str(n)], capture_output=True, text=True, cwd=ROOT, check=True
+        )
+        .stdout.strip()
+        .splitlines()[-1]
+        .split()
+    )
     return int(out[0]), int(out[2]) - int(out[1])
 
 
@@ -151,8 +170,15 @@ def test_memory_per_particle(bench_record):
     # at least the run's own per-particle arrays, at most 3x the 343 B measured (docs/speed.md):
     # a copy of the state kept per step, or a leak, crosses the upper bound
     assert _state_bytes_per_particle() <= per <= MEMORY_MAX_B_PER_PARTICLE
-    bench_record("memory", n2, None, k=2.0, threads=1, bytes_per_particle=per,
-                 note=f"{per:.0f} B per particle (peak RSS, whole Python run)")
+    bench_record(
+        "memory",
+        n2,
+        None,
+        k=2.0,
+        threads=1,
+        bytes_per_particle=per,
+        note=f"{per:.0f} B per particle (peak RSS, whole Python run)",
+    )
 
 
 _MACHINE_PROBE = """
@@ -174,13 +200,21 @@ print(json.dumps({"stream_add_GB_s": 24 * n / triad / 1e9, "dgemm_GFlop_s": 2 * 
 
 def test_machine_bandwidth_and_flops(bench_record):
     """This machine's memory bandwidth (NumPy add, 3 x 8 B per element) and one-thread DGEMM rate."""
-    env = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-           "PATH": "/usr/bin:/bin"}
-    out = subprocess.run([sys.executable, "-c", _MACHINE_PROBE], capture_output=True, text=True, env=env,
-                         check=True).stdout.strip().splitlines()[-1]
+    env = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"}
+    out = (
+        subprocess.run([sys.executable, "-c", _MACHINE_PROBE], capture_output=True, text=True, env=env, check=True)
+        .stdout.strip()
+        .splitlines()[-1]
+    )
     m = json.loads(out)
-    bench_record("machine", 1, None, threads=1, **m,
-                 note=f"memory {m['stream_add_GB_s']:.1f} GB/s, DGEMM {m['dgemm_GFlop_s']:.1f} GFlop/s (1 thread)")
+    bench_record(
+        "machine",
+        1,
+        None,
+        threads=1,
+        **m,
+        note=f"memory {m['stream_add_GB_s']:.1f} GB/s, DGEMM {m['dgemm_GFlop_s']:.1f} GFlop/s (1 thread)",
+    )
 
 
 def test_diagnosis_of_one_set(benchmark, bench_record):
@@ -188,26 +222,35 @@ def test_diagnosis_of_one_set(benchmark, bench_record):
     issue 5's target is about a minute on 2 cores. Also checks the answer (no effect named)."""
     from pysph2d.diagnose import FitSettings, diagnose
     from pysph2d.measurements import SYNTHETIC_DIR
+
     path = SYNTHETIC_DIR / "control_none" / "measurements.toml"
     diag = benchmark.pedantic(diagnose, args=(path,), kwargs={"settings": FitSettings()}, rounds=1, iterations=1)
     assert diag.verdict is None
     runs = sum(c.evaluations for c in diag.candidates) + diag.base.evaluations
-    bench_record("diagnose_set", 1, None, wall_time_s=round(best_seconds(benchmark), 1),
-                 note=f"control_none, {runs} fit evaluations x {FitSettings().ensemble} lattices; target ~60 s")
+    bench_record(
+        "diagnose_set",
+        1,
+        None,
+        wall_time_s=round(best_seconds(benchmark), 1),
+        note=f"control_none, {runs} fit evaluations x {FitSettings().ensemble} lattices; target ~60 s",
+    )
 
 
 # The plain NumPy + cKDTree step a user writes in an afternoon (issue 12's yardstick). It lives beside
 # the repository on the benchmark machine only: a user's clone has no ../shared and skips this.
 SHARED_NUMPY = ROOT.parent / "shared" / "bench" / "numpy_swe_step.py"
-SHARED_SIDE = 316                  # N = 99 856, the same lattice as the 10^5 step benchmark
+SHARED_SIDE = 316  # N = 99 856, the same lattice as the 10^5 step benchmark
 
 
 def _shared_numpy_us(side: int, steps: int) -> float:
     """Fastest step of the shared NumPy script (its own `min=` figure), µs per particle."""
-    out = subprocess.run([sys.executable, str(SHARED_NUMPY), "--n-side", str(side), "--steps", str(steps)],
-                         capture_output=True, text=True, check=True, env={"OMP_NUM_THREADS": "1",
-                                                                        "OPENBLAS_NUM_THREADS": "1",
-                                                                        "PATH": "/usr/bin:/bin"}).stdout
+    out = subprocess.run(
+        [sys.executable, str(SHARED_NUMPY), "--n-side", str(side), "--steps", str(steps)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "PATH": "/usr/bin:/bin"},
+    ).stdout
     match = re.search(r"N=(\d+) .* min=([0-9.eE+-]+)", out)
     assert match, out
     assert int(match.group(1)) == side * side
@@ -225,8 +268,14 @@ def test_step_against_shared_numpy(benchmark, bench_record):
     benchmark.pedantic(sim.step, args=(DT_S,), rounds=_rounds(sim.n), warmup_rounds=1)
     shared = min(first, _shared_numpy_us(SHARED_SIDE, 5))
     fortran_us = 1e6 * best_seconds(benchmark) / sim.n
-    bench_record("step_shared_numpy", SHARED_SIDE * SHARED_SIDE, 1e-6 * shared * SHARED_SIDE * SHARED_SIDE,
-                 k=2.0, threads=1, fortran_us_beside=fortran_us,
-                 note=f"../shared/bench/numpy_swe_step.py --n-side 316 (fixed h, no bed, no friction); "
-                      f"{shared / fortran_us:.1f}x slower than the Fortran step timed beside it "
-                      f"({fortran_us:.3g} µs)")
+    bench_record(
+        "step_shared_numpy",
+        SHARED_SIDE * SHARED_SIDE,
+        1e-6 * shared * SHARED_SIDE * SHARED_SIDE,
+        k=2.0,
+        threads=1,
+        fortran_us_beside=fortran_us,
+        note=f"../shared/bench/numpy_swe_step.py --n-side 316 (fixed h, no bed, no friction); "
+        f"{shared / fortran_us:.1f}x slower than the Fortran step timed beside it "
+        f"({fortran_us:.3g} µs)",
+    )

@@ -5,6 +5,7 @@ output (with provenance in baselines.json), so a drift means "the results
 changed", whatever the reason; whether they are right is the verification
 ladder's business (verification/). Each function returns {metric: value}.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -30,8 +31,12 @@ def flume_coarse() -> dict[str, float]:
     """The paper's flume case (k = 2, dt = 0.006 s) at i = 1 cm: run-out tip, width, final max speed."""
     case = load_case(ROOT / "examples" / "cola_A_W67.toml").replace(numerics={"particle_spacing_m": 0.01})
     r = simulate(case)
-    return {"final_tip_m": r.final_tip_m, "final_width_m": r.final_width_m,
-            "final_max_speed_m_s": float(r.series["max_speed_m_s"][-1]), "n_particles": float(r.info["n_particles"])}
+    return {
+        "final_tip_m": r.final_tip_m,
+        "final_width_m": r.final_width_m,
+        "final_max_speed_m_s": float(r.series["max_speed_m_s"][-1]),
+        "n_particles": float(r.info["n_particles"]),
+    }
 
 
 def bingham_uniform() -> dict[str, float]:

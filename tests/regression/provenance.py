@@ -1,4 +1,5 @@
 """Provenance of stored baselines (regression and benchmark): git commit and state, compiler, date."""
+
 from __future__ import annotations
 
 import subprocess
@@ -19,7 +20,10 @@ def _run(cmd: list[str]) -> str:
 
 def provenance() -> dict[str, str]:
     """Where a stored number came from."""
-    return {"git_commit": _run(["git", "rev-parse", "HEAD"]),
-            "git_dirty": str(bool(_run(["git", "status", "--porcelain", "--untracked-files=no"]))),
-            "compiler": (_run(["gfortran", "--version"]).splitlines() or ["unknown"])[0],
-            "numpy": numpy.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
+    return {
+        "git_commit": _run(["git", "rev-parse", "HEAD"]),
+        "git_dirty": str(bool(_run(["git", "status", "--porcelain", "--untracked-files=no"]))),
+        "compiler": (_run(["gfortran", "--version"]).splitlines() or ["unknown"])[0],
+        "numpy": numpy.__version__,
+        "date": time.strftime("%Y-%m-%d %H:%M:%S %Z"),
+    }

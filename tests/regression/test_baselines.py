@@ -9,6 +9,7 @@ moves these results by about 1e-12 (measured when the core was restructured:
 After a deliberate change, regenerate on purpose: `pytest tests/regression
 --regen-baselines`, and say why in the commit.
 """
+
 from __future__ import annotations
 
 import json
@@ -33,8 +34,10 @@ def test_result_matches_regression_baseline(name, request):
     values = CASES[name]()
     data = _stored()
     if request.config.getoption("--regen-baselines"):
-        data["what"] = ("regression baselines: this code's own earlier results for the cases of "
-                        "tests/regression/cases.py (not verification against exact solutions)")
+        data["what"] = (
+            "regression baselines: this code's own earlier results for the cases of "
+            "tests/regression/cases.py (not verification against exact solutions)"
+        )
         data["rtol"] = RTOL
         line = f"regenerated {time.strftime('%Y-%m-%d')} at {provenance()['git_commit'][:10]}"
         if line not in data.setdefault("history", []):
@@ -48,4 +51,5 @@ def test_result_matches_regression_baseline(name, request):
     for key, ref in stored.items():
         assert values[key] == pytest.approx(ref, rel=RTOL, abs=1e-300), (
             f"{name}.{key} drifted: {values[key]!r} vs baseline {ref!r} "
-            f"(from commit {data['cases'][name]['provenance']['git_commit'][:10]})")
+            f"(from commit {data['cases'][name]['provenance']['git_commit'][:10]})"
+        )

@@ -1,4 +1,5 @@
 """The report's speed section shows report/bench.json and never runs benchmarks."""
+
 import json
 from pathlib import Path
 
@@ -6,8 +7,16 @@ from pysph2d.verification import bench
 
 
 def test_section_shows_the_benchmark_table(tmp_path: Path):
-    entries = [{"name": "step_fortran", "n_particles": 100000, "k": 2.0, "threads": 1,
-                "us_per_particle_step": 0.25, "ratio_vs_numpy": 40.0}]
+    entries = [
+        {
+            "name": "step_fortran",
+            "n_particles": 100000,
+            "k": 2.0,
+            "threads": 1,
+            "us_per_particle_step": 0.25,
+            "ratio_vs_numpy": 40.0,
+        }
+    ]
     (tmp_path / "bench.json").write_text(json.dumps(entries))
     sec = bench.build(tmp_path)
     assert "step_fortran" in sec.html and "0.25" in sec.html and "40" in sec.html

@@ -1,4 +1,5 @@
 """Rung cfl at quick resolution: the measured stability boundary and the refusal, asserted."""
+
 from pathlib import Path
 
 import pytest

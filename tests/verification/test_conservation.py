@@ -1,4 +1,5 @@
 """Rung conservation at quick resolution: volume, momentum, energy, radial symmetry."""
+
 from pathlib import Path
 
 from pysph2d.verification import conservation
@@ -14,5 +15,5 @@ def test_conservation_quick(tmp_path: Path):
     assert m["energy_rise_half_courant"] < 0.75 * m["energy_rise"] and m["energy_rise_extrapolated"] < 0.01
     assert m["energy_final_over_initial"] < 1.0
     assert m["front_radius_spread_over_spacing"] <= 2.0
-    assert m["front_radius_mean_m"] > conservation.R0_M      # the disc spread
+    assert m["front_radius_mean_m"] > conservation.R0_M  # the disc spread
     assert (tmp_path / res.figures[0]).is_file()

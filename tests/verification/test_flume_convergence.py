@@ -1,12 +1,13 @@
 """Rungs flume_convergence and code_to_code at quick resolution (SPH 10/5/2.5 mm one lattice each,
 grid 20/10/5 mm): the metrics the report shows, and what already holds at this resolution."""
+
 from __future__ import annotations
 
 import pytest
 
 from pysph2d.verification import code_to_code, flume_convergence
 
-pytestmark = pytest.mark.slow   # three materials at three spacings and the grid method: ~30 s
+pytestmark = pytest.mark.slow  # three materials at three spacings and the grid method: ~30 s
 
 
 @pytest.fixture(scope="module")

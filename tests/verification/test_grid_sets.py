@@ -1,5 +1,6 @@
 """pysph2d.verification.grid_sets and pysph2d.verification.detectability: the shipped grid-made sets, and the
 bookkeeping of the smallest detected size (the runs themselves take minutes; not here)."""
+
 from __future__ import annotations
 
 import json
@@ -31,11 +32,13 @@ def test_the_grid_sets_cover_what_the_issue_asks():
 
 
 def test_smallest_detected_stops_at_the_first_miss():
-    rows = [{"effect": "coulomb_friction", "value": v, "detected": d} for v, d in ((10.0, True), (5.0, False), (2.5, True))]
+    rows = [
+        {"effect": "coulomb_friction", "value": v, "detected": d} for v, d in ((10.0, True), (5.0, False), (2.5, True))
+    ]
     rows += [{"effect": "gate_release", "value": v, "detected": True} for v in LADDER["gate_release"][1]]
     rows += [{"effect": "turbulent_drag", "value": LADDER["turbulent_drag"][1][0], "detected": False}]
     out = smallest_detected(rows)
-    assert out["coulomb_friction"]["smallest_detected"] == 10.0         # 2.5 seen, but 5 missed above it
+    assert out["coulomb_friction"]["smallest_detected"] == 10.0  # 2.5 seen, but 5 missed above it
     assert out["gate_release"]["smallest_detected"] == LADDER["gate_release"][1][-1]
     assert out["turbulent_drag"]["smallest_detected"] is None
     assert out["bed_slip"]["sizes_tried"] == []

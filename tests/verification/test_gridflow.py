@@ -1,4 +1,5 @@
 """gridflow, the independent finite-volume solver: its friction, conservation, rest, Ritter and slab."""
+
 import math
 
 import numpy as np
@@ -16,9 +17,16 @@ from pysph2d.verification.gridflow_rheology import friction_update
 def test_friction_update_matches_the_fortran_core():
     rng = np.random.default_rng(7)
     m = 4000
-    args = [rng.uniform(0, 3, m), 10 ** rng.uniform(-4, -1, m), 10 ** rng.uniform(-6, -2, m),
-            rng.choice([0.0, 30.0, 136.0], m), rng.choice([0.0, 0.05, 1.0], m), rng.choice([1.0, 0.7, 0.4], m),
-            rng.choice([0.0, 20.0], m), rng.choice([0.0, 80.0], m)]
+    args = [
+        rng.uniform(0, 3, m),
+        10 ** rng.uniform(-4, -1, m),
+        10 ** rng.uniform(-6, -2, m),
+        rng.choice([0.0, 30.0, 136.0], m),
+        rng.choice([0.0, 0.05, 1.0], m),
+        rng.choice([1.0, 0.7, 0.4], m),
+        rng.choice([0.0, 20.0], m),
+        rng.choice([0.0, 80.0], m),
+    ]
     mine = friction_update(*args)
     names = ("speed_star", "h", "gain", "tau_y", "consistency", "hb_n", "tau_c", "c_t")
     ref = core.friction_step(**dict(zip(names, args)))
@@ -29,8 +37,9 @@ def test_friction_update_matches_the_fortran_core():
 
 
 def _cola(tau_y=30.0, mu=0.05, rho=1620.0, end=0.4):
-    return load_case(DEFAULT_CASE).replace(material={"density_kg_m3": rho, "yield_stress_pa": tau_y,
-                                                      "viscosity_pa_s": mu}, numerics={"end_time_s": end})
+    return load_case(DEFAULT_CASE).replace(
+        material={"density_kg_m3": rho, "yield_stress_pa": tau_y, "viscosity_pa_s": mu}, numerics={"end_time_s": end}
+    )
 
 
 def test_release_volume_is_the_box_volume():
@@ -48,13 +57,14 @@ def test_mass_is_conserved_and_depth_stays_positive():
     vol = gr.final.H.sum() * g.dx * g.dy
     assert abs(vol / gr.setup.box_volume_m3 - 1.0) < 1e-12
     assert gr.final.H.min() >= 0.0
-    assert gr.run.tip_m[-1] > 0.3            # it did flow
+    assert gr.run.tip_m[-1] > 0.3  # it did flow
 
 
 def _uniform_layer(h_m, tau_y, mu, theta_deg=30.0, nx=60, length=1.2):
     """A layer of bed-normal thickness h filling a closed channel on a plane (no front, no pressure gradient)."""
-    ter = make_terrain(TerrainSpec(kind="plane", incline_deg=theta_deg, length_m=length, width_m=0.1,
-                                   y0_m=-0.05, grid_spacing_m=0.01))
+    ter = make_terrain(
+        TerrainSpec(kind="plane", incline_deg=theta_deg, length_m=length, width_m=0.1, y0_m=-0.05, grid_spacing_m=0.01)
+    )
     dx = (length - 0.02) / nx
     grid = make_grid(ter, 0.01, -0.04, dx, 0.08, nx, 1, 0.0)
     H = np.full((1, nx), h_m / math.cos(math.radians(theta_deg)))
@@ -78,15 +88,18 @@ def test_uniform_bingham_slab_reaches_the_exact_steady_speed():
     grid, st = _uniform_layer(h, tau_y, mu, nx=120)
     advance(Stepper(grid, Physics(rho, 9.81, tau_y, mu)), st, 1.0)
     k = grid.nx // 2
-    speed = st.u[0, k] / grid.bed_u.cos[k]                     # along the bed
+    speed = st.u[0, k] / grid.bed_u.cos[k]  # along the bed
     exact = analytical.bingham_terminal_velocity(h, tau_y, mu, rho, math.radians(30.0))
-    assert st.H[0, k] * grid.bed_c.cos[k] == pytest.approx(h, rel=1e-12)   # the centre is still uniform
+    assert st.H[0, k] * grid.bed_c.cos[k] == pytest.approx(h, rel=1e-12)  # the centre is still uniform
     assert speed == pytest.approx(exact, rel=1e-6)
 
 
 def _ritter_l1(nx, t=0.3, h0=0.1):
-    ter = make_terrain(TerrainSpec(kind="plane", incline_deg=0.0, length_m=2.0, x0_m=-1.0, width_m=0.1,
-                                   y0_m=-0.05, grid_spacing_m=0.01))
+    ter = make_terrain(
+        TerrainSpec(
+            kind="plane", incline_deg=0.0, length_m=2.0, x0_m=-1.0, width_m=0.1, y0_m=-0.05, grid_spacing_m=0.01
+        )
+    )
     grid = make_grid(ter, -1.0, -0.04, 2.0 / nx, 0.08, nx, 1, 0.0)
     H = np.where(grid.xc < 0.0, h0, 0.0)[None, :]
     st = State(H.copy(), np.zeros((1, nx + 1)), np.zeros((2, nx)))
@@ -98,5 +111,5 @@ def _ritter_l1(nx, t=0.3, h0=0.1):
 def test_ritter_dam_break_converges():
     errs = [_ritter_l1(n) for n in (100, 200, 400)]
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
-    assert errs[-1] < 1e-2 * 0.1            # L1 of depth below 1 % of the reservoir (h0 x 1 m)
+    assert errs[-1] < 1e-2 * 0.1  # L1 of depth below 1 % of the reservoir (h0 x 1 m)
     assert np.all(orders >= 0.8), (errs, orders)

@@ -1,4 +1,5 @@
 """Rung huppert at quick resolution: the metrics the report shows, asserted."""
+
 from pathlib import Path
 
 from pysph2d.verification import huppert
@@ -11,5 +12,5 @@ def test_huppert_quick(tmp_path: Path):
     # lowers the fitted exponent (the full rung, 10..30 s at 2 mm, asserts 0.2 +- 0.02)
     assert 0.15 < m["front_exponent"] < 0.22
     assert m["prefactor_rel_error"] < 0.05
-    assert m["front_final_m"] > 2 * huppert.HALF_M          # it spread well beyond the release
+    assert m["front_final_m"] > 2 * huppert.HALF_M  # it spread well beyond the release
     assert (tmp_path / res.figures[0]).is_file()

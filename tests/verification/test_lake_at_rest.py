@@ -1,4 +1,5 @@
 """Rung lake_at_rest at quick resolution: the still lake's balance converges to the model's."""
+
 from pathlib import Path
 
 from pysph2d.verification import lake_at_rest

@@ -1,6 +1,7 @@
 """The paper reproduction: geometry and material helpers against the paper's own numbers, the
 exactly filled release box, the shipped examples, and the flume at a coarse resolution (k-trend,
 volume conservation, the h_c mass-balance bound)."""
+
 import math
 import tomllib
 from pathlib import Path
@@ -23,10 +24,10 @@ def test_wedge_reading_gives_the_papers_volume():
     # Testing Program: "two triangular sides (7 x 14 x 12 cm), spaced out of 15 cm ... 636.5 cm3"
     w = cola.wedge_from_bed(0.07, 0.14, 0.15)
     assert w.volume_m3 * 1e6 == pytest.approx(636.5, abs=0.05)
-    assert w.free_surface_m == pytest.approx(0.12, abs=0.0015)        # the paper's "12 cm"
-    assert w.bed_angle_deg == pytest.approx(30.0, abs=1e-9)           # the incline's 30 deg
+    assert w.free_surface_m == pytest.approx(0.12, abs=0.0015)  # the paper's "12 cm"
+    assert w.bed_angle_deg == pytest.approx(30.0, abs=1e-9)  # the incline's 30 deg
     assert w.gate_normal_thickness_m == pytest.approx(0.07 * math.cos(math.radians(30)))
-    literal = cola.wedge_from_legs(0.07, 0.12, 0.15)                  # 12 cm taken literally
+    literal = cola.wedge_from_legs(0.07, 0.12, 0.15)  # 12 cm taken literally
     assert literal.volume_m3 * 1e6 == pytest.approx(630.0)
     assert literal.along_bed_m == pytest.approx(math.hypot(0.07, 0.12))
 
@@ -38,8 +39,8 @@ def test_release_fills_the_box_exactly(spacing_m):
     rel = make_release(case, terrain)
     wedge = cola.wedge_from_bed(0.07, 0.14, 0.15)
     assert rel.volume.sum() == pytest.approx(wedge.volume_m3, rel=1e-9)
-    assert rel.x.max() < rel.front_x_m and rel.x.min() > 0.0          # nothing beyond the gate or the back wall
-    assert np.abs(rel.y).max() < 0.075                                # nor outside the triangular sides
+    assert rel.x.max() < rel.front_x_m and rel.x.min() > 0.0  # nothing beyond the gate or the back wall
+    assert np.abs(rel.y).max() < 0.075  # nor outside the triangular sides
     assert rel.front_x_m == pytest.approx(0.14 * math.cos(math.radians(30)))
 
 
@@ -47,7 +48,7 @@ def test_grid_and_particle_counts():
     # Numerical Tests: "a grid with 10,547 nodes spaced of 0.1 m ... 2,601 particles ... i = 0.005 m"
     assert cola.factor_pairs(10547) == [(53, 199)]
     assert cola.grid_nodes(0.52, 1.98, 0.01) == 10547
-    assert cola.grid_nodes(0.50, 2.00, 0.1) == 126                    # what a 0.1 m grid would hold
+    assert cola.grid_nodes(0.50, 2.00, 0.1) == 126  # what a 0.1 m grid would hold
     assert (51, 51) in cola.factor_pairs(2601)
     assert cola.lattice_count(0.14 * math.cos(math.radians(30)), 0.15, 0.005) == 720
     assert cola.lattice_count(0.14, 0.15, 0.005) == 840
@@ -61,9 +62,9 @@ def test_eq12_and_the_arrest_thickness():
     assert cola.arrest_thickness_m(mud(0.67)) == pytest.approx(0.0173, abs=2e-4)
     assert cola.arrest_thickness_m(mud(0.57)) == pytest.approx(0.0322, abs=2e-4)
     length = cola.deposit_length_at_arrest_m(636.5e-6, cola.arrest_thickness_m(mud(0.67)), 0.24)
-    assert length == pytest.approx(0.153, abs=0.002)                  # issue 4: "about 15 cm"
+    assert length == pytest.approx(0.153, abs=0.002)  # issue 4: "about 15 cm"
     taus = [mud(0.67, gs).yield_stress_pa for gs in cola.GS_RANGE]
-    assert taus[0] > taus[1] > taus[2]                                # more solid weight per volume: fewer solids
+    assert taus[0] > taus[1] > taus[2]  # more solid weight per volume: fewer solids
 
 
 def test_data_file_holds_the_papers_values():

@@ -1,6 +1,7 @@
 """The report page (issue 17): a table of contents whose links all resolve, a caption for every figure,
 the failing metric in a FAIL row of the summary, the resolution in the summary, progress lines while
 it runs, and Fig. 11's panels titled with their own runs. Built from made-up results: no rung runs."""
+
 from __future__ import annotations
 
 import ast
@@ -21,15 +22,26 @@ VERIFICATION = Path(report.__file__).resolve().parent
 
 def _rung(name: str, failing: bool) -> RungResult:
     """A made-up rung whose headline error passes; with failing=True another metric misses its tolerance."""
-    return RungResult(name, f"what {name} tests", {"L1_error": 0.01, "front_spread": 3.6 if failing else 1.0},
-                      {"L1_error": {"max": 0.05}, "front_spread": {"max": 2.0}}, figures=["ritter.png"],
-                      error_metric="L1_error")
+    return RungResult(
+        name,
+        f"what {name} tests",
+        {"L1_error": 0.01, "front_spread": 3.6 if failing else 1.0},
+        {"L1_error": {"max": 0.05}, "front_spread": {"max": 2.0}},
+        figures=["ritter.png"],
+        error_metric="L1_error",
+    )
 
 
 def _sections() -> list[report.Section]:
-    return [report.Section("Paper reproduction", "<h3>Paper against this code</h3><p>x</p><h3>All runs</h3>"
-                           + captions.figure_html("paper_fig11_outlines.png"), anchor="paper"),
-            report.Section("Speed", "<p>table</p>", anchor="bench")]
+    return [
+        report.Section(
+            "Paper reproduction",
+            "<h3>Paper against this code</h3><p>x</p><h3>All runs</h3>"
+            + captions.figure_html("paper_fig11_outlines.png"),
+            anchor="paper",
+        ),
+        report.Section("Speed", "<p>table</p>", anchor="bench"),
+    ]
 
 
 class _Page(HTMLParser):
@@ -70,11 +82,11 @@ def _page(quick: bool = False) -> str:
 def test_toc_links_resolve_and_every_section_is_in_it():
     page = _parse(_page())
     assert page.links and set(page.links) <= set(page.ids)
-    assert len(page.ids) == len(set(page.ids))                              # no id twice
+    assert len(page.ids) == len(set(page.ids))  # no id twice
     toc = _page().split("<nav id='contents'>")[1].split("</nav>")[0]
     for h2 in page.h2_ids:
         if h2 != "contents":
-            assert f"href='#{h2}'" in toc, h2                               # every section, not only the rungs
+            assert f"href='#{h2}'" in toc, h2  # every section, not only the rungs
     for target in ("alpha", "beta", "paper-all-runs", "summary", "provenance", "bench"):
         assert f"href='#{target}'" in toc
 
@@ -116,8 +128,8 @@ def test_a_fail_row_shows_the_failing_metric_not_a_passing_one():
     page = _page()
     row = _summary_row(page, "beta")
     assert "front_spread = 3.6" in row and "≤ 2" in row and "FAIL" in row
-    assert "L1_error = " not in row.split("</td>")[3]                     # the error cell: not the passing one
-    assert "L1_error = 0.01" in _summary_row(page, "alpha")               # a PASS row keeps the headline error
+    assert "L1_error = " not in row.split("</td>")[3]  # the error cell: not the passing one
+    assert "L1_error = 0.01" in _summary_row(page, "alpha")  # a PASS row keeps the headline error
     assert report.failing_metrics(_rung("beta", True)) == ["front_spread"]
 
 
@@ -156,7 +168,7 @@ def test_bench_section_reads_bench_json_when_present_and_says_how_to_make_it_oth
     monkeypatch.setattr(bench, "REPO_REPORT", tmp_path / "repo_report")
     (tmp_path / "repo_report").mkdir()
     (tmp_path / "repo_report" / "bench.json").write_text(json.dumps([{"name": "neighbours", "n_particles": 7}]))
-    sec = bench.build(tmp_path / "elsewhere")                 # a report written away from the repository
+    sec = bench.build(tmp_path / "elsewhere")  # a report written away from the repository
     assert "neighbours" in sec.html and "written" in sec.html and sec.summary["bench"][0]["n_particles"] == 7
     (tmp_path / "repo_report" / "bench.json").write_text("{not json")
     sec = bench.build(tmp_path / "elsewhere")
@@ -164,8 +176,9 @@ def test_bench_section_reads_bench_json_when_present_and_says_how_to_make_it_oth
 
 
 def _run(sample: str, smoothing: str) -> Run:
-    return Run("k=2 variable R, dt=0.006", sample, 2.0, smoothing, 0.005, 0.006,
-               cola.flume_case(sample, 2.0, smoothing, 0.02))
+    return Run(
+        "k=2 variable R, dt=0.006", sample, 2.0, smoothing, 0.005, 0.006, cola.flume_case(sample, 2.0, smoothing, 0.02)
+    )
 
 
 def test_fig11_titles_name_each_panels_own_run_and_the_grid_is_sample_by_radius():
@@ -180,4 +193,4 @@ def test_fig11_titles_name_each_panels_own_run_and_the_grid_is_sample_by_radius(
 def test_figure_html_uses_the_caption_as_alt_text(name):
     html_ = captions.figure_html(name)
     alt = re.search(r"alt='([^']*)'", html_)
-    assert alt and alt[1] == re.search(r"<figcaption>(.*)</figcaption>", html_)[1]   # type: ignore[index]
+    assert alt and alt[1] == re.search(r"<figcaption>(.*)</figcaption>", html_)[1]  # type: ignore[index]

@@ -1,4 +1,5 @@
 """Rung thacker at quick resolution: the metrics the report shows, asserted."""
+
 from pathlib import Path
 
 from pysph2d.verification import thacker
