@@ -1,4 +1,5 @@
-"""Report section: the model against measurements, the error ladder.
+"""Report section "measurements": the model against measurements, the error ladder (the loader of
+measurement sets is pysph2d.measurements; this module only builds the report's section).
 
 For the paper's A-W=67 % set and for the synthetic sets with a hidden effect (pysph2d.synthetic),
 runs `pysph2d.diagnose` and shows the base fit, then the best candidate added: the misfit before and
@@ -164,6 +165,7 @@ def build(out_dir: Path, quick: bool) -> Section:
             "measurements": {"quick": quick, "correct": n_ok, "synthetic_sets": len(synthetic), "sets": summary},
             "independent_sets": independent,
         },
+        anchor="measurements",
     )
 
 
