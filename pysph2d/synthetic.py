@@ -42,7 +42,7 @@ T0_TRUE_S = 0.03
 SIGMA_M = {"tip": 0.003, "width": 0.003, "deposit": 0.001}
 TIMES_S = np.round(np.arange(0.0, 2.0 + 1e-9, 0.05), 3)  # 20 fps
 DEPOSIT_S_M = np.round(np.arange(0.02, 1.40 + 1e-9, 0.02), 3)
-TRUTH_NUMERICS = {"particle_spacing_m": 0.00175, "kernel": "wendland_c2", "smoothing_ratio": 3.0, "end_time_s": 2.6}
+TRUTH_NUMERICS = {"particle_spacing_m": 0.00175, "kernel": "wendland_c2", "smoothing_ratio": 4.5, "end_time_s": 2.6}
 SEED = 20261213
 
 
