@@ -5,15 +5,15 @@
 !! for tip, width and profiles, so model and exact solutions are compared
 !! through the same smoothing.
 module sph2d_depth
-  use sph2d_kinds, only: dp, ip, i8, omp_min_n
-  use sph2d_kernels, only: kernel_w, kernel_dwdr, kernel_shape, kernel_shape_clamped, kernel_norm, kernel_cubic, kernel_wendland
+  use sph2d_kinds, only: dp, ip, omp_min_n
+  use sph2d_kernels, only: kernel_w, kernel_dwdr, kernel_shape, kernel_norm
   use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, grid_cover, max_ranges
   use sph2d_terrain, only: terrain_cos
-  use sph2d_pairs, only: pair_list, pool_reserve, pair_code, pair_slot, pad, padded, far_shift
+  use sph2d_pairs, only: pair_list, pool_reserve, pair_code
   implicit none
   private
   !! the pair list holds the candidates closer than keep_ratio times the radius passed in
-  real(dp), parameter, public :: keep_ratio = 1.1_dp
+  real(dp), parameter, public :: keep_ratio = 1.25_dp
   public :: depth_grid, depth_box, box_to_thickness, wet_extent, depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
 
 contains
@@ -150,7 +150,7 @@ contains
     real(dp), intent(out) :: hs(n), om(n)
     logical, intent(out) :: covered, listed
     type(pair_list), intent(inout) :: pairs
-    integer(ip) :: c, nr, m, mp, t, cnt, jlo(max_ranges), jhi(max_ranges)
+    integer(ip) :: c, nr, m, t, cnt, jlo(max_ranges), jhi(max_ranges)
     real(dp) :: sx(max_ranges), sy(max_ranges)
     real(dp), allocatable :: buf(:), lam(:)
     logical :: ok, inl
@@ -158,28 +158,26 @@ contains
     listed = .true.
     allocate(lam(n))
     lam = keep_ratio * rad
-    !$omp parallel if(n >= omp_min_n) private(c, nr, m, mp, t, cnt, jlo, jhi, sx, sy, buf, ok, inl) &
+    !$omp parallel if(n >= omp_min_n) private(c, nr, m, t, cnt, jlo, jhi, sx, sy, buf, ok, inl) &
     !$omp&   reduction(.and.:covered, listed)
     t = 0
     !$ t = omp_get_thread_num()
-    allocate(buf(6 * 256))
+    allocate(buf(3 * 256))
     !$omp do schedule(dynamic, 16)
     do c = 1, size(grid%start) - 1
       if (grid%start(c + 1) == grid%start(c)) cycle
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
       m = sum(jhi(1:nr) - jlo(1:nr) + 1)
-      mp = m + pad
-      if (6 * mp > size(buf)) then
+      if (3 * m > size(buf)) then
         deallocate(buf)
-        allocate(buf(12 * mp))
+        allocate(buf(6 * m))
       end if
       cnt = grid%start(c + 1) - grid%start(c)
-      call pool_reserve(pairs%pool(t), pairs%pool(t)%used + cnt * mp)
+      call pool_reserve(pairs%pool(t), pairs%pool(t)%used + cnt * m)
       call radius_cell(n, xs, ys, vol, rad, rad0, lam, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
                        nreal, grid%order, gsx, gsy, gsc, &
                        grid%start(c), grid%start(c + 1) - 1, nr, jlo, jhi, sx, sy, grid_cover(grid, c), &
-                       mp, buf(1:mp), buf(mp + 1:2 * mp), buf(2 * mp + 1:3 * mp), buf(3 * mp + 1:4 * mp), &
-                       buf(4 * mp + 1:5 * mp), buf(5 * mp + 1:6 * mp), hs, om, ok, &
+                       m, buf(1:m), buf(m + 1:2 * m), buf(2 * m + 1:3 * m), hs, om, ok, &
                        size(pairs%pool(t)%code), pairs%pool(t)%code, pairs%pool(t)%used, t, &
                        pairs%owner, pairs%first, pairs%count, inl)
       covered = covered .and. ok
@@ -191,32 +189,27 @@ contains
   end subroutine radius_depth_omega_sorted
 
   !! radius_depth_omega_sorted for the particles ilo..ihi of one cell, whose block
-  !! (nr slot ranges, up to mp - pad slots) holds every pair closer than cover. Per particle:
-  !! r^2 of every candidate (cr2, -1 where it is not listed: not closer than max(lam_i, lam_j),
-  !! or not seen), the listed ones packed (their codes appended to the pool code(1:used) of
-  !! thread t, pr2: r^2) and padded (sph2d_pairs), then the depth with the radius passed in
-  !! over them; a new R within min(cover, lam_i) sums over them again, a larger one (a large
-  !! change of R) takes its pairs from the block. The pair terms (pr: r, pv: V_j, wq, dwq: the
-  !! kernel shape and slope, zero off the pairs) run without a branch over the padded list;
-  !! each sum is taken in list order. inl = .false. when a new R exceeds its lam.
+  !! (nr slot ranges, m slots) holds every pair closer than cover. The first pass
+  !! keeps the pairs closer than max(lam_i, lam_j) (pr2, pr, pv: r^2, r and V_j; and their
+  !! codes appended to the pool code(1:used), thread t); a new R within min(cover, lam_i)
+  !! sums over those, a larger one (a large change of R) takes its pairs from the
+  !! block again: the same pairs in the same order, so the result is the same.
+  !! inl = .false. when a new R exceeds its lam.
   !! Slots with order(i) > nreal (ghosts) are skipped; pairs count where seen (gsx, gsy, gsc).
   subroutine radius_cell(n, xs, ys, vol, rad, rad0, lam, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
-                         nreal, order, gsx, gsy, gsc, ilo, ihi, nr, jlo, jhi, sx, sy, cover, mp, cr2, pr2, pr, pv, &
-                         wq, dwq, hs, om, ok, cap, code, used, t, owner, first, count, inl)
-    integer(ip), intent(in) :: n, kernel_id, nreal, order(n), ilo, ihi, nr, jlo(nr), jhi(nr), mp, cap, t
+                         nreal, order, gsx, gsy, gsc, ilo, ihi, nr, jlo, jhi, sx, sy, cover, m, pr2, pr, pv, hs, om, ok, &
+                         cap, code, used, t, owner, first, count, inl)
+    integer(ip), intent(in) :: n, kernel_id, nreal, order(n), ilo, ihi, nr, jlo(nr), jhi(nr), m, cap, t
     real(dp), intent(in) :: xs(n), ys(n), vol(n), rad0(n), lam(n), smoothing_k, rad_lo, rad_hi, omega_min
     real(dp), intent(in) :: sx(nr), sy(nr), cover
     real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
     real(dp), intent(inout) :: rad(n), hs(n), om(n)
-    real(dp), intent(out) :: cr2(mp), pr2(mp), pr(mp), pv(mp), wq(mp), dwq(mp)
-    integer(i8), intent(inout) :: code(cap)
-    integer(ip), intent(inout) :: used, owner(n), first(n), count(n)
+    real(dp), intent(out) :: pr2(m), pr(m), pv(m)
+    integer(ip), intent(inout) :: code(cap), used, owner(n), first(n), count(n)
     logical, intent(out) :: ok, inl
-    integer(ip) :: i, j, b, q, np, npad
-    real(dp) :: ri, ri2, inv_ri, acc_h, acc_o, cnorm, keep, li
-    logical :: sided
+    integer(ip) :: i, j, b, q, np
+    real(dp) :: xi, yi, dx, dy, r2, r, ri, ri2, inv_ri, w, dw, acc_h, acc_o, cnorm, keep, li, cut
     cnorm = kernel_norm(kernel_id)
-    sided = nreal < n
     ok = .true.
     inl = .true.
     do i = ilo, ihi
@@ -230,62 +223,50 @@ contains
       inv_ri = 1.0_dp / ri
       li = lam(i)
       keep = min(cover, li)
-      q = 0
-      do b = 1, nr
-        call candidates(n, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, lam, li, sided, gsx, gsy, gsc, &
-                        cr2(q + 1:q + jhi(b) - jlo(b) + 1))
-        q = q + jhi(b) - jlo(b) + 1
-      end do
+      acc_h = 0.0_dp
       np = 0
-      q = 0
       do b = 1, nr
+        xi = xs(i) - sx(b)
+        yi = ys(i) - sy(b)
         do j = jlo(b), jhi(b)
-          q = q + 1
-          code(used + np + 1) = pair_code(j, b)
-          pr2(np + 1) = cr2(q)
-          np = np + merge(1_ip, 0_ip, cr2(q) >= 0.0_dp)
+          dx = xi - xs(j)
+          dy = yi - ys(j)
+          r2 = dx * dx + dy * dy
+          cut = max(li, lam(j))
+          if (r2 < cut * cut .and. gsx(j) * xi + gsy(j) * yi >= gsc(j)) then
+            r = sqrt(r2)
+            np = np + 1
+            pr2(np) = r2
+            pr(np) = r
+            pv(np) = vol(j)
+            code(used + np) = pair_code(j, b)
+            if (r2 < ri2) then
+              call kernel_shape(kernel_id, r * inv_ri, w, dw)
+              acc_h = acc_h + vol(j) * w
+            end if
+          end if
         end do
       end do
-      npad = padded(np)
-      do q = np + 1, npad
-        code(used + q) = pair_code(i, 0_ip)
-        pr2(q) = far_shift * far_shift
-      end do
-      count(i) = npad
-      if (kernel_id == kernel_wendland) then
-        call pair_terms(n, npad, code(used + 1:used + npad), pr2, vol, ri2, inv_ri, kernel_wendland, .true., &
-                        pr, pv, wq, dwq)
-      else
-        call pair_terms(n, npad, code(used + 1:used + npad), pr2, vol, ri2, inv_ri, kernel_cubic, .true., &
-                        pr, pv, wq, dwq)
-      end if
-      used = used + npad
-      acc_h = 0.0_dp
-      do q = 1, np
-        acc_h = acc_h + pv(q) * wq(q)
-      end do
+      used = used + np
+      count(i) = np
       ri = min(max(smoothing_k * sqrt(vol(i) / (cnorm * inv_ri * inv_ri * acc_h)), rad_lo * rad0(i)), rad_hi * rad0(i))
       rad(i) = ri
       inl = inl .and. ri <= li
-      ! depth and Omega with the new radius: over the listed pairs, else over the block
+      ! depth and Omega with the new radius: over the kept pairs, else over the block
       ri2 = ri * ri
       inv_ri = 1.0_dp / ri
       acc_h = 0.0_dp
       acc_o = 0.0_dp
       if (ri <= keep) then
-        if (kernel_id == kernel_wendland) then
-          call pair_terms(n, npad, code(first(i):first(i) + npad - 1), pr2, vol, ri2, inv_ri, kernel_wendland, &
-                          .false., pr, pv, wq, dwq)
-        else
-          call pair_terms(n, npad, code(first(i):first(i) + npad - 1), pr2, vol, ri2, inv_ri, kernel_cubic, &
-                          .false., pr, pv, wq, dwq)
-        end if
         do q = 1, np
-          acc_h = acc_h + pv(q) * wq(q)
-          acc_o = acc_o + pv(q) * pr(q) * dwq(q)
+          if (pr2(q) < ri2) then
+            call kernel_shape(kernel_id, pr(q) * inv_ri, w, dw)
+            acc_h = acc_h + pv(q) * w
+            acc_o = acc_o + pv(q) * pr(q) * dw
+          end if
         end do
       else if (ri <= cover) then
-        call block_sums(n, xs, ys, vol, sided, gsx, gsy, gsc, i, ri, kernel_id, nr, jlo, jhi, sx, sy, &
+        call block_sums(n, xs, ys, vol, nreal < n, gsx, gsy, gsc, i, ri, kernel_id, nr, jlo, jhi, sx, sy, &
                         acc_h, acc_o)
       else
         ok = .false.         ! pairs beyond the block: the caller sweeps again
@@ -295,63 +276,6 @@ contains
                        hs(i), om(i))
     end do
   end subroutine radius_cell
-
-  !! r^2 of the candidates jlo..jhi of one slot range from (xi, yi) (particle i's position minus
-  !! the range's image shift) where closer than max(li, lam(j)) and (sided) seen from i, else -1.
-  !! Contiguous slots, no branch: the loop vectorises.
-  pure subroutine candidates(n, jlo, jhi, xi, yi, xs, ys, lam, li, sided, gsx, gsy, gsc, cr2)
-    integer(ip), intent(in) :: n, jlo, jhi
-    real(dp), intent(in) :: xi, yi, xs(n), ys(n), lam(n), li, gsx(n), gsy(n), gsc(n)
-    logical, intent(in) :: sided
-    real(dp), intent(out) :: cr2(jhi - jlo + 1)
-    integer(ip) :: j
-    real(dp) :: dx, dy, r2, cut
-    !GCC$ unroll 1
-    do j = jlo, jhi
-      dx = xi - xs(j)
-      dy = yi - ys(j)
-      r2 = dx * dx + dy * dy
-      cut = max(li, lam(j))
-      cr2(j - jlo + 1) = merge(r2, -1.0_dp, r2 < cut * cut)
-    end do
-    if (sided) then
-      !GCC$ unroll 1
-      do j = jlo, jhi
-        cr2(j - jlo + 1) = merge(cr2(j - jlo + 1), -1.0_dp, gsx(j) * xi + gsy(j) * yi >= gsc(j))
-      end do
-    end if
-  end subroutine candidates
-
-  !! The depth terms of a packed, padded pair list (codes, pr2: r^2): kernel shape wq and
-  !! slope dwq at r/R (1/R = inv_ri), zero where r^2 >= ri2; with first, also r (pr) and V_j (pv),
-  !! which the second sum reuses. No branch: the loop vectorises (gathers of V_j).
-  pure subroutine pair_terms(n, np, code, pr2, vol, ri2, inv_ri, kernel_id, first, pr, pv, wq, dwq)
-    integer(ip), intent(in) :: n, np, kernel_id
-    integer(i8), intent(in) :: code(np)
-    real(dp), intent(in) :: pr2(np), vol(n), ri2, inv_ri
-    logical, intent(in) :: first
-    real(dp), intent(inout) :: pr(np), pv(np)
-    real(dp), intent(out) :: wq(np), dwq(np)
-    integer(ip) :: q
-    real(dp) :: w, dw
-    if (first) then
-      !GCC$ unroll 1
-      do q = 1, np
-        pr(q) = sqrt(pr2(q))
-        pv(q) = vol(pair_slot(code(q)))
-        call kernel_shape_clamped(kernel_id, pr(q) * inv_ri, w, dw)
-        wq(q) = merge(w, 0.0_dp, pr2(q) < ri2)
-        dwq(q) = 0.0_dp
-      end do
-    else
-      !GCC$ unroll 1
-      do q = 1, np
-        call kernel_shape_clamped(kernel_id, pr(q) * inv_ri, w, dw)
-        wq(q) = merge(w, 0.0_dp, pr2(q) < ri2)
-        dwq(q) = merge(dw, 0.0_dp, pr2(q) < ri2)
-      end do
-    end if
-  end subroutine pair_terms
 
   !! Depth on the grid points (gx0 + (a-1) gdx, gy0 + (c-1) gdy), flattened
   !! a + (c-1) gnx, by scattering each particle onto the points within R_j.

@@ -2,13 +2,12 @@
 !! Kinds come from iso_c_binding so that the f2py API file can use the same
 !! kinds written out literally (f2py maps a kind from another module to C float).
 module sph2d_kinds
-  use, intrinsic :: iso_c_binding, only: c_double, c_int, c_int64_t
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
   implicit none
   private
-  public :: dp, ip, i8, pi, omp_min_n
+  public :: dp, ip, pi, omp_min_n
   integer, parameter :: dp = c_double
   integer, parameter :: ip = c_int
-  integer, parameter :: i8 = c_int64_t   !! internal only (the pair list's codes), never across f2py
   !! OpenMP loops run on one thread below this many particles: there a step takes well under a
   !! millisecond and thread barriers would cost more than they save (on a loaded machine far more).
   integer(ip), parameter :: omp_min_n = 4096

@@ -9,10 +9,10 @@
 !!   t_i += sum_j V_j Pi_ij grad_i Wbar_ij,  l = R/2, c = sqrt(N H).
 !! The acceleration is -t_i before the projection onto the bed (sph2d_step). m/s^2.
 module sph2d_momentum
-  use sph2d_kinds, only: dp, ip, i8, omp_min_n
+  use sph2d_kinds, only: dp, ip, omp_min_n
   use sph2d_kernels, only: kernel_shape_clamped, kernel_norm, kernel_cubic, kernel_wendland
   use sph2d_neighbours, only: cell_grid, grid_ranges, max_ranges
-  use sph2d_pairs, only: pair_list, pair_slot, pair_range, far_shift, pad
+  use sph2d_pairs, only: pair_list, pair_slot, pair_range
   implicit none
   private
   public :: internal_force_sorted, internal_force_listed
@@ -116,7 +116,7 @@ contains
     type(pair_list), intent(in) :: pairs
     real(dp), intent(out) :: tx(n), ty(n)
     integer(ip) :: c, i, q, np, mb, nr, a, jlo(max_ranges), jhi(max_ranges)
-    real(dp) :: sx(max_ranges), sy(max_ranges), xib(0:max_ranges), yib(0:max_ranges), ax, ay, cnorm, acc(2 * pad)
+    real(dp) :: sx(max_ranges), sy(max_ranges), xib(max_ranges), yib(max_ranges), ax, ay, cnorm
     real(dp), allocatable :: inv_rad(:), c3(:), fx(:), fy(:)
     logical :: av_on
     av_on = av_alpha > 0.0_dp .or. av_beta > 0.0_dp
@@ -128,7 +128,7 @@ contains
       c3(i) = cnorm * inv_rad(i)**3
     end do
     !$omp end parallel do
-    !$omp parallel if(n >= omp_min_n) private(c, i, q, np, mb, nr, a, jlo, jhi, sx, sy, xib, yib, ax, ay, fx, fy, acc)
+    !$omp parallel if(n >= omp_min_n) private(c, i, q, np, mb, nr, a, jlo, jhi, sx, sy, xib, yib, ax, ay, fx, fy)
     mb = 0
     !$omp do schedule(dynamic, 16)
     do c = 1, size(grid%start) - 1
@@ -150,27 +150,19 @@ contains
         yib = ys(i)
         xib(1:nr) = xs(i) - sx(1:nr)
         yib(1:nr) = ys(i) - sy(1:nr)
-        xib(0) = xs(i) + far_shift           ! the padding: beyond every radius
         a = pairs%first(i)
         if (kernel_id == kernel_wendland) then
-          call list_force(n, i, np, pairs%pool(pairs%owner(i))%code(a:a + np - 1), max_ranges, xib, yib, xs, ys, us, vs, &
+          call list_force(n, i, np, pairs%pool(pairs%owner(i))%code(a:a + np - 1), nr, xib, yib, xs, ys, us, vs, &
                           vol, rad, hs, gno, cs, inv_rad, c3, kernel_wendland, av_on, av_alpha, av_beta, fx, fy)
         else
-          call list_force(n, i, np, pairs%pool(pairs%owner(i))%code(a:a + np - 1), max_ranges, xib, yib, xs, ys, us, vs, &
+          call list_force(n, i, np, pairs%pool(pairs%owner(i))%code(a:a + np - 1), nr, xib, yib, xs, ys, us, vs, &
                           vol, rad, hs, gno, cs, inv_rad, c3, kernel_cubic, av_on, av_alpha, av_beta, fx, fy)
         end if
-        ! the sum in pad interleaved partial sums, then those in order (a fixed order: np is
-        ! a multiple of pad, whatever the thread count)
-        acc = 0.0_dp
-        do q = 1, np, pad
-          acc(1:pad) = acc(1:pad) + fx(q:q + pad - 1)
-          acc(pad + 1:2 * pad) = acc(pad + 1:2 * pad) + fy(q:q + pad - 1)
-        end do
         ax = 0.0_dp
         ay = 0.0_dp
-        do q = 1, pad
-          ax = ax + acc(q)
-          ay = ay + acc(pad + q)
+        do q = 1, np
+          ax = ax + fx(q)
+          ay = ay + fy(q)
         end do
         tx(i) = ax
         ty(i) = ay
@@ -187,15 +179,13 @@ contains
   !! holds only neighbours seen from i).
   pure subroutine list_force(n, i, np, code, nr, xib, yib, xs, ys, us, vs, vol, rad, hs, gno, cs, inv_rad, c3, &
                              kernel_id, av_on, av_alpha, av_beta, fx, fy)
-    integer(ip), intent(in) :: n, i, np, nr, kernel_id
-    integer(i8), intent(in) :: code(np)
-    real(dp), intent(in) :: xib(0:nr), yib(0:nr), xs(n), ys(n)
+    integer(ip), intent(in) :: n, i, np, code(np), nr, kernel_id
+    real(dp), intent(in) :: xib(nr), yib(nr), xs(n), ys(n)
     real(dp), intent(in) :: us(n), vs(n), vol(n), rad(n), hs(n), gno(n), cs(n), inv_rad(n), c3(n)
     logical, intent(in) :: av_on
     real(dp), intent(in) :: av_alpha, av_beta
     real(dp), intent(inout) :: fx(np), fy(np)
-    integer(ip) :: q
-    integer(i8) :: j, b
+    integer(ip) :: q, j, b
     real(dp) :: dx, dy, r2, r, inv_r, fq, dfq, dwi, dwj, f, vdotx, lij, muij, cij, pij, gi, c3i, iri, ri, &
                 usi, vsi, csi, hsi, avs, av, rij
     logical :: pair

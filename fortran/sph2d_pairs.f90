@@ -3,30 +3,23 @@
 !! candidate of a cell's block once; the candidates it finds close enough are written here, so
 !! the force sweep (sph2d_momentum internal_force_listed) runs over those pairs only instead of
 !! testing the whole block again.
-!! A pair is stored as one 64-bit integer, code = 16 j + b: the neighbour's sorted slot j and the
-!! slot range b of the block it came from (its periodic image shift, sph2d_neighbours grid_ranges;
-!! max_ranges < 16); 64 bits so that the pair loops run at the vector length of doubles.
-!! Each particle's list is padded to a multiple of pad (the longest vector of doubles, 8) with
-!! codes of range 0, which the sweeps give an image shift so large that no term counts
-!! (far_shift): the vectorised pair loops then have no scalar remainder. The pairs of slot i are pool(owner(i))%code(first(i) : first(i) + count(i) - 1)
+!! A pair is stored as one integer, code = 16 j + b: the neighbour's sorted slot j and the slot
+!! range b of the block it came from (its periodic image shift, sph2d_neighbours grid_ranges;
+!! max_ranges < 16). The pairs of slot i are pool(owner(i))%code(first(i) : first(i) + count(i) - 1)
 !! in the order of the block (the summation order of the sweeps). One pool per OpenMP thread:
 !! each thread appends the pairs of the cells it sweeps to its own pool (no lock); which pool holds
 !! a particle's pairs depends on the schedule, the pairs and their order do not.
 !! The list is a local object of the step: no module state.
 module sph2d_pairs
-  use sph2d_kinds, only: ip, i8, dp
+  use sph2d_kinds, only: ip
   implicit none
   private
-  public :: pair_pool, pair_list, pairs_init, pool_reserve, pair_code, pair_slot, pair_range, pad, far_shift, padded
+  public :: pair_pool, pair_list, pairs_init, pool_reserve, pair_code, pair_slot, pair_range
 
-  integer(i8), parameter :: range_bits = 4_i8
-  !! lists are padded to a multiple of this many pairs
-  integer(ip), parameter :: pad = 8
-  !! the image shift of the padding range 0: r^2 = 1e200, beyond every radius, finite
-  real(dp), parameter :: far_shift = 1.0e100_dp
+  integer(ip), parameter :: range_bits = 4
 
   type :: pair_pool
-    integer(i8), allocatable :: code(:)
+    integer(ip), allocatable :: code(:)
     integer(ip) :: used = 0
   end type pair_pool
 
@@ -58,7 +51,7 @@ contains
   subroutine pool_reserve(pool, m)
     type(pair_pool), intent(inout) :: pool
     integer(ip), intent(in) :: m
-    integer(i8), allocatable :: grown(:)
+    integer(ip), allocatable :: grown(:)
     if (m <= size(pool%code)) return
     allocate(grown(max(m, 2 * size(pool%code), 1024)))
     grown(1:pool%used) = pool%code(1:pool%used)
@@ -66,27 +59,21 @@ contains
   end subroutine pool_reserve
 
   !! The code of the neighbour in slot j found in slot range b.
-  pure elemental integer(i8) function pair_code(j, b)
+  pure elemental integer(ip) function pair_code(j, b)
     integer(ip), intent(in) :: j, b
-    pair_code = ior(ishft(int(j, i8), range_bits), int(b, i8))
+    pair_code = ior(ishft(j, range_bits), b)
   end function pair_code
 
   !! The neighbour's slot of a pair code.
-  pure elemental integer(i8) function pair_slot(code)
-    integer(i8), intent(in) :: code
+  pure elemental integer(ip) function pair_slot(code)
+    integer(ip), intent(in) :: code
     pair_slot = ishft(code, -range_bits)
   end function pair_slot
 
   !! The slot range (image shift) of a pair code.
-  pure elemental integer(i8) function pair_range(code)
-    integer(i8), intent(in) :: code
-    pair_range = iand(code, 2_i8**range_bits - 1_i8)
+  pure elemental integer(ip) function pair_range(code)
+    integer(ip), intent(in) :: code
+    pair_range = iand(code, 2_ip**range_bits - 1_ip)
   end function pair_range
-
-  !! np rounded up to a multiple of pad.
-  pure elemental integer(ip) function padded(np)
-    integer(ip), intent(in) :: np
-    padded = ((np + pad - 1) / pad) * pad
-  end function padded
 
 end module sph2d_pairs
