@@ -43,7 +43,6 @@ core_src = files(
   'fortran/sph2d_neighbours.f90',
   'fortran/sph2d_terrain.f90',
   'fortran/sph2d_rheology.f90',
-  'fortran/sph2d_pairs.f90',
   'fortran/sph2d_depth.f90',
   'fortran/sph2d_momentum.f90',
   'fortran/sph2d_walls.f90',

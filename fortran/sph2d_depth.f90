@@ -9,11 +9,8 @@ module sph2d_depth
   use sph2d_kernels, only: kernel_w, kernel_dwdr, kernel_shape, kernel_norm
   use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, grid_cover, max_ranges
   use sph2d_terrain, only: terrain_cos
-  use sph2d_pairs, only: pair_list, pool_reserve, pair_code
   implicit none
   private
-  !! the pair list holds the candidates closer than keep_ratio times the radius passed in
-  real(dp), parameter, public :: keep_ratio = 1.25_dp
   public :: depth_grid, depth_box, box_to_thickness, wet_extent, depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
 
 contains
@@ -134,34 +131,21 @@ contains
   !! that particle are then not computed and the caller sweeps again on a grid
   !! for the new R. Each particle's sums are taken by one thread in a fixed order.
   !! Ghosts (nreal, gsx, gsy, gsc) as in depth_omega_sorted: their rad, hs, om are left as they are.
-  !! The pair list (sph2d_pairs) of the step: for each particle, the candidates of its cell's
-  !! block closer than max(L_i, L_j), L = keep_ratio R_in (R_in: the radius passed in), and seen
-  !! from it, in block order (self included). listed = .true. when every new R is within its L:
-  !! then, with the same cells and blocks no larger, every pair closer than max(R_i, R_j) of the
-  !! new radii is in the list (the force sweep may use it).
   subroutine radius_depth_omega_sorted(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, grid, &
-                                       omega_min, nreal, gsx, gsy, gsc, hs, om, covered, pairs, listed)
-    !$ use omp_lib, only: omp_get_thread_num
+                                       omega_min, nreal, gsx, gsy, gsc, hs, om, covered)
     integer(ip), intent(in) :: n, kernel_id, nreal
     real(dp), intent(in) :: xs(n), ys(n), vol(n), rad0(n), smoothing_k, rad_lo, rad_hi, omega_min
     real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
     real(dp), intent(inout) :: rad(n)
     type(cell_grid), intent(in) :: grid
     real(dp), intent(out) :: hs(n), om(n)
-    logical, intent(out) :: covered, listed
-    type(pair_list), intent(inout) :: pairs
-    integer(ip) :: c, nr, m, t, cnt, jlo(max_ranges), jhi(max_ranges)
+    logical, intent(out) :: covered
+    integer(ip) :: c, nr, m, jlo(max_ranges), jhi(max_ranges)
     real(dp) :: sx(max_ranges), sy(max_ranges)
-    real(dp), allocatable :: buf(:), lam(:)
-    logical :: ok, inl
+    real(dp), allocatable :: buf(:)
+    logical :: ok
     covered = .true.
-    listed = .true.
-    allocate(lam(n))
-    lam = keep_ratio * rad
-    !$omp parallel if(n >= omp_min_n) private(c, nr, m, t, cnt, jlo, jhi, sx, sy, buf, ok, inl) &
-    !$omp&   reduction(.and.:covered, listed)
-    t = 0
-    !$ t = omp_get_thread_num()
+    !$omp parallel if(n >= omp_min_n) private(c, nr, m, jlo, jhi, sx, sy, buf, ok) reduction(.and.:covered)
     allocate(buf(3 * 256))
     !$omp do schedule(dynamic, 16)
     do c = 1, size(grid%start) - 1
@@ -172,16 +156,11 @@ contains
         deallocate(buf)
         allocate(buf(6 * m))
       end if
-      cnt = grid%start(c + 1) - grid%start(c)
-      call pool_reserve(pairs%pool(t), pairs%pool(t)%used + cnt * m)
-      call radius_cell(n, xs, ys, vol, rad, rad0, lam, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
+      call radius_cell(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
                        nreal, grid%order, gsx, gsy, gsc, &
                        grid%start(c), grid%start(c + 1) - 1, nr, jlo, jhi, sx, sy, grid_cover(grid, c), &
-                       m, buf(1:m), buf(m + 1:2 * m), buf(2 * m + 1:3 * m), hs, om, ok, &
-                       size(pairs%pool(t)%code), pairs%pool(t)%code, pairs%pool(t)%used, t, &
-                       pairs%owner, pairs%first, pairs%count, inl)
+                       m, buf(1:m), buf(m + 1:2 * m), buf(2 * m + 1:3 * m), hs, om, ok)
       covered = covered .and. ok
-      listed = listed .and. inl
     end do
     !$omp end do
     deallocate(buf)
@@ -190,39 +169,31 @@ contains
 
   !! radius_depth_omega_sorted for the particles ilo..ihi of one cell, whose block
   !! (nr slot ranges, m slots) holds every pair closer than cover. The first pass
-  !! keeps the pairs closer than max(lam_i, lam_j) (pr2, pr, pv: r^2, r and V_j; and their
-  !! codes appended to the pool code(1:used), thread t); a new R within min(cover, lam_i)
-  !! sums over those, a larger one (a large change of R) takes its pairs from the
+  !! keeps the pairs closer than min(cover, keep_ratio R_in) (pr2, pr, pv: r^2, r
+  !! and V_j); a new R beyond that (a large change of R) takes its pairs from the
   !! block again: the same pairs in the same order, so the result is the same.
-  !! inl = .false. when a new R exceeds its lam.
   !! Slots with order(i) > nreal (ghosts) are skipped; pairs count where seen (gsx, gsy, gsc).
-  subroutine radius_cell(n, xs, ys, vol, rad, rad0, lam, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
-                         nreal, order, gsx, gsy, gsc, ilo, ihi, nr, jlo, jhi, sx, sy, cover, m, pr2, pr, pv, hs, om, ok, &
-                         cap, code, used, t, owner, first, count, inl)
-    integer(ip), intent(in) :: n, kernel_id, nreal, order(n), ilo, ihi, nr, jlo(nr), jhi(nr), m, cap, t
-    real(dp), intent(in) :: xs(n), ys(n), vol(n), rad0(n), lam(n), smoothing_k, rad_lo, rad_hi, omega_min
-    real(dp), intent(in) :: sx(nr), sy(nr), cover
+  subroutine radius_cell(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
+                         nreal, order, gsx, gsy, gsc, ilo, ihi, nr, jlo, jhi, sx, sy, cover, m, pr2, pr, pv, hs, om, ok)
+    integer(ip), intent(in) :: n, kernel_id, nreal, order(n), ilo, ihi, nr, jlo(nr), jhi(nr), m
+    real(dp), intent(in) :: xs(n), ys(n), vol(n), rad0(n), smoothing_k, rad_lo, rad_hi, omega_min, sx(nr), sy(nr), cover
     real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
     real(dp), intent(inout) :: rad(n), hs(n), om(n)
     real(dp), intent(out) :: pr2(m), pr(m), pv(m)
-    integer(ip), intent(inout) :: code(cap), used, owner(n), first(n), count(n)
-    logical, intent(out) :: ok, inl
+    logical, intent(out) :: ok
+    real(dp), parameter :: keep_ratio = 1.25_dp
     integer(ip) :: i, j, b, q, np
-    real(dp) :: xi, yi, dx, dy, r2, r, ri, ri2, inv_ri, w, dw, acc_h, acc_o, cnorm, keep, li, cut
+    real(dp) :: xi, yi, dx, dy, r2, r, ri, ri2, inv_ri, w, dw, acc_h, acc_o, cnorm, keep, keep2
     cnorm = kernel_norm(kernel_id)
     ok = .true.
-    inl = .true.
     do i = ilo, ihi
-      owner(i) = t
-      first(i) = used + 1
-      count(i) = 0
       if (order(i) > nreal) cycle
       ! depth with the radius passed in (rad(i) only: the sums read no neighbour's radius)
       ri = rad(i)
       ri2 = ri * ri
       inv_ri = 1.0_dp / ri
-      li = lam(i)
-      keep = min(cover, li)
+      keep = min(cover, keep_ratio * ri)
+      keep2 = keep * keep
       acc_h = 0.0_dp
       np = 0
       do b = 1, nr
@@ -232,14 +203,12 @@ contains
           dx = xi - xs(j)
           dy = yi - ys(j)
           r2 = dx * dx + dy * dy
-          cut = max(li, lam(j))
-          if (r2 < cut * cut .and. gsx(j) * xi + gsy(j) * yi >= gsc(j)) then
+          if (r2 < keep2 .and. gsx(j) * xi + gsy(j) * yi >= gsc(j)) then
             r = sqrt(r2)
             np = np + 1
             pr2(np) = r2
             pr(np) = r
             pv(np) = vol(j)
-            code(used + np) = pair_code(j, b)
             if (r2 < ri2) then
               call kernel_shape(kernel_id, r * inv_ri, w, dw)
               acc_h = acc_h + vol(j) * w
@@ -247,11 +216,8 @@ contains
           end if
         end do
       end do
-      used = used + np
-      count(i) = np
       ri = min(max(smoothing_k * sqrt(vol(i) / (cnorm * inv_ri * inv_ri * acc_h)), rad_lo * rad0(i)), rad_hi * rad0(i))
       rad(i) = ri
-      inl = inl .and. ri <= li
       ! depth and Omega with the new radius: over the kept pairs, else over the block
       ri2 = ri * ri
       inv_ri = 1.0_dp / ri

@@ -12,10 +12,9 @@ module sph2d_momentum
   use sph2d_kinds, only: dp, ip, omp_min_n
   use sph2d_kernels, only: kernel_shape_clamped, kernel_norm, kernel_cubic, kernel_wendland
   use sph2d_neighbours, only: cell_grid, grid_ranges, max_ranges
-  use sph2d_pairs, only: pair_list, pair_slot, pair_range
   implicit none
   private
-  public :: internal_force_sorted, internal_force_listed
+  public :: internal_force_sorted
 
 contains
 
@@ -100,133 +99,6 @@ contains
     if (mb > 0) deallocate(fx, fy)
     !$omp end parallel
   end subroutine internal_force_sorted
-
-  !! internal_force_sorted over the step's pair list (sph2d_pairs) instead of every candidate of
-  !! the block: the list must hold, for every particle, each neighbour closer than max(R_i, R_j)
-  !! in block order (the first depth sweep's list when it reports listed). The same terms, the
-  !! same arithmetic and the same order as internal_force_sorted, zeros off the pairs, so the
-  !! result is the same bit for bit; the search is not made again, and the pair loop (gathers
-  !! through the list, no branch) runs over about a third of the candidates.
-  subroutine internal_force_listed(n, xs, ys, us, vs, vol, rad, hs, gno, cs, kernel_id, &
-                                   av_alpha, av_beta, grid, pairs, nreal, tx, ty)
-    integer(ip), intent(in) :: n, kernel_id, nreal
-    real(dp), intent(in) :: xs(n), ys(n), us(n), vs(n), vol(n), rad(n), hs(n), gno(n), cs(n)
-    real(dp), intent(in) :: av_alpha, av_beta
-    type(cell_grid), intent(in) :: grid
-    type(pair_list), intent(in) :: pairs
-    real(dp), intent(out) :: tx(n), ty(n)
-    integer(ip) :: c, i, q, np, mb, nr, a, jlo(max_ranges), jhi(max_ranges)
-    real(dp) :: sx(max_ranges), sy(max_ranges), xib(max_ranges), yib(max_ranges), ax, ay, cnorm
-    real(dp), allocatable :: inv_rad(:), c3(:), fx(:), fy(:)
-    logical :: av_on
-    av_on = av_alpha > 0.0_dp .or. av_beta > 0.0_dp
-    cnorm = kernel_norm(kernel_id)
-    allocate(inv_rad(n), c3(n))
-    !$omp parallel do if(n >= omp_min_n) schedule(static)
-    do i = 1, n
-      inv_rad(i) = 1.0_dp / rad(i)
-      c3(i) = cnorm * inv_rad(i)**3
-    end do
-    !$omp end parallel do
-    !$omp parallel if(n >= omp_min_n) private(c, i, q, np, mb, nr, a, jlo, jhi, sx, sy, xib, yib, ax, ay, fx, fy)
-    mb = 0
-    !$omp do schedule(dynamic, 16)
-    do c = 1, size(grid%start) - 1
-      if (grid%start(c + 1) == grid%start(c)) cycle
-      call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
-      do i = grid%start(c), grid%start(c + 1) - 1
-        tx(i) = 0.0_dp
-        ty(i) = 0.0_dp
-        if (grid%order(i) > nreal) cycle
-        np = pairs%count(i)
-        if (np > mb) then
-          if (mb > 0) deallocate(fx, fy)
-          mb = max(2 * np, 64)
-          allocate(fx(mb), fy(mb))
-        end if
-        ! the list's range numbers are those of the block it was made on: the same block on a
-        ! periodic grid, one of no more rows on an open grid, where no range has a shift
-        xib = xs(i)
-        yib = ys(i)
-        xib(1:nr) = xs(i) - sx(1:nr)
-        yib(1:nr) = ys(i) - sy(1:nr)
-        a = pairs%first(i)
-        if (kernel_id == kernel_wendland) then
-          call list_force(n, i, np, pairs%pool(pairs%owner(i))%code(a:a + np - 1), nr, xib, yib, xs, ys, us, vs, &
-                          vol, rad, hs, gno, cs, inv_rad, c3, kernel_wendland, av_on, av_alpha, av_beta, fx, fy)
-        else
-          call list_force(n, i, np, pairs%pool(pairs%owner(i))%code(a:a + np - 1), nr, xib, yib, xs, ys, us, vs, &
-                          vol, rad, hs, gno, cs, inv_rad, c3, kernel_cubic, av_on, av_alpha, av_beta, fx, fy)
-        end if
-        ax = 0.0_dp
-        ay = 0.0_dp
-        do q = 1, np
-          ax = ax + fx(q)
-          ay = ay + fy(q)
-        end do
-        tx(i) = ax
-        ty(i) = ay
-      end do
-    end do
-    !$omp end do
-    if (mb > 0) deallocate(fx, fy)
-    !$omp end parallel
-  end subroutine internal_force_listed
-
-  !! The force terms (fx, fy)(q) of particle i from its listed neighbours code(1:np) (slot and
-  !! slot range, sph2d_pairs; xib, yib: its position minus each range's image shift): the
-  !! arithmetic of range_force term by term, zero where r >= max(R_i, R_j) or r = 0 (the list
-  !! holds only neighbours seen from i).
-  pure subroutine list_force(n, i, np, code, nr, xib, yib, xs, ys, us, vs, vol, rad, hs, gno, cs, inv_rad, c3, &
-                             kernel_id, av_on, av_alpha, av_beta, fx, fy)
-    integer(ip), intent(in) :: n, i, np, code(np), nr, kernel_id
-    real(dp), intent(in) :: xib(nr), yib(nr), xs(n), ys(n)
-    real(dp), intent(in) :: us(n), vs(n), vol(n), rad(n), hs(n), gno(n), cs(n), inv_rad(n), c3(n)
-    logical, intent(in) :: av_on
-    real(dp), intent(in) :: av_alpha, av_beta
-    real(dp), intent(inout) :: fx(np), fy(np)
-    integer(ip) :: q, j, b
-    real(dp) :: dx, dy, r2, r, inv_r, fq, dfq, dwi, dwj, f, vdotx, lij, muij, cij, pij, gi, c3i, iri, ri, &
-                usi, vsi, csi, hsi, avs, av, rij
-    logical :: pair
-    gi = gno(i)
-    c3i = c3(i)
-    iri = inv_rad(i)
-    ri = rad(i)
-    usi = us(i)
-    vsi = vs(i)
-    csi = cs(i)
-    hsi = hs(i)
-    avs = merge(0.0_dp, -huge(1.0_dp), av_on)     ! no viscosity: no vdotx is below -huge
-    ! a particle's list is short (about 20 at k = 2): an unrolled SIMD loop would leave it to the remainder
-    !GCC$ unroll 1
-    do q = 1, np
-      j = pair_slot(code(q))
-      b = pair_range(code(q))
-      dx = xib(b) - xs(j)
-      dy = yib(b) - ys(j)
-      r2 = dx * dx + dy * dy
-      rij = max(ri, rad(j))
-      pair = (r2 < rij * rij) .neqv. (r2 <= 0.0_dp)
-      r = sqrt(merge(r2, 1.0_dp, pair))           ! off the pairs any positive r: the terms are zeroed
-      inv_r = 1.0_dp / r
-      call kernel_shape_clamped(kernel_id, r * iri, fq, dfq)
-      dwi = c3i * dfq
-      call kernel_shape_clamped(kernel_id, r * inv_rad(j), fq, dfq)
-      dwj = c3(j) * dfq
-      f = 0.5_dp * vol(j) * (gi * dwi + gno(j) * dwj)
-      vdotx = (usi - us(j)) * dx + (vsi - vs(j)) * dy
-      lij = 0.25_dp * (ri + rad(j))
-      muij = lij * vdotx / (r2 + 0.01_dp * lij * lij)
-      cij = 0.5_dp * (csi + cs(j))
-      pij = (-av_alpha * cij * muij + av_beta * muij * muij) / (0.5_dp * (hsi + hs(j)))
-      av = vol(j) * pij * 0.5_dp * (dwi + dwj)
-      f = f + merge(av, 0.0_dp, vdotx < avs)
-      f = merge(f * inv_r, 0.0_dp, pair)
-      fx(q) = f * dx
-      fy(q) = f * dy
-    end do
-  end subroutine list_force
 
   !! The force terms (fx, fy)(q) of particle i from the candidates jlo..jhi of one slot range
   !! (xi, yi: its position minus the range's image shift), zero where r >= max(R_i, R_j),

@@ -62,8 +62,7 @@ module sph2d_step
   use sph2d_neighbours, only: cell_grid, grid_build, grid_refit
   use sph2d_terrain, only: terrain_sample
   use sph2d_depth, only: depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
-  use sph2d_momentum, only: internal_force_sorted, internal_force_listed
-  use sph2d_pairs, only: pair_list, pairs_init
+  use sph2d_momentum, only: internal_force_sorted
   use sph2d_rheology, only: friction_update
   use sph2d_walls, only: wall_contact, wall_reflect
   use sph2d_ghosts, only: wall_ghosts
@@ -77,7 +76,6 @@ contains
                           nx, ny, dem_x0, dem_y0, dem_dx, dem_dy, z, zx, zy, zxx, zxy, zyy, &
                           nw, walls, kernel_id, smoothing_k, rad_lo, rad_hi, gravity, density, dt, av_alpha, av_beta, &
                           per_x0, per_lx, per_y0, per_ly, depth, tau_b, dt_limit, speed2_max, status)
-    !$ use omp_lib, only: omp_get_max_threads
     integer(ip), intent(in) :: n, nx, ny, nw, kernel_id
     real(dp), intent(inout) :: x(n), y(n), u(n), v(n)
     real(dp), intent(inout) :: rad(n)
@@ -92,8 +90,6 @@ contains
     integer(ip), intent(out) :: status(3)
 
     type(cell_grid) :: grid
-    type(pair_list) :: pairs
-    integer(ip), allocatable :: reach_in(:)
     real(dp), allocatable :: xs(:), ys(:), us(:), vs(:), vols(:), rads(:), r0s(:), hs(:), gn(:), tx(:), ty(:), om(:), cs(:)
     logical, allocatable :: clipped(:)
     real(dp), allocatable :: bx(:), by(:), bxx(:), bxy(:), byy(:), gsx(:), gsy(:), gsc(:)
@@ -103,7 +99,7 @@ contains
     real(dp) :: b, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, ct, x0, y0, speed, dtl, tb, sp2, rmax, rcut
     integer(ip) :: i, k, ierr, ibad, kbad, ng, nt
     real(dp), parameter :: omega_min = 0.1_dp
-    logical :: inside, variable, fits, covered, sweep, listed, shared
+    logical :: inside, variable, fits, covered, sweep
 
     status = 0
     dt_limit = huge(1.0_dp)
@@ -120,7 +116,6 @@ contains
     variable = smoothing_k > 0.0_dp
 
     sweep = .true.
-    shared = .false.
     if (variable) then
       ! R consistent with the current positions (depth with the radii passed in, R = k sqrt(V/H)),
       ! then depth and Omega with that R, in one pass over the cells
@@ -131,11 +126,8 @@ contains
         gsx(i) = ex(k); gsy(i) = ey(k); gsc(i) = ec(k)
       end do
       !$omp end parallel do
-      k = 1
-      !$ k = omp_get_max_threads()
-      call pairs_init(pairs, nt, k)
       call radius_depth_omega_sorted(nt, xs, ys, vols, rads, r0s, smoothing_k, rad_lo, rad_hi, kernel_id, grid, &
-                                     omega_min, n, gsx, gsy, gsc, hs, om, covered, pairs, listed)
+                                     omega_min, n, gsx, gsy, gsc, hs, om, covered)
       rmax = 0.0_dp
       !$omp parallel do if(nt >= omp_min_n) schedule(static) private(k) reduction(max:rmax)
       do i = 1, nt
@@ -155,11 +147,7 @@ contains
         re(1:n) = rad
         ! the cells must cover the new radii for the forces: keep them (new per-cell reach) or sort
         ! again; depth and Omega are swept again unless every new R was within its cell's block
-        reach_in = grid%reach
         call grid_refit(grid, re, rmax, fits)
-        ! the forces over the first sweep's pair list when it holds every pair of the new radii:
-        ! each new R within its list radius, the same cells, and no cell's block grown
-        if (fits) shared = listed .and. covered .and. all(grid%reach <= reach_in)
       end if
       if (.not. fits) then
         call grid_build(nt, xe, ye, rmax, per_x0, per_lx, per_y0, per_ly, grid, ierr, re)
@@ -215,13 +203,8 @@ contains
       cs(i) = sqrt(max(gn(i), 0.0_dp) * hs(i))
     end do
     !$omp end parallel do
-    if (shared) then
-      call internal_force_listed(nt, xs, ys, us, vs, vols, rads, hs, om, cs, kernel_id, av_alpha, av_beta, grid, &
-                                 pairs, n, tx, ty)
-    else
-      call internal_force_sorted(nt, xs, ys, us, vs, vols, rads, hs, om, cs, kernel_id, av_alpha, av_beta, grid, &
-                                 n, gsx, gsy, gsc, tx, ty)
-    end if
+    call internal_force_sorted(nt, xs, ys, us, vs, vols, rads, hs, om, cs, kernel_id, av_alpha, av_beta, grid, &
+                               n, gsx, gsy, gsc, tx, ty)
 
     ct = density * gravity
     dtl = huge(1.0_dp)
