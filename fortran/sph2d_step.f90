@@ -248,8 +248,8 @@ contains
       xs(i) = xs(i) + dt * us(i)
       ys(i) = ys(i) + dt * vs(i)
       if (nw > 0) call wall_reflect(nw, walls, x0, y0, xs(i), ys(i), us(i), vs(i))
-      if (per_lx > 0.0_dp) xs(i) = per_x0 + modulo(xs(i) - per_x0, per_lx)
-      if (per_ly > 0.0_dp) ys(i) = per_y0 + modulo(ys(i) - per_y0, per_ly)
+      if (per_lx > 0.0_dp) xs(i) = per_x0 + wrap(xs(i) - per_x0, per_lx)
+      if (per_ly > 0.0_dp) ys(i) = per_y0 + wrap(ys(i) - per_y0, per_ly)
       ! scatter back; remember the first (original index) non-finite particle
       x(k) = xs(i); y(k) = ys(i); u(k) = us(i); v(k) = vs(i)
       if (.not. (finite(xs(i)) .and. finite(ys(i)) .and. finite(us(i)) .and. finite(vs(i)) .and. finite(hs(i)))) &
@@ -320,6 +320,17 @@ contains
       allocate(xs(nt), ys(nt), us(nt), vs(nt), vols(nt), rads(nt), r0s(nt), hs(nt), gn(nt), tx(nt), ty(nt), &
                bx(nt), by(nt), bxx(nt), bxy(nt), byy(nt), om(nt), cs(nt), clipped(nt), gsx(nt), gsy(nt), gsc(nt))
     end subroutine alloc_sorted
+
+    !> modulo(a, p) (p > 0), without the library call for the particles that did not cross
+    !> (0 <= a < p, where modulo returns a exactly).
+    pure real(dp) function wrap(a, p)
+      real(dp), intent(in) :: a, p
+      if (a >= 0.0_dp .and. a < p) then
+        wrap = a
+      else
+        wrap = modulo(a, p)
+      end if
+    end function wrap
 
     pure logical function finite(a)
       real(dp), intent(in) :: a
