@@ -18,6 +18,8 @@ module sph2d_momentum
 
   !! the block copies are padded to a multiple of this many candidates (8 doubles: AVX-512)
   integer(ip), parameter :: pad = 8
+  !! cells with fewer slots than this run the per-range loops (range_force) instead of the copy
+  integer(ip), parameter :: copy_min = 5
   !! the padding's position: r^2 = 1e200 from any particle, beyond every radius, finite
   real(dp), parameter :: far = 1.0e100_dp
 
@@ -45,13 +47,14 @@ contains
     real(dp), intent(in) :: av_alpha, av_beta
     type(cell_grid), intent(in) :: grid
     real(dp), intent(out) :: tx(n), ty(n)
-    integer(ip), parameter :: nf = 14      ! columns of the block copy
+    integer(ip), parameter :: nf = 16      ! columns of the block copy
     integer(ip) :: c, i, b, q, m, mp, mb, nb, nr, jlo(max_ranges), jhi(max_ranges)
     real(dp) :: sx(max_ranges), sy(max_ranges), ax, ay, cnorm
     real(dp), allocatable :: inv_rad(:), c3(:), fx(:), fy(:), blk(:, :)
-    logical :: av_on, sided
+    logical :: av_on, sided, shifted
     av_on = av_alpha > 0.0_dp .or. av_beta > 0.0_dp
     sided = nreal < n                 ! ghosts present: test which neighbours are seen
+    shifted = grid%lx > 0.0_dp .or. grid%ly > 0.0_dp   ! image shifts (else all zero)
     cnorm = kernel_norm(kernel_id)
     allocate(inv_rad(n), c3(n))
     !$omp parallel do if(n >= omp_min_n) schedule(static)
@@ -68,18 +71,61 @@ contains
       if (grid%start(c + 1) == grid%start(c)) cycle
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
       m = sum(jhi(1:nr) - jlo(1:nr) + 1)
+      if (grid%start(c + 1) - grid%start(c) < copy_min) then
+        ! few particles share this block: the copy would cost more than it saves
+        if (m > mb) then
+          if (mb > 0) deallocate(fx, fy, blk)
+          mb = max(2 * m, 64)
+          allocate(fx(mb), fy(mb), blk(mb, nf))
+          blk(:, 15:16) = 0.0_dp             ! the image shifts: zero for good on an open grid
+        end if
+        do i = grid%start(c), grid%start(c + 1) - 1
+          if (grid%order(i) > nreal) then
+            tx(i) = 0.0_dp
+            ty(i) = 0.0_dp
+            cycle
+          end if
+          q = 0
+          do b = 1, nr
+            if (kernel_id == kernel_wendland) then
+              call range_force(n, i, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, us, vs, vol, rad, hs, &
+                               gno, cs, inv_rad, c3, sided, gsx, gsy, gsc, kernel_wendland, av_on, av_alpha, &
+                               av_beta, fx(q + 1:), fy(q + 1:))
+            else
+              call range_force(n, i, jlo(b), jhi(b), xs(i) - sx(b), ys(i) - sy(b), xs, ys, us, vs, vol, rad, hs, &
+                               gno, cs, inv_rad, c3, sided, gsx, gsy, gsc, kernel_cubic, av_on, av_alpha, &
+                               av_beta, fx(q + 1:), fy(q + 1:))
+            end if
+            q = q + jhi(b) - jlo(b) + 1
+          end do
+          ax = 0.0_dp
+          ay = 0.0_dp
+          do q = 1, m
+            ax = ax + fx(q)
+            ay = ay + fy(q)
+          end do
+          tx(i) = ax
+          ty(i) = ay
+        end do
+        cycle
+      end if
       mp = ((m + pad - 1) / pad) * pad
       if (mp > mb) then
         if (mb > 0) deallocate(fx, fy, blk)
         mb = max(2 * mp, 64)
         allocate(fx(mb), fy(mb), blk(mb, nf))
+        blk(:, 15:16) = 0.0_dp             ! the image shifts: zero for good on an open grid
       end if
       ! the block's candidates, contiguous, shifted into i's image
       q = 0
       do b = 1, nr
         nb = jhi(b) - jlo(b) + 1
-        blk(q + 1:q + nb, 1) = xs(jlo(b):jhi(b)) + sx(b)
-        blk(q + 1:q + nb, 2) = ys(jlo(b):jhi(b)) + sy(b)
+        blk(q + 1:q + nb, 1) = xs(jlo(b):jhi(b))
+        blk(q + 1:q + nb, 2) = ys(jlo(b):jhi(b))
+        if (shifted) then
+          blk(q + 1:q + nb, 15) = sx(b)
+          blk(q + 1:q + nb, 16) = sy(b)
+        end if
         blk(q + 1:q + nb, 3) = us(jlo(b):jhi(b))
         blk(q + 1:q + nb, 4) = vs(jlo(b):jhi(b))
         blk(q + 1:q + nb, 5) = vol(jlo(b):jhi(b))
@@ -92,8 +138,7 @@ contains
         if (sided) then
           blk(q + 1:q + nb, 12) = gsx(jlo(b):jhi(b))
           blk(q + 1:q + nb, 13) = gsy(jlo(b):jhi(b))
-          ! the half-plane in the shifted image: gsx (x - sx) + gsy (y - sy) >= gsc
-          blk(q + 1:q + nb, 14) = gsc(jlo(b):jhi(b)) + gsx(jlo(b):jhi(b)) * sx(b) + gsy(jlo(b):jhi(b)) * sy(b)
+          blk(q + 1:q + nb, 14) = gsc(jlo(b):jhi(b))
         end if
         q = q + nb
       end do
@@ -105,6 +150,7 @@ contains
       blk(m + 1:mp, 10) = 1.0_dp
       blk(m + 1:mp, 11:13) = 0.0_dp
       blk(m + 1:mp, 14) = -1.0_dp
+      if (shifted) blk(m + 1:mp, 15:16) = 0.0_dp
       do i = grid%start(c), grid%start(c + 1) - 1
         if (grid%order(i) > nreal) then
           tx(i) = 0.0_dp
@@ -115,17 +161,17 @@ contains
           call block_force(mp, xs(i), ys(i), us(i), vs(i), rad(i), hs(i), gno(i), cs(i), inv_rad(i), c3(i), &
                            blk(1:mp, 1), blk(1:mp, 2), blk(1:mp, 3), blk(1:mp, 4), blk(1:mp, 5), blk(1:mp, 6), &
                            blk(1:mp, 7), blk(1:mp, 8), blk(1:mp, 9), blk(1:mp, 10), blk(1:mp, 11), &
-                           kernel_wendland, av_on, av_alpha, av_beta, fx, fy)
+                           blk(1:mp, 15), blk(1:mp, 16), kernel_wendland, av_on, av_alpha, av_beta, fx, fy)
         else
           call block_force(mp, xs(i), ys(i), us(i), vs(i), rad(i), hs(i), gno(i), cs(i), inv_rad(i), c3(i), &
                            blk(1:mp, 1), blk(1:mp, 2), blk(1:mp, 3), blk(1:mp, 4), blk(1:mp, 5), blk(1:mp, 6), &
                            blk(1:mp, 7), blk(1:mp, 8), blk(1:mp, 9), blk(1:mp, 10), blk(1:mp, 11), &
-                           kernel_cubic, av_on, av_alpha, av_beta, fx, fy)
+                           blk(1:mp, 15), blk(1:mp, 16), kernel_cubic, av_on, av_alpha, av_beta, fx, fy)
         end if
         ! ghosts not seen from i act as no pair (a separate loop: the one above stays as without walls)
         if (sided) then
           do q = 1, mp
-            if (blk(q, 12) * xs(i) + blk(q, 13) * ys(i) < blk(q, 14)) then
+            if (blk(q, 12) * (xs(i) - blk(q, 15)) + blk(q, 13) * (ys(i) - blk(q, 16)) < blk(q, 14)) then
               fx(q) = 0.0_dp
               fy(q) = 0.0_dp
             end if
@@ -153,11 +199,11 @@ contains
   !! Branch-free over contiguous columns, mp a multiple of pad: the loop vectorises with plain
   !! loads and no remainder.
   pure subroutine block_force(mp, xi, yi, usi, vsi, ri, hsi, gi, csi, iri, c3i, bx, by, bu, bv, bvol, brad, bh, &
-                              bg, bcs, bir, bc3, kernel_id, av_on, av_alpha, av_beta, fx, fy)
+                              bg, bcs, bir, bc3, bsx, bsy, kernel_id, av_on, av_alpha, av_beta, fx, fy)
     integer(ip), intent(in) :: mp, kernel_id
     real(dp), intent(in) :: xi, yi, usi, vsi, ri, hsi, gi, csi, iri, c3i
     real(dp), intent(in) :: bx(mp), by(mp), bu(mp), bv(mp), bvol(mp), brad(mp), bh(mp), bg(mp), bcs(mp), &
-                            bir(mp), bc3(mp)
+                            bir(mp), bc3(mp), bsx(mp), bsy(mp)
     logical, intent(in) :: av_on
     real(dp), intent(in) :: av_alpha, av_beta
     real(dp), intent(inout) :: fx(mp), fy(mp)
@@ -167,8 +213,8 @@ contains
     avs = merge(0.0_dp, -huge(1.0_dp), av_on)     ! no viscosity: no vdotx is below -huge
     !GCC$ unroll 1
     do q = 1, mp
-      dx = xi - bx(q)
-      dy = yi - by(q)
+      dx = (xi - bsx(q)) - bx(q)        ! i's position in the candidate's image, as range_force
+      dy = (yi - bsy(q)) - by(q)
       r2 = dx * dx + dy * dy
       rij = max(ri, brad(q))
       pair = (r2 < rij * rij) .neqv. (r2 <= 0.0_dp)
@@ -191,5 +237,71 @@ contains
       fy(q) = f * dy
     end do
   end subroutine block_force
+
+  !! The force terms (fx, fy)(q) of particle i from the candidates jlo..jhi of one slot range
+  !! (xi, yi: its position minus the range's image shift), zero where r >= max(R_i, R_j),
+  !! r = 0 or (sided) j is not seen from i (a ghost from behind its wall): pressure and, on approaching
+  !! pairs, artificial viscosity. Branch-free over contiguous slots, so the loop vectorises
+  !! with plain (not gathered) loads.
+  pure subroutine range_force(n, i, jlo, jhi, xi, yi, xs, ys, us, vs, vol, rad, hs, gno, cs, inv_rad, c3, &
+                              sided, gsx, gsy, gsc, kernel_id, av_on, av_alpha, av_beta, fx, fy)
+    integer(ip), intent(in) :: n, i, jlo, jhi, kernel_id
+    real(dp), intent(in) :: xi, yi, xs(n), ys(n)
+    real(dp), intent(in) :: us(n), vs(n), vol(n), rad(n), hs(n), gno(n), cs(n), inv_rad(n), c3(n)
+    real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
+    logical, intent(in) :: sided
+    logical, intent(in) :: av_on
+    real(dp), intent(in) :: av_alpha, av_beta
+    real(dp), intent(inout) :: fx(jhi - jlo + 1), fy(jhi - jlo + 1)
+    integer(ip) :: j
+    real(dp) :: dx, dy, r2, r, inv_r, fq, dfq, dwi, dwj, f, vdotx, lij, muij, cij, pij, gi, c3i, iri, ri, &
+                usi, vsi, csi, hsi, avs, av, rij
+    logical :: pair
+    gi = gno(i)
+    c3i = c3(i)
+    iri = inv_rad(i)
+    ri = rad(i)
+    usi = us(i)
+    vsi = vs(i)
+    csi = cs(i)
+    hsi = hs(i)
+    avs = merge(0.0_dp, -huge(1.0_dp), av_on)     ! no viscosity: no vdotx is below -huge
+    ! ranges are short (a row of 3 cells, about 12 slots at k = 2): unrolling the SIMD loop would
+    ! leave them all to the scalar remainder
+    !GCC$ unroll 1
+    do j = jlo, jhi
+      dx = xi - xs(j)
+      dy = yi - ys(j)
+      r2 = dx * dx + dy * dy
+      rij = max(ri, rad(j))
+      pair = (r2 < rij * rij) .neqv. (r2 <= 0.0_dp)
+      r = sqrt(merge(r2, 1.0_dp, pair))           ! off the pairs any positive r: the terms are zeroed
+      inv_r = 1.0_dp / r
+      call kernel_shape_clamped(kernel_id, r * iri, fq, dfq)
+      dwi = c3i * dfq
+      call kernel_shape_clamped(kernel_id, r * inv_rad(j), fq, dfq)
+      dwj = c3(j) * dfq
+      f = 0.5_dp * vol(j) * (gi * dwi + gno(j) * dwj)
+      vdotx = (usi - us(j)) * dx + (vsi - vs(j)) * dy
+      lij = 0.25_dp * (ri + rad(j))
+      muij = lij * vdotx / (r2 + 0.01_dp * lij * lij)
+      cij = 0.5_dp * (csi + cs(j))
+      pij = (-av_alpha * cij * muij + av_beta * muij * muij) / (0.5_dp * (hsi + hs(j)))
+      av = vol(j) * pij * 0.5_dp * (dwi + dwj)
+      f = f + merge(av, 0.0_dp, vdotx < avs)
+      f = merge(f * inv_r, 0.0_dp, pair)
+      fx(j - jlo + 1) = f * dx
+      fy(j - jlo + 1) = f * dy
+    end do
+    ! ghosts not seen from i act as no pair (a separate loop: the one above stays as without walls)
+    if (sided) then
+      do j = jlo, jhi
+        if (gsx(j) * xi + gsy(j) * yi < gsc(j)) then
+          fx(j - jlo + 1) = 0.0_dp
+          fy(j - jlo + 1) = 0.0_dp
+        end if
+      end do
+    end if
+  end subroutine range_force
 
 end module sph2d_momentum
