@@ -29,13 +29,16 @@ contains
   !! dW/dr = c/R^3 f'(r/R) with 1/R and c/R^3 kept per particle (kernel_shape).
   !! Loops run cell by cell (the block found once per cell); each particle's
   !! sum is taken by one thread in a fixed order: thread-count independent.
-  !! Per cell, the neighbour data of its block's candidates (every slot range, with its image
-  !! shift applied) are copied once into contiguous columns, padded to a multiple of pad with
-  !! candidates far away; per particle one branch-free loop over all of them (block_force: the
-  !! kernels clamped, zero off the pairs), which the compiler vectorises without a remainder,
-  !! then the sum in candidate order. One long loop per particle instead of one short loop
-  !! per slot range: the set-up of a vector loop (about 130 instructions) and its scalar
-  !! remainder were half the sweep.
+  !! In a cell of copy_min slots or more, the neighbour data of its block's candidates (every
+  !! slot range, and the range's image shift in two more columns) are copied once into
+  !! contiguous columns, padded to a multiple of pad with candidates far away; per particle one
+  !! branch-free loop over all of them (block_force: the kernels clamped, zero off the pairs),
+  !! which the compiler vectorises without a remainder, then the sum in candidate order. One
+  !! long loop per particle instead of one short loop per slot range (range_force, still run in
+  !! the cells with fewer slots, where the copy costs more than it saves): the set-up of a
+  !! vector loop (about 130 instructions) and its scalar remainder were half the sweep. Both
+  !! paths form every term with the same arithmetic ((x_i - s) - x_j), so which one a cell takes
+  !! changes no result.
   !! Ghosts (sph2d_ghosts): slots with grid%order(i) > nreal are neighbours only (tx = ty = 0
   !! there); a neighbour j acts on i only where gsx(j) x_i + gsy(j) y_i >= gsc(j) (0, 0, -1:
   !! a real particle, always).
