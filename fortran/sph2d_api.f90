@@ -15,29 +15,39 @@ subroutine kernel_values(kernel_id, m, r, radius, w, dwdr)
   dwdr = kernel_dwdr(kernel_id, r, radius)
 end subroutine kernel_values
 
-!> Number of neighbours (self included) within radius, by the cell-linked list.
+!> Number of neighbours (self included) within radius, by the cell-linked list: cell by cell
+!> (the block's slot ranges found once per cell), over positions sorted by cell (contiguous).
 subroutine neighbour_counts(n, x, y, radius, per_x0, per_lx, per_y0, per_ly, counts, ierr)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
-  use sph2d_neighbours, only: cell_grid, grid_build, grid_block
+  use sph2d_neighbours, only: cell_grid, grid_build, grid_ranges, max_ranges
   implicit none
   !f2py threadsafe
   integer(c_int), intent(in) :: n
   real(c_double), intent(in) :: x(n), y(n), radius, per_x0, per_lx, per_y0, per_ly
   integer(c_int), intent(out) :: counts(n), ierr
   type(cell_grid) :: grid
-  integer(c_int) :: i, j, b, nb, cells(9)
-  real(c_double) :: sx(9), sy(9), dx, dy
+  integer(c_int) :: c, i, j, b, nr, cnt, jlo(max_ranges), jhi(max_ranges)
+  real(c_double) :: sx(max_ranges), sy(max_ranges), dx, dy
+  real(c_double), allocatable :: xs(:), ys(:)
   counts = 0
   call grid_build(n, x, y, radius, per_x0, per_lx, per_y0, per_ly, grid, ierr)
   if (ierr /= 0) return
-  do i = 1, n
-    call grid_block(grid, grid%cell(i), nb, cells, sx, sy)
-    do b = 1, nb
-      do j = grid%start(cells(b)), grid%start(cells(b) + 1) - 1
-        dx = x(grid%order(i)) - (x(grid%order(j)) + sx(b))
-        dy = y(grid%order(i)) - (y(grid%order(j)) + sy(b))
-        if (dx * dx + dy * dy < radius * radius) counts(grid%order(i)) = counts(grid%order(i)) + 1
+  allocate(xs(n), ys(n))
+  xs = x(grid%order)
+  ys = y(grid%order)
+  do c = 1, size(grid%start) - 1
+    if (grid%start(c + 1) == grid%start(c)) cycle
+    call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
+    do i = grid%start(c), grid%start(c + 1) - 1
+      cnt = 0
+      do b = 1, nr
+        do j = jlo(b), jhi(b)
+          dx = xs(i) - (xs(j) + sx(b))
+          dy = ys(i) - (ys(j) + sy(b))
+          cnt = cnt + merge(1_c_int, 0_c_int, dx * dx + dy * dy < radius * radius)
+        end do
       end do
+      counts(grid%order(i)) = cnt
     end do
   end do
 end subroutine neighbour_counts
