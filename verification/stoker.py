@@ -4,10 +4,13 @@ What it tests. The reservoir h0 = 6 cm in x < 0 meets still water h1 = 6 mm in x
 (a strip periodic across, so the flow is one-dimensional). The exact solution
 (theory.md §3 R3; verification/analytical.py stoker) is Ritter's fan, a plateau
 h_m = 0.3962 h0 moving at u_m, and a shock into the still water at speed s. This
-exercises the pressure term through a shock, and the artificial viscosity (the
-code's default alpha = 0.1) that captures it. The wet bed is made with the release
-box over both sides and an effect that sets the downstream particles' volumes to
-h1 i^2 before the first step, so both sides sit on the same lattice.
+exercises the pressure term through a shock, and the artificial viscosity that captures
+it: alpha = 0.1 (the code's default) with Monaghan's quadratic term beta = 2 (his
+standard value; the code's default is beta = 0, see below). The release box covers both
+sides on the lattice i; the effect Tailwater re-lays the particles in x > 0 as the still
+water on columns a i apart (rows i apart, as the reservoir's), volume h1 a i^2, radius
+k sqrt(V/h1) = k sqrt(a) i (solver.prepare starts from it), before the first step, with
+a = min(h_m/h1, (k/1.9)^2) = 1.60, 2.53, 3.96 at k = 2.4, 3.02, 3.81 (why: below).
 
 Measured at t = 0.1, 0.2, 0.3 s (quick: 0.1, 0.2 s): the L1 relative depth error in the window
 -1.5 c0 t <= x <= s t + 3 R (sampled on the centre line with the kernel sum, as in
@@ -22,9 +25,55 @@ one kernel radius R of s t at the finest spacing (AV spreads a shock over a few
 smoothing lengths l = R/2 and the mid-height crossing sits near its centre); L1 depth
 error <= 5 % at the finest spacing (as Ritter), and observed order >= 0.5 (L1 across
 a shock is at most first order, theory.md §3 rule 4).
+Quick tolerances (spacings 8, 4 mm, k = 2.4, 3.02): L1 <= 10 % at 4 mm, the full 5 % at 1 mm carried
+to 4 mm at the least order the rung accepts, 5 % (4/1)^0.5; order >= 0.5, plateau <= 2 % and shock
+<= 1 R as at full resolution, unscaled: the shock is measured in R (which scales with i) and the
+plateau is a constant state whose error does not shrink with i (0.1-1.4 % at 4 to 1 mm below).
+Measured, quick (8, 4 mm): L1 3.99/2.05 %, order 0.96, plateau 1.35 %, shock 0.07 R (passes).
+Full (4, 2, 1 mm): L1 2.21/1.04/0.71 %, order 0.82, plateau 0.12 %, shock 0.07 R at 1 mm (passes;
+before issue 17: plateau 2.36 %, shock 2.0 R). The comparison run with beta = 0 at 2 mm: L1 3.67 %,
+plateau 4.8 %, shock 3.0 R, largest depth behind the shock +31 % of h_m.
 
-Releases tried against the contact spike (issue 17; not adopted, the rung keeps the one above),
-measured at i = 2 mm, k = 3.02, t = 0.1/0.2/0.3 s. (a) Equal volume: the tailwater on its own
+What failed, and what was adopted (issue 17). With beta = 0 and the tailwater on the reservoir's
+lattice (volume h1 i^2) the rung failed: at 1 mm plateau 2.36 % off, shock 2.0 R; quick plateau
+6.21 %, order 0.60. Plotting the particles at 2 mm, t = 0.01-0.1 s showed two things. (1) The
+tailwater particles that cross the shock overshoot it: their speed reaches 1.0-1.2 m/s, twice u_m
+= 0.57 m/s, i.e. particles interpenetrate at the shock, which the linear AV term (alpha = 0.1)
+does not stop; the depth rings behind the shock and its mid-height crossing lags (-1.2 R at 4 mm).
+(2) The shock compresses the tailwater along x only, 3.96-fold, into columns i/4 apart with rows
+still i apart, and R = k sqrt(V/H) falls to 0.5 k i, the lower clip bound (1.5 row spacings across
+at k = 3), next to reservoir particles with ten times their volume: the spike at the contact
+(+19 to +29 % of h_m at 4 mm). The kernel-sum depth, Omega and the radius there are all
+consequences of that compressed, anisotropic arrangement. Treatments, measured (plateau max |error|,
+shock max |error| / R, mean L1 over t = 0.1, 0.2 s; at 4 mm, k = 3.02, and at 2 mm, k = 3.02, to 0.3 s):
+  baseline (beta 0, lattice i):          4 mm 6.21 %, 1.18 R, 4.48 %
+  stretched tailwater only (beta 0):     4 mm 4.00 %, 1.81 R, 5.59 % (removes the contact spike, not
+                                         the interpenetration: still fails)
+  beta = 2 only (lattice i):             4 mm 1.42 %, 0.14 R, 1.99 %; 2 mm 1.41 %, 0.59 R, 1.27 %,
+                                         contact spike still +17 to +23 %
+  beta = 2 and stretched, a = h_m/h1:   4 mm 1.57 %, 0.13 R, 2.04 %; 2 mm 0.29 %, 0.28 R, 1.08 %,
+                                         largest depth behind the shock +6 to +11 %
+  beta = 2 and a = min(h_m/h1, (k/1.9)^2): 4 mm 1.35 %, 0.07 R, 2.05 %; 2 mm 0.55 %, 0.14 R, 1.04 %,
+                                         largest depth behind the shock +13 to +18 % (adopted)
+  (beta = 0.5 and 1 behave like 2 within 0.2 % and 0.2 R; 2 is Monaghan's standard value.)
+The beta term is Monaghan's (1992) remedy for interpenetration at strong shocks (quadratic in the
+approach speed, so it acts at the shock and hardly in smooth flow); it is the main fix. The
+stretched tailwater removes the stated cause of the spike: with a = h_m/h1 the shock compresses it
+into the reservoir's square lattice i x i with R = k i (consistent with V/H, no clip), and the volume
+ratio at the contact drops from 10 to h0/h_m = 2.52 (the reservoir's own expansion). It is a choice
+of initial particle arrangement only (same h1, same problem, no knob in the scheme). Its limit: the
+still water ahead of the shock then sits on columns R/(k/sqrt(a)) apart, and the
+kernel sum of that still lattice is h1 x 1.216, 1.023, 1.000 at R/column = 1.21, 1.52, 1.91 (k = 2.4,
+3.02, 3.81, a = 3.96; 1.005 at 1.70, 1.000 at 1.91 and 2.14): at the small k of the coarse levels the
+tailwater would be 22 % too deep, which inflates the coarse error and the order. So a is capped where
+R spans 1.9 columns, a = (k/1.9)^2: the still water's kernel sum is within 0.2 % of h1 at every level
+and stays at rest (|u| <= 1e-4 m/s at 2 mm to 0.3 s), and at the finest level (k = 3.81) a = h_m/h1.
+The code's default beta = 0 is kept (flume flows have no shocks; flume_convergence); the rung reports
+a comparison run with beta = 0 at the middle spacing. A smooth self-similar start (the exact
+solution at t0 > 0) was not needed and not tried.
+
+Releases tried earlier against the contact spike (beta = 0; not adopted), measured at i = 2 mm,
+k = 3.02, t = 0.1/0.2/0.3 s. (a) Equal volume: the tailwater on its own
 lattice of spacing sqrt(h0/h1) i (R = k sqrt(V/H) consistent from the start): plateau +3.4/+3.0/+0.9 %,
 shock -1.5/-2.0/-2.8 R, L1 4.4/3.3/2.6 %; worse, since behind the shock the coarse tailwater is
 compressed 4:1 along x only (cells 0.8 i x 3.2 i) and rings. (b) Columns graded geometrically (1.1 per
@@ -57,20 +106,43 @@ TIMES_S = (0.1, 0.2, 0.3)
 QUICK_TIMES_S = (0.1, 0.2)
 FULL_SPACINGS_M = (0.004, 0.002, 0.001)
 QUICK_SPACINGS_M = (0.008, 0.004)
-STRONG_AV = 0.5          # a reported comparison run at the middle spacing (full resolution only)
+AV_BETA = 2.0            # Monaghan's (1992) quadratic AV term, his standard beta = 2 (the code's default is 0)
+DEFAULT_BETA = 0.0       # a reported comparison run at the middle spacing with the default beta (full only)
+COMPRESSION = stoker_state(H0_M, RATIO * H0_M, G)[0] / (RATIO * H0_M)   # h_m / h1 = 3.962, across the shock
+R_OVER_COLUMN_MIN = 1.9  # tailwater columns at most R / 1.9 apart: the still water's kernel sum within 0.1 % of h1
+
+
+def stretch(k: float) -> float:
+    """The tailwater's column spacing over i: the shock's compression h_m/h1, or less where the kernel
+    R = k sqrt(stretch) i would span fewer than R_OVER_COLUMN_MIN columns (module docstring)."""
+    return float(min(COMPRESSION, (k / R_OVER_COLUMN_MIN) ** 2))
+
+
+TOLERANCES = {"L1_depth_finest": {"max": 0.05}, "order_depth": {"min": 0.5},
+              "plateau_max_rel_error_finest": {"max": 0.02}, "shock_max_error_over_R_finest": {"max": 1.0}}
+# quick (finest 4 mm against 1 mm): L1 as the full 5 % carried to 4 mm at the least accepted order 0.5,
+# 5 % x (4/1)^0.5; the others unscaled (module docstring)
+QUICK_L1_MAX = TOLERANCES["L1_depth_finest"]["max"] * (QUICK_SPACINGS_M[-1] / FULL_SPACINGS_M[-1]) ** 0.5
+QUICK_TOLERANCES = {**TOLERANCES, "L1_depth_finest": {"max": QUICK_L1_MAX}}
 
 
 class Tailwater(Effect):
-    """Effect: the particles in x > 0 carry the still water h1 (volume h1 i^2) instead of h0."""
+    """Effect: the particles in x > 0 (laid on the reservoir's lattice i x i) are re-laid as the still water
+    h1 on columns a i apart (rows still i apart; a = stretch(k) unless given), volume h1 a i^2, radius
+    k sqrt(V/h1) = k sqrt(a) i; with a = h_m/h1 the shock compresses them along x into the square
+    lattice i x i with R = k i (module docstring). a = 1: the tailwater on the reservoir's lattice."""
 
-    def __init__(self, spacing_m: float) -> None:
+    def __init__(self, spacing_m: float, k: float, a: float | None = None) -> None:
         super().__init__()
-        self.spacing = spacing_m
+        self.spacing, self.k, self.stretch = spacing_m, k, stretch(k) if a is None else a
 
     def setup(self, sim: ParticleState) -> None:
-        """Set the downstream volumes before the first step."""
+        """Re-lay the downstream particles and set their volumes and radii before the first step."""
         down = sim.x > 0.0
-        sim.volume[down] = RATIO * H0_M * self.spacing ** 2
+        x0 = float(sim.x[down].min()) - 0.5 * self.spacing          # the left edge of the first column
+        sim.x[down] = x0 + (sim.x[down] - x0) * self.stretch
+        sim.volume[down] = RATIO * H0_M * self.stretch * self.spacing ** 2
+        sim.radius[down] = self.k * np.sqrt(self.stretch) * self.spacing
 
 
 def extents_m(end_time_s: float) -> tuple[float, float]:
@@ -82,15 +154,21 @@ def extents_m(end_time_s: float) -> tuple[float, float]:
     return float(2.5 * c0 * end_time_s + 0.1), float((s + np.sqrt(G * RATIO * H0_M)) * end_time_s + 0.08)
 
 
-def case(spacing_m: float, k: float, end_time_s: float = TIMES_S[-1], alpha: float = 0.1) -> Case:
-    """The strip from -reservoir to tailwater at depth h0 (the effect lowers x > 0 to h1)."""
+def case(spacing_m: float, k: float, end_time_s: float = TIMES_S[-1], alpha: float = 0.1,
+         beta: float = AV_BETA, a: float | None = None) -> Case:
+    """The strip from -reservoir to tailwater at depth h0; the release box holds the tailwater's columns
+    on the lattice i (tailwater / (a i) of them, a = stretch(k) unless given), which the effect
+    Tailwater(spacing_m, k, a) re-lays and lowers to h1."""
     reservoir, tailwater = extents_m(end_time_s)
+    columns = int(np.ceil(tailwater / ((stretch(k) if a is None else a) * spacing_m)))
     rear_margin = 2 * np.sqrt(G * H0_M) * end_time_s + 0.1    # the reservoir's rear dry front runs back at 2 c0
     return strip_case(f"stoker_{spacing_m * 1000:g}mm", spacing_m, k,
-                      (-reservoir - rear_margin, reservoir + tailwater + rear_margin + 0.3), (-reservoir, tailwater),
+                      (-reservoir - rear_margin, reservoir + tailwater + rear_margin + 0.3),
+                      (-reservoir, columns * spacing_m),
                       {"free_surface_m": H0_M, "front_x_m": 0.0}, {"rheology": "frictionless", "density_kg_m3": 1000.0},
                       {"end_time_s": end_time_s, "gravity_m_s2": G, "courant": 0.4,
-                       "artificial_viscosity_alpha": alpha}, {"interval_s": TIMES_S[0]})
+                       "artificial_viscosity_alpha": alpha, "artificial_viscosity_beta": beta},
+                      {"interval_s": TIMES_S[0]})
 
 
 def measure(snaps: dict[str, np.ndarray], spacing_m: float, k: float,
@@ -128,11 +206,11 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     spacings = QUICK_SPACINGS_M if quick else FULL_SPACINGS_M
     times = QUICK_TIMES_S if quick else TIMES_S
     ks = refined_k(spacings)
-    results = [measure(simulate(case(d, k, times[-1]), effects=[Tailwater(d)]).snapshots, d, k, times)
+    results = [measure(simulate(case(d, k, times[-1]), effects=[Tailwater(d, k)]).snapshots, d, k, times)
                for d, k in zip(spacings, ks)]
     l1 = [float(np.mean(r["l1"])) for r in results]
-    strong = None if quick else measure(simulate(case(spacings[1], ks[1], times[-1], STRONG_AV),
-                                                 effects=[Tailwater(spacings[1])]).snapshots,
+    strong = None if quick else measure(simulate(case(spacings[1], ks[1], times[-1], beta=DEFAULT_BETA),
+                                                 effects=[Tailwater(spacings[1], ks[1])]).snapshots,
                                         spacings[1], ks[1], times)
     fin = results[-1]
     hm, um, sp = stoker_state(H0_M, RATIO * H0_M, G)
@@ -149,17 +227,18 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
         metrics[f"plateau_rel_error_last_{tag}"] = r["plateau"][-1]
         metrics[f"shock_error_over_R_last_{tag}"] = r["shock_over_R"][-1]
     if strong is not None:
-        tag = f"alpha{STRONG_AV:g}_{spacings[1] * 1000:g}mm"
+        tag = f"beta{DEFAULT_BETA:g}_{spacings[1] * 1000:g}mm"
         metrics.update({f"L1_depth_{tag}": float(np.mean(strong["l1"])),
                         f"plateau_max_rel_error_{tag}": float(np.max(np.abs(strong["plateau"]))),
                         f"shock_max_error_over_R_{tag}": float(np.max(np.abs(strong["shock_over_R"]))),
                         f"post_shock_overshoot_max_{tag}": float(np.max(strong["overshoot"]))})
-    tolerances = {"L1_depth_finest": {"max": 0.05}, "order_depth": {"min": 0.5},
-                  "plateau_max_rel_error_finest": {"max": 0.02}, "shock_max_error_over_R_finest": {"max": 1.0}}
+    tolerances = QUICK_TOLERANCES if quick else TOLERANCES
     fig = _figure(fin, spacings[-1], times, out_dir)
     notes = (f"<p>h0 = {H0_M * 100:g} cm, h1 = {RATIO * H0_M * 1000:g} mm; exact h_m/h0 = {hm / H0_M:.4f}, "
              f"u_m = {um:.4f} m/s, shock speed s = {sp:.4f} m/s. Cubic spline, variable smoothing, adaptive step "
-             f"(Courant 0.4), AV alpha = 0.1 (default); spacings {', '.join(f'{d * 1000:g}' for d in spacings)} mm "
+             f"(Courant 0.4), AV alpha = 0.1 (default) and beta = {AV_BETA:g} (Monaghan's standard; default 0); "
+             f"tailwater columns {', '.join(f'{stretch(k):.2f}' for k in ks)} i apart (h_m/h1 = {COMPRESSION:.3f}, "
+             f"or as many as keep R over 1.9 columns); spacings {', '.join(f'{d * 1000:g}' for d in spacings)} mm "
              f"with k = {', '.join(f'{k:.2f}' for k in ks)} (the Ritter rung's refined path). Finest spacing, "
              f"t = {', '.join(str(t) for t in times)} s: plateau depth error "
              f"{', '.join(f'{100 * p:+.2f} %' for p in fin['plateau'])}; shock position error "
@@ -185,18 +264,19 @@ def _failure_note(m: dict[str, float], fin: dict[str, Any], times: tuple[float, 
             f"({100 * m['post_shock_overshoot_max_finest']:+.1f} % of h_m) sits {where}; this spike lies inside "
             f"the plateau window and, early on, next to the shock, so it moves the plateau mean and the "
             f"mid-height crossing, although L1 converges. The tolerances are kept"
-            f"{'; see the comparison with a stronger AV below' if strong else ''}.</p>")
+            f"{'; see the comparison with the default beta = 0 below' if strong else ''}.</p>")
 
 
 def _strong_av_note(m: dict[str, float], spacings: tuple[float, ...]) -> str:
     """The reported comparison with a stronger artificial viscosity (full resolution only)."""
-    tag = f"alpha{STRONG_AV:g}_{spacings[1] * 1000:g}mm"
+    tag = f"beta{DEFAULT_BETA:g}_{spacings[1] * 1000:g}mm"
     if f"L1_depth_{tag}" not in m:
         return ""
     base = f"{spacings[1] * 1000:g}mm_k"
     l1_base = next(v for k, v in m.items() if k.startswith(f"L1_depth_{base}"))
-    return (f"<p>Comparison (reported, no tolerance): at i = {spacings[1] * 1000:g} mm with alpha = {STRONG_AV:g} "
-            f"instead of 0.1: L1 {100 * m[f'L1_depth_{tag}']:.2f} % (alpha 0.1: {100 * l1_base:.2f} %), plateau "
+    return (f"<p>Comparison (reported, no tolerance): at i = {spacings[1] * 1000:g} mm with the code's default "
+            f"beta = {DEFAULT_BETA:g} instead of {AV_BETA:g}: L1 {100 * m[f'L1_depth_{tag}']:.2f} % (beta {AV_BETA:g}: "
+            f"{100 * l1_base:.2f} %), plateau "
             f"error up to {100 * m[f'plateau_max_rel_error_{tag}']:.2f} %, shock error up to "
             f"{m[f'shock_max_error_over_R_{tag}']:.2f} R, largest depth behind the shock "
             f"{100 * m[f'post_shock_overshoot_max_{tag}']:+.1f} % of h_m.</p>")
