@@ -258,7 +258,7 @@ def _failure_note(m: dict[str, float], fin: dict[str, Any], times: tuple[float, 
         return ""
     at = m["overshoot_position_over_contact_last"]
     where = (f"at x = {at:.2f} u_m t, i.e. at the contact between the reservoir's particles and the tailwater's "
-             f"(volumes 10:1): the kernel sum is known to err at such a jump of particle volume"
+             f"(of unequal volume): the kernel sum is known to err at such a jump of particle volume"
              if abs(at - 1) < 0.15 else f"at x = {at:.2f} u_m t")
     return (f"<p><b>Fails</b> at t = {', '.join(str(t) for t in bad)} s. The largest depth behind the shock "
             f"({100 * m['post_shock_overshoot_max_finest']:+.1f} % of h_m) sits {where}; this spike lies inside "
