@@ -21,6 +21,12 @@ the finest spacing, observed order >= 1.5 (the kernel sum's error is second orde
 at fixed k on a lattice). Largest speed over the run <= 1 % of c0 = sqrt(g H_mean) at the
 coarsest and the finest spacing: 1 % of c0 (7 mm/s here) is below the flume's velocity
 resolution (1 mm pixels at 20 fps, 2 cm/s).
+Quick tolerances (spacings 20, 10 mm; issue 17: the quick run is judged by its own stated limits):
+the balance residual <= 8 % at 10 mm, the full 1 % at 2.5 mm carried to 10 mm at the least order the
+rung accepts, 1 % x (10/2.5)^1.5; the order >= 1.5 and the speed limits (1 % of c0, a physical
+threshold, not a discretisation error) unscaled. Measured at quick resolution: residual 31.8/6.4 %,
+order 2.31, largest speed 0.0058/0.0017 c0 (passes; with the full 1 % it failed). Full (10, 5,
+2.5 mm): residual 6.4/1.65/0.40 %, order 2.00; 0.40 % x (10/2.5)^2 = 6.4 %, the 10 mm level itself.
 """
 from __future__ import annotations
 
@@ -47,6 +53,12 @@ K = 2.4
 END_S = 1.0
 FULL_SPACINGS_M = (0.01, 0.005, 0.0025)
 QUICK_SPACINGS_M = (0.02, 0.01)
+TOLERANCES = {"balance_residual_finest": {"max": 0.01}, "order_balance_residual": {"min": 1.5},
+              "max_speed_over_c0_coarsest": {"max": 0.01}, "max_speed_over_c0_finest": {"max": 0.01}}
+# quick: the residual's 1 % at 2.5 mm carried to 10 mm at the least accepted order 1.5 (module docstring)
+QUICK_RESIDUAL_MAX = (TOLERANCES["balance_residual_finest"]["max"]
+                      * (QUICK_SPACINGS_M[-1] / FULL_SPACINGS_M[-1]) ** TOLERANCES["order_balance_residual"]["min"])
+QUICK_TOLERANCES = {**TOLERANCES, "balance_residual_finest": {"max": QUICK_RESIDUAL_MAX}}
 
 
 def bed(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -149,8 +161,7 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
         metrics[f"balance_residual_{d * 1000:g}mm"] = b["residual"]
         metrics[f"max_speed_over_c0_{d * 1000:g}mm"] = r["max"]
         metrics[f"surface_deviation_{d * 1000:g}mm_m"] = r["surface_dev_m"]
-    tolerances = {"balance_residual_finest": {"max": 0.01}, "order_balance_residual": {"min": 1.5},
-                  "max_speed_over_c0_coarsest": {"max": 0.01}, "max_speed_over_c0_finest": {"max": 0.01}}
+    tolerances = QUICK_TOLERANCES if quick else TOLERANCES
     fig = _figure(runs, fixed, spacings, out_dir)
     c0 = math.sqrt(G * SURFACE_M)
     speeds = ", ".join(f"{r['max']:.3g}" for r in runs)
@@ -165,8 +176,10 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
              f"{metrics['model_imbalance_over_drive']:.3g} of the bed drive g |grad b| here. The discrete check is "
              f"therefore that the code's acceleration of the still lake (one 1 µs step) converges to this "
              f"continuum value: residual / (g max|grad b|) = {resids}, observed order "
-             f"{metrics['order_balance_residual']:.2f} (tolerance: &lt;= 1 % at the finest spacing, order &gt;= 1.5; "
-             f"the kernel sum's error is second order in R at fixed k on a lattice).</p>"
+             f"{metrics['order_balance_residual']:.2f} (tolerance: &lt;= "
+             f"{100 * tolerances['balance_residual_finest']['max']:.3g} % at the finest spacing, order &gt;= 1.5; "
+             f"the kernel sum's error is second order in R at fixed k on a lattice"
+             f"{'; quick: the full 1 % at 2.5 mm carried to 10 mm at order 1.5' if quick else ''}).</p>"
              f"<p>Spurious speed over {END_S:g} s (tolerance 1 % of c0 at the coarsest and the "
              f"finest spacing): {speeds}. "
              f"With a fixed smoothing length at the finest spacing: {fixed['max']:.3g}.</p>"
