@@ -28,6 +28,18 @@ and of the deposit >= 0.5 (theory.md section 3 expects about 1 for fronts; below
 trusted); the GCI of the final tip and width <= 3 cm (the diagnosis carries the GCI in its sigma, so it
 must stay below the 5-20 cm signatures of the effects it looks for). The tip's order is reported only:
 the tip is the farthest particle above 1 mm, so its level differences are dominated by lattice noise.
+
+Quick tolerances (10, 5, 2.5 mm, one lattice each; issue 17: the quick run is judged by its own stated
+limits). The quick levels are the full run's three coarsest, where the two runny materials are not yet
+in the asymptotic range: the full run's 30 Pa widths 33.8 / 31.1 / 28.3 cm at 10 / 5 / 2.5 mm differ by
+2.7 and 2.8 cm (order about 0), and the order 0.8 appears only with the 1.25 mm level; one quick lattice
+gives 32.5 / 30.0 / 27.75 cm (order 0.15; 18 Pa: 34.5 / 32.5 / 30.5, order 0), and their GCIs (6-7 cm
+width, 15-19 cm tip, with the order clipped at 0.5) say only that. So at quick resolution: the 136 Pa
+mud (order 1.2 at these levels) is judged like the full run, with the GCI limit carried from the full
+run's finest 1.25 mm to 2.5 mm at the least accepted order 0.5, 3 cm x (2.5/1.25)^0.5 = 4.2 cm, and its
+orders >= 0.5; the 18 and 30 Pa materials are judged only on what these levels can show, that the final
+width falls under refinement (from above, as in the full run: width_falls_under_refinement = 1), and
+their GCIs and orders are reported without a tolerance. The full-resolution tolerances are unchanged.
 """
 from __future__ import annotations
 
@@ -58,6 +70,8 @@ FULL_MEMBERS, QUICK_MEMBERS = 3, 1
 END_S = 2.5
 ORDER_MIN = 0.5
 GCI_MAX_M = 0.03
+QUICK_JUDGED = ("paper_136Pa",)   # in the asymptotic range at the quick levels (module docstring)
+QUICK_GCI_MAX_M = GCI_MAX_M * (QUICK_SPACINGS_M[-1] / FULL_SPACINGS_M[-1]) ** ORDER_MIN   # 4.2 cm at 2.5 mm
 
 
 def flume_case(material: dict[str, float], end_s: float = END_S) -> Case:
@@ -107,17 +121,25 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
             metrics[f"{name}_{kind}_gci_m"] = f[kind]["gci_m"]
             for d, v in zip(limits[name].spacings_m, f[kind]["levels_m"]):
                 metrics[f"{name}_{kind}_{d * 1000:g}mm_m"] = v
-            tolerances[f"{name}_{kind}_gci_m"] = {"max": GCI_MAX_M}
+            if not quick:
+                tolerances[f"{name}_{kind}_gci_m"] = {"max": GCI_MAX_M}
+            elif name in QUICK_JUDGED:
+                tolerances[f"{name}_{kind}_gci_m"] = {"max": QUICK_GCI_MAX_M}
             convergence.append({"material": name, "observable": f"final_{kind}_m", "order": f[kind]["observed_order"],
                                 "limit": f[kind]["limit_m"], "limit_sigma": f[kind]["gci_m"]})
         metrics[f"{name}_deposit_order"] = f["deposit"]["observed_order"]
         metrics[f"{name}_deposit_gci_rms_m"] = f["deposit"]["gci_rms_m"]
-        tolerances[f"{name}_width_order"] = {"min": ORDER_MIN}
-        tolerances[f"{name}_deposit_order"] = {"min": ORDER_MIN}
+        widths = f["width"]["levels_m"]   # finest first
+        metrics[f"{name}_width_falls_under_refinement"] = float(all(a < b for a, b in zip(widths, widths[1:])))
+        if not quick or name in QUICK_JUDGED:
+            tolerances[f"{name}_width_order"] = {"min": ORDER_MIN}
+            tolerances[f"{name}_deposit_order"] = {"min": ORDER_MIN}
+        else:
+            tolerances[f"{name}_width_falls_under_refinement"] = {"min": 1.0}
         convergence.append({"material": name, "observable": "deposit_centre_line_m", "order": f["deposit"]["observed_order"],
                             "limit": f["deposit"]["peak_limit_m"], "limit_sigma": f["deposit"]["gci_rms_m"]})
     figs = [_levels_figure(limits, out_dir), _finals_figure(finals, spacings, out_dir)]
-    notes = _notes(finals, spacings, members)
+    notes = _notes(finals, spacings, members) + (_quick_note() if quick else "")
     res = RungResult(NAME, TESTS, metrics, tolerances, figs, notes, "control_30Pa_width_gci_m", "control_30Pa_width_order")
     res.summary = {"convergence": convergence}
     return res
@@ -139,6 +161,16 @@ def _notes(finals: dict[str, Any], spacings: tuple[float, ...], members: int) ->
     return (f"<p>{__doc__.split(chr(10) + chr(10))[2]}</p><p>Materials: {mats}. Numerics: {num}; {members} lattice(s) "
             f"per level; {END_S:g} s.</p><table><tr><th>material</th><th>observable</th>{head}<th>observed order</th>"
             f"<th>limit ± GCI</th></tr>{''.join(rows)}</table>")
+
+
+def _quick_note() -> str:
+    """What the quick run judges, and why (module docstring)."""
+    others = ", ".join(n for n in MATERIALS if n not in QUICK_JUDGED)
+    return (f"<p>Quick resolution judges {', '.join(QUICK_JUDGED)} with the GCI limit carried to the quick finest "
+            f"spacing, {100 * GCI_MAX_M:g} cm x ({QUICK_SPACINGS_M[-1] * 1000:g}/{FULL_SPACINGS_M[-1] * 1000:g})"
+            f"^{ORDER_MIN:g} = {100 * QUICK_GCI_MAX_M:.1f} cm, and orders &gt;= {ORDER_MIN:g}; {others} only on their "
+            f"width falling under refinement: at these levels they are not yet in the asymptotic range (the full "
+            f"run's order comes from its 1.25 mm level), so their GCIs and orders are reported only.</p>")
 
 
 def _levels_figure(limits: dict[str, Limit], out_dir: Path) -> str:

@@ -19,7 +19,9 @@ def test_flume_convergence_reports_every_material(rungs):
     fc, _, out = rungs
     for name in flume_convergence.MATERIALS:
         for kind in ("tip", "width"):
-            assert f"{name}_{kind}_limit_m" in fc.metrics and f"{name}_{kind}_gci_m" in fc.tolerances
+            assert f"{name}_{kind}_limit_m" in fc.metrics and f"{name}_{kind}_gci_m" in fc.metrics
+            # at quick resolution only the materials in the asymptotic range have a GCI tolerance
+            assert (f"{name}_{kind}_gci_m" in fc.tolerances) == (name in flume_convergence.QUICK_JUDGED)
     assert {c["material"] for c in fc.summary["convergence"]} == set(flume_convergence.MATERIALS)
     assert all((out / f).is_file() for f in fc.figures)
 
@@ -37,3 +39,16 @@ def test_code_to_code_widths_agree_within_the_combined_gci(rungs):
     for name in flume_convergence.MATERIALS:
         assert cc.check(f"{name}_width_abs_difference_m"), name
     assert {r["material"] for r in cc.summary["code_to_code"]} == set(flume_convergence.MATERIALS)
+
+
+def test_flume_convergence_quick_tolerances(rungs):
+    """Quick: the 136 Pa mud judged with the GCI limit carried to 2.5 mm at order 0.5 (4.2 cm) and its
+    orders; the runny materials only on their width falling under refinement (module docstring)."""
+    fc = rungs[0]
+    assert flume_convergence.QUICK_GCI_MAX_M == pytest.approx(0.03 * 2 ** 0.5)
+    assert fc.tolerances["paper_136Pa_width_gci_m"] == {"max": flume_convergence.QUICK_GCI_MAX_M}
+    assert fc.tolerances["paper_136Pa_width_order"] == {"min": flume_convergence.ORDER_MIN}
+    for name in ("soft_18Pa", "control_30Pa"):
+        assert fc.tolerances[f"{name}_width_falls_under_refinement"] == {"min": 1.0}
+        assert f"{name}_width_gci_m" not in fc.tolerances and f"{name}_width_order" not in fc.tolerances
+    assert fc.passed, fc.summary_line()
