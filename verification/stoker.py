@@ -62,12 +62,13 @@ stretched tailwater removes the stated cause of the spike: with a = h_m/h1 the s
 into the reservoir's square lattice i x i with R = k i (consistent with V/H, no clip), and the volume
 ratio at the contact drops from 10 to h0/h_m = 2.52 (the reservoir's own expansion). It is a choice
 of initial particle arrangement only (same h1, same problem, no knob in the scheme). Its limit: the
-still water ahead of the shock then sits on columns R/(k/sqrt(a)) apart, and the
-kernel sum of that still lattice is h1 x 1.216, 1.023, 1.000 at R/column = 1.21, 1.52, 1.91 (k = 2.4,
-3.02, 3.81, a = 3.96; 1.005 at 1.70, 1.000 at 1.91 and 2.14): at the small k of the coarse levels the
-tailwater would be 22 % too deep, which inflates the coarse error and the order. So a is capped where
-R spans 1.9 columns, a = (k/1.9)^2: the still water's kernel sum is within 0.2 % of h1 at every level
-and stays at rest (|u| <= 1e-4 m/s at 2 mm to 0.3 s), and at the finest level (k = 3.81) a = h_m/h1.
+still water ahead of the shock then has R = k/sqrt(a) column spacings, and the kernel sum of that
+still lattice (at 4 mm) is h1 x 1.216, 1.023, 1.000 at R/column = 1.21, 1.52, 1.91 (k = 2.4, 3.02,
+3.81 with a = 3.96; 1.005 at 1.70, 1.000 at 1.91 and 2.14; 1.147 at 8 mm, k = 2.4): at the small k of
+the coarse levels the tailwater would be 15-22 % too deep, which inflates the coarse error and the order.
+So a is capped where R spans 1.9 columns, a = (k/1.9)^2: the still water's kernel sum is within
+0.2 % of h1 at every level and stays at rest (|u| <= 1e-4 m/s at 2 mm to 0.3 s), and at the finest
+level (k = 3.81) a = h_m/h1.
 The code's default beta = 0 is kept (flume flows have no shocks; flume_convergence); the rung reports
 a comparison run with beta = 0 at the middle spacing. A smooth self-similar start (the exact
 solution at t0 > 0) was not needed and not tried.
