@@ -311,3 +311,28 @@ def test_numerical_dominance_names_the_spacing_that_would_settle_it():
     assert out["spacing_needed_m"] == pytest.approx(0.00125 * 0.0015 / 0.012)
     quiet = numerical_dominance(mset, base, {"tip": np.full(t.size, 0.002)}, lim, noise)
     assert not quiet["dominates"]
+
+
+def test_point_error_is_the_model_minus_the_limit_at_that_point():
+    """The iterated approximation-error model's correction at a fitted point: levels that converge at first
+    order, f(i) = L + c i, give the error c i of the model at i exactly (formula data, not a model run)."""
+    from pysph2d.diagnose.numerical import point_error
+    from pysph2d.diagnose.settings import FitSettings
+
+    st = FitSettings(particle_spacing_m=0.01, continuum_levels=3, ensemble=1)
+    t = np.linspace(0.0, 2.0, 41)
+    s = np.linspace(0.0, 1.0, 401)
+    spacings = [0.01 / 2**k for k in range(3, -1, -1)]  # finest first, as point_calls orders them
+
+    def level(i: float) -> ModelRun:
+        return ModelRun(t, 0.9 * t / 2 + 3.0 * i, 0.3 + 0 * t + 2.0 * i, 0 * t, s, 0.004 + 0 * s + 0.1 * i, 0.86)
+
+    num = NumericalError({"tip": np.zeros(3)}, None, {})
+    e = point_error([level(i) for i in spacings], st, num)
+    assert e is not None and e.nominal is not None and e.probes == {}
+    assert np.allclose(e.nominal.tip_m, 3.0 * 0.01, atol=1e-12)
+    assert np.allclose(e.nominal.width_m, 2.0 * 0.01, atol=1e-12)
+    corrected = e.correct(level(0.01))  # the model at i, corrected: the limit
+    assert np.allclose(corrected.tip_m, 0.9 * t / 2, atol=1e-12)
+    failed = ModelRun(t, t, t, t, s, s, 0.86, failed="unstable")
+    assert point_error([failed] + [level(i) for i in spacings[1:]], st, num) is None

@@ -4,7 +4,6 @@ The package, one concept per module: settings (how hard to fit), pool (the worke
 numerical (the approximation-error model), fitting (objective and fits), evidence (thresholds and the
 decision), report (the Diagnosis and how it is shown) and runner (diagnose(): the whole sequence).
 
-
 1. The model's own error, as an approximation-error model (theory.md 5.1) towards the continuum, not
    towards a finer run of the same code: each evaluation is the mean of `ensemble` runs on different
    initial lattices (their lattice noise averages out); at the nominal material the error is the model
@@ -22,6 +21,10 @@ decision), report (the Diagnosis and how it is shown) and runner (diagnose(): th
    at the nominal material, then a bounded 1-D search and Nelder-Mead (scipy); the candidates run
    beside the base fit, one process each. The base and the two best candidates are then refined
    (theory.md 5.3 step 4), and the base becomes the best effect-off run of any fit.
+   Then the iterated approximation-error model (FitSettings.iterate_top, off in --quick): the base and
+   the leading candidates are refitted with the error taken at their own fitted point (the Richardson
+   limit of the same levels at those parameters), so that each is judged against the continuum at its
+   own parameters, not the nominal error plus a first-order change that large effects outrun.
 4. Ranking by BIC = chi2 + p ln n. A candidate is *significant* if its chi2 drop, counted with
    n_eff = n (1 - rho)/(1 + rho) from the lag-1 correlation of the base residuals, exceeds the 99 %
    quantile of chi2_q for the best of the m candidates tried (theory.md 5.4 (i): 6.6 for q = 1 and one

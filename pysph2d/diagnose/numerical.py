@@ -51,6 +51,40 @@ def level_calls(
     return calls, spacings
 
 
+def _point_member_task(args: tuple) -> ModelRun:
+    """Worker: one lattice member of one level at a fitted point (material factors and effect values)."""
+    path, plugins, spacing, member, tau_factor, mu_factor, effect, values = args
+    mset, case = worker_set(path, plugins, spacing)
+    mat = mset.material
+    case = case.replace(
+        material={"yield_stress_pa": mat["yield_stress"] * tau_factor, "viscosity_pa_s": mat["viscosity"] * mu_factor}
+    )
+    effects = [make_effect(effect, **values)] if effect else []
+    return run_model(lattice_case(case, member), effects)
+
+
+def point_calls(
+    path: str, plugins: tuple[str, ...], settings: FitSettings, point: tuple[float, float, str | None, dict[str, float]]
+) -> list[tuple[Any, tuple]]:
+    """The member runs of the levels of level_calls at a fitted point (tau factor, mu factor, effect,
+    its values): the continuum limit there, for the iterated approximation-error model."""
+    spacings = [settings.particle_spacing_m / LEVEL_RATIO**k for k in range(settings.continuum_levels, -1, -1)]
+    return [(_point_member_task, (path, plugins, d, m, *point)) for d in spacings for m in range(settings.ensemble)]
+
+
+def point_error(runs: Sequence[ModelRun], settings: FitSettings, num: NumericalError) -> NumericalError | None:
+    """The error at one fitted point, from the runs of point_calls: the model at i minus the Richardson
+    limit of the finer levels, as a NumericalError with no probes (every run near the point gets this
+    correction) and the nominal sigma. None when a run failed."""
+    n_levels = settings.continuum_levels + 1
+    spacings = [settings.particle_spacing_m / LEVEL_RATIO**k for k in range(settings.continuum_levels, -1, -1)]
+    levels = [mean_run(g) for g in level_members(runs, n_levels, settings.ensemble)]
+    if any(r.failed for r in levels):
+        return None
+    lim = extrapolate(levels[:-1], spacings[:-1], None if len(spacings) > 3 else TWO_LEVEL_ORDER)
+    return NumericalError(num.sigma_m, levels[-1].minus(lim.run), {})
+
+
 def level_members(runs: Sequence[ModelRun], n_levels: int, members: int) -> list[list[ModelRun]]:
     """The member runs of level_calls grouped by level (finest first)."""
     return [list(runs[k * members : (k + 1) * members]) for k in range(n_levels)]

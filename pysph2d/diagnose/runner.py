@@ -19,6 +19,7 @@ from ..measurements import load_measurements
 from .evidence import correlation_factor, decide, numerical_dominance, thresholds
 from .fitting import (
     REFINE_STEP,
+    Fit,
     Objective,
     fit_base,
     fit_candidate,
@@ -27,7 +28,7 @@ from .fitting import (
     nested_fit,
     objective_noise,
 )
-from .numerical import numerical_error
+from .numerical import NumericalError, numerical_error, point_calls, point_error
 from .pool import run_tasks, worker_set
 from .report import Diagnosis, metrics
 from .settings import DEFAULT_SETTINGS, FitSettings
@@ -42,6 +43,50 @@ def _refine_task(args: tuple) -> dict[str, Any]:
     fit = obj.nelder_mead(settings.refine_evals, REFINE_STEP)
     fit.evaluations = start.evaluations + obj.evaluations
     return {"fit": fit, "null": obj.best_null}
+
+
+def _iterate_task(args: tuple) -> dict[str, Any]:
+    """Worker: refit one fit from its point with the error taken at that point (point_error): the start
+    is evaluated again under the new correction (its old chi2 was under the old one), then refined."""
+    path, plugins, start, num, settings = args
+    mset, case = worker_set(path, plugins, settings.particle_spacing_m)
+    obj = Objective(mset, case, num, start.effect, settings.ensemble)
+    obj([start.tau_factor, start.mu_factor, *(start.params[p.name] for p in obj.params)])
+    fit = obj.nelder_mead(settings.refine_evals, REFINE_STEP)
+    fit.evaluations = start.evaluations + obj.evaluations
+    return {"fit": fit, "null": obj.best_null}
+
+
+def iterate_leaders(
+    path: str,
+    plugins: tuple[str, ...],
+    base: Fit,
+    fits: list[Fit],
+    num: NumericalError,
+    settings: FitSettings,
+    pool: Any,
+    n: int,
+) -> tuple[Fit, list[Fit], list[str]]:
+    """The base and the settings.iterate_top leading candidates refitted with the error at their own point
+    (the iterated approximation-error model): their chi2 then compares like with like, each against the
+    continuum at its own parameters rather than the nominal error plus a first-order change. The other
+    candidates keep their first-stage fits. Returns the base, the fits best first, and the iterated names."""
+    lead = [base] + [f for f in fits[: settings.iterate_top] if f.effect is not None]
+    points = [(f.tau_factor, f.mu_factor, f.effect, dict(f.params)) for f in lead]
+    calls = [c for pt in points for c in point_calls(path, plugins, settings, pt)]
+    runs = run_tasks(pool, calls)
+    per = len(calls) // len(points)
+    nums = [point_error(runs[k * per : (k + 1) * per], settings, num) for k in range(len(points))]
+    todo = [(f, e) for f, e in zip(lead, nums) if e is not None]
+    done = run_tasks(pool, [(_iterate_task, (path, plugins, f, e, settings)) for f, e in todo])
+    new = {id(f): d["fit"] for (f, _), d in zip(todo, done)}
+    base = new.get(id(base), base)
+    out = [nested_fit(new.get(id(f), f), base) for f in fits]
+    return (
+        base,
+        sorted(out, key=lambda f: f.criterion(n)),
+        ["base" if f.effect is None else str(f.effect) for f, _ in todo],
+    )
 
 
 def _fit_task(args: tuple) -> dict[str, Any]:
@@ -105,14 +150,18 @@ def diagnose(
         )
         noise = refined.pop()
         phases["refinement"] = time.perf_counter() - started - sum(phases.values())
+        nulls = [d["null"] for d in results + refined if d["null"] is not None]
+        for k, r in zip(top, refined[1:]):
+            results[k] = r
+        base = improved_base(refined[0]["fit"], nulls, settings)
+        fits = sorted((nested_fit(d["fit"], base) for d in results), key=lambda f: f.criterion(n))
+        iterated: list[str] = []
+        if settings.iterate_top > 0:
+            base, fits, iterated = iterate_leaders(str(path), plugins, base, fits, num, settings, pool, n)
+            phases["iteration"] = time.perf_counter() - started - sum(phases.values())
     finally:
         if pool is not None:
             pool.shutdown()
-    nulls = [d["null"] for d in results + refined if d["null"] is not None]
-    for k, r in zip(top, refined[1:]):
-        results[k] = r
-    base = improved_base(refined[0]["fit"], nulls, settings)
-    fits = sorted((nested_fit(d["fit"], base) for d in results), key=lambda f: f.criterion(n))
     th = thresholds(
         n, [len(f.params) for f in fits] or [1], correlation_factor(mset, base.run, base.t0_s, sigma_num)
     ).with_objective_noise(noise)
@@ -121,7 +170,12 @@ def diagnose(
     diag.base_metrics = metrics(mset, base, sigma_num)
     if fits:
         diag.after_metrics = metrics(mset, fits[0], sigma_num)
-    diag.info = {"numerical_uncertainty": num_info, "settings": settings.__dict__, "phase_wall_s": phases}
+    diag.info = {
+        "numerical_uncertainty": num_info,
+        "settings": settings.__dict__,
+        "phase_wall_s": phases,
+        "iterated_at_own_point": iterated,
+    }
     diag.limit = limit
     if verdict is None and base.chi2 > th.noise_base:
         free = free_yield_fit(mset, case, num, base, th.noise.get(1, th.noise_base), settings.ensemble)

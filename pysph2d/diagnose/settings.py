@@ -25,12 +25,16 @@ class FitSettings:
     ensemble: int = 3  # lattices averaged per model evaluation (run_ensemble)
     refine_top: int = 2  # the best candidates get a second, finer local fit (theory.md 5.3 step 4)
     refine_evals: int = 16
+    # the base and this many leading candidates are refitted with the error taken at their own fitted
+    # point (numerical.point_calls: the continuum limit at those parameters), not the nominal error plus
+    # its first-order change; 0 switches the iteration off
+    iterate_top: int = 2
 
 
 DEFAULT_SETTINGS = FitSettings()
 # `--quick`, the tests, the quick report
 QUICK_SETTINGS = FitSettings(
-    base_evals=10, candidate_evals=12, probes=3, refine_top=1, refine_evals=8, continuum_levels=2
+    base_evals=10, candidate_evals=12, probes=3, refine_top=1, refine_evals=8, continuum_levels=2, iterate_top=0
 )
 
 
