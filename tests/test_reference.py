@@ -51,9 +51,9 @@ def test_fortran_and_numpy_agree_after_50_steps(smoothing, kernel):
     assert np.max(np.abs(a.u)) > 0.1  # the comparison is not of a state at rest
 
 
-def test_twin_on_curved_open_terrain():
-    """Non-periodic, a DEM with curvature (the flume's slope break), Coulomb and drag terms on."""
-    data = incline_layer()
+def open_flume(data: dict) -> dict:
+    """The case dict on a small non-periodic flume (incline, slope break, plane) with a box release:
+    curved, open terrain for the twin comparisons."""
     data["terrain"] = {
         "kind": "flume",
         "incline_deg": 30.0,
@@ -72,6 +72,12 @@ def test_twin_on_curved_open_terrain():
         "thickness_m": 0.02,
     }
     data["numerics"] = {"particle_spacing_m": 0.005, "smoothing_ratio": 2.0, "end_time_s": 0.1}
+    return data
+
+
+def test_twin_on_curved_open_terrain():
+    """Non-periodic, a DEM with curvature (the flume's slope break), Coulomb and drag terms on."""
+    data = open_flume(incline_layer())
     a, b = _twin_pair(data)
     for sim in (a, b):
         sim.rheo["tan_phi"][:] = np.tan(np.radians(5.0))
@@ -93,24 +99,7 @@ def test_in_step_radius_update_from_inconsistent_radii(open_terrain, start):
     data = incline_layer(numerics={"artificial_viscosity_alpha": 0.5, "artificial_viscosity_beta": 0.2})
     data["release"]["thickness_m"] = 0.02
     if open_terrain:
-        data["terrain"] = {
-            "kind": "flume",
-            "incline_deg": 30.0,
-            "incline_length_m": 0.3,
-            "runout_length_m": 0.3,
-            "width_m": 0.2,
-            "y0_m": -0.1,
-            "grid_spacing_m": 0.01,
-        }
-        data["release"] = {
-            "kind": "box",
-            "x_min_m": 0.2,
-            "x_max_m": 0.3,
-            "y_min_m": -0.04,
-            "y_max_m": 0.04,
-            "thickness_m": 0.02,
-        }
-        data["numerics"] = {"particle_spacing_m": 0.005, "smoothing_ratio": 2.0, "end_time_s": 0.1}
+        data = open_flume(data)
     a, b = _twin_pair(data)
     rng = np.random.default_rng(9)
     scale = start * rng.uniform(0.9, 1.1, a.n)  # uneven radii: the reach varies from cell to cell
