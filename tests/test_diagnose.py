@@ -336,3 +336,32 @@ def test_point_error_is_the_model_minus_the_limit_at_that_point():
     assert np.allclose(corrected.tip_m, 0.9 * t / 2, atol=1e-12)
     failed = ModelRun(t, t, t, t, s, s, 0.86, failed="unstable")
     assert point_error([failed] + [level(i) for i in spacings[1:]], st, num) is None
+
+
+def test_iterate_leaders_judges_only_fits_under_the_same_correction(monkeypatch):
+    """After the iteration only the base and the leaders refitted under their own point's error are
+    judged: a candidate left at its first-stage chi2 (under the nominal correction) cannot rank above the
+    iterated base, however low that chi2 was (the Herschel-Bulkley miss of docs/continuum.md section 6)."""
+    from pysph2d.diagnose import runner
+    from pysph2d.diagnose.settings import FitSettings
+
+    def fit(effect, chi2, **params):
+        return Fit(effect, params, 1.0, 1.0, 0.0, chi2, 10)
+
+    base = fit(None, 234.7)
+    leaders = [fit("herschel_bulkley", 187.8, n=0.6), fit("bed_slip", 200.0, ratio=0.5)]
+    rest = fit("coulomb_friction", 230.0, phi_deg=1.0)
+    refitted = {None: 250.5, "herschel_bulkley": 260.0, "bed_slip": 240.0}
+    monkeypatch.setattr(runner, "point_calls", lambda path, plugins, settings, pt: [])
+    monkeypatch.setattr(runner, "point_error", lambda runs, settings, num: num)
+    monkeypatch.setattr(
+        runner, "run_tasks", lambda pool, calls: [{"fit": replace(a[2], chi2=refitted[a[2].effect])} for _, a in calls]
+    )
+    num = NumericalError({"tip": np.zeros(3)}, None, {})
+    st = FitSettings(iterate_top=2)
+    new_base, judged, first, names = runner.iterate_leaders("p", (), base, [*leaders, rest], num, st, None, 152)
+    assert new_base.chi2 == 250.5 and names == ["base", "herschel_bulkley", "bed_slip"]
+    assert [f.effect for f in judged] == ["bed_slip", "herschel_bulkley"]
+    # the refit that came out worse than the iterated base falls back to the base's point (nested models)
+    assert judged[1].chi2 == 250.5 and judged[1].params == {"n": 1.0}
+    assert [f.effect for f in first] == ["coulomb_friction"] and first[0].chi2 == 230.0

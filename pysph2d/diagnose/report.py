@@ -111,6 +111,10 @@ def write_json(diag: Diagnosis, path: str | Path) -> Path:
     return path
 
 
+def _chi2_text(value: float | None) -> str:
+    return "failed" if value is None else f"{value:.1f}"
+
+
 def summary_lines(diag: Diagnosis) -> list[str]:
     """A short text table for the terminal."""
     n = diag.mset.n_points
@@ -124,6 +128,12 @@ def summary_lines(diag: Diagnosis) -> list[str]:
     for c in diag.candidates:
         par = ", ".join(f"{k} = {v:.4g}" for k, v in c.params.items())
         lines.append(f"  {c.effect:18s} chi2 = {c.chi2:9.2f}  BIC = {c.criterion(n):9.2f}  ({par})")
+    first = diag.info.get("first_stage_only") or []
+    if first:
+        lines.append(
+            "  not judged (first stage only, under the nominal error's correction): "
+            + ", ".join(f"{f['effect']} {_chi2_text(f['chi2_first_stage'])}" for f in first)
+        )
     lines.append(f"  verdict: {diag.verdict or 'none'}: {diag.reason} [{diag.wall_time_s:.0f} s]")
     free = diag.info.get("what_it_would_take")
     if free:

@@ -31,7 +31,7 @@ from .fitting import (
 from .numerical import NumericalError, numerical_error, point_calls, point_error
 from .pool import run_tasks, worker_set
 from .report import Diagnosis, metrics
-from .settings import DEFAULT_SETTINGS, FitSettings
+from .settings import DEFAULT_SETTINGS, FitSettings, num_or_none
 
 
 def _refine_task(args: tuple) -> dict[str, Any]:
@@ -66,11 +66,13 @@ def iterate_leaders(
     settings: FitSettings,
     pool: Any,
     n: int,
-) -> tuple[Fit, list[Fit], list[str]]:
+) -> tuple[Fit, list[Fit], list[Fit], list[str]]:
     """The base and the settings.iterate_top leading candidates refitted with the error at their own point
     (the iterated approximation-error model): their chi2 then compares like with like, each against the
-    continuum at its own parameters rather than the nominal error plus a first-order change. The other
-    candidates keep their first-stage fits. Returns the base, the fits best first, and the iterated names."""
+    continuum at its own parameters rather than the nominal error plus a first-order change. Only these
+    are judged: the other candidates' first-stage chi2 is under another correction and not comparable with
+    the iterated base. Returns the base, the judged fits best first, the first-stage-only fits and the
+    iterated names."""
     lead = [base] + [f for f in fits[: settings.iterate_top] if f.effect is not None]
     points = [(f.tau_factor, f.mu_factor, f.effect, dict(f.params)) for f in lead]
     calls = [c for pt in points for c in point_calls(path, plugins, settings, pt)]
@@ -81,10 +83,11 @@ def iterate_leaders(
     done = run_tasks(pool, [(_iterate_task, (path, plugins, f, e, settings)) for f, e in todo])
     new = {id(f): d["fit"] for (f, _), d in zip(todo, done)}
     base = new.get(id(base), base)
-    out = [nested_fit(new.get(id(f), f), base) for f in fits]
+    judged = [nested_fit(new[id(f)], base) for f in fits if id(f) in new]
     return (
         base,
-        sorted(out, key=lambda f: f.criterion(n)),
+        sorted(judged, key=lambda f: f.criterion(n)),
+        [f for f in fits if id(f) not in new],
         ["base" if f.effect is None else str(f.effect) for f, _ in todo],
     )
 
@@ -156,8 +159,9 @@ def diagnose(
         base = improved_base(refined[0]["fit"], nulls, settings)
         fits = sorted((nested_fit(d["fit"], base) for d in results), key=lambda f: f.criterion(n))
         iterated: list[str] = []
+        first_stage: list[Fit] = []
         if settings.iterate_top > 0:
-            base, fits, iterated = iterate_leaders(str(path), plugins, base, fits, num, settings, pool, n)
+            base, fits, first_stage, iterated = iterate_leaders(str(path), plugins, base, fits, num, settings, pool, n)
             phases["iteration"] = time.perf_counter() - started - sum(phases.values())
     finally:
         if pool is not None:
@@ -175,6 +179,9 @@ def diagnose(
         "settings": settings.__dict__,
         "phase_wall_s": phases,
         "iterated_at_own_point": iterated,
+        "first_stage_only": [
+            {"effect": f.effect, "chi2_first_stage": num_or_none(f.chi2), "params": dict(f.params)} for f in first_stage
+        ],
     }
     diag.limit = limit
     if verdict is None and base.chi2 > th.noise_base:
