@@ -199,7 +199,10 @@ def detectability_html() -> str:
         "named "
         f"there and at every larger size. Stored by <code>python -m pysph2d.verification.detectability</code> on "
         f"{html.escape(data['date'])} at commit <code>{html.escape(data['git_commit'][:10])}</code> "
-        f"({data['wall_time_s']:.0f} s); not recomputed by the report.</p>"
+        f"({data['wall_time_s']:.0f} s); not recomputed by the report. Down each ladder the trials stop at the "
+        "first miss (–: not tried, counted as not detected)."
+        + ("" if data.get("complete", True) else " <b>Incomplete</b>: the run stopped before the last trial.")
+        + "</p>"
         "<table><tr><th>effect</th><th>parameter</th>"
         "<th colspan=3>sizes tried (large to small): verdict</th><th>smallest detected</th></tr>"
         + "".join(rows)

@@ -93,40 +93,66 @@ def smallest_detected(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command line: run the ladder (all effects or --effects a,b) and store the table as JSON."""
-    parser = argparse.ArgumentParser(
-        prog="python -m pysph2d.verification.detectability", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("--out", default=str(STORED))
-    parser.add_argument("--effects", default=",".join(LADDER))
-    args = parser.parse_args(argv)
-    single_thread()
-    settings = FitSettings()
-    rows = []
-    started = time.perf_counter()
-    names = [e for e in args.effects.split(",") if e]
-    with tempfile.TemporaryDirectory() as tmp:
-        for k, effect in enumerate(names):
-            param, sizes = LADDER[effect]
-            for j, value in enumerate(sizes):
-                row = trial(effect, param, value, GRID_SEED + 7000 + 10 * k + j, Path(tmp), settings)
-                rows.append(row)
-                print(
-                    f"{effect} {param} = {value:g}: verdict {row['verdict'] or 'none'} [{row['wall_time_s']:.0f} s]",
-                    flush=True,
-                )
-    result = {
+def _table(rows: list[dict[str, Any]], settings: FitSettings, started: float, complete: bool) -> dict[str, Any]:
+    return {
         "rows": rows,
         "smallest": smallest_detected(rows),
+        "complete": complete,
         "git_commit": _git_commit(),
         "date": time.strftime("%Y-%m-%d"),
         "settings": settings.__dict__,
         "truth": f"gridflow at {CELL_M * 1000:g} mm",
         "wall_time_s": round(time.perf_counter() - started, 1),
     }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
+
+
+def _write(path: Path, table: dict[str, Any]) -> None:
+    """The table so far, replaced whole (a half-written file is never left: write, then rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".json.part")
+    tmp.write_text(json.dumps(table, indent=1) + "\n")
+    tmp.replace(path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: run the ladder (all effects or --effects a,b) and store the table as JSON after every
+    trial (`complete` false until the end; --resume keeps the stored rows and runs the rest). Down each
+    effect's ladder the trials stop at the first miss: smaller sizes count as not detected anyway."""
+    parser = argparse.ArgumentParser(
+        prog="python -m pysph2d.verification.detectability", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--out", default=str(STORED))
+    parser.add_argument("--effects", default=",".join(LADDER))
+    parser.add_argument("--resume", action="store_true", help="keep the rows stored in --out and run the rest")
+    args = parser.parse_args(argv)
+    single_thread()
+    settings = FitSettings()
+    out = Path(args.out)
+    names = [e for e in args.effects.split(",") if e]
+    unknown = [e for e in names if e not in LADDER]
+    if unknown:
+        parser.error(f"--effects: unknown {', '.join(unknown)}; known: {', '.join(LADDER)}")
+    rows: list[dict[str, Any]] = json.loads(out.read_text())["rows"] if args.resume and out.is_file() else []
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        for k, effect in enumerate(names):
+            param, sizes = LADDER[effect]
+            for j, value in enumerate(sizes):
+                done = [r for r in rows if r["effect"] == effect and r["value"] == value]
+                row = (
+                    done[0] if done else trial(effect, param, value, GRID_SEED + 7000 + 10 * k + j, Path(tmp), settings)
+                )
+                if not done:
+                    rows.append(row)
+                    _write(out, _table(rows, settings, started, False))
+                print(
+                    f"{effect} {param} = {value:g}: verdict {row['verdict'] or 'none'} [{row['wall_time_s']:.0f} s]",
+                    flush=True,
+                )
+                if not row["detected"]:
+                    break
+    result = _table(rows, settings, started, True)
+    _write(out, result)
     print(json.dumps(result["smallest"], indent=1))
     return 0
 
