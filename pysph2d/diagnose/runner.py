@@ -16,7 +16,7 @@ from ..core import single_thread
 from ..effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin
 from ..errors import CaseError
 from ..measurements import load_measurements
-from .evidence import correlation_factor, decide, numerical_dominance, thresholds
+from .evidence import Thresholds, correlation_factor, decide, numerical_dominance, thresholds
 from .fitting import (
     REFINE_STEP,
     Fit,
@@ -90,6 +90,12 @@ def iterate_leaders(
         [f for f in fits if id(f) not in new],
         ["base" if f.effect is None else str(f.effect) for f, _ in todo],
     )
+
+
+def decision_thresholds(n: int, judged: list[Fit], first_stage: list[Fit], correlation: float) -> Thresholds:
+    """The thresholds of the decision: the Sidak correction counts every candidate tried, the judged
+    leaders and those left at their first stage alike (the leaders were picked from all of them)."""
+    return thresholds(n, [len(f.params) for f in judged + first_stage] or [1], correlation)
 
 
 def _fit_task(args: tuple) -> dict[str, Any]:
@@ -166,9 +172,8 @@ def diagnose(
     finally:
         if pool is not None:
             pool.shutdown()
-    th = thresholds(
-        n, [len(f.params) for f in fits] or [1], correlation_factor(mset, base.run, base.t0_s, sigma_num)
-    ).with_objective_noise(noise)
+    th = decision_thresholds(n, fits, first_stage, correlation_factor(mset, base.run, base.t0_s, sigma_num))
+    th = th.with_objective_noise(noise)
     verdict, reason = decide(base, fits, n, th)
     diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
     diag.base_metrics = metrics(mset, base, sigma_num)
