@@ -270,6 +270,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     add_subcommands(sub)
+    from .sweep_cli import add_subcommands as add_sweep
+
+    add_sweep(sub)
     return parser
 
 

@@ -116,8 +116,13 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         for n in names:
             if n not in REGISTRY:
                 raise CaseError("--effects", f"unknown effect {n!r}; known: {', '.join(sorted(REGISTRY))} (or all)")
+    from .ensembles import scheduler_address
+
     settings = dataclasses.replace(
-        QUICK_SETTINGS if args.quick else FitSettings(), particle_spacing_m=args.particle_spacing, workers=args.workers
+        QUICK_SETTINGS if args.quick else FitSettings(),
+        particle_spacing_m=args.particle_spacing,
+        workers=args.workers,
+        scheduler=scheduler_address(args.scheduler),
     )
     diag = diagnose(args.measurements, names, settings, plugins=args.plugin or ())
     for line in summary_lines(diag):
@@ -167,6 +172,8 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     dia.add_argument("--out", help="directory for the error-ladder figures and diagnosis.json (new or empty)")
     dia.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
     dia.add_argument("--particle-spacing", type=float, default=0.01, help="model spacing for the fits, m (0.01)")
-    dia.add_argument("--workers", type=int, default=2, help="processes fitting candidates in parallel (2)")
+    from .sweep_cli import add_scheduler_options
+
+    add_scheduler_options(dia, "processes fitting candidates in parallel, or the LocalCluster's (2)")
     dia.add_argument("--quick", action="store_true", help="smaller fit budgets (as in the tests)")
     dia.set_defaults(func=_cmd_diagnose)

@@ -14,3 +14,8 @@ install_subdir('data', install_dir: py.get_install_dir() / 'pysph2d')
 py.install_sources('diagnose/__init__.py', 'diagnose/settings.py', 'diagnose/pool.py', 'diagnose/numerical.py',
   'diagnose/fitting.py', 'diagnose/evidence.py', 'diagnose/report.py', 'diagnose/runner.py',
   subdir: 'pysph2d/diagnose')
+
+# Ensembles on local processes or Dask: the executor, the Sobol indices, the sweep (issue 15).
+py.install_sources('sweep_cli.py', subdir: 'pysph2d')
+py.install_sources('ensembles/__init__.py', 'ensembles/executor.py', 'ensembles/sobol.py', 'ensembles/sweep.py',
+  subdir: 'pysph2d/ensembles')

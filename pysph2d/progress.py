@@ -1,6 +1,7 @@
-"""Progress: a minimal bar for terminals (nothing is printed when stderr is not a TTY), and plain
+"""Progress: a minimal bar for terminals (nothing is printed when stderr is not a TTY), plain
 progress lines for the long parts of a job (`stage` / `step`: the report's sections), which are
-written whether or not stderr is a terminal, so a log shows where a long run is."""
+written whether or not stderr is a terminal, so a log shows where a long run is, and RunProgress for
+an ensemble's runs (done / total and the time left: a tqdm bar on a terminal, plain lines on a log)."""
 
 from __future__ import annotations
 
@@ -82,3 +83,45 @@ def step(what: str) -> None:
     """One progress line for the innermost open stage; nothing when none is open (a run from a test)."""
     if _open_stages:
         _open_stages[-1].step(what)
+
+
+class RunProgress:
+    """Runs done of a known total and the time left: a tqdm bar on a terminal (its rate and ETA, redrawn
+    in place), plain lines on a log (stderr not a TTY), one each tenth of the runs or PLAIN_EVERY_S."""
+
+    PLAIN_EVERY_S = 30.0
+
+    def __init__(self, label: str, total: int, stream: TextIO | None = None, bar: bool | None = None) -> None:
+        self.label, self.total, self.done = label, total, 0
+        self.stream = stream or sys.stderr
+        self.start = self._last = time.perf_counter()
+        self._bar = None
+        if bar if bar is not None else self.stream.isatty():
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=label, unit="run", file=self.stream, leave=True, dynamic_ncols=True)
+
+    def advance(self, n: int = 1) -> None:
+        """Count n runs done (bar redrawn; a plain line when a tenth more is done or time has passed)."""
+        before, self.done = self.done, self.done + n
+        if self._bar is not None:
+            self._bar.update(n)
+            return
+        now = time.perf_counter()
+        tenth = max(1, self.total // 10)
+        if self.done >= self.total or self.done // tenth > before // tenth or now - self._last >= self.PLAIN_EVERY_S:
+            self._last = now
+            print(self.line(now - self.start), file=self.stream, flush=True)
+
+    def line(self, elapsed_s: float) -> str:
+        """`sweep: 12 of 64 runs done, 1 min 05 s elapsed, about 4 min 42 s left`."""
+        text = f"{self.label}: {self.done} of {self.total} runs done, {elapsed_text(elapsed_s)} elapsed"
+        if 0 < self.done < self.total:
+            text += f", about {elapsed_text(elapsed_s / self.done * (self.total - self.done))} left"
+        return text
+
+    def close(self) -> None:
+        """End the bar (its last state stays on the terminal)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None

@@ -12,6 +12,6 @@ fi
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q "numpy>=2.0" "scipy>=1.11" "matplotlib>=3.7" \
   "meson-python>=0.15" meson ninja "pytest>=7" "pytest-benchmark>=4" "hypothesis>=6" \
-  "ruff==0.17.7" "mypy==2.4.1"
+  "ruff==0.17.7" "mypy==2.4.1" "tqdm>=4.60" "dask[distributed]>=2024.1"
 .venv/bin/python -m pip install -q --no-build-isolation -e .
 echo "setup: pysph2d installed in .venv"

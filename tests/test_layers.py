@@ -14,7 +14,7 @@ Where each module sits, and why:
   inference     model against measurements: measurements, compare, diagnose, convergence, synthetic,
                 ensembles
   verification  pysph2d.verification.* (the ladder and the report, repository folder verification/)
-  cli           cli, measure_cli, __main__ (argument parsing and exit codes)
+  cli           cli, measure_cli, sweep_cli, __main__ (argument parsing and exit codes)
 A new module of pysph2d must be given a layer here: the test fails on a module it does not know.
 """
 
@@ -49,7 +49,7 @@ MODULE_LAYERS: dict[str, str] = {
         "model",
     ),
     **dict.fromkeys(("measurements", "compare", "diagnose", "convergence", "synthetic", "ensembles"), "inference"),
-    **dict.fromkeys(("cli", "measure_cli", "__main__"), "cli"),
+    **dict.fromkeys(("cli", "measure_cli", "sweep_cli", "__main__"), "cli"),
 }
 VERIFICATION_PACKAGE = "pysph2d.verification"
 

@@ -1,4 +1,5 @@
-"""The process pool a diagnosis runs on: a worker's set-up and running (function, args) calls."""
+"""The workers a diagnosis runs on (an ensemble: local processes or Dask, pysph2d.ensembles), a worker's
+set-up, and running (function, args) calls on them in order with a progress display."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ from ..case import Case
 from ..compare import model_case
 from ..core import single_thread
 from ..effects import load_plugin
+from ..ensembles import Ensemble, open_ensemble
 from ..measurements import MeasurementSet, load_measurements
+from .settings import FitSettings
 
 
 def worker_set(path: str, plugins: Sequence[str], spacing_m: float) -> tuple[MeasurementSet, Case]:
@@ -21,8 +24,26 @@ def worker_set(path: str, plugins: Sequence[str], spacing_m: float) -> tuple[Mea
     return mset, model_case(mset, spacing_m)
 
 
+def open_pool(settings: FitSettings) -> Ensemble | None:
+    """The diagnosis's workers: settings.workers local processes, or Dask at settings.scheduler; None
+    for one local worker (the tasks then run in this process)."""
+    ens = open_ensemble(settings.workers, settings.scheduler)
+    if ens.backend == "serial":
+        return None
+    return ens
+
+
+def _label(calls: Sequence[tuple[Any, tuple]]) -> str:
+    """`diagnose (member)`, `diagnose (fit)`: the kinds of task in a batch, for its progress display."""
+    kinds = dict.fromkeys(fn.__name__.strip("_").removesuffix("_task") for fn, _ in calls)
+    return f"diagnose ({', '.join(kinds)})"
+
+
 def run_tasks(pool: Any, calls: Sequence[tuple[Any, tuple]]) -> list[Any]:
-    """Run (function, args) calls on the pool, longest first as given, or in this process."""
+    """Run (function, args) calls on the pool, longest first as given, or in this process (pool None);
+    the results in the order of the calls."""
     if pool is None:
         return [fn(args) for fn, args in calls]
+    if isinstance(pool, Ensemble):
+        return pool.map(calls, label=_label(calls) if calls else None)
     return [f.result() for f in [pool.submit(fn, args) for fn, args in calls]]

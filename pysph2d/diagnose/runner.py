@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +27,7 @@ from .fitting import (
     objective_noise,
 )
 from .numerical import NumericalError, numerical_error, point_calls, point_error
-from .pool import run_tasks, worker_set
+from .pool import open_pool, run_tasks, worker_set
 from .report import Diagnosis, metrics
 from .settings import DEFAULT_SETTINGS, FitSettings
 
@@ -126,7 +124,7 @@ def diagnose(
     mset = load_measurements(path)
     case = model_case(mset, settings.particle_spacing_m)
     plugins = tuple(str(p) for p in plugins)
-    pool = ProcessPoolExecutor(settings.workers, mp_context=get_context("fork")) if settings.workers > 1 else None
+    pool = open_pool(settings)
     try:
         num, num_info = numerical_error(path, mset, names, settings, plugins, pool)
         limit: Limit = num_info.pop("limit")

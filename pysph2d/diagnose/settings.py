@@ -29,6 +29,9 @@ class FitSettings:
     # point (numerical.point_calls: the continuum limit at those parameters), not the nominal error plus
     # its first-order change; 0 switches the iteration off
     iterate_top: int = 2
+    # where the runs execute: None for `workers` local processes, else a Dask scheduler address
+    # ("local": a LocalCluster of `workers` processes started by the diagnosis); pysph2d.ensembles
+    scheduler: str | None = None
 
 
 DEFAULT_SETTINGS = FitSettings()

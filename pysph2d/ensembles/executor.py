@@ -1,0 +1,213 @@
+"""Where an ensemble's runs execute: in this process, on a local process pool, or on Dask distributed.
+
+A task is a module-level function of one picklable argument (a tuple): a pure function of its inputs,
+so its result does not depend on the backend nor on the number of workers, bit for bit. `Ensemble.map`
+returns the results in submission order whatever order they finish in; `Ensemble.outcomes` also keeps
+a task that raised (its reason and its inputs) instead of letting it sink the others.
+
+    with open_ensemble(workers=4) as ens:                     # local processes (the default)
+        rows = ens.map([(run_one, (case, k)) for k in range(64)], label="sweep")
+    with open_ensemble(scheduler="tcp://host:8786") as ens:   # an existing Dask cluster
+    with open_ensemble(workers=2, scheduler="local") as ens:  # a Dask LocalCluster started here
+
+Dask is imported only by the Dask backend (`pip install 'pysph2d[dask]'`); the process pool needs
+nothing beyond the standard library.
+"""
+
+from __future__ import annotations
+
+import os
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import as_completed as cf_as_completed
+from contextlib import contextmanager
+from dataclasses import dataclass
+from multiprocessing import get_context
+from typing import Any
+
+from ..errors import CaseError
+from ..progress import RunProgress
+
+SCHEDULER_ENV = "PYSPH2D_SCHEDULER"  # default Dask scheduler address ("local": a LocalCluster here)
+Call = tuple[Callable[[Any], Any], Any]  # (task function, its one argument)
+CONNECT_TIMEOUT_S = 20.0
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One task of an ensemble: its value, or why it failed (the exception's type and message) with the
+    inputs that made it fail; a failed task does not stop the others."""
+
+    index: int
+    value: Any = None
+    error: str = ""
+    inputs: Any = None
+
+    @property
+    def ok(self) -> bool:
+        return not self.error
+
+
+def _guarded(call: Call) -> tuple[bool, Any]:
+    """Run one task where it executes and hand back (True, value) or (False, reason): the exception is
+    turned into text on the worker (some do not pickle), with the last frame that raised it."""
+    fn, arg = call
+    try:
+        return True, fn(arg)
+    except Exception as exc:  # noqa: BLE001  (any failure of one run is recorded, not raised)
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        return False, f"{type(exc).__name__}: {exc} (at {os.path.basename(where.filename)}:{where.lineno})"
+
+
+def scheduler_address(value: str | None) -> str | None:
+    """The Dask scheduler to use: the option's value, else PYSPH2D_SCHEDULER, else None (the process
+    pool); an empty value means the process pool as well."""
+    chosen = value if value is not None else os.environ.get(SCHEDULER_ENV)
+    return chosen.strip() or None if chosen is not None else None
+
+
+class Ensemble:
+    """A pool of workers (see the module docstring). backend is "serial" (this process, one worker),
+    "processes" (a fork-started ProcessPoolExecutor) or "dask" (a distributed.Client)."""
+
+    def __init__(self, backend: str, workers: int, executor: Any = None, cluster: Any = None) -> None:
+        self.backend = backend
+        self.workers = workers
+        self._executor = executor
+        self._cluster = cluster
+
+    def __enter__(self) -> Ensemble:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.shutdown()
+
+    def describe(self) -> str:
+        """`2 local processes`, `Dask at tcp://...: 8 workers`: for progress lines and reports."""
+        if self.backend == "dask":
+            return f"Dask at {self._executor.scheduler.address}: {self.workers} workers"
+        if self.backend == "processes":
+            return f"{self.workers} local processes"
+        return "this process"
+
+    def submit(self, fn: Callable[[Any], Any], arg: Any) -> Future:
+        """Start one task; a future (concurrent.futures' or Dask's) whose result() is fn(arg)."""
+        if self.backend == "dask":
+            return self._executor.submit(fn, arg, pure=False)
+        if self.backend == "processes":
+            return self._executor.submit(fn, arg)
+        done: Future = Future()
+        try:
+            done.set_result(fn(arg))
+        except BaseException as exc:  # noqa: BLE001  (kept in the future, as the pools do)
+            done.set_exception(exc)
+        return done
+
+    def _completed(self, futures: Sequence[Any]) -> Iterator[Any]:
+        """The futures as they finish (each backend's own as_completed)."""
+        if self.backend == "dask":
+            from distributed import as_completed
+
+            yield from as_completed(list(futures))
+        else:
+            yield from cf_as_completed(futures)
+
+    def _gather(self, calls: Sequence[Call], label: str | None) -> list[Any]:
+        """The futures of `calls` submitted in order, waited for with a progress display (label None:
+        none), returned in submission order."""
+        futures = [self.submit(fn, arg) for fn, arg in calls]
+        progress = RunProgress(label, len(futures)) if label else None
+        try:
+            for _ in self._completed(futures):
+                if progress is not None:
+                    progress.advance()
+        finally:
+            if progress is not None:
+                progress.close()
+        return futures
+
+    def map(self, calls: Sequence[Call], label: str | None = None) -> list[Any]:
+        """The results of (function, argument) calls in the order given; the first task that raised
+        raises here (after every task has ended). Tasks are started in the order given: put the longest
+        first."""
+        if self.backend == "serial" and not label:
+            return [fn(arg) for fn, arg in calls]
+        return [f.result() for f in self._gather(calls, label)]
+
+    def outcomes(self, calls: Sequence[Call], label: str | None = None) -> list[Outcome]:
+        """Like map, but a task that raised (or whose worker died) is an Outcome with its reason and
+        inputs, and the others go on."""
+        futures = self._gather([(_guarded, call) for call in calls], label)
+        out = []
+        for k, (fut, (_, arg)) in enumerate(zip(futures, calls)):
+            try:
+                ok, value = fut.result()
+            except Exception as exc:  # noqa: BLE001  (a worker that died: the pool's own error)
+                ok, value = False, f"worker lost: {type(exc).__name__}: {exc}"
+            out.append(Outcome(k, value, "", arg) if ok else Outcome(k, None, str(value), arg))
+        return out
+
+    def shutdown(self) -> None:
+        """Stop the workers this ensemble started (a cluster it only connected to keeps running)."""
+        if self._executor is not None:
+            if self.backend == "dask":
+                self._executor.close()
+            else:
+                self._executor.shutdown()
+            self._executor = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+
+def open_ensemble(workers: int = 2, scheduler: str | None = None) -> Ensemble:
+    """An Ensemble: Dask when `scheduler` is an address ("local": a LocalCluster of `workers` processes
+    started here, one thread each), else `workers` local processes (1: this process)."""
+    if not isinstance(workers, int) or workers < 1:
+        raise CaseError("--workers", f"must be an integer >= 1, got {workers!r}")
+    if scheduler:
+        return _dask_ensemble(workers, scheduler)
+    if workers == 1:
+        return Ensemble("serial", 1)
+    return Ensemble("processes", workers, ProcessPoolExecutor(workers, mp_context=get_context("fork")))
+
+
+def _dask_ensemble(workers: int, scheduler: str) -> Ensemble:
+    """Connect to a Dask scheduler, or start a LocalCluster ("local"); a missing Dask or an address that
+    cannot be reached is a CaseError on --scheduler."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise CaseError(
+            "--scheduler", "needs Dask distributed, which is not installed (pip install 'pysph2d[dask]')"
+        ) from None
+    cluster = None
+    try:
+        if scheduler == "local":
+            cluster = LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+            )
+            client = Client(cluster, timeout=CONNECT_TIMEOUT_S)
+        else:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as exc:
+        if cluster is not None:
+            cluster.close()
+        raise CaseError(
+            "--scheduler",
+            f"cannot reach the Dask scheduler at {scheduler!r} ({exc}); allowed: local, or an address such as "
+            "tcp://HOST:8786 of a running `dask scheduler`",
+        ) from None
+    n = len(client.scheduler_info().get("workers", {})) or workers
+    return Ensemble("dask", n, client, cluster)
+
+
+@contextmanager
+def ensemble(workers: int = 2, scheduler: str | None = None) -> Iterator[Ensemble]:
+    """open_ensemble as a context manager that always shuts the ensemble down."""
+    ens = open_ensemble(workers, scheduler)
+    try:
+        yield ens
+    finally:
+        ens.shutdown()

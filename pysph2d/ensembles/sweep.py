@@ -1,0 +1,423 @@
+"""`pysph2d sweep SWEEP.toml --out DIR`: a case run over sampled material, effect and numerics values.
+
+The sweep file (examples/sweep_cola.toml is a worked example; README "Sweeps" documents every key):
+
+    case = "cola_A_W67.toml"           # the case, relative to this file
+    plugins = []                       # plug-in files its effects need, relative to this file
+    [fixed]                            # keys set in every run (same keys as parameters)
+    "numerics.particle_spacing_m" = 0.01
+    [sampling]
+    method = "saltelli"                # "lhs" (Latin hypercube), "sobol", "saltelli" (Sobol + indices)
+    samples = 16                       # N: N runs (lhs, sobol) or N (d + 2) runs (saltelli)
+    seed = 1
+    [[parameters]]
+    key = "material.yield_stress_pa"   # material.KEY, numerics.KEY, effects.NAME.PARAM
+    distribution = "uniform"           # uniform (low, high), normal (mean, std[, low, high]),
+    low = 120.0                        # lognormal (median, log_std), list (values)
+    high = 150.0
+
+Each run is a pure function of (case, values) -> observables, run on an ensemble (pysph2d.ensembles:
+local processes or Dask), so the rows do not depend on where nor on how many workers ran them. A run
+that fails (bad value, unstable, off the terrain) is a row with its status and reason, not the end of
+the sweep. Written whole into DIR: runs.csv (one row per run: index, inputs, final tip and width,
+stop time, steps, wall time, status, reason), and with saltelli sobol_indices.csv (first-order and
+total index of each observable per input with 95 % bootstrap intervals), and sweep.json (the design,
+where it ran, the counts).
+
+Per-cell maps (probability of exceedance of peak thickness on a DEM, mean and 5/95 % per cell) enter
+through a MapReducer: `per_run` turns each Result into an array where the run executed (so particle
+data never travels), `combine` reduces the successful runs' arrays; `exceedance_maps` is the reduction.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+import time
+import tomllib
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+from scipy import stats
+from scipy.stats import qmc
+
+from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, load_case
+from ..errors import CaseError, SimulationError
+from .executor import Ensemble
+from .sobol import saltelli_design, sobol_indices
+
+METHODS = ("lhs", "sobol", "saltelli")
+DISTRIBUTIONS = {  # name -> its keys (required, optional)
+    "uniform": (("low", "high"), ()),
+    "normal": (("mean", "std"), ("low", "high")),
+    "lognormal": (("median", "log_std"), ()),
+    "list": (("values",), ()),
+}
+OBSERVABLES = ("final_tip_m", "final_width_m", "stop_time_s")
+SECTIONS = {"material": MaterialSpec, "numerics": NumericsSpec}
+MAX_RUNS = 100_000
+EDGE = 1e-12  # unit samples are kept inside (EDGE, 1 - EDGE): the normal's quantile is infinite at 0 and 1
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One swept key and its distribution (see the module docstring)."""
+
+    key: str
+    distribution: str
+    args: Mapping[str, Any]
+
+    def value(self, u: float) -> Any:
+        """The value at the unit sample u (the distribution's quantile; a list's entry)."""
+        a, u = self.args, min(max(u, EDGE), 1.0 - EDGE)
+        if self.distribution == "uniform":
+            return float(a["low"] + u * (a["high"] - a["low"]))
+        if self.distribution == "normal":
+            lo, hi = a.get("low", -math.inf), a.get("high", math.inf)
+            z_lo, z_hi = (lo - a["mean"]) / a["std"], (hi - a["mean"]) / a["std"]
+            return float(stats.truncnorm.ppf(u, z_lo, z_hi, loc=a["mean"], scale=a["std"]))
+        if self.distribution == "lognormal":
+            return float(a["median"] * math.exp(a["log_std"] * stats.norm.ppf(u)))
+        values = a["values"]
+        return values[min(int(u * len(values)), len(values) - 1)]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A loaded, checked sweep file."""
+
+    path: Path
+    case: Case
+    parameters: tuple[Parameter, ...]
+    method: str
+    samples: int
+    seed: int
+    plugins: tuple[str, ...] = ()
+
+    @property
+    def runs(self) -> int:
+        return self.samples * (len(self.parameters) + 2) if self.method == "saltelli" else self.samples
+
+    def unit_design(self) -> np.ndarray:
+        """The runs' points in the unit cube (runs x d), from the method and the seed."""
+        d = len(self.parameters)
+        if self.method == "saltelli":
+            return saltelli_design(d, self.samples, self.seed)
+        if self.method == "sobol":
+            return qmc.Sobol(d, scramble=True, seed=self.seed).random(self.samples)
+        return qmc.LatinHypercube(d, seed=self.seed).random(self.samples)
+
+    def design(self) -> list[dict[str, Any]]:
+        """Each run's values, key -> value, in run order."""
+        return [{p.key: p.value(float(u)) for p, u in zip(self.parameters, row)} for row in self.unit_design()]
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise CaseError(where, f"must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _parameter(item: Any, where: str, case: Case) -> Parameter:
+    """One [[parameters]] table, checked: a known key, a known distribution with sensible arguments."""
+    if not isinstance(item, Mapping):
+        raise CaseError(where, "must be a table with key, distribution and its arguments")
+    key, dist = item.get("key"), item.get("distribution")
+    if not isinstance(key, str):
+        raise CaseError(f"{where}.key", "must be a string: material.KEY, numerics.KEY or effects.NAME.PARAM")
+    check_key(key, f"{where}.key", case)
+    if dist not in DISTRIBUTIONS:
+        raise CaseError(f"{where}.distribution", f"must be one of {', '.join(DISTRIBUTIONS)}, got {dist!r}")
+    required, optional = DISTRIBUTIONS[dist]
+    for k in item:
+        if k not in ("key", "distribution", *required, *optional):
+            raise CaseError(f"{where}.{k}", f"unknown key for {dist}; allowed: {', '.join(required + optional)}")
+    for k in required:
+        if k not in item:
+            raise CaseError(f"{where}.{k}", f"missing; {dist} needs {', '.join(required)}")
+    if dist == "list":
+        values = item["values"]
+        if not isinstance(values, list) or not values:
+            raise CaseError(f"{where}.values", "must be a non-empty array")
+        return Parameter(key, dist, {"values": tuple(values)})
+    args = {k: _number(item[k], f"{where}.{k}") for k in (*required, *optional) if k in item}
+    if dist == "uniform" and not args["low"] < args["high"]:
+        raise CaseError(f"{where}.high", f"must be above low = {args['low']}, got {args['high']}")
+    if dist == "normal" and not args["std"] > 0:
+        raise CaseError(f"{where}.std", f"must be > 0, got {args['std']}")
+    if dist == "normal" and args.get("low", -math.inf) >= args.get("high", math.inf):
+        raise CaseError(f"{where}.high", "must be above low")
+    if dist == "lognormal" and not (args["median"] > 0 and args["log_std"] > 0):
+        raise CaseError(f"{where}.median", "median and log_std must be > 0")
+    return Parameter(key, dist, args)
+
+
+def check_key(key: str, where: str, case: Case) -> None:
+    """A key a sweep may vary: a field of [material] or [numerics], or effects.NAME.PARAM of a known
+    effect (built-in, or of a plug-in loaded before)."""
+    from ..effects import REGISTRY
+
+    parts = key.split(".")
+    if parts[0] in SECTIONS and len(parts) == 2:
+        known = [f.name for f in dataclasses.fields(SECTIONS[parts[0]])]
+        if parts[1] not in known:
+            raise CaseError(where, f"{parts[0]} has no key {parts[1]!r}; allowed: {', '.join(known)}")
+        return
+    if parts[0] == "effects" and len(parts) == 3:
+        cls = REGISTRY.get(parts[1])  # the case's own plug-ins were loaded with it
+        if cls is None:
+            raise CaseError(where, f"unknown effect {parts[1]!r}; known: {', '.join(sorted(REGISTRY))}")
+        names = [p.name for p in cls.params]
+        if parts[2] not in names:
+            raise CaseError(where, f"effect {parts[1]} has no parameter {parts[2]!r}; allowed: {', '.join(names)}")
+        return
+    raise CaseError(where, f"must be material.KEY, numerics.KEY or effects.NAME.PARAM, got {key!r}")
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and check a sweep file (module docstring); CaseErrors name the field and what is allowed."""
+    from ..effects import load_plugin
+    from ..guard import read_text
+
+    path = Path(path)
+    try:
+        data = tomllib.loads(read_text(path, "sweep", "the sweep file"))
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError("sweep", f"{path} is not valid TOML: {exc}") from None
+    for k in data:
+        if k not in ("case", "plugins", "sampling", "fixed", "parameters"):
+            raise CaseError(f"sweep.{k}", "unknown key; allowed: case, plugins, sampling, fixed, parameters")
+    if not isinstance(data.get("case"), str):
+        raise CaseError("sweep.case", "must name the case file (relative to the sweep file)")
+    plugins = data.get("plugins", [])
+    if not isinstance(plugins, list) or not all(isinstance(p, str) for p in plugins):
+        raise CaseError("sweep.plugins", "must be an array of plug-in file names")
+    plug = tuple(str((path.parent / p).resolve()) for p in plugins)
+    for p in plug:
+        load_plugin(p, "sweep.plugins")
+    case = load_case(path.parent / data["case"])
+    fixed = data.get("fixed", {})
+    if not isinstance(fixed, Mapping):
+        raise CaseError("sweep.fixed", 'must be a table of "KEY" = value')
+    for key in fixed:
+        check_key(key, f"sweep.fixed.{key}", case)
+    case = apply_values(case, fixed)  # a bad fixed value is bad input of the whole sweep
+    sampling = data.get("sampling", {})
+    if not isinstance(sampling, Mapping):
+        raise CaseError("sweep.sampling", "must be a table")
+    for k in sampling:
+        if k not in ("method", "samples", "seed"):
+            raise CaseError(f"sweep.sampling.{k}", "unknown key; allowed: method, samples, seed")
+    method = sampling.get("method", "lhs")
+    if method not in METHODS:
+        raise CaseError("sweep.sampling.method", f"must be one of {', '.join(METHODS)}, got {method!r}")
+    samples, seed = sampling.get("samples", 16), sampling.get("seed", 0)
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 2:
+        raise CaseError("sweep.sampling.samples", f"must be an integer >= 2, got {samples!r}")
+    if method != "lhs" and samples & (samples - 1):
+        raise CaseError("sweep.sampling.samples", f"must be a power of 2 for {method} (balance), got {samples}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise CaseError("sweep.sampling.seed", f"must be an integer >= 0, got {seed!r}")
+    items = data.get("parameters")
+    if not isinstance(items, list) or not items:
+        raise CaseError("sweep.parameters", "must be an array of tables [[parameters]], at least one")
+    params = tuple(_parameter(item, f"sweep.parameters[{i}]", case) for i, item in enumerate(items))
+    keys = [p.key for p in params]
+    if len(set(keys)) < len(keys):
+        raise CaseError("sweep.parameters", "a key is swept twice")
+    sweep = Sweep(path, case, params, method, samples, seed, plug)
+    if sweep.runs > MAX_RUNS:
+        raise CaseError("sweep.sampling.samples", f"{sweep.runs} runs; allowed: at most {MAX_RUNS}")
+    return sweep
+
+
+def apply_values(case: Case, values: Mapping[str, Any]) -> Case:
+    """The case with the swept values put in (validated again: a bad value is a CaseError of this run);
+    an effect the case does not have is added with the swept parameters, the others off."""
+    sections: dict[str, dict[str, Any]] = {}
+    effects = {s.name: dict(s.values) for s in case.effects}
+    plugins = {s.name: s.plugin for s in case.effects}
+    for key, value in values.items():
+        parts = key.split(".")
+        if parts[0] == "effects":
+            effects.setdefault(parts[1], {})[parts[2]] = value
+        else:
+            sections.setdefault(parts[0], {})[parts[1]] = value
+    specs = tuple(EffectSpec(n, tuple(v.items()), plugins.get(n, "")) for n, v in effects.items())
+    return case.replace(**sections, effects=list(specs))
+
+
+class MapReducer(Protocol):
+    """A per-cell map of an ensemble: per_run runs where the run ran (a Result -> an array of the same
+    shape for every run), combine reduces the successful runs' arrays to named maps."""
+
+    def per_run(self, result: Any) -> np.ndarray: ...
+
+    def combine(self, maps: Sequence[np.ndarray]) -> dict[str, np.ndarray]: ...
+
+
+def exceedance_maps(peaks: Sequence[np.ndarray], thresholds_m: Sequence[float]) -> dict[str, np.ndarray]:
+    """Per cell over the runs' peak-thickness maps: P(peak > t) for each threshold t, the mean, and the
+    5 and 95 % quantiles (NaN cells, outside a run's grid, are left out of that cell's statistics)."""
+    stack = np.stack([np.asarray(p, float) for p in peaks])
+    count = np.sum(np.isfinite(stack), axis=0)
+    out = {
+        f"p_exceed_{t:g}m": np.where(count > 0, np.sum(stack > t, axis=0) / np.maximum(count, 1), np.nan)
+        for t in thresholds_m
+    }
+    with np.errstate(all="ignore"):
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN cell
+            out["mean_m"] = np.nanmean(stack, axis=0)
+            out["p05_m"], out["p95_m"] = np.nanpercentile(stack, [5.0, 95.0], axis=0)
+    return out
+
+
+@dataclass
+class RunRow:
+    """One run of a sweep: its index, inputs, observables and status."""
+
+    index: int
+    inputs: dict[str, Any]
+    status: str = "ok"  # ok, bad input, failed, error
+    reason: str = ""
+    final_tip_m: float = math.nan
+    final_width_m: float = math.nan
+    stop_time_s: float = math.nan
+    steps: int = 0
+    wall_time_s: float = math.nan
+    map: Any = field(default=None, repr=False)
+
+    def observable(self, name: str) -> float:
+        return getattr(self, name) if self.status == "ok" else math.nan
+
+
+def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any]) -> RunRow:
+    """Task: one run of a sweep, where it executes (one thread, the plug-ins loaded); a bad value or a
+    failed run is a row with its status and reason."""
+    from ..core import single_thread
+    from ..effects import load_plugin
+    from ..solver import simulate
+
+    case, values, plugins, index, reducer = arg
+    single_thread()
+    for p in plugins:
+        load_plugin(p)
+    row = RunRow(index, dict(values))
+    start = time.perf_counter()
+    try:
+        result = simulate(apply_values(case, values))
+    except CaseError as exc:
+        row.status, row.reason = "bad input", str(exc)
+        return row
+    except SimulationError as exc:
+        row.status, row.reason = "failed", f"{exc} (at t = {exc.time_s:.4g} s)"
+        row.wall_time_s = time.perf_counter() - start
+        return row
+    row.wall_time_s = time.perf_counter() - start
+    row.final_tip_m, row.final_width_m = result.final_tip_m, result.final_width_m
+    row.stop_time_s, row.steps = result.stop_time_s, int(result.info.get("steps", 0))
+    if reducer is not None:
+        row.map = reducer.per_run(result)
+    return row
+
+
+def run_sweep(sweep: Sweep, ens: Ensemble, reducer: MapReducer | None = None) -> list[RunRow]:
+    """Every run of the sweep on the ensemble, in design order; a task that raised for another reason
+    (a bug, a worker lost) is a row with status "error"."""
+    design = sweep.design()
+    calls = [(run_one, (sweep.case, values, sweep.plugins, k, reducer)) for k, values in enumerate(design)]
+    rows = []
+    for out, values in zip(ens.outcomes(calls, label="sweep"), design):
+        rows.append(out.value if out.ok else RunRow(out.index, dict(values), "error", out.error))
+    return rows
+
+
+CSV_FIELDS = ("status", "final_tip_m", "final_width_m", "stop_time_s", "steps", "wall_time_s", "reason")
+
+
+def _cell(v: Any) -> str:
+    """A CSV cell: floats in their shortest exact form (repr), so the file round-trips bit for bit."""
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def rows_csv(sweep: Sweep, rows: Sequence[RunRow]) -> str:
+    """runs.csv: run, the swept keys, then CSV_FIELDS."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    keys = [p.key for p in sweep.parameters]
+    w.writerow(["run", *keys, *CSV_FIELDS])
+    for r in rows:
+        w.writerow([r.index, *(_cell(r.inputs[k]) for k in keys), *(_cell(getattr(r, f)) for f in CSV_FIELDS)])
+    return buf.getvalue()
+
+
+def indices_table(sweep: Sweep, rows: Sequence[RunRow]) -> list[dict[str, Any]]:
+    """First-order and total indices (with 95 % intervals) of each observable per input (saltelli)."""
+    d = len(sweep.parameters)
+    out = []
+    for name in OBSERVABLES:
+        idx = sobol_indices(np.array([r.observable(name) for r in rows]), d, seed=sweep.seed)
+        for k, p in enumerate(sweep.parameters):
+            out.append(
+                {
+                    "observable": name,
+                    "input": p.key,
+                    "first_order": float(idx.first[k]),
+                    "first_order_ci95": [float(v) for v in idx.first_ci[k]],
+                    "total": float(idx.total[k]),
+                    "total_ci95": [float(v) for v in idx.total_ci[k]],
+                    "groups_used": idx.used,
+                }
+            )
+    return out
+
+
+def indices_csv(table: Sequence[dict[str, Any]]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["observable", "input", "first_order", "first_lo", "first_hi", "total", "total_lo", "total_hi", "n"])
+    for t in table:
+        w.writerow(
+            [t["observable"], t["input"], *(f"{v:.4f}" for v in (t["first_order"], *t["first_order_ci95"])),
+             *(f"{v:.4f}" for v in (t["total"], *t["total_ci95"])), t["groups_used"]]
+        )  # fmt: skip
+    return buf.getvalue()
+
+
+def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, wall_s: float) -> list[Path]:
+    """runs.csv, sobol_indices.csv (saltelli) and sweep.json into out, each written whole."""
+    from ..guard import write_text_atomic
+
+    written = [write_text_atomic(out / "runs.csv", rows_csv(sweep, rows), "--out")]
+    table = indices_table(sweep, rows) if sweep.method == "saltelli" else []
+    if table:
+        written.append(write_text_atomic(out / "sobol_indices.csv", indices_csv(table), "--out"))
+    status: dict[str, int] = {}
+    for r in rows:
+        status[r.status] = status.get(r.status, 0) + 1
+    summary = {
+        "sweep": str(sweep.path),
+        "case": sweep.case.name,
+        "method": sweep.method,
+        "samples": sweep.samples,
+        "seed": sweep.seed,
+        "runs": len(rows),
+        "status": status,
+        "parameters": [{"key": p.key, "distribution": p.distribution, **p.args} for p in sweep.parameters],
+        "ran_on": ens.describe(),
+        "wall_time_s": round(wall_s, 2),
+        "sobol_indices": table,
+    }
+    written.append(write_text_atomic(out / "sweep.json", json.dumps(summary, indent=1, default=list) + "\n", "--out"))
+    return written

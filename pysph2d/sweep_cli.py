@@ -1,0 +1,62 @@
+"""`pysph2d sweep SWEEP.toml --out DIR`: a case over sampled inputs, on local processes or Dask.
+
+Everything is checked before the first run (bad input: CaseError, exit 2, nothing written); a run that
+fails is a row with its reason; the command fails (exit 3) only when every run failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+SCHEDULER_HELP = (
+    "run on Dask: the address of a running scheduler (tcp://HOST:8786), or local to start a LocalCluster "
+    "of --workers processes here; default: the environment's PYSPH2D_SCHEDULER, else local processes"
+)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    """Run a case over sampled material, effect and numerics values; write runs.csv and the Sobol indices."""
+    from .ensembles import open_ensemble, scheduler_address
+    from .ensembles.sweep import load_sweep, run_sweep, write_sweep
+    from .errors import SimulationError
+    from .guard import check_out_dir
+    from .preflight import check_resources
+
+    sweep = load_sweep(args.sweep)
+    out = check_out_dir(args.out, "--out", [sweep.path, *sweep.plugins], overwrite=args.overwrite)
+    check_resources(sweep.case)
+    started = time.perf_counter()
+    with open_ensemble(args.workers, scheduler_address(args.scheduler)) as ens:
+        print(f"sweep {sweep.path.name}: {sweep.runs} runs of {sweep.case.name} ({sweep.method}) on {ens.describe()}")
+        rows = run_sweep(sweep, ens)
+        files = write_sweep(sweep, rows, ens, out, time.perf_counter() - started)
+    bad = [r for r in rows if r.status != "ok"]
+    for r in bad[:5]:
+        print(f"  run {r.index} {r.status}: {r.reason}")
+    names = ", ".join(f.name for f in files)
+    print(f"{len(rows) - len(bad)} of {len(rows)} runs done, {len(bad)} failed -> {names} in {out}")
+    if bad and len(bad) == len(rows):
+        raise SimulationError(f"every run of the sweep failed; the first: {bad[0].reason}", float("nan"))
+    return 0
+
+
+def add_scheduler_options(parser: argparse.ArgumentParser, workers_help: str) -> None:
+    """--workers and --scheduler, as sweep and diagnose take them."""
+    parser.add_argument("--workers", type=int, default=2, help=workers_help)
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS", help=SCHEDULER_HELP)
+
+
+def add_subcommands(sub: argparse._SubParsersAction) -> None:
+    """Register `sweep` on the main parser's subparsers."""
+    sw = sub.add_parser(
+        "sweep",
+        help=_cmd_sweep.__doc__,
+        description=f"{_cmd_sweep.__doc__} The sweep file's format is in the README (Sweeps) and "
+        "examples/sweep_cola.toml; a run that fails is a row with its reason, not the end of the sweep.",
+    )
+    sw.add_argument("sweep", help="sweep TOML file")
+    sw.add_argument("--out", required=True, help="output directory (new or empty)")
+    sw.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
+    add_scheduler_options(sw, "local worker processes, or the LocalCluster's with --scheduler local (2)")
+    sw.set_defaults(func=_cmd_sweep)
