@@ -186,12 +186,12 @@ def _dask_ensemble(workers: int, scheduler: str) -> Ensemble:
     try:
         if scheduler == "local":
             cluster = LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0", silence_logs=40
             )
             client = Client(cluster, timeout=CONNECT_TIMEOUT_S)
         else:
             client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
-    except (OSError, TimeoutError, ValueError) as exc:
+    except (OSError, TimeoutError, ValueError, RuntimeError) as exc:
         if cluster is not None:
             cluster.close()
         raise CaseError(

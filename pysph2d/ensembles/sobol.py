@@ -62,11 +62,18 @@ def sobol_indices(values: np.ndarray, d: int, bootstrap: int = 200, seed: int = 
         raise ValueError(f"{values.size} values are not N (d + 2) for d = {d}")
     groups = values.reshape(d + 2, n).T  # row k: f_A, f_B, f_AB_1 .. f_AB_d of base point k
     groups = groups[np.all(np.isfinite(groups), axis=1)]
+    if len(groups) < 2:
+        nan = np.full(d, np.nan)
+        return Indices(nan, nan, np.full((d, 2), np.nan), np.full((d, 2), np.nan), len(groups))
     fa, fb, fab = groups[:, 0], groups[:, 1], groups[:, 2:]
     first, total = _estimate(fa, fb, fab)
     rng = np.random.default_rng(seed)
     draws = [_estimate(fa[k], fb[k], fab[k]) for k in rng.integers(0, len(groups), (bootstrap, len(groups)))]
     boot_first = np.array([f for f, _ in draws])
     boot_total = np.array([t for _, t in draws])
-    ci = lambda b: np.nanpercentile(b, [2.5, 97.5], axis=0).T if len(groups) > 1 else np.full((d, 2), np.nan)  # noqa: E731
-    return Indices(first, total, ci(boot_first), ci(boot_total), len(groups))
+    return Indices(first, total, _interval(boot_first), _interval(boot_total), len(groups))
+
+
+def _interval(draws: np.ndarray) -> np.ndarray:
+    """The 95 % percentile interval of bootstrap draws (draws x d) -> (d, 2)."""
+    return np.asarray(np.nanpercentile(draws, [2.5, 97.5], axis=0)).T

@@ -362,6 +362,10 @@ def rows_csv(sweep: Sweep, rows: Sequence[RunRow]) -> str:
     return buf.getvalue()
 
 
+def _finite(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None  # JSON has no NaN
+
+
 def indices_table(sweep: Sweep, rows: Sequence[RunRow]) -> list[dict[str, Any]]:
     """First-order and total indices (with 95 % intervals) of each observable per input (saltelli)."""
     d = len(sweep.parameters)
@@ -373,14 +377,18 @@ def indices_table(sweep: Sweep, rows: Sequence[RunRow]) -> list[dict[str, Any]]:
                 {
                     "observable": name,
                     "input": p.key,
-                    "first_order": float(idx.first[k]),
-                    "first_order_ci95": [float(v) for v in idx.first_ci[k]],
-                    "total": float(idx.total[k]),
-                    "total_ci95": [float(v) for v in idx.total_ci[k]],
+                    "first_order": _finite(idx.first[k]),
+                    "first_order_ci95": [_finite(v) for v in idx.first_ci[k]],
+                    "total": _finite(idx.total[k]),
+                    "total_ci95": [_finite(v) for v in idx.total_ci[k]],
                     "groups_used": idx.used,
                 }
             )
     return out
+
+
+def _fmt(v: float | None) -> str:
+    return "" if v is None else f"{v:.4f}"
 
 
 def indices_csv(table: Sequence[dict[str, Any]]) -> str:
@@ -389,8 +397,8 @@ def indices_csv(table: Sequence[dict[str, Any]]) -> str:
     w.writerow(["observable", "input", "first_order", "first_lo", "first_hi", "total", "total_lo", "total_hi", "n"])
     for t in table:
         w.writerow(
-            [t["observable"], t["input"], *(f"{v:.4f}" for v in (t["first_order"], *t["first_order_ci95"])),
-             *(f"{v:.4f}" for v in (t["total"], *t["total_ci95"])), t["groups_used"]]
+            [t["observable"], t["input"], *(_fmt(v) for v in (t["first_order"], *t["first_order_ci95"])),
+             *(_fmt(v) for v in (t["total"], *t["total_ci95"])), t["groups_used"]]
         )  # fmt: skip
     return buf.getvalue()
 

@@ -1,0 +1,83 @@
+"""The executor: results in submission order on every backend, a failing task recorded with its reason
+and inputs without sinking the others, and bad settings refused with one line."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+
+from pysph2d.ensembles import open_ensemble, scheduler_address
+from pysph2d.errors import CaseError
+from pysph2d.progress import RunProgress
+
+
+def slow_square(arg: tuple[int, float]) -> tuple[int, int]:
+    """Square k after a pause (the pauses make the tasks finish out of order), and say which process."""
+    k, pause = arg
+    time.sleep(pause)
+    if k == 3:
+        raise ValueError(f"no {k}")
+    return k * k, os.getpid()
+
+
+CALLS = [(slow_square, (k, 0.2 if k % 2 == 0 else 0.0)) for k in range(6)]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_outcomes_in_submission_order_with_the_failure_kept(workers):
+    with open_ensemble(workers) as ens:
+        out = ens.outcomes(CALLS)
+    assert [o.index for o in out] == list(range(6))
+    assert [o.value[0] for o in out if o.ok] == [0, 1, 4, 16, 25]
+    bad = out[3]
+    assert not bad.ok and bad.inputs == (3, 0.0) and bad.error.startswith("ValueError: no 3 (at test_executor.py:")
+    pids = {o.value[1] for o in out if o.ok}
+    assert (pids == {os.getpid()}) if workers == 1 else (os.getpid() not in pids)
+
+
+def test_map_raises_the_tasks_error():
+    with open_ensemble(2) as ens:
+        assert [v for v, _ in ens.map(CALLS[:3])] == [0, 1, 4]
+        with pytest.raises(ValueError, match="no 3"):
+            ens.map(CALLS)
+
+
+def test_bad_worker_count_is_one_line():
+    with pytest.raises(CaseError, match="--workers: must be an integer >= 1"):
+        open_ensemble(0)
+
+
+def test_scheduler_from_option_then_environment(monkeypatch):
+    monkeypatch.delenv("PYSPH2D_SCHEDULER", raising=False)
+    assert scheduler_address(None) is None
+    monkeypatch.setenv("PYSPH2D_SCHEDULER", "tcp://h:8786")
+    assert scheduler_address(None) == "tcp://h:8786"
+    assert scheduler_address("local") == "local"
+    assert scheduler_address("") is None  # an empty option: the local processes
+
+
+def test_plain_progress_lines_say_done_total_and_time_left(capsys):
+    import io
+
+    buf = io.StringIO()
+    p = RunProgress("sweep", 20, stream=buf, bar=False)
+    p.start -= 10.0  # ten seconds in
+    for _ in range(20):
+        p.advance()
+    p.close()
+    lines = buf.getvalue().splitlines()
+    assert len(lines) == 10  # one per tenth, not one per run
+    assert lines[0].startswith("sweep: 2 of 20 runs done, 10 s elapsed, about 1 min 30 s left")
+    assert lines[-1] == "sweep: 20 of 20 runs done, 10 s elapsed"
+
+
+def test_bar_on_a_terminal_uses_tqdm():
+    import io
+
+    buf = io.StringIO()
+    p = RunProgress("diagnose", 4, stream=buf, bar=True)
+    p.advance(4)
+    p.close()
+    assert "4/4" in buf.getvalue() and "diagnose" in buf.getvalue()

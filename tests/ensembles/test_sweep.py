@@ -1,0 +1,134 @@
+"""pysph2d sweep: the file's checks, the design, the values put into the case, failed runs kept as rows,
+the written files, and the per-cell exceedance reduction."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pysph2d.cli import main
+from pysph2d.ensembles import open_ensemble
+from pysph2d.ensembles.sweep import apply_values, exceedance_maps, load_sweep, run_sweep
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+SMALL = f"""
+case = "{(EXAMPLES / "cola_A_W67.toml").as_posix()}"
+[sampling]
+method = "saltelli"
+samples = 2
+seed = 4
+[fixed]
+"numerics.particle_spacing_m" = 0.02
+"numerics.end_time_s" = 1.0
+[[parameters]]
+key = "material.yield_stress_pa"
+distribution = "uniform"
+low = 40.0
+high = 140.0
+[[parameters]]
+key = "effects.coulomb_friction.phi_deg"
+distribution = "list"
+values = [0.0, 5.0, 10.0]
+"""
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "sweep.toml"
+    path.write_text(text)
+    return path
+
+
+def test_example_sweep_file_loads():
+    sweep = load_sweep(EXAMPLES / "sweep_cola.toml")
+    assert sweep.method == "saltelli" and sweep.runs == 16 * 5
+    assert sweep.case.numerics.particle_spacing_m == 0.01
+    vals = sweep.design()
+    assert all(40.0 <= v["material.yield_stress_pa"] <= 140.0 for v in vals)
+    assert all(v["material.viscosity_pa_s"] > 0 for v in vals)
+
+
+def test_design_is_the_seeds(tmp_path):
+    a = load_sweep(write(tmp_path, SMALL)).design()
+    assert a == load_sweep(write(tmp_path, SMALL)).design()
+    assert a != load_sweep(write(tmp_path, SMALL.replace("seed = 4", "seed = 5"))).design()
+    assert {v["effects.coulomb_friction.phi_deg"] for v in a} <= {0.0, 5.0, 10.0}
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (("samples = 2", "samples = 3"), "sweep.sampling.samples"),  # not a power of 2 for saltelli
+        (('method = "saltelli"', 'method = "grid"'), "sweep.sampling.method"),
+        (("material.yield_stress_pa", "material.yield_pa"), "sweep.parameters[0].key"),
+        (("effects.coulomb_friction.phi_deg", "effects.coulomb_friction.psi"), "sweep.parameters[1].key"),
+        (("high = 140.0", "high = 20.0"), "sweep.parameters[0].high"),
+        (('"numerics.end_time_s" = 1.0', '"numerics.end_time_s" = -1.0'), "numerics.end_time_s"),
+        (("seed = 4", "seed = 4\nsamples_x = 1"), "sweep.sampling.samples_x"),
+    ],
+)
+def test_bad_sweep_files_exit_2_with_one_line_naming_the_field(tmp_path, capsys, edit, field):
+    path = write(tmp_path, SMALL.replace(*edit))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and field in err[0], err
+    assert not (tmp_path / "out").exists()
+
+
+def test_values_go_into_the_case(tmp_path):
+    case = load_sweep(write(tmp_path, SMALL)).case
+    new = apply_values(
+        case,
+        {"material.yield_stress_pa": 50.0, "numerics.smoothing_ratio": 3.0, "effects.coulomb_friction.phi_deg": 4.0},
+    )
+    assert new.material.yield_stress_pa == 50.0 and new.numerics.smoothing_ratio == 3.0
+    assert [(e.name, dict(e.values)) for e in new.effects] == [("coulomb_friction", {"phi_deg": 4.0})]
+    again = apply_values(new, {"effects.coulomb_friction.phi_deg": 6.0})  # an effect present: its value changed
+    assert [dict(e.values) for e in again.effects] == [{"phi_deg": 6.0}]
+
+
+def test_a_failed_run_is_a_row_and_the_sweep_goes_on(tmp_path, capsys):
+    text = SMALL.replace('key = "material.yield_stress_pa"\ndistribution = "uniform"\nlow = 40.0\nhigh = 140.0',
+                         'key = "material.viscosity_pa_s"\ndistribution = "list"\nvalues = [0.05, -1.0]')  # fmt: skip
+    path = write(tmp_path, text)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "2"]) == 0
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert len(rows) == 8
+    bad = [r for r in rows if r["material.viscosity_pa_s"] == "-1.0"]
+    good = [r for r in rows if r["material.viscosity_pa_s"] == "0.05"]
+    assert bad and good
+    assert all(r["status"] == "bad input" and "viscosity_pa_s" in r["reason"] for r in bad)
+    assert all(r["status"] == "ok" and float(r["final_tip_m"]) > 0 for r in good)
+    summary = json.loads((out / "sweep.json").read_text())
+    assert summary["status"] == {"ok": len(good), "bad input": len(bad)}
+    assert (out / "sobol_indices.csv").exists()
+    assert f"{len(good)} of 8 runs done, {len(bad)} failed" in capsys.readouterr().out
+
+
+def test_every_run_failed_is_exit_3(tmp_path):
+    text = SMALL.replace("low = 40.0\nhigh = 140.0", "low = -20.0\nhigh = -10.0")
+    assert main(["sweep", str(write(tmp_path, text)), "--out", str(tmp_path / "out")]) == 3
+
+
+def test_one_worker_and_two_give_the_same_rows(tmp_path):
+    sweep = load_sweep(write(tmp_path, SMALL.replace('"saltelli"', '"lhs"').replace("samples = 2", "samples = 3")))
+    with open_ensemble(1) as one, open_ensemble(2) as two:
+        a, b = run_sweep(sweep, one), run_sweep(sweep, two)
+    key = lambda r: (r.index, r.inputs, r.status, r.final_tip_m, r.final_width_m, r.stop_time_s, r.steps)  # noqa: E731
+    assert [key(r) for r in a] == [key(r) for r in b]
+    assert len({r.final_tip_m for r in a}) == 3  # three different runs, not one repeated
+
+
+def test_exceedance_maps_by_hand():
+    peaks = [np.array([[0.0, 0.02], [0.01, np.nan]]), np.array([[0.005, 0.03], [0.0, 0.2]])]
+    m = exceedance_maps(peaks, [0.001, 0.025])
+    np.testing.assert_array_equal(m["p_exceed_0.001m"], [[0.5, 1.0], [0.5, 1.0]])
+    np.testing.assert_array_equal(m["p_exceed_0.025m"], [[0.0, 0.5], [0.0, 1.0]])
+    np.testing.assert_allclose(m["mean_m"], [[0.0025, 0.025], [0.005, 0.2]])
+    np.testing.assert_allclose(m["p05_m"][0, 1], 0.0205)  # linear between 0.02 and 0.03
+    np.testing.assert_allclose(m["p95_m"][0, 1], 0.0295)
