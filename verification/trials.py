@@ -4,7 +4,9 @@ observed again with fresh noise seeds, diagnosed blind; a table of right and wro
 One noise draw per set says little about how often the verdict holds. This regenerates the truth
 runs (pysph2d.synthetic for the SPH-made sets, pysph2d.verification.grid_sets for the grid-made ones),
 observes each `--trials` times with seeds that the shipped sets do not use, runs `diagnose` on every
-copy and writes trials.json and trials.md. Two to three minutes per diagnosis on 2 cores.
+copy and writes trials.json and trials.md. Two to three minutes per diagnosis on 2 cores. The truth runs
+and the diagnoses are tasks of an ensemble (pysph2d.ensembles: `--workers` local processes, or Dask with
+`--scheduler`), each diagnosis in one worker; the sets travel as data, so the workers share no folder.
 
     python -m pysph2d.verification.trials --sets control_none,hidden_herschel_bulkley --trials 3 --out report/trials
 """
@@ -12,6 +14,7 @@ copy and writes trials.json and trials.md. Two to three minutes per diagnosis on
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import tempfile
@@ -20,6 +23,7 @@ from typing import Any
 
 from pysph2d.core import single_thread
 from pysph2d.diagnose import QUICK_SETTINGS, FitSettings, diagnose
+from pysph2d.ensembles import Ensemble, open_ensemble, scheduler_address
 from pysph2d.errors import CaseError
 from pysph2d.synthetic import HIDDEN, generate
 
@@ -34,43 +38,83 @@ def expected_verdict(truth: dict[str, Any]) -> str | None:
     return truth["hidden_effect"] if truth["in_library"] else None
 
 
-def run_trials(names: list[str], trials: int, settings: FitSettings, work: Path) -> list[dict[str, Any]]:
-    """Generate the trial sets in `work` and diagnose each; one row per (set, trial)."""
-    rows = []
-    paths = [
-        p
-        for gen in dict.fromkeys(GENERATORS[n] for n in names)
-        for p in gen(work, [n for n in names if GENERATORS[n] is gen], trials=range(1, trials + 1))
-    ]
-    for path in paths:
+def _files_of(root: Path) -> dict[str, bytes]:
+    """Every file under root, by its path relative to root's parent (a set folder, carried as data)."""
+    return {str(f.relative_to(root.parent)): f.read_bytes() for f in sorted(root.rglob("*")) if f.is_file()}
+
+
+def _truth_task(arg: tuple[str, int]) -> dict[str, dict[str, bytes]]:
+    """Task: one set's truth run, observed `trials` times (seeds 1..trials), in a folder of the worker's
+    own; the trial sets come back as their files (no folder is shared with the caller)."""
+    name, trials = arg
+    single_thread()
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = GENERATORS[name](Path(tmp), [name], trials=range(1, trials + 1))
+        return {p.name: _files_of(p) for p in paths}
+
+
+def _trial_task(arg: tuple[str, dict[str, bytes], FitSettings]) -> dict[str, Any]:
+    """Task: diagnose one trial copy (its files written into a folder of the worker's own; the diagnosis
+    runs in the worker, one process) and give its row."""
+    set_name, files, settings = arg
+    single_thread()
+    with tempfile.TemporaryDirectory() as tmp:
+        for rel, data in files.items():
+            (Path(tmp) / rel).parent.mkdir(parents=True, exist_ok=True)
+            (Path(tmp) / rel).write_bytes(data)
+        path = Path(tmp) / set_name
         truth = json.loads((path / "truth.json").read_text())
-        diag = diagnose(path / "measurements.toml", settings=settings)
-        out = diag.to_json()  # the numbers exactly as `diagnose --json` gives them
-        cands, verdict = out["candidates"], out["verdict"]
-        best, second = (cands + [{}, {}])[:2]
-        want = expected_verdict(truth)
-        rows.append(
-            {
-                "set": path.name,
-                "hidden": truth["hidden"],
-                "seed": truth["seed"],
-                "expected": want,
-                "verdict": diag.verdict,
-                "right": diag.verdict == want,
-                "best_candidate": best.get("effect"),
-                "misfit_before": verdict["misfit_before"],
-                "misfit_after": best.get("misfit"),
-                "runner_up": second.get("effect"),
-                "runner_up_misfit": second.get("misfit"),
-                "flagged_tie": verdict["indistinguishable_from"],
-                "drop_effective": best.get("delta_chi2_effective"),
-                "roughness_allowance": best.get("roughness_allowance"),
-                "noise_level": out["thresholds"].get("noise_q1"),
-                "wall_time_s": out["wall_time_s"],
-            }
-        )
+        diag = diagnose(path / "measurements.toml", settings=dataclasses.replace(settings, workers=1, scheduler=None))
+    out = diag.to_json()  # the numbers exactly as `diagnose --json` gives them
+    cands, verdict = out["candidates"], out["verdict"]
+    best, second = (cands + [{}, {}])[:2]
+    want = expected_verdict(truth)
+    return {
+        "set": set_name,
+        "hidden": truth["hidden"],
+        "seed": truth["seed"],
+        "expected": want,
+        "verdict": diag.verdict,
+        "right": diag.verdict == want,
+        "best_candidate": best.get("effect"),
+        "misfit_before": verdict["misfit_before"],
+        "misfit_after": best.get("misfit"),
+        "runner_up": second.get("effect"),
+        "runner_up_misfit": second.get("misfit"),
+        "flagged_tie": verdict["indistinguishable_from"],
+        "drop_effective": best.get("delta_chi2_effective"),
+        "roughness_allowance": best.get("roughness_allowance"),
+        "noise_level": out["thresholds"].get("noise_q1"),
+        "wall_time_s": out["wall_time_s"],
+    }
+
+
+def run_trials(
+    names: list[str], trials: int, settings: FitSettings, ens: Ensemble | None = None
+) -> list[dict[str, Any]]:
+    """The truth runs (one task per set), then one diagnosis per (set, trial) copy (one task each), on
+    the ensemble (default: settings.workers local processes); one row per copy. A diagnosis that
+    failed is a row with its reason (right = False), not the end of the trials."""
+    own = ens is None
+    ens = ens or open_ensemble(settings.workers, settings.scheduler)
+    try:
+        truths = ens.map([(_truth_task, (n, trials)) for n in names], label="trials (truth runs)")
+        copies = [(set_name, files) for sets in truths for set_name, files in sets.items()]
+        done = ens.outcomes([(_trial_task, (n, f, settings)) for n, f in copies], label="trials (diagnoses)")
+    finally:
+        if own:
+            ens.shutdown()
+    rows = []
+    for (set_name, _), o in zip(copies, done):
+        if not o.ok:
+            rows.append({"set": set_name, "right": False, "error": o.error})
+            print(f"{set_name}: error: {o.error}", flush=True)
+            continue
+        r = o.value
+        rows.append(r)
         print(
-            f"{path.name}: verdict {diag.verdict or 'none'} (expected {want or 'none'}) [{diag.wall_time_s:.0f} s]",
+            f"{set_name}: verdict {r['verdict'] or 'none'} (expected {r['expected'] or 'none'}) "
+            f"[{r['wall_time_s']:.0f} s]",
             flush=True,
         )
     return rows
@@ -87,6 +131,9 @@ def table(rows: list[dict[str, Any]]) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        if "error" in r:  # a diagnosis that failed: its reason, in the verdict column
+            out.append(f"| {r['set']} | | | error: {r['error']} |" + " |" * 8)
+            continue
         f = lambda v: "" if v is None else f"{v:.1f}"  # noqa: E731
         out.append(
             f"| {r['set']} | {r['seed']} | {r['expected'] or 'none'} | {r['verdict'] or 'none'} | "
@@ -105,6 +152,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--trials", type=int, default=3, help="noise draws per set, 1-20 (default 3)")
     parser.add_argument("--quick", action="store_true", help="the quick fit budgets (as the tests use)")
     parser.add_argument("--out", default="report/trials", help="directory for trials.json and trials.md")
+    parser.add_argument("--workers", type=int, default=2, help="diagnoses run side by side, one process each (2)")
+    parser.add_argument(
+        "--scheduler",
+        default=None,
+        help="run on Dask: a scheduler address, or local (a LocalCluster of --workers); default PYSPH2D_SCHEDULER",
+    )
     args = parser.parse_args(argv)
     try:
         names = list(GENERATORS) if args.sets == "all" else [s.strip() for s in args.sets.split(",") if s.strip()]
@@ -115,12 +168,20 @@ def main(argv: list[str] | None = None) -> int:
             )
         if not 1 <= args.trials <= 20:
             raise CaseError("--trials", f"must be an integer in [1, 20], got {args.trials}")
+        if args.workers < 1:
+            raise CaseError("--workers", f"must be an integer >= 1, got {args.workers}")
+        settings = dataclasses.replace(
+            QUICK_SETTINGS if args.quick else FitSettings(),
+            workers=args.workers,
+            scheduler=scheduler_address(args.scheduler),
+        )
+        ens = open_ensemble(settings.workers, settings.scheduler)
     except CaseError as exc:
         print(f"trials: error: {exc}", file=sys.stderr)
         return 2
     single_thread()
-    with tempfile.TemporaryDirectory() as tmp:
-        rows = run_trials(names, args.trials, QUICK_SETTINGS if args.quick else FitSettings(), Path(tmp))
+    with ens:
+        rows = run_trials(names, args.trials, settings, ens)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "trials.json").write_text(json.dumps(rows, indent=1) + "\n")

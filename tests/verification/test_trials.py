@@ -1,5 +1,5 @@
-"""pysph2d.verification.trials: the expected verdict, the table, and bad input (the runs themselves take
-minutes per set, so they are exercised by running the module, not here)."""
+"""pysph2d.verification.trials: the expected verdict, the table, bad input, and the trials as ensemble tasks
+(with a stand-in generator: the real truth runs take minutes per set and are exercised by running the module)."""
 
 from __future__ import annotations
 
@@ -41,3 +41,38 @@ def test_bad_input_is_refused_and_nothing_written(tmp_path, capsys):
     assert main(["--sets", "control_none", "--trials", "0", "--out", str(out)]) == 2
     assert "--trials" in capsys.readouterr().err
     assert not out.exists()
+
+
+SHIPPED = __import__("pathlib").Path(__file__).resolve().parents[2] / "pysph2d" / "data" / "synthetic"
+
+
+def _copies(out, names, trials):
+    """A stand-in generator (the truth runs take minutes): the shipped set copied once per trial, and for
+    the name "broken" a copy whose measurement file cannot be read (a diagnosis that fails)."""
+    import shutil
+
+    paths = []
+    for t in trials:
+        p = out / f"{names[0]}_trial{t}"
+        shutil.copytree(SHIPPED / "hidden_coulomb_friction", p)
+        if names[0] == "broken":
+            (p / "measurements.toml").write_text("not = [toml")
+        paths.append(p)
+    return paths
+
+
+def test_trials_run_as_ensemble_tasks_with_a_failed_diagnosis_kept(monkeypatch, capsys):
+    from pysph2d.diagnose import FitSettings
+    from pysph2d.verification import trials
+
+    monkeypatch.setattr(trials, "GENERATORS", {"hidden_coulomb_friction": _copies, "broken": _copies})
+    st = FitSettings(
+        particle_spacing_m=0.02, base_evals=2, candidate_evals=2, probes=2, workers=2, continuum_levels=2,
+        ensemble=1, refine_top=0, refine_evals=2, iterate_top=0,
+    )  # fmt: skip
+    rows = trials.run_trials(["broken", "hidden_coulomb_friction"], 1, st)  # two fork-started workers
+    assert [r["set"] for r in rows] == ["broken_trial1", "hidden_coulomb_friction_trial1"]
+    assert "error" in rows[0] and "measurements" in rows[0]["error"] and not rows[0]["right"]
+    assert rows[1]["expected"] == "coulomb_friction" and rows[1]["misfit_before"] > 0
+    text = trials.table(rows)
+    assert "| broken_trial1 | | | error: " in text and text.count("\n|") == 1 + 1 + 2
