@@ -85,6 +85,15 @@ def step(what: str) -> None:
         _open_stages[-1].step(what)
 
 
+_silenced: list[bool] = [False]
+
+
+def silence() -> None:
+    """No RunProgress display from now on in this process (an ensemble's worker: its tasks' own batches,
+    e.g. a diagnosis run as one task, would interleave with the caller's display)."""
+    _silenced[0] = True
+
+
 class RunProgress:
     """Runs done of a known total and the time left: a tqdm bar on a terminal (its rate and ETA, redrawn
     in place), plain lines on a log (stderr not a TTY), one each tenth of the runs or PLAIN_EVERY_S."""
@@ -96,7 +105,8 @@ class RunProgress:
         self.stream = stream or sys.stderr
         self.start = self._last = time.perf_counter()
         self._bar = None
-        if bar if bar is not None else self.stream.isatty():
+        self.silent = _silenced[0]
+        if not self.silent and (bar if bar is not None else self.stream.isatty()):
             from tqdm import tqdm
 
             self._bar = tqdm(total=total, desc=label, unit="run", file=self.stream, leave=True, dynamic_ncols=True)
@@ -104,6 +114,8 @@ class RunProgress:
     def advance(self, n: int = 1) -> None:
         """Count n runs done (bar redrawn; a plain line when a tenth more is done or time has passed)."""
         before, self.done = self.done, self.done + n
+        if self.silent:
+            return
         if self._bar is not None:
             self._bar.update(n)
             return

@@ -24,13 +24,10 @@ def worker_set(path: str, plugins: Sequence[str], spacing_m: float) -> tuple[Mea
     return mset, model_case(mset, spacing_m)
 
 
-def open_pool(settings: FitSettings) -> Ensemble | None:
-    """The diagnosis's workers: settings.workers local processes, or Dask at settings.scheduler; None
-    for one local worker (the tasks then run in this process)."""
-    ens = open_ensemble(settings.workers, settings.scheduler)
-    if ens.backend == "serial":
-        return None
-    return ens
+def open_pool(settings: FitSettings) -> Ensemble:
+    """The diagnosis's workers: settings.workers local processes (one: this process), or Dask at
+    settings.scheduler."""
+    return open_ensemble(settings.workers, settings.scheduler)
 
 
 def _label(calls: Sequence[tuple[Any, tuple]]) -> str:

@@ -27,7 +27,7 @@ from multiprocessing import get_context
 from typing import Any
 
 from ..errors import CaseError
-from ..progress import RunProgress
+from ..progress import RunProgress, silence
 
 SCHEDULER_ENV = "PYSPH2D_SCHEDULER"  # default Dask scheduler address ("local": a LocalCluster here)
 Call = tuple[Callable[[Any], Any], Any]  # (task function, its one argument)
@@ -58,6 +58,14 @@ def _guarded(call: Call) -> tuple[bool, Any]:
     except Exception as exc:  # noqa: BLE001  (any failure of one run is recorded, not raised)
         where = traceback.extract_tb(exc.__traceback__)[-1]
         return False, f"{type(exc).__name__}: {exc} (at {os.path.basename(where.filename)}:{where.lineno})"
+
+
+def _in_worker(call: Call) -> Any:
+    """A task as a worker runs it: no progress display of its own (its batches would interleave with the
+    caller's), then fn(arg)."""
+    silence()
+    fn, arg = call
+    return fn(arg)
 
 
 def scheduler_address(value: str | None) -> str | None:
@@ -94,9 +102,9 @@ class Ensemble:
     def submit(self, fn: Callable[[Any], Any], arg: Any) -> Future:
         """Start one task; a future (concurrent.futures' or Dask's) whose result() is fn(arg)."""
         if self.backend == "dask":
-            return self._executor.submit(fn, arg, pure=False)
+            return self._executor.submit(_in_worker, (fn, arg), pure=False)
         if self.backend == "processes":
-            return self._executor.submit(fn, arg)
+            return self._executor.submit(_in_worker, (fn, arg))
         done: Future = Future()
         try:
             done.set_result(fn(arg))
@@ -115,17 +123,24 @@ class Ensemble:
 
     def _gather(self, calls: Sequence[Call], label: str | None) -> list[Any]:
         """The futures of `calls` submitted in order, waited for with a progress display (label None:
-        none), returned in submission order."""
-        futures = [self.submit(fn, arg) for fn, arg in calls]
-        progress = RunProgress(label, len(futures)) if label else None
+        none), returned in submission order (in this process: run one after the other)."""
+        progress = RunProgress(label, len(calls)) if label else None
         try:
+            if self.backend == "serial":
+                futures = []
+                for fn, arg in calls:
+                    futures.append(self.submit(fn, arg))
+                    if progress is not None:
+                        progress.advance()
+                return futures
+            futures = [self.submit(fn, arg) for fn, arg in calls]
             for _ in self._completed(futures):
                 if progress is not None:
                     progress.advance()
+            return futures
         finally:
             if progress is not None:
                 progress.close()
-        return futures
 
     def map(self, calls: Sequence[Call], label: str | None = None) -> list[Any]:
         """The results of (function, argument) calls in the order given; the first task that raised

@@ -81,3 +81,19 @@ def test_bar_on_a_terminal_uses_tqdm():
     p.advance(4)
     p.close()
     assert "4/4" in buf.getvalue() and "diagnose" in buf.getvalue()
+
+
+def progress_lines(arg: int) -> str:
+    """A task that shows its own progress, as a diagnosis run as one task does; what it printed."""
+    import io
+
+    buf = io.StringIO()
+    p = RunProgress("inner", arg, stream=buf, bar=False)
+    p.advance()
+    return buf.getvalue()
+
+
+def test_a_task_in_a_worker_shows_no_progress_of_its_own():
+    with open_ensemble(2) as ens:
+        assert ens.map([(progress_lines, 1)]) == [""]
+    assert progress_lines(1) == "inner: 1 of 1 runs done, 0 s elapsed\n"  # here, in the caller, it does
