@@ -124,7 +124,9 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=scheduler_address(args.scheduler),
     )
-    diag = diagnose(args.measurements, names, settings, plugins=args.plugin or ())
+    # absolute paths: the workers (Dask's may have another working folder) read the set and the plug-ins
+    plugins = [str(Path(p).resolve()) for p in args.plugin or ()]
+    diag = diagnose(Path(args.measurements).resolve(), names, settings, plugins=plugins)
     for line in summary_lines(diag):
         print(line)
     if args.json:
