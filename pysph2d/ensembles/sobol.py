@@ -43,8 +43,13 @@ class Indices:
 
 def _estimate(fa: np.ndarray, fb: np.ndarray, fab: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """S_i = mean(f_B (f_AB_i - f_A)) / V and ST_i = mean((f_A - f_AB_i)^2) / (2 V), V the variance of
-    f over A and B together; fab is (n, d)."""
-    var = np.var(np.concatenate([fa, fb]))
+    f over A and B together; fab is (n, d). f is first centred on its mean over A and B: the estimators
+    are unchanged in expectation (E[f_AB_i - f_A] = 0) but the first-order one's variance grows with the
+    squared mean (a run-out of 0.9 +- 0.05 m gave S1 intervals several units wide uncentred)."""
+    both = np.concatenate([fa, fb])
+    centre = np.mean(both)
+    fa, fb, fab = fa - centre, fb - centre, fab - centre
+    var = np.var(both)
     if not var > 0.0:
         nan = np.full(fab.shape[1], np.nan)
         return nan, nan
