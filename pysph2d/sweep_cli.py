@@ -20,7 +20,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .ensembles import open_ensemble, scheduler_address
     from .ensembles.sweep import load_sweep, run_sweep, write_sweep
     from .errors import SimulationError
-    from .guard import check_out_dir
+    from .guard import check_out_dir, write_text_atomic
     from .preflight import check_resources
 
     sweep = load_sweep(args.sweep)
@@ -29,7 +29,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     with open_ensemble(args.workers, scheduler_address(args.scheduler)) as ens:
         print(f"sweep {sweep.path.name}: {sweep.runs} runs of {sweep.case.name} ({sweep.method}) on {ens.describe()}")
-        rows = run_sweep(sweep, ens)
+        try:
+            rows = run_sweep(sweep, ens)
+        except KeyboardInterrupt as exc:  # keep the runs done, with a FAILED file saying so
+            partial = getattr(exc, "rows", [])
+            write_sweep(sweep, partial, ens, out, time.perf_counter() - started)
+            done = sum(r.status != "interrupted" for r in partial)
+            write_text_atomic(out / "FAILED", f"interrupted after {done} of {sweep.runs} runs\n", "--out")
+            raise
         files = write_sweep(sweep, rows, ens, out, time.perf_counter() - started)
     bad = [r for r in rows if r.status != "ok"]
     for r in bad[:5]:

@@ -17,6 +17,7 @@ nothing beyond the standard library.
 from __future__ import annotations
 
 import os
+import signal
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -68,6 +69,13 @@ def _in_worker(call: Call) -> Any:
     return fn(arg)
 
 
+def _worker_start() -> None:
+    """A pool worker's start: SIGINT and SIGTERM are the caller's to handle (a Ctrl-C reaches the whole
+    process group; the caller cancels what is queued and lets the running runs finish), not the worker's."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+
+
 def scheduler_address(value: str | None) -> str | None:
     """The Dask scheduler to use: the option's value, else PYSPH2D_SCHEDULER, else None (the process
     pool); an empty value means the process pool as well."""
@@ -108,7 +116,7 @@ class Ensemble:
         done: Future = Future()
         try:
             done.set_result(fn(arg))
-        except BaseException as exc:  # noqa: BLE001  (kept in the future, as the pools do)
+        except Exception as exc:  # noqa: BLE001  (kept in the future, as the pools do; an interrupt is not)
             done.set_exception(exc)
         return done
 
@@ -123,21 +131,22 @@ class Ensemble:
 
     def _gather(self, calls: Sequence[Call], label: str | None) -> list[Any]:
         """The futures of `calls` submitted in order, waited for with a progress display (label None:
-        none), returned in submission order (in this process: run one after the other)."""
+        none), returned in submission order (in this process: run one after the other). While it waits
+        they are also in self._pending, for an interrupt to see what was done."""
         progress = RunProgress(label, len(calls)) if label else None
+        self._pending: list[Any] = []
         try:
             if self.backend == "serial":
-                futures = []
                 for fn, arg in calls:
-                    futures.append(self.submit(fn, arg))
+                    self._pending.append(self.submit(fn, arg))
                     if progress is not None:
                         progress.advance()
-                return futures
-            futures = [self.submit(fn, arg) for fn, arg in calls]
-            for _ in self._completed(futures):
+                return self._pending
+            self._pending = [self.submit(fn, arg) for fn, arg in calls]
+            for _ in self._completed(self._pending):
                 if progress is not None:
                     progress.advance()
-            return futures
+            return self._pending
         finally:
             if progress is not None:
                 progress.close()
@@ -152,16 +161,33 @@ class Ensemble:
 
     def outcomes(self, calls: Sequence[Call], label: str | None = None) -> list[Outcome]:
         """Like map, but a task that raised (or whose worker died) is an Outcome with its reason and
-        inputs, and the others go on."""
-        futures = self._gather([(_guarded, call) for call in calls], label)
-        out = []
-        for k, (fut, (_, arg)) in enumerate(zip(futures, calls)):
-            try:
-                ok, value = fut.result()
-            except Exception as exc:  # noqa: BLE001  (a worker that died: the pool's own error)
-                ok, value = False, f"worker lost: {type(exc).__name__}: {exc}"
-            out.append(Outcome(k, value, "", arg) if ok else Outcome(k, None, str(value), arg))
-        return out
+        inputs, and the others go on. On an interrupt (Ctrl-C, SIGTERM) the tasks not finished are
+        cancelled and the KeyboardInterrupt carries `.outcomes`: those done, the others "interrupted"."""
+        try:
+            futures = self._gather([(_guarded, call) for call in calls], label)
+        except KeyboardInterrupt as exc:
+            pending = list(self._pending)
+            for f in pending:
+                f.cancel()  # a no-op for those running or done
+            exc.outcomes = [  # type: ignore[attr-defined]
+                self._outcome(k, pending[k], call)
+                if k < len(pending) and pending[k].done() and not pending[k].cancelled()
+                else Outcome(k, None, "interrupted", call[1])
+                for k, call in enumerate(calls)
+            ]
+            raise
+        return [self._outcome(k, f, call) for k, (f, call) in enumerate(zip(futures, calls))]
+
+    @staticmethod
+    def _outcome(index: int, fut: Any, call: Call) -> Outcome:
+        """The Outcome of one finished future of a _guarded task."""
+        try:
+            ok, value = fut.result()
+        except KeyboardInterrupt:  # the worker got the Ctrl-C too
+            ok, value = False, "interrupted"
+        except Exception as exc:  # noqa: BLE001  (a worker that died: the pool's own error)
+            ok, value = False, f"worker lost: {type(exc).__name__}: {exc}"
+        return Outcome(index, value, "", call[1]) if ok else Outcome(index, None, str(value), call[1])
 
     def shutdown(self) -> None:
         """Stop the workers this ensemble started (a cluster it only connected to keeps running)."""
@@ -169,7 +195,7 @@ class Ensemble:
             if self.backend == "dask":
                 self._executor.close()
             else:
-                self._executor.shutdown()
+                self._executor.shutdown(cancel_futures=True)  # after an interrupt: not the queued ones
             self._executor = None
         if self._cluster is not None:
             self._cluster.close()
@@ -185,7 +211,8 @@ def open_ensemble(workers: int = 2, scheduler: str | None = None) -> Ensemble:
         return _dask_ensemble(workers, scheduler)
     if workers == 1:
         return Ensemble("serial", 1)
-    return Ensemble("processes", workers, ProcessPoolExecutor(workers, mp_context=get_context("fork")))
+    pool = ProcessPoolExecutor(workers, mp_context=get_context("fork"), initializer=_worker_start)
+    return Ensemble("processes", workers, pool)
 
 
 def _dask_ensemble(workers: int, scheduler: str) -> Ensemble:

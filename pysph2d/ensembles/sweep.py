@@ -287,7 +287,7 @@ class RunRow:
 
     index: int
     inputs: dict[str, Any]
-    status: str = "ok"  # ok, bad input, failed, error
+    status: str = "ok"  # ok, bad input, failed, error, interrupted (not run)
     reason: str = ""
     final_tip_m: float = math.nan
     final_width_m: float = math.nan
@@ -335,9 +335,23 @@ def run_sweep(sweep: Sweep, ens: Ensemble, reducer: MapReducer | None = None) ->
     (a bug, a worker lost) is a row with status "error"."""
     design = sweep.design()
     calls = [(run_one, (sweep.case, values, sweep.plugins, k, reducer)) for k, values in enumerate(design)]
+    try:
+        outcomes = ens.outcomes(calls, label="sweep")
+    except KeyboardInterrupt as exc:  # the runs done so far travel with it, the others "interrupted"
+        exc.rows = _rows(getattr(exc, "outcomes", []), design)  # type: ignore[attr-defined]
+        raise
+    return _rows(outcomes, design)
+
+
+def _rows(outcomes: Sequence[Any], design: Sequence[dict[str, Any]]) -> list[RunRow]:
+    """Outcomes as rows: a task that raised is status "error", one not run "interrupted"."""
     rows = []
-    for out, values in zip(ens.outcomes(calls, label="sweep"), design):
-        rows.append(out.value if out.ok else RunRow(out.index, dict(values), "error", out.error))
+    for out, values in zip(outcomes, design):
+        if out.ok:
+            rows.append(out.value)
+        else:
+            status = "interrupted" if out.error == "interrupted" else "error"
+            rows.append(RunRow(out.index, dict(values), status, out.error if status == "error" else ""))
     return rows
 
 

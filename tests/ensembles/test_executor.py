@@ -97,3 +97,17 @@ def test_a_task_in_a_worker_shows_no_progress_of_its_own():
     with open_ensemble(2) as ens:
         assert ens.map([(progress_lines, 1)]) == [""]
     assert progress_lines(1) == "inner: 1 of 1 runs done, 0 s elapsed\n"  # here, in the caller, it does
+
+
+def interrupt_at_two(k: int) -> int:
+    if k == 2:
+        raise KeyboardInterrupt
+    return k
+
+
+def test_an_interrupt_carries_the_outcomes_done_and_marks_the_rest():
+    with open_ensemble(1) as ens, pytest.raises(KeyboardInterrupt) as info:
+        ens.outcomes([(interrupt_at_two, k) for k in range(5)])
+    out = info.value.outcomes
+    assert [o.value for o in out[:2]] == [0, 1]
+    assert [o.error for o in out[2:]] == ["interrupted"] * 3 and [o.inputs for o in out[2:]] == [2, 3, 4]

@@ -45,7 +45,7 @@ def write(tmp_path: Path, text: str) -> Path:
 
 def test_example_sweep_file_loads():
     sweep = load_sweep(EXAMPLES / "sweep_cola.toml")
-    assert sweep.method == "saltelli" and sweep.runs == 16 * 5
+    assert sweep.method == "saltelli" and sweep.runs == 64 * 5
     assert sweep.case.numerics.particle_spacing_m == 0.01
     vals = sweep.design()
     assert all(40.0 <= v["material.yield_stress_pa"] <= 140.0 for v in vals)
@@ -132,3 +132,21 @@ def test_exceedance_maps_by_hand():
     np.testing.assert_allclose(m["mean_m"], [[0.0025, 0.025], [0.005, 0.2]])
     np.testing.assert_allclose(m["p05_m"][0, 1], 0.0205)  # linear between 0.02 and 0.03
     np.testing.assert_allclose(m["p95_m"][0, 1], 0.0295)
+
+
+def test_an_interrupted_sweep_keeps_the_runs_done(tmp_path, monkeypatch):
+    from pysph2d.ensembles import sweep as sweep_module
+
+    real = sweep_module.run_one
+
+    def stop_at_run_3(arg):
+        if arg[3] == 3:
+            raise KeyboardInterrupt
+        return real(arg)
+
+    monkeypatch.setattr(sweep_module, "run_one", stop_at_run_3)
+    out = tmp_path / "out"
+    assert main(["sweep", str(write(tmp_path, SMALL)), "--out", str(out), "--workers", "1"]) == 130
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert [r["status"] for r in rows] == ["ok"] * 3 + ["interrupted"] * 5
+    assert (out / "FAILED").read_text() == "interrupted after 3 of 8 runs\n"
