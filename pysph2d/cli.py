@@ -1,6 +1,7 @@
 """Command line: `pysph2d run CASE.toml --out DIR` (one simulation), `pysph2d verify` (the
 verification rungs), `pysph2d report` (the verification report), `pysph2d compare MEAS.toml` and
-`pysph2d diagnose MEAS.toml` (the model against a measurement set).
+`pysph2d diagnose MEAS.toml` (the model against a measurement set), `pysph2d sweep SWEEP.toml` (a case
+over sampled inputs, pysph2d.sweep_cli).
 
 Bad input exits with status 2 and one line naming the field; a run that fails
 (unstable, particle off the terrain) exits with status 3 and says when and where, an

@@ -59,7 +59,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     sw = sub.add_parser(
         "sweep",
         help=_cmd_sweep.__doc__,
-        description=f"{_cmd_sweep.__doc__} The sweep file's format is in the README (Sweeps) and "
+        description=f"{_cmd_sweep.__doc__} The sweep file's format is in the README (Sweeps and ensembles) and "
         "examples/sweep_cola.toml; a run that fails is a row with its reason, not the end of the sweep.",
     )
     sw.add_argument("sweep", help="sweep TOML file")

@@ -22,6 +22,8 @@ import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures import as_completed as cf_as_completed
+from concurrent.futures import wait as cf_wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
 from multiprocessing import get_context
@@ -92,6 +94,7 @@ class Ensemble:
         self.workers = workers
         self._executor = executor
         self._cluster = cluster
+        self._pending: list[Any] = []  # the futures of the batch being waited for
 
     def __enter__(self) -> Ensemble:
         return self
@@ -134,7 +137,7 @@ class Ensemble:
         none), returned in submission order (in this process: run one after the other). While it waits
         they are also in self._pending, for an interrupt to see what was done."""
         progress = RunProgress(label, len(calls)) if label else None
-        self._pending: list[Any] = []
+        self._pending = []
         try:
             if self.backend == "serial":
                 for fn, arg in calls:
@@ -176,7 +179,29 @@ class Ensemble:
                 for k, call in enumerate(calls)
             ]
             raise
-        return [self._outcome(k, f, call) for k, (f, call) in enumerate(zip(futures, calls))]
+        out = [self._outcome(k, f, call) for k, (f, call) in enumerate(zip(futures, calls))]
+        if self.backend == "processes" and any(isinstance(f.exception(), BrokenProcessPool) for f in futures):
+            out = self._rerun_lost(out, calls)
+        return out
+
+    def _rerun_lost(self, out: list[Outcome], calls: Sequence[Call]) -> list[Outcome]:
+        """A worker process died (a crash in the core): the pool is broken and every task it had not
+        finished is lost. Each lost task is run again alone on a fresh pool, so that only the one that
+        kills its worker is recorded as lost."""
+        for k, o in enumerate(out):
+            if o.ok or not o.error.startswith("worker lost: BrokenProcessPool"):
+                continue
+            self._executor.shutdown(cancel_futures=True)
+            self._executor = _process_pool(self.workers)
+            fut = self._executor.submit(_in_worker, (_guarded, calls[k]))
+            cf_wait([fut])
+            out[k] = self._outcome(k, fut, calls[k])
+            if not out[k].ok and out[k].error.startswith("worker lost"):
+                out[k] = Outcome(k, None, "worker lost: the process running this task died", calls[k][1])
+        if any(o.error.startswith("worker lost: the process") for o in out):
+            self._executor.shutdown(cancel_futures=True)
+            self._executor = _process_pool(self.workers)  # a working pool for the next batch
+        return out
 
     @staticmethod
     def _outcome(index: int, fut: Any, call: Call) -> Outcome:
@@ -211,8 +236,12 @@ def open_ensemble(workers: int = 2, scheduler: str | None = None) -> Ensemble:
         return _dask_ensemble(workers, scheduler)
     if workers == 1:
         return Ensemble("serial", 1)
-    pool = ProcessPoolExecutor(workers, mp_context=get_context("fork"), initializer=_worker_start)
-    return Ensemble("processes", workers, pool)
+    return Ensemble("processes", workers, _process_pool(workers))
+
+
+def _process_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of fork-started workers that leave the signals to the caller."""
+    return ProcessPoolExecutor(workers, mp_context=get_context("fork"), initializer=_worker_start)
 
 
 def _dask_ensemble(workers: int, scheduler: str) -> Ensemble:

@@ -111,3 +111,20 @@ def test_an_interrupt_carries_the_outcomes_done_and_marks_the_rest():
     out = info.value.outcomes
     assert [o.value for o in out[:2]] == [0, 1]
     assert [o.error for o in out[2:]] == ["interrupted"] * 3 and [o.inputs for o in out[2:]] == [2, 3, 4]
+
+
+def die_at_one(k: int) -> int:
+    """A task whose process dies at k = 1 (as a crash in the core would), after the others have started."""
+    if k == 1:
+        time.sleep(0.2)
+        os._exit(1)
+    time.sleep(0.05)
+    return k
+
+
+def test_a_worker_that_dies_loses_only_its_own_task():
+    with open_ensemble(2) as ens:
+        out = ens.outcomes([(die_at_one, k) for k in range(6)])
+        assert [o.value for o in out if o.ok] == [0, 2, 3, 4, 5]
+        assert out[1].error == "worker lost: the process running this task died" and out[1].inputs == 1
+        assert ens.map([(abs, -3)]) == [3]  # the pool works for the next batch
