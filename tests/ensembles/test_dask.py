@@ -77,3 +77,32 @@ def test_unreachable_scheduler_is_one_line(monkeypatch):
     monkeypatch.setattr(executor, "CONNECT_TIMEOUT_S", 1.0)
     with pytest.raises(CaseError, match="--scheduler: cannot reach the Dask scheduler"):
         open_ensemble(2, "tcp://127.0.0.1:9")
+
+
+def test_sweep_command_on_dask_writes_the_process_pools_file(tmp_path, cluster, capsys):
+    """`pysph2d sweep --scheduler ADDRESS` against `--workers 2`: runs.csv equal but for the wall times."""
+    from pysph2d.cli import main
+
+    path = tmp_path / "sweep.toml"
+    path.write_text(SMALL.replace('"saltelli"', '"lhs"').replace("samples = 2", "samples = 4"))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "a"), "--workers", "2"]) == 0
+    assert main(["sweep", str(path), "--out", str(tmp_path / "b"), "--scheduler", cluster]) == 0
+    assert f"on Dask at {cluster}: 2 workers" in capsys.readouterr().out
+
+    def table(folder: str) -> list[list[str]]:
+        rows = [line.split(",") for line in (tmp_path / folder / "runs.csv").read_text().splitlines()]
+        col = rows[0].index("wall_time_s")
+        return [r[:col] + r[col + 1 :] for r in rows]
+
+    assert table("a") == table("b") and len(table("a")) == 5
+
+
+def test_diagnose_command_with_an_unreachable_scheduler_exits_2(monkeypatch, capsys):
+    from pysph2d.cli import main
+    from pysph2d.ensembles import executor
+
+    monkeypatch.setattr(executor, "CONNECT_TIMEOUT_S", 1.0)
+    path = DATA / "control_none" / "measurements.toml"
+    assert main(["diagnose", str(path), "--quick", "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pysph2d: error: --scheduler: cannot reach the Dask scheduler")
