@@ -38,6 +38,7 @@ import json
 import math
 import time
 import tomllib
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -271,13 +272,10 @@ def exceedance_maps(peaks: Sequence[np.ndarray], thresholds_m: Sequence[float]) 
         f"p_exceed_{t:g}m": np.where(count > 0, np.sum(stack > t, axis=0) / np.maximum(count, 1), np.nan)
         for t in thresholds_m
     }
-    with np.errstate(all="ignore"):
-        import warnings
-
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN cell
-            out["mean_m"] = np.nanmean(stack, axis=0)
-            out["p05_m"], out["p95_m"] = np.nanpercentile(stack, [5.0, 95.0], axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a cell no run reached: NaN, said once here
+        out["mean_m"] = np.nanmean(stack, axis=0)
+        out["p05_m"], out["p95_m"] = np.nanpercentile(stack, [5.0, 95.0], axis=0)
     return out
 
 

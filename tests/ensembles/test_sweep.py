@@ -132,6 +132,8 @@ def test_exceedance_maps_by_hand():
     np.testing.assert_allclose(m["mean_m"], [[0.0025, 0.025], [0.005, 0.2]])
     np.testing.assert_allclose(m["p05_m"][0, 1], 0.0205)  # linear between 0.02 and 0.03
     np.testing.assert_allclose(m["p95_m"][0, 1], 0.0295)
+    never = exceedance_maps([np.array([np.nan, 1.0])] * 2, [0.5])  # a cell no run reached stays NaN
+    assert np.isnan(never["p_exceed_0.5m"][0]) and np.isnan(never["mean_m"][0]) and never["p95_m"][1] == 1.0
 
 
 def test_an_interrupted_sweep_keeps_the_runs_done(tmp_path, monkeypatch):
