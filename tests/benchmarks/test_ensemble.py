@@ -1,7 +1,8 @@
 """Ensemble throughput (make bench): runs per minute against the number of workers for the local process
 pool and Dask distributed (a LocalCluster), and each backend's overhead per run, on flume runs of about
 a second (the measurement sets' model case at i = 5 mm; each run of a batch at its own yield stress, so no
-result is reused). Timed side by side in one session, reported as ratios; the one target asserted is
+result is reused). The backends are timed in turns in one session (the fastest of ROUNDS batches each),
+reported as ratios; the one target asserted is
 issue 15's: Dask's own cost per task (no-op tasks) at most 10 % of a 1 s run.
 """
 
@@ -22,6 +23,7 @@ pytestmark = pytest.mark.benchmark
 RUNS = 12  # per batch
 SPACING_M = 0.005  # about 0.7 s a run on the benchmark machine (one thread)
 NOOPS = 200
+ROUNDS = 2  # batches per backend and worker count, taken in turns
 TARGET_DASK_OVERHEAD = 0.10  # of a 1 s run
 
 
@@ -53,21 +55,33 @@ def test_throughput_and_overhead_per_backend(bench_record):
         t_here, ref = _batch(here, calls)  # this process: the runs' own cost
     run_s = t_here / RUNS
     for workers in (1, 2):
+        opened, ens = {}, {}
         for backend, scheduler in (("processes", None), ("dask", "local")):
             started = time.perf_counter()
-            with open_ensemble(workers, scheduler) as ens:
-                t_open = time.perf_counter() - started
-                ens.map([(noop, k) for k in range(2 * workers)])  # workers up and warm
+            ens[backend] = open_ensemble(workers, scheduler)
+            opened[backend] = time.perf_counter() - started
+        try:
+            best = dict.fromkeys(ens, float("inf"))
+            per_task = {}
+            for backend, e in ens.items():
+                e.map([(noop, k) for k in range(2 * workers)])  # workers up and warm
                 t0 = time.perf_counter()
-                ens.map([(noop, k) for k in range(NOOPS)])
-                per_noop = (time.perf_counter() - t0) / NOOPS
-                t_batch, rows = _batch(ens, calls)
-            assert [r.final_tip_m for r in rows] == [r.final_tip_m for r in ref]  # same results, bit for bit
+                e.map([(noop, k) for k in range(NOOPS)])
+                per_task[backend] = (time.perf_counter() - t0) / NOOPS
+            for _ in range(ROUNDS):  # the backends in turns, the fastest batch of each: the least disturbed
+                for backend, e in ens.items():
+                    t_batch, rows = _batch(e, calls)
+                    assert [r.final_tip_m for r in rows] == [r.final_tip_m for r in ref]  # bit for bit
+                    best[backend] = min(best[backend], t_batch)
+        finally:
+            for e in ens.values():
+                e.shutdown()
+        for backend in ens:
             results[f"{backend}_{workers}"] = {
-                "runs_per_min": 60.0 * RUNS / t_batch,
-                "overhead_per_run_s": t_batch * workers / RUNS - run_s,  # worker-seconds beyond the run itself
-                "per_task_s": per_noop,
-                "start_s": t_open,
+                "runs_per_min": 60.0 * RUNS / best[backend],
+                "overhead_per_run_s": best[backend] * workers / RUNS - run_s,  # worker-seconds beyond the run
+                "per_task_s": per_task[backend],
+                "start_s": opened[backend],
             }
     for key, r in results.items():
         backend, workers = key.rsplit("_", 1)
