@@ -128,3 +128,11 @@ def test_a_worker_that_dies_loses_only_its_own_task():
         assert [o.value for o in out if o.ok] == [0, 2, 3, 4, 5]
         assert out[1].error == "worker lost: the process running this task died" and out[1].inputs == 1
         assert ens.map([(abs, -3)]) == [3]  # the pool works for the next batch
+
+
+def test_dask_missing_is_one_line_naming_the_extra(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if not installed: its import fails
+    with pytest.raises(CaseError, match=r"--scheduler: needs Dask distributed.*pysph2d\[dask\]"):
+        open_ensemble(2, "local")
