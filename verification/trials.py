@@ -54,8 +54,7 @@ def _truth_task(arg: tuple[str, int]) -> dict[str, dict[str, bytes]]:
 
 
 def _trial_task(arg: tuple[str, dict[str, bytes], FitSettings]) -> dict[str, Any]:
-    """Task: diagnose one trial copy (its files written into a folder of the worker's own; the diagnosis
-    runs in the worker, one process) and give its row."""
+    """Task: diagnose one trial copy (its files written into a folder of its own) and give its row."""
     set_name, files, settings = arg
     single_thread()
     with tempfile.TemporaryDirectory() as tmp:
@@ -64,7 +63,7 @@ def _trial_task(arg: tuple[str, dict[str, bytes], FitSettings]) -> dict[str, Any
             (Path(tmp) / rel).write_bytes(data)
         path = Path(tmp) / set_name
         truth = json.loads((path / "truth.json").read_text())
-        diag = diagnose(path / "measurements.toml", settings=dataclasses.replace(settings, workers=1, scheduler=None))
+        diag = diagnose(path / "measurements.toml", settings=settings)
     out = diag.to_json()  # the numbers exactly as `diagnose --json` gives them
     cands, verdict = out["candidates"], out["verdict"]
     best, second = (cands + [{}, {}])[:2]
@@ -93,14 +92,22 @@ def run_trials(
     names: list[str], trials: int, settings: FitSettings, ens: Ensemble | None = None
 ) -> list[dict[str, Any]]:
     """The truth runs (one task per set), then one diagnosis per (set, trial) copy (one task each), on
-    the ensemble (default: settings.workers local processes); one row per copy. A diagnosis that
-    failed is a row with its reason (right = False), not the end of the trials."""
+    the ensemble (default: settings.workers local processes); with fewer copies than workers, the
+    diagnoses run in turn, each on all the workers. One row per copy; a diagnosis that failed is a row
+    with its reason (right = False), not the end of the trials."""
     own = ens is None
     ens = ens or open_ensemble(settings.workers, settings.scheduler)
     try:
         truths = ens.map([(_truth_task, (n, trials)) for n in names], label="trials (truth runs)")
         copies = [(set_name, files) for sets in truths for set_name, files in sets.items()]
-        done = ens.outcomes([(_trial_task, (n, f, settings)) for n, f in copies], label="trials (diagnoses)")
+        if len(copies) >= ens.workers:  # one diagnosis per worker, each in one process
+            inner = dataclasses.replace(settings, workers=1, scheduler=None)
+            calls = [(_trial_task, (n, f, inner)) for n, f in copies]
+            done = ens.outcomes(calls, label="trials (diagnoses)")
+        else:  # fewer copies than workers: one after the other here, each spread over the workers
+            inner = dataclasses.replace(settings, workers=ens.workers, scheduler=ens.address)
+            with open_ensemble(1) as here:
+                done = here.outcomes([(_trial_task, (n, f, inner)) for n, f in copies])
     finally:
         if own:
             ens.shutdown()

@@ -102,6 +102,11 @@ class Ensemble:
     def __exit__(self, *exc: object) -> None:
         self.shutdown()
 
+    @property
+    def address(self) -> str | None:
+        """The Dask scheduler's address (another Client can join the same cluster), or None."""
+        return str(self._executor.scheduler.address) if self.backend == "dask" else None
+
     def describe(self) -> str:
         """`2 local processes`, `Dask at tcp://...: 8 workers`: for progress lines and reports."""
         if self.backend == "dask":

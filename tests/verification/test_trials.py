@@ -61,18 +61,36 @@ def _copies(out, names, trials):
     return paths
 
 
+TINY = dict(
+    particle_spacing_m=0.02, base_evals=2, candidate_evals=2, probes=2, workers=2, continuum_levels=2,
+    ensemble=1, refine_top=0, refine_evals=2, iterate_top=0,
+)  # fmt: skip
+
+
 def test_trials_run_as_ensemble_tasks_with_a_failed_diagnosis_kept(monkeypatch, capsys):
     from pysph2d.diagnose import FitSettings
     from pysph2d.verification import trials
 
     monkeypatch.setattr(trials, "GENERATORS", {"hidden_coulomb_friction": _copies, "broken": _copies})
-    st = FitSettings(
-        particle_spacing_m=0.02, base_evals=2, candidate_evals=2, probes=2, workers=2, continuum_levels=2,
-        ensemble=1, refine_top=0, refine_evals=2, iterate_top=0,
-    )  # fmt: skip
+    st = FitSettings(**TINY)
     rows = trials.run_trials(["broken", "hidden_coulomb_friction"], 1, st)  # two fork-started workers
     assert [r["set"] for r in rows] == ["broken_trial1", "hidden_coulomb_friction_trial1"]
     assert "error" in rows[0] and "measurements" in rows[0]["error"] and not rows[0]["right"]
     assert rows[1]["expected"] == "coulomb_friction" and rows[1]["misfit_before"] > 0
     text = trials.table(rows)
     assert "| broken_trial1 | | | error: " in text and text.count("\n|") == 1 + 1 + 2
+
+
+def test_fewer_copies_than_workers_diagnose_in_turn_on_all_workers(monkeypatch):
+    from pysph2d.diagnose import FitSettings
+    from pysph2d.verification import trials
+
+    seen = []
+    real = trials.diagnose
+    monkeypatch.setattr(trials, "GENERATORS", {"hidden_coulomb_friction": _copies})
+    monkeypatch.setattr(
+        trials, "diagnose", lambda path, settings: seen.append(settings.workers) or real(path, settings=settings)
+    )
+    rows = trials.run_trials(["hidden_coulomb_friction"], 1, FitSettings(**TINY))
+    assert seen == [2] and [r["set"] for r in rows] == ["hidden_coulomb_friction_trial1"]  # here, on both workers
+    assert rows[0]["expected"] == "coulomb_friction"
