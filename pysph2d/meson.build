@@ -18,4 +18,5 @@ py.install_sources('diagnose/__init__.py', 'diagnose/settings.py', 'diagnose/poo
 # Ensembles on local processes or Dask: the executor, the Sobol indices, the sweep (issue 15).
 py.install_sources('sweep_cli.py', subdir: 'pysph2d')
 py.install_sources('ensembles/__init__.py', 'ensembles/executor.py', 'ensembles/sobol.py', 'ensembles/sweep.py',
+  'ensembles/maps.py',
   subdir: 'pysph2d/ensembles')

@@ -1,6 +1,6 @@
 """`pysph2d sweep SWEEP.toml --out DIR`: a case run over sampled material, effect and numerics values.
 
-The sweep file (examples/sweep_cola.toml is a worked example; README "Sweeps" documents every key):
+The sweep file (examples/sweep_cola.toml is a worked example; README "Sweeps and ensembles" documents every key):
 
     case = "cola_A_W67.toml"           # the case, relative to this file
     plugins = []                       # plug-in files its effects need, relative to this file
@@ -25,8 +25,7 @@ total index of each observable per input with 95 % bootstrap intervals), and swe
 where it ran, the counts).
 
 Per-cell maps (probability of exceedance of peak thickness on a DEM, mean and 5/95 % per cell) enter
-through a MapReducer: `per_run` turns each Result into an array where the run executed (so particle
-data never travels), `combine` reduces the successful runs' arrays; `exceedance_maps` is the reduction.
+through a MapReducer (pysph2d.ensembles.maps): run_sweep's `reducer`, applied where each run executed.
 """
 
 from __future__ import annotations
@@ -38,11 +37,10 @@ import json
 import math
 import time
 import tomllib
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -51,6 +49,7 @@ from scipy.stats import qmc
 from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, load_case
 from ..errors import CaseError, SimulationError
 from .executor import Ensemble
+from .maps import MapReducer
 from .sobol import saltelli_design, sobol_indices
 
 METHODS = ("lhs", "sobol", "saltelli")
@@ -252,31 +251,6 @@ def apply_values(case: Case, values: Mapping[str, Any]) -> Case:
             sections.setdefault(parts[0], {})[parts[1]] = value
     specs = tuple(EffectSpec(n, tuple(v.items()), plugins.get(n, "")) for n, v in effects.items())
     return case.replace(**sections, effects=list(specs))
-
-
-class MapReducer(Protocol):
-    """A per-cell map of an ensemble: per_run runs where the run ran (a Result -> an array of the same
-    shape for every run), combine reduces the successful runs' arrays to named maps."""
-
-    def per_run(self, result: Any) -> np.ndarray: ...
-
-    def combine(self, maps: Sequence[np.ndarray]) -> dict[str, np.ndarray]: ...
-
-
-def exceedance_maps(peaks: Sequence[np.ndarray], thresholds_m: Sequence[float]) -> dict[str, np.ndarray]:
-    """Per cell over the runs' peak-thickness maps: P(peak > t) for each threshold t, the mean, and the
-    5 and 95 % quantiles (NaN cells, outside a run's grid, are left out of that cell's statistics)."""
-    stack = np.stack([np.asarray(p, float) for p in peaks])
-    count = np.sum(np.isfinite(stack), axis=0)
-    out = {
-        f"p_exceed_{t:g}m": np.where(count > 0, np.sum(stack > t, axis=0) / np.maximum(count, 1), np.nan)
-        for t in thresholds_m
-    }
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # a cell no run reached: NaN, said once here
-        out["mean_m"] = np.nanmean(stack, axis=0)
-        out["p05_m"], out["p95_m"] = np.nanpercentile(stack, [5.0, 95.0], axis=0)
-    return out
 
 
 @dataclass

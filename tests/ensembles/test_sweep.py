@@ -12,7 +12,8 @@ import pytest
 
 from pysph2d.cli import main
 from pysph2d.ensembles import open_ensemble
-from pysph2d.ensembles.sweep import apply_values, exceedance_maps, load_sweep, run_sweep
+from pysph2d.ensembles.maps import exceedance_maps
+from pysph2d.ensembles.sweep import apply_values, load_sweep, run_sweep
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
