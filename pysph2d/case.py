@@ -65,7 +65,7 @@ class TerrainSpec:
     x0_m: float = 0.0  # plane: x of the upper edge
     y0_m: float = -0.25  # flume / plane: y of the side edge
     grid_spacing_m: float = 0.01  # flume / plane: DEM node spacing
-    file: str = ""  # dem_file: .asc (ESRI ASCII grid) or .npz (x_m, y_m, z_m)
+    file: str = ""  # dem_file: .tif (GeoTIFF), .asc (ESRI ASCII grid) or .npz (x_m, y_m, z_m)
 
 
 @dataclass(frozen=True)
@@ -420,7 +420,7 @@ def validate(case: Case) -> None:
         for key in ("incline_length_m", "runout_length_m", "length_m", "width_m", "grid_spacing_m"):
             _positive(getattr(t, key), f"terrain.{key}", "m")
     else:
-        _require(bool(t.file), "terrain.file", "a DEM file (.asc or .npz) is required for kind = 'dem_file'")
+        _require(bool(t.file), "terrain.file", "a DEM file (.tif, .asc or .npz) is required for kind = 'dem_file'")
     _require(r.kind in RELEASE_KINDS, "release.kind", f"must be one of {RELEASE_KINDS}, got {r.kind!r}")
     if r.kind == "box":
         _require(r.x_max_m > r.x_min_m, "release.x_max_m", "must be greater than release.x_min_m")

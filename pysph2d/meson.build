@@ -14,3 +14,7 @@ install_subdir('data', install_dir: py.get_install_dir() / 'pysph2d')
 py.install_sources('diagnose/__init__.py', 'diagnose/settings.py', 'diagnose/pool.py', 'diagnose/numerical.py',
   'diagnose/fitting.py', 'diagnose/evidence.py', 'diagnose/report.py', 'diagnose/runner.py',
   subdir: 'pysph2d/diagnose')
+
+# Real terrain in, hazard maps out (issue 14): rasters, polygons, maps, VTU, site observables.
+py.install_sources('georaster.py',
+  subdir: 'pysph2d')

@@ -2,11 +2,13 @@
 
 The Fortran core samples elevation and its nodal derivatives bilinearly
 (sph2d_terrain); this class owns the arrays, builds the built-in geometries and
-reads DEM files (ESRI ASCII grid .asc, or .npz with x_m, y_m, z_m).
+reads DEM files (GeoTIFF or ESRI ASCII grid through rasterio, pysph2d.georaster, with their
+CRS; or .npz with x_m, y_m, z_m).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import zipfile
 from dataclasses import dataclass, field
@@ -19,7 +21,7 @@ from . import core
 from .case import TerrainSpec
 from .errors import CaseError, fmt_m
 
-ASC_KEYS = ("ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "cellsize", "nodata_value")
+DEM_SUFFIXES = (".tif", ".tiff", ".asc", ".npz")
 
 
 @dataclass(frozen=True)
@@ -33,6 +35,7 @@ class Terrain:
     z: np.ndarray  # (ny, nx), m
     slope_break_x_m: float = math.nan  # flume: x of the slope break
     derivs: tuple[np.ndarray, ...] = field(default=(), repr=False)
+    crs_wkt: str = field(default="", repr=False)  # a georeferenced DEM's CRS (WKT); "" for the others
     _arcs: dict[float, tuple[np.ndarray, np.ndarray]] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
@@ -145,7 +148,8 @@ def _build_terrain(spec: TerrainSpec, base_dir: str | Path) -> Terrain:
         return _with_derivs(*_flume(spec))
     if spec.kind == "plane":
         return _with_derivs(*_plane(spec))
-    return _with_derivs(*_read_dem(Path(base_dir) / spec.file), math.nan)
+    x0, y0, dx, dy, z, crs = _read_dem(Path(base_dir) / spec.file)
+    return dataclasses.replace(_with_derivs(x0, y0, dx, dy, z, math.nan), crs_wkt=crs)
 
 
 def from_arrays(x_m: np.ndarray, y_m: np.ndarray, z_m: np.ndarray) -> Terrain:
@@ -191,15 +195,15 @@ def _plane(spec: TerrainSpec) -> tuple:
     return spec.x0_m, spec.y0_m, dx, dy, np.tile(-x * math.tan(theta), (ny, 1)), math.nan
 
 
-def _read_dem(path: Path) -> tuple[float, float, float, float, np.ndarray]:
-    """Read an ESRI ASCII grid (.asc) or an .npz with x_m, y_m, z_m[j, i]."""
+def _read_dem(path: Path) -> tuple[float, float, float, float, np.ndarray, str]:
+    """Read a GeoTIFF (.tif), an ESRI ASCII grid (.asc) or an .npz with x_m, y_m, z_m[j, i]; and the CRS (WKT)."""
     if not path.is_file():
         raise CaseError("terrain.file", f"no such DEM file: {path}")
-    if path.suffix == ".npz":
-        return _check_grid(*_read_npz(path), "terrain.file")
-    if path.suffix == ".asc":
-        return _read_asc(path)
-    raise CaseError("terrain.file", f"unsupported DEM format {path.suffix!r}; use .asc or .npz")
+    if path.suffix.lower() == ".npz":
+        return (*_check_grid(*_read_npz(path), "terrain.file"), "")
+    if path.suffix.lower() in (".tif", ".tiff", ".asc"):
+        return _read_georaster(path)
+    raise CaseError("terrain.file", f"unsupported DEM format {path.suffix!r}; use one of {', '.join(DEM_SUFFIXES)}")
 
 
 def _read_npz(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -227,64 +231,13 @@ def _read_npz(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return arrays[0], arrays[1], arrays[2]
 
 
-def _asc_header(path: Path, lines: list[str]) -> tuple[dict[str, float], int]:
-    """The header of an ESRI ASCII grid and the index of its first data line."""
-    header: dict[str, float] = {}
-    k = 0
-    while k < len(lines) and lines[k].strip() and lines[k].split()[0].lower() in ASC_KEYS:
-        parts = lines[k].split()
-        key = parts[0].lower()
-        try:
-            header[key] = float(parts[1])
-        except (IndexError, ValueError):
-            raise CaseError(
-                "terrain.file", f"{path.name} line {k + 1}: {key} needs a number, got {' '.join(parts[1:])!r}"
-            ) from None
-        if not math.isfinite(header[key]):
-            raise CaseError("terrain.file", f"{path.name} line {k + 1}: {key} must be finite, got {parts[1]}")
-        k += 1
-    for key in ("ncols", "nrows", "cellsize"):
-        if key not in header:
-            raise CaseError("terrain.file", f"{path.name}: ESRI ASCII header lacks {key}")
-    for key in ("ncols", "nrows"):
-        if not (header[key].is_integer() and 2 <= header[key] <= 2**31 - 1):
-            raise CaseError("terrain.file", f"{path.name}: {key} must be a whole number >= 2, got {header[key]:g}")
-    if not header["cellsize"] > 0:
-        raise CaseError("terrain.file", f"{path.name}: cellsize must be > 0 m, got {header['cellsize']:g}")
-    return header, k
+def _read_georaster(path: Path) -> tuple[float, float, float, float, np.ndarray, str]:
+    """A GeoTIFF or ESRI ASCII DEM through rasterio (any orientation; pysph2d.georaster), and its CRS."""
+    from .georaster import read_raster
 
-
-def _check_rows(path: Path, lines: list[str], nx: int, ny: int) -> None:
-    """Refuse data laid out as ncols rows of nrows values: ncols and nrows swapped."""
-    counts = [len(line.split()) for line in lines if line.strip()]
-    if nx != ny and len(counts) == nx and all(c == ny for c in counts):
-        raise CaseError(
-            "terrain.file",
-            f"{path.name}: the data have {nx} rows of {ny} values but the header says "
-            f"ncols = {nx}, nrows = {ny}: ncols and nrows look swapped",
-        )
-
-
-def _read_asc(path: Path) -> tuple[float, float, float, float, np.ndarray]:
-    """Read an ESRI ASCII grid: header, then nrows rows of ncols values from north to south."""
-    from .guard import read_text
-
-    lines = read_text(path, "terrain.file", "the DEM").splitlines()
-    header, k = _asc_header(path, lines)
-    nx, ny, d = int(header["ncols"]), int(header["nrows"]), header["cellsize"]
-    try:
-        values = np.array(" ".join(lines[k:]).split(), dtype=float)
-    except ValueError:
-        raise CaseError("terrain.file", f"{path.name}: non-numeric elevation values") from None
-    if values.size != nx * ny:
-        raise CaseError("terrain.file", f"{path.name}: {values.size} values for {ny} x {nx} nodes")
-    _check_rows(path, lines[k:], nx, ny)
-    z = values.reshape(ny, nx)[::-1]  # ESRI rows run north to south
-    if "nodata_value" in header:
-        z = np.where(z == header["nodata_value"], np.nan, z)
-    x0 = header.get("xllcenter", header.get("xllcorner", 0.0) + 0.5 * d)
-    y0 = header.get("yllcenter", header.get("yllcorner", 0.0) + 0.5 * d)
-    return _check_grid(x0 + d * np.arange(nx), y0 + d * np.arange(ny), z, "terrain.file")
+    raster = read_raster(path, "terrain.file")
+    g = raster.grid
+    return (*_check_grid(g.x, g.y, raster.values, "terrain.file"), g.crs_wkt)
 
 
 def _check_grid(

@@ -314,9 +314,10 @@ def test_non_utf8_case_file_is_refused(tmp_path, capsys):
 @pytest.mark.parametrize(
     "text, words",
     [
-        ("ncols abc\nnrows 3\ncellsize 0.1\n1 2 3\n", "ncols needs a number"),
-        ("ncols 3\nnrows 3\ncellsize nan\n1 2 3\n1 2 3\n1 2 3\n", "cellsize must be finite"),
-        ("ncols 3\nnrows 3\ncellsize 0.1\n1 2 \xe4\n", "UTF-8"),
+        # read by GDAL (pysph2d.georaster): its refusal, or pysph2d's own check of the geotransform
+        ("ncols abc\nnrows 3\ncellsize 0.1\n1 2 3\n", "not a raster GDAL can read"),
+        ("ncols 3\nnrows 3\ncellsize nan\n1 2 3\n1 2 3\n1 2 3\n", "non-finite geotransform"),
+        ("ncols 3\nnrows 3\ncellsize 0.1\n1 2 \xe4\n", "not a raster GDAL can read"),
     ],
 )
 def test_bad_asc_is_refused_naming_the_problem(tmp_path, capsys, text, words):

@@ -10,7 +10,8 @@ Where each module sits, and why:
   core          core (the Fortran's one door), errors (the error types every layer raises; imports nothing)
   model         the package's front door (__init__), the case and what it builds and runs: case, terrain,
                 release, solver, observables, effects, materials, flume, output, guard (one-line errors,
-                safe files), preflight, progress, reference (the NumPy twin of the step)
+                safe files), preflight, progress, reference (the NumPy twin of the step), georaster
+                (GeoTIFF / ESRI ASCII in and out)
   inference     model against measurements: measurements, compare, diagnose, convergence, synthetic,
                 ensembles
   verification  pysph2d.verification.* (the ladder and the report, repository folder verification/)
@@ -45,6 +46,7 @@ MODULE_LAYERS: dict[str, str] = {
             "preflight",
             "progress",
             "reference",
+            "georaster",
         ),
         "model",
     ),

@@ -1,0 +1,119 @@
+"""Rasters in and out: every orientation of a GeoTIFF read onto ascending nodes, CRS kept, clear refusals.
+
+The expected elevations are those of a formula evaluated at the pixel centres the affine transform
+defines (written with rasterio, read back through pysph2d), not values taken from the reader itself.
+"""
+
+import math
+
+import numpy as np
+import pytest
+import rasterio
+from rasterio.transform import Affine
+
+from pysph2d.case import TerrainSpec
+from pysph2d.errors import CaseError
+from pysph2d.georaster import RasterGrid, read_raster, write_raster
+from pysph2d.terrain import make_terrain
+
+UTM32N = "EPSG:32632"
+
+
+def bed(x, y):
+    """An elevation with no symmetry, so a flipped or transposed read cannot pass."""
+    return 500.0 - 0.2 * (x - 400000.0) + 0.05 * (y - 5000000.0) + 1e-4 * (x - 400000.0) * (y - 5000000.0)
+
+
+def _write(path, transform: Affine, shape, crs=UTM32N):
+    rows, cols = np.indices(shape)
+    xc, yc = transform @ (cols + 0.5, rows + 0.5)  # pixel centres
+    data = bed(np.asarray(xc), np.asarray(yc))
+    with rasterio.open(
+        path, "w", driver="GTiff", width=shape[1], height=shape[0], count=1, dtype="float64",
+        transform=transform, crs=crs,
+    ) as dst:  # fmt: skip
+        dst.write(data, 1)
+
+
+ORIENTATIONS = {
+    "north_up": Affine(5.0, 0.0, 400000.0, 0.0, -4.0, 5000120.0),
+    "south_up": Affine(5.0, 0.0, 400000.0, 0.0, 4.0, 5000000.0),
+    "mirrored_x": Affine(-5.0, 0.0, 400150.0, 0.0, -4.0, 5000120.0),
+    "turned_90": Affine(0.0, 5.0, 400000.0, -4.0, 0.0, 5000120.0),  # rows run along x
+}
+
+
+@pytest.mark.parametrize("name", ORIENTATIONS)
+def test_every_orientation_reads_onto_ascending_nodes(tmp_path, name):
+    t = ORIENTATIONS[name]
+    shape = (30, 30) if name == "turned_90" else (30, 30)
+    _write(tmp_path / "dem.tif", t, shape)
+    terrain = make_terrain(TerrainSpec(kind="dem_file", file="dem.tif"), tmp_path)
+    x = terrain.x0 + terrain.dx * np.arange(terrain.nx)
+    y = terrain.y0 + terrain.dy * np.arange(terrain.ny)
+    assert terrain.dx == pytest.approx(5.0) and terrain.dy == pytest.approx(4.0)
+    assert x[0] == pytest.approx(400002.5) and y[0] == pytest.approx(5000002.0)
+    np.testing.assert_allclose(terrain.z, bed(x[None, :], y[:, None]), rtol=0, atol=1e-9)
+    assert "32632" in terrain.crs_wkt or "UTM zone 32N" in terrain.crs_wkt
+
+
+def test_non_square_grid_keeps_nx_and_ny(tmp_path):
+    _write(tmp_path / "dem.tif", ORIENTATIONS["north_up"], (12, 31))  # 12 rows (y), 31 columns (x)
+    terrain = make_terrain(TerrainSpec(kind="dem_file", file="dem.tif"), tmp_path)
+    assert (terrain.ny, terrain.nx) == (12, 31)
+    _write(tmp_path / "t.tif", ORIENTATIONS["turned_90"], (12, 31))  # 12 rows along x, 31 columns along y
+    turned = make_terrain(TerrainSpec(kind="dem_file", file="t.tif"), tmp_path)
+    assert (turned.ny, turned.nx) == (31, 12)
+
+
+def test_a_raster_rotated_by_another_angle_is_refused(tmp_path):
+    a = math.radians(30.0)
+    t = Affine(5 * math.cos(a), -5 * math.sin(a), 400000.0, 5 * math.sin(a), 5 * math.cos(a), 5000000.0)
+    _write(tmp_path / "rot.tif", t, (10, 10))
+    with pytest.raises(CaseError, match="rotated by 30 deg.*gdalwarp"):
+        make_terrain(TerrainSpec(kind="dem_file", file="rot.tif"), tmp_path)
+
+
+def test_a_raster_without_georeferencing_is_refused(tmp_path):
+    with rasterio.open(tmp_path / "raw.tif", "w", driver="GTiff", width=4, height=4, count=1, dtype="float64") as d:
+        d.write(np.zeros((4, 4)), 1)
+    with pytest.raises(CaseError, match="no georeferencing"):
+        make_terrain(TerrainSpec(kind="dem_file", file="raw.tif"), tmp_path)
+
+
+def test_nodata_is_read_as_missing_and_refused_in_a_dem(tmp_path):
+    t = ORIENTATIONS["north_up"]
+    with rasterio.open(
+        tmp_path / "nd.tif", "w", driver="GTiff", width=5, height=4, count=1, dtype="float64",
+        transform=t, crs=UTM32N, nodata=-32768.0,
+    ) as dst:  # fmt: skip
+        data = np.ones((4, 5))
+        data[0, 4] = -32768.0  # top-right pixel: north-east corner
+        dst.write(data, 1)
+    raster = read_raster(tmp_path / "nd.tif", "terrain.file")
+    assert raster.nodata == -32768.0 and np.isnan(raster.values[-1, -1]) and np.isfinite(raster.values).sum() == 19
+    with pytest.raises(CaseError, match=r"no-data at node \(x=400022\.500 m, y=5000118\.000 m\)"):
+        make_terrain(TerrainSpec(kind="dem_file", file="nd.tif"), tmp_path)
+
+
+@pytest.mark.parametrize("suffix", [".tif", ".asc"])
+def test_written_rasters_read_back_on_the_same_grid_and_crs(tmp_path, suffix):
+    from rasterio.crs import CRS
+
+    grid = RasterGrid(400002.5, 5000002.5, 5.0, 5.0, 7, 4, CRS.from_string(UTM32N).to_wkt())
+    values = bed(grid.x[None, :], grid.y[:, None])
+    values[1, 2] = np.nan
+    path = write_raster(tmp_path / f"m{suffix}", grid, values)
+    with rasterio.open(path) as src:  # the file itself: north-up, pixel corners, CRS
+        assert src.crs == CRS.from_string(UTM32N)
+        assert src.transform.c == pytest.approx(400000.0) and src.transform.f == pytest.approx(5000020.0)
+        assert src.transform.e == pytest.approx(-5.0)
+    back = read_raster(path, "x")
+    assert back.grid.nx == 7 and back.grid.ny == 4
+    assert back.grid.x0 == pytest.approx(grid.x0) and back.grid.y0 == pytest.approx(grid.y0)
+    np.testing.assert_allclose(back.values, values, rtol=1e-9 if suffix == ".asc" else 0, equal_nan=True)
+
+
+def test_esri_ascii_needs_square_cells(tmp_path):
+    with pytest.raises(ValueError, match="square cells"):
+        write_raster(tmp_path / "m.asc", RasterGrid(0.0, 0.0, 1.0, 2.0, 3, 3), np.zeros((3, 3)))
