@@ -159,11 +159,12 @@ def write_raster(path: str | Path, grid: RasterGrid, values: np.ndarray, nodata:
     driver = driver_of(path)
     if values.shape != (grid.ny, grid.nx):
         raise ValueError(f"values of shape {values.shape} for a grid of {grid.ny} x {grid.nx} nodes")
-    if driver == "AAIGrid" and abs(grid.dx - grid.dy) > 1e-9 * grid.dx:
+    if driver == "AAIGrid" and abs(grid.dx - grid.dy) > 1e-6 * grid.dx:
         raise ValueError(f"ESRI ASCII needs square cells, got dx = {grid.dx:g}, dy = {grid.dy:g}")
     data = np.where(np.isfinite(values), values, nodata)[::-1].astype(np.float64)
     y_top = grid.y0 + (grid.ny - 0.5) * grid.dy
-    transform = from_origin(grid.x0 - 0.5 * grid.dx, y_top, grid.dx, grid.dy)
+    dy = grid.dx if driver == "AAIGrid" else grid.dy  # ESRI ASCII: one cellsize (steps equal to 1e-6)
+    transform = from_origin(grid.x0 - 0.5 * grid.dx, y_top, grid.dx, dy)
     profile = {
         "driver": driver,
         "width": grid.nx,

@@ -1,4 +1,5 @@
-"""Writing a Result: series.csv, particles.npz and the resolved case, all or nothing.
+"""Writing a Result: series.csv, particles.npz and the resolved case (and, for a DEM case, its hazard
+maps), all or nothing.
 
 The files are written into a staging folder beside the output and moved in with signals
 deferred, so an interrupt leaves either the previous set or the new one, never half a file nor
@@ -30,12 +31,21 @@ def _stage_files(result: Result, stage: Path, failed: str) -> None:
     np.savetxt(stage / "series.csv", table, delimiter=",", header=",".join(SERIES_COLUMNS), comments="", fmt="%.10g")
     np.savez_compressed(stage / "particles.npz", allow_pickle=False, **result.snapshots)
     (stage / "case.toml").write_text(to_toml(result.case), encoding="utf-8")
+    if result.case.terrain.kind == "dem_file" and result.snapshots:
+        _stage_site_files(result, stage)
     if failed:
         last = float(result.series["time_s"][-1]) if len(result.series["time_s"]) else 0.0
         (stage / FAILED_FILE).write_text(
             f"{' '.join(failed.split())}\nseries.csv and particles.npz hold the outputs up to t = {last:.6g} s\n",
             encoding="utf-8",
         )
+
+
+def _stage_site_files(result: Result, stage: Path) -> None:
+    """A DEM run's maps (pysph2d.maps: GeoTIFF and ESRI ASCII on the DEM grid, in its CRS)."""
+    from .maps import hazard_maps, write_maps
+
+    write_maps(hazard_maps(result), stage)
 
 
 def _move_in(stage: Path, out: Path, failed: str) -> None:

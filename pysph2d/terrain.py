@@ -259,6 +259,9 @@ def _check_grid(
         if not np.all(np.isfinite(arr)):
             raise CaseError(where, f"node coordinates {name} must be finite (found NaN or inf)")
     dx, dy = np.diff(x), np.diff(y)
-    if np.any(dx <= 0) or np.any(dy <= 0) or np.ptp(dx) > 1e-9 * dx[0] or np.ptp(dy) > 1e-9 * dy[0]:
+    # uniform to 1e-9 of a step, or to the rounding of the coordinates themselves (UTM x ~ 5e5 m, 2 cm steps)
+    tol_x = 1e-9 * dx[0] + 8 * np.finfo(float).eps * float(np.abs(x).max())
+    tol_y = 1e-9 * dy[0] + 8 * np.finfo(float).eps * float(np.abs(y).max())
+    if np.any(dx <= 0) or np.any(dy <= 0) or np.ptp(dx) > tol_x or np.ptp(dy) > tol_y:
         raise CaseError(where, "node coordinates must be increasing and uniformly spaced")
     return float(x[0]), float(y[0]), float(dx[0]), float(dy[0]), np.ascontiguousarray(z, float)

@@ -45,3 +45,50 @@ def incline_layer(**overrides: Any) -> dict[str, Any]:
         else:
             data[section] = values
     return copy.deepcopy(data)
+
+
+SITE_X0_M, SITE_Y0_M = 400000.0, 5000000.0  # a UTM 32N origin: real-world coordinates, not 0
+SITE_CRS = "EPSG:32632"
+
+
+def write_plane_tif(path: Any, slope_deg: float = 0.0, nx: int = 101, ny: int = 51, spacing_m: float = 0.02) -> Any:
+    """A north-up GeoTIFF DEM in UTM 32N: a plane descending in +x at slope_deg, nodes at
+    SITE_X0_M + i spacing, SITE_Y0_M + j spacing (pixel centres)."""
+    import math
+
+    import numpy as np
+    import rasterio
+    from rasterio.transform import from_origin
+
+    x = spacing_m * np.arange(nx)
+    z = 10.0 - x * math.tan(math.radians(slope_deg))
+    data = np.tile(z, (ny, 1))
+    transform = from_origin(
+        SITE_X0_M - 0.5 * spacing_m, SITE_Y0_M + (ny - 0.5) * spacing_m, spacing_m, spacing_m
+    )
+    with rasterio.open(
+        path, "w", driver="GTiff", width=nx, height=ny, count=1, dtype="float64", transform=transform, crs=SITE_CRS
+    ) as dst:
+        dst.write(data, 1)
+    return path
+
+
+def plane_site_case(dem: str, **overrides: Any) -> dict[str, Any]:
+    """A small Bingham disc on the GeoTIFF plane of write_plane_tif (plain data, to modify)."""
+    data = {
+        "name": "site",
+        "terrain": {"kind": "dem_file", "file": dem},
+        "release": {
+            "kind": "disc",
+            "centre_x_m": SITE_X0_M + 0.5,
+            "centre_y_m": SITE_Y0_M + 0.5,
+            "radius_m": 0.2,
+            "thickness_m": 0.05,
+        },
+        "material": {"rheology": "bingham", "density_kg_m3": 1600.0, "yield_stress_pa": 20.0, "viscosity_pa_s": 0.5},
+        "numerics": {"particle_spacing_m": 0.04, "smoothing_ratio": 2.4, "end_time_s": 0.3},
+        "output": {"interval_s": 0.1},
+    }
+    for section, values in overrides.items():
+        data[section] = {**data.get(section, {}), **values} if isinstance(values, dict) else values
+    return copy.deepcopy(data)

@@ -47,6 +47,7 @@ MODULE_LAYERS: dict[str, str] = {
             "progress",
             "reference",
             "georaster",
+            "maps",
         ),
         "model",
     ),

@@ -1,0 +1,131 @@
+"""Hazard maps of a run on the DEM's own grid: peak thickness, speed and pressure, deposit, arrival time.
+
+Every map is read from the SPH fields through the same kernel sums as the observables
+(pysph2d.observables): the bed-normal thickness h on the DEM nodes, and the flow speed there as
+the depth-weighted mean of the particles' speeds along the bed, v = sum V_j W_j s_j / sum V_j W_j.
+At each output time (output.interval_s; the peaks are maxima over those times, as AvaFrame's peak
+files and GeoClaw's fgmax sampled at output times) a node is wet where h > output.thickness_threshold_m:
+
+    peak_thickness_m    max over time of h
+    peak_speed_m_s      max over time of v where wet
+    peak_pressure_pa    max over time of rho v^2 where wet (AvaFrame's ppr)
+    deposit_thickness_m h at the last output time (0 where dry: a deposit map is zero off the deposit)
+    arrival_time_s      the first output time at which the node is wet (no data where never wet)
+
+Nodes never wet hold 0 in the peak maps. The maps are written as GeoTIFF and ESRI ASCII in the
+DEM's CRS (pysph2d.georaster), so GIS tools overlay them on the DEM they came from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import core
+from .core import GridAxes
+from .georaster import RasterGrid, write_raster
+from .solver import Result
+from .terrain import Terrain, make_terrain
+
+MAP_NAMES = ("peak_thickness_m", "peak_speed_m_s", "peak_pressure_pa", "deposit_thickness_m", "arrival_time_s")
+MAP_FORMATS = (".tif", ".asc")
+
+
+@dataclass(frozen=True)
+class HazardMaps:
+    """The five maps (ny, nx) on the DEM's nodes, rows south to north; arrival_time_s NaN where never wet."""
+
+    grid: RasterGrid
+    peak_thickness_m: np.ndarray
+    peak_speed_m_s: np.ndarray
+    peak_pressure_pa: np.ndarray
+    deposit_thickness_m: np.ndarray
+    arrival_time_s: np.ndarray
+    threshold_m: float
+
+    def layers(self) -> dict[str, np.ndarray]:
+        return {name: getattr(self, name) for name in MAP_NAMES}
+
+    @property
+    def affected(self) -> np.ndarray:
+        """Nodes wet at some output time (the impact area)."""
+        return np.isfinite(self.arrival_time_s)
+
+
+def terrain_grid(terrain: Terrain) -> RasterGrid:
+    """The DEM's node grid and CRS."""
+    return RasterGrid(terrain.x0, terrain.y0, terrain.dx, terrain.dy, terrain.nx, terrain.ny, terrain.crs_wkt)
+
+
+def _window(terrain: Terrain, x: np.ndarray, y: np.ndarray, reach: float) -> tuple[slice, slice]:
+    """The DEM nodes within `reach` of the particles' bounding box (column and row slices)."""
+    i0 = max(0, int(np.floor((x.min() - reach - terrain.x0) / terrain.dx)))
+    i1 = min(terrain.nx, int(np.ceil((x.max() + reach - terrain.x0) / terrain.dx)) + 1)
+    j0 = max(0, int(np.floor((y.min() - reach - terrain.y0) / terrain.dy)))
+    j1 = min(terrain.ny, int(np.ceil((y.max() + reach - terrain.y0) / terrain.dy)) + 1)
+    return slice(j0, max(j1, j0 + 1)), slice(i0, max(i1, i0 + 1))
+
+
+def fields_at(
+    terrain: Terrain, snap: dict[str, np.ndarray], kernel: str
+) -> tuple[tuple[slice, slice], np.ndarray, np.ndarray]:
+    """(window, h, v) of one snapshot: bed-normal thickness and depth-weighted speed along the bed on
+    the DEM nodes near the particles."""
+    x, y, vol, rad = snap["x_m"], snap["y_m"], snap["volume_m3"], snap["radius_m"]
+    keep = np.isfinite(x) & (vol > 0)  # a removed particle (on_leave = "remove") is NaN
+    x, y, vol, rad = x[keep], y[keep], vol[keep], rad[keep]
+    rows, cols = _window(terrain, x, y, float(rad.max()))
+    axes = GridAxes(terrain.x0 + terrain.dx * np.arange(cols.start, cols.stop), terrain.y0 + terrain.dy * np.arange(rows.start, rows.stop))
+    h = core.thickness_on_grid(x=x, y=y, volume=vol, radius=rad, kernel=kernel, grid=axes, dem=terrain.dem)
+    s = terrain.sample(x, y)
+    u, v = snap["u_m_s"][keep], snap["v_m_s"][keep]
+    speed = np.sqrt(u**2 + v**2 + (s["bx"] * u + s["by"] * v) ** 2)
+    depth = core.depth_on_grid(x=x, y=y, volume=vol, radius=rad, kernel=kernel, grid=axes)
+    flux = core.depth_on_grid(x=x, y=y, volume=vol * speed, radius=rad, kernel=kernel, grid=axes)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vbar = np.where(depth > 0, flux / depth, 0.0)
+    return (rows, cols), h, vbar
+
+
+def hazard_maps(result: Result, terrain: Terrain | None = None) -> HazardMaps:
+    """The five maps of a run with snapshots at every output time (simulate(..., snapshots="all"))."""
+    case = result.case
+    terrain = terrain or make_terrain(case.terrain, case.base_dir)
+    snaps = result.snapshots
+    if not snaps:
+        raise ValueError("the result has no particle snapshots (simulate with snapshots='all')")
+    shape = (terrain.ny, terrain.nx)
+    peak_h, peak_v, peak_p, deposit = (np.zeros(shape) for _ in range(4))
+    arrival = np.full(shape, np.nan)
+    rho, threshold = case.material.density_kg_m3, case.output.thickness_threshold_m
+    times = snaps["time_s"]
+    for k in range(times.size):
+        snap = {key: snaps[key][k] for key in ("x_m", "y_m", "volume_m3", "radius_m", "u_m_s", "v_m_s")}
+        window, h, v = fields_at(terrain, snap, case.numerics.kernel)
+        wet = h > threshold
+        sub = window
+        peak_h[sub] = np.maximum(peak_h[sub], h)
+        peak_v[sub] = np.maximum(peak_v[sub], np.where(wet, v, 0.0))
+        peak_p[sub] = np.maximum(peak_p[sub], np.where(wet, rho * v * v, 0.0))
+        first = wet & np.isnan(arrival[sub])
+        arrival[sub] = np.where(first, times[k], arrival[sub])
+        if k == times.size - 1:
+            deposit[sub] = h
+    return HazardMaps(terrain_grid(terrain), peak_h, peak_v, peak_p, deposit, arrival, threshold)
+
+
+def write_maps(maps: HazardMaps, out_dir: str | Path) -> list[Path]:
+    """Each map as NAME.tif (GeoTIFF) and NAME.asc (ESRI ASCII, with its .prj when the DEM has a CRS),
+    no data = -9999; the ESRI ASCII copies need the DEM's square cells and are skipped otherwise."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = []
+    square = abs(maps.grid.dx - maps.grid.dy) <= 1e-6 * maps.grid.dx  # GeoTIFF steps are often float32-rounded
+    for name, values in maps.layers().items():
+        for suffix in MAP_FORMATS:
+            if suffix == ".asc" and not square:
+                continue
+            files.append(write_raster(out / f"{name}{suffix}", maps.grid, values))
+    return files
