@@ -77,7 +77,10 @@ def fields_at(
     keep = np.isfinite(x) & (vol > 0)  # a removed particle (on_leave = "remove") is NaN
     x, y, vol, rad = x[keep], y[keep], vol[keep], rad[keep]
     rows, cols = _window(terrain, x, y, float(rad.max()))
-    axes = GridAxes(terrain.x0 + terrain.dx * np.arange(cols.start, cols.stop), terrain.y0 + terrain.dy * np.arange(rows.start, rows.stop))
+    axes = GridAxes(
+        terrain.x0 + terrain.dx * np.arange(cols.start, cols.stop),
+        terrain.y0 + terrain.dy * np.arange(rows.start, rows.stop),
+    )
     h = core.thickness_on_grid(x=x, y=y, volume=vol, radius=rad, kernel=kernel, grid=axes, dem=terrain.dem)
     s = terrain.sample(x, y)
     u, v = snap["u_m_s"][keep], snap["v_m_s"][keep]

@@ -63,9 +63,7 @@ def write_plane_tif(path: Any, slope_deg: float = 0.0, nx: int = 101, ny: int = 
     x = spacing_m * np.arange(nx)
     z = 10.0 - x * math.tan(math.radians(slope_deg))
     data = np.tile(z, (ny, 1))
-    transform = from_origin(
-        SITE_X0_M - 0.5 * spacing_m, SITE_Y0_M + (ny - 0.5) * spacing_m, spacing_m, spacing_m
-    )
+    transform = from_origin(SITE_X0_M - 0.5 * spacing_m, SITE_Y0_M + (ny - 0.5) * spacing_m, spacing_m, spacing_m)
     with rasterio.open(
         path, "w", driver="GTiff", width=nx, height=ny, count=1, dtype="float64", transform=transform, crs=SITE_CRS
     ) as dst:
