@@ -30,7 +30,7 @@ from .errors import CaseError
 
 KERNELS = ("cubic_spline", "wendland_c2")
 TERRAIN_KINDS = ("flume", "plane", "dem_file")
-RELEASE_KINDS = ("box", "disc", "wedge")
+RELEASE_KINDS = ("box", "disc", "wedge", "polygon", "raster")
 RHEOLOGIES = ("bingham", "frictionless")
 SMOOTHING = ("variable", "fixed")
 MIN_K_VARIABLE = 1.5  # below, an isolated particle's R = k sqrt(V/H) shrinks without bound
@@ -75,8 +75,11 @@ class ReleaseSpec:
     box: rectangle [x_min, x_max] x [y_min, y_max] filled either to a horizontal free
     surface at elevation free_surface_m (a reservoir) or with a uniform bed-normal
     thickness_m. disc: centre, radius, thickness_m. wedge: the Cola et al. box, a
-    reservoir behind a vertical gate (see pysph2d.flume). The tip is measured along
-    the bed from front_x_m (default: the downslope edge of the release, the gate).
+    reservoir behind a vertical gate (see pysph2d.flume). polygon: the areas of a polygon
+    file (relative to the case file; several features at once), each with the bed-normal
+    thickness_m or its own thickness_attribute. raster: a GeoTIFF / ESRI ASCII of bed-normal
+    thickness (m) on the DEM's CRS. The tip is measured along the bed from front_x_m (default:
+    the downslope edge of the release, the gate).
     """
 
     kind: str = "box"
@@ -95,6 +98,8 @@ class ReleaseSpec:
     box_walls: bool = True  # wedge: keep the box's back wall and sides as walls
     back_x_m: float = math.nan  # wedge: x of the back wall (default: upper edge of the terrain)
     front_x_m: float = math.nan
+    file: str = ""  # polygon: GeoJSON / shapefile / GeoPackage of release areas; raster: a thickness raster (m)
+    thickness_attribute: str = ""  # polygon: the features' attribute holding each area's thickness (m)
 
 
 @dataclass(frozen=True)
@@ -328,6 +333,8 @@ def to_toml(case: Case) -> str:
     data = to_dict(case)
     if case.terrain.file:
         data["terrain"]["file"] = str((Path(case.base_dir) / case.terrain.file).resolve())
+    if case.release.file:
+        data["release"]["file"] = str((Path(case.base_dir) / case.release.file).resolve())
     for spec, table in zip(case.effects, data["effects"]):
         plugin = Path(case.base_dir) / spec.plugin if spec.plugin else PLUGIN_FILES.get(spec.name)
         if plugin is not None:
@@ -435,6 +442,19 @@ def validate(case: Case) -> None:
     elif r.kind == "disc":
         _positive(r.radius_m, "release.radius_m", "m")
         _positive(r.thickness_m, "release.thickness_m", "m")
+    elif r.kind == "polygon":
+        _require(
+            bool(r.file), "release.file", "a polygon file (.geojson, .shp or .gpkg) is required for kind = 'polygon'"
+        )
+        _require(
+            math.isnan(r.thickness_m) != (not r.thickness_attribute),
+            "release",
+            "give exactly one of thickness_m (every area) or thickness_attribute (each area's own)",
+        )
+        if not math.isnan(r.thickness_m):
+            _positive(r.thickness_m, "release.thickness_m", "m")
+    elif r.kind == "raster":
+        _require(bool(r.file), "release.file", "a thickness raster (.tif or .asc, m) is required for kind = 'raster'")
     else:
         for key in ("gate_height_m", "along_bed_length_m", "box_width_m"):
             _positive(getattr(r, key), f"release.{key}", "m")

@@ -46,6 +46,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         _keep_partial(exc, args.out)
         raise
     out = write_result(result, args.out)
+    _print_site_summary(result)
     with_effects = ", ".join(e.describe() for e in effects_of(case))
     print(
         f"{case.name}: {result.info['n_particles']} particles, {result.info['steps']} steps, "
@@ -53,6 +54,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
         + f"final tip {result.final_tip_m:.4f} m, width {result.final_width_m:.4f} m -> {out}"
     )
     return 0
+
+
+def _print_site_summary(result: object) -> None:
+    """A DEM run's released volume (against its areas'), lost volume and site observables, one line each."""
+    import math
+
+    info = getattr(result, "info", {})
+    released, expected = info.get("released_volume_m3", math.nan), info.get("expected_volume_m3", math.nan)
+    if math.isfinite(expected):
+        print(
+            f"released {released:.6g} m3 on the particles; the release areas hold {expected:.6g} m3 "
+            f"({100 * (released / expected - 1):+.2f} %, the lattice's cells along the outline)"
+        )
+    for line in info.get("summary_lines", ()):
+        print(line)
 
 
 def _keep_partial(exc: BaseException, out_dir: str) -> None:

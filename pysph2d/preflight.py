@@ -132,5 +132,7 @@ def input_files(case_path: str | Path, case: Case) -> list[Path]:
     files = [Path(case_path)]
     if case.terrain.kind == "dem_file":
         files.append(Path(case.base_dir) / case.terrain.file)
+    if case.release.kind in ("polygon", "raster"):
+        files.append(Path(case.base_dir) / case.release.file)
     files += [Path(case.base_dir) / e.plugin for e in case.effects if e.plugin]
     return files

@@ -9,7 +9,9 @@ bed-normal thickness h (H = h / cos(theta)).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -28,6 +30,8 @@ class Release:
     front_x_m: float  # the gate: origin of the tip distance
     centre_y_m: float  # the line along which distances along the bed are measured
     walls: tuple[WallSpec, ...] = ()
+    expected_volume_m3: float = math.nan  # polygon / raster: the volume the areas hold (thickness x bed area)
+    outline: Any = field(default=None, compare=False)  # polygon / raster: the release area (shapely), plan view
 
 
 def make_release(case: Case, terrain: Terrain) -> Release:
@@ -38,6 +42,10 @@ def make_release(case: Case, terrain: Terrain) -> Release:
         rel = _box(spec, terrain, d)
     elif spec.kind == "disc":
         rel = _disc(spec, terrain, d)
+    elif spec.kind == "polygon":
+        rel = _polygon(spec, terrain, d, Path(case.base_dir))
+    elif spec.kind == "raster":
+        rel = _raster(spec, terrain, d, Path(case.base_dir))
     else:
         rel = _wedge(spec, terrain, d)
     if rel.x.size == 0:
@@ -135,3 +143,116 @@ def _wedge(spec: ReleaseSpec, terrain: Terrain, d: float) -> Release:
         )
     front = gate if math.isnan(spec.front_x_m) else spec.front_x_m
     return Release(x, y, vol, front, yc, walls)
+
+
+def _on_lattice(terrain: Terrain, bounds: tuple[float, ...], d: float) -> tuple[np.ndarray, np.ndarray]:
+    """Lattice points of spacing d covering bounds (x_min, y_min, x_max, y_max), the first half a cell in."""
+    x0, y0, x1, y1 = bounds
+    xs = x0 + (np.arange(max(1, math.ceil((x1 - x0) / d))) + 0.5) * d
+    ys = y0 + (np.arange(max(1, math.ceil((y1 - y0) / d))) + 0.5) * d
+    gx, gy = np.meshgrid(xs, ys)
+    return gx.ravel(), gy.ravel()
+
+
+def _sec(terrain: Terrain, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """1 / cos(theta) of the bed at the points (points off the DEM: 1; make_release refuses them)."""
+    if x.size == 0:
+        return np.zeros(0)
+    s = terrain.sample(x, y)
+    return np.sqrt(1.0 + s["bx"] ** 2 + s["by"] ** 2)
+
+
+def _polygon(spec: ReleaseSpec, terrain: Terrain, d: float, base: Path) -> Release:
+    """Particles tiling the polygon features of a file: a lattice cell belongs to the area holding its
+    centre, its column the area's bed-normal thickness lifted to the vertical, H = h / cos(theta).
+
+    The released volume is checked against sum_k h_k A_k <sec theta>_k (the areas' plan areas A_k on the
+    bed): the lattice misses at most a cell's depth along each boundary, perimeter x d x h x sec theta,
+    and a larger mismatch (an area too thin for the spacing) is refused."""
+    import shapely
+
+    from .polygons import feature_value, inside, read_polygons
+
+    name = Path(spec.file).name
+    features = read_polygons(base / spec.file, "release.file", terrain.crs_wkt)
+    union = shapely.union_all([f.geometry for f in features])
+    overlap = sum(f.geometry.area for f in features) - union.area
+    if overlap > 1e-9 * union.area:
+        raise CaseError("release.file", f"{name}: the release areas overlap by {overlap:.4g} m2; give disjoint areas")
+    x, y = _on_lattice(terrain, union.bounds, d)
+    xs, ys, vols = [], [], []
+    expected, tolerance = 0.0, 0.0
+    for k, feat in enumerate(features):
+        h = (
+            spec.thickness_m
+            if spec.thickness_attribute == ""
+            else feature_value(feat, spec.thickness_attribute, "release.thickness_attribute", f"{name} feature {k}")
+        )
+        ok = inside(feat.geometry, x, y)
+        sec = _sec(terrain, x[ok], y[ok])
+        xs.append(x[ok])
+        ys.append(y[ok])
+        vols.append(h * sec * d * d)
+        mean_sec = float(sec.mean()) if sec.size else 1.0
+        expected += h * feat.geometry.area * mean_sec
+        tolerance += feat.geometry.length * d * h * (float(sec.max()) if sec.size else 1.0)
+        x, y = x[~ok], y[~ok]
+    rel = Release(
+        np.concatenate(xs),
+        np.concatenate(ys),
+        np.concatenate(vols),
+        union.bounds[2] if math.isnan(spec.front_x_m) else spec.front_x_m,
+        0.5 * (union.bounds[1] + union.bounds[3]),
+        expected_volume_m3=expected,
+        outline=union,
+    )
+    released = float(rel.volume.sum())
+    if abs(released - expected) > tolerance:
+        raise CaseError(
+            "release.file",
+            f"{name}: the particles hold {released:.6g} m3 but the areas {expected:.6g} m3, more than the "
+            f"lattice's tolerance {tolerance:.3g} m3 (perimeter x spacing x thickness): an area is too thin "
+            f"for numerics.particle_spacing_m = {d:g} m",
+        )
+    return rel
+
+
+def _raster(spec: ReleaseSpec, terrain: Terrain, d: float, base: Path) -> Release:
+    """Particles on the lattice over a thickness raster's extent, each column the bilinear thickness
+    (no data: none) lifted to the vertical; the expected volume is the raster's own sum of h x cell
+    area x sec theta."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    from .georaster import read_raster
+    from .polygons import outline_of
+
+    raster = read_raster(base / spec.file, "release.file")
+    g = raster.grid
+    if g.crs_wkt and terrain.crs_wkt:
+        from rasterio.crs import CRS
+
+        if CRS.from_wkt(g.crs_wkt) != CRS.from_wkt(terrain.crs_wkt):
+            raise CaseError("release.file", f"{Path(spec.file).name} is not in the DEM's CRS; reproject it first")
+    h = np.where(np.isfinite(raster.values) & (raster.values > 0), raster.values, 0.0)
+    if not h.any():
+        raise CaseError("release.file", f"{Path(spec.file).name} holds no positive thickness")
+    interp = RegularGridInterpolator((g.y, g.x), h, bounds_error=False, fill_value=0.0)
+    half_x, half_y = 0.5 * g.dx, 0.5 * g.dy
+    x, y = _on_lattice(terrain, (g.x[0] - half_x, g.y[0] - half_y, g.x[-1] + half_x, g.y[-1] + half_y), d)
+    hp = interp(np.column_stack([y, x]))
+    keep = hp > 0
+    x, y, hp = x[keep], y[keep], hp[keep]
+    gx, gy = np.meshgrid(g.x, g.y)
+    wet = h > 0
+    expected = float(np.sum(h[wet] * _sec(terrain, gx[wet], gy[wet])) * g.dx * g.dy)
+    outline = outline_of(wet, g.x0, g.y0, g.dx, g.dy)
+    front = float(gx[wet].max()) if math.isnan(spec.front_x_m) else spec.front_x_m
+    return Release(
+        x,
+        y,
+        hp * _sec(terrain, x, y) * d * d,
+        front,
+        0.5 * float(gy[wet].min() + gy[wet].max()),
+        expected_volume_m3=expected,
+        outline=outline,
+    )

@@ -396,6 +396,8 @@ def _result(sim: Simulation, rows: list, snaps: list, info: dict[str, Any]) -> R
         "at_rest_since_s": info["at_rest_since_s"],
         "dt_limit_initial_s": info["dt_limit_initial_s"],
         "max_dt_over_limit": sim.max_dt_over_limit,
+        "released_volume_m3": float(sim.release.volume.sum()),
+        "expected_volume_m3": sim.release.expected_volume_m3,
     }
     return Result(sim.case, series, snapshots, info)
 

@@ -90,3 +90,27 @@ def plane_site_case(dem: str, **overrides: Any) -> dict[str, Any]:
     for section, values in overrides.items():
         data[section] = {**data.get(section, {}), **values} if isinstance(values, dict) else values
     return copy.deepcopy(data)
+
+
+def write_geojson(
+    path: Any,
+    rings: list[list[tuple[float, float]]],
+    props: list[dict] | None = None,
+    crs: str = "urn:ogc:def:crs:EPSG::32632",
+) -> Any:
+    """A GeoJSON of polygons (one outer ring each), written with json (not with the code under test)."""
+    import json
+
+    feats = [
+        {
+            "type": "Feature",
+            "properties": (props or [{}] * len(rings))[k],
+            "geometry": {"type": "Polygon", "coordinates": [[list(p) for p in ring] + [list(ring[0])]]},
+        }
+        for k, ring in enumerate(rings)
+    ]
+    doc = {"type": "FeatureCollection", "features": feats}
+    if crs:
+        doc["crs"] = {"type": "name", "properties": {"name": crs}}
+    path.write_text(json.dumps(doc))
+    return path

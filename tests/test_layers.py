@@ -48,6 +48,7 @@ MODULE_LAYERS: dict[str, str] = {
             "reference",
             "georaster",
             "maps",
+            "polygons",
         ),
         "model",
     ),
