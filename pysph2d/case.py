@@ -30,6 +30,7 @@ from .errors import CaseError
 
 KERNELS = ("cubic_spline", "wendland_c2")
 TERRAIN_KINDS = ("flume", "plane", "dem_file")
+ON_LEAVE = ("stop", "remove")
 RELEASE_KINDS = ("box", "disc", "wedge", "polygon", "raster")
 RHEOLOGIES = ("bingham", "frictionless")
 SMOOTHING = ("variable", "fixed")
@@ -66,6 +67,9 @@ class TerrainSpec:
     y0_m: float = -0.25  # flume / plane: y of the side edge
     grid_spacing_m: float = 0.01  # flume / plane: DEM node spacing
     file: str = ""  # dem_file: .tif (GeoTIFF), .asc (ESRI ASCII grid) or .npz (x_m, y_m, z_m)
+    # a particle that leaves the DEM: "stop" the run (exit 3, saying when and where), or "remove" it and go
+    # on, its volume logged as lost (series lost_volume_m3, the run's summary)
+    on_leave: str = "stop"
 
 
 @dataclass(frozen=True)
@@ -428,6 +432,12 @@ def validate(case: Case) -> None:
             _positive(getattr(t, key), f"terrain.{key}", "m")
     else:
         _require(bool(t.file), "terrain.file", "a DEM file (.tif, .asc or .npz) is required for kind = 'dem_file'")
+    _require(t.on_leave in ON_LEAVE, "terrain.on_leave", f"must be one of {ON_LEAVE}, got {t.on_leave!r}")
+    _require(
+        t.on_leave == "stop" or not case.effects,
+        "terrain.on_leave",
+        "'remove' cannot be combined with [[effects]] (an effect keeps per-particle state); use 'stop'",
+    )
     _require(r.kind in RELEASE_KINDS, "release.kind", f"must be one of {RELEASE_KINDS}, got {r.kind!r}")
     if r.kind == "box":
         _require(r.x_max_m > r.x_min_m, "release.x_max_m", "must be greater than release.x_min_m")

@@ -67,6 +67,12 @@ def _print_site_summary(result: object) -> None:
             f"released {released:.6g} m3 on the particles; the release areas hold {expected:.6g} m3 "
             f"({100 * (released / expected - 1):+.2f} %, the lattice's cells along the outline)"
         )
+    if info.get("on_leave") == "remove":
+        lost = info.get("lost_volume_m3", 0.0)
+        print(
+            f"lost {lost:.6g} m3 off the DEM ({100 * lost / released:.3g} % of the release; "
+            "per output time: series.csv lost_volume_m3)"
+        )
     for line in info.get("summary_lines", ()):
         print(line)
 

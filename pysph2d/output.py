@@ -27,8 +27,9 @@ FAILED_FILE = "FAILED"
 
 def _stage_files(result: Result, stage: Path, failed: str) -> None:
     """Write every output file into the staging folder."""
-    table = np.column_stack([result.series[c] for c in SERIES_COLUMNS])
-    np.savetxt(stage / "series.csv", table, delimiter=",", header=",".join(SERIES_COLUMNS), comments="", fmt="%.10g")
+    columns = [*SERIES_COLUMNS, *(c for c in result.series if c not in SERIES_COLUMNS)]  # + lost_volume_m3
+    table = np.column_stack([result.series[c] for c in columns])
+    np.savetxt(stage / "series.csv", table, delimiter=",", header=",".join(columns), comments="", fmt="%.10g")
     np.savez_compressed(stage / "particles.npz", allow_pickle=False, **result.snapshots)
     (stage / "case.toml").write_text(to_toml(result.case), encoding="utf-8")
     if result.case.terrain.kind == "dem_file" and result.snapshots:

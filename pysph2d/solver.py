@@ -79,6 +79,9 @@ class Simulation:
     threads: int = field(default_factory=lambda: default_threads())  # OpenMP threads of the core, 0: default
     effects: list[Effect] = field(default_factory=list)  # the case's [[effects]], then those passed in
     hooks: ParticleState | None = None  # what the effects' hooks see (None without effects)
+    ids: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # release index of each particle
+    n_released: int = 0
+    lost_volume_m3: float = 0.0  # on_leave = "remove": the volume of the particles removed so far
 
     x = _Column("q", core.Q.x)
     y = _Column("q", core.Q.y)
@@ -147,6 +150,24 @@ class Simulation:
         self.steps += 1
         if speed2_max > self.speed_bound_m_s**2:  # the core returns max(u^2 + v^2)
             self._check_speed(dt)
+
+    def remove_outside(self) -> None:
+        """Drop the particles off the DEM (on_leave = "remove"), adding their volume to lost_volume_m3."""
+        off = self.terrain.sample(self.x, self.y)["outside"]
+        if not off.any():
+            return
+        keep = ~off
+        self.lost_volume_m3 += float(self.volume[off].sum())
+        self.q = np.asfortranarray(self.q[keep])
+        self.aux = np.asfortranarray(self.aux[keep])
+        self.depth, self.tau_b, self.ids = self.depth[keep], self.tau_b[keep], self.ids[keep]
+        self.base = {k: v[keep] for k, v in self.base.items()}
+        self.__dict__.pop("rheo", None)  # views of the old aux
+        if self.n == 0:
+            raise SimulationError(
+                f"every particle has left the DEM by t = {self.t_s:.5g} s (lost {self.lost_volume_m3:.6g} m3)",
+                self.t_s,
+            )
 
     def _check_speed(self, dt: float) -> None:
         """Stop a run whose speeds exceed any the available potential energy could give."""
@@ -240,6 +261,7 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
     sim = Simulation(
         case, terrain, release, core.new_state(n), core.new_aux(n), base, wall_arr, np.zeros(n), np.zeros(n)
     )
+    sim.ids, sim.n_released = np.arange(n), n
     sim.x, sim.y, sim.radius = release.x, release.y, radius
     sim.volume, sim.radius0 = release.volume, radius
     for name, values in base.items():
@@ -397,6 +419,8 @@ def _result(sim: Simulation, rows: list, snaps: list, info: dict[str, Any]) -> R
         "dt_limit_initial_s": info["dt_limit_initial_s"],
         "max_dt_over_limit": sim.max_dt_over_limit,
         "released_volume_m3": float(sim.release.volume.sum()),
+        "lost_volume_m3": sim.lost_volume_m3,
+        "on_leave": sim.case.terrain.on_leave,
         "expected_volume_m3": sim.release.expected_volume_m3,
     }
     return Result(sim.case, series, snapshots, info)
@@ -407,6 +431,7 @@ def _advance_to(sim: Simulation, t_end: float) -> float:
     nm = sim.case.numerics
     hooks, effects = sim.hooks, sim.effects
     steady = all(getattr(e, "steady", False) for e in effects)  # at rest, state-only effects keep it so
+    remove = sim.case.terrain.on_leave == "remove"
     while sim.t_s < t_end - 1e-12:
         if sim.steps >= nm.max_steps:
             raise SimulationError(f"numerics.max_steps = {nm.max_steps} reached at t = {sim.t_s:.5g} s", sim.t_s)
@@ -418,6 +443,8 @@ def _advance_to(sim: Simulation, t_end: float) -> float:
         sim.step(dt)
         if hooks is not None:
             run_after_step(hooks, effects, sim.depth, sim.tau_b, sim.t_s, dt)
+        if remove:
+            sim.remove_outside()
         if nm.stop_at_rest and steady and not np.any(sim.u) and not np.any(sim.v):
             return sim.t_s
     return math.nan
@@ -475,6 +502,7 @@ def _record(sim: Simulation, rows: list, snaps: list, snapshot: bool = True) -> 
             "max_speed_m_s": float(speed.max()),
             "volume_m3": float(sim.volume.sum()),
             "kinetic_energy_J": float(0.5 * rho * np.sum(sim.volume * speed**2)),
+            **({"lost_volume_m3": sim.lost_volume_m3} if case.terrain.on_leave == "remove" else {}),
         }
     )
     if not snapshot:
@@ -486,17 +514,25 @@ def _record(sim: Simulation, rows: list, snaps: list, snapshot: bool = True) -> 
     except ValueError as exc:  # the step checks the box first, so this is a bug, said plainly
         raise SimulationError(f"snapshot at t = {sim.t_s:.5g} s: {exc}", sim.t_s) from None
     cos = 1.0 / np.sqrt(1.0 + bed["bx"] ** 2 + bed["by"] ** 2)
-    snaps.append(
-        {
-            "time_s": sim.t_s,
-            "x_m": sim.x.copy(),
-            "y_m": sim.y.copy(),
-            "z_m": bed["b"],
-            "h_m": depth * cos,
-            "u_m_s": sim.u.copy(),
-            "v_m_s": sim.v.copy(),
-            "volume_m3": sim.volume.copy(),
-            "tau_b_pa": sim.tau_b.copy(),
-            "radius_m": sim.radius.copy(),
-        }
-    )
+    snap = {
+        "x_m": sim.x,
+        "y_m": sim.y,
+        "z_m": bed["b"],
+        "h_m": depth * cos,
+        "u_m_s": sim.u,
+        "v_m_s": sim.v,
+        "volume_m3": sim.volume,
+        "tau_b_pa": sim.tau_b,
+        "radius_m": sim.radius,
+    }
+    snaps.append({"time_s": sim.t_s, **{k: _released_order(sim, v) for k, v in snap.items()}})
+
+
+def _released_order(sim: Simulation, values: np.ndarray) -> np.ndarray:
+    """A copy of a per-particle array over every released particle (NaN for one removed), so that
+    every snapshot has the release's particles in the release's order."""
+    if sim.n == sim.n_released:
+        return values.copy()
+    out = np.full(sim.n_released, np.nan)
+    out[sim.ids] = values
+    return out

@@ -1,0 +1,50 @@
+"""Particles that leave the DEM: stop the run (saying when and where), or remove them and log the lost volume."""
+
+import numpy as np
+import pytest
+
+from pysph2d.case import case_from_dict
+from pysph2d.errors import CaseError, SimulationError
+from pysph2d.solver import simulate
+from tests.helpers import SITE_X0_M, plane_site_case, write_plane_tif
+
+
+def _case(tmp_path, on_leave):
+    write_plane_tif(tmp_path / "dem.tif", slope_deg=25.0, nx=61, ny=41)  # 1.2 m x 0.8 m
+    data = plane_site_case(
+        "dem.tif",
+        terrain={"on_leave": on_leave},
+        release={"centre_x_m": SITE_X0_M + 0.85, "radius_m": 0.15},
+        material={"rheology": "frictionless"},
+        numerics={"end_time_s": 0.6},
+    )
+    return case_from_dict(data, base_dir=tmp_path)
+
+
+def test_stop_says_when_and_where_in_full_coordinates(tmp_path):
+    with pytest.raises(
+        SimulationError, match=r"left the terrain at t = .* at x = 400001\.\d{3} m, y = 5000000\.\d{3} m"
+    ):
+        simulate(_case(tmp_path, "stop"))
+
+
+def test_remove_goes_on_and_accounts_for_every_cubic_metre(tmp_path):
+    res = simulate(_case(tmp_path, "remove"))
+    ser = res.series
+    released = res.info["released_volume_m3"]
+    lost = ser["lost_volume_m3"]
+    assert lost[0] == 0.0 and lost[-1] > 0.2 * released and np.all(np.diff(lost) >= 0)
+    # what is on the DEM plus what left it is what was released, at every output time
+    np.testing.assert_allclose(ser["volume_m3"] + lost, released, rtol=1e-12)
+    assert res.info["lost_volume_m3"] == lost[-1]
+    # snapshots keep the release's particles in its order, NaN once removed
+    x = res.snapshots["x_m"]
+    assert np.isfinite(x[0]).all() and np.isnan(x[-1]).any()
+    gone = np.isnan(x[-1])
+    np.testing.assert_allclose(res.snapshots["volume_m3"][0][gone].sum(), lost[-1], rtol=1e-12)
+
+
+def test_on_leave_is_checked(tmp_path):
+    data = plane_site_case("dem.tif", terrain={"on_leave": "bounce"})
+    with pytest.raises(CaseError, match="terrain.on_leave: must be one of"):
+        case_from_dict(data, base_dir=tmp_path)
