@@ -149,6 +149,7 @@ class OutputSpec:
     interval_s: float = 0.05
     thickness_threshold_m: float = 0.001
     grid_spacing_m: float = 0.0  # 0: min(i, R)/2
+    path_file: str = ""  # DEM cases: a polyline (GeoJSON, shapefile, ...) along which the run-out is measured
 
 
 @dataclass(frozen=True)
@@ -337,6 +338,8 @@ def to_toml(case: Case) -> str:
     data = to_dict(case)
     if case.terrain.file:
         data["terrain"]["file"] = str((Path(case.base_dir) / case.terrain.file).resolve())
+    if case.output.path_file:
+        data["output"]["path_file"] = str((Path(case.base_dir) / case.output.path_file).resolve())
     if case.release.file:
         data["release"]["file"] = str((Path(case.base_dir) / case.release.file).resolve())
     for spec, table in zip(case.effects, data["effects"]):

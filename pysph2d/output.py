@@ -43,10 +43,47 @@ def _stage_files(result: Result, stage: Path, failed: str) -> None:
 
 
 def _stage_site_files(result: Result, stage: Path) -> None:
-    """A DEM run's maps (pysph2d.maps: GeoTIFF and ESRI ASCII on the DEM grid, in its CRS)."""
-    from .maps import hazard_maps, write_maps
+    """A DEM run's maps (pysph2d.maps: GeoTIFF and ESRI ASCII on the DEM grid, in its CRS), site
+    observables (site.json, and the run's summary lines), quick-look PNG and particles as VTU + .pvd."""
+    import json
 
-    write_maps(hazard_maps(result), stage)
+    from .maps import hazard_maps, write_maps
+    from .quicklook import write_quicklook
+    from .release import make_release
+    from .site import read_path, release_top, site_observables
+    from .terrain import make_terrain
+    from .vtu import write_vtu_series
+
+    case = result.case
+    terrain = make_terrain(case.terrain, case.base_dir)
+    maps = hazard_maps(result, terrain)
+    write_maps(maps, stage)
+    path = (
+        read_path(Path(case.base_dir) / case.output.path_file, "output.path_file", terrain.crs_wkt)
+        if (case.output.path_file)
+        else None
+    )
+    snap = result.snapshots
+    top = release_top(terrain, snap["x_m"][0], snap["y_m"][0])
+    obs = site_observables(maps, terrain, top, path)
+    lost = float(result.info.get("lost_volume_m3", 0.0))
+    (stage / "site.json").write_text(
+        json.dumps(
+            {
+                **obs.to_json(),
+                "released_volume_m3": result.info.get("released_volume_m3"),
+                "lost_volume_m3": lost,
+                "release_top_xyz_m": list(top),
+            },
+            indent=1,
+        ),
+        encoding="utf-8",
+    )
+    result.info["summary_lines"] = obs.lines()
+    release = make_release(case, terrain)
+    write_quicklook(stage / "quicklook.png", terrain, maps, release.outline, path, f"{case.name}: deposit at t = "
+                    f"{float(snap['time_s'][-1]):.4g} s")  # fmt: skip
+    write_vtu_series(snap, stage)
 
 
 def _move_in(stage: Path, out: Path, failed: str) -> None:
@@ -54,6 +91,8 @@ def _move_in(stage: Path, out: Path, failed: str) -> None:
     with critical():
         out.mkdir(parents=True, exist_ok=True)
         for f in stage.iterdir():
+            if f.is_dir() and (out / f.name).is_dir():
+                shutil.rmtree(out / f.name)  # a folder of the previous set (vtu/) is replaced whole
             os.replace(f, out / f.name)
         if not failed and (out / FAILED_FILE).exists():
             (out / FAILED_FILE).unlink()

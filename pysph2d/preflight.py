@@ -134,5 +134,7 @@ def input_files(case_path: str | Path, case: Case) -> list[Path]:
         files.append(Path(case.base_dir) / case.terrain.file)
     if case.release.kind in ("polygon", "raster"):
         files.append(Path(case.base_dir) / case.release.file)
+    if case.output.path_file:
+        files.append(Path(case.base_dir) / case.output.path_file)
     files += [Path(case.base_dir) / e.plugin for e in case.effects if e.plugin]
     return files

@@ -1,0 +1,57 @@
+"""The example site end to end: `pysph2d run examples/valley.toml` writes the five maps (GeoTIFF and
+ESRI ASCII, on the DEM's grid and CRS, read back with rasterio), site.json, the quick-look PNG and VTU."""
+
+import json
+import math
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import meshio
+import numpy as np
+import pytest
+import rasterio
+
+from pysph2d import cli
+from pysph2d.maps import MAP_NAMES
+
+ROOT = Path(__file__).resolve().parent.parent
+CASE = ROOT / "examples" / "valley.toml"
+DEM = ROOT / "examples" / "valley" / "valley_dem.tif"
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("valley") / "run"
+    assert cli.main(["run", str(CASE), "--out", str(out)]) == 0
+    return out
+
+
+def test_the_five_maps_are_on_the_dem_grid_in_its_crs(run_dir):
+    with rasterio.open(DEM) as dem:
+        transform, crs, shape = dem.transform, dem.crs, dem.shape
+    assert crs.to_epsg() == 32633
+    for name in MAP_NAMES:
+        for suffix in (".tif", ".asc"):
+            with rasterio.open(run_dir / f"{name}{suffix}") as src:
+                assert src.crs.to_epsg() == 32633, (name, suffix)
+                assert src.shape == shape
+                assert all(a == pytest.approx(b, abs=1e-6) for a, b in zip(src.transform, transform))
+    with rasterio.open(run_dir / "peak_thickness_m.tif") as a, rasterio.open(run_dir / "deposit_thickness_m.tif") as b:
+        peak, dep = a.read(1), b.read(1)
+    assert peak.max() >= 1.5 and np.all(peak >= dep - 1e-12)  # the release areas are 2.0 and 1.5 m thick
+
+
+def test_site_json_the_quicklook_and_the_vtu_series(run_dir):
+    site = json.loads((run_dir / "site.json").read_text())
+    assert site["lost_volume_m3"] == 0.0
+    assert 0 < site["deposit_volume_m3"] <= 1.05 * site["released_volume_m3"]
+    assert 5.0 < site["travel_angle_deg"] < 40.0 and site["runout_m"] > 100.0
+    assert (run_dir / "quicklook.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    sets = ET.parse(run_dir / "particles.pvd").getroot().findall(".//DataSet")
+    times = [float(d.get("timestep")) for d in sets]
+    snaps = np.load(run_dir / "particles.npz")
+    np.testing.assert_allclose(times, snaps["time_s"])
+    mesh = meshio.read(run_dir / sets[-1].get("file"))
+    np.testing.assert_allclose(mesh.points[:, 0], snaps["x_m"][-1])
+    np.testing.assert_allclose(mesh.point_data["h_m"], snaps["h_m"][-1])
+    assert math.isclose(mesh.points[:, 0].min(), float(snaps["x_m"][-1].min()))
