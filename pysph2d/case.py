@@ -329,6 +329,31 @@ def to_dict(case: Case) -> dict[str, Any]:
     return out
 
 
+# The keys each kind uses (kind and the listed ones; the others are written only if they differ from
+# their defaults, which validate() would have accepted only for another kind: they are ignored).
+TERRAIN_KIND_KEYS = {
+    "flume": ("incline_deg", "incline_length_m", "runout_length_m", "width_m", "y0_m", "grid_spacing_m"),
+    "plane": ("incline_deg", "length_m", "width_m", "x0_m", "y0_m", "grid_spacing_m"),
+    "dem_file": ("file",),
+}
+RELEASE_KIND_KEYS = {
+    "box": ("x_min_m", "x_max_m", "y_min_m", "y_max_m", "free_surface_m", "thickness_m"),
+    "disc": ("centre_x_m", "centre_y_m", "radius_m", "thickness_m"),
+    "wedge": ("gate_height_m", "along_bed_length_m", "box_width_m", "centre_y_m", "box_walls", "back_x_m"),
+    "polygon": ("file", "thickness_m", "thickness_attribute"),
+    "raster": ("file",),
+}
+COMMON_KEYS = {"terrain": ("kind", "on_leave"), "release": ("kind", "front_x_m")}
+
+
+def applicable(section: str, table: dict[str, Any], kind: str) -> dict[str, Any]:
+    """The keys of a [terrain] or [release] table that its kind uses (resolved case.toml: no flume key
+    in a DEM case, no wedge key in a polygon release)."""
+    kinds = TERRAIN_KIND_KEYS if section == "terrain" else RELEASE_KIND_KEYS
+    keep = (*COMMON_KEYS[section], *kinds.get(kind, tuple(table)))
+    return {k: v for k, v in table.items() if k in keep}
+
+
 def to_toml(case: Case) -> str:
     """Canonical TOML text of a resolved case (written beside every output); a DEM file and an
     effect's plug-in file (also one loaded by --plugin) are written with their absolute paths, and
@@ -350,10 +375,14 @@ def to_toml(case: Case) -> str:
         if cls is not None:
             table.update({k: v for k, v in cls.checked_values(dict(spec.values), "effects").items() if k not in table})
     lines = [
-        "# Resolved case written by pysph2d: every key, defaults included.",
+        "# Resolved case written by pysph2d: every key that applies to these kinds, defaults included.",
         f"name = {_toml_value(data['name'])}",
         f"description = {_toml_value(data['description'])}",
     ]
+    data["terrain"] = applicable("terrain", data["terrain"], case.terrain.kind)
+    data["release"] = applicable("release", data["release"], case.release.kind)
+    if not case.output.path_file:
+        data["output"].pop("path_file", None)
     for name in _SECTIONS:
         lines.append(f"\n[{name}]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in data[name].items()]

@@ -55,3 +55,20 @@ def test_site_json_the_quicklook_and_the_vtu_series(run_dir):
     np.testing.assert_allclose(mesh.points[:, 0], snaps["x_m"][-1])
     np.testing.assert_allclose(mesh.point_data["h_m"], snaps["h_m"][-1])
     assert math.isclose(mesh.points[:, 0].min(), float(snaps["x_m"][-1].min()))
+
+
+def test_the_resolved_case_has_only_the_keys_of_its_kinds(run_dir):
+    import tomllib
+
+    from pysph2d.case import load_case
+
+    text = (run_dir / "case.toml").read_text()
+    data = tomllib.loads(text)
+    assert set(data["terrain"]) == {"kind", "on_leave", "file"}
+    assert set(data["release"]) == {"kind", "file", "thickness_attribute"}
+    for flume_or_wedge in ("incline_deg", "runout_length_m", "gate_height_m", "box_walls", "centre_x_m"):
+        assert flume_or_wedge not in text
+    again = load_case(run_dir / "case.toml")  # and it reruns: the same case
+    assert again.release.file == str(ROOT / "examples" / "valley" / "release.geojson")
+    assert again.release.thickness_attribute == "thickness"
+    assert again.terrain.file == str(DEM) and again.material == load_case(CASE).material
