@@ -33,6 +33,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         load_plugin(plugin)
     effects = parse_effect_args(args.effect)
     mset = load_measurements(args.measurements)
+    if mset.maps:  # a real site's outline and rasters (pysph2d.site_compare)
+        return _compare_site(args, mset, effects)
     case = model_case(mset, args.particle_spacing)
     out = check_out_dir(args.out or f"compare-{mset.name}", "--out", _set_files(mset), overwrite=args.overwrite)
     check_resources(case)
@@ -65,7 +67,72 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 def _set_files(mset: Any) -> list[Path]:
     """The files a measurement set reads (outputs must not land among them)."""
-    return [Path(mset.path)] + [Path(o.file) for o in mset.observables]
+    return [Path(mset.path)] + [Path(o.file) for o in (*mset.observables, *mset.maps)]
+
+
+def _compare_site(args: argparse.Namespace, mset: Any, effects: list[Any]) -> int:
+    """compare on a site's [[map]] observables: misfit terms with their sigmas, the outlines figure."""
+    from .guard import check_out_dir, write_text_atomic
+    from .preflight import check_resources
+    from .site_compare import compare_site, plot_site_comparison, site_case
+
+    case = site_case(mset, args.particle_spacing)
+    out = check_out_dir(args.out or f"compare-{mset.name}", "--out", _set_files(mset), overwrite=args.overwrite)
+    check_resources(case)
+    comps = [("model", compare_site(mset, [], case))]
+    if effects:
+        comps.append(("model + " + ", ".join(e.describe() for e in effects), compare_site(mset, effects, case)))
+    _fail_if_failed(comps)
+    figures = _guard_write(lambda: plot_site_comparison(comps, out, mset.name), out)
+    report = {
+        "measurements": str(args.measurements),
+        "particle_spacing_m": case.numerics.particle_spacing_m,
+        "runs": [{"label": label, **c.to_json()} for label, c in comps],
+        "figures": [f.name for f in figures],
+    }
+    write_text_atomic(out / "metrics.json", json.dumps(report, indent=2) + "\n", "--out")
+    for label, c in comps:
+        print(f"{mset.name} [{label}]: chi2 = {c.chi2:.3g} (n = {len(c.terms)} terms)")
+        for t in c.terms:
+            j = t.to_json()
+            print(f"  {j['name']:16s} {t.value:.4g} {j['unit']} (sigma {t.sigma:g}, z {t.z:+.3g})")
+        print(f"  {c.sentence}")
+    print(f"-> {out}")
+    return 0
+
+
+def _diagnose_site(args: argparse.Namespace, mset: Any) -> int:
+    """diagnose on a site's [[map]] observables (pysph2d.site_compare.diagnose_site)."""
+    import sys
+
+    from .effects import REGISTRY
+    from .errors import CaseError
+    from .guard import check_out_dir, check_out_file, write_text_atomic
+    from .site_compare import SITE_CANDIDATES, diagnose_site, plot_site_comparison
+
+    if args.json:
+        check_out_file(args.json, "--json")
+    out = check_out_dir(args.out, "--out", _set_files(mset), overwrite=args.overwrite) if args.out else None
+    names = list(SITE_CANDIDATES) if args.effects in (None, "all") else [n.strip() for n in args.effects.split(",")]
+    for n in names:
+        if n not in REGISTRY:
+            raise CaseError("--effects", f"unknown effect {n!r}; known: {', '.join(sorted(REGISTRY))} (or all)")
+    diag = diagnose_site(
+        mset, names, args.particle_spacing, budget=6 if args.quick else 9,
+        progress=lambda what: print(f"  fit: {what}", file=sys.stderr, flush=True),
+    )  # fmt: skip
+    for line in diag.lines():
+        print(line)
+    text = json.dumps(diag.to_json(), indent=2) + "\n"
+    if args.json:
+        write_text_atomic(Path(args.json), text, "--json")
+        print(f"-> {args.json}")
+    if out is not None:
+        comps = [("base", diag.base.comparison), *((f.name, f.comparison) for f in diag.candidates)]
+        _guard_write(lambda: plot_site_comparison(comps, out, mset.name), out)
+        write_text_atomic(out / "diagnosis.json", text, "--out")
+        print(f"-> {out}")
+    return 0
 
 
 def _fail_if_failed(comps: list[tuple[str, Any]]) -> None:
@@ -105,6 +172,10 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
 
     plugin_names = [cls.name for p in (args.plugin or []) for cls in load_plugin(p)]
     mset = load_measurements(args.measurements)  # validate before the long part
+    if mset.maps:
+        return _diagnose_site(args, mset)
+    if args.particle_spacing is None:
+        args.particle_spacing = 0.01
     if args.json:
         check_out_file(args.json, "--json")
     if args.out:
@@ -166,7 +237,12 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     dia.add_argument("--json", help="write the diagnosis JSON here")
     dia.add_argument("--out", help="directory for the error-ladder figures and diagnosis.json (new or empty)")
     dia.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
-    dia.add_argument("--particle-spacing", type=float, default=0.01, help="model spacing for the fits, m (0.01)")
+    dia.add_argument(
+        "--particle-spacing",
+        type=float,
+        default=None,
+        help="model spacing for the fits, m (0.01; a site set ([[map]]): its case's)",
+    )
     dia.add_argument("--workers", type=int, default=2, help="processes fitting candidates in parallel (2)")
     dia.add_argument("--quick", action="store_true", help="smaller fit budgets (as in the tests)")
     dia.set_defaults(func=_cmd_diagnose)

@@ -13,6 +13,10 @@
     [[observable]]
     kind = "tip"                      # tip | width: time_s,value_m,sigma_m ; deposit: distance_m,value_m,sigma_m
     file = "tip.csv"
+    [[map]]                           # a real site (the case must be given): outline (polygon file, sigma_m
+    kind = "outline"                  # outline distance), deposit_raster (sigma_m thickness), affected_raster
+    file = "outline.geojson"          # (sigma_m2 area), runout_path (a polyline file, value_m, sigma_m);
+    sigma_m = 10.0                    # compared by pysph2d.site_compare
     [[effects]]                       # optional: effects known to act in this test, part of the model
     name = "gate_release"             # (as in a case file, after those of `case`; plugin = "FILE.py"
     opening_time_s = 0.2              #  is relative to this file)
@@ -52,7 +56,14 @@ DEFAULT_T0_UNCERTAINTY_S = 0.05  # one frame at 20 fps
 MAX_TIME_S = 3600.0  # an hour: far beyond any flume test, still a bounded model run
 MAX_T0_UNCERTAINTY_S = 60.0
 MAX_LENGTH_M = 1e7
+MAP_KINDS = {  # kind -> (its keys besides kind and file, what the file is)
+    "outline": (("sigma_m",), "a polygon file of the deposit's outline"),
+    "deposit_raster": (("sigma_m",), "a raster of the deposit's thickness, m (e.g. a LiDAR difference)"),
+    "affected_raster": (("sigma_m2",), "a raster, non-zero where the flow passed"),
+    "runout_path": (("value_m", "sigma_m"), "a polyline along which the run-out value_m was measured"),
+}
 TOP_KEYS = (
+    "map",
     "name",
     "description",
     "case",
@@ -84,6 +95,19 @@ class Observable:
 
 
 @dataclass(frozen=True)
+class MapObservable:
+    """A measured map of a real event: an outline, a raster or a run-out along a path, with its sigma
+    (sigma_m: outline distance, thickness or run-out, m; sigma_m2: an area). `data` is what the file
+    holds (a shapely geometry or a pysph2d.georaster.Raster), in the case DEM's CRS."""
+
+    kind: str
+    file: str
+    sigma: float
+    data: Any
+    value_m: float = math.nan
+
+
+@dataclass(frozen=True)
 class MeasurementSet:
     """A validated measurement set: material (with relative uncertainties), observables, case."""
 
@@ -96,6 +120,7 @@ class MeasurementSet:
     time_origin_uncertainty_s: float = DEFAULT_T0_UNCERTAINTY_S
     path: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
+    maps: tuple[MapObservable, ...] = ()  # a real site's outline, rasters, run-out (pysph2d.site_compare)
 
     def observable(self, kind: str) -> Observable | None:
         """The observable of that kind, or None."""
@@ -136,9 +161,61 @@ def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = 
     t0_unc = _number(data.get("time_origin_uncertainty_s", DEFAULT_T0_UNCERTAINTY_S), "time_origin_uncertainty_s")
     if not 0 <= t0_unc <= MAX_T0_UNCERTAINTY_S:
         raise CaseError("time_origin_uncertainty_s", f"must lie in [0, {MAX_T0_UNCERTAINTY_S:g}] s, got {t0_unc:g}")
-    observables = _observables(data.get("observable"), base_dir)
+    if "map" in data and data.get("case") is None:
+        raise CaseError("case", 'a set with [[map]] observables needs the case of its site (case = "site.toml")')
+    observables = _observables(data.get("observable"), base_dir, allow_none="map" in data)
     case = _case(data.get("case"), base_dir, material, name, data.get("effects", []))
-    return MeasurementSet(name, description, material, uncertainty, observables, case, t0_unc, path)
+    maps = _maps(data.get("map", []), base_dir, case)
+    return MeasurementSet(name, description, material, uncertainty, observables, case, t0_unc, path, maps=maps)
+
+
+def _maps(items: Any, base_dir: Path, case: Case) -> tuple[MapObservable, ...]:
+    """The [[map]] entries: each file read (in the case DEM's CRS) and its sigma checked."""
+    from shapely import union_all
+
+    from .georaster import read_raster
+    from .polygons import read_polygons
+    from .site import read_path
+    from .terrain import make_terrain
+
+    if not isinstance(items, list):
+        raise CaseError("map", "must be an array of tables [[map]] with kind, file and sigma")
+    crs = make_terrain(case.terrain, case.base_dir).crs_wkt if items else ""
+    out, seen = [], set()
+    for k, item in enumerate(items):
+        where = f"map[{k}]"
+        if not isinstance(item, Mapping):
+            raise CaseError(where, "must be a table with kind and file")
+        kind = item.get("kind")
+        if kind not in MAP_KINDS:
+            raise CaseError(f"{where}.kind", f"must be one of {', '.join(MAP_KINDS)}, got {kind!r}")
+        if kind in seen:
+            raise CaseError(f"{where}.kind", f"{kind!r} is given twice; one file per kind")
+        seen.add(kind)
+        keys, what = MAP_KINDS[kind]
+        for key in item:
+            if key not in ("kind", "file", *keys):
+                raise CaseError(f"{where}.{key}", f"unknown key; allowed keys: kind, file, {', '.join(keys)}")
+        file = item.get("file")
+        if not isinstance(file, str) or not file:
+            raise CaseError(f"{where}.file", f"must name {what} (relative to the measurement set)")
+        values = {}
+        for key in keys:
+            if key not in item:
+                raise CaseError(f"{where}.{key}", "is required")
+            values[key] = _number(item[key], f"{where}.{key}")
+            if not 0 < values[key] <= MAX_LENGTH_M**2:
+                raise CaseError(f"{where}.{key}", f"must be > 0, got {values[key]:g}")
+        path = base_dir / file
+        if kind == "outline":
+            data: Any = union_all([f.geometry for f in read_polygons(path, f"{where}.file", crs)])
+        elif kind == "runout_path":
+            data = read_path(path, f"{where}.file", crs)
+        else:
+            data = read_raster(path, f"{where}.file")
+        sigma = values.get("sigma_m", values.get("sigma_m2", math.nan))
+        out.append(MapObservable(kind, str(path), sigma, data, values.get("value_m", math.nan)))
+    return tuple(out)
 
 
 def _string(data: Mapping[str, Any], key: str, default: str) -> str:
@@ -192,8 +269,10 @@ def _uncertainty(table: Any) -> dict[str, float]:
     return out
 
 
-def _observables(items: Any, base_dir: Path) -> tuple[Observable, ...]:
-    """The [[observable]] entries, each with its CSV file read and checked."""
+def _observables(items: Any, base_dir: Path, allow_none: bool = False) -> tuple[Observable, ...]:
+    """The [[observable]] entries, each with its CSV file read and checked (none needed with [[map]]s)."""
+    if items is None and allow_none:
+        return ()
     if not isinstance(items, list) or not items:
         raise CaseError(
             "observable", f"at least one [[observable]] with kind (one of {', '.join(KINDS)}) and file is required"

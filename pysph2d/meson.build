@@ -16,5 +16,5 @@ py.install_sources('diagnose/__init__.py', 'diagnose/settings.py', 'diagnose/poo
   subdir: 'pysph2d/diagnose')
 
 # Real terrain in, hazard maps out (issue 14): rasters, polygons, maps, VTU, site observables.
-py.install_sources('georaster.py', 'maps.py', 'polygons.py', 'site.py', 'vtu.py', 'quicklook.py',
+py.install_sources('georaster.py', 'maps.py', 'polygons.py', 'site.py', 'vtu.py', 'quicklook.py', 'site_compare.py',
   subdir: 'pysph2d')

@@ -58,7 +58,10 @@ def read_polygons(path: str | Path, where: str, crs_wkt: str = "") -> list[Featu
         raise CaseError(where, f"{path.name} holds no feature")
     file_crs = meta.get("crs") or ""
     if crs_wkt and file_crs:
-        out = _reprojected(out, file_crs, crs_wkt)
+        try:
+            out = _reprojected(out, file_crs, crs_wkt)
+        except ValueError as exc:
+            raise CaseError(where, f"{path.name}: {exc}") from None
     return out
 
 
@@ -71,10 +74,18 @@ def _reprojected(features: list[Feature], src: str, dst: str) -> list[Feature]:
     a, b = CRS.from_user_input(src), CRS.from_user_input(dst)
     if a == b:
         return features
-    return [
-        Feature(shapely.geometry.shape(transform_geom(a, b, shapely.geometry.mapping(f.geometry))), f.attributes)
-        for f in features
-    ]
+    try:
+        return [
+            Feature(shapely.geometry.shape(transform_geom(a, b, shapely.geometry.mapping(f.geometry))), f.attributes)
+            for f in features
+        ]
+    # GDAL's errors (rasterio._err.CPLE_*: PROJ refusing the coordinates) have no public base class
+    except Exception as exc:  # noqa: BLE001
+        raise ValueError(
+            f"cannot reproject from {a.to_string() or 'its CRS'} to the DEM's {b.to_string()} "
+            f"({' '.join(str(exc).split())[:100]}); a GeoJSON without a crs member is WGS 84 "
+            "longitude/latitude (RFC 7946): write the CRS of projected coordinates into it"
+        ) from None
 
 
 def feature_value(feature: Feature, key: str, where: str, name: str) -> float:

@@ -85,7 +85,10 @@ def read_path(path: str | Path, where: str, crs_wkt: str = "") -> Any:
     if crs_wkt and meta.get("crs"):
         from .polygons import Feature, _reprojected
 
-        line = _reprojected([Feature(line, {})], meta["crs"], crs_wkt)[0].geometry
+        try:
+            line = _reprojected([Feature(line, {})], meta["crs"], crs_wkt)[0].geometry
+        except ValueError as exc:
+            raise CaseError(where, f"{path.name}: {exc}") from None
     return line
 
 

@@ -55,7 +55,9 @@ MODULE_LAYERS: dict[str, str] = {
         ),
         "model",
     ),
-    **dict.fromkeys(("measurements", "compare", "diagnose", "convergence", "synthetic", "ensembles"), "inference"),
+    **dict.fromkeys(
+        ("measurements", "compare", "diagnose", "convergence", "synthetic", "ensembles", "site_compare"), "inference"
+    ),
     **dict.fromkeys(("cli", "measure_cli", "__main__"), "cli"),
 }
 VERIFICATION_PACKAGE = "pysph2d.verification"

@@ -98,3 +98,10 @@ def test_a_thickness_raster_release(tmp_path):
     assert rel.expected_volume_m3 == pytest.approx(0.06 * 0.08 * SEC, rel=1e-9)
     assert rel.outline.area == pytest.approx(0.08, rel=1e-9)
     assert rel.volume.sum() == pytest.approx(rel.expected_volume_m3, rel=0.1)
+
+
+def test_a_geojson_of_projected_coordinates_without_crs_is_refused_saying_why(tmp_path):
+    # RFC 7946: a GeoJSON without a crs member is WGS 84 lon/lat; UTM numbers there cannot be reprojected
+    write_geojson(tmp_path / "rel.geojson", [_square(X0 + 0.2, Y0 + 0.2, 0.4)], crs="")
+    with pytest.raises(CaseError, match="release.file: rel.geojson: cannot reproject .*RFC 7946"):
+        _release(tmp_path, thickness_m=0.05)

@@ -1,0 +1,103 @@
+"""compare on a site's maps: outline distance, thickness RMSE, area mismatch and run-out error against
+values computed by hand (maps and measurements built by hand, no run), and the set's refusals."""
+
+import math
+
+import numpy as np
+import pytest
+import rasterio
+import shapely
+
+from pysph2d.case import case_from_dict, to_toml
+from pysph2d.errors import CaseError
+from pysph2d.maps import HazardMaps, terrain_grid
+from pysph2d.measurements import load_measurements
+from pysph2d.site_compare import SiteRun, chi2_of, misfit_terms, outline_distance
+from pysph2d.terrain import make_terrain
+from tests.helpers import SITE_CRS, SITE_X0_M, SITE_Y0_M, plane_site_case, write_geojson, write_plane_tif
+
+X0, Y0 = SITE_X0_M, SITE_Y0_M
+
+
+def test_outline_distance_of_two_offset_squares():
+    # [0,10]^2 and [1,11]x[0,10]: from either boundary to the other the mean distance is 20/40 = 0.5 m
+    # (left edge 1, right edge 10 - 2 x 1/2, the top and bottom overhangs 1/2 each; by hand)
+    a, b = shapely.box(0, 0, 10, 10), shapely.box(1, 0, 11, 10)
+    assert outline_distance(a, b, 0.001) == pytest.approx(0.5, abs=1e-3)
+    assert outline_distance(a, a, 0.01) == 0.0
+    assert math.isinf(outline_distance(a, shapely.Polygon(), 0.01))
+
+
+def _site(tmp_path):
+    """A flat GeoTIFF site (2 cm nodes), its case, and a measurement set of hand-made maps."""
+    write_plane_tif(tmp_path / "dem.tif")
+    case = case_from_dict(plane_site_case("dem.tif"), base_dir=tmp_path)
+    (tmp_path / "site.toml").write_text(to_toml(case))
+    terrain = make_terrain(case.terrain, case.base_dir)
+    i, j = np.meshgrid(np.arange(terrain.nx), np.arange(terrain.ny))
+    measured = np.where((i >= 20) & (i < 60) & (j >= 10) & (j < 30), 0.12, 0.0)  # 40 x 20 nodes of 12 cm
+    profile = {
+        "driver": "GTiff", "width": terrain.nx, "height": terrain.ny, "count": 1, "dtype": "float64", "crs": SITE_CRS,
+    }  # fmt: skip
+    with rasterio.open(tmp_path / "dem.tif") as dem:
+        profile["transform"] = dem.transform
+    for name, values in (("deposit.tif", measured), ("affected.tif", (measured > 0).astype(float))):
+        with rasterio.open(tmp_path / name, "w", **profile) as dst:
+            dst.write(values[::-1], 1)
+    # the measured outline: the same 40 x 20 cells, from x0 + 19.5 dx to x0 + 59.5 dx
+    d = 0.02
+    x_a, x_b, y_a, y_b = X0 + 19.5 * d, X0 + 59.5 * d, Y0 + 9.5 * d, Y0 + 29.5 * d
+    write_geojson(tmp_path / "outline.geojson", [[(x_a, y_a), (x_b, y_a), (x_b, y_b), (x_a, y_b)]])
+    (tmp_path / "path.geojson").write_text(
+        '{"type": "FeatureCollection", "crs": {"type": "name", "properties": {"name": "EPSG:32632"}}, '
+        '"features": [{"type": "Feature", "properties": {}, "geometry": '
+        f'{{"type": "LineString", "coordinates": [[{X0}, {Y0 + 0.4}], [{X0 + 2.0}, {Y0 + 0.4}]]}}}}]}}'
+    )
+    (tmp_path / "m.toml").write_text(
+        'name = "hand"\ncase = "site.toml"\n[material]\ndensity = 1600.0\nyield_stress = 20.0\nviscosity = 0.5\n'
+        '[[map]]\nkind = "outline"\nfile = "outline.geojson"\nsigma_m = 0.05\n'
+        '[[map]]\nkind = "deposit_raster"\nfile = "deposit.tif"\nsigma_m = 0.01\n'
+        '[[map]]\nkind = "affected_raster"\nfile = "affected.tif"\nsigma_m2 = 0.01\n'
+        '[[map]]\nkind = "runout_path"\nfile = "path.geojson"\nvalue_m = 1.25\nsigma_m = 0.05\n'
+    )
+    return terrain, load_measurements(tmp_path / "m.toml")
+
+
+def test_compare_on_an_outline_a_deposit_raster_an_area_and_a_path(tmp_path):
+    terrain, mset = _site(tmp_path)
+    assert [o.kind for o in mset.maps] == ["outline", "deposit_raster", "affected_raster", "runout_path"]
+    i, j = np.meshgrid(np.arange(terrain.nx), np.arange(terrain.ny))
+    # the model: the same rectangle moved 5 nodes (10 cm) east, 10 cm thick
+    dep = np.where((i >= 25) & (i < 65) & (j >= 10) & (j < 30), 0.10, 0.0)
+    shape = dep.shape
+    arrival = np.where(dep > 0, 1.0, np.nan)
+    maps = HazardMaps(terrain_grid(terrain), dep, np.zeros(shape), np.zeros(shape), dep, arrival, 0.001)
+    terms = {t.kind: t for t in misfit_terms(SiteRun(maps), mset)}
+    # outline: two 0.8 x 0.4 m rectangles 0.1 m apart along x: the mean distance 0.1 x (0.4 + 0.4 + 0.7 ...)
+    # by the square argument above: left 0.4 x 0.1, right 0.4 x 0.1 - 2 x 0.1^2/2, overhangs 0.1^2/2 each
+    expected = (0.4 * 0.1 + (0.4 * 0.1 - 0.01) + 0.005 + 0.005) / 2.4
+    assert terms["outline"].value == pytest.approx(expected, abs=2e-4)
+    # thickness: overlap 35 x 20 nodes differ by 2 cm, 5 x 20 only measured (12 cm), 5 x 20 only modelled (10 cm)
+    rmse = math.sqrt((700 * 0.02**2 + 100 * 0.12**2 + 100 * 0.10**2) / 900)
+    assert terms["deposit_raster"].value == pytest.approx(rmse, rel=1e-9)
+    assert terms["deposit_raster"].z == pytest.approx(rmse / 0.01, rel=1e-9)
+    assert terms["affected_raster"].value == pytest.approx(200 * 0.02**2, rel=1e-6)  # 2 x 5 x 20 cells
+    # run-out: the model's last affected node is at x0 + 64 dx = 1.28 m along the path; measured 1.25 m
+    assert terms["runout_path"].value == pytest.approx(1.28 - 1.25, abs=1e-6)
+    assert chi2_of(list(terms.values())) == pytest.approx(sum(t.z**2 for t in terms.values()))
+    failed = misfit_terms(SiteRun(None, "left the DEM"), mset)
+    assert all(math.isinf(t.value) for t in failed) and math.isinf(chi2_of(failed))
+
+
+def test_bad_map_observables_are_refused_naming_the_field(tmp_path):
+    _site(tmp_path)
+    text = (tmp_path / "m.toml").read_text()
+    for bad, words in (
+        (text.replace("sigma_m = 0.05\n", "sigma_m = -1.0\n", 1), r"map\[0\].sigma_m: must be > 0"),
+        (text.replace('kind = "outline"', 'kind = "outlines"'), r"map\[0\].kind: must be one of"),
+        (text.replace('file = "outline.geojson"', 'file = "path.geojson"'), r"map\[0\].file: .*LineString"),
+        (text.replace('case = "site.toml"\n', ""), "case: a set with"),
+    ):
+        (tmp_path / "bad.toml").write_text(bad)
+        with pytest.raises(CaseError, match=words):
+            load_measurements(tmp_path / "bad.toml")
