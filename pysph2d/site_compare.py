@@ -384,7 +384,7 @@ def diagnose_site(
         value, comp = _fit_1d(with_effect, lower, upper, budget)
         fits.append(SiteFit(name, value, comp.chi2, comp))
     m = max(len(fits), 1)
-    threshold = float(chi2_dist.ppf(1.0 - (1.0 - SIGNIFICANCE) ** (1.0 / m), 1))
+    threshold = float(chi2_dist.isf(1.0 - (1.0 - SIGNIFICANCE) ** (1.0 / m), 1))  # Sidak: 9.5 for m = 5
     n = len(mset.maps)
     noise = float(chi2_dist.ppf(1.0 - SIGNIFICANCE, max(n - 1, 1)))
     named, reason, rivals = "", "", []
