@@ -7,6 +7,6 @@ py.install_sources(
   'bingham_uniform.py', 'cfl.py', 'lake_at_rest.py', 'conservation.py', 'stoker.py', 'strip.py', 'mangeney_slope.py', 'coussot_deposit.py', 'thacker.py', 'huppert.py',
   'against_measurements.py', 'trials.py', 'flume_convergence.py',
   'bench.py', 'captions.py', 'gridflow.py', 'gridflow_rheology.py', 'grid_sets.py', 'code_to_code.py', 'detectability.py',
-  'front_check.py',
+  'front_check.py', 'site_maps.py',
   subdir: 'pysph2d/verification')
 install_subdir('data', install_dir: py.get_install_dir() / 'pysph2d' / 'verification')

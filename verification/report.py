@@ -28,7 +28,7 @@ from .common import RungResult, write_json
 
 # Report sections beyond the ladder, in page order: modules in verification/ with
 # build(out_dir: Path, quick: bool) -> Section.
-SECTIONS: tuple[str, ...] = ("paper", "against_measurements", "bench")
+SECTIONS: tuple[str, ...] = ("paper", "against_measurements", "site_maps", "bench")
 
 
 @dataclass

@@ -194,3 +194,15 @@ def test_figure_html_uses_the_caption_as_alt_text(name):
     html_ = captions.figure_html(name)
     alt = re.search(r"alt='([^']*)'", html_)
     assert alt and alt[1] == re.search(r"<figcaption>(.*)</figcaption>", html_)[1]  # type: ignore[index]
+
+
+def test_the_site_section_runs_the_example_and_compares_it(tmp_path):
+    """The real-terrain section at --quick: the example site's maps and its comparison, no diagnosis."""
+    from pysph2d.verification import site_maps
+
+    sec = site_maps.build(tmp_path, quick=True)
+    assert (tmp_path / "site_quicklook.png").is_file() and (tmp_path / "site_site.png").is_file()
+    comp = sec.summary["site"]["compare"]
+    base, hidden = comp["model"], next(v for k, v in comp.items() if k != "model")
+    assert hidden["chi2"] < base["chi2"]  # the hidden effect explains the set better than the base model
+    assert "peak_pressure_pa.tif" in sec.html and sec.summary["site"]["diagnosis"] is None
