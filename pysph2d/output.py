@@ -48,7 +48,7 @@ def _stage_site_files(result: Result, stage: Path) -> None:
     import json
 
     from .maps import hazard_maps, write_maps
-    from .quicklook import write_quicklook
+    from .quicklook import QUICKLOOK_FILE, write_quicklook
     from .release import make_release
     from .site import read_path, release_top, site_observables
     from .terrain import make_terrain
@@ -81,7 +81,7 @@ def _stage_site_files(result: Result, stage: Path) -> None:
     )
     result.info["summary_lines"] = obs.lines()
     release = make_release(case, terrain)
-    write_quicklook(stage / "quicklook.png", terrain, maps, release.outline, path, f"{case.name}: deposit at t = "
+    write_quicklook(stage / QUICKLOOK_FILE, terrain, maps, release.outline, path, f"{case.name}: deposit at t = "
                     f"{float(snap['time_s'][-1]):.4g} s")  # fmt: skip
     write_vtu_series(snap, stage)
 

@@ -11,6 +11,8 @@ import numpy as np
 from .maps import HazardMaps
 from .terrain import Terrain
 
+QUICKLOOK_FILE = "quicklook.png"  # the name a run's quick-look is written under
+
 
 def _rings(geometry: Any) -> list[np.ndarray]:
     """The outer rings of a (Multi)Polygon as (n, 2) arrays."""

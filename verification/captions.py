@@ -11,6 +11,17 @@ import html
 import re
 
 CAPTIONS: dict[str, str] = {
+    # the example site (site_maps)
+    "site_quicklook.png": (
+        "Quick-look of the example site's run: hillshade of the DEM, the deposit thickness (colour), the "
+        "affected area (red), the release areas (orange) and the thalweg along which the run-out is measured "
+        "(dashed). Look for the deposit stopping on the fan inside the DEM."
+    ),
+    "site_site.png": (
+        "Top: the measured deposit outline (black) against the model's without (blue) and with the hidden "
+        "effect (orange). Bottom: model minus measured deposit thickness of the run without it. Look for the "
+        "base model's deposit running past the measured front and the effect closing the gap."
+    ),
     # rungs
     "ritter.png": "Ritter's dry-bed dam break at the finest spacing: SPH depth (top, solid) and particle velocities "
     "(bottom, dots) against the exact fan (dashed, same colour) at each time. Look for the SPH front "

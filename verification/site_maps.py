@@ -54,7 +54,9 @@ def build(out_dir: Path, quick: bool = False) -> Section:
 
     site, files = _run_site(out_dir)
     step("example site run")
-    shutil.copy(out_dir / "site_run" / "quicklook.png", out_dir / "site_quicklook.png")
+    from pysph2d.quicklook import QUICKLOOK_FILE
+
+    shutil.copy(out_dir / "site_run" / QUICKLOOK_FILE, out_dir / "site_quicklook.png")
     mset = load_measurements(SET)
     truth = json.loads((SET.parent / "truth.json").read_text())["effect"]
     hidden = make_effect(truth["name"], **{k: v for k, v in truth.items() if k != "name"})
@@ -83,12 +85,7 @@ def build(out_dir: Path, quick: bool = False) -> Section:
         "<code>examples/valley/make_valley.py</code>. Every DEM run writes the five maps as GeoTIFF and ESRI "
         f"ASCII on the DEM's grid and CRS ({html.escape(', '.join(files))}), site.json, a quick-look PNG and "
         "the particles as VTU with a .pvd index.</p>"
-        + figure_html(
-            "site_quicklook.png",
-            "Quick-look of the example site's run: hillshade of the DEM, the deposit thickness (colour), the "
-            "affected area (red), the release areas (orange) and the thalweg along which the run-out is measured "
-            "(dashed). Look for the deposit stopping on the fan inside the DEM.",
-        )
+        + figure_html("site_quicklook.png")
         + "<table><tr><th>site observable</th><th>value (SI)</th></tr>"
         + obs_rows
         + "</table>"
@@ -99,12 +96,7 @@ def build(out_dir: Path, quick: bool = False) -> Section:
         + "<table><tr><th>run</th><th>term</th><th>value</th><th>sigma</th><th>z</th></tr>"
         + term_rows
         + "</table>"
-        + figure_html(
-            "site_site.png",
-            "Top: the measured deposit outline (black) against the model's without (blue) and with the hidden "
-            "effect (orange). Bottom: model minus measured deposit thickness of the run without it. Look for the "
-            "base model's deposit running past the measured front and the effect closing the gap.",
-        )
+        + figure_html("site_site.png")
     )
     summary: dict[str, Any] = {
         "site": {
