@@ -51,7 +51,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(
         f"{case.name}: {result.info['n_particles']} particles, {result.info['steps']} steps, "
         + (f"effects {with_effects}, " if with_effects else "")
-        + f"final tip {result.final_tip_m:.4f} m, width {result.final_width_m:.4f} m -> {out}"
+        + (
+            "maps, site.json, quicklook.png and particles.pvd written"
+            if case.terrain.kind == "dem_file"
+            else f"final tip {result.final_tip_m:.4f} m, width {result.final_width_m:.4f} m"
+        )
+        + f" -> {out}"
     )
     return 0
 

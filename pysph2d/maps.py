@@ -116,6 +116,9 @@ def hazard_maps(result: Result, terrain: Terrain | None = None) -> HazardMaps:
         arrival[sub] = np.where(first, times[k], arrival[sub])
         if k == times.size - 1:
             deposit[sub] = h
+    if terrain.nodata is not None:  # the DEM's no-data nodes stay no data in its maps
+        for layer in (peak_h, peak_v, peak_p, deposit):
+            layer[terrain.nodata] = np.nan
     return HazardMaps(terrain_grid(terrain), peak_h, peak_v, peak_p, deposit, arrival, threshold)
 
 

@@ -79,7 +79,27 @@ def _lattice_points(case: Case) -> float:
         return max(1.0, (r.x_max_m - r.x_min_m) / d) * max(1.0, (r.y_max_m - r.y_min_m) / d)
     if r.kind == "disc":
         return max(1.0, 2.0 * r.radius_m / d) ** 2
+    if r.kind in ("polygon", "raster"):
+        x0, y0, x1, y1 = _file_bounds(case)
+        return max(1.0, (x1 - x0) / d) * max(1.0, (y1 - y0) / d)
     return max(1.0, r.along_bed_length_m / d) * max(1.0, r.box_width_m / d)
+
+
+def _file_bounds(case: Case) -> tuple[float, float, float, float]:
+    """The plan bounds of a polygon or raster release (read from its file; CaseErrors name release.file)."""
+    from pathlib import Path
+
+    path = Path(case.base_dir) / case.release.file
+    if case.release.kind == "raster":
+        from .georaster import read_raster
+
+        g = read_raster(path, "release.file").grid
+        return g.x0, g.y0, g.x0 + g.nx * g.dx, g.y0 + g.ny * g.dy
+    import shapely
+
+    from .polygons import read_polygons
+
+    return tuple(shapely.union_all([f.geometry for f in read_polygons(path, "release.file")]).bounds)
 
 
 def estimate(case: Case) -> Estimate:

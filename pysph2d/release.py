@@ -54,12 +54,13 @@ def make_release(case: Case, terrain: Terrain) -> Release:
             "contains no particle with positive depth: check its extent, "
             "free_surface_m / thickness_m and numerics.particle_spacing_m",
         )
-    off = terrain.sample(rel.x, rel.y)["outside"]
+    off = terrain.off_dem(rel.x, rel.y)
     if off.any():
         k = int(np.argmax(off))
+        nodata = "" if terrain.sample(rel.x[k : k + 1], rel.y[k : k + 1])["outside"][0] else " (on no-data cells)"
         raise CaseError(
             "release",
-            f"lies outside the terrain: particle at (x={fmt_m(rel.x[k])} m, y={fmt_m(rel.y[k])} m) "
+            f"lies outside the terrain{nodata}: particle at (x={fmt_m(rel.x[k])} m, y={fmt_m(rel.y[k])} m) "
             f"is off the DEM x in [{fmt_m(terrain.x0)}, {fmt_m(terrain.x1)}] m, "
             f"y in [{fmt_m(terrain.y0)}, {fmt_m(terrain.y1)}] m",
         )

@@ -153,7 +153,7 @@ class Simulation:
 
     def remove_outside(self) -> None:
         """Drop the particles off the DEM (on_leave = "remove"), adding their volume to lost_volume_m3."""
-        off = self.terrain.sample(self.x, self.y)["outside"]
+        off = self.terrain.off_dem(self.x, self.y)
         if not off.any():
             return
         keep = ~off
@@ -167,6 +167,20 @@ class Simulation:
             raise SimulationError(
                 f"every particle has left the DEM by t = {self.t_s:.5g} s (lost {self.lost_volume_m3:.6g} m3)",
                 self.t_s,
+            )
+
+    def check_nodata(self) -> None:
+        """on_leave = "stop" on a DEM with no-data nodes: a particle on a cell touching them stops the run
+        (the core sees only the DEM's bounds; the filled elevations there are no terrain)."""
+        bad = self.terrain.off_dem(self.x, self.y)
+        if bad.any():
+            p = int(np.argmax(bad))
+            raise SimulationError(
+                f"particle {p} reached the DEM's no-data area at t = {self.t_s:.5g} s at x = {fmt_m(self.x[p])} m, "
+                f'y = {fmt_m(self.y[p])} m; fill the DEM there, or set terrain.on_leave = "remove"',
+                self.t_s,
+                p,
+                "position",
             )
 
     def _check_speed(self, dt: float) -> None:
@@ -432,6 +446,7 @@ def _advance_to(sim: Simulation, t_end: float) -> float:
     hooks, effects = sim.hooks, sim.effects
     steady = all(getattr(e, "steady", False) for e in effects)  # at rest, state-only effects keep it so
     remove = sim.case.terrain.on_leave == "remove"
+    holes = sim.terrain.nodata is not None
     while sim.t_s < t_end - 1e-12:
         if sim.steps >= nm.max_steps:
             raise SimulationError(f"numerics.max_steps = {nm.max_steps} reached at t = {sim.t_s:.5g} s", sim.t_s)
@@ -445,6 +460,8 @@ def _advance_to(sim: Simulation, t_end: float) -> float:
             run_after_step(hooks, effects, sim.depth, sim.tau_b, sim.t_s, dt)
         if remove:
             sim.remove_outside()
+        elif holes:
+            sim.check_nodata()
         if nm.stop_at_rest and steady and not np.any(sim.u) and not np.any(sim.v):
             return sim.t_s
     return math.nan

@@ -36,6 +36,8 @@ class Terrain:
     slope_break_x_m: float = math.nan  # flume: x of the slope break
     derivs: tuple[np.ndarray, ...] = field(default=(), repr=False)
     crs_wkt: str = field(default="", repr=False)  # a georeferenced DEM's CRS (WKT); "" for the others
+    # a raster DEM's no-data nodes (ny, nx), filled with the nearest valid elevation for the core; None: none
+    nodata: np.ndarray | None = field(default=None, repr=False, compare=False)
     _arcs: dict[float, tuple[np.ndarray, np.ndarray]] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
@@ -73,6 +75,27 @@ class Terrain:
         x = np.ascontiguousarray(x, dtype=float).ravel()
         y = np.ascontiguousarray(y, dtype=float).ravel()
         return core.dem_sample(dem=self.dem, x=x, y=y)._asdict()
+
+    @cached_property
+    def bad_cells(self) -> np.ndarray | None:
+        """(ny - 1, nx - 1): cells whose bilinear samples (elevation and nodal slopes, which reach one node
+        further) touch a no-data node; None when the DEM has none."""
+        if self.nodata is None:
+            return None
+        from scipy.ndimage import binary_dilation
+
+        near = binary_dilation(self.nodata, structure=np.ones((3, 3), bool))
+        return near[:-1, :-1] | near[1:, :-1] | near[:-1, 1:] | near[1:, 1:]
+
+    def off_dem(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Points outside the DEM or on a cell that touches its no-data nodes."""
+        off = self.sample(x, y)["outside"]
+        bad = self.bad_cells
+        if bad is None:
+            return off
+        i = np.clip(((np.asarray(x) - self.x0) / self.dx).astype(int), 0, self.nx - 2)
+        j = np.clip(((np.asarray(y) - self.y0) / self.dy).astype(int), 0, self.ny - 2)
+        return off | bad[j, i]
 
     def cos_theta(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Cosine of the bed inclination, 1/sqrt(1 + |grad b|^2)."""
@@ -137,7 +160,8 @@ def _terrain_key(spec: TerrainSpec, base_dir: str | Path) -> tuple:
 
 def _read_only(terrain: Terrain) -> Terrain:
     """The terrain with its arrays made read-only (a shared, cached Terrain must not change)."""
-    for arr in (terrain.z, *terrain.derivs):
+    extra = () if terrain.nodata is None else (terrain.nodata,)
+    for arr in (terrain.z, *terrain.derivs, *extra):
         arr.setflags(write=False)
     return terrain
 
@@ -149,7 +173,23 @@ def _build_terrain(spec: TerrainSpec, base_dir: str | Path) -> Terrain:
     if spec.kind == "plane":
         return _with_derivs(*_plane(spec))
     x0, y0, dx, dy, z, crs = _read_dem(Path(base_dir) / spec.file)
-    return dataclasses.replace(_with_derivs(x0, y0, dx, dy, z, math.nan), crs_wkt=crs)
+    nodata = None
+    if spec.file.lower().endswith((".tif", ".tiff", ".asc")) and np.isnan(z).any():
+        z, nodata = _filled(z, spec.file)
+    x0, y0, dx, dy, z = _check_grid(x0 + dx * np.arange(z.shape[1]), y0 + dy * np.arange(z.shape[0]), z, "terrain.file")
+    return dataclasses.replace(_with_derivs(x0, y0, dx, dy, z, math.nan), crs_wkt=crs, nodata=nodata)
+
+
+def _filled(z: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """A raster DEM's no-data nodes filled with the nearest valid elevation (for the core's slopes), and
+    their mask: the flow may not enter a cell that touches them (Terrain.off_dem)."""
+    from scipy.ndimage import distance_transform_edt
+
+    nodata = np.isnan(z)
+    if nodata.all():
+        raise CaseError("terrain.file", f"{Path(name).name} holds no data at all")
+    idx = distance_transform_edt(nodata, return_distances=False, return_indices=True)
+    return z[tuple(idx)], nodata
 
 
 def from_arrays(x_m: np.ndarray, y_m: np.ndarray, z_m: np.ndarray) -> Terrain:
@@ -237,7 +277,7 @@ def _read_georaster(path: Path) -> tuple[float, float, float, float, np.ndarray,
 
     raster = read_raster(path, "terrain.file")
     g = raster.grid
-    return (*_check_grid(g.x, g.y, raster.values, "terrain.file"), g.crs_wkt)
+    return g.x0, g.y0, g.dx, g.dy, raster.values, g.crs_wkt
 
 
 def _check_grid(

@@ -81,7 +81,7 @@ def test_a_raster_without_georeferencing_is_refused(tmp_path):
         make_terrain(TerrainSpec(kind="dem_file", file="raw.tif"), tmp_path)
 
 
-def test_nodata_is_read_as_missing_and_refused_in_a_dem(tmp_path):
+def test_nodata_is_read_as_missing_and_kept_in_a_dem(tmp_path):
     t = ORIENTATIONS["north_up"]
     with rasterio.open(
         tmp_path / "nd.tif", "w", driver="GTiff", width=5, height=4, count=1, dtype="float64",
@@ -92,8 +92,11 @@ def test_nodata_is_read_as_missing_and_refused_in_a_dem(tmp_path):
         dst.write(data, 1)
     raster = read_raster(tmp_path / "nd.tif", "terrain.file")
     assert raster.nodata == -32768.0 and np.isnan(raster.values[-1, -1]) and np.isfinite(raster.values).sum() == 19
-    with pytest.raises(CaseError, match=r"no-data at node \(x=400022\.500 m, y=5000118\.000 m\)"):
-        make_terrain(TerrainSpec(kind="dem_file", file="nd.tif"), tmp_path)
+    terrain = make_terrain(TerrainSpec(kind="dem_file", file="nd.tif"), tmp_path)
+    assert terrain.nodata[-1, -1] and terrain.nodata.sum() == 1 and terrain.z[-1, -1] == 1.0
+    # a point in the south-west cell is on clean terrain only if the cell and its slope stencil miss the hole
+    assert not terrain.off_dem(np.array([400002.6]), np.array([5000106.1]))[0]
+    assert terrain.off_dem(np.array([400020.0]), np.array([5000116.0]))[0]
 
 
 @pytest.mark.parametrize("suffix", [".tif", ".asc"])

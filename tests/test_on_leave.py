@@ -48,3 +48,31 @@ def test_on_leave_is_checked(tmp_path):
     data = plane_site_case("dem.tif", terrain={"on_leave": "bounce"})
     with pytest.raises(CaseError, match="terrain.on_leave: must be one of"):
         case_from_dict(data, base_dir=tmp_path)
+
+
+def _holed(tmp_path, on_leave):
+    """The tilted plane with no data downslope of x = 1.0 m (columns 50 on), as real DEMs have at their margins."""
+    import rasterio
+
+    case = _case(tmp_path, on_leave)
+    with rasterio.open(tmp_path / "dem.tif", "r+") as dem:
+        dem.nodata = -9999.0
+        z = dem.read(1)
+        z[:, 50:] = -9999.0
+        dem.write(z, 1)
+    return case.replace(numerics={"end_time_s": 0.3})
+
+
+def test_no_data_cells_stop_or_remove_like_the_dem_edge(tmp_path):
+    from pysph2d.maps import hazard_maps
+
+    with pytest.raises(SimulationError, match=r"no-data area at t = .* x = 40000\d\.\d{3} m"):
+        simulate(_holed(tmp_path, "stop"))
+    res = simulate(_holed(tmp_path, "remove"))
+    lost = res.series["lost_volume_m3"]
+    assert lost[-1] > 0.2 * res.info["released_volume_m3"]
+    # removed before any recorded time once on a cell whose stencil touches the hole: the hole starts at
+    # node 50 (x = 1.00 m), the slopes reach one node further (49), so cells from node 48 (0.96 m) are off
+    assert np.nanmax(res.snapshots["x_m"]) < SITE_X0_M + 0.96
+    maps = hazard_maps(res)
+    assert np.isnan(maps.peak_thickness_m[:, 50:]).all() and np.isfinite(maps.peak_thickness_m[:, :50]).all()

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from pysph2d.case import TerrainSpec
-from pysph2d.errors import CaseError
 from pysph2d.terrain import make_terrain
 
 
@@ -37,9 +36,12 @@ def test_esri_ascii_grid(tmp_path):
     t = make_terrain(TerrainSpec(kind="dem_file", file="d.asc"), tmp_path)
     assert t.z[0, 0] == 8.0 and t.z[2, 0] == 0.0  # rows run north to south
     assert t.x0 == 0.25 and t.dx == 0.5
-    (tmp_path / "bad.asc").write_text(text.replace(" 5.0 ", " -9999 "))
-    with pytest.raises(CaseError, match="NaN"):
-        make_terrain(TerrainSpec(kind="dem_file", file="bad.asc"), tmp_path)
+    # a no-data node is kept as such (filled for the core's slopes with the nearest valid elevation)
+    (tmp_path / "hole.asc").write_text(text.replace(" 5.0 ", " -9999 "))
+    hole = make_terrain(TerrainSpec(kind="dem_file", file="hole.asc"), tmp_path)
+    assert hole.nodata is not None and hole.nodata.sum() == 1 and hole.nodata[1, 1]  # row 2 of 3 from the top
+    assert hole.z[1, 1] in (1.0, 4.0, 6.0, 9.0)  # one of its four nearest neighbours, not -9999
+    assert hole.off_dem(np.array([0.5, 1.7]), np.array([0.5, 1.2])).tolist() == [True, True]  # every cell touches it
 
 
 def test_terrain_is_built_once_per_spec_and_read_only(tmp_path):
