@@ -260,6 +260,12 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
     followed by `effects` set up (sim.effects); checks the time step (CaseError)."""
     terrain = make_terrain(case.terrain, case.base_dir)
     release = make_release(case, terrain)
+    if case.output.path_file:  # read now: a bad path file is bad input, refused before the run
+        from pathlib import Path
+
+        from .site import read_path
+
+        read_path(Path(case.base_dir) / case.output.path_file, "output.path_file", terrain.crs_wkt)
     n = release.x.size
     nm = case.numerics
     radius = np.full(n, nm.smoothing_ratio * nm.particle_spacing_m)
