@@ -105,3 +105,20 @@ def test_a_geojson_of_projected_coordinates_without_crs_is_refused_saying_why(tm
     write_geojson(tmp_path / "rel.geojson", [_square(X0 + 0.2, Y0 + 0.2, 0.4)], crs="")
     with pytest.raises(CaseError, match="release.file: rel.geojson: cannot reproject .*RFC 7946"):
         _release(tmp_path, thickness_m=0.05)
+
+
+@pytest.mark.parametrize("suffix", [".shp", ".gpkg"])
+def test_shapefile_and_geopackage_releases(tmp_path, suffix):
+    import shapely
+    from rasterio.crs import CRS
+
+    from pysph2d.polygons import write_polygons
+
+    squares = [shapely.Polygon(_square(X0 + 0.2, Y0 + 0.2, 0.4)), shapely.Polygon(_square(X0 + 1.0, Y0 + 0.4, 0.4))]
+    write_polygons(tmp_path / f"rel{suffix}", squares, CRS.from_epsg(32632).to_wkt(), {"thick": [0.05, 0.08]})
+    write_plane_tif(tmp_path / "dem.tif", slope_deg=SLOPE)
+    data = plane_site_case("dem.tif")
+    data["release"] = {"kind": "polygon", "file": f"rel{suffix}", "thickness_attribute": "thick"}
+    case = case_from_dict(data, base_dir=tmp_path)
+    rel = make_release(case, make_terrain(case.terrain, case.base_dir))
+    assert rel.volume.sum() == pytest.approx((0.05 + 0.08) * 0.16 * SEC, rel=1e-9)
