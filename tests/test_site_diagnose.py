@@ -1,5 +1,5 @@
 """diagnose on the example site's measurement set names its hidden effect (truth.json), through
-pysph2d.site_compare (about a minute: marked slow)."""
+pysph2d.site_compare, and names none on the control set made with no effect (about a minute each: slow)."""
 
 import json
 from pathlib import Path
@@ -12,6 +12,7 @@ from pysph2d.site_compare import SIGNIFICANCE
 
 ROOT = Path(__file__).resolve().parent.parent
 SET = ROOT / "examples" / "valley" / "measurements" / "measurements.toml"
+CONTROL = ROOT / "examples" / "valley" / "measurements_control" / "measurements.toml"
 
 
 @pytest.mark.slow
@@ -24,3 +25,11 @@ def test_diagnose_names_the_hidden_effect_of_the_example_site(tmp_path, capsys):
     assert diag["threshold_chi2_drop"] == pytest.approx(chi2.isf(1 - (1 - SIGNIFICANCE) ** (1 / 3), 1))
     assert diag["threshold_chi2_drop"] == pytest.approx(8.61, abs=0.01)
     assert (tmp_path / "d" / "valley_site.png").is_file()
+
+
+@pytest.mark.slow
+def test_diagnose_names_nothing_on_the_control_set(tmp_path, capsys):
+    assert json.loads((CONTROL.parent / "truth.json").read_text())["effect"] is None
+    assert cli.main(["diagnose", str(CONTROL), "--json", str(tmp_path / "d.json")]) == 0
+    verdict = json.loads((tmp_path / "d.json").read_text())["verdict"]
+    assert verdict["named"] is None and "noise level" in verdict["reason"], verdict

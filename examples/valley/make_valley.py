@@ -7,6 +7,7 @@ Writes, beside this script (nothing is downloaded):
   release.geojson        two release areas with a `thickness` attribute (AvaFrame's convention)
   thalweg.geojson        the valley's axis, the path of the run-out
   ../valley.toml         the case (run with `pysph2d run examples/valley.toml --out DIR`)
+  measurements_control/  the same from a run with no effect (a control: nothing should be named)
   measurements/          a measurement set made by pysph2d itself from a run with a hidden effect
                          (truth.json says which; the diagnosis is not told): the deposit outline
                          (outline.geojson), the deposit thickness (deposit_thickness.tif, a
@@ -107,8 +108,9 @@ def write_vectors() -> None:
     write_polygons(HERE / "thalweg.geojson", [shapely.LineString(np.column_stack([xs, thalweg_y(xs)]))], crs, {})
 
 
-def write_measurements() -> None:
-    """Run the case with the hidden effect at a finer spacing; observe its deposit with noise."""
+def write_measurements(folder: str = "measurements", effect: dict | None = TRUTH, seed: int = SEED) -> None:
+    """Run the case with the hidden effect (None: none, a control) at a finer spacing; observe its deposit
+    with noise into HERE/folder."""
     from pysph2d.case import load_case
     from pysph2d.georaster import write_raster
     from pysph2d.maps import hazard_maps
@@ -118,12 +120,12 @@ def write_measurements() -> None:
     from pysph2d.terrain import make_terrain
 
     case = load_case(HERE.parent / "valley.toml")
-    case = case.replace(numerics={"particle_spacing_m": TRUTH_SPACING_M}, effects=[dict(TRUTH)])
+    case = case.replace(numerics={"particle_spacing_m": TRUTH_SPACING_M}, effects=[dict(effect)] if effect else [])
     result = simulate(case)
     terrain = make_terrain(case.terrain, case.base_dir)
     maps = hazard_maps(result, terrain)
-    rng = np.random.default_rng(SEED)
-    out = HERE / "measurements"
+    rng = np.random.default_rng(seed)
+    out = HERE / folder
     out.mkdir(exist_ok=True)
     dep = maps.deposit_thickness_m
     noisy = np.where(dep > maps.threshold_m, np.maximum(dep + rng.normal(0.0, 0.05, dep.shape), 0.0), 0.0)
@@ -137,12 +139,13 @@ def write_measurements() -> None:
         maps, terrain, release_top(terrain, result.snapshots["x_m"][0], result.snapshots["y_m"][0]), path
     )
     runout = obs.runout_m + rng.normal(0.0, 5.0)
+    how = "with a hidden effect" if effect else "a control: with no effect"
     (out / "measurements.toml").write_text(
         f"""# A measurement set of the example site, made by examples/valley/make_valley.py from a pysph2d run
-# with a hidden effect (truth.json) at i = {TRUTH_SPACING_M} m: the deposit outline and thickness, the
-# affected area and the run-out along the thalweg, with the sigmas the comparison uses.
-name = "valley"
-description = "synthetic: SPH-made from a run with a hidden effect (see truth.json)"
+# ({how}, truth.json) at i = {TRUTH_SPACING_M} m: the deposit outline and thickness,
+# the affected area and the run-out along the thalweg, with the sigmas the comparison uses.
+name = "{"valley" if effect else "valley_control"}"
+description = "synthetic: SPH-made from a run ({how}; see truth.json)"
 case = "../../valley.toml"
 
 [material]
@@ -175,7 +178,7 @@ sigma_m = 5.0
     )
     (out / "truth.json").write_text(
         json.dumps(
-            {"effect": TRUTH, "particle_spacing_m": TRUTH_SPACING_M, "seed": SEED, "site": obs.to_json()}, indent=1
+            {"effect": effect, "particle_spacing_m": TRUTH_SPACING_M, "seed": seed, "site": obs.to_json()}, indent=1
         ),
         encoding="utf-8",
     )
@@ -188,6 +191,7 @@ def main() -> None:
     write_vectors()
     (HERE.parent / "valley.toml").write_text(CASE, encoding="utf-8")
     write_measurements()
+    write_measurements("measurements_control", None, SEED + 1)
     print(f"wrote the example site in {HERE} and {HERE.parent / 'valley.toml'}")
 
 
