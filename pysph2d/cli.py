@@ -27,7 +27,10 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_RUN_FAILED", "build_parse
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    """Run a case (with its [[effects]]) and write series.csv, particles.npz and case.toml into --out."""
+    """Run a case (with its [[effects]]) and write series.csv, particles.npz and case.toml into --out.
+
+    A DEM case also writes its hazard maps (GeoTIFF and ESRI ASCII), site.json, quicklook.png and the
+    particles as VTU (particles.pvd)."""
     from .case import load_case
     from .effects import effects_of, load_plugin
     from .output import write_result
@@ -231,7 +234,9 @@ def build_parser() -> argparse.ArgumentParser:
         "run",
         help=_first_sentence(_cmd_run),
         description=_first_sentence(_cmd_run)
-        + " The output folder is checked before the run; a run that fails keeps what it "
+        + " A DEM case also writes its hazard maps (peak thickness, speed, pressure, deposit, arrival "
+        "time; GeoTIFF and ESRI ASCII on the DEM grid), site.json, quicklook.png and particles.pvd (VTU)."
+        " The output folder is checked before the run; a run that fails keeps what it "
         "computed, marked by a FAILED file.",
     )
     run.add_argument("case", help="case TOML file")

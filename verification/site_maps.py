@@ -20,10 +20,11 @@ from .report import Section
 ROOT = Path(__file__).resolve().parent.parent
 CASE = ROOT / "examples" / "valley.toml"
 SET = ROOT / "examples" / "valley" / "measurements" / "measurements.toml"
+CONTROL = ROOT / "examples" / "valley" / "measurements_control" / "measurements.toml"
 
 
 def planned_steps(quick: bool) -> tuple[int, bool]:
-    return (3 if quick else 4), False
+    return (3 if quick else 5), False
 
 
 def _row(cells: list[str]) -> str:
@@ -64,10 +65,12 @@ def build(out_dir: Path, quick: bool = False) -> Section:
     step("compare, base and with the hidden effect")
     plot_site_comparison(comps, out_dir, "site")
     step("figures")
-    diag = None
+    diag = control = None
     if not quick:
         diag = diagnose_site(mset, SITE_CANDIDATES)
         step("diagnose")
+        control = diagnose_site(load_measurements(CONTROL), SITE_CANDIDATES)
+        step("diagnose the control set")
     obs_rows = "".join(
         _row([html.escape(k), "–" if v is None else f"{v:.6g}"]) for k, v in site.items() if not isinstance(v, list)
     )
@@ -113,6 +116,13 @@ def build(out_dir: Path, quick: bool = False) -> Section:
             f"{html.escape(truth['name'])}: {'named' if right else 'NOT named'}.</p>"
         )
         summary["site"]["diagnosis_right"] = right
+    if control is not None:
+        body += (
+            "<p>On the control set (the same truth run with no effect, another noise draw): "
+            f"{html.escape(control.named or 'no effect named')}: {html.escape(control.reason)}.</p>"
+        )
+        summary["site"]["control_diagnosis"] = control.to_json()
+        summary["site"]["control_right"] = not control.named
     else:
         body += "<p>The diagnosis runs at full resolution only (<code>pysph2d report</code> without --quick).</p>"
     return Section("Real terrain: hazard maps and a site's measurements", body, summary, anchor="site_maps")
