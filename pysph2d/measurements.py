@@ -161,6 +161,10 @@ def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = 
     t0_unc = _number(data.get("time_origin_uncertainty_s", DEFAULT_T0_UNCERTAINTY_S), "time_origin_uncertainty_s")
     if not 0 <= t0_unc <= MAX_T0_UNCERTAINTY_S:
         raise CaseError("time_origin_uncertainty_s", f"must lie in [0, {MAX_T0_UNCERTAINTY_S:g}] s, got {t0_unc:g}")
+    if "map" in data and "observable" in data:
+        raise CaseError(
+            "map", "a set holds either [[observable]] curves (a flume) or [[map]] observables (a site), not both"
+        )
     if "map" in data and data.get("case") is None:
         raise CaseError("case", 'a set with [[map]] observables needs the case of its site (case = "site.toml")')
     observables = _observables(data.get("observable"), base_dir, allow_none="map" in data)

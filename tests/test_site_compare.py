@@ -97,6 +97,7 @@ def test_bad_map_observables_are_refused_naming_the_field(tmp_path):
         (text.replace('kind = "outline"', 'kind = "outlines"'), r"map\[0\].kind: must be one of"),
         (text.replace('file = "outline.geojson"', 'file = "path.geojson"'), r"map\[0\].file: .*LineString"),
         (text.replace('case = "site.toml"\n', ""), "case: a set with"),
+        (text + '[[observable]]\nkind = "tip"\nfile = "tip.csv"\n', "map: a set holds either"),
     ):
         (tmp_path / "bad.toml").write_text(bad)
         with pytest.raises(CaseError, match=words):
