@@ -68,7 +68,8 @@ class TerrainSpec:
     grid_spacing_m: float = 0.01  # flume / plane: DEM node spacing
     file: str = ""  # dem_file: .tif (GeoTIFF), .asc (ESRI ASCII grid) or .npz (x_m, y_m, z_m)
     # a particle that leaves the DEM: "stop" the run (exit 3, saying when and where), or "remove" it and go
-    # on, its volume logged as lost (series lost_volume_m3, the run's summary)
+    # on, its volume logged as lost (series lost_volume_m3, the run's summary); effects then see the remaining
+    # particles (a plug-in keeping per-particle arrays of its own must index them by the state it is given)
     on_leave: str = "stop"
 
 
@@ -465,11 +466,6 @@ def validate(case: Case) -> None:
     else:
         _require(bool(t.file), "terrain.file", "a DEM file (.tif, .asc or .npz) is required for kind = 'dem_file'")
     _require(t.on_leave in ON_LEAVE, "terrain.on_leave", f"must be one of {ON_LEAVE}, got {t.on_leave!r}")
-    _require(
-        t.on_leave == "stop" or not case.effects,
-        "terrain.on_leave",
-        "'remove' cannot be combined with [[effects]] (an effect keeps per-particle state); use 'stop'",
-    )
     _require(r.kind in RELEASE_KINDS, "release.kind", f"must be one of {RELEASE_KINDS}, got {r.kind!r}")
     if r.kind == "box":
         _require(r.x_max_m > r.x_min_m, "release.x_max_m", "must be greater than release.x_min_m")

@@ -163,6 +163,11 @@ class Simulation:
         self.depth, self.tau_b, self.ids = self.depth[keep], self.tau_b[keep], self.ids[keep]
         self.base = {k: v[keep] for k, v in self.base.items()}
         self.__dict__.pop("rheo", None)  # views of the old aux
+        if self.hooks is not None:  # the effects see the remaining particles from the next step on
+            self.hooks = ParticleState.create(
+                self.case, self.terrain, self.release, self.x, self.y, self.u, self.v, self.volume, self.radius,
+                self.ax_extra, self.ay_extra, self.base,
+            )  # fmt: skip
         if self.n == 0:
             raise SimulationError(
                 f"every particle has left the DEM by t = {self.t_s:.5g} s (lost {self.lost_volume_m3:.6g} m3)",
@@ -449,7 +454,7 @@ def _result(sim: Simulation, rows: list, snaps: list, info: dict[str, Any]) -> R
 def _advance_to(sim: Simulation, t_end: float) -> float:
     """Step until t_end; returns the time since which all particles are at rest (or NaN)."""
     nm = sim.case.numerics
-    hooks, effects = sim.hooks, sim.effects
+    effects = sim.effects
     steady = all(getattr(e, "steady", False) for e in effects)  # at rest, state-only effects keep it so
     remove = sim.case.terrain.on_leave == "remove"
     holes = sim.terrain.nodata is not None
@@ -459,11 +464,11 @@ def _advance_to(sim: Simulation, t_end: float) -> float:
         dt = nm.time_step_s if nm.time_step_s > 0 else nm.courant * sim.dt_limit_s
         dt = min(dt, t_end - sim.t_s)
         _check_fixed_step(sim, dt)
-        if hooks is not None:
-            run_before_step(hooks, effects, sim.rheo, sim.depth, sim.tau_b, sim.t_s, dt)
+        if sim.hooks is not None:
+            run_before_step(sim.hooks, effects, sim.rheo, sim.depth, sim.tau_b, sim.t_s, dt)
         sim.step(dt)
-        if hooks is not None:
-            run_after_step(hooks, effects, sim.depth, sim.tau_b, sim.t_s, dt)
+        if sim.hooks is not None:
+            run_after_step(sim.hooks, effects, sim.depth, sim.tau_b, sim.t_s, dt)
         if remove:
             sim.remove_outside()
         elif holes:

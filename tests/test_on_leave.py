@@ -76,3 +76,12 @@ def test_no_data_cells_stop_or_remove_like_the_dem_edge(tmp_path):
     assert np.nanmax(res.snapshots["x_m"]) < SITE_X0_M + 0.96
     maps = hazard_maps(res)
     assert np.isnan(maps.peak_thickness_m[:, 50:]).all() and np.isfinite(maps.peak_thickness_m[:, :50]).all()
+
+
+def test_remove_with_an_effect_goes_on_with_the_remaining_particles(tmp_path):
+    case = _case(tmp_path, "remove")
+    plain = simulate(case)
+    rough = simulate(case.replace(effects=[{"name": "coulomb_friction", "phi_deg": 15.0}]))
+    lost = rough.series["lost_volume_m3"]
+    np.testing.assert_allclose(rough.series["volume_m3"] + lost, rough.info["released_volume_m3"], rtol=1e-12)
+    assert 0 < lost[-1] < plain.series["lost_volume_m3"][-1]  # friction keeps more of it on the DEM

@@ -39,7 +39,7 @@ description = "synthetic valley in EPSG:{EPSG}, two release areas of 2.0 and 1.5
 [terrain]
 kind = "dem_file"
 file = "valley/valley_dem.tif"
-on_leave = "stop"  # or "remove": go on without the particles that leave, their volume logged as lost
+on_leave = "remove"  # go on without the particles that leave the DEM, their volume logged as lost ("stop": end)
 
 [release]
 kind = "polygon"
