@@ -44,7 +44,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     check_out_dir(args.out, "--out", input_files(args.case, case), args.overwrite)
     check_resources(case)
     try:
-        result = simulate(case, progress=progress_bar(case.name))
+        result = simulate(case, progress=progress_bar(case.name), peaks=case.terrain.kind == "dem_file")
     except (SimulationError, KeyboardInterrupt) as exc:
         _keep_partial(exc, args.out)
         raise

@@ -3,14 +3,15 @@
 Every map is read from the SPH fields through the same kernel sums as the observables
 (pysph2d.observables): the bed-normal thickness h on the DEM nodes, and the flow speed there as
 the depth-weighted mean of the particles' speeds along the bed, v = sum V_j W_j s_j / sum V_j W_j.
-At each output time (output.interval_s; the peaks are maxima over those times, as AvaFrame's peak
-files and GeoClaw's fgmax sampled at output times) a node is wet where h > output.thickness_threshold_m:
+After every step (simulate(case, peaks=True), what `pysph2d run` does for a DEM case: GeoClaw's fgmax)
+or, from a finished Result, at each output time (its snapshots), a node is wet where
+h > output.thickness_threshold_m:
 
     peak_thickness_m    max over time of h
     peak_speed_m_s      max over time of v where wet
     peak_pressure_pa    max over time of rho v^2 where wet (AvaFrame's ppr)
-    deposit_thickness_m h at the last output time (0 where dry: a deposit map is zero off the deposit)
-    arrival_time_s      the first output time at which the node is wet (no data where never wet)
+    deposit_thickness_m h at the end (0 where dry: a deposit map is zero off the deposit)
+    arrival_time_s      the first time (step or output time) at which the node is wet (no data where never wet)
 
 Nodes never wet hold 0 in the peak maps. The maps are written as GeoTIFF and ESRI ASCII in the
 DEM's CRS (pysph2d.georaster), so GIS tools overlay them on the DEM they came from.
@@ -24,9 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from . import core
+from .case import Case
 from .core import GridAxes
 from .georaster import RasterGrid, write_raster
-from .solver import Result
+from .solver import Result, Simulation
 from .terrain import Terrain, make_terrain
 
 MAP_NAMES = ("peak_thickness_m", "peak_speed_m_s", "peak_pressure_pa", "deposit_thickness_m", "arrival_time_s")
@@ -92,34 +94,70 @@ def fields_at(
     return (rows, cols), h, vbar
 
 
+class PeakRecorder:
+    """The maps sampled after every step of a run (simulate(case, peaks=True) calls update), as GeoClaw's
+    fgmax does: peaks and arrival times at the step's resolution, the deposit at the last step."""
+
+    def __init__(self, terrain: Terrain, case: Case) -> None:
+        shape = (terrain.ny, terrain.nx)
+        self.terrain, self.case = terrain, case
+        self.peak_h, self.peak_v, self.peak_p, self.last_h = (np.zeros(shape) for _ in range(4))
+        self.arrival = np.full(shape, np.nan)
+
+    def update(self, sim: Simulation) -> None:
+        """Fold the current state of the run into the maps."""
+        snap = {"x_m": sim.x, "y_m": sim.y, "volume_m3": sim.volume, "radius_m": sim.radius, "u_m_s": sim.u,
+                "v_m_s": sim.v}  # fmt: skip
+        window, h, v = fields_at(self.terrain, snap, self.case.numerics.kernel)
+        _fold(self, window, h, v, sim.t_s)
+
+    def maps(self) -> HazardMaps:
+        """The maps so far (deposit: the last state folded in)."""
+        return _finish(self.terrain, self.case, self.peak_h, self.peak_v, self.peak_p, self.last_h, self.arrival)
+
+
+def _fold(acc: PeakRecorder, window: tuple[slice, slice], h: np.ndarray, v: np.ndarray, t_s: float) -> None:
+    """Fold one state's thickness h and speed v on a window into the peaks, arrival and last thickness."""
+    case = acc.case
+    wet = h > case.output.thickness_threshold_m
+    rho = case.material.density_kg_m3
+    acc.peak_h[window] = np.maximum(acc.peak_h[window], h)
+    acc.peak_v[window] = np.maximum(acc.peak_v[window], np.where(wet, v, 0.0))
+    acc.peak_p[window] = np.maximum(acc.peak_p[window], np.where(wet, rho * v * v, 0.0))
+    acc.arrival[window] = np.where(wet & np.isnan(acc.arrival[window]), t_s, acc.arrival[window])
+    acc.last_h[:] = 0.0
+    acc.last_h[window] = h
+
+
+def _finish(
+    terrain: Terrain, case: Case, peak_h: np.ndarray, peak_v: np.ndarray, peak_p: np.ndarray, deposit: np.ndarray,
+    arrival: np.ndarray,
+) -> HazardMaps:  # fmt: skip
+    """HazardMaps from the accumulated arrays (copies; the DEM's no-data nodes no data)."""
+    h, v, p, d = (a.copy() for a in (peak_h, peak_v, peak_p, deposit))
+    if terrain.nodata is not None:  # the DEM's no-data nodes stay no data in its maps
+        for layer in (h, v, p, d):
+            layer[terrain.nodata] = np.nan
+    return HazardMaps(terrain_grid(terrain), h, v, p, d, arrival.copy(), case.output.thickness_threshold_m)
+
+
 def hazard_maps(result: Result, terrain: Terrain | None = None) -> HazardMaps:
-    """The five maps of a run with snapshots at every output time (simulate(..., snapshots="all"))."""
+    """The five maps of a run: those sampled every step if it ran with simulate(..., peaks=True), else
+    from its snapshots at every output time (simulate(..., snapshots="all"))."""
+    if result.maps is not None:
+        return result.maps
     case = result.case
     terrain = terrain or make_terrain(case.terrain, case.base_dir)
     snaps = result.snapshots
     if not snaps:
         raise ValueError("the result has no particle snapshots (simulate with snapshots='all')")
-    shape = (terrain.ny, terrain.nx)
-    peak_h, peak_v, peak_p, deposit = (np.zeros(shape) for _ in range(4))
-    arrival = np.full(shape, np.nan)
-    rho, threshold = case.material.density_kg_m3, case.output.thickness_threshold_m
+    acc = PeakRecorder(terrain, case)
     times = snaps["time_s"]
     for k in range(times.size):
         snap = {key: snaps[key][k] for key in ("x_m", "y_m", "volume_m3", "radius_m", "u_m_s", "v_m_s")}
         window, h, v = fields_at(terrain, snap, case.numerics.kernel)
-        wet = h > threshold
-        sub = window
-        peak_h[sub] = np.maximum(peak_h[sub], h)
-        peak_v[sub] = np.maximum(peak_v[sub], np.where(wet, v, 0.0))
-        peak_p[sub] = np.maximum(peak_p[sub], np.where(wet, rho * v * v, 0.0))
-        first = wet & np.isnan(arrival[sub])
-        arrival[sub] = np.where(first, times[k], arrival[sub])
-        if k == times.size - 1:
-            deposit[sub] = h
-    if terrain.nodata is not None:  # the DEM's no-data nodes stay no data in its maps
-        for layer in (peak_h, peak_v, peak_p, deposit):
-            layer[terrain.nodata] = np.nan
-    return HazardMaps(terrain_grid(terrain), peak_h, peak_v, peak_p, deposit, arrival, threshold)
+        _fold(acc, window, h, v, float(times[k]))
+    return acc.maps()
 
 
 def write_maps(maps: HazardMaps, out_dir: str | Path) -> list[Path]:

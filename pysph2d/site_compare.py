@@ -94,7 +94,7 @@ def site_case(mset: MeasurementSet, particle_spacing_m: float | None = None, **m
 def run_site(case: Case, effects: Iterable[Effect] = ()) -> SiteRun:
     """Simulate and make the maps; a failed run comes back with `failed` set."""
     try:
-        result = simulate(case, effects=list(effects))
+        result = simulate(case, effects=list(effects), snapshots="last", peaks=True)
     except SimulationError as exc:
         return SiteRun(None, str(exc))
     return SiteRun(hazard_maps(result, make_terrain(case.terrain, case.base_dir)))

@@ -82,6 +82,7 @@ class Simulation:
     ids: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # release index of each particle
     n_released: int = 0
     lost_volume_m3: float = 0.0  # on_leave = "remove": the volume of the particles removed so far
+    on_step: Callable[[Simulation], None] | None = None  # called after every step (simulate(peaks=True))
 
     x = _Column("q", core.Q.x)
     y = _Column("q", core.Q.y)
@@ -246,6 +247,7 @@ class Result:
     series: dict[str, np.ndarray]
     snapshots: dict[str, np.ndarray]  # time_s (T,), and (T, N) per-particle arrays
     info: dict[str, Any] = field(default_factory=dict)
+    maps: Any = None  # simulate(peaks=True): the hazard maps sampled every step (pysph2d.maps.HazardMaps)
 
     @property
     def final_tip_m(self) -> float:
@@ -361,16 +363,26 @@ def simulate(
     effects: Iterable[Effect] = (),
     progress: Callable[[float, float], None] | None = None,
     snapshots: str = "all",
+    peaks: bool = False,
 ) -> Result:
     """Run a case to numerics.end_time_s and return the observables and snapshots.
 
     snapshots="all" keeps a particle snapshot at every output time; "last" only at the final one
     (a failed run then has none): the series are the same, and a caller that reads only the
-    final state (compare.run_model) skips a depth sum and ten array copies per output."""
+    final state (compare.run_model) skips a depth sum and ten array copies per output.
+    peaks=True (a DEM case) samples the hazard maps after every step (pysph2d.maps.PeakRecorder):
+    Result.maps."""
     if snapshots not in SNAPSHOT_MODES:
         raise ValueError(f"snapshots must be one of {SNAPSHOT_MODES}, got {snapshots!r}")
     sim = prepare(case, effects)
     _check_threshold(sim)
+    recorder = None
+    if peaks:
+        from .maps import PeakRecorder
+
+        recorder = PeakRecorder(sim.terrain, case)
+        recorder.update(sim)
+        sim.on_step = recorder.update
     rows: list[dict[str, float]] = []
     snaps: list[dict[str, np.ndarray]] = []
     info: dict[str, Any] = {"dt_limit_initial_s": sim.dt_limit_s, "at_rest_since_s": math.nan}
@@ -385,8 +397,11 @@ def simulate(
             exc.partial = _result(  # type: ignore[union-attr]
                 sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started}
             )
+            exc.partial.maps = recorder.maps() if recorder is not None else None  # type: ignore[union-attr]
         raise
-    return _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
+    result = _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
+    result.maps = recorder.maps() if recorder is not None else None
+    return result
 
 
 def _check_threshold(sim: Simulation) -> None:
@@ -473,6 +488,8 @@ def _advance_to(sim: Simulation, t_end: float) -> float:
             sim.remove_outside()
         elif holes:
             sim.check_nodata()
+        if sim.on_step is not None:
+            sim.on_step(sim)
         if nm.stop_at_rest and steady and not np.any(sim.u) and not np.any(sim.v):
             return sim.t_s
     return math.nan

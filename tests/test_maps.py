@@ -75,3 +75,24 @@ def test_maps_read_back_georeferenced_to_the_dem_grid(tmp_path, suffix):
             assert all(a == pytest.approx(b, abs=1e-6) for a, b in zip(src.transform, dem_transform))
             back = src.read(1, masked=True).filled(np.nan)[::-1]
         np.testing.assert_allclose(back, getattr(maps, name), rtol=1e-9, equal_nan=True)
+
+
+def test_maps_sampled_every_step_contain_those_of_the_output_times(tmp_path):
+    # the output states are steps of the run too: every peak sampled per step is >= the one read from the
+    # snapshots, the arrival no later, the deposit the same
+    from pysph2d.solver import simulate
+
+    write_plane_tif(tmp_path / "dem.tif", slope_deg=15.0)
+    case = case_from_dict(plane_site_case("dem.tif", numerics={"end_time_s": 0.4}), base_dir=tmp_path)
+    res = simulate(case, peaks=True)
+    every_step = res.maps
+    res.maps = None
+    at_outputs = hazard_maps(res)
+    assert np.all(every_step.peak_thickness_m >= at_outputs.peak_thickness_m)
+    assert np.all(every_step.peak_speed_m_s >= at_outputs.peak_speed_m_s)
+    assert np.all(every_step.peak_pressure_pa >= at_outputs.peak_pressure_pa)
+    assert np.array_equal(every_step.deposit_thickness_m, at_outputs.deposit_thickness_m)
+    both = np.isfinite(at_outputs.arrival_time_s)
+    assert np.all(every_step.arrival_time_s[both] <= at_outputs.arrival_time_s[both])
+    assert np.isfinite(every_step.arrival_time_s).sum() >= both.sum()
+    assert (every_step.peak_speed_m_s > at_outputs.peak_speed_m_s).any()  # the steps between outputs count

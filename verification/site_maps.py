@@ -37,7 +37,7 @@ def _run_site(out: Path) -> tuple[dict[str, Any], list[str]]:
     from pysph2d.output import write_result
     from pysph2d.solver import simulate
 
-    result = simulate(load_case(CASE))
+    result = simulate(load_case(CASE), peaks=True)
     run_dir = write_result(result, out / "site_run")
     site = json.loads((run_dir / "site.json").read_text())
     files = sorted(p.name for p in run_dir.iterdir() if p.suffix in (".tif", ".asc"))

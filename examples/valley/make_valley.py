@@ -121,7 +121,7 @@ def write_measurements(folder: str = "measurements", effect: dict | None = TRUTH
 
     case = load_case(HERE.parent / "valley.toml")
     case = case.replace(numerics={"particle_spacing_m": TRUTH_SPACING_M}, effects=[dict(effect)] if effect else [])
-    result = simulate(case)
+    result = simulate(case, peaks=True)  # the maps sampled every step, as `pysph2d run` writes them
     terrain = make_terrain(case.terrain, case.base_dir)
     maps = hazard_maps(result, terrain)
     rng = np.random.default_rng(seed)
