@@ -405,9 +405,12 @@ def diagnose_site(
             )
         else:
             named = best.name
+            also = [f"{f.name} (chi2 {f.chi2:.3g})" for f in fits if f is not best and f.name not in rivals
+                    and f.chi2 <= noise]  # fmt: skip
             reason = (
                 f"{best.name} = {best.value:.4g} lowers chi2 from {base.chi2:.3g} to {best.chi2:.3g} (drop "
                 f"{drop:.3g} > {threshold:.3g}, Sidak 1 % for {m} candidates) and fits at the noise level"
                 + (f"; indistinguishable from {', '.join(rivals)}" if rivals else "")
+                + (f"; also at the noise level, with a larger misfit: {', '.join(also)}" if also else "")
             )
     return SiteDiagnosis(mset, base, fits, threshold, noise, named, reason, rivals)
