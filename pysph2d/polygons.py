@@ -44,8 +44,13 @@ def read_polygons(path: str | Path, where: str, crs_wkt: str = "") -> list[Featu
         raise CaseError(where, f"{path.name} is not a polygon file pyogrio can read ({reason})") from None
     names = [str(n) for n in meta["fields"]]
     out = []
+    from shapely.errors import ShapelyError
+
     for k, blob in enumerate(wkb):
-        geom = shapely.from_wkb(blob) if blob is not None else None
+        try:
+            geom = shapely.from_wkb(blob) if blob is not None else None
+        except ShapelyError as exc:  # GEOS refusing the geometry (an unclosed ring, ...)
+            raise CaseError(where, f"{path.name}: feature {k} is no valid geometry ({exc})") from None
         if geom is None or geom.is_empty:
             raise CaseError(where, f"{path.name}: feature {k} has no geometry")
         if geom.geom_type not in ("Polygon", "MultiPolygon"):

@@ -79,7 +79,12 @@ def read_path(path: str | Path, where: str, crs_wkt: str = "") -> Any:
         raise CaseError(where, f"{path.name} is not a vector file pyogrio can read ({str(exc)[:160]})") from None
     if len(wkb) == 0 or wkb[0] is None:
         raise CaseError(where, f"{path.name} holds no feature")
-    line = shapely.from_wkb(wkb[0])
+    from shapely.errors import ShapelyError
+
+    try:
+        line = shapely.from_wkb(wkb[0])
+    except ShapelyError as exc:
+        raise CaseError(where, f"{path.name}: the path is no valid geometry ({exc})") from None
     if line.geom_type != "LineString" or line.length <= 0:
         raise CaseError(where, f"{path.name}: the path must be a LineString of positive length, got {line.geom_type}")
     if crs_wkt and meta.get("crs"):
