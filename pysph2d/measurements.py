@@ -217,6 +217,7 @@ def _maps(items: Any, base_dir: Path, case: Case) -> tuple[MapObservable, ...]:
             data = read_path(path, f"{where}.file", crs)
         else:
             data = read_raster(path, f"{where}.file")
+            _same_crs(data.grid.crs_wkt, crs, f"{where}.file", Path(file).name)
         sigma = values.get("sigma_m", values.get("sigma_m2", math.nan))
         out.append(MapObservable(kind, str(path), sigma, data, values.get("value_m", math.nan)))
     return tuple(out)
@@ -271,6 +272,20 @@ def _uncertainty(table: Any) -> dict[str, float]:
             raise CaseError(f"uncertainty.{key}", f"must be a relative uncertainty in [0, 1), got {value}")
         out[key] = value
     return out
+
+
+def _same_crs(raster_wkt: str, dem_wkt: str, where: str, name: str) -> None:
+    """A measured raster must be in the DEM's CRS (it is compared node by node; reproject it first)."""
+    if not (raster_wkt and dem_wkt):
+        return
+    from rasterio.crs import CRS
+
+    if CRS.from_wkt(raster_wkt) != CRS.from_wkt(dem_wkt):
+        raise CaseError(
+            where,
+            f"{name} is in {CRS.from_wkt(raster_wkt).to_string()}, not in the DEM's "
+            f"{CRS.from_wkt(dem_wkt).to_string()}; reproject it onto the DEM (e.g. gdalwarp -t_srs)",
+        )
 
 
 def _observables(items: Any, base_dir: Path, allow_none: bool = False) -> tuple[Observable, ...]:

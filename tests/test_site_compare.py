@@ -92,12 +92,18 @@ def test_compare_on_an_outline_a_deposit_raster_an_area_and_a_path(tmp_path):
 def test_bad_map_observables_are_refused_naming_the_field(tmp_path):
     _site(tmp_path)
     text = (tmp_path / "m.toml").read_text()
+    with rasterio.open(tmp_path / "deposit.tif") as src:
+        profile, data = src.profile, src.read(1)
+    profile["crs"] = "EPSG:32633"  # the next UTM zone: the same numbers, another place
+    with rasterio.open(tmp_path / "deposit33.tif", "w", **profile) as dst:
+        dst.write(data, 1)
     for bad, words in (
         (text.replace("sigma_m = 0.05\n", "sigma_m = -1.0\n", 1), r"map\[0\].sigma_m: must be > 0"),
         (text.replace('kind = "outline"', 'kind = "outlines"'), r"map\[0\].kind: must be one of"),
         (text.replace('file = "outline.geojson"', 'file = "path.geojson"'), r"map\[0\].file: .*LineString"),
         (text.replace('case = "site.toml"\n', ""), "case: a set with"),
         (text + '[[observable]]\nkind = "tip"\nfile = "tip.csv"\n', "map: a set holds either"),
+        (text.replace("deposit.tif", "deposit33.tif"), r"map\[1\].file: deposit33.tif is in EPSG:32633, not in"),
     ):
         (tmp_path / "bad.toml").write_text(bad)
         with pytest.raises(CaseError, match=words):
