@@ -413,4 +413,4 @@ def diagnose_site(
                 + (f"; indistinguishable from {', '.join(rivals)}" if rivals else "")
                 + (f"; also at the noise level, with a larger misfit: {', '.join(also)}" if also else "")
             )
-    return SiteDiagnosis(mset, base, fits, threshold, noise, named, reason, rivals)
+    return SiteDiagnosis(mset, base, fits, threshold, noise, named, reason, rivals if named else [])
