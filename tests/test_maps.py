@@ -96,3 +96,30 @@ def test_maps_sampled_every_step_contain_those_of_the_output_times(tmp_path):
     assert np.all(every_step.arrival_time_s[both] <= at_outputs.arrival_time_s[both])
     assert np.isfinite(every_step.arrival_time_s).sum() >= both.sum()
     assert (every_step.peak_speed_m_s > at_outputs.peak_speed_m_s).any()  # the steps between outputs count
+
+
+def test_a_release_at_rest_keeps_its_volume_in_the_deposit_map(tmp_path):
+    # a yield stress far above the drive: nothing moves, so the deposit map must hold the released volume
+    # (the kernel sum's quadrature on the DEM nodes; independent of the solver's time stepping) and the
+    # peak thickness is the deposit, every wet node arriving at t = 0
+    from pysph2d.site import release_top, site_observables
+    from pysph2d.solver import simulate
+
+    write_plane_tif(tmp_path / "dem.tif", slope_deg=10.0)
+    data = plane_site_case("dem.tif", material={"yield_stress_pa": 1e5}, numerics={"end_time_s": 0.2})
+    case = case_from_dict(data, base_dir=tmp_path)
+    res = simulate(case, peaks=True)
+    maps = res.maps
+    # peak = deposit and arrival 0 up to the kernel radius's one adaptation at the first step (R = k i at
+    # t = 0, then k sqrt(V/H): the fringe of the field moves by a fraction of a cell, nothing else)
+    first_step = res.info["at_rest_since_s"]
+    assert 0 < first_step < 0.1 and res.info["steps"] == 1
+    assert np.all(maps.peak_thickness_m >= maps.deposit_thickness_m)
+    arrival = maps.arrival_time_s[np.isfinite(maps.arrival_time_s)]
+    assert np.all((arrival == 0.0) | (arrival == first_step)) and np.mean(arrival == 0.0) > 0.8
+    assert np.all(maps.peak_speed_m_s == 0.0)
+    terrain = make_terrain(case.terrain, case.base_dir)
+    top = release_top(terrain, res.snapshots["x_m"][0], res.snapshots["y_m"][0])
+    obs = site_observables(maps, terrain, top)
+    assert obs.deposit_volume_m3 == pytest.approx(res.info["released_volume_m3"], rel=0.02)
+    assert obs.deposit_centroid_x_m == pytest.approx(case.release.centre_x_m, abs=0.01)
