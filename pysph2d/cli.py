@@ -279,7 +279,7 @@ def build_parser() -> argparse.ArgumentParser:
         description=_first_sentence(_cmd_report)
         + "\n"
         + _wrap(
-            "Runs every rung, the paper reproduction and the measurement diagnoses "
+            "Runs every rung, the paper reproduction, the measurement diagnoses and the example site "
             "(about an hour on 2 cores at full resolution), printing a progress "
             "line as each part starts and ends; the Speed section shows the last "
             "`make bench` results (report/bench.json) and does not run the "
