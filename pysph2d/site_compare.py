@@ -257,11 +257,13 @@ def plot_site_comparison(comps: list[tuple[str, SiteComparison]], out_dir: Path,
     dep = next((o for o in mset.maps if o.kind == "deposit_raster"), None)
     first = comps[0][1].run.maps
     if dep is not None and first is not None:
-        diff = _on_grid(first, first.deposit_thickness_m, dep, "linear") - np.nan_to_num(dep.data.values, nan=0.0)
+        model = _on_grid(first, first.deposit_thickness_m, dep, "linear")
+        measured = np.nan_to_num(dep.data.values, nan=0.0)
+        diff = np.ma.masked_where((model <= first.threshold_m) & (measured <= first.threshold_m), model - measured)
         g = dep.data.grid
         lim = max(float(np.abs(diff).max()), 1e-3)
         im = axes[1].imshow(
-            np.ma.masked_equal(diff, 0.0), cmap="RdBu_r", vmin=-lim, vmax=lim, origin="lower",
+            diff, cmap="RdBu_r", vmin=-lim, vmax=lim, origin="lower",
             extent=(g.x0 - g.dx / 2, g.x0 + (g.nx - 0.5) * g.dx, g.y0 - g.dy / 2, g.y0 + (g.ny - 0.5) * g.dy),
         )  # fmt: skip
         fig.colorbar(im, ax=axes[1], shrink=0.8, label="model − measured thickness (m)")
