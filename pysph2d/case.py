@@ -30,7 +30,8 @@ from .errors import CaseError
 
 KERNELS = ("cubic_spline", "wendland_c2")
 TERRAIN_KINDS = ("flume", "plane", "dem_file")
-RELEASE_KINDS = ("box", "disc", "wedge")
+ON_LEAVE = ("stop", "remove")
+RELEASE_KINDS = ("box", "disc", "wedge", "polygon", "raster")
 RHEOLOGIES = ("bingham", "frictionless")
 SMOOTHING = ("variable", "fixed")
 MIN_K_VARIABLE = 1.5  # below, an isolated particle's R = k sqrt(V/H) shrinks without bound
@@ -65,7 +66,11 @@ class TerrainSpec:
     x0_m: float = 0.0  # plane: x of the upper edge
     y0_m: float = -0.25  # flume / plane: y of the side edge
     grid_spacing_m: float = 0.01  # flume / plane: DEM node spacing
-    file: str = ""  # dem_file: .asc (ESRI ASCII grid) or .npz (x_m, y_m, z_m)
+    file: str = ""  # dem_file: .tif (GeoTIFF), .asc (ESRI ASCII grid) or .npz (x_m, y_m, z_m)
+    # a particle that leaves the DEM: "stop" the run (exit 3, saying when and where), or "remove" it and go
+    # on, its volume logged as lost (series lost_volume_m3, the run's summary); effects then see the remaining
+    # particles (a plug-in keeping per-particle arrays of its own must index them by the state it is given)
+    on_leave: str = "stop"
 
 
 @dataclass(frozen=True)
@@ -75,8 +80,11 @@ class ReleaseSpec:
     box: rectangle [x_min, x_max] x [y_min, y_max] filled either to a horizontal free
     surface at elevation free_surface_m (a reservoir) or with a uniform bed-normal
     thickness_m. disc: centre, radius, thickness_m. wedge: the Cola et al. box, a
-    reservoir behind a vertical gate (see pysph2d.flume). The tip is measured along
-    the bed from front_x_m (default: the downslope edge of the release, the gate).
+    reservoir behind a vertical gate (see pysph2d.flume). polygon: the areas of a polygon
+    file (relative to the case file; several features at once), each with the bed-normal
+    thickness_m or its own thickness_attribute. raster: a GeoTIFF / ESRI ASCII of bed-normal
+    thickness (m) on the DEM's CRS. The tip is measured along the bed from front_x_m (default:
+    the downslope edge of the release, the gate).
     """
 
     kind: str = "box"
@@ -95,6 +103,8 @@ class ReleaseSpec:
     box_walls: bool = True  # wedge: keep the box's back wall and sides as walls
     back_x_m: float = math.nan  # wedge: x of the back wall (default: upper edge of the terrain)
     front_x_m: float = math.nan
+    file: str = ""  # polygon: GeoJSON / shapefile / GeoPackage of release areas; raster: a thickness raster (m)
+    thickness_attribute: str = ""  # polygon: the features' attribute holding each area's thickness (m)
 
 
 @dataclass(frozen=True)
@@ -140,6 +150,7 @@ class OutputSpec:
     interval_s: float = 0.05
     thickness_threshold_m: float = 0.001
     grid_spacing_m: float = 0.0  # 0: min(i, R)/2
+    path_file: str = ""  # DEM cases: a polyline (GeoJSON, shapefile, ...) along which the run-out is measured
 
 
 @dataclass(frozen=True)
@@ -319,6 +330,31 @@ def to_dict(case: Case) -> dict[str, Any]:
     return out
 
 
+# The keys each kind uses (kind and the listed ones; the others are written only if they differ from
+# their defaults, which validate() would have accepted only for another kind: they are ignored).
+TERRAIN_KIND_KEYS = {
+    "flume": ("incline_deg", "incline_length_m", "runout_length_m", "width_m", "y0_m", "grid_spacing_m"),
+    "plane": ("incline_deg", "length_m", "width_m", "x0_m", "y0_m", "grid_spacing_m"),
+    "dem_file": ("file",),
+}
+RELEASE_KIND_KEYS = {
+    "box": ("x_min_m", "x_max_m", "y_min_m", "y_max_m", "free_surface_m", "thickness_m"),
+    "disc": ("centre_x_m", "centre_y_m", "radius_m", "thickness_m"),
+    "wedge": ("gate_height_m", "along_bed_length_m", "box_width_m", "centre_y_m", "box_walls", "back_x_m"),
+    "polygon": ("file", "thickness_m", "thickness_attribute"),
+    "raster": ("file",),
+}
+COMMON_KEYS = {"terrain": ("kind", "on_leave"), "release": ("kind", "front_x_m")}
+
+
+def applicable(section: str, table: dict[str, Any], kind: str) -> dict[str, Any]:
+    """The keys of a [terrain] or [release] table that its kind uses (resolved case.toml: no flume key
+    in a DEM case, no wedge key in a polygon release)."""
+    kinds = TERRAIN_KIND_KEYS if section == "terrain" else RELEASE_KIND_KEYS
+    keep = (*COMMON_KEYS[section], *kinds.get(kind, tuple(table)))
+    return {k: v for k, v in table.items() if k in keep}
+
+
 def to_toml(case: Case) -> str:
     """Canonical TOML text of a resolved case (written beside every output); a DEM file and an
     effect's plug-in file (also one loaded by --plugin) are written with their absolute paths, and
@@ -328,6 +364,10 @@ def to_toml(case: Case) -> str:
     data = to_dict(case)
     if case.terrain.file:
         data["terrain"]["file"] = str((Path(case.base_dir) / case.terrain.file).resolve())
+    if case.output.path_file:
+        data["output"]["path_file"] = str((Path(case.base_dir) / case.output.path_file).resolve())
+    if case.release.file:
+        data["release"]["file"] = str((Path(case.base_dir) / case.release.file).resolve())
     for spec, table in zip(case.effects, data["effects"]):
         plugin = Path(case.base_dir) / spec.plugin if spec.plugin else PLUGIN_FILES.get(spec.name)
         if plugin is not None:
@@ -336,10 +376,14 @@ def to_toml(case: Case) -> str:
         if cls is not None:
             table.update({k: v for k, v in cls.checked_values(dict(spec.values), "effects").items() if k not in table})
     lines = [
-        "# Resolved case written by pysph2d: every key, defaults included.",
+        "# Resolved case written by pysph2d: every key that applies to these kinds, defaults included.",
         f"name = {_toml_value(data['name'])}",
         f"description = {_toml_value(data['description'])}",
     ]
+    data["terrain"] = applicable("terrain", data["terrain"], case.terrain.kind)
+    data["release"] = applicable("release", data["release"], case.release.kind)
+    if not case.output.path_file:
+        data["output"].pop("path_file", None)
     for name in _SECTIONS:
         lines.append(f"\n[{name}]")
         lines += [f"{k} = {_toml_value(v)}" for k, v in data[name].items()]
@@ -420,7 +464,8 @@ def validate(case: Case) -> None:
         for key in ("incline_length_m", "runout_length_m", "length_m", "width_m", "grid_spacing_m"):
             _positive(getattr(t, key), f"terrain.{key}", "m")
     else:
-        _require(bool(t.file), "terrain.file", "a DEM file (.asc or .npz) is required for kind = 'dem_file'")
+        _require(bool(t.file), "terrain.file", "a DEM file (.tif, .asc or .npz) is required for kind = 'dem_file'")
+    _require(t.on_leave in ON_LEAVE, "terrain.on_leave", f"must be one of {ON_LEAVE}, got {t.on_leave!r}")
     _require(r.kind in RELEASE_KINDS, "release.kind", f"must be one of {RELEASE_KINDS}, got {r.kind!r}")
     if r.kind == "box":
         _require(r.x_max_m > r.x_min_m, "release.x_max_m", "must be greater than release.x_min_m")
@@ -435,6 +480,19 @@ def validate(case: Case) -> None:
     elif r.kind == "disc":
         _positive(r.radius_m, "release.radius_m", "m")
         _positive(r.thickness_m, "release.thickness_m", "m")
+    elif r.kind == "polygon":
+        _require(
+            bool(r.file), "release.file", "a polygon file (.geojson, .shp or .gpkg) is required for kind = 'polygon'"
+        )
+        _require(
+            math.isnan(r.thickness_m) != (not r.thickness_attribute),
+            "release",
+            "give exactly one of thickness_m (every area) or thickness_attribute (each area's own)",
+        )
+        if not math.isnan(r.thickness_m):
+            _positive(r.thickness_m, "release.thickness_m", "m")
+    elif r.kind == "raster":
+        _require(bool(r.file), "release.file", "a thickness raster (.tif or .asc, m) is required for kind = 'raster'")
     else:
         for key in ("gate_height_m", "along_bed_length_m", "box_width_m"):
             _positive(getattr(r, key), f"release.{key}", "m")

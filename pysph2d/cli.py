@@ -28,7 +28,10 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERRUPTED", "EXIT_RUN_FAILED", "build_parse
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    """Run a case (with its [[effects]]) and write series.csv, particles.npz and case.toml into --out."""
+    """Run a case (with its [[effects]]) and write series.csv, particles.npz and case.toml into --out.
+
+    A DEM case also writes its hazard maps (GeoTIFF and ESRI ASCII), site.json, quicklook.png and the
+    particles as VTU (particles.pvd)."""
     from .case import load_case
     from .effects import effects_of, load_plugin
     from .output import write_result
@@ -42,18 +45,45 @@ def _cmd_run(args: argparse.Namespace) -> int:
     check_out_dir(args.out, "--out", input_files(args.case, case), args.overwrite)
     check_resources(case)
     try:
-        result = simulate(case, progress=progress_bar(case.name))
+        result = simulate(case, progress=progress_bar(case.name), peaks=case.terrain.kind == "dem_file")
     except (SimulationError, KeyboardInterrupt) as exc:
         _keep_partial(exc, args.out)
         raise
     out = write_result(result, args.out)
+    _print_site_summary(result)
     with_effects = ", ".join(e.describe() for e in effects_of(case))
     print(
         f"{case.name}: {result.info['n_particles']} particles, {result.info['steps']} steps, "
         + (f"effects {with_effects}, " if with_effects else "")
-        + f"final tip {result.final_tip_m:.4f} m, width {result.final_width_m:.4f} m -> {out}"
+        + (
+            "maps, site.json, quicklook.png and particles.pvd written"
+            if case.terrain.kind == "dem_file"
+            else f"final tip {result.final_tip_m:.4f} m, width {result.final_width_m:.4f} m"
+        )
+        + f" -> {out}"
     )
     return 0
+
+
+def _print_site_summary(result: object) -> None:
+    """A DEM run's released volume (against its areas'), lost volume and site observables, one line each."""
+    import math
+
+    info = getattr(result, "info", {})
+    released, expected = info.get("released_volume_m3", math.nan), info.get("expected_volume_m3", math.nan)
+    if math.isfinite(expected):
+        print(
+            f"released {released:.6g} m3 on the particles; the release areas hold {expected:.6g} m3 "
+            f"({100 * (released / expected - 1):+.2f} %, the lattice's cells along the outline)"
+        )
+    if info.get("on_leave") == "remove":
+        lost = info.get("lost_volume_m3", 0.0)
+        print(
+            f"lost {lost:.6g} m3 off the DEM ({100 * lost / released:.3g} % of the release; "
+            "per output time: series.csv lost_volume_m3)"
+        )
+    for line in info.get("summary_lines", ()):
+        print(line)
 
 
 def _keep_partial(exc: BaseException, out_dir: str) -> None:
@@ -205,7 +235,9 @@ def build_parser() -> argparse.ArgumentParser:
         "run",
         help=_first_sentence(_cmd_run),
         description=_first_sentence(_cmd_run)
-        + " The output folder is checked before the run; a run that fails keeps what it "
+        + " A DEM case also writes its hazard maps (peak thickness, speed, pressure, deposit, arrival "
+        "time; GeoTIFF and ESRI ASCII on the DEM grid), site.json, quicklook.png and particles.pvd (VTU)."
+        " The output folder is checked before the run; a run that fails keeps what it "
         "computed, marked by a FAILED file.",
     )
     run.add_argument("case", help="case TOML file")
@@ -248,7 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
         description=_first_sentence(_cmd_report)
         + "\n"
         + _wrap(
-            "Runs every rung, the paper reproduction and the measurement diagnoses "
+            "Runs every rung, the paper reproduction, the measurement diagnoses and the example site "
             "(about an hour on 2 cores at full resolution), printing a progress "
             "line as each part starts and ends; the Speed section shows the last "
             "`make bench` results (report/bench.json) and does not run the "

@@ -1,4 +1,5 @@
-"""Writing a Result: series.csv, particles.npz and the resolved case, all or nothing.
+"""Writing a Result: series.csv, particles.npz and the resolved case (and, for a DEM case, its hazard
+maps), all or nothing.
 
 The files are written into a staging folder beside the output and moved in with signals
 deferred, so an interrupt leaves either the previous set or the new one, never half a file nor
@@ -26,10 +27,13 @@ FAILED_FILE = "FAILED"
 
 def _stage_files(result: Result, stage: Path, failed: str) -> None:
     """Write every output file into the staging folder."""
-    table = np.column_stack([result.series[c] for c in SERIES_COLUMNS])
-    np.savetxt(stage / "series.csv", table, delimiter=",", header=",".join(SERIES_COLUMNS), comments="", fmt="%.10g")
+    columns = [*SERIES_COLUMNS, *(c for c in result.series if c not in SERIES_COLUMNS)]  # + lost_volume_m3
+    table = np.column_stack([result.series[c] for c in columns])
+    np.savetxt(stage / "series.csv", table, delimiter=",", header=",".join(columns), comments="", fmt="%.10g")
     np.savez_compressed(stage / "particles.npz", allow_pickle=False, **result.snapshots)
     (stage / "case.toml").write_text(to_toml(result.case), encoding="utf-8")
+    if result.case.terrain.kind == "dem_file" and result.snapshots:
+        _stage_site_files(result, stage)
     if failed:
         last = float(result.series["time_s"][-1]) if len(result.series["time_s"]) else 0.0
         (stage / FAILED_FILE).write_text(
@@ -38,11 +42,57 @@ def _stage_files(result: Result, stage: Path, failed: str) -> None:
         )
 
 
+def _stage_site_files(result: Result, stage: Path) -> None:
+    """A DEM run's maps (pysph2d.maps: GeoTIFF and ESRI ASCII on the DEM grid, in its CRS), site
+    observables (site.json, and the run's summary lines), quick-look PNG and particles as VTU + .pvd."""
+    import json
+
+    from .maps import hazard_maps, write_maps
+    from .quicklook import QUICKLOOK_FILE, write_quicklook
+    from .release import make_release
+    from .site import read_path, release_top, site_observables
+    from .terrain import make_terrain
+    from .vtu import write_vtu_series
+
+    case = result.case
+    terrain = make_terrain(case.terrain, case.base_dir)
+    maps = hazard_maps(result, terrain)
+    write_maps(maps, stage)
+    path = (
+        read_path(Path(case.base_dir) / case.output.path_file, "output.path_file", terrain.crs_wkt)
+        if (case.output.path_file)
+        else None
+    )
+    snap = result.snapshots
+    top = release_top(terrain, snap["x_m"][0], snap["y_m"][0])
+    obs = site_observables(maps, terrain, top, path)
+    lost = float(result.info.get("lost_volume_m3", 0.0))
+    (stage / "site.json").write_text(
+        json.dumps(
+            {
+                **obs.to_json(),
+                "released_volume_m3": result.info.get("released_volume_m3"),
+                "lost_volume_m3": lost,
+                "release_top_xyz_m": list(top),
+            },
+            indent=1,
+        ),
+        encoding="utf-8",
+    )
+    result.info["summary_lines"] = obs.lines()
+    release = make_release(case, terrain)
+    write_quicklook(stage / QUICKLOOK_FILE, terrain, maps, release.outline, path, f"{case.name}: deposit at t = "
+                    f"{float(snap['time_s'][-1]):.4g} s")  # fmt: skip
+    write_vtu_series(snap, stage)
+
+
 def _move_in(stage: Path, out: Path, failed: str) -> None:
     """Move the staged files into out (signals deferred) and drop a stale FAILED marker."""
     with critical():
         out.mkdir(parents=True, exist_ok=True)
         for f in stage.iterdir():
+            if f.is_dir() and (out / f.name).is_dir():
+                shutil.rmtree(out / f.name)  # a folder of the previous set (vtu/) is replaced whole
             os.replace(f, out / f.name)
         if not failed and (out / FAILED_FILE).exists():
             (out / FAILED_FILE).unlink()

@@ -79,6 +79,10 @@ class Simulation:
     threads: int = field(default_factory=lambda: default_threads())  # OpenMP threads of the core, 0: default
     effects: list[Effect] = field(default_factory=list)  # the case's [[effects]], then those passed in
     hooks: ParticleState | None = None  # what the effects' hooks see (None without effects)
+    ids: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  # release index of each particle
+    n_released: int = 0
+    lost_volume_m3: float = 0.0  # on_leave = "remove": the volume of the particles removed so far
+    on_step: Callable[[Simulation], None] | None = None  # called after every step (simulate(peaks=True))
 
     x = _Column("q", core.Q.x)
     y = _Column("q", core.Q.y)
@@ -148,6 +152,43 @@ class Simulation:
         if speed2_max > self.speed_bound_m_s**2:  # the core returns max(u^2 + v^2)
             self._check_speed(dt)
 
+    def remove_outside(self) -> None:
+        """Drop the particles off the DEM (on_leave = "remove"), adding their volume to lost_volume_m3."""
+        off = self.terrain.off_dem(self.x, self.y)
+        if not off.any():
+            return
+        keep = ~off
+        self.lost_volume_m3 += float(self.volume[off].sum())
+        self.q = np.asfortranarray(self.q[keep])
+        self.aux = np.asfortranarray(self.aux[keep])
+        self.depth, self.tau_b, self.ids = self.depth[keep], self.tau_b[keep], self.ids[keep]
+        self.base = {k: v[keep] for k, v in self.base.items()}
+        self.__dict__.pop("rheo", None)  # views of the old aux
+        if self.hooks is not None:  # the effects see the remaining particles from the next step on
+            self.hooks = ParticleState.create(
+                self.case, self.terrain, self.release, self.x, self.y, self.u, self.v, self.volume, self.radius,
+                self.ax_extra, self.ay_extra, self.base,
+            )  # fmt: skip
+        if self.n == 0:
+            raise SimulationError(
+                f"every particle has left the DEM by t = {self.t_s:.5g} s (lost {self.lost_volume_m3:.6g} m3)",
+                self.t_s,
+            )
+
+    def check_nodata(self) -> None:
+        """on_leave = "stop" on a DEM with no-data nodes: a particle on a cell touching them stops the run
+        (the core sees only the DEM's bounds; the filled elevations there are no terrain)."""
+        bad = self.terrain.off_dem(self.x, self.y)
+        if bad.any():
+            p = int(np.argmax(bad))
+            raise SimulationError(
+                f"particle {p} reached the DEM's no-data area at t = {self.t_s:.5g} s at x = {fmt_m(self.x[p])} m, "
+                f'y = {fmt_m(self.y[p])} m; fill the DEM there, or set terrain.on_leave = "remove"',
+                self.t_s,
+                p,
+                "position",
+            )
+
     def _check_speed(self, dt: float) -> None:
         """Stop a run whose speeds exceed any the available potential energy could give."""
         sq = self.u * self.u + self.v * self.v
@@ -206,6 +247,7 @@ class Result:
     series: dict[str, np.ndarray]
     snapshots: dict[str, np.ndarray]  # time_s (T,), and (T, N) per-particle arrays
     info: dict[str, Any] = field(default_factory=dict)
+    maps: Any = None  # simulate(peaks=True): the hazard maps sampled every step (pysph2d.maps.HazardMaps)
 
     @property
     def final_tip_m(self) -> float:
@@ -225,6 +267,12 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
     followed by `effects` set up (sim.effects); checks the time step (CaseError)."""
     terrain = make_terrain(case.terrain, case.base_dir)
     release = make_release(case, terrain)
+    if case.output.path_file:  # read now: a bad path file is bad input, refused before the run
+        from pathlib import Path
+
+        from .site import read_path
+
+        read_path(Path(case.base_dir) / case.output.path_file, "output.path_file", terrain.crs_wkt)
     n = release.x.size
     nm = case.numerics
     radius = np.full(n, nm.smoothing_ratio * nm.particle_spacing_m)
@@ -240,6 +288,7 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
     sim = Simulation(
         case, terrain, release, core.new_state(n), core.new_aux(n), base, wall_arr, np.zeros(n), np.zeros(n)
     )
+    sim.ids, sim.n_released = np.arange(n), n
     sim.x, sim.y, sim.radius = release.x, release.y, radius
     sim.volume, sim.radius0 = release.volume, radius
     for name, values in base.items():
@@ -314,16 +363,26 @@ def simulate(
     effects: Iterable[Effect] = (),
     progress: Callable[[float, float], None] | None = None,
     snapshots: str = "all",
+    peaks: bool = False,
 ) -> Result:
     """Run a case to numerics.end_time_s and return the observables and snapshots.
 
     snapshots="all" keeps a particle snapshot at every output time; "last" only at the final one
     (a failed run then has none): the series are the same, and a caller that reads only the
-    final state (compare.run_model) skips a depth sum and ten array copies per output."""
+    final state (compare.run_model) skips a depth sum and ten array copies per output.
+    peaks=True (a DEM case) samples the hazard maps after every step (pysph2d.maps.PeakRecorder):
+    Result.maps."""
     if snapshots not in SNAPSHOT_MODES:
         raise ValueError(f"snapshots must be one of {SNAPSHOT_MODES}, got {snapshots!r}")
     sim = prepare(case, effects)
     _check_threshold(sim)
+    recorder = None
+    if peaks:
+        from .maps import PeakRecorder
+
+        recorder = PeakRecorder(sim.terrain, case)
+        recorder.update(sim)
+        sim.on_step = recorder.update
     rows: list[dict[str, float]] = []
     snaps: list[dict[str, np.ndarray]] = []
     info: dict[str, Any] = {"dt_limit_initial_s": sim.dt_limit_s, "at_rest_since_s": math.nan}
@@ -338,8 +397,11 @@ def simulate(
             exc.partial = _result(  # type: ignore[union-attr]
                 sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started}
             )
+            exc.partial.maps = recorder.maps() if recorder is not None else None  # type: ignore[union-attr]
         raise
-    return _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
+    result = _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
+    result.maps = recorder.maps() if recorder is not None else None
+    return result
 
 
 def _check_threshold(sim: Simulation) -> None:
@@ -396,6 +458,10 @@ def _result(sim: Simulation, rows: list, snaps: list, info: dict[str, Any]) -> R
         "at_rest_since_s": info["at_rest_since_s"],
         "dt_limit_initial_s": info["dt_limit_initial_s"],
         "max_dt_over_limit": sim.max_dt_over_limit,
+        "released_volume_m3": float(sim.release.volume.sum()),
+        "lost_volume_m3": sim.lost_volume_m3,
+        "on_leave": sim.case.terrain.on_leave,
+        "expected_volume_m3": sim.release.expected_volume_m3,
     }
     return Result(sim.case, series, snapshots, info)
 
@@ -403,19 +469,27 @@ def _result(sim: Simulation, rows: list, snaps: list, info: dict[str, Any]) -> R
 def _advance_to(sim: Simulation, t_end: float) -> float:
     """Step until t_end; returns the time since which all particles are at rest (or NaN)."""
     nm = sim.case.numerics
-    hooks, effects = sim.hooks, sim.effects
+    effects = sim.effects
     steady = all(getattr(e, "steady", False) for e in effects)  # at rest, state-only effects keep it so
+    remove = sim.case.terrain.on_leave == "remove"
+    holes = sim.terrain.nodata is not None
     while sim.t_s < t_end - 1e-12:
         if sim.steps >= nm.max_steps:
             raise SimulationError(f"numerics.max_steps = {nm.max_steps} reached at t = {sim.t_s:.5g} s", sim.t_s)
         dt = nm.time_step_s if nm.time_step_s > 0 else nm.courant * sim.dt_limit_s
         dt = min(dt, t_end - sim.t_s)
         _check_fixed_step(sim, dt)
-        if hooks is not None:
-            run_before_step(hooks, effects, sim.rheo, sim.depth, sim.tau_b, sim.t_s, dt)
+        if sim.hooks is not None:
+            run_before_step(sim.hooks, effects, sim.rheo, sim.depth, sim.tau_b, sim.t_s, dt)
         sim.step(dt)
-        if hooks is not None:
-            run_after_step(hooks, effects, sim.depth, sim.tau_b, sim.t_s, dt)
+        if sim.hooks is not None:
+            run_after_step(sim.hooks, effects, sim.depth, sim.tau_b, sim.t_s, dt)
+        if remove:
+            sim.remove_outside()
+        elif holes:
+            sim.check_nodata()
+        if sim.on_step is not None:
+            sim.on_step(sim)
         if nm.stop_at_rest and steady and not np.any(sim.u) and not np.any(sim.v):
             return sim.t_s
     return math.nan
@@ -473,6 +547,7 @@ def _record(sim: Simulation, rows: list, snaps: list, snapshot: bool = True) -> 
             "max_speed_m_s": float(speed.max()),
             "volume_m3": float(sim.volume.sum()),
             "kinetic_energy_J": float(0.5 * rho * np.sum(sim.volume * speed**2)),
+            **({"lost_volume_m3": sim.lost_volume_m3} if case.terrain.on_leave == "remove" else {}),
         }
     )
     if not snapshot:
@@ -484,17 +559,25 @@ def _record(sim: Simulation, rows: list, snaps: list, snapshot: bool = True) -> 
     except ValueError as exc:  # the step checks the box first, so this is a bug, said plainly
         raise SimulationError(f"snapshot at t = {sim.t_s:.5g} s: {exc}", sim.t_s) from None
     cos = 1.0 / np.sqrt(1.0 + bed["bx"] ** 2 + bed["by"] ** 2)
-    snaps.append(
-        {
-            "time_s": sim.t_s,
-            "x_m": sim.x.copy(),
-            "y_m": sim.y.copy(),
-            "z_m": bed["b"],
-            "h_m": depth * cos,
-            "u_m_s": sim.u.copy(),
-            "v_m_s": sim.v.copy(),
-            "volume_m3": sim.volume.copy(),
-            "tau_b_pa": sim.tau_b.copy(),
-            "radius_m": sim.radius.copy(),
-        }
-    )
+    snap = {
+        "x_m": sim.x,
+        "y_m": sim.y,
+        "z_m": bed["b"],
+        "h_m": depth * cos,
+        "u_m_s": sim.u,
+        "v_m_s": sim.v,
+        "volume_m3": sim.volume,
+        "tau_b_pa": sim.tau_b,
+        "radius_m": sim.radius,
+    }
+    snaps.append({"time_s": sim.t_s, **{k: _released_order(sim, v) for k, v in snap.items()}})
+
+
+def _released_order(sim: Simulation, values: np.ndarray) -> np.ndarray:
+    """A copy of a per-particle array over every released particle (NaN for one removed), so that
+    every snapshot has the release's particles in the release's order."""
+    if sim.n == sim.n_released:
+        return values.copy()
+    out = np.full(sim.n_released, np.nan)
+    out[sim.ids] = values
+    return out

@@ -2,11 +2,13 @@
 
 The Fortran core samples elevation and its nodal derivatives bilinearly
 (sph2d_terrain); this class owns the arrays, builds the built-in geometries and
-reads DEM files (ESRI ASCII grid .asc, or .npz with x_m, y_m, z_m).
+reads DEM files (GeoTIFF or ESRI ASCII grid through rasterio, pysph2d.georaster, with their
+CRS; or .npz with x_m, y_m, z_m).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import zipfile
 from dataclasses import dataclass, field
@@ -19,7 +21,7 @@ from . import core
 from .case import TerrainSpec
 from .errors import CaseError, fmt_m
 
-ASC_KEYS = ("ncols", "nrows", "xllcorner", "yllcorner", "xllcenter", "yllcenter", "cellsize", "nodata_value")
+DEM_SUFFIXES = (".tif", ".tiff", ".asc", ".npz")
 
 
 @dataclass(frozen=True)
@@ -33,6 +35,9 @@ class Terrain:
     z: np.ndarray  # (ny, nx), m
     slope_break_x_m: float = math.nan  # flume: x of the slope break
     derivs: tuple[np.ndarray, ...] = field(default=(), repr=False)
+    crs_wkt: str = field(default="", repr=False)  # a georeferenced DEM's CRS (WKT); "" for the others
+    # a raster DEM's no-data nodes (ny, nx), filled with the nearest valid elevation for the core; None: none
+    nodata: np.ndarray | None = field(default=None, repr=False, compare=False)
     _arcs: dict[float, tuple[np.ndarray, np.ndarray]] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
@@ -70,6 +75,27 @@ class Terrain:
         x = np.ascontiguousarray(x, dtype=float).ravel()
         y = np.ascontiguousarray(y, dtype=float).ravel()
         return core.dem_sample(dem=self.dem, x=x, y=y)._asdict()
+
+    @cached_property
+    def bad_cells(self) -> np.ndarray | None:
+        """(ny - 1, nx - 1): cells whose bilinear samples (elevation and nodal slopes, which reach one node
+        further) touch a no-data node; None when the DEM has none."""
+        if self.nodata is None:
+            return None
+        from scipy.ndimage import binary_dilation
+
+        near = binary_dilation(self.nodata, structure=np.ones((3, 3), bool))
+        return near[:-1, :-1] | near[1:, :-1] | near[:-1, 1:] | near[1:, 1:]
+
+    def off_dem(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Points outside the DEM or on a cell that touches its no-data nodes."""
+        off = self.sample(x, y)["outside"]
+        bad = self.bad_cells
+        if bad is None:
+            return off
+        i = np.clip(((np.asarray(x) - self.x0) / self.dx).astype(int), 0, self.nx - 2)
+        j = np.clip(((np.asarray(y) - self.y0) / self.dy).astype(int), 0, self.ny - 2)
+        return off | bad[j, i]
 
     def cos_theta(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Cosine of the bed inclination, 1/sqrt(1 + |grad b|^2)."""
@@ -134,7 +160,8 @@ def _terrain_key(spec: TerrainSpec, base_dir: str | Path) -> tuple:
 
 def _read_only(terrain: Terrain) -> Terrain:
     """The terrain with its arrays made read-only (a shared, cached Terrain must not change)."""
-    for arr in (terrain.z, *terrain.derivs):
+    extra = () if terrain.nodata is None else (terrain.nodata,)
+    for arr in (terrain.z, *terrain.derivs, *extra):
         arr.setflags(write=False)
     return terrain
 
@@ -145,7 +172,24 @@ def _build_terrain(spec: TerrainSpec, base_dir: str | Path) -> Terrain:
         return _with_derivs(*_flume(spec))
     if spec.kind == "plane":
         return _with_derivs(*_plane(spec))
-    return _with_derivs(*_read_dem(Path(base_dir) / spec.file), math.nan)
+    x0, y0, dx, dy, z, crs = _read_dem(Path(base_dir) / spec.file)
+    nodata = None
+    if spec.file.lower().endswith((".tif", ".tiff", ".asc")) and np.isnan(z).any():
+        z, nodata = _filled(z, spec.file)
+    x0, y0, dx, dy, z = _check_grid(x0 + dx * np.arange(z.shape[1]), y0 + dy * np.arange(z.shape[0]), z, "terrain.file")
+    return dataclasses.replace(_with_derivs(x0, y0, dx, dy, z, math.nan), crs_wkt=crs, nodata=nodata)
+
+
+def _filled(z: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """A raster DEM's no-data nodes filled with the nearest valid elevation (for the core's slopes), and
+    their mask: the flow may not enter a cell that touches them (Terrain.off_dem)."""
+    from scipy.ndimage import distance_transform_edt
+
+    nodata = np.isnan(z)
+    if nodata.all():
+        raise CaseError("terrain.file", f"{Path(name).name} holds no data at all")
+    idx = distance_transform_edt(nodata, return_distances=False, return_indices=True)
+    return z[tuple(idx)], nodata
 
 
 def from_arrays(x_m: np.ndarray, y_m: np.ndarray, z_m: np.ndarray) -> Terrain:
@@ -191,15 +235,15 @@ def _plane(spec: TerrainSpec) -> tuple:
     return spec.x0_m, spec.y0_m, dx, dy, np.tile(-x * math.tan(theta), (ny, 1)), math.nan
 
 
-def _read_dem(path: Path) -> tuple[float, float, float, float, np.ndarray]:
-    """Read an ESRI ASCII grid (.asc) or an .npz with x_m, y_m, z_m[j, i]."""
+def _read_dem(path: Path) -> tuple[float, float, float, float, np.ndarray, str]:
+    """Read a GeoTIFF (.tif), an ESRI ASCII grid (.asc) or an .npz with x_m, y_m, z_m[j, i]; and the CRS (WKT)."""
     if not path.is_file():
         raise CaseError("terrain.file", f"no such DEM file: {path}")
-    if path.suffix == ".npz":
-        return _check_grid(*_read_npz(path), "terrain.file")
-    if path.suffix == ".asc":
-        return _read_asc(path)
-    raise CaseError("terrain.file", f"unsupported DEM format {path.suffix!r}; use .asc or .npz")
+    if path.suffix.lower() == ".npz":
+        return (*_check_grid(*_read_npz(path), "terrain.file"), "")
+    if path.suffix.lower() in (".tif", ".tiff", ".asc"):
+        return _read_georaster(path)
+    raise CaseError("terrain.file", f"unsupported DEM format {path.suffix!r}; use one of {', '.join(DEM_SUFFIXES)}")
 
 
 def _read_npz(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -227,64 +271,13 @@ def _read_npz(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return arrays[0], arrays[1], arrays[2]
 
 
-def _asc_header(path: Path, lines: list[str]) -> tuple[dict[str, float], int]:
-    """The header of an ESRI ASCII grid and the index of its first data line."""
-    header: dict[str, float] = {}
-    k = 0
-    while k < len(lines) and lines[k].strip() and lines[k].split()[0].lower() in ASC_KEYS:
-        parts = lines[k].split()
-        key = parts[0].lower()
-        try:
-            header[key] = float(parts[1])
-        except (IndexError, ValueError):
-            raise CaseError(
-                "terrain.file", f"{path.name} line {k + 1}: {key} needs a number, got {' '.join(parts[1:])!r}"
-            ) from None
-        if not math.isfinite(header[key]):
-            raise CaseError("terrain.file", f"{path.name} line {k + 1}: {key} must be finite, got {parts[1]}")
-        k += 1
-    for key in ("ncols", "nrows", "cellsize"):
-        if key not in header:
-            raise CaseError("terrain.file", f"{path.name}: ESRI ASCII header lacks {key}")
-    for key in ("ncols", "nrows"):
-        if not (header[key].is_integer() and 2 <= header[key] <= 2**31 - 1):
-            raise CaseError("terrain.file", f"{path.name}: {key} must be a whole number >= 2, got {header[key]:g}")
-    if not header["cellsize"] > 0:
-        raise CaseError("terrain.file", f"{path.name}: cellsize must be > 0 m, got {header['cellsize']:g}")
-    return header, k
+def _read_georaster(path: Path) -> tuple[float, float, float, float, np.ndarray, str]:
+    """A GeoTIFF or ESRI ASCII DEM through rasterio (any orientation; pysph2d.georaster), and its CRS."""
+    from .georaster import read_raster
 
-
-def _check_rows(path: Path, lines: list[str], nx: int, ny: int) -> None:
-    """Refuse data laid out as ncols rows of nrows values: ncols and nrows swapped."""
-    counts = [len(line.split()) for line in lines if line.strip()]
-    if nx != ny and len(counts) == nx and all(c == ny for c in counts):
-        raise CaseError(
-            "terrain.file",
-            f"{path.name}: the data have {nx} rows of {ny} values but the header says "
-            f"ncols = {nx}, nrows = {ny}: ncols and nrows look swapped",
-        )
-
-
-def _read_asc(path: Path) -> tuple[float, float, float, float, np.ndarray]:
-    """Read an ESRI ASCII grid: header, then nrows rows of ncols values from north to south."""
-    from .guard import read_text
-
-    lines = read_text(path, "terrain.file", "the DEM").splitlines()
-    header, k = _asc_header(path, lines)
-    nx, ny, d = int(header["ncols"]), int(header["nrows"]), header["cellsize"]
-    try:
-        values = np.array(" ".join(lines[k:]).split(), dtype=float)
-    except ValueError:
-        raise CaseError("terrain.file", f"{path.name}: non-numeric elevation values") from None
-    if values.size != nx * ny:
-        raise CaseError("terrain.file", f"{path.name}: {values.size} values for {ny} x {nx} nodes")
-    _check_rows(path, lines[k:], nx, ny)
-    z = values.reshape(ny, nx)[::-1]  # ESRI rows run north to south
-    if "nodata_value" in header:
-        z = np.where(z == header["nodata_value"], np.nan, z)
-    x0 = header.get("xllcenter", header.get("xllcorner", 0.0) + 0.5 * d)
-    y0 = header.get("yllcenter", header.get("yllcorner", 0.0) + 0.5 * d)
-    return _check_grid(x0 + d * np.arange(nx), y0 + d * np.arange(ny), z, "terrain.file")
+    raster = read_raster(path, "terrain.file")
+    g = raster.grid
+    return g.x0, g.y0, g.dx, g.dy, raster.values, g.crs_wkt
 
 
 def _check_grid(
@@ -306,6 +299,9 @@ def _check_grid(
         if not np.all(np.isfinite(arr)):
             raise CaseError(where, f"node coordinates {name} must be finite (found NaN or inf)")
     dx, dy = np.diff(x), np.diff(y)
-    if np.any(dx <= 0) or np.any(dy <= 0) or np.ptp(dx) > 1e-9 * dx[0] or np.ptp(dy) > 1e-9 * dy[0]:
+    # uniform to 1e-9 of a step, or to the rounding of the coordinates themselves (UTM x ~ 5e5 m, 2 cm steps)
+    tol_x = 1e-9 * dx[0] + 8 * np.finfo(float).eps * float(np.abs(x).max())
+    tol_y = 1e-9 * dy[0] + 8 * np.finfo(float).eps * float(np.abs(y).max())
+    if np.any(dx <= 0) or np.any(dy <= 0) or np.ptp(dx) > tol_x or np.ptp(dy) > tol_y:
         raise CaseError(where, "node coordinates must be increasing and uniformly spaced")
     return float(x[0]), float(y[0]), float(dx[0]), float(dy[0]), np.ascontiguousarray(z, float)

@@ -10,9 +10,10 @@ Where each module sits, and why:
   core          core (the Fortran's one door), errors (the error types every layer raises; imports nothing)
   model         the package's front door (__init__), the case and what it builds and runs: case, terrain,
                 release, solver, observables, effects, materials, flume, output, guard (one-line errors,
-                safe files), preflight, progress, reference (the NumPy twin of the step)
+                safe files), preflight, progress, reference (the NumPy twin of the step), georaster
+                (GeoTIFF / ESRI ASCII in and out)
   inference     model against measurements: measurements, compare, diagnose, convergence, synthetic,
-                ensembles
+                ensembles (many runs on local processes or Dask), site_compare (a site's map misfits)
   verification  pysph2d.verification.* (the ladder and the report, repository folder verification/)
   cli           cli, measure_cli, sweep_cli, __main__ (argument parsing and exit codes)
 A new module of pysph2d must be given a layer here: the test fails on a module it does not know.
@@ -45,10 +46,18 @@ MODULE_LAYERS: dict[str, str] = {
             "preflight",
             "progress",
             "reference",
+            "georaster",
+            "maps",
+            "polygons",
+            "site",
+            "vtu",
+            "quicklook",
         ),
         "model",
     ),
-    **dict.fromkeys(("measurements", "compare", "diagnose", "convergence", "synthetic", "ensembles"), "inference"),
+    **dict.fromkeys(
+        ("measurements", "compare", "diagnose", "convergence", "synthetic", "ensembles", "site_compare"), "inference"
+    ),
     **dict.fromkeys(("cli", "measure_cli", "sweep_cli", "__main__"), "cli"),
 }
 VERIFICATION_PACKAGE = "pysph2d.verification"

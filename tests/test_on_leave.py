@@ -1,0 +1,87 @@
+"""Particles that leave the DEM: stop the run (saying when and where), or remove them and log the lost volume."""
+
+import numpy as np
+import pytest
+
+from pysph2d.case import case_from_dict
+from pysph2d.errors import CaseError, SimulationError
+from pysph2d.solver import simulate
+from tests.helpers import SITE_X0_M, plane_site_case, write_plane_tif
+
+
+def _case(tmp_path, on_leave):
+    write_plane_tif(tmp_path / "dem.tif", slope_deg=25.0, nx=61, ny=41)  # 1.2 m x 0.8 m
+    data = plane_site_case(
+        "dem.tif",
+        terrain={"on_leave": on_leave},
+        release={"centre_x_m": SITE_X0_M + 0.85, "radius_m": 0.15},
+        material={"rheology": "frictionless"},
+        numerics={"end_time_s": 0.6},
+    )
+    return case_from_dict(data, base_dir=tmp_path)
+
+
+def test_stop_says_when_and_where_in_full_coordinates(tmp_path):
+    with pytest.raises(
+        SimulationError, match=r"left the terrain at t = .* at x = 400001\.\d{3} m, y = 5000000\.\d{3} m"
+    ):
+        simulate(_case(tmp_path, "stop"))
+
+
+def test_remove_goes_on_and_accounts_for_every_cubic_metre(tmp_path):
+    res = simulate(_case(tmp_path, "remove"))
+    ser = res.series
+    released = res.info["released_volume_m3"]
+    lost = ser["lost_volume_m3"]
+    assert lost[0] == 0.0 and lost[-1] > 0.2 * released and np.all(np.diff(lost) >= 0)
+    # what is on the DEM plus what left it is what was released, at every output time
+    np.testing.assert_allclose(ser["volume_m3"] + lost, released, rtol=1e-12)
+    assert res.info["lost_volume_m3"] == lost[-1]
+    # snapshots keep the release's particles in its order, NaN once removed
+    x = res.snapshots["x_m"]
+    assert np.isfinite(x[0]).all() and np.isnan(x[-1]).any()
+    gone = np.isnan(x[-1])
+    np.testing.assert_allclose(res.snapshots["volume_m3"][0][gone].sum(), lost[-1], rtol=1e-12)
+
+
+def test_on_leave_is_checked(tmp_path):
+    data = plane_site_case("dem.tif", terrain={"on_leave": "bounce"})
+    with pytest.raises(CaseError, match="terrain.on_leave: must be one of"):
+        case_from_dict(data, base_dir=tmp_path)
+
+
+def _holed(tmp_path, on_leave):
+    """The tilted plane with no data downslope of x = 1.0 m (columns 50 on), as real DEMs have at their margins."""
+    import rasterio
+
+    case = _case(tmp_path, on_leave)
+    with rasterio.open(tmp_path / "dem.tif", "r+") as dem:
+        dem.nodata = -9999.0
+        z = dem.read(1)
+        z[:, 50:] = -9999.0
+        dem.write(z, 1)
+    return case.replace(numerics={"end_time_s": 0.3})
+
+
+def test_no_data_cells_stop_or_remove_like_the_dem_edge(tmp_path):
+    from pysph2d.maps import hazard_maps
+
+    with pytest.raises(SimulationError, match=r"no-data area at t = .* x = 40000\d\.\d{3} m"):
+        simulate(_holed(tmp_path, "stop"))
+    res = simulate(_holed(tmp_path, "remove"))
+    lost = res.series["lost_volume_m3"]
+    assert lost[-1] > 0.2 * res.info["released_volume_m3"]
+    # removed before any recorded time once on a cell whose stencil touches the hole: the hole starts at
+    # node 50 (x = 1.00 m), the slopes reach one node further (49), so cells from node 48 (0.96 m) are off
+    assert np.nanmax(res.snapshots["x_m"]) < SITE_X0_M + 0.96
+    maps = hazard_maps(res)
+    assert np.isnan(maps.peak_thickness_m[:, 50:]).all() and np.isfinite(maps.peak_thickness_m[:, :50]).all()
+
+
+def test_remove_with_an_effect_goes_on_with_the_remaining_particles(tmp_path):
+    case = _case(tmp_path, "remove")
+    plain = simulate(case)
+    rough = simulate(case.replace(effects=[{"name": "coulomb_friction", "phi_deg": 15.0}]))
+    lost = rough.series["lost_volume_m3"]
+    np.testing.assert_allclose(rough.series["volume_m3"] + lost, rough.info["released_volume_m3"], rtol=1e-12)
+    assert 0 < lost[-1] < plain.series["lost_volume_m3"][-1]  # friction keeps more of it on the DEM
