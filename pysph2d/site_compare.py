@@ -40,7 +40,6 @@ from .site import node_xy, runout_along
 from .solver import simulate
 from .terrain import make_terrain
 
-SIGNIFICANCE = 0.01
 # the library's effects that act on any terrain (gate_release lifts the flume's gate, bed_slip acts on its plane)
 SITE_CANDIDATES = ("coulomb_friction", "turbulent_drag", "herschel_bulkley")
 TERM_UNITS = {"outline": "m", "deposit_raster": "m", "affected_raster": "m2", "runout_path": "m"}
@@ -360,8 +359,7 @@ def diagnose_site(
     progress: Any = None,
 ) -> SiteDiagnosis:  # fmt: skip
     """Fit the base and each candidate (see the module docstring) and name the missing effect, or none."""
-    from scipy.stats import chi2 as chi2_dist
-
+    from .diagnose.evidence import noise_level, sidak_lrt
     from .effects import REGISTRY
 
     case = site_case(mset, particle_spacing_m)
@@ -386,9 +384,9 @@ def diagnose_site(
         value, comp = _fit_1d(with_effect, lower, upper, budget)
         fits.append(SiteFit(name, value, comp.chi2, comp))
     m = max(len(fits), 1)
-    threshold = float(chi2_dist.isf(1.0 - (1.0 - SIGNIFICANCE) ** (1.0 / m), 1))  # Sidak: 9.5 for m = 5
+    threshold = sidak_lrt(1, m)  # the flume diagnosis's rule: 9.5 for m = 5
     n = len(mset.maps)
-    noise = float(chi2_dist.ppf(1.0 - SIGNIFICANCE, max(n - 1, 1)))
+    noise = noise_level(n - 1)  # one base parameter (the yield stress); independent terms
     named, reason, rivals = "", "", []
     if not fits:
         reason = "no candidate was fitted"

@@ -503,6 +503,21 @@ def _long_run(tmp: Path) -> Path:
     return _write_case(tmp, data)
 
 
+def _wait_until_caught(pid: int, sig: int, timeout_s: float = 120.0) -> None:
+    """Until the process catches `sig` (the SigCgt mask in /proc/PID/status); 4 s where there is no /proc."""
+    status = Path(f"/proc/{pid}/status")
+    if not status.exists():
+        time.sleep(4.0)
+        return
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        line = next((ln for ln in status.read_text().splitlines() if ln.startswith("SigCgt:")), "SigCgt: 0")
+        if int(line.split()[1], 16) >> (sig - 1) & 1:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"process {pid} did not take over signal {sig} within {timeout_s:g} s")
+
+
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_interrupt_exits_with_its_status_keeps_outputs_and_no_staging(tmp_path, sig, status):
     out = tmp_path / "o"
@@ -512,7 +527,11 @@ def test_interrupt_exits_with_its_status_keeps_outputs_and_no_staging(tmp_path, 
         stderr=subprocess.PIPE,
         text=True,
     )
-    time.sleep(4.0)
+    # the signal goes once pysph2d has taken the signals over (Linux: SIGTERM in the caught-signal mask of the
+    # process; Python itself catches SIGINT from its start), then two seconds into the run, not after a fixed
+    # time: on a loaded machine the start alone takes seconds
+    _wait_until_caught(proc.pid, signal.SIGTERM)
+    time.sleep(2.0)
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == status, err

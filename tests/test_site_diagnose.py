@@ -8,7 +8,7 @@ import pytest
 from scipy.stats import chi2
 
 from pysph2d import cli
-from pysph2d.site_compare import SIGNIFICANCE
+from pysph2d.diagnose.evidence import ALPHA
 
 ROOT = Path(__file__).resolve().parent.parent
 SET = ROOT / "examples" / "valley" / "measurements" / "measurements.toml"
@@ -22,7 +22,7 @@ def test_diagnose_names_the_hidden_effect_of_the_example_site(tmp_path, capsys):
     diag = json.loads((tmp_path / "d.json").read_text())
     assert diag["verdict"]["named"] == truth, diag["verdict"]
     # the Sidak level of pysph2d.diagnose (9.5 for five candidates; three here: 8.6)
-    assert diag["threshold_chi2_drop"] == pytest.approx(chi2.isf(1 - (1 - SIGNIFICANCE) ** (1 / 3), 1))
+    assert diag["threshold_chi2_drop"] == pytest.approx(chi2.isf(1 - (1 - ALPHA) ** (1 / 3), 1))
     assert diag["threshold_chi2_drop"] == pytest.approx(8.61, abs=0.01)
     assert (tmp_path / "d" / "valley_site.png").is_file()
 

@@ -67,15 +67,21 @@ def thresholds(n: int, qs: Sequence[int], correlation: float = 1.0) -> Threshold
     candidate the 99 % quantile, theory.md 5.4 (i): 6.6 for q = 1; for five, 9.5). Repeat trials on
     the control (verification.trials) named an effect in 2 of 3 fresh noise draws at 6.6."""
     m = max(len(qs), 1)
-    level = 1.0 - (1.0 - ALPHA) ** (1.0 / m)
     q_set = sorted(set(qs))
     return Thresholds(
         noise_base=noise_level(n - N_BASE, correlation),
         noise={q: noise_level(n - N_BASE - q, correlation) for q in q_set},
-        lrt={q: float(chi2_dist.ppf(1.0 - level, q)) for q in q_set},
+        lrt={q: sidak_lrt(q, m) for q in q_set},
         correlation_factor=correlation,
         candidates_tried=m,
     )
+
+
+def sidak_lrt(q: int, m: int) -> float:
+    """The 99 % LRT threshold of the largest of m candidates' chi2 drops with q parameters each (Sidak:
+    each tested at 1 - (1 - ALPHA)^(1/m)); 6.6 for one candidate, 9.5 for five, with q = 1."""
+    level = 1.0 - (1.0 - ALPHA) ** (1.0 / max(m, 1))
+    return float(chi2_dist.ppf(1.0 - level, q))
 
 
 def correlation_factor(mset: MeasurementSet, run: ModelRun | None, t0_s: float, sigma_num: SigmaMap) -> float:
