@@ -169,15 +169,18 @@ end subroutine basal_stress
 !> Backward-Euler friction update of the along-bed speed (see sph2d_rheology).
 subroutine friction_step(m, s_star, h, gain, tau_y, kc, n_hb, tau_c, c_t, s_new, tau_b)
   use, intrinsic :: iso_c_binding, only: c_double, c_int
-  use sph2d_rheology, only: friction_update
+  use sph2d_rheology, only: friction_update_many, friction_lanes
   implicit none
   !f2py threadsafe
   integer(c_int), intent(in) :: m
   real(c_double), intent(in) :: s_star(m), h(m), gain(m), tau_y(m), kc(m), n_hb(m), tau_c(m), c_t(m)
   real(c_double), intent(out) :: s_new(m), tau_b(m)
-  integer(c_int) :: p
-  do p = 1, m
-    call friction_update(s_star(p), h(p), gain(p), tau_y(p), kc(p), n_hb(p), tau_c(p), c_t(p), s_new(p), tau_b(p))
+  integer(c_int) :: p, e
+  ! in chunks, as the step calls it
+  do p = 1, m, friction_lanes
+    e = min(m, p + friction_lanes - 1)
+    call friction_update_many(e - p + 1, s_star(p:e), h(p:e), gain(p:e), tau_y(p:e), kc(p:e), n_hb(p:e), &
+                              tau_c(p:e), c_t(p:e), s_new(p:e), tau_b(p:e))
   end do
 end subroutine friction_step
 

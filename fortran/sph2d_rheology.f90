@@ -16,10 +16,12 @@ module sph2d_rheology
   use sph2d_kinds, only: dp, ip
   implicit none
   private
-  public :: yield_speed, hb_basal_stress, friction_update
+  public :: yield_speed, hb_basal_stress, friction_update, friction_update_many, friction_lanes
 
   integer(ip), parameter :: max_iter = 200
   real(dp), parameter :: rel_tol = 1.0e-14_dp
+  !! friction_update_many solves this many columns side by side (SIMD lanes and a margin)
+  integer(ip), parameter :: friction_lanes = 16
 
 contains
 
@@ -84,6 +86,98 @@ contains
     s_new = min(max(s_new, 0.0_dp), s_star)
     tau_b = tv + tau_c + c_t * s_new * s_new
   end subroutine friction_update
+
+  !! friction_update for m columns (m <= friction_lanes) at once, each column's result a function of
+  !! its own inputs only (so the same whatever the other columns are). The moving Bingham columns
+  !! (n = 1, kc > 0; the common case) are solved side by side in one branch-free loop that the
+  !! compiler vectorises, by Newton on d = tau - tau_y from an upper bracket. For n = 1,
+  !!   s = h/(6 kc) (2 tau - 3 tau_y + tau_y^3/tau^2) = h/(6 kc) d^2 (2 tau + tau_y)/tau^2
+  !! (the second form has no cancellation near yield, where the first loses every digit of s)
+  !! and the residual F(d) = s + gain (d + c_t s^2) - r0, r0 = s_star - gain (tau_y + tau_c) > 0, is
+  !! convex and increasing for d >= 0 (s'' >= 0, s^2 convex as s >= 0 rises); F >= 0 at the
+  !! bracket, so Newton falls monotonically onto the root without a bisection safeguard. The
+  !! bracket is the least of solve_stress's (s >= h/(3 kc) (tau - 3/2 tau_y); tau <= s_star/gain)
+  !! and the root of s >= h/(3 kc) d^2/tau (tight near yield). A column stops iterating (frozen)
+  !! once its step is below rel_tol tau, as in solve_stress.
+  !! The other columns (at rest, Herschel-Bulkley, plain Coulomb/Voellmy) go to friction_update.
+  pure subroutine friction_update_many(m, s_star, h, gain, tau_y, kc, n_hb, tau_c, c_t, s_new, tau_b)
+    integer(ip), intent(in) :: m
+    real(dp), intent(in) :: s_star(m), h(m), gain(m), tau_y(m), kc(m), n_hb(m), tau_c(m), c_t(m)
+    real(dp), intent(out) :: s_new(m), tau_b(m)
+    integer(ip), parameter :: nl = friction_lanes
+    real(dp), dimension(nl) :: d, dhi, ty, hk, r0, g, ct
+    logical :: bing(nl)
+    real(dp) :: run(nl), nrun, a, t0, b, tau, s
+    integer(ip) :: l, it
+    ! lanes: the column's data, or an idle lane (bing false: d = 1, ty = 1, r0 = 0) past m
+    do l = 1, nl
+      if (l <= m) then
+        ty(l) = max(tau_y(l), 0.0_dp)
+        bing(l) = abs(n_hb(l) - 1.0_dp) < 1.0e-12_dp .and. kc(l) > 0.0_dp .and. h(l) > 0.0_dp .and. &
+                  gain(l) > 0.0_dp .and. gain(l) <= huge(1.0_dp) .and. s_star(l) <= huge(1.0_dp) .and. &
+                  gain(l) * (ty(l) + tau_c(l)) < s_star(l)
+      else
+        bing(l) = .false.
+      end if
+      if (bing(l)) then
+        g(l) = gain(l); ct(l) = c_t(l)
+        hk(l) = h(l) / (6.0_dp * kc(l))
+        r0(l) = s_star(l) - gain(l) * (ty(l) + tau_c(l))
+        a = 2.0_dp * hk(l)                         ! h/(3 kc)
+        t0 = 1.5_dp * ty(l) + s_star(l) / a + tiny(1.0_dp)
+        t0 = min(t0, max(s_star(l) / gain(l), ty(l)))
+        t0 = min(t0, (s_star(l) + 1.5_dp * a * ty(l) - gain(l) * tau_c(l)) / (a + gain(l)))
+        ! (a + g) d^2 + (g ty - r0) d - r0 ty = 0: where h/(3 kc) d^2/tau + g d = r0
+        b = r0(l) - gain(l) * ty(l)
+        d(l) = min(t0 - ty(l), (b + sqrt(b * b + 4.0_dp * (a + gain(l)) * r0(l) * ty(l))) / (2.0_dp * (a + gain(l))))
+        d(l) = max(d(l), 0.0_dp)
+      else
+        ty(l) = 1.0_dp; g(l) = 1.0_dp; ct(l) = 0.0_dp; hk(l) = 1.0_dp; r0(l) = 0.0_dp; d(l) = 1.0_dp
+      end if
+      dhi(l) = d(l)
+    end do
+    run = merge(1.0_dp, 0.0_dp, bing)
+    do it = 1, max_iter
+      call newton_lanes(nl, ty, hk, g, ct, r0, dhi, d, run, nrun)
+      if (nrun == 0.0_dp) exit
+    end do
+    do l = 1, m
+      if (bing(l)) then
+        tau = ty(l) + d(l)
+        s = hk(l) * d(l) * d(l) * (2.0_dp * tau + ty(l)) / (tau * tau)
+        s_new(l) = min(max(s, 0.0_dp), s_star(l))
+        tau_b(l) = tau + tau_c(l) + c_t(l) * s_new(l) * s_new(l)
+      else
+        call friction_update(s_star(l), h(l), gain(l), tau_y(l), kc(l), n_hb(l), tau_c(l), c_t(l), s_new(l), tau_b(l))
+      end if
+    end do
+  end subroutine friction_update_many
+
+  !! One Newton step of friction_update_many on its nl lanes (d = tau - tau_y; run(l) = 1 while
+  !! lane l iterates, 0 once converged: then d(l) is left as it is); nrun: how many still run.
+  !! Flags as reals and explicit-shape arrays: the form gfortran vectorises.
+  pure subroutine newton_lanes(nl, ty, hk, g, ct, r0, dhi, d, run, nrun)
+    integer(ip), intent(in) :: nl
+    real(dp), intent(in) :: ty(nl), hk(nl), g(nl), ct(nl), r0(nl), dhi(nl)
+    real(dp), intent(inout) :: d(nl), run(nl)
+    real(dp), intent(out) :: nrun
+    real(dp) :: tau, inv, s, ds, f, df, step, dn
+    integer(ip) :: l
+    nrun = 0.0_dp
+    do l = 1, nl
+      tau = ty(l) + d(l)
+      inv = 1.0_dp / tau
+      s = hk(l) * d(l) * d(l) * (2.0_dp * tau + ty(l)) * inv * inv
+      ds = 2.0_dp * hk(l) * d(l) * (tau * tau + tau * ty(l) + ty(l) * ty(l)) * inv * inv * inv
+      f = s + g(l) * (d(l) + ct(l) * s * s) - r0(l)
+      df = ds * (1.0_dp + 2.0_dp * g(l) * ct(l) * s) + g(l)
+      step = f / df
+      dn = min(max(d(l) - step, 0.0_dp), dhi(l))
+      d(l) = merge(dn, d(l), run(l) > 0.0_dp)
+      run(l) = merge(run(l), 0.0_dp, abs(step) > rel_tol * tau)
+      nrun = nrun + run(l)
+    end do
+  end subroutine newton_lanes
 
   !! Root tau >= tau_y of the increasing function
   !!   F(tau) = s(tau) + gain (tau + tau_c + c_t s(tau)^2) - s_star;

@@ -69,7 +69,7 @@ module sph2d_step
   use sph2d_terrain, only: dem_grid, dem_bind, terrain_sample
   use sph2d_depth, only: depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
   use sph2d_momentum, only: internal_force_sorted
-  use sph2d_rheology, only: friction_update
+  use sph2d_rheology, only: friction_update_many, friction_lanes
   use sph2d_walls, only: wall_contact, wall_reflect
   use sph2d_ghosts, only: wall_ghosts
   implicit none
@@ -102,9 +102,11 @@ contains
     ! particles then ghosts (original order): position, velocity, radius, visibility half-plane, parent
     real(dp), allocatable :: xe(:), ye(:), ue(:), ve(:), re(:), ex(:), ey(:), ec(:)
     integer(ip), allocatable :: par_of(:), slot(:)
-    real(dp) :: b, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, ct, x0, y0, speed, dtl, tb, sp2, rmax, rcut
+    real(dp) :: b, g2, curv, gt, ax, ay, ct, x0, y0, speed, dtl, sp2, rmax, rcut
+    ! one chunk of columns for the friction: along-bed speed, thickness, gain, material, result
+    real(dp), dimension(friction_lanes) :: fs, fh, fg, fty, fkc, fn, ftc, fct, fsn, ftb
     real(dp) :: gravity, density, dt, av_alpha, av_beta, smoothing_k, rad_lo, rad_hi, per_x0, per_lx, per_y0, per_ly
-    integer(ip) :: i, p, ierr, ibad, pbad, ng, nt
+    integer(ip) :: i, p, ierr, ibad, pbad, ng, nt, c0, nl, l
     logical :: inside, variable, fits, covered, sweep
 
     status = 0
@@ -230,53 +232,71 @@ contains
     dtl = huge(1.0_dp)
     sp2 = 0.0_dp
     pbad = huge(1_ip)
-    !$omp parallel do if(nt >= omp_min_n) schedule(static) private(p, g2, curv, gt, ax, ay, sstar, snew, hn, gain, tc, x0, y0, &
-    !$omp&   speed, tb) reduction(min:dtl, pbad) reduction(max:sp2)
-    do i = 1, nt
-      p = grid%order(i)
-      if (p > n) cycle
-      g2 = bx(i)**2 + by(i)**2
-      speed = sqrt(us(i)**2 + vs(i)**2 + (bx(i) * us(i) + by(i) * vs(i))**2)
-      dtl = min(dtl, 0.5_dp * rads(i) / (cs(i) + speed))
-      curv = us(i) * (bxx(i) * us(i) + bxy(i) * vs(i)) + vs(i) * (bxy(i) * us(i) + byy(i) * vs(i))
-      ! f = g grad b + t; a = -G^{-1} f - curv grad b/(1+g2) = -f + grad b (grad b.f - curv)/(1+g2)
-      ax = gravity * bx(i) + tx(i)
-      ay = gravity * by(i) + ty(i)
-      gt = (bx(i) * ax + by(i) * ay - curv) / (1.0_dp + g2)
-      us(i) = us(i) + dt * (-(ax - gt * bx(i)) + aux(p, ia_ax_extra))
-      vs(i) = vs(i) + dt * (-(ay - gt * by(i)) + aux(p, ia_ay_extra))
-      ! wall reaction before the friction, so that a column held by a wall can stop
-      if (nw > 0) call wall_contact(nw, walls, xs(i), ys(i), dt, us(i), vs(i))
-      ! implicit basal friction on the along-bed speed
-      sstar = sqrt(us(i)**2 + vs(i)**2 + (bx(i) * us(i) + by(i) * vs(i))**2)
-      hn = hv(i) / sqrt(1.0_dp + g2)
-      gain = dt / (density * hn)
-      tc = density * gn(i) * hv(i) * aux(p, ia_tan_phi)
-      call friction_update(sstar, hn, gain, aux(p, ia_tau_y), aux(p, ia_consistency), aux(p, ia_hb_n), tc, &
-                           ct * aux(p, ia_xi_inv), snew, tb)
-      if (sstar > 0.0_dp) then
-        us(i) = us(i) * (snew / sstar)
-        vs(i) = vs(i) * (snew / sstar)
-      end if
-      tau_b(p) = tb
-      depth(p) = hv(i)
-      if (variable) then   ! from the step's depth: R_in of the next step
-        q(p, iq_radius) = min(max(smoothing_k * sqrt(vols(i) / hv(i)), rad_lo * aux(p, ia_radius0)), &
-                              rad_hi * aux(p, ia_radius0))
-      end if
-      ! drift, walls, periodic wrap
-      x0 = xs(i)
-      y0 = ys(i)
-      xs(i) = xs(i) + dt * us(i)
-      ys(i) = ys(i) + dt * vs(i)
-      if (nw > 0) call wall_reflect(nw, walls, x0, y0, xs(i), ys(i), us(i), vs(i))
-      if (per_lx > 0.0_dp) xs(i) = per_x0 + wrap(xs(i) - per_x0, per_lx)
-      if (per_ly > 0.0_dp) ys(i) = per_y0 + wrap(ys(i) - per_y0, per_ly)
-      ! scatter back; remember the first (original index) non-finite particle
-      q(p, iq_x) = xs(i); q(p, iq_y) = ys(i); q(p, iq_u) = us(i); q(p, iq_v) = vs(i)
-      if (.not. (finite(xs(i)) .and. finite(ys(i)) .and. finite(us(i)) .and. finite(vs(i)) .and. finite(hv(i)))) &
-        pbad = min(pbad, p)
-      sp2 = max(sp2, us(i)**2 + vs(i)**2)
+    ! in chunks of friction_lanes slots: kick, then the friction of the chunk's columns side by
+    ! side (friction_update_many), then drift and scatter
+    !$omp parallel do if(nt >= omp_min_n) schedule(static) private(c0, nl, l, i, p, g2, curv, gt, ax, ay, x0, y0, &
+    !$omp&   speed, fs, fh, fg, fty, fkc, fn, ftc, fct, fsn, ftb) reduction(min:dtl, pbad) reduction(max:sp2)
+    do c0 = 1, nt, friction_lanes
+      nl = min(friction_lanes, nt - c0 + 1)
+      do l = 1, nl
+        i = c0 + l - 1
+        p = grid%order(i)
+        if (p > n) then              ! a ghost: a column at rest, not used
+          fs(l) = 0.0_dp; fh(l) = 1.0_dp; fg(l) = 1.0_dp; fty(l) = 0.0_dp; fkc(l) = 0.0_dp; fn(l) = 1.0_dp
+          ftc(l) = 0.0_dp; fct(l) = 0.0_dp
+          cycle
+        end if
+        g2 = bx(i)**2 + by(i)**2
+        speed = sqrt(us(i)**2 + vs(i)**2 + (bx(i) * us(i) + by(i) * vs(i))**2)
+        dtl = min(dtl, 0.5_dp * rads(i) / (cs(i) + speed))
+        curv = us(i) * (bxx(i) * us(i) + bxy(i) * vs(i)) + vs(i) * (bxy(i) * us(i) + byy(i) * vs(i))
+        ! f = g grad b + t; a = -G^{-1} f - curv grad b/(1+g2) = -f + grad b (grad b.f - curv)/(1+g2)
+        ax = gravity * bx(i) + tx(i)
+        ay = gravity * by(i) + ty(i)
+        gt = (bx(i) * ax + by(i) * ay - curv) / (1.0_dp + g2)
+        us(i) = us(i) + dt * (-(ax - gt * bx(i)) + aux(p, ia_ax_extra))
+        vs(i) = vs(i) + dt * (-(ay - gt * by(i)) + aux(p, ia_ay_extra))
+        ! wall reaction before the friction, so that a column held by a wall can stop
+        if (nw > 0) call wall_contact(nw, walls, xs(i), ys(i), dt, us(i), vs(i))
+        ! implicit basal friction on the along-bed speed
+        fs(l) = sqrt(us(i)**2 + vs(i)**2 + (bx(i) * us(i) + by(i) * vs(i))**2)
+        fh(l) = hv(i) / sqrt(1.0_dp + g2)
+        fg(l) = dt / (density * fh(l))
+        ftc(l) = density * gn(i) * hv(i) * aux(p, ia_tan_phi)
+        fty(l) = aux(p, ia_tau_y)
+        fkc(l) = aux(p, ia_consistency)
+        fn(l) = aux(p, ia_hb_n)
+        fct(l) = ct * aux(p, ia_xi_inv)
+      end do
+      call friction_update_many(nl, fs, fh, fg, fty, fkc, fn, ftc, fct, fsn, ftb)
+      do l = 1, nl
+        i = c0 + l - 1
+        p = grid%order(i)
+        if (p > n) cycle
+        if (fs(l) > 0.0_dp) then
+          us(i) = us(i) * (fsn(l) / fs(l))
+          vs(i) = vs(i) * (fsn(l) / fs(l))
+        end if
+        tau_b(p) = ftb(l)
+        depth(p) = hv(i)
+        if (variable) then   ! from the step's depth: R_in of the next step
+          q(p, iq_radius) = min(max(smoothing_k * sqrt(vols(i) / hv(i)), rad_lo * aux(p, ia_radius0)), &
+                                rad_hi * aux(p, ia_radius0))
+        end if
+        ! drift, walls, periodic wrap
+        x0 = xs(i)
+        y0 = ys(i)
+        xs(i) = xs(i) + dt * us(i)
+        ys(i) = ys(i) + dt * vs(i)
+        if (nw > 0) call wall_reflect(nw, walls, x0, y0, xs(i), ys(i), us(i), vs(i))
+        if (per_lx > 0.0_dp) xs(i) = per_x0 + wrap(xs(i) - per_x0, per_lx)
+        if (per_ly > 0.0_dp) ys(i) = per_y0 + wrap(ys(i) - per_y0, per_ly)
+        ! scatter back; remember the first (original index) non-finite particle
+        q(p, iq_x) = xs(i); q(p, iq_y) = ys(i); q(p, iq_u) = us(i); q(p, iq_v) = vs(i)
+        if (.not. (finite(xs(i)) .and. finite(ys(i)) .and. finite(us(i)) .and. finite(vs(i)) .and. finite(hv(i)))) &
+          pbad = min(pbad, p)
+        sp2 = max(sp2, us(i)**2 + vs(i)**2)
+      end do
     end do
     !$omp end parallel do
     dt_limit = dtl

@@ -108,3 +108,43 @@ def test_numpy_twin_friction_agrees():
     )
     s2, t2 = friction(s_star, *args)
     assert np.allclose(s1, s2, rtol=1e-12, atol=1e-14) and np.allclose(t1, t2, rtol=1e-12)
+
+
+def test_friction_near_yield_agrees_with_the_twin():
+    """Columns barely above yield (s_star = gain (tau_y + tau_c) (1 + eps)), where the moving
+    Bingham columns' vectorised Newton starts far from a root close to tau_y: the core's update
+    against the twin's independent bisection. The stress agrees to round-off everywhere; the speed
+    s ~ (tau - tau_y)^2 is ill-conditioned there (any tau carries an error of ~1e-16 tau), so it is
+    compared relative to s_star."""
+    eps = np.logspace(-12, 1, 27)
+    h, gain, tau_y, tau_c = 0.02, 1e-4 / (1600 * 0.02), 10.0, 2.0
+    s_star = gain * (tau_y + tau_c) * (1 + eps)
+    one = np.ones_like(s_star)
+    args = (h * one, gain * one, tau_y * one, 0.5 * one, one, tau_c * one, 0.0 * one)
+    s1, t1 = _update(s_star, h, gain, tau_y=tau_y, mu=0.5, tau_c=tau_c)
+    s2, t2 = friction(s_star, *args)
+    assert np.all(s1 > 0) and np.all(s1 <= s_star)
+    assert np.allclose(t1, t2, rtol=1e-14, atol=0)
+    assert np.allclose(s1, s2, rtol=1e-8, atol=1e-12 * s_star.min())
+
+
+def test_friction_columns_do_not_depend_on_their_neighbours():
+    """The core solves columns in chunks side by side: a mixed chunk (Bingham moving and at rest,
+    Herschel-Bulkley, Coulomb and Voellmy alone, no yield stress) gives each column, bit for bit,
+    what the column alone gives."""
+    rng = np.random.default_rng(5)
+    m = 37
+    s_star = rng.uniform(0.0, 2.0, m)
+    h = rng.uniform(0.005, 0.05, m)
+    gain = 1e-3 / (1600 * h)
+    tau_y = rng.choice([0.0, 10.0, 136.0], m)
+    kc = rng.choice([0.0, 0.05, 0.5], m)
+    n = rng.choice([1.0, 1.0, 0.6], m)
+    tau_c = rng.choice([0.0, 5.0], m)
+    c_t = rng.choice([0.0, 30.0], m)
+    cols = (s_star, h, gain, tau_y, kc, n, tau_c, c_t)
+    names = ("speed_star", "h", "gain", "tau_y", "consistency", "hb_n", "tau_c", "c_t")
+    s_all, t_all = core.friction_step(**dict(zip(names, cols)))
+    for p in range(m):
+        s1, t1 = core.friction_step(**{k: c[p : p + 1] for k, c in zip(names, cols)})
+        assert s1[0] == s_all[p] and t1[0] == t_all[p], p
