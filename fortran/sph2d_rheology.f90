@@ -105,38 +105,46 @@ contains
     real(dp), intent(in) :: s_star(m), h(m), gain(m), tau_y(m), kc(m), n_hb(m), tau_c(m), c_t(m)
     real(dp), intent(out) :: s_new(m), tau_b(m)
     integer(ip), parameter :: nl = friction_lanes
-    real(dp), dimension(nl) :: d, dhi, ty, hk, r0, g, ct
+    real(dp), dimension(nl) :: d, dhi, ty, hk, r0, g, ct, ss, hh, kk, nn, tc, fb
     logical :: bing(nl)
     real(dp) :: run(nl), nrun, a, t0, b, tau, s
     integer(ip) :: l, it
-    ! lanes: the column's data, or an idle lane (bing false: d = 1, ty = 1, r0 = 0) past m
+    ! the lanes: the m columns, then idle lanes (not Bingham: kc = 0)
+    do l = 1, m
+      ss(l) = s_star(l); hh(l) = h(l); g(l) = gain(l); ty(l) = max(tau_y(l), 0.0_dp); kk(l) = kc(l)
+      nn(l) = n_hb(l); tc(l) = tau_c(l); ct(l) = c_t(l)
+    end do
+    do l = m + 1, nl
+      ss(l) = 0.0_dp; hh(l) = 1.0_dp; g(l) = 1.0_dp; ty(l) = 0.0_dp; kk(l) = 0.0_dp
+      nn(l) = 1.0_dp; tc(l) = 0.0_dp; ct(l) = 0.0_dp
+    end do
+    ! branch-free set-up of every lane (values of lanes that are not Bingham replaced by harmless ones)
     do l = 1, nl
-      if (l <= m) then
-        ty(l) = max(tau_y(l), 0.0_dp)
-        bing(l) = abs(n_hb(l) - 1.0_dp) < 1.0e-12_dp .and. kc(l) > 0.0_dp .and. h(l) > 0.0_dp .and. &
-                  gain(l) > 0.0_dp .and. gain(l) <= huge(1.0_dp) .and. s_star(l) <= huge(1.0_dp) .and. &
-                  gain(l) * (ty(l) + tau_c(l)) < s_star(l)
-      else
-        bing(l) = .false.
-      end if
-      if (bing(l)) then
-        g(l) = gain(l); ct(l) = c_t(l)
-        hk(l) = h(l) / (6.0_dp * kc(l))
-        r0(l) = s_star(l) - gain(l) * (ty(l) + tau_c(l))
-        a = 2.0_dp * hk(l)                         ! h/(3 kc)
-        t0 = 1.5_dp * ty(l) + s_star(l) / a + tiny(1.0_dp)
-        t0 = min(t0, max(s_star(l) / gain(l), ty(l)))
-        t0 = min(t0, (s_star(l) + 1.5_dp * a * ty(l) - gain(l) * tau_c(l)) / (a + gain(l)))
-        ! (a + g) d^2 + (g ty - r0) d - r0 ty = 0: where h/(3 kc) d^2/tau + g d = r0
-        b = r0(l) - gain(l) * ty(l)
-        d(l) = min(t0 - ty(l), (b + sqrt(b * b + 4.0_dp * (a + gain(l)) * r0(l) * ty(l))) / (2.0_dp * (a + gain(l))))
-        d(l) = max(d(l), 0.0_dp)
-      else
-        ty(l) = 1.0_dp; g(l) = 1.0_dp; ct(l) = 0.0_dp; hk(l) = 1.0_dp; r0(l) = 0.0_dp; d(l) = 1.0_dp
-      end if
+      ! (a product of 0/1 flags, not .and.: the form that vectorises)
+      fb(l) = merge(1.0_dp, 0.0_dp, abs(nn(l) - 1.0_dp) < 1.0e-12_dp) * merge(1.0_dp, 0.0_dp, kk(l) > 0.0_dp) &
+              * merge(1.0_dp, 0.0_dp, hh(l) > 0.0_dp) * merge(1.0_dp, 0.0_dp, g(l) > 0.0_dp) &
+              * merge(1.0_dp, 0.0_dp, g(l) <= huge(1.0_dp)) * merge(1.0_dp, 0.0_dp, ss(l) <= huge(1.0_dp)) &
+              * merge(1.0_dp, 0.0_dp, g(l) * (ty(l) + tc(l)) < ss(l))
+      bing(l) = fb(l) > 0.0_dp
+      hk(l) = hh(l) / (6.0_dp * kk(l))
+      r0(l) = ss(l) - g(l) * (ty(l) + tc(l))
+      a = 2.0_dp * hk(l)                         ! h/(3 kc)
+      t0 = 1.5_dp * ty(l) + ss(l) / a + tiny(1.0_dp)
+      t0 = min(t0, max(ss(l) / g(l), ty(l)))
+      t0 = min(t0, (ss(l) + 1.5_dp * a * ty(l) - g(l) * tc(l)) / (a + g(l)))
+      ! (a + g) d^2 + (g ty - r0) d - r0 ty = 0: where h/(3 kc) d^2/tau + g d = r0
+      b = r0(l) - g(l) * ty(l)
+      d(l) = max(min(t0 - ty(l), (b + sqrt(b * b + 4.0_dp * (a + g(l)) * r0(l) * ty(l))) / (2.0_dp * (a + g(l)))), 0.0_dp)
+      ! a lane that is not Bingham: d = 1 over ty = 1 with r0 = 0 (converges at once, not used)
+      ty(l) = merge(ty(l), 1.0_dp, bing(l))
+      hk(l) = merge(hk(l), 1.0_dp, bing(l))
+      r0(l) = merge(r0(l), 0.0_dp, bing(l))
+      g(l) = merge(g(l), 1.0_dp, bing(l))
+      ct(l) = merge(ct(l), 0.0_dp, bing(l))
+      d(l) = merge(d(l), 1.0_dp, bing(l))
       dhi(l) = d(l)
     end do
-    run = merge(1.0_dp, 0.0_dp, bing)
+    run = fb
     do it = 1, max_iter
       call newton_lanes(nl, ty, hk, g, ct, r0, dhi, d, run, nrun)
       if (nrun == 0.0_dp) exit
