@@ -6,8 +6,10 @@
 !! through the same smoothing.
 module sph2d_depth
   use sph2d_kinds, only: dp, ip, omp_min_n
-  use sph2d_kernels, only: kernel_w, kernel_dwdr, kernel_shape, kernel_norm
-  use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, grid_cover, max_ranges
+  use sph2d_kernels, only: kernel_w, kernel_dwdr, kernel_shape, kernel_shape_clamped, kernel_norm, kernel_cubic, &
+                           kernel_wendland
+  use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, grid_cover, max_ranges, block_pad, block_far, &
+                              block_worth, block_copy, lane_join
   use sph2d_terrain, only: terrain_cos
   implicit none
   private
@@ -140,32 +142,197 @@ contains
     type(cell_grid), intent(in) :: grid
     real(dp), intent(out) :: hv(n), omega(n)
     logical, intent(out) :: covered
-    integer(ip) :: c, nr, m, jlo(max_ranges), jhi(max_ranges)
+    integer(ip), parameter :: nf = 8      ! columns of the block copy and its work columns
+    integer(ip) :: c, nr, m, mp, mb, b, q, nb, jlo(max_ranges), jhi(max_ranges)
     real(dp) :: sx(max_ranges), sy(max_ranges)
-    real(dp), allocatable :: buf(:)
-    logical :: ok
+    real(dp), parameter :: zero(max_ranges) = 0.0_dp
+    real(dp), allocatable :: buf(:), blk(:, :)
+    logical :: ok, sided, shifted
     covered = .true.
-    !$omp parallel if(n >= omp_min_n) private(c, nr, m, jlo, jhi, sx, sy, buf, ok) reduction(.and.:covered)
+    sided = nreal < n
+    shifted = grid%lx > 0.0_dp .or. grid%ly > 0.0_dp
+    !$omp parallel if(n >= omp_min_n) private(c, nr, m, mp, mb, b, q, nb, jlo, jhi, sx, sy, buf, blk, ok) reduction(.and.:covered)
     allocate(buf(3 * 256))
+    mb = 0
     !$omp do schedule(dynamic, 16)
     do c = 1, size(grid%start) - 1
       if (grid%start(c + 1) == grid%start(c)) cycle
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
       m = sum(jhi(1:nr) - jlo(1:nr) + 1)
-      if (3 * m > size(buf)) then
-        deallocate(buf)
-        allocate(buf(6 * m))
+      if (block_worth(grid%start(c + 1) - grid%start(c), nr)) then
+        mp = ((m + block_pad - 1) / block_pad) * block_pad
+        if (mp > mb) then
+          if (mb > 0) deallocate(blk)
+          mb = max(2 * mp, 64)
+          allocate(blk(mb, nf))
+        end if
+        ! the candidates in i's image (x_j + s), their volume; with ghosts their half-plane
+        ! (moved with the image: gsx (x - sx) + gsy (y - sy) >= gsc  <=>  gsx x + gsy y >= gsc + gsx sx + gsy sy)
+        call block_copy(n, nr, jlo, jhi, xs, sx, m, blk(1:m, 1))
+        call block_copy(n, nr, jlo, jhi, ys, sy, m, blk(1:m, 2))
+        call block_copy(n, nr, jlo, jhi, vol, zero, m, blk(1:m, 3))
+        blk(m + 1:mp, 1) = block_far
+        blk(m + 1:mp, 2:3) = 0.0_dp
+        if (sided) then
+          call block_copy(n, nr, jlo, jhi, gsx, zero, m, blk(1:m, 4))
+          call block_copy(n, nr, jlo, jhi, gsy, zero, m, blk(1:m, 5))
+          q = 0
+          do b = 1, nr
+            nb = jhi(b) - jlo(b) + 1
+            blk(q + 1:q + nb, 6) = gsc(jlo(b):jhi(b)) + gsx(jlo(b):jhi(b)) * sx(b) + gsy(jlo(b):jhi(b)) * sy(b)
+            q = q + nb
+          end do
+          blk(m + 1:mp, 4:5) = 0.0_dp
+          blk(m + 1:mp, 6) = -1.0_dp
+        end if
+        call radius_block(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, nreal, &
+                          grid%order, grid%start(c), grid%start(c + 1) - 1, grid_cover(grid, c), sided, mp, &
+                          blk(1:mp, 1), blk(1:mp, 2), blk(1:mp, 3), blk(1:mp, 4), blk(1:mp, 5), blk(1:mp, 6), &
+                          blk(1:mp, 7), blk(1:mp, 8), hv, omega, ok)
+      else
+        if (3 * m > size(buf)) then
+          deallocate(buf)
+          allocate(buf(6 * m))
+        end if
+        call radius_cell(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
+                         nreal, grid%order, gsx, gsy, gsc, &
+                         grid%start(c), grid%start(c + 1) - 1, nr, jlo, jhi, sx, sy, grid_cover(grid, c), &
+                         m, buf(1:m), buf(m + 1:2 * m), buf(2 * m + 1:3 * m), hv, omega, ok)
       end if
-      call radius_cell(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, &
-                       nreal, grid%order, gsx, gsy, gsc, &
-                       grid%start(c), grid%start(c + 1) - 1, nr, jlo, jhi, sx, sy, grid_cover(grid, c), &
-                       m, buf(1:m), buf(m + 1:2 * m), buf(2 * m + 1:3 * m), hv, omega, ok)
       covered = covered .and. ok
     end do
     !$omp end do
     deallocate(buf)
+    if (mb > 0) deallocate(blk)
     !$omp end parallel
   end subroutine radius_depth_omega_sorted
+
+  !! radius_cell for a cell where the copy pays (block_worth), over a copy of its block (the mp
+  !! candidates bx, by in i's image with their volume bv and visibility half-plane bgx, bgy, bgc
+  !! moved with them; mp a multiple of block_pad, the padding far away with no volume): per particle,
+  !! branch-free loops over every candidate that the compiler vectorises, the kernel clamped at
+  !! q = 1 so that a candidate beyond R, unseen or padding adds zero; r of each candidate is kept
+  !! (pr) for the sums with the new R, and with ghosts the seen volume (pv). Every sum is taken in
+  !! block_pad partial sums (candidate q into lane mod(q - 1, 8) + 1), joined by lane_join:
+  !! a fixed order. pr, pv: work columns.
+  subroutine radius_block(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, nreal, &
+                          order, ilo, ihi, cover, sided, mp, bx, by, bv, bgx, bgy, bgc, pr, pv, hv, omega, ok)
+    integer(ip), intent(in) :: n, kernel_id, nreal, order(n), ilo, ihi, mp
+    real(dp), intent(in) :: xs(n), ys(n), vol(n), rad0(n), smoothing_k, rad_lo, rad_hi, omega_min, cover
+    logical, intent(in) :: sided
+    real(dp), intent(in) :: bx(mp), by(mp), bv(mp), bgx(mp), bgy(mp), bgc(mp)
+    real(dp), intent(inout) :: rad(n), hv(n), omega(n)
+    real(dp), intent(out) :: pr(mp), pv(mp)
+    logical, intent(out) :: ok
+    integer(ip) :: i, q
+    real(dp) :: ri, inv_ri, acc_h, acc_o, cnorm, lh(block_pad), lo(block_pad)
+    cnorm = kernel_norm(kernel_id)
+    ok = .true.
+    do i = ilo, ihi
+      if (order(i) > nreal) cycle
+      ! depth with the radius passed in
+      ri = rad(i)
+      inv_ri = 1.0_dp / ri
+      if (sided) then       ! the volume of the candidates seen from i (ghosts from their parent's side)
+        do q = 1, mp
+          pv(q) = merge(bv(q), 0.0_dp, bgx(q) * xs(i) + bgy(q) * ys(i) >= bgc(q))
+        end do
+      end if
+      if (kernel_id == kernel_wendland) then
+        if (sided) then
+          call block_distances(mp, xs(i), ys(i), inv_ri, bx, by, pv, kernel_wendland, pr, lh)
+        else
+          call block_distances(mp, xs(i), ys(i), inv_ri, bx, by, bv, kernel_wendland, pr, lh)
+        end if
+      else
+        if (sided) then
+          call block_distances(mp, xs(i), ys(i), inv_ri, bx, by, pv, kernel_cubic, pr, lh)
+        else
+          call block_distances(mp, xs(i), ys(i), inv_ri, bx, by, bv, kernel_cubic, pr, lh)
+        end if
+      end if
+      acc_h = lane_join(lh)
+      ri = min(max(smoothing_k * sqrt(vol(i) / (cnorm * inv_ri * inv_ri * acc_h)), rad_lo * rad0(i)), rad_hi * rad0(i))
+      rad(i) = ri
+      ! depth and Omega with the new radius, over the same candidates
+      inv_ri = 1.0_dp / ri
+      if (ri <= cover) then
+        if (kernel_id == kernel_wendland) then
+          if (sided) then
+            call block_terms(mp, inv_ri, pr, pv, kernel_wendland, lh, lo)
+          else
+            call block_terms(mp, inv_ri, pr, bv, kernel_wendland, lh, lo)
+          end if
+        else
+          if (sided) then
+            call block_terms(mp, inv_ri, pr, pv, kernel_cubic, lh, lo)
+          else
+            call block_terms(mp, inv_ri, pr, bv, kernel_cubic, lh, lo)
+          end if
+        end if
+        acc_h = lane_join(lh)
+        acc_o = lane_join(lo)
+      else
+        ok = .false.         ! pairs beyond the block: the caller sweeps again
+        acc_h = 1.0_dp
+        acc_o = 0.0_dp
+      end if
+      call depth_omega(cnorm, inv_ri, acc_h, acc_o, .not. radius_clipped(ri, rad0(i), rad_lo, rad_hi), omega_min, &
+                       hv(i), omega(i))
+    end do
+  end subroutine radius_block
+
+  !! Per candidate q of a block copy seen from (xi, yi): its distance pr(q), and the depth terms
+  !! pv f(pr/R) (inv_ri = 1/R; pv the volume, 0 where not seen) summed into the lanes lh.
+  !! Branch-free, mp a multiple of block_pad: the loop vectorises without a remainder.
+  pure subroutine block_distances(mp, xi, yi, inv_ri, bx, by, pv, kernel_id, pr, lh)
+    integer(ip), intent(in) :: mp, kernel_id
+    real(dp), intent(in) :: xi, yi, inv_ri
+    real(dp), intent(in) :: bx(mp), by(mp), pv(mp)
+    real(dp), intent(out) :: pr(mp), lh(block_pad)
+    integer(ip) :: q0, k, q
+    real(dp) :: dx, dy, f, df
+    lh = 0.0_dp
+    !GCC$ novector
+    do q0 = 0, mp - block_pad, block_pad
+      !GCC$ unroll 1
+      do k = 1, block_pad       ! vectorised: the lanes side by side (not unrolled before that)
+        q = q0 + k
+        dx = xi - bx(q)
+        dy = yi - by(q)
+        pr(q) = sqrt(dx * dx + dy * dy)
+        call kernel_shape_clamped(kernel_id, pr(q) * inv_ri, f, df)
+        lh(k) = lh(k) + pv(q) * f
+      end do
+    end do
+  end subroutine block_distances
+
+  !! The depth and Omega terms pv f(q) and pv r f'(q), q = pr inv_ri, of every candidate, summed
+  !! into the lanes lh, lo. Branch-free.
+  pure subroutine block_terms(mp, inv_ri, pr, pv, kernel_id, lh, lo)
+    integer(ip), intent(in) :: mp, kernel_id
+    real(dp), intent(in) :: inv_ri, pr(mp), pv(mp)
+    real(dp), intent(out) :: lh(block_pad), lo(block_pad)
+    integer(ip) :: q0, k, q
+    real(dp) :: f, df, r, v, ah(block_pad), ao(block_pad)
+    ah = 0.0_dp
+    ao = 0.0_dp
+    !GCC$ novector
+    do q0 = 0, mp - block_pad, block_pad
+      !GCC$ unroll 1
+      do k = 1, block_pad       ! vectorised: the lanes side by side (not unrolled before that)
+        q = q0 + k
+        r = pr(q)
+        v = pv(q)
+        call kernel_shape_clamped(kernel_id, r * inv_ri, f, df)
+        ah(k) = ah(k) + v * f
+        ao(k) = ao(k) + v * r * df
+      end do
+    end do
+    lh = ah
+    lo = ao
+  end subroutine block_terms
+
 
   !! radius_depth_omega_sorted for the particles ilo..ihi of one cell, whose block
   !! (nr slot ranges, m slots) holds every pair closer than cover. The first pass

@@ -17,6 +17,7 @@ module sph2d_neighbours
   implicit none
   private
   public :: cell_grid, grid_build, grid_refit, grid_block, grid_ranges, grid_cover, max_ranges, neighbour_count
+  public :: block_pad, block_far, block_worth, block_copy, lane_join
 
   type :: cell_grid
     real(dp) :: x0 = 0.0_dp, y0 = 0.0_dp   !! origin of cell (1,1), m
@@ -33,6 +34,16 @@ module sph2d_neighbours
   integer(ip), parameter :: max_ranges = 9
   !! largest reach in cells (cells are at least rmax / max_reach); 2*max_reach+1 <= max_ranges
   integer(ip), parameter :: max_reach = 4
+
+  !! Block copies (the pair sweeps of sph2d_depth and sph2d_momentum): in a cell of block_copy_min
+  !! slots or more, a column of the block's candidates is copied once into contiguous storage
+  !! (block_copy, with the image shift added to coordinates), padded to a multiple of block_pad (8 doubles: an AVX-512 vector)
+  !! with candidates at block_far (r^2 = 1e200 from any particle: beyond every radius, finite), so
+  !! that each particle of the cell runs one branch-free loop over all of them without a remainder.
+  !! block_worth says where the copy pays.
+  integer(ip), parameter :: block_pad = 8
+  integer(ip), parameter :: block_copy_min = 5
+  real(dp), parameter :: block_far = 1.0e100_dp
 
 contains
 
@@ -293,6 +304,42 @@ contains
       last = cells(b)
     end do
   end subroutine grid_ranges
+
+  !! The slots of the nr ranges jlo..jhi of a, one after the other, each range's plus its shift
+  !! s(b) (the image shift of grid_ranges for a coordinate, zeros for any other column):
+  !! out(1:m), m = the slots' count.
+  pure subroutine block_copy(n, nr, jlo, jhi, a, s, m, out)
+    integer(ip), intent(in) :: n, nr, jlo(nr), jhi(nr), m
+    real(dp), intent(in) :: a(n), s(nr)
+    real(dp), intent(inout) :: out(m)
+    integer(ip) :: b, q
+    q = 0
+    do b = 1, nr
+      if (s(b) == 0.0_dp) then
+        out(q + 1:q + jhi(b) - jlo(b) + 1) = a(jlo(b):jhi(b))
+      else
+        out(q + 1:q + jhi(b) - jlo(b) + 1) = a(jlo(b):jhi(b)) + s(b)
+      end if
+      q = q + jhi(b) - jlo(b) + 1
+    end do
+  end subroutine block_copy
+
+  !! Whether a cell of `slots` slots whose block has nr slot ranges takes the block copy: with
+  !! block_copy_min slots or more, or at least one slot per range (each column's copy costs about
+  !! as much per range as a particle's loop set-up over it: on periodic grids, 3 ranges and about
+  !! 4 slots at k = 2; open grids have small cells of 1-2 slots and 5-9 ranges, where the copy
+  !! costs more than it saves: measured, callgrind, docs/speed.md 2026-12-16 fourth round).
+  pure logical function block_worth(slots, nr)
+    integer(ip), intent(in) :: slots, nr
+    block_worth = slots >= block_copy_min .or. slots >= nr
+  end function block_worth
+
+  !! Partial sums of block_pad lanes (the pair sweeps sum candidate q of a block copy into lane
+  !! mod(q - 1, block_pad) + 1, side by side in SIMD registers) joined in a fixed order.
+  pure real(dp) function lane_join(a)
+    real(dp), intent(in) :: a(block_pad)
+    lane_join = ((a(1) + a(5)) + (a(2) + a(6))) + ((a(3) + a(7)) + (a(4) + a(8)))
+  end function lane_join
 
   !! Number of neighbours (self included) closer than radius of each of n points, by the cell
   !! list (periodic as grid_build; ierr as grid_build's, counts 0 then).
