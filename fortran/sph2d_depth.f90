@@ -128,7 +128,10 @@ contains
   !! passed in (the depth sum of depth_omega_sorted), R = k sqrt(V/H) clipped to [lo, hi] R0
   !! (returned in rad), then the depth and Omega of depth_omega_sorted with that R
   !! over the pairs of the first pass, kept in a buffer (radius_cell; same pairs,
-  !! same order, same arithmetic as the two sweeps one after the other).
+  !! same order, same arithmetic as the two sweeps one after the other); in cells where a
+  !! block copy pays (block_worth) over a copy of the block, branch-free and vectorised, with
+  !! every candidate's distance kept between the two sums (radius_block: the same pairs, the
+  !! sums in block_pad fixed lanes).
   !! covered = .false. when a new R exceeds grid_cover of its cell: hv and omega of
   !! that particle are then not computed and the caller sweeps again on a grid
   !! for the new R. Each particle's sums are taken by one thread in a fixed order.

@@ -11,17 +11,10 @@
 module sph2d_momentum
   use sph2d_kinds, only: dp, ip, omp_min_n
   use sph2d_kernels, only: kernel_shape_clamped, kernel_norm, kernel_cubic, kernel_wendland
-  use sph2d_neighbours, only: cell_grid, grid_ranges, max_ranges
+  use sph2d_neighbours, only: cell_grid, grid_ranges, max_ranges, block_pad, block_copy_min, block_far
   implicit none
   private
   public :: internal_force_sorted
-
-  !! the block copies are padded to a multiple of this many candidates (8 doubles: AVX-512)
-  integer(ip), parameter :: pad = 8
-  !! cells with fewer slots than this run the per-range loops (range_force) instead of the copy
-  integer(ip), parameter :: copy_min = 5
-  !! the padding's position: r^2 = 1e200 from any particle, beyond every radius, finite
-  real(dp), parameter :: far = 1.0e100_dp
 
 contains
 
@@ -29,9 +22,9 @@ contains
   !! dW/dr = c/R^3 f'(r/R) with 1/R and c/R^3 kept per particle (kernel_shape).
   !! Loops run cell by cell (the block found once per cell); each particle's
   !! sum is taken by one thread in a fixed order: thread-count independent.
-  !! In a cell of copy_min slots or more, the neighbour data of its block's candidates (every
+  !! In a cell of block_copy_min slots or more, the neighbour data of its block's candidates (every
   !! slot range, and the range's image shift in two more columns) are copied once into
-  !! contiguous columns, padded to a multiple of pad with candidates far away; per particle one
+  !! contiguous columns, padded to a multiple of block_pad with candidates far away; per particle one
   !! branch-free loop over all of them (block_force: the kernels clamped, zero off the pairs),
   !! which the compiler vectorises without a remainder, then the sum in candidate order. One
   !! long loop per particle instead of one short loop per slot range (range_force, still run in
@@ -74,7 +67,7 @@ contains
       if (grid%start(c + 1) == grid%start(c)) cycle
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
       m = sum(jhi(1:nr) - jlo(1:nr) + 1)
-      if (grid%start(c + 1) - grid%start(c) < copy_min) then
+      if (grid%start(c + 1) - grid%start(c) < block_copy_min) then
         ! few particles share this block: the copy would cost more than it saves
         if (m > mb) then
           if (mb > 0) deallocate(fx, fy, blk)
@@ -112,7 +105,7 @@ contains
         end do
         cycle
       end if
-      mp = ((m + pad - 1) / pad) * pad
+      mp = ((m + block_pad - 1) / block_pad) * block_pad
       if (mp > mb) then
         if (mb > 0) deallocate(fx, fy, blk)
         mb = max(2 * mp, 64)
@@ -146,7 +139,7 @@ contains
         q = q + nb
       end do
       ! padding: far away (no pair), every value finite and the depths positive
-      blk(m + 1:mp, 1) = far
+      blk(m + 1:mp, 1) = block_far
       blk(m + 1:mp, 2:5) = 0.0_dp
       blk(m + 1:mp, 6:7) = 1.0_dp
       blk(m + 1:mp, 8:9) = 0.0_dp
@@ -199,7 +192,7 @@ contains
   !! the candidates q = 1..mp of its cell's block (columns bx ... bc3: position in i's image,
   !! velocity, volume, radius, depth, N/Omega, wave speed, 1/R, c/R^3), zero where
   !! r >= max(R_i, R_j) or r = 0: pressure and, on approaching pairs, artificial viscosity.
-  !! Branch-free over contiguous columns, mp a multiple of pad: the loop vectorises with plain
+  !! Branch-free over contiguous columns, mp a multiple of block_pad: the loop vectorises with plain
   !! loads and no remainder.
   pure subroutine block_force(mp, xi, yi, usi, vsi, ri, hvi, gi, csi, iri, c3i, bx, by, bu, bv, bvol, brad, bh, &
                               bg, bcs, bir, bc3, bsx, bsy, kernel_id, av_on, av_alpha, av_beta, fx, fy)

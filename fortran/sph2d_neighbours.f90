@@ -17,7 +17,7 @@ module sph2d_neighbours
   implicit none
   private
   public :: cell_grid, grid_build, grid_refit, grid_block, grid_ranges, grid_cover, max_ranges, neighbour_count
-  public :: block_pad, block_far, block_worth, block_copy, lane_join
+  public :: block_pad, block_far, block_copy_min, block_worth, block_copy, lane_join
 
   type :: cell_grid
     real(dp) :: x0 = 0.0_dp, y0 = 0.0_dp   !! origin of cell (1,1), m
@@ -35,12 +35,12 @@ module sph2d_neighbours
   !! largest reach in cells (cells are at least rmax / max_reach); 2*max_reach+1 <= max_ranges
   integer(ip), parameter :: max_reach = 4
 
-  !! Block copies (the pair sweeps of sph2d_depth and sph2d_momentum): in a cell of block_copy_min
-  !! slots or more, a column of the block's candidates is copied once into contiguous storage
-  !! (block_copy, with the image shift added to coordinates), padded to a multiple of block_pad (8 doubles: an AVX-512 vector)
-  !! with candidates at block_far (r^2 = 1e200 from any particle: beyond every radius, finite), so
-  !! that each particle of the cell runs one branch-free loop over all of them without a remainder.
-  !! block_worth says where the copy pays.
+  !! Block copies (the pair sweeps of sph2d_depth and sph2d_momentum): in a cell where it pays
+  !! (block_worth; sph2d_momentum: block_copy_min slots or more), a column of the block's
+  !! candidates is copied once into contiguous storage (block_copy, the image shift added to
+  !! coordinates), padded to a multiple of block_pad (8 doubles: an AVX-512 vector) with candidates
+  !! at block_far (r^2 = 1e200 from any particle: beyond every radius, finite), so that each
+  !! particle of the cell runs one branch-free loop over all of them without a remainder.
   integer(ip), parameter :: block_pad = 8
   integer(ip), parameter :: block_copy_min = 5
   real(dp), parameter :: block_far = 1.0e100_dp

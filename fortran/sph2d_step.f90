@@ -55,8 +55,9 @@
 !! Speed: one cell-list build (two if a variable R outgrows its cells), one
 !! sweep for depth and Omega (with a variable R, in the same pass: the depth with
 !! R_in and the new R, the second sum over the pairs kept from the first), one for
-!! the forces, and one fused loop for kick, friction, drift, scatter and the
-!! finite check; every loop is an OpenMP loop whose per-particle sums do not
+!! the forces, and one loop for kick, friction, drift, scatter and the finite
+!! check, in chunks of friction_lanes slots whose frictions are solved side by
+!! side (sph2d_rheology friction_update_many); every loop is an OpenMP loop whose per-particle sums do not
 !! depend on the thread count.
 module sph2d_step
   use sph2d_kinds, only: dp, ip, omp_min_n, omega_min
