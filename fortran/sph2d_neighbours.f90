@@ -153,7 +153,7 @@ contains
     type(cell_grid), intent(inout) :: grid
     real(dp), intent(in) :: rad(:), rmax
     real(dp), allocatable :: cmax(:), tmp(:)
-    integer(ip) :: i, c, ix, iy, lo, hi, kmax, nxc, nyc
+    integer(ip) :: i, c, iy, lo, hi, d, kmax, nxc, nyc
     real(dp) :: cell
     nxc = grid%ncx
     nyc = grid%ncy
@@ -165,19 +165,21 @@ contains
       c = grid%cell(i)
       cmax(c) = max(cmax(c), rad(grid%order(i)))
     end do
-    do iy = 1, nyc
-      do ix = 1, nxc
-        lo = max(1_ip, ix - kmax)
-        hi = min(nxc, ix + kmax)
-        tmp(ix + (iy - 1) * nxc) = maxval(cmax(lo + (iy - 1) * nxc:hi + (iy - 1) * nxc))
+    ! the max filter as shifted whole-row (x) and whole-grid (y) maxima: the same maxima as a
+    ! window per cell, in loops over contiguous cells that vectorise
+    tmp = cmax
+    do d = 1, min(kmax, nxc - 1)
+      do iy = 1, nyc
+        lo = (iy - 1) * nxc
+        tmp(lo + 1 + d:lo + nxc) = max(tmp(lo + 1 + d:lo + nxc), cmax(lo + 1:lo + nxc - d))
+        tmp(lo + 1:lo + nxc - d) = max(tmp(lo + 1:lo + nxc - d), cmax(lo + 1 + d:lo + nxc))
       end do
     end do
-    do iy = 1, nyc
-      lo = max(1_ip, iy - kmax)
-      hi = min(nyc, iy + kmax)
-      do ix = 1, nxc
-        cmax(ix + (iy - 1) * nxc) = maxval(tmp(ix + (lo - 1) * nxc:ix + (hi - 1) * nxc:nxc))
-      end do
+    cmax = tmp
+    do d = 1, min(kmax, nyc - 1)
+      hi = (nyc - d) * nxc
+      cmax(1 + d * nxc:nxc * nyc) = max(cmax(1 + d * nxc:nxc * nyc), tmp(1:hi))
+      cmax(1:hi) = max(cmax(1:hi), tmp(1 + d * nxc:nxc * nyc))
     end do
     do c = 1, nxc * nyc
       grid%reach(c) = min(kmax, max(1_ip, int(ceiling(cmax(c) / cell), ip)))
