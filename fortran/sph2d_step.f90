@@ -77,6 +77,9 @@ module sph2d_step
   private
   public :: advance_step
 
+  !! ghosts are made for this times the largest radius passed in (see advance_step)
+  real(dp), parameter :: ghost_margin = 1.1_dp
+
 contains
 
   !> One step. q(n, nq) the state (updated), aux(n, naux) the per-particle inputs, par(npar) the
@@ -128,9 +131,19 @@ contains
     per_ly = par(ipar_per_ly)
     call dem_bind(nx, ny, dem_head, dem, bed)
 
-    rcut = maxval(q(:, iq_radius))
+    ! ghosts for a reach a little beyond the largest R passed in: a variable R that grows within
+    ! the step by less than the margin (a spreading flow: every step) needs no second set of
+    ! ghosts, cell list and depth sweep; the extra ghosts lie beyond every kernel, adding no term
+    rcut = ghost_margin * maxval(q(:, iq_radius))
     call make_ghosts(rcut)
-    call grid_build(nt, xe, ye, maxval(re), per_x0, per_lx, per_y0, per_ly, grid, ierr, re)
+    ! on an open grid the cells too are sized for the margin (when the largest R sets them), so that
+    ! a grown R still fits them (grid_refit) without a second cell list and depth sweep; a periodic
+    ! grid's cells are R wide, and wider cells would only add candidates
+    if (per_lx > 0.0_dp .or. per_ly > 0.0_dp) then
+      call grid_build(nt, xe, ye, maxval(re), per_x0, per_lx, per_y0, per_ly, grid, ierr, re)
+    else
+      call grid_build(nt, xe, ye, max(rcut, maxval(re)), per_x0, per_lx, per_y0, per_ly, grid, ierr, re)
+    end if
     if (ierr /= 0) then
       status(1) = 3
       return
