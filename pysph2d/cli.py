@@ -281,7 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
         + "\n"
         + _wrap(
             "Runs every rung, the paper reproduction, the measurement diagnoses and the example site "
-            "(about an hour on 2 cores at full resolution), printing a progress "
+            "(several hours on 2 cores at full resolution: 20 diagnoses; --quick about 5 minutes), printing a progress "
             "line as each part starts and ends; the Speed section shows the last "
             "`make bench` results (report/bench.json) and does not run the "
             "benchmarks."

@@ -179,7 +179,8 @@ def detectability_html() -> str:
     if not STORED.is_file():
         return (
             "<h3>The smallest effect it can see</h3><p>Not computed yet: run "
-            "<code>python -m pysph2d.verification.detectability</code> (about an hour).</p>"
+            "<code>python -m pysph2d.verification.detectability</code> (one diagnosis per size and effect, "
+            "several hours).</p>"
         )
     data = json.loads(STORED.read_text())
     rows = []

@@ -7,7 +7,7 @@ diagnosed blind with the default settings. The smallest detectable size is the s
 ladder at which the effect is named and also at every larger size (a size that is missed above a
 detected one counts as not detected below it).
 
-    python -m pysph2d.verification.detectability --out verification/data/detectability.json     # ~1 hour on 2 cores
+    python -m pysph2d.verification.detectability --out verification/data/detectability.json   # hours on 2 cores
 
 The report's measurements section shows the stored table with its provenance (commit, date, settings):
 it is computed by this module, not in `make report` (one diagnosis per size and effect).
