@@ -19,6 +19,7 @@ DEM's CRS (pysph2d.georaster), so GIS tools overlay them on the DEM they came fr
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -163,13 +164,19 @@ def hazard_maps(result: Result, terrain: Terrain | None = None) -> HazardMaps:
 def write_maps(maps: HazardMaps, out_dir: str | Path) -> list[Path]:
     """Each map as NAME.tif (GeoTIFF) and NAME.asc (ESRI ASCII, with its .prj when the DEM has a CRS),
     no data = -9999; the ESRI ASCII copies need the DEM's square cells and are skipped otherwise."""
+    return write_layers(maps.grid, maps.layers(), out_dir)
+
+
+def write_layers(grid: RasterGrid, layers: Mapping[str, np.ndarray], out_dir: str | Path) -> list[Path]:
+    """Named layers (ny, nx) on one grid as NAME.tif and NAME.asc (as write_maps: the run's maps, and a
+    sweep's per-cell maps, pysph2d.ensembles.maps)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = []
-    square = abs(maps.grid.dx - maps.grid.dy) <= 1e-6 * maps.grid.dx  # GeoTIFF steps are often float32-rounded
-    for name, values in maps.layers().items():
+    square = abs(grid.dx - grid.dy) <= 1e-6 * grid.dx  # GeoTIFF steps are often float32-rounded
+    for name, values in layers.items():
         for suffix in MAP_FORMATS:
             if suffix == ".asc" and not square:
                 continue
-            files.append(write_raster(out / f"{name}{suffix}", maps.grid, values))
+            files.append(write_raster(out / f"{name}{suffix}", grid, values))
     return files

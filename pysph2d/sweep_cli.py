@@ -30,7 +30,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     with open_ensemble(args.workers, scheduler_address(args.scheduler)) as ens:
         print(f"sweep {sweep.path.name}: {sweep.runs} runs of {sweep.case.name} ({sweep.method}) on {ens.describe()}")
         try:
-            rows = run_sweep(sweep, ens)
+            rows = run_sweep(sweep, ens, sweep.reducer())
         except KeyboardInterrupt as exc:  # keep the runs done, with a FAILED file saying so
             partial = getattr(exc, "rows", [])
             write_sweep(sweep, partial, ens, out, time.perf_counter() - started)
@@ -41,7 +41,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     bad = [r for r in rows if r.status != "ok"]
     for r in bad[:5]:
         print(f"  run {r.index} {r.status}: {r.reason}")
-    names = ", ".join(f.name for f in files)
+    names = ", ".join(f.name for f in files if f.parent == out)
+    rasters = [f for f in files if f.parent != out]
+    if rasters:  # a DEM case's per-cell maps (pysph2d.ensembles.sweep.write_sweep_maps)
+        names += f", {len(rasters)} rasters in {rasters[0].parent.name}/"
     print(f"{len(rows) - len(bad)} of {len(rows)} runs done, {len(bad)} failed -> {names} in {out}")
     if bad and len(bad) == len(rows):
         raise SimulationError(f"every run of the sweep failed; the first: {bad[0].reason}", float("nan"))

@@ -15,6 +15,8 @@ The sweep file (examples/sweep_cola.toml is a worked example; README "Sweeps and
     distribution = "uniform"           # uniform (low, high), normal (mean, std[, low, high]),
     low = 120.0                        # lognormal (median, log_std), list (values)
     high = 150.0
+    [maps]                             # a DEM case only (terrain kind dem_file)
+    thresholds_m = [0.1, 0.5, 1.0]     # P(peak thickness > t) per cell for each t (this default)
 
 Each run is a pure function of (case, values) -> observables, run on an ensemble (pysph2d.ensembles:
 local processes or Dask), so the rows do not depend on where nor on how many workers ran them. A run
@@ -24,8 +26,11 @@ stop time, steps, wall time, status, reason), and with saltelli sobol_indices.cs
 total index of each observable per input with 95 % bootstrap intervals), and sweep.json (the design,
 where it ran, the counts).
 
-Per-cell maps (probability of exceedance of peak thickness on a DEM, mean and 5/95 % per cell) enter
-through a MapReducer (pysph2d.ensembles.maps): run_sweep's `reducer`, applied where each run executed.
+For a DEM case, maps/ too: per DEM node over the successful runs, P(peak thickness > t) for each
+threshold (p_exceed_Tm) and the mean, 5 and 95 % of peak thickness (peak_thickness_mean_m, _p05_m,
+_p95_m), GeoTIFF and ESRI ASCII on the DEM's grid in its CRS (pysph2d.maps.write_layers). They enter
+through a MapReducer (pysph2d.ensembles.maps.PeakThicknessMaps): each run's peak-thickness map is made
+where the run executed, only that array travels back, and the maps are reduced in run order.
 """
 
 from __future__ import annotations
@@ -35,6 +40,8 @@ import dataclasses
 import io
 import json
 import math
+import shutil
+import tempfile
 import time
 import tomllib
 from collections.abc import Mapping, Sequence
@@ -49,7 +56,7 @@ from scipy.stats import qmc
 from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, load_case
 from ..errors import CaseError, SimulationError
 from .executor import Ensemble
-from .maps import MapReducer
+from .maps import DEFAULT_THRESHOLDS_M, MapReducer, PeakThicknessMaps
 from .sobol import saltelli_design, sobol_indices
 
 METHODS = ("lhs", "sobol", "saltelli")
@@ -99,6 +106,15 @@ class Sweep:
     samples: int
     seed: int
     plugins: tuple[str, ...] = ()
+    thresholds_m: tuple[float, ...] = ()  # the [maps] thresholds; () when the case has no DEM (no maps)
+
+    @property
+    def has_maps(self) -> bool:
+        return self.case.terrain.kind == "dem_file"
+
+    def reducer(self) -> MapReducer | None:
+        """The per-cell maps of this sweep: PeakThicknessMaps for a DEM case, else None."""
+        return PeakThicknessMaps(self.thresholds_m) if self.has_maps else None
 
     @property
     def runs(self) -> int:
@@ -191,8 +207,8 @@ def load_sweep(path: str | Path) -> Sweep:
     except tomllib.TOMLDecodeError as exc:
         raise CaseError("sweep", f"{path} is not valid TOML: {exc}") from None
     for k in data:
-        if k not in ("case", "plugins", "sampling", "fixed", "parameters"):
-            raise CaseError(f"sweep.{k}", "unknown key; allowed: case, plugins, sampling, fixed, parameters")
+        if k not in ("case", "plugins", "sampling", "fixed", "parameters", "maps"):
+            raise CaseError(f"sweep.{k}", "unknown key; allowed: case, plugins, sampling, fixed, parameters, maps")
     if not isinstance(data.get("case"), str):
         raise CaseError("sweep.case", "must name the case file (relative to the sweep file)")
     plugins = data.get("plugins", [])
@@ -231,10 +247,32 @@ def load_sweep(path: str | Path) -> Sweep:
     keys = [p.key for p in params]
     if len(set(keys)) < len(keys):
         raise CaseError("sweep.parameters", "a key is swept twice")
-    sweep = Sweep(path, case, params, method, samples, seed, plug)
+    thresholds = _thresholds(data.get("maps"), case)
+    sweep = Sweep(path, case, params, method, samples, seed, plug, thresholds)
     if sweep.runs > MAX_RUNS:
         raise CaseError("sweep.sampling.samples", f"{sweep.runs} runs; allowed: at most {MAX_RUNS}")
     return sweep
+
+
+def _thresholds(table: Any, case: Case) -> tuple[float, ...]:
+    """The [maps] table's thresholds_m (sorted; the default when absent); refused for a case without a DEM."""
+    dem = case.terrain.kind == "dem_file"
+    if table is None:
+        return DEFAULT_THRESHOLDS_M if dem else ()
+    if not dem:
+        raise CaseError("sweep.maps", f"per-cell maps need a DEM case (terrain kind dem_file), not {case.terrain.kind}")
+    if not isinstance(table, Mapping):
+        raise CaseError("sweep.maps", "must be a table with thresholds_m")
+    for k in table:
+        if k != "thresholds_m":
+            raise CaseError(f"sweep.maps.{k}", "unknown key; allowed: thresholds_m")
+    values = table.get("thresholds_m", list(DEFAULT_THRESHOLDS_M))
+    if not isinstance(values, list) or not values:
+        raise CaseError("sweep.maps.thresholds_m", "must be a non-empty array of thicknesses > 0 (m)")
+    out = sorted({_number(v, "sweep.maps.thresholds_m") for v in values})
+    if out[0] <= 0:
+        raise CaseError("sweep.maps.thresholds_m", f"thicknesses must be > 0 m, got {out[0]:g}")
+    return tuple(out)
 
 
 def apply_values(case: Case, values: Mapping[str, Any]) -> Case:
@@ -286,7 +324,7 @@ def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any]) -> RunR
     row = RunRow(index, dict(values))
     start = time.perf_counter()
     try:
-        result = simulate(apply_values(case, values))
+        result = simulate(apply_values(case, values), peaks=reducer is not None)
     except CaseError as exc:
         row.status, row.reason = "bad input", str(exc)
         return row
@@ -413,5 +451,36 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
         "wall_time_s": round(wall_s, 2),
         "sobol_indices": table,
     }
+    if sweep.has_maps:
+        files, used = write_sweep_maps(sweep, rows, out)
+        written += files
+        summary["maps"] = {"thresholds_m": list(sweep.thresholds_m), "runs_used": used, "files": [f.name for f in files]}
     written.append(write_text_atomic(out / "sweep.json", json.dumps(summary, indent=1, default=list) + "\n", "--out"))
     return written
+
+
+MAPS_DIR = "maps"
+
+
+def write_sweep_maps(sweep: Sweep, rows: Sequence[RunRow], out: Path) -> tuple[list[Path], int]:
+    """The per-cell maps of the successful runs (in run order) into out/maps/, written into a staging
+    folder and moved in whole; (files, runs used). No successful run: no maps."""
+    from ..maps import terrain_grid, write_layers
+    from ..terrain import make_terrain
+
+    reducer = sweep.reducer()
+    peaks = [r.map for r in rows if r.status == "ok" and r.map is not None]
+    if reducer is None or not peaks:
+        return [], 0
+    layers = reducer.combine(peaks)
+    grid = terrain_grid(make_terrain(sweep.case.terrain, sweep.case.base_dir))
+    target = out / MAPS_DIR
+    stage = Path(tempfile.mkdtemp(prefix=f".{MAPS_DIR}.", dir=out))
+    try:
+        names = [f.name for f in write_layers(grid, layers, stage)]
+        if target.exists():
+            shutil.rmtree(target)
+        stage.rename(target)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return [target / n for n in names], len(peaks)

@@ -106,3 +106,22 @@ def test_diagnose_command_with_an_unreachable_scheduler_exits_2(monkeypatch, cap
     assert main(["diagnose", str(path), "--quick", "--scheduler", "tcp://127.0.0.1:9"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("pysph2d: error: --scheduler: cannot reach the Dask scheduler")
+
+
+def test_dem_sweep_maps_on_dask_equal_the_process_pool(tmp_path, cluster):
+    import numpy as np
+
+    from tests.ensembles.test_sweep_maps import TINY
+
+    path = tmp_path / "sweep.toml"
+    path.write_text(TINY)
+    sweep = load_sweep(path)
+    with open_ensemble(2) as pool, open_ensemble(2, cluster) as dask:
+        a, b = run_sweep(sweep, pool, sweep.reducer()), run_sweep(sweep, dask, sweep.reducer())
+    assert all(r.status == "ok" and r.map.dtype == np.float32 for r in a + b)
+    for ra, rb in zip(a, b):
+        np.testing.assert_array_equal(ra.map, rb.map)  # the per-run peak maps, to the last bit
+    reducer = sweep.reducer()
+    assert reducer is not None
+    ma, mb = reducer.combine([r.map for r in a]), reducer.combine([r.map for r in b])
+    assert ma.keys() == mb.keys() and all(np.array_equal(ma[k], mb[k], equal_nan=True) for k in ma)

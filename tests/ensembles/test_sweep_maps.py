@@ -1,0 +1,104 @@
+"""pysph2d sweep on a DEM case: the per-cell exceedance and quantile rasters, georeferenced to the DEM,
+checked against the fraction counted by hand from the runs' own peak-thickness arrays."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rasterio
+
+from pysph2d.cli import main
+from pysph2d.ensembles import open_ensemble
+from pysph2d.ensembles.sweep import load_sweep, run_sweep
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+TINY = f"""
+case = "{(EXAMPLES / "valley.toml").as_posix()}"
+[sampling]
+method = "lhs"
+samples = 4
+seed = 3
+[fixed]
+"numerics.particle_spacing_m" = 5.0
+"numerics.end_time_s" = 8.0
+[[parameters]]
+key = "material.yield_stress_pa"
+distribution = "uniform"
+low = 200.0
+high = 3000.0
+[[parameters]]
+key = "effects.coulomb_friction.phi_deg"
+distribution = "uniform"
+low = 0.0
+high = 20.0
+[maps]
+thresholds_m = [1.0, 0.1, 0.5]
+"""
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "sweep.toml"
+    path.write_text(text)
+    return path
+
+
+def test_example_valley_sweep_loads():
+    sweep = load_sweep(EXAMPLES / "sweep_valley.toml")
+    assert sweep.has_maps and sweep.runs == 8 and sweep.thresholds_m == (0.1, 0.5, 1.0)
+    assert sweep.case.numerics.particle_spacing_m == 2.5
+
+
+def test_dem_sweep_writes_georeferenced_probability_maps(tmp_path):
+    path = write(tmp_path, TINY)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "2"]) == 0
+    sweep = load_sweep(path)
+    with open_ensemble(1) as one:  # the same runs in one process: the per-run arrays to count by hand
+        rows = run_sweep(sweep, one, sweep.reducer())
+    with open_ensemble(2) as two:  # and bit for bit what two workers computed
+        again = run_sweep(sweep, two, sweep.reducer())
+    assert all(np.array_equal(r.map, q.map) for r, q in zip(rows, again))
+    peaks = np.stack([r.map for r in rows if r.status == "ok"]).astype(float)
+    assert len(peaks) == 4 and peaks.dtype == float and len({float(p.max()) for p in peaks}) == 4
+    with rasterio.open(EXAMPLES / "valley" / "valley_dem.tif") as dem:
+        crs, transform, shape = dem.crs, dem.transform, dem.shape
+
+    def read(name: str) -> np.ndarray:
+        with rasterio.open(out / "maps" / f"{name}.tif") as src:
+            assert src.crs == crs and src.transform.almost_equals(transform) and src.shape == shape
+            return src.read(1, masked=True).filled(np.nan)[::-1]  # north-up file -> rows south to north
+
+    probs = [read(f"p_exceed_{t:g}m") for t in (0.1, 0.5, 1.0)]
+    for t, p in zip((0.1, 0.5, 1.0), probs):
+        assert np.nanmin(p) >= 0.0 and np.nanmax(p) <= 1.0
+        np.testing.assert_array_equal(p, np.mean(peaks > t, axis=0))  # counted by hand, exact (k / 4)
+    assert np.all(probs[0] >= probs[1]) and np.all(probs[1] >= probs[2])
+    assert probs[0].max() == 1.0 and 0.0 < probs[2].max()  # the flow reached cells past each threshold
+    mean, p05, p95 = (read(f"peak_thickness_{k}_m") for k in ("mean", "p05", "p95"))
+    assert np.all(p05 <= mean + 1e-12) and np.all(mean <= p95 + 1e-12) and np.any(p05 < p95)
+    np.testing.assert_allclose(mean, peaks.mean(axis=0), rtol=1e-12)
+    assert {f.name for f in (out / "maps").iterdir()} >= {"p_exceed_0.1m.asc", "peak_thickness_p95_m.asc"}
+    summary = json.loads((out / "sweep.json").read_text())
+    assert summary["maps"]["thresholds_m"] == [0.1, 0.5, 1.0] and summary["maps"]["runs_used"] == 4
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (("thresholds_m = [1.0, 0.1, 0.5]", "thresholds_m = [0.0, 0.5]"), "sweep.maps.thresholds_m"),
+        (("thresholds_m = [1.0, 0.1, 0.5]", "thresholds = [0.5]"), "sweep.maps.thresholds"),
+        (("valley.toml", "cola_A_W67.toml"), "sweep.maps"),  # a flume case has no DEM to map on
+    ],
+)
+def test_bad_maps_table_exit_2_naming_the_field(tmp_path, capsys, edit, field):
+    text = TINY.replace(*edit)
+    if "cola" in edit[1]:
+        text = text.replace('"numerics.particle_spacing_m" = 5.0', '"numerics.particle_spacing_m" = 0.02')
+    assert main(["sweep", str(write(tmp_path, text)), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and field in err[0], err
+    assert not (tmp_path / "out").exists()
