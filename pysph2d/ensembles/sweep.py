@@ -454,7 +454,8 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
     if sweep.has_maps:
         files, used = write_sweep_maps(sweep, rows, out)
         written += files
-        summary["maps"] = {"thresholds_m": list(sweep.thresholds_m), "runs_used": used, "files": [f.name for f in files]}
+        names = [f.name for f in files]
+        summary["maps"] = {"thresholds_m": list(sweep.thresholds_m), "runs_used": used, "files": names}
     written.append(write_text_atomic(out / "sweep.json", json.dumps(summary, indent=1, default=list) + "\n", "--out"))
     return written
 
