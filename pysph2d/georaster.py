@@ -3,9 +3,11 @@
 A raster is read onto the package's node grid: values z[j, i] at pixel centres
 x0 + i dx, y0 + j dy with dx, dy > 0 (x east, y north), whatever the file's orientation:
 north-up (negative y step, the usual), south-up, mirrored in x, or turned by a right
-angle (the rows running along x). A raster turned by another angle is refused (it needs
-resampling, which would change the data). The CRS (as WKT) and the no-data value are kept,
-and the maps a run writes go back on the same grid in the same CRS.
+angle (the rows running along x) are read as they are. A raster turned by another angle is
+resampled (bilinear, on a north-up grid over its footprint with the smaller pixel size; nodes
+outside the footprint have no data): the only case in which the values read are not the file's.
+The CRS (as WKT) and the no-data value are kept, and the maps a run writes go back on the same grid
+in the same CRS.
 """
 
 from __future__ import annotations
@@ -68,12 +70,7 @@ def _orient(data: np.ndarray, t: tuple[float, ...], name: str, where: str) -> tu
         sx, sy = b, d
         arr = data.T
     else:
-        angle = math.degrees(math.atan2(d, a))
-        raise CaseError(
-            where,
-            f"{name} is rotated by {angle:.4g} deg (affine terms b = {b:g}, d = {d:g}); only north-up, south-up, "
-            "mirrored or right-angle grids are read: resample it to a north-up grid (e.g. gdalwarp)",
-        )
+        return _resample_rotated(data, t, name, where)
     if sx == 0 or sy == 0 or not (math.isfinite(sx) and math.isfinite(sy)):
         raise CaseError(where, f"{name} has a zero or non-finite pixel size ({sx:g}, {sy:g})")
     ny, nx = arr.shape
@@ -87,6 +84,31 @@ def _orient(data: np.ndarray, t: tuple[float, ...], name: str, where: str) -> tu
         arr = arr[::-1, :]
         y_first += sy * (ny - 1)
     return np.ascontiguousarray(arr), RasterGrid(x_first, y_first, abs(sx), abs(sy), nx, ny)
+
+
+def _resample_rotated(data: np.ndarray, t: tuple[float, ...], name: str, where: str) -> tuple[np.ndarray, RasterGrid]:
+    """A raster turned by an angle that is not a right angle, resampled onto a north-up node grid over its
+    footprint: spacing the smaller pixel size, values bilinear in the file's pixel-centre index space
+    (exact for an elevation linear in x and y), NaN outside the footprint and next to no-data pixels."""
+    from scipy.ndimage import map_coordinates
+
+    a, b, c, d, e, f = t
+    det = a * e - b * d
+    if not math.isfinite(det) or abs(det) <= 1e-12 * max(a * a + d * d, b * b + e * e):
+        raise CaseError(where, f"{name} has a singular geotransform {t} (its pixels have no area)")
+    ny_in, nx_in = data.shape
+    h = min(math.hypot(a, d), math.hypot(b, e))
+    cols, rows = np.array([0.0, nx_in, 0.0, nx_in]), np.array([0.0, 0.0, ny_in, ny_in])
+    xs, ys = a * cols + b * rows + c, d * cols + e * rows + f
+    nx = max(int(math.floor((xs.max() - xs.min()) / h)), 2)
+    ny = max(int(math.floor((ys.max() - ys.min()) / h)), 2)
+    grid = RasterGrid(float(xs.min() + 0.5 * h), float(ys.min() + 0.5 * h), h, h, nx, ny)
+    x, y = np.meshgrid(grid.x - c, grid.y - f)
+    col = (e * x - b * y) / det - 0.5  # pixel-centre indices of the file's array
+    row = (-d * x + a * y) / det - 0.5
+    inside = (col >= -1e-9) & (col <= nx_in - 1 + 1e-9) & (row >= -1e-9) & (row <= ny_in - 1 + 1e-9)
+    values = map_coordinates(data, [row.ravel(), col.ravel()], order=1, mode="nearest").reshape(ny, nx)
+    return np.ascontiguousarray(np.where(inside, values, np.nan)), grid
 
 
 def read_raster(path: str | Path, where: str) -> Raster:

@@ -66,12 +66,23 @@ def test_non_square_grid_keeps_nx_and_ny(tmp_path):
     assert (turned.ny, turned.nx) == (31, 12)
 
 
-def test_a_raster_rotated_by_another_angle_is_refused(tmp_path):
+def test_a_raster_rotated_by_another_angle_is_resampled_north_up(tmp_path):
+    """30 deg: nodes on a north-up grid of the pixel size over the footprint; inside it the elevation is the
+    formula's at the node to the bilinear interpolation's error of its x y term (at most h^2/8 times the
+    largest curvature, 2 x 1e-4 / m here: 0.7 mm with h = 5 m); outside, no data."""
     a = math.radians(30.0)
     t = Affine(5 * math.cos(a), -5 * math.sin(a), 400000.0, 5 * math.sin(a), 5 * math.cos(a), 5000000.0)
-    _write(tmp_path / "rot.tif", t, (10, 10))
-    with pytest.raises(CaseError, match="rotated by 30 deg.*gdalwarp"):
-        make_terrain(TerrainSpec(kind="dem_file", file="rot.tif"), tmp_path)
+    _write(tmp_path / "rot.tif", t, (10, 12))
+    r = read_raster(tmp_path / "rot.tif", "terrain.file")
+    assert r.grid.dx == pytest.approx(5.0) and r.grid.dy == pytest.approx(5.0)
+    x, y = np.meshgrid(r.grid.x, r.grid.y)
+    ok = np.isfinite(r.values)
+    assert np.allclose(r.values[ok], bed(x[ok], y[ok]), atol=25.0 / 8 * 2e-4)
+    # the footprint holds 10 x 12 pixels of 25 m2: the nodes with data cover it but for a rim of one node
+    assert 0.75 * 120 < ok.sum() <= 120
+    assert r.grid.crs_wkt and "32632" in r.grid.crs_wkt
+    terrain = make_terrain(TerrainSpec(kind="dem_file", file="rot.tif"), tmp_path)
+    assert (terrain.ny, terrain.nx) == r.values.shape
 
 
 def test_a_raster_without_georeferencing_is_refused(tmp_path):
