@@ -47,25 +47,16 @@ def _stage_site_files(result: Result, stage: Path) -> None:
     observables (site.json, and the run's summary lines), quick-look PNG and particles as VTU + .pvd."""
     import json
 
-    from .maps import hazard_maps, write_maps
+    from .maps import write_maps
     from .quicklook import QUICKLOOK_FILE, write_quicklook
     from .release import make_release
-    from .site import read_path, release_top, site_observables
-    from .terrain import make_terrain
+    from .site import observe_site
     from .vtu import write_vtu_series
 
     case = result.case
-    terrain = make_terrain(case.terrain, case.base_dir)
-    maps = hazard_maps(result, terrain)
+    terrain, maps, path, top, obs = observe_site(result)
     write_maps(maps, stage)
-    path = (
-        read_path(Path(case.base_dir) / case.output.path_file, "output.path_file", terrain.crs_wkt)
-        if (case.output.path_file)
-        else None
-    )
     snap = result.snapshots
-    top = release_top(terrain, snap["x_m"][0], snap["y_m"][0])
-    obs = site_observables(maps, terrain, top, path)
     lost = float(result.info.get("lost_volume_m3", 0.0))
     (stage / "site.json").write_text(
         json.dumps(

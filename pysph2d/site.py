@@ -150,3 +150,19 @@ def site_observables(
     return SiteObservables(
         runout, dep_runout, angle, h, length, float(hit.sum() * cell), float(dep.sum() * cell), total, cx, cy, cz
     )
+
+
+def observe_site(result: Any) -> tuple[Terrain, HazardMaps, Any, tuple[float, float, float], SiteObservables]:
+    """A DEM run's terrain, hazard maps, path (output.path_file, or None), release top and site
+    observables: what `pysph2d run` writes as site.json and what a sweep's rows carry."""
+    from .maps import hazard_maps
+    from .terrain import make_terrain
+
+    case = result.case
+    terrain = make_terrain(case.terrain, case.base_dir)
+    maps = hazard_maps(result, terrain)
+    path_file = case.output.path_file
+    path = read_path(Path(case.base_dir) / path_file, "output.path_file", terrain.crs_wkt) if path_file else None
+    snap = result.snapshots
+    top = release_top(terrain, snap["x_m"][0], snap["y_m"][0])
+    return terrain, maps, path, top, site_observables(maps, terrain, top, path)

@@ -304,6 +304,11 @@ class RunRow:
     stop_time_s: float = math.nan
     steps: int = 0
     wall_time_s: float = math.nan
+    # a DEM case's site observables (pysph2d.site; NaN for a flume case or without output.path_file)
+    runout_m: float = math.nan
+    travel_angle_deg: float = math.nan
+    affected_area_m2: float = math.nan
+    deposit_volume_m3: float = math.nan
     map: Any = field(default=None, repr=False)
 
     def observable(self, name: str) -> float:
@@ -324,7 +329,8 @@ def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any]) -> RunR
     row = RunRow(index, dict(values))
     start = time.perf_counter()
     try:
-        result = simulate(apply_values(case, values), peaks=reducer is not None)
+        dem = case.terrain.kind == "dem_file"
+        result = simulate(apply_values(case, values), peaks=reducer is not None or dem)
     except CaseError as exc:
         row.status, row.reason = "bad input", str(exc)
         return row
@@ -335,6 +341,12 @@ def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any]) -> RunR
     row.wall_time_s = time.perf_counter() - start
     row.final_tip_m, row.final_width_m = result.final_tip_m, result.final_width_m
     row.stop_time_s, row.steps = result.stop_time_s, int(result.info.get("steps", 0))
+    if dem:
+        from ..site import observe_site
+
+        obs = observe_site(result)[-1]
+        row.runout_m, row.travel_angle_deg = obs.runout_m, obs.travel_angle_deg
+        row.affected_area_m2, row.deposit_volume_m3 = obs.affected_area_m2, obs.deposit_volume_m3
     if reducer is not None:
         row.map = reducer.per_run(result)
     return row
@@ -366,6 +378,7 @@ def _rows(outcomes: Sequence[Any], design: Sequence[dict[str, Any]]) -> list[Run
 
 
 CSV_FIELDS = ("status", "final_tip_m", "final_width_m", "stop_time_s", "steps", "wall_time_s", "reason")
+SITE_FIELDS = ("runout_m", "travel_angle_deg", "affected_area_m2", "deposit_volume_m3")  # DEM cases only
 
 
 def _cell(v: Any) -> str:
@@ -380,9 +393,10 @@ def rows_csv(sweep: Sweep, rows: Sequence[RunRow]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     keys = [p.key for p in sweep.parameters]
-    w.writerow(["run", *keys, *CSV_FIELDS])
+    fields = CSV_FIELDS + (SITE_FIELDS if sweep.case.terrain.kind == "dem_file" else ())
+    w.writerow(["run", *keys, *fields])
     for r in rows:
-        w.writerow([r.index, *(_cell(r.inputs[k]) for k in keys), *(_cell(getattr(r, f)) for f in CSV_FIELDS)])
+        w.writerow([r.index, *(_cell(r.inputs[k]) for k in keys), *(_cell(getattr(r, f)) for f in fields)])
     return buf.getvalue()
 
 

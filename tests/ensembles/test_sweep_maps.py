@@ -84,6 +84,14 @@ def test_dem_sweep_writes_georeferenced_probability_maps(tmp_path):
     assert {f.name for f in (out / "maps").iterdir()} >= {"p_exceed_0.1m.asc", "peak_thickness_p95_m.asc"}
     summary = json.loads((out / "sweep.json").read_text())
     assert summary["maps"]["thresholds_m"] == [0.1, 0.5, 1.0] and summary["maps"]["runs_used"] == 4
+    # a DEM sweep's rows carry the site observables (pysph2d.site): the affected area is the area of the
+    # nodes whose peak went above the case's threshold, counted here from the run's own peak array
+    table = np.genfromtxt(out / "runs.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
+    threshold = sweep.case.output.thickness_threshold_m
+    cell = abs(transform.a * transform.e)
+    for r, row in zip(rows, table):
+        assert row["runout_m"] > 0.0 and 0.0 < row["travel_angle_deg"] < 90.0 and row["deposit_volume_m3"] > 0.0
+        assert row["affected_area_m2"] == pytest.approx(cell * np.count_nonzero(r.map > threshold), rel=0.02)
 
 
 @pytest.mark.parametrize(
