@@ -25,9 +25,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare, model_case, plot_comparison
     from .core import single_thread
     from .effects import load_plugin, parse_effect_args
-    from .guard import check_out_dir, write_text_atomic
     from .measurements import load_measurements
-    from .preflight import check_resources
 
     for plugin in args.plugin or []:
         load_plugin(plugin)
@@ -36,21 +34,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if mset.maps:  # a real site's outline and rasters (pysph2d.site_compare)
         return _compare_site(args, mset, effects)
     case = model_case(mset, args.particle_spacing)
-    out = check_out_dir(args.out or f"compare-{mset.name}", "--out", _set_files(mset), overwrite=args.overwrite)
-    check_resources(case)
     single_thread()
-    comps = [("model", compare(mset, [], case))]
-    if effects:
-        comps.append(("model + " + ", ".join(e.describe() for e in effects), compare(mset, effects, case)))
-    _fail_if_failed(comps)
-    figures = _guard_write(lambda: plot_comparison(comps, out, mset.name), out)
-    report = {
-        "measurements": str(args.measurements),
-        "particle_spacing_m": case.numerics.particle_spacing_m,
-        "runs": [{"label": label, **c.to_json()} for label, c in comps],
-        "figures": [f.name for f in figures],
-    }
-    write_text_atomic(out / "metrics.json", json.dumps(report, indent=2) + "\n", "--out")
+    out, comps = _comparisons(args, mset, case, effects, compare, plot_comparison)
     for label, c in comps:
         n = mset.n_points
         print(f"{mset.name} [{label}]: chi2/n = {c.chi2 / n:.3g} (n = {n}, t0 = {c.t0_s:+.3f} s)")
@@ -65,25 +50,21 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
-def _set_files(mset: Any) -> list[Path]:
-    """The files a measurement set reads (outputs must not land among them)."""
-    return [Path(mset.path)] + [Path(o.file) for o in (*mset.observables, *mset.maps)]
-
-
-def _compare_site(args: argparse.Namespace, mset: Any, effects: list[Any]) -> int:
-    """compare on a site's [[map]] observables: misfit terms with their sigmas, the outlines figure."""
+def _comparisons(
+    args: argparse.Namespace, mset: Any, case: Any, effects: list[Any], compare_fn: Any, plot_fn: Any
+) -> tuple[Path, list[tuple[str, Any]]]:
+    """compare's common part (a flume's observables or a site's maps): the --out check, the model with and
+    without the effects, the figures and metrics.json; returns the folder and the labelled comparisons."""
     from .guard import check_out_dir, write_text_atomic
     from .preflight import check_resources
-    from .site_compare import compare_site, plot_site_comparison, site_case
 
-    case = site_case(mset, args.particle_spacing)
     out = check_out_dir(args.out or f"compare-{mset.name}", "--out", _set_files(mset), overwrite=args.overwrite)
     check_resources(case)
-    comps = [("model", compare_site(mset, [], case))]
+    comps = [("model", compare_fn(mset, [], case))]
     if effects:
-        comps.append(("model + " + ", ".join(e.describe() for e in effects), compare_site(mset, effects, case)))
+        comps.append(("model + " + ", ".join(e.describe() for e in effects), compare_fn(mset, effects, case)))
     _fail_if_failed(comps)
-    figures = _guard_write(lambda: plot_site_comparison(comps, out, mset.name), out)
+    figures = _guard_write(lambda: plot_fn(comps, out, mset.name), out)
     report = {
         "measurements": str(args.measurements),
         "particle_spacing_m": case.numerics.particle_spacing_m,
@@ -91,6 +72,20 @@ def _compare_site(args: argparse.Namespace, mset: Any, effects: list[Any]) -> in
         "figures": [f.name for f in figures],
     }
     write_text_atomic(out / "metrics.json", json.dumps(report, indent=2) + "\n", "--out")
+    return out, comps
+
+
+def _set_files(mset: Any) -> list[Path]:
+    """The files a measurement set reads (outputs must not land among them)."""
+    return [Path(mset.path)] + [Path(o.file) for o in (*mset.observables, *mset.maps)]
+
+
+def _compare_site(args: argparse.Namespace, mset: Any, effects: list[Any]) -> int:
+    """compare on a site's [[map]] observables: misfit terms with their sigmas, the outlines figure."""
+    from .site_compare import compare_site, plot_site_comparison, site_case
+
+    case = site_case(mset, args.particle_spacing)
+    out, comps = _comparisons(args, mset, case, effects, compare_site, plot_site_comparison)
     for label, c in comps:
         print(f"{mset.name} [{label}]: chi2 = {c.chi2:.3g} (n = {len(c.terms)} terms)")
         for t in c.terms:
