@@ -53,14 +53,15 @@ def _truth(name: str) -> dict:
 
 @pytest.fixture(scope="module")
 def hidden_friction(tmp_path_factory):
-    """`pysph2d diagnose` through the CLI on the set hiding Coulomb friction: the JSON it writes."""
+    """`pysph2d diagnose` through the CLI on the set hiding Coulomb friction, at the default settings (the
+    iterated error model; several minutes): the JSON it writes. At --quick budgets (no iteration) the right
+    candidate ranks first but stays above the noise level (329.6 against 235.8): docs/continuum.md §5."""
     out = tmp_path_factory.mktemp("diag") / "d.json"
     assert (
         main(
             [
                 "diagnose",
                 _set("hidden_coulomb_friction"),
-                "--quick",
                 "--effects",
                 ",".join(TEST_EFFECTS),
                 "--json",
@@ -72,7 +73,7 @@ def hidden_friction(tmp_path_factory):
     return json.loads(out.read_text())
 
 
-@pytest.mark.slow  # a whole diagnosis (tens of seconds)
+@pytest.mark.slow  # a whole diagnosis (minutes)
 def test_hidden_effect_ranks_first_and_is_named(hidden_friction):
     assert _truth("hidden_coulomb_friction")["hidden_effect"] == "coulomb_friction"
     assert hidden_friction["candidates"][0]["effect"] == "coulomb_friction"
@@ -83,7 +84,7 @@ def test_hidden_effect_ranks_first_and_is_named(hidden_friction):
 def test_misfit_after_is_at_the_noise_level(hidden_friction):
     v, th = hidden_friction["verdict"], hidden_friction["thresholds"]
     assert v["misfit_before"] > th["noise_base"]  # the base model fails ...
-    assert v["misfit_after"] <= th.noise[1]  # ... the effect brings it to noise level
+    assert v["misfit_after"] <= th["noise_q1"]  # ... the effect brings it to noise level
     assert v["misfit_after"] < 0.5 * v["misfit_before"]
 
 
@@ -92,7 +93,9 @@ def test_json_layout(hidden_friction):
     assert set(hidden_friction["base"]) >= {"misfit", "metrics"}
     assert set(hidden_friction["base"]["metrics"]["per_observable"]) == {"tip", "width", "deposit"}
     crit = [c["criterion"] for c in hidden_friction["candidates"]]
-    assert crit == sorted(crit) and len(crit) == len(TEST_EFFECTS)
+    # the judged fits (refitted at their own point) best first, the others listed as first stage only
+    first = hidden_friction["info"]["first_stage_only"]
+    assert crit == sorted(crit) and len(crit) + len(first) == len(TEST_EFFECTS)
     for c in hidden_friction["candidates"]:
         assert set(c) >= {"effect", "params", "misfit", "criterion"}
     assert set(hidden_friction["verdict"]) >= {"missing_effect", "misfit_before", "misfit_after"}
