@@ -206,6 +206,7 @@ def detectability_html() -> str:
         f"({data['wall_time_s']:.0f} s); not recomputed by the report. Down each ladder the trials stop at the "
         "first miss (–: not tried, counted as not detected)."
         + ("" if data.get("complete", True) else " <b>Incomplete</b>: the run stopped before the last trial.")
+        + (f" {html.escape(data['provenance_note'])}" if data.get("provenance_note") else "")
         + "</p>"
         "<table><tr><th>effect</th><th>parameter</th>"
         "<th colspan=3>sizes tried (large to small): verdict</th><th>smallest detected</th></tr>"

@@ -93,12 +93,15 @@ def smallest_detected(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def _table(rows: list[dict[str, Any]], settings: FitSettings, started: float, complete: bool) -> dict[str, Any]:
+def _table(
+    rows: list[dict[str, Any]], settings: FitSettings, started: float, complete: bool, commit: str
+) -> dict[str, Any]:
+    """The stored table; git_commit is the code's at the start of this run (each row keeps its own)."""
     return {
         "rows": rows,
         "smallest": smallest_detected(rows),
         "complete": complete,
-        "git_commit": _git_commit(),
+        "git_commit": commit,
         "date": time.strftime("%Y-%m-%d"),
         "settings": settings.__dict__,
         "truth": f"gridflow at {CELL_M * 1000:g} mm",
@@ -134,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--effects: unknown {', '.join(unknown)}; known: {', '.join(LADDER)}")
     rows: list[dict[str, Any]] = json.loads(out.read_text())["rows"] if args.resume and out.is_file() else []
     started = time.perf_counter()
+    commit = _git_commit()  # the code this run imported (the tree may move on while it runs)
     with tempfile.TemporaryDirectory() as tmp:
         for k, effect in enumerate(names):
             param, sizes = LADDER[effect]
@@ -143,15 +147,16 @@ def main(argv: list[str] | None = None) -> int:
                     done[0] if done else trial(effect, param, value, GRID_SEED + 7000 + 10 * k + j, Path(tmp), settings)
                 )
                 if not done:
+                    row["git_commit"] = commit
                     rows.append(row)
-                    _write(out, _table(rows, settings, started, False))
+                    _write(out, _table(rows, settings, started, False, commit))
                 print(
                     f"{effect} {param} = {value:g}: verdict {row['verdict'] or 'none'} [{row['wall_time_s']:.0f} s]",
                     flush=True,
                 )
                 if not row["detected"]:
                     break
-    result = _table(rows, settings, started, True)
+    result = _table(rows, settings, started, True, commit)
     _write(out, result)
     print(json.dumps(result["smallest"], indent=1))
     return 0
