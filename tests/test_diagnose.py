@@ -316,29 +316,46 @@ def test_numerical_dominance_names_the_spacing_that_would_settle_it():
     assert not quiet["dominates"]
 
 
-def test_point_error_is_the_model_minus_the_limit_at_that_point():
-    """The iterated approximation-error model's correction at a fitted point: levels that converge at first
-    order, f(i) = L + c i, give the error c i of the model at i exactly (formula data, not a model run)."""
-    from pysph2d.diagnose.numerical import point_error
+def test_point_error_is_the_model_minus_the_continuum_estimate_at_that_point():
+    """The iterated approximation-error model's correction at a fitted point: the point's second-finest
+    level plus the nominal's gap from that level to the limit. With levels f(i) = L + c i (formula data,
+    not a model run) and the nominal gap of the same law, the error of the model at i is c i exactly."""
+    from pysph2d.diagnose.numerical import point_error, point_spacings
     from pysph2d.diagnose.settings import FitSettings
 
-    st = FitSettings(particle_spacing_m=0.01, continuum_levels=3, ensemble=1)
+    st = FitSettings(particle_spacing_m=0.01, continuum_levels=4, ensemble=1)
+    assert point_spacings(st) == [0.00125, 0.01]  # not the 0.625 mm level: that one runs at the nominal only
     t = np.linspace(0.0, 2.0, 41)
     s = np.linspace(0.0, 1.0, 401)
-    spacings = [0.01 / 2**k for k in range(3, -1, -1)]  # finest first, as point_calls orders them
 
     def level(i: float) -> ModelRun:
         return ModelRun(t, 0.9 * t / 2 + 3.0 * i, 0.3 + 0 * t + 2.0 * i, 0 * t, s, 0.004 + 0 * s + 0.1 * i, 0.86)
 
-    num = NumericalError({"tip": np.zeros(3)}, None, {})
-    e = point_error([level(i) for i in spacings], st, num)
+    num = NumericalError({"tip": np.zeros(3)}, None, {}, level(0.0).minus(level(0.00125)))
+    e = point_error([level(i) for i in point_spacings(st)], st, num)
     assert e is not None and e.nominal is not None and e.probes == {}
     assert np.allclose(e.nominal.tip_m, 3.0 * 0.01, atol=1e-12)
     assert np.allclose(e.nominal.width_m, 2.0 * 0.01, atol=1e-12)
     corrected = e.correct(level(0.01))  # the model at i, corrected: the limit
     assert np.allclose(corrected.tip_m, 0.9 * t / 2, atol=1e-12)
     failed = ModelRun(t, t, t, t, s, s, 0.86, failed="unstable")
-    assert point_error([failed] + [level(i) for i in spacings[1:]], st, num) is None
+    assert point_error([failed, level(0.01)], st, num) is None
+    assert point_error([level(i) for i in point_spacings(st)], st, NumericalError({}, None, {})) is None
+
+
+def test_levels_have_their_own_lattice_counts():
+    """The finest level runs finest_ensemble lattices, the others ensemble; the runs are grouped back
+    by level in the order they were made."""
+    from pysph2d.diagnose.numerical import level_calls, level_members, level_sizes
+    from pysph2d.diagnose.settings import FitSettings
+
+    st = FitSettings(continuum_levels=4, ensemble=3, finest_ensemble=1)
+    calls, spacings = level_calls("p", (), st)
+    assert spacings == pytest.approx([0.000625, 0.00125, 0.0025, 0.005, 0.01])
+    assert level_sizes(st) == [1, 3, 3, 3, 3] and len(calls) == 13
+    assert [c[1][2] for c in calls[:2]] == pytest.approx([0.000625, 0.00125])  # finest first
+    groups = level_members(list(range(13)), level_sizes(st))
+    assert groups[0] == [0] and groups[1] == [1, 2, 3] and groups[-1] == [10, 11, 12]
 
 
 def test_iterate_leaders_judges_only_fits_under_the_same_correction(monkeypatch):
@@ -380,3 +397,29 @@ def test_the_sidak_correction_counts_every_candidate_tried():
     assert th.candidates_tried == 5
     assert th.lrt[1] == pytest.approx(thresholds(152, [1] * 5).lrt[1])
     assert th.lrt[1] > thresholds(152, [1, 1]).lrt[1] + 1.0
+
+
+def test_the_noise_of_a_fit_corrected_at_its_own_point():
+    """point_noise2 by hand: members whose tips differ by constant offsets have a known spread per level;
+    the finest level's noise is bounded by the second-finest's when it has one lattice, and measured when
+    it has more (formula data, not a model run)."""
+    from pysph2d.diagnose.numerical import point_noise2
+    from pysph2d.diagnose.settings import FitSettings
+    from pysph2d.measurements import Observable
+
+    t = np.linspace(0.0, 2.0, 41)
+    s = np.linspace(0.0, 1.0, 11)
+
+    def members(offsets: list[float]) -> list[ModelRun]:
+        return [ModelRun(t, 0.5 * t + d, 0.3 + 0 * t, 0 * t, s, 0 * s, 0.86) for d in offsets]
+
+    obs = Observable("tip", "tip.csv", t[5:30], 0.5 * t[5:30], np.full(25, 0.003))
+    fine = members([0.0, 0.002, 0.004])  # sample standard deviation 2 mm
+    s_i = np.full(25, 0.006)
+    st = FitSettings(ensemble=3, finest_ensemble=1)
+    got = point_noise2([members([0.0]), fine], obs, s_i, 2.0, st)
+    # (2 x 6^2 + 2^2) / 3 + (2/(2-1))^2 x (2^2 / 1 + 2^2 / 3), in mm^2
+    assert np.allclose(got, 1e-6 * ((72 + 4) / 3 + 4 * (4 + 4 / 3)))
+    finest = members([0.0, 0.001, 0.002])  # 1 mm, measured when the finest has three lattices
+    got3 = point_noise2([finest, fine], obs, s_i, 2.0, FitSettings(ensemble=3, finest_ensemble=3))
+    assert np.allclose(got3, 1e-6 * ((72 + 4) / 3 + 4 * (1 / 3 + 4 / 3)))

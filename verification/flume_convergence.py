@@ -2,26 +2,28 @@
 
 What it tests. The flume and release box of the measurement sets (pysph2d/data/cola_flume.toml) with
 three materials spanning the shipped sets and the paper (tau_y = 18, 30 and 136 Pa), run with the
-numerics of that default case (the diagnosis's model) at particle spacings halving down to
-1.25 mm (quick: 10, 5 and 2.5 mm, one lattice each). Each level is the mean of three initial lattices
-(SPH particle paths are chaotic). Richardson extrapolation of the final tip, the final width and the
-centre-line deposit (pysph2d.convergence): the observed order from the three finest levels, the limit
-and its grid-convergence index (GCI, Roache's factor 1.25).
+numerics of that default case (the diagnosis's model: cubic spline, k = 4.5) at particle spacings
+halving from 10 mm down to 0.625 mm (quick: 10, 5 and 2.5 mm, one lattice each). Each level is the
+mean of three initial lattices (SPH particle paths are chaotic), the finest of three as well here.
+Richardson extrapolation of the final tip, the final width and the centre-line deposit
+(pysph2d.convergence): the observed order from the three finest levels, the limit and its
+grid-convergence index (GCI, Roache's factor 1.25).
 
-Why the width converged slowly, and what changed. With k = R/i = 2 the final width on the 30 Pa
-material was 36.1 / 33.5 / 31.6 / 29.5 cm at i = 10 / 5 / 2.5 / 1.25 mm (three lattices each):
-differences of 2.6, 1.9 and 2.1 cm, an observed order of about 0.3, so no limit could be trusted.
-The candidates: (a) the 1 mm threshold on the kernel-smoothed field: the contour lies about half a rim
-radius outside the outermost particle, and the rim radius grows to 3-4 R0 as the layer thins; but the
-width of the particle cloud itself (33.4 / 31.0 / 30.2 cm) converges just as slowly, so the operator
-adds an O(i) offset and is not the cause; (b) the variable radius's upper clip (4 R0, hit at the rim
-at rest): lifting it to 8 or 16 R0 changed the width by 0.2 cm; (c) artificial viscosity: off, 0.1 cm;
-(d) too few neighbours: the cubic spline at k = 2 has 12 lattice neighbours and unstable pairing modes
-of the square lattice (theory.md section 4: omega^2 < 0 at R/i = 2, none at 2.4), and in the thinning,
-disordered layer the grad-h factor Omega falls to a median 0.82 (rim 0.6) at i = 1 cm, which scales
-the pressure force up by 1/Omega: the layer spreads too far sideways. At k = 3 the same runs give
-33.8 / 31.1 / 28.3 / 26.8 cm (order about 0.8 at the fine end). So the default case of the measurement
-sets, the model the diagnosis fits, uses k = 3; the paper's k = 2 runs stay in the paper section.
+Why the width converged slowly, and what changed. (1) At k = R/i = 2 (the paper's) the cubic spline has
+12 lattice neighbours and unstable pairing modes (theory.md section 4), and the grad-h factor Omega
+fell to 0.6-0.8 in the thinning layer: the width converged at order ~0.3. (2) At fixed k the front
+lags its bulk where the flow stretches along its travel; k = 4.5 removes it (docs/front_check.md).
+(3) What remained is the observation of a thin deposit: the 18 Pa mud comes to rest as a layer of
+median thickness 2.2 mm whose widest point is on the incline, with rim particles 1.5-2 mm thick at
+the radius clip 4 R0 (9 cm at 5 mm). The 1 mm contour of the kernel-smoothed field lies outside the
+outermost particles by a halo of order R: 5.1 / 2.75 / 1.4 / 0.5 cm at 5 / 2.5 / 1.25 / 0.625 mm (one
+lattice), first order in i with a large constant, so down to 1.25 mm the width's levels differ by
+2.1-2.6 cm per halving and the three-level limit of 5 / 2.5 / 1.25 mm, with its order clipped at 0.5,
+over-extrapolated by centimetres. With the 0.625 mm level the 18 Pa width's last halving moves it by
+0.3 cm (33.1 / 30.75 / 28.6 / 28.3 cm at 5 / 2.5 / 1.25 / 0.625 mm, three lattices), the observed
+order is above the formal 1 and clipped to it, and the GCI uses the larger of the finest difference
+and the next one scaled to the finest (convergence.richardson), 1.25 x 2.1 cm / 2. The operator is
+kept (it is the measurement's definition: 1 mm of thickness); the finest level is what changed.
 
 Tolerances and why (stated before the full run). Per material: the observed order of the final width
 and of the deposit >= 0.5 (theory.md section 3 expects about 1 for fronts; below 0.5 the limit is not
@@ -65,14 +67,17 @@ MATERIALS: dict[str, dict[str, float]] = {
     "control_30Pa": {"density_kg_m3": 1620.0, "yield_stress_pa": 30.0, "viscosity_pa_s": 0.05},
     "paper_136Pa": {k: v for k, v in flume.shipped_material("A-W67").items() if k != "rheology"},
 }
-FULL_SPACINGS_M = (0.01, 0.005, 0.0025, 0.00125)
+FULL_SPACINGS_M = (0.01, 0.005, 0.0025, 0.00125, 0.000625)
 QUICK_SPACINGS_M = (0.01, 0.005, 0.0025)
 FULL_MEMBERS, QUICK_MEMBERS = 3, 1
 END_S = 2.5
 ORDER_MIN = 0.5
 GCI_MAX_M = 0.03
 QUICK_JUDGED = ("paper_136Pa",)  # in the asymptotic range at the quick levels (module docstring)
-QUICK_GCI_MAX_M = GCI_MAX_M * (QUICK_SPACINGS_M[-1] / FULL_SPACINGS_M[-1]) ** ORDER_MIN  # 4.2 cm at 2.5 mm
+# carried from 1.25 mm, the full run's finest level when it was stated; kept when the 0.625 mm level was
+# added (carrying it from there would widen it to 6 cm)
+QUICK_GCI_FROM_M = 0.00125
+QUICK_GCI_MAX_M = GCI_MAX_M * (QUICK_SPACINGS_M[-1] / QUICK_GCI_FROM_M) ** ORDER_MIN  # 4.2 cm at 2.5 mm
 
 
 def flume_case(material: dict[str, float], end_s: float = END_S) -> Case:
@@ -201,10 +206,10 @@ def _quick_note() -> str:
     others = ", ".join(n for n in MATERIALS if n not in QUICK_JUDGED)
     return (
         f"<p>Quick resolution judges {', '.join(QUICK_JUDGED)} with the GCI limit carried to the quick finest "
-        f"spacing, {100 * GCI_MAX_M:g} cm x ({QUICK_SPACINGS_M[-1] * 1000:g}/{FULL_SPACINGS_M[-1] * 1000:g})"
+        f"spacing, {100 * GCI_MAX_M:g} cm x ({QUICK_SPACINGS_M[-1] * 1000:g}/{QUICK_GCI_FROM_M * 1000:g})"
         f"^{ORDER_MIN:g} = {100 * QUICK_GCI_MAX_M:.1f} cm, and orders &gt;= {ORDER_MIN:g}; {others} only on their "
         f"width falling under refinement: at these levels they are not yet in the asymptotic range (the full "
-        f"run's order comes from its 1.25 mm level), so their GCIs and orders are reported only.</p>"
+        f"run's order comes from its finer levels), so their GCIs and orders are reported only.</p>"
     )
 
 

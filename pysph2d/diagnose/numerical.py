@@ -41,14 +41,34 @@ def _member_task(args: tuple) -> ModelRun:
     return run_model(lattice_case(case, member))
 
 
+def level_spacings(settings: FitSettings) -> list[float]:
+    """The spacings of the levels i/2^L, ..., i/2, i of the approximation-error model (finest first)."""
+    return [settings.particle_spacing_m / LEVEL_RATIO**k for k in range(settings.continuum_levels, -1, -1)]
+
+
+def level_sizes(settings: FitSettings) -> list[int]:
+    """Lattices per level of level_spacings: settings.finest_ensemble at the finest (the costliest
+    level, whose lattice noise is the smallest), settings.ensemble at the others."""
+    return [settings.finest_ensemble] + [settings.ensemble] * settings.continuum_levels
+
+
 def level_calls(
     path: str, plugins: tuple[str, ...], settings: FitSettings
 ) -> tuple[list[tuple[Any, tuple]], list[float]]:
-    """The member runs at the nominal material of the levels i/2^L, ..., i/2, i (finest first, so the
-    longest start first) as separate pool tasks, and the levels' spacings."""
-    spacings = [settings.particle_spacing_m / LEVEL_RATIO**k for k in range(settings.continuum_levels, -1, -1)]
-    calls = [(_member_task, (path, plugins, d, m)) for d in spacings for m in range(settings.ensemble)]
+    """The member runs at the nominal material of the levels of level_spacings as separate pool tasks
+    (finest first, so the longest start first), and the levels' spacings."""
+    spacings = level_spacings(settings)
+    calls = [(_member_task, (path, plugins, d, m)) for d, n in zip(spacings, level_sizes(settings)) for m in range(n)]
     return calls, spacings
+
+
+def level_members(runs: Sequence[ModelRun], sizes: Sequence[int]) -> list[list[ModelRun]]:
+    """Runs made in the order of level_calls grouped by level: sizes[k] members at level k."""
+    out, start = [], 0
+    for n in sizes:
+        out.append(list(runs[start : start + n]))
+        start += n
+    return out
 
 
 def _point_member_task(args: tuple) -> ModelRun:
@@ -63,31 +83,33 @@ def _point_member_task(args: tuple) -> ModelRun:
     return run_model(lattice_case(case, member), effects)
 
 
+def point_spacings(settings: FitSettings) -> list[float]:
+    """The two spacings run at a fitted point: the nominal's second-finest level and the model's i."""
+    return [level_spacings(settings)[1], settings.particle_spacing_m]
+
+
 def point_calls(
     path: str, plugins: tuple[str, ...], settings: FitSettings, point: tuple[float, float, str | None, dict[str, float]]
 ) -> list[tuple[Any, tuple]]:
-    """The member runs of the levels of level_calls at a fitted point (tau factor, mu factor, effect,
-    its values): the continuum limit there, for the iterated approximation-error model."""
-    spacings = [settings.particle_spacing_m / LEVEL_RATIO**k for k in range(settings.continuum_levels, -1, -1)]
-    return [(_point_member_task, (path, plugins, d, m, *point)) for d in spacings for m in range(settings.ensemble)]
+    """The member runs at a fitted point (tau factor, mu factor, effect, its values) at point_spacings,
+    settings.ensemble lattices each: the continuum estimate there, for the iterated error model."""
+    members = range(settings.ensemble)
+    return [(_point_member_task, (path, plugins, d, m, *point)) for d in point_spacings(settings) for m in members]
 
 
 def point_error(runs: Sequence[ModelRun], settings: FitSettings, num: NumericalError) -> NumericalError | None:
-    """The error at one fitted point, from the runs of point_calls: the model at i minus the Richardson
-    limit of the finer levels, as a NumericalError with no probes (every run near the point gets this
-    correction) and the nominal sigma. None when a run failed."""
-    n_levels = settings.continuum_levels + 1
-    spacings = [settings.particle_spacing_m / LEVEL_RATIO**k for k in range(settings.continuum_levels, -1, -1)]
-    levels = [mean_run(g) for g in level_members(runs, n_levels, settings.ensemble)]
-    if any(r.failed for r in levels):
+    """The error at one fitted point from the runs of point_calls: the model at i minus the continuum
+    estimate there, the point's run at the second-finest level plus the nominal's gap from that level to
+    its limit (num.gap). Nothing is extrapolated at the point: on the flume the coarser levels are not in
+    their asymptotic range (a three-level limit of 5 / 2.5 / 1.25 mm missed the continuum by centimetres,
+    docs/continuum.md section 7), and the gap left below the second-finest level is a few millimetres.
+    As a NumericalError with no probes (every run near the point gets it) and the nominal sigma; None
+    when a run failed."""
+    fine, model = (mean_run(g) for g in level_members(runs, [settings.ensemble, settings.ensemble]))
+    if fine.failed or model.failed or num.gap is None:
         return None
-    lim = extrapolate(levels[:-1], spacings[:-1], None if len(spacings) > 3 else TWO_LEVEL_ORDER)
-    return NumericalError(num.sigma_m, levels[-1].minus(lim.run), {})
-
-
-def level_members(runs: Sequence[ModelRun], n_levels: int, members: int) -> list[list[ModelRun]]:
-    """The member runs of level_calls grouped by level (finest first)."""
-    return [list(runs[k * members : (k + 1) * members]) for k in range(n_levels)]
+    sigma = num.point_sigma_m or num.sigma_m
+    return NumericalError(sigma, model.minus(fine).minus(num.gap), {}, num.gap, sigma)
 
 
 def lattice_sigma(members: Sequence[ModelRun], obs: Any) -> np.ndarray:
@@ -134,6 +156,9 @@ class NumericalError:
     # effect -> (errors at its probe points, their positions t along the axis, {param: (off, probe)});
     # t = (value - off) / (probe - off): 1 at the probe, PROBE_STEPS further out
     probes: dict[str, tuple[list[ModelRun], list[float], dict[str, tuple[float, float]]]] = field(default_factory=dict)
+    gap: ModelRun | None = None  # the limit minus the second-finest level at the nominal material (point_error)
+    # the sigma of a fit corrected at its own point (point_error): no probe's two-level change in it
+    point_sigma_m: dict[str, np.ndarray] = field(default_factory=dict)
 
     def error_at(self, effect: str | None, values: dict[str, float]) -> ModelRun | None:
         """The modelled discretisation error at a parameter point: piecewise linear in t between the
@@ -219,6 +244,22 @@ def probe_points(params: Sequence[Param]) -> list[tuple[float, dict[str, float]]
     return out
 
 
+def point_noise2(
+    groups: Sequence[Sequence[ModelRun]], obs: Any, s_i: np.ndarray, rp: float, settings: FitSettings
+) -> np.ndarray:
+    """The lattice-noise variance of a run corrected at its own point (point_error), per observation point:
+    the fitted run and the point's model at i (m lattices each), the point's second-finest level (m), and
+    the nominal gap, r^p/(r^p - 1) times the difference of the finest and second-finest levels. The finest
+    level's noise is measured when it has two lattices or more, else bounded by the second-finest's (noise
+    falls under refinement). No probe's two-level change enters: the point's correction is not
+    interpolated."""
+    m, mf = settings.ensemble, settings.finest_ensemble
+    s_fine = lattice_sigma(groups[1], obs)
+    s_finest = lattice_sigma(groups[0], obs) if len(groups[0]) > 1 else s_fine
+    c = rp / (rp - 1.0)
+    return (2.0 * s_i**2 + s_fine**2) / m + c**2 * (s_finest**2 / mf + s_fine**2 / m)
+
+
 def numerical_error(
     path: str | Path,
     mset: MeasurementSet,
@@ -250,7 +291,7 @@ def numerical_error(
     n_members = len(calls)
     calls += [(_difference_task, (str(path), plug, pt, spacing, m)) for pt in points[1:]]
     results = run_tasks(pool, calls)
-    groups = level_members(results[:n_members], len(spacings), m)
+    groups = level_members(results[:n_members], level_sizes(settings))
     levels = [mean_run(g) for g in groups]
     outs = results[n_members:]
     if any(r.failed for r in levels):
@@ -274,7 +315,7 @@ def numerical_error(
             errs, ts, _ = probes.setdefault(name, ([], [], {p.name: (p.off, probe_value(p)) for p in searched[name]}))
             errs.append(nominal.combined(o["diff"].minus(base_diff).scaled(factor), 1.0, 1.0))
             ts.append(t)
-    sigma, parts = {}, {}
+    sigma, parts, point_sigma = {}, {}, {}
     for obs in mset.observables:
         gci2 = lim.sigma_on(obs.kind, obs.axis) ** 2
         s_i, s_half = lattice_sigma(groups[-1], obs), lattice_sigma(groups[-2], obs)
@@ -285,18 +326,23 @@ def numerical_error(
         # covariance as a rank-one term (compare.chi2), the lattice noise as independent per-sample noise
         sigma[obs.kind] = np.sqrt(noise2)
         sigma[obs.kind + SYSTEMATIC] = lim.profiles_on(obs.kind, obs.axis)
+        point2 = point_noise2(groups, obs, s_i, LEVEL_RATIO ** lim.order[obs.kind], settings)
+        point_sigma[obs.kind] = np.sqrt(point2)
+        point_sigma[obs.kind + SYSTEMATIC] = sigma[obs.kind + SYSTEMATIC]
         parts[obs.kind] = {
             "nominal_correction_rms_m": float(np.sqrt(np.mean(predict(nominal, obs) ** 2))),
             "limit_gci_m": math.sqrt(float(np.mean(gci2))),
             "lattice_noise_m": math.sqrt(float(np.mean(noise2))),
+            "lattice_noise_at_own_point_m": math.sqrt(float(np.mean(point2))),
             "observed_order": num_or_none(lim.observed_order[obs.kind]),
             "order_used": lim.order[obs.kind],
         }
     info = {
         "reference": "Richardson limit of " + ", ".join(f"{d:g}" for d in lim.spacings_m) + " m",
         "model": f"mean of {m} lattices at i = {spacing:g} m",
+        "lattices_per_level": level_sizes(settings),
         "points": 1 + sum(len(v[0]) for v in probes.values()),
         "per_observable": parts,
         "limit": lim,
     }
-    return NumericalError(sigma, nominal, probes), info
+    return NumericalError(sigma, nominal, probes, lim.run.minus(levels[1]), point_sigma), info

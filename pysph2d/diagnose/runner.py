@@ -166,6 +166,8 @@ def diagnose(
         first_stage: list[Fit] = []
         if settings.iterate_top > 0:
             base, fits, first_stage, iterated = iterate_leaders(str(path), plugins, base, fits, num, settings, pool, n)
+            if iterated and num.point_sigma_m:  # the judged fits carry their own point's correction and sigma
+                sigma_num = num.point_sigma_m
             phases["iteration"] = time.perf_counter() - started - sum(phases.values())
     finally:
         if pool is not None:

@@ -21,13 +21,17 @@ class FitSettings:
     probes: int = 4
     workers: int = 2
     numerical_points: str = "all"  # "all": nominal + each candidate's probe; "nominal": nominal only
-    continuum_levels: int = 3  # levels i/2, i/4, ... of the Richardson limit at the nominal material
+    # levels i/2, i/4, ... of the Richardson limit at the nominal material: down to 0.625 mm at i = 1 cm, the
+    # first level at which the flume's width is in its asymptotic range (docs/continuum.md section 8)
+    continuum_levels: int = 4
     ensemble: int = 3  # lattices averaged per model evaluation (run_ensemble)
+    # lattices at the finest level: it costs about 8 times the next one, and its lattice noise is the smallest
+    finest_ensemble: int = 1
     refine_top: int = 2  # the best candidates get a second, finer local fit (theory.md 5.3 step 4)
     refine_evals: int = 16
     # the base and this many leading candidates are refitted with the error taken at their own fitted
-    # point (numerical.point_calls: the continuum limit at those parameters), not the nominal error plus
-    # its first-order change; 0 switches the iteration off
+    # point (numerical.point_calls: the second-finest level at those parameters plus the nominal's gap from
+    # that level to the limit), not the nominal error plus its first-order change; 0 switches it off
     iterate_top: int = 2
     # where the runs execute: None for `workers` local processes, else a Dask scheduler address
     # ("local": a LocalCluster of `workers` processes started by the diagnosis); pysph2d.ensembles
@@ -37,7 +41,14 @@ class FitSettings:
 DEFAULT_SETTINGS = FitSettings()
 # `--quick`, the tests, the quick report
 QUICK_SETTINGS = FitSettings(
-    base_evals=10, candidate_evals=12, probes=3, refine_top=1, refine_evals=8, continuum_levels=2, iterate_top=0
+    base_evals=10,
+    candidate_evals=12,
+    probes=3,
+    refine_top=1,
+    refine_evals=8,
+    continuum_levels=2,
+    iterate_top=0,
+    finest_ensemble=3,
 )
 
 
