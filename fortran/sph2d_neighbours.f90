@@ -17,7 +17,8 @@ module sph2d_neighbours
   implicit none
   private
   public :: cell_grid, grid_build, grid_refit, grid_block, grid_ranges, grid_cover, max_ranges, neighbour_count
-  public :: block_pad, block_far, block_copy_min, block_worth, block_copy, lane_join
+  public :: block_pad, block_far, block_worth, block_copy, lane_join
+  public :: group_lanes, grid_groups, group_join
 
   type :: cell_grid
     real(dp) :: x0 = 0.0_dp, y0 = 0.0_dp   !! origin of cell (1,1), m
@@ -35,8 +36,8 @@ module sph2d_neighbours
   !! largest reach in cells (cells are at least rmax / max_reach); 2*max_reach+1 <= max_ranges
   integer(ip), parameter :: max_reach = 4
 
-  !! Block copies (the pair sweeps of sph2d_depth and sph2d_momentum): in a cell where it pays
-  !! (block_worth; sph2d_momentum: block_copy_min slots or more), a column of the block's
+  !! Block copies (the depth sweep of sph2d_depth): in a cell where it pays (block_worth), a
+  !! column of the block's
   !! candidates is copied once into contiguous storage (block_copy, the image shift added to
   !! coordinates), padded to a multiple of block_pad (8 doubles: an AVX-512 vector) with candidates
   !! at block_far (r^2 = 1e200 from any particle: beyond every radius, finite), so that each
@@ -44,6 +45,11 @@ module sph2d_neighbours
   integer(ip), parameter :: block_pad = 8
   integer(ip), parameter :: block_copy_min = 5
   real(dp), parameter :: block_far = 1.0e100_dp
+
+  !! Candidate groups (the force sweep of sph2d_momentum): a block's slot ranges are read in place,
+  !! group_lanes consecutive slots at a time (one AVX2 register of doubles), each lane masked to its
+  !! range (grid_groups), so that a branch-free loop over the groups needs no copy and no remainder.
+  integer(ip), parameter :: group_lanes = 4
 
 contains
 
@@ -342,6 +348,41 @@ contains
     real(dp), intent(in) :: a(block_pad)
     lane_join = ((a(1) + a(5)) + (a(2) + a(6))) + ((a(3) + a(7)) + (a(4) + a(8)))
   end function lane_join
+
+  !! The slot ranges jlo..jhi (image shifts sx, sy) of a block cut into groups of group_lanes
+  !! consecutive slots read in place: group g reads slots g0(g) + 1 .. g0(g) + group_lanes, and
+  !! gp(:, g) is 0 on the lanes that are its range's slots, block_far^2 on the others (slots of other
+  !! cells: the sweep adds gp to r^2, which puts them beyond every radius: a mask without a branch);
+  !! a group that would run past slot n is moved back, so that every slot read lies in 1..n
+  !! (n >= group_lanes). Every slot of the ranges is on one unmasked lane, in slot order.
+  !! ng <= sum over ranges of ceiling(slots / group_lanes) <= size(g0).
+  pure subroutine grid_groups(n, nr, jlo, jhi, sx, sy, ng, g0, gp, gx, gy)
+    integer(ip), intent(in) :: n, nr, jlo(nr), jhi(nr)
+    real(dp), intent(in) :: sx(nr), sy(nr)
+    integer(ip), intent(out) :: ng
+    integer(ip), intent(inout) :: g0(:)
+    real(dp), intent(inout) :: gp(:, :), gx(:), gy(:)
+    integer(ip) :: b, j, s, k
+    ng = 0
+    do b = 1, nr
+      do j = jlo(b), jhi(b), group_lanes
+        ng = ng + 1
+        s = min(j - 1, n - group_lanes)
+        g0(ng) = s
+        do k = 1, group_lanes
+          gp(k, ng) = merge(0.0_dp, block_far * block_far, s + k >= j .and. s + k <= jhi(b))
+        end do
+        gx(ng) = sx(b)
+        gy(ng) = sy(b)
+      end do
+    end do
+  end subroutine grid_groups
+
+  !! The group_lanes partial sums of a group sweep joined in a fixed order.
+  pure real(dp) function group_join(a)
+    real(dp), intent(in) :: a(group_lanes)
+    group_join = (a(1) + a(3)) + (a(2) + a(4))
+  end function group_join
 
   !! Number of neighbours (self included) closer than radius of each of n points, by the cell
   !! list (periodic as grid_build; ierr as grid_build's, counts 0 then).
