@@ -227,22 +227,24 @@ class ParticleState:
         np.copyto(rheo["xi_inv"], self.xi_inv)
 
     def check(self, who: str, hook: str) -> None:
-        """The arrays a hook may change: finite, and non-negative (positive) where they must be."""
-        for label, sign in (
-            ("x", ""),
-            ("y", ""),
-            ("u", ""),
-            ("v", ""),
-            ("volume", "> 0"),
-            ("radius", "> 0"),
-            ("tau_y_factor", ">= 0"),
-            ("tau_y_added", ">= 0"),
-            ("consistency_factor", ">= 0"),
-            ("tan_phi", ">= 0"),
-            ("xi_inv", ">= 0"),
-            ("ax_extra", ""),
-            ("ay_extra", ""),
-        ):
+        """The arrays a hook may change: finite, and non-negative (positive) where they must be.
+
+        After every hook of every step, so the common case is one pass over the arrays packed
+        together (grouped by sign rule, _PACKED): every value within +-1e300 (so no NaN, no infinity,
+        and no sum of fewer than 1e8 of them overflows) and each group's minimum. Anything else goes
+        to _check_each, which names the first bad array (in _CHECKED order) as it always did."""
+        n = self.n
+        if 0 < n < 100_000_000:
+            packed = np.concatenate([self.__dict__[label] for label in _PACKED])
+            low_free, low_positive, low_nonneg = np.minimum.reduceat(packed, (0, _N_FREE * n, _N_SIGNED * n))
+            if packed.max() <= _FAST_BOUND and low_free >= -_FAST_BOUND and low_positive > 0.0 and low_nonneg >= 0.0:
+                return
+        self._check_each(who, hook)
+
+    def _check_each(self, who: str, hook: str) -> None:
+        """check, array by array: a CaseError naming the first array whose sum is not finite or whose
+        minimum breaks its sign rule."""
+        for label, sign in _CHECKED:
             arr: np.ndarray = getattr(self, label)
             why = ""
             if not math.isfinite(float(arr.sum())):
@@ -253,6 +255,29 @@ class ParticleState:
                     why = f"must be {sign} everywhere (min {low:g})"
             if why:
                 raise CaseError(f"plug-in {who}", f"after {hook}, sim.{label} {why}")
+
+
+# The arrays ParticleState.check tests after a hook, with their sign rule, in the order its error
+# names them; _PACKED: the same arrays grouped by rule (free sign, > 0, >= 0) for its packed pass.
+_CHECKED: tuple[tuple[str, str], ...] = (
+    ("x", ""),
+    ("y", ""),
+    ("u", ""),
+    ("v", ""),
+    ("volume", "> 0"),
+    ("radius", "> 0"),
+    ("tau_y_factor", ">= 0"),
+    ("tau_y_added", ">= 0"),
+    ("consistency_factor", ">= 0"),
+    ("tan_phi", ">= 0"),
+    ("xi_inv", ">= 0"),
+    ("ax_extra", ""),
+    ("ay_extra", ""),
+)
+_PACKED: tuple[str, ...] = tuple(label for rule in ("", "> 0", ">= 0") for label, sign in _CHECKED if sign == rule)
+_N_FREE = sum(1 for _, sign in _CHECKED if sign == "")  # the fields of free sign, then of sign > 0
+_N_SIGNED = _N_FREE + sum(1 for _, sign in _CHECKED if sign == "> 0")
+_FAST_BOUND = 1.0e300
 
 
 class Effect:

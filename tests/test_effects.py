@@ -266,3 +266,49 @@ def test_stop_at_rest_ends_runs_whose_effects_are_steady():
     for key in ("tip_m", "width_m"):  # at rest only the variable radius still relaxes (as without effects)
         np.testing.assert_allclose(early.series[key], full.series[key], rtol=0, atol=1e-6)
     assert math.isnan(simulate(case, effects=[_AddedStress()]).info["at_rest_since_s"])
+
+
+def _check_outcome(check, state: ParticleState) -> str:
+    """The CaseError message of one check (empty when it passes)."""
+    try:
+        check("plugin", "before_step")
+    except CaseError as exc:
+        return str(exc)
+    return ""
+
+
+def test_packed_check_reports_what_the_check_of_each_array_reports():
+    """ParticleState.check's packed pass decides only when every array passes; on bad input the
+    same error as the array-by-array check (_check_each, the code it replaced), for bad values in
+    one array and in two (the first named), huge sums, empty states."""
+    labels = [
+        "x",
+        "y",
+        "u",
+        "v",
+        "volume",
+        "radius",
+        "tau_y_factor",
+        "tau_y_added",
+        "consistency_factor",
+        "tan_phi",
+        "xi_inv",
+        "ax_extra",
+        "ay_extra",
+    ]
+    bad = [math.nan, math.inf, -math.inf, -1.0, 0.0, -0.0, 1e308, -1e308, 1e300, 1e301, -5e-324]
+    seen = set()
+    for first, second in itertools.product(labels, [None, "x", "volume", "tan_phi", "ay_extra"]):
+        for value, other in itertools.product(bad, [math.nan, -2.0, 1e308]):
+            state = _state(5)
+            getattr(state, first)[[1, 3]] = value
+            if second is not None:
+                getattr(state, second)[2] = other
+            with np.errstate(over="ignore"):  # two 1e308: the sum overflows (that is the point)
+                fast, each = _check_outcome(state.check, state), _check_outcome(state._check_each, state)
+            assert fast == each, (first, value, second, other)
+            seen.add(bool(each))
+    assert seen == {True, False}  # both outcomes were exercised
+    empty = _state(0)
+    assert _check_outcome(empty.check, empty) == ""
+    assert _check_outcome(_state(5).check, _state(5)) == ""
