@@ -27,7 +27,7 @@ from pysph2d.diagnose import (
     search_params,
     thresholds,
 )
-from pysph2d.diagnose.evidence import rivals, roughness_allowance, tie_allowance
+from pysph2d.diagnose.evidence import chi2_quantile, rivals, roughness_allowance, tie_allowance
 from pysph2d.diagnose.numerical import SIGMA_FLOOR, local_sigma
 from pysph2d.effects import REGISTRY
 from pysph2d.measurements import PAPER_SET, SYNTHETIC_DIR, load_measurements
@@ -380,3 +380,13 @@ def test_the_sidak_correction_counts_every_candidate_tried():
     assert th.candidates_tried == 5
     assert th.lrt[1] == pytest.approx(thresholds(152, [1] * 5).lrt[1])
     assert th.lrt[1] > thresholds(152, [1, 1]).lrt[1] + 1.0
+
+
+def test_chi2_quantile_is_scipy_stats_chi2_ppf():
+    """evidence's own chi2 quantile (scipy.special, so that a diagnosis does not import scipy.stats)
+    equals scipy.stats.chi2.ppf bit for bit at the levels the decision uses (99 %, Sidak-corrected
+    for 1..40 candidates) and a few more, nu = 1..300 and large."""
+    levels = [0.5, 0.9, 0.95, 0.99, 0.999] + [(1.0 - 0.01) ** (1.0 / m) for m in range(1, 41)]
+    for nu in [*range(1, 301), 1000, 20000]:
+        for p in levels:
+            assert chi2_quantile(p, nu) == float(chi2_dist.ppf(p, nu)), (p, nu)

@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-from scipy.stats import chi2 as chi2_dist
+from scipy.special import gammaincinv
 
 from ..compare import SYSTEMATIC, ModelRun, chi2, predict, total_sigma
 from ..convergence import Limit
@@ -21,13 +21,20 @@ from .settings import SigmaMap, num_or_none
 ALPHA = 0.01
 
 
+def chi2_quantile(p: float, nu: float) -> float:
+    """The p quantile of chi2 with nu degrees of freedom, 2 P^-1(nu/2, p) (P: the regularised lower
+    incomplete gamma function): scipy.stats.chi2.ppf's own formula, equal to it bit for bit
+    (tests/test_diagnose.py), without importing scipy.stats (about 1 s at start-up)."""
+    return float(2.0 * gammaincinv(0.5 * nu, p))
+
+
 def noise_level(nu: int, correlation: float = 1.0) -> float:
     """The 99 % noise level of chi2 with nu degrees of freedom, for residuals whose correlation leaves
     n_eff = correlation x n independent points: the chi2_nu quantile's excess over nu scaled by the
     standard-deviation factor 1/sqrt(correlation) (Var chi2 = 2 nu n / n_eff; theory.md 5.4 (ii) states
     the same with nu_eff). correlation = 1 gives the chi2 quantile itself."""
     nu = max(nu, 1)
-    return nu + (float(chi2_dist.ppf(1 - ALPHA, nu)) - nu) / math.sqrt(min(max(correlation, 1e-3), 1.0))
+    return nu + (chi2_quantile(1 - ALPHA, nu) - nu) / math.sqrt(min(max(correlation, 1e-3), 1.0))
 
 
 @dataclass(frozen=True)
@@ -81,7 +88,7 @@ def sidak_lrt(q: int, m: int) -> float:
     """The 99 % LRT threshold of the largest of m candidates' chi2 drops with q parameters each (Sidak:
     each tested at 1 - (1 - ALPHA)^(1/m)); 6.6 for one candidate, 9.5 for five, with q = 1."""
     level = 1.0 - (1.0 - ALPHA) ** (1.0 / max(m, 1))
-    return float(chi2_dist.ppf(1.0 - level, q))
+    return chi2_quantile(1.0 - level, q)
 
 
 def correlation_factor(mset: MeasurementSet, run: ModelRun | None, t0_s: float, sigma_num: SigmaMap) -> float:
