@@ -69,7 +69,7 @@ contains
     integer(ip) :: c, i, nr, ng, mg, jlo(max_ranges), jhi(max_ranges)
     integer(ip), allocatable :: g0(:)
     real(dp) :: sx(max_ranges), sy(max_ranges), cnorm, avs
-    real(dp), allocatable :: inv_rad(:), c3(:), gp(:, :), gx(:), gy(:)
+    real(dp), allocatable :: inv_rad(:), c3(:), gp(:, :)
     avs = merge(0.0_dp, -huge(1.0_dp), av_alpha > 0.0_dp .or. av_beta > 0.0_dp)   ! no vdotx is below -huge
     cnorm = kernel_norm(kernel_id)
     allocate(inv_rad(n), c3(n))
@@ -79,7 +79,7 @@ contains
       c3(i) = cnorm * inv_rad(i)**3
     end do
     !$omp end parallel do
-    !$omp parallel if(n >= omp_min_n) private(c, i, nr, ng, mg, jlo, jhi, sx, sy, g0, gp, gx, gy)
+    !$omp parallel if(n >= omp_min_n) private(c, i, nr, ng, mg, jlo, jhi, sx, sy, g0, gp)
     mg = 0
     !$omp do schedule(dynamic, 16)
     do c = 1, size(grid%start) - 1
@@ -87,11 +87,11 @@ contains
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
       ng = sum(jhi(1:nr) - jlo(1:nr) + 1) / group_lanes + nr     ! at least the groups' count
       if (ng > mg) then
-        if (mg > 0) deallocate(g0, gp, gx, gy)
+        if (mg > 0) deallocate(g0, gp)
         mg = max(2 * ng, 64)
-        allocate(g0(mg), gp(group_lanes, mg), gx(mg), gy(mg))
+        allocate(g0(mg), gp(group_lanes + 2, mg))
       end if
-      call grid_groups(n, nr, jlo, jhi, sx, sy, ng, g0, gp, gx, gy)
+      call grid_groups(n, nr, jlo, jhi, sx, sy, ng, g0, gp)
       do i = grid%start(c), grid%start(c + 1) - 1
         if (grid%order(i) > nreal) then
           tx(i) = 0.0_dp
@@ -100,37 +100,37 @@ contains
         end if
         if (kernel_id == kernel_wendland) then
           if (sided) then
-            call group_force(n, i, ng, g0, gp, gx, gy, xs, ys, us, vs, vol, rad, hv, gno, cs, inv_rad, c3, &
+            call group_force(n, i, ng, g0, gp, xs, ys, us, vs, vol, rad, hv, gno, cs, inv_rad, c3, &
                              .true., gsx, gsy, gsc, kernel_wendland, avs, av_alpha, av_beta, tx(i), ty(i))
           else
-            call group_force(n, i, ng, g0, gp, gx, gy, xs, ys, us, vs, vol, rad, hv, gno, cs, inv_rad, c3, &
+            call group_force(n, i, ng, g0, gp, xs, ys, us, vs, vol, rad, hv, gno, cs, inv_rad, c3, &
                              .false., gsx, gsy, gsc, kernel_wendland, avs, av_alpha, av_beta, tx(i), ty(i))
           end if
         else
           if (sided) then
-            call group_force(n, i, ng, g0, gp, gx, gy, xs, ys, us, vs, vol, rad, hv, gno, cs, inv_rad, c3, &
+            call group_force(n, i, ng, g0, gp, xs, ys, us, vs, vol, rad, hv, gno, cs, inv_rad, c3, &
                              .true., gsx, gsy, gsc, kernel_cubic, avs, av_alpha, av_beta, tx(i), ty(i))
           else
-            call group_force(n, i, ng, g0, gp, gx, gy, xs, ys, us, vs, vol, rad, hv, gno, cs, inv_rad, c3, &
+            call group_force(n, i, ng, g0, gp, xs, ys, us, vs, vol, rad, hv, gno, cs, inv_rad, c3, &
                              .false., gsx, gsy, gsc, kernel_cubic, avs, av_alpha, av_beta, tx(i), ty(i))
           end if
         end if
       end do
     end do
     !$omp end do
-    if (mg > 0) deallocate(g0, gp, gx, gy)
+    if (mg > 0) deallocate(g0, gp)
     !$omp end parallel
   end subroutine force_sweep
 
   !! The force (tx, ty) on particle i from the candidates of its cell's block, read in place in the
-  !! ng groups of grid_groups (group g: slots g0(g) + 1.., lane mask gp(:, g), image shift gx, gy):
+  !! ng groups of grid_groups (group g: slots g0(g) + 1.., lane mask and image shift gp(:, g)):
   !! pressure and, on approaching pairs (vdotx < avs), artificial viscosity, each candidate's term
   !! zero where r >= max(R_i, R_j), r = 0, the lane lies outside the group's range or (sided) j is not
   !! seen from i (a ghost from behind its wall). Branch-free: the lanes of a group are one vector.
-  pure subroutine group_force(n, i, ng, g0, gp, gx, gy, xs, ys, us, vs, vol, rad, hv, gno, cs, inv_rad, &
+  pure subroutine group_force(n, i, ng, g0, gp, xs, ys, us, vs, vol, rad, hv, gno, cs, inv_rad, &
                               c3, sided, gsx, gsy, gsc, kernel_id, avs, av_alpha, av_beta, tx, ty)
     integer(ip), intent(in) :: n, i, ng, g0(ng), kernel_id
-    real(dp), intent(in) :: gp(group_lanes, ng), gx(ng), gy(ng), xs(n), ys(n)
+    real(dp), intent(in) :: gp(group_lanes + 2, ng), xs(n), ys(n)
     real(dp), intent(in) :: us(n), vs(n), vol(n), rad(n), hv(n), gno(n), cs(n), inv_rad(n), c3(n)
     real(dp), intent(in) :: gsx(n), gsy(n), gsc(n)
     logical, intent(in) :: sided
@@ -153,8 +153,8 @@ contains
     !GCC$ novector
     do g = 1, ng
       s = g0(g)
-      xi = xs(i) - gx(g)           ! i's position in the range's image
-      yi = ys(i) - gy(g)
+      xi = xs(i) - gp(group_lanes + 1, g)           ! i's position in the range's image
+      yi = ys(i) - gp(group_lanes + 2, g)
       !GCC$ unroll 1
       do k = 1, group_lanes        ! vectorised: the lanes side by side (not unrolled before that)
         j = s + k

@@ -351,17 +351,19 @@ contains
 
   !! The slot ranges jlo..jhi (image shifts sx, sy) of a block cut into groups of group_lanes
   !! consecutive slots read in place: group g reads slots g0(g) + 1 .. g0(g) + group_lanes, and
-  !! gp(:, g) is 0 on the lanes that are its range's slots, block_far^2 on the others (slots of other
-  !! cells: the sweep adds gp to r^2, which puts them beyond every radius: a mask without a branch);
+  !! gp(1:group_lanes, g) is 0 on the lanes that are its range's slots, a multiple of block_far^2 on the
+  !! others (slots of other cells: the sweep adds gp to r^2, which puts them beyond every radius: a mask
+  !! without a branch), gp(group_lanes + 1:group_lanes + 2, g) the range's image shift (one array: fewer
+  !! base addresses for the sweep to keep);
   !! a group that would run past slot n is moved back, so that every slot read lies in 1..n
   !! (n >= group_lanes). Every slot of the ranges is on one unmasked lane, in slot order.
   !! ng <= sum over ranges of ceiling(slots / group_lanes) <= size(g0).
-  pure subroutine grid_groups(n, nr, jlo, jhi, sx, sy, ng, g0, gp, gx, gy)
+  pure subroutine grid_groups(n, nr, jlo, jhi, sx, sy, ng, g0, gp)
     integer(ip), intent(in) :: n, nr, jlo(nr), jhi(nr)
     real(dp), intent(in) :: sx(nr), sy(nr)
     integer(ip), intent(out) :: ng
     integer(ip), intent(inout) :: g0(:)
-    real(dp), intent(inout) :: gp(:, :), gx(:), gy(:)
+    real(dp), intent(inout) :: gp(:, :)
     integer(ip) :: b, j, s, k
     ng = 0
     do b = 1, nr
@@ -372,8 +374,8 @@ contains
         do k = 1, group_lanes
           gp(k, ng) = merge(0.0_dp, block_far * block_far, s + k >= j .and. s + k <= jhi(b))
         end do
-        gx(ng) = sx(b)
-        gy(ng) = sy(b)
+        gp(group_lanes + 1, ng) = sx(b)
+        gp(group_lanes + 2, ng) = sy(b)
       end do
     end do
   end subroutine grid_groups
