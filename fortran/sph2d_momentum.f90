@@ -138,7 +138,7 @@ contains
     real(dp), intent(out) :: tx, ty
     integer(ip) :: g, k, j, s
     real(dp) :: dx, dy, r2, r, inv_r, fq, dfq, dwi, dwj, f, vdotx, lij, muij, cij, pij, gi, c3i, iri, ri, &
-                usi, vsi, csi, hvi, av, rij, xi, yi, ax(group_lanes), ay(group_lanes)
+                usi, vsi, csi, hvi, av, rij, xi, yi, hit, ax(group_lanes), ay(group_lanes)
     logical :: pair
     gi = gno(i)
     c3i = c3(i)
@@ -155,6 +155,17 @@ contains
       s = g0(g)
       xi = xs(i) - gp(group_lanes + 1, g)           ! i's position in the range's image
       yi = ys(i) - gp(group_lanes + 2, g)
+      ! a group none of whose lanes is closer than max(R_i, R_j) adds only zeros: skipped
+      hit = 0.0_dp
+      !GCC$ unroll 1
+      do k = 1, group_lanes
+        j = s + k
+        dx = xi - xs(j)
+        dy = yi - ys(j)
+        rij = max(ri, rad(j))
+        hit = max(hit, rij * rij - (dx * dx + dy * dy + gp(k, g)))
+      end do
+      if (.not. hit > 0.0_dp) cycle
       !GCC$ unroll 1
       do k = 1, group_lanes        ! vectorised: the lanes side by side (not unrolled before that)
         j = s + k
