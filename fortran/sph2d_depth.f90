@@ -9,7 +9,7 @@ module sph2d_depth
   use sph2d_kernels, only: kernel_w, kernel_dwdr, kernel_shape, kernel_shape_clamped, kernel_norm, kernel_cubic, &
                            kernel_wendland
   use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, grid_cover, max_ranges, block_pad, block_far, &
-                              block_worth, block_copy, lane_join
+                              block_worth, block_copy, lane_join, cell_has_real
   use sph2d_terrain, only: terrain_cos
   implicit none
   private
@@ -41,7 +41,7 @@ contains
     cnorm = kernel_norm(kernel_id)
     !$omp parallel do if(n >= omp_min_n) schedule(dynamic, 16) private(i, nr, jlo, jhi, sx, sy, ri, acc_h, acc_o)
     do c = 1, size(grid%start) - 1
-      if (grid%start(c + 1) == grid%start(c)) cycle
+      if (.not. cell_has_real(grid, c, nreal)) cycle     ! empty, or ghosts only (no sums of their own)
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
       do i = grid%start(c), grid%start(c + 1) - 1
         if (grid%order(i) > nreal) cycle
@@ -159,7 +159,7 @@ contains
     mb = 0
     !$omp do schedule(dynamic, 16)
     do c = 1, size(grid%start) - 1
-      if (grid%start(c + 1) == grid%start(c)) cycle
+      if (.not. cell_has_real(grid, c, nreal)) cycle     ! empty, or ghosts only (no sums of their own)
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
       m = sum(jhi(1:nr) - jlo(1:nr) + 1)
       if (block_worth(grid%start(c + 1) - grid%start(c), nr)) then

@@ -11,7 +11,8 @@
 module sph2d_momentum
   use sph2d_kinds, only: dp, ip, omp_min_n
   use sph2d_kernels, only: kernel_shape_clamped, kernel_norm, kernel_cubic, kernel_wendland
-  use sph2d_neighbours, only: cell_grid, grid_ranges, max_ranges, block_far, group_lanes, grid_groups, group_join
+  use sph2d_neighbours, only: cell_grid, grid_ranges, max_ranges, block_far, group_lanes, grid_groups, group_join, &
+                              cell_has_real
   implicit none
   private
   public :: internal_force_sorted
@@ -83,7 +84,11 @@ contains
     mg = 0
     !$omp do schedule(dynamic, 16)
     do c = 1, size(grid%start) - 1
-      if (grid%start(c + 1) == grid%start(c)) cycle
+      if (.not. cell_has_real(grid, c, nreal)) then     ! empty, or ghosts only (no force of their own)
+        tx(grid%start(c):grid%start(c + 1) - 1) = 0.0_dp
+        ty(grid%start(c):grid%start(c + 1) - 1) = 0.0_dp
+        cycle
+      end if
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
       ng = sum(jhi(1:nr) - jlo(1:nr) + 1) / group_lanes + nr     ! at least the groups' count
       if (ng > mg) then

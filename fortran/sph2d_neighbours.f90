@@ -18,7 +18,7 @@ module sph2d_neighbours
   private
   public :: cell_grid, grid_build, grid_refit, grid_block, grid_ranges, grid_cover, max_ranges, neighbour_count
   public :: block_pad, block_far, block_worth, block_copy, lane_join
-  public :: group_lanes, grid_groups, group_join
+  public :: group_lanes, grid_groups, group_join, cell_has_real
 
   type :: cell_grid
     real(dp) :: x0 = 0.0_dp, y0 = 0.0_dp   !! origin of cell (1,1), m
@@ -379,6 +379,21 @@ contains
       end do
     end do
   end subroutine grid_groups
+
+  !! Whether cell c holds a slot of a real particle (grid%order <= nreal; the others are ghosts, which
+  !! the pair sweeps only read as neighbours): a cell of ghosts alone needs no block of its own.
+  pure logical function cell_has_real(grid, c, nreal)
+    type(cell_grid), intent(in) :: grid
+    integer(ip), intent(in) :: c, nreal
+    integer(ip) :: i
+    cell_has_real = .false.
+    do i = grid%start(c), grid%start(c + 1) - 1
+      if (grid%order(i) <= nreal) then
+        cell_has_real = .true.
+        return
+      end if
+    end do
+  end function cell_has_real
 
   !! The group_lanes partial sums of a group sweep joined in a fixed order.
   pure real(dp) function group_join(a)
