@@ -369,13 +369,19 @@ contains
     do b = 1, nr
       do j = jlo(b), jhi(b), group_lanes
         ng = ng + 1
-        s = min(j - 1, n - group_lanes)
-        g0(ng) = s
-        do k = 1, group_lanes
-          gp(k, ng) = merge(0.0_dp, block_far * block_far, s + k >= j .and. s + k <= jhi(b))
-        end do
+        g0(ng) = j - 1
+        gp(1:group_lanes, ng) = 0.0_dp
         gp(group_lanes + 1, ng) = sx(b)
         gp(group_lanes + 2, ng) = sy(b)
+      end do
+      if (jhi(b) < jlo(b)) cycle
+      ! only a range's last group can have lanes outside it: after jhi(b), or (moved back so as to
+      ! end at slot n) before its first slot j
+      j = g0(ng) + 1
+      s = min(j - 1, n - group_lanes)
+      g0(ng) = s
+      do k = 1, group_lanes
+        if (s + k < j .or. s + k > jhi(b)) gp(k, ng) = block_far * block_far
       end do
     end do
   end subroutine grid_groups
