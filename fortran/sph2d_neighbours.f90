@@ -82,7 +82,7 @@ contains
     varied = .false.
     if (present(rad)) varied = grid%lx <= 0.0_dp .and. grid%ly <= 0.0_dp .and. n > 0
     csize = rmax
-    if (varied) csize = min(rmax, max(0.5_dp * sum(rad) / real(n, dp), rmax / real(max_reach, dp)))
+    if (varied) csize = min(rmax, max(sum(rad) / real(n, dp), rmax / real(max_reach, dp)))
     grow = 1.0_dp
     do
       call axis_cells(n, x, csize * grow, per_x0, grid%lx, grid%x0, grid%cx, grid%ncx, xmax)
