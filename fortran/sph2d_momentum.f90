@@ -24,9 +24,11 @@ contains
   !! Loops run cell by cell (the block found once per cell); each particle's
   !! sum is taken by one thread in a fixed order: thread-count independent.
   !! The block's slot ranges are read in place in groups of group_lanes slots (grid_groups, lanes
-  !! outside a range masked out): per particle one branch-free loop over the groups (group_force),
-  !! which the compiler vectorises one group per vector with plain loads, no copy of the block and
-  !! no scalar remainder; each sum in group_lanes fixed lanes (group_join).
+  !! outside a range masked out): per particle one loop over the groups (group_force): a group with
+  !! no lane closer than max(R_i, R_j) is skipped after a short vectorised test, the others are
+  !! evaluated branch-free, one group per vector with plain loads, no copy of the block and no
+  !! scalar remainder; each sum in group_lanes fixed lanes (group_join). Cells of ghosts alone are
+  !! skipped (cell_has_real).
   !! Ghosts (sph2d_ghosts): slots with grid%order(i) > nreal are neighbours only (tx = ty = 0
   !! there); a neighbour j acts on i only where gsx(j) x_i + gsy(j) y_i >= gsc(j) (0, 0, -1:
   !! a real particle, always).
