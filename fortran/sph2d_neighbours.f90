@@ -17,7 +17,8 @@ module sph2d_neighbours
   implicit none
   private
   public :: cell_grid, grid_build, grid_refit, grid_block, grid_ranges, grid_cover, max_ranges, neighbour_count
-  public :: block_pad, block_far, block_copy_min, block_worth, block_copy, lane_join
+  public :: block_pad, block_far, block_worth, block_copy, lane_join
+  public :: group_lanes, grid_groups, group_join, cell_has_real
 
   type :: cell_grid
     real(dp) :: x0 = 0.0_dp, y0 = 0.0_dp   !! origin of cell (1,1), m
@@ -35,8 +36,8 @@ module sph2d_neighbours
   !! largest reach in cells (cells are at least rmax / max_reach); 2*max_reach+1 <= max_ranges
   integer(ip), parameter :: max_reach = 4
 
-  !! Block copies (the pair sweeps of sph2d_depth and sph2d_momentum): in a cell where it pays
-  !! (block_worth; sph2d_momentum: block_copy_min slots or more), a column of the block's
+  !! Block copies (the depth sweep of sph2d_depth): in a cell where it pays (block_worth), a
+  !! column of the block's
   !! candidates is copied once into contiguous storage (block_copy, the image shift added to
   !! coordinates), padded to a multiple of block_pad (8 doubles: an AVX-512 vector) with candidates
   !! at block_far (r^2 = 1e200 from any particle: beyond every radius, finite), so that each
@@ -44,6 +45,11 @@ module sph2d_neighbours
   integer(ip), parameter :: block_pad = 8
   integer(ip), parameter :: block_copy_min = 5
   real(dp), parameter :: block_far = 1.0e100_dp
+
+  !! Candidate groups (the force sweep of sph2d_momentum): a block's slot ranges are read in place,
+  !! group_lanes consecutive slots at a time (one AVX2 register of doubles), each lane masked to its
+  !! range (grid_groups), so that a branch-free loop over the groups needs no copy and no remainder.
+  integer(ip), parameter :: group_lanes = 4
 
 contains
 
@@ -76,7 +82,7 @@ contains
     varied = .false.
     if (present(rad)) varied = grid%lx <= 0.0_dp .and. grid%ly <= 0.0_dp .and. n > 0
     csize = rmax
-    if (varied) csize = min(rmax, max(0.5_dp * sum(rad) / real(n, dp), rmax / real(max_reach, dp)))
+    if (varied) csize = min(rmax, max(sum(rad) / real(n, dp), rmax / real(max_reach, dp)))
     grow = 1.0_dp
     do
       call axis_cells(n, x, csize * grow, per_x0, grid%lx, grid%x0, grid%cx, grid%ncx, xmax)
@@ -342,6 +348,64 @@ contains
     real(dp), intent(in) :: a(block_pad)
     lane_join = ((a(1) + a(5)) + (a(2) + a(6))) + ((a(3) + a(7)) + (a(4) + a(8)))
   end function lane_join
+
+  !! The slot ranges jlo..jhi (image shifts sx, sy) of a block cut into groups of group_lanes
+  !! consecutive slots read in place: group g reads slots g0(g) + 1 .. g0(g) + group_lanes, and
+  !! gp(1:group_lanes, g) is 0 on the lanes that are its range's slots, a multiple of block_far^2 on the
+  !! others (slots of other cells: the sweep adds gp to r^2, which puts them beyond every radius: a mask
+  !! without a branch), gp(group_lanes + 1:group_lanes + 2, g) the range's image shift (one array: fewer
+  !! base addresses for the sweep to keep);
+  !! a group that would run past slot n is moved back, so that every slot read lies in 1..n
+  !! (n >= group_lanes). Every slot of the ranges is on one unmasked lane, in slot order.
+  !! ng <= sum over ranges of ceiling(slots / group_lanes) <= size(g0).
+  pure subroutine grid_groups(n, nr, jlo, jhi, sx, sy, ng, g0, gp)
+    integer(ip), intent(in) :: n, nr, jlo(nr), jhi(nr)
+    real(dp), intent(in) :: sx(nr), sy(nr)
+    integer(ip), intent(out) :: ng
+    integer(ip), intent(inout) :: g0(:)
+    real(dp), intent(inout) :: gp(:, :)
+    integer(ip) :: b, j, s, k
+    ng = 0
+    do b = 1, nr
+      do j = jlo(b), jhi(b), group_lanes
+        ng = ng + 1
+        g0(ng) = j - 1
+        gp(1:group_lanes, ng) = 0.0_dp
+        gp(group_lanes + 1, ng) = sx(b)
+        gp(group_lanes + 2, ng) = sy(b)
+      end do
+      if (jhi(b) < jlo(b)) cycle
+      ! only a range's last group can have lanes outside it: after jhi(b), or (moved back so as to
+      ! end at slot n) before its first slot j
+      j = g0(ng) + 1
+      s = min(j - 1, n - group_lanes)
+      g0(ng) = s
+      do k = 1, group_lanes
+        if (s + k < j .or. s + k > jhi(b)) gp(k, ng) = block_far * block_far
+      end do
+    end do
+  end subroutine grid_groups
+
+  !! Whether cell c holds a slot of a real particle (grid%order <= nreal; the others are ghosts, which
+  !! the pair sweeps only read as neighbours): a cell of ghosts alone needs no block of its own.
+  pure logical function cell_has_real(grid, c, nreal)
+    type(cell_grid), intent(in) :: grid
+    integer(ip), intent(in) :: c, nreal
+    integer(ip) :: i
+    cell_has_real = .false.
+    do i = grid%start(c), grid%start(c + 1) - 1
+      if (grid%order(i) <= nreal) then
+        cell_has_real = .true.
+        return
+      end if
+    end do
+  end function cell_has_real
+
+  !! The group_lanes partial sums of a group sweep joined in a fixed order.
+  pure real(dp) function group_join(a)
+    real(dp), intent(in) :: a(group_lanes)
+    group_join = (a(1) + a(3)) + (a(2) + a(4))
+  end function group_join
 
   !! Number of neighbours (self included) closer than radius of each of n points, by the cell
   !! list (periodic as grid_build; ierr as grid_build's, counts 0 then).
