@@ -7,10 +7,12 @@ in the table (report/bench.md), never asserted on times here.
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -236,9 +238,10 @@ def test_diagnosis_of_one_set(benchmark, bench_record):
     )
 
 
-# The plain NumPy + cKDTree step a user writes in an afternoon (issue 12's yardstick). It lives beside
-# the repository on the benchmark machine only: a user's clone has no ../shared and skips this.
-SHARED_NUMPY = ROOT.parent / "shared" / "bench" / "numpy_swe_step.py"
+# The plain NumPy + cKDTree step a user writes in an afternoon (issue 12's yardstick). It is not part of
+# the repository: name its script in PYSPH2D_NUMPY_YARDSTICK to time it; without it this skips.
+YARDSTICK_ENV = "PYSPH2D_NUMPY_YARDSTICK"
+SHARED_NUMPY = Path(os.environ.get(YARDSTICK_ENV, ""))
 SHARED_SIDE = 316  # N = 99 856, the same lattice as the 10^5 step benchmark
 
 
@@ -261,8 +264,8 @@ def test_step_against_shared_numpy(benchmark, bench_record):
     """The shared NumPy step (--n-side 316) and the Fortran step on the 10^5 lattice, k = 2, one
     thread, in turns (shared, Fortran, shared): the ratio of their fastest steps under the same load.
     Reported as ratio_vs_shared_numpy on the step_fortran entry at 10^5, k = 2."""
-    if not SHARED_NUMPY.exists():
-        pytest.skip(f"{SHARED_NUMPY} not found (only on the benchmark machine)")
+    if not os.environ.get(YARDSTICK_ENV) or not SHARED_NUMPY.is_file():
+        pytest.skip(f"{YARDSTICK_ENV} does not name the plain NumPy step script (see docs/speed.md)")
     sim = lattice_sim(SHARED_SIDE * SHARED_SIDE, 2.0, threads=1)
     first = _shared_numpy_us(SHARED_SIDE, 5)
     benchmark.pedantic(sim.step, args=(DT_S,), rounds=_rounds(sim.n), warmup_rounds=1)
@@ -275,7 +278,7 @@ def test_step_against_shared_numpy(benchmark, bench_record):
         k=2.0,
         threads=1,
         fortran_us_beside=fortran_us,
-        note=f"../shared/bench/numpy_swe_step.py --n-side 316 (fixed h, no bed, no friction); "
+        note=f"{SHARED_NUMPY.name} --n-side 316 (fixed h, no bed, no friction); "
         f"{shared / fortran_us:.1f}x slower than the Fortran step timed beside it "
         f"({fortran_us:.3g} µs)",
     )
