@@ -28,20 +28,29 @@ class Feature:
     attributes: dict[str, Any]
 
 
-def read_polygons(path: str | Path, where: str, crs_wkt: str = "") -> list[Feature]:
-    """The polygon features of a file, in the CRS crs_wkt (if given and the file has another)."""
+def read_vector(path: str | Path, where: str, what: str) -> tuple[dict[str, Any], Any, Any]:
+    """(meta, WKB geometries, attribute columns) of a vector file through pyogrio, or a CaseError at
+    `where` when it is missing or unreadable (`what` names the file's role in the message)."""
     import pyogrio
-    import shapely
     from pyogrio.errors import DataLayerError, DataSourceError
 
     path = Path(path)
     if not path.is_file():
-        raise CaseError(where, f"no such polygon file: {path}")
+        raise CaseError(where, f"no such {what} file: {path}")
     try:
         meta, _, wkb, values = pyogrio.raw.read(path)
     except (DataSourceError, DataLayerError, OSError, ValueError) as exc:
         reason = " ".join(str(exc).split())[:160]
-        raise CaseError(where, f"{path.name} is not a polygon file pyogrio can read ({reason})") from None
+        raise CaseError(where, f"{path.name} is not a {what} file pyogrio can read ({reason})") from None
+    return meta, wkb, values
+
+
+def read_polygons(path: str | Path, where: str, crs_wkt: str = "") -> list[Feature]:
+    """The polygon features of a file, in the CRS crs_wkt (if given and the file has another)."""
+    import shapely
+
+    path = Path(path)
+    meta, wkb, values = read_vector(path, where, "polygon")
     names = [str(n) for n in meta["fields"]]
     out = []
     from shapely.errors import ShapelyError

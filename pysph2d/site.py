@@ -66,17 +66,12 @@ class SiteObservables:
 
 def read_path(path: str | Path, where: str, crs_wkt: str = "") -> Any:
     """A polyline (shapely LineString) from a vector file's first feature (GeoJSON, shapefile, ...)."""
-    import pyogrio
     import shapely
-    from pyogrio.errors import DataLayerError, DataSourceError
+
+    from .polygons import read_vector
 
     path = Path(path)
-    if not path.is_file():
-        raise CaseError(where, f"no such path file: {path}")
-    try:
-        meta, _, wkb, _ = pyogrio.raw.read(path)
-    except (DataSourceError, DataLayerError, OSError, ValueError) as exc:
-        raise CaseError(where, f"{path.name} is not a vector file pyogrio can read ({str(exc)[:160]})") from None
+    meta, wkb, _ = read_vector(path, where, "path")
     if len(wkb) == 0 or wkb[0] is None:
         raise CaseError(where, f"{path.name} holds no feature")
     from shapely.errors import ShapelyError
