@@ -33,7 +33,9 @@ the tip is the farthest particle above 1 mm, so its level differences are domina
 
 Quick tolerances (10, 5, 2.5 mm, one lattice each; issue 17: the quick run is judged by its own stated
 limits). The quick levels are the full run's three coarsest, where the two runny materials are not yet
-in the asymptotic range: the full run's 30 Pa widths 33.8 / 31.1 / 28.3 cm at 10 / 5 / 2.5 mm differ by
+in the asymptotic range (numbers of the k = 3 runs with which these limits were stated; at k = 4.5
+the 18 Pa widths are 33.1 / 30.75 cm at 5 / 2.5 mm, module docstring above): the full run's 30 Pa
+widths 33.8 / 31.1 / 28.3 cm at 10 / 5 / 2.5 mm differ by
 2.7 and 2.8 cm (order about 0), and the order 0.8 appears only with the 1.25 mm level; one quick lattice
 gives 32.5 / 30.0 / 27.75 cm (order 0.15; 18 Pa: 34.5 / 32.5 / 30.5, order 0), and their GCIs (6-7 cm
 width, 15-19 cm tip, with the order clipped at 0.5) say only that. So at quick resolution: the 136 Pa
