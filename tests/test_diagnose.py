@@ -316,31 +316,83 @@ def test_numerical_dominance_names_the_spacing_that_would_settle_it():
     assert not quiet["dominates"]
 
 
-def test_point_error_is_the_model_minus_the_continuum_estimate_at_that_point():
-    """The iterated approximation-error model's correction at a fitted point: the point's second-finest
-    level plus the nominal's gap from that level to the limit. With levels f(i) = L + c i (formula data,
-    not a model run) and the nominal gap of the same law, the error of the model at i is c i exactly."""
-    from pysph2d.diagnose.numerical import point_error, point_spacings
+def test_point_error_and_the_continuum_at_a_point_use_their_own_levels():
+    """The iterated error model at a fitted point: the guide correction is the point's guide level plus the
+    nominal's gap from that level to the limit, the judged run the point's judge level plus the gap from
+    that one. With levels f(i) = L + c i (formula data, not a model run) and gaps of the same law, the
+    guide's error of the model at i is c i exactly and the judged run is L exactly."""
+    from pysph2d.diagnose.numerical import continuum_at_point, guide_spacing, iterates, judge_spacing, point_error
     from pysph2d.diagnose.settings import FitSettings
 
     st = FitSettings(particle_spacing_m=0.01, continuum_levels=4, ensemble=1)
-    assert point_spacings(st) == [0.00125, 0.01]  # not the 0.625 mm level: that one runs at the nominal only
+    # not the 0.625 mm level: that one runs at the nominal only
+    assert (judge_spacing(st), guide_spacing(st)) == pytest.approx((0.00125, 0.0025))
+    assert iterates(st) and not iterates(replace(st, continuum_levels=2)) and not iterates(replace(st, iterate_top=0))
     t = np.linspace(0.0, 2.0, 41)
     s = np.linspace(0.0, 1.0, 401)
 
     def level(i: float) -> ModelRun:
         return ModelRun(t, 0.9 * t / 2 + 3.0 * i, 0.3 + 0 * t + 2.0 * i, 0 * t, s, 0.004 + 0 * s + 0.1 * i, 0.86)
 
-    num = NumericalError({"tip": np.zeros(3)}, None, {}, level(0.0).minus(level(0.00125)))
-    e = point_error([level(i) for i in point_spacings(st)], st, num)
+    limit = level(0.0)
+    num = NumericalError({"tip": np.zeros(3)}, None, {}, limit.minus(level(0.00125)), {}, limit.minus(level(0.0025)))
+    e = point_error([level(0.0025), level(0.01)], st, num)
     assert e is not None and e.nominal is not None and e.probes == {}
     assert np.allclose(e.nominal.tip_m, 3.0 * 0.01, atol=1e-12)
     assert np.allclose(e.nominal.width_m, 2.0 * 0.01, atol=1e-12)
     corrected = e.correct(level(0.01))  # the model at i, corrected: the limit
     assert np.allclose(corrected.tip_m, 0.9 * t / 2, atol=1e-12)
+    judged = continuum_at_point([level(0.00125)], num)
+    assert judged is not None
+    assert np.allclose(judged.tip_m, limit.tip_m, atol=1e-12) and np.allclose(judged.width_m, limit.width_m)
+    assert np.allclose(deposit_on(judged, s), 0.004, atol=1e-12)
     failed = ModelRun(t, t, t, t, s, s, 0.86, failed="unstable")
     assert point_error([failed, level(0.01)], st, num) is None
-    assert point_error([level(i) for i in point_spacings(st)], st, NumericalError({}, None, {})) is None
+    assert continuum_at_point([failed], num) is None
+    assert point_error([level(0.0025), level(0.01)], st, NumericalError({}, None, {})) is None
+    assert continuum_at_point([level(0.00125)], NumericalError({}, None, {})) is None
+
+
+def test_a_probes_error_is_its_own_run_at_the_guide_level_plus_the_nominal_gap(monkeypatch):
+    """numerical_error on formula levels (not model runs): nominal f(i) = L + c i, a probe's g(i) = L' + c' i.
+    The probe's error is g(i) - g(i/4) - (L - f(i/4)) = 3/4 c' i + 1/4 c i: the probe's own error from i to
+    i/4 and the nominal's below; exact (c' i) when the two error constants agree."""
+    from pysph2d.diagnose import numerical
+    from pysph2d.diagnose.settings import FitSettings
+
+    t = np.linspace(0.0, 2.0, 41)
+    s = np.linspace(0.0, 1.0, 401)
+
+    def law(c_tip: float, limit_tip: float):
+        return lambda i: ModelRun(t, limit_tip * t + c_tip * i, 0.3 + 2.0 * i + 0 * t, 0 * t, s, 0.004 + 0 * s, 0.86)
+
+    nominal, probe = law(3.0, 0.45), law(5.0, 0.5)
+
+    def fake_tasks(pool, calls):
+        out = []
+        for fn, a in calls:
+            if fn is numerical._member_task:
+                out.append(nominal(a[2]))
+            else:
+                out.append({"diff": probe(a[3]).minus(probe(a[4])), "model": probe(a[3])})
+        return out
+
+    monkeypatch.setattr(numerical, "run_tasks", fake_tasks)
+    path = _set("control_none")
+    mset = load_measurements(path)
+    st = FitSettings(continuum_levels=4, ensemble=1, finest_ensemble=1)
+    num, info = numerical.numerical_error(path, mset, ["coulomb_friction"], st, ())
+    errs, ts, _ = num.probes["coulomb_friction"]
+    i = st.particle_spacing_m
+    assert len(errs) == 2 and ts[0] == 1.0
+    for e in errs:
+        np.testing.assert_allclose(e.tip_m, 0.75 * 5.0 * i + 0.25 * 3.0 * i, atol=1e-12)
+    np.testing.assert_allclose(num.nominal.tip_m, 3.0 * i, atol=1e-12)  # the nominal: model minus the limit
+    assert info["per_observable"]["tip"]["observed_order"] == pytest.approx(1.0)  # linear levels: first order
+    quick = FitSettings(continuum_levels=2, ensemble=1, finest_ensemble=1)
+    qnum, _ = numerical.numerical_error(path, mset, ["coulomb_friction"], quick, ())
+    # --quick: the two-level change 2 (g(i) - g(i/2)) - 2 (f(i) - f(i/2)) on the nominal error
+    np.testing.assert_allclose(qnum.probes["coulomb_friction"][0][0].tip_m, 3.0 * i + (5.0 - 3.0) * i, atol=1e-12)
 
 
 def test_levels_have_their_own_lattice_counts():
@@ -359,9 +411,12 @@ def test_levels_have_their_own_lattice_counts():
 
 
 def test_iterate_leaders_judges_only_fits_under_the_same_correction(monkeypatch):
-    """After the iteration only the base and the leaders refitted under their own point's error are
-    judged: a candidate left at its first-stage chi2 (under the nominal correction) cannot rank above the
-    iterated base, however low that chi2 was (the Herschel-Bulkley miss of docs/continuum.md section 6)."""
+    """After the iteration only the base and the leaders judged at their own point are judged: a candidate
+    left at its first-stage chi2 (under the nominal correction) cannot rank above the iterated base,
+    however low that chi2 was (the Herschel-Bulkley miss of docs/continuum.md section 6); a leader's chi2
+    is the one at its own point (judged_fit), not the local refit's under the guide correction; a leader
+    whose first-stage fit came out worse than the base still starts from its own point, not the base's;
+    and when the base cannot be judged nothing is."""
     from pysph2d.diagnose import runner
     from pysph2d.diagnose.settings import FitSettings
 
@@ -370,21 +425,35 @@ def test_iterate_leaders_judges_only_fits_under_the_same_correction(monkeypatch)
 
     base = fit(None, 234.7)
     leaders = [fit("herschel_bulkley", 187.8, n=0.6), fit("bed_slip", 200.0, ratio=0.5)]
-    rest = fit("coulomb_friction", 230.0, phi_deg=1.0)
-    refitted = {None: 250.5, "herschel_bulkley": 260.0, "bed_slip": 240.0}
-    monkeypatch.setattr(runner, "point_calls", lambda path, plugins, settings, pt: [])
+    worse = fit("gate_release", 240.0, opening_time_s=0.2)  # above the base, still the third leader
+    rest = fit("coulomb_friction", 250.0, phi_deg=1.0)
+    judged = {None: 250.5, "herschel_bulkley": 260.0, "bed_slip": 240.0, "gate_release": 245.0}
+    starts = []
+
+    def refit(pool, calls):
+        starts.extend(a[2] for _, a in calls)
+        # the local refits under the guide correction report a chi2 the judgement must not use
+        return [{"fit": replace(a[2], chi2=1.0)} for _, a in calls]
+
+    monkeypatch.setattr(runner, "point_runs", lambda path, plugins, fits, settings, pool, spacings: [[]] * len(fits))
     monkeypatch.setattr(runner, "point_error", lambda runs, settings, num: num)
-    monkeypatch.setattr(
-        runner, "run_tasks", lambda pool, calls: [{"fit": replace(a[2], chi2=refitted[a[2].effect])} for _, a in calls]
-    )
+    monkeypatch.setattr(runner, "continuum_at_point", lambda runs, num: None)
+    monkeypatch.setattr(runner, "run_tasks", refit)
+    monkeypatch.setattr(runner, "judged_fit", lambda f, run, mset, sigma: replace(f, chi2=judged[f.effect]))
+    mset = load_measurements(SYNTHETIC_DIR / "control_none" / "measurements.toml")
     num = NumericalError({"tip": np.zeros(3)}, None, {})
-    st = FitSettings(iterate_top=2)
-    new_base, judged, first, names = runner.iterate_leaders("p", (), base, [*leaders, rest], num, st, None, 152)
-    assert new_base.chi2 == 250.5 and names == ["base", "herschel_bulkley", "bed_slip"]
-    assert [f.effect for f in judged] == ["bed_slip", "herschel_bulkley"]
-    # the refit that came out worse than the iterated base falls back to the base's point (nested models)
-    assert judged[1].chi2 == 250.5 and judged[1].params == {"n": 1.0}
-    assert [f.effect for f in first] == ["coulomb_friction"] and first[0].chi2 == 230.0
+    st = FitSettings(iterate_top=3)
+    new_base, out, first, names = runner.iterate_leaders("p", (), mset, base, [rest, worse, *leaders], num, st, None)
+    assert new_base.chi2 == 250.5 and names == ["base", "herschel_bulkley", "bed_slip", "gate_release"]
+    assert starts[3].params == {"opening_time_s": 0.2}  # its own point
+    assert [f.effect for f in out] == ["bed_slip", "gate_release", "herschel_bulkley"]
+    # the judged fit that came out worse than the judged base falls back to the base's point (nested models)
+    assert out[2].chi2 == 250.5 and out[2].params == {"n": 1.0}
+    # the candidate left at its first stage, worse than the first-stage base: nested to the base's point there
+    assert [f.effect for f in first] == ["coulomb_friction"] and first[0].chi2 == 234.7
+    monkeypatch.setattr(runner, "judged_fit", lambda f, run, mset, sigma: None if f.effect is None else f)
+    same = runner.iterate_leaders("p", (), mset, base, [*leaders, rest], num, st, None)
+    assert same[0] is base and [f.chi2 for f in same[1]] == [187.8, 200.0, 234.7] and same[2:] == ([], [])
 
 
 def test_the_sidak_correction_counts_every_candidate_tried():
@@ -415,14 +484,14 @@ def test_the_noise_of_a_fit_corrected_at_its_own_point():
 
     obs = Observable("tip", "tip.csv", t[5:30], 0.5 * t[5:30], np.full(25, 0.003))
     fine = members([0.0, 0.002, 0.004])  # sample standard deviation 2 mm
-    s_i = np.full(25, 0.006)
     st = FitSettings(ensemble=3, finest_ensemble=1)
-    got = point_noise2([members([0.0]), fine], obs, s_i, 2.0, st)
-    # (2 x 6^2 + 2^2) / 3 + (2/(2-1))^2 x (2^2 / 1 + 2^2 / 3), in mm^2
-    assert np.allclose(got, 1e-6 * ((72 + 4) / 3 + 4 * (4 + 4 / 3)))
+    # the judge level's 2 mm over 3 lattices, and the gap: (2/(2-1))^2 x (2^2 / 1 + 2^2 / 3), in mm^2;
+    # the 6 mm lattice noise at i does not enter (no run at i is in a judged chi2)
+    got = point_noise2([members([0.0]), fine, members([0.0, 0.006, 0.012])], obs, 2.0, st)
+    assert np.allclose(got, 1e-6 * (4 / 3 + 4 * (4 + 4 / 3)))
     finest = members([0.0, 0.001, 0.002])  # 1 mm, measured when the finest has three lattices
-    got3 = point_noise2([finest, fine], obs, s_i, 2.0, FitSettings(ensemble=3, finest_ensemble=3))
-    assert np.allclose(got3, 1e-6 * ((72 + 4) / 3 + 4 * (1 / 3 + 4 / 3)))
+    got3 = point_noise2([finest, fine], obs, 2.0, FitSettings(ensemble=3, finest_ensemble=3))
+    assert np.allclose(got3, 1e-6 * (4 / 3 + 4 * (1 / 3 + 4 / 3)))
 
 
 def test_chi2_quantile_is_scipy_stats_chi2_ppf():

@@ -7,9 +7,10 @@ decision), report (the Diagnosis and how it is shown) and runner (diagnose(): th
 1. The model's own error, as an approximation-error model (theory.md 5.1) towards the continuum, not
    towards a finer run of the same code: each evaluation is the mean of `ensemble` runs on different
    initial lattices (their lattice noise averages out); at the nominal material the error is the model
-   minus the Richardson limit of runs at i/2, i/4, i/8 (pysph2d.convergence, observed order, checked
+   minus the Richardson limit of runs at i/2 ... i/16 (pysph2d.convergence, observed order, checked
    against an independent finite-volume method by the rungs flume_convergence and code_to_code); at two
-   probe values of each candidate its change with the flow is the two-level estimate 2 (f_i - f_i/2).
+   probe values of each candidate the error is the model minus the probe's own run at i/4 and the
+   nominal's gap from i/4 to the limit (in --quick, the two-level estimate 2 (f_i - f_i/2)).
    The error is (a) subtracted from every run, interpolated along the candidate's parameter
    (NumericalError), and (b) what the correction cannot remove, the limit's GCI and the spread of the
    error over the points, per observation point, is added to the measurement sigma in quadrature.
@@ -22,9 +23,11 @@ decision), report (the Diagnosis and how it is shown) and runner (diagnose(): th
    beside the base fit, one process each. The base and the two best candidates are then refined
    (theory.md 5.3 step 4), and the base becomes the best effect-off run of any fit.
    Then the iterated approximation-error model (FitSettings.iterate_top, off in --quick): the base and
-   the leading candidates are refitted with the error taken at their own fitted point (the Richardson
-   limit of the same levels at those parameters), so that each is judged against the continuum at its
-   own parameters, not the nominal error plus a first-order change that large effects outrun.
+   the leading candidates are refitted under a guide correction taken at their own fitted point (the
+   level i/4 there plus the nominal's gap to the limit), then judged at the refitted point itself: the
+   level i/8 run there plus the nominal's gap, with no run at i in the judged chi2 and none of its
+   lattice noise in the sigma. Each is so judged against the continuum at its own parameters, not the
+   nominal error plus a first-order change that large effects outrun.
 4. Ranking by BIC = chi2 + p ln n. A candidate is *significant* if its chi2 drop, counted with
    n_eff = n (1 - rho)/(1 + rho) from the lag-1 correlation of the base residuals, exceeds the 99 %
    quantile of chi2_q for the best of the m candidates tried (theory.md 5.4 (i): 6.6 for q = 1 and one

@@ -217,6 +217,15 @@ def nested_fit(fit: Fit, base: Fit) -> Fit:
     )
 
 
+def judged_fit(fit: Fit, run: ModelRun | None, mset: MeasurementSet, sigma_num: dict[str, np.ndarray]) -> Fit | None:
+    """The fit judged at its own point: its chi2, time origin refitted, against the continuum estimate
+    there (numerical.continuum_at_point); None when that run failed."""
+    if run is None or run.failed:
+        return None
+    t0, c2 = best_t0(run, mset, sigma_num)
+    return Fit(fit.effect, dict(fit.params), fit.tau_factor, fit.mu_factor, t0, c2, fit.evaluations, run)
+
+
 REFINE_STEP = 0.06  # the refinement's initial simplex edge, in the unit box
 
 

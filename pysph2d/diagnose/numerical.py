@@ -22,13 +22,13 @@ from .settings import LEVEL_RATIO, TWO_LEVEL_ORDER, FitSettings, num_or_none
 
 
 def _difference_task(args: tuple) -> dict[str, Any]:
-    """Worker: at one probe point, the model (ensemble at i) minus the same ensemble at i/2, on the
-    model's grids: the two-level estimate of how the error changes with the flow."""
-    path, plugins, effect_values, spacing, members = args
+    """Worker: at one probe point, the model (ensemble at i) minus the same ensemble at a finer spacing,
+    on the model's grids: how the error changes with the flow (probe_spacing)."""
+    path, plugins, effect_values, spacing, fine_spacing, members = args
     mset, case = worker_set(path, plugins, spacing)
     effects = [make_effect(name, **vals) for name, vals in effect_values]
     coarse = run_ensemble(case, effects, members)
-    fine = run_ensemble(case.replace(numerics={"particle_spacing_m": spacing / LEVEL_RATIO}), effects, members)
+    fine = run_ensemble(case.replace(numerics={"particle_spacing_m": fine_spacing}), effects, members)
     if coarse.failed or fine.failed:
         return {}
     return {"diff": coarse.minus(fine), "model": coarse}
@@ -83,33 +83,65 @@ def _point_member_task(args: tuple) -> ModelRun:
     return run_model(lattice_case(case, member), effects)
 
 
-def point_spacings(settings: FitSettings) -> list[float]:
-    """The two spacings run at a fitted point: the nominal's second-finest level and the model's i."""
-    return [level_spacings(settings)[1], settings.particle_spacing_m]
+def judge_spacing(settings: FitSettings) -> float:
+    """The spacing at which a fitted point is judged: the nominal's second-finest level (1.25 mm at i = 1 cm)."""
+    return level_spacings(settings)[1]
+
+
+def guide_spacing(settings: FitSettings) -> float:
+    """The spacing of the guide correction at a fitted point: the level coarser than judge_spacing (2.5 mm at
+    i = 1 cm), an eighth of its cost; it only steers the local refit that judge_spacing then checks."""
+    return level_spacings(settings)[2]
+
+
+def probe_level(settings: FitSettings) -> int:
+    """The level of level_spacings against which a probe's error is measured: the guide level (i/4) when
+    there are three finer levels or more, else i/2 (--quick)."""
+    return 2 if settings.continuum_levels >= 3 else settings.continuum_levels - 1
+
+
+def iterates(settings: FitSettings) -> bool:
+    """Whether the iterated error model runs: wanted (iterate_top > 0) and a guide level finer than i exists."""
+    return settings.iterate_top > 0 and settings.continuum_levels >= 3
 
 
 def point_calls(
-    path: str, plugins: tuple[str, ...], settings: FitSettings, point: tuple[float, float, str | None, dict[str, float]]
+    path: str,
+    plugins: tuple[str, ...],
+    settings: FitSettings,
+    point: tuple[float, float, str | None, dict[str, float]],
+    spacings: Sequence[float],
 ) -> list[tuple[Any, tuple]]:
-    """The member runs at a fitted point (tau factor, mu factor, effect, its values) at point_spacings,
-    settings.ensemble lattices each: the continuum estimate there, for the iterated error model."""
+    """The member runs at a fitted point (tau factor, mu factor, effect, its values) at each of the spacings,
+    settings.ensemble lattices each (the same lattices as every model evaluation)."""
     members = range(settings.ensemble)
-    return [(_point_member_task, (path, plugins, d, m, *point)) for d in point_spacings(settings) for m in members]
+    return [(_point_member_task, (path, plugins, d, m, *point)) for d in spacings for m in members]
 
 
 def point_error(runs: Sequence[ModelRun], settings: FitSettings, num: NumericalError) -> NumericalError | None:
-    """The error at one fitted point from the runs of point_calls: the model at i minus the continuum
-    estimate there, the point's run at the second-finest level plus the nominal's gap from that level to
-    its limit (num.gap). Nothing is extrapolated at the point: on the flume the coarser levels are not in
-    their asymptotic range (a three-level limit of 5 / 2.5 / 1.25 mm missed the continuum by centimetres,
-    docs/continuum.md section 7), and the gap left below the second-finest level is a few millimetres.
-    As a NumericalError with no probes (every run near the point gets it) and the nominal sigma; None
-    when a run failed."""
-    fine, model = (mean_run(g) for g in level_members(runs, [settings.ensemble, settings.ensemble]))
-    if fine.failed or model.failed or num.gap is None:
+    """The guide correction at one fitted point from the runs of point_calls at [guide_spacing, i]: the
+    model at i minus the continuum estimate there, the point's guide level plus the nominal's gap from
+    that level to its limit (num.guide_gap). Nothing is extrapolated at the point: on the flume the coarser
+    levels are not in their asymptotic range (a three-level limit of 5 / 2.5 / 1.25 mm missed the continuum
+    by centimetres, docs/continuum.md section 7). As a NumericalError with no probes and the sigma of a
+    point judged at its own point (num.point_sigma_m); None when a run failed."""
+    guide, model = (mean_run(g) for g in level_members(runs, [settings.ensemble, settings.ensemble]))
+    if guide.failed or model.failed or num.guide_gap is None or num.gap is None:
         return None
     sigma = num.point_sigma_m or num.sigma_m
-    return NumericalError(sigma, model.minus(fine).minus(num.gap), {}, num.gap, sigma)
+    return NumericalError(sigma, model.minus(guide).minus(num.guide_gap), {}, num.gap, sigma, num.guide_gap)
+
+
+def continuum_at_point(runs: Sequence[ModelRun], num: NumericalError) -> ModelRun | None:
+    """The continuum estimate at a fitted point from its runs at judge_spacing: their mean plus the nominal's
+    gap from that level to the limit (deposit kept >= 0); None when a run failed or there is no gap. No run
+    at i enters, so the lattice noise at i does not either: the point is judged at the finer level itself."""
+    fine = mean_run(runs)
+    if fine.failed or num.gap is None:
+        return None
+    out = fine.combined(num.gap, 1.0, 1.0)
+    out.deposit_h_m = np.maximum(out.deposit_h_m, 0.0)
+    return out
 
 
 def lattice_sigma(members: Sequence[ModelRun], obs: Any) -> np.ndarray:
@@ -156,9 +188,10 @@ class NumericalError:
     # effect -> (errors at its probe points, their positions t along the axis, {param: (off, probe)});
     # t = (value - off) / (probe - off): 1 at the probe, PROBE_STEPS further out
     probes: dict[str, tuple[list[ModelRun], list[float], dict[str, tuple[float, float]]]] = field(default_factory=dict)
-    gap: ModelRun | None = None  # the limit minus the second-finest level at the nominal material (point_error)
-    # the sigma of a fit corrected at its own point (point_error): no probe's two-level change in it
+    gap: ModelRun | None = None  # the limit minus the judge level at the nominal material (continuum_at_point)
+    # the sigma of a fit judged at its own point (continuum_at_point): no run at i and no probe's change in it
     point_sigma_m: dict[str, np.ndarray] = field(default_factory=dict)
+    guide_gap: ModelRun | None = None  # the limit minus the guide level at the nominal material (point_error)
 
     def error_at(self, effect: str | None, values: dict[str, float]) -> ModelRun | None:
         """The modelled discretisation error at a parameter point: piecewise linear in t between the
@@ -244,20 +277,16 @@ def probe_points(params: Sequence[Param]) -> list[tuple[float, dict[str, float]]
     return out
 
 
-def point_noise2(
-    groups: Sequence[Sequence[ModelRun]], obs: Any, s_i: np.ndarray, rp: float, settings: FitSettings
-) -> np.ndarray:
-    """The lattice-noise variance of a run corrected at its own point (point_error), per observation point:
-    the fitted run and the point's model at i (m lattices each), the point's second-finest level (m), and
-    the nominal gap, r^p/(r^p - 1) times the difference of the finest and second-finest levels. The finest
-    level's noise is measured when it has two lattices or more, else bounded by the second-finest's (noise
-    falls under refinement). No probe's two-level change enters: the point's correction is not
-    interpolated."""
+def point_noise2(groups: Sequence[Sequence[ModelRun]], obs: Any, rp: float, settings: FitSettings) -> np.ndarray:
+    """The lattice-noise variance of a point judged at its own point (continuum_at_point), per observation
+    point: the point's judge level (m lattices) and the nominal gap, r^p/(r^p - 1) times the difference of
+    the finest and the judge level. The finest level's noise is measured when it has two lattices or more,
+    else bounded by the judge level's (noise falls under refinement). No run at i enters."""
     m, mf = settings.ensemble, settings.finest_ensemble
     s_fine = lattice_sigma(groups[1], obs)
     s_finest = lattice_sigma(groups[0], obs) if len(groups[0]) > 1 else s_fine
     c = rp / (rp - 1.0)
-    return (2.0 * s_i**2 + s_fine**2) / m + c**2 * (s_finest**2 / mf + s_fine**2 / m)
+    return s_fine**2 / m + c**2 * (s_finest**2 / mf + s_fine**2 / m)
 
 
 def numerical_error(
@@ -272,12 +301,14 @@ def numerical_error(
     lattices at i) against the continuum (theory.md 5.1: the measurements come from nature, not from a
     finer run of the same code). At the nominal material the error is the model minus the Richardson
     limit of the levels i/2, i/4, ... (pysph2d.convergence, order observed per observable); at each
-    candidate's probe points the change of the error with the flow is the two-level estimate
-    F (f_i - f_i/2), F = r/(r - 1) (first order, TWO_LEVEL_ORDER), relative to the same estimate at the
-    nominal material. What the correction cannot remove goes into sigma, per observation point: the
-    limit's GCI as a fully correlated profile of unknown amplitude (compare.SYSTEMATIC), and the lattice
-    noise of the corrected run (measured from the member spread at i and i/2) as independent noise. The
-    spread of the error between the points is not counted: the interpolation models it."""
+    candidate's probe points the error is the model at i minus the probe's own run at the guide level i/4
+    and the nominal's gap from that level to the limit (probe_level; with i/2 only, --quick, the two-level
+    estimate F (f_i - f_i/2), F = r/(r - 1), first order, relative to the same at the nominal). A yield-free
+    Herschel-Bulkley flow or a long bed-slip run-out outruns a first-order change measured at 1 cm and 5 mm;
+    at i/4 most of the error is the probe's own. What the correction cannot remove goes into sigma, per
+    observation point: the limit's GCI as a fully correlated profile of unknown amplitude (compare.SYSTEMATIC),
+    and the lattice noise of the corrected run (the member spread at i and at the probe's level) as
+    independent noise. The spread of the error between the points is not counted: the interpolation models it."""
     points: list[tuple] = [()]
     where: list[tuple[str, float] | None] = [None]
     searched = {name: search_params(name, mset) for name in names}
@@ -289,7 +320,8 @@ def numerical_error(
     spacing, m = settings.particle_spacing_m, settings.ensemble
     calls, spacings = level_calls(str(path), plug, settings)
     n_members = len(calls)
-    calls += [(_difference_task, (str(path), plug, pt, spacing, m)) for pt in points[1:]]
+    k_probe = probe_level(settings)
+    calls += [(_difference_task, (str(path), plug, pt, spacing, spacings[k_probe], m)) for pt in points[1:]]
     results = run_tasks(pool, calls)
     groups = level_members(results[:n_members], level_sizes(settings))
     levels = [mean_run(g) for g in groups]
@@ -300,33 +332,40 @@ def numerical_error(
             "a model run at the nominal material or at a finer level failed; check the set's material",
         )
     lim = extrapolate(levels[:-1], spacings[:-1], None if len(spacings) > 3 else TWO_LEVEL_ORDER)
-    model, half = levels[-1], levels[-2]
-    # the change of the error with the flow from two levels, at the theory's first order for fronts: the
-    # observed order at the nominal point is poorly determined where it is clipped (the tip), and its
-    # factor r^p/(r^p - 1) (3.4 at p = 0.5) would amplify the two-level differences' lattice noise
-    f = LEVEL_RATIO**TWO_LEVEL_ORDER / (LEVEL_RATIO**TWO_LEVEL_ORDER - 1.0)
-    factor = dict.fromkeys(lim.order, f)
-    base_diff = model.minus(half)
+    model = levels[-1]
     nominal = model.minus(lim.run)
+    # a probe's error: with a guide level i/4 (three finer levels or more), the model at i minus the probe's
+    # guide level minus the nominal's gap from that level to the limit (as the iterated point_error); with
+    # i/2 only (--quick), the nominal error plus the change of the two-level difference scaled to the limit at
+    # the theory's first order for fronts (the observed order is poorly determined where it is clipped, and
+    # its factor r^p/(r^p - 1), 3.4 at p = 0.5, would amplify the lattice noise)
+    two_level = k_probe == len(levels) - 2
+    f = LEVEL_RATIO**TWO_LEVEL_ORDER / (LEVEL_RATIO**TWO_LEVEL_ORDER - 1.0)
+    base_diff, probe_gap = model.minus(levels[k_probe]), lim.run.minus(levels[k_probe])
     probes: dict[str, tuple[list[ModelRun], list[float], dict[str, tuple[float, float]]]] = {}
     for at, o in zip(where[1:], outs):
         if o and at is not None:
             name, t = at
             errs, ts, _ = probes.setdefault(name, ([], [], {p.name: (p.off, probe_value(p)) for p in searched[name]}))
-            errs.append(nominal.combined(o["diff"].minus(base_diff).scaled(factor), 1.0, 1.0))
+            if two_level:
+                errs.append(nominal.combined(o["diff"].minus(base_diff).scaled(dict.fromkeys(lim.order, f)), 1.0, 1.0))
+            else:
+                errs.append(o["diff"].minus(probe_gap))
             ts.append(t)
     sigma, parts, point_sigma = {}, {}, {}
     for obs in mset.observables:
         gci2 = lim.sigma_on(obs.kind, obs.axis) ** 2
-        s_i, s_half = lattice_sigma(groups[-1], obs), lattice_sigma(groups[-2], obs)
-        # the fitted run's and the nominal correction's lattice noise (each a mean of m lattices), and a
-        # probe's two-level change of the error (f times the difference of two such means)
-        noise2 = (2.0 * s_i**2 + f**2 * (s_i**2 + s_half**2)) / m
+        s_i, s_probe = lattice_sigma(groups[-1], obs), lattice_sigma(groups[k_probe], obs)
+        # the fitted run's and the probe's lattice noise at i (each a mean of m lattices), and the probe's
+        # finer level and the nominal's in the gap; with two levels, f times the change of their difference
+        noise2 = (
+            (2.0 * s_i**2 + f**2 * (s_i**2 + s_probe**2)) / m if two_level else (2.0 * s_i**2 + 2.0 * s_probe**2) / m
+        )
         # the GCI is one error profile of unknown amplitude, not independent noise per sample: it enters the
         # covariance as a rank-one term (compare.chi2), the lattice noise as independent per-sample noise
         sigma[obs.kind] = np.sqrt(noise2)
         sigma[obs.kind + SYSTEMATIC] = lim.profiles_on(obs.kind, obs.axis)
-        point2 = point_noise2(groups, obs, s_i, LEVEL_RATIO ** lim.order[obs.kind], settings)
+        point2 = point_noise2(groups, obs, LEVEL_RATIO ** lim.order[obs.kind], settings)
         point_sigma[obs.kind] = np.sqrt(point2)
         point_sigma[obs.kind + SYSTEMATIC] = sigma[obs.kind + SYSTEMATIC]
         parts[obs.kind] = {
@@ -345,4 +384,5 @@ def numerical_error(
         "per_observable": parts,
         "limit": lim,
     }
-    return NumericalError(sigma, nominal, probes, lim.run.minus(levels[1]), point_sigma), info
+    gaps = [lim.run.minus(levels[k]) if k < len(levels) - 1 else None for k in (1, 2)]
+    return NumericalError(sigma, nominal, probes, gaps[0], point_sigma, gaps[1]), info

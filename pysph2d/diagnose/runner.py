@@ -8,12 +8,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ..compare import model_case
+from ..compare import ModelRun, model_case
 from ..convergence import Limit
 from ..core import single_thread
 from ..effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin
 from ..errors import CaseError
-from ..measurements import load_measurements
+from ..measurements import MeasurementSet, load_measurements
 from .evidence import Thresholds, correlation_factor, decide, numerical_dominance, thresholds
 from .fitting import (
     REFINE_STEP,
@@ -23,10 +23,20 @@ from .fitting import (
     fit_candidate,
     free_yield_fit,
     improved_base,
+    judged_fit,
     nested_fit,
     objective_noise,
 )
-from .numerical import NumericalError, numerical_error, point_calls, point_error
+from .numerical import (
+    NumericalError,
+    continuum_at_point,
+    guide_spacing,
+    iterates,
+    judge_spacing,
+    numerical_error,
+    point_calls,
+    point_error,
+)
 from .pool import open_pool, run_tasks, worker_set
 from .report import Diagnosis, metrics
 from .settings import DEFAULT_SETTINGS, FitSettings, num_or_none
@@ -55,38 +65,61 @@ def _iterate_task(args: tuple) -> dict[str, Any]:
     return {"fit": fit, "null": obj.best_null}
 
 
+def point_runs(
+    path: str, plugins: tuple[str, ...], fits: Sequence[Fit], settings: FitSettings, pool: Any, spacings: list[float]
+) -> list[list[ModelRun]]:
+    """The runs at each fit's point at the spacings (point_calls), all on the pool at once, grouped per fit."""
+    points = [(f.tau_factor, f.mu_factor, f.effect, dict(f.params)) for f in fits]
+    calls = [c for pt in points for c in point_calls(path, plugins, settings, pt, spacings)]
+    runs = run_tasks(pool, calls)
+    per = len(calls) // max(len(points), 1)
+    return [runs[k * per : (k + 1) * per] for k in range(len(points))]
+
+
 def iterate_leaders(
     path: str,
     plugins: tuple[str, ...],
+    mset: MeasurementSet,
     base: Fit,
     fits: list[Fit],
     num: NumericalError,
     settings: FitSettings,
     pool: Any,
-    n: int,
 ) -> tuple[Fit, list[Fit], list[Fit], list[str]]:
-    """The base and the settings.iterate_top leading candidates refitted with the error at their own point
-    (the iterated approximation-error model): their chi2 then compares like with like, each against the
-    continuum at its own parameters rather than the nominal error plus a first-order change. Only these
-    are judged: the other candidates' first-stage chi2 is under another correction and not comparable with
-    the iterated base. Returns the base, the judged fits best first, the first-stage-only fits and the
-    iterated names."""
+    """The base and the settings.iterate_top leading candidates refitted and judged at their own point (the
+    iterated approximation-error model): each is refitted locally under the guide correction taken at its
+    first-stage point (point_error: the guide level there), then judged at the refitted point itself, the
+    judge level run there plus the nominal gap to the limit (continuum_at_point), with no run at i and so
+    none of its lattice noise. Their chi2 then compares like with like, each against the continuum at its
+    own parameters. Only these are judged: the other candidates' first-stage chi2 is under another
+    correction. `fits` are the candidates' own first-stage fits (not nested_fit's fall-back to the base point):
+    the leaders are the best of these and start from their own point, since a candidate that the first stage's
+    interpolated correction held at its off value would otherwise never leave the base point. Returns the base,
+    the judged fits best first, the first-stage-only fits (nested) and the judged names."""
+    n = mset.n_points
+    fits = sorted(fits, key=lambda f: f.criterion(n))
     lead = [base] + [f for f in fits[: settings.iterate_top] if f.effect is not None]
-    points = [(f.tau_factor, f.mu_factor, f.effect, dict(f.params)) for f in lead]
-    calls = [c for pt in points for c in point_calls(path, plugins, settings, pt)]
-    runs = run_tasks(pool, calls)
-    per = len(calls) // len(points)
-    nums = [point_error(runs[k * per : (k + 1) * per], settings, num) for k in range(len(points))]
-    todo = [(f, e) for f, e in zip(lead, nums) if e is not None]
+    guides = point_runs(path, plugins, lead, settings, pool, [guide_spacing(settings), settings.particle_spacing_m])
+    todo = [(f, e) for f, e in zip(lead, (point_error(g, settings, num) for g in guides)) if e is not None]
     done = run_tasks(pool, [(_iterate_task, (path, plugins, f, e, settings)) for f, e in todo])
-    new = {id(f): d["fit"] for (f, _), d in zip(todo, done)}
-    base = new.get(id(base), base)
-    judged = [nested_fit(new[id(f)], base) for f in fits if id(f) in new]
+    refits = [d["fit"] for d in done]
+    sigma = num.point_sigma_m or num.sigma_m
+    judged_runs = point_runs(path, plugins, refits, settings, pool, [judge_spacing(settings)])
+    new: dict[int, Fit] = {}
+    for (f, _), refit, runs in zip(todo, refits, judged_runs):
+        judged = judged_fit(refit, continuum_at_point(runs, num), mset, sigma)
+        if judged is not None:
+            new[id(f)] = judged
+    if id(base) not in new:  # the base could not be judged at its point: nothing is compared like with like
+        return base, sorted((nested_fit(f, base) for f in fits), key=lambda f: f.criterion(n)), [], []
+    first = base
+    base = new[id(base)]
+    judged_list = [nested_fit(new[id(f)], base) for f in fits if id(f) in new]
     return (
         base,
-        sorted(judged, key=lambda f: f.criterion(n)),
-        [f for f in fits if id(f) not in new],
-        ["base" if f.effect is None else str(f.effect) for f, _ in todo],
+        sorted(judged_list, key=lambda f: f.criterion(n)),
+        [nested_fit(f, first) for f in fits if id(f) not in new],
+        ["base" if f.effect is None else str(f.effect) for f, _ in todo if id(f) in new],
     )
 
 
@@ -164,8 +197,11 @@ def diagnose(
         fits = sorted((nested_fit(d["fit"], base) for d in results), key=lambda f: f.criterion(n))
         iterated: list[str] = []
         first_stage: list[Fit] = []
-        if settings.iterate_top > 0:
-            base, fits, first_stage, iterated = iterate_leaders(str(path), plugins, base, fits, num, settings, pool, n)
+        if iterates(settings):
+            own = [d["fit"] for d in results]
+            base, fits, first_stage, iterated = iterate_leaders(
+                str(path), plugins, mset, base, own, num, settings, pool
+            )
             if iterated and num.point_sigma_m:  # the judged fits carry their own point's correction and sigma
                 sigma_num = num.point_sigma_m
             phases["iteration"] = time.perf_counter() - started - sum(phases.values())
@@ -184,6 +220,7 @@ def diagnose(
         "settings": settings.__dict__,
         "phase_wall_s": phases,
         "iterated_at_own_point": iterated,
+        "judged_at_spacing_m": judge_spacing(settings) if iterated else None,
         "first_stage_only": [
             {"effect": f.effect, "chi2_first_stage": num_or_none(f.chi2), "params": dict(f.params)} for f in first_stage
         ],

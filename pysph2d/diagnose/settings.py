@@ -29,10 +29,11 @@ class FitSettings:
     finest_ensemble: int = 1
     refine_top: int = 2  # the best candidates get a second, finer local fit (theory.md 5.3 step 4)
     refine_evals: int = 16
-    # the base and this many leading candidates are refitted with the error taken at their own fitted
-    # point (numerical.point_calls: the second-finest level at those parameters plus the nominal's gap from
-    # that level to the limit), not the nominal error plus its first-order change; 0 switches it off
-    iterate_top: int = 2
+    # the base and this many leading candidates are refitted under a guide correction at their own first-stage
+    # point (numerical.point_error: the level i/4 there plus the nominal's gap from it to the limit), then
+    # judged at the refitted point itself (numerical.continuum_at_point: the level i/8 there plus the
+    # nominal's gap), with no run at i in the judged chi2; 0 switches it off (as does continuum_levels < 3)
+    iterate_top: int = 3
     # where the runs execute: None for `workers` local processes, else a Dask scheduler address
     # ("local": a LocalCluster of `workers` processes started by the diagnosis); pysph2d.ensembles
     scheduler: str | None = None
