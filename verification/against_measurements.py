@@ -174,6 +174,14 @@ def build(out_dir: Path, quick: bool) -> Section:
     )
 
 
+def mixed_commits(data: dict[str, Any]) -> str:
+    """The commits of a resumed table's rows, when they are not all the table's own: ", rows: 7 at a, 4 at b"."""
+    commits = data.get("row_commits") or {}
+    if set(commits) <= {data.get("git_commit")}:
+        return ""
+    return ", rows: " + ", ".join(f"{n} at <code>{html.escape(c[:10])}</code>" for c, n in commits.items())
+
+
 def detectability_html() -> str:
     """The stored minimum-detectable-effect table (pysph2d.verification.detectability) with its provenance."""
     from .detectability import LADDER, STORED
@@ -205,7 +213,8 @@ def detectability_html() -> str:
         "named "
         f"there and at every larger size. Stored by <code>python -m pysph2d.verification.detectability</code> on "
         f"{html.escape(data['date'])} at commit <code>{html.escape(data['git_commit'][:10])}</code> "
-        f"({data['wall_time_s']:.0f} s); not recomputed by the report. Down each ladder the trials stop at the "
+        f"({data['wall_time_s']:.0f} s){mixed_commits(data)}; not recomputed by the report. Down each ladder the "
+        "trials stop at the "
         "first miss (–: not tried, counted as not detected)."
         + ("" if data.get("complete", True) else " <b>Incomplete</b>: the run stopped before the last trial.")
         + (f" {html.escape(data['provenance_note'])}" if data.get("provenance_note") else "")

@@ -106,7 +106,17 @@ def _table(
         "settings": settings.__dict__,
         "truth": f"gridflow at {CELL_M * 1000:g} mm",
         "wall_time_s": round(time.perf_counter() - started, 1),
+        "row_commits": row_commits(rows),
     }
+
+
+def row_commits(rows: Sequence[dict[str, Any]]) -> dict[str, int]:
+    """How many rows each commit made (a resumed table mixes the rows of several runs)."""
+    out: dict[str, int] = {}
+    for r in rows:
+        c = str(r.get("git_commit", "unknown"))
+        out[c] = out.get(c, 0) + 1
+    return out
 
 
 def _write(path: Path, table: dict[str, Any]) -> None:
@@ -127,6 +137,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=str(STORED))
     parser.add_argument("--effects", default=",".join(LADDER))
     parser.add_argument("--resume", action="store_true", help="keep the rows stored in --out and run the rest")
+    parser.add_argument(
+        "--redo", action="store_true", help="with --resume: run the --effects again, keeping the other effects' rows"
+    )
     args = parser.parse_args(argv)
     single_thread()
     settings = FitSettings()
@@ -136,10 +149,13 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"--effects: unknown {', '.join(unknown)}; known: {', '.join(LADDER)}")
     rows: list[dict[str, Any]] = json.loads(out.read_text())["rows"] if args.resume and out.is_file() else []
+    if args.redo:
+        rows = [r for r in rows if r["effect"] not in names]
     started = time.perf_counter()
     commit = _git_commit()  # the code this run imported (the tree may move on while it runs)
     with tempfile.TemporaryDirectory() as tmp:
-        for k, effect in enumerate(names):
+        for effect in names:
+            k = list(LADDER).index(effect)  # the seed is the effect's, whichever effects this run was asked for
             param, sizes = LADDER[effect]
             for j, value in enumerate(sizes):
                 done = [r for r in rows if r["effect"] == effect and r["value"] == value]

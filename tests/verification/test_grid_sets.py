@@ -42,3 +42,35 @@ def test_smallest_detected_stops_at_the_first_miss():
     assert out["gate_release"]["smallest_detected"] == LADDER["gate_release"][1][-1]
     assert out["turbulent_drag"]["smallest_detected"] is None
     assert out["bed_slip"]["sizes_tried"] == []
+
+
+def test_a_redone_effect_keeps_its_seeds_and_the_table_says_which_commit_made_which_rows(tmp_path, monkeypatch):
+    """--resume --redo runs the named effects again with the seeds a full run gives them (the effect's place in
+    the ladder, not in --effects) and keeps the other effects' rows; the report names the rows' commits."""
+    from pysph2d.verification import detectability
+    from pysph2d.verification.against_measurements import mixed_commits
+
+    seeds = []
+
+    def fake_trial(effect, param, value, seed, work, settings):
+        seeds.append((effect, value, seed))
+        row = {"effect": effect, "param": param, "value": value, "seed": seed, "verdict": None, "detected": False}
+        return {**row, "wall_time_s": 1.0}
+
+    monkeypatch.setattr(detectability, "trial", fake_trial)
+    monkeypatch.setattr(detectability, "_git_commit", lambda: "new")
+    out = tmp_path / "d.json"
+    old = [{"effect": e, "value": LADDER[e][1][0], "detected": True, "git_commit": "old"} for e in LADDER]
+    out.write_text(json.dumps({"rows": old}))
+    assert detectability.main(["--out", str(out), "--effects", "bed_slip", "--resume", "--redo"]) == 0
+    k = list(LADDER).index("bed_slip")
+    assert seeds == [("bed_slip", LADDER["bed_slip"][1][0], detectability.GRID_SEED + 7000 + 10 * k)]  # first miss
+    table = json.loads(out.read_text())
+    assert [r["effect"] for r in table["rows"] if r.get("git_commit") == "old"] == [
+        e for e in LADDER if e != "bed_slip"
+    ]
+    assert table["row_commits"] == {"old": len(LADDER) - 1, "new": 1}
+    assert (
+        "4 at <code>old</code>" in mixed_commits(table)
+        and mixed_commits({"git_commit": "a", "row_commits": {"a": 3}}) == ""
+    )
