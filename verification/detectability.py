@@ -94,10 +94,12 @@ def smallest_detected(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _table(
-    rows: list[dict[str, Any]], settings: FitSettings, started: float, complete: bool, commit: str
+    rows: list[dict[str, Any]], settings: FitSettings, started: float, complete: bool, commit: str, note: str = ""
 ) -> dict[str, Any]:
-    """The stored table; git_commit is the code's at the start of this run (each row keeps its own)."""
+    """The stored table; git_commit is the code's at the start of this run (each row keeps its own), and a
+    resumed table keeps the provenance note stored with its rows."""
     return {
+        **({"provenance_note": note} if note else {}),
         "rows": rows,
         "smallest": smallest_detected(rows),
         "complete": complete,
@@ -148,7 +150,9 @@ def main(argv: list[str] | None = None) -> int:
     unknown = [e for e in names if e not in LADDER]
     if unknown:
         parser.error(f"--effects: unknown {', '.join(unknown)}; known: {', '.join(LADDER)}")
-    rows: list[dict[str, Any]] = json.loads(out.read_text())["rows"] if args.resume and out.is_file() else []
+    stored = json.loads(out.read_text()) if args.resume and out.is_file() else {}
+    rows: list[dict[str, Any]] = stored.get("rows", [])
+    note = str(stored.get("provenance_note", ""))
     if args.redo:
         rows = [r for r in rows if r["effect"] not in names]
     started = time.perf_counter()
@@ -165,14 +169,14 @@ def main(argv: list[str] | None = None) -> int:
                 if not done:
                     row["git_commit"] = commit
                     rows.append(row)
-                    _write(out, _table(rows, settings, started, False, commit))
+                    _write(out, _table(rows, settings, started, False, commit, note))
                 print(
                     f"{effect} {param} = {value:g}: verdict {row['verdict'] or 'none'} [{row['wall_time_s']:.0f} s]",
                     flush=True,
                 )
                 if not row["detected"]:
                     break
-    result = _table(rows, settings, started, True, commit)
+    result = _table(rows, settings, started, True, commit, note)
     _write(out, result)
     print(json.dumps(result["smallest"], indent=1))
     return 0

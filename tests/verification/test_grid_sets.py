@@ -61,7 +61,7 @@ def test_a_redone_effect_keeps_its_seeds_and_the_table_says_which_commit_made_wh
     monkeypatch.setattr(detectability, "_git_commit", lambda: "new")
     out = tmp_path / "d.json"
     old = [{"effect": e, "value": LADDER[e][1][0], "detected": True, "git_commit": "old"} for e in LADDER]
-    out.write_text(json.dumps({"rows": old}))
+    out.write_text(json.dumps({"rows": old, "provenance_note": "row 1 ran earlier"}))
     assert detectability.main(["--out", str(out), "--effects", "bed_slip", "--resume", "--redo"]) == 0
     k = list(LADDER).index("bed_slip")
     assert seeds == [("bed_slip", LADDER["bed_slip"][1][0], detectability.GRID_SEED + 7000 + 10 * k)]  # first miss
@@ -70,6 +70,7 @@ def test_a_redone_effect_keeps_its_seeds_and_the_table_says_which_commit_made_wh
         e for e in LADDER if e != "bed_slip"
     ]
     assert table["row_commits"] == {"old": len(LADDER) - 1, "new": 1}
+    assert table["provenance_note"] == "row 1 ran earlier"  # kept with the rows it explains
     assert (
         "4 at <code>old</code>" in mixed_commits(table)
         and mixed_commits({"git_commit": "a", "row_commits": {"a": 3}}) == ""
