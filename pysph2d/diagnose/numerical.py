@@ -23,7 +23,7 @@ from .settings import LEVEL_RATIO, TWO_LEVEL_ORDER, FitSettings, num_or_none
 
 def _difference_task(args: tuple) -> dict[str, Any]:
     """Worker: at one probe point, the model (ensemble at i) minus the same ensemble at a finer spacing,
-    on the model's grids: how the error changes with the flow (probe_spacing)."""
+    on the model's grids: how the error changes with the flow (probe_level)."""
     path, plugins, effect_values, spacing, fine_spacing, members = args
     mset, case = worker_set(path, plugins, spacing)
     effects = [make_effect(name, **vals) for name, vals in effect_values]
@@ -88,16 +88,16 @@ def judge_spacing(settings: FitSettings) -> float:
     return level_spacings(settings)[1]
 
 
-def guide_spacing(settings: FitSettings) -> float:
-    """The spacing of the guide correction at a fitted point: the level coarser than judge_spacing (2.5 mm at
-    i = 1 cm), an eighth of its cost; it only steers the local refit that judge_spacing then checks."""
-    return level_spacings(settings)[2]
-
-
 def probe_level(settings: FitSettings) -> int:
-    """The level of level_spacings against which a probe's error is measured: the guide level (i/4) when
-    there are three finer levels or more, else i/2 (--quick)."""
+    """The level of level_spacings against which a probe's error and the guide correction are measured: i/4
+    when there are three finer levels or more, else i/2 (--quick, where nothing is iterated)."""
     return 2 if settings.continuum_levels >= 3 else settings.continuum_levels - 1
+
+
+def guide_spacing(settings: FitSettings) -> float:
+    """The spacing of the guide correction at a fitted point, the probes' level (2.5 mm at i = 1 cm): an eighth
+    of judge_spacing's cost; it only steers the local refit that judge_spacing then checks."""
+    return level_spacings(settings)[probe_level(settings)]
 
 
 def iterates(settings: FitSettings) -> bool:
@@ -384,5 +384,5 @@ def numerical_error(
         "per_observable": parts,
         "limit": lim,
     }
-    gaps = [lim.run.minus(levels[k]) if k < len(levels) - 1 else None for k in (1, 2)]
-    return NumericalError(sigma, nominal, probes, gaps[0], point_sigma, gaps[1]), info
+    judge_gap = lim.run.minus(levels[1]) if len(levels) > 2 else None
+    return NumericalError(sigma, nominal, probes, judge_gap, point_sigma, probe_gap), info
