@@ -374,7 +374,7 @@ def test_a_probes_error_is_its_own_run_at_the_guide_level_plus_the_nominal_gap(m
             if fn is numerical._member_task:
                 out.append(nominal(a[2]))
             else:
-                out.append({"diff": probe(a[3]).minus(probe(a[4])), "model": probe(a[3])})
+                out.append({"diff": probe(a[3]).minus(probe(a[4]))})
         return out
 
     monkeypatch.setattr(numerical, "run_tasks", fake_tasks)
@@ -443,7 +443,9 @@ def test_iterate_leaders_judges_only_fits_under_the_same_correction(monkeypatch)
     mset = load_measurements(SYNTHETIC_DIR / "control_none" / "measurements.toml")
     num = NumericalError({"tip": np.zeros(3)}, None, {})
     st = FitSettings(iterate_top=3)
-    new_base, out, first, names = runner.iterate_leaders("p", (), mset, base, [rest, worse, *leaders], num, st, None)
+    judged_leaders = runner.iterate_leaders("p", (), mset, base, [rest, worse, *leaders], num, st, None)
+    assert judged_leaders is not None
+    new_base, out, first, names = judged_leaders
     assert new_base.chi2 == 250.5 and names == ["base", "herschel_bulkley", "bed_slip", "gate_release"]
     assert starts[3].params == {"opening_time_s": 0.2}  # its own point
     assert [f.effect for f in out] == ["bed_slip", "gate_release", "herschel_bulkley"]
@@ -452,8 +454,7 @@ def test_iterate_leaders_judges_only_fits_under_the_same_correction(monkeypatch)
     # the candidate left at its first stage, worse than the first-stage base: nested to the base's point there
     assert [f.effect for f in first] == ["coulomb_friction"] and first[0].chi2 == 234.7
     monkeypatch.setattr(runner, "judged_fit", lambda f, run, mset, sigma: None if f.effect is None else f)
-    same = runner.iterate_leaders("p", (), mset, base, [*leaders, rest], num, st, None)
-    assert same[0] is base and [f.chi2 for f in same[1]] == [187.8, 200.0, 234.7] and same[2:] == ([], [])
+    assert runner.iterate_leaders("p", (), mset, base, [*leaders, rest], num, st, None) is None
 
 
 def test_the_sidak_correction_counts_every_candidate_tried():

@@ -19,6 +19,7 @@ import argparse
 import json
 import tempfile
 import time
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -114,11 +115,7 @@ def _table(
 
 def row_commits(rows: Sequence[dict[str, Any]]) -> dict[str, int]:
     """How many rows each commit made (a resumed table mixes the rows of several runs)."""
-    out: dict[str, int] = {}
-    for r in rows:
-        c = str(r.get("git_commit", "unknown"))
-        out[c] = out.get(c, 0) + 1
-    return out
+    return dict(Counter(str(r.get("git_commit", "unknown")) for r in rows))
 
 
 def _write(path: Path, table: dict[str, Any]) -> None:

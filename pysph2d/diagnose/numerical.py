@@ -31,7 +31,7 @@ def _difference_task(args: tuple) -> dict[str, Any]:
     fine = run_ensemble(case.replace(numerics={"particle_spacing_m": fine_spacing}), effects, members)
     if coarse.failed or fine.failed:
         return {}
-    return {"diff": coarse.minus(fine), "model": coarse}
+    return {"diff": coarse.minus(fine)}
 
 
 def _member_task(args: tuple) -> ModelRun:
@@ -124,11 +124,11 @@ def point_error(runs: Sequence[ModelRun], settings: FitSettings, num: NumericalE
     that level to its limit (num.guide_gap). Nothing is extrapolated at the point: on the flume the coarser
     levels are not in their asymptotic range (a three-level limit of 5 / 2.5 / 1.25 mm missed the continuum
     by centimetres, docs/continuum.md section 7). As a NumericalError with no probes and the sigma of a
-    point judged at its own point (num.point_sigma_m); None when a run failed."""
+    point judged at its own point (num.judged_sigma_m); None when a run failed."""
     guide, model = (mean_run(g) for g in level_members(runs, [settings.ensemble, settings.ensemble]))
     if guide.failed or model.failed or num.guide_gap is None or num.gap is None:
         return None
-    sigma = num.point_sigma_m or num.sigma_m
+    sigma = num.judged_sigma_m
     return NumericalError(sigma, model.minus(guide).minus(num.guide_gap), {}, num.gap, sigma, num.guide_gap)
 
 
@@ -192,6 +192,11 @@ class NumericalError:
     # the sigma of a fit judged at its own point (continuum_at_point): no run at i and no probe's change in it
     point_sigma_m: dict[str, np.ndarray] = field(default_factory=dict)
     guide_gap: ModelRun | None = None  # the limit minus the guide level at the nominal material (point_error)
+
+    @property
+    def judged_sigma_m(self) -> dict[str, np.ndarray]:
+        """The sigma of a fit judged at its own point (point_sigma_m), else the nominal's."""
+        return self.point_sigma_m or self.sigma_m
 
     def error_at(self, effect: str | None, values: dict[str, float]) -> ModelRun | None:
         """The modelled discretisation error at a parameter point: piecewise linear in t between the

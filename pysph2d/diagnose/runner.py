@@ -85,7 +85,7 @@ def iterate_leaders(
     num: NumericalError,
     settings: FitSettings,
     pool: Any,
-) -> tuple[Fit, list[Fit], list[Fit], list[str]]:
+) -> tuple[Fit, list[Fit], list[Fit], list[str]] | None:
     """The base and the settings.iterate_top leading candidates refitted and judged at their own point (the
     iterated approximation-error model): each is refitted locally under the guide correction taken at its
     first-stage point (point_error: the guide level there), then judged at the refitted point itself, the
@@ -95,7 +95,8 @@ def iterate_leaders(
     correction. `fits` are the candidates' own first-stage fits (not nested_fit's fall-back to the base point):
     the leaders are the best of these and start from their own point, since a candidate that the first stage's
     interpolated correction held at its off value would otherwise never leave the base point. Returns the base,
-    the judged fits best first, the first-stage-only fits (nested) and the judged names."""
+    the judged fits best first, the first-stage-only fits (nested) and the judged names; None when the base
+    could not be judged at its point (then nothing is, and the first stage stands)."""
     n = mset.n_points
     fits = sorted(fits, key=lambda f: f.criterion(n))
     lead = [base] + [f for f in fits[: settings.iterate_top] if f.effect is not None]
@@ -103,7 +104,7 @@ def iterate_leaders(
     todo = [(f, e) for f, e in zip(lead, (point_error(g, settings, num) for g in guides)) if e is not None]
     done = run_tasks(pool, [(_iterate_task, (path, plugins, f, e, settings)) for f, e in todo])
     refits = [d["fit"] for d in done]
-    sigma = num.point_sigma_m or num.sigma_m
+    sigma = num.judged_sigma_m
     judged_runs = point_runs(path, plugins, refits, settings, pool, [judge_spacing(settings)])
     new: dict[int, Fit] = {}
     for (f, _), refit, runs in zip(todo, refits, judged_runs):
@@ -111,7 +112,7 @@ def iterate_leaders(
         if judged is not None:
             new[id(f)] = judged
     if id(base) not in new:  # the base could not be judged at its point: nothing is compared like with like
-        return base, sorted((nested_fit(f, base) for f in fits), key=lambda f: f.criterion(n)), [], []
+        return None
     first = base
     base = new[id(base)]
     judged_list = [nested_fit(new[id(f)], base) for f in fits if id(f) in new]
@@ -199,11 +200,10 @@ def diagnose(
         first_stage: list[Fit] = []
         if iterates(settings):
             own = [d["fit"] for d in results]
-            base, fits, first_stage, iterated = iterate_leaders(
-                str(path), plugins, mset, base, own, num, settings, pool
-            )
-            if iterated and num.point_sigma_m:  # the judged fits carry their own point's correction and sigma
-                sigma_num = num.point_sigma_m
+            judged = iterate_leaders(str(path), plugins, mset, base, own, num, settings, pool)
+            if judged is not None:  # the judged fits carry their own point's correction and sigma
+                base, fits, first_stage, iterated = judged
+                sigma_num = num.judged_sigma_m
             phases["iteration"] = time.perf_counter() - started - sum(phases.values())
     finally:
         if pool is not None:
