@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .case import Case
-from .compare import ModelRun, deposit_grid, deposit_on, run_ensemble
+from .compare import ZONES, ModelRun, deposit_grid, deposit_on, run_ensemble, zone_of
 from .effects import Effect
 
 # observed orders are clipped here: below 0.5 the limit is not trusted; above the formal order 1 of fronts
@@ -165,3 +165,19 @@ def extrapolate(runs: Sequence[ModelRun], spacings_m: Sequence[float], order: fl
         spacings,
         levels,
     )
+
+
+def zone_orders(lim: Limit) -> dict[str, float]:
+    """The deposit's observed order per zone along the bed (compare.ZONES: incline, slope break, plane)
+    from the three finest levels, on the levels' common deposit grid: where along the bed the deposit
+    converges slowly (NaN for a zone with fewer than three levels' differences or none at all)."""
+    if len(lim.runs) < 3:
+        return dict.fromkeys(ZONES, math.nan)
+    s = deposit_grid(*(r.deposit_s_m for r in lim.runs[:3]))
+    f1, f2, f3 = (deposit_on(r, s) for r in lim.runs[:3])
+    zones = zone_of(s, lim.runs[0].break_s_m)
+    ratio = lim.spacings_m[1] / lim.spacings_m[0]
+    return {
+        name: observed_order((f2 - f3)[zones == k], (f1 - f2)[zones == k], ratio) if np.any(zones == k) else math.nan
+        for k, name in enumerate(ZONES)
+    }

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pysph2d.compare import ModelRun
-from pysph2d.convergence import ORDER_BOUNDS, SAFETY_FACTOR, extrapolate, observed_order, richardson
+from pysph2d.convergence import ORDER_BOUNDS, SAFETY_FACTOR, extrapolate, observed_order, richardson, zone_orders
 
 
 def levels(limit: np.ndarray, c: float, p: float, spacings: list[float]) -> list[np.ndarray]:
@@ -78,3 +78,24 @@ def test_extrapolate_sorts_levels_and_needs_a_constant_ratio():
     np.testing.assert_allclose(lim.sigma_on("width", np.array([0.5])), SAFETY_FACTOR * 2 * 0.0025, rtol=1e-9)
     with pytest.raises(ValueError):
         extrapolate(runs[:2] + [_run(1, 0.3, 0.004)], [0.005, 0.01, 0.003])
+
+
+def test_zone_orders_locate_the_slowly_converging_part_of_the_deposit():
+    # deposit error h^1 on the incline (s < break - 5 cm), h^0.5 beyond it, break at 0.86 m: formula levels
+    s = np.round(np.arange(0.0, 1.2, 0.0025), 6)
+    t = np.linspace(0.0, 1.0, 5)
+
+    def run(h: float) -> ModelRun:
+        dep = 0.003 + np.where(s < 0.81, 0.1 * h, 0.01 * np.sqrt(h)) * (1.0 + s)
+        return ModelRun(t, t, 0.3 + 0 * t, 0 * t, s, dep, 0.86)
+
+    spacings = [0.0025, 0.005, 0.01]
+    orders = zone_orders(extrapolate([run(h) for h in spacings], spacings))
+    assert orders["incline"] == pytest.approx(1.0, rel=1e-9)
+    assert orders["slope break"] == pytest.approx(0.5, rel=1e-9)  # the break zone starts at 0.81 m
+    assert orders["horizontal plane"] == pytest.approx(0.5, rel=1e-9)
+
+
+def test_zone_orders_need_three_levels():
+    lim = extrapolate([_run(1, 0.3, 0.004), _run(1.1, 0.32, 0.005)], [0.005, 0.01], order=1.0)
+    assert all(math.isnan(v) for v in zone_orders(lim).values())

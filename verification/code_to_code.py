@@ -48,23 +48,25 @@ def grid_study(material: str, cells_m: tuple[float, ...]) -> Limit:
     return extrapolate([run_grid(case, (), c) for c in cells_m], cells_m)
 
 
-def _final(lim: Limit, attr: str) -> tuple[float, float]:
-    """Richardson limit and GCI of a final value (tip_m or width_m) of a study."""
+def _final(lim: Limit, attr: str) -> tuple[float, float, float]:
+    """Richardson limit, GCI and observed order of a final value (tip_m or width_m) of a study."""
     ratio = lim.spacings_m[1] / lim.spacings_m[0]
     ex = richardson([np.array([getattr(r, attr)[-1]]) for r in lim.runs], ratio)
-    return float(ex.limit[0]), float(ex.gci[0])
+    return float(ex.limit[0]), float(ex.gci[0]), ex.observed_order
 
 
 def compare(sph: Limit, grid: Limit) -> dict[str, Any]:
     """Differences of the two limits and their allowances."""
     out: dict[str, Any] = {}
     for kind, attr in (("tip", "tip_m"), ("width", "width_m")):
-        (a, ga), (b, gb) = _final(sph, attr), _final(grid, attr)
+        (a, ga, pa), (b, gb, pb) = _final(sph, attr), _final(grid, attr)
         out[kind] = {
             "sph_m": a,
             "sph_gci_m": ga,
+            "sph_order": pa,
             "grid_m": b,
             "grid_gci_m": gb,
+            "grid_order": pb,
             "difference_m": a - b,
             "allowed_m": math.hypot(ga, gb) + OPERATOR_M,
         }
@@ -80,6 +82,8 @@ def compare(sph: Limit, grid: Limit) -> dict[str, Any]:
         "grid_m": hb,
         "difference_rms_m": rms(ha - hb),
         "allowed_m": 2.0 * math.hypot(rms(ga), rms(gb)) + DEPOSIT_OPERATOR_M,
+        "sph_order": sph.observed_order["deposit"],
+        "grid_order": grid.observed_order["deposit"],
     }
     return out
 
@@ -97,8 +101,10 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
             metrics[f"{name}_{kind}_sph_limit_m"] = d["sph_m"]
             metrics[f"{name}_{kind}_grid_limit_m"] = d["grid_m"]
             metrics[f"{name}_{kind}_abs_difference_m"] = abs(d["difference_m"])
+            metrics[f"{name}_{kind}_grid_order"] = d["grid_order"]  # reported: is the grid method converged?
             tolerances[f"{name}_{kind}_abs_difference_m"] = {"max": d["allowed_m"]}
         metrics[f"{name}_deposit_rms_difference_m"] = c["deposit"]["difference_rms_m"]
+        metrics[f"{name}_deposit_grid_order"] = c["deposit"]["grid_order"]
         tolerances[f"{name}_deposit_rms_difference_m"] = {"max": c["deposit"]["allowed_m"]}
     fig = _figure(comps, out_dir)
     res = RungResult(
@@ -138,21 +144,27 @@ def _notes(comps: dict[str, Any], spacings: tuple[float, ...], cells: tuple[floa
             rows.append(
                 f"<tr><td>{name}</td><td>final {kind}</td><td>{100 * d['sph_m']:.1f} ± {100 * d['sph_gci_m']:.1f}</td>"
                 f"<td>{100 * d['grid_m']:.1f} ± {100 * d['grid_gci_m']:.1f}</td><td>{100 * d['difference_m']:+.1f}</td>"
-                f"<td>{100 * d['allowed_m']:.1f}</td><td>{'agree' if ok else '<b>differ</b>'}</td></tr>"
+                f"<td>{100 * d['allowed_m']:.1f}</td><td>{'agree' if ok else '<b>differ</b>'}</td>"
+                f"<td>{d['sph_order']:.2f} / {d['grid_order']:.2f}</td></tr>"
             )
         dep = c["deposit"]
         rows.append(
             f"<tr><td>{name}</td><td>deposit (RMS, mm)</td><td colspan=2></td>"
             f"<td>{1000 * dep['difference_rms_m']:.2f}</td>"
             f"<td>{1000 * dep['allowed_m']:.2f}</td>"
-            f"<td>{'agree' if dep['difference_rms_m'] <= dep['allowed_m'] else '<b>differ</b>'}</td></tr>"
+            f"<td>{'agree' if dep['difference_rms_m'] <= dep['allowed_m'] else '<b>differ</b>'}</td>"
+            f"<td>{dep['sph_order']:.2f} / {dep['grid_order']:.2f}</td></tr>"
         )
     return (
         f"<p>{__doc__.split(chr(10) + chr(10))[1]}</p>"
         f"<p>SPH levels {', '.join(f'{d * 1000:g}' for d in sorted(spacings))} mm; "
         f"grid cells {', '.join(f'{d * 1000:g}' for d in sorted(cells))} mm. Limits ± GCI in cm.</p>"
         f"<table><tr><th>material</th><th>observable</th><th>SPH limit</th><th>grid limit</th><th>SPH - grid</th>"
-        f"<th>allowed</th><th></th></tr>{''.join(rows)}</table>"
+        f"<th>allowed</th><th></th><th>observed order SPH / grid</th></tr>{''.join(rows)}</table>"
+        "<p>The observed orders (reported, not judged) say whether each method is in its asymptotic range at its "
+        "own levels: an order below 0.5, or negative, in the grid method as well as in SPH is a property of the "
+        "case at these resolutions (a front or a pile that converges slowly in any discretisation), not of one "
+        "method.</p>"
     )
 
 

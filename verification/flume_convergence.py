@@ -57,7 +57,7 @@ import numpy as np
 
 from pysph2d import flume
 from pysph2d.case import Case, load_case
-from pysph2d.convergence import Limit, extrapolate, level_runs, richardson
+from pysph2d.convergence import Limit, extrapolate, level_runs, richardson, zone_orders
 from pysph2d.measurements import DEFAULT_CASE
 
 from .common import RungResult, save_figure
@@ -120,6 +120,7 @@ def final_values(lim: Limit) -> dict[str, Any]:
         "order": lim.order["deposit"],
         "gci_rms_m": float(np.sqrt(np.mean(lim.sigma_m["deposit"] ** 2))),
         "peak_limit_m": float(lim.run.deposit_h_m.max()),
+        "zone_orders": zone_orders(lim),
     }
     return out
 
@@ -154,6 +155,8 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
             )
         metrics[f"{name}_deposit_order"] = f["deposit"]["observed_order"]
         metrics[f"{name}_deposit_gci_rms_m"] = f["deposit"]["gci_rms_m"]
+        for zone, p in f["deposit"]["zone_orders"].items():  # reported: where along the bed it converges slowly
+            metrics[f"{name}_deposit_order_{zone.replace(' ', '_')}"] = p
         widths = f["width"]["levels_m"]  # finest first
         metrics[f"{name}_width_falls_under_refinement"] = float(all(a < b for a, b in zip(widths, widths[1:])))
         if not quick or name in QUICK_JUDGED:
@@ -190,6 +193,13 @@ def _notes(finals: dict[str, Any], spacings: tuple[float, ...], members: int) ->
                 f"<tr><td>{name}</td><td>final {kind} (cm)</td>{cells}<td>{f[kind]['observed_order']:.2f}</td>"
                 f"<td>{100 * f[kind]['limit_m']:.1f} ± {100 * f[kind]['gci_m']:.1f}</td></tr>"
             )
+        zones = ", ".join(f"{z} {p:.2f}" for z, p in f["deposit"]["zone_orders"].items())
+        rows.append(
+            f"<tr><td>{name}</td><td>deposit</td><td colspan={len(spacings)}>observed order by zone (reported): "
+            f"{zones}</td><td>{f['deposit']['observed_order']:.2f}</td>"
+            f"<td>peak {1000 * f['deposit']['peak_limit_m']:.2f} mm, GCI RMS {1000 * f['deposit']['gci_rms_m']:.2f} mm"
+            "</td></tr>"
+        )
     mats = "; ".join(
         f"{n}: ρ = {m['density_kg_m3']:g} kg/m³, τ_y = {m['yield_stress_pa']:g} Pa, μ = {m['viscosity_pa_s']:g} Pa s"
         for n, m in MATERIALS.items()
@@ -199,7 +209,8 @@ def _notes(finals: dict[str, Any], spacings: tuple[float, ...], members: int) ->
     return (
         f"<p>{__doc__.split(chr(10) + chr(10))[2]}</p><p>Materials: {mats}. Numerics: {num}; {members} lattice(s) "
         f"per level; {END_S:g} s.</p><table><tr><th>material</th><th>observable</th>{head}<th>observed order</th>"
-        f"<th>limit ± GCI</th></tr>{''.join(rows)}</table>"
+        f"<th>limit ± GCI</th></tr>{''.join(rows)}</table><p>Whether a slow order is this method's or the "
+        "case's: rung code_to_code reports the independent grid method's observed orders at its own levels.</p>"
     )
 
 

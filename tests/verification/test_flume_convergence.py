@@ -53,3 +53,17 @@ def test_flume_convergence_quick_tolerances(rungs):
         assert fc.tolerances[f"{name}_width_falls_under_refinement"] == {"min": 1.0}
         assert f"{name}_width_gci_m" not in fc.tolerances and f"{name}_width_order" not in fc.tolerances
     assert fc.passed, fc.summary_line()
+
+
+def test_orders_by_zone_and_of_the_grid_method_are_reported_not_judged(rungs):
+    """The deposit's order per zone (flume_convergence) and the grid method's own orders (code_to_code)
+    say where and in which method the convergence is slow; no tolerance rides on them."""
+    fc, cc, _ = rungs
+    for name in flume_convergence.MATERIALS:
+        for zone in ("incline", "slope_break", "horizontal_plane"):
+            key = f"{name}_deposit_order_{zone}"
+            assert key in fc.metrics and key not in fc.tolerances
+        for kind in ("tip", "width", "deposit"):
+            key = f"{name}_{kind}_grid_order"
+            assert key in cc.metrics and key not in cc.tolerances
+    assert "observed order SPH / grid" in cc.notes
