@@ -100,6 +100,19 @@ def _keep_partial(exc: BaseException, out_dir: str) -> None:
         print(f"pysph2d: could not keep the partial outputs: {write_error}", file=sys.stderr)
 
 
+def _cmd_cache(args: argparse.Namespace) -> int:
+    """Show (or --clear) the disk cache of model runs that diagnoses, trials and the report reuse."""
+    from . import runcache
+
+    if args.clear:
+        print(f"removed {runcache.clear()} cached runs from {runcache.folder()}")
+        return 0
+    where, n, size = runcache.summary()
+    state = "on" if runcache.enabled() else "off (PYSPH2D_CACHE=0)"
+    print(f"run cache {state}: {where}, {n} runs, {size / 1e6:.1f} MB")
+    return 0
+
+
 def _cmd_verify(args: argparse.Namespace) -> int:
     """Run verification rungs (all, or --rung NAME) and print each one's metrics and PASS or FAIL."""
     from .verification import registry
@@ -298,6 +311,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.add_argument("--quick", action="store_true", help="quick resolution, for a fast look (see below)")
     rep.set_defaults(func=_cmd_report)
+    cache = sub.add_parser(
+        "cache",
+        help=_first_sentence(_cmd_cache),
+        formatter_class=raw,
+        description=_first_sentence(_cmd_cache)
+        + "\n"
+        + _wrap(
+            "A run is named by its resolved case, its built-in effects with their exact values and a hash of "
+            "this build of pysph2d, so an entry of other code never matches. PYSPH2D_CACHE=0 switches the "
+            "cache off; PYSPH2D_CACHE_DIR sets its folder (default $XDG_CACHE_HOME/pysph2d/runs, else "
+            "~/.cache/pysph2d/runs)."
+        ),
+    )
+    cache.add_argument("--clear", action="store_true", help="remove every cached run")
+    cache.set_defaults(func=_cmd_cache)
     from .measure_cli import (
         add_subcommands,  # compare, diagnose (model against measurements)
     )

@@ -96,14 +96,36 @@ def model_case(mset: MeasurementSet, particle_spacing_m: float | None = None, **
 def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
     """Simulate and reduce; a failed run is returned with `failed` set (so a fit can reject it).
     Only the final snapshot is kept: the reduction reads no other."""
+    from . import runcache
     from .errors import SimulationError
 
+    effects = list(effects)
+    name = runcache.key(case, effects) if runcache.enabled() and runcache.cacheable(effects) else ""
+    hit = runcache.load(name) if name else None
+    if hit is not None:
+        return _from_arrays(hit)
     try:
-        result = simulate(case, effects=list(effects), snapshots="last")
+        run = reduce_result(simulate(case, effects=effects, snapshots="last"))
     except SimulationError as exc:
         nan = np.array([math.nan])
-        return ModelRun(nan, nan, nan, nan, nan, nan, math.nan, failed=str(exc))
-    return reduce_result(result)
+        run = ModelRun(nan, nan, nan, nan, nan, nan, math.nan, failed=str(exc))
+    if name:
+        runcache.store(name, _to_arrays(run))
+    return run
+
+
+_RUN_ARRAYS = ("time_s", "tip_m", "width_m", "max_speed_m_s", "deposit_s_m", "deposit_h_m")
+
+
+def _to_arrays(run: ModelRun) -> dict[str, Any]:
+    """A run as named arrays (the cache's entry)."""
+    return {**{k: getattr(run, k) for k in _RUN_ARRAYS}, "break_s_m": run.break_s_m, "failed": run.failed}
+
+
+def _from_arrays(a: dict[str, Any]) -> ModelRun:
+    """The run of a cache entry."""
+    t, tip, width, speed, ds, dh = (np.asarray(a[k], float) for k in _RUN_ARRAYS)
+    return ModelRun(t, tip, width, speed, ds, dh, float(a["break_s_m"]), failed=str(a["failed"]))
 
 
 LATTICE_FACTORS = (1.0, 1.05, 0.95, 1.1, 0.9)  # particle-spacing factors of the ensemble members

@@ -156,6 +156,11 @@ Q, AUX, PAR, DEM_FIELD, DEM_HEAD = _read_layout()
 NQ, NAUX, NPAR, NDEM, NHEAD = (len(fields(c)) for c in (Q, AUX, PAR, DEM_FIELD, DEM_HEAD))
 
 
+def extension_path() -> str:
+    """The compiled core's file (pysph2d.runcache hashes it: runs of another build never match)."""
+    return str(_core.__file__)
+
+
 def new_state(n: int) -> np.ndarray:
     """A zero q (n, NQ) in Fortran order: every column (q[:, Q.x], ...) a contiguous view."""
     return np.zeros((n, NQ), order="F")

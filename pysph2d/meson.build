@@ -5,7 +5,7 @@ py.install_sources(
   subdir: 'pysph2d')
 
 # Model against measurements (issue 5): loader, effects, compare/diagnose, synthetic sets, shipped data.
-py.install_sources('measurements.py', 'effects.py', 'compare.py', 'synthetic.py', 'measure_cli.py',
+py.install_sources('measurements.py', 'effects.py', 'compare.py', 'runcache.py', 'synthetic.py', 'measure_cli.py',
   'convergence.py',
   subdir: 'pysph2d')
 install_subdir('data', install_dir: py.get_install_dir() / 'pysph2d')

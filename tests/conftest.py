@@ -8,6 +8,10 @@ from pysph2d import core
 from pysph2d.case import case_from_dict
 from tests.helpers import incline_layer
 
+# the disk cache of runs (pysph2d.runcache) stays off in the tests, worker processes included: a test
+# must run what it checks; tests/test_runcache.py switches it on in a folder of its own
+os.environ["PYSPH2D_CACHE"] = "0"
+
 
 @pytest.fixture(autouse=True)
 def _thread_state_restored():

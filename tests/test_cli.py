@@ -176,3 +176,14 @@ def test_verify_help_lists_every_rung_and_what_quick_means(capsys):
     text = " ".join(_help("verify", capsys=capsys).split())
     assert all(name in text for name in RUNGS)
     assert "--quick: each rung runs at its own coarse spacings" in text and "tolerances" in text
+
+
+def test_cache_shows_its_folder_and_clears_it(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("PYSPH2D_CACHE", "1")
+    monkeypatch.setenv("PYSPH2D_CACHE_DIR", str(tmp_path))
+    (tmp_path / "0123.npz").write_bytes(b"x" * 1000)
+    assert cli.main(["cache"]) == 0
+    assert f"run cache on: {tmp_path}, 1 runs" in capsys.readouterr().out
+    assert cli.main(["cache", "--clear"]) == 0
+    assert "removed 1 cached runs" in capsys.readouterr().out
+    assert not list(tmp_path.iterdir())

@@ -11,7 +11,7 @@ Where each module sits, and why:
   model         the package's front door (__init__), the case and what it builds and runs: case, terrain,
                 release, solver, observables, effects, materials, flume, output, guard (one-line errors,
                 safe files), preflight, progress, reference (the NumPy twin of the step), georaster
-                (GeoTIFF / ESRI ASCII in and out)
+                (GeoTIFF / ESRI ASCII in and out), runcache (the disk cache of reduced runs)
   inference     model against measurements: measurements, compare, diagnose, convergence, synthetic,
                 ensembles (many runs on local processes or Dask), site_compare (a site's map misfits)
   verification  pysph2d.verification.* (the ladder and the report, repository folder verification/)
@@ -52,6 +52,7 @@ MODULE_LAYERS: dict[str, str] = {
             "site",
             "vtu",
             "quicklook",
+            "runcache",
         ),
         "model",
     ),

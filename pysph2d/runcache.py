@@ -1,0 +1,130 @@
+"""A disk cache of reduced model runs: a run that was computed once with the same case, effects and code
+is read back instead of run again.
+
+A model run is deterministic (the same bits on one or two threads, tests/test_threads.py), so a run is
+fully named by its resolved case, its effects with their exact parameter values and the code that ran it.
+Diagnoses of sets that state the same material share the nominal material's continuum levels (about
+100 s of a 0.625 mm run each), and a diagnosis run again, after a plug-in was added or with another
+setting, shares all the runs that did not change. The key hashes: the case as plain data (its name and
+description left out), the bytes of every file the case reads (DEM, release, path), each effect's name
+and exact values, the source files of the package and the compiled core. Only built-in effects are
+cached: a plug-in's behaviour may depend on more than its file. Entries are small (a reduced run, about
+10 kB) and written atomically, so parallel workers may share one folder.
+
+    PYSPH2D_CACHE=0            switch the cache off
+    PYSPH2D_CACHE_DIR=folder   where entries live (default: $XDG_CACHE_HOME/pysph2d/runs, else
+                               ~/.cache/pysph2d/runs)
+
+`pysph2d cache` prints the folder and its size; `pysph2d cache --clear` empties it.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .case import Case, to_dict
+from .core import extension_path
+from .effects import REGISTRY, Effect
+
+ENTRY_SUFFIX = ".npz"
+
+
+def enabled() -> bool:
+    """Whether runs are cached (PYSPH2D_CACHE=0, off or no switches it off)."""
+    return os.environ.get("PYSPH2D_CACHE", "1").strip().lower() not in ("0", "off", "no", "false")
+
+
+def folder() -> Path:
+    """The cache folder (PYSPH2D_CACHE_DIR, else the XDG cache home)."""
+    own = os.environ.get("PYSPH2D_CACHE_DIR")
+    if own:
+        return Path(own)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "pysph2d" / "runs"
+
+
+@functools.lru_cache(maxsize=1)
+def code_version() -> str:
+    """A hash of the package's Python sources and the compiled core: entries of other code never match."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    for f in sorted(root.rglob("*.py")):
+        h.update(str(f.relative_to(root)).encode())
+        h.update(f.read_bytes())
+    h.update(Path(extension_path()).read_bytes())
+    return h.hexdigest()
+
+
+def _file_digest(case: Case, name: str) -> str:
+    """The hash of a file the case reads (empty when it reads none)."""
+    section, attr = name.split(".")
+    rel = getattr(getattr(case, section), attr)
+    if not rel:
+        return ""
+    return hashlib.sha256((Path(case.base_dir) / rel).read_bytes()).hexdigest()
+
+
+def cacheable(effects: Iterable[Effect]) -> bool:
+    """Only built-in effects (their behaviour is their class in the package plus their values)."""
+    return all(REGISTRY.get(e.name) is type(e) and type(e).__module__.startswith("pysph2d.") for e in effects)
+
+
+def key(case: Case, effects: Iterable[Effect]) -> str:
+    """The entry's name: a hash of everything the run depends on."""
+    data = to_dict(case)
+    data.pop("name", None)
+    data.pop("description", None)
+    files = [_file_digest(case, n) for n in ("terrain.file", "release.file", "output.path_file")]
+    fx = [[e.name, sorted(e.values.items())] for e in effects]
+    text = json.dumps([data, files, fx, code_version()], sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def load(name: str) -> dict[str, Any] | None:
+    """The arrays of an entry, or None when it is missing or unreadable (then the run is computed)."""
+    path = folder() / (name + ENTRY_SUFFIX)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except (OSError, ValueError, KeyError):
+        return None
+
+
+def store(name: str, arrays: Mapping[str, Any]) -> None:
+    """Write an entry atomically (a temporary file renamed into place); a cache that cannot be written
+    is skipped, never an error of the run."""
+    target = folder()
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=target, suffix=".tmp")
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, allow_pickle=False, **{k: np.asarray(v) for k, v in arrays.items()})
+        os.replace(tmp, target / (name + ENTRY_SUFFIX))
+    except OSError:
+        return
+
+
+def summary() -> tuple[Path, int, int]:
+    """The folder, its number of entries and their total size in bytes."""
+    entries = list(folder().glob("*" + ENTRY_SUFFIX)) if folder().is_dir() else []
+    return folder(), len(entries), sum(f.stat().st_size for f in entries)
+
+
+def clear() -> int:
+    """Remove every entry (and stray temporary files); returns how many entries were removed."""
+    if not folder().is_dir():
+        return 0
+    n = 0
+    for f in list(folder().glob("*" + ENTRY_SUFFIX)) + list(folder().glob("*.tmp")):
+        n += f.suffix == ENTRY_SUFFIX
+        f.unlink(missing_ok=True)
+    return n

@@ -1,0 +1,104 @@
+"""The disk cache of reduced runs: a hit returns the run bit for bit without running, anything the run
+depends on changes the key, plug-ins and a switched-off cache are never cached, a broken entry is run."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pysph2d import compare, runcache
+from pysph2d.case import load_case
+from pysph2d.effects import Effect, make_effect
+from pysph2d.measurements import DEFAULT_CASE
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("PYSPH2D_CACHE", "1")
+    monkeypatch.setenv("PYSPH2D_CACHE_DIR", str(tmp_path / "runs"))
+    return tmp_path / "runs"
+
+
+@pytest.fixture(scope="module")
+def case():
+    return load_case(DEFAULT_CASE).replace(numerics={"particle_spacing_m": 0.02, "end_time_s": 0.3})
+
+
+def counting(monkeypatch):
+    """Count the simulations compare.run_model starts."""
+    calls = []
+    real = compare.simulate
+
+    def sim(*a, **k):
+        calls.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(compare, "simulate", sim)
+    return calls
+
+
+def same(a: compare.ModelRun, b: compare.ModelRun) -> None:
+    for k in ("time_s", "tip_m", "width_m", "max_speed_m_s", "deposit_s_m", "deposit_h_m"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+    assert a.break_s_m == b.break_s_m and a.failed == b.failed
+
+
+def test_a_second_run_is_read_back_bit_for_bit(cache, case, monkeypatch):
+    calls = counting(monkeypatch)
+    first = compare.run_model(case)
+    second = compare.run_model(case)
+    assert len(calls) == 1 and len(list(cache.glob("*.npz"))) == 1
+    same(first, second)
+
+
+def test_the_key_follows_the_case_the_effects_and_the_code(case, monkeypatch):
+    base = runcache.key(case, [])
+    assert runcache.key(case.replace(name="other name"), []) == base  # the name does not change a run
+    assert runcache.key(case.replace(material={"yield_stress_pa": 136.2}), []) != base
+    assert runcache.key(case.replace(output={"interval_s": 0.1}), []) != base
+    phi = [make_effect("coulomb_friction", phi_deg=10.0)]
+    near = [make_effect("coulomb_friction", phi_deg=10.0 + 1e-9)]  # exact values, not the report's 4 digits
+    assert len({base, runcache.key(case, phi), runcache.key(case, near)}) == 3
+    monkeypatch.setattr(runcache, "code_version", lambda: "another build")
+    assert runcache.key(case, []) != base
+
+
+def test_plugins_and_a_switched_off_cache_are_not_cached(cache, case, monkeypatch):
+    class Plugin(Effect):
+        name = "coulomb_friction"  # a built-in's name on a class of its own
+
+    assert not runcache.cacheable([Plugin()])
+    assert runcache.cacheable([make_effect("coulomb_friction", phi_deg=5.0)])
+    monkeypatch.setenv("PYSPH2D_CACHE", "0")
+    calls = counting(monkeypatch)
+    compare.run_model(case)
+    compare.run_model(case)
+    assert len(calls) == 2 and not cache.exists()
+
+
+def test_a_broken_entry_is_run_again(cache, case, monkeypatch):
+    calls = counting(monkeypatch)
+    first = compare.run_model(case)
+    (entry,) = cache.glob("*.npz")
+    entry.write_bytes(b"not an npz file")
+    same(compare.run_model(case), first)
+    assert len(calls) == 2
+
+
+def test_a_failed_run_is_cached_with_its_reason(cache, case, monkeypatch):
+    from pysph2d.errors import SimulationError
+
+    def fail(*a, **k):
+        raise SimulationError("particle left the terrain at t = 0.1 s", 0.1)
+
+    monkeypatch.setattr(compare, "simulate", fail)
+    assert compare.run_model(case).failed.startswith("particle left")
+    monkeypatch.setattr(compare, "simulate", lambda *a, **k: pytest.fail("ran again"))
+    assert compare.run_model(case).failed.startswith("particle left")
+
+
+def test_summary_and_clear(cache, case):
+    compare.run_model(case)
+    where, n, size = runcache.summary()
+    assert where == cache and n == 1 and size > 0
+    assert runcache.clear() == 1 and runcache.summary()[1] == 0
