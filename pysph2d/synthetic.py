@@ -3,12 +3,13 @@
     python -m pysph2d.synthetic --out pysph2d/data/synthetic     # regenerates the shipped sets
 
 Truth runs differ from the diagnosis model (inverse crime, theory.md 5.5): particle spacing
-i = 1.75 mm (the diagnosis fits at 1 cm), Wendland C2 kernel (the diagnosis: cubic spline); and from
-the levels of the diagnosis's continuum limit (cubic, 5, 2.5 and 1.25 mm), so that the correction is
-not learnt from the truth's own discretisation. Until 2026-12-16 the truth ran at 3.5 mm; against the
-grid method (pysph2d.verification.gridflow) its final width was 4.6 cm too wide, more than several hidden
-effects change it, and a diagnosis that corrects towards the continuum rightly saw that error as a
-misfit. At 1.75 mm the truth is closer to the continuum (rung flume_convergence). Sets made by an
+i = 0.875 mm (the diagnosis fits at 1 cm), Wendland C2 kernel (the diagnosis: cubic spline); and from
+the levels of the diagnosis's continuum limit (cubic, 5, 2.5, 1.25 and 0.625 mm), so that the correction
+is not learnt from the truth's own discretisation. The truth must stand for the continuum within the
+noise, since the diagnosis corrects towards the continuum and rightly sees the truth's own error as a
+misfit: until 2026-12-16 it ran at 3.5 mm, whose final width was 4.6 cm too wide against the grid method
+(pysph2d.verification.gridflow); then at 1.75 mm, whose Herschel-Bulkley truth still ended 0.8 cm short
+and 0.5 cm wider than at 0.875 mm (docs/continuum.md section 10), two to three times the 3 mm noise. Sets made by an
 independent method are in pysph2d.verification.grid_sets. The truth material is off the stated one
 (yield stress +6 %, viscosity
 -5 %, within the +-10 % the set states), the time origin is shifted by +0.03 s (within +-1 frame),
@@ -42,7 +43,7 @@ T0_TRUE_S = 0.03
 SIGMA_M = {"tip": 0.003, "width": 0.003, "deposit": 0.001}
 TIMES_S = np.round(np.arange(0.0, 2.0 + 1e-9, 0.05), 3)  # 20 fps
 DEPOSIT_S_M = np.round(np.arange(0.02, 1.40 + 1e-9, 0.02), 3)
-TRUTH_NUMERICS = {"particle_spacing_m": 0.00175, "kernel": "wendland_c2", "smoothing_ratio": 4.5, "end_time_s": 2.6}
+TRUTH_NUMERICS = {"particle_spacing_m": 0.000875, "kernel": "wendland_c2", "smoothing_ratio": 4.5, "end_time_s": 2.6}
 SEED = 20261213
 
 
@@ -98,8 +99,9 @@ HIDDEN: dict[str, tuple[Callable[[], list[Effect]], str]] = {
 }
 
 
-def truth_case(stated: dict[str, float] = STATED) -> Case:
-    """The truth run's case: the paper's flume at the truth resolution, the material off the stated one."""
+def truth_case(stated: dict[str, float] = STATED, numerics: dict[str, Any] | None = None) -> Case:
+    """The truth run's case: the paper's flume at the truth resolution (or `numerics`, for a quick look),
+    the material off the stated one."""
     base = load_case(DEFAULT_CASE)
     return base.replace(
         material={
@@ -107,7 +109,7 @@ def truth_case(stated: dict[str, float] = STATED) -> Case:
             "yield_stress_pa": stated["yield_stress"] * TRUE_FACTORS["yield_stress"],
             "viscosity_pa_s": stated["viscosity"] * TRUE_FACTORS["viscosity"],
         },
-        numerics=TRUTH_NUMERICS,
+        numerics=numerics or TRUTH_NUMERICS,
         output={"interval_s": 0.05, "grid_spacing_m": DEPOSIT_GRID_M},
     )
 
@@ -175,11 +177,18 @@ def write_set(
 TRIAL_SEED_STRIDE = 1000  # trial t > 0 of set k draws its noise with seed SEED + 1000 t + k
 
 
-def generate(out_dir: Path, names: list[str] | None = None, trials: Sequence[int] = (0,)) -> list[Path]:
+def generate(
+    out_dir: Path,
+    names: list[str] | None = None,
+    trials: Sequence[int] = (0,),
+    numerics: dict[str, Any] | None = None,
+) -> list[Path]:
     """Run the truth model for each set and write it once per trial; returns the set directories.
     Trial 0 is the shipped set (seed SEED + k, directory `name`); trial t > 0 is the same truth
-    run observed with fresh noise (seed SEED + 1000 t + k, directory `name_trial{t}`)."""
-    case = truth_case()
+    run observed with fresh noise (seed SEED + 1000 t + k, directory `name_trial{t}`). `numerics`
+    replaces the truth's (the tests' coarse runs of the pipeline; truth.json records what ran)."""
+    numerics = {**TRUTH_NUMERICS, **(numerics or {})}
+    case = truth_case(numerics=numerics)
     written = []
     for k, (name, (make, description)) in enumerate(HIDDEN.items()):
         if names and name not in names:
@@ -195,7 +204,7 @@ def generate(out_dir: Path, names: list[str] | None = None, trials: Sequence[int
                 "in_library": bool(effects) and effects[0].name in DEFAULT_CANDIDATES,
                 "material_factors": TRUE_FACTORS,
                 "t0_s": T0_TRUE_S,
-                "numerics": TRUTH_NUMERICS,
+                "numerics": numerics,
                 "noise_sigma_m": SIGMA_M,
                 "seed": seed,
                 "trial": t,

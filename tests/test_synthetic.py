@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from pysph2d.case import load_case
 from pysph2d.diagnose import LEVEL_RATIO, FitSettings
@@ -33,6 +34,23 @@ def test_every_shipped_set_is_listed_and_has_its_truth():
         assert truth["numerics"] == TRUTH_NUMERICS
 
 
+COARSE = {"particle_spacing_m": 0.005}  # the pipeline at a coarse truth: seconds, not minutes
+
+
+def test_the_generator_writes_the_shipped_layout(tmp_path, one_thread):
+    """Same observables, axes and sigma as the shipped set, and truth.json records the numerics that ran."""
+    generate(tmp_path, ["control_none"], numerics=COARSE)
+    new = load_measurements(tmp_path / "control_none" / "measurements.toml")
+    old = load_measurements(SYNTHETIC_DIR / "control_none" / "measurements.toml")
+    assert [o.kind for o in new.observables] == [o.kind for o in old.observables]
+    for a, b in zip(new.observables, old.observables):
+        np.testing.assert_array_equal(a.axis, b.axis)
+        np.testing.assert_array_equal(a.sigma_m, b.sigma_m)
+    truth = json.loads((tmp_path / "control_none" / "truth.json").read_text())
+    assert truth["numerics"] == {**TRUTH_NUMERICS, **COARSE}
+
+
+@pytest.mark.slow  # the truth run at 0.875 mm: about two minutes
 def test_the_generator_writes_a_set_like_the_shipped_one(tmp_path, one_thread):
     """Same observables, axes and sigma; values equal up to noise and solver changes since generation
     (the shipped truth.json records its commit; a solver change of a few cm means: regenerate)."""
@@ -48,7 +66,7 @@ def test_the_generator_writes_a_set_like_the_shipped_one(tmp_path, one_thread):
 
 def test_a_trial_is_the_same_truth_with_fresh_noise(tmp_path, one_thread):
     """pysph2d.verification.trials' copies: same truth run, a seed the shipped set does not use, other noise."""
-    generate(tmp_path, ["control_none"], trials=(0, 2))
+    generate(tmp_path, ["control_none"], trials=(0, 2), numerics=COARSE)
     t0, t2 = (json.loads((tmp_path / d / "truth.json").read_text()) for d in ("control_none", "control_none_trial2"))
     shipped = json.loads((SYNTHETIC_DIR / "control_none" / "truth.json").read_text())
     assert t0["seed"] == shipped["seed"] != t2["seed"]
