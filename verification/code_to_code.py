@@ -5,7 +5,10 @@ Bingham basal law with the implicit yield step, the box walls that stay after th
 by two unrelated discretisations: pysph2d's SPH (the levels and Richardson limit of rung
 flume_convergence, reused) and the staggered-grid finite-volume method of pysph2d.verification.gridflow (a
 face at rest carries no mass, so a deposit held by the yield stress does not creep; own NumPy basal
-law), on cells of 10, 5 and 2.5 mm (quick: 20, 10, 5 mm) with its own Richardson limit. Compared:
+law), on cells of 10, 5, 2.5 and 1.25 mm (quick: 20, 10, 5 mm) with its own Richardson limit from the
+three finest (the 1.25 mm level, about 10 minutes on one core for the three materials, was added when
+the grid's own observed orders were first reported: at 10 / 5 / 2.5 mm its 18 Pa width order was -0.2,
+at 5 / 2.5 / 1.25 mm 0.9; the tolerances did not change). Compared:
 final tip, final width (1 mm contour) and the centre-line deposit, for the three materials.
 
 Tolerances (stated before the comparison was run). Two limits agree when their difference lies within
@@ -35,7 +38,7 @@ from .gridflow import run_grid
 
 NAME = "code_to_code"
 TESTS = "pysph2d's Richardson limit against an independent finite-volume method's: final tip, width, deposit"
-FULL_CELLS_M = (0.01, 0.005, 0.0025)
+FULL_CELLS_M = (0.01, 0.005, 0.0025, 0.00125)
 QUICK_CELLS_M = (0.02, 0.01, 0.005)
 OPERATOR_M = 0.005
 DEPOSIT_OPERATOR_M = 0.0005
