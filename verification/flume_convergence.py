@@ -44,6 +44,16 @@ run's finest 1.25 mm to 2.5 mm at the least accepted order 0.5, 3 cm x (2.5/1.25
 orders >= 0.5; the 18 and 30 Pa materials are judged only on what these levels can show, that the final
 width falls under refinement (from above, as in the full run: width_falls_under_refinement = 1), and
 their GCIs and orders are reported without a tolerance. The full-resolution tolerances are unchanged.
+
+What still fails, and whose it is (docs/continuum.md section 10, runs of 2026-12-16). The centre-line
+deposit of the 18 and 30 Pa muds converges at order 0.38 and -0.23, and the independent grid method's
+(rung code_to_code, cells down to 1.25 mm) at 0.37 and 0.21: the slow part is the pile beyond the slope
+break, not monotone in either method, so it is the case's at these resolutions, not SPH's; in the L1
+norm the SPH orders are no better (0.35, 0.12). The 30 Pa front stops just before the slope break with
+the layer behind it at its arrest thickness, and both methods still move it at their finest halvings
+(SPH 83.6 -> 85.3 cm from 1.25 to 0.625 mm; grid 83.2 -> 84.6 cm from 2.5 to 1.25 mm); one SPH lattice
+at 0.3125 mm ends at 85.05 cm against 85.12 cm at 0.625 mm, so the rise stops, but the GCI, which scales
+the coarser difference to the finest pair, would stay above 3 cm. These tolerances were not widened.
 """
 
 from __future__ import annotations
@@ -211,6 +221,7 @@ def _notes(finals: dict[str, Any], spacings: tuple[float, ...], members: int) ->
         f"per level; {END_S:g} s.</p><table><tr><th>material</th><th>observable</th>{head}<th>observed order</th>"
         f"<th>limit ± GCI</th></tr>{''.join(rows)}</table><p>Whether a slow order is this method's or the "
         "case's: rung code_to_code reports the independent grid method's observed orders at its own levels.</p>"
+        f"<p>{__doc__.split(chr(10) + chr(10))[5]}</p>"
     )
 
 
