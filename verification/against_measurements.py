@@ -18,6 +18,7 @@ from pysph2d import progress
 from pysph2d.compare import plot_comparison
 from pysph2d.diagnose import QUICK_SETTINGS, Diagnosis, FitSettings, diagnose, ladder_comparisons
 from pysph2d.measurements import shipped_sets
+from pysph2d.synthetic import TRUTH_NUMERICS
 
 from .captions import figure_html
 from .report import Section
@@ -124,7 +125,8 @@ def build(out_dir: Path, quick: bool) -> Section:
         "the noise level. When the base fails and the numerical σ is comparable with the misfit, the verdict says "
         "so and names the spacing that would settle it.</p>",
         "<p>Two families of synthetic sets. <code>pysph2d/data/synthetic</code> was made by pysph2d itself "
-        "(<code>pysph2d.synthetic</code>: i = 1.75 mm, Wendland C2, k = 4.5; another resolution and kernel than the "
+        f"(<code>pysph2d.synthetic</code>: i = {1000 * TRUTH_NUMERICS['particle_spacing_m']:g} mm, Wendland C2, "
+        f"k = {TRUTH_NUMERICS['smoothing_ratio']:g}; another resolution and kernel than the "
         "fits and than the levels of the limit). <code>pysph2d/data/synthetic_grid</code> was made by another "
         "method of the same equations (<code>pysph2d.verification.grid_sets</code>: the staggered-grid finite-volume "
         "solver pysph2d.verification.gridflow on a 2.5 mm grid), with two controls of different materials, the five "
