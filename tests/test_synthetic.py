@@ -37,15 +37,23 @@ def test_every_shipped_set_is_listed_and_has_its_truth():
 COARSE = {"particle_spacing_m": 0.005}  # the pipeline at a coarse truth: seconds, not minutes
 
 
-def test_the_generator_writes_the_shipped_layout(tmp_path, one_thread):
-    """Same observables, axes and sigma as the shipped set, and truth.json records the numerics that ran."""
-    generate(tmp_path, ["control_none"], numerics=COARSE)
-    new = load_measurements(tmp_path / "control_none" / "measurements.toml")
+def like_the_shipped_control(folder, values_within_m: float | None) -> None:
+    """The generated control has the shipped one's observables, axes and sigma (and values within
+    `values_within_m` RMS, when given)."""
+    new = load_measurements(folder / "control_none" / "measurements.toml")
     old = load_measurements(SYNTHETIC_DIR / "control_none" / "measurements.toml")
     assert [o.kind for o in new.observables] == [o.kind for o in old.observables]
     for a, b in zip(new.observables, old.observables):
         np.testing.assert_array_equal(a.axis, b.axis)
         np.testing.assert_array_equal(a.sigma_m, b.sigma_m)
+        if values_within_m is not None:
+            assert np.sqrt(np.mean((a.value_m - b.value_m) ** 2)) < values_within_m
+
+
+def test_the_generator_writes_the_shipped_layout(tmp_path, one_thread):
+    """Same observables, axes and sigma as the shipped set, and truth.json records the numerics that ran."""
+    generate(tmp_path, ["control_none"], numerics=COARSE)
+    like_the_shipped_control(tmp_path, None)
     truth = json.loads((tmp_path / "control_none" / "truth.json").read_text())
     assert truth["numerics"] == {**TRUTH_NUMERICS, **COARSE}
 
@@ -55,13 +63,7 @@ def test_the_generator_writes_a_set_like_the_shipped_one(tmp_path, one_thread):
     """Same observables, axes and sigma; values equal up to noise and solver changes since generation
     (the shipped truth.json records its commit; a solver change of a few cm means: regenerate)."""
     generate(tmp_path, ["control_none"])
-    new = load_measurements(tmp_path / "control_none" / "measurements.toml")
-    old = load_measurements(SYNTHETIC_DIR / "control_none" / "measurements.toml")
-    assert [o.kind for o in new.observables] == [o.kind for o in old.observables]
-    for a, b in zip(new.observables, old.observables):
-        np.testing.assert_array_equal(a.axis, b.axis)
-        np.testing.assert_array_equal(a.sigma_m, b.sigma_m)
-        assert np.sqrt(np.mean((a.value_m - b.value_m) ** 2)) < 0.05
+    like_the_shipped_control(tmp_path, 0.05)
 
 
 def test_a_trial_is_the_same_truth_with_fresh_noise(tmp_path, one_thread):
