@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import inspect
 import json
 import os
 import tempfile
@@ -73,6 +74,14 @@ def _file_digest(case: Case, name: str) -> str:
     return hashlib.sha256((Path(case.base_dir) / rel).read_bytes()).hexdigest()
 
 
+@functools.lru_cache(maxsize=64)
+def _source_digest(cls: type) -> str:
+    """The hash of the file that defines an effect's class (a registered effect outside this package's
+    folder, as pysph2d.verification's in a development install, is covered too)."""
+    source = inspect.getsourcefile(cls)
+    return hashlib.sha256(Path(source).read_bytes()).hexdigest() if source else ""
+
+
 def cacheable(effects: Iterable[Effect]) -> bool:
     """Only built-in effects (their behaviour is their class in the package plus their values)."""
     return all(REGISTRY.get(e.name) is type(e) and type(e).__module__.startswith("pysph2d.") for e in effects)
@@ -84,7 +93,7 @@ def key(case: Case, effects: Iterable[Effect]) -> str:
     data.pop("name", None)
     data.pop("description", None)
     files = [_file_digest(case, n) for n in ("terrain.file", "release.file", "output.path_file")]
-    fx = [[e.name, sorted(e.values.items())] for e in effects]
+    fx = [[e.name, sorted(e.values.items()), _source_digest(type(e))] for e in effects]
     text = json.dumps([data, files, fx, code_version()], sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()
 
