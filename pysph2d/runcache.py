@@ -75,10 +75,9 @@ def _file_digest(case: Case, name: str) -> str:
 
 
 @functools.lru_cache(maxsize=64)
-def _source_digest(cls: type) -> str:
+def _source_digest(source: str) -> str:
     """The hash of the file that defines an effect's class (a registered effect outside this package's
     folder, as pysph2d.verification's in a development install, is covered too)."""
-    source = inspect.getsourcefile(cls)
     return hashlib.sha256(Path(source).read_bytes()).hexdigest() if source else ""
 
 
@@ -93,7 +92,7 @@ def key(case: Case, effects: Iterable[Effect]) -> str:
     data.pop("name", None)
     data.pop("description", None)
     files = [_file_digest(case, n) for n in ("terrain.file", "release.file", "output.path_file")]
-    fx = [[e.name, sorted(e.values.items()), _source_digest(type(e))] for e in effects]
+    fx = [[e.name, sorted(e.values.items()), _source_digest(inspect.getsourcefile(type(e)) or "")] for e in effects]
     text = json.dumps([data, files, fx, code_version()], sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()
 
