@@ -8,6 +8,7 @@ thickness field. Times are shifted by the nuisance t0 (the manual gate): model t
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -104,12 +105,13 @@ def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
     hit = runcache.load(name) if name else None
     if hit is not None:
         return _from_arrays(hit)
+    start = time.perf_counter()
     try:
         run = reduce_result(simulate(case, effects=effects, snapshots="last"))
     except SimulationError as exc:
         nan = np.array([math.nan])
         run = ModelRun(nan, nan, nan, nan, nan, nan, math.nan, failed=str(exc))
-    if name:
+    if name and time.perf_counter() - start >= runcache.MIN_STORE_S:
         runcache.store(name, _to_arrays(run))
     return run
 

@@ -8,8 +8,10 @@ Diagnoses of sets that state the same material share the nominal material's cont
 setting, shares all the runs that did not change. The key hashes: the case as plain data (its name and
 description left out), the bytes of every file the case reads (DEM, release, path), each effect's name
 and exact values, the source files of the package and the compiled core. Only built-in effects are
-cached: a plug-in's behaviour may depend on more than its file. Entries are small (a reduced run, about
-10 kB) and written atomically, so parallel workers may share one folder.
+cached: a plug-in's behaviour may depend on more than its file. Runs that took less than MIN_STORE_S are
+not kept: a diagnosis makes some 1 500 fit runs at 1 cm of 0.3 s each, cheaper to run again than to
+keep (an entry is about 12 kB; the runs kept are those at 2.5 mm and finer, about 200 per diagnosis).
+Entries are written atomically, so parallel workers may share one folder.
 
     PYSPH2D_CACHE=0            switch the cache off
     PYSPH2D_CACHE_DIR=folder   where entries live (default: $XDG_CACHE_HOME/pysph2d/runs, else
@@ -37,6 +39,7 @@ from .core import extension_path
 from .effects import REGISTRY, Effect
 
 ENTRY_SUFFIX = ".npz"
+MIN_STORE_S = 1.0  # runs faster than this are run again rather than kept
 
 
 def enabled() -> bool:

@@ -16,6 +16,7 @@ from pysph2d.measurements import DEFAULT_CASE
 def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("PYSPH2D_CACHE", "1")
     monkeypatch.setenv("PYSPH2D_CACHE_DIR", str(tmp_path / "runs"))
+    monkeypatch.setattr(runcache, "MIN_STORE_S", 0.0)  # the tests' runs take a fraction of a second
     return tmp_path / "runs"
 
 
@@ -102,3 +103,11 @@ def test_summary_and_clear(cache, case):
     where, n, size = runcache.summary()
     assert where == cache and n == 1 and size > 0
     assert runcache.clear() == 1 and runcache.summary()[1] == 0
+
+
+def test_runs_cheaper_than_the_threshold_are_not_kept(cache, case, monkeypatch):
+    monkeypatch.setattr(runcache, "MIN_STORE_S", 1e6)
+    calls = counting(monkeypatch)
+    compare.run_model(case)
+    compare.run_model(case)
+    assert len(calls) == 2 and not list(cache.glob("*.npz"))
