@@ -10,7 +10,7 @@ description left out), the bytes of every file the case reads (DEM, release, pat
 and exact values, the source files of the package and the compiled core. Only built-in effects are
 cached: a plug-in's behaviour may depend on more than its file. Runs that took less than MIN_STORE_S are
 not kept: a diagnosis makes some 1 500 fit runs at 1 cm of 0.3 s each, cheaper to run again than to
-keep (an entry is about 12 kB; the runs kept are those at 2.5 mm and finer, about 200 per diagnosis).
+keep (an entry is about 12 kB; the runs kept, at 2.5 mm and finer, are about 60 per diagnosis).
 Entries are written atomically, so parallel workers may share one folder.
 
     PYSPH2D_CACHE=0            switch the cache off
