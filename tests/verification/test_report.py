@@ -138,7 +138,7 @@ def test_the_summary_says_which_resolution_was_run():
     quick = _page(True)
     assert "Quick resolution" in quick and "tolerances its own code applies at that resolution" in quick
     assert report.resolution_text("ritter", True).startswith("i = 10, 5, 2.5 mm")
-    assert report.resolution_text("code_to_code", False).startswith("grid cells = 10, 5, 2.5 mm")
+    assert report.resolution_text("code_to_code", False).startswith("grid cells = 10, 5, 2.5, 1.25 mm")
 
 
 def test_build_report_prints_progress_and_writes_a_page_whose_links_resolve(tmp_path, monkeypatch, capsys):
