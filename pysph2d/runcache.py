@@ -74,7 +74,10 @@ def _file_digest(case: Case, name: str) -> str:
     rel = getattr(getattr(case, section), attr)
     if not rel:
         return ""
-    return hashlib.sha256((Path(case.base_dir) / rel).read_bytes()).hexdigest()
+    try:
+        return hashlib.sha256((Path(case.base_dir) / rel).read_bytes()).hexdigest()
+    except OSError:  # the run itself then says, in one line, what is wrong with the file
+        return "unreadable"
 
 
 @functools.lru_cache(maxsize=64)

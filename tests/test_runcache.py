@@ -111,3 +111,9 @@ def test_runs_cheaper_than_the_threshold_are_not_kept(cache, case, monkeypatch):
     compare.run_model(case)
     compare.run_model(case)
     assert len(calls) == 2 and not list(cache.glob("*.npz"))
+
+
+def test_a_missing_file_of_the_case_is_left_to_the_run_to_report(case):
+    """The key does not fail on a file it cannot read: the run's own one-line error names the field."""
+    missing = case.replace(terrain={"kind": "dem_file", "file": "no_such_dem.asc"})
+    assert runcache.key(missing, []) != runcache.key(case, [])
