@@ -7,7 +7,8 @@ Diagnoses of sets that state the same material share the nominal material's cont
 100 s of a 0.625 mm run each), and a diagnosis run again, after a plug-in was added or with another
 setting, shares all the runs that did not change. The key hashes: the case as plain data (its name and
 description left out), the bytes of every file the case reads (DEM, release, path), each effect's name
-and exact values, the source files of the package and the compiled core. Only built-in effects are
+and exact values and the file defining its class, the source files of the package, the compiled
+core and the NumPy and Python versions. Only built-in effects are
 cached: a plug-in's behaviour may depend on more than its file. Runs that took less than MIN_STORE_S are
 not kept: a diagnosis makes some 1 500 fit runs at 1 cm of 0.3 s each, cheaper to run again than to
 keep (an entry is about 12 kB; the runs kept, at 2.5 mm and finer, are about 60 per diagnosis).
@@ -27,6 +28,7 @@ import hashlib
 import inspect
 import json
 import os
+import sys
 import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -58,13 +60,15 @@ def folder() -> Path:
 
 @functools.lru_cache(maxsize=1)
 def code_version() -> str:
-    """A hash of the package's Python sources and the compiled core: entries of other code never match."""
+    """A hash of the package's Python sources, the compiled core and the NumPy and Python versions: entries
+    of other code never match."""
     h = hashlib.sha256()
     root = Path(__file__).resolve().parent
     for f in sorted(root.rglob("*.py")):
         h.update(str(f.relative_to(root)).encode())
         h.update(f.read_bytes())
     h.update(Path(extension_path()).read_bytes())
+    h.update(f"numpy {np.__version__}, python {sys.version}".encode())  # the Python side's arithmetic too
     return h.hexdigest()
 
 
