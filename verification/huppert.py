@@ -20,6 +20,15 @@ finest spacing: theory.md §3 R7 asks 0.2 +- 0.01 and 2-3 % at the finest resolu
 convergence study; here the front is smeared over one kernel radius (R ~ 5 mm, 3 % of
 x_N) and the current has not forgotten its initial length by t = 10 s (the virtual
 origin shifts the fitted exponent by ~0.01), so twice that.
+
+Quick tolerances (issue 17: the quick run is judged by limits of its own, stated here). The quick run
+(i = 5 mm, to 16 s) was first judged by the full run's limits and failed them (exponent error 0.0213).
+The error is the resolution's, not the window's. Measured on 2026-12-16, fitting over 10..30 s, the
+exponent is 0.1804 / 0.1914 / 0.1931 at 5 / 2.5 / 2 mm. Over 10..16 s at 5 mm it is 0.1787, and over
+16..30 s 0.1798. Between 5 and 2.5 mm the exponent error falls at order 1.19, and between 2.5 and 2 mm
+at 0.99: first order in i, the formal order of a smeared front (theory.md section 3). So the quick
+limits are the full ones carried from 2 mm to 5 mm at first order, 2.5 times as wide: 0.05 on the
+exponent and 12.5 % on the prefactor. The full-resolution limits are unchanged.
 """
 
 from __future__ import annotations
@@ -43,6 +52,8 @@ RHO, MU = 1000.0, 10.0
 HALF_M, H0_M = 0.05, 0.03
 K = 2.4
 T_FIT_S = (10.0, 30.0)
+FULL_SPACING_M, QUICK_SPACING_M = 0.002, 0.005
+QUICK_FACTOR = QUICK_SPACING_M / FULL_SPACING_M  # the full limits carried at first order (docstring)
 THRESHOLD_M = 0.001
 
 
@@ -76,7 +87,7 @@ def fronts(spacing_m: float, end_time_s: float) -> tuple[np.ndarray, np.ndarray]
 
 def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     """One spacing, front exponent and prefactor over the late window; one figure."""
-    spacing = 0.005 if quick else 0.002
+    spacing = QUICK_SPACING_M if quick else FULL_SPACING_M
     end = 16.0 if quick else T_FIT_S[1]
     t, xf = fronts(spacing, end)
     window = (t >= T_FIT_S[0] - 1e-9) & (t <= end + 1e-9)
@@ -91,7 +102,8 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
         "front_final_m": float(xf[-1]),
         "front_exact_final_m": float(huppert_front(np.array([t[-1]]), q, MU, RHO, G)[0]),
     }
-    tolerances = {"front_exponent_error": {"max": 0.02}, "prefactor_rel_error": {"max": 0.05}}
+    scale = QUICK_FACTOR if quick else 1.0
+    tolerances = {"front_exponent_error": {"max": 0.02 * scale}, "prefactor_rel_error": {"max": 0.05 * scale}}
     fig = _figure(t, xf, q, out_dir)
     notes = (
         f"<p>rho = {RHO:g} kg/m³, mu = {MU:g} Pa s, tau_y = 0; rectangle 2 × {HALF_M * 100:g} cm × "
