@@ -124,11 +124,14 @@ def store(name: str, arrays: Mapping[str, Any]) -> None:
     try:
         target.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=target, suffix=".tmp")
+    except OSError:
+        return
+    try:
         with os.fdopen(fd, "wb") as fh:
             np.savez(fh, allow_pickle=False, **{k: np.asarray(v) for k, v in arrays.items()})
         os.replace(tmp, target / (name + ENTRY_SUFFIX))
-    except OSError:
-        return
+    except OSError:  # a full disk: no half-written entry is left behind
+        Path(tmp).unlink(missing_ok=True)
 
 
 def summary() -> tuple[Path, int, int]:
