@@ -136,16 +136,15 @@ def store(name: str, arrays: Mapping[str, Any]) -> None:
 
 def summary() -> tuple[Path, int, int]:
     """The folder, its number of entries and their total size in bytes."""
-    entries = list(folder().glob("*" + ENTRY_SUFFIX)) if folder().is_dir() else []
-    return folder(), len(entries), sum(f.stat().st_size for f in entries)
+    where = folder()
+    entries = list(where.glob("*" + ENTRY_SUFFIX)) if where.is_dir() else []
+    return where, len(entries), sum(f.stat().st_size for f in entries)
 
 
 def clear() -> int:
     """Remove every entry (and stray temporary files); returns how many entries were removed."""
-    if not folder().is_dir():
-        return 0
-    n = 0
-    for f in list(folder().glob("*" + ENTRY_SUFFIX)) + list(folder().glob("*.tmp")):
-        n += f.suffix == ENTRY_SUFFIX
+    where = folder()
+    entries = list(where.glob("*" + ENTRY_SUFFIX)) if where.is_dir() else []
+    for f in entries + (list(where.glob("*.tmp")) if where.is_dir() else []):
         f.unlink(missing_ok=True)
-    return n
+    return len(entries)

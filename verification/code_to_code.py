@@ -30,7 +30,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from pysph2d.compare import deposit_grid, deposit_on
-from pysph2d.convergence import Limit, extrapolate, richardson
+from pysph2d.convergence import Limit, extrapolate
 
 from . import flume_convergence as fc
 from .common import RungResult, save_figure
@@ -51,18 +51,13 @@ def grid_study(material: str, cells_m: tuple[float, ...]) -> Limit:
     return extrapolate([run_grid(case, (), c) for c in cells_m], cells_m)
 
 
-def _final(lim: Limit, attr: str) -> tuple[float, float, float]:
-    """Richardson limit, GCI and observed order of a final value (tip_m or width_m) of a study."""
-    ratio = lim.spacings_m[1] / lim.spacings_m[0]
-    ex = richardson([np.array([getattr(r, attr)[-1]]) for r in lim.runs], ratio)
-    return float(ex.limit[0]), float(ex.gci[0]), ex.observed_order
-
-
 def compare(sph: Limit, grid: Limit) -> dict[str, Any]:
     """Differences of the two limits and their allowances."""
     out: dict[str, Any] = {}
-    for kind, attr in (("tip", "tip_m"), ("width", "width_m")):
-        (a, ga, pa), (b, gb, pb) = _final(sph, attr), _final(grid, attr)
+    fs, fg = fc.final_values(sph), fc.final_values(grid)  # final tip and width: limit, GCI, observed order
+    for kind in ("tip", "width"):
+        a, ga, pa = (fs[kind][k] for k in ("limit_m", "gci_m", "observed_order"))
+        b, gb, pb = (fg[kind][k] for k in ("limit_m", "gci_m", "observed_order"))
         out[kind] = {
             "sph_m": a,
             "sph_gci_m": ga,
