@@ -9,7 +9,7 @@ module sph2d_depth
   use sph2d_kernels, only: kernel_w, kernel_dwdr, kernel_shape, kernel_shape_clamped, kernel_norm, kernel_cubic, &
                            kernel_wendland
   use sph2d_neighbours, only: cell_grid, grid_block, grid_ranges, grid_cover, max_ranges, block_pad, block_far, &
-                              block_worth, block_copy, lane_join, cell_has_real
+                              block_worth, block_copy, lane_join, cell_has_real, grid_open, row_window, window_min
   use sph2d_terrain, only: terrain_cos
   implicit none
   private
@@ -146,15 +146,16 @@ contains
     real(dp), intent(out) :: hv(n), omega(n)
     logical, intent(out) :: covered
     integer(ip), parameter :: nf = 8      ! columns of the block copy and its work columns
-    integer(ip) :: c, nr, m, mp, mb, b, q, nb, jlo(max_ranges), jhi(max_ranges)
+    integer(ip) :: c, nr, m, mp, mb, b, q, nb, jlo(max_ranges), jhi(max_ranges), off(max_ranges)
     real(dp) :: sx(max_ranges), sy(max_ranges)
     real(dp), parameter :: zero(max_ranges) = 0.0_dp
     real(dp), allocatable :: buf(:), blk(:, :)
-    logical :: ok, sided, shifted
+    logical :: ok, sided, open_grid
     covered = .true.
     sided = nreal < n
-    shifted = grid%lx > 0.0_dp .or. grid%ly > 0.0_dp
-    !$omp parallel if(n >= omp_min_n) private(c, nr, m, mp, mb, b, q, nb, jlo, jhi, sx, sy, buf, blk, ok) reduction(.and.:covered)
+    open_grid = grid_open(grid)
+    !$omp parallel if(n >= omp_min_n) private(c, nr, m, mp, mb, b, q, nb, jlo, jhi, off, sx, sy, buf, blk, ok) &
+    !$omp&   reduction(.and.:covered)
     allocate(buf(3 * 256))
     mb = 0
     !$omp do schedule(dynamic, 16)
@@ -162,7 +163,38 @@ contains
       if (.not. cell_has_real(grid, c, nreal)) cycle     ! empty, or ghosts only (no sums of their own)
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
       m = sum(jhi(1:nr) - jlo(1:nr) + 1)
-      if (block_worth(grid%start(c + 1) - grid%start(c), nr)) then
+      if (open_grid .and. m >= window_min .and. block_worth(grid%start(c + 1) - grid%start(c), nr)) then
+        ! open grid: each row's copy followed by block_pad - 1 far slots, read per particle only
+        ! over the run of cells within reach (row_window)
+        mp = m + nr * (block_pad - 1)
+        if (mp > mb) then
+          if (mb > 0) deallocate(blk)
+          mb = max(2 * mp, 64)
+          allocate(blk(mb, nf))
+        end if
+        q = 0
+        do b = 1, nr
+          nb = jhi(b) - jlo(b) + 1
+          off(b) = q - jlo(b) + 1                 ! slot j of row b is at q = off(b) + j - 1 + 1 - 1
+          blk(q + 1:q + nb, 1) = xs(jlo(b):jhi(b))
+          blk(q + 1:q + nb, 2) = ys(jlo(b):jhi(b))
+          blk(q + 1:q + nb, 3) = vol(jlo(b):jhi(b))
+          blk(q + nb + 1:q + nb + block_pad - 1, 1) = block_far
+          blk(q + nb + 1:q + nb + block_pad - 1, 2:3) = 0.0_dp
+          if (sided) then
+            blk(q + 1:q + nb, 4) = gsx(jlo(b):jhi(b))
+            blk(q + 1:q + nb, 5) = gsy(jlo(b):jhi(b))
+            blk(q + 1:q + nb, 6) = gsc(jlo(b):jhi(b))
+            blk(q + nb + 1:q + nb + block_pad - 1, 4:5) = 0.0_dp
+            blk(q + nb + 1:q + nb + block_pad - 1, 6) = -1.0_dp
+          end if
+          q = q + nb + block_pad - 1
+        end do
+        call radius_rows(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, nreal, &
+                         grid, c, nr, off, grid_cover(grid, c), sided, mp, blk(1:mp, 1), blk(1:mp, 2), &
+                         blk(1:mp, 3), blk(1:mp, 4), blk(1:mp, 5), blk(1:mp, 6), blk(1:mp, 7), blk(1:mp, 8), &
+                         hv, omega, ok)
+      else if (block_worth(grid%start(c + 1) - grid%start(c), nr)) then
         mp = ((m + block_pad - 1) / block_pad) * block_pad
         if (mp > mb) then
           if (mb > 0) deallocate(blk)
@@ -209,6 +241,125 @@ contains
     if (mb > 0) deallocate(blk)
     !$omp end parallel
   end subroutine radius_depth_omega_sorted
+
+  !! radius_block on an open grid, over a copy of the block's rows, each followed by block_pad - 1
+  !! far slots without volume (slot j of row b at off(b) + j; the columns as radius_block's): per
+  !! particle and row only the run of cells that can hold a candidate closer than the radius
+  !! (row_window), in groups of block_pad consecutive copies, branch-free (candidates of the row's other
+  !! cells, and the far slots, add zero). Pass 1 with R_in over the runs within keep = min(cover,
+  !! 1.25 R_in) keeps each candidate's r and seen volume (pr, pv); the new R is summed over them
+  !! when it is within keep, else over the runs for the new R. The same nonzero terms as
+  !! radius_block; each sum in block_pad fixed lanes (lane_join): a fixed order.
+  subroutine radius_rows(n, xs, ys, vol, rad, rad0, smoothing_k, rad_lo, rad_hi, kernel_id, omega_min, nreal, &
+                         grid, c, nr, off, cover, sided, mp, bx, by, bv, bgx, bgy, bgc, pr, pv, hv, omega, ok)
+    integer(ip), intent(in) :: n, kernel_id, nreal, c, nr, off(nr), mp
+    real(dp), intent(in) :: xs(n), ys(n), vol(n), rad0(n), smoothing_k, rad_lo, rad_hi, omega_min, cover
+    type(cell_grid), intent(in) :: grid
+    logical, intent(in) :: sided
+    real(dp), intent(in) :: bx(mp), by(mp), bv(mp), bgx(mp), bgy(mp), bgc(mp)
+    real(dp), intent(inout) :: rad(n), hv(n), omega(n)
+    real(dp), intent(out) :: pr(mp), pv(mp)
+    logical, intent(out) :: ok
+    real(dp), parameter :: keep_ratio = 1.1_dp
+    integer(ip) :: i, b, lo, hi, qa(max_ranges), qn(max_ranges)
+    real(dp) :: ri, inv_ri, keep, acc_h, acc_o, cnorm, lh(block_pad), lo8(block_pad), th(block_pad), &
+                to(block_pad)
+    cnorm = kernel_norm(kernel_id)
+    ok = .true.
+    do i = grid%start(c), grid%start(c + 1) - 1
+      if (grid%order(i) > nreal) cycle
+      ri = rad(i)
+      inv_ri = 1.0_dp / ri
+      keep = min(cover, keep_ratio * ri)
+      ! depth with the radius passed in, over the runs within keep (r and seen volume kept)
+      th = 0.0_dp
+      do b = 1, nr
+        call row_window(grid, c, b, xs(i), ys(i), keep, lo, hi)
+        qa(b) = off(b) + lo
+        qn(b) = ((hi - lo + block_pad) / block_pad) * block_pad     ! 0 when lo > hi
+        if (qn(b) == 0) cycle
+        call run_distances(qn(b), xs(i), ys(i), inv_ri, sided, kernel_id, bx(qa(b):), by(qa(b):), bv(qa(b):), &
+                           bgx(qa(b):), bgy(qa(b):), bgc(qa(b):), pr(qa(b):), pv(qa(b):), lh)
+        th = th + lh
+      end do
+      acc_h = lane_join(th)
+      ri = min(max(smoothing_k * sqrt(vol(i) / (cnorm * inv_ri * inv_ri * acc_h)), rad_lo * rad0(i)), rad_hi * rad0(i))
+      rad(i) = ri
+      inv_ri = 1.0_dp / ri
+      if (ri > cover) then
+        ok = .false.         ! pairs beyond the block: the caller sweeps again
+        acc_h = 1.0_dp
+        acc_o = 0.0_dp
+      else
+        if (ri > keep) then  ! beyond the runs of pass 1: the runs for the new R
+          do b = 1, nr
+            call row_window(grid, c, b, xs(i), ys(i), ri, lo, hi)
+            qa(b) = off(b) + lo
+            qn(b) = ((hi - lo + block_pad) / block_pad) * block_pad
+            if (qn(b) == 0) cycle
+            call run_distances(qn(b), xs(i), ys(i), inv_ri, sided, kernel_id, bx(qa(b):), by(qa(b):), &
+                               bv(qa(b):), bgx(qa(b):), bgy(qa(b):), bgc(qa(b):), pr(qa(b):), pv(qa(b):), lh)
+          end do
+        end if
+        ! depth and Omega with the new radius over the runs' kept r and seen volume
+        th = 0.0_dp
+        to = 0.0_dp
+        do b = 1, nr
+          if (qn(b) == 0) cycle
+          if (sided) then
+            call run_terms(qn(b), inv_ri, pr(qa(b):), pv(qa(b):), kernel_id, lh, lo8)
+          else
+            call run_terms(qn(b), inv_ri, pr(qa(b):), bv(qa(b):), kernel_id, lh, lo8)
+          end if
+          th = th + lh
+          to = to + lo8
+        end do
+        acc_h = lane_join(th)
+        acc_o = lane_join(to)
+      end if
+      call depth_omega(cnorm, inv_ri, acc_h, acc_o, .not. radius_clipped(ri, rad0(i), rad_lo, rad_hi), omega_min, &
+                       hv(i), omega(i))
+    end do
+  end subroutine radius_rows
+
+  !! block_terms of one run for either kernel (the kernel a constant in each call).
+  pure subroutine run_terms(mq, inv_ri, pr, pv, kernel_id, lh, lo)
+    integer(ip), intent(in) :: mq, kernel_id
+    real(dp), intent(in) :: inv_ri, pr(mq), pv(mq)
+    real(dp), intent(out) :: lh(block_pad), lo(block_pad)
+    if (kernel_id == kernel_wendland) then
+      call block_terms(mq, inv_ri, pr, pv, kernel_wendland, lh, lo)
+    else
+      call block_terms(mq, inv_ri, pr, pv, kernel_cubic, lh, lo)
+    end if
+  end subroutine run_terms
+
+  !! One run of mq (a multiple of block_pad) block copies seen from (xi, yi): each candidate's r (pr)
+  !! and, where sided, seen volume (pv: bv, 0 for a ghost seen from behind its wall; not written otherwise),
+  !! and the depth terms pv f(r inv_ri) summed into the lanes lh. Branch-free.
+  pure subroutine run_distances(mq, xi, yi, inv_ri, sided, kernel_id, bx, by, bv, bgx, bgy, bgc, pr, pv, lh)
+    integer(ip), intent(in) :: mq, kernel_id
+    real(dp), intent(in) :: xi, yi, inv_ri
+    logical, intent(in) :: sided
+    real(dp), intent(in) :: bx(mq), by(mq), bv(mq), bgx(mq), bgy(mq), bgc(mq)
+    real(dp), intent(out) :: pr(mq), lh(block_pad)
+    real(dp), intent(inout) :: pv(mq)
+    integer(ip) :: q
+    if (sided) then
+      do q = 1, mq
+        pv(q) = merge(bv(q), 0.0_dp, bgx(q) * xi + bgy(q) * yi >= bgc(q))
+      end do
+      if (kernel_id == kernel_wendland) then
+        call block_distances(mq, xi, yi, inv_ri, bx, by, pv, kernel_wendland, pr, lh)
+      else
+        call block_distances(mq, xi, yi, inv_ri, bx, by, pv, kernel_cubic, pr, lh)
+      end if
+    else if (kernel_id == kernel_wendland) then
+      call block_distances(mq, xi, yi, inv_ri, bx, by, bv, kernel_wendland, pr, lh)
+    else
+      call block_distances(mq, xi, yi, inv_ri, bx, by, bv, kernel_cubic, pr, lh)
+    end if
+  end subroutine run_distances
 
   !! radius_cell for a cell where the copy pays (block_worth), over a copy of its block (the mp
   !! candidates bx, by in i's image with their volume bv and visibility half-plane bgx, bgy, bgc
@@ -351,7 +502,7 @@ contains
     real(dp), intent(inout) :: rad(n), hv(n), omega(n)
     real(dp), intent(out) :: pr2(m), pr(m), pv(m)
     logical, intent(out) :: ok
-    real(dp), parameter :: keep_ratio = 1.25_dp
+    real(dp), parameter :: keep_ratio = 1.1_dp
     integer(ip) :: i, j, b, q, np
     real(dp) :: xi, yi, dx, dy, r2, r, ri, ri2, inv_ri, w, dw, acc_h, acc_o, cnorm, keep, keep2
     cnorm = kernel_norm(kernel_id)

@@ -18,7 +18,7 @@ module sph2d_neighbours
   private
   public :: cell_grid, grid_build, grid_refit, grid_block, grid_ranges, grid_cover, max_ranges, neighbour_count
   public :: block_pad, block_far, block_worth, block_copy, lane_join
-  public :: group_lanes, grid_groups, group_join, cell_has_real
+  public :: group_lanes, group_join, cell_has_real, grid_open, row_window, window_min
 
   type :: cell_grid
     real(dp) :: x0 = 0.0_dp, y0 = 0.0_dp   !! origin of cell (1,1), m
@@ -48,8 +48,14 @@ module sph2d_neighbours
 
   !! Candidate groups (the force sweep of sph2d_momentum): a block's slot ranges are read in place,
   !! group_lanes consecutive slots at a time (one AVX2 register of doubles), each lane masked to its
-  !! range (grid_groups), so that a branch-free loop over the groups needs no copy and no remainder.
+  !! range (sph2d_momentum run_force), so that a branch-free loop over the groups needs no copy and no
+  !! remainder.
   integer(ip), parameter :: group_lanes = 4
+
+  !! On open grids, the pair sweeps read a block of at least this many slots per particle over the runs
+  !! of its rows within reach (row_window): at k = 4.5 blocks hold 250-450 slots for about 60 pairs and
+  !! the runs about half of them; in the blocks of k = 2-3 (20-60 slots) the runs cost more than they save.
+  integer(ip), parameter :: window_min = 96
 
 contains
 
@@ -313,6 +319,50 @@ contains
     end do
   end subroutine grid_ranges
 
+  !! Whether the grid has no periodic axis (its blocks are reach(c) rings of cells, one slot range per row).
+  pure logical function grid_open(grid)
+    type(cell_grid), intent(in) :: grid
+    grid_open = grid%lx <= 0.0_dp .and. grid%ly <= 0.0_dp
+  end function grid_open
+
+  !! On an open grid: the slots lo..hi of row b of cell c's block (grid_ranges' range b) whose cells
+  !! can hold a point closer than rn to (xi, yi): a contiguous run of the row's cells, those whose box
+  !! lies within rn (with a relative slack of 1e-9 against round-off; the grid's outermost rows and
+  !! columns count as reaching to infinity, so the points clamped into them are covered). Any point
+  !! of the row outside lo..hi is at least rn from (xi, yi). lo > hi: none. At k = 4.5 a block holds
+  !! about 7 times the pairs; the rows' runs about 3 times (docs/speed.md, sixth round).
+  pure subroutine row_window(grid, c, b, xi, yi, rn, lo, hi)
+    type(cell_grid), intent(in) :: grid
+    integer(ip), intent(in) :: c, b
+    real(dp), intent(in) :: xi, yi, rn
+    integer(ip), intent(out) :: lo, hi
+    real(dp), parameter :: slack = 1.0e-9_dp
+    integer(ip) :: ix, iy, jy, m, ja, jb
+    real(dp) :: ylo, dy, r, w2, w, qa, qb
+    m = grid%reach(c)
+    ix = mod(c - 1, grid%ncx) + 1
+    iy = (c - 1) / grid%ncx + 1
+    jy = max(1_ip, iy - m) + b - 1
+    lo = 1
+    hi = 0
+    r = rn * (1.0_dp + slack)
+    ylo = grid%y0 + real(jy - 1, dp) * grid%cy
+    dy = 0.0_dp
+    if (jy > 1 .and. yi < ylo) dy = ylo - yi
+    if (jy < grid%ncy .and. yi > ylo + grid%cy) dy = yi - (ylo + grid%cy)
+    w2 = r * r - dy * dy
+    if (.not. w2 > 0.0_dp) return
+    w = sqrt(w2) * (1.0_dp + slack)
+    ! cell columns of xi - w and xi + w, kept within the grid (the outer columns reach to infinity)
+    qa = min(max((xi - w - grid%x0) / grid%cx, 0.0_dp), real(grid%ncx - 1, dp))
+    qb = min(max((xi + w - grid%x0) / grid%cx, 0.0_dp), real(grid%ncx - 1, dp))
+    ja = max(int(qa, ip) + 1, ix - m, 1_ip)
+    jb = min(int(qb, ip) + 1, ix + m, grid%ncx)
+    if (ja > jb) return
+    lo = grid%start(ja + (jy - 1) * grid%ncx)
+    hi = grid%start(jb + (jy - 1) * grid%ncx + 1) - 1
+  end subroutine row_window
+
   !! The slots of the nr ranges jlo..jhi of a, one after the other, each range's plus its shift
   !! s(b) (the image shift of grid_ranges for a coordinate, zeros for any other column):
   !! out(1:m), m = the slots' count.
@@ -348,43 +398,6 @@ contains
     real(dp), intent(in) :: a(block_pad)
     lane_join = ((a(1) + a(5)) + (a(2) + a(6))) + ((a(3) + a(7)) + (a(4) + a(8)))
   end function lane_join
-
-  !! The slot ranges jlo..jhi (image shifts sx, sy) of a block cut into groups of group_lanes
-  !! consecutive slots read in place: group g reads slots g0(g) + 1 .. g0(g) + group_lanes, and
-  !! gp(1:group_lanes, g) is 0 on the lanes that are its range's slots, a multiple of block_far^2 on the
-  !! others (slots of other cells: the sweep adds gp to r^2, which puts them beyond every radius: a mask
-  !! without a branch), gp(group_lanes + 1:group_lanes + 2, g) the range's image shift (one array: fewer
-  !! base addresses for the sweep to keep);
-  !! a group that would run past slot n is moved back, so that every slot read lies in 1..n
-  !! (n >= group_lanes). Every slot of the ranges is on one unmasked lane, in slot order.
-  !! ng <= sum over ranges of ceiling(slots / group_lanes) <= size(g0).
-  pure subroutine grid_groups(n, nr, jlo, jhi, sx, sy, ng, g0, gp)
-    integer(ip), intent(in) :: n, nr, jlo(nr), jhi(nr)
-    real(dp), intent(in) :: sx(nr), sy(nr)
-    integer(ip), intent(out) :: ng
-    integer(ip), intent(inout) :: g0(:)
-    real(dp), intent(inout) :: gp(:, :)
-    integer(ip) :: b, j, s, k
-    ng = 0
-    do b = 1, nr
-      do j = jlo(b), jhi(b), group_lanes
-        ng = ng + 1
-        g0(ng) = j - 1
-        gp(1:group_lanes, ng) = 0.0_dp
-        gp(group_lanes + 1, ng) = sx(b)
-        gp(group_lanes + 2, ng) = sy(b)
-      end do
-      if (jhi(b) < jlo(b)) cycle
-      ! only a range's last group can have lanes outside it: after jhi(b), or (moved back so as to
-      ! end at slot n) before its first slot j
-      j = g0(ng) + 1
-      s = min(j - 1, n - group_lanes)
-      g0(ng) = s
-      do k = 1, group_lanes
-        if (s + k < j .or. s + k > jhi(b)) gp(k, ng) = block_far * block_far
-      end do
-    end do
-  end subroutine grid_groups
 
   !! Whether cell c holds a slot of a real particle (grid%order <= nreal; the others are ghosts, which
   !! the pair sweeps only read as neighbours): a cell of ghosts alone needs no block of its own.

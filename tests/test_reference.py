@@ -158,9 +158,11 @@ def test_twin_with_walls_in_a_periodic_channel(smoothing, kernel):
     assert np.max(np.abs(a.u)) > 0.1
 
 
-@pytest.mark.parametrize("k", [2.0, 3.0])
+@pytest.mark.parametrize("k", [2.0, 3.0, 4.5])
 def test_twin_in_the_cola_box(k):
-    """The release box's back wall, sides (free ends at the gate) and two corners, flow leaving it."""
+    """The release box's back wall, sides (free ends at the gate) and two corners, flow leaving it.
+    k = 4.5 (the measurement sets' default case): blocks of 96 slots and more, which both pair sweeps
+    read per particle over the runs of their rows within reach (sph2d_neighbours row_window)."""
     data = to_dict(load_case(ROOT / "examples" / "cola_A_W67.toml"))
     data["numerics"].update(
         {

@@ -3,7 +3,8 @@
 Every per-particle sum in the core is taken by one thread in a fixed order (the
 loops are split over cells, not over pairs) and the only reductions are min/max,
 so the thread count cannot change a result; this checks it on a run where every
-term acts (variable smoothing, artificial viscosity, Bingham friction), with and without walls.
+term acts (variable smoothing, artificial viscosity, Bingham friction), with and without walls,
+and on the measurement sets' flume (open grid, box walls, k = 4.5: the pair sweeps' per-particle runs).
 """
 
 import os
@@ -12,7 +13,8 @@ import numpy as np
 import pytest
 
 from pysph2d import core, prepare
-from pysph2d.case import case_from_dict
+from pysph2d.case import case_from_dict, load_case
+from pysph2d.measurements import DEFAULT_CASE
 from pysph2d.core import default_threads
 from tests.helpers import incline_layer
 
@@ -43,6 +45,21 @@ def _run(threads: int, walls: bool = False) -> dict[str, np.ndarray]:
 def test_two_threads_give_the_serial_result_exactly(walls):
     one, two = _run(1, walls), _run(2, walls)
     assert np.max(np.abs(one["u"])) > 0.05  # moving: every term acts
+    for name in one:
+        assert np.array_equal(one[name], two[name]), name
+
+
+def test_two_threads_give_the_serial_result_exactly_on_the_flume():
+    def run(threads: int) -> dict[str, np.ndarray]:
+        sim = prepare(load_case(DEFAULT_CASE).replace(numerics={"particle_spacing_m": 0.002}))
+        assert sim.n > 4096
+        sim.threads = threads
+        for _ in range(30):
+            sim.step(1e-3)
+        return {k: getattr(sim, k).copy() for k in ("x", "y", "u", "v", "depth", "radius", "tau_b")}
+
+    one, two = run(1), run(2)
+    assert np.max(np.abs(one["u"])) > 0.05
     for name in one:
         assert np.array_equal(one[name], two[name]), name
 
