@@ -14,8 +14,8 @@ import pytest
 
 from pysph2d import core, prepare
 from pysph2d.case import case_from_dict, load_case
-from pysph2d.measurements import DEFAULT_CASE
 from pysph2d.core import default_threads
+from pysph2d.measurements import DEFAULT_CASE
 from tests.helpers import incline_layer
 
 
