@@ -27,7 +27,7 @@ BUILD = ROOT / "build" / "callgrind"
 BASELINE = Path(__file__).resolve().parent / "callgrind_baseline.json"
 MARCH = "x86-64-v3"
 LIMIT = 1.10  # fail above +10 % of the stored count
-ENTRY = {"step": "sph_step_", "neighbours": "neighbour_counts_"}  # the Fortran symbols counted
+ENTRY = {"step": "sph_step_", "flume_step": "sph_step_", "neighbours": "neighbour_counts_"}  # symbols counted
 
 
 def valgrind_missing() -> str | None:

@@ -1,5 +1,6 @@
 """Instruction counts of the step and the neighbour build (callgrind, x86-64-v3 build), 10^4
-particles, k = 2 and 3, against tests/benchmarks/callgrind_baseline.json: fails above +10 %.
+particles, k = 2 and 3, and of one step of the measurement sets' flume (k = 4.5, walls, open grid:
+the case the diagnosis runs), against tests/benchmarks/callgrind_baseline.json: fails above +10 %.
 Deterministic, so unlike the wall times it can fail on a regression and never on machine load.
 `make bench BENCH_ARGS=--bench-save-baseline` stores the counts of this run as the new baseline.
 """
@@ -40,8 +41,9 @@ def _save(key: str, per_particle: float) -> None:
     callgrind.BASELINE.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
-@pytest.mark.parametrize("k", (2.0, 3.0))
-@pytest.mark.parametrize("what", ("step", "neighbours"))
+@pytest.mark.parametrize(
+    ("what", "k"), [("step", 2.0), ("step", 3.0), ("neighbours", 2.0), ("neighbours", 3.0), ("flume_step", 4.5)]
+)
 def test_instruction_count_within_baseline(valgrind_ready, bench_record, request, what, k):
     """One step (or one neighbour build and count) under callgrind: at most +10 % of the baseline."""
     t0 = time.perf_counter()
