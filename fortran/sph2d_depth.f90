@@ -131,7 +131,8 @@ contains
   !! same order, same arithmetic as the two sweeps one after the other); in cells where a
   !! block copy pays (block_worth) over a copy of the block, branch-free and vectorised, with
   !! every candidate's distance kept between the two sums (radius_block: the same pairs, the
-  !! sums in block_pad fixed lanes).
+  !! sums in block_pad fixed lanes); on an open grid, in blocks of window_min slots or more, per
+  !! particle only over the runs of the block's rows within reach (radius_rows).
   !! covered = .false. when a new R exceeds grid_cover of its cell: hv and omega of
   !! that particle are then not computed and the caller sweeps again on a grid
   !! for the new R. Each particle's sums are taken by one thread in a fixed order.
