@@ -261,7 +261,7 @@ contains
     real(dp), intent(inout) :: rad(n), hv(n), omega(n)
     real(dp), intent(out) :: pr(mp), pv(mp)
     logical, intent(out) :: ok
-    ! the new R is within 1.1 R_in in nearly every step (1.25 cost 4 % more of the whole step, 1.03 saved 1 %)
+    ! callgrind, the sets' flume at 5 mm to 1 s: with 1.25 the whole run took 3.7 % more, with 1.03 1.0 % less
     real(dp), parameter :: keep_ratio = 1.1_dp
     integer(ip) :: i, b, lo, hi, qa(max_ranges), qn(max_ranges)
     real(dp) :: ri, inv_ri, keep, acc_h, acc_o, cnorm, lh(block_pad), lo8(block_pad), th(block_pad), &
