@@ -73,7 +73,7 @@ contains
                    s0(max_ranges), ng(max_ranges), sl(max_ranges)
     real(dp) :: sx(max_ranges), sy(max_ranges), rowmax(max_ranges), cnorm, avs, ax(group_lanes), ay(group_lanes), &
                 mlast(group_lanes, max_ranges)
-    real(dp), allocatable :: inv_rad(:), c3(:), cellmax(:)
+    real(dp), allocatable :: inv_rad(:), c3(:)
     logical :: windows, per_particle
     avs = merge(0.0_dp, -huge(1.0_dp), av_alpha > 0.0_dp .or. av_beta > 0.0_dp)   ! no vdotx is below -huge
     cnorm = kernel_norm(kernel_id)
@@ -85,15 +85,9 @@ contains
     end do
     !$omp end parallel do
     ! open grids: in blocks of window_min slots or more, per particle only the run of each block row
-    ! within max(R_i, the row's largest R)
-    windows = grid_open(grid)
-    if (windows) then
-      allocate(cellmax(size(grid%start) - 1))
-      cellmax = 0.0_dp
-      do i = 1, size(grid%cell)
-        cellmax(grid%cell(i)) = max(cellmax(grid%cell(i)), rad(i))
-      end do
-    end if
+    ! within max(R_i, the row's largest R) (grid%rcell: each cell's largest R, of the radii rad the grid
+    ! was built or refitted for)
+    windows = grid_open(grid) .and. allocated(grid%rcell)
     !$omp parallel do if(n >= omp_min_n) schedule(dynamic, 16) private(i, b, nr, nw, w, jlo, jhi, wlo, whi, &
     !$omp&   s0, ng, sl, sx, sy, rowmax, ax, ay, mlast, per_particle)
     do c = 1, size(grid%start) - 1
@@ -105,7 +99,7 @@ contains
       call grid_ranges(grid, c, nr, jlo, jhi, sx, sy)
       per_particle = windows .and. sum(jhi(1:nr) - jlo(1:nr) + 1) >= window_min
       if (per_particle) then
-        call row_max(grid, c, nr, cellmax, rowmax)
+        call row_max(grid, c, nr, rowmax)
       else                       ! the block's ranges, the same for every particle of the cell
         nw = nr
         call range_groups(n, nr, jlo, jhi, s0, ng, sl, mlast)
@@ -156,11 +150,10 @@ contains
     !$omp end parallel do
   end subroutine force_sweep
 
-  !! The largest radius in each row of cell c's block on an open grid (cellmax: per cell).
-  pure subroutine row_max(grid, c, nr, cellmax, rowmax)
+  !! The largest radius in each row of cell c's block on an open grid (grid%rcell: per cell).
+  pure subroutine row_max(grid, c, nr, rowmax)
     type(cell_grid), intent(in) :: grid
     integer(ip), intent(in) :: c, nr
-    real(dp), intent(in) :: cellmax(:)
     real(dp), intent(out) :: rowmax(nr)
     integer(ip) :: b, ix, iy, m, row
     m = grid%reach(c)
@@ -168,7 +161,7 @@ contains
     iy = (c - 1) / grid%ncx + 1
     do b = 1, nr
       row = (max(1_ip, iy - m) + b - 2) * grid%ncx
-      rowmax(b) = maxval(cellmax(row + max(1_ip, ix - m):row + min(grid%ncx, ix + m)))
+      rowmax(b) = maxval(grid%rcell(row + max(1_ip, ix - m):row + min(grid%ncx, ix + m)))
     end do
   end subroutine row_max
 

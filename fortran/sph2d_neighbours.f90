@@ -29,6 +29,7 @@ module sph2d_neighbours
     integer(ip), allocatable :: order(:)   !! sorted slot -> original particle index
     integer(ip), allocatable :: cell(:)    !! cell id of each sorted slot
     integer(ip), allocatable :: reach(:)   !! rings of cells to search around each cell (1: 3x3 block)
+    real(dp), allocatable :: rcell(:)      !! largest radius in each cell (open grids with radii: set_reach)
   end type cell_grid
 
   !! at most this many contiguous slot ranges cover a 3x3 block (grid_ranges)
@@ -177,6 +178,7 @@ contains
       c = grid%cell(i)
       cmax(c) = max(cmax(c), rad(grid%order(i)))
     end do
+    grid%rcell = cmax
     ! the max filter as shifted whole-row (x) and whole-grid (y) maxima: the same maxima as a
     ! window per cell, in loops over contiguous cells that vectorise
     tmp = cmax
