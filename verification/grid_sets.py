@@ -9,6 +9,9 @@ material off the stated one by the same factors as the SPH-made sets (+6 % yield
 viscosity). One set per built-in effect, two controls with different materials, and three effects
 outside the library (entrainment, thixotropic ageing, and a thickness-dependent yield stress that only
 the grid method applies). Each set's truth.json says what it hides and records the grid run.
+At 2.5 mm cells the truth's early front is not converged: at 0.15 s its tip is about 1.2 cm behind the
+limit that this method's and SPH's levels extrapolate to (docs/continuum.md section 10), an error of the
+truth itself that a diagnosis correcting towards the continuum sees as misfit.
 """
 
 from __future__ import annotations
