@@ -77,20 +77,24 @@ GRID_SETS: dict[str, tuple[dict[str, float], Callable[[], list[Effect]], str]] =
 }
 
 
-def truth_runs(names: Sequence[str] | None = None) -> dict[str, tuple[ModelRun, list[Effect]]]:
-    """The grid method's truth run of each set (about half a minute each at 2.5 mm)."""
+def truth_runs(names: Sequence[str] | None = None, cell_m: float = CELL_M) -> dict[str, tuple[ModelRun, list[Effect]]]:
+    """The grid method's truth run of each set at cells of cell_m (about half a minute each at 2.5 mm,
+    eight times that per halving)."""
     out = {}
     for name, (stated, make, _) in GRID_SETS.items():
         if names and name not in names:
             continue
         effects = make()
-        out[name] = (run_grid(truth_case(stated), effects, CELL_M), effects)
+        out[name] = (run_grid(truth_case(stated), effects, cell_m), effects)
         print(f"{name}: final tip {out[name][0].tip_m[-1]:.3f} m, width {out[name][0].width_m[-1]:.3f} m", flush=True)
     return out
 
 
 def write_sets(
-    out_dir: Path, runs: dict[str, tuple[ModelRun, list[Effect]]], trials: Sequence[int] = (0,)
+    out_dir: Path,
+    runs: dict[str, tuple[ModelRun, list[Effect]]],
+    trials: Sequence[int] = (0,),
+    cell_m: float = CELL_M,
 ) -> list[Path]:
     """Observe each truth run once per trial (trial 0: the shipped set) and write the sets."""
     written = []
@@ -109,7 +113,7 @@ def write_sets(
                 "material_factors": TRUE_FACTORS,
                 "stated_material": stated,
                 "t0_s": T0_TRUE_S,
-                "numerics": {"solver": "pysph2d.verification.gridflow", "cell_m": CELL_M},
+                "numerics": {"solver": "pysph2d.verification.gridflow", "cell_m": cell_m},
                 "noise_sigma_m": SIGMA_M,
                 "seed": seed,
                 "trial": t,
@@ -122,9 +126,11 @@ def write_sets(
     return written
 
 
-def generate(out_dir: Path, names: Sequence[str] | None = None, trials: Sequence[int] = (0,)) -> list[Path]:
-    """Run the truth of each named set and write it once per trial."""
-    return write_sets(out_dir, truth_runs(names), trials)
+def generate(
+    out_dir: Path, names: Sequence[str] | None = None, trials: Sequence[int] = (0,), cell_m: float = CELL_M
+) -> list[Path]:
+    """Run the truth of each named set at cells of cell_m and write it once per trial."""
+    return write_sets(out_dir, truth_runs(names, cell_m), trials, cell_m)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -133,9 +139,12 @@ def main(argv: list[str] | None = None) -> int:
         prog="python -m pysph2d.verification.grid_sets", description=__doc__.split("\n")[0]
     )
     parser.add_argument("--out", default=str(SET_DIR))
-    parser.add_argument("--only", action="append", help="set name (repeatable)")
+    parser.add_argument("--only", action="append", choices=list(GRID_SETS), help="set name (repeatable)")
+    parser.add_argument("--cell-m", type=float, default=CELL_M, help=f"the truth's grid cell, m (default {CELL_M:g})")
     args = parser.parse_args(argv)
-    paths = generate(Path(args.out), args.only)
+    if not 0.0005 <= args.cell_m <= 0.01:
+        parser.exit(2, f"--cell-m: {args.cell_m:g} m is outside the allowed range [0.0005, 0.01] m\n")
+    paths = generate(Path(args.out), args.only, cell_m=args.cell_m)
     print(json.dumps([str(p) for p in paths], indent=1))
     return 0
 

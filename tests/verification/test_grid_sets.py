@@ -5,8 +5,13 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+import pytest
+
+from pysph2d.compare import ModelRun
 from pysph2d.effects import DEFAULT_CANDIDATES
 from pysph2d.measurements import SYNTHETIC_GRID_DIR, load_measurements, shipped_sets
+from pysph2d.verification import grid_sets
 from pysph2d.verification.detectability import LADDER, smallest_detected
 from pysph2d.verification.grid_sets import GRID_SETS
 
@@ -75,3 +80,36 @@ def test_a_redone_effect_keeps_its_seeds_and_the_table_says_which_commit_made_wh
         "4 at <code>old</code>" in mixed_commits(table)
         and mixed_commits({"git_commit": "a", "row_commits": {"a": 3}}) == ""
     )
+
+
+def _resting_run() -> ModelRun:
+    """A small flowing-then-resting ModelRun on the sets' time and deposit grids (made here, not by a model)."""
+    t = np.linspace(0.0, 2.5, 51)
+    s = np.linspace(0.0, 1.2, 241)
+    return ModelRun(
+        t,
+        0.9 * (1.0 - np.exp(-t / 0.4)),
+        0.28 * (1.0 - np.exp(-t / 0.3)),
+        np.zeros_like(t),
+        s,
+        np.where(s < 0.9, 0.003, 0.0),
+        0.859,
+    )
+
+
+def test_a_truth_cell_outside_its_range_is_refused_in_one_line(tmp_path, capsys):
+    """--cell-m names the field and the allowed range, exits non-zero and writes nothing."""
+    with pytest.raises(SystemExit) as stop:
+        grid_sets.main(["--out", str(tmp_path / "sets"), "--cell-m", "0.02"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--cell-m" in err[0] and "[0.0005, 0.01]" in err[0]
+    assert not (tmp_path / "sets").exists()
+
+
+def test_the_truth_records_the_cell_it_was_made_on(tmp_path):
+    """write_sets writes the cell the truth ran on into truth.json, not the module's default."""
+    assert grid_sets.CELL_M != 0.005
+    written = grid_sets.write_sets(tmp_path, {"grid_control_18Pa": (_resting_run(), [])}, cell_m=0.005)
+    truth = json.loads((written[0] / "truth.json").read_text())
+    assert truth["numerics"]["cell_m"] == 0.005
