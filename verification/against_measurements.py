@@ -210,7 +210,8 @@ def detectability_html() -> str:
             f"<td>{'none on the ladder' if small is None else f'{small:g}'}</td></tr>"
         )
     return (
-        "<h3>The smallest effect it can see</h3><p>Grid-made sets (gridflow at 2.5 mm, 18 Pa mud, the same noise) "
+        f"<h3>The smallest effect it can see</h3><p>Grid-made sets ({html.escape(data.get('truth', 'gridflow'))}, "
+        "18 Pa mud, the same noise) "
         "with each effect at a ladder of sizes, diagnosed blind; a size counts as detected when the effect is "
         "named "
         f"there and at every larger size. Stored by <code>python -m pysph2d.verification.detectability</code> on "
