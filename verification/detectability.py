@@ -1,10 +1,11 @@
 """The smallest effect the diagnosis can see on the flume: trials at shrinking effect sizes.
 
-For each built-in effect, grid-method sets (pysph2d.verification.grid_sets: gridflow at 2.5 mm on the 18 Pa
-truth material, the lab's observation with 3 mm noise on tip and width and 1 mm on the deposit) are
-made at a ladder of sizes, from the size of the shipped sets down towards the effect's off value, and
-diagnosed blind with the default settings. The smallest detectable size is the smallest on the
-ladder at which the effect is named and also at every larger size (a size that is missed above a
+For each built-in effect, grid-method sets (as pysph2d.verification.grid_sets makes them, but with
+gridflow at 2.5 mm cells, CELL_M, the stored table's; on the 18 Pa truth material, the lab's
+observation with 3 mm noise on tip and width and 1 mm on the deposit) are made at a ladder of sizes,
+from the size of the shipped sets down towards the effect's off value, and diagnosed blind with the
+default settings. The smallest detectable size is the smallest on the ladder at which the effect is
+named and also at every larger size (a size that is missed above a
 detected one counts as not detected below it).
 
     python -m pysph2d.verification.detectability --out verification/data/detectability.json   # hours on 2 cores
@@ -31,7 +32,7 @@ from pysph2d.diagnose import FitSettings, diagnose
 from pysph2d.effects import make_effect
 from pysph2d.synthetic import STATED, _git_commit, observe, truth_case
 
-from .grid_sets import CELL_M, GRID_SEED
+from .grid_sets import GRID_SEED
 from .gridflow import run_grid
 
 # effect -> (parameter, sizes from large to small); the largest is the shipped sets' size
@@ -43,6 +44,9 @@ LADDER: dict[str, tuple[str, tuple[float, ...]]] = {
     "herschel_bulkley": ("n", (0.7, 0.8, 0.9)),
 }
 STORED = Path(__file__).resolve().parent / "data" / "detectability.json"
+# the truths' grid cell of the stored table: a resumed run must add rows of the same truth resolution
+# (the shipped grid-made sets moved to 1.25 mm cells after the table was made)
+CELL_M = 0.0025
 
 
 def trial(effect: str, param: str, value: float, seed: int, work: Path, settings: FitSettings) -> dict[str, Any]:

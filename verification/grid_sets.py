@@ -3,15 +3,17 @@
     python -m pysph2d.verification.grid_sets --out pysph2d/data/synthetic_grid      # regenerates the shipped sets
 
 The diagnosis must hold on data that another discretisation of the same equations made: a finite-
-volume run on a 2.5 mm grid, observed as the lab would (pysph2d.synthetic.observe: the clock shifted by
-+0.03 s, white noise of 3 mm on tip and width and 1 mm on the deposit, read to 1 mm), with the
-material off the stated one by the same factors as the SPH-made sets (+6 % yield stress, -5 %
-viscosity). One set per built-in effect, two controls with different materials, and three effects
-outside the library (entrainment, thixotropic ageing, and a thickness-dependent yield stress that only
-the grid method applies). Each set's truth.json says what it hides and records the grid run.
-At 2.5 mm cells the truth's early front is not converged: at 0.15 s its tip is about 1.2 cm behind the
-limit that this method's and SPH's levels extrapolate to (docs/continuum.md section 10), an error of the
-truth itself that a diagnosis correcting towards the continuum sees as misfit.
+volume run on a 1.25 mm grid (CELL_M; `--cell-m` chooses another), observed as the lab would
+(pysph2d.synthetic.observe: the clock shifted by +0.03 s, white noise of 3 mm on tip and width and
+1 mm on the deposit, read to 1 mm), with the material off the stated one by the same factors as the
+SPH-made sets (+6 % yield stress, -5 % viscosity). One set per built-in effect, two controls with
+different materials, and three effects outside the library (entrainment, thixotropic ageing, and a
+thickness-dependent yield stress that only the grid method applies). Each set's truth.json says what
+it hides and records the grid run. 1.25 mm is the finest level of the grid method's own convergence
+in code_to_code; until 2026-12-17 the sets came from 2.5 mm cells, whose early front is about 1.2 cm
+behind the continuum at 0.15 s and whose 30 Pa control came to rest 1.4 cm short of the 1.25 mm one
+(docs/continuum.md sections 10-11). A truth at 1.25 mm took 3-33 minutes on the loaded 2-core machine (the
+Herschel-Bulkley set the longest).
 """
 
 from __future__ import annotations
@@ -41,7 +43,7 @@ from pysph2d.synthetic import (
 
 from .gridflow import ThicknessYield, run_grid
 
-CELL_M = 0.0025
+CELL_M = 0.00125
 GRID_SEED = SEED + 500  # seeds the SPH-made sets do not use
 SET_DIR = Path(__file__).resolve().parent.parent / "pysph2d" / "data" / "synthetic_grid"
 SECOND_MATERIAL = {"density": 1620.0, "yield_stress": 30.0, "viscosity": 0.05}

@@ -21,6 +21,7 @@ def test_every_grid_set_is_shipped_with_its_truth():
     for name in GRID_SETS:
         truth = json.loads((SYNTHETIC_GRID_DIR / name / "truth.json").read_text())
         assert truth["numerics"]["solver"] == "pysph2d.verification.gridflow"
+        assert truth["numerics"]["cell_m"] == grid_sets.CELL_M  # the shipped data are what the module makes
         assert truth["in_library"] == (truth["hidden_effect"] in DEFAULT_CANDIDATES)
         assert name in shipped_sets()
         mset = load_measurements(SYNTHETIC_GRID_DIR / name / "measurements.toml")
