@@ -20,6 +20,7 @@ from pysph2d.diagnose import QUICK_SETTINGS, Diagnosis, FitSettings, diagnose, l
 from pysph2d.measurements import shipped_sets
 from pysph2d.synthetic import TRUTH_NUMERICS
 
+from . import grid_sets
 from .captions import figure_html
 from .report import Section
 
@@ -129,7 +130,8 @@ def build(out_dir: Path, quick: bool) -> Section:
         f"k = {TRUTH_NUMERICS['smoothing_ratio']:g}; another resolution and kernel than the "
         "fits and than the levels of the limit). <code>pysph2d/data/synthetic_grid</code> was made by another "
         "method of the same equations (<code>pysph2d.verification.grid_sets</code>: the staggered-grid finite-volume "
-        "solver pysph2d.verification.gridflow on a 2.5 mm grid), with two controls of different materials, the five "
+        "solver pysph2d.verification.gridflow on a "
+        f"{1000 * grid_sets.CELL_M:g} mm grid), with two controls of different materials, the five "
         "library effects and three effects outside the library, one of which (a thickness-dependent yield stress) "
         "only the grid method applies. In both the material is 6 % / −5 % off the stated values, t0 = +0.03 s, "
         "and the data carry 3 mm (tip, width) and 1 mm (deposit) noise, read to 1 mm; the diagnosis is not told "
