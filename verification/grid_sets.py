@@ -80,8 +80,8 @@ GRID_SETS: dict[str, tuple[dict[str, float], Callable[[], list[Effect]], str]] =
 
 
 def truth_runs(names: Sequence[str] | None = None, cell_m: float = CELL_M) -> dict[str, tuple[ModelRun, list[Effect]]]:
-    """The grid method's truth run of each set at cells of cell_m (about half a minute each at 2.5 mm,
-    eight times that per halving)."""
+    """The grid method's truth run of each set at cells of cell_m (at 1.25 mm 3-33 minutes each on a
+    loaded 2-core machine; about half a minute at 2.5 mm)."""
     out = {}
     for name, (stated, make, _) in GRID_SETS.items():
         if names and name not in names:
