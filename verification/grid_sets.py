@@ -22,6 +22,7 @@ import argparse
 import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -92,6 +93,28 @@ def truth_runs(names: Sequence[str] | None = None, cell_m: float = CELL_M) -> di
     return out
 
 
+def grid_truth(
+    run: ModelRun, effects: Sequence[Effect], stated: dict[str, float], seed: int, cell_m: float, trial: int = 0
+) -> dict[str, Any]:
+    """The truth.json of a grid-made set: what it hides (in the library: a default candidate of the
+    diagnosis), the material, clock and noise it was made with, and the grid run's cell and final tip and width."""
+    hidden = effects[0].name if effects else None
+    return {
+        "effects": [e.describe() for e in effects],
+        "hidden_effect": hidden,
+        "in_library": hidden in DEFAULT_CANDIDATES,
+        "material_factors": TRUE_FACTORS,
+        "stated_material": stated,
+        "t0_s": T0_TRUE_S,
+        "numerics": {"solver": "pysph2d.verification.gridflow", "cell_m": cell_m},
+        "noise_sigma_m": SIGMA_M,
+        "seed": seed,
+        "trial": trial,
+        "final_tip_m": float(run.tip_m[-1]),
+        "final_width_m": float(run.width_m[-1]),
+    }
+
+
 def write_sets(
     out_dir: Path,
     runs: dict[str, tuple[ModelRun, list[Effect]]],
@@ -107,21 +130,7 @@ def write_sets(
         for t in trials:
             seed = GRID_SEED + TRIAL_SEED_STRIDE * t + k
             data = observe(run, np.random.default_rng(seed))
-            hidden = effects[0].name if effects else None
-            truth = {
-                "effects": [e.describe() for e in effects],
-                "hidden_effect": hidden,
-                "in_library": hidden in DEFAULT_CANDIDATES,
-                "material_factors": TRUE_FACTORS,
-                "stated_material": stated,
-                "t0_s": T0_TRUE_S,
-                "numerics": {"solver": "pysph2d.verification.gridflow", "cell_m": cell_m},
-                "noise_sigma_m": SIGMA_M,
-                "seed": seed,
-                "trial": t,
-                "final_tip_m": float(run.tip_m[-1]),
-                "final_width_m": float(run.width_m[-1]),
-            }
+            truth = grid_truth(run, effects, stated, seed, cell_m, t)
             set_name = name if t == 0 else f"{name}_trial{t}"
             write_set(out_dir / set_name, set_name, description, data, truth, stated, "pysph2d.verification.grid_sets")
             written.append(out_dir / set_name)

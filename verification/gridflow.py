@@ -739,26 +739,16 @@ def synthetic_set(
     out: Path, name: str, effects: Sequence[Effect], description: str, cell_m: float = 0.0025, seed: int = 0
 ) -> ModelRun:
     """A measurement set made by gridflow (not by pysph2d): the truth case of pysph2d.synthetic (material
-    off the stated one, shifted clock, noise, 1 mm reading) run on the grid, written by synthetic.write_set."""
-    from pysph2d.synthetic import SEED, SIGMA_M, T0_TRUE_S, TRUE_FACTORS, observe, truth_case, write_set
+    off the stated one, shifted clock, noise, 1 mm reading) run on the grid, written by synthetic.write_set
+    with the grid-made sets' truth record (grid_sets.grid_truth)."""
+    from pysph2d.synthetic import SEED, STATED, observe, truth_case, write_set
 
-    case = truth_case()
-    run = run_grid(case, effects, cell_m)
+    from .grid_sets import grid_truth  # grid_sets imports this module
+
+    run = run_grid(truth_case(), effects, cell_m)
     seed = seed or SEED + 500
     data = observe(run, np.random.default_rng(seed))
-    truth = {
-        "effects": [e.describe() for e in effects],
-        "hidden_effect": effects[0].name if effects else None,
-        "in_library": bool(effects) and effects[0].name in REGISTRY,
-        "material_factors": TRUE_FACTORS,
-        "t0_s": T0_TRUE_S,
-        "numerics": {"solver": "pysph2d.verification.gridflow", "cell_m": cell_m},
-        "noise_sigma_m": SIGMA_M,
-        "seed": seed,
-        "final_tip_m": float(run.tip_m[-1]),
-        "final_width_m": float(run.width_m[-1]),
-    }
-    write_set(out / name, name, description, data, truth)
+    write_set(out / name, name, description, data, grid_truth(run, effects, STATED, seed, cell_m))
     return run
 
 
