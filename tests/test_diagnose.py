@@ -435,7 +435,9 @@ def test_iterate_leaders_judges_only_fits_under_the_same_correction(monkeypatch)
         # the local refits under the guide correction report a chi2 the judgement must not use
         return [{"fit": replace(a[2], chi2=1.0)} for _, a in calls]
 
-    monkeypatch.setattr(runner, "point_runs", lambda path, plugins, fits, settings, pool, spacings: [[]] * len(fits))
+    monkeypatch.setattr(
+        runner, "point_runs", lambda path, plugins, fits, settings, pool, spacings, members=None: [[]] * len(fits)
+    )
     monkeypatch.setattr(runner, "point_error", lambda runs, settings, num: num)
     monkeypatch.setattr(runner, "continuum_at_point", lambda runs, num: None)
     monkeypatch.setattr(runner, "run_tasks", refit)
@@ -485,14 +487,43 @@ def test_the_noise_of_a_fit_corrected_at_its_own_point():
 
     obs = Observable("tip", "tip.csv", t[5:30], 0.5 * t[5:30], np.full(25, 0.003))
     fine = members([0.0, 0.002, 0.004])  # sample standard deviation 2 mm
-    st = FitSettings(ensemble=3, finest_ensemble=1)
+    st = FitSettings(ensemble=3, finest_ensemble=1, judge_ensemble=3)
     # the judge level's 2 mm over 3 lattices, and the gap: (2/(2-1))^2 x (2^2 / 1 + 2^2 / 3), in mm^2;
     # the 6 mm lattice noise at i does not enter (no run at i is in a judged chi2)
     got = point_noise2([members([0.0]), fine, members([0.0, 0.006, 0.012])], obs, 2.0, st)
     assert np.allclose(got, 1e-6 * (4 / 3 + 4 * (4 + 4 / 3)))
     finest = members([0.0, 0.001, 0.002])  # 1 mm, measured when the finest has three lattices
-    got3 = point_noise2([finest, fine], obs, 2.0, FitSettings(ensemble=3, finest_ensemble=3))
+    got3 = point_noise2([finest, fine], obs, 2.0, FitSettings(ensemble=3, finest_ensemble=3, judge_ensemble=3))
     assert np.allclose(got3, 1e-6 * (4 / 3 + 4 * (1 / 3 + 4 / 3)))
+    # five lattices at the judged point: its own term over 5, the gap's (nominal levels, 3 lattices) unchanged
+    got5 = point_noise2([finest, fine], obs, 2.0, FitSettings(ensemble=3, finest_ensemble=3, judge_ensemble=5))
+    assert np.allclose(got5, 1e-6 * (4 / 5 + 4 * (1 / 3 + 4 / 3)))
+
+
+def test_a_fitted_point_is_judged_on_its_own_lattice_count():
+    """point_calls gives settings.ensemble lattices per spacing by default and `members` when asked (the
+    judge level's judge_ensemble), each a distinct member index; the default judges on all five lattices."""
+    from pysph2d.compare import LATTICE_FACTORS
+    from pysph2d.diagnose.numerical import point_calls
+    from pysph2d.diagnose.settings import DEFAULT_SETTINGS, FitSettings
+
+    st = FitSettings(ensemble=3, judge_ensemble=5)
+    point = (1.0, 1.0, None, {})
+    calls = point_calls("set.toml", (), st, point, [0.0025, 0.01])
+    assert [(c[1][2], c[1][3]) for c in calls] == [(d, m) for d in (0.0025, 0.01) for m in range(3)]
+    judged = point_calls("set.toml", (), st, point, [0.00125], st.judge_ensemble)
+    assert [c[1][3] for c in judged] == [0, 1, 2, 3, 4]
+    assert DEFAULT_SETTINGS.judge_ensemble == len(LATTICE_FACTORS)
+
+
+def test_lattice_counts_outside_the_lattices_are_refused(tmp_path):
+    """A lattice count outside 1..len(LATTICE_FACTORS) is refused before any run, naming the setting."""
+    from pysph2d.diagnose import FitSettings, diagnose
+    from pysph2d.errors import CaseError
+
+    for bad in ({"judge_ensemble": 6}, {"ensemble": 0}, {"finest_ensemble": 9}):
+        with pytest.raises(CaseError, match=next(iter(bad))):
+            diagnose(tmp_path / "absent.toml", settings=FitSettings(**bad))
 
 
 def test_chi2_quantile_is_scipy_stats_chi2_ppf():

@@ -111,11 +111,12 @@ def point_calls(
     settings: FitSettings,
     point: tuple[float, float, str | None, dict[str, float]],
     spacings: Sequence[float],
+    members: int | None = None,
 ) -> list[tuple[Any, tuple]]:
     """The member runs at a fitted point (tau factor, mu factor, effect, its values) at each of the spacings,
-    settings.ensemble lattices each (the same lattices as every model evaluation)."""
-    members = range(settings.ensemble)
-    return [(_point_member_task, (path, plugins, d, m, *point)) for d in spacings for m in members]
+    `members` lattices each (default settings.ensemble, the same lattices as every model evaluation)."""
+    lattices = range(settings.ensemble if members is None else members)
+    return [(_point_member_task, (path, plugins, d, m, *point)) for d in spacings for m in lattices]
 
 
 def point_error(runs: Sequence[ModelRun], settings: FitSettings, num: NumericalError) -> NumericalError | None:
@@ -284,14 +285,15 @@ def probe_points(params: Sequence[Param]) -> list[tuple[float, dict[str, float]]
 
 def point_noise2(groups: Sequence[Sequence[ModelRun]], obs: Any, rp: float, settings: FitSettings) -> np.ndarray:
     """The lattice-noise variance of a point judged at its own point (continuum_at_point), per observation
-    point: the point's judge level (m lattices) and the nominal gap, r^p/(r^p - 1) times the difference of
-    the finest and the judge level. The finest level's noise is measured when it has two lattices or more,
-    else bounded by the judge level's (noise falls under refinement). No run at i enters."""
-    m, mf = settings.ensemble, settings.finest_ensemble
+    point: the point's judge level (settings.judge_ensemble lattices) and the nominal gap, r^p/(r^p - 1) times
+    the difference of the finest and the judge level (settings.ensemble lattices there). The finest level's
+    noise is measured when it has two lattices or more, else bounded by the judge level's (noise falls under
+    refinement). The per-lattice noise is the nominal judge level's spread. No run at i enters."""
+    m, mf, mj = settings.ensemble, settings.finest_ensemble, settings.judge_ensemble
     s_fine = lattice_sigma(groups[1], obs)
     s_finest = lattice_sigma(groups[0], obs) if len(groups[0]) > 1 else s_fine
     c = rp / (rp - 1.0)
-    return s_fine**2 / m + c**2 * (s_finest**2 / mf + s_fine**2 / m)
+    return s_fine**2 / mj + c**2 * (s_finest**2 / mf + s_fine**2 / m)
 
 
 def numerical_error(

@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ..compare import ModelRun, model_case
+from ..compare import LATTICE_FACTORS, ModelRun, model_case
 from ..convergence import Limit
 from ..core import single_thread
 from ..effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin
@@ -66,11 +66,18 @@ def _iterate_task(args: tuple) -> dict[str, Any]:
 
 
 def point_runs(
-    path: str, plugins: tuple[str, ...], fits: Sequence[Fit], settings: FitSettings, pool: Any, spacings: list[float]
+    path: str,
+    plugins: tuple[str, ...],
+    fits: Sequence[Fit],
+    settings: FitSettings,
+    pool: Any,
+    spacings: list[float],
+    members: int | None = None,
 ) -> list[list[ModelRun]]:
-    """The runs at each fit's point at the spacings (point_calls), all on the pool at once, grouped per fit."""
+    """The runs at each fit's point at the spacings (point_calls, `members` lattices each), all on the pool at
+    once, grouped per fit."""
     points = [(f.tau_factor, f.mu_factor, f.effect, dict(f.params)) for f in fits]
-    calls = [c for pt in points for c in point_calls(path, plugins, settings, pt, spacings)]
+    calls = [c for pt in points for c in point_calls(path, plugins, settings, pt, spacings, members)]
     runs = run_tasks(pool, calls)
     per = len(calls) // max(len(points), 1)
     return [runs[k * per : (k + 1) * per] for k in range(len(points))]
@@ -105,7 +112,7 @@ def iterate_leaders(
     done = run_tasks(pool, [(_iterate_task, (path, plugins, f, e, settings)) for f, e in todo])
     refits = [d["fit"] for d in done]
     sigma = num.judged_sigma_m
-    judged_runs = point_runs(path, plugins, refits, settings, pool, [judge_spacing(settings)])
+    judged_runs = point_runs(path, plugins, refits, settings, pool, [judge_spacing(settings)], settings.judge_ensemble)
     new: dict[int, Fit] = {}
     for (f, _), refit, runs in zip(todo, refits, judged_runs):
         judged = judged_fit(refit, continuum_at_point(runs, num), mset, sigma)
@@ -157,6 +164,9 @@ def diagnose(
     started = time.perf_counter()
     if settings.workers < 1 or settings.base_evals < 1 or settings.candidate_evals < 1:
         raise CaseError("--workers", "workers and evaluation budgets must be >= 1")
+    for name in ("ensemble", "finest_ensemble", "judge_ensemble"):
+        if not 1 <= getattr(settings, name) <= len(LATTICE_FACTORS):
+            raise CaseError(f"settings.{name}", f"lattices must lie in [1, {len(LATTICE_FACTORS)}]")
     single_thread()
     for p in plugins:
         load_plugin(p)

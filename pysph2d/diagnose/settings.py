@@ -34,6 +34,10 @@ class FitSettings:
     # judged at the refitted point itself (numerical.continuum_at_point: the level i/8 there plus the
     # nominal's gap), with no run at i in the judged chi2; 0 switches it off (as does continuum_levels < 3)
     iterate_top: int = 3
+    # lattices of the judge level's runs at a fitted point: all five of compare.LATTICE_FACTORS (spacing factors
+    # symmetric about 1, so the spacing's first-order error averages out); with three, the judged chi2 of one
+    # point jumped by up to 56 between points 2.5 ms of gate opening time apart (docs/continuum.md section 12)
+    judge_ensemble: int = 5
     # where the runs execute: None for `workers` local processes, else a Dask scheduler address
     # ("local": a LocalCluster of `workers` processes started by the diagnosis); pysph2d.ensembles
     scheduler: str | None = None
