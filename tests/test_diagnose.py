@@ -146,6 +146,48 @@ def test_decide_rules():
     assert decide(base, [Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 150.0, 1)], n, th)[0] is None  # ... weighs less
 
 
+def test_a_candidate_that_trades_one_observable_for_another_is_not_named():
+    """theory.md 5.4 (v): a candidate that explains the data by the chi2 rules but fits one observable worse
+    than the base by more than the threshold of a drop (counted with n_eff/n) is not named; a rise below it,
+    or a better fit everywhere, leaves the verdict. Made-up fits and rises."""
+    n = 100
+    th = thresholds(n, [1])
+    base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 1)
+    good = Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 90.0, 1)
+    assert decide(base, [good], n, th, {"tip": -300.0, "width": -10.0})[0] == "a"
+    assert decide(base, [good], n, th, {"tip": -300.0, "width": th.lrt[1] - 0.1})[0] == "a"
+    verdict, reason = decide(base, [good], n, th, {"tip": -300.0, "width": th.lrt[1] + 0.1, "deposit": 1.0})
+    assert verdict is None
+    assert "fits the width worse than the base model" in reason and "no candidate in the library explains" in reason
+
+
+def test_the_rise_of_an_observable_is_its_diagonal_chi2_change():
+    """worsened by hand: a base whose tip is 6 mm off (sigma 3 mm: chi2 4 per point) and whose width is
+    exact, a candidate the other way round with the width 3 mm off (1 per point): the tip falls by 4 n,
+    the width rises by n, both times n_eff/n. The GCI profile, which each fit would scale for itself,
+    does not enter (it would absorb a width offset along it)."""
+    from pysph2d.diagnose.evidence import observable_chi2, worsened
+    from pysph2d.measurements import Observable
+
+    t = np.linspace(0.0, 2.0, 21)
+    s = np.linspace(0.0, 1.0, 11)
+    tip, width = 0.5 * t, 0.3 + 0.0 * t
+    obs = [
+        Observable("tip", "tip.csv", t, tip, np.full(21, 0.003)),
+        Observable("width", "w.csv", t, width, np.full(21, 0.003)),
+    ]
+    mset = replace(load_measurements(_set("control_none")), observables=tuple(obs))
+
+    def fit(effect: str | None, dtip: float, dwidth: float) -> Fit:
+        run = ModelRun(t, tip + dtip, width + dwidth, 0 * t, s, 0 * s, 0.86)
+        return Fit(effect, {}, 1.0, 1.0, 0.0, 0.0, 1, run)
+
+    base, cand = fit(None, 0.006, 0.0), fit("a", 0.0, 0.003)
+    assert observable_chi2(mset, base, {}) == pytest.approx({"tip": 4.0 * 21, "width": 0.0})
+    flat = {"width:systematic": np.full((1, 21), 0.01)}  # ignored: diagonal only
+    assert worsened(mset, base, cand, flat, 0.5) == pytest.approx({"tip": -0.5 * 4 * 21, "width": 0.5 * 21})
+
+
 def test_a_near_tie_is_named_but_flagged():
     """Two candidates that both explain the data, within the roughness's tie allowance of each other:
     the verdict names the better one and says the data barely separate them."""

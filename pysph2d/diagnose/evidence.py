@@ -168,8 +168,42 @@ def evidence(base: Fit, cand: Fit, n: int, th: Thresholds) -> dict[str, Any]:
     }
 
 
-def decide(base: Fit, candidates: list[Fit], n: int, th: Thresholds) -> tuple[str | None, str]:
-    """The verdict and a sentence saying why."""
+def observable_chi2(mset: MeasurementSet, fit: Fit, sigma_num: SigmaMap) -> dict[str, float]:
+    """Per observable, the fit's chi2 with the measurement and lattice sigma only, at its own time origin:
+    diagonal, without the limit's GCI profile (whose amplitude each fit sets for itself, so that a trade
+    between observables can hide in it). Empty for a fit without a run."""
+    if fit.run is None or fit.run.failed:
+        return {}
+    out = {}
+    for obs in mset.observables:
+        r = (predict(fit.run, obs, fit.t0_s) - obs.value_m) / total_sigma(obs, sigma_num)
+        out[obs.kind] = float(r @ r)
+    return out
+
+
+def worsened(mset: MeasurementSet, base: Fit, best: Fit, sigma_num: SigmaMap, factor: float) -> dict[str, float]:
+    """Per observable, how much more misfit the candidate leaves than the base (observable_chi2), counted
+    with n_eff/n = factor like a drop (theory.md 5.4 (v)): negative where it fits better."""
+    b, c = observable_chi2(mset, base, sigma_num), observable_chi2(mset, best, sigma_num)
+    return {k: factor * (c[k] - b[k]) for k in b if k in c}
+
+
+def trade(worse: Mapping[str, float] | None, lrt: float) -> tuple[str, float] | None:
+    """The observable the candidate fits worse than the base by more than the threshold of a drop, and
+    by how much (the largest), else None: a missing effect, once added, leaves no observable
+    significantly worse; a candidate that buys its drop on one observable with a rise on another
+    compensates for the missing effect rather than being it."""
+    if not worse:
+        return None
+    kind = max(worse, key=lambda k: worse[k])
+    return (kind, worse[kind]) if worse[kind] > lrt else None
+
+
+def decide(
+    base: Fit, candidates: list[Fit], n: int, th: Thresholds, worse: Mapping[str, float] | None = None
+) -> tuple[str | None, str]:
+    """The verdict and a sentence saying why; `worse`: the best candidate's rise per observable (worsened),
+    which can veto it (trade)."""
     at_noise = base.chi2 <= th.noise_base
     state = (
         f"the base model fits at the noise level (chi2 = {base.chi2:.1f} <= {th.noise_base:.1f}, n = {n})"
@@ -181,6 +215,15 @@ def decide(base: Fit, candidates: list[Fit], n: int, th: Thresholds) -> tuple[st
     best = candidates[0]
     ev = evidence(base, best, n, th)
     q = len(best.params)
+    traded = trade(worse, th.lrt[q]) if ev["explains"] else None
+    if traded is not None:
+        kind, rise = traded
+        return None, (
+            f"{state}; the best candidate {best.effect} lowers it to {best.chi2:.1f} (noise level "
+            f"{th.noise[q]:.1f}) but fits the {kind} worse than the base model (its chi2 there rises by "
+            f"{rise:.1f} effective, above the threshold {th.lrt[q]:.1f} of a drop): it trades one observable "
+            f"for another, so no candidate in the library explains the misfit"
+        )
     if ev["explains"]:
         close = rivals(base, candidates, n, th)
         tie = "".join(

@@ -14,7 +14,7 @@ from ..core import single_thread
 from ..effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin
 from ..errors import CaseError
 from ..measurements import MeasurementSet, load_measurements
-from .evidence import Thresholds, correlation_factor, decide, numerical_dominance, thresholds
+from .evidence import Thresholds, correlation_factor, decide, numerical_dominance, thresholds, worsened
 from .fitting import (
     REFINE_STEP,
     Fit,
@@ -220,7 +220,8 @@ def diagnose(
             pool.shutdown()
     th = decision_thresholds(n, fits, first_stage, correlation_factor(mset, base.run, base.t0_s, sigma_num))
     th = th.with_objective_noise(noise)
-    verdict, reason = decide(base, fits, n, th)
+    worse = worsened(mset, base, fits[0], sigma_num, th.correlation_factor) if fits else {}
+    verdict, reason = decide(base, fits, n, th, worse)
     diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
     diag.base_metrics = metrics(mset, base, sigma_num)
     if fits:
@@ -230,6 +231,8 @@ def diagnose(
         "settings": settings.__dict__,
         "phase_wall_s": phases,
         "iterated_at_own_point": iterated,
+        # the best candidate's rise of each observable's diagonal chi2 over the base's, effective (theory.md 5.4 (v))
+        "best_worsens_effective": worse,
         "judged_at_spacing_m": judge_spacing(settings) if iterated else None,
         "first_stage_only": [
             {"effect": f.effect, "chi2_first_stage": num_or_none(f.chi2), "params": dict(f.params)} for f in first_stage
