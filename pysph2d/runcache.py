@@ -7,8 +7,9 @@ Diagnoses of sets that state the same material share the nominal material's cont
 100 s of a 0.625 mm run each), and a diagnosis run again, after a plug-in was added or with another
 setting, shares all the runs that did not change. The key hashes: the case as plain data (its name and
 description left out), the bytes of every file the case reads (DEM, release, path), each effect's name
-and exact values and the file defining its class, the source files of the package, the compiled
-core and the NumPy and Python versions. Only built-in effects are
+and exact values and the file defining its class, the source files of the package that a run reads (not
+the diagnosis, the ensembles or the command lines: runcache.NOT_IN_A_RUN), the compiled core and the NumPy
+and Python versions. Only built-in effects are
 cached: a plug-in's behaviour may depend on more than its file. Runs that took less than MIN_STORE_S are
 not kept: a diagnosis makes some 1 500 fit runs at 1 cm of 0.3 s each, cheaper to run again than to
 keep (an entry is about 12 kB; the runs kept, at 2.5 mm and finer, are about 60 per diagnosis).
@@ -58,13 +59,24 @@ def folder() -> Path:
     return Path(base) / "pysph2d" / "runs"
 
 
+# package sources that no run reads: they choose the cases to run (which the key holds), schedule them or
+# parse a command line; a change there leaves every cached run valid
+NOT_IN_A_RUN = ("diagnose", "ensembles", "cli.py", "measure_cli.py", "sweep_cli.py", "__main__.py")
+
+
+def hashed_sources() -> list[Path]:
+    """The package's Python sources a run depends on: all but NOT_IN_A_RUN (a new module is hashed)."""
+    root = Path(__file__).resolve().parent
+    return [f for f in sorted(root.rglob("*.py")) if f.relative_to(root).parts[0] not in NOT_IN_A_RUN]
+
+
 @functools.lru_cache(maxsize=1)
 def code_version() -> str:
-    """A hash of the package's Python sources, the compiled core and the NumPy and Python versions: entries
-    of other code never match."""
+    """A hash of the package's Python sources a run depends on (hashed_sources), the compiled core and the
+    NumPy and Python versions: entries of other code never match."""
     h = hashlib.sha256()
     root = Path(__file__).resolve().parent
-    for f in sorted(root.rglob("*.py")):
+    for f in hashed_sources():
         h.update(str(f.relative_to(root)).encode())
         h.update(f.read_bytes())
     h.update(Path(extension_path()).read_bytes())

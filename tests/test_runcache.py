@@ -117,3 +117,32 @@ def test_a_missing_file_of_the_case_is_left_to_the_run_to_report(case):
     """The key does not fail on a file it cannot read: the run's own one-line error names the field."""
     missing = case.replace(terrain={"kind": "dem_file", "file": "no_such_dem.asc"})
     assert runcache.key(missing, []) != runcache.key(case, [])
+
+
+_IMPORTED_BY_A_RUN = """
+import sys
+from pysph2d import compare
+from pysph2d.case import load_case
+from pysph2d.measurements import DEFAULT_CASE
+case = load_case(DEFAULT_CASE).replace(numerics={"particle_spacing_m": 0.02, "end_time_s": 0.1})
+compare.run_model(case)
+files = [getattr(m, "__file__", None) for n, m in sys.modules.items() if n.startswith("pysph2d")]
+print("\\n".join(f for f in files if f))
+"""
+
+
+def test_every_source_a_run_imports_is_in_the_code_version():
+    """The sources left out of the code version (runcache.NOT_IN_A_RUN: the diagnosis, the ensembles, the
+    command lines) are not imported by a run: a fresh process that makes one run, and the package it loads
+    are all hashed; the left-out modules exist (the names are not stale)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    out = subprocess.run([sys.executable, "-c", _IMPORTED_BY_A_RUN], capture_output=True, text=True, check=True)
+    loaded = {Path(f).resolve() for f in out.stdout.split() if f.endswith(".py")}
+    hashed = set(runcache.hashed_sources())
+    root = Path(runcache.__file__).resolve().parent
+    assert loaded and loaded <= hashed | {f for f in loaded if root not in f.parents}  # verification: not in it
+    assert all((root / name).exists() for name in runcache.NOT_IN_A_RUN)
+    assert root / "diagnose" / "runner.py" not in hashed and root / "solver.py" in hashed
