@@ -104,7 +104,7 @@ def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
     name = runcache.key(case, effects) if runcache.enabled() and runcache.cacheable(effects) else ""
     hit = runcache.load(name) if name else None
     if hit is not None:
-        return _from_arrays(hit)
+        return run_from_arrays(hit)
     start = time.perf_counter()
     try:
         run = reduce_result(simulate(case, effects=effects, snapshots="last"))
@@ -112,19 +112,19 @@ def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
         nan = np.array([math.nan])
         run = ModelRun(nan, nan, nan, nan, nan, nan, math.nan, failed=str(exc))
     if name and time.perf_counter() - start >= runcache.MIN_STORE_S:
-        runcache.store(name, _to_arrays(run))
+        runcache.store(name, run_to_arrays(run))
     return run
 
 
 _RUN_ARRAYS = ("time_s", "tip_m", "width_m", "max_speed_m_s", "deposit_s_m", "deposit_h_m")
 
 
-def _to_arrays(run: ModelRun) -> dict[str, Any]:
-    """A run as named arrays (the cache's entry)."""
+def run_to_arrays(run: ModelRun) -> dict[str, Any]:
+    """A run as named arrays (the cache's entry, pysph2d.runcache)."""
     return {**{k: getattr(run, k) for k in _RUN_ARRAYS}, "break_s_m": run.break_s_m, "failed": run.failed}
 
 
-def _from_arrays(a: dict[str, Any]) -> ModelRun:
+def run_from_arrays(a: dict[str, Any]) -> ModelRun:
     """The run of a cache entry."""
     t, tip, width, speed, ds, dh = (np.asarray(a[k], float) for k in _RUN_ARRAYS)
     return ModelRun(t, tip, width, speed, ds, dh, float(a["break_s_m"]), failed=str(a["failed"]))

@@ -108,15 +108,23 @@ def cacheable(effects: Iterable[Effect]) -> bool:
     return all(REGISTRY.get(e.name) is type(e) and type(e).__module__.startswith("pysph2d.") for e in effects)
 
 
+def effects_record(effects: Iterable[Effect]) -> list[list[Any]]:
+    """Each effect's name, exact values and the hash of the file that defines its class (part of a key)."""
+    return [[e.name, sorted(e.values.items()), _source_digest(inspect.getsourcefile(type(e)) or "")] for e in effects]
+
+
+def digest(parts: Any) -> str:
+    """An entry's name from plain data (JSON, keys sorted, exact floats)."""
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=repr).encode()).hexdigest()
+
+
 def key(case: Case, effects: Iterable[Effect]) -> str:
     """The entry's name: a hash of everything the run depends on."""
     data = to_dict(case)
     data.pop("name", None)
     data.pop("description", None)
     files = [_file_digest(case, n) for n in ("terrain.file", "release.file", "output.path_file")]
-    fx = [[e.name, sorted(e.values.items()), _source_digest(inspect.getsourcefile(type(e)) or "")] for e in effects]
-    text = json.dumps([data, files, fx, code_version()], sort_keys=True, default=repr)
-    return hashlib.sha256(text.encode()).hexdigest()
+    return digest([data, files, effects_record(effects), code_version()])
 
 
 def load(name: str) -> dict[str, Any] | None:

@@ -2,7 +2,8 @@
 observed again with fresh noise seeds, diagnosed blind; a table of right and wrong verdicts.
 
 One noise draw per set says little about how often the verdict holds. This regenerates the truth
-runs (pysph2d.synthetic for the SPH-made sets, pysph2d.verification.grid_sets for the grid-made ones),
+runs (pysph2d.synthetic for the SPH-made sets, pysph2d.verification.grid_sets for the grid-made ones, whose
+minutes-long truths are read back from the run cache when the same code made them before),
 observes each `--trials` times with seeds that the shipped sets do not use, runs `diagnose` on every
 copy and writes trials.json and trials.md. Two to three minutes per diagnosis on 2 cores. The truth runs
 and the diagnoses are tasks of an ensemble (pysph2d.ensembles: `--workers` local processes, or Dask with

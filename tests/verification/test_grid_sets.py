@@ -114,3 +114,37 @@ def test_the_truth_records_the_cell_it_was_made_on(tmp_path):
     written = grid_sets.write_sets(tmp_path, {"grid_control_18Pa": (_resting_run(), [])}, cell_m=0.005)
     truth = json.loads((written[0] / "truth.json").read_text())
     assert truth["numerics"]["cell_m"] == 0.005
+
+
+def test_a_grid_truth_is_run_once_and_read_back(tmp_path, monkeypatch):
+    """cached_grid_run: the second call with the same case, effects and cell reads the run back bit for bit
+    without running; another cell or another exact effect value runs again; with the cache off every call
+    runs (the grid method replaced by a counting stand-in: the bookkeeping, not the solver, is checked)."""
+    from pysph2d import runcache
+    from pysph2d.effects import make_effect
+    from pysph2d.synthetic import truth_case
+
+    monkeypatch.setenv("PYSPH2D_CACHE", "1")
+    monkeypatch.setenv("PYSPH2D_CACHE_DIR", str(tmp_path / "runs"))
+    monkeypatch.setattr(runcache, "MIN_STORE_S", 0.0)
+    calls = []
+
+    def fake(case, effects, cell_m):
+        calls.append(cell_m)
+        t = np.linspace(0.0, 1.0, 5)
+        return ModelRun(t, t * cell_m * 100, 0.2 + t, t, t, np.sqrt(t) / 7, 0.86)
+
+    monkeypatch.setattr(grid_sets, "run_grid", fake)
+    case = truth_case(grid_sets.STATED)
+    gate = [make_effect("gate_release", opening_time_s=0.3)]
+    first = grid_sets.cached_grid_run(case, gate, 0.0025)
+    again = grid_sets.cached_grid_run(case, gate, 0.0025)
+    assert len(calls) == 1
+    for name in ("time_s", "tip_m", "width_m", "max_speed_m_s", "deposit_s_m", "deposit_h_m"):
+        assert np.array_equal(getattr(first, name), getattr(again, name))
+    grid_sets.cached_grid_run(case, gate, 0.00125)
+    grid_sets.cached_grid_run(case, [make_effect("gate_release", opening_time_s=0.3 + 1e-12)], 0.0025)
+    assert len(calls) == 3
+    monkeypatch.setenv("PYSPH2D_CACHE", "0")
+    grid_sets.cached_grid_run(case, gate, 0.0025)
+    assert len(calls) == 4
