@@ -146,19 +146,21 @@ def test_decide_rules():
     assert decide(base, [Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 150.0, 1)], n, th)[0] is None  # ... weighs less
 
 
-def test_a_candidate_that_trades_one_observable_for_another_is_not_named():
+def test_a_candidate_that_trades_one_observable_for_another_is_named_with_a_caution():
     """theory.md 5.4 (v): a candidate that explains the data by the chi2 rules but fits one observable worse
-    than the base by more than the threshold of a drop (counted with n_eff/n) is not named; a rise below it,
-    or a better fit everywhere, leaves the verdict. Made-up fits and rises."""
+    than the base by more than the threshold of a drop (counted with n_eff/n) is named with a caution that
+    names the observable; a rise below it, or a better fit everywhere, adds none. Made-up fits and rises."""
     n = 100
     th = thresholds(n, [1])
     base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 1)
     good = Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 90.0, 1)
-    assert decide(base, [good], n, th, {"tip": -300.0, "width": -10.0})[0] == "a"
-    assert decide(base, [good], n, th, {"tip": -300.0, "width": th.lrt[1] - 0.1})[0] == "a"
+    for worse in ({"tip": -300.0, "width": -10.0}, {"tip": -300.0, "width": th.lrt[1] - 0.1}):
+        verdict, reason = decide(base, [good], n, th, worse)
+        assert verdict == "a" and "caution" not in reason
     verdict, reason = decide(base, [good], n, th, {"tip": -300.0, "width": th.lrt[1] + 0.1, "deposit": 1.0})
-    assert verdict is None
-    assert "fits the width worse than the base model" in reason and "no candidate in the library explains" in reason
+    assert verdict == "a"
+    assert "caution: it fits the width worse than the base model" in reason
+    assert decide(base, [Fit("b", {"p": 1.0}, 1.0, 1.0, 0.0, 300.0, 1)], n, th, {"width": 50.0})[0] is None
 
 
 def test_the_rise_of_an_observable_is_its_diagonal_chi2_change():

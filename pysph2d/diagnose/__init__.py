@@ -32,11 +32,11 @@ decision), report (the Diagnosis and how it is shown) and runner (diagnose(): th
    n_eff = n (1 - rho)/(1 + rho) from the lag-1 correlation of the base residuals, exceeds the 99 %
    quantile of chi2_q for the best of the m candidates tried (theory.md 5.4 (i): 6.6 for q = 1 and one
    candidate; 9.5 for five: Sidak), lowers the BIC, and beats the luck a fit
-   has on the misfit's measured roughness (roughness_allowance), and leaves no observable's diagonal chi2
-   worse than the base's by more than that threshold (worsened, trade: it would trade one observable for
-   another, theory.md 5.4 (v)); it *explains* the data if its chi2
+   has on the misfit's measured roughness (roughness_allowance); it *explains* the data if its chi2
    after the fit is at the noise level (noise_level: the 99 % quantile, widened for the same
-   correlation). Verdict: the best candidate if it is significant and explains the data; else none,
+   correlation). Verdict: the best candidate if it is significant and explains the data (with a caution
+   when it leaves one observable's diagonal chi2 worse than the base's by more than that threshold:
+   worsened, trade, theory.md 5.4 (v)); else none,
    saying whether the base model fits at the noise level or fails with no candidate explaining it,
    and, when it fails, whether the model's own numerical uncertainty is comparable with the misfit
    (numerical_dominance: then the spacing that would settle it is named).

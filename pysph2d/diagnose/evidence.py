@@ -190,9 +190,11 @@ def worsened(mset: MeasurementSet, base: Fit, best: Fit, sigma_num: SigmaMap, fa
 
 def trade(worse: Mapping[str, float] | None, lrt: float) -> tuple[str, float] | None:
     """The observable the candidate fits worse than the base by more than the threshold of a drop, and
-    by how much (the largest), else None: a missing effect, once added, leaves no observable
-    significantly worse; a candidate that buys its drop on one observable with a rise on another
-    compensates for the missing effect rather than being it."""
+    by how much (the largest), else None. A candidate that buys its drop on one observable with a rise
+    on another may compensate for an effect outside the library (bed slip for a thickness-dependent
+    yield on the grid-made sets) - or carry a numerical error of its own point that the GCI profile
+    rightly excuses (bed slip on the SPH-made bed-slip set): a caution in the verdict, not a veto
+    (theory.md 5.4 (v), docs/continuum.md section 12)."""
     if not worse:
         return None
     kind = max(worse, key=lambda k: worse[k])
@@ -203,7 +205,7 @@ def decide(
     base: Fit, candidates: list[Fit], n: int, th: Thresholds, worse: Mapping[str, float] | None = None
 ) -> tuple[str | None, str]:
     """The verdict and a sentence saying why; `worse`: the best candidate's rise per observable (worsened),
-    which can veto it (trade)."""
+    which adds a caution to a named effect when it exceeds the threshold of a drop (trade)."""
     at_noise = base.chi2 <= th.noise_base
     state = (
         f"the base model fits at the noise level (chi2 = {base.chi2:.1f} <= {th.noise_base:.1f}, n = {n})"
@@ -215,16 +217,16 @@ def decide(
     best = candidates[0]
     ev = evidence(base, best, n, th)
     q = len(best.params)
-    traded = trade(worse, th.lrt[q]) if ev["explains"] else None
-    if traded is not None:
-        kind, rise = traded
-        return None, (
-            f"{state}; the best candidate {best.effect} lowers it to {best.chi2:.1f} (noise level "
-            f"{th.noise[q]:.1f}) but fits the {kind} worse than the base model (its chi2 there rises by "
-            f"{rise:.1f} effective, above the threshold {th.lrt[q]:.1f} of a drop): it trades one observable "
-            f"for another, so no candidate in the library explains the misfit"
-        )
     if ev["explains"]:
+        traded = trade(worse, th.lrt[q])
+        caution = (
+            ""
+            if traded is None
+            else f"; caution: it fits the {traded[0]} worse than the base model (chi2 there rises by "
+            f"{traded[1]:.1f} effective, above the threshold {th.lrt[q]:.1f} of a drop, with the measurement and "
+            f"lattice sigma only): it may stand in for an effect outside the library, or its own point's "
+            f"numerical error may differ; a finer model resolution would tell"
+        )
         close = rivals(base, candidates, n, th)
         tie = "".join(
             f"; {c.effect} fits almost as well (chi2 {c.chi2:.1f}, within the roughness's tie allowance "
@@ -237,7 +239,7 @@ def decide(
             f"{th.noise[q]:.1f}); the drop counts as {ev['delta_chi2_effective']:.1f} with "
             f"n_eff/n = {th.correlation_factor:.2f} (threshold {th.lrt[q]:.1f}), "
             f"BIC falls by {ev['delta_bic_effective']:.1f} and the drop beats the misfit's "
-            f"roughness allowance {ev['roughness_allowance']:.1f}" + tie
+            f"roughness allowance {ev['roughness_allowance']:.1f}" + tie + caution
         )
     if ev["significant"]:
         return None, (
