@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -101,30 +101,43 @@ def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
     from .errors import SimulationError
 
     effects = list(effects)
-    name = runcache.key(case, effects) if runcache.enabled() and runcache.cacheable(effects) else ""
+
+    def compute() -> ModelRun:
+        try:
+            return reduce_result(simulate(case, effects=effects, snapshots="last"))
+        except SimulationError as exc:
+            nan = np.array([math.nan])
+            return ModelRun(nan, nan, nan, nan, nan, nan, math.nan, failed=str(exc))
+
+    cacheable = runcache.enabled() and runcache.cacheable(effects)
+    return cached_run(runcache.key(case, effects) if cacheable else "", compute)
+
+
+def cached_run(name: str, compute: Callable[[], ModelRun]) -> ModelRun:
+    """The run of cache entry `name` (pysph2d.runcache), else compute() kept under that name when it took
+    runcache.MIN_STORE_S or more; no name, or the cache switched off, always computes."""
+    from . import runcache
+
+    name = name if runcache.enabled() else ""
     hit = runcache.load(name) if name else None
     if hit is not None:
-        return run_from_arrays(hit)
+        return _from_arrays(hit)
     start = time.perf_counter()
-    try:
-        run = reduce_result(simulate(case, effects=effects, snapshots="last"))
-    except SimulationError as exc:
-        nan = np.array([math.nan])
-        run = ModelRun(nan, nan, nan, nan, nan, nan, math.nan, failed=str(exc))
+    run = compute()
     if name and time.perf_counter() - start >= runcache.MIN_STORE_S:
-        runcache.store(name, run_to_arrays(run))
+        runcache.store(name, _to_arrays(run))
     return run
 
 
 _RUN_ARRAYS = ("time_s", "tip_m", "width_m", "max_speed_m_s", "deposit_s_m", "deposit_h_m")
 
 
-def run_to_arrays(run: ModelRun) -> dict[str, Any]:
+def _to_arrays(run: ModelRun) -> dict[str, Any]:
     """A run as named arrays (the cache's entry, pysph2d.runcache)."""
     return {**{k: getattr(run, k) for k in _RUN_ARRAYS}, "break_s_m": run.break_s_m, "failed": run.failed}
 
 
-def run_from_arrays(a: dict[str, Any]) -> ModelRun:
+def _from_arrays(a: dict[str, Any]) -> ModelRun:
     """The run of a cache entry."""
     t, tip, width, speed, ds, dh = (np.asarray(a[k], float) for k in _RUN_ARRAYS)
     return ModelRun(t, tip, width, speed, ds, dh, float(a["break_s_m"]), failed=str(a["failed"]))

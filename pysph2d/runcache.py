@@ -97,7 +97,7 @@ def _file_digest(case: Case, name: str) -> str:
 
 
 @functools.lru_cache(maxsize=64)
-def _source_digest(source: str) -> str:
+def source_digest(source: str) -> str:
     """The hash of the file that defines an effect's class (a registered effect outside this package's
     folder, as pysph2d.verification's in a development install, is covered too)."""
     return hashlib.sha256(Path(source).read_bytes()).hexdigest() if source else ""
@@ -110,7 +110,7 @@ def cacheable(effects: Iterable[Effect]) -> bool:
 
 def effects_record(effects: Iterable[Effect]) -> list[list[Any]]:
     """Each effect's name, exact values and the hash of the file that defines its class (part of a key)."""
-    return [[e.name, sorted(e.values.items()), _source_digest(inspect.getsourcefile(type(e)) or "")] for e in effects]
+    return [[e.name, sorted(e.values.items()), source_digest(inspect.getsourcefile(type(e)) or "")] for e in effects]
 
 
 def digest(parts: Any) -> str:

@@ -19,9 +19,7 @@ Herschel-Bulkley set the longest).
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
-import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -30,7 +28,7 @@ import numpy as np
 
 from pysph2d import runcache
 from pysph2d.case import Case
-from pysph2d.compare import ModelRun, run_from_arrays, run_to_arrays
+from pysph2d.compare import ModelRun, cached_run
 from pysph2d.effects import DEFAULT_CANDIDATES, Effect, make_effect
 from pysph2d.synthetic import (
     SEED,
@@ -89,29 +87,20 @@ GRID_SOURCES = (Path(__file__).with_name("gridflow.py"), Path(__file__).with_nam
 
 
 def cached_grid_run(case: Case, effects: Sequence[Effect], cell_m: float) -> ModelRun:
-    """run_grid through the disk cache of runs (pysph2d.runcache; PYSPH2D_CACHE=0 switches it off): a truth
+    """run_grid through the disk cache of runs (compare.cached_run; PYSPH2D_CACHE=0 switches it off): a truth
     at 1.25 mm takes minutes, and the repeat trials (verification.trials) observe the same truths again. The
     key: the case as runcache keys it, the effects' names, exact values and defining files, the cell and
     the bytes of the grid method's sources (GRID_SOURCES)."""
-    if not runcache.enabled():
-        return run_grid(case, effects, cell_m)
     name = runcache.digest(
         [
             "gridflow",
             runcache.key(case, []),
             runcache.effects_record(effects),
             cell_m,
-            [hashlib.sha256(f.read_bytes()).hexdigest() for f in GRID_SOURCES],
+            [runcache.source_digest(str(f)) for f in GRID_SOURCES],
         ]
     )
-    hit = runcache.load(name)
-    if hit is not None:
-        return run_from_arrays(hit)
-    start = time.perf_counter()
-    run = run_grid(case, effects, cell_m)
-    if time.perf_counter() - start >= runcache.MIN_STORE_S:
-        runcache.store(name, run_to_arrays(run))
-    return run
+    return cached_run(name, lambda: run_grid(case, effects, cell_m))
 
 
 def truth_runs(names: Sequence[str] | None = None, cell_m: float = CELL_M) -> dict[str, tuple[ModelRun, list[Effect]]]:

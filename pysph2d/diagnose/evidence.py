@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from scipy.special import gammaincinv
 
-from ..compare import SYSTEMATIC, ModelRun, chi2, predict, total_sigma
+from ..compare import SYSTEMATIC, ModelRun, chi2, observable_metrics, predict, total_sigma
 from ..convergence import Limit
 from ..measurements import MeasurementSet
 from .fitting import N_BASE, Fit
@@ -169,16 +169,13 @@ def evidence(base: Fit, cand: Fit, n: int, th: Thresholds) -> dict[str, Any]:
 
 
 def observable_chi2(mset: MeasurementSet, fit: Fit, sigma_num: SigmaMap) -> dict[str, float]:
-    """Per observable, the fit's chi2 with the measurement and lattice sigma only, at its own time origin:
-    diagonal, without the limit's GCI profile (whose amplitude each fit sets for itself, so that a trade
-    between observables can hide in it). Empty for a fit without a run."""
+    """Per observable, the fit's chi2 with the measurement and lattice sigma only, at its own time origin
+    (compare's chi2/n times n): diagonal, without the limit's GCI profile (whose amplitude each fit sets for
+    itself, so that a trade between observables can hide in it). Empty for a fit without a run."""
     if fit.run is None or fit.run.failed:
         return {}
-    out = {}
-    for obs in mset.observables:
-        r = (predict(fit.run, obs, fit.t0_s) - obs.value_m) / total_sigma(obs, sigma_num)
-        out[obs.kind] = float(r @ r)
-    return out
+    mets = (observable_metrics(fit.run, mset, obs, fit.t0_s, sigma_num) for obs in mset.observables)
+    return {m.kind: m.chi2_per_n * m.n for m in mets}
 
 
 def worsened(mset: MeasurementSet, base: Fit, best: Fit, sigma_num: SigmaMap, factor: float) -> dict[str, float]:
