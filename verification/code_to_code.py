@@ -34,7 +34,7 @@ from pysph2d.convergence import Limit, extrapolate
 
 from . import flume_convergence as fc
 from .common import RungResult, save_figure
-from .gridflow import run_grid
+from .gridflow import cached_run_grid
 
 NAME = "code_to_code"
 TESTS = "pysph2d's Richardson limit against an independent finite-volume method's: final tip, width, deposit"
@@ -48,7 +48,7 @@ DEPOSIT_OPERATOR_M = 0.0005
 def grid_study(material: str, cells_m: tuple[float, ...]) -> Limit:
     """The grid method's levels and Richardson limit for one of flume_convergence.MATERIALS."""
     case = fc.flume_case(fc.MATERIALS[material])
-    return extrapolate([run_grid(case, (), c) for c in cells_m], cells_m)
+    return extrapolate([cached_run_grid(case, (), c) for c in cells_m], cells_m)
 
 
 def compare(sph: Limit, grid: Limit) -> dict[str, Any]:

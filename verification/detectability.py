@@ -33,7 +33,7 @@ from pysph2d.effects import make_effect
 from pysph2d.synthetic import STATED, _git_commit, observe, truth_case
 
 from .grid_sets import GRID_SEED
-from .gridflow import run_grid
+from .gridflow import cached_run_grid
 
 # effect -> (parameter, sizes from large to small); the largest is the shipped sets' size
 LADDER: dict[str, tuple[str, tuple[float, ...]]] = {
@@ -54,7 +54,7 @@ def trial(effect: str, param: str, value: float, seed: int, work: Path, settings
     from pysph2d.synthetic import write_set
 
     eff = make_effect(effect, **{param: value})
-    run = run_grid(truth_case(STATED), [eff], CELL_M)
+    run = cached_run_grid(truth_case(STATED), [eff], CELL_M)
     name = f"{effect}_{value:g}"
     data = observe(run, np.random.default_rng(seed))
     write_set(

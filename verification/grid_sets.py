@@ -26,9 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from pysph2d import runcache
-from pysph2d.case import Case
-from pysph2d.compare import ModelRun, cached_run
+from pysph2d.compare import ModelRun
 from pysph2d.effects import DEFAULT_CANDIDATES, Effect, make_effect
 from pysph2d.synthetic import (
     SEED,
@@ -44,7 +42,7 @@ from pysph2d.synthetic import (
     write_set,
 )
 
-from .gridflow import ThicknessYield, run_grid
+from .gridflow import ThicknessYield, cached_run_grid
 
 CELL_M = 0.00125
 GRID_SEED = SEED + 500  # seeds the SPH-made sets do not use
@@ -82,27 +80,6 @@ GRID_SETS: dict[str, tuple[dict[str, float], Callable[[], list[Effect]], str]] =
 }
 
 
-# the grid method's own sources: a change in either makes every cached truth stale
-GRID_SOURCES = (Path(__file__).with_name("gridflow.py"), Path(__file__).with_name("gridflow_rheology.py"))
-
-
-def cached_grid_run(case: Case, effects: Sequence[Effect], cell_m: float) -> ModelRun:
-    """run_grid through the disk cache of runs (compare.cached_run; PYSPH2D_CACHE=0 switches it off): a truth
-    at 1.25 mm takes minutes, and the repeat trials (verification.trials) observe the same truths again. The
-    key: the case as runcache keys it, the effects' names, exact values and defining files, the cell and
-    the bytes of the grid method's sources (GRID_SOURCES)."""
-    name = runcache.digest(
-        [
-            "gridflow",
-            runcache.key(case, []),
-            runcache.effects_record(effects),
-            cell_m,
-            [runcache.source_digest(str(f)) for f in GRID_SOURCES],
-        ]
-    )
-    return cached_run(name, lambda: run_grid(case, effects, cell_m))
-
-
 def truth_runs(names: Sequence[str] | None = None, cell_m: float = CELL_M) -> dict[str, tuple[ModelRun, list[Effect]]]:
     """The grid method's truth run of each set at cells of cell_m (at 1.25 mm 3-33 minutes each on a
     loaded 2-core machine, about half a minute at 2.5 mm; read back from the run cache when made before)."""
@@ -111,7 +88,7 @@ def truth_runs(names: Sequence[str] | None = None, cell_m: float = CELL_M) -> di
         if names and name not in names:
             continue
         effects = make()
-        out[name] = (cached_grid_run(truth_case(stated), effects, cell_m), effects)
+        out[name] = (cached_run_grid(truth_case(stated), effects, cell_m), effects)
         print(f"{name}: final tip {out[name][0].tip_m[-1]:.3f} m, width {out[name][0].width_m[-1]:.3f} m", flush=True)
     return out
 

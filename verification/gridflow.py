@@ -58,7 +58,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from pysph2d.case import Case, load_case
-from pysph2d.compare import DEPOSIT_GRID_M, ModelRun
+from pysph2d.compare import DEPOSIT_GRID_M, ModelRun, cached_run
 from pysph2d.effects import FANN_RATES_S, REGISTRY, Effect, Param, make_effect
 from pysph2d.terrain import Terrain, make_terrain
 
@@ -732,6 +732,29 @@ def run_grid(case: Case, effects: Sequence[Effect] = (), cell_m: float = 0.005) 
     return run_grid_full(case, effects, cell_m).run
 
 
+# the grid method's own sources: a change in either makes every cached grid run stale
+GRID_SOURCES = (Path(__file__).with_name("gridflow.py"), Path(__file__).with_name("gridflow_rheology.py"))
+
+
+def cached_run_grid(case: Case, effects: Sequence[Effect] = (), cell_m: float = 0.005) -> ModelRun:
+    """run_grid through the disk cache of runs (compare.cached_run; PYSPH2D_CACHE=0 switches it off): a
+    truth at 1.25 mm takes minutes, and the repeat trials, the detectability table and code_to_code run the
+    same grid cases again. The key: the case as runcache keys it, the effects' names, exact values and
+    defining files, the cell and the bytes of the grid method's sources (GRID_SOURCES)."""
+    from pysph2d import runcache
+
+    name = runcache.digest(
+        [
+            "gridflow",
+            runcache.key(case, []),
+            runcache.effects_record(effects),
+            cell_m,
+            [runcache.source_digest(str(f)) for f in GRID_SOURCES],
+        ]
+    )
+    return cached_run(name, lambda: run_grid(case, effects, cell_m))
+
+
 # ---------------------------------------------------------------------------------- synthetic sets
 
 
@@ -745,7 +768,7 @@ def synthetic_set(
 
     from .grid_sets import grid_truth  # grid_sets imports this module
 
-    run = run_grid(truth_case(), effects, cell_m)
+    run = cached_run_grid(truth_case(), effects, cell_m)
     seed = seed or SEED + 500
     data = observe(run, np.random.default_rng(seed))
     write_set(out / name, name, description, data, grid_truth(run, effects, STATED, seed, cell_m))

@@ -11,7 +11,7 @@ import pytest
 from pysph2d.compare import ModelRun
 from pysph2d.effects import DEFAULT_CANDIDATES
 from pysph2d.measurements import SYNTHETIC_GRID_DIR, load_measurements, shipped_sets
-from pysph2d.verification import grid_sets
+from pysph2d.verification import grid_sets, gridflow
 from pysph2d.verification.detectability import LADDER, smallest_detected
 from pysph2d.verification.grid_sets import GRID_SETS
 
@@ -117,7 +117,7 @@ def test_the_truth_records_the_cell_it_was_made_on(tmp_path):
 
 
 def test_a_grid_truth_is_run_once_and_read_back(tmp_path, monkeypatch):
-    """cached_grid_run: the second call with the same case, effects and cell reads the run back bit for bit
+    """gridflow.cached_run_grid: the second call with the same case, effects and cell reads the run back bit for bit
     without running; another cell or another exact effect value runs again; with the cache off every call
     runs (the grid method replaced by a counting stand-in: the bookkeeping, not the solver, is checked)."""
     from pysph2d import runcache
@@ -134,17 +134,17 @@ def test_a_grid_truth_is_run_once_and_read_back(tmp_path, monkeypatch):
         t = np.linspace(0.0, 1.0, 5)
         return ModelRun(t, t * cell_m * 100, 0.2 + t, t, t, np.sqrt(t) / 7, 0.86)
 
-    monkeypatch.setattr(grid_sets, "run_grid", fake)
+    monkeypatch.setattr(gridflow, "run_grid", fake)
     case = truth_case(grid_sets.STATED)
     gate = [make_effect("gate_release", opening_time_s=0.3)]
-    first = grid_sets.cached_grid_run(case, gate, 0.0025)
-    again = grid_sets.cached_grid_run(case, gate, 0.0025)
+    first = gridflow.cached_run_grid(case, gate, 0.0025)
+    again = gridflow.cached_run_grid(case, gate, 0.0025)
     assert len(calls) == 1
     for name in ("time_s", "tip_m", "width_m", "max_speed_m_s", "deposit_s_m", "deposit_h_m"):
         assert np.array_equal(getattr(first, name), getattr(again, name))
-    grid_sets.cached_grid_run(case, gate, 0.00125)
-    grid_sets.cached_grid_run(case, [make_effect("gate_release", opening_time_s=0.3 + 1e-12)], 0.0025)
+    gridflow.cached_run_grid(case, gate, 0.00125)
+    gridflow.cached_run_grid(case, [make_effect("gate_release", opening_time_s=0.3 + 1e-12)], 0.0025)
     assert len(calls) == 3
     monkeypatch.setenv("PYSPH2D_CACHE", "0")
-    grid_sets.cached_grid_run(case, gate, 0.0025)
+    gridflow.cached_run_grid(case, gate, 0.0025)
     assert len(calls) == 4
