@@ -1,12 +1,13 @@
 """The smallest effect the diagnosis can see on the flume: trials at shrinking effect sizes.
 
-For each built-in effect, grid-method sets (as pysph2d.verification.grid_sets makes them, but with
-gridflow at 2.5 mm cells, CELL_M, the stored table's; on the 18 Pa truth material, the lab's
-observation with 3 mm noise on tip and width and 1 mm on the deposit) are made at a ladder of sizes,
-from the size of the shipped sets down towards the effect's off value, and diagnosed blind with the
-default settings. The smallest detectable size is the smallest on the ladder at which the effect is
-named and also at every larger size (a size that is missed above a
-detected one counts as not detected below it).
+For each built-in effect, grid-method sets (as pysph2d.verification.grid_sets makes them: gridflow at
+1.25 mm cells by default, grid_sets.CELL_M, the shipped sets'; `--cell-m` another; on the 18 Pa truth
+material, the lab's observation with 3 mm noise on tip and width and 1 mm on the deposit) are made at a
+ladder of sizes, from the size of the shipped sets down towards the effect's off value, and diagnosed
+blind with the default settings. The smallest detectable size is the smallest on the ladder at which the
+effect is named and also at every larger size (a size that is missed above a detected one counts as not
+detected below it). A resumed table keeps its truths' cell (`truth_cell_m`): rows of other cells are
+refused, not mixed.
 
     python -m pysph2d.verification.detectability --out verification/data/detectability.json   # hours on 2 cores
 
@@ -32,7 +33,7 @@ from pysph2d.diagnose import FitSettings, diagnose
 from pysph2d.effects import make_effect
 from pysph2d.synthetic import STATED, _git_commit, observe, truth_case
 
-from .grid_sets import GRID_SEED
+from .grid_sets import CELL_M, GRID_SEED
 from .gridflow import cached_run_grid
 
 # effect -> (parameter, sizes from large to small); the largest is the shipped sets' size
@@ -44,17 +45,16 @@ LADDER: dict[str, tuple[str, tuple[float, ...]]] = {
     "herschel_bulkley": ("n", (0.7, 0.8, 0.9)),
 }
 STORED = Path(__file__).resolve().parent / "data" / "detectability.json"
-# the truths' grid cell of the stored table: a resumed run must add rows of the same truth resolution
-# (the shipped grid-made sets moved to 1.25 mm cells after the table was made)
-CELL_M = 0.0025
 
 
-def trial(effect: str, param: str, value: float, seed: int, work: Path, settings: FitSettings) -> dict[str, Any]:
-    """One grid-made set with the effect at `value`, diagnosed; the row of the table."""
+def trial(
+    effect: str, param: str, value: float, seed: int, work: Path, settings: FitSettings, cell_m: float = CELL_M
+) -> dict[str, Any]:
+    """One grid-made set with the effect at `value` (truth on cells of cell_m), diagnosed; the row of the table."""
     from pysph2d.synthetic import write_set
 
     eff = make_effect(effect, **{param: value})
-    run = cached_run_grid(truth_case(STATED), [eff], CELL_M)
+    run = cached_run_grid(truth_case(STATED), [eff], cell_m)
     name = f"{effect}_{value:g}"
     data = observe(run, np.random.default_rng(seed))
     write_set(
@@ -99,7 +99,13 @@ def smallest_detected(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _table(
-    rows: list[dict[str, Any]], settings: FitSettings, started: float, complete: bool, commit: str, note: str = ""
+    rows: list[dict[str, Any]],
+    settings: FitSettings,
+    started: float,
+    complete: bool,
+    commit: str,
+    note: str = "",
+    cell_m: float = CELL_M,
 ) -> dict[str, Any]:
     """The stored table; git_commit is the code's at the start of this run (each row keeps its own), and a
     resumed table keeps the provenance note stored with its rows."""
@@ -111,10 +117,16 @@ def _table(
         "git_commit": commit,
         "date": time.strftime("%Y-%m-%d"),
         "settings": settings.__dict__,
-        "truth": f"gridflow at {CELL_M * 1000:g} mm",
+        "truth": f"gridflow at {cell_m * 1000:g} mm",
+        "truth_cell_m": cell_m,
         "wall_time_s": round(time.perf_counter() - started, 1),
         "row_commits": row_commits(rows),
     }
+
+
+def stored_cell_m(table: dict[str, Any]) -> float:
+    """The truths' grid cell of a stored table, m (tables made before `truth_cell_m` was stored: 2.5 mm)."""
+    return float(table.get("truth_cell_m", 0.0025))
 
 
 def row_commits(rows: Sequence[dict[str, Any]]) -> dict[str, int]:
@@ -143,7 +155,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--redo", action="store_true", help="with --resume: run the --effects again, keeping the other effects' rows"
     )
+    parser.add_argument("--cell-m", type=float, default=CELL_M, help=f"the truths' grid cell, m (default {CELL_M:g})")
     args = parser.parse_args(argv)
+    if not 0.0005 <= args.cell_m <= 0.01:
+        parser.exit(2, f"--cell-m: {args.cell_m:g} m is outside the allowed range [0.0005, 0.01] m\n")
     single_thread()
     settings = FitSettings()
     out = Path(args.out)
@@ -152,6 +167,12 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"--effects: unknown {', '.join(unknown)}; known: {', '.join(LADDER)}")
     stored = json.loads(out.read_text()) if args.resume and out.is_file() else {}
+    if stored and stored_cell_m(stored) != args.cell_m:
+        parser.exit(
+            2,
+            f"--cell-m: {args.cell_m:g} m, but the rows in {out} have truths on {stored_cell_m(stored):g} m cells; "
+            "resume with that --cell-m or write a new table\n",
+        )
     rows: list[dict[str, Any]] = stored.get("rows", [])
     note = str(stored.get("provenance_note", ""))
     if args.redo:
@@ -165,19 +186,21 @@ def main(argv: list[str] | None = None) -> int:
             for j, value in enumerate(sizes):
                 done = [r for r in rows if r["effect"] == effect and r["value"] == value]
                 row = (
-                    done[0] if done else trial(effect, param, value, GRID_SEED + 7000 + 10 * k + j, Path(tmp), settings)
+                    done[0]
+                    if done
+                    else trial(effect, param, value, GRID_SEED + 7000 + 10 * k + j, Path(tmp), settings, args.cell_m)
                 )
                 if not done:
                     row["git_commit"] = commit
                     rows.append(row)
-                    _write(out, _table(rows, settings, started, False, commit, note))
+                    _write(out, _table(rows, settings, started, False, commit, note, args.cell_m))
                 print(
                     f"{effect} {param} = {value:g}: verdict {row['verdict'] or 'none'} [{row['wall_time_s']:.0f} s]",
                     flush=True,
                 )
                 if not row["detected"]:
                     break
-    result = _table(rows, settings, started, True, commit, note)
+    result = _table(rows, settings, started, True, commit, note, args.cell_m)
     _write(out, result)
     print(json.dumps(result["smallest"], indent=1))
     return 0

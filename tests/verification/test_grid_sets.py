@@ -58,8 +58,9 @@ def test_a_redone_effect_keeps_its_seeds_and_the_table_says_which_commit_made_wh
 
     seeds = []
 
-    def fake_trial(effect, param, value, seed, work, settings):
+    def fake_trial(effect, param, value, seed, work, settings, cell_m):
         seeds.append((effect, value, seed))
+        assert cell_m == 0.0025  # the stored rows' truth cell, given again
         row = {"effect": effect, "param": param, "value": value, "seed": seed, "verdict": None, "detected": False}
         return {**row, "wall_time_s": 1.0}
 
@@ -68,7 +69,8 @@ def test_a_redone_effect_keeps_its_seeds_and_the_table_says_which_commit_made_wh
     out = tmp_path / "d.json"
     old = [{"effect": e, "value": LADDER[e][1][0], "detected": True, "git_commit": "old"} for e in LADDER]
     out.write_text(json.dumps({"rows": old, "provenance_note": "row 1 ran earlier"}))
-    assert detectability.main(["--out", str(out), "--effects", "bed_slip", "--resume", "--redo"]) == 0
+    args = ["--out", str(out), "--effects", "bed_slip", "--resume", "--redo", "--cell-m", "0.0025"]
+    assert detectability.main(args) == 0
     k = list(LADDER).index("bed_slip")
     assert seeds == [("bed_slip", LADDER["bed_slip"][1][0], detectability.GRID_SEED + 7000 + 10 * k)]  # first miss
     table = json.loads(out.read_text())
@@ -81,6 +83,22 @@ def test_a_redone_effect_keeps_its_seeds_and_the_table_says_which_commit_made_wh
         "4 at <code>old</code>" in mixed_commits(table)
         and mixed_commits({"git_commit": "a", "row_commits": {"a": 3}}) == ""
     )
+
+
+def test_a_resumed_table_of_other_truth_cells_is_refused_in_one_line(tmp_path, capsys):
+    """Rows whose truths ran on other cells are not mixed: --resume names --cell-m and the stored cell, exits
+    non-zero, and leaves the table as it was (a table without truth_cell_m is the 2.5 mm one)."""
+    from pysph2d.verification import detectability
+
+    out = tmp_path / "d.json"
+    text = json.dumps({"rows": [{"effect": "bed_slip", "value": 0.3, "detected": True}]})
+    out.write_text(text)
+    with pytest.raises(SystemExit) as stop:
+        detectability.main(["--out", str(out), "--resume"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--cell-m" in err[0] and "0.00125" in err[0] and "0.0025" in err[0]
+    assert out.read_text() == text
 
 
 def _resting_run() -> ModelRun:
