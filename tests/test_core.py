@@ -94,3 +94,43 @@ def test_sph_step_refuses_arrays_of_another_layout():
         core.sph_step(state=q, aux=np.zeros((1, core.NAUX - 1), order="F"), **kw)
     with pytest.raises(ValueError, match="Fortran order"):  # a C-order q: f2py would step a copy
         core.sph_step(state=np.zeros((2, core.NQ)), aux=core.new_aux(2), **kw)
+
+
+_FAULTS = """
+import resource, sys
+from pysph2d import core
+from tests.benchmarks.lattice import DT_S, lattice_sim
+sim = lattice_sim(40000, 2.0, threads=1)
+sim.step(DT_S)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+for _ in range(3):
+    sim.step(DT_S)
+print(core.KEPT_FREED_MEMORY, (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 3)
+"""
+
+
+@pytest.mark.skipif(not core.KEPT_FREED_MEMORY, reason="glibc's mallopt is not available here")
+def test_a_step_reuses_its_memory_instead_of_faulting_it_in_again():
+    """With freed memory kept (core.keep_freed_memory, at import) a step of 40 000 particles takes no
+    fresh pages after the first; switched off (PYSPH2D_KEEP_FREED_MEMORY=0) it faults its per-slot arrays
+    in again every step (about 23 arrays of 320 kB: thousands of pages). Each in a fresh process; Dask's
+    nanny's MALLOC_TRIM_THRESHOLD_ for its workers does not undo it."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    def faults(**env: str) -> tuple[str, float]:
+        out = subprocess.run(
+            [sys.executable, "-c", _FAULTS],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=Path(__file__).resolve().parents[1],
+            env={**os.environ, "PYSPH2D_THREADS": "1", **env},
+        ).stdout.split()
+        return out[0], float(out[1])
+
+    kept = faults(MALLOC_TRIM_THRESHOLD_="65536")
+    off = faults(PYSPH2D_KEEP_FREED_MEMORY="0", MALLOC_TRIM_THRESHOLD_="65536")
+    assert kept[0] == "True" and off[0] == "False"
+    assert kept[1] < 100 and off[1] > 1000, (kept, off)
