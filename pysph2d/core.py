@@ -39,11 +39,12 @@ _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX = -1, -3, 32 * 1024 * 
 def keep_freed_memory() -> bool:
     """Let glibc's malloc keep freed memory for reuse instead of returning it to the system (no trim,
     blocks up to 32 MiB from the heap); True when set. A step allocates its per-slot arrays afresh, and
-    with glibc's defaults their pages were handed back and faulted in again, zeroed, on every step
-    (67 000 page faults per step at 10^6 particles): 1.27x of a step's time on one thread, 1.37x on
-    two, 1.12x at the diagnosis's 1.25 mm flume (docs/speed.md, 2026-12-17). Results are unchanged.
-    Skipped off glibc and when PYSPH2D_KEEP_FREED_MEMORY is 0; it overrides MALLOC_TRIM_THRESHOLD_ (Dask's
-    nanny sets 64 KiB for its workers). The process's memory then stays at its peak."""
+    with glibc's defaults their pages could be handed back and faulted in again, zeroed, on every step:
+    67 000 page faults per step at 10^6 particles in a fresh process (a step 1.27x faster on one thread
+    and 1.37x on two without them), 270 000 in a 1.25 mm flume run after smaller runs, as a diagnosis's
+    worker runs it (1.04x). Results are unchanged (docs/speed.md, 2026-12-17). Skipped off glibc and when
+    PYSPH2D_KEEP_FREED_MEMORY is 0; it overrides MALLOC_TRIM_THRESHOLD_ (Dask's nanny sets 64 KiB for
+    its workers). The process's memory then stays at its peak."""
     import ctypes
 
     if os.environ.get("PYSPH2D_KEEP_FREED_MEMORY", "1").strip().lower() in ("0", "off", "no", "false"):
