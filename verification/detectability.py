@@ -78,6 +78,8 @@ def trial(
         "best_candidate": best.effect if best else None,
         "misfit_before": diag.base.chi2,
         "misfit_after": best.chi2 if best else None,
+        # every judged candidate's chi2 (best first): where the verdict is another effect, how far the true one was
+        "candidates_chi2": {c.effect: c.chi2 for c in diag.candidates},
         "noise_level": diag.thresholds.noise.get(1),
         "reason": diag.reason,
         "wall_time_s": round(diag.wall_time_s, 1),
