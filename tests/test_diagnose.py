@@ -27,7 +27,14 @@ from pysph2d.diagnose import (
     search_params,
     thresholds,
 )
-from pysph2d.diagnose.evidence import chi2_quantile, rivals, roughness_allowance, tie_allowance
+from pysph2d.diagnose.evidence import (
+    NOISE_Z,
+    chi2_quantile,
+    rival_allowance,
+    rivals,
+    roughness_allowance,
+    tie_allowance,
+)
 from pysph2d.diagnose.numerical import SIGMA_FLOOR, local_sigma
 from pysph2d.effects import REGISTRY
 from pysph2d.measurements import PAPER_SET, SYNTHETIC_DIR, load_measurements
@@ -203,6 +210,53 @@ def test_a_near_tie_is_named_but_flagged():
     verdict, reason = decide(base, [a, b, c], n, th)
     assert verdict == "a" and "b fits almost as well" in reason and "c fits" not in reason
     assert rivals(base, [a, b], n, th.with_objective_noise(0.0)) == []  # no jitter: 5 apart is apart
+
+
+def test_judged_points_whose_chi2_differ_within_their_lattice_noise_are_a_tie():
+    """Two judged candidates 1.8 apart, both at the noise level (as in the detectability table's Coulomb
+    2.5 deg row: drag 190.1, Coulomb 191.9, noise level 207.6), on a smooth misfit: with each judged
+    chi2's lattice noise 5 the difference is within NOISE_Z times the spread of the difference and the
+    verdict says the data barely separate them; with no lattice noise they are apart."""
+    n = 152
+    th = thresholds(n, [1] * 5).with_objective_noise(0.0)
+    base = Fit(None, {}, 1.0, 1.0, 0.0, 308.9, 30, chi2_sd=5.0)
+    drag, coulomb = (
+        Fit(e, {"p": 1.0}, 1.0, 1.0, 0.0, c2, 30, chi2_sd=5.0) for e, c2 in (("drag", 180.1), ("coulomb", 181.9))
+    )
+    assert rival_allowance(drag, coulomb, th) == pytest.approx(NOISE_Z * math.hypot(5.0, 5.0))
+    verdict, reason = decide(base, [drag, coulomb], n, th)
+    assert verdict == "drag" and "coulomb fits almost as well" in reason
+    apart = [replace(f, chi2_sd=0.0) for f in (drag, coulomb)]
+    assert rivals(replace(base, chi2_sd=0.0), apart, n, th) == []
+
+
+def _tip_run(offset_m: float) -> ModelRun:
+    """A run whose tip is a straight line shifted by offset_m (made here, not by a model)."""
+    t = np.linspace(0.0, 2.5, 51)
+    s = np.linspace(0.0, 1.2, 241)
+    return ModelRun(t, 0.4 * t + offset_m, np.full_like(t, 0.2), np.zeros_like(t), s, np.zeros_like(s), 1.0)
+
+
+def test_the_judged_chi2_lattice_noise_is_the_jackknife_over_its_runs():
+    """Identical lattice runs give no lattice noise; runs whose tips differ (offsets made here, a zero gap to
+    the limit) give the jackknife standard deviation sqrt((m-1)/m sum (c_k - mean c)^2) of the leave-one-out
+    chi2 c_k (the formula checked here; the chi2 itself is compare's)."""
+    from pysph2d.diagnose.fitting import judged_chi2_sd
+
+    mset = load_measurements(SYNTHETIC_DIR / "control_none" / "measurements.toml")
+    zero = _tip_run(0.0)
+    gap = zero.minus(zero)
+    num = NumericalError({}, gap=gap)
+    assert judged_chi2_sd([zero] * 5, num, mset, {}) == 0.0
+    offsets = np.array([0.0, 0.004, -0.003, 0.002, 0.006])
+    runs = [_tip_run(float(e)) for e in offsets]
+    sd = judged_chi2_sd(runs, num, mset, {})
+    assert sd > 0.0
+    from pysph2d.compare import best_t0, mean_run
+
+    loo = np.array([best_t0(mean_run([r for j, r in enumerate(runs) if j != k]), mset, {})[1] for k in range(5)])
+    assert sd == pytest.approx(math.sqrt(4 / 5 * np.sum((loo - loo.mean()) ** 2)), rel=1e-12)
+    assert judged_chi2_sd(runs[:1], num, mset, {}) == 0.0  # one lattice: no spread to measure
 
 
 def test_compare_paper_set_shows_the_gap(tmp_path):
@@ -483,9 +537,8 @@ def test_iterate_leaders_judges_only_fits_under_the_same_correction(monkeypatch)
         runner, "point_runs", lambda path, plugins, fits, settings, pool, spacings, members=None: [[]] * len(fits)
     )
     monkeypatch.setattr(runner, "point_error", lambda runs, settings, num: num)
-    monkeypatch.setattr(runner, "continuum_at_point", lambda runs, num: None)
     monkeypatch.setattr(runner, "run_tasks", refit)
-    monkeypatch.setattr(runner, "judged_fit", lambda f, run, mset, sigma: replace(f, chi2=judged[f.effect]))
+    monkeypatch.setattr(runner, "judged_fit", lambda f, runs, num, mset, sigma: replace(f, chi2=judged[f.effect]))
     mset = load_measurements(SYNTHETIC_DIR / "control_none" / "measurements.toml")
     num = NumericalError({"tip": np.zeros(3)}, None, {})
     st = FitSettings(iterate_top=3)
@@ -499,7 +552,7 @@ def test_iterate_leaders_judges_only_fits_under_the_same_correction(monkeypatch)
     assert out[2].chi2 == 250.5 and out[2].params == {"n": 1.0}
     # the candidate left at its first stage, worse than the first-stage base: nested to the base's point there
     assert [f.effect for f in first] == ["coulomb_friction"] and first[0].chi2 == 234.7
-    monkeypatch.setattr(runner, "judged_fit", lambda f, run, mset, sigma: None if f.effect is None else f)
+    monkeypatch.setattr(runner, "judged_fit", lambda f, runs, num, mset, sigma: None if f.effect is None else f)
     assert runner.iterate_leaders("p", (), mset, base, [*leaders, rest], num, st, None) is None
 
 

@@ -130,18 +130,25 @@ def tie_allowance(sigma: float, n_a: int, n_b: int) -> float:
     return sigma * (abs(la - lb) + NOISE_Z * math.pi / math.sqrt(6.0) * math.hypot(1.0 / la, 1.0 / lb))
 
 
+def rival_allowance(best: Fit, other: Fit, th: Thresholds) -> float:
+    """How far above the best one's another fit's criterion may lie and still be a tie: the larger of the
+    fits' luck on the rough misfit (tie_allowance) and NOISE_Z times the spread of the difference of their
+    judged chi2 from their points' lattice noise (Fit.chi2_sd)."""
+    luck = tie_allowance(th.objective_noise, best.evaluations, other.evaluations)
+    return max(luck, NOISE_Z * math.hypot(best.chi2_sd, other.chi2_sd))
+
+
 def rivals(base: Fit, candidates: list[Fit], n: int, th: Thresholds) -> list[Fit]:
-    """The other candidates that also explain the data and whose criterion lies within tie_allowance
+    """The other candidates that also explain the data and whose criterion lies within rival_allowance
     of the best one's: the data do not separate them from it (the verdict still names the best, and
     says so)."""
     if not candidates:
         return []
-    best, sigma = candidates[0], th.objective_noise
+    best = candidates[0]
     return [
         c
         for c in candidates[1:]
-        if evidence(base, c, n, th)["explains"]
-        and c.criterion(n) - best.criterion(n) <= tie_allowance(sigma, best.evaluations, c.evaluations)
+        if evidence(base, c, n, th)["explains"] and c.criterion(n) - best.criterion(n) <= rival_allowance(best, c, th)
     ]
 
 
@@ -226,8 +233,8 @@ def decide(
         )
         close = rivals(base, candidates, n, th)
         tie = "".join(
-            f"; {c.effect} fits almost as well (chi2 {c.chi2:.1f}, within the roughness's tie allowance "
-            f"{tie_allowance(th.objective_noise, best.evaluations, c.evaluations):.1f}): "
+            f"; {c.effect} fits almost as well (chi2 {c.chi2:.1f}, within the tie allowance "
+            f"{rival_allowance(best, c, th):.1f} of the misfit's roughness and the judged points' lattice noise): "
             f"these data barely separate the two"
             for c in close
         )

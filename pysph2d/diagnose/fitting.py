@@ -15,7 +15,7 @@ from ..case import Case
 from ..compare import ModelRun, best_t0, run_ensemble
 from ..effects import REGISTRY, make_effect
 from ..measurements import MeasurementSet
-from .numerical import NumericalError, search_params
+from .numerical import NumericalError, continuum_at_point, search_params
 from .settings import FitSettings, num_or_none
 
 N_BASE = 3  # yield-stress and viscosity multipliers, t0
@@ -33,6 +33,7 @@ class Fit:
     chi2: float
     evaluations: int
     run: ModelRun | None = None
+    chi2_sd: float = 0.0  # a judged fit's lattice noise in chi2 (judged_chi2_sd); 0 where not judged
 
     def criterion(self, n: int) -> float:
         """BIC = chi2 + p ln n (p: base parameters plus the effect's)."""
@@ -49,6 +50,7 @@ class Fit:
             "chi2_per_n": num_or_none(self.chi2 / max(n, 1)),
             "criterion": num_or_none(self.criterion(n)),
             "evaluations": self.evaluations,
+            "chi2_lattice_sd": num_or_none(self.chi2_sd),
         }
 
 
@@ -214,16 +216,41 @@ def nested_fit(fit: Fit, base: Fit) -> Fit:
         base.chi2,
         fit.evaluations,
         base.run,
+        base.chi2_sd,
     )
 
 
-def judged_fit(fit: Fit, run: ModelRun | None, mset: MeasurementSet, sigma_num: dict[str, np.ndarray]) -> Fit | None:
+def judged_fit(
+    fit: Fit, runs: Sequence[ModelRun], num: NumericalError, mset: MeasurementSet, sigma_num: dict[str, np.ndarray]
+) -> Fit | None:
     """The fit judged at its own point: its chi2, time origin refitted, against the continuum estimate
-    there (numerical.continuum_at_point); None when that run failed."""
+    there from its lattice runs (numerical.continuum_at_point), with that chi2's lattice noise
+    (judged_chi2_sd); None when a run failed."""
+    run = continuum_at_point(runs, num)
     if run is None or run.failed:
         return None
     t0, c2 = best_t0(run, mset, sigma_num)
-    return Fit(fit.effect, dict(fit.params), fit.tau_factor, fit.mu_factor, t0, c2, fit.evaluations, run)
+    sd = judged_chi2_sd(runs, num, mset, sigma_num)
+    return Fit(fit.effect, dict(fit.params), fit.tau_factor, fit.mu_factor, t0, c2, fit.evaluations, run, sd)
+
+
+def judged_chi2_sd(
+    runs: Sequence[ModelRun], num: NumericalError, mset: MeasurementSet, sigma_num: dict[str, np.ndarray]
+) -> float:
+    """The judged chi2's lattice noise: the jackknife standard deviation over its lattice runs (the chi2 of
+    the continuum estimate with each run left out in turn, time origin refitted); 0 with fewer than two.
+    Two candidates whose judged chi2 differ by less than this noise are not told apart by their points."""
+    m = len(runs)
+    if m < 2:
+        return 0.0
+    c2 = []
+    for k in range(m):
+        est = continuum_at_point([r for j, r in enumerate(runs) if j != k], num)
+        if est is None or est.failed:
+            return 0.0
+        c2.append(best_t0(est, mset, sigma_num)[1])
+    v = np.asarray(c2)
+    return float(math.sqrt((m - 1) / m * float(np.sum((v - v.mean()) ** 2))))
 
 
 REFINE_STEP = 0.06  # the refinement's initial simplex edge, in the unit box

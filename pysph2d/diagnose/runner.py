@@ -29,7 +29,6 @@ from .fitting import (
 )
 from .numerical import (
     NumericalError,
-    continuum_at_point,
     guide_spacing,
     iterates,
     judge_spacing,
@@ -115,7 +114,7 @@ def iterate_leaders(
     judged_runs = point_runs(path, plugins, refits, settings, pool, [judge_spacing(settings)], settings.judge_ensemble)
     new: dict[int, Fit] = {}
     for (f, _), refit, runs in zip(todo, refits, judged_runs):
-        judged = judged_fit(refit, continuum_at_point(runs, num), mset, sigma)
+        judged = judged_fit(refit, runs, num, mset, sigma)
         if judged is not None:
             new[id(f)] = judged
     if id(base) not in new:  # the base could not be judged at its point: nothing is compared like with like
