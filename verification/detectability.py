@@ -33,7 +33,7 @@ from pysph2d.diagnose import FitSettings, diagnose
 from pysph2d.effects import make_effect
 from pysph2d.synthetic import STATED, _git_commit, observe, truth_case
 
-from .grid_sets import CELL_M, GRID_SEED
+from .grid_sets import CELL_M, GRID_SEED, refuse_cell_m
 from .gridflow import cached_run_grid
 
 # effect -> (parameter, sizes from large to small); the largest is the shipped sets' size
@@ -159,8 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--cell-m", type=float, default=CELL_M, help=f"the truths' grid cell, m (default {CELL_M:g})")
     args = parser.parse_args(argv)
-    if not 0.0005 <= args.cell_m <= 0.01:
-        parser.exit(2, f"--cell-m: {args.cell_m:g} m is outside the allowed range [0.0005, 0.01] m\n")
+    refuse_cell_m(parser, args.cell_m)
     single_thread()
     settings = FitSettings()
     out = Path(args.out)

@@ -45,6 +45,7 @@ from pysph2d.synthetic import (
 from .gridflow import ThicknessYield, cached_run_grid
 
 CELL_M = 0.00125
+CELL_RANGE_M = (0.0005, 0.01)  # a truth's grid cell that --cell-m accepts, m
 GRID_SEED = SEED + 500  # seeds the SPH-made sets do not use
 SET_DIR = Path(__file__).resolve().parent.parent / "pysph2d" / "data" / "synthetic_grid"
 SECOND_MATERIAL = {"density": 1620.0, "yield_stress": 30.0, "viscosity": 0.05}
@@ -144,6 +145,13 @@ def generate(
     return write_sets(out_dir, truth_runs(names, cell_m), trials, cell_m)
 
 
+def refuse_cell_m(parser: argparse.ArgumentParser, cell_m: float) -> None:
+    """Exit (status 2, one line naming --cell-m and CELL_RANGE_M) when a truth's grid cell is outside its range."""
+    lo, hi = CELL_RANGE_M
+    if not lo <= cell_m <= hi:
+        parser.exit(2, f"--cell-m: {cell_m:g} m is outside the allowed range [{lo:g}, {hi:g}] m\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command line: regenerate the grid-made sets."""
     parser = argparse.ArgumentParser(
@@ -153,8 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", action="append", choices=list(GRID_SETS), help="set name (repeatable)")
     parser.add_argument("--cell-m", type=float, default=CELL_M, help=f"the truth's grid cell, m (default {CELL_M:g})")
     args = parser.parse_args(argv)
-    if not 0.0005 <= args.cell_m <= 0.01:
-        parser.exit(2, f"--cell-m: {args.cell_m:g} m is outside the allowed range [0.0005, 0.01] m\n")
+    refuse_cell_m(parser, args.cell_m)
     paths = generate(Path(args.out), args.only, cell_m=args.cell_m)
     print(json.dumps([str(p) for p in paths], indent=1))
     return 0

@@ -124,6 +124,12 @@ def test_a_truth_cell_outside_its_range_is_refused_in_one_line(tmp_path, capsys)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--cell-m" in err[0] and "[0.0005, 0.01]" in err[0]
     assert not (tmp_path / "sets").exists()
+    from pysph2d.verification import detectability
+
+    with pytest.raises(SystemExit) as stop:  # the same check for the detectability table's truths
+        detectability.main(["--out", str(tmp_path / "d.json"), "--cell-m", "0.02"])
+    assert stop.value.code == 2 and "[0.0005, 0.01]" in capsys.readouterr().err
+    assert not (tmp_path / "d.json").exists()
 
 
 def test_the_truth_records_the_cell_it_was_made_on(tmp_path):
