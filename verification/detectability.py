@@ -48,7 +48,7 @@ STORED = Path(__file__).resolve().parent / "data" / "detectability.json"
 
 
 def trial(
-    effect: str, param: str, value: float, seed: int, work: Path, settings: FitSettings, cell_m: float = CELL_M
+    effect: str, param: str, value: float, seed: int, work: Path, settings: FitSettings, cell_m: float
 ) -> dict[str, Any]:
     """One grid-made set with the effect at `value` (truth on cells of cell_m), diagnosed; the row of the table."""
     from pysph2d.synthetic import write_set
@@ -106,8 +106,8 @@ def _table(
     started: float,
     complete: bool,
     commit: str,
-    note: str = "",
-    cell_m: float = CELL_M,
+    note: str,
+    cell_m: float,
 ) -> dict[str, Any]:
     """The stored table; git_commit is the code's at the start of this run (each row keeps its own), and a
     resumed table keeps the provenance note stored with its rows."""
@@ -168,10 +168,10 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"--effects: unknown {', '.join(unknown)}; known: {', '.join(LADDER)}")
     stored = json.loads(out.read_text()) if args.resume and out.is_file() else {}
-    if stored and stored_cell_m(stored) != args.cell_m:
+    if stored and (kept := stored_cell_m(stored)) != args.cell_m:
         parser.exit(
             2,
-            f"--cell-m: {args.cell_m:g} m, but the rows in {out} have truths on {stored_cell_m(stored):g} m cells; "
+            f"--cell-m: {args.cell_m:g} m, but the rows in {out} have truths on {kept:g} m cells; "
             "resume with that --cell-m or write a new table\n",
         )
     rows: list[dict[str, Any]] = stored.get("rows", [])

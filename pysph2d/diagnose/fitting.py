@@ -238,7 +238,8 @@ def judged_chi2_sd(
     runs: Sequence[ModelRun], num: NumericalError, mset: MeasurementSet, sigma_num: dict[str, np.ndarray]
 ) -> float:
     """The judged chi2's lattice noise: the jackknife standard deviation over its lattice runs (the chi2 of
-    the continuum estimate with each run left out in turn, time origin refitted); 0 with fewer than two.
+    the continuum estimate with each run left out in turn, time origin refitted); 0 with fewer than two,
+    or when an estimate with one left out fails (the rival allowance then falls back to the roughness).
     Two candidates whose judged chi2 differ by less than this noise are not told apart by their points."""
     m = len(runs)
     if m < 2:
