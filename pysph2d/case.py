@@ -48,6 +48,7 @@ MAGNITUDES = (
     ("_deg", 360.0),
 )
 MAX_PLAIN = 1e6  # unit-less numbers (k, Courant, artificial viscosity)
+DENSITY_RANGE_KG_M3 = (100.0, 10000.0)  # from snow to metal slags; 1.6 (g/cm3 written for kg/m3) is refused
 
 
 @dataclass(frozen=True)
@@ -497,7 +498,11 @@ def validate(case: Case) -> None:
         for key in ("gate_height_m", "along_bed_length_m", "box_width_m"):
             _positive(getattr(r, key), f"release.{key}", "m")
     _require(m.rheology in RHEOLOGIES, "material.rheology", f"must be one of {RHEOLOGIES}, got {m.rheology!r}")
-    _positive(m.density_kg_m3, "material.density_kg_m3", "kg/m3")
+    _require(
+        DENSITY_RANGE_KG_M3[0] <= m.density_kg_m3 <= DENSITY_RANGE_KG_M3[1],
+        "material.density_kg_m3",
+        f"must lie in {list(DENSITY_RANGE_KG_M3)} kg/m3, got {m.density_kg_m3}",
+    )
     if m.rheology == "bingham":
         _positive(m.viscosity_pa_s, "material.viscosity_pa_s", "Pa s")
         _require(
@@ -543,3 +548,6 @@ def validate_effects(case: Case) -> None:
 
     for i, spec in enumerate(case.effects):
         effect_class(spec, case.base_dir, f"effects[{i}]").checked_values(dict(spec.values), f"effects[{i}]")
+        first = next(j for j, other in enumerate(case.effects) if other.name == spec.name)
+        if first < i:  # both would act: two Coulomb angles would add up, not replace one another
+            raise CaseError(f"effects[{i}].name", f"{spec.name!r} is given twice (also effects[{first}]): give it once")

@@ -36,11 +36,11 @@ import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, ClassVar, NoReturn
 
 import numpy as np
 
-from .errors import CaseError
+from .errors import CaseError, SimulationError
 
 if TYPE_CHECKING:
     from .case import Case, EffectSpec
@@ -367,8 +367,10 @@ def _overrides(effect: Effect, hook: str) -> bool:
 
 
 def call_hook(state: ParticleState, effect: Effect, hook: str, t_s: float = 0.0, dt_s: float = 0.0) -> None:
-    """Call one hook of one effect; what it raises and the state it leaves are CaseErrors naming it
-    (a user's code must not leave the run in a state the core cannot use)."""
+    """Call one hook of one effect; what its code raises and the state it leaves name it (a user's code
+    must not leave the run in a state the core cannot use): in setup a CaseError (bad input, nothing
+    run), in a step's hook a SimulationError at that time (a failed run: what was computed is kept). A
+    CaseError that pysph2d itself raises in a hook (two effects setting the flow law) stays one."""
     if not _overrides(effect, hook):
         return
     who = hook_name(effect)
@@ -387,8 +389,18 @@ def call_hook(state: ParticleState, effect: Effect, hook: str, t_s: float = 0.0,
                 " (sim.tau_y, consistency and flow_index are the material's: scale with tau_y_factor, "
                 "add with tau_y_added, or call sim.set_flow_law)"
             )
-        raise CaseError(f"plug-in {who}", f"{hook} raised {type(exc).__name__}: {exc}{hint}") from None
-    state.check(who, hook)
+        _hook_failed(f"plug-in {who}", f"{hook} raised {type(exc).__name__}: {exc}{hint}", hook, t_s)
+    try:
+        state.check(who, hook)
+    except CaseError as exc:
+        _hook_failed(exc.field, str(exc).removeprefix(f"{exc.field}: "), hook, t_s)
+
+
+def _hook_failed(field: str, message: str, hook: str, t_s: float) -> NoReturn:
+    """A hook's failure: bad input in setup (CaseError), a failed run at t_s in a step (SimulationError)."""
+    if hook == "setup":
+        raise CaseError(field, message) from None
+    raise SimulationError(f"{field}: {message} (at t = {t_s:.5g} s)", t_s) from None
 
 
 def run_setup(state: ParticleState, effects: Sequence[Effect]) -> None:

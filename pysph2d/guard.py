@@ -191,6 +191,24 @@ def check_out_file(path: str | Path, field: str) -> Path:
     return out
 
 
+def _umask() -> int:
+    """The process's umask (read by setting it and setting it back: there is no other way to read it;
+    done once, at import, before any thread could create a file meanwhile)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+UMASK = _umask()
+
+
+def as_if_created(path: str | Path) -> None:
+    """Give a file or folder made by tempfile (0600 / 0700, private) the mode an ordinary open() or
+    mkdir() would have given it under the umask, before it is moved into place as a user's output."""
+    full = 0o777 if Path(path).is_dir() else 0o666
+    os.chmod(path, full & ~UMASK)
+
+
 def write_text_atomic(path: str | Path, text: str, field: str) -> Path:
     """Write a text file through a temporary beside it and a rename (never half a file)."""
     path = Path(path)
@@ -202,6 +220,7 @@ def write_text_atomic(path: str | Path, text: str, field: str) -> Path:
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as fh:
             fh.write(text)
+        as_if_created(tmp)
         with critical():
             os.replace(tmp, path)
     except OSError as exc:

@@ -195,6 +195,8 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     diag = diagnose(Path(args.measurements).resolve(), names, settings, plugins=plugins)
     for line in summary_lines(diag):
         print(line)
+    if args.quick:
+        print(QUICK_WARNING)
     if args.json:
         print(f"-> {_guard_write(lambda: write_json(diag, args.json), Path(args.json))}")
     if args.out:
@@ -203,6 +205,12 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         _guard_write(lambda: write_json(diag, out / "diagnosis.json"), out)
         print(f"-> {out}")
     return 0
+
+
+QUICK_WARNING = (
+    "note: --quick (small fit budgets, no judging at the fitted points) is a preview; its verdict can be "
+    "wrong where the full diagnosis is right (run it again without --quick)"
+)
 
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
@@ -248,5 +256,10 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     from .sweep_cli import add_scheduler_options
 
     add_scheduler_options(dia, "processes fitting candidates in parallel, or the LocalCluster's (2)")
-    dia.add_argument("--quick", action="store_true", help="smaller fit budgets (as in the tests)")
+    dia.add_argument(
+        "--quick",
+        action="store_true",
+        help="smaller fit budgets and no judging at the fitted points (the tests' settings): a preview, "
+        "whose verdict can be wrong",
+    )
     dia.set_defaults(func=_cmd_diagnose)

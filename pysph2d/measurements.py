@@ -4,12 +4,12 @@
     description = "where the data come from"
     case = "other_case.toml"          # optional; default: the paper's flume and release box
     time_origin_uncertainty_s = 0.05  # optional; the manual gate: +-1 frame at 20 fps
-    [material]                        # what the rheometer gave, SI units
-    density = 1605.0                  # kg/m3
-    yield_stress = 35.0               # Pa
-    viscosity = 0.04                  # Pa s
+    [material]                        # what the rheometer gave, SI units in the names, as in a case
+    density_kg_m3 = 1605.0            # (the names without units, density, yield_stress and
+    yield_stress_pa = 35.0            #  viscosity, are read too)
+    viscosity_pa_s = 0.04
     [uncertainty]                     # optional, relative (default 0.10 = +-10 %)
-    yield_stress = 0.2
+    yield_stress_pa = 0.2
     [[observable]]
     kind = "tip"                      # tip | width: time_s,value_m,sigma_m ; deposit: distance_m,value_m,sigma_m
     file = "tip.csv"
@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from .case import Case, EffectSpec, effect_specs, load_case
+from .case import DENSITY_RANGE_KG_M3, Case, EffectSpec, effect_specs, load_case
 from .errors import CaseError
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -51,6 +51,7 @@ SYNTHETIC_GRID_DIR = DATA_DIR / "synthetic_grid"  # made by another method (pysp
 
 KINDS = {"tip": "time_s", "width": "time_s", "deposit": "distance_m"}  # kind -> abscissa column
 MATERIAL_KEYS = {"density": "density_kg_m3", "yield_stress": "yield_stress_pa", "viscosity": "viscosity_pa_s"}
+MATERIAL_UNITS = {"density": "kg/m3", "yield_stress": "Pa", "viscosity": "Pa s"}
 DEFAULT_UNCERTAINTY = 0.10
 DEFAULT_T0_UNCERTAINTY_S = 0.05  # one frame at 20 fps
 MAX_TIME_S = 3600.0  # an hour: far beyond any flume test, still a bounded model run
@@ -236,25 +237,47 @@ def _number(value: Any, where: str) -> float:
     return float(value)
 
 
+def _material_key(key: str, where: str) -> str:
+    """The short name (density, yield_stress, viscosity) of a [material] or [uncertainty] key, given
+    with its unit as in a case (density_kg_m3, ...) or without it."""
+    short = next((k for k, full in MATERIAL_KEYS.items() if key in (k, full)), None)
+    if short is None:
+        raise CaseError(f"{where}.{key}", f"unknown key; allowed keys: {', '.join(MATERIAL_KEYS.values())}")
+    return short
+
+
+def _material_table(table: Mapping[str, Any], where: str) -> dict[str, tuple[str, Any]]:
+    """A [material] or [uncertainty] table by short name: (the field as written, its value), one per
+    quantity."""
+    out: dict[str, tuple[str, Any]] = {}
+    for key, value in table.items():
+        short = _material_key(key, where)
+        if short in out:
+            raise CaseError(f"{where}.{key}", f"gives {short} a second time (use {MATERIAL_KEYS[short]} only)")
+        out[short] = (f"{where}.{key}", value)
+    return out
+
+
 def _material(table: Any) -> dict[str, float]:
-    """The [material] table: density, yield_stress, viscosity, all required and > 0 (yield >= 0)."""
+    """The [material] table: density (in DENSITY_RANGE_KG_M3), yield_stress (>= 0), viscosity (> 0),
+    all required."""
     if not isinstance(table, Mapping):
         raise CaseError(
-            "material", "a [material] table with density (kg/m3), yield_stress (Pa) and viscosity (Pa s) is required"
+            "material", "a [material] table with density_kg_m3, yield_stress_pa and viscosity_pa_s is required"
         )
-    for key in table:
-        if key not in MATERIAL_KEYS:
-            raise CaseError(f"material.{key}", f"unknown key; allowed keys: {', '.join(MATERIAL_KEYS)}")
+    given = _material_table(table, "material")
     out = {}
-    for key in MATERIAL_KEYS:
-        if key not in table:
-            raise CaseError(f"material.{key}", "is required (SI units: density kg/m3, yield_stress Pa, viscosity Pa s)")
-        value = _number(table[key], f"material.{key}")
-        if value < 0 or (value == 0 and key != "yield_stress"):
-            raise CaseError(
-                f"material.{key}",
-                f"must be > 0{' (>= 0 for yield_stress)' if key == 'yield_stress' else ''}, got {value}",
-            )
+    for key, full in MATERIAL_KEYS.items():
+        if key not in given:
+            raise CaseError(f"material.{full}", "is required (SI units, as its name says)")
+        where, raw = given[key]
+        value, unit = _number(raw, where), MATERIAL_UNITS[key]
+        if key == "density" and not DENSITY_RANGE_KG_M3[0] <= value <= DENSITY_RANGE_KG_M3[1]:
+            raise CaseError(where, f"must lie in {list(DENSITY_RANGE_KG_M3)} {unit}, got {value}")
+        if key == "yield_stress" and value < 0:
+            raise CaseError(where, f"must be a finite number >= 0 {unit}, got {value}")
+        if key == "viscosity" and not value > 0:
+            raise CaseError(where, f"must be a finite number > 0 {unit}, got {value}")
         out[key] = value
     return out
 
@@ -262,14 +285,12 @@ def _material(table: Any) -> dict[str, float]:
 def _uncertainty(table: Any) -> dict[str, float]:
     """Relative uncertainties of the material values, each in [0, 1) (default 0.10)."""
     if not isinstance(table, Mapping):
-        raise CaseError("uncertainty", "must be a table of relative uncertainties, e.g. yield_stress = 0.1")
+        raise CaseError("uncertainty", "must be a table of relative uncertainties, e.g. yield_stress_pa = 0.1")
     out = {key: DEFAULT_UNCERTAINTY for key in MATERIAL_KEYS}
-    for key, value in table.items():
-        if key not in MATERIAL_KEYS:
-            raise CaseError(f"uncertainty.{key}", f"unknown key; allowed keys: {', '.join(MATERIAL_KEYS)}")
-        value = _number(value, f"uncertainty.{key}")
+    for key, (where, raw) in _material_table(table, "uncertainty").items():
+        value = _number(raw, where)
         if not 0.0 <= value < 1.0:
-            raise CaseError(f"uncertainty.{key}", f"must be a relative uncertainty in [0, 1), got {value}")
+            raise CaseError(where, f"must be a relative uncertainty in [0, 1), got {value}")
         out[key] = value
     return out
 

@@ -19,6 +19,8 @@ from .case import Case, ReleaseSpec, WallSpec
 from .errors import CaseError, fmt_m
 from .terrain import Terrain
 
+MIN_PARTICLES = 10  # fewer columns than one kernel's neighbourhood (12 at k = 2) are no SPH flow
+
 
 @dataclass(frozen=True)
 class Release:
@@ -36,23 +38,19 @@ class Release:
 
 def make_release(case: Case, terrain: Terrain) -> Release:
     """Build the particles a case asks for and check they lie on the terrain."""
-    spec = case.release
     d = case.numerics.particle_spacing_m
-    if spec.kind == "box":
-        rel = _box(spec, terrain, d)
-    elif spec.kind == "disc":
-        rel = _disc(spec, terrain, d)
-    elif spec.kind == "polygon":
-        rel = _polygon(spec, terrain, d, Path(case.base_dir))
-    elif spec.kind == "raster":
-        rel = _raster(spec, terrain, d, Path(case.base_dir))
-    else:
-        rel = _wedge(spec, terrain, d)
+    rel = _build(case, terrain, d)
     if rel.x.size == 0:
         raise CaseError(
             "release",
             "contains no particle with positive depth: check its extent, "
             "free_surface_m / thickness_m and numerics.particle_spacing_m",
+        )
+    if rel.x.size < MIN_PARTICLES:
+        raise CaseError(
+            "numerics.particle_spacing_m",
+            f"must give the release at least {MIN_PARTICLES} particles, got {d:g} m: {rel.x.size} "
+            f"particle{'s' if rel.x.size > 1 else ''} ({_enough(case, terrain, d)})",
         )
     off = terrain.off_dem(rel.x, rel.y)
     if off.any():
@@ -65,6 +63,29 @@ def make_release(case: Case, terrain: Terrain) -> Release:
             f"y in [{fmt_m(terrain.y0)}, {fmt_m(terrain.y1)}] m",
         )
     return rel
+
+
+def _build(case: Case, terrain: Terrain, d: float) -> Release:
+    """The release's particles at spacing d (no checks)."""
+    spec = case.release
+    if spec.kind == "box":
+        return _box(spec, terrain, d)
+    if spec.kind == "disc":
+        return _disc(spec, terrain, d)
+    if spec.kind == "polygon":
+        return _polygon(spec, terrain, d, Path(case.base_dir))
+    if spec.kind == "raster":
+        return _raster(spec, terrain, d, Path(case.base_dir))
+    return _wedge(spec, terrain, d)
+
+
+def _enough(case: Case, terrain: Terrain, d: float) -> str:
+    """'0.025 m gives 24': the first of d/2, d/4, ... (down to d/1024) that gives MIN_PARTICLES, for the message."""
+    for k in range(1, 11):
+        n = _build(case, terrain, d / 2**k).x.size
+        if n >= MIN_PARTICLES:
+            return f"{d / 2**k:g} m gives {n}"
+    return f"even {d / 2**10:g} m gives fewer"
 
 
 def lattice(

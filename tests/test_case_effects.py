@@ -72,6 +72,11 @@ def test_case_effects_run_as_if_passed_to_simulate():
         ([{"name": "coulomb_friction", "phi_deg": "5"}], "effects[0].phi_deg", "must be a number"),
         ([{"name": "coulomb_friction", "phi_deg": True}], "effects[0].phi_deg", "must be a number"),
         ([{"name": "magic"}], "effects[0].name", "unknown effect 'magic'"),
+        (
+            [{"name": "coulomb_friction", "phi_deg": 5.0}, {"name": "coulomb_friction", "phi_deg": 3.0}],
+            "effects[1].name",
+            "'coulomb_friction' is given twice (also effects[0])",
+        ),
         ([{"phi_deg": 4.0}], "effects[0].name", "must name an effect"),
         ([{"name": "x", "plugin": "nowhere.py"}], "effects[0].plugin", "does not exist"),
         ([{"name": "x", "plugin": 3}], "effects[0].plugin", "must be the name of a Python file"),

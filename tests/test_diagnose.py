@@ -36,6 +36,7 @@ from pysph2d.diagnose.evidence import (
     tie_allowance,
 )
 from pysph2d.diagnose.numerical import SIGMA_FLOOR, local_sigma
+from pysph2d.diagnose.runner import left_by
 from pysph2d.effects import REGISTRY
 from pysph2d.measurements import PAPER_SET, SYNTHETIC_DIR, load_measurements
 
@@ -114,6 +115,7 @@ def test_control_gives_no_verdict():
     assert _truth("control_none")["hidden_effect"] is None
     assert diag.verdict is None
     assert "no candidate reduces the misfit significantly" in diag.reason
+    assert diag.after_metrics == diag.base_metrics  # nothing named: the verdict leaves the base
 
 
 @pytest.mark.slow  # a whole diagnosis (tens of seconds)
@@ -195,6 +197,16 @@ def test_the_rise_of_an_observable_is_its_diagonal_chi2_change():
     assert observable_chi2(mset, base, {}) == pytest.approx({"tip": 4.0 * 21, "width": 0.0})
     flat = {"width:systematic": np.full((1, 21), 0.01)}  # ignored: diagonal only
     assert worsened(mset, base, cand, flat, 0.5) == pytest.approx({"tip": -0.5 * 4 * 21, "width": 0.5 * 21})
+
+
+def test_the_model_a_verdict_leaves_is_the_named_fit_or_the_base():
+    """misfit_after and metrics_after describe the model the verdict leaves: with no effect named that
+    is the base, not the best rejected candidate (which once filled metrics_after)."""
+    base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 30)
+    a, b = (Fit(e, {"p": 1.0}, 1.0, 1.0, 0.0, chi2, 30) for e, chi2 in (("a", 90.0), ("b", 95.0)))
+    assert left_by(None, base, [a, b]) is base
+    assert left_by("b", base, [a, b]) is b
+    assert left_by("a", base, []) is base  # no fit of that name: nothing to leave but the base
 
 
 def test_a_near_tie_is_named_but_flagged():

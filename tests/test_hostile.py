@@ -19,7 +19,7 @@ import pytest
 from pysph2d import cli
 from pysph2d.case import case_from_dict, load_case, to_toml
 from pysph2d.effects import Effect, ParticleState
-from pysph2d.errors import CaseError
+from pysph2d.errors import CaseError, SimulationError
 from pysph2d.solver import simulate
 from tests.helpers import incline_layer
 
@@ -142,10 +142,35 @@ class _Exits(Effect):
         (_Exits(), "before_step raised SystemExit"),
     ],
 )
-def test_plugin_bad_state_or_raise_is_a_case_error_naming_it(effect, words):
-    with pytest.raises(CaseError, match=f"^plug-in {effect.name}: ") as info:
+def test_plugin_bad_state_or_raise_is_an_error_naming_it(effect, words):
+    """In setup it is bad input (CaseError, nothing run); in a step's hook the run failed at that time
+    (SimulationError, whose partial result the CLI keeps)."""
+    kind = CaseError if isinstance(effect, _Raises) else SimulationError
+    with pytest.raises(kind, match=f"^plug-in {effect.name}: ") as info:
         simulate(case_from_dict(_layer()), effects=[effect])
     assert words in str(info.value)
+    assert kind is CaseError or "(at t = " in str(info.value)
+
+
+def test_a_plugin_failing_mid_run_fails_the_run_and_keeps_what_was_computed(tmp_path, capsys):
+    """Exit 3 with the outputs up to the failure and a FAILED file, as for any failed run (not exit 2:
+    the input was accepted and the run had started)."""
+    plugin = tmp_path / "late.py"
+    plugin.write_text(
+        "from pysph2d.effects import Effect, Param\n"
+        "class FailsLate(Effect):\n"
+        "    name = 'fails_late'\n"
+        "    params = (Param('after_s', 's', 0.0, 1.0, 0.05, 'when it fails'),)\n"
+        "    def before_step(self, sim, t_s, dt_s):\n"
+        "        if t_s > self['after_s']:\n"
+        "            raise ZeroDivisionError('late')\n"
+    )
+    data = _layer(numerics={"end_time_s": 0.2}, output={"interval_s": 0.02})
+    data["effects"] = [{"name": "fails_late", "plugin": "late.py"}]
+    out = tmp_path / "o"
+    code, err = _cli(capsys, "run", str(_write_case(tmp_path, data)), "--out", str(out))
+    assert code == 3 and "plug-in fails_late: before_step raised ZeroDivisionError: late (at t = " in err
+    assert (out / "FAILED").exists() and (out / "series.csv").exists()
 
 
 def test_tau_b_at_t0_is_not_nan(tmp_path, capsys):
@@ -185,6 +210,23 @@ def test_wall_with_nan_coordinate_is_refused(tmp_path, capsys):
 def test_absurd_thickness_threshold_is_refused(tmp_path, capsys, value):
     code, err, out = _run_raw(tmp_path, capsys, _with(_layer(), "output", "thickness_threshold_m", value))
     assert code == 2 and "output.thickness_threshold_m" in err and _one_line(err) and not out.exists()
+
+
+@pytest.mark.parametrize("spacing_m", [0.2, 5.0])  # cm or mm meant: the Cola box as one particle
+def test_a_spacing_coarser_than_the_release_is_refused(tmp_path, capsys, spacing_m):
+    """Fewer than release.MIN_PARTICLES particles is no SPH flow: the spacing is named (not the detection
+    threshold, which such a release's depth also fails), with the largest spacing that would do."""
+    data = tomllib.loads(Path("examples/cola_A_W67.toml").read_text())
+    data["numerics"]["particle_spacing_m"] = spacing_m
+    code, err, out = _run_raw(tmp_path, capsys, data)
+    assert code == 2 and _one_line(err) and not out.exists()
+    assert "numerics.particle_spacing_m: must give the release at least 10 particles, got" in err and " m gives " in err
+
+
+def test_a_density_in_g_per_cm3_is_refused(tmp_path, capsys):
+    code, err, out = _run_raw(tmp_path, capsys, _with(_layer(), "material", "density_kg_m3", 1.6))
+    assert code == 2 and "material.density_kg_m3: must lie in [100.0, 10000.0] kg/m3" in err and _one_line(err)
+    assert not out.exists()
 
 
 def _leaving_set(tmp: Path) -> Path:

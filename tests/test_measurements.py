@@ -48,6 +48,20 @@ def test_minimal_set_and_overrides(tmp_path):
     assert mset.case.material.viscosity_pa_s == 0.05
 
 
+def test_material_keys_with_their_units_as_in_a_case(tmp_path):
+    """density_kg_m3, yield_stress_pa, viscosity_pa_s (a case's names) read the same as the short names."""
+    short = load_measurements(_write_set(tmp_path, extra="[uncertainty]\nyield_stress = 0.2\n"))
+    (tmp_path / "u").mkdir()
+    unit = load_measurements(
+        _write_set(
+            tmp_path / "u",
+            material="[material]\ndensity_kg_m3 = 1600.0\nyield_stress_pa = 30.0\nviscosity_pa_s = 0.05\n",
+            extra="[uncertainty]\nyield_stress_pa = 0.2\n",
+        )
+    )
+    assert unit.material == short.material and unit.uncertainty == short.uncertainty
+
+
 def test_case_key_points_to_another_case(tmp_path):
     case = Path(__file__).resolve().parents[1] / "pysph2d" / "data" / "cola_flume.toml"
     (tmp_path / "c.toml").write_text(case.read_text().replace("incline_deg = 30.0", "incline_deg = 25.0"))
@@ -79,11 +93,14 @@ def test_bad_csv_names_the_file_field(tmp_path, tip, message):
 @pytest.mark.parametrize(
     "data, field",
     [
-        ({"material": {"density": 1600.0, "yield_stress": 30.0}}, "material.viscosity"),
+        ({"material": {"density": 1600.0, "yield_stress": 30.0}}, "material.viscosity_pa_s"),
         ({"material": {"density": 1600.0, "yield_stress": -1.0, "viscosity": 0.1}}, "material.yield_stress"),
         ({"material": {"density": 1600.0, "yield_stress": 30.0, "viscosity": 0.1, "colour": 1}}, "material.colour"),
         ({"uncertainty": {"yield_stress": 1.5}}, "uncertainty.yield_stress"),
         ({"uncertainty": {"spin": 0.1}}, "uncertainty.spin"),
+        ({"material": {"density": 1.6, "yield_stress": 30.0, "viscosity": 0.1}}, "material.density"),
+        ({"material": {"density_kg_m3": 1600.0, "yield_stress_pa": -1.0, "viscosity_pa_s": 0.1}}, "material.yield_stress_pa"),
+        ({"material": {"density": 1600.0, "density_kg_m3": 1600.0, "yield_stress": 30.0, "viscosity": 0.1}}, "material.density_kg_m3"),
         ({"observable": [{"kind": "speed", "file": "tip.csv"}]}, r"observable\[0\]\.kind"),
         ({"observable": [{"kind": "tip", "file": "missing.csv"}]}, r"observable\[0\]\.file"),
         ({"observable": [{"kind": "tip", "file": "tip.csv", "unit": "cm"}]}, r"observable\[0\]\.unit"),
@@ -101,6 +118,23 @@ def test_bad_keys_name_the_field(tmp_path, data, field):
     }
     with pytest.raises(CaseError, match=rf"^{field}: "):
         measurements_from_dict({**base, **data}, tmp_path)
+
+
+@pytest.mark.parametrize(
+    "material, message",
+    [
+        ({"density": 1.6, "yield_stress": 30.0, "viscosity": 0.1}, "must lie in [100.0, 10000.0] kg/m3, got 1.6"),
+        ({"density": 1600.0, "yield_stress": -136.0, "viscosity": 0.1}, "must be a finite number >= 0 Pa, got -136.0"),
+        ({"density": 1600.0, "yield_stress": 1.0, "viscosity": 0.0}, "must be a finite number > 0 Pa s, got 0.0"),
+        ({"density": 1600.0, "density_kg_m3": 1.6e3, "yield_stress": 1.0, "viscosity": 0.1}, "gives density a second"),
+    ],
+)
+def test_material_errors_give_the_unit_and_the_allowed_range(tmp_path, material, message):
+    (tmp_path / "tip.csv").write_text(TIP)
+    data = {"name": "t", "material": material, "observable": [{"kind": "tip", "file": "tip.csv"}]}
+    with pytest.raises(CaseError) as err:
+        measurements_from_dict(data, tmp_path)
+    assert message in str(err.value)
 
 
 def test_missing_toml_is_a_case_error(tmp_path):

@@ -130,6 +130,12 @@ def iterate_leaders(
     )
 
 
+def left_by(verdict: str | None, base: Fit, fits: Sequence[Fit]) -> Fit:
+    """The model a verdict leaves: the named effect's fit, or the base when none is named (the best
+    candidate that was not named is no part of the verdict's `misfit_after` or `metrics_after`)."""
+    return next((f for f in fits if f.effect == verdict), base) if verdict is not None else base
+
+
 def decision_thresholds(n: int, judged: list[Fit], first_stage: list[Fit], correlation: float) -> Thresholds:
     """The thresholds of the decision: the Sidak correction counts every candidate tried, the judged
     leaders and those left at their first stage alike (the leaders were picked from all of them)."""
@@ -223,8 +229,8 @@ def diagnose(
     verdict, reason = decide(base, fits, n, th, worse)
     diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
     diag.base_metrics = metrics(mset, base, sigma_num)
-    if fits:
-        diag.after_metrics = metrics(mset, fits[0], sigma_num)
+    named = left_by(verdict, base, fits)
+    diag.after_metrics = diag.base_metrics if named is base else metrics(mset, named, sigma_num)
     diag.info = {
         "numerical_uncertainty": num_info,
         "settings": settings.__dict__,

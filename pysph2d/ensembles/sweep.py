@@ -55,6 +55,7 @@ from scipy.stats import qmc
 
 from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, load_case
 from ..errors import CaseError, SimulationError
+from ..guard import as_if_created
 from .executor import Ensemble
 from .maps import DEFAULT_THRESHOLDS_M, MapReducer, PeakThicknessMaps
 from .sobol import saltelli_design, sobol_indices
@@ -244,9 +245,12 @@ def load_sweep(path: str | Path) -> Sweep:
     if not isinstance(items, list) or not items:
         raise CaseError("sweep.parameters", "must be an array of tables [[parameters]], at least one")
     params = tuple(_parameter(item, f"sweep.parameters[{i}]", case) for i, item in enumerate(items))
-    keys = [p.key for p in params]
-    if len(set(keys)) < len(keys):
-        raise CaseError("sweep.parameters", "a key is swept twice")
+    for i, prm in enumerate(params):
+        if prm.key in fixed:
+            raise CaseError(f"sweep.parameters[{i}].key", f"{prm.key!r} is also in [fixed]: fix it or sweep it")
+        first = next(j for j, q in enumerate(params) if q.key == prm.key)
+        if first < i:
+            raise CaseError(f"sweep.parameters[{i}].key", f"{prm.key!r} is swept twice (also parameters[{first}])")
     thresholds = _thresholds(data.get("maps"), case)
     sweep = Sweep(path, case, params, method, samples, seed, plug, thresholds)
     if sweep.runs > MAX_RUNS:
@@ -493,6 +497,7 @@ def write_sweep_maps(sweep: Sweep, rows: Sequence[RunRow], out: Path) -> tuple[l
     stage = Path(tempfile.mkdtemp(prefix=f".{MAPS_DIR}.", dir=out))
     try:
         names = [f.name for f in write_layers(grid, layers, stage)]
+        as_if_created(stage)  # mkdtemp's 0700 is no mode for a user's maps folder
         if target.exists():
             shutil.rmtree(target)
         stage.rename(target)
