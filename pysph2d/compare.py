@@ -26,6 +26,7 @@ from .solver import Result, simulate
 from .terrain import make_terrain
 
 PHASES = ("acceleration", "deceleration", "at rest")
+MIN_SPLIT_POINTS = 2  # points a phase or zone needs before where_it_fails names its bias
 ZONES = ("incline", "slope break", "horizontal plane")
 BREAK_HALF_WIDTH_M = 0.05  # the "slope break" zone: +-5 cm along the bed around it
 DEPOSIT_GRID_M = 0.0025
@@ -344,9 +345,16 @@ def observable_metrics(
             else predict(run, Observable("tip", "", obs.axis, obs.value_m, obs.sigma_m), t0_s)
         )
         zones = zone_of(front, run.break_s_m)
-    by_phase = {name: float(np.mean(res[phases == k])) for k, name in enumerate(PHASES) if np.any(phases == k)}
-    by_zone = {name: float(np.mean(res[zones == k])) for k, name in enumerate(ZONES) if np.any(zones == k)}
+    # a phase or zone with one point is no bias of that phase (the width at t = 0 alone is the release's
+    # kernel-smoothed edge, not "during acceleration"): MIN_SPLIT_POINTS or more
+    by_phase = {n: float(np.mean(res[phases == k])) for k, n in enumerate(PHASES) if _enough(phases == k)}
+    by_zone = {n: float(np.mean(res[zones == k])) for k, n in enumerate(ZONES) if _enough(zones == k)}
     return ObservableMetrics(obs.kind, obs.n, rmse, c2n, float(res[-1]), stop_err, by_phase, by_zone)
+
+
+def _enough(mask: np.ndarray) -> bool:
+    """A split (phase or zone) holds enough points to speak of its bias."""
+    return int(np.count_nonzero(mask)) >= MIN_SPLIT_POINTS
 
 
 def where_it_fails(metrics: list[ObservableMetrics]) -> str:

@@ -55,6 +55,7 @@ def _comparisons(
 ) -> tuple[Path, list[tuple[str, Any]]]:
     """compare's common part (a flume's observables or a site's maps): the --out check, the model with and
     without the effects, the figures and metrics.json; returns the folder and the labelled comparisons."""
+    from .case import to_toml
     from .guard import check_out_dir, write_text_atomic
     from .preflight import check_resources
 
@@ -72,6 +73,9 @@ def _comparisons(
         "figures": [f.name for f in figures],
     }
     write_text_atomic(out / "metrics.json", json.dumps(report, indent=2) + "\n", "--out")
+    # the resolved model case, every default written out (the kernel, k and spacing the runs used):
+    # `pysph2d run case.toml` reruns the base model
+    write_text_atomic(out / "case.toml", to_toml(case), "--out")
     return out, comps
 
 

@@ -33,7 +33,7 @@ import dataclasses
 import io
 import math
 import tomllib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -170,8 +170,39 @@ def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = 
         raise CaseError("case", 'a set with [[map]] observables needs the case of its site (case = "site.toml")')
     observables = _observables(data.get("observable"), base_dir, allow_none="map" in data)
     case = _case(data.get("case"), base_dir, material, name, data.get("effects", []))
+    _on_the_bed(observables, case)
     maps = _maps(data.get("map", []), base_dir, case)
     return MeasurementSet(name, description, material, uncertainty, observables, case, t0_unc, path, maps=maps)
+
+
+def _on_the_bed(observables: Sequence[Observable], case: Case) -> None:
+    """Every measured length fits the built-in flume or plane the set is compared on: tips and deposit
+    distances within its length along the bed, widths and deposit thicknesses within its width (a
+    CaseError naming the first value that does not: mm or cm written as m, most likely)."""
+    t = case.terrain
+    if t.kind not in ("flume", "plane"):
+        return
+    cos = 1.0 if t.kind == "flume" else math.cos(math.radians(t.incline_deg))
+    along = t.incline_length_m + t.runout_length_m if t.kind == "flume" else t.length_m / cos
+    bounds = {"along the bed": along, "its width": t.width_m}
+    for k, ob in enumerate(observables):
+        checks = {
+            "tip": [("value_m", ob.value_m, "along the bed", "a tip")],
+            "width": [("value_m", ob.value_m, "its width", "a width")],
+            "deposit": [
+                ("distance_m", ob.axis, "along the bed", "a distance"),
+                ("value_m", ob.value_m, "its width", "a deposit thickness"),
+            ],
+        }[ob.kind]
+        for column, values, bound, what in checks:
+            bad = np.flatnonzero(np.abs(values) > bounds[bound])
+            if bad.size:
+                r = int(bad[0])
+                raise CaseError(
+                    f"observable[{k}].{column}",
+                    f"{what} of {values[r]:g} m (row {r + 1} of {Path(ob.file).name}) does not fit the {t.kind}: "
+                    f"at most {bounds[bound]:g} m ({bound}); are these mm or cm?",
+                )
 
 
 def _maps(items: Any, base_dir: Path, case: Case) -> tuple[MapObservable, ...]:

@@ -63,3 +63,22 @@ def test_chi2_with_a_systematic_profile_is_the_full_covariance_form():
     shaped = chi2(run, mk(2.0 * g), 0.0, {"tip" + SYSTEMATIC: g})
     other = chi2(run, mk(np.linalg.norm(2.0 * g) / 3.0 * np.cos(7 * t)), 0.0, {"tip" + SYSTEMATIC: g})
     assert shaped < 0.1 * other
+
+
+def test_a_phase_with_one_measured_point_is_not_named_as_where_it_fails():
+    """The width at t = 0 alone (the release's kernel-smoothed edge) is no bias "during acceleration": a
+    phase needs MIN_SPLIT_POINTS points before where_it_fails may name it."""
+    from pysph2d.compare import MIN_SPLIT_POINTS, observable_metrics, where_it_fails
+    from pysph2d.measurements import MeasurementSet, Observable
+
+    t = np.linspace(0.0, 2.0, 21)
+    speed = np.where(t < 0.05, 1.0 + t, np.maximum(1.0 - t, 0.0))  # peak at t = 0.05 s: one frame before it
+    run = ModelRun(t, 0.4 * np.minimum(t, 1.0), np.full(t.size, 0.2), speed, np.array([0.0, 1.0]), np.zeros(2), 0.86)
+    measured = np.full(t.size, 0.2)
+    measured[0] = 0.175  # the model 2.5 cm wider at t = 0 only
+    measured[1:] -= 0.003  # and 3 mm wider after it
+    obs = Observable("width", "w.csv", t, measured, np.full(t.size, 0.003))
+    mset = MeasurementSet("m", "", {}, {}, (obs,), None)  # type: ignore[arg-type]
+    m = observable_metrics(run, mset, obs, 0.0)
+    assert MIN_SPLIT_POINTS == 2 and "acceleration" not in m.by_phase and "deceleration" in m.by_phase
+    assert "acceleration" not in where_it_fails([m])

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2 as chi2_dist
 
+from pysph2d.case import load_case
 from pysph2d.cli import main
 from pysph2d.compare import ModelRun, compare, deposit_on, model_case, predict
 from pysph2d.diagnose import (
@@ -299,7 +300,13 @@ def test_compare_cli_writes_figures_and_metrics(tmp_path, capsys):
         )
         == 0
     )
-    assert {p.name for p in out.iterdir()} == {"cola_A_W67_tip.png", "cola_A_W67_width.png", "metrics.json"}
+    assert {p.name for p in out.iterdir()} == {
+        "cola_A_W67_tip.png",
+        "cola_A_W67_width.png",
+        "metrics.json",
+        "case.toml",
+    }
+    assert load_case(out / "case.toml").numerics.particle_spacing_m == 0.02  # the model as run, rerunnable
     metrics = json.loads((out / "metrics.json").read_text())
     assert [r["label"] for r in metrics["runs"]][1].startswith("model + coulomb_friction")
     assert "final tip" in capsys.readouterr().out

@@ -99,8 +99,14 @@ def test_bad_csv_names_the_file_field(tmp_path, tip, message):
         ({"uncertainty": {"yield_stress": 1.5}}, "uncertainty.yield_stress"),
         ({"uncertainty": {"spin": 0.1}}, "uncertainty.spin"),
         ({"material": {"density": 1.6, "yield_stress": 30.0, "viscosity": 0.1}}, "material.density"),
-        ({"material": {"density_kg_m3": 1600.0, "yield_stress_pa": -1.0, "viscosity_pa_s": 0.1}}, "material.yield_stress_pa"),
-        ({"material": {"density": 1600.0, "density_kg_m3": 1600.0, "yield_stress": 30.0, "viscosity": 0.1}}, "material.density_kg_m3"),
+        (
+            {"material": {"density_kg_m3": 1600.0, "yield_stress_pa": -1.0, "viscosity_pa_s": 0.1}},
+            "material.yield_stress_pa",
+        ),
+        (
+            {"material": {"density": 1600.0, "density_kg_m3": 1600.0, "yield_stress": 30.0, "viscosity": 0.1}},
+            "material.density_kg_m3",
+        ),
         ({"observable": [{"kind": "speed", "file": "tip.csv"}]}, r"observable\[0\]\.kind"),
         ({"observable": [{"kind": "tip", "file": "missing.csv"}]}, r"observable\[0\]\.file"),
         ({"observable": [{"kind": "tip", "file": "tip.csv", "unit": "cm"}]}, r"observable\[0\]\.unit"),
@@ -135,6 +141,39 @@ def test_material_errors_give_the_unit_and_the_allowed_range(tmp_path, material,
     with pytest.raises(CaseError) as err:
         measurements_from_dict(data, tmp_path)
     assert message in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "kind, rows, column, words",
+    [
+        (
+            "tip",
+            "0.1,772.0,0.003\n",
+            "value_m",
+            "a tip of 772 m (row 1 of obs.csv) does not fit the flume: at most 2 m",
+        ),
+        (
+            "width",
+            "0.1,23.5,0.003\n",
+            "value_m",
+            "a width of 23.5 m (row 1 of obs.csv) does not fit the flume: at most 0.5",
+        ),
+        ("deposit", "0.5,0.01,0.001\n850.0,0.02,0.001\n", "distance_m", "a distance of 850 m (row 2 of obs.csv)"),
+        ("deposit", "0.5,12.0,0.001\n", "value_m", "a deposit thickness of 12 m (row 1 of obs.csv)"),
+    ],
+)
+def test_lengths_that_do_not_fit_the_flume_are_refused(tmp_path, kind, rows, column, words):
+    """mm or cm written as m: a 772 m tip on the 2 m flume is refused naming the row, not compared."""
+    axis = "distance_m" if kind == "deposit" else "time_s"
+    (tmp_path / "obs.csv").write_text(f"{axis},value_m,sigma_m\n{rows}")
+    data = {
+        "name": "t",
+        "material": {"density": 1600.0, "yield_stress": 30.0, "viscosity": 0.05},
+        "observable": [{"kind": kind, "file": "obs.csv"}],
+    }
+    with pytest.raises(CaseError, match=rf"^observable\[0\]\.{column}: ") as err:
+        measurements_from_dict(data, tmp_path)
+    assert words in str(err.value) and "are these mm or cm?" in str(err.value)
 
 
 def test_missing_toml_is_a_case_error(tmp_path):

@@ -149,9 +149,9 @@ description = "synthetic: SPH-made from a run ({how}; see truth.json)"
 case = "../../valley.toml"
 
 [material]
-density = 1900.0
-yield_stress = 1500.0
-viscosity = 100.0
+density_kg_m3 = 1900.0
+yield_stress_pa = 1500.0
+viscosity_pa_s = 100.0
 
 [[map]]
 kind = "outline"

@@ -71,8 +71,10 @@ def test_design_is_the_seeds(tmp_path):
         (('"numerics.end_time_s" = 1.0', '"numerics.end_time_s" = -1.0'), "numerics.end_time_s"),
         (("seed = 4", "seed = 4\nsamples_x = 1"), "sweep.sampling.samples_x"),
         (("effects.coulomb_friction.phi_deg", "material.yield_stress_pa"), "sweep.parameters[1].key"),  # twice
-        (('"numerics.end_time_s" = 1.0', '"numerics.end_time_s" = 1.0\n"material.yield_stress_pa" = 50.0'),
-         "sweep.parameters[0].key"),  # also fixed: which value would run?
+        (
+            ('"numerics.end_time_s" = 1.0', '"numerics.end_time_s" = 1.0\n"material.yield_stress_pa" = 50.0'),
+            "sweep.parameters[0].key",
+        ),  # also fixed: which value would run?
     ],
 )
 def test_bad_sweep_files_exit_2_with_one_line_naming_the_field(tmp_path, capsys, edit, field):
