@@ -43,7 +43,11 @@ class RungResult:
         return all(self.check(k) for k in self.tolerances)
 
     def summary_line(self) -> str:
-        bits = [f"{k}={self.metrics[k]:.4g}{'' if self.check(k) else ' (FAIL)'}" for k in self.tolerances]
+        """One line: PASS or FAIL, then each judged metric with its tolerance (FAIL where it misses it)."""
+        bits = [
+            f"{k}={self.metrics[k]:.4g} ({_bound(self.tolerances[k])}{'' if self.check(k) else ', FAIL'})"
+            for k in self.tolerances
+        ]
         return f"{self.name:18s} {'PASS' if self.passed else 'FAIL'}  " + ", ".join(bits)
 
     def to_json(self) -> dict[str, Any]:
@@ -55,6 +59,13 @@ class RungResult:
             "tolerances": self.tolerances,
             "figures": self.figures,
         }
+
+
+def _bound(tol: dict[str, float]) -> str:
+    """A tolerance as text: '<= 0.03', '>= 1.5' or 'in [0.5, 2]'."""
+    if "max" in tol and "min" in tol:
+        return f"in [{tol['min']:.4g}, {tol['max']:.4g}]"
+    return f"<= {tol['max']:.4g}" if "max" in tol else f">= {tol['min']:.4g}"
 
 
 def _finite_or_none(v: float) -> float | None:

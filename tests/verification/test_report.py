@@ -206,3 +206,12 @@ def test_the_site_section_runs_the_example_and_compares_it(tmp_path):
     base, hidden = comp["model"], next(v for k, v in comp.items() if k != "model")
     assert hidden["chi2"] < base["chi2"]  # the hidden effect explains the set better than the base model
     assert "peak_pressure_pa.tif" in sec.html and sec.summary["site"]["diagnosis"] is None
+
+
+def test_the_summary_line_gives_each_metric_with_its_tolerance():
+    """`pysph2d verify` prints this line; its help promises the tolerances beside the metrics."""
+    line = _rung("ritter", failing=True).summary_line()
+    assert line.startswith("ritter") and " FAIL " in line
+    assert "L1_error=0.01 (<= 0.05)" in line and "front_spread=3.6 (<= 2, FAIL)" in line
+    both = RungResult("r", "t", {"order": 1.9}, {"order": {"min": 1.5, "max": 2.5}})
+    assert "order=1.9 (in [1.5, 2.5])" in both.summary_line() and " PASS " in both.summary_line()
