@@ -109,7 +109,9 @@ def _cmd_cache(args: argparse.Namespace) -> int:
         return 0
     where, n, size = runcache.summary()
     state = "on" if runcache.enabled() else "off (PYSPH2D_CACHE=0)"
-    print(f"run cache {state}: {where}, {n} runs, {size / 1e6:.1f} MB")
+    why = runcache.unwritable() if runcache.enabled() else ""
+    bad = f"; it cannot be written ({why}): runs are not kept (PYSPH2D_CACHE_DIR moves it)" if why else ""
+    print(f"run cache {state}: {where}, {n} runs, {size / 1e6:.1f} MB{bad}")
     return 0
 
 

@@ -137,14 +137,35 @@ def load(name: str) -> dict[str, Any] | None:
         return None
 
 
+def unwritable() -> str:
+    """Why the cache folder cannot take an entry ('' when it can): tried by making and removing a
+    temporary file in it, as store does."""
+    try:
+        folder().mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder(), suffix=".tmp")
+    except OSError as exc:
+        return exc.strerror or str(exc)
+    os.close(fd)
+    Path(tmp).unlink(missing_ok=True)
+    return ""
+
+
+@functools.cache
+def _say_unwritable(where: str, why: str) -> None:
+    """Say once per process and folder that runs are not being kept (a run never fails for it)."""
+    print(f"pysph2d: note: the run cache {where} cannot be written ({why}); runs are not kept "
+          "(PYSPH2D_CACHE_DIR moves it)", file=sys.stderr, flush=True)  # fmt: skip
+
+
 def store(name: str, arrays: Mapping[str, Any]) -> None:
     """Write an entry atomically (a temporary file renamed into place); a cache that cannot be written
-    is skipped, never an error of the run."""
+    is skipped, never an error of the run (said once on stderr)."""
     target = folder()
     try:
         target.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=target, suffix=".tmp")
-    except OSError:
+    except OSError as exc:
+        _say_unwritable(str(target), exc.strerror or str(exc))
         return
     try:
         with os.fdopen(fd, "wb") as fh:

@@ -146,3 +146,24 @@ def test_every_source_a_run_imports_is_in_the_code_version():
     assert loaded and loaded <= hashed | {f for f in loaded if root not in f.parents}  # verification: not in it
     assert all((root / name).exists() for name in runcache.NOT_IN_A_RUN)
     assert root / "diagnose" / "runner.py" not in hashed and root / "solver.py" in hashed
+
+
+def test_an_unwritable_cache_is_said_once_and_never_fails_a_run(tmp_path, monkeypatch, capsys, case):
+    """A folder that cannot be made (under a plain file): the runs go on uncached, a note says so once
+    per process on stderr, and `pysph2d cache` names the reason."""
+    from pysph2d import cli
+
+    (tmp_path / "afile").write_text("")
+    monkeypatch.setenv("PYSPH2D_CACHE", "1")
+    monkeypatch.setenv("PYSPH2D_CACHE_DIR", str(tmp_path / "afile" / "runs"))
+    monkeypatch.setattr(runcache, "MIN_STORE_S", 0.0)
+    runcache._say_unwritable.cache_clear()
+    assert runcache.unwritable() != ""
+    compare.run_model(case, [])
+    compare.run_model(case.replace(numerics={"end_time_s": 0.2}), [])
+    err = capsys.readouterr().err
+    assert err.count("cannot be written") == 1 and "runs are not kept" in err
+    assert cli.main(["cache"]) == 0
+    assert "it cannot be written (" in capsys.readouterr().out
+    monkeypatch.setenv("PYSPH2D_CACHE_DIR", str(tmp_path / "ok"))
+    assert runcache.unwritable() == ""
