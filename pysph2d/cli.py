@@ -14,6 +14,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from .errors import CaseError, SimulationError
 from .guard import (
@@ -51,6 +52,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise
     out = write_result(result, args.out)
     _print_site_summary(result)
+    _say_if_moving(result, case.terrain.kind == "dem_file")
     with_effects = ", ".join(e.describe() for e in effects_of(case))
     print(
         f"{case.name}: {result.info['n_particles']} particles, {result.info['steps']} steps, "
@@ -63,6 +65,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
         + f" -> {out}"
     )
     return 0
+
+
+MOVING_M_S = 0.01  # a fastest particle above this at the end: the "final" values are of a moving flow
+
+
+def _say_if_moving(result: Any, dem: bool) -> None:
+    """A note when the run ended with the flow still moving (its final tip, width and deposit map are
+    then a snapshot, not the run-out)."""
+    speed, t = float(result.series["max_speed_m_s"][-1]), float(result.series["time_s"][-1])
+    if speed > MOVING_M_S:
+        what = "deposit map and run-out" if dem else "tip and width"
+        print(
+            f"note: the flow is still moving at the end (t = {t:g} s, fastest particle {speed:.3g} m/s): the final "
+            f"{what} are those of a moving flow; a longer numerics.end_time_s lets it come to rest"
+        )
 
 
 def _print_site_summary(result: object) -> None:

@@ -49,7 +49,7 @@ def _stage_site_files(result: Result, stage: Path) -> None:
 
     from .maps import write_maps
     from .quicklook import QUICKLOOK_FILE, write_quicklook
-    from .release import make_release
+    from .release import make_release, plan_outline
     from .site import observe_site
     from .vtu import write_vtu_series
 
@@ -65,14 +65,17 @@ def _stage_site_files(result: Result, stage: Path) -> None:
                 "released_volume_m3": result.info.get("released_volume_m3"),
                 "lost_volume_m3": lost,
                 "release_top_xyz_m": list(top),
+                # the deposit map and run-out are those of end_time_s: above 0.01 m/s, of a moving flow
+                "end_time_s": float(result.series["time_s"][-1]),
+                "max_speed_at_end_m_s": float(result.series["max_speed_m_s"][-1]),
             },
             indent=1,
         ),
         encoding="utf-8",
     )
     result.info["summary_lines"] = obs.lines()
-    release = make_release(case, terrain)
-    write_quicklook(stage / QUICKLOOK_FILE, terrain, maps, release.outline, path, f"{case.name}: deposit at t = "
+    outline = plan_outline(case, make_release(case, terrain))
+    write_quicklook(stage / QUICKLOOK_FILE, terrain, maps, outline, path, f"{case.name}: deposit at t = "
                     f"{float(snap['time_s'][-1]):.4g} s")  # fmt: skip
     write_vtu_series(snap, stage)
 

@@ -65,6 +65,19 @@ def make_release(case: Case, terrain: Terrain) -> Release:
     return rel
 
 
+def plan_outline(case: Case, release: Release) -> Any:
+    """The release area in plan view (shapely) for the quick-look: a polygon's or raster's own outline,
+    a box's rectangle or a disc's circle (None for a wedge); shapely is imported only here."""
+    spec = case.release
+    if release.outline is not None or spec.kind not in ("box", "disc"):
+        return release.outline
+    from shapely.geometry import Point, box
+
+    if spec.kind == "box":
+        return box(spec.x_min_m, spec.y_min_m, spec.x_max_m, spec.y_max_m)
+    return Point(spec.centre_x_m, spec.centre_y_m).buffer(spec.radius_m, quad_segs=32)
+
+
 def _build(case: Case, terrain: Terrain, d: float) -> Release:
     """The release's particles at spacing d (no checks)."""
     spec = case.release

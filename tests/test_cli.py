@@ -83,6 +83,19 @@ def test_unstable_time_step_is_accepted_only_when_asked(tmp_path, capsys):
     assert code in (0, 3)  # it runs; if it blows up it says so (tested in test_solver)
 
 
+def test_a_run_that_ends_moving_says_so(tmp_path, capsys):
+    """The periodic incline layer keeps flowing: its final tip and width are a snapshot, and run says so."""
+    data = incline_layer()
+    data["numerics"].update({"end_time_s": 0.2})
+    data["output"]["interval_s"] = 0.1
+    case = tmp_path / "case.toml"
+    case.write_text(_toml(data))
+    assert cli.main(["run", str(case), "--out", str(tmp_path / "out")]) == 0
+    out = capsys.readouterr().out
+    assert "note: the flow is still moving at the end (t = 0.2 s, fastest particle" in out
+    assert "the final tip and width are those of a moving flow" in out
+
+
 def test_fixed_step_that_the_flow_makes_unstable_stops_the_run(tmp_path, capsys):
     data = incline_layer(material={"rheology": "frictionless"})
     data["numerics"].update({"time_step_s": 0.008, "end_time_s": 1.0})

@@ -46,6 +46,9 @@ def test_site_json_the_quicklook_and_the_vtu_series(run_dir):
     assert site["lost_volume_m3"] == 0.0
     assert 0 < site["deposit_volume_m3"] <= 1.05 * site["released_volume_m3"]
     assert 5.0 < site["travel_angle_deg"] < 40.0 and site["runout_m"] > 100.0
+    series = np.genfromtxt(run_dir / "series.csv", delimiter=",", names=True)
+    assert site["end_time_s"] == series["time_s"][-1]
+    assert site["max_speed_at_end_m_s"] == pytest.approx(series["max_speed_m_s"][-1], rel=1e-8)  # csv: 10 digits
     assert (run_dir / "quicklook.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     sets = ET.parse(run_dir / "particles.pvd").getroot().findall(".//DataSet")
     times = [float(d.get("timestep")) for d in sets]

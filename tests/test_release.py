@@ -1,0 +1,40 @@
+"""release: the particles a case asks for, refused when too few, and the release area in plan view."""
+
+import math
+
+import pytest
+
+from pysph2d.case import case_from_dict
+from pysph2d.release import MIN_PARTICLES, make_release, plan_outline
+from pysph2d.terrain import make_terrain
+from tests.helpers import incline_layer
+
+
+def _released(case):
+    return make_release(case, make_terrain(case.terrain, case.base_dir))
+
+
+def test_a_box_and_a_discs_plan_outline_is_their_area():
+    """The quick-look draws the release area: a box's rectangle and a disc's circle (not only polygons')."""
+    case = case_from_dict(incline_layer())
+    spec = case.release
+    assert spec.kind == "box"
+    box = plan_outline(case, _released(case))
+    assert box.area == pytest.approx((spec.x_max_m - spec.x_min_m) * (spec.y_max_m - spec.y_min_m))
+    disc = case.replace(release={"kind": "disc", "centre_x_m": 0.2, "centre_y_m": 0.1, "radius_m": 0.05,
+                                 "thickness_m": 0.03})  # fmt: skip
+    circle = plan_outline(disc, _released(disc))
+    assert circle.area == pytest.approx(math.pi * 0.05**2, rel=1e-3)
+    assert circle.centroid.x == pytest.approx(0.2) and circle.centroid.y == pytest.approx(0.1)
+
+
+def test_fewer_particles_than_the_minimum_are_refused_naming_the_spacing():
+    from pysph2d.errors import CaseError
+
+    case = case_from_dict(incline_layer())
+    spec = case.release
+    coarse = 0.6 * min(spec.x_max_m - spec.x_min_m, spec.y_max_m - spec.y_min_m)
+    with pytest.raises(
+        CaseError, match=rf"^numerics.particle_spacing_m: must give the release at least {MIN_PARTICLES}"
+    ):
+        _released(case.replace(numerics={"particle_spacing_m": coarse}))
