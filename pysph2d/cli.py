@@ -14,7 +14,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from .errors import CaseError, SimulationError
 from .guard import (
@@ -248,10 +248,17 @@ def check_report_dir(path: str, field: str, what: str) -> Path:
         ) from None
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the house's one-line errors (argparse prints its usage above the message)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (`{self.prog} --help` lists the options)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser (one subcommand per job)."""
     raw = argparse.RawDescriptionHelpFormatter
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="pysph2d",
         formatter_class=raw,
         description="pysph2d: depth-integrated SPH for mudflow run-out (a Fortran core run from Python).\n"

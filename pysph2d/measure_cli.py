@@ -20,6 +20,17 @@ from typing import Any, TypeVar
 T = TypeVar("T")
 
 
+def spacing_m(text: str) -> float:
+    """--particle-spacing: a finite spacing > 0 m (argparse's type; its error is the option's one line)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a spacing in m, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a spacing > 0 m, got {text}")
+    return value
+
+
 def _cmd_compare(args: argparse.Namespace) -> int:
     """Run the model for a measurement set's material and write figures, metrics and where it fails."""
     from .compare import compare, model_case, plot_comparison
@@ -234,7 +245,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     )
     cmp_.add_argument("--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses")
     cmp_.add_argument(
-        "--particle-spacing", type=float, default=None, help="particle spacing i, m (default: the set's case)"
+        "--particle-spacing", type=spacing_m, default=None, help="particle spacing i, m (default: the set's case)"
     )
     cmp_.add_argument("--out", help="output directory (default compare-<set name>; new or empty)")
     cmp_.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
@@ -253,7 +264,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     dia.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
     dia.add_argument(
         "--particle-spacing",
-        type=float,
+        type=spacing_m,
         default=None,
         help="model spacing for the fits, m (0.01; a site set ([[map]]): its case's)",
     )

@@ -221,3 +221,20 @@ def test_a_quick_diagnosis_says_it_is_a_preview(monkeypatch, capsys, quick):
     out = capsys.readouterr().out
     assert ("is a preview" in out) is quick
     assert (seen["settings"].iterate_top == 0) == quick  # the quick settings judge nothing at a fitted point
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["run", "examples/cola_A_W67.toml"], "pysph2d run: error: the following arguments are required: --out"),
+        (["compare", "x.toml", "--particle-spacing", "0"], "argument --particle-spacing: must be a spacing > 0 m"),
+        (["diagnose", "x.toml", "--particle-spacing", "1cm"], "argument --particle-spacing: must be a spacing in m"),
+        (["bogus"], "argument COMMAND: invalid choice: 'bogus'"),
+    ],
+)
+def test_argument_errors_are_one_line_with_status_2(capsys, argv, words):
+    """argparse's own errors keep the house's rule: one line (no usage block above it), status 2."""
+    with pytest.raises(SystemExit) as stop:
+        cli.main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert stop.value.code == 2 and len(err) == 1 and words in err[0], err

@@ -319,6 +319,7 @@ def test_compare_cli_writes_figures_and_metrics(tmp_path, capsys):
         (["compare", str(PAPER_SET), "--effect", "warp=1"], "--effect"),
         (["diagnose", str(PAPER_SET), "--effects", "warp"], "--effects"),
         (["compare", str(PAPER_SET), "--plugin", "nope.py"], "--plugin"),
+        (["diagnose", str(PAPER_SET), "--workers", "0"], "--workers: must be >= 1, got 0"),
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, field):

@@ -167,8 +167,13 @@ def diagnose(
 ) -> Diagnosis:
     """The full diagnosis of one measurement set (see the module docstring)."""
     started = time.perf_counter()
-    if settings.workers < 1 or settings.base_evals < 1 or settings.candidate_evals < 1:
-        raise CaseError("--workers", "workers and evaluation budgets must be >= 1")
+    if settings.workers < 1:
+        raise CaseError("--workers", f"must be >= 1, got {settings.workers}")
+    for name in ("base_evals", "candidate_evals"):
+        if getattr(settings, name) < 1:
+            raise CaseError(f"settings.{name}", f"evaluation budgets must be >= 1, got {getattr(settings, name)}")
+    if not settings.particle_spacing_m > 0:
+        raise CaseError("--particle-spacing", f"must be a spacing > 0 m, got {settings.particle_spacing_m}")
     for name in ("ensemble", "finest_ensemble", "judge_ensemble"):
         if not 1 <= getattr(settings, name) <= len(LATTICE_FACTORS):
             raise CaseError(f"settings.{name}", f"lattices must lie in [1, {len(LATTICE_FACTORS)}]")
