@@ -26,6 +26,7 @@ from .solver import Result, simulate
 from .terrain import make_terrain
 
 PHASES = ("acceleration", "deceleration", "at rest")
+DENSE_POINTS = 8  # a series this long is drawn with lines between its residuals, a sparser one with points only
 MIN_SPLIT_POINTS = 2  # points a phase or zone needs before where_it_fails names its bias
 ZONES = ("incline", "slope break", "horizontal plane")
 BREAK_HALF_WIDTH_M = 0.05  # the "slope break" zone: +-5 cm along the bed around it
@@ -461,14 +462,16 @@ def plot_comparison(
                 xs, ys, label=f"{label} (all observables: chi2/n {comp.chi2 / max(mset.n_points, 1):.3g})"
             )
             res = predict(comp.run, obs, comp.t0_s) - obs.value_m
-            axr.plot(obs.axis, res, "o-", ms=3, color=line.get_color())
+            # a line guides the eye through a dense series; between a few sparse points it would invent values
+            axr.plot(obs.axis, res, "o-" if obs.n >= DENSE_POINTS else "o", ms=3, color=line.get_color())
         sig = total_sigma(obs, sigma_num)
-        axr.fill_between(obs.axis, -sig, sig, color="0.85", label="±sigma")
+        axr.fill_between(obs.axis, -sig, sig, color="0.85", label="±σ (measurement and model)" if sigma_num else "±σ")
         axr.axhline(0.0, color="k", lw=0.8)
         ax.set_ylabel(f"{obs.kind} (m)")
         axr.set_ylabel("model − measured (m)")
         axr.set_xlabel("distance along the bed from the gate (m)" if obs.kind == "deposit" else "time (s)")
-        handles, labels = ax.get_legend_handles_labels()  # below the panels: off the curves
+        handles, labels = (a + b for a, b in zip(ax.get_legend_handles_labels(), axr.get_legend_handles_labels()))
+        # below the panels: off the curves
         fig.set_figheight(5.2 + 0.16 * len(labels))
         fig.legend(handles, labels, loc="lower center", fontsize=7, frameon=False)
         ax.set_title(f"{mset.name}: {obs.kind}")
