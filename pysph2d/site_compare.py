@@ -233,18 +233,19 @@ def plot_site_comparison(comps: list[tuple[str, SiteComparison]], out_dir: Path,
     if measured is not None:
         for k, ring in enumerate(_rings(measured.data)):
             axes[0].plot(ring[:, 0], ring[:, 1], "k-", lw=1.6, label="measured outline" if k == 0 else None)
-    for label, comp in comps:
+    for j, (label, comp) in enumerate(comps):
         if comp.run.maps is None:
             continue
         color = None
+        # the first (the base model) dashed and on top: a candidate at its "off" value (HB n = 1) lies on it
+        style = {"ls": "--", "lw": 1.4, "zorder": 5} if j == 0 else {"ls": "-", "lw": 1.0}
         for k, ring in enumerate(_rings(model_outline(comp.run.maps))):
             (line,) = axes[0].plot(
                 ring[:, 0],
                 ring[:, 1],
-                "-",
-                lw=1.0,
                 color=color,
                 label=f"{label} (chi2 {comp.chi2:.3g})" if k == 0 else None,
+                **style,
             )
             color = line.get_color()
     path_obs = next((o for o in mset.maps if o.kind == "runout_path"), None)
