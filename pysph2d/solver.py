@@ -220,8 +220,10 @@ class Simulation:
         if code == 2:
             raise SimulationError(
                 f"particle {p} left the terrain at t = {self.t_s:.5g} s at x = {fmt_m(self.x[p])} m, "
-                f"y = {fmt_m(self.y[p])} m (DEM x in [{fmt_m(self.terrain.x0)}, {fmt_m(self.terrain.x1)}] m, "
-                f"y in [{fmt_m(self.terrain.y0)}, {fmt_m(self.terrain.y1)}] m); enlarge the terrain",
+                f"y = {fmt_m(self.y[p])} m, moving at {math.hypot(self.u[p], self.v[p]):.3g} m/s (DEM x in "
+                f"[{fmt_m(self.terrain.x0)}, {fmt_m(self.terrain.x1)}] m, y in [{fmt_m(self.terrain.y0)}, "
+                f"{fmt_m(self.terrain.y1)}] m); enlarge the terrain, or, if the flow should not get there, check "
+                "the release's size and depth",
                 self.t_s,
                 p,
                 "position",

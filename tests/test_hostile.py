@@ -246,7 +246,7 @@ def _leaving_set(tmp: Path) -> Path:
 def test_compare_model_leaving_the_dem_exits_3(tmp_path, capsys):
     out = tmp_path / "cmp"
     code, err = _cli(capsys, "compare", str(_leaving_set(tmp_path)), "--out", str(out))
-    assert code == 3 and "left the terrain" in err and _one_line(err)
+    assert code == 3 and "left the terrain" in err and " m/s (DEM x in " in err and _one_line(err)
     assert not (out / "metrics.json").exists()
 
 
