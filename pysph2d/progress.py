@@ -1,4 +1,4 @@
-"""Progress: a minimal bar for terminals (nothing is printed when stderr is not a TTY), plain
+"""Progress: a minimal bar for terminals (off one, a plain line every LOG_EVERY_S of a long run), plain
 progress lines for the long parts of a job (`stage` / `step`: the report's sections), which are
 written whether or not stderr is a terminal, so a log shows where a long run is, and RunProgress for
 an ensemble's runs (done / total and the time left: a tqdm bar on a terminal, plain lines on a log)."""
@@ -12,11 +12,14 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import TextIO
 
+LOG_EVERY_S = 30.0  # off a terminal (a batch job's log): one progress line this often, none for short runs
 
-def progress_bar(label: str, width: int = 30) -> Callable[[float, float], None] | None:
-    """A callback(done, total) drawing a bar on stderr, or None when not on a terminal."""
+
+def progress_bar(label: str, width: int = 30) -> Callable[[float, float], None]:
+    """A callback(done, total): a bar on stderr on a terminal; off one, a plain line every LOG_EVERY_S
+    (a long run in a batch job's log shows where it is; a short one prints nothing)."""
     if not sys.stderr.isatty():
-        return None
+        return _log_lines(label, sys.stderr)
     start = time.perf_counter()
 
     def update(done: float, total: float) -> None:
@@ -26,6 +29,22 @@ def progress_bar(label: str, width: int = 30) -> Callable[[float, float], None] 
         if frac >= 1.0:
             sys.stderr.write("\n")
         sys.stderr.flush()
+
+    return update
+
+
+def _log_lines(label: str, stream: TextIO, every_s: float = LOG_EVERY_S) -> Callable[[float, float], None]:
+    """progress_bar off a terminal: `label: 42 % (1.26 of 3 s simulated), 1 min 05 s` every every_s."""
+    start = time.perf_counter()
+    last = [start]  # the time of the last line (a cell the closure may write)
+
+    def update(done: float, total: float) -> None:
+        now = time.perf_counter()
+        if now - last[0] >= every_s and total > 0:
+            last[0] = now
+            stream.write(f"{label}: {100 * min(done / total, 1.0):.0f} % ({done:.4g} of {total:.4g} s simulated), "
+                         f"{elapsed_text(now - start)}\n")  # fmt: skip
+            stream.flush()
 
     return update
 
