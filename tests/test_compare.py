@@ -5,7 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pysph2d.compare import LATTICE_FACTORS, ModelRun, deposit_grid, deposit_on, model_case, run_ensemble, run_model
+from pysph2d.compare import (
+    LATTICE_FACTORS,
+    ModelRun,
+    compare,
+    deposit_grid,
+    deposit_on,
+    model_case,
+    predict,
+    run_ensemble,
+    run_model,
+)
 from pysph2d.measurements import PAPER_SET, load_measurements
 
 
@@ -82,3 +92,19 @@ def test_a_phase_with_one_measured_point_is_not_named_as_where_it_fails():
     m = observable_metrics(run, mset, obs, 0.0)
     assert MIN_SPLIT_POINTS == 2 and "acceleration" not in m.by_phase and "deceleration" in m.by_phase
     assert "acceleration" not in where_it_fails([m])
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _one_thread(one_thread):
+    """Many tiny runs: OpenMP threads only cost time here (conftest.one_thread)."""
+
+
+def test_compare_paper_set_shows_the_gap(tmp_path):
+    """The paper-parameter model against the paper's A-W=67 % values: the final tip error is reported."""
+    mset = load_measurements(PAPER_SET)
+    comp = compare(mset, case=model_case(mset, 0.01))
+    tip = next(m for m in comp.metrics if m.kind == "tip")
+    final_model = float(predict(comp.run, mset.observable("tip"), comp.t0_s)[-1])
+    assert tip.final_error_m == pytest.approx(final_model - 0.772, abs=1e-12)
+    assert final_model < 0.772 - 0.3  # the paper-parameter model stops far short (theory.md section 0)
+    assert "tip" in comp.sentence and "final tip" in comp.sentence

@@ -24,7 +24,7 @@ ALPHA = 0.01
 def chi2_quantile(p: float, nu: float) -> float:
     """The p quantile of chi2 with nu degrees of freedom, 2 P^-1(nu/2, p) (P: the regularised lower
     incomplete gamma function): scipy.stats.chi2.ppf's own formula, equal to it bit for bit
-    (tests/test_diagnose.py), without importing scipy.stats (about 1 s at start-up)."""
+    (tests/diagnose/test_evidence.py), without importing scipy.stats (about 1 s at start-up)."""
     return float(2.0 * gammaincinv(0.5 * nu, p))
 
 

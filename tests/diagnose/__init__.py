@@ -1,0 +1,1 @@
+"""Tests of pysph2d.diagnose, one module per module of the subpackage."""

@@ -1,0 +1,189 @@
+"""pysph2d.diagnose.evidence: the decision (noise level, significance, ties, trades, dominance) on made-up fits."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.stats import chi2 as chi2_dist
+
+from pysph2d.compare import ModelRun
+from pysph2d.diagnose import Fit, decide, thresholds
+from pysph2d.diagnose.evidence import (
+    NOISE_Z,
+    chi2_quantile,
+    rival_allowance,
+    rivals,
+    roughness_allowance,
+    tie_allowance,
+)
+from pysph2d.measurements import load_measurements
+from tests.diagnose.helpers import _set
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _one_thread(one_thread):
+    """Many tiny runs: OpenMP threads only cost time here (conftest.one_thread)."""
+
+
+def test_decide_rules():
+    """The decision in isolation: noise level, significance and BIC, on made-up fits."""
+    n = 100
+    th = thresholds(n, [1])
+    assert th.correlation_factor == 1.0
+    base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 1)
+    good = Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 90.0, 1)
+    partial = Fit("b", {"p": 1.0}, 1.0, 1.0, 0.0, 300.0, 1)
+    assert decide(base, [good, partial], n, th)[0] == "a"
+    assert decide(base, [partial], n, th)[0] is None  # better, but not at the noise level
+    fine_base = Fit(None, {}, 1.0, 1.0, 0.0, 95.0, 1)
+    assert decide(fine_base, [Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 93.0, 1)], n, th)[0] is None
+    # a large drop counts even when the base model passes the (weak) global chi2 test
+    assert decide(fine_base, [Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 60.0, 1)], n, th)[0] == "a"
+    tiny = Fit("c", {"p": 1.0}, 1.0, 1.0, 0.0, 400.0 - 3.0, 1)
+    assert decide(base, [tiny], n, th)[0] is None  # a drop below the LRT threshold
+    assert math.isclose(th.lrt[1], 6.635, rel_tol=1e-3)  # theory.md 5.4 (i)
+    assert math.isclose(th.noise[1], chi2_dist.ppf(0.99, n - 4), rel_tol=1e-12)  # uncorrelated: the quantile
+    five = thresholds(n, [1] * 5).lrt[1]  # the best of five chi2_1 drops ...
+    assert math.isclose(1.0 - chi2_dist.cdf(five, 1) ** 5, 0.01, rel_tol=1e-9)  # ... exceeds it 1 % of the time
+    wide = thresholds(n, [1], 0.25).noise[1]  # n_eff = n/4: twice the excess
+    assert math.isclose(wide - (n - 4), 2.0 * (th.noise[1] - (n - 4)), rel_tol=1e-12)
+    jitter = th.with_objective_noise(100.0)  # a misfit that jitters by 100 ...
+    assert decide(base, [good], n, jitter)[0] is None  # ... makes a 310 drop luck
+    th = replace(th, correlation_factor=0.02)  # a strongly correlated misfit ...
+    assert decide(base, [Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 150.0, 1)], n, th)[0] is None  # ... weighs less
+
+
+def test_a_candidate_that_trades_one_observable_for_another_is_named_with_a_caution():
+    """theory.md 5.4 (v): a candidate that explains the data by the chi2 rules but fits one observable worse
+    than the base by more than the threshold of a drop (counted with n_eff/n) is named with a caution that
+    names the observable; a rise below it, or a better fit everywhere, adds none. Made-up fits and rises."""
+    n = 100
+    th = thresholds(n, [1])
+    base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 1)
+    good = Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 90.0, 1)
+    for worse in ({"tip": -300.0, "width": -10.0}, {"tip": -300.0, "width": th.lrt[1] - 0.1}):
+        verdict, reason = decide(base, [good], n, th, worse)
+        assert verdict == "a" and "caution" not in reason
+    verdict, reason = decide(base, [good], n, th, {"tip": -300.0, "width": th.lrt[1] + 0.1, "deposit": 1.0})
+    assert verdict == "a"
+    assert "caution: it fits the width worse than the base model" in reason
+    assert decide(base, [Fit("b", {"p": 1.0}, 1.0, 1.0, 0.0, 300.0, 1)], n, th, {"width": 50.0})[0] is None
+
+
+def test_the_rise_of_an_observable_is_its_diagonal_chi2_change():
+    """worsened by hand: a base whose tip is 6 mm off (sigma 3 mm: chi2 4 per point) and whose width is
+    exact, a candidate the other way round with the width 3 mm off (1 per point): the tip falls by 4 n,
+    the width rises by n, both times n_eff/n. The GCI profile, which each fit would scale for itself,
+    does not enter (it would absorb a width offset along it)."""
+    from pysph2d.diagnose.evidence import observable_chi2, worsened
+    from pysph2d.measurements import Observable
+
+    t = np.linspace(0.0, 2.0, 21)
+    s = np.linspace(0.0, 1.0, 11)
+    tip, width = 0.5 * t, 0.3 + 0.0 * t
+    obs = [
+        Observable("tip", "tip.csv", t, tip, np.full(21, 0.003)),
+        Observable("width", "w.csv", t, width, np.full(21, 0.003)),
+    ]
+    mset = replace(load_measurements(_set("control_none")), observables=tuple(obs))
+
+    def fit(effect: str | None, dtip: float, dwidth: float) -> Fit:
+        run = ModelRun(t, tip + dtip, width + dwidth, 0 * t, s, 0 * s, 0.86)
+        return Fit(effect, {}, 1.0, 1.0, 0.0, 0.0, 1, run)
+
+    base, cand = fit(None, 0.006, 0.0), fit("a", 0.0, 0.003)
+    assert observable_chi2(mset, base, {}) == pytest.approx({"tip": 4.0 * 21, "width": 0.0})
+    flat = {"width:systematic": np.full((1, 21), 0.01)}  # ignored: diagonal only
+    assert worsened(mset, base, cand, flat, 0.5) == pytest.approx({"tip": -0.5 * 4 * 21, "width": 0.5 * 21})
+
+
+def test_a_near_tie_is_named_but_flagged():
+    """Two candidates that both explain the data, within the roughness's tie allowance of each other:
+    the verdict names the better one and says the data barely separate them."""
+    n = 100
+    th = thresholds(n, [1, 1]).with_objective_noise(5.0)
+    base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 30)
+    a, b, c = (Fit(e, {"p": 1.0}, 1.0, 1.0, 0.0, chi2, 30) for e, chi2 in (("a", 90.0), ("b", 95.0), ("c", 120.0)))
+    allowance = tie_allowance(5.0, 30, 30)
+    assert 5.0 < allowance < 30.0  # about 8 for these numbers
+    assert [f.effect for f in rivals(base, [a, b, c], n, th)] == ["b"]
+    verdict, reason = decide(base, [a, b, c], n, th)
+    assert verdict == "a" and "b fits almost as well" in reason and "c fits" not in reason
+    assert rivals(base, [a, b], n, th.with_objective_noise(0.0)) == []  # no jitter: 5 apart is apart
+
+
+def test_judged_points_whose_chi2_differ_within_their_lattice_noise_are_a_tie():
+    """Two judged candidates 1.8 apart, both at the noise level (as in the detectability table's Coulomb
+    2.5 deg row: drag 190.1, Coulomb 191.9, noise level 207.6), on a smooth misfit: with each judged
+    chi2's lattice noise 5 the difference is within NOISE_Z times the spread of the difference and the
+    verdict says the data barely separate them; with no lattice noise they are apart."""
+    n = 152
+    th = thresholds(n, [1] * 5).with_objective_noise(0.0)
+    base = Fit(None, {}, 1.0, 1.0, 0.0, 308.9, 30, chi2_sd=5.0)
+    drag, coulomb = (
+        Fit(e, {"p": 1.0}, 1.0, 1.0, 0.0, c2, 30, chi2_sd=5.0) for e, c2 in (("drag", 180.1), ("coulomb", 181.9))
+    )
+    assert rival_allowance(drag, coulomb, th) == pytest.approx(NOISE_Z * math.hypot(5.0, 5.0))
+    verdict, reason = decide(base, [drag, coulomb], n, th)
+    assert verdict == "drag" and "coulomb fits almost as well" in reason
+    apart = [replace(f, chi2_sd=0.0) for f in (drag, coulomb)]
+    assert rivals(replace(base, chi2_sd=0.0), apart, n, th) == []
+
+
+def test_roughness_allowance_grows_with_the_jitter_and_the_extra_evaluations():
+    assert roughness_allowance(0.0, 24, 24) == 0.0
+    a = roughness_allowance(10.0, 24, 24)
+    assert roughness_allowance(20.0, 24, 24) == pytest.approx(2 * a)
+    assert roughness_allowance(10.0, 24, 200) > a  # more tries, more luck
+    assert 15.0 < a < 25.0  # about 1.9 sigma for 24 + 24 tries
+
+
+def test_numerical_dominance_names_the_spacing_that_would_settle_it():
+    """A base misfit that twice the numerical sigma would cover is flagged as the model's own error; the spacing
+    is where the limit's GCI, falling as i^p from its finest level, reaches half the measurement sigma."""
+    from pysph2d.convergence import Limit
+    from pysph2d.diagnose import Fit, numerical_dominance
+    from pysph2d.measurements import MeasurementSet, Observable
+
+    t = np.linspace(0.0, 1.0, 11)
+    obs = Observable("tip", "tip.csv", t, 0.5 * t, np.full(t.size, 0.003))
+    mset = MeasurementSet(
+        "m",
+        "",
+        {"density": 1600.0, "yield_stress": 20.0, "viscosity": 0.05},
+        {"density": 0.1, "yield_stress": 0.1, "viscosity": 0.1},
+        (obs,),
+        None,
+    )  # type: ignore[arg-type]
+    s = np.linspace(0.0, 0.1, 5)
+    run = ModelRun(t, 0.5 * t + 0.02, 0 * t, 0 * t, s, 0 * s, 0.86)  # misfit 20 mm everywhere
+    lim = Limit(
+        run,
+        {"tip": np.full(t.size, 0.012), "width": 0 * t, "deposit": 0 * s},
+        {"tip": 1.0, "width": 1.0, "deposit": 1.0},
+        {"tip": 1.0, "width": 1.0, "deposit": 1.0},
+        {"tip": np.full((1, t.size), 0.012)},
+        (0.00125, 0.0025),
+        (run, run),
+    )
+    base = Fit(None, {}, 1.0, 1.0, 0.0, 500.0, 10, run)
+    # misfit 20 mm, measurement sigma 3 mm: chi2 = 11 x (20/3)^2 = 489 with no numerical sigma
+    noise = 11 + 3 * math.sqrt(22)  # a noise level for 11 points
+    out = numerical_dominance(mset, base, {"tip": np.full(t.size, 0.012)}, lim, noise)
+    assert out["dominates"] and "i = " in out["sentence"]  # 2 x 12 mm covers a 20 mm misfit
+    assert out["spacing_needed_m"] == pytest.approx(0.00125 * 0.0015 / 0.012)
+    quiet = numerical_dominance(mset, base, {"tip": np.full(t.size, 0.002)}, lim, noise)
+    assert not quiet["dominates"]
+
+
+def test_chi2_quantile_is_scipy_stats_chi2_ppf():
+    """evidence's own chi2 quantile (scipy.special, so that a diagnosis does not import scipy.stats)
+    equals scipy.stats.chi2.ppf bit for bit at the levels the decision uses (99 %, Sidak-corrected
+    for 1..40 candidates) and a few more, nu = 1..300 and large."""
+    levels = [0.5, 0.9, 0.95, 0.99, 0.999] + [(1.0 - 0.01) ** (1.0 / m) for m in range(1, 41)]
+    for nu in [*range(1, 301), 1000, 20000]:
+        for p in levels:
+            assert chi2_quantile(p, nu) == float(chi2_dist.ppf(p, nu)), (p, nu)

@@ -1,0 +1,46 @@
+"""pysph2d.diagnose.fitting: the lattice noise of a judged chi2 (judged_chi2_sd)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from pysph2d.compare import ModelRun
+from pysph2d.diagnose import NumericalError
+from pysph2d.measurements import SYNTHETIC_DIR, load_measurements
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _one_thread(one_thread):
+    """Many tiny runs: OpenMP threads only cost time here (conftest.one_thread)."""
+
+
+def _tip_run(offset_m: float) -> ModelRun:
+    """A run whose tip is a straight line shifted by offset_m (made here, not by a model)."""
+    t = np.linspace(0.0, 2.5, 51)
+    s = np.linspace(0.0, 1.2, 241)
+    return ModelRun(t, 0.4 * t + offset_m, np.full_like(t, 0.2), np.zeros_like(t), s, np.zeros_like(s), 1.0)
+
+
+def test_the_judged_chi2_lattice_noise_is_the_jackknife_over_its_runs():
+    """Identical lattice runs give no lattice noise; runs whose tips differ (offsets made here, a zero gap to
+    the limit) give the jackknife standard deviation sqrt((m-1)/m sum (c_k - mean c)^2) of the leave-one-out
+    chi2 c_k (the formula checked here; the chi2 itself is compare's)."""
+    from pysph2d.diagnose.fitting import judged_chi2_sd
+
+    mset = load_measurements(SYNTHETIC_DIR / "control_none" / "measurements.toml")
+    zero = _tip_run(0.0)
+    gap = zero.minus(zero)
+    num = NumericalError({}, gap=gap)
+    assert judged_chi2_sd([zero] * 5, num, mset, {}) == 0.0
+    offsets = np.array([0.0, 0.004, -0.003, 0.002, 0.006])
+    runs = [_tip_run(float(e)) for e in offsets]
+    sd = judged_chi2_sd(runs, num, mset, {})
+    assert sd > 0.0
+    from pysph2d.compare import best_t0, mean_run
+
+    loo = np.array([best_t0(mean_run([r for j, r in enumerate(runs) if j != k]), mset, {})[1] for k in range(5)])
+    assert sd == pytest.approx(math.sqrt(4 / 5 * np.sum((loo - loo.mean()) ** 2)), rel=1e-12)
+    assert judged_chi2_sd(runs[:1], num, mset, {}) == 0.0  # one lattice: no spread to measure

@@ -1,0 +1,62 @@
+"""pysph2d.measure_cli: the `compare` and `diagnose` command lines (outputs, one-line errors on bad input)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from pysph2d.case import load_case
+from pysph2d.cli import main
+from pysph2d.measurements import PAPER_SET
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _one_thread(one_thread):
+    """Many tiny runs: OpenMP threads only cost time here (conftest.one_thread)."""
+
+
+def test_compare_cli_writes_figures_and_metrics(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    assert (
+        main(
+            [
+                "compare",
+                str(PAPER_SET),
+                "--particle-spacing",
+                "0.02",
+                "--effect",
+                "coulomb_friction=3",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    assert {p.name for p in out.iterdir()} == {
+        "cola_A_W67_tip.png",
+        "cola_A_W67_width.png",
+        "metrics.json",
+        "case.toml",
+    }
+    assert load_case(out / "case.toml").numerics.particle_spacing_m == 0.02  # the model as run, rerunnable
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert [r["label"] for r in metrics["runs"]][1].startswith("model + coulomb_friction")
+    assert "final tip" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    "argv, field",
+    [
+        (["compare", "missing.toml"], "measurements"),
+        (["compare", str(PAPER_SET), "--effect", "warp=1"], "--effect"),
+        (["diagnose", str(PAPER_SET), "--effects", "warp"], "--effects"),
+        (["compare", str(PAPER_SET), "--plugin", "nope.py"], "--plugin"),
+        (["diagnose", str(PAPER_SET), "--workers", "0"], "--workers: must be >= 1, got 0"),
+    ],
+)
+def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, field):
+    assert main(argv + ["--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"pysph2d: error: {field}")
+    assert not (tmp_path / "o").exists()
