@@ -202,27 +202,6 @@ def test_cache_shows_its_folder_and_clears_it(tmp_path, monkeypatch, capsys):
     assert not list(tmp_path.iterdir())
 
 
-@pytest.mark.parametrize("quick", [True, False])
-def test_a_quick_diagnosis_says_it_is_a_preview(monkeypatch, capsys, quick):
-    """--quick verdicts can be wrong where the full diagnosis is right (grid_coulomb_friction: none), so
-    its output says so; the full one does not (the diagnosis itself is stubbed: this is the CLI's part)."""
-    from pysph2d import diagnose as diagnose_pkg
-    from pysph2d.measurements import PAPER_SET
-
-    seen = {}
-
-    def fake_diagnose(path, names, settings, plugins=()):
-        seen["settings"] = settings
-        return None
-
-    monkeypatch.setattr(diagnose_pkg, "diagnose", fake_diagnose)  # measure_cli imports them when it runs
-    monkeypatch.setattr(diagnose_pkg, "summary_lines", lambda diag: ["verdict: none"])
-    assert cli.main(["diagnose", str(PAPER_SET), *(["--quick"] if quick else [])]) == 0
-    out = capsys.readouterr().out
-    assert ("is a preview" in out) is quick
-    assert (seen["settings"].iterate_top == 0) == quick  # the quick settings judge nothing at a fitted point
-
-
 @pytest.mark.parametrize(
     "argv, words",
     [

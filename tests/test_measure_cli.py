@@ -60,3 +60,24 @@ def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, field):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"pysph2d: error: {field}")
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("quick", [True, False])
+def test_a_quick_diagnosis_says_it_is_a_preview(monkeypatch, capsys, quick):
+    """--quick verdicts can be wrong where the full diagnosis is right (grid_coulomb_friction: none), so
+    its output says so; the full one does not (the diagnosis itself is stubbed: this is the CLI's part)."""
+    from pysph2d import diagnose as diagnose_pkg
+    from pysph2d.measurements import PAPER_SET
+
+    seen = {}
+
+    def fake_diagnose(path, names, settings, plugins=()):
+        seen["settings"] = settings
+        return None
+
+    monkeypatch.setattr(diagnose_pkg, "diagnose", fake_diagnose)  # measure_cli imports them when it runs
+    monkeypatch.setattr(diagnose_pkg, "summary_lines", lambda diag: ["verdict: none"])
+    assert main(["diagnose", str(PAPER_SET), *(["--quick"] if quick else [])]) == 0
+    out = capsys.readouterr().out
+    assert ("is a preview" in out) is quick
+    assert (seen["settings"].iterate_top == 0) == quick  # the quick settings judge nothing at a fitted point
