@@ -1,4 +1,4 @@
-"""Effects in the case: [[effects]] tables parsed and range-checked, run by `pysph2d run`, recorded in
+"""Effects in the case ([[effects]] tables' checks: tests/test_case.py): run by `pysph2d run`, recorded in
 the resolved case.toml (rerunnable from it), plug-ins named by a file relative to the case; the
 worked plug-in of docs/plugins.md against the steady uniform flow it must reach on an incline."""
 
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from pysph2d import cli
-from pysph2d.case import case_from_dict, load_case, to_toml
+from pysph2d.case import case_from_dict, load_case
 from pysph2d.effects import DEFAULT_CANDIDATES, PLUGIN_FILES, make_effect
 from pysph2d.errors import CaseError
 from pysph2d.measurements import load_measurements
@@ -58,37 +58,6 @@ def test_case_effects_run_as_if_passed_to_simulate():
     )
     np.testing.assert_array_equal(with_case.series["max_speed_m_s"], passed.series["max_speed_m_s"])
     assert with_case.series["max_speed_m_s"][-1] < simulate(case_from_dict(incline_layer())).series["max_speed_m_s"][-1]
-
-
-@pytest.mark.parametrize(
-    "effects, field, words",
-    [
-        ([{"name": "coulomb_friction", "phi_deg": 40.0}], "effects[0].phi_deg", "must lie in [0, 25] deg, got 40"),
-        (
-            [{"name": "bed_slip"}, {"name": "coulomb_friction", "phy_deg": 4.0}],
-            "effects[1].phy_deg",
-            "unknown parameter; allowed: phi_deg",
-        ),
-        ([{"name": "coulomb_friction", "phi_deg": "5"}], "effects[0].phi_deg", "must be a number"),
-        ([{"name": "coulomb_friction", "phi_deg": True}], "effects[0].phi_deg", "must be a number"),
-        ([{"name": "magic"}], "effects[0].name", "unknown effect 'magic'"),
-        (
-            [{"name": "coulomb_friction", "phi_deg": 5.0}, {"name": "coulomb_friction", "phi_deg": 3.0}],
-            "effects[1].name",
-            "'coulomb_friction' is given twice (also effects[0])",
-        ),
-        ([{"phi_deg": 4.0}], "effects[0].name", "must name an effect"),
-        ([{"name": "x", "plugin": "nowhere.py"}], "effects[0].plugin", "does not exist"),
-        ([{"name": "x", "plugin": 3}], "effects[0].plugin", "must be the name of a Python file"),
-        ("coulomb_friction", "effects", "must be an array of tables"),
-    ],
-)
-def test_bad_effect_tables_are_case_errors_naming_the_field(effects, field, words):
-    data = incline_layer()
-    data["effects"] = effects
-    with pytest.raises(CaseError, match=f"^{re.escape(field)}: ") as info:
-        case_from_dict(data)
-    assert words in str(info.value)
 
 
 def test_bad_effect_in_case_file_exits_2_and_writes_nothing(tmp_path, capsys):
@@ -144,13 +113,6 @@ def test_plugin_option_of_run_is_recorded_as_the_plugins_file(tmp_path, capsys):
     resolved = tomllib.loads((tmp_path / "o" / "case.toml").read_text())
     assert resolved["effects"][0]["plugin"] == str((PLUGINS / "cross_slope_tilt.py").resolve())
     assert PLUGIN_FILES["cross_slope_tilt"] == (PLUGINS / "cross_slope_tilt.py").resolve()
-
-
-def test_to_toml_round_trip_keeps_the_effects():
-    case = case_from_dict(_with_effects({"name": "herschel_bulkley", "n": 0.7}, {"name": "bed_slip"}))
-    again = case_from_dict(tomllib.loads(to_toml(case)), base_dir=case.base_dir)
-    assert [e.name for e in again.effects] == ["herschel_bulkley", "bed_slip"]
-    assert dict(again.effects[1].values) == {"ratio": 1.0} and dict(again.effects[0].values) == {"n": 0.7}
 
 
 def test_measurement_set_effects_join_the_case(tmp_path):

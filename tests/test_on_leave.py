@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from pysph2d.case import case_from_dict
-from pysph2d.errors import CaseError, SimulationError
+from pysph2d.errors import SimulationError
 from pysph2d.solver import simulate
 from tests.helpers import SITE_X0_M, plane_site_case, write_plane_tif
 
@@ -42,12 +42,6 @@ def test_remove_goes_on_and_accounts_for_every_cubic_metre(tmp_path):
     assert np.isfinite(x[0]).all() and np.isnan(x[-1]).any()
     gone = np.isnan(x[-1])
     np.testing.assert_allclose(res.snapshots["volume_m3"][0][gone].sum(), lost[-1], rtol=1e-12)
-
-
-def test_on_leave_is_checked(tmp_path):
-    data = plane_site_case("dem.tif", terrain={"on_leave": "bounce"})
-    with pytest.raises(CaseError, match="terrain.on_leave: must be one of"):
-        case_from_dict(data, base_dir=tmp_path)
 
 
 def _holed(tmp_path, on_leave):

@@ -1,5 +1,5 @@
 """pysph2d sweep: the file's checks, the design, the values put into the case, failed runs kept as rows,
-the written files, and the per-cell exceedance reduction."""
+and the written files (the per-cell exceedance reduction: tests/ensembles/test_maps.py)."""
 
 from __future__ import annotations
 
@@ -7,12 +7,10 @@ import csv
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from pysph2d.cli import main
 from pysph2d.ensembles import open_ensemble
-from pysph2d.ensembles.maps import exceedance_maps
 from pysph2d.ensembles.sweep import apply_values, load_sweep, run_sweep
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -128,18 +126,6 @@ def test_one_worker_and_two_give_the_same_rows(tmp_path):
     key = lambda r: (r.index, r.inputs, r.status, r.final_tip_m, r.final_width_m, r.stop_time_s, r.steps)  # noqa: E731
     assert [key(r) for r in a] == [key(r) for r in b]
     assert len({r.final_tip_m for r in a}) == 3  # three different runs, not one repeated
-
-
-def test_exceedance_maps_by_hand():
-    peaks = [np.array([[0.0, 0.02], [0.01, np.nan]]), np.array([[0.005, 0.03], [0.0, 0.2]])]
-    m = exceedance_maps(peaks, [0.001, 0.025])
-    np.testing.assert_array_equal(m["p_exceed_0.001m"], [[0.5, 1.0], [0.5, 1.0]])
-    np.testing.assert_array_equal(m["p_exceed_0.025m"], [[0.0, 0.5], [0.0, 1.0]])
-    np.testing.assert_allclose(m["mean_m"], [[0.0025, 0.025], [0.005, 0.2]])
-    np.testing.assert_allclose(m["p05_m"][0, 1], 0.0205)  # linear between 0.02 and 0.03
-    np.testing.assert_allclose(m["p95_m"][0, 1], 0.0295)
-    never = exceedance_maps([np.array([np.nan, 1.0])] * 2, [0.5])  # a cell no run reached stays NaN
-    assert np.isnan(never["p_exceed_0.5m"][0]) and np.isnan(never["mean_m"][0]) and never["p95_m"][1] == 1.0
 
 
 def test_an_interrupted_sweep_keeps_the_runs_done(tmp_path, monkeypatch):

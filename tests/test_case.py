@@ -1,0 +1,57 @@
+"""pysph2d.case: a case built from plain data, its checks naming the field, and its TOML round trip."""
+
+from __future__ import annotations
+
+import re
+import tomllib
+
+import pytest
+
+from pysph2d.case import case_from_dict, to_toml
+from pysph2d.errors import CaseError
+from tests.helpers import incline_layer, plane_site_case
+from tests.test_case_effects import _with_effects
+
+
+@pytest.mark.parametrize(
+    "effects, field, words",
+    [
+        ([{"name": "coulomb_friction", "phi_deg": 40.0}], "effects[0].phi_deg", "must lie in [0, 25] deg, got 40"),
+        (
+            [{"name": "bed_slip"}, {"name": "coulomb_friction", "phy_deg": 4.0}],
+            "effects[1].phy_deg",
+            "unknown parameter; allowed: phi_deg",
+        ),
+        ([{"name": "coulomb_friction", "phi_deg": "5"}], "effects[0].phi_deg", "must be a number"),
+        ([{"name": "coulomb_friction", "phi_deg": True}], "effects[0].phi_deg", "must be a number"),
+        ([{"name": "magic"}], "effects[0].name", "unknown effect 'magic'"),
+        (
+            [{"name": "coulomb_friction", "phi_deg": 5.0}, {"name": "coulomb_friction", "phi_deg": 3.0}],
+            "effects[1].name",
+            "'coulomb_friction' is given twice (also effects[0])",
+        ),
+        ([{"phi_deg": 4.0}], "effects[0].name", "must name an effect"),
+        ([{"name": "x", "plugin": "nowhere.py"}], "effects[0].plugin", "does not exist"),
+        ([{"name": "x", "plugin": 3}], "effects[0].plugin", "must be the name of a Python file"),
+        ("coulomb_friction", "effects", "must be an array of tables"),
+    ],
+)
+def test_bad_effect_tables_are_case_errors_naming_the_field(effects, field, words):
+    data = incline_layer()
+    data["effects"] = effects
+    with pytest.raises(CaseError, match=f"^{re.escape(field)}: ") as info:
+        case_from_dict(data)
+    assert words in str(info.value)
+
+
+def test_to_toml_round_trip_keeps_the_effects():
+    case = case_from_dict(_with_effects({"name": "herschel_bulkley", "n": 0.7}, {"name": "bed_slip"}))
+    again = case_from_dict(tomllib.loads(to_toml(case)), base_dir=case.base_dir)
+    assert [e.name for e in again.effects] == ["herschel_bulkley", "bed_slip"]
+    assert dict(again.effects[1].values) == {"ratio": 1.0} and dict(again.effects[0].values) == {"n": 0.7}
+
+
+def test_on_leave_is_checked(tmp_path):
+    data = plane_site_case("dem.tif", terrain={"on_leave": "bounce"})
+    with pytest.raises(CaseError, match="terrain.on_leave: must be one of"):
+        case_from_dict(data, base_dir=tmp_path)
