@@ -137,8 +137,8 @@ class NumericsSpec:
     periodic_y_m: float = 0.0
     periodic_x0_m: float = 0.0
     periodic_y0_m: float = 0.0
-    # end early once every particle is exactly at rest; ignored when the run has effects (an effect
-    # may act later, a gate lifted at t > 0, so rest is no fixed point): those runs go to end_time_s
+    # end early once every particle is exactly at rest; with effects only when every one is `steady`
+    # (acts on the state alone; a gate lifted at t > 0 is not, rest is then no fixed point: end_time_s)
     stop_at_rest: bool = True
     max_steps: int = 10_000_000
     memory_limit_mb: float = 0.0  # refuse cases estimated above this; 0: half this machine's memory

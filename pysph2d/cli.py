@@ -265,7 +265,7 @@ def build_parser() -> argparse.ArgumentParser:
         "One subcommand per job; `pysph2d COMMAND --help` describes its options.",
         epilog="exit status: 0 done, 1 a verification rung failed (verify), 2 bad input (one line naming\n"
         "the field, nothing written), 3 a run that failed (unstable, particle off the terrain),\n"
-        "130 interrupted, 70 an internal error (a bug: --debug shows the traceback).",
+        "130 / 143 interrupted (Ctrl-C / SIGTERM), 70 an internal error (a bug: --debug shows the traceback).",
     )
     parser.add_argument("--version", action=_Version)
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error (or PYSPH2D_DEBUG=1)")

@@ -144,14 +144,18 @@ def _finish(
 
 def hazard_maps(result: Result, terrain: Terrain | None = None) -> HazardMaps:
     """The five maps of a run: those sampled every step if it ran with simulate(..., peaks=True), else
-    from its snapshots at every output time (simulate(..., snapshots="all"))."""
+    from its snapshots at every output time (simulate(..., snapshots="all")). A run that kept only its
+    last snapshot has no peaks to read (they would be those of the last time): a ValueError."""
     if result.maps is not None:
         return result.maps
     case = result.case
     terrain = terrain or make_terrain(case.terrain, case.base_dir)
     snaps = result.snapshots
-    if not snaps:
-        raise ValueError("the result has no particle snapshots (simulate with snapshots='all')")
+    if not snaps or snaps["time_s"].size < len(result.series.get("time_s", ())):
+        raise ValueError(
+            "the result kept particle snapshots at fewer times than its outputs: simulate with "
+            "snapshots='all' or peaks=True for its hazard maps"
+        )
     acc = PeakRecorder(terrain, case)
     times = snaps["time_s"]
     for k in range(times.size):

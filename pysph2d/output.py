@@ -93,8 +93,9 @@ def _move_in(stage: Path, out: Path, failed: str) -> None:
 
 
 def write_result(result: Result, out_dir: str | Path, failed: str = "") -> Path:
-    """Write DIR/series.csv, DIR/particles.npz and DIR/case.toml (staged, then moved in);
-    `failed` (the reason) adds DIR/FAILED. Write errors are CaseErrors on --out."""
+    """Write DIR/series.csv, DIR/particles.npz and DIR/case.toml, and for a DEM case its five maps
+    (GeoTIFF, ESRI ASCII with .prj), site.json, quicklook.png and particles.pvd with vtu/ (staged, then
+    moved in); `failed` (the reason) adds DIR/FAILED. Write errors are CaseErrors on --out."""
     out = Path(out_dir)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)

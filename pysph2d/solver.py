@@ -253,14 +253,18 @@ class Result:
 
     @property
     def final_tip_m(self) -> float:
+        """The tip at the last output time: m along the bed from the release's front (the gate)."""
         return float(self.series["tip_m"][-1])
 
     @property
     def final_width_m(self) -> float:
+        """The width at the last output time, m (the region thicker than output.thickness_threshold_m)."""
         return float(self.series["width_m"][-1])
 
     @property
     def stop_time_s(self) -> float:
+        """When the tip stopped: the first output time from which it stays within 1 mm of its final
+        value, s (NaN when only the last output is there: it had not settled by the end)."""
         return stop_time(self.series["time_s"], self.series["tip_m"])
 
 

@@ -16,7 +16,8 @@ SCHEDULER_HELP = (
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    """Run a case over sampled material, effect and numerics values; write runs.csv and the Sobol indices."""
+    """Run a case over sampled material, effect and numerics values; write runs.csv and sweep.json (with
+    saltelli sampling the Sobol indices, for a DEM case the exceedance maps)."""
     from .ensembles import open_ensemble, scheduler_address
     from .ensembles.sweep import load_sweep, run_sweep, write_sweep
     from .errors import SimulationError

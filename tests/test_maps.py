@@ -7,7 +7,7 @@ import rasterio
 from pysph2d.case import case_from_dict
 from pysph2d.maps import MAP_NAMES, hazard_maps, write_maps
 from pysph2d.release import make_release
-from pysph2d.solver import Result
+from pysph2d.solver import Result, simulate
 from pysph2d.terrain import make_terrain
 from tests.helpers import SITE_CRS, plane_site_case, write_plane_tif
 
@@ -123,3 +123,13 @@ def test_a_release_at_rest_keeps_its_volume_in_the_deposit_map(tmp_path):
     obs = site_observables(maps, terrain, top)
     assert obs.deposit_volume_m3 == pytest.approx(res.info["released_volume_m3"], rel=0.02)
     assert obs.deposit_centroid_x_m == pytest.approx(case.release.centre_x_m, abs=0.01)
+
+
+def test_a_run_that_kept_only_its_last_snapshot_has_no_maps_to_read(tmp_path):
+    """Its "peaks" would be those of the last time (a valley at 20 s: 1.60 m against 5.19 m sampled every
+    step): refused, naming what to simulate with."""
+    write_plane_tif(tmp_path / "dem.tif", slope_deg=15.0)
+    case = case_from_dict(plane_site_case("dem.tif", numerics={"end_time_s": 0.3}), base_dir=tmp_path)
+    res = simulate(case, snapshots="last")
+    with pytest.raises(ValueError, match="snapshots='all' or peaks=True"):
+        hazard_maps(res)
