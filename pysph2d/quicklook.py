@@ -54,7 +54,8 @@ def write_quicklook(
     ax.set_xlabel("x (m, DEM CRS)")
     ax.set_ylabel("y (m, DEM CRS)")
     ax.ticklabel_format(useOffset=False, style="plain")
-    ax.legend(loc="upper right", fontsize=8)
+    if ax.get_legend_handles_labels()[0]:  # a dry run with no release or path drawn has nothing to list
+        ax.legend(loc="upper right", fontsize=8)
     ax.set_title(title or "deposit, affected area and release")
     fig.tight_layout()
     fig.savefig(path, dpi=100)

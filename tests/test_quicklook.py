@@ -56,8 +56,8 @@ def test_a_png_of_sensible_size_with_outline_release_and_path(tmp_path):
     assert rgb.std() > 0.05  # not a blank canvas
 
 
-# with nothing labelled, matplotlib warns that the legend is empty (pysph2d.quicklook draws it anyway)
-@pytest.mark.filterwarnings("ignore:No artists with labels found to put in legend")
+# with nothing labelled there is no legend to draw (matplotlib warned about an empty one before)
+@pytest.mark.filterwarnings("error")  # no legend without labelled artists (matplotlib warned)
 def test_a_dry_run_without_release_or_path_still_draws(tmp_path):
     """Nothing affected, no release outline, no path: still a PNG (no contour of an empty mask)."""
     terrain, maps = _inputs(40, 40, wet=False)

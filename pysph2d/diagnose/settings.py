@@ -58,7 +58,7 @@ QUICK_SETTINGS = FitSettings(
 
 
 LEVEL_RATIO = 2.0  # spacing ratio between the levels of the approximation-error model
-TWO_LEVEL_ORDER = 1.0  # the order assumed when only two levels are run (quick): fronts, theory.md 3
+TWO_LEVEL_ORDER = 1.0  # the order assumed when the limit comes from two levels (quick: i/4 and i/2), theory.md 3
 
 
 def num_or_none(v: float) -> float | None:
