@@ -173,7 +173,7 @@ def diagnose(
         if getattr(settings, name) < 1:
             raise CaseError(f"settings.{name}", f"evaluation budgets must be >= 1, got {getattr(settings, name)}")
     if not settings.particle_spacing_m > 0:
-        raise CaseError("--particle-spacing", f"must be a spacing > 0 m, got {settings.particle_spacing_m}")
+        raise CaseError("settings.particle_spacing_m", f"must be a spacing > 0 m, got {settings.particle_spacing_m}")
     for name in ("ensemble", "finest_ensemble", "judge_ensemble"):
         if not 1 <= getattr(settings, name) <= len(LATTICE_FACTORS):
             raise CaseError(f"settings.{name}", f"lattices must lie in [1, {len(LATTICE_FACTORS)}]")

@@ -177,3 +177,20 @@ def test_lattice_counts_outside_the_lattices_are_refused(tmp_path):
     for bad in ({"judge_ensemble": 6}, {"ensemble": 0}, {"finest_ensemble": 9}):
         with pytest.raises(CaseError, match=next(iter(bad))):
             diagnose(tmp_path / "absent.toml", settings=FitSettings(**bad))
+
+
+@pytest.mark.parametrize(
+    "change, field",
+    [
+        ({"workers": 0}, "--workers: must be >= 1, got 0"),
+        ({"base_evals": 0}, "settings.base_evals: evaluation budgets must be >= 1, got 0"),
+        ({"particle_spacing_m": 0.0}, "settings.particle_spacing_m: must be a spacing > 0 m, got 0.0"),
+    ],
+)
+def test_bad_settings_are_refused_before_any_run(change, field):
+    """From Python as from the command line: one CaseError naming the setting, before the fits start."""
+    from pysph2d.errors import CaseError
+
+    with pytest.raises(CaseError) as err:
+        diagnose(_set("control_none"), ["coulomb_friction"], settings=replace(QUICK_SETTINGS, **change))
+    assert str(err.value) == field
