@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from .errors import CaseError
+from .errors import CaseError, first_repeat
 
 KERNELS = ("cubic_spline", "wendland_c2")
 TERRAIN_KINDS = ("flume", "plane", "dem_file")
@@ -548,6 +548,9 @@ def validate_effects(case: Case) -> None:
 
     for i, spec in enumerate(case.effects):
         effect_class(spec, case.base_dir, f"effects[{i}]").checked_values(dict(spec.values), f"effects[{i}]")
-        first = next(j for j, other in enumerate(case.effects) if other.name == spec.name)
-        if first < i:  # both would act: two Coulomb angles would add up, not replace one another
-            raise CaseError(f"effects[{i}].name", f"{spec.name!r} is given twice (also effects[{first}]): give it once")
+    repeat = first_repeat([spec.name for spec in case.effects])
+    if repeat is not None:  # both would act: two Coulomb angles would add up, not replace one another
+        i, j = repeat
+        raise CaseError(
+            f"effects[{i}].name", f"{case.effects[i].name!r} is given twice (also effects[{j}]): give it once"
+        )

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Hashable, Sequence
+
 
 class CaseError(ValueError):
     """Invalid input: names the offending field and what is allowed."""
@@ -24,3 +26,14 @@ class SimulationError(RuntimeError):
 def fmt_m(value: float) -> str:
     """A coordinate in m with mm precision (fixed decimals: UTM values stay readable)."""
     return f"{value:.3f}"
+
+
+def first_repeat(names: Sequence[Hashable]) -> tuple[int, int] | None:
+    """(i, j): the first entry i that repeats an earlier entry j, or None when all differ (for the
+    one-line error that names both: two [[effects]] of one name, a key swept twice)."""
+    seen: dict[Hashable, int] = {}
+    for i, name in enumerate(names):
+        if name in seen:
+            return i, seen[name]
+        seen[name] = i
+    return None

@@ -175,6 +175,14 @@ def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = 
     return MeasurementSet(name, description, material, uncertainty, observables, case, t0_unc, path, maps=maps)
 
 
+# what each observable's columns are measured against in _on_the_bed: (column, bound, what)
+_ON_THE_BED = {
+    "tip": (("value_m", "along the bed", "a tip"),),
+    "width": (("value_m", "its width", "a width"),),
+    "deposit": (("distance_m", "along the bed", "a distance"), ("value_m", "its width", "a deposit thickness")),
+}
+
+
 def _on_the_bed(observables: Sequence[Observable], case: Case) -> None:
     """Every measured length fits the built-in flume or plane the set is compared on: tips and deposit
     distances within its length along the bed, widths and deposit thicknesses within its width (a
@@ -182,19 +190,15 @@ def _on_the_bed(observables: Sequence[Observable], case: Case) -> None:
     t = case.terrain
     if t.kind not in ("flume", "plane"):
         return
-    cos = 1.0 if t.kind == "flume" else math.cos(math.radians(t.incline_deg))
-    along = t.incline_length_m + t.runout_length_m if t.kind == "flume" else t.length_m / cos
+    along = (
+        t.incline_length_m + t.runout_length_m
+        if t.kind == "flume"
+        else t.length_m / math.cos(math.radians(t.incline_deg))
+    )
     bounds = {"along the bed": along, "its width": t.width_m}
     for k, ob in enumerate(observables):
-        checks = {
-            "tip": [("value_m", ob.value_m, "along the bed", "a tip")],
-            "width": [("value_m", ob.value_m, "its width", "a width")],
-            "deposit": [
-                ("distance_m", ob.axis, "along the bed", "a distance"),
-                ("value_m", ob.value_m, "its width", "a deposit thickness"),
-            ],
-        }[ob.kind]
-        for column, values, bound, what in checks:
+        for column, bound, what in _ON_THE_BED[ob.kind]:
+            values = ob.axis if column == "distance_m" else ob.value_m
             bad = np.flatnonzero(np.abs(values) > bounds[bound])
             if bad.size:
                 r = int(bad[0])

@@ -50,7 +50,7 @@ def make_release(case: Case, terrain: Terrain) -> Release:
         raise CaseError(
             "numerics.particle_spacing_m",
             f"must give the release at least {MIN_PARTICLES} particles, got {d:g} m: {rel.x.size} "
-            f"particle{'s' if rel.x.size > 1 else ''} ({_enough(case, terrain, d)})",
+            f"particle{'s' if rel.x.size > 1 else ''} ({_finer_that_gives_enough(case, terrain, d)})",
         )
     off = terrain.off_dem(rel.x, rel.y)
     if off.any():
@@ -92,7 +92,7 @@ def _build(case: Case, terrain: Terrain, d: float) -> Release:
     return _wedge(spec, terrain, d)
 
 
-def _enough(case: Case, terrain: Terrain, d: float) -> str:
+def _finer_that_gives_enough(case: Case, terrain: Terrain, d: float) -> str:
     """'0.025 m gives 24': the first of d/2, d/4, ... (down to d/1024) that gives MIN_PARTICLES, for the message."""
     for k in range(1, 11):
         n = _build(case, terrain, d / 2**k).x.size

@@ -54,7 +54,7 @@ from scipy import stats
 from scipy.stats import qmc
 
 from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, load_case
-from ..errors import CaseError, SimulationError
+from ..errors import CaseError, SimulationError, first_repeat
 from ..guard import as_if_created
 from .executor import Ensemble
 from .maps import DEFAULT_THRESHOLDS_M, MapReducer, PeakThicknessMaps
@@ -248,9 +248,10 @@ def load_sweep(path: str | Path) -> Sweep:
     for i, prm in enumerate(params):
         if prm.key in fixed:
             raise CaseError(f"sweep.parameters[{i}].key", f"{prm.key!r} is also in [fixed]: fix it or sweep it")
-        first = next(j for j, q in enumerate(params) if q.key == prm.key)
-        if first < i:
-            raise CaseError(f"sweep.parameters[{i}].key", f"{prm.key!r} is swept twice (also parameters[{first}])")
+    repeat = first_repeat([prm.key for prm in params])
+    if repeat is not None:
+        i, j = repeat
+        raise CaseError(f"sweep.parameters[{i}].key", f"{params[i].key!r} is swept twice (also parameters[{j}])")
     thresholds = _thresholds(data.get("maps"), case)
     sweep = Sweep(path, case, params, method, samples, seed, plug, thresholds)
     if sweep.runs > MAX_RUNS:
