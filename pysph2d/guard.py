@@ -159,17 +159,19 @@ def _check_ancestors(path: Path, field: str) -> Path:
 def check_out_dir(
     path: str | Path, field: str = "--out", inputs: Iterable[str | Path] = (), overwrite: bool = False
 ) -> Path:
-    """An output folder that can be written, holds no input and (unless overwrite) is new or empty."""
+    """An output folder that can be written, holds no input at any depth (a writer may replace a subfolder
+    whole, as a sweep's maps/) and (unless overwrite) is new or empty."""
     out = Path(path).absolute()
     if out.exists() and not out.is_dir():
         raise CaseError(field, f"{path} is a file; give a folder for the outputs")
+    top = out.resolve()
     for item in inputs:
-        p = Path(item).absolute()
-        if p.resolve().parent == out.resolve() or p.resolve() == out.resolve():
+        p = Path(item).absolute().resolve()
+        if p == top or top in p.parents:
             raise CaseError(
                 field,
-                f"{path} holds the input {p.name}; writing there would overwrite or mix "
-                "with the inputs: choose another folder",
+                f"{path} holds the input {p.relative_to(top) if p != top else p.name}; writing there would "
+                "overwrite or mix with the inputs: choose another folder",
             )
     if out.is_dir():
         if any(out.iterdir()) and not overwrite:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 SCHEDULER_HELP = (
     "run on Dask: the address of a running scheduler (tcp://HOST:8786), or local to start a LocalCluster "
@@ -22,10 +23,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .ensembles.sweep import load_sweep, run_sweep, write_sweep
     from .errors import SimulationError
     from .guard import check_out_dir, write_text_atomic
-    from .preflight import check_resources
+    from .preflight import check_resources, input_files
 
     sweep = load_sweep(args.sweep)
-    out = check_out_dir(args.out, "--out", [sweep.path, *sweep.plugins], overwrite=args.overwrite)
+    inputs: list[str | Path] = [sweep.path, *sweep.plugins]
+    if sweep.case_file is not None:
+        inputs += input_files(sweep.case_file, sweep.case)
+    out = check_out_dir(args.out, "--out", inputs, overwrite=args.overwrite)
     check_resources(sweep.case)
     started = time.perf_counter()
     with open_ensemble(args.workers, scheduler_address(args.scheduler)) as ens:

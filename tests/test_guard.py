@@ -25,3 +25,22 @@ def test_the_umask_is_the_process_one():
     mask = os.umask(UMASK)  # set it to what guard read; what it was must be the same
     os.umask(mask)
     assert mask == UMASK
+
+
+def test_an_output_folder_holding_an_input_at_any_depth_is_refused(tmp_path):
+    """check_out_dir: a writer may replace a subfolder of --out whole (a sweep's maps/), so an input anywhere
+    below the folder is refused, even with overwrite, naming the input by its place in the folder."""
+    import pytest
+
+    from pysph2d.errors import CaseError
+    from pysph2d.guard import check_out_dir
+
+    (tmp_path / "maps").mkdir()
+    dem = tmp_path / "maps" / "dem.tif"
+    dem.write_bytes(b"x")
+    with pytest.raises(CaseError) as err:
+        check_out_dir(tmp_path, "--out", [dem], overwrite=True)
+    assert err.value.field == "--out" and "maps/dem.tif" in str(err.value)
+    other = tmp_path.parent / f"{tmp_path.name}_inputs"
+    other.mkdir()
+    assert check_out_dir(tmp_path, "--out", [other / "dem.tif"], overwrite=True) == tmp_path

@@ -108,6 +108,7 @@ class Sweep:
     seed: int
     plugins: tuple[str, ...] = ()
     thresholds_m: tuple[float, ...] = ()  # the [maps] thresholds; () when the case has no DEM (no maps)
+    case_file: Path | None = None  # the case file the sweep names (its inputs are the sweep's too)
 
     @property
     def has_maps(self) -> bool:
@@ -218,7 +219,8 @@ def load_sweep(path: str | Path) -> Sweep:
     plug = tuple(str((path.parent / p).resolve()) for p in plugins)
     for p in plug:
         load_plugin(p, "sweep.plugins")
-    case = load_case(path.parent / data["case"])
+    case_file = path.parent / data["case"]
+    case = load_case(case_file)
     fixed = data.get("fixed", {})
     if not isinstance(fixed, Mapping):
         raise CaseError("sweep.fixed", 'must be a table of "KEY" = value')
@@ -253,7 +255,7 @@ def load_sweep(path: str | Path) -> Sweep:
         i, j = repeat
         raise CaseError(f"sweep.parameters[{i}].key", f"{params[i].key!r} is swept twice (also parameters[{j}])")
     thresholds = _thresholds(data.get("maps"), case)
-    sweep = Sweep(path, case, params, method, samples, seed, plug, thresholds)
+    sweep = Sweep(path, case, params, method, samples, seed, plug, thresholds, case_file)
     if sweep.runs > MAX_RUNS:
         raise CaseError("sweep.sampling.samples", f"{sweep.runs} runs; allowed: at most {MAX_RUNS}")
     return sweep
