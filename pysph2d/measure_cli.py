@@ -207,7 +207,7 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     )
     # absolute paths: the workers (Dask's may have another working folder) read the set and the plug-ins
     plugins = [str(Path(p).resolve()) for p in args.plugin or ()]
-    diag = diagnose(Path(args.measurements).resolve(), names, settings, plugins=plugins)
+    diag = diagnose(Path(mset.path).resolve(), names, settings, plugins=plugins)
     for line in summary_lines(diag):
         print(line)
     if args.quick:
@@ -236,7 +236,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
         description=f"{_cmd_compare.__doc__} Bad input is refused before the model runs; "
         "a model run that fails is exit status 3, with nothing written.",
     )
-    cmp_.add_argument("measurements", help="measurement set TOML file")
+    cmp_.add_argument("measurements", help="measurement set: its TOML file, or a folder holding measurements.toml")
     cmp_.add_argument(
         "--effect",
         action="append",
@@ -256,7 +256,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
         description=f"{_cmd_diagnose.__doc__} The output places are checked writable before "
         "the fits start (a diagnosis takes minutes).",
     )
-    dia.add_argument("measurements", help="measurement set TOML file")
+    dia.add_argument("measurements", help="measurement set: its TOML file, or a folder holding measurements.toml")
     dia.add_argument("--effects", default="all", help="all (default) or a comma-separated list of effect names")
     dia.add_argument("--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses")
     dia.add_argument("--json", help="write the diagnosis JSON here")

@@ -138,16 +138,30 @@ class MeasurementSet:
 
 
 def load_measurements(path: str | Path) -> MeasurementSet:
-    """Read and validate a measurement-set TOML file and the CSV files it names."""
+    """Read and validate a measurement-set TOML file and the CSV files it names (a folder is read as its
+    measurements.toml, the layout of the shipped sets)."""
     from .guard import read_text
 
-    path = Path(path)
+    path = set_file(path)
     text = read_text(path, "measurements", "the measurement set")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError("measurements", f"{path} is not valid TOML: {exc}") from None
     return measurements_from_dict(data, path.resolve().parent, str(path))
+
+
+SET_FILE = "measurements.toml"  # the file a set's folder holds
+
+
+def set_file(path: str | Path) -> Path:
+    """The set's TOML file: path itself, or a folder's measurements.toml (CaseError when it has none)."""
+    path = Path(path)
+    if not path.is_dir():
+        return path
+    if not (path / SET_FILE).is_file():
+        raise CaseError("measurements", f"{path} is a folder without {SET_FILE}; give the set's TOML file")
+    return path / SET_FILE
 
 
 def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = "") -> MeasurementSet:

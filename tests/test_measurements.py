@@ -179,3 +179,15 @@ def test_lengths_that_do_not_fit_the_flume_are_refused(tmp_path, kind, rows, col
 def test_missing_toml_is_a_case_error(tmp_path):
     with pytest.raises(CaseError, match="^measurements: cannot read"):
         load_measurements(tmp_path / "nothing.toml")
+
+
+def test_a_sets_folder_reads_its_measurements_toml(tmp_path):
+    """The shipped sets are folders: a folder reads as its measurements.toml; one without it is refused in
+    one line naming the file it lacks (it used to be the OS's 'Is a directory')."""
+    path = shipped_sets()["control_none"]
+    assert path.name == "measurements.toml"
+    by_folder, by_file = load_measurements(path.parent), load_measurements(path)
+    assert by_folder.path == str(path) and by_folder.name == by_file.name
+    np.testing.assert_array_equal(by_folder.observable("tip").value_m, by_file.observable("tip").value_m)
+    with pytest.raises(CaseError, match="^measurements: .* is a folder without measurements.toml"):
+        load_measurements(tmp_path)
