@@ -155,6 +155,8 @@ def build(out_dir: Path, quick: bool) -> Section:
         )
         body.append(f"<h3>{html.escape(name)}</h3><p>{html.escape(summ['reason'])}.{html.escape(extra)}</p>")
         body += [figure_html(f.name) for f in files]
+    makers, makers_data = makers_html()
+    body.append(makers)
     body.append(detectability_html())
     independent = [
         {
@@ -173,9 +175,46 @@ def build(out_dir: Path, quick: bool) -> Section:
         {
             "measurements": {"quick": quick, "correct": n_ok, "synthetic_sets": len(synthetic), "sets": summary},
             "independent_sets": independent,
+            "makers_apart": makers_data,
         },
         anchor="measurements",
     )
+
+
+def makers_html() -> tuple[str, list[dict[str, Any]]]:
+    """The two makers side by side on each truth they share (grid_sets.makers_apart): the table and its rows."""
+    from pysph2d.measurements import SYNTHETIC_DIR
+
+    rows, data = [], []
+    for sph, grid in grid_sets.same_truth_pairs():
+        r = grid_sets.makers_apart(SYNTHETIC_DIR / sph, grid_sets.SET_DIR / grid)
+        data.append({"sph_set": sph, "grid_set": grid, **r})
+        obs = r["observables"]
+        cells = [
+            html.escape(sph),
+            html.escape(grid),
+            f"{r['chi2']:.1f} / {r['n']}",
+            *(
+                f"{obs[k]['chi2']:.1f} / {obs[k]['n']} ({1000 * obs[k]['mean_difference_m']:+.1f})"
+                for k in ("tip", "width", "deposit")
+                if k in obs
+            ),
+            f"{100 * r['final_tip_m']['sph']:.1f} / {100 * r['final_tip_m']['grid']:.1f}",
+            f"{100 * r['final_width_m']['sph']:.1f} / {100 * r['final_width_m']['grid']:.1f}",
+        ]
+        rows.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+    if not rows:
+        return "", data
+    table = (
+        "<h3>The two makers on the same truth</h3><p>Where an SPH-made and a grid-made set hide the same effect in "
+        "the same stated material, they are two methods' pictures of one physical truth with two noise draws. "
+        "χ² of their difference with σ√2, about n if the two truths were the same (a little more on the deposit, "
+        "read to 1 mm); in brackets the mean difference, SPH minus grid, mm; final tip and width of the two "
+        "truth runs, cm (<code>grid_sets.makers_apart</code>, from the shipped files, no run).</p>"
+        "<table><tr><th>SPH-made</th><th>grid-made</th><th>χ² / n</th><th>tip</th><th>width</th><th>deposit</th>"
+        "<th>final tip SPH / grid</th><th>final width SPH / grid</th></tr>" + "".join(rows) + "</table>"
+    )
+    return table, data
 
 
 def mixed_commits(data: dict[str, Any]) -> str:

@@ -28,6 +28,7 @@ import numpy as np
 
 from pysph2d.compare import ModelRun
 from pysph2d.effects import DEFAULT_CANDIDATES, Effect, make_effect
+from pysph2d.measurements import SYNTHETIC_DIR, load_measurements
 from pysph2d.synthetic import (
     SEED,
     SIGMA_M,
@@ -143,6 +144,44 @@ def generate(
 ) -> list[Path]:
     """Run the truth of each named set at cells of cell_m and write it once per trial."""
     return write_sets(out_dir, truth_runs(names, cell_m), trials, cell_m)
+
+
+def same_truth_pairs(sph_dir: Path = SYNTHETIC_DIR, grid_dir: Path = SET_DIR) -> list[tuple[str, str]]:
+    """(SPH-made set, grid-made set) pairs that hide the same effects in the same stated material: the same
+    physical truth made by the two methods (their noise draws differ)."""
+    pairs = []
+    for sph in sorted(p.parent for p in sph_dir.glob("*/truth.json")):
+        a = json.loads((sph / "truth.json").read_text())
+        for grid in sorted(p.parent for p in grid_dir.glob("*/truth.json")):
+            b = json.loads((grid / "truth.json").read_text())
+            if a["effects"] == b["effects"] and b.get("stated_material", STATED) == STATED:
+                pairs.append((sph.name, grid.name))
+    return pairs
+
+
+def makers_apart(sph_set: Path, grid_set: Path) -> dict[str, Any]:
+    """How far apart two makers' sets of one truth are: per observable and in all, the chi2 of their
+    difference with sigma sqrt(2) (two independent noise draws), about n if the two truths were the same
+    (a little more on the deposit, whose 1 mm reading adds 1/6 mm^2 to the 2 mm^2 of the two draws), and the
+    mean difference (SPH minus grid); with each truth's final tip and width."""
+    a, b = load_measurements(sph_set), load_measurements(grid_set)
+    out: dict[str, Any] = {"observables": {}}
+    for oa in a.observables:
+        ob = b.observable(oa.kind)
+        if ob is None or not np.array_equal(oa.axis, ob.axis):
+            raise ValueError(f"{sph_set} and {grid_set} do not observe {oa.kind} at the same points")
+        d = oa.value_m - ob.value_m
+        out["observables"][oa.kind] = {
+            "chi2": float(np.sum((d / (np.sqrt(2.0) * oa.sigma_m)) ** 2)),
+            "n": int(d.size),
+            "mean_difference_m": float(np.mean(d)),
+        }
+    out["chi2"] = sum(v["chi2"] for v in out["observables"].values())
+    out["n"] = sum(v["n"] for v in out["observables"].values())
+    ta, tb = (json.loads((p.parent / "truth.json").read_text()) for p in (Path(a.path), Path(b.path)))
+    for key in ("final_tip_m", "final_width_m"):
+        out[key] = {"sph": ta[key], "grid": tb[key]}
+    return out
 
 
 def refuse_cell_m(parser: argparse.ArgumentParser, cell_m: float) -> None:

@@ -172,3 +172,38 @@ def test_a_grid_truth_is_run_once_and_read_back(tmp_path, monkeypatch):
     monkeypatch.setenv("PYSPH2D_CACHE", "0")
     gridflow.cached_run_grid(case, gate, 0.0025)
     assert len(calls) == 4
+
+
+def _made(folder, name, effects, tip_m, deposit_m):
+    """A set as the makers write it: a constant tip and deposit, width 0.2 m, and a truth.json."""
+    from pysph2d.synthetic import DEPOSIT_S_M, STATED, TIMES_S, write_set
+
+    data = {
+        "tip": np.full(TIMES_S.size, tip_m),
+        "width": np.full(TIMES_S.size, 0.2),
+        "deposit": np.full(DEPOSIT_S_M.size, deposit_m),
+    }
+    truth = {"effects": effects, "stated_material": STATED, "final_tip_m": tip_m, "final_width_m": 0.2}
+    write_set(folder / name, name, "test", data, truth)
+    return folder / name
+
+
+def test_the_makers_sets_of_one_truth_are_paired_and_their_distance_is_counted(tmp_path):
+    """same_truth_pairs pairs sets hiding the same effects; makers_apart, by hand: tips 6 mm apart with
+    sigma 3 mm sqrt(2) give 2 per point (41 frames), equal widths 0, deposits 1 mm apart with 1 mm sqrt(2)
+    0.5 per point (70 stations): chi2 82 + 0 + 35 = 117 over 152 points."""
+    sph, grid = tmp_path / "sph", tmp_path / "grid"
+    _made(sph, "a_control", [], 0.5, 0.003)
+    _made(sph, "a_friction", ["coulomb_friction(phi_deg=10 deg)"], 0.5, 0.003)
+    _made(grid, "g_control", [], 0.506, 0.002)
+    _made(grid, "g_drag", ["turbulent_drag(inv_xi_s2_m=0.005 s2/m)"], 0.5, 0.003)
+    assert grid_sets.same_truth_pairs(sph, grid) == [("a_control", "g_control")]
+    r = grid_sets.makers_apart(sph / "a_control" / "measurements.toml", grid / "g_control" / "measurements.toml")
+    obs = r["observables"]
+    assert obs["tip"]["chi2"] == pytest.approx(82.0) and obs["width"]["chi2"] == 0.0
+    assert obs["deposit"]["chi2"] == pytest.approx(35.0)
+    assert r["chi2"] == pytest.approx(117.0) and r["n"] == 152
+    assert obs["tip"]["mean_difference_m"] == pytest.approx(-0.006) and obs["deposit"][
+        "mean_difference_m"
+    ] == pytest.approx(0.001)
+    assert r["final_tip_m"] == {"sph": 0.5, "grid": 0.506}
