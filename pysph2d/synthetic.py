@@ -3,13 +3,16 @@
     python -m pysph2d.synthetic --out pysph2d/data/synthetic     # regenerates the shipped sets
 
 Truth runs differ from the diagnosis model (inverse crime, theory.md 5.5): particle spacing
-i = 0.875 mm (the diagnosis fits at 1 cm), Wendland C2 kernel (the diagnosis: cubic spline); and from
+i = 0.4375 mm (the diagnosis fits at 1 cm), Wendland C2 kernel (the diagnosis: cubic spline); and from
 the levels of the diagnosis's continuum limit (cubic, 5, 2.5, 1.25 and 0.625 mm), so that the correction
 is not learnt from the truth's own discretisation. The truth must stand for the continuum within the
 noise, since the diagnosis corrects towards the continuum and rightly sees the truth's own error as a
 misfit: until 2026-12-16 it ran at 3.5 mm, whose final width was 4.6 cm too wide against the grid method
 (pysph2d.verification.gridflow); then at 1.75 mm, whose Herschel-Bulkley truth still ended 0.8 cm short
-and 0.5 cm wider than at 0.875 mm (docs/continuum.md section 10), two to three times the 3 mm noise. Sets made by an
+and 0.5 cm wider than at 0.875 mm (docs/continuum.md section 10); then at 0.875 mm, whose control was
+chi2 410 over 152 points from the grid-made control of the same truth (about 152 if the truths were the
+same; 214 at 0.4375 mm, final tip 97.33 cm against the grid's 97.34 cm: docs/continuum.md section 14,
+verification.grid_sets.makers_apart). A truth at 0.4375 mm takes 13-15 minutes on one core. Sets made by an
 independent method are in pysph2d.verification.grid_sets. The truth material is off the stated one
 (yield stress +6 %, viscosity
 -5 %, within the +-10 % the set states), the time origin is shifted by +0.03 s (within +-1 frame),
@@ -35,6 +38,7 @@ from .case import Case, load_case
 from .compare import DEPOSIT_GRID_M, ModelRun, reduce_result
 from .effects import DEFAULT_CANDIDATES, Effect, Param, ParticleState, make_effect
 from .measurements import DEFAULT_CASE
+from .progress import progress_bar
 from .solver import simulate
 
 STATED = {"density": 1605.0, "yield_stress": 18.0, "viscosity": 0.04}
@@ -43,7 +47,7 @@ T0_TRUE_S = 0.03
 SIGMA_M = {"tip": 0.003, "width": 0.003, "deposit": 0.001}
 TIMES_S = np.round(np.arange(0.0, 2.0 + 1e-9, 0.05), 3)  # 20 fps
 DEPOSIT_S_M = np.round(np.arange(0.02, 1.40 + 1e-9, 0.02), 3)
-TRUTH_NUMERICS = {"particle_spacing_m": 0.000875, "kernel": "wendland_c2", "smoothing_ratio": 4.5, "end_time_s": 2.6}
+TRUTH_NUMERICS = {"particle_spacing_m": 0.0004375, "kernel": "wendland_c2", "smoothing_ratio": 4.5, "end_time_s": 2.6}
 SEED = 20261213
 
 
@@ -194,7 +198,7 @@ def generate(
         if names and name not in names:
             continue
         effects = make()
-        run = reduce_result(simulate(case, effects=effects))
+        run = reduce_result(simulate(case, effects=effects, progress=progress_bar(f"truth {name}")))
         for t in trials:
             seed = SEED + TRIAL_SEED_STRIDE * t + k
             data = observe(run, np.random.default_rng(seed))

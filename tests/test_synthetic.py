@@ -58,11 +58,13 @@ def test_the_generator_writes_the_shipped_layout(tmp_path, one_thread):
     assert truth["numerics"] == {**TRUTH_NUMERICS, **COARSE}
 
 
-@pytest.mark.slow  # the truth run at 0.875 mm: about two minutes
+@pytest.mark.slow  # the truth run at twice the truth's spacing (0.875 mm): about two minutes, not fifteen
 def test_the_generator_writes_a_set_like_the_shipped_one(tmp_path, one_thread):
-    """Same observables, axes and sigma; values equal up to noise and solver changes since generation
-    (the shipped truth.json records its commit; a solver change of a few cm means: regenerate)."""
-    generate(tmp_path, ["control_none"])
+    """Same observables, axes and sigma; values equal up to the coarser run's discretisation (about 7 mm RMS
+    from 0.4375 to 0.875 mm, docs/continuum.md section 14) and solver changes since generation (the shipped
+    truth.json records its commit; a solver change of a few cm means: regenerate). Not a bit-for-bit
+    provenance check: that is a fifteen-minute run (`python -m pysph2d.synthetic --only control_none`)."""
+    generate(tmp_path, ["control_none"], numerics={"particle_spacing_m": 2 * TRUTH_NUMERICS["particle_spacing_m"]})
     like_the_shipped_control(tmp_path, 0.05)
 
 
