@@ -15,29 +15,14 @@ import pytest
 
 from pysph2d import sweep_cli
 from pysph2d.cli import build_parser, main
+from tests.ensembles.test_sweep import SMALL
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
-# three runs of the paper's flume at i = 2 cm (about 50 particles) for 1 s: a few tens of ms each
-LHS = f"""
-case = "{(EXAMPLES / "cola_A_W67.toml").as_posix()}"
-[sampling]
-method = "lhs"
-samples = 3
-seed = 7
-[fixed]
-"numerics.particle_spacing_m" = 0.02
-"numerics.end_time_s" = 1.0
-[[parameters]]
-key = "material.yield_stress_pa"
-distribution = "uniform"
-low = 40.0
-high = 140.0
-[[parameters]]
-key = "effects.coulomb_friction.phi_deg"
-distribution = "list"
-values = [0.0, 5.0, 10.0]
-"""
+# three runs of the paper's flume at i = 2 cm (about 50 particles) for 1 s: a few tens of ms each; the
+# ensembles tests' small sweep (yield stress 40-140 Pa, Coulomb angle 0, 5 or 10 deg) sampled by a Latin hypercube
+LHS = SMALL.replace('method = "saltelli"\nsamples = 2\nseed = 4', 'method = "lhs"\nsamples = 3\nseed = 7')
+assert LHS != SMALL
 
 # the columns of runs.csv for a flume case, as the README lists them (Sweeps and ensembles)
 FLUME_COLUMNS = ["status", "final_tip_m", "final_width_m", "stop_time_s", "steps", "wall_time_s", "reason"]
