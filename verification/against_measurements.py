@@ -25,6 +25,13 @@ from .captions import figure_html
 from .report import Section
 
 QUICK_SETS = ("cola_A_W67", "control_none", "grid_control_18Pa", "grid_coulomb_friction")
+# what the quick section's verdicts are worth: its budgets skip the judging at the fitted points
+QUICK_NOTE = (
+    " at quick budgets: a check that the pipeline runs, not of the verdicts. Without the judging at the fitted "
+    "points (FitSettings.iterate_top) the 1 cm lattice noise stays in the χ², and a quick diagnosis can name "
+    "an effect on a control that the full one fits at the noise level, or miss one that the full one names "
+    "(docs/continuum.md section 14); the verdicts that count are those of <code>make report</code>"
+)
 
 
 def _truth(path: Path) -> dict[str, Any] | None:
@@ -139,7 +146,7 @@ def build(out_dir: Path, quick: bool) -> Section:
         "film leaves the model instead of lying on the bed).</p>",
         f"<p><b>{n_ok} of {len(synthetic)}</b> synthetic sets get the right verdict "
         f"(the hidden effect if it is in the library, none for the control and for the effect outside it)"
-        f"{' (quick budgets)' if quick else ''}.</p>",
+        f"{QUICK_NOTE if quick else ''}.</p>",
         "<table><tr><th>set</th><th>hidden</th><th>base χ²/n</th><th>best candidate</th><th>χ²/n after</th>"
         "<th>verdict</th><th>right?</th><th>time (s)</th></tr>" + "".join(rows) + "</table>",
     ]
