@@ -17,7 +17,7 @@ from typing import Any
 from pysph2d import progress
 from pysph2d.compare import plot_comparison
 from pysph2d.diagnose import QUICK_SETTINGS, Diagnosis, FitSettings, diagnose, ladder_comparisons
-from pysph2d.measurements import shipped_sets
+from pysph2d.measurements import SYNTHETIC_DIR, shipped_sets
 from pysph2d.synthetic import TRUTH_NUMERICS
 
 from . import grid_sets
@@ -190,8 +190,6 @@ def build(out_dir: Path, quick: bool) -> Section:
 
 def makers_html() -> tuple[str, list[dict[str, Any]]]:
     """The two makers side by side on each truth they share (grid_sets.makers_apart): the table and its rows."""
-    from pysph2d.measurements import SYNTHETIC_DIR
-
     rows, data = [], []
     for sph, grid in grid_sets.same_truth_pairs():
         r = grid_sets.makers_apart(SYNTHETIC_DIR / sph, grid_sets.SET_DIR / grid)

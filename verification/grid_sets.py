@@ -149,14 +149,17 @@ def generate(
 def same_truth_pairs(sph_dir: Path = SYNTHETIC_DIR, grid_dir: Path = SET_DIR) -> list[tuple[str, str]]:
     """(SPH-made set, grid-made set) pairs that hide the same effects in the same stated material: the same
     physical truth made by the two methods (their noise draws differ)."""
-    pairs = []
-    for sph in sorted(p.parent for p in sph_dir.glob("*/truth.json")):
-        a = json.loads((sph / "truth.json").read_text())
-        for grid in sorted(p.parent for p in grid_dir.glob("*/truth.json")):
-            b = json.loads((grid / "truth.json").read_text())
-            if a["effects"] == b["effects"] and b.get("stated_material", STATED) == STATED:
-                pairs.append((sph.name, grid.name))
-    return pairs
+
+    def truths(folder: Path) -> dict[str, dict[str, Any]]:
+        return {p.parent.name: json.loads(p.read_text()) for p in sorted(folder.glob("*/truth.json"))}
+
+    grids = truths(grid_dir)
+    return [
+        (sph, grid)
+        for sph, a in truths(sph_dir).items()
+        for grid, b in grids.items()
+        if a["effects"] == b["effects"] and b.get("stated_material", STATED) == STATED
+    ]
 
 
 def makers_apart(sph_set: Path, grid_set: Path) -> dict[str, Any]:
