@@ -26,9 +26,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .preflight import check_resources, input_files
 
     sweep = load_sweep(args.sweep)
-    inputs: list[str | Path] = [sweep.path, *sweep.plugins]
-    if sweep.case_file is not None:
-        inputs += input_files(sweep.case_file, sweep.case)
+    inputs = [sweep.path, *map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case)]
     out = check_out_dir(args.out, "--out", inputs, overwrite=args.overwrite)
     check_resources(sweep.case)
     started = time.perf_counter()

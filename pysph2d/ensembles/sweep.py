@@ -102,13 +102,13 @@ class Sweep:
 
     path: Path
     case: Case
+    case_file: Path  # the case file the sweep names (its inputs are the sweep's too)
     parameters: tuple[Parameter, ...]
     method: str
     samples: int
     seed: int
     plugins: tuple[str, ...] = ()
     thresholds_m: tuple[float, ...] = ()  # the [maps] thresholds; () when the case has no DEM (no maps)
-    case_file: Path | None = None  # the case file the sweep names (its inputs are the sweep's too)
 
     @property
     def has_maps(self) -> bool:
@@ -255,7 +255,7 @@ def load_sweep(path: str | Path) -> Sweep:
         i, j = repeat
         raise CaseError(f"sweep.parameters[{i}].key", f"{params[i].key!r} is swept twice (also parameters[{j}])")
     thresholds = _thresholds(data.get("maps"), case)
-    sweep = Sweep(path, case, params, method, samples, seed, plug, thresholds, case_file)
+    sweep = Sweep(path, case, case_file, params, method, samples, seed, plug, thresholds)
     if sweep.runs > MAX_RUNS:
         raise CaseError("sweep.sampling.samples", f"{sweep.runs} runs; allowed: at most {MAX_RUNS}")
     return sweep
