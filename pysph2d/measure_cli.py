@@ -275,6 +275,6 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
         "--quick",
         action="store_true",
         help="smaller fit budgets and no judging at the fitted points (the tests' settings): a preview, "
-        "whose verdict can be wrong",
+        "whose verdict can be wrong; it names an effect only where the base model fails",
     )
     dia.set_defaults(func=_cmd_diagnose)

@@ -28,9 +28,10 @@ QUICK_SETS = ("cola_A_W67", "control_none", "grid_control_18Pa", "grid_coulomb_f
 # what the quick section's verdicts are worth: its budgets skip the judging at the fitted points
 QUICK_NOTE = (
     " at quick budgets: a check that the pipeline runs, not of the verdicts. Without the judging at the fitted "
-    "points (FitSettings.iterate_top) the 1 cm lattice noise stays in the χ², and a quick diagnosis can name "
-    "an effect on a control that the full one fits at the noise level, or miss one that the full one names "
-    "(docs/continuum.md section 14); the verdicts that count are those of <code>make report</code>"
+    "points (FitSettings.iterate_top) the 1 cm lattice noise stays in the χ², so a quick diagnosis names an "
+    "effect only where the base fails (a drop on a base at the noise level is reported, not named: "
+    "docs/continuum.md section 15) and can miss one that the full one names (section 14); the verdicts that "
+    "count are those of <code>make report</code>"
 )
 
 

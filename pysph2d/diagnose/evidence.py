@@ -206,10 +206,17 @@ def trade(worse: Mapping[str, float] | None, lrt: float) -> tuple[str, float] | 
 
 
 def decide(
-    base: Fit, candidates: list[Fit], n: int, th: Thresholds, worse: Mapping[str, float] | None = None
+    base: Fit,
+    candidates: list[Fit],
+    n: int,
+    th: Thresholds,
+    worse: Mapping[str, float] | None = None,
+    judged: bool = True,
 ) -> tuple[str | None, str]:
     """The verdict and a sentence saying why; `worse`: the best candidate's rise per observable (worsened),
-    which adds a caution to a named effect when it exceeds the threshold of a drop (trade)."""
+    which adds a caution to a named effect when it exceeds the threshold of a drop (trade). `judged`: False
+    when no fit was judged at its own point (--quick): a drop on a base that already fits at the noise
+    level is then reported, not named (unjudged_drop)."""
     at_noise = base.chi2 <= th.noise_base
     state = (
         f"the base model fits at the noise level (chi2 = {base.chi2:.1f} <= {th.noise_base:.1f}, n = {n})"
@@ -221,6 +228,8 @@ def decide(
     best = candidates[0]
     ev = evidence(base, best, n, th)
     q = len(best.params)
+    if ev["explains"] and at_noise and not judged:
+        return None, unjudged_drop(state, best, ev, th)
     if ev["explains"]:
         traded = trade(worse, th.lrt[q])
         caution = (
@@ -256,6 +265,19 @@ def decide(
         f"{th.correlation_factor:.2f}, thresholds {th.lrt[q]:.1f} effective and "
         f"{ev['roughness_allowance']:.1f} for the misfit's roughness)"
         + ("" if at_noise else ": no candidate explains it")
+    )
+
+
+def unjudged_drop(state: str, best: Fit, ev: Mapping[str, Any], th: Thresholds) -> str:
+    """Why a preview (no fit judged at its own point) names nothing on a base at the noise level: its drop
+    may be the candidate's interpolated numerical correction, which only a judged point tells from an
+    effect (the controls' previews named bed slip this way, docs/continuum.md section 15)."""
+    q = len(best.params)
+    return (
+        f"{state}; {best.effect} would lower it to {best.chi2:.1f}, a drop counting as "
+        f"{ev['delta_chi2_effective']:.1f} (threshold {th.lrt[q]:.1f}), but with no fit judged at its own point "
+        f"(--quick) a drop on a base that already fits may be the numerical correction's, not an effect: the "
+        f"full diagnosis tells"
     )
 
 

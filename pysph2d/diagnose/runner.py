@@ -218,11 +218,13 @@ def diagnose(
         fits = sorted((nested_fit(d["fit"], base) for d in results), key=lambda f: f.criterion(n))
         iterated: list[str] = []
         first_stage: list[Fit] = []
+        judged_here = False
         if iterates(settings):
             own = [d["fit"] for d in results]
             judged = iterate_leaders(str(path), plugins, mset, base, own, num, settings, pool)
             if judged is not None:  # the judged fits carry their own point's correction and sigma
                 base, fits, first_stage, iterated = judged
+                judged_here = True
                 sigma_num = num.judged_sigma_m
             phases["iteration"] = time.perf_counter() - started - sum(phases.values())
     finally:
@@ -231,7 +233,7 @@ def diagnose(
     th = decision_thresholds(n, fits, first_stage, correlation_factor(mset, base.run, base.t0_s, sigma_num))
     th = th.with_objective_noise(noise)
     worse = worsened(mset, base, fits[0], sigma_num, th.correlation_factor) if fits else {}
-    verdict, reason = decide(base, fits, n, th, worse)
+    verdict, reason = decide(base, fits, n, th, worse, judged=judged_here)
     diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
     diag.base_metrics = metrics(mset, base, sigma_num)
     named = left_by(verdict, base, fits)

@@ -187,3 +187,21 @@ def test_chi2_quantile_is_scipy_stats_chi2_ppf():
     for nu in [*range(1, 301), 1000, 20000]:
         for p in levels:
             assert chi2_quantile(p, nu) == float(chi2_dist.ppf(p, nu)), (p, nu)
+
+
+def test_an_unjudged_drop_on_a_base_at_the_noise_level_is_reported_not_named():
+    """With no fit judged at its own point (--quick) a candidate that explains the data by the chi2 rules is
+    not named when the base already fits at the noise level: the reason gives its drop and says the full
+    diagnosis tells. A failing base, or judged fits, keep the named verdict. Made-up fits."""
+    n = 100
+    th = thresholds(n, [1])
+    good = Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 70.0, 1)
+    fitting = Fit(None, {}, 1.0, 1.0, 0.0, th.noise_base - 1.0, 1)
+    assert th.noise_base - 1.0 - 70.0 > th.lrt[1]  # the drop alone would name "a"
+    assert decide(fitting, [good], n, th)[0] == "a"
+    verdict, reason = decide(fitting, [good], n, th, judged=False)
+    assert verdict is None
+    assert "the base model fits at the noise level" in reason and "a would lower it to 70.0" in reason
+    assert "the full diagnosis tells" in reason
+    failing = Fit(None, {}, 1.0, 1.0, 0.0, th.noise_base + 50.0, 1)
+    assert decide(failing, [good], n, th, judged=False)[0] == "a"
