@@ -16,6 +16,7 @@ import math
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -130,6 +131,7 @@ def read_raster(path: str | Path, where: str) -> Raster:
                 masked = src.read(1, masked=True)
                 t = tuple(float(v) for v in tuple(src.transform)[:6])
                 crs = src.crs.to_wkt() if src.crs is not None else ""
+                _check_metres(src.crs, path.name, where)
                 nodata = None if src.nodata is None else float(src.nodata)
                 if src.driver == "AAIGrid":
                     _check_asc_rows(path, src.width, src.height, where)
@@ -146,6 +148,25 @@ def read_raster(path: str | Path, where: str) -> Raster:
     arr, grid = _orient(values, t, path.name, where)
     grid = RasterGrid(grid.x0, grid.y0, grid.dx, grid.dy, grid.nx, grid.ny, crs)
     return Raster(grid, arr, nodata)
+
+
+def _check_metres(crs: Any, name: str, where: str) -> None:
+    """Refuse a raster whose CRS is not in metres: the model reads its coordinates as metres (a DEM in
+    degrees would be a slope of thousands, in feet lengths 3.28 times too long)."""
+    if crs is None:
+        return
+    if crs.is_geographic:
+        raise CaseError(
+            where,
+            f"{name} is in a geographic CRS ({crs.to_string()}, degrees); pysph2d needs a projected CRS in "
+            "metres: reproject it first (e.g. gdalwarp -t_srs EPSG:<UTM zone>)",
+        )
+    if crs.is_projected:
+        unit, factor = crs.linear_units_factor
+        if abs(factor - 1.0) > 1e-12:
+            raise CaseError(
+                where, f"{name} is in a CRS measured in {unit} ({crs.to_string()}); pysph2d needs metres: reproject it"
+            )
 
 
 def _check_asc_rows(path: Path, ncols: int, nrows: int, where: str) -> None:

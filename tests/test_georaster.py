@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 import rasterio
-from rasterio.transform import Affine
+from rasterio.transform import Affine, from_origin
 
 from pysph2d.case import TerrainSpec
 from pysph2d.errors import CaseError
@@ -131,3 +131,28 @@ def test_written_rasters_read_back_on_the_same_grid_and_crs(tmp_path, suffix):
 def test_esri_ascii_needs_square_cells(tmp_path):
     with pytest.raises(ValueError, match="square cells"):
         write_raster(tmp_path / "m.asc", RasterGrid(0.0, 0.0, 1.0, 2.0, 3, 3), np.zeros((3, 3)))
+
+
+def _dem_in(path, crs, transform):
+    """A small west-east ramp DEM in the CRS given."""
+    with rasterio.open(path, "w", driver="GTiff", width=8, height=6, count=1, dtype="float64",
+                       transform=transform, crs=crs) as dst:  # fmt: skip
+        dst.write(np.tile(100.0 - np.arange(8.0), (6, 1)), 1)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("crs", "transform", "words"),
+    [("EPSG:4326", from_origin(7.0, 46.5, 5e-5, 5e-5), "geographic"),
+     ("EPSG:2229", from_origin(6.4e6, 1.8e6, 10.0, 10.0), "foot")],
+)  # fmt: skip
+def test_a_dem_not_in_metres_is_refused(tmp_path, crs, transform, words):
+    """Degrees or feet read as metres would make nonsense of slopes and lengths: one line instead."""
+    with pytest.raises(CaseError, match=words) as err:
+        read_raster(_dem_in(tmp_path / "dem.tif", crs, transform), "terrain.file")
+    assert err.value.field == "terrain.file"
+
+
+def test_a_dem_in_metres_is_read(tmp_path):
+    r = read_raster(_dem_in(tmp_path / "dem.tif", "EPSG:2056", from_origin(2.6e6, 1.2e6, 5.0, 5.0)), "terrain.file")
+    assert r.grid.dx == 5.0
