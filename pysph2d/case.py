@@ -222,14 +222,14 @@ def _build(cls: type, data: Any, where: str) -> Any:
     kwargs = {}
     for key, value in data.items():
         default = known[key].default
-        kwargs[key] = _coerce(value, default, f"{where}.{key}")
+        kwargs[key] = coerce_value(value, default, f"{where}.{key}")
     try:
         return cls(**kwargs)
     except TypeError as exc:  # a required field is missing
         raise CaseError(where, str(exc)) from None
 
 
-def _coerce(value: Any, default: Any, where: str) -> Any:
+def coerce_value(value: Any, default: Any, where: str) -> Any:
     """Check a value against the type of its default."""
     if isinstance(default, bool):
         if not isinstance(value, bool):

@@ -160,6 +160,6 @@ def stop_time(times_s: np.ndarray, tip_m: np.ndarray, tolerance_m: float = 0.001
     if not moving.any():
         return float(times_s[0])
     last = int(np.flatnonzero(moving)[-1])
-    if last + 1 >= len(times_s):
+    if last + 2 >= len(times_s):  # only the last output is within tolerance: it had not settled by the end
         return float("nan")
     return float(times_s[last + 1])

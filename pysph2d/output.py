@@ -23,15 +23,16 @@ from .solver import Result
 
 SERIES_COLUMNS = ("time_s", "tip_m", "width_m", "max_speed_m_s", "volume_m3", "kinetic_energy_J")
 FAILED_FILE = "FAILED"
+SERIES_FILE, PARTICLES_FILE, CASE_FILE, SITE_FILE = "series.csv", "particles.npz", "case.toml", "site.json"
 
 
 def _stage_files(result: Result, stage: Path, failed: str) -> None:
     """Write every output file into the staging folder."""
     columns = [*SERIES_COLUMNS, *(c for c in result.series if c not in SERIES_COLUMNS)]  # + lost_volume_m3
     table = np.column_stack([result.series[c] for c in columns])
-    np.savetxt(stage / "series.csv", table, delimiter=",", header=",".join(columns), comments="", fmt="%.10g")
-    np.savez_compressed(stage / "particles.npz", allow_pickle=False, **result.snapshots)
-    (stage / "case.toml").write_text(to_toml(result.case), encoding="utf-8")
+    np.savetxt(stage / SERIES_FILE, table, delimiter=",", header=",".join(columns), comments="", fmt="%.10g")
+    np.savez_compressed(stage / PARTICLES_FILE, allow_pickle=False, **result.snapshots)
+    (stage / CASE_FILE).write_text(to_toml(result.case), encoding="utf-8")
     if result.case.terrain.kind == "dem_file" and result.snapshots:
         _stage_site_files(result, stage)
     if failed:
@@ -58,7 +59,7 @@ def _stage_site_files(result: Result, stage: Path) -> None:
     write_maps(maps, stage)
     snap = result.snapshots
     lost = float(result.info.get("lost_volume_m3", 0.0))
-    (stage / "site.json").write_text(
+    (stage / SITE_FILE).write_text(
         json.dumps(
             {
                 **obs.to_json(),
@@ -80,14 +81,32 @@ def _stage_site_files(result: Result, stage: Path) -> None:
     write_vtu_series(snap, stage)
 
 
+def _output_names() -> set[str]:
+    """Every file or folder name a run may write (a previous run's that this one does not write is stale)."""
+    from .maps import MAP_FORMATS, MAP_NAMES
+    from .quicklook import QUICKLOOK_FILE
+    from .vtu import VTU_DIR, VTU_STEM
+
+    names = {SERIES_FILE, PARTICLES_FILE, CASE_FILE, SITE_FILE, QUICKLOOK_FILE, f"{VTU_STEM}.pvd", VTU_DIR}
+    return names | {f"{n}{ext}" for n in MAP_NAMES for ext in (*MAP_FORMATS, ".prj")}
+
+
 def _move_in(stage: Path, out: Path, failed: str) -> None:
-    """Move the staged files into out (signals deferred) and drop a stale FAILED marker."""
+    """Move the staged files into out (signals deferred), drop the outputs of a previous set that this
+    one does not have (--overwrite: no mix of two runs' maps) and a stale FAILED marker."""
+    staged = {f.name for f in stage.iterdir()}
     with critical():
         out.mkdir(parents=True, exist_ok=True)
         for f in stage.iterdir():
             if f.is_dir() and (out / f.name).is_dir():
                 shutil.rmtree(out / f.name)  # a folder of the previous set (vtu/) is replaced whole
             os.replace(f, out / f.name)
+        for name in _output_names() - staged:
+            old = out / name
+            if old.is_dir():
+                shutil.rmtree(old)
+            elif old.exists():
+                old.unlink()
         if not failed and (out / FAILED_FILE).exists():
             (out / FAILED_FILE).unlink()
 

@@ -41,6 +41,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             write_text_atomic(out / "FAILED", f"interrupted after {done} of {sweep.runs} runs\n", "--out")
             raise
         files = write_sweep(sweep, rows, ens, out, time.perf_counter() - started)
+        (out / "FAILED").unlink(missing_ok=True)  # a stale marker of an earlier, interrupted sweep
     bad = [r for r in rows if r.status != "ok"]
     for r in bad[:5]:
         print(f"  run {r.index} {r.status}: {r.reason}")

@@ -12,15 +12,16 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+VTU_DIR, VTU_STEM = "vtu", "particles"  # out/particles.pvd and out/vtu/particles_NNNN.vtu
 POINT_FIELDS = ("h_m", "u_m_s", "v_m_s", "volume_m3", "radius_m", "tau_b_pa")
 
 
-def write_vtu_series(snapshots: dict[str, np.ndarray], out_dir: str | Path, stem: str = "particles") -> list[Path]:
+def write_vtu_series(snapshots: dict[str, np.ndarray], out_dir: str | Path, stem: str = VTU_STEM) -> list[Path]:
     """out_dir/STEM.pvd and out_dir/vtu/STEM_NNNN.vtu, one per snapshot time; returns the paths."""
     import meshio
 
     out = Path(out_dir)
-    (out / "vtu").mkdir(parents=True, exist_ok=True)
+    (out / VTU_DIR).mkdir(parents=True, exist_ok=True)
     files, entries = [], []
     for k, t in enumerate(snapshots["time_s"]):
         keep = np.isfinite(snapshots["x_m"][k])
@@ -29,7 +30,7 @@ def write_vtu_series(snapshots: dict[str, np.ndarray], out_dir: str | Path, stem
         data["speed_m_s"] = np.hypot(data["u_m_s"], data["v_m_s"])
         data["velocity_m_s"] = np.column_stack([data["u_m_s"], data["v_m_s"], np.zeros(pts.shape[0])])
         cells = [meshio.CellBlock("vertex", np.arange(pts.shape[0]).reshape(-1, 1))]
-        name = f"vtu/{stem}_{k:04d}.vtu"
+        name = f"{VTU_DIR}/{stem}_{k:04d}.vtu"
         meshio.write(out / name, meshio.Mesh(pts, cells, point_data=data), file_format="vtu")
         files.append(out / name)
         entries.append(f'    <DataSet timestep="{float(t):.9g}" part="0" file={quoteattr(name)}/>')

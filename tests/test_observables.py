@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from pysph2d.observables import (
     depth_on_grid,
+    stop_time,
     thickness_field,
     thickness_row,
     tip_and_width,
@@ -72,3 +75,15 @@ def test_thickness_row_is_the_fields_row_bit_for_bit():
         gx, h = thickness_row(x, y, vol, rad, "cubic_spline", terrain, 0.0025, y_line)
         row = int(np.argmin(np.abs(f.y - y_line)))
         assert np.array_equal(gx, f.x) and np.array_equal(h, f.h[row])
+
+
+def test_a_tip_still_moving_at_the_end_has_no_stop_time():
+    """Only the last output within tolerance of the final tip: it had not settled (README: NaN)."""
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    assert math.isnan(stop_time(t, np.array([0.0, 0.1, 0.2, 0.3])))
+
+
+def test_a_tip_that_settled_stops_at_the_first_settled_output():
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    assert stop_time(t, np.array([0.0, 0.1, 0.2, 0.2])) == 2.0
+    assert stop_time(t, np.array([0.2, 0.2, 0.2, 0.2])) == 0.0

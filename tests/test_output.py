@@ -90,3 +90,14 @@ def test_an_unwritable_out_is_a_case_error_on_out(tmp_path, result):
     with pytest.raises(CaseError) as err:
         write_result(result, blocker / "run")
     assert err.value.field == "--out"
+
+
+def test_a_run_written_over_another_drops_the_other_runs_maps(tmp_path):
+    """--overwrite: a previous run's outputs that this one does not write (another DEM's maps) go; the
+    user's own files stay."""
+    out = tmp_path / "run"
+    out.mkdir()
+    for name in ("peak_thickness_m.asc", "peak_thickness_m.prj", "site.json", "notes.txt"):
+        (out / name).write_text("old\n")
+    write_result(simulate(case_from_dict(incline_layer(numerics={"end_time_s": 0.1}))), out)
+    assert sorted(p.name for p in out.iterdir()) == ["case.toml", "notes.txt", "particles.npz", "series.csv"]

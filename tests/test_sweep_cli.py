@@ -287,3 +287,43 @@ thresholds_m = [0.5]
     assert "8 rasters in maps/" in last and "runs.csv" in last and "sweep.json" in last, last
     header = (out / "runs.csv").read_text().splitlines()[0].split(",")
     assert header == ["run", "material.yield_stress_pa", *FLUME_COLUMNS, *SITE_COLUMNS]
+
+
+def test_a_rerun_sweep_drops_the_stale_failed_and_indices(tmp_path):
+    """A completed sweep (--overwrite) drops an earlier interrupted one's FAILED and another design's
+    Sobol indices, and keeps the user's own files."""
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "FAILED").write_text("interrupted after 1 of 3 runs\n")
+    (out / "sobol_indices.csv").write_text("observable,input\n")
+    (out / "notes.txt").write_text("mine\n")
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(LHS)
+    assert main(["sweep", str(sweep), "--out", str(out), "--overwrite", "--workers", "1"]) == 0
+    assert {p.name for p in out.iterdir()} == {"notes.txt", "runs.csv", "sweep.json"}
+
+
+def test_a_list_entry_of_the_wrong_type_is_a_bad_sweep_file(tmp_path, capsys):
+    """A string in a list of numbers is a bad sweep file (exit 2, one line, nothing written), not a run
+    that fails."""
+    out = tmp_path / "out"
+    text = LHS.replace("values = [0.0, 5.0, 10.0]", 'values = [0.0, "5"]')
+    assert main(["sweep", str(write(tmp_path, text)), "--out", str(out), "--workers", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pysph2d: error: sweep.parameters[1].values[1]: "), err
+    assert not out.exists()
+
+
+def test_a_swept_spacing_too_fine_to_hold_is_a_bad_input_row_not_an_error(tmp_path):
+    """Each run gets `run`'s pre-flight: a swept spacing too fine to hold is a bad-input row, not a
+    MemoryError."""
+    text = LHS.replace('"numerics.particle_spacing_m" = 0.02\n', "").replace(
+        'key = "material.yield_stress_pa"\ndistribution = "uniform"\nlow = 40.0\nhigh = 140.0',
+        'key = "numerics.particle_spacing_m"\ndistribution = "list"\nvalues = [0.02, 1e-6]',
+    )
+    out = tmp_path / "out"
+    assert main(["sweep", str(write(tmp_path, text)), "--out", str(out), "--workers", "1"]) == 0
+    with (out / "runs.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    fine = [r for r in rows if float(r["numerics.particle_spacing_m"]) < 1e-3]
+    assert fine and all(r["status"] == "bad input" and "particle_spacing_m" in r["reason"] for r in fine), fine

@@ -53,7 +53,7 @@ import numpy as np
 from scipy import stats
 from scipy.stats import qmc
 
-from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, load_case
+from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, coerce_value, load_case
 from ..errors import CaseError, SimulationError, first_repeat
 from ..guard import as_if_created
 from .executor import Ensemble
@@ -163,6 +163,8 @@ def _parameter(item: Any, where: str, case: Case) -> Parameter:
         values = item["values"]
         if not isinstance(values, list) or not values:
             raise CaseError(f"{where}.values", "must be a non-empty array")
+        for k, v in enumerate(values):  # an entry of the wrong type is a bad sweep file (its range: each run)
+            _check_value(case, key, v, f"{where}.values[{k}]")
         return Parameter(key, dist, {"values": tuple(values)})
     args = {k: _number(item[k], f"{where}.{k}") for k in (*required, *optional) if k in item}
     if dist == "uniform" and not args["low"] < args["high"]:
@@ -174,6 +176,16 @@ def _parameter(item: Any, where: str, case: Case) -> Parameter:
     if dist == "lognormal" and not (args["median"] > 0 and args["log_std"] > 0):
         raise CaseError(f"{where}.median", "median and log_std must be > 0")
     return Parameter(key, dist, args)
+
+
+def _check_value(case: Case, key: str, value: Any, where: str) -> None:
+    """A list entry of the type its key takes (a number, a string, true/false): a string in a list of
+    yield stresses is a bad sweep file (exit 2), not a failed run; the range is checked by each run."""
+    section, _, name = key.partition(".")
+    if section in SECTIONS:
+        coerce_value(value, next(f.default for f in dataclasses.fields(SECTIONS[section]) if f.name == name), where)
+    elif isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise CaseError(where, f"must be a number, got {value!r}")
 
 
 def check_key(key: str, where: str, case: Case) -> None:
@@ -226,7 +238,10 @@ def load_sweep(path: str | Path) -> Sweep:
         raise CaseError("sweep.fixed", 'must be a table of "KEY" = value')
     for key in fixed:
         check_key(key, f"sweep.fixed.{key}", case)
-    case = apply_values(case, fixed)  # a bad fixed value is bad input of the whole sweep
+    try:
+        case = apply_values(case, fixed)  # a bad fixed value is bad input of the whole sweep
+    except CaseError as exc:
+        raise CaseError("sweep.fixed", str(exc)) from None
     sampling = data.get("sampling", {})
     if not isinstance(sampling, Mapping):
         raise CaseError("sweep.sampling", "must be a table")
@@ -279,6 +294,12 @@ def _thresholds(table: Any, case: Case) -> tuple[float, ...]:
     out = sorted({_number(v, "sweep.maps.thresholds_m") for v in values})
     if out[0] <= 0:
         raise CaseError("sweep.maps.thresholds_m", f"thicknesses must be > 0 m, got {out[0]:g}")
+    for a, b in zip(out, out[1:]):  # the file names use %g: two thresholds that print alike would share one
+        if f"{a:g}" == f"{b:g}":
+            raise CaseError(
+                "sweep.maps.thresholds_m",
+                f"{a!r} and {b!r} would both be written as p_exceed_{a:g}m: give distinct values",
+            )
     return tuple(out)
 
 
@@ -336,8 +357,12 @@ def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any]) -> RunR
     row = RunRow(index, dict(values))
     start = time.perf_counter()
     try:
+        from ..preflight import check_resources
+
         dem = case.terrain.kind == "dem_file"
-        result = simulate(apply_values(case, values), peaks=reducer is not None or dem)
+        run_case = apply_values(case, values)
+        check_resources(run_case)  # as `pysph2d run` does: a swept spacing too fine is refused, not a MemoryError
+        result = simulate(run_case, peaks=reducer is not None or dem)
     except CaseError as exc:
         row.status, row.reason = "bad input", str(exc)
         return row
@@ -456,6 +481,8 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
     table = indices_table(sweep, rows) if sweep.method == "saltelli" else []
     if table:
         written.append(write_text_atomic(out / "sobol_indices.csv", indices_csv(table), "--out"))
+    else:  # an earlier sweep's indices (--overwrite) are not this one's
+        (out / "sobol_indices.csv").unlink(missing_ok=True)
     status: dict[str, int] = {}
     for r in rows:
         status[r.status] = status.get(r.status, 0) + 1
@@ -492,7 +519,11 @@ def write_sweep_maps(sweep: Sweep, rows: Sequence[RunRow], out: Path) -> tuple[l
 
     reducer = sweep.reducer()
     peaks = [r.map for r in rows if r.status == "ok" and r.map is not None]
-    if reducer is None or not peaks:
+    if reducer is None:
+        return [], 0
+    if not peaks:
+        if (out / MAPS_DIR).is_dir():  # an earlier sweep's maps (--overwrite) are not this one's
+            shutil.rmtree(out / MAPS_DIR)
         return [], 0
     layers = reducer.combine(peaks)
     grid = terrain_grid(make_terrain(sweep.case.terrain, sweep.case.base_dir))

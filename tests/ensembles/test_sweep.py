@@ -12,6 +12,7 @@ import pytest
 from pysph2d.cli import main
 from pysph2d.ensembles import open_ensemble
 from pysph2d.ensembles.sweep import apply_values, load_sweep, run_sweep
+from pysph2d.errors import CaseError
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
@@ -123,7 +124,8 @@ def test_one_worker_and_two_give_the_same_rows(tmp_path):
     sweep = load_sweep(write(tmp_path, SMALL.replace('"saltelli"', '"lhs"').replace("samples = 2", "samples = 3")))
     with open_ensemble(1) as one, open_ensemble(2) as two:
         a, b = run_sweep(sweep, one), run_sweep(sweep, two)
-    key = lambda r: (r.index, r.inputs, r.status, r.final_tip_m, r.final_width_m, r.stop_time_s, r.steps)  # noqa: E731
+    # repr: a tip still moving at the end has no stop time (NaN), and NaN != NaN
+    key = lambda r: (r.index, r.inputs, r.status, r.final_tip_m, r.final_width_m, repr(r.stop_time_s), r.steps)  # noqa: E731
     assert [key(r) for r in a] == [key(r) for r in b]
     assert len({r.final_tip_m for r in a}) == 3  # three different runs, not one repeated
 
@@ -144,3 +146,23 @@ def test_an_interrupted_sweep_keeps_the_runs_done(tmp_path, monkeypatch):
     rows = list(csv.DictReader((out / "runs.csv").open()))
     assert [r["status"] for r in rows] == ["ok"] * 3 + ["interrupted"] * 5
     assert (out / "FAILED").read_text() == "interrupted after 3 of 8 runs\n"
+
+
+def test_a_fixed_value_the_case_refuses_names_sweep_fixed(tmp_path):
+    """A [fixed] value the case refuses is reported under sweep.fixed, where the user wrote it."""
+    text = SMALL.replace("[fixed]\n", '[fixed]\n"material.density_kg_m3" = -5.0\n')
+    with pytest.raises(CaseError) as err:
+        load_sweep(write(tmp_path, text))
+    assert err.value.field == "sweep.fixed" and "density_kg_m3" in str(err.value)
+
+
+def test_thresholds_that_share_a_file_name_are_refused(tmp_path):
+    """Two thresholds whose map files would have one name (%g) are refused."""
+    valley = (EXAMPLES / "valley.toml").as_posix()
+    text = (
+        f'case = "{valley}"\n[[parameters]]\nkey = "material.yield_stress_pa"\ndistribution = "uniform"\n'
+        "low = 1000.0\nhigh = 2000.0\n[maps]\nthresholds_m = [0.1, 0.1000001]\n"
+    )
+    with pytest.raises(CaseError, match="p_exceed_0.1m") as err:
+        load_sweep(write(tmp_path, text))
+    assert err.value.field == "sweep.maps.thresholds_m"
