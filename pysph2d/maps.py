@@ -10,7 +10,8 @@ h > output.thickness_threshold_m:
     peak_thickness_m    max over time of h
     peak_speed_m_s      max over time of v where wet
     peak_pressure_pa    max over time of rho v^2 where wet (AvaFrame's ppr)
-    deposit_thickness_m h at the end (0 where dry: a deposit map is zero off the deposit)
+    deposit_thickness_m h at the end (0 beyond every particle's kernel radius; values below
+                        output.thickness_threshold_m are kept as computed, as in the peak maps)
     arrival_time_s      the first time (step or output time) at which the node is wet (no data where never wet)
 
 Nodes never wet hold 0 in the peak maps. The maps are written as GeoTIFF and ESRI ASCII in the

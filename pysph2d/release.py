@@ -55,11 +55,12 @@ def make_release(case: Case, terrain: Terrain) -> Release:
     off = terrain.off_dem(rel.x, rel.y)
     if off.any():
         k = int(np.argmax(off))
-        nodata = "" if terrain.sample(rel.x[k : k + 1], rel.y[k : k + 1])["outside"][0] else " (on no-data cells)"
+        at = f"particle at (x={fmt_m(rel.x[k])} m, y={fmt_m(rel.y[k])} m)"
+        if not terrain.sample(rel.x[k : k + 1], rel.y[k : k + 1])["outside"][0]:
+            raise CaseError("release", f"lies on a cell next to the DEM's no-data nodes: {at}")
         raise CaseError(
             "release",
-            f"lies outside the terrain{nodata}: particle at (x={fmt_m(rel.x[k])} m, y={fmt_m(rel.y[k])} m) "
-            f"is off the DEM x in [{fmt_m(terrain.x0)}, {fmt_m(terrain.x1)}] m, "
+            f"lies outside the terrain: {at} is off the DEM x in [{fmt_m(terrain.x0)}, {fmt_m(terrain.x1)}] m, "
             f"y in [{fmt_m(terrain.y0)}, {fmt_m(terrain.y1)}] m",
         )
     return rel

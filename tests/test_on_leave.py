@@ -79,3 +79,14 @@ def test_remove_with_an_effect_goes_on_with_the_remaining_particles(tmp_path):
     lost = rough.series["lost_volume_m3"]
     np.testing.assert_allclose(rough.series["volume_m3"] + lost, rough.info["released_volume_m3"], rtol=1e-12)
     assert 0 < lost[-1] < plain.series["lost_volume_m3"][-1]  # friction keeps more of it on the DEM
+
+
+def test_a_release_on_no_data_cells_says_so_without_the_dem_extent(tmp_path):
+    """A release on cells next to the no-data hole is refused as such; the DEM's extent, which holds the
+    point, is not quoted as if the point lay outside it."""
+    from pysph2d.errors import CaseError
+
+    case = _holed(tmp_path, "stop").replace(release={"centre_x_m": SITE_X0_M + 1.0})
+    with pytest.raises(CaseError, match="lies on a cell next to the DEM's no-data nodes: particle at") as err:
+        simulate(case)
+    assert "off the DEM" not in str(err.value) and err.value.field == "release"
