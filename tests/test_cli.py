@@ -217,3 +217,22 @@ def test_argument_errors_are_one_line_with_status_2(capsys, argv, words):
         cli.main(argv)
     err = capsys.readouterr().err.strip().splitlines()
     assert stop.value.code == 2 and len(err) == 1 and words in err[0], err
+
+
+@pytest.mark.parametrize(
+    "module",
+    [
+        "pysph2d.synthetic",
+        "pysph2d.verification.grid_sets",
+        "pysph2d.verification.front_check",
+        "pysph2d.verification.detectability",
+        "pysph2d.verification.gridflow",
+        "pysph2d.verification.trials",
+    ],
+)
+def test_every_module_command_describes_itself_in_a_whole_sentence(module):
+    """`python -m MODULE --help` shows its docstring's first line: the trials' ended mid-sentence."""
+    import importlib
+
+    first = importlib.import_module(module).__doc__.split("\n")[0]
+    assert first.rstrip().endswith("."), first

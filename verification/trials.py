@@ -1,5 +1,7 @@
-"""Repeat trials of the diagnosis (theory.md 5.5 step 5): each shipped synthetic set's truth run,
-observed again with fresh noise seeds, diagnosed blind; a table of right and wrong verdicts.
+"""Repeat trials of the diagnosis (theory.md 5.5 step 5): the synthetic sets observed again, diagnosed blind.
+
+Each shipped synthetic set's truth run, observed again with fresh noise seeds and diagnosed blind; a table
+of right and wrong verdicts.
 
 One noise draw per set says little about how often the verdict holds. This regenerates the truth
 runs (pysph2d.synthetic for the SPH-made sets, pysph2d.verification.grid_sets for the grid-made ones, whose
