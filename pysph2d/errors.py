@@ -10,7 +10,13 @@ class CaseError(ValueError):
 
     def __init__(self, field: str, message: str) -> None:
         self.field = field
+        self.message = message
         super().__init__(f"{field}: {message}")
+
+    def __reduce__(self) -> tuple:
+        # picklable (a worker process of a diagnosis or sweep hands it back to the caller): the default
+        # reduce passes only the formatted text, which __init__ cannot take
+        return (type(self), (self.field, self.message))
 
 
 class SimulationError(RuntimeError):
@@ -21,6 +27,9 @@ class SimulationError(RuntimeError):
         self.particle = particle
         self.quantity = quantity
         super().__init__(message)
+
+    def __reduce__(self) -> tuple:
+        return (type(self), (str(self), self.time_s, self.particle, self.quantity))
 
 
 def fmt_m(value: float) -> str:

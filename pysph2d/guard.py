@@ -182,11 +182,14 @@ def check_out_dir(
     return out
 
 
-def check_out_file(path: str | Path, field: str) -> Path:
-    """An output file that can be (re)written: not a folder, in a writable folder."""
+def check_out_file(path: str | Path, field: str, inputs: Iterable[str | Path] = ()) -> Path:
+    """An output file that can be (re)written: not a folder, not one of the command's inputs, in a writable
+    folder."""
     out = Path(path).absolute()
     if out.is_dir():
         raise CaseError(field, f"{path} is a folder; give a file name")
+    if out.resolve() in {Path(p).resolve() for p in inputs}:
+        raise CaseError(field, f"{path} is an input of this command; give a new file name")
     if out.exists() and not os.access(out, os.W_OK):
         raise CaseError(field, f"cannot write {path}: permission denied")
     _check_ancestors(out.parent, field)

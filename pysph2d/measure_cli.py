@@ -90,6 +90,48 @@ def _comparisons(
     return out, comps
 
 
+def effect_names(text: str, registry: Any) -> list[str]:
+    """The --effects list: known names, each once, in the order given; an empty list is refused."""
+    from .errors import CaseError
+
+    names = list(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+    if not names:
+        raise CaseError("--effects", f"give at least one effect name, or all; known: {', '.join(sorted(registry))}")
+    for n in names:
+        if n not in registry:
+            raise CaseError("--effects", f"unknown effect {n!r}; known: {', '.join(sorted(registry))} (or all)")
+    return names
+
+
+def check_spacings(mset: Any, settings: Any) -> None:
+    """The spacings a diagnosis will run, checked before its minutes of fits: its own (the release must tile
+    the set's case) and the finest of its continuum levels and lattices (the runs must fit in memory)."""
+    from .compare import LATTICE_FACTORS, model_case
+    from .diagnose.numerical import level_spacings
+    from .errors import CaseError
+    from .preflight import check_resources
+    from .release import make_release
+    from .terrain import make_terrain
+
+    given = f"{settings.particle_spacing_m:g} m"
+    case = model_case(mset, settings.particle_spacing_m)
+    try:
+        make_release(case, make_terrain(case.terrain, case.base_dir))
+    except CaseError as exc:
+        raise CaseError("--particle-spacing", f"{given}: {exc}") from None
+    finest = min([settings.particle_spacing_m, *level_spacings(settings)]) * min(LATTICE_FACTORS)
+    try:
+        check_resources(model_case(mset, finest))
+    except CaseError as exc:
+        why = f"{given}: the diagnosis runs down to {finest:.3g} m, and {exc}"
+        raise CaseError("--particle-spacing", why) from None
+
+
+def _inputs(args: argparse.Namespace, mset: Any) -> list[Path]:
+    """What diagnose reads: the set's files and the plug-ins (its outputs must not replace them)."""
+    return [*_set_files(mset), *(Path(p) for p in args.plugin or ())]
+
+
 def _set_files(mset: Any) -> list[Path]:
     """The files a measurement set reads (outputs must not land among them)."""
     return [Path(mset.path)] + [Path(o.file) for o in (*mset.observables, *mset.maps)]
@@ -116,17 +158,13 @@ def _diagnose_site(args: argparse.Namespace, mset: Any) -> int:
     import sys
 
     from .effects import REGISTRY
-    from .errors import CaseError
     from .guard import check_out_dir, check_out_file, write_text_atomic
     from .site_compare import SITE_CANDIDATES, diagnose_site, plot_site_comparison
 
     if args.json:
-        check_out_file(args.json, "--json")
+        check_out_file(args.json, "--json", _inputs(args, mset))
     out = check_out_dir(args.out, "--out", _set_files(mset), overwrite=args.overwrite) if args.out else None
-    names = list(SITE_CANDIDATES) if args.effects in (None, "all") else [n.strip() for n in args.effects.split(",")]
-    for n in names:
-        if n not in REGISTRY:
-            raise CaseError("--effects", f"unknown effect {n!r}; known: {', '.join(sorted(REGISTRY))} (or all)")
+    names = list(SITE_CANDIDATES) if args.effects in (None, "all") else effect_names(args.effects, REGISTRY)
     diag = diagnose_site(
         mset, names, args.particle_spacing, budget=6 if args.quick else 9,
         progress=lambda what: print(f"  fit: {what}", file=sys.stderr, flush=True),
@@ -176,7 +214,6 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         write_json,
     )
     from .effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin
-    from .errors import CaseError
     from .guard import check_out_dir, check_out_file
     from .measurements import load_measurements
 
@@ -187,16 +224,13 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     if args.particle_spacing is None:
         args.particle_spacing = 0.01
     if args.json:
-        check_out_file(args.json, "--json")
+        check_out_file(args.json, "--json", _inputs(args, mset))
     if args.out:
         check_out_dir(args.out, "--out", _set_files(mset), overwrite=args.overwrite)
     if args.effects in (None, "all"):
         names = list(DEFAULT_CANDIDATES) + [n for n in plugin_names if n not in DEFAULT_CANDIDATES]
     else:
-        names = [n.strip() for n in args.effects.split(",") if n.strip()]
-        for n in names:
-            if n not in REGISTRY:
-                raise CaseError("--effects", f"unknown effect {n!r}; known: {', '.join(sorted(REGISTRY))} (or all)")
+        names = effect_names(args.effects, REGISTRY)
     from .ensembles import scheduler_address
 
     settings = dataclasses.replace(
@@ -205,6 +239,7 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=scheduler_address(args.scheduler),
     )
+    check_spacings(mset, settings)
     # absolute paths: the workers (Dask's may have another working folder) read the set and the plug-ins
     plugins = [str(Path(p).resolve()) for p in args.plugin or ()]
     diag = diagnose(Path(mset.path).resolve(), names, settings, plugins=plugins)

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from .case import DENSITY_RANGE_KG_M3, Case, EffectSpec, effect_specs, load_case
-from .errors import CaseError
+from .errors import CaseError, first_repeat
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_CASE = DATA_DIR / "cola_flume.toml"
@@ -57,6 +57,7 @@ DEFAULT_T0_UNCERTAINTY_S = 0.05  # one frame at 20 fps
 MAX_TIME_S = 3600.0  # an hour: far beyond any flume test, still a bounded model run
 MAX_T0_UNCERTAINTY_S = 60.0
 MAX_LENGTH_M = 1e7
+MIN_SIGMA_M = 1e-9  # a nanometre: below it sigma**2 (and chi2) under- or overflow
 MAP_KINDS = {  # kind -> (its keys besides kind and file, what the file is)
     "outline": (("sigma_m",), "a polygon file of the deposit's outline"),
     "deposit_raster": (("sigma_m",), "a raster of the deposit's thickness, m (e.g. a LiDAR difference)"),
@@ -170,6 +171,12 @@ def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = 
         if key not in TOP_KEYS:
             raise CaseError(key, f"unknown key; allowed keys: {', '.join(TOP_KEYS)}")
     name = _string(data, "name", Path(path).stem or "measurements")
+    if not name or name.startswith(".") or any(c in name for c in "/\\:"):
+        raise CaseError(
+            "name",
+            f"must be a non-empty name without /, \\ or : that does not start with a dot (it names the output "
+            f"files and the default --out folder), got {name!r}",
+        )
     description = _string(data, "description", "")
     material = _material(data.get("material"))
     uncertainty = _uncertainty(data.get("uncertainty", {}))
@@ -412,6 +419,11 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
     if not rows:
         raise CaseError(where, f"{path.name} is empty; expected the header {','.join(columns)}")
     header = [c.strip() for c in rows[0]]
+    twice = first_repeat(header)
+    if twice is not None:
+        raise CaseError(
+            where, f"{path.name}: column {header[twice[0]]} given twice; give each of {','.join(columns)} once"
+        )
     missing = [c for c in columns if c not in header]
     extra = [c for c in header if c not in columns]
     if missing or extra:
@@ -451,9 +463,13 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
         )
     if kind != "deposit" and axis[0] < 0:
         raise CaseError(where, f"{path.name} line {lines[0]}: time_s must be >= 0, got {axis[0]:g}")
-    low = np.flatnonzero(sigma <= 0)
+    low = np.flatnonzero(sigma < MIN_SIGMA_M)
     if low.size:
-        raise CaseError(where, f"{path.name} line {lines[low[0]]}: sigma_m must be > 0, got {sigma[low[0]]:g}")
+        raise CaseError(
+            where,
+            f"{path.name} line {lines[low[0]]}: sigma_m must be > 0 (at least {MIN_SIGMA_M:g} m), "
+            f"got {sigma[low[0]]:g}",
+        )
     return Observable(kind, str(path), axis.copy(), values.copy(), sigma.copy())
 
 

@@ -1,9 +1,20 @@
-"""errors: the repeat finder behind the 'given twice' messages."""
+"""errors: the repeat finder behind the 'given twice' messages; the errors cross a process boundary."""
 
-from pysph2d.errors import first_repeat
+import pickle
+
+from pysph2d.errors import CaseError, SimulationError, first_repeat
 
 
 def test_first_repeat_names_the_repeating_entry_and_the_one_it_repeats():
     assert first_repeat(["a", "b", "c"]) is None and first_repeat([]) is None
     assert first_repeat(["a", "b", "a", "b"]) == (2, 0)
     assert first_repeat(["x", "y", "y", "x"]) == (2, 1)
+
+
+def test_the_user_errors_survive_a_worker_process() -> None:
+    """A diagnosis runs its tasks on a process pool: an unpicklable CaseError became BrokenProcessPool (exit 70)."""
+    e = pickle.loads(pickle.dumps(CaseError("numerics.particle_spacing_m", "too coarse")))
+    assert isinstance(e, CaseError) and e.field == "numerics.particle_spacing_m"
+    assert str(e) == "numerics.particle_spacing_m: too coarse"
+    s = pickle.loads(pickle.dumps(SimulationError("left the terrain", 1.5, 3, "x")))
+    assert (str(s), s.time_s, s.particle, s.quantity) == ("left the terrain", 1.5, 3, "x")

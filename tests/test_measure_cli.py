@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
 from pysph2d.case import load_case
 from pysph2d.cli import main
 from pysph2d.measurements import PAPER_SET
+from tests.test_measurements import HAND_TIP, _hand_set
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -81,3 +83,44 @@ def test_a_quick_diagnosis_says_it_is_a_preview(monkeypatch, capsys, quick):
     out = capsys.readouterr().out
     assert ("is a preview" in out) is quick
     assert (seen["settings"].iterate_top == 0) == quick  # the quick settings judge nothing at a fitted point
+
+
+def test_diagnose_refuses_a_spacing_the_fits_cannot_use_at_once(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """A spacing whose release cannot tile the box is refused before any run, under --particle-spacing."""
+    rc = main(["diagnose", str(_hand_set(tmp_path)), "--quick", "--particle-spacing", "5"])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert "--particle-spacing: 5 m" in err and "runs done" not in err
+
+
+def test_diagnose_json_never_replaces_an_input(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """--json naming one of the set's files is refused (it replaced tip.csv with the JSON)."""
+    folder = _hand_set(tmp_path)
+    rc = main(["diagnose", str(folder), "--quick", "--json", str(folder / "tip.csv")])
+    assert rc == 2 and "--json" in capsys.readouterr().err
+    assert (folder / "tip.csv").read_text() == HAND_TIP
+
+
+@pytest.mark.parametrize("text", ["", ",", " , "])
+def test_an_empty_effects_list_is_refused(text, capsys):
+    """--effects "" started a diagnosis with no candidates; now one line, before any run."""
+    assert main(["diagnose", str(PAPER_SET), "--quick", "--effects", text]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pysph2d: error: --effects: give at least one effect name")
+
+
+def test_an_effect_given_twice_is_tried_once():
+    """A repeated name was a second candidate row and raised the Sidak threshold (7.9 instead of 6.6)."""
+    from pysph2d.effects import REGISTRY
+    from pysph2d.measure_cli import effect_names
+
+    assert effect_names("coulomb_friction, bed_slip,coulomb_friction", REGISTRY) == ["coulomb_friction", "bed_slip"]
+
+
+def test_a_spacing_too_fine_for_the_finest_level_is_refused_at_once(capsys):
+    """--particle-spacing 1e-9 let a worker grow to 12 GB until the kernel killed it: the finest level's
+    runs (i/4 x 0.9 in --quick) are checked against memory before any run, under --particle-spacing."""
+    assert main(["diagnose", str(PAPER_SET), "--quick", "--particle-spacing", "1e-4"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pysph2d: error: --particle-spacing: 0.0001 m: the diagnosis runs")
+    assert "2.25e-05 m" in err[0]

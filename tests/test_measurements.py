@@ -191,3 +191,42 @@ def test_a_sets_folder_reads_its_measurements_toml(tmp_path):
     np.testing.assert_array_equal(by_folder.observable("tip").value_m, by_file.observable("tip").value_m)
     with pytest.raises(CaseError, match="^measurements: .* is a folder without measurements.toml"):
         load_measurements(tmp_path)
+
+
+HAND_SET = """name = {name}
+[material]
+density_kg_m3 = 1605.0
+yield_stress_pa = 35.0
+viscosity_pa_s = 0.04
+[[observable]]
+kind = "tip"
+file = "tip.csv"
+"""
+HAND_TIP = "time_s,value_m,sigma_m\n0,0,0.005\n1,0.5,0.005\n"
+
+
+def _hand_set(tmp_path: Path, name: str = '"ok"', tip: str = HAND_TIP) -> Path:
+    (tmp_path / "measurements.toml").write_text(HAND_SET.format(name=name))
+    (tmp_path / "tip.csv").write_text(tip)
+    return tmp_path
+
+
+@pytest.mark.parametrize("name", ['"../../escaped"', '"site/test 1"', '""', '"a\\\\b"'])
+def test_a_set_name_that_is_no_file_name_is_refused(tmp_path: Path, name: str) -> None:
+    """The name becomes <out>/<name>_tip.png: "../../x" wrote a figure outside --out, "a/b" failed after the runs."""
+    with pytest.raises(CaseError, match="^name: "):
+        load_measurements(_hand_set(tmp_path, name))
+
+
+def test_a_column_given_twice_is_refused(tmp_path: Path) -> None:
+    """A repeated column was read silently (its first copy)."""
+    tip = "time_s,value_m,sigma_m,value_m\n0,0,0.005,0.3\n1,0.5,0.005,0.9\n"
+    with pytest.raises(CaseError, match="value_m given twice"):
+        load_measurements(_hand_set(tmp_path, tip=tip))
+
+
+def test_a_sigma_whose_square_underflows_is_refused(tmp_path: Path) -> None:
+    """sigma_m = 1e-300 gave chi2 = inf with two numpy warnings."""
+    tip = "time_s,value_m,sigma_m\n0,0,1e-300\n1,0.5,0.005\n"
+    with pytest.raises(CaseError, match="line 2: sigma_m must be > 0"):
+        load_measurements(_hand_set(tmp_path, tip=tip))

@@ -35,6 +35,7 @@ from ..progress import RunProgress, silence
 SCHEDULER_ENV = "PYSPH2D_SCHEDULER"  # default Dask scheduler address ("local": a LocalCluster here)
 Call = tuple[Callable[[Any], Any], Any]  # (task function, its one argument)
 CONNECT_TIMEOUT_S = 20.0
+MAX_WORKERS_PER_CPU = 4  # local worker processes: more only wait for a CPU (and slow an interrupt)
 
 
 @dataclass(frozen=True)
@@ -237,6 +238,9 @@ def open_ensemble(workers: int = 2, scheduler: str | None = None) -> Ensemble:
     started here, one thread each), else `workers` local processes (1: this process)."""
     if not isinstance(workers, int) or workers < 1:
         raise CaseError("--workers", f"must be an integer >= 1, got {workers!r}")
+    most = MAX_WORKERS_PER_CPU * (os.cpu_count() or 1)
+    if workers > most and scheduler in (None, "", "local"):  # processes started here
+        raise CaseError("--workers", f"must lie in [1, {most}] here ({MAX_WORKERS_PER_CPU} per CPU), got {workers}")
     if scheduler:
         return _dask_ensemble(workers, scheduler)
     if workers == 1:

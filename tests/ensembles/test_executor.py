@@ -136,3 +136,16 @@ def test_dask_missing_is_one_line_naming_the_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)  # as if not installed: its import fails
     with pytest.raises(CaseError, match=r"--scheduler: needs Dask distributed.*pysph2d\[dask\]"):
         open_ensemble(2, "local")
+
+
+def test_more_local_workers_than_the_machine_can_run_are_refused():
+    """--workers 1000 started 830 processes on 2 CPUs (and an interrupt then hung): at most
+    MAX_WORKERS_PER_CPU per CPU for processes started here; a remote scheduler's count is its own."""
+    import os
+
+    from pysph2d.ensembles.executor import MAX_WORKERS_PER_CPU, open_ensemble
+    from pysph2d.errors import CaseError
+
+    most = MAX_WORKERS_PER_CPU * (os.cpu_count() or 1)
+    with pytest.raises(CaseError, match=rf"^--workers: must lie in \[1, {most}\]"):
+        open_ensemble(most + 1)
