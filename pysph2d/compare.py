@@ -50,6 +50,18 @@ class ModelRun:
     def stop_time_s(self) -> float:
         return stop_time(self.time_s, self.tip_m)
 
+    def moving_note(self) -> str | None:
+        """A note when the modelled tip has not settled by the run's end (stop_time_s NaN): its final values
+        and deposit are then those of a moving flow, not of the deposit at rest that a set records."""
+        if self.failed or len(self.time_s) < 2 or not math.isnan(self.stop_time_s):
+            return None
+        moved = abs(float(self.tip_m[-1] - self.tip_m[-2]))
+        return (
+            f"note: the modelled tip is still moving at the end of the run (t = {self.time_s[-1]:g} s, "
+            f"{1000 * moved:.3g} mm in its last output interval): its final tip, width and deposit are those of "
+            f"a moving flow, not of a deposit at rest"
+        )
+
     def combined(self, other: ModelRun, ca: float, cb: float) -> ModelRun:
         """ca self + cb other, on self's time grid and a deposit grid covering both (the arithmetic of
         the approximation-error model: differences, blends and corrections of runs)."""
@@ -145,6 +157,7 @@ def _from_arrays(a: dict[str, Any]) -> ModelRun:
     return ModelRun(t, tip, width, speed, ds, dh, float(a["break_s_m"]), failed=str(a["failed"]))
 
 
+STOP_BAND_SIGMAS = 3.0  # a tip within this many sigma (of a difference of two points) of its final value has stopped
 LATTICE_FACTORS = (1.0, 1.05, 0.95, 1.1, 0.9)  # particle-spacing factors of the ensemble members
 
 
@@ -332,8 +345,10 @@ def observable_metrics(
     c2n = float(np.mean((res / sig) ** 2))
     stop_err = math.nan
     if obs.kind == "tip":
-        measured_stop = stop_time(obs.axis, obs.value_m, tolerance_m=max(0.001, float(np.median(obs.sigma_m))))
-        stop_err = run.stop_time_s + t0_s - measured_stop
+        # settled: within 3 sigma of the final point for two noisy points (sqrt 2); with one sigma the noise
+        # alone left the band, and the measured stop was the record's end. The model is judged with the same band.
+        tol = max(0.001, STOP_BAND_SIGMAS * math.sqrt(2.0) * float(np.median(obs.sigma_m)))
+        stop_err = stop_time(run.time_s, run.tip_m, tol) + t0_s - stop_time(obs.axis, obs.value_m, tol)
     if obs.kind == "deposit":
         zones = zone_of(obs.axis, run.break_s_m)
         phases = np.full(obs.n, 2)

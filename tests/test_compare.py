@@ -108,3 +108,35 @@ def test_compare_paper_set_shows_the_gap(tmp_path):
     assert tip.final_error_m == pytest.approx(final_model - 0.772, abs=1e-12)
     assert final_model < 0.772 - 0.3  # the paper-parameter model stops far short (theory.md section 0)
     assert "tip" in comp.sentence and "final tip" in comp.sentence
+
+
+def test_a_run_whose_tip_has_not_settled_says_so():
+    """A deposit compared while the modelled flow still moved had no warning (a slow mud's tip went on
+    from 0.47 m at 2.5 s to 0.86 m): moving_note says so; a settled tip, or a failed run, gets none."""
+    t = np.array([0.0, 0.05, 0.1, 0.15])
+    nan = np.array([np.nan])
+
+    def run(tip):
+        z = np.zeros(4)
+        return ModelRun(t, np.array(tip), z, z, nan, nan, 1.0)
+
+    note = run([0.0, 0.1, 0.2, 0.3]).moving_note()
+    assert note is not None and "still moving at the end of the run (t = 0.15 s, 100 mm" in note
+    assert run([0.0, 0.1, 0.2, 0.2]).moving_note() is None
+    assert ModelRun(t, np.array([0.0, 0.1, 0.2, 0.3]), t, t, nan, nan, 1.0, failed="x").moving_note() is None
+
+
+def test_the_measured_stop_time_is_not_the_end_of_a_noisy_record():
+    """A tip that stops at 1 s, measured with 5 mm noise to 3 s: with a one-sigma band the noise alone left
+    it and the measured stop was the record's end (a stop-time error of about -2 s for a model equal to the
+    truth). With the 3 sqrt(2) sigma band, both judged alike, the error is a frame or two at most."""
+    from pysph2d.compare import observable_metrics
+    from pysph2d.measurements import MeasurementSet, Observable
+
+    t = np.linspace(0.0, 3.0, 61)
+    truth = 0.5 * np.minimum(t, 1.0)
+    run = ModelRun(t, truth, np.full(t.size, 0.2), np.ones(t.size), np.array([0.0, 1.0]), np.zeros(2), 0.86)
+    noisy = truth + np.random.default_rng(5).normal(0.0, 0.005, t.size)
+    obs = Observable("tip", "tip.csv", t, noisy, np.full(t.size, 0.005))
+    mset = MeasurementSet("m", "", {}, {}, (obs,), None)  # type: ignore[arg-type]
+    assert abs(observable_metrics(run, mset, obs, 0.0).stop_time_error_s) <= 0.1

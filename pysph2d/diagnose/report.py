@@ -135,6 +135,9 @@ def summary_lines(diag: Diagnosis) -> list[str]:
             + ", ".join(f"{f['effect']} {_chi2_text(f['chi2_first_stage'])}" for f in first)
         )
     lines.append(f"  verdict: {diag.verdict or 'none'}: {diag.reason} [{diag.wall_time_s:.0f} s]")
+    note = diag.base.run.moving_note() if diag.base.run is not None and diag.mset.observable("deposit") else None
+    if note:
+        lines.append(f"  base model {note.removeprefix('note: ')}")
     free = diag.info.get("what_it_would_take")
     if free:
         lines.append(
