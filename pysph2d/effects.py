@@ -36,7 +36,7 @@ import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar, NoReturn
+from typing import TYPE_CHECKING, Any, ClassVar, NoReturn
 
 import numpy as np
 
@@ -441,17 +441,32 @@ PLUGIN_FILES: dict[str, Path] = {}  # effect name -> the plug-in file that defin
 _LOADED: dict[tuple[Path, int], list[type[Effect]]] = {}  # (file, mtime_ns) -> its classes
 
 
+def _check_param(effect: str, p: Any) -> None:
+    """One declared Param: numbers for its bounds, off value and probe, the off value and any probe
+    within the bounds (a plug-in's mistake is one line at registration, not a TypeError in a fit)."""
+    if not isinstance(p, Param):
+        raise CaseError(f"effect {effect}", f"every entry of `params` must be a Param, got {p!r}")
+    where = f"effect {effect}.{p.name}"
+    for key in ("lower", "upper", "off", "probe"):
+        v = getattr(p, key)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise CaseError(where, f"{key} must be a number, got {v!r}")
+    if not (p.lower <= p.off <= p.upper):
+        raise CaseError(where, f"off value {p.off} outside [{p.lower}, {p.upper}]")
+    if not math.isnan(p.probe) and not (p.lower <= p.probe <= p.upper):
+        raise CaseError(where, f"probe {p.probe} outside [{p.lower}, {p.upper}]")
+
+
 def register(cls: type[Effect]) -> type[Effect]:
     """Add an Effect subclass to the registry (a class decorator); names must be unique identifiers."""
     if not (isinstance(cls, type) and issubclass(cls, Effect)):
         raise CaseError("effect", f"{cls!r} is not a subclass of pysph2d.effects.Effect")
     if not cls.name or not cls.name.isidentifier():
         raise CaseError("effect", f"{cls.__name__}.name must be a non-empty identifier, got {cls.name!r}")
-    if not cls.params:
-        raise CaseError(f"effect {cls.name}", "must declare at least one Param in `params`")
+    if not isinstance(cls.params, tuple) or not cls.params:
+        raise CaseError(f"effect {cls.name}", "`params` must be a non-empty tuple of Param, e.g. (Param(...),)")
     for p in cls.params:
-        if not (p.lower <= p.off <= p.upper):
-            raise CaseError(f"effect {cls.name}.{p.name}", f"off value {p.off} outside [{p.lower}, {p.upper}]")
+        _check_param(cls.name, p)
         if p.name in RESERVED_KEYS or not p.name.isidentifier():
             raise CaseError(
                 f"effect {cls.name}.{p.name}",

@@ -215,7 +215,7 @@ def test_register_rejects_bad_classes():
     class NoParams(Effect):
         name = "no_params"
 
-    with pytest.raises(CaseError, match="at least one Param"):
+    with pytest.raises(CaseError, match="must be a non-empty tuple of Param"):
         register(NoParams)
 
     class BadOff(Effect):
@@ -224,6 +224,27 @@ def test_register_rejects_bad_classes():
 
     with pytest.raises(CaseError, match="off value"):
         register(BadOff)
+
+
+@pytest.mark.parametrize(
+    ("params", "words"),
+    [
+        (Param("a", "m", 0.0, 1.0, 0.0), "must be a non-empty tuple of Param"),  # no tuple: a TypeError in a fit
+        (("a",), "must be a Param, got 'a'"),
+        ((Param("a", "m", "0", 1.0, 0.0),), "a: lower must be a number, got '0'"),  # type: ignore[arg-type]
+        ((Param("a", "m", 0.0, 1.0, 0.0, probe=5.0),), "a: probe 5.0 outside"),
+    ],
+)
+def test_register_rejects_params_a_fit_could_not_use(params, words):
+    """A plug-in's Param mistakes were exit 70 (TypeError deep in a fit) or silent (a probe off its
+    bounds): one line at registration."""
+
+    class Bad(Effect):
+        name = "bad_params"
+
+    Bad.params = params  # type: ignore[assignment]
+    with pytest.raises(CaseError, match=words):
+        register(Bad)
 
 
 def test_example_plugin_loads_and_acts(small_flume):
