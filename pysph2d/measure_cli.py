@@ -269,13 +269,42 @@ QUICK_WARNING = (
 )
 
 
+def effects_epilog() -> str:
+    """The library's effects for a help text: each parameter with its SI unit, bounds and off value, and
+    what `--effects all` tries (wrapped as argparse wraps the rest; the raw formatter keeps the lines)."""
+    import textwrap
+
+    from .effects import BUILT_IN, DEFAULT_CANDIDATES, REGISTRY
+
+    lines = ["effects (parameter unit [lower, upper], off value; a plug-in's are added by --plugin):"]
+    for name in BUILT_IN:
+        pars = "; ".join(
+            f"{p.name} {p.unit or '(no unit)'} [{p.lower:g}, {p.upper:g}], off {p.off:g}" for p in REGISTRY[name].params
+        )
+        lines.append(textwrap.fill(f"{name}: {pars}", width=88, initial_indent="  ", subsequent_indent="    "))
+    left = [n for n in BUILT_IN if n not in DEFAULT_CANDIDATES]
+    from .site_compare import SITE_CANDIDATES
+
+    lines.append(
+        textwrap.fill(
+            f"--effects all tries every one but {', '.join(left)}, and the plug-ins' effects; on a site's set "
+            f"([[map]] observables) {', '.join(SITE_CANDIDATES)}.",
+            88,
+        )
+    )
+    return "\n".join(lines)
+
+
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
     """Register `compare` and `diagnose` on the main parser's subparsers."""
+    raw = argparse.RawDescriptionHelpFormatter
     cmp_ = sub.add_parser(
         "compare",
         help=_cmd_compare.__doc__,
         description=f"{_cmd_compare.__doc__} Bad input is refused before the model runs; "
         "a model run that fails is exit status 3, with nothing written.",
+        formatter_class=raw,
+        epilog=effects_epilog(),
     )
     cmp_.add_argument("measurements", help="measurement set: its TOML file, or a folder holding measurements.toml")
     cmp_.add_argument(
@@ -284,7 +313,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
         metavar="NAME=VALUE",
         help="add an effect (NAME=VALUE sets its first parameter, NAME.PARAM=VALUE any); repeatable",
     )
-    cmp_.add_argument("--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses")
+    cmp_.add_argument(
+        "--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses (repeatable)"
+    )
     cmp_.add_argument(
         "--particle-spacing", type=spacing_m, default=None, help="particle spacing i, m (default: the set's case)"
     )
@@ -296,10 +327,16 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
         help=_cmd_diagnose.__doc__,
         description=f"{_cmd_diagnose.__doc__} The output places are checked writable before "
         "the fits start (a diagnosis takes minutes).",
+        formatter_class=raw,
+        epilog=effects_epilog(),
     )
     dia.add_argument("measurements", help="measurement set: its TOML file, or a folder holding measurements.toml")
-    dia.add_argument("--effects", default="all", help="all (default) or a comma-separated list of effect names")
-    dia.add_argument("--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses")
+    dia.add_argument(
+        "--effects", default="all", help="all (default; see below) or a comma-separated list of effect names"
+    )
+    dia.add_argument(
+        "--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses (repeatable)"
+    )
     dia.add_argument("--json", help="write the diagnosis JSON here")
     dia.add_argument("--out", help="directory for the error-ladder figures and diagnosis.json (new or empty)")
     dia.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")

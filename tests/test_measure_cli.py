@@ -124,3 +124,17 @@ def test_a_spacing_too_fine_for_the_finest_level_is_refused_at_once(capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("pysph2d: error: --particle-spacing: 0.0001 m: the diagnosis runs")
     assert "2.25e-05 m" in err[0]
+
+
+@pytest.mark.parametrize("command", ["compare", "diagnose"])
+def test_the_help_lists_every_effect_with_its_unit_and_bounds(command, capsys):
+    """compare/diagnose --help named no effect, parameter or unit: the epilog lists the library."""
+    from pysph2d.effects import BUILT_IN, REGISTRY
+
+    with pytest.raises(SystemExit):
+        main([command, "--help"])
+    text = capsys.readouterr().out
+    for name in BUILT_IN:
+        p = REGISTRY[name].params[0]
+        assert f"{name}: {p.name} {p.unit or '(no unit)'} [{p.lower:g}, {p.upper:g}]" in text
+    assert "--effects all tries every one but deposition" in text
