@@ -480,6 +480,10 @@ def plot_comparison(
             # a line guides the eye through a dense series; between a few sparse points it would invent values
             axr.plot(obs.axis, res, "o-" if obs.n >= DENSE_POINTS else "o", ms=3, color=line.get_color())
         sig = total_sigma(obs, sigma_num)
+        prof = (sigma_num or {}).get(obs.kind + SYSTEMATIC)
+        if prof is not None:  # misfits shaped like these profiles cost chi2 little (chi2): shown, or the band misleads
+            wide = np.sqrt(sig**2 + np.sum(np.atleast_2d(np.asarray(prof, float)) ** 2, axis=0))
+            axr.fill_between(obs.axis, -wide, wide, color="0.93", label="±σ with the model's systematic error profiles")
         axr.fill_between(obs.axis, -sig, sig, color="0.85", label="±σ (measurement and model)" if sigma_num else "±σ")
         axr.axhline(0.0, color="k", lw=0.8)
         ax.set_ylabel(f"{obs.kind} (m)")

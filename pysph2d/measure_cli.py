@@ -49,7 +49,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     out, comps = _comparisons(args, mset, case, effects, compare, plot_comparison)
     for label, c in comps:
         n = mset.n_points
-        print(f"{mset.name} [{label}]: chi2/n = {c.chi2 / n:.3g} (n = {n}, t0 = {c.t0_s:+.3f} s)")
+        timed = any(o.kind != "deposit" for o in mset.observables)  # a deposit alone has no time origin
+        t0 = f", t0 = {c.t0_s:+.3f} s" if timed else ""
+        print(f"{mset.name} [{label}]: chi2/n = {c.chi2 / n:.3g} (n = {n}{t0})")
         for m in c.metrics:
             print(
                 f"  {m.kind:8s} RMSE {m.rmse_m:.4f} m, chi2/n {m.chi2_per_n:.3g}, "
