@@ -23,6 +23,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .ensembles.sweep import load_sweep, run_sweep, write_sweep
     from .errors import SimulationError
     from .guard import check_out_dir, write_text_atomic
+    from .output import FAILED_FILE
     from .preflight import check_resources, input_files
 
     sweep = load_sweep(args.sweep)
@@ -38,10 +39,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             partial = getattr(exc, "rows", [])
             write_sweep(sweep, partial, ens, out, time.perf_counter() - started)
             done = sum(r.status != "interrupted" for r in partial)
-            write_text_atomic(out / "FAILED", f"interrupted after {done} of {sweep.runs} runs\n", "--out")
+            write_text_atomic(out / FAILED_FILE, f"interrupted after {done} of {sweep.runs} runs\n", "--out")
             raise
         files = write_sweep(sweep, rows, ens, out, time.perf_counter() - started)
-        (out / "FAILED").unlink(missing_ok=True)  # a stale marker of an earlier, interrupted sweep
+        (out / FAILED_FILE).unlink(missing_ok=True)  # a stale marker of an earlier, interrupted sweep
     bad = [r for r in rows if r.status != "ok"]
     for r in bad[:5]:
         print(f"  run {r.index} {r.status}: {r.reason}")

@@ -56,6 +56,7 @@ from scipy.stats import qmc
 from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, coerce_value, load_case
 from ..errors import CaseError, SimulationError, first_repeat
 from ..guard import as_if_created
+from ..preflight import check_resources
 from .executor import Ensemble
 from .maps import DEFAULT_THRESHOLDS_M, MapReducer, PeakThicknessMaps
 from .sobol import saltelli_design, sobol_indices
@@ -357,8 +358,6 @@ def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any]) -> RunR
     row = RunRow(index, dict(values))
     start = time.perf_counter()
     try:
-        from ..preflight import check_resources
-
         dem = case.terrain.kind == "dem_file"
         run_case = apply_values(case, values)
         check_resources(run_case)  # as `pysph2d run` does: a swept spacing too fine is refused, not a MemoryError
