@@ -154,9 +154,6 @@ def _compare_site(args: argparse.Namespace, mset: Any, effects: list[Any]) -> in
             j = t.to_json()
             print(f"  {j['name']:16s} {t.value:.4g} {j['unit']} (sigma {t.sigma:g}, z {t.z:+.3g})")
         print(f"  {c.sentence}")
-        note = c.run.moving_note() if mset.observable("deposit") is not None else None
-        if note:
-            print(f"  {note}")
     print(f"-> {out}")
     return 0
 
