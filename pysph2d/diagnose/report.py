@@ -135,9 +135,10 @@ def summary_lines(diag: Diagnosis) -> list[str]:
             + ", ".join(f"{f['effect']} {_chi2_text(f['chi2_first_stage'])}" for f in first)
         )
     lines.append(f"  verdict: {diag.verdict or 'none'}: {diag.reason} [{diag.wall_time_s:.0f} s]")
-    note = diag.base.run.moving_note() if diag.base.run is not None and diag.mset.observable("deposit") else None
+    has_deposit = diag.mset.observable("deposit") is not None
+    note = diag.base.run.moving_note() if diag.base.run is not None and has_deposit else None
     if note:
-        lines.append(f"  base model {note.removeprefix('note: ')}")
+        lines.append(f"  {note} (the base fit)")
     free = diag.info.get("what_it_would_take")
     if free:
         lines.append(
