@@ -83,3 +83,24 @@ def test_non_finite_misfits_are_null_and_the_json_is_strict(tmp_path):
     json.dumps(js, allow_nan=False)  # raises on inf or NaN
     path = write_json(diag, tmp_path / "sub" / "diagnosis.json")
     assert json.loads(path.read_text())["verdict"]["misfit_before"] is None
+
+
+def test_the_summary_notes_a_base_fit_whose_tip_has_not_settled_on_a_set_with_a_deposit():
+    """The deposit of a flow still moving at the run's end is no deposit at rest: the summary says so for
+    a set with a deposit; a settled tip, or a set without a deposit, gets no note."""
+    from pysph2d.compare import ModelRun
+    from pysph2d.diagnose.report import summary_lines
+
+    t = np.linspace(0.0, 1.0, 5)
+    s = np.linspace(0.0, 1.0, N)
+    deposit = Observable("deposit", "deposit.csv", s, np.zeros(N), np.full(N, 0.001))
+    with_deposit = MeasurementSet("hand", "", {}, {}, (*_mset().observables, deposit), None)  # type: ignore[arg-type]
+    z = np.zeros(5)
+    for tip, mset, noted in (
+        (0.1 * t, with_deposit, True),
+        (np.minimum(t, 0.5), with_deposit, False),
+        (0.1 * t, _mset(), False),
+    ):
+        base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 10, run=ModelRun(t, tip, z, z, s, np.zeros(N), 0.86))
+        diag = Diagnosis(mset, base, [], {}, None, "why", thresholds(N, [1]), BASE_METRICS, BASE_METRICS)
+        assert any("still moving at the end of the run" in line for line in summary_lines(diag)) is noted
