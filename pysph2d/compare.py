@@ -59,7 +59,7 @@ class ModelRun:
         return (
             f"note: the modelled tip is still moving at the end of the run (t = {self.time_s[-1]:g} s, "
             f"{1000 * moved:.3g} mm in its last output interval): its final tip, width and deposit are those of "
-            f"a moving flow, not of a deposit at rest"
+            f"a moving flow, not of a deposit at rest (a set's deposit_time_s says when its deposit was measured)"
         )
 
     def combined(self, other: ModelRun, ca: float, cb: float) -> ModelRun:
@@ -101,7 +101,7 @@ def model_case(mset: MeasurementSet, particle_spacing_m: float | None = None, **
     """The set's case, run long enough for its observables (and at a chosen spacing if given)."""
     end = max(mset.max_time_s + 2.0 * mset.time_origin_uncertainty_s + 0.1, 1.0)
     if mset.observable("deposit") is not None:
-        end = max(end, 2.5)
+        end = max(end, mset.deposit_time_s)
     num = {"end_time_s": end, **numerics}
     if particle_spacing_m is not None:
         num["particle_spacing_m"] = particle_spacing_m

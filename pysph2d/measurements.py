@@ -4,6 +4,7 @@
     description = "where the data come from"
     case = "other_case.toml"          # optional; default: the paper's flume and release box
     time_origin_uncertainty_s = 0.05  # optional; the manual gate: +-1 frame at 20 fps
+    deposit_time_s = 2.5              # optional; when the deposit was measured (the model runs at least so long)
     [material]                        # what the rheometer gave, SI units in the names, as in a case
     density_kg_m3 = 1605.0            # (the names without units, density, yield_stress and
     yield_stress_pa = 35.0            #  viscosity, are read too)
@@ -57,6 +58,7 @@ DEFAULT_T0_UNCERTAINTY_S = 0.05  # one frame at 20 fps
 MAX_TIME_S = 3600.0  # an hour: far beyond any flume test, still a bounded model run
 MAX_T0_UNCERTAINTY_S = 60.0
 MAX_LENGTH_M = 1e7
+DEFAULT_DEPOSIT_TIME_S = 2.5  # the shipped flume sets' deposits: every tip there has settled by then
 MIN_SIGMA_M = 1e-9  # a nanometre: below it sigma**2 (and chi2) under- or overflow
 MAP_KINDS = {  # kind -> (its keys besides kind and file, what the file is)
     "outline": (("sigma_m",), "a polygon file of the deposit's outline"),
@@ -70,6 +72,7 @@ TOP_KEYS = (
     "description",
     "case",
     "time_origin_uncertainty_s",
+    "deposit_time_s",
     "material",
     "uncertainty",
     "observable",
@@ -123,6 +126,7 @@ class MeasurementSet:
     path: str = ""
     meta: dict[str, Any] = field(default_factory=dict)
     maps: tuple[MapObservable, ...] = ()  # a real site's outline, rasters, run-out (pysph2d.site_compare)
+    deposit_time_s: float = DEFAULT_DEPOSIT_TIME_S  # when the deposit was measured, s after the gate opened
 
     def observable(self, kind: str) -> Observable | None:
         """The observable of that kind, or None."""
@@ -183,6 +187,9 @@ def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = 
     t0_unc = _number(data.get("time_origin_uncertainty_s", DEFAULT_T0_UNCERTAINTY_S), "time_origin_uncertainty_s")
     if not 0 <= t0_unc <= MAX_T0_UNCERTAINTY_S:
         raise CaseError("time_origin_uncertainty_s", f"must lie in [0, {MAX_T0_UNCERTAINTY_S:g}] s, got {t0_unc:g}")
+    dep_t = _number(data.get("deposit_time_s", DEFAULT_DEPOSIT_TIME_S), "deposit_time_s")
+    if not 0 < dep_t <= MAX_TIME_S:
+        raise CaseError("deposit_time_s", f"must lie in (0, {MAX_TIME_S:g}] s, got {dep_t:g}")
     if "map" in data and "observable" in data:
         raise CaseError(
             "map", "a set holds either [[observable]] curves (a flume) or [[map]] observables (a site), not both"
@@ -193,7 +200,9 @@ def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = 
     case = _case(data.get("case"), base_dir, material, name, data.get("effects", []))
     _on_the_bed(observables, case)
     maps = _maps(data.get("map", []), base_dir, case)
-    return MeasurementSet(name, description, material, uncertainty, observables, case, t0_unc, path, maps=maps)
+    return MeasurementSet(
+        name, description, material, uncertainty, observables, case, t0_unc, path, maps=maps, deposit_time_s=dep_t
+    )
 
 
 # what each observable's columns are measured against in _on_the_bed: (column, bound, what)

@@ -113,6 +113,8 @@ def test_bad_csv_names_the_file_field(tmp_path, tip, message):
         ({"observable": []}, "observable"),
         ({"colour": "red"}, "colour"),
         ({"time_origin_uncertainty_s": -0.1}, "time_origin_uncertainty_s"),
+        ({"deposit_time_s": 0.0}, "deposit_time_s"),
+        ({"deposit_time_s": "late"}, "deposit_time_s"),
     ],
 )
 def test_bad_keys_name_the_field(tmp_path, data, field):
@@ -230,3 +232,19 @@ def test_a_sigma_whose_square_underflows_is_refused(tmp_path: Path) -> None:
     tip = "time_s,value_m,sigma_m\n0,0,1e-300\n1,0.5,0.005\n"
     with pytest.raises(CaseError, match="line 2: sigma_m must be > 0"):
         load_measurements(_hand_set(tmp_path, tip=tip))
+
+
+def test_the_model_runs_at_least_until_the_deposit_was_measured(tmp_path):
+    """A slow mud's deposit measured at 20 s was compared with the model's moving flow at 2.5 s (the fixed
+    end of a deposit set): deposit_time_s (default 2.5 s, the shipped sets') sets how long the model runs."""
+    from pysph2d.compare import model_case
+
+    for extra, end in (("", 2.5), ("deposit_time_s = 20.0\n", 20.0)):
+        (tmp_path / "deposit.csv").write_text("distance_m,value_m,sigma_m\n0.5,0.01,0.001\n0.6,0.005,0.001\n")
+        text = (
+            f'name = "dep"\n{extra}[material]\ndensity_kg_m3 = 1800.0\nyield_stress_pa = 10.0\n'
+            'viscosity_pa_s = 2.0\n[[observable]]\nkind = "deposit"\nfile = "deposit.csv"\n'
+        )
+        (tmp_path / "measurements.toml").write_text(text)
+        mset = load_measurements(tmp_path / "measurements.toml")
+        assert mset.deposit_time_s == end and model_case(mset).numerics.end_time_s == end
