@@ -68,3 +68,13 @@ def test_the_ladder_builds_the_same_flume():
     assert built.material.yield_stress_pa == flume.material("A-W67")["yield_stress_pa"]
     paper = flume_convergence.MATERIALS["paper_136Pa"]
     assert paper == {k: v for k, v in flume.shipped_material("A-W67").items() if k != "rheology"}
+
+
+def test_the_paper_measurement_set_states_the_defined_mud():
+    """The set's [material] said eq. (1)-(2) but held 136.0 Pa and 0.0516 Pa s (the laws give 136.08 and
+    0.05149): a copy of the definition, to its printed digits."""
+    from pysph2d.measurements import PAPER_SET
+
+    stated = tomllib.loads(Path(PAPER_SET).read_text())["material"]
+    shipped = flume.shipped_material("A-W67")
+    assert stated == {k: v for k, v in shipped.items() if k != "rheology"}

@@ -26,9 +26,9 @@ def test_paper_set_quotes_the_paper():
     tip, width = mset.observable("tip"), mset.observable("width")
     assert tip.value_m[-1] == pytest.approx(0.772)  # "experimental value of 77.2 cm"
     assert width.value_m[0] == pytest.approx(0.15) and width.value_m[-1] == pytest.approx(0.245)
-    assert mset.material["yield_stress"] == pytest.approx(136.0)
+    assert mset.material["yield_stress"] == pytest.approx(136.1)
     assert mset.uncertainty["yield_stress"] == DEFAULT_UNCERTAINTY
-    assert mset.case.release.kind == "wedge" and mset.case.material.yield_stress_pa == pytest.approx(136.0)
+    assert mset.case.release.kind == "wedge" and mset.case.material.yield_stress_pa == pytest.approx(136.1)
 
 
 def test_shipped_synthetic_sets_load():
