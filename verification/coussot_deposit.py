@@ -23,7 +23,8 @@ exact h = 1 mm at L - rho g (1 mm)^2/(2 tau_y)); the crest thickness.
 Tolerances and why. L1 <= 5 % at the finest spacing (the kernel smears the sqrt edge
 over R and the crest kink over R; theory.md §3 R8 expects first order in L1); the
 1 mm-contour half-length within one kernel radius R of the exact one; the crest within
-5 % of sqrt(2 tau_y L/(rho g)) (a 1.5 tau_y closure would put it sqrt(1.5) = 22 % high).
+5 % of sqrt(2 tau_y L/(rho g)) (a 1.5 tau_y closure would put it 1.5^(1/3) = 14.5 % high: the released
+area is fixed, so L shrinks as tau_y^(-1/3)).
 """
 
 from __future__ import annotations
