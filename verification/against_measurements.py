@@ -148,7 +148,7 @@ def build(out_dir: Path, quick: bool) -> Section:
         f"<p><b>{n_ok} of {len(synthetic)}</b> synthetic sets get the right verdict "
         f"(the hidden effect if it is in the library, none for the control and for the effect outside it)"
         f"{QUICK_NOTE if quick else ''}.</p>",
-        "<table><tr><th>set</th><th>hidden</th><th>base χ²/n</th><th>best candidate</th><th>χ²/n after</th>"
+        "<table><tr><th>set</th><th>hidden</th><th>base χ²/n</th><th>best candidate</th><th>its χ²/n</th>"
         "<th>verdict</th><th>right?</th><th>time (s)</th></tr>" + "".join(rows) + "</table>",
     ]
     for name, summ, files in figs:

@@ -55,9 +55,9 @@ CAPTIONS: dict[str, str] = {
     "against time, one curve per spacing (dashed: the finest with a fixed kernel radius). Look "
     "for every curve staying below the tolerance (dotted) and falling as the spacing falls.",
     "conservation.png": "Radial dam break. Left: the front radius by direction at the end and at t = 0. Right: the "
-    "total energy over its initial value. Look for a flat curve on the left (a round front; "
-    "ripples repeating every 90° are the square release lattice printed on the front) and an "
-    "energy that never rises.",
+    "total energy over its initial value. Look for a flat curve on the left (a round front; the "
+    "release is on concentric rings, and a square lattice would print ripples repeating every 90°) and an "
+    "energy that falls but for the integrator's small first-order rise, which the rung measures.",
     "thacker.png": "Thacker's planar lens oscillating in a paraboloidal bowl, one period. Left: the SPH centroid "
     "(dots) against the exact circular orbit. Right: the depth along y = 0 after one period, SPH "
     "against exact. Look for the centroid staying on the circle (a phase error shows as points "
@@ -69,9 +69,10 @@ CAPTIONS: dict[str, str] = {
     "time at each particle spacing, with the Richardson limit (dashed) and its "
     "± GCI band (grey). Look for the levels closing in on the limit as the spacing "
     "falls, and a band narrow against the differences a diagnosis must see.",
-    "flume_convergence_finals.png": "Distance of each spacing's final tip and width from their Richardson limits "
-    "against the spacing (log-log), with a first-order slope (dotted). Look for "
-    "lines about parallel to the dotted one; a flat line means no convergence.",
+    "flume_convergence_finals.png": "How much the final tip and width change under each halving of the spacing, "
+    "|f(i) − f(i/2)| against i (log-log), with a first-order slope (dotted). Look for lines falling about "
+    "parallel to the dotted one; a flat or rising line means the levels are not converging (this does not "
+    "use the limit, which is extrapolated from the same levels).",
     "code_to_code_deposit.png": "Centre-line deposit thickness, one panel per material: the continuum limit of the "
     "SPH levels (solid) against that of the independent finite-volume grid method "
     "(dashed). Look for the two curves on top of each other; the rung's tolerance is "

@@ -229,9 +229,9 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
     fixed, default = lattice_case(), lattice_case(K, "variable", 0.1)
     rows_a, rows_b = sweep(fixed, courants, duration), sweep(default, courants, duration)
     stable_a, unstable_a = boundary(rows_a)
-    crit = (
-        threshold(fixed, stable_a, unstable_a, duration, 2 if quick else 6) if math.isfinite(unstable_a) else math.nan
-    )
+    iterations = 2 if quick else 6
+    crit = threshold(fixed, stable_a, unstable_a, duration, iterations) if math.isfinite(unstable_a) else math.nan
+    half_bracket = 0.5 * (unstable_a - stable_a) / 2**iterations  # the bisection's last bracket, +-
     stable_b, unstable_b = boundary(rows_b)
     at_default = perturbation_growth(default, None, 0.4, duration)["growth"]
     no_av = lattice_case(K, "variable", 0.0)
@@ -245,6 +245,7 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
         "A_stable_runs_at_C_ge_1.5": float(sum(r["growth"] <= UNSTABLE_GROWTH for r in rows_a if r["courant"] >= 1.5)),
         "A_threshold_courant": crit,
         "A_threshold_over_theory": crit / THEORY_C,
+        "A_threshold_half_bracket": half_bracket,
         "B_largest_stable_courant": stable_b,
         "B_first_unstable_courant": unstable_b,
         "B_growth_at_default_courant_0.4": at_default,
@@ -303,7 +304,8 @@ def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref
         f"(the code's limit is {rows_a[0]['limit_s'] * 1000:.3g} ms). Growth = largest rms displacement over "
         f"the initial one (inf: the run stopped with a SimulationError); unstable if &gt; {UNSTABLE_GROWTH:g}.</p>"
         f"<p>(A) fixed smoothing, no AV, growth by Courant number:</p><table><tr>{table(rows_a)}</tr></table>"
-        f"<p>Measured threshold C = {m['A_threshold_courant']:.3f} of the code's limit, against "
+        f"<p>Measured threshold C = {m['A_threshold_courant']:.3f} ± {m['A_threshold_half_bracket']:.3f} (the "
+        f"bisection's last bracket) of the code's limit, against "
         f"{THEORY_C} from the linear analysis (docs/theory.md §4): the code's limit is safe by that factor, and "
         f"runs well above it fail.</p>"
         f"<p>(B) the default configuration (variable smoothing, alpha = 0.1):</p><table><tr>{table(rows_b)}</tr>"

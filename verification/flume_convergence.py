@@ -257,16 +257,18 @@ def _levels_figure(limits: dict[str, Limit], out_dir: Path) -> str:
 
 
 def _finals_figure(finals: dict[str, Any], spacings: tuple[float, ...], out_dir: Path) -> str:
-    """|final - limit| against spacing on log-log axes, with a first-order slope for reference."""
+    """|f(i) - f(i/2)| of the final tip and width against the coarser spacing i of each pair (log-log), with
+    a first-order slope: the differences between levels, which the limit (extrapolated from the same levels,
+    so that its distance to the two finest is r^p apart by construction) cannot show."""
     fig, ax = plt.subplots(figsize=(6, 4))
-    d = np.array(sorted(spacings)) * 1000
+    d = np.array(sorted(spacings)) * 1000  # finest first, as the levels
     for name, f in finals.items():
         for kind, mark in (("tip", "o"), ("width", "s")):
-            err = np.abs(np.array(f[kind]["levels_m"]) - f[kind]["limit_m"]) * 100
-            ax.loglog(d, np.maximum(err, 1e-3), mark + "-", label=f"{name} {kind}")
-    ax.loglog(d, 2.0 * d / d[0], "k:", label="first order")
-    ax.set_xlabel("particle spacing i (mm)")
-    ax.set_ylabel("|final value - limit| (cm)")
+            step = np.abs(np.diff(np.array(f[kind]["levels_m"]))) * 100
+            ax.loglog(d[1:], np.maximum(step, 1e-3), mark + "-", label=f"{name} {kind}")
+    ax.loglog(d[1:], 2.0 * d[1:] / d[1], "k:", label="first order")
+    ax.set_xlabel("coarser particle spacing i of the pair (mm)")
+    ax.set_ylabel("|final value at i - at i/2| (cm)")
     ax.legend(fontsize=7)
-    ax.set_title("Distance of each level from its Richardson limit")
+    ax.set_title("Change of the final values under each halving")
     return save_figure(fig, out_dir, "flume_convergence_finals.png")

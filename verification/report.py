@@ -222,8 +222,10 @@ def render(rungs: list[RungResult], sections: list[Section], prov: dict[str, Any
     )
     body = [
         "<h1>pysph2d verification report</h1>",
-        f"<p>{_summary_sentence(rungs, quick)}Every number below is computed by the "
-        f"code in this repository at the commit given at the bottom, or quoted from the paper with its place.</p>",
+        f"<p>{_summary_sentence(rungs, quick)}Every number in the tables and the metrics below is computed by the "
+        f"code in this repository at the commit given at the bottom, or quoted from the paper with its place; the "
+        f"notes that explain a rung's design also quote numbers of the runs that led to it (its module "
+        f"docstring), which are not recomputed here.</p>",
         toc,
         "<h2 id='summary'>Summary</h2><table><tr><th>rung</th><th>what it tests</th><th>resolution</th>"
         "<th>error (on a FAIL: the failing metrics)</th><th>order</th><th>tolerance</th><th>result</th></tr>"
