@@ -123,7 +123,7 @@ def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
             nan = np.array([math.nan])
             return ModelRun(nan, nan, nan, nan, nan, nan, math.nan, failed=str(exc))
 
-    cacheable = runcache.enabled() and runcache.cacheable(effects)
+    cacheable = runcache.enabled() and runcache.cacheable_run(case, effects)
     return cached_run(runcache.key(case, effects) if cacheable else "", compute)
 
 

@@ -108,6 +108,15 @@ def cacheable(effects: Iterable[Effect]) -> bool:
     return all(REGISTRY.get(e.name) is type(e) and type(e).__module__.startswith("pysph2d.") for e in effects)
 
 
+def cacheable_run(case: Case, effects: Iterable[Effect]) -> bool:
+    """Whether a run of `case` with `effects` may be cached: every effect it runs is a built-in, those of
+    the case's own [[effects]] tables included (a plug-in named there is keyed only by its name, its
+    relative path and its values, so an edit of its file would not change the key)."""
+    from .effects import effects_of
+
+    return cacheable([*effects_of(case), *effects])
+
+
 def effects_record(effects: Iterable[Effect]) -> list[list[Any]]:
     """Each effect's name, exact values and the hash of the file that defines its class (part of a key)."""
     return [[e.name, sorted(e.values.items()), source_digest(inspect.getsourcefile(type(e)) or "")] for e in effects]

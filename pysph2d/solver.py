@@ -270,7 +270,12 @@ class Result:
 
 def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
     """Terrain, particles and model arrays of a case, with the effects of its [[effects]] tables
-    followed by `effects` set up (sim.effects); checks the time step (CaseError)."""
+    followed by `effects` set up (sim.effects); checks the case's size against the memory limit as
+    `pysph2d run` does (preflight.check_resources) and the time step (CaseError)."""
+    from .preflight import check_resources
+
+    check_resources(case)  # a spacing or output grid too fine is one CaseError, not a MemoryError or a crash
+    effects = _checked_effects(effects)
     terrain = make_terrain(case.terrain, case.base_dir)
     release = make_release(case, terrain)
     if case.output.path_file:  # read now: a bad path file is bad input, refused before the run
@@ -314,6 +319,23 @@ def prepare(case: Case, effects: Iterable[Effect] = ()) -> Simulation:
     sim.radius[:] = start_radius  # the zero step must not move R: the run starts from R = k i (or setup's)
     _check_time_step(case, sim.dt_limit_s)
     return sim
+
+
+def _checked_effects(effects: Iterable[Effect]) -> list[Effect]:
+    """The effects passed to prepare/simulate as a list of Effect instances; anything else (a name, a
+    class not instantiated, a table, one Effect not in a list) is a CaseError, never silently skipped."""
+    if isinstance(effects, (Effect, str, type)) or not isinstance(effects, Iterable):
+        raise CaseError(
+            "simulate effects", f"must be a list of Effect instances (make_effect(NAME, ...)), got {effects!r}"
+        )
+    out = list(effects)
+    for i, e in enumerate(out):
+        if not isinstance(e, Effect):
+            hint = " (a class: instantiate it)" if isinstance(e, type) else ""
+            raise CaseError(
+                f"simulate effects[{i}]", f"must be an Effect instance (make_effect(NAME, ...)){hint}, got {e!r}"
+            )
+    return out
 
 
 def periodic_of(case: Case) -> core.Periodic:

@@ -167,3 +167,32 @@ def test_an_unwritable_cache_is_said_once_and_never_fails_a_run(tmp_path, monkey
     assert "it cannot be written (" in capsys.readouterr().out
     monkeypatch.setenv("PYSPH2D_CACHE_DIR", str(tmp_path / "ok"))
     assert runcache.unwritable() == ""
+
+
+def test_a_plugin_named_by_the_cases_own_effects_is_not_cached(cache, case, tmp_path):
+    """A case whose [[effects]] names a plug-in (as a measurement set's may) was keyed by the plug-in's
+    name, relative path and values only: an edit of the plug-in file read back the old run."""
+    import os
+
+    from pysph2d.case import case_from_dict, to_dict
+
+    plugin = tmp_path / "push.py"
+    source = (
+        "from pysph2d.effects import Effect, Param\n"
+        "class Push(Effect):\n"
+        "    name = 'audit_push'\n"
+        "    params = (Param('ax_m_s2', 'm/s2', 0.0, 10.0, 0.0, 'extra acceleration', probe=1.0),)\n"
+        "    def before_step(self, sim, t_s, dt_s):\n"
+        "        sim.ax_extra += self['ax_m_s2'] * FACTOR\n"
+        "FACTOR = {}\n"
+    )
+    plugin.write_text(source.format(1.0))
+    data = to_dict(case)
+    data["effects"] = [{"name": "audit_push", "plugin": "push.py", "ax_m_s2": 3.0}]
+    pushed = compare.run_model(case_from_dict(data, base_dir=tmp_path))
+    plugin.write_text(source.format(0.0))  # edited in place: the effect now does nothing
+    os.utime(plugin, ns=(plugin.stat().st_mtime_ns + 10**9,) * 2)  # a later mtime, as an editor gives
+    edited = compare.run_model(case_from_dict(data, base_dir=tmp_path))
+    assert edited.tip_m[-1] != pushed.tip_m[-1]
+    same(edited, compare.run_model(case))
+    assert not runcache.cacheable_run(case_from_dict(data, base_dir=tmp_path), [])

@@ -130,3 +130,37 @@ def test_last_snapshot_only_keeps_the_series_and_the_final_state():
     assert all(np.array_equal(full.snapshots[k][-1], last.snapshots[k][0]) for k in full.snapshots)
     with pytest.raises(ValueError, match="snapshots"):
         simulate(case, snapshots="some")
+
+
+def test_effects_that_are_not_effect_instances_are_refused():
+    """A name, a class not instantiated, a table or one Effect outside a list was silently skipped (the
+    base model ran) or a KeyError; each is a CaseError now."""
+    from pysph2d.effects import REGISTRY, make_effect
+
+    case = case_from_dict(incline_layer())
+    for bad in ("coulomb_friction", [REGISTRY["coulomb_friction"]], [{"name": "coulomb_friction", "phi_deg": 5.0}],
+                make_effect("coulomb_friction", phi_deg=5.0)):  # fmt: skip
+        with pytest.raises(CaseError, match="simulate effects"):
+            simulate(case, effects=bad)
+
+
+def test_simulate_checks_the_size_of_a_case_as_run_does():
+    """numerics.memory_limit_mb is honoured by simulate(), and an output grid the core cannot count is a
+    CaseError (it was a segmentation fault of the interpreter)."""
+    case = case_from_dict(incline_layer(numerics={"memory_limit_mb": 1e-3}))
+    with pytest.raises(CaseError, match="numerics.memory_limit_mb"):
+        simulate(case)
+    import subprocess
+    import sys
+
+    code = (
+        "from pysph2d import CaseError, simulate\n"
+        "from pysph2d.case import case_from_dict\n"
+        "from tests.helpers import incline_layer\n"
+        "try:\n"
+        "    simulate(case_from_dict(incline_layer(output={'grid_spacing_m': 1e-6})))\n"
+        "except CaseError as exc:\n"
+        "    print(exc.field)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "output.grid_spacing_m", out.stderr[-500:]
