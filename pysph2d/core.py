@@ -225,10 +225,33 @@ def openmp_threads() -> int:
 
 
 def set_openmp_threads(threads: int) -> None:
-    """Set the core's OpenMP thread count for this thread's later calls (threads >= 1)."""
+    """Set the core's OpenMP thread count for this thread's later calls (threads >= 1; one in a process
+    forked after the core ran on several threads, see _after_fork_in_child)."""
     if threads < 1:
         raise ValueError(f"threads must be >= 1, got {threads}")
-    _core.set_openmp_threads(threads)
+    _core.set_openmp_threads(1 if _FORK_STATE["child_of_team"] else threads)
+
+
+# GNU libgomp's thread pool does not survive fork(): a child forked after the core's loops ran on
+# several threads waits for ever at its first parallel region of more than one thread (the parent's
+# workers do not exist in it). multiprocessing's default start on Linux is fork, so such a child runs
+# the core on one thread (results are the same bit for bit, tests/test_threads.py).
+_FORK_STATE = {"team_started": False, "child_of_team": False}
+
+
+def _note_team(n: int) -> None:
+    """A call of the core on n particles: from OMP_MIN_N on its loops may start an OpenMP team."""
+    if n >= OMP_MIN_N:
+        _FORK_STATE["team_started"] = True
+
+
+def _after_fork_in_child() -> None:
+    if _FORK_STATE["team_started"]:
+        _FORK_STATE["child_of_team"] = True
+        _core.set_openmp_threads(1)
+
+
+os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 def single_thread() -> None:
@@ -473,6 +496,9 @@ def sph_step(
                 f"sph_step: {name} must be (n, {width}) float64 in Fortran order, got "
                 f"{arr.shape} {arr.dtype}{'' if arr.flags.f_contiguous else ' (not Fortran order)'}"
             )
+    if _FORK_STATE["child_of_team"]:
+        threads = 1
+    _note_team(state.shape[0])
     depth, tau_b, dt_lim, speed2_max, status = _core.sph_step(
         state, aux, params.par(dt_s), dem.fields, dem.head, walls, KERNEL_IDS[params.kernel], threads
     )
@@ -494,6 +520,7 @@ def depth_sum(
     """Vertical depth H_i = sum_j V_j W(r_ij, R_i) at the particles, m (the step's depth sum with a
     fixed radius); raises ValueError when the core refuses the box (a periodic length shorter
     than twice the largest radius), since the depth would then be zeros."""
+    _note_team(x.size)
     depth, ierr = _core.depth_sum(
         x, y, volume, radius, KERNEL_IDS[kernel], periodic.x0, periodic.lx, periodic.y0, periodic.ly
     )
@@ -510,6 +537,7 @@ def depth_on_grid(
 ) -> np.ndarray:
     """Vertical depth on the uniform grid, shape (len(gy), len(gx))."""
     gx, gy = grid.gx, grid.gy
+    _note_team(x.size)
     hg = _core.depth_on_grid(
         x, y, volume, radius, KERNEL_IDS[kernel], float(gx[0]), float(gy[0]), grid.dx, grid.dy, gx.size, gy.size
     )
@@ -520,6 +548,7 @@ def thickness_on_grid(
     *, x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str, grid: GridAxes, dem: Dem
 ) -> np.ndarray:
     """Bed-normal thickness on the grid (depth sum times cos(theta)), shape (len(gy), len(gx))."""
+    _note_team(x.size)
     h = _core.thickness_on_grid(
         x, y, volume, radius, KERNEL_IDS[kernel], grid.gx, grid.gy, grid.dx, grid.dy, *_slopes(dem)
     )
@@ -540,6 +569,7 @@ def thickness_on_rows(
 ) -> np.ndarray:
     """Rows first_row..last_row (1-based) of thickness_on_grid's field, equal to them bit for bit,
     flattened a + (c - first_row) len(gx)."""
+    _note_team(x.size)
     return _core.thickness_on_rows(
         x, y, volume, radius, KERNEL_IDS[kernel], grid.gx, grid.gy, grid.dx, grid.dy, first_row, last_row,
         *_slopes(dem),
@@ -558,6 +588,7 @@ def thickness_wet_extent(
     threshold_m: float,
 ) -> WetExtent:
     """The region of thickness_on_grid's field thicker than threshold_m, without the whole field."""
+    _note_team(x.size)
     a_last, c_first, c_last = _core.thickness_wet_extent(
         x, y, volume, radius, KERNEL_IDS[kernel], grid.gx, grid.gy, grid.dx, grid.dy, *_slopes(dem), threshold_m
     )

@@ -134,3 +134,27 @@ def test_a_step_reuses_its_memory_instead_of_faulting_it_in_again():
     off = faults(PYSPH2D_KEEP_FREED_MEMORY="0", MALLOC_TRIM_THRESHOLD_="65536")
     assert kept[0] == "True" and off[0] == "False"
     assert kept[1] < 100 and off[1] > 1000, (kept, off)
+
+
+def test_a_process_forked_after_the_threaded_core_does_not_hang():
+    """libgomp's thread pool does not survive fork(): a child (multiprocessing's default start on Linux)
+    of a process whose core ran on several threads waited for ever at its first threaded step."""
+    import subprocess
+    import sys
+
+    code = (
+        "import multiprocessing as mp\n"
+        "from pysph2d import core\n"
+        "from tests.benchmarks.lattice import DT_S, lattice_sim\n"
+        "def step(_):\n"
+        "    sim = lattice_sim(6400, 2.0, threads=2)\n"
+        "    sim.step(DT_S)\n"
+        "    return float(sim.x.sum())\n"
+        "if __name__ == '__main__':\n"
+        "    parent = step(0)\n"
+        "    with mp.get_context('fork').Pool(1) as pool:\n"
+        "        child = pool.map_async(step, [0]).get(timeout=60)[0]\n"
+        "    print(child == parent)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "True", out.stderr[-800:]
