@@ -10,6 +10,7 @@ are compared through the same observation operator.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -154,9 +155,12 @@ def _tip_width(
 
 
 def stop_time(times_s: np.ndarray, tip_m: np.ndarray, tolerance_m: float = 0.001) -> float:
-    """First time after which the tip stays within tolerance of its final value (NaN if it never settles)."""
+    """First time after which the tip stays within tolerance of its final value (NaN if it never settles,
+    or when the final tip is NaN: nothing is thicker than the threshold, so no tip was seen to stop)."""
     tip = np.asarray(tip_m, float)
-    moving = np.abs(tip - tip[-1]) > tolerance_m
+    if not math.isfinite(float(tip[-1])):
+        return float("nan")
+    moving = ~(np.abs(tip - tip[-1]) <= tolerance_m)  # a NaN tip (no wet cell) is not a settled one
     if not moving.any():
         return float(times_s[0])
     last = int(np.flatnonzero(moving)[-1])

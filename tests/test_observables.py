@@ -87,3 +87,13 @@ def test_a_tip_that_settled_stops_at_the_first_settled_output():
     t = np.array([0.0, 1.0, 2.0, 3.0])
     assert stop_time(t, np.array([0.0, 0.1, 0.2, 0.2])) == 2.0
     assert stop_time(t, np.array([0.2, 0.2, 0.2, 0.2])) == 0.0
+
+
+def test_stop_time_is_nan_when_the_final_tip_is_nan():
+    """No cell thicker than the threshold at the end (a flow thinned out, still moving): the tip was never
+    seen to stop, so the stop time is NaN, not the first output time."""
+    times = np.array([0.0, 0.05, 0.1, 0.15, 0.2])
+    assert math.isnan(stop_time(times, np.array([0.0, 0.02, 0.05, math.nan, math.nan])))
+    assert math.isnan(stop_time(times, np.array([0.0, math.nan, 0.05, 0.05, 0.05]) * 0 + math.nan))
+    # a NaN before the end counts as moving: settled only from the first finite run of outputs on
+    assert stop_time(times, np.array([0.0, math.nan, 0.05, 0.05, 0.05])) == 0.1
