@@ -26,7 +26,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from .errors import CaseError, first_repeat
+import numpy as np
+
+from .errors import CaseError, first_repeat, is_number
 
 KERNELS = ("cubic_spline", "wendland_c2")
 TERRAIN_KINDS = ("flume", "plane", "dem_file")
@@ -49,6 +51,27 @@ MAGNITUDES = (
 )
 MAX_PLAIN = 1e6  # unit-less numbers (k, Courant, artificial viscosity)
 DENSITY_RANGE_KG_M3 = (100.0, 10000.0)  # from snow to metal slags; 1.6 (g/cm3 written for kg/m3) is refused
+
+
+def _nan_is_not_given(cls: type) -> type:
+    """Specs in which NaN means "not given" compare and hash by what is given: float NaN is unequal to
+    itself and hashes by identity, so a case with a NaN key was unequal to its own pickled copy (a
+    worker's) and to the same case built with float("nan")."""
+    names = [f.name for f in fields(cls)]
+
+    def key(self: Any) -> tuple:
+        values = (getattr(self, n) for n in names)
+        return tuple(("not given",) if isinstance(v, float) and math.isnan(v) else v for v in values)
+
+    def eq(self: Any, other: object) -> Any:
+        return key(self) == key(other) if type(other) is type(self) else NotImplemented
+
+    def hashed(self: Any) -> int:
+        return hash(key(self))
+
+    setattr(cls, "__eq__", eq)  # noqa: B010 (mypy refuses assigning to a method)
+    setattr(cls, "__hash__", hashed)  # noqa: B010
+    return cls
 
 
 @dataclass(frozen=True)
@@ -74,6 +97,7 @@ class TerrainSpec:
     on_leave: str = "stop"
 
 
+@_nan_is_not_given
 @dataclass(frozen=True)
 class ReleaseSpec:
     """Initial mass on a square plan-view particle lattice of spacing numerics.particle_spacing_m.
@@ -108,6 +132,7 @@ class ReleaseSpec:
     thickness_attribute: str = ""  # polygon: the features' attribute holding each area's thickness (m)
 
 
+@_nan_is_not_given
 @dataclass(frozen=True)
 class MaterialSpec:
     """Material: Bingham (yield stress, plastic viscosity) or frictionless."""
@@ -230,13 +255,13 @@ def _build(cls: type, data: Any, where: str) -> Any:
 
 
 def coerce_value(value: Any, default: Any, where: str) -> Any:
-    """Check a value against the type of its default."""
+    """Check a value against the type of its default (NumPy scalars are taken as Python ones)."""
     if isinstance(default, bool):
-        if not isinstance(value, bool):
+        if not isinstance(value, (bool, np.bool_)):
             raise CaseError(where, f"must be true or false, got {value!r}")
-        return value
+        return bool(value)
     if default is dataclasses.MISSING or isinstance(default, (int, float)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if not is_number(value):
             raise CaseError(where, f"must be a number, got {value!r}")
         if isinstance(default, int) and not isinstance(default, bool):
             if not float(value).is_integer():
@@ -293,9 +318,7 @@ def effect_specs(items: Any) -> tuple[EffectSpec, ...]:
         if not isinstance(plugin, str):
             raise CaseError(f"{where}.plugin", f"must be the name of a Python file, got {plugin!r}")
         values = tuple(
-            (str(k), float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else v)
-            for k, v in item.items()
-            if k not in ("name", "plugin")
+            (str(k), float(v) if is_number(v) else v) for k, v in item.items() if k not in ("name", "plugin")
         )
         out.append(EffectSpec(name, values, plugin))
     return tuple(out)

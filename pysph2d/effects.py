@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, NoReturn
 
 import numpy as np
 
-from .errors import CaseError, SimulationError
+from .errors import CaseError, SimulationError, is_number
 
 if TYPE_CHECKING:
     from .case import Case, EffectSpec
@@ -306,12 +306,12 @@ class Effect:
         out: dict[str, float] = {}
         for p in cls.params:
             raw = values.get(p.name, p.off)
-            if isinstance(raw, bool) or not isinstance(raw, (int, float)):
+            if not is_number(raw):
                 unit = f" {p.unit}" if p.unit else ""
                 raise CaseError(
                     f"{where}.{p.name}", f"must be a number in [{p.lower:g}, {p.upper:g}]{unit}, got {raw!r}"
                 )
-            v = float(raw)
+            v = float(raw)  # type: ignore[arg-type]  # is_number: a numbers.Real
             if not (math.isfinite(v) and p.lower <= v <= p.upper):
                 unit = f" {p.unit}" if p.unit else ""
                 raise CaseError(f"{where}.{p.name}", f"must lie in [{p.lower:g}, {p.upper:g}]{unit}, got {v:g}")

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Hashable, Sequence
+from typing import Any
 
 
 class CaseError(ValueError):
@@ -46,3 +48,9 @@ def first_repeat(names: Sequence[Hashable]) -> tuple[int, int] | None:
             return i, seen[name]
         seen[name] = i
     return None
+
+
+def is_number(value: Any) -> bool:
+    """A real number, NumPy's scalars included (np.float32, np.int64: what a design or np.arange gives),
+    but not a bool (true/false is no number in a case; NumPy's bool is no numbers.Real)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)

@@ -55,3 +55,38 @@ def test_on_leave_is_checked(tmp_path):
     data = plane_site_case("dem.tif", terrain={"on_leave": "bounce"})
     with pytest.raises(CaseError, match="terrain.on_leave: must be one of"):
         case_from_dict(data, base_dir=tmp_path)
+
+
+def test_numpy_scalars_are_numbers():
+    """np.int64 / np.float32 / np.bool_ (what np.arange, a design matrix or a mask give) are taken as the
+    Python numbers they are, stored as plain int / float / bool; arrays and strings stay refused."""
+    import numpy as np
+
+    base = case_from_dict(incline_layer())
+    case = base.replace(
+        material={"yield_stress_pa": np.int64(80), "viscosity_pa_s": np.float32(0.5)},
+        numerics={"max_steps": np.int64(1000), "stop_at_rest": np.bool_(False)},
+        effects=[{"name": "coulomb_friction", "phi_deg": np.int64(5)}],
+    )
+    assert type(case.material.yield_stress_pa) is float and case.material.yield_stress_pa == 80.0
+    assert type(case.numerics.max_steps) is int and case.numerics.stop_at_rest is False
+    assert case.effects[0].values == (("phi_deg", 5.0),)
+    for bad in (np.array([80.0]), "80"):
+        with pytest.raises(CaseError, match="material.yield_stress_pa"):
+            base.replace(material={"yield_stress_pa": bad})
+
+
+def test_a_case_equals_its_pickled_copy():
+    """NaN means "not given" (release.front_x_m, ...): a case equals, and hashes as, its copy sent to a
+    worker process and the same case built with an explicit float('nan')."""
+    import pickle
+
+    from pysph2d.case import to_dict
+
+    case = case_from_dict(incline_layer())
+    copy = pickle.loads(pickle.dumps(case))
+    assert copy == case and hash(copy) == hash(case)
+    data = to_dict(case)
+    data["release"]["front_x_m"] = float("nan")
+    same = case_from_dict(data, base_dir=case.base_dir)
+    assert same == case and hash(same) == hash(case) and len({case, copy, same}) == 1
