@@ -50,6 +50,9 @@ MAGNITUDES = (
     ("_deg", 360.0),
 )
 MAX_PLAIN = 1e6  # unit-less numbers (k, Courant, artificial viscosity)
+# below it the friction solve's h/(6 mu) overflows its range and the answer jumps (a 136 Pa mud ran 0.24 m
+# at 1e-25 Pa s and 0.48 m at 1e-30); a gas is 1e-5 Pa s, no mud is near
+MIN_VISCOSITY_PA_S = 1e-6
 DENSITY_RANGE_KG_M3 = (100.0, 10000.0)  # from snow to metal slags; 1.6 (g/cm3 written for kg/m3) is refused
 
 
@@ -527,7 +530,12 @@ def validate(case: Case) -> None:
         f"must lie in {list(DENSITY_RANGE_KG_M3)} kg/m3, got {m.density_kg_m3}",
     )
     if m.rheology == "bingham":
-        _positive(m.viscosity_pa_s, "material.viscosity_pa_s", "Pa s")
+        _require(
+            math.isfinite(m.viscosity_pa_s) and m.viscosity_pa_s >= MIN_VISCOSITY_PA_S,
+            "material.viscosity_pa_s",
+            f"must be a finite number >= {MIN_VISCOSITY_PA_S:g} Pa s (a gas's; water's is 1e-3), "
+            f"got {m.viscosity_pa_s}",
+        )
         _require(
             math.isfinite(m.yield_stress_pa) and m.yield_stress_pa >= 0.0,
             "material.yield_stress_pa",

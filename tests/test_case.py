@@ -90,3 +90,14 @@ def test_a_case_equals_its_pickled_copy():
     data["release"]["front_x_m"] = float("nan")
     same = case_from_dict(data, base_dir=case.base_dir)
     assert same == case and hash(same) == hash(case) and len({case, copy, same}) == 1
+
+
+def test_a_viscosity_below_a_gas_is_refused():
+    """The friction solve overflows for viscosities far below any mud's (a 136 Pa mud's run-out jumped
+    from 0.24 to 0.48 m between 1e-25 and 1e-30 Pa s): below MIN_VISCOSITY_PA_S is bad input."""
+    from pysph2d.case import MIN_VISCOSITY_PA_S
+
+    base = case_from_dict(incline_layer())
+    assert base.replace(material={"viscosity_pa_s": MIN_VISCOSITY_PA_S}).material.viscosity_pa_s == 1e-6
+    with pytest.raises(CaseError, match=r"^material.viscosity_pa_s: must be a finite number >= 1e-06 Pa s"):
+        base.replace(material={"viscosity_pa_s": 1e-30})
