@@ -464,12 +464,22 @@ def _run_outputs(
     every_snapshot, else at the last only); returns the time since which all is at rest."""
     nm = sim.case.numerics
     at_rest_since = math.nan
+    rest_row = rest_snap = -1  # the row and snapshot recorded first at rest: later ones repeat them
     for k, t_next in enumerate(times[1:], start=2):
         if math.isnan(at_rest_since):
             at_rest_since = _advance_to(sim, float(t_next))
         if not math.isnan(at_rest_since):
             sim.t_s = float(t_next)  # exact fixed point: every velocity is zero and stays zero
-        _record(sim, rows, snaps, every_snapshot or k == times.size)
+        snapshot = every_snapshot or k == times.size
+        if rest_row >= 0 and (not snapshot or rest_snap >= 0):  # the same state again: no sums recomputed
+            rows.append({**rows[rest_row], "time_s": sim.t_s})
+            if snapshot:
+                snaps.append({**snaps[rest_snap], "time_s": sim.t_s})
+        else:
+            _record(sim, rows, snaps, snapshot)
+            if not math.isnan(at_rest_since):
+                rest_row = len(rows) - 1
+                rest_snap = len(snaps) - 1 if snapshot else rest_snap
         if progress is not None:
             progress(float(t_next), nm.end_time_s)
     return at_rest_since

@@ -164,3 +164,24 @@ def test_simulate_checks_the_size_of_a_case_as_run_does():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "output.grid_spacing_m", out.stderr[-500:]
+
+
+def test_outputs_after_rest_repeat_the_state_at_rest_without_recomputing_it():
+    """At an exact fixed point stop_at_rest stops stepping; every later output is that state again, so it
+    is repeated, not recomputed (a run at rest from 0.5 s to 300 s took 1.3 s of sums for 6000 outputs):
+    equal to what a fresh record of the final state gives, and no slower with a longer end time."""
+    from pysph2d.observables import tip_and_width_of
+
+    case = case_from_dict(incline_layer(release={"thickness_m": 0.01}, numerics={"end_time_s": 2.0}))
+    res = simulate(case, snapshots="all")
+    assert res.info["at_rest_since_s"] < 0.05
+    snap = {k: v[-1] for k, v in res.snapshots.items()}
+    sim = prepare(case)
+    spacing = case.output.grid_spacing_m or 0.5 * min(case.numerics.particle_spacing_m, float(snap["radius_m"].min()))
+    tip, width = tip_and_width_of(
+        snap["x_m"], snap["y_m"], snap["volume_m3"], snap["radius_m"], case.numerics.kernel, sim.terrain, spacing,
+        sim.release.front_x_m, sim.release.centre_y_m, case.output.thickness_threshold_m,
+    )  # fmt: skip
+    assert (res.series["tip_m"][-1], res.series["width_m"][-1]) == (tip, width)
+    assert res.series["time_s"][-1] == 2.0 and np.all(res.series["max_speed_m_s"][2:] == 0.0)
+    np.testing.assert_array_equal(res.snapshots["h_m"][-1], res.snapshots["h_m"][2])
