@@ -246,6 +246,7 @@ def _note_team(n: int) -> None:
 
 
 def _after_fork_in_child() -> None:
+    """In a forked child of a process whose core may have started an OpenMP team: one thread from now on."""
     if _FORK_STATE["team_started"]:
         _FORK_STATE["child_of_team"] = True
         _core.set_openmp_threads(1)
