@@ -449,7 +449,7 @@ def _check_param(effect: str, p: Any) -> None:
     where = f"effect {effect}.{p.name}"
     for key in ("lower", "upper", "off", "probe"):
         v = getattr(p, key)
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
+        if not is_number(v):
             raise CaseError(where, f"{key} must be a number, got {v!r}")
     if not (p.lower <= p.off <= p.upper):
         raise CaseError(where, f"off value {p.off} outside [{p.lower}, {p.upper}]")

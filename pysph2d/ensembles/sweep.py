@@ -54,7 +54,7 @@ from scipy import stats
 from scipy.stats import qmc
 
 from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, coerce_value, load_case
-from ..errors import CaseError, SimulationError, first_repeat
+from ..errors import CaseError, SimulationError, first_repeat, is_number
 from ..guard import as_if_created
 from ..preflight import check_resources
 from .executor import Ensemble
@@ -185,7 +185,7 @@ def _check_value(case: Case, key: str, value: Any, where: str) -> None:
     section, _, name = key.partition(".")
     if section in SECTIONS:
         coerce_value(value, next(f.default for f in dataclasses.fields(SECTIONS[section]) if f.name == name), where)
-    elif isinstance(value, bool) or not isinstance(value, (int, float)):
+    elif not is_number(value):
         raise CaseError(where, f"must be a number, got {value!r}")
 
 
