@@ -17,8 +17,8 @@ class CaseError(ValueError):
 
     def __reduce__(self) -> tuple:
         # picklable (a worker process of a diagnosis or sweep hands it back to the caller): the default
-        # reduce passes only the formatted text, which __init__ cannot take
-        return (type(self), (self.field, self.message))
+        # reduce passes only the formatted text, which __init__ cannot take; attributes set later travel too
+        return (type(self), (self.field, self.message), self.__dict__)
 
 
 class SimulationError(RuntimeError):
@@ -31,7 +31,8 @@ class SimulationError(RuntimeError):
         super().__init__(message)
 
     def __reduce__(self) -> tuple:
-        return (type(self), (str(self), self.time_s, self.particle, self.quantity))
+        # with the attributes set after it was raised (simulate's `partial`: what was computed up to the failure)
+        return (type(self), (str(self), self.time_s, self.particle, self.quantity), self.__dict__)
 
 
 def fmt_m(value: float) -> str:

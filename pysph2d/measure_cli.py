@@ -72,9 +72,11 @@ def _comparisons(
     """compare's common part (a flume's observables or a site's maps): the --out check, the model with and
     without the effects, the figures and metrics.json; returns the folder and the labelled comparisons."""
     from .case import to_toml
-    from .guard import check_out_dir, write_text_atomic
+    from .guard import check_out_dir, check_out_file, write_text_atomic
     from .preflight import check_resources
 
+    if args.json:
+        check_out_file(args.json, "--json", _inputs(args, mset))
     out = check_out_dir(args.out or f"compare-{mset.name}", "--out", _set_files(mset), overwrite=args.overwrite)
     check_resources(case)
     comps = [("model", compare_fn(mset, [], case))]
@@ -88,7 +90,10 @@ def _comparisons(
         "runs": [{"label": label, **c.to_json()} for label, c in comps],
         "figures": [f.name for f in figures],
     }
-    write_text_atomic(out / "metrics.json", json.dumps(report, indent=2) + "\n", "--out")
+    text = json.dumps(report, indent=2) + "\n"
+    write_text_atomic(out / "metrics.json", text, "--out")
+    if args.json:  # the same metrics where a script wants them, as diagnose --json
+        write_text_atomic(Path(args.json), text, "--json")
     # the resolved model case, every default written out (the kernel, k and spacing the runs used):
     # `pysph2d run case.toml` reruns the base model
     write_text_atomic(out / "case.toml", to_toml(case), "--out")
@@ -318,6 +323,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     cmp_.add_argument(
         "--particle-spacing", type=spacing_m, default=None, help="particle spacing i, m (default: the set's case)"
     )
+    cmp_.add_argument("--json", help="also write the metrics JSON (the --out folder's metrics.json) here")
     cmp_.add_argument("--out", help="output directory (default compare-<set name>; new or empty)")
     cmp_.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
     cmp_.set_defaults(func=_cmd_compare)

@@ -18,3 +18,14 @@ def test_the_user_errors_survive_a_worker_process() -> None:
     assert str(e) == "numerics.particle_spacing_m: too coarse"
     s = pickle.loads(pickle.dumps(SimulationError("left the terrain", 1.5, 3, "x")))
     assert (str(s), s.time_s, s.particle, s.quantity) == ("left the terrain", 1.5, 3, "x")
+
+
+def test_what_a_failed_run_computed_survives_a_worker_process() -> None:
+    """simulate() hangs the run up to the failure on the error as `partial`; pickling dropped it."""
+    s = SimulationError("unstable", 0.25, 7, "u")
+    s.partial = {"tip_m": [0.1, 0.2]}  # type: ignore[attr-defined]
+    back = pickle.loads(pickle.dumps(s))
+    assert back.partial == {"tip_m": [0.1, 0.2]} and back.time_s == 0.25
+    c = CaseError("--out", "exists")
+    c.hint = "use --overwrite"  # type: ignore[attr-defined]
+    assert pickle.loads(pickle.dumps(c)).hint == "use --overwrite"

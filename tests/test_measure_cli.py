@@ -31,6 +31,8 @@ def test_compare_cli_writes_figures_and_metrics(tmp_path, capsys):
                 "coulomb_friction=3",
                 "--out",
                 str(out),
+                "--json",
+                str(tmp_path / "m.json"),
             ]
         )
         == 0
@@ -45,6 +47,7 @@ def test_compare_cli_writes_figures_and_metrics(tmp_path, capsys):
     metrics = json.loads((out / "metrics.json").read_text())
     assert [r["label"] for r in metrics["runs"]][1].startswith("model + coulomb_friction")
     assert "final tip" in capsys.readouterr().out
+    assert (tmp_path / "m.json").read_text() == (out / "metrics.json").read_text()  # --json: the same metrics
 
 
 @pytest.mark.parametrize(
@@ -93,10 +96,11 @@ def test_diagnose_refuses_a_spacing_the_fits_cannot_use_at_once(tmp_path: Path, 
     assert "--particle-spacing: 5 m" in err and "runs done" not in err
 
 
-def test_diagnose_json_never_replaces_an_input(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
-    """--json naming one of the set's files is refused (it replaced tip.csv with the JSON)."""
+@pytest.mark.parametrize("command", [["diagnose", "--quick"], ["compare"]])
+def test_json_never_replaces_an_input(command: list[str], tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """--json naming one of the set's files is refused (diagnose replaced tip.csv with the JSON)."""
     folder = _hand_set(tmp_path)
-    rc = main(["diagnose", str(folder), "--quick", "--json", str(folder / "tip.csv")])
+    rc = main([command[0], str(folder), *command[1:], "--json", str(folder / "tip.csv")])
     assert rc == 2 and "--json" in capsys.readouterr().err
     assert (folder / "tip.csv").read_text() == HAND_TIP
 

@@ -16,8 +16,10 @@ nothing beyond the standard library.
 
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
+import sys
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor
@@ -36,6 +38,7 @@ SCHEDULER_ENV = "PYSPH2D_SCHEDULER"  # default Dask scheduler address ("local": 
 Call = tuple[Callable[[Any], Any], Any]  # (task function, its one argument)
 CONNECT_TIMEOUT_S = 20.0
 MAX_WORKERS_PER_CPU = 4  # local worker processes: more only wait for a CPU (and slow an interrupt)
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 @dataclass(frozen=True)
@@ -74,9 +77,26 @@ def _in_worker(call: Call) -> Any:
 
 def _worker_start() -> None:
     """A pool worker's start: SIGINT and SIGTERM are the caller's to handle (a Ctrl-C reaches the whole
-    process group; the caller cancels what is queued and lets the running runs finish), not the worker's."""
+    process group; the caller cancels what is queued and lets the running runs finish), not the worker's;
+    a caller that dies without a word (SIGKILL, the out-of-memory killer) takes its workers with it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    _die_with_parent()
+
+
+def _die_with_parent() -> None:
+    """Ask Linux to kill this worker when the process that forked it ends (prctl PR_SET_PDEATHSIG): an
+    orphan would otherwise run its queue of minutes-long runs to the end for nobody. Elsewhere a no-op."""
+    if not sys.platform.startswith("linux"):
+        return
+    parent = os.getppid()
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):  # no prctl in this libc: the workers stay as before
+        return
+    if os.getppid() != parent:  # the caller died before the request took effect
+        os._exit(1)
 
 
 def scheduler_address(value: str | None) -> str | None:

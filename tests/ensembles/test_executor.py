@@ -149,3 +149,47 @@ def test_more_local_workers_than_the_machine_can_run_are_refused():
     most = MAX_WORKERS_PER_CPU * (os.cpu_count() or 1)
     with pytest.raises(CaseError, match=rf"^--workers: must lie in \[1, {most}\]"):
         open_ensemble(most + 1)
+
+
+ORPHAN_PARENT = """
+import os, time
+from pysph2d.ensembles import open_ensemble
+
+def nap(k):
+    print(os.getpid(), flush=True)
+    time.sleep(120)
+    return k
+
+with open_ensemble(2) as ens:
+    ens.map([(nap, k) for k in range(4)])
+"""
+
+
+def _alive(pid: int) -> bool:
+    """The process exists and is not a zombie (a dead orphan waits for its reaper in some containers)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc (Linux)")
+def test_workers_die_with_a_caller_that_is_killed():
+    """A SIGKILLed caller (the out-of-memory killer, kill -9) left its workers running their queue for nobody."""
+    import signal
+    import subprocess
+    import sys
+
+    parent = subprocess.Popen([sys.executable, "-c", ORPHAN_PARENT], stdout=subprocess.PIPE, text=True)
+    assert parent.stdout is not None
+    workers = [int(parent.stdout.readline()) for _ in range(2)]
+    parent.send_signal(signal.SIGKILL)
+    parent.wait()
+    deadline = time.monotonic() + 20.0
+    while any(_alive(p) for p in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = [p for p in workers if _alive(p)]
+    for p in left:  # do not leave them behind on the old code
+        os.kill(p, signal.SIGKILL)
+    assert not left
