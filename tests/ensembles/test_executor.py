@@ -151,12 +151,12 @@ def test_more_local_workers_than_the_machine_can_run_are_refused():
         open_ensemble(most + 1)
 
 
-ORPHAN_PARENT = """
+ORPHAN_PARENT = r"""
 import os, time
 from pysph2d.ensembles import open_ensemble
 
 def nap(k):
-    print(os.getpid(), flush=True)
+    os.write(1, f"{os.getpid()}\n".encode())  # one write: the two workers' lines do not interleave
     time.sleep(120)
     return k
 
