@@ -90,6 +90,8 @@ contains
     if (present(rad)) varied = grid%lx <= 0.0_dp .and. grid%ly <= 0.0_dp .and. n > 0
     csize = rmax
     if (varied) csize = min(rmax, max(sum(rad) / real(n, dp), rmax / real(max_reach, dp)))
+    ! a zero radius finds no pair at any cell size; cells of zero width would never grow below
+    if (.not. csize > 0.0_dp) csize = 1.0_dp
     grow = 1.0_dp
     do
       call axis_cells(n, x, csize * grow, per_x0, grid%lx, grid%x0, grid%cx, grid%ncx, xmax)
@@ -206,16 +208,24 @@ contains
     real(dp), intent(in) :: x(n), csize, per_x0, per_l
     real(dp), intent(out) :: x0, cx, xmax
     integer(ip), intent(out) :: ncx
+    ! counts of cells above this are taken as this (the caller's cap then grows the cells): a span of more
+    ! than huge(ip) cells must not wrap the integer count negative
+    real(dp), parameter :: max_cells = 2.0_dp**30
+    real(dp) :: cells
     if (per_l > 0.0_dp) then
       x0 = per_x0
-      ncx = max(1_ip, int(per_l / csize, ip))
+      cells = per_l / csize
+      if (.not. cells < max_cells) cells = max_cells
+      ncx = max(1_ip, int(cells, ip))
       cx = per_l / real(ncx, dp)
       xmax = per_x0 + per_l
     else
       x0 = minval(x)
       xmax = maxval(x)
       cx = csize
-      ncx = int((xmax - x0) / cx, ip) + 1_ip
+      cells = (xmax - x0) / cx
+      if (.not. cells < max_cells) cells = max_cells
+      ncx = int(cells, ip) + 1_ip
     end if
   end subroutine axis_cells
 

@@ -1,5 +1,9 @@
 """Cell-linked neighbour search against a k-d tree, with and without periodic axes."""
 
+import subprocess
+import sys
+import textwrap
+
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -41,3 +45,23 @@ def test_sparse_wide_set_keeps_cell_count_bounded():
     x = np.concatenate([np.zeros(10), np.full(10, 1000.0)]) + np.arange(20) * 1e-3
     counts, ierr = core.neighbour_counts(x=x, y=np.zeros(20), radius=0.0015, periodic=Periodic())
     assert ierr == 0 and counts.min() >= 2
+
+
+@pytest.mark.parametrize(
+    "x, radius, expected",
+    [
+        ([0.0, 0.0005, 3.0e6], 1e-3, [2, 2, 1]),  # a span of 3e9 cells: the count wrapped to -2^31 (a crash)
+        ([0.0, 0.5, 1.0], 0.0, [0, 0, 0]),  # zero radius: cells of zero width never grew (a hang)
+    ],
+)
+def test_degenerate_cell_counts_neither_crash_nor_hang(x, radius, expected):
+    # in a child process: the old core wrote outside grid%start (SIGSEGV) or looped for ever
+    code = textwrap.dedent(f"""
+        import numpy as np
+        from pysph2d import core
+        c = core.neighbour_counts(x=np.array({x!r}), y=np.zeros(3), radius={radius!r}, periodic=core.Periodic())
+        print(c.ierr, *c.counts)
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.split() == [str(v) for v in [0, *expected]]
