@@ -77,7 +77,7 @@ def _in_worker(call: Call) -> Any:
 
 def _worker_start() -> None:
     """A pool worker's start: SIGINT and SIGTERM are the caller's to handle (a Ctrl-C reaches the whole
-    process group; the caller cancels what is queued and lets the running runs finish), not the worker's;
+    process group; the caller keeps what was done and stops the rest, Ensemble.shutdown), not the worker's;
     a caller that dies without a word (SIGKILL, the out-of-memory killer) takes its workers with it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
@@ -240,13 +240,20 @@ class Ensemble:
             ok, value = False, f"worker lost: {type(exc).__name__}: {exc}"
         return Outcome(index, value, "", call[1]) if ok else Outcome(index, None, str(value), call[1])
 
-    def shutdown(self) -> None:
-        """Stop the workers this ensemble started (a cluster it only connected to keeps running)."""
+    def shutdown(self, now: bool | None = None) -> None:
+        """Stop the workers this ensemble started (a cluster it only connected to keeps running). `now`
+        (default: while an interrupt propagates, as in the `finally` of a Ctrl-C) kills the local workers
+        at once: their running runs would be reported "interrupted" anyway, and a diagnosis's last runs
+        can take minutes. Otherwise the running tasks end first and the queued ones are cancelled."""
+        if now is None:
+            now = isinstance(sys.exc_info()[1], KeyboardInterrupt)
         if self._executor is not None:
             if self.backend == "dask":
                 self._executor.close()
             else:
-                self._executor.shutdown(cancel_futures=True)  # after an interrupt: not the queued ones
+                if now:
+                    _kill_workers(self._executor)
+                self._executor.shutdown(cancel_futures=True)
             self._executor = None
         if self._cluster is not None:
             self._cluster.close()
@@ -266,6 +273,15 @@ def open_ensemble(workers: int = 2, scheduler: str | None = None) -> Ensemble:
     if workers == 1:
         return Ensemble("serial", 1)
     return Ensemble("processes", workers, _process_pool(workers))
+
+
+def _kill_workers(pool: ProcessPoolExecutor) -> None:
+    """SIGKILL a process pool's workers (they ignore SIGINT and SIGTERM, _worker_start); the pool then
+    sees them gone and its shutdown returns at once. Python 3.11 has no public call for it (3.14's
+    kill_workers), hence the pool's own table of processes."""
+    procs = getattr(pool, "_processes", None) or {}
+    for proc in list(procs.values()):
+        proc.kill()
 
 
 def _process_pool(workers: int) -> ProcessPoolExecutor:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import time
+from pathlib import Path
 
 import pytest
 
@@ -193,3 +194,24 @@ def test_workers_die_with_a_caller_that_is_killed():
     for p in left:  # do not leave them behind on the old code
         os.kill(p, signal.SIGKILL)
     assert not left
+
+
+def mark_nap_mark(arg: tuple[str, int]) -> int:
+    """Write started<k>, sleep long, write done<k>: what a worker reached."""
+    folder, k = arg
+    (Path(folder) / f"started{k}").write_text("")
+    time.sleep(30)
+    (Path(folder) / f"done{k}").write_text("")
+    return k
+
+
+def test_an_interrupt_stops_the_running_tasks_at_once(tmp_path):
+    """After a Ctrl-C the pool waited for its running tasks (a diagnosis's finest runs: minutes), whose
+    results are reported "interrupted" anyway; now they are stopped as the interrupt leaves the block."""
+    with pytest.raises(KeyboardInterrupt), open_ensemble(2) as ens:
+        for k in range(2):
+            ens.submit(mark_nap_mark, (str(tmp_path), k))
+        while len(list(tmp_path.glob("started*"))) < 2:
+            time.sleep(0.05)
+        raise KeyboardInterrupt
+    assert not list(tmp_path.glob("done*"))
