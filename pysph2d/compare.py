@@ -97,6 +97,24 @@ class ModelRun:
         )
 
 
+# the smallest k at which the flume's SPH front converges onto the finite-volume solution (docs/front_check.md;
+# the shipped sets' case, pysph2d/data/cola_flume.toml, uses it): below it the front converges too short
+FRONT_SMOOTHING_RATIO = 4.5
+
+
+def kernel_note(case: Case) -> str | None:
+    """A note for a set whose own case runs at k below FRONT_SMOOTHING_RATIO (a user's
+    case written from scratch gets the default k = 2): its model error is then not the continuum's."""
+    k = case.numerics.smoothing_ratio
+    if k >= FRONT_SMOOTHING_RATIO:
+        return None
+    return (
+        f"note: the set's case runs k = {k:g} (numerics.smoothing_ratio); below {FRONT_SMOOTHING_RATIO:g} the SPH "
+        f"front converges short of the continuum on the flume (docs/front_check.md), so set it to "
+        f"{FRONT_SMOOTHING_RATIO:g} as pysph2d/data/cola_flume.toml does"
+    )
+
+
 def model_case(mset: MeasurementSet, particle_spacing_m: float | None = None, **numerics: Any) -> Case:
     """The set's case, run long enough for its observables (and at a chosen spacing if given)."""
     end = max(mset.max_time_s + 2.0 * mset.time_origin_uncertainty_s + 0.1, 1.0)

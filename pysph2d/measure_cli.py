@@ -33,7 +33,7 @@ def spacing_m(text: str) -> float:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     """Run the model for a measurement set's material and write figures, metrics and where it fails."""
-    from .compare import compare, model_case, plot_comparison
+    from .compare import compare, kernel_note, model_case, plot_comparison
     from .core import single_thread
     from .effects import load_plugin, parse_effect_args
     from .measurements import load_measurements
@@ -62,6 +62,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         note = c.run.moving_note() if mset.observable("deposit") is not None else None
         if note:
             print(f"  {note}")
+    if kernel_note(case):
+        print(kernel_note(case))
     print(f"-> {out}")
     return 0
 
@@ -214,7 +216,9 @@ def _guard_write(write: Callable[[], T], out: Path) -> T:
 
 def _cmd_diagnose(args: argparse.Namespace) -> int:
     """Fit the base model and each candidate effect; name the missing effect or say none is found."""
-    from .compare import plot_comparison
+    import sys
+
+    from .compare import kernel_note, plot_comparison
     from .diagnose import (
         QUICK_SETTINGS,
         FitSettings,
@@ -250,6 +254,9 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         scheduler=scheduler_address(args.scheduler),
     )
     check_spacings(mset, settings)
+    note = kernel_note(mset.case)
+    if note:  # before the minutes of fits, so that the user can stop and set k; again with the verdict
+        print(note, file=sys.stderr, flush=True)
     # absolute paths: the workers (Dask's may have another working folder) read the set and the plug-ins
     plugins = [str(Path(p).resolve()) for p in args.plugin or ()]
     diag = diagnose(Path(mset.path).resolve(), names, settings, plugins=plugins)
@@ -257,6 +264,8 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         print(line)
     if args.quick:
         print(QUICK_WARNING)
+    if note:
+        print(note)
     if args.json:
         print(f"-> {_guard_write(lambda: write_json(diag, args.json), Path(args.json))}")
     if args.out:

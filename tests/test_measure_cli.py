@@ -142,3 +142,22 @@ def test_the_help_lists_every_effect_with_its_unit_and_bounds(command, capsys):
         p = REGISTRY[name].params[0]
         assert f"{name}: {p.name} {p.unit or '(no unit)'} [{p.lower:g}, {p.upper:g}]" in text
     assert "--effects all tries every one but deposition" in text
+
+
+def test_compare_notes_a_case_whose_k_leaves_the_front_short(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """A user's own flume case written from scratch ran at the default k = 2 without a word."""
+    from pysph2d.measurements import DEFAULT_CASE
+
+    (tmp_path / "set").mkdir()
+    (tmp_path / "own").mkdir()
+    folder = _hand_set(tmp_path / "set")
+    text = DEFAULT_CASE.read_text().replace("smoothing_ratio = 4.5", "smoothing_ratio = 2.0")
+    assert "smoothing_ratio = 2.0" in text
+    (tmp_path / "my_flume.toml").write_text(text)
+    toml = folder / "measurements.toml"
+    toml.write_text('case = "../my_flume.toml"\n' + toml.read_text())
+    assert main(["compare", str(folder), "--particle-spacing", "0.02", "--out", str(tmp_path / "o")]) == 0
+    assert "note: the set's case runs k = 2 (numerics.smoothing_ratio); below 4.5" in capsys.readouterr().out
+    own = _hand_set(tmp_path / "own")
+    assert main(["compare", str(own), "--particle-spacing", "0.02", "--out", str(tmp_path / "p")]) == 0
+    assert "numerics.smoothing_ratio" not in capsys.readouterr().out  # the shipped flume case: k = 4.5

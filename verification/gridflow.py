@@ -47,7 +47,10 @@ see CONVERGENCE_NOTES at the end of this module.
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import sys
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -60,6 +63,7 @@ from numpy.typing import NDArray
 from pysph2d.case import Case, load_case
 from pysph2d.compare import DEPOSIT_GRID_M, ModelRun, cached_run
 from pysph2d.effects import FANN_RATES_S, REGISTRY, Effect, Param, make_effect
+from pysph2d.errors import CaseError
 from pysph2d.terrain import Terrain, make_terrain
 
 from .gridflow_rheology import friction_update
@@ -577,7 +581,9 @@ def wedge_setup(case: Case, cell_m: float) -> Setup:
     """The Cola release box on a grid aligned with it (faces at back wall, gate, side walls)."""
     spec = case.release
     if spec.kind != "wedge":
-        raise ValueError("gridflow.run_grid builds the release box (release.kind = 'wedge') only")
+        raise CaseError(
+            "release.kind", f"the grid method builds the release box only: allowed wedge, got {spec.kind!r}"
+        )
     terrain = make_terrain(case.terrain, case.base_dir)
     yc = spec.centre_y_m
     back = terrain.x0 if math.isnan(spec.back_x_m) else spec.back_x_m
@@ -759,19 +765,48 @@ def cached_run_grid(case: Case, effects: Sequence[Effect] = (), cell_m: float = 
 
 
 def synthetic_set(
-    out: Path, name: str, effects: Sequence[Effect], description: str, cell_m: float = 0.0025, seed: int = 0
+    out: Path,
+    name: str,
+    effects: Sequence[Effect],
+    description: str,
+    cell_m: float = 0.0025,
+    seed: int = 0,
+    case: Case | None = None,
+    case_file: Path | None = None,
 ) -> ModelRun:
     """A measurement set made by gridflow (not by pysph2d): the truth case of pysph2d.synthetic (material
     off the stated one, shifted clock, noise, 1 mm reading) run on the grid, written by synthetic.write_set
-    with the grid-made sets' truth record (grid_sets.grid_truth)."""
+    with the grid-made sets' truth record (grid_sets.grid_truth). With `case`, its flume and release and
+    its material as the stated one (default: the paper's flume and pysph2d.synthetic.STATED); `case_file`
+    is then named as the set's case, so that compare and diagnose run on the same flume."""
     from pysph2d.synthetic import SEED, STATED, observe, truth_case, write_set
 
     from .grid_sets import grid_truth  # grid_sets imports this module
 
-    run = cached_run_grid(truth_case(), effects, cell_m)
+    stated = dict(STATED)
+    truth = truth_case()
+    if case is not None:
+        m = case.material
+        stated = {"density": m.density_kg_m3, "yield_stress": m.yield_stress_pa, "viscosity": m.viscosity_pa_s}
+        t = truth_case(stated)
+        truth = case.replace(
+            material={
+                "rheology": "bingham",
+                "density_kg_m3": t.material.density_kg_m3,
+                "yield_stress_pa": t.material.yield_stress_pa,
+                "viscosity_pa_s": t.material.viscosity_pa_s,
+            },
+            numerics={"end_time_s": t.numerics.end_time_s},
+            output={"interval_s": t.output.interval_s, "grid_spacing_m": t.output.grid_spacing_m},
+        )
+    run = cached_run_grid(truth, effects, cell_m)
     seed = seed or SEED + 500
     data = observe(run, np.random.default_rng(seed))
-    write_set(out / name, name, description, data, grid_truth(run, effects, STATED, seed, cell_m))
+    write_set(out / name, name, description, data, grid_truth(run, effects, stated, seed, cell_m), stated)
+    if case_file is not None:  # named relative to the set, so that the two can move together
+        toml = out / name / "measurements.toml"
+        where = os.path.relpath(Path(case_file).resolve(), toml.parent.resolve())
+        toml.write_text(f"case = {json.dumps(where)}\n" + toml.read_text())
     return run
 
 
@@ -794,8 +829,11 @@ def parse_effects(items: Sequence[str] | None) -> list[Effect]:
         name, _, param = key.strip().partition(".")
         cls = REGISTRY.get(name) or extra.get(name)
         if cls is None:
-            raise SystemExit(f"unknown effect {name!r}; known: {', '.join(sorted([*REGISTRY, *extra]))}")
-        values.setdefault(name, {})[param or cls.params[0].name] = float(text)
+            raise CaseError("--effect", f"unknown effect {name!r}; known: {', '.join(sorted([*REGISTRY, *extra]))}")
+        try:
+            values.setdefault(name, {})[param or cls.params[0].name] = float(text)
+        except ValueError:
+            raise CaseError("--effect", f"{item!r}: give NAME=VALUE or NAME.PARAM=VALUE with a number") from None
     return [make_effect(n, **v) if n in REGISTRY else extra[n](**v) for n, v in values.items()]
 
 
@@ -832,16 +870,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--viscosity-pa-s", type=float)
     ap.add_argument("--density-kg-m3", type=float)
     ap.add_argument("--end-time-s", type=float)
-    ap.add_argument("--synthetic-out", type=Path, help="write a synthetic set (pysph2d.synthetic's truth case) here")
+    ap.add_argument(
+        "--synthetic-out",
+        type=Path,
+        help="write a synthetic set here: CASE's flume and release, its material (or the options') as the "
+        "stated one, observed as pysph2d.synthetic does",
+    )
     ap.add_argument("--set-name", default="grid_set")
     a = ap.parse_args(argv)
-    if a.synthetic_out:
-        effects = parse_effects(a.effect)
-        run = synthetic_set(
-            a.synthetic_out, a.set_name, effects, ", ".join(e.describe() for e in effects) or "none", a.cell_mm * 1e-3
-        )
-        print(f"{a.synthetic_out / a.set_name}: final tip {run.tip_m[-1]:.3f} m, width {run.width_m[-1]:.3f} m")
-        return 0
+    try:
+        return _main(a)
+    except CaseError as exc:  # bad input: one line, status 2, as pysph2d's own commands
+        print(f"gridflow: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(a: argparse.Namespace) -> int:
+    """main's work on the parsed options: the set, or the run's summary."""
+    for option in ("cell_mm", "end_time_s"):
+        value = getattr(a, option)
+        if value is not None and not value > 0:
+            raise CaseError(f"--{option.replace('_', '-')}", f"must be > 0, got {value}")
     case = load_case(a.case)
     mat = {
         k: v
@@ -852,9 +901,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         if v is not None
     }
-    num = {"end_time_s": a.end_time_s} if a.end_time_s else {}
+    num = {"end_time_s": a.end_time_s} if a.end_time_s is not None else {}
     case = case.replace(material=mat, numerics=num)
     effects = parse_effects(a.effect)
+    if a.synthetic_out:
+        description = ", ".join(e.describe() for e in effects) or "none"
+        run = synthetic_set(
+            a.synthetic_out, a.set_name, effects, description, a.cell_mm * 1e-3, case=case, case_file=a.case
+        )
+        print(f"{a.synthetic_out / a.set_name}: final tip {run.tip_m[-1]:.3f} m, width {run.width_m[-1]:.3f} m")
+        return 0
     print(
         f"{case.name}: rho {case.material.density_kg_m3} kg/m3, tau_y {case.material.yield_stress_pa} Pa, "
         f"mu {case.material.viscosity_pa_s} Pa s; effects: {', '.join(e.describe() for e in effects) or 'none'}"

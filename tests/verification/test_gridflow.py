@@ -113,3 +113,47 @@ def test_ritter_dam_break_converges():
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert errs[-1] < 1e-2 * 0.1  # L1 of depth below 1 % of the reservoir (h0 x 1 m)
     assert np.all(orders >= 0.8), (errs, orders)
+
+
+def test_synthetic_out_is_made_on_the_given_case_and_names_it(tmp_path):
+    """`--synthetic-out` makes the set on CASE (its flume, release and material as the stated one) and the
+    set names that case, so that compare and diagnose run on the flume the data came from."""
+    from pysph2d.measurements import load_measurements
+    from pysph2d.verification import gridflow
+
+    text = DEFAULT_CASE.read_text().replace("incline_deg = 30.0", "incline_deg = 35.0")
+    text = text.replace("yield_stress_pa = 136.1", "yield_stress_pa = 60.0")
+    (tmp_path / "lab.toml").write_text(text)
+    argv = [str(tmp_path / "lab.toml"), "--cell-mm", "10", "--synthetic-out", str(tmp_path / "sets"), "--set-name", "s"]
+    assert gridflow.main(argv) == 0
+    mset = load_measurements(tmp_path / "sets" / "s")
+    assert mset.material["yield_stress"] == 60.0
+    assert mset.case.terrain.incline_deg == 35.0
+
+
+@pytest.mark.parametrize(
+    "extra, field",
+    [
+        (["--effect", "warp=1"], "--effect: unknown effect 'warp'"),  # was a bare SystemExit, status 1
+        (["--effect", "coulomb_friction=ten"], "--effect: 'coulomb_friction=ten'"),  # was a ValueError traceback
+        (["--end-time-s", "0"], "--end-time-s: must be > 0, got 0.0"),  # was silently the case's end time
+        (["--cell-mm", "-5"], "--cell-mm: must be > 0"),
+    ],
+)
+def test_bad_options_are_one_line_and_status_2(extra, field, capsys):
+    from pysph2d.verification import gridflow
+
+    assert gridflow.main([str(DEFAULT_CASE), *extra]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"gridflow: error: {field}"), err
+
+
+def test_a_release_other_than_the_box_is_refused_in_one_line(capsys):
+    """A DEM case with a polygon release was a ValueError traceback."""
+    from pathlib import Path
+
+    from pysph2d.verification import gridflow
+
+    valley = Path(__file__).resolve().parents[2] / "examples" / "valley.toml"
+    assert gridflow.main([str(valley)]) == 2
+    assert "gridflow: error: release.kind: the grid method builds the release box only" in capsys.readouterr().err
