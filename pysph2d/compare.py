@@ -127,16 +127,20 @@ def model_case(mset: MeasurementSet, particle_spacing_m: float | None = None, **
 
 
 def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
-    """Simulate and reduce; a failed run is returned with `failed` set (so a fit can reject it).
+    """Simulate and reduce; a failed run is returned with `failed` set (so a fit can reject it), but a
+    plug-in's hook that raised or left a bad state raises its PluginError: a fit that rejected those runs
+    would report the plug-in as an effect that explains nothing (exit 0) instead of its bug (exit 3).
     Only the final snapshot is kept: the reduction reads no other."""
     from . import runcache
-    from .errors import SimulationError
+    from .errors import PluginError, SimulationError
 
     effects = list(effects)
 
     def compute() -> ModelRun:
         try:
             return reduce_result(simulate(case, effects=effects, snapshots="last"))
+        except PluginError:
+            raise
         except SimulationError as exc:
             nan = np.array([math.nan])
             return ModelRun(nan, nan, nan, nan, nan, nan, math.nan, failed=str(exc))

@@ -40,7 +40,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, NoReturn
 
 import numpy as np
 
-from .errors import CaseError, SimulationError, is_number
+from .errors import CaseError, PluginError, is_number
 
 if TYPE_CHECKING:
     from .case import Case, EffectSpec
@@ -63,6 +63,16 @@ class Param:
     doc: str = ""
     probe: float = math.nan  # a typical "on" value (for screening); default: mid-range
 
+    @property
+    def far(self) -> float:
+        """The bound a fit searches towards from `off`: the other bound, or with `off` inside the range
+        (a signed effect) the one on the probe's side, where the diagnosis also measures its error."""
+        if self.off == self.lower:
+            return self.upper
+        if self.off == self.upper:
+            return self.lower
+        return self.upper if self.probe > self.off else self.lower
+
 
 @dataclass
 class ParticleState:
@@ -77,6 +87,9 @@ class ParticleState:
         the run starts from the radius setup leaves, k i by default, clipped to 0.5..4 k i)
         x, y: plan position, m;  u, v: plan velocity, m/s;  volume: m3;  radius: kernel support R, m;
         depth: vertical depth H of the last step, m;  tau_b: basal stress of the last step, Pa
+        ids: each particle's index in the release (read-only). With terrain.on_leave = "remove" the
+        particles that leave the DEM are dropped and n falls between two steps: an effect keeping its
+        own per-particle state indexes it by ids (state[sim.ids]), not by position
     the material's flow law (read-only)
         tau_y: yield stress, Pa;  consistency: plastic viscosity mu, Pa s (the consistency K,
         Pa s^n, of a Herschel-Bulkley law);  flow_index: n (1 = Bingham)
@@ -112,6 +125,7 @@ class ParticleState:
     xi_inv: np.ndarray
     ax_extra: np.ndarray
     ay_extra: np.ndarray
+    ids: np.ndarray  # each particle's index in the release (read-only): on_leave = "remove" drops particles
     _law: dict[str, np.ndarray] = field(repr=False, default_factory=dict)  # set by set_flow_law
     _owner: dict[str, tuple[int, str]] = field(repr=False, default_factory=dict)  # (id, name): who runs, who set it
 
@@ -138,15 +152,20 @@ class ParticleState:
         ax_extra: np.ndarray,
         ay_extra: np.ndarray,
         material: Mapping[str, np.ndarray],
+        ids: np.ndarray | None = None,
     ) -> ParticleState:
-        """The state of a run: the solver's own x, y, u, v, volume, radius, ax_extra, ay_extra (shared)
-        and read-only copies of the material arrays `material` (tau_y, consistency, hb_n)."""
+        """The state of a run: the solver's own x, y, u, v, volume, radius, ax_extra, ay_extra (shared),
+        read-only copies of the material arrays `material` (tau_y, consistency, hb_n) and of `ids`, each
+        particle's index in the release (default 0 .. n-1)."""
         n = x.size
 
         def frozen(a: np.ndarray) -> np.ndarray:
             out = np.array(a, dtype=float)
             out.flags.writeable = False
             return out
+
+        index = np.arange(n) if ids is None else np.array(ids, dtype=np.intp)
+        index.flags.writeable = False
 
         return cls(
             case,
@@ -170,6 +189,7 @@ class ParticleState:
             np.zeros(n),
             ax_extra,
             ay_extra,
+            index,
         )
 
     @property
@@ -190,7 +210,7 @@ class ParticleState:
         me = self._owner.get("current", (0, "?"))
         other = self._owner.get("flow_law")
         if other is not None and other[0] != me[0]:
-            raise CaseError(
+            raise FlowLawConflict(
                 f"effects {other[1]} and {me[1]}",
                 "both set the flow law (set_flow_law); at most one effect of a run may (the rule of docs/plugins.md)",
             )
@@ -369,8 +389,8 @@ def _overrides(effect: Effect, hook: str) -> bool:
 def call_hook(state: ParticleState, effect: Effect, hook: str, t_s: float = 0.0, dt_s: float = 0.0) -> None:
     """Call one hook of one effect; what its code raises and the state it leaves name it (a user's code
     must not leave the run in a state the core cannot use): in setup a CaseError (bad input, nothing
-    run), in a step's hook a SimulationError at that time (a failed run: what was computed is kept). A
-    CaseError that pysph2d itself raises in a hook (two effects setting the flow law) stays one."""
+    run), in a step's hook a PluginError (a SimulationError) at that time (a failed run: what was computed
+    is kept), a CaseError of the user's own included. Two effects setting the flow law stay a CaseError."""
     if not _overrides(effect, hook):
         return
     who = hook_name(effect)
@@ -380,8 +400,12 @@ def call_hook(state: ParticleState, effect: Effect, hook: str, t_s: float = 0.0,
             effect.setup(state)
         else:
             getattr(effect, hook)(state, t_s, dt_s)
-    except (CaseError, KeyboardInterrupt):
+    except (FlowLawConflict, KeyboardInterrupt):
         raise
+    except CaseError as exc:  # a user's own CaseError: bad input in setup, a failed run in a step
+        if hook == "setup":
+            raise
+        _hook_failed(f"plug-in {who}", f"{hook} raised CaseError: {exc}", hook, t_s)
     except BaseException as exc:  # noqa: BLE001 -- a user's code, SystemExit included
         hint = ""
         if isinstance(exc, ValueError) and "read-only" in str(exc):
@@ -400,7 +424,11 @@ def _hook_failed(field: str, message: str, hook: str, t_s: float) -> NoReturn:
     """A hook's failure: bad input in setup (CaseError), a failed run at t_s in a step (SimulationError)."""
     if hook == "setup":
         raise CaseError(field, message) from None
-    raise SimulationError(f"{field}: {message} (at t = {t_s:.5g} s)", t_s) from None
+    raise PluginError(f"{field}: {message} (at t = {t_s:.5g} s)", t_s) from None
+
+
+class FlowLawConflict(CaseError):
+    """Two effects of one run set the flow law: bad input (exit 2), raised at the first step."""
 
 
 def run_setup(state: ParticleState, effects: Sequence[Effect]) -> None:
@@ -451,6 +479,10 @@ def _check_param(effect: str, p: Any) -> None:
         v = getattr(p, key)
         if not is_number(v):
             raise CaseError(where, f"{key} must be a number, got {v!r}")
+    if not (math.isfinite(p.lower) and math.isfinite(p.upper)):
+        raise CaseError(where, f"bounds must be finite (a fit searches between them), got [{p.lower}, {p.upper}]")
+    if not p.lower < p.upper:
+        raise CaseError(where, f"lower must be below upper (a fit searches between them), got [{p.lower}, {p.upper}]")
     if not (p.lower <= p.off <= p.upper):
         raise CaseError(where, f"off value {p.off} outside [{p.lower}, {p.upper}]")
     if not math.isnan(p.probe) and not (p.lower <= p.probe <= p.upper):
@@ -461,19 +493,28 @@ def register(cls: type[Effect]) -> type[Effect]:
     """Add an Effect subclass to the registry (a class decorator); names must be unique identifiers."""
     if not (isinstance(cls, type) and issubclass(cls, Effect)):
         raise CaseError("effect", f"{cls!r} is not a subclass of pysph2d.effects.Effect")
-    if not cls.name or not cls.name.isidentifier():
-        raise CaseError("effect", f"{cls.__name__}.name must be a non-empty identifier, got {cls.name!r}")
+    if not isinstance(cls.name, str) or not cls.name.isidentifier() or cls.name == "all":
+        raise CaseError(
+            "effect", f"{cls.__name__}.name must be a non-empty identifier other than 'all', got {cls.name!r}"
+        )
     if not isinstance(cls.params, tuple) or not cls.params:
         raise CaseError(f"effect {cls.name}", "`params` must be a non-empty tuple of Param, e.g. (Param(...),)")
+    seen: set[str] = set()
     for p in cls.params:
-        _check_param(cls.name, p)
-        if p.name in RESERVED_KEYS or not p.name.isidentifier():
+        if isinstance(p, Param) and (
+            not isinstance(p.name, str) or p.name in RESERVED_KEYS or not p.name.isidentifier()
+        ):
             raise CaseError(
                 f"effect {cls.name}.{p.name}",
                 f"a parameter must be an identifier other than {' or '.join(RESERVED_KEYS)} (keys of [[effects]])",
             )
+        _check_param(cls.name, p)
+        if p.name in seen:
+            raise CaseError(f"effect {cls.name}.{p.name}", "declared twice in `params`; parameter names must differ")
+        seen.add(p.name)
     old = REGISTRY.get(cls.name)
-    if old is not None and old.__qualname__ != cls.__qualname__:
+    # a plug-in file edited and loaded again replaces its own class (same qualified name); never a built-in
+    if old is not None and old is not cls and (old.__qualname__ != cls.__qualname__ or old.__module__ == __name__):
         raise CaseError(f"effect {cls.name}", f"name already used by {old.__module__}.{old.__qualname__}")
     REGISTRY[cls.name] = cls
     return cls
@@ -483,7 +524,18 @@ def make_effect(name: str, **values: float) -> Effect:
     """An instance of a registered effect; unknown names and out-of-range values are CaseErrors."""
     if name not in REGISTRY:
         raise CaseError("effect", f"unknown effect {name!r}; known: {', '.join(sorted(REGISTRY))}")
-    return REGISTRY[name](**values)
+    return instantiate(REGISTRY[name], values)
+
+
+def instantiate(cls: type[Effect], values: Mapping[str, float]) -> Effect:
+    """cls(**values); what a plug-in's own __init__ raises (beyond the CaseErrors of its values) is a
+    one-line CaseError naming it, not an internal error."""
+    try:
+        return cls(**values)
+    except (CaseError, KeyboardInterrupt):
+        raise
+    except Exception as exc:  # noqa: BLE001 -- a user's code
+        raise CaseError(f"plug-in {cls.name}", f"creating it raised {type(exc).__name__}: {exc}") from None
 
 
 def parse_effect_args(items: list[str] | None) -> list[Effect]:
@@ -564,7 +616,7 @@ def effects_of(case: Case) -> list[Effect]:
         cls = effect_class(spec, case.base_dir, f"effects[{i}]")
         values = dict(spec.values)
         cls.checked_values(values, f"effects[{i}]")
-        out.append(cls(**values))
+        out.append(instantiate(cls, values))
     return out
 
 

@@ -35,6 +35,11 @@ class SimulationError(RuntimeError):
         return (type(self), (str(self), self.time_s, self.particle, self.quantity), self.__dict__)
 
 
+class PluginError(SimulationError):
+    """A run stopped by a plug-in effect's hook (it raised, or left a bad state): a bug in the user's code,
+    not a model that failed at these parameters, so a fit or a comparison must not take it for a misfit."""
+
+
 def fmt_m(value: float) -> str:
     """A coordinate in m with mm precision (fixed decimals: UTM values stay readable)."""
     return f"{value:.3f}"

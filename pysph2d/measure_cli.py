@@ -165,8 +165,9 @@ def _compare_site(args: argparse.Namespace, mset: Any, effects: list[Any]) -> in
     return 0
 
 
-def _diagnose_site(args: argparse.Namespace, mset: Any) -> int:
-    """diagnose on a site's [[map]] observables (pysph2d.site_compare.diagnose_site)."""
+def _diagnose_site(args: argparse.Namespace, mset: Any, plugin_names: list[str]) -> int:
+    """diagnose on a site's [[map]] observables (pysph2d.site_compare.diagnose_site); `--effects all` is
+    the site's candidates and the plug-ins', as on a flume."""
     import sys
 
     from .effects import REGISTRY
@@ -176,7 +177,10 @@ def _diagnose_site(args: argparse.Namespace, mset: Any) -> int:
     if args.json:
         check_out_file(args.json, "--json", _inputs(args, mset))
     out = check_out_dir(args.out, "--out", _set_files(mset), overwrite=args.overwrite) if args.out else None
-    names = list(SITE_CANDIDATES) if args.effects in (None, "all") else effect_names(args.effects, REGISTRY)
+    if args.effects in (None, "all"):
+        names = list(dict.fromkeys([*SITE_CANDIDATES, *plugin_names]))
+    else:
+        names = effect_names(args.effects, REGISTRY)
     diag = diagnose_site(
         mset, names, args.particle_spacing, budget=6 if args.quick else 9,
         progress=lambda what: print(f"  fit: {what}", file=sys.stderr, flush=True),
@@ -234,7 +238,7 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     plugin_names = [cls.name for p in (args.plugin or []) for cls in load_plugin(p)]
     mset = load_measurements(args.measurements)  # validate before the long part
     if mset.maps:
-        return _diagnose_site(args, mset)
+        return _diagnose_site(args, mset, plugin_names)
     if args.particle_spacing is None:
         args.particle_spacing = 0.01
     if args.json:

@@ -33,7 +33,7 @@ import numpy as np
 
 from .case import Case
 from .effects import Effect, make_effect
-from .errors import SimulationError
+from .errors import PluginError, SimulationError
 from .maps import HazardMaps, hazard_maps
 from .measurements import MapObservable, MeasurementSet
 from .site import node_xy, runout_along
@@ -94,6 +94,8 @@ def run_site(case: Case, effects: Iterable[Effect] = ()) -> SiteRun:
     """Simulate and make the maps; a failed run comes back with `failed` set."""
     try:
         result = simulate(case, effects=list(effects), snapshots="last", peaks=True)
+    except PluginError:  # a plug-in's bug, not a misfit (compare.run_model)
+        raise
     except SimulationError as exc:
         return SiteRun(None, str(exc))
     return SiteRun(hazard_maps(result, make_terrain(case.terrain, case.base_dir)))

@@ -167,7 +167,7 @@ class Simulation:
         if self.hooks is not None:  # the effects see the remaining particles from the next step on
             self.hooks = ParticleState.create(
                 self.case, self.terrain, self.release, self.x, self.y, self.u, self.v, self.volume, self.radius,
-                self.ax_extra, self.ay_extra, self.base,
+                self.ax_extra, self.ay_extra, self.base, self.ids,
             )  # fmt: skip
         if self.n == 0:
             raise SimulationError(

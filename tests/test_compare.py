@@ -140,3 +140,25 @@ def test_the_measured_stop_time_is_not_the_end_of_a_noisy_record():
     obs = Observable("tip", "tip.csv", t, noisy, np.full(t.size, 0.005))
     mset = MeasurementSet("m", "", {}, {}, (obs,), None)  # type: ignore[arg-type]
     assert abs(observable_metrics(run, mset, obs, 0.0).stop_time_error_s) <= 0.1
+
+
+def test_a_plugin_that_raises_in_a_step_is_an_error_not_a_failed_run(case, tmp_path):
+    """run_model turned every SimulationError into a failed run, so a plug-in whose hook raised in every
+    run came out of `pysph2d diagnose` as a candidate that explains nothing ("none", exit 0): its bug is
+    now raised (exit 3), while a model run that fails at its parameters is still a failed run."""
+    from pysph2d.effects import load_plugin, make_effect
+    from pysph2d.errors import SimulationError
+
+    path = tmp_path / "raises_late.py"
+    path.write_text(
+        "from pysph2d.effects import Effect, Param\n"
+        "class RaisesLate(Effect):\n"
+        "    name = 'raises_late'\n"
+        "    params = (Param('a', '', 0.0, 1.0, 0.0, probe=0.5),)\n"
+        "    def before_step(self, sim, t_s, dt_s):\n"
+        "        if t_s > 0.05:\n"
+        "            raise RuntimeError('boom')\n"
+    )
+    load_plugin(path)
+    with pytest.raises(SimulationError, match=r"^plug-in raises_late: before_step raised RuntimeError: boom \(at t = "):
+        run_model(case, [make_effect("raises_late", a=0.5)])

@@ -233,6 +233,12 @@ def test_register_rejects_bad_classes():
         (("a",), "must be a Param, got 'a'"),
         ((Param("a", "m", "0", 1.0, 0.0),), "a: lower must be a number, got '0'"),  # type: ignore[arg-type]
         ((Param("a", "m", 0.0, 1.0, 0.0, probe=5.0),), "a: probe 5.0 outside"),
+        # were accepted, then failed minutes into a diagnosis (probe inf: "must lie in [0, inf], got inf";
+        # the second of two same-named Params: "must lie in [0, 1], got 2"), or were exit 70
+        ((Param("a", "m", 0.0, math.inf, 0.0),), "a: bounds must be finite"),
+        ((Param("a", "m", 0.5, 0.5, 0.5),), "a: lower must be below upper"),
+        ((Param("a", "m", 0.0, 1.0, 0.0), Param("a", "m", 0.0, 2.0, 0.0)), "a: declared twice"),
+        ((Param(3, "m", 0.0, 1.0, 0.0),), "a parameter must be an identifier"),  # type: ignore[arg-type]
     ],
 )
 def test_register_rejects_params_a_fit_could_not_use(params, words):
@@ -245,6 +251,48 @@ def test_register_rejects_params_a_fit_could_not_use(params, words):
     Bad.params = params  # type: ignore[assignment]
     with pytest.raises(CaseError, match=words):
         register(Bad)
+
+
+def test_register_refuses_bad_names_and_a_builtin_look_alike():
+    """A name that is no string was an AttributeError (exit 70); a plug-in class called like a built-in's
+    (TurbulentDrag, name turbulent_drag) silently replaced the built-in for the whole process."""
+
+    class NoStr(Effect):
+        name = 5  # type: ignore[assignment]
+        params = (Param("a", "", 0.0, 1.0, 0.0),)
+
+    class All(Effect):
+        name = "all"  # what --effects all means
+        params = (Param("a", "", 0.0, 1.0, 0.0),)
+
+    class TurbulentDrag(Effect):
+        name = "turbulent_drag"
+        params = (Param("inv_xi_s2_m", "s2/m", 0.0, 0.01, 0.0),)
+
+    for cls in (NoStr, All):
+        with pytest.raises(CaseError, match="must be a non-empty identifier"):
+            register(cls)
+    builtin = REGISTRY["turbulent_drag"]
+    with pytest.raises(CaseError, match="^effect turbulent_drag: name already used by pysph2d.effects.TurbulentDrag"):
+        register(TurbulentDrag)
+    assert REGISTRY["turbulent_drag"] is builtin
+
+
+def test_a_plugin_constructor_that_raises_is_one_line(tmp_path):
+    """A plug-in whose __init__ raised a TypeError was an internal error (exit 70)."""
+    path = tmp_path / "bad_init.py"
+    path.write_text(
+        "from pysph2d.effects import Effect, Param\n"
+        "class BadInit(Effect):\n"
+        "    name = 'bad_init'\n"
+        "    params = (Param('a', '', 0.0, 1.0, 0.0),)\n"
+        "    def __init__(self, **values):\n"
+        "        super().__init__(**values)\n"
+        "        raise TypeError('no')\n"
+    )
+    load_plugin(path)
+    with pytest.raises(CaseError, match=r"^plug-in bad_init: creating it raised TypeError: no"):
+        make_effect("bad_init", a=0.5)
 
 
 def test_example_plugin_loads_and_acts(small_flume):
@@ -333,3 +381,31 @@ def test_packed_check_reports_what_the_check_of_each_array_reports():
     empty = _state(0)
     assert _check_outcome(empty.check, empty) == ""
     assert _check_outcome(_state(5).check, _state(5)) == ""
+
+
+def test_a_plugins_own_case_error_in_a_step_is_a_failed_run(small_flume):
+    """A CaseError a plug-in raised in before_step at t = 0.1 s was exit 2 (bad input, nothing kept, the
+    plug-in not named) after the run had computed to 0.1 s: it is a failed run at that time, naming the
+    plug-in; two effects setting the flow law stay bad input."""
+    from pysph2d.errors import SimulationError
+
+    class Odd(Effect):
+        name = "odd_state"
+        params = (Param("a", "", 0.0, 1.0, 0.0),)
+
+        def before_step(self, sim, t_s, dt_s):
+            if t_s > 0.05:
+                raise CaseError("mine", "state went odd")
+
+    with pytest.raises(
+        SimulationError, match=r"^plug-in odd_state: before_step raised CaseError: mine: state went odd \(at t = "
+    ):
+        simulate(small_flume, effects=[Odd(a=0.5)])
+
+
+def test_a_signed_parameter_is_searched_on_its_probes_side():
+    """With off inside the bounds the fit searched towards the lower bound, and the error probes lay on
+    the probe's side: the shipped cross_slope_tilt (probe +1 deg) was fitted over [-5, 0] deg."""
+    assert Param("a", "", -5.0, 5.0, 0.0, probe=1.0).far == 5.0
+    assert Param("a", "", -5.0, 5.0, 0.0, probe=-1.0).far == -5.0
+    assert Param("a", "", 0.0, 5.0, 0.0).far == 5.0 and Param("n", "", 0.3, 1.0, 1.0).far == 0.3  # as before

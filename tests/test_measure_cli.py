@@ -161,3 +161,29 @@ def test_compare_notes_a_case_whose_k_leaves_the_front_short(tmp_path: Path, cap
     own = _hand_set(tmp_path / "own")
     assert main(["compare", str(own), "--particle-spacing", "0.02", "--out", str(tmp_path / "p")]) == 0
     assert "numerics.smoothing_ratio" not in capsys.readouterr().out  # the shipped flume case: k = 4.5
+
+
+def test_a_site_diagnosis_of_all_effects_includes_the_plugins(monkeypatch: pytest.MonkeyPatch) -> None:
+    """`--effects all` on a site's maps fitted the site candidates only, dropping the --plugin effects that
+    a flume diagnosis adds (docs/plugins.md section 5); the site diagnosis itself is stubbed here."""
+    from pysph2d import site_compare
+
+    root = Path(__file__).resolve().parent.parent
+    seen: dict[str, list[str]] = {}
+
+    class Stub:
+        def lines(self) -> list[str]:
+            return []
+
+        def to_json(self) -> dict:
+            return {}
+
+    def fake(mset, names, *args, **kwargs):
+        seen["names"] = list(names)
+        return Stub()
+
+    monkeypatch.setattr(site_compare, "diagnose_site", fake)
+    site = root / "examples" / "valley" / "measurements" / "measurements.toml"
+    plugin = root / "examples" / "plugins" / "cross_slope_tilt.py"
+    assert main(["diagnose", str(site), "--plugin", str(plugin)]) == 0
+    assert seen["names"] == [*site_compare.SITE_CANDIDATES, "cross_slope_tilt"]

@@ -90,3 +90,28 @@ def test_a_release_on_no_data_cells_says_so_without_the_dem_extent(tmp_path):
     with pytest.raises(CaseError, match="lies on a cell next to the DEM's no-data nodes: particle at") as err:
         simulate(case)
     assert "off the DEM" not in str(err.value) and err.value.field == "release"
+
+
+def test_an_effect_with_per_particle_state_follows_the_particles_that_remain(tmp_path):
+    """A plug-in keeping per-particle state (a travelled distance) had no way to know which particles were
+    removed: its arrays stayed at the release's length and its next step raised a broadcast error (exit 3).
+    sim.ids, each particle's index in the release, lets it index its state."""
+    from pysph2d.effects import Effect, Param
+
+    class Travelled(Effect):
+        name = "travelled_test"
+        params = (Param("growth_per_m", "1/m", 0.0, 10.0, 0.0),)
+
+        def setup(self, sim):
+            self.s = np.zeros(sim.n)
+
+        def before_step(self, sim, t_s, dt_s):
+            sim.tau_y_factor[:] *= 1.0 + self["growth_per_m"] * self.s[sim.ids]
+
+        def after_step(self, sim, t_s, dt_s):
+            self.s[sim.ids] += sim.speed_along_bed() * dt_s
+
+    case = _case(tmp_path, "remove").replace(material={"rheology": "bingham", "yield_stress_pa": 1.0})
+    effect = Travelled(growth_per_m=0.1)
+    result = simulate(case, effects=[effect])
+    assert result.series["lost_volume_m3"][-1] > 0 and effect.s.max() > 0.1

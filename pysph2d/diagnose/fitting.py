@@ -170,7 +170,7 @@ def fit_candidate(
     if len(obj.params) != 1:
         return obj.fit([1.0, 1.0] + [p.off for p in obj.params], settings.candidate_evals, key=2), obj.best_null
     p = obj.params[0]
-    far = p.upper if p.off == p.lower else p.lower
+    far = p.far
     grid = [p.off] + [float(p.off + (far - p.off) * (k / settings.probes) ** 2) for k in range(1, settings.probes + 1)]
     # from the nominal material, not the base fit: without the effect the base fit pushes the material
     # to its bounds to mimic it, which is a poor start once the effect is there

@@ -249,16 +249,33 @@ def search_params(name: str, mset: MeasurementSet) -> tuple[Param, ...]:
         ),
         "viscosity_pa_s": (mat["viscosity"] * (1 - unc["viscosity"]), mat["viscosity"] * (1 + unc["viscosity"])),
     }
-    bounds = cls.effective_bounds(ranges)
+    try:
+        bounds = dict(cls.effective_bounds(ranges))
+        for p in cls.params:
+            lo, hi = bounds.get(p.name, (p.lower, p.upper))
+            bounds[p.name] = (float(lo), float(hi))
+    except Exception as exc:  # noqa: BLE001 -- a plug-in's classmethod: its mistake is one line, not exit 70
+        raise CaseError(
+            f"plug-in {name}",
+            f"effective_bounds raised {type(exc).__name__}: {exc} (it gets {', '.join(ranges)} as (low, high) "
+            "and returns {parameter: (lower, upper)})",
+        ) from None
     out = []
     for p in cls.params:
+        if p.lower < p.off < p.upper and not (math.isfinite(p.probe) and p.probe != p.off):
+            raise CaseError(
+                f"effect {name}.{p.name}",
+                f"off value {p.off:g} inside [{p.lower:g}, {p.upper:g}]: give a probe on the side the diagnosis "
+                "should search (it searches from off towards the bound on the probe's side)",
+            )
         lo, hi = bounds.get(p.name, (p.lower, p.upper))
         lo, hi = max(lo, p.lower), min(hi, p.upper)
         if not lo <= p.off <= hi:
             raise CaseError(
                 f"effect {name}.{p.name}", f"effective range [{lo:g}, {hi:g}] excludes the off value {p.off:g}"
             )
-        far, new_far = (p.upper, hi) if p.off == p.lower else (p.lower, lo)
+        far = p.far
+        new_far = hi if far == p.upper else lo
         probe = probe_value(p)
         if far != p.off and new_far != far:
             probe = p.off + (probe - p.off) * (new_far - p.off) / (far - p.off)

@@ -216,3 +216,47 @@ def test_a_fitted_point_is_judged_on_its_own_lattice_count():
     judged = point_calls("set.toml", (), st, point, [0.00125], st.judge_ensemble)
     assert [c[1][3] for c in judged] == [0, 1, 2, 3, 4]
     assert DEFAULT_SETTINGS.judge_ensemble == len(LATTICE_FACTORS)
+
+
+def test_a_plugins_effective_bounds_that_raises_is_one_line():
+    """A plug-in's effective_bounds reading a wrong key (yield_stress for yield_stress_pa) was a KeyError out
+    of the diagnosis: exit 70, "internal error". It is a CaseError naming the plug-in and what it gets."""
+    from pysph2d.effects import Effect, Param, register
+    from pysph2d.errors import CaseError
+
+    class WrongKey(Effect):
+        name = "wrong_key_bounds"
+        params = (Param("a", "", 0.0, 1.0, 0.0, probe=0.5),)
+
+        @classmethod
+        def effective_bounds(cls, material):
+            return {"a": (0.0, material["yield_stress"][1])}
+
+    register(WrongKey)
+    try:
+        with pytest.raises(
+            CaseError,
+            match=r"^plug-in wrong_key_bounds: effective_bounds raised KeyError: 'yield_stress' "
+            r"\(it gets yield_stress_pa, viscosity_pa_s",
+        ):
+            search_params("wrong_key_bounds", load_measurements(PAPER_SET))
+    finally:
+        REGISTRY.pop("wrong_key_bounds", None)
+
+
+def test_a_signed_parameter_without_a_probe_is_refused_before_the_fits():
+    """With off inside the bounds and no probe the fit searched [lower, off] and probed the middle of the
+    range, i.e. off itself: no error probe. A diagnosis of it now asks for the probe that picks the side."""
+    from pysph2d.effects import Effect, Param, register
+    from pysph2d.errors import CaseError
+
+    class Signed(Effect):
+        name = "signed_no_probe"
+        params = (Param("a", "", -1.0, 1.0, 0.0),)
+
+    register(Signed)
+    try:
+        with pytest.raises(CaseError, match=r"^effect signed_no_probe.a: off value 0 inside \[-1, 1\]: give a probe"):
+            search_params("signed_no_probe", load_measurements(PAPER_SET))
+    finally:
+        REGISTRY.pop("signed_no_probe", None)
