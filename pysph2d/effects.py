@@ -421,7 +421,8 @@ def call_hook(state: ParticleState, effect: Effect, hook: str, t_s: float = 0.0,
 
 
 def _hook_failed(field: str, message: str, hook: str, t_s: float) -> NoReturn:
-    """A hook's failure: bad input in setup (CaseError), a failed run at t_s in a step (SimulationError)."""
+    """A hook's failure: bad input in setup (CaseError), a failed run at t_s in a step (PluginError, a
+    SimulationError that a fit must not take for a misfit, compare.run_model)."""
     if hook == "setup":
         raise CaseError(field, message) from None
     raise PluginError(f"{field}: {message} (at t = {t_s:.5g} s)", t_s) from None

@@ -62,8 +62,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         note = c.run.moving_note() if mset.observable("deposit") is not None else None
         if note:
             print(f"  {note}")
-    if kernel_note(case):
-        print(kernel_note(case))
+    note = kernel_note(case)
+    if note:
+        print(note)
     print(f"-> {out}")
     return 0
 

@@ -85,8 +85,9 @@ def _worker_start() -> None:
 
 
 def _die_with_parent() -> None:
-    """Ask Linux to kill this worker when the process that forked it ends (prctl PR_SET_PDEATHSIG): an
-    orphan would otherwise run its queue of minutes-long runs to the end for nobody. Elsewhere a no-op."""
+    """Ask Linux to kill this worker when the process that forked it ends (prctl PR_SET_PDEATHSIG: strictly,
+    the thread that forked it, which for a pool is the thread that submits to it): an orphan would
+    otherwise run its queue of minutes-long runs to the end for nobody. Elsewhere a no-op."""
     if not sys.platform.startswith("linux"):
         return
     parent = os.getppid()
