@@ -441,6 +441,11 @@ def _toml_char(c: str) -> str:
     return f"\\u{ord(c):04x}" if ord(c) < 0x20 or ord(c) == 0x7F else c
 
 
+def _got(value: float) -> str:
+    """How a refused value is shown: NaN is a key left out (the dataclasses' "not given")."""
+    return "not given" if math.isnan(value) else f"got {value}"
+
+
 def _require(cond: bool, where: str, message: str) -> None:
     if not cond:
         raise CaseError(where, message)
@@ -527,14 +532,14 @@ def validate(case: Case) -> None:
     _require(
         DENSITY_RANGE_KG_M3[0] <= m.density_kg_m3 <= DENSITY_RANGE_KG_M3[1],
         "material.density_kg_m3",
-        f"must lie in {list(DENSITY_RANGE_KG_M3)} kg/m3, got {m.density_kg_m3}",
+        f"must lie in {list(DENSITY_RANGE_KG_M3)} kg/m3, {_got(m.density_kg_m3)}",
     )
     if m.rheology == "bingham":
         _require(
             math.isfinite(m.viscosity_pa_s) and m.viscosity_pa_s >= MIN_VISCOSITY_PA_S,
             "material.viscosity_pa_s",
             f"must be a finite number >= {MIN_VISCOSITY_PA_S:g} Pa s (a gas's; water's is 1e-3), "
-            f"got {m.viscosity_pa_s}",
+            f"{_got(m.viscosity_pa_s)}",
         )
         _require(
             math.isfinite(m.yield_stress_pa) and m.yield_stress_pa >= 0.0,

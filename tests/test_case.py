@@ -101,3 +101,13 @@ def test_a_viscosity_below_a_gas_is_refused():
     assert base.replace(material={"viscosity_pa_s": MIN_VISCOSITY_PA_S}).material.viscosity_pa_s == 1e-6
     with pytest.raises(CaseError, match=r"^material.viscosity_pa_s: must be a finite number >= 1e-06 Pa s"):
         base.replace(material={"viscosity_pa_s": 1e-30})
+
+
+@pytest.mark.parametrize("key", ["density_kg_m3", "viscosity_pa_s"])
+def test_a_missing_material_key_is_named_as_not_given(key):
+    """A Bingham material without one of its numbers: the one line says the key is not given (it said
+    "got nan", a value the user never wrote)."""
+    data = incline_layer()
+    del data["material"][key]
+    with pytest.raises(CaseError, match=rf"^material.{key}: must .*, not given$"):
+        case_from_dict(data)

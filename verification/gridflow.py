@@ -802,7 +802,8 @@ def synthetic_set(
     run = cached_run_grid(truth, effects, cell_m)
     seed = seed or SEED + 500
     data = observe(run, np.random.default_rng(seed))
-    write_set(out / name, name, description, data, grid_truth(run, effects, stated, seed, cell_m), stated)
+    truth_record = grid_truth(run, effects, stated, seed, cell_m)
+    write_set(out / name, name, description, data, truth_record, stated, "pysph2d.verification.gridflow")
     if case_file is not None:  # named relative to the set, so that the two can move together
         toml = out / name / "measurements.toml"
         where = os.path.relpath(Path(case_file).resolve(), toml.parent.resolve())
