@@ -8,7 +8,6 @@ thickness field. Times are shifted by the nuisance t0 (the manual gate): model t
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -154,15 +153,7 @@ def cached_run(name: str, compute: Callable[[], ModelRun]) -> ModelRun:
     runcache.MIN_STORE_S or more; no name, or the cache switched off, always computes."""
     from . import runcache
 
-    name = name if runcache.enabled() else ""
-    hit = runcache.load(name) if name else None
-    if hit is not None:
-        return _from_arrays(hit)
-    start = time.perf_counter()
-    run = compute()
-    if name and time.perf_counter() - start >= runcache.MIN_STORE_S:
-        runcache.store(name, _to_arrays(run))
-    return run
+    return runcache.cached(name, compute, _to_arrays, _from_arrays)
 
 
 _RUN_ARRAYS = ("time_s", "tip_m", "width_m", "max_speed_m_s", "deposit_s_m", "deposit_h_m")

@@ -31,9 +31,10 @@ import json
 import os
 import sys
 import tempfile
-from collections.abc import Iterable, Mapping
+import time
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -42,6 +43,7 @@ from .core import extension_path
 from .effects import REGISTRY, Effect
 
 ENTRY_SUFFIX = ".npz"
+T = TypeVar("T")
 MIN_STORE_S = 1.0  # runs faster than this are run again rather than kept
 
 
@@ -182,6 +184,22 @@ def store(name: str, arrays: Mapping[str, Any]) -> None:
         os.replace(tmp, target / (name + ENTRY_SUFFIX))
     except OSError:  # a full disk: no half-written entry is left behind
         Path(tmp).unlink(missing_ok=True)
+
+
+def cached(name: str, compute: Callable[[], T], encode: Callable[[T], Mapping[str, Any]],
+           decode: Callable[[dict[str, Any]], T]) -> T:  # fmt: skip
+    """The value of entry `name` (decoded from its arrays), else compute() kept under that name (encoded)
+    when it took MIN_STORE_S or more; no name, or the cache switched off, always computes. One rule for
+    every kind of reduced run (a flume's observables, a site's maps)."""
+    name = name if enabled() else ""
+    hit = load(name) if name else None
+    if hit is not None:
+        return decode(hit)
+    start = time.perf_counter()
+    value = compute()
+    if name and time.perf_counter() - start >= MIN_STORE_S:
+        store(name, encode(value))
+    return value
 
 
 def summary() -> tuple[Path, int, int]:

@@ -34,7 +34,8 @@ import numpy as np
 from .case import Case
 from .effects import Effect, make_effect
 from .errors import PluginError, SimulationError
-from .maps import HazardMaps, hazard_maps
+from .georaster import RasterGrid
+from .maps import MAP_NAMES, HazardMaps, hazard_maps
 from .measurements import MapObservable, MeasurementSet
 from .site import node_xy, runout_along
 from .solver import simulate
@@ -91,14 +92,47 @@ def site_case(mset: MeasurementSet, particle_spacing_m: float | None = None, **m
 
 
 def run_site(case: Case, effects: Iterable[Effect] = ()) -> SiteRun:
-    """Simulate and make the maps; a failed run comes back with `failed` set."""
-    try:
-        result = simulate(case, effects=list(effects), snapshots="last", peaks=True)
-    except PluginError:  # a plug-in's bug, not a misfit (compare.run_model)
-        raise
-    except SimulationError as exc:
-        return SiteRun(None, str(exc))
-    return SiteRun(hazard_maps(result, make_terrain(case.terrain, case.base_dir)))
+    """Simulate and make the maps; a failed run comes back with `failed` set. Kept in the run cache as a
+    flume's runs are (pysph2d.runcache; its own entry name: the same case reduced to maps)."""
+    from . import runcache
+
+    effects = list(effects)
+
+    def compute() -> SiteRun:
+        try:
+            result = simulate(case, effects=effects, snapshots="last", peaks=True)
+        except PluginError:  # a plug-in's bug, not a misfit (compare.run_model)
+            raise
+        except SimulationError as exc:
+            return SiteRun(None, str(exc))
+        return SiteRun(hazard_maps(result, make_terrain(case.terrain, case.base_dir)))
+
+    cacheable = runcache.enabled() and runcache.cacheable_run(case, effects)
+    return runcache.cached("site-" + runcache.key(case, effects) if cacheable else "", compute, _encode, _decode)
+
+
+_GRID_FIELDS = ("x0", "y0", "dx", "dy", "nx", "ny", "crs_wkt")
+
+
+def _encode(run: SiteRun) -> dict[str, Any]:
+    """A site run as named arrays (a cache entry): its maps and their grid, or only why it failed."""
+    if run.maps is None:
+        return {"failed": run.failed}
+    m = run.maps
+    grid = {f"grid_{k}": getattr(m.grid, k) for k in _GRID_FIELDS}
+    return {"failed": run.failed, "threshold_m": m.threshold_m, **grid, **m.layers()}
+
+
+def _decode(a: dict[str, Any]) -> SiteRun:
+    """The site run of a cache entry."""
+    if "threshold_m" not in a:
+        return SiteRun(None, str(a["failed"]))
+    g = {k: a[f"grid_{k}"].item() for k in _GRID_FIELDS}
+    grid = RasterGrid(
+        float(g["x0"]), float(g["y0"]), float(g["dx"]), float(g["dy"]), int(g["nx"]), int(g["ny"]), str(g["crs_wkt"])
+    )
+    layers = {name: np.asarray(a[name], float) for name in MAP_NAMES}
+    return SiteRun(HazardMaps(grid, threshold_m=float(a["threshold_m"]), **layers), str(a["failed"]))
 
 
 def _on_grid(maps: HazardMaps, values: np.ndarray, obs: MapObservable, method: str) -> np.ndarray:

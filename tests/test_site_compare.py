@@ -108,3 +108,25 @@ def test_bad_map_observables_are_refused_naming_the_field(tmp_path):
         (tmp_path / "bad.toml").write_text(bad)
         with pytest.raises(CaseError, match=words):
             load_measurements(tmp_path / "bad.toml")
+
+
+def test_a_site_run_is_read_back_from_the_run_cache(tmp_path, monkeypatch):
+    """A site set's runs were never cached (each site diagnosis ran them all again); the entry gives the
+    same maps and grid, bit for bit, and a failed run keeps its reason."""
+    from pysph2d import runcache
+    from pysph2d.maps import MAP_NAMES
+    from pysph2d.site_compare import SiteRun, _decode, _encode, run_site, site_case
+
+    monkeypatch.setenv("PYSPH2D_CACHE", "1")
+    monkeypatch.setenv("PYSPH2D_CACHE_DIR", str(tmp_path / "runs"))
+    monkeypatch.setattr(runcache, "MIN_STORE_S", 0.0)  # this run takes a fraction of a second
+    _, mset = _site(tmp_path)
+    first = run_site(site_case(mset))
+    assert len(list((tmp_path / "runs").glob("site-*.npz"))) == 1
+    monkeypatch.setattr("pysph2d.site_compare.simulate", lambda *a, **k: pytest.fail("ran again"))
+    again = run_site(site_case(mset))
+    assert first.maps is not None and again.maps is not None and again.maps.grid == first.maps.grid
+    for name in MAP_NAMES:
+        np.testing.assert_array_equal(getattr(again.maps, name), getattr(first.maps, name))
+    assert again.maps.threshold_m == first.maps.threshold_m
+    assert _decode(_encode(SiteRun(None, "left the DEM"))) == SiteRun(None, "left the DEM")
