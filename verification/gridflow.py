@@ -892,6 +892,10 @@ def _main(a: argparse.Namespace) -> int:
         value = getattr(a, option)
         if value is not None and not value > 0:
             raise CaseError(f"--{option.replace('_', '-')}", f"must be > 0, got {value}")
+    if a.synthetic_out and a.end_time_s is not None:  # it was dropped without a word
+        raise CaseError(
+            "--end-time-s", "not with --synthetic-out: a set keeps the shipped sets' frames and deposit time"
+        )
     case = load_case(a.case)
     mat = {
         k: v

@@ -140,6 +140,7 @@ def test_synthetic_out_is_made_on_the_given_case_and_names_it(tmp_path):
         (["--effect", "coulomb_friction=ten"], "--effect: 'coulomb_friction=ten'"),  # was a ValueError traceback
         (["--end-time-s", "0"], "--end-time-s: must be > 0, got 0.0"),  # was silently the case's end time
         (["--cell-mm", "-5"], "--cell-mm: must be > 0"),
+        (["--end-time-s", "5", "--synthetic-out", "x"], "--end-time-s: not with --synthetic-out"),  # was dropped
     ],
 )
 def test_bad_options_are_one_line_and_status_2(extra, field, capsys):
