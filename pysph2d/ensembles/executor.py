@@ -243,11 +243,12 @@ class Ensemble:
 
     def shutdown(self, now: bool | None = None) -> None:
         """Stop the workers this ensemble started (a cluster it only connected to keeps running). `now`
-        (default: while an interrupt propagates, as in the `finally` of a Ctrl-C) kills the local workers
-        at once: their running runs would be reported "interrupted" anyway, and a diagnosis's last runs
-        can take minutes. Otherwise the running tasks end first and the queued ones are cancelled."""
+        (default: while an exception propagates, as in the `finally` of a Ctrl-C or of a task's error that
+        ends a diagnosis) kills the local workers at once: nobody will read their running runs (a sweep's
+        are reported "interrupted"), and a diagnosis's last runs can take minutes. Otherwise the running
+        tasks end first and the queued ones are cancelled."""
         if now is None:
-            now = isinstance(sys.exc_info()[1], KeyboardInterrupt)
+            now = sys.exc_info()[1] is not None
         if self._executor is not None:
             if self.backend == "dask":
                 self._executor.close()

@@ -205,13 +205,14 @@ def mark_nap_mark(arg: tuple[str, int]) -> int:
     return k
 
 
-def test_an_interrupt_stops_the_running_tasks_at_once(tmp_path):
-    """After a Ctrl-C the pool waited for its running tasks (a diagnosis's finest runs: minutes), whose
-    results are reported "interrupted" anyway; now they are stopped as the interrupt leaves the block."""
-    with pytest.raises(KeyboardInterrupt), open_ensemble(2) as ens:
+@pytest.mark.parametrize("error", [KeyboardInterrupt, ValueError])
+def test_an_interrupt_or_an_error_stops_the_running_tasks_at_once(error, tmp_path):
+    """After a Ctrl-C (or a task's error that ends a diagnosis) the pool waited for its running tasks (a
+    diagnosis's finest runs: minutes), whose results nobody reads; now they are stopped as it leaves."""
+    with pytest.raises(error), open_ensemble(2) as ens:
         for k in range(2):
             ens.submit(mark_nap_mark, (str(tmp_path), k))
         while len(list(tmp_path.glob("started*"))) < 2:
             time.sleep(0.05)
-        raise KeyboardInterrupt
+        raise error
     assert not list(tmp_path.glob("done*"))
