@@ -206,16 +206,20 @@ def new_aux(n: int) -> np.ndarray:
 # Thread control
 
 
+MAX_THREADS = 1024  # above any machine's cores; libgomp dies (SIGSEGV) making a team of 1e8 threads
+
+
 def default_threads() -> int:
     """Thread count for the core from PYSPH2D_THREADS (0 or unset: OpenMP's own default, which
     follows OMP_NUM_THREADS, else all cores). Results do not depend on it (tests/test_threads.py)."""
     text = os.environ.get("PYSPH2D_THREADS", "").strip()
+    allowed = f"must be a whole number of threads from 0 to {MAX_THREADS}"
     try:
         value = int(text) if text else 0
     except ValueError:
-        raise CaseError("PYSPH2D_THREADS", f"must be a whole number of threads >= 0, got {text!r}") from None
-    if value < 0:
-        raise CaseError("PYSPH2D_THREADS", f"must be a whole number of threads >= 0, got {value}")
+        raise CaseError("PYSPH2D_THREADS", f"{allowed}, got {text!r}") from None
+    if not 0 <= value <= MAX_THREADS:
+        raise CaseError("PYSPH2D_THREADS", f"{allowed}, got {value}")
     return value
 
 

@@ -17,6 +17,7 @@ import traceback
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from types import FrameType
+from typing import Any, TextIO
 
 from .errors import CaseError, SimulationError
 
@@ -75,6 +76,54 @@ def _signals() -> Iterator[None]:
         _pending.clear()
 
 
+class _OutlivesReader:
+    """sys.stdout for one command: when its reader goes away (`| head -1`, a pager quit: BrokenPipeError),
+    the rest of the command's output is discarded and the command goes on to write its files and end with
+    its own status (a diagnosis is not lost to a closed pipe)."""
+
+    def __init__(self, stream: TextIO) -> None:
+        self._stream = stream
+
+    def _gone(self) -> None:
+        with contextlib.suppress(OSError, ValueError, AttributeError):  # the real fd: its final flush succeeds
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, self._stream.fileno())
+            os.close(null)
+        self._stream = open(os.devnull, "w", encoding="utf-8")  # lives as long as the process
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            self._gone()
+            return len(text)
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            self._gone()
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _stdout_outlives_reader() -> Iterator[None]:
+    """Install _OutlivesReader on sys.stdout for one command (nothing when stdout is closed)."""
+    saved = sys.stdout
+    if saved is None:
+        yield
+        return
+    sys.stdout = _OutlivesReader(saved)
+    try:
+        yield
+    finally:
+        with contextlib.suppress(BrokenPipeError):
+            sys.stdout.flush()
+        sys.stdout = saved
+
+
 def debug_wanted(flag: bool = False) -> bool:
     """--debug, or PYSPH2D_DEBUG set to a non-empty value other than 0."""
     return flag or os.environ.get("PYSPH2D_DEBUG", "").strip() not in ("", "0")
@@ -92,7 +141,7 @@ def run_guarded(func: Callable[[], int], debug: bool = False) -> int:
     """Run a command and map every failure to its exit status and one line on stderr."""
     debug = debug_wanted(debug)
     try:
-        with _signals():
+        with _signals(), _stdout_outlives_reader():
             return func()
     except CaseError as exc:
         _say("error: ", exc, debug)

@@ -146,8 +146,12 @@ def _inputs(args: argparse.Namespace, mset: Any) -> list[Path]:
 
 
 def _set_files(mset: Any) -> list[Path]:
-    """The files a measurement set reads (outputs must not land among them)."""
-    return [Path(mset.path)] + [Path(o.file) for o in (*mset.observables, *mset.maps)]
+    """The files a measurement set reads (outputs must not land among them): its own, and its case's (the
+    case file, its DEM, release and path files, its plug-ins)."""
+    from .preflight import input_files
+
+    case_files = input_files(mset.case_file, mset.case) if mset.case_file else []
+    return [Path(mset.path)] + [Path(o.file) for o in (*mset.observables, *mset.maps)] + case_files
 
 
 def _compare_site(args: argparse.Namespace, mset: Any, effects: list[Any]) -> int:

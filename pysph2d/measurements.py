@@ -127,6 +127,7 @@ class MeasurementSet:
     meta: dict[str, Any] = field(default_factory=dict)
     maps: tuple[MapObservable, ...] = ()  # a real site's outline, rasters, run-out (pysph2d.site_compare)
     deposit_time_s: float = DEFAULT_DEPOSIT_TIME_S  # when the deposit was measured, s after the gate opened
+    case_file: str = ""  # the case file the set names (`case`), or the default flume's
 
     def observable(self, kind: str) -> Observable | None:
         """The observable of that kind, or None."""
@@ -200,9 +201,11 @@ def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = 
     case = _case(data.get("case"), base_dir, material, name, data.get("effects", []))
     _on_the_bed(observables, case)
     maps = _maps(data.get("map", []), base_dir, case)
+    case_file = str(base_dir / data["case"]) if isinstance(data.get("case"), str) else str(DEFAULT_CASE)
     return MeasurementSet(
-        name, description, material, uncertainty, observables, case, t0_unc, path, maps=maps, deposit_time_s=dep_t
-    )
+        name, description, material, uncertainty, observables, case, t0_unc, path, maps=maps, deposit_time_s=dep_t,
+        case_file=case_file,
+    )  # fmt: skip
 
 
 # what each observable's columns are measured against in _on_the_bed: (column, bound, what)

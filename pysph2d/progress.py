@@ -17,7 +17,10 @@ LOG_EVERY_S = 30.0  # off a terminal (a batch job's log): one progress line this
 
 def progress_bar(label: str, width: int = 30) -> Callable[[float, float], None]:
     """A callback(done, total): a bar on stderr on a terminal; off one, a plain line every LOG_EVERY_S
-    (a long run in a batch job's log shows where it is; a short one prints nothing)."""
+    (a long run in a batch job's log shows where it is; a short one prints nothing); with stderr closed
+    (sys.stderr None: `2>&-`), nothing."""
+    if sys.stderr is None:
+        return lambda done, total: None
     if not sys.stderr.isatty():
         return _log_lines(label, sys.stderr)
     start = time.perf_counter()
@@ -124,7 +127,7 @@ class RunProgress:
         self.stream = stream or sys.stderr
         self.start = self._last = time.perf_counter()
         self._bar = None
-        self.silent = _silenced[0]
+        self.silent = _silenced[0] or self.stream is None  # stderr closed (`2>&-`): nothing to show
         if not self.silent and (bar if bar is not None else self.stream.isatty()):
             from tqdm import tqdm
 

@@ -32,6 +32,7 @@ import os
 import sys
 import tempfile
 import time
+import zipfile
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
@@ -139,12 +140,13 @@ def key(case: Case, effects: Iterable[Effect]) -> str:
 
 
 def load(name: str) -> dict[str, Any] | None:
-    """The arrays of an entry, or None when it is missing or unreadable (then the run is computed)."""
+    """The arrays of an entry, or None when it is missing or unreadable (then the run is computed): a
+    truncated or damaged entry (BadZipFile, EOFError: a copy cut short, a flipped byte) is a miss too."""
     path = folder() / (name + ENTRY_SUFFIX)
     try:
         with np.load(path, allow_pickle=False) as z:
             return {k: z[k] for k in z.files}
-    except (OSError, ValueError, KeyError):
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return None
 
 

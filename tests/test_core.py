@@ -158,3 +158,16 @@ def test_a_process_forked_after_the_threaded_core_does_not_hang():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.stdout.strip() == "True", out.stderr[-800:]
+
+
+@pytest.mark.parametrize("text", ["99999999", "99999999999"])
+def test_a_thread_count_no_machine_has_is_refused_in_one_line(monkeypatch, text):
+    """PYSPH2D_THREADS=99999999 was taken: the core's first OpenMP team (4096 particles and more) killed
+    the process with a segmentation fault (exit 139, no word), and 99999999999 was an internal error
+    (OverflowError: Python int too large to convert to C int)."""
+    from pysph2d.errors import CaseError
+
+    monkeypatch.setenv("PYSPH2D_THREADS", text)
+    with pytest.raises(CaseError) as err:
+        core.default_threads()
+    assert err.value.field == "PYSPH2D_THREADS" and str(core.MAX_THREADS) in str(err.value)

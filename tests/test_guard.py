@@ -44,3 +44,38 @@ def test_an_output_folder_holding_an_input_at_any_depth_is_refused(tmp_path):
     other = tmp_path.parent / f"{tmp_path.name}_inputs"
     other.mkdir()
     assert check_out_dir(tmp_path, "--out", [other / "dem.tif"], overwrite=True) == tmp_path
+
+
+class _ClosedPipe:
+    """A stdout whose reader has gone (`pysph2d diagnose ... | head -1`, the pager quit)."""
+
+    def write(self, text):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    def flush(self):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    def fileno(self):
+        import io
+
+        raise io.UnsupportedOperation("fileno")
+
+
+def test_a_reader_that_went_away_does_not_lose_the_commands_outputs(tmp_path, monkeypatch):
+    """`pysph2d diagnose SET --json d.json | true`: the first summary line raised BrokenPipeError, the
+    command stopped as an internal error (exit 70) and the diagnosis (minutes of fits) was never written.
+    The command goes on with stdout discarded and ends with its own status."""
+    import sys
+
+    from pysph2d.guard import run_guarded
+
+    monkeypatch.setattr(sys, "stdout", _ClosedPipe())
+
+    def command() -> int:
+        print("verdict: none", flush=True)
+        print("-> d.json")
+        (tmp_path / "d.json").write_text("{}")
+        return 0
+
+    assert run_guarded(command) == 0
+    assert (tmp_path / "d.json").read_text() == "{}"

@@ -105,6 +105,24 @@ def test_json_never_replaces_an_input(command: list[str], tmp_path: Path, capsys
     assert (folder / "tip.csv").read_text() == HAND_TIP
 
 
+@pytest.mark.parametrize("command", [["diagnose", "--quick"], ["compare"]])
+def test_out_never_replaces_the_sets_case(command: list[str], tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """--out at the folder of the set's own case file (case = "cases/case.toml") with --overwrite: compare
+    wrote its resolved case.toml over the user's case file (the set's case was not among its inputs)."""
+    from pysph2d.measurements import DEFAULT_CASE
+
+    folder = _hand_set(tmp_path)
+    (folder / "cases").mkdir()
+    own = folder / "cases" / "case.toml"
+    own.write_text(DEFAULT_CASE.read_text())
+    toml = folder / "measurements.toml"
+    toml.write_text('case = "cases/case.toml"\n' + toml.read_text())
+    rc = main([command[0], str(folder), *command[1:], "--particle-spacing", "0.02",
+               "--out", str(folder / "cases"), "--overwrite"])  # fmt: skip
+    assert rc == 2 and "--out" in capsys.readouterr().err
+    assert own.read_text() == DEFAULT_CASE.read_text()
+
+
 @pytest.mark.parametrize("text", ["", ",", " , "])
 def test_an_empty_effects_list_is_refused(text, capsys):
     """--effects "" started a diagnosis with no candidates; now one line, before any run."""

@@ -21,3 +21,20 @@ def test_off_a_terminal_a_long_run_logs_plain_lines_and_a_short_one_nothing():
 
 def test_elapsed_text_reads_at_a_glance():
     assert [elapsed_text(s) for s in (42, 185, 3720)] == ["42 s", "3 min 05 s", "1 h 02 min"]
+
+
+def test_a_closed_stderr_shows_no_progress_and_fails_nothing(monkeypatch):
+    """`pysph2d run ... 2>&-` (sys.stderr is None) stopped with an internal error (exit 70):
+    'NoneType' object has no attribute 'isatty'."""
+    import sys
+
+    from pysph2d.progress import RunProgress, progress_bar
+
+    monkeypatch.setattr(sys, "stderr", None)
+    update = progress_bar("run")
+    update(0.5, 1.0)
+    update(1.0, 1.0)
+    runs = RunProgress("sweep", 3)
+    for _ in range(3):
+        runs.advance()
+    runs.close()

@@ -86,6 +86,24 @@ def test_a_broken_entry_is_run_again(cache, case, monkeypatch):
     assert len(calls) == 2
 
 
+@pytest.mark.parametrize("damage", ["truncated", "empty", "bad crc"])
+def test_a_truncated_or_damaged_entry_is_run_again(cache, case, monkeypatch, damage):
+    """A cache entry cut short (a full disk, a copy interrupted) or with a flipped byte is a miss, never an
+    internal error of the run (BadZipFile and EOFError are not OSErrors)."""
+    calls = counting(monkeypatch)
+    first = compare.run_model(case)
+    (entry,) = cache.glob("*.npz")
+    data = entry.read_bytes()
+    if damage == "truncated":
+        entry.write_bytes(data[: len(data) // 2])
+    elif damage == "empty":
+        entry.write_bytes(b"")
+    else:
+        entry.write_bytes(data[:200] + bytes(b ^ 0xFF for b in data[200:210]) + data[210:])
+    same(compare.run_model(case), first)
+    assert len(calls) == 2
+
+
 def test_a_failed_run_is_cached_with_its_reason(cache, case, monkeypatch):
     from pysph2d.errors import SimulationError
 

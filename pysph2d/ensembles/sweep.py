@@ -229,10 +229,11 @@ def load_sweep(path: str | Path) -> Sweep:
     plugins = data.get("plugins", [])
     if not isinstance(plugins, list) or not all(isinstance(p, str) for p in plugins):
         raise CaseError("sweep.plugins", "must be an array of plug-in file names")
-    plug = tuple(str((path.parent / p).resolve()) for p in plugins)
+    here = path.resolve().parent  # beside the file itself, a symlink followed (as load_case and a set do)
+    plug = tuple(str((here / p).resolve()) for p in plugins)
     for p in plug:
         load_plugin(p, "sweep.plugins")
-    case_file = path.parent / data["case"]
+    case_file = here / data["case"]
     case = load_case(case_file)
     fixed = data.get("fixed", {})
     if not isinstance(fixed, Mapping):

@@ -166,3 +166,12 @@ def test_thresholds_that_share_a_file_name_are_refused(tmp_path):
     with pytest.raises(CaseError, match="p_exceed_0.1m") as err:
         load_sweep(write(tmp_path, text))
     assert err.value.field == "sweep.maps.thresholds_m"
+
+
+def test_a_sweep_file_given_through_a_symlink_reads_its_case_beside_the_file(tmp_path):
+    """As a case file (load_case) and a measurement set do, a sweep file named through a symlink resolves
+    `case` and `plugins` beside the file itself: `pysph2d sweep LINK.toml` said "cannot read the case file
+    LINKDIR/cola_A_W67.toml"."""
+    link = tmp_path / "my_sweep.toml"
+    link.symlink_to(EXAMPLES / "sweep_cola.toml")
+    assert load_sweep(link).case.name == load_sweep(EXAMPLES / "sweep_cola.toml").case.name
