@@ -60,3 +60,11 @@ def is_number(value: Any) -> bool:
     """A real number, NumPy's scalars included (np.float32, np.int64: what a design or np.arange gives),
     but not a bool (true/false is no number in a case; NumPy's bool is no numbers.Real)."""
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+OFF_WORDS = ("0", "off", "no", "false")  # what switches an environment flag off (PYSPH2D_CACHE, PYSPH2D_DEBUG)
+
+
+def switched_off(value: str) -> bool:
+    """Whether an environment flag's value switches it off (case and surrounding blanks ignored)."""
+    return value.strip().lower() in OFF_WORDS

@@ -9,6 +9,7 @@ report it with the traceback `--debug` or PYSPH2D_DEBUG=1 shows). Readers decode
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import signal
 import sys
@@ -19,7 +20,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, TextIO
 
-from .errors import CaseError, SimulationError
+from .errors import CaseError, SimulationError, switched_off
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -125,8 +126,10 @@ def _stdout_outlives_reader() -> Iterator[None]:
 
 
 def debug_wanted(flag: bool = False) -> bool:
-    """--debug, or PYSPH2D_DEBUG set to a non-empty value other than 0."""
-    return flag or os.environ.get("PYSPH2D_DEBUG", "").strip() not in ("", "0")
+    """--debug, or PYSPH2D_DEBUG set to a non-empty value that does not switch it off (0, off, no, false:
+    the words PYSPH2D_CACHE takes)."""
+    value = os.environ.get("PYSPH2D_DEBUG", "")
+    return flag or bool(value.strip()) and not switched_off(value)
 
 
 def _say(prefix: str, exc: BaseException, debug: bool) -> None:
@@ -158,6 +161,12 @@ def run_guarded(func: Callable[[], int], debug: bool = False) -> int:
     except MemoryError as exc:
         _say("run failed: out of memory ", exc, debug)
         return EXIT_RUN_FAILED
+    except OSError as exc:
+        if exc.errno != errno.ENAMETOOLONG:  # an over-long path given: bad input wherever it is first used
+            _say(f"internal error (run with --debug for the traceback): {type(exc).__name__}: ", exc, debug)
+            return EXIT_INTERNAL
+        _say("error: ", CaseError(str(exc.filename), f"the path is too long for this system ({exc.strerror})"), debug)
+        return EXIT_BAD_INPUT
     except Exception as exc:  # noqa: BLE001 -- a bug: one line, the traceback on request
         _say(f"internal error (run with --debug for the traceback): {type(exc).__name__}: ", exc, debug)
         return EXIT_INTERNAL

@@ -49,8 +49,10 @@ MIN_STORE_S = 1.0  # runs faster than this are run again rather than kept
 
 
 def enabled() -> bool:
-    """Whether runs are cached (PYSPH2D_CACHE=0, off or no switches it off)."""
-    return os.environ.get("PYSPH2D_CACHE", "1").strip().lower() not in ("0", "off", "no", "false")
+    """Whether runs are cached (PYSPH2D_CACHE=0, off, no or false switches it off)."""
+    from .errors import switched_off
+
+    return not switched_off(os.environ.get("PYSPH2D_CACHE", "1"))
 
 
 def folder() -> Path:

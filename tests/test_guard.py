@@ -5,6 +5,8 @@ import stat
 import tempfile
 from pathlib import Path
 
+import pytest
+
 from pysph2d.guard import UMASK, as_if_created, write_text_atomic
 
 
@@ -30,7 +32,6 @@ def test_the_umask_is_the_process_one():
 def test_an_output_folder_holding_an_input_at_any_depth_is_refused(tmp_path):
     """check_out_dir: a writer may replace a subfolder of --out whole (a sweep's maps/), so an input anywhere
     below the folder is refused, even with overwrite, naming the input by its place in the folder."""
-    import pytest
 
     from pysph2d.errors import CaseError
     from pysph2d.guard import check_out_dir
@@ -79,3 +80,25 @@ def test_a_reader_that_went_away_does_not_lose_the_commands_outputs(tmp_path, mo
 
     assert run_guarded(command) == 0
     assert (tmp_path / "d.json").read_text() == "{}"
+
+
+@pytest.mark.parametrize(
+    "value, wanted",
+    [("", False), ("0", False), ("off", False), ("False", False), (" no ", False), ("1", True), ("yes", True)],
+)
+def test_the_debug_flag_takes_the_words_that_switch_the_cache_off(value, wanted, monkeypatch):
+    """PYSPH2D_DEBUG=false, no or off turned the tracebacks on (only "" and 0 meant off; PYSPH2D_CACHE took all)."""
+    from pysph2d.guard import debug_wanted
+
+    monkeypatch.setenv("PYSPH2D_DEBUG", value)
+    assert debug_wanted() is wanted
+
+
+def test_a_path_too_long_for_the_system_is_bad_input(capsys):
+    """`pysph2d compare <a 300-byte name>` was an internal error (exit 70): OSError ENAMETOOLONG."""
+    from pysph2d.cli import main
+
+    long_name = "m" * 300 + ".toml"
+    assert main(["compare", long_name]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the path is too long for this system" in err[0], err
