@@ -126,10 +126,26 @@ def _cmd_cache(args: argparse.Namespace) -> int:
         return 0
     where, n, size = runcache.summary()
     state = "on" if runcache.enabled() else "off (PYSPH2D_CACHE=0)"
-    why = runcache.unwritable() if runcache.enabled() else ""
+    why = _cache_unwritable(where) if runcache.enabled() else ""
     bad = f"; it cannot be written ({why}): runs are not kept (PYSPH2D_CACHE_DIR moves it)" if why else ""
-    print(f"run cache {state}: {where}, {n} runs, {size / 1e6:.1f} MB{bad}")
+    new = "" if where.is_dir() else " (not made yet: the first run kept makes it)"
+    print(f"run cache {state}: {where}{new}, {n} runs, {size / 1e6:.1f} MB{bad}")
     return 0
+
+
+def _cache_unwritable(where: Path) -> str:
+    """Why the cache folder cannot take entries ('' when it can), without making it: showing the cache must
+    not create it (it made ~/.cache/pysph2d/runs, or /.cache/... with HOME empty)."""
+    import os
+
+    from . import runcache
+
+    if where.is_dir():
+        return runcache.unwritable()
+    above = next((p for p in where.parents if p.exists()), Path("/"))
+    if not above.is_dir():
+        return f"{above} is a file"
+    return "" if os.access(above, os.W_OK | os.X_OK) else f"{above}: permission denied"
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:

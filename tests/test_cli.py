@@ -202,6 +202,20 @@ def test_cache_shows_its_folder_and_clears_it(tmp_path, monkeypatch, capsys):
     assert not list(tmp_path.iterdir())
 
 
+def test_showing_the_cache_does_not_make_its_folder(tmp_path, monkeypatch, capsys):
+    """`pysph2d cache` made the folder it shows (with HOME empty: /.cache/pysph2d/runs)."""
+    monkeypatch.setenv("PYSPH2D_CACHE", "1")
+    monkeypatch.setenv("PYSPH2D_CACHE_DIR", str(tmp_path / "not" / "yet"))
+    assert cli.main(["cache"]) == 0
+    out = capsys.readouterr().out
+    assert "(not made yet: the first run kept makes it), 0 runs" in out and "cannot be written" not in out
+    assert not (tmp_path / "not").exists()
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("PYSPH2D_CACHE_DIR", str(tmp_path / "file" / "runs"))
+    assert cli.main(["cache"]) == 0
+    assert "cannot be written" in capsys.readouterr().out
+
+
 @pytest.mark.parametrize(
     "argv, words",
     [
