@@ -42,6 +42,7 @@ import numpy as np
 from .case import Case, to_dict
 from .core import extension_path
 from .effects import REGISTRY, Effect
+from .guard import as_if_created
 
 ENTRY_SUFFIX = ".npz"
 T = TypeVar("T")
@@ -185,6 +186,7 @@ def store(name: str, arrays: Mapping[str, Any]) -> None:
     try:
         with os.fdopen(fd, "wb") as fh:
             np.savez(fh, allow_pickle=False, **{k: np.asarray(v) for k, v in arrays.items()})
+        as_if_created(tmp)  # mkstemp's 0600 would keep a cache folder shared by a group private to one user
         os.replace(tmp, target / (name + ENTRY_SUFFIX))
     except OSError:  # a full disk: no half-written entry is left behind
         Path(tmp).unlink(missing_ok=True)

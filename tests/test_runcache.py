@@ -214,3 +214,15 @@ def test_a_plugin_named_by_the_cases_own_effects_is_not_cached(cache, case, tmp_
     assert edited.tip_m[-1] != pushed.tip_m[-1]
     same(edited, compare.run_model(case))
     assert not runcache.cacheable_run(case_from_dict(data, base_dir=tmp_path), [])
+
+
+def test_an_entry_gets_the_mode_an_ordinary_file_would(cache, case):
+    """Entries were mkstemp's 0600: a cache folder shared by a group was private to whoever ran first."""
+    import os
+    import stat
+
+    from pysph2d.guard import UMASK
+
+    compare.run_model(case)
+    (entry,) = cache.glob("*.npz")
+    assert stat.S_IMODE(os.stat(entry).st_mode) == 0o666 & ~UMASK
