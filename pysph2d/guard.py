@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import shutil
 import signal
 import sys
 import tempfile
@@ -270,6 +271,37 @@ def as_if_created(path: str | Path) -> None:
     mkdir() would have given it under the umask, before it is moved into place as a user's output."""
     full = 0o777 if Path(path).is_dir() else 0o666
     os.chmod(path, full & ~UMASK)
+
+
+def replace_each(stage: Path, out: Path) -> None:
+    """Move every file and folder of `stage` into `out` (made if missing), each replacing its namesake (a
+    folder whole), with the signals deferred."""
+    with critical():
+        out.mkdir(parents=True, exist_ok=True)
+        for f in stage.iterdir():
+            if f.is_dir() and (out / f.name).is_dir():
+                shutil.rmtree(out / f.name)
+            os.replace(f, out / f.name)
+
+
+@contextlib.contextmanager
+def staged(out: Path, field: str, move_in: Callable[[Path, Path], None] = replace_each) -> Iterator[Path]:
+    """A folder beside `out` to write a command's files in; when the block ends without an error they are
+    moved into `out` (move_in), and the folder is removed in every case: a full disk or an error half-way
+    leaves no part of a set of outputs. An OSError of the writes is a CaseError on `field`."""
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=".pysph2d-", dir=out.parent))
+    except OSError as exc:
+        raise CaseError(field, f"cannot write {out}: {exc.strerror or exc}") from None
+    try:
+        yield stage
+        move_in(stage, out)
+    except OSError as exc:
+        raise CaseError(field, f"cannot write {out}: {exc.strerror or exc}") from None
+    finally:
+        with critical():
+            shutil.rmtree(stage, ignore_errors=True)
 
 
 def write_text_atomic(path: str | Path, text: str, field: str) -> Path:

@@ -75,7 +75,7 @@ def _comparisons(
     """compare's common part (a flume's observables or a site's maps): the --out check, the model with and
     without the effects, the figures and metrics.json; returns the folder and the labelled comparisons."""
     from .case import to_toml
-    from .guard import check_out_dir, check_out_file, write_text_atomic
+    from .guard import check_out_dir, check_out_file, staged, write_text_atomic
     from .preflight import check_resources
 
     if args.json:
@@ -86,20 +86,21 @@ def _comparisons(
     if effects:
         comps.append(("model + " + ", ".join(e.describe() for e in effects), compare_fn(mset, effects, case)))
     _fail_if_failed(comps)
-    figures = _guard_write(lambda: plot_fn(comps, out, mset.name), out)
-    report = {
-        "measurements": str(args.measurements),
-        "particle_spacing_m": case.numerics.particle_spacing_m,
-        "runs": [{"label": label, **c.to_json()} for label, c in comps],
-        "figures": [f.name for f in figures],
-    }
-    text = json.dumps(report, indent=2) + "\n"
-    write_text_atomic(out / "metrics.json", text, "--out")
+    with staged(out, "--out") as stage:  # all of its files, or none
+        figures = plot_fn(comps, stage, mset.name)
+        report = {
+            "measurements": str(args.measurements),
+            "particle_spacing_m": case.numerics.particle_spacing_m,
+            "runs": [{"label": label, **c.to_json()} for label, c in comps],
+            "figures": [f.name for f in figures],
+        }
+        text = json.dumps(report, indent=2) + "\n"
+        write_text_atomic(stage / "metrics.json", text, "--out")
+        # the resolved model case, every default written out (the kernel, k and spacing the runs used):
+        # `pysph2d run case.toml` reruns the base model
+        write_text_atomic(stage / "case.toml", to_toml(case), "--out")
     if args.json:  # the same metrics where a script wants them, as diagnose --json
         write_text_atomic(Path(args.json), text, "--json")
-    # the resolved model case, every default written out (the kernel, k and spacing the runs used):
-    # `pysph2d run case.toml` reruns the base model
-    write_text_atomic(out / "case.toml", to_toml(case), "--out")
     return out, comps
 
 
@@ -176,7 +177,7 @@ def _diagnose_site(args: argparse.Namespace, mset: Any, plugin_names: list[str])
     import sys
 
     from .effects import REGISTRY
-    from .guard import check_out_dir, check_out_file, write_text_atomic
+    from .guard import check_out_dir, check_out_file, staged, write_text_atomic
     from .site_compare import SITE_CANDIDATES, diagnose_site, plot_site_comparison
 
     if args.json:
@@ -198,8 +199,9 @@ def _diagnose_site(args: argparse.Namespace, mset: Any, plugin_names: list[str])
         print(f"-> {args.json}")
     if out is not None:
         comps = [("base", diag.base.comparison), *((f.name, f.comparison) for f in diag.candidates)]
-        _guard_write(lambda: plot_site_comparison(comps, out, mset.name), out)
-        write_text_atomic(out / "diagnosis.json", text, "--out")
+        with staged(out, "--out") as stage:
+            plot_site_comparison(comps, stage, mset.name)
+            write_text_atomic(stage / "diagnosis.json", text, "--out")
         print(f"-> {out}")
     return 0
 
@@ -237,7 +239,7 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         write_json,
     )
     from .effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin
-    from .guard import check_out_dir, check_out_file
+    from .guard import check_out_dir, check_out_file, staged
     from .measurements import load_measurements
 
     plugin_names = [cls.name for p in (args.plugin or []) for cls in load_plugin(p)]
@@ -279,8 +281,9 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         print(f"-> {_guard_write(lambda: write_json(diag, args.json), Path(args.json))}")
     if args.out:
         out = Path(args.out)
-        _guard_write(lambda: plot_comparison(ladder_comparisons(diag), out, diag.mset.name, diag.sigma_num), out)
-        _guard_write(lambda: write_json(diag, out / "diagnosis.json"), out)
+        with staged(out, "--out") as stage:
+            plot_comparison(ladder_comparisons(diag), stage, diag.mset.name, diag.sigma_num)
+            write_json(diag, stage / "diagnosis.json")
         print(f"-> {out}")
     return 0
 

@@ -9,16 +9,13 @@ failure and a `FAILED` file with the reason; a successful run removes a stale `F
 
 from __future__ import annotations
 
-import os
 import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .case import to_toml
-from .errors import CaseError
-from .guard import critical
+from .guard import critical, replace_each, staged
 from .solver import Result
 
 SERIES_COLUMNS = ("time_s", "tip_m", "width_m", "max_speed_m_s", "volume_m3", "kinetic_energy_J")
@@ -94,14 +91,10 @@ def _output_names() -> set[str]:
 def _move_in(stage: Path, out: Path, failed: str) -> None:
     """Move the staged files into out (signals deferred), drop the outputs of a previous set that this
     one does not have (--overwrite: no mix of two runs' maps) and a stale FAILED marker."""
-    staged = {f.name for f in stage.iterdir()}
+    staged_names = {f.name for f in stage.iterdir()}
     with critical():
-        out.mkdir(parents=True, exist_ok=True)
-        for f in stage.iterdir():
-            if f.is_dir() and (out / f.name).is_dir():
-                shutil.rmtree(out / f.name)  # a folder of the previous set (vtu/) is replaced whole
-            os.replace(f, out / f.name)
-        for name in _output_names() - staged:
+        replace_each(stage, out)  # a folder of the previous set (vtu/) is replaced whole
+        for name in _output_names() - staged_names:
             old = out / name
             if old.is_dir():
                 shutil.rmtree(old)
@@ -116,17 +109,6 @@ def write_result(result: Result, out_dir: str | Path, failed: str = "") -> Path:
     (GeoTIFF, ESRI ASCII with .prj), site.json, quicklook.png and particles.pvd with vtu/ (staged, then
     moved in); `failed` (the reason) adds DIR/FAILED. Write errors are CaseErrors on --out."""
     out = Path(out_dir)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=".pysph2d-", dir=out.parent))
-    except OSError as exc:
-        raise CaseError("--out", f"cannot write {out}: {exc.strerror or exc}") from None
-    try:
+    with staged(out, "--out", lambda stage, to: _move_in(stage, to, failed)) as stage:
         _stage_files(result, stage, failed)
-        _move_in(stage, out, failed)
-    except OSError as exc:
-        raise CaseError("--out", f"cannot write {out}: {exc.strerror or exc}") from None
-    finally:
-        with critical():
-            shutil.rmtree(stage, ignore_errors=True)
     return out

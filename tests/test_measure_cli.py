@@ -205,3 +205,24 @@ def test_a_site_diagnosis_of_all_effects_includes_the_plugins(monkeypatch: pytes
     plugin = root / "examples" / "plugins" / "cross_slope_tilt.py"
     assert main(["diagnose", str(site), "--plugin", str(plugin)]) == 0
     assert seen["names"] == [*site_compare.SITE_CANDIDATES, "cross_slope_tilt"]
+
+
+def test_a_write_that_fails_half_way_leaves_none_of_compares_files(tmp_path: Path, monkeypatch, capsys) -> None:
+    """compare wrote into --out directly: on a full disk its figures stayed without metrics.json (or, with
+    --overwrite, beside an earlier comparison's). Its files are staged and moved in whole, as run's are."""
+    from pysph2d import guard
+
+    real = guard.write_text_atomic
+
+    def full_disk(path, text, field):
+        if Path(path).name == "metrics.json":
+            raise OSError(28, "No space left on device")
+        return real(path, text, field)
+
+    monkeypatch.setattr(guard, "write_text_atomic", full_disk)
+    out = tmp_path / "cmp"
+    assert main(["compare", str(PAPER_SET), "--particle-spacing", "0.02", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--out: cannot write" in err and "No space left on device" in err
+    assert not out.exists() or not list(out.iterdir())
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".pysph2d-")]  # no staging folder left
