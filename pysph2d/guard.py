@@ -162,13 +162,12 @@ def run_guarded(func: Callable[[], int], debug: bool = False) -> int:
     except MemoryError as exc:
         _say("run failed: out of memory ", exc, debug)
         return EXIT_RUN_FAILED
-    except OSError as exc:
-        if exc.errno != errno.ENAMETOOLONG:  # an over-long path given: bad input wherever it is first used
-            _say(f"internal error (run with --debug for the traceback): {type(exc).__name__}: ", exc, debug)
-            return EXIT_INTERNAL
-        _say("error: ", CaseError(str(exc.filename), f"the path is too long for this system ({exc.strerror})"), debug)
-        return EXIT_BAD_INPUT
     except Exception as exc:  # noqa: BLE001 -- a bug: one line, the traceback on request
+        if isinstance(exc, OSError) and exc.errno == errno.ENAMETOOLONG:  # a path given: bad input where first used
+            _say(
+                "error: ", CaseError(str(exc.filename), f"the path is too long for this system ({exc.strerror})"), debug
+            )
+            return EXIT_BAD_INPUT
         _say(f"internal error (run with --debug for the traceback): {type(exc).__name__}: ", exc, debug)
         return EXIT_INTERNAL
 
