@@ -144,8 +144,7 @@ def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:
             nan = np.array([math.nan])
             return ModelRun(nan, nan, nan, nan, nan, nan, math.nan, failed=str(exc))
 
-    cacheable = runcache.enabled() and runcache.cacheable_run(case, effects)
-    return cached_run(runcache.key(case, effects) if cacheable else "", compute)
+    return cached_run(runcache.run_name(case, effects), compute)
 
 
 def cached_run(name: str, compute: Callable[[], ModelRun]) -> ModelRun:

@@ -192,6 +192,13 @@ def store(name: str, arrays: Mapping[str, Any]) -> None:
         Path(tmp).unlink(missing_ok=True)
 
 
+def run_name(case: Case, effects: Iterable[Effect], kind: str = "") -> str:
+    """The entry name of a run of `case` with `effects` reduced as `kind` ("" a flume's observables, "site-"
+    a site's maps), or "" when it is not kept (the cache off, or a plug-in in the run: cacheable_run)."""
+    effects = list(effects)
+    return kind + key(case, effects) if enabled() and cacheable_run(case, effects) else ""
+
+
 def cached(name: str, compute: Callable[[], T], encode: Callable[[T], Mapping[str, Any]],
            decode: Callable[[dict[str, Any]], T]) -> T:  # fmt: skip
     """The value of entry `name` (decoded from its arrays), else compute() kept under that name (encoded)

@@ -107,8 +107,7 @@ def run_site(case: Case, effects: Iterable[Effect] = ()) -> SiteRun:
             return SiteRun(None, str(exc))
         return SiteRun(hazard_maps(result, make_terrain(case.terrain, case.base_dir)))
 
-    cacheable = runcache.enabled() and runcache.cacheable_run(case, effects)
-    return runcache.cached("site-" + runcache.key(case, effects) if cacheable else "", compute, _encode, _decode)
+    return runcache.cached(runcache.run_name(case, effects, "site-"), compute, _encode, _decode)
 
 
 _GRID_FIELDS = ("x0", "y0", "dx", "dy", "nx", "ny", "crs_wkt")
