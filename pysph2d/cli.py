@@ -48,9 +48,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         result = simulate(case, progress=progress_bar(case.name), peaks=case.terrain.kind == "dem_file")
     except (SimulationError, KeyboardInterrupt) as exc:
-        _keep_partial(exc, args.out)
+        _keep_partial(exc, args.out, args.overwrite)
         raise
-    out = write_result(result, args.out)
+    out = write_result(result, args.out, fresh=not args.overwrite)
     _print_site_summary(result)
     _say_if_moving(result, case.terrain.kind == "dem_file")
     with_effects = ", ".join(e.describe() for e in effects_of(case))
@@ -103,7 +103,7 @@ def _print_site_summary(result: object) -> None:
         print(line)
 
 
-def _keep_partial(exc: BaseException, out_dir: str) -> None:
+def _keep_partial(exc: BaseException, out_dir: str, overwrite: bool) -> None:
     """Write what a failed or interrupted run computed, marked by a FAILED file with the reason."""
     from .output import write_result
 
@@ -112,7 +112,7 @@ def _keep_partial(exc: BaseException, out_dir: str) -> None:
         return
     reason = str(exc) if isinstance(exc, SimulationError) else f"interrupted ({exc})"
     try:
-        write_result(partial, out_dir, failed=reason)
+        write_result(partial, out_dir, failed=reason, fresh=not overwrite)
     except CaseError as write_error:  # the run's own failure is what the user must see
         print(f"pysph2d: could not keep the partial outputs: {write_error}", file=sys.stderr)
 

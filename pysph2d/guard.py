@@ -283,11 +283,45 @@ def replace_each(stage: Path, out: Path) -> None:
             os.replace(f, out / f.name)
 
 
+def _free_sibling(out: Path) -> Path:
+    """The first of out-2, out-3, ... that does not exist."""
+    k = 2
+    while out.with_name(f"{out.name}-{k}").exists():
+        k += 1
+    return out.with_name(f"{out.name}-{k}")
+
+
+def claim(stage: Path, out: Path, field: str) -> None:
+    """Move a staged folder in as `out`, which was new or empty when the command started (no --overwrite):
+    a new `out` by one rename of the whole folder, so that of two runs started together into the same new
+    folder one wins and the other cannot replace its files; into an empty folder that exists (made by the
+    user, with its own mode) file by file, after looking again that it is still empty. If another run filled
+    `out` meanwhile, this run's files go to the first free out-2, out-3, ... and a CaseError on `field` says
+    where: nothing computed is lost, and no folder holds two runs' files."""
+    with critical():
+        as_if_created(stage)
+        if out.is_dir() and not any(out.iterdir()):
+            replace_each(stage, out)
+            return
+        try:
+            os.rename(stage, out)  # atomic; fails when out exists (a file, or a folder another run filled)
+            return
+        except OSError as exc:
+            if exc.errno not in (errno.EEXIST, errno.ENOTEMPTY, errno.ENOTDIR, errno.EISDIR):
+                raise
+        alt = _free_sibling(out)
+        os.rename(stage, alt)
+    raise CaseError(field, f"{out} was filled by another run while this one ran; this run's outputs are in {alt}")
+
+
 @contextlib.contextmanager
-def staged(out: Path, field: str, move_in: Callable[[Path, Path], None] = replace_each) -> Iterator[Path]:
+def staged(
+    out: Path, field: str, move_in: Callable[[Path, Path], None] = replace_each, fresh: bool = False
+) -> Iterator[Path]:
     """A folder beside `out` to write a command's files in; when the block ends without an error they are
-    moved into `out` (move_in), and the folder is removed in every case: a full disk or an error half-way
-    leaves no part of a set of outputs. An OSError of the writes is a CaseError on `field`."""
+    moved into `out` (move_in; `fresh`: `out` was new or empty at the start, and is claimed whole, see claim),
+    and the folder is removed in every case: a full disk or an error half-way leaves no part of a set of
+    outputs. An OSError of the writes is a CaseError on `field`."""
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         stage = Path(tempfile.mkdtemp(prefix=".pysph2d-", dir=out.parent))
@@ -295,7 +329,10 @@ def staged(out: Path, field: str, move_in: Callable[[Path, Path], None] = replac
         raise CaseError(field, f"cannot write {out}: {exc.strerror or exc}") from None
     try:
         yield stage
-        move_in(stage, out)
+        if fresh:
+            claim(stage, out, field)
+        else:
+            move_in(stage, out)
     except OSError as exc:
         raise CaseError(field, f"cannot write {out}: {exc.strerror or exc}") from None
     finally:

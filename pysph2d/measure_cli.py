@@ -86,7 +86,7 @@ def _comparisons(
     if effects:
         comps.append(("model + " + ", ".join(e.describe() for e in effects), compare_fn(mset, effects, case)))
     _fail_if_failed(comps)
-    with staged(out, "--out") as stage:  # all of its files, or none
+    with staged(out, "--out", fresh=not args.overwrite) as stage:  # all of its files, or none
         figures = plot_fn(comps, stage, mset.name)
         report = {
             "measurements": str(args.measurements),
@@ -199,7 +199,7 @@ def _diagnose_site(args: argparse.Namespace, mset: Any, plugin_names: list[str])
         print(f"-> {args.json}")
     if out is not None:
         comps = [("base", diag.base.comparison), *((f.name, f.comparison) for f in diag.candidates)]
-        with staged(out, "--out") as stage:
+        with staged(out, "--out", fresh=not args.overwrite) as stage:
             plot_site_comparison(comps, stage, mset.name)
             write_text_atomic(stage / "diagnosis.json", text, "--out")
         print(f"-> {out}")
@@ -281,7 +281,7 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         print(f"-> {_guard_write(lambda: write_json(diag, args.json), Path(args.json))}")
     if args.out:
         out = Path(args.out)
-        with staged(out, "--out") as stage:
+        with staged(out, "--out", fresh=not args.overwrite) as stage:
             plot_comparison(ladder_comparisons(diag), stage, diag.mset.name, diag.sigma_num)
             write_json(diag, stage / "diagnosis.json")
         print(f"-> {out}")

@@ -104,11 +104,12 @@ def _move_in(stage: Path, out: Path, failed: str) -> None:
             (out / FAILED_FILE).unlink()
 
 
-def write_result(result: Result, out_dir: str | Path, failed: str = "") -> Path:
+def write_result(result: Result, out_dir: str | Path, failed: str = "", fresh: bool = False) -> Path:
     """Write DIR/series.csv, DIR/particles.npz and DIR/case.toml, and for a DEM case its five maps
     (GeoTIFF, ESRI ASCII with .prj), site.json, quicklook.png and particles.pvd with vtu/ (staged, then
-    moved in); `failed` (the reason) adds DIR/FAILED. Write errors are CaseErrors on --out."""
+    moved in); `failed` (the reason) adds DIR/FAILED; `fresh`: DIR was new or empty when the run started
+    (guard.claim). Write errors are CaseErrors on --out."""
     out = Path(out_dir)
-    with staged(out, "--out", lambda stage, to: _move_in(stage, to, failed)) as stage:
+    with staged(out, "--out", lambda stage, to: _move_in(stage, to, failed), fresh=fresh) as stage:
         _stage_files(result, stage, failed)
     return out

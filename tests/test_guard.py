@@ -102,3 +102,48 @@ def test_a_path_too_long_for_the_system_is_bad_input(capsys):
     assert main(["compare", long_name]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "the path is too long for this system" in err[0], err
+
+
+def test_a_fresh_out_is_claimed_whole_with_the_umask(tmp_path):
+    """staged(fresh=True) into a new folder: the staged folder becomes it, mode as mkdir would give."""
+    from pysph2d.guard import staged
+
+    out = tmp_path / "new"
+    with staged(out, "--out", fresh=True) as stage:
+        (stage / "metrics.json").write_text("{}")
+    assert (out / "metrics.json").read_text() == "{}"
+    assert stat.S_IMODE(out.stat().st_mode) == 0o777 & ~UMASK
+    assert [p.name for p in tmp_path.iterdir()] == ["new"]  # no stage left behind
+
+
+def test_a_fresh_out_that_another_run_filled_meanwhile_is_not_replaced(tmp_path):
+    """Two runs into one new --out: the second to finish neither replaces nor mixes with the first's files;
+    its own go to out-2, and it says so on --out (CaseError: exit 2)."""
+    from pysph2d.errors import CaseError
+    from pysph2d.guard import staged
+
+    out = tmp_path / "res"
+    with pytest.raises(CaseError) as err:
+        with staged(out, "--out", fresh=True) as stage:
+            (stage / "metrics.json").write_text("second")
+            out.mkdir()  # the other run, started at the same time, finished first
+            (out / "metrics.json").write_text("first")
+            (out / "tip.png").write_bytes(b"png")
+    assert err.value.field == "--out" and str(tmp_path / "res-2") in str(err.value)
+    assert (out / "metrics.json").read_text() == "first" and (out / "tip.png").exists()
+    assert sorted(p.name for p in (tmp_path / "res-2").iterdir()) == ["metrics.json"]
+    assert (tmp_path / "res-2" / "metrics.json").read_text() == "second"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["res", "res-2"]
+
+
+def test_a_fresh_out_that_exists_empty_keeps_its_own_mode(tmp_path):
+    """An empty folder the user made (here mode 0750) is filled, not replaced by the staged folder."""
+    from pysph2d.guard import staged
+
+    out = tmp_path / "made"
+    out.mkdir()
+    os.chmod(out, 0o750)
+    with staged(out, "--out", fresh=True) as stage:
+        (stage / "a.txt").write_text("a")
+    assert (out / "a.txt").read_text() == "a"
+    assert stat.S_IMODE(out.stat().st_mode) == 0o750

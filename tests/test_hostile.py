@@ -648,3 +648,29 @@ def test_verify_refuses_an_unknown_rung_before_running_any(tmp_path, capsys, mon
     code, err = _cli(capsys, "verify", "--rung", "ritter", "--rung", "nope", "--out", str(tmp_path / "v"))
     assert code == 2 and err.startswith("pysph2d: error: --rung") and "stoker" in err and _one_line(err)
     assert not (tmp_path / "v").exists()
+
+
+def test_compare_into_a_new_out_that_another_run_filled_meanwhile(tmp_path, capsys, monkeypatch):
+    """Two compares started together into one new --out: the one that finishes second keeps its files in
+    out-2 and says so (exit 2); the first one's files stay as they were (they used to be replaced file by file)."""
+    from pysph2d import compare as compare_mod
+
+    (tmp_path / "tip.csv").write_text(TIP)
+    path = tmp_path / "m.toml"
+    path.write_text(
+        'name = "t"\n[material]\ndensity = 1600.0\nyield_stress = 60.0\nviscosity = 0.05\n'
+        '[[observable]]\nkind = "tip"\nfile = "tip.csv"\n'
+    )
+    out = tmp_path / "c"
+    real = compare_mod.compare
+
+    def other_run_finishes_first(*args, **kwargs):
+        out.mkdir(exist_ok=True)
+        (out / "metrics.json").write_text('{"the": "other run"}')
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(compare_mod, "compare", other_run_finishes_first)
+    code, err = _cli(capsys, "compare", str(path), "--particle-spacing", "0.02", "--out", str(out))
+    assert code == 2 and _one_line(err) and "another run" in err and str(tmp_path / "c-2") in err
+    assert json.loads((out / "metrics.json").read_text()) == {"the": "other run"}
+    assert json.loads((tmp_path / "c-2" / "metrics.json").read_text())["runs"]
