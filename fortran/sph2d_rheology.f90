@@ -74,11 +74,12 @@ contains
       return
     end if
     if (kc <= 0.0_dp) then
-      ! no viscoplastic law: s + gain (tau_c + c_t s^2) = s_star, solved stably
-      q = s_star - gain * tau_c
+      ! no viscosity: a plug moving at any speed on its yield stress (the limit kc -> 0 of the law),
+      ! s + gain (tau_y + tau_c + c_t s^2) = s_star, solved stably (tau_y = 0: plain Coulomb/Voellmy)
+      q = s_star - gain * (max(tau_y, 0.0_dp) + tau_c)
       a = gain * c_t
       s_new = 2.0_dp * q / (1.0_dp + sqrt(1.0_dp + 4.0_dp * a * q))
-      tau_b = tau_c + c_t * s_new * s_new
+      tau_b = max(tau_y, 0.0_dp) + tau_c + c_t * s_new * s_new
       return
     end if
     tv = solve_stress(s_star, h, tau_y, kc, n_hb, gain, tau_c, c_t)
@@ -195,7 +196,7 @@ contains
     real(dp) :: tau, lo, hi, f, df, s, ds, step, ty, t0
     integer(ip) :: it
     ty = max(tau_y, 0.0_dp)
-    if (s_star <= 0.0_dp) then
+    if (s_star <= 0.0_dp .or. kc <= 0.0_dp) then   ! at rest, or no viscosity: a plug on its yield stress
       tau = ty
       return
     end if

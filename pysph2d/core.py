@@ -485,6 +485,43 @@ class Counts(NamedTuple):
 
 
 # ---------------------------------------------------------------------------------------------
+# Arguments the core cannot take: refused here with the argument and its range (the Fortran
+# would return NaN, inf or nonsense for them, or read past an array)
+
+
+def _fail(fn: str, name: str, rule: str, arr: np.ndarray) -> None:
+    """Raise the one-line ValueError of an argument outside its range."""
+    raise ValueError(f"{fn}: {name} must be {rule}, got min {np.min(arr):g}, max {np.max(arr):g}")
+
+
+def _in_range(fn: str, name: str, value: Any, rule: str) -> None:
+    """Every value finite and, per `rule` ("> 0" or ">= 0"), positive or non-negative."""
+    arr = np.asarray(value, dtype=float)
+    if arr.size == 0:
+        return
+    ok = np.isfinite(arr) & ((arr > 0) if rule == "> 0" else (arr >= 0))
+    if not ok.all():
+        _fail(fn, name, f"finite and {rule}", arr)
+
+
+def _kernel_id(fn: str, kernel: str) -> int:
+    """The core's id of a kernel name, or a ValueError naming the known ones."""
+    if kernel not in KERNEL_IDS:
+        raise ValueError(f"{fn}: kernel must be one of {', '.join(sorted(KERNEL_IDS))}, got {kernel!r}")
+    return KERNEL_IDS[kernel]
+
+
+def _particles(fn: str, x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str) -> int:
+    """Check the particle arguments of a kernel sum (same lengths, volume >= 0, radius > 0); the kernel id."""
+    sizes = {name: np.size(a) for name, a in (("x", x), ("y", y), ("volume", volume), ("radius", radius))}
+    if len(set(sizes.values())) > 1:
+        raise ValueError(f"{fn}: x, y, volume and radius must have one length, got {sizes}")
+    _in_range(fn, "volume", volume, ">= 0")
+    _in_range(fn, "radius", radius, "> 0")
+    return _kernel_id(fn, kernel)
+
+
+# ---------------------------------------------------------------------------------------------
 # The step
 
 
@@ -525,10 +562,9 @@ def depth_sum(
     """Vertical depth H_i = sum_j V_j W(r_ij, R_i) at the particles, m (the step's depth sum with a
     fixed radius); raises ValueError when the core refuses the box (a periodic length shorter
     than twice the largest radius), since the depth would then be zeros."""
+    kid = _particles("depth_sum", x, y, volume, radius, kernel)
     _note_team(x.size)
-    depth, ierr = _core.depth_sum(
-        x, y, volume, radius, KERNEL_IDS[kernel], periodic.x0, periodic.lx, periodic.y0, periodic.ly
-    )
+    depth, ierr = _core.depth_sum(x, y, volume, radius, kid, periodic.x0, periodic.lx, periodic.y0, periodic.ly)
     if ierr != 0:
         raise ValueError(
             f"depth_sum: a periodic length ({periodic.lx:g}, {periodic.ly:g} m) is shorter than twice the "
@@ -542,10 +578,9 @@ def depth_on_grid(
 ) -> np.ndarray:
     """Vertical depth on the uniform grid, shape (len(gy), len(gx))."""
     gx, gy = grid.gx, grid.gy
+    kid = _particles("depth_on_grid", x, y, volume, radius, kernel)
     _note_team(x.size)
-    hg = _core.depth_on_grid(
-        x, y, volume, radius, KERNEL_IDS[kernel], float(gx[0]), float(gy[0]), grid.dx, grid.dy, gx.size, gy.size
-    )
+    hg = _core.depth_on_grid(x, y, volume, radius, kid, float(gx[0]), float(gy[0]), grid.dx, grid.dy, gx.size, gy.size)
     return hg.reshape(gy.size, gx.size)
 
 
@@ -553,10 +588,9 @@ def thickness_on_grid(
     *, x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str, grid: GridAxes, dem: Dem
 ) -> np.ndarray:
     """Bed-normal thickness on the grid (depth sum times cos(theta)), shape (len(gy), len(gx))."""
+    kid = _particles("thickness_on_grid", x, y, volume, radius, kernel)
     _note_team(x.size)
-    h = _core.thickness_on_grid(
-        x, y, volume, radius, KERNEL_IDS[kernel], grid.gx, grid.gy, grid.dx, grid.dy, *_slopes(dem)
-    )
+    h = _core.thickness_on_grid(x, y, volume, radius, kid, grid.gx, grid.gy, grid.dx, grid.dy, *_slopes(dem))
     return h.reshape(grid.gy.size, grid.gx.size)
 
 
@@ -574,9 +608,10 @@ def thickness_on_rows(
 ) -> np.ndarray:
     """Rows first_row..last_row (1-based) of thickness_on_grid's field, equal to them bit for bit,
     flattened a + (c - first_row) len(gx)."""
+    kid = _particles("thickness_on_rows", x, y, volume, radius, kernel)
     _note_team(x.size)
     return _core.thickness_on_rows(
-        x, y, volume, radius, KERNEL_IDS[kernel], grid.gx, grid.gy, grid.dx, grid.dy, first_row, last_row,
+        x, y, volume, radius, kid, grid.gx, grid.gy, grid.dx, grid.dy, first_row, last_row,
         *_slopes(dem),
     )  # fmt: skip
 
@@ -593,9 +628,10 @@ def thickness_wet_extent(
     threshold_m: float,
 ) -> WetExtent:
     """The region of thickness_on_grid's field thicker than threshold_m, without the whole field."""
+    kid = _particles("thickness_wet_extent", x, y, volume, radius, kernel)
     _note_team(x.size)
     a_last, c_first, c_last = _core.thickness_wet_extent(
-        x, y, volume, radius, KERNEL_IDS[kernel], grid.gx, grid.gy, grid.dx, grid.dy, *_slopes(dem), threshold_m
+        x, y, volume, radius, kid, grid.gx, grid.gy, grid.dx, grid.dy, *_slopes(dem), threshold_m
     )
     return WetExtent(int(a_last), int(c_first), int(c_last))
 
@@ -609,12 +645,17 @@ def _slopes(dem: Dem) -> tuple[int, int, float, float, float, float, np.ndarray,
 
 def neighbour_counts(*, x: np.ndarray, y: np.ndarray, radius: float, periodic: Periodic) -> Counts:
     """Neighbours (self included) within radius of each particle, by the cell-linked list."""
+    _in_range("neighbour_counts", "radius", radius, ">= 0")  # 0: no neighbour, not even itself (r < 0 never)
     counts, ierr = _core.neighbour_counts(x, y, radius, periodic.x0, periodic.lx, periodic.y0, periodic.ly)
     return Counts(counts, int(ierr))
 
 
 def kernel_values(*, kernel_id: int, r: np.ndarray, radius: float) -> Kernel:
     """W and dW/dr of kernel `kernel_id` (KERNEL_IDS) at distances r, support radius `radius`."""
+    if kernel_id not in KERNEL_IDS.values():
+        raise ValueError(f"kernel_values: kernel_id must be one of {sorted(KERNEL_IDS.values())}, got {kernel_id}")
+    _in_range("kernel_values", "radius", radius, "> 0")
+    _in_range("kernel_values", "r", r, ">= 0")
     w, dwdr = _core.kernel_values(kernel_id, r, radius)
     return Kernel(w, dwdr)
 
@@ -638,11 +679,24 @@ def dem_sample(*, dem: Dem, x: np.ndarray, y: np.ndarray) -> DemSample:
 # Rheology
 
 
+POSITIVE = ("h", "hb_n")  # the rheology's arguments that must be > 0 (the others >= 0)
+
+
+def _layers(fn: str, **arrays: np.ndarray) -> None:
+    """Check the rheology's per-column arguments: one length, h and hb_n > 0, the rest >= 0, all finite."""
+    sizes = {name: np.size(a) for name, a in arrays.items()}
+    if len(set(sizes.values())) > 1:
+        raise ValueError(f"{fn}: the arrays must have one length, got {sizes}")
+    for name, arr in arrays.items():
+        _in_range(fn, name, arr, "> 0" if name in POSITIVE else ">= 0")
+
+
 def basal_stress(
     *, speed: np.ndarray, h: np.ndarray, tau_y: np.ndarray, consistency: np.ndarray, hb_n: np.ndarray
 ) -> np.ndarray:
     """Exact basal stress (Pa) of a Herschel-Bulkley layer (Bingham: hb_n = 1) at along-bed speed
     `speed` (m/s) and thickness h (m); consistency is K (Pa s^n)."""
+    _layers("basal_stress", speed=speed, h=h, tau_y=tau_y, consistency=consistency, hb_n=hb_n)
     return _core.basal_stress(speed, h, tau_y, consistency, hb_n)
 
 
@@ -658,5 +712,9 @@ def friction_step(
     c_t: np.ndarray,
 ) -> FrictionResult:
     """Backward-Euler friction update of the along-bed speed (sph2d_rheology friction_update)."""
+    _layers(
+        "friction_step", speed_star=speed_star, h=h, gain=gain, tau_y=tau_y, consistency=consistency, hb_n=hb_n,
+        tau_c=tau_c, c_t=c_t,
+    )  # fmt: skip
     s_new, tau_b = _core.friction_step(speed_star, h, gain, tau_y, consistency, hb_n, tau_c, c_t)
     return FrictionResult(s_new, tau_b)

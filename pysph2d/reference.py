@@ -235,12 +235,13 @@ def friction(sstar, h, gain, tau_y, kc, n, tau_c, c_t):
     stop = gain * (np.maximum(tau_y, 0) + tau_c) >= sstar
     s_new = np.zeros_like(sstar)
     tau_b = np.where(stop, sstar / np.where(gain > 0, gain, 1.0), 0.0)
-    plain = ~stop & (kc <= 0)
-    q = sstar - gain * tau_c
+    plain = ~stop & (kc <= 0)  # no viscosity: a plug moving on its yield stress (tau_y = 0: Coulomb/Voellmy)
+    ty = np.maximum(tau_y, 0)
+    q = sstar - gain * (ty + tau_c)
     a = gain * c_t
     s_plain = 2 * q / (1 + np.sqrt(1 + 4 * a * q))
     s_new[plain] = s_plain[plain]
-    tau_b[plain] = (tau_c + c_t * s_plain**2)[plain]
+    tau_b[plain] = (ty + tau_c + c_t * s_plain**2)[plain]
     viscous = ~stop & (kc > 0)
     if viscous.any():
         sl = {

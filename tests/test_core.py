@@ -9,6 +9,8 @@ import pytest
 from pysph2d import core, reference
 from pysph2d.core import Periodic
 
+_Z2, _ONE2 = np.zeros(2), np.ones(2)
+
 
 def test_depth_sum_refuses_a_periodic_box_shorter_than_two_radii():
     x = np.array([0.0, 0.05, 0.1])
@@ -171,3 +173,34 @@ def test_a_thread_count_no_machine_has_is_refused_in_one_line(monkeypatch, text)
     with pytest.raises(CaseError) as err:
         core.default_threads()
     assert err.value.field == "PYSPH2D_THREADS" and str(core.MAX_THREADS) in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("call", "says"),
+    [
+        (lambda: core.depth_sum(x=_Z2, y=_Z2, volume=_ONE2, radius=0 * _ONE2, kernel="wendland_c2",
+                                periodic=core.Periodic()), "depth_sum: radius must be finite and > 0"),
+        (lambda: core.depth_sum(x=_Z2, y=_Z2, volume=-_ONE2, radius=_ONE2, kernel="wendland_c2",
+                                periodic=core.Periodic()), "depth_sum: volume must be finite and >= 0"),
+        (lambda: core.depth_sum(x=_Z2, y=_Z2[:1], volume=_ONE2, radius=_ONE2, kernel="wendland_c2",
+                                periodic=core.Periodic()), "one length"),
+        (lambda: core.depth_sum(x=_Z2, y=_Z2, volume=_ONE2, radius=_ONE2, kernel="wendland",
+                                periodic=core.Periodic()), "kernel must be one of cubic_spline, wendland_c2"),
+        (lambda: core.kernel_values(kernel_id=1, r=_ONE2, radius=0.0), "kernel_values: radius must be"),
+        (lambda: core.kernel_values(kernel_id=9, r=_ONE2, radius=1.0), "kernel_id must be one of"),
+        (lambda: core.neighbour_counts(x=_Z2, y=_Z2, radius=float("nan"), periodic=core.Periodic()),
+         "neighbour_counts: radius must be finite and >= 0"),
+        (lambda: core.basal_stress(speed=_ONE2, h=0 * _ONE2, tau_y=_ONE2, consistency=_ONE2, hb_n=_ONE2),
+         "basal_stress: h must be finite and > 0"),
+        (lambda: core.basal_stress(speed=_ONE2, h=_ONE2, tau_y=_ONE2, consistency=_ONE2, hb_n=0 * _ONE2),
+         "basal_stress: hb_n must be finite and > 0"),
+        (lambda: core.friction_step(speed_star=_ONE2, h=_ONE2, gain=_ONE2, tau_y=-_ONE2, consistency=_ONE2,
+                                    hb_n=_ONE2, tau_c=_Z2, c_t=_Z2), "friction_step: tau_y must be finite and >= 0"),
+    ],
+)  # fmt: skip
+def test_the_core_refuses_arguments_it_cannot_take(call, says):
+    """A zero radius, a zero thickness or flow index, a negative volume or yield stress, arrays of
+    different lengths or an unknown kernel: one ValueError naming the argument and its range. Before,
+    the core returned NaN (kernel_values), inf (basal_stress at h = 0), 1e61 (hb_n = 0) or a KeyError."""
+    with pytest.raises(ValueError, match=says):
+        call()

@@ -148,3 +148,40 @@ def test_friction_columns_do_not_depend_on_their_neighbours():
     for p in range(m):
         s1, t1 = core.friction_step(**{k: c[p : p + 1] for k, c in zip(names, cols)})
         assert s1[0] == s_all[p] and t1[0] == t_all[p], p
+
+
+def _friction_core(sstar, h, gain, tau_y, kc, n, tau_c=0.0, c_t=0.0):
+    one = np.ones_like(sstar)
+    return core.friction_step(
+        speed_star=sstar, h=h * one, gain=gain * one, tau_y=tau_y * one, consistency=kc * one, hb_n=n * one,
+        tau_c=tau_c * one, c_t=c_t * one,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize("n", [1.0, 0.5])
+def test_a_layer_without_viscosity_moves_on_its_yield_stress(n):
+    """Zero consistency (an effect may scale it to 0): the moving layer is a plug whose basal stress is its
+    yield stress plus Coulomb and drag, the limit of the law as the consistency goes to zero. It was 0
+    (the yield stress dropped as soon as the layer moved) and the basal stress law returned 2e61."""
+    sstar = np.array([0.5, 0.2, 0.01])
+    h, gain, tau_y, tau_c, c_t = 0.01, 0.002 / (1600 * 0.01), 10.0, 2.0, 3.0
+    got = _friction_core(sstar, h, gain, tau_y, 0.0, n, tau_c, c_t)
+    # backward Euler: s + gain (tau_y + tau_c + c_t s^2) = s_star, with 0 < s < s_star
+    s = got.speed
+    assert np.all((s > 0) & (s < sstar))
+    assert np.allclose(s + gain * (tau_y + tau_c + c_t * s**2), sstar, rtol=1e-14, atol=0)
+    assert np.allclose(got.tau_b, tau_y + tau_c + c_t * s**2, rtol=1e-14)
+    # continuous in the consistency K: a tiny one adds about the plug's small-K term, at most
+    # sqrt(2 K s tau_y / h) for Bingham (test_limits_newtonian_and_plug's asymptote), less for n < 1
+    k_tiny = 1e-12
+    tiny = _friction_core(sstar, h, gain, tau_y, k_tiny, n, tau_c, c_t)
+    assert np.all(np.abs(tiny.tau_b - got.tau_b) <= np.sqrt(2 * k_tiny * sstar * tau_y / h))
+    # (the speed to 1e-7 only: at so small a K, s(tau) is so steep that the stress's last digit moves it)
+    assert np.allclose(tiny.speed, got.speed, rtol=1e-7, atol=0)
+    # the twin agrees
+    one = np.ones_like(sstar)
+    s_tw, tau_tw = friction(sstar, h * one, gain * one, tau_y * one, 0.0 * one, n * one, tau_c * one, c_t * one)
+    assert np.allclose(s_tw, got.speed, rtol=1e-12) and np.allclose(tau_tw, got.tau_b, rtol=1e-12)
+    one = np.ones(2)
+    law = core.basal_stress(speed=np.array([0.0, 0.3]), h=h * one, tau_y=tau_y * one, consistency=0 * one, hb_n=n * one)
+    assert np.array_equal(law, [tau_y, tau_y])

@@ -122,12 +122,13 @@ def friction_update(
     tau_b = np.zeros(s_star.shape)
     stop = gain * (np.maximum(tau_y, 0.0) + tau_c) >= s_star
     tau_b[stop] = s_star[stop] / gain[stop]
-    plain = ~stop & (k <= 0.0)
+    plain = ~stop & (k <= 0.0)  # no viscosity: a plug moving on its yield stress (tau_y = 0: Coulomb/Voellmy)
     if plain.any():
-        q = s_star[plain] - gain[plain] * tau_c[plain]
+        held = np.maximum(tau_y[plain], 0.0) + tau_c[plain]
+        q = s_star[plain] - gain[plain] * held
         a = gain[plain] * c_t[plain]
         s_new[plain] = 2.0 * q / (1.0 + np.sqrt(1.0 + 4.0 * a * q))
-        tau_b[plain] = tau_c[plain] + c_t[plain] * s_new[plain] ** 2
+        tau_b[plain] = held + c_t[plain] * s_new[plain] ** 2
     visco = ~stop & (k > 0.0)
     if visco.any():
         sel = [a[visco] for a in (s_star, h, gain, tau_y, k, n, tau_c, c_t)]
