@@ -64,14 +64,26 @@ class Param:
     probe: float = math.nan  # a typical "on" value (for screening); default: mid-range
 
     @property
+    def signed(self) -> bool:
+        """`off` inside the bounds: the effect acts in either direction (a tilt, an offset of unknown sign)."""
+        return self.lower < self.off < self.upper
+
+    @property
     def far(self) -> float:
-        """The bound a fit searches towards from `off`: the other bound, or with `off` inside the range
-        (a signed effect) the one on the probe's side, where the diagnosis also measures its error."""
+        """The bound a fit searches towards from `off`: the other bound, or for a signed parameter the one on
+        the probe's side (the diagnosis searches and probes the other side too: `other_bound`)."""
         if self.off == self.lower:
             return self.upper
         if self.off == self.upper:
             return self.lower
         return self.upper if self.probe > self.off else self.lower
+
+    @property
+    def other_bound(self) -> float:
+        """A signed parameter's bound on the side away from its probe; `off` for the others (one side only)."""
+        if not self.signed:
+            return self.off
+        return self.lower if self.far == self.upper else self.upper
 
 
 @dataclass

@@ -13,7 +13,7 @@ from scipy.optimize import minimize, minimize_scalar
 
 from ..case import Case
 from ..compare import ModelRun, best_t0, run_ensemble
-from ..effects import REGISTRY, make_effect
+from ..effects import REGISTRY, Param, make_effect
 from ..measurements import MeasurementSet
 from .numerical import NumericalError, continuum_at_point, search_params
 from .settings import FitSettings, num_or_none
@@ -170,17 +170,26 @@ def fit_candidate(
     if len(obj.params) != 1:
         return obj.fit([1.0, 1.0] + [p.off for p in obj.params], settings.candidate_evals, key=2), obj.best_null
     p = obj.params[0]
-    far = p.far
-    grid = [p.off] + [float(p.off + (far - p.off) * (k / settings.probes) ** 2) for k in range(1, settings.probes + 1)]
+    grid = side_grid(p, p.far, settings.probes)
     # from the nominal material, not the base fit: without the effect the base fit pushes the material
     # to its bounds to mimic it, which is a poor start once the effect is there
     u = obj.unc[0]
     taus = (1.0 - TAU_SPREAD * u, 1.0, 1.0 + TAU_SPREAD * u)
-    values = {(tau, k): obj([tau, 1.0, grid[k]]) for tau in taus for k in range(1, len(grid))}
+    if p.signed and p.other_bound != p.off:  # both sides of off, in value order
+        grid = sorted(grid + side_grid(p, p.other_bound, settings.probes)[1:])
+        on = [k for k in range(len(grid)) if grid[k] != p.off]
+    else:
+        on = list(range(1, len(grid)))
+    values = {(tau, k): obj([tau, 1.0, grid[k]]) for tau in taus for k in on}
     tau, k = min(values, key=lambda point: values[point])
-    a, c = sorted((grid[k - 1], grid[min(k + 1, len(grid) - 1)]))
+    a, c = sorted((grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]))
     fit = obj.fit([tau, 1.0, grid[k]], max(settings.candidate_evals - obj.evaluations, 0), key=2, bracket=(a, c))
     return fit, obj.best_null
+
+
+def side_grid(p: Param, bound: float, probes: int) -> list[float]:
+    """off, then `probes` points towards `bound`, quadratically spaced (dense near off, where small effects are)."""
+    return [p.off] + [float(p.off + (bound - p.off) * (k / probes) ** 2) for k in range(1, probes + 1)]
 
 
 def improved_base(base: Fit, nulls: list[Fit], settings: FitSettings) -> Fit:

@@ -171,6 +171,26 @@ def local_sigma(var_m2: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(smooth, SIGMA_FLOOR**2 * pooled))
 
 
+Axes = dict[str, tuple[float, float, float]]  # parameter -> (off, probe, mirror) of a candidate's probe axis
+
+
+def axis_position(axes: Axes, values: dict[str, float]) -> float:
+    """Where a parameter point lies on a candidate's probe axis: t = (value - off) / (probe - off) of the
+    parameter farthest along it (1 at the probe), negative, -(value - off) / (mirror - off), for a signed
+    parameter on its mirror's side; 0 at off. For parameters searched on one side only this is the largest
+    (value - off) / (probe - off), as before signed parameters were searched on both sides."""
+    ahead, behind = [], []
+    for p, (off, at, mirror) in axes.items():
+        v = values.get(p, off)
+        if mirror != off and (v - off) * (mirror - off) > 0.0:
+            behind.append((v - off) / (mirror - off))
+        elif at != off:
+            ahead.append((v - off) / (at - off))
+    t = max(ahead, default=0.0)
+    back = max(behind, default=0.0)
+    return -back if back > t else t
+
+
 @dataclass
 class NumericalError:
     """The approximation-error model (Kaipio & Somersalo 2007; theory.md 5.1), conditional on the flow.
@@ -186,9 +206,10 @@ class NumericalError:
 
     sigma_m: dict[str, np.ndarray]  # per observation point
     nominal: ModelRun | None = None
-    # effect -> (errors at its probe points, their positions t along the axis, {param: (off, probe)});
-    # t = (value - off) / (probe - off): 1 at the probe, PROBE_STEPS further out
-    probes: dict[str, tuple[list[ModelRun], list[float], dict[str, tuple[float, float]]]] = field(default_factory=dict)
+    # effect -> (errors at its probe points, their positions t along the axis, {param: (off, probe, mirror)});
+    # t = (value - off) / (probe - off): 1 at the probe, PROBE_STEPS further out; on a signed parameter's
+    # other side -(value - off) / (mirror - off) (axis_position)
+    probes: dict[str, tuple[list[ModelRun], list[float], Axes]] = field(default_factory=dict)
     gap: ModelRun | None = None  # the limit minus the judge level at the nominal material (continuum_at_point)
     # the sigma of a fit judged at its own point (continuum_at_point): no run at i and no probe's change in it
     point_sigma_m: dict[str, np.ndarray] = field(default_factory=dict)
@@ -201,14 +222,21 @@ class NumericalError:
 
     def error_at(self, effect: str | None, values: dict[str, float]) -> ModelRun | None:
         """The modelled discretisation error at a parameter point: piecewise linear in t between the
-        nominal (t = 0) and the probe points, held beyond the last."""
+        nominal (t = 0) and the probe points (t < 0 on a signed parameter's other side), held beyond the
+        last on either side."""
         e0 = self.nominal
         if e0 is None or effect not in self.probes:
             return e0
         errors, ts, axes = self.probes[effect]
-        t = max(((values.get(p, off) - off) / (at - off) for p, (off, at) in axes.items() if at != off), default=0.0)
-        nodes, errs = [0.0, *ts], [e0, *errors]
-        if t <= 0.0:
+        t = axis_position(axes, values)
+        pairs = sorted(zip(ts, range(len(ts))))
+        nodes = [0.0] + [u for u, _ in pairs if u > 0.0]
+        errs = [e0] + [errors[k] for u, k in pairs if u > 0.0]
+        if t < 0.0:  # the other side of a signed parameter, mirrored onto the same interpolation
+            nodes = [0.0] + [-u for u, _ in reversed(pairs) if u < 0.0]
+            errs = [e0] + [errors[k] for u, k in reversed(pairs) if u < 0.0]
+            t = -t
+        if t <= 0.0 or len(nodes) == 1:
             return e0
         if t >= nodes[-1]:
             return errs[-1]
@@ -232,6 +260,14 @@ PROBE_STEPS = (1.0, 2.0)  # probe points per candidate: t x (probe - off) from i
 def probe_value(p: Param) -> float:
     """A parameter's typical "on" value: its probe, else the middle of its range."""
     return p.probe if math.isfinite(p.probe) else 0.5 * (p.lower + p.upper)
+
+
+def mirror_value(p: Param) -> float:
+    """A signed parameter's probe on the other side of off, the same fraction of the way to that side's
+    bound as the probe is to its own; off for a parameter searched on one side only."""
+    if not p.signed or p.far == p.off:
+        return p.off
+    return p.off + (probe_value(p) - p.off) * (p.other_bound - p.off) / (p.far - p.off)
 
 
 def search_params(name: str, mset: MeasurementSet) -> tuple[Param, ...]:
@@ -265,8 +301,8 @@ def search_params(name: str, mset: MeasurementSet) -> tuple[Param, ...]:
         if p.lower < p.off < p.upper and not (math.isfinite(p.probe) and p.probe != p.off):
             raise CaseError(
                 f"effect {name}.{p.name}",
-                f"off value {p.off:g} inside [{p.lower:g}, {p.upper:g}]: give a probe on the side the diagnosis "
-                "should search (it searches from off towards the bound on the probe's side)",
+                f"off value {p.off:g} inside [{p.lower:g}, {p.upper:g}]: give a probe, the size of a typical "
+                "effect (the diagnosis searches and probes both sides of off at that size)",
             )
         lo, hi = bounds.get(p.name, (p.lower, p.upper))
         lo, hi = max(lo, p.lower), min(hi, p.upper)
@@ -284,16 +320,26 @@ def search_params(name: str, mset: MeasurementSet) -> tuple[Param, ...]:
 
 
 def probe_points(params: Sequence[Param]) -> list[tuple[float, dict[str, float]]]:
-    """(t, parameter values) of a candidate's probe points, clipped to its bounds (distinct t only)."""
+    """(t, parameter values) of a candidate's probe points, clipped to its bounds (distinct t only): at t =
+    PROBE_STEPS on the probe's side, and where a parameter is signed the same on the other side (t < 0:
+    the signed parameters at their mirror_value's steps, the others as on the probe's side)."""
+    out = _side_points(params, {p.name: probe_value(p) for p in params})
+    if any(mirror_value(p) != p.off for p in params):
+        at = {p.name: mirror_value(p) if mirror_value(p) != p.off else probe_value(p) for p in params}
+        out += [(-t, vals) for t, vals in _side_points(params, at)]
+    return out
+
+
+def _side_points(params: Sequence[Param], at: dict[str, float]) -> list[tuple[float, dict[str, float]]]:
+    """(t, values) at t = PROBE_STEPS times (at - off) from off, clipped to the bounds (distinct t only)."""
     out: list[tuple[float, dict[str, float]]] = []
     for step in PROBE_STEPS:
         vals, ts = {}, []
         for p in params:
-            at = probe_value(p)
-            v = min(max(p.off + step * (at - p.off), p.lower), p.upper)
+            v = min(max(p.off + step * (at[p.name] - p.off), p.lower), p.upper)
             vals[p.name] = v
-            if at != p.off:
-                ts.append((v - p.off) / (at - p.off))
+            if at[p.name] != p.off:
+                ts.append((v - p.off) / (at[p.name] - p.off))
         t = max(ts, default=0.0)
         if t > (out[-1][0] if out else 0.0) + 1e-9:
             out.append((t, vals))
@@ -366,11 +412,12 @@ def numerical_error(
     two_level = k_probe == len(levels) - 2
     f = LEVEL_RATIO**TWO_LEVEL_ORDER / (LEVEL_RATIO**TWO_LEVEL_ORDER - 1.0)
     base_diff, probe_gap = model.minus(levels[k_probe]), lim.run.minus(levels[k_probe])
-    probes: dict[str, tuple[list[ModelRun], list[float], dict[str, tuple[float, float]]]] = {}
+    probes: dict[str, tuple[list[ModelRun], list[float], Axes]] = {}
     for at, o in zip(where[1:], outs):
         if o and at is not None:
             name, t = at
-            errs, ts, _ = probes.setdefault(name, ([], [], {p.name: (p.off, probe_value(p)) for p in searched[name]}))
+            axes = {p.name: (p.off, probe_value(p), mirror_value(p)) for p in searched[name]}
+            errs, ts, _ = probes.setdefault(name, ([], [], axes))
             if two_level:
                 errs.append(nominal.combined(o["diff"].minus(base_diff).scaled(dict.fromkeys(lim.order, f)), 1.0, 1.0))
             else:

@@ -1,4 +1,4 @@
-"""pysph2d.diagnose.fitting: the lattice noise of a judged chi2 (judged_chi2_sd)."""
+"""pysph2d.diagnose.fitting: the lattice noise of a judged chi2 (judged_chi2_sd), the grid a candidate starts from."""
 
 from __future__ import annotations
 
@@ -44,3 +44,38 @@ def test_the_judged_chi2_lattice_noise_is_the_jackknife_over_its_runs():
     loo = np.array([best_t0(mean_run([r for j, r in enumerate(runs) if j != k]), mset, {})[1] for k in range(5)])
     assert sd == pytest.approx(math.sqrt(4 / 5 * np.sum((loo - loo.mean()) ** 2)), rel=1e-12)
     assert judged_chi2_sd(runs[:1], num, mset, {}) == 0.0  # one lattice: no spread to measure
+
+
+def test_a_signed_parameter_is_fitted_from_the_better_side(monkeypatch):
+    """fit_candidate's grid covers both sides of a signed parameter's off (quadratically spaced towards each
+    bound) and starts the local fit from the best point with a bracket of its neighbours in value order; a
+    truth on the side away from the probe is found. Before, the grid ran towards the probe's bound only."""
+    from pysph2d.diagnose import fitting
+    from pysph2d.diagnose.settings import QUICK_SETTINGS
+    from pysph2d.effects import Param
+
+    seen: list[float] = []
+
+    class Fake:
+        params = (Param("beta_deg", "deg", -5.0, 5.0, 0.0, probe=1.0),)
+        unc = (0.1,)
+        evaluations = 0
+        best_null = None
+
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def __call__(self, x):
+            seen.append(x[2])
+            return (x[0] - 1.0) ** 2 + (x[2] + 1.3) ** 2  # truth beta = -1.3 deg
+
+        def fit(self, x0, evals, key, bracket):
+            return (x0, bracket)
+
+    monkeypatch.setattr(fitting, "Objective", Fake)
+    (x0, bracket), _ = fitting.fit_candidate(None, None, None, "any", QUICK_SETTINGS)
+    k = QUICK_SETTINGS.probes
+    side = [5.0 * (j / k) ** 2 for j in range(1, k + 1)]
+    assert sorted(set(seen)) == sorted([-s for s in side] + side)  # both sides, off itself not evaluated
+    assert x0[2] == pytest.approx(-5.0 / k**2) and x0[0] == 1.0  # -0.556 of -0.556, -2.22, -5: nearest -1.3
+    assert bracket == pytest.approx((-4.0 * 5.0 / k**2, 0.0))

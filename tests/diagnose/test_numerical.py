@@ -28,6 +28,42 @@ def test_probe_points_double_and_clip():
     assert (t1, v1["ratio"]) == (1.0, 0.5) and v2["ratio"] == 0.05 and t2 == pytest.approx(1.9)
 
 
+def test_a_signed_parameter_is_probed_on_both_sides():
+    """Off inside the bounds (a tilt, an offset of unknown sign): the probes at t = 1, 2 on the probe's side
+    and, mirrored, at t = -1, -2 the same fraction of the way to the other bound. Before, only the probe's
+    side was probed (and searched), so an effect of the other sign was invisible."""
+    from pysph2d.effects import Param
+
+    p = Param("beta_deg", "deg", -5.0, 2.5, 0.0, probe=1.0)
+    assert p.signed and p.far == 2.5 and p.other_bound == -5.0
+    points = probe_points((p,))
+    assert [t for t, _ in points] == [1.0, 2.0, -1.0, -2.0]
+    assert [v["beta_deg"] for _, v in points] == [1.0, 2.0, -2.0, -4.0]  # 0.4 of the way to either bound
+    one_sided = Param("phi_deg", "deg", 0.0, 30.0, 0.0, probe=5.0)
+    assert not one_sided.signed and one_sided.other_bound == 0.0
+    assert [t for t, _ in probe_points((one_sided,))] == [1.0, 2.0]
+
+
+def test_the_error_on_a_signed_parameters_other_side_comes_from_its_own_probes():
+    """error_at interpolates between the nominal (t = 0) and the probes of the side the value is on, and
+    holds the last one beyond; the mirrored probes are not mixed with the probe side's."""
+    t = np.linspace(0.0, 1.0, 5)
+
+    def run(c: float) -> ModelRun:
+        return ModelRun(t, c * t, np.full(5, 0.02), t, np.array([0.0, 0.5]), np.array([0.001, 0.001]), 0.5)
+
+    axes = {"b": (0.0, 1.0, -2.0)}  # off 0, probe +1, mirror -2
+    num = NumericalError({}, run(0.1), {"fx": ([run(0.3), run(0.5), run(-0.1), run(-0.3)], [1.0, 2.0, -1.0, -2.0],
+                                               axes)})  # fmt: skip
+    err = lambda b: num.error_at("fx", {"b": b}).tip_m  # noqa: E731
+    np.testing.assert_allclose(err(0.5), 0.2 * t, atol=1e-15)  # half-way to the probe: (0.1 + 0.3) / 2
+    np.testing.assert_allclose(err(-1.0), 0.0 * t, atol=1e-15)  # half-way to the mirror (-2): (0.1 - 0.1) / 2
+    np.testing.assert_allclose(err(-2.0), -0.1 * t, atol=1e-15)  # at the mirror
+    np.testing.assert_allclose(err(-3.0), -0.2 * t, atol=1e-15)  # between the mirrored probes (t = -1.5)
+    np.testing.assert_allclose(err(-9.0), -0.3 * t, atol=1e-15)  # held at the last
+    np.testing.assert_allclose(err(0.0), 0.1 * t, atol=1e-15)  # off: the nominal
+
+
 def _hb_yield_pa(n: float, tau_pa: float, mu_pa_s: float) -> float:
     """tau_y of the HB curve through both FANN points of a Bingham fit (theory.md 2.5), by hand."""
     t511, t1022 = tau_pa + 511.0 * mu_pa_s, tau_pa + 1022.0 * mu_pa_s
@@ -66,7 +102,7 @@ def test_numerical_error_correction_removes_the_mean():
     fixed = NumericalError({}, mean).correct(run)
     probe = ModelRun(t, 0.3 * t, np.full(5, 0.04), t, np.array([0.0, 0.5]), np.array([0.001, 0.001]), 0.5)
     far = ModelRun(t, 0.5 * t, np.full(5, 0.04), t, np.array([0.0, 0.5]), np.array([0.001, 0.001]), 0.5)
-    num = NumericalError({}, mean, {"fx": ([probe, far], [1.0, 2.0], {"p": (0.0, 2.0)})})
+    num = NumericalError({}, mean, {"fx": ([probe, far], [1.0, 2.0], {"p": (0.0, 2.0, 0.0)})})
     np.testing.assert_allclose(num.correct(run, "fx", {"p": 1.0}).tip_m, 0.3 * t)  # half-way: 0.2 t
     np.testing.assert_allclose(num.correct(run, "fx", {"p": 2.0}).tip_m, 0.2 * t)  # at the probe
     np.testing.assert_allclose(num.correct(run, "fx", {"p": 3.0}).tip_m, 0.1 * t)  # between the probes
@@ -246,7 +282,7 @@ def test_a_plugins_effective_bounds_that_raises_is_one_line():
 
 def test_a_signed_parameter_without_a_probe_is_refused_before_the_fits():
     """With off inside the bounds and no probe the fit searched [lower, off] and probed the middle of the
-    range, i.e. off itself: no error probe. A diagnosis of it now asks for the probe that picks the side."""
+    range, i.e. off itself: no error probe. A diagnosis of it asks for the probe, the size of a typical effect."""
     from pysph2d.effects import Effect, Param, register
     from pysph2d.errors import CaseError
 

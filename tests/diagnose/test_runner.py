@@ -194,3 +194,52 @@ def test_bad_settings_are_refused_before_any_run(change, field):
     with pytest.raises(CaseError) as err:
         diagnose(_set("control_none"), ["coulomb_friction"], settings=replace(QUICK_SETTINGS, **change))
     assert str(err.value) == field
+
+
+SLOPE_OFFSET = '''
+import math
+from pysph2d.effects import Effect, Param
+
+
+class SlopeOffset(Effect):
+    """An along-flume body force g sin(delta): the incline steeper (delta > 0) or gentler than stated."""
+
+    name = "slope_offset_test"
+    params = (Param("delta_deg", "deg", -3.0, 3.0, 0.0, "levelling error", probe=1.0),)
+    steady = True
+
+    def setup(self, sim):
+        self._ax = sim.case.numerics.gravity_m_s2 * math.sin(math.radians(self["delta_deg"]))
+
+    def before_step(self, sim, t_s, dt_s):
+        sim.ax_extra += self._ax
+'''
+
+
+@pytest.mark.slow  # a truth run at 2.5 mm and a quick diagnosis (about half a minute)
+def test_a_signed_plug_in_is_found_on_the_side_away_from_its_probe(tmp_path, capsys):
+    """A plug-in whose parameter has off inside its bounds (probe +1 deg) hidden at -2.5 deg in a set made
+    here (pysph2d at 2.5 mm, so a check of the search, not of the continuum correction): named with a
+    negative value. Before, only [0, 3] was searched and probed: "none, no candidate explains" at 0."""
+    from pysph2d.compare import reduce_result
+    from pysph2d.effects import REGISTRY, load_plugin, make_effect
+    from pysph2d.solver import simulate
+    from pysph2d.synthetic import SEED, observe, truth_case, write_set
+
+    plugin = tmp_path / "slope_offset_test.py"
+    plugin.write_text(SLOPE_OFFSET)
+    load_plugin(str(plugin))
+    try:
+        effects = [make_effect("slope_offset_test", delta_deg=-2.5)]
+        case = truth_case(numerics={"particle_spacing_m": 0.0025, "smoothing_ratio": 4.5})
+        run = reduce_result(simulate(case, effects=effects))
+        write_set(tmp_path / "set", "set", "slope -2.5 deg", observe(run, np.random.default_rng(SEED + 77)), {})
+        out = tmp_path / "d.json"
+        args = ["diagnose", str(tmp_path / "set" / "measurements.toml"), "--quick", "--plugin", str(plugin)]
+        assert main([*args, "--effects", "slope_offset_test", "--json", str(out)]) == 0
+    finally:
+        REGISTRY.pop("slope_offset_test", None)
+    diag = json.loads(out.read_text())
+    assert diag["verdict"]["missing_effect"] == "slope_offset_test", diag["verdict"]["reason"]
+    (best,) = [c for c in diag["candidates"] if c["effect"] == "slope_offset_test"]
+    assert best["params"]["delta_deg"] < -1.5
