@@ -21,6 +21,7 @@ from .guard import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
     EXIT_RUN_FAILED,
+    OutputsElsewhere,
     check_out_dir,
     run_guarded,
 )
@@ -113,6 +114,8 @@ def _keep_partial(exc: BaseException, out_dir: str, overwrite: bool) -> None:
     reason = str(exc) if isinstance(exc, SimulationError) else f"interrupted ({exc})"
     try:
         write_result(partial, out_dir, failed=reason, fresh=not overwrite)
+    except OutputsElsewhere as moved:  # kept whole, in the sibling folder the message names
+        print(f"pysph2d: partial outputs: {moved}", file=sys.stderr)
     except CaseError as write_error:  # the run's own failure is what the user must see
         print(f"pysph2d: could not keep the partial outputs: {write_error}", file=sys.stderr)
 

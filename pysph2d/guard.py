@@ -220,6 +220,8 @@ def check_out_dir(
     """An output folder that can be written, holds no input at any depth (a writer may replace a subfolder
     whole, as a sweep's maps/) and (unless overwrite) is new or empty."""
     out = Path(path).absolute()
+    if out.is_symlink() and not out.exists():
+        raise CaseError(field, f"{path} is a link to {os.readlink(out)}, which does not exist; give a folder")
     if out.exists() and not out.is_dir():
         raise CaseError(field, f"{path} is a file; give a folder for the outputs")
     top = out.resolve()
@@ -283,12 +285,28 @@ def replace_each(stage: Path, out: Path) -> None:
             os.replace(f, out / f.name)
 
 
-def _free_sibling(out: Path) -> Path:
-    """The first of out-2, out-3, ... that does not exist."""
+class OutputsElsewhere(CaseError):
+    """The outputs were written whole, but to another folder than the one asked for (guard.claim): exit 2."""
+
+
+_TAKEN = (errno.EEXIST, errno.ENOTEMPTY, errno.ENOTDIR, errno.EISDIR)  # a rename's target another run has
+
+
+def _to_free_sibling(stage: Path, out: Path) -> Path:
+    """Rename stage to the first of out-2, out-3, ... that does not exist; one that a third run takes between
+    the look and the rename is passed over like one that existed (its files stay, this run's are not lost)."""
     k = 2
-    while out.with_name(f"{out.name}-{k}").exists():
+    while True:
+        alt = out.with_name(f"{out.name}-{k}")
         k += 1
-    return out.with_name(f"{out.name}-{k}")
+        if alt.exists() or alt.is_symlink():
+            continue
+        try:
+            os.rename(stage, alt)
+            return alt
+        except OSError as exc:
+            if exc.errno not in _TAKEN:
+                raise
 
 
 def claim(stage: Path, out: Path, field: str) -> None:
@@ -307,11 +325,12 @@ def claim(stage: Path, out: Path, field: str) -> None:
             os.rename(stage, out)  # atomic; fails when out exists (a file, or a folder another run filled)
             return
         except OSError as exc:
-            if exc.errno not in (errno.EEXIST, errno.ENOTEMPTY, errno.ENOTDIR, errno.EISDIR):
+            if exc.errno not in _TAKEN:
                 raise
-        alt = _free_sibling(out)
-        os.rename(stage, alt)
-    raise CaseError(field, f"{out} was filled by another run while this one ran; this run's outputs are in {alt}")
+        alt = _to_free_sibling(stage, out)
+    raise OutputsElsewhere(
+        field, f"{out} was filled by another run while this one ran; this run's outputs are in {alt}"
+    )
 
 
 @contextlib.contextmanager

@@ -194,15 +194,15 @@ def _diagnose_site(args: argparse.Namespace, mset: Any, plugin_names: list[str])
     for line in diag.lines():
         print(line)
     text = json.dumps(diag.to_json(), indent=2) + "\n"
-    if args.json:
-        write_text_atomic(Path(args.json), text, "--json")
-        print(f"-> {args.json}")
-    if out is not None:
+    if out is not None:  # before --json, which may lie inside it: a fresh --out is claimed only while empty
         comps = [("base", diag.base.comparison), *((f.name, f.comparison) for f in diag.candidates)]
         with staged(out, "--out", fresh=not args.overwrite) as stage:
             plot_site_comparison(comps, stage, mset.name)
             write_text_atomic(stage / "diagnosis.json", text, "--out")
         print(f"-> {out}")
+    if args.json:
+        write_text_atomic(Path(args.json), text, "--json")
+        print(f"-> {args.json}")
     return 0
 
 
@@ -277,14 +277,14 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         print(QUICK_WARNING)
     if note:
         print(note)
-    if args.json:
-        print(f"-> {_guard_write(lambda: write_json(diag, args.json), Path(args.json))}")
-    if args.out:
+    if args.out:  # before --json, which may lie inside it: a fresh --out is claimed only while empty
         out = Path(args.out)
         with staged(out, "--out", fresh=not args.overwrite) as stage:
             plot_comparison(ladder_comparisons(diag), stage, diag.mset.name, diag.sigma_num)
             write_json(diag, stage / "diagnosis.json")
         print(f"-> {out}")
+    if args.json:
+        print(f"-> {_guard_write(lambda: write_json(diag, args.json), Path(args.json))}")
     return 0
 
 

@@ -147,3 +147,43 @@ def test_a_fresh_out_that_exists_empty_keeps_its_own_mode(tmp_path):
         (stage / "a.txt").write_text("a")
     assert (out / "a.txt").read_text() == "a"
     assert stat.S_IMODE(out.stat().st_mode) == 0o750
+
+
+def test_a_third_run_that_takes_out_2_meanwhile_does_not_lose_this_runs_outputs(tmp_path, monkeypatch):
+    """Three runs into one new --out: this one finds out filled and out-2 free, and a third run fills out-2
+    before this one's rename lands there: this run's files go to out-3. The rename into out-2 failed
+    (ENOTEMPTY), a CaseError "cannot write", and the staged files were removed with everything computed."""
+    from pysph2d.errors import CaseError
+    from pysph2d.guard import staged
+
+    out, second = tmp_path / "res", tmp_path / "res-2"
+    real = os.rename
+
+    def third_run_first(src, dst):
+        if Path(dst) == second and not second.exists():
+            second.mkdir()
+            (second / "metrics.json").write_text("third")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "rename", third_run_first)
+    with pytest.raises(CaseError) as err:
+        with staged(out, "--out", fresh=True) as stage:
+            (stage / "metrics.json").write_text("this")
+            out.mkdir()
+            (out / "metrics.json").write_text("first")
+    assert str(tmp_path / "res-3") in str(err.value), err.value
+    kept = [(tmp_path / n / "metrics.json").read_text() for n in ("res", "res-2", "res-3")]
+    assert kept == ["first", "third", "this"]
+
+
+def test_a_dangling_link_as_out_is_refused_at_once(tmp_path):
+    """--out a link to nothing: refused before any work, naming the target. It passed the check and, at the
+    end, its outputs went to out-2 as if another run had filled it."""
+    from pysph2d.errors import CaseError
+    from pysph2d.guard import check_out_dir
+
+    link = tmp_path / "out"
+    link.symlink_to(tmp_path / "nowhere")
+    with pytest.raises(CaseError) as err:
+        check_out_dir(link, "--out")
+    assert err.value.field == "--out" and "does not exist" in str(err.value) and "nowhere" in str(err.value)

@@ -674,3 +674,42 @@ def test_compare_into_a_new_out_that_another_run_filled_meanwhile(tmp_path, caps
     assert code == 2 and _one_line(err) and "another run" in err and str(tmp_path / "c-2") in err
     assert json.loads((out / "metrics.json").read_text()) == {"the": "other run"}
     assert json.loads((tmp_path / "c-2" / "metrics.json").read_text())["runs"]
+
+
+def test_diagnose_with_its_json_inside_a_new_out_writes_both_there(tmp_path, capsys, monkeypatch):
+    """`diagnose --json out/d.json --out out` into a new out: both land in out (exit 0). The --json file
+    was written first, so the fresh --out was no longer empty when claimed: its files went to out-2 with
+    "filled by another run" (exit 2). The diagnosis itself is faked: this is the order of the writes."""
+    from types import SimpleNamespace
+
+    import pysph2d.compare as compare_mod
+    import pysph2d.diagnose as diagnose_mod
+    from pysph2d import measure_cli
+
+    (tmp_path / "tip.csv").write_text(TIP)
+    path = tmp_path / "m.toml"
+    path.write_text(
+        'name = "t"\n[material]\ndensity = 1600.0\nyield_stress = 60.0\nviscosity = 0.05\n'
+        '[[observable]]\nkind = "tip"\nfile = "tip.csv"\n'
+    )
+
+    def fake_json(diag, to):
+        Path(to).parent.mkdir(parents=True, exist_ok=True)
+        Path(to).write_text("{}")
+        return Path(to)
+
+    diag = SimpleNamespace(mset=SimpleNamespace(name="t"), sigma_num={})
+    monkeypatch.setattr(diagnose_mod, "diagnose", lambda *a, **k: diag)
+    monkeypatch.setattr(diagnose_mod, "summary_lines", lambda d: [])
+    monkeypatch.setattr(diagnose_mod, "ladder_comparisons", lambda d: [])
+    monkeypatch.setattr(diagnose_mod, "write_json", fake_json)
+    monkeypatch.setattr(compare_mod, "plot_comparison", lambda *a, **k: [])
+    monkeypatch.setattr(measure_cli, "check_spacings", lambda *a, **k: None)
+    out = tmp_path / "o"
+    code, err = _cli(
+        capsys, "diagnose", str(path), "--quick", "--effects", "coulomb_friction", "--json", str(out / "d.json"),
+        "--out", str(out),
+    )  # fmt: skip
+    assert code == 0, err
+    assert sorted(p.name for p in out.iterdir()) == ["d.json", "diagnosis.json"]
+    assert not (tmp_path / "o-2").exists()
