@@ -175,15 +175,18 @@ def fit_candidate(
     # to its bounds to mimic it, which is a poor start once the effect is there
     u = obj.unc[0]
     taus = (1.0 - TAU_SPREAD * u, 1.0, 1.0 + TAU_SPREAD * u)
+    extra = 0  # the other side's grid runs: on top of the budget, so that the local fit keeps its share
     if p.signed and p.other_bound != p.off:  # both sides of off, in value order
         grid = sorted(grid + side_grid(p, p.other_bound, settings.probes)[1:])
         on = [k for k in range(len(grid)) if grid[k] != p.off]
+        extra = len(taus) * settings.probes
     else:
         on = list(range(1, len(grid)))
     values = {(tau, k): obj([tau, 1.0, grid[k]]) for tau in taus for k in on}
     tau, k = min(values, key=lambda point: values[point])
     a, c = sorted((grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]))
-    fit = obj.fit([tau, 1.0, grid[k]], max(settings.candidate_evals - obj.evaluations, 0), key=2, bracket=(a, c))
+    budget = max(settings.candidate_evals + extra - obj.evaluations, 0)
+    fit = obj.fit([tau, 1.0, grid[k]], budget, key=2, bracket=(a, c))
     return fit, obj.best_null
 
 

@@ -176,8 +176,9 @@ Axes = dict[str, tuple[float, float, float]]  # parameter -> (off, probe, mirror
 
 def axis_position(axes: Axes, values: dict[str, float]) -> float:
     """Where a parameter point lies on a candidate's probe axis: t = (value - off) / (probe - off) of the
-    parameter farthest along it (1 at the probe), negative, -(value - off) / (mirror - off), for a signed
-    parameter on its mirror's side; 0 at off. For parameters searched on one side only this is the largest
+    parameter farthest along it (1 at the probe); negative, -(value - off) / (mirror - off), where a signed
+    parameter on its mirror's side is at least as far along as any other (the t < 0 points of probe_points
+    land there); 0 at off. For parameters searched on one side only this is the largest
     (value - off) / (probe - off), as before signed parameters were searched on both sides."""
     ahead, behind = [], []
     for p, (off, at, mirror) in axes.items():
@@ -188,7 +189,9 @@ def axis_position(axes: Axes, values: dict[str, float]) -> float:
             ahead.append((v - off) / (at - off))
     t = max(ahead, default=0.0)
     back = max(behind, default=0.0)
-    return -back if back > t else t
+    # a tie is the other side: probe_points puts a signed parameter at its mirror's steps and the one-sided
+    # ones at their probe's, the same t, and records those points at -t
+    return -back if back > 0.0 and back >= t else t
 
 
 @dataclass
@@ -313,6 +316,9 @@ def search_params(name: str, mset: MeasurementSet) -> tuple[Param, ...]:
         far = p.far
         new_far = hi if far == p.upper else lo
         probe = probe_value(p)
+        if p.signed and new_far == p.off:  # the probe's side narrowed away: probe the other side, where it acts
+            far, new_far = p.other_bound, lo if far == p.upper else hi
+            probe = mirror_value(p)
         if far != p.off and new_far != far:
             probe = p.off + (probe - p.off) * (new_far - p.off) / (far - p.off)
         out.append(replace(p, lower=lo, upper=hi, probe=probe))

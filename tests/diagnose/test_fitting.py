@@ -79,3 +79,35 @@ def test_a_signed_parameter_is_fitted_from_the_better_side(monkeypatch):
     assert sorted(set(seen)) == sorted([-s for s in side] + side)  # both sides, off itself not evaluated
     assert x0[2] == pytest.approx(-5.0 / k**2) and x0[0] == 1.0  # -0.556 of -0.556, -2.22, -5: nearest -1.3
     assert bracket == pytest.approx((-4.0 * 5.0 / k**2, 0.0))
+
+
+@pytest.mark.parametrize("lower", [0.0, -5.0])
+def test_a_signed_parameter_keeps_the_local_fit_of_a_one_sided_one(monkeypatch, lower):
+    """The other side's grid runs come on top of candidate_evals: the local fit after the grid gets as many
+    runs for a signed parameter as for a one-sided one. They were counted against it, so at the default
+    settings (24 runs, 4 probes x 3 yield factors a side) a signed candidate's local fit got none."""
+    from pysph2d.diagnose import fitting
+    from pysph2d.diagnose.settings import DEFAULT_SETTINGS
+    from pysph2d.effects import Param
+
+    got: list[int] = []
+
+    class Counting:
+        params = (Param("beta_deg", "deg", lower, 5.0, 0.0, probe=1.0),)
+        unc = (0.1,)
+        best_null = None
+
+        def __init__(self, *args, **kwargs):
+            self.evaluations = 0
+
+        def __call__(self, x):
+            self.evaluations += 1
+            return (x[2] - 0.7) ** 2
+
+        def fit(self, x0, evals, key, bracket):
+            got.append(evals)
+            return x0
+
+    monkeypatch.setattr(fitting, "Objective", Counting)
+    fitting.fit_candidate(None, None, None, "any", DEFAULT_SETTINGS)
+    assert got == [DEFAULT_SETTINGS.candidate_evals - 3 * DEFAULT_SETTINGS.probes]

@@ -44,6 +44,30 @@ def test_a_signed_parameter_is_probed_on_both_sides():
     assert [t for t, _ in probe_points((one_sided,))] == [1.0, 2.0]
 
 
+def test_a_signed_parameter_narrowed_to_its_probes_other_side_is_probed_there():
+    """effective_bounds may leave a signed parameter only the side away from its probe ([-5, 5], probe +1,
+    narrowed to [-4, 0]): the probe moves to that side, the same fraction of the way to its bound (-0.8), so
+    the candidate is still probed where it acts. It was moved to off: no probe at all."""
+    from pysph2d.effects import Effect, Param, register
+
+    class Narrowed(Effect):
+        name = "narrowed_signed"
+        params = (Param("a", "", -5.0, 5.0, 0.0, probe=1.0),)
+
+        @classmethod
+        def effective_bounds(cls, material):
+            return {"a": (-4.0, 0.0)}
+
+    register(Narrowed)
+    try:
+        (a,) = search_params("narrowed_signed", load_measurements(PAPER_SET))
+    finally:
+        REGISTRY.pop("narrowed_signed", None)
+    assert (a.lower, a.upper, a.off) == (-4.0, 0.0, 0.0) and not a.signed
+    assert a.probe == pytest.approx(-0.8)
+    assert [v["a"] for _, v in probe_points((a,))] == pytest.approx([-0.8, -1.6])
+
+
 def test_the_error_on_a_signed_parameters_other_side_comes_from_its_own_probes():
     """error_at interpolates between the nominal (t = 0) and the probes of the side the value is on, and
     holds the last one beyond; the mirrored probes are not mixed with the probe side's."""
@@ -296,3 +320,21 @@ def test_a_signed_parameter_without_a_probe_is_refused_before_the_fits():
             search_params("signed_no_probe", load_measurements(PAPER_SET))
     finally:
         REGISTRY.pop("signed_no_probe", None)
+
+
+def test_the_mirrored_probes_of_a_mixed_effect_are_on_its_other_side():
+    """An effect with a signed and a one-sided parameter: its mirrored probes (the signed one at its mirror,
+    the other at its probe, both at t = 1, 2) lie at t = -1, -2 of axis_position, where probe_points records
+    them, so error_at at such a probe is that probe's own error. The tie went to the probe's side (+1, +2):
+    the mirrored runs were never used and the other side got the probe side's error."""
+    from pysph2d.diagnose.numerical import axis_position, mirror_value, probe_value
+    from pysph2d.effects import Param
+
+    params = (Param("a", "deg", -3.0, 3.0, 0.0, probe=1.0), Param("b", "", 0.0, 1.0, 0.0, probe=0.25))
+    axes = {p.name: (p.off, probe_value(p), mirror_value(p)) for p in params}
+    points = probe_points(params)
+    assert [t for t, _ in points] == [1.0, 2.0, -1.0, -2.0]
+    assert [axis_position(axes, v) for _, v in points] == [1.0, 2.0, -1.0, -2.0]
+    assert axis_position(axes, {"a": 0.0, "b": 0.25}) == 1.0  # the signed one at off: the probe's side
+    assert axis_position(axes, {"a": -0.5, "b": 0.25}) == 1.0  # the one-sided one farther along
+    assert axis_position(axes, {"a": -2.0, "b": 0.25}) == -2.0  # the signed one farther along
