@@ -314,9 +314,10 @@ def claim(stage: Path, out: Path, field: str) -> None:
     a new `out` by one rename of the whole folder, so that of two runs started together into the same new
     folder one wins and the other cannot replace its files; into an empty folder that exists (made by the
     user, with its own mode) file by file, after looking again that it is still empty (two runs that both
-    look before either moves a file in still mix there: the window is the length of one directory listing). If another run filled
-    `out` meanwhile, this run's files go to the first free out-2, out-3, ... and a CaseError on `field` says
-    where: nothing computed is lost, and no folder holds two runs' files."""
+    look before either moves a file in still mix there: the window is the length of one directory listing).
+    If another run filled `out` meanwhile, this run's files go to the first free out-2, out-3, ... and an
+    OutputsElsewhere (a CaseError on `field`) says where: nothing computed is lost, and no new folder holds
+    two runs' files."""
     with critical():
         as_if_created(stage)
         if out.is_dir() and not any(out.iterdir()):
