@@ -319,6 +319,7 @@ class ObservableMetrics:
     stop_time_error_s: float
     by_phase: dict[str, float] = field(default_factory=dict)  # mean residual (model - measured), m
     by_zone: dict[str, float] = field(default_factory=dict)
+    mean_error_m: float = math.nan  # mean residual (model - measured) over all its points, m
 
     def to_json(self) -> dict[str, Any]:
         return {k: _clean(v) for k, v in self.__dict__.items()}
@@ -377,7 +378,9 @@ def observable_metrics(
     # kernel-smoothed edge, not "during acceleration"): MIN_SPLIT_POINTS or more
     by_phase = {n: float(np.mean(res[phases == k])) for k, n in enumerate(PHASES) if _enough(phases == k)}
     by_zone = {n: float(np.mean(res[zones == k])) for k, n in enumerate(ZONES) if _enough(zones == k)}
-    return ObservableMetrics(obs.kind, obs.n, rmse, c2n, float(res[-1]), stop_err, by_phase, by_zone)
+    return ObservableMetrics(
+        obs.kind, obs.n, rmse, c2n, float(res[-1]), stop_err, by_phase, by_zone, float(np.mean(res))
+    )
 
 
 def _enough(mask: np.ndarray) -> bool:
@@ -395,8 +398,10 @@ def where_it_fails(metrics: list[ObservableMetrics]) -> str:
             **({"at rest": m.by_phase["at rest"]} if "at rest" in m.by_phase else {}),
             **{f"on the {k}" if k != "slope break" else "at the slope break": v for k, v in m.by_zone.items()},
         }
-        if not splits:
-            continue
+        if not splits:  # no phase or zone holds MIN_SPLIT_POINTS: its points as a whole (a single point)
+            if not math.isfinite(m.mean_error_m):
+                continue
+            splits = {"at its one measured point" if m.n == 1 else f"on average over its {m.n} points": m.mean_error_m}
         where, bias = max(splits.items(), key=lambda kv: abs(kv[1]))
         word = {"tip": ("ahead", "behind"), "width": ("wider", "narrower"), "deposit": ("thicker", "thinner")}[m.kind][
             0 if bias > 0 else 1

@@ -59,6 +59,10 @@ MAX_TIME_S = 3600.0  # an hour: far beyond any flume test, still a bounded model
 MAX_T0_UNCERTAINTY_S = 60.0
 MAX_LENGTH_M = 1e7
 DEFAULT_DEPOSIT_TIME_S = 2.5  # the shipped flume sets' deposits: every tip there has settled by then
+# a tip, width or deposit thickness is >= 0: a measured value below -6 sigma is a sign error, not noise (a
+# reading rounded to 1 mm with sigma 0.5 mm reaches -4 sigma; 4 of the 22 shipped sets hold a -3 sigma point)
+NEGATIVE_SIGMAS = 6.0
+_NOUN = {"tip": "tip", "width": "width", "deposit": "deposit thickness"}
 MIN_SIGMA_M = 1e-9  # a nanometre: below it sigma**2 (and chi2) under- or overflow
 MAP_KINDS = {  # kind -> (its keys besides kind and file, what the file is)
     "outline": (("sigma_m",), "a polygon file of the deposit's outline"),
@@ -208,18 +212,25 @@ def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = 
     )  # fmt: skip
 
 
-# what each observable's columns are measured against in _on_the_bed: (column, bound, what)
+# what each observable's columns are measured against in _on_the_bed: (column, bound, what); a sigma_m
+# column is held to SIGMA_FRACTION of its bound
 _ON_THE_BED = {
-    "tip": (("value_m", "along the bed", "a tip"),),
-    "width": (("value_m", "its width", "a width"),),
-    "deposit": (("distance_m", "along the bed", "a distance"), ("value_m", "its width", "a deposit thickness")),
+    "tip": (("value_m", "along the bed", "a tip"), ("sigma_m", "along the bed", "a tip's sigma")),
+    "width": (("value_m", "its width", "a width"), ("sigma_m", "its width", "a width's sigma")),
+    "deposit": (
+        ("distance_m", "along the bed", "a distance"),
+        ("value_m", "its width", "a deposit thickness"),
+        ("sigma_m", "its width", "a deposit thickness's sigma"),
+    ),
 }
+SIGMA_FRACTION = 0.1  # a sigma above a tenth of the flume's length (tips) or width (widths, thicknesses): mm as m
 
 
 def _on_the_bed(observables: Sequence[Observable], case: Case) -> None:
     """Every measured length fits the built-in flume or plane the set is compared on: tips and deposit
-    distances within its length along the bed, widths and deposit thicknesses within its width (a
-    CaseError naming the first value that does not: mm or cm written as m, most likely)."""
+    distances within its length along the bed, widths and deposit thicknesses within its width, their
+    sigmas within a tenth of that (a CaseError naming the first value that does not: mm or cm written as
+    m, most likely; a sigma of 10 mm written as 10 beside values in m dropped the observable from chi2)."""
     t = case.terrain
     if t.kind not in ("flume", "plane"):
         return
@@ -231,14 +242,19 @@ def _on_the_bed(observables: Sequence[Observable], case: Case) -> None:
     bounds = {"along the bed": along, "its width": t.width_m}
     for k, ob in enumerate(observables):
         for column, bound, what in _ON_THE_BED[ob.kind]:
-            values = ob.axis if column == "distance_m" else ob.value_m
-            bad = np.flatnonzero(np.abs(values) > bounds[bound])
+            values = {"distance_m": ob.axis, "value_m": ob.value_m, "sigma_m": ob.sigma_m}[column]
+            limit, of = (
+                (SIGMA_FRACTION * bounds[bound], f"a tenth of {bound}")
+                if column == "sigma_m"
+                else (bounds[bound], bound)
+            )
+            bad = np.flatnonzero(np.abs(values) > limit)
             if bad.size:
                 r = int(bad[0])
                 raise CaseError(
                     f"observable[{k}].{column}",
                     f"{what} of {values[r]:g} m (row {r + 1} of {Path(ob.file).name}) does not fit the {t.kind}: "
-                    f"at most {bounds[bound]:g} m ({bound}); are these mm or cm?",
+                    f"at most {limit:g} m ({of}); are these mm or cm?",
                 )
 
 
@@ -381,6 +397,10 @@ def _observables(items: Any, base_dir: Path, allow_none: bool = False) -> tuple[
     """The [[observable]] entries, each with its CSV file read and checked (none needed with [[map]]s)."""
     if items is None and allow_none:
         return ()
+    if isinstance(items, Mapping):  # "at least one [[observable]] ... is required" of a set that gave one
+        raise CaseError(
+            "observable", "must be an array of tables: write [[observable]] (two brackets), not [observable]"
+        )
     if not isinstance(items, list) or not items:
         raise CaseError(
             "observable", f"at least one [[observable]] with kind (one of {', '.join(KINDS)}) and file is required"
@@ -425,24 +445,27 @@ def _csv_rows(path: Path, where: str) -> tuple[list[list[str]], list[int]]:
 
 
 def _read_csv(kind: str, path: Path, where: str) -> Observable:
-    """Read columns <axis>,value_m,sigma_m; strictly increasing axis, finite values, sigma > 0."""
+    """Read columns <axis>,value_m,sigma_m; strictly increasing axis, finite values >= -6 sigma, sigma > 0."""
     columns = (KINDS[kind], "value_m", "sigma_m")
     rows, line_of = _csv_rows(path, where)
     if not rows:
         raise CaseError(where, f"{path.name} is empty; expected the header {','.join(columns)}")
     header = [c.strip() for c in rows[0]]
     twice = first_repeat(header)
-    if twice is not None:
+    if twice is not None and header[twice[0]]:  # empty names are reported as such below
         raise CaseError(
             where, f"{path.name}: column {header[twice[0]]} given twice; give each of {','.join(columns)} once"
         )
     missing = [c for c in columns if c not in header]
-    extra = [c for c in header if c not in columns]
+    # an empty name (a trailing comma, as spreadsheets export) was listed as nothing: "unknown: none"
+    extra = [c or f"an empty name in column {k + 1}" for k, c in enumerate(header) if c not in columns]
     if missing or extra:
+        sep = next((s for s in ";\t" if len(header) == 1 and s in header[0]), None)
+        hint = f"; its columns are separated by {sep!r}, not by commas" if sep else ""
         raise CaseError(
             where,
             f"{path.name} must have exactly the columns {','.join(columns)} "
-            f"(missing: {', '.join(missing) or 'none'}; unknown: {', '.join(extra) or 'none'})",
+            f"(missing: {', '.join(missing) or 'none'}; unknown: {', '.join(extra) or 'none'}){hint}",
         )
     if len(rows) < 2:
         raise CaseError(where, f"{path.name} has a header but no data rows")
@@ -454,9 +477,15 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
         for c, col in enumerate(columns):
             text = row[header.index(col)].strip()
             try:
+                if "_" in text or not text.isascii():  # float() reads "0_005" as 5 and non-ASCII digits
+                    raise ValueError(text)
                 value = float(text)
             except ValueError:
-                raise CaseError(where, f"{path.name} line {r}, column {col}: not a number ({text!r})") from None
+                raise CaseError(
+                    where,
+                    f"{path.name} line {r}, column {col}: not a number ({text!r}; "
+                    "a plain decimal with a point, e.g. 0.005)",
+                ) from None
             limit = MAX_TIME_S if col == "time_s" else MAX_LENGTH_M
             if not (math.isfinite(value) and abs(value) <= limit):
                 raise CaseError(
@@ -475,6 +504,14 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
         )
     if kind != "deposit" and axis[0] < 0:
         raise CaseError(where, f"{path.name} line {lines[0]}: time_s must be >= 0, got {axis[0]:g}")
+    below = np.flatnonzero(values < -NEGATIVE_SIGMAS * sigma)
+    if below.size:
+        r = int(below[0])
+        raise CaseError(
+            where,
+            f"{path.name} line {lines[r]}: value_m must be >= 0 (a {_NOUN[kind]} is a length; within "
+            f"{NEGATIVE_SIGMAS:g} sigma_m of 0 for noise), got {values[r]:g} with sigma_m {sigma[r]:g}; a sign error?",
+        )
     low = np.flatnonzero(sigma < MIN_SIGMA_M)
     if low.size:
         raise CaseError(
@@ -505,7 +542,8 @@ def _case(value: Any, base_dir: Path, material: dict[str, float], name: str, eff
     elif isinstance(value, str) and value:
         path = base_dir / value
         if not path.is_file():
-            raise CaseError("case", f"case file {path} does not exist")
+            what = "is a folder, not a case TOML file" if path.is_dir() else "does not exist"
+            raise CaseError("case", f"case file {path} {what}")
     else:
         raise CaseError("case", f"must be the name of a case TOML file, got {value!r}")
     case = load_case(path)

@@ -94,6 +94,23 @@ def test_a_phase_with_one_measured_point_is_not_named_as_where_it_fails():
     assert "acceleration" not in where_it_fails([m])
 
 
+def test_an_observable_with_one_point_is_still_in_the_sentence():
+    """A deposit set of one point said "no observable to compare." and a one-point tip beside a width
+    was left out of the sentence (no phase or zone held two points): its points as a whole are named."""
+    from pysph2d.compare import observable_metrics, where_it_fails
+    from pysph2d.measurements import MeasurementSet, Observable
+
+    t = np.linspace(0.0, 2.0, 21)
+    run = ModelRun(t, 0.4 * np.minimum(t, 1.0), np.full(t.size, 0.2), np.maximum(1.0 - t, 0.0),
+                   np.array([0.0, 2.0]), np.full(2, 0.01), 0.86)  # fmt: skip
+    dep = Observable("deposit", "d.csv", np.array([1.0]), np.array([0.022]), np.array([0.001]))
+    tip = Observable("tip", "t.csv", np.array([2.0]), np.array([0.9]), np.array([0.01]))
+    mset = MeasurementSet("m", "", {}, {}, (dep, tip), None)  # type: ignore[arg-type]
+    sentence = where_it_fails([observable_metrics(run, mset, o, 0.0) for o in (dep, tip)])
+    assert "deposit thickness is 1.2 cm thinner at its one measured point" in sentence
+    assert "tip is 50 cm behind at its one measured point (final tip off by 50 cm" in sentence
+
+
 @pytest.fixture(scope="module", autouse=True)
 def _one_thread(one_thread):
     """Many tiny runs: OpenMP threads only cost time here (conftest.one_thread)."""

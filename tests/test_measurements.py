@@ -69,6 +69,9 @@ def test_case_key_points_to_another_case(tmp_path):
     assert mset.case.terrain.incline_deg == 25.0
     with pytest.raises(CaseError, match="^case: "):
         load_measurements(_write_set(tmp_path, extra='case = "nope.toml"\n'))
+    (tmp_path / "cases").mkdir()  # a folder "did not exist"
+    with pytest.raises(CaseError, match="^case: case file .*cases is a folder, not a case TOML file$"):
+        load_measurements(_write_set(tmp_path, extra='case = "cases"\n'))
 
 
 @pytest.mark.parametrize(
@@ -76,7 +79,14 @@ def test_case_key_points_to_another_case(tmp_path):
     [
         ("time_s,value_m\n0,0\n", "missing: sigma_m"),
         ("time_s,value_m,sigma_m,colour\n0,0,1,2\n", "unknown: colour"),
+        # a trailing comma (a spreadsheet's export) was "missing: none; unknown: none"
+        ("time_s,value_m,sigma_m,\n0,0,0.01,\n", "unknown: an empty name in column 4)"),
+        ("time_s,value_m,sigma_m,,\n0,0,0.01,,\n", "unknown: an empty name in column 4, an empty name in column 5"),
+        ("time_s;value_m;sigma_m\n0;0;0.01\n", "separated by ';', not by commas"),
         ("time_s,value_m,sigma_m\n0,abc,0.01\n", "line 2, column value_m: not a number"),
+        # float() reads "0_005" as 5.0: a 5 m sigma (or a 772 m tip from "0_772"), read silently
+        ("time_s,value_m,sigma_m\n0,0,0_005\n", "line 2, column sigma_m: not a number ('0_005'"),
+        ("time_s,value_m,sigma_m\n0,\u0660.\u0665,0.01\n", "line 2, column value_m: not a number"),
         ("time_s,value_m,sigma_m\n0,nan,0.01\n", "must be finite"),
         ("time_s,value_m,sigma_m\n0,0,0.01\n0.5,0.1,0.01\n0.5,0.2,0.01\n", "line 4: time_s must increase"),
         ("time_s,value_m,sigma_m\n0,0,0.01\n0.5,0.1,0\n", "line 3: sigma_m must be > 0"),
@@ -162,6 +172,11 @@ def test_material_errors_give_the_unit_and_the_allowed_range(tmp_path, material,
         ),
         ("deposit", "0.5,0.01,0.001\n850.0,0.02,0.001\n", "distance_m", "a distance of 850 m (row 2 of obs.csv)"),
         ("deposit", "0.5,12.0,0.001\n", "value_m", "a deposit thickness of 12 m (row 1 of obs.csv)"),
+        # sigma in mm beside values in m: a 10 m sigma made the tip's chi2/n 0.002 (the tip dropped out of chi2)
+        ("tip", "0.1,0.2,0.005\n2.0,0.772,10\n", "sigma_m", "a tip's sigma of 10 m (row 2 of obs.csv)"),
+        ("tip", "0.1,0.2,1\n", "sigma_m", "at most 0.2 m (a tenth of along the bed)"),
+        ("width", "0.1,0.2,5\n", "sigma_m", "a width's sigma of 5 m (row 1 of obs.csv) does not fit the flume"),
+        ("deposit", "0.5,0.01,2\n", "sigma_m", "a deposit thickness's sigma of 2 m (row 1 of obs.csv)"),
     ],
 )
 def test_lengths_that_do_not_fit_the_flume_are_refused(tmp_path, kind, rows, column, words):
@@ -176,6 +191,43 @@ def test_lengths_that_do_not_fit_the_flume_are_refused(tmp_path, kind, rows, col
     with pytest.raises(CaseError, match=rf"^observable\[0\]\.{column}: ") as err:
         measurements_from_dict(data, tmp_path)
     assert words in str(err.value) and "are these mm or cm?" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "kind, rows, words",
+    [
+        ("tip", "0.0,0.0,0.005\n2.0,-0.772,0.01\n", "line 3: value_m must be >= 0 (a tip is a length"),
+        ("width", "0.0,-0.15,0.005\n", "line 2: value_m must be >= 0 (a width is a length"),
+        ("deposit", "0.5,0.002,0.001\n0.8,-0.01,0.001\n", "got -0.01 with sigma_m 0.001; a sign error?"),
+    ],
+)
+def test_a_negative_length_is_refused(tmp_path, kind, rows, words):
+    """A negative tip, width or deposit thickness (a sign error: bed minus surface) was compared, exit 0;
+    noise about zero (within 6 sigma: a 1 mm reading of sigma 0.5 mm reaches -4 sigma) is still read."""
+    axis = "distance_m" if kind == "deposit" else "time_s"
+    data = {
+        "name": "t",
+        "material": {"density": 1600.0, "yield_stress": 30.0, "viscosity": 0.05},
+        "observable": [{"kind": kind, "file": "obs.csv"}],
+    }
+    (tmp_path / "obs.csv").write_text(f"{axis},value_m,sigma_m\n{rows}")
+    with pytest.raises(CaseError, match=r"^observable\[0\]\.file: obs.csv ") as err:
+        measurements_from_dict(data, tmp_path)
+    assert words in str(err.value)
+    (tmp_path / "obs.csv").write_text(f"{axis},value_m,sigma_m\n0.9,-0.002,0.0005\n")  # -4 sigma
+    assert measurements_from_dict(data, tmp_path).observables[0].value_m[0] == -0.002
+
+
+def test_a_single_observable_table_is_refused_as_such(tmp_path):
+    """[observable] (one bracket) said "at least one [[observable]] ... is required" of a set that gave one."""
+    (tmp_path / "tip.csv").write_text(TIP)
+    data = {
+        "name": "t",
+        "material": {"density": 1600.0, "yield_stress": 30.0, "viscosity": 0.05},
+        "observable": {"kind": "tip", "file": "tip.csv"},
+    }
+    with pytest.raises(CaseError, match=r"^observable: must be an array of tables: write \[\[observable\]\]"):
+        measurements_from_dict(data, tmp_path)
 
 
 def test_missing_toml_is_a_case_error(tmp_path):
