@@ -327,3 +327,13 @@ def test_a_swept_spacing_too_fine_to_hold_is_a_bad_input_row_not_an_error(tmp_pa
         rows = list(csv.DictReader(fh))
     fine = [r for r in rows if float(r["numerics.particle_spacing_m"]) < 1e-3]
     assert fine and all(r["status"] == "bad input" and "particle_spacing_m" in r["reason"] for r in fine), fine
+
+
+def test_a_flume_sweep_over_a_dem_sweep_drops_its_stale_maps(tmp_path):
+    """--overwrite with a flume sweep into the --out of an earlier DEM sweep: the old maps/ are not this
+    sweep's (they were kept, beside a runs.csv of another case, for a GIS user to open)."""
+    out = tmp_path / "out"
+    (out / "maps").mkdir(parents=True)
+    (out / "maps" / "p_exceed_0.1m.tif").write_bytes(b"stale")
+    assert main(["sweep", str(write(tmp_path)), "--out", str(out), "--overwrite", "--workers", "1"]) == 0
+    assert {p.name for p in out.iterdir()} == {"runs.csv", "sweep.json"}

@@ -504,6 +504,8 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
         written += files
         names = [f.name for f in files]
         summary["maps"] = {"thresholds_m": list(sweep.thresholds_m), "runs_used": used, "files": names}
+    elif (out / MAPS_DIR).is_dir():  # an earlier DEM sweep's maps (--overwrite) are not this flume sweep's
+        shutil.rmtree(out / MAPS_DIR)
     written.append(write_text_atomic(out / "sweep.json", json.dumps(summary, indent=1, default=list) + "\n", "--out"))
     return written
 
