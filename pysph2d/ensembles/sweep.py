@@ -167,6 +167,7 @@ def _parameter(item: Any, where: str, case: Case) -> Parameter:
         for k, v in enumerate(values):  # an entry of the wrong type is a bad sweep file (its range: each run)
             _check_value(case, key, v, f"{where}.values[{k}]")
         return Parameter(key, dist, {"values": tuple(values)})
+    _check_real(case, key, dist, f"{where}.distribution")
     args = {k: _number(item[k], f"{where}.{k}") for k in (*required, *optional) if k in item}
     if dist == "uniform" and not args["low"] < args["high"]:
         raise CaseError(f"{where}.high", f"must be above low = {args['low']}, got {args['high']}")
@@ -177,6 +178,19 @@ def _parameter(item: Any, where: str, case: Case) -> Parameter:
     if dist == "lognormal" and not (args["median"] > 0 and args["log_std"] > 0):
         raise CaseError(f"{where}.median", "median and log_std must be > 0")
     return Parameter(key, dist, args)
+
+
+def _check_real(case: Case, key: str, dist: str, where: str) -> None:
+    """A continuous distribution only for a key that takes a real number: an integer, a string or a
+    true/false key would make every run a bad input (the sweep file is wrong, exit 2 before any run)."""
+    section, _, name = key.partition(".")
+    if section not in SECTIONS:
+        return  # an effect's parameters are real numbers
+    default = next(f.default for f in dataclasses.fields(SECTIONS[section]) if f.name == name)
+    if isinstance(default, float) or default is dataclasses.MISSING:
+        return
+    kind = "true or false" if isinstance(default, bool) else "an integer" if isinstance(default, int) else "a string"
+    raise CaseError(where, f"{dist} gives real numbers but {key} takes {kind}; allowed: list (values = [...])")
 
 
 def _check_value(case: Case, key: str, value: Any, where: str) -> None:

@@ -175,3 +175,18 @@ def test_a_sweep_file_given_through_a_symlink_reads_its_case_beside_the_file(tmp
     link = tmp_path / "my_sweep.toml"
     link.symlink_to(EXAMPLES / "sweep_cola.toml")
     assert load_sweep(link).case.name == load_sweep(EXAMPLES / "sweep_cola.toml").case.name
+
+
+@pytest.mark.parametrize(
+    ("key", "kind"),
+    [("numerics.max_steps", "an integer"), ("material.rheology", "a string"), ("numerics.stop_at_rest", "true or")],
+)
+def test_a_continuous_distribution_of_a_key_that_takes_no_real_number_is_refused(tmp_path, capsys, key, kind):
+    """A uniform over an integer, string or true/false key made every run a `bad input` row (exit 3 after
+    the whole sweep had run); it is a bad sweep file: exit 2, one line naming the distribution, no run."""
+    path = write(tmp_path, SMALL.replace('key = "material.yield_stress_pa"', f'key = "{key}"'))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pysph2d: error: sweep.parameters[0].distribution: "), err
+    assert kind in err[0] and "list" in err[0], err
+    assert not (tmp_path / "out").exists()
