@@ -177,7 +177,16 @@ def _parameter(item: Any, where: str, case: Case) -> Parameter:
         raise CaseError(f"{where}.high", "must be above low")
     if dist == "lognormal" and not (args["median"] > 0 and args["log_std"] > 0):
         raise CaseError(f"{where}.median", "median and log_std must be > 0")
-    return Parameter(key, dist, args)
+    prm = Parameter(key, dist, args)
+    for name, u in (("low", 0.0), ("high", 1.0)):  # a bound of the range: its end value must be one the case takes
+        if name in args and dist in ("uniform", "normal"):
+            try:
+                apply_values(case, {key: prm.value(u)})
+            except CaseError as exc:
+                raise CaseError(
+                    f"{where}.{name}", f"{args[name]:g} reaches outside the values the case allows ({exc})"
+                ) from None
+    return prm
 
 
 def _check_real(case: Case, key: str, dist: str, where: str) -> None:

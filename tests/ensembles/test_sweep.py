@@ -116,7 +116,9 @@ def test_a_failed_run_is_a_row_and_the_sweep_goes_on(tmp_path, capsys):
 
 
 def test_every_run_failed_is_exit_3(tmp_path):
-    text = SMALL.replace("low = 40.0\nhigh = 140.0", "low = -20.0\nhigh = -10.0")
+    text = SMALL.replace(
+        'distribution = "uniform"\nlow = 40.0\nhigh = 140.0', 'distribution = "list"\nvalues = [-20.0]'
+    )
     assert main(["sweep", str(write(tmp_path, text)), "--out", str(tmp_path / "out")]) == 3
 
 
@@ -190,3 +192,29 @@ def test_a_continuous_distribution_of_a_key_that_takes_no_real_number_is_refused
     assert len(err) == 1 and err[0].startswith("pysph2d: error: sweep.parameters[0].distribution: "), err
     assert kind in err[0] and "list" in err[0], err
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (("low = 40.0", "low = -40.0"), "sweep.parameters[0].low"),  # a yield stress below 0 Pa
+        (("low = 0.0\nhigh = 10.0", "low = 0.0\nhigh = 40.0"), "sweep.parameters[1].high"),  # phi in [0, 25] deg
+        (
+            ('distribution = "uniform"\nlow = 40.0', 'distribution = "normal"\nmean = 50.0\nstd = 20.0\nlow = -10.0'),
+            "sweep.parameters[0].low",
+        ),
+    ],
+)
+def test_a_range_reaching_outside_the_keys_allowed_values_is_refused(tmp_path, capsys, edit, field):
+    """A uniform range (or a normal's truncation bound) partly outside what the key takes made a share of
+    the runs `bad input` rows, found only after the sweep; it is a bad sweep file: exit 2 naming the bound."""
+    text = SMALL.replace("values = [0.0, 5.0, 10.0]", "low = 0.0\nhigh = 10.0").replace(
+        'key = "effects.coulomb_friction.phi_deg"\ndistribution = "list"',
+        'key = "effects.coulomb_friction.phi_deg"\ndistribution = "uniform"',
+    )
+    path = write(tmp_path, text.replace(*edit))
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"pysph2d: error: {field}: "), err
+    assert not (tmp_path / "out").exists()
+    assert load_sweep(write(tmp_path, text)).runs == 8  # the same file with its ranges inside: accepted
