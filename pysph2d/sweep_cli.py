@@ -22,7 +22,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .ensembles import open_ensemble, scheduler_address
     from .ensembles.sweep import load_sweep, run_sweep, write_sweep
     from .errors import SimulationError
-    from .guard import check_out_dir, write_text_atomic
+    from .guard import check_out_dir, critical, write_text_atomic
     from .output import FAILED_FILE
     from .preflight import check_resources, input_files
 
@@ -37,12 +37,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             rows = run_sweep(sweep, ens, sweep.reducer())
         except KeyboardInterrupt as exc:  # keep the runs done, with a FAILED file saying so
             partial = getattr(exc, "rows", [])
-            write_sweep(sweep, partial, ens, out, time.perf_counter() - started)
             done = sum(r.status != "interrupted" for r in partial)
-            write_text_atomic(out / FAILED_FILE, f"interrupted after {done} of {sweep.runs} runs\n", "--out")
+            with critical():  # a second Ctrl-C (or timeout's signal to the group) waits for the files
+                write_sweep(sweep, partial, ens, out, time.perf_counter() - started)
+                write_text_atomic(out / FAILED_FILE, f"interrupted after {done} of {sweep.runs} runs\n", "--out")
             raise
-        files = write_sweep(sweep, rows, ens, out, time.perf_counter() - started)
-        (out / FAILED_FILE).unlink(missing_ok=True)  # a stale marker of an earlier, interrupted sweep
+        with critical():  # runs.csv, the maps and sweep.json of one sweep, never some of them
+            files = write_sweep(sweep, rows, ens, out, time.perf_counter() - started)
+            (out / FAILED_FILE).unlink(missing_ok=True)  # a stale marker of an earlier, interrupted sweep
     bad = [r for r in rows if r.status != "ok"]
     for r in bad[:5]:
         print(f"  run {r.index} {r.status}: {r.reason}")

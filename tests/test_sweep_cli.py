@@ -337,3 +337,33 @@ def test_a_flume_sweep_over_a_dem_sweep_drops_its_stale_maps(tmp_path):
     (out / "maps" / "p_exceed_0.1m.tif").write_bytes(b"stale")
     assert main(["sweep", str(write(tmp_path)), "--out", str(out), "--overwrite", "--workers", "1"]) == 0
     assert {p.name for p in out.iterdir()} == {"runs.csv", "sweep.json"}
+
+
+def test_a_second_interrupt_while_the_runs_done_are_written_waits_for_them(tmp_path, monkeypatch):
+    """Ctrl-C twice (or `timeout -s INT`, which signals the command and then its whole group): the second
+    SIGINT came while the interrupted sweep wrote its outputs and left runs.csv alone (a DEM sweep: no
+    maps, no sweep.json, no FAILED: an unfinished sweep that looked finished). Now the files are written
+    first, then the command ends with 130."""
+    import os
+    import signal
+
+    from pysph2d.ensembles import sweep as sweep_module
+
+    real_run, real_csv = sweep_module.run_one, sweep_module.rows_csv
+
+    def stop_at_run_2(arg):
+        if arg[3] == 2:
+            raise KeyboardInterrupt
+        return real_run(arg)
+
+    def second_signal(*args):
+        os.kill(os.getpid(), signal.SIGINT)  # delivered at once, in the middle of the writing
+        return real_csv(*args)
+
+    monkeypatch.setattr(sweep_module, "run_one", stop_at_run_2)
+    monkeypatch.setattr(sweep_module, "rows_csv", second_signal)
+    out = tmp_path / "out"
+    assert main(["sweep", str(write(tmp_path)), "--out", str(out), "--workers", "1"]) == 130
+    assert {p.name for p in out.iterdir()} == {"FAILED", "runs.csv", "sweep.json"}
+    assert [r["status"] for r in read_rows(out)] == ["ok", "ok", "interrupted"]
+    assert (out / "FAILED").read_text().startswith("interrupted after 2 of 3 runs")
