@@ -20,27 +20,33 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     """Run a case over sampled material, effect and numerics values; write runs.csv and sweep.json (with
     saltelli sampling the Sobol indices, for a DEM case the exceedance maps)."""
     from .ensembles import open_ensemble, scheduler_address
-    from .ensembles.sweep import load_sweep, run_sweep, write_sweep
-    from .errors import SimulationError
+    from .ensembles.sweep import load_sweep, previous_rows, run_sweep, write_sweep
+    from .errors import CaseError, SimulationError
     from .guard import check_out_dir, critical, write_text_atomic
     from .output import FAILED_FILE
     from .preflight import check_resources, input_files
 
     sweep = load_sweep(args.sweep)
     inputs = [sweep.path, *map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case)]
-    out = check_out_dir(args.out, "--out", inputs, overwrite=args.overwrite)
+    if args.resume and args.overwrite:
+        raise CaseError("--resume", "keeps the runs done in --out, --overwrite runs them again: give one of them")
+    out = check_out_dir(args.out, "--out", inputs, overwrite=args.overwrite or args.resume)
+    done = previous_rows(sweep, out) if args.resume else {}
     check_resources(sweep.case)
     started = time.perf_counter()
     with open_ensemble(args.workers, scheduler_address(args.scheduler)) as ens:
         print(f"sweep {sweep.path.name}: {sweep.runs} runs of {sweep.case.name} ({sweep.method}) on {ens.describe()}")
+        if args.resume:
+            print(f"  resuming: {len(done)} runs kept from {out}, {sweep.runs - len(done)} to run")
         try:
-            rows = run_sweep(sweep, ens, sweep.reducer())
+            rows = run_sweep(sweep, ens, sweep.reducer(), done)
         except KeyboardInterrupt as exc:  # keep the runs done, with a FAILED file saying so
             partial = getattr(exc, "rows", [])
-            done = sum(r.status != "interrupted" for r in partial)
+            ran = sum(r.status != "interrupted" for r in partial)
             with critical():  # a second Ctrl-C (or timeout's signal to the group) waits for the files
                 write_sweep(sweep, partial, ens, out, time.perf_counter() - started)
-                write_text_atomic(out / FAILED_FILE, f"interrupted after {done} of {sweep.runs} runs\n", "--out")
+                text = f"interrupted after {ran} of {sweep.runs} runs; --resume runs the others\n"
+                write_text_atomic(out / FAILED_FILE, text, "--out")
             raise
         with critical():  # runs.csv, the maps and sweep.json of one sweep, never some of them
             files = write_sweep(sweep, rows, ens, out, time.perf_counter() - started)
@@ -75,5 +81,11 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     sw.add_argument("sweep", help="sweep TOML file")
     sw.add_argument("--out", required=True, help="output directory (new or empty)")
     sw.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
+    sw.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the runs an earlier, interrupted run of this same sweep did in --out and run only the others "
+        "(refused when the sweep file, the case or an input file changed)",
+    )
     add_scheduler_options(sw, "local worker processes, or the LocalCluster's with --scheduler local (2)")
     sw.set_defaults(func=_cmd_sweep)

@@ -367,3 +367,61 @@ def test_a_second_interrupt_while_the_runs_done_are_written_waits_for_them(tmp_p
     assert {p.name for p in out.iterdir()} == {"FAILED", "runs.csv", "sweep.json"}
     assert [r["status"] for r in read_rows(out)] == ["ok", "ok", "interrupted"]
     assert (out / "FAILED").read_text().startswith("interrupted after 2 of 3 runs")
+
+
+def _interrupt_at(monkeypatch, stop_at: int, ran: list[int]) -> None:
+    """run_one that records the runs it is given and raises KeyboardInterrupt (Ctrl-C) at run stop_at."""
+    from pysph2d.ensembles import sweep as sweep_module
+
+    monkeypatch.undo()  # the real run_one, not an earlier call's wrapper
+    real = sweep_module.run_one
+
+    def counted(arg):
+        if arg[3] == stop_at:
+            raise KeyboardInterrupt
+        ran.append(arg[3])
+        return real(arg)
+
+    monkeypatch.setattr(sweep_module, "run_one", counted)
+
+
+def test_resume_runs_only_the_runs_an_interrupt_left_and_equals_an_uninterrupted_sweep(tmp_path, monkeypatch, capsys):
+    """An interrupted sweep's runs were kept but never reused: the same --out was refused (not empty) and
+    --overwrite ran every run again. --resume keeps the rows done (read back bit for bit) and runs the
+    others; the result is the uninterrupted sweep's, wall times aside."""
+    path, out, whole = write(tmp_path), tmp_path / "out", tmp_path / "whole"
+    ran: list[int] = []
+    _interrupt_at(monkeypatch, 2, ran)
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 130
+    assert ran == [0, 1] and "--resume" in (out / "FAILED").read_text()
+    ran.clear()
+    _interrupt_at(monkeypatch, -1, ran)
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--resume"]) == 0
+    assert ran == [2] and "resuming: 2 runs kept" in capsys.readouterr().out
+    assert main(["sweep", str(path), "--out", str(whole), "--workers", "1"]) == 0
+    a, b = read_rows(out), read_rows(whole)
+    for r in (*a, *b):
+        r.pop("wall_time_s")
+    assert a == b and {p.name for p in out.iterdir()} == {"runs.csv", "sweep.json"}
+    ran.clear()  # a finished sweep resumed: nothing to run
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--resume"]) == 0 and ran == []
+
+
+def test_resume_refuses_the_results_of_a_changed_sweep(tmp_path, monkeypatch, capsys):
+    """The sweep file changed between the interrupted run and --resume (another end time): its rows are not
+    this sweep's; exit 2 on --resume, nothing run, the earlier files untouched. --resume with --overwrite
+    is refused too."""
+    path, out = write(tmp_path), tmp_path / "out"
+    ran: list[int] = []
+    _interrupt_at(monkeypatch, 2, ran)
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 130
+    before = (out / "runs.csv").read_text()
+    capsys.readouterr()
+    ran.clear()
+    path.write_text(LHS.replace('"numerics.end_time_s" = 1.0', '"numerics.end_time_s" = 0.8'))
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--resume"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pysph2d: error: --resume: ") and "another sweep" in err[0], err
+    assert ran == [] and (out / "runs.csv").read_text() == before
+    assert main(["sweep", str(path), "--out", str(out), "--resume", "--overwrite"]) == 2
+    assert "--resume" in capsys.readouterr().err

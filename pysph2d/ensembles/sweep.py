@@ -37,9 +37,11 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import hashlib
 import io
 import json
 import math
+import os
 import shutil
 import tempfile
 import time
@@ -110,6 +112,7 @@ class Sweep:
     seed: int
     plugins: tuple[str, ...] = ()
     thresholds_m: tuple[float, ...] = ()  # the [maps] thresholds; () when the case has no DEM (no maps)
+    fixed: tuple[tuple[str, Any], ...] = ()  # the [fixed] keys and values (already in case)
 
     @property
     def has_maps(self) -> bool:
@@ -295,7 +298,7 @@ def load_sweep(path: str | Path) -> Sweep:
         i, j = repeat
         raise CaseError(f"sweep.parameters[{i}].key", f"{params[i].key!r} is swept twice (also parameters[{j}])")
     thresholds = _thresholds(data.get("maps"), case)
-    sweep = Sweep(path, case, case_file, params, method, samples, seed, plug, thresholds)
+    sweep = Sweep(path, case, case_file, params, method, samples, seed, plug, thresholds, tuple(fixed.items()))
     if sweep.runs > MAX_RUNS:
         raise CaseError("sweep.sampling.samples", f"{sweep.runs} runs; allowed: at most {MAX_RUNS}")
     return sweep
@@ -407,28 +410,98 @@ def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any]) -> RunR
     return row
 
 
-def run_sweep(sweep: Sweep, ens: Ensemble, reducer: MapReducer | None = None) -> list[RunRow]:
-    """Every run of the sweep on the ensemble, in design order; a task that raised for another reason
-    (a bug, a worker lost) is a row with status "error"."""
-    design = sweep.design()
-    calls = [(run_one, (sweep.case, values, sweep.plugins, k, reducer)) for k, values in enumerate(design)]
+def run_sweep(
+    sweep: Sweep, ens: Ensemble, reducer: MapReducer | None = None, done: Mapping[int, RunRow] | None = None
+) -> list[RunRow]:
+    """Every run of the sweep on the ensemble, in design order, but those in `done` (kept from an earlier,
+    interrupted run: previous_rows); a task that raised for another reason (a bug, a worker lost) is a
+    row with status "error"."""
+    design, done = sweep.design(), done or {}
+    todo = [k for k in range(len(design)) if k not in done]
+    calls = [(run_one, (sweep.case, design[k], sweep.plugins, k, reducer)) for k in todo]
     try:
         outcomes = ens.outcomes(calls, label="sweep")
     except KeyboardInterrupt as exc:  # the runs done so far travel with it, the others "interrupted"
-        exc.rows = _rows(getattr(exc, "outcomes", []), design)  # type: ignore[attr-defined]
+        exc.rows = _rows(getattr(exc, "outcomes", []), design, todo, done)  # type: ignore[attr-defined]
         raise
-    return _rows(outcomes, design)
+    return _rows(outcomes, design, todo, done)
 
 
-def _rows(outcomes: Sequence[Any], design: Sequence[dict[str, Any]]) -> list[RunRow]:
-    """Outcomes as rows: a task that raised is status "error", one not run "interrupted"."""
-    rows = []
-    for out, values in zip(outcomes, design):
+def _rows(
+    outcomes: Sequence[Any], design: Sequence[dict[str, Any]], todo: Sequence[int], done: Mapping[int, RunRow]
+) -> list[RunRow]:
+    """The rows in run order: those kept (done), then the outcomes of the runs in todo (a task that raised
+    is status "error", one not run "interrupted")."""
+    rows = dict(done)
+    for k, out in zip(todo, outcomes):
         if out.ok:
-            rows.append(out.value)
+            rows[k] = out.value
         else:
             status = "interrupted" if out.error == "interrupted" else "error"
-            rows.append(RunRow(out.index, dict(values), status, out.error if status == "error" else ""))
+            rows[k] = RunRow(k, dict(design[k]), status, out.error if status == "error" else "")
+    return [rows[k] if k in rows else RunRow(k, dict(design[k]), "interrupted") for k in range(len(design))]
+
+
+KEPT = ("ok", "bad input", "failed")  # what --resume keeps; "interrupted" and "error" rows run again
+DONE_MAPS = ".maps_of_runs_done.npz"  # an interrupted DEM sweep's per-run maps, for --resume
+
+
+def fingerprint(sweep: Sweep) -> str:
+    """What names a sweep's results: the case with the fixed values, each run's values, the plug-ins, the
+    thresholds and the bytes of every input file (the case, its DEM, release and path, the plug-ins)."""
+    from ..case import to_dict
+    from ..preflight import input_files
+
+    plain = {
+        "case": to_dict(sweep.case),
+        "design": sweep.design(),
+        "plugins": list(sweep.plugins),
+        "thresholds_m": list(sweep.thresholds_m),
+    }
+    h = hashlib.sha256(json.dumps(plain, sort_keys=True, default=repr).encode())
+    for f in [*map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case)]:
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def previous_rows(sweep: Sweep, out: Path) -> dict[int, RunRow]:
+    """--resume: the rows of an earlier run of this same sweep in out that ran (KEPT), read back bit for
+    bit from runs.csv (and, for a DEM sweep, their maps from DONE_MAPS; an ok row without one runs again).
+    Another sweep's results (the sweep file, the case or an input file changed) are refused."""
+    allowed = "allowed: the --out of an earlier, interrupted run of this same sweep"
+    if not out.exists() or not any(out.iterdir()):  # nothing done yet: the whole sweep runs
+        return {}
+    try:
+        summary = json.loads((out / "sweep.json").read_text())
+        records = list(csv.DictReader(io.StringIO((out / "runs.csv").read_text())))
+    except (OSError, ValueError) as exc:
+        raise CaseError("--resume", f"cannot read the earlier sweep in {out} ({exc}); {allowed}") from None
+    if not isinstance(summary, dict) or summary.get("fingerprint") != fingerprint(sweep):
+        raise CaseError(
+            "--resume",
+            f"{out} holds the results of another sweep (the sweep file, the case or an input file changed); "
+            f"{allowed}, or --overwrite to run this one whole",
+        )
+    maps: dict[str, np.ndarray] = {}
+    if sweep.has_maps and (out / DONE_MAPS).is_file():
+        with np.load(out / DONE_MAPS) as npz:
+            maps = {k: npz[k] for k in npz.files}
+    design = sweep.design()
+    floats = ("final_tip_m", "final_width_m", "stop_time_s", "wall_time_s", *SITE_FIELDS)
+    rows: dict[int, RunRow] = {}
+    try:
+        for rec in records:
+            k, status = int(rec["run"]), rec["status"]
+            if status not in KEPT or (sweep.has_maps and status == "ok" and str(k) not in maps):
+                continue
+            row = RunRow(k, dict(design[k]), status, rec["reason"], steps=int(rec["steps"]))
+            for name in floats:
+                if name in rec:
+                    setattr(row, name, float(rec[name]))
+            row.map = maps.get(str(k)) if status == "ok" else None
+            rows[k] = row
+    except (KeyError, ValueError, IndexError) as exc:
+        raise CaseError("--resume", f"{out / 'runs.csv'} is not this sweep's ({exc!r}); {allowed}") from None
     return rows
 
 
@@ -521,6 +594,8 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
         "ran_on": ens.describe(),
         "wall_time_s": round(wall_s, 2),
         "sobol_indices": table,
+        "fixed": dict(sweep.fixed),
+        "fingerprint": fingerprint(sweep),  # what --resume checks
     }
     if sweep.has_maps:
         files, used = write_sweep_maps(sweep, rows, out)
@@ -529,8 +604,24 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
         summary["maps"] = {"thresholds_m": list(sweep.thresholds_m), "runs_used": used, "files": names}
     elif (out / MAPS_DIR).is_dir():  # an earlier DEM sweep's maps (--overwrite) are not this flume sweep's
         shutil.rmtree(out / MAPS_DIR)
+    _keep_done_maps(sweep, rows, out)
     written.append(write_text_atomic(out / "sweep.json", json.dumps(summary, indent=1, default=list) + "\n", "--out"))
     return written
+
+
+def _keep_done_maps(sweep: Sweep, rows: Sequence[RunRow], out: Path) -> None:
+    """An unfinished DEM sweep keeps its ok runs' maps (DONE_MAPS) for --resume; a finished one drops them."""
+    target = out / DONE_MAPS
+    if not (sweep.has_maps and any(r.status == "interrupted" for r in rows)):
+        target.unlink(missing_ok=True)
+        return
+    fd, tmp = tempfile.mkstemp(prefix=f"{DONE_MAPS}.", suffix=".npz", dir=out)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **{str(r.index): r.map for r in rows if r.status == "ok" and r.map is not None})
+        os.replace(tmp, target)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
 
 
 MAPS_DIR = "maps"

@@ -147,7 +147,7 @@ def test_an_interrupted_sweep_keeps_the_runs_done(tmp_path, monkeypatch):
     assert main(["sweep", str(write(tmp_path, SMALL)), "--out", str(out), "--workers", "1"]) == 130
     rows = list(csv.DictReader((out / "runs.csv").open()))
     assert [r["status"] for r in rows] == ["ok"] * 3 + ["interrupted"] * 5
-    assert (out / "FAILED").read_text() == "interrupted after 3 of 8 runs\n"
+    assert (out / "FAILED").read_text() == "interrupted after 3 of 8 runs; --resume runs the others\n"
 
 
 def test_a_fixed_value_the_case_refuses_names_sweep_fixed(tmp_path):

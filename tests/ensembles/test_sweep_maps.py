@@ -110,3 +110,30 @@ def test_bad_maps_table_exit_2_naming_the_field(tmp_path, capsys, edit, field):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and field in err[0], err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_resumed_dem_sweep_has_the_maps_of_an_uninterrupted_one(tmp_path, monkeypatch):
+    """--resume of a DEM sweep: the runs done before the interrupt keep their peak-thickness maps (in
+    .maps_of_runs_done.npz, dropped once the sweep is whole), so the probability maps equal those of the
+    sweep run in one go, bit for bit."""
+    from pysph2d.ensembles import sweep as sweep_module
+
+    real = sweep_module.run_one
+
+    def stop_at_run_2(arg):
+        if arg[3] == 2:
+            raise KeyboardInterrupt
+        return real(arg)
+
+    path, out, whole = write(tmp_path, TINY), tmp_path / "out", tmp_path / "whole"
+    monkeypatch.setattr(sweep_module, "run_one", stop_at_run_2)
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 130
+    assert (out / ".maps_of_runs_done.npz").is_file()
+    monkeypatch.setattr(sweep_module, "run_one", real)
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--resume"]) == 0
+    assert main(["sweep", str(path), "--out", str(whole), "--workers", "1"]) == 0
+    assert not (out / ".maps_of_runs_done.npz").exists()
+    assert json.loads((out / "sweep.json").read_text())["maps"]["runs_used"] == 4
+    for tif in sorted((whole / "maps").glob("*.tif")):
+        with rasterio.open(tif) as a, rasterio.open(out / "maps" / tif.name) as b:
+            assert np.array_equal(a.read(1), b.read(1)), tif.name
