@@ -301,7 +301,7 @@ def search_params(name: str, mset: MeasurementSet) -> tuple[Param, ...]:
         ) from None
     out = []
     for p in cls.params:
-        if p.lower < p.off < p.upper and not (math.isfinite(p.probe) and p.probe != p.off):
+        if p.signed and not (math.isfinite(p.probe) and p.probe != p.off):
             raise CaseError(
                 f"effect {name}.{p.name}",
                 f"off value {p.off:g} inside [{p.lower:g}, {p.upper:g}]: give a probe, the size of a typical "
