@@ -59,9 +59,21 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if rasters:  # a DEM case's per-cell maps (pysph2d.ensembles.sweep.write_sweep_maps)
         names += f", {len(rasters)} rasters in {rasters[0].parent.name}/"
     print(f"{len(rows) - len(bad)} of {len(rows)} runs done, {len(bad)} failed -> {names} in {out}")
+    failed = sum(r.status in ("failed", "error") for r in rows)
+    if rasters and failed:
+        print(MAPS_WITHOUT_FAILED.format(ok=len(rows) - len(bad), failed=failed))
     if bad and len(bad) == len(rows):
         raise SimulationError(f"every run of the sweep failed; the first: {bad[0].reason}", float("nan"))
     return 0
+
+
+# a hazard map over the runs that finished is biased where the failed ones (a run that left the DEM is the
+# farthest-reaching) would have reached: said after every DEM sweep with failed runs
+MAPS_WITHOUT_FAILED = (
+    "  note: the maps are over the {ok} runs that finished; the {failed} that failed are not in them. A run that "
+    "left the DEM reached farther than the maps show: near the DEM's edge and along its path the exceedance "
+    'probabilities are lower bounds. [terrain] on_leave = "remove" keeps such runs (their lost volume logged).'
+)
 
 
 def add_scheduler_options(parser: argparse.ArgumentParser, workers_help: str) -> None:

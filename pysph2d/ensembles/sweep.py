@@ -601,7 +601,13 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
         files, used = write_sweep_maps(sweep, rows, out)
         written += files
         names = [f.name for f in files]
-        summary["maps"] = {"thresholds_m": list(sweep.thresholds_m), "runs_used": used, "files": names}
+        failed = sum(r.status in ("failed", "error") for r in rows)  # e.g. left the DEM: far-reaching runs
+        summary["maps"] = {
+            "thresholds_m": list(sweep.thresholds_m),
+            "runs_used": used,
+            "runs_failed_not_used": failed,
+            "files": names,
+        }
     elif (out / MAPS_DIR).is_dir():  # an earlier DEM sweep's maps (--overwrite) are not this flume sweep's
         shutil.rmtree(out / MAPS_DIR)
     _keep_done_maps(sweep, rows, out)

@@ -137,3 +137,27 @@ def test_a_resumed_dem_sweep_has_the_maps_of_an_uninterrupted_one(tmp_path, monk
     for tif in sorted((whole / "maps").glob("*.tif")):
         with rasterio.open(tif) as a, rasterio.open(out / "maps" / tif.name) as b:
             assert np.array_equal(a.read(1), b.read(1)), tif.name
+
+
+def test_a_dem_sweep_with_failed_runs_says_its_maps_leave_them_out(tmp_path, capsys, monkeypatch):
+    """A run that fails (left the DEM: the farthest-reaching) is not in the exceedance maps; the command says
+    the probabilities are then lower bounds where it would have reached, and sweep.json counts it. Before,
+    only "1 failed" was printed, beside maps a hazard study would read as complete."""
+    from pysph2d.ensembles import sweep as sweep_module
+
+    real = sweep_module.run_one
+
+    def run_2_leaves_the_dem(arg):
+        row = real(arg)
+        if arg[3] == 2:
+            row.status, row.reason, row.map = "failed", "a particle left the terrain (test)", None
+        return row
+
+    monkeypatch.setattr(sweep_module, "run_one", run_2_leaves_the_dem)
+    out = tmp_path / "out"
+    assert main(["sweep", str(write(tmp_path, TINY)), "--out", str(out), "--workers", "1"]) == 0
+    said = capsys.readouterr().out
+    assert "the maps are over the 3 runs that finished; the 1 that failed are not in them" in said
+    assert "lower bounds" in said and 'on_leave = "remove"' in said
+    maps = json.loads((out / "sweep.json").read_text())["maps"]
+    assert maps["runs_used"] == 3 and maps["runs_failed_not_used"] == 1
