@@ -600,7 +600,8 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
     if sweep.has_maps:
         files, used = write_sweep_maps(sweep, rows, out)
         written += files
-        names = [f.name for f in files]
+        # every file of maps/, the ESRI grids' .prj beside them included (a GIS user copies them together)
+        names = sorted(f.name for f in (out / MAPS_DIR).iterdir()) if files else []
         failed = sum(r.status in ("failed", "error") for r in rows)  # e.g. left the DEM: far-reaching runs
         summary["maps"] = {
             "thresholds_m": list(sweep.thresholds_m),

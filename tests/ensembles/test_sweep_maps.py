@@ -84,6 +84,9 @@ def test_dem_sweep_writes_georeferenced_probability_maps(tmp_path):
     assert {f.name for f in (out / "maps").iterdir()} >= {"p_exceed_0.1m.asc", "peak_thickness_p95_m.asc"}
     summary = json.loads((out / "sweep.json").read_text())
     assert summary["maps"]["thresholds_m"] == [0.1, 0.5, 1.0] and summary["maps"]["runs_used"] == 4
+    # sweep.json lists every file of maps/, the ESRI grids' .prj included (they were left out)
+    assert summary["maps"]["files"] == sorted(f.name for f in (out / "maps").iterdir())
+    assert "p_exceed_0.1m.prj" in summary["maps"]["files"]
     # a DEM sweep's rows carry the site observables (pysph2d.site): the affected area is the area of the
     # nodes whose peak went above the case's threshold, counted here from the run's own peak array
     table = np.genfromtxt(out / "runs.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
