@@ -395,6 +395,8 @@ def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any]) -> RunR
     except SimulationError as exc:
         row.status, row.reason = "failed", f"{exc} (at t = {exc.time_s:.4g} s)"
         row.wall_time_s = time.perf_counter() - start
+        partial = getattr(exc, "partial", None)  # the steps it took before it failed (solver.simulate)
+        row.steps = int(partial.info.get("steps", 0)) if partial is not None else 0
         return row
     row.wall_time_s = time.perf_counter() - start
     row.final_tip_m, row.final_width_m = result.final_tip_m, result.final_width_m

@@ -218,3 +218,24 @@ def test_a_range_reaching_outside_the_keys_allowed_values_is_refused(tmp_path, c
     assert len(err) == 1 and err[0].startswith(f"pysph2d: error: {field}: "), err
     assert not (tmp_path / "out").exists()
     assert load_sweep(write(tmp_path, text)).runs == 8  # the same file with its ranges inside: accepted
+
+
+def test_a_failed_runs_row_keeps_the_steps_it_took(monkeypatch):
+    """A run that fails part-way (left the DEM, went unstable) records the steps it took before failing, from
+    the partial result the solver attaches; the row said 0 steps."""
+    from types import SimpleNamespace
+
+    from pysph2d import solver
+    from pysph2d.case import load_case
+    from pysph2d.ensembles.sweep import run_one
+    from pysph2d.errors import SimulationError
+
+    def fails_at_step_17(case, **kwargs):
+        exc = SimulationError("a particle left the terrain", 0.34)
+        exc.partial = SimpleNamespace(info={"steps": 17})  # type: ignore[attr-defined]
+        raise exc
+
+    monkeypatch.setattr(solver, "simulate", fails_at_step_17)
+    case = load_case(EXAMPLES / "cola_A_W67.toml")
+    row = run_one((case, {}, (), 0, None))
+    assert row.status == "failed" and row.steps == 17 and "at t = 0.34 s" in row.reason
