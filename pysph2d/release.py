@@ -254,28 +254,31 @@ def _polygon(spec: ReleaseSpec, terrain: Terrain, d: float, base: Path) -> Relea
 
 
 def _raster(spec: ReleaseSpec, terrain: Terrain, d: float, base: Path) -> Release:
-    """Particles on the lattice over a thickness raster's extent, each column the bilinear thickness
-    (no data: none) lifted to the vertical; the expected volume is the raster's own sum of h x cell
-    area x sec theta."""
-    from scipy.interpolate import RegularGridInterpolator
-
+    """Particles on the lattice over a thickness raster's extent, each column the thickness of the raster
+    cell holding it (no data: none; a pixel's value holds over its whole cell, as AvaFrame reads it)
+    lifted to the vertical; the expected volume is the raster's own sum of h x cell area x sec theta,
+    and a mismatch beyond the lattice's tolerance (outline perimeter x spacing x thickness) is refused."""
     from .georaster import read_raster
     from .polygons import outline_of
 
+    name = Path(spec.file).name
     raster = read_raster(base / spec.file, "release.file")
     g = raster.grid
     if g.crs_wkt and terrain.crs_wkt:
         from rasterio.crs import CRS
 
         if CRS.from_wkt(g.crs_wkt) != CRS.from_wkt(terrain.crs_wkt):
-            raise CaseError("release.file", f"{Path(spec.file).name} is not in the DEM's CRS; reproject it first")
+            raise CaseError("release.file", f"{name} is not in the DEM's CRS; reproject it first")
     h = np.where(np.isfinite(raster.values) & (raster.values > 0), raster.values, 0.0)
     if not h.any():
-        raise CaseError("release.file", f"{Path(spec.file).name} holds no positive thickness")
-    interp = RegularGridInterpolator((g.y, g.x), h, bounds_error=False, fill_value=0.0)
+        raise CaseError("release.file", f"{name} holds no positive thickness")
     half_x, half_y = 0.5 * g.dx, 0.5 * g.dy
     x, y = _on_lattice(terrain, (g.x[0] - half_x, g.y[0] - half_y, g.x[-1] + half_x, g.y[-1] + half_y), d)
-    hp = interp(np.column_stack([y, x]))
+    i = np.floor((x - (g.x0 - half_x)) / g.dx).astype(int)
+    j = np.floor((y - (g.y0 - half_y)) / g.dy).astype(int)
+    on = (i >= 0) & (i < g.nx) & (j >= 0) & (j < g.ny)
+    hp = np.zeros(x.size)
+    hp[on] = h[j[on], i[on]]
     keep = hp > 0
     x, y, hp = x[keep], y[keep], hp[keep]
     gx, gy = np.meshgrid(g.x, g.y)
@@ -283,7 +286,7 @@ def _raster(spec: ReleaseSpec, terrain: Terrain, d: float, base: Path) -> Releas
     expected = float(np.sum(h[wet] * _sec(terrain, gx[wet], gy[wet])) * g.dx * g.dy)
     outline = outline_of(wet, g.x0, g.y0, g.dx, g.dy)
     front = float(gx[wet].max()) if math.isnan(spec.front_x_m) else spec.front_x_m
-    return Release(
+    rel = Release(
         x,
         y,
         hp * _sec(terrain, x, y) * d * d,
@@ -292,3 +295,14 @@ def _raster(spec: ReleaseSpec, terrain: Terrain, d: float, base: Path) -> Releas
         expected_volume_m3=expected,
         outline=outline,
     )
+    released = float(rel.volume.sum())
+    sec_max = float(_sec(terrain, gx[wet], gy[wet]).max())
+    tolerance = outline.length * d * float(h.max()) * sec_max
+    if abs(released - expected) > tolerance:
+        raise CaseError(
+            "release.file",
+            f"{name}: the particles hold {released:.6g} m3 but the raster {expected:.6g} m3, more than the "
+            f"lattice's tolerance {tolerance:.3g} m3 (perimeter x spacing x thickness): an area is too thin "
+            f"for numerics.particle_spacing_m = {d:g} m",
+        )
+    return rel

@@ -38,3 +38,25 @@ def test_fewer_particles_than_the_minimum_are_refused_naming_the_spacing():
         CaseError, match=rf"^numerics.particle_spacing_m: must give the release at least {MIN_PARTICLES}"
     ):
         _released(case.replace(numerics={"particle_spacing_m": coarse}))
+
+
+def test_a_thickness_raster_release_keeps_its_volume_on_a_finer_lattice(tmp_path):
+    """Each pixel's thickness holds over its whole cell: at half the raster's cell size the particles carry
+    the volume of a raster cropped to the release (bilinear between pixel centres lost its outer half-cell
+    rim, -28 % here, unrefused)."""
+    import numpy as np
+
+    from pysph2d.georaster import RasterGrid, write_raster
+    from tests.helpers import SITE_X0_M, SITE_Y0_M, plane_site_case, write_plane_tif
+
+    write_plane_tif(tmp_path / "dem.tif", slope_deg=20.0)
+    h = np.full((5, 10), 0.06)  # 10 x 5 cells of 4 cm, wet up to the raster's edges: 0.08 m2
+    write_raster(tmp_path / "h.tif", RasterGrid(SITE_X0_M + 0.1, SITE_Y0_M + 0.1, 0.04, 0.04, 10, 5), h)
+    data = plane_site_case("dem.tif")
+    data["release"] = {"kind": "raster", "file": "h.tif"}
+    data["numerics"]["particle_spacing_m"] = 0.02
+    rel = _released(case_from_dict(data, base_dir=tmp_path))
+    sec = 1.0 / math.cos(math.radians(20.0))
+    assert rel.expected_volume_m3 == pytest.approx(0.06 * 0.08 * sec, rel=1e-9)
+    assert rel.volume.sum() == pytest.approx(rel.expected_volume_m3, rel=1e-6)
+    assert rel.x.size == 200
