@@ -269,7 +269,8 @@ def _maps(items: Any, base_dir: Path, case: Case) -> tuple[MapObservable, ...]:
 
     if not isinstance(items, list):
         raise CaseError("map", "must be an array of tables [[map]] with kind, file and sigma")
-    crs = make_terrain(case.terrain, case.base_dir).crs_wkt if items else ""
+    terrain = make_terrain(case.terrain, case.base_dir) if items else None
+    crs = terrain.crs_wkt if terrain is not None else ""
     out, seen = [], set()
     for k, item in enumerate(items):
         where = f"map[{k}]"
@@ -303,6 +304,8 @@ def _maps(items: Any, base_dir: Path, case: Case) -> tuple[MapObservable, ...]:
         else:
             data = read_raster(path, f"{where}.file")
             _same_crs(data.grid.crs_wkt, crs, f"{where}.file", Path(file).name)
+        if terrain is not None:
+            _on_dem(data, terrain, f"{where}.file", Path(file).name)
         sigma = values.get("sigma_m", values.get("sigma_m2", math.nan))
         out.append(MapObservable(kind, str(path), sigma, data, values.get("value_m", math.nan)))
     return tuple(out)
@@ -377,6 +380,27 @@ def _uncertainty(table: Any) -> dict[str, float]:
             raise CaseError(where, f"must be a relative uncertainty in [0, 1), got {value}")
         out[key] = value
     return out
+
+
+def _on_dem(data: Any, terrain: Any, where: str, name: str) -> None:
+    """A measured map must overlap the DEM: one wholly off it is in another CRS than the file says (a file
+    without a CRS is read in the DEM's; degrees on a metre DEM land thousands of km away)."""
+    import shapely
+
+    if hasattr(data, "grid"):
+        g = data.grid
+        bounds = (g.x0 - 0.5 * g.dx, g.y0 - 0.5 * g.dy, g.x0 + (g.nx - 0.5) * g.dx, g.y0 + (g.ny - 0.5) * g.dy)
+    else:
+        bounds = data.bounds
+    dem = shapely.box(terrain.x0, terrain.y0, terrain.x1, terrain.y1)
+    if not shapely.box(*bounds).intersects(dem):
+        x0, y0, x1, y1 = bounds
+        raise CaseError(
+            where,
+            f"{name} lies wholly off the DEM (its x in [{x0:.6g}, {x1:.6g}], y in [{y0:.6g}, {y1:.6g}]; the DEM's "
+            f"x in [{terrain.x0:.9g}, {terrain.x1:.9g}], y in [{terrain.y0:.9g}, {terrain.y1:.9g}] m): give the "
+            "file its CRS (a file without one is read in the DEM's)",
+        )
 
 
 def _same_crs(raster_wkt: str, dem_wkt: str, where: str, name: str) -> None:

@@ -110,6 +110,23 @@ def test_bad_map_observables_are_refused_naming_the_field(tmp_path):
             load_measurements(tmp_path / "bad.toml")
 
 
+def test_a_measured_map_wholly_off_the_dem_is_refused(tmp_path):
+    """An outline without a CRS in lon/lat on a metre DEM was taken in the DEM's CRS and compared (an outline
+    distance of about 6e5 m, unrefused); a map that does not overlap the DEM is refused naming it."""
+    import pyogrio
+    from rasterio.warp import transform_geom
+
+    _site(tmp_path)
+    text = (tmp_path / "m.toml").read_text()
+    square = shapely.box(X0 + 0.4, Y0 + 0.2, X0 + 1.2, Y0 + 0.6)
+    lonlat = shapely.geometry.shape(transform_geom(SITE_CRS, "EPSG:4326", shapely.geometry.mapping(square)))
+    wkb = np.array([shapely.to_wkb(lonlat)], dtype=object)
+    pyogrio.raw.write(tmp_path / "deg.shp", wkb, [], [], geometry_type="Polygon", crs=None, driver="ESRI Shapefile")
+    (tmp_path / "bad.toml").write_text(text.replace('file = "outline.geojson"', 'file = "deg.shp"'))
+    with pytest.raises(CaseError, match=r"^map\[0\].file: deg.shp lies wholly off the DEM .*give the file its CRS"):
+        load_measurements(tmp_path / "bad.toml")
+
+
 def test_a_site_run_is_read_back_from_the_run_cache(tmp_path, monkeypatch):
     """A site set's runs were never cached (each site diagnosis ran them all again); the entry gives the
     same maps and grid, bit for bit, and a failed run keeps its reason."""
