@@ -139,7 +139,11 @@ def _on_grid(maps: HazardMaps, values: np.ndarray, obs: MapObservable, method: s
     from scipy.interpolate import RegularGridInterpolator
 
     g, m = obs.data.grid, maps.grid
-    if (g.nx, g.ny) == (m.nx, m.ny) and math.isclose(g.x0, m.x0) and math.isclose(g.y0, m.y0):
+    # the same nodes: origin and steps to 1e-6 of a step (a DEM's steps read from large coordinates are
+    # rounded to about 1e-9 of a step)
+    tol = 1e-6 * min(m.dx, m.dy)
+    same = all(math.isclose(getattr(g, k), getattr(m, k), rel_tol=0.0, abs_tol=tol) for k in ("x0", "y0", "dx", "dy"))
+    if (g.nx, g.ny) == (m.nx, m.ny) and same:
         return values
     interp = RegularGridInterpolator((m.y, m.x), values, method=method, bounds_error=False, fill_value=0.0)
     gx, gy = np.meshgrid(g.x, g.y)

@@ -127,6 +127,26 @@ def test_a_measured_map_wholly_off_the_dem_is_refused(tmp_path):
         load_measurements(tmp_path / "bad.toml")
 
 
+def test_a_measured_raster_of_another_cell_size_is_sampled_not_read_node_by_node(tmp_path):
+    """A deposit raster with the DEM's first node and node counts but 4 cm cells (the DEM's 2 cm) was
+    compared node by node with the model's map, as if on the DEM's grid; it is sampled at its own nodes."""
+    from pysph2d.georaster import RasterGrid, write_raster
+
+    terrain, _ = _site(tmp_path)
+    grid = RasterGrid(terrain.x0, terrain.y0, 2 * terrain.dx, 2 * terrain.dy, terrain.nx, terrain.ny, terrain.crs_wkt)
+    gx, gy = np.meshgrid(grid.x, grid.y)  # every other node of the DEM's, and as many beyond it
+    write_raster(tmp_path / "coarse.tif", grid, np.where((gx < X0 + 0.39) & (gy < Y0 + 0.19), 0.1, 0.0))
+    text = (tmp_path / "m.toml").read_text().replace("deposit.tif", "coarse.tif")
+    (tmp_path / "coarse.toml").write_text(text)
+    mset = load_measurements(tmp_path / "coarse.toml")
+    shape = (terrain.ny, terrain.nx)
+    i, j = np.meshgrid(np.arange(terrain.nx), np.arange(terrain.ny))
+    dep = np.where((i < 20) & (j < 10), 0.1, 0.0)  # x < x0 + 0.4 m, y < y0 + 0.2 m: the measured block
+    maps = HazardMaps(terrain_grid(terrain), dep, np.zeros(shape), np.zeros(shape), dep, np.ones(shape), 0.001)
+    terms = {t.kind: t for t in misfit_terms(SiteRun(maps), mset)}
+    assert terms["deposit_raster"].value == pytest.approx(0.0, abs=1e-9)
+
+
 def test_a_site_run_is_read_back_from_the_run_cache(tmp_path, monkeypatch):
     """A site set's runs were never cached (each site diagnosis ran them all again); the entry gives the
     same maps and grid, bit for bit, and a failed run keeps its reason."""
