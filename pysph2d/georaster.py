@@ -129,6 +129,8 @@ def read_raster(path: str | Path, where: str) -> Raster:
                 if src.count < 1:
                     raise CaseError(where, f"{path.name} has no raster band")
                 masked = src.read(1, masked=True)
+                # a band's scale and offset (an int16 DEM in decimetres: scale 0.1) make its values physical
+                scale, offset = float(src.scales[0] or 1.0), float(src.offsets[0] or 0.0)
                 t = tuple(float(v) for v in tuple(src.transform)[:6])
                 crs = src.crs.to_wkt() if src.crs is not None else ""
                 _check_metres(src.crs, path.name, where)
@@ -142,7 +144,7 @@ def read_raster(path: str | Path, where: str) -> Raster:
     except RasterioIOError as exc:
         reason = " ".join(str(exc).split())[:160]
         raise CaseError(where, f"{path.name} is not a raster GDAL can read ({reason})") from None
-    values = np.ma.filled(masked.astype(float), np.nan)
+    values = np.ma.filled(masked.astype(float) * scale + offset, np.nan)
     if values.ndim != 2 or min(values.shape) < 2:
         raise CaseError(where, f"{path.name}: a raster of at least 2 x 2 nodes is needed, got shape {values.shape}")
     arr, grid = _orient(values, t, path.name, where)

@@ -110,6 +110,25 @@ def test_nodata_is_read_as_missing_and_kept_in_a_dem(tmp_path):
     assert terrain.off_dem(np.array([400020.0]), np.array([5000116.0]))[0]
 
 
+def test_a_bands_scale_and_offset_make_its_heights_physical(tmp_path):
+    """An int16 DEM in decimetres (scale 0.1, offset 100 m), as survey offices ship them: read in metres.
+    Its raw integers were taken as metres (heights and slopes ten times too large, no warning)."""
+    t = ORIENTATIONS["north_up"]
+    with rasterio.open(
+        tmp_path / "dm.tif", "w", driver="GTiff", width=5, height=4, count=1, dtype="int16",
+        transform=t, crs=UTM32N, nodata=-32768,
+    ) as dst:  # fmt: skip
+        raw = np.arange(20, dtype=np.int16).reshape(4, 5) * 10 + 14000
+        raw[0, 4] = -32768
+        dst.write(raw, 1)
+        dst.scales, dst.offsets = (0.1,), (100.0,)
+    raster = read_raster(tmp_path / "dm.tif", "terrain.file")
+    expect = raw[::-1].astype(float) * 0.1 + 100.0  # north-up file: rows south to north
+    expect[-1, -1] = np.nan  # the no-data pixel stays missing, not -3176.8 m
+    np.testing.assert_allclose(raster.values, expect, rtol=1e-12)
+    assert np.isnan(raster.values[-1, -1]) and raster.values[0, 0] == pytest.approx(1500.0 + 0.1 * 150)
+
+
 @pytest.mark.parametrize("suffix", [".tif", ".asc"])
 def test_written_rasters_read_back_on_the_same_grid_and_crs(tmp_path, suffix):
     from rasterio.crs import CRS
