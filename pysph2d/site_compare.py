@@ -185,14 +185,17 @@ def misfit_terms(run: SiteRun, mset: MeasurementSet) -> list[MisfitTerm]:
         if obs.kind == "outline":
             value = outline_distance(model_outline(maps), obs.data, maps.grid.dx)
         elif obs.kind == "deposit_raster":
+            # a no-data node (a LiDAR gap, outside the survey) was not measured: left out, not taken as 0 m
+            seen = np.isfinite(obs.data.values)
             measured = np.nan_to_num(obs.data.values, nan=0.0)
             model = _on_grid(maps, maps.deposit_thickness_m, obs, "linear")
-            wet = (measured > maps.threshold_m) | (model > maps.threshold_m)
+            wet = seen & ((measured > maps.threshold_m) | (model > maps.threshold_m))
             value = float(np.sqrt(np.mean((model[wet] - measured[wet]) ** 2))) if wet.any() else 0.0
         elif obs.kind == "affected_raster":
+            seen = np.isfinite(obs.data.values)
             measured_hit = np.nan_to_num(obs.data.values, nan=0.0) > 0
             model_hit = _on_grid(maps, maps.affected.astype(float), obs, "nearest") > 0.5
-            value = float(np.sum(measured_hit ^ model_hit) * cell)
+            value = float(np.sum(seen & (measured_hit ^ model_hit)) * cell)
         else:
             gx, gy = node_xy(maps)
             hit = maps.affected

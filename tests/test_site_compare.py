@@ -167,3 +167,29 @@ def test_a_site_run_is_read_back_from_the_run_cache(tmp_path, monkeypatch):
         np.testing.assert_array_equal(getattr(again.maps, name), getattr(first.maps, name))
     assert again.maps.threshold_m == first.maps.threshold_m
     assert _decode(_encode(SiteRun(None, "left the DEM"))) == SiteRun(None, "left the DEM")
+
+
+def test_a_measured_rasters_no_data_nodes_are_left_out(tmp_path):
+    """A LiDAR gap (no-data nodes) inside the deposit was read as 0 m of deposit (and as not affected): the
+    model's deposit there counted as misfit. Not measured is not zero: the nodes are left out of the terms."""
+    from pysph2d.georaster import RasterGrid, write_raster
+
+    terrain, _ = _site(tmp_path)
+    grid = RasterGrid(terrain.x0, terrain.y0, terrain.dx, terrain.dy, terrain.nx, terrain.ny, terrain.crs_wkt)
+    i, j = np.meshgrid(np.arange(terrain.nx), np.arange(terrain.ny))
+    dep = np.where((i < 20) & (j < 10), 0.1, 0.0)
+    gap = (i >= 5) & (i < 10) & (j < 10)  # a strip of the deposit the survey missed
+    write_raster(tmp_path / "gappy.tif", grid, np.where(gap, np.nan, dep))
+    write_raster(tmp_path / "gappy_hit.tif", grid, np.where(gap, np.nan, (dep > 0).astype(float)))
+    text = (
+        (tmp_path / "m.toml").read_text().replace("deposit.tif", "gappy.tif").replace("affected.tif", "gappy_hit.tif")
+    )
+    (tmp_path / "gappy.toml").write_text(text)
+    mset = load_measurements(tmp_path / "gappy.toml")
+    assert np.isnan(mset.maps[[m.kind for m in mset.maps].index("deposit_raster")].data.values).sum() == gap.sum()
+    shape = (terrain.ny, terrain.nx)
+    arrival = np.where(dep > 0, 1.0, np.nan)  # wet where the deposit is: the model's affected area is the block
+    maps = HazardMaps(terrain_grid(terrain), dep, np.zeros(shape), np.zeros(shape), dep, arrival, 0.001)
+    terms = {t.kind: t for t in misfit_terms(SiteRun(maps), mset)}
+    assert terms["deposit_raster"].value == pytest.approx(0.0, abs=1e-12)
+    assert terms["affected_raster"].value == pytest.approx(0.0, abs=1e-12)
