@@ -242,12 +242,19 @@ def _polygon(spec: ReleaseSpec, terrain: Terrain, d: float, base: Path) -> Relea
         expected_volume_m3=expected,
         outline=union,
     )
+    return _volume_kept(rel, tolerance, d, name, "the areas")
+
+
+def _volume_kept(rel: Release, tolerance: float, d: float, name: str, source: str) -> Release:
+    """The release, when its particles hold the volume of `source` (the areas, the raster) within the
+    lattice's tolerance (outline perimeter x spacing x thickness); else a CaseError: an area too thin for
+    the spacing."""
     released = float(rel.volume.sum())
-    if abs(released - expected) > tolerance:
+    if abs(released - rel.expected_volume_m3) > tolerance:
         raise CaseError(
             "release.file",
-            f"{name}: the particles hold {released:.6g} m3 but the areas {expected:.6g} m3, more than the "
-            f"lattice's tolerance {tolerance:.3g} m3 (perimeter x spacing x thickness): an area is too thin "
+            f"{name}: the particles hold {released:.6g} m3 but {source} {rel.expected_volume_m3:.6g} m3, more than "
+            f"the lattice's tolerance {tolerance:.3g} m3 (perimeter x spacing x thickness): an area is too thin "
             f"for numerics.particle_spacing_m = {d:g} m",
         )
     return rel
@@ -295,14 +302,5 @@ def _raster(spec: ReleaseSpec, terrain: Terrain, d: float, base: Path) -> Releas
         expected_volume_m3=expected,
         outline=outline,
     )
-    released = float(rel.volume.sum())
-    sec_max = float(_sec(terrain, gx[wet], gy[wet]).max())
-    tolerance = outline.length * d * float(h.max()) * sec_max
-    if abs(released - expected) > tolerance:
-        raise CaseError(
-            "release.file",
-            f"{name}: the particles hold {released:.6g} m3 but the raster {expected:.6g} m3, more than the "
-            f"lattice's tolerance {tolerance:.3g} m3 (perimeter x spacing x thickness): an area is too thin "
-            f"for numerics.particle_spacing_m = {d:g} m",
-        )
-    return rel
+    tolerance = outline.length * d * float(h.max()) * float(_sec(terrain, gx[wet], gy[wet]).max())
+    return _volume_kept(rel, tolerance, d, name, "the raster")
