@@ -60,3 +60,23 @@ def test_a_thickness_raster_release_keeps_its_volume_on_a_finer_lattice(tmp_path
     assert rel.expected_volume_m3 == pytest.approx(0.06 * 0.08 * sec, rel=1e-9)
     assert rel.volume.sum() == pytest.approx(rel.expected_volume_m3, rel=1e-6)
     assert rel.x.size == 200
+
+
+def test_a_release_whose_particles_miss_its_volume_is_refused():
+    """The lattice's tolerance (perimeter x spacing x thickness) for polygon and raster releases alike: within
+    it the release is kept, beyond it one line naming the file, the source and the spacing."""
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from pysph2d.errors import CaseError
+    from pysph2d.release import _volume_kept
+
+    rel = SimpleNamespace(volume=np.full(10, 1.0), expected_volume_m3=10.5)
+    assert _volume_kept(rel, 0.6, 2.5, "h.tif", "the raster") is rel  # type: ignore[arg-type]
+    words = (
+        r"^release.file: h.tif: the particles hold 10 m3 but the raster 10.5 m3, more than the lattice's "
+        r"tolerance 0.4 m3 .* numerics.particle_spacing_m = 2.5 m$"
+    )
+    with pytest.raises(CaseError, match=words):
+        _volume_kept(rel, 0.4, 2.5, "h.tif", "the raster")  # type: ignore[arg-type]
