@@ -181,19 +181,19 @@ def misfit_terms(run: SiteRun, mset: MeasurementSet) -> list[MisfitTerm]:
             terms.append(MisfitTerm(obs.kind, math.inf, obs.sigma))
             continue
         maps = run.maps
-        cell = obs.data.grid.dx * obs.data.grid.dy if obs.kind.endswith("_raster") else 0.0
+        if obs.kind.endswith("_raster"):
+            cell = obs.data.grid.dx * obs.data.grid.dy
+            # a no-data node (a LiDAR gap, outside the survey) was not measured: left out, not taken as 0
+            seen = np.isfinite(obs.data.values)
+            measured = np.nan_to_num(obs.data.values, nan=0.0)
         if obs.kind == "outline":
             value = outline_distance(model_outline(maps), obs.data, maps.grid.dx)
         elif obs.kind == "deposit_raster":
-            # a no-data node (a LiDAR gap, outside the survey) was not measured: left out, not taken as 0 m
-            seen = np.isfinite(obs.data.values)
-            measured = np.nan_to_num(obs.data.values, nan=0.0)
             model = _on_grid(maps, maps.deposit_thickness_m, obs, "linear")
             wet = seen & ((measured > maps.threshold_m) | (model > maps.threshold_m))
             value = float(np.sqrt(np.mean((model[wet] - measured[wet]) ** 2))) if wet.any() else 0.0
         elif obs.kind == "affected_raster":
-            seen = np.isfinite(obs.data.values)
-            measured_hit = np.nan_to_num(obs.data.values, nan=0.0) > 0
+            measured_hit = measured > 0
             model_hit = _on_grid(maps, maps.affected.astype(float), obs, "nearest") > 0.5
             value = float(np.sum(seen & (measured_hit ^ model_hit)) * cell)
         else:

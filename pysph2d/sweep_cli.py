@@ -20,7 +20,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     """Run a case over sampled material, effect and numerics values; write runs.csv and sweep.json (with
     saltelli sampling the Sobol indices, for a DEM case the exceedance maps)."""
     from .ensembles import open_ensemble, scheduler_address
-    from .ensembles.sweep import load_sweep, previous_rows, run_sweep, write_sweep
+    from .ensembles.sweep import failed_runs, load_sweep, previous_rows, run_sweep, write_sweep
     from .errors import CaseError, SimulationError
     from .guard import check_out_dir, critical, write_text_atomic
     from .output import FAILED_FILE
@@ -59,7 +59,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     if rasters:  # a DEM case's per-cell maps (pysph2d.ensembles.sweep.write_sweep_maps)
         names += f", {len(rasters)} rasters in {rasters[0].parent.name}/"
     print(f"{len(rows) - len(bad)} of {len(rows)} runs done, {len(bad)} failed -> {names} in {out}")
-    failed = sum(r.status in ("failed", "error") for r in rows)
+    failed = failed_runs(rows)
     if rasters and failed:
         print(MAPS_WITHOUT_FAILED.format(ok=len(rows) - len(bad), failed=failed))
     if bad and len(bad) == len(rows):

@@ -46,7 +46,7 @@ import shutil
 import tempfile
 import time
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -489,17 +489,14 @@ def previous_rows(sweep: Sweep, out: Path) -> dict[int, RunRow]:
         with np.load(out / DONE_MAPS) as npz:
             maps = {k: npz[k] for k in npz.files}
     design = sweep.design()
-    floats = ("final_tip_m", "final_width_m", "stop_time_s", "wall_time_s", *SITE_FIELDS)
     rows: dict[int, RunRow] = {}
     try:
         for rec in records:
             k, status = int(rec["run"]), rec["status"]
             if status not in KEPT or (sweep.has_maps and status == "ok" and str(k) not in maps):
                 continue
-            row = RunRow(k, dict(design[k]), status, rec["reason"], steps=int(rec["steps"]))
-            for name in floats:
-                if name in rec:
-                    setattr(row, name, float(rec[name]))
+            cells = {name: FIELD_TYPES[name](text) for name, text in rec.items() if name in FIELD_TYPES}
+            row = RunRow(k, dict(design[k]), **cells)
             row.map = maps.get(str(k)) if status == "ok" else None
             rows[k] = row
     except (KeyError, ValueError, IndexError) as exc:
@@ -509,6 +506,16 @@ def previous_rows(sweep: Sweep, out: Path) -> dict[int, RunRow]:
 
 CSV_FIELDS = ("status", "final_tip_m", "final_width_m", "stop_time_s", "steps", "wall_time_s", "reason")
 SITE_FIELDS = ("runout_m", "travel_angle_deg", "affected_area_m2", "deposit_volume_m3")  # DEM cases only
+# each runs.csv column's type (str, int or float: RunRow's defaults), to read a row back (_cell's inverse)
+FIELD_TYPES: dict[str, Callable[[str], Any]] = {
+    f.name: type(f.default) for f in dataclasses.fields(RunRow) if f.name in (*CSV_FIELDS, *SITE_FIELDS)
+}
+
+
+def failed_runs(rows: Sequence[RunRow]) -> int:
+    """Runs that failed in the model or the task (not a bad input, not one left unrun): a DEM sweep's maps
+    leave them out, and a run that left the DEM is the farthest-reaching."""
+    return sum(r.status in ("failed", "error") for r in rows)
 
 
 def _cell(v: Any) -> str:
@@ -604,11 +611,10 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
         written += files
         # every file of maps/, the ESRI grids' .prj beside them included (a GIS user copies them together)
         names = sorted(f.name for f in (out / MAPS_DIR).iterdir()) if files else []
-        failed = sum(r.status in ("failed", "error") for r in rows)  # e.g. left the DEM: far-reaching runs
         summary["maps"] = {
             "thresholds_m": list(sweep.thresholds_m),
             "runs_used": used,
-            "runs_failed_not_used": failed,
+            "runs_failed_not_used": failed_runs(rows),
             "files": names,
         }
     elif (out / MAPS_DIR).is_dir():  # an earlier DEM sweep's maps (--overwrite) are not this flume sweep's
