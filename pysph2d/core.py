@@ -511,11 +511,16 @@ def _kernel_id(fn: str, kernel: str) -> int:
     return KERNEL_IDS[kernel]
 
 
+def _one_length(fn: str, **arrays: Any) -> None:
+    """The per-particle (or per-column) arrays of one call have one length."""
+    sizes = {name: np.size(a) for name, a in arrays.items()}
+    if len(set(sizes.values())) > 1:
+        raise ValueError(f"{fn}: {', '.join(sizes)} must have one length, got {sizes}")
+
+
 def _particles(fn: str, x: np.ndarray, y: np.ndarray, volume: np.ndarray, radius: np.ndarray, kernel: str) -> int:
     """Check the particle arguments of a kernel sum (same lengths, volume >= 0, radius > 0); the kernel id."""
-    sizes = {name: np.size(a) for name, a in (("x", x), ("y", y), ("volume", volume), ("radius", radius))}
-    if len(set(sizes.values())) > 1:
-        raise ValueError(f"{fn}: x, y, volume and radius must have one length, got {sizes}")
+    _one_length(fn, x=x, y=y, volume=volume, radius=radius)
     _in_range(fn, "volume", volume, ">= 0")
     _in_range(fn, "radius", radius, "> 0")
     return _kernel_id(fn, kernel)
@@ -684,9 +689,7 @@ POSITIVE = ("h", "hb_n")  # the rheology's arguments that must be > 0 (the other
 
 def _layers(fn: str, **arrays: np.ndarray) -> None:
     """Check the rheology's per-column arguments: one length, h and hb_n > 0, the rest >= 0, all finite."""
-    sizes = {name: np.size(a) for name, a in arrays.items()}
-    if len(set(sizes.values())) > 1:
-        raise ValueError(f"{fn}: the arrays must have one length, got {sizes}")
+    _one_length(fn, **arrays)
     for name, arr in arrays.items():
         _in_range(fn, name, arr, "> 0" if name in POSITIVE else ">= 0")
 
