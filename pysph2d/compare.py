@@ -114,6 +114,20 @@ def kernel_note(case: Case) -> str | None:
     )
 
 
+LAB_TIME_NOTE_S = 60.0  # a laboratory flume test is over in seconds (the paper's: 3 s); times beyond are likely ms
+
+
+def time_note(mset: MeasurementSet) -> str | None:
+    """A note for a set on the laboratory flume or plane whose times reach beyond LAB_TIME_NOTE_S: milliseconds
+    in a time_s column, most likely (the model would run that long)."""
+    if mset.case.terrain.kind not in ("flume", "plane") or mset.max_time_s <= LAB_TIME_NOTE_S:
+        return None
+    return (
+        f"note: the set's times reach {mset.max_time_s:g} s on the laboratory {mset.case.terrain.kind}, where a test "
+        f"is over in seconds, and the model runs that long; if they are milliseconds, name the column time_ms"
+    )
+
+
 def model_case(mset: MeasurementSet, particle_spacing_m: float | None = None, **numerics: Any) -> Case:
     """The set's case, run long enough for its observables (and at a chosen spacing if given)."""
     end = max(mset.max_time_s + 2.0 * mset.time_origin_uncertainty_s + 0.1, 1.0)

@@ -33,7 +33,9 @@ def spacing_m(text: str) -> float:
 
 def _cmd_compare(args: argparse.Namespace) -> int:
     """Run the model for a measurement set's material and write figures, metrics and where it fails."""
-    from .compare import compare, kernel_note, model_case, plot_comparison
+    import sys
+
+    from .compare import compare, kernel_note, model_case, plot_comparison, time_note
     from .core import single_thread
     from .effects import load_plugin, parse_effect_args
     from .measurements import load_measurements
@@ -45,6 +47,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if mset.maps:  # a real site's outline and rasters (pysph2d.site_compare)
         return _compare_site(args, mset, effects)
     case = model_case(mset, args.particle_spacing)
+    note = time_note(mset)
+    if note:  # before the model runs that long, so that the user can stop and rename the column
+        print(note, file=sys.stderr, flush=True)
     single_thread()
     out, comps = _comparisons(args, mset, case, effects, compare, plot_comparison)
     for label, c in comps:
@@ -229,7 +234,7 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     """Fit the base model and each candidate effect; name the missing effect or say none is found."""
     import sys
 
-    from .compare import kernel_note, plot_comparison
+    from .compare import kernel_note, plot_comparison, time_note
     from .diagnose import (
         QUICK_SETTINGS,
         FitSettings,
@@ -265,9 +270,9 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
         scheduler=scheduler_address(args.scheduler),
     )
     check_spacings(mset, settings)
-    note = kernel_note(mset.case)
-    if note:  # before the minutes of fits, so that the user can stop and set k; again with the verdict
-        print(note, file=sys.stderr, flush=True)
+    for note in (kernel_note(mset.case), time_note(mset)):
+        if note:  # before the minutes of fits, so that the user can stop and set k; again with the verdict
+            print(note, file=sys.stderr, flush=True)
     # absolute paths: the workers (Dask's may have another working folder) read the set and the plug-ins
     plugins = [str(Path(p).resolve()) for p in args.plugin or ()]
     diag = diagnose(Path(mset.path).resolve(), names, settings, plugins=plugins)

@@ -13,7 +13,8 @@
     yield_stress_pa = 0.2
     [[observable]]
     kind = "tip"                      # tip | width: time_s,value_m,sigma_m ; deposit: distance_m,value_m,sigma_m
-    file = "tip.csv"
+    file = "tip.csv"                  # (the unit is in each column's name: time_ms, value_mm, sigma_cm, ... are
+                                      #  read too, and converted to SI)
     [[map]]                           # a real site (the case must be given): outline (polygon file, sigma_m
     kind = "outline"                  # outline distance), deposit_raster (sigma_m thickness), affected_raster
     file = "outline.geojson"          # (sigma_m2 area), runout_path (a polyline file, value_m, sigma_m);
@@ -42,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from .case import DENSITY_RANGE_KG_M3, Case, EffectSpec, effect_specs, load_case
-from .errors import CaseError, first_repeat
+from .errors import CaseError
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_CASE = DATA_DIR / "cola_flume.toml"
@@ -254,7 +255,7 @@ def _on_the_bed(observables: Sequence[Observable], case: Case) -> None:
                 raise CaseError(
                     f"observable[{k}].{column}",
                     f"{what} of {values[r]:g} m (row {r + 1} of {Path(ob.file).name}) does not fit the {t.kind}: "
-                    f"at most {limit:g} m ({of}); are these mm or cm?",
+                    f"at most {limit:g} m ({of}); are these mm or cm? (then name the column {column[:-2]}_mm or _cm)",
                 )
 
 
@@ -468,29 +469,64 @@ def _csv_rows(path: Path, where: str) -> tuple[list[list[str]], list[int]]:
     return rows, numbers
 
 
-def _read_csv(kind: str, path: Path, where: str) -> Observable:
-    """Read columns <axis>,value_m,sigma_m; strictly increasing axis, finite values >= -6 sigma, sigma > 0."""
-    columns = (KINDS[kind], "value_m", "sigma_m")
-    rows, line_of = _csv_rows(path, where)
-    if not rows:
-        raise CaseError(where, f"{path.name} is empty; expected the header {','.join(columns)}")
-    header = [c.strip() for c in rows[0]]
-    twice = first_repeat(header)
-    if twice is not None and header[twice[0]]:  # empty names are reported as such below
-        raise CaseError(
-            where, f"{path.name}: column {header[twice[0]]} given twice; give each of {','.join(columns)} once"
-        )
-    missing = [c for c in columns if c not in header]
-    # an empty name (a trailing comma, as spreadsheets export) was listed as nothing: "unknown: none"
-    extra = [c or f"an empty name in column {k + 1}" for k, c in enumerate(header) if c not in columns]
+# the units a measurement CSV may give each column in, named in the column (time_ms, value_mm, ...): factor to SI
+TIME_UNITS = {"s": 1.0, "ms": 1e-3}
+LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
+
+
+def _column_units(kind: str) -> list[tuple[str, dict[str, float]]]:
+    """Each column of a kind's CSV file, in order (axis, value, sigma): its name and the units it may be in."""
+    axis = KINDS[kind].rsplit("_", 1)[0]
+    return [(axis, TIME_UNITS if axis == "time" else LENGTH_UNITS), ("value", LENGTH_UNITS), ("sigma", LENGTH_UNITS)]
+
+
+def _column_names(kind: str) -> str:
+    """`time_s,value_m,sigma_m (time in s or ms; value and sigma in m, cm or mm: e.g. time_ms)`, for messages."""
+    cols = _column_units(kind)
+    si = ",".join(f"{b}_{next(iter(u))}" for b, u in cols)
+    units = "; ".join(f"{b} in {' or '.join(u)}" for b, u in cols[:1]) + "; value and sigma in m, cm or mm"
+    return f"{si} ({units}: the unit is part of the name, e.g. {cols[0][0]}_{list(cols[0][1])[-1]})"
+
+
+def _unit_columns(kind: str, header: list[str], path: Path, where: str) -> tuple[list[str], list[float]]:
+    """The header's axis, value and sigma columns as named there (each once, in one of its units) and their
+    factors to SI; a CaseError naming what is missing, unknown or given twice."""
+    found: list[list[str]] = [[] for _ in range(3)]
+    extra = []
+    for k, name in enumerate(header):
+        base, _, unit = name.rpartition("_")
+        hit = [c for c, (b, units) in enumerate(_column_units(kind)) if base == b and unit in units]
+        if hit:
+            found[hit[0]].append(name)
+        else:  # an empty name (a trailing comma, as spreadsheets export) was listed as nothing: "unknown: none"
+            extra.append(name or f"an empty name in column {k + 1}")
+    twice = next((f for f in found if len(f) > 1), None)
+    if twice:
+        what = twice[0] if twice[0] == twice[1] else f"{twice[0].rpartition('_')[0]} ({twice[0]} and {twice[1]})"
+        raise CaseError(where, f"{path.name}: column {what} given twice; give each column once, in one unit")
+    cols = _column_units(kind)
+    missing = [f"{b}_{next(iter(u))}" for (b, u), f in zip(cols, found, strict=True) if not f]
     if missing or extra:
         sep = next((s for s in ";\t" if len(header) == 1 and s in header[0]), None)
         hint = f"; its columns are separated by {sep!r}, not by commas" if sep else ""
         raise CaseError(
             where,
-            f"{path.name} must have exactly the columns {','.join(columns)} "
+            f"{path.name} must have exactly the columns {_column_names(kind)} "
             f"(missing: {', '.join(missing) or 'none'}; unknown: {', '.join(extra) or 'none'}){hint}",
         )
+    names = [f[0] for f in found]
+    return names, [units[n.rpartition("_")[2]] for (_, units), n in zip(cols, names, strict=True)]
+
+
+def _read_csv(kind: str, path: Path, where: str) -> Observable:
+    """Read columns <axis>,value,sigma, each with its unit in its name (time_s or time_ms, value_m, value_cm or
+    value_mm, ...) and converted to SI; strictly increasing axis, finite values >= -6 sigma, sigma > 0."""
+    rows, line_of = _csv_rows(path, where)
+    names = _column_names(kind)
+    if not rows:
+        raise CaseError(where, f"{path.name} is empty; expected the header {names}")
+    header = [c.strip() for c in rows[0]]
+    columns, scales = _unit_columns(kind, header, path, where)
     if len(rows) < 2:
         raise CaseError(where, f"{path.name} has a header but no data rows")
     table = np.empty((len(rows) - 1, 3))
@@ -510,11 +546,13 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
                     f"{path.name} line {r}, column {col}: not a number ({text!r}; "
                     "a plain decimal with a point, e.g. 0.005)",
                 ) from None
-            limit = MAX_TIME_S if col == "time_s" else MAX_LENGTH_M
+            value *= scales[c]
+            limit, unit = (MAX_TIME_S, "s") if c == 0 and kind != "deposit" else (MAX_LENGTH_M, "m")
             if not (math.isfinite(value) and abs(value) <= limit):
                 raise CaseError(
                     where,
-                    f"{path.name} line {r}, column {col}: must be finite and of magnitude <= {limit:g}, got {text!r}",
+                    f"{path.name} line {r}, column {col}: must be finite and of magnitude <= {limit:g} {unit}, "
+                    f"got {text!r}",
                 )
             table[k - 1, c] = value
     axis, values, sigma = table.T
@@ -524,24 +562,24 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
         raise CaseError(
             where,
             f"{path.name} line {lines[bad[0] + 1]}: {columns[0]} must increase strictly "
-            f"({axis[bad[0]]:g} then {axis[bad[0] + 1]:g})",
+            f"({axis[bad[0]] / scales[0]:g} then {axis[bad[0] + 1] / scales[0]:g})",
         )
     if kind != "deposit" and axis[0] < 0:
-        raise CaseError(where, f"{path.name} line {lines[0]}: time_s must be >= 0, got {axis[0]:g}")
+        raise CaseError(where, f"{path.name} line {lines[0]}: {columns[0]} must be >= 0, got {axis[0] / scales[0]:g}")
     below = np.flatnonzero(values < -NEGATIVE_SIGMAS * sigma)
     if below.size:
         r = int(below[0])
         raise CaseError(
             where,
-            f"{path.name} line {lines[r]}: value_m must be >= 0 (a {_NOUN[kind]} is a length; within "
-            f"{NEGATIVE_SIGMAS:g} sigma_m of 0 for noise), got {values[r]:g} with sigma_m {sigma[r]:g}; a sign error?",
+            f"{path.name} line {lines[r]}: {columns[1]} must be >= 0 (a {_NOUN[kind]} is a length; within "
+            f"{NEGATIVE_SIGMAS:g} sigma of 0 for noise), got {values[r]:g} m with sigma {sigma[r]:g} m; a sign error?",
         )
     low = np.flatnonzero(sigma < MIN_SIGMA_M)
     if low.size:
         raise CaseError(
             where,
-            f"{path.name} line {lines[low[0]]}: sigma_m must be > 0 (at least {MIN_SIGMA_M:g} m), "
-            f"got {sigma[low[0]]:g}",
+            f"{path.name} line {lines[low[0]]}: {columns[2]} must be > 0 (at least {MIN_SIGMA_M:g} m), "
+            f"got {sigma[low[0]] / scales[2]:g}",
         )
     return Observable(kind, str(path), axis.copy(), values.copy(), sigma.copy())
 

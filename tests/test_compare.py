@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -179,3 +181,16 @@ def test_a_plugin_that_raises_in_a_step_is_an_error_not_a_failed_run(case, tmp_p
     load_plugin(path)
     with pytest.raises(SimulationError, match=r"^plug-in raises_late: before_step raised RuntimeError: boom \(at t = "):
         run_model(case, [make_effect("raises_late", a=0.5)])
+
+
+def test_times_beyond_a_lab_test_get_a_note(tmp_path: Path) -> None:
+    """Milliseconds in a time_s column were read as seconds without a word: a 2 s test became a 2000 s model
+    run on the flume. The note says so (and names time_ms); the same file named time_ms gets none."""
+    from pysph2d.compare import time_note
+
+    mat = "[material]\ndensity = 1600.0\nyield_stress = 30.0\nviscosity = 0.05\n"
+    (tmp_path / "m.toml").write_text(f'name = "t"\n{mat}[[observable]]\nkind = "tip"\nfile = "tip.csv"\n')
+    for header, expect in (("time_s", "times reach 2000 s on the laboratory flume"), ("time_ms", None)):
+        (tmp_path / "tip.csv").write_text(f"{header},value_m,sigma_m\n0,0,0.003\n1000,0.5,0.003\n2000,0.8,0.003\n")
+        note = time_note(load_measurements(tmp_path / "m.toml"))
+        assert (note is None) if expect is None else (expect in note and "time_ms" in note)

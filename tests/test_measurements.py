@@ -198,7 +198,7 @@ def test_lengths_that_do_not_fit_the_flume_are_refused(tmp_path, kind, rows, col
     [
         ("tip", "0.0,0.0,0.005\n2.0,-0.772,0.01\n", "line 3: value_m must be >= 0 (a tip is a length"),
         ("width", "0.0,-0.15,0.005\n", "line 2: value_m must be >= 0 (a width is a length"),
-        ("deposit", "0.5,0.002,0.001\n0.8,-0.01,0.001\n", "got -0.01 with sigma_m 0.001; a sign error?"),
+        ("deposit", "0.5,0.002,0.001\n0.8,-0.01,0.001\n", "got -0.01 m with sigma 0.001 m; a sign error?"),
     ],
 )
 def test_a_negative_length_is_refused(tmp_path, kind, rows, words):
@@ -300,3 +300,63 @@ def test_the_model_runs_at_least_until_the_deposit_was_measured(tmp_path):
         (tmp_path / "measurements.toml").write_text(text)
         mset = load_measurements(tmp_path / "measurements.toml")
         assert mset.deposit_time_s == end and model_case(mset).numerics.end_time_s == end
+
+
+FACTORS = {"s": 1.0, "ms": 1e3, "m": 1.0, "cm": 1e2, "mm": 1e3}  # SI value -> the value in that unit
+
+
+@pytest.mark.parametrize(
+    "header", ["time_ms,value_mm,sigma_mm", "time_s,value_cm,sigma_mm", "sigma_cm,time_ms,value_m"]
+)
+def test_units_named_in_the_columns_are_read_as_si(tmp_path: Path, header: str) -> None:
+    """A lab's file in ms and mm had no way to say so: its header was refused (or, named time_s, its
+    milliseconds were read as seconds). The unit in each column's name is read and converted to SI."""
+    (tmp_path / "si").mkdir()
+    (tmp_path / "other").mkdir()
+    si = load_measurements(_write_set(tmp_path / "si")).observable("tip")
+    assert si.axis[-1] == 1.0 and si.sigma_m[0] == 0.005  # the SI file as written (TIP)
+    columns = {"time": si.axis, "value": si.value_m, "sigma": si.sigma_m}
+    names = [n.split("_") for n in header.split(",")]
+    rows = [",".join(f"{columns[c][r] * FACTORS[u]:.10g}" for c, u in names) for r in range(si.n)]
+    ob = load_measurements(_write_set(tmp_path / "other", tip=header + "\n" + "\n".join(rows) + "\n")).observable("tip")
+    np.testing.assert_allclose(ob.axis, si.axis, rtol=1e-12)
+    np.testing.assert_allclose(ob.value_m, si.value_m, rtol=1e-12)
+    np.testing.assert_allclose(ob.sigma_m, si.sigma_m, rtol=1e-12)
+
+
+def test_a_deposit_in_mm_along_cm(tmp_path: Path) -> None:
+    """A deposit's distance and thickness in their own units."""
+    (tmp_path / "dep.csv").write_text("distance_cm,value_mm,sigma_mm\n20,3,0.5\n40,6,0.5\n")
+    (tmp_path / "m.toml").write_text(
+        'name = "t"\n[material]\ndensity = 1600.0\nyield_stress = 30.0\nviscosity = 0.05\n'
+        '[[observable]]\nkind = "deposit"\nfile = "dep.csv"\n'
+    )
+    dep = load_measurements(tmp_path / "m.toml").observable("deposit")
+    np.testing.assert_allclose(dep.axis, [0.2, 0.4])
+    np.testing.assert_allclose(dep.value_m, [0.003, 0.006])
+    np.testing.assert_allclose(dep.sigma_m, [0.0005, 0.0005])
+
+
+@pytest.mark.parametrize(
+    "tip, message",
+    [
+        ("time_s,time_ms,value_m,sigma_m\n0,0,0,0.01\n", "column time (time_s and time_ms) given twice"),
+        ("time_min,value_m,sigma_m\n0,0,0.01\n", "missing: time_s; unknown: time_min"),
+        ("time_s,value_km,sigma_m\n0,0,0.01\n", "missing: value_m; unknown: value_km"),
+        (
+            "time_ms,value_m,sigma_m\n0,0,0.01\n4e6,0.1,0.01\n",
+            "line 3, column time_ms: must be finite and of magnitude <= 3600 s",
+        ),
+        ("time_ms,value_m,sigma_mm\n0,0,0\n", "line 2: sigma_mm must be > 0 (at least 1e-09 m), got 0"),
+        (
+            "time_ms,value_m,sigma_m\n0,0,0.01\n50,0.1,0.01\n50,0.2,0.01\n",
+            "line 4: time_ms must increase strictly (50 then 50)",
+        ),
+    ],
+)
+def test_bad_unit_columns_are_named(tmp_path: Path, tip: str, message: str) -> None:
+    """A unit the loader does not know, a column in two units, and the checks after conversion name the column as
+    the file writes it."""
+    with pytest.raises(CaseError, match=r"^observable\[0\]\.file: ") as err:
+        load_measurements(_write_set(tmp_path, tip=tip))
+    assert message in str(err.value)
