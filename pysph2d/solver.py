@@ -404,13 +404,7 @@ def simulate(
         raise ValueError(f"snapshots must be one of {SNAPSHOT_MODES}, got {snapshots!r}")
     sim = prepare(case, effects)
     _check_threshold(sim)
-    recorder = None
-    if peaks:
-        from .maps import PeakRecorder
-
-        recorder = PeakRecorder(sim.terrain, case)
-        recorder.update(sim)
-        sim.on_step = recorder.update
+    recorder = _record_peaks(sim) if peaks else None
     rows: list[dict[str, float]] = []
     snaps: list[dict[str, np.ndarray]] = []
     info: dict[str, Any] = {"dt_limit_initial_s": sim.dt_limit_s, "at_rest_since_s": math.nan}
@@ -430,6 +424,52 @@ def simulate(
     result = _result(sim, rows, snaps, {**info, "wall_time_s": time.perf_counter() - started})
     result.maps = recorder.maps() if recorder is not None else None
     return result
+
+
+def _record_peaks(sim: Simulation) -> Any:
+    """A PeakRecorder sampling the hazard maps from now on, after every step (simulate(peaks=True))."""
+    from .maps import PeakRecorder
+
+    recorder = PeakRecorder(sim.terrain, sim.case)
+    recorder.update(sim)
+    sim.on_step = recorder.update
+    return recorder
+
+
+@dataclass(frozen=True)
+class StepTiming:
+    """What the first steps of a case cost on this machine (time_steps): a cost estimate's pilot."""
+
+    particles: int
+    setup_s: float  # prepare: terrain, release, effects' setup, the zero step
+    record_s: float  # one output time: the series row and a snapshot
+    step_s: float  # one step, the effects' hooks and (peaks) the hazard maps' sampling included
+    steps: int  # steps timed (fewer than asked when the release was at rest)
+    dt_limit_initial_s: float
+
+
+def time_steps(case: Case, steps: int, peaks: bool = False) -> StepTiming:
+    """Time the setup, one output and the first `steps` steps of a case through simulate's own code (the
+    same loop, hooks and map sampling), so a sweep can say what its runs will cost before it starts."""
+    started = time.perf_counter()
+    sim = prepare(case)
+    prepared = time.perf_counter()
+    _record(sim, [], [], True)
+    recorded = time.perf_counter()
+    if peaks:
+        _record_peaks(sim)
+    dt_initial = sim.dt_limit_s
+    stepping = time.perf_counter()
+    _advance_to(sim, case.numerics.end_time_s, step_cap=steps)
+    done = time.perf_counter()
+    return StepTiming(
+        sim.n,
+        prepared - started,
+        recorded - prepared,
+        (done - stepping) / max(sim.steps, 1),
+        sim.steps,
+        dt_initial,
+    )
 
 
 def _check_threshold(sim: Simulation) -> None:
@@ -504,14 +544,15 @@ def _result(sim: Simulation, rows: list, snaps: list, info: dict[str, Any]) -> R
     return Result(sim.case, series, snapshots, info)
 
 
-def _advance_to(sim: Simulation, t_end: float) -> float:
-    """Step until t_end; returns the time since which all particles are at rest (or NaN)."""
+def _advance_to(sim: Simulation, t_end: float, step_cap: int | None = None) -> float:
+    """Step until t_end (or, with step_cap, until sim.steps reaches it: a timing pilot); returns the time
+    since which all particles are at rest (or NaN)."""
     nm = sim.case.numerics
     effects = sim.effects
     steady = all(getattr(e, "steady", False) for e in effects)  # at rest, state-only effects keep it so
     remove = sim.case.terrain.on_leave == "remove"
     holes = sim.terrain.nodata is not None
-    while sim.t_s < t_end - 1e-12:
+    while sim.t_s < t_end - 1e-12 and (step_cap is None or sim.steps < step_cap):
         if sim.steps >= nm.max_steps:
             raise SimulationError(f"numerics.max_steps = {nm.max_steps} reached at t = {sim.t_s:.5g} s", sim.t_s)
         dt = nm.time_step_s if nm.time_step_s > 0 else nm.courant * sim.dt_limit_s

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 SCHEDULER_HELP = (
     "run on Dask: the address of a running scheduler (tcp://HOST:8786), or local to start a LocalCluster "
@@ -20,7 +22,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     """Run a case over sampled material, effect and numerics values; write runs.csv and sweep.json (with
     saltelli sampling the Sobol indices, for a DEM case the exceedance maps)."""
     from .ensembles import open_ensemble, scheduler_address
-    from .ensembles.sweep import failed_runs, load_sweep, previous_rows, run_sweep, write_sweep
+    from .ensembles.sweep import design_lines, failed_runs, load_sweep, previous_rows, run_sweep, write_sweep
     from .errors import CaseError, SimulationError
     from .guard import check_out_dir, critical, write_text_atomic
     from .output import FAILED_FILE
@@ -33,11 +35,17 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     out = check_out_dir(args.out, "--out", inputs, overwrite=args.overwrite or args.resume)
     done = previous_rows(sweep, out) if args.resume else {}
     check_resources(sweep.case)
-    started = time.perf_counter()
     with open_ensemble(args.workers, scheduler_address(args.scheduler)) as ens:
         print(f"sweep {sweep.path.name}: {sweep.runs} runs of {sweep.case.name} ({sweep.method}) on {ens.describe()}")
         if args.resume:
             print(f"  resuming: {len(done)} runs kept from {out}, {sweep.runs - len(done)} to run")
+        if args.dry_run:
+            print("\n".join(design_lines(sweep)))
+        _print_estimate(sweep, done, ens)
+        if args.dry_run:
+            print(f"  dry run: nothing run, nothing written to {out}")
+            return 0
+        started = time.perf_counter()
         try:
             rows = run_sweep(sweep, ens, sweep.reducer(), done)
         except KeyboardInterrupt as exc:  # keep the runs done, with a FAILED file saying so
@@ -67,6 +75,18 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_estimate(sweep: Any, done: Mapping[int, Any], ens: Any) -> None:
+    """The cost estimate of the runs to do, before they start (pysph2d.ensembles.cost); none when every
+    run is done (--resume of a finished sweep)."""
+    from .ensembles.cost import estimate_lines, run_pilot
+
+    todo = [(k, values) for k, values in enumerate(sweep.design()) if k not in done]
+    if not todo:
+        return
+    pilot = run_pilot(sweep.case, todo, sweep.plugins, ens)
+    print("\n".join(estimate_lines(pilot, len(todo), ens.workers)), flush=True)
+
+
 # a hazard map over the runs that finished is biased where the failed ones (a run that left the DEM is the
 # farthest-reaching) would have reached: said after every DEM sweep with failed runs
 MAPS_WITHOUT_FAILED = (
@@ -88,7 +108,10 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
         "sweep",
         help=_cmd_sweep.__doc__,
         description=f"{_cmd_sweep.__doc__} The sweep file's format is in the README (Sweeps and ensembles) and "
-        "examples/sweep_cola.toml; a run that fails is a row with its reason, not the end of the sweep.",
+        "examples/sweep_cola.toml; a run that fails is a row with its reason, not the end of the sweep. Before "
+        "the runs it prints their estimated cost (a run and all of them, in one worker and on the workers), from "
+        "a pilot timed where the runs run: a few steps of the first run at its spacing and the first runs whole "
+        "at 3x the spacing for their step counts (docs/ensembles.md, Cost estimate).",
     )
     sw.add_argument("sweep", help="sweep TOML file")
     sw.add_argument("--out", required=True, help="output directory (new or empty)")
@@ -98,6 +121,12 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="keep the runs an earlier, interrupted run of this same sweep did in --out and run only the others "
         "(refused when the sweep file, the case or an input file changed)",
+    )
+    sw.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="check everything, print the design (the runs, each swept key's distribution and the values its "
+        "runs take) and the cost estimate, then stop: nothing run, nothing written (exit 0)",
     )
     add_scheduler_options(sw, "local worker processes, or the LocalCluster's with --scheduler local (2)")
     sw.set_defaults(func=_cmd_sweep)

@@ -185,3 +185,15 @@ def test_outputs_after_rest_repeat_the_state_at_rest_without_recomputing_it():
     assert (res.series["tip_m"][-1], res.series["width_m"][-1]) == (tip, width)
     assert res.series["time_s"][-1] == 2.0 and np.all(res.series["max_speed_m_s"][2:] == 0.0)
     np.testing.assert_array_equal(res.snapshots["h_m"][-1], res.snapshots["h_m"][2])
+
+
+def test_time_steps_takes_the_steps_asked_through_the_run_loop():
+    """solver.time_steps (a sweep's cost pilot): the setup, one output and the first steps, timed; the
+    steps are simulate's own (a run of the same case takes at least as many)."""
+    from pysph2d.solver import time_steps
+
+    case = case_from_dict(incline_layer(numerics={"end_time_s": 0.3}))
+    t = time_steps(case, 5)
+    assert t.steps == 5 and t.particles == prepare(case).n
+    assert t.setup_s > 0 and t.record_s > 0 and t.step_s > 0 and t.dt_limit_initial_s == prepare(case).dt_limit_s
+    assert simulate(case).info["steps"] >= 5

@@ -425,3 +425,33 @@ def test_resume_refuses_the_results_of_a_changed_sweep(tmp_path, monkeypatch, ca
     assert ran == [] and (out / "runs.csv").read_text() == before
     assert main(["sweep", str(path), "--out", str(out), "--resume", "--overwrite"]) == 2
     assert "--resume" in capsys.readouterr().err
+
+
+def test_dry_run_prints_the_design_and_the_estimate_and_writes_nothing(tmp_path, capsys):
+    """--dry-run (help): everything checked, the design and the cost estimate printed, nothing run, nothing
+    written, exit 0; a normal sweep prints the estimate before its runs."""
+    path, out = write(tmp_path), tmp_path / "out"
+    before = sorted(tmp_path.rglob("*"))
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--dry-run"]) == 0
+    assert sorted(tmp_path.rglob("*")) == before and not out.exists()
+    text = capsys.readouterr().out
+    assert "design: lhs, 3 samples = 3 runs, seed 7" in text
+    assert "material.yield_stress_pa: uniform (low = 40, high = 140); the runs take" in text
+    assert "effects.coulomb_friction.phi_deg: list (values = [0.0, 5.0, 10.0]); the runs take 0.0, 5.0, 10.0" in text
+    assert "fixed: numerics.particle_spacing_m = 0.02, numerics.end_time_s = 1.0" in text
+    assert (
+        "estimate: " in text and "3 runs: " in text and "basis: run 0 timed" in text and "dry run: nothing run" in text
+    )
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1].startswith("  estimate: ") and lines[2].startswith("  basis: ")
+
+
+def test_a_finished_sweep_resumed_has_no_estimate(tmp_path, capsys):
+    """--resume with nothing left to run: no pilot, no estimate line."""
+    path, out = write(tmp_path), tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
+    capsys.readouterr()
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--resume", "--dry-run"]) == 0
+    text = capsys.readouterr().out
+    assert "0 to run" in text and "estimate" not in text

@@ -140,6 +140,26 @@ class Sweep:
         return [{p.key: p.value(float(u)) for p, u in zip(self.parameters, row)} for row in self.unit_design()]
 
 
+def design_lines(sweep: Sweep) -> list[str]:
+    """The design in a few lines (--dry-run): the runs, each swept key's distribution and the values its
+    runs take, the fixed keys; what a user checks before committing the hours."""
+    d = len(sweep.parameters)
+    how = f"{sweep.samples} samples x ({d} inputs + 2)" if sweep.method == "saltelli" else f"{sweep.samples} samples"
+    lines = [f"  design: {sweep.method}, {how} = {sweep.runs} runs, seed {sweep.seed}"]
+    design = sweep.design()
+    for p in sweep.parameters:
+        args = ", ".join(f"{k} = {v:g}" if is_number(v) else f"{k} = {list(v)!r}" for k, v in p.args.items())
+        taken = [run[p.key] for run in design]
+        if p.distribution == "list":  # the entries drawn, in the list's order
+            span = ", ".join(repr(v) for v in p.args["values"] if v in taken)
+        else:
+            span = f"{min(taken):.4g} to {max(taken):.4g}"
+        lines.append(f"  {p.key}: {p.distribution} ({args}); the runs take {span}")
+    if sweep.fixed:
+        lines.append("  fixed: " + ", ".join(f"{k} = {v!r}" for k, v in sweep.fixed))
+    return lines
+
+
 def _number(value: Any, where: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise CaseError(where, f"must be a finite number, got {value!r}")
@@ -371,17 +391,24 @@ class RunRow:
         return getattr(self, name) if self.status == "ok" else math.nan
 
 
-def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any]) -> RunRow:
-    """Task: one run of a sweep, where it executes (one thread, the plug-ins loaded); a bad value or a
-    failed run is a row with its status and reason."""
+def start_worker(plugins: Sequence[str]) -> None:
+    """Where a sweep's task runs: the core on one thread and the sweep's plug-ins loaded (run_one, the
+    cost pilot)."""
     from ..core import single_thread
     from ..effects import load_plugin
-    from ..solver import simulate
 
-    case, values, plugins, index, reducer = arg
     single_thread()
     for p in plugins:
         load_plugin(p)
+
+
+def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any]) -> RunRow:
+    """Task: one run of a sweep, where it executes (one thread, the plug-ins loaded); a bad value or a
+    failed run is a row with its status and reason."""
+    from ..solver import simulate
+
+    case, values, plugins, index, reducer = arg
+    start_worker(plugins)
     row = RunRow(index, dict(values))
     start = time.perf_counter()
     try:
