@@ -44,6 +44,16 @@ class RasterGrid:
         return self.x0 + self.dx * np.arange(self.nx)
 
     @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(x_min, y_min, x_max, y_max) of the cells around the nodes (each node at its cell's centre)."""
+        return (
+            self.x0 - 0.5 * self.dx,
+            self.y0 - 0.5 * self.dy,
+            self.x0 + (self.nx - 0.5) * self.dx,
+            self.y0 + (self.ny - 0.5) * self.dy,
+        )
+
+    @property
     def y(self) -> np.ndarray:
         return self.y0 + self.dy * np.arange(self.ny)
 

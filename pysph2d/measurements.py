@@ -384,24 +384,10 @@ def _uncertainty(table: Any) -> dict[str, float]:
 
 
 def _on_dem(data: Any, terrain: Any, where: str, name: str) -> None:
-    """A measured map must overlap the DEM: one wholly off it is in another CRS than the file says (a file
-    without a CRS is read in the DEM's; degrees on a metre DEM land thousands of km away)."""
-    import shapely
+    """A measured map must overlap the DEM (terrain.check_on_dem: a file in another CRS than it says)."""
+    from .terrain import check_on_dem
 
-    if hasattr(data, "grid"):
-        g = data.grid
-        bounds = (g.x0 - 0.5 * g.dx, g.y0 - 0.5 * g.dy, g.x0 + (g.nx - 0.5) * g.dx, g.y0 + (g.ny - 0.5) * g.dy)
-    else:
-        bounds = data.bounds
-    dem = shapely.box(terrain.x0, terrain.y0, terrain.x1, terrain.y1)
-    if not shapely.box(*bounds).intersects(dem):
-        x0, y0, x1, y1 = bounds
-        raise CaseError(
-            where,
-            f"{name} lies wholly off the DEM (its x in [{x0:.6g}, {x1:.6g}], y in [{y0:.6g}, {y1:.6g}]; the DEM's "
-            f"x in [{terrain.x0:.9g}, {terrain.x1:.9g}], y in [{terrain.y0:.9g}, {terrain.y1:.9g}] m): give the "
-            "file its CRS (a file without one is read in the DEM's)",
-        )
+    check_on_dem(terrain, data.grid.bounds if hasattr(data, "grid") else data.bounds, where, name)
 
 
 def _same_crs(raster_wkt: str, dem_wkt: str, where: str, name: str) -> None:

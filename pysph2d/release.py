@@ -17,7 +17,7 @@ import numpy as np
 
 from .case import Case, ReleaseSpec, WallSpec
 from .errors import CaseError, fmt_m
-from .terrain import Terrain
+from .terrain import Terrain, check_on_dem
 
 MIN_PARTICLES = 10  # fewer columns than one kernel's neighbourhood (12 at k = 2) are no SPH flow
 
@@ -212,6 +212,7 @@ def _polygon(spec: ReleaseSpec, terrain: Terrain, d: float, base: Path) -> Relea
     name = Path(spec.file).name
     features = read_polygons(base / spec.file, "release.file", terrain.crs_wkt)
     union = shapely.union_all([f.geometry for f in features])
+    check_on_dem(terrain, union.bounds, "release.file", name)
     overlap = sum(f.geometry.area for f in features) - union.area
     if overlap > 1e-9 * union.area:
         raise CaseError("release.file", f"{name}: the release areas overlap by {overlap:.4g} m2; give disjoint areas")
@@ -276,11 +277,12 @@ def _raster(spec: ReleaseSpec, terrain: Terrain, d: float, base: Path) -> Releas
 
         if CRS.from_wkt(g.crs_wkt) != CRS.from_wkt(terrain.crs_wkt):
             raise CaseError("release.file", f"{name} is not in the DEM's CRS; reproject it first")
+    check_on_dem(terrain, g.bounds, "release.file", name)
     h = np.where(np.isfinite(raster.values) & (raster.values > 0), raster.values, 0.0)
     if not h.any():
         raise CaseError("release.file", f"{name} holds no positive thickness")
     half_x, half_y = 0.5 * g.dx, 0.5 * g.dy
-    x, y = _on_lattice(terrain, (g.x[0] - half_x, g.y[0] - half_y, g.x[-1] + half_x, g.y[-1] + half_y), d)
+    x, y = _on_lattice(terrain, g.bounds, d)
     i = np.floor((x - (g.x0 - half_x)) / g.dx).astype(int)
     j = np.floor((y - (g.y0 - half_y)) / g.dy).astype(int)
     on = (i >= 0) & (i < g.nx) & (j >= 0) & (j < g.ny)

@@ -129,6 +129,20 @@ TERRAIN_CACHE_SIZE = 16  # terrains kept by make_terrain (a diagnosis uses one o
 _terrains: dict[tuple, Terrain] = {}
 
 
+def check_on_dem(terrain: Terrain, bounds: tuple[float, ...], where: str, name: str) -> None:
+    """A file's extent must overlap the DEM: one wholly off it is in another CRS than the file says (a file
+    without a CRS is read in the DEM's; degrees on a metre DEM land thousands of km away). CaseError naming
+    `where`, both extents and the fix (a release polygon or raster, a measured map)."""
+    x0, y0, x1, y1 = bounds
+    if x1 < terrain.x0 or x0 > terrain.x1 or y1 < terrain.y0 or y0 > terrain.y1:
+        raise CaseError(
+            where,
+            f"{name} lies wholly off the DEM (its x in [{x0:.6g}, {x1:.6g}], y in [{y0:.6g}, {y1:.6g}]; the DEM's "
+            f"x in [{terrain.x0:.9g}, {terrain.x1:.9g}], y in [{terrain.y0:.9g}, {terrain.y1:.9g}] m): give the "
+            "file its CRS (a file without one is read in the DEM's)",
+        )
+
+
 def make_terrain(spec: TerrainSpec, base_dir: str | Path = ".") -> Terrain:
     """The DEM a TerrainSpec describes, built once per process for each spec (and DEM file).
 

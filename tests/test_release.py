@@ -80,3 +80,34 @@ def test_a_release_whose_particles_miss_its_volume_is_refused():
     )
     with pytest.raises(CaseError, match=words):
         _volume_kept(rel, 0.4, 2.5, "h.tif", "the raster")  # type: ignore[arg-type]
+
+
+@pytest.mark.filterwarnings("ignore:.crs. was not provided")
+@pytest.mark.parametrize("kind", ["polygon", "raster"])
+def test_a_release_file_in_degrees_without_a_crs_is_refused_as_off_the_dem(tmp_path, kind):
+    """A shapefile (no .prj) or raster (no CRS) in lon/lat on a metre DEM is read in the DEM's CRS and lands
+    thousands of km away: it was refused as "no particle with positive depth"; now it is said to lie off the
+    DEM, both extents and the hint named (terrain.check_on_dem, as a measured map is)."""
+    import numpy as np
+    import pyogrio
+    import shapely
+
+    from pysph2d.errors import CaseError
+    from pysph2d.georaster import RasterGrid, write_raster
+    from tests.helpers import plane_site_case, write_plane_tif
+
+    write_plane_tif(tmp_path / "dem.tif", slope_deg=20.0)
+    data = plane_site_case("dem.tif")
+    if kind == "polygon":  # a square of about 20 x 20 m near 14.5 E, 46.1 N, written without a .prj
+        wkb = np.array([shapely.to_wkb(shapely.box(14.5, 46.1, 14.5003, 46.1002))], dtype=object)
+        pyogrio.raw.write(tmp_path / "deg.shp", wkb, [], [], geometry_type="Polygon", crs=None, driver="ESRI Shapefile")
+        data["release"] = {"kind": "polygon", "file": "deg.shp", "thickness_m": 0.05}
+    else:
+        write_raster(tmp_path / "deg.tif", RasterGrid(14.5, 46.1, 1e-5, 1e-5, 10, 5), np.full((5, 10), 0.05))
+        data["release"] = {"kind": "raster", "file": "deg.tif"}
+    name = "deg.shp" if kind == "polygon" else "deg.tif"
+    with pytest.raises(CaseError) as err:
+        _released(case_from_dict(data, base_dir=tmp_path))
+    text = str(err.value)
+    assert err.value.field == "release.file" and f"{name} lies wholly off the DEM (its x in [14.5" in text
+    assert "the DEM's x in [" in text and "give the file its CRS" in text and "positive depth" not in text
