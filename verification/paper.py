@@ -127,6 +127,11 @@ def _tip_text(run: Run) -> str:
     return f"failed at t = {run.failure_time_s:.2f} s"
 
 
+def _tip_cm(run: Run) -> str:
+    """Final tip with its unit ('123.4 cm'), or what happened instead."""
+    return f"{_tip_text(run)} cm" if run.ok else _tip_text(run)
+
+
 def checks(runs: dict[str, Any], quick: bool) -> dict[str, Any]:
     """The mass-balance check, the depth bias at t = 0 and the fixed-R decoupling, in numbers."""
     m67 = mud(0.67)
@@ -361,9 +366,16 @@ def _mass_balance(runs: dict[str, Any], chk: dict[str, Any]) -> str:
         f"rheometer’s τ<sub>c</sub> cannot run out 77.2 cm on this flume: the measured run-out asks for an "
         f"effective basal yield stress several times lower (docs/theory.md §0; the measurement comparison, "
         f"issue 5, "
-        f"is where that is worked out). The paper’s 84 cm at k = 2 is not evidence against the bound: it is "
-        f"reproduced here only with a fixed kernel radius, by numerical decoupling (next paragraph).</p>"
+        f"is where that is worked out). The paper’s 84 cm at k = 2 is not evidence against the bound: a "
+        f"run-out beyond it appears here only with a fixed kernel radius ({_fixed_k2_text(runs)}), by numerical "
+        f"decoupling (next paragraph).</p>"
     )
+
+
+def _fixed_k2_text(runs: dict[str, Any]) -> str:
+    """The fixed-R k = 2 run-out at the paper's step, beside the paper's 84 cm (which it need not match)."""
+    run = runs["k2_fixed_dt"]
+    return f"k = 2, i = {run.spacing_m * 1000:g} mm: {_tip_cm(run)}, against the paper’s 84 cm"
 
 
 def _k_trend(runs: dict[str, Any], chk: dict[str, Any]) -> str:
@@ -388,7 +400,7 @@ def _k_trend(runs: dict[str, Any], chk: dict[str, Any]) -> str:
         f"mass really is; the thick columns from near the gate (H<sub>0</sub> up to 7 cm) then stay above "
         f"h<sub>c</sub> and slide on; {100 * chk.get('k2_fixed_volume_share_beyond_half_incline', math.nan):.0f} % "
         f"of the volume ends beyond the middle of the incline, the thickest such particle at "
-        f"{_cm(chk.get('k2_fixed_h_max_isolated_m'), 2)} cm. The time step is not the cause: "
+        f"{_cm(chk.get('k2_fixed_h_max_isolated_m'), 2)} cm. "
         f"{_fixed_adapt_text(runs)} (iii) k = 10: R = {10 * runs['k10_var_dt'].spacing_m * 100:g} cm against "
         f"a 15 cm wide box, "
         f"underestimates the rim depth: at t = 0 the gate-corner particle’s thickness is "
@@ -404,9 +416,14 @@ def _fixed_adapt_text(runs: dict[str, Any]) -> str:
     """The fixed-R k = 2 run at the stable adaptive step, against the paper's step."""
     run = runs.get("k2_fixed_adapt")
     if run is None:
-        return "(the stable-step fixed-R run is made at full resolution only)."
+        return (
+            "Whether the time step is the cause is not tested here: the stable-step fixed-R run is made at full "
+            "resolution only."
+        )
+    decoupled = run.ok and runs["k2_var_dt"].ok and run.result.final_tip_m > 2 * runs["k2_var_dt"].result.final_tip_m
+    verdict = "The time step is not the cause" if decoupled else "The time step matters"
     return (
-        f"at the stable adaptive step the fixed-R k = 2 run ends at {_tip_text(run)} cm, against "
+        f"{verdict}: at the stable adaptive step the fixed-R k = 2 run ends at {_tip_text(run)} cm, against "
         f"{_tip_text(runs['k2_fixed_dt'])} cm at dt = 0.006 s (max dt/limit "
         f"{runs['k2_fixed_dt'].summary()['max_dt_over_limit'] or math.nan:.1f})."
     )
@@ -419,17 +436,29 @@ def _convergence(runs: dict[str, Any]) -> str:
         f"<td>{_s(r.result.stop_time_s) if r.ok else ''}</td></tr>"
         for r in runs["converge"]
     )
-    tips = [r.result.final_tip_m for r in runs["converge"] if r.ok]
-    change = abs(tips[-1] - tips[-2]) * 100 if len(tips) >= 2 else math.nan
     fixed = ", ".join(f"i = {r.spacing_m * 1000:g} mm → {_tip_text(r)}" for r in runs["fixed_refine"])
     return (
         "<h3>Converged run</h3><p>A-W = 67 %, k = 2, variable R, adaptive step; the particle spacing is "
-        "refined (at least three levels) until the final tip moves by less than 1 cm. Last change: "
-        f"{change:.2f} cm.</p><table><tr><th>i (mm)</th><th>N</th><th>final tip (cm)</th><th>width (cm)</th>"
+        f"refined until the final tip moves by less than 1 cm. {_refinement_text(runs['converge'])}</p>"
+        "<table><tr><th>i (mm)</th><th>N</th><th>final tip (cm)</th><th>width (cm)</th>"
         f"<th>stop (s)</th></tr>{rows}</table>"
         f"<p>The fixed-R run at k = 2 (dt = 0.006 s) refined the same way: {fixed} (cm). At fixed k the "
         "decoupling does not go away with resolution: the fixed-R run-out does not approach the converged "
         "variable-R value.</p>"
+    )
+
+
+def _refinement_text(levels: list[Run], tolerance_m: float = 0.01) -> str:
+    """How many spacings the refinement ran, its last change and whether that met the criterion."""
+    tips = [r.result.final_tip_m for r in levels if r.result is not None]
+    spacings = ", ".join(f"{r.spacing_m * 1000:g}" for r in levels)
+    if len(tips) < 2:
+        return f"Ran {len(levels)} level(s) (i = {spacings} mm): no change to judge, not converged."
+    change = abs(tips[-1] - tips[-2])
+    met = "below" if change < tolerance_m else "not below"
+    return (
+        f"Ran {len(levels)} levels (i = {spacings} mm); last change {change * 100:.2f} cm, {met} "
+        f"{tolerance_m * 100:g} cm{'' if len(levels) >= 3 else ' (two levels only: the quick spacings)'}."
     )
 
 
@@ -446,12 +475,24 @@ def _k05_text(runs: dict[str, Any]) -> str:
                 f"at {_s(run.result.stop_time_s)} s"
             )
         else:
-            bits.append(f"{name} {html.escape(run.failure[:160])}")
+            bits.append(f"{name} {html.escape(_first_clause(run.failure))}")
     return (
         "; ".join(bits) + ". The paper states no k = 0.5 run-out in its text (Fig. 10 only), only that the "
         "run-out falls as k rises (84 cm at k = 2): these agree in the direction of the trend and exceed "
         "the paper’s k = 2 and experimental values many times over, the lone-particle depth error at work"
     )
+
+
+def _first_clause(message: str) -> str:
+    """A failure message up to its first '; ' (what happened, without the advice that follows)."""
+    return message.split("; ", 1)[0]
+
+
+def _k05_tips(runs: dict[str, Any]) -> str:
+    """The k = 0.5 adaptive runs' final tips on the long plane, or 'n/a'."""
+    keys = (("k0.5_fixed_adapt", "A-W = 67 %"), ("w57_k0.5_fixed_adapt", "A-W = 57 %"))
+    tips = [f"{name} {_tip_cm(runs[key])}" for key, name in keys if key in runs]
+    return ", ".join(tips) or "n/a"
 
 
 def _sensitivity(runs: dict[str, Any]) -> str:
@@ -542,9 +583,10 @@ def _notes(runs: dict[str, Any], chk: dict[str, Any]) -> str:
         f"(above 1 means the paper's step exceeded the limit). "
         "The run at dt = 0.006 s and the adaptive run differ by "
         f"{_diff_cm(runs['k2_var_dt'], runs['k2_var_adapt'])} cm. "
-        f"At k = 0.5 dt = 0.006 s {'fails: ' + html.escape(dt_f05.failure[:200]) if not dt_f05.ok else 'runs'}; "
-        "at the adaptive (stable) step the columns do not blow up but leave the 1 m horizontal plane (full "
-        "resolution).",
+        f"At k = 0.5 dt = 0.006 s "
+        f"{'fails: ' + html.escape(_first_clause(dt_f05.failure)) if not dt_f05.ok else 'runs'}; "
+        f"at the adaptive (stable) step the columns do not blow up but run out beyond the flume's 1 m horizontal "
+        f"plane (on the {K05_RUNOUT_M:g} m plane above: {_k05_tips(runs)}).",
         "h<sub>max</sub> = 7 cm is the vertical depth at the gate; the bed-normal thickness there is "
         f"{w_bed.gate_normal_thickness_m * 100:.2f} cm.",
         f"Mass balance: h<sub>c</sub> = {chk['h_c_m'] * 100:.2f} cm bounds the deposit to ~"
