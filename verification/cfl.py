@@ -30,6 +30,7 @@ numerics.time_step_s, and accepted with allow_unstable_time_step = true.
 
 from __future__ import annotations
 
+import html
 import math
 from pathlib import Path
 from typing import Any
@@ -284,11 +285,6 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
 
 
 def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref: dict[str, Any]) -> str:
-    small_c = (
-        ", ".join(f"{m[f'B_no_AV_growth_C{c:g}']:.3g}" for c in SMALL_COURANTS if f"B_no_AV_growth_C{c:g}" in m)
-        or "(not run at quick resolution)"
-    )
-
     def table(rows: list) -> str:
         return "".join(f"<td>{r['courant']:g}: {r['growth']:.3g}</td>" for r in rows)
 
@@ -311,9 +307,8 @@ def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref
         f"<p>(B) the default configuration (variable smoothing, alpha = 0.1):</p><table><tr>{table(rows_b)}</tr>"
         f"</table><p>Largest stable C = {m['B_largest_stable_courant']:g}, first unstable "
         f"{m['B_first_unstable_courant']:g}; growth at the default Courant 0.4: "
-        f"{m['B_growth_at_default_courant_0.4']:.3g}. Without AV the perturbation grows over "
-        f"{SMALL_C_DURATION_S:g} s by {small_c} at C = {', '.join(f'{c:g}' for c in SMALL_COURANTS)}; at "
-        f"C = 0.5 by {m['B_diag_growth_C0.5_no_AV_lagged_R']:.3g} with the code's radius update and by "
+        f"{m['B_growth_at_default_courant_0.4']:.3g}. {_small_courant_text(m)}; at "
+        f"C = 0.5 without AV by {m['B_diag_growth_C0.5_no_AV_lagged_R']:.3g} with the code's radius update and by "
         f"{m['B_diag_growth_C0.5_no_AV_consistent_R']:.3g} when an effect adds five sweeps of "
         f"R = k sqrt(V/H(R)) at the current positions before each step (a diagnostic, not the model).</p>"
         f"{_history_note(m)}"
@@ -332,10 +327,31 @@ def _notes(m: dict[str, float], rows_a: list, rows_b: list, duration: float, ref
         f"run's growth there ({m['paper_dt_growth_k10']:.3g}) is of the order docs/theory.md §4 allows for the weak "
         f"omega^2 &lt; 0 rearrangement modes at large R/i (|omega^2| &lt; 0.01 g h0/i^2), whose growth does not "
         f"depend on dt (not separately checked here).</p>"
-        f"<p>(D) Asking for dt = 0.006 s at k = 0.5 (limit {m['smoothing_limit_k0.5_s'] * 1000:.3g} ms): "
-        f"<code>{ref['message']}</code>; with numerics.allow_unstable_time_step = true the case is accepted "
-        f"and runs. During a run, a fixed step that the flow makes unstable stops with a SimulationError "
+        f"<p>(D) {_refusal_text(m, ref['message'])}; with numerics.allow_unstable_time_step = true the case is "
+        f"accepted and runs. During a run, a fixed step that the flow makes unstable stops with a SimulationError "
         f"unless the same flag is set.</p>"
+    )
+
+
+def _small_courant_text(m: dict[str, float]) -> str:
+    """The growth without AV at the small Courant numbers, or that they were not run (quick)."""
+    courants = ", ".join(f"{c:g}" for c in SMALL_COURANTS)
+    growth = [m[f"B_no_AV_growth_C{c:g}"] for c in SMALL_COURANTS if f"B_no_AV_growth_C{c:g}" in m]
+    if not growth:
+        return f"Without AV, the growth over {SMALL_C_DURATION_S:g} s at C = {courants} is run at full resolution only"
+    return (
+        f"Without AV the perturbation grows over {SMALL_C_DURATION_S:g} s by "
+        f"{', '.join(f'{g:.3g}' for g in growth)} at C = {courants}"
+    )
+
+
+def _refusal_text(m: dict[str, float], message: str) -> str:
+    """Part (D): the code's t = 0 limit at k = 0.5 against the formula of (C), and its refusal, escaped."""
+    formula, code = m["smoothing_limit_k0.5_s"], PAPER_DT_S / m["paper_dt_over_code_limit_k0.5"]
+    return (
+        f"Asking for dt = 0.006 s at k = 0.5: the code's limit at t = 0 is {code * 1000:.3g} ms, not the "
+        f"{formula * 1000:.3g} ms of (C), because it takes each particle's SPH depth, here "
+        f"{(formula / code) ** 2:.2f} times h_max (a lone particle's V W(0)): <code>{html.escape(message)}</code>"
     )
 
 
