@@ -67,6 +67,7 @@ K = 2.4
 T_END_S = 0.15
 DIRECTIONS = 72
 THRESHOLD_M = 0.001
+RADIUS_STEP = 0.125  # the front radius is sampled every i/8 along each direction
 BULK_M = 0.01  # a contour inside the flow (a fifth of h0), reported for comparison
 
 
@@ -208,7 +209,7 @@ def front_radii(
     g = np.arange(-extent, extent + d, d)
     h = depth_on_grid(x, y, vol, rad, "cubic_spline", g, g)
     angles = np.linspace(0, 2 * np.pi, DIRECTIONS, endpoint=False)
-    r = np.arange(0, extent, 0.25 * d)
+    r = np.arange(0, extent, RADIUS_STEP * spacing_m)
     radii = np.empty(DIRECTIONS)
     for a, ang in enumerate(angles):
         px, py = r * np.cos(ang), r * np.sin(ang)
@@ -216,6 +217,14 @@ def front_radii(
         wet = np.flatnonzero(hv > threshold_m)
         radii[a] = r[wet[-1]] if wet.size else 0.0
     return angles, radii, float(h.sum() * d * d)
+
+
+def spread_text(spread_m: float, spacing_m: float) -> str:
+    """The front's spread, or that it is below the radius sampling step of front_radii (i/8)."""
+    step = RADIUS_STEP * spacing_m
+    if spread_m < step:
+        return f"below the radius sampling step i/8 = {step * 1000:.3g} mm"
+    return f"{spread_m * 1000:.2f} mm = {spread_m / spacing_m:.2f} i"
 
 
 def _bilinear(g: np.ndarray, h: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
@@ -303,7 +312,7 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
         f"{metrics['energy_rise_extrapolated']:.2g}: the rise is the first-order integrator's, not a "
         f"source of energy (the same holds with fixed R and no AV). Front radius (1 mm contour) "
         f"{metrics['front_radius_mean_m'] * 100:.2f} cm, spread over {DIRECTIONS} directions "
-        f"{spread * 1000:.2f} mm = {spread / spacing:.2f} i (initial disc: "
+        f"{spread_text(spread, spacing)} (initial disc: "
         f"{metrics['initial_radius_spread_over_spacing']:.2f} i).</p>" + notes_extra
     )
     return RungResult(NAME, TESTS, metrics, tolerances, [fig], notes, "front_radius_rel_spread", "")

@@ -17,3 +17,9 @@ def test_conservation_quick(tmp_path: Path):
     assert m["front_radius_spread_over_spacing"] <= 2.0
     assert m["front_radius_mean_m"] > conservation.R0_M  # the disc spread
     assert (tmp_path / res.figures[0]).is_file()
+
+
+def test_a_spread_below_the_sampling_step_is_not_printed_as_a_measured_zero():
+    # at i = 10 mm the radii are sampled every 1.25 mm: equal samples mean a spread below that, not 0.00 mm
+    assert conservation.spread_text(0.0, 0.01) == "below the radius sampling step i/8 = 1.25 mm"
+    assert conservation.spread_text(0.0025, 0.01) == "2.50 mm = 0.25 i"
