@@ -11,12 +11,15 @@ from __future__ import annotations
 
 import html
 import json
+import tomllib
 from pathlib import Path
 from typing import Any
 
 from pysph2d import progress
 from pysph2d.compare import plot_comparison
 from pysph2d.diagnose import QUICK_SETTINGS, Diagnosis, FitSettings, diagnose, ladder_comparisons
+from pysph2d.diagnose.numerical import guide_spacing, level_spacings
+from pysph2d.diagnose.settings import TWO_LEVEL_ORDER
 from pysph2d.measurements import SYNTHETIC_DIR, shipped_sets
 from pysph2d.synthetic import TRUTH_NUMERICS
 
@@ -48,13 +51,28 @@ def _expected(truth: dict[str, Any] | None) -> str | None:
     return truth["hidden_effect"] if truth.get("in_library") else None
 
 
-def _row(name: str, diag: Diagnosis, truth: dict[str, Any] | None) -> tuple[str, dict[str, Any]]:
+def hidden_text(path: Path, truth: dict[str, Any] | None) -> str:
+    """The table's 'hidden' cell: what a synthetic set hides and who made it, or where measured data come from."""
+    if truth is None:
+        described = tomllib.loads(path.read_text()).get("description", "").strip().splitlines()
+        return "measured, no hidden truth" + (f": {described[0]}" if described else "")
+    maker = (
+        "made by pysph2d itself, the code checked"
+        if path.parent.parent == SYNTHETIC_DIR
+        else "made by gridflow, another method"
+        if path.parent.parent == grid_sets.SET_DIR
+        else "synthetic, maker not known"
+    )
+    return f"{truth['hidden']} ({maker})"
+
+
+def _row(name: str, path: Path, diag: Diagnosis, truth: dict[str, Any] | None) -> tuple[str, dict[str, Any]]:
     js = diag.to_json()
     n = js["n_points"]
     best = diag.candidates[0] if diag.candidates else None
     expected = _expected(truth)
     correct = None if truth is None else (diag.verdict == expected)
-    hidden = "real data" if truth is None else html.escape(truth["hidden"])
+    hidden = html.escape(hidden_text(path, truth))
     cells = [
         html.escape(name),
         hidden,
@@ -83,6 +101,29 @@ def _row(name: str, diag: Diagnosis, truth: dict[str, Any] | None) -> tuple[str,
     return row, summary
 
 
+def _fraction(spacing_m: float, settings: FitSettings) -> str:
+    """A level's spacing as a fraction of the fitting spacing i: 'i/4'."""
+    return f"i/{round(settings.particle_spacing_m / spacing_m)}"
+
+
+def correction_text(settings: FitSettings) -> str:
+    """What the approximation-error correction is made of, at these settings' levels (quick: two)."""
+    levels = [_fraction(d, settings) for d in reversed(level_spacings(settings)[:-1])]
+    order = (
+        ""
+        if settings.continuum_levels >= 3
+        else f" (two levels: order {TWO_LEVEL_ORDER:g} assumed, quick budgets; the full report uses more)"
+    )
+    probe = _fraction(guide_spacing(settings), settings)
+    return (
+        f"at the nominal material the correction is the model minus the Richardson limit of runs at "
+        f"{', '.join(levels)}{order} (pysph2d.convergence; the rungs flume_convergence and code_to_code check "
+        f"that limit against an independent finite-volume method); at two probe values of each candidate it is "
+        f"the model minus the probe's own run at {probe} and the nominal's gap from {probe} to the limit, "
+        f"interpolated along the candidate's parameter."
+    )
+
+
 def _set_names(quick: bool) -> list[str]:
     """The measurement sets the section diagnoses."""
     sets = shipped_sets()
@@ -104,7 +145,7 @@ def build(out_dir: Path, quick: bool) -> Section:
         path = sets[name]
         diag = diagnose(path, settings=settings)
         progress.step(f"set {name}: verdict {diag.verdict or 'none'}, {progress.elapsed_text(diag.wall_time_s)}")
-        row, summ = _row(name, diag, _truth(path))
+        row, summ = _row(name, path, diag, _truth(path))
         rows.append(row)
         summary[name] = summ
         files = plot_comparison(ladder_comparisons(diag), out_dir, f"measurements_{name}", diag.sigma_num)
@@ -116,11 +157,9 @@ def build(out_dir: Path, quick: bool) -> Section:
         "(yield stress and viscosity within the set's ±10 %, time origin within ±1 frame) is fitted, then each "
         "candidate effect with it. Every model evaluation is the mean of three runs on initial lattices of "
         "spacing i, 1.05 i and 0.95 i (i = 1 cm, cubic spline, k = 4.5), corrected by an approximation-error model "
-        "towards the <b>continuum</b> (docs/theory.md 5.1): at the nominal material the correction is the "
-        "model minus the Richardson limit of runs at i/2 … i/16 (pysph2d.convergence; the rungs "
-        "flume_convergence and code_to_code check that limit against an independent finite-volume method); at "
-        "two probe values of each candidate it is the model minus the probe's own run at i/4 and the nominal's "
-        "gap from i/4 to the limit, interpolated along the candidate's parameter. Then the base and the three "
+        "towards the <b>continuum</b> (docs/theory.md 5.1): "
+        + correction_text(settings)
+        + " Then the base and the three "
         "leading candidates are refitted under that kind of correction taken at their own first-stage point, and "
         "judged at the refitted point itself: the point's own runs at i/8 plus the nominal's gap from i/8 to the "
         "limit, so that no run at i and none of its lattice noise enters the judged χ² "
