@@ -83,7 +83,8 @@ CAPTIONS: dict[str, str] = {
     "the two simulated samples for G_s = 2.65–2.75 (dots). Look for where A-W57 and "
     "A-W67 sit on the laws, and how far the unknown G_s moves them.",
     "paper_fig9_mesh.png": "Paper Fig. 9: the flume's terrain mesh in plan (every 5th grid line), the slope break "
-    "(dashed), the release particles and the box walls (left); the box's triangular side "
+    "(dashed), the release particles at the paper's spacing i = 5 mm whatever the resolution run (the legend "
+    "gives their number) and the box walls (left); the box's triangular side "
     "with each particle column's initial depth (right). Look for the particles filling the "
     "box exactly and none beyond the gate.",
     "paper_fig6_tip_width.png": "Paper Fig. 6-like, A-W = 67 %: tip displacement (left) and tongue width (right) "

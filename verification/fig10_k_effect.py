@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib.pyplot as plt
+from matplotlib.figure import Figure
 
 from . import cola
 from .common import save_figure
@@ -24,8 +25,13 @@ FRAME_S, FRAME_CM = 3.2, 250.0  # the flume's frame: the k = 0.5 runs on their l
 
 def plot(runs: Sequence[Run], out_dir: Path) -> str:
     """Write the figure; runs are split into panels by their smoothing; returns the file name."""
+    return save_figure(figure(runs), out_dir, FILE)
+
+
+def figure(runs: Sequence[Run], ncol: int = 1) -> Figure:
+    """The two panels, each with its legend below it in ncol columns (two ran into each other)."""
     ref = cola.paper()
-    fig, axes = plt.subplots(1, 2, figsize=(11, 5.6), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 6.4), sharey=True)
     for ax, smoothing in zip(axes, ("fixed", "variable")):
         for run in (r for r in runs if r.smoothing == smoothing):
             _curve(ax, run)
@@ -50,9 +56,9 @@ def plot(runs: Sequence[Run], out_dir: Path) -> str:
         ax.grid(alpha=0.3)
         ax.set_xlim(0.0, FRAME_S)
         ax.set_ylim(0.0, FRAME_CM)
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, frameon=False)  # off the data
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=ncol, frameon=False)  # off the data
     axes[0].set_ylabel("tip displacement from the gate (cm)")
-    return save_figure(fig, out_dir, FILE)
+    return fig
 
 
 def _curve(ax: plt.Axes, run: Run) -> None:
@@ -60,7 +66,7 @@ def _curve(ax: plt.Axes, run: Run) -> None:
         s = run.result.series
         tip = run.result.final_tip_m
         off = (
-            f" (off the frame: rests at {tip:.1f} m, {run.result.stop_time_s:.1f} s)"
+            f"\n(off the frame: rests at {tip:.1f} m, {run.result.stop_time_s:.1f} s)"
             if tip * 100 > FRAME_CM or s["time_s"][-1] > FRAME_S
             else ""
         )

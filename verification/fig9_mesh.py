@@ -34,7 +34,7 @@ def plot(out_dir: Path, spacing_m: float = cola.PAPER_SPACING_M) -> str:
     for y in ys[::5]:
         ax.plot([xs[0], xs[-1]], [y, y], color="0.8", lw=0.4)
     ax.axvline(terrain.slope_break_x_m, color="k", ls="--", lw=0.8, label="slope break")
-    ax.plot(rel.x, rel.y, "o", ms=1.2, color="tab:brown", label=f"{rel.x.size} particles")
+    ax.plot(rel.x, rel.y, "o", ms=1.2, color="tab:brown", label=f"{rel.x.size} particles, i = {spacing_m * 1000:g} mm")
     for w in rel.walls:
         ax.plot([w.x1_m, w.x2_m], [w.y1_m, w.y2_m], color="tab:blue", lw=1.5)
     ax.set_aspect("equal")
