@@ -68,10 +68,11 @@ def build(out_dir: Path, quick: bool = False) -> Section:
     """The speed section from the last make bench (or how to make it)."""
     entries, path = load_entries(out_dir)
     if not entries:
-        looked = " and ".join(f"<code>{html.escape(str(p))}</code>" for p in candidates(out_dir))
+        paths = [f"<code>{html.escape(str(p))}</code>" for p in candidates(out_dir)]
+        looked = ("neither " if len(paths) > 1 else "") + " nor ".join(paths)
         return Section(
             "Speed",
-            "<p>No benchmark results: neither " + looked + " exists (or holds a list of "
+            "<p>No benchmark results: " + looked + " exists (or holds a list of "
             "entries). Run <code>make bench</code> in the repository (a few minutes; a quiet "
             "machine helps): it writes report/bench.json and report/bench.md, and the next "
             "report shows them here. The report never runs the benchmarks itself.</p>",
