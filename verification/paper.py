@@ -353,12 +353,15 @@ def _mass_balance(runs: dict[str, Any], chk: dict[str, Any]) -> str:
         f"<p>With the paper’s own rheology (eqs 1–3, G<sub>s</sub> = 2.70) A-W = 67 % has τ<sub>c</sub> = "
         f"{mud(0.67).yield_stress_pa:.1f} Pa, ρ = {mud(0.67).density_kg_m3:.0f} kg/m³, so a uniform layer on "
         f"the 30° incline cannot move thinner than h<sub>c</sub> = τ<sub>c</sub>/(ρ g sin30°) = "
-        f"{chk['h_c_m'] * 100:.2f} cm. The code’s discrete arrest thickness for this mud (the "
+        f"{chk['h_c_m'] * 100:.2f} cm, and a flow that thins to about h<sub>c</sub> stops (only its front, pushed by "
+        f"the thicker mud behind, moves thinner). The code’s discrete arrest thickness for this mud (the "
         f"<code>bingham_uniform</code> rung’s bisection) is {chk['arrest_ratio_bingham_uniform']:.4f} "
         f"h<sub>c</sub>. "
+        f"So h<sub>c</sub> sets the deposit’s scale (an estimate, not a strict bound: a deposit at rest is at most "
+        f"h<sub>c</sub> thick, so it covers at least V/h<sub>c</sub>, and the dynamics stop it near that): "
         f"636.5 cm³ at h<sub>c</sub> covers {chk['area_at_h_c_m2'] * 1e4:.0f} cm², i.e. "
         f"{chk['deposit_length_at_h_c_over_24cm_m'] * 100:.1f} cm of a 24 cm wide tongue. The converged run "
-        f"(variable R) confirms the bound: it stops with its tip {_tip_text(conv)} cm from the gate, with the "
+        f"(variable R) confirms the scale: it stops with its tip {_tip_text(conv)} cm from the gate, with the "
         f"deposit’s particle thickness at most "
         f"{_cm(chk.get('converged_deposit_h_max_m'), 2)} cm, volume-weighted mean "
         f"{_cm(chk.get('converged_deposit_h_mean_m'), 2)} cm, share of the volume thicker than h<sub>c</sub> "
@@ -366,8 +369,8 @@ def _mass_balance(runs: dict[str, Any], chk: dict[str, Any]) -> str:
         f"rheometer’s τ<sub>c</sub> cannot run out 77.2 cm on this flume: the measured run-out asks for an "
         f"effective basal yield stress several times lower (docs/theory.md §0; the measurement comparison, "
         f"issue 5, "
-        f"is where that is worked out). The paper’s 84 cm at k = 2 is not evidence against the bound: a "
-        f"run-out beyond it appears here only with a fixed kernel radius ({_fixed_k2_text(runs)}), by numerical "
+        f"is where that is worked out). The paper’s 84 cm at k = 2 is not evidence against this: a "
+        f"run-out of that order appears here only with a fixed kernel radius ({_fixed_k2_text(runs)}), by numerical "
         f"decoupling (next paragraph).</p>"
     )
 
@@ -589,7 +592,7 @@ def _notes(runs: dict[str, Any], chk: dict[str, Any]) -> str:
         f"plane (on the {K05_RUNOUT_M:g} m plane above: {_k05_tips(runs)}).",
         "h<sub>max</sub> = 7 cm is the vertical depth at the gate; the bed-normal thickness there is "
         f"{w_bed.gate_normal_thickness_m * 100:.2f} cm.",
-        f"Mass balance: h<sub>c</sub> = {chk['h_c_m'] * 100:.2f} cm bounds the deposit to ~"
+        f"Mass balance: h<sub>c</sub> = {chk['h_c_m'] * 100:.2f} cm sets the deposit’s scale, ~"
         f"{chk['deposit_length_at_h_c_over_24cm_m'] * 100:.0f} cm of a 24 cm wide tongue, against the measured "
         "77.2 cm: the paper’s rheology and its experiment are inconsistent for a Bingham model (see above).",
         "Stop time: ‘it came to a halt in about 1 s’ (Experimental Results) against ‘both the curves reach the "
