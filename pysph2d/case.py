@@ -1,8 +1,8 @@
 """A case is plain data: a TOML file mirrored by frozen dataclasses.
 
-Every key carries its SI unit in its name; unknown keys are rejected so that a
-typo never silently falls back to a default. `load_case` validates ranges and
-raises `CaseError(field, message)` naming the field and the allowed values.
+Every key carries its SI unit in its name; unknown keys (and, in a case file, keys of another terrain
+or release kind) are rejected so that a typo never silently falls back to a default. `load_case`
+validates ranges and raises `CaseError(field, message)` naming the field and the allowed values.
 
 Effects (pysph2d.effects) are part of the case, one `[[effects]]` table each, applied in
 the order given (the composition rule of pysph2d.effects makes the order irrelevant):
@@ -337,7 +337,26 @@ def load_case(path: str | Path) -> Case:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError("case", f"{path} is not valid TOML: {exc}") from None
+    for section in ("terrain", "release"):
+        refuse_other_kinds(section, data.get(section))
     return case_from_dict(data, base_dir=path.resolve().parent)
+
+
+def refuse_other_kinds(section: str, table: Any) -> None:
+    """Refuse a key of another kind in a case file's [terrain] or [release] table: it was ignored without
+    a word (a plane's incline_length_m = 5 left the plane its default 1 m, and the run left the DEM)."""
+    if not isinstance(table, Mapping):
+        return  # not a table: _build says so
+    spec = TerrainSpec if section == "terrain" else ReleaseSpec
+    kind = table.get("kind", spec.kind)
+    kinds = TERRAIN_KIND_KEYS if section == "terrain" else RELEASE_KIND_KEYS
+    if kind not in kinds:
+        return  # an unknown kind: validate names it
+    keep = (*COMMON_KEYS[section], *kinds[kind])
+    known = {f.name for f in fields(spec)}
+    for key in table:
+        if key in known and key not in keep:  # an unknown key: _build names it
+            raise CaseError(f"{section}.{key}", f"is not a key of kind {kind!r}; its keys: {', '.join(keep)}")
 
 
 def to_dict(case: Case) -> dict[str, Any]:

@@ -7,7 +7,7 @@ import tomllib
 
 import pytest
 
-from pysph2d.case import case_from_dict, to_toml
+from pysph2d.case import case_from_dict, load_case, to_toml
 from pysph2d.errors import CaseError
 from tests.helpers import incline_layer, plane_site_case
 from tests.test_case_effects import _with_effects
@@ -49,6 +49,24 @@ def test_to_toml_round_trip_keeps_the_effects():
     again = case_from_dict(tomllib.loads(to_toml(case)), base_dir=case.base_dir)
     assert [e.name for e in again.effects] == ["herschel_bulkley", "bed_slip"]
     assert dict(again.effects[1].values) == {"ratio": 1.0} and dict(again.effects[0].values) == {"n": 0.7}
+
+
+@pytest.mark.parametrize(
+    "section, line, field",
+    [
+        ("terrain", "incline_length_m = 5.0", "terrain.incline_length_m"),  # a flume's key on a plane
+        ("release", "radius_m = 0.05", "release.radius_m"),  # a disc's key on a box
+    ],
+)
+def test_a_case_file_key_of_another_kind_is_refused(tmp_path, section, line, field):
+    """A key that the section's kind does not use was ignored: the plane kept its default length."""
+    text = to_toml(case_from_dict(incline_layer()))
+    good, bad = tmp_path / "good.toml", tmp_path / "bad.toml"
+    good.write_text(text)
+    bad.write_text(text.replace(f"[{section}]\n", f"[{section}]\n{line}\n"))
+    assert load_case(good).terrain.length_m == 0.4
+    with pytest.raises(CaseError, match=f"^{re.escape(field)}: is not a key of kind"):
+        load_case(bad)
 
 
 def test_on_leave_is_checked(tmp_path):
