@@ -131,7 +131,7 @@ def _cmd_cache(args: argparse.Namespace) -> int:
     state = "on" if runcache.enabled() else "off (PYSPH2D_CACHE=0)"
     why = _cache_unwritable(where) if runcache.enabled() else ""
     bad = f"; it cannot be written ({why}): runs are not kept (PYSPH2D_CACHE_DIR moves it)" if why else ""
-    new = "" if where.is_dir() else " (not made yet: the first run kept makes it)"
+    new = "" if where.exists() else " (not made yet: the first run kept makes it)"
     print(f"run cache {state}: {where}{new}, {n} runs, {size / 1e6:.1f} MB{bad}")
     return 0
 
@@ -145,7 +145,7 @@ def _cache_unwritable(where: Path) -> str:
 
     if where.is_dir():
         return runcache.unwritable()
-    above = next((p for p in where.parents if p.exists()), Path("/"))
+    above = next((p for p in (where, *where.parents) if p.exists()), Path("/"))  # where itself may be a file
     if not above.is_dir():
         return f"{above} is a file"
     return "" if os.access(above, os.W_OK | os.X_OK) else f"{above}: permission denied"

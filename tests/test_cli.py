@@ -216,6 +216,16 @@ def test_showing_the_cache_does_not_make_its_folder(tmp_path, monkeypatch, capsy
     assert "cannot be written" in capsys.readouterr().out
 
 
+def test_a_cache_folder_that_is_a_file_is_said_not_writable(tmp_path, monkeypatch, capsys):
+    """PYSPH2D_CACHE_DIR naming a file was shown as "not made yet: the first run kept makes it"."""
+    monkeypatch.setenv("PYSPH2D_CACHE", "1")
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("PYSPH2D_CACHE_DIR", str(tmp_path / "file"))
+    assert cli.main(["cache"]) == 0
+    out = capsys.readouterr().out
+    assert f"it cannot be written ({tmp_path / 'file'} is a file)" in out and "not made yet" not in out
+
+
 @pytest.mark.parametrize(
     "argv, words",
     [
