@@ -228,8 +228,11 @@ def main(argv: list[str] | None = None) -> int:
     from .core import single_thread
 
     parser = argparse.ArgumentParser(prog="python -m pysph2d.synthetic", description=__doc__.split("\n")[0])
-    parser.add_argument("--out", default=str(Path(__file__).resolve().parent / "data" / "synthetic"))
-    parser.add_argument("--only", action="append", help="set name (repeatable)")
+    shipped = Path(__file__).resolve().parent / "data" / "synthetic"
+    parser.add_argument(
+        "--out", default=str(shipped), help=f"folder for the sets (default {shipped}: the shipped sets are replaced)"
+    )
+    parser.add_argument("--only", action="append", choices=list(HIDDEN), help="set name (repeatable; default: all)")
     args = parser.parse_args(argv)
     single_thread()
     generate(Path(args.out), args.only)

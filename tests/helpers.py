@@ -114,3 +114,30 @@ def write_geojson(
         doc["crs"] = {"type": "name", "properties": {"name": crs}}
     path.write_text(json.dumps(doc))
     return path
+
+
+class _Parsed(Exception):
+    """Raised in place of parse_args, carrying the parser a command line built."""
+
+    def __init__(self, parser: Any) -> None:
+        self.parser = parser
+
+
+def parser_of(main: Any, monkeypatch: Any) -> Any:
+    """The argparse parser a module's main() builds (main stops at parse_args, nothing runs)."""
+    import argparse
+
+    def stop(self: argparse.ArgumentParser, *args: Any, **kwargs: Any) -> None:
+        raise _Parsed(self)
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", stop)
+    try:
+        main([])
+    except _Parsed as parsed:
+        return parsed.parser
+    raise AssertionError(f"{main} did not parse its command line")
+
+
+def undocumented_options(parser: Any) -> list[str]:
+    """The options and positionals of a parser shown in --help without a help text."""
+    return [a.option_strings[0] if a.option_strings else a.dest for a in parser._actions if not a.help]

@@ -78,3 +78,23 @@ def test_a_trial_is_the_same_truth_with_fresh_noise(tmp_path, one_thread):
     a = load_measurements(tmp_path / "control_none" / "measurements.toml").observable("tip").value_m
     b = load_measurements(tmp_path / "control_none_trial2" / "measurements.toml").observable("tip").value_m
     assert not np.array_equal(a, b) and np.sqrt(np.mean((a - b) ** 2)) < 0.01  # noise of 3 mm each
+
+
+def test_the_command_line_refuses_an_unknown_set_name(tmp_path, capsys):
+    """--only with a name of no set made nothing and exited 0; now it is exit 2 listing the sets."""
+    from pysph2d.synthetic import main
+
+    with pytest.raises(SystemExit) as info:
+        main(["--only", "hidden_coulomb", "--out", str(tmp_path)])
+    assert info.value.code == 2 and "hidden_coulomb_friction" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
+
+
+def test_every_command_line_option_has_a_help_text(monkeypatch):
+    """--help says what --out and --only are, and that the default --out holds the shipped sets."""
+    from pysph2d.synthetic import main
+    from tests.helpers import parser_of, undocumented_options
+
+    parser = parser_of(main, monkeypatch)
+    assert undocumented_options(parser) == []
+    assert "shipped sets are replaced" in " ".join(parser.format_help().split())

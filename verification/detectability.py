@@ -151,8 +151,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m pysph2d.verification.detectability", description=__doc__.split("\n")[0]
     )
-    parser.add_argument("--out", default=str(STORED))
-    parser.add_argument("--effects", default=",".join(LADDER))
+    parser.add_argument(
+        "--out", default=str(STORED), help=f"the table's JSON file (default {STORED}: the stored table is replaced)"
+    )
+    parser.add_argument(
+        "--effects", default=",".join(LADDER), help=f"comma-separated effects (default all: {','.join(LADDER)})"
+    )
     parser.add_argument("--resume", action="store_true", help="keep the rows stored in --out and run the rest")
     parser.add_argument(
         "--redo", action="store_true", help="with --resume: run the --effects again, keeping the other effects' rows"

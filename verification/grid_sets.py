@@ -199,7 +199,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m pysph2d.verification.grid_sets", description=__doc__.split("\n")[0]
     )
-    parser.add_argument("--out", default=str(SET_DIR))
+    parser.add_argument(
+        "--out", default=str(SET_DIR), help=f"folder for the sets (default {SET_DIR}: the shipped sets are replaced)"
+    )
     parser.add_argument("--only", action="append", choices=list(GRID_SETS), help="set name (repeatable)")
     parser.add_argument("--cell-m", type=float, default=CELL_M, help=f"the truth's grid cell, m (default {CELL_M:g})")
     args = parser.parse_args(argv)

@@ -864,20 +864,20 @@ def summary(gr: GridRun) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """python -m pysph2d.verification.gridflow CASE.toml --cell-mm 5 [--effect name=value]."""
     ap = argparse.ArgumentParser(prog="python -m pysph2d.verification.gridflow", description=__doc__.split("\n")[0])
-    ap.add_argument("case", type=Path)
-    ap.add_argument("--cell-mm", type=float, default=5.0)
+    ap.add_argument("case", type=Path, help="a case TOML file with a wedge release on a flume")
+    ap.add_argument("--cell-mm", type=float, default=5.0, help="the grid cell, mm (not m; default 5)")
     ap.add_argument("--effect", action="append", help="NAME=VALUE or NAME.PARAM=VALUE (repeatable)")
-    ap.add_argument("--yield-stress-pa", type=float)
-    ap.add_argument("--viscosity-pa-s", type=float)
-    ap.add_argument("--density-kg-m3", type=float)
-    ap.add_argument("--end-time-s", type=float)
+    ap.add_argument("--yield-stress-pa", type=float, help="yield stress, Pa (default: CASE's)")
+    ap.add_argument("--viscosity-pa-s", type=float, help="plastic viscosity, Pa s (default: CASE's)")
+    ap.add_argument("--density-kg-m3", type=float, help="density, kg/m3 (default: CASE's)")
+    ap.add_argument("--end-time-s", type=float, help="end time, s (default: CASE's numerics.end_time_s)")
     ap.add_argument(
         "--synthetic-out",
         type=Path,
         help="write a synthetic set here: CASE's flume and release, its material (or the options') as the "
         "stated one, observed as pysph2d.synthetic does",
     )
-    ap.add_argument("--set-name", default="grid_set")
+    ap.add_argument("--set-name", default="grid_set", help="the set's name and folder in --synthetic-out (grid_set)")
     a = ap.parse_args(argv)
     try:
         return _main(a)

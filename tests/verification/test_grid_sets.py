@@ -11,7 +11,7 @@ import pytest
 from pysph2d.compare import ModelRun
 from pysph2d.effects import DEFAULT_CANDIDATES
 from pysph2d.measurements import SYNTHETIC_GRID_DIR, load_measurements, shipped_sets
-from pysph2d.verification import grid_sets, gridflow
+from pysph2d.verification import detectability, grid_sets, gridflow
 from pysph2d.verification.detectability import LADDER, smallest_detected
 from pysph2d.verification.grid_sets import GRID_SETS
 
@@ -207,3 +207,14 @@ def test_the_makers_sets_of_one_truth_are_paired_and_their_distance_is_counted(t
         "mean_difference_m"
     ] == pytest.approx(0.001)
     assert r["final_tip_m"] == {"sph": 0.5, "grid": 0.506}
+
+
+@pytest.mark.parametrize("module", [grid_sets, detectability])
+def test_every_command_line_option_has_a_help_text(module, monkeypatch):
+    """--help says what each option is and that the default --out is the shipped file or folder."""
+    from tests.helpers import parser_of, undocumented_options
+
+    parser = parser_of(module.main, monkeypatch)
+    assert undocumented_options(parser) == []
+    text = " ".join(parser.format_help().split())
+    assert "is replaced" in text or "are replaced" in text

@@ -160,3 +160,13 @@ def test_a_release_other_than_the_box_is_refused_in_one_line(capsys):
     valley = Path(__file__).resolve().parents[2] / "examples" / "valley.toml"
     assert gridflow.main([str(valley)]) == 2
     assert "gridflow: error: release.kind: the grid method builds the release box only" in capsys.readouterr().err
+
+
+def test_every_command_line_option_has_a_help_text(monkeypatch):
+    """--help gives each option's unit and default (--cell-mm is in mm, where grid_sets' --cell-m is in m)."""
+    from pysph2d.verification.gridflow import main
+    from tests.helpers import parser_of, undocumented_options
+
+    parser = parser_of(main, monkeypatch)
+    assert undocumented_options(parser) == []
+    assert "mm (not m; default 5)" in " ".join(parser.format_help().split())
