@@ -368,8 +368,12 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     dia.add_argument(
         "--plugin", action="append", metavar="FILE", help="Python file defining Effect subclasses (repeatable)"
     )
-    dia.add_argument("--json", help="write the diagnosis JSON here")
-    dia.add_argument("--out", help="directory for the error-ladder figures and diagnosis.json (new or empty)")
+    dia.add_argument("--json", help="write the diagnosis JSON here (its folder made if missing)")
+    dia.add_argument(
+        "--out",
+        help="directory for the error-ladder figures and diagnosis.json (new or empty); without --out and "
+        "--json the verdict is only printed",
+    )
     dia.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
     dia.add_argument(
         "--particle-spacing",
