@@ -352,7 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument(
         "--out",
         default="report",
-        help="report folder (new, or an existing report folder whose files are replaced); default report",
+        help="report folder (new, or an existing report folder whose files are replaced, and those of the earlier "
+        "report that this one does not write removed; others, e.g. make bench's, kept); default report",
     )
     rep.add_argument("--quick", action="store_true", help="quick resolution, for a fast look (see below)")
     rep.set_defaults(func=_cmd_report)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import html
 import importlib
+import json
 import math
 import platform
 import re
@@ -58,6 +59,7 @@ def build_report(out_dir: Path, quick: bool = False) -> dict[str, Any]:
     Prints a progress line (stderr) as each rung and section starts and ends, and for each step of a
     long section: which part, k of n, the time it took and the time since the report started."""
     out_dir.mkdir(parents=True, exist_ok=True)
+    before = _stamps(out_dir)
     started = time.perf_counter()
     n_parts = len(registry.RUNGS) + len(SECTIONS)
 
@@ -102,9 +104,40 @@ def build_report(out_dir: Path, quick: bool = False) -> dict[str, Any]:
         summary.update(sec.summary)
     summary["provenance"] = prov
     write_json(out_dir / "summary.json", summary)
-    (out_dir / "index.html").write_text(render(rungs, sections, prov))
+    page = render(rungs, sections, prov)
+    (out_dir / "index.html").write_text(page)
+    stale = drop_stale(out_dir, before, page)
+    if stale:
+        names = ", ".join(stale[:3]) + (", ..." if len(stale) > 3 else "")
+        print(f"removed the files of an earlier report that this one did not write ({len(stale)}: {names})")
     print(f"report written to {out_dir / 'index.html'}")
     return summary
+
+
+MANIFEST = ".report_files.json"  # the files the last report wrote into its folder (drop_stale)
+
+
+def _stamps(out_dir: Path) -> dict[str, int]:
+    """Every file under out_dir (relative path) with its modification time, ns."""
+    return {p.relative_to(out_dir).as_posix(): p.stat().st_mtime_ns for p in out_dir.rglob("*") if p.is_file()}
+
+
+def drop_stale(out_dir: Path, before: dict[str, int], page: str) -> list[str]:
+    """Remove the files an earlier report wrote (its MANIFEST) that this one neither wrote nor links to, so
+    a folder holds one report (a quick one over a full one kept the full one's figures beside it); files no
+    report wrote (report/bench.json, a user's) stay. Writes this report's MANIFEST; returns what it removed."""
+    after = _stamps(out_dir)
+    written = sorted(k for k, t in after.items() if before.get(k) != t and k != MANIFEST)
+    try:
+        earlier = json.loads((out_dir / MANIFEST).read_text())
+    except (OSError, ValueError):
+        earlier = []
+    kept = {k for k in after if k in written or Path(k).name in page}
+    stale = [k for k in earlier if isinstance(k, str) and k in after and k not in kept and before.get(k) == after[k]]
+    for k in stale:
+        (out_dir / k).unlink()
+    (out_dir / MANIFEST).write_text(json.dumps(written, indent=0) + "\n")
+    return stale
 
 
 def _fmt(v: float | None) -> str:

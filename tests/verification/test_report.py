@@ -215,3 +215,25 @@ def test_the_summary_line_gives_each_metric_with_its_tolerance():
     assert "L1_error=0.01 (<= 0.05)" in line and "front_spread=3.6 (<= 2, FAIL)" in line
     both = RungResult("r", "t", {"order": 1.9}, {"order": {"min": 1.5, "max": 2.5}})
     assert "order=1.9 (in [1.5, 2.5])" in both.summary_line() and " PASS " in both.summary_line()
+
+
+def test_a_report_removes_the_files_of_an_earlier_one_that_it_did_not_write(tmp_path, monkeypatch, capsys):
+    """A quick report over a full one left the full one's figures beside its page (unreferenced, stale). The
+    files an earlier report wrote and this one did not are removed; files no report wrote stay."""
+    monkeypatch.setattr(registry, "RUNGS", ("alpha",))
+    monkeypatch.setattr(report, "SECTIONS", ())
+    figure = ["old.png"]
+
+    def rung(name: str, quick: bool, out_dir: Path) -> RungResult:
+        (out_dir / figure[0]).write_bytes(b"png")
+        return _rung(name, False)
+
+    monkeypatch.setattr(registry, "run_rung", rung)
+    (tmp_path / "bench.json").write_text("[]")  # make bench's, not the report's
+    report.build_report(tmp_path)
+    assert (tmp_path / "old.png").exists()
+    figure[0] = "new.png"
+    report.build_report(tmp_path)
+    assert not (tmp_path / "old.png").exists() and (tmp_path / "new.png").exists()
+    assert (tmp_path / "bench.json").exists() and (tmp_path / "index.html").exists()
+    assert "removed the files of an earlier report that this one did not write (1: old.png)" in capsys.readouterr().out
