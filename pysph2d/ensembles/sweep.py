@@ -280,6 +280,9 @@ def load_sweep(path: str | Path) -> Sweep:
     for p in plug:
         load_plugin(p, "sweep.plugins")
     case_file = here / data["case"]
+    if not case_file.is_file():  # load_case would name its own field, `case`, not the sweep file's key
+        what = "is a folder" if case_file.is_dir() else "does not exist"
+        raise CaseError("sweep.case", f"the case file {case_file} {what} (a path relative to the sweep file)")
     case = load_case(case_file)
     fixed = data.get("fixed", {})
     if not isinstance(fixed, Mapping):

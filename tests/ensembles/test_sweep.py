@@ -239,3 +239,14 @@ def test_a_failed_runs_row_keeps_the_steps_it_took(monkeypatch):
     case = load_case(EXAMPLES / "cola_A_W67.toml")
     row = run_one((case, {}, (), 0, None))
     assert row.status == "failed" and row.steps == 17 and "at t = 0.34 s" in row.reason
+
+
+@pytest.mark.parametrize("name, words", [("nope.toml", "does not exist"), ("cases", "is a folder")])
+def test_a_missing_case_file_names_sweep_case(tmp_path, name, words):
+    """A case file that is not there was reported as `case: cannot read ...`, a field of no file the user
+    wrote; it is the sweep file's key sweep.case."""
+    (tmp_path / "cases").mkdir()
+    text = SMALL.replace(f'case = "{(EXAMPLES / "cola_A_W67.toml").as_posix()}"', f'case = "{name}"')
+    with pytest.raises(CaseError) as err:
+        load_sweep(write(tmp_path, text))
+    assert err.value.field == "sweep.case" and words in str(err.value) and name in str(err.value)
