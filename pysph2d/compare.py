@@ -334,6 +334,7 @@ class ObservableMetrics:
     by_phase: dict[str, float] = field(default_factory=dict)  # mean residual (model - measured), m
     by_zone: dict[str, float] = field(default_factory=dict)
     mean_error_m: float = math.nan  # mean residual (model - measured) over all its points, m
+    content_ratio: float = math.nan  # a deposit's: model / measured area under the profile over its stations
 
     def to_json(self) -> dict[str, Any]:
         return {k: _clean(v) for k, v in self.__dict__.items()}
@@ -392,9 +393,24 @@ def observable_metrics(
     # kernel-smoothed edge, not "during acceleration"): MIN_SPLIT_POINTS or more
     by_phase = {n: float(np.mean(res[phases == k])) for k, n in enumerate(PHASES) if _enough(phases == k)}
     by_zone = {n: float(np.mean(res[zones == k])) for k, n in enumerate(ZONES) if _enough(zones == k)}
+    content = content_ratio(obs, pred) if obs.kind == "deposit" else math.nan
     return ObservableMetrics(
-        obs.kind, obs.n, rmse, c2n, float(res[-1]), stop_err, by_phase, by_zone, float(np.mean(res))
+        obs.kind, obs.n, rmse, c2n, float(res[-1]), stop_err, by_phase, by_zone, float(np.mean(res)), content
     )
+
+
+def content_ratio(obs: Observable, pred: np.ndarray) -> float:
+    """Model / measured area under a deposit profile (trapezoids over the measured stations): how much of the
+    measured deposit's material the model's holds along the line (NaN for one station or no measured area)."""
+    if obs.n < MIN_SPLIT_POINTS:
+        return math.nan
+    measured = float(np.trapezoid(obs.value_m, obs.axis))
+    return float(np.trapezoid(pred, obs.axis)) / measured if measured > 0.0 else math.nan
+
+
+def content_text(ratio: float) -> str:
+    """A deposit's content ratio (areas under the profiles) in words: '57 % of the measured deposit'."""
+    return f"{100 * ratio:.0f} % of the measured deposit"
 
 
 def _enough(mask: np.ndarray) -> bool:
@@ -423,7 +439,10 @@ def where_it_fails(metrics: list[ObservableMetrics]) -> str:
         final = f"final {noun} {'within' if abs(m.final_error_m) < 0.01 else 'off by'} {_cm(abs(m.final_error_m))}"
         if m.kind == "tip" and math.isfinite(m.stop_time_error_s):
             final += f", stops {abs(m.stop_time_error_s):.2g} s {'later' if m.stop_time_error_s > 0 else 'earlier'}"
-        tail = f" (RMSE {_cm(m.rmse_m)})" if m.kind == "deposit" else f" ({final})"
+        tail = f" ({final})"
+        if m.kind == "deposit":
+            holds = f"; its profile holds {content_text(m.content_ratio)}" if math.isfinite(m.content_ratio) else ""
+            tail = f" (RMSE {_cm(m.rmse_m)}{holds})"
         parts.append(f"the model's {noun} is {_cm(abs(bias))} {word} {where}{tail}")
     if not parts:
         return "no observable to compare."

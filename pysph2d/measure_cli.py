@@ -58,11 +58,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         t0 = f", t0 = {c.t0_s:+.3f} s" if timed else ""
         print(f"{mset.name} [{label}]: chi2/n = {c.chi2 / n:.3g} (n = {n}{t0})")
         for m in c.metrics:
-            print(
-                f"  {m.kind:8s} RMSE {m.rmse_m:.4f} m, chi2/n {m.chi2_per_n:.3g}, "
-                f"final error {m.final_error_m:+.4f} m"
-                + (f", stop-time error {m.stop_time_error_s:+.2f} s" if m.kind == "tip" else "")
-            )
+            print(metric_line(m))
         print(f"  {c.sentence}")
         note = c.run.moving_note() if mset.observable("deposit") is not None else None
         if note:
@@ -72,6 +68,19 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         print(note)
     print(f"-> {out}")
     return 0
+
+
+def metric_line(m: Any) -> str:
+    """compare's line of one observable (an ObservableMetrics): a deposit's last station is no final value, so
+    its line gives the share of the measured deposit the model's profile holds instead."""
+    from .compare import content_text
+
+    if m.kind == "deposit":
+        tail = f", its profile holds {content_text(m.content_ratio)}" if math.isfinite(m.content_ratio) else ""
+    else:
+        tail = f", final error {m.final_error_m:+.4f} m"
+        tail += f", stop-time error {m.stop_time_error_s:+.2f} s" if m.kind == "tip" else ""
+    return f"  {m.kind:8s} RMSE {m.rmse_m:.4f} m, chi2/n {m.chi2_per_n:.3g}{tail}"
 
 
 def _comparisons(

@@ -194,3 +194,24 @@ def test_times_beyond_a_lab_test_get_a_note(tmp_path: Path) -> None:
         (tmp_path / "tip.csv").write_text(f"{header},value_m,sigma_m\n0,0,0.003\n1000,0.5,0.003\n2000,0.8,0.003\n")
         note = time_note(load_measurements(tmp_path / "m.toml"))
         assert (note is None) if expect is None else (expect in note and "time_ms" in note)
+
+
+def test_a_deposit_says_how_much_of_the_measured_material_the_model_holds():
+    """A deposit half as thick everywhere is also one holding half the material (a mass gained or lost on the
+    way, e.g. bed entrainment): the metrics give model/measured area under the profile over the measured
+    stations, and the sentence says it; one station has no area."""
+    from pysph2d.compare import observable_metrics, where_it_fails
+    from pysph2d.measurements import MeasurementSet, Observable
+
+    t = np.linspace(0.0, 2.0, 21)
+    s = np.linspace(0.0, 1.0, 101)
+    run = ModelRun(t, np.minimum(t, 1.0), np.full(t.size, 0.2), np.maximum(1.0 - t, 0.0), s, 0.002 * (1.0 - s), 0.5)
+    stations = np.linspace(0.1, 0.9, 9)
+    dep = Observable("deposit", "d.csv", stations, 0.004 * (1.0 - stations), np.full(9, 0.001))
+    mset = MeasurementSet("m", "", {}, {}, (dep,), None)  # type: ignore[arg-type]
+    m = observable_metrics(run, mset, dep, 0.0)
+    assert m.content_ratio == pytest.approx(0.5, rel=1e-12)
+    assert "holds 50 % of the measured deposit" in where_it_fails([m])
+    one = Observable("deposit", "d.csv", stations[:1], np.array([0.004]), np.array([0.001]))
+    single = observable_metrics(run, MeasurementSet("m", "", {}, {}, (one,), None), one, 0.0)  # type: ignore[arg-type]
+    assert np.isnan(single.content_ratio) and "holds" not in where_it_fails([single])

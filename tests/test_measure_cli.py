@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -226,3 +227,16 @@ def test_a_write_that_fails_half_way_leaves_none_of_compares_files(tmp_path: Pat
     assert "--out: cannot write" in err and "No space left on device" in err
     assert not out.exists() or not list(out.iterdir())
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".pysph2d-")]  # no staging folder left
+
+
+def test_compares_deposit_line_gives_its_content_not_its_last_station():
+    """A deposit's "final error" was the residual at its last station (past both deposits: +1 mm on every
+    grid-made set), no final value; its line gives the share of the measured deposit the model holds."""
+    from pysph2d.compare import ObservableMetrics
+    from pysph2d.measure_cli import metric_line
+
+    deposit = ObservableMetrics("deposit", 70, 0.0028, 7.7, 0.001, math.nan, content_ratio=0.57)
+    line = metric_line(deposit)
+    assert "final error" not in line and "holds 57 % of the measured deposit" in line
+    tip = metric_line(ObservableMetrics("tip", 41, 0.13, 1950.0, -0.187, -0.26))
+    assert "final error -0.1870 m, stop-time error -0.26 s" in tip
