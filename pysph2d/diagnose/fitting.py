@@ -318,5 +318,6 @@ def free_yield_fit(
         "yield_stress_pa": best.tau_factor * mset.material["yield_stress"],
         "misfit": num_or_none(best.chi2),
         "at_noise_level": bool(best.chi2 <= noise_chi2),
+        "noise_level": noise_chi2,
         "evaluations": best.evaluations,
     }

@@ -144,6 +144,17 @@ def summary_lines(diag: Diagnosis) -> list[str]:
         lines.append(
             f"  what it would take: a free yield stress of {free['yield_stress_pa']:.3g} Pa "
             f"(x{free['yield_stress_factor']:.3g} the measured value, outside its uncertainty) gives "
-            f"chi2 = {free['misfit']:.1f}{' (at the noise level)' if free['at_noise_level'] else ''}"
+            f"chi2 = {free['misfit']:.1f}{_free_level(free)}"
         )
     return lines
+
+
+def _free_level(free: dict[str, Any]) -> str:
+    """Whether the free-yield-stress fit reaches the noise level: said either way, since a fit above it is no remedy."""
+    if free["at_noise_level"]:
+        return " (at the noise level)"
+    level = free.get("noise_level")
+    return (
+        f", still above the noise level{f' {level:.1f}' if level is not None else ''}: "
+        "a free yield stress alone does not explain the misfit either"
+    )

@@ -104,3 +104,28 @@ def test_the_summary_notes_a_base_fit_whose_tip_has_not_settled_on_a_set_with_a_
         base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 10, run=ModelRun(t, tip, z, z, s, np.zeros(N), 0.86))
         diag = Diagnosis(mset, base, [], {}, None, "why", thresholds(N, [1]), BASE_METRICS, BASE_METRICS)
         assert any("still moving at the end of the run" in line for line in summary_lines(diag)) is noted
+
+
+def test_the_summary_says_when_the_free_yield_stress_still_fails():
+    """The line "what it would take: a free yield stress of 8.06 Pa ... gives chi2 = 1550.0" read as a remedy on
+    a set whose noise level is 321: it now says it is still above that level (and "at the noise level" when the
+    fit reaches it)."""
+    from pysph2d.diagnose.report import summary_lines
+
+    def line(at_noise: bool, misfit: float) -> str:
+        diag = _diag(None, [], BASE_METRICS)
+        diag.info["what_it_would_take"] = {
+            "yield_stress_factor": 0.448,
+            "yield_stress_pa": 8.06,
+            "misfit": misfit,
+            "at_noise_level": at_noise,
+            "noise_level": 320.9,
+            "evaluations": 9,
+        }
+        return next(x for x in summary_lines(diag) if "what it would take" in x)
+
+    failing = line(False, 1550.0)
+    assert "chi2 = 1550.0, still above the noise level 320.9" in failing
+    assert "does not explain the misfit either" in failing
+    fits = line(True, 300.0)
+    assert fits.endswith("chi2 = 300.0 (at the noise level)") and "still above" not in fits
