@@ -14,6 +14,7 @@ from scipy.special import gammaincinv
 
 from ..compare import SYSTEMATIC, ModelRun, chi2, observable_metrics, predict, total_sigma
 from ..convergence import Limit
+from ..effects import BUILT_IN
 from ..measurements import MeasurementSet
 from .fitting import N_BASE, Fit
 from .settings import SigmaMap, num_or_none
@@ -257,7 +258,7 @@ def decide(
     if ev["significant"]:
         return None, (
             f"{state}; the best candidate {best.effect} lowers it to {best.chi2:.1f}, still above the noise "
-            f"level {th.noise[q]:.1f}: no candidate in the library explains the misfit"
+            f"level {th.noise[q]:.1f}: no candidate {_tried(candidates)} explains the misfit"
         )
     return None, (
         f"{state}; no candidate reduces the misfit significantly (best {best.effect}: drop "
@@ -266,6 +267,13 @@ def decide(
         f"{ev['roughness_allowance']:.1f} for the misfit's roughness)"
         + ("" if at_noise else ": no candidate explains it")
     )
+
+
+def _tried(candidates: list[Fit]) -> str:
+    """How the verdict names the candidates tried: "in the library", or with a plug-in among them, not so."""
+    if all(c.effect in BUILT_IN for c in candidates):
+        return "in the library"
+    return "tried (the plug-ins' included)"
 
 
 def unjudged_drop(state: str, best: Fit, ev: Mapping[str, Any], th: Thresholds) -> str:

@@ -205,3 +205,18 @@ def test_an_unjudged_drop_on_a_base_at_the_noise_level_is_reported_not_named():
     assert "the full diagnosis tells" in reason
     failing = Fit(None, {}, 1.0, 1.0, 0.0, th.noise_base + 50.0, 1)
     assert decide(failing, [good], n, th, judged=False)[0] == "a"
+
+
+def test_a_failing_verdict_does_not_call_a_plugin_candidate_part_of_the_library():
+    """A plug-in that lowers the misfit without reaching the noise level was "no candidate in the library
+    explains the misfit": the user's own effect was tried and is no library effect. With built-ins only
+    the sentence still says "in the library" (an effect outside it may be missing)."""
+    n = 100
+    th = thresholds(n, [1])
+    base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 1)
+    plugin = Fit("my_entrainment", {"rate_per_m": 0.9}, 1.0, 1.0, 0.0, 300.0, 1)
+    builtin = Fit("bed_slip", {"ratio": 0.05}, 1.0, 1.0, 0.0, 300.0, 1)
+    verdict, reason = decide(base, [plugin, builtin], n, th)
+    assert verdict is None and "still above the noise level" in reason
+    assert "in the library" not in reason and "plug-ins' included" in reason
+    assert "no candidate in the library explains the misfit" in decide(base, [builtin], n, th)[1]
