@@ -16,7 +16,7 @@ import pytest
 
 from pysph2d import cli
 from pysph2d.case import case_from_dict, load_case
-from pysph2d.effects import DEFAULT_CANDIDATES, PLUGIN_FILES, make_effect
+from pysph2d.effects import DEFAULT_CANDIDATES, PLUGIN_FILES, load_plugin, make_effect
 from pysph2d.errors import CaseError
 from pysph2d.measurements import load_measurements
 from pysph2d.solver import simulate
@@ -203,3 +203,26 @@ def test_voellmy_bingham_plugin_reaches_the_steady_uniform_speed(tmp_path):
     )
     assert got == pytest.approx(lo, rel=2e-3)
     assert abs(got - voellmy) > 0.2  # the Bingham share matters: not the pure Voellmy speed
+
+
+# ---- the mass-changing plug-in of docs/plugins.md section 4b --------------------------------------
+
+ENTRAINMENT = PLUGINS / "entrainment.py"
+
+
+def test_entrainment_plugin_follows_the_uniform_layers_law():
+    """A periodic frictionless layer on 30 deg entraining at E: the picked-up mass starts at rest, so
+    dv/dt = g sin(theta) - E v^2, v = U tanh(g sin(theta) t / U) with U^2 = g sin(theta) / E, and the volume
+    grows as exp(E s) over the distance s = U^2 / (g sin(theta)) ln cosh(g sin(theta) t / U). Without the
+    momentum cost v would be g sin(theta) t (2.45 m/s at 0.5 s, not 1.44); without the growth V/V0 = 1."""
+    load_plugin(ENTRAINMENT)
+    rate, drive = 2.0, G * math.sin(THETA)
+    terminal = math.sqrt(drive / rate)
+    frictionless = {"rheology": "frictionless"}
+    data = incline_layer(material=frictionless, numerics={"end_time_s": 0.5}, output={"interval_s": 0.1})
+    res = simulate(case_from_dict(data), effects=[make_effect("entrainment", rate_per_m=rate)])
+    t, speed, volume = (res.series[k][1:] for k in ("time_s", "max_speed_m_s", "volume_m3"))
+    expected_speed = terminal * np.tanh(drive * t / terminal)
+    distance = terminal**2 / drive * np.log(np.cosh(drive * t / terminal))
+    np.testing.assert_allclose(speed, expected_speed, rtol=1e-2)
+    np.testing.assert_allclose(volume / res.series["volume_m3"][0], np.exp(rate * distance), rtol=1e-2)
