@@ -40,6 +40,8 @@ decision), report (the Diagnosis and how it is shown) and runner (diagnose(): th
    saying whether the base model fits at the noise level or fails with no candidate explaining it,
    and, when it fails, whether the model's own numerical uncertainty is comparable with the misfit
    (numerical_dominance: then the spacing that would settle it is named).
+   A best candidate fitted at the edge of its searched range is said to be (search_edge: the misfit asks
+   for more of it than the range allows, the sign of a stand-in); no verdict changes by it.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ from scipy.special import gammaincinv
 
 from ..compare import SYSTEMATIC, ModelRun, chi2, observable_metrics, predict, total_sigma
 from ..convergence import Limit
-from ..effects import BUILT_IN
+from ..effects import BUILT_IN, Param
 from ..measurements import MeasurementSet
 from .fitting import N_BASE, Fit
 from .settings import SigmaMap, num_or_none
@@ -286,6 +286,33 @@ def unjudged_drop(state: str, best: Fit, ev: Mapping[str, Any], th: Thresholds) 
         f"{ev['delta_chi2_effective']:.1f} (threshold {th.lrt[q]:.1f}), but with no fit judged at its own point "
         f"(--quick) a drop on a base that already fits may be the numerical correction's, not an effect: the "
         f"full diagnosis tells"
+    )
+
+
+EDGE_FRACTION = 0.02  # a fitted parameter this close (of its searched range) to a bound away from off sits at it
+
+
+def search_edge(fit: Fit, params: Sequence[Param]) -> list[dict[str, float | str]]:
+    """The fit's parameters that sit at a bound of their searched range other than off (search_params): the
+    data ask for more of the effect than the range allows, the sign of an effect it may stand in for (bed
+    slip pinned at its lowest ratio on an entrainment set)."""
+    out: list[dict[str, float | str]] = []
+    for p in params:
+        value = fit.params.get(p.name)
+        if value is None or not p.upper > p.lower:
+            continue
+        for bound in (p.lower, p.upper):
+            if bound != p.off and abs(value - bound) <= EDGE_FRACTION * (p.upper - p.lower):
+                out.append({"param": p.name, "value": value, "bound": bound, "lower": p.lower, "upper": p.upper})
+    return out
+
+
+def edge_sentence(effect: str, edges: Sequence[Mapping[str, Any]]) -> str:
+    """The reason's clause for a best candidate at the edge of its searched range."""
+    at = "; ".join(f"{e['param']} = {e['value']:.4g} in [{e['lower']:.4g}, {e['upper']:.4g}]" for e in edges)
+    return (
+        f"{effect} is fitted at the edge of its searched range ({at}): the misfit asks for more of it than the "
+        f"range allows, so it may stand in for an effect it does not describe"
     )
 
 

@@ -14,7 +14,16 @@ from ..core import single_thread
 from ..effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin
 from ..errors import CaseError
 from ..measurements import MeasurementSet, load_measurements
-from .evidence import Thresholds, correlation_factor, decide, numerical_dominance, thresholds, worsened
+from .evidence import (
+    Thresholds,
+    correlation_factor,
+    decide,
+    edge_sentence,
+    numerical_dominance,
+    search_edge,
+    thresholds,
+    worsened,
+)
 from .fitting import (
     REFINE_STEP,
     Fit,
@@ -35,6 +44,7 @@ from .numerical import (
     numerical_error,
     point_calls,
     point_error,
+    search_params,
 )
 from .pool import open_pool, run_tasks, worker_set
 from .report import Diagnosis, metrics
@@ -251,6 +261,10 @@ def diagnose(
         ],
     }
     diag.limit = limit
+    edges = search_edge(fits[0], search_params(fits[0].effect, mset)) if fits and fits[0].effect else []
+    diag.info["best_at_search_edge"] = edges
+    if edges and fits[0].chi2 < base.chi2:
+        diag.reason += "; " + edge_sentence(str(fits[0].effect), edges)
     if verdict is None and base.chi2 > th.noise_base:
         free = free_yield_fit(mset, case, num, base, th.noise.get(1, th.noise_base), settings.ensemble)
         diag.free_run = free.pop("run")

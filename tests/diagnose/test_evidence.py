@@ -220,3 +220,23 @@ def test_a_failing_verdict_does_not_call_a_plugin_candidate_part_of_the_library(
     assert verdict is None and "still above the noise level" in reason
     assert "in the library" not in reason and "plug-ins' included" in reason
     assert "no candidate in the library explains the misfit" in decide(base, [builtin], n, th)[1]
+
+
+def test_a_best_candidate_pinned_at_its_searched_bound_is_said_to_be():
+    """Bed slip fitted at its lowest ratio (0.05) on an entrainment set read as any other fit: nothing said
+    that the misfit asked for more slip than the range allows, the sign of a stand-in."""
+    from pysph2d.diagnose.evidence import EDGE_FRACTION, edge_sentence, search_edge
+    from pysph2d.effects import Param
+
+    ratio = (Param("ratio", "", 0.05, 1.0, 1.0, "", probe=0.5),)
+    pinned = Fit("bed_slip", {"ratio": 0.05}, 1.0, 1.0, 0.0, 1667.0, 1)
+    edges = search_edge(pinned, ratio)
+    assert [(e["param"], e["bound"]) for e in edges] == [("ratio", 0.05)]
+    inside = 0.05 + 2 * EDGE_FRACTION * 0.95  # twice the edge band inside the range
+    assert search_edge(replace(pinned, params={"ratio": inside}), ratio) == []
+    assert search_edge(replace(pinned, params={"ratio": 1.0}), ratio) == []  # at off: no effect, not an edge
+    text = edge_sentence("bed_slip", edges)
+    assert "bed_slip is fitted at the edge of its searched range (ratio = 0.05 in [0.05, 1])" in text
+    signed = (Param("tilt_deg", "deg", -5.0, 5.0, 0.0, "", probe=1.0),)  # both bounds away from off
+    low = Fit("tilt", {"tilt_deg": -5.0}, 1.0, 1.0, 0.0, 10.0, 1)
+    assert [e["bound"] for e in search_edge(low, signed)] == [-5.0]
