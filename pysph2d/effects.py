@@ -29,6 +29,7 @@ signatures of the built-ins: docs/theory.md section 6.
 
 from __future__ import annotations
 
+import hashlib
 import importlib.util
 import inspect
 import math
@@ -317,12 +318,19 @@ class Effect:
 
     `steady = True` declares that the hooks depend on the particle state only, not on the time (so a
     state in which every particle is at rest stays at rest, and numerics.stop_at_rest may end the run
-    there); the default False keeps such a run stepping to its end time."""
+    there); the default False keeps such a run stepping to its end time.
+
+    `cacheable = True` (a plug-in's declaration) says that its behaviour is its own file and its values
+    alone: it reads no other file, imports nothing of yours that may change and keeps no state from one run
+    to the next. Its runs are then kept in the run cache (pysph2d.runcache), keyed by the file's hash; the
+    default False runs them every time (built-in effects are cached by the package's own sources)."""
 
     name: ClassVar[str] = ""
     doc: ClassVar[str] = ""
     params: ClassVar[tuple[Param, ...]] = ()
     steady: ClassVar[bool] = False
+    cacheable: ClassVar[bool] = False
+    loaded_sha256: ClassVar[str] = ""  # the hash of the source load_plugin imported the class from ("" if not)
 
     def __init__(self, **values: float) -> None:
         self.values: dict[str, float] = self.checked_values(values, f"effect {self.name}")
@@ -584,6 +592,7 @@ def load_plugin(path: str | Path, where: str = "--plugin") -> list[type[Effect]]
             PLUGIN_FILES[cls.name] = key[0]
         return list(_LOADED[key])
     mod_name = f"pysph2d_plugin_{path.stem}"
+    source = path.read_bytes()  # what is imported, hashed for the run cache (Effect.cacheable)
     spec = importlib.util.spec_from_file_location(mod_name, path)
     if spec is None or spec.loader is None:
         raise CaseError(where, f"cannot import {path} (a .py file is expected)")
@@ -604,6 +613,7 @@ def load_plugin(path: str | Path, where: str = "--plugin") -> list[type[Effect]]
     if not found:
         raise CaseError(where, f"{path} defines no subclass of pysph2d.effects.Effect")
     for cls in found:
+        cls.loaded_sha256 = hashlib.sha256(source).hexdigest()
         register(cls)
         PLUGIN_FILES[cls.name] = key[0]
     _LOADED[key] = found

@@ -109,23 +109,35 @@ def source_digest(source: str) -> str:
     return hashlib.sha256(Path(source).read_bytes()).hexdigest() if source else ""
 
 
+def built_in(effect: Effect) -> bool:
+    """A built-in effect: its behaviour is its class in the package plus its values (code_version keys it)."""
+    return REGISTRY.get(effect.name) is type(effect) and type(effect).__module__.startswith("pysph2d.")
+
+
 def cacheable(effects: Iterable[Effect]) -> bool:
-    """Only built-in effects (their behaviour is their class in the package plus their values)."""
-    return all(REGISTRY.get(e.name) is type(e) and type(e).__module__.startswith("pysph2d.") for e in effects)
+    """Built-in effects, and plug-ins that declare `cacheable = True` and were loaded from their file by
+    effects.load_plugin (the hash of the source it imported is then part of the key: effects_record; a
+    class defined elsewhere, in a notebook or a script, is not)."""
+    return all(built_in(e) or (type(e).cacheable and bool(type(e).loaded_sha256)) for e in effects)
 
 
 def cacheable_run(case: Case, effects: Iterable[Effect]) -> bool:
-    """Whether a run of `case` with `effects` may be cached: every effect it runs is a built-in, those of
-    the case's own [[effects]] tables included (a plug-in named there is keyed only by its name, its
-    relative path and its values, so an edit of its file would not change the key)."""
+    """Whether a run of `case` with `effects` may be cached: every effect it runs is a built-in or a
+    cacheable plug-in, those of the case's own [[effects]] tables included (a plug-in named there is in the
+    case only by its name, its
+    relative path and its values in the case, so its file's hash is added to the key: key)."""
     from .effects import effects_of
 
     return cacheable([*effects_of(case), *effects])
 
 
 def effects_record(effects: Iterable[Effect]) -> list[list[Any]]:
-    """Each effect's name, exact values and the hash of the file that defines its class (part of a key)."""
-    return [[e.name, sorted(e.values.items()), source_digest(inspect.getsourcefile(type(e)) or "")] for e in effects]
+    """Each effect's name, exact values and the hash of the source that defines its class (part of a key):
+    a plug-in's as load_plugin imported it (its file may have changed since), a built-in's file."""
+    return [
+        [e.name, sorted(e.values.items()), type(e).loaded_sha256 or source_digest(inspect.getsourcefile(type(e)) or "")]
+        for e in effects
+    ]
 
 
 def digest(parts: Any) -> str:
@@ -139,7 +151,13 @@ def key(case: Case, effects: Iterable[Effect]) -> str:
     data.pop("name", None)
     data.pop("description", None)
     files = [_file_digest(case, n) for n in ("terrain.file", "release.file", "output.path_file")]
-    return digest([data, files, effects_record(effects), code_version()])
+    parts = [data, files, effects_record(effects), code_version()]
+    from .effects import effects_of
+
+    plugins = [e for e in effects_of(case) if not built_in(e)]
+    if plugins:  # the case's own plug-ins by their files' hashes (the case holds their paths only)
+        parts.append(effects_record(plugins))
+    return digest(parts)
 
 
 def load(name: str) -> dict[str, Any] | None:

@@ -226,3 +226,83 @@ def test_an_entry_gets_the_mode_an_ordinary_file_would(cache, case):
     compare.run_model(case)
     (entry,) = cache.glob("*.npz")
     assert stat.S_IMODE(os.stat(entry).st_mode) == 0o666 & ~UMASK
+
+
+PUSH = (
+    "from pysph2d.effects import Effect, Param\n"
+    "class Push(Effect):\n"
+    "    name = 'audit_push_cached'\n"
+    "    cacheable = {cacheable}\n"
+    "    params = (Param('ax_m_s2', 'm/s2', 0.0, 10.0, 0.0, 'extra acceleration', probe=1.0),)\n"
+    "    def before_step(self, sim, t_s, dt_s):\n"
+    "        sim.ax_extra += self['ax_m_s2'] * {factor}\n"
+)
+
+
+def _edited(path, text: str) -> None:
+    """Write a plug-in file anew with a later mtime, as an editor does."""
+    import os
+
+    path.write_text(text)
+    os.utime(path, ns=(path.stat().st_mtime_ns + 10**9,) * 2)
+
+
+def test_a_plugin_that_declares_itself_cacheable_is_cached_by_the_source_it_was_loaded_from(
+    cache, case, tmp_path, monkeypatch
+):
+    """A diagnosis with a plug-in ran every plug-in run again each time (16 min on the entrainment set).
+    A plug-in declaring `cacheable = True` is cached, keyed by the hash of the source load_plugin imported:
+    an edited file loaded again is another key, and one not loaded again keeps the old class's key."""
+    from pysph2d.effects import load_plugin
+
+    plugin = tmp_path / "push.py"
+    _edited(plugin, PUSH.format(cacheable=True, factor=1.0))
+    (cls,) = load_plugin(plugin)
+    calls = counting(monkeypatch)
+    first = compare.run_model(case, [cls(ax_m_s2=3.0)])
+    again = compare.run_model(case, [cls(ax_m_s2=3.0)])
+    assert len(calls) == 1 and runcache.cacheable([cls(ax_m_s2=3.0)])
+    same(first, again)
+    _edited(plugin, PUSH.format(cacheable=True, factor=0.0))  # the effect now does nothing
+    old_key = runcache.key(case, [cls(ax_m_s2=3.0)])  # the class in memory is still the one imported first
+    (edited_cls,) = load_plugin(plugin)
+    assert runcache.key(case, [edited_cls(ax_m_s2=3.0)]) != old_key
+    edited = compare.run_model(case, [edited_cls(ax_m_s2=3.0)])
+    assert len(calls) == 2 and edited.tip_m[-1] != first.tip_m[-1]
+    same(edited, compare.run_model(case))  # a push of zero is the base model
+
+
+def test_a_plugin_that_does_not_declare_itself_cacheable_is_run_every_time(cache, case, tmp_path, monkeypatch):
+    from pysph2d.effects import load_plugin
+
+    plugin = tmp_path / "push_plain.py"
+    _edited(plugin, PUSH.format(cacheable=False, factor=1.0).replace("audit_push_cached", "audit_push_plain"))
+    (cls,) = load_plugin(plugin)
+    calls = counting(monkeypatch)
+    compare.run_model(case, [cls(ax_m_s2=3.0)])
+    compare.run_model(case, [cls(ax_m_s2=3.0)])
+    assert len(calls) == 2 and not runcache.cacheable([cls(ax_m_s2=3.0)])
+
+    class Declared(Effect):  # declares it, but was not loaded from a file: nothing to hash what it does
+        name = "audit_declared"
+        cacheable = True
+
+    assert not runcache.cacheable([Declared()])
+
+
+def test_a_cacheable_plugin_named_by_the_cases_own_effects_is_keyed_by_its_file(cache, case, tmp_path, monkeypatch):
+    """The case holds its plug-in by name, path and values only: the key adds the hash of the file's source,
+    so an edit is a new run, not the old one read back."""
+    from pysph2d.case import case_from_dict, to_dict
+
+    plugin = tmp_path / "push_case.py"
+    _edited(plugin, PUSH.format(cacheable=True, factor=1.0).replace("audit_push_cached", "audit_push_case"))
+    data = to_dict(case)
+    data["effects"] = [{"name": "audit_push_case", "plugin": "push_case.py", "ax_m_s2": 3.0}]
+    calls = counting(monkeypatch)
+    pushed = compare.run_model(case_from_dict(data, base_dir=tmp_path))
+    same(pushed, compare.run_model(case_from_dict(data, base_dir=tmp_path)))
+    assert len(calls) == 1
+    _edited(plugin, PUSH.format(cacheable=True, factor=0.0).replace("audit_push_cached", "audit_push_case"))
+    edited = compare.run_model(case_from_dict(data, base_dir=tmp_path))
+    assert len(calls) == 2 and edited.tip_m[-1] != pushed.tip_m[-1]

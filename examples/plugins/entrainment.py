@@ -33,6 +33,7 @@ class Entrainment(Effect):
     doc = "bed material entrained at rate E per metre travelled (Hungr E_s > 0), with its momentum cost"
     params = (Param("rate_per_m", "1/m", 0.0, 2.0, 0.0, "E_s, fraction of volume gained per metre", probe=0.4),)
     steady = True  # depends on the state only: a column at rest entrains nothing
+    cacheable = True  # this file and E are all it is: its runs may be kept in the run cache
 
     def setup(self, sim: ParticleState) -> None:
         """Gravity, for the drag coefficient."""
