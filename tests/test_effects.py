@@ -28,7 +28,7 @@ from pysph2d.effects import (
 )
 from pysph2d.errors import CaseError
 from pysph2d.measurements import DEFAULT_CASE
-from pysph2d.solver import simulate
+from pysph2d.solver import prepare, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 PLUGIN = ROOT / "examples" / "plugins" / "cross_slope_tilt.py"
@@ -409,3 +409,24 @@ def test_a_signed_parameter_is_searched_on_its_probes_side():
     assert Param("a", "", -5.0, 5.0, 0.0, probe=1.0).far == 5.0
     assert Param("a", "", -5.0, 5.0, 0.0, probe=-1.0).far == -5.0
     assert Param("a", "", 0.0, 5.0, 0.0).far == 5.0 and Param("n", "", 0.3, 1.0, 1.0).far == 0.3  # as before
+
+
+def test_example_tilt_is_gravity_along_the_tilted_cross_slope_direction(small_flume):
+    """Tilting a bed of slope theta (along x, normal n = (sin t, 0, cos t)) by beta about its long axis
+    t = (cos t, 0, -sin t) turns e_y into cos(beta) e_y + sin(beta) (t x e_y) = cos(beta) e_y + sin(beta) n;
+    gravity -g e_z projects on it as -g sin(beta) cos(theta): on the 30 deg incline g sin(beta) cos(30 deg),
+    on the horizontal plane g sin(beta) (the plug-in once added g sin(beta) everywhere, 15 % too much on the slope)."""
+    load_plugin(PLUGIN)
+    beta = 3.0
+    tilt = make_effect("cross_slope_tilt", beta_deg=beta)
+    sim = prepare(small_flume, effects=[tilt])
+    assert sim.hooks is not None
+    xb = sim.terrain.slope_break_x_m
+    half = sim.x.size // 2
+    sim.x[half:] = xb + 0.2  # move half of the particles onto the horizontal plane
+    run_before_step(sim.hooks, [tilt], sim.rheo, sim.depth, sim.tau_b, 0.0, 1e-3)
+    g_sin_beta = small_flume.numerics.gravity_m_s2 * math.sin(math.radians(beta))
+    on_slope = sim.x < xb - 0.02  # clear of the break, which the DEM spreads over one cell
+    assert on_slope[:half].all()
+    np.testing.assert_allclose(sim.hooks.ay_extra[:half], -g_sin_beta * math.cos(math.radians(30.0)), rtol=1e-12)
+    np.testing.assert_allclose(sim.hooks.ay_extra[half:], -g_sin_beta, rtol=1e-12)

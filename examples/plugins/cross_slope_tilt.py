@@ -1,8 +1,10 @@
 """A plug-in effect: the flume tilted sideways by a small angle (a levelling error).
 
-Tilting the flume about its long axis by an angle beta adds the body force g sin(beta)
-across the slope (toward -y for beta > 0). It is an extra acceleration, computed here in
-NumPy before every step; the solver adds sim.ax_extra / sim.ay_extra to the momentum
+Tilting the flume about its long axis by an angle beta turns the cross-slope direction e_y
+into cos(beta) e_y + sin(beta) n, n the bed normal (n . e_z = cos(theta)), so gravity gains the
+component g sin(beta) cos(theta) across the bed (toward -y for beta > 0): g sin(beta) on the
+horizontal plane, g sin(beta) cos(30 deg) on the incline. It is an extra acceleration, computed here
+in NumPy before every step; the solver adds sim.ax_extra / sim.ay_extra to the momentum
 equation. Use it with
 
     pysph2d compare MEAS.toml --plugin examples/plugins/cross_slope_tilt.py --effect cross_slope_tilt=1.0
@@ -17,7 +19,7 @@ from pysph2d.effects import Effect, Param, ParticleState
 
 
 class CrossSlopeTilt(Effect):
-    """Cross-slope tilt beta: a_y = -g sin(beta) on every particle."""
+    """Cross-slope tilt beta: a_y = -g sin(beta) cos(theta), theta the bed angle at the particle."""
 
     name = "cross_slope_tilt"
     doc = "flume tilted sideways by beta degrees (levelling error)"
@@ -25,9 +27,9 @@ class CrossSlopeTilt(Effect):
     steady = True  # depends on the state only: a deposit at rest stays at rest
 
     def setup(self, sim: ParticleState) -> None:
-        """Once per run: the acceleration is the same everywhere, so compute it here."""
-        self._ay_m_s2 = -sim.case.numerics.gravity_m_s2 * math.sin(math.radians(self["beta_deg"]))
+        """Once per run: g sin(beta), the same everywhere, so compute it here."""
+        self._g_sin_beta = sim.case.numerics.gravity_m_s2 * math.sin(math.radians(self["beta_deg"]))
 
     def before_step(self, sim: ParticleState, t_s: float, dt_s: float) -> None:
-        """Every step (after the solver zeroed the extra accelerations): add the tilt."""
-        sim.ay_extra += self._ay_m_s2
+        """Every step (after the solver zeroed the extra accelerations): add the tilt at each particle's bed angle."""
+        sim.ay_extra -= self._g_sin_beta * sim.terrain.cos_theta(sim.x, sim.y)
