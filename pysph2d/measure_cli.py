@@ -161,12 +161,10 @@ def _inputs(args: argparse.Namespace, mset: Any) -> list[Path]:
 
 
 def _set_files(mset: Any) -> list[Path]:
-    """The files a measurement set reads (outputs must not land among them): its own, and its case's (the
-    case file, its DEM, release and path files, its plug-ins)."""
-    from .preflight import input_files
+    """The files a measurement set reads (outputs must not land among them): measurements.files_read."""
+    from .measurements import files_read
 
-    case_files = input_files(mset.case_file, mset.case) if mset.case_file else []
-    return [Path(mset.path)] + [Path(o.file) for o in (*mset.observables, *mset.maps)] + case_files
+    return files_read(mset)
 
 
 def _compare_site(args: argparse.Namespace, mset: Any, effects: list[Any]) -> int:

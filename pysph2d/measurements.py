@@ -165,6 +165,16 @@ def load_measurements(path: str | Path) -> MeasurementSet:
 SET_FILE = "measurements.toml"  # the file a set's folder holds
 
 
+def files_read(mset: MeasurementSet) -> list[Path]:
+    """The files a measurement set reads: its own, its observables' and maps', and its case's (the case file,
+    its DEM, release and path files, its plug-ins)."""
+    from .preflight import input_files
+
+    case_files = input_files(mset.case_file, mset.case) if mset.case_file else []
+    files = [o.file for o in mset.observables] + [m.file for m in mset.maps]
+    return [Path(mset.path), *map(Path, files), *case_files]
+
+
 def set_file(path: str | Path) -> Path:
     """The set's TOML file: path itself, or a folder's measurements.toml (CaseError when it has none)."""
     path = Path(path)

@@ -18,7 +18,7 @@ py.install_sources('diagnose/__init__.py', 'diagnose/settings.py', 'diagnose/poo
 # Ensembles on local processes or Dask: the executor, the Sobol indices, the sweep (issue 15).
 py.install_sources('sweep_cli.py', subdir: 'pysph2d')
 py.install_sources('ensembles/__init__.py', 'ensembles/executor.py', 'ensembles/sobol.py', 'ensembles/sweep.py',
-  'ensembles/maps.py', 'ensembles/cost.py',
+  'ensembles/maps.py', 'ensembles/cost.py', 'ensembles/calibrate.py',
   subdir: 'pysph2d/ensembles')
 # Real terrain in, hazard maps out (issue 14): rasters, polygons, maps, VTU, site observables.
 py.install_sources('georaster.py', 'maps.py', 'polygons.py', 'site.py', 'vtu.py', 'quicklook.py', 'site_compare.py',

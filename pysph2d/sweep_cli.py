@@ -70,6 +70,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     failed = failed_runs(rows)
     if rasters and failed:
         print(MAPS_WITHOUT_FAILED.format(ok=len(rows) - len(bad), failed=failed))
+    if sweep.misfit is not None:  # the sweep against measurements (sweep.json: calibration)
+        from .ensembles.calibrate import calibration, calibration_lines
+
+        cal = calibration(sweep.misfit, [p.key for p in sweep.parameters], rows)
+        print("\n".join(calibration_lines(cal)))
     if bad and len(bad) == len(rows):
         raise SimulationError(f"every run of the sweep failed; the first: {bad[0].reason}", float("nan"))
     return 0

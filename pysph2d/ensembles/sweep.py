@@ -59,6 +59,7 @@ from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, coerce_value, l
 from ..errors import CaseError, SimulationError, first_repeat, is_number
 from ..guard import as_if_created
 from ..preflight import check_resources
+from .calibrate import Misfit, calibration, load_misfit, run_misfit
 from .executor import Ensemble
 from .maps import DEFAULT_THRESHOLDS_M, MapReducer, PeakThicknessMaps
 from .sobol import saltelli_design, sobol_indices
@@ -113,6 +114,7 @@ class Sweep:
     plugins: tuple[str, ...] = ()
     thresholds_m: tuple[float, ...] = ()  # the [maps] thresholds; () when the case has no DEM (no maps)
     fixed: tuple[tuple[str, Any], ...] = ()  # the [fixed] keys and values (already in case)
+    misfit: Misfit | None = None  # `measurements`: each run's chi2 against that set (pysph2d.ensembles.calibrate)
 
     @property
     def has_maps(self) -> bool:
@@ -157,6 +159,9 @@ def design_lines(sweep: Sweep) -> list[str]:
         lines.append(f"  {p.key}: {p.distribution} ({args}); the runs take {span}")
     if sweep.fixed:
         lines.append("  fixed: " + ", ".join(f"{k} = {v!r}" for k, v in sweep.fixed))
+    if sweep.misfit is not None:
+        what = "map terms" if sweep.misfit.site else "measured points"
+        lines.append(f"  measurements: {sweep.misfit.path} ({sweep.misfit.n} {what}): each run's chi2, the calibration")
     return lines
 
 
@@ -268,8 +273,8 @@ def load_sweep(path: str | Path) -> Sweep:
     except tomllib.TOMLDecodeError as exc:
         raise CaseError("sweep", f"{path} is not valid TOML: {exc}") from None
     for k in data:
-        if k not in ("case", "plugins", "sampling", "fixed", "parameters", "maps"):
-            raise CaseError(f"sweep.{k}", "unknown key; allowed: case, plugins, sampling, fixed, parameters, maps")
+        if k not in TOP_KEYS:
+            raise CaseError(f"sweep.{k}", f"unknown key; allowed: {', '.join(TOP_KEYS)}")
     if not isinstance(data.get("case"), str):
         raise CaseError("sweep.case", "must name the case file (relative to the sweep file)")
     plugins = data.get("plugins", [])
@@ -321,10 +326,14 @@ def load_sweep(path: str | Path) -> Sweep:
         i, j = repeat
         raise CaseError(f"sweep.parameters[{i}].key", f"{params[i].key!r} is swept twice (also parameters[{j}])")
     thresholds = _thresholds(data.get("maps"), case)
-    sweep = Sweep(path, case, case_file, params, method, samples, seed, plug, thresholds, tuple(fixed.items()))
+    misfit = load_misfit(data["measurements"], here, case) if "measurements" in data else None
+    sweep = Sweep(path, case, case_file, params, method, samples, seed, plug, thresholds, tuple(fixed.items()), misfit)
     if sweep.runs > MAX_RUNS:
         raise CaseError("sweep.sampling.samples", f"{sweep.runs} runs; allowed: at most {MAX_RUNS}")
     return sweep
+
+
+TOP_KEYS = ("case", "plugins", "sampling", "fixed", "parameters", "maps", "measurements")
 
 
 def _thresholds(table: Any, case: Case) -> tuple[float, ...]:
@@ -388,6 +397,9 @@ class RunRow:
     travel_angle_deg: float = math.nan
     affected_area_m2: float = math.nan
     deposit_volume_m3: float = math.nan
+    # against the sweep's measurements (calibrate): chi2 with their sigma, and a flume set's fitted time origin
+    chi2: float = math.nan
+    t0_s: float = math.nan
     map: Any = field(default=None, repr=False)
 
     def observable(self, name: str) -> float:
@@ -405,12 +417,12 @@ def start_worker(plugins: Sequence[str]) -> None:
         load_plugin(p)
 
 
-def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any]) -> RunRow:
+def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any, Misfit | None]) -> RunRow:
     """Task: one run of a sweep, where it executes (one thread, the plug-ins loaded); a bad value or a
     failed run is a row with its status and reason."""
     from ..solver import simulate
 
-    case, values, plugins, index, reducer = arg
+    case, values, plugins, index, reducer, misfit = arg
     start_worker(plugins)
     row = RunRow(index, dict(values))
     start = time.perf_counter()
@@ -439,6 +451,8 @@ def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any]) -> RunR
         row.affected_area_m2, row.deposit_volume_m3 = obs.affected_area_m2, obs.deposit_volume_m3
     if reducer is not None:
         row.map = reducer.per_run(result)
+    if misfit is not None:
+        row.chi2, row.t0_s = run_misfit(misfit, result, run_case)
     return row
 
 
@@ -450,7 +464,7 @@ def run_sweep(
     row with status "error"."""
     design, done = sweep.design(), done or {}
     todo = [k for k in range(len(design)) if k not in done]
-    calls = [(run_one, (sweep.case, design[k], sweep.plugins, k, reducer)) for k in todo]
+    calls = [(run_one, (sweep.case, design[k], sweep.plugins, k, reducer, sweep.misfit)) for k in todo]
     try:
         outcomes = ens.outcomes(calls, label="sweep")
     except KeyboardInterrupt as exc:  # the runs done so far travel with it, the others "interrupted"
@@ -489,11 +503,19 @@ def fingerprint(sweep: Sweep) -> str:
         "design": sweep.design(),
         "plugins": list(sweep.plugins),
         "thresholds_m": list(sweep.thresholds_m),
+        "measurements": sweep.misfit.path if sweep.misfit else "",
     }
     h = hashlib.sha256(json.dumps(plain, sort_keys=True, default=repr).encode())
-    for f in [*map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case)]:
+    for f in [*map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case), *_set_files(sweep)]:
         h.update(f.read_bytes())
     return h.hexdigest()
+
+
+def _set_files(sweep: Sweep) -> list[Path]:
+    """The files of the sweep's measurement set (its TOML, CSV and map files, its case's): in the fingerprint."""
+    from ..measurements import files_read, load_measurements
+
+    return files_read(load_measurements(sweep.misfit.path)) if sweep.misfit else []
 
 
 def previous_rows(sweep: Sweep, out: Path) -> dict[int, RunRow]:
@@ -536,9 +558,10 @@ def previous_rows(sweep: Sweep, out: Path) -> dict[int, RunRow]:
 
 CSV_FIELDS = ("status", "final_tip_m", "final_width_m", "stop_time_s", "steps", "wall_time_s", "reason")
 SITE_FIELDS = ("runout_m", "travel_angle_deg", "affected_area_m2", "deposit_volume_m3")  # DEM cases only
+MISFIT_FIELDS = ("chi2", "t0_s")  # with `measurements` (t0_s: a flume set's)
 # each runs.csv column's type (str, int or float: RunRow's defaults), to read a row back (_cell's inverse)
 FIELD_TYPES: dict[str, Callable[[str], Any]] = {
-    f.name: type(f.default) for f in dataclasses.fields(RunRow) if f.name in (*CSV_FIELDS, *SITE_FIELDS)
+    f.name: type(f.default) for f in dataclasses.fields(RunRow) if f.name in (*CSV_FIELDS, *SITE_FIELDS, *MISFIT_FIELDS)
 }
 
 
@@ -555,12 +578,19 @@ def _cell(v: Any) -> str:
     return str(v)
 
 
+def misfit_fields(sweep: Sweep) -> tuple[str, ...]:
+    """runs.csv's misfit columns: chi2 (and a flume set's t0_s) with `measurements`, else none."""
+    if sweep.misfit is None:
+        return ()
+    return MISFIT_FIELDS[:1] if sweep.misfit.site else MISFIT_FIELDS
+
+
 def rows_csv(sweep: Sweep, rows: Sequence[RunRow]) -> str:
-    """runs.csv: run, the swept keys, then CSV_FIELDS."""
+    """runs.csv: run, the swept keys, then CSV_FIELDS (a DEM case's SITE_FIELDS, the misfit's)."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     keys = [p.key for p in sweep.parameters]
-    fields = CSV_FIELDS + (SITE_FIELDS if sweep.case.terrain.kind == "dem_file" else ())
+    fields = CSV_FIELDS + (SITE_FIELDS if sweep.case.terrain.kind == "dem_file" else ()) + misfit_fields(sweep)
     w.writerow(["run", *keys, *fields])
     for r in rows:
         w.writerow([r.index, *(_cell(r.inputs[k]) for k in keys), *(_cell(getattr(r, f)) for f in fields)])
@@ -636,6 +666,9 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
         "fixed": dict(sweep.fixed),
         "fingerprint": fingerprint(sweep),  # what --resume checks
     }
+    if sweep.misfit is not None:
+        keys = [p.key for p in sweep.parameters]
+        summary["calibration"] = calibration(sweep.misfit, keys, rows, Path(sweep.misfit.path).parent.name)
     if sweep.has_maps:
         files, used = write_sweep_maps(sweep, rows, out)
         written += files

@@ -237,7 +237,7 @@ def test_a_failed_runs_row_keeps_the_steps_it_took(monkeypatch):
 
     monkeypatch.setattr(solver, "simulate", fails_at_step_17)
     case = load_case(EXAMPLES / "cola_A_W67.toml")
-    row = run_one((case, {}, (), 0, None))
+    row = run_one((case, {}, (), 0, None, None))
     assert row.status == "failed" and row.steps == 17 and "at t = 0.34 s" in row.reason
 
 

@@ -1,0 +1,179 @@
+"""A sweep against measurements: each run's misfit to a measurement set, the best run and the runs the data
+cannot tell from it (the sweep file's `measurements = "FILE"`).
+
+A flume set's tip, width and deposit are compared as `pysph2d compare` compares them (compare.compare_run:
+chi2 with the measurement sigma, the time origin fitted within its uncertainty); a site set's maps as
+site_compare does (the sum of each map term's z^2). The misfit uses the measurements' sigma only: the model's
+own numerical error at the sweep's spacing is not in it (`pysph2d diagnose` corrects it towards the
+continuum), so a calibration at a coarse spacing calibrates that spacing's model.
+
+The runs the data cannot tell from the best are those whose chi2 lies within the 95 % quantile of a chi2
+with d degrees of freedom (d the swept inputs) of the best (the likelihood-ratio region, Wilks): the
+sampled part of the inputs' 95 % confidence region, as wide as the design's spacing allows.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from scipy import stats
+
+from ..case import Case
+from ..errors import CaseError
+from ..measurements import MeasurementSet, load_measurements
+
+CONFIDENCE = 0.95  # of the region of runs the data cannot tell from the best
+
+
+@dataclass(frozen=True)
+class Misfit:
+    """What a sweep's runs are measured against (picklable: the set is loaded where the run runs)."""
+
+    path: str  # the measurement set's TOML file, absolute
+    n: int  # the points (flume observables) or map terms (a site) chi2 sums over
+    site: bool  # a site's [[map]] observables (a DEM case), else a flume's tip, width, deposit
+
+
+def load_misfit(value: Any, here: Path, case: Case) -> Misfit:
+    """The sweep file's `measurements`: a set's TOML file or folder, relative to the sweep file, whose
+    observables the case can give (maps on a DEM case, tip/width/deposit on a flume or plane) and whose
+    times the case runs to."""
+    field = "sweep.measurements"
+    if not isinstance(value, str) or not value:
+        raise CaseError(field, "must name a measurement set (its TOML file or folder, relative to the sweep file)")
+    try:
+        mset = load_measurements(here / value)
+    except CaseError as exc:
+        raise CaseError(field, f"{value}: {exc}") from None
+    dem = case.terrain.kind == "dem_file"
+    if dem and not mset.maps:
+        raise CaseError(field, f"{value} has no [[map]] observables; a DEM case is compared on maps (site sets)")
+    if not dem and mset.maps:
+        raise CaseError(field, f"{value} is a site set ([[map]]); the sweep's case has no DEM ({case.terrain.kind})")
+    if not dem:
+        needed = max(mset.max_time_s + mset.time_origin_uncertainty_s, mset.deposit_time_s if _deposit(mset) else 0.0)
+        if case.numerics.end_time_s < needed:
+            raise CaseError(
+                field,
+                f"{value}'s observations reach {needed:g} s (time origin uncertainty included) but the case runs to "
+                f"{case.numerics.end_time_s:g} s; set numerics.end_time_s >= {needed:g} (in [fixed] or the case)",
+            )
+    return Misfit(str(Path(mset.path).resolve()), len(mset.maps) if dem else mset.n_points, dem)
+
+
+def _deposit(mset: MeasurementSet) -> bool:
+    return mset.observable("deposit") is not None
+
+
+@functools.lru_cache(maxsize=4)
+def _set(path: str) -> MeasurementSet:
+    """The set, loaded once per worker process."""
+    return load_measurements(path)
+
+
+def run_misfit(misfit: Misfit, result: Any, case: Case) -> tuple[float, float]:
+    """(chi2, time origin s) of one finished run against the set (a site: no time origin, NaN)."""
+    mset = _set(misfit.path)
+    if misfit.site:
+        from ..maps import hazard_maps
+        from ..site_compare import SiteRun, chi2_of, misfit_terms
+        from ..terrain import make_terrain
+
+        maps = hazard_maps(result, make_terrain(case.terrain, case.base_dir))
+        return chi2_of(misfit_terms(SiteRun(maps), mset)), math.nan
+    from ..compare import compare_run, reduce_result
+
+    comp = compare_run(mset, reduce_result(result))
+    return comp.chi2, comp.t0_s
+
+
+def region_threshold(d: int) -> float:
+    """The chi2 rise over the best within which the data cannot tell a run from it (d inputs, CONFIDENCE)."""
+    return float(stats.chi2.ppf(CONFIDENCE, d))
+
+
+def calibration(misfit: Misfit, keys: Sequence[str], rows: Sequence[Any], set_name: str = "") -> dict[str, Any] | None:
+    """The best run, the runs within region_threshold of it and each input's range over them (sweep.json's
+    `calibration`); None when no run has a finite chi2."""
+    scored = [r for r in rows if r.status == "ok" and math.isfinite(r.chi2)]
+    if not scored:
+        return None
+    best = min(scored, key=lambda r: r.chi2)
+    rise = region_threshold(len(keys))
+    within = sorted((r for r in scored if r.chi2 <= best.chi2 + rise), key=lambda r: r.chi2)
+    ranges = {
+        k: [min(r.inputs[k] for r in within), max(r.inputs[k] for r in within)] for k in keys if _numeric(within, k)
+    }
+    return {
+        "measurements": misfit.path,
+        "set": set_name,
+        "n": misfit.n,
+        "runs_scored": len(scored),
+        "best_run": best.index,
+        "best_chi2": best.chi2,
+        "best_inputs": dict(best.inputs),
+        "confidence": CONFIDENCE,
+        "chi2_rise": rise,
+        "runs_within": [r.index for r in within],
+        "input_ranges_within": ranges,
+        "sigma": "the measurements' only (the model's numerical error at the sweep's spacing is not in it)",
+        "best_near_range_edge": near_edge(best, rows, keys),
+    }
+
+
+EDGE_SHARE = 0.1  # the best run's value among the lowest or highest tenth of an input's sampled values
+
+
+def near_edge(best: Any, rows: Sequence[Any], keys: Sequence[str]) -> dict[str, str]:
+    """The inputs whose best value lies among the lowest or highest EDGE_SHARE of the values the design
+    sampled ("low" / "high"): the optimum may lie beyond the swept range, which should then be widened."""
+    out = {}
+    for k in keys:
+        if not _numeric(rows, k):
+            continue
+        values = sorted({r.inputs[k] for r in rows})
+        if len(values) < 3:
+            continue
+        share = values.index(best.inputs[k]) / (len(values) - 1)
+        if share <= EDGE_SHARE or share >= 1 - EDGE_SHARE:
+            out[k] = "low" if share <= EDGE_SHARE else "high"
+    return out
+
+
+def _numeric(rows: Sequence[Any], key: str) -> bool:
+    return all(isinstance(r.inputs[key], (int, float)) and not isinstance(r.inputs[key], bool) for r in rows)
+
+
+def calibration_lines(cal: Mapping[str, Any] | None) -> list[str]:
+    """What the sweep prints after its runs about the calibration."""
+    if cal is None:
+        return ["  calibration: no run finished with a misfit (every run failed or was refused)"]
+    inputs = ", ".join(f"{k} = {_g(v)}" for k, v in cal["best_inputs"].items())
+    ranges = "; ".join(f"{k} {_g(lo)} to {_g(hi)}" for k, (lo, hi) in cal["input_ranges_within"].items())
+    lines = [
+        f"  calibration: best run {cal['best_run']}, chi2 = {cal['best_chi2']:.4g} (n = {cal['n']}) at {inputs}",
+        f"  {len(cal['runs_within'])} of {cal['runs_scored']} runs within chi2 + {cal['chi2_rise']:.3g} of it "
+        f"({100 * cal['confidence']:g} %, {len(cal['best_inputs'])} inputs): " + (ranges or "no numeric input"),
+        "  (sigma: the measurements' only; the model's own error at this spacing is not in it: pysph2d diagnose)",
+    ]
+    edges = cal.get("best_near_range_edge") or {}
+    if edges:
+        where = ", ".join(f"{k} ({side} end)" for k, side in edges.items())
+        lines.append(
+            f"  the best run lies near the edge of the swept range of {where}: widen it, the optimum may lie beyond"
+        )
+    if len(cal["runs_within"]) < 3:
+        lines.append(
+            "  fewer than 3 runs within the region: the design is too coarse to map it; sample more, or narrow "
+            "the ranges"
+        )
+    return lines
+
+
+def _g(v: Any) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else repr(v)

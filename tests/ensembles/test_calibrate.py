@@ -1,0 +1,137 @@
+"""pysph2d.ensembles.calibrate: a sweep against a measurement set. The set's checks against the case, the
+region of runs the data cannot tell from the best (on hand-made rows), and a small sweep whose chi2 per run
+is the one `compare` gives for the same run."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import pytest
+from scipy.stats import chi2 as chi2_dist
+
+from pysph2d.cli import main
+from pysph2d.compare import compare_run, run_model
+from pysph2d.ensembles.calibrate import calibration, calibration_lines, near_edge, region_threshold
+from pysph2d.ensembles.sweep import apply_values, load_sweep
+from pysph2d.errors import CaseError
+from pysph2d.measurements import PAPER_SET, load_measurements
+from tests.ensembles.test_sweep import EXAMPLES, SMALL, write
+
+MEASURED = f'measurements = "{PAPER_SET.parent.as_posix()}"\n'
+
+
+@dataclass
+class Row:
+    """The part of a RunRow calibration reads."""
+
+    index: int
+    inputs: dict[str, Any]
+    chi2: float
+    status: str = "ok"
+
+
+def test_the_region_is_the_runs_within_the_chi2_quantile_of_the_best():
+    """Wilks: with d inputs the 95 % region is chi2 <= best + the 0.95 quantile of chi2 with d dof."""
+    assert region_threshold(1) == pytest.approx(3.841458820694124)  # the textbook value
+    assert region_threshold(2) == pytest.approx(chi2_dist.ppf(0.95, 2))
+    rows = [Row(k, {"a": float(k)}, c) for k, c in enumerate([30.0, 12.0, 10.0, 13.8, 14.0, math.nan])]
+    rows.append(Row(6, {"a": 6.0}, 5.0, status="failed"))  # a failed run's chi2 is not scored
+    cal = calibration_of(rows, ["a"])
+    assert cal["best_run"] == 2 and cal["best_chi2"] == 10.0 and cal["runs_scored"] == 5
+    assert cal["runs_within"] == [2, 1, 3]  # 10, 12, 13.8 <= 10 + 3.84; 14 is not
+    assert cal["input_ranges_within"] == {"a": [1.0, 3.0]}
+
+
+def calibration_of(rows: list[Row], keys: list[str]) -> dict[str, Any]:
+    from pysph2d.ensembles.calibrate import Misfit
+
+    cal = calibration(Misfit("set.toml", 6, False), keys, rows)
+    assert cal is not None
+    return cal
+
+
+def test_a_best_run_at_the_edge_of_the_sampled_range_is_said_to_be():
+    """The optimum beyond the swept range shows as a best run at its end: the user is told to widen it."""
+    rows = [Row(k, {"a": float(k), "b": float(7 * k % 10)}, 100.0 - k) for k in range(10)]
+    assert near_edge(rows[9], rows, ["a", "b"]) == {"a": "high"}  # its b = 3 lies inside b's values 0-9
+    assert near_edge(rows[5], rows, ["a"]) == {}
+    lines = calibration_lines(calibration_of(rows, ["a"]))
+    assert any("near the edge of the swept range of a (high end)" in line for line in lines)
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        ('measurements = "nope"\n', "sweep.measurements: nope: "),
+        ('measurements = ""\n', "must name a measurement set"),
+    ],
+)
+def test_a_bad_measurements_key_is_named(tmp_path, extra, words):
+    with pytest.raises(CaseError) as err:
+        load_sweep(write(tmp_path, extra + SMALL))
+    assert err.value.field == "sweep.measurements" and words in str(err.value)
+
+
+def test_a_case_that_stops_before_the_measured_times_is_refused(tmp_path):
+    """The paper set's tip is read at 2.5 s; SMALL runs to 1 s, so its runs would be compared on nothing."""
+    with pytest.raises(CaseError, match=r"reach 2.55 s .* the case runs to 1 s; set numerics.end_time_s >= 2.55"):
+        load_sweep(write(tmp_path, MEASURED + SMALL))
+
+
+def test_a_flume_set_on_a_dem_case_is_refused(tmp_path):
+    valley = (EXAMPLES / "valley.toml").as_posix()
+    text = (
+        f'{MEASURED}case = "{valley}"\n[[parameters]]\nkey = "material.yield_stress_pa"\ndistribution = "uniform"\n'
+        "low = 1000.0\nhigh = 2000.0\n"
+    )
+    with pytest.raises(CaseError, match="has no \\[\\[map\\]\\] observables; a DEM case is compared on maps"):
+        load_sweep(write(tmp_path, text))
+
+
+def test_each_runs_chi2_is_the_one_compare_gives_and_the_best_is_named(tmp_path, capsys):
+    """The sweep's chi2 of a run equals compare_run's of the same case run alone (the same material, the
+    time origin fitted the same way), sweep.json holds the calibration, and the command prints it."""
+    text = MEASURED + SMALL.replace('"numerics.end_time_s" = 1.0', '"numerics.end_time_s" = 2.6')
+    path = write(tmp_path, text)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
+    printed = capsys.readouterr().out
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert "chi2" in rows[0] and "t0_s" in rows[0]
+    sweep = load_sweep(path)
+    mset = load_measurements(PAPER_SET)
+    design = sweep.design()
+    for k in (0, 3):
+        alone = compare_run(mset, run_model(apply_values(sweep.case, design[k])))
+        assert float(rows[k]["chi2"]) == pytest.approx(alone.chi2, rel=1e-12)
+        assert float(rows[k]["t0_s"]) == pytest.approx(alone.t0_s, abs=1e-12)
+    cal = json.loads((out / "sweep.json").read_text())["calibration"]
+    best = min(range(len(rows)), key=lambda k: float(rows[k]["chi2"]))
+    assert cal["best_run"] == best and cal["n"] == mset.n_points
+    assert f"calibration: best run {best}, chi2 = " in printed and "runs within chi2 + " in printed
+
+
+def test_a_dem_sweep_against_a_site_set_scores_each_run_by_its_map_terms(tmp_path):
+    """A site set's misfit is the sum of its map terms' z^2 (site_compare), the same as compare_site's."""
+    from pysph2d.site_compare import chi2_of, misfit_terms, run_site
+
+    site = EXAMPLES / "valley" / "measurements" / "measurements.toml"
+    text = (
+        f'case = "{(EXAMPLES / "valley.toml").as_posix()}"\nmeasurements = "{site.as_posix()}"\n'
+        '[sampling]\nmethod = "lhs"\nsamples = 2\nseed = 3\n[fixed]\n"numerics.particle_spacing_m" = 5.0\n'
+        '[[parameters]]\nkey = "material.yield_stress_pa"\ndistribution = "uniform"\nlow = 1000.0\nhigh = 2000.0\n'
+    )
+    path = write(tmp_path, text)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert "chi2" in rows[0] and "t0_s" not in rows[0]
+    sweep = load_sweep(path)
+    mset = load_measurements(site)
+    alone = chi2_of(misfit_terms(run_site(apply_values(sweep.case, sweep.design()[1])), mset))
+    assert float(rows[1]["chi2"]) == pytest.approx(alone, rel=1e-12)
+    assert json.loads((out / "sweep.json").read_text())["calibration"]["n"] == len(mset.maps)
