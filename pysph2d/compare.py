@@ -114,6 +114,7 @@ def kernel_note(case: Case) -> str | None:
     )
 
 
+OUTPUT_INTERVAL_S = 0.05  # compare's model output interval (its tip and width are linear between outputs)
 LAB_TIME_NOTE_S = 60.0  # a laboratory flume test is over in seconds (the paper's: 3 s); times beyond are likely ms
 
 
@@ -136,7 +137,7 @@ def model_case(mset: MeasurementSet, particle_spacing_m: float | None = None, **
     num = {"end_time_s": end, **numerics}
     if particle_spacing_m is not None:
         num["particle_spacing_m"] = particle_spacing_m
-    return mset.case.replace(numerics=num, output={"interval_s": 0.05})
+    return mset.case.replace(numerics=num, output={"interval_s": OUTPUT_INTERVAL_S})
 
 
 def run_model(case: Case, effects: Iterable[Effect] = ()) -> ModelRun:

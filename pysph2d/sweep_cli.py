@@ -7,6 +7,7 @@ fails is a row with its reason; the command fails (exit 3) only when every run f
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -22,19 +23,33 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     """Run a case over sampled material, effect and numerics values; write runs.csv and sweep.json (with
     saltelli sampling the Sobol indices, for a DEM case the exceedance maps)."""
     from .ensembles import open_ensemble, scheduler_address
-    from .ensembles.sweep import design_lines, failed_runs, load_sweep, previous_rows, run_sweep, write_sweep
+    from .ensembles.sweep import (
+        design_lines,
+        failed_runs,
+        load_sweep,
+        previous_rows,
+        run_sweep,
+        set_files,
+        write_sweep,
+    )
     from .errors import CaseError, SimulationError
     from .guard import check_out_dir, critical, write_text_atomic
     from .output import FAILED_FILE
     from .preflight import check_resources, input_files
 
     sweep = load_sweep(args.sweep)
-    inputs = [sweep.path, *map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case)]
+    inputs = [sweep.path, *map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case), *set_files(sweep)]
     if args.resume and args.overwrite:
         raise CaseError("--resume", "keeps the runs done in --out, --overwrite runs them again: give one of them")
     out = check_out_dir(args.out, "--out", inputs, overwrite=args.overwrite or args.resume)
     done = previous_rows(sweep, out) if args.resume else {}
     check_resources(sweep.case)
+    if sweep.misfit is not None and not sweep.misfit.site:  # as compare says it of the set's case
+        from .compare import kernel_note
+
+        note = kernel_note(sweep.case)
+        if note:
+            print(note.replace("the set's case", "the sweep's case"), file=sys.stderr, flush=True)
     with open_ensemble(args.workers, scheduler_address(args.scheduler)) as ens:
         print(f"sweep {sweep.path.name}: {sweep.runs} runs of {sweep.case.name} ({sweep.method}) on {ens.describe()}")
         if args.resume:

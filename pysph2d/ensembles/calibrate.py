@@ -2,19 +2,23 @@
 cannot tell from it (the sweep file's `measurements = "FILE"`).
 
 A flume set's tip, width and deposit are compared as `pysph2d compare` compares them (compare.compare_run:
-chi2 with the measurement sigma, the time origin fitted within its uncertainty); a site set's maps as
-site_compare does (the sum of each map term's z^2). The misfit uses the measurements' sigma only: the model's
-own numerical error at the sweep's spacing is not in it (`pysph2d diagnose` corrects it towards the
-continuum), so a calibration at a coarse spacing calibrates that spacing's model.
+chi2 with the measurement sigma, the time origin fitted within its uncertainty, the model output every
+compare.OUTPUT_INTERVAL_S or finer); a site set's maps as site_compare does (the sum of each map term's z^2).
+The sweep's case must be the set's flume or site (same_model: terrain, release, walls, output settings).
+The misfit uses the measurements' sigma only: the model's own numerical error at the sweep's spacing is
+not in it (`pysph2d diagnose` corrects it towards the continuum), so a calibration at a coarse spacing
+calibrates that spacing's model.
 
 The runs the data cannot tell from the best are those whose chi2 lies within the 95 % quantile of a chi2
 with d degrees of freedom (d the swept inputs) of the best (the likelihood-ratio region, Wilks): the
-sampled part of the inputs' 95 % confidence region, as wide as the design's spacing allows.
+sampled part of the inputs' 95 % confidence region, as wide as the design's spacing allows. It assumes a
+model that fits within the sigma: a best chi2 above fit_level is said to, the region being then too narrow.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -23,9 +27,10 @@ from typing import Any
 
 from scipy import stats
 
-from ..case import Case
+from ..case import Case, applicable, to_dict
+from ..compare import OUTPUT_INTERVAL_S, time_note
 from ..errors import CaseError
-from ..measurements import MeasurementSet, load_measurements
+from ..measurements import MeasurementSet, files_read, load_measurements
 
 CONFIDENCE = 0.95  # of the region of runs the data cannot tell from the best
 
@@ -37,6 +42,8 @@ class Misfit:
     path: str  # the measurement set's TOML file, absolute
     n: int  # the points (flume observables) or map terms (a site) chi2 sums over
     site: bool  # a site's [[map]] observables (a DEM case), else a flume's tip, width, deposit
+    name: str = ""  # the set's name (its `name`)
+    digest: str = ""  # the hash of the set's files: a worker that loaded an earlier version loads it again
 
 
 def load_misfit(value: Any, here: Path, case: Case) -> Misfit:
@@ -56,14 +63,55 @@ def load_misfit(value: Any, here: Path, case: Case) -> Misfit:
     if not dem and mset.maps:
         raise CaseError(field, f"{value} is a site set ([[map]]); the sweep's case has no DEM ({case.terrain.kind})")
     if not dem:
+        if case.output.interval_s > OUTPUT_INTERVAL_S:
+            raise CaseError(
+                field,
+                f"the case's output.interval_s = {case.output.interval_s:g} s is coarser than the "
+                f"{OUTPUT_INTERVAL_S:g} s pysph2d compare runs at: the tip and width between outputs are linear, "
+                f"so each run's chi2 would not be compare's; set output.interval_s <= {OUTPUT_INTERVAL_S:g} (the case)",
+            )
         needed = max(mset.max_time_s + mset.time_origin_uncertainty_s, mset.deposit_time_s if _deposit(mset) else 0.0)
         if case.numerics.end_time_s < needed:
             raise CaseError(
                 field,
                 f"{value}'s observations reach {needed:g} s (time origin uncertainty included) but the case runs to "
-                f"{case.numerics.end_time_s:g} s; set numerics.end_time_s >= {needed:g} (in [fixed] or the case)",
+                f"{case.numerics.end_time_s:g} s; set numerics.end_time_s >= {needed:g} (in [fixed] or the case)"
+                + (f" ({time_note(mset)})" if time_note(mset) else ""),
             )
-    return Misfit(str(Path(mset.path).resolve()), len(mset.maps) if dem else mset.n_points, dem)
+    same_model(case, mset, field)
+    digest = hashlib.sha256(b"".join(f.read_bytes() for f in files_read(mset))).hexdigest()
+    return Misfit(str(Path(mset.path).resolve()), len(mset.maps) if dem else mset.n_points, dem, mset.name, digest)
+
+
+MODEL_KEYS = ("output.thickness_threshold_m", "output.grid_spacing_m")  # the observation operator's settings
+
+
+def same_model(case: Case, mset: MeasurementSet, field: str) -> None:
+    """The sweep's case must be the flume or site the set was measured on, as compare runs it (its terrain,
+    release, walls and observation operator: the set's own case's); a CaseError names the first key that differs."""
+    ours, theirs = _model_of(case), _model_of(mset.case)
+    for key in sorted(set(ours) | set(theirs)):
+        if ours.get(key) != theirs.get(key):
+            raise CaseError(
+                field,
+                f"the set was measured with {key} = {theirs.get(key)!r} (its case, {mset.case_file}) but the sweep's "
+                f"case has {ours.get(key)!r}: its chi2 would not be the set's; give the case the set's {key}",
+            )
+
+
+def _model_of(case: Case) -> dict[str, Any]:
+    """What of a case the measurements depend on, flat (files absolute): the terrain and release its kinds use,
+    the walls and MODEL_KEYS."""
+    data = to_dict(case)
+    out: dict[str, Any] = {}
+    for section in ("terrain", "release"):
+        for k, v in applicable(section, data[section], data[section]["kind"]).items():
+            out[f"{section}.{k}"] = str((Path(case.base_dir) / v).resolve()) if k == "file" and v else v
+    out["walls"] = data["walls"]
+    for key in MODEL_KEYS:
+        section, name = key.split(".")
+        out[key] = data[section][name]
+    return out
 
 
 def _deposit(mset: MeasurementSet) -> bool:
@@ -71,14 +119,14 @@ def _deposit(mset: MeasurementSet) -> bool:
 
 
 @functools.lru_cache(maxsize=4)
-def _set(path: str) -> MeasurementSet:
-    """The set, loaded once per worker process."""
+def _set(path: str, digest: str) -> MeasurementSet:
+    """The set, loaded once per worker process and version of its files (a Dask worker outlives a sweep)."""
     return load_measurements(path)
 
 
 def run_misfit(misfit: Misfit, result: Any, case: Case) -> tuple[float, float]:
     """(chi2, time origin s) of one finished run against the set (a site: no time origin, NaN)."""
-    mset = _set(misfit.path)
+    mset = _set(misfit.path, misfit.digest)
     if misfit.site:
         from ..maps import hazard_maps
         from ..site_compare import SiteRun, chi2_of, misfit_terms
@@ -97,7 +145,7 @@ def region_threshold(d: int) -> float:
     return float(stats.chi2.ppf(CONFIDENCE, d))
 
 
-def calibration(misfit: Misfit, keys: Sequence[str], rows: Sequence[Any], set_name: str = "") -> dict[str, Any] | None:
+def calibration(misfit: Misfit, keys: Sequence[str], rows: Sequence[Any]) -> dict[str, Any] | None:
     """The best run, the runs within region_threshold of it and each input's range over them (sweep.json's
     `calibration`); None when no run has a finite chi2."""
     scored = [r for r in rows if r.status == "ok" and math.isfinite(r.chi2)]
@@ -111,7 +159,7 @@ def calibration(misfit: Misfit, keys: Sequence[str], rows: Sequence[Any], set_na
     }
     return {
         "measurements": misfit.path,
-        "set": set_name,
+        "set": misfit.name,
         "n": misfit.n,
         "runs_scored": len(scored),
         "best_run": best.index,
@@ -123,7 +171,14 @@ def calibration(misfit: Misfit, keys: Sequence[str], rows: Sequence[Any], set_na
         "input_ranges_within": ranges,
         "sigma": "the measurements' only (the model's numerical error at the sweep's spacing is not in it)",
         "best_near_range_edge": near_edge(best, rows, keys),
+        "best_fit_level": fit_level(misfit.n, len(keys)),
     }
+
+
+def fit_level(n: int, d: int) -> float:
+    """The chi2 a model that fits to within the sigma stays below (CONFIDENCE quantile, n - d degrees of
+    freedom): a best run above it does not fit, and the region, which assumes it does, is too narrow."""
+    return float(stats.chi2.ppf(CONFIDENCE, max(n - d, 1)))
 
 
 EDGE_SHARE = 0.1  # the best run's value among the lowest or highest tenth of an input's sampled values
@@ -161,6 +216,13 @@ def calibration_lines(cal: Mapping[str, Any] | None) -> list[str]:
         f"({100 * cal['confidence']:g} %, {len(cal['best_inputs'])} inputs): " + (ranges or "no numeric input"),
         "  (sigma: the measurements' only; the model's own error at this spacing is not in it: pysph2d diagnose)",
     ]
+    level = cal.get("best_fit_level")
+    if level is not None and cal["best_chi2"] > level:
+        lines.append(
+            f"  the best run does not fit the set within its sigma (chi2 {cal['best_chi2']:.4g} > {level:.3g}, the "
+            f"{100 * cal['confidence']:g} % level): the region assumes a model that fits, so the inputs' real "
+            "uncertainty is wider than it"
+        )
     edges = cal.get("best_near_range_edge") or {}
     if edges:
         where = ", ".join(f"{k} ({side} end)" for k, side in edges.items())

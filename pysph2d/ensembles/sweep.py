@@ -506,12 +506,12 @@ def fingerprint(sweep: Sweep) -> str:
         "measurements": sweep.misfit.path if sweep.misfit else "",
     }
     h = hashlib.sha256(json.dumps(plain, sort_keys=True, default=repr).encode())
-    for f in [*map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case), *_set_files(sweep)]:
+    for f in [*map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case), *set_files(sweep)]:
         h.update(f.read_bytes())
     return h.hexdigest()
 
 
-def _set_files(sweep: Sweep) -> list[Path]:
+def set_files(sweep: Sweep) -> list[Path]:
     """The files of the sweep's measurement set (its TOML, CSV and map files, its case's): in the fingerprint."""
     from ..measurements import files_read, load_measurements
 
@@ -668,7 +668,7 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
     }
     if sweep.misfit is not None:
         keys = [p.key for p in sweep.parameters]
-        summary["calibration"] = calibration(sweep.misfit, keys, rows, Path(sweep.misfit.path).parent.name)
+        summary["calibration"] = calibration(sweep.misfit, keys, rows)
     if sweep.has_maps:
         files, used = write_sweep_maps(sweep, rows, out)
         written += files

@@ -99,7 +99,8 @@ def test_each_runs_chi2_is_the_one_compare_gives_and_the_best_is_named(tmp_path,
     path = write(tmp_path, text)
     out = tmp_path / "out"
     assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
-    printed = capsys.readouterr().out
+    captured = capsys.readouterr()
+    printed = captured.out
     rows = list(csv.DictReader((out / "runs.csv").open()))
     assert "chi2" in rows[0] and "t0_s" in rows[0]
     sweep = load_sweep(path)
@@ -113,6 +114,8 @@ def test_each_runs_chi2_is_the_one_compare_gives_and_the_best_is_named(tmp_path,
     best = min(range(len(rows)), key=lambda k: float(rows[k]["chi2"]))
     assert cal["best_run"] == best and cal["n"] == mset.n_points
     assert f"calibration: best run {best}, chi2 = " in printed and "runs within chi2 + " in printed
+    # the case runs k = 2: compare says its front converges short, and so does the sweep against the set
+    assert "note: the sweep's case runs k = 2 (numerics.smoothing_ratio)" in captured.err
 
 
 def test_a_dem_sweep_against_a_site_set_scores_each_run_by_its_map_terms(tmp_path):
@@ -134,4 +137,75 @@ def test_a_dem_sweep_against_a_site_set_scores_each_run_by_its_map_terms(tmp_pat
     mset = load_measurements(site)
     alone = chi2_of(misfit_terms(run_site(apply_values(sweep.case, sweep.design()[1])), mset))
     assert float(rows[1]["chi2"]) == pytest.approx(alone, rel=1e-12)
-    assert json.loads((out / "sweep.json").read_text())["calibration"]["n"] == len(mset.maps)
+    cal = json.loads((out / "sweep.json").read_text())["calibration"]
+    assert cal["n"] == len(mset.maps) and cal["set"] == mset.name == "valley"  # not its folder's name
+
+
+def _case_copy(tmp_path, old: str, new: str):
+    """The example case with one line replaced, beside the sweep file."""
+    text = (EXAMPLES / "cola_A_W67.toml").read_text()
+    assert old in text
+    case = tmp_path / "case.toml"
+    case.write_text(text.replace(old, new))
+    return case
+
+
+@pytest.mark.parametrize(
+    "old, new, words",
+    [
+        # compare runs the model at 0.05 s outputs: at 0.5 s the tip between outputs is a chord, another chi2
+        ("interval_s = 0.05", "interval_s = 0.5", r"output.interval_s = 0.5 s is coarser than the 0.05 s"),
+        # the set was measured on the 30 deg flume (its case, cola_flume.toml): a 25 deg one is another model
+        ("incline_deg = 30.0", "incline_deg = 25.0", r"measured with terrain.incline_deg = 30.0 .* case has 25.0"),
+        ("gate_height_m = 0.07", "gate_height_m = 0.05", r"release.gate_height_m = 0.07 .* case has 0.05"),
+    ],
+)
+def test_a_case_that_is_not_the_one_compare_runs_is_refused(tmp_path, old, new, words):
+    """A sweep's chi2 must be compare's: its case on the set's flume and release, at compare's output interval."""
+    case = _case_copy(tmp_path, old, new)
+    text = MEASURED + SMALL.replace('"numerics.end_time_s" = 1.0', '"numerics.end_time_s" = 2.6')
+    text = text.replace((EXAMPLES / "cola_A_W67.toml").as_posix(), case.as_posix())
+    with pytest.raises(CaseError, match=words) as err:
+        load_sweep(write(tmp_path, text))
+    assert err.value.field == "sweep.measurements"
+
+
+def test_a_worker_loads_the_set_again_once_its_files_changed(tmp_path):
+    """A Dask worker outlives a sweep: the set it loaded (cached per process) must not serve the next sweep
+    after the set's CSV was edited."""
+    import shutil
+
+    from pysph2d.ensembles.calibrate import _set, load_misfit
+
+    folder = tmp_path / "set"
+    shutil.copytree(PAPER_SET.parent, folder)
+    case = load_sweep(write(tmp_path, MEASURED + SMALL.replace("= 1.0\n", "= 2.6\n", 1))).case
+    first = load_misfit(str(folder), tmp_path, case)
+    assert _set(first.path, first.digest).observable("tip").value_m[-1] == pytest.approx(0.772)
+    tip = folder / "tip.csv"
+    tip.write_text(tip.read_text().replace("0.772", "0.700"))
+    again = load_misfit(str(folder), tmp_path, case)
+    assert _set(again.path, again.digest).observable("tip").value_m[-1] == pytest.approx(0.700)
+
+
+def test_a_best_run_that_does_not_fit_within_sigma_is_said_to():
+    """The region assumes a model that fits: a best chi2 above the 95 % quantile of chi2 with n - d = 5 degrees
+    of freedom (11.07, the textbook value) is said to, the region being then too narrow."""
+    rows = [Row(k, {"a": float(k)}, c) for k, c in enumerate([40.0, 30.0, 35.0, 50.0])]
+    cal = calibration_of(rows, ["a"])
+    assert cal["best_fit_level"] == pytest.approx(11.0705, abs=1e-4)
+    assert any("does not fit the set within its sigma (chi2 30 > 11.1" in line for line in calibration_lines(cal))
+    fits = calibration_of([Row(k, {"a": float(k)}, c) for k, c in enumerate([9.0, 10.0, 12.0])], ["a"])
+    assert not any("does not fit" in line for line in calibration_lines(fits))
+
+
+def test_a_sweep_does_not_write_into_its_measurement_sets_folder(tmp_path, capsys):
+    """--out holding the set's files is refused, as compare refuses it (the set is one of the sweep's inputs)."""
+    import shutil
+
+    folder = tmp_path / "set"
+    shutil.copytree(PAPER_SET.parent, folder)
+    text = f'measurements = "{folder.as_posix()}"\n' + SMALL.replace("= 1.0\n", "= 2.6\n", 1)
+    path = write(tmp_path, text)
+    assert main(["sweep", str(path), "--out", str(folder), "--overwrite", "--dry-run"]) == 2
+    assert "holds the input measurements.toml" in capsys.readouterr().err
