@@ -598,8 +598,8 @@ def load_plugin(path: str | Path, where: str = "--plugin") -> list[type[Effect]]
         raise CaseError(where, f"cannot import {path} (a .py file is expected)")
     module = importlib.util.module_from_spec(spec)
     sys.modules[mod_name] = module
-    try:
-        spec.loader.exec_module(module)
+    try:  # the bytes hashed are the code run (exec_module may run a __pycache__ file of the same second and size)
+        exec(compile(source, str(path), "exec"), module.__dict__)
     except KeyboardInterrupt:
         raise
     except BaseException as exc:  # noqa: BLE001 -- a user's file (sys.exit included): one line

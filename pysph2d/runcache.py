@@ -118,7 +118,13 @@ def cacheable(effects: Iterable[Effect]) -> bool:
     """Built-in effects, and plug-ins that declare `cacheable = True` and were loaded from their file by
     effects.load_plugin (the hash of the source it imported is then part of the key: effects_record; a
     class defined elsewhere, in a notebook or a script, is not)."""
-    return all(built_in(e) or (type(e).cacheable and bool(type(e).loaded_sha256)) for e in effects)
+    return all(built_in(e) or (type(e).cacheable and bool(loaded_hash(type(e)))) for e in effects)
+
+
+def loaded_hash(cls: type[Effect]) -> str:
+    """The hash of the source load_plugin imported this very class from ("" for a class defined elsewhere: a
+    subclass in a script inherits its parent's attribute, not its behaviour)."""
+    return str(vars(cls).get("loaded_sha256", ""))
 
 
 def cacheable_run(case: Case, effects: Iterable[Effect]) -> bool:
@@ -135,7 +141,7 @@ def effects_record(effects: Iterable[Effect]) -> list[list[Any]]:
     """Each effect's name, exact values and the hash of the source that defines its class (part of a key):
     a plug-in's as load_plugin imported it (its file may have changed since), a built-in's file."""
     return [
-        [e.name, sorted(e.values.items()), type(e).loaded_sha256 or source_digest(inspect.getsourcefile(type(e)) or "")]
+        [e.name, sorted(e.values.items()), loaded_hash(type(e)) or source_digest(inspect.getsourcefile(type(e)) or "")]
         for e in effects
     ]
 

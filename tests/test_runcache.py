@@ -306,3 +306,50 @@ def test_a_cacheable_plugin_named_by_the_cases_own_effects_is_keyed_by_its_file(
     _edited(plugin, PUSH.format(cacheable=True, factor=0.0).replace("audit_push_cached", "audit_push_case"))
     edited = compare.run_model(case_from_dict(data, base_dir=tmp_path))
     assert len(calls) == 2 and edited.tip_m[-1] != pushed.tip_m[-1]
+
+
+def test_a_subclass_defined_in_a_script_is_not_cached_by_its_parents_file(tmp_path):
+    """A subclass in a script inherited the plug-in's loaded_sha256: it was cached under its parent's file's
+    hash, so an edit of the script's override read the old runs back."""
+    from pysph2d.effects import load_plugin
+
+    plugin = tmp_path / "push_parent.py"
+    _edited(plugin, PUSH.format(cacheable=True, factor=1.0).replace("audit_push_cached", "audit_push_parent"))
+    (parent,) = load_plugin(plugin)
+
+    class Mine(parent):  # type: ignore[misc,valid-type]
+        name = "audit_push_mine"
+
+        def before_step(self, sim, t_s, dt_s):
+            sim.ax_extra += 2.0 * self["ax_m_s2"]
+
+    assert runcache.cacheable([parent(ax_m_s2=3.0)]) and not runcache.cacheable([Mine(ax_m_s2=3.0)])
+
+
+def test_a_plugin_edited_within_the_same_second_runs_the_source_it_is_keyed_by(tmp_path, monkeypatch):
+    """The key hashes the bytes load_plugin read; Python's import ran a __pycache__ file when the edit kept the
+    file's size and whole-second mtime, so the old code ran under the new key."""
+    import hashlib
+    import os
+    import sys
+    import time
+
+    from pysph2d.effects import load_plugin
+
+    monkeypatch.setattr(sys, "dont_write_bytecode", False)
+    plugin = tmp_path / "push_quick.py"
+    second = (time.time_ns() // 10**9) * 10**9
+    text = PUSH.replace("audit_push_cached", "audit_push_quick")
+    plugin.write_text(text.format(cacheable=True, factor=1.0))
+    os.utime(plugin, ns=(second + 100, second + 100))
+    load_plugin(plugin)
+    plugin.write_text(text.format(cacheable=True, factor=0.0))  # the same size: 1.0 -> 0.0
+    os.utime(plugin, ns=(second + 200, second + 200))  # the same second
+    (edited,) = load_plugin(plugin)
+    assert edited.loaded_sha256 == hashlib.sha256(plugin.read_bytes()).hexdigest()
+
+    class Sim:
+        ax_extra = np.zeros(1)
+
+    edited(ax_m_s2=3.0).before_step(Sim(), 0.0, 0.001)
+    assert Sim.ax_extra[0] == 0.0  # the edited file's push of zero, not the first one's 3 m/s2
