@@ -115,6 +115,7 @@ def build_report(out_dir: Path, quick: bool = False) -> dict[str, Any]:
 
 
 MANIFEST = ".report_files.json"  # the files the last report wrote into its folder (drop_stale)
+BENCH_FILES = ("bench.json", "bench.md")  # make bench's (tests/benchmarks/conftest.py), never a report's
 
 
 def _stamps(out_dir: Path) -> dict[str, int]:
@@ -125,9 +126,11 @@ def _stamps(out_dir: Path) -> dict[str, int]:
 def drop_stale(out_dir: Path, before: dict[str, int], page: str) -> list[str]:
     """Remove the files an earlier report wrote (its MANIFEST) that this one neither wrote nor links to, so
     a folder holds one report (a quick one over a full one kept the full one's figures beside it); files no
-    report wrote (report/bench.json, a user's) stay. Writes this report's MANIFEST; returns what it removed."""
+    report wrote (make bench's BENCH_FILES, a user's) stay, but for a user's file changed while the report ran
+    (taken for the report's). Writes this report's MANIFEST; returns what it removed."""
     after = _stamps(out_dir)
-    written = sorted(k for k, t in after.items() if before.get(k) != t and k != MANIFEST)
+    # a file changed while the report ran is taken for its own, but make bench's (run meanwhile) never is
+    written = sorted(k for k, t in after.items() if before.get(k) != t and k not in (MANIFEST, *BENCH_FILES))
     try:
         earlier = json.loads((out_dir / MANIFEST).read_text())
     except (OSError, ValueError):

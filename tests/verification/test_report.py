@@ -237,3 +237,22 @@ def test_a_report_removes_the_files_of_an_earlier_one_that_it_did_not_write(tmp_
     assert not (tmp_path / "old.png").exists() and (tmp_path / "new.png").exists()
     assert (tmp_path / "bench.json").exists() and (tmp_path / "index.html").exists()
     assert "removed the files of an earlier report that this one did not write (1: old.png)" in capsys.readouterr().out
+
+
+def test_make_benchs_files_written_while_a_report_runs_stay_through_the_next_report(tmp_path, monkeypatch):
+    """A file changed while a report ran was listed as the report's: make bench's bench.md, written meanwhile,
+    was removed by the next report (its page names bench.json, never bench.md)."""
+    monkeypatch.setattr(registry, "RUNGS", ("alpha",))
+    monkeypatch.setattr(report, "SECTIONS", ())
+    bench = [True]
+
+    def rung(name: str, quick: bool, out_dir: Path) -> RungResult:
+        if bench[0]:  # make bench, in another shell, writes its files into report/ meanwhile
+            (out_dir / "bench.md").write_text("# make bench")
+        return _rung(name, False)
+
+    monkeypatch.setattr(registry, "run_rung", rung)
+    report.build_report(tmp_path)
+    bench[0] = False
+    report.build_report(tmp_path)
+    assert (tmp_path / "bench.md").exists()
