@@ -465,9 +465,10 @@ def _csv_rows(path: Path, where: str) -> tuple[list[list[str]], list[int]]:
     return rows, numbers
 
 
-# the units a measurement CSV may give each column in, named in the column (time_ms, value_mm, ...): factor to SI
-TIME_UNITS = {"s": 1.0, "ms": 1e-3}
-LENGTH_UNITS = {"m": 1.0, "cm": 1e-2, "mm": 1e-3}
+# the units a measurement CSV may give each column in, named in the column (time_ms, value_mm, ...): how many
+# make the SI unit (divided by it, so that 9 mm reads as 0.009 exactly, as "0.009" does; 9 x 1e-3 does not)
+TIME_UNITS = {"s": 1.0, "ms": 1e3}
+LENGTH_UNITS = {"m": 1.0, "cm": 1e2, "mm": 1e3}
 
 
 def _column_units(kind: str) -> list[tuple[str, dict[str, float]]]:
@@ -486,7 +487,7 @@ def _column_names(kind: str) -> str:
 
 def _unit_columns(kind: str, header: list[str], path: Path, where: str) -> tuple[list[str], list[float]]:
     """The header's axis, value and sigma columns as named there (each once, in one of its units) and their
-    factors to SI; a CaseError naming what is missing, unknown or given twice."""
+    units per SI unit (TIME_UNITS, LENGTH_UNITS); a CaseError naming what is missing, unknown or given twice."""
     found: list[list[str]] = [[] for _ in range(3)]
     extra = []
     for k, name in enumerate(header):
@@ -542,7 +543,7 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
                     f"{path.name} line {r}, column {col}: not a number ({text!r}; "
                     "a plain decimal with a point, e.g. 0.005)",
                 ) from None
-            value *= scales[c]
+            value /= scales[c]
             limit, unit = (MAX_TIME_S, "s") if c == 0 and kind != "deposit" else (MAX_LENGTH_M, "m")
             if not (math.isfinite(value) and abs(value) <= limit):
                 raise CaseError(
@@ -558,10 +559,10 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
         raise CaseError(
             where,
             f"{path.name} line {lines[bad[0] + 1]}: {columns[0]} must increase strictly "
-            f"({axis[bad[0]] / scales[0]:g} then {axis[bad[0] + 1] / scales[0]:g})",
+            f"({axis[bad[0]] * scales[0]:g} then {axis[bad[0] + 1] * scales[0]:g})",
         )
     if kind != "deposit" and axis[0] < 0:
-        raise CaseError(where, f"{path.name} line {lines[0]}: {columns[0]} must be >= 0, got {axis[0] / scales[0]:g}")
+        raise CaseError(where, f"{path.name} line {lines[0]}: {columns[0]} must be >= 0, got {axis[0] * scales[0]:g}")
     below = np.flatnonzero(values < -NEGATIVE_SIGMAS * sigma)
     if below.size:
         r = int(below[0])
@@ -575,7 +576,7 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
         raise CaseError(
             where,
             f"{path.name} line {lines[low[0]]}: {columns[2]} must be > 0 (at least {MIN_SIGMA_M:g} m), "
-            f"got {sigma[low[0]] / scales[2]:g}",
+            f"got {sigma[low[0]] * scales[2]:g}",
         )
     return Observable(kind, str(path), axis.copy(), values.copy(), sigma.copy())
 

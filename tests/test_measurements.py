@@ -360,3 +360,16 @@ def test_bad_unit_columns_are_named(tmp_path: Path, tip: str, message: str) -> N
     with pytest.raises(CaseError, match=r"^observable\[0\]\.file: ") as err:
         load_measurements(_write_set(tmp_path, tip=tip))
     assert message in str(err.value)
+
+
+def test_a_value_in_mm_is_the_same_number_as_written_in_m(tmp_path: Path) -> None:
+    """9 mm was read as 9 x 1e-3 = 0.009000000000000001, not the 0.009 the same value written in m gives: a set
+    rewritten in mm gave other bits (and chi2) than the set in m."""
+    (tmp_path / "dep.csv").write_text("distance_cm,value_mm,sigma_mm\n35,9,13\n41,51,43\n")
+    (tmp_path / "m.toml").write_text(
+        'name = "t"\n[material]\ndensity = 1600.0\nyield_stress = 30.0\nviscosity = 0.05\n'
+        '[[observable]]\nkind = "deposit"\nfile = "dep.csv"\n'
+    )
+    dep = load_measurements(tmp_path / "m.toml").observable("deposit")
+    assert dep.axis.tolist() == [0.35, 0.41] and dep.value_m.tolist() == [0.009, 0.051]
+    assert dep.sigma_m.tolist() == [0.013, 0.043]
