@@ -103,7 +103,15 @@ def _print_estimate(sweep: Any, done: Mapping[int, Any], ens: Any) -> None:
     todo = [(k, values) for k, values in enumerate(sweep.design()) if k not in done]
     if not todo:
         return
-    pilot = run_pilot(sweep.case, todo, sweep.plugins, ens)
+    from .errors import PluginError
+
+    try:
+        pilot = run_pilot(sweep.case, todo, sweep.plugins, ens)
+    except PluginError:  # a plug-in's bug: its runs would all stop on it too (exit 3, as they would)
+        raise
+    except Exception as exc:  # noqa: BLE001 -- an estimate that cannot be made must not stop the sweep
+        print(f"  estimate: none, the pilot failed ({type(exc).__name__}: {exc})", flush=True)
+        return
     print("\n".join(estimate_lines(pilot, len(todo), ens.workers)), flush=True)
 
 

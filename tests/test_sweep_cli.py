@@ -455,3 +455,19 @@ def test_a_finished_sweep_resumed_has_no_estimate(tmp_path, capsys):
     assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--resume", "--dry-run"]) == 0
     text = capsys.readouterr().out
     assert "0 to run" in text and "estimate" not in text
+
+
+def test_a_pilot_that_fails_leaves_the_sweep_to_run(tmp_path, capsys, monkeypatch):
+    """The cost pilot caught only CaseError and SimulationError: anything else it raised stopped the sweep
+    before any run. The estimate is then said to be missing and the runs go on."""
+    from pysph2d.ensembles import cost
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a worker lost")
+
+    monkeypatch.setattr(cost, "run_pilot", broken)
+    path = tmp_path / "sweep.toml"
+    path.write_text(SMALL)
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "estimate: none, the pilot failed (RuntimeError: a worker lost)" in out and "runs done" in out
