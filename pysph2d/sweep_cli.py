@@ -7,6 +7,7 @@ fails is a row with its reason; the command fails (exit 3) only when every run f
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from collections.abc import Mapping
@@ -85,11 +86,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     failed = failed_runs(rows)
     if rasters and failed:
         print(MAPS_WITHOUT_FAILED.format(ok=len(rows) - len(bad), failed=failed))
-    if sweep.misfit is not None:  # the sweep against measurements (sweep.json: calibration)
-        from .ensembles.calibrate import calibration, calibration_lines
+    if sweep.misfit is not None:  # the sweep against measurements, as write_sweep put it in sweep.json
+        from .ensembles.calibrate import calibration_lines
 
-        cal = calibration(sweep.misfit, [p.key for p in sweep.parameters], rows)
-        print("\n".join(calibration_lines(cal)))
+        print("\n".join(calibration_lines(json.loads((out / "sweep.json").read_text())["calibration"])))
     if bad and len(bad) == len(rows):
         raise SimulationError(f"every run of the sweep failed; the first: {bad[0].reason}", float("nan"))
     return 0
