@@ -94,6 +94,7 @@ class Observable:
     axis: np.ndarray
     value_m: np.ndarray
     sigma_m: np.ndarray
+    columns: tuple[str, ...] = ()  # the file's names of the axis, value and sigma columns (time_ms, ...)
 
     @property
     def axis_name(self) -> str:
@@ -262,11 +263,26 @@ def _on_the_bed(observables: Sequence[Observable], case: Case) -> None:
             bad = np.flatnonzero(np.abs(values) > limit)
             if bad.size:
                 r = int(bad[0])
+                name = _file_column(ob, column)
                 raise CaseError(
-                    f"observable[{k}].{column}",
+                    f"observable[{k}].{name}",
                     f"{what} of {values[r]:g} m (row {r + 1} of {Path(ob.file).name}) does not fit the {t.kind}: "
-                    f"at most {limit:g} m ({of}); are these mm or cm? (then name the column {column[:-2]}_mm or _cm)",
+                    f"at most {limit:g} m ({of}); {_unit_hint(name)}",
                 )
+
+
+def _file_column(ob: Observable, column: str) -> str:
+    """The file's own name of an observable's column given by its SI name (distance_m, value_m, sigma_m)."""
+    k = ("value_m", "sigma_m").index(column) + 1 if column != "distance_m" else 0
+    return ob.columns[k] if ob.columns else column
+
+
+def _unit_hint(name: str) -> str:
+    """What to check when a length does not fit the flume: the column's unit, which its name states."""
+    base, _, unit = name.rpartition("_")
+    if unit == "m":
+        return f"are these mm or cm? (then name the column {base}_mm or {base}_cm)"
+    return f"is the column's unit ({unit}, as its name {name} says) right?"
 
 
 def _maps(items: Any, base_dir: Path, case: Case) -> tuple[MapObservable, ...]:
@@ -578,7 +594,7 @@ def _read_csv(kind: str, path: Path, where: str) -> Observable:
             f"{path.name} line {lines[low[0]]}: {columns[2]} must be > 0 (at least {MIN_SIGMA_M:g} m), "
             f"got {sigma[low[0]] * scales[2]:g}",
         )
-    return Observable(kind, str(path), axis.copy(), values.copy(), sigma.copy())
+    return Observable(kind, str(path), axis.copy(), values.copy(), sigma.copy(), tuple(columns))
 
 
 def _known_effects(items: Any, base_dir: Path) -> list[EffectSpec]:

@@ -373,3 +373,16 @@ def test_a_value_in_mm_is_the_same_number_as_written_in_m(tmp_path: Path) -> Non
     dep = load_measurements(tmp_path / "m.toml").observable("deposit")
     assert dep.axis.tolist() == [0.35, 0.41] and dep.value_m.tolist() == [0.009, 0.051]
     assert dep.sigma_m.tolist() == [0.013, 0.043]
+
+
+def test_a_length_too_large_for_the_flume_names_the_files_column_and_its_unit(tmp_path: Path) -> None:
+    """The message named value_m / sigma_m and advised renaming the column to _mm even when the file's column
+    was already sigma_mm; it names the file's column and asks whether the unit its name states is right."""
+    with pytest.raises(CaseError) as err:
+        load_measurements(_write_set(tmp_path, tip="time_s,value_m,sigma_mm\n0,0,300\n1,0.5,300\n"))
+    assert err.value.field == "observable[0].sigma_mm"
+    assert "a tip's sigma of 0.3 m" in str(err.value) and "is the column's unit (mm, as its name sigma_mm says)" in str(
+        err.value
+    )
+    with pytest.raises(CaseError, match=r"are these mm or cm\? \(then name the column value_mm or value_cm\)"):
+        load_measurements(_write_set(tmp_path, tip="time_s,value_m,sigma_m\n0,0,0.003\n1,500,0.003\n"))
