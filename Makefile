@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.pysph2d-installed
 
-.PHONY: report test test-all lint format bench setup clean
+.PHONY: report test test-all lint format bench check-fortran setup clean
 
 # The main job first runs the long tests (marker `slow`, out of `make test`), then writes report/.
 report: $(STAMP)
@@ -42,6 +42,16 @@ bench: $(STAMP)
 	$(PY) -m pytest tests/benchmarks -m benchmark --benchmark-enable -q \
 	  --benchmark-columns=min,median,rounds $(BENCH_ARGS)
 
+# The test suite against the checking build of the Fortran core (docs/fortran_checks.md): bounds,
+# array temporaries, pointers and loop overflow checked, locals start as signalling NaNs, and the
+# invalid, divide-by-zero and overflow traps on in every call of the core (PYSPH2D_FPE_TRAP). A runtime
+# error or a trap stops the run at its source line. Its own venv, .venv-check (scripts/check_setup.sh);
+# about 10 minutes. make check-fortran CHECK_ARGS=tests/test_solver.py runs a subset.
+CHECK_ARGS ?=
+check-fortran: $(STAMP)
+	sh scripts/check_setup.sh
+	PYSPH2D_FPE_TRAP=1 .venv-check/bin/python -m pytest -q -p no:cacheprovider $(CHECK_ARGS)
+
 setup: $(STAMP)
 
 $(STAMP): pyproject.toml meson.build scripts/setup.sh scripts/need.sh
@@ -49,4 +59,4 @@ $(STAMP): pyproject.toml meson.build scripts/setup.sh scripts/need.sh
 	touch $(STAMP)
 
 clean:
-	rm -rf $(VENV) build report
+	rm -rf $(VENV) .venv-check build report

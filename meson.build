@@ -33,6 +33,17 @@ fortran_args += lto_args + inline_args
 if debug
   fortran_args += ff.get_supported_arguments('-fcheck=all', '-fbacktrace', '-Wall')
 endif
+# The checking build (meson option checks; make check-fortran, docs/fortran_checks.md): no
+# optimisation, LTO or -march, every run-time check, and locals that start as signalling NaNs and
+# -999999 so that a value used before it is set shows. (-ffpe-trap acts only in a Fortran main
+# program, not in this extension: pysph2d.core turns the traps on around each call of the core when
+# PYSPH2D_FPE_TRAP is set.)
+if get_option('checks')
+  fortran_args = ff.get_supported_arguments('-O0', '-g', '-fcheck=all', '-fbacktrace', '-Wall',
+    '-finit-real=snan', '-finit-integer=-999999', '-finit-derived', '-ffpe-trap=invalid,zero,overflow')
+  lto_args = []
+  inline_args = []
+endif
 c_args = debug ? ['-DF2PY_REPORT_ON_ARRAY_COPY=1'] : []
 omp_dep = dependency('openmp', required: get_option('openmp'))
 
@@ -58,7 +69,7 @@ core_wrap = custom_target('_core_wrappers',
             '--build-dir', '@OUTDIR@'])
 py.extension_module('_core', [core_src, core_wrap, incdir_f2py / 'fortranobject.c'],
   dependencies: [np_dep, f2py_dep, omp_dep], fortran_args: fortran_args, c_args: c_args,
-  link_args: lto_args + inline_args + ff.get_supported_arguments('-O3'),
+  link_args: lto_args + inline_args + (get_option('checks') ? [] : ff.get_supported_arguments('-O3')),
   install: true, subdir: 'pysph2d')
 
 # meson-python installs only what is listed here.

@@ -32,6 +32,46 @@ os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
 from . import _core  # after the wait policy, on purpose
 
+
+def trap_fpe_in_core() -> bool:
+    """With PYSPH2D_FPE_TRAP set (not 0): every routine of the core runs with the invalid, divide-by-zero
+    and overflow traps on (glibc feenableexcept; SIGFPE at the faulting instruction), Python's own
+    arithmetic outside them untouched; True when set. For the checking build (docs/fortran_checks.md):
+    gfortran's -ffpe-trap acts only in a Fortran main program, never in an extension module. The traps
+    are the calling thread's (and those of OpenMP threads it starts meanwhile). A call given a NaN or an
+    infinity runs without them: the tests that feed one on purpose check how the core reports it."""
+    import ctypes
+    import functools
+
+    if os.environ.get("PYSPH2D_FPE_TRAP", "0").strip().lower() in ("", "0", "off", "no", "false"):
+        return False
+    libm = ctypes.CDLL("libm.so.6")
+    traps = 0x01 | 0x04 | 0x08  # FE_INVALID | FE_DIVBYZERO | FE_OVERFLOW (x86-64 glibc)
+
+    def trapped(routine: Any) -> Any:
+        @functools.wraps(routine)
+        def call(*args: Any, **kwargs: Any) -> Any:
+            given = [np.asarray(a) for a in (*args, *kwargs.values()) if not isinstance(a, str)]
+            if not all(np.isfinite(a).all() for a in given if a.dtype.kind == "f"):
+                return routine(*args, **kwargs)
+            libm.feclearexcept(0x3D)  # FE_ALL_EXCEPT: no flag left from Python's arithmetic
+            libm.feenableexcept(traps)
+            try:
+                return routine(*args, **kwargs)
+            finally:
+                libm.fedisableexcept(traps)
+
+        return call
+
+    for name in dir(_core):
+        if not name.startswith("_") and callable(getattr(_core, name)):
+            setattr(_core, name, trapped(getattr(_core, name)))
+    return True
+
+
+FPE_TRAPPED = trap_fpe_in_core()
+"""Whether the core's routines run with floating-point traps on (PYSPH2D_FPE_TRAP, checking builds)."""
+
 # glibc's malloc parameters (malloc.h): M_TRIM_THRESHOLD, M_MMAP_THRESHOLD and its largest value
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX = -1, -3, 32 * 1024 * 1024
 
