@@ -84,6 +84,7 @@ subroutine thickness_on_grid(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx
   real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
   real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny)
   real(c_double), intent(out) :: hgrid(gnx * gny)
+  if (gnx < 1 .or. gny < 1) return     ! no grid point (gx(1), gy(1) would be read out of bounds)
   call depth_grid(n, x, y, vol, rad, kernel_id, gx(1), gy(1), gdx, gdy, gnx, gny, hgrid)
   call box_to_thickness(gnx, gny, gx, gy, 1, gnx, 1, gny, nx, ny, x0, y0, dx, dy, zx, zy, hgrid)
 end subroutine thickness_on_grid
@@ -101,6 +102,10 @@ subroutine thickness_on_rows(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx
   real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny)
   real(c_double), intent(out) :: hrows(gnx * (c2 - c1 + 1))
   integer(c_int) :: j
+  if (gnx < 1 .or. gny < 1) then       ! no grid point (gx(1), gy(1) would be read out of bounds)
+    hrows = 0.0_c_double
+    return
+  end if
   call depth_box(n, x, y, vol, rad, kernel_id, gx(1), gy(1), gdx, gdy, gnx, gny, 1, gnx, c1, c2, &
                  n, [(j, j = 1, n)], hrows)
   call box_to_thickness(gnx, gny, gx, gy, 1, gnx, c1, c2, nx, ny, x0, y0, dx, dy, zx, zy, hrows)
@@ -119,6 +124,12 @@ subroutine thickness_wet_extent(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, 
   real(c_double), intent(in) :: x(n), y(n), vol(n), rad(n), gx(gnx), gy(gny), gdx, gdy
   real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny), thr
   integer(c_int), intent(out) :: a_last, c_first, c_last
+  if (gnx < 1 .or. gny < 1) then       ! no grid point, nothing wet (gx(1), gy(1) would be read out of bounds)
+    a_last = 0
+    c_first = 0
+    c_last = 0
+    return
+  end if
   call wet_extent(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
                   nx, ny, x0, y0, dx, dy, zx, zy, thr, a_last, c_first, c_last)
 end subroutine thickness_wet_extent

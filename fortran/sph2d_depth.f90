@@ -675,11 +675,11 @@ contains
       call axis_reach(y(j), rad(j), gy(1), gdy, gny, clo, chi)
       if (alo > ahi .or. clo > chi) cycle
       do ty = (clo - 1) / tile + 1, (chi - 1) / tile + 1
-        ddy = nearest(gy(1), gdy, y(j), max(clo, (ty - 1) * tile + 1), min(chi, ty * tile))
+        ddy = nearest_gap(gy(1), gdy, y(j), max(clo, (ty - 1) * tile + 1), min(chi, ty * tile))
         do tx = (alo - 1) / tile + 1, (ahi - 1) / tile + 1
           t = tx + (ty - 1) * ntx
           start(t + 1) = start(t + 1) + 1
-          ddx = nearest(gx(1), gdx, x(j), max(alo, (tx - 1) * tile + 1), min(ahi, tx * tile))
+          ddx = nearest_gap(gx(1), gdx, x(j), max(alo, (tx - 1) * tile + 1), min(ahi, tx * tile))
           if (ddx * ddx + ddy * ddy < rad(j) * rad(j)) &
             bound(t) = bound(t) + vol(j) * kernel_w(kernel_id, sqrt(ddx * ddx + ddy * ddy), rad(j))
         end do
@@ -767,19 +767,19 @@ contains
 
   !! |distance| from p to the nearest of the grid coordinates g0 + (a-1) gd, a = lo..hi
   !! (0 when p lies between them): coordinates computed as the scatter computes them.
-  pure real(dp) function nearest(g0, gd, p, lo, hi)
+  pure real(dp) function nearest_gap(g0, gd, p, lo, hi)
     real(dp), intent(in) :: g0, gd, p
     integer(ip), intent(in) :: lo, hi
     real(dp) :: dlo, dhi
     dlo = g0 + real(lo - 1, dp) * gd - p
     dhi = g0 + real(hi - 1, dp) * gd - p
     if (dlo >= 0.0_dp) then
-      nearest = dlo
+      nearest_gap = dlo
     else if (dhi <= 0.0_dp) then
-      nearest = -dhi
+      nearest_gap = -dhi
     else
-      nearest = 0.0_dp
+      nearest_gap = 0.0_dp
     end if
-  end function nearest
+  end function nearest_gap
 
 end module sph2d_depth

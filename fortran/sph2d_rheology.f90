@@ -70,7 +70,12 @@ contains
     real(dp) :: q, a, tv, ds
     if (gain * (max(tau_y, 0.0_dp) + tau_c) >= s_star) then
       s_new = 0.0_dp
-      tau_b = s_star / gain
+      ! at rest in a zero step (gain = 0, the depth-only step of pysph2d.solver.prepare): 0, not 0/0
+      if (s_star /= 0.0_dp) then
+        tau_b = s_star / gain
+      else
+        tau_b = 0.0_dp
+      end if
       return
     end if
     if (kc <= 0.0_dp) then
@@ -127,15 +132,21 @@ contains
               * merge(1.0_dp, 0.0_dp, g(l) <= huge(1.0_dp)) * merge(1.0_dp, 0.0_dp, ss(l) <= huge(1.0_dp)) &
               * merge(1.0_dp, 0.0_dp, g(l) * (ty(l) + tc(l)) < ss(l))
       bing(l) = fb(l) > 0.0_dp
-      hk(l) = hh(l) / (6.0_dp * kk(l))
+      ! the divisors of a lane that is not Bingham made harmless (its values are replaced below, never
+      ! used): with its own (kc = 0: h/(6 kc) = inf, then inf * 0; gain = 0 in a zero step: 0/0) the
+      ! set-up raised divide-by-zero and invalid on every step, which hid any other in a run with the
+      ! traps on (docs/fortran_checks.md); only divisions change, so a Bingham lane's arithmetic is the same
+      hk(l) = merge(hh(l), 1.0_dp, bing(l)) / (6.0_dp * merge(kk(l), 1.0_dp, bing(l)))
       r0(l) = ss(l) - g(l) * (ty(l) + tc(l))
       a = 2.0_dp * hk(l)                         ! h/(3 kc)
       t0 = 1.5_dp * ty(l) + ss(l) / a + tiny(1.0_dp)
-      t0 = min(t0, max(ss(l) / g(l), ty(l)))
+      t0 = min(t0, max(ss(l) / merge(g(l), 1.0_dp, bing(l)), ty(l)))
       t0 = min(t0, (ss(l) + 1.5_dp * a * ty(l) - g(l) * tc(l)) / (a + g(l)))
       ! (a + g) d^2 + (g ty - r0) d - r0 ty = 0: where h/(3 kc) d^2/tau + g d = r0
       b = r0(l) - g(l) * ty(l)
-      d(l) = max(min(t0 - ty(l), (b + sqrt(b * b + 4.0_dp * (a + g(l)) * r0(l) * ty(l))) / (2.0_dp * (a + g(l)))), 0.0_dp)
+      ! (max: a lane held at rest, not Bingham, has r0 < 0 and may have a negative discriminant)
+      d(l) = max(min(t0 - ty(l), (b + sqrt(max(b * b + 4.0_dp * (a + g(l)) * r0(l) * ty(l), 0.0_dp))) &
+                                 / (2.0_dp * (a + g(l)))), 0.0_dp)
       ! a lane that is not Bingham: d = 1 over ty = 1 with r0 = 0 (converges at once, not used)
       ty(l) = merge(ty(l), 1.0_dp, bing(l))
       hk(l) = merge(hk(l), 1.0_dp, bing(l))
