@@ -239,3 +239,49 @@ def calibration_lines(cal: Mapping[str, Any] | None) -> list[str]:
 
 def _g(v: Any) -> str:
     return f"{v:.4g}" if isinstance(v, float) else repr(v)
+
+
+CALIBRATION_FIGURE = "calibration.png"
+
+
+def plot_calibration(cal: Mapping[str, Any], keys: Sequence[str], rows: Sequence[Any], path: Path) -> Path:
+    """The dotty plot of a calibration (chi2 of every scored run against each numeric input; the region's
+    runs and its threshold marked, the best starred): where the data pin an input down, and where not."""
+    import os
+    import tempfile
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    scored = [r for r in rows if r.status == "ok" and math.isfinite(r.chi2)]
+    numeric = [k for k in keys if _numeric(scored, k)]
+    within = set(cal["runs_within"])
+    fig, axes = plt.subplots(1, max(len(numeric), 1), figsize=(3.6 * max(len(numeric), 1), 3.7), squeeze=False)
+    limit = cal["best_chi2"] + cal["chi2_rise"]
+    for ax, k in zip(axes[0], numeric):
+        out = [r for r in scored if r.index not in within]
+        inside = [r for r in scored if r.index in within]
+        ax.plot([r.inputs[k] for r in out], [r.chi2 for r in out], ".", color="0.6", label="runs")
+        ax.plot([r.inputs[k] for r in inside], [r.chi2 for r in inside], "o", color="tab:orange", ms=4,
+                label=f"in the {100 * cal['confidence']:g} % region")  # fmt: skip
+        ax.plot([cal["best_inputs"][k]], [cal["best_chi2"]], "*", color="tab:red", ms=11, label="best")
+        ax.axhline(limit, color="tab:orange", ls="--", lw=1)
+        ax.set_yscale("log")
+        ax.set_xlabel(k)
+        ax.set_ylabel("chi2 (measurement sigma)")
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)  # off the data
+    fig.suptitle(f"{cal.get('set') or 'calibration'}: chi2 of each run (n = {cal['n']}); dashed: best + "
+                 f"{cal['chi2_rise']:.3g}", fontsize=9)  # fmt: skip
+    fig.tight_layout(rect=(0.0, 0.08, 1.0, 1.0))
+    fd, tmp = tempfile.mkstemp(prefix=".calibration.", suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=90)
+        os.replace(tmp, path)  # whole, or not at all
+    finally:
+        plt.close(fig)
+        Path(tmp).unlink(missing_ok=True)
+    return path

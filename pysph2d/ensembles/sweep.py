@@ -59,7 +59,7 @@ from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, coerce_value, l
 from ..errors import CaseError, SimulationError, first_repeat, is_number
 from ..guard import as_if_created
 from ..preflight import check_resources
-from .calibrate import Misfit, calibration, load_misfit, run_misfit
+from .calibrate import CALIBRATION_FIGURE, Misfit, calibration, load_misfit, plot_calibration, run_misfit
 from .executor import Ensemble
 from .maps import DEFAULT_THRESHOLDS_M, MapReducer, PeakThicknessMaps
 from .sobol import saltelli_design, sobol_indices
@@ -668,7 +668,12 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
     }
     if sweep.misfit is not None:
         keys = [p.key for p in sweep.parameters]
-        summary["calibration"] = calibration(sweep.misfit, keys, rows)
+        summary["calibration"] = cal = calibration(sweep.misfit, keys, rows)
+        if cal is not None:
+            written.append(plot_calibration(cal, keys, rows, out / CALIBRATION_FIGURE))
+            as_if_created(out / CALIBRATION_FIGURE)
+    if sweep.misfit is None or summary.get("calibration") is None:  # an earlier sweep's figure is not this one's
+        (out / CALIBRATION_FIGURE).unlink(missing_ok=True)
     if sweep.has_maps:
         files, used = write_sweep_maps(sweep, rows, out)
         written += files

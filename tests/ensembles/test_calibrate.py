@@ -209,3 +209,15 @@ def test_a_sweep_does_not_write_into_its_measurement_sets_folder(tmp_path, capsy
     path = write(tmp_path, text)
     assert main(["sweep", str(path), "--out", str(folder), "--overwrite", "--dry-run"]) == 2
     assert "holds the input measurements.toml" in capsys.readouterr().err
+
+
+def test_a_calibration_draws_its_dotty_plot_and_a_sweep_without_one_drops_it(tmp_path):
+    """calibration.png (chi2 of each run against each input) beside sweep.json; the same --out run again
+    without measurements (--overwrite) does not keep the earlier sweep's figure."""
+    text = MEASURED + SMALL.replace('"numerics.end_time_s" = 1.0', '"numerics.end_time_s" = 2.6')
+    out = tmp_path / "out"
+    assert main(["sweep", str(write(tmp_path, text)), "--out", str(out), "--workers", "1"]) == 0
+    figure = out / "calibration.png"
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and figure.stat().st_size > 10_000
+    assert main(["sweep", str(write(tmp_path, SMALL)), "--out", str(out), "--workers", "1", "--overwrite"]) == 0
+    assert not figure.exists() and "calibration" not in json.loads((out / "sweep.json").read_text())
