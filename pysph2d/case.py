@@ -223,6 +223,9 @@ class Case:
         case.replace(numerics={"smoothing_ratio": 10}); validated again."""
         data = to_dict(self)
         for name, value in sections.items():
+            if name in ("terrain", "release") and isinstance(value, Mapping) and isinstance(data.get(name), dict):
+                # a key of another kind was dropped without a word (as a case file's was: load_case)
+                refuse_other_kinds(name, {"kind": data[name].get("kind"), **value})
             if isinstance(value, Mapping) and isinstance(data.get(name), dict):
                 data[name] = {**data[name], **value}
             else:

@@ -69,6 +69,19 @@ def test_a_case_file_key_of_another_kind_is_refused(tmp_path, section, line, fie
         load_case(bad)
 
 
+def test_case_replace_refuses_a_key_of_another_kind():
+    """Case.replace (the API, and a sweep's values) dropped a key its kind does not use without a word, as a
+    case file did: a sweep over a flume's incline_length_m on a plane ran every run on the same plane."""
+    plane = case_from_dict(incline_layer())
+    assert plane.replace(terrain={"length_m": 0.5}).terrain.length_m == 0.5
+    with pytest.raises(CaseError, match=r"^terrain.incline_length_m: is not a key of kind 'plane'"):
+        plane.replace(terrain={"incline_length_m": 5.0})
+    with pytest.raises(CaseError, match=r"^release.radius_m: is not a key of kind 'box'"):
+        plane.replace(release={"radius_m": 0.05})
+    disc = plane.replace(release={"kind": "disc", "radius_m": 0.05, "centre_x_m": 0.2, "centre_y_m": 0.0})
+    assert disc.release.kind == "disc" and disc.release.radius_m == 0.05  # a key of the kind it is given
+
+
 def test_on_leave_is_checked(tmp_path):
     data = plane_site_case("dem.tif", terrain={"on_leave": "bounce"})
     with pytest.raises(CaseError, match="terrain.on_leave: must be one of"):
