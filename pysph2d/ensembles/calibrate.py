@@ -44,6 +44,7 @@ class Misfit:
     site: bool  # a site's [[map]] observables (a DEM case), else a flume's tip, width, deposit
     name: str = ""  # the set's name (its `name`)
     digest: str = ""  # the hash of the set's files: a worker that loaded an earlier version loads it again
+    files: tuple[str, ...] = ()  # the set's files (measurements.files_read): inputs of the sweep, not outputs
 
 
 def load_misfit(value: Any, here: Path, case: Case) -> Misfit:
@@ -79,8 +80,10 @@ def load_misfit(value: Any, here: Path, case: Case) -> Misfit:
                 + (f" ({time_note(mset)})" if time_note(mset) else ""),
             )
     same_model(case, mset, field)
-    digest = hashlib.sha256(b"".join(f.read_bytes() for f in files_read(mset))).hexdigest()
-    return Misfit(str(Path(mset.path).resolve()), len(mset.maps) if dem else mset.n_points, dem, mset.name, digest)
+    files = files_read(mset)
+    digest = hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()
+    n = len(mset.maps) if dem else mset.n_points
+    return Misfit(str(Path(mset.path).resolve()), n, dem, mset.name, digest, tuple(map(str, files)))
 
 
 MODEL_KEYS = ("output.thickness_threshold_m", "output.grid_spacing_m")  # the observation operator's settings

@@ -494,7 +494,8 @@ DONE_MAPS = ".maps_of_runs_done.npz"  # an interrupted DEM sweep's per-run maps,
 
 def fingerprint(sweep: Sweep) -> str:
     """What names a sweep's results: the case with the fixed values, each run's values, the plug-ins, the
-    thresholds and the bytes of every input file (the case, its DEM, release and path, the plug-ins)."""
+    thresholds and the bytes of every input file (the case, its DEM, release and path, the plug-ins; the
+    measurement set's by their hash, Misfit.digest)."""
     from ..case import to_dict
     from ..preflight import input_files
 
@@ -504,18 +505,17 @@ def fingerprint(sweep: Sweep) -> str:
         "plugins": list(sweep.plugins),
         "thresholds_m": list(sweep.thresholds_m),
         "measurements": sweep.misfit.path if sweep.misfit else "",
+        "measurements_digest": sweep.misfit.digest if sweep.misfit else "",  # the hash of the set's files
     }
     h = hashlib.sha256(json.dumps(plain, sort_keys=True, default=repr).encode())
-    for f in [*map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case), *set_files(sweep)]:
+    for f in [*map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case)]:
         h.update(f.read_bytes())
     return h.hexdigest()
 
 
 def set_files(sweep: Sweep) -> list[Path]:
-    """The files of the sweep's measurement set (its TOML, CSV and map files, its case's): in the fingerprint."""
-    from ..measurements import files_read, load_measurements
-
-    return files_read(load_measurements(sweep.misfit.path)) if sweep.misfit else []
+    """The files of the sweep's measurement set (its TOML, CSV and map files, its case's): inputs of the sweep."""
+    return [Path(f) for f in sweep.misfit.files] if sweep.misfit else []
 
 
 def previous_rows(sweep: Sweep, out: Path) -> dict[int, RunRow]:

@@ -221,3 +221,19 @@ def test_a_calibration_draws_its_dotty_plot_and_a_sweep_without_one_drops_it(tmp
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and figure.stat().st_size > 10_000
     assert main(["sweep", str(write(tmp_path, SMALL)), "--out", str(out), "--workers", "1", "--overwrite"]) == 0
     assert not figure.exists() and "calibration" not in json.loads((out / "sweep.json").read_text())
+
+
+def test_resume_refuses_a_sweep_whose_measurement_set_changed(tmp_path):
+    """The set's files are in the sweep's fingerprint (by their hash): rows scored against other data are
+    not kept by --resume."""
+    import shutil
+
+    shutil.copytree(PAPER_SET.parent, tmp_path / "set")
+    text = f'measurements = "{(tmp_path / "set").as_posix()}"\n' + SMALL.replace(
+        '"numerics.end_time_s" = 1.0', '"numerics.end_time_s" = 2.6'
+    )
+    path, out = write(tmp_path, text), tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
+    tip = tmp_path / "set" / "tip.csv"
+    tip.write_text(tip.read_text().replace("0.772", "0.700"))
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--resume"]) == 2
