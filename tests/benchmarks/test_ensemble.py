@@ -36,7 +36,7 @@ def _calls(offset: int) -> list[tuple[Any, Any]]:
     case = model_case(mset, SPACING_M)
     tau = case.material.yield_stress_pa
     return [
-        (run_one, (case, {"material.yield_stress_pa": tau * (1 + 0.001 * (offset + k))}, (), k, None))
+        (run_one, (case, {"material.yield_stress_pa": tau * (1 + 0.001 * (offset + k))}, (), k, None, None))
         for k in range(RUNS)
     ]
 
