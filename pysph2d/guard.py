@@ -19,7 +19,7 @@ import traceback
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from types import FrameType
-from typing import Any, TextIO
+from typing import Any, BinaryIO, TextIO
 
 from .errors import CaseError, SimulationError, switched_off
 
@@ -363,6 +363,13 @@ def staged(
 
 def write_text_atomic(path: str | Path, text: str, field: str) -> Path:
     """Write a text file through a temporary beside it and a rename (never half a file)."""
+    return write_atomic(path, lambda fh: fh.write(text.encode("utf-8")), field)
+
+
+def write_atomic(path: str | Path, write: Callable[[BinaryIO], Any], field: str) -> Path:
+    """Write a file by write(binary handle) into a temporary beside it, then one rename, with the mode an
+    ordinary open() gives (never half a file: a text, a figure, an archive); an OSError is a CaseError on
+    `field`."""
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -370,8 +377,8 @@ def write_text_atomic(path: str | Path, text: str, field: str) -> Path:
     except OSError as exc:
         raise CaseError(field, f"cannot write {path}: {exc.strerror or exc}") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
         as_if_created(tmp)
         with critical():
             os.replace(tmp, path)

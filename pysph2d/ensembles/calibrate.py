@@ -250,10 +250,9 @@ CALIBRATION_FIGURE = "calibration.png"
 def plot_calibration(cal: Mapping[str, Any], keys: Sequence[str], rows: Sequence[Any], path: Path) -> Path:
     """The dotty plot of a calibration (chi2 of every scored run against each numeric input; the region's
     runs and its threshold marked, the best starred): where the data pin an input down, and where not."""
-    import os
-    import tempfile
-
     import matplotlib
+
+    from ..guard import write_atomic
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -279,12 +278,7 @@ def plot_calibration(cal: Mapping[str, Any], keys: Sequence[str], rows: Sequence
     fig.suptitle(f"{cal.get('set') or 'calibration'}: chi2 of each run (n = {cal['n']}); dashed: best + "
                  f"{cal['chi2_rise']:.3g}", fontsize=9)  # fmt: skip
     fig.tight_layout(rect=(0.0, 0.08, 1.0, 1.0))
-    fd, tmp = tempfile.mkstemp(prefix=".calibration.", suffix=".png", dir=path.parent)
-    os.close(fd)
     try:
-        fig.savefig(tmp, dpi=90)
-        os.replace(tmp, path)  # whole, or not at all
+        return write_atomic(path, lambda fh: fig.savefig(fh, format="png", dpi=90), "--out")  # whole, or not at all
     finally:
         plt.close(fig)
-        Path(tmp).unlink(missing_ok=True)
-    return path

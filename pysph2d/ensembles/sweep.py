@@ -41,7 +41,6 @@ import hashlib
 import io
 import json
 import math
-import os
 import shutil
 import tempfile
 import time
@@ -57,7 +56,7 @@ from scipy.stats import qmc
 
 from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, coerce_value, load_case
 from ..errors import CaseError, SimulationError, first_repeat, is_number
-from ..guard import as_if_created
+from ..guard import as_if_created, write_atomic
 from ..preflight import check_resources
 from .calibrate import CALIBRATION_FIGURE, Misfit, calibration, load_misfit, plot_calibration, run_misfit
 from .executor import Ensemble
@@ -671,7 +670,6 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
         summary["calibration"] = cal = calibration(sweep.misfit, keys, rows)
         if cal is not None:
             written.append(plot_calibration(cal, keys, rows, out / CALIBRATION_FIGURE))
-            as_if_created(out / CALIBRATION_FIGURE)
     if sweep.misfit is None or summary.get("calibration") is None:  # an earlier sweep's figure is not this one's
         (out / CALIBRATION_FIGURE).unlink(missing_ok=True)
     if sweep.has_maps:
@@ -698,13 +696,8 @@ def _keep_done_maps(sweep: Sweep, rows: Sequence[RunRow], out: Path) -> None:
     if not (sweep.has_maps and any(r.status == "interrupted" for r in rows)):
         target.unlink(missing_ok=True)
         return
-    fd, tmp = tempfile.mkstemp(prefix=f"{DONE_MAPS}.", suffix=".npz", dir=out)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **{str(r.index): r.map for r in rows if r.status == "ok" and r.map is not None})
-        os.replace(tmp, target)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
+    done = {str(r.index): r.map for r in rows if r.status == "ok" and r.map is not None}
+    write_atomic(target, lambda fh: np.savez(fh, **done), "--out")
 
 
 MAPS_DIR = "maps"
