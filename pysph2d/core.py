@@ -21,7 +21,7 @@ from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 
-from .errors import CaseError
+from .errors import CaseError, switched_off
 
 # OpenMP threads that spin while waiting make the core 25-40 times slower on a shared,
 # loaded machine (measured by the cfl rung's author: 6.0 s against 0.056 s for one run);
@@ -43,7 +43,8 @@ def trap_fpe_in_core() -> bool:
     import ctypes
     import functools
 
-    if os.environ.get("PYSPH2D_FPE_TRAP", "0").strip().lower() in ("", "0", "off", "no", "false"):
+    value = os.environ.get("PYSPH2D_FPE_TRAP", "")
+    if not value.strip() or switched_off(value):
         return False
     libm = ctypes.CDLL("libm.so.6")
     traps = 0x01 | 0x04 | 0x08  # FE_INVALID | FE_DIVBYZERO | FE_OVERFLOW (x86-64 glibc)

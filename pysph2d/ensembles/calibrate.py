@@ -29,7 +29,7 @@ from scipy import stats
 
 from ..case import Case, applicable, to_dict
 from ..compare import OUTPUT_INTERVAL_S, time_note
-from ..errors import CaseError
+from ..errors import CaseError, is_number
 from ..measurements import MeasurementSet, files_read, load_measurements
 
 CONFIDENCE = 0.95  # of the region of runs the data cannot tell from the best
@@ -204,7 +204,8 @@ def near_edge(best: Any, rows: Sequence[Any], keys: Sequence[str]) -> dict[str, 
 
 
 def _numeric(rows: Sequence[Any], key: str) -> bool:
-    return all(isinstance(r.inputs[key], (int, float)) and not isinstance(r.inputs[key], bool) for r in rows)
+    """Whether every row's value of `key` is a number (an input drawn from a list may hold strings)."""
+    return all(is_number(r.inputs[key]) for r in rows)
 
 
 def calibration_lines(cal: Mapping[str, Any] | None) -> list[str]:
