@@ -72,12 +72,13 @@ def load_misfit(value: Any, here: Path, case: Case) -> Misfit:
                 f"so each run's chi2 would not be compare's; set output.interval_s <= {OUTPUT_INTERVAL_S:g} (the case)",
             )
         needed = max(mset.max_time_s + mset.time_origin_uncertainty_s, mset.deposit_time_s if _deposit(mset) else 0.0)
+        note = time_note(mset)
         if case.numerics.end_time_s < needed:
             raise CaseError(
                 field,
                 f"{value}'s observations reach {needed:g} s (time origin uncertainty included) but the case runs to "
                 f"{case.numerics.end_time_s:g} s; set numerics.end_time_s >= {needed:g} (in [fixed] or the case)"
-                + (f" ({time_note(mset)})" if time_note(mset) else ""),
+                + (f" ({note})" if note else ""),
             )
     same_model(case, mset, field)
     files = files_read(mset)
