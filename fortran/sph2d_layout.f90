@@ -22,7 +22,7 @@ module sph2d_layout
   public :: naux, ia_volume, ia_radius0, ia_tau_y, ia_consistency, ia_hb_n, ia_tan_phi, ia_xi_inv, &
             ia_ax_extra, ia_ay_extra
   public :: npar, ipar_gravity, ipar_density, ipar_dt, ipar_av_alpha, ipar_av_beta, ipar_smoothing_k, &
-            ipar_rad_lo, ipar_rad_hi, ipar_per_x0, ipar_per_lx, ipar_per_y0, ipar_per_ly
+            ipar_rad_lo, ipar_rad_hi, ipar_per_x0, ipar_per_lx, ipar_per_y0, ipar_per_ly, ipar_bend
   public :: ndem, idem_z, idem_zx, idem_zy, idem_zxx, idem_zxy, idem_zyy
   public :: nhead, ihead_x0, ihead_y0, ihead_dx, ihead_dy
   public :: name_len, line_len, q_names, aux_names, par_names, dem_names, head_names, joined
@@ -53,7 +53,9 @@ module sph2d_layout
   integer(ip), parameter :: ipar_rad_lo = 7, ipar_rad_hi = 8      !! a variable R stays in [lo, hi] R0
   integer(ip), parameter :: ipar_per_x0 = 9, ipar_per_lx = 10     !! periodic x in [x0, x0 + lx) (lx 0: open)
   integer(ip), parameter :: ipar_per_y0 = 11, ipar_per_ly = 12    !! periodic y in [y0, y0 + ly) (ly 0: open)
-  integer(ip), parameter :: npar = 12
+  integer(ip), parameter :: ipar_bend = 13             !! 1: the bed's bends turn the velocity at the drift
+                                                        !! (speed kept); 0: an explicit curvature force
+  integer(ip), parameter :: npar = 13
 
   !! dem: nodal fields (sph2d_terrain)
   integer(ip), parameter :: idem_z = 1, idem_zx = 2, idem_zy = 3, idem_zxx = 4, idem_zxy = 5, idem_zyy = 6
@@ -116,6 +118,7 @@ contains
     s(ipar_per_lx) = 'per_lx'
     s(ipar_per_y0) = 'per_y0'
     s(ipar_per_ly) = 'per_ly'
+    s(ipar_bend) = 'bend'
   end function par_names
 
   pure function dem_names() result(s)

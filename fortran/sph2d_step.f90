@@ -65,9 +65,9 @@ module sph2d_step
                           ia_consistency, ia_hb_n, ia_tan_phi, ia_xi_inv, ia_ax_extra, ia_ay_extra, &
                           npar, ipar_gravity, ipar_density, ipar_dt, ipar_av_alpha, ipar_av_beta, &
                           ipar_smoothing_k, ipar_rad_lo, ipar_rad_hi, ipar_per_x0, ipar_per_lx, ipar_per_y0, &
-                          ipar_per_ly, ndem, nhead
+                          ipar_per_ly, ipar_bend, ndem, nhead
   use sph2d_neighbours, only: cell_grid, grid_build, grid_refit
-  use sph2d_terrain, only: dem_grid, dem_bind, terrain_sample
+  use sph2d_terrain, only: dem_grid, dem_bind, terrain_sample, terrain_slope
   use sph2d_depth, only: depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
   use sph2d_momentum, only: internal_force_sorted
   use sph2d_rheology, only: friction_update_many, friction_lanes
@@ -81,6 +81,31 @@ module sph2d_step
   real(dp), parameter :: ghost_margin = 1.1_dp
 
 contains
+
+  !> The velocity (u, v) of a column that was tangent to the bed of slope (bx0, by0) turned onto the
+  !> tangent plane of the bed at its new position (x, y), its along-bed speed kept: the bed's normal
+  !> reaction turns a column without work, however sharp the bend it crossed in the step (theory.md
+  !> section 1.4 (d)). Off the DEM the clamped samples are used (the next step stops or removes the column).
+  pure subroutine turn_onto_bed(bed, x, y, bx0, by0, u, v)
+    type(dem_grid), intent(in) :: bed
+    real(dp), intent(in) :: x, y, bx0, by0
+    real(dp), intent(inout) :: u, v
+    real(dp) :: bx1, by1, d, w, g1, ut, vt, wt, s0, st
+    call terrain_slope(bed, x, y, bx1, by1)
+    d = (bx0 - bx1) * u + (by0 - by1) * v    ! the velocity's component along the new normal (-bx1, -by1, 1)
+    if (d == 0.0_dp) return
+    w = bx0 * u + by0 * v
+    g1 = 1.0_dp + bx1**2 + by1**2
+    ut = u + d * bx1 / g1
+    vt = v + d * by1 / g1
+    wt = w - d / g1
+    s0 = sqrt(u**2 + v**2 + w**2)
+    st = sqrt(ut**2 + vt**2 + wt**2)
+    if (st > 0.0_dp) then
+      u = ut * (s0 / st)
+      v = vt * (s0 / st)
+    end if
+  end subroutine turn_onto_bed
 
   !> One step. q(n, nq) the state (updated), aux(n, naux) the per-particle inputs, par(npar) the
   !> numerics, dem(nx*ny, ndem) and dem_head(nhead) the DEM: columns and entries as sph2d_layout
@@ -106,7 +131,7 @@ contains
     ! particles then ghosts (original order): position, velocity, radius, visibility half-plane, parent
     real(dp), allocatable :: xe(:), ye(:), ue(:), ve(:), re(:), ex(:), ey(:), ec(:)
     integer(ip), allocatable :: par_of(:), slot(:)
-    real(dp) :: b, g2, curv, gt, ax, ay, ct, x0, y0, speed, dtl, sp2, rmax, rcut
+    real(dp) :: b, g2, curv, gt, ax, ay, ct, x0, y0, speed, dtl, sp2, rmax, rcut, bend
     ! one chunk of columns for the friction: along-bed speed, thickness, gain, material, result
     real(dp), dimension(friction_lanes) :: fs, fh, fg, fty, fkc, fn, ftc, fct, fsn, ftb
     real(dp) :: gravity, density, dt, av_alpha, av_beta, smoothing_k, rad_lo, rad_hi, per_x0, per_lx, per_y0, per_ly
@@ -129,6 +154,7 @@ contains
     per_lx = par(ipar_per_lx)
     per_y0 = par(ipar_per_y0)
     per_ly = par(ipar_per_ly)
+    bend = par(ipar_bend)
     call dem_bind(nx, ny, dem_head, dem, bed)
 
     ! ghosts for a reach a little beyond the largest R passed in: a variable R that grows within
@@ -267,7 +293,7 @@ contains
         ! f = g grad b + t; a = -G^{-1} f - curv grad b/(1+g2) = -f + grad b (grad b.f - curv)/(1+g2)
         ax = gravity * bx(i) + tx(i)
         ay = gravity * by(i) + ty(i)
-        gt = (bx(i) * ax + by(i) * ay - curv) / (1.0_dp + g2)
+        gt = (bx(i) * ax + by(i) * ay - (1.0_dp - bend) * curv) / (1.0_dp + g2)
         us(i) = us(i) + dt * (-(ax - gt * bx(i)) + aux(p, ia_ax_extra))
         vs(i) = vs(i) + dt * (-(ay - gt * by(i)) + aux(p, ia_ay_extra))
         ! wall reaction before the friction, so that a column held by a wall can stop
@@ -305,6 +331,7 @@ contains
         if (nw > 0) call wall_reflect(nw, walls, x0, y0, xs(i), ys(i), us(i), vs(i))
         if (per_lx > 0.0_dp) xs(i) = per_x0 + wrap(xs(i) - per_x0, per_lx)
         if (per_ly > 0.0_dp) ys(i) = per_y0 + wrap(ys(i) - per_y0, per_ly)
+        if (bend > 0.0_dp) call turn_onto_bed(bed, xs(i), ys(i), bx(i), by(i), us(i), vs(i))
         ! scatter back; remember the first (original index) non-finite particle
         q(p, iq_x) = xs(i); q(p, iq_y) = ys(i); q(p, iq_u) = us(i); q(p, iq_v) = vs(i)
         if (.not. (finite(xs(i)) .and. finite(ys(i)) .and. finite(us(i)) .and. finite(vs(i)) .and. finite(hv(i)))) &

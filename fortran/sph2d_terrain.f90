@@ -13,7 +13,7 @@ module sph2d_terrain
                           ihead_x0, ihead_y0, ihead_dx, ihead_dy
   implicit none
   private
-  public :: dem_grid, dem_bind, terrain_derivatives, terrain_sample, terrain_sample_points, terrain_cos
+  public :: dem_grid, dem_bind, terrain_derivatives, terrain_sample, terrain_slope, terrain_sample_points, terrain_cos
 
   !> A DEM: nx by ny nodes at (x0 + (i-1) dx, y0 + (j-1) dy) and their fields f(i + (j-1) nx, idem_*)
   !> (elevation and its nodal derivatives). f points at the array given to dem_bind, so it is
@@ -134,6 +134,19 @@ contains
     bxy = stencil_value(dem%f(:, idem_zxy), k, w)
     byy = stencil_value(dem%f(:, idem_zyy), k, w)
   end subroutine terrain_sample
+
+  !! The bilinear slope alone at one point (the bx, by of terrain_sample; clamped off the DEM).
+  pure subroutine terrain_slope(dem, xp, yp, bx, by)
+    type(dem_grid), intent(in) :: dem
+    real(dp), intent(in) :: xp, yp
+    real(dp), intent(out) :: bx, by
+    integer(ip) :: k(4)
+    real(dp) :: w(4)
+    logical :: inside
+    call terrain_stencil(dem%nx, dem%ny, dem%x0, dem%y0, dem%dx, dem%dy, xp, yp, k, w, inside)
+    bx = stencil_value(dem%f(:, idem_zx), k, w)
+    by = stencil_value(dem%f(:, idem_zy), k, w)
+  end subroutine terrain_slope
 
   !! terrain_sample at m points of packed fields (nx*ny, ndem) with a header (sph2d_layout);
   !! outside(p) = 1 where point p is off the DEM.

@@ -36,6 +36,9 @@ ON_LEAVE = ("stop", "remove")
 RELEASE_KINDS = ("box", "disc", "wedge", "polygon", "raster")
 RHEOLOGIES = ("bingham", "frictionless")
 SMOOTHING = ("variable", "fixed")
+# how a column follows the bed's bends (theory.md section 1.4 (d)): "turn" turns the velocity onto the bed's
+# tangent plane after each drift, the along-bed speed kept; "force" applies the curvature term as a force
+BED_CURVATURE = ("turn", "force")
 MIN_K_VARIABLE = 1.5  # below, an isolated particle's R = k sqrt(V/H) shrinks without bound
 # Largest magnitude a number may have, by the unit ending its key: far beyond any mudflow, far
 # below where products of two of them overflow (1e308 and inf are refused before any work).
@@ -156,6 +159,7 @@ class NumericsSpec:
     smoothing: str = "variable"  # "variable": R = k sqrt(V/H); "fixed": R = k i
     time_step_s: float = 0.0  # 0: adaptive, courant * stability limit
     courant: float = 0.4
+    bed_curvature: str = "turn"  # BED_CURVATURE: "turn" (speed kept through a bend, any step) or "force"
     allow_unstable_time_step: bool = False
     artificial_viscosity_alpha: float = 0.1
     artificial_viscosity_beta: float = 0.0
@@ -572,6 +576,11 @@ def validate(case: Case) -> None:
     _positive(n.particle_spacing_m, "numerics.particle_spacing_m", "m")
     _positive(n.smoothing_ratio, "numerics.smoothing_ratio", "(k = h'/i)")
     _require(n.smoothing in SMOOTHING, "numerics.smoothing", f"must be one of {SMOOTHING}, got {n.smoothing!r}")
+    _require(
+        n.bed_curvature in BED_CURVATURE,
+        "numerics.bed_curvature",
+        f"must be one of {BED_CURVATURE}, got {n.bed_curvature!r}",
+    )
     _require(
         n.smoothing == "fixed" or n.smoothing_ratio >= MIN_K_VARIABLE,
         "numerics.smoothing_ratio",

@@ -173,6 +173,7 @@ class ParEntries:
     per_lx: int
     per_y0: int
     per_ly: int
+    bend: int
 
 
 @dataclass(frozen=True)
@@ -441,6 +442,7 @@ class StepParams:
     av_alpha: float
     av_beta: float
     periodic: Periodic
+    bend: float = 0.0  # 1: the bed's bends turn the velocity at the drift (speed kept); 0: explicit curvature force
 
     def par(self, dt_s: float) -> np.ndarray:
         """par (NPAR,) for a step of dt_s (RADIUS_BOUNDS for rad_lo, rad_hi)."""
@@ -457,6 +459,7 @@ class StepParams:
             "per_lx": self.periodic.lx,
             "per_y0": self.periodic.y0,
             "per_ly": self.periodic.ly,
+            "bend": self.bend,
         }
         out = np.empty(NPAR)
         for name, value in values.items():

@@ -212,6 +212,22 @@ def bed(sim: Simulation, x: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
+def turn_onto_bed(
+    b1: dict[str, np.ndarray], bx0: np.ndarray, by0: np.ndarray, u: np.ndarray, v: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The velocity tangent to the bed of slope (bx0, by0) projected onto the tangent plane at the new
+    position (samples b1) and scaled back to its along-bed speed (as sph2d_step's turn_onto_bed)."""
+    bx1, by1 = b1["bx"], b1["by"]
+    d = (bx0 - bx1) * u + (by0 - by1) * v
+    g1 = 1 + bx1**2 + by1**2
+    ut, vt, wt = u + d * bx1 / g1, v + d * by1 / g1, bx0 * u + by0 * v - d / g1
+    s0 = np.sqrt(u**2 + v**2 + (bx0 * u + by0 * v) ** 2)
+    st = np.sqrt(ut**2 + vt**2 + wt**2)
+    scale = np.where((d != 0) & (st > 0), s0 / np.where(st > 0, st, 1.0), 1.0)
+    keep = d == 0
+    return np.where(keep, u, ut * scale), np.where(keep, v, vt * scale)
+
+
 def yield_speed(tau, h, tau_y, kc, n):
     """Depth-averaged speed and ds/dtau of a Herschel-Bulkley layer (sph2d_rheology)."""
     tau = np.maximum(tau, 1e-300)
@@ -331,7 +347,8 @@ def step(sim: Simulation, dt: float) -> None:
     tx = np.bincount(i, weights=f * dx, minlength=x.size)
     ty = np.bincount(i, weights=f * dy, minlength=x.size)
     ax, ay = g * b["bx"] + tx, g * b["by"] + ty
-    gt = (b["bx"] * ax + b["by"] * ay - curv) / (1 + g2)
+    turn = nm.bed_curvature == "turn"  # the bend then turns the velocity after the drift (turn_onto_bed)
+    gt = (b["bx"] * ax + b["by"] * ay - (0.0 if turn else curv)) / (1 + g2)
     us = u + dt * (-(ax - gt * b["bx"]) + sim.ax_extra)
     vs = v + dt * (-(ay - gt * b["by"]) + sim.ay_extra)
     if sim.walls.size:  # the wall reaction before the friction
@@ -352,6 +369,8 @@ def step(sim: Simulation, dt: float) -> None:
         sim.x = nm.periodic_x0_m + np.mod(sim.x - nm.periodic_x0_m, nm.periodic_x_m)
     if nm.periodic_y_m > 0:
         sim.y = nm.periodic_y0_m + np.mod(sim.y - nm.periodic_y0_m, nm.periodic_y_m)
+    if turn:
+        sim.u, sim.v = turn_onto_bed(bed(sim, sim.x, sim.y), b["bx"], b["by"], sim.u, sim.v)
     if sim.smoothing_k > 0:  # from the step's depth: where the next step starts
         lo, hi = RADIUS_BOUNDS
         sim.radius = np.clip(sim.smoothing_k * np.sqrt(vol / depth), lo * sim.radius0, hi * sim.radius0)

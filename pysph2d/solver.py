@@ -113,6 +113,7 @@ class Simulation:
             av_alpha=nm.artificial_viscosity_alpha,
             av_beta=nm.artificial_viscosity_beta,
             periodic=periodic_of(self.case),
+            bend=1.0 if nm.bed_curvature == "turn" else 0.0,
         )
 
     @property

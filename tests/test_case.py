@@ -88,6 +88,12 @@ def test_on_leave_is_checked(tmp_path):
         case_from_dict(data, base_dir=tmp_path)
 
 
+def test_bed_curvature_is_checked_and_defaults_to_the_turn():
+    assert case_from_dict(incline_layer()).numerics.bed_curvature == "turn"
+    with pytest.raises(CaseError, match=r"^numerics.bed_curvature: must be one of \('turn', 'force'\), got 'explicit'"):
+        case_from_dict(incline_layer(numerics={"bed_curvature": "explicit"}))
+
+
 def test_numpy_scalars_are_numbers():
     """np.int64 / np.float32 / np.bool_ (what np.arange, a design matrix or a mask give) are taken as the
     Python numbers they are, stored as plain int / float / bool; arrays and strings stay refused."""

@@ -197,3 +197,40 @@ def test_time_steps_takes_the_steps_asked_through_the_run_loop():
     assert t.steps == 5 and t.particles == prepare(case).n
     assert t.setup_s > 0 and t.record_s > 0 and t.step_s > 0 and t.dt_limit_initial_s == prepare(case).dt_limit_s
     assert simulate(case).info["steps"] >= 5
+
+
+def _row_over_the_break(dem_m: float, dt_s: float, bed_curvature: str) -> tuple[float, float]:
+    """A frictionless row released 0.19 m along the bed above the flume's 30 deg break, stepped at dt_s
+    until it is 5 cm past the break: its mean along-bed speed there and the energy value sqrt(2 g drop)."""
+    xb = math.cos(THETA)
+    xr = xb - 0.19 * math.cos(THETA)
+    data = {
+        "name": "row",
+        "terrain": {"kind": "flume", "grid_spacing_m": dem_m},
+        "release": {"kind": "box", "x_min_m": xr - 0.005, "x_max_m": xr + 0.005, "y_min_m": -0.05, "y_max_m": 0.05,
+                    "thickness_m": 0.002},
+        "material": {"rheology": "frictionless", "density_kg_m3": RHO},
+        "numerics": {"particle_spacing_m": 0.01, "time_step_s": dt_s, "allow_unstable_time_step": True,
+                     "bed_curvature": bed_curvature},
+    }  # fmt: skip
+    sim = prepare(case_from_dict(data))
+    z0 = float(np.mean(sim.terrain.sample(sim.x, sim.y)["b"]))
+    while np.mean(sim.x) < xb + 0.05:
+        sim.step(dt_s)
+    z1 = float(np.mean(sim.terrain.sample(sim.x, sim.y)["b"]))
+    return float(np.mean(sim.speed_along_bed())), math.sqrt(2.0 * G * (z0 - z1))
+
+
+@pytest.mark.parametrize("dem_m, dt_s", [(0.001, 0.008), (0.001, 0.003), (0.002, 0.003), (0.01, 0.008)])
+def test_a_bend_sharper_than_a_step_keeps_the_along_bed_speed(dem_m: float, dt_s: float) -> None:
+    """The bed's normal reaction does no work: past the break the speed is the energy value, also where one
+    step jumps the DEM's bend (with the curvature as an explicit force the row arrived 13 % slow on a 1 mm
+    DEM at 3 and 8 ms: a step over the bend missed it, an impulsive kink)."""
+    speed, energy = _row_over_the_break(dem_m, dt_s, "turn")
+    assert abs(speed / energy - 1.0) < 0.01
+
+
+def test_the_explicit_curvature_force_misses_a_bend_the_step_jumps() -> None:
+    """The earlier scheme, kept as numerics.bed_curvature = "force": the case the turn mends."""
+    speed, energy = _row_over_the_break(0.001, 0.008, "force")
+    assert speed / energy - 1.0 < -0.1
