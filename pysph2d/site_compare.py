@@ -16,7 +16,8 @@ The diagnosis (diagnose_site) fits the base model (the yield stress within its u
 each candidate effect's parameter within its bounds (with the base's yield stress), each a bounded
 one-dimensional search, and names the best candidate when its chi2 drop exceeds the Sidak-corrected
 1 % quantile of chi2(1) for m candidates (9.5 for five), as pysph2d.diagnose does, and leaves the misfit
-at the noise level (chi2 below the 99 % quantile of chi2(n - 1)). Unlike pysph2d.diagnose it makes no
+at the noise level (chi2 below the 99 % quantile of chi2(n - 2): the yield stress and the effect's parameter
+are fitted; the base's level is that of chi2(n - 1)). Unlike pysph2d.diagnose it makes no
 correction towards the continuum limit: the model's own discretisation error at the case's spacing is
 part of the misfit (the example site's set was made at a finer spacing for that reason).
 """
@@ -349,10 +350,11 @@ class SiteDiagnosis:
     base: SiteFit
     candidates: list[SiteFit]
     threshold: float
-    noise_level: float
+    noise_level: float  # the base's (n - 1 degrees of freedom: the yield stress fitted)
     named: str
     reason: str
     indistinguishable_from: list[str] = field(default_factory=list)
+    candidate_noise_level: float = math.nan  # a candidate's (n - 2: the yield stress and its parameter)
 
     def lines(self) -> list[str]:
         out = [f"{self.mset.name}: base chi2 {self.base.chi2:.3g} (yield stress {self.base.value:.4g} Pa)"]
@@ -368,6 +370,7 @@ class SiteDiagnosis:
             "candidates": [c.to_json() for c in self.candidates],
             "threshold_chi2_drop": self.threshold,
             "noise_level_chi2": self.noise_level,
+            "noise_level_candidate_chi2": self.candidate_noise_level,
             "verdict": {
                 "named": self.named or None,
                 "reason": self.reason,
@@ -430,6 +433,7 @@ def diagnose_site(
     threshold = sidak_lrt(1, m)  # the flume diagnosis's rule: 9.5 for m = 5
     n = len(mset.maps)
     noise = noise_level(n - 1)  # one base parameter (the yield stress); independent terms
+    noise_c = noise_level(n - 2)  # a candidate: the base's yield stress and its own parameter, both fitted here
     named, reason, rivals = "", "", []
     if not fits:
         reason = "no candidate was fitted"
@@ -441,19 +445,19 @@ def diagnose_site(
             reason = f"the base model fits at the noise level (chi2 {base.chi2:.3g} <= {noise:.3g})"
         elif drop <= threshold:
             reason = f"the best candidate, {best.name}, lowers chi2 by {drop:.3g}, not above {threshold:.3g}"
-        elif best.chi2 > noise:
+        elif best.chi2 > noise_c:
             reason = (
                 f"{best.name} lowers chi2 by {drop:.3g} but leaves it at {best.chi2:.3g}, above the noise level "
-                f"{noise:.3g}: no candidate explains the misfit"
+                f"{noise_c:.3g}: no candidate explains the misfit"
             )
         else:
             named = best.name
             also = [f"{f.name} (chi2 {f.chi2:.3g})" for f in fits if f is not best and f.name not in rivals
-                    and f.chi2 <= noise]  # fmt: skip
+                    and f.chi2 <= noise_c]  # fmt: skip
             reason = (
                 f"{best.name} = {best.value:.4g} lowers chi2 from {base.chi2:.3g} to {best.chi2:.3g} (drop "
                 f"{drop:.3g} > {threshold:.3g}, Sidak 1 % for {m} candidates) and fits at the noise level"
                 + (f"; indistinguishable from {', '.join(rivals)}" if rivals else "")
                 + (f"; also at the noise level, with a larger misfit: {', '.join(also)}" if also else "")
             )
-    return SiteDiagnosis(mset, base, fits, threshold, noise, named, reason, rivals if named else [])
+    return SiteDiagnosis(mset, base, fits, threshold, noise, named, reason, rivals if named else [], noise_c)

@@ -193,3 +193,29 @@ def test_a_measured_rasters_no_data_nodes_are_left_out(tmp_path):
     terms = {t.kind: t for t in misfit_terms(SiteRun(maps), mset)}
     assert terms["deposit_raster"].value == pytest.approx(0.0, abs=1e-12)
     assert terms["affected_raster"].value == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_candidate_is_held_to_the_noise_level_of_its_two_fitted_parameters(monkeypatch):
+    """diagnose_site fits the yield stress and then a candidate's parameter on the same n map terms: the
+    candidate's misfit has n - 2 degrees of freedom, not the base's n - 1 (the flume diagnosis's n - N_BASE - q).
+    Four terms: the 99 % levels are 11.34 (chi2 with 3) for the base and 9.21 (chi2 with 2) for a candidate, so a
+    candidate left at chi2 10 is not at its noise level. Every run is made up (compare_site replaced): the base
+    stays at chi2 50 whatever its yield stress, coulomb_friction falls to 10, the drop far above 8.6."""
+    from scipy.stats import chi2 as chi2_dist
+
+    from pysph2d import site_compare
+
+    mset = load_measurements("examples/valley/measurements/measurements.toml")
+    assert len(mset.maps) == 4
+
+    def fake(mset, effects=(), case=None):
+        c2 = 10.0 if list(effects) else 50.0
+        return site_compare.SiteComparison(mset, SiteRun(None), [], c2, "made up")
+
+    monkeypatch.setattr(site_compare, "compare_site", fake)
+    diag = site_compare.diagnose_site(mset, ["coulomb_friction"], budget=5)
+    assert diag.named == "", diag.reason  # the old rule named it: 10 <= 11.34
+    assert diag.noise_level == pytest.approx(chi2_dist.ppf(0.99, 3))  # the base's: 11.34
+    assert diag.candidate_noise_level == pytest.approx(chi2_dist.ppf(0.99, 2))  # 9.21
+    assert "above the noise level 9.21" in diag.reason
+    assert diag.to_json()["noise_level_candidate_chi2"] == pytest.approx(chi2_dist.ppf(0.99, 2))
