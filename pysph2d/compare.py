@@ -304,10 +304,17 @@ def chi2(run: ModelRun, mset: MeasurementSet, t0_s: float, sigma_num: dict[str, 
     return total if math.isfinite(total) else math.inf
 
 
+def fits_time_origin(mset: MeasurementSet) -> bool:
+    """Whether the nuisance time origin is a fitted parameter: it has an uncertainty and the set a time series
+    (tip or width) to shift; a deposit alone does not depend on it."""
+    return mset.time_origin_uncertainty_s > 0 and any(o.axis_name == "time_s" for o in mset.observables)
+
+
 def best_t0(run: ModelRun, mset: MeasurementSet, sigma_num: dict[str, Any] | None = None) -> tuple[float, float]:
-    """The nuisance time origin within +-its uncertainty that minimises chi2: (t0_s, chi2)."""
+    """The nuisance time origin within +-its uncertainty that minimises chi2: (t0_s, chi2); 0 where it is not
+    fitted (fits_time_origin: chi2 is flat in it, and the grid's first point is no fitted value)."""
     dt = mset.time_origin_uncertainty_s
-    if dt <= 0 or run.failed:
+    if not fits_time_origin(mset) or run.failed:
         return 0.0, chi2(run, mset, 0.0, sigma_num)
     grid = np.linspace(-dt, dt, 9)
     vals = [chi2(run, mset, t, sigma_num) for t in grid]

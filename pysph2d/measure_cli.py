@@ -35,7 +35,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     """Run the model for a measurement set's material and write figures, metrics and where it fails."""
     import sys
 
-    from .compare import compare, kernel_note, model_case, plot_comparison, time_note
+    from .compare import compare, fits_time_origin, kernel_note, model_case, plot_comparison, time_note
     from .core import single_thread
     from .effects import load_plugin, parse_effect_args
     from .measurements import load_measurements
@@ -54,8 +54,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     out, comps = _comparisons(args, mset, case, effects, compare, plot_comparison)
     for label, c in comps:
         n = mset.n_points
-        timed = any(o.kind != "deposit" for o in mset.observables)  # a deposit alone has no time origin
-        t0 = f", t0 = {c.t0_s:+.3f} s" if timed else ""
+        t0 = f", t0 = {c.t0_s:+.3f} s" if fits_time_origin(mset) else ""  # a deposit alone has no time origin
         print(f"{mset.name} [{label}]: chi2/n = {c.chi2 / n:.3g} (n = {n}{t0})")
         for m in c.metrics:
             print(metric_line(m))

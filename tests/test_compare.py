@@ -215,3 +215,25 @@ def test_a_deposit_says_how_much_of_the_measured_material_the_model_holds():
     one = Observable("deposit", "d.csv", stations[:1], np.array([0.004]), np.array([0.001]))
     single = observable_metrics(run, MeasurementSet("m", "", {}, {}, (one,), None), one, 0.0)  # type: ignore[arg-type]
     assert np.isnan(single.content_ratio) and "holds" not in where_it_fails([single])
+
+
+def test_a_set_without_a_time_series_fits_no_time_origin():
+    """A deposit does not depend on the time origin, so the chi2 of a deposit-only set is flat in t0 and
+    best_t0 reported the first grid point, t0 = -0.05 s, as if fitted; it is 0 there, and the same flat
+    chi2. With a tip beside the deposit t0 is fitted (here the shift the made-up tip asks for, +0.02 s)."""
+    from pysph2d.compare import best_t0, chi2, fits_time_origin
+    from pysph2d.measurements import MeasurementSet, Observable
+
+    s = np.linspace(0.1, 1.0, 10)
+    t = np.linspace(0.0, 2.0, 41)
+    run = ModelRun(t, 0.4 * t, 0.2 + 0 * t, 0 * t, s, 0.01 + 0.0 * s, 0.86)
+    dep = Observable("deposit", "d.csv", s, np.full(s.size, 0.011), np.full(s.size, 0.001))
+    tip = Observable("tip", "t.csv", t, 0.4 * (t - 0.02), np.full(t.size, 0.003))
+    alone = MeasurementSet("m", "", {}, {}, (dep,), None)  # type: ignore[arg-type]
+    assert alone.time_origin_uncertainty_s == 0.05 and not fits_time_origin(alone)
+    assert best_t0(run, alone) == (0.0, pytest.approx(chi2(run, alone, 0.0)))
+    both = MeasurementSet("m", "", {}, {}, (dep, tip), None)  # type: ignore[arg-type]
+    assert fits_time_origin(both)
+    assert best_t0(run, both)[0] == pytest.approx(0.02, abs=1e-3)
+    fixed = MeasurementSet("m", "", {}, {}, (dep, tip), None, time_origin_uncertainty_s=0.0)  # type: ignore[arg-type]
+    assert not fits_time_origin(fixed) and best_t0(run, fixed)[0] == 0.0
