@@ -28,7 +28,7 @@ from typing import Any
 from scipy import stats
 
 from ..case import Case, applicable, to_dict
-from ..compare import OUTPUT_INTERVAL_S, time_note
+from ..compare import OUTPUT_INTERVAL_S, fits_time_origin, time_note
 from ..errors import CaseError, is_number
 from ..measurements import MeasurementSet, files_read, load_measurements
 
@@ -45,6 +45,7 @@ class Misfit:
     name: str = ""  # the set's name (its `name`)
     digest: str = ""  # the hash of the set's files: a worker that loaded an earlier version loads it again
     files: tuple[str, ...] = ()  # the set's files (measurements.files_read): inputs of the sweep, not outputs
+    nuisance: int = 0  # parameters each run's chi2 is minimised over besides the swept ones: a flume set's t0
 
 
 def load_misfit(value: Any, here: Path, case: Case) -> Misfit:
@@ -84,7 +85,8 @@ def load_misfit(value: Any, here: Path, case: Case) -> Misfit:
     files = files_read(mset)
     digest = hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()
     n = len(mset.maps) if dem else mset.n_points
-    return Misfit(str(Path(mset.path).resolve()), n, dem, mset.name, digest, tuple(map(str, files)))
+    nuisance = int(not dem and fits_time_origin(mset))  # compare_run fits the time origin of every run
+    return Misfit(str(Path(mset.path).resolve()), n, dem, mset.name, digest, tuple(map(str, files)), nuisance)
 
 
 MODEL_KEYS = ("output.thickness_threshold_m", "output.grid_spacing_m")  # the observation operator's settings
@@ -175,13 +177,14 @@ def calibration(misfit: Misfit, keys: Sequence[str], rows: Sequence[Any]) -> dic
         "input_ranges_within": ranges,
         "sigma": "the measurements' only (the model's numerical error at the sweep's spacing is not in it)",
         "best_near_range_edge": near_edge(best, rows, keys),
-        "best_fit_level": fit_level(misfit.n, len(keys)),
+        "best_fit_level": fit_level(misfit.n, len(keys) + misfit.nuisance),
     }
 
 
 def fit_level(n: int, d: int) -> float:
     """The chi2 a model that fits to within the sigma stays below (CONFIDENCE quantile, n - d degrees of
-    freedom): a best run above it does not fit, and the region, which assumes it does, is too narrow."""
+    freedom, d the parameters fitted: the swept inputs and the nuisance time origin): a best run above it does not
+    fit, and the region, which assumes it does, is too narrow."""
     return float(stats.chi2.ppf(CONFIDENCE, max(n - d, 1)))
 
 

@@ -199,6 +199,25 @@ def test_a_best_run_that_does_not_fit_within_sigma_is_said_to():
     assert not any("does not fit" in line for line in calibration_lines(fits))
 
 
+def test_the_fit_level_counts_the_fitted_time_origin(tmp_path):
+    """A flume set's chi2 per run has the time origin fitted too (compare_run), so the best run's misfit has
+    n - d - 1 degrees of freedom: the paper's set (6 points, a tip series, t0 within 0.05 s) swept over one input
+    fits below the 95 % quantile of chi2 with 4 (9.49, the textbook value), not with 5 (11.07). A site's map terms
+    fit no time origin: n - d."""
+    from pysph2d.ensembles.calibrate import Misfit, load_misfit
+
+    case = load_sweep(write(tmp_path, MEASURED + SMALL.replace("= 1.0\n", "= 2.6\n", 1))).case
+    misfit = load_misfit(str(PAPER_SET.parent), tmp_path, case)
+    assert misfit.n == 6
+    rows = [Row(k, {"a": float(k)}, c) for k, c in enumerate([10.0, 12.0])]
+    cal = calibration(misfit, ["a"], rows)
+    assert cal is not None and cal["best_fit_level"] == pytest.approx(9.4877, abs=1e-4)
+    assert misfit.nuisance == 1
+    assert any("does not fit the set within its sigma (chi2 10 > 9.49" in line for line in calibration_lines(cal))
+    site = calibration(Misfit("site.toml", 4, True), ["a"], rows)
+    assert site is not None and site["best_fit_level"] == pytest.approx(chi2_dist.ppf(0.95, 3))
+
+
 def test_a_sweep_does_not_write_into_its_measurement_sets_folder(tmp_path, capsys):
     """--out holding the set's files is refused, as compare refuses it (the set is one of the sweep's inputs)."""
     import shutil
