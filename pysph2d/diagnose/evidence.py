@@ -68,8 +68,9 @@ class Thresholds:
         return out
 
 
-def thresholds(n: int, qs: Sequence[int], correlation: float = 1.0) -> Thresholds:
-    """Noise-level chi2 for the base and each q (noise_level), and the LRT thresholds for the best of
+def thresholds(n: int, qs: Sequence[int], correlation: float = 1.0, base_params: int = N_BASE) -> Thresholds:
+    """Noise-level chi2 for the base and each q (noise_level, n - base_params - q degrees of freedom:
+    fitting.base_parameters), and the LRT thresholds for the best of
     the len(qs) candidates tried: under the null each candidate's drop is ~chi2_q, and the verdict
     looks at the largest, so each is tested at the Sidak level 1 - (1 - ALPHA)^(1/m) (for one
     candidate the 99 % quantile, theory.md 5.4 (i): 6.6 for q = 1; for five, 9.5). Repeat trials on
@@ -77,8 +78,8 @@ def thresholds(n: int, qs: Sequence[int], correlation: float = 1.0) -> Threshold
     m = max(len(qs), 1)
     q_set = sorted(set(qs))
     return Thresholds(
-        noise_base=noise_level(n - N_BASE, correlation),
-        noise={q: noise_level(n - N_BASE - q, correlation) for q in q_set},
+        noise_base=noise_level(n - base_params, correlation),
+        noise={q: noise_level(n - base_params - q, correlation) for q in q_set},
         lrt={q: sidak_lrt(q, m) for q in q_set},
         correlation_factor=correlation,
         candidates_tried=m,

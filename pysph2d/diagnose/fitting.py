@@ -12,13 +12,21 @@ import numpy as np
 from scipy.optimize import minimize, minimize_scalar
 
 from ..case import Case
-from ..compare import ModelRun, best_t0, run_ensemble
+from ..compare import ModelRun, best_t0, fits_time_origin, run_ensemble
 from ..effects import REGISTRY, Param, make_effect
 from ..measurements import MeasurementSet
 from .numerical import NumericalError, continuum_at_point, search_params
 from .settings import FitSettings, num_or_none
 
 N_BASE = 3  # yield-stress and viscosity multipliers, t0
+
+
+def base_parameters(mset: MeasurementSet) -> int:
+    """The base model's parameters the set lets move, N_BASE at most: the yield-stress and viscosity factors
+    where their uncertainty is not 0, the time origin where it is fitted (compare.fits_time_origin); the
+    degrees of freedom of the noise levels count these (evidence.thresholds)."""
+    material = sum(mset.uncertainty[k] > 0 for k in ("yield_stress", "viscosity"))
+    return material + int(fits_time_origin(mset))
 
 
 @dataclass

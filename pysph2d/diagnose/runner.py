@@ -25,9 +25,11 @@ from .evidence import (
     worsened,
 )
 from .fitting import (
+    N_BASE,
     REFINE_STEP,
     Fit,
     Objective,
+    base_parameters,
     fit_base,
     fit_candidate,
     free_yield_fit,
@@ -146,10 +148,13 @@ def left_by(verdict: str | None, base: Fit, fits: Sequence[Fit]) -> Fit:
     return next((f for f in fits if f.effect == verdict), base) if verdict is not None else base
 
 
-def decision_thresholds(n: int, judged: list[Fit], first_stage: list[Fit], correlation: float) -> Thresholds:
+def decision_thresholds(
+    n: int, judged: list[Fit], first_stage: list[Fit], correlation: float, base_params: int = N_BASE
+) -> Thresholds:
     """The thresholds of the decision: the Sidak correction counts every candidate tried, the judged
-    leaders and those left at their first stage alike (the leaders were picked from all of them)."""
-    return thresholds(n, [len(f.params) for f in judged + first_stage] or [1], correlation)
+    leaders and those left at their first stage alike (the leaders were picked from all of them); the noise
+    levels' degrees of freedom the base parameters the set lets move (fitting.base_parameters)."""
+    return thresholds(n, [len(f.params) for f in judged + first_stage] or [1], correlation, base_params)
 
 
 def _fit_task(args: tuple) -> dict[str, Any]:
@@ -240,7 +245,8 @@ def diagnose(
     finally:
         if pool is not None:
             pool.shutdown()
-    th = decision_thresholds(n, fits, first_stage, correlation_factor(mset, base.run, base.t0_s, sigma_num))
+    correlation = correlation_factor(mset, base.run, base.t0_s, sigma_num)
+    th = decision_thresholds(n, fits, first_stage, correlation, base_parameters(mset))
     th = th.with_objective_noise(noise)
     worse = worsened(mset, base, fits[0], sigma_num, th.correlation_factor) if fits else {}
     verdict, reason = decide(base, fits, n, th, worse, judged=judged_here)

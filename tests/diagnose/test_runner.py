@@ -243,3 +243,29 @@ def test_a_signed_plug_in_is_found_on_the_side_away_from_its_probe(tmp_path, cap
     assert diag["verdict"]["missing_effect"] == "slope_offset_test", diag["verdict"]["reason"]
     (best,) = [c for c in diag["candidates"] if c["effect"] == "slope_offset_test"]
     assert best["params"]["delta_deg"] < -1.5
+
+
+def test_the_noise_levels_count_only_the_base_parameters_the_set_lets_move():
+    """The noise levels' degrees of freedom are n minus the fitted parameters: on a shipped set the yield-stress
+    and viscosity factors and the time origin (3), but a viscosity given with no uncertainty is not fitted, and
+    a deposit alone fits no time origin (compare.fits_time_origin): 2 there, so the base's level is the 99 %
+    quantile of chi2 with n - 2 (with n - 3 it was a quantile too low) and a candidate's with n - 3."""
+    from dataclasses import replace
+
+    from scipy.stats import chi2 as chi2_dist
+
+    from pysph2d.diagnose.fitting import base_parameters
+    from pysph2d.diagnose.runner import decision_thresholds
+    from pysph2d.measurements import load_measurements
+    from tests.diagnose.helpers import _set
+
+    mset = load_measurements(_set("control_none"))
+    assert base_parameters(mset) == 3
+    fixed_mu = replace(mset, uncertainty={**mset.uncertainty, "viscosity": 0.0})
+    deposit_only = replace(mset, observables=(mset.observable("deposit"),))
+    fits = [Fit("a", {"p": 0.5}, 1.0, 1.0, 0.0, 100.0, 10)]
+    for m in (fixed_mu, deposit_only):
+        n = m.n_points
+        th = decision_thresholds(n, fits, [], 1.0, base_parameters(m))
+        assert th.noise_base == pytest.approx(chi2_dist.ppf(0.99, n - 2), rel=1e-12)
+        assert th.noise[1] == pytest.approx(chi2_dist.ppf(0.99, n - 3), rel=1e-12)
