@@ -72,6 +72,12 @@ def test_chi2_with_a_systematic_profile_is_the_full_covariance_form():
         got = chi2(run, mk(value), 0.0, {"tip": np.full(t.size, 0.002), "tip" + SYSTEMATIC: g})
         cov = np.diag(s**2 + 0.002**2) + np.outer(g, g)
         assert got == pytest.approx(float(value @ np.linalg.solve(cov, value)), rel=1e-10)
+    # two profiles, as the diagnosis carries with three levels or more (convergence.richardson): S = D + G'G
+    G = np.array([g, 0.004 * np.sin(3.0 * t)])
+    value = 0.02 * np.cos(7 * t) + g
+    got = chi2(run, mk(value), 0.0, {"tip": np.full(t.size, 0.002), "tip" + SYSTEMATIC: G})
+    cov = np.diag(s**2 + 0.002**2) + G.T @ G
+    assert got == pytest.approx(float(value @ np.linalg.solve(cov, value)), rel=1e-10)
     shaped = chi2(run, mk(2.0 * g), 0.0, {"tip" + SYSTEMATIC: g})
     other = chi2(run, mk(np.linalg.norm(2.0 * g) / 3.0 * np.cos(7 * t)), 0.0, {"tip" + SYSTEMATIC: g})
     assert shaped < 0.1 * other

@@ -438,8 +438,9 @@ def numerical_error(
         noise2 = (
             (2.0 * s_i**2 + f**2 * (s_i**2 + s_probe**2)) / m if two_level else (2.0 * s_i**2 + 2.0 * s_probe**2) / m
         )
-        # the GCI is one error profile of unknown amplitude, not independent noise per sample: it enters the
-        # covariance as a rank-one term (compare.chi2), the lattice noise as independent per-sample noise
+        # the limit's error is not independent noise per sample but its profiles of unknown amplitude (two with
+        # three levels or more, convergence.richardson): a low-rank term of the covariance (compare.chi2), the
+        # lattice noise independent per-sample noise
         sigma[obs.kind] = np.sqrt(noise2)
         sigma[obs.kind + SYSTEMATIC] = lim.profiles_on(obs.kind, obs.axis)
         point2 = point_noise2(groups, obs, LEVEL_RATIO ** lim.order[obs.kind], settings)
