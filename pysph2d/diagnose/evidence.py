@@ -32,8 +32,9 @@ def chi2_quantile(p: float, nu: float) -> float:
 def noise_level(nu: int, correlation: float = 1.0) -> float:
     """The 99 % noise level of chi2 with nu degrees of freedom, for residuals whose correlation leaves
     n_eff = correlation x n independent points: the chi2_nu quantile's excess over nu scaled by the
-    standard-deviation factor 1/sqrt(correlation) (Var chi2 = 2 nu n / n_eff; theory.md 5.4 (ii) states
-    the same with nu_eff). correlation = 1 gives the chi2 quantile itself."""
+    standard-deviation factor 1/sqrt(correlation) (Var chi2 taken as 2 nu n / n_eff; theory.md 5.4 (ii): for
+    AR(1) residuals that is wider than the (1 + rho^2)/(1 - rho^2) a sum of squares needs, so lenient).
+    correlation = 1 gives the chi2 quantile itself."""
     nu = max(nu, 1)
     return nu + (chi2_quantile(1 - ALPHA, nu) - nu) / math.sqrt(min(max(correlation, 1e-3), 1.0))
 
