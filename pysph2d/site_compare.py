@@ -34,7 +34,7 @@ import numpy as np
 
 from .case import Case
 from .effects import Effect, make_effect
-from .errors import PluginError, SimulationError
+from .errors import CaseError, PluginError, SimulationError
 from .georaster import RasterGrid
 from .maps import MAP_NAMES, HazardMaps, hazard_maps
 from .measurements import MapObservable, MeasurementSet
@@ -379,6 +379,9 @@ class SiteDiagnosis:
         }
 
 
+SITE_MIN_TERMS = 3  # the yield stress and a candidate's parameter fitted, one degree of freedom left
+
+
 def _fit_1d(evaluate: Any, lower: float, upper: float, budget: int) -> tuple[float, SiteComparison]:
     """The bounded minimum of chi2 over one parameter: a coarse scan, then Brent in the best bracket."""
     from scipy.optimize import minimize_scalar
@@ -408,6 +411,13 @@ def diagnose_site(
     from .diagnose.evidence import noise_level, sidak_lrt
     from .effects import REGISTRY
 
+    if len(mset.maps) < SITE_MIN_TERMS:
+        raise CaseError(
+            "map",
+            f"{mset.name} holds {len(mset.maps)} [[map]] observables; the site diagnosis fits the yield stress and a "
+            f"candidate's parameter, so it needs at least {SITE_MIN_TERMS} (one degree of freedom left for its "
+            "noise level)",
+        )
     case = site_case(mset, particle_spacing_m)
     tau0 = mset.material["yield_stress"]
     unc = mset.uncertainty["yield_stress"]

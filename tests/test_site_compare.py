@@ -219,3 +219,21 @@ def test_a_candidate_is_held_to_the_noise_level_of_its_two_fitted_parameters(mon
     assert diag.candidate_noise_level == pytest.approx(chi2_dist.ppf(0.99, 2))  # 9.21
     assert "above the noise level 9.21" in diag.reason
     assert diag.to_json()["noise_level_candidate_chi2"] == pytest.approx(chi2_dist.ppf(0.99, 2))
+
+
+def test_a_site_set_of_two_map_terms_is_refused_before_any_run(monkeypatch):
+    """The site diagnosis fits the yield stress and a candidate's parameter: two map terms leave no degree of
+    freedom for its noise level (the quantile of chi2 with n - 2 was clipped to 1). It is refused, naming the
+    set's [[map]] count, before any run (compare_site replaced by one that fails the test)."""
+    from dataclasses import replace
+
+    from pysph2d import site_compare
+
+    mset = load_measurements("examples/valley/measurements/measurements.toml")
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("a run was started")
+
+    monkeypatch.setattr(site_compare, "compare_site", no_run)
+    with pytest.raises(CaseError, match=r"map: .*2 \[\[map\]\] observables.* at least 3"):
+        site_compare.diagnose_site(replace(mset, maps=mset.maps[:2]), ["coulomb_friction"])

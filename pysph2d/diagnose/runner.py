@@ -157,6 +157,19 @@ def decision_thresholds(
     return thresholds(n, [len(f.params) for f in judged + first_stage] or [1], correlation, base_params)
 
 
+def check_points(mset: MeasurementSet, names: Sequence[str]) -> None:
+    """A CaseError for a set with no degree of freedom left once the base's parameters and a candidate's are
+    fitted (n - base_parameters - q < 1): its noise levels (theory.md 5.4 (ii)) would mean nothing."""
+    q = max((len(REGISTRY[name].params) for name in names), default=1)
+    base, n = base_parameters(mset), mset.n_points
+    if n < base + q + 1:
+        raise CaseError(
+            "measurements",
+            f"{mset.name} holds {n} measured points; a diagnosis fits {base} base parameters and {q} of a "
+            f"candidate, so it needs at least {base + q + 1} (one degree of freedom left for its noise level)",
+        )
+
+
 def _fit_task(args: tuple) -> dict[str, Any]:
     """Worker: the base fit (effect None) or one candidate's fit (its own process, one thread)."""
     path, plugins, effect, num, settings = args
@@ -200,6 +213,7 @@ def diagnose(
         if name not in REGISTRY:
             raise CaseError("--effects", f"unknown effect {name!r}; known: {', '.join(sorted(REGISTRY))}")
     mset = load_measurements(path)
+    check_points(mset, names)
     case = model_case(mset, settings.particle_spacing_m)
     plugins = tuple(str(p) for p in plugins)
     pool = open_pool(settings)

@@ -269,3 +269,26 @@ def test_the_noise_levels_count_only_the_base_parameters_the_set_lets_move():
         th = decision_thresholds(n, fits, [], 1.0, base_parameters(m))
         assert th.noise_base == pytest.approx(chi2_dist.ppf(0.99, n - 2), rel=1e-12)
         assert th.noise[1] == pytest.approx(chi2_dist.ppf(0.99, n - 3), rel=1e-12)
+
+
+def test_a_set_too_small_to_judge_is_refused_before_any_run(tmp_path, capsys):
+    """Four points (a tip and a width at two times) against the base's three parameters and a candidate's one
+    leave no degree of freedom: the noise level was then the quantile of chi2 with 1 (nu clipped at 1) and
+    "at the noise level" meant nothing. It is refused, from Python and from the command line (exit 2, one
+    line naming the set and the count), before any run and with nothing written."""
+    from pysph2d.cli import main
+    from pysph2d.errors import CaseError
+
+    (tmp_path / "tip.csv").write_text("time_s,value_m,sigma_m\n0.5,0.3,0.003\n1.0,0.5,0.003\n")
+    (tmp_path / "width.csv").write_text("time_s,value_m,sigma_m\n0.5,0.2,0.003\n1.0,0.25,0.003\n")
+    (tmp_path / "measurements.toml").write_text(
+        'name = "tiny"\n[material]\ndensity_kg_m3 = 1605.0\nyield_stress_pa = 18.0\nviscosity_pa_s = 0.04\n'
+        '[[observable]]\nkind = "tip"\nfile = "tip.csv"\n[[observable]]\nkind = "width"\nfile = "width.csv"\n'
+    )
+    with pytest.raises(CaseError, match=r"4 measured points.* at least 5"):
+        diagnose(tmp_path / "measurements.toml", ["coulomb_friction"], settings=QUICK_SETTINGS)
+    out = tmp_path / "out"
+    assert main(["diagnose", str(tmp_path / "measurements.toml"), "--quick", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pysph2d: error: measurements: ") and "at least 5" in err[0], err
+    assert not out.exists()
