@@ -352,7 +352,7 @@ def test_a_second_interrupt_while_the_runs_done_are_written_waits_for_them(tmp_p
     real_run, real_csv = sweep_module.run_one, sweep_module.rows_csv
 
     def stop_at_run_2(arg):
-        if arg[3] == 2:
+        if arg.index == 2:
             raise KeyboardInterrupt
         return real_run(arg)
 
@@ -377,9 +377,9 @@ def _interrupt_at(monkeypatch, stop_at: int, ran: list[int]) -> None:
     real = sweep_module.run_one
 
     def counted(arg):
-        if arg[3] == stop_at:
+        if arg.index == stop_at:
             raise KeyboardInterrupt
-        ran.append(arg[3])
+        ran.append(arg.index)
         return real(arg)
 
     monkeypatch.setattr(sweep_module, "run_one", counted)

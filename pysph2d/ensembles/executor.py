@@ -1,12 +1,13 @@
 """Where an ensemble's runs execute: in this process, on a local process pool, or on Dask distributed.
 
-A task is a module-level function of one picklable argument (a tuple): a pure function of its inputs,
-so its result does not depend on the backend nor on the number of workers, bit for bit. `Ensemble.map`
+A task is a module-level function of one picklable argument (a frozen dataclass built by name, as
+sweep.RunTask, or a tuple): a pure function of its inputs, so its result does not depend on the backend
+nor on the number of workers, bit for bit. `Ensemble.map`
 returns the results in submission order whatever order they finish in; `Ensemble.outcomes` also keeps
 a task that raised (its reason and its inputs) instead of letting it sink the others.
 
     with open_ensemble(workers=4) as ens:                     # local processes (the default)
-        rows = ens.map([(run_one, (case, k)) for k in range(64)], label="sweep")
+        rows = ens.map([(run_one, RunTask(case=case, values=v, index=k)) for k, v in enumerate(design)])
     with open_ensemble(scheduler="tcp://host:8786") as ens:   # an existing Dask cluster
     with open_ensemble(workers=2, scheduler="local") as ens:  # a Dask LocalCluster started here
 

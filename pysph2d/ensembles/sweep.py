@@ -416,14 +416,36 @@ def start_worker(plugins: Sequence[str]) -> None:
         load_plugin(p)
 
 
-def run_one(arg: tuple[Case, dict[str, Any], tuple[str, ...], int, Any, Misfit | None]) -> RunRow:
+@dataclass(frozen=True, kw_only=True)
+class RunTask:
+    """One run of a sweep as it travels to its worker (pickled for a process pool or Dask): fields by name
+    only, so that a field added later (with a default) breaks no caller that builds one by hand."""
+
+    case: Case
+    values: Mapping[str, Any]  # swept key -> value (apply_values)
+    index: int  # the run's place in the design
+    plugins: tuple[str, ...] = ()  # plug-in files the worker loads first (start_worker)
+    reducer: MapReducer | None = None  # a DEM sweep's per-run maps
+    misfit: Misfit | None = None  # the sweep's measurements: each run's chi2
+
+
+def sweep_tasks(sweep: Sweep, todo: Sequence[int], reducer: MapReducer | None) -> list[RunTask]:
+    """The tasks of the runs `todo` of a sweep (the one place a sweep's tasks are made)."""
+    design = sweep.design()
+    return [
+        RunTask(case=sweep.case, values=design[k], index=k, plugins=sweep.plugins, reducer=reducer, misfit=sweep.misfit)
+        for k in todo
+    ]
+
+
+def run_one(task: RunTask) -> RunRow:
     """Task: one run of a sweep, where it executes (one thread, the plug-ins loaded); a bad value or a
     failed run is a row with its status and reason."""
     from ..solver import simulate
 
-    case, values, plugins, index, reducer, misfit = arg
-    start_worker(plugins)
-    row = RunRow(index, dict(values))
+    case, values, reducer, misfit = task.case, task.values, task.reducer, task.misfit
+    start_worker(task.plugins)
+    row = RunRow(task.index, dict(values))
     start = time.perf_counter()
     try:
         dem = case.terrain.kind == "dem_file"
@@ -463,7 +485,7 @@ def run_sweep(
     row with status "error"."""
     design, done = sweep.design(), done or {}
     todo = [k for k in range(len(design)) if k not in done]
-    calls = [(run_one, (sweep.case, design[k], sweep.plugins, k, reducer, sweep.misfit)) for k in todo]
+    calls = [(run_one, task) for task in sweep_tasks(sweep, todo, reducer)]
     try:
         outcomes = ens.outcomes(calls, label="sweep")
     except KeyboardInterrupt as exc:  # the runs done so far travel with it, the others "interrupted"

@@ -16,7 +16,7 @@ import pytest
 from pysph2d.compare import model_case
 from pysph2d.core import single_thread
 from pysph2d.ensembles import open_ensemble
-from pysph2d.ensembles.sweep import run_one
+from pysph2d.ensembles.sweep import RunTask, run_one
 from pysph2d.measurements import SYNTHETIC_DIR, load_measurements
 
 pytestmark = pytest.mark.benchmark
@@ -36,7 +36,7 @@ def _calls(offset: int) -> list[tuple[Any, Any]]:
     case = model_case(mset, SPACING_M)
     tau = case.material.yield_stress_pa
     return [
-        (run_one, (case, {"material.yield_stress_pa": tau * (1 + 0.001 * (offset + k))}, (), k, None, None))
+        (run_one, RunTask(case=case, values={"material.yield_stress_pa": tau * (1 + 0.001 * (offset + k))}, index=k))
         for k in range(RUNS)
     ]
 

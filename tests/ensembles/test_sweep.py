@@ -138,7 +138,7 @@ def test_an_interrupted_sweep_keeps_the_runs_done(tmp_path, monkeypatch):
     real = sweep_module.run_one
 
     def stop_at_run_3(arg):
-        if arg[3] == 3:
+        if arg.index == 3:
             raise KeyboardInterrupt
         return real(arg)
 
@@ -227,7 +227,7 @@ def test_a_failed_runs_row_keeps_the_steps_it_took(monkeypatch):
 
     from pysph2d import solver
     from pysph2d.case import load_case
-    from pysph2d.ensembles.sweep import run_one
+    from pysph2d.ensembles.sweep import RunTask, run_one
     from pysph2d.errors import SimulationError
 
     def fails_at_step_17(case, **kwargs):
@@ -237,7 +237,7 @@ def test_a_failed_runs_row_keeps_the_steps_it_took(monkeypatch):
 
     monkeypatch.setattr(solver, "simulate", fails_at_step_17)
     case = load_case(EXAMPLES / "cola_A_W67.toml")
-    row = run_one((case, {}, (), 0, None, None))
+    row = run_one(RunTask(case=case, values={}, index=0))
     assert row.status == "failed" and row.steps == 17 and "at t = 0.34 s" in row.reason
 
 
@@ -250,3 +250,23 @@ def test_a_missing_case_file_names_sweep_case(tmp_path, name, words):
     with pytest.raises(CaseError) as err:
         load_sweep(write(tmp_path, text))
     assert err.value.field == "sweep.case" and words in str(err.value) and name in str(err.value)
+
+
+def test_a_sweeps_tasks_are_named_fields_that_pickle_and_the_benchmark_builds_them_so(tmp_path):
+    """run_one took a positional tuple: a field added to it (the calibration's misfit) broke the ensemble
+    benchmark, which built the tuple by hand. A task is now a RunTask, made by sweep_tasks for a sweep and by
+    name elsewhere; it travels to a worker pickled, and the benchmark's tasks are RunTasks run_one runs."""
+    import pickle
+
+    from pysph2d.ensembles.sweep import RunTask, run_one, sweep_tasks
+    from tests.benchmarks.test_ensemble import _calls
+
+    sweep = load_sweep(write(tmp_path, SMALL))
+    tasks = sweep_tasks(sweep, [5, 2], None)
+    assert [t.index for t in tasks] == [5, 2] and [t.values for t in tasks] == [sweep.design()[5], sweep.design()[2]]
+    assert all(pickle.loads(pickle.dumps(t)) == t for t in tasks)
+    with pytest.raises(TypeError):  # by name only: a positional task is refused where it is made
+        RunTask(sweep.case, {}, 0)  # type: ignore[misc]
+    calls = _calls(0)
+    assert all(fn is run_one and isinstance(task, RunTask) for fn, task in calls)
+    assert run_one(calls[0][1]).status == "ok"

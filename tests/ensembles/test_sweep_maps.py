@@ -124,7 +124,7 @@ def test_a_resumed_dem_sweep_has_the_maps_of_an_uninterrupted_one(tmp_path, monk
     real = sweep_module.run_one
 
     def stop_at_run_2(arg):
-        if arg[3] == 2:
+        if arg.index == 2:
             raise KeyboardInterrupt
         return real(arg)
 
@@ -152,7 +152,7 @@ def test_a_dem_sweep_with_failed_runs_says_its_maps_leave_them_out(tmp_path, cap
 
     def run_2_leaves_the_dem(arg):
         row = real(arg)
-        if arg[3] == 2:
+        if arg.index == 2:
             row.status, row.reason, row.map = "failed", "a particle left the terrain (test)", None
         return row
 
