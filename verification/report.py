@@ -7,6 +7,7 @@ summary.json: {"rungs": [{name, passed, metrics, tolerances, ...}], <section key
 
 from __future__ import annotations
 
+import hashlib
 import html
 import importlib
 import json
@@ -106,16 +107,22 @@ def build_report(out_dir: Path, quick: bool = False) -> dict[str, Any]:
     write_json(out_dir / "summary.json", summary)
     page = render(rungs, sections, prov)
     (out_dir / "index.html").write_text(page)
-    stale = drop_stale(out_dir, before, page)
+    stale, changed = drop_stale(out_dir, before, page)
     if stale:
-        names = ", ".join(stale[:3]) + (", ..." if len(stale) > 3 else "")
-        print(f"removed the files of an earlier report that this one did not write ({len(stale)}: {names})")
+        print(f"removed the files of an earlier report that this one did not write ({_names(stale)})")
+    if changed:
+        print(f"kept the files of an earlier report that are no longer as it wrote them ({_names(changed)})")
     print(f"report written to {out_dir / 'index.html'}")
     return summary
 
 
-MANIFEST = ".report_files.json"  # the files the last report wrote into its folder (drop_stale)
+MANIFEST = ".report_files.json"  # the files the last report wrote into its folder, with size and sha256 (drop_stale)
 BENCH_FILES = ("bench.json", "bench.md")  # make bench's (tests/benchmarks/conftest.py), never a report's
+
+
+def _names(files: list[str]) -> str:
+    """A count and the first three names, for one line."""
+    return f"{len(files)}: " + ", ".join(files[:3]) + (", ..." if len(files) > 3 else "")
 
 
 def _stamps(out_dir: Path) -> dict[str, int]:
@@ -123,24 +130,45 @@ def _stamps(out_dir: Path) -> dict[str, int]:
     return {p.relative_to(out_dir).as_posix(): p.stat().st_mtime_ns for p in out_dir.rglob("*") if p.is_file()}
 
 
-def drop_stale(out_dir: Path, before: dict[str, int], page: str) -> list[str]:
-    """Remove the files an earlier report wrote (its MANIFEST) that this one neither wrote nor links to, so
-    a folder holds one report (a quick one over a full one kept the full one's figures beside it); files no
-    report wrote (make bench's BENCH_FILES, a user's) stay, but for a user's file changed while the report ran
-    (taken for the report's). Writes this report's MANIFEST; returns what it removed."""
+def _content(path: Path) -> dict[str, Any]:
+    """A file's size and sha256, as MANIFEST keeps them: a file with these bytes is the one the report wrote."""
+    with path.open("rb") as fh:
+        return {"size": path.stat().st_size, "sha256": hashlib.file_digest(fh, "sha256").hexdigest()}
+
+
+def _earlier_files(out_dir: Path) -> dict[str, dict[str, Any]]:
+    """The files the earlier report's MANIFEST lists, each with its size and sha256; an older MANIFEST (a
+    list of names) records no content: {} for each, so none of its files is taken for the report's."""
+    try:
+        data = json.loads((out_dir / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return {}
+    if isinstance(data, list):
+        return {k: {} for k in data if isinstance(k, str)}
+    if isinstance(data, dict):
+        return {k: v for k, v in data.items() if isinstance(v, dict)}
+    return {}
+
+
+def drop_stale(out_dir: Path, before: dict[str, int], page: str) -> tuple[list[str], list[str]]:
+    """Remove the files an earlier report wrote (its MANIFEST) that this one neither wrote nor links to and
+    that still hold the bytes it wrote, so a folder holds one report (a quick one over a full one kept the
+    full one's figures beside it); files no report wrote (make bench's BENCH_FILES, a user's) stay, and so does
+    a file the user edited or replaced since, but for a user's file changed while the report ran (taken for the
+    report's). Writes this report's MANIFEST; returns (the files removed, the earlier report's files kept
+    because their content changed)."""
     after = _stamps(out_dir)
     # a file changed while the report ran is taken for its own, but make bench's (run meanwhile) never is
     written = sorted(k for k, t in after.items() if before.get(k) != t and k not in (MANIFEST, *BENCH_FILES))
-    try:
-        earlier = json.loads((out_dir / MANIFEST).read_text())
-    except (OSError, ValueError):
-        earlier = []
+    earlier = _earlier_files(out_dir)
     kept = {k for k in after if k in written or Path(k).name in page}
-    stale = [k for k in earlier if isinstance(k, str) and k in after and k not in kept and before.get(k) == after[k]]
+    left = [k for k in earlier if k in after and k not in kept and before.get(k) == after[k]]
+    stale = [k for k in left if earlier[k] and _content(out_dir / k) == earlier[k]]
     for k in stale:
         (out_dir / k).unlink()
-    (out_dir / MANIFEST).write_text(json.dumps(written, indent=0) + "\n")
-    return stale
+    manifest = {k: _content(out_dir / k) for k in written}
+    (out_dir / MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+    return stale, [k for k in left if k not in stale]
 
 
 def _fmt(v: float | None) -> str:

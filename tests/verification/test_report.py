@@ -256,3 +256,46 @@ def test_make_benchs_files_written_while_a_report_runs_stay_through_the_next_rep
     bench[0] = False
     report.build_report(tmp_path)
     assert (tmp_path / "bench.md").exists()
+
+
+def test_a_file_of_an_earlier_report_that_the_user_changed_since_is_kept_and_named(tmp_path, monkeypatch, capsys):
+    """The next report removed every file the earlier one wrote and it did not, also one the user had edited or
+    replaced since (their work lost). Only a file that still holds the bytes the report wrote (size and sha256
+    in .report_files.json) is removed; one that differs, even at the same size, is kept and named."""
+    monkeypatch.setattr(registry, "RUNGS", ("alpha",))
+    monkeypatch.setattr(report, "SECTIONS", ())
+    figures = ["as_written.png", "edited.png", "replaced.png"]
+
+    def rung(name: str, quick: bool, out_dir: Path) -> RungResult:
+        for f in figures:
+            (out_dir / f).write_bytes(b"png of the report")
+        return _rung(name, False)
+
+    monkeypatch.setattr(registry, "run_rung", rung)
+    report.build_report(tmp_path)
+    (tmp_path / "edited.png").write_bytes(b"png the user annotated, longer")
+    (tmp_path / "replaced.png").write_bytes(b"png of the usertoo")  # the same size, other bytes
+    figures[:] = ["new.png"]
+    capsys.readouterr()
+    report.build_report(tmp_path)
+    out = capsys.readouterr().out
+    assert not (tmp_path / "as_written.png").exists() and (tmp_path / "new.png").exists()
+    assert (tmp_path / "edited.png").read_bytes() == b"png the user annotated, longer"
+    assert (tmp_path / "replaced.png").read_bytes() == b"png of the usertoo"
+    assert "removed the files of an earlier report that this one did not write (1: as_written.png)" in out
+    kept = "kept the files of an earlier report that are no longer as it wrote them (2: edited.png, replaced.png)"
+    assert kept in out
+
+
+def test_an_older_manifest_without_checksums_removes_nothing(tmp_path, monkeypatch):
+    """A .report_files.json of an earlier version lists names only: what its files held is not known, so none
+    is removed (a user's edit cannot be told from the report's bytes); the new manifest records each file's."""
+    monkeypatch.setattr(registry, "RUNGS", ("alpha",))
+    monkeypatch.setattr(report, "SECTIONS", ())
+    monkeypatch.setattr(registry, "run_rung", lambda name, quick, out_dir: _rung(name, False))
+    (tmp_path / "old.png").write_bytes(b"png")
+    (tmp_path / report.MANIFEST).write_text(json.dumps(["old.png"]))
+    report.build_report(tmp_path)
+    assert (tmp_path / "old.png").exists()
+    manifest = json.loads((tmp_path / report.MANIFEST).read_text())
+    assert set(manifest) == {"index.html", "summary.json"} and len(manifest["index.html"]["sha256"]) == 64
