@@ -44,7 +44,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for plugin in args.plugin or []:
         load_plugin(plugin)
     case = load_case(args.case)
-    check_out_dir(args.out, "--out", input_files(args.case, case), args.overwrite)
+    check_out_dir(args.out, "--out", input_files(args.case, case), args.overwrite, hold=True)
     check_resources(case)
     try:
         result = simulate(case, progress=progress_bar(case.name), peaks=case.terrain.kind == "dem_file")
@@ -258,7 +258,7 @@ def check_report_dir(path: str, field: str, what: str) -> Path:
     from .errors import CaseError
 
     try:
-        return check_out_dir(path, field, overwrite=True)
+        return check_out_dir(path, field, overwrite=True, hold=True)
     except CaseError as exc:
         reason = str(exc).removeprefix(f"{field}: ")
         raise CaseError(

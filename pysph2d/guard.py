@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import fcntl
 import os
 import shutil
 import signal
@@ -145,7 +146,7 @@ def run_guarded(func: Callable[[], int], debug: bool = False) -> int:
     """Run a command and map every failure to its exit status and one line on stderr."""
     debug = debug_wanted(debug)
     try:
-        with _signals(), _stdout_outlives_reader():
+        with _signals(), _stdout_outlives_reader(), _holding():
             return func()
     except CaseError as exc:
         _say("error: ", exc, debug)
@@ -214,11 +215,60 @@ def _check_ancestors(path: Path, field: str) -> Path:
     return base
 
 
+_held: dict[str, int] = {}  # the output folders this command holds (hold_out_dir): real path -> open fd
+
+
+def hold_out_dir(out: Path, field: str) -> None:
+    """Hold the existing folder `out` for this command until it ends (run_guarded lets go): an exclusive,
+    non-blocking flock on the folder itself, so that a second command given the same folder meanwhile is
+    refused (CaseError on `field`, exit 2) instead of mixing its files with this one's. The kernel drops the
+    lock when the process ends, however it ends (Ctrl-C, a crash, kill -9): no stale lock, and no file is
+    written into the folder. Where the file system has no locks (some network mounts) nothing is held."""
+    key = os.path.realpath(out)
+    if key in _held:
+        return
+    try:
+        fd = os.open(key, os.O_RDONLY | os.O_DIRECTORY)  # not inherited by a program it starts (O_CLOEXEC)
+    except OSError:
+        return  # not a folder (check_out_dir says what it is)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError as exc:
+        os.close(fd)
+        if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN):
+            raise CaseError(
+                field,
+                f"{out} is being written by another pysph2d command that is still running; wait for it to end "
+                "or choose another folder",
+            ) from None
+        return  # no locks on this file system: the command runs as it did without them
+    _held[key] = fd
+
+
+@contextlib.contextmanager
+def _holding() -> Iterator[None]:
+    """Let go of the folders one command held (hold_out_dir) when it ends: unlocked, so that a pool worker
+    forked meanwhile, which shares the lock, does not keep it."""
+    try:
+        yield
+    finally:
+        for fd in _held.values():
+            with contextlib.suppress(OSError):
+                fcntl.flock(fd, fcntl.LOCK_UN)
+                os.close(fd)
+        _held.clear()
+
+
 def check_out_dir(
-    path: str | Path, field: str = "--out", inputs: Iterable[str | Path] = (), overwrite: bool = False
+    path: str | Path,
+    field: str = "--out",
+    inputs: Iterable[str | Path] = (),
+    overwrite: bool = False,
+    hold: bool = False,
 ) -> Path:
     """An output folder that can be written, holds no input at any depth (a writer may replace a subfolder
-    whole, as a sweep's maps/) and (unless overwrite) is new or empty."""
+    whole, as a sweep's maps/) and (unless overwrite) is new or empty; `hold`: an existing one is held for
+    the command first (hold_out_dir), so that no other command writes into it until this one ends."""
     out = Path(path).absolute()
     if out.is_symlink() and not out.exists():
         raise CaseError(field, f"{path} is a link to {os.readlink(out)}, which does not exist; give a folder")
@@ -234,6 +284,8 @@ def check_out_dir(
                 "overwrite or mix with the inputs: choose another folder",
             )
     if out.is_dir():
+        if hold:
+            hold_out_dir(out, field)
         if any(out.iterdir()) and not overwrite:
             raise CaseError(field, f"{path} exists and is not empty; choose a new folder or pass --overwrite")
         _probe_dir(out, field, out)
@@ -314,7 +366,7 @@ def claim(stage: Path, out: Path, field: str) -> None:
     a new `out` by one rename of the whole folder, so that of two runs started together into the same new
     folder one wins and the other cannot replace its files; into an empty folder that exists (made by the
     user, with its own mode) file by file, after looking again that it is still empty (two runs that both
-    look before either moves a file in still mix there: the window is the length of one directory listing).
+    look before either moves a file in still mix there, unless each holds it, hold_out_dir, as the commands do).
     If another run filled `out` meanwhile, this run's files go to the first free out-2, out-3, ... and an
     OutputsElsewhere (a CaseError on `field`) says where: nothing computed is lost, and no new folder holds
     two runs' files."""

@@ -93,7 +93,9 @@ def _comparisons(
 
     if args.json:
         check_out_file(args.json, "--json", _inputs(args, mset))
-    out = check_out_dir(args.out or f"compare-{mset.name}", "--out", _set_files(mset), overwrite=args.overwrite)
+    out = check_out_dir(
+        args.out or f"compare-{mset.name}", "--out", _set_files(mset), overwrite=args.overwrite, hold=True
+    )
     check_resources(case)
     comps = [("model", compare_fn(mset, [], case))]
     if effects:
@@ -193,7 +195,7 @@ def _diagnose_site(args: argparse.Namespace, mset: Any, plugin_names: list[str])
 
     if args.json:
         check_out_file(args.json, "--json", _inputs(args, mset))
-    out = check_out_dir(args.out, "--out", _set_files(mset), overwrite=args.overwrite) if args.out else None
+    out = check_out_dir(args.out, "--out", _set_files(mset), overwrite=args.overwrite, hold=True) if args.out else None
     if args.effects in (None, "all"):
         names = list(dict.fromkeys([*SITE_CANDIDATES, *plugin_names]))
     else:
@@ -262,7 +264,7 @@ def _cmd_diagnose(args: argparse.Namespace) -> int:
     if args.json:
         check_out_file(args.json, "--json", _inputs(args, mset))
     if args.out:
-        check_out_dir(args.out, "--out", _set_files(mset), overwrite=args.overwrite)
+        check_out_dir(args.out, "--out", _set_files(mset), overwrite=args.overwrite, hold=True)
     if args.effects in (None, "all"):
         names = list(DEFAULT_CANDIDATES) + [n for n in plugin_names if n not in DEFAULT_CANDIDATES]
     else:

@@ -42,7 +42,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     inputs = [sweep.path, *map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case), *set_files(sweep)]
     if args.resume and args.overwrite:
         raise CaseError("--resume", "keeps the runs done in --out, --overwrite runs them again: give one of them")
-    out = check_out_dir(args.out, "--out", inputs, overwrite=args.overwrite or args.resume)
+    out = check_out_dir(args.out, "--out", inputs, overwrite=args.overwrite or args.resume, hold=True)
     done = previous_rows(sweep, out) if args.resume else {}
     check_resources(sweep.case)
     if sweep.misfit is not None and not sweep.misfit.site:  # as compare says it of the set's case
@@ -61,6 +61,10 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if args.dry_run:
             print(f"  dry run: nothing run, nothing written to {out}")
             return 0
+        # a sweep writes into --out itself: made now (after every check) and held, then looked at again, so
+        # that a second sweep into the same folder is refused rather than mixing its rows with this one's
+        out.mkdir(parents=True, exist_ok=True)
+        check_out_dir(out, "--out", inputs, overwrite=args.overwrite or args.resume, hold=True)
         started = time.perf_counter()
         try:
             rows = run_sweep(sweep, ens, sweep.reducer(), done)

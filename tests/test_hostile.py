@@ -582,6 +582,62 @@ def test_interrupt_exits_with_its_status_keeps_outputs_and_no_staging(tmp_path, 
     assert (out / "series.csv").exists() and not list(tmp_path.glob(".pysph2d-*"))
 
 
+def _wait_until_held(pid: int, folder: Path, timeout_s: float = 120.0) -> None:
+    """Until process pid holds a flock on folder (Linux: /proc/locks names the holder's pid and the inode)."""
+    locks = Path("/proc/locks")
+    if not locks.exists():
+        pytest.skip("no /proc/locks to see the lock taken")
+    inode = str(folder.stat().st_ino)
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for line in locks.read_text().splitlines():
+            parts = line.split()
+            if "FLOCK" in parts and str(pid) in parts and any(p.split(":")[-1] == inode for p in parts):
+                return
+        time.sleep(0.05)
+    raise AssertionError(f"process {pid} did not hold {folder} within {timeout_s:g} s")
+
+
+def _pysph2d(*argv: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "pysph2d", *argv], capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT], ids=["kill-9", "ctrl-c"])
+def test_a_second_run_into_the_out_a_first_is_writing_is_refused_and_an_ended_one_leaves_no_lock(tmp_path, sig):
+    """Two `pysph2d run` into one empty folder the user made: both found it empty, both ran, and the files
+    of the one that finished second were moved in over the first's, file by file. The first now holds the
+    folder (a flock on it) while it runs: the second is refused at once, exit 2, one line on --out. The lock
+    dies with the process: after kill -9 (no clean-up ran) or Ctrl-C the folder is free again."""
+    out, short = tmp_path / "made", _write_case(tmp_path, _layer(), "short.toml")
+    out.mkdir()
+    first = subprocess.Popen(
+        [sys.executable, "-m", "pysph2d", "run", str(_long_run(tmp_path)), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        _wait_until_held(first.pid, out)
+        second = _pysph2d("run", str(short), "--out", str(out))
+        assert second.returncode == 2, second.stderr
+        assert second.stderr.startswith(f"pysph2d: error: --out: {out} is being written by another pysph2d command")
+        assert _one_line(second.stderr) and not any(out.iterdir())
+        sweep = tmp_path / "sweep.toml"  # a sweep is refused the same way
+        sweep.write_text(
+            'case = "short.toml"\n[sampling]\nsamples = 2\n[[parameters]]\nkey = "material.yield_stress_pa"\n'
+            'distribution = "uniform"\nlow = 10.0\nhigh = 20.0\n'
+        )
+        third = _pysph2d("sweep", str(sweep), "--out", str(out), "--workers", "1")
+        assert third.returncode == 2 and "is being written by another pysph2d command" in third.stderr, third.stderr
+    finally:
+        first.send_signal(sig)
+        first.communicate(timeout=60)
+    assert first.returncode == (-9 if sig == signal.SIGKILL else 130)
+    again = _pysph2d("run", str(short), "--out", str(out), "--overwrite")
+    assert again.returncode == 0, again.stderr
+    assert (out / "series.csv").exists() and not (out / "FAILED").exists()
+
+
 def test_summary_json_of_compare_is_complete(tmp_path, capsys):
     (tmp_path / "tip.csv").write_text(TIP)
     path = tmp_path / "m.toml"

@@ -471,3 +471,40 @@ def test_a_pilot_that_fails_leaves_the_sweep_to_run(tmp_path, capsys, monkeypatc
     assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
     out = capsys.readouterr().out
     assert "estimate: none, the pilot failed (RuntimeError: a worker lost)" in out and "runs done" in out
+
+
+def test_a_sweep_into_a_new_out_that_another_sweep_took_meanwhile_is_refused(tmp_path, monkeypatch, capsys):
+    """A sweep writes into --out itself: two sweeps given the same new folder both found it missing and both
+    wrote their rows there. A sweep now makes and holds --out after its checks and looks again: while the
+    other (here a process holding the folder's lock) runs, or once it has filled the folder, this one is
+    refused (exit 2, one line on --out) and writes nothing."""
+    import subprocess
+
+    holder = "import fcntl, os, sys, time\nos.makedirs(sys.argv[1])\nfd = os.open(sys.argv[1], os.O_RDONLY)\n"
+    holder += "fcntl.flock(fd, fcntl.LOCK_EX)\nprint('held', flush=True)\ntime.sleep(120)\n"
+    others: list[subprocess.Popen[str]] = []
+
+    def the_other_sweep_starts(sweep, done, ens):  # while this one estimates its cost
+        others.append(subprocess.Popen([sys.executable, "-c", holder, str(out)], stdout=subprocess.PIPE, text=True))
+        assert others[0].stdout is not None and others[0].stdout.readline() == "held\n"
+
+    out = tmp_path / "new"
+    monkeypatch.setattr(sweep_cli, "_print_estimate", the_other_sweep_starts)
+    try:
+        assert main(["sweep", str(write(tmp_path)), "--out", str(out), "--workers", "1"]) == 2
+    finally:
+        for p in others:
+            p.kill()
+            p.wait()
+    err = capsys.readouterr().err
+    assert "--out" in err and "is being written by another pysph2d command" in err and len(err.splitlines()) == 1
+    assert not any(out.iterdir())
+
+    def the_other_sweep_finished(sweep, done, ens):
+        filled.mkdir()
+        (filled / "runs.csv").write_text("the other sweep's\n")
+
+    filled = tmp_path / "filled"
+    monkeypatch.setattr(sweep_cli, "_print_estimate", the_other_sweep_finished)
+    assert main(["sweep", str(write(tmp_path)), "--out", str(filled), "--workers", "1"]) == 2
+    assert "is not empty" in capsys.readouterr().err and (filled / "runs.csv").read_text() == "the other sweep's\n"
