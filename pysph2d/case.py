@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -337,13 +336,9 @@ def effect_specs(items: Any) -> tuple[EffectSpec, ...]:
 def load_case(path: str | Path) -> Case:
     """Read and validate a case TOML file."""
     path = Path(path)
-    from .guard import read_text
+    from .guard import read_toml
 
-    text = read_text(path, "case", "the case file")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError("case", f"{path} is not valid TOML: {exc}") from None
+    data = read_toml(path, "case", "the case file")
     for section in ("terrain", "release"):
         refuse_other_kinds(section, data.get(section))
     return case_from_dict(data, base_dir=path.resolve().parent)

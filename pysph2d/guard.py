@@ -16,6 +16,7 @@ import shutil
 import signal
 import sys
 import tempfile
+import tomllib
 import traceback
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
@@ -187,6 +188,15 @@ def read_text(path: str | Path, field: str, what: str = "file") -> str:
         raise CaseError(
             field, f"{path} is not UTF-8 text (byte 0x{data[exc.start]:02x} on line {line}); save it as UTF-8"
         ) from None
+
+
+def read_toml(path: Path, field: str, what: str) -> dict[str, Any]:
+    """A TOML file (read_text); one that does not parse is a CaseError on `field` naming the file and why."""
+    text = read_text(path, field, what)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(field, f"{path} is not valid TOML: {exc}") from None
 
 
 def _nearest_existing(path: Path) -> Path:

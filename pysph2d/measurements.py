@@ -34,7 +34,6 @@ import csv
 import dataclasses
 import io
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -152,14 +151,10 @@ class MeasurementSet:
 def load_measurements(path: str | Path) -> MeasurementSet:
     """Read and validate a measurement-set TOML file and the CSV files it names (a folder is read as its
     measurements.toml, the layout of the shipped sets)."""
-    from .guard import read_text
+    from .guard import read_toml
 
     path = set_file(path)
-    text = read_text(path, "measurements", "the measurement set")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError("measurements", f"{path} is not valid TOML: {exc}") from None
+    data = read_toml(path, "measurements", "the measurement set")
     return measurements_from_dict(data, path.resolve().parent, str(path))
 
 

@@ -187,3 +187,20 @@ def test_a_dangling_link_as_out_is_refused_at_once(tmp_path):
     with pytest.raises(CaseError) as err:
         check_out_dir(link, "--out")
     assert err.value.field == "--out" and "does not exist" in str(err.value) and "nowhere" in str(err.value)
+
+
+@pytest.mark.parametrize("field", ["case", "measurements", "sweep"])
+def test_a_toml_file_that_does_not_parse_is_one_error_on_its_field(tmp_path, field):
+    """The case, the measurement set and the sweep file are read by guard.read_toml: a file that is not TOML
+    is a CaseError on the file's field naming it and where the parser stopped."""
+    from pysph2d.case import load_case
+    from pysph2d.ensembles.sweep import load_sweep
+    from pysph2d.errors import CaseError
+    from pysph2d.measurements import load_measurements
+
+    path = tmp_path / "f.toml"
+    path.write_text("name = \n")
+    loader = {"case": load_case, "measurements": load_measurements, "sweep": load_sweep}[field]
+    with pytest.raises(CaseError) as err:
+        loader(path)
+    assert err.value.field == field and f"{path} is not valid TOML: " in str(err.value) and "line 1" in str(err.value)

@@ -44,7 +44,6 @@ import math
 import shutil
 import tempfile
 import time
-import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -264,13 +263,10 @@ def check_key(key: str, where: str, case: Case) -> None:
 def load_sweep(path: str | Path) -> Sweep:
     """Read and check a sweep file (module docstring); CaseErrors name the field and what is allowed."""
     from ..effects import load_plugin
-    from ..guard import read_text
+    from ..guard import read_toml
 
     path = Path(path)
-    try:
-        data = tomllib.loads(read_text(path, "sweep", "the sweep file"))
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError("sweep", f"{path} is not valid TOML: {exc}") from None
+    data = read_toml(path, "sweep", "the sweep file")
     for k in data:
         if k not in TOP_KEYS:
             raise CaseError(f"sweep.{k}", f"unknown key; allowed: {', '.join(TOP_KEYS)}")
