@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Hashable, Sequence
 from typing import Any
@@ -60,6 +61,14 @@ def is_number(value: Any) -> bool:
     """A real number, NumPy's scalars included (np.float32, np.int64: what a design or np.arange gives),
     but not a bool (true/false is no number in a case; NumPy's bool is no numbers.Real)."""
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def finite_number(value: Any, where: str) -> float:
+    """A file's value that must be a finite number (a TOML integer or float, not true/false), as a float; else
+    a CaseError on `where` (a measurement set's, a sweep file's)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise CaseError(where, f"must be a finite number, got {value!r}")
+    return float(value)
 
 
 OFF_WORDS = ("0", "off", "no", "false")  # what switches an environment flag off (PYSPH2D_CACHE, PYSPH2D_DEBUG)

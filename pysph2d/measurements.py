@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from .case import DENSITY_RANGE_KG_M3, Case, EffectSpec, effect_specs, load_case
-from .errors import CaseError
+from .errors import CaseError, finite_number
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
 DEFAULT_CASE = DATA_DIR / "cola_flume.toml"
@@ -196,10 +196,10 @@ def measurements_from_dict(data: Mapping[str, Any], base_dir: Path, path: str = 
     description = _string(data, "description", "")
     material = _material(data.get("material"))
     uncertainty = _uncertainty(data.get("uncertainty", {}))
-    t0_unc = _number(data.get("time_origin_uncertainty_s", DEFAULT_T0_UNCERTAINTY_S), "time_origin_uncertainty_s")
+    t0_unc = finite_number(data.get("time_origin_uncertainty_s", DEFAULT_T0_UNCERTAINTY_S), "time_origin_uncertainty_s")
     if not 0 <= t0_unc <= MAX_T0_UNCERTAINTY_S:
         raise CaseError("time_origin_uncertainty_s", f"must lie in [0, {MAX_T0_UNCERTAINTY_S:g}] s, got {t0_unc:g}")
-    dep_t = _number(data.get("deposit_time_s", DEFAULT_DEPOSIT_TIME_S), "deposit_time_s")
+    dep_t = finite_number(data.get("deposit_time_s", DEFAULT_DEPOSIT_TIME_S), "deposit_time_s")
     if not 0 < dep_t <= MAX_TIME_S:
         raise CaseError("deposit_time_s", f"must lie in (0, {MAX_TIME_S:g}] s, got {dep_t:g}")
     if "map" in data and "observable" in data:
@@ -315,7 +315,7 @@ def _maps(items: Any, base_dir: Path, case: Case) -> tuple[MapObservable, ...]:
         for key in keys:
             if key not in item:
                 raise CaseError(f"{where}.{key}", "is required")
-            values[key] = _number(item[key], f"{where}.{key}")
+            values[key] = finite_number(item[key], f"{where}.{key}")
             if not 0 < values[key] <= MAX_LENGTH_M**2:
                 raise CaseError(f"{where}.{key}", f"must be > 0, got {values[key]:g}")
         path = base_dir / file
@@ -338,12 +338,6 @@ def _string(data: Mapping[str, Any], key: str, default: str) -> str:
     if not isinstance(value, str):
         raise CaseError(key, f"must be a string, got {value!r}")
     return value
-
-
-def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise CaseError(where, f"must be a finite number, got {value!r}")
-    return float(value)
 
 
 def _material_key(key: str, where: str) -> str:
@@ -380,7 +374,7 @@ def _material(table: Any) -> dict[str, float]:
         if key not in given:
             raise CaseError(f"material.{full}", "is required (SI units, as its name says)")
         where, raw = given[key]
-        value, unit = _number(raw, where), MATERIAL_UNITS[key]
+        value, unit = finite_number(raw, where), MATERIAL_UNITS[key]
         if key == "density" and not DENSITY_RANGE_KG_M3[0] <= value <= DENSITY_RANGE_KG_M3[1]:
             raise CaseError(where, f"must lie in {list(DENSITY_RANGE_KG_M3)} {unit}, got {value}")
         if key == "yield_stress" and value < 0:
@@ -397,7 +391,7 @@ def _uncertainty(table: Any) -> dict[str, float]:
         raise CaseError("uncertainty", "must be a table of relative uncertainties, e.g. yield_stress_pa = 0.1")
     out = {key: DEFAULT_UNCERTAINTY for key in MATERIAL_KEYS}
     for key, (where, raw) in _material_table(table, "uncertainty").items():
-        value = _number(raw, where)
+        value = finite_number(raw, where)
         if not 0.0 <= value < 1.0:
             raise CaseError(where, f"must be a relative uncertainty in [0, 1), got {value}")
         out[key] = value

@@ -54,7 +54,7 @@ from scipy import stats
 from scipy.stats import qmc
 
 from ..case import Case, EffectSpec, MaterialSpec, NumericsSpec, coerce_value, load_case
-from ..errors import CaseError, SimulationError, first_repeat, is_number
+from ..errors import CaseError, SimulationError, finite_number, first_repeat, is_number
 from ..guard import as_if_created, write_atomic
 from ..preflight import check_resources
 from .calibrate import CALIBRATION_FIGURE, Misfit, calibration, load_misfit, plot_calibration, run_misfit
@@ -163,12 +163,6 @@ def design_lines(sweep: Sweep) -> list[str]:
     return lines
 
 
-def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise CaseError(where, f"must be a finite number, got {value!r}")
-    return float(value)
-
-
 def _parameter(item: Any, where: str, case: Case) -> Parameter:
     """One [[parameters]] table, checked: a known key, a known distribution with sensible arguments."""
     if not isinstance(item, Mapping):
@@ -194,7 +188,7 @@ def _parameter(item: Any, where: str, case: Case) -> Parameter:
             _check_value(case, key, v, f"{where}.values[{k}]")
         return Parameter(key, dist, {"values": tuple(values)})
     _check_real(case, key, dist, f"{where}.distribution")
-    args = {k: _number(item[k], f"{where}.{k}") for k in (*required, *optional) if k in item}
+    args = {k: finite_number(item[k], f"{where}.{k}") for k in (*required, *optional) if k in item}
     if dist == "uniform" and not args["low"] < args["high"]:
         raise CaseError(f"{where}.high", f"must be above low = {args['low']}, got {args['high']}")
     if dist == "normal" and not args["std"] > 0:
@@ -346,7 +340,7 @@ def _thresholds(table: Any, case: Case) -> tuple[float, ...]:
     values = table.get("thresholds_m", list(DEFAULT_THRESHOLDS_M))
     if not isinstance(values, list) or not values:
         raise CaseError("sweep.maps.thresholds_m", "must be a non-empty array of thicknesses > 0 (m)")
-    out = sorted({_number(v, "sweep.maps.thresholds_m") for v in values})
+    out = sorted({finite_number(v, "sweep.maps.thresholds_m") for v in values})
     if out[0] <= 0:
         raise CaseError("sweep.maps.thresholds_m", f"thicknesses must be > 0 m, got {out[0]:g}")
     for a, b in zip(out, out[1:]):  # the file names use %g: two thresholds that print alike would share one
