@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -155,15 +155,31 @@ def _disc(spec: ReleaseSpec, terrain: Terrain, d: float) -> Release:
     return Release(x, y, vol, front, spec.centre_y_m)
 
 
-def _wedge(spec: ReleaseSpec, terrain: Terrain, d: float) -> Release:
-    """The Cola et al. box: floor along_bed_length_m on the bed from the back wall, a
-    vertical gate of gate_height_m at its downslope end, mud filled to a horizontal free
+class WedgeBox(NamedTuple):
+    """Where the Cola et al. box stands on a terrain (plan x of its back wall and gate, elevation of its free
+    surface, half its width): the one box of the SPH release and of the grid method (verification.gridflow)."""
+
+    back_x_m: float
+    gate_x_m: float
+    surface_z_m: float
+    half_width_m: float
+
+
+def wedge_box(spec: ReleaseSpec, terrain: Terrain) -> WedgeBox:
+    """The box of a wedge release: floor along_bed_length_m on the bed from the back wall (back_x_m, default
+    the terrain's start), a vertical gate of gate_height_m at its downslope end, mud filled to a horizontal free
     surface level with the gate's top, sides box_width_m apart, centred on centre_y_m."""
     yc = spec.centre_y_m
     back = terrain.x0 if math.isnan(spec.back_x_m) else spec.back_x_m
     gate = terrain.x_at_along_bed(back, spec.along_bed_length_m, yc)
     surface = float(terrain.sample(np.array([gate]), np.array([yc]))["b"][0]) + spec.gate_height_m
-    half = 0.5 * spec.box_width_m
+    return WedgeBox(back, gate, surface, 0.5 * spec.box_width_m)
+
+
+def _wedge(spec: ReleaseSpec, terrain: Terrain, d: float) -> Release:
+    """The Cola et al. box (wedge_box) filled with particles, and its walls."""
+    yc = spec.centre_y_m
+    back, gate, surface, half = wedge_box(spec, terrain)
     # The cells tile the box exactly (spacing stretched by < d/2 over a side): no particle
     # outside the gate or the sides, and the midpoint sum of the (linear on a plane) depth
     # is the box's exact volume, 1/2 gate_height (gate - back) box_width (636.5 cm3 for Cola).

@@ -64,6 +64,7 @@ from pysph2d.case import Case, load_case
 from pysph2d.compare import DEPOSIT_GRID_M, ModelRun, cached_run
 from pysph2d.effects import FANN_RATES_S, REGISTRY, Effect, Param, make_effect
 from pysph2d.errors import CaseError
+from pysph2d.release import wedge_box
 from pysph2d.terrain import Terrain, make_terrain
 
 from .gridflow_rheology import friction_update
@@ -586,10 +587,7 @@ def wedge_setup(case: Case, cell_m: float) -> Setup:
         )
     terrain = make_terrain(case.terrain, case.base_dir)
     yc = spec.centre_y_m
-    back = terrain.x0 if math.isnan(spec.back_x_m) else spec.back_x_m
-    gate = terrain.x_at_along_bed(back, spec.along_bed_length_m, yc)
-    surface = float(terrain.sample(np.array([gate]), np.array([yc]))["b"][0]) + spec.gate_height_m
-    half = 0.5 * spec.box_width_m
+    back, gate, surface, half = wedge_box(spec, terrain)  # the SPH release's box
     nbx = max(1, round((gate - back) / cell_m))
     nby = max(1, round(spec.box_width_m / cell_m))
     dx, dy = (gate - back) / nbx, spec.box_width_m / nby
