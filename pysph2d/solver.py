@@ -179,6 +179,9 @@ class Simulation:
     def check_nodata(self) -> None:
         """on_leave = "stop" on a DEM with no-data nodes: a particle on a cell touching them stops the run
         (the core sees only the DEM's bounds; the filled elevations there are no terrain)."""
+        outside = self.terrain.sample(self.x, self.y)["outside"]
+        if outside.any():  # past the DEM's edge, not on a no-data node: said as on a DEM without holes
+            raise self._left_terrain(int(np.argmax(outside)))
         bad = self.terrain.off_dem(self.x, self.y)
         if bad.any():
             p = int(np.argmax(bad))
@@ -205,6 +208,19 @@ class Simulation:
                 "speed",
             )
 
+    def _left_terrain(self, p: int) -> SimulationError:
+        """The error of particle p past the DEM's edge: when, where, how fast, the DEM's extent."""
+        return SimulationError(
+            f"particle {p} left the terrain at t = {self.t_s:.5g} s at x = {fmt_m(self.x[p])} m, "
+            f"y = {fmt_m(self.y[p])} m, moving at {math.hypot(self.u[p], self.v[p]):.3g} m/s (DEM x in "
+            f"[{fmt_m(self.terrain.x0)}, {fmt_m(self.terrain.x1)}] m, y in [{fmt_m(self.terrain.y0)}, "
+            f"{fmt_m(self.terrain.y1)}] m); enlarge the terrain, or, if the flow should not get there, check "
+            "the release's size and depth",
+            self.t_s,
+            p,
+            "position",
+        )
+
     def _check(self, status: np.ndarray, dt: float) -> None:
         code, p = int(status[0]), int(status[1]) - 1
         t = self.t_s + dt
@@ -219,16 +235,7 @@ class Simulation:
                 q,
             )
         if code == 2:
-            raise SimulationError(
-                f"particle {p} left the terrain at t = {self.t_s:.5g} s at x = {fmt_m(self.x[p])} m, "
-                f"y = {fmt_m(self.y[p])} m, moving at {math.hypot(self.u[p], self.v[p]):.3g} m/s (DEM x in "
-                f"[{fmt_m(self.terrain.x0)}, {fmt_m(self.terrain.x1)}] m, y in [{fmt_m(self.terrain.y0)}, "
-                f"{fmt_m(self.terrain.y1)}] m); enlarge the terrain, or, if the flow should not get there, check "
-                "the release's size and depth",
-                self.t_s,
-                p,
-                "position",
-            )
+            raise self._left_terrain(p)
         if code == 3:
             raise SimulationError(
                 f"a periodic length is shorter than twice the kernel radius ({2 * float(self.radius.max()):.4g} m)",

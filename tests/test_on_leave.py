@@ -72,6 +72,26 @@ def test_no_data_cells_stop_or_remove_like_the_dem_edge(tmp_path):
     assert np.isnan(maps.peak_thickness_m[:, 50:]).all() and np.isfinite(maps.peak_thickness_m[:, :50]).all()
 
 
+def test_leaving_past_the_edge_of_a_dem_with_holes_is_said_as_leaving_it(tmp_path):
+    """On a DEM with no-data nodes (here a corner far upslope of the flow), a particle that ran past the DEM's
+    edge was reported as having "reached the DEM's no-data area" (fill the DEM there), without its speed or the
+    DEM's extent; the flow never came near the hole, so the run must stop as the hole-free DEM's run does."""
+    import rasterio
+
+    case = _case(tmp_path, "stop")
+    with pytest.raises(SimulationError) as plain:
+        simulate(case)
+    with rasterio.open(tmp_path / "dem.tif", "r+") as dem:
+        dem.nodata = -9999.0
+        z = dem.read(1)
+        z[-3:, :3] = -9999.0  # the last rows are the southern edge, the first columns upslope (x < 0.06 m)
+        dem.write(z, 1)
+    with pytest.raises(SimulationError) as holed:
+        simulate(case)
+    assert "left the terrain" in str(plain.value)
+    assert str(holed.value) == str(plain.value)
+
+
 def test_remove_with_an_effect_goes_on_with_the_remaining_particles(tmp_path):
     case = _case(tmp_path, "remove")
     plain = simulate(case)
