@@ -151,6 +151,12 @@ def _on_grid(maps: HazardMaps, values: np.ndarray, obs: MapObservable, method: s
     return interp(np.column_stack([gy.ravel(), gx.ravel()])).reshape(gy.shape)
 
 
+def _model_deposit(maps: HazardMaps, obs: MapObservable) -> np.ndarray:
+    """The model's deposit at a measured raster's nodes, 0 on the DEM's no-data nodes as beyond its edge (a
+    particle that reaches them leaves the run; their NaN made the thickness RMSE NaN and chi2 infinite)."""
+    return _on_grid(maps, np.nan_to_num(maps.deposit_thickness_m, nan=0.0), obs, "linear")
+
+
 def model_outline(maps: HazardMaps) -> Any:
     """The modelled deposit's outline (nodes thicker than the threshold, each its cell)."""
     from .polygons import outline_of
@@ -190,7 +196,7 @@ def misfit_terms(run: SiteRun, mset: MeasurementSet) -> list[MisfitTerm]:
         if obs.kind == "outline":
             value = outline_distance(model_outline(maps), obs.data, maps.grid.dx)
         elif obs.kind == "deposit_raster":
-            model = _on_grid(maps, maps.deposit_thickness_m, obs, "linear")
+            model = _model_deposit(maps, obs)
             wet = seen & ((measured > maps.threshold_m) | (model > maps.threshold_m))
             value = float(np.sqrt(np.mean((model[wet] - measured[wet]) ** 2))) if wet.any() else 0.0
         elif obs.kind == "affected_raster":
@@ -300,7 +306,7 @@ def plot_site_comparison(comps: list[tuple[str, SiteComparison]], out_dir: Path,
     dep = next((o for o in mset.maps if o.kind == "deposit_raster"), None)
     first = comps[0][1].run.maps
     if dep is not None and first is not None:
-        model = _on_grid(first, first.deposit_thickness_m, dep, "linear")
+        model = _model_deposit(first, dep)
         measured = np.nan_to_num(dep.data.values, nan=0.0)
         diff = np.ma.masked_where((model <= first.threshold_m) & (measured <= first.threshold_m), model - measured)
         g = dep.data.grid

@@ -237,3 +237,22 @@ def test_a_site_set_of_two_map_terms_is_refused_before_any_run(monkeypatch):
     monkeypatch.setattr(site_compare, "compare_site", no_run)
     with pytest.raises(CaseError, match=r"map: .*2 \[\[map\]\] observables.* at least 3"):
         site_compare.diagnose_site(replace(mset, maps=mset.maps[:2]), ["coulomb_friction"])
+
+
+def test_a_measured_deposit_on_the_dems_no_data_nodes_counts_as_misfit_not_nan(tmp_path):
+    """The model's maps hold no data (NaN) on the DEM's no-data nodes; a measured deposit there (a survey that
+    reaches past the DEM's data, or a raster on its own grid interpolated next to them) made the thickness RMSE
+    NaN and chi2 infinite, as if the run had failed. The model has no deposit there (a particle that gets there
+    leaves the run), as beyond the DEM's edge: the measured 0.12 m counts in full."""
+    terrain, mset = _site(tmp_path)
+    i, j = np.meshgrid(np.arange(terrain.nx), np.arange(terrain.ny))
+    block = (i >= 20) & (i < 60) & (j >= 10) & (j < 30)  # the measured 12 cm block of _site
+    hole = (i >= 55) & (j >= 10) & (j < 30)  # the DEM's no-data nodes: the block's last 5 columns and beyond
+    dep = np.where(hole, np.nan, np.where(block, 0.12, 0.0))
+    shape = dep.shape
+    arrival = np.where(block & ~hole, 1.0, np.nan)
+    maps = HazardMaps(terrain_grid(terrain), dep, np.zeros(shape), np.zeros(shape), dep, arrival, 0.001)
+    terms = {t.kind: t for t in misfit_terms(SiteRun(maps), mset)}
+    # 800 nodes measured at 12 cm; the model matches 700 of them and has 0 on the 100 under the hole
+    assert terms["deposit_raster"].value == pytest.approx(math.sqrt(100 * 0.12**2 / 800), rel=1e-9)
+    assert math.isfinite(chi2_of(list(terms.values())))
