@@ -157,6 +157,15 @@ def _model_deposit(maps: HazardMaps, obs: MapObservable) -> np.ndarray:
     return _on_grid(maps, np.nan_to_num(maps.deposit_thickness_m, nan=0.0), obs, "linear")
 
 
+def deposit_difference(maps: HazardMaps, obs: MapObservable) -> np.ma.MaskedArray:
+    """Model minus measured deposit at the measured raster's nodes, the thickness RMSE's and the figure's:
+    masked where neither deposit passes the threshold and where the raster has no data (a LiDAR gap, which
+    the figure drew as a misfit of the model's whole thickness while the RMSE left it out)."""
+    model, measured = _model_deposit(maps, obs), obs.data.values
+    dry = (model <= maps.threshold_m) & ~(measured > maps.threshold_m)
+    return np.ma.masked_where(dry | np.isnan(measured), model - np.nan_to_num(measured, nan=0.0))
+
+
 def model_outline(maps: HazardMaps) -> Any:
     """The modelled deposit's outline (nodes thicker than the threshold, each its cell)."""
     from .polygons import outline_of
@@ -188,19 +197,16 @@ def misfit_terms(run: SiteRun, mset: MeasurementSet) -> list[MisfitTerm]:
             terms.append(MisfitTerm(obs.kind, math.inf, obs.sigma))
             continue
         maps = run.maps
-        if obs.kind.endswith("_raster"):
-            cell = obs.data.grid.dx * obs.data.grid.dy
-            # a no-data node (a LiDAR gap, outside the survey) was not measured: left out, not taken as 0
-            seen = np.isfinite(obs.data.values)
-            measured = np.nan_to_num(obs.data.values, nan=0.0)
         if obs.kind == "outline":
             value = outline_distance(model_outline(maps), obs.data, maps.grid.dx)
         elif obs.kind == "deposit_raster":
-            model = _model_deposit(maps, obs)
-            wet = seen & ((measured > maps.threshold_m) | (model > maps.threshold_m))
-            value = float(np.sqrt(np.mean((model[wet] - measured[wet]) ** 2))) if wet.any() else 0.0
+            diff = deposit_difference(maps, obs).compressed()
+            value = float(np.sqrt(np.mean(diff**2))) if diff.size else 0.0
         elif obs.kind == "affected_raster":
-            measured_hit = measured > 0
+            cell = obs.data.grid.dx * obs.data.grid.dy
+            # a no-data node (a LiDAR gap, outside the survey) was not measured: left out, not taken as 0
+            seen = np.isfinite(obs.data.values)
+            measured_hit = np.nan_to_num(obs.data.values, nan=0.0) > 0
             model_hit = _on_grid(maps, maps.affected.astype(float), obs, "nearest") > 0.5
             value = float(np.sum(seen & (measured_hit ^ model_hit)) * cell)
         else:
@@ -306,9 +312,7 @@ def plot_site_comparison(comps: list[tuple[str, SiteComparison]], out_dir: Path,
     dep = next((o for o in mset.maps if o.kind == "deposit_raster"), None)
     first = comps[0][1].run.maps
     if dep is not None and first is not None:
-        model = _model_deposit(first, dep)
-        measured = np.nan_to_num(dep.data.values, nan=0.0)
-        diff = np.ma.masked_where((model <= first.threshold_m) & (measured <= first.threshold_m), model - measured)
+        diff = deposit_difference(first, dep)
         g = dep.data.grid
         lim = max(float(np.abs(diff).max()), 1e-3)
         im = axes[1].imshow(

@@ -256,3 +256,45 @@ def test_a_measured_deposit_on_the_dems_no_data_nodes_counts_as_misfit_not_nan(t
     # 800 nodes measured at 12 cm; the model matches 700 of them and has 0 on the 100 under the hole
     assert terms["deposit_raster"].value == pytest.approx(math.sqrt(100 * 0.12**2 / 800), rel=1e-9)
     assert math.isfinite(chi2_of(list(terms.values())))
+
+
+def _drawn_images(monkeypatch, comps, out_dir):
+    """The (array, extent) of every imshow of plot_site_comparison, in drawing order."""
+    import matplotlib.axes
+
+    from pysph2d.site_compare import plot_site_comparison
+
+    drawn = []
+    imshow = matplotlib.axes.Axes.imshow
+
+    def spy(self, data, *args, **kwargs):
+        drawn.append((np.ma.asarray(data), kwargs.get("extent")))
+        return imshow(self, data, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "imshow", spy)
+    plot_site_comparison(comps, out_dir, "fig")
+    return drawn
+
+
+def test_the_figure_draws_no_thickness_difference_in_a_lidar_gap(tmp_path, monkeypatch):
+    """The thickness RMSE leaves a measured raster's no-data nodes out, but the figure drew them as measured 0 m
+    (the model's whole thickness in red, a block of false misfit over a LiDAR gap)."""
+    from pysph2d.georaster import RasterGrid, write_raster
+    from pysph2d.site_compare import SiteComparison
+
+    terrain, _ = _site(tmp_path)
+    grid = RasterGrid(terrain.x0, terrain.y0, terrain.dx, terrain.dy, terrain.nx, terrain.ny, terrain.crs_wkt)
+    i, j = np.meshgrid(np.arange(terrain.nx), np.arange(terrain.ny))
+    dep = np.where((i < 20) & (j < 10), 0.1, 0.0)
+    gap = (i >= 5) & (i < 10) & (j < 10)
+    write_raster(tmp_path / "gappy.tif", grid, np.where(gap, np.nan, dep))
+    (tmp_path / "gappy.toml").write_text((tmp_path / "m.toml").read_text().replace("deposit.tif", "gappy.tif"))
+    mset = load_measurements(tmp_path / "gappy.toml")
+    model = dep + 0.01  # 1 cm thicker than measured everywhere on the block
+    shape = dep.shape
+    maps = HazardMaps(terrain_grid(terrain), model, np.zeros(shape), np.zeros(shape), model, np.ones(shape), 0.001)
+    comp = SiteComparison(mset, SiteRun(maps), misfit_terms(SiteRun(maps), mset), 1.0, "")
+    diff = _drawn_images(monkeypatch, [("model", comp)], tmp_path / "fig")[-1][0]
+    assert diff.shape == shape and diff.mask[gap].all()
+    block = (i < 20) & (j < 10) & ~gap
+    np.testing.assert_allclose(diff[block].filled(np.nan), 0.01, rtol=1e-12)  # the measured rest: +1 cm
