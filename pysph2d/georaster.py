@@ -57,6 +57,12 @@ class RasterGrid:
     def y(self) -> np.ndarray:
         return self.y0 + self.dy * np.arange(self.ny)
 
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """(x_min, x_max, y_min, y_max) of the cells: matplotlib's imshow extent, each node at its cell's centre."""
+        x_min, y_min, x_max, y_max = self.bounds
+        return x_min, x_max, y_min, y_max
+
 
 @dataclass(frozen=True)
 class Raster:

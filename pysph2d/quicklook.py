@@ -22,6 +22,17 @@ def _rings(geometry: Any) -> list[np.ndarray]:
     return [np.asarray(p.exterior.coords) for p in parts]
 
 
+def draw_hillshade(ax: Any, terrain: Terrain) -> None:
+    """The DEM's hillshade on its cells (each node at its cell's centre), under what a figure draws on it."""
+    from matplotlib.colors import LightSource
+
+    from .maps import terrain_grid
+
+    # north-up rows, as LightSource takes an image (its azimuth 315: light from the north-west)
+    shade = LightSource(azdeg=315, altdeg=45).hillshade(terrain.z[::-1], dx=terrain.dx, dy=terrain.dy)
+    ax.imshow(shade, cmap="gray", extent=terrain_grid(terrain).extent, origin="upper", vmin=0, vmax=1)
+
+
 def write_quicklook(
     path: str | Path, terrain: Terrain, maps: HazardMaps, release_outline: Any = None, run_path: Any = None,
     title: str = "",
@@ -31,14 +42,12 @@ def write_quicklook(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.colors import LightSource
 
     g = maps.grid
-    extent = (g.x0 - 0.5 * g.dx, g.x0 + (g.nx - 0.5) * g.dx, g.y0 - 0.5 * g.dy, g.y0 + (g.ny - 0.5) * g.dy)
+    extent = g.extent
     aspect = (extent[3] - extent[2]) / (extent[1] - extent[0])
     fig, ax = plt.subplots(figsize=(8.0, max(3.0, min(10.0, 8.0 * aspect)) + 0.8))
-    shade = LightSource(azdeg=315, altdeg=45).hillshade(terrain.z[::-1], dx=g.dx, dy=g.dy)
-    ax.imshow(shade, cmap="gray", extent=extent, origin="upper", vmin=0, vmax=1)
+    draw_hillshade(ax, terrain)
     dep = np.ma.masked_less_equal(maps.deposit_thickness_m, maps.threshold_m)
     im = ax.imshow(dep, cmap="viridis", extent=extent, origin="lower", alpha=0.85)
     fig.colorbar(im, ax=ax, shrink=0.8, label="deposit thickness (m)")

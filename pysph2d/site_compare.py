@@ -272,16 +272,15 @@ def plot_site_comparison(comps: list[tuple[str, SiteComparison]], out_dir: Path,
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.colors import LightSource
+
+    from .quicklook import draw_hillshade
 
     out_dir.mkdir(parents=True, exist_ok=True)
     mset = comps[0][1].mset
     terrain = make_terrain(mset.case.terrain, mset.case.base_dir)
-    ext = (terrain.x0, terrain.x1, terrain.y0, terrain.y1)
     fig, axes = plt.subplots(2, 1, figsize=(8.0, 8.0), sharex=True)
-    shade = LightSource(azdeg=315, altdeg=45).hillshade(terrain.z[::-1], dx=terrain.dx, dy=terrain.dy)
     for ax in axes:
-        ax.imshow(shade, cmap="gray", extent=ext, origin="upper", vmin=0, vmax=1)
+        draw_hillshade(ax, terrain)
         ax.ticklabel_format(useOffset=False, style="plain")
         ax.set_ylabel("y (m, DEM CRS)")
     measured = next((o for o in mset.maps if o.kind == "outline"), None)
@@ -313,12 +312,8 @@ def plot_site_comparison(comps: list[tuple[str, SiteComparison]], out_dir: Path,
     first = comps[0][1].run.maps
     if dep is not None and first is not None:
         diff = deposit_difference(first, dep)
-        g = dep.data.grid
         lim = max(float(np.abs(diff).max()), 1e-3)
-        im = axes[1].imshow(
-            diff, cmap="RdBu_r", vmin=-lim, vmax=lim, origin="lower",
-            extent=(g.x0 - g.dx / 2, g.x0 + (g.nx - 0.5) * g.dx, g.y0 - g.dy / 2, g.y0 + (g.ny - 0.5) * g.dy),
-        )  # fmt: skip
+        im = axes[1].imshow(diff, cmap="RdBu_r", vmin=-lim, vmax=lim, origin="lower", extent=dep.data.grid.extent)
         fig.colorbar(im, ax=axes[1], shrink=0.8, label="model − measured thickness (m)")
         axes[1].set_title(f"deposit thickness: {comps[0][0]} − measured")
     axes[1].set_xlabel("x (m, DEM CRS)")

@@ -298,3 +298,21 @@ def test_the_figure_draws_no_thickness_difference_in_a_lidar_gap(tmp_path, monke
     assert diff.shape == shape and diff.mask[gap].all()
     block = (i < 20) & (j < 10) & ~gap
     np.testing.assert_allclose(diff[block].filled(np.nan), 0.01, rtol=1e-12)  # the measured rest: +1 cm
+
+
+def test_the_figures_hillshade_lies_on_the_dems_cells(tmp_path, monkeypatch):
+    """The site figure stretched the hillshade's pixels between the first and last nodes (extent x0 .. x1), half
+    a cell inside the DEM's cells on each side, while the thickness difference over it sat on its cells."""
+    from pysph2d.site_compare import SiteComparison
+
+    terrain, mset = _site(tmp_path)
+    shape = (terrain.ny, terrain.nx)
+    dep = np.zeros(shape)
+    maps = HazardMaps(terrain_grid(terrain), dep, dep, dep, dep, np.full(shape, np.nan), 0.001)
+    comp = SiteComparison(mset, SiteRun(maps), misfit_terms(SiteRun(maps), mset), 1.0, "")
+    drawn = _drawn_images(monkeypatch, [("model", comp)], tmp_path / "fig")
+    x0, y0, dx, dy = terrain.x0, terrain.y0, terrain.dx, terrain.dy  # 2 cm cells, the first node at (X0, Y0)
+    cells = (x0 - dx / 2, x0 + (terrain.nx - 0.5) * dx, y0 - dy / 2, y0 + (terrain.ny - 0.5) * dy)
+    assert len(drawn) == 3  # the hillshade on each panel, then the difference
+    for _, extent in drawn:  # to a micrometre (the rasters' steps are read rounded; half a cell is 1 cm)
+        assert extent == pytest.approx(cells, abs=1e-6)
