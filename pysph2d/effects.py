@@ -212,8 +212,9 @@ class ParticleState:
 
     def speed_along_bed(self) -> np.ndarray:
         """|velocity| along the bed, m/s (the plan velocity lifted onto the bed)."""
-        s = self.terrain.sample(self.x, self.y)
-        return np.sqrt(self.u**2 + self.v**2 + (s["bx"] * self.u + s["by"] * self.v) ** 2)
+        from .terrain import speed_along_bed
+
+        return speed_along_bed(self.terrain.sample(self.x, self.y), self.u, self.v)
 
     def set_flow_law(
         self, tau_y: np.ndarray | float, consistency: np.ndarray | float, flow_index: np.ndarray | float

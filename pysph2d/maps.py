@@ -31,7 +31,7 @@ from .case import Case
 from .core import GridAxes
 from .georaster import RasterGrid, write_raster
 from .solver import Result, Simulation
-from .terrain import Terrain, make_terrain
+from .terrain import Terrain, make_terrain, speed_along_bed
 
 MAP_NAMES = ("peak_thickness_m", "peak_speed_m_s", "peak_pressure_pa", "deposit_thickness_m", "arrival_time_s")
 MAP_FORMATS = (".tif", ".asc")
@@ -88,7 +88,7 @@ def fields_at(
     h = core.thickness_on_grid(x=x, y=y, volume=vol, radius=rad, kernel=kernel, grid=axes, dem=terrain.dem)
     s = terrain.sample(x, y)
     u, v = snap["u_m_s"][keep], snap["v_m_s"][keep]
-    speed = np.sqrt(u**2 + v**2 + (s["bx"] * u + s["by"] * v) ** 2)
+    speed = speed_along_bed(s, u, v)
     depth = core.depth_on_grid(x=x, y=y, volume=vol, radius=rad, kernel=kernel, grid=axes)
     flux = core.depth_on_grid(x=x, y=y, volume=vol * speed, radius=rad, kernel=kernel, grid=axes)
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -75,7 +75,7 @@ def _stage_site_files(result: Result, stage: Path) -> None:
     outline = plan_outline(case, make_release(case, terrain))
     write_quicklook(stage / QUICKLOOK_FILE, terrain, maps, outline, path, f"{case.name}: deposit at t = "
                     f"{float(snap['time_s'][-1]):.4g} s")  # fmt: skip
-    write_vtu_series(snap, stage)
+    write_vtu_series(snap, stage, terrain=terrain)
 
 
 def _output_names() -> set[str]:

@@ -35,6 +35,7 @@ from .errors import CaseError, SimulationError, fmt_m
 from .observables import stop_time, tip_and_width_of
 from .release import Release, make_release
 from .terrain import Terrain, make_terrain
+from .terrain import speed_along_bed as bed_speed
 
 QUANTITIES = {1: "x position", 2: "y position", 3: "x velocity", 4: "y velocity", 5: "depth"}
 RHEOLOGY_ARRAYS = ("tau_y", "consistency", "hb_n", "tan_phi", "xi_inv")  # aux columns the effects compose
@@ -245,8 +246,7 @@ class Simulation:
     def speed_along_bed(self, bed: dict[str, np.ndarray] | None = None) -> np.ndarray:
         """|velocity| along the bed, m/s (plan velocity lifted onto the bed); `bed` is the terrain
         sample at the particles if the caller has it already."""
-        s = bed if bed is not None else self.terrain.sample(self.x, self.y)
-        return np.sqrt(self.u**2 + self.v**2 + (s["bx"] * self.u + s["by"] * self.v) ** 2)
+        return bed_speed(bed if bed is not None else self.terrain.sample(self.x, self.y), self.u, self.v)
 
 
 @dataclass

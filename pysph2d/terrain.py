@@ -129,6 +129,17 @@ TERRAIN_CACHE_SIZE = 16  # terrains kept by make_terrain (a diagnosis uses one o
 _terrains: dict[tuple, Terrain] = {}
 
 
+def rise_rate(bed: dict[str, np.ndarray], u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """dz/dt of a particle moving at plan velocity (u, v) on the bed (its slope bx, by from Terrain.sample):
+    the vertical component of its velocity along the bed."""
+    return bed["bx"] * u + bed["by"] * v
+
+
+def speed_along_bed(bed: dict[str, np.ndarray], u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """|velocity| along the bed, m/s: the plan velocity (u, v) lifted onto the bed."""
+    return np.sqrt(u**2 + v**2 + rise_rate(bed, u, v) ** 2)
+
+
 def check_on_dem(terrain: Terrain, bounds: tuple[float, ...], where: str, name: str) -> None:
     """A file's extent must overlap the DEM: one wholly off it is in another CRS than the file says (a file
     without a CRS is read in the DEM's; degrees on a metre DEM land thousands of km away). CaseError naming

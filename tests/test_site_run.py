@@ -75,3 +75,17 @@ def test_the_resolved_case_has_only_the_keys_of_its_kinds(run_dir):
     assert again.release.file == str(ROOT / "examples" / "valley" / "release.geojson")
     assert again.release.thickness_attribute == "thickness"
     assert again.terrain.file == str(DEM) and again.material == load_case(CASE).material
+
+
+def test_the_vtu_speed_is_the_series_speed_along_the_bed(run_dir):
+    """ParaView showed each particle's plan speed |(u, v)| and a horizontal velocity, below series.csv's
+    max_speed_m_s and the peak speed map (speeds along the bed) by up to 13 % on a 30 deg slope; the fastest
+    particle in each file moves at the series' speed, and its velocity is tangent to the bed."""
+    series = np.genfromtxt(run_dir / "series.csv", delimiter=",", names=True)
+    sets = ET.parse(run_dir / "particles.pvd").getroot().findall(".//DataSet")
+    assert len(sets) == series.size
+    for k, d in enumerate(sets):
+        mesh = meshio.read(run_dir / d.get("file"))
+        speed, vel = mesh.point_data["speed_m_s"], mesh.point_data["velocity_m_s"]
+        assert speed.max() == pytest.approx(series["max_speed_m_s"][k], rel=1e-8, abs=1e-12), k  # csv: 10 digits
+        np.testing.assert_allclose(np.linalg.norm(vel, axis=1), speed, rtol=1e-12)

@@ -67,3 +67,22 @@ def test_the_pvd_lists_each_time_and_its_file(tmp_path):
     assert [float(d.get("timestep")) for d in sets] == pytest.approx([0.0, 0.25], abs=0)
     assert [d.get("file") for d in sets] == ["vtu/run_0000.vtu", "vtu/run_0001.vtu"]
     assert all((tmp_path / "out" / d.get("file")).is_file() for d in sets)  # relative to the .pvd
+
+
+def test_on_a_terrain_the_velocity_follows_the_bed(tmp_path):
+    """With the run's terrain the velocity is along the bed, as series.csv's speed and the maps' are (it was the
+    plan velocity, (u, v, 0): 13 % slow on a 30 deg slope): on z = -x tan 30 deg a particle moving at u = 3 m/s
+    downslope sinks at 3 tan 30 = 1.732 m/s and moves at 3 / cos 30 = 3.464 m/s; one moving across it (v only)
+    keeps its height and its speed."""
+    from pysph2d.terrain import from_arrays
+
+    x, y = X0 + np.linspace(-1.0, 5.0, 61), Y0 + np.linspace(-1.0, 3.0, 41)
+    slope = np.tan(np.radians(30.0))
+    terrain = from_arrays(x, y, np.tile(-(x - X0) * slope, (y.size, 1)))
+    snap = _snapshots()
+    snap["u_m_s"][0] = [3.0, 0.0, 0.0]
+    snap["v_m_s"][0] = [0.0, 2.0, 0.0]
+    first = meshio.read(write_vtu_series(snap, tmp_path, terrain=terrain)[1])
+    expected = [[3.0, 0.0, -3.0 * slope], [0.0, 2.0, 0.0], [0.0] * 3]  # to 1e-9: the DEM's slope is a node difference
+    np.testing.assert_allclose(first.point_data["velocity_m_s"], expected, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(first.point_data["speed_m_s"], [3.0 / np.cos(np.radians(30.0)), 2.0, 0.0], rtol=1e-9)
