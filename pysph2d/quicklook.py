@@ -23,13 +23,16 @@ def _rings(geometry: Any) -> list[np.ndarray]:
 
 
 def draw_hillshade(ax: Any, terrain: Terrain) -> None:
-    """The DEM's hillshade on its cells (each node at its cell's centre), under what a figure draws on it."""
+    """The DEM's hillshade on its cells (each node at its cell's centre), under what a figure draws on it;
+    its no-data nodes blank (their filled elevations are no terrain: they drew as striped slopes)."""
     from matplotlib.colors import LightSource
 
     from .maps import terrain_grid
 
     # north-up rows, as LightSource takes an image (its azimuth 315: light from the north-west)
     shade = LightSource(azdeg=315, altdeg=45).hillshade(terrain.z[::-1], dx=terrain.dx, dy=terrain.dy)
+    if terrain.nodata is not None:
+        shade = np.ma.masked_where(terrain.nodata[::-1], shade)
     ax.imshow(shade, cmap="gray", extent=terrain_grid(terrain).extent, origin="upper", vmin=0, vmax=1)
 
 
@@ -59,7 +62,8 @@ def write_quicklook(
     if run_path is not None:
         xy = np.asarray(run_path.coords)
         ax.plot(xy[:, 0], xy[:, 1], "--", color="white", lw=1.0, label="run-out path")
-    ax.contour(g.x, g.y, terrain.z, levels=12, colors="k", linewidths=0.3, alpha=0.5)
+    z = terrain.z if terrain.nodata is None else np.ma.masked_where(terrain.nodata, terrain.z)
+    ax.contour(g.x, g.y, z, levels=12, colors="k", linewidths=0.3, alpha=0.5)
     ax.set_xlabel("x (m, DEM CRS)")
     ax.set_ylabel("y (m, DEM CRS)")
     ax.ticklabel_format(useOffset=False, style="plain")

@@ -72,3 +72,28 @@ def test_a_taller_dem_gives_a_taller_image(tmp_path):
     tall = _png_size(write_quicklook(tmp_path / "tall.png", *_inputs(20, 80)))
     assert wide[0] == tall[0]
     assert tall[1] > 1.5 * wide[1]
+
+
+def test_the_dems_no_data_nodes_are_left_blank(tmp_path, monkeypatch):
+    """A DEM's no-data nodes are filled with the nearest elevation for the slopes only; the hillshade drew that
+    fill as striped terrain beyond the DEM's margin and the contours ran across it. Both leave them out."""
+    import matplotlib.axes
+
+    terrain, maps = _inputs(60, 30)
+    hole = np.zeros(terrain.z.shape, bool)
+    hole[:, 50:] = True  # the eastern margin: no data
+    terrain = Terrain(terrain.x0, terrain.y0, terrain.dx, terrain.dy, terrain.z, nodata=hole)
+    drawn: dict[str, list] = {"imshow": [], "contour": []}
+    for name in drawn:
+        original = getattr(matplotlib.axes.Axes, name)
+
+        def spy(self, *args, _name=name, _original=original, **kwargs):
+            drawn[_name].append(np.ma.asarray(args[-1] if _name == "contour" else args[0]))
+            return _original(self, *args, **kwargs)
+
+        monkeypatch.setattr(matplotlib.axes.Axes, name, spy)
+    write_quicklook(tmp_path / "q.png", terrain, maps)
+    shade = drawn["imshow"][0]  # north-up rows
+    assert shade.shape == hole.shape and np.array_equal(np.ma.getmaskarray(shade), hole[::-1])
+    relief = drawn["contour"][-1]  # the elevation contours (the affected outline's come first)
+    assert np.array_equal(np.ma.getmaskarray(relief), hole)
