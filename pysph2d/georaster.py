@@ -168,6 +168,21 @@ def read_raster(path: str | Path, where: str) -> Raster:
     return Raster(grid, arr, nodata)
 
 
+def check_same_crs(raster_wkt: str, dem_wkt: str, where: str, name: str) -> None:
+    """A raster read on the DEM's nodes (a release thickness, a measured map) must be in the DEM's CRS: its
+    coordinates are taken as they are; reproject it first. A raster or DEM without a CRS is taken as in it."""
+    if not (raster_wkt and dem_wkt):
+        return
+    from rasterio.crs import CRS
+
+    if CRS.from_wkt(raster_wkt) != CRS.from_wkt(dem_wkt):
+        raise CaseError(
+            where,
+            f"{name} is in {CRS.from_wkt(raster_wkt).to_string()}, not in the DEM's "
+            f"{CRS.from_wkt(dem_wkt).to_string()}; reproject it onto the DEM (e.g. gdalwarp -t_srs)",
+        )
+
+
 def _check_metres(crs: Any, name: str, where: str) -> None:
     """Refuse a raster whose CRS is not in metres: the model reads its coordinates as metres (a DEM in
     degrees would be a slope of thousands, in feet lengths 3.28 times too long)."""

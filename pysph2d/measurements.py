@@ -284,7 +284,7 @@ def _maps(items: Any, base_dir: Path, case: Case) -> tuple[MapObservable, ...]:
     """The [[map]] entries: each file read (in the case DEM's CRS) and its sigma checked."""
     from shapely import union_all
 
-    from .georaster import read_raster
+    from .georaster import check_same_crs, read_raster
     from .polygons import read_polygons
     from .site import read_path
     from .terrain import make_terrain
@@ -325,7 +325,7 @@ def _maps(items: Any, base_dir: Path, case: Case) -> tuple[MapObservable, ...]:
             data = read_path(path, f"{where}.file", crs)
         else:
             data = read_raster(path, f"{where}.file")
-            _same_crs(data.grid.crs_wkt, crs, f"{where}.file", Path(file).name)
+            check_same_crs(data.grid.crs_wkt, crs, f"{where}.file", Path(file).name)
         if terrain is not None:
             _on_dem(data, terrain, f"{where}.file", Path(file).name)
         sigma = values.get("sigma_m", values.get("sigma_m2", math.nan))
@@ -403,20 +403,6 @@ def _on_dem(data: Any, terrain: Any, where: str, name: str) -> None:
     from .terrain import check_on_dem
 
     check_on_dem(terrain, data.grid.bounds if hasattr(data, "grid") else data.bounds, where, name)
-
-
-def _same_crs(raster_wkt: str, dem_wkt: str, where: str, name: str) -> None:
-    """A measured raster must be in the DEM's CRS (it is compared node by node; reproject it first)."""
-    if not (raster_wkt and dem_wkt):
-        return
-    from rasterio.crs import CRS
-
-    if CRS.from_wkt(raster_wkt) != CRS.from_wkt(dem_wkt):
-        raise CaseError(
-            where,
-            f"{name} is in {CRS.from_wkt(raster_wkt).to_string()}, not in the DEM's "
-            f"{CRS.from_wkt(dem_wkt).to_string()}; reproject it onto the DEM (e.g. gdalwarp -t_srs)",
-        )
 
 
 def _observables(items: Any, base_dir: Path, allow_none: bool = False) -> tuple[Observable, ...]:

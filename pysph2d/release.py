@@ -282,17 +282,13 @@ def _raster(spec: ReleaseSpec, terrain: Terrain, d: float, base: Path) -> Releas
     cell holding it (no data: none; a pixel's value holds over its whole cell, as AvaFrame reads it)
     lifted to the vertical; the expected volume is the raster's own sum of h x cell area x sec theta,
     and a mismatch beyond the lattice's tolerance (outline perimeter x spacing x thickness) is refused."""
-    from .georaster import read_raster
+    from .georaster import check_same_crs, read_raster
     from .polygons import outline_of
 
     name = Path(spec.file).name
     raster = read_raster(base / spec.file, "release.file")
     g = raster.grid
-    if g.crs_wkt and terrain.crs_wkt:
-        from rasterio.crs import CRS
-
-        if CRS.from_wkt(g.crs_wkt) != CRS.from_wkt(terrain.crs_wkt):
-            raise CaseError("release.file", f"{name} is not in the DEM's CRS; reproject it first")
+    check_same_crs(g.crs_wkt, terrain.crs_wkt, "release.file", name)
     check_on_dem(terrain, g.bounds, "release.file", name)
     h = np.where(np.isfinite(raster.values) & (raster.values > 0), raster.values, 0.0)
     if not h.any():

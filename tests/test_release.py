@@ -111,3 +111,23 @@ def test_a_release_file_in_degrees_without_a_crs_is_refused_as_off_the_dem(tmp_p
     text = str(err.value)
     assert err.value.field == "release.file" and f"{name} lies wholly off the DEM (its x in [14.5" in text
     assert "the DEM's x in [" in text and "give the file its CRS" in text and "positive depth" not in text
+
+
+def test_a_thickness_raster_in_another_crs_is_refused_naming_both(tmp_path):
+    """A thickness raster in UTM 33N on a UTM 32N DEM (the same numbers, another place) was refused without
+    saying in which CRS either is; the line names both, as for a measured raster."""
+    import numpy as np
+    from rasterio.crs import CRS
+
+    from pysph2d.errors import CaseError
+    from pysph2d.georaster import RasterGrid, write_raster
+    from tests.helpers import SITE_X0_M, SITE_Y0_M, plane_site_case, write_plane_tif
+
+    write_plane_tif(tmp_path / "dem.tif", slope_deg=20.0)  # EPSG:32632
+    wkt = CRS.from_epsg(32633).to_wkt()
+    write_raster(tmp_path / "h.tif", RasterGrid(SITE_X0_M + 0.1, SITE_Y0_M + 0.1, 0.04, 0.04, 10, 5, wkt),
+                 np.full((5, 10), 0.06))  # fmt: skip
+    data = plane_site_case("dem.tif")
+    data["release"] = {"kind": "raster", "file": "h.tif"}
+    with pytest.raises(CaseError, match=r"^release.file: h.tif is in EPSG:32633, not in the DEM's EPSG:32632; repro"):
+        _released(case_from_dict(data, base_dir=tmp_path))
