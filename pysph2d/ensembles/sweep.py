@@ -23,7 +23,8 @@ local processes or Dask), so the rows do not depend on where nor on how many wor
 that fails (bad value, unstable, off the terrain) is a row with its status and reason, not the end of
 the sweep. Written whole into DIR: runs.csv (one row per run: index, inputs, final tip and width,
 stop time, steps, wall time, status, reason), and with saltelli sobol_indices.csv (first-order and
-total index of each observable per input with 95 % bootstrap intervals), and sweep.json (the design,
+total index of each observable per input with 95 % bootstrap intervals: final tip, width and stop time;
+for a DEM case run-out, travel angle, affected area and deposit volume), and sweep.json (the design,
 where it ran, the counts).
 
 For a DEM case, maps/ too: per DEM node over the successful runs, P(peak thickness > t) for each
@@ -69,7 +70,7 @@ DISTRIBUTIONS = {  # name -> its keys (required, optional)
     "lognormal": (("median", "log_std"), ()),
     "list": (("values",), ()),
 }
-OBSERVABLES = ("final_tip_m", "final_width_m", "stop_time_s")
+OBSERVABLES = ("final_tip_m", "final_width_m", "stop_time_s")  # a flume's: tip along +x, width across
 SECTIONS = {"material": MaterialSpec, "numerics": NumericsSpec}
 MAX_RUNS = 100_000
 EDGE = 1e-12  # unit samples are kept inside (EDGE, 1 - EDGE): the normal's quantile is infinite at 0 and 1
@@ -613,10 +614,11 @@ def _finite(v: float) -> float | None:
 
 
 def indices_table(sweep: Sweep, rows: Sequence[RunRow]) -> list[dict[str, Any]]:
-    """First-order and total indices (with 95 % intervals) of each observable per input (saltelli)."""
+    """First-order and total indices (with 95 % intervals) of each observable per input (saltelli): the
+    flume's, or for a DEM case the site's (a tip along +x and a width in y say nothing of a valley's flow)."""
     d = len(sweep.parameters)
     out = []
-    for name in OBSERVABLES:
+    for name in SITE_FIELDS if sweep.has_maps else OBSERVABLES:
         idx = sobol_indices(np.array([r.observable(name) for r in rows]), d, seed=sweep.seed)
         for k, p in enumerate(sweep.parameters):
             out.append(

@@ -164,3 +164,24 @@ def test_a_dem_sweep_with_failed_runs_says_its_maps_leave_them_out(tmp_path, cap
     assert "lower bounds" in said and 'on_leave = "remove"' in said
     maps = json.loads((out / "sweep.json").read_text())["maps"]
     assert maps["runs_used"] == 3 and maps["runs_failed_not_used"] == 1
+
+
+def test_a_dem_sweeps_sobol_indices_are_of_the_site_observables(tmp_path):
+    """A saltelli sweep of a DEM case gave indices of the flume's final tip (along +x) and width (in y) only, which
+    say nothing of a valley's flow; they are of the site observables, each the estimator on its runs.csv column."""
+    from pysph2d.ensembles.sobol import sobol_indices
+
+    path = write(tmp_path, TINY.replace('method = "lhs"\nsamples = 4', 'method = "saltelli"\nsamples = 2'))
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--workers", "2"]) == 0
+    table = np.genfromtxt(out / "runs.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
+    assert table.size == 8 and set(table["status"]) == {"ok"}
+    sobol = np.genfromtxt(out / "sobol_indices.csv", delimiter=",", names=True, dtype=None, encoding="utf-8")
+    names = ["runout_m", "travel_angle_deg", "affected_area_m2", "deposit_volume_m3"]
+    assert [str(o) for o in sobol["observable"][::2]] == names
+    for name in names:
+        idx = sobol_indices(table[name].astype(float), 2, seed=3)
+        rows = sobol[sobol["observable"] == name]
+        assert [str(r) for r in rows["input"]] == ["material.yield_stress_pa", "effects.coulomb_friction.phi_deg"]
+        np.testing.assert_allclose(rows["first_order"], idx.first, atol=5e-5)  # the csv's 4 decimals
+        np.testing.assert_allclose(rows["total"], idx.total, atol=5e-5)
