@@ -38,10 +38,18 @@ def read_vector(path: str | Path, where: str, what: str) -> tuple[dict[str, Any]
     if not path.is_file():
         raise CaseError(where, f"no such {what} file: {path}")
     try:
-        meta, _, wkb, values = pyogrio.raw.read(path)
+        layers = [str(name) for name, _ in pyogrio.list_layers(path)]
+        read = pyogrio.raw.read(path) if len(layers) == 1 else None
     except (DataSourceError, DataLayerError, OSError, ValueError) as exc:
         reason = " ".join(str(exc).split())[:160]
         raise CaseError(where, f"{path.name} is not a {what} file pyogrio can read ({reason})") from None
+    if read is None:  # pyogrio read the first of several with a warning: maybe another of a project's layers
+        raise CaseError(
+            where,
+            f"{path.name} holds {len(layers)} layers ({', '.join(layers)}); pysph2d reads a {what} file of one "
+            "layer: write the one you mean to a file of its own (e.g. ogr2ogr OUT.gpkg IN.gpkg LAYER)",
+        )
+    meta, _, wkb, values = read
     return meta, wkb, values
 
 

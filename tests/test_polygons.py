@@ -122,3 +122,28 @@ def test_shapefile_and_geopackage_releases(tmp_path, suffix):
     case = case_from_dict(data, base_dir=tmp_path)
     rel = make_release(case, make_terrain(case.terrain, case.base_dir))
     assert rel.volume.sum() == pytest.approx((0.05 + 0.08) * 0.16 * SEC, rel=1e-9)
+
+
+def test_a_geopackage_of_several_layers_is_refused_naming_them(tmp_path):
+    """A project GeoPackage with a layer of scars before the release layer: pyogrio read the first layer with a
+    Python warning and the run released the scars (9 cm thick) without a word; refused, naming both layers."""
+    import shapely
+    from rasterio.crs import CRS
+
+    from pysph2d.polygons import write_polygons
+
+    crs = CRS.from_epsg(32632).to_wkt()
+    gpkg = tmp_path / "project.gpkg"
+    write_polygons(gpkg, [shapely.Polygon(_square(X0 + 1.0, Y0 + 0.4, 0.4))], crs, {"thick": [0.09]})
+    import pyogrio  # a second layer, as GIS projects keep several in one file
+
+    wkb = np.array([shapely.to_wkb(shapely.Polygon(_square(X0 + 0.2, Y0 + 0.2, 0.4)))], dtype=object)
+    pyogrio.raw.write(gpkg, wkb, [np.array([0.05])], ["thick"], layer="release", geometry_type="Polygon", crs=crs,
+                      driver="GPKG")  # fmt: skip
+    assert len(pyogrio.list_layers(gpkg)) == 2
+    write_plane_tif(tmp_path / "dem.tif", slope_deg=SLOPE)
+    data = plane_site_case("dem.tif")
+    data["release"] = {"kind": "polygon", "file": "project.gpkg", "thickness_attribute": "thick"}
+    case = case_from_dict(data, base_dir=tmp_path)
+    with pytest.raises(CaseError, match=r"^release.file: project.gpkg holds 2 layers \(project, release\); pysph2d"):
+        make_release(case, make_terrain(case.terrain, case.base_dir))
