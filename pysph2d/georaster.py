@@ -129,8 +129,8 @@ def _resample_rotated(data: np.ndarray, t: tuple[float, ...], name: str, where: 
 
 
 def read_raster(path: str | Path, where: str) -> Raster:
-    """Band 1 of a GeoTIFF or ESRI ASCII grid (anything GDAL reads) on ascending node coordinates,
-    with its CRS and no-data value; every problem is a CaseError on `where`."""
+    """The band of a one-band GeoTIFF or ESRI ASCII grid (anything GDAL reads) on ascending node
+    coordinates, with its CRS and no-data value; every problem is a CaseError on `where`."""
     import rasterio
     from rasterio.errors import NotGeoreferencedWarning, RasterioIOError
 
@@ -142,8 +142,13 @@ def read_raster(path: str | Path, where: str) -> Raster:
             warnings.simplefilter("error", NotGeoreferencedWarning)
             # ESRI ASCII is read as float32 unless asked: elevations of 1e5 m would lose their millimetres
             with rasterio.Env(AAIGRID_DATATYPE="Float64"), rasterio.open(path) as src:
-                if src.count < 1:
-                    raise CaseError(where, f"{path.name} has no raster band")
+                if src.count != 1:  # band 1 of an orthophoto's three ran as a DEM of colour values
+                    raise CaseError(
+                        where,
+                        f"{path.name} has {src.count or 'no'} raster bands; pysph2d reads a raster of one band "
+                        "(elevation or thickness; an RGB image is none): write the band you mean to its own file "
+                        "(gdal_translate -b N)",
+                    )
                 masked = src.read(1, masked=True)
                 # a band's scale and offset (an int16 DEM in decimetres: scale 0.1) make its values physical
                 scale, offset = float(src.scales[0] or 1.0), float(src.offsets[0] or 0.0)

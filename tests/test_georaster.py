@@ -129,6 +129,18 @@ def test_a_bands_scale_and_offset_make_its_heights_physical(tmp_path):
     assert np.isnan(raster.values[-1, -1]) and raster.values[0, 0] == pytest.approx(1500.0 + 0.1 * 150)
 
 
+def test_a_raster_of_several_bands_is_refused(tmp_path):
+    """An RGB orthophoto given as the DEM (georeferenced, in metres) ran on its red band's colour values as
+    elevations until it went unstable (exit 3); a raster of more than one band is refused naming the count."""
+    with rasterio.open(
+        tmp_path / "ortho.tif", "w", driver="GTiff", width=5, height=4, count=3, dtype="uint8",
+        transform=ORIENTATIONS["north_up"], crs=UTM32N,
+    ) as dst:  # fmt: skip
+        dst.write(np.arange(60, dtype=np.uint8).reshape(3, 4, 5))
+    with pytest.raises(CaseError, match=r"^terrain.file: ortho.tif has 3 raster bands; pysph2d reads a raster of one"):
+        make_terrain(TerrainSpec(kind="dem_file", file="ortho.tif"), tmp_path)
+
+
 @pytest.mark.parametrize("suffix", [".tif", ".asc"])
 def test_written_rasters_read_back_on_the_same_grid_and_crs(tmp_path, suffix):
     from rasterio.crs import CRS
