@@ -182,7 +182,7 @@ class OutputSpec:
     interval_s: float = 0.05
     thickness_threshold_m: float = 0.001
     grid_spacing_m: float = 0.0  # 0: min(i, R)/2
-    path_file: str = ""  # DEM cases: a polyline (GeoJSON, shapefile, ...) along which the run-out is measured
+    path_file: str = ""  # DEM cases: one polyline (a file of one feature) along which the run-out is measured
 
 
 @dataclass(frozen=True)

@@ -65,7 +65,8 @@ class SiteObservables:
 
 
 def read_path(path: str | Path, where: str, crs_wkt: str = "") -> Any:
-    """A polyline (shapely LineString) from a vector file's first feature (GeoJSON, shapefile, ...)."""
+    """A polyline (shapely LineString) from a vector file of one feature (GeoJSON, shapefile, ...): a
+    LineString, or a MultiLineString whose parts join into one (what QGIS writes to a GeoPackage)."""
     import shapely
 
     from .polygons import read_vector
@@ -74,12 +75,23 @@ def read_path(path: str | Path, where: str, crs_wkt: str = "") -> Any:
     meta, wkb, _ = read_vector(path, where, "path")
     if len(wkb) == 0 or wkb[0] is None:
         raise CaseError(where, f"{path.name} holds no feature")
+    if len(wkb) > 1:  # the first alone was read: a path in pieces measured the run-out along its first piece
+        raise CaseError(
+            where, f"{path.name} holds {len(wkb)} features; the run-out path is one line: merge them into one"
+        )
     from shapely.errors import ShapelyError
 
     try:
         line = shapely.from_wkb(wkb[0])
     except ShapelyError as exc:
         raise CaseError(where, f"{path.name}: the path is no valid geometry ({exc})") from None
+    if line.geom_type == "MultiLineString":  # one LineString when its parts join end to start, in their order
+        merged = shapely.line_merge(line, directed=True)
+        if merged.geom_type != "LineString":
+            raise CaseError(
+                where, f"{path.name}: the path's {len(line.geoms)} parts do not join end to start into one line"
+            )
+        line = merged
     if line.geom_type != "LineString" or line.length <= 0:
         raise CaseError(where, f"{path.name}: the path must be a LineString of positive length, got {line.geom_type}")
     if crs_wkt and meta.get("crs"):

@@ -66,3 +66,36 @@ def test_release_top_is_the_highest_bed_point(tmp_path):
     x, y = np.array([X0 + 0.5, X0 + 0.3, X0 + 0.9]), np.array([Y0 + 0.5, Y0 + 0.2, Y0 + 0.8])
     top = release_top(terrain, x, y)
     assert top[:2] == (X0 + 0.3, Y0 + 0.2) and top[2] == pytest.approx(10.0 - 0.3 * TAN, abs=1e-6)
+
+
+def _write_lines(path, lines, geometry_type):
+    import pyogrio
+
+    wkb = np.array([shapely.to_wkb(g) for g in lines], dtype=object)
+    pyogrio.raw.write(path, wkb, [], [], geometry_type=geometry_type, crs="EPSG:32632", driver="GPKG")
+    return path
+
+
+def test_a_run_out_path_is_one_line_as_gis_tools_write_it(tmp_path):
+    """QGIS writes a line layer to a GeoPackage as MultiLineString: the thalweg was refused ('must be a
+    LineString'). A path in two features had its second piece dropped without a word (the run-out was measured
+    along the first alone). One feature of one line, or of parts that join end to start, is the path."""
+    from pysph2d.errors import CaseError
+    from pysph2d.site import read_path
+
+    legs = [[(X0, Y0 + 0.1), (X0 + 1.0, Y0 + 0.1)], [(X0 + 1.0, Y0 + 0.1), (X0 + 1.0, Y0 + 0.9)]]  # an L, 1.8 m
+    whole = shapely.LineString(legs[0] + legs[1][1:])
+    for name, geometry in (
+        ("one.gpkg", shapely.MultiLineString([whole])),
+        ("joined.gpkg", shapely.MultiLineString(legs)),
+    ):
+        line = read_path(_write_lines(tmp_path / name, [geometry], "MultiLineString"), "output.path_file")
+        assert line.geom_type == "LineString" and line.equals(whole), name
+        # the point (0.9, 0.6) projects onto the second leg at 1.0 + 0.5 m from the first vertex
+        assert runout_along(line, np.array([X0 + 0.9]), np.array([Y0 + 0.6])) == pytest.approx(1.5, abs=1e-9)
+    pieces = _write_lines(tmp_path / "pieces.gpkg", [shapely.LineString(leg) for leg in legs], "LineString")
+    with pytest.raises(CaseError, match=r"^output.path_file: pieces.gpkg holds 2 features; the run-out path is one"):
+        read_path(pieces, "output.path_file")
+    apart = shapely.MultiLineString([legs[0], [(X0 + 1.5, Y0 + 0.1), (X0 + 1.5, Y0 + 0.9)]])
+    with pytest.raises(CaseError, match=r"^output.path_file: apart.gpkg: the path's 2 parts do not join end to start"):
+        read_path(_write_lines(tmp_path / "apart.gpkg", [apart], "MultiLineString"), "output.path_file")
