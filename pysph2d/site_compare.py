@@ -342,9 +342,30 @@ class SiteFit:
     value: float
     chi2: float
     comparison: SiteComparison
+    lower: float = math.nan  # the range its parameter was searched in (the base: the yield stress's uncertainty)
+    upper: float = math.nan
+
+    @property
+    def edge(self) -> str:
+        """ "lower" or "upper" when the fitted value lies at that end of its searched range (within the search's
+        own tolerance, 1e-3 of the range): the best value may lie beyond it; "" inside."""
+        tol = 1e-3 * (self.upper - self.lower)
+        if self.value - self.lower <= tol:
+            return "lower"
+        return "upper" if self.upper - self.value <= tol else ""
+
+    def edge_note(self, what: str) -> str:
+        """A clause for the verdict's reason when the fit lies at an end of its range, else ""."""
+        if not self.edge:
+            return ""
+        return (
+            f"; {what} = {self.value:.4g} lies at the {self.edge} end of its searched range [{self.lower:.4g}, "
+            f"{self.upper:.4g}]: its best value may lie beyond it"
+        )
 
     def to_json(self) -> dict[str, Any]:
-        return {"name": self.name, "value": self.value, "chi2": self.chi2, **self.comparison.to_json()}
+        return {"name": self.name, "value": self.value, "chi2": self.chi2, "searched_range": [self.lower, self.upper],
+                "at_range_edge": self.edge or None, **self.comparison.to_json()}  # fmt: skip
 
 
 @dataclass
@@ -432,8 +453,9 @@ def diagnose_site(
             progress(f"yield stress {tau:.4g} Pa" + "".join(f", {e.describe()}" for e in effects))
         return compare_site(mset, effects, case.replace(material={"yield_stress_pa": tau}))
 
-    tau, base_comp = _fit_1d(with_tau, tau0 * (1 - unc), tau0 * (1 + unc), budget)
-    base = SiteFit("base", tau, base_comp.chi2, base_comp)
+    tau_range = (tau0 * (1 - unc), tau0 * (1 + unc))
+    tau, base_comp = _fit_1d(with_tau, *tau_range, budget)
+    base = SiteFit("base", tau, base_comp.chi2, base_comp, *tau_range)
     fits = []
     for name in names:
         param = REGISTRY[name].params[0]
@@ -443,7 +465,7 @@ def diagnose_site(
 
         lower, upper = param.lower, param.upper
         value, comp = _fit_1d(with_effect, lower, upper, budget)
-        fits.append(SiteFit(name, value, comp.chi2, comp))
+        fits.append(SiteFit(name, value, comp.chi2, comp, lower, upper))
     m = max(len(fits), 1)
     threshold = sidak_lrt(1, m)  # the flume diagnosis's rule: 9.5 for m = 5
     n = len(mset.maps)
@@ -475,4 +497,7 @@ def diagnose_site(
                 + (f"; indistinguishable from {', '.join(rivals)}" if rivals else "")
                 + (f"; also at the noise level, with a larger misfit: {', '.join(also)}" if also else "")
             )
+    if fits:  # a fit at the end of its range: said, the verdict unchanged (the flume's best_at_search_edge)
+        best = min(fits, key=lambda f: f.chi2)
+        reason += base.edge_note("the base's yield stress (Pa)") + best.edge_note(f"{best.name}'s parameter")
     return SiteDiagnosis(mset, base, fits, threshold, noise, named, reason, rivals if named else [], noise_c)

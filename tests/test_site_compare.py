@@ -316,3 +316,33 @@ def test_the_figures_hillshade_lies_on_the_dems_cells(tmp_path, monkeypatch):
     assert len(drawn) == 3  # the hillshade on each panel, then the difference
     for _, extent in drawn:  # to a micrometre (the rasters' steps are read rounded; half a cell is 1 cm)
         assert extent == pytest.approx(cells, abs=1e-6)
+
+
+def test_a_fit_at_the_end_of_its_range_is_said(monkeypatch):
+    """A base whose chi2 keeps falling with the yield stress is fitted at the upper end of its uncertainty, and a
+    candidate whose chi2 keeps falling with its parameter at the end of its range: the reason says both (the
+    data ask for more than the range allows), the JSON marks them, and the verdict is the rule's. Every run is
+    made up (compare_site replaced): chi2 = 100 - tau / 100 for the base, 60 - phi for coulomb_friction."""
+    from pysph2d import site_compare
+    from pysph2d.effects import REGISTRY
+
+    mset = load_measurements("examples/valley/measurements/measurements.toml")
+    tau0, unc = mset.material["yield_stress"], mset.uncertainty["yield_stress"]
+
+    def fake(mset, effects=(), case=None):
+        effects = list(effects)
+        c2 = 60.0 - effects[0].values["phi_deg"] if effects else 100.0 - case.material.yield_stress_pa / 100.0
+        return site_compare.SiteComparison(mset, SiteRun(None), [], c2, "made up")
+
+    monkeypatch.setattr(site_compare, "compare_site", fake)
+    diag = site_compare.diagnose_site(mset, ["coulomb_friction"], budget=5)
+    upper = REGISTRY["coulomb_friction"].params[0].upper
+    assert diag.base.edge == "upper" and diag.base.value == pytest.approx(tau0 * (1 + unc))
+    assert diag.candidates[0].edge == "upper" and diag.candidates[0].value == pytest.approx(upper)
+    assert (
+        "the base's yield stress (Pa) = " in diag.reason
+        and "lies at the upper end of its searched range" in diag.reason
+    )
+    assert "coulomb_friction's parameter = " in diag.reason
+    js = diag.to_json()
+    assert js["base"]["at_range_edge"] == "upper" and js["candidates"][0]["at_range_edge"] == "upper"
