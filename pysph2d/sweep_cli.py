@@ -38,12 +38,20 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from .output import FAILED_FILE
     from .preflight import check_resources, input_files
 
+    if args.out is None and not args.dry_run:
+        raise CaseError("--out", "is required: the output directory (new or empty); only --dry-run runs without it")
     sweep = load_sweep(args.sweep)
     inputs = [sweep.path, *map(Path, sweep.plugins), *input_files(sweep.case_file, sweep.case), *set_files(sweep)]
     if args.resume and args.overwrite:
         raise CaseError("--resume", "keeps the runs done in --out, --overwrite runs them again: give one of them")
-    out = check_out_dir(args.out, "--out", inputs, overwrite=args.overwrite or args.resume, hold=True)
-    done = previous_rows(sweep, out) if args.resume else {}
+    if args.out is None and args.resume:
+        raise CaseError("--resume", "needs the --out of the earlier run, whose runs it keeps")
+    out = (
+        None
+        if args.out is None
+        else check_out_dir(args.out, "--out", inputs, overwrite=args.overwrite or args.resume, hold=True)
+    )
+    done = previous_rows(sweep, out) if args.resume and out is not None else {}
     check_resources(sweep.case)
     if sweep.misfit is not None and not sweep.misfit.site:  # as compare says it of the set's case
         from .compare import kernel_note
@@ -59,8 +67,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             print("\n".join(design_lines(sweep)))
         _print_estimate(sweep, done, ens)
         if args.dry_run:
-            print(f"  dry run: nothing run, nothing written to {out}")
+            print("  dry run: nothing run, nothing written" + ("" if out is None else f" to {out}"))
             return 0
+        assert out is not None  # --out is required without --dry-run (above)
         # a sweep writes into --out itself: made now (after every check) and held, then looked at again, so
         # that a second sweep into the same folder is refused rather than mixing its rows with this one's
         out.mkdir(parents=True, exist_ok=True)
@@ -146,7 +155,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
         "at 3x the spacing for their step counts (docs/ensembles.md, Cost estimate).",
     )
     sw.add_argument("sweep", help="sweep TOML file")
-    sw.add_argument("--out", required=True, help="output directory (new or empty)")
+    sw.add_argument("--out", help="output directory (new or empty); required unless --dry-run")
     sw.add_argument("--overwrite", action="store_true", help="write into an existing non-empty --out")
     sw.add_argument(
         "--resume",

@@ -88,7 +88,6 @@ def test_help_is_complete_sentences_naming_the_outputs(capsys):
 @pytest.mark.parametrize(
     ("argv", "words"),
     [
-        (["sweep", "s.toml"], "the following arguments are required: --out"),
         (["sweep", "--out", "o"], "the following arguments are required: sweep"),
         (["sweep", "s.toml", "--out", "o", "--workers", "two"], "argument --workers: invalid int value: 'two'"),
     ],
@@ -445,6 +444,21 @@ def test_dry_run_prints_the_design_and_the_estimate_and_writes_nothing(tmp_path,
     assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].startswith("  estimate: ") and lines[2].startswith("  basis: ")
+
+
+def test_a_dry_run_needs_no_out_and_a_sweep_does(tmp_path, capsys):
+    """--dry-run only prints: it runs without --out (it asked for one and checked it); a sweep without --out, or
+    --resume without the earlier run's --out, is refused with one line naming the option."""
+    path = write(tmp_path)
+    before = sorted(tmp_path.rglob("*"))
+    assert main(["sweep", str(path), "--workers", "1", "--dry-run"]) == 0
+    assert "dry run: nothing run, nothing written" in capsys.readouterr().out
+    assert sorted(tmp_path.rglob("*")) == before
+    assert main(["sweep", str(path), "--workers", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("pysph2d: error: --out: is required"), err
+    assert main(["sweep", str(path), "--workers", "1", "--dry-run", "--resume"]) == 2
+    assert "--resume: needs the --out" in capsys.readouterr().err
 
 
 def test_a_finished_sweep_resumed_has_no_estimate(tmp_path, capsys):
