@@ -59,6 +59,23 @@ class SiteRun:
 
     maps: HazardMaps | None
     failed: str = ""
+    end_speed_m_s: float = math.nan  # the largest speed at the run's end (0 when it came to rest)
+    peak_speed_m_s: float = math.nan  # the largest speed over the run
+
+    @property
+    def still_moving(self) -> str:
+        """A clause when the flow still moves at the run's end (above STILL_MOVING of its peak speed): its deposit
+        and run-out are not final, a misfit there may be the run's length, not the model; else ""."""
+        if not (self.end_speed_m_s > STILL_MOVING * self.peak_speed_m_s):
+            return ""
+        return (
+            f" The model's flow still moves at the end of the run (largest speed {self.end_speed_m_s:.3g} m/s, "
+            f"{100 * self.end_speed_m_s / self.peak_speed_m_s:.0f} % of its peak): its deposit and run-out are not "
+            "final; a longer numerics.end_time_s would tell."
+        )
+
+
+STILL_MOVING = 0.05  # a run ending above this fraction of its peak speed is said to be still moving
 
 
 @dataclass(frozen=True)
@@ -106,7 +123,9 @@ def run_site(case: Case, effects: Iterable[Effect] = ()) -> SiteRun:
             raise
         except SimulationError as exc:
             return SiteRun(None, str(exc))
-        return SiteRun(hazard_maps(result, make_terrain(case.terrain, case.base_dir)))
+        speed = result.series["max_speed_m_s"]
+        maps = hazard_maps(result, make_terrain(case.terrain, case.base_dir))
+        return SiteRun(maps, "", float(speed[-1]), float(speed.max()))
 
     return runcache.cached(runcache.run_name(case, effects, "site-"), compute, _encode, _decode)
 
@@ -120,7 +139,8 @@ def _encode(run: SiteRun) -> dict[str, Any]:
         return {"failed": run.failed}
     m = run.maps
     grid = {f"grid_{k}": getattr(m.grid, k) for k in _GRID_FIELDS}
-    return {"failed": run.failed, "threshold_m": m.threshold_m, **grid, **m.layers()}
+    speeds = {"run_end_speed_m_s": run.end_speed_m_s, "run_peak_speed_m_s": run.peak_speed_m_s}  # not the maps' names
+    return {"failed": run.failed, "threshold_m": m.threshold_m, **speeds, **grid, **m.layers()}
 
 
 def _decode(a: dict[str, Any]) -> SiteRun:
@@ -132,7 +152,8 @@ def _decode(a: dict[str, Any]) -> SiteRun:
         float(g["x0"]), float(g["y0"]), float(g["dx"]), float(g["dy"]), int(g["nx"]), int(g["ny"]), str(g["crs_wkt"])
     )
     layers = {name: np.asarray(a[name], float) for name in MAP_NAMES}
-    return SiteRun(HazardMaps(grid, threshold_m=float(a["threshold_m"]), **layers), str(a["failed"]))
+    maps = HazardMaps(grid, threshold_m=float(a["threshold_m"]), **layers)
+    return SiteRun(maps, str(a["failed"]), float(a["run_end_speed_m_s"]), float(a["run_peak_speed_m_s"]))
 
 
 def _on_grid(maps: HazardMaps, values: np.ndarray, obs: MapObservable, method: str) -> np.ndarray:
@@ -262,7 +283,7 @@ def compare_site(mset: MeasurementSet, effects: Iterable[Effect] = (), case: Cas
     effects = list(effects)
     run = run_site(case or site_case(mset), effects)
     terms = misfit_terms(run, mset)
-    sentence = f"The model run failed: {run.failed}" if run.failed else describe(terms)
+    sentence = f"The model run failed: {run.failed}" if run.failed else describe(terms) + run.still_moving
     return SiteComparison(mset, run, terms, chi2_of(terms), sentence, [e.describe() for e in effects])
 
 

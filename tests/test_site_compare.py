@@ -166,6 +166,7 @@ def test_a_site_run_is_read_back_from_the_run_cache(tmp_path, monkeypatch):
     for name in MAP_NAMES:
         np.testing.assert_array_equal(getattr(again.maps, name), getattr(first.maps, name))
     assert again.maps.threshold_m == first.maps.threshold_m
+    assert (again.end_speed_m_s, again.peak_speed_m_s) == (first.end_speed_m_s, first.peak_speed_m_s)
     assert _decode(_encode(SiteRun(None, "left the DEM"))) == SiteRun(None, "left the DEM")
 
 
@@ -346,3 +347,17 @@ def test_a_fit_at_the_end_of_its_range_is_said(monkeypatch):
     assert "coulomb_friction's parameter = " in diag.reason
     js = diag.to_json()
     assert js["base"]["at_range_edge"] == "upper" and js["candidates"][0]["at_range_edge"] == "upper"
+
+
+def test_a_flow_still_moving_at_the_end_of_its_run_is_said():
+    """A deposit compared while the model's flow still runs is no deposit: compare's sentence says so, with the
+    speed, when the run ends above 5 % of its peak speed, and not when it came to rest."""
+    from pysph2d.site_compare import STILL_MOVING, compare_site, site_case
+
+    assert SiteRun(None, "", 0.0, 10.0).still_moving == ""
+    assert SiteRun(None, "", STILL_MOVING * 10.0, 10.0).still_moving == ""
+    assert "still moves at the end of the run (largest speed 1 m/s, 10 %" in SiteRun(None, "", 1.0, 10.0).still_moving
+    mset = load_measurements("examples/valley/measurements/measurements.toml")
+    short = compare_site(mset, case=site_case(mset).replace(numerics={"end_time_s": 10.0}))
+    assert short.run.end_speed_m_s > 0.5 * short.run.peak_speed_m_s
+    assert "The model's flow still moves at the end of the run" in short.sentence
