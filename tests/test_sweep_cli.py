@@ -258,8 +258,9 @@ def test_every_run_failed_is_exit_3_with_one_line_and_the_rows_kept(tmp_path, ca
 
 def test_a_dem_sweep_says_how_many_rasters_it_wrote(tmp_path, capsys):
     """A DEM case (module docstring of pysph2d.ensembles.sweep): maps/ holds P(peak > t) for each threshold
-    and the mean, 5 and 95 % of peak thickness, each as GeoTIFF and ESRI ASCII: one threshold gives
-    (1 + 3) x 2 = 8 rasters, which the closing line counts; runs.csv ends with the site observables."""
+    and the mean, 5 and 95 % of peak thickness, speed and pressure, each as GeoTIFF and ESRI ASCII: one threshold
+    of each gives 3 x (1 + 3) x 2 = 24 rasters, which the closing line counts; runs.csv ends with the site
+    observables."""
     text = f"""
 case = "{(EXAMPLES / "valley.toml").as_posix()}"
 [sampling]
@@ -276,14 +277,21 @@ low = 200.0
 high = 3000.0
 [maps]
 thresholds_m = [0.5]
+speed_thresholds_m_s = [2.0]
+pressure_thresholds_pa = [5000.0]
 """
     out = tmp_path / "out"
     assert main(["sweep", str(write(tmp_path, text)), "--out", str(out), "--workers", "1"]) == 0
-    layers = {"p_exceed_0.5m", "peak_thickness_mean_m", "peak_thickness_p05_m", "peak_thickness_p95_m"}
+    stats = {
+        f"peak_{q}_{s}_{u}"
+        for q, u in (("thickness", "m"), ("speed", "m_s"), ("pressure", "pa"))
+        for s in ("mean", "p05", "p95")
+    }
+    layers = {"p_exceed_0.5m", "p_exceed_speed_2m_s", "p_exceed_pressure_5000pa"} | stats
     maps = [p for p in (out / "maps").iterdir() if p.suffix in (".tif", ".asc")]
     assert sorted(p.name for p in maps) == sorted(f"{n}{s}" for n in layers for s in (".tif", ".asc"))
     last = capsys.readouterr().out.strip().splitlines()[-1]
-    assert "8 rasters in maps/" in last and "runs.csv" in last and "sweep.json" in last, last
+    assert "24 rasters in maps/" in last and "runs.csv" in last and "sweep.json" in last, last
     header = (out / "runs.csv").read_text().splitlines()[0].split(",")
     assert header == ["run", "material.yield_stress_pa", *FLUME_COLUMNS, *SITE_COLUMNS]
 

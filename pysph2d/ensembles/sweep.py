@@ -15,8 +15,10 @@ The sweep file (examples/sweep_cola.toml is a worked example; README "Sweeps and
     distribution = "uniform"           # uniform (low, high), normal (mean, std[, low, high]),
     low = 120.0                        # lognormal (median, log_std), list (values)
     high = 150.0
-    [maps]                             # a DEM case only (terrain kind dem_file)
-    thresholds_m = [0.1, 0.5, 1.0]     # P(peak thickness > t) per cell for each t (this default)
+    [maps]                             # a DEM case only (terrain kind dem_file); these are the defaults
+    thresholds_m = [0.1, 0.5, 1.0]     # P(peak thickness > t) per cell for each t
+    speed_thresholds_m_s = [1.0]       # P(peak speed along the bed > v)
+    pressure_thresholds_pa = [1000.0, 30000.0]  # P(peak pressure rho v^2 > p)
 
 Each run is a pure function of (case, values) -> observables, run on an ensemble (pysph2d.ensembles:
 local processes or Dask), so the rows do not depend on where nor on how many workers ran them. A run
@@ -27,11 +29,12 @@ total index of each observable per input with 95 % bootstrap intervals: final ti
 for a DEM case run-out, travel angle, affected area and deposit volume), and sweep.json (the design,
 where it ran, the counts).
 
-For a DEM case, maps/ too: per DEM node over the successful runs, P(peak thickness > t) for each
-threshold (p_exceed_Tm) and the mean, 5 and 95 % of peak thickness (peak_thickness_mean_m, _p05_m,
-_p95_m), GeoTIFF and ESRI ASCII on the DEM's grid in its CRS (pysph2d.maps.write_layers). They enter
-through a MapReducer (pysph2d.ensembles.maps.PeakThicknessMaps): each run's peak-thickness map is made
-where the run executed, only that array travels back, and the maps are reduced in run order.
+For a DEM case, maps/ too: per DEM node over the successful runs, P(peak > threshold) of thickness, speed
+and pressure for each of their thresholds (p_exceed_Tm, p_exceed_speed_Vm_s, p_exceed_pressure_Ppa) and the
+mean, 5 and 95 % of each peak (peak_thickness_mean_m, peak_speed_p05_m_s, peak_pressure_p95_pa, ...),
+GeoTIFF and ESRI ASCII on the DEM's grid in its CRS (pysph2d.maps.write_layers). They enter through a
+MapReducer (pysph2d.ensembles.maps.PeakMaps): each run's peak maps are made where the run executed, only
+those arrays travel back, and the maps are reduced in run order.
 """
 
 from __future__ import annotations
@@ -60,7 +63,13 @@ from ..guard import as_if_created, write_atomic
 from ..preflight import check_resources
 from .calibrate import CALIBRATION_FIGURE, Misfit, calibration, load_misfit, plot_calibration, run_misfit
 from .executor import Ensemble
-from .maps import DEFAULT_THRESHOLDS_M, MapReducer, PeakThicknessMaps
+from .maps import (
+    DEFAULT_PRESSURE_THRESHOLDS_PA,
+    DEFAULT_SPEED_THRESHOLDS_M_S,
+    DEFAULT_THRESHOLDS_M,
+    MapReducer,
+    PeakMaps,
+)
 from .sobol import saltelli_design, sobol_indices
 
 METHODS = ("lhs", "sobol", "saltelli")
@@ -114,14 +123,18 @@ class Sweep:
     thresholds_m: tuple[float, ...] = ()  # the [maps] thresholds; () when the case has no DEM (no maps)
     fixed: tuple[tuple[str, Any], ...] = ()  # the [fixed] keys and values (already in case)
     misfit: Misfit | None = None  # `measurements`: each run's chi2 against that set (pysph2d.ensembles.calibrate)
+    speed_thresholds_m_s: tuple[float, ...] = ()  # the [maps] peak-speed thresholds (a DEM case)
+    pressure_thresholds_pa: tuple[float, ...] = ()  # the [maps] peak-pressure thresholds (a DEM case)
 
     @property
     def has_maps(self) -> bool:
         return self.case.terrain.kind == "dem_file"
 
     def reducer(self) -> MapReducer | None:
-        """The per-cell maps of this sweep: PeakThicknessMaps for a DEM case, else None."""
-        return PeakThicknessMaps(self.thresholds_m) if self.has_maps else None
+        """The per-cell maps of this sweep: PeakMaps for a DEM case, else None."""
+        if not self.has_maps:
+            return None
+        return PeakMaps(self.thresholds_m, self.speed_thresholds_m_s, self.pressure_thresholds_pa)
 
     @property
     def runs(self) -> int:
@@ -317,7 +330,10 @@ def load_sweep(path: str | Path) -> Sweep:
         raise CaseError(f"sweep.parameters[{i}].key", f"{params[i].key!r} is swept twice (also parameters[{j}])")
     thresholds = _thresholds(data.get("maps"), case)
     misfit = load_misfit(data["measurements"], here, case) if "measurements" in data else None
-    sweep = Sweep(path, case, case_file, params, method, samples, seed, plug, thresholds, tuple(fixed.items()), misfit)
+    sweep = Sweep(
+        path, case, case_file, params, method, samples, seed, plug, thresholds["thresholds_m"], tuple(fixed.items()),
+        misfit, thresholds["speed_thresholds_m_s"], thresholds["pressure_thresholds_pa"],
+    )  # fmt: skip
     if sweep.runs > MAX_RUNS:
         raise CaseError("sweep.sampling.samples", f"{sweep.runs} runs; allowed: at most {MAX_RUNS}")
     return sweep
@@ -326,29 +342,43 @@ def load_sweep(path: str | Path) -> Sweep:
 TOP_KEYS = ("case", "plugins", "sampling", "fixed", "parameters", "maps", "measurements")
 
 
-def _thresholds(table: Any, case: Case) -> tuple[float, ...]:
-    """The [maps] table's thresholds_m (sorted; the default when absent); refused for a case without a DEM."""
+# the [maps] keys: the default of each, what its values are, the file name's unit (maps.exceedance_maps)
+MAP_THRESHOLDS = {
+    "thresholds_m": (DEFAULT_THRESHOLDS_M, "thicknesses > 0 m", "m", "p_exceed_{}m"),
+    "speed_thresholds_m_s": (DEFAULT_SPEED_THRESHOLDS_M_S, "speeds > 0 m/s", "m/s", "p_exceed_speed_{}m_s"),
+    "pressure_thresholds_pa": (DEFAULT_PRESSURE_THRESHOLDS_PA, "pressures > 0 Pa", "Pa", "p_exceed_pressure_{}pa"),
+}
+
+
+def _thresholds(table: Any, case: Case) -> dict[str, tuple[float, ...]]:
+    """The [maps] table's thresholds of peak thickness, speed and pressure (each sorted; its default when
+    absent); () for a case without a DEM, whose [maps] table is refused."""
     dem = case.terrain.kind == "dem_file"
     if table is None:
-        return DEFAULT_THRESHOLDS_M if dem else ()
+        return {k: (v[0] if dem else ()) for k, v in MAP_THRESHOLDS.items()}
     if not dem:
         raise CaseError("sweep.maps", f"per-cell maps need a DEM case (terrain kind dem_file), not {case.terrain.kind}")
     if not isinstance(table, Mapping):
-        raise CaseError("sweep.maps", "must be a table with thresholds_m")
+        raise CaseError("sweep.maps", f"must be a table with {', '.join(MAP_THRESHOLDS)}")
     for k in table:
-        if k != "thresholds_m":
-            raise CaseError(f"sweep.maps.{k}", "unknown key; allowed: thresholds_m")
-    values = table.get("thresholds_m", list(DEFAULT_THRESHOLDS_M))
+        if k not in MAP_THRESHOLDS:
+            raise CaseError(f"sweep.maps.{k}", f"unknown key; allowed: {', '.join(MAP_THRESHOLDS)}")
+    return {k: _threshold_list(table.get(k, list(v[0])), k, *v[1:]) for k, v in MAP_THRESHOLDS.items()}
+
+
+def _threshold_list(values: Any, key: str, what: str, unit: str, file_name: str) -> tuple[float, ...]:
+    """One [maps] key's thresholds: a non-empty array of numbers > 0, sorted, no two printing alike in file names."""
+    field_name = f"sweep.maps.{key}"
     if not isinstance(values, list) or not values:
-        raise CaseError("sweep.maps.thresholds_m", "must be a non-empty array of thicknesses > 0 (m)")
-    out = sorted({finite_number(v, "sweep.maps.thresholds_m") for v in values})
+        raise CaseError(field_name, f"must be a non-empty array of {what}")
+    out = sorted({finite_number(v, field_name) for v in values})
     if out[0] <= 0:
-        raise CaseError("sweep.maps.thresholds_m", f"thicknesses must be > 0 m, got {out[0]:g}")
+        raise CaseError(field_name, f"{what.split(' >')[0]} must be > 0 {unit}, got {out[0]:g}")
     for a, b in zip(out, out[1:]):  # the file names use %g: two thresholds that print alike would share one
         if f"{a:g}" == f"{b:g}":
             raise CaseError(
-                "sweep.maps.thresholds_m",
-                f"{a!r} and {b!r} would both be written as p_exceed_{a:g}m: give distinct values",
+                field_name,
+                f"{a!r} and {b!r} would both be written as {file_name.format(f'{a:g}')}: give distinct values",
             )
     return tuple(out)
 
@@ -516,6 +546,8 @@ def fingerprint(sweep: Sweep) -> str:
         "design": sweep.design(),
         "plugins": list(sweep.plugins),
         "thresholds_m": list(sweep.thresholds_m),
+        "speed_thresholds_m_s": list(sweep.speed_thresholds_m_s),
+        "pressure_thresholds_pa": list(sweep.pressure_thresholds_pa),
         "measurements": sweep.misfit.path if sweep.misfit else "",
         "measurements_digest": sweep.misfit.digest if sweep.misfit else "",  # the hash of the set's files
     }
@@ -693,6 +725,8 @@ def write_sweep(sweep: Sweep, rows: Sequence[RunRow], ens: Ensemble, out: Path, 
         names = sorted(f.name for f in (out / MAPS_DIR).iterdir()) if files else []
         summary["maps"] = {
             "thresholds_m": list(sweep.thresholds_m),
+            "speed_thresholds_m_s": list(sweep.speed_thresholds_m_s),
+            "pressure_thresholds_pa": list(sweep.pressure_thresholds_pa),
             "runs_used": used,
             "runs_failed_not_used": failed_runs(rows),
             "files": names,

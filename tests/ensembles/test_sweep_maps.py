@@ -62,7 +62,8 @@ def test_dem_sweep_writes_georeferenced_probability_maps(tmp_path):
     with open_ensemble(2) as two:  # and bit for bit what two workers computed
         again = run_sweep(sweep, two, sweep.reducer())
     assert all(np.array_equal(r.map, q.map) for r, q in zip(rows, again))
-    peaks = np.stack([r.map for r in rows if r.status == "ok"]).astype(float)
+    stacks = np.stack([r.map for r in rows if r.status == "ok"]).astype(float)  # (runs, 3, ny, nx)
+    peaks, speeds, pressures = stacks[:, 0], stacks[:, 1], stacks[:, 2]
     assert len(peaks) == 4 and peaks.dtype == float and len({float(p.max()) for p in peaks}) == 4
     with rasterio.open(EXAMPLES / "valley" / "valley_dem.tif") as dem:
         crs, transform, shape = dem.crs, dem.transform, dem.shape
@@ -78,6 +79,17 @@ def test_dem_sweep_writes_georeferenced_probability_maps(tmp_path):
         np.testing.assert_array_equal(p, np.mean(peaks > t, axis=0))  # counted by hand, exact (k / 4)
     assert np.all(probs[0] >= probs[1]) and np.all(probs[1] >= probs[2])
     assert probs[0].max() == 1.0 and 0.0 < probs[2].max()  # the flow reached cells past each threshold
+    # peak speed and pressure (rho v^2, AvaFrame's ppr) the same way, at the sweep's default thresholds
+    assert sweep.speed_thresholds_m_s == (1.0,) and sweep.pressure_thresholds_pa == (1000.0, 30000.0)
+    np.testing.assert_array_equal(read("p_exceed_speed_1m_s"), np.mean(speeds > 1.0, axis=0))
+    for t in (1000.0, 30000.0):
+        np.testing.assert_array_equal(read(f"p_exceed_pressure_{t:g}pa"), np.mean(pressures > t, axis=0))
+    low, high = read("p_exceed_pressure_1000pa"), read("p_exceed_pressure_30000pa")
+    assert np.all(high <= low) and 0.0 < np.nansum(high) < np.nansum(low)  # fewer nodes pass the higher pressure
+    np.testing.assert_allclose(read("peak_pressure_p95_pa"), np.percentile(pressures, 95.0, axis=0), rtol=1e-6)
+    np.testing.assert_allclose(read("peak_speed_mean_m_s"), speeds.mean(axis=0), rtol=1e-6)
+    density = sweep.case.material.density_kg_m3
+    assert np.all(pressures <= density * speeds**2 * (1 + 1e-5) + 1e-3)  # the maps' own rho v^2, in float32
     mean, p05, p95 = (read(f"peak_thickness_{k}_m") for k in ("mean", "p05", "p95"))
     assert np.all(p05 <= mean + 1e-12) and np.all(mean <= p95 + 1e-12) and np.any(p05 < p95)
     np.testing.assert_allclose(mean, peaks.mean(axis=0), rtol=1e-12)
@@ -94,7 +106,7 @@ def test_dem_sweep_writes_georeferenced_probability_maps(tmp_path):
     cell = abs(transform.a * transform.e)
     for r, row in zip(rows, table):
         assert row["runout_m"] > 0.0 and 0.0 < row["travel_angle_deg"] < 90.0 and row["deposit_volume_m3"] > 0.0
-        assert row["affected_area_m2"] == pytest.approx(cell * np.count_nonzero(r.map > threshold), rel=0.02)
+        assert row["affected_area_m2"] == pytest.approx(cell * np.count_nonzero(r.map[0] > threshold), rel=0.02)
 
 
 @pytest.mark.parametrize(
@@ -102,6 +114,8 @@ def test_dem_sweep_writes_georeferenced_probability_maps(tmp_path):
     [
         (("thresholds_m = [1.0, 0.1, 0.5]", "thresholds_m = [0.0, 0.5]"), "sweep.maps.thresholds_m"),
         (("thresholds_m = [1.0, 0.1, 0.5]", "thresholds = [0.5]"), "sweep.maps.thresholds"),
+        (("thresholds_m = [1.0, 0.1, 0.5]", "pressure_thresholds_pa = [-1.0]"), "sweep.maps.pressure_thresholds_pa"),
+        (("thresholds_m = [1.0, 0.1, 0.5]", "speed_thresholds_m_s = []"), "sweep.maps.speed_thresholds_m_s"),
         (("valley.toml", "cola_A_W67.toml"), "sweep.maps"),  # a flume case has no DEM to map on
     ],
 )
