@@ -290,6 +290,16 @@ def chi2(run: ModelRun, mset: MeasurementSet, t0_s: float, sigma_num: dict[str, 
     if run.failed:
         return math.inf
     total = 0.0
+    for c in chi2_terms(run, mset, t0_s, sigma_num).values():
+        total += c
+    return total if math.isfinite(total) else math.inf
+
+
+def chi2_terms(
+    run: ModelRun, mset: MeasurementSet, t0_s: float, sigma_num: dict[str, Any] | None = None
+) -> dict[str, float]:
+    """chi2's term of each observable (its residual against its own block of S; chi2 is their sum, in order)."""
+    out = {}
     for obs in mset.observables:
         r = obs.value_m - predict(run, obs, t0_s)
         d = total_sigma(obs, sigma_num) ** 2
@@ -300,8 +310,8 @@ def chi2(run: ModelRun, mset: MeasurementSet, t0_s: float, sigma_num: dict[str, 
             gd = G / d
             b = gd @ r
             c -= float(b @ np.linalg.solve(np.eye(G.shape[0]) + gd @ G.T, b))
-        total += c
-    return total if math.isfinite(total) else math.inf
+        out[obs.kind] = c
+    return out
 
 
 def fits_time_origin(mset: MeasurementSet) -> bool:

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from scipy.special import gammaincinv
 
-from ..compare import SYSTEMATIC, ModelRun, chi2, observable_metrics, predict, total_sigma
+from ..compare import SYSTEMATIC, ModelRun, chi2, chi2_terms, observable_metrics, predict, total_sigma
 from ..convergence import Limit
 from ..effects import BUILT_IN, Param
 from ..measurements import MeasurementSet
@@ -100,13 +100,54 @@ def correlation_factor(mset: MeasurementSet, run: ModelRun | None, t0_s: float, 
     as the model's own discretisation error, carries fewer independent points than it has samples."""
     if run is None or run.failed:
         return 1.0
+    rho = residual_correlations(mset, run, t0_s, sigma_num)
     n_eff = 0.0
+    for obs in mset.observables:
+        n_eff += obs.n * (1 - rho[obs.kind]) / (1 + rho[obs.kind])
+    return n_eff / mset.n_points
+
+
+def residual_correlations(mset: MeasurementSet, run: ModelRun, t0_s: float, sigma_num: SigmaMap) -> dict[str, float]:
+    """Per observable, the lag-1 autocorrelation of the run's residuals normalised by their sigma, clipped
+    to [0, 0.95] (0 with two points or fewer): what correlation_factor pools."""
+    out = {}
     for obs in mset.observables:
         r = (predict(run, obs, t0_s) - obs.value_m) / total_sigma(obs, sigma_num)
         r = r - r.mean()
-        rho = float(np.clip((r[1:] @ r[:-1]) / max(r @ r, 1e-300), 0.0, 0.95)) if r.size > 2 else 0.0
-        n_eff += obs.n * (1 - rho) / (1 + rho)
-    return n_eff / mset.n_points
+        out[obs.kind] = float(np.clip((r[1:] @ r[:-1]) / max(r @ r, 1e-300), 0.0, 0.95)) if r.size > 2 else 0.0
+    return out
+
+
+def per_observable(mset: MeasurementSet, base: Fit, best: Fit | None, sigma_num: SigmaMap) -> dict[str, Any]:
+    """A record of each observable for the diagnosis JSON, not used by the decision: its points, the base
+    residuals' lag-1 correlation and n_eff/n, and the base's and the best candidate's chi2 terms
+    (compare.chi2_terms); with `drop_effective_own_factors`, the drop discounted by each observable's own
+    n_eff/n rather than the pooled one (theory.md 5.4 (i): the pooled factor over-counts a drop that lies in
+    one correlated observable). Empty for a base without a run."""
+    if base.run is None or base.run.failed:
+        return {}
+    rho = residual_correlations(mset, base.run, base.t0_s, sigma_num)
+    cb = chi2_terms(base.run, mset, base.t0_s, sigma_num)
+    cc = chi2_terms(best.run, mset, best.t0_s, sigma_num) if best and best.run and not best.run.failed else {}
+    obs_out = {
+        o.kind: {
+            "n": o.n,
+            "rho_base": rho[o.kind],
+            "n_eff_over_n": (1 - rho[o.kind]) / (1 + rho[o.kind]),  # as factor below
+            "chi2_base": cb[o.kind],
+            "chi2_best": cc.get(o.kind),
+        }
+        for o in mset.observables
+    }
+    factor = {k: (1 - r) / (1 + r) for k, r in rho.items()}
+    own = sum(factor[k] * (cb[k] - cc[k]) for k in cb) if cc else None
+    return {
+        "observables": obs_out,
+        "best": best.effect if best else None,
+        "chi2_base_sum": sum(cb.values()),
+        "chi2_best_sum": sum(cc.values()) if cc else None,
+        "drop_effective_own_factors": own,
+    }
 
 
 NOISE_Z = 2.33  # 99 % one-sided

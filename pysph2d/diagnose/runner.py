@@ -20,6 +20,7 @@ from .evidence import (
     decide,
     edge_sentence,
     numerical_dominance,
+    per_observable,
     search_edge,
     thresholds,
     worsened,
@@ -279,6 +280,8 @@ def diagnose(
         "first_stage_only": [
             {"effect": f.effect, "chi2_first_stage": num_or_none(f.chi2), "params": dict(f.params)} for f in first_stage
         ],
+        # each observable's correlation and chi2 terms, a record the decision does not use (theory.md 5.4 (i))
+        "per_observable": per_observable(mset, base, fits[0] if fits else None, sigma_num),
     }
     diag.limit = limit
     edges = search_edge(fits[0], search_params(fits[0].effect, mset)) if fits and fits[0].effect else []

@@ -240,3 +240,39 @@ def test_a_best_candidate_pinned_at_its_searched_bound_is_said_to_be():
     signed = (Param("tilt_deg", "deg", -5.0, 5.0, 0.0, "", probe=1.0),)  # both bounds away from off
     low = Fit("tilt", {"tilt_deg": -5.0}, 1.0, 1.0, 0.0, 10.0, 1)
     assert [e["bound"] for e in search_edge(low, signed)] == [-5.0]
+
+
+def test_per_observable_records_each_terms_and_its_own_factor():
+    """The diagnosis JSON's per-observable record (not used by the decision): the chi2 terms sum to compare.chi2
+    bit for bit, and the drop discounted by each observable's own n_eff/n is counted by hand. Made-up runs: the
+    base's tip residual a smooth ramp (its lag-1 correlation 0.857 for 21 points), its width residual
+    alternating (correlation -1, clipped to 0); the candidate removes the tip's misfit only."""
+    from pysph2d.compare import chi2 as total_chi2
+    from pysph2d.diagnose.evidence import per_observable
+    from pysph2d.measurements import Observable
+
+    t = np.linspace(0.0, 2.0, 21)
+    s = np.linspace(0.0, 1.0, 11)
+    tip, width = 0.5 * t, 0.3 + 0.0 * t
+    sig = np.full(21, 0.003)
+    mset = replace(
+        load_measurements(_set("control_none")),
+        observables=(Observable("tip", "tip.csv", t, tip, sig), Observable("width", "w.csv", t, width, sig)),
+    )
+    alternating = 0.003 * (-1.0) ** np.arange(21)
+    base_run = ModelRun(t, tip + 0.001 * t, width + alternating, 0 * t, s, 0 * s, 0.86)
+    best_run = ModelRun(t, tip, width + alternating, 0 * t, s, 0 * s, 0.86)
+    base = Fit(None, {}, 1.0, 1.0, 0.0, total_chi2(base_run, mset, 0.0, {}), 1, base_run)
+    best = Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, total_chi2(best_run, mset, 0.0, {}), 1, best_run)
+    rec = per_observable(mset, base, best, {})
+    assert rec["chi2_base_sum"] == base.chi2 and rec["chi2_best_sum"] == best.chi2
+    tip_rec, width_rec = rec["observables"]["tip"], rec["observables"]["width"]
+    ramp = t - t.mean()
+    rho = float(ramp[1:] @ ramp[:-1] / (ramp @ ramp))
+    assert rho == pytest.approx(0.857, abs=1e-3)
+    assert tip_rec["rho_base"] == pytest.approx(rho) and width_rec["rho_base"] == 0.0
+    drop_tip = float(np.sum((0.001 * t / 0.003) ** 2))
+    assert tip_rec["chi2_base"] - tip_rec["chi2_best"] == pytest.approx(drop_tip)
+    assert width_rec["chi2_base"] == width_rec["chi2_best"] == pytest.approx(21.0)
+    assert rec["drop_effective_own_factors"] == pytest.approx(drop_tip * (1 - rho) / (1 + rho))  # the tip's own
+    assert per_observable(mset, Fit(None, {}, 1.0, 1.0, 0.0, 0.0, 1), None, {}) == {}
