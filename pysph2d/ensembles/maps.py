@@ -28,14 +28,24 @@ class MapReducer(Protocol):
     def combine(self, maps: Sequence[np.ndarray]) -> dict[str, np.ndarray]: ...
 
 
-def exceedance_maps(peaks: Sequence[np.ndarray], thresholds: Sequence[float], unit: str = "m") -> dict[str, np.ndarray]:
-    """Per cell over the runs' maps of one peak quantity: P(peak > t) for each threshold t (p_exceed_{t}{unit}),
+def exceedance_name(t: float, unit: str = "m", quantity: str = "") -> str:
+    """The file name of P(peak > t): p_exceed_1m for thickness, p_exceed_speed_1m_s, p_exceed_pressure_1000pa
+    (t printed with %g, so two thresholds that print alike would share one name)."""
+    return f"p_exceed_{quantity + '_' if quantity else ''}{t:g}{unit}"
+
+
+def exceedance_maps(
+    peaks: Sequence[np.ndarray], thresholds: Sequence[float], unit: str = "m", quantity: str = ""
+) -> dict[str, np.ndarray]:
+    """Per cell over the runs' maps of one peak quantity: P(peak > t) for each threshold t (exceedance_name),
     the mean and the 5 and 95 % quantiles (mean_{unit}, ...; NaN cells, outside a run's grid, are left out of
     that cell's statistics)."""
     stack = np.stack([np.asarray(p, float) for p in peaks])
     count = np.sum(np.isfinite(stack), axis=0)
     out = {
-        f"p_exceed_{t:g}{unit}": np.where(count > 0, np.sum(stack > t, axis=0) / np.maximum(count, 1), np.nan)
+        exceedance_name(t, unit, quantity): np.where(
+            count > 0, np.sum(stack > t, axis=0) / np.maximum(count, 1), np.nan
+        )
         for t in thresholds
     }
     with warnings.catch_warnings():
@@ -80,12 +90,7 @@ class PeakMaps:
         thresholds = (self.thresholds_m, self.speed_thresholds_m_s, self.pressure_thresholds_pa)
         out: dict[str, np.ndarray] = {}
         for k, ((name, _, unit), ts) in enumerate(zip(PEAKS, thresholds)):
-            layers = exceedance_maps(list(stack[:, k]), ts, unit)
-            probs = {
-                (key if name == "thickness" else key.replace("p_exceed_", f"p_exceed_{name}_")): v
-                for key, v in layers.items()
-                if key.startswith("p_exceed_")
-            }
-            stats = {f"peak_{name}_{s}_{unit}": layers[f"{s}_{unit}"] for s in ("mean", "p05", "p95")}
-            out |= probs | stats
+            layers = exceedance_maps(list(stack[:, k]), ts, unit, "" if name == "thickness" else name)
+            stats = {f"peak_{name}_{s}_{unit}": layers.pop(f"{s}_{unit}") for s in ("mean", "p05", "p95")}
+            out |= layers | stats
         return out

@@ -69,6 +69,7 @@ from .maps import (
     DEFAULT_THRESHOLDS_M,
     MapReducer,
     PeakMaps,
+    exceedance_name,
 )
 from .sobol import saltelli_design, sobol_indices
 
@@ -344,9 +345,9 @@ TOP_KEYS = ("case", "plugins", "sampling", "fixed", "parameters", "maps", "measu
 
 # the [maps] keys: the default of each, what its values are, the file name's unit (maps.exceedance_maps)
 MAP_THRESHOLDS = {
-    "thresholds_m": (DEFAULT_THRESHOLDS_M, "thicknesses > 0 m", "m", "p_exceed_{}m"),
-    "speed_thresholds_m_s": (DEFAULT_SPEED_THRESHOLDS_M_S, "speeds > 0 m/s", "m/s", "p_exceed_speed_{}m_s"),
-    "pressure_thresholds_pa": (DEFAULT_PRESSURE_THRESHOLDS_PA, "pressures > 0 Pa", "Pa", "p_exceed_pressure_{}pa"),
+    "thresholds_m": (DEFAULT_THRESHOLDS_M, "thicknesses > 0 m", "m", ("m", "")),
+    "speed_thresholds_m_s": (DEFAULT_SPEED_THRESHOLDS_M_S, "speeds > 0 m/s", "m/s", ("m_s", "speed")),
+    "pressure_thresholds_pa": (DEFAULT_PRESSURE_THRESHOLDS_PA, "pressures > 0 Pa", "Pa", ("pa", "pressure")),
 }
 
 
@@ -366,7 +367,7 @@ def _thresholds(table: Any, case: Case) -> dict[str, tuple[float, ...]]:
     return {k: _threshold_list(table.get(k, list(v[0])), k, *v[1:]) for k, v in MAP_THRESHOLDS.items()}
 
 
-def _threshold_list(values: Any, key: str, what: str, unit: str, file_name: str) -> tuple[float, ...]:
+def _threshold_list(values: Any, key: str, what: str, unit: str, naming: tuple[str, str]) -> tuple[float, ...]:
     """One [maps] key's thresholds: a non-empty array of numbers > 0, sorted, no two printing alike in file names."""
     field_name = f"sweep.maps.{key}"
     if not isinstance(values, list) or not values:
@@ -378,7 +379,7 @@ def _threshold_list(values: Any, key: str, what: str, unit: str, file_name: str)
         if f"{a:g}" == f"{b:g}":
             raise CaseError(
                 field_name,
-                f"{a!r} and {b!r} would both be written as {file_name.format(f'{a:g}')}: give distinct values",
+                f"{a!r} and {b!r} would both be written as {exceedance_name(a, *naming)}: give distinct values",
             )
     return tuple(out)
 
