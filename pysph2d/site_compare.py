@@ -369,11 +369,10 @@ class SiteFit:
     @property
     def edge(self) -> str:
         """ "lower" or "upper" when the fitted value lies at that end of its searched range (within the search's
-        own tolerance, 1e-3 of the range): the best value may lie beyond it; "" inside."""
-        tol = 1e-3 * (self.upper - self.lower)
-        if self.value - self.lower <= tol:
-            return "lower"
-        return "upper" if self.upper - self.value <= tol else ""
+        own tolerance, SEARCH_TOL of the range): the best value may lie beyond it; "" inside."""
+        from .diagnose.evidence import range_end
+
+        return range_end(self.value, self.lower, self.upper, SEARCH_TOL) if self.upper > self.lower else ""
 
     def edge_note(self, what: str) -> str:
         """A clause for the verdict's reason when the fit lies at an end of its range, else ""."""
@@ -426,6 +425,7 @@ class SiteDiagnosis:
         }
 
 
+SEARCH_TOL = 1e-3  # _fit_1d's tolerance, of the searched range; a fit this close to an end sits at it
 SITE_MIN_TERMS = 3  # the yield stress and a candidate's parameter fitted, one degree of freedom left
 
 
@@ -444,7 +444,7 @@ def _fit_1d(evaluate: Any, lower: float, upper: float, budget: int) -> tuple[flo
             ),
             bounds=(lo, hi),
             method="bounded",
-            options={"maxiter": budget - 5, "xatol": 1e-3 * (upper - lower)},
+            options={"maxiter": budget - 5, "xatol": SEARCH_TOL * (upper - lower)},
         )
     best = min(comps, key=lambda v: comps[v].chi2)
     return best, comps[best]

@@ -344,10 +344,20 @@ def search_edge(fit: Fit, params: Sequence[Param]) -> list[dict[str, float | str
         value = fit.params.get(p.name)
         if value is None or not p.upper > p.lower:
             continue
-        for bound in (p.lower, p.upper):
-            if bound != p.off and abs(value - bound) <= EDGE_FRACTION * (p.upper - p.lower):
-                out.append({"param": p.name, "value": value, "bound": bound, "lower": p.lower, "upper": p.upper})
+        end = range_end(value, p.lower, p.upper, EDGE_FRACTION)
+        bound = p.lower if end == "lower" else p.upper
+        if end and bound != p.off:
+            out.append({"param": p.name, "value": value, "bound": bound, "lower": p.lower, "upper": p.upper})
     return out
+
+
+def range_end(value: float, lower: float, upper: float, fraction: float) -> str:
+    """ "lower" or "upper" when value lies within fraction x (upper - lower) of that end of its searched range,
+    else "": a fit there may want a value beyond it (the flume's search_edge, the site's SiteFit.edge)."""
+    tol = fraction * (upper - lower)
+    if abs(value - lower) <= tol:
+        return "lower"
+    return "upper" if abs(upper - value) <= tol else ""
 
 
 def edge_sentence(effect: str, edges: Sequence[Mapping[str, Any]]) -> str:
