@@ -87,6 +87,9 @@ def _trial_task(arg: tuple[str, dict[str, bytes], FitSettings]) -> dict[str, Any
         "drop_effective": best.get("delta_chi2_effective"),
         "roughness_allowance": best.get("roughness_allowance"),
         "noise_level": out["thresholds"].get("noise_q1"),
+        "lrt_threshold": out["thresholds"].get("lrt_q1"),
+        # each observable's correlation and chi2 terms (theory.md 5.4 (i)): the rules not adopted, read from here
+        "per_observable": out["info"].get("per_observable"),
         "wall_time_s": out["wall_time_s"],
     }
 

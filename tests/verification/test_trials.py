@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from pysph2d.verification.trials import expected_verdict, main, table
 
 
@@ -77,6 +79,10 @@ def test_trials_run_as_ensemble_tasks_with_a_failed_diagnosis_kept(monkeypatch, 
     assert [r["set"] for r in rows] == ["broken_trial1", "hidden_coulomb_friction_trial1"]
     assert "error" in rows[0] and "measurements" in rows[0]["error"] and not rows[0]["right"]
     assert rows[1]["expected"] == "coulomb_friction" and rows[1]["misfit_before"] > 0
+    # the per-observable record comes along, its chi2 terms summing to the base's misfit
+    record = rows[1]["per_observable"]
+    assert record["chi2_base_sum"] == pytest.approx(rows[1]["misfit_before"], rel=1e-9)
+    assert set(record["observables"]) == {"tip", "width", "deposit"}
     text = trials.table(rows)
     assert "| broken_trial1 | | | error: " in text and text.count("\n|") == 1 + 1 + 2
 
