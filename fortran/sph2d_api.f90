@@ -89,6 +89,25 @@ subroutine thickness_on_grid(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx
   call box_to_thickness(gnx, gny, gx, gy, 1, gnx, 1, gny, nx, ny, x0, y0, dx, dy, zx, zy, hgrid)
 end subroutine thickness_on_grid
 
+!> The hazard maps' three fields on the grid gx x gy in one kernel pass: the bed-normal thickness
+!> (thickness_on_grid's), the vertical depth (depth_on_grid's) and the depth sum with the weights vs
+!> in place of the volumes (depth_on_grid's with volume vs), each equal to those bit for bit.
+subroutine map_fields_on_grid(n, x, y, vol, vs, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, &
+                              nx, ny, x0, y0, dx, dy, zx, zy, thick, depth, flux)
+  use, intrinsic :: iso_c_binding, only: c_double, c_int
+  use sph2d_depth, only: depth_pair_grid, box_to_thickness
+  implicit none
+  !f2py threadsafe
+  integer(c_int), intent(in) :: n, kernel_id, gnx, gny, nx, ny
+  real(c_double), intent(in) :: x(n), y(n), vol(n), vs(n), rad(n), gx(gnx), gy(gny), gdx, gdy
+  real(c_double), intent(in) :: x0, y0, dx, dy, zx(nx * ny), zy(nx * ny)
+  real(c_double), intent(out) :: thick(gnx * gny), depth(gnx * gny), flux(gnx * gny)
+  if (gnx < 1 .or. gny < 1) return     ! no grid point (gx(1), gy(1) would be read out of bounds)
+  call depth_pair_grid(n, x, y, vol, vs, rad, kernel_id, gx(1), gy(1), gdx, gdy, gnx, gny, depth, flux)
+  thick = depth
+  call box_to_thickness(gnx, gny, gx, gy, 1, gnx, 1, gny, nx, ny, x0, y0, dx, dy, zx, zy, thick)
+end subroutine map_fields_on_grid
+
 !> Rows c1..c2 (1-based) of thickness_on_grid's field, equal to them bit for bit (the same sums
 !> in the same order), flattened a + (c - c1) gnx: a profile without the whole field.
 subroutine thickness_on_rows(n, x, y, vol, rad, kernel_id, gnx, gny, gx, gy, gdx, gdy, c1, c2, &

@@ -13,7 +13,8 @@ module sph2d_depth
   use sph2d_terrain, only: terrain_cos
   implicit none
   private
-  public :: depth_grid, depth_box, box_to_thickness, wet_extent, depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
+  public :: depth_grid, depth_pair_grid, depth_box, box_to_thickness, &
+             wet_extent, depth_omega_sorted, radius_depth_omega_sorted, radius_clipped
 
 contains
 
@@ -620,6 +621,73 @@ contains
       end do
     end do
   end subroutine depth_box
+
+  !! depth_grid's sum with the volumes vol and, in the same pass, with the weights vs (the numerator
+  !! of a depth-weighted mean, as the hazard maps' speed): each equal bit for bit to depth_grid's with
+  !! vol and with vs (the same terms in the same order: kernel_w's arithmetic, written out here without
+  !! a branch so that the row loop vectorises), at one kernel evaluation per point.
+  subroutine depth_pair_grid(n, x, y, vol, vs, rad, kernel_id, gx0, gy0, gdx, gdy, gnx, gny, hgrid, fgrid)
+    integer(ip), intent(in) :: n, kernel_id, gnx, gny
+    real(dp), intent(in) :: x(n), y(n), vol(n), vs(n), rad(n), gx0, gy0, gdx, gdy
+    real(dp), intent(out) :: hgrid(gnx * gny), fgrid(gnx * gny)
+    integer(ip) :: j, c, k, alo, ahi, clo, chi
+    real(dp) :: dy, sigma
+    hgrid = 0.0_dp
+    fgrid = 0.0_dp
+    do j = 1, n
+      call axis_reach(x(j), rad(j), gx0, gdx, gnx, alo, ahi)
+      call axis_reach(y(j), rad(j), gy0, gdy, gny, clo, chi)
+      sigma = kernel_w(kernel_id, 0.0_dp, rad(j))     ! W(0) = the kernel's c / R^2, exactly
+      do c = clo, chi
+        dy = gy0 + real(c - 1, dp) * gdy - y(j)
+        k = (c - 1) * gnx
+        if (kernel_id == kernel_wendland) then
+          call wendland_row(alo, ahi, gx0, gdx, x(j), dy, rad(j), sigma, vol(j), vs(j), hgrid(k + 1:k + gnx), &
+                            fgrid(k + 1:k + gnx))
+        else
+          call cubic_row(alo, ahi, gx0, gdx, x(j), dy, rad(j), sigma, vol(j), vs(j), hgrid(k + 1:k + gnx), &
+                         fgrid(k + 1:k + gnx))
+        end if
+      end do
+    end do
+  end subroutine depth_pair_grid
+
+  !! One grid row's points alo..ahi of depth_pair_grid for one particle, Wendland C2 (kernel_w's terms).
+  pure subroutine wendland_row(alo, ahi, gx0, gdx, xj, dy, rj, sigma, vj, sj, h, f)
+    integer(ip), intent(in) :: alo, ahi
+    real(dp), intent(in) :: gx0, gdx, xj, dy, rj, sigma, vj, sj
+    real(dp), intent(inout) :: h(:), f(:)
+    integer(ip) :: a
+    real(dp) :: dx, r2, q, w
+    do a = alo, ahi
+      dx = gx0 + real(a - 1, dp) * gdx - xj
+      r2 = dx * dx + dy * dy
+      q = sqrt(r2) / rj
+      w = merge(sigma * (1.0_dp - q)**4 * (1.0_dp + 4.0_dp * q), 0.0_dp, r2 < rj * rj .and. q < 1.0_dp)
+      h(a) = h(a) + vj * w
+      f(a) = f(a) + sj * w
+    end do
+  end subroutine wendland_row
+
+  !! One grid row's points alo..ahi of depth_pair_grid for one particle, cubic spline (kernel_w's terms).
+  pure subroutine cubic_row(alo, ahi, gx0, gdx, xj, dy, rj, sigma, vj, sj, h, f)
+    integer(ip), intent(in) :: alo, ahi
+    real(dp), intent(in) :: gx0, gdx, xj, dy, rj, sigma, vj, sj
+    real(dp), intent(inout) :: h(:), f(:)
+    integer(ip) :: a
+    real(dp) :: dx, r2, q, w
+    do a = alo, ahi
+      dx = gx0 + real(a - 1, dp) * gdx - xj
+      r2 = dx * dx + dy * dy
+      q = sqrt(r2) / rj
+      w = merge(sigma * (1.0_dp - 6.0_dp * q * q + 6.0_dp * q * q * q), sigma * 2.0_dp * (1.0_dp - q)**3, &
+                q < 0.5_dp)
+      w = merge(w, 0.0_dp, r2 < rj * rj .and. q < 1.0_dp)
+      h(a) = h(a) + vj * w
+      f(a) = f(a) + sj * w
+    end do
+  end subroutine cubic_row
+
 
   !! Bed-normal thickness from the vertical depth on the box [a1, a2] x [c1, c2] of the grid
   !! gx x gy, in place: times cos(theta) of the DEM where there is mass and the point lies on

@@ -643,6 +643,38 @@ def thickness_on_grid(
     return h.reshape(grid.gy.size, grid.gx.size)
 
 
+@dataclass(frozen=True)
+class MapFields:
+    """The hazard maps' fields on a grid, each (len(gy), len(gx)): bed-normal thickness, vertical depth and
+    the depth sum weighted by a per-particle value (map_fields_on_grid)."""
+
+    thickness_m: np.ndarray
+    depth_m: np.ndarray
+    weighted_m: np.ndarray
+
+
+def map_fields_on_grid(
+    *,
+    x: np.ndarray,
+    y: np.ndarray,
+    volume: np.ndarray,
+    weight: np.ndarray,
+    radius: np.ndarray,
+    kernel: str,
+    grid: GridAxes,
+    dem: Dem,
+) -> MapFields:
+    """thickness_on_grid, depth_on_grid and depth_on_grid with volume * weight, equal to them bit for bit,
+    from one kernel evaluation per grid point and particle instead of three (the maps sampled every step)."""
+    kid = _particles("map_fields_on_grid", x, y, volume, radius, kernel)
+    _one_length("map_fields_on_grid", x=x, weight=weight)
+    _note_team(x.size)
+    vs = volume * weight
+    out = _core.map_fields_on_grid(x, y, volume, vs, radius, kid, grid.gx, grid.gy, grid.dx, grid.dy, *_slopes(dem))
+    shape = (grid.gy.size, grid.gx.size)
+    return MapFields(*(f.reshape(shape) for f in out))
+
+
 def thickness_on_rows(
     *,
     x: np.ndarray,

@@ -85,15 +85,13 @@ def fields_at(
         terrain.x0 + terrain.dx * np.arange(cols.start, cols.stop),
         terrain.y0 + terrain.dy * np.arange(rows.start, rows.stop),
     )
-    h = core.thickness_on_grid(x=x, y=y, volume=vol, radius=rad, kernel=kernel, grid=axes, dem=terrain.dem)
-    s = terrain.sample(x, y)
-    u, v = snap["u_m_s"][keep], snap["v_m_s"][keep]
-    speed = speed_along_bed(s, u, v)
-    depth = core.depth_on_grid(x=x, y=y, volume=vol, radius=rad, kernel=kernel, grid=axes)
-    flux = core.depth_on_grid(x=x, y=y, volume=vol * speed, radius=rad, kernel=kernel, grid=axes)
+    speed = speed_along_bed(terrain.sample(x, y), snap["u_m_s"][keep], snap["v_m_s"][keep])
+    f = core.map_fields_on_grid(
+        x=x, y=y, volume=vol, weight=speed, radius=rad, kernel=kernel, grid=axes, dem=terrain.dem
+    )  # fmt: skip
     with np.errstate(invalid="ignore", divide="ignore"):
-        vbar = np.where(depth > 0, flux / depth, 0.0)
-    return (rows, cols), h, vbar
+        vbar = np.where(f.depth_m > 0, f.weighted_m / f.depth_m, 0.0)
+    return (rows, cols), f.thickness_m, vbar
 
 
 class PeakRecorder:
@@ -105,6 +103,7 @@ class PeakRecorder:
         self.terrain, self.case = terrain, case
         self.peak_h, self.peak_v, self.peak_p, self.last_h = (np.zeros(shape) for _ in range(4))
         self.arrival = np.full(shape, np.nan)
+        self.last_window: tuple[slice, slice] = (slice(0, 0), slice(0, 0))  # where last_h was written
 
     def update(self, sim: Simulation) -> None:
         """Fold the current state of the run into the maps."""
@@ -119,16 +118,20 @@ class PeakRecorder:
 
 
 def _fold(acc: PeakRecorder, window: tuple[slice, slice], h: np.ndarray, v: np.ndarray, t_s: float) -> None:
-    """Fold one state's thickness h and speed v on a window into the peaks, arrival and last thickness."""
+    """Fold one state's thickness h and speed v on a window into the peaks, arrival and last thickness, in
+    place on the window's views (after every step: the whole grid is touched only to clear the last window)."""
     case = acc.case
     wet = h > case.output.thickness_threshold_m
     rho = case.material.density_kg_m3
-    acc.peak_h[window] = np.maximum(acc.peak_h[window], h)
-    acc.peak_v[window] = np.maximum(acc.peak_v[window], np.where(wet, v, 0.0))
-    acc.peak_p[window] = np.maximum(acc.peak_p[window], np.where(wet, rho * v * v, 0.0))
-    acc.arrival[window] = np.where(wet & np.isnan(acc.arrival[window]), t_s, acc.arrival[window])
-    acc.last_h[:] = 0.0
+    v_wet = np.where(wet, v, 0.0)
+    np.maximum(acc.peak_h[window], h, out=acc.peak_h[window])
+    np.maximum(acc.peak_v[window], v_wet, out=acc.peak_v[window])
+    np.maximum(acc.peak_p[window], rho * v_wet * v_wet, out=acc.peak_p[window])
+    arrival = acc.arrival[window]
+    arrival[wet & np.isnan(arrival)] = t_s
+    acc.last_h[acc.last_window] = 0.0
     acc.last_h[window] = h
+    acc.last_window = window
 
 
 def _finish(

@@ -204,3 +204,26 @@ def test_the_core_refuses_arguments_it_cannot_take(call, says):
     the core returned NaN (kernel_values), inf (basal_stress at h = 0), 1e61 (hb_n = 0) or a KeyError."""
     with pytest.raises(ValueError, match=says):
         call()
+
+
+@pytest.mark.parametrize("kernel", ["cubic_spline", "wendland_c2"])
+def test_the_maps_fields_are_the_three_grid_sums_bit_for_bit(kernel):
+    """map_fields_on_grid (one kernel pass, its rows written out branch-free so that they vectorise) gives
+    thickness_on_grid's, depth_on_grid's and depth_on_grid's with volume * weight fields to the last bit:
+    on a curved DEM, with particles of unequal radius, some beyond the DEM's edge and the grid's."""
+    from pysph2d.terrain import from_arrays
+
+    rng = np.random.default_rng(7)
+    xs, ys = np.linspace(0.0, 1.0, 21), np.linspace(0.0, 0.6, 13)
+    mx, my = np.meshgrid(xs, ys)
+    dem = from_arrays(xs, ys, 0.6 * (1.0 - mx) ** 2 + 0.2 * my * mx).dem
+    n = 300
+    x, y = rng.uniform(-0.1, 1.1, n), rng.uniform(-0.1, 0.7, n)
+    vol, rad, weight = rng.uniform(1e-6, 1e-5, n), rng.uniform(0.02, 0.12, n), rng.uniform(0.0, 3.0, n)
+    grid = core.GridAxes(-0.05 + 0.013 * np.arange(85), -0.02 + 0.011 * np.arange(60))
+    common = dict(x=x, y=y, radius=rad, kernel=kernel, grid=grid)
+    f = core.map_fields_on_grid(volume=vol, weight=weight, dem=dem, **common)
+    assert f.thickness_m.shape == (60, 85) and f.depth_m.max() > 0.0
+    assert np.array_equal(f.thickness_m, core.thickness_on_grid(volume=vol, dem=dem, **common))
+    assert np.array_equal(f.depth_m, core.depth_on_grid(volume=vol, **common))
+    assert np.array_equal(f.weighted_m, core.depth_on_grid(volume=vol * weight, **common))

@@ -43,8 +43,8 @@ def test_a_column_at_rest_in_a_zero_step_holds_zero_stress():
 
 @pytest.mark.parametrize("empty", ["x", "y"])
 def test_the_thickness_routines_on_a_grid_without_points_read_nothing(empty):
-    """gx or gy empty: thickness_on_grid, thickness_on_rows and thickness_wet_extent read gx(1), gy(1)
-    out of bounds (the checking build stops: 'Index 1 ... above upper bound of 0'); now an empty field,
+    """gx or gy empty: thickness_on_grid, map_fields_on_grid, thickness_on_rows and thickness_wet_extent read
+    gx(1), gy(1) out of bounds (the checking build stops: 'Index 1 ... above upper bound of 0'); now an empty field,
     zero rows and nothing wet."""
     raw = core._core
     p, axis = np.array([0.5]), np.linspace(0.0, 1.0, 5)
@@ -53,6 +53,8 @@ def test_the_thickness_routines_on_a_grid_without_points_read_nothing(empty):
     args = (p, p, 1e-3 * p / p, 0.3 * p / p, 1, gx, gy, 0.25, 0.25)
     dem = (3, 3, 0.0, 0.0, 0.5, 0.5, z, z)
     assert raw.thickness_on_grid(*args, *dem).size == 0
+    p_args = (p, p, 1e-3 * p / p, p / p, 0.3 * p / p, 1, gx, gy, 0.25, 0.25)  # map_fields_on_grid: the weights too
+    assert all(f.size == 0 for f in raw.map_fields_on_grid(*p_args, *dem))
     assert raw.thickness_wet_extent(*args, *dem, 1e-6) == (0, 0, 0)
     if empty == "y":  # rows 1..1 of a grid without rows: zeros
         assert np.all(raw.thickness_on_rows(*args, 1, 1, *dem) == 0.0)
