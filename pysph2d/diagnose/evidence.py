@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -51,9 +51,25 @@ class Thresholds:
     correlation_factor: float = 1.0
     candidates_tried: int = 1
     objective_noise: float = 0.0
+    # each observable's own n_eff/n, where a drop is counted with them (effective_drop); empty: the pooled one
+    observable_factors: Mapping[str, float] = field(default_factory=dict)
 
     def with_objective_noise(self, sigma: float) -> Thresholds:
         return replace(self, objective_noise=sigma)
+
+    def with_observable_factors(self, factors: Mapping[str, float]) -> Thresholds:
+        return replace(self, observable_factors=dict(factors))
+
+    def factors(self, kinds: Sequence[str]) -> dict[str, float]:
+        """The n_eff/n a change in each observable's chi2 counts with: its own, or the pooled one."""
+        return {k: self.observable_factors.get(k, self.correlation_factor) for k in kinds}
+
+    def factor_text(self) -> str:
+        """How the decision's sentences name the factor a drop was counted with."""
+        if not self.observable_factors:
+            return f"n_eff/n = {self.correlation_factor:.2f}"
+        own = ", ".join(f"{k} {f:.2f}" for k, f in self.observable_factors.items())
+        return f"each observable's own n_eff/n ({own})"
 
     def to_json(self) -> dict[str, float]:
         """The flat form of the diagnosis JSON (noise_q1, lrt_q1, ...)."""
@@ -63,6 +79,8 @@ class Thresholds:
             "candidates_tried": self.candidates_tried,
             "objective_noise": self.objective_noise,
         }
+        for k, f in self.observable_factors.items():
+            out[f"observable_factor_{k}"] = f
         for q in sorted(self.noise):
             out[f"noise_q{q}"] = self.noise[q]
             out[f"lrt_q{q}"] = self.lrt[q]
@@ -100,11 +118,13 @@ def correlation_factor(mset: MeasurementSet, run: ModelRun | None, t0_s: float, 
     as the model's own discretisation error, carries fewer independent points than it has samples."""
     if run is None or run.failed:
         return 1.0
-    rho = residual_correlations(mset, run, t0_s, sigma_num)
-    n_eff = 0.0
-    for obs in mset.observables:
-        n_eff += obs.n * (1 - rho[obs.kind]) / (1 + rho[obs.kind])
-    return n_eff / mset.n_points
+    factors = observable_factors(residual_correlations(mset, run, t0_s, sigma_num))
+    return sum(obs.n * factors[obs.kind] for obs in mset.observables) / mset.n_points
+
+
+def observable_factors(rho: Mapping[str, float]) -> dict[str, float]:
+    """Each observable's n_eff/n = (1 - rho) / (1 + rho) from its residuals' lag-1 correlation."""
+    return {k: (1 - r) / (1 + r) for k, r in rho.items()}
 
 
 def residual_correlations(mset: MeasurementSet, run: ModelRun, t0_s: float, sigma_num: SigmaMap) -> dict[str, float]:
@@ -127,19 +147,19 @@ def per_observable(mset: MeasurementSet, base: Fit, best: Fit | None, sigma_num:
     if base.run is None or base.run.failed:
         return {}
     rho = residual_correlations(mset, base.run, base.t0_s, sigma_num)
+    factor = observable_factors(rho)
     cb = chi2_terms(base.run, mset, base.t0_s, sigma_num)
     cc = chi2_terms(best.run, mset, best.t0_s, sigma_num) if best and best.run and not best.run.failed else {}
     obs_out = {
         o.kind: {
             "n": o.n,
             "rho_base": rho[o.kind],
-            "n_eff_over_n": (1 - rho[o.kind]) / (1 + rho[o.kind]),  # as factor below
+            "n_eff_over_n": factor[o.kind],
             "chi2_base": cb[o.kind],
             "chi2_best": cc.get(o.kind),
         }
         for o in mset.observables
     }
-    factor = {k: (1 - r) / (1 + r) for k, r in rho.items()}
     own = sum(factor[k] * (cb[k] - cc[k]) for k in cb) if cc else None
     return {
         "observables": obs_out,
@@ -202,10 +222,9 @@ def evidence(base: Fit, cand: Fit, n: int, th: Thresholds) -> dict[str, Any]:
     (roughness_allowance: both fits are minima of a jittering function); and whether the misfit
     after is at the noise level."""
     q = len(cand.params)
-    f = th.correlation_factor
-    n_eff = max(f * n, 2.0)
+    n_eff = max(th.correlation_factor * n, 2.0)  # sum_o n_o f_o: the same for the pooled and the own factors
     drop = base.chi2 - cand.chi2
-    drop_eff = f * drop
+    drop_eff = effective_drop(base, cand, th)
     dbic_eff = drop_eff - q * math.log(n_eff)
     rough = roughness_allowance(th.objective_noise, base.evaluations, cand.evaluations)
     significant = bool(drop_eff > th.lrt[q] and dbic_eff > 0 and drop > rough)
@@ -219,6 +238,14 @@ def evidence(base: Fit, cand: Fit, n: int, th: Thresholds) -> dict[str, Any]:
     }
 
 
+def effective_drop(base: Fit, cand: Fit, th: Thresholds) -> float:
+    """The candidate's chi2 drop counted with n_eff/n: each observable's term with its own factor where the
+    thresholds hold them (theory.md 5.4 (i)), else the whole drop with the pooled one."""
+    if not th.observable_factors or not math.isfinite(cand.chi2):
+        return th.correlation_factor * (base.chi2 - cand.chi2)
+    return sum(f * (base.chi2_terms[k] - cand.chi2_terms[k]) for k, f in th.observable_factors.items())
+
+
 def observable_chi2(mset: MeasurementSet, fit: Fit, sigma_num: SigmaMap) -> dict[str, float]:
     """Per observable, the fit's chi2 with the measurement and lattice sigma only, at its own time origin
     (compare's chi2/n times n): diagonal, without the limit's GCI profile (whose amplitude each fit sets for
@@ -229,11 +256,14 @@ def observable_chi2(mset: MeasurementSet, fit: Fit, sigma_num: SigmaMap) -> dict
     return {m.kind: m.chi2_per_n * m.n for m in mets}
 
 
-def worsened(mset: MeasurementSet, base: Fit, best: Fit, sigma_num: SigmaMap, factor: float) -> dict[str, float]:
+def worsened(
+    mset: MeasurementSet, base: Fit, best: Fit, sigma_num: SigmaMap, factors: Mapping[str, float]
+) -> dict[str, float]:
     """Per observable, how much more misfit the candidate leaves than the base (observable_chi2), counted
-    with n_eff/n = factor like a drop (theory.md 5.4 (v)): negative where it fits better."""
+    with that observable's n_eff/n (factors: Thresholds.factors) like a drop (theory.md 5.4 (v)): negative
+    where it fits better."""
     b, c = observable_chi2(mset, base, sigma_num), observable_chi2(mset, best, sigma_num)
-    return {k: factor * (c[k] - b[k]) for k in b if k in c}
+    return {k: factors[k] * (c[k] - b[k]) for k in b if k in c}
 
 
 def trade(worse: Mapping[str, float] | None, lrt: float) -> tuple[str, float] | None:
@@ -294,7 +324,7 @@ def decide(
         return best.effect, (
             f"adding {best.effect} lowers chi2 from {base.chi2:.1f} to {best.chi2:.1f} (noise level "
             f"{th.noise[q]:.1f}); the drop counts as {ev['delta_chi2_effective']:.1f} with "
-            f"n_eff/n = {th.correlation_factor:.2f} (threshold {th.lrt[q]:.1f}), "
+            f"{th.factor_text()} (threshold {th.lrt[q]:.1f}), "
             f"BIC falls by {ev['delta_bic_effective']:.1f} and the drop beats the misfit's "
             f"roughness allowance {ev['roughness_allowance']:.1f}" + tie + caution
         )
@@ -305,8 +335,8 @@ def decide(
         )
     return None, (
         f"{state}; no candidate reduces the misfit significantly (best {best.effect}: drop "
-        f"{base.chi2 - best.chi2:.1f}, effective {ev['delta_chi2_effective']:.1f} with n_eff/n = "
-        f"{th.correlation_factor:.2f}, thresholds {th.lrt[q]:.1f} effective and "
+        f"{base.chi2 - best.chi2:.1f}, effective {ev['delta_chi2_effective']:.1f} with "
+        f"{th.factor_text()}, thresholds {th.lrt[q]:.1f} effective and "
         f"{ev['roughness_allowance']:.1f} for the misfit's roughness)"
         + ("" if at_noise else ": no candidate explains it")
     )

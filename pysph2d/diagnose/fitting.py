@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -42,6 +42,9 @@ class Fit:
     evaluations: int
     run: ModelRun | None = None
     chi2_sd: float = 0.0  # a judged fit's lattice noise in chi2 (judged_chi2_sd); 0 where not judged
+    # chi2's term of each observable (compare.chi2_terms, summing to chi2), where the decision counts a drop
+    # with each observable's own n_eff/n (settings.drop_factors = "own"); empty otherwise
+    chi2_terms: dict[str, float] = field(default_factory=dict)
 
     def criterion(self, n: int) -> float:
         """BIC = chi2 + p ln n (p: base parameters plus the effect's)."""

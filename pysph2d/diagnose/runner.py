@@ -8,7 +8,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from ..compare import LATTICE_FACTORS, ModelRun, model_case
+from ..compare import LATTICE_FACTORS, ModelRun, chi2_terms, model_case
 from ..convergence import Limit
 from ..core import single_thread
 from ..effects import DEFAULT_CANDIDATES, REGISTRY, load_plugin
@@ -20,7 +20,9 @@ from .evidence import (
     decide,
     edge_sentence,
     numerical_dominance,
+    observable_factors,
     per_observable,
+    residual_correlations,
     search_edge,
     thresholds,
     worsened,
@@ -51,7 +53,7 @@ from .numerical import (
 )
 from .pool import open_pool, run_tasks, worker_set
 from .report import Diagnosis, metrics
-from .settings import DEFAULT_SETTINGS, FitSettings, num_or_none
+from .settings import DEFAULT_SETTINGS, DROP_FACTORS, FitSettings, SigmaMap, num_or_none
 
 
 def _refine_task(args: tuple) -> dict[str, Any]:
@@ -171,6 +173,20 @@ def check_points(mset: MeasurementSet, names: Sequence[str]) -> None:
         )
 
 
+def own_drop_factors(
+    mset: MeasurementSet, base: Fit, fits: Sequence[Fit], sigma_num: SigmaMap, th: Thresholds
+) -> Thresholds:
+    """The thresholds with each observable's own n_eff/n (from the base residuals' correlations), and the chi2
+    terms of the base and of each candidate with a run, which effective_drop counts with them (theory.md
+    5.4 (i)); a base without a run keeps the pooled factor."""
+    if base.run is None or base.run.failed:
+        return th
+    for f in (base, *fits):
+        if f.run is not None and not f.run.failed:
+            f.chi2_terms = chi2_terms(f.run, mset, f.t0_s, sigma_num)
+    return th.with_observable_factors(observable_factors(residual_correlations(mset, base.run, base.t0_s, sigma_num)))
+
+
 def _fit_task(args: tuple) -> dict[str, Any]:
     """Worker: the base fit (effect None) or one candidate's fit (its own process, one thread)."""
     path, plugins, effect, num, settings = args
@@ -203,6 +219,10 @@ def diagnose(
             raise CaseError(f"settings.{name}", f"evaluation budgets must be >= 1, got {getattr(settings, name)}")
     if not settings.particle_spacing_m > 0:
         raise CaseError("settings.particle_spacing_m", f"must be a spacing > 0 m, got {settings.particle_spacing_m}")
+    if settings.drop_factors not in DROP_FACTORS:
+        raise CaseError(
+            "settings.drop_factors", f"must be one of {', '.join(DROP_FACTORS)}, got {settings.drop_factors!r}"
+        )
     for name in ("ensemble", "finest_ensemble", "judge_ensemble"):
         if not 1 <= getattr(settings, name) <= len(LATTICE_FACTORS):
             raise CaseError(f"settings.{name}", f"lattices must lie in [1, {len(LATTICE_FACTORS)}]")
@@ -263,7 +283,9 @@ def diagnose(
     correlation = correlation_factor(mset, base.run, base.t0_s, sigma_num)
     th = decision_thresholds(n, fits, first_stage, correlation, base_parameters(mset))
     th = th.with_objective_noise(noise)
-    worse = worsened(mset, base, fits[0], sigma_num, th.correlation_factor) if fits else {}
+    if settings.drop_factors == "own":
+        th = own_drop_factors(mset, base, fits, sigma_num, th)
+    worse = worsened(mset, base, fits[0], sigma_num, th.factors([o.kind for o in mset.observables])) if fits else {}
     verdict, reason = decide(base, fits, n, th, worse, judged=judged_here)
     diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
     diag.base_metrics = metrics(mset, base, sigma_num)

@@ -38,11 +38,16 @@ class FitSettings:
     # symmetric about 1, so the spacing's first-order error averages out); with three, the judged chi2 of one
     # point jumped by up to 56 between points 2.5 ms of gate opening time apart (docs/continuum.md section 12)
     judge_ensemble: int = 5
+    # how a drop in chi2 is counted against its threshold (theory.md 5.4 (i)): "pooled", times one n_eff/n of
+    # all the base residuals; "own", each observable's term times that observable's own n_eff/n (one pooled
+    # factor over-counts a drop that lies in one strongly correlated observable)
+    drop_factors: str = "pooled"
     # where the runs execute: None for `workers` local processes, else a Dask scheduler address
     # ("local": a LocalCluster of `workers` processes started by the diagnosis); pysph2d.ensembles
     scheduler: str | None = None
 
 
+DROP_FACTORS = ("pooled", "own")
 DEFAULT_SETTINGS = FitSettings()
 # `--quick`, the tests, the quick report
 QUICK_SETTINGS = FitSettings(

@@ -97,7 +97,10 @@ def test_the_rise_of_an_observable_is_its_diagonal_chi2_change():
     base, cand = fit(None, 0.006, 0.0), fit("a", 0.0, 0.003)
     assert observable_chi2(mset, base, {}) == pytest.approx({"tip": 4.0 * 21, "width": 0.0})
     flat = {"width:systematic": np.full((1, 21), 0.01)}  # ignored: diagonal only
-    assert worsened(mset, base, cand, flat, 0.5) == pytest.approx({"tip": -0.5 * 4 * 21, "width": 0.5 * 21})
+    factors = {"tip": 0.5, "width": 0.5}
+    assert worsened(mset, base, cand, flat, factors) == pytest.approx({"tip": -0.5 * 4 * 21, "width": 0.5 * 21})
+    own = worsened(mset, base, cand, flat, {"tip": 0.25, "width": 0.75})  # each observable's own factor
+    assert own == pytest.approx({"tip": -0.25 * 4 * 21, "width": 0.75 * 21})
 
 
 def test_a_near_tie_is_named_but_flagged():
@@ -276,3 +279,49 @@ def test_per_observable_records_each_terms_and_its_own_factor():
     assert width_rec["chi2_base"] == width_rec["chi2_best"] == pytest.approx(21.0)
     assert rec["drop_effective_own_factors"] == pytest.approx(drop_tip * (1 - rho) / (1 + rho))  # the tip's own
     assert per_observable(mset, Fit(None, {}, 1.0, 1.0, 0.0, 0.0, 1), None, {}) == {}
+
+
+def test_a_drop_in_one_correlated_observable_counts_with_that_observables_own_factor():
+    """theory.md 5.4 (i), settings.drop_factors = "own": a candidate that removes a smooth ramp from the tip
+    only (lag-1 correlation 0.857: n_eff/n 0.077) while the width's residuals are uncorrelated (n_eff/n 1)
+    drops chi2 by 28.7. One pooled factor (0.538, the mean of the two) counts that as 15.4, above the 6.6 of
+    one candidate, and names it; the tip's own factor counts it as 2.2, and nothing is named. With equal
+    factors the own count is the pooled one."""
+    from pysph2d.compare import chi2 as total_chi2
+    from pysph2d.diagnose.evidence import correlation_factor, effective_drop
+    from pysph2d.diagnose.runner import own_drop_factors
+    from pysph2d.measurements import Observable
+
+    t = np.linspace(0.0, 2.0, 21)
+    s = np.linspace(0.0, 1.0, 11)
+    tip, width = 0.5 * t, 0.3 + 0.0 * t
+    sig = np.full(21, 0.003)
+    mset = replace(
+        load_measurements(_set("control_none")),
+        observables=(Observable("tip", "tip.csv", t, tip, sig), Observable("width", "w.csv", t, width, sig)),
+    )
+    alternating = 0.003 * (-1.0) ** np.arange(21)
+    base_run = ModelRun(t, tip + 0.003 * t, width + alternating, 0 * t, s, 0 * s, 0.86)
+    best_run = ModelRun(t, tip, width + alternating, 0 * t, s, 0 * s, 0.86)
+    base = Fit(None, {}, 1.0, 1.0, 0.0, total_chi2(base_run, mset, 0.0, {}), 1, base_run)
+    best = Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, total_chi2(best_run, mset, 0.0, {}), 1, best_run)
+    n = mset.n_points
+    pooled = thresholds(n, [1], correlation_factor(mset, base_run, 0.0, {}))
+    drop = base.chi2 - best.chi2
+    assert drop == pytest.approx(28.7) and pooled.correlation_factor == pytest.approx(0.538, abs=1e-3)
+    assert decide(base, [best], n, pooled)[0] == "a"
+    own = own_drop_factors(mset, base, [best], {}, pooled)
+    assert own.observable_factors == pytest.approx({"tip": 0.0769, "width": 1.0}, abs=1e-4)
+    assert effective_drop(base, best, own) == pytest.approx(0.0769 * drop, abs=1e-3)
+    verdict, reason = decide(base, [best], n, own)
+    assert verdict is None and "each observable's own n_eff/n (tip 0.08, width 1.00)" in reason
+    even = own.with_observable_factors({"tip": 0.538, "width": 0.538})
+    assert effective_drop(base, best, replace(even, correlation_factor=0.538)) == pytest.approx(0.538 * drop)
+
+
+def test_a_drop_factor_rule_that_does_not_exist_is_refused():
+    from pysph2d.diagnose import FitSettings, diagnose
+    from pysph2d.errors import CaseError
+
+    with pytest.raises(CaseError, match="settings.drop_factors"):
+        diagnose(_set("control_none"), settings=FitSettings(drop_factors="median"))
