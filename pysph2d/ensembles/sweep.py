@@ -69,6 +69,7 @@ from .maps import (
     DEFAULT_THRESHOLDS_M,
     MapReducer,
     PeakMaps,
+    RunMap,
     exceedance_name,
 )
 from .sobol import saltelli_design, sobol_indices
@@ -421,7 +422,7 @@ class RunRow:
     # against the sweep's measurements (calibrate): chi2 with their sigma, and a flume set's fitted time origin
     chi2: float = math.nan
     t0_s: float = math.nan
-    map: Any = field(default=None, repr=False)
+    map: RunMap | None = field(default=None, repr=False)  # a DEM run's peak maps (its reducer's per_run)
 
     def observable(self, name: str) -> float:
         return getattr(self, name) if self.status == "ok" else math.nan
@@ -581,10 +582,10 @@ def previous_rows(sweep: Sweep, out: Path) -> dict[int, RunRow]:
             f"{out} holds the results of another sweep (the sweep file, the case or an input file changed); "
             f"{allowed}, or --overwrite to run this one whole",
         )
-    maps: dict[str, np.ndarray] = {}
+    maps: dict[str, RunMap] = {}
     if sweep.has_maps and (out / DONE_MAPS).is_file():
         with np.load(out / DONE_MAPS) as npz:
-            maps = {k: npz[k] for k in npz.files}
+            maps = {k: RunMap.from_arrays(npz, k) for k in npz.files if not k.endswith("_box")}
     design = sweep.design()
     rows: dict[int, RunRow] = {}
     try:
@@ -745,7 +746,10 @@ def _keep_done_maps(sweep: Sweep, rows: Sequence[RunRow], out: Path) -> None:
     if not (sweep.has_maps and any(r.status == "interrupted" for r in rows)):
         target.unlink(missing_ok=True)
         return
-    done = {str(r.index): r.map for r in rows if r.status == "ok" and r.map is not None}
+    done: dict[str, Any] = {}  # each ok run's box and values (RunMap.to_arrays)
+    for r in rows:
+        if r.status == "ok" and r.map is not None:
+            done |= r.map.to_arrays(str(r.index))
     write_atomic(target, lambda fh: np.savez(fh, **done), "--out")
 
 
@@ -766,8 +770,9 @@ def write_sweep_maps(sweep: Sweep, rows: Sequence[RunRow], out: Path) -> tuple[l
         if (out / MAPS_DIR).is_dir():  # an earlier sweep's maps (--overwrite) are not this one's
             shutil.rmtree(out / MAPS_DIR)
         return [], 0
-    layers = reducer.combine(peaks)
-    grid = terrain_grid(make_terrain(sweep.case.terrain, sweep.case.base_dir))
+    terrain = make_terrain(sweep.case.terrain, sweep.case.base_dir)
+    layers = reducer.combine(peaks, terrain.nodata)  # the DEM's no-data nodes are no data in the maps, as in a run's
+    grid = terrain_grid(terrain)
     target = out / MAPS_DIR
     stage = Path(tempfile.mkdtemp(prefix=f".{MAPS_DIR}.", dir=out))
     try:

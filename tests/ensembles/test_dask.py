@@ -118,9 +118,10 @@ def test_dem_sweep_maps_on_dask_equal_the_process_pool(tmp_path, cluster):
     sweep = load_sweep(path)
     with open_ensemble(2) as pool, open_ensemble(2, cluster) as dask:
         a, b = run_sweep(sweep, pool, sweep.reducer()), run_sweep(sweep, dask, sweep.reducer())
-    assert all(r.status == "ok" and r.map.dtype == np.float32 for r in a + b)
+    assert all(r.status == "ok" and r.map.values.dtype == np.float32 for r in a + b)
     for ra, rb in zip(a, b):
-        np.testing.assert_array_equal(ra.map, rb.map)  # the per-run peak maps, to the last bit
+        assert (ra.map.row0, ra.map.col0) == (rb.map.row0, rb.map.col0)  # the same box ...
+        np.testing.assert_array_equal(ra.map.values, rb.map.values)  # ... and peak maps, to the last bit
     reducer = sweep.reducer()
     assert reducer is not None
     ma, mb = reducer.combine([r.map for r in a]), reducer.combine([r.map for r in b])

@@ -61,8 +61,10 @@ def test_dem_sweep_writes_georeferenced_probability_maps(tmp_path):
         rows = run_sweep(sweep, one, sweep.reducer())
     with open_ensemble(2) as two:  # and bit for bit what two workers computed
         again = run_sweep(sweep, two, sweep.reducer())
-    assert all(np.array_equal(r.map, q.map) for r, q in zip(rows, again))
-    stacks = np.stack([r.map for r in rows if r.status == "ok"]).astype(float)  # (runs, 3, ny, nx)
+    assert all(np.array_equal(r.map.full(), q.map.full()) for r, q in zip(rows, again))
+    stacks = np.stack([r.map.full() for r in rows if r.status == "ok"]).astype(float)  # (runs, 3, ny, nx)
+    # each run keeps the box of nodes it reached, a part of the DEM (all four here are smaller than it)
+    assert all(0 < r.map.values[0].size < r.map.shape[0] * r.map.shape[1] for r in rows)
     peaks, speeds, pressures = stacks[:, 0], stacks[:, 1], stacks[:, 2]
     assert len(peaks) == 4 and peaks.dtype == float and len({float(p.max()) for p in peaks}) == 4
     with rasterio.open(EXAMPLES / "valley" / "valley_dem.tif") as dem:
@@ -106,7 +108,7 @@ def test_dem_sweep_writes_georeferenced_probability_maps(tmp_path):
     cell = abs(transform.a * transform.e)
     for r, row in zip(rows, table):
         assert row["runout_m"] > 0.0 and 0.0 < row["travel_angle_deg"] < 90.0 and row["deposit_volume_m3"] > 0.0
-        assert row["affected_area_m2"] == pytest.approx(cell * np.count_nonzero(r.map[0] > threshold), rel=0.02)
+        assert row["affected_area_m2"] == pytest.approx(cell * np.count_nonzero(r.map.values[0] > threshold), rel=0.02)
 
 
 @pytest.mark.parametrize(
