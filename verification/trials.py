@@ -90,6 +90,10 @@ def _trial_task(arg: tuple[str, dict[str, bytes], FitSettings]) -> dict[str, Any
         "lrt_threshold": out["thresholds"].get("lrt_q1"),
         # each observable's correlation and chi2 terms (theory.md 5.4 (i)): the rules not adopted, read from here
         "per_observable": out["info"].get("per_observable"),
+        # each candidate's rise per observable, whether it explains, and the verdict's sentence (docs/continuum.md 19)
+        "worsens_effective": out["info"].get("worsens_effective"),
+        "candidates": [{k: c.get(k) for k in ("effect", "misfit", "explains", "significant")} for c in cands],
+        "reason": verdict["reason"],
         "wall_time_s": out["wall_time_s"],
     }
 

@@ -285,7 +285,8 @@ def diagnose(
     th = th.with_objective_noise(noise)
     if settings.drop_factors == "own":
         th = own_drop_factors(mset, base, fits, sigma_num, th)
-    worse = worsened(mset, base, fits[0], sigma_num, th.factors([o.kind for o in mset.observables])) if fits else {}
+    factors = th.factors([o.kind for o in mset.observables])
+    worse = worsened(mset, base, fits[0], sigma_num, factors) if fits else {}
     verdict, reason = decide(base, fits, n, th, worse, judged=judged_here)
     diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
     diag.base_metrics = metrics(mset, base, sigma_num)
@@ -298,6 +299,12 @@ def diagnose(
         "iterated_at_own_point": iterated,
         # the best candidate's rise of each observable's diagonal chi2 over the base's, effective (theory.md 5.4 (v))
         "best_worsens_effective": worse,
+        # the same for every candidate with a run (a record: the decision reads the best one's only)
+        "worsens_effective": {
+            str(f.effect): worsened(mset, base, f, sigma_num, factors)
+            for f in fits
+            if f.run is not None and not f.run.failed
+        },
         "judged_at_spacing_m": judge_spacing(settings) if iterated else None,
         "first_stage_only": [
             {"effect": f.effect, "chi2_first_stage": num_or_none(f.chi2), "params": dict(f.params)} for f in first_stage

@@ -83,6 +83,11 @@ def test_trials_run_as_ensemble_tasks_with_a_failed_diagnosis_kept(monkeypatch, 
     record = rows[1]["per_observable"]
     assert record["chi2_base_sum"] == pytest.approx(rows[1]["misfit_before"], rel=1e-9)
     assert set(record["observables"]) == {"tip", "width", "deposit"}
+    # and each candidate's verdict-relevant fields and rise per observable (docs/continuum.md 19)
+    assert rows[1]["candidates"][0]["effect"] == rows[1]["best_candidate"] and rows[1]["reason"]
+    rises = rows[1]["worsens_effective"]
+    assert set(rises) <= {c["effect"] for c in rows[1]["candidates"]} and rises
+    assert all(set(r) == {"tip", "width", "deposit"} for r in rises.values())
     text = trials.table(rows)
     assert "| broken_trial1 | | | error: " in text and text.count("\n|") == 1 + 1 + 2
 
