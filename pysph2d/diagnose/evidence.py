@@ -279,6 +279,27 @@ def trade(worse: Mapping[str, float] | None, lrt: float) -> tuple[str, float] | 
     return (kind, worse[kind]) if worse[kind] > lrt else None
 
 
+def without_trades(
+    base: Fit, candidates: list[Fit], n: int, th: Thresholds, rises: Mapping[str, Mapping[str, float]]
+) -> tuple[list[Fit], str]:
+    """settings.trades = "veto": the candidates less those that would explain the data only by fitting an
+    observable worse than the base by more than the drop's threshold (trade on their rises, worsened), and a
+    sentence naming those (docs/continuum.md 19: such a candidate stands in for another effect)."""
+    kept, said = [], []
+    for c in candidates:
+        lrt = th.lrt[len(c.params)]
+        traded = trade(rises.get(str(c.effect)), lrt)
+        if traded is not None and evidence(base, c, n, th)["explains"]:
+            said.append(
+                f"{c.effect} would explain the misfit only by fitting the {traded[0]} worse than the base model "
+                f"(chi2 there rises by {traded[1]:.1f} effective, above the threshold {lrt:.1f} of a drop), so it "
+                f"is taken for no explanation"
+            )
+        else:
+            kept.append(c)
+    return kept, "; ".join(said)
+
+
 def decide(
     base: Fit,
     candidates: list[Fit],
@@ -286,11 +307,26 @@ def decide(
     th: Thresholds,
     worse: Mapping[str, float] | None = None,
     judged: bool = True,
+    vetoed: str = "",
 ) -> tuple[str | None, str]:
     """The verdict and a sentence saying why; `worse`: the best candidate's rise per observable (worsened),
     which adds a caution to a named effect when it exceeds the threshold of a drop (trade). `judged`: False
     when no fit was judged at its own point (--quick): a drop on a base that already fits at the noise
-    level is then reported, not named (unjudged_drop)."""
+    level is then reported, not named (unjudged_drop). `vetoed`: without_trades' sentence on the candidates
+    it left out of `candidates`, said after the verdict's own."""
+    verdict, reason = _decide(base, candidates, n, th, worse, judged, bool(vetoed))
+    return verdict, reason + ("; " + vetoed if vetoed else "")
+
+
+def _decide(
+    base: Fit,
+    candidates: list[Fit],
+    n: int,
+    th: Thresholds,
+    worse: Mapping[str, float] | None,
+    judged: bool,
+    vetoed: bool,
+) -> tuple[str | None, str]:
     at_noise = base.chi2 <= th.noise_base
     state = (
         f"the base model fits at the noise level (chi2 = {base.chi2:.1f} <= {th.noise_base:.1f}, n = {n})"
@@ -298,7 +334,7 @@ def decide(
         else f"the base model fails (chi2 = {base.chi2:.1f} > {th.noise_base:.1f}, n = {n})"
     )
     if not candidates:
-        return None, state + "; no candidate was tried"
+        return None, state + ("; no candidate explains it without a trade" if vetoed else "; no candidate was tried")
     best = candidates[0]
     ev = evidence(base, best, n, th)
     q = len(best.params)

@@ -25,6 +25,7 @@ from .evidence import (
     residual_correlations,
     search_edge,
     thresholds,
+    without_trades,
     worsened,
 )
 from .fitting import (
@@ -53,7 +54,7 @@ from .numerical import (
 )
 from .pool import open_pool, run_tasks, worker_set
 from .report import Diagnosis, metrics
-from .settings import DEFAULT_SETTINGS, DROP_FACTORS, FitSettings, SigmaMap, num_or_none
+from .settings import DEFAULT_SETTINGS, DROP_FACTORS, TRADES, FitSettings, SigmaMap, num_or_none
 
 
 def _refine_task(args: tuple) -> dict[str, Any]:
@@ -219,6 +220,8 @@ def diagnose(
             raise CaseError(f"settings.{name}", f"evaluation budgets must be >= 1, got {getattr(settings, name)}")
     if not settings.particle_spacing_m > 0:
         raise CaseError("settings.particle_spacing_m", f"must be a spacing > 0 m, got {settings.particle_spacing_m}")
+    if settings.trades not in TRADES:
+        raise CaseError("settings.trades", f"must be one of {', '.join(TRADES)}, got {settings.trades!r}")
     if settings.drop_factors not in DROP_FACTORS:
         raise CaseError(
             "settings.drop_factors", f"must be one of {', '.join(DROP_FACTORS)}, got {settings.drop_factors!r}"
@@ -286,8 +289,10 @@ def diagnose(
     if settings.drop_factors == "own":
         th = own_drop_factors(mset, base, fits, sigma_num, th)
     factors = th.factors([o.kind for o in mset.observables])
-    worse = worsened(mset, base, fits[0], sigma_num, factors) if fits else {}
-    verdict, reason = decide(base, fits, n, th, worse, judged=judged_here)
+    rises = {str(f.effect): worsened(mset, base, f, sigma_num, factors) for f in fits if f.run and not f.run.failed}
+    decided, vetoed = without_trades(base, fits, n, th, rises) if settings.trades == "veto" else (fits, "")
+    worse = rises.get(str(decided[0].effect), {}) if decided else {}
+    verdict, reason = decide(base, decided, n, th, worse, judged=judged_here, vetoed=vetoed)
     diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)
     diag.base_metrics = metrics(mset, base, sigma_num)
     named = left_by(verdict, base, fits)
@@ -299,12 +304,8 @@ def diagnose(
         "iterated_at_own_point": iterated,
         # the best candidate's rise of each observable's diagonal chi2 over the base's, effective (theory.md 5.4 (v))
         "best_worsens_effective": worse,
-        # the same for every candidate with a run (a record: the decision reads the best one's only)
-        "worsens_effective": {
-            str(f.effect): worsened(mset, base, f, sigma_num, factors)
-            for f in fits
-            if f.run is not None and not f.run.failed
-        },
+        # the same for every candidate with a run (settings.trades = "veto" reads them all)
+        "worsens_effective": rises,
         "judged_at_spacing_m": judge_spacing(settings) if iterated else None,
         "first_stage_only": [
             {"effect": f.effect, "chi2_first_stage": num_or_none(f.chi2), "params": dict(f.params)} for f in first_stage

@@ -42,12 +42,17 @@ class FitSettings:
     # all the base residuals; "own", each observable's term times that observable's own n_eff/n (one pooled
     # factor over-counts a drop that lies in one strongly correlated observable)
     drop_factors: str = "pooled"
+    # a best candidate that explains the data but fits an observable worse than the base by more than the
+    # threshold of a drop (evidence.trade): "caution", named with a caution; "veto", no explanation, and the
+    # verdict goes to the best candidate without such a trade (docs/continuum.md 19)
+    trades: str = "caution"
     # where the runs execute: None for `workers` local processes, else a Dask scheduler address
     # ("local": a LocalCluster of `workers` processes started by the diagnosis); pysph2d.ensembles
     scheduler: str | None = None
 
 
 DROP_FACTORS = ("pooled", "own")
+TRADES = ("caution", "veto")
 DEFAULT_SETTINGS = FitSettings()
 # `--quick`, the tests, the quick report
 QUICK_SETTINGS = FitSettings(

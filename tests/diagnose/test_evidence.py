@@ -73,6 +73,29 @@ def test_a_candidate_that_trades_one_observable_for_another_is_named_with_a_caut
     assert decide(base, [Fit("b", {"p": 1.0}, 1.0, 1.0, 0.0, 300.0, 1)], n, th, {"width": 50.0})[0] is None
 
 
+def test_with_trades_vetoed_a_candidate_that_trades_is_no_explanation():
+    """settings.trades = "veto" (docs/continuum.md 19): the best candidate explains the data but fits the width
+    worse than the base by more than the drop's threshold, so it is left out and the verdict goes to the next
+    that explains without a trade; with none left the verdict is "none". Made-up fits and rises."""
+    from pysph2d.diagnose.evidence import without_trades
+
+    n = 100
+    th = thresholds(n, [1, 1])
+    base = Fit(None, {}, 1.0, 1.0, 0.0, 400.0, 1)
+    a, b = Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, 90.0, 1), Fit("b", {"p": 1.0}, 1.0, 1.0, 0.0, 95.0, 1)
+    rises = {"a": {"tip": -300.0, "width": th.lrt[1] + 5.0}, "b": {"tip": -290.0, "width": 1.0}}
+    kept, said = without_trades(base, [a, b], n, th, rises)
+    assert kept == [b] and "a would explain the misfit only by fitting the width worse" in said
+    verdict, reason = decide(base, kept, n, th, rises["b"], vetoed=said)
+    assert verdict == "b" and reason.endswith("so it is taken for no explanation")
+    assert decide(base, [a, b], n, th, rises["a"])[0] == "a"  # the caution's decision: a, with a caution
+    kept, said = without_trades(base, [a], n, th, rises)
+    verdict, reason = decide(base, kept, n, th, {}, vetoed=said)
+    assert verdict is None and "no candidate explains it without a trade" in reason
+    poor = Fit("c", {"p": 1.0}, 1.0, 1.0, 0.0, 399.0, 1)  # a candidate that explains nothing is not vetoed
+    assert without_trades(base, [poor], n, th, {"c": {"width": 50.0}}) == ([poor], "")
+
+
 def test_the_rise_of_an_observable_is_its_diagonal_chi2_change():
     """worsened by hand: a base whose tip is 6 mm off (sigma 3 mm: chi2 4 per point) and whose width is
     exact, a candidate the other way round with the width 3 mm off (1 per point): the tip falls by 4 n,
@@ -319,9 +342,10 @@ def test_a_drop_in_one_correlated_observable_counts_with_that_observables_own_fa
     assert effective_drop(base, best, replace(even, correlation_factor=0.538)) == pytest.approx(0.538 * drop)
 
 
-def test_a_drop_factor_rule_that_does_not_exist_is_refused():
+@pytest.mark.parametrize(("field", "value"), [("drop_factors", "median"), ("trades", "ignore")])
+def test_a_decision_rule_that_does_not_exist_is_refused(field, value):
     from pysph2d.diagnose import FitSettings, diagnose
     from pysph2d.errors import CaseError
 
-    with pytest.raises(CaseError, match="settings.drop_factors"):
-        diagnose(_set("control_none"), settings=FitSettings(drop_factors="median"))
+    with pytest.raises(CaseError, match=f"settings.{field}"):
+        diagnose(_set("control_none"), settings=FitSettings(**{field: value}))
