@@ -205,6 +205,8 @@ def build(out_dir: Path, quick: bool) -> Section:
     makers, makers_data = makers_html()
     body.append(makers)
     body.append(detectability_html())
+    trials_text, trials_data = trials_html()
+    body.append(trials_text)
     independent = [
         {
             "set": n,
@@ -223,6 +225,7 @@ def build(out_dir: Path, quick: bool) -> Section:
             "measurements": {"quick": quick, "correct": n_ok, "synthetic_sets": len(synthetic), "sets": summary},
             "independent_sets": independent,
             "makers_apart": makers_data,
+            "repeat_trials": trials_data,
         },
         anchor="measurements",
     )
@@ -268,6 +271,43 @@ def mixed_commits(data: dict[str, Any]) -> str:
     if set(commits) <= {data.get("git_commit")}:
         return ""
     return ", rows: " + ", ".join(f"{n} at <code>{html.escape(c[:10])}</code>" for c, n in commits.items())
+
+
+def trials_html() -> tuple[str, dict[str, Any] | None]:
+    """The stored repeat trials (pysph2d.verification.trials --store) with their provenance: the table, and
+    summary["repeat_trials"] (None when none are stored)."""
+    from .trials import STORED
+
+    if not STORED.is_file():
+        return (
+            "<h3>Repeat trials</h3><p>Not stored yet: run <code>python -m pysph2d.verification.trials --store"
+            "</code> (one fresh noise draw per set and trial, each diagnosed blind; minutes per set).</p>",
+            None,
+        )
+    data = json.loads(STORED.read_text())
+    cells = []
+    for r in data["rows"]:
+        verdict = f"error: {r['error']}" if "error" in r else (r["verdict"] or "none")
+        before, after = r.get("misfit_before"), r.get("misfit_after")
+        misfit = f"{before:.1f} → {after:.1f}" if before is not None and after is not None else ""
+        row = (r["set"], str(r.get("seed", "")), r.get("expected") or "none", verdict, "yes" if r["right"] else "no")
+        cells.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in (*row, misfit)) + "</tr>")
+    note = data.get("provenance_note", "")
+    text = (
+        "<h3>Repeat trials</h3><p>The truths of the sets observed again with noise seeds the shipped sets do not "
+        "use, each copy diagnosed blind (<code>python -m pysph2d.verification.trials</code>, default settings): "
+        f"<b>{data['right']} of {len(data['rows'])}</b> right. Code of <code>{html.escape(data['git_commit'][:10])}"
+        f"</code>, {html.escape(data['date'])}{'; ' + html.escape(note) if note else ''}.</p>"
+        "<table><tr><th>copy</th><th>seed</th><th>expected</th><th>verdict</th><th>right?</th>"
+        "<th>χ² base → best</th></tr>" + "".join(cells) + "</table>"
+    )
+    summary = {
+        "right": data["right"],
+        "trials": len(data["rows"]),
+        "git_commit": data["git_commit"],
+        "rows": [{k: r.get(k) for k in ("set", "seed", "expected", "verdict", "right")} for r in data["rows"]],
+    }
+    return text, summary
 
 
 def detectability_html() -> str:

@@ -12,6 +12,9 @@ and the diagnoses are tasks of an ensemble (pysph2d.ensembles: `--workers` local
 `--scheduler`), each diagnosis in one worker; the sets travel as data, so the workers share no folder.
 
     python -m pysph2d.verification.trials --sets control_none,hidden_herschel_bulkley --trials 3 --out report/trials
+
+With --store the table also replaces the stored one (verification/data/trials.json, with its commit, date
+and settings), which the report's measurements section shows: the repeat trials of the code that made them.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import dataclasses
 import json
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -28,12 +32,28 @@ from pysph2d.core import single_thread
 from pysph2d.diagnose import QUICK_SETTINGS, FitSettings, diagnose
 from pysph2d.ensembles import Ensemble, open_ensemble, scheduler_address
 from pysph2d.errors import CaseError
-from pysph2d.synthetic import HIDDEN, generate
+from pysph2d.synthetic import HIDDEN, _git_commit, generate
 
 from . import grid_sets
 
 # set name -> the generator that makes it and its trial copies: pysph2d's own, or the grid method's
 GENERATORS = {**dict.fromkeys(HIDDEN, generate), **dict.fromkeys(grid_sets.GRID_SETS, grid_sets.generate)}
+
+
+STORED = Path(__file__).resolve().parent / "data" / "trials.json"
+
+
+def stored_table(rows: list[dict[str, Any]], settings: FitSettings, commit: str, note: str = "") -> dict[str, Any]:
+    """The stored form of a trials run: its rows with the commit and settings that made them (and a note on
+    their provenance when the tree was not one commit's)."""
+    return {
+        **({"provenance_note": note} if note else {}),
+        "git_commit": commit,
+        "date": time.strftime("%Y-%m-%d"),
+        "settings": settings.__dict__,
+        "right": sum(bool(r["right"]) for r in rows),
+        "rows": rows,
+    }
 
 
 def expected_verdict(truth: dict[str, Any]) -> str | None:
@@ -170,6 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="the quick fit budgets (as the tests use)")
     parser.add_argument("--out", default="report/trials", help="directory for trials.json and trials.md")
     parser.add_argument("--workers", type=int, default=2, help="diagnoses run side by side, one process each (2)")
+    parser.add_argument("--store", action="store_true", help=f"also replace the stored table ({STORED.name})")
     parser.add_argument(
         "--scheduler",
         default=None,
@@ -197,12 +218,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"trials: error: {exc}", file=sys.stderr)
         return 2
     single_thread()
+    commit = _git_commit()  # the code this run imported (the tree may move on while it runs)
     with ens:
         rows = run_trials(names, args.trials, settings, ens)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "trials.json").write_text(json.dumps(rows, indent=1) + "\n")
     (out / "trials.md").write_text(table(rows))
+    if args.store:
+        STORED.write_text(json.dumps(stored_table(rows, settings, commit), indent=1) + "\n")
     print(table(rows))
     return 0
 

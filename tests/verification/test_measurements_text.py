@@ -25,3 +25,29 @@ def test_each_row_says_who_made_the_set():
     assert cell("cola_A_W67").startswith("measured, no hidden truth: Cola et al.")
     assert cell("control_none").endswith("(made by pysph2d itself, the code checked)")
     assert cell("grid_control_18Pa").endswith("(made by gridflow, another method)")
+
+
+def test_the_stored_repeat_trials_are_shown_with_their_provenance(tmp_path, monkeypatch):
+    """trials_html reads the stored table (trials --store): the count of right copies, the commit, a row per
+    copy (an error row with its reason); without a stored table it says how to make one."""
+    import json
+
+    from pysph2d.diagnose import FitSettings
+    from pysph2d.verification import trials
+
+    monkeypatch.setattr(trials, "STORED", tmp_path / "trials.json")
+    text, data = am.trials_html()
+    assert data is None and "--store" in text
+    rows = [
+        {"set": "grid_bed_slip_trial1", "seed": 1, "expected": "bed_slip", "verdict": "bed_slip", "right": True,
+         "misfit_before": 340.0, "misfit_after": 160.0},
+        {"set": "control_none_trial1", "seed": 1, "expected": None, "verdict": "gate_release", "right": False,
+         "misfit_before": 150.0, "misfit_after": 140.0},
+        {"set": "broken_trial1", "right": False, "error": "measurements: no tip.csv"},
+    ]  # fmt: skip
+    table = trials.stored_table(rows, FitSettings(), "0123456789abcdef", "a note")
+    (tmp_path / "trials.json").write_text(json.dumps(table))
+    text, data = am.trials_html()
+    assert "<b>1 of 3</b> right" in text and "0123456789" in text and "a note" in text
+    assert "error: measurements: no tip.csv" in text and "340.0 → 160.0" in text
+    assert data["right"] == 1 and data["trials"] == 3 and data["rows"][1]["verdict"] == "gate_release"
