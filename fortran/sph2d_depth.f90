@@ -601,92 +601,76 @@ contains
     integer(ip), intent(in) :: n, kernel_id, gnx, gny, a1, a2, c1, c2, m, list(m)
     real(dp), intent(in) :: x(n), y(n), vol(n), rad(n), gx0, gy0, gdx, gdy
     real(dp), intent(out) :: hbox((a2 - a1 + 1) * (c2 - c1 + 1))
-    integer(ip) :: p, j, a, c, alo, ahi, clo, chi, w
-    real(dp) :: dx, dy, r2
+    integer(ip) :: p, j, c, alo, ahi, clo, chi, w, k
+    real(dp) :: wrow(gnx)
     hbox = 0.0_dp
     w = a2 - a1 + 1
     do p = 1, m
       j = list(p)
       call axis_reach(x(j), rad(j), gx0, gdx, gnx, alo, ahi)
       call axis_reach(y(j), rad(j), gy0, gdy, gny, clo, chi)
+      alo = max(alo, a1)
+      ahi = min(ahi, a2)
+      if (alo > ahi) cycle
       do c = max(clo, c1), min(chi, c2)
-        dy = gy0 + real(c - 1, dp) * gdy - y(j)
-        do a = max(alo, a1), min(ahi, a2)
-          dx = gx0 + real(a - 1, dp) * gdx - x(j)
-          r2 = dx * dx + dy * dy
-          if (r2 < rad(j) * rad(j)) then
-            hbox(a - a1 + 1 + (c - c1) * w) = hbox(a - a1 + 1 + (c - c1) * w) + vol(j) * kernel_w(kernel_id, sqrt(r2), rad(j))
-          end if
-        end do
+        call kernel_row(kernel_id, alo, ahi, gx0, gdx, x(j), gy0 + real(c - 1, dp) * gdy - y(j), rad(j), wrow)
+        k = (c - c1) * w - a1 + 1      ! hbox's index of grid point (a, c) is k + a
+        hbox(k + alo:k + ahi) = hbox(k + alo:k + ahi) + vol(j) * wrow(alo:ahi)
       end do
     end do
   end subroutine depth_box
 
   !! depth_grid's sum with the volumes vol and, in the same pass, with the weights vs (the numerator
   !! of a depth-weighted mean, as the hazard maps' speed): each equal bit for bit to depth_grid's with
-  !! vol and with vs (the same terms in the same order: kernel_w's arithmetic, written out here without
-  !! a branch so that the row loop vectorises), at one kernel evaluation per point.
+  !! vol and with vs (the same terms in the same order), at one kernel evaluation per point.
   subroutine depth_pair_grid(n, x, y, vol, vs, rad, kernel_id, gx0, gy0, gdx, gdy, gnx, gny, hgrid, fgrid)
     integer(ip), intent(in) :: n, kernel_id, gnx, gny
     real(dp), intent(in) :: x(n), y(n), vol(n), vs(n), rad(n), gx0, gy0, gdx, gdy
     real(dp), intent(out) :: hgrid(gnx * gny), fgrid(gnx * gny)
     integer(ip) :: j, c, k, alo, ahi, clo, chi
-    real(dp) :: dy, sigma
+    real(dp) :: w(gnx)
     hgrid = 0.0_dp
     fgrid = 0.0_dp
     do j = 1, n
       call axis_reach(x(j), rad(j), gx0, gdx, gnx, alo, ahi)
       call axis_reach(y(j), rad(j), gy0, gdy, gny, clo, chi)
-      sigma = kernel_w(kernel_id, 0.0_dp, rad(j))     ! W(0) = the kernel's c / R^2, exactly
       do c = clo, chi
-        dy = gy0 + real(c - 1, dp) * gdy - y(j)
+        call kernel_row(kernel_id, alo, ahi, gx0, gdx, x(j), gy0 + real(c - 1, dp) * gdy - y(j), rad(j), w)
         k = (c - 1) * gnx
-        if (kernel_id == kernel_wendland) then
-          call wendland_row(alo, ahi, gx0, gdx, x(j), dy, rad(j), sigma, vol(j), vs(j), hgrid(k + 1:k + gnx), &
-                            fgrid(k + 1:k + gnx))
-        else
-          call cubic_row(alo, ahi, gx0, gdx, x(j), dy, rad(j), sigma, vol(j), vs(j), hgrid(k + 1:k + gnx), &
-                         fgrid(k + 1:k + gnx))
-        end if
+        hgrid(k + alo:k + ahi) = hgrid(k + alo:k + ahi) + vol(j) * w(alo:ahi)
+        fgrid(k + alo:k + ahi) = fgrid(k + alo:k + ahi) + vs(j) * w(alo:ahi)
       end do
     end do
   end subroutine depth_pair_grid
 
-  !! One grid row's points alo..ahi of depth_pair_grid for one particle, Wendland C2 (kernel_w's terms).
-  pure subroutine wendland_row(alo, ahi, gx0, gdx, xj, dy, rj, sigma, vj, sj, h, f)
-    integer(ip), intent(in) :: alo, ahi
-    real(dp), intent(in) :: gx0, gdx, xj, dy, rj, sigma, vj, sj
-    real(dp), intent(inout) :: h(:), f(:)
+  !! W of the points alo..ahi of one grid row (x = gx0 + (a-1) gdx, at dy from the particle at xj, its
+  !! radius rj) into w(alo:ahi): kernel_w's terms (so the sums are the same bit for bit) written out per
+  !! kernel without a branch, so that the row vectorises; 0 beyond R, which then adds nothing.
+  pure subroutine kernel_row(kernel_id, alo, ahi, gx0, gdx, xj, dy, rj, w)
+    integer(ip), intent(in) :: kernel_id, alo, ahi
+    real(dp), intent(in) :: gx0, gdx, xj, dy, rj
+    real(dp), intent(inout) :: w(:)
     integer(ip) :: a
-    real(dp) :: dx, r2, q, w
-    do a = alo, ahi
-      dx = gx0 + real(a - 1, dp) * gdx - xj
-      r2 = dx * dx + dy * dy
-      q = sqrt(r2) / rj
-      w = merge(sigma * (1.0_dp - q)**4 * (1.0_dp + 4.0_dp * q), 0.0_dp, r2 < rj * rj .and. q < 1.0_dp)
-      h(a) = h(a) + vj * w
-      f(a) = f(a) + sj * w
-    end do
-  end subroutine wendland_row
-
-  !! One grid row's points alo..ahi of depth_pair_grid for one particle, cubic spline (kernel_w's terms).
-  pure subroutine cubic_row(alo, ahi, gx0, gdx, xj, dy, rj, sigma, vj, sj, h, f)
-    integer(ip), intent(in) :: alo, ahi
-    real(dp), intent(in) :: gx0, gdx, xj, dy, rj, sigma, vj, sj
-    real(dp), intent(inout) :: h(:), f(:)
-    integer(ip) :: a
-    real(dp) :: dx, r2, q, w
-    do a = alo, ahi
-      dx = gx0 + real(a - 1, dp) * gdx - xj
-      r2 = dx * dx + dy * dy
-      q = sqrt(r2) / rj
-      w = merge(sigma * (1.0_dp - 6.0_dp * q * q + 6.0_dp * q * q * q), sigma * 2.0_dp * (1.0_dp - q)**3, &
-                q < 0.5_dp)
-      w = merge(w, 0.0_dp, r2 < rj * rj .and. q < 1.0_dp)
-      h(a) = h(a) + vj * w
-      f(a) = f(a) + sj * w
-    end do
-  end subroutine cubic_row
+    real(dp) :: dx, r2, q, sigma, wc
+    sigma = kernel_w(kernel_id, 0.0_dp, rj)     ! W(0) = the kernel's c / R^2, exactly
+    if (kernel_id == kernel_wendland) then
+      do a = alo, ahi
+        dx = gx0 + real(a - 1, dp) * gdx - xj
+        r2 = dx * dx + dy * dy
+        q = sqrt(r2) / rj
+        w(a) = merge(sigma * (1.0_dp - q)**4 * (1.0_dp + 4.0_dp * q), 0.0_dp, r2 < rj * rj .and. q < 1.0_dp)
+      end do
+    else
+      do a = alo, ahi
+        dx = gx0 + real(a - 1, dp) * gdx - xj
+        r2 = dx * dx + dy * dy
+        q = sqrt(r2) / rj
+        wc = merge(sigma * (1.0_dp - 6.0_dp * q * q + 6.0_dp * q * q * q), sigma * 2.0_dp * (1.0_dp - q)**3, &
+                   q < 0.5_dp)
+        w(a) = merge(wc, 0.0_dp, r2 < rj * rj .and. q < 1.0_dp)
+      end do
+    end if
+  end subroutine kernel_row
 
 
   !! Bed-normal thickness from the vertical depth on the box [a1, a2] x [c1, c2] of the grid
