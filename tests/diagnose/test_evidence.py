@@ -268,13 +268,11 @@ def test_a_best_candidate_pinned_at_its_searched_bound_is_said_to_be():
     assert [e["bound"] for e in search_edge(low, signed)] == [-5.0]
 
 
-def test_per_observable_records_each_terms_and_its_own_factor():
-    """The diagnosis JSON's per-observable record (not used by the decision): the chi2 terms sum to compare.chi2
-    bit for bit, and the drop discounted by each observable's own n_eff/n is counted by hand. Made-up runs: the
-    base's tip residual a smooth ramp (its lag-1 correlation 0.857 for 21 points), its width residual
-    alternating (correlation -1, clipped to 0); the candidate removes the tip's misfit only."""
+def _ramp_fits(slope_m_s: float) -> tuple:
+    """Made-up tip and width series (21 points, sigma 3 mm): the base's tip residual a smooth ramp slope t (lag-1
+    correlation 0.857), its width residual alternating (correlation clipped to 0); the candidate "a" removes
+    the tip's misfit only. The set, the two fits and the times."""
     from pysph2d.compare import chi2 as total_chi2
-    from pysph2d.diagnose.evidence import per_observable
     from pysph2d.measurements import Observable
 
     t = np.linspace(0.0, 2.0, 21)
@@ -286,10 +284,21 @@ def test_per_observable_records_each_terms_and_its_own_factor():
         observables=(Observable("tip", "tip.csv", t, tip, sig), Observable("width", "w.csv", t, width, sig)),
     )
     alternating = 0.003 * (-1.0) ** np.arange(21)
-    base_run = ModelRun(t, tip + 0.001 * t, width + alternating, 0 * t, s, 0 * s, 0.86)
+    base_run = ModelRun(t, tip + slope_m_s * t, width + alternating, 0 * t, s, 0 * s, 0.86)
     best_run = ModelRun(t, tip, width + alternating, 0 * t, s, 0 * s, 0.86)
     base = Fit(None, {}, 1.0, 1.0, 0.0, total_chi2(base_run, mset, 0.0, {}), 1, base_run)
     best = Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, total_chi2(best_run, mset, 0.0, {}), 1, best_run)
+    return mset, base, best, t
+
+
+def test_per_observable_records_each_terms_and_its_own_factor():
+    """The diagnosis JSON's per-observable record (not used by the decision): the chi2 terms sum to compare.chi2
+    bit for bit, and the drop discounted by each observable's own n_eff/n is counted by hand. Made-up runs: the
+    base's tip residual a smooth ramp (its lag-1 correlation 0.857 for 21 points), its width residual
+    alternating (correlation -1, clipped to 0); the candidate removes the tip's misfit only."""
+    from pysph2d.diagnose.evidence import per_observable
+
+    mset, base, best, t = _ramp_fits(0.001)
     rec = per_observable(mset, base, best, {})
     assert rec["chi2_base_sum"] == base.chi2 and rec["chi2_best_sum"] == best.chi2
     tip_rec, width_rec = rec["observables"]["tip"], rec["observables"]["width"]
@@ -310,26 +319,12 @@ def test_a_drop_in_one_correlated_observable_counts_with_that_observables_own_fa
     drops chi2 by 28.7. One pooled factor (0.538, the mean of the two) counts that as 15.4, above the 6.6 of
     one candidate, and names it; the tip's own factor counts it as 2.2, and nothing is named. With equal
     factors the own count is the pooled one."""
-    from pysph2d.compare import chi2 as total_chi2
     from pysph2d.diagnose.evidence import correlation_factor, effective_drop
     from pysph2d.diagnose.runner import own_drop_factors
-    from pysph2d.measurements import Observable
 
-    t = np.linspace(0.0, 2.0, 21)
-    s = np.linspace(0.0, 1.0, 11)
-    tip, width = 0.5 * t, 0.3 + 0.0 * t
-    sig = np.full(21, 0.003)
-    mset = replace(
-        load_measurements(_set("control_none")),
-        observables=(Observable("tip", "tip.csv", t, tip, sig), Observable("width", "w.csv", t, width, sig)),
-    )
-    alternating = 0.003 * (-1.0) ** np.arange(21)
-    base_run = ModelRun(t, tip + 0.003 * t, width + alternating, 0 * t, s, 0 * s, 0.86)
-    best_run = ModelRun(t, tip, width + alternating, 0 * t, s, 0 * s, 0.86)
-    base = Fit(None, {}, 1.0, 1.0, 0.0, total_chi2(base_run, mset, 0.0, {}), 1, base_run)
-    best = Fit("a", {"p": 1.0}, 1.0, 1.0, 0.0, total_chi2(best_run, mset, 0.0, {}), 1, best_run)
+    mset, base, best, t = _ramp_fits(0.003)
     n = mset.n_points
-    pooled = thresholds(n, [1], correlation_factor(mset, base_run, 0.0, {}))
+    pooled = thresholds(n, [1], correlation_factor(mset, base.run, 0.0, {}))
     drop = base.chi2 - best.chi2
     assert drop == pytest.approx(28.7) and pooled.correlation_factor == pytest.approx(0.538, abs=1e-3)
     assert decide(base, [best], n, pooled)[0] == "a"
