@@ -37,7 +37,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .case import load_case
     from .effects import effects_of, load_plugin
     from .output import write_result
-    from .preflight import check_resources, input_files
+    from .preflight import check_resources, input_files, release_note
     from .progress import progress_bar
     from .solver import simulate
 
@@ -46,6 +46,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     case = load_case(args.case)
     check_out_dir(args.out, "--out", input_files(args.case, case), args.overwrite, hold=True)
     check_resources(case)
+    note = release_note(case)
+    if note:
+        print(note, file=sys.stderr, flush=True)
     try:
         result = simulate(case, progress=progress_bar(case.name), peaks=case.terrain.kind == "dem_file")
     except (SimulationError, KeyboardInterrupt) as exc:

@@ -102,6 +102,57 @@ def _file_bounds(case: Case) -> tuple[float, float, float, float]:
     return tuple(shapely.union_all([f.geometry for f in read_polygons(path, "release.file")]).bounds)
 
 
+def _release_thickest(case: Case) -> tuple[float, float] | None:
+    """(the thickest column's thickness, the narrower side of the release's plan extent), m, from the case and
+    its release file (a reservoir's depth needs the terrain: None)."""
+    r = case.release
+    if r.kind in ("box", "disc") and not math.isfinite(r.thickness_m):
+        return None
+    if r.kind == "box":
+        return r.thickness_m, min(r.x_max_m - r.x_min_m, r.y_max_m - r.y_min_m)
+    if r.kind == "disc":
+        return r.thickness_m, 2.0 * r.radius_m
+    if r.kind == "wedge":
+        return r.gate_height_m, min(r.along_bed_length_m, r.box_width_m)
+    x0, y0, x1, y1 = _file_bounds(case)
+    return _file_thickest(case), min(x1 - x0, y1 - y0)
+
+
+def _file_thickest(case: Case) -> float:
+    """The largest thickness a polygon or raster release gives a column, m."""
+    from pathlib import Path
+
+    import numpy as np
+
+    r = case.release
+    path = Path(case.base_dir) / r.file
+    if r.kind == "raster":
+        from .georaster import read_raster
+
+        values = read_raster(path, "release.file").values
+        return float(np.nanmax(np.where(np.isfinite(values), values, 0.0)))
+    if not r.thickness_attribute:
+        return r.thickness_m
+    from .polygons import feature_value, read_polygons
+
+    feats = read_polygons(path, "release.file")
+    return max(feature_value(f, r.thickness_attribute, "release.thickness_attribute", path.name) for f in feats)
+
+
+def release_note(case: Case) -> str | None:
+    """A note when the release is thicker than it is wide: the depth-integrated equations hold for a layer much
+    thinner than its extent, and such a thickness is most often one in mm or cm given in m."""
+    found = _release_thickest(case)
+    if found is None or not found[1] > 0.0 or found[0] <= found[1]:
+        return None
+    h, w = found
+    return (
+        f"note: the release is up to {h:.4g} m thick on an extent {w:.4g} m across ({h / w:.3g} times thicker than "
+        f"wide); the depth-integrated model holds for a layer much thinner than it is wide: is a thickness in "
+        f"mm or cm given in m?"
+    )
+
+
 def estimate(case: Case) -> Estimate:
     """Particles, terrain nodes, output-grid cells and output times of a case."""
     nm, out = case.numerics, case.output

@@ -77,3 +77,33 @@ def test_absurd_cases_are_refused_at_once_with_one_line():
             check_resources(_case(**overrides))
         assert err.value.field == key and "\n" not in str(err.value)
     assert time.perf_counter() - start < 1.0
+
+
+def test_a_release_thicker_than_it_is_wide_is_noted(tmp_path, capsys):
+    """release_note: the example valley's polygons (2 m on 76 m) say nothing; the same with the thickness typed in
+    mm (2000 "m") is noted, naming the thickness and the extent; `pysph2d run` prints the note on stderr before
+    the run (here the run then fails on its spacing: the note comes first). A box layer 1 m thick on 0.2 m too."""
+    import json
+    import shutil
+
+    from pysph2d.case import load_case
+    from pysph2d.cli import main
+    from pysph2d.preflight import release_note
+
+    examples = Path(__file__).resolve().parents[1] / "examples"
+    assert release_note(load_case(examples / "valley.toml")) is None
+    shutil.copytree(examples / "valley", tmp_path / "valley")
+    areas = json.loads((tmp_path / "valley" / "release.geojson").read_text())
+    for f in areas["features"]:
+        f["properties"]["thickness"] *= 1000.0  # mm given as m
+    (tmp_path / "valley" / "release.geojson").write_text(json.dumps(areas))
+    text = (examples / "valley.toml").read_text().replace("particle_spacing_m = 2.5", "particle_spacing_m = 500.0")
+    (tmp_path / "valley.toml").write_text(text)
+    note = release_note(load_case(tmp_path / "valley.toml"))
+    assert note is not None and "up to 2000 m thick on an extent 76 m across" in note and "in mm or cm" in note
+    assert main(["run", str(tmp_path / "valley.toml"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.index("note: the release is up to 2000 m thick") < err.index("particle_spacing_m")
+    box = _case(release={"kind": "box", "x_min_m": 0.05, "x_max_m": 0.25, "y_min_m": -0.05, "y_max_m": 0.05,
+                         "thickness_m": 1.0})  # fmt: skip
+    assert "1 m thick on an extent 0.1 m across (10 times" in release_note(box)
