@@ -585,7 +585,12 @@ def previous_rows(sweep: Sweep, out: Path) -> dict[int, RunRow]:
     maps: dict[str, RunMap] = {}
     if sweep.has_maps and (out / DONE_MAPS).is_file():
         with np.load(out / DONE_MAPS) as npz:
-            maps = {k: RunMap.from_arrays(npz, k) for k in npz.files if not k.endswith("_box")}
+            # a run's box (RunMap.to_arrays); a file of before 2026-12-18 holds each run's whole stack
+            maps = {
+                k: RunMap.from_arrays(npz, k) if f"{k}_box" in npz.files else RunMap.of(npz[k])
+                for k in npz.files
+                if not k.endswith("_box")
+            }
     design = sweep.design()
     rows: dict[int, RunRow] = {}
     try:

@@ -131,11 +131,14 @@ def test_bad_maps_table_exit_2_naming_the_field(tmp_path, capsys, edit, field):
     assert not (tmp_path / "out").exists()
 
 
-def test_a_resumed_dem_sweep_has_the_maps_of_an_uninterrupted_one(tmp_path, monkeypatch):
+@pytest.mark.parametrize("whole_stacks", [False, True])
+def test_a_resumed_dem_sweep_has_the_maps_of_an_uninterrupted_one(tmp_path, monkeypatch, whole_stacks):
     """--resume of a DEM sweep: the runs done before the interrupt keep their peak-thickness maps (in
     .maps_of_runs_done.npz, dropped once the sweep is whole), so the probability maps equal those of the
-    sweep run in one go, bit for bit."""
+    sweep run in one go, bit for bit; also from a file of before 2026-12-18, which held each run's whole
+    stack instead of its box (whole_stacks)."""
     from pysph2d.ensembles import sweep as sweep_module
+    from pysph2d.ensembles.maps import RunMap
 
     real = sweep_module.run_one
 
@@ -148,6 +151,10 @@ def test_a_resumed_dem_sweep_has_the_maps_of_an_uninterrupted_one(tmp_path, monk
     monkeypatch.setattr(sweep_module, "run_one", stop_at_run_2)
     assert main(["sweep", str(path), "--out", str(out), "--workers", "1"]) == 130
     assert (out / ".maps_of_runs_done.npz").is_file()
+    if whole_stacks:
+        with np.load(out / ".maps_of_runs_done.npz") as npz:
+            old = {k: RunMap.from_arrays(npz, k).full() for k in npz.files if not k.endswith("_box")}
+        np.savez(out / ".maps_of_runs_done.npz", **old)
     monkeypatch.setattr(sweep_module, "run_one", real)
     assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "--resume"]) == 0
     assert main(["sweep", str(path), "--out", str(whole), "--workers", "1"]) == 0
