@@ -46,11 +46,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     case = load_case(args.case)
     check_out_dir(args.out, "--out", input_files(args.case, case), args.overwrite, hold=True)
     check_resources(case)
-    note = release_note(case)
-    if note:
-        print(note, file=sys.stderr, flush=True)
+    progress = _noted(progress_bar(case.name), release_note(case))
     try:
-        result = simulate(case, progress=progress_bar(case.name), peaks=case.terrain.kind == "dem_file")
+        result = simulate(case, progress=progress, peaks=case.terrain.kind == "dem_file")
     except (SimulationError, KeyboardInterrupt) as exc:
         _keep_partial(exc, args.out, args.overwrite)
         raise
@@ -69,6 +67,22 @@ def _cmd_run(args: argparse.Namespace) -> int:
         + f" -> {out}"
     )
     return 0
+
+
+def _noted(progress: Callable[[float, float], None], note: str | None) -> Callable[[float, float], None]:
+    """The progress callback, saying the note (stderr) at its first call: once the run has started, so that a
+    case refused while it is prepared says its one error line alone."""
+    if not note:
+        return progress
+    said = []
+
+    def update(done: float, total: float) -> None:
+        if not said:
+            print(note, file=sys.stderr, flush=True)
+            said.append(True)
+        progress(done, total)
+
+    return update
 
 
 MOVING_M_S = 0.01  # a fastest particle above this at the end: the "final" values are of a moving flow

@@ -81,8 +81,9 @@ def test_absurd_cases_are_refused_at_once_with_one_line():
 
 def test_a_release_thicker_than_it_is_wide_is_noted(tmp_path, capsys):
     """release_note: the example valley's polygons (2 m on 76 m) say nothing; the same with the thickness typed in
-    mm (2000 "m") is noted, naming the thickness and the extent; `pysph2d run` prints the note on stderr before
-    the run (here the run then fails on its spacing: the note comes first). A box layer 1 m thick on 0.2 m too."""
+    mm (2000 "m") is noted, naming the thickness and the extent; `pysph2d run` prints the note on stderr once
+    the run has started, and a case refused while it is prepared says its error line alone. A box layer 1 m
+    thick on 0.1 m too."""
     import json
     import shutil
 
@@ -97,13 +98,17 @@ def test_a_release_thicker_than_it_is_wide_is_noted(tmp_path, capsys):
     for f in areas["features"]:
         f["properties"]["thickness"] *= 1000.0  # mm given as m
     (tmp_path / "valley" / "release.geojson").write_text(json.dumps(areas))
-    text = (examples / "valley.toml").read_text().replace("particle_spacing_m = 2.5", "particle_spacing_m = 500.0")
+    text = (examples / "valley.toml").read_text().replace("particle_spacing_m = 2.5", "particle_spacing_m = 10.0")
+    text = text.replace("end_time_s = 60.0", "end_time_s = 0.2").replace("interval_s = 1.0", "interval_s = 0.1")
     (tmp_path / "valley.toml").write_text(text)
     note = release_note(load_case(tmp_path / "valley.toml"))
     assert note is not None and "up to 2000 m thick on an extent 76 m across" in note and "in mm or cm" in note
-    assert main(["run", str(tmp_path / "valley.toml"), "--out", str(tmp_path / "out")]) == 2
+    assert main(["run", str(tmp_path / "valley.toml"), "--out", str(tmp_path / "out")]) == 0
+    assert capsys.readouterr().err.count("note: the release is up to 2000 m thick") == 1
+    (tmp_path / "bad.toml").write_text(text.replace("particle_spacing_m = 10.0", "particle_spacing_m = 500.0"))
+    assert main(["run", str(tmp_path / "bad.toml"), "--out", str(tmp_path / "bad")]) == 2
     err = capsys.readouterr().err
-    assert err.index("note: the release is up to 2000 m thick") < err.index("particle_spacing_m")
+    assert "particle_spacing_m" in err and "note" not in err and len(err.strip().splitlines()) == 1
     box = _case(release={"kind": "box", "x_min_m": 0.05, "x_max_m": 0.25, "y_min_m": -0.05, "y_max_m": 0.05,
                          "thickness_m": 1.0})  # fmt: skip
     assert "1 m thick on an extent 0.1 m across (10 times" in release_note(box)
