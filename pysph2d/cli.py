@@ -74,7 +74,7 @@ def _noted(progress: Callable[[float, float], None], note: str | None) -> Callab
     case refused while it is prepared says its one error line alone."""
     if not note:
         return progress
-    said = []
+    said: list[bool] = []
 
     def update(done: float, total: float) -> None:
         if not said:
