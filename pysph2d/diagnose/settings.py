@@ -40,12 +40,13 @@ class FitSettings:
     judge_ensemble: int = 5
     # how a drop in chi2 is counted against its threshold (theory.md 5.4 (i)): "pooled", times one n_eff/n of
     # all the base residuals; "own", each observable's term times that observable's own n_eff/n (one pooled
-    # factor over-counts a drop that lies in one strongly correlated observable)
+    # factor over-counts a drop that lies in one strongly correlated observable; not adopted: on the second
+    # draws it lost a right verdict, docs/continuum.md 19)
     drop_factors: str = "pooled"
     # a best candidate that explains the data but fits an observable worse than the base by more than the
-    # threshold of a drop (evidence.trade): "caution", named with a caution; "veto", no explanation, and the
-    # verdict goes to the best candidate without such a trade (docs/continuum.md 19)
-    trades: str = "caution"
+    # threshold of a drop (evidence.trade): "veto", no explanation, and the verdict goes to the best candidate
+    # without such a trade (adopted on the second draws, docs/continuum.md 19); "caution", named with a caution
+    trades: str = "veto"
     # where the runs execute: None for `workers` local processes, else a Dask scheduler address
     # ("local": a LocalCluster of `workers` processes started by the diagnosis); pysph2d.ensembles
     scheduler: str | None = None
