@@ -275,8 +275,9 @@ def mixed_commits(data: dict[str, Any]) -> str:
 
 def trials_html() -> tuple[str, dict[str, Any] | None]:
     """The stored repeat trials (pysph2d.verification.trials --store) with their provenance: the table, and
-    summary["repeat_trials"] (None when none are stored)."""
-    from .trials import STORED
+    summary["repeat_trials"] (None when none are stored). Rows diagnosed with the trade a caution (before
+    2026-12-18's veto) also get the verdict the veto gives, read from their records (verdict_without_trades)."""
+    from .trials import STORED, verdict_without_trades
 
     if not STORED.is_file():
         return (
@@ -285,28 +286,52 @@ def trials_html() -> tuple[str, dict[str, Any] | None]:
             None,
         )
     data = json.loads(STORED.read_text())
-    cells = []
-    for r in data["rows"]:
+    rows = data["rows"]
+    vetoed = data["settings"].get("trades", "caution") == "caution" and all(
+        "worsens_effective" in r for r in rows if "error" not in r
+    )
+    cells, right_vetoed = [], 0
+    for r in rows:
         verdict = f"error: {r['error']}" if "error" in r else (r["verdict"] or "none")
         before, after = r.get("misfit_before"), r.get("misfit_after")
-        misfit = f"{before:.1f} → {after:.1f}" if before is not None and after is not None else ""
-        row = (r["set"], str(r.get("seed", "")), r.get("expected") or "none", verdict, "yes" if r["right"] else "no")
-        cells.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in (*row, misfit)) + "</tr>")
+        row = [r["set"], str(r.get("seed", "")), r.get("expected") or "none", verdict, "yes" if r["right"] else "no"]
+        if vetoed:
+            v = None if "error" in r else verdict_without_trades(r)
+            ok = "error" not in r and v == r.get("expected")
+            right_vetoed += ok
+            row += [v or "none", "yes" if ok else "no"]
+        row.append(f"{before:.1f} → {after:.1f}" if before is not None and after is not None else "")
+        cells.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row) + "</tr>")
     note = data.get("provenance_note", "")
+    extra = (
+        f" With a trading candidate taken for no explanation (the default since 2026-12-18, theory.md 5.4 (v)), "
+        f"read from each copy's record: <b>{right_vetoed} of {len(rows)}</b>."
+        if vetoed
+        else ""
+    )
+    head = (
+        "<th>verdict, trade a caution</th><th>right?</th><th>trade a veto</th><th>right?</th>"
+        if vetoed
+        else ("<th>verdict</th><th>right?</th>")
+    )
     text = (
         "<h3>Repeat trials</h3><p>The truths of the sets observed again with noise seeds the shipped sets do not "
         "use, each copy diagnosed blind (<code>python -m pysph2d.verification.trials</code>, default settings): "
-        f"<b>{data['right']} of {len(data['rows'])}</b> right. Code of <code>{html.escape(data['git_commit'][:10])}"
-        f"</code>, {html.escape(data['date'])}{'; ' + html.escape(note) if note else ''}.</p>"
-        "<table><tr><th>copy</th><th>seed</th><th>expected</th><th>verdict</th><th>right?</th>"
-        "<th>χ² base → best</th></tr>" + "".join(cells) + "</table>"
+        f"<b>{data['right']} of {len(rows)}</b> right as diagnosed.{extra} Code of "
+        f"<code>{html.escape(data['git_commit'][:10])}</code>, {html.escape(data['date'])}"
+        f"{'; ' + html.escape(note) if note else ''}.</p>"
+        f"<table><tr><th>copy</th><th>seed</th><th>expected</th>{head}<th>χ² base → best</th></tr>"
+        + "".join(cells)
+        + "</table>"
     )
     summary = {
         "right": data["right"],
-        "trials": len(data["rows"]),
+        "trials": len(rows),
         "git_commit": data["git_commit"],
-        "rows": [{k: r.get(k) for k in ("set", "seed", "expected", "verdict", "right")} for r in data["rows"]],
+        "rows": [{k: r.get(k) for k in ("set", "seed", "expected", "verdict", "right")} for r in rows],
     }
+    if vetoed:
+        summary["right_with_trades_vetoed"] = right_vetoed
     return text, summary
 
 

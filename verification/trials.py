@@ -30,6 +30,7 @@ from typing import Any
 
 from pysph2d.core import single_thread
 from pysph2d.diagnose import QUICK_SETTINGS, FitSettings, diagnose
+from pysph2d.diagnose.evidence import trade
 from pysph2d.ensembles import Ensemble, open_ensemble, scheduler_address
 from pysph2d.errors import CaseError
 from pysph2d.synthetic import HIDDEN, _git_commit, generate
@@ -41,6 +42,17 @@ GENERATORS = {**dict.fromkeys(HIDDEN, generate), **dict.fromkeys(grid_sets.GRID_
 
 
 STORED = Path(__file__).resolve().parent / "data" / "trials.json"
+
+
+def verdict_without_trades(row: dict[str, Any]) -> str | None:
+    """A trial row's verdict with a trading candidate taken for no explanation (settings.trades = "veto"),
+    read from its record (each candidate's `explains` and its rise per observable, evidence.trade): for rows
+    diagnosed with the trade a caution. The best candidate that explains without a trade, else None."""
+    rises = row.get("worsens_effective") or {}
+    for c in row.get("candidates", []):
+        if c.get("explains") and trade(rises.get(str(c["effect"])), row["lrt_threshold"]) is None:
+            return c["effect"]
+    return None
 
 
 def stored_table(rows: list[dict[str, Any]], settings: FitSettings, commit: str, note: str = "") -> dict[str, Any]:

@@ -51,3 +51,31 @@ def test_the_stored_repeat_trials_are_shown_with_their_provenance(tmp_path, monk
     assert "<b>1 of 3</b> right" in text and "0123456789" in text and "a note" in text
     assert "error: measurements: no tip.csv" in text and "340.0 → 160.0" in text
     assert data["right"] == 1 and data["trials"] == 3 and data["rows"][1]["verdict"] == "gate_release"
+
+
+def test_repeat_trials_diagnosed_with_the_trade_a_caution_show_the_vetos_verdict(tmp_path, monkeypatch):
+    """Rows diagnosed with settings.trades = "caution" carry their candidates and rises; the report reads the
+    veto's verdict from them (trials.verdict_without_trades): a best candidate that raised the width by more
+    than the threshold gives way to the next that explains without a trade, or to none."""
+    import json
+
+    from pysph2d.diagnose import FitSettings
+    from pysph2d.verification import trials
+
+    monkeypatch.setattr(trials, "STORED", tmp_path / "trials.json")
+    cands = [{"effect": "bed_slip", "explains": True}, {"effect": "herschel_bulkley", "explains": True}]
+    common = {"seed": 1, "misfit_before": 200.0, "misfit_after": 150.0, "lrt_threshold": 9.5, "candidates": cands}
+    rows = [
+        {"set": "a", "expected": "herschel_bulkley", "verdict": "bed_slip", "right": False, **common,
+         "worsens_effective": {"bed_slip": {"width": 40.0}, "herschel_bulkley": {"width": 2.0}}},
+        {"set": "b", "expected": None, "verdict": "bed_slip", "right": False, **common,
+         "worsens_effective": {"bed_slip": {"width": 40.0}, "herschel_bulkley": {"width": 12.0}}},
+        {"set": "c", "expected": "bed_slip", "verdict": "bed_slip", "right": True, **common,
+         "worsens_effective": {"bed_slip": {"width": -3.0}, "herschel_bulkley": {"width": 12.0}}},
+    ]  # fmt: skip
+    assert [trials.verdict_without_trades(r) for r in rows] == ["herschel_bulkley", None, "bed_slip"]
+    table = trials.stored_table(rows, FitSettings(trades="caution"), "0123456789abcdef")
+    (tmp_path / "trials.json").write_text(json.dumps(table))
+    text, data = am.trials_html()
+    assert "<b>1 of 3</b> right as diagnosed" in text and "record: <b>3 of 3</b>" in text
+    assert data["right_with_trades_vetoed"] == 3 and "trade a veto" in text
