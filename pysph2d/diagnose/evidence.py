@@ -271,8 +271,9 @@ def trade(worse: Mapping[str, float] | None, lrt: float) -> tuple[str, float] | 
     by how much (the largest), else None. A candidate that buys its drop on one observable with a rise
     on another may compensate for an effect outside the library (bed slip for a thickness-dependent
     yield on the grid-made sets) - or carry a numerical error of its own point that the GCI profile
-    rightly excuses (bed slip on the SPH-made bed-slip set): a caution in the verdict, not a veto
-    (theory.md 5.4 (v), docs/continuum.md section 12)."""
+    rightly excuses (bed slip on the SPH-made bed-slip set of 2026-12-17): a veto by default since the
+    second draws of docs/continuum.md section 19 (without_trades), a caution with settings.trades = "caution"
+    (theory.md 5.4 (v))."""
     if not worse:
         return None
     kind = max(worse, key=lambda k: worse[k])
