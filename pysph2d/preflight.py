@@ -87,19 +87,36 @@ def _lattice_points(case: Case) -> float:
 
 def _file_bounds(case: Case) -> tuple[float, float, float, float]:
     """The plan bounds of a polygon or raster release (read from its file; CaseErrors name release.file)."""
+    return _release_file(case)[0]
+
+
+def _release_file(case: Case) -> tuple[tuple[float, float, float, float], float]:
+    """A polygon or raster release file's plan bounds and the largest thickness it gives a column (m), from
+    one reading of the file (CaseErrors name release.file)."""
     from pathlib import Path
 
-    path = Path(case.base_dir) / case.release.file
-    if case.release.kind == "raster":
+    import numpy as np
+
+    r = case.release
+    path = Path(case.base_dir) / r.file
+    if r.kind == "raster":
         from .georaster import read_raster
 
-        g = read_raster(path, "release.file").grid
-        return g.x0, g.y0, g.x0 + g.nx * g.dx, g.y0 + g.ny * g.dy
+        raster = read_raster(path, "release.file")
+        g = raster.grid
+        thickest = float(np.nanmax(np.where(np.isfinite(raster.values), raster.values, 0.0)))
+        return (g.x0, g.y0, g.x0 + g.nx * g.dx, g.y0 + g.ny * g.dy), thickest
     import shapely
 
-    from .polygons import read_polygons
+    from .polygons import feature_value, read_polygons
 
-    return tuple(shapely.union_all([f.geometry for f in read_polygons(path, "release.file")]).bounds)
+    feats = read_polygons(path, "release.file")
+    bounds = tuple(shapely.union_all([f.geometry for f in feats]).bounds)
+    if not r.thickness_attribute:
+        return bounds, r.thickness_m
+    key = r.thickness_attribute
+    thickest = max(feature_value(f, key, "release.thickness_attribute", path.name) for f in feats)
+    return bounds, thickest
 
 
 def _release_thickest(case: Case) -> tuple[float, float] | None:
@@ -114,29 +131,8 @@ def _release_thickest(case: Case) -> tuple[float, float] | None:
         return r.thickness_m, 2.0 * r.radius_m
     if r.kind == "wedge":
         return r.gate_height_m, min(r.along_bed_length_m, r.box_width_m)
-    x0, y0, x1, y1 = _file_bounds(case)
-    return _file_thickest(case), min(x1 - x0, y1 - y0)
-
-
-def _file_thickest(case: Case) -> float:
-    """The largest thickness a polygon or raster release gives a column, m."""
-    from pathlib import Path
-
-    import numpy as np
-
-    r = case.release
-    path = Path(case.base_dir) / r.file
-    if r.kind == "raster":
-        from .georaster import read_raster
-
-        values = read_raster(path, "release.file").values
-        return float(np.nanmax(np.where(np.isfinite(values), values, 0.0)))
-    if not r.thickness_attribute:
-        return r.thickness_m
-    from .polygons import feature_value, read_polygons
-
-    feats = read_polygons(path, "release.file")
-    return max(feature_value(f, r.thickness_attribute, "release.thickness_attribute", path.name) for f in feats)
+    (x0, y0, x1, y1), thickest = _release_file(case)
+    return thickest, min(x1 - x0, y1 - y0)
 
 
 def release_note(case: Case) -> str | None:
