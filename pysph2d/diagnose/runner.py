@@ -290,7 +290,9 @@ def diagnose(
         th = own_drop_factors(mset, base, fits, sigma_num, th)
     factors = th.factors([o.kind for o in mset.observables])
     rises = {str(f.effect): worsened(mset, base, f, sigma_num, factors) for f in fits if f.run and not f.run.failed}
-    decided, vetoed = without_trades(base, fits, n, th, rises) if settings.trades == "veto" else (fits, "")
+    # the veto needs fits judged at their own point: a first-stage fit's rise carries its correction's error
+    veto = settings.trades == "veto" and judged_here
+    decided, vetoed = without_trades(base, fits, n, th, rises) if veto else (fits, "")
     worse = rises.get(str(decided[0].effect), {}) if decided else {}
     verdict, reason = decide(base, decided, n, th, worse, judged=judged_here, vetoed=vetoed)
     diag = Diagnosis(mset, base, fits, sigma_num, verdict, reason, th)

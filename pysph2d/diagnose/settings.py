@@ -45,7 +45,9 @@ class FitSettings:
     drop_factors: str = "pooled"
     # a best candidate that explains the data but fits an observable worse than the base by more than the
     # threshold of a drop (evidence.trade): "veto", no explanation, and the verdict goes to the best candidate
-    # without such a trade (adopted on the second draws, docs/continuum.md 19); "caution", named with a caution
+    # without such a trade (adopted on the second draws, docs/continuum.md 19), where the fits are judged at
+    # their own point (iterate_top > 0; without it, as --quick, a caution: the first stage's correction moves
+    # an observable's misfit by more than the threshold); "caution", named with a caution
     trades: str = "veto"
     # where the runs execute: None for `workers` local processes, else a Dask scheduler address
     # ("local": a LocalCluster of `workers` processes started by the diagnosis); pysph2d.ensembles
