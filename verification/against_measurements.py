@@ -171,8 +171,9 @@ def build(out_dir: Path, quick: bool) -> Section:
         "drops (Šidák; 9.5 for five one-parameter candidates), lowers the BIC, beats the luck a fit has on the "
         "misfit's roughness (SPH particle paths depend chaotically on the parameters), and leaves the misfit at "
         "the noise level; a candidate that buys its drop by fitting one observable worse than the base model "
-        "(its χ² there rising by more than the threshold of a drop) is taken for no explanation (theory.md 5.4 "
-        "(v)). When the base fails and the numerical σ is comparable with the misfit, the verdict says "
+        "(its χ² there rising by more than the threshold of a drop) is taken for no explanation where the fits "
+        "are judged at their own point, and named with a caution at quick budgets (theory.md 5.4 (v)). "
+        "When the base fails and the numerical σ is comparable with the misfit, the verdict says "
         "so and names the spacing that would settle it.</p>",
         "<p>Two families of synthetic sets. <code>pysph2d/data/synthetic</code> was made by pysph2d itself "
         f"(<code>pysph2d.synthetic</code>: i = {1000 * TRUTH_NUMERICS['particle_spacing_m']:g} mm, Wendland C2, "
