@@ -118,8 +118,23 @@ def correlation_factor(mset: MeasurementSet, run: ModelRun | None, t0_s: float, 
     as the model's own discretisation error, carries fewer independent points than it has samples."""
     if run is None or run.failed:
         return 1.0
-    factors = observable_factors(residual_correlations(mset, run, t0_s, sigma_num))
+    return pooled_factor(mset, residual_correlations(mset, run, t0_s, sigma_num))
+
+
+def pooled_factor(mset: MeasurementSet, rho: Mapping[str, float]) -> float:
+    """correlation_factor from the residual correlations themselves (1 without them: a base without a run)."""
+    if not rho:
+        return 1.0
+    factors = observable_factors(rho)
     return sum(obs.n * factors[obs.kind] for obs in mset.observables) / mset.n_points
+
+
+def base_correlations(mset: MeasurementSet, base: Fit, sigma_num: SigmaMap) -> dict[str, float]:
+    """residual_correlations of the base fit (empty for a base without a run): computed once per diagnosis
+    for the pooled factor, the own factors and the per-observable record."""
+    if base.run is None or base.run.failed:
+        return {}
+    return residual_correlations(mset, base.run, base.t0_s, sigma_num)
 
 
 def observable_factors(rho: Mapping[str, float]) -> dict[str, float]:
@@ -138,15 +153,17 @@ def residual_correlations(mset: MeasurementSet, run: ModelRun, t0_s: float, sigm
     return out
 
 
-def per_observable(mset: MeasurementSet, base: Fit, best: Fit | None, sigma_num: SigmaMap) -> dict[str, Any]:
+def per_observable(
+    mset: MeasurementSet, base: Fit, best: Fit | None, sigma_num: SigmaMap, rho: Mapping[str, float] | None = None
+) -> dict[str, Any]:
     """A record of each observable for the diagnosis JSON, not used by the decision: its points, the base
     residuals' lag-1 correlation and n_eff/n, and the base's and the best candidate's chi2 terms
     (compare.chi2_terms); with `drop_effective_own_factors`, the drop discounted by each observable's own
     n_eff/n rather than the pooled one (theory.md 5.4 (i): the pooled factor over-counts a drop that lies in
-    one correlated observable). Empty for a base without a run."""
+    one correlated observable). Empty for a base without a run. rho: base_correlations, when already computed."""
     if base.run is None or base.run.failed:
         return {}
-    rho = residual_correlations(mset, base.run, base.t0_s, sigma_num)
+    rho = base_correlations(mset, base, sigma_num) if rho is None else rho
     factor = observable_factors(rho)
     cb = chi2_terms(base.run, mset, base.t0_s, sigma_num)
     cc = chi2_terms(best.run, mset, best.t0_s, sigma_num) if best and best.run and not best.run.failed else {}

@@ -4,7 +4,7 @@ the decision; pool tasks are module-level functions of picklable arguments."""
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -16,13 +16,13 @@ from ..errors import CaseError
 from ..measurements import MeasurementSet, load_measurements
 from .evidence import (
     Thresholds,
-    correlation_factor,
+    base_correlations,
     decide,
     edge_sentence,
     numerical_dominance,
     observable_factors,
     per_observable,
-    residual_correlations,
+    pooled_factor,
     search_edge,
     thresholds,
     without_trades,
@@ -175,17 +175,23 @@ def check_points(mset: MeasurementSet, names: Sequence[str]) -> None:
 
 
 def own_drop_factors(
-    mset: MeasurementSet, base: Fit, fits: Sequence[Fit], sigma_num: SigmaMap, th: Thresholds
+    mset: MeasurementSet,
+    base: Fit,
+    fits: Sequence[Fit],
+    sigma_num: SigmaMap,
+    th: Thresholds,
+    rho: Mapping[str, float] | None = None,
 ) -> Thresholds:
-    """The thresholds with each observable's own n_eff/n (from the base residuals' correlations), and the chi2
-    terms of the base and of each candidate with a run, which effective_drop counts with them (theory.md
-    5.4 (i)); a base without a run keeps the pooled factor."""
-    if base.run is None or base.run.failed:
+    """The thresholds with each observable's own n_eff/n (from the base residuals' correlations rho,
+    base_correlations), and the chi2 terms of the base and of each candidate with a run, which effective_drop
+    counts with them (theory.md 5.4 (i)); a base without a run keeps the pooled factor."""
+    rho = base_correlations(mset, base, sigma_num) if rho is None else rho
+    if not rho:
         return th
     for f in (base, *fits):
         if f.run is not None and not f.run.failed:
             f.chi2_terms = chi2_terms(f.run, mset, f.t0_s, sigma_num)
-    return th.with_observable_factors(observable_factors(residual_correlations(mset, base.run, base.t0_s, sigma_num)))
+    return th.with_observable_factors(observable_factors(rho))
 
 
 def _fit_task(args: tuple) -> dict[str, Any]:
@@ -283,11 +289,11 @@ def diagnose(
     finally:
         if pool is not None:
             pool.shutdown()
-    correlation = correlation_factor(mset, base.run, base.t0_s, sigma_num)
-    th = decision_thresholds(n, fits, first_stage, correlation, base_parameters(mset))
+    rho = base_correlations(mset, base, sigma_num)  # once: the pooled factor, the own factors, the record
+    th = decision_thresholds(n, fits, first_stage, pooled_factor(mset, rho), base_parameters(mset))
     th = th.with_objective_noise(noise)
     if settings.drop_factors == "own":
-        th = own_drop_factors(mset, base, fits, sigma_num, th)
+        th = own_drop_factors(mset, base, fits, sigma_num, th, rho)
     factors = th.factors([o.kind for o in mset.observables])
     rises = {str(f.effect): worsened(mset, base, f, sigma_num, factors) for f in fits if f.run and not f.run.failed}
     # the veto needs fits judged at their own point: a first-stage fit's rise carries its correction's error
@@ -313,7 +319,7 @@ def diagnose(
             {"effect": f.effect, "chi2_first_stage": num_or_none(f.chi2), "params": dict(f.params)} for f in first_stage
         ],
         # each observable's correlation and chi2 terms, a record the decision does not use (theory.md 5.4 (i))
-        "per_observable": per_observable(mset, base, fits[0] if fits else None, sigma_num),
+        "per_observable": per_observable(mset, base, fits[0] if fits else None, sigma_num, rho),
     }
     diag.limit = limit
     edges = search_edge(fits[0], search_params(fits[0].effect, mset)) if fits and fits[0].effect else []
