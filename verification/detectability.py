@@ -35,6 +35,7 @@ from pysph2d.synthetic import STATED, _git_commit, observe, truth_case
 
 from .grid_sets import CELL_M, GRID_SEED, refuse_cell_m
 from .gridflow import cached_run_grid
+from .trials import diagnosis_record
 
 # effect -> (parameter, sizes from large to small); the largest is the shipped sets' size
 LADDER: dict[str, tuple[str, tuple[float, ...]]] = {
@@ -67,7 +68,6 @@ def trial(
         "pysph2d.verification.detectability",
     )
     diag = diagnose(work / name / "measurements.toml", settings=settings)
-    best = diag.candidates[0] if diag.candidates else None
     return {
         "effect": effect,
         "param": param,
@@ -75,14 +75,8 @@ def trial(
         "seed": seed,
         "verdict": diag.verdict,
         "detected": diag.verdict == effect,
-        "best_candidate": best.effect if best else None,
-        "misfit_before": diag.base.chi2,
-        "misfit_after": best.chi2 if best else None,
-        # every judged candidate's chi2 (best first): where the verdict is another effect, how far the true one was
-        "candidates_chi2": {c.effect: c.chi2 for c in diag.candidates},
-        "noise_level": diag.thresholds.noise.get(1),
-        "reason": diag.reason,
-        "wall_time_s": round(diag.wall_time_s, 1),
+        # the trials' record (candidates best first with their chi2, each one's rise per observable, thresholds)
+        **diagnosis_record(diag.to_json()),
     }
 
 
@@ -144,10 +138,38 @@ def _write(path: Path, table: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
+def parse_sizes(parser: argparse.ArgumentParser, given: Sequence[str]) -> list[tuple[str, float]]:
+    """--size EFFECT=VALUE items as (effect, size), each on the effect's ladder (its seed is its place there);
+    anything else is refused in one line naming the field and what is allowed."""
+    out = []
+    for item in given:
+        effect, _, text = item.partition("=")
+        if effect not in LADDER:
+            parser.error(f"--size {item}: unknown effect {effect!r}; known: {', '.join(LADDER)}")
+        sizes = LADDER[effect][1]
+        try:
+            value = float(text)
+        except ValueError:
+            value = float("nan")
+        if value not in sizes:
+            parser.error(
+                f"--size {item}: the size must be one on {effect}'s ladder: {', '.join(f'{v:g}' for v in sizes)}"
+            )
+        out.append((effect, value))
+    return out
+
+
+def _seed(effect: str, value: float) -> int:
+    """The trial's noise seed: the effect's place in LADDER and the size's on its ladder, whichever trials a
+    run was asked for."""
+    return GRID_SEED + 7000 + 10 * list(LADDER).index(effect) + LADDER[effect][1].index(value)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command line: run the ladder (all effects or --effects a,b) and store the table as JSON after every
     trial (`complete` false until the end; --resume keeps the stored rows and runs the rest). Down each
-    effect's ladder the trials stop at the first miss: smaller sizes count as not detected anyway."""
+    effect's ladder the trials stop at the first miss: smaller sizes count as not detected anyway. --size
+    runs exactly the trials named, again, keeping every other stored row (to check a row under a new rule)."""
     parser = argparse.ArgumentParser(
         prog="python -m pysph2d.verification.detectability", description=__doc__.split("\n")[0]
     )
@@ -161,49 +183,61 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--redo", action="store_true", help="with --resume: run the --effects again, keeping the other effects' rows"
     )
+    parser.add_argument(
+        "--size",
+        action="append",
+        default=[],
+        metavar="EFFECT=VALUE",
+        help="run this trial again (repeatable; a size on the effect's ladder) and keep every other stored row",
+    )
     parser.add_argument("--cell-m", type=float, default=CELL_M, help=f"the truths' grid cell, m (default {CELL_M:g})")
     args = parser.parse_args(argv)
     refuse_cell_m(parser, args.cell_m)
-    single_thread()
-    settings = FitSettings()
-    out = Path(args.out)
     names = [e for e in args.effects.split(",") if e]
     unknown = [e for e in names if e not in LADDER]
     if unknown:
         parser.error(f"--effects: unknown {', '.join(unknown)}; known: {', '.join(LADDER)}")
-    stored = json.loads(out.read_text()) if args.resume and out.is_file() else {}
+    chosen = parse_sizes(parser, args.size)
+    out = Path(args.out)
+    stored = json.loads(out.read_text()) if (args.resume or chosen) and out.is_file() else {}
     if stored and (kept := stored_cell_m(stored)) != args.cell_m:
         parser.exit(
             2,
             f"--cell-m: {args.cell_m:g} m, but the rows in {out} have truths on {kept:g} m cells; "
             "resume with that --cell-m or write a new table\n",
         )
+    single_thread()
     rows: list[dict[str, Any]] = stored.get("rows", [])
     note = str(stored.get("provenance_note", ""))
-    if args.redo:
+    if args.redo and not chosen:
         rows = [r for r in rows if r["effect"] not in names]
+    rows = [r for r in rows if (r["effect"], r["value"]) not in chosen]
     started = time.perf_counter()
     commit = _git_commit()  # the code this run imported (the tree may move on while it runs)
+    settings = FitSettings()
+
+    def one(effect: str, value: float, work: Path) -> dict[str, Any]:
+        """The stored row of this trial, else the trial run now and the table written."""
+        done = [r for r in rows if r["effect"] == effect and r["value"] == value]
+        row = (
+            done[0]
+            if done
+            else trial(effect, LADDER[effect][0], value, _seed(effect, value), work, settings, args.cell_m)
+        )
+        if not done:
+            row["git_commit"] = commit
+            rows.append(row)
+            _write(out, _table(rows, settings, started, False, commit, note, args.cell_m))
+        verdict = row["verdict"] or "none"
+        print(f"{effect} {LADDER[effect][0]} = {value:g}: verdict {verdict} [{row['wall_time_s']:.0f} s]", flush=True)
+        return row
+
     with tempfile.TemporaryDirectory() as tmp:
-        for effect in names:
-            k = list(LADDER).index(effect)  # the seed is the effect's, whichever effects this run was asked for
-            param, sizes = LADDER[effect]
-            for j, value in enumerate(sizes):
-                done = [r for r in rows if r["effect"] == effect and r["value"] == value]
-                row = (
-                    done[0]
-                    if done
-                    else trial(effect, param, value, GRID_SEED + 7000 + 10 * k + j, Path(tmp), settings, args.cell_m)
-                )
-                if not done:
-                    row["git_commit"] = commit
-                    rows.append(row)
-                    _write(out, _table(rows, settings, started, False, commit, note, args.cell_m))
-                print(
-                    f"{effect} {param} = {value:g}: verdict {row['verdict'] or 'none'} [{row['wall_time_s']:.0f} s]",
-                    flush=True,
-                )
-                if not row["detected"]:
+        for effect, value in chosen:
+            one(effect, value, Path(tmp))
+        for effect in [] if chosen else names:
+            for value in LADDER[effect][1]:
+                if not one(effect, value, Path(tmp))["detected"]:
                     break
     result = _table(rows, settings, started, True, commit, note, args.cell_m)
     _write(out, result)

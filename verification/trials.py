@@ -99,9 +99,6 @@ def _trial_task(arg: tuple[str, dict[str, bytes], FitSettings]) -> dict[str, Any
         path = Path(tmp) / set_name
         truth = json.loads((path / "truth.json").read_text())
         diag = diagnose(path / "measurements.toml", settings=settings)
-    out = diag.to_json()  # the numbers exactly as `diagnose --json` gives them
-    cands, verdict = out["candidates"], out["verdict"]
-    best, second = (cands + [{}, {}])[:2]
     want = expected_verdict(truth)
     return {
         "set": set_name,
@@ -110,6 +107,18 @@ def _trial_task(arg: tuple[str, dict[str, bytes], FitSettings]) -> dict[str, Any
         "expected": want,
         "verdict": diag.verdict,
         "right": diag.verdict == want,
+        **diagnosis_record(diag.to_json()),
+    }
+
+
+def diagnosis_record(out: dict[str, Any]) -> dict[str, Any]:
+    """What a trial row keeps of a diagnosis (its `diagnose --json` form, numbers as given there): the best
+    two candidates, the thresholds, each observable's terms, every candidate's rise per observable and
+    whether it explains, and the verdict's sentence; enough to judge other decision rules from the record
+    (verdict_without_trades; docs/continuum.md 19). The repeat trials and the detectability table share it."""
+    cands, verdict = out["candidates"], out["verdict"]
+    best, second = (cands + [{}, {}])[:2]
+    return {
         "best_candidate": best.get("effect"),
         "misfit_before": verdict["misfit_before"],
         "misfit_after": best.get("misfit"),

@@ -218,3 +218,50 @@ def test_every_command_line_option_has_a_help_text(module, monkeypatch):
     assert undocumented_options(parser) == []
     text = " ".join(parser.format_help().split())
     assert "is replaced" in text or "are replaced" in text
+
+
+def test_named_sizes_are_run_again_with_their_ladder_seeds_and_the_other_rows_kept(tmp_path, monkeypatch, capsys):
+    """--size EFFECT=VALUE runs exactly the trials named (no stop at a miss, no other size), each with the seed
+    a full run gives it, replaces their stored rows and keeps every other; a size off the ladder is refused in
+    one line naming --size and the ladder, and the table is left as it was."""
+    from pysph2d.verification import detectability
+
+    seeds = []
+
+    def fake_trial(effect, param, value, seed, work, settings, cell_m):
+        seeds.append((effect, value, seed))
+        return {
+            "effect": effect,
+            "param": param,
+            "value": value,
+            "verdict": None,
+            "detected": False,
+            "wall_time_s": 1.0,
+        }
+
+    monkeypatch.setattr(detectability, "trial", fake_trial)
+    monkeypatch.setattr(detectability, "_git_commit", lambda: "new")
+    out = tmp_path / "d.json"
+    old = [
+        {"effect": e, "value": v, "detected": True, "verdict": e, "git_commit": "old"}
+        for e, (_, sizes) in LADDER.items()
+        for v in sizes
+    ]
+    out.write_text(json.dumps({"rows": old, "truth_cell_m": 0.00125}))
+    coulomb, gate = LADDER["coulomb_friction"][1], LADDER["gate_release"][1]
+    args = ["--out", str(out), "--size", f"coulomb_friction={coulomb[1]:g}", "--size", f"gate_release={gate[2]:g}"]
+    assert detectability.main(args) == 0
+    base = detectability.GRID_SEED + 7000
+    assert seeds == [("coulomb_friction", coulomb[1], base + 1), ("gate_release", gate[2], base + 10 + 2)]
+    table = json.loads(out.read_text())
+    assert len(table["rows"]) == len(old)
+    redone = {(r["effect"], r["value"]) for r in table["rows"] if r["git_commit"] == "new"}
+    assert redone == {("coulomb_friction", coulomb[1]), ("gate_release", gate[2])}
+    assert table["smallest"]["coulomb_friction"]["smallest_detected"] == coulomb[0]  # the redone row missed
+    text = out.read_text()
+    with pytest.raises(SystemExit) as stop:
+        detectability.main(["--out", str(out), "--size", "coulomb_friction=7"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "--size coulomb_friction=7" in err[-1] and f"{coulomb[2]:g}" in err[-1]
+    assert out.read_text() == text
