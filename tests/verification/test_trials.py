@@ -105,3 +105,27 @@ def test_fewer_copies_than_workers_diagnose_in_turn_on_all_workers(monkeypatch):
     rows = trials.run_trials(["hidden_coulomb_friction"], 1, FitSettings(**TINY))
     assert seen == [2] and [r["set"] for r in rows] == ["hidden_coulomb_friction_trial1"]  # here, on both workers
     assert rows[0]["expected"] == "coulomb_friction"
+
+
+def test_a_diagnosis_record_holds_what_the_vetos_verdict_is_read_from():
+    """diagnosis_record keeps, of a `diagnose --json` output, the candidates best first with whether each
+    explains, their rises per observable and the drop's threshold: verdict_without_trades reads the veto's
+    verdict from that record alone (the best explains only by a width rise above the threshold, so the
+    next explaining candidate is the veto's verdict), and the best two candidates' misfits come through."""
+    from pysph2d.verification.trials import diagnosis_record, verdict_without_trades
+
+    out = {
+        "candidates": [
+            {"effect": "bed_slip", "misfit": 150.0, "explains": True, "significant": True},
+            {"effect": "herschel_bulkley", "misfit": 151.0, "explains": True, "significant": True},
+        ],
+        "verdict": {"misfit_before": 300.0, "indistinguishable_from": ["herschel_bulkley"], "reason": "r"},
+        "thresholds": {"noise_q1": 200.0, "lrt_q1": 9.5},
+        "info": {"worsens_effective": {"bed_slip": {"width": 12.0}, "herschel_bulkley": {"width": 9.0}}},
+        "wall_time_s": 5.0,
+    }
+    rec = diagnosis_record(out)
+    assert (rec["best_candidate"], rec["misfit_after"], rec["runner_up_misfit"]) == ("bed_slip", 150.0, 151.0)
+    assert verdict_without_trades(rec) == "herschel_bulkley"
+    out["info"]["worsens_effective"]["herschel_bulkley"]["width"] = 9.6
+    assert verdict_without_trades(diagnosis_record(out)) is None
