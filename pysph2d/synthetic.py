@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import json
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -42,8 +43,29 @@ from .progress import progress_bar
 from .solver import simulate
 
 STATED = {"density": 1605.0, "yield_stress": 18.0, "viscosity": 0.04}
-TRUE_FACTORS = {"yield_stress": 1.06, "viscosity": 0.95}
-T0_TRUE_S = 0.03
+
+
+@dataclass(frozen=True)
+class Lab:
+    """How a synthetic truth differs from what its set states: the true material's factors on the stated
+    yield stress and viscosity (the rheometer's error; within the +-10 % a set states) and the clock's
+    offset, the set's time at the truth's t = 0 (within the +-0.05 s of the fitted time origin)."""
+
+    yield_factor: float = 1.06
+    viscosity_factor: float = 0.95
+    t0_s: float = 0.03
+
+    def record(self) -> dict[str, Any]:
+        """As truth.json keeps it: material_factors and t0_s."""
+        return {
+            "material_factors": {"yield_stress": self.yield_factor, "viscosity": self.viscosity_factor},
+            "t0_s": self.t0_s,
+        }
+
+
+LAB = Lab()  # the shipped sets' (every set and draw until 2026-12-18)
+FACTOR_RANGE = (0.9, 1.1)  # a Lab's material factors: the stated +-10 %
+T0_RANGE_S = (-0.05, 0.05)  # a Lab's clock offset: the default time_origin_uncertainty_s
 SIGMA_M = {"tip": 0.003, "width": 0.003, "deposit": 0.001}
 TIMES_S = np.round(np.arange(0.0, 2.0 + 1e-9, 0.05), 3)  # 20 fps
 DEPOSIT_S_M = np.round(np.arange(0.02, 1.40 + 1e-9, 0.02), 3)
@@ -103,24 +125,24 @@ HIDDEN: dict[str, tuple[Callable[[], list[Effect]], str]] = {
 }
 
 
-def truth_case(stated: dict[str, float] = STATED, numerics: dict[str, Any] | None = None) -> Case:
+def truth_case(stated: dict[str, float] = STATED, numerics: dict[str, Any] | None = None, lab: Lab = LAB) -> Case:
     """The truth run's case: the paper's flume at the truth resolution (or `numerics`, for a quick look),
-    the material off the stated one."""
+    the material off the stated one by the lab's factors."""
     base = load_case(DEFAULT_CASE)
     return base.replace(
         material={
             "density_kg_m3": stated["density"],
-            "yield_stress_pa": stated["yield_stress"] * TRUE_FACTORS["yield_stress"],
-            "viscosity_pa_s": stated["viscosity"] * TRUE_FACTORS["viscosity"],
+            "yield_stress_pa": stated["yield_stress"] * lab.yield_factor,
+            "viscosity_pa_s": stated["viscosity"] * lab.viscosity_factor,
         },
         numerics=numerics or TRUTH_NUMERICS,
         output={"interval_s": 0.05, "grid_spacing_m": DEPOSIT_GRID_M},
     )
 
 
-def observe(run: ModelRun, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """The lab's observation: shifted clock, noise, 1 mm reading."""
-    t_model = TIMES_S - T0_TRUE_S
+def observe(run: ModelRun, rng: np.random.Generator, lab: Lab = LAB) -> dict[str, np.ndarray]:
+    """The lab's observation: its shifted clock, noise, 1 mm reading."""
+    t_model = TIMES_S - lab.t0_s
     clean = {
         "tip": np.interp(t_model, run.time_s, run.tip_m),
         "width": np.interp(t_model, run.time_s, run.width_m),
@@ -186,13 +208,15 @@ def generate(
     names: list[str] | None = None,
     trials: Sequence[int] = (0,),
     numerics: dict[str, Any] | None = None,
+    lab: Lab = LAB,
 ) -> list[Path]:
     """Run the truth model for each set and write it once per trial; returns the set directories.
     Trial 0 is the shipped set (seed SEED + k, directory `name`); trial t > 0 is the same truth
     run observed with fresh noise (seed SEED + 1000 t + k, directory `name_trial{t}`). `numerics`
-    replaces the truth's (the tests' coarse runs of the pipeline; truth.json records what ran)."""
+    replaces the truth's (the tests' coarse runs of the pipeline; truth.json records what ran); `lab`
+    the material's and the clock's offsets from what the set states."""
     numerics = {**TRUTH_NUMERICS, **(numerics or {})}
-    case = truth_case(numerics=numerics)
+    case = truth_case(numerics=numerics, lab=lab)
     written = []
     for k, (name, (make, description)) in enumerate(HIDDEN.items()):
         if names and name not in names:
@@ -201,13 +225,12 @@ def generate(
         run = reduce_result(simulate(case, effects=effects, progress=progress_bar(f"truth {name}")))
         for t in trials:
             seed = SEED + TRIAL_SEED_STRIDE * t + k
-            data = observe(run, np.random.default_rng(seed))
+            data = observe(run, np.random.default_rng(seed), lab)
             truth = {
                 "effects": [e.describe() for e in effects],
                 "hidden_effect": effects[0].name if effects else None,
                 "in_library": bool(effects) and effects[0].name in DEFAULT_CANDIDATES,
-                "material_factors": TRUE_FACTORS,
-                "t0_s": T0_TRUE_S,
+                **lab.record(),
                 "numerics": numerics,
                 "noise_sigma_m": SIGMA_M,
                 "seed": seed,

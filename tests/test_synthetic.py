@@ -98,3 +98,26 @@ def test_every_command_line_option_has_a_help_text(monkeypatch):
     parser = parser_of(main, monkeypatch)
     assert undocumented_options(parser) == []
     assert "shipped sets are replaced" in " ".join(parser.format_help().split())
+
+
+def test_the_shipped_sets_record_the_default_lab_and_another_lab_moves_the_truth_and_the_clock():
+    """Every shipped truth.json (both makers) holds synthetic.LAB's factors and clock offset; another Lab
+    scales the truth case's material and shifts the observation's clock by its own offset."""
+    from pysph2d.compare import ModelRun
+    from pysph2d.synthetic import LAB, TIMES_S, Lab, observe, truth_case
+
+    grid = SYNTHETIC_DIR.parent / "synthetic_grid"
+    for folder in [*SYNTHETIC_DIR.iterdir(), *grid.iterdir()]:
+        truth = json.loads((folder / "truth.json").read_text())
+        assert {k: truth[k] for k in ("material_factors", "t0_s")} == LAB.record(), folder.name
+    other = Lab(0.93, 1.07, -0.02)
+    a, b = truth_case().material, truth_case(lab=other).material
+    assert b.yield_stress_pa / a.yield_stress_pa == pytest.approx(0.93 / 1.06)
+    assert b.viscosity_pa_s / a.viscosity_pa_s == pytest.approx(1.07 / 0.95)
+    t = np.linspace(0.0, 2.5, 251)
+    run = ModelRun(t, t.copy(), np.zeros_like(t), np.zeros_like(t), t, np.zeros_like(t), 1.0)  # tip = time
+    quiet = np.random.default_rng(0)
+    for lab in (LAB, other):
+        tip = observe(run, quiet, lab)["tip"]
+        inside = TIMES_S - lab.t0_s >= 0.0
+        assert np.abs(tip - (TIMES_S - lab.t0_s))[inside].max() < 0.011  # the clock's offset, noise 3 mm read to 1 mm

@@ -30,13 +30,13 @@ from pysph2d.compare import ModelRun
 from pysph2d.effects import DEFAULT_CANDIDATES, Effect, make_effect
 from pysph2d.measurements import SYNTHETIC_DIR, load_measurements
 from pysph2d.synthetic import (
+    LAB,
     SEED,
     SIGMA_M,
     STATED,
-    T0_TRUE_S,
     TRIAL_SEED_STRIDE,
-    TRUE_FACTORS,
     Entrainment,
+    Lab,
     ThixotropicAgeing,
     observe,
     truth_case,
@@ -82,21 +82,30 @@ GRID_SETS: dict[str, tuple[dict[str, float], Callable[[], list[Effect]], str]] =
 }
 
 
-def truth_runs(names: Sequence[str] | None = None, cell_m: float = CELL_M) -> dict[str, tuple[ModelRun, list[Effect]]]:
-    """The grid method's truth run of each set at cells of cell_m (at 1.25 mm 3-33 minutes each on a
-    loaded 2-core machine, about half a minute at 2.5 mm; read back from the run cache when made before)."""
+def truth_runs(
+    names: Sequence[str] | None = None, cell_m: float = CELL_M, lab: Lab = LAB
+) -> dict[str, tuple[ModelRun, list[Effect]]]:
+    """The grid method's truth run of each set at cells of cell_m, its material off the stated one by the
+    lab's factors (at 1.25 mm 3-33 minutes each on a loaded 2-core machine, about half a minute at 2.5 mm;
+    read back from the run cache when made before)."""
     out = {}
     for name, (stated, make, _) in GRID_SETS.items():
         if names and name not in names:
             continue
         effects = make()
-        out[name] = (cached_run_grid(truth_case(stated), effects, cell_m), effects)
+        out[name] = (cached_run_grid(truth_case(stated, lab=lab), effects, cell_m), effects)
         print(f"{name}: final tip {out[name][0].tip_m[-1]:.3f} m, width {out[name][0].width_m[-1]:.3f} m", flush=True)
     return out
 
 
 def grid_truth(
-    run: ModelRun, effects: Sequence[Effect], stated: dict[str, float], seed: int, cell_m: float, trial: int = 0
+    run: ModelRun,
+    effects: Sequence[Effect],
+    stated: dict[str, float],
+    seed: int,
+    cell_m: float,
+    trial: int = 0,
+    lab: Lab = LAB,
 ) -> dict[str, Any]:
     """The truth.json of a grid-made set: what it hides (in the library: a default candidate of the
     diagnosis), the material, clock and noise it was made with, and the grid run's cell and final tip and width."""
@@ -105,9 +114,8 @@ def grid_truth(
         "effects": [e.describe() for e in effects],
         "hidden_effect": hidden,
         "in_library": hidden in DEFAULT_CANDIDATES,
-        "material_factors": TRUE_FACTORS,
+        **lab.record(),
         "stated_material": stated,
-        "t0_s": T0_TRUE_S,
         "numerics": {"solver": "pysph2d.verification.gridflow", "cell_m": cell_m},
         "noise_sigma_m": SIGMA_M,
         "seed": seed,
@@ -122,8 +130,9 @@ def write_sets(
     runs: dict[str, tuple[ModelRun, list[Effect]]],
     trials: Sequence[int] = (0,),
     cell_m: float = CELL_M,
+    lab: Lab = LAB,
 ) -> list[Path]:
-    """Observe each truth run once per trial (trial 0: the shipped set) and write the sets."""
+    """Observe each truth run once per trial (trial 0: the shipped set) with the lab's clock and write the sets."""
     written = []
     order = list(GRID_SETS)
     for name, (run, effects) in runs.items():
@@ -131,8 +140,8 @@ def write_sets(
         k = order.index(name)
         for t in trials:
             seed = GRID_SEED + TRIAL_SEED_STRIDE * t + k
-            data = observe(run, np.random.default_rng(seed))
-            truth = grid_truth(run, effects, stated, seed, cell_m, t)
+            data = observe(run, np.random.default_rng(seed), lab)
+            truth = grid_truth(run, effects, stated, seed, cell_m, t, lab)
             set_name = name if t == 0 else f"{name}_trial{t}"
             write_set(out_dir / set_name, set_name, description, data, truth, stated, "pysph2d.verification.grid_sets")
             written.append(out_dir / set_name)
@@ -140,10 +149,15 @@ def write_sets(
 
 
 def generate(
-    out_dir: Path, names: Sequence[str] | None = None, trials: Sequence[int] = (0,), cell_m: float = CELL_M
+    out_dir: Path,
+    names: Sequence[str] | None = None,
+    trials: Sequence[int] = (0,),
+    cell_m: float = CELL_M,
+    lab: Lab = LAB,
 ) -> list[Path]:
-    """Run the truth of each named set at cells of cell_m and write it once per trial."""
-    return write_sets(out_dir, truth_runs(names, cell_m), trials, cell_m)
+    """Run the truth of each named set at cells of cell_m (material off the stated one by the lab's factors)
+    and write it once per trial."""
+    return write_sets(out_dir, truth_runs(names, cell_m, lab), trials, cell_m, lab)
 
 
 def same_truth_pairs(sph_dir: Path = SYNTHETIC_DIR, grid_dir: Path = SET_DIR) -> list[tuple[str, str]]:

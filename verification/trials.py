@@ -33,7 +33,7 @@ from pysph2d.diagnose import QUICK_SETTINGS, FitSettings, diagnose
 from pysph2d.diagnose.evidence import trade
 from pysph2d.ensembles import Ensemble, open_ensemble, scheduler_address
 from pysph2d.errors import CaseError
-from pysph2d.synthetic import HIDDEN, _git_commit, generate
+from pysph2d.synthetic import FACTOR_RANGE, HIDDEN, LAB, T0_RANGE_S, Lab, _git_commit, generate
 
 from . import grid_sets
 
@@ -78,13 +78,14 @@ def _files_of(root: Path) -> dict[str, bytes]:
     return {str(f.relative_to(root.parent)): f.read_bytes() for f in sorted(root.rglob("*")) if f.is_file()}
 
 
-def _truth_task(arg: tuple[str, int]) -> dict[str, dict[str, bytes]]:
-    """Task: one set's truth run, observed `trials` times (seeds 1..trials), in a folder of the worker's
-    own; the trial sets come back as their files (no folder is shared with the caller)."""
-    name, trials = arg
+def _truth_task(arg: tuple[str, int, Lab]) -> dict[str, dict[str, bytes]]:
+    """Task: one set's truth run (its material and clock off the stated by the lab's), observed `trials`
+    times (seeds 1..trials), in a folder of the worker's own; the trial sets come back as their files (no
+    folder is shared with the caller)."""
+    name, trials, lab = arg
     single_thread()
     with tempfile.TemporaryDirectory() as tmp:
-        paths = GENERATORS[name](Path(tmp), [name], trials=range(1, trials + 1))
+        paths = GENERATORS[name](Path(tmp), [name], trials=range(1, trials + 1), lab=lab)
         return {p.name: _files_of(p) for p in paths}
 
 
@@ -104,6 +105,8 @@ def _trial_task(arg: tuple[str, dict[str, bytes], FitSettings]) -> dict[str, Any
         "set": set_name,
         "hidden": truth["hidden"],
         "seed": truth["seed"],
+        # the truth's material factors and clock offset (synthetic.Lab); the shipped sets' unless --lab
+        "lab": {k: truth.get(k) for k in ("material_factors", "t0_s")},
         "expected": want,
         "verdict": diag.verdict,
         "right": diag.verdict == want,
@@ -140,16 +143,16 @@ def diagnosis_record(out: dict[str, Any]) -> dict[str, Any]:
 
 
 def run_trials(
-    names: list[str], trials: int, settings: FitSettings, ens: Ensemble | None = None
+    names: list[str], trials: int, settings: FitSettings, ens: Ensemble | None = None, lab: Lab = LAB
 ) -> list[dict[str, Any]]:
-    """The truth runs (one task per set), then one diagnosis per (set, trial) copy (one task each), on
-    the ensemble (default: settings.workers local processes); with fewer copies than workers, the
-    diagnoses run in turn, each on all the workers. One row per copy; a diagnosis that failed is a row
-    with its reason (right = False), not the end of the trials."""
+    """The truth runs (one task per set, with the lab's material and clock offsets), then one diagnosis per
+    (set, trial) copy (one task each), on the ensemble (default: settings.workers local processes); with
+    fewer copies than workers, the diagnoses run in turn, each on all the workers. One row per copy; a
+    diagnosis that failed is a row with its reason (right = False), not the end of the trials."""
     own = ens is None
     ens = ens or open_ensemble(settings.workers, settings.scheduler)
     try:
-        truths = ens.map([(_truth_task, (n, trials)) for n in names], label="trials (truth runs)")
+        truths = ens.map([(_truth_task, (n, trials, lab)) for n in names], label="trials (truth runs)")
         copies = [(set_name, files) for sets in truths for set_name, files in sets.items()]
         if len(copies) >= ens.workers:  # one diagnosis per worker, each in one process
             inner = dataclasses.replace(settings, workers=1, scheduler=None)
@@ -203,6 +206,23 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out) + "\n"
 
 
+def parse_lab(text: str | None) -> Lab:
+    """--lab YIELD,VISCOSITY,T0_S as a synthetic.Lab (None: the shipped sets'); factors within the stated
+    +-10 % and the offset within the fitted time origin's +-0.05 s, else a CaseError naming --lab."""
+    if text is None:
+        return LAB
+    try:
+        yf, vf, t0 = (float(v) for v in text.split(","))
+    except ValueError:
+        raise CaseError("--lab", f"must be three numbers YIELD,VISCOSITY,T0_S, got {text!r}") from None
+    lo, hi = FACTOR_RANGE
+    if not (lo <= yf <= hi and lo <= vf <= hi):
+        raise CaseError("--lab", f"material factors must lie in [{lo:g}, {hi:g}] (the stated +-10 %), got {text}")
+    if not T0_RANGE_S[0] <= t0 <= T0_RANGE_S[1]:
+        raise CaseError("--lab", f"the clock offset must lie in [{T0_RANGE_S[0]:g}, {T0_RANGE_S[1]:g}] s, got {t0:g}")
+    return Lab(yf, vf, t0)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command line (see the module docstring)."""
     parser = argparse.ArgumentParser(prog="python -m pysph2d.verification.trials", description=__doc__.split("\n")[0])
@@ -212,6 +232,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="report/trials", help="directory for trials.json and trials.md")
     parser.add_argument("--workers", type=int, default=2, help="diagnoses run side by side, one process each (2)")
     parser.add_argument("--store", action="store_true", help=f"also replace the stored table ({STORED.name})")
+    parser.add_argument(
+        "--lab",
+        default=None,
+        metavar="YIELD,VISCOSITY,T0_S",
+        help="the truths' material factors on the stated yield stress and viscosity and the clock offset, s "
+        f"(default the shipped sets': {LAB.yield_factor:g},{LAB.viscosity_factor:g},{LAB.t0_s:g})",
+    )
     parser.add_argument(
         "--scheduler",
         default=None,
@@ -229,6 +256,9 @@ def main(argv: list[str] | None = None) -> int:
             raise CaseError("--trials", f"must be an integer in [1, 20], got {args.trials}")
         if args.workers < 1:
             raise CaseError("--workers", f"must be an integer >= 1, got {args.workers}")
+        lab = parse_lab(args.lab)
+        if args.store and lab != LAB:
+            raise CaseError("--store", "the stored table holds trials of the shipped sets' lab; drop --lab or --store")
         settings = dataclasses.replace(
             QUICK_SETTINGS if args.quick else FitSettings(),
             workers=args.workers,
@@ -241,7 +271,7 @@ def main(argv: list[str] | None = None) -> int:
     single_thread()
     commit = _git_commit()  # the code this run imported (the tree may move on while it runs)
     with ens:
-        rows = run_trials(names, args.trials, settings, ens)
+        rows = run_trials(names, args.trials, settings, ens, lab)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "trials.json").write_text(json.dumps(rows, indent=1) + "\n")

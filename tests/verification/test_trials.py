@@ -3,8 +3,11 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
+from pysph2d.synthetic import Lab
 from pysph2d.verification.trials import expected_verdict, main, table
 
 
@@ -42,21 +45,30 @@ def test_bad_input_is_refused_and_nothing_written(tmp_path, capsys):
     assert "--sets" in capsys.readouterr().err
     assert main(["--sets", "control_none", "--trials", "0", "--out", str(out)]) == 2
     assert "--trials" in capsys.readouterr().err
+    for lab, allowed in (("1.2,1,0", "[0.9, 1.1]"), ("1,1,0.08", "[-0.05, 0.05] s"), ("1,1", "YIELD,VISCOSITY,T0_S")):
+        assert main(["--sets", "control_none", "--lab", lab, "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--lab" in err[0] and allowed in err[0]
+    assert main(["--sets", "control_none", "--lab", "0.93,1.07,-0.02", "--store", "--out", str(out)]) == 2
+    assert "--store" in capsys.readouterr().err  # the stored table is the shipped lab's
     assert not out.exists()
 
 
 SHIPPED = __import__("pathlib").Path(__file__).resolve().parents[2] / "pysph2d" / "data" / "synthetic"
 
 
-def _copies(out, names, trials):
-    """A stand-in generator (the truth runs take minutes): the shipped set copied once per trial, and for
-    the name "broken" a copy whose measurement file cannot be read (a diagnosis that fails)."""
+def _copies(out, names, trials, lab):
+    """A stand-in generator (the truth runs take minutes): the shipped set copied once per trial with the
+    lab it was asked for in its truth.json, and for the name "broken" a copy whose measurement file cannot
+    be read (a diagnosis that fails)."""
     import shutil
 
     paths = []
     for t in trials:
         p = out / f"{names[0]}_trial{t}"
         shutil.copytree(SHIPPED / "hidden_coulomb_friction", p)
+        truth = json.loads((p / "truth.json").read_text())
+        (p / "truth.json").write_text(json.dumps({**truth, **lab.record()}))
         if names[0] == "broken":
             (p / "measurements.toml").write_text("not = [toml")
         paths.append(p)
@@ -75,8 +87,10 @@ def test_trials_run_as_ensemble_tasks_with_a_failed_diagnosis_kept(monkeypatch, 
 
     monkeypatch.setattr(trials, "GENERATORS", {"hidden_coulomb_friction": _copies, "broken": _copies})
     st = FitSettings(**TINY)
-    rows = trials.run_trials(["broken", "hidden_coulomb_friction"], 1, st)  # two fork-started workers
+    lab = Lab(0.93, 1.07, -0.02)
+    rows = trials.run_trials(["broken", "hidden_coulomb_friction"], 1, st, lab=lab)  # two fork-started workers
     assert [r["set"] for r in rows] == ["broken_trial1", "hidden_coulomb_friction_trial1"]
+    assert rows[1]["lab"] == {"material_factors": {"yield_stress": 0.93, "viscosity": 1.07}, "t0_s": -0.02}
     assert "error" in rows[0] and "measurements" in rows[0]["error"] and not rows[0]["right"]
     assert rows[1]["expected"] == "coulomb_friction" and rows[1]["misfit_before"] > 0
     # the per-observable record comes along, its chi2 terms summing to the base's misfit
