@@ -210,6 +210,8 @@ def build(out_dir: Path, quick: bool) -> Section:
     body.append(detectability_html())
     trials_text, trials_data = trials_html()
     body.append(trials_text)
+    lab_text, lab_data = trials_html(other_lab=True)
+    body.append(lab_text)
     independent = [
         {
             "set": n,
@@ -229,6 +231,7 @@ def build(out_dir: Path, quick: bool) -> Section:
             "independent_sets": independent,
             "makers_apart": makers_data,
             "repeat_trials": trials_data,
+            "other_lab_trials": lab_data,
         },
         anchor="measurements",
     )
@@ -268,6 +271,21 @@ def makers_html() -> tuple[str, list[dict[str, Any]]]:
     return table, data
 
 
+def other_lab_sentence(lab: dict[str, Any]) -> str:
+    """What the other-lab trials are, with their lab's offsets against the shipped sets' (synthetic.LAB)."""
+    from pysph2d.synthetic import LAB
+
+    f = lab.get("material_factors", {})
+    return (
+        "Every shipped set's truth is off what the set states by one lab's offsets (yield stress × "
+        f"{LAB.yield_factor:g}, viscosity × {LAB.viscosity_factor:g}, the clock {LAB.t0_s:+g} s), on which the "
+        f"diagnosis's rules were chosen. Here the truths were made again with yield stress × "
+        f"{f.get('yield_stress', float('nan')):g}, viscosity × {f.get('viscosity', float('nan')):g} and the clock "
+        f"{lab.get('t0_s', float('nan')):+g} s, observed with the noise seeds of the repeat trials, each copy "
+        "diagnosed blind (<code>python -m pysph2d.verification.trials --lab</code>, default settings):"
+    )
+
+
 def mixed_commits(data: dict[str, Any]) -> str:
     """The commits of a resumed table's rows, when they are not all the table's own: ", rows: 7 at a, 4 at b"."""
     commits = data.get("row_commits") or {}
@@ -276,19 +294,24 @@ def mixed_commits(data: dict[str, Any]) -> str:
     return ", rows: " + ", ".join(f"{n} at <code>{html.escape(c[:10])}</code>" for c, n in commits.items())
 
 
-def trials_html() -> tuple[str, dict[str, Any] | None]:
+def trials_html(other_lab: bool = False) -> tuple[str, dict[str, Any] | None]:
     """The stored repeat trials (pysph2d.verification.trials --store) with their provenance: the table, and
-    summary["repeat_trials"] (None when none are stored). Rows diagnosed with the trade a caution (before
-    2026-12-18's veto) also get the verdict the veto gives, read from their records (verdict_without_trades)."""
-    from .trials import STORED, verdict_without_trades
+    summary["repeat_trials"] (None when none are stored); other_lab: the trials of truths made with another
+    lab's offsets (--lab, summary["other_lab_trials"]; nothing when none are stored). Rows diagnosed with the
+    trade a caution (before 2026-12-18's veto) also get the verdict the veto gives, read from their records
+    (verdict_without_trades)."""
+    from .trials import OTHER_LAB_STORED, STORED, verdict_without_trades
 
-    if not STORED.is_file():
+    stored = OTHER_LAB_STORED if other_lab else STORED
+    if not stored.is_file():
+        if other_lab:
+            return "", None
         return (
             "<h3>Repeat trials</h3><p>Not stored yet: run <code>python -m pysph2d.verification.trials --store"
             "</code> (one fresh noise draw per set and trial, each diagnosed blind; minutes per set).</p>",
             None,
         )
-    data = json.loads(STORED.read_text())
+    data = json.loads(stored.read_text())
     rows = data["rows"]
     vetoed = data["settings"].get("trades", "caution") == "caution" and all(
         "worsens_effective" in r for r in rows if "error" not in r
@@ -317,10 +340,14 @@ def trials_html() -> tuple[str, dict[str, Any] | None]:
         if vetoed
         else ("<th>verdict</th><th>right?</th>")
     )
-    text = (
+    intro = (
         "<h3>Repeat trials</h3><p>The truths of the sets observed again with noise seeds the shipped sets do not "
         "use, each copy diagnosed blind (<code>python -m pysph2d.verification.trials</code>, default settings): "
-        f"<b>{data['right']} of {len(rows)}</b> right as diagnosed.{extra} Code of "
+    )
+    if other_lab:
+        intro = f"<h3>Another lab</h3><p>{other_lab_sentence(data.get('lab', {}))} "
+    text = (
+        intro + f"<b>{data['right']} of {len(rows)}</b> right as diagnosed.{extra} Code of "
         f"<code>{html.escape(data['git_commit'][:10])}</code>, {html.escape(data['date'])}"
         f"{'; ' + html.escape(note) if note else ''}.</p>"
         f"<table><tr><th>copy</th><th>seed</th><th>expected</th>{head}<th>χ² base → best</th></tr>"

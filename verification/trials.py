@@ -15,6 +15,11 @@ and the diagnoses are tasks of an ensemble (pysph2d.ensembles: `--workers` local
 
 With --store the table also replaces the stored one (verification/data/trials.json, with its commit, date
 and settings), which the report's measurements section shows: the repeat trials of the code that made them.
+
+Every shipped set's truth is off what the set states by one lab's offsets (synthetic.LAB: yield stress
+x 1.06, viscosity x 0.95, the clock +0.03 s). `--lab YIELD,VISCOSITY,T0_S` makes the truths with other ones
+(factors within the stated +-10 %, the offset within the fitted origin's +-0.05 s), observed with the same
+seeds; with --store they go to verification/data/trials_other_lab.json, which the report shows beside.
 """
 
 from __future__ import annotations
@@ -42,6 +47,13 @@ GENERATORS = {**dict.fromkeys(HIDDEN, generate), **dict.fromkeys(grid_sets.GRID_
 
 
 STORED = Path(__file__).resolve().parent / "data" / "trials.json"
+# the trials of truths made with another lab than the shipped sets' (--lab with --store): one such table
+OTHER_LAB_STORED = STORED.with_name("trials_other_lab.json")
+
+
+def stored_path(lab: Lab) -> Path:
+    """Where --store writes: the repeat trials of the shipped sets' lab, or the table of another lab's."""
+    return STORED if lab == LAB else OTHER_LAB_STORED
 
 
 def verdict_without_trades(row: dict[str, Any]) -> str | None:
@@ -55,14 +67,17 @@ def verdict_without_trades(row: dict[str, Any]) -> str | None:
     return None
 
 
-def stored_table(rows: list[dict[str, Any]], settings: FitSettings, commit: str, note: str = "") -> dict[str, Any]:
-    """The stored form of a trials run: its rows with the commit and settings that made them (and a note on
-    their provenance when the tree was not one commit's)."""
+def stored_table(
+    rows: list[dict[str, Any]], settings: FitSettings, commit: str, note: str = "", lab: Lab = LAB
+) -> dict[str, Any]:
+    """The stored form of a trials run: its rows with the commit, settings and lab that made them (and a note
+    on their provenance when the tree was not one commit's)."""
     return {
         **({"provenance_note": note} if note else {}),
         "git_commit": commit,
         "date": time.strftime("%Y-%m-%d"),
         "settings": settings.__dict__,
+        "lab": lab.record(),
         "right": sum(bool(r["right"]) for r in rows),
         "rows": rows,
     }
@@ -231,7 +246,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="the quick fit budgets (as the tests use)")
     parser.add_argument("--out", default="report/trials", help="directory for trials.json and trials.md")
     parser.add_argument("--workers", type=int, default=2, help="diagnoses run side by side, one process each (2)")
-    parser.add_argument("--store", action="store_true", help=f"also replace the stored table ({STORED.name})")
+    parser.add_argument(
+        "--store",
+        action="store_true",
+        help=f"also replace the stored table ({STORED.name}; with another --lab, {OTHER_LAB_STORED.name})",
+    )
     parser.add_argument(
         "--lab",
         default=None,
@@ -257,8 +276,6 @@ def main(argv: list[str] | None = None) -> int:
         if args.workers < 1:
             raise CaseError("--workers", f"must be an integer >= 1, got {args.workers}")
         lab = parse_lab(args.lab)
-        if args.store and lab != LAB:
-            raise CaseError("--store", "the stored table holds trials of the shipped sets' lab; drop --lab or --store")
         settings = dataclasses.replace(
             QUICK_SETTINGS if args.quick else FitSettings(),
             workers=args.workers,
@@ -277,7 +294,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "trials.json").write_text(json.dumps(rows, indent=1) + "\n")
     (out / "trials.md").write_text(table(rows))
     if args.store:
-        STORED.write_text(json.dumps(stored_table(rows, settings, commit), indent=1) + "\n")
+        stored_path(lab).write_text(json.dumps(stored_table(rows, settings, commit, lab=lab), indent=1) + "\n")
     print(table(rows))
     return 0
 

@@ -79,3 +79,27 @@ def test_repeat_trials_diagnosed_with_the_trade_a_caution_show_the_vetos_verdict
     text, data = am.trials_html()
     assert "<b>1 of 3</b> right as diagnosed" in text and "record: <b>3 of 3</b>" in text
     assert data["right_with_trades_vetoed"] == 3 and "trade a veto" in text
+
+
+def test_trials_of_another_lab_are_stored_apart_and_shown_with_their_offsets(tmp_path, monkeypatch):
+    """--store with another lab writes trials_other_lab.json (the repeat trials' table is left alone); the
+    report shows it under its own heading with that lab's offsets beside the shipped sets' (synthetic.LAB),
+    and shows nothing when none is stored."""
+    import json
+
+    from pysph2d.synthetic import LAB, Lab
+    from pysph2d.verification import trials
+
+    monkeypatch.setattr(trials, "OTHER_LAB_STORED", tmp_path / "trials_other_lab.json")
+    assert am.trials_html(other_lab=True) == ("", None)
+    lab = Lab(0.93, 1.07, -0.02)
+    assert trials.stored_path(lab) == trials.OTHER_LAB_STORED and trials.stored_path(LAB) == trials.STORED
+    rows = [{"set": "grid_control_18Pa_trial1", "seed": 1, "expected": None, "verdict": None, "right": True,
+             "misfit_before": 200.0, "misfit_after": 199.0}]  # fmt: skip
+    table = trials.stored_table(rows, FitSettings(), "0123456789abcdef", lab=lab)
+    (tmp_path / "trials_other_lab.json").write_text(json.dumps(table))
+    text, data = am.trials_html(other_lab=True)
+    assert "<h3>Another lab</h3>" in text and "<b>1 of 1</b> right" in text
+    assert "yield stress × 0.93, viscosity × 1.07 and the clock -0.02 s" in text
+    assert f"yield stress × {LAB.yield_factor:g}, viscosity × {LAB.viscosity_factor:g}" in text
+    assert data["right"] == 1 and data["rows"][0]["set"] == "grid_control_18Pa_trial1"

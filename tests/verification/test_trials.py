@@ -49,8 +49,6 @@ def test_bad_input_is_refused_and_nothing_written(tmp_path, capsys):
         assert main(["--sets", "control_none", "--lab", lab, "--out", str(out)]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "--lab" in err[0] and allowed in err[0]
-    assert main(["--sets", "control_none", "--lab", "0.93,1.07,-0.02", "--store", "--out", str(out)]) == 2
-    assert "--store" in capsys.readouterr().err  # the stored table is the shipped lab's
     assert not out.exists()
 
 
