@@ -12,6 +12,7 @@ from __future__ import annotations
 import html
 import json
 import tomllib
+from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -286,6 +287,17 @@ def other_lab_sentence(lab: dict[str, Any]) -> str:
     )
 
 
+def trade_rules(rows: list[dict[str, Any]]) -> str:
+    """How the table's rows decided a trading candidate, when not all alike: "; the trade a veto in 6 rows, a
+    caution in 8" (rows without the field predate the veto, 2026-12-18)."""
+    rules = Counter(str(r.get("trades", "caution")) for r in rows)
+    if len(rules) < 2:
+        return f"; the trade a {next(iter(rules))}" if rules else ""
+    return "; the trade " + ", ".join(
+        f"a {rule} in {n} row{'s' * (n != 1)}" for rule, n in sorted(rules.items(), reverse=True)
+    )
+
+
 def mixed_commits(data: dict[str, Any]) -> str:
     """The commits of a resumed table's rows, when they are not all the table's own: ", rows: 7 at a, 4 at b"."""
     commits = data.get("row_commits") or {}
@@ -397,7 +409,8 @@ def detectability_html() -> str:
         "named "
         f"there and at every larger size. Stored by <code>python -m pysph2d.verification.detectability</code> on "
         f"{html.escape(data['date'])} at commit <code>{html.escape(data['git_commit'][:10])}</code> "
-        f"({data['wall_time_s']:.0f} s){mixed_commits(data)}; not recomputed by the report. Down each ladder the "
+        f"({data['wall_time_s']:.0f} s){mixed_commits(data)}{trade_rules(data['rows'])}; not recomputed by the report. "
+        "Down each ladder the "
         "trials stop at the "
         "first miss (–: not tried, counted as not detected)."
         + ("" if data.get("complete", True) else " <b>Incomplete</b>: the run stopped before the last trial.")

@@ -75,6 +75,7 @@ def trial(
         "seed": seed,
         "verdict": diag.verdict,
         "detected": diag.verdict == effect,
+        "trades": settings.trades,  # the decision's rule for a trading candidate (rows before 2026-12-18: caution)
         # the trials' record (candidates best first with their chi2, each one's rise per observable, thresholds)
         **diagnosis_record(diag.to_json()),
     }

@@ -103,3 +103,11 @@ def test_trials_of_another_lab_are_stored_apart_and_shown_with_their_offsets(tmp
     assert "yield stress × 0.93, viscosity × 1.07 and the clock -0.02 s" in text
     assert f"yield stress × {LAB.yield_factor:g}, viscosity × {LAB.viscosity_factor:g}" in text
     assert data["right"] == 1 and data["rows"][0]["set"] == "grid_control_18Pa_trial1"
+
+
+def test_the_detectability_table_says_which_rule_decided_its_rows():
+    """Rows of one rule get it named once; a table of rows under both (rows without the field predate the
+    veto, a caution) says how many each."""
+    assert am.trade_rules([{"trades": "veto"}, {"trades": "veto"}]) == "; the trade a veto"
+    assert am.trade_rules([{}, {"trades": "veto"}, {}]) == "; the trade a veto in 1 row, a caution in 2 rows"
+    assert am.trade_rules([]) == ""
