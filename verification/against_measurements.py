@@ -410,9 +410,7 @@ def detectability_html() -> str:
         f"there and at every larger size. Stored by <code>python -m pysph2d.verification.detectability</code> on "
         f"{html.escape(data['date'])} at commit <code>{html.escape(data['git_commit'][:10])}</code> "
         f"({data['wall_time_s']:.0f} s){mixed_commits(data)}{trade_rules(data['rows'])}; not recomputed by the report. "
-        "Down each ladder the "
-        "trials stop at the "
-        "first miss (–: not tried, counted as not detected)."
+        "Down each ladder the trials stop at the first miss (–: not tried, counted as not detected)."
         + ("" if data.get("complete", True) else " <b>Incomplete</b>: the run stopped before the last trial.")
         + (f" {html.escape(data['provenance_note'])}" if data.get("provenance_note") else "")
         + "</p>"
