@@ -112,17 +112,11 @@ def sidak_lrt(q: int, m: int) -> float:
     return chi2_quantile(1.0 - level, q)
 
 
-def correlation_factor(mset: MeasurementSet, run: ModelRun | None, t0_s: float, sigma_num: SigmaMap) -> float:
-    """n_eff / n from the lag-1 autocorrelation of the base fit's normalised residuals per observable,
-    n_eff = sum_o n_o (1 - rho_o) / (1 + rho_o) (theory.md 5.2): a smooth (correlated) misfit, such
-    as the model's own discretisation error, carries fewer independent points than it has samples."""
-    if run is None or run.failed:
-        return 1.0
-    return pooled_factor(mset, residual_correlations(mset, run, t0_s, sigma_num))
-
-
 def pooled_factor(mset: MeasurementSet, rho: Mapping[str, float]) -> float:
-    """correlation_factor from the residual correlations themselves (1 without them: a base without a run)."""
+    """n_eff / n from the lag-1 autocorrelations rho of the base fit's normalised residuals per observable
+    (base_correlations), n_eff = sum_o n_o (1 - rho_o) / (1 + rho_o) (theory.md 5.2): a smooth (correlated)
+    misfit, such as the model's own discretisation error, carries fewer independent points than it has
+    samples. 1 without correlations (a base without a run)."""
     if not rho:
         return 1.0
     factors = observable_factors(rho)
@@ -144,7 +138,7 @@ def observable_factors(rho: Mapping[str, float]) -> dict[str, float]:
 
 def residual_correlations(mset: MeasurementSet, run: ModelRun, t0_s: float, sigma_num: SigmaMap) -> dict[str, float]:
     """Per observable, the lag-1 autocorrelation of the run's residuals normalised by their sigma, clipped
-    to [0, 0.95] (0 with two points or fewer): what correlation_factor pools."""
+    to [0, 0.95] (0 with two points or fewer): what pooled_factor pools."""
     out = {}
     for obs in mset.observables:
         r = (predict(run, obs, t0_s) - obs.value_m) / total_sigma(obs, sigma_num)
@@ -154,16 +148,15 @@ def residual_correlations(mset: MeasurementSet, run: ModelRun, t0_s: float, sigm
 
 
 def per_observable(
-    mset: MeasurementSet, base: Fit, best: Fit | None, sigma_num: SigmaMap, rho: Mapping[str, float] | None = None
+    mset: MeasurementSet, base: Fit, best: Fit | None, sigma_num: SigmaMap, rho: Mapping[str, float]
 ) -> dict[str, Any]:
     """A record of each observable for the diagnosis JSON, not used by the decision: its points, the base
     residuals' lag-1 correlation and n_eff/n, and the base's and the best candidate's chi2 terms
     (compare.chi2_terms); with `drop_effective_own_factors`, the drop discounted by each observable's own
     n_eff/n rather than the pooled one (theory.md 5.4 (i): the pooled factor over-counts a drop that lies in
-    one correlated observable). Empty for a base without a run. rho: base_correlations, when already computed."""
+    one correlated observable). Empty for a base without a run. rho: base_correlations."""
     if base.run is None or base.run.failed:
         return {}
-    rho = base_correlations(mset, base, sigma_num) if rho is None else rho
     factor = observable_factors(rho)
     cb = chi2_terms(base.run, mset, base.t0_s, sigma_num)
     cc = chi2_terms(best.run, mset, best.t0_s, sigma_num) if best and best.run and not best.run.failed else {}

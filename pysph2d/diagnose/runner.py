@@ -180,12 +180,11 @@ def own_drop_factors(
     fits: Sequence[Fit],
     sigma_num: SigmaMap,
     th: Thresholds,
-    rho: Mapping[str, float] | None = None,
+    rho: Mapping[str, float],
 ) -> Thresholds:
     """The thresholds with each observable's own n_eff/n (from the base residuals' correlations rho,
     base_correlations), and the chi2 terms of the base and of each candidate with a run, which effective_drop
     counts with them (theory.md 5.4 (i)); a base without a run keeps the pooled factor."""
-    rho = base_correlations(mset, base, sigma_num) if rho is None else rho
     if not rho:
         return th
     for f in (base, *fits):

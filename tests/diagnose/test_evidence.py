@@ -296,10 +296,10 @@ def test_per_observable_records_each_terms_and_its_own_factor():
     bit for bit, and the drop discounted by each observable's own n_eff/n is counted by hand. Made-up runs: the
     base's tip residual a smooth ramp (its lag-1 correlation 0.857 for 21 points), its width residual
     alternating (correlation -1, clipped to 0); the candidate removes the tip's misfit only."""
-    from pysph2d.diagnose.evidence import per_observable
+    from pysph2d.diagnose.evidence import base_correlations, per_observable
 
     mset, base, best, t = _ramp_fits(0.001)
-    rec = per_observable(mset, base, best, {})
+    rec = per_observable(mset, base, best, {}, base_correlations(mset, base, {}))
     assert rec["chi2_base_sum"] == base.chi2 and rec["chi2_best_sum"] == best.chi2
     tip_rec, width_rec = rec["observables"]["tip"], rec["observables"]["width"]
     ramp = t - t.mean()
@@ -310,7 +310,8 @@ def test_per_observable_records_each_terms_and_its_own_factor():
     assert tip_rec["chi2_base"] - tip_rec["chi2_best"] == pytest.approx(drop_tip)
     assert width_rec["chi2_base"] == width_rec["chi2_best"] == pytest.approx(21.0)
     assert rec["drop_effective_own_factors"] == pytest.approx(drop_tip * (1 - rho) / (1 + rho))  # the tip's own
-    assert per_observable(mset, Fit(None, {}, 1.0, 1.0, 0.0, 0.0, 1), None, {}) == {}
+    no_run = Fit(None, {}, 1.0, 1.0, 0.0, 0.0, 1)
+    assert per_observable(mset, no_run, None, {}, base_correlations(mset, no_run, {})) == {}
 
 
 def test_a_drop_in_one_correlated_observable_counts_with_that_observables_own_factor():
@@ -319,16 +320,17 @@ def test_a_drop_in_one_correlated_observable_counts_with_that_observables_own_fa
     drops chi2 by 28.7. One pooled factor (0.538, the mean of the two) counts that as 15.4, above the 6.6 of
     one candidate, and names it; the tip's own factor counts it as 2.2, and nothing is named. With equal
     factors the own count is the pooled one."""
-    from pysph2d.diagnose.evidence import correlation_factor, effective_drop
+    from pysph2d.diagnose.evidence import base_correlations, effective_drop, pooled_factor
     from pysph2d.diagnose.runner import own_drop_factors
 
     mset, base, best, t = _ramp_fits(0.003)
     n = mset.n_points
-    pooled = thresholds(n, [1], correlation_factor(mset, base.run, 0.0, {}))
+    rho = base_correlations(mset, base, {})
+    pooled = thresholds(n, [1], pooled_factor(mset, rho))
     drop = base.chi2 - best.chi2
     assert drop == pytest.approx(28.7) and pooled.correlation_factor == pytest.approx(0.538, abs=1e-3)
     assert decide(base, [best], n, pooled)[0] == "a"
-    own = own_drop_factors(mset, base, [best], {}, pooled)
+    own = own_drop_factors(mset, base, [best], {}, pooled, rho)
     assert own.observable_factors == pytest.approx({"tip": 0.0769, "width": 1.0}, abs=1e-4)
     assert effective_drop(base, best, own) == pytest.approx(0.0769 * drop, abs=1e-3)
     verdict, reason = decide(base, [best], n, own)
