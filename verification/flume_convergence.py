@@ -3,8 +3,9 @@
 What it tests. The flume and release box of the measurement sets (pysph2d/data/cola_flume.toml) with
 three materials spanning the shipped sets and the paper (tau_y = 18, 30 and 136 Pa), run with the
 numerics of that default case (the diagnosis's model: cubic spline, k = 4.5) at particle spacings
-halving from 10 mm down to 0.625 mm (quick: 10, 5 and 2.5 mm, one lattice each). Each level is the
-mean of three initial lattices (SPH particle paths are chaotic), the finest of three as well here.
+halving from 10 mm down to 0.3125 mm (quick: 10, 5 and 2.5 mm, one lattice each). Each level is the
+mean of three initial lattices (SPH particle paths are chaotic), the finest of three as well here (one
+lattice at 0.3125 mm takes 15-20 minutes of one core: the full rung is about two hours).
 Richardson extrapolation of the final tip, the final width and the centre-line deposit
 (pysph2d.convergence): the observed order from the three finest levels, the limit and its
 grid-convergence index (GCI, Roache's factor 1.25).
@@ -23,7 +24,9 @@ over-extrapolated by centimetres. With the 0.625 mm level the 18 Pa width's last
 0.3 cm (33.1 / 30.75 / 28.6 / 28.3 cm at 5 / 2.5 / 1.25 / 0.625 mm, three lattices), the observed
 order is above the formal 1 and clipped to it, and the GCI uses the larger of the finest difference
 and the next one scaled to the finest (convergence.richardson), 1.25 x 2.1 cm / 2. The operator is
-kept (it is the measurement's definition: 1 mm of thickness); the finest level is what changed.
+kept (it is the measurement's definition: 1 mm of thickness); the finest level is what changed. The
+0.3125 mm level added since moves the 18 Pa width by 0.42 cm more, a larger step than the one before it
+(below).
 
 Tolerances and why (stated before the full run). Per material: the observed order of the final width
 and of the deposit >= 0.5 (theory.md section 3 expects about 1 for fronts; below 0.5 the limit is not
@@ -45,27 +48,31 @@ orders >= 0.5; the 18 and 30 Pa materials are judged only on what these levels c
 width falls under refinement (from above, as in the full run: width_falls_under_refinement = 1), and
 their GCIs and orders are reported without a tolerance. The full-resolution tolerances are unchanged.
 
-What still fails, and whose it is (docs/continuum.md section 10, runs of 2026-12-16). The centre-line
-deposit of the 18 and 30 Pa muds converges at order 0.38 and -0.23, and the independent grid method's
-(rung code_to_code, cells down to 1.25 mm) at 0.37 and 0.21: the slow part is the pile beyond the slope
-break, not monotone in either method, so it is the case's at these resolutions, not SPH's; in the L1
-norm the SPH orders are no better (0.35, 0.12). The 30 Pa front stops just before the slope break with
-the layer behind it at its arrest thickness, and both methods still move it at their finest halvings
-(SPH 83.6 -> 85.3 cm from 1.25 to 0.625 mm; grid 83.2 -> 84.6 cm from 2.5 to 1.25 mm); one SPH lattice
-at 0.3125 mm ends at 85.05 cm against 85.12 cm at 0.625 mm, so the rise stops, but the GCI, which scales
-the coarser difference to the finest pair, would stay above 3 cm. These tolerances were not widened.
+What the sixth level showed, and what still fails (docs/continuum.md sections 10 and 21). Down to
+0.625 mm the centre-line deposit of the 18 and 30 Pa muds converged at order 0.38 and -0.23 (the grid
+method's at 0.37 and 0.21) and the 30 Pa tip's GCI was 5.3 cm, and section 10 read that as the case's pile
+at the slope break. The 0.3125 mm level (three lattices, added on 2026-12-18 whatever it would show)
+corrects that reading: from 1.25 / 0.625 / 0.3125 mm the deposit orders are 1.14 and 1.84 and the 30 Pa tip
+83.6 / 85.3 / 85.4 cm (GCI 1.1 cm), so those were the pre-asymptotic range. What fails now is the 18 Pa final
+width's order: 28.64 / 28.34 / 27.92 cm, differences 0.30 then 0.42 cm (order -0.47, where the levels
+down to 0.625 mm gave 2.8); the three lattices at 0.3125 mm agree to 0.02 mm, so it is not lattice noise.
+The width at 0.5 s converges (30.75 / 28.56 / 28.02 / 27.75 cm from 2.5 mm: order 2 then 1); the last
+halving's larger step comes from the sideways spreading after 0.5 s, which at 0.625 mm adds 0.32 cm and
+at 0.3125 and 1.25 mm 0.17 and 0.16 cm. Its GCI, 1.3 cm, is within the 3 cm. The tolerances were not
+widened.
 """
 
 from __future__ import annotations
 
 import functools
+import time
 from pathlib import Path
 from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
 
-from pysph2d import flume
+from pysph2d import flume, progress
 from pysph2d.case import Case, load_case
 from pysph2d.convergence import Limit, extrapolate, level_runs, richardson, zone_orders
 from pysph2d.measurements import DEFAULT_CASE
@@ -79,7 +86,7 @@ MATERIALS: dict[str, dict[str, float]] = {
     "control_30Pa": {"density_kg_m3": 1620.0, "yield_stress_pa": 30.0, "viscosity_pa_s": 0.05},
     "paper_136Pa": {k: v for k, v in flume.shipped_material("A-W67").items() if k != "rheology"},
 }
-FULL_SPACINGS_M = (0.01, 0.005, 0.0025, 0.00125, 0.000625)
+FULL_SPACINGS_M = (0.01, 0.005, 0.0025, 0.00125, 0.000625, 0.0003125)
 QUICK_SPACINGS_M = (0.01, 0.005, 0.0025)
 FULL_MEMBERS, QUICK_MEMBERS = 3, 1
 END_S = 2.5
@@ -101,9 +108,17 @@ def flume_case(material: dict[str, float], end_s: float = END_S) -> Case:
 
 @functools.lru_cache(maxsize=8)
 def study(material: str, spacings_m: tuple[float, ...], members: int) -> Limit:
-    """The levels and their Richardson limit for one of MATERIALS (cached: code_to_code reuses it)."""
+    """The levels and their Richardson limit for one of MATERIALS (cached: code_to_code reuses it); one
+    progress line per level (the finest takes the better part of an hour)."""
     case = flume_case(MATERIALS[material])
-    return extrapolate(level_runs(case, spacings_m, members=members), spacings_m)
+    runs = []
+    for i in spacings_m:
+        t0 = time.perf_counter()
+        runs += level_runs(case, (i,), members=members)
+        progress.step(
+            f"{material} at {i * 1000:g} mm, {members} lattice(s): {progress.elapsed_text(time.perf_counter() - t0)}"
+        )
+    return extrapolate(runs, spacings_m)
 
 
 def settings(quick: bool) -> tuple[tuple[float, ...], int]:

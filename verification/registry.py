@@ -39,8 +39,12 @@ def rung_module(name: str) -> ModuleType:
 
 
 def run_rung(name: str, quick: bool, out_dir: Path) -> RungResult:
-    """Run one rung (its figures into out_dir) and return its result."""
-    res: RungResult = rung_module(name).run(quick=quick, out_dir=out_dir)
+    """Run one rung (its figures into out_dir) and return its result; a long rung's steps are announced as
+    lines of the stage `rung NAME` (pysph2d.progress.step)."""
+    from pysph2d import progress
+
+    with progress.stage(f"rung {name}"):
+        res: RungResult = rung_module(name).run(quick=quick, out_dir=out_dir)
     return res
 
 

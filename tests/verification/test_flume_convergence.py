@@ -67,3 +67,19 @@ def test_orders_by_zone_and_of_the_grid_method_are_reported_not_judged(rungs):
             key = f"{name}_{kind}_grid_order"
             assert key in cc.metrics and key not in cc.tolerances
     assert "observed order SPH / grid" in cc.notes
+
+
+def test_each_level_is_announced_as_a_step_of_the_open_stage():
+    """The full run's finest level takes the better part of an hour: study says when each level is done."""
+    import io
+
+    from pysph2d import progress
+
+    log = io.StringIO()
+    spacings = flume_convergence.QUICK_SPACINGS_M
+    with progress.stage("rung flume_convergence", stream=log):
+        flume_convergence.study.__wrapped__("paper_136Pa", spacings, 1)
+    lines = log.getvalue().splitlines()
+    assert len(lines) == len(spacings)
+    for k, (line, i) in enumerate(zip(lines, spacings), 1):
+        assert line.startswith(f"  rung flume_convergence: {k}: paper_136Pa at {i * 1000:g} mm, 1 lattice(s): ")
