@@ -360,7 +360,7 @@ def trials_html(other_lab: bool = False) -> tuple[str, dict[str, Any] | None]:
         intro = f"<h3>Another lab</h3><p>{other_lab_sentence(data.get('lab', {}))} "
     text = (
         intro + f"<b>{data['right']} of {len(rows)}</b> right as diagnosed.{extra} Code of "
-        f"<code>{html.escape(data['git_commit'][:10])}</code>, {html.escape(data['date'])}"
+        f"<code>{html.escape(data['git_commit'][:10])}</code>{mixed_commits(data)}, {html.escape(data['date'])}"
         f"{'; ' + html.escape(note) if note else ''}.</p>"
         f"<table><tr><th>copy</th><th>seed</th><th>expected</th>{head}<th>χ² base → best</th></tr>"
         + "".join(cells)

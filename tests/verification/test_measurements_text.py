@@ -103,6 +103,10 @@ def test_trials_of_another_lab_are_stored_apart_and_shown_with_their_offsets(tmp
     assert "yield stress × 0.93, viscosity × 1.07 and the clock -0.02 s" in text
     assert f"yield stress × {LAB.yield_factor:g}, viscosity × {LAB.viscosity_factor:g}" in text
     assert data["right"] == 1 and data["rows"][0]["set"] == "grid_control_18Pa_trial1"
+    # rows added later from other code say so (the table's own commit alone would claim them all)
+    table["row_commits"] = {"0123456789abcdef": 1, "fedcba9876543210": 1}
+    (tmp_path / "trials_other_lab.json").write_text(json.dumps(table))
+    assert "rows: 1 at <code>0123456789</code>, 1 at <code>fedcba9876</code>" in am.trials_html(other_lab=True)[0]
 
 
 def test_the_detectability_table_says_which_rule_decided_its_rows():
