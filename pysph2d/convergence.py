@@ -17,14 +17,17 @@ with them p, a matter of luck.
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from . import progress
 from .case import Case
 from .compare import ZONES, ModelRun, deposit_grid, deposit_on, run_ensemble, zone_of
 from .effects import Effect
+from .progress import elapsed_text
 
 # observed orders are clipped here: below 0.5 the limit is not trusted; above the formal order 1 of fronts
 # and kinks (theory.md 3) an apparent faster convergence is luck of the levels, and Roache's rule is not to
@@ -120,11 +123,17 @@ def richardson(levels: Sequence[np.ndarray], ratio: float, order: float | None =
 
 
 def level_runs(
-    case: Case, spacings_m: Iterable[float], effects: Iterable[Effect] = (), members: int = 3
+    case: Case, spacings_m: Iterable[float], effects: Iterable[Effect] = (), members: int = 3, label: str = ""
 ) -> list[ModelRun]:
-    """One (ensemble-mean) run per spacing, in the order given."""
+    """One (ensemble-mean) run per spacing, in the order given; each level done is a progress line of the
+    open stage (progress.step: "LABEL at 0.3125 mm, 3 lattice(s): 15 min 02 s"; a fine level takes long)."""
     effects = list(effects)
-    return [run_ensemble(case.replace(numerics={"particle_spacing_m": float(i)}), effects, members) for i in spacings_m]
+    runs = []
+    for i in spacings_m:
+        t0 = time.perf_counter()
+        runs.append(run_ensemble(case.replace(numerics={"particle_spacing_m": float(i)}), effects, members))
+        progress.step(f"{label} at {i * 1000:g} mm, {members} lattice(s): {elapsed_text(time.perf_counter() - t0)}")
+    return runs
 
 
 def extrapolate(runs: Sequence[ModelRun], spacings_m: Sequence[float], order: float | None = None) -> Limit:

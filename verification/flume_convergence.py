@@ -5,7 +5,7 @@ three materials spanning the shipped sets and the paper (tau_y = 18, 30 and 136 
 numerics of that default case (the diagnosis's model: cubic spline, k = 4.5) at particle spacings
 halving from 10 mm down to 0.3125 mm (quick: 10, 5 and 2.5 mm, one lattice each). Each level is the
 mean of three initial lattices (SPH particle paths are chaotic), the finest of three as well here (one
-lattice at 0.3125 mm takes 15-20 minutes of one core: the full rung is about two hours).
+lattice at 0.3125 mm takes 14-21 minutes of one core: the full rung is about two hours).
 Richardson extrapolation of the final tip, the final width and the centre-line deposit
 (pysph2d.convergence): the observed order from the three finest levels, the limit and its
 grid-convergence index (GCI, Roache's factor 1.25).
@@ -65,14 +65,13 @@ widened.
 from __future__ import annotations
 
 import functools
-import time
 from pathlib import Path
 from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
 
-from pysph2d import flume, progress
+from pysph2d import flume
 from pysph2d.case import Case, load_case
 from pysph2d.convergence import Limit, extrapolate, level_runs, richardson, zone_orders
 from pysph2d.measurements import DEFAULT_CASE
@@ -93,8 +92,8 @@ END_S = 2.5
 ORDER_MIN = 0.5
 GCI_MAX_M = 0.03
 QUICK_JUDGED = ("paper_136Pa",)  # in the asymptotic range at the quick levels (module docstring)
-# carried from 1.25 mm, the full run's finest level when it was stated; kept when the 0.625 mm level was
-# added (carrying it from there would widen it to 6 cm)
+# carried from 1.25 mm, the full run's finest level when it was stated; kept when the 0.625 and 0.3125 mm
+# levels were added (carried from the finer ones it would widen: 6 cm from 0.625 mm)
 QUICK_GCI_FROM_M = 0.00125
 QUICK_GCI_MAX_M = GCI_MAX_M * (QUICK_SPACINGS_M[-1] / QUICK_GCI_FROM_M) ** ORDER_MIN  # 4.2 cm at 2.5 mm
 
@@ -111,14 +110,7 @@ def study(material: str, spacings_m: tuple[float, ...], members: int) -> Limit:
     """The levels and their Richardson limit for one of MATERIALS (cached: code_to_code reuses it); one
     progress line per level (the finest takes the better part of an hour)."""
     case = flume_case(MATERIALS[material])
-    runs = []
-    for i in spacings_m:
-        t0 = time.perf_counter()
-        runs += level_runs(case, (i,), members=members)
-        progress.step(
-            f"{material} at {i * 1000:g} mm, {members} lattice(s): {progress.elapsed_text(time.perf_counter() - t0)}"
-        )
-    return extrapolate(runs, spacings_m)
+    return extrapolate(level_runs(case, spacings_m, members=members, label=material), spacings_m)
 
 
 def settings(quick: bool) -> tuple[tuple[float, ...], int]:

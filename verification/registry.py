@@ -10,6 +10,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING
 
+from pysph2d import progress
+
 if TYPE_CHECKING:  # the CLI's help reads RUNGS: no matplotlib import for that
     from .common import RungResult
 
@@ -41,8 +43,6 @@ def rung_module(name: str) -> ModuleType:
 def run_rung(name: str, quick: bool, out_dir: Path) -> RungResult:
     """Run one rung (its figures into out_dir) and return its result; a long rung's steps are announced as
     lines of the stage `rung NAME` (pysph2d.progress.step)."""
-    from pysph2d import progress
-
     with progress.stage(f"rung {name}"):
         res: RungResult = rung_module(name).run(quick=quick, out_dir=out_dir)
     return res
