@@ -119,18 +119,45 @@ def point_calls(
     return [(_point_member_task, (path, plugins, d, m, *point)) for d in spacings for m in lattices]
 
 
-def point_error(runs: Sequence[ModelRun], settings: FitSettings, num: NumericalError) -> NumericalError | None:
-    """The guide correction at one fitted point from the runs of point_calls at [guide_spacing, i]: the
-    model at i minus the continuum estimate there, the point's guide level plus the nominal's gap from
-    that level to its limit (num.guide_gap). Nothing is extrapolated at the point: on the flume the coarser
-    levels are not in their asymptotic range (a three-level limit of 5 / 2.5 / 1.25 mm missed the continuum
-    by centimetres, docs/continuum.md section 7). As a NumericalError with no probes and the sigma of a
-    point judged at its own point (num.judged_sigma_m); None when a run failed."""
+def point_error(
+    runs: Sequence[ModelRun],
+    settings: FitSettings,
+    num: NumericalError,
+    effect: str | None = None,
+    values: dict[str, float] | None = None,
+) -> NumericalError | None:
+    """The guide correction at one fitted point (effect, values) from the runs of point_calls at
+    [guide_spacing, i]: the model at i minus the continuum estimate there, the point's guide level plus the
+    nominal's gap from that level to its limit (num.guide_gap). Nothing is extrapolated at the point: on the
+    flume the coarser levels are not in their asymptotic range (a three-level limit of 5 / 2.5 / 1.25 mm missed
+    the continuum by centimetres, docs/continuum.md section 7). With settings.guide_shape "probes" a
+    candidate's correction keeps the variation along its parameters that its probes measured (num.error_at),
+    shifted to the point's own error there (shifted_error); "flat" holds the point's error for every value. As a
+    NumericalError with the sigma of a point judged at its own point (num.judged_sigma_m); None when a run
+    failed."""
     guide, model = (mean_run(g) for g in level_members(runs, [settings.ensemble, settings.ensemble]))
     if guide.failed or model.failed or num.guide_gap is None or num.gap is None:
         return None
     sigma = num.judged_sigma_m
-    return NumericalError(sigma, model.minus(guide).minus(num.guide_gap), {}, num.gap, sigma, num.guide_gap)
+    here = model.minus(guide).minus(num.guide_gap)
+    if settings.guide_shape == "probes" and effect in num.probes and num.nominal is not None:
+        return shifted_error(num, str(effect), values or {}, here, sigma)
+    return NumericalError(sigma, here, {}, num.gap, sigma, num.guide_gap)
+
+
+def shifted_error(
+    num: NumericalError, effect: str, values: dict[str, float], here: ModelRun, sigma: dict[str, np.ndarray]
+) -> NumericalError:
+    """The candidate's interpolated error model (nominal and probes) shifted by one run so that at `values` it
+    is `here`, the error measured at that point: every blend of the shifted nodes is the old blend plus the
+    shift. A refit under a constant correction follows the gradient of the model at i alone, which on the
+    flume hardly sees a bed-slip ratio below 0.2; under this one it also follows the error's change that the
+    probes measured (docs/continuum.md 22)."""
+    assert num.nominal is not None
+    shift = here.minus(num.error_at(effect, values) or num.nominal)
+    errors, ts, axes = num.probes[effect]
+    probes = {effect: ([e.combined(shift, 1.0, 1.0) for e in errors], list(ts), axes)}
+    return NumericalError(sigma, num.nominal.combined(shift, 1.0, 1.0), probes, num.gap, sigma, num.guide_gap)
 
 
 def continuum_at_point(runs: Sequence[ModelRun], num: NumericalError) -> ModelRun | None:

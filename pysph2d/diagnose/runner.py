@@ -54,7 +54,7 @@ from .numerical import (
 )
 from .pool import open_pool, run_tasks, worker_set
 from .report import Diagnosis, metrics
-from .settings import DEFAULT_SETTINGS, DROP_FACTORS, TRADES, FitSettings, SigmaMap, num_or_none
+from .settings import DEFAULT_SETTINGS, DROP_FACTORS, GUIDE_SHAPES, TRADES, FitSettings, SigmaMap, num_or_none
 
 
 def _refine_task(args: tuple) -> dict[str, Any]:
@@ -123,7 +123,8 @@ def iterate_leaders(
     fits = sorted(fits, key=lambda f: f.criterion(n))
     lead = [base] + [f for f in fits[: settings.iterate_top] if f.effect is not None]
     guides = point_runs(path, plugins, lead, settings, pool, [guide_spacing(settings), settings.particle_spacing_m])
-    todo = [(f, e) for f, e in zip(lead, (point_error(g, settings, num) for g in guides)) if e is not None]
+    errors = (point_error(g, settings, num, f.effect, dict(f.params)) for f, g in zip(lead, guides))
+    todo = [(f, e) for f, e in zip(lead, errors) if e is not None]
     done = run_tasks(pool, [(_iterate_task, (path, plugins, f, e, settings)) for f, e in todo])
     refits = [d["fit"] for d in done]
     sigma = num.judged_sigma_m
@@ -227,6 +228,10 @@ def diagnose(
         raise CaseError("settings.particle_spacing_m", f"must be a spacing > 0 m, got {settings.particle_spacing_m}")
     if settings.trades not in TRADES:
         raise CaseError("settings.trades", f"must be one of {', '.join(TRADES)}, got {settings.trades!r}")
+    if settings.guide_shape not in GUIDE_SHAPES:
+        raise CaseError(
+            "settings.guide_shape", f"must be one of {', '.join(GUIDE_SHAPES)}, got {settings.guide_shape!r}"
+        )
     if settings.drop_factors not in DROP_FACTORS:
         raise CaseError(
             "settings.drop_factors", f"must be one of {', '.join(DROP_FACTORS)}, got {settings.drop_factors!r}"

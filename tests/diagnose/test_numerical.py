@@ -176,6 +176,38 @@ def test_point_error_and_the_continuum_at_a_point_use_their_own_levels():
     assert continuum_at_point([level(0.00125)], NumericalError({}, None, {})) is None
 
 
+def test_the_probes_guide_shape_keeps_the_errors_change_along_the_parameter_shifted_to_the_point():
+    """guide_shape "probes": the candidate's guide correction is its interpolated error model moved by one run,
+    so that at the fitted point it is the point's own error (formula data: tip errors 0.4 t at off, 0.2 t at
+    the probe, the point's own error 0.5 t at p = 1, half-way): the shift is +0.2 t everywhere; "flat" holds
+    0.5 t at every p, as does the base (no probes of its own)."""
+    from pysph2d.diagnose.numerical import point_error
+    from pysph2d.diagnose.settings import FitSettings
+
+    st = FitSettings(particle_spacing_m=0.01, continuum_levels=4, ensemble=1, guide_shape="probes")
+    t = np.linspace(0.0, 2.0, 41)
+    s = np.linspace(0.0, 1.0, 401)
+
+    def run(tip: np.ndarray) -> ModelRun:
+        return ModelRun(t, tip, 0.3 + 0 * t, 0 * t, s, 0.004 + 0 * s, 0.86)
+
+    zero = run(0 * t)
+    axes = {"p": (0.0, 2.0, 0.0)}
+    num = NumericalError({"tip": np.zeros(3)}, run(0.4 * t), {"fx": ([run(0.2 * t)], [1.0], axes)}, zero, {}, zero)
+    guide, model = run(0 * t), run(0.5 * t)  # the point's own error: model at i minus its guide level, 0.5 t
+    e = point_error([guide, model], st, num, "fx", {"p": 1.0})
+    assert e is not None
+    at = {p: e.error_at("fx", {"p": p}) for p in (0.0, 1.0, 2.0)}
+    np.testing.assert_allclose(at[1.0].tip_m, 0.5 * t, atol=1e-12)  # its own error at the point
+    np.testing.assert_allclose(at[0.0].tip_m, 0.6 * t, atol=1e-12)  # off: the nominal's 0.4 t, shifted
+    np.testing.assert_allclose(at[2.0].tip_m, 0.4 * t, atol=1e-12)  # the probe's 0.2 t, shifted
+    flat = point_error([guide, model], replace(st, guide_shape="flat"), num, "fx", {"p": 1.0})
+    base = point_error([guide, model], st, num)
+    for other in (flat, base):
+        assert other is not None and other.probes == {}
+        np.testing.assert_allclose(other.error_at("fx", {"p": 2.0}).tip_m, 0.5 * t, atol=1e-12)
+
+
 def test_a_probes_error_is_its_own_run_at_the_guide_level_plus_the_nominal_gap(monkeypatch):
     """numerical_error on formula levels (not model runs): nominal f(i) = L + c i, a probe's g(i) = L' + c' i.
     The probe's error is g(i) - g(i/4) - (L - f(i/4)) = 3/4 c' i + 1/4 c i: the probe's own error from i to

@@ -137,7 +137,7 @@ def test_iterate_leaders_judges_only_fits_under_the_same_correction(monkeypatch)
     monkeypatch.setattr(
         runner, "point_runs", lambda path, plugins, fits, settings, pool, spacings, members=None: [[]] * len(fits)
     )
-    monkeypatch.setattr(runner, "point_error", lambda runs, settings, num: num)
+    monkeypatch.setattr(runner, "point_error", lambda runs, settings, num, effect=None, values=None: num)
     monkeypatch.setattr(runner, "run_tasks", refit)
     monkeypatch.setattr(runner, "judged_fit", lambda f, runs, num, mset, sigma: replace(f, chi2=judged[f.effect]))
     mset = load_measurements(SYNTHETIC_DIR / "control_none" / "measurements.toml")
@@ -185,6 +185,7 @@ def test_lattice_counts_outside_the_lattices_are_refused(tmp_path):
         ({"workers": 0}, "--workers: must be >= 1, got 0"),
         ({"base_evals": 0}, "settings.base_evals: evaluation budgets must be >= 1, got 0"),
         ({"particle_spacing_m": 0.0}, "settings.particle_spacing_m: must be a spacing > 0 m, got 0.0"),
+        ({"guide_shape": "bent"}, "settings.guide_shape: must be one of probes, flat, got 'bent'"),
     ],
 )
 def test_bad_settings_are_refused_before_any_run(change, field):
