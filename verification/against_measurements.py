@@ -306,6 +306,19 @@ def mixed_commits(data: dict[str, Any]) -> str:
     return ", rows: " + ", ".join(f"{n} at <code>{html.escape(c[:10])}</code>" for c, n in commits.items())
 
 
+def guide_rules(rows: list[dict[str, Any]]) -> str:
+    """The rows right per guide shape of the refit at the fitted point, when not all alike: " By the refit's
+    guide: probes 2 of 2, flat 14 of 16." (rows without the field predate the probes' shape, 2026-12-18)."""
+    shapes = sorted({str(r.get("guide_shape", "flat")) for r in rows}, reverse=True)
+    if len(shapes) < 2:
+        return ""
+    parts = []
+    for shape in shapes:
+        mine = [r for r in rows if str(r.get("guide_shape", "flat")) == shape]
+        parts.append(f"{shape} {sum(bool(r['right']) for r in mine)} of {len(mine)}")
+    return " By the guide correction of the refit at the fitted point (theory.md 5.3 step 5): " + ", ".join(parts) + "."
+
+
 def trials_html(other_lab: bool = False) -> tuple[str, dict[str, Any] | None]:
     """The stored repeat trials (pysph2d.verification.trials --store) with their provenance: the table, and
     summary["repeat_trials"] (None when none are stored); other_lab: the trials of truths made with another
@@ -329,10 +342,13 @@ def trials_html(other_lab: bool = False) -> tuple[str, dict[str, Any] | None]:
         "worsens_effective" in r for r in rows if "error" not in r
     )
     cells, right_vetoed = [], 0
+    mixed = bool(guide_rules(rows))
     for r in rows:
         verdict = f"error: {r['error']}" if "error" in r else (r["verdict"] or "none")
         before, after = r.get("misfit_before"), r.get("misfit_after")
         row = [r["set"], str(r.get("seed", "")), r.get("expected") or "none", verdict, "yes" if r["right"] else "no"]
+        if mixed:
+            row.insert(2, str(r.get("guide_shape", "flat")))
         if vetoed:
             v = None if "error" in r else verdict_without_trades(r)
             ok = "error" not in r and v == r.get("expected")
@@ -359,12 +375,11 @@ def trials_html(other_lab: bool = False) -> tuple[str, dict[str, Any] | None]:
     if other_lab:
         intro = f"<h3>Another lab</h3><p>{other_lab_sentence(data.get('lab', {}))} "
     text = (
-        intro + f"<b>{data['right']} of {len(rows)}</b> right as diagnosed.{extra} Code of "
+        intro + f"<b>{data['right']} of {len(rows)}</b> right as diagnosed.{extra}{guide_rules(rows)} Code of "
         f"<code>{html.escape(data['git_commit'][:10])}</code>{mixed_commits(data)}, {html.escape(data['date'])}"
         f"{'; ' + html.escape(note) if note else ''}.</p>"
-        f"<table><tr><th>copy</th><th>seed</th><th>expected</th>{head}<th>χ² base → best</th></tr>"
-        + "".join(cells)
-        + "</table>"
+        f"<table><tr><th>copy</th><th>seed</th>{'<th>guide</th>' if mixed else ''}<th>expected</th>{head}"
+        "<th>χ² base → best</th></tr>" + "".join(cells) + "</table>"
     )
     summary = {
         "right": data["right"],

@@ -76,6 +76,7 @@ def trial(
         "verdict": diag.verdict,
         "detected": diag.verdict == effect,
         "trades": settings.trades,  # the decision's rule for a trading candidate (rows before 2026-12-18: caution)
+        "guide_shape": settings.guide_shape,  # the refit's guide correction (rows before 2026-12-18: flat)
         # the trials' record (candidates best first with their chi2, each one's rise per observable, thresholds)
         **diagnosis_record(diag.to_json()),
     }

@@ -125,6 +125,8 @@ def _trial_task(arg: tuple[str, dict[str, bytes], FitSettings]) -> dict[str, Any
         "expected": want,
         "verdict": diag.verdict,
         "right": diag.verdict == want,
+        # the refit's guide correction at the fitted point (rows without it: "flat", before 2026-12-18)
+        "guide_shape": settings.guide_shape,
         **diagnosis_record(diag.to_json()),
     }
 

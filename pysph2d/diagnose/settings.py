@@ -35,10 +35,11 @@ class FitSettings:
     # nominal's gap), with no run at i in the judged chi2; 0 switches it off (as does continuum_levels < 3)
     iterate_top: int = 3
     # the guide correction's shape along a candidate's parameters in that refit (numerical.point_error):
-    # "probes", the probes' interpolated error shifted to the point's own error there; "flat", the point's
-    # error held for every value (before 2026-12-18: the refit then followed the model at i alone and, on the
-    # other lab's bed slip, wandered to a ratio whose judged chi2 was 74 above the truth's, docs/continuum.md 22)
-    guide_shape: str = "flat"
+    # "probes", the probes' interpolated error shifted to the point's own error there (the default since
+    # 2026-12-18: right on the ten sets of its check); "flat", the point's error held for every value (before:
+    # the refit then followed the model at i alone and, on the other lab's bed slip, wandered to a ratio whose
+    # judged chi2 was 74 above the truth's material's best, docs/continuum.md 22)
+    guide_shape: str = "probes"
     # lattices of the judge level's runs at a fitted point: all five of compare.LATTICE_FACTORS (spacing factors
     # symmetric about 1, so the spacing's first-order error averages out); with three, the judged chi2 of one
     # point jumped by up to 56 between points 2.5 ms of gate opening time apart (docs/continuum.md section 12)
