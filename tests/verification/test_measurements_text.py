@@ -119,8 +119,6 @@ def test_the_detectability_table_says_which_rule_decided_its_rows():
 
 def test_the_guide_rules_count_the_rows_right_per_guide_shape():
     """Rows without a guide shape predate the probes' shape (flat); one shape alone says nothing."""
-    from verification import against_measurements as am
-
     rows = [{"right": True}, {"right": False}, {"guide_shape": "probes", "right": True}]
     assert am.guide_rules(rows).endswith(": probes 1 of 1, flat 1 of 2.")
     assert am.guide_rules(rows[:2]) == "" and am.guide_rules([]) == ""
