@@ -306,16 +306,17 @@ def mixed_commits(data: dict[str, Any]) -> str:
     return ", rows: " + ", ".join(f"{n} at <code>{html.escape(c[:10])}</code>" for c, n in commits.items())
 
 
-def guide_rules(rows: list[dict[str, Any]]) -> str:
-    """The rows right per guide shape of the refit at the fitted point, when not all alike: " By the refit's
-    guide: probes 2 of 2, flat 14 of 16." (rows without the field predate the probes' shape, 2026-12-18)."""
+def guide_rules(rows: list[dict[str, Any]], key: str = "right") -> str:
+    """How many rows were right (or `key`: "detected") per guide shape of the refit at the fitted point, when
+    the rows are not all alike: " By the guide correction of the refit at the fitted point (theory.md 5.3 step
+    5): probes 2 of 2, flat 14 of 16." (rows without the field predate the probes' shape, 2026-12-18)."""
     shapes = sorted({str(r.get("guide_shape", "flat")) for r in rows}, reverse=True)
     if len(shapes) < 2:
         return ""
     parts = []
     for shape in shapes:
         mine = [r for r in rows if str(r.get("guide_shape", "flat")) == shape]
-        parts.append(f"{shape} {sum(bool(r['right']) for r in mine)} of {len(mine)}")
+        parts.append(f"{shape} {sum(bool(r.get(key)) for r in mine)} of {len(mine)}")
     return " By the guide correction of the refit at the fitted point (theory.md 5.3 step 5): " + ", ".join(parts) + "."
 
 
@@ -424,7 +425,8 @@ def detectability_html() -> str:
         "named "
         f"there and at every larger size. Stored by <code>python -m pysph2d.verification.detectability</code> on "
         f"{html.escape(data['date'])} at commit <code>{html.escape(data['git_commit'][:10])}</code> "
-        f"({data['wall_time_s']:.0f} s){mixed_commits(data)}{trade_rules(data['rows'])}; not recomputed by the report. "
+        f"({data['wall_time_s']:.0f} s){mixed_commits(data)}{trade_rules(data['rows'])}; not recomputed by the report."
+        f"{guide_rules(data['rows'], 'detected')} "
         "Down each ladder the trials stop at the first miss (–: not tried, counted as not detected)."
         + ("" if data.get("complete", True) else " <b>Incomplete</b>: the run stopped before the last trial.")
         + (f" {html.escape(data['provenance_note'])}" if data.get("provenance_note") else "")

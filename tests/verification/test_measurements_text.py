@@ -122,3 +122,5 @@ def test_the_guide_rules_count_the_rows_right_per_guide_shape():
     rows = [{"right": True}, {"right": False}, {"guide_shape": "probes", "right": True}]
     assert am.guide_rules(rows).endswith(": probes 1 of 1, flat 1 of 2.")
     assert am.guide_rules(rows[:2]) == "" and am.guide_rules([]) == ""
+    seen = [{"detected": False}, {"guide_shape": "probes", "detected": True}]
+    assert am.guide_rules(seen, "detected").endswith(": probes 1 of 1, flat 0 of 1.")
