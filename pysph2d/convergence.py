@@ -27,7 +27,6 @@ from . import progress
 from .case import Case
 from .compare import ZONES, ModelRun, deposit_grid, deposit_on, run_ensemble, zone_of
 from .effects import Effect
-from .progress import elapsed_text
 
 # observed orders are clipped here: below 0.5 the limit is not trusted; above the formal order 1 of fronts
 # and kinks (theory.md 3) an apparent faster convergence is luck of the levels, and Roache's rule is not to
@@ -132,7 +131,9 @@ def level_runs(
     for i in spacings_m:
         t0 = time.perf_counter()
         runs.append(run_ensemble(case.replace(numerics={"particle_spacing_m": float(i)}), effects, members))
-        progress.step(f"{label} at {i * 1000:g} mm, {members} lattice(s): {elapsed_text(time.perf_counter() - t0)}")
+        progress.step(
+            f"{label} at {i * 1000:g} mm, {members} lattice(s): {progress.elapsed_text(time.perf_counter() - t0)}"
+        )
     return runs
 
 
