@@ -343,7 +343,8 @@ def trials_html(other_lab: bool = False) -> tuple[str, dict[str, Any] | None]:
         "worsens_effective" in r for r in rows if "error" not in r
     )
     cells, right_vetoed = [], 0
-    mixed = bool(guide_rules(rows))
+    by_guide = guide_rules(rows)  # empty unless the rows mix guide shapes
+    mixed = bool(by_guide)
     for r in rows:
         verdict = f"error: {r['error']}" if "error" in r else (r["verdict"] or "none")
         before, after = r.get("misfit_before"), r.get("misfit_after")
@@ -376,7 +377,7 @@ def trials_html(other_lab: bool = False) -> tuple[str, dict[str, Any] | None]:
     if other_lab:
         intro = f"<h3>Another lab</h3><p>{other_lab_sentence(data.get('lab', {}))} "
     text = (
-        intro + f"<b>{data['right']} of {len(rows)}</b> right as diagnosed.{extra}{guide_rules(rows)} Code of "
+        intro + f"<b>{data['right']} of {len(rows)}</b> right as diagnosed.{extra}{by_guide} Code of "
         f"<code>{html.escape(data['git_commit'][:10])}</code>{mixed_commits(data)}, {html.escape(data['date'])}"
         f"{'; ' + html.escape(note) if note else ''}.</p>"
         f"<table><tr><th>copy</th><th>seed</th>{'<th>guide</th>' if mixed else ''}<th>expected</th>{head}"
