@@ -20,6 +20,10 @@ Every shipped set's truth is off what the set states by one lab's offsets (synth
 x 1.06, viscosity x 0.95, the clock +0.03 s). `--lab YIELD,VISCOSITY,T0_S` makes the truths with other ones
 (factors within the stated +-10 %, the offset within the fitted origin's +-0.05 s), observed with the same
 seeds; with --store they go to verification/data/trials_other_lab.json, which the report shows beside.
+
+An interrupt (Ctrl-C, SIGTERM) during the diagnoses writes the copies diagnosed so far to --out (trials.json,
+trials.md; the others as rows marked interrupted), stores nothing and exits with 130; the truth runs and
+the diagnoses' longer runs are in the run cache, so running the same command again repeats little.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ from typing import Any
 from pysph2d.core import single_thread
 from pysph2d.diagnose import QUICK_SETTINGS, FitSettings, diagnose
 from pysph2d.diagnose.evidence import trade
-from pysph2d.ensembles import Ensemble, open_ensemble, scheduler_address
+from pysph2d.ensembles import Ensemble, Outcome, open_ensemble, scheduler_address
 from pysph2d.errors import CaseError
 from pysph2d.synthetic import FACTOR_RANGE, HIDDEN, LAB, T0_RANGE_S, Lab, _git_commit, generate
 
@@ -168,6 +172,7 @@ def run_trials(
     diagnosis that failed is a row with its reason (right = False), not the end of the trials."""
     own = ens is None
     ens = ens or open_ensemble(settings.workers, settings.scheduler)
+    copies: list[tuple[str, dict[str, bytes]]] = []
     try:
         truths = ens.map([(_truth_task, (n, trials, lab)) for n in names], label="trials (truth runs)")
         copies = [(set_name, files) for sets in truths for set_name, files in sets.items()]
@@ -179,9 +184,19 @@ def run_trials(
             inner = dataclasses.replace(settings, workers=ens.workers, scheduler=ens.address)
             with open_ensemble(1) as here:
                 done = here.outcomes([(_trial_task, (n, f, inner)) for n, f in copies])
+    except KeyboardInterrupt as exc:  # the copies diagnosed so far come along, for main to keep
+        finished = getattr(exc, "outcomes", None)
+        exc.rows = None if finished is None else _rows(copies, finished)  # type: ignore[attr-defined]
+        raise
     finally:
         if own:
             ens.shutdown()
+    return _rows(copies, done)
+
+
+def _rows(copies: list[tuple[str, dict[str, bytes]]], done: list[Outcome]) -> list[dict[str, Any]]:
+    """One row per copy from its diagnosis's outcome: the task's row, or one with the reason it failed
+    (right = False; "interrupted" for a copy not diagnosed before an interrupt)."""
     rows = []
     for (set_name, _), o in zip(copies, done):
         if not o.ok:
@@ -289,9 +304,25 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     single_thread()
     commit = _git_commit()  # the code this run imported (the tree may move on while it runs)
-    with ens:
-        rows = run_trials(names, args.trials, settings, ens, lab)
     out = Path(args.out)
+    try:
+        with ens:
+            rows = run_trials(names, args.trials, settings, ens, lab)
+    except KeyboardInterrupt as exc:  # keep the copies diagnosed so far; store nothing
+        partial = getattr(exc, "rows", None)
+        if not partial or all("error" in r for r in partial):
+            print("trials: interrupted before any copy was diagnosed; nothing written", file=sys.stderr)
+            return 130
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "trials.json").write_text(json.dumps(partial, indent=1) + "\n")
+        (out / "trials.md").write_text(table(partial))
+        ran = sum("error" not in r for r in partial)
+        print(
+            f"trials: interrupted after {ran} of {len(partial)} copies; their rows are in {out / 'trials.json'}"
+            f"{' (the stored table is unchanged)' if args.store else ''}",
+            file=sys.stderr,
+        )
+        return 130
     out.mkdir(parents=True, exist_ok=True)
     (out / "trials.json").write_text(json.dumps(rows, indent=1) + "\n")
     (out / "trials.md").write_text(table(rows))

@@ -141,3 +141,54 @@ def test_a_diagnosis_record_holds_what_the_vetos_verdict_is_read_from():
     assert verdict_without_trades(rec) == "herschel_bulkley"
     out["info"]["worsens_effective"]["herschel_bulkley"]["width"] = 9.6
     assert verdict_without_trades(diagnosis_record(out)) is None
+
+
+class _Interrupted:
+    """A stand-in ensemble: the truth tasks run here, and the diagnoses are interrupted (Ctrl-C) after the
+    first copy, as Ensemble.outcomes reports an interrupt (the finished outcomes on the exception)."""
+
+    workers, address = 2, None
+
+    def map(self, calls, label=None):
+        return [fn(arg) for fn, arg in calls]
+
+    def outcomes(self, calls, label=None):
+        from pysph2d.ensembles import Outcome
+
+        exc = KeyboardInterrupt()
+        first = {"set": calls[0][1][0], "seed": 1, "expected": "coulomb_friction", "verdict": "coulomb_friction",
+                 "right": True, "best_candidate": "coulomb_friction", "misfit_before": 900.0, "misfit_after": 150.0,
+                 "drop_effective": 300.0, "roughness_allowance": 3.0, "wall_time_s": 1.0}  # fmt: skip
+        exc.outcomes = [Outcome(0, first)] + [Outcome(k, None, "interrupted") for k in range(1, len(calls))]
+        raise exc
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return None
+
+
+def test_an_interrupt_keeps_the_copies_diagnosed_and_stores_nothing(monkeypatch, tmp_path, capsys):
+    """Ctrl-C during the diagnoses: run_trials passes the finished copies' rows on the interrupt, and main
+    writes them (the others marked interrupted) to --out, exits 130, and leaves the stored table alone."""
+    from pysph2d.diagnose import FitSettings
+    from pysph2d.verification import trials
+
+    monkeypatch.setattr(trials, "GENERATORS", {"hidden_coulomb_friction": _copies})
+    with pytest.raises(KeyboardInterrupt) as info:
+        trials.run_trials(["hidden_coulomb_friction"], 2, FitSettings(**TINY), ens=_Interrupted())
+    rows = info.value.rows
+    assert [r["set"] for r in rows] == ["hidden_coulomb_friction_trial1", "hidden_coulomb_friction_trial2"]
+    assert rows[0]["right"] and rows[1] == {"set": "hidden_coulomb_friction_trial2", "right": False,
+                                            "error": "interrupted"}  # fmt: skip
+
+    stored = tmp_path / "stored.json"
+    monkeypatch.setattr(trials, "STORED", stored)
+    monkeypatch.setattr(trials, "open_ensemble", lambda workers, scheduler=None: _Interrupted())
+    out = tmp_path / "t"
+    code = main(["--sets", "hidden_coulomb_friction", "--trials", "2", "--out", str(out), "--store"])
+    err = capsys.readouterr().err
+    assert code == 130 and "interrupted after 1 of 2 copies" in err and "stored table is unchanged" in err
+    assert [r["set"] for r in json.loads((out / "trials.json").read_text())] == [r["set"] for r in rows]
+    assert (out / "trials.md").read_text().startswith("1 of 2 trial verdicts right.") and not stored.exists()
