@@ -21,7 +21,7 @@ x 1.06, viscosity x 0.95, the clock +0.03 s). `--lab YIELD,VISCOSITY,T0_S` makes
 (factors within the stated +-10 %, the offset within the fitted origin's +-0.05 s), observed with the same
 seeds; with --store they go to verification/data/trials_other_lab.json, which the report shows beside.
 
-An interrupt (Ctrl-C, SIGTERM) during the diagnoses writes the copies diagnosed so far to --out (trials.json,
+An interrupt (Ctrl-C) during the diagnoses writes the copies diagnosed so far to --out (trials.json,
 trials.md; the others as rows marked interrupted), stores nothing and exits with 130; the truth runs and
 the diagnoses' longer runs are in the run cache, so running the same command again repeats little.
 """
@@ -238,6 +238,13 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out) + "\n"
 
 
+def write_rows(out: Path, rows: list[dict[str, Any]]) -> None:
+    """A trials run's rows into --out: trials.json and the table trials.md."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "trials.json").write_text(json.dumps(rows, indent=1) + "\n")
+    (out / "trials.md").write_text(table(rows))
+
+
 def parse_lab(text: str | None) -> Lab:
     """--lab YIELD,VISCOSITY,T0_S as a synthetic.Lab (None: the shipped sets'); factors within the stated
     +-10 % and the offset within the fitted time origin's +-0.05 s, else a CaseError naming --lab."""
@@ -313,19 +320,15 @@ def main(argv: list[str] | None = None) -> int:
         if not partial or all("error" in r for r in partial):
             print("trials: interrupted before any copy was diagnosed; nothing written", file=sys.stderr)
             return 130
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "trials.json").write_text(json.dumps(partial, indent=1) + "\n")
-        (out / "trials.md").write_text(table(partial))
-        ran = sum("error" not in r for r in partial)
+        write_rows(out, partial)
+        ran = sum(r.get("error") != "interrupted" for r in partial)
         print(
             f"trials: interrupted after {ran} of {len(partial)} copies; their rows are in {out / 'trials.json'}"
             f"{' (the stored table is unchanged)' if args.store else ''}",
             file=sys.stderr,
         )
         return 130
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "trials.json").write_text(json.dumps(rows, indent=1) + "\n")
-    (out / "trials.md").write_text(table(rows))
+    write_rows(out, rows)
     if args.store:
         stored_path(lab).write_text(json.dumps(stored_table(rows, settings, commit, lab=lab), indent=1) + "\n")
     print(table(rows))
