@@ -316,12 +316,12 @@ def main(argv: list[str] | None = None) -> int:
         with ens:
             rows = run_trials(names, args.trials, settings, ens, lab)
     except KeyboardInterrupt as exc:  # keep the copies diagnosed so far; store nothing
-        partial = getattr(exc, "rows", None)
-        if not partial or all("error" in r for r in partial):
+        partial = getattr(exc, "rows", None) or []
+        ran = sum(r.get("error") != "interrupted" for r in partial)  # diagnosed, or failed with a reason
+        if not ran:
             print("trials: interrupted before any copy was diagnosed; nothing written", file=sys.stderr)
             return 130
         write_rows(out, partial)
-        ran = sum(r.get("error") != "interrupted" for r in partial)
         print(
             f"trials: interrupted after {ran} of {len(partial)} copies; their rows are in {out / 'trials.json'}"
             f"{' (the stored table is unchanged)' if args.store else ''}",
