@@ -44,6 +44,9 @@ class ModelRun:
     deposit_h_m: np.ndarray  # final bed-normal thickness on the centre line, m
     break_s_m: float  # the slope break, m along the bed from the gate
     failed: str = ""  # the SimulationError message if the run failed
+    # the final lateral (y) extent of the particles themselves, m: the width less the kernel's halo beyond the
+    # outermost particles (rung flume_convergence reads the two apart); NaN where there are no particles
+    particle_width_m: float = math.nan
 
     @property
     def stop_time_s(self) -> float:
@@ -175,13 +178,18 @@ _RUN_ARRAYS = ("time_s", "tip_m", "width_m", "max_speed_m_s", "deposit_s_m", "de
 
 def _to_arrays(run: ModelRun) -> dict[str, Any]:
     """A run as named arrays (the cache's entry, pysph2d.runcache)."""
-    return {**{k: getattr(run, k) for k in _RUN_ARRAYS}, "break_s_m": run.break_s_m, "failed": run.failed}
+    return {
+        **{k: getattr(run, k) for k in _RUN_ARRAYS},
+        "break_s_m": run.break_s_m,
+        "failed": run.failed,
+        "particle_width_m": run.particle_width_m,
+    }
 
 
 def _from_arrays(a: dict[str, Any]) -> ModelRun:
     """The run of a cache entry."""
     t, tip, width, speed, ds, dh = (np.asarray(a[k], float) for k in _RUN_ARRAYS)
-    return ModelRun(t, tip, width, speed, ds, dh, float(a["break_s_m"]), failed=str(a["failed"]))
+    return ModelRun(t, tip, width, speed, ds, dh, float(a["break_s_m"]), str(a["failed"]), float(a["particle_width_m"]))
 
 
 STOP_BAND_SIGMAS = 3.0  # a tip within this many sigma (of a difference of two points) of its final value has stopped
@@ -218,7 +226,10 @@ def mean_run(runs: Sequence[ModelRun]) -> ModelRun:
 
     s = deposit_grid(*(r.deposit_s_m for r in runs))
     h = np.mean([deposit_on(r, s) for r in runs], axis=0)
-    return ModelRun(runs[0].time_s, mean("tip_m"), mean("width_m"), mean("max_speed_m_s"), s, h, runs[0].break_s_m)
+    particles = float(np.mean([r.particle_width_m for r in runs]))
+    return ModelRun(
+        runs[0].time_s, mean("tip_m"), mean("width_m"), mean("max_speed_m_s"), s, h, runs[0].break_s_m, "", particles
+    )
 
 
 def deposit_grid(*grids: np.ndarray) -> np.ndarray:
@@ -260,7 +271,9 @@ def reduce_result(result: Result) -> ModelRun:
         else math.inf
     )
     ser = result.series
-    return ModelRun(ser["time_s"], ser["tip_m"], ser["width_m"], ser["max_speed_m_s"], s, h, sb)
+    y = snap["y_m"][-1]
+    particles = float(np.nanmax(y) - np.nanmin(y)) if np.isfinite(y).any() else math.nan
+    return ModelRun(ser["time_s"], ser["tip_m"], ser["width_m"], ser["max_speed_m_s"], s, h, sb, "", particles)
 
 
 def predict(run: ModelRun, obs: Observable, t0_s: float = 0.0) -> np.ndarray:

@@ -42,6 +42,17 @@ def test_two_members_are_the_mean_of_two_lattices(case):
     np.testing.assert_allclose(ens.width_m, 0.5 * (one.width_m + two.width_m), rtol=0, atol=1e-15)
     s = ens.deposit_s_m
     np.testing.assert_allclose(ens.deposit_h_m, 0.5 * (deposit_on(one, s) + deposit_on(two, s)), atol=1e-15)
+    assert ens.particle_width_m == pytest.approx(0.5 * (one.particle_width_m + two.particle_width_m), abs=1e-15)
+
+
+def test_the_particles_extent_lies_inside_the_box_at_the_start_and_inside_the_width_after(case):
+    """particle_width_m, the y-range of the final particles: just after the release the lattice's rows fill
+    the 15 cm box less part of a spacing; the mass leaving the box does not narrow, and the 1 mm contour lies
+    outside its outermost particles."""
+    early = run_model(case.replace(numerics={"end_time_s": 0.002}, output={"interval_s": 0.002}))
+    assert 0.15 - 0.02 < early.particle_width_m < 0.15
+    late = run_model(case)
+    assert early.particle_width_m <= late.particle_width_m < late.width_m[-1]
 
 
 def test_member_count_is_checked(case):

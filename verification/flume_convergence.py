@@ -48,17 +48,26 @@ orders >= 0.5; the 18 and 30 Pa materials are judged only on what these levels c
 width falls under refinement (from above, as in the full run: width_falls_under_refinement = 1), and
 their GCIs and orders are reported without a tolerance. The full-resolution tolerances are unchanged.
 
-What the sixth level showed, and what still fails (docs/continuum.md sections 10 and 21). Down to
-0.625 mm the centre-line deposit of the 18 and 30 Pa muds converged at order 0.38 and -0.23 (the grid
-method's at 0.37 and 0.21) and the 30 Pa tip's GCI was 5.3 cm, and section 10 read that as the case's pile
-at the slope break. The 0.3125 mm level (three lattices, added on 2026-12-18 whatever it would show)
-corrects that reading: from 1.25 / 0.625 / 0.3125 mm the deposit orders are 1.14 and 1.84 and the 30 Pa tip
-83.6 / 85.3 / 85.4 cm (GCI 1.1 cm), so those were the pre-asymptotic range. What fails now is the 18 Pa final
-width's order: 28.64 / 28.34 / 27.92 cm, differences 0.30 then 0.42 cm (order -0.47, where the levels
-down to 0.625 mm gave 2.8); the three lattices at 0.3125 mm agree to 0.02 mm, so it is not lattice noise.
-The width at 0.5 s converges (30.75 / 28.56 / 28.02 / 27.75 cm from 2.5 mm: order 2 then 1); the last
-halving's larger step comes from the sideways spreading after 0.5 s, which at 0.625 mm adds 0.32 cm and
-at 0.3125 and 1.25 mm 0.17 and 0.16 cm. Its GCI, 1.3 cm, is within the 3 cm. The tolerances were not
+What the sixth level showed, and what still fails (docs/continuum.md sections 10 and 21). Down to 0.625 mm the
+centre-line deposit of the 18 and 30 Pa muds converged at order 0.38 and -0.23 (the grid method's at 0.37 and
+0.21) and the 30 Pa tip's GCI was 5.3 cm, and section 10 read that as the case's pile at the slope break. The
+0.3125 mm level (three lattices, added on 2026-12-18 whatever it would show) corrects that reading: from 1.25
+/ 0.625 / 0.3125 mm the deposit orders are 1.14 and 1.84 and the 30 Pa tip 83.6 / 85.3 / 85.4 cm (GCI 1.1 cm),
+so those were the pre-asymptotic range. What fails now is the 18 Pa final width's order: 28.64 / 28.34 / 27.92
+cm, differences 0.30 then 0.42 cm (order -0.47, where the levels down to 0.625 mm gave 2.8); the three
+lattices at 0.3125 mm agree to 0.02 mm, so it is not lattice noise. Read apart (width_parts; the table's two
+"of which" rows, docs/continuum.md section 25), the width is the particles' own lateral extent plus a halo on
+each side where the 1 mm contour of the kernel-smoothed field lies beyond the outermost particles. The halo
+falls monotonically, at order 1.1-1.5 (18 Pa, per side: 2.06 / 1.21 / 0.57 / 0.18 / 0.08 cm at 5 / 2.5 / 1.25
+/ 0.625 / 0.3125 mm; three lattices at 1.25 and 0.625 mm, one at the others). The particles' extent does not:
+28.69 / 28.29 / 27.49 / 27.97 / 27.73 cm, its differences from 2.5 mm on alternating in sign with sizes
+falling 0.80, 0.48, 0.24 cm. That is oscillatory convergence, which an observed order built from the sizes of
+two differences cannot see: its last two differences, of opposite sign, make the width's sum step 0.30 then
+0.42 cm. The oscillation arises between 0.3 and 0.5 s, while the widest section moves down the incline from
+10-14 cm past the gate (horizontally) to 22-25 cm: at 0.3 s the extent still falls monotonically (26.70 /
+26.02 / 25.82 cm from 1.25 mm, one lattice). With a halo of 0.08 cm left, the particles' extent at the two
+finest levels (27.97, 27.73 cm) lies within the grid method's width 27.7 +- 0.5 cm. Why the extent at 1.25 mm
+spreads less in that time was not found. The width's GCI, 1.3 cm, is within the 3 cm. The tolerances were not
 widened.
 """
 
@@ -132,6 +141,7 @@ def final_values(lim: Limit) -> dict[str, Any]:
             "observed_order": ex.observed_order,
             "order": ex.order,
         }
+    out["width_parts"] = width_parts(lim)
     out["deposit"] = {
         "observed_order": lim.observed_order["deposit"],
         "order": lim.order["deposit"],
@@ -139,6 +149,25 @@ def final_values(lim: Limit) -> dict[str, Any]:
         "peak_limit_m": float(lim.run.deposit_h_m.max()),
         "zone_orders": zone_orders(lim),
     }
+    return out
+
+
+def width_parts(lim: Limit) -> dict[str, dict[str, Any]]:
+    """The final width read apart per level (finest first): the particles' own lateral extent and the halo
+    per side, half the width beyond it (the 1 mm contour of the kernel-smoothed field lies outside the
+    outermost particles by about R); each with its Richardson order, reported only (module docstring)."""
+    ratio = lim.spacings_m[1] / lim.spacings_m[0]
+    particles = [r.particle_width_m for r in lim.runs]
+    halo = [0.5 * (r.width_m[-1] - p) for r, p in zip(lim.runs, particles)]
+    out: dict[str, dict[str, Any]] = {}
+    for kind, vals in (("particles", particles), ("halo", halo)):
+        ex = richardson([np.array([v]) for v in vals], ratio)
+        fine, coarse = vals[0] - vals[1], vals[1] - vals[2]  # the observed order reads their sizes only
+        out[kind] = {
+            "levels_m": [float(v) for v in vals],
+            "observed_order": ex.observed_order,
+            "oscillates": float(fine * coarse < 0.0),
+        }
     return out
 
 
@@ -170,6 +199,11 @@ def run(quick: bool = False, out_dir: Path = Path(".")) -> RungResult:
                     "limit_sigma": f[kind]["gci_m"],
                 }
             )
+        for part, v in f["width_parts"].items():  # reported: the width's two parts (width_parts)
+            metrics[f"{name}_width_{part}_order"] = v["observed_order"]
+            metrics[f"{name}_width_{part}_oscillates"] = v["oscillates"]
+            for d, level in zip(limits[name].spacings_m, v["levels_m"]):
+                metrics[f"{name}_width_{part}_{d * 1000:g}mm_m"] = level
         metrics[f"{name}_deposit_order"] = f["deposit"]["observed_order"]
         metrics[f"{name}_deposit_gci_rms_m"] = f["deposit"]["gci_rms_m"]
         for zone, p in f["deposit"]["zone_orders"].items():  # reported: where along the bed it converges slowly
@@ -209,6 +243,13 @@ def _notes(finals: dict[str, Any], spacings: tuple[float, ...], members: int) ->
             rows.append(
                 f"<tr><td>{name}</td><td>final {kind} (cm)</td>{cells}<td>{f[kind]['observed_order']:.2f}</td>"
                 f"<td>{100 * f[kind]['limit_m']:.1f} ± {100 * f[kind]['gci_m']:.1f}</td></tr>"
+            )
+        for part, label in (("particles", "the particles' lateral extent"), ("halo", "halo per side")):
+            v = f["width_parts"][part]
+            cells = "".join(f"<td>{100 * x:.2f}</td>" for x in v["levels_m"])
+            rows.append(
+                f"<tr><td>{name}</td><td>&nbsp;of which {label} (cm)</td>{cells}<td>{v['observed_order']:.2f}</td>"
+                f"<td>reported{'; the two finest differences of opposite sign' * bool(v['oscillates'])}</td></tr>"
             )
         zones = ", ".join(f"{z} {p:.2f}" for z, p in f["deposit"]["zone_orders"].items())
         rows.append(

@@ -83,3 +83,13 @@ def test_each_level_is_announced_as_a_step_of_the_open_stage():
     assert len(lines) == len(spacings)
     for k, (line, i) in enumerate(zip(lines, spacings), 1):
         assert line.startswith(f"  rung flume_convergence: {k}: paper_136Pa at {i * 1000:g} mm, 1 lattice(s): ")
+
+
+def test_the_width_is_read_apart_into_the_particles_extent_and_a_halo_that_falls(rungs):
+    """The 1 mm contour lies outside the outermost particles by a halo of order R (module docstring): at
+    every level it is positive and it shrinks under each halving, for every material; reported, not judged."""
+    fc = rungs[0]
+    for name in flume_convergence.MATERIALS:
+        halo = [fc.metrics[f"{name}_width_halo_{d:g}mm_m"] for d in (10, 5, 2.5)]
+        assert halo[0] > halo[1] > halo[2] > 0.0, (name, halo)
+        assert f"{name}_width_particles_order" not in fc.tolerances
