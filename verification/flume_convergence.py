@@ -58,7 +58,7 @@ cm, differences 0.30 then 0.42 cm (order -0.47, where the levels down to 0.625 m
 lattices at 0.3125 mm agree to 0.02 mm, so it is not lattice noise. Read apart (width_parts; the table's two
 "of which" rows, docs/continuum.md section 25), the width is the particles' own lateral extent plus a halo on
 each side where the 1 mm contour of the kernel-smoothed field lies beyond the outermost particles. The halo
-falls monotonically, at order 1.1-1.5 (18 Pa, per side: 2.06 / 1.21 / 0.57 / 0.18 / 0.08 cm at 5 / 2.5 / 1.25
+falls monotonically, about first order (18 Pa, per side: 2.06 / 1.21 / 0.57 / 0.18 / 0.08 cm at 5 / 2.5 / 1.25
 / 0.625 / 0.3125 mm; three lattices at 1.25 and 0.625 mm, one at the others). The particles' extent does not:
 28.69 / 28.29 / 27.49 / 27.97 / 27.73 cm, its differences from 2.5 mm on alternating in sign with sizes
 falling 0.80, 0.48, 0.24 cm. That is oscillatory convergence, which an observed order built from the sizes of
