@@ -320,6 +320,25 @@ def guide_rules(rows: list[dict[str, Any]], key: str = "right") -> str:
     return " By the guide correction of the refit at the fitted point (theory.md 5.3 step 5): " + ", ".join(parts) + "."
 
 
+def by_maker(rows: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
+    """Right and tried per maker of the copies' truths: "grid" for the grid method's sets, "sph" for pysph2d's
+    (a copy is named after its set, "<set>_trial<k>")."""
+    out: dict[str, dict[str, int]] = {}
+    for r in rows:
+        maker = "grid" if r["set"].rsplit("_trial", 1)[0] in grid_sets.GRID_SETS else "sph"
+        n = out.setdefault(maker, {"right": 0, "trials": 0})
+        n["right"] += bool(r["right"])
+        n["trials"] += 1
+    return out
+
+
+def maker_counts(rows: list[dict[str, Any]]) -> str:
+    """ " (grid-made 9 of 10, SPH-made 9 of 9)": the rows' right count per maker (by_maker)."""
+    names = {"grid": "grid-made", "sph": "SPH-made"}
+    parts = [f"{names[m]} {n['right']} of {n['trials']}" for m, n in sorted(by_maker(rows).items())]
+    return f" ({', '.join(parts)})" if parts else ""
+
+
 def trials_html(other_lab: bool = False) -> tuple[str, dict[str, Any] | None]:
     """The stored repeat trials (pysph2d.verification.trials --store) with their provenance: the table, and
     summary["repeat_trials"] (None when none are stored); other_lab: the trials of truths made with another
@@ -377,7 +396,8 @@ def trials_html(other_lab: bool = False) -> tuple[str, dict[str, Any] | None]:
     if other_lab:
         intro = f"<h3>Another lab</h3><p>{other_lab_sentence(data.get('lab', {}))} "
     text = (
-        intro + f"<b>{data['right']} of {len(rows)}</b> right as diagnosed.{extra}{by_guide} Code of "
+        intro
+        + f"<b>{data['right']} of {len(rows)}</b> right as diagnosed{maker_counts(rows)}.{extra}{by_guide} Code of "
         f"<code>{html.escape(data['git_commit'][:10])}</code>{mixed_commits(data)}, {html.escape(data['date'])}"
         f"{'; ' + html.escape(note) if note else ''}.</p>"
         f"<table><tr><th>copy</th><th>seed</th>{'<th>guide</th>' if mixed else ''}<th>expected</th>{head}"
@@ -387,6 +407,7 @@ def trials_html(other_lab: bool = False) -> tuple[str, dict[str, Any] | None]:
         "right": data["right"],
         "trials": len(rows),
         "git_commit": data["git_commit"],
+        "by_maker": by_maker(rows),
         "rows": [{k: r.get(k) for k in ("set", "seed", "expected", "verdict", "right")} for r in rows],
     }
     if vetoed:

@@ -51,6 +51,9 @@ def test_the_stored_repeat_trials_are_shown_with_their_provenance(tmp_path, monk
     assert "<b>1 of 3</b> right" in text and "0123456789" in text and "a note" in text
     assert "error: measurements: no tip.csv" in text and "340.0 → 160.0" in text
     assert data["right"] == 1 and data["trials"] == 3 and data["rows"][1]["verdict"] == "gate_release"
+    # counted per maker of the truth: the grid method's sets by name, the others pysph2d's
+    assert "right as diagnosed (grid-made 1 of 1, SPH-made 0 of 2)" in text
+    assert data["by_maker"] == {"grid": {"right": 1, "trials": 1}, "sph": {"right": 0, "trials": 2}}
 
 
 def test_repeat_trials_diagnosed_with_the_trade_a_caution_show_the_vetos_verdict(tmp_path, monkeypatch):
