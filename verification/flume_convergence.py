@@ -82,7 +82,7 @@ import numpy as np
 
 from pysph2d import flume
 from pysph2d.case import Case, load_case
-from pysph2d.convergence import Limit, extrapolate, level_runs, richardson, zone_orders
+from pysph2d.convergence import Limit, extrapolate, level_runs, observed_order, richardson, zone_orders
 from pysph2d.measurements import DEFAULT_CASE
 
 from .common import RungResult, save_figure
@@ -161,11 +161,10 @@ def width_parts(lim: Limit) -> dict[str, dict[str, Any]]:
     halo = [0.5 * (r.width_m[-1] - p) for r, p in zip(lim.runs, particles)]
     out: dict[str, dict[str, Any]] = {}
     for kind, vals in (("particles", particles), ("halo", halo)):
-        ex = richardson([np.array([v]) for v in vals], ratio)
         fine, coarse = vals[0] - vals[1], vals[1] - vals[2]  # the observed order reads their sizes only
         out[kind] = {
             "levels_m": [float(v) for v in vals],
-            "observed_order": ex.observed_order,
+            "observed_order": observed_order(np.array([coarse]), np.array([fine]), ratio),
             "oscillates": float(fine * coarse < 0.0),
         }
     return out
