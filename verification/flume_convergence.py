@@ -66,9 +66,10 @@ two differences cannot see: its last two differences, of opposite sign, make the
 0.42 cm. The oscillation arises between 0.3 and 0.5 s, while the widest section moves down the incline from
 10-14 cm past the gate (horizontally) to 22-25 cm: at 0.3 s the extent still falls monotonically (26.70 /
 26.02 / 25.82 cm from 1.25 mm, one lattice). With a halo of 0.08 cm left, the particles' extent at the two
-finest levels (27.97, 27.73 cm) lies within the grid method's width 27.7 +- 0.5 cm. Why the extent at 1.25 mm
-spreads less in that time was not found. The width's GCI, 1.3 cm, is within the 3 cm. The tolerances were not
-widened.
+finest levels (27.97, 27.73 cm) lies within the grid method's width 27.7 +- 0.5 cm. The rim particles' radius
+clip (RADIUS_BOUNDS, 4 R0) moves the extent by up to 0.7 cm and not smoothly; with the clip at 3 or 6 R0 the
+width falls monotonically to 0.3125 mm at order 2 (one lattice, exploratory; section 25). The width's GCI, 1.3
+cm, is within the 3 cm. The tolerances were not widened.
 """
 
 from __future__ import annotations
