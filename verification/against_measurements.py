@@ -222,7 +222,7 @@ def build(out_dir: Path, quick: bool) -> Section:
             "right": s["correct"],
         }
         for n, s in summary.items()
-        if n.startswith("grid_")
+        if grid_sets.grid_made(n)
     ]
     return Section(
         "Model against measurements: the error ladder",
@@ -321,11 +321,10 @@ def guide_rules(rows: list[dict[str, Any]], key: str = "right") -> str:
 
 
 def by_maker(rows: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
-    """Right and tried per maker of the copies' truths: "grid" for the grid method's sets, "sph" for pysph2d's
-    (a copy is named after its set, "<set>_trial<k>")."""
+    """Right and tried per maker of the copies' truths: "grid" for the grid method's sets, "sph" for pysph2d's."""
     out: dict[str, dict[str, int]] = {}
     for r in rows:
-        maker = "grid" if r["set"].rsplit("_trial", 1)[0] in grid_sets.GRID_SETS else "sph"
+        maker = "grid" if grid_sets.grid_made(r["set"]) else "sph"
         n = out.setdefault(maker, {"right": 0, "trials": 0})
         n["right"] += bool(r["right"])
         n["trials"] += 1

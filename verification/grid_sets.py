@@ -82,6 +82,11 @@ GRID_SETS: dict[str, tuple[dict[str, float], Callable[[], list[Effect]], str]] =
 }
 
 
+def grid_made(set_name: str) -> bool:
+    """Whether a set, or a trial copy of it ("<set>_trial<k>", write_sets), is one of the grid method's."""
+    return set_name.rsplit("_trial", 1)[0] in GRID_SETS
+
+
 def truth_runs(
     names: Sequence[str] | None = None, cell_m: float = CELL_M, lab: Lab = LAB
 ) -> dict[str, tuple[ModelRun, list[Effect]]]:
